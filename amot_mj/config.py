@@ -1,0 +1,230 @@
+"""Configuration: one frozen, validated dataclass, loaded from YAML presets with overrides.
+
+Every number of `../shared/DESIGN.md` is a field here, never a constant in the code. A bad value
+raises `ValueError` naming the field, the value and what is allowed::
+
+    cfg = load_config("n4m5", episode_steps=100)   # a preset name or a YAML path, then overrides
+    cfg.to_dict()                                   # the resolved config (mounts filled in)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+PRESET_DIR = Path(__file__).parent / "presets"
+PRESETS = ("n4m5", "n4m6", "n4m7", "n6m5", "n6m6")
+_INT_FIELDS = frozenset({"n_cameras", "n_targets", "render_width", "render_height", "substeps",
+                         "episode_steps", "coordinator_period", "max_executor_targets"})
+
+
+def perimeter_mounts(n: int, size: float) -> tuple[tuple[float, float], ...]:
+    """Mount i at arc length (i + 0.5) * perimeter / n, counter-clockwise from corner (0, 0)."""
+    perimeter = 4.0 * size
+    mounts = []
+    for i in range(n):
+        s = (i + 0.5) * perimeter / n
+        side, t = divmod(s, size)
+        side = int(side) % 4
+        x, y = [(t, 0.0), (size, t), (size - t, size), (0.0, size - t)][side]
+        mounts.append((round(x, 9), round(y, 9)))
+    return tuple(mounts)
+
+
+@dataclass(frozen=True)
+class Config:
+    """All settings of the world, the sensors, the rewards and the hierarchy.
+
+    Angles are in degrees, lengths in metres (the paper's "units"). See DESIGN.md for the
+    reading of each number.
+    """
+
+    name: str = "custom"
+    # --- world ---
+    n_cameras: int = 4  # n, cameras on the boundary
+    n_targets: int = 5  # m, moving targets
+    arena_size: float = 100.0  # the arena is [0, size]^2 on the ground plane z = 0
+    camera_height: float = 50.0  # mount height of every camera
+    mounts: tuple[tuple[float, float], ...] | None = None  # (x, y) per camera; None: perimeter rule
+    # --- optics ---
+    fovy_deg: float = 33.75  # vertical field of view (MuJoCo camera fovy)
+    fovx_deg: float = 60.0  # horizontal field of view (used by coverage; renders use the aspect)
+    max_range: float = 70.0  # maximum viewing distance
+    range_metric: str = "ground"  # "ground" (horizontal distance) or "euclidean"
+    render_width: int = 640
+    render_height: int = 336
+    # --- pan-tilt rig ---
+    pan_range_deg: tuple[float, float] = (-90.0, 90.0)  # pan, relative to the home direction
+    tilt_range_deg: tuple[float, float] = (-85.0, -15.0)  # elevation of the optical axis
+    step_deg: float = 5.0  # setpoint change of one action on one axis
+    servo_kp: float = 500.0  # position-servo stiffness (N m / rad)
+    # --- physics ---
+    timestep: float = 0.005  # MuJoCo timestep (s)
+    substeps: int = 10  # physics steps per control step
+    # --- targets ---
+    target_speed: float = 1.0  # metres per control step
+    waypoint_margin: float = 5.0  # waypoints are drawn in [margin, size - margin]^2
+    target_height: float = 1.8  # capsule height; the coverage point is its centre
+    target_radius: float = 0.4
+    # --- episodes ---
+    episode_steps: int = 300  # control steps per episode (truncation; never terminated)
+    # --- hierarchy and rewards ---
+    coordinator_period: int = 5  # control steps per coordinator decision
+    max_executor_targets: int = 3  # K: executor models exist for k = 1..K
+    beta: float = 0.01  # executor's movement cost weight (eq. 3)
+    no_cover_reward: float = -0.1  # coordinator reward when no target was covered (eq. 1b)
+    executor_init: str = "random"  # executor env's initial pose: "random" (grid) or "home"
+    executor_mounts: str = "perimeter"  # executor env's mount: "perimeter" (uniform) or "config"
+
+    _RANGES = {
+        "n_cameras": (2, 16),
+        "n_targets": (1, 16),
+        "arena_size": (1.0, 1e4),
+        "camera_height": (0.5, 1e3),
+        "fovy_deg": (1.0, 170.0),
+        "fovx_deg": (1.0, 170.0),
+        "max_range": (1.0, 1e5),
+        "render_width": (16, 4096),
+        "render_height": (16, 4096),
+        "step_deg": (0.1, 45.0),
+        "servo_kp": (1.0, 1e5),
+        "timestep": (1e-4, 0.05),
+        "substeps": (1, 1000),
+        "target_speed": (0.0, 100.0),
+        "waypoint_margin": (0.0, 1e3),
+        "target_height": (0.1, 10.0),
+        "target_radius": (0.01, 5.0),
+        "episode_steps": (1, 1_000_000),
+        "coordinator_period": (1, 1000),
+        "max_executor_targets": (1, 8),
+        "beta": (0.0, 10.0),
+        "no_cover_reward": (-10.0, 0.0),
+    }
+    _CHOICES = {
+        "range_metric": ("ground", "euclidean"),
+        "executor_init": ("random", "home"),
+        "executor_mounts": ("perimeter", "config"),
+    }
+
+    def __post_init__(self) -> None:
+        known = {f.name for f in fields(self)}
+        for name, (lo, hi) in self._RANGES.items():
+            value = getattr(self, name)
+            want_int = name in _INT_FIELDS
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"config field {name}={value!r} must be a number in [{lo}, {hi}]")
+            if want_int and not float(value).is_integer():
+                raise ValueError(f"config field {name}={value!r} must be an integer in [{lo}, {hi}]")
+            if not (math.isfinite(value) and lo <= value <= hi):
+                raise ValueError(f"config field {name}={value!r} is out of range; allowed [{lo}, {hi}]")
+            object.__setattr__(self, name, int(value) if want_int else float(value))
+        for name, choices in self._CHOICES.items():
+            if getattr(self, name) not in choices:
+                raise ValueError(
+                    f"config field {name}={getattr(self, name)!r} is not allowed; choose one of {choices}")
+        for name in ("pan_range_deg", "tilt_range_deg"):
+            value = getattr(self, name)
+            try:
+                lo, hi = (float(v) for v in value)
+            except (TypeError, ValueError):
+                raise ValueError(f"config field {name}={value!r} must be a pair [low, high] in degrees") from None
+            limit = (-180.0, 180.0) if name == "pan_range_deg" else (-90.0, 90.0)
+            if not (limit[0] <= lo < hi <= limit[1]):
+                raise ValueError(
+                    f"config field {name}={value!r} must satisfy {limit[0]} <= low < high <= {limit[1]}")
+            for v in (lo, hi):
+                if abs(v / self.step_deg - round(v / self.step_deg)) > 1e-9:
+                    raise ValueError(f"config field {name}={value!r}: both ends must be multiples of "
+                                     f"step_deg={self.step_deg} so setpoints stay on the action grid")
+            object.__setattr__(self, name, (lo, hi))
+        if self.waypoint_margin * 2 >= self.arena_size:
+            raise ValueError(f"config field waypoint_margin={self.waypoint_margin} must be below "
+                             f"arena_size / 2 = {self.arena_size / 2}")
+        mounts = self.mounts
+        if mounts is None:
+            mounts = perimeter_mounts(self.n_cameras, self.arena_size)
+        try:
+            mounts = tuple((float(x), float(y)) for x, y in mounts)
+        except (TypeError, ValueError):
+            raise ValueError(f"config field mounts={self.mounts!r} must be a list of [x, y] pairs") from None
+        if len(mounts) != self.n_cameras:
+            raise ValueError(f"config field mounts has {len(mounts)} entries; n_cameras={self.n_cameras} "
+                             "needs one [x, y] per camera (or mounts: null for the perimeter rule)")
+        for x, y in mounts:
+            if not (0 <= x <= self.arena_size and 0 <= y <= self.arena_size):
+                raise ValueError(f"config field mounts: ({x}, {y}) lies outside the arena "
+                                 f"[0, {self.arena_size}]^2")
+        object.__setattr__(self, "mounts", mounts)
+        unknown = set(self.__dict__) - known
+        assert not unknown, unknown
+
+    # ---- derived quantities (radians) ----
+    @property
+    def half_fov(self) -> tuple[float, float]:
+        """(horizontal, vertical) half field of view in radians."""
+        return math.radians(self.fovx_deg) / 2, math.radians(self.fovy_deg) / 2
+
+    @property
+    def render_aspect(self) -> float:
+        """Image aspect that makes MuJoCo's derived horizontal FoV equal fovx_deg."""
+        return math.tan(math.radians(self.fovx_deg) / 2) / math.tan(math.radians(self.fovy_deg) / 2)
+
+    @property
+    def control_dt(self) -> float:
+        return self.timestep * self.substeps
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["mounts"] = [list(m) for m in self.mounts]
+        d["pan_range_deg"] = list(self.pan_range_deg)
+        d["tilt_range_deg"] = list(self.tilt_range_deg)
+        return d
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+    def replace(self, **overrides: Any) -> Config:
+        return from_dict({**self.to_dict(), **overrides})
+
+
+def from_dict(d: Mapping[str, Any]) -> Config:
+    known = {f.name for f in fields(Config)}
+    unknown = sorted(set(d) - known)
+    if unknown:
+        raise ValueError(f"unknown config field(s) {unknown}; known fields: {sorted(known)}")
+    d = dict(d)
+    for key in ("pan_range_deg", "tilt_range_deg"):
+        if key in d and isinstance(d[key], list):
+            d[key] = tuple(d[key])
+    if d.get("mounts") is not None and isinstance(d["mounts"], list):
+        d["mounts"] = tuple(tuple(m) if isinstance(m, (list, tuple)) else m for m in d["mounts"])
+    return Config(**d)
+
+
+def from_json(text: str) -> Config:
+    return from_dict(json.loads(text))
+
+
+def load_config(preset: str | Path = "n4m5", **overrides: Any) -> Config:
+    """Load a preset by name (`n4m5 n4m6 n4m7 n6m5 n6m6`) or a YAML file, then apply overrides."""
+    path = Path(preset)
+    if str(preset) in PRESETS:
+        path = PRESET_DIR / f"{preset}.yaml"
+    elif not path.is_file():
+        raise ValueError(f"unknown preset {str(preset)!r}: use one of {PRESETS} or a path to a YAML file")
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as e:
+        raise ValueError(f"cannot parse config file {path}: {e}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"config file {path} must hold a mapping of field: value")
+    data.setdefault("name", path.stem)
+    data.update(overrides)
+    return from_dict(data)

@@ -1,0 +1,119 @@
+"""CoordinatorEnv: the high-level assignment of targets to cameras (phase 2 of the hierarchy)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from amot_mj.config import Config, load_config
+from amot_mj.envs.common import encode_rp, rp_bounds, step_info
+from amot_mj.sim.simulation import Simulation
+
+
+def coordinator_reward(vdm2c_steps, coverage_steps, cfg: Config) -> float:
+    """Eq. 1 as DESIGN.md reads it: mean VDM2C over the period, or ``no_cover_reward`` (-0.1)
+    when no target was covered by any camera at any step of the period (case b)."""
+    if max(coverage_steps) == 0.0:
+        return cfg.no_cover_reward
+    return float(np.mean(vdm2c_steps))
+
+
+class CoordinatorEnv(gym.Env):
+    """Assign targets to cameras every ``coordinator_period`` control steps; executors track.
+
+    **Description.** The coordinator sees the global state S and outputs a binary assignment
+    g (n x m). For the next ``coordinator_period`` control steps the executor object turns each
+    camera toward its assigned targets. The executor is any object with the
+    `amot_mj.policies.ExecutorPolicy` interface: ``reset(seed)`` and
+    ``act(rp (n, m, 3) float32, assignment (n, m) bool) -> (n,) int actions``; by default the
+    scripted `amot_mj.policies.ScriptedExecutor`, in phase 2 the frozen trained executors.
+
+    **Action space.** ``MultiBinary(n m)``: index ``i m + j`` = 1 assigns target j to camera i.
+
+    **Observation space.** ``Box(3 n m)`` float32, the global state S of `MultiCameraEnv`:
+    index ``3 (i m + j) + 0/1/2`` = yaw / (hfov/2), pitch / (vfov/2), distance / max_range.
+
+    **Rewards** (eq. 1): the mean VDM2C over the period's control steps, or ``no_cover_reward``
+    (-0.1) if no target was covered at all during the period. ``info`` has ``reward_vdm2c`` (the
+    period mean), ``no_cover`` (bool), the last step's ``vdm2c``, ``m2c``, ``coverage``,
+    ``coverage_matrix``, and ``period_vdm2c`` (the per-step values).
+
+    **Episode end.** Truncated once ``episode_steps`` control steps have run (the last period may
+    be shorter); never terminated.
+
+    **Arguments.** ``cfg`` (Config or preset name), ``executor`` (None: scripted tracker).
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, cfg: Config | str = "n4m5", executor=None):
+        self.cfg = load_config(cfg) if isinstance(cfg, str) else cfg
+        if executor is None:
+            from amot_mj.policies.executors import ScriptedExecutor
+
+            executor = ScriptedExecutor(self.cfg)
+        for attr in ("act", "reset"):
+            if not callable(getattr(executor, attr, None)):
+                raise TypeError(f"executor {executor!r} lacks a callable .{attr}(); it must implement "
+                                "amot_mj.policies.ExecutorPolicy")
+        self.executor = executor
+        self.sim = Simulation(self.cfg)
+        n, m = self.sim.n, self.sim.m
+        low, high = rp_bounds(self.cfg)
+        self.observation_space = spaces.Box(np.tile(low, n * m), np.tile(high, n * m),
+                                            dtype=np.float32)
+        self.action_space = spaces.MultiBinary(n * m)
+        self.geometry = None
+        self._rp = None
+
+    @property
+    def model(self):
+        return self.sim.model
+
+    @property
+    def data(self):
+        return self.sim.data
+
+    def _obs(self):
+        self.geometry = self.sim.observe()
+        self._rp = encode_rp(self.cfg, self.geometry)
+        return self._rp.reshape(-1)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self.sim.reset(self.np_random, init="home")
+        self.executor.reset(seed=seed)
+        obs = self._obs()
+        return obs, {**step_info(self.geometry), "t": 0}
+
+    def assignment_from_action(self, action) -> np.ndarray:
+        a = np.asarray(action)
+        n, m = self.sim.n, self.sim.m
+        if a.shape not in ((n * m,), (n, m)):
+            raise ValueError(f"assignment must have shape ({n * m},) or ({n}, {m}), got {a.shape}")
+        if a.dtype.kind not in "biu":
+            if a.dtype.kind == "f" and np.all(np.isfinite(a)) and np.all((a == 0) | (a == 1)):
+                pass
+            else:
+                raise TypeError(f"assignment must be binary integers (0/1), got dtype {a.dtype}")
+        if np.any((a != 0) & (a != 1)):
+            raise ValueError("assignment entries must be 0 or 1")
+        return a.reshape(n, m).astype(bool)
+
+    def step(self, action):
+        assignment = self.assignment_from_action(action)
+        if self.geometry is None or self.sim.t >= self.cfg.episode_steps:
+            raise RuntimeError("step() called on a finished (or never reset) episode; call reset()")
+        vd, cov = [], []
+        for _ in range(min(self.cfg.coordinator_period, self.cfg.episode_steps - self.sim.t)):
+            actions = self.executor.act(self._rp, assignment)
+            self.sim.step(actions)
+            self._obs()
+            vd.append(self.geometry.metrics["vdm2c"])
+            cov.append(self.geometry.metrics["coverage"])
+        reward = coordinator_reward(vd, cov, self.cfg)
+        info = {**step_info(self.geometry), "t": self.sim.t, "reward_vdm2c": float(np.mean(vd)),
+                "no_cover": max(cov) == 0.0, "period_vdm2c": np.array(vd)}
+        truncated = self.sim.t >= self.cfg.episode_steps
+        return self._rp.reshape(-1), reward, False, truncated, info

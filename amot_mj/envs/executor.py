@@ -1,0 +1,126 @@
+"""ExecutorEnv: one camera tracking k assigned targets (the paper's Fig. 3)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from amot_mj import geometry
+from amot_mj.config import Config, load_config
+from amot_mj.envs.common import check_action, encode_rp, rp_bounds, step_info
+from amot_mj.sim.simulation import N_ACTIONS, Simulation
+
+
+def executor_reward(yaw: np.ndarray, pitch: np.ndarray, moved: int, cfg: Config) -> dict:
+    """Eq. 3-5 for one camera: terms that add up to ``reward``.
+
+    ``reward_h`` = mean_j r^h_j, ``reward_v`` = mean_j r^v_j (eq. 4, 5 with alpha_max = half FoV),
+    ``reward_cost`` = -beta * cost, cost = number of axes whose setpoint moved (0, 1, 2).
+    """
+    hx, hy = cfg.half_fov
+    terms = {
+        "reward_h": float(geometry.angle_reward(yaw, hx).mean()),
+        "reward_v": float(geometry.angle_reward(pitch, hy).mean()),
+        "reward_cost": -cfg.beta * float(moved),
+    }
+    terms["reward"] = terms["reward_h"] + terms["reward_v"] + terms["reward_cost"]
+    return terms
+
+
+class ExecutorEnv(gym.Env):
+    """One pan-tilt camera and k targets, all assigned to it: phase 1 of the hierarchy.
+
+    **Description.** The executor's training ground (paper Fig. 3, IV.A). Each episode the
+    camera is mounted at a random point of the boundary (``executor_mounts="perimeter"``) or at
+    one of the config's mounts (``"config"``), starts at a random grid pose
+    (``executor_init="random"``) or at home, and must keep its k targets near the image centre.
+
+    **Action space.** ``Discrete(9)``, as in `MultiCameraEnv`: ``a = 3 (pan + 1) + (tilt + 1)``.
+
+    **Observation space.** ``Box(3 k)`` float32; for assigned target j (index order): ``3 j``:
+    yaw / (hfov/2), ``3 j + 1``: pitch / (vfov/2), ``3 j + 2``: 3D distance / max_range.
+
+    **Rewards** (eq. 3-5): ``reward = reward_h + reward_v + reward_cost`` with
+    ``reward_h = mean_j r^h_j``, ``r^h = 1 - |yaw| / (hfov/2)`` inside the half FoV else -1, the
+    same for pitch with vfov, ``reward_cost = -beta * (axes moved)``. The terms are in ``info``
+    with ``vdm2c``, ``m2c``, ``coverage``, ``coverage_matrix`` and ``n_covered``.
+
+    **Episode end.** Truncated after ``episode_steps``; never terminated.
+
+    **Arguments.** ``cfg`` (Config or preset name), ``k`` (targets, >= 1).
+    ``model`` and ``data`` expose MuJoCo's model and data for read-only use.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, cfg: Config | str = "n4m5", k: int = 1, render_mode: str | None = None):
+        self.cfg = load_config(cfg) if isinstance(cfg, str) else cfg
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= k <= 16:
+            raise ValueError(f"k={k!r} must be an integer number of targets in 1..16")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode={render_mode!r} is not None or 'rgb_array'")
+        self.render_mode = render_mode
+        self.k = int(k)
+        self.sim = Simulation(self.cfg, mounts=[self.cfg.mounts[0]], n_targets=self.k)
+        low, high = rp_bounds(self.cfg)
+        self.observation_space = spaces.Box(np.tile(low, self.k), np.tile(high, self.k),
+                                            dtype=np.float32)
+        self.action_space = spaces.Discrete(N_ACTIONS)
+        self.geometry = None
+        self._renderer = None
+
+    @property
+    def model(self):
+        return self.sim.model
+
+    @property
+    def data(self):
+        return self.sim.data
+
+    def _sample_mount(self):
+        cfg, rng = self.cfg, self.np_random
+        if cfg.executor_mounts == "config":
+            return cfg.mounts[int(rng.integers(len(cfg.mounts)))]
+        s = float(rng.uniform(0.0, 4.0 * cfg.arena_size))
+        side, t = divmod(s, cfg.arena_size)
+        size = cfg.arena_size
+        return [(t, 0.0), (size, t), (size - t, size), (0.0, size - t)][int(side) % 4]
+
+    def _obs(self):
+        self.geometry = self.sim.observe()
+        return encode_rp(self.cfg, self.geometry).reshape(-1)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self.sim.set_mount(0, self._sample_mount())
+        self.sim.reset(self.np_random, init=self.cfg.executor_init)
+        obs = self._obs()
+        return obs, {**step_info(self.geometry), "n_covered": int(self.geometry.covered.sum())}
+
+    def step(self, action):
+        a = check_action(action)
+        if self.geometry is None or self.sim.t >= self.cfg.episode_steps:
+            raise RuntimeError("step() called on a finished (or never reset) episode; call reset()")
+        moved = self.sim.step(np.array([a]))
+        obs = self._obs()
+        g = self.geometry
+        terms = executor_reward(g.yaw[0], g.pitch[0], int(moved[0]), self.cfg)
+        reward = terms.pop("reward")
+        info = {**terms, **step_info(g), "n_covered": int(g.covered.sum())}
+        truncated = self.sim.t >= self.cfg.episode_steps
+        return obs, reward, False, truncated, info
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        from amot_mj.render.frames import FrameRenderer
+
+        if self._renderer is None:
+            self._renderer = FrameRenderer(self.sim)
+        return self._renderer.frame(self.geometry)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -1,0 +1,160 @@
+"""MultiCameraEnv: every camera an agent (PettingZoo ParallelEnv)."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from pettingzoo import ParallelEnv
+
+from amot_mj.config import Config, load_config
+from amot_mj.envs.common import check_action, encode_rp, rp_bounds, step_info
+from amot_mj.sim.simulation import N_ACTIONS, Simulation
+
+
+class MultiCameraEnv(ParallelEnv):
+    """Every pan-tilt camera is an agent; the team shares the reward VDM2C_t.
+
+    **Description.** n cameras on the boundary of the arena track m targets that walk between
+    random waypoints (DESIGN.md). This is the setting of the MAPPO / MADDPG baselines and the one
+    every policy (Greedy, Oracle, the hierarchy) is evaluated on.
+
+    **Agents.** ``cam0 .. cam{n-1}``; camera i is MuJoCo camera ``rig{i}/cam{i}``.
+
+    **Action space** (per agent): ``Discrete(9)``, ``a = 3 * (pan + 1) + (tilt + 1)`` with pan, tilt
+    in {-1, 0, +1}: pan +1 turns 5 deg (``step_deg``) counter-clockwise (image-left), tilt +1 turns
+    5 deg up. 4 stays. Setpoints are clipped to the joint ranges.
+
+    **Observation space** (per agent): ``Box(3 m)``, float32; for target j = 0..m-1, index
+    ``3 j + 0``: yaw / (hfov / 2) (target right of the optical axis > 0, unitless), ``3 j + 1``:
+    pitch / (vfov / 2) (above > 0), ``3 j + 2``: 3D distance / max_range. A target is inside the
+    frustum when both angle features lie in (-1, 1).
+
+    **State** (``state()``): the global state S = (rp_11, ..., rp_1m, rp_21, ..., rp_nm), the
+    agents' observations concatenated in agent order, ``Box(3 n m)``.
+
+    **Rewards.** Every agent receives VDM2C_t in [0, 1] (DESIGN.md, "Metrics").
+
+    **Info** (every agent, every step, the same dict): ``vdm2c``, ``m2c``, ``coverage`` (floats),
+    ``coverage_matrix`` ((n, m) bool, camera i covers target j), ``t`` (control step).
+
+    **Starting state.** Cameras at home (looking at the centre), targets uniform in the arena.
+
+    **Episode end.** Truncated after ``episode_steps`` control steps; never terminated.
+
+    **Arguments.** ``cfg``: a `Config` or preset name (default ``"n4m5"``); ``render_mode``:
+    None or ``"rgb_array"`` (a tiled frame, see `amot_mj.render`).
+
+    ``model`` and ``data`` are the MuJoCo model and data, for read-only inspection.
+    """
+
+    metadata = {"name": "amot_mj_multi_camera_v0", "render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, cfg: Config | str = "n4m5", render_mode: str | None = None):
+        self.cfg = load_config(cfg) if isinstance(cfg, str) else cfg
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode={render_mode!r} is not None or 'rgb_array'")
+        self.render_mode = render_mode
+        self.sim = Simulation(self.cfg)
+        self.possible_agents = [f"cam{i}" for i in range(self.sim.n)]
+        self.agents: list[str] = []
+        low, high = rp_bounds(self.cfg)
+        m = self.sim.m
+        self._obs_space = spaces.Box(np.tile(low, m), np.tile(high, m), dtype=np.float32)
+        self._act_space = spaces.Discrete(N_ACTIONS)
+        n = self.sim.n
+        self.state_space = spaces.Box(np.tile(low, n * m), np.tile(high, n * m), dtype=np.float32)
+        self._np_random, _ = seeding.np_random(None)
+        self._rp = np.zeros((n, m, 3), dtype=np.float32)
+        self.geometry = None  # the latest amot_mj.sim.Observation (ground truth, for tools)
+        self._renderer = None
+
+    @property
+    def model(self):
+        return self.sim.model
+
+    @property
+    def data(self):
+        return self.sim.data
+
+    @functools.cache  # noqa: B019 - spaces are per env and immutable
+    def observation_space(self, agent):
+        return self._obs_space
+
+    @functools.cache  # noqa: B019
+    def action_space(self, agent):
+        return self._act_space
+
+    def _observe(self):
+        self.geometry = self.sim.observe()
+        self._rp = encode_rp(self.cfg, self.geometry)
+        flat = self._rp.reshape(self.sim.n, -1)
+        return {a: flat[i] for i, a in enumerate(self.possible_agents)}
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None or self._np_random is None:
+            self._np_random, _ = seeding.np_random(seed)
+        self.sim.reset(self._np_random, init="home")
+        self.agents = list(self.possible_agents)
+        obs = self._observe()
+        info = {**step_info(self.geometry), "t": 0}
+        return obs, {a: info for a in self.agents}
+
+    def actions_array(self, actions: dict) -> np.ndarray:
+        """Validate a dict of actions (one per live agent) into an (n,) int array."""
+        if not isinstance(actions, dict):
+            raise TypeError(f"actions must be a dict agent -> int, got {type(actions).__name__}")
+        if set(actions) != set(self.agents):
+            missing = sorted(set(self.agents) - set(actions))
+            unknown = sorted(set(actions) - set(self.agents))
+            raise ValueError(f"actions must name every live agent exactly once; missing {missing}, "
+                             f"unknown {unknown} (live agents: {self.agents})")
+        return np.array([check_action(actions[a], f"action of {a}") for a in self.possible_agents])
+
+    def step(self, actions: dict):
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode; call reset() first")
+        self.step_array(self.actions_array(actions))
+        obs = self._last_obs
+        g = self.geometry
+        r = g.metrics["vdm2c"]
+        info = {**step_info(g), "t": self.sim.t}
+        done = self.sim.t >= self.cfg.episode_steps
+        agents = self.agents
+        rewards = {a: r for a in agents}
+        terms = {a: False for a in agents}
+        truncs = {a: done for a in agents}
+        infos = {a: info for a in agents}
+        if done:
+            self.agents = []
+        return obs, rewards, terms, truncs, infos
+
+    def step_array(self, actions: np.ndarray) -> np.ndarray:
+        """Fast path for vectorised trainers: validated (n,) actions -> moved axes per camera."""
+        moved = self.sim.step(actions)
+        self._last_obs = self._observe()
+        return moved
+
+    @property
+    def rp(self) -> np.ndarray:
+        """(n, m, 3) encoded relative positions (the state S before flattening)."""
+        return self._rp
+
+    def state(self) -> np.ndarray:
+        return self._rp.reshape(-1).copy()
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        from amot_mj.render.frames import FrameRenderer
+
+        if self._renderer is None:
+            self._renderer = FrameRenderer(self.sim)
+        return self._renderer.frame(self.geometry)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

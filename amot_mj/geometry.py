@@ -1,0 +1,97 @@
+"""Pure array geometry and metrics (DESIGN.md, "Geometry" and "Metrics").
+
+No environment state: every function takes arrays and returns arrays, vectorised over cameras x
+targets (and any leading batch dimensions where noted). Angles are in radians.
+
+Conventions (MuJoCo): a camera looks along its frame's -z, +x is image-right, +y image-up. For
+camera i at `cam_xpos[i]` with rotation `cam_xmat[i]` (local -> world) and target j at `p[j]`,
+``c = R_i^T (p_j - x_i)``, ``yaw = atan2(c_x, -c_z)``, ``pitch = atan2(c_y, -c_z)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def camera_frame_offsets(cam_xpos: np.ndarray, cam_xmat: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Targets in each camera's frame: (..., n, 3), (..., n, 9 | 3, 3), (..., m, 3) -> (..., n, m, 3)."""
+    rot = np.asarray(cam_xmat, dtype=np.float64).reshape(*np.shape(cam_xmat)[:-1] + (3, 3)) \
+        if np.shape(cam_xmat)[-1] == 9 else np.asarray(cam_xmat, dtype=np.float64)
+    delta = targets[..., None, :, :] - cam_xpos[..., :, None, :]  # (..., n, m, 3) world
+    # c[..., i, j, k] = sum_l R[..., i, l, k] * delta[..., i, j, l]  (R^T delta)
+    return np.einsum("...ilk,...ijl->...ijk", rot, delta)
+
+
+def relative_angles(cam_xpos: np.ndarray, cam_xmat: np.ndarray, targets: np.ndarray):
+    """Relative yaw, pitch (radians) and 3D distance of every target to every camera.
+
+    Returns three arrays of shape (..., n, m). Both angles are 0 on the optical axis; yaw > 0 is
+    image-right, pitch > 0 is image-up.
+    """
+    c = camera_frame_offsets(cam_xpos, cam_xmat, targets)
+    yaw = np.arctan2(c[..., 0], -c[..., 2])
+    pitch = np.arctan2(c[..., 1], -c[..., 2])
+    dist = np.linalg.norm(c, axis=-1)
+    return yaw, pitch, dist
+
+
+def viewing_range(cam_xpos: np.ndarray, targets: np.ndarray, metric: str = "ground") -> np.ndarray:
+    """Distance used for the range limit, (..., n, m): horizontal ("ground") or "euclidean"."""
+    delta = targets[..., None, :, :] - cam_xpos[..., :, None, :]
+    if metric == "ground":
+        delta = delta[..., :2]
+    elif metric != "euclidean":
+        raise ValueError(f"range metric {metric!r} is not 'ground' or 'euclidean'")
+    return np.linalg.norm(delta, axis=-1)
+
+
+def coverage_matrix(yaw, pitch, rng, half_fov_x: float, half_fov_y: float, max_range: float):
+    """covered_ij = |yaw| < hfov/2 and |pitch| < vfov/2 and range <= max_range (bool, (..., n, m)).
+
+    The strict inequalities also exclude targets behind the camera (|yaw| > pi/2 there).
+    """
+    return (np.abs(yaw) < half_fov_x) & (np.abs(pitch) < half_fov_y) & (rng <= max_range)
+
+
+def triangulation_angles(cam_xpos: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Angle at p_j between x_a - p_j and x_b - p_j, (..., n, n, m) radians (0 on the diagonal)."""
+    v = cam_xpos[..., :, None, :] - targets[..., None, :, :]  # (..., n, m, 3)
+    v = v / np.linalg.norm(v, axis=-1, keepdims=True)
+    cos = np.einsum("...amk,...bmk->...abm", v, v)
+    return np.arccos(np.clip(cos, -1.0, 1.0))
+
+
+def best_triangulation(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """theta_j: the largest triangulation angle over pairs of cameras that both cover j.
+
+    covered (..., n, m) bool, tri (..., n, n, m) -> (..., m); 0 where fewer than two cameras cover j.
+    """
+    both = covered[..., :, None, :] & covered[..., None, :, :]
+    return np.where(both, tri, 0.0).max(axis=(-3, -2))
+
+
+def target_scores(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """s_j = I_j * min(theta_j, 90 deg) / 90 deg, (..., m) in [0, 1] (DESIGN.md's reading of eq. 2)."""
+    theta = best_triangulation(covered, tri)
+    two = covered.sum(axis=-2) >= 2
+    return np.where(two, np.minimum(theta, np.pi / 2) / (np.pi / 2), 0.0)
+
+
+def metrics(covered: np.ndarray, tri: np.ndarray) -> dict[str, np.ndarray]:
+    """VDM2C = mean_j s_j, M2C = mean_j I_j, coverage = mean_j [any camera covers j]."""
+    count = covered.sum(axis=-2)
+    return {
+        "vdm2c": target_scores(covered, tri).mean(axis=-1),
+        "m2c": (count >= 2).mean(axis=-1),
+        "coverage": (count >= 1).mean(axis=-1),
+    }
+
+
+def vdm2c(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    return target_scores(covered, tri).mean(axis=-1)
+
+
+def angle_reward(angle: np.ndarray, alpha_max: float) -> np.ndarray:
+    """Eq. 4 / 5: 1 - |a| / a_max inside the half field of view, -1 outside."""
+    a = np.abs(angle)
+    return np.where(a < alpha_max, 1.0 - a / alpha_max, -1.0)

@@ -1,0 +1,38 @@
+"""Greedy baseline (paper IV.C as DESIGN.md reads it)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from amot_mj.policies.base import Policy
+from amot_mj.policies.executors import toward
+
+
+class Greedy(Policy):
+    """Each camera turns toward the centre (yaw / pitch) of the targets now in its view; a camera
+    with none in view sweeps its pan range (reversing at the limits) and returns its tilt home.
+
+    Reads the environment's ground-truth geometry (`env.geometry`) for "in view".
+    """
+
+    name = "greedy"
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.sim = env.sim
+        self.deadband = np.radians(env.cfg.step_deg) / 2
+        self.sweep = np.ones(self.sim.n, dtype=np.int64)
+
+    def reset(self, seed: int | None = None) -> None:
+        # Alternate initial sweep directions so neighbours do not sweep in lockstep.
+        self.sweep = np.where(np.arange(self.sim.n) % 2 == 0, 1, -1)
+
+    def act_array(self, observations: dict) -> np.ndarray:
+        g, sim = self.env.geometry, self.sim
+        pan, tilt = toward(g.yaw, g.pitch, g.covered, self.deadband)
+        idle = ~g.covered.any(axis=-1)
+        at_lo, at_hi = sim.pan_idx <= sim.pan_lim[0], sim.pan_idx >= sim.pan_lim[1]
+        self.sweep = np.where(idle & at_hi, -1, np.where(idle & at_lo, 1, self.sweep))
+        pan = np.where(idle, self.sweep, pan)
+        tilt = np.where(idle, np.sign(sim.home_tilt - sim.tilt_idx), tilt)
+        return 3 * (pan + 1) + (tilt + 1)

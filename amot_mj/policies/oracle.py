@@ -1,0 +1,106 @@
+"""The Oracle ceiling: the best VDM2C over every pan/tilt setting on the step grid, per step."""
+
+from __future__ import annotations
+
+import itertools
+
+import mujoco
+import numpy as np
+
+from amot_mj import geometry
+from amot_mj.policies.base import Policy
+
+
+class OracleSolver:
+    """Exact per-step maximum of VDM2C over all grid poses of all cameras.
+
+    The camera frames of every grid pose are read from MuJoCo once (each camera's frame depends
+    only on its own joints, so pose p is set on all cameras at once). Per step, every pose's
+    coverage pattern (a bitmask over targets) is computed for all cameras in one vectorised
+    call; a pattern that is a strict subset of another pattern of the same camera can never do
+    better (covering more never lowers VDM2C), so only each camera's maximal patterns are
+    combined, and all their combinations are scored exactly.
+    """
+
+    def __init__(self, sim, chunk: int = 8192):
+        self.sim, self.cfg, self.chunk = sim, sim.cfg, chunk
+        pans = np.arange(sim.pan_lim[0], sim.pan_lim[1] + 1)
+        tilts = np.arange(sim.tilt_lim[0], sim.tilt_lim[1] + 1)
+        grid = np.array(list(itertools.product(pans, tilts)))  # (P, 2) grid indices
+        data = mujoco.MjData(sim.model)
+        data.mocap_pos[:] = sim.data.mocap_pos
+        xmat = np.empty((len(grid), sim.n, 9))
+        for p, (a, b) in enumerate(grid):
+            data.qpos[sim.pan_qadr] = a * sim.step_rad
+            data.qpos[sim.tilt_qadr] = b * sim.step_rad
+            mujoco.mj_kinematics(sim.model, data)
+            mujoco.mj_camlight(sim.model, data)
+            xmat[p] = data.cam_xmat[sim.cam_ids]
+        self.grid, self.pose_xmat = grid, xmat
+        self.cam_xpos = data.cam_xpos[sim.cam_ids].copy()  # on both hinge axes: pose-independent
+        self.bits = 1 << np.arange(sim.m)
+
+    def solve(self, target_pos: np.ndarray):
+        """-> (metrics dict of the best configuration, (n, 2) best grid pose per camera)."""
+        cfg, n = self.cfg, self.sim.n
+        hx, hy = cfg.half_fov
+        yaw, pitch, _ = geometry.relative_angles(self.cam_xpos[None], self.pose_xmat, target_pos)
+        rng = geometry.viewing_range(self.cam_xpos, target_pos, cfg.range_metric)
+        cov = geometry.coverage_matrix(yaw, pitch, rng[None], hx, hy, cfg.max_range)  # (P, n, m)
+        patterns = cov.astype(np.int64) @ self.bits  # (P, n)
+        tri = geometry.triangulation_angles(self.cam_xpos, target_pos)
+        maximal = []
+        for i in range(n):  # loop over cameras (not targets): <= 16 small unique() calls
+            u = np.unique(patterns[:, i])
+            sup = ((u[:, None] | u[None, :]) == u[None, :]) & (u[:, None] != u[None, :])
+            maximal.append(u[~sup.any(axis=1)])
+        mesh = np.stack(np.meshgrid(*maximal, indexing="ij"), axis=-1).reshape(-1, n)
+        best_val, best_combo, best_met = -1.0, None, None
+        for s in range(0, len(mesh), self.chunk):
+            combos = mesh[s:s + self.chunk]
+            covered = ((combos[..., None] & self.bits) != 0)  # (C, n, m)
+            met = geometry.metrics(covered, tri[None])
+            c = int(np.argmax(met["vdm2c"]))
+            if met["vdm2c"][c] > best_val:
+                best_val, best_combo = float(met["vdm2c"][c]), combos[c]
+                best_met = {k: float(v[c]) for k, v in met.items()}
+        # For each camera: the pose nearest its current setpoint among those covering its pattern.
+        current = np.stack([self.sim.pan_idx, self.sim.tilt_idx], axis=-1)  # (n, 2)
+        ok = (patterns & best_combo[None]) == best_combo[None]  # (P, n)
+        d = np.abs(self.grid[:, None, :] - current[None]).sum(-1)  # (P, n)
+        poses = self.grid[np.argmin(np.where(ok, d, np.iinfo(np.int64).max), axis=0)]
+        return best_met, poses
+
+
+class Oracle(Policy):
+    """The ceiling row: reports, as its per-step metrics, the exact best VDM2C over all grid poses
+    (ignoring how fast cameras turn), and moves each camera one step toward its best pose so a
+    rollout of it can be watched. No policy can beat its metrics."""
+
+    name = "oracle"
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.solver = OracleSolver(env.sim)
+        self._cache_t, self._cache = -1, None
+
+    def _solution(self):
+        sim = self.env.sim
+        if self._cache_t != sim.t or self._cache is None:
+            self._cache = self.solver.solve(sim.target_pos.copy())
+            self._cache_t = sim.t
+        return self._cache
+
+    def reset(self, seed: int | None = None) -> None:
+        self._cache_t, self._cache = -1, None
+
+    def act_array(self, observations: dict) -> np.ndarray:
+        _, poses = self._solution()
+        sim = self.env.sim
+        pan = np.sign(poses[:, 0] - sim.pan_idx)
+        tilt = np.sign(poses[:, 1] - sim.tilt_idx)
+        return 3 * (pan + 1) + (tilt + 1)
+
+    def step_metrics(self) -> dict:
+        met, _ = self._solution()
+        return met

@@ -1,0 +1,22 @@
+"""`make_policy(name, env, path=None)`: every method by name."""
+
+from __future__ import annotations
+
+METHODS = ("greedy", "oracle")
+
+
+def make_policy(name: str, env, path=None, **kwargs):
+    """Build the policy ``name`` for a `MultiCameraEnv`.
+
+    ``"greedy"`` and ``"oracle"`` need no training. Trained methods load from ``path`` (a run
+    folder or policy folder), or, with no path, from the policy shipped for the env's preset.
+    """
+    from amot_mj.policies.greedy import Greedy
+    from amot_mj.policies.oracle import Oracle
+
+    builders = {"greedy": Greedy, "oracle": Oracle}
+    if name not in builders:
+        raise ValueError(f"unknown method {name!r}; available: {sorted(builders)}")
+    if path is not None:
+        raise ValueError(f"method {name!r} needs no trained weights; drop path={path!r}")
+    return builders[name](env, **kwargs)

@@ -1,0 +1,5 @@
+# Table I setting: 4 cameras, 7 targets; every other field is the DESIGN.md default.
+name: n4m7
+n_cameras: 4
+n_targets: 7
+mounts: null   # perimeter rule: mount i at arc length (i + 0.5) * 400 / n from (0, 0)

@@ -1,0 +1,1 @@
+"""Headless rendering: offscreen renderers, tiled frames, MP4, recordings and replay."""

@@ -1,0 +1,51 @@
+"""Offscreen MuJoCo renderers with a clear error when no GL context can be made."""
+
+from __future__ import annotations
+
+import os
+
+import mujoco
+import numpy as np
+
+GL_HELP = ("MuJoCo could not create an offscreen OpenGL context (MUJOCO_GL={gl!r}): {err}. "
+           "Fix: on a headless Linux machine install EGL/Mesa (Debian/Ubuntu: "
+           "`apt-get install libegl1 libgl1-mesa-dri`) and run with MUJOCO_GL=egl, or install "
+           "OSMesa (`apt-get install libosmesa6`) and run with MUJOCO_GL=osmesa; set MUJOCO_GL "
+           "before anything imports mujoco.")
+
+
+class GLUnavailableError(RuntimeError):
+    """No OpenGL context for offscreen rendering."""
+
+
+def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
+    """A `mujoco.Renderer`, or GLUnavailableError naming the problem and the fix."""
+    if width > model.vis.global_.offwidth or height > model.vis.global_.offheight:
+        raise ValueError(f"render size {width}x{height} exceeds the model's offscreen buffer "
+                         f"{model.vis.global_.offwidth}x{model.vis.global_.offheight}")
+    try:
+        return mujoco.Renderer(model, height=height, width=width)
+    except Exception as err:  # the GL backends raise several types
+        raise GLUnavailableError(GL_HELP.format(gl=os.environ.get("MUJOCO_GL"), err=err)) from err
+
+
+def scene_option(frustums: bool = False) -> mujoco.MjvOption:
+    opt = mujoco.MjvOption()
+    opt.geomgroup[:] = 1
+    opt.sitegroup[4] = 0
+    if frustums:
+        opt.flags[mujoco.mjtVisFlag.mjVIS_CAMERA] = True
+    return opt
+
+
+def segmentation_pixels(renderer: mujoco.Renderer, data: mujoco.MjData, camera,
+                        geom_ids: np.ndarray) -> np.ndarray:
+    """Pixel count of each geom in ``geom_ids`` in ``camera``'s segmentation render."""
+    renderer.enable_segmentation_rendering()
+    try:
+        renderer.update_scene(data, camera=camera, scene_option=scene_option())
+        seg = renderer.render()
+    finally:
+        renderer.disable_segmentation_rendering()
+    ids = seg[..., 0][seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)]
+    return np.array([(ids == g).sum() for g in geom_ids])

@@ -1,0 +1,98 @@
+"""Compose the arena for a config from assets/arena.xml and assets/rig.xml with dm_control.mjcf.
+
+Names in the compiled model (mjcf prefixes everything of rig i with ``rig{i}/``):
+
+================  =======================  ==========================================
+element           name                     note
+================  =======================  ==========================================
+camera i          ``rig{i}/cam{i}``        the pan-tilt camera; ``overview`` sees all
+pan joint i       ``rig{i}/pan``           hinge about world z, relative to home yaw
+tilt joint i      ``rig{i}/tilt``          elevation of the optical axis (+ up)
+actuators         ``rig{i}/pan``, ``rig{i}/tilt``  position servos
+target j          body and geom ``target{j}``   a mocap body at the capsule centre
+================  =======================  ==========================================
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from dm_control import mjcf
+
+from amot_mj.assets import assets_dir
+from amot_mj.config import Config
+
+JOINT_MARGIN = math.radians(1.0)
+
+
+def camera_name(i: int) -> str:
+    return f"rig{i}/cam{i}"
+
+
+def target_centre_height(cfg: Config) -> float:
+    return cfg.target_height / 2
+
+
+def home_pose(cfg: Config, mount_xy) -> tuple[float, int]:
+    """(home yaw in radians, home tilt as an index on the step grid) for a mount.
+
+    Home looks at the arena centre: the yaw exactly, the tilt rounded to the grid and clipped.
+    """
+    x, y = mount_xy
+    c = cfg.arena_size / 2
+    yaw = math.atan2(c - y, c - x)
+    depression = math.degrees(math.atan2(cfg.camera_height - target_centre_height(cfg),
+                                         math.hypot(c - x, c - y)))
+    lo, hi = (round(v / cfg.step_deg) for v in cfg.tilt_range_deg)
+    return yaw, int(np.clip(round(-depression / cfg.step_deg), lo, hi))
+
+
+def build_arena(cfg: Config, mounts=None, n_targets: int | None = None) -> mjcf.RootElement:
+    """The arena MJCF for `cfg` (or for the given mounts / number of targets)."""
+    mounts = cfg.mounts if mounts is None else mounts
+    n_targets = cfg.n_targets if n_targets is None else n_targets
+    root_dir = assets_dir()
+    arena = mjcf.from_path(str(root_dir / "arena.xml"))
+    arena.option.timestep = cfg.timestep
+    s = cfg.arena_size
+    arena.statistic.extent = s
+    arena.statistic.center = [s / 2, s / 2, cfg.camera_height / 2]
+    floor = arena.find("geom", "floor")
+    floor.size = [s / 2, s / 2, 0.1]
+    floor.pos = [s / 2, s / 2, 0]
+    for name, pos, size in [("curb_s", (s / 2, -0.25), (s / 2 + 0.5, 0.25)),
+                            ("curb_n", (s / 2, s + 0.25), (s / 2 + 0.5, 0.25)),
+                            ("curb_w", (-0.25, s / 2), (0.25, s / 2 + 0.5)),
+                            ("curb_e", (s + 0.25, s / 2), (0.25, s / 2 + 0.5))]:
+        g = arena.find("geom", name)
+        g.pos = [pos[0], pos[1], 0.25]
+        g.size = [size[0], size[1], 0.25]
+    centre = arena.worldbody.add("body", name="arena_centre", pos=[s / 2, s / 2, 0])
+    arena.worldbody.add("camera", name="overview", mode="targetbody", target=centre,
+                        pos=[-0.45 * s, -0.45 * s, 0.95 * s], fovy=50)
+    pan_lo, pan_hi = (math.radians(v) for v in cfg.pan_range_deg)
+    tilt_lo, tilt_hi = (math.radians(v) for v in cfg.tilt_range_deg)
+    for i, (x, y) in enumerate(mounts):
+        rig = mjcf.from_path(str(root_dir / "rig.xml"))
+        rig.model = f"rig{i}"
+        rig.find("camera", "cam").name = f"cam{i}"
+        rig.find("camera", f"cam{i}").fovy = cfg.fovy_deg
+        # The hard joint limit sits JOINT_MARGIN beyond the servo's range, so the limit
+        # constraint never fights the servo; setpoints are clipped to the configured range.
+        rig.find("joint", "pan").range = [pan_lo - JOINT_MARGIN, pan_hi + JOINT_MARGIN]
+        rig.find("joint", "tilt").range = [tilt_lo - JOINT_MARGIN, tilt_hi + JOINT_MARGIN]
+        rig.find("actuator", "pan").ctrlrange = [pan_lo, pan_hi]
+        rig.find("actuator", "tilt").ctrlrange = [tilt_lo, tilt_hi]
+        rig.default.default["rig"].position.kp = cfg.servo_kp
+        yaw, _ = home_pose(cfg, (x, y))
+        site = arena.worldbody.add("site", name=f"mount{i}", pos=[x, y, cfg.camera_height],
+                                   euler=[0, 0, yaw], size=[0.3], group=4)
+        site.attach(rig)
+    half = max(cfg.target_height / 2 - cfg.target_radius, 1e-3)
+    for j in range(n_targets):
+        body = arena.worldbody.add("body", name=f"target{j}", mocap=True,
+                                   pos=[s / 2, s / 2, target_centre_height(cfg)])
+        body.add("geom", name=f"target{j}", dclass=arena.default.default["target"],
+                 size=[cfg.target_radius, half])
+    return arena

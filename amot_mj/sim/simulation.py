@@ -1,0 +1,189 @@
+"""The simulation: a compiled arena, servo setpoints on the action grid, moving targets.
+
+It gathers MuJoCo state and calls `amot_mj.geometry`; environments wrap it. Names are looked up
+once at construction. All randomness comes from the generator passed to `reset`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from amot_mj import geometry
+from amot_mj.config import Config
+from amot_mj.sim.arena import build_arena, camera_name, home_pose, target_centre_height
+
+N_ACTIONS = 9
+
+
+def decode_actions(actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Action a in 0..8 -> (pan direction, tilt direction), each in {-1, 0, +1}.
+
+    a = 3 * (pan + 1) + (tilt + 1): pan +1 turns left (counter-clockwise seen from above),
+    tilt +1 turns up. Action 4 stays.
+    """
+    a = np.asarray(actions)
+    return a // 3 - 1, a % 3 - 1
+
+
+def encode_action(pan: int, tilt: int) -> int:
+    return 3 * (int(pan) + 1) + (int(tilt) + 1)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """Geometry of one instant: relative angles (rad), distances, coverage and triangulation."""
+
+    yaw: np.ndarray  # (n, m)
+    pitch: np.ndarray  # (n, m)
+    dist: np.ndarray  # (n, m) 3D distance
+    covered: np.ndarray  # (n, m) bool
+    tri: np.ndarray  # (n, n, m) triangulation angles
+    metrics: dict  # vdm2c, m2c, coverage (floats)
+
+
+class Simulation:
+    """One arena: `reset(rng)`, `step(actions)`, `observe()`; exposes `model` and `data`."""
+
+    def __init__(self, cfg: Config, mounts=None, n_targets: int | None = None):
+        self.cfg = cfg
+        self.mounts = tuple(cfg.mounts if mounts is None else mounts)
+        self.n = len(self.mounts)
+        self.m = cfg.n_targets if n_targets is None else n_targets
+        self.mjcf_model = build_arena(cfg, self.mounts, self.m)
+        self.xml = self.mjcf_model.to_xml_string()
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.cam_ids = np.array([m.camera(camera_name(i)).id for i in range(self.n)])
+        self.pan_qadr = np.array([m.joint(f"rig{i}/pan").qposadr[0] for i in range(self.n)])
+        self.tilt_qadr = np.array([m.joint(f"rig{i}/tilt").qposadr[0] for i in range(self.n)])
+        self.pan_act = np.array([m.actuator(f"rig{i}/pan").id for i in range(self.n)])
+        self.tilt_act = np.array([m.actuator(f"rig{i}/tilt").id for i in range(self.n)])
+        self.mocap_ids = np.array([m.body(f"target{j}").mocapid[0] for j in range(self.m)])
+        self.target_geom_ids = np.array([m.geom(f"target{j}").id for j in range(self.m)])
+        self.mount_body_ids = np.array([m.body(f"rig{i}/").id for i in range(self.n)])
+        step = cfg.step_deg
+        self.pan_lim = tuple(round(v / step) for v in cfg.pan_range_deg)
+        self.tilt_lim = tuple(round(v / step) for v in cfg.tilt_range_deg)
+        self.step_rad = math.radians(step)
+        self.half_fov = cfg.half_fov
+        self.z_target = target_centre_height(cfg)
+        self.home_tilt = np.array([home_pose(cfg, xy)[1] for xy in self.mounts])
+        self.pan_idx = np.zeros(self.n, dtype=np.int64)
+        self.tilt_idx = self.home_tilt.copy()
+        self.waypoints = np.zeros((self.m, 2))
+        self.t = 0
+        self._rng = np.random.default_rng(0)
+
+    # ---- state ----
+    @property
+    def cam_xpos(self) -> np.ndarray:
+        return self.data.cam_xpos[self.cam_ids]
+
+    @property
+    def cam_xmat(self) -> np.ndarray:
+        return self.data.cam_xmat[self.cam_ids]
+
+    @property
+    def target_pos(self) -> np.ndarray:
+        return self.data.mocap_pos[self.mocap_ids]
+
+    @property
+    def joint_angles(self) -> np.ndarray:
+        """(n, 2) pan and tilt joint angles in radians."""
+        q = self.data.qpos
+        return np.stack([q[self.pan_qadr], q[self.tilt_qadr]], axis=-1)
+
+    @property
+    def setpoints(self) -> np.ndarray:
+        """(n, 2) pan and tilt servo setpoints in radians (on the step grid)."""
+        return np.stack([self.pan_idx, self.tilt_idx], axis=-1) * self.step_rad
+
+    # ---- episode ----
+    def set_mount(self, i: int, xy) -> None:
+        """Move rig i to a new boundary mount (its home yaw follows). Model parameter change."""
+        x, y = xy
+        yaw, tilt = home_pose(self.cfg, (x, y))
+        b = self.mount_body_ids[i]
+        self.model.body_pos[b] = (x, y, self.cfg.camera_height)
+        self.model.body_quat[b] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        self.home_tilt[i] = tilt
+        mounts = list(self.mounts)
+        mounts[i] = (float(x), float(y))
+        self.mounts = tuple(mounts)
+
+    def reset(self, rng: np.random.Generator, init: str = "home") -> None:
+        """Targets uniform in the arena (inside the margin), cameras at home or a random grid pose."""
+        self._rng = rng
+        cfg = self.cfg
+        mujoco.mj_resetData(self.model, self.data)
+        lo, hi = cfg.waypoint_margin, cfg.arena_size - cfg.waypoint_margin
+        xy = rng.uniform(lo, hi, size=(self.m, 2))
+        self.waypoints = rng.uniform(lo, hi, size=(self.m, 2))
+        if init == "home":
+            self.pan_idx = np.zeros(self.n, dtype=np.int64)
+            self.tilt_idx = self.home_tilt.copy()
+        elif init == "random":
+            self.pan_idx = rng.integers(self.pan_lim[0], self.pan_lim[1] + 1, size=self.n)
+            self.tilt_idx = rng.integers(self.tilt_lim[0], self.tilt_lim[1] + 1, size=self.n)
+        else:
+            raise ValueError(f"init={init!r} is not 'home' or 'random'")
+        sp = self.setpoints
+        self.data.qpos[self.pan_qadr] = sp[:, 0]
+        self.data.qpos[self.tilt_qadr] = sp[:, 1]
+        self.data.ctrl[self.pan_act] = sp[:, 0]
+        self.data.ctrl[self.tilt_act] = sp[:, 1]
+        self.data.mocap_pos[self.mocap_ids, :2] = xy
+        self.data.mocap_pos[self.mocap_ids, 2] = self.z_target
+        self.t = 0
+        mujoco.mj_forward(self.model, self.data)
+
+    def step(self, actions: np.ndarray) -> np.ndarray:
+        """Apply one action per camera (ints in 0..8, validated by the caller), move the targets,
+        run the substeps. Returns the number of axes whose setpoint moved, per camera (0, 1, 2)."""
+        pan_dir, tilt_dir = decode_actions(actions)
+        new_pan = np.clip(self.pan_idx + pan_dir, *self.pan_lim)
+        new_tilt = np.clip(self.tilt_idx + tilt_dir, *self.tilt_lim)
+        moved = (new_pan != self.pan_idx).astype(np.int64) + (new_tilt != self.tilt_idx)
+        self.pan_idx, self.tilt_idx = new_pan, new_tilt
+        self.data.ctrl[self.pan_act] = new_pan * self.step_rad
+        self.data.ctrl[self.tilt_act] = new_tilt * self.step_rad
+        self._move_targets()
+        mujoco.mj_step(self.model, self.data, nstep=self.cfg.substeps)
+        # mj_step leaves positions one substep stale; bring cameras to the final qpos.
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_camlight(self.model, self.data)
+        self.t += 1
+        return moved
+
+    def _move_targets(self) -> None:
+        pos = self.data.mocap_pos[self.mocap_ids, :2]
+        delta = self.waypoints - pos
+        dist = np.linalg.norm(delta, axis=-1)
+        speed = self.cfg.target_speed
+        arrived = dist <= speed
+        step = delta * (speed / np.maximum(dist, 1e-12))[:, None]
+        new = np.where(arrived[:, None], self.waypoints, pos + step)
+        self.data.mocap_pos[self.mocap_ids, :2] = new
+        k = int(arrived.sum())
+        if k:
+            lo, hi = self.cfg.waypoint_margin, self.cfg.arena_size - self.cfg.waypoint_margin
+            self.waypoints[arrived] = self._rng.uniform(lo, hi, size=(k, 2))
+
+    def observe(self) -> Observation:
+        return observe_state(self.cfg, self.cam_xpos, self.cam_xmat, self.target_pos)
+
+
+def observe_state(cfg: Config, cam_xpos, cam_xmat, target_pos) -> Observation:
+    """The geometry and metrics of one instant from MuJoCo's camera frames and target positions."""
+    yaw, pitch, dist = geometry.relative_angles(cam_xpos, cam_xmat, target_pos)
+    rng = geometry.viewing_range(cam_xpos, target_pos, cfg.range_metric)
+    hx, hy = cfg.half_fov
+    covered = geometry.coverage_matrix(yaw, pitch, rng, hx, hy, cfg.max_range)
+    tri = geometry.triangulation_angles(cam_xpos, target_pos)
+    met = {k: float(v) for k, v in geometry.metrics(covered, tri).items()}
+    return Observation(yaw, pitch, dist, covered, tri, met)

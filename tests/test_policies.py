@@ -1,0 +1,98 @@
+import itertools
+
+import numpy as np
+import pytest
+
+import amot_mj
+from amot_mj import geometry
+from amot_mj.config import load_config
+from amot_mj.envs import MultiCameraEnv
+from amot_mj.policies import OracleSolver, make_policy
+from amot_mj.policies.executors import ScriptedExecutor, select_assigned
+
+
+def episode(env, policy, seed):
+    obs, _ = env.reset(seed=seed)
+    policy.reset(seed=seed)
+    vals = []
+    while env.agents:
+        obs, _, _, _, infos = env.step(policy.act(obs))
+        vals.append((policy.step_metrics() or infos["cam0"])["vdm2c"])
+    return float(np.mean(vals))
+
+
+def test_oracle_exact_against_brute_force():
+    # Coarse grid so that every combination of poses can be enumerated directly.
+    cfg = load_config("n4m5", n_cameras=3, n_targets=4, mounts=None, step_deg=15.0,
+                      pan_range_deg=(-90, 90), tilt_range_deg=(-75, -15))
+    env = MultiCameraEnv(cfg)
+    solver = OracleSolver(env.sim)
+    P = len(solver.grid)
+    rng = np.random.default_rng(0)
+    hx, hy = cfg.half_fov
+    for trial in range(4):
+        targets = np.column_stack([rng.uniform(5, 95, (4, 2)), np.full(4, env.sim.z_target)])
+        met, poses = solver.solve(targets)
+        yaw, pitch, _ = geometry.relative_angles(solver.cam_xpos[None], solver.pose_xmat, targets)
+        rng_ = geometry.viewing_range(solver.cam_xpos, targets)
+        cov = geometry.coverage_matrix(yaw, pitch, rng_[None], hx, hy, cfg.max_range)
+        tri = geometry.triangulation_angles(solver.cam_xpos, targets)
+        combos = np.array(list(itertools.product(range(P), repeat=3)))  # every joint pose
+        best = geometry.vdm2c(cov[combos, np.arange(3)], tri[None]).max()
+        assert met["vdm2c"] == pytest.approx(best, abs=1e-12)
+        # the returned poses achieve it
+        idx = [int(np.flatnonzero((solver.grid == poses[i]).all(1))[0]) for i in range(3)]
+        assert geometry.vdm2c(cov[idx, [0, 1, 2]], tri) == pytest.approx(best, abs=1e-12)
+
+
+def test_oracle_is_ceiling_of_greedy():
+    env = MultiCameraEnv(load_config("n4m5", episode_steps=60))
+    greedy, oracle = make_policy("greedy", env), make_policy("oracle", env)
+    solver = OracleSolver(env.sim)
+    obs, infos = env.reset(seed=1)
+    greedy.reset(seed=1)
+    for _ in range(60):
+        obs, _, _, _, infos = env.step(greedy.act(obs))
+        best, _ = solver.solve(env.sim.target_pos.copy())
+        assert best["vdm2c"] >= infos["cam0"]["vdm2c"] - 1e-9
+    assert episode(env, oracle, 2) >= episode(env, greedy, 2)
+
+
+def test_greedy_beats_standing_still_and_is_deterministic():
+    env = MultiCameraEnv(load_config("n4m5", episode_steps=150))
+    greedy = make_policy("greedy", env)
+
+    class Still(amot_mj.policies.Policy):
+        def act_array(self, observations):
+            return np.full(len(self.agents), 4)
+
+    g = [episode(env, greedy, s) for s in range(3)]
+    s = [episode(env, Still(env), s) for s in range(3)]
+    assert np.mean(g) > np.mean(s)
+    assert g == [episode(env, greedy, s) for s in range(3)]
+
+
+def test_select_assigned_keeps_closest_to_axis():
+    rp = np.zeros((1, 5, 3), dtype=np.float32)
+    rp[0, :, 0] = [0.9, 0.1, 0.5, 0.05, 2.0]
+    assign = np.array([[1, 1, 1, 1, 0]], dtype=bool)
+    out = select_assigned(rp, assign, 2)
+    assert out.tolist() == [[False, True, False, True, False]]
+    assert select_assigned(rp, assign, 4).tolist() == assign.tolist()
+
+
+def test_scripted_executor_turns_toward_assigned_and_idles_unassigned():
+    cfg = load_config("n4m5")
+    ex = ScriptedExecutor(cfg)
+    rp = np.zeros((2, 2, 3), dtype=np.float32)
+    rp[:, 0, :2] = [0.5, -0.5]  # target 0: right and below
+    assign = np.array([[1, 0], [0, 0]], dtype=bool)
+    a = ex.act(rp, assign)
+    # right -> pan clockwise (-1), below -> tilt down (-1): a = 3 * 0 + 0 = 0; idle camera: 4
+    assert a.tolist() == [0, 4]
+
+
+def test_make_policy_errors():
+    env = MultiCameraEnv(load_config("n4m5"))
+    with pytest.raises(ValueError, match="unknown method"):
+        make_policy("nope", env)
