@@ -31,7 +31,7 @@ def relative_angles(cam_xpos: np.ndarray, cam_xmat: np.ndarray, targets: np.ndar
     c = camera_frame_offsets(cam_xpos, cam_xmat, targets)
     yaw = np.arctan2(c[..., 0], -c[..., 2])
     pitch = np.arctan2(c[..., 1], -c[..., 2])
-    dist = np.linalg.norm(c, axis=-1)
+    dist = np.sqrt(np.einsum("...k,...k->...", c, c))
     return yaw, pitch, dist
 
 
@@ -42,7 +42,7 @@ def viewing_range(cam_xpos: np.ndarray, targets: np.ndarray, metric: str = "grou
         delta = delta[..., :2]
     elif metric != "euclidean":
         raise ValueError(f"range metric {metric!r} is not 'ground' or 'euclidean'")
-    return np.linalg.norm(delta, axis=-1)
+    return np.sqrt(np.einsum("...k,...k->...", delta, delta))
 
 
 def coverage_matrix(yaw, pitch, rng, half_fov_x: float, half_fov_y: float, max_range: float):
@@ -56,7 +56,7 @@ def coverage_matrix(yaw, pitch, rng, half_fov_x: float, half_fov_y: float, max_r
 def triangulation_angles(cam_xpos: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """Angle at p_j between x_a - p_j and x_b - p_j, (..., n, n, m) radians (0 on the diagonal)."""
     v = cam_xpos[..., :, None, :] - targets[..., None, :, :]  # (..., n, m, 3)
-    v = v / np.linalg.norm(v, axis=-1, keepdims=True)
+    v = v / np.sqrt(np.einsum("...k,...k->...", v, v))[..., None]
     cos = np.einsum("...amk,...bmk->...abm", v, v)
     return np.arccos(np.clip(cos, -1.0, 1.0))
 
@@ -80,10 +80,11 @@ def target_scores(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
 def metrics(covered: np.ndarray, tri: np.ndarray) -> dict[str, np.ndarray]:
     """VDM2C = mean_j s_j, M2C = mean_j I_j, coverage = mean_j [any camera covers j]."""
     count = covered.sum(axis=-2)
+    m = covered.shape[-1]
     return {
-        "vdm2c": target_scores(covered, tri).mean(axis=-1),
-        "m2c": (count >= 2).mean(axis=-1),
-        "coverage": (count >= 1).mean(axis=-1),
+        "vdm2c": target_scores(covered, tri).sum(axis=-1) / m,
+        "m2c": (count >= 2).sum(axis=-1) / m,
+        "coverage": (count >= 1).sum(axis=-1) / m,
     }
 
 

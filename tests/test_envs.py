@@ -59,7 +59,7 @@ def rollout_multi(seed, actions_seed=0, steps=50):
     rng = np.random.default_rng(actions_seed)
     trace = [env.state()]
     while env.agents:
-        a = {ag: int(x) for ag, x in zip(env.agents, rng.integers(0, 9, size=4))}
+        a = {ag: int(x) for ag, x in zip(env.agents, rng.integers(0, 9, size=4), strict=False)}
         obs, r, _, _, infos = env.step(a)
         trace += [env.state(), env.data.qpos.copy(), np.array([r["cam0"]])]
     return np.concatenate([t.ravel() for t in trace])

@@ -30,7 +30,7 @@ def test_oracle_exact_against_brute_force():
     P = len(solver.grid)
     rng = np.random.default_rng(0)
     hx, hy = cfg.half_fov
-    for trial in range(4):
+    for _trial in range(4):
         targets = np.column_stack([rng.uniform(5, 95, (4, 2)), np.full(4, env.sim.z_target)])
         met, poses = solver.solve(targets)
         yaw, pitch, _ = geometry.relative_angles(solver.cam_xpos[None], solver.pose_xmat, targets)

@@ -32,12 +32,18 @@ def rp_bounds(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
 
 def encode_rp(cfg: Config, obs: Observation) -> np.ndarray:
     """(n, m, 3) float32: yaw / (hfov/2), pitch / (vfov/2), distance / max_range."""
-    rp = np.stack([obs.yaw, obs.pitch, obs.dist], axis=-1) / rp_scales(cfg)
-    return rp.astype(np.float32)
+    rp = np.empty(obs.yaw.shape + (3,), dtype=np.float32)
+    sx, sy, sd = rp_scales(cfg)
+    rp[..., 0] = obs.yaw / sx
+    rp[..., 1] = obs.pitch / sy
+    rp[..., 2] = obs.dist / sd
+    return rp
 
 
 def check_action(action, where: str = "action") -> int:
     """An action must be an integer in 0..8 (Python or NumPy int, or a 0-d integer array)."""
+    if type(action) is int and 0 <= action < N_ACTIONS:  # fast path
+        return action
     if isinstance(action, np.ndarray) and action.ndim == 0:
         action = action[()]
     if isinstance(action, (bool, np.bool_)) or not isinstance(action, numbers.Integral):

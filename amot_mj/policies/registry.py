@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-METHODS = ("greedy", "oracle")
+METHODS = ("greedy", "oracle", "hrl")
 
 
 def make_policy(name: str, env, path=None, **kwargs):
@@ -15,8 +15,12 @@ def make_policy(name: str, env, path=None, **kwargs):
     from amot_mj.policies.oracle import Oracle
 
     builders = {"greedy": Greedy, "oracle": Oracle}
+    if name == "hrl":
+        from amot_mj.policies.hierarchical import Hierarchical
+
+        return Hierarchical.load(env, path)
     if name not in builders:
-        raise ValueError(f"unknown method {name!r}; available: {sorted(builders)}")
+        raise ValueError(f"unknown method {name!r}; available: {sorted(METHODS)}")
     if path is not None:
         raise ValueError(f"method {name!r} needs no trained weights; drop path={path!r}")
     return builders[name](env, **kwargs)

@@ -145,9 +145,10 @@ class Simulation:
     def step(self, actions: np.ndarray) -> np.ndarray:
         """Apply one action per camera (ints in 0..8, validated by the caller), move the targets,
         run the substeps. Returns the number of axes whose setpoint moved, per camera (0, 1, 2)."""
-        pan_dir, tilt_dir = decode_actions(actions)
-        new_pan = np.clip(self.pan_idx + pan_dir, *self.pan_lim)
-        new_tilt = np.clip(self.tilt_idx + tilt_dir, *self.tilt_lim)
+        a = np.asarray(actions)
+        new_pan = np.minimum(np.maximum(self.pan_idx + (a // 3 - 1), self.pan_lim[0]), self.pan_lim[1])
+        new_tilt = np.minimum(np.maximum(self.tilt_idx + (a % 3 - 1), self.tilt_lim[0]),
+                              self.tilt_lim[1])
         moved = (new_pan != self.pan_idx).astype(np.int64) + (new_tilt != self.tilt_idx)
         self.pan_idx, self.tilt_idx = new_pan, new_tilt
         self.data.ctrl[self.pan_act] = new_pan * self.step_rad
@@ -163,14 +164,14 @@ class Simulation:
     def _move_targets(self) -> None:
         pos = self.data.mocap_pos[self.mocap_ids, :2]
         delta = self.waypoints - pos
-        dist = np.linalg.norm(delta, axis=-1)
+        dist = np.hypot(delta[:, 0], delta[:, 1])
         speed = self.cfg.target_speed
         arrived = dist <= speed
         step = delta * (speed / np.maximum(dist, 1e-12))[:, None]
         new = np.where(arrived[:, None], self.waypoints, pos + step)
         self.data.mocap_pos[self.mocap_ids, :2] = new
-        k = int(arrived.sum())
-        if k:
+        if arrived.any():
+            k = int(arrived.sum())
             lo, hi = self.cfg.waypoint_margin, self.cfg.arena_size - self.cfg.waypoint_margin
             self.waypoints[arrived] = self._rng.uniform(lo, hi, size=(k, 2))
 

@@ -1,0 +1,77 @@
+"""Episodes -> metrics: run a method on MultiCameraEnv and summarise VDM2C, M2C and coverage."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from amot_mj.config import Config, load_config
+from amot_mj.envs import MultiCameraEnv
+from amot_mj.policies import make_policy
+
+EVAL_SEED_START = 1_000_000  # evaluation seeds; training seeds are below this
+METRICS = ("vdm2c", "m2c", "coverage")
+
+
+def run_episode(env: MultiCameraEnv, policy, seed: int, on_step=None) -> dict[str, float]:
+    """One episode; the per-episode mean of each metric (the Oracle reports its own metrics)."""
+    obs, infos = env.reset(seed=seed)
+    policy.reset(seed=seed)
+    sums = dict.fromkeys(METRICS, 0.0)
+    steps = 0
+    while env.agents:
+        actions = policy.act(obs)
+        obs, _, _, _, infos = env.step(actions)
+        met = policy.step_metrics() or infos[env.possible_agents[0]]
+        for k in METRICS:
+            sums[k] += met[k]
+        steps += 1
+        if on_step is not None:
+            on_step(env, policy, actions, infos, met)
+    return {k: v / steps for k, v in sums.items()}
+
+
+def evaluate(cfg: Config | str, method: str, episodes: int = 20, seed: int = EVAL_SEED_START,
+             path=None, progress: bool = True) -> dict:
+    """Evaluate ``method`` for ``episodes`` episodes with seeds ``seed .. seed + episodes - 1``."""
+    cfg = load_config(cfg) if isinstance(cfg, str) else cfg
+    if episodes < 1:
+        raise ValueError(f"episodes={episodes} must be >= 1")
+    env = MultiCameraEnv(cfg)
+    policy = make_policy(method, env, path=path)
+    per_episode = {k: [] for k in METRICS}
+    t0 = time.perf_counter()
+    bar = tqdm(range(seed, seed + episodes), desc=f"{method} {cfg.name}", disable=not progress,
+               leave=False)
+    for s in bar:
+        res = run_episode(env, policy, s)
+        for k in METRICS:
+            per_episode[k].append(res[k])
+        bar.set_postfix(vdm2c=f"{100 * np.mean(per_episode['vdm2c']):.1f}")
+    out = {"method": method, "preset": cfg.name, "episodes": episodes,
+           "seeds": [seed, seed + episodes - 1], "episode_steps": cfg.episode_steps,
+           "wall_s": time.perf_counter() - t0, "per_episode": per_episode}
+    for k in METRICS:
+        v = np.array(per_episode[k]) * 100
+        out[k] = {"mean": float(v.mean()), "std": float(v.std())}
+    return out
+
+
+def format_result(r: dict) -> str:
+    return (f"{r['method']:>8} {r['preset']}: VDM2C {r['vdm2c']['mean']:6.2f} +- "
+            f"{r['vdm2c']['std']:5.2f}  M2C {r['m2c']['mean']:6.2f} +- {r['m2c']['std']:5.2f}  "
+            f"coverage {r['coverage']['mean']:6.2f} +- {r['coverage']['std']:5.2f}  "
+            f"({r['episodes']} episodes, {r['wall_s']:.1f} s)")
+
+
+def write_json(obj, path: str | Path) -> None:
+    """Atomic JSON write."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=2))
+    tmp.replace(path)

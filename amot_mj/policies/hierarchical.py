@@ -1,0 +1,159 @@
+"""The hierarchy: a coordinator (target assignment) over frozen executors (one model per k)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+from gymnasium import spaces
+
+from amot_mj.assets import assets_dir
+from amot_mj.config import Config, from_dict
+from amot_mj.envs.common import rp_bounds
+from amot_mj.policies.base import Policy, stack_observations
+from amot_mj.policies.executors import select_assigned
+from amot_mj.policies.io import PolicyLoadError, load_policy
+
+# Config fields that change what an observation or action means; a loaded model must agree.
+SEMANTIC_FIELDS = ("fovx_deg", "fovy_deg", "max_range", "range_metric", "step_deg", "arena_size",
+                   "camera_height", "pan_range_deg", "tilt_range_deg")
+
+
+def check_spaces(model, obs_space, act_space, what: str) -> None:
+    got_o, got_a = model.observation_space, model.action_space
+    problems = []
+    if getattr(got_o, "shape", None) != obs_space.shape:
+        problems.append(f"observation shape {got_o.shape} != environment's {obs_space.shape}")
+    if type(got_a) is not type(act_space) or getattr(got_a, "n", None) != getattr(act_space, "n", None):
+        problems.append(f"action space {got_a} != environment's {act_space}")
+    if problems:
+        raise PolicyLoadError(f"{what} does not fit this environment: " + "; ".join(problems))
+
+
+def check_config(saved: dict, cfg: Config, what: str, fields=SEMANTIC_FIELDS) -> None:
+    diff = {f: (saved.get(f), cfg.to_dict().get(f)) for f in fields
+            if f in saved and saved.get(f) != cfg.to_dict().get(f)}
+    if diff:
+        raise PolicyLoadError(f"{what} was trained with other settings (saved, environment): {diff}")
+
+
+class ExecutorBank:
+    """Frozen executor models for k = 1..K; implements `ExecutorPolicy`.
+
+    Inference is batched: per call, one forward pass per model size over every camera that has
+    that many assigned targets (at most K forward passes), never one per camera.
+    """
+
+    def __init__(self, models: dict[int, object], cfg: Config):
+        self.cfg = cfg
+        self.models = dict(sorted(models.items()))
+        self.k_max = max(self.models)
+        low, high = rp_bounds(cfg)
+        for k, model in self.models.items():
+            box = spaces.Box(np.tile(low, k), np.tile(high, k), dtype=np.float32)
+            check_spaces(model, box, spaces.Discrete(9), f"executor model for k={k}")
+        missing = sorted(set(range(1, self.k_max + 1)) - set(self.models))
+        if missing:
+            raise PolicyLoadError(f"executor models missing for k={missing}")
+        self.k_max = min(self.k_max, cfg.max_executor_targets)
+
+    @classmethod
+    def load(cls, folder: Path, cfg: Config) -> ExecutorBank:
+        """From a folder with ``k1.pt/.json, k2...`` (shipped) or ``k1/best/policy.pt`` (a run)."""
+        folder = Path(folder)
+        models = {}
+        for k in range(1, 9):
+            for stem in (folder / f"k{k}", folder / f"k{k}" / "best" / "policy"):
+                if stem.with_suffix(".pt").is_file():
+                    models[k] = load_policy(stem)
+                    check_config(models[k].meta.get("config", {}), cfg, f"executor {stem}")
+                    break
+        if not models:
+            raise FileNotFoundError(f"no executor models (k1.pt ... or k1/best/policy.pt) in {folder}")
+        return cls(models, cfg)
+
+    def reset(self, seed: int | None = None) -> None:
+        pass
+
+    @torch.no_grad()
+    def act(self, rp: np.ndarray, assignment: np.ndarray) -> np.ndarray:
+        rp = np.asarray(rp, dtype=np.float32)
+        mask = select_assigned(rp, assignment, self.k_max)
+        counts = mask.sum(axis=-1)
+        actions = np.full(len(rp), 4, dtype=np.int64)
+        for k, model in self.models.items():
+            cams = np.flatnonzero(counts == k)
+            if len(cams) == 0:
+                continue
+            # assigned targets of each camera in index order: (len(cams), k, 3) -> (len(cams), 3k)
+            idx = np.sort(np.argsort(~mask[cams], axis=-1, kind="stable")[:, :k], axis=-1)
+            obs = np.take_along_axis(rp[cams], idx[..., None], axis=1).reshape(len(cams), -1)
+            actions[cams], _ = model.predict(obs, deterministic=True)
+        return actions
+
+    def act_one(self, rp_cam: np.ndarray, targets: np.ndarray) -> int:
+        """One camera, explicit target indices (reference for the batched path)."""
+        k = len(targets)
+        if k == 0:
+            return 4
+        obs = rp_cam[np.sort(targets)].reshape(1, -1).astype(np.float32)
+        a, _ = self.models[k].predict(obs, deterministic=True)
+        return int(a[0])
+
+
+class Hierarchical(Policy):
+    """Coordinator + executors on `MultiCameraEnv`: every ``coordinator_period`` steps the
+    coordinator assigns targets from the global state S; each step the executors act."""
+
+    name = "hrl"
+
+    def __init__(self, env, coordinator, executors: ExecutorBank):
+        super().__init__(env)
+        cfg = env.cfg
+        n, m = len(env.possible_agents), cfg.n_targets
+        check_spaces(coordinator, env.state_space, spaces.MultiBinary(n * m), "coordinator")
+        self.coordinator, self.executors = coordinator, executors
+        self.period, self.n, self.m = cfg.coordinator_period, n, m
+        self.t = 0
+        self._assignment = np.zeros((n, m), dtype=bool)
+
+    @classmethod
+    def load(cls, env, path=None) -> Hierarchical:
+        """From a coordinator run folder (runs/<name>/) or a shipped policy folder; None: the
+        shipped policy for the env's preset (assets/policies/hrl/<preset>/)."""
+        cfg = env.cfg
+        folder = Path(path) if path is not None else assets_dir() / "policies" / "hrl" / cfg.name
+        meta_file = folder / "config.json"
+        if not meta_file.is_file():
+            hint = "train one with scripts/train_coordinator.py" if path is None else ""
+            raise FileNotFoundError(f"no hierarchical policy at {folder} (config.json missing) {hint}")
+        meta = json.loads(meta_file.read_text())
+        saved_cfg = meta.get("config", {})
+        check_config(saved_cfg, cfg, f"hierarchy {folder}",
+                     SEMANTIC_FIELDS + ("n_cameras", "n_targets", "coordinator_period",
+                                        "max_executor_targets", "mounts"))
+        stem = next((f for f in (folder / "coordinator", folder / "best" / "policy")
+                     if f.with_suffix(".pt").is_file()), None)
+        if stem is None:
+            raise FileNotFoundError(f"no coordinator model (coordinator.pt or best/policy.pt) in {folder}")
+        ex_dir = Path(meta.get("executors", "executors"))
+        if not ex_dir.is_absolute():
+            ex_dir = (folder / ex_dir) if (folder / ex_dir).exists() else Path.cwd() / ex_dir
+        executors = ExecutorBank.load(ex_dir, from_dict(saved_cfg) if saved_cfg else cfg)
+        return cls(env, load_policy(stem), executors)
+
+    def reset(self, seed: int | None = None) -> None:
+        self.t = 0
+
+    def assignment(self) -> np.ndarray:
+        return self._assignment
+
+    def act_array(self, observations: dict) -> np.ndarray:
+        rp = stack_observations(self.agents, observations).reshape(self.n, self.m, 3)
+        if self.t % self.period == 0:
+            g, _ = self.coordinator.predict(rp.reshape(-1), deterministic=True)
+            self._assignment = np.asarray(g).reshape(self.n, self.m).astype(bool)
+        self.t += 1
+        return self.executors.act(rp, self._assignment)

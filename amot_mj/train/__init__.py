@@ -1,0 +1,1 @@
+"""Training: run folders, atomic checkpoints and resume, executor and coordinator phases."""

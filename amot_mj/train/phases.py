@@ -1,0 +1,81 @@
+"""Phase 1 (executors, per k) and phase 2 (coordinator over frozen executors)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from amot_mj.config import Config
+from amot_mj.envs import CoordinatorEnv, ExecutorEnv
+from amot_mj.evaluate import EVAL_SEED_START
+from amot_mj.policies.hierarchical import ExecutorBank
+from amot_mj.train.runs import atomic_write_text
+from amot_mj.train.sb3 import train_sb3
+
+VAL_SEED_START = 900_000  # validation seeds for best-model selection (disjoint from both)
+
+
+def _rollout_gym(env, model, seeds) -> dict:
+    """Deterministic episodes of an SB3 model on a gymnasium env."""
+    rewards, vdm, covered = [], [], []
+    for s in seeds:
+        obs, _ = env.reset(seed=int(s))
+        done, total, steps, v, c = False, 0.0, 0, 0.0, 0.0
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, r, term, trunc, info = env.step(action)
+            total += r
+            v += info.get("reward_vdm2c", info["vdm2c"])
+            c += info.get("n_covered", 0)
+            steps += 1
+            done = term or trunc
+        rewards.append(total / steps)
+        vdm.append(v / steps)
+        covered.append(c / steps)
+    return {"score": float(np.mean(rewards)), "reward_per_step": float(np.mean(rewards)),
+            "vdm2c": float(np.mean(vdm)), "targets_covered": float(np.mean(covered))}
+
+
+def train_executor(cfg: Config, k: int, run_dir: Path, total_steps: int, algo: str = "ppo",
+                   n_envs: int = 8, seed: int = 0, hyper: dict | None = None,
+                   eval_episodes: int = 5, **kw) -> dict:
+    hyper = {"net_arch": [64, 64], "n_steps": 256, "batch_size": 256, **(hyper or {})}
+    eval_env = ExecutorEnv(cfg, k)
+    seeds = range(VAL_SEED_START, VAL_SEED_START + eval_episodes)
+    meta = {"kind": "executor", "k": k, "config": cfg.to_dict()}
+    return train_sb3(make_env=lambda s: ExecutorEnv(cfg, k), run_dir=run_dir, meta=meta, algo=algo,
+                     total_steps=total_steps, n_envs=n_envs, seed=seed, hyper=hyper,
+                     evaluate_fn=lambda model: _rollout_gym(eval_env, model, seeds), **kw)
+
+
+def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_steps: int,
+                      n_envs: int = 4, seed: int = 0, hyper: dict | None = None,
+                      eval_episodes: int = 4, **kw) -> dict:
+    """``total_steps`` counts coordinator decisions (each runs coordinator_period control steps)."""
+    hyper = {"net_arch": [128, 128], "n_steps": 128, "batch_size": 128, "ent_coef": 0.0,
+             **(hyper or {})}
+    bank = ExecutorBank.load(Path(executors_dir), cfg)
+    eval_env = CoordinatorEnv(cfg, bank)
+    seeds = range(VAL_SEED_START, VAL_SEED_START + eval_episodes)
+    meta = {"kind": "coordinator", "config": cfg.to_dict(),
+            "executors": str(Path(executors_dir).resolve())}
+    res = train_sb3(make_env=lambda s: CoordinatorEnv(cfg, bank), run_dir=run_dir, meta=meta,
+                    algo="ppo", total_steps=total_steps, n_envs=n_envs, seed=seed, hyper=hyper,
+                    evaluate_fn=lambda model: _rollout_gym(eval_env, model, seeds),
+                    steps_per_call=cfg.coordinator_period, **kw)
+    return res
+
+
+def summary_line(kind: str, res: dict) -> str:
+    return (f"{kind}: {res['num_timesteps']} steps ({res['env_steps']} env control steps), "
+            f"{res['wall_s']:.0f} s, {res['steps_per_s']:.0f} steps/s, best eval score "
+            f"{res['best_score']:.4f}")
+
+
+def write_summary(run_dir: Path, res: dict) -> None:
+    atomic_write_text(Path(run_dir) / "summary.json", json.dumps(res, indent=2))
+
+
+__all__ = ["EVAL_SEED_START", "VAL_SEED_START", "train_coordinator", "train_executor"]

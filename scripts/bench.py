@@ -1,0 +1,126 @@
+#!/usr/bin/env python
+"""Environment steps per second against a floor measured in the same run.
+
+The floor of an environment is a bare loop over the same MuJoCo model: ``mj_step`` with the same
+substeps plus the geometry call (`amot_mj.sim.simulation.observe_state`). ``ratio`` is the env's
+time per step divided by the floor's (1.0 = no overhead). CoordinatorEnv's step runs
+``coordinator_period`` control steps, so its floor does too.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from amot_mj.cli import arg, parse
+from amot_mj.config import PRESETS, load_config
+from amot_mj.envs import CoordinatorEnv, ExecutorEnv, MultiCameraEnv
+from amot_mj.sim.simulation import observe_state
+
+
+@dataclass
+class Args:
+    """Benchmark env steps/s against the bare mj_step + geometry floor."""
+
+    presets: list[str] = arg(default_factory=lambda: list(PRESETS), help="presets to measure")
+    steps: int = arg(2000, "steps per timing (coordinator: steps // period)")
+    repeats: int = arg(3, "timings per measurement; the fastest is kept")
+    json: bool = arg(False, "print one JSON object instead of a table")
+
+
+def best_time(fn, steps: int, repeats: int) -> float:
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn(steps)
+        best = min(best, time.perf_counter() - t0)
+    return best / steps
+
+
+def floor_fn(sim, per_step: int = 1):
+    m, d, cfg = sim.model, sim.data, sim.cfg
+    cam_ids, mocap = sim.cam_ids, sim.mocap_ids
+
+    def run(steps):
+        for _ in range(steps):
+            for _ in range(per_step):
+                mujoco.mj_step(m, d, nstep=cfg.substeps)
+                observe_state(cfg, d.cam_xpos[cam_ids], d.cam_xmat[cam_ids], d.mocap_pos[mocap])
+    return run
+
+
+def bench_multi(cfg, steps, repeats):
+    env = MultiCameraEnv(cfg)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    acts = [{a: int(x) for a, x in zip(env.possible_agents, row, strict=True)}
+            for row in rng.integers(0, 9, size=(steps, len(env.possible_agents)))]
+
+    def run(n):
+        for i in range(n):
+            if not env.agents:
+                env.reset()
+            env.step(acts[i % len(acts)])
+    return env, run
+
+
+def bench_executor(cfg, steps, repeats, k=2):
+    env = ExecutorEnv(cfg, k)
+    env.reset(seed=0)
+    acts = np.random.default_rng(0).integers(0, 9, size=steps).tolist()
+
+    def run(n):
+        for i in range(n):
+            *_, trunc, _ = env.step(acts[i % len(acts)])
+            if trunc:
+                env.reset()
+    return env, run
+
+
+def bench_coordinator(cfg, steps, repeats):
+    env = CoordinatorEnv(cfg)
+    env.reset(seed=0)
+    acts = np.random.default_rng(0).integers(0, 2, size=(64, env.action_space.n)).astype(np.int8)
+
+    def run(n):
+        for i in range(n):
+            *_, trunc, _ = env.step(acts[i % 64])
+            if trunc:
+                env.reset()
+    return env, run
+
+
+def main(argv=None):
+    a = parse(Args, argv)
+    results = {"MultiCameraEnv": {}, "ExecutorEnv(k=2)": {}, "CoordinatorEnv": {}}
+    for preset in a.presets:
+        cfg = load_config(preset)
+        for name, make, per_step, n in [
+            ("MultiCameraEnv", bench_multi, 1, a.steps),
+            ("ExecutorEnv(k=2)", bench_executor, 1, a.steps),
+            ("CoordinatorEnv", bench_coordinator, cfg.coordinator_period,
+             max(a.steps // cfg.coordinator_period, 1)),
+        ]:
+            env, run = make(cfg, n, a.repeats)
+            run(min(n, 50))  # warm up
+            t_env = best_time(run, n, a.repeats)
+            t_floor = best_time(floor_fn(env.sim, per_step), n, a.repeats)
+            results[name][preset] = {"steps_per_s": 1 / t_env, "floor_steps_per_s": 1 / t_floor,
+                                     "ratio": t_env / t_floor}
+    if a.json:
+        print(json.dumps(results, indent=2))
+        return results
+    print(f"{'environment':<18} {'preset':<6} {'env steps/s':>12} {'floor steps/s':>14} {'ratio':>6}")
+    for name, rows in results.items():
+        for preset, r in rows.items():
+            print(f"{name:<18} {preset:<6} {r['steps_per_s']:12.0f} {r['floor_steps_per_s']:14.0f} "
+                  f"{r['ratio']:6.2f}")
+    return results
+
+
+if __name__ == "__main__":
+    main()

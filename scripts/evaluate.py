@@ -1,0 +1,45 @@
+#!/usr/bin/env python
+"""Evaluate methods on a preset: VDM2C / M2C / coverage mean +- std (x100), printed and as JSON."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from amot_mj.cli import arg, parse
+from amot_mj.evaluate import EVAL_SEED_START, evaluate, format_result, write_json
+
+
+@dataclass
+class Args:
+    """Evaluate one or more methods on one preset."""
+
+    preset: str = arg("n4m5", "preset name (n4m5 n4m6 n4m7 n6m5 n6m6) or a YAML config path")
+    methods: list[str] = arg(default_factory=lambda: ["greedy", "oracle"],
+                             help="methods: greedy oracle hrl mappo maddpg")
+    episodes: int = arg(20, "evaluation episodes per method")
+    seed: int = arg(EVAL_SEED_START, "first evaluation seed (training seeds are below 1,000,000)")
+    episode_steps: int | None = arg(None, "override the episode length (control steps)")
+    path: str | None = arg(None, "run or policy folder for a trained method (default: shipped)")
+    out: str | None = arg(None, "write the results as JSON here")
+    progress: bool = arg(True, "show progress bars")
+
+
+def main(argv=None) -> list[dict]:
+    a = parse(Args, argv)
+    overrides = {} if a.episode_steps is None else {"episode_steps": a.episode_steps}
+    from amot_mj.config import load_config
+
+    cfg = load_config(a.preset, **overrides)
+    results = []
+    for m in a.methods:
+        r = evaluate(cfg, m, a.episodes, a.seed, path=a.path, progress=a.progress)
+        print(format_result(r), flush=True)
+        results.append(r)
+    if a.out:
+        write_json({"preset": cfg.name, "config": cfg.to_dict(), "results": results}, a.out)
+        print(f"wrote {a.out}")
+    return results
+
+
+if __name__ == "__main__":
+    main()

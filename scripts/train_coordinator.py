@@ -1,0 +1,50 @@
+#!/usr/bin/env python
+"""Phase 2: train the coordinator on CoordinatorEnv over frozen executors."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from amot_mj.cli import arg, parse
+
+
+@dataclass
+class Args:
+    """Train the coordinator of one preset; saves under runs/<run_name>/."""
+
+    preset: str = arg("n4m5", "config preset or YAML path")
+    executors: str = arg("runs/executors", "folder of executor runs (k1/ k2/ ...) or shipped k*.pt")
+    run_name: str | None = arg(None, "run folder name (default: coordinator_<preset>)")
+    runs_dir: str = arg("runs", "where run folders live")
+    total_steps: int = arg(40_000, "coordinator decisions (each = coordinator_period control steps)")
+    n_envs: int = arg(4, "parallel environment copies (in-process)")
+    seed: int = arg(0, "training seed")
+    checkpoint_every: int = arg(4_000, "decisions between atomic checkpoints")
+    eval_every: int = arg(4_000, "decisions between best-model evaluations")
+    eval_episodes: int = arg(4, "validation episodes per evaluation")
+    net_arch: list[int] = arg(default_factory=lambda: [128, 128], help="hidden layer sizes")
+    ent_coef: float = arg(0.0, "PPO entropy bonus")
+    resume: bool = arg(False, "continue an interrupted run from its latest checkpoint")
+    progress: bool = arg(True, "show a progress bar")
+    stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)")
+
+
+def main(argv=None):
+    a = parse(Args, argv)
+    from amot_mj.config import load_config
+    from amot_mj.train.phases import summary_line, train_coordinator, write_summary
+
+    cfg = load_config(a.preset)
+    run_dir = Path(a.runs_dir) / (a.run_name or f"coordinator_{cfg.name}")
+    res = train_coordinator(cfg, Path(a.executors), run_dir, a.total_steps, n_envs=a.n_envs,
+                            seed=a.seed, hyper={"net_arch": a.net_arch, "ent_coef": a.ent_coef},
+                            eval_episodes=a.eval_episodes, resume=a.resume, progress=a.progress,
+                            checkpoint_every=a.checkpoint_every, eval_every=a.eval_every,
+                            stop_after=a.stop_after)
+    write_summary(run_dir, res)
+    print(summary_line(f"coordinator {cfg.name} -> {run_dir}", res), flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,52 @@
+#!/usr/bin/env python
+"""Phase 1: train the executor model for k targets (one sub-run per k) on ExecutorEnv."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from amot_mj.cli import arg, parse
+
+
+@dataclass
+class Args:
+    """Train executors for k = 1..K targets; each under runs/<run_name>/k<k>/."""
+
+    k: list[int] = arg(default_factory=lambda: [1, 2, 3], help="numbers of targets to train for")
+    preset: str = arg("n4m5", "config preset or YAML (executors use its optics and ranges only)")
+    run_name: str = arg("executors", "run folder name under --runs-dir")
+    runs_dir: str = arg("runs", "where run folders live")
+    total_steps: int = arg(300_000, "environment steps per executor model")
+    algo: str = arg("ppo", "ppo or dqn")
+    n_envs: int = arg(8, "parallel environment copies (in-process)")
+    seed: int = arg(0, "training seed")
+    episode_steps: int = arg(200, "executor episode length (control steps)")
+    checkpoint_every: int = arg(20_000, "steps between atomic checkpoints")
+    eval_every: int = arg(25_000, "steps between best-model evaluations")
+    eval_episodes: int = arg(5, "validation episodes per evaluation")
+    net_arch: list[int] = arg(default_factory=lambda: [64, 64], help="hidden layer sizes")
+    resume: bool = arg(False, "continue an interrupted run from its latest checkpoint")
+    progress: bool = arg(True, "show a progress bar")
+    stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)")
+
+
+def main(argv=None):
+    a = parse(Args, argv)
+    from amot_mj.config import load_config
+    from amot_mj.train.phases import summary_line, train_executor, write_summary
+
+    cfg = load_config(a.preset, episode_steps=a.episode_steps)
+    for k in a.k:
+        run_dir = Path(a.runs_dir) / a.run_name / f"k{k}"
+        res = train_executor(cfg, k, run_dir, a.total_steps, algo=a.algo, n_envs=a.n_envs,
+                             seed=a.seed + k, hyper={"net_arch": a.net_arch},
+                             eval_episodes=a.eval_episodes, resume=a.resume, progress=a.progress,
+                             checkpoint_every=a.checkpoint_every, eval_every=a.eval_every,
+                             stop_after=a.stop_after)
+        write_summary(run_dir, res)
+        print(summary_line(f"executor k={k} -> {run_dir}", res), flush=True)
+
+
+if __name__ == "__main__":
+    main()
