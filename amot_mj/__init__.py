@@ -8,8 +8,24 @@ Public API::
 """
 
 import os
+import sys
+import warnings
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # headless by default; set MUJOCO_GL=osmesa to override
+if "MUJOCO_GL" not in os.environ:
+    if "mujoco" in sys.modules:
+        warnings.warn("mujoco was imported before amot_mj with MUJOCO_GL unset, so it may have "
+                      "picked a windowed GL backend; offscreen renders can then fail. Set "
+                      "MUJOCO_GL=egl (or osmesa) in the environment before starting Python.",
+                      stacklevel=2)
+    os.environ["MUJOCO_GL"] = "egl"  # headless by default; set MUJOCO_GL=osmesa to override
+
+try:
+    import mujoco  # noqa: E402,F401  (mujoco loads the GL backend named by MUJOCO_GL on import)
+except (ImportError, AttributeError, RuntimeError, OSError) as _err:
+    from amot_mj._gl import GL_HELP, GLUnavailableError
+
+    raise GLUnavailableError(GL_HELP.format(gl=os.environ.get("MUJOCO_GL"), err=repr(_err))) \
+        from _err
 
 from amot_mj.config import PRESETS, Config, load_config  # noqa: E402
 

@@ -9,13 +9,14 @@ import typing
 from dataclasses import MISSING, field
 
 
-def arg(default=MISSING, help: str = "", **kw):
-    """A dataclass field with a help line (``default_factory`` allowed through ``kw``)."""
-    if default is MISSING and "default_factory" not in kw:
-        return field(metadata={"help": help}, **kw)
-    if "default_factory" in kw:
-        return field(metadata={"help": help}, **kw)
-    return field(default=default, metadata={"help": help}, **kw)
+def arg(default=MISSING, help: str = "", positional: bool = False, **kw):
+    """A dataclass field with a help line (``default_factory`` allowed through ``kw``).
+
+    A field without a default, or with ``positional=True``, is a positional argument."""
+    meta = {"help": help, "positional": positional}
+    if default is MISSING:
+        return field(metadata=meta, **kw)
+    return field(default=default, metadata=meta, **kw)
 
 
 def parse(cls, argv=None, description: str | None = None):
@@ -34,7 +35,8 @@ def parse(cls, argv=None, description: str | None = None):
         kw = {"help": f.metadata.get("help", "")}
         default = f.default if f.default is not MISSING else (
             f.default_factory() if f.default_factory is not MISSING else None)
-        positional = f.default is MISSING and f.default_factory is MISSING
+        positional = (f.default is MISSING and f.default_factory is MISSING) or \
+            f.metadata.get("positional", False)
         if t is bool:
             p.add_argument(name, action=argparse.BooleanOptionalAction, default=default, **kw)
             continue
@@ -43,6 +45,8 @@ def parse(cls, argv=None, description: str | None = None):
         else:
             kw["type"] = t
         if positional:
+            if f.default is not MISSING:
+                kw.update(nargs="?", default=default)
             p.add_argument(f.name, **kw)
         else:
             p.add_argument(name, dest=f.name, default=default, **kw)

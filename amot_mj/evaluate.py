@@ -18,9 +18,15 @@ METRICS = ("vdm2c", "m2c", "coverage")
 
 
 def run_episode(env: MultiCameraEnv, policy, seed: int, on_step=None) -> dict[str, float]:
-    """One episode; the per-episode mean of each metric (the Oracle reports its own metrics)."""
+    """One episode; the per-episode mean of each metric (the Oracle reports its own metrics).
+
+    ``on_step(env, policy, actions, infos, metrics)`` is called after reset (actions None) and
+    after every step.
+    """
     obs, infos = env.reset(seed=seed)
     policy.reset(seed=seed)
+    if on_step is not None:
+        on_step(env, policy, None, infos, None)
     sums = dict.fromkeys(METRICS, 0.0)
     steps = 0
     while env.agents:

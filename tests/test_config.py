@@ -1,3 +1,5 @@
+import dataclasses
+
 import pytest
 
 import amot_mj
@@ -58,5 +60,5 @@ def test_unknown_field_and_preset():
 
 def test_frozen():
     cfg = Config()
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         cfg.n_cameras = 3  # type: ignore[misc]

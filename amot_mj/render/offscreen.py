@@ -7,15 +7,21 @@ import os
 import mujoco
 import numpy as np
 
-GL_HELP = ("MuJoCo could not create an offscreen OpenGL context (MUJOCO_GL={gl!r}): {err}. "
-           "Fix: on a headless Linux machine install EGL/Mesa (Debian/Ubuntu: "
-           "`apt-get install libegl1 libgl1-mesa-dri`) and run with MUJOCO_GL=egl, or install "
-           "OSMesa (`apt-get install libosmesa6`) and run with MUJOCO_GL=osmesa; set MUJOCO_GL "
-           "before anything imports mujoco.")
+from amot_mj._gl import GL_HELP, GLUnavailableError  # noqa: E402
+
+__all__ = ["GL_HELP", "GLUnavailableError", "import_dm_control", "make_renderer"]
 
 
-class GLUnavailableError(RuntimeError):
-    """No OpenGL context for offscreen rendering."""
+def import_dm_control(module: str = "mjcf"):
+    """Import ``dm_control.<module>``; dm_control loads the MUJOCO_GL backend on import, so a
+    backend that is named but missing fails here: say so, with the fix."""
+    import importlib
+
+    try:
+        return importlib.import_module(f"dm_control.{module}")
+    except (ImportError, AttributeError, RuntimeError, OSError) as err:
+        raise GLUnavailableError(GL_HELP.format(gl=os.environ.get("MUJOCO_GL"), err=repr(err))) \
+            from err
 
 
 def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:

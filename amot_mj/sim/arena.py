@@ -18,10 +18,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from dm_control import mjcf
 
 from amot_mj.assets import assets_dir
 from amot_mj.config import Config
+from amot_mj.render.offscreen import import_dm_control
+
+mjcf = import_dm_control("mjcf")
 
 JOINT_MARGIN = math.radians(1.0)
 
@@ -70,7 +72,7 @@ def build_arena(cfg: Config, mounts=None, n_targets: int | None = None) -> mjcf.
         g.size = [size[0], size[1], 0.25]
     centre = arena.worldbody.add("body", name="arena_centre", pos=[s / 2, s / 2, 0])
     arena.worldbody.add("camera", name="overview", mode="targetbody", target=centre,
-                        pos=[-0.45 * s, -0.45 * s, 0.95 * s], fovy=50)
+                        pos=[-0.12 * s, -0.32 * s, 0.78 * s], fovy=62)
     pan_lo, pan_hi = (math.radians(v) for v in cfg.pan_range_deg)
     tilt_lo, tilt_hi = (math.radians(v) for v in cfg.tilt_range_deg)
     for i, (x, y) in enumerate(mounts):

@@ -1,0 +1,114 @@
+"""Replay a recording in `dm_control.mujoco.Physics`, with no viewer and no code of the run.
+
+    replay = Replay.from_file("rollout.npz")
+    physics = replay.seek(120)                       # state after control step 120
+    physics.named.data.cam_xpos["rig0/cam0"]         # named access
+    replay.joint_angles(120)["rig0/cam0"]            # (pan, tilt) in radians
+    replay.check()                                   # recompute coverage and metrics, compare
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from amot_mj.config import from_json
+from amot_mj.render.offscreen import import_dm_control
+from amot_mj.render.recording import Recording, RecordingError, load_recording
+from amot_mj.sim.simulation import observe_state
+
+dm_mujoco = import_dm_control("mujoco")
+
+
+@dataclass
+class Mismatch:
+    step: int
+    what: str
+    recorded: object
+    replayed: object
+
+
+class Replay:
+    def __init__(self, rec: Recording):
+        self.rec = rec
+        try:
+            self.physics = dm_mujoco.Physics.from_xml_string(rec.xml)
+        except Exception as err:
+            raise RecordingError(f"the recording's XML does not compile: {err}") from None
+        self.cfg = from_json(rec.config_json)
+        m = self.physics.model
+        if (m.nq, m.nu, m.nmocap) != (rec.qpos.shape[1], rec.ctrl.shape[1], rec.mocap_pos.shape[1]):
+            raise RecordingError("the recording's arrays do not fit its own model (nq, nu, nmocap "
+                                 f"{(m.nq, m.nu, m.nmocap)}); the file is inconsistent")
+        names = [m.id2name(i, "camera") for i in range(m.ncam)]
+        self.camera_names = list(rec.camera_names)
+        self.all_cameras = names
+
+    @classmethod
+    def from_file(cls, path) -> Replay:
+        return cls(load_recording(path))
+
+    @property
+    def steps(self) -> int:
+        return self.rec.steps
+
+    def check_step(self, t: int) -> int:
+        if isinstance(t, bool) or not isinstance(t, (int, np.integer)) or not 0 <= t <= self.steps:
+            raise IndexError(f"step {t!r} is out of range: this recording has steps 0..{self.steps}")
+        return int(t)
+
+    def check_camera(self, name: str) -> str:
+        if name not in self.all_cameras:
+            raise KeyError(f"unknown camera {name!r}; this recording has {self.all_cameras}")
+        return name
+
+    def seek(self, t: int):
+        """Set qpos, mocap and ctrl of step t and run forward; returns the Physics."""
+        t = self.check_step(t)
+        p = self.physics
+        p.data.qpos[:] = self.rec.qpos[t]
+        p.data.mocap_pos[:] = self.rec.mocap_pos[t]
+        p.data.ctrl[:] = self.rec.ctrl[t]
+        p.forward()
+        return p
+
+    def joint_angles(self, t: int) -> dict[str, tuple[float, float]]:
+        p = self.seek(t)
+        q = p.named.data.qpos
+        return {c: (float(q[c.split("/")[0] + "/pan"][0]), float(q[c.split("/")[0] + "/tilt"][0]))
+                for c in self.camera_names}
+
+    def target_positions(self, t: int) -> dict[str, np.ndarray]:
+        p = self.seek(t)
+        return {n: p.named.data.xpos[n].copy() for n in self.rec.target_names}
+
+    def recompute(self, t: int):
+        """The geometry (coverage, metrics) of step t from the replayed physics."""
+        p = self.seek(t)
+        d = p.named.data
+        cam_xpos = np.array([d.cam_xpos[c] for c in self.camera_names])
+        cam_xmat = np.array([d.cam_xmat[c] for c in self.camera_names])
+        mids = [p.model.body(n).mocapid[0] for n in self.rec.target_names]
+        return observe_state(self.cfg, cam_xpos, cam_xmat, p.data.mocap_pos[mids])
+
+    def check(self) -> list[Mismatch]:
+        """Recompute every step and compare with the recording; [] when all match exactly."""
+        out = []
+        for t in range(self.steps + 1):
+            obs = self.recompute(t)
+            if not np.array_equal(obs.covered, self.rec.coverage_matrix[t]):
+                out.append(Mismatch(t, "coverage_matrix", self.rec.coverage_matrix[t].astype(int),
+                                    obs.covered.astype(int)))
+            for k in ("vdm2c", "m2c", "coverage"):
+                if obs.metrics[k] != float(getattr(self.rec, k)[t]):
+                    out.append(Mismatch(t, k, float(getattr(self.rec, k)[t]), obs.metrics[k]))
+        return out
+
+    def summary_rows(self):
+        """(step, vdm2c, {target: [cameras covering it]}) for every step."""
+        for t in range(self.steps + 1):
+            cov = self.rec.coverage_matrix[t]
+            yield t, float(self.rec.vdm2c[t]), {
+                tn: [self.camera_names[i] for i in np.flatnonzero(cov[:, j])]
+                for j, tn in enumerate(self.rec.target_names)}

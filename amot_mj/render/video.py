@@ -1,0 +1,45 @@
+"""MP4 from a recording, headless (imageio-ffmpeg)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import imageio.v2 as imageio
+from tqdm.auto import tqdm
+
+from amot_mj.config import from_json
+from amot_mj.render.frames import FrameRenderer
+from amot_mj.render.recording import Recording
+
+
+def render_recording(rec: Recording, out: str | Path, fps: int = 10, progress: bool = True,
+                     max_steps: int | None = None) -> dict:
+    """Render every step of ``rec`` to ``out`` (MP4, H.264). Returns timing figures."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    cfg = from_json(rec.config_json)
+    t0 = time.perf_counter()
+    fr = FrameRenderer(rec.xml, cfg, rec.camera_names, rec.target_names)
+    rows = rec.steps + 1 if max_steps is None else min(rec.steps, max_steps) + 1
+    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
+    writer = imageio.get_writer(tmp, fps=fps, codec="libx264", quality=7, macro_block_size=16,
+                                ffmpeg_log_level="error")
+    running = 0.0
+    try:
+        for t in tqdm(range(rows), desc=f"render {out.name}", disable=not progress, leave=False):
+            if t > 0:
+                running += rec.vdm2c[t]
+            mean = running / t if t else float("nan")
+            text = (f"{rec.preset} {rec.method} seed {rec.seed}  t={t:3d}  VDM2C {100 * rec.vdm2c[t]:5.1f}"
+                    + (f"  mean {100 * mean:5.1f}" if t else ""))
+            assignment = rec.assignment[t] if rec.has_assignment else None
+            writer.append_data(fr.frame(rec.qpos[t], rec.mocap_pos[t], rec.coverage_matrix[t],
+                                        assignment, text))
+    finally:
+        writer.close()
+    tmp.replace(out)
+    stats = {"frames": rows, "size": fr.size, "seconds": time.perf_counter() - t0,
+             "ms_per_camera_view": 1000 * fr.view_seconds / max(fr.views, 1), "path": str(out)}
+    fr.close()
+    return stats
