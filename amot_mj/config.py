@@ -80,6 +80,7 @@ class Config:
     max_executor_targets: int = 3  # K: executor models exist for k = 1..K
     beta: float = 0.01  # executor's movement cost weight (eq. 3)
     no_cover_reward: float = -0.1  # coordinator reward when no target was covered (eq. 1b)
+    camera_init: str = "home"  # MultiCameraEnv / CoordinatorEnv initial pose: "home" or "random"
     executor_init: str = "random"  # executor env's initial pose: "random" (grid) or "home"
     executor_mounts: str = "perimeter"  # executor env's mount: "perimeter" (uniform) or "config"
 
@@ -110,6 +111,7 @@ class Config:
     _CHOICES = {
         "range_metric": ("ground", "euclidean"),
         "executor_init": ("random", "home"),
+        "camera_init": ("home", "random"),
         "executor_mounts": ("perimeter", "config"),
     }
 

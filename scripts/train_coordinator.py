@@ -23,7 +23,13 @@ class Args:
     checkpoint_every: int = arg(4_000, "decisions between atomic checkpoints")
     eval_every: int = arg(4_000, "decisions between best-model evaluations")
     eval_episodes: int = arg(4, "validation episodes per evaluation")
-    net_arch: list[int] = arg(default_factory=lambda: [128, 128], help="hidden layer sizes")
+    policy: str = arg("pairwise", "pairwise (structured, shared per camera-target pair) or mlp")
+    hidden: int = arg(64, "hidden width of the pairwise policy")
+    net_arch: list[int] = arg(default_factory=lambda: [128, 128], help="hidden sizes (mlp policy)")
+    learning_rate: float = arg(3e-4, "Adam learning rate")
+    gamma: float = arg(0.95, "discount per coordinator decision")
+    n_steps: int = arg(128, "PPO rollout length per environment copy")
+    batch_size: int = arg(128, "PPO minibatch size")
     ent_coef: float = arg(0.0, "PPO entropy bonus")
     resume: bool = arg(False, "continue an interrupted run from its latest checkpoint")
     progress: bool = arg(True, "show a progress bar")
@@ -38,7 +44,10 @@ def main(argv=None):
     cfg = load_config(a.preset)
     run_dir = Path(a.runs_dir) / (a.run_name or f"coordinator_{cfg.name}")
     res = train_coordinator(cfg, Path(a.executors), run_dir, a.total_steps, n_envs=a.n_envs,
-                            seed=a.seed, hyper={"net_arch": a.net_arch, "ent_coef": a.ent_coef},
+                            seed=a.seed, hyper={"policy": a.policy, "hidden": a.hidden, "net_arch": a.net_arch,
+                                   "ent_coef": a.ent_coef, "learning_rate": a.learning_rate,
+                                   "gamma": a.gamma, "n_steps": a.n_steps,
+                                   "batch_size": a.batch_size},
                             eval_episodes=a.eval_episodes, resume=a.resume, progress=a.progress,
                             checkpoint_every=a.checkpoint_every, eval_every=a.eval_every,
                             stop_after=a.stop_after)

@@ -82,7 +82,7 @@ class CoordinatorEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        self.sim.reset(self.np_random, init="home")
+        self.sim.reset(self.np_random, init=self.cfg.camera_init)
         self.executor.reset(seed=seed)
         obs = self._obs()
         return obs, {**step_info(self.geometry), "t": 0}

@@ -40,7 +40,8 @@ class MultiCameraEnv(ParallelEnv):
     **Info** (every agent, every step, the same dict): ``vdm2c``, ``m2c``, ``coverage`` (floats),
     ``coverage_matrix`` ((n, m) bool, camera i covers target j), ``t`` (control step).
 
-    **Starting state.** Cameras at home (looking at the centre), targets uniform in the arena.
+    **Starting state.** Cameras at home (looking at the centre; ``camera_init="random"``: a
+    random grid pose), targets uniform in the arena.
 
     **Episode end.** Truncated after ``episode_steps`` control steps; never terminated.
 
@@ -96,7 +97,7 @@ class MultiCameraEnv(ParallelEnv):
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None or self._np_random is None:
             self._np_random, _ = seeding.np_random(seed)
-        self.sim.reset(self._np_random, init="home")
+        self.sim.reset(self._np_random, init=self.cfg.camera_init)
         self.agents = list(self.possible_agents)
         obs = self._observe()
         info = {**step_info(self.geometry), "t": 0}

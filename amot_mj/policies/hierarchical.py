@@ -39,6 +39,17 @@ def check_config(saved: dict, cfg: Config, what: str, fields=SEMANTIC_FIELDS) ->
         raise PolicyLoadError(f"{what} was trained with other settings (saved, environment): {diff}")
 
 
+@torch.no_grad()
+def greedy_actions(policy, obs: np.ndarray) -> np.ndarray:
+    """The deterministic (argmax) discrete action of an SB3 PPO or DQN policy for a batch: one
+    forward pass, without SB3's per-call checks. Equals ``policy.predict(obs, True)[0]``."""
+    x = torch.as_tensor(obs, dtype=torch.float32)
+    if hasattr(policy, "q_net"):
+        return policy.q_net(x).argmax(dim=-1).numpy()
+    latent = policy.mlp_extractor.forward_actor(policy.extract_features(x, policy.pi_features_extractor))
+    return policy.action_net(latent).argmax(dim=-1).numpy()
+
+
 class ExecutorBank:
     """Frozen executor models for k = 1..K; implements `ExecutorPolicy`.
 
@@ -90,7 +101,7 @@ class ExecutorBank:
             # assigned targets of each camera in index order: (len(cams), k, 3) -> (len(cams), 3k)
             idx = np.sort(np.argsort(~mask[cams], axis=-1, kind="stable")[:, :k], axis=-1)
             obs = np.take_along_axis(rp[cams], idx[..., None], axis=1).reshape(len(cams), -1)
-            actions[cams], _ = model.predict(obs, deterministic=True)
+            actions[cams] = greedy_actions(model, obs)
         return actions
 
     def act_one(self, rp_cam: np.ndarray, targets: np.ndarray) -> int:
@@ -99,7 +110,7 @@ class ExecutorBank:
         if k == 0:
             return 4
         obs = rp_cam[np.sort(targets)].reshape(1, -1).astype(np.float32)
-        a, _ = self.models[k].predict(obs, deterministic=True)
+        a, _ = self.models[k].predict(obs, deterministic=True)  # SB3's own path, as reference
         return int(a[0])
 
 

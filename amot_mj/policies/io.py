@@ -60,12 +60,17 @@ def export_sb3_policy(model, stem: Path, extra: dict | None = None) -> None:
 
     stem = Path(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
+    from amot_mj.policies.structured import PairwiseCoordinatorPolicy
+
     algo = "dqn" if isinstance(model, DQN) else "ppo"
     pol = model.policy
     meta = {"format": "amot_mj.policy/1", "algo": algo,
             "observation_space": _space_to_json(model.observation_space),
             "action_space": _space_to_json(model.action_space),
             "net_arch": pol.net_arch, "activation": _activation_name(pol), **(extra or {})}
+    if isinstance(pol, PairwiseCoordinatorPolicy):
+        meta["policy"] = {"class": "pairwise", "n_cameras": pol.n_cameras,
+                          "n_targets": pol.n_targets, "hidden": pol.hidden}
     tmp = stem.with_name(f".{stem.name}.{os.getpid()}.tmp")
     torch.save(pol.state_dict(), tmp)
     os.replace(tmp, stem.with_suffix(".pt"))
@@ -77,7 +82,14 @@ def build_sb3_policy(meta: dict):
     from stable_baselines3.common.policies import ActorCriticPolicy
     from stable_baselines3.dqn.policies import DQNPolicy
 
+    from amot_mj.policies.structured import PairwiseCoordinatorPolicy
+
     obs, act = space_from_json(meta["observation_space"]), space_from_json(meta["action_space"])
+    if meta.get("policy", {}).get("class") == "pairwise":
+        p = meta["policy"]
+        return PairwiseCoordinatorPolicy(obs, act, lambda _: 0.0, n_cameras=p["n_cameras"],
+                                         n_targets=p["n_targets"], hidden=p["hidden"],
+                                         activation_fn=ACTIVATIONS[meta["activation"]])
     cls = {"ppo": ActorCriticPolicy, "dqn": DQNPolicy}.get(meta.get("algo"))
     if cls is None:
         raise PolicyLoadError(f"unknown algo {meta.get('algo')!r}")

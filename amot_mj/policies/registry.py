@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-METHODS = ("greedy", "oracle", "hrl")
+METHODS = ("greedy", "oracle", "hrl", "mappo", "maddpg")
 
 
 def make_policy(name: str, env, path=None, **kwargs):
@@ -19,6 +19,10 @@ def make_policy(name: str, env, path=None, **kwargs):
         from amot_mj.policies.hierarchical import Hierarchical
 
         return Hierarchical.load(env, path)
+    if name in ("mappo", "maddpg"):
+        from amot_mj.policies.marl import MARLPolicy
+
+        return MARLPolicy(env, name, path)
     if name not in builders:
         raise ValueError(f"unknown method {name!r}; available: {sorted(METHODS)}")
     if path is not None:

@@ -54,8 +54,12 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
                       n_envs: int = 4, seed: int = 0, hyper: dict | None = None,
                       eval_episodes: int = 4, **kw) -> dict:
     """``total_steps`` counts coordinator decisions (each runs coordinator_period control steps)."""
-    hyper = {"net_arch": [128, 128], "n_steps": 128, "batch_size": 128, "ent_coef": 0.0,
-             **(hyper or {})}
+    hyper = {"policy": "pairwise", "net_arch": [128, 128], "n_steps": 128, "batch_size": 128,
+             "ent_coef": 0.0, **(hyper or {})}
+    if hyper["policy"] == "pairwise":
+        hyper.update(n_cameras=cfg.n_cameras, n_targets=cfg.n_targets)
+    elif hyper["policy"] != "mlp":
+        raise ValueError(f"coordinator policy {hyper['policy']!r} is not 'pairwise' or 'mlp'")
     bank = ExecutorBank.load(Path(executors_dir), cfg)
     eval_env = CoordinatorEnv(cfg, bank)
     seeds = range(VAL_SEED_START, VAL_SEED_START + eval_episodes)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import time
 from pathlib import Path
 
@@ -18,14 +19,25 @@ ALGOS = {"ppo": PPO, "dqn": DQN}
 
 def policy_kwargs(hyper: dict) -> dict:
     act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[hyper.get("activation", "tanh")]
+    if hyper.get("policy") == "pairwise":
+        return dict(activation_fn=act, n_cameras=hyper["n_cameras"], n_targets=hyper["n_targets"],
+                    hidden=hyper.get("hidden", 64))
     return dict(net_arch=list(hyper.get("net_arch", [64, 64])), activation_fn=act)
+
+
+def policy_class(algo: str, hyper: dict):
+    if hyper.get("policy") == "pairwise":
+        from amot_mj.policies.structured import PairwiseCoordinatorPolicy
+
+        return PairwiseCoordinatorPolicy
+    return ALGOS[algo].policy_aliases["MlpPolicy"]
 
 
 def make_model(algo: str, vec_env, hyper: dict, seed: int, tb_dir: Path):
     common = dict(seed=seed, device="cpu", verbose=0, tensorboard_log=str(tb_dir),
                   learning_rate=hyper.get("learning_rate", 3e-4), gamma=hyper.get("gamma", 0.95))
     if algo == "ppo":
-        return PPO("MlpPolicy", vec_env, n_steps=hyper.get("n_steps", 256),
+        return PPO(policy_class(algo, hyper), vec_env, n_steps=hyper.get("n_steps", 256),
                    batch_size=hyper.get("batch_size", 256), n_epochs=hyper.get("n_epochs", 10),
                    ent_coef=hyper.get("ent_coef", 0.0), clip_range=hyper.get("clip_range", 0.2),
                    gae_lambda=hyper.get("gae_lambda", 0.95),
@@ -57,6 +69,8 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
     """
     if algo not in ALGOS:
         raise ValueError(f"algo={algo!r} is not one of {sorted(ALGOS)}")
+    # Small MLPs gain nothing from intra-op threads; one thread per run lets runs share cores.
+    torch.set_num_threads(int(os.environ.get("AMOT_MJ_TORCH_THREADS", "1")))
     run_dir = Path(run_dir)
     latest = prepare_run(run_dir, {**meta, "algo": algo, "hyper": hyper, "seed": seed,
                                    "n_envs": n_envs}, resume)
@@ -64,7 +78,8 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
     vec.seed(seed)
     if latest is not None:
         model = safe_sb3_load(ALGOS[algo], latest, vec, schedules_for(algo, hyper),
-                              {"policy_kwargs": policy_kwargs(hyper)})
+                              {"policy_kwargs": policy_kwargs(hyper),
+                               "policy_class": policy_class(algo, hyper)})
         model.tensorboard_log = str(run_dir / "tb")
     else:
         model = make_model(algo, vec, hyper, seed, run_dir / "tb")

@@ -1,0 +1,1 @@
+"""Compact multi-agent baselines on MultiCameraEnv (CleanRL-style single-purpose files)."""

@@ -1,0 +1,111 @@
+"""Shared pieces of the MARL trainers: networks, checkpoints, run loop bookkeeping."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm.auto import tqdm
+
+from amot_mj.train.runs import RunMismatchError, atomic_write_text
+
+
+def mlp(sizes, act=nn.Tanh, out_gain: float = 1.0) -> nn.Sequential:
+    layers = []
+    for i in range(len(sizes) - 1):
+        lin = nn.Linear(sizes[i], sizes[i + 1])
+        nn.init.orthogonal_(lin.weight, gain=out_gain if i == len(sizes) - 2 else np.sqrt(2))
+        nn.init.zeros_(lin.bias)
+        layers.append(lin)
+        if i < len(sizes) - 2:
+            layers.append(act())
+    return nn.Sequential(*layers)
+
+
+def atomic_torch_save(obj, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def load_weights(path: Path):
+    """torch.load with weights_only=True and a clear error for a corrupt file."""
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:
+        raise ValueError(f"cannot load {path}: {err}; the file is corrupt or not a checkpoint of "
+                         "amot_mj - delete it (or restore it) and retry") from err
+
+
+def start_run(run_dir: Path, meta: dict, resume: bool) -> dict | None:
+    """Create (or check, for --resume) the run folder; returns the latest checkpoint or None."""
+    run_dir = Path(run_dir)
+    cfg_file, ckpt = run_dir / "config.json", run_dir / "checkpoints" / "latest.pt"
+    if resume:
+        if not cfg_file.is_file():
+            raise FileNotFoundError(f"--resume: {run_dir} has no config.json; start without --resume")
+        saved = json.loads(cfg_file.read_text())
+        diff = {k: (saved.get(k), meta.get(k)) for k in set(saved) | set(meta)
+                if k != "total_steps" and saved.get(k) != meta.get(k)}
+        if diff:
+            raise RunMismatchError(f"--resume: {run_dir} was started with other settings "
+                                   f"(saved, asked): {diff}; resume with the same arguments")
+        return load_weights(ckpt) if ckpt.is_file() else None
+    if cfg_file.exists():
+        raise FileExistsError(f"run folder {run_dir} exists; pass --resume to continue it or pick "
+                              "another --run-name")
+    atomic_write_text(cfg_file, json.dumps(meta, indent=2, sort_keys=True))
+    return None
+
+
+class Progress:
+    """progress.csv (env_steps, wall_s, episode_reward, episode_vdm2c), TensorBoard, a tqdm bar."""
+
+    def __init__(self, run_dir: Path, total: int, start: int, wall_offset: float, show: bool):
+        from torch.utils.tensorboard import SummaryWriter
+
+        self.run_dir = Path(run_dir)
+        self.t0, self.offset = time.perf_counter(), wall_offset
+        self.csv_file = open(self.run_dir / "progress.csv", "a", newline="")  # noqa: SIM115
+        self.csv = csv.writer(self.csv_file)
+        if self.csv_file.tell() == 0:
+            self.csv.writerow(["env_steps", "wall_s", "episode_reward", "episode_vdm2c"])
+        self.tb = SummaryWriter(str(self.run_dir / "tb"))
+        self.bar = tqdm(total=total, initial=start, disable=not show, desc=self.run_dir.name,
+                        unit="step", smoothing=0.05)
+        self.recent: list[float] = []
+
+    def wall_s(self) -> float:
+        return self.offset + time.perf_counter() - self.t0
+
+    def episodes(self, steps: int, finished) -> None:
+        for ret, vdm in finished:
+            self.csv.writerow([steps, f"{self.wall_s():.2f}", f"{ret:.5f}", f"{vdm:.5f}"])
+            self.recent = (self.recent + [vdm])[-20:]
+            self.tb.add_scalar("rollout/episode_vdm2c", vdm, steps)
+            self.tb.add_scalar("rollout/episode_reward", ret, steps)
+
+    def update(self, steps: int, scalars: dict) -> None:
+        for k, v in scalars.items():
+            self.tb.add_scalar(k, v, steps)
+        self.bar.update(steps - self.bar.n)
+        if self.recent:
+            self.bar.set_postfix(vdm2c=f"{np.mean(self.recent):.3f}", refresh=False)
+
+    def close(self) -> None:
+        self.csv_file.close()
+        self.tb.close()
+        self.bar.close()
+
+
+def write_policy(run_dir: Path, which: str, weights: dict, meta: dict) -> None:
+    """``<which>/policy.pt`` (state dicts) + ``<which>/policy.json``, atomically."""
+    atomic_torch_save(weights, Path(run_dir) / which / "policy.pt")
+    atomic_write_text(Path(run_dir) / which / "policy.json", json.dumps(meta, indent=2))

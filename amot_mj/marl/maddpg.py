@@ -1,0 +1,215 @@
+"""MADDPG (Lowe et al. 2017) for discrete actions, in one file.
+
+Per-camera actors (separate weights, evaluated together as one batched layer stack) output 9
+logits; the Gumbel-softmax (straight-through, hard) makes their actions differentiable. Each
+camera has a centralised critic Q_i(all observations, all one-hot actions); the critics share
+one network told which camera it judges by a one-hot. Replay buffer, Polyak target networks.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from amot_mj.config import Config
+from amot_mj.marl.common import Progress, atomic_torch_save, mlp, start_run, write_policy
+from amot_mj.marl.vec import VecMultiCamera
+
+
+@dataclass
+class MADDPGConfig:
+    total_steps: int = 500_000  # environment control steps (all copies together)
+    n_envs: int = 8
+    buffer_size: int = 200_000  # transitions (one per environment copy per step)
+    batch_size: int = 256
+    learning_starts: int = 5_000
+    train_every: int = 4  # vector steps between gradient updates
+    gradient_steps: int = 1
+    actor_lr: float = 5e-4
+    critic_lr: float = 1e-3
+    gamma: float = 0.95
+    tau: float = 0.01
+    temperature: float = 1.0  # Gumbel-softmax temperature
+    explore_eps: float = 0.1  # probability of a uniform random action while collecting
+    hidden: int = 64
+    seed: int = 0
+    checkpoint_every: int = 50_000
+
+
+class BatchedActors(nn.Module):
+    """n independent MLP actors evaluated in one einsum per layer: (..., n, d) -> (..., n, 9)."""
+
+    def __init__(self, n: int, d: int, hidden: int = 64, out: int = 9):
+        super().__init__()
+        sizes = [d, hidden, hidden, out]
+        self.w = nn.ParameterList()
+        self.b = nn.ParameterList()
+        for i in range(3):
+            w = torch.empty(n, sizes[i], sizes[i + 1])
+            for k in range(n):
+                nn.init.orthogonal_(w[k], gain=0.01 if i == 2 else np.sqrt(2))
+            self.w.append(nn.Parameter(w))
+            self.b.append(nn.Parameter(torch.zeros(n, sizes[i + 1])))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        for i in range(3):
+            x = torch.einsum("...nd,nde->...ne", x, self.w[i]) + self.b[i]
+            if i < 2:
+                x = torch.tanh(x)
+        return x
+
+
+class Critic(nn.Module):
+    """Q_i(o_1..o_n, a_1..a_n) for every i at once: input (all obs, all one-hot actions, id_i)."""
+
+    def __init__(self, n: int, m: int, hidden: int = 128):
+        super().__init__()
+        self.n = n
+        self.net = mlp([n * 3 * m + n * 9 + n, hidden, hidden, 1], act=nn.ReLU)
+        self.register_buffer("ids", torch.eye(n))
+
+    def forward(self, obs: torch.Tensor, act_onehot: torch.Tensor) -> torch.Tensor:
+        """obs (B, n, 3m), act_onehot (B, n, 9) -> (B, n)."""
+        b = obs.shape[0]
+        joint = torch.cat([obs.reshape(b, -1), act_onehot.reshape(b, -1)], dim=-1)
+        x = torch.cat([joint[:, None].expand(-1, self.n, -1), self.ids.expand(b, -1, -1)], -1)
+        return self.net(x).squeeze(-1)
+
+
+def polyak(target: nn.Module, source: nn.Module, tau: float) -> None:
+    with torch.no_grad():
+        for t, s in zip(target.parameters(), source.parameters(), strict=True):
+            t.mul_(1 - tau).add_(s, alpha=tau)
+
+
+def policy_meta(n: int, m: int, hidden: int, cfg: Config) -> dict:
+    return {"format": "amot_mj.maddpg/1", "algo": "maddpg", "n_cameras": n, "n_targets": m,
+            "hidden": hidden, "config": cfg.to_dict()}
+
+
+def train_maddpg(cfg: Config, run_dir: Path, hp: MADDPGConfig, resume: bool = False,
+                 progress: bool = True, stop_after: int | None = None) -> dict:
+    run_dir = Path(run_dir)
+    meta = {"kind": "maddpg", "config": cfg.to_dict(), "hp": {**asdict(hp), "total_steps": None}}
+    ckpt = start_run(run_dir, meta, resume)
+    torch.manual_seed(hp.seed)
+    torch.set_num_threads(1)
+    vec = VecMultiCamera(cfg, hp.n_envs, hp.seed)
+    n, m, E = vec.n, vec.m, hp.n_envs
+    d = 3 * m
+    actors, critic = BatchedActors(n, d, hp.hidden), Critic(n, m, 2 * hp.hidden)
+    actors_t, critic_t = BatchedActors(n, d, hp.hidden), Critic(n, m, 2 * hp.hidden)
+    actors_t.load_state_dict(actors.state_dict())
+    critic_t.load_state_dict(critic.state_dict())
+    opt_a = torch.optim.Adam(actors.parameters(), lr=hp.actor_lr)
+    opt_c = torch.optim.Adam(critic.parameters(), lr=hp.critic_lr)
+    N = hp.buffer_size
+    buf = {"obs": np.zeros((N, n, d), np.float32), "act": np.zeros((N, n), np.int64),
+           "rew": np.zeros(N, np.float32), "next": np.zeros((N, n, d), np.float32)}
+    size = ptr = 0
+    steps, wall0, vsteps = 0, 0.0, 0
+    rng = np.random.default_rng(hp.seed)
+    if ckpt is not None:
+        for mod, key in ((actors, "actors"), (critic, "critic"), (actors_t, "actors_t"),
+                         (critic_t, "critic_t"), (opt_a, "opt_a"), (opt_c, "opt_c")):
+            mod.load_state_dict(ckpt[key])
+        steps, wall0, vec.episodes = int(ckpt["steps"]), float(ckpt["wall_s"]), int(ckpt["episodes"])
+        rng = np.random.default_rng([hp.seed, steps])
+        # the replay buffer is not checkpointed (hundreds of MB); it refills after resume
+    prog = Progress(run_dir, hp.total_steps, steps, wall0, progress)
+    obs, _ = vec.reset()
+    last_ckpt, new = steps, 0
+    limit = hp.total_steps if stop_after is None else min(hp.total_steps, steps + stop_after)
+
+    def checkpoint():
+        atomic_torch_save({"actors": actors.state_dict(), "critic": critic.state_dict(),
+                           "actors_t": actors_t.state_dict(), "critic_t": critic_t.state_dict(),
+                           "opt_a": opt_a.state_dict(), "opt_c": opt_c.state_dict(),
+                           "steps": steps, "wall_s": prog.wall_s(), "episodes": vec.episodes},
+                          run_dir / "checkpoints" / "latest.pt")
+        (run_dir / "checkpoints" / "latest.json").write_text(json.dumps(
+            {"num_timesteps": steps, "wall_s": prog.wall_s()}))
+
+    losses = {}
+    while steps < limit:
+        with torch.no_grad():
+            logits = actors(torch.as_tensor(obs)).numpy()
+        g = rng.gumbel(size=logits.shape)
+        act = (logits / hp.temperature + g).argmax(-1)
+        explore = rng.random(act.shape) < hp.explore_eps
+        act = np.where(explore, rng.integers(0, 9, act.shape), act)
+        nobs, _, rew, done, finished, (final_obs, _) = vec.step(act)
+        nxt = np.where(done[:, None, None], final_obs, nobs)
+        idx = (ptr + np.arange(E)) % N
+        buf["obs"][idx], buf["act"][idx], buf["rew"][idx], buf["next"][idx] = obs, act, rew, nxt
+        ptr, size = (ptr + E) % N, min(size + E, N)
+        obs = nobs
+        steps += E
+        new += E
+        vsteps += 1
+        prog.episodes(steps, finished)
+        if size >= hp.learning_starts and vsteps % hp.train_every == 0:
+            for _ in range(hp.gradient_steps):
+                losses = _update(buf, size, rng, hp, actors, critic, actors_t, critic_t, opt_a, opt_c)
+        if vsteps % 50 == 0:
+            prog.update(steps, losses)
+        if steps - last_ckpt >= hp.checkpoint_every:
+            last_ckpt = steps
+            checkpoint()
+    checkpoint()
+    write_policy(run_dir, "final", {"actors": actors.state_dict()},
+                 {**policy_meta(n, m, hp.hidden, cfg), "num_timesteps": steps})
+    wall = prog.wall_s()
+    recent = float(np.mean(prog.recent)) if prog.recent else float("nan")
+    prog.close()
+    return {"num_timesteps": steps, "env_steps": steps, "new_steps": new, "wall_s": wall,
+            "steps_per_s": steps / wall if wall else float("nan"), "recent_vdm2c": recent}
+
+
+def _update(buf, size, rng, hp, actors, critic, actors_t, critic_t, opt_a, opt_c) -> dict:
+    i = rng.integers(0, size, hp.batch_size)
+    o, a = torch.as_tensor(buf["obs"][i]), torch.as_tensor(buf["act"][i])
+    r, o2 = torch.as_tensor(buf["rew"][i]), torch.as_tensor(buf["next"][i])
+    with torch.no_grad():  # time-limit truncation only: always bootstrap
+        a2 = F.one_hot(actors_t(o2).argmax(-1), 9).float()
+        y = r[:, None] + hp.gamma * critic_t(o2, a2)
+    q = critic(o, F.one_hot(a, 9).float())
+    c_loss = F.mse_loss(q, y)
+    opt_c.zero_grad()
+    c_loss.backward()
+    nn.utils.clip_grad_norm_(critic.parameters(), 1.0)
+    opt_c.step()
+    # Actor i: replace a_i by its differentiable Gumbel-softmax sample; other actions from buffer.
+    logits = actors(o)
+    soft = F.gumbel_softmax(logits, tau=hp.temperature, hard=True)
+    n = a.shape[1]
+    onehot = F.one_hot(a, 9).float()
+    eye = torch.eye(n)[None, :, :, None]  # (1, i, j, 1): agent i substitutes its own action
+    joint = eye * soft[:, None] + (1 - eye) * onehot[:, None]  # (B, i, n, 9)
+    b = o.shape[0]
+    q_i = critic(o.repeat_interleave(n, 0), joint.reshape(b * n, n, 9)).reshape(b, n, n)
+    a_loss = -q_i.diagonal(dim1=1, dim2=2).mean() + 1e-3 * (logits ** 2).mean()
+    opt_a.zero_grad()
+    a_loss.backward()
+    nn.utils.clip_grad_norm_(actors.parameters(), 1.0)
+    opt_a.step()
+    polyak(actors_t, actors, hp.tau)
+    polyak(critic_t, critic, hp.tau)
+    return {"train/critic_loss": c_loss.item(), "train/actor_loss": a_loss.item()}
+
+
+class MADDPGPolicy:
+    """The trained per-camera actors, acting greedily (argmax)."""
+
+    def __init__(self, actors: BatchedActors, n: int, m: int):
+        self.actors, self.n, self.m = actors.eval(), n, m
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.actors(torch.as_tensor(obs, dtype=torch.float32)).argmax(-1).numpy()

@@ -1,0 +1,63 @@
+"""MAPPO and MADDPG policies behind the `Policy` interface (weights-only loading)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from amot_mj.assets import assets_dir
+from amot_mj.marl.common import load_weights
+from amot_mj.policies.base import Policy, stack_observations
+from amot_mj.policies.io import PolicyLoadError
+
+SHAPE_FIELDS = ("n_cameras", "n_targets", "fovx_deg", "fovy_deg", "max_range", "range_metric",
+                "step_deg", "arena_size", "camera_height", "pan_range_deg", "tilt_range_deg",
+                "mounts")
+
+
+def _policy_stem(algo: str, env, path) -> Path:
+    folder = Path(path) if path is not None else assets_dir() / "policies" / algo / env.cfg.name
+    for stem in (folder / "policy", folder / "final" / "policy"):
+        if stem.with_suffix(".pt").is_file():
+            return stem
+    hint = f"train one with scripts/train_marl.py --algo {algo} --preset {env.cfg.name}"
+    raise FileNotFoundError(f"no {algo} policy (policy.pt or final/policy.pt) in {folder}; {hint}")
+
+
+class MARLPolicy(Policy):
+    """Greedy (argmax) actions of a trained MAPPO shared actor or MADDPG per-camera actors."""
+
+    def __init__(self, env, algo: str, path=None):
+        super().__init__(env)
+        from amot_mj.marl.maddpg import BatchedActors, MADDPGPolicy
+        from amot_mj.marl.mappo import MAPPOAgent, MAPPOPolicy
+
+        self.name = algo
+        stem = _policy_stem(algo, env, path)
+        meta = json.loads(stem.with_suffix(".json").read_text())
+        if meta.get("algo") != algo:
+            raise PolicyLoadError(f"{stem}.json holds a {meta.get('algo')!r} policy, not {algo!r}")
+        saved, mine = meta.get("config", {}), env.cfg.to_dict()
+        diff = {f: (saved.get(f), mine.get(f)) for f in SHAPE_FIELDS if saved.get(f) != mine.get(f)}
+        if diff:
+            raise PolicyLoadError(f"{algo} policy {stem} was trained for other settings "
+                                  f"(saved, environment): {diff}")
+        n, m, h = meta["n_cameras"], meta["n_targets"], meta["hidden"]
+        weights = load_weights(stem.with_suffix(".pt"))
+        try:
+            if algo == "mappo":
+                agent = MAPPOAgent(n, m, h)
+                agent.actor.load_state_dict(weights["actor"])
+                self.impl = MAPPOPolicy(agent.actor, n, m)
+            else:
+                actors = BatchedActors(n, 3 * m, h)
+                actors.load_state_dict(weights["actors"])
+                self.impl = MADDPGPolicy(actors, n, m)
+        except (KeyError, RuntimeError) as err:
+            raise PolicyLoadError(f"{stem}.pt does not fit its own policy.json ({err}); the file "
+                                  "is corrupt or mixed up - retrain or restore it") from None
+
+    def act_array(self, observations: dict) -> np.ndarray:
+        return self.impl.act(stack_observations(self.agents, observations))

@@ -1,0 +1,73 @@
+"""A structured coordinator policy for SB3 PPO over MultiBinary(n m).
+
+Every assignment bit g_ij gets its own logit from one small MLP shared by all (camera, target)
+pairs, fed with the pair's own relative position rp_ij, a one-hot of camera i, and the column
+rp_{:, j} (where every camera sees target j, which is what the triangulation angle depends on).
+The policy is therefore equivariant to permutations of the targets and has far fewer weights
+than a flat MLP over S. The critic mean-pools a per-target embedding.
+"""
+
+from __future__ import annotations
+
+import torch
+from stable_baselines3.common.policies import ActorCriticPolicy
+from torch import nn
+
+
+class PairwiseExtractor(nn.Module):
+    def __init__(self, n_cameras: int, n_targets: int, hidden: int = 64):
+        super().__init__()
+        self.n, self.m, self.hidden = n_cameras, n_targets, hidden
+        pair_in = 3 + n_cameras + 3 * n_cameras
+        self.actor = nn.Sequential(nn.Linear(pair_in, hidden), nn.Tanh(), nn.Linear(hidden, hidden),
+                                   nn.Tanh(), nn.Linear(hidden, 1))
+        nn.init.uniform_(self.actor[-1].weight, -1e-3, 1e-3)
+        nn.init.zeros_(self.actor[-1].bias)
+        self.critic = nn.Sequential(nn.Linear(3 * n_cameras, hidden), nn.Tanh(),
+                                    nn.Linear(hidden, hidden), nn.Tanh())
+        self.latent_dim_pi = n_cameras * n_targets
+        self.latent_dim_vf = hidden
+        self.register_buffer("eye", torch.eye(n_cameras))
+
+    def _pairs(self, obs: torch.Tensor):
+        b = obs.shape[0]
+        rp = obs.reshape(b, self.n, self.m, 3)
+        column = rp.permute(0, 2, 1, 3).reshape(b, 1, self.m, 3 * self.n).expand(-1, self.n, -1, -1)
+        onehot = self.eye.reshape(1, self.n, 1, self.n).expand(b, -1, self.m, -1)
+        return torch.cat([rp, onehot, column], dim=-1), column[:, 0]
+
+    def forward_actor(self, obs: torch.Tensor) -> torch.Tensor:
+        pairs, _ = self._pairs(obs)
+        return self.actor(pairs).reshape(obs.shape[0], self.n * self.m)
+
+    def forward_critic(self, obs: torch.Tensor) -> torch.Tensor:
+        _, column = self._pairs(obs)
+        return self.critic(column).mean(dim=1)
+
+    def forward(self, obs: torch.Tensor):
+        return self.forward_actor(obs), self.forward_critic(obs)
+
+
+class PairwiseCoordinatorPolicy(ActorCriticPolicy):
+    """ActorCriticPolicy whose logits come straight from `PairwiseExtractor` (no dense head)."""
+
+    def __init__(self, observation_space, action_space, lr_schedule, n_cameras: int = 4,
+                 n_targets: int = 5, hidden: int = 64, **kwargs):
+        self.n_cameras, self.n_targets, self.hidden = n_cameras, n_targets, hidden
+        kwargs.setdefault("ortho_init", False)
+        kwargs.pop("net_arch", None)
+        super().__init__(observation_space, action_space, lr_schedule, **kwargs)
+
+    def _build_mlp_extractor(self) -> None:
+        self.mlp_extractor = PairwiseExtractor(self.n_cameras, self.n_targets, self.hidden)
+
+    def _build(self, lr_schedule) -> None:
+        super()._build(lr_schedule)
+        self.action_net = nn.Identity()
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1),
+                                              **self.optimizer_kwargs)
+
+    def _get_constructor_parameters(self) -> dict:
+        data = super()._get_constructor_parameters()
+        data.update(n_cameras=self.n_cameras, n_targets=self.n_targets, hidden=self.hidden)
+        return data

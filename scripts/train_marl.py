@@ -1,0 +1,54 @@
+#!/usr/bin/env python
+"""Train the MAPPO or MADDPG baseline on MultiCameraEnv; saves under runs/<run_name>/."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from amot_mj.cli import arg, parse
+
+
+@dataclass
+class Args:
+    """Train a multi-agent baseline (every camera an agent, shared VDM2C reward)."""
+
+    algo: str = arg("mappo", "mappo or maddpg")
+    preset: str = arg("n4m5", "config preset or YAML path")
+    run_name: str | None = arg(None, "run folder name (default: <algo>_<preset>)")
+    runs_dir: str = arg("runs", "where run folders live")
+    total_steps: int = arg(500_000, "environment control steps (all copies together)")
+    n_envs: int = arg(8, "environment copies (in process)")
+    hidden: int = arg(64, "hidden layer width")
+    seed: int = arg(0, "training seed")
+    checkpoint_every: int = arg(50_000, "steps between atomic checkpoints")
+    resume: bool = arg(False, "continue an interrupted run from its latest checkpoint")
+    progress: bool = arg(True, "show a progress bar")
+    stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)")
+
+
+def main(argv=None):
+    a = parse(Args, argv)
+    from amot_mj.config import load_config
+    from amot_mj.marl.maddpg import MADDPGConfig, train_maddpg
+    from amot_mj.marl.mappo import MAPPOConfig, train_mappo
+    from amot_mj.train.runs import atomic_write_text
+
+    if a.algo not in ("mappo", "maddpg"):
+        raise SystemExit(f"error: --algo {a.algo!r} is not mappo or maddpg")
+    cfg = load_config(a.preset)
+    run_dir = Path(a.runs_dir) / (a.run_name or f"{a.algo}_{cfg.name}")
+    common = dict(total_steps=a.total_steps, n_envs=a.n_envs, hidden=a.hidden, seed=a.seed,
+                  checkpoint_every=a.checkpoint_every)
+    if a.algo == "mappo":
+        res = train_mappo(cfg, run_dir, MAPPOConfig(**common), a.resume, a.progress, a.stop_after)
+    else:
+        res = train_maddpg(cfg, run_dir, MADDPGConfig(**common), a.resume, a.progress, a.stop_after)
+    atomic_write_text(run_dir / "summary.json", json.dumps(res, indent=2))
+    print(f"{a.algo} {cfg.name} -> {run_dir}: {res['num_timesteps']} steps, {res['wall_s']:.0f} s, "
+          f"{res['steps_per_s']:.0f} steps/s, recent training VDM2C {res['recent_vdm2c']:.3f}")
+
+
+if __name__ == "__main__":
+    main()
