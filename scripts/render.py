@@ -23,6 +23,8 @@ class Args:
     episode_steps: int | None = arg(None, "episode length when no recording is given")
     path: str | None = arg(None, "run or policy folder for trained methods")
     fps: int = arg(10, "frames per second (one frame per control step)")
+    still: int | None = arg(None, "also write the tiled frame of this step as a PNG")
+    still_out: str | None = arg(None, "PNG path for --still (default: beside the MP4)")
     progress: bool = arg(True, "show a progress bar")
 
 
@@ -45,6 +47,12 @@ def main(argv=None) -> int:
             name = f"{a.method}_{cfg.name}_seed{a.seed}"
         out = a.out or f"videos/{name}.mp4"
         stats = render_recording(rec, out, fps=a.fps, progress=a.progress)
+        if a.still is not None:
+            from amot_mj.render.video import render_still
+
+            png = a.still_out or str(Path(out).with_suffix(f".step{a.still}.png"))
+            render_still(rec, a.still, png)
+            print(f"wrote {png}")
     except GLUnavailableError as err:
         print(f"error: {err}", file=sys.stderr)
         return 3

@@ -25,6 +25,7 @@ class Args:
     eval_episodes: int = arg(4, "validation episodes per evaluation")
     policy: str = arg("pairwise", "pairwise (structured, shared per camera-target pair) or mlp")
     hidden: int = arg(64, "hidden width of the pairwise policy")
+    row_context: bool = arg(False, "pairwise policy also sees camera i's whole row rp_{i,:}")
     net_arch: list[int] = arg(default_factory=lambda: [128, 128], help="hidden sizes (mlp policy)")
     learning_rate: float = arg(3e-4, "Adam learning rate")
     gamma: float = arg(0.95, "discount per coordinator decision")
@@ -44,7 +45,7 @@ def main(argv=None):
     cfg = load_config(a.preset)
     run_dir = Path(a.runs_dir) / (a.run_name or f"coordinator_{cfg.name}")
     res = train_coordinator(cfg, Path(a.executors), run_dir, a.total_steps, n_envs=a.n_envs,
-                            seed=a.seed, hyper={"policy": a.policy, "hidden": a.hidden, "net_arch": a.net_arch,
+                            seed=a.seed, hyper={"policy": a.policy, "hidden": a.hidden, "row_context": a.row_context, "net_arch": a.net_arch,
                                    "ent_coef": a.ent_coef, "learning_rate": a.learning_rate,
                                    "gamma": a.gamma, "n_steps": a.n_steps,
                                    "batch_size": a.batch_size},

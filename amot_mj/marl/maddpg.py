@@ -75,10 +75,14 @@ class Critic(nn.Module):
         self.register_buffer("ids", torch.eye(n))
 
     def forward(self, obs: torch.Tensor, act_onehot: torch.Tensor) -> torch.Tensor:
-        """obs (B, n, 3m), act_onehot (B, n, 9) -> (B, n)."""
+        """obs (B, n, 3m), act_onehot (B, n, 9) -> Q_i for every i, (B, n)."""
+        return self.each(obs, act_onehot[:, None].expand(-1, self.n, -1, -1))
+
+    def each(self, obs: torch.Tensor, joint_actions: torch.Tensor) -> torch.Tensor:
+        """Q_i(o, joint_actions[:, i]) for every i: joint_actions (B, n, n, 9) -> (B, n)."""
         b = obs.shape[0]
-        joint = torch.cat([obs.reshape(b, -1), act_onehot.reshape(b, -1)], dim=-1)
-        x = torch.cat([joint[:, None].expand(-1, self.n, -1), self.ids.expand(b, -1, -1)], -1)
+        o = obs.reshape(b, 1, -1).expand(-1, self.n, -1)
+        x = torch.cat([o, joint_actions.reshape(b, self.n, -1), self.ids.expand(b, -1, -1)], -1)
         return self.net(x).squeeze(-1)
 
 
@@ -192,9 +196,7 @@ def _update(buf, size, rng, hp, actors, critic, actors_t, critic_t, opt_a, opt_c
     onehot = F.one_hot(a, 9).float()
     eye = torch.eye(n)[None, :, :, None]  # (1, i, j, 1): agent i substitutes its own action
     joint = eye * soft[:, None] + (1 - eye) * onehot[:, None]  # (B, i, n, 9)
-    b = o.shape[0]
-    q_i = critic(o.repeat_interleave(n, 0), joint.reshape(b * n, n, 9)).reshape(b, n, n)
-    a_loss = -q_i.diagonal(dim1=1, dim2=2).mean() + 1e-3 * (logits ** 2).mean()
+    a_loss = -critic.each(o, joint).mean() + 1e-3 * (logits ** 2).mean()
     opt_a.zero_grad()
     a_loss.backward()
     nn.utils.clip_grad_norm_(actors.parameters(), 1.0)

@@ -151,7 +151,7 @@ class Hierarchical(Policy):
             raise FileNotFoundError(f"no coordinator model (coordinator.pt or best/policy.pt) in {folder}")
         ex_dir = Path(meta.get("executors", "executors"))
         if not ex_dir.is_absolute():
-            ex_dir = (folder / ex_dir) if (folder / ex_dir).exists() else Path.cwd() / ex_dir
+            ex_dir = folder / ex_dir  # relative to the policy folder
         executors = ExecutorBank.load(ex_dir, from_dict(saved_cfg) if saved_cfg else cfg)
         return cls(env, load_policy(stem), executors)
 

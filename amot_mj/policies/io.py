@@ -70,7 +70,8 @@ def export_sb3_policy(model, stem: Path, extra: dict | None = None) -> None:
             "net_arch": pol.net_arch, "activation": _activation_name(pol), **(extra or {})}
     if isinstance(pol, PairwiseCoordinatorPolicy):
         meta["policy"] = {"class": "pairwise", "n_cameras": pol.n_cameras,
-                          "n_targets": pol.n_targets, "hidden": pol.hidden}
+                          "n_targets": pol.n_targets, "hidden": pol.hidden,
+                          "row_context": pol.row_context}
     tmp = stem.with_name(f".{stem.name}.{os.getpid()}.tmp")
     torch.save(pol.state_dict(), tmp)
     os.replace(tmp, stem.with_suffix(".pt"))
@@ -89,6 +90,7 @@ def build_sb3_policy(meta: dict):
         p = meta["policy"]
         return PairwiseCoordinatorPolicy(obs, act, lambda _: 0.0, n_cameras=p["n_cameras"],
                                          n_targets=p["n_targets"], hidden=p["hidden"],
+                                         row_context=p.get("row_context", False),
                                          activation_fn=ACTIVATIONS[meta["activation"]])
     cls = {"ppo": ActorCriticPolicy, "dqn": DQNPolicy}.get(meta.get("algo"))
     if cls is None:

@@ -15,10 +15,10 @@ from torch import nn
 
 
 class PairwiseExtractor(nn.Module):
-    def __init__(self, n_cameras: int, n_targets: int, hidden: int = 64):
+    def __init__(self, n_cameras: int, n_targets: int, hidden: int = 64, row_context: bool = False):
         super().__init__()
-        self.n, self.m, self.hidden = n_cameras, n_targets, hidden
-        pair_in = 3 + n_cameras + 3 * n_cameras
+        self.n, self.m, self.hidden, self.row_context = n_cameras, n_targets, hidden, row_context
+        pair_in = 3 + n_cameras + 3 * n_cameras + (3 * n_targets if row_context else 0)
         self.actor = nn.Sequential(nn.Linear(pair_in, hidden), nn.Tanh(), nn.Linear(hidden, hidden),
                                    nn.Tanh(), nn.Linear(hidden, 1))
         nn.init.uniform_(self.actor[-1].weight, -1e-3, 1e-3)
@@ -34,7 +34,10 @@ class PairwiseExtractor(nn.Module):
         rp = obs.reshape(b, self.n, self.m, 3)
         column = rp.permute(0, 2, 1, 3).reshape(b, 1, self.m, 3 * self.n).expand(-1, self.n, -1, -1)
         onehot = self.eye.reshape(1, self.n, 1, self.n).expand(b, -1, self.m, -1)
-        return torch.cat([rp, onehot, column], dim=-1), column[:, 0]
+        parts = [rp, onehot, column]
+        if self.row_context:  # where camera i sees every target (what fits in its view)
+            parts.append(rp.reshape(b, self.n, 1, 3 * self.m).expand(-1, -1, self.m, -1))
+        return torch.cat(parts, dim=-1), column[:, 0]
 
     def forward_actor(self, obs: torch.Tensor) -> torch.Tensor:
         pairs, _ = self._pairs(obs)
@@ -52,14 +55,16 @@ class PairwiseCoordinatorPolicy(ActorCriticPolicy):
     """ActorCriticPolicy whose logits come straight from `PairwiseExtractor` (no dense head)."""
 
     def __init__(self, observation_space, action_space, lr_schedule, n_cameras: int = 4,
-                 n_targets: int = 5, hidden: int = 64, **kwargs):
+                 n_targets: int = 5, hidden: int = 64, row_context: bool = False, **kwargs):
         self.n_cameras, self.n_targets, self.hidden = n_cameras, n_targets, hidden
+        self.row_context = row_context
         kwargs.setdefault("ortho_init", False)
         kwargs.pop("net_arch", None)
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
 
     def _build_mlp_extractor(self) -> None:
-        self.mlp_extractor = PairwiseExtractor(self.n_cameras, self.n_targets, self.hidden)
+        self.mlp_extractor = PairwiseExtractor(self.n_cameras, self.n_targets, self.hidden,
+                                               self.row_context)
 
     def _build(self, lr_schedule) -> None:
         super()._build(lr_schedule)
@@ -69,5 +74,6 @@ class PairwiseCoordinatorPolicy(ActorCriticPolicy):
 
     def _get_constructor_parameters(self) -> dict:
         data = super()._get_constructor_parameters()
-        data.update(n_cameras=self.n_cameras, n_targets=self.n_targets, hidden=self.hidden)
+        data.update(n_cameras=self.n_cameras, n_targets=self.n_targets, hidden=self.hidden,
+                    row_context=self.row_context)
         return data

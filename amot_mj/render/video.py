@@ -13,6 +13,23 @@ from amot_mj.render.frames import FrameRenderer
 from amot_mj.render.recording import Recording
 
 
+def frame_text(rec: Recording, t: int) -> str:
+    mean = float(rec.vdm2c[1:t + 1].mean()) if t else float("nan")
+    return (f"{rec.preset} {rec.method} seed {rec.seed}  t={t:3d}  VDM2C {100 * rec.vdm2c[t]:5.1f}"
+            + (f"  mean {100 * mean:5.1f}" if t else ""))
+
+
+def render_still(rec: Recording, t: int, out: str | Path) -> None:
+    """The tiled frame of step t as a PNG."""
+    if not 0 <= t <= rec.steps:
+        raise IndexError(f"step {t} is out of range: this recording has steps 0..{rec.steps}")
+    fr = FrameRenderer(rec.xml, from_json(rec.config_json), rec.camera_names, rec.target_names)
+    assignment = rec.assignment[t] if rec.has_assignment else None
+    imageio.imwrite(out, fr.frame(rec.qpos[t], rec.mocap_pos[t], rec.coverage_matrix[t],
+                                  assignment, frame_text(rec, t)))
+    fr.close()
+
+
 def render_recording(rec: Recording, out: str | Path, fps: int = 10, progress: bool = True,
                      max_steps: int | None = None) -> dict:
     """Render every step of ``rec`` to ``out`` (MP4, H.264). Returns timing figures."""
@@ -25,14 +42,9 @@ def render_recording(rec: Recording, out: str | Path, fps: int = 10, progress: b
     tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
     writer = imageio.get_writer(tmp, fps=fps, codec="libx264", quality=7, macro_block_size=16,
                                 ffmpeg_log_level="error")
-    running = 0.0
     try:
         for t in tqdm(range(rows), desc=f"render {out.name}", disable=not progress, leave=False):
-            if t > 0:
-                running += rec.vdm2c[t]
-            mean = running / t if t else float("nan")
-            text = (f"{rec.preset} {rec.method} seed {rec.seed}  t={t:3d}  VDM2C {100 * rec.vdm2c[t]:5.1f}"
-                    + (f"  mean {100 * mean:5.1f}" if t else ""))
+            text = frame_text(rec, t)
             assignment = rec.assignment[t] if rec.has_assignment else None
             writer.append_data(fr.frame(rec.qpos[t], rec.mocap_pos[t], rec.coverage_matrix[t],
                                         assignment, text))

@@ -1,0 +1,106 @@
+#!/usr/bin/env python
+"""Fig. 5 analogue: training reward and VDM2C vs environment control steps, one line per method.
+
+Reads runs/*/progress.csv. The hierarchy's curve is its coordinator phase, shifted right by the
+control steps its executors took (they are trained first), so every x is total environment steps.
+Greedy and the Oracle are drawn as horizontal lines from the table JSON where it exists.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from amot_mj.cli import arg, parse
+
+
+@dataclass
+class Args:
+    """Plot learning curves of HRL, MAPPO and MADDPG on one preset."""
+
+    preset: str = arg("n6m5", "preset whose runs to plot")
+    runs_dir: str = arg("runs", "where the run folders are")
+    table: str = arg("results/table1.json", "table JSON for the Greedy / Oracle reference lines")
+    out: str = arg("results/fig5_n6m5.png", "output PNG")
+    smooth: int = arg(20, "rolling mean over this many episodes")
+
+
+def read_progress(run: Path):
+    rows = list(csv.DictReader(open(run / "progress.csv")))
+    if not rows:
+        return None
+    x = np.array([float(r["env_steps"]) for r in rows])
+    rew = np.array([float(r["episode_reward"]) for r in rows])
+    vdm = np.array([float(r["episode_vdm2c"]) for r in rows])
+    return x, rew, vdm
+
+
+def rolling(v, k):
+    if len(v) < k:
+        return v
+    c = np.cumsum(np.insert(v, 0, 0.0))
+    return np.concatenate([c[1:k] / np.arange(1, k), (c[k:] - c[:-k]) / k])
+
+
+def main(argv=None):
+    a = parse(Args, argv)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = Path(a.runs_dir)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    drawn = 0
+    for label, run in [("Ours (HRL)", runs / f"coordinator_{a.preset}"),
+                       ("MAPPO", runs / f"mappo_{a.preset}"), ("MADDPG", runs / f"maddpg_{a.preset}")]:
+        if not (run / "progress.csv").is_file():
+            print(f"no runs for {label} at {run}")
+            continue
+        data = read_progress(run)
+        if data is None:
+            continue
+        x, rew, vdm = data
+        meta = json.loads((run / "config.json").read_text())
+        cfg = meta["config"]
+        if meta.get("kind") == "coordinator":
+            offset = 0
+            ex = Path(meta["executors"])
+            for k in range(1, 9):
+                f = ex / f"k{k}" / "summary.json"
+                if f.is_file():
+                    offset += json.loads(f.read_text())["num_timesteps"]
+            x = x + offset
+            decisions = -(-cfg["episode_steps"] // cfg["coordinator_period"])
+            label += f" (after {offset:,} executor steps)"
+        else:
+            decisions = cfg["episode_steps"]
+        axes[0].plot(x, rolling(rew / decisions, a.smooth), label=label)
+        axes[1].plot(x, 100 * rolling(vdm, a.smooth), label=label)
+        drawn += 1
+    table = Path(a.table)
+    if table.is_file():
+        res = json.loads(table.read_text())["results"].get(a.preset, {})
+        for m, style in (("greedy", ":"), ("oracle", "--")):
+            if m in res:
+                axes[1].axhline(res[m]["vdm2c"]["mean"], ls=style, c="k", lw=1,
+                                label=f"{m.capitalize()} (evaluation)")
+    axes[0].set(xlabel="environment control steps", ylabel="training reward per decision",
+                title=f"{a.preset}: reward")
+    axes[1].set(xlabel="environment control steps", ylabel="training episode VDM2C (%)",
+                title=f"{a.preset}: VDM2C")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(a.out, dpi=120)
+    print(f"wrote {a.out} ({drawn} methods)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,61 @@
+#!/usr/bin/env python
+"""Copy trained policies from runs/ into assets/policies/ (what make_policy loads by default).
+
+    assets/policies/executors/k{k}.pt|json          <- runs/executors/k{k}/best/policy.*
+    assets/policies/hrl/<preset>/coordinator.pt|json, config.json
+                                                    <- runs/coordinator_<preset>/best/policy.*
+    assets/policies/<algo>/<preset>/policy.pt|json  <- runs/<algo>_<preset>/final/policy.*
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+from amot_mj.cli import arg, parse
+from amot_mj.config import PRESETS
+
+
+@dataclass
+class Args:
+    """Copy the best/final policies of finished runs into assets/policies/."""
+
+    runs_dir: str = arg("runs", "where the run folders are")
+    dest: str = arg("assets/policies", "destination folder")
+
+
+def copy_pair(src_stem: Path, dst_stem: Path) -> None:
+    dst_stem.parent.mkdir(parents=True, exist_ok=True)
+    for ext in (".pt", ".json"):
+        shutil.copyfile(src_stem.with_suffix(ext), dst_stem.with_suffix(ext))
+
+
+def main(argv=None):
+    a = parse(Args, argv)
+    runs, dest = Path(a.runs_dir), Path(a.dest)
+    shipped = []
+    for k in range(1, 9):
+        src = runs / "executors" / f"k{k}" / "best" / "policy"
+        if src.with_suffix(".pt").is_file():
+            copy_pair(src, dest / "executors" / f"k{k}")
+            shipped.append(f"executor k={k}")
+    for p in PRESETS:
+        coord = runs / f"coordinator_{p}"
+        if (coord / "best" / "policy.pt").is_file():
+            copy_pair(coord / "best" / "policy", dest / "hrl" / p / "coordinator")
+            meta = json.loads((coord / "config.json").read_text())
+            meta["executors"] = "../../executors"  # relative to the shipped folder
+            (dest / "hrl" / p / "config.json").write_text(json.dumps(meta, indent=2))
+            shipped.append(f"hrl {p}")
+        for algo in ("mappo", "maddpg"):
+            src = runs / f"{algo}_{p}" / "final" / "policy"
+            if src.with_suffix(".pt").is_file():
+                copy_pair(src, dest / algo / p / "policy")
+                shipped.append(f"{algo} {p}")
+    print("shipped: " + (", ".join(shipped) or "nothing (no finished runs)"))
+
+
+if __name__ == "__main__":
+    main()
