@@ -13,7 +13,7 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
-from amot_mj.train.runs import RunMismatchError, atomic_write_text
+from amot_mj.train.runs import atomic_write_text, prepare_run
 
 
 def mlp(sizes, act=nn.Tanh, out_gain: float = 1.0) -> nn.Sequential:
@@ -46,23 +46,8 @@ def load_weights(path: Path):
 
 def start_run(run_dir: Path, meta: dict, resume: bool) -> dict | None:
     """Create (or check, for --resume) the run folder; returns the latest checkpoint or None."""
-    run_dir = Path(run_dir)
-    cfg_file, ckpt = run_dir / "config.json", run_dir / "checkpoints" / "latest.pt"
-    if resume:
-        if not cfg_file.is_file():
-            raise FileNotFoundError(f"--resume: {run_dir} has no config.json; start without --resume")
-        saved = json.loads(cfg_file.read_text())
-        diff = {k: (saved.get(k), meta.get(k)) for k in set(saved) | set(meta)
-                if k != "total_steps" and saved.get(k) != meta.get(k)}
-        if diff:
-            raise RunMismatchError(f"--resume: {run_dir} was started with other settings "
-                                   f"(saved, asked): {diff}; resume with the same arguments")
-        return load_weights(ckpt) if ckpt.is_file() else None
-    if cfg_file.exists():
-        raise FileExistsError(f"run folder {run_dir} exists; pass --resume to continue it or pick "
-                              "another --run-name")
-    atomic_write_text(cfg_file, json.dumps(meta, indent=2, sort_keys=True))
-    return None
+    latest = prepare_run(run_dir, meta, resume, checkpoint="latest.pt")
+    return load_weights(latest) if latest is not None else None
 
 
 class Progress:

@@ -6,6 +6,7 @@ import numpy as np
 
 from amot_mj.config import Config
 from amot_mj.envs.common import rp_scales
+from amot_mj.sim.simulation import encode_actions
 
 
 def toward(yaw: np.ndarray, pitch: np.ndarray, mask: np.ndarray, deadband: float):
@@ -56,4 +57,4 @@ class ScriptedExecutor:
         mask = select_assigned(rp, assignment, self.cfg.max_executor_targets)
         pan, tilt = toward(rp[..., 0] * self.scales[0], rp[..., 1] * self.scales[1], mask,
                            self.deadband)
-        return 3 * (pan + 1) + (tilt + 1)
+        return encode_actions(pan, tilt)

@@ -6,6 +6,7 @@ import numpy as np
 
 from amot_mj.policies.base import Policy
 from amot_mj.policies.executors import toward
+from amot_mj.sim.simulation import encode_actions
 
 
 class Greedy(Policy):
@@ -35,4 +36,4 @@ class Greedy(Policy):
         self.sweep = np.where(idle & at_hi, -1, np.where(idle & at_lo, 1, self.sweep))
         pan = np.where(idle, self.sweep, pan)
         tilt = np.where(idle, np.sign(sim.home_tilt - sim.tilt_idx), tilt)
-        return 3 * (pan + 1) + (tilt + 1)
+        return encode_actions(pan, tilt)

@@ -9,6 +9,7 @@ import numpy as np
 
 from amot_mj import geometry
 from amot_mj.policies.base import Policy
+from amot_mj.sim.simulation import encode_actions
 
 
 class OracleSolver:
@@ -99,7 +100,7 @@ class Oracle(Policy):
         sim = self.env.sim
         pan = np.sign(poses[:, 0] - sim.pan_idx)
         tilt = np.sign(poses[:, 1] - sim.tilt_idx)
-        return 3 * (pan + 1) + (tilt + 1)
+        return encode_actions(pan, tilt)
 
     def step_metrics(self) -> dict:
         met, _ = self._solution()

@@ -29,8 +29,9 @@ def decode_actions(actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return a // 3 - 1, a % 3 - 1
 
 
-def encode_action(pan: int, tilt: int) -> int:
-    return 3 * (int(pan) + 1) + (int(tilt) + 1)
+def encode_actions(pan, tilt) -> np.ndarray:
+    """(pan, tilt) directions in {-1, 0, 1} (arrays) -> actions in 0..8."""
+    return 3 * (np.asarray(pan) + 1) + (np.asarray(tilt) + 1)
 
 
 @dataclass(frozen=True)
@@ -145,9 +146,9 @@ class Simulation:
     def step(self, actions: np.ndarray) -> np.ndarray:
         """Apply one action per camera (ints in 0..8, validated by the caller), move the targets,
         run the substeps. Returns the number of axes whose setpoint moved, per camera (0, 1, 2)."""
-        a = np.asarray(actions)
-        new_pan = np.minimum(np.maximum(self.pan_idx + (a // 3 - 1), self.pan_lim[0]), self.pan_lim[1])
-        new_tilt = np.minimum(np.maximum(self.tilt_idx + (a % 3 - 1), self.tilt_lim[0]),
+        pan_dir, tilt_dir = decode_actions(actions)
+        new_pan = np.minimum(np.maximum(self.pan_idx + pan_dir, self.pan_lim[0]), self.pan_lim[1])
+        new_tilt = np.minimum(np.maximum(self.tilt_idx + tilt_dir, self.tilt_lim[0]),
                               self.tilt_lim[1])
         moved = (new_pan != self.pan_idx).astype(np.int64) + (new_tilt != self.tilt_idx)
         self.pan_idx, self.tilt_idx = new_pan, new_tilt

@@ -42,7 +42,8 @@ def atomic_save_model(model, path: Path) -> None:
     os.replace(tmp, path)
 
 
-def prepare_run(run_dir: Path, meta: dict, resume: bool) -> Path | None:
+def prepare_run(run_dir: Path, meta: dict, resume: bool,
+                checkpoint: str = "latest.zip") -> Path | None:
     """Create the run folder or check it for resuming. Returns the checkpoint to resume or None.
 
     ``meta`` is what defines the run (config and training arguments except step budgets); a
@@ -50,7 +51,7 @@ def prepare_run(run_dir: Path, meta: dict, resume: bool) -> Path | None:
     """
     run_dir = Path(run_dir)
     cfg_file = run_dir / "config.json"
-    latest = run_dir / "checkpoints" / "latest.zip"
+    latest = run_dir / "checkpoints" / checkpoint
     if resume:
         if not cfg_file.is_file():
             raise FileNotFoundError(f"--resume: {run_dir} has no config.json; start it without --resume")
