@@ -139,3 +139,18 @@ def test_no_gl_gives_clear_error(tmp_path):
                               "LD_LIBRARY_PATH": str(tmp_path)}, timeout=120)
     assert out.returncode != 0
     assert "MUJOCO_GL" in out.stderr and ("osmesa" in out.stderr.lower() or "egl" in out.stderr.lower())
+
+
+def test_env_render_rgb_array():
+    from amot_mj.envs import ExecutorEnv, MultiCameraEnv
+
+    env = MultiCameraEnv(load_config("n6m5"), render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (336, 1600, 3) and frame.dtype == np.uint8 and frame.std() > 5
+    env.close()
+    ex = ExecutorEnv(load_config("n4m5"), k=1, render_mode="rgb_array")
+    ex.reset(seed=0)
+    assert ex.render().shape == (336, 960, 3)
+    ex.close()
+    assert MultiCameraEnv(load_config("n4m5")).render() is None

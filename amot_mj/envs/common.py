@@ -59,3 +59,37 @@ def check_action(action, where: str = "action") -> int:
 def step_info(obs: Observation) -> dict:
     """The per-step info every environment reports."""
     return {**obs.metrics, "coverage_matrix": obs.covered.copy()}
+
+
+class SimEnvMixin:
+    """What every environment shares: ``model`` / ``data`` of its `Simulation` (read-only use),
+    ``render()`` (a tiled RGB frame, with ``render_mode="rgb_array"``) and ``close()``."""
+
+    sim = None
+    geometry = None
+    render_mode: str | None = None
+    _renderer = None
+
+    @property
+    def model(self):
+        return self.sim.model
+
+    @property
+    def data(self):
+        return self.sim.data
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        from amot_mj.render.frames import FrameRenderer
+
+        if self._renderer is None:
+            self._renderer = FrameRenderer.for_sim(self.sim)
+        g = self.geometry
+        return self._renderer.frame(self.data.qpos, self.data.mocap_pos, g.covered, None,
+                                    f"t={self.sim.t}  VDM2C {100 * g.metrics['vdm2c']:.1f}")
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -7,7 +7,7 @@ import numpy as np
 from gymnasium import spaces
 
 from amot_mj.config import Config, load_config
-from amot_mj.envs.common import encode_rp, rp_bounds, step_info
+from amot_mj.envs.common import SimEnvMixin, encode_rp, rp_bounds, step_info
 from amot_mj.sim.simulation import Simulation
 
 
@@ -19,7 +19,7 @@ def coordinator_reward(vdm2c_steps, coverage_steps, cfg: Config) -> float:
     return float(np.mean(vdm2c_steps))
 
 
-class CoordinatorEnv(gym.Env):
+class CoordinatorEnv(SimEnvMixin, gym.Env):
     """Assign targets to cameras every ``coordinator_period`` control steps; executors track.
 
     **Description.** The coordinator sees the global state S and outputs a binary assignment
@@ -66,14 +66,6 @@ class CoordinatorEnv(gym.Env):
         self.action_space = spaces.MultiBinary(n * m)
         self.geometry = None
         self._rp = None
-
-    @property
-    def model(self):
-        return self.sim.model
-
-    @property
-    def data(self):
-        return self.sim.data
 
     def _obs(self):
         self.geometry = self.sim.observe()

@@ -8,7 +8,7 @@ from gymnasium import spaces
 
 from amot_mj import geometry
 from amot_mj.config import Config, load_config
-from amot_mj.envs.common import check_action, encode_rp, rp_bounds, step_info
+from amot_mj.envs.common import SimEnvMixin, check_action, encode_rp, rp_bounds, step_info
 from amot_mj.sim.simulation import N_ACTIONS, Simulation
 
 
@@ -28,7 +28,7 @@ def executor_reward(yaw: np.ndarray, pitch: np.ndarray, moved: int, cfg: Config)
     return terms
 
 
-class ExecutorEnv(gym.Env):
+class ExecutorEnv(SimEnvMixin, gym.Env):
     """One pan-tilt camera and k targets, all assigned to it: phase 1 of the hierarchy.
 
     **Description.** The executor's training ground (paper Fig. 3, IV.A). Each episode the
@@ -68,15 +68,6 @@ class ExecutorEnv(gym.Env):
                                             dtype=np.float32)
         self.action_space = spaces.Discrete(N_ACTIONS)
         self.geometry = None
-        self._renderer = None
-
-    @property
-    def model(self):
-        return self.sim.model
-
-    @property
-    def data(self):
-        return self.sim.data
 
     def _sample_mount(self):
         cfg, rng = self.cfg, self.np_random
@@ -110,17 +101,3 @@ class ExecutorEnv(gym.Env):
         info = {**terms, **step_info(g), "n_covered": int(g.covered.sum())}
         truncated = self.sim.t >= self.cfg.episode_steps
         return obs, reward, False, truncated, info
-
-    def render(self):
-        if self.render_mode is None:
-            return None
-        from amot_mj.render.frames import FrameRenderer
-
-        if self._renderer is None:
-            self._renderer = FrameRenderer(self.sim)
-        return self._renderer.frame(self.geometry)
-
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None

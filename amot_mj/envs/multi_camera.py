@@ -10,11 +10,11 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
 from amot_mj.config import Config, load_config
-from amot_mj.envs.common import check_action, encode_rp, rp_bounds, step_info
+from amot_mj.envs.common import SimEnvMixin, check_action, encode_rp, rp_bounds, step_info
 from amot_mj.sim.simulation import N_ACTIONS, Simulation
 
 
-class MultiCameraEnv(ParallelEnv):
+class MultiCameraEnv(SimEnvMixin, ParallelEnv):
     """Every pan-tilt camera is an agent; the team shares the reward VDM2C_t.
 
     **Description.** n cameras on the boundary of the arena track m targets that walk between
@@ -70,15 +70,6 @@ class MultiCameraEnv(ParallelEnv):
         self._np_random, _ = seeding.np_random(None)
         self._rp = np.zeros((n, m, 3), dtype=np.float32)
         self.geometry = None  # the latest amot_mj.sim.Observation (ground truth, for tools)
-        self._renderer = None
-
-    @property
-    def model(self):
-        return self.sim.model
-
-    @property
-    def data(self):
-        return self.sim.data
 
     @functools.cache  # noqa: B019 - spaces are per env and immutable
     def observation_space(self, agent):
@@ -145,17 +136,3 @@ class MultiCameraEnv(ParallelEnv):
 
     def state(self) -> np.ndarray:
         return self._rp.reshape(-1).copy()
-
-    def render(self):
-        if self.render_mode is None:
-            return None
-        from amot_mj.render.frames import FrameRenderer
-
-        if self._renderer is None:
-            self._renderer = FrameRenderer(self.sim)
-        return self._renderer.frame(self.geometry)
-
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
