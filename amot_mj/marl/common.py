@@ -94,3 +94,35 @@ def write_policy(run_dir: Path, which: str, weights: dict, meta: dict) -> None:
     """``<which>/policy.pt`` (state dicts) + ``<which>/policy.json``, atomically."""
     atomic_torch_save(weights, Path(run_dir) / which / "policy.pt")
     atomic_write_text(Path(run_dir) / which / "policy.json", json.dumps(meta, indent=2))
+
+
+def policy_meta(algo: str, n: int, m: int, hidden: int, cfg) -> dict:
+    return {"format": f"amot_mj.{algo}/1", "algo": algo, "n_cameras": n, "n_targets": m,
+            "hidden": hidden, "config": cfg.to_dict()}
+
+
+def begin_training(algo: str, cfg, run_dir: Path, hp, resume: bool):
+    """Run folder (or resume check), seeding, one torch thread, the vectorised env copies.
+    Returns (run_dir, latest checkpoint dict or None, VecMultiCamera)."""
+    from dataclasses import asdict
+
+    from amot_mj.marl.vec import VecMultiCamera
+
+    run_dir = Path(run_dir)
+    meta = {"kind": algo, "config": cfg.to_dict(), "hp": {**asdict(hp), "total_steps": None}}
+    ckpt = start_run(run_dir, meta, resume)
+    torch.manual_seed(hp.seed)
+    torch.set_num_threads(1)
+    return run_dir, ckpt, VecMultiCamera(cfg, hp.n_envs, hp.seed)
+
+
+def finish_training(algo: str, cfg, run_dir: Path, hp, prog: Progress, vec, weights: dict,
+                    steps: int, new: int) -> dict:
+    """Export ``final/policy.{pt,json}``, close the logs, and summarise the run."""
+    write_policy(run_dir, "final", weights,
+                 {**policy_meta(algo, vec.n, vec.m, hp.hidden, cfg), "num_timesteps": steps})
+    wall = prog.wall_s()
+    recent = float(np.mean(prog.recent)) if prog.recent else float("nan")
+    prog.close()
+    return {"num_timesteps": steps, "env_steps": steps, "new_steps": new, "wall_s": wall,
+            "steps_per_s": steps / wall if wall else float("nan"), "recent_vdm2c": recent}

@@ -9,7 +9,7 @@ one network told which camera it judges by a one-hot. Replay buffer, Polyak targ
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,8 +18,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from amot_mj.config import Config
-from amot_mj.marl.common import Progress, atomic_torch_save, mlp, start_run, write_policy
-from amot_mj.marl.vec import VecMultiCamera
+from amot_mj.marl.common import Progress, atomic_torch_save, begin_training, finish_training, mlp
 
 
 @dataclass
@@ -92,19 +91,9 @@ def polyak(target: nn.Module, source: nn.Module, tau: float) -> None:
             t.mul_(1 - tau).add_(s, alpha=tau)
 
 
-def policy_meta(n: int, m: int, hidden: int, cfg: Config) -> dict:
-    return {"format": "amot_mj.maddpg/1", "algo": "maddpg", "n_cameras": n, "n_targets": m,
-            "hidden": hidden, "config": cfg.to_dict()}
-
-
 def train_maddpg(cfg: Config, run_dir: Path, hp: MADDPGConfig, resume: bool = False,
                  progress: bool = True, stop_after: int | None = None) -> dict:
-    run_dir = Path(run_dir)
-    meta = {"kind": "maddpg", "config": cfg.to_dict(), "hp": {**asdict(hp), "total_steps": None}}
-    ckpt = start_run(run_dir, meta, resume)
-    torch.manual_seed(hp.seed)
-    torch.set_num_threads(1)
-    vec = VecMultiCamera(cfg, hp.n_envs, hp.seed)
+    run_dir, ckpt, vec = begin_training("maddpg", cfg, run_dir, hp, resume)
     n, m, E = vec.n, vec.m, hp.n_envs
     d = 3 * m
     actors, critic = BatchedActors(n, d, hp.hidden), Critic(n, m, 2 * hp.hidden)
@@ -167,13 +156,7 @@ def train_maddpg(cfg: Config, run_dir: Path, hp: MADDPGConfig, resume: bool = Fa
             last_ckpt = steps
             checkpoint()
     checkpoint()
-    write_policy(run_dir, "final", {"actors": actors.state_dict()},
-                 {**policy_meta(n, m, hp.hidden, cfg), "num_timesteps": steps})
-    wall = prog.wall_s()
-    recent = float(np.mean(prog.recent)) if prog.recent else float("nan")
-    prog.close()
-    return {"num_timesteps": steps, "env_steps": steps, "new_steps": new, "wall_s": wall,
-            "steps_per_s": steps / wall if wall else float("nan"), "recent_vdm2c": recent}
+    return finish_training("maddpg", cfg, run_dir, hp, prog, vec, {"actors": actors.state_dict()}, steps, new)
 
 
 def _update(buf, size, rng, hp, actors, critic, actors_t, critic_t, opt_a, opt_c) -> dict:

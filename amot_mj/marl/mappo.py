@@ -8,7 +8,7 @@ centralised critic on the global state S; GAE; the clipped PPO objective; value 
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -16,8 +16,7 @@ import torch
 from torch import nn
 
 from amot_mj.config import Config
-from amot_mj.marl.common import Progress, atomic_torch_save, mlp, start_run, write_policy
-from amot_mj.marl.vec import VecMultiCamera
+from amot_mj.marl.common import Progress, atomic_torch_save, begin_training, finish_training, mlp
 
 
 @dataclass
@@ -80,19 +79,9 @@ class MAPPOAgent(nn.Module):
         return self.critic(state).squeeze(-1)
 
 
-def policy_meta(n: int, m: int, hidden: int, cfg: Config) -> dict:
-    return {"format": "amot_mj.mappo/1", "algo": "mappo", "n_cameras": n, "n_targets": m,
-            "hidden": hidden, "config": cfg.to_dict()}
-
-
 def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = False,
                 progress: bool = True, stop_after: int | None = None) -> dict:
-    run_dir = Path(run_dir)
-    meta = {"kind": "mappo", "config": cfg.to_dict(), "hp": {**asdict(hp), "total_steps": None}}
-    ckpt = start_run(run_dir, meta, resume)
-    torch.manual_seed(hp.seed)
-    torch.set_num_threads(1)
-    vec = VecMultiCamera(cfg, hp.n_envs, hp.seed)
+    run_dir, ckpt, vec = begin_training("mappo", cfg, run_dir, hp, resume)
     n, m, E, T = vec.n, vec.m, hp.n_envs, hp.rollout
     agent = MAPPOAgent(n, m, hp.hidden)
     opt = torch.optim.Adam(agent.parameters(), lr=hp.lr, eps=1e-5)
@@ -191,13 +180,7 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
             last_ckpt = steps
             checkpoint()
     checkpoint()
-    write_policy(run_dir, "final", {"actor": agent.actor.state_dict()},
-                 {**policy_meta(n, m, hp.hidden, cfg), "num_timesteps": steps})
-    wall = prog.wall_s()
-    recent = float(np.mean(prog.recent)) if prog.recent else float("nan")
-    prog.close()
-    return {"num_timesteps": steps, "env_steps": steps, "new_steps": new, "wall_s": wall,
-            "steps_per_s": steps / wall if wall else float("nan"), "recent_vdm2c": recent}
+    return finish_training("mappo", cfg, run_dir, hp, prog, vec, {"actor": agent.actor.state_dict()}, steps, new)
 
 
 class MAPPOPolicy:
