@@ -13,7 +13,6 @@ import json
 import time
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from amot_mj.cli import arg, parse
@@ -28,20 +27,25 @@ class Args:
 
     presets: list[str] = arg(default_factory=lambda: list(PRESETS), help="presets to measure")
     steps: int = arg(2000, "steps per timing (coordinator: steps // period)")
-    repeats: int = arg(3, "timings per measurement; the fastest is kept")
+    repeats: int = arg(5, "timings per measurement, env and floor alternating; the fastest is kept")
     json: bool = arg(False, "print one JSON object instead of a table")
 
 
-def best_time(fn, steps: int, repeats: int) -> float:
-    best = np.inf
+def best_times(fns, steps: int, repeats: int) -> list[float]:
+    """Seconds per step of each fn: the fastest of ``repeats`` timings, taken in alternation so
+    that a noisy moment on a shared machine hits them alike."""
+    best = [np.inf] * len(fns)
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn(steps)
-        best = min(best, time.perf_counter() - t0)
-    return best / steps
+        for k, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            fn(steps)
+            best[k] = min(best[k], time.perf_counter() - t0)
+    return [b / steps for b in best]
 
 
 def floor_fn(sim, per_step: int = 1):
+    import mujoco  # after amot_mj, which picks the headless GL backend
+
     m, d, cfg = sim.model, sim.data, sim.cfg
     cam_ids, mocap = sim.cam_ids, sim.mocap_ids
 
@@ -107,8 +111,7 @@ def main(argv=None):
         ]:
             env, run = make(cfg, n, a.repeats)
             run(min(n, 50))  # warm up
-            t_env = best_time(run, n, a.repeats)
-            t_floor = best_time(floor_fn(env.sim, per_step), n, a.repeats)
+            t_env, t_floor = best_times([run, floor_fn(env.sim, per_step)], n, a.repeats)
             results[name][preset] = {"steps_per_s": 1 / t_env, "floor_steps_per_s": 1 / t_floor,
                                      "ratio": t_env / t_floor}
     if a.json:

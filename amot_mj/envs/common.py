@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 
@@ -30,10 +31,15 @@ def rp_bounds(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     return low, high
 
 
+@functools.lru_cache(maxsize=64)
+def _scales(cfg: Config) -> tuple[float, float, float]:
+    return tuple(float(v) for v in rp_scales(cfg))
+
+
 def encode_rp(cfg: Config, obs: Observation) -> np.ndarray:
     """(n, m, 3) float32: yaw / (hfov/2), pitch / (vfov/2), distance / max_range."""
     rp = np.empty(obs.yaw.shape + (3,), dtype=np.float32)
-    sx, sy, sd = rp_scales(cfg)
+    sx, sy, sd = _scales(cfg)
     rp[..., 0] = obs.yaw / sx
     rp[..., 1] = obs.pitch / sy
     rp[..., 2] = obs.dist / sd

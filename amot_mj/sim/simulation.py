@@ -65,6 +65,9 @@ class Simulation:
         self.pan_act = np.array([m.actuator(f"rig{i}/pan").id for i in range(self.n)])
         self.tilt_act = np.array([m.actuator(f"rig{i}/tilt").id for i in range(self.n)])
         self.mocap_ids = np.array([m.body(f"target{j}").mocapid[0] for j in range(self.m)])
+        # targets are the only mocap bodies, in order: a slice is a view, fancy indexing a copy
+        if np.array_equal(self.mocap_ids, np.arange(self.m)) and m.nmocap == self.m:
+            self.mocap_ids = slice(0, self.m)
         self.target_geom_ids = np.array([m.geom(f"target{j}").id for j in range(self.m)])
         self.mount_body_ids = np.array([m.body(f"rig{i}/").id for i in range(self.n)])
         step = cfg.step_deg
@@ -163,18 +166,21 @@ class Simulation:
         return moved
 
     def _move_targets(self) -> None:
+        """Each target walks target_speed toward its waypoint; on arrival it stops there and
+        draws the next waypoint (only then, so the generator's stream follows the walk)."""
         pos = self.data.mocap_pos[self.mocap_ids, :2]
         delta = self.waypoints - pos
-        dist = np.hypot(delta[:, 0], delta[:, 1])
+        dist = np.sqrt(np.einsum("ij,ij->i", delta, delta))
         speed = self.cfg.target_speed
         arrived = dist <= speed
-        step = delta * (speed / np.maximum(dist, 1e-12))[:, None]
-        new = np.where(arrived[:, None], self.waypoints, pos + step)
-        self.data.mocap_pos[self.mocap_ids, :2] = new
         if arrived.any():
-            k = int(arrived.sum())
+            step = delta * (speed / np.maximum(dist, 1e-12))[:, None]
+            self.data.mocap_pos[self.mocap_ids, :2] = np.where(arrived[:, None], self.waypoints,
+                                                               pos + step)
             lo, hi = self.cfg.waypoint_margin, self.cfg.arena_size - self.cfg.waypoint_margin
-            self.waypoints[arrived] = self._rng.uniform(lo, hi, size=(k, 2))
+            self.waypoints[arrived] = self._rng.uniform(lo, hi, size=(int(arrived.sum()), 2))
+        else:
+            self.data.mocap_pos[self.mocap_ids, :2] = pos + delta * (speed / dist)[:, None]
 
     def observe(self) -> Observation:
         return observe_state(self.cfg, self.cam_xpos, self.cam_xmat, self.target_pos)
