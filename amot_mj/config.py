@@ -25,17 +25,16 @@ _INT_FIELDS = frozenset({"n_cameras", "n_targets", "render_width", "render_heigh
                          "episode_steps", "coordinator_period", "max_executor_targets"})
 
 
+def perimeter_point(s: float, size: float) -> tuple[float, float]:
+    """The boundary point at arc length s, counter-clockwise from corner (0, 0)."""
+    side, t = divmod(s, size)
+    return [(t, 0.0), (size, t), (size - t, size), (0.0, size - t)][int(side) % 4]
+
+
 def perimeter_mounts(n: int, size: float) -> tuple[tuple[float, float], ...]:
     """Mount i at arc length (i + 0.5) * perimeter / n, counter-clockwise from corner (0, 0)."""
-    perimeter = 4.0 * size
-    mounts = []
-    for i in range(n):
-        s = (i + 0.5) * perimeter / n
-        side, t = divmod(s, size)
-        side = int(side) % 4
-        x, y = [(t, 0.0), (size, t), (size - t, size), (0.0, size - t)][side]
-        mounts.append((round(x, 9), round(y, 9)))
-    return tuple(mounts)
+    points = (perimeter_point((i + 0.5) * 4.0 * size / n, size) for i in range(n))
+    return tuple((round(x, 9), round(y, 9)) for x, y in points)
 
 
 @dataclass(frozen=True)

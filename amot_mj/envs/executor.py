@@ -7,7 +7,7 @@ import numpy as np
 from gymnasium import spaces
 
 from amot_mj import geometry
-from amot_mj.config import Config, load_config
+from amot_mj.config import Config, load_config, perimeter_point
 from amot_mj.envs.common import SimEnvMixin, check_action, encode_rp, rp_bounds, step_info
 from amot_mj.sim.simulation import N_ACTIONS, Simulation
 
@@ -73,10 +73,7 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
         cfg, rng = self.cfg, self.np_random
         if cfg.executor_mounts == "config":
             return cfg.mounts[int(rng.integers(len(cfg.mounts)))]
-        s = float(rng.uniform(0.0, 4.0 * cfg.arena_size))
-        side, t = divmod(s, cfg.arena_size)
-        size = cfg.arena_size
-        return [(t, 0.0), (size, t), (size - t, size), (0.0, size - t)][int(side) % 4]
+        return perimeter_point(float(rng.uniform(0.0, 4.0 * cfg.arena_size)), cfg.arena_size)
 
     def _obs(self):
         self.geometry = self.sim.observe()

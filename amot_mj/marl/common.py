@@ -35,6 +35,14 @@ def atomic_torch_save(obj, path: Path) -> None:
     os.replace(tmp, path)
 
 
+def save_checkpoint(run_dir: Path, state: dict, steps: int, wall_s: float) -> None:
+    """``checkpoints/latest.pt`` (all training state) and ``latest.json``, both atomically."""
+    atomic_torch_save({**state, "steps": steps, "wall_s": wall_s},
+                      Path(run_dir) / "checkpoints" / "latest.pt")
+    atomic_write_text(Path(run_dir) / "checkpoints" / "latest.json",
+                      json.dumps({"num_timesteps": steps, "wall_s": wall_s}))
+
+
 def load_weights(path: Path):
     """torch.load with weights_only=True and a clear error for a corrupt file."""
     try:

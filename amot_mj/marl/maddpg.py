@@ -8,7 +8,6 @@ one network told which camera it judges by a one-hot. Replay buffer, Polyak targ
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,7 +17,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from amot_mj.config import Config
-from amot_mj.marl.common import Progress, atomic_torch_save, begin_training, finish_training, mlp
+from amot_mj.marl.common import Progress, begin_training, finish_training, mlp, save_checkpoint
 
 
 @dataclass
@@ -121,13 +120,11 @@ def train_maddpg(cfg: Config, run_dir: Path, hp: MADDPGConfig, resume: bool = Fa
     limit = hp.total_steps if stop_after is None else min(hp.total_steps, steps + stop_after)
 
     def checkpoint():
-        atomic_torch_save({"actors": actors.state_dict(), "critic": critic.state_dict(),
-                           "actors_t": actors_t.state_dict(), "critic_t": critic_t.state_dict(),
-                           "opt_a": opt_a.state_dict(), "opt_c": opt_c.state_dict(),
-                           "steps": steps, "wall_s": prog.wall_s(), "episodes": vec.episodes},
-                          run_dir / "checkpoints" / "latest.pt")
-        (run_dir / "checkpoints" / "latest.json").write_text(json.dumps(
-            {"num_timesteps": steps, "wall_s": prog.wall_s()}))
+        save_checkpoint(run_dir, {"actors": actors.state_dict(), "critic": critic.state_dict(),
+                                  "actors_t": actors_t.state_dict(),
+                                  "critic_t": critic_t.state_dict(), "opt_a": opt_a.state_dict(),
+                                  "opt_c": opt_c.state_dict(), "episodes": vec.episodes},
+                        steps, prog.wall_s())
 
     losses = {}
     while steps < limit:

@@ -7,7 +7,6 @@ centralised critic on the global state S; GAE; the clipped PPO objective; value 
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,7 +15,7 @@ import torch
 from torch import nn
 
 from amot_mj.config import Config
-from amot_mj.marl.common import Progress, atomic_torch_save, begin_training, finish_training, mlp
+from amot_mj.marl.common import Progress, begin_training, finish_training, mlp, save_checkpoint
 
 
 @dataclass
@@ -101,12 +100,9 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
     limit = hp.total_steps if stop_after is None else min(hp.total_steps, steps + stop_after)
 
     def checkpoint():
-        atomic_torch_save({"agent": agent.state_dict(), "optimizer": opt.state_dict(),
-                           "value_norm": vnorm.state(), "steps": steps, "wall_s": prog.wall_s(),
-                           "rng": rng.get_state(), "episodes": vec.episodes},
-                          run_dir / "checkpoints" / "latest.pt")
-        (run_dir / "checkpoints" / "latest.json").write_text(json.dumps(
-            {"num_timesteps": steps, "wall_s": prog.wall_s()}))
+        save_checkpoint(run_dir, {"agent": agent.state_dict(), "optimizer": opt.state_dict(),
+                                  "value_norm": vnorm.state(), "rng": rng.get_state(),
+                                  "episodes": vec.episodes}, steps, prog.wall_s())
 
     while steps < limit:
         b_obs = np.zeros((T, E, n, 3 * m), np.float32)

@@ -60,15 +60,15 @@ class ExecutorBank:
     def __init__(self, models: dict[int, object], cfg: Config):
         self.cfg = cfg
         self.models = dict(sorted(models.items()))
-        self.k_max = max(self.models)
+        top = max(self.models)
         low, high = rp_bounds(cfg)
         for k, model in self.models.items():
             box = spaces.Box(np.tile(low, k), np.tile(high, k), dtype=np.float32)
             check_spaces(model, box, spaces.Discrete(9), f"executor model for k={k}")
-        missing = sorted(set(range(1, self.k_max + 1)) - set(self.models))
+        missing = sorted(set(range(1, top + 1)) - set(self.models))
         if missing:
             raise PolicyLoadError(f"executor models missing for k={missing}")
-        self.k_max = min(self.k_max, cfg.max_executor_targets)
+        self.k_max = min(top, cfg.max_executor_targets)
 
     @classmethod
     def load(cls, folder: Path, cfg: Config) -> ExecutorBank:

@@ -9,7 +9,6 @@ import numpy as np
 
 from amot_mj.config import Config
 from amot_mj.envs import CoordinatorEnv, ExecutorEnv
-from amot_mj.evaluate import EVAL_SEED_START
 from amot_mj.policies.hierarchical import ExecutorBank
 from amot_mj.train.runs import atomic_write_text
 from amot_mj.train.sb3 import train_sb3
@@ -82,4 +81,4 @@ def write_summary(run_dir: Path, res: dict) -> None:
     atomic_write_text(Path(run_dir) / "summary.json", json.dumps(res, indent=2))
 
 
-__all__ = ["EVAL_SEED_START", "VAL_SEED_START", "train_coordinator", "train_executor"]
+__all__ = ["VAL_SEED_START", "train_coordinator", "train_executor"]
