@@ -5,8 +5,12 @@ Public API::
     cfg = amot_mj.load_config("n4m5", episode_steps=100)
     env = amot_mj.MultiCameraEnv(cfg)
     policy = amot_mj.make_policy("greedy", env)
+
+The environments and policies load on first use (PEP 562), so ``import amot_mj.config`` needs
+neither gymnasium, PettingZoo nor dm_control.
 """
 
+import importlib
 import os
 import sys
 import warnings
@@ -29,10 +33,18 @@ except (ImportError, AttributeError, RuntimeError, OSError) as _err:
 
 from amot_mj.config import PRESETS, Config, load_config  # noqa: E402
 
-__all__ = ["PRESETS", "Config", "load_config"]
 __version__ = "0.1.0"
 
-from amot_mj.envs import CoordinatorEnv, ExecutorEnv, MultiCameraEnv  # noqa: E402
-from amot_mj.policies import make_policy  # noqa: E402
+_LAZY = {"CoordinatorEnv": "amot_mj.envs", "ExecutorEnv": "amot_mj.envs",
+         "MultiCameraEnv": "amot_mj.envs", "make_policy": "amot_mj.policies"}
+__all__ = ["PRESETS", "Config", "load_config", *_LAZY]
 
-__all__ += ["CoordinatorEnv", "ExecutorEnv", "MultiCameraEnv", "make_policy"]
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'amot_mj' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

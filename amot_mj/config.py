@@ -1,7 +1,7 @@
 """Configuration: one frozen, validated dataclass, loaded from YAML presets with overrides.
 
 Every number of `../shared/DESIGN.md` is a field here, never a constant in the code. A bad value
-raises `ValueError` naming the field, the value and what is allowed::
+raises `ConfigError` (a ``ValueError``) naming the field, the value and what is allowed::
 
     cfg = load_config("n4m5", episode_steps=100)   # a preset name or a YAML path, then overrides
     cfg.to_dict()                                   # the resolved config (mounts filled in)
@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -19,10 +20,20 @@ from typing import Any
 
 import yaml
 
+from amot_mj.errors import ConfigError
+
 PRESET_DIR = Path(__file__).parent / "presets"
 PRESETS = ("n4m5", "n4m6", "n4m7", "n6m5", "n6m6")
 _INT_FIELDS = frozenset({"n_cameras", "n_targets", "render_width", "render_height", "substeps",
                          "episode_steps", "coordinator_period", "max_executor_targets"})
+
+
+# Smallest moment of inertia of a rig joint (kg m^2; the tilt axis, from assets/rig.xml, checked
+# against the compiled model by tests/test_config.py). A position servo of stiffness kp on it is
+# integrated stably while kp * timestep^2 / inertia stays below about 20 (measured: BADQACC at
+# 25 and above; kp 500 at 0.005 s is 0.29); configs above STABILITY_LIMIT are refused.
+RIG_MIN_INERTIA = 0.0433
+STABILITY_LIMIT = 10.0
 
 
 def perimeter_point(s: float, size: float) -> tuple[float, float]:
@@ -91,8 +102,8 @@ class Config:
         "fovy_deg": (1.0, 170.0),
         "fovx_deg": (1.0, 170.0),
         "max_range": (1.0, 1e5),
-        "render_width": (16, 4096),
-        "render_height": (16, 4096),
+        "render_width": (16, 1920),  # the arena's offscreen buffer is 1920 x 1080
+        "render_height": (16, 1080),
         "step_deg": (0.1, 45.0),
         "servo_kp": (1.0, 1e5),
         "timestep": (1e-4, 0.05),
@@ -116,37 +127,40 @@ class Config:
 
     def __post_init__(self) -> None:
         known = {f.name for f in fields(self)}
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise ConfigError(f"config field name={self.name!r} must be a non-empty string "
+                              "(the preset's name, used for run folders and shipped policies)")
         for name, (lo, hi) in self._RANGES.items():
             value = getattr(self, name)
             want_int = name in _INT_FIELDS
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"config field {name}={value!r} must be a number in [{lo}, {hi}]")
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
+                raise ConfigError(f"config field {name}={value!r} must be a number in [{lo}, {hi}]")
             if want_int and not float(value).is_integer():
-                raise ValueError(f"config field {name}={value!r} must be an integer in [{lo}, {hi}]")
+                raise ConfigError(f"config field {name}={value!r} must be an integer in [{lo}, {hi}]")
             if not (math.isfinite(value) and lo <= value <= hi):
-                raise ValueError(f"config field {name}={value!r} is out of range; allowed [{lo}, {hi}]")
+                raise ConfigError(f"config field {name}={value!r} is out of range; allowed [{lo}, {hi}]")
             object.__setattr__(self, name, int(value) if want_int else float(value))
         for name, choices in self._CHOICES.items():
-            if getattr(self, name) not in choices:
-                raise ValueError(
+            if not isinstance(getattr(self, name), str) or getattr(self, name) not in choices:
+                raise ConfigError(
                     f"config field {name}={getattr(self, name)!r} is not allowed; choose one of {choices}")
         for name in ("pan_range_deg", "tilt_range_deg"):
             value = getattr(self, name)
             try:
                 lo, hi = (float(v) for v in value)
             except (TypeError, ValueError):
-                raise ValueError(f"config field {name}={value!r} must be a pair [low, high] in degrees") from None
+                raise ConfigError(f"config field {name}={value!r} must be a pair [low, high] in degrees") from None
             limit = (-180.0, 180.0) if name == "pan_range_deg" else (-90.0, 90.0)
             if not (limit[0] <= lo < hi <= limit[1]):
-                raise ValueError(
+                raise ConfigError(
                     f"config field {name}={value!r} must satisfy {limit[0]} <= low < high <= {limit[1]}")
             for v in (lo, hi):
                 if abs(v / self.step_deg - round(v / self.step_deg)) > 1e-9:
-                    raise ValueError(f"config field {name}={value!r}: both ends must be multiples of "
+                    raise ConfigError(f"config field {name}={value!r}: both ends must be multiples of "
                                      f"step_deg={self.step_deg} so setpoints stay on the action grid")
             object.__setattr__(self, name, (lo, hi))
         if self.waypoint_margin * 2 >= self.arena_size:
-            raise ValueError(f"config field waypoint_margin={self.waypoint_margin} must be below "
+            raise ConfigError(f"config field waypoint_margin={self.waypoint_margin} must be below "
                              f"arena_size / 2 = {self.arena_size / 2}")
         mounts = self.mounts
         if mounts is None:
@@ -154,15 +168,33 @@ class Config:
         try:
             mounts = tuple((float(x), float(y)) for x, y in mounts)
         except (TypeError, ValueError):
-            raise ValueError(f"config field mounts={self.mounts!r} must be a list of [x, y] pairs") from None
+            raise ConfigError(f"config field mounts={self.mounts!r} must be a list of [x, y] pairs") from None
         if len(mounts) != self.n_cameras:
-            raise ValueError(f"config field mounts has {len(mounts)} entries; n_cameras={self.n_cameras} "
+            raise ConfigError(f"config field mounts has {len(mounts)} entries; n_cameras={self.n_cameras} "
                              "needs one [x, y] per camera (or mounts: null for the perimeter rule)")
+        size, tol = self.arena_size, 1e-6 * self.arena_size
         for x, y in mounts:
-            if not (0 <= x <= self.arena_size and 0 <= y <= self.arena_size):
-                raise ValueError(f"config field mounts: ({x}, {y}) lies outside the arena "
-                                 f"[0, {self.arena_size}]^2")
+            if not (0 <= x <= size and 0 <= y <= size):
+                raise ConfigError(f"config field mounts: ({x}, {y}) lies outside the arena "
+                                 f"[0, {size}]^2")
+            if min(x, y, size - x, size - y) > tol:
+                raise ConfigError(f"config field mounts: ({x}, {y}) lies inside the arena; every "
+                                 f"camera must sit on the boundary (x or y equal to 0 or "
+                                 f"arena_size={size}), or use mounts: null for the perimeter rule")
+        for a in range(len(mounts)):
+            for b in range(a):
+                if math.dist(mounts[a], mounts[b]) <= tol:
+                    raise ConfigError(f"config field mounts: cameras {b} and {a} share the mount "
+                                     f"{mounts[a]}; give each camera its own place")
         object.__setattr__(self, "mounts", mounts)
+        stiffness = self.servo_kp * self.timestep ** 2 / RIG_MIN_INERTIA
+        if stiffness > STABILITY_LIMIT:
+            raise ConfigError(
+                f"config fields servo_kp={self.servo_kp} and timestep={self.timestep} make the "
+                f"servo unstable: servo_kp * timestep^2 / {RIG_MIN_INERTIA} = {stiffness:.3g} "
+                f"exceeds {STABILITY_LIMIT} (MuJoCo diverges near 20); lower servo_kp to at most "
+                f"{STABILITY_LIMIT * RIG_MIN_INERTIA / self.timestep ** 2:.4g} or timestep to at "
+                f"most {math.sqrt(STABILITY_LIMIT * RIG_MIN_INERTIA / self.servo_kp):.4g}")
         unknown = set(self.__dict__) - known
         assert not unknown, unknown
 
@@ -191,15 +223,28 @@ class Config:
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), sort_keys=True)
 
+    @property
+    def mounts_from_rule(self) -> bool:
+        """True when the mounts are those of the perimeter rule (``mounts: null``)."""
+        return self.mounts == perimeter_mounts(self.n_cameras, self.arena_size)
+
     def replace(self, **overrides: Any) -> Config:
-        return from_dict({**self.to_dict(), **overrides})
+        """A copy with some fields changed. Mounts that came from the perimeter rule are derived
+        again (for the new arena_size or n_cameras) unless ``mounts`` is given."""
+        d = self.to_dict()
+        if "mounts" not in overrides and self.mounts_from_rule:
+            d["mounts"] = None
+        return from_dict({**d, **overrides})
 
 
 def from_dict(d: Mapping[str, Any]) -> Config:
+    if not isinstance(d, Mapping):
+        raise ConfigError(f"a config must be a mapping of field: value, not {type(d).__name__} "
+                          f"{d!r:.80}")
     known = {f.name for f in fields(Config)}
     unknown = sorted(set(d) - known)
     if unknown:
-        raise ValueError(f"unknown config field(s) {unknown}; known fields: {sorted(known)}")
+        raise ConfigError(f"unknown config field(s) {unknown}; known fields: {sorted(known)}")
     d = dict(d)
     for key in ("pan_range_deg", "tilt_range_deg"):
         if key in d and isinstance(d[key], list):
@@ -210,7 +255,11 @@ def from_dict(d: Mapping[str, Any]) -> Config:
 
 
 def from_json(text: str) -> Config:
-    return from_dict(json.loads(text))
+    try:
+        d = json.loads(text)
+    except (TypeError, json.JSONDecodeError) as err:
+        raise ConfigError(f"config JSON cannot be parsed ({err})") from None
+    return from_dict(d)
 
 
 def load_config(preset: str | Path = "n4m5", **overrides: Any) -> Config:
@@ -219,13 +268,13 @@ def load_config(preset: str | Path = "n4m5", **overrides: Any) -> Config:
     if str(preset) in PRESETS:
         path = PRESET_DIR / f"{preset}.yaml"
     elif not path.is_file():
-        raise ValueError(f"unknown preset {str(preset)!r}: use one of {PRESETS} or a path to a YAML file")
+        raise ConfigError(f"unknown preset {str(preset)!r}: use one of {PRESETS} or a path to a YAML file")
     try:
         data = yaml.safe_load(path.read_text()) or {}
     except yaml.YAMLError as e:
-        raise ValueError(f"cannot parse config file {path}: {e}") from None
+        raise ConfigError(f"cannot parse config file {path}: {e}") from None
     if not isinstance(data, dict):
-        raise ValueError(f"config file {path} must hold a mapping of field: value")
+        raise ConfigError(f"config file {path} must hold a mapping of field: value")
     data.setdefault("name", path.stem)
     data.update(overrides)
     return from_dict(data)

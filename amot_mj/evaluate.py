@@ -2,18 +2,19 @@
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 from tqdm.auto import tqdm
 
+from amot_mj import seeds
 from amot_mj.config import Config, load_config
 from amot_mj.envs import MultiCameraEnv
+from amot_mj.io import atomic_write_json
 from amot_mj.policies import make_policy
+from amot_mj.seeds import EVAL_SEED_START
 
-EVAL_SEED_START = 1_000_000  # evaluation seeds; training seeds are below this
 METRICS = ("vdm2c", "m2c", "coverage")
 
 
@@ -43,10 +44,10 @@ def run_episode(env: MultiCameraEnv, policy, seed: int, on_step=None) -> dict[st
 
 def evaluate(cfg: Config | str, method: str, episodes: int = 20, seed: int = EVAL_SEED_START,
              path=None, progress: bool = True) -> dict:
-    """Evaluate ``method`` for ``episodes`` episodes with seeds ``seed .. seed + episodes - 1``."""
+    """Evaluate ``method`` for ``episodes`` episodes with seeds ``seed .. seed + episodes - 1``,
+    which must lie in the evaluation range (`amot_mj.seeds.EVALUATION`)."""
     cfg = load_config(cfg) if isinstance(cfg, str) else cfg
-    if episodes < 1:
-        raise ValueError(f"episodes={episodes} must be >= 1")
+    seeds.EVALUATION.check(seed, episodes)
     env = MultiCameraEnv(cfg)
     policy = make_policy(method, env, path=path)
     per_episode = {k: [] for k in METRICS}
@@ -76,8 +77,4 @@ def format_result(r: dict) -> str:
 
 def write_json(obj, path: str | Path) -> None:
     """Atomic JSON write."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=2))
-    tmp.replace(path)
+    atomic_write_json(path, obj)

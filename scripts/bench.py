@@ -10,12 +10,13 @@ time per step divided by the floor's (1.0 = no overhead). CoordinatorEnv's step 
 from __future__ import annotations
 
 import json
+import sys
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from amot_mj.cli import arg, parse
+from amot_mj.cli import arg, parse, run_main
 from amot_mj.config import PRESETS, load_config
 from amot_mj.envs import CoordinatorEnv, ExecutorEnv, MultiCameraEnv
 from amot_mj.sim.simulation import observe_state
@@ -126,4 +127,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(run_main(main))

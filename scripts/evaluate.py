@@ -3,9 +3,10 @@
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 
-from amot_mj.cli import arg, parse
+from amot_mj.cli import arg, parse, run_main
 from amot_mj.evaluate import EVAL_SEED_START, evaluate, format_result, write_json
 
 
@@ -42,4 +43,4 @@ def main(argv=None) -> list[dict]:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(run_main(main))

@@ -9,13 +9,15 @@ Greedy and the Oracle are drawn as horizontal lines from the table JSON where it
 from __future__ import annotations
 
 import csv
-import json
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from amot_mj.cli import arg, parse
+from amot_mj.cli import arg, parse, run_main
+from amot_mj.errors import FileFormatError
+from amot_mj.io import read_json
 
 
 @dataclass
@@ -30,12 +32,19 @@ class Args:
 
 
 def read_progress(run: Path):
-    rows = list(csv.DictReader(open(run / "progress.csv")))
-    if not rows:
-        return None
-    x = np.array([float(r["env_steps"]) for r in rows])
-    rew = np.array([float(r["episode_reward"]) for r in rows])
-    vdm = np.array([float(r["episode_vdm2c"]) for r in rows])
+    path = run / "progress.csv"
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+        if not rows:
+            return None
+        x = np.array([float(r["env_steps"]) for r in rows])
+        rew = np.array([float(r["episode_reward"]) for r in rows])
+        vdm = np.array([float(r["episode_vdm2c"]) for r in rows])
+    except (KeyError, ValueError, TypeError, csv.Error, UnicodeDecodeError) as err:
+        raise FileFormatError(f"progress log {path} is malformed ({type(err).__name__}: {err}); "
+                              "it must have the columns env_steps, wall_s, episode_reward, "
+                              "episode_vdm2c") from None
     return x, rew, vdm
 
 
@@ -65,7 +74,7 @@ def main(argv=None):
         if data is None:
             continue
         x, rew, vdm = data
-        meta = json.loads((run / "config.json").read_text())
+        meta = read_json(run / "config.json", "run config", ("config",))
         cfg = meta["config"]
         if meta.get("kind") == "coordinator":
             offset = 0
@@ -73,7 +82,7 @@ def main(argv=None):
             for k in range(1, 9):
                 f = ex / f"k{k}" / "summary.json"
                 if f.is_file():
-                    offset += json.loads(f.read_text())["num_timesteps"]
+                    offset += read_json(f, "run summary", ("num_timesteps",))["num_timesteps"]
             x = x + offset
             decisions = -(-cfg["episode_steps"] // cfg["coordinator_period"])
             label += f" (after {offset:,} executor steps)"
@@ -84,7 +93,7 @@ def main(argv=None):
         drawn += 1
     table = Path(a.table)
     if table.is_file():
-        res = json.loads(table.read_text())["results"].get(a.preset, {})
+        res = read_json(table, "table", ("results",))["results"].get(a.preset, {})
         for m, style in (("greedy", ":"), ("oracle", "--")):
             if m in res:
                 axes[1].axhline(res[m]["vdm2c"]["mean"], ls=style, c="k", lw=1,
@@ -103,4 +112,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(run_main(main))

@@ -3,9 +3,10 @@
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 
-from amot_mj.cli import arg, parse
+from amot_mj.cli import arg, parse, run_main
 
 
 @dataclass
@@ -34,4 +35,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(run_main(main))

@@ -7,7 +7,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from amot_mj.cli import arg, parse
+from amot_mj.cli import arg, parse, run_main
 
 
 @dataclass
@@ -30,35 +30,27 @@ class Args:
 
 def main(argv=None) -> int:
     a = parse(Args, argv)
-    from amot_mj.render.offscreen import GLUnavailableError
-    from amot_mj.render.recording import RecordingError, load_recording, record_rollout
+    from amot_mj.render.recording import load_recording, record_rollout
     from amot_mj.render.video import render_recording
 
-    try:
-        if a.recording:
-            rec = load_recording(a.recording)
-            name = Path(a.recording).stem
-        else:
-            from amot_mj.config import load_config
+    if a.recording:
+        rec = load_recording(a.recording)
+        name = Path(a.recording).stem
+    else:
+        from amot_mj.config import load_config
 
-            cfg = load_config(a.preset, **({} if a.episode_steps is None else
-                                           {"episode_steps": a.episode_steps}))
-            rec = record_rollout(cfg, a.method, a.seed, path=a.path)
-            name = f"{a.method}_{cfg.name}_seed{a.seed}"
-        out = a.out or f"videos/{name}.mp4"
-        stats = render_recording(rec, out, fps=a.fps, progress=a.progress)
-        if a.still is not None:
-            from amot_mj.render.video import render_still
+        cfg = load_config(a.preset, **({} if a.episode_steps is None else
+                                       {"episode_steps": a.episode_steps}))
+        rec = record_rollout(cfg, a.method, a.seed, path=a.path)
+        name = f"{a.method}_{cfg.name}_seed{a.seed}"
+    out = a.out or f"videos/{name}.mp4"
+    stats = render_recording(rec, out, fps=a.fps, progress=a.progress)
+    if a.still is not None:
+        from amot_mj.render.video import render_still
 
-            png = a.still_out or str(Path(out).with_suffix(f".step{a.still}.png"))
-            render_still(rec, a.still, png)
-            print(f"wrote {png}")
-    except GLUnavailableError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 3
-    except RecordingError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+        png = a.still_out or str(Path(out).with_suffix(f".step{a.still}.png"))
+        render_still(rec, a.still, png)
+        print(f"wrote {png}")
     w, h = stats["size"]
     print(f"wrote {stats['path']}: {stats['frames']} frames {w}x{h} in {stats['seconds']:.1f} s "
           f"({stats['ms_per_camera_view']:.1f} ms per camera view)")
@@ -66,4 +58,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_main(main))

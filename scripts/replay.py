@@ -6,7 +6,8 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 
-from amot_mj.cli import arg, parse
+from amot_mj.cli import arg, check_range, parse, run_main
+from amot_mj.errors import UsageError
 
 
 @dataclass
@@ -24,36 +25,32 @@ class Args:
 
 def main(argv=None) -> int:
     a = parse(Args, argv)
-    from amot_mj.render.recording import RecordingError
     from amot_mj.render.replay import Replay
 
-    try:
-        rp = Replay.from_file(a.recording)
-        if a.out or a.camera:
-            if a.step is None or a.camera is None or a.out is None:
-                raise ValueError("rendering a view needs all of --step, --camera and --out")
-            return render_view(rp, a.step, a.camera, a.out)
-        if a.check:
-            bad = rp.check()
-            for mm in bad[:50]:
-                print(f"step {mm.step:4d} {mm.what}: recorded {mm.recorded} replayed {mm.replayed}")
-            print(f"check: {rp.steps + 1} steps, {len(bad)} mismatches"
-                  + (" - recording reproduces exactly" if not bad else ""))
-            return 1 if bad else 0
-        steps = [rp.check_step(a.step)] if a.step is not None else range(0, rp.steps + 1, a.every)
-        rows = list(rp.summary_rows())
-        print(f"{rp.rec.method} on {rp.rec.preset}, seed {rp.rec.seed}, {rp.steps} steps; "
-              f"cameras {rp.camera_names}")
-        print(f"{'step':>5} {'VDM2C':>6}  coverage (target: cameras)")
-        for t in steps:
-            _, v, cov = rows[t]
-            cells = "  ".join(f"{tn}:{'+'.join(c.split('/')[1] for c in cams) or '-'}"
-                              for tn, cams in cov.items())
-            print(f"{t:5d} {100 * v:6.1f}  {cells}")
-        return 0
-    except (RecordingError, IndexError, KeyError, ValueError) as err:
-        print(f"error: {err.args[0] if err.args else err}", file=sys.stderr)
-        return 2
+    check_range("every", a.every, 1, 10 ** 9)
+    rp = Replay.from_file(a.recording)
+    if a.out or a.camera:
+        if a.step is None or a.camera is None or a.out is None:
+            raise UsageError("rendering a view needs all of --step, --camera and --out")
+        return render_view(rp, a.step, a.camera, a.out)
+    if a.check:
+        bad = rp.check()
+        for mm in bad[:50]:
+            print(f"step {mm.step:4d} {mm.what}: recorded {mm.recorded} replayed {mm.replayed}")
+        print(f"check: {rp.steps + 1} steps, {len(bad)} mismatches"
+              + (" - recording reproduces exactly" if not bad else ""))
+        return 1 if bad else 0
+    steps = [rp.check_step(a.step)] if a.step is not None else range(0, rp.steps + 1, a.every)
+    rows = list(rp.summary_rows())
+    print(f"{rp.rec.method} on {rp.rec.preset}, seed {rp.rec.seed}, {rp.steps} steps; "
+          f"cameras {rp.camera_names}")
+    print(f"{'step':>5} {'VDM2C':>6}  coverage (target: cameras)")
+    for t in steps:
+        _, v, cov = rows[t]
+        cells = "  ".join(f"{tn}:{'+'.join(c.split('/')[1] for c in cams) or '-'}"
+                          for tn, cams in cov.items())
+        print(f"{t:5d} {100 * v:6.1f}  {cells}")
+    return 0
 
 
 def render_view(rp, step: int, camera: str, out: str) -> int:
@@ -73,4 +70,4 @@ def render_view(rp, step: int, camera: str, out: str) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_main(main))

@@ -9,13 +9,14 @@
 
 from __future__ import annotations
 
-import json
 import shutil
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from amot_mj.cli import arg, parse
+from amot_mj.cli import arg, parse, run_main
 from amot_mj.config import PRESETS
+from amot_mj.io import atomic_write, atomic_write_json, read_json
 
 
 @dataclass
@@ -29,7 +30,8 @@ class Args:
 def copy_pair(src_stem: Path, dst_stem: Path) -> None:
     dst_stem.parent.mkdir(parents=True, exist_ok=True)
     for ext in (".pt", ".json"):
-        shutil.copyfile(src_stem.with_suffix(ext), dst_stem.with_suffix(ext))
+        atomic_write(dst_stem.with_suffix(ext),
+                     lambda tmp, ext=ext: shutil.copyfile(src_stem.with_suffix(ext), tmp))
 
 
 def main(argv=None):
@@ -45,9 +47,9 @@ def main(argv=None):
         coord = runs / f"coordinator_{p}"
         if (coord / "best" / "policy.pt").is_file():
             copy_pair(coord / "best" / "policy", dest / "hrl" / p / "coordinator")
-            meta = json.loads((coord / "config.json").read_text())
+            meta = read_json(coord / "config.json", "run config", ("config",))
             meta["executors"] = "../../executors"  # relative to the shipped folder
-            (dest / "hrl" / p / "config.json").write_text(json.dumps(meta, indent=2))
+            atomic_write_json(dest / "hrl" / p / "config.json", meta)
             shipped.append(f"hrl {p}")
         for algo in ("mappo", "maddpg"):
             src = runs / f"{algo}_{p}" / "final" / "policy"
@@ -58,4 +60,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(run_main(main))

@@ -7,10 +7,11 @@ row and the paper's own VDM2C figures beside ours for reference.
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from amot_mj.cli import arg, parse
+from amot_mj.cli import arg, parse, run_main
 
 PAPER = {  # the paper's Table I, VDM2C %, their simulator (DESIGN.md)
     "n4m5": {"greedy": "34.74 ± 5.32", "maddpg": "50.65 ± 9.51", "mappo": "55.48 ± 8.03", "hrl": "67.37 ± 5.32"},
@@ -91,4 +92,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(run_main(main))

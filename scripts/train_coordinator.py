@@ -3,10 +3,12 @@
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from amot_mj.cli import arg, parse
+from amot_mj.cli import arg, check_training_args, parse, run_main
+from amot_mj.errors import UsageError
 
 
 @dataclass
@@ -39,6 +41,9 @@ class Args:
 
 def main(argv=None):
     a = parse(Args, argv)
+    check_training_args(a)
+    if a.policy not in ("pairwise", "mlp"):
+        raise UsageError(f"--policy {a.policy!r} is not pairwise or mlp")
     from amot_mj.config import load_config
     from amot_mj.train.phases import summary_line, train_coordinator, write_summary
 
@@ -57,4 +62,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(run_main(main))

@@ -3,10 +3,12 @@
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from amot_mj.cli import arg, parse
+from amot_mj.cli import arg, check_range, check_training_args, parse, run_main
+from amot_mj.errors import UsageError
 
 
 @dataclass
@@ -33,6 +35,11 @@ class Args:
 
 def main(argv=None):
     a = parse(Args, argv)
+    check_training_args(a)
+    for k in a.k:
+        check_range("k", k, 1, 8)
+    if a.algo not in ("ppo", "dqn"):
+        raise UsageError(f"--algo {a.algo!r} is not ppo or dqn")
     from amot_mj.config import load_config
     from amot_mj.train.phases import summary_line, train_executor, write_summary
 
@@ -40,7 +47,7 @@ def main(argv=None):
     for k in a.k:
         run_dir = Path(a.runs_dir) / a.run_name / f"k{k}"
         res = train_executor(cfg, k, run_dir, a.total_steps, algo=a.algo, n_envs=a.n_envs,
-                             seed=a.seed + k, hyper={"net_arch": a.net_arch},
+                             seed=a.seed, hyper={"net_arch": a.net_arch},
                              eval_episodes=a.eval_episodes, resume=a.resume, progress=a.progress,
                              checkpoint_every=a.checkpoint_every, eval_every=a.eval_every,
                              stop_after=a.stop_after)
@@ -49,4 +56,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(run_main(main))

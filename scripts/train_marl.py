@@ -3,11 +3,12 @@
 
 from __future__ import annotations
 
-import json
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from amot_mj.cli import arg, parse
+from amot_mj.cli import arg, check_range, check_training_args, parse, run_main
+from amot_mj.errors import UsageError
 
 
 @dataclass
@@ -30,13 +31,15 @@ class Args:
 
 def main(argv=None):
     a = parse(Args, argv)
+    if a.algo not in ("mappo", "maddpg"):
+        raise UsageError(f"--algo {a.algo!r} is not mappo or maddpg")
+    check_training_args(a)
+    check_range("hidden", a.hidden, 1, 4096)
     from amot_mj.config import load_config
+    from amot_mj.io import atomic_write_json
     from amot_mj.marl.maddpg import MADDPGConfig, train_maddpg
     from amot_mj.marl.mappo import MAPPOConfig, train_mappo
-    from amot_mj.train.runs import atomic_write_text
 
-    if a.algo not in ("mappo", "maddpg"):
-        raise SystemExit(f"error: --algo {a.algo!r} is not mappo or maddpg")
     cfg = load_config(a.preset)
     run_dir = Path(a.runs_dir) / (a.run_name or f"{a.algo}_{cfg.name}")
     common = dict(total_steps=a.total_steps, n_envs=a.n_envs, hidden=a.hidden, seed=a.seed,
@@ -45,10 +48,10 @@ def main(argv=None):
         res = train_mappo(cfg, run_dir, MAPPOConfig(**common), a.resume, a.progress, a.stop_after)
     else:
         res = train_maddpg(cfg, run_dir, MADDPGConfig(**common), a.resume, a.progress, a.stop_after)
-    atomic_write_text(run_dir / "summary.json", json.dumps(res, indent=2))
+    atomic_write_json(run_dir / "summary.json", res)
     print(f"{a.algo} {cfg.name} -> {run_dir}: {res['num_timesteps']} steps, {res['wall_s']:.0f} s, "
           f"{res['steps_per_s']:.0f} steps/s, recent training VDM2C {res['recent_vdm2c']:.3f}")
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(run_main(main))

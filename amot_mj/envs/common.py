@@ -1,70 +1,36 @@
-"""Shared pieces of the environments: observation encoding, action validation, seeding."""
+"""Shared pieces of the environments: the per-step info, and `SimEnvMixin`.
+
+The action and observation encoding lives below the environments, in `amot_mj.encoding`
+(re-exported here).
+"""
 
 from __future__ import annotations
 
-import functools
-import math
-import numbers
-
 import numpy as np
 
-from amot_mj.config import Config
-from amot_mj.sim.simulation import N_ACTIONS, Observation
+from amot_mj.encoding import (
+    RP_FEATURES,
+    check_action,
+    check_action_array,
+    encode_rp,
+    rp_bounds,
+    rp_scales,
+)
+from amot_mj.sim.simulation import Observation
 
-RP_FEATURES = ("yaw", "pitch", "distance")
-
-
-def rp_scales(cfg: Config) -> np.ndarray:
-    """Divisors of (yaw, pitch, distance): half FoVs (rad) and max_range, so that a target inside
-    the frustum has |yaw|, |pitch| < 1 and a target at the range limit has distance ~1."""
-    hx, hy = cfg.half_fov
-    return np.array([hx, hy, cfg.max_range])
-
-
-def rp_bounds(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
-    """Bounds of one encoded rp triple (float32)."""
-    sx, sy, sd = rp_scales(cfg)
-    s = cfg.arena_size
-    max_dist = math.sqrt(2 * s * s + cfg.camera_height ** 2) / sd + 1.0
-    high = np.array([math.pi / sx, math.pi / sy, max_dist], dtype=np.float32)
-    low = np.array([-math.pi / sx, -math.pi / sy, 0.0], dtype=np.float32)
-    return low, high
+__all__ = ["RP_FEATURES", "SimEnvMixin", "check_action", "check_action_array", "encode_rp",
+           "readonly", "rp_bounds", "rp_scales", "step_info"]
 
 
-@functools.lru_cache(maxsize=64)
-def _scales(cfg: Config) -> tuple[float, float, float]:
-    return tuple(float(v) for v in rp_scales(cfg))
-
-
-def encode_rp(cfg: Config, obs: Observation) -> np.ndarray:
-    """(n, m, 3) float32: yaw / (hfov/2), pitch / (vfov/2), distance / max_range."""
-    rp = np.empty(obs.yaw.shape + (3,), dtype=np.float32)
-    sx, sy, sd = _scales(cfg)
-    rp[..., 0] = obs.yaw / sx
-    rp[..., 1] = obs.pitch / sy
-    rp[..., 2] = obs.dist / sd
-    return rp
-
-
-def check_action(action, where: str = "action") -> int:
-    """An action must be an integer in 0..8 (Python or NumPy int, or a 0-d integer array)."""
-    if type(action) is int and 0 <= action < N_ACTIONS:  # fast path
-        return action
-    if isinstance(action, np.ndarray) and action.ndim == 0:
-        action = action[()]
-    if isinstance(action, (bool, np.bool_)) or not isinstance(action, numbers.Integral):
-        raise TypeError(f"{where} must be an integer in 0..{N_ACTIONS - 1}, got {action!r} "
-                        f"of type {type(action).__name__}")
-    a = int(action)
-    if not 0 <= a < N_ACTIONS:
-        raise ValueError(f"{where}={a} is outside 0..{N_ACTIONS - 1} "
-                         "(a = 3 * (pan + 1) + (tilt + 1), pan/tilt in {-1, 0, 1})")
+def readonly(a: np.ndarray) -> np.ndarray:
+    """``a`` marked read-only (in place): safe to hand to several consumers."""
+    a.flags.writeable = False
     return a
 
 
 def step_info(obs: Observation) -> dict:
-    """The per-step info every environment reports."""
-    return {**obs.metrics, "coverage_matrix": obs.covered.copy()}
+    """The per-step info every environment reports (a new dict; its array is a read-only copy)."""
+    return {**obs.metrics, "coverage_matrix": readonly(obs.covered.copy())}
 
 
 class SimEnvMixin:
@@ -91,6 +57,8 @@ class SimEnvMixin:
 
         if self._renderer is None:
             self._renderer = FrameRenderer.for_sim(self.sim)
+        # the mounts can move after compilation (ExecutorEnv samples one per episode)
+        self._renderer.sync_mounts(self.sim.model)
         g = self.geometry
         return self._renderer.frame(self.data.qpos, self.data.mocap_pos, g.covered, None,
                                     f"t={self.sim.t}  VDM2C {100 * g.metrics['vdm2c']:.1f}")

@@ -7,7 +7,9 @@ import numpy as np
 from gymnasium import spaces
 
 from amot_mj.config import Config, load_config
-from amot_mj.envs.common import SimEnvMixin, encode_rp, rp_bounds, step_info
+from amot_mj.control import ScriptedExecutor
+from amot_mj.encoding import check_action_array, encode_rp, rp_bounds
+from amot_mj.envs.common import SimEnvMixin, step_info
 from amot_mj.sim.simulation import Simulation
 
 
@@ -39,6 +41,11 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
     period mean), ``no_cover`` (bool), the last step's ``vdm2c``, ``m2c``, ``coverage``,
     ``coverage_matrix``, and ``period_vdm2c`` (the per-step values).
 
+    **Returned values** are copies (observations) or read-only (``coverage_matrix``): mutating
+    them never changes the environment. What the executor returns is validated every control
+    step ((n,) integers in 0..8), so a faulty custom executor raises instead of moving a camera
+    by more than one grid step.
+
     **Episode end.** Truncated once ``episode_steps`` control steps have run (the last period may
     be shorter); never terminated.
 
@@ -50,14 +57,13 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
     def __init__(self, cfg: Config | str = "n4m5", executor=None):
         self.cfg = load_config(cfg) if isinstance(cfg, str) else cfg
         if executor is None:
-            from amot_mj.policies.executors import ScriptedExecutor
-
             executor = ScriptedExecutor(self.cfg)
         for attr in ("act", "reset"):
             if not callable(getattr(executor, attr, None)):
                 raise TypeError(f"executor {executor!r} lacks a callable .{attr}(); it must implement "
                                 "amot_mj.policies.ExecutorPolicy")
         self.executor = executor
+        self._executor_where = f"the actions of executor {type(executor).__name__}.act()"
         self.sim = Simulation(self.cfg)
         n, m = self.sim.n, self.sim.m
         low, high = rp_bounds(self.cfg)
@@ -77,7 +83,7 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
         self.sim.reset(self.np_random, init=self.cfg.camera_init)
         self.executor.reset(seed=seed)
         obs = self._obs()
-        return obs, {**step_info(self.geometry), "t": 0}
+        return obs.copy(), {**step_info(self.geometry), "t": 0}
 
     def assignment_from_action(self, action) -> np.ndarray:
         a = np.asarray(action)
@@ -99,7 +105,8 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
             raise RuntimeError("step() called on a finished (or never reset) episode; call reset()")
         vd, cov = [], []
         for _ in range(min(self.cfg.coordinator_period, self.cfg.episode_steps - self.sim.t)):
-            actions = self.executor.act(self._rp, assignment)
+            actions = check_action_array(self.executor.act(self._rp, assignment), self.sim.n,
+                                         self._executor_where)
             self.sim.step(actions)
             self._obs()
             vd.append(self.geometry.metrics["vdm2c"])
@@ -108,4 +115,4 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
         info = {**step_info(self.geometry), "t": self.sim.t, "reward_vdm2c": float(np.mean(vd)),
                 "no_cover": max(cov) == 0.0, "period_vdm2c": np.array(vd)}
         truncated = self.sim.t >= self.cfg.episode_steps
-        return self._rp.reshape(-1), reward, False, truncated, info
+        return self._rp.reshape(-1).copy(), reward, False, truncated, info

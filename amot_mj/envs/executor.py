@@ -8,8 +8,9 @@ from gymnasium import spaces
 
 from amot_mj import geometry
 from amot_mj.config import Config, load_config, perimeter_point
-from amot_mj.envs.common import SimEnvMixin, check_action, encode_rp, rp_bounds, step_info
-from amot_mj.sim.simulation import N_ACTIONS, Simulation
+from amot_mj.encoding import N_ACTIONS, check_action, encode_rp, rp_bounds
+from amot_mj.envs.common import SimEnvMixin, step_info
+from amot_mj.sim.simulation import Simulation
 
 
 def executor_reward(yaw: np.ndarray, pitch: np.ndarray, moved: int, cfg: Config) -> dict:

@@ -10,8 +10,9 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
 from amot_mj.config import Config, load_config
-from amot_mj.envs.common import SimEnvMixin, check_action, encode_rp, rp_bounds, step_info
-from amot_mj.sim.simulation import N_ACTIONS, Simulation
+from amot_mj.encoding import N_ACTIONS, check_action, check_action_array, encode_rp, rp_bounds
+from amot_mj.envs.common import SimEnvMixin, readonly, step_info
+from amot_mj.sim.simulation import Simulation
 
 
 class MultiCameraEnv(SimEnvMixin, ParallelEnv):
@@ -37,8 +38,10 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
 
     **Rewards.** Every agent receives VDM2C_t in [0, 1] (DESIGN.md, "Metrics").
 
-    **Info** (every agent, every step, the same dict): ``vdm2c``, ``m2c``, ``coverage`` (floats),
-    ``coverage_matrix`` ((n, m) bool, camera i covers target j), ``t`` (control step).
+    **Info** (every agent its own dict, with the same content): ``vdm2c``, ``m2c``, ``coverage``
+    (floats), ``coverage_matrix`` ((n, m) bool, camera i covers target j; read-only), ``t``
+    (control step). Observations and ``rp`` are read-only views: mutating what the environment
+    returns raises instead of changing what other agents see.
 
     **Starting state.** Cameras at home (looking at the centre; ``camera_init="random"``: a
     random grid pose), targets uniform in the arena.
@@ -81,7 +84,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
 
     def _observe(self):
         self.geometry = self.sim.observe()
-        self._rp = encode_rp(self.cfg, self.geometry)
+        self._rp = readonly(encode_rp(self.cfg, self.geometry))
         flat = self._rp.reshape(self.sim.n, -1)
         return {a: flat[i] for i, a in enumerate(self.possible_agents)}
 
@@ -92,7 +95,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         self.agents = list(self.possible_agents)
         obs = self._observe()
         info = {**step_info(self.geometry), "t": 0}
-        return obs, {a: info for a in self.agents}
+        return obs, {a: dict(info) for a in self.agents}
 
     def actions_array(self, actions: dict) -> np.ndarray:
         """Validate a dict of actions (one per live agent) into an (n,) int array."""
@@ -108,7 +111,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
     def step(self, actions: dict):
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
-        self.step_array(self.actions_array(actions))
+        self._step(self.actions_array(actions))
         obs = self._last_obs
         g = self.geometry
         r = g.metrics["vdm2c"]
@@ -118,13 +121,19 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         rewards = {a: r for a in agents}
         terms = {a: False for a in agents}
         truncs = {a: done for a in agents}
-        infos = {a: info for a in agents}
+        infos = {a: dict(info) for a in agents}
         if done:
             self.agents = []
         return obs, rewards, terms, truncs, infos
 
     def step_array(self, actions: np.ndarray) -> np.ndarray:
-        """Fast path for vectorised trainers: validated (n,) actions -> moved axes per camera."""
+        """Fast path for vectorised trainers: (n,) integer actions in 0..8 (validated) -> moved
+        axes per camera. Raises once ``episode_steps`` have run: call reset()."""
+        return self._step(check_action_array(actions, self.sim.n))
+
+    def _step(self, actions: np.ndarray) -> np.ndarray:
+        if self.geometry is None or self.sim.t >= self.cfg.episode_steps:
+            raise RuntimeError("step called on a finished (or never reset) episode; call reset()")
         moved = self.sim.step(actions)
         self._last_obs = self._observe()
         return moved

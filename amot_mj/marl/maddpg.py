@@ -17,7 +17,16 @@ import torch.nn.functional as F
 from torch import nn
 
 from amot_mj.config import Config
-from amot_mj.marl.common import Progress, begin_training, finish_training, mlp, save_checkpoint
+from amot_mj.marl.common import (
+    Progress,
+    begin_training,
+    checkpoint_errors,
+    finish_training,
+    save_checkpoint,
+)
+from amot_mj.marl.nets import BatchedActors, MADDPGPolicy, mlp
+
+__all__ = ["BatchedActors", "MADDPGConfig", "MADDPGPolicy", "train_maddpg"]
 
 
 @dataclass
@@ -38,29 +47,6 @@ class MADDPGConfig:
     hidden: int = 64
     seed: int = 0
     checkpoint_every: int = 50_000
-
-
-class BatchedActors(nn.Module):
-    """n independent MLP actors evaluated in one einsum per layer: (..., n, d) -> (..., n, 9)."""
-
-    def __init__(self, n: int, d: int, hidden: int = 64, out: int = 9):
-        super().__init__()
-        sizes = [d, hidden, hidden, out]
-        self.w = nn.ParameterList()
-        self.b = nn.ParameterList()
-        for i in range(3):
-            w = torch.empty(n, sizes[i], sizes[i + 1])
-            for k in range(n):
-                nn.init.orthogonal_(w[k], gain=0.01 if i == 2 else np.sqrt(2))
-            self.w.append(nn.Parameter(w))
-            self.b.append(nn.Parameter(torch.zeros(n, sizes[i + 1])))
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        for i in range(3):
-            x = torch.einsum("...nd,nde->...ne", x, self.w[i]) + self.b[i]
-            if i < 2:
-                x = torch.tanh(x)
-        return x
 
 
 class Critic(nn.Module):
@@ -92,7 +78,9 @@ def polyak(target: nn.Module, source: nn.Module, tau: float) -> None:
 
 def train_maddpg(cfg: Config, run_dir: Path, hp: MADDPGConfig, resume: bool = False,
                  progress: bool = True, stop_after: int | None = None) -> dict:
-    run_dir, ckpt, vec = begin_training("maddpg", cfg, run_dir, hp, resume)
+    run_dir, ckpt, vec = begin_training("maddpg", cfg, run_dir, hp, resume,
+                                        ("actors", "critic", "actors_t", "critic_t", "opt_a",
+                                         "opt_c"))
     n, m, E = vec.n, vec.m, hp.n_envs
     d = 3 * m
     actors, critic = BatchedActors(n, d, hp.hidden), Critic(n, m, 2 * hp.hidden)
@@ -108,10 +96,12 @@ def train_maddpg(cfg: Config, run_dir: Path, hp: MADDPGConfig, resume: bool = Fa
     steps, wall0, vsteps = 0, 0.0, 0
     rng = np.random.default_rng(hp.seed)
     if ckpt is not None:
-        for mod, key in ((actors, "actors"), (critic, "critic"), (actors_t, "actors_t"),
-                         (critic_t, "critic_t"), (opt_a, "opt_a"), (opt_c, "opt_c")):
-            mod.load_state_dict(ckpt[key])
-        steps, wall0, vec.episodes = int(ckpt["steps"]), float(ckpt["wall_s"]), int(ckpt["episodes"])
+        with checkpoint_errors(run_dir):
+            for mod, key in ((actors, "actors"), (critic, "critic"), (actors_t, "actors_t"),
+                             (critic_t, "critic_t"), (opt_a, "opt_a"), (opt_c, "opt_c")):
+                mod.load_state_dict(ckpt[key])
+            steps, wall0 = int(ckpt["steps"]), float(ckpt["wall_s"])
+            vec.episodes = int(ckpt["episodes"])
         rng = np.random.default_rng([hp.seed, steps])
         # the replay buffer is not checkpointed (hundreds of MB); it refills after resume
     prog = Progress(run_dir, hp.total_steps, steps, wall0, progress)
@@ -184,14 +174,3 @@ def _update(buf, size, rng, hp, actors, critic, actors_t, critic_t, opt_a, opt_c
     polyak(actors_t, actors, hp.tau)
     polyak(critic_t, critic, hp.tau)
     return {"train/critic_loss": c_loss.item(), "train/actor_loss": a_loss.item()}
-
-
-class MADDPGPolicy:
-    """The trained per-camera actors, acting greedily (argmax)."""
-
-    def __init__(self, actors: BatchedActors, n: int, m: int):
-        self.actors, self.n, self.m = actors.eval(), n, m
-
-    @torch.no_grad()
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        return self.actors(torch.as_tensor(obs, dtype=torch.float32)).argmax(-1).numpy()

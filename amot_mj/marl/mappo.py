@@ -15,7 +15,17 @@ import torch
 from torch import nn
 
 from amot_mj.config import Config
-from amot_mj.marl.common import Progress, begin_training, finish_training, mlp, save_checkpoint
+from amot_mj.marl.common import (
+    Progress,
+    begin_training,
+    checkpoint_errors,
+    finish_training,
+    gae,
+    save_checkpoint,
+)
+from amot_mj.marl.nets import MAPPOActor, MAPPOPolicy, mlp
+
+__all__ = ["MAPPOAgent", "MAPPOConfig", "MAPPOPolicy", "train_mappo"]
 
 
 @dataclass
@@ -65,7 +75,7 @@ class MAPPOAgent(nn.Module):
     def __init__(self, n: int, m: int, hidden: int = 64):
         super().__init__()
         self.n, self.m, self.hidden = n, m, hidden
-        self.actor = mlp([3 * m + n, hidden, hidden, 9], out_gain=0.01)
+        self.actor = MAPPOActor(n, m, hidden)
         self.critic = mlp([3 * n * m, hidden, hidden, 1], out_gain=1.0)
         self.register_buffer("ids", torch.eye(n))
 
@@ -80,7 +90,8 @@ class MAPPOAgent(nn.Module):
 
 def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = False,
                 progress: bool = True, stop_after: int | None = None) -> dict:
-    run_dir, ckpt, vec = begin_training("mappo", cfg, run_dir, hp, resume)
+    run_dir, ckpt, vec = begin_training("mappo", cfg, run_dir, hp, resume,
+                                        ("agent", "optimizer", "value_norm", "rng"))
     n, m, E, T = vec.n, vec.m, hp.n_envs, hp.rollout
     agent = MAPPOAgent(n, m, hp.hidden)
     opt = torch.optim.Adam(agent.parameters(), lr=hp.lr, eps=1e-5)
@@ -88,12 +99,13 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
     steps, wall0 = 0, 0.0
     rng = torch.Generator().manual_seed(hp.seed)
     if ckpt is not None:
-        agent.load_state_dict(ckpt["agent"])
-        opt.load_state_dict(ckpt["optimizer"])
-        vnorm.load(ckpt["value_norm"])
-        steps, wall0 = int(ckpt["steps"]), float(ckpt["wall_s"])
-        rng.set_state(ckpt["rng"])
-        vec.episodes = int(ckpt["episodes"])
+        with checkpoint_errors(run_dir):
+            agent.load_state_dict(ckpt["agent"])
+            opt.load_state_dict(ckpt["optimizer"])
+            vnorm.load(ckpt["value_norm"])
+            steps, wall0 = int(ckpt["steps"]), float(ckpt["wall_s"])
+            rng.set_state(ckpt["rng"])
+            vec.episodes = int(ckpt["episodes"])
     prog = Progress(run_dir, hp.total_steps, steps, wall0, progress)
     obs, state = vec.reset()
     last_ckpt, new = steps, 0
@@ -134,14 +146,7 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
         with torch.no_grad():
             b_val[T] = agent.value(torch.as_tensor(state)).numpy() * vnorm.std + vnorm.mean
         # Episodes end only by truncation: bootstrap from the value of the state they were cut at.
-        adv = np.zeros((T, E), np.float32)
-        last = np.zeros(E, np.float32)
-        for t in reversed(range(T)):
-            nonterm = 1.0 - b_done[t]
-            next_v = np.where(b_done[t] > 0, b_boot[t], b_val[t + 1])
-            delta = b_rew[t] + hp.gamma * next_v - b_val[t]
-            last = delta + hp.gamma * hp.gae_lambda * nonterm * last
-            adv[t] = last
+        adv = gae(b_rew, b_val, b_done, b_boot, hp.gamma, hp.gae_lambda)
         ret = adv + b_val[:T]
         vnorm.update(ret)
         f_obs = torch.as_tensor(b_obs.reshape(T * E, n, 3 * m))
@@ -177,16 +182,3 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
             checkpoint()
     checkpoint()
     return finish_training("mappo", cfg, run_dir, hp, prog, vec, {"actor": agent.actor.state_dict()}, steps, new)
-
-
-class MAPPOPolicy:
-    """The trained shared actor, acting greedily (argmax) for every camera."""
-
-    def __init__(self, actor: nn.Module, n: int, m: int):
-        self.actor, self.n, self.m = actor.eval(), n, m
-        self.ids = torch.eye(n)
-
-    @torch.no_grad()
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        x = torch.as_tensor(obs, dtype=torch.float32)
-        return self.actor(torch.cat([x, self.ids], dim=-1)).argmax(-1).numpy()

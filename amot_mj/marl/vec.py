@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from amot_mj import seeds
 from amot_mj.config import Config
 from amot_mj.envs import MultiCameraEnv
 
@@ -14,19 +15,25 @@ class VecMultiCamera:
     (truncation); the copy is then reset at once and ``obs``/``state`` are the new episode's
     first, while ``final`` = (obs, state) of the step where the episode was cut (for
     bootstrapping; zeros for copies that did not finish), and ``finished`` lists (return,
-    mean VDM2C) of the episodes that ended."""
+    mean VDM2C) of the episodes that ended.
 
-    def __init__(self, cfg: Config, n_envs: int, seed: int):
+    Episode e of the run (counted over all copies) resets with
+    ``amot_mj.seeds.training_seed(stream, seed, e)``: the run's own training block, disjoint
+    from validation, evaluation and every other run."""
+
+    def __init__(self, cfg: Config, n_envs: int, seed: int, stream: str = "mappo"):
         self.envs = [MultiCameraEnv(cfg) for _ in range(n_envs)]
         self.n, self.m = self.envs[0].sim.n, self.envs[0].sim.m
-        self.seed, self.episodes = seed, 0
+        self.seed, self.stream, self.episodes = seed, stream, 0
+        seeds.training_block(stream, seed)  # a bad stream or seed fails here
         self.n_envs = n_envs
         self.ep_return = np.zeros(n_envs)
         self.ep_len = np.zeros(n_envs, dtype=np.int64)
 
     def _next_seed(self) -> int:
+        s = seeds.training_seed(self.stream, self.seed, self.episodes)
         self.episodes += 1
-        return self.seed * 1_000_003 + self.episodes
+        return s
 
     def _obs(self):
         rp = np.stack([e.rp for e in self.envs])  # (E, n, m, 3)

@@ -1,7 +1,7 @@
 """Policies behind one interface (`Policy`), and `make_policy` to build them by name."""
 
+from amot_mj.control import ScriptedExecutor
 from amot_mj.policies.base import ExecutorPolicy, Policy
-from amot_mj.policies.executors import ScriptedExecutor
 from amot_mj.policies.greedy import Greedy
 from amot_mj.policies.oracle import Oracle, OracleSolver
 from amot_mj.policies.registry import METHODS, make_policy

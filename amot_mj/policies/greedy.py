@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from amot_mj.control import toward
+from amot_mj.encoding import encode_actions
 from amot_mj.policies.base import Policy
-from amot_mj.policies.executors import toward
-from amot_mj.sim.simulation import encode_actions
 
 
 class Greedy(Policy):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -11,9 +10,11 @@ from gymnasium import spaces
 
 from amot_mj.assets import assets_dir
 from amot_mj.config import Config, from_dict
-from amot_mj.envs.common import rp_bounds
+from amot_mj.control import select_assigned
+from amot_mj.encoding import rp_bounds
+from amot_mj.errors import FileFormatError
+from amot_mj.io import read_json
 from amot_mj.policies.base import Policy, stack_observations
-from amot_mj.policies.executors import select_assigned
 from amot_mj.policies.io import PolicyLoadError, load_policy
 
 # Config fields that change what an observation or action means; a loaded model must agree.
@@ -79,7 +80,10 @@ class ExecutorBank:
             for stem in (folder / f"k{k}", folder / f"k{k}" / "best" / "policy"):
                 if stem.with_suffix(".pt").is_file():
                     models[k] = load_policy(stem)
-                    check_config(models[k].meta.get("config", {}), cfg, f"executor {stem}")
+                    saved = models[k].meta.get("config", {})
+                    if not isinstance(saved, dict):
+                        raise PolicyLoadError(f"{stem}.json: 'config' must be a JSON object")
+                    check_config(saved, cfg, f"executor {stem}")
                     break
         if not models:
             raise FileNotFoundError(f"no executor models (k1.pt ... or k1/best/policy.pt) in {folder}")
@@ -140,8 +144,15 @@ class Hierarchical(Policy):
         if not meta_file.is_file():
             hint = "train one with scripts/train_coordinator.py" if path is None else ""
             raise FileNotFoundError(f"no hierarchical policy at {folder} (config.json missing) {hint}")
-        meta = json.loads(meta_file.read_text())
-        saved_cfg = meta.get("config", {})
+        try:
+            meta = read_json(meta_file, "hierarchy description", ("config",),
+                             "restore the policy folder or ship it again")
+        except FileFormatError as err:
+            raise PolicyLoadError(str(err)) from None
+        saved_cfg = meta["config"]
+        if not isinstance(saved_cfg, dict) or not isinstance(meta.get("executors", ""), str):
+            raise PolicyLoadError(f"hierarchy description {meta_file}: 'config' must be an object "
+                                  "and 'executors' a folder name")
         check_config(saved_cfg, cfg, f"hierarchy {folder}",
                      SEMANTIC_FIELDS + ("n_cameras", "n_targets", "coordinator_period",
                                         "max_executor_targets", "mounts"))
@@ -152,7 +163,12 @@ class Hierarchical(Policy):
         ex_dir = Path(meta.get("executors", "executors"))
         if not ex_dir.is_absolute():
             ex_dir = folder / ex_dir  # relative to the policy folder
-        executors = ExecutorBank.load(ex_dir, from_dict(saved_cfg) if saved_cfg else cfg)
+        try:
+            ex_cfg = from_dict(saved_cfg) if saved_cfg else cfg
+        except ValueError as err:
+            raise PolicyLoadError(f"hierarchy description {meta_file} holds an invalid config "
+                                  f"({err})") from None
+        executors = ExecutorBank.load(ex_dir, ex_cfg)
         return cls(env, load_policy(stem), executors)
 
     def reset(self, seed: int | None = None) -> None:

@@ -9,7 +9,6 @@ pickled entry replaced by objects we build (`safe_sb3_load`), so nothing is unpi
 from __future__ import annotations
 
 import json
-import os
 import zipfile
 from pathlib import Path
 
@@ -17,10 +16,14 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
+from amot_mj.errors import FileFormatError
+from amot_mj.io import atomic_torch_save, atomic_write_json, load_weights, read_json
+
 ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
+POLICY_KEYS = ("algo", "observation_space", "action_space", "activation")
 
 
-class PolicyLoadError(ValueError):
+class PolicyLoadError(FileFormatError):
     """A saved policy is missing, corrupt, or does not fit the environment."""
 
 
@@ -72,11 +75,8 @@ def export_sb3_policy(model, stem: Path, extra: dict | None = None) -> None:
         meta["policy"] = {"class": "pairwise", "n_cameras": pol.n_cameras,
                           "n_targets": pol.n_targets, "hidden": pol.hidden,
                           "row_context": pol.row_context}
-    tmp = stem.with_name(f".{stem.name}.{os.getpid()}.tmp")
-    torch.save(pol.state_dict(), tmp)
-    os.replace(tmp, stem.with_suffix(".pt"))
-    tmp.write_text(json.dumps(meta, indent=2))
-    os.replace(tmp, stem.with_suffix(".json"))
+    atomic_torch_save(pol.state_dict(), stem.with_suffix(".pt"))
+    atomic_write_json(stem.with_suffix(".json"), meta)
 
 
 def build_sb3_policy(meta: dict):
@@ -106,17 +106,25 @@ def load_policy(stem: Path):
     for f in (pt, js):
         if not f.is_file():
             raise FileNotFoundError(f"policy file {f} is missing")
+    fix = "re-export the policy (scripts/ship_policies.py) or retrain it"
     try:
-        meta = json.loads(js.read_text())
-    except json.JSONDecodeError as err:
-        raise PolicyLoadError(f"{js} is not valid JSON ({err}); re-export the policy") from None
-    policy = build_sb3_policy(meta)
+        meta = read_json(js, "policy description", POLICY_KEYS, fix)
+        policy = build_sb3_policy(meta)
+    except FileFormatError as err:
+        raise PolicyLoadError(str(err)) from None
+    except (KeyError, TypeError, ValueError, IndexError) as err:
+        raise PolicyLoadError(f"policy description {js} is malformed ({type(err).__name__}: "
+                              f"{err}); {fix}") from None
     try:
-        state = torch.load(pt, map_location="cpu", weights_only=True)
+        state = load_weights(pt, "policy weights")
+    except FileFormatError as err:
+        raise PolicyLoadError(str(err)) from None
+    try:
         policy.load_state_dict(state)
     except Exception as err:
-        raise PolicyLoadError(f"cannot load weights {pt}: {err}. The file is corrupt or was saved "
-                              "for other network shapes; retrain or restore it") from err
+        raise PolicyLoadError(f"cannot load weights {pt}: {str(err).splitlines()[0][:300]}. The "
+                              "file is corrupt or was saved for other network shapes; retrain or "
+                              "restore it") from None
     policy.set_training_mode(False)
     policy.meta = meta
     return policy
@@ -125,8 +133,14 @@ def load_policy(stem: Path):
 def _sb3_data_keys(path: Path) -> dict:
     try:
         with zipfile.ZipFile(path) as z:
-            return json.loads(z.read("data"))
-    except (zipfile.BadZipFile, KeyError, json.JSONDecodeError) as err:
+            data = json.loads(z.read("data"))
+            for member in ("policy.pth",):
+                z.read(member)  # checks the CRC: a truncated or damaged member fails here
+        if not isinstance(data, dict):
+            raise json.JSONDecodeError("not an object", "", 0)
+        return data
+    except (zipfile.BadZipFile, KeyError, json.JSONDecodeError, EOFError, OSError,
+            UnicodeDecodeError) as err:
         raise PolicyLoadError(f"checkpoint {path} is corrupt or truncated ({err}); delete it to "
                               "restart, or restore the previous copy") from None
 
@@ -162,4 +176,10 @@ def safe_sb3_load(cls, path: Path, env, schedules: dict, objects: dict | None = 
             else:
                 raise PolicyLoadError(f"checkpoint {path} holds a pickled entry {key!r} that "
                                       "amot_mj will not unpickle")
-    return cls.load(str(path), env=env, device="cpu", custom_objects=custom)
+    try:
+        return cls.load(str(path), env=env, device="cpu", custom_objects=custom)
+    except Exception as err:  # SB3 and torch raise many types for a damaged or foreign zip
+        raise PolicyLoadError(f"checkpoint {path} cannot be loaded ({type(err).__name__}: "
+                              f"{str(err).splitlines()[0][:300] if str(err) else ''}); it is "
+                              "damaged or was saved for other shapes - delete it to restart, or "
+                              "restore the previous copy") from None

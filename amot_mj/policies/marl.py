@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from amot_mj.assets import assets_dir
-from amot_mj.marl.common import load_weights
+from amot_mj.errors import FileFormatError
+from amot_mj.io import load_weights, read_json
 from amot_mj.policies.base import Policy, stack_observations
 from amot_mj.policies.io import PolicyLoadError
 
@@ -31,31 +31,42 @@ class MARLPolicy(Policy):
 
     def __init__(self, env, algo: str, path=None):
         super().__init__(env)
-        from amot_mj.marl.maddpg import BatchedActors, MADDPGPolicy
-        from amot_mj.marl.mappo import MAPPOAgent, MAPPOPolicy
+        from amot_mj.marl.nets import BatchedActors, MADDPGPolicy, MAPPOActor, MAPPOPolicy
 
         self.name = algo
         stem = _policy_stem(algo, env, path)
-        meta = json.loads(stem.with_suffix(".json").read_text())
-        if meta.get("algo") != algo:
-            raise PolicyLoadError(f"{stem}.json holds a {meta.get('algo')!r} policy, not {algo!r}")
-        saved, mine = meta.get("config", {}), env.cfg.to_dict()
+        fix = "restore it, or retrain with scripts/train_marl.py"
+        try:
+            meta = read_json(stem.with_suffix(".json"), f"{algo} policy description",
+                             ("algo", "n_cameras", "n_targets", "hidden", "config"), fix)
+            if meta.get("algo") != algo:
+                raise PolicyLoadError(f"{stem}.json holds a {meta.get('algo')!r} policy, not "
+                                      f"{algo!r}")
+            weights = load_weights(stem.with_suffix(".pt"), f"{algo} policy weights",
+                                   ("actor",) if algo == "mappo" else ("actors",), fix)
+        except FileFormatError as err:
+            raise PolicyLoadError(str(err)) from None
+        saved, mine = meta["config"], env.cfg.to_dict()
+        if not isinstance(saved, dict):
+            raise PolicyLoadError(f"{stem}.json: 'config' must be a JSON object; {fix}")
         diff = {f: (saved.get(f), mine.get(f)) for f in SHAPE_FIELDS if saved.get(f) != mine.get(f)}
         if diff:
             raise PolicyLoadError(f"{algo} policy {stem} was trained for other settings "
                                   f"(saved, environment): {diff}")
         n, m, h = meta["n_cameras"], meta["n_targets"], meta["hidden"]
-        weights = load_weights(stem.with_suffix(".pt"))
+        if not all(isinstance(v, int) and v >= 1 for v in (n, m, h)):
+            raise PolicyLoadError(f"{stem}.json: n_cameras, n_targets and hidden must be positive "
+                                  f"integers, got {(n, m, h)}; {fix}")
         try:
             if algo == "mappo":
-                agent = MAPPOAgent(n, m, h)
-                agent.actor.load_state_dict(weights["actor"])
-                self.impl = MAPPOPolicy(agent.actor, n, m)
+                actor = MAPPOActor(n, m, h)
+                actor.load_state_dict(weights["actor"])
+                self.impl = MAPPOPolicy(actor, n, m)
             else:
                 actors = BatchedActors(n, 3 * m, h)
                 actors.load_state_dict(weights["actors"])
                 self.impl = MADDPGPolicy(actors, n, m)
-        except (KeyError, RuntimeError) as err:
+        except (KeyError, RuntimeError, TypeError, AttributeError) as err:
             raise PolicyLoadError(f"{stem}.pt does not fit its own policy.json ({err}); the file "
                                   "is corrupt or mixed up - retrain or restore it") from None
 

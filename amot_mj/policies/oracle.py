@@ -8,8 +8,8 @@ import mujoco
 import numpy as np
 
 from amot_mj import geometry
+from amot_mj.encoding import encode_actions
 from amot_mj.policies.base import Policy
-from amot_mj.sim.simulation import encode_actions
 
 
 class OracleSolver:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from amot_mj.errors import UsageError
+
 METHODS = ("greedy", "oracle", "hrl", "mappo", "maddpg")
 
 
@@ -24,7 +26,7 @@ def make_policy(name: str, env, path=None, **kwargs):
 
         return MARLPolicy(env, name, path)
     if name not in builders:
-        raise ValueError(f"unknown method {name!r}; available: {sorted(METHODS)}")
+        raise UsageError(f"unknown method {name!r}; available: {sorted(METHODS)}")
     if path is not None:
-        raise ValueError(f"method {name!r} needs no trained weights; drop path={path!r}")
+        raise UsageError(f"method {name!r} needs no trained weights; drop path={path!r}")
     return builders[name](env, **kwargs)

@@ -69,6 +69,15 @@ class FrameRenderer:
         return cls(sim.xml, sim.cfg, [camera_name(i) for i in range(sim.n)],
                    [f"target{j}" for j in range(sim.m)])
 
+    def sync_mounts(self, model: mujoco.MjModel) -> None:
+        """Copy body placements from ``model`` (same XML) into the renderer's private copy, so
+        mounts moved after compilation (`Simulation.set_mount`) are drawn where they are."""
+        if model.nbody != self.model.nbody:
+            raise ValueError(f"sync_mounts: the model has {model.nbody} bodies, the renderer's "
+                             f"{self.model.nbody}; they come from different XML")
+        self.model.body_pos[:] = model.body_pos
+        self.model.body_quat[:] = model.body_quat
+
     @property
     def size(self) -> tuple[int, int]:
         """(width, height) of a frame."""

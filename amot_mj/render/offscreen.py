@@ -7,21 +7,9 @@ import os
 import mujoco
 import numpy as np
 
-from amot_mj._gl import GL_HELP, GLUnavailableError  # noqa: E402
+from amot_mj._gl import GL_HELP, GLUnavailableError, import_dm_control
 
 __all__ = ["GL_HELP", "GLUnavailableError", "import_dm_control", "make_renderer"]
-
-
-def import_dm_control(module: str = "mjcf"):
-    """Import ``dm_control.<module>``; dm_control loads the MUJOCO_GL backend on import, so a
-    backend that is named but missing fails here: say so, with the fix."""
-    import importlib
-
-    try:
-        return importlib.import_module(f"dm_control.{module}")
-    except (ImportError, AttributeError, RuntimeError, OSError) as err:
-        raise GLUnavailableError(GL_HELP.format(gl=os.environ.get("MUJOCO_GL"), err=repr(err))) \
-            from err
 
 
 def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:

@@ -13,12 +13,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from amot_mj._gl import import_dm_control
 from amot_mj.config import from_json
-from amot_mj.render.offscreen import import_dm_control
+from amot_mj.errors import UsageError
 from amot_mj.render.recording import Recording, RecordingError, load_recording
 from amot_mj.sim.simulation import observe_state
 
 dm_mujoco = import_dm_control("mujoco")
+
+
+class StepOutOfRange(UsageError, IndexError):
+    """A step index outside the recording."""
+
+
+class UnknownCamera(UsageError, KeyError):
+    """A camera name the recording's model does not have."""
 
 
 @dataclass
@@ -31,6 +40,7 @@ class Mismatch:
 
 class Replay:
     def __init__(self, rec: Recording):
+        """``rec`` from `load_recording` (which validates a file), or built in memory."""
         self.rec = rec
         try:
             self.physics = dm_mujoco.Physics.from_xml_string(rec.xml)
@@ -55,12 +65,12 @@ class Replay:
 
     def check_step(self, t: int) -> int:
         if isinstance(t, bool) or not isinstance(t, (int, np.integer)) or not 0 <= t <= self.steps:
-            raise IndexError(f"step {t!r} is out of range: this recording has steps 0..{self.steps}")
+            raise StepOutOfRange(f"step {t!r} is out of range: this recording has steps 0..{self.steps}")
         return int(t)
 
     def check_camera(self, name: str) -> str:
         if name not in self.all_cameras:
-            raise KeyError(f"unknown camera {name!r}; this recording has {self.all_cameras}")
+            raise UnknownCamera(f"unknown camera {name!r}; this recording has {self.all_cameras}")
         return name
 
     def seek(self, t: int):

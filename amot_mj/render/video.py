@@ -9,6 +9,7 @@ import imageio.v2 as imageio
 from tqdm.auto import tqdm
 
 from amot_mj.config import from_json
+from amot_mj.io import atomic_write
 from amot_mj.render.frames import FrameRenderer
 from amot_mj.render.recording import Recording
 
@@ -21,36 +22,41 @@ def frame_text(rec: Recording, t: int) -> str:
 
 def render_still(rec: Recording, t: int, out: str | Path) -> None:
     """The tiled frame of step t as a PNG."""
-    if not 0 <= t <= rec.steps:
-        raise IndexError(f"step {t} is out of range: this recording has steps 0..{rec.steps}")
+    if isinstance(t, bool) or not isinstance(t, int) or not 0 <= t <= rec.steps:
+        from amot_mj.render.replay import StepOutOfRange
+
+        raise StepOutOfRange(f"step {t} is out of range: this recording has steps 0..{rec.steps}")
     fr = FrameRenderer(rec.xml, from_json(rec.config_json), rec.camera_names, rec.target_names)
     assignment = rec.assignment[t] if rec.has_assignment else None
-    imageio.imwrite(out, fr.frame(rec.qpos[t], rec.mocap_pos[t], rec.coverage_matrix[t],
-                                  assignment, frame_text(rec, t)))
+    img = fr.frame(rec.qpos[t], rec.mocap_pos[t], rec.coverage_matrix[t], assignment,
+                   frame_text(rec, t))
     fr.close()
+    atomic_write(out, lambda tmp: imageio.imwrite(tmp, img))
 
 
 def render_recording(rec: Recording, out: str | Path, fps: int = 10, progress: bool = True,
                      max_steps: int | None = None) -> dict:
     """Render every step of ``rec`` to ``out`` (MP4, H.264). Returns timing figures."""
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     cfg = from_json(rec.config_json)
     t0 = time.perf_counter()
     fr = FrameRenderer(rec.xml, cfg, rec.camera_names, rec.target_names)
     rows = rec.steps + 1 if max_steps is None else min(rec.steps, max_steps) + 1
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
-    writer = imageio.get_writer(tmp, fps=fps, codec="libx264", quality=7, macro_block_size=16,
-                                ffmpeg_log_level="error")
-    try:
-        for t in tqdm(range(rows), desc=f"render {out.name}", disable=not progress, leave=False):
-            text = frame_text(rec, t)
-            assignment = rec.assignment[t] if rec.has_assignment else None
-            writer.append_data(fr.frame(rec.qpos[t], rec.mocap_pos[t], rec.coverage_matrix[t],
-                                        assignment, text))
-    finally:
-        writer.close()
-    tmp.replace(out)
+
+    def write(tmp):
+        writer = imageio.get_writer(tmp, fps=fps, codec="libx264", quality=7,
+                                    macro_block_size=16, ffmpeg_log_level="error")
+        try:
+            for t in tqdm(range(rows), desc=f"render {out.name}", disable=not progress,
+                          leave=False):
+                assignment = rec.assignment[t] if rec.has_assignment else None
+                writer.append_data(fr.frame(rec.qpos[t], rec.mocap_pos[t],
+                                            rec.coverage_matrix[t], assignment,
+                                            frame_text(rec, t)))
+        finally:
+            writer.close()
+
+    atomic_write(out, write)
     stats = {"frames": rows, "size": fr.size, "seconds": time.perf_counter() - t0,
              "ms_per_camera_view": 1000 * fr.view_seconds / max(fr.views, 1), "path": str(out)}
     fr.close()

@@ -19,9 +19,9 @@ import math
 
 import numpy as np
 
+from amot_mj._gl import import_dm_control
 from amot_mj.assets import assets_dir
 from amot_mj.config import Config
-from amot_mj.render.offscreen import import_dm_control
 
 mjcf = import_dm_control("mjcf")
 

@@ -14,24 +14,12 @@ import numpy as np
 
 from amot_mj import geometry
 from amot_mj.config import Config
+from amot_mj.encoding import N_ACTIONS, decode_actions, encode_actions
+from amot_mj.errors import PhysicsError
 from amot_mj.sim.arena import build_arena, camera_name, home_pose, target_centre_height
 
-N_ACTIONS = 9
-
-
-def decode_actions(actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Action a in 0..8 -> (pan direction, tilt direction), each in {-1, 0, +1}.
-
-    a = 3 * (pan + 1) + (tilt + 1): pan +1 turns left (counter-clockwise seen from above),
-    tilt +1 turns up. Action 4 stays.
-    """
-    a = np.asarray(actions)
-    return a // 3 - 1, a % 3 - 1
-
-
-def encode_actions(pan, tilt) -> np.ndarray:
-    """(pan, tilt) directions in {-1, 0, 1} (arrays) -> actions in 0..8."""
-    return 3 * (np.asarray(pan) + 1) + (np.asarray(tilt) + 1)
+__all__ = ["N_ACTIONS", "Observation", "Simulation", "decode_actions", "encode_actions",
+           "observe_state"]
 
 
 @dataclass(frozen=True)
@@ -82,6 +70,7 @@ class Simulation:
         self.waypoints = np.zeros((self.m, 2))
         self.t = 0
         self._rng = np.random.default_rng(0)
+        self._warnings = self.data.warning.number  # a live view of MuJoCo's warning counters
 
     # ---- state ----
     @property
@@ -159,11 +148,22 @@ class Simulation:
         self.data.ctrl[self.tilt_act] = new_tilt * self.step_rad
         self._move_targets()
         mujoco.mj_step(self.model, self.data, nstep=self.cfg.substeps)
+        if self._warnings.any():
+            self._raise_unstable()
         # mj_step leaves positions one substep stale; bring cameras to the final qpos.
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_camlight(self.model, self.data)
         self.t += 1
         return moved
+
+    def _raise_unstable(self) -> None:
+        names = [mujoco.mjtWarning(i).name for i in np.flatnonzero(self._warnings)]
+        cfg = self.cfg
+        raise PhysicsError(
+            f"MuJoCo reported {names} at control step {self.t + 1}: the simulation is unstable "
+            f"and MuJoCo reset its state. Settings: timestep={cfg.timestep}, "
+            f"servo_kp={cfg.servo_kp}, substeps={cfg.substeps}. Fix: lower timestep or "
+            "servo_kp (servo_kp * timestep^2 / 0.0433 must stay well below 10), and reset().")
 
     def _move_targets(self) -> None:
         """Each target walks target_speed toward its waypoint; on arrival it stops there and

@@ -2,18 +2,17 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
+from amot_mj import seeds
 from amot_mj.config import Config
 from amot_mj.envs import CoordinatorEnv, ExecutorEnv
+from amot_mj.io import atomic_write_json
 from amot_mj.policies.hierarchical import ExecutorBank
-from amot_mj.train.runs import atomic_write_text
+from amot_mj.seeds import VAL_SEED_START
 from amot_mj.train.sb3 import train_sb3
-
-VAL_SEED_START = 900_000  # validation seeds for best-model selection (disjoint from both)
 
 
 def _rollout_gym(env, model, seeds) -> dict:
@@ -42,11 +41,12 @@ def train_executor(cfg: Config, k: int, run_dir: Path, total_steps: int, algo: s
                    eval_episodes: int = 5, **kw) -> dict:
     hyper = {"net_arch": [64, 64], "n_steps": 256, "batch_size": 256, **(hyper or {})}
     eval_env = ExecutorEnv(cfg, k)
-    seeds = range(VAL_SEED_START, VAL_SEED_START + eval_episodes)
+    val = seeds.VALIDATION.check(VAL_SEED_START, eval_episodes)
     meta = {"kind": "executor", "k": k, "config": cfg.to_dict()}
-    return train_sb3(make_env=lambda s: ExecutorEnv(cfg, k), run_dir=run_dir, meta=meta, algo=algo,
-                     total_steps=total_steps, n_envs=n_envs, seed=seed, hyper=hyper,
-                     evaluate_fn=lambda model: _rollout_gym(eval_env, model, seeds), **kw)
+    return train_sb3(make_env=lambda: ExecutorEnv(cfg, k), run_dir=run_dir, meta=meta, algo=algo,
+                     total_steps=total_steps, n_envs=n_envs, seed=seed,
+                     stream=seeds.executor_stream(k), hyper=hyper,
+                     evaluate_fn=lambda model: _rollout_gym(eval_env, model, val), **kw)
 
 
 def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_steps: int,
@@ -61,12 +61,13 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
         raise ValueError(f"coordinator policy {hyper['policy']!r} is not 'pairwise' or 'mlp'")
     bank = ExecutorBank.load(Path(executors_dir), cfg)
     eval_env = CoordinatorEnv(cfg, bank)
-    seeds = range(VAL_SEED_START, VAL_SEED_START + eval_episodes)
+    val = seeds.VALIDATION.check(VAL_SEED_START, eval_episodes)
     meta = {"kind": "coordinator", "config": cfg.to_dict(),
             "executors": str(Path(executors_dir).resolve())}
-    res = train_sb3(make_env=lambda s: CoordinatorEnv(cfg, bank), run_dir=run_dir, meta=meta,
-                    algo="ppo", total_steps=total_steps, n_envs=n_envs, seed=seed, hyper=hyper,
-                    evaluate_fn=lambda model: _rollout_gym(eval_env, model, seeds),
+    res = train_sb3(make_env=lambda: CoordinatorEnv(cfg, bank), run_dir=run_dir, meta=meta,
+                    algo="ppo", total_steps=total_steps, n_envs=n_envs, seed=seed,
+                    stream="coordinator", hyper=hyper,
+                    evaluate_fn=lambda model: _rollout_gym(eval_env, model, val),
                     steps_per_call=cfg.coordinator_period, **kw)
     return res
 
@@ -78,7 +79,7 @@ def summary_line(kind: str, res: dict) -> str:
 
 
 def write_summary(run_dir: Path, res: dict) -> None:
-    atomic_write_text(Path(run_dir) / "summary.json", json.dumps(res, indent=2))
+    atomic_write_json(Path(run_dir) / "summary.json", res)
 
 
 __all__ = ["VAL_SEED_START", "train_coordinator", "train_executor"]

@@ -2,19 +2,106 @@
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from pathlib import Path
 
+import numpy as np
 import torch
 from stable_baselines3 import DQN, PPO
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv
 
+from amot_mj import seeds
+from amot_mj.io import atomic_write, atomic_write_json, read_json
 from amot_mj.policies.io import export_sb3_policy, safe_sb3_load
-from amot_mj.train.runs import RunCallback, prepare_run
+from amot_mj.train.progress import ProgressLog
+from amot_mj.train.runs import prepare_run, read_latest
 
 ALGOS = {"ppo": PPO, "dqn": DQN}
+
+
+def atomic_save_model(model, path: Path) -> None:
+    """model.save to a temporary file in the same folder, then rename: never a torn zip."""
+    atomic_write(path, lambda tmp: model.save(str(tmp)))
+
+
+class RunCallback(BaseCallback):
+    """Progress (`ProgressLog`), periodic atomic checkpoints and best-model evaluation.
+
+    ``evaluate_fn(model) -> dict`` must return at least ``score`` (higher is better).
+    ``steps_per_call`` converts SB3 timesteps to environment control steps for the CSV.
+    """
+
+    def __init__(self, run_dir: Path, total_steps: int, checkpoint_every: int, eval_every: int,
+                 evaluate_fn, steps_per_call: int = 1, progress: bool = True, export=None):
+        super().__init__()
+        self.run_dir = Path(run_dir)
+        self.total, self.ckpt_every, self.eval_every = total_steps, checkpoint_every, eval_every
+        self.evaluate_fn, self.spc, self.show = evaluate_fn, steps_per_call, progress
+        self.export = export  # (model, stem, extra_meta) -> writes stem.pt / stem.json
+        self.best = -np.inf
+        best_json = self.run_dir / "best" / "metrics.json"
+        if best_json.is_file():
+            best = read_json(best_json, "best-model record", ("score",),
+                             "delete the best/ folder; the next evaluation writes it again")
+            if not isinstance(best["score"], (int, float)):
+                raise ValueError(f"best-model record {best_json}: 'score' must be a number")
+            self.best = float(best["score"])
+        self._last_ckpt = self._last_eval = 0
+        self._acc_r = self._acc_v = self._acc_n = None
+        self.log = None
+
+    def _on_training_start(self) -> None:
+        n = self.training_env.num_envs
+        self._acc_r, self._acc_v, self._acc_n = np.zeros(n), np.zeros(n), np.zeros(n)
+        self._last_ckpt = self._last_eval = self.num_timesteps
+        latest = read_latest(self.run_dir)
+        self.log = ProgressLog(self.run_dir, self.total, self.num_timesteps,
+                               latest["wall_s"] if latest else 0.0, self.show, tensorboard=False)
+
+    def wall_s(self) -> float:
+        return self.log.wall_s()
+
+    def _on_step(self) -> bool:
+        rewards, infos, dones = self.locals["rewards"], self.locals["infos"], self.locals["dones"]
+        self._acc_r += rewards
+        self._acc_v += [i.get("reward_vdm2c", i.get("vdm2c", 0.0)) for i in infos]
+        self._acc_n += 1
+        for e in np.flatnonzero(dones):
+            self.log.episode(self.num_timesteps * self.spc, self._acc_r[e],
+                             self._acc_v[e] / self._acc_n[e])
+            self._acc_r[e] = self._acc_v[e] = self._acc_n[e] = 0
+        self.log.update(self.num_timesteps)
+        if self.num_timesteps - self._last_eval >= self.eval_every:
+            self._evaluate()
+        if self.num_timesteps - self._last_ckpt >= self.ckpt_every:
+            self.checkpoint()
+        return True
+
+    def _evaluate(self) -> None:
+        self._last_eval = self.num_timesteps
+        res = self.evaluate_fn(self.model)
+        for k, v in res.items():
+            self.logger.record(f"eval/{k}", v)
+        if res["score"] > self.best:
+            self.best = res["score"]
+            self.export(self.model, self.run_dir / "best" / "policy",
+                        {"eval": res, "num_timesteps": self.num_timesteps})
+            atomic_write_json(self.run_dir / "best" / "metrics.json",
+                              {**res, "num_timesteps": self.num_timesteps})
+
+    def checkpoint(self) -> None:
+        self._last_ckpt = self.num_timesteps
+        self.log.flush()
+        atomic_save_model(self.model, self.run_dir / "checkpoints" / "latest.zip")
+        atomic_write_json(self.run_dir / "checkpoints" / "latest.json",
+                          {"num_timesteps": self.num_timesteps, "wall_s": self.wall_s()})
+
+    def _on_training_end(self) -> None:
+        self._evaluate()
+        self.checkpoint()
+        self.log.close()
 
 
 def policy_kwargs(hyper: dict) -> dict:
@@ -59,23 +146,25 @@ def schedules_for(algo: str, hyper: dict) -> dict:
 
 
 def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: int, n_envs: int,
-              seed: int, hyper: dict, evaluate_fn, steps_per_call: int = 1, resume: bool = False,
-              progress: bool = True, checkpoint_every: int = 20_000, eval_every: int = 20_000,
-              stop_after: int | None = None) -> dict:
+              seed: int, stream: str, hyper: dict, evaluate_fn, steps_per_call: int = 1,
+              resume: bool = False, progress: bool = True, checkpoint_every: int = 20_000,
+              eval_every: int = 20_000, stop_after: int | None = None) -> dict:
     """Train (or resume) and export ``best/policy.{pt,json}`` and ``final/policy.{pt,json}``.
 
-    ``stop_after`` stops after that many new steps (for tests of interruption and resume).
-    Returns a summary with num_timesteps, wall_s and steps_per_s.
+    ``seed`` seeds SB3 (torch, the action sampling); the environment copies reset from the
+    training seed block of (``stream``, ``seed``) (`amot_mj.seeds`), never from validation or
+    evaluation seeds. ``stop_after`` stops after that many new steps (for tests of interruption
+    and resume). Returns a summary with num_timesteps, wall_s and steps_per_s.
     """
     if algo not in ALGOS:
         raise ValueError(f"algo={algo!r} is not one of {sorted(ALGOS)}")
+    seeds.check_train_seed(seed)
     # Small MLPs gain nothing from intra-op threads; one thread per run lets runs share cores.
     torch.set_num_threads(int(os.environ.get("AMOT_MJ_TORCH_THREADS", "1")))
     run_dir = Path(run_dir)
     latest = prepare_run(run_dir, {**meta, "algo": algo, "hyper": hyper, "seed": seed,
                                    "n_envs": n_envs}, resume)
-    vec = DummyVecEnv([lambda i=i: make_env(seed + 1000 * i) for i in range(n_envs)])
-    vec.seed(seed)
+    vec = DummyVecEnv([make_env for _ in range(n_envs)])
     if latest is not None:
         model = safe_sb3_load(ALGOS[algo], latest, vec, schedules_for(algo, hyper),
                               {"policy_kwargs": policy_kwargs(hyper),
@@ -84,6 +173,9 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
     else:
         model = make_model(algo, vec, hyper, seed, run_dir / "tb")
     done = model.num_timesteps
+    # SB3 seeds the copies with ``seed + i`` when it builds the model; reseed them from the
+    # run's training block (offset by the steps done, so a resumed run draws new episodes).
+    vec.seed(seeds.training_seed(stream, seed, done * n_envs))
     remaining = max(total_steps - done, 0)
     if stop_after is not None:
         remaining = min(remaining, stop_after)
@@ -93,6 +185,7 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
                          m, stem, {**extra, **more}))
     t0 = time.perf_counter()
     if remaining > 0:
+        model._last_obs = None  # reset the copies (with the seeds above) when learning starts
         model.learn(remaining, callback=cb, reset_num_timesteps=False, tb_log_name="run",
                     progress_bar=False)
     wall = time.perf_counter() - t0
@@ -100,8 +193,8 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
     export_sb3_policy(model, run_dir / "final" / "policy",
                       {**extra, "num_timesteps": model.num_timesteps})
     vec.close()
-    total_wall = json.loads((run_dir / "checkpoints" / "latest.json").read_text())["wall_s"] \
-        if (run_dir / "checkpoints" / "latest.json").is_file() else wall
+    latest_rec = read_latest(run_dir)
+    total_wall = latest_rec["wall_s"] if latest_rec else wall
     return {"num_timesteps": model.num_timesteps, "new_steps": new_steps, "wall_s": total_wall,
             "steps_per_s": new_steps / wall if wall > 0 else float("nan"),
             "env_steps": model.num_timesteps * steps_per_call, "best_score": cb.best}

@@ -1,0 +1,63 @@
+"""Scripted control below the environments: turning toward targets, and the scripted tracker.
+
+`ScriptedExecutor` is the default executor of `amot_mj.envs.CoordinatorEnv`; the trained
+executors (`amot_mj.policies.hierarchical.ExecutorBank`) share `select_assigned`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from amot_mj.config import Config
+from amot_mj.encoding import encode_actions, rp_scales
+
+
+def toward(yaw: np.ndarray, pitch: np.ndarray, mask: np.ndarray, deadband: float):
+    """Directions (pan, tilt) in {-1, 0, 1} toward the mean yaw / pitch of the masked targets.
+
+    yaw, pitch (n, m) radians, mask (n, m) bool. Cameras whose mask is empty get (0, 0). Positive
+    yaw (target right) needs a clockwise pan (-1); positive pitch (target up) a tilt up (+1).
+    """
+    cnt = mask.sum(axis=-1)
+    safe = np.maximum(cnt, 1)
+    my = (yaw * mask).sum(axis=-1) / safe
+    mp = (pitch * mask).sum(axis=-1) / safe
+    pan = np.where(np.abs(my) > deadband, -np.sign(my), 0).astype(np.int64)
+    tilt = np.where(np.abs(mp) > deadband, np.sign(mp), 0).astype(np.int64)
+    has = cnt > 0
+    return np.where(has, pan, 0), np.where(has, tilt, 0)
+
+
+def select_assigned(rp: np.ndarray, assignment: np.ndarray, k_max: int) -> np.ndarray:
+    """Keep at most ``k_max`` assigned targets per camera: the ones closest to its optical axis.
+
+    rp (n, m, 3) encoded, assignment (n, m) bool -> (n, m) bool with <= k_max per row.
+    """
+    assignment = np.asarray(assignment, dtype=bool)
+    if assignment.sum(axis=-1).max(initial=0) <= k_max:
+        return assignment
+    off_axis = np.hypot(rp[..., 0], rp[..., 1])
+    key = np.where(assignment, off_axis, np.inf)
+    order = np.argsort(key, axis=-1, kind="stable")
+    rank = np.empty_like(order)
+    np.put_along_axis(rank, order, np.arange(order.shape[-1])[None].repeat(len(order), 0), -1)
+    return assignment & (rank < k_max)
+
+
+class ScriptedExecutor:
+    """Turns each camera toward the centre (yaw / pitch) of its assigned targets, one 5-degree
+    step per axis per control step, with a dead band of half a step. Implements ExecutorPolicy."""
+
+    def __init__(self, cfg: Config):
+        self.cfg = cfg
+        self.scales = rp_scales(cfg)
+        self.deadband = np.radians(cfg.step_deg) / 2
+
+    def reset(self, seed: int | None = None) -> None:
+        pass
+
+    def act(self, rp: np.ndarray, assignment: np.ndarray) -> np.ndarray:
+        mask = select_assigned(rp, assignment, self.cfg.max_executor_targets)
+        pan, tilt = toward(rp[..., 0] * self.scales[0], rp[..., 1] * self.scales[1], mask,
+                           self.deadband)
+        return encode_actions(pan, tilt)

@@ -1,0 +1,113 @@
+"""Actions and observation features: what the numbers an agent sends and sees mean.
+
+Below the environments and the policies, which both use it; numpy and the config only.
+
+Actions: ``a = 3 (pan + 1) + (tilt + 1)`` in 0..8 with pan, tilt in {-1, 0, +1}. Pan +1 turns
+``step_deg`` counter-clockwise seen from above (image-left), tilt +1 turns up; 4 stays.
+
+Features of target j seen by camera i (``rp_ij``, float32): yaw / (hfov / 2),
+pitch / (vfov / 2), 3D distance / max_range. A target is inside the frustum exactly when both
+angle features lie in (-1, 1). The distance is the 3D distance while the range limit is, by
+default, on the ground (``range_metric: ground``), so a covered target's distance feature
+reaches up to ``sqrt(max_range^2 + dh^2) / max_range`` (dh: camera height above the target
+centre; 1.22 for the presets), see `max_covered_distance_feature`.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import numbers
+
+import numpy as np
+
+from amot_mj.config import Config
+
+N_ACTIONS = 9
+STAY = 4
+RP_FEATURES = ("yaw", "pitch", "distance")
+
+
+def decode_actions(actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Action a in 0..8 -> (pan direction, tilt direction), each in {-1, 0, +1}."""
+    a = np.asarray(actions)
+    return a // 3 - 1, a % 3 - 1
+
+
+def encode_actions(pan, tilt) -> np.ndarray:
+    """(pan, tilt) directions in {-1, 0, 1} (arrays) -> actions in 0..8."""
+    return 3 * (np.asarray(pan) + 1) + (np.asarray(tilt) + 1)
+
+
+def rp_scales(cfg: Config) -> np.ndarray:
+    """Divisors of (yaw, pitch, distance): the half FoVs (rad) and max_range. A target inside the
+    frustum has |yaw|, |pitch| features < 1; the distance feature is 3D distance / max_range
+    (up to `max_covered_distance_feature` for a covered target)."""
+    hx, hy = cfg.half_fov
+    return np.array([hx, hy, cfg.max_range])
+
+
+def max_covered_distance_feature(cfg: Config) -> float:
+    """The largest distance feature a covered target can have."""
+    if cfg.range_metric == "euclidean":
+        return 1.0
+    dh = cfg.camera_height - cfg.target_height / 2
+    return math.hypot(cfg.max_range, dh) / cfg.max_range
+
+
+def rp_bounds(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of one encoded rp triple (float32)."""
+    sx, sy, sd = rp_scales(cfg)
+    s = cfg.arena_size
+    max_dist = math.sqrt(2 * s * s + cfg.camera_height ** 2) / sd + 1.0
+    high = np.array([math.pi / sx, math.pi / sy, max_dist], dtype=np.float32)
+    low = np.array([-math.pi / sx, -math.pi / sy, 0.0], dtype=np.float32)
+    return low, high
+
+
+@functools.lru_cache(maxsize=64)
+def _scales(cfg: Config) -> tuple[float, float, float]:
+    return tuple(float(v) for v in rp_scales(cfg))
+
+
+def encode_rp(cfg: Config, obs) -> np.ndarray:
+    """(n, m, 3) float32 from an observation with ``yaw``, ``pitch`` (rad) and ``dist``."""
+    rp = np.empty(obs.yaw.shape + (3,), dtype=np.float32)
+    sx, sy, sd = _scales(cfg)
+    rp[..., 0] = obs.yaw / sx
+    rp[..., 1] = obs.pitch / sy
+    rp[..., 2] = obs.dist / sd
+    return rp
+
+
+def check_action(action, where: str = "action") -> int:
+    """An action must be an integer in 0..8 (Python or NumPy int, or a 0-d integer array)."""
+    if type(action) is int and 0 <= action < N_ACTIONS:  # fast path
+        return action
+    if isinstance(action, np.ndarray) and action.ndim == 0:
+        action = action[()]
+    if isinstance(action, (bool, np.bool_)) or not isinstance(action, numbers.Integral):
+        raise TypeError(f"{where} must be an integer in 0..{N_ACTIONS - 1}, got {action!r} "
+                        f"of type {type(action).__name__}")
+    a = int(action)
+    if not 0 <= a < N_ACTIONS:
+        raise ValueError(f"{where}={a} is outside 0..{N_ACTIONS - 1} "
+                         "(a = 3 * (pan + 1) + (tilt + 1), pan/tilt in {-1, 0, 1})")
+    return a
+
+
+def check_action_array(actions, n: int, where: str = "actions") -> np.ndarray:
+    """(n,) integer actions in 0..8 as an int64 array; TypeError / ValueError naming ``where``.
+
+    A handful of array operations, cheap enough for every step of a vectorised trainer.
+    """
+    a = np.asarray(actions)
+    if a.shape != (n,):
+        raise ValueError(f"{where} must have shape ({n},), one action per camera, got {a.shape}")
+    if a.dtype.kind not in "iu":
+        raise TypeError(f"{where} must be integers in 0..{N_ACTIONS - 1}, got dtype {a.dtype}")
+    if n and (a.min() < 0 or a.max() >= N_ACTIONS):
+        bad = a[(a < 0) | (a >= N_ACTIONS)]
+        raise ValueError(f"{where} hold {bad.tolist()}, outside 0..{N_ACTIONS - 1} "
+                         "(a = 3 * (pan + 1) + (tilt + 1), pan/tilt in {-1, 0, 1})")
+    return a.astype(np.int64, copy=False)

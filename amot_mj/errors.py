@@ -1,0 +1,33 @@
+"""The errors amot_mj raises for bad input: each names what is wrong and how to fix it.
+
+Every one derives from `AmotError`, which the scripts turn into one line on stderr and exit
+status 2 (see `amot_mj.cli.run_main`); anything else that escapes a script is a bug. Each
+also derives from the built-in type a caller would expect (``ValueError`` for bad values and
+files, ``RuntimeError`` for a failing simulation or GL), so ``except ValueError`` keeps working.
+"""
+
+from __future__ import annotations
+
+
+class AmotError(Exception):
+    """Base of every user-facing amot_mj error."""
+
+
+class ConfigError(AmotError, ValueError):
+    """A config field (or a combination of fields) is not allowed."""
+
+
+class UsageError(AmotError, ValueError):
+    """A function or script argument is not allowed (``--episodes 0``, a seed out of range)."""
+
+
+class FileFormatError(AmotError, ValueError):
+    """A file amot_mj reads (JSON metadata, weights, a checkpoint) is missing pieces or corrupt."""
+
+
+class PhysicsError(AmotError, RuntimeError):
+    """MuJoCo reported an unstable simulation; the message names the settings to change."""
+
+
+class GLUnavailableError(AmotError, RuntimeError):
+    """No OpenGL backend for offscreen rendering."""

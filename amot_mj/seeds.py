@@ -1,0 +1,98 @@
+"""Every seed stream of the project, named, in ranges that are disjoint by construction.
+
+=================  =====================================  =========================================
+stream             seeds                                  used by
+=================  =====================================  =========================================
+evaluation         1,000,000 .. 1,999,999                 `amot_mj.evaluate`, ``scripts/table.py``
+validation         900,000 .. 999,999                     best-model selection during training
+training           ``TRAIN_BASE`` + (stream, seed) block   every training episode (below)
+=================  =====================================  =========================================
+
+A training run is identified by its stream (``executor_k1`` .. ``executor_k8``,
+``coordinator``, ``mappo``, ``maddpg``) and its training seed ``s`` in ``0 .. MAX_TRAIN_SEED``.
+It owns the block ``TRAIN_BASE + (stream_id * 2^16 + s) * 2^40`` of ``2^40`` seeds, and its
+episode or environment-copy ``i`` uses seed ``block + i``. Blocks of different runs never
+overlap, and every block lies above 2^60, far above the validation and evaluation ranges, so no
+training seed and no budget the scripts accept (``MAX_TRAIN_INDEX`` episodes per run) can reach
+a validation or evaluation seed. Nothing is ever chosen on evaluation seeds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from amot_mj.errors import UsageError
+
+
+@dataclass(frozen=True)
+class SeedRange:
+    name: str
+    start: int
+    size: int
+
+    @property
+    def stop(self) -> int:
+        return self.start + self.size
+
+    def check(self, first: int, count: int = 1) -> range:
+        """The seeds ``first .. first + count - 1``, or UsageError if they leave this range."""
+        if isinstance(first, bool) or not isinstance(first, int):
+            raise UsageError(f"{self.name} seed {first!r} must be an integer")
+        if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+            raise UsageError(f"number of {self.name} episodes {count!r} must be an integer >= 1")
+        if not (self.start <= first and first + count <= self.stop):
+            raise UsageError(f"{self.name} seeds {first}..{first + count - 1} leave the "
+                             f"{self.name} range {self.start}..{self.stop - 1}; pick a first seed "
+                             f"and a count inside it")
+        return range(first, first + count)
+
+
+VALIDATION = SeedRange("validation", 900_000, 100_000)
+EVALUATION = SeedRange("evaluation", 1_000_000, 1_000_000)
+VAL_SEED_START = VALIDATION.start
+EVAL_SEED_START = EVALUATION.start
+
+STREAMS = tuple(f"executor_k{k}" for k in range(1, 9)) + ("coordinator", "mappo", "maddpg")
+MAX_TRAIN_SEED = 2 ** 16 - 1
+MAX_TRAIN_INDEX = 2 ** 40 - 1
+TRAIN_BASE = 2 ** 60
+
+
+def check_train_seed(seed) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_TRAIN_SEED:
+        raise UsageError(f"training seed {seed!r} must be an integer in 0..{MAX_TRAIN_SEED}")
+    return seed
+
+
+def training_block(stream: str, seed: int) -> int:
+    """The first seed of the block of training run (stream, seed)."""
+    if stream not in STREAMS:
+        raise UsageError(f"unknown seed stream {stream!r}; known: {STREAMS}")
+    check_train_seed(seed)
+    return TRAIN_BASE + ((STREAMS.index(stream) << 16) + seed) * 2 ** 40
+
+
+def training_seed(stream: str, seed: int, index: int) -> int:
+    """Seed of episode (or environment copy) ``index`` of training run (stream, seed)."""
+    if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index <= MAX_TRAIN_INDEX:
+        raise UsageError(f"training episode index {index!r} is outside 0..{MAX_TRAIN_INDEX}: the "
+                         "run's budget is too large for its seed block")
+    return training_block(stream, seed) + index
+
+
+def executor_stream(k: int) -> str:
+    return f"executor_k{k}"
+
+
+def stream_of(seed: int) -> str:
+    """Which named stream a seed belongs to ('evaluation', 'validation', a training stream, or
+    'other' for seeds no part of amot_mj hands out)."""
+    for r in (EVALUATION, VALIDATION):
+        if r.start <= seed < r.stop:
+            return r.name
+    if seed >= TRAIN_BASE:
+        block = (seed - TRAIN_BASE) >> 40
+        sid = block >> 16
+        if sid < len(STREAMS):
+            return STREAMS[sid]
+    return "other"
