@@ -28,9 +28,16 @@ class Args:
 def main(argv=None) -> list[dict]:
     a = parse(Args, argv)
     overrides = {} if a.episode_steps is None else {"episode_steps": a.episode_steps}
+    from amot_mj import seeds
     from amot_mj.config import load_config
+    from amot_mj.errors import UsageError
+    from amot_mj.policies import METHODS
 
     cfg = load_config(a.preset, **overrides)
+    seeds.EVALUATION.check(a.seed, a.episodes)  # bad arguments fail before any work
+    unknown = sorted(set(a.methods) - set(METHODS))
+    if unknown:
+        raise UsageError(f"unknown method(s) {unknown}; available: {list(METHODS)}")
     results = []
     for m in a.methods:
         r = evaluate(cfg, m, a.episodes, a.seed, path=a.path, progress=a.progress)

@@ -45,7 +45,17 @@ def main(argv=None):
     a = parse(Args, argv)
     from tqdm.auto import tqdm
 
+    from amot_mj import seeds
+    from amot_mj.config import load_config
+    from amot_mj.errors import UsageError
     from amot_mj.evaluate import evaluate, write_json
+
+    seeds.EVALUATION.check(a.seed, a.episodes)  # bad arguments fail before any work
+    for p in a.presets:
+        load_config(p)
+    unknown = sorted(set(a.methods) - set(NAMES))
+    if unknown:
+        raise UsageError(f"unknown method(s) {unknown}; available: {list(ORDER)}")
 
     results, missing = {}, {}
     jobs = [(p, m) for p in a.presets for m in a.methods]

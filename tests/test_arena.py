@@ -16,10 +16,17 @@ def test_preset_builds_and_steps_clean(preset):
     m = sim.model
     assert m.ncam == cfg.n_cameras + 1  # the rigs' cameras and the overview
     for i in range(cfg.n_cameras):
-        assert m.camera(camera_name(i)).id >= 0
-        assert m.joint(f"rig{i}/pan").id >= 0 and m.actuator(f"rig{i}/tilt").id >= 0
+        # camera i rides rig i's tilt link; rig i's servos drive rig i's own joints
+        cam = m.camera(camera_name(i))
+        assert m.cam_bodyid[cam.id] == m.body(f"rig{i}/tilt_link").id
+        for axis in ("pan", "tilt"):
+            joint, act = m.joint(f"rig{i}/{axis}"), m.actuator(f"rig{i}/{axis}")
+            assert m.actuator_trnid[act.id, 0] == joint.id
+            assert m.jnt_bodyid[joint.id] == m.body(f"rig{i}/{axis}_link").id
+    assert sorted(m.cam_bodyid[sim.cam_ids].tolist()) == sorted(set(m.cam_bodyid[sim.cam_ids]))
     for j in range(cfg.n_targets):
-        assert m.body(f"target{j}").mocapid[0] >= 0
+        body = m.body(f"target{j}")
+        assert body.mocapid[0] == j and m.geom_bodyid[m.geom(f"target{j}").id] == body.id
     rng = np.random.default_rng(0)
     sim.reset(rng)
     actions_rng = np.random.default_rng(1)

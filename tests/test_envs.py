@@ -178,14 +178,30 @@ def test_coordinator_reward_hand_computed():
     assert coordinator_reward([0.0, 0.0], [0.2, 0.0], cfg) == 0.0
 
 
-def test_coordinator_period_and_reward_matches_info():
+def test_coordinator_period_and_reward_match_an_independent_rollout():
+    """The same episode, driven control step by control step in MultiCameraEnv with the same
+    scripted executor: its per-step VDM2C gives the coordinator's reward, by eq. 1."""
+    from amot_mj.policies import ScriptedExecutor
+
     cfg = load_config("n4m5", episode_steps=23, coordinator_period=5)
     env = CoordinatorEnv(cfg)
     env.reset(seed=0)
+    ref = MultiCameraEnv(cfg)
+    ref.reset(seed=0)
+    tracker = ScriptedExecutor(cfg)
+    rng = np.random.default_rng(0)
     n_steps, trunc = 0, False
     while not trunc:
-        _, r, _, trunc, info = env.step(np.ones(20, dtype=np.int8))
+        g = rng.random(20) < 0.4
+        _, r, _, trunc, info = env.step(g.astype(np.int8))
+        vd, cov = [], []
+        for _ in range(min(5, 23 - ref.sim.t)):
+            acts = tracker.act(ref.rp, g.reshape(4, 5))
+            _, rew, *_ = ref.step({a: int(x) for a, x in zip(ref.agents, acts, strict=True)})
+            vd.append(rew["cam0"])
+            cov.append(ref.geometry.metrics["coverage"])
+        expect = -0.1 if max(cov) == 0.0 else float(np.mean(vd))
+        assert r == pytest.approx(expect, abs=1e-12)
+        assert np.array_equal(env.data.qpos, ref.data.qpos)
         n_steps += 1
-        expect = -0.1 if info["no_cover"] else float(np.mean(info["period_vdm2c"]))
-        assert r == pytest.approx(expect)
     assert n_steps == math.ceil(23 / 5) and env.sim.t == 23

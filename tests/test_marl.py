@@ -28,6 +28,7 @@ def tiny_task():
                        tilt_range_deg=[-30, 10], camera_init="random")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["mappo", "maddpg"])
 def test_learns_tiny_cooperative_task(algo, tmp_path):
     cfg = tiny_task()
@@ -63,6 +64,7 @@ def test_wrong_preset_is_refused(tmp_path):
         make_policy("maddpg", MultiCameraEnv(cfg), path=tmp_path / "m")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["mappo", "maddpg"])
 def test_train_marl_script_smoke_and_resume(algo, tmp_path):
     def run(*args):
@@ -79,8 +81,67 @@ def test_train_marl_script_smoke_and_resume(algo, tmp_path):
     assert 300 <= first < 600
     out = run("--resume")
     assert json.loads(latest.read_text())["num_timesteps"] >= 600 and "steps" in out
-    assert (tmp_path / f"{algo}_n4m5" / "final" / "policy.pt").is_file()
-    r = evaluate(load_config("n4m5", episode_steps=10), algo, 1, path=tmp_path / f"{algo}_n4m5",
-                 progress=False)
-    assert 0.0 <= r["vdm2c"]["mean"] <= 100.0
-    assert np.isfinite(r["m2c"]["mean"])
+    run_dir = tmp_path / f"{algo}_n4m5"
+    # the exported policy is the checkpointed one, and it acts the same after reloading
+    import torch
+
+    ckpt = torch.load(run_dir / "checkpoints" / "latest.pt", weights_only=True)
+    final = torch.load(run_dir / "final" / "policy.pt", weights_only=True)
+    key, ck = ("actor", ckpt["agent"]) if algo == "mappo" else ("actors", ckpt["actors"])
+    prefix = "actor." if algo == "mappo" else ""
+    for name, w in final[key].items():
+        assert torch.equal(w, ck[prefix + name]), name
+    cfg = load_config("n4m5", episode_steps=10)
+    r1 = evaluate(cfg, algo, 2, path=run_dir, progress=False)
+    r2 = evaluate(cfg, algo, 2, path=run_dir, progress=False)
+    assert r1["per_episode"] == r2["per_episode"]
+
+
+def test_vec_autoreset_and_final_observation():
+    from amot_mj.marl.vec import VecMultiCamera
+
+    cfg = load_config("n4m5", episode_steps=5)
+    vec = VecMultiCamera(cfg, n_envs=2, seed=0, stream="mappo")
+    obs, state = vec.reset()
+    rng = np.random.default_rng(0)
+    acts = rng.integers(0, 9, size=(5, 2, 4))
+    # the same episodes, stepped one by one in plain environments
+    from amot_mj import seeds
+
+    ref = [MultiCameraEnv(cfg) for _ in range(2)]
+    ref_obs = [r.reset(seed=seeds.training_seed("mappo", 0, k))[0] for k, r in enumerate(ref)]
+    assert np.array_equal(obs[1], np.stack([ref_obs[1][a] for a in ref[1].possible_agents]))
+    returns = np.zeros(2)
+    for t in range(5):
+        obs, state, rew, done, finished, (final_obs, final_state) = vec.step(acts[t])
+        for k in range(2):
+            o, r, *_ = ref[k].step({a: int(x) for a, x in zip(ref[k].possible_agents, acts[t, k],
+                                                              strict=True)})
+            returns[k] += r["cam0"]
+            assert rew[k] == r["cam0"]
+            if t < 4:
+                assert not done[k] and not final_obs[k].any()
+                assert np.array_equal(obs[k], np.stack([o[a] for a in ref[k].possible_agents]))
+            else:
+                assert done[k]
+                # final = the state the episode was cut at; obs = the next episode's first
+                assert np.array_equal(final_obs[k], np.stack([o[a] for a in ref[k].possible_agents]))
+                assert np.array_equal(final_state[k], ref[k].state())
+                nxt, _ = MultiCameraEnv(cfg).reset(seed=seeds.training_seed("mappo", 0, 2 + k))
+                assert np.array_equal(obs[k], np.stack([nxt[a] for a in ref[k].possible_agents]))
+    assert [f[0] for f in finished] == pytest.approx(returns.tolist())
+    assert [f[1] for f in finished] == pytest.approx((returns / 5).tolist())
+
+
+def test_gae_bootstraps_at_truncation():
+    from amot_mj.marl.common import gae
+
+    rewards = np.array([[1.0], [1.0], [1.0]], np.float32)
+    values = np.array([[0.5], [0.5], [0.5], [9.0]], np.float32)
+    dones = np.array([[0.0], [1.0], [0.0]], np.float32)  # the episode is cut after step 1
+    boot = np.array([[0.0], [2.0], [0.0]], np.float32)  # V(state it was cut at)
+    adv = gae(rewards, values, dones, boot, gamma=0.9, lam=0.8)
+    a2 = 1 + 0.9 * 9.0 - 0.5  # the new episode bootstraps from values[T]
+    a1 = 1 + 0.9 * 2.0 - 0.5  # from the cut state's value, not the next episode's first
+    a0 = (1 + 0.9 * 0.5 - 0.5) + 0.9 * 0.8 * a1
+    assert adv[:, 0].tolist() == pytest.approx([a0, a1, a2])

@@ -1,13 +1,59 @@
-"""The policies shipped under assets/policies load for every preset and act deterministically."""
+"""The policies shipped under assets/policies load for every preset, act deterministically, and
+beat a stated floor that random actions and random weights both fail."""
 
 import numpy as np
 import pytest
+import torch
 
 from amot_mj.config import PRESETS, load_config
 from amot_mj.envs import MultiCameraEnv
 from amot_mj.evaluate import run_episode
 from amot_mj.policies import make_policy
+from amot_mj.policies.base import Policy
 from amot_mj.policies.io import PolicyLoadError
+from amot_mj.seeds import VAL_SEED_START
+
+# Mean VDM2C (x100) over 3 validation episodes of 100 steps that each shipped policy must reach.
+# Measured (2026-12-14, same episodes): random actions 28-42, random weights at most 65.4
+# (the n6m6 hierarchy), shipped policies 68.7 (n4m7 hierarchy) to 89.1.
+FLOORS = {"n4m5": 60.0, "n4m6": 55.0, "n4m7": 55.0, "n6m5": 70.0, "n6m6": 70.0}
+FLOOR_SEEDS = [VAL_SEED_START, VAL_SEED_START + 1, VAL_SEED_START + 2]
+
+
+class RandomActions(Policy):
+    def __init__(self, env, seed=0):
+        super().__init__(env)
+        self.rng = np.random.default_rng(seed)
+
+    def act_array(self, observations):
+        return self.rng.integers(0, 9, len(self.agents))
+
+
+def scramble(policy, seed: int):
+    """The same policy with random weights (what the floor must rule out)."""
+    mods = ([policy.impl.actor if hasattr(policy.impl, "actor") else policy.impl.actors]
+            if hasattr(policy, "impl") else
+            [policy.coordinator, *policy.executors.models.values()])
+    g = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for mod in mods:
+            for prm in mod.parameters():
+                prm.copy_(torch.randn(prm.shape, generator=g) * 0.5)
+    return policy
+
+
+def score(env, make) -> float:
+    return 100 * float(np.mean([run_episode(env, make(), s)["vdm2c"] for s in FLOOR_SEEDS]))
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_shipped_policies_beat_the_floor_random_fails(preset):
+    env = MultiCameraEnv(load_config(preset, episode_steps=100))
+    floor = FLOORS[preset]
+    assert score(env, lambda: RandomActions(env)) < floor
+    for method in ("hrl", "mappo", "maddpg"):
+        assert score(env, lambda m=method: scramble(make_policy(m, env), 0)) < floor, method
+        assert score(env, lambda m=method: make_policy(m, env)) >= floor, method
 
 
 @pytest.mark.parametrize("method", ["hrl", "mappo", "maddpg"])
@@ -17,7 +63,7 @@ def test_shipped_policy_loads_and_acts(method, preset):
     policy = make_policy(method, env)  # no path: the shipped policy for this preset
     a = run_episode(env, policy, seed=5)
     b = run_episode(env, make_policy(method, env), seed=5)
-    assert a == b and 0.0 <= a["vdm2c"] <= 1.0
+    assert a == b
     if method == "hrl":
         assert policy.assignment().shape == (env.sim.n, env.sim.m)
 

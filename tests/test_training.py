@@ -16,6 +16,7 @@ from amot_mj.policies.hierarchical import ExecutorBank
 from amot_mj.policies.io import PolicyLoadError, export_sb3_policy, load_policy, safe_sb3_load
 
 ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.slow  # training runs through the scripts
 TINY = ["--n-envs", "2", "--no-progress", "--net-arch", "16"]
 
 

@@ -9,10 +9,11 @@ import numpy as np
 import torch
 
 from amot_mj import seeds
+from amot_mj.errors import FileFormatError
 from amot_mj.io import atomic_torch_save, atomic_write_json, load_weights
 from amot_mj.marl.nets import mlp
 from amot_mj.train.progress import ProgressLog
-from amot_mj.train.runs import RunMismatchError, prepare_run
+from amot_mj.train.runs import prepare_run
 
 __all__ = ["Progress", "begin_training", "finish_training", "gae", "mlp", "save_checkpoint"]
 
@@ -38,12 +39,12 @@ def start_run(run_dir: Path, meta: dict, resume: bool, required=()) -> dict | No
 
 @contextlib.contextmanager
 def checkpoint_errors(run_dir: Path):
-    """Turn a checkpoint that does not fit the networks into one RunMismatchError."""
+    """Turn a checkpoint that does not fit the networks into one FileFormatError."""
     try:
         yield
     except (KeyError, RuntimeError, ValueError, TypeError) as err:
         path = Path(run_dir) / "checkpoints" / "latest.pt"
-        raise RunMismatchError(f"training checkpoint {path} does not fit this run "
+        raise FileFormatError(f"training checkpoint {path} does not fit this run "
                                f"({type(err).__name__}: {str(err).splitlines()[0][:200]}); delete "
                                "it to restart, or resume with the arguments it was made with") \
             from None

@@ -1,0 +1,98 @@
+"""Seed streams: named, disjoint by construction, and actually used by every trainer."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from amot_mj import seeds
+from amot_mj.cli import MAX_ENVS, MAX_TOTAL_STEPS
+from amot_mj.config import load_config
+from amot_mj.errors import UsageError
+from amot_mj.evaluate import evaluate
+from amot_mj.marl.vec import VecMultiCamera
+
+
+def test_named_ranges_do_not_overlap():
+    assert seeds.VALIDATION.stop <= seeds.EVALUATION.start
+    lowest_training = seeds.training_seed(seeds.STREAMS[0], 0, 0)
+    assert lowest_training >= max(seeds.VALIDATION.stop, seeds.EVALUATION.stop)
+    # what the scripts accept (steps x copies) fits in one run's block
+    assert MAX_TOTAL_STEPS * MAX_ENVS <= seeds.MAX_TRAIN_INDEX
+
+
+run_ids = st.tuples(st.sampled_from(seeds.STREAMS), st.integers(0, seeds.MAX_TRAIN_SEED),
+                    st.integers(0, seeds.MAX_TRAIN_INDEX))
+
+
+@settings(max_examples=300, deadline=None)
+@given(run_ids, run_ids)
+def test_training_seeds_are_disjoint_by_construction(a, b):
+    sa, sb = seeds.training_seed(*a), seeds.training_seed(*b)
+    assert (sa == sb) == (a == b)
+    assert seeds.stream_of(sa) == a[0]
+    assert seeds.stream_of(sa) not in ("evaluation", "validation")
+
+
+@pytest.mark.parametrize("call", [lambda: seeds.training_seed("mappo", -1, 0),
+                                  lambda: seeds.training_seed("mappo", seeds.MAX_TRAIN_SEED + 1, 0),
+                                  lambda: seeds.training_seed("mappo", 0, seeds.MAX_TRAIN_INDEX + 1),
+                                  lambda: seeds.training_seed("ppo", 0, 0),
+                                  lambda: seeds.EVALUATION.check(999_999, 5),
+                                  lambda: seeds.EVALUATION.check(1_999_999, 2),
+                                  lambda: seeds.VALIDATION.check(900_000, 0)])
+def test_out_of_range_is_refused(call):
+    with pytest.raises(UsageError):
+        call()
+
+
+def test_evaluate_refuses_non_evaluation_seeds():
+    with pytest.raises(UsageError, match="evaluation range"):
+        evaluate(load_config("n4m5", episode_steps=5), "greedy", episodes=2, seed=5,
+                 progress=False)
+
+
+@pytest.mark.parametrize("train_seed", [0, 1, 7])
+def test_marl_training_episodes_never_use_evaluation_or_validation_seeds(train_seed, monkeypatch):
+    # the old rule seed * 1_000_003 + episode put --seed 1 on the evaluation seeds
+    used = []
+    from amot_mj.envs.multi_camera import MultiCameraEnv
+
+    orig = MultiCameraEnv.reset
+
+    def spy(self, seed=None, options=None):
+        used.append(seed)
+        return orig(self, seed=seed, options=options)
+
+    monkeypatch.setattr(MultiCameraEnv, "reset", spy)
+    vec = VecMultiCamera(load_config("n4m5", episode_steps=3), n_envs=2, seed=train_seed,
+                         stream="mappo")
+    vec.reset()
+    for _ in range(7):
+        vec.step(np.full((2, 4), 4))
+    assert len(used) == 2 + 2 * 2 and len(set(used)) == len(used)
+    assert all(seeds.stream_of(s) == "mappo" for s in used), used
+    other = VecMultiCamera(load_config("n4m5"), 1, train_seed, stream="maddpg")
+    assert other._next_seed() not in used
+
+
+def test_sb3_training_copies_reset_from_their_stream(tmp_path, monkeypatch):
+    from amot_mj.envs.executor import ExecutorEnv
+    from amot_mj.train.phases import train_executor
+
+    used = []
+    orig = ExecutorEnv.reset
+
+    def spy(self, *, seed=None, options=None):
+        used.append(seed)
+        return orig(self, seed=seed, options=options)
+
+    monkeypatch.setattr(ExecutorEnv, "reset", spy)
+    train_executor(load_config("n4m5", episode_steps=20), 2, tmp_path / "k2", total_steps=128,
+                   n_envs=2, seed=3, hyper={"net_arch": [8], "n_steps": 64, "batch_size": 64},
+                   eval_episodes=1, progress=False, eval_every=10**6, checkpoint_every=10**6)
+    explicit = [s for s in used if s is not None]
+    assert explicit, "the training copies were never seeded"
+    names = {seeds.stream_of(s) for s in explicit}
+    # training copies come from executor_k2's block; validation episodes from validation
+    assert names <= {"executor_k2", "validation"} and "executor_k2" in names, names
