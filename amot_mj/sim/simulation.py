@@ -65,12 +65,38 @@ class Simulation:
         self.half_fov = cfg.half_fov
         self.z_target = target_centre_height(cfg)
         self.home_tilt = np.array([home_pose(cfg, xy)[1] for xy in self.mounts])
-        self.pan_idx = np.zeros(self.n, dtype=np.int64)
-        self.tilt_idx = self.home_tilt.copy()
+        # grid setpoints, (n, 2): pan and tilt indices (radians = index * step_rad)
+        self.grid_idx = np.stack([np.zeros(self.n, dtype=np.int64), self.home_tilt], axis=-1)
+        self._lo = np.array([self.pan_lim[0], self.tilt_lim[0]])
+        self._hi = np.array([self.pan_lim[1], self.tilt_lim[1]])
+        pan_dir, tilt_dir = decode_actions(np.arange(N_ACTIONS))
+        self._delta = np.stack([pan_dir, tilt_dir], axis=-1)  # action -> (pan, tilt) step
+        self._ctrl_idx = np.stack([self.pan_act, self.tilt_act], axis=-1).ravel()
         self.waypoints = np.zeros((self.m, 2))
         self.t = 0
         self._rng = np.random.default_rng(0)
         self._warnings = self.data.warning.number  # a live view of MuJoCo's warning counters
+        # MjData's buffers never move: keep views of what every step touches
+        self._ctrl = self.data.ctrl
+        self._mocap_pos = self.data.mocap_pos
+
+    @property
+    def pan_idx(self) -> np.ndarray:
+        """(n,) pan setpoints as indices on the step grid (a view)."""
+        return self.grid_idx[:, 0]
+
+    @pan_idx.setter
+    def pan_idx(self, value) -> None:
+        self.grid_idx[:, 0] = value
+
+    @property
+    def tilt_idx(self) -> np.ndarray:
+        """(n,) tilt setpoints as indices on the step grid (a view)."""
+        return self.grid_idx[:, 1]
+
+    @tilt_idx.setter
+    def tilt_idx(self, value) -> None:
+        self.grid_idx[:, 1] = value
 
     # ---- state ----
     @property
@@ -138,14 +164,10 @@ class Simulation:
     def step(self, actions: np.ndarray) -> np.ndarray:
         """Apply one action per camera (ints in 0..8, validated by the caller), move the targets,
         run the substeps. Returns the number of axes whose setpoint moved, per camera (0, 1, 2)."""
-        pan_dir, tilt_dir = decode_actions(actions)
-        new_pan = np.minimum(np.maximum(self.pan_idx + pan_dir, self.pan_lim[0]), self.pan_lim[1])
-        new_tilt = np.minimum(np.maximum(self.tilt_idx + tilt_dir, self.tilt_lim[0]),
-                              self.tilt_lim[1])
-        moved = (new_pan != self.pan_idx).astype(np.int64) + (new_tilt != self.tilt_idx)
-        self.pan_idx, self.tilt_idx = new_pan, new_tilt
-        self.data.ctrl[self.pan_act] = new_pan * self.step_rad
-        self.data.ctrl[self.tilt_act] = new_tilt * self.step_rad
+        new = np.minimum(np.maximum(self.grid_idx + self._delta[actions], self._lo), self._hi)
+        moved = (new != self.grid_idx).sum(axis=1)
+        self.grid_idx = new
+        self._ctrl[self._ctrl_idx] = new.ravel() * self.step_rad
         self._move_targets()
         mujoco.mj_step(self.model, self.data, nstep=self.cfg.substeps)
         if self._warnings.any():
@@ -168,19 +190,19 @@ class Simulation:
     def _move_targets(self) -> None:
         """Each target walks target_speed toward its waypoint; on arrival it stops there and
         draws the next waypoint (only then, so the generator's stream follows the walk)."""
-        pos = self.data.mocap_pos[self.mocap_ids, :2]
+        pos = self._mocap_pos[self.mocap_ids, :2]
         delta = self.waypoints - pos
         dist = np.sqrt(np.einsum("ij,ij->i", delta, delta))
         speed = self.cfg.target_speed
         arrived = dist <= speed
         if arrived.any():
             step = delta * (speed / np.maximum(dist, 1e-12))[:, None]
-            self.data.mocap_pos[self.mocap_ids, :2] = np.where(arrived[:, None], self.waypoints,
-                                                               pos + step)
+            self._mocap_pos[self.mocap_ids, :2] = np.where(arrived[:, None], self.waypoints,
+                                                           pos + step)
             lo, hi = self.cfg.waypoint_margin, self.cfg.arena_size - self.cfg.waypoint_margin
             self.waypoints[arrived] = self._rng.uniform(lo, hi, size=(int(arrived.sum()), 2))
         else:
-            self.data.mocap_pos[self.mocap_ids, :2] = pos + delta * (speed / dist)[:, None]
+            self._mocap_pos[self.mocap_ids, :2] = pos + delta * (speed / dist)[:, None]
 
     def observe(self) -> Observation:
         return observe_state(self.cfg, self.cam_xpos, self.cam_xmat, self.target_pos)
