@@ -64,6 +64,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         self.sim = Simulation(self.cfg)
         self.possible_agents = [f"cam{i}" for i in range(self.sim.n)]
         self.agents: list[str] = []
+        self._live = frozenset()
         low, high = rp_bounds(self.cfg)
         m = self.sim.m
         self._obs_space = spaces.Box(np.tile(low, m), np.tile(high, m), dtype=np.float32)
@@ -93,6 +94,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
             self._np_random, _ = seeding.np_random(seed)
         self.sim.reset(self._np_random, init=self.cfg.camera_init)
         self.agents = list(self.possible_agents)
+        self._live = frozenset(self.agents)
         obs = self._observe()
         info = {**step_info(self.geometry), "t": 0}
         return obs, {a: dict(info) for a in self.agents}
@@ -101,7 +103,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         """Validate a dict of actions (one per live agent) into an (n,) int array."""
         if not isinstance(actions, dict):
             raise TypeError(f"actions must be a dict agent -> int, got {type(actions).__name__}")
-        if set(actions) != set(self.agents):
+        if actions.keys() != self._live:
             missing = sorted(set(self.agents) - set(actions))
             unknown = sorted(set(actions) - set(self.agents))
             raise ValueError(f"actions must name every live agent exactly once; missing {missing}, "
@@ -118,12 +120,13 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         info = {**step_info(g), "t": self.sim.t}
         done = self.sim.t >= self.cfg.episode_steps
         agents = self.agents
-        rewards = {a: r for a in agents}
-        terms = {a: False for a in agents}
-        truncs = {a: done for a in agents}
-        infos = {a: dict(info) for a in agents}
+        rewards = dict.fromkeys(agents, r)
+        terms = dict.fromkeys(agents, False)
+        truncs = dict.fromkeys(agents, done)
+        infos = {a: info.copy() for a in agents}
         if done:
             self.agents = []
+            self._live = frozenset()
         return obs, rewards, terms, truncs, infos
 
     def step_array(self, actions: np.ndarray) -> np.ndarray:

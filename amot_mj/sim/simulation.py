@@ -79,6 +79,8 @@ class Simulation:
         # MjData's buffers never move: keep views of what every step touches
         self._ctrl = self.data.ctrl
         self._mocap_pos = self.data.mocap_pos
+        self._cam_xpos = self.data.cam_xpos
+        self._cam_xmat = self.data.cam_xmat
 
     @property
     def pan_idx(self) -> np.ndarray:
@@ -205,7 +207,8 @@ class Simulation:
             self._mocap_pos[self.mocap_ids, :2] = pos + delta * (speed / dist)[:, None]
 
     def observe(self) -> Observation:
-        return observe_state(self.cfg, self.cam_xpos, self.cam_xmat, self.target_pos)
+        return observe_state(self.cfg, self._cam_xpos[self.cam_ids], self._cam_xmat[self.cam_ids],
+                             self._mocap_pos[self.mocap_ids])
 
 
 def observe_state(cfg: Config, cam_xpos, cam_xmat, target_pos) -> Observation:
