@@ -83,6 +83,12 @@ def check_training_args(a) -> None:
         check_range("stop_after", a.stop_after, 1, MAX_TOTAL_STEPS)
 
 
+def run_options(a) -> dict:
+    """The run-control arguments the SB3 phases share, as keyword arguments."""
+    return {k: getattr(a, k) for k in ("eval_episodes", "resume", "progress", "checkpoint_every",
+                                       "eval_every", "stop_after")}
+
+
 def one_line(err: BaseException) -> str:
     msg = err.args[0] if isinstance(err, KeyError) and err.args else str(err)
     return " ".join(str(msg).split()) or type(err).__name__

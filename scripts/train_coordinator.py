@@ -7,7 +7,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from amot_mj.cli import arg, check_training_args, parse, run_main
+from amot_mj.cli import arg, check_training_args, parse, run_main, run_options
 from amot_mj.errors import UsageError
 
 
@@ -49,14 +49,10 @@ def main(argv=None):
 
     cfg = load_config(a.preset)
     run_dir = Path(a.runs_dir) / (a.run_name or f"coordinator_{cfg.name}")
+    hyper = {k: getattr(a, k) for k in ("policy", "hidden", "row_context", "net_arch", "ent_coef",
+                                        "learning_rate", "gamma", "n_steps", "batch_size")}
     res = train_coordinator(cfg, Path(a.executors), run_dir, a.total_steps, n_envs=a.n_envs,
-                            seed=a.seed, hyper={"policy": a.policy, "hidden": a.hidden, "row_context": a.row_context, "net_arch": a.net_arch,
-                                   "ent_coef": a.ent_coef, "learning_rate": a.learning_rate,
-                                   "gamma": a.gamma, "n_steps": a.n_steps,
-                                   "batch_size": a.batch_size},
-                            eval_episodes=a.eval_episodes, resume=a.resume, progress=a.progress,
-                            checkpoint_every=a.checkpoint_every, eval_every=a.eval_every,
-                            stop_after=a.stop_after)
+                            seed=a.seed, hyper=hyper, **run_options(a))
     write_summary(run_dir, res)
     print(summary_line(f"coordinator {cfg.name} -> {run_dir}", res), flush=True)
 

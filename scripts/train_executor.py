@@ -7,7 +7,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from amot_mj.cli import arg, check_range, check_training_args, parse, run_main
+from amot_mj.cli import arg, check_range, check_training_args, parse, run_main, run_options
 from amot_mj.errors import UsageError
 
 
@@ -47,10 +47,7 @@ def main(argv=None):
     for k in a.k:
         run_dir = Path(a.runs_dir) / a.run_name / f"k{k}"
         res = train_executor(cfg, k, run_dir, a.total_steps, algo=a.algo, n_envs=a.n_envs,
-                             seed=a.seed, hyper={"net_arch": a.net_arch},
-                             eval_episodes=a.eval_episodes, resume=a.resume, progress=a.progress,
-                             checkpoint_every=a.checkpoint_every, eval_every=a.eval_every,
-                             stop_after=a.stop_after)
+                             seed=a.seed, hyper={"net_arch": a.net_arch}, **run_options(a))
         write_summary(run_dir, res)
         print(summary_line(f"executor k={k} -> {run_dir}", res), flush=True)
 

@@ -53,16 +53,22 @@ def write_npz(path, arrays, raw=None):
     return path
 
 
+def refused_with_peak_memory(path, fragment) -> int:
+    """Bytes allocated at the peak while ``load_recording(path)`` refuses the file."""
+    tracemalloc.start()
+    try:
+        with pytest.raises(RecordingError, match=fragment):
+            load_recording(path)
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
 def test_header_claiming_terabytes_is_refused_without_allocating(rec_arrays, tmp_path):
     header = {"descr": "<f8", "fortran_order": False, "shape": (2 ** 40, 8)}  # 64 TiB
     path = write_npz(tmp_path / "huge.npz", rec_arrays,
                      {"qpos": npy_bytes(header=header, payload=b"\0" * 100_000)})
-    tracemalloc.start()
-    with pytest.raises(RecordingError, match="qpos"):
-        load_recording(path)
-    peak = tracemalloc.get_traced_memory()[1]
-    tracemalloc.stop()
-    assert peak < 20 * 2 ** 20, peak
+    assert refused_with_peak_memory(path, "qpos") < 20 * 2 ** 20
 
 
 def test_zip_bomb_is_refused_before_decompressing(rec_arrays, tmp_path):
@@ -71,12 +77,7 @@ def test_zip_bomb_is_refused_before_decompressing(rec_arrays, tmp_path):
     bomb = npy_bytes(header=header, payload=b"\0" * (200 * 2 ** 20))
     path = write_npz(tmp_path / "bomb.npz", rec_arrays, {"qpos": bomb})
     assert path.stat().st_size < 2 * 2 ** 20
-    tracemalloc.start()
-    with pytest.raises(RecordingError, match="qpos"):
-        load_recording(path)
-    peak = tracemalloc.get_traced_memory()[1]
-    tracemalloc.stop()
-    assert peak < 20 * 2 ** 20, peak
+    assert refused_with_peak_memory(path, "qpos") < 20 * 2 ** 20
 
 
 @pytest.mark.parametrize("key,value,fragment", [

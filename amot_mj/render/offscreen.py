@@ -15,7 +15,9 @@ __all__ = ["GL_HELP", "GLUnavailableError", "import_dm_control", "make_renderer"
 def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
     """A `mujoco.Renderer`, or GLUnavailableError naming the problem and the fix."""
     if width > model.vis.global_.offwidth or height > model.vis.global_.offheight:
-        raise ValueError(f"render size {width}x{height} exceeds the model's offscreen buffer "
+        from amot_mj.errors import UsageError
+
+        raise UsageError(f"render size {width}x{height} exceeds the model's offscreen buffer "
                          f"{model.vis.global_.offwidth}x{model.vis.global_.offheight}")
     try:
         return mujoco.Renderer(model, height=height, width=width)
