@@ -93,6 +93,9 @@ class Config:
     camera_init: str = "home"  # MultiCameraEnv / CoordinatorEnv initial pose: "home" or "random"
     executor_init: str = "random"  # executor env's initial pose: "random" (grid) or "home"
     executor_mounts: str = "perimeter"  # executor env's mount: "perimeter" (uniform) or "config"
+    # executor env's targets at reset: "anywhere" (uniform), "coverable" (a set one grid pose of
+    # the camera covers, what a coordinator tends to assign), or "mixed" (either, half the time)
+    executor_targets: str = "anywhere"
 
     _RANGES = {
         "n_cameras": (2, 16),
@@ -123,6 +126,7 @@ class Config:
         "executor_init": ("random", "home"),
         "camera_init": ("home", "random"),
         "executor_mounts": ("perimeter", "config"),
+        "executor_targets": ("anywhere", "coverable", "mixed"),
     }
 
     def __post_init__(self) -> None:

@@ -13,7 +13,6 @@ from amot_mj.config import Config, load_config
 from amot_mj.envs import MultiCameraEnv
 from amot_mj.io import atomic_write_json
 from amot_mj.policies import make_policy
-from amot_mj.seeds import EVAL_SEED_START
 
 METRICS = ("vdm2c", "m2c", "coverage")
 
@@ -42,12 +41,20 @@ def run_episode(env: MultiCameraEnv, policy, seed: int, on_step=None) -> dict[st
     return {k: v / steps for k, v in sums.items()}
 
 
-def evaluate(cfg: Config | str, method: str, episodes: int = 20, seed: int = EVAL_SEED_START,
-             path=None, progress: bool = True) -> dict:
-    """Evaluate ``method`` for ``episodes`` episodes with seeds ``seed .. seed + episodes - 1``,
-    which must lie in the evaluation range (`amot_mj.seeds.EVALUATION`)."""
+def evaluate(cfg: Config | str, method: str, episodes: int = 20, seed: int | None = None,
+             path=None, progress: bool = True, split: str = "evaluation") -> dict:
+    """Evaluate ``method`` for ``episodes`` episodes with seeds ``seed .. seed + episodes - 1``
+    (default: the start of the range), which must lie in the ``split``'s range:
+    ``"evaluation"`` (`amot_mj.seeds.EVALUATION`, for reported results) or ``"validation"``
+    (`amot_mj.seeds.VALIDATION`, for every choice made while developing)."""
     cfg = load_config(cfg) if isinstance(cfg, str) else cfg
-    seeds.EVALUATION.check(seed, episodes)
+    ranges = {"evaluation": seeds.EVALUATION, "validation": seeds.VALIDATION}
+    if split not in ranges:
+        from amot_mj.errors import UsageError
+
+        raise UsageError(f"split={split!r} is not 'evaluation' or 'validation'")
+    seed = ranges[split].start if seed is None else seed
+    ranges[split].check(seed, episodes)
     env = MultiCameraEnv(cfg)
     policy = make_policy(method, env, path=path)
     per_episode = {k: [] for k in METRICS}
@@ -59,7 +66,7 @@ def evaluate(cfg: Config | str, method: str, episodes: int = 20, seed: int = EVA
         for k in METRICS:
             per_episode[k].append(res[k])
         bar.set_postfix(vdm2c=f"{100 * np.mean(per_episode['vdm2c']):.1f}")
-    out = {"method": method, "preset": cfg.name, "episodes": episodes,
+    out = {"method": method, "preset": cfg.name, "episodes": episodes, "split": split,
            "seeds": [seed, seed + episodes - 1], "episode_steps": cfg.episode_steps,
            "wall_s": time.perf_counter() - t0, "per_episode": per_episode}
     for k in METRICS:

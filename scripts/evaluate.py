@@ -7,7 +7,7 @@ import sys
 from dataclasses import dataclass
 
 from amot_mj.cli import arg, parse, run_main
-from amot_mj.evaluate import EVAL_SEED_START, evaluate, format_result, write_json
+from amot_mj.evaluate import evaluate, format_result, write_json
 
 
 @dataclass
@@ -16,9 +16,12 @@ class Args:
 
     preset: str = arg("n4m5", "preset name (n4m5 n4m6 n4m7 n6m5 n6m6) or a YAML config path")
     methods: list[str] = arg(default_factory=lambda: ["greedy", "oracle"],
-                             help="methods: greedy oracle hrl mappo maddpg")
+                             help="methods: greedy oracle hrl mappo maddpg hrl-oracle-assign "
+                                  "scripted-oracle-assign")
     episodes: int = arg(20, "evaluation episodes per method")
-    seed: int = arg(EVAL_SEED_START, "first evaluation seed (training seeds are below 1,000,000)")
+    split: str = arg("evaluation", "seed range: evaluation (reported results, from 1,000,000) or "
+                     "validation (development choices, from 900,000); see amot_mj/seeds.py")
+    seed: int | None = arg(None, "first seed (default: the start of the split's range)")
     episode_steps: int | None = arg(None, "override the episode length (control steps)")
     path: str | None = arg(None, "run or policy folder for a trained method (default: shipped)")
     out: str | None = arg(None, "write the results as JSON here")
@@ -34,13 +37,17 @@ def main(argv=None) -> list[dict]:
     from amot_mj.policies import METHODS
 
     cfg = load_config(a.preset, **overrides)
-    seeds.EVALUATION.check(a.seed, a.episodes)  # bad arguments fail before any work
+    ranges = {"evaluation": seeds.EVALUATION, "validation": seeds.VALIDATION}
+    if a.split not in ranges:
+        raise UsageError(f"--split {a.split!r} is not evaluation or validation")
+    seed = ranges[a.split].start if a.seed is None else a.seed
+    ranges[a.split].check(seed, a.episodes)  # bad arguments fail before any work
     unknown = sorted(set(a.methods) - set(METHODS))
     if unknown:
         raise UsageError(f"unknown method(s) {unknown}; available: {list(METHODS)}")
     results = []
     for m in a.methods:
-        r = evaluate(cfg, m, a.episodes, a.seed, path=a.path, progress=a.progress)
+        r = evaluate(cfg, m, a.episodes, seed, path=a.path, progress=a.progress, split=a.split)
         print(format_result(r), flush=True)
         results.append(r)
     if a.out:

@@ -36,6 +36,9 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
     camera is mounted at a random point of the boundary (``executor_mounts="perimeter"``) or at
     one of the config's mounts (``"config"``), starts at a random grid pose
     (``executor_init="random"``) or at home, and must keep its k targets near the image centre.
+    The targets start uniform in the arena (``executor_targets="anywhere"``), or as a set that one
+    grid pose of the camera covers together (``"coverable"``: what a coordinator assigns), or
+    either, half the time (``"mixed"``).
 
     **Action space.** ``Discrete(9)``, as in `MultiCameraEnv`: ``a = 3 (pan + 1) + (tilt + 1)``.
 
@@ -76,6 +79,24 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
             return cfg.mounts[int(rng.integers(len(cfg.mounts)))]
         return perimeter_point(float(rng.uniform(0.0, 4.0 * cfg.arena_size)), cfg.arena_size)
 
+    def _coverable_targets(self, tries: int = 64, candidates: int = 256):
+        """k target positions that one grid pose of the camera covers together (or None when
+        no pose covered k of the candidate points in ``tries`` attempts)."""
+        from amot_mj.sim.simulation import observe_state
+
+        sim, cfg, rng = self.sim, self.cfg, self.np_random
+        lo, hi = cfg.waypoint_margin, cfg.arena_size - cfg.waypoint_margin
+        for _ in range(tries):
+            pan = int(rng.integers(sim.pan_lim[0], sim.pan_lim[1] + 1))
+            tilt = int(rng.integers(sim.tilt_lim[0], sim.tilt_lim[1] + 1))
+            xpos, xmat = sim.pose_frame(0, pan, tilt)
+            pts = np.column_stack([rng.uniform(lo, hi, size=(candidates, 2)),
+                                   np.full(candidates, sim.z_target)])
+            covered = np.flatnonzero(observe_state(cfg, xpos, xmat, pts).covered[0])
+            if len(covered) >= self.k:
+                return pts[rng.choice(covered, size=self.k, replace=False), :2]
+        return None
+
     def _obs(self):
         self.geometry = self.sim.observe()
         return encode_rp(self.cfg, self.geometry).reshape(-1)
@@ -83,7 +104,10 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self.sim.set_mount(0, self._sample_mount())
-        self.sim.reset(self.np_random, init=self.cfg.executor_init)
+        mode, xy = self.cfg.executor_targets, None
+        if mode == "coverable" or (mode == "mixed" and self.np_random.random() < 0.5):
+            xy = self._coverable_targets()
+        self.sim.reset(self.np_random, init=self.cfg.executor_init, target_xy=xy)
         obs = self._obs()
         return obs, {**step_info(self.geometry), "n_covered": int(self.geometry.covered.sum())}
 

@@ -58,7 +58,7 @@ class ExecutorBank:
     that many assigned targets (at most K forward passes), never one per camera.
     """
 
-    def __init__(self, models: dict[int, object], cfg: Config):
+    def __init__(self, models: dict[int, object], cfg: Config, k_max: int | None = None):
         self.cfg = cfg
         self.models = dict(sorted(models.items()))
         top = max(self.models)
@@ -69,10 +69,11 @@ class ExecutorBank:
         missing = sorted(set(range(1, top + 1)) - set(self.models))
         if missing:
             raise PolicyLoadError(f"executor models missing for k={missing}")
-        self.k_max = min(top, cfg.max_executor_targets)
+        # K: assigned targets beyond it are dropped (the ones farthest from the optical axis)
+        self.k_max = min(top, cfg.max_executor_targets if k_max is None else k_max)
 
     @classmethod
-    def load(cls, folder: Path, cfg: Config) -> ExecutorBank:
+    def load(cls, folder: Path, cfg: Config, k_max: int | None = None) -> ExecutorBank:
         """From a folder with ``k1.pt/.json, k2...`` (shipped) or ``k1/best/policy.pt`` (a run)."""
         folder = Path(folder)
         models = {}
@@ -87,7 +88,7 @@ class ExecutorBank:
                     break
         if not models:
             raise FileNotFoundError(f"no executor models (k1.pt ... or k1/best/policy.pt) in {folder}")
-        return cls(models, cfg)
+        return cls(models, cfg, k_max)
 
     def reset(self, seed: int | None = None) -> None:
         pass

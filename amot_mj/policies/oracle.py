@@ -70,6 +70,8 @@ class OracleSolver:
         ok = (patterns & best_combo[None]) == best_combo[None]  # (P, n)
         d = np.abs(self.grid[:, None, :] - current[None]).sum(-1)  # (P, n)
         poses = self.grid[np.argmin(np.where(ok, d, np.iinfo(np.int64).max), axis=0)]
+        # the best coverage pattern as an (n, m) assignment: camera i should cover target j
+        self.last_assignment = (best_combo[:, None] & self.bits[None]) != 0
         return best_met, poses
 
 

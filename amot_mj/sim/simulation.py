@@ -137,13 +137,16 @@ class Simulation:
         mounts[i] = (float(x), float(y))
         self.mounts = tuple(mounts)
 
-    def reset(self, rng: np.random.Generator, init: str = "home") -> None:
-        """Targets uniform in the arena (inside the margin), cameras at home or a random grid pose."""
+    def reset(self, rng: np.random.Generator, init: str = "home", target_xy=None) -> None:
+        """Targets uniform in the arena (inside the margin) or at ``target_xy`` (m, 2), cameras at
+        home or a random grid pose."""
         self._rng = rng
         cfg = self.cfg
         mujoco.mj_resetData(self.model, self.data)
         lo, hi = cfg.waypoint_margin, cfg.arena_size - cfg.waypoint_margin
         xy = rng.uniform(lo, hi, size=(self.m, 2))
+        if target_xy is not None:
+            xy = np.asarray(target_xy, dtype=np.float64).reshape(self.m, 2)
         self.waypoints = rng.uniform(lo, hi, size=(self.m, 2))
         if init == "home":
             self.pan_idx = np.zeros(self.n, dtype=np.int64)
@@ -179,6 +182,19 @@ class Simulation:
         mujoco.mj_camlight(self.model, self.data)
         self.t += 1
         return moved
+
+    def pose_frame(self, i: int, pan_idx: int, tilt_idx: int, data=None):
+        """(cam_xpos, cam_xmat) of camera i at a grid pose, computed in a scratch MjData."""
+        if data is None:
+            if getattr(self, "_scratch", None) is None:
+                self._scratch = mujoco.MjData(self.model)
+            data = self._scratch
+        data.qpos[self.pan_qadr[i]] = pan_idx * self.step_rad
+        data.qpos[self.tilt_qadr[i]] = tilt_idx * self.step_rad
+        mujoco.mj_kinematics(self.model, data)
+        mujoco.mj_camlight(self.model, data)
+        c = self.cam_ids[i]
+        return data.cam_xpos[c:c + 1].copy(), data.cam_xmat[c:c + 1].copy()
 
     def _raise_unstable(self) -> None:
         names = [mujoco.mjtWarning(i).name for i in np.flatnonzero(self._warnings)]
