@@ -87,7 +87,7 @@ class Config:
     episode_steps: int = 300  # control steps per episode (truncation; never terminated)
     # --- hierarchy and rewards ---
     coordinator_period: int = 5  # control steps per coordinator decision
-    max_executor_targets: int = 3  # K: executor models exist for k = 1..K
+    max_executor_targets: int = 7  # K: executor models for k = 1..K (DESIGN.md: the largest m)
     beta: float = 0.01  # executor's movement cost weight (eq. 3)
     no_cover_reward: float = -0.1  # coordinator reward when no target was covered (eq. 1b)
     camera_init: str = "home"  # MultiCameraEnv / CoordinatorEnv initial pose: "home" or "random"

@@ -128,3 +128,31 @@ def test_observation_features_mean_what_the_docs_say(preset):
             env.step({a: int(x) for a, x in zip(env.agents, rng.integers(0, 9, env.sim.n),
                                                 strict=True)})
     assert 1.0 < top <= bound + 1e-6  # covered targets do reach past 1 under the ground range
+
+
+def coverable_by_one_pose(sim) -> bool:
+    from amot_mj.sim.simulation import observe_state
+
+    pts = sim.target_pos.copy()
+    for pan in range(sim.pan_lim[0], sim.pan_lim[1] + 1):
+        for tilt in range(sim.tilt_lim[0], sim.tilt_lim[1] + 1):
+            xpos, xmat = sim.pose_frame(0, pan, tilt)
+            if observe_state(sim.cfg, xpos, xmat, pts).covered.all():
+                return True
+    return False
+
+
+@pytest.mark.parametrize("k", [2, 5])
+def test_coverable_executor_targets_fit_one_pose(k):
+    cfg = load_config("n4m5")
+    cov = ExecutorEnv(cfg.replace(executor_targets="coverable"), k=k)
+    anywhere = ExecutorEnv(cfg, k=k)
+    hits = {"coverable": 0, "anywhere": 0}
+    for seed in range(8):
+        cov.reset(seed=seed)
+        hits["coverable"] += coverable_by_one_pose(cov.sim)
+        anywhere.reset(seed=seed)
+        hits["anywhere"] += coverable_by_one_pose(anywhere.sim)
+    assert hits["coverable"] == 8
+    if k == 5:
+        assert hits["anywhere"] <= 4  # uniform sets of five rarely fit one view

@@ -154,9 +154,9 @@ class Hierarchical(Policy):
         if not isinstance(saved_cfg, dict) or not isinstance(meta.get("executors", ""), str):
             raise PolicyLoadError(f"hierarchy description {meta_file}: 'config' must be an object "
                                   "and 'executors' a folder name")
+        # K (max_executor_targets) is the hierarchy's own: its executors run with the saved config
         check_config(saved_cfg, cfg, f"hierarchy {folder}",
-                     SEMANTIC_FIELDS + ("n_cameras", "n_targets", "coordinator_period",
-                                        "max_executor_targets", "mounts"))
+                     SEMANTIC_FIELDS + ("n_cameras", "n_targets", "coordinator_period", "mounts"))
         stem = next((f for f in (folder / "coordinator", folder / "best" / "policy")
                      if f.with_suffix(".pt").is_file()), None)
         if stem is None:

@@ -1,0 +1,222 @@
+"""After a sweep: evaluate every training seed, tabulate over seeds, compare paired, plot.
+
+* `evaluate_runs`: each (method, preset, training seed) on the evaluation seeds, and Greedy and
+  the Oracle once per preset, cached as JSON under ``<results>/eval/`` (a finished file is never
+  recomputed). Validation-seed scores (for choosing what to ship) go to ``<results>/val/``.
+* `tables`: Table I as the mean +- std over training seeds of each seed's evaluation mean; the
+  per-episode mean +- std (as the paper reports it); and the hierarchy minus each other method,
+  paired on the same evaluation episodes, with a 95% bootstrap interval (``scipy.stats.bootstrap``).
+* `figure`: the Fig. 5 analogue, a panel per preset, mean and band over training seeds.
+"""
+
+from __future__ import annotations
+
+import csv
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from amot_mj.io import atomic_write_json, atomic_write_text, read_json
+
+NAMES = {"greedy": "Greedy", "maddpg": "MADDPG", "mappo": "MAPPO", "hrl": "Ours (HRL)",
+         "oracle": "Oracle (ceiling)"}
+ORDER = ("greedy", "maddpg", "mappo", "hrl", "oracle")
+
+
+def run_folder(runs_root: Path, method: str, preset: str, seed: int) -> Path:
+    name = f"coordinator_{preset}" if method == "hrl" else f"{method}_{preset}"
+    return Path(runs_root) / f"seed{seed}" / name
+
+
+def evaluate_runs(spec: dict, runs_dir, results_dir, episodes: int, val_episodes: int = 10,
+                  progress: bool = False, log=print, episode_steps: int | None = None) -> dict:
+    """Evaluation JSON per (method, preset, seed); returns {(method, preset, seed): result}."""
+    from amot_mj.config import load_config
+    from amot_mj.evaluate import evaluate
+
+    runs_root, res = Path(runs_dir) / spec["name"], Path(results_dir)
+    out = {}
+    cells = [(m, p, s) for p in spec["presets"] for m in spec["methods"] for s in spec["seeds"]]
+    cells += [(m, p, None) for p in spec["presets"] for m in ("greedy", "oracle")]
+    for method, preset, seed in cells:
+        path = None if seed is None else run_folder(runs_root, method, preset, seed)
+        tag = f"{method}_{preset}" + ("" if seed is None else f"_seed{seed}")
+        for split, n in (("evaluation", episodes), ("validation", val_episodes)):
+            if split == "validation" and seed is None:
+                continue
+            f = res / ("eval" if split == "evaluation" else "val") / f"{tag}.json"
+            if f.is_file() and read_json(f, "evaluation", ("episodes",))["episodes"] == n:
+                r = read_json(f, "evaluation", ("per_episode",))
+            else:
+                log(f"  evaluating {tag} on {n} {split} episodes")
+                cfg = load_config(preset, **({} if episode_steps is None else
+                                             {"episode_steps": episode_steps}))
+                r = evaluate(cfg, method, n, path=path, progress=progress, split=split)
+                atomic_write_json(f, r)
+            if split == "evaluation":
+                out[(method, preset, seed)] = r
+    return out
+
+
+def _progress_copy(spec: dict, runs_dir, results_dir) -> None:
+    """Each run's progress.csv and summary.json under results/, so the tables' and figure's
+    inputs are kept in git and the figure is redrawn without runs/."""
+    runs_root = Path(runs_dir) / spec["name"]
+    for pattern in ("seed*/**/progress.csv", "seed*/**/summary.json"):
+        for src in runs_root.glob(pattern):
+            dst = Path(results_dir) / "progress" / src.relative_to(runs_root)
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src, dst)
+
+
+def _fmt(v: np.ndarray) -> str:
+    return f"{v.mean():.2f} ± {v.std(ddof=1) if len(v) > 1 else 0.0:.2f}"
+
+
+def tables(spec: dict, evals: dict, results_dir) -> str:
+    """Markdown of the three tables; also written to <results>/table1.md and .json."""
+    from scipy.stats import bootstrap
+
+    presets, seeds = spec["presets"], spec["seeds"]
+    methods = [m for m in ORDER if m in spec["methods"] or m in ("greedy", "oracle")]
+
+    def seed_means(m, p):
+        keys = [(m, p, None)] if m in ("greedy", "oracle") else [(m, p, s) for s in seeds]
+        return np.array([evals[k]["vdm2c"]["mean"] for k in keys])
+
+    def episodes(m, p):
+        """(episodes,) per-episode VDM2C x100, averaged over training seeds."""
+        keys = [(m, p, None)] if m in ("greedy", "oracle") else [(m, p, s) for s in seeds]
+        return 100 * np.mean([evals[k]["per_episode"]["vdm2c"] for k in keys], axis=0)
+
+    n_ep = evals[(methods[0], presets[0], None if methods[0] in ("greedy", "oracle")
+                  else seeds[0])]["episodes"]
+    head = "| preset | " + " | ".join(NAMES[m] for m in methods) + " |\n|---|" + "---|" * len(
+        methods)
+    lines = [f"VDM2C %: mean ± std over {len(seeds)} training seeds of each seed's mean over "
+             f"{n_ep} evaluation episodes (Greedy and the Oracle have no training seed).", "",
+             head]
+    summary = {}
+    for p in presets:
+        row = []
+        for m in methods:
+            v = seed_means(m, p)
+            summary.setdefault(p, {})[m] = {"seed_means": v.tolist(), "mean": float(v.mean())}
+            row.append(_fmt(v))
+        lines.append(f"| {p} | " + " | ".join(row) + " |")
+    means = {m: float(np.mean([summary[p][m]["mean"] for p in presets])) for m in methods}
+    lines.append("| mean | " + " | ".join(f"{means[m]:.2f}" for m in methods) + " |")
+    lines += ["", f"VDM2C %: per-episode mean ± std ({n_ep} episodes; trained methods averaged "
+              "over training seeds episode by episode), as the paper reports it.", "", head]
+    for p in presets:
+        lines.append(f"| {p} | " + " | ".join(_fmt(episodes(m, p)) for m in methods) + " |")
+    if "hrl" in spec["methods"]:
+        others = [m for m in methods if m != "hrl"]
+        lines += ["", "Ours (HRL) minus each method, paired on the same evaluation episodes: mean "
+                  "difference [95% bootstrap CI] (scipy.stats.bootstrap, BCa, 10,000 resamples).",
+                  "", "| preset | " + " | ".join(NAMES[m] for m in others) + " |",
+                  "|---|" + "---|" * len(others)]
+        for p in presets:
+            row = []
+            for m in others:
+                d = episodes("hrl", p) - episodes(m, p)
+                ci = bootstrap((d,), np.mean, n_resamples=10_000, confidence_level=0.95,
+                               method="BCa", random_state=0).confidence_interval
+                summary[p].setdefault("paired", {})[m] = [float(d.mean()), float(ci.low),
+                                                          float(ci.high)]
+                row.append(f"{d.mean():+.2f} [{ci.low:+.2f}, {ci.high:+.2f}]")
+            lines.append(f"| {p} | " + " | ".join(row) + " |")
+    md = "\n".join(lines) + "\n"
+    res = Path(results_dir)
+    atomic_write_text(res / "table1.md", md)
+    atomic_write_json(res / "table1.json", {"sweep": spec["name"], "seeds": seeds,
+                                            "episodes": n_ep, "results": summary,
+                                            "mean_over_presets": means})
+    return md
+
+
+def _read_curve(path: Path):
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return (np.array([float(r["env_steps"]) for r in rows]),
+            np.array([float(r["episode_vdm2c"]) for r in rows]))
+
+
+def figure(spec: dict, results_dir, out=None, points: int = 60) -> Path:
+    """Training episode VDM2C vs environment control steps, a panel per preset, mean and band
+    (min..max) over training seeds; the hierarchy's x starts after its executors' steps."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    res = Path(results_dir)
+    presets = spec["presets"]
+    fig, axes = plt.subplots(1, len(presets), figsize=(4 * len(presets), 3.4), squeeze=False)
+    for ax, p in zip(axes[0], presets, strict=True):
+        for m in [m for m in ORDER if m in spec["methods"]]:
+            curves = []
+            for s in spec["seeds"]:
+                name = f"coordinator_{p}" if m == "hrl" else f"{m}_{p}"
+                f = res / "progress" / f"seed{s}" / name / "progress.csv"
+                if not f.is_file():
+                    continue
+                x, y = _read_curve(f)
+                if m == "hrl":  # after the executors' steps, counted in full
+                    x = x + sum(read_json(e, "run summary", ("num_timesteps",))["num_timesteps"]
+                                for e in (res / "progress" / f"seed{s}" / "executors")
+                                .glob("k*/summary.json"))
+                curves.append((x, y))
+            if not curves:
+                continue
+            lo = max(c[0][0] for c in curves if len(c[0]))
+            hi = min(c[0][-1] for c in curves if len(c[0]))
+            grid = np.linspace(lo, hi, points)
+            ys = np.array([np.interp(grid, x, _smooth(y)) for x, y in curves])
+            ax.plot(grid, 100 * ys.mean(0), label=NAMES[m])
+            ax.fill_between(grid, 100 * ys.min(0), 100 * ys.max(0), alpha=0.2)
+        ax.set(title=p, xlabel="environment control steps", ylabel="training episode VDM2C (%)")
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=8)
+    fig.tight_layout()
+    out = Path(out) if out else res / "fig5.png"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def _smooth(y: np.ndarray, k: int = 20) -> np.ndarray:
+    if len(y) < k:
+        return y
+    c = np.cumsum(np.insert(y, 0, 0.0))
+    return np.concatenate([c[1:k] / np.arange(1, k), (c[k:] - c[:-k]) / k])
+
+
+def best_seeds(spec: dict, results_dir) -> dict:
+    """{(method, preset): training seed with the best validation VDM2C} (never evaluation)."""
+    res = Path(results_dir)
+    out = {}
+    for p in spec["presets"]:
+        for m in spec["methods"]:
+            scores = {s: read_json(res / "val" / f"{m}_{p}_seed{s}.json", "validation",
+                                   ("vdm2c",))["vdm2c"]["mean"] for s in spec["seeds"]}
+            out[(m, p)] = max(scores, key=lambda s: (scores[s], -s))
+    return out
+
+
+def report(spec: dict, runs_dir, results_dir, log=print) -> str:
+    """Evaluate, tabulate, plot and choose the seeds to ship, as the sweep's ``evaluate`` section
+    says (``episodes``, default 50; ``val_episodes``, default 10; ``episode_steps``)."""
+    ev = spec.get("evaluate", {})
+    evals = evaluate_runs(spec, runs_dir, results_dir, int(ev.get("episodes", 50)),
+                          int(ev.get("val_episodes", 10)), log=log,
+                          episode_steps=ev.get("episode_steps"))
+    _progress_copy(spec, runs_dir, results_dir)
+    md = tables(spec, evals, results_dir)
+    figure(spec, results_dir)
+    chosen = best_seeds(spec, results_dir)
+    atomic_write_json(Path(results_dir) / "shipped_seeds.json",
+                      {f"{m}/{p}": s for (m, p), s in chosen.items()})
+    return md
