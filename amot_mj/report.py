@@ -20,12 +20,13 @@ import numpy as np
 from amot_mj.io import atomic_write_json, atomic_write_text, read_json
 
 NAMES = {"greedy": "Greedy", "maddpg": "MADDPG", "mappo": "MAPPO", "hrl": "Ours (HRL)",
-         "oracle": "Oracle (ceiling)"}
-ORDER = ("greedy", "maddpg", "mappo", "hrl", "oracle")
+         "hrl_bc": "HRL + imitation (variant)", "oracle": "Oracle (ceiling)"}
+ORDER = ("greedy", "maddpg", "mappo", "hrl", "hrl_bc", "oracle")
+RUN_NAMES = {"hrl": "coordinator_{p}", "hrl_bc": "coordinator_bc_{p}"}
 
 
 def run_folder(runs_root: Path, method: str, preset: str, seed: int) -> Path:
-    name = f"coordinator_{preset}" if method == "hrl" else f"{method}_{preset}"
+    name = RUN_NAMES.get(method, method + "_{p}").format(p=preset)
     return Path(runs_root) / f"seed{seed}" / name
 
 
@@ -52,7 +53,8 @@ def evaluate_runs(spec: dict, runs_dir, results_dir, episodes: int, val_episodes
                 log(f"  evaluating {tag} on {n} {split} episodes")
                 cfg = load_config(preset, **({} if episode_steps is None else
                                              {"episode_steps": episode_steps}))
-                r = evaluate(cfg, method, n, path=path, progress=progress, split=split)
+                r = evaluate(cfg, "hrl" if method == "hrl_bc" else method, n, path=path,
+                             progress=progress, split=split)
                 atomic_write_json(f, r)
             if split == "evaluation":
                 out[(method, preset, seed)] = r
@@ -158,15 +160,18 @@ def figure(spec: dict, results_dir, out=None, points: int = 60) -> Path:
         for m in [m for m in ORDER if m in spec["methods"]]:
             curves = []
             for s in spec["seeds"]:
-                name = f"coordinator_{p}" if m == "hrl" else f"{m}_{p}"
+                name = RUN_NAMES.get(m, m + "_{p}").format(p=p)
                 f = res / "progress" / f"seed{s}" / name / "progress.csv"
                 if not f.is_file():
                     continue
                 x, y = _read_curve(f)
-                if m == "hrl":  # after the executors' steps, counted in full
+                if m in RUN_NAMES:  # after the executors' steps, counted in full
                     x = x + sum(read_json(e, "run summary", ("num_timesteps",))["num_timesteps"]
                                 for e in (res / "progress" / f"seed{s}" / "executors")
                                 .glob("k*/summary.json"))
+                    summ = f.with_name("summary.json")
+                    if summ.is_file():  # imitation's demonstrations come before PPO
+                        x = x + read_json(summ, "run summary").get("bc_env_steps", 0)
                 curves.append((x, y))
             if not curves:
                 continue

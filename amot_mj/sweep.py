@@ -36,7 +36,7 @@ from amot_mj.io import atomic_write_json, read_json
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ROOT / "scripts"
-METHODS = ("hrl", "mappo", "maddpg")
+METHODS = ("hrl", "hrl_bc", "mappo", "maddpg")  # hrl_bc: the imitation-then-PPO variant
 SWEEP_KEYS = {"name", "presets", "seeds", "executors", "methods", "evaluate", "runs_dir"}
 
 
@@ -97,8 +97,8 @@ def load_sweep(path: str | Path) -> dict:
     bad = sorted(set(spec["methods"]) - set(METHODS))
     if bad:
         raise ConfigError(f"sweep file {path}: unknown method(s) {bad}; use {METHODS}")
-    if "hrl" in spec["methods"] and "executors" not in spec:
-        raise ConfigError(f"sweep file {path}: method hrl needs an 'executors' section")
+    if {"hrl", "hrl_bc"} & set(spec["methods"]) and "executors" not in spec:
+        raise ConfigError(f"sweep file {path}: methods hrl and hrl_bc need an 'executors' section")
     from amot_mj.config import load_config
 
     for p in spec["presets"]:
@@ -116,7 +116,7 @@ def plan(spec: dict, runs_dir: str | Path) -> list[Job]:
     for seed in spec["seeds"]:
         sdir = root / f"seed{seed}"
         ex_keys, ex_steps = [], 0
-        if "hrl" in methods:
+        if {"hrl", "hrl_bc"} & set(methods):
             ex = spec["executors"]
             for k in ex["k"]:
                 key = f"seed{seed}/executors/k{k}"
@@ -130,16 +130,22 @@ def plan(spec: dict, runs_dir: str | Path) -> list[Job]:
         for preset in spec["presets"]:
             cfg = load_config(preset)
             hrl_steps = None
-            if "hrl" in methods:
-                h = methods["hrl"]
+            for method, run_name in (("hrl", f"coordinator_{preset}"),
+                                     ("hrl_bc", f"coordinator_bc_{preset}")):
+                if method not in methods:
+                    continue
+                h = methods[method]
                 decisions = _sb3_rounded(h["total_steps"], h.get("args", {}), 128)
-                hrl_steps = ex_steps + decisions * cfg.coordinator_period
-                jobs.append(Job(f"seed{seed}/coordinator_{preset}", "train_coordinator.py",
+                decisions += int(h.get("args", {}).get("bc_decisions", 0))
+                steps = ex_steps + decisions * cfg.coordinator_period
+                if method == "hrl":
+                    hrl_steps = steps
+                jobs.append(Job(f"seed{seed}/{run_name}", "train_coordinator.py",
                                 ["--preset", preset, "--executors", str(sdir / "executors"),
-                                 "--runs-dir", str(sdir), "--total-steps", str(h["total_steps"]),
-                                 "--seed", str(seed), *_flag_args(h.get("args"))],
-                                sdir / f"coordinator_{preset}", int(h["total_steps"]),
-                                deps=list(ex_keys)))
+                                 "--runs-dir", str(sdir), "--run-name", run_name,
+                                 "--total-steps", str(h["total_steps"]), "--seed", str(seed),
+                                 *_flag_args(h.get("args"))],
+                                sdir / run_name, int(h["total_steps"]), deps=list(ex_keys)))
             for algo in ("mappo", "maddpg"):
                 if algo not in methods:
                     continue

@@ -34,6 +34,9 @@ class Args:
     n_steps: int = arg(128, "PPO rollout length per environment copy")
     batch_size: int = arg(128, "PPO minibatch size")
     ent_coef: float = arg(0.0, "PPO entropy bonus")
+    bc_decisions: int = arg(0, "variant: first imitate the Oracle's assignment on this many "
+                            "decisions (behaviour cloning), then PPO; 0 = the paper's recipe")
+    bc_epochs: int = arg(20, "behaviour-cloning epochs over the demonstrations")
     resume: bool = arg(False, "continue an interrupted run from its latest checkpoint")
     progress: bool = arg(True, "show a progress bar")
     stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)")
@@ -51,6 +54,8 @@ def main(argv=None):
     run_dir = Path(a.runs_dir) / (a.run_name or f"coordinator_{cfg.name}")
     hyper = {k: getattr(a, k) for k in ("policy", "hidden", "row_context", "net_arch", "ent_coef",
                                         "learning_rate", "gamma", "n_steps", "batch_size")}
+    if a.bc_decisions:
+        hyper.update(bc_decisions=a.bc_decisions, bc_epochs=a.bc_epochs)
     res = train_coordinator(cfg, Path(a.executors), run_dir, a.total_steps, n_envs=a.n_envs,
                             seed=a.seed, hyper=hyper, **run_options(a))
     write_summary(run_dir, res)

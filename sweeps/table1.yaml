@@ -16,6 +16,10 @@ methods:
     total_steps: 30000         # coordinator decisions -> 30,720 x 5 control steps
     args: {learning_rate: 0.001, n_envs: 8, batch_size: 256, gamma: 0.9, row_context: true,
            eval_every: 5000, checkpoint_every: 5000}
+  hrl_bc:                      # variant: imitate the Oracle's assignment, then PPO; same budget
+    total_steps: 20000         # 10,000 demonstration + 20,480 PPO decisions
+    args: {bc_decisions: 10000, bc_epochs: 30, learning_rate: 0.001, n_envs: 8, batch_size: 256,
+           gamma: 0.9, row_context: true, eval_every: 5000, checkpoint_every: 5000}
   mappo:
     total_steps: match         # 7 x 100,352 + 30,720 x 5 = 856,064 control steps
     args: {n_envs: 8}

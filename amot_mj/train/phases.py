@@ -64,11 +64,23 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
     val = seeds.VALIDATION.check(VAL_SEED_START, eval_episodes)
     meta = {"kind": "coordinator", "config": cfg.to_dict(),
             "executors": str(Path(executors_dir).resolve())}
+    bc = int(hyper.get("bc_decisions", 0))
+
+    def imitate(model) -> dict:
+        """Behaviour cloning of the Oracle's assignment before PPO (fresh runs only)."""
+        from amot_mj.train.imitation import behaviour_clone, collect_oracle_decisions
+
+        obs, act = collect_oracle_decisions(cfg, bank, bc, seed)
+        losses = behaviour_clone(model.policy, obs, act, epochs=int(hyper.get("bc_epochs", 20)),
+                                 lr=float(hyper.get("learning_rate", 3e-4)), seed=seed)
+        return {"bc_decisions": bc, "bc_env_steps": bc * cfg.coordinator_period,
+                "bc_loss_first": losses[0], "bc_loss_last": losses[-1]}
+
     res = train_sb3(make_env=lambda: CoordinatorEnv(cfg, bank), run_dir=run_dir, meta=meta,
                     algo="ppo", total_steps=total_steps, n_envs=n_envs, seed=seed,
                     stream="coordinator", hyper=hyper,
                     evaluate_fn=lambda model: _rollout_gym(eval_env, model, val),
-                    steps_per_call=cfg.coordinator_period, **kw)
+                    steps_per_call=cfg.coordinator_period, init_fn=imitate if bc else None, **kw)
     return res
 
 

@@ -148,13 +148,15 @@ def schedules_for(algo: str, hyper: dict) -> dict:
 def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: int, n_envs: int,
               seed: int, stream: str, hyper: dict, evaluate_fn, steps_per_call: int = 1,
               resume: bool = False, progress: bool = True, checkpoint_every: int = 20_000,
-              eval_every: int = 20_000, stop_after: int | None = None) -> dict:
+              eval_every: int = 20_000, stop_after: int | None = None, init_fn=None) -> dict:
     """Train (or resume) and export ``best/policy.{pt,json}`` and ``final/policy.{pt,json}``.
 
     ``seed`` seeds SB3 (torch, the action sampling); the environment copies reset from the
     training seed block of (``stream``, ``seed``) (`amot_mj.seeds`), never from validation or
     evaluation seeds. ``stop_after`` stops after that many new steps (for tests of interruption
-    and resume). Returns a summary with num_timesteps, wall_s and steps_per_s.
+    and resume). ``init_fn(model) -> dict`` runs once on a fresh model before RL (imitation);
+    what it returns is kept in ``init.json`` and the summary. Returns a summary with
+    num_timesteps, wall_s and steps_per_s.
     """
     if algo not in ALGOS:
         raise ValueError(f"algo={algo!r} is not one of {sorted(ALGOS)}")
@@ -172,6 +174,14 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
         model.tensorboard_log = str(run_dir / "tb")
     else:
         model = make_model(algo, vec, hyper, seed, run_dir / "tb")
+    init = {}
+    if init_fn is not None:
+        init_file = run_dir / "init.json"
+        if latest is None:
+            init = init_fn(model)
+            atomic_write_json(init_file, init)
+        elif init_file.is_file():
+            init = read_json(init_file, "initialisation record")
     done = model.num_timesteps
     # SB3 seeds the copies with ``seed + i`` when it builds the model; reseed them from the
     # run's training block (offset by the steps done, so a resumed run draws new episodes).
@@ -197,4 +207,5 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
     total_wall = latest_rec["wall_s"] if latest_rec else wall
     return {"num_timesteps": model.num_timesteps, "new_steps": new_steps, "wall_s": total_wall,
             "steps_per_s": new_steps / wall if wall > 0 else float("nan"),
-            "env_steps": model.num_timesteps * steps_per_call, "best_score": cb.best}
+            "env_steps": model.num_timesteps * steps_per_call + int(init.get("bc_env_steps", 0)),
+            "best_score": cb.best, **init}
