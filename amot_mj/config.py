@@ -89,6 +89,7 @@ class Config:
     coordinator_period: int = 5  # control steps per coordinator decision
     max_executor_targets: int = 7  # K: executor models for k = 1..K (DESIGN.md: the largest m)
     beta: float = 0.01  # executor's movement cost weight (eq. 3)
+    executor_alpha: float = 1.0  # alpha_max of eq. 4-5 as a multiple of the half FoV (DESIGN: 1)
     no_cover_reward: float = -0.1  # coordinator reward when no target was covered (eq. 1b)
     camera_init: str = "home"  # MultiCameraEnv / CoordinatorEnv initial pose: "home" or "random"
     executor_init: str = "random"  # executor env's initial pose: "random" (grid) or "home"
@@ -119,6 +120,7 @@ class Config:
         "coordinator_period": (1, 1000),
         "max_executor_targets": (1, 8),
         "beta": (0.0, 10.0),
+        "executor_alpha": (0.1, 3.0),
         "no_cover_reward": (-10.0, 0.0),
     }
     _CHOICES = {

@@ -28,6 +28,8 @@ class Args:
                        "or mixed (config field executor_targets)")
     beta: float | None = arg(None, "movement cost weight of the executor reward (eq. 3; default: "
                              "the preset's, 0.01)")
+    alpha: float | None = arg(None, "alpha_max of eq. 4-5 as a multiple of the half FoV "
+                              "(default 1)")
     checkpoint_every: int = arg(20_000, "steps between atomic checkpoints")
     eval_every: int = arg(25_000, "steps between best-model evaluations")
     eval_episodes: int = arg(5, "validation episodes per evaluation")
@@ -48,7 +50,8 @@ def main(argv=None):
     from amot_mj.train.phases import summary_line, train_executor, write_summary
 
     cfg = load_config(a.preset, episode_steps=a.episode_steps, executor_targets=a.targets,
-                      **({} if a.beta is None else {"beta": a.beta}))
+                      **({} if a.beta is None else {"beta": a.beta}),
+                      **({} if a.alpha is None else {"executor_alpha": a.alpha}))
     for k in a.k:
         run_dir = Path(a.runs_dir) / a.run_name / f"k{k}"
         res = train_executor(cfg, k, run_dir, a.total_steps, algo=a.algo, n_envs=a.n_envs,

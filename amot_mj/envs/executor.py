@@ -16,10 +16,11 @@ from amot_mj.sim.simulation import Simulation
 def executor_reward(yaw: np.ndarray, pitch: np.ndarray, moved: int, cfg: Config) -> dict:
     """Eq. 3-5 for one camera: terms that add up to ``reward``.
 
-    ``reward_h`` = mean_j r^h_j, ``reward_v`` = mean_j r^v_j (eq. 4, 5 with alpha_max = half FoV),
+    ``reward_h`` = mean_j r^h_j, ``reward_v`` = mean_j r^v_j (eq. 4, 5 with alpha_max =
+    ``executor_alpha`` x half FoV; DESIGN.md's 1 by default),
     ``reward_cost`` = -beta * cost, cost = number of axes whose setpoint moved (0, 1, 2).
     """
-    hx, hy = cfg.half_fov
+    hx, hy = (cfg.executor_alpha * h for h in cfg.half_fov)
     terms = {
         "reward_h": float(geometry.angle_reward(yaw, hx).mean()),
         "reward_v": float(geometry.angle_reward(pitch, hy).mean()),

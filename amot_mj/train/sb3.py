@@ -179,6 +179,7 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
         init_file = run_dir / "init.json"
         if latest is None:
             init = init_fn(model)
+            init["init_eval_score"] = evaluate_fn(model)["score"]  # before any RL
             atomic_write_json(init_file, init)
         elif init_file.is_file():
             init = read_json(init_file, "initialisation record")
