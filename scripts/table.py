@@ -22,7 +22,10 @@ PAPER = {  # the paper's Table I, VDM2C %, their simulator (DESIGN.md)
 }
 ORDER = ("greedy", "maddpg", "mappo", "hrl", "oracle")
 NAMES = {"greedy": "Greedy", "maddpg": "MADDPG", "mappo": "MAPPO", "hrl": "Ours (HRL)",
-         "oracle": "Oracle (ceiling)"}
+         "oracle": "Oracle (ceiling)",
+         # diagnostics (issue 9): the Oracle's best pattern as the assignment
+         "hrl-oracle-assign": "Oracle assignment + trained executors",
+         "scripted-oracle-assign": "Oracle assignment + scripted tracker"}
 
 
 @dataclass
