@@ -179,7 +179,11 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
         init_file = run_dir / "init.json"
         if latest is None:
             init = init_fn(model)
-            init["init_eval_score"] = evaluate_fn(model)["score"]  # before any RL
+            res = evaluate_fn(model)  # before any RL: the initialised policy is a candidate too
+            init["init_eval_score"] = res["score"]
+            export_sb3_policy(model, run_dir / "best" / "policy",
+                              {"config": meta.get("config", {}), "eval": res, "num_timesteps": 0})
+            atomic_write_json(run_dir / "best" / "metrics.json", {**res, "num_timesteps": 0})
             atomic_write_json(init_file, init)
         elif init_file.is_file():
             init = read_json(init_file, "initialisation record")
