@@ -48,13 +48,7 @@ def evaluate(cfg: Config | str, method: str, episodes: int = 20, seed: int | Non
     ``"evaluation"`` (`amot_mj.seeds.EVALUATION`, for reported results) or ``"validation"``
     (`amot_mj.seeds.VALIDATION`, for every choice made while developing)."""
     cfg = load_config(cfg) if isinstance(cfg, str) else cfg
-    ranges = {"evaluation": seeds.EVALUATION, "validation": seeds.VALIDATION}
-    if split not in ranges:
-        from amot_mj.errors import UsageError
-
-        raise UsageError(f"split={split!r} is not 'evaluation' or 'validation'")
-    seed = ranges[split].start if seed is None else seed
-    ranges[split].check(seed, episodes)
+    seed = seeds.split_seeds(split, seed, episodes).start
     env = MultiCameraEnv(cfg)
     policy = make_policy(method, env, path=path)
     per_episode = {k: [] for k in METRICS}

@@ -49,6 +49,7 @@ class SeedRange:
 
 VALIDATION = SeedRange("validation", 900_000, 100_000)
 EVALUATION = SeedRange("evaluation", 1_000_000, 1_000_000)
+SPLITS = {"evaluation": EVALUATION, "validation": VALIDATION}
 VAL_SEED_START = VALIDATION.start
 EVAL_SEED_START = EVALUATION.start
 
@@ -56,6 +57,15 @@ STREAMS = tuple(f"executor_k{k}" for k in range(1, 9)) + ("coordinator", "mappo"
 MAX_TRAIN_SEED = 2 ** 16 - 1
 MAX_TRAIN_INDEX = 2 ** 40 - 1
 TRAIN_BASE = 2 ** 60
+
+
+def split_seeds(split: str, first: int | None, count: int) -> range:
+    """The seeds of ``count`` episodes of ``split`` ('evaluation' or 'validation') from ``first``
+    (default: the start of its range); UsageError when they leave the range."""
+    if split not in SPLITS:
+        raise UsageError(f"split {split!r} is not one of {sorted(SPLITS)}")
+    r = SPLITS[split]
+    return r.check(r.start if first is None else first, count)
 
 
 def check_train_seed(seed) -> int:

@@ -126,7 +126,7 @@ def plan(spec: dict, runs_dir: str | Path) -> list[Job]:
                                  *_flag_args(ex.get("args"))],
                                 sdir / "executors" / f"k{k}", int(ex["total_steps"])))
                 ex_keys.append(key)
-                ex_steps += _sb3_rounded(ex["total_steps"], ex.get("args", {}), 256)
+                ex_steps += _sb3_rounded(ex["total_steps"], ex.get("args", {}), 8, 256)
         for preset in spec["presets"]:
             cfg = load_config(preset)
             hrl_steps = None
@@ -135,7 +135,7 @@ def plan(spec: dict, runs_dir: str | Path) -> list[Job]:
                 if method not in methods:
                     continue
                 h = methods[method]
-                decisions = _sb3_rounded(h["total_steps"], h.get("args", {}), 128)
+                decisions = _sb3_rounded(h["total_steps"], h.get("args", {}), 4, 128)
                 decisions += int(h.get("args", {}).get("bc_decisions", 0))
                 steps = ex_steps + decisions * cfg.coordinator_period
                 if method == "hrl":
@@ -163,10 +163,11 @@ def plan(spec: dict, runs_dir: str | Path) -> list[Job]:
     return jobs
 
 
-def _sb3_rounded(total: int, args: dict, n_steps_default: int) -> int:
-    """SB3 PPO collects whole rollouts: the steps a run really takes for a budget."""
-    n_envs = int(args.get("n_envs", 8 if n_steps_default == 256 else 4))
-    n_steps = int(args.get("n_steps", n_steps_default))
+def _sb3_rounded(total: int, args: dict, n_envs: int, n_steps: int) -> int:
+    """SB3 PPO collects whole rollouts: the steps a run really takes for a budget. ``n_envs``
+    and ``n_steps`` are the script's defaults, overridden by ``args``."""
+    n_envs = int(args.get("n_envs", n_envs))
+    n_steps = int(args.get("n_steps", n_steps))
     per = n_envs * n_steps
     return -(-int(total) // per) * per
 

@@ -37,11 +37,7 @@ def main(argv=None) -> list[dict]:
     from amot_mj.policies import METHODS
 
     cfg = load_config(a.preset, **overrides)
-    ranges = {"evaluation": seeds.EVALUATION, "validation": seeds.VALIDATION}
-    if a.split not in ranges:
-        raise UsageError(f"--split {a.split!r} is not evaluation or validation")
-    seed = ranges[a.split].start if a.seed is None else a.seed
-    ranges[a.split].check(seed, a.episodes)  # bad arguments fail before any work
+    seed = seeds.split_seeds(a.split, a.seed, a.episodes).start  # fails before any work
     unknown = sorted(set(a.methods) - set(METHODS))
     if unknown:
         raise UsageError(f"unknown method(s) {unknown}; available: {list(METHODS)}")

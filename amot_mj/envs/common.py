@@ -1,25 +1,15 @@
 """Shared pieces of the environments: the per-step info, and `SimEnvMixin`.
 
-The action and observation encoding lives below the environments, in `amot_mj.encoding`
-(re-exported here).
+The action and observation encoding lives below the environments, in `amot_mj.encoding`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from amot_mj.encoding import (
-    RP_FEATURES,
-    check_action,
-    check_action_array,
-    encode_rp,
-    rp_bounds,
-    rp_scales,
-)
 from amot_mj.sim.simulation import Observation
 
-__all__ = ["RP_FEATURES", "SimEnvMixin", "check_action", "check_action_array", "encode_rp",
-           "readonly", "rp_bounds", "rp_scales", "step_info"]
+__all__ = ["SimEnvMixin", "readonly", "step_info"]
 
 
 def readonly(a: np.ndarray) -> np.ndarray:

@@ -10,7 +10,7 @@ from amot_mj import geometry
 from amot_mj.config import Config, load_config, perimeter_point
 from amot_mj.encoding import N_ACTIONS, check_action, encode_rp, rp_bounds
 from amot_mj.envs.common import SimEnvMixin, step_info
-from amot_mj.sim.simulation import Simulation
+from amot_mj.sim.simulation import Simulation, observe_state
 
 
 def executor_reward(yaw: np.ndarray, pitch: np.ndarray, moved: int, cfg: Config) -> dict:
@@ -83,8 +83,6 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
     def _coverable_targets(self, tries: int = 64, candidates: int = 256):
         """k target positions that one grid pose of the camera covers together (or None when
         no pose covered k of the candidate points in ``tries`` attempts)."""
-        from amot_mj.sim.simulation import observe_state
-
         sim, cfg, rng = self.sim, self.cfg, self.np_random
         lo, hi = cfg.waypoint_margin, cfg.arena_size - cfg.waypoint_margin
         for _ in range(tries):

@@ -81,6 +81,7 @@ class Simulation:
         self._mocap_pos = self.data.mocap_pos
         self._cam_xpos = self.data.cam_xpos
         self._cam_xmat = self.data.cam_xmat
+        self._scratch = None  # MjData for pose_frame, made on first use
 
     @property
     def pan_idx(self) -> np.ndarray:
@@ -103,15 +104,15 @@ class Simulation:
     # ---- state ----
     @property
     def cam_xpos(self) -> np.ndarray:
-        return self.data.cam_xpos[self.cam_ids]
+        return self._cam_xpos[self.cam_ids]
 
     @property
     def cam_xmat(self) -> np.ndarray:
-        return self.data.cam_xmat[self.cam_ids]
+        return self._cam_xmat[self.cam_ids]
 
     @property
     def target_pos(self) -> np.ndarray:
-        return self.data.mocap_pos[self.mocap_ids]
+        return self._mocap_pos[self.mocap_ids]
 
     @property
     def joint_angles(self) -> np.ndarray:
@@ -186,7 +187,7 @@ class Simulation:
     def pose_frame(self, i: int, pan_idx: int, tilt_idx: int, data=None):
         """(cam_xpos, cam_xmat) of camera i at a grid pose, computed in a scratch MjData."""
         if data is None:
-            if getattr(self, "_scratch", None) is None:
+            if self._scratch is None:
                 self._scratch = mujoco.MjData(self.model)
             data = self._scratch
         data.qpos[self.pan_qadr[i]] = pan_idx * self.step_rad
@@ -223,8 +224,7 @@ class Simulation:
             self._mocap_pos[self.mocap_ids, :2] = pos + delta * (speed / dist)[:, None]
 
     def observe(self) -> Observation:
-        return observe_state(self.cfg, self._cam_xpos[self.cam_ids], self._cam_xmat[self.cam_ids],
-                             self._mocap_pos[self.mocap_ids])
+        return observe_state(self.cfg, self.cam_xpos, self.cam_xmat, self.target_pos)
 
 
 def observe_state(cfg: Config, cam_xpos, cam_xmat, target_pos) -> Observation:

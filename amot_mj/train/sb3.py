@@ -26,6 +26,13 @@ def atomic_save_model(model, path: Path) -> None:
     atomic_write(path, lambda tmp: model.save(str(tmp)))
 
 
+def save_best(export, model, run_dir: Path, res: dict, num_timesteps: int) -> None:
+    """Export ``best/policy`` and write ``best/metrics.json`` for an evaluation result."""
+    export(model, Path(run_dir) / "best" / "policy", {"eval": res, "num_timesteps": num_timesteps})
+    atomic_write_json(Path(run_dir) / "best" / "metrics.json",
+                      {**res, "num_timesteps": num_timesteps})
+
+
 class RunCallback(BaseCallback):
     """Progress (`ProgressLog`), periodic atomic checkpoints and best-model evaluation.
 
@@ -86,10 +93,7 @@ class RunCallback(BaseCallback):
             self.logger.record(f"eval/{k}", v)
         if res["score"] > self.best:
             self.best = res["score"]
-            self.export(self.model, self.run_dir / "best" / "policy",
-                        {"eval": res, "num_timesteps": self.num_timesteps})
-            atomic_write_json(self.run_dir / "best" / "metrics.json",
-                              {**res, "num_timesteps": self.num_timesteps})
+            save_best(self.export, self.model, self.run_dir, res, self.num_timesteps)
 
     def checkpoint(self) -> None:
         self._last_ckpt = self.num_timesteps
@@ -174,6 +178,11 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
         model.tensorboard_log = str(run_dir / "tb")
     else:
         model = make_model(algo, vec, hyper, seed, run_dir / "tb")
+    extra = {"config": meta.get("config", {})}
+
+    def export(m, stem, more):
+        export_sb3_policy(m, stem, {**extra, **more})
+
     init = {}
     if init_fn is not None:
         init_file = run_dir / "init.json"
@@ -181,9 +190,7 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
             init = init_fn(model)
             res = evaluate_fn(model)  # before any RL: the initialised policy is a candidate too
             init["init_eval_score"] = res["score"]
-            export_sb3_policy(model, run_dir / "best" / "policy",
-                              {"config": meta.get("config", {}), "eval": res, "num_timesteps": 0})
-            atomic_write_json(run_dir / "best" / "metrics.json", {**res, "num_timesteps": 0})
+            save_best(export, model, run_dir, res, 0)
             atomic_write_json(init_file, init)
         elif init_file.is_file():
             init = read_json(init_file, "initialisation record")
@@ -194,10 +201,8 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
     remaining = max(total_steps - done, 0)
     if stop_after is not None:
         remaining = min(remaining, stop_after)
-    extra = {"config": meta.get("config", {})}
     cb = RunCallback(run_dir, total_steps, checkpoint_every, eval_every, evaluate_fn,
-                     steps_per_call, progress, export=lambda m, stem, more: export_sb3_policy(
-                         m, stem, {**extra, **more}))
+                     steps_per_call, progress, export=export)
     t0 = time.perf_counter()
     if remaining > 0:
         model._last_obs = None  # reset the copies (with the seeds above) when learning starts
