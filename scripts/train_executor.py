@@ -30,6 +30,12 @@ class Args:
                              "the preset's, 0.01)")
     alpha: float | None = arg(None, "alpha_max of eq. 4-5 as a multiple of the half FoV "
                               "(default 1)")
+    learning_rate: float = arg(3e-4, "Adam learning rate of PPO (or DQN)")
+    bc_steps: int = arg(0, "warm start: first imitate the scripted tracker on this many "
+                        "demonstration steps (they count toward the budget), then PPO")
+    bc_epochs: int = arg(20, "behaviour-cloning epochs over the demonstrations")
+    bc_noise: float = arg(0.3, "share of demonstration steps that execute a random action "
+                          "(labelled with the tracker's)")
     checkpoint_every: int = arg(20_000, "steps between atomic checkpoints")
     eval_every: int = arg(25_000, "steps between best-model evaluations")
     eval_episodes: int = arg(5, "validation episodes per evaluation")
@@ -46,16 +52,27 @@ def main(argv=None):
         check_range("k", k, 1, 8)
     if a.algo not in ("ppo", "dqn"):
         raise UsageError(f"--algo {a.algo!r} is not ppo or dqn")
+    if a.bc_steps and a.algo != "ppo":
+        raise UsageError("--bc-steps needs --algo ppo (an actor-critic policy)")
+    check_range("bc_steps", a.bc_steps, 0, 10_000_000)
+    check_range("bc_epochs", a.bc_epochs, 1, 1000)
+    if not 0.0 <= a.bc_noise < 1.0:
+        raise UsageError(f"--bc-noise {a.bc_noise} must be in [0, 1)")
+    if not 0.0 < a.learning_rate < 1.0:
+        raise UsageError(f"--learning-rate {a.learning_rate} must be in (0, 1)")
     from amot_mj.config import load_config
     from amot_mj.train.phases import summary_line, train_executor, write_summary
 
     cfg = load_config(a.preset, episode_steps=a.episode_steps, executor_targets=a.targets,
                       **({} if a.beta is None else {"beta": a.beta}),
                       **({} if a.alpha is None else {"executor_alpha": a.alpha}))
+    hyper = {"net_arch": a.net_arch, "learning_rate": a.learning_rate}
+    if a.bc_steps:
+        hyper.update(bc_steps=a.bc_steps, bc_epochs=a.bc_epochs, bc_noise=a.bc_noise)
     for k in a.k:
         run_dir = Path(a.runs_dir) / a.run_name / f"k{k}"
         res = train_executor(cfg, k, run_dir, a.total_steps, algo=a.algo, n_envs=a.n_envs,
-                             seed=a.seed, hyper={"net_arch": a.net_arch}, **run_options(a))
+                             seed=a.seed, hyper=hyper, **run_options(a))
         write_summary(run_dir, res)
         print(summary_line(f"executor k={k} -> {run_dir}", res), flush=True)
 

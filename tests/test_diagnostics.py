@@ -3,6 +3,7 @@ of the Oracle's assignment before PPO."""
 
 import numpy as np
 import pytest
+import torch
 
 from amot_mj.config import load_config
 from amot_mj.envs import MultiCameraEnv
@@ -47,14 +48,75 @@ def test_behaviour_cloning_learns_the_oracle_assignment():
 
     cfg = load_config("n4m5", episode_steps=40)
     bank = ExecutorBank.load(assets_dir() / "policies" / "executors", cfg)
-    obs, act = collect_oracle_decisions(cfg, bank, 160, seed=0)
+    obs, act, ret = collect_oracle_decisions(cfg, bank, 160, seed=0)
     assert obs.shape == (160, 60) and act.shape == (160, 20) and set(np.unique(act)) <= {0, 1}
-    again, act2 = collect_oracle_decisions(cfg, bank, 160, seed=0)
+    assert ret.shape == (160,) and np.isfinite(ret).all()
+    again, act2, ret2 = collect_oracle_decisions(cfg, bank, 160, seed=0)
     assert np.array_equal(obs, again) and np.array_equal(act, act2)  # same seed, same data
+    assert np.array_equal(ret, ret2)
     model = PPO(PairwiseCoordinatorPolicy, CoordinatorEnv(cfg, bank), seed=0, device="cpu",
                 policy_kwargs={"n_cameras": 4, "n_targets": 5, "row_context": True})
     before = (model.policy.predict(obs, deterministic=True)[0] == act).mean()
-    losses = behaviour_clone(model.policy, obs, act, epochs=30, lr=3e-3)
+    v0 = float(((model.policy.predict_values(torch.as_tensor(obs)).flatten().detach().numpy()
+                  - ret) ** 2).mean())
+    losses = behaviour_clone(model.policy, obs, act, ret, epochs=30, lr=3e-3)["policy"]
     after = (model.policy.predict(obs, deterministic=True)[0] == act).mean()
+    v1 = float(((model.policy.predict_values(torch.as_tensor(obs)).flatten().detach().numpy()
+                  - ret) ** 2).mean())
+    assert v1 < 0.5 * v0, (v0, v1)  # the critic is warmed up on the demonstrations' returns
     assert losses[-1] < 0.75 * losses[0]  # starts at 20 ln 2: every bit a coin flip
     assert after > before + 0.1 and after > 0.75, (before, after)
+
+
+def test_discounted_returns_restart_at_episode_ends():
+    from amot_mj.train.imitation import discounted_returns
+
+    r = np.array([1.0, 1.0, 1.0, 2.0, 2.0])
+    ends = np.array([False, False, True, False, True])
+    got = discounted_returns(r, ends, 0.5)
+    assert np.allclose(got, [1.75, 1.5, 1.0, 3.0, 2.0])
+
+
+def test_executor_cloning_of_the_scripted_tracker():
+    from stable_baselines3 import PPO
+
+    from amot_mj.control import ScriptedExecutor
+    from amot_mj.envs import ExecutorEnv
+    from amot_mj.train.imitation import behaviour_clone, collect_scripted_executor_steps
+
+    cfg = load_config("n4m5", episode_steps=50, executor_targets="coverable")
+    obs, act, ret = collect_scripted_executor_steps(cfg, 2, 600, seed=0, gamma=0.9, noise=0.3)
+    assert obs.shape == (600, 6) and act.shape == (600,) and ret.shape == (600,)
+    # labels are the tracker's action on each recorded observation, even on noisy steps
+    teacher = ScriptedExecutor(cfg)
+    assert np.array_equal(act, teacher.act(obs.reshape(600, 2, 3), np.ones((600, 2), bool)))
+    again = collect_scripted_executor_steps(cfg, 2, 600, seed=0, gamma=0.9, noise=0.3)
+    assert all(np.array_equal(a, b) for a, b in zip((obs, act, ret), again, strict=True))
+    other = collect_scripted_executor_steps(cfg, 2, 600, seed=1, gamma=0.9, noise=0.3)
+    assert not np.array_equal(obs, other[0])
+    with pytest.raises(ValueError, match="noise"):
+        collect_scripted_executor_steps(cfg, 2, 10, seed=0, gamma=0.9, noise=1.0)
+    model = PPO("MlpPolicy", ExecutorEnv(cfg, 2), seed=0, device="cpu")
+    before = (model.policy.predict(obs, deterministic=True)[0] == act).mean()
+    losses = behaviour_clone(model.policy, obs, act, ret, epochs=40, lr=3e-3)
+    after = (model.policy.predict(obs, deterministic=True)[0] == act).mean()
+    assert losses["policy"][-1] < 0.5 * losses["policy"][0]
+    assert losses["value"][-1] < losses["value"][0]
+    assert after > max(before + 0.3, 0.8), (before, after)
+
+
+def test_frozen_mlp_matches_torch_argmax():
+    from stable_baselines3 import DQN, PPO
+
+    from amot_mj.envs import ExecutorEnv
+    from amot_mj.policies.hierarchical import FrozenMLP, greedy_actions
+
+    env = ExecutorEnv(load_config("n4m5"), k=3)
+    x = np.random.default_rng(0).normal(0, 1.5, (5000, 9)).astype(np.float32)
+    for algo, kw in ((PPO, {"net_arch": [32, 16]}),
+                     (PPO, {"net_arch": [24], "activation_fn": torch.nn.ReLU}),
+                     (DQN, {"net_arch": [32, 32]})):
+        policy = algo("MlpPolicy", env, seed=1, device="cpu", policy_kwargs=kw).policy
+        fast = FrozenMLP(policy)
+        assert np.array_equal(fast.act(x), greedy_actions(policy, x)), algo
+        assert np.array_equal(fast.act(x[:1]), greedy_actions(policy, x[:1]))

@@ -51,6 +51,50 @@ def greedy_actions(policy, obs: np.ndarray) -> np.ndarray:
     return policy.action_net(latent).argmax(dim=-1).numpy()
 
 
+class FrozenMLP:
+    """The argmax action of a frozen SB3 MLP policy (PPO actor or DQN Q-net) in numpy.
+
+    For the tiny executor networks, torch's per-call overhead (about 0.15 ms) is most of the
+    time of a forward pass; a numpy copy of the same float32 weights computes the same logits in
+    a few microseconds. ``act`` equals `greedy_actions` except where two logits are within
+    float32 rounding of each other (tests check agreement on random and real observations).
+    """
+
+    def __init__(self, policy):
+        if hasattr(policy, "q_net"):
+            modules = list(policy.q_net.q_net)
+        else:
+            from stable_baselines3.common.torch_layers import FlattenExtractor
+
+            if not isinstance(policy.pi_features_extractor, FlattenExtractor):
+                raise TypeError("FrozenMLP needs a Flatten features extractor")
+            modules = list(policy.mlp_extractor.policy_net) + [policy.action_net]
+        self.layers = []  # (W^T (in, out), b (out,), activation or None)
+        for mod in modules:
+            if isinstance(mod, torch.nn.Linear):
+                self.layers.append([mod.weight.detach().numpy().T.astype(np.float32).copy(),
+                                    mod.bias.detach().numpy().astype(np.float32).copy(), None])
+            elif isinstance(mod, (torch.nn.Tanh, torch.nn.ReLU)):
+                self.layers[-1][2] = np.tanh if isinstance(mod, torch.nn.Tanh) else _relu
+            else:
+                raise TypeError(f"FrozenMLP cannot run layer {type(mod).__name__}")
+
+    def logits(self, obs: np.ndarray) -> np.ndarray:
+        x = np.asarray(obs, dtype=np.float32)
+        for w, b, act in self.layers:
+            x = x @ w + b
+            if act is not None:
+                x = act(x)
+        return x
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.logits(obs).argmax(axis=-1)
+
+
+def _relu(x: np.ndarray) -> np.ndarray:
+    return np.maximum(x, 0.0)
+
+
 class ExecutorBank:
     """Frozen executor models for k = 1..K; implements `ExecutorPolicy`.
 
@@ -71,6 +115,7 @@ class ExecutorBank:
             raise PolicyLoadError(f"executor models missing for k={missing}")
         # K: assigned targets beyond it are dropped (the ones farthest from the optical axis)
         self.k_max = min(top, cfg.max_executor_targets if k_max is None else k_max)
+        self.fast = {k: FrozenMLP(model) for k, model in self.models.items()}
 
     @classmethod
     def load(cls, folder: Path, cfg: Config, k_max: int | None = None) -> ExecutorBank:
@@ -93,20 +138,19 @@ class ExecutorBank:
     def reset(self, seed: int | None = None) -> None:
         pass
 
-    @torch.no_grad()
     def act(self, rp: np.ndarray, assignment: np.ndarray) -> np.ndarray:
         rp = np.asarray(rp, dtype=np.float32)
         mask = select_assigned(rp, assignment, self.k_max)
         counts = mask.sum(axis=-1)
         actions = np.full(len(rp), 4, dtype=np.int64)
-        for k, model in self.models.items():
+        for k, model in self.fast.items():
             cams = np.flatnonzero(counts == k)
             if len(cams) == 0:
                 continue
             # assigned targets of each camera in index order: (len(cams), k, 3) -> (len(cams), 3k)
             idx = np.sort(np.argsort(~mask[cams], axis=-1, kind="stable")[:, :k], axis=-1)
             obs = np.take_along_axis(rp[cams], idx[..., None], axis=1).reshape(len(cams), -1)
-            actions[cams] = greedy_actions(model, obs)
+            actions[cams] = model.act(obs)
         return actions
 
     def act_one(self, rp_cam: np.ndarray, targets: np.ndarray) -> int:

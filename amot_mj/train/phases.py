@@ -43,10 +43,27 @@ def train_executor(cfg: Config, k: int, run_dir: Path, total_steps: int, algo: s
     eval_env = ExecutorEnv(cfg, k)
     val = seeds.VALIDATION.check(VAL_SEED_START, eval_episodes)
     meta = {"kind": "executor", "k": k, "config": cfg.to_dict()}
+    bc = int(hyper.get("bc_steps", 0))
+    if bc and algo != "ppo":
+        raise ValueError(f"bc_steps needs algo='ppo' (an actor-critic policy), not {algo!r}")
+
+    def imitate(model) -> dict:
+        """Behaviour cloning of the scripted tracker before PPO (fresh runs only)."""
+        from amot_mj.train.imitation import behaviour_clone, collect_scripted_executor_steps
+
+        obs, act, ret = collect_scripted_executor_steps(
+            cfg, k, bc, seed, gamma=float(hyper.get("gamma", 0.95)),
+            noise=float(hyper.get("bc_noise", 0.3)))
+        losses = behaviour_clone(model.policy, obs, act, ret,
+                                 epochs=int(hyper.get("bc_epochs", 20)),
+                                 lr=float(hyper.get("bc_lr", 1e-3)), seed=seed)
+        return {"bc_steps": bc, "bc_env_steps": bc, **loss_record(losses)}
+
     return train_sb3(make_env=lambda: ExecutorEnv(cfg, k), run_dir=run_dir, meta=meta, algo=algo,
                      total_steps=total_steps, n_envs=n_envs, seed=seed,
                      stream=seeds.executor_stream(k), hyper=hyper,
-                     evaluate_fn=lambda model: _rollout_gym(eval_env, model, val), **kw)
+                     evaluate_fn=lambda model: _rollout_gym(eval_env, model, val),
+                     init_fn=imitate if bc else None, **kw)
 
 
 def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_steps: int,
@@ -70,11 +87,13 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
         """Behaviour cloning of the Oracle's assignment before PPO (fresh runs only)."""
         from amot_mj.train.imitation import behaviour_clone, collect_oracle_decisions
 
-        obs, act = collect_oracle_decisions(cfg, bank, bc, seed)
-        losses = behaviour_clone(model.policy, obs, act, epochs=int(hyper.get("bc_epochs", 20)),
+        obs, act, ret = collect_oracle_decisions(cfg, bank, bc, seed,
+                                                 gamma=float(hyper.get("gamma", 0.95)))
+        losses = behaviour_clone(model.policy, obs, act, ret,
+                                 epochs=int(hyper.get("bc_epochs", 20)),
                                  lr=float(hyper.get("learning_rate", 3e-4)), seed=seed)
         return {"bc_decisions": bc, "bc_env_steps": bc * cfg.coordinator_period,
-                "bc_loss_first": losses[0], "bc_loss_last": losses[-1]}
+                **loss_record(losses)}
 
     res = train_sb3(make_env=lambda: CoordinatorEnv(cfg, bank), run_dir=run_dir, meta=meta,
                     algo="ppo", total_steps=total_steps, n_envs=n_envs, seed=seed,
@@ -82,6 +101,12 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
                     evaluate_fn=lambda model: _rollout_gym(eval_env, model, val),
                     steps_per_call=cfg.coordinator_period, init_fn=imitate if bc else None, **kw)
     return res
+
+
+def loss_record(losses: dict) -> dict:
+    """First and last epoch of behaviour cloning's policy NLL and value MSE (for init.json)."""
+    return {"bc_loss_first": losses["policy"][0], "bc_loss_last": losses["policy"][-1],
+            "bc_value_mse_first": losses["value"][0], "bc_value_mse_last": losses["value"][-1]}
 
 
 def summary_line(kind: str, res: dict) -> str:
