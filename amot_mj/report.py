@@ -72,14 +72,25 @@ def _progress_copy(spec: dict, runs_dir, results_dir) -> None:
             shutil.copyfile(src, dst)
 
 
+def paired_ci(diff: np.ndarray, confidence: float = 0.95) -> tuple[float, float, float]:
+    """Mean of paired per-episode differences and its BCa bootstrap interval
+    (``scipy.stats.bootstrap``, 10,000 resamples, fixed random state)."""
+    from scipy.stats import bootstrap
+
+    diff = np.asarray(diff, dtype=float)
+    if np.ptp(diff) == 0.0:  # no spread: the interval is the point (BCa is undefined)
+        return float(diff.mean()), float(diff.mean()), float(diff.mean())
+    ci = bootstrap((diff,), np.mean, n_resamples=10_000, confidence_level=confidence,
+                   method="BCa", random_state=0).confidence_interval
+    return float(diff.mean()), float(ci.low), float(ci.high)
+
+
 def _fmt(v: np.ndarray) -> str:
     return f"{v.mean():.2f} ± {v.std(ddof=1) if len(v) > 1 else 0.0:.2f}"
 
 
 def tables(spec: dict, evals: dict, results_dir) -> str:
     """Markdown of the three tables; also written to <results>/table1.md and .json."""
-    from scipy.stats import bootstrap
-
     presets, seeds = spec["presets"], spec["seeds"]
     methods = [m for m in ORDER if m in spec["methods"] or m in ("greedy", "oracle")]
 
@@ -122,12 +133,9 @@ def tables(spec: dict, evals: dict, results_dir) -> str:
         for p in presets:
             row = []
             for m in others:
-                d = episodes("hrl", p) - episodes(m, p)
-                ci = bootstrap((d,), np.mean, n_resamples=10_000, confidence_level=0.95,
-                               method="BCa", random_state=0).confidence_interval
-                summary[p].setdefault("paired", {})[m] = [float(d.mean()), float(ci.low),
-                                                          float(ci.high)]
-                row.append(f"{d.mean():+.2f} [{ci.low:+.2f}, {ci.high:+.2f}]")
+                mean, low, high = paired_ci(episodes("hrl", p) - episodes(m, p))
+                summary[p].setdefault("paired", {})[m] = [mean, low, high]
+                row.append(f"{mean:+.2f} [{low:+.2f}, {high:+.2f}]")
             lines.append(f"| {p} | " + " | ".join(row) + " |")
     md = "\n".join(lines) + "\n"
     res = Path(results_dir)

@@ -1,10 +1,22 @@
 #!/usr/bin/env python
 """Copy trained policies from runs/ into assets/policies/ (what make_policy loads by default).
 
+Without --sweep (the layout of single runs)::
+
     assets/policies/executors/k{k}.pt|json          <- runs/executors/k{k}/best/policy.*
     assets/policies/hrl/<preset>/coordinator.pt|json, config.json
                                                     <- runs/coordinator_<preset>/best/policy.*
     assets/policies/<algo>/<preset>/policy.pt|json  <- runs/<algo>_<preset>/final/policy.*
+
+With --sweep SWEEP.yaml: for every (method, preset), the training seed that
+``<results>/shipped_seeds.json`` names (the best on validation seeds, never on evaluation
+seeds; `amot_mj.report.best_seeds`)::
+
+    assets/policies/hrl/<preset>/...     <- <runs>/<sweep>/seed<s>/coordinator_<preset>/best
+    assets/policies/hrl_bc/<preset>/...  <- <runs>/<sweep>/seed<s>/coordinator_bc_<preset>/best
+    assets/policies/executors_<sweep>/seed<s>/k{k}.*  <- <runs>/<sweep>/seed<s>/executors/k{k}/best
+    assets/policies/<algo>/<preset>/...  <- <runs>/<sweep>/seed<s>/<algo>_<preset>/final
+    assets/policies/SHIPPED.json         which sweep and seed each shipped file came from
 """
 
 from __future__ import annotations
@@ -25,6 +37,8 @@ class Args:
 
     runs_dir: str = arg("runs", "where the run folders are")
     dest: str = arg("assets/policies", "destination folder")
+    sweep: str | None = arg(None, "ship the best-validation seeds of this sweep file")
+    results: str | None = arg(None, "the sweep's results folder (default results/<sweep name>)")
 
 
 def copy_pair(src_stem: Path, dst_stem: Path) -> None:
@@ -34,8 +48,45 @@ def copy_pair(src_stem: Path, dst_stem: Path) -> None:
                      lambda tmp, ext=ext: shutil.copyfile(src_stem.with_suffix(ext), tmp))
 
 
+def ship_coordinator(run: Path, out: Path, executors_rel: str) -> None:
+    copy_pair(run / "best" / "policy", out / "coordinator")
+    meta = read_json(run / "config.json", "run config", ("config",))
+    meta["executors"] = executors_rel  # relative to the shipped folder
+    atomic_write_json(out / "config.json", meta)
+
+
+def ship_sweep(a) -> list[str]:
+    from amot_mj.report import run_folder
+    from amot_mj.sweep import load_sweep
+
+    spec = load_sweep(a.sweep)
+    results = Path(a.results or f"results/{spec['name']}")
+    chosen = read_json(results / "shipped_seeds.json", "shipped seeds", (),
+                       "run the sweep's report first (scripts/sweep.py SWEEP --no-train)")
+    runs, dest = Path(a.runs_dir) / spec["name"], Path(a.dest)
+    shipped, record = [], {"sweep": spec["name"], "sweep_file": str(a.sweep), "seeds": chosen}
+    for key, seed in sorted(chosen.items()):
+        method, preset = key.split("/")
+        run = run_folder(runs, method, preset, seed)
+        if method in ("hrl", "hrl_bc"):
+            ex_dir = f"executors_{spec['name']}/seed{seed}"
+            for k in spec["executors"]["k"]:
+                copy_pair(runs / f"seed{seed}" / "executors" / f"k{k}" / "best" / "policy",
+                          dest / ex_dir / f"k{k}")
+            ship_coordinator(run, dest / method / preset, f"../../{ex_dir}")
+        else:
+            copy_pair(run / "final" / "policy", dest / method / preset / "policy")
+        shipped.append(f"{method} {preset} (seed {seed})")
+    atomic_write_json(dest / "SHIPPED.json", record)
+    return shipped
+
+
 def main(argv=None):
     a = parse(Args, argv)
+    if a.sweep:
+        shipped = ship_sweep(a)
+        print("shipped: " + ", ".join(shipped))
+        return
     runs, dest = Path(a.runs_dir), Path(a.dest)
     shipped = []
     for k in range(1, 9):
@@ -46,10 +97,7 @@ def main(argv=None):
     for p in PRESETS:
         coord = runs / f"coordinator_{p}"
         if (coord / "best" / "policy.pt").is_file():
-            copy_pair(coord / "best" / "policy", dest / "hrl" / p / "coordinator")
-            meta = read_json(coord / "config.json", "run config", ("config",))
-            meta["executors"] = "../../executors"  # relative to the shipped folder
-            atomic_write_json(dest / "hrl" / p / "config.json", meta)
+            ship_coordinator(coord, dest / "hrl" / p, "../../executors")
             shipped.append(f"hrl {p}")
         for algo in ("mappo", "maddpg"):
             src = runs / f"{algo}_{p}" / "final" / "policy"

@@ -40,8 +40,8 @@ def main(argv=None) -> int:
     results = a.results or f"results/{spec['name']}"
     t0 = time.perf_counter()
     if a.train:
-        run_sweep(spec, a.runs, a.address, a.max_parallel)
-    write_manifest(spec, a.runs, f"{results}/manifest.json")
+        run_sweep(spec, a.runs, a.address, a.max_parallel, results_dir=results)
+    write_manifest(spec, a.runs, f"{results}/manifest.json", results)
     print(f"trainings: {time.perf_counter() - t0:.0f} s", flush=True)
     if a.report:
         print(report(spec, a.runs, results))

@@ -28,6 +28,11 @@ class Args:
     policy: str = arg("pairwise", "pairwise (structured, shared per camera-target pair) or mlp")
     hidden: int = arg(64, "hidden width of the pairwise policy")
     row_context: bool = arg(False, "pairwise policy also sees camera i's whole row rp_{i,:}")
+    credit: str = arg("joint", "policy-gradient credit: joint (SB3 PPO, one advantage for every "
+                      "bit) or per-target (each bit g_ij learns from target j's advantage; "
+                      "amot_mj/train/factored.py)")
+    mask_range: bool = arg(False, "pairwise policy never assigns a target beyond a camera's range "
+                           "(plus one period's walk)")
     net_arch: list[int] = arg(default_factory=lambda: [128, 128], help="hidden sizes (mlp policy)")
     learning_rate: float = arg(3e-4, "Adam learning rate")
     gamma: float = arg(0.95, "discount per coordinator decision")
@@ -52,8 +57,17 @@ def main(argv=None):
 
     cfg = load_config(a.preset)
     run_dir = Path(a.runs_dir) / (a.run_name or f"coordinator_{cfg.name}")
-    hyper = {k: getattr(a, k) for k in ("policy", "hidden", "row_context", "net_arch", "ent_coef",
+    if a.credit not in ("joint", "per-target"):
+        raise UsageError(f"--credit {a.credit!r} is not joint or per-target")
+    if a.credit == "per-target" and (a.policy != "pairwise" or a.bc_decisions):
+        raise UsageError("--credit per-target needs --policy pairwise and no --bc-decisions")
+    if a.mask_range and a.policy != "pairwise":
+        raise UsageError("--mask-range needs --policy pairwise")
+    hyper = {k: getattr(a, k) for k in ("policy", "hidden", "row_context", "mask_range",
+                                        "net_arch", "ent_coef",
                                         "learning_rate", "gamma", "n_steps", "batch_size")}
+    if a.credit != "joint":
+        hyper["credit"] = a.credit
     if a.bc_decisions:
         hyper.update(bc_decisions=a.bc_decisions, bc_epochs=a.bc_epochs)
     res = train_coordinator(cfg, Path(a.executors), run_dir, a.total_steps, n_envs=a.n_envs,

@@ -22,6 +22,9 @@ class Args:
     total_steps: int = arg(500_000, "environment control steps (all copies together)")
     n_envs: int = arg(8, "environment copies (in process)")
     hidden: int = arg(64, "hidden layer width")
+    lr: float | None = arg(None, "Adam learning rate (MAPPO: actor and critic, default 5e-4; "
+                           "MADDPG: actors, default 5e-4)")
+    critic_lr: float | None = arg(None, "MADDPG critic learning rate (default 1e-3)")
     seed: int = arg(0, "training seed")
     checkpoint_every: int = arg(50_000, "steps between atomic checkpoints")
     resume: bool = arg(False, "continue an interrupted run from its latest checkpoint")
@@ -35,6 +38,12 @@ def main(argv=None):
         raise UsageError(f"--algo {a.algo!r} is not mappo or maddpg")
     check_training_args(a)
     check_range("hidden", a.hidden, 1, 4096)
+    for name in ("lr", "critic_lr"):
+        value = getattr(a, name)
+        if value is not None and not (isinstance(value, float) and 0.0 < value < 1.0):
+            raise UsageError(f"--{name.replace('_', '-')} {value!r} must be in (0, 1)")
+    if a.critic_lr is not None and a.algo != "maddpg":
+        raise UsageError("--critic-lr is a MADDPG setting (MAPPO's --lr covers its critic)")
     from amot_mj.config import load_config
     from amot_mj.io import atomic_write_json
     from amot_mj.marl.maddpg import MADDPGConfig, train_maddpg
@@ -45,9 +54,13 @@ def main(argv=None):
     common = dict(total_steps=a.total_steps, n_envs=a.n_envs, hidden=a.hidden, seed=a.seed,
                   checkpoint_every=a.checkpoint_every)
     if a.algo == "mappo":
-        res = train_mappo(cfg, run_dir, MAPPOConfig(**common), a.resume, a.progress, a.stop_after)
+        lrs = {} if a.lr is None else {"lr": a.lr}
+        res = train_mappo(cfg, run_dir, MAPPOConfig(**common, **lrs), a.resume, a.progress,
+                          a.stop_after)
     else:
-        res = train_maddpg(cfg, run_dir, MADDPGConfig(**common), a.resume, a.progress, a.stop_after)
+        lrs = {k: v for k, v in (("actor_lr", a.lr), ("critic_lr", a.critic_lr)) if v is not None}
+        res = train_maddpg(cfg, run_dir, MADDPGConfig(**common, **lrs), a.resume, a.progress,
+                           a.stop_after)
     atomic_write_json(run_dir / "summary.json", res)
     print(f"{a.algo} {cfg.name} -> {run_dir}: {res['num_timesteps']} steps, {res['wall_s']:.0f} s, "
           f"{res['steps_per_s']:.0f} steps/s, recent training VDM2C {res['recent_vdm2c']:.3f}")

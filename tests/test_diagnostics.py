@@ -120,3 +120,23 @@ def test_frozen_mlp_matches_torch_argmax():
         fast = FrozenMLP(policy)
         assert np.array_equal(fast.act(x), greedy_actions(policy, x)), algo
         assert np.array_equal(fast.act(x[:1]), greedy_actions(policy, x[:1]))
+
+
+def test_coordinator_target_reward_averages_to_the_reward():
+    from amot_mj.envs import CoordinatorEnv
+
+    env = CoordinatorEnv(load_config("n4m5", episode_steps=40))
+    env.reset(seed=5)
+    rng = np.random.default_rng(0)
+    seen_positive = False
+    for _ in range(8):
+        _, r, _, _, info = env.step(rng.integers(0, 2, 20).astype(np.int8))
+        assert info["target_reward"].shape == (5,)
+        assert np.isclose(info["target_reward"].mean(), r)
+        seen_positive |= bool(info["target_reward"].max() > 0)
+    assert seen_positive
+    # case b: nothing assigned and cameras turned away -> every target gets no_cover_reward
+    env = CoordinatorEnv(load_config("n4m5", episode_steps=10, max_range=1.0))
+    env.reset(seed=0)
+    _, r, _, _, info = env.step(np.zeros(20, np.int8))
+    assert r == env.cfg.no_cover_reward and np.all(info["target_reward"] == r)

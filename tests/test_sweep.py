@@ -9,15 +9,21 @@ from pathlib import Path
 import pytest
 
 from amot_mj.errors import ConfigError
-from amot_mj.sweep import load_sweep, plan
+from amot_mj.sweep import load_sweep, plan, read_choice, search_jobs
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "sweeps" / "smoke.yaml"
 
 
+CHOICE = {"hrl/*": {"trial": 1, "args": {"learning_rate": 0.001}},
+          "mappo/*": {"trial": 0, "args": {"lr": 0.0005}}}
+
+
 def test_plan_matches_budgets_and_dependencies(tmp_path):
     spec = load_sweep(SMOKE)
-    jobs = {j.key: j for j in plan(spec, tmp_path)}
+    with pytest.raises(ConfigError, match="choice"):
+        plan(spec, tmp_path)  # the main trainings wait for the search
+    jobs = {j.key: j for j in plan(spec, tmp_path, CHOICE)}
     assert len(jobs) == 2 * (2 + 2 + 2)  # seeds x (executors + coordinators + mappo)
     coord = jobs["seed1/coordinator_n6m5"]
     assert coord.deps == ["seed1/executors/k1", "seed1/executors/k2"]
@@ -25,6 +31,40 @@ def test_plan_matches_budgets_and_dependencies(tmp_path):
     ex = 2 * 256  # SB3 rounds each executor's 128 steps up to one rollout of 1 x 256
     assert jobs["seed0/mappo_n4m5"].total_steps == ex + 64 * 5
     assert "--seed" in jobs["seed1/mappo_n4m5"].args
+    # the search's choice sets the searched arguments of every preset's main runs
+    args = jobs["seed1/coordinator_n6m5"].args
+    assert args[args.index("--learning-rate") + 1] == "0.001"
+    args = jobs["seed0/mappo_n6m5"].args
+    assert args[args.index("--lr") + 1] == "0.0005"
+
+
+def test_search_gives_every_method_the_same_effort(tmp_path):
+    spec = load_sweep(SMOKE)
+    trials = {j.key: j for j in search_jobs(spec, tmp_path)}
+    assert sorted(trials) == ["search/hrl_n4m5_t0", "search/hrl_n4m5_t1", "search/mappo_n4m5_t0",
+                              "search/mappo_n4m5_t1"]
+    # the same environment control steps per trial: 1,200 / 5 = 240 decisions, which SB3 rounds
+    # up to whole rollouts of 32 (256 decisions = 1,280 control steps), and MAPPO gets as many
+    assert trials["search/hrl_n4m5_t0"].total_steps == 256
+    assert trials["search/mappo_n4m5_t1"].total_steps == 1280
+    assert trials["search/hrl_n4m5_t0"].deps == ["seed0/executors/k1", "seed0/executors/k2"]
+    lr = trials["search/mappo_n4m5_t1"].args
+    assert lr[lr.index("--lr") + 1] == "0.001"
+    assert read_choice(spec, tmp_path) is None
+
+
+@pytest.mark.parametrize("search,fragment", [
+    ("{env_steps: 10, trials: {hrl: [{}], mappo: [{}, {}]}}", "same number"),
+    ("{env_steps: 10, trials: {hrl: [{}]}}", "exactly the learned methods"),
+    ("{env_steps: 10, trials: {hrl: [{}], mappo: [{}]}, presets: [n6m6]}", "not presets"),
+    ("{trials: {hrl: [{}], mappo: [{}]}}", "env_steps"),
+    ("{env_steps: 10, trials: {hrl: [{}], mappo: [{}]}, budget: 3}", "unknown search keys")])
+def test_bad_search_sections(tmp_path, search, fragment):
+    text = SMOKE.read_text().split("search:")[0] + f"search: {search}\n"
+    f = tmp_path / "s.yaml"
+    f.write_text(text)
+    with pytest.raises(ConfigError, match=fragment):
+        load_sweep(f)
 
 
 @pytest.mark.parametrize("text,fragment", [("name: x\npresets: [n4m5]\nseeds: [0]\n"
@@ -50,17 +90,21 @@ def sweep(*args):
 def test_smoke_sweep_resumes_and_skips(tmp_path):
     runs, res = tmp_path / "runs", tmp_path / "res"
     spec = load_sweep(SMOKE)
-    jobs = {j.key: j for j in plan(spec, runs)}
+    jobs = {j.key: j for j in search_jobs(spec, runs)}
     # interrupt one training half way, as a killed run would leave it
-    j = jobs["seed0/mappo_n4m5"]
-    out = subprocess.run([sys.executable, *j.command()[1:], "--stop-after", "300"], cwd=ROOT,
+    j = jobs["search/mappo_n4m5_t0"]
+    out = subprocess.run([sys.executable, *j.command()[1:], "--stop-after", "600"], cwd=ROOT,
                          capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     assert j.state() == "partial"
     out = sweep("--runs", runs, "--results", res)
     assert out.returncode == 0, out.stdout + out.stderr
     assert "1 to resume" in out.stdout
-    assert all(job.state() == "done" for job in plan(spec, runs))
+    choice = read_choice(spec, res)
+    assert set(choice) == {"hrl/*", "mappo/*"}
+    scores = json.loads((res / "search" / "scores.json").read_text())["scores"]
+    assert len(scores["hrl/n4m5"]) == len(scores["mappo/n4m5"]) == 2
+    assert all(job.state() == "done" for job in plan(spec, runs, choice) + list(jobs.values()))
     rows = (j.run_dir / "progress.csv").read_text().splitlines()[1:]
     assert json.loads((j.run_dir / "summary.json").read_text())["num_timesteps"] >= j.total_steps
     assert len(rows) >= 2  # the resumed run appended to the same progress log
@@ -69,6 +113,23 @@ def test_smoke_sweep_resumes_and_skips(tmp_path):
     table = json.loads((res / "table1.json").read_text())
     assert set(table["results"]["n4m5"]["paired"]) == {"greedy", "mappo", "oracle"}
     assert (res / "progress" / "seed1" / "coordinator_n6m5" / "progress.csv").is_file()
+    # the best-validation seed of each (method, preset) ships, and loads like any shipped policy
+    dest = tmp_path / "assets"
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "ship_policies.py"), "--sweep",
+                          str(SMOKE), "--runs-dir", str(runs), "--results", str(res), "--dest",
+                          str(dest)], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert out.returncode == 0, out.stdout + out.stderr
+    record = json.loads((dest / "SHIPPED.json").read_text())
+    assert record["sweep"] == "smoke" and record["seeds"] == json.loads(
+        (res / "shipped_seeds.json").read_text())
+    from amot_mj.config import load_config
+    from amot_mj.envs import MultiCameraEnv
+    from amot_mj.policies import make_policy
+
+    for preset in ("n4m5", "n6m5"):
+        env = MultiCameraEnv(load_config(preset, episode_steps=5))
+        for method in ("hrl", "mappo"):
+            make_policy(method, env, path=dest / method / preset)
     # a second run of the finished sweep retrains nothing and rewrites no checkpoint
     stamps = {p: p.stat().st_mtime_ns for p in runs.rglob("checkpoints/*")}
     out = sweep("--runs", runs, "--results", res, "--no-report")

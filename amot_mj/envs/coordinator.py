@@ -10,6 +10,7 @@ from amot_mj.config import Config, load_config
 from amot_mj.control import ScriptedExecutor
 from amot_mj.encoding import check_action_array, encode_rp, rp_bounds
 from amot_mj.envs.common import SimEnvMixin, step_info
+from amot_mj.geometry import target_scores
 from amot_mj.sim.simulation import Simulation
 
 
@@ -39,7 +40,10 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
     **Rewards** (eq. 1): the mean VDM2C over the period's control steps, or ``no_cover_reward``
     (-0.1) if no target was covered at all during the period. ``info`` has ``reward_vdm2c`` (the
     period mean), ``no_cover`` (bool), the last step's ``vdm2c``, ``m2c``, ``coverage``,
-    ``coverage_matrix``, and ``period_vdm2c`` (the per-step values).
+    ``coverage_matrix``, ``period_vdm2c`` (the per-step values) and ``target_reward`` (m,): eq. 1
+    per target, the period mean of each target's score s_j (or ``no_cover_reward`` for every
+    target in case b); its mean over targets is the reward. Per-target credit assignment
+    (`amot_mj.train.factored`) learns from it.
 
     **Returned values** are copies (observations) or read-only (``coverage_matrix``): mutating
     them never changes the environment. What the executor returns is validated every control
@@ -103,7 +107,7 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
         assignment = self.assignment_from_action(action)
         if self.geometry is None or self.sim.t >= self.cfg.episode_steps:
             raise RuntimeError("step() called on a finished (or never reset) episode; call reset()")
-        vd, cov = [], []
+        vd, cov, scores = [], [], []
         for _ in range(min(self.cfg.coordinator_period, self.cfg.episode_steps - self.sim.t)):
             actions = check_action_array(self.executor.act(self._rp, assignment), self.sim.n,
                                          self._executor_where)
@@ -111,8 +115,12 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
             self._obs()
             vd.append(self.geometry.metrics["vdm2c"])
             cov.append(self.geometry.metrics["coverage"])
+            scores.append(target_scores(self.geometry.covered, self.geometry.tri))
         reward = coordinator_reward(vd, cov, self.cfg)
+        per_target = (np.full(self.sim.m, self.cfg.no_cover_reward) if max(cov) == 0.0
+                      else np.mean(scores, axis=0))
         info = {**step_info(self.geometry), "t": self.sim.t, "reward_vdm2c": float(np.mean(vd)),
-                "no_cover": max(cov) == 0.0, "period_vdm2c": np.array(vd)}
+                "no_cover": max(cov) == 0.0, "period_vdm2c": np.array(vd),
+                "target_reward": per_target}
         truncated = self.sim.t >= self.cfg.episode_steps
         return self._rp.reshape(-1).copy(), reward, False, truncated, info

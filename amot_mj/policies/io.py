@@ -74,7 +74,7 @@ def export_sb3_policy(model, stem: Path, extra: dict | None = None) -> None:
     if isinstance(pol, PairwiseCoordinatorPolicy):
         meta["policy"] = {"class": "pairwise", "n_cameras": pol.n_cameras,
                           "n_targets": pol.n_targets, "hidden": pol.hidden,
-                          "row_context": pol.row_context}
+                          "row_context": pol.row_context, "range_mask": pol.range_mask}
     atomic_torch_save(pol.state_dict(), stem.with_suffix(".pt"))
     atomic_write_json(stem.with_suffix(".json"), meta)
 
@@ -91,6 +91,7 @@ def build_sb3_policy(meta: dict):
         return PairwiseCoordinatorPolicy(obs, act, lambda _: 0.0, n_cameras=p["n_cameras"],
                                          n_targets=p["n_targets"], hidden=p["hidden"],
                                          row_context=p.get("row_context", False),
+                                         range_mask=p.get("range_mask"),
                                          activation_fn=ACTIVATIONS[meta["activation"]])
     cls = {"ppo": ActorCriticPolicy, "dqn": DQNPolicy}.get(meta.get("algo"))
     if cls is None:

@@ -5,6 +5,12 @@ pairs, fed with the pair's own relative position rp_ij, a one-hot of camera i, a
 rp_{:, j} (where every camera sees target j, which is what the triangulation angle depends on).
 The policy is therefore equivariant to permutations of the targets and has far fewer weights
 than a flat MLP over S. The critic mean-pools a per-target embedding.
+
+``range_mask`` (a distance feature, or None): pairs whose distance feature rp_ij[2] exceeds it
+get the logit ``MASKED_LOGIT``, so g_ij = 0 with probability 1 - 2e-9: a target beyond a
+camera's range is never assigned to it (it cannot be covered, and it would pull the camera's
+executor away from targets it can cover). The threshold is the largest covered distance feature
+plus a margin for the targets' motion over one coordinator period.
 """
 
 from __future__ import annotations
@@ -13,11 +19,15 @@ import torch
 from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
+MASKED_LOGIT = -20.0
+
 
 class PairwiseExtractor(nn.Module):
-    def __init__(self, n_cameras: int, n_targets: int, hidden: int = 64, row_context: bool = False):
+    def __init__(self, n_cameras: int, n_targets: int, hidden: int = 64, row_context: bool = False,
+                 range_mask: float | None = None):
         super().__init__()
         self.n, self.m, self.hidden, self.row_context = n_cameras, n_targets, hidden, row_context
+        self.range_mask = range_mask
         pair_in = 3 + n_cameras + 3 * n_cameras + (3 * n_targets if row_context else 0)
         self.actor = nn.Sequential(nn.Linear(pair_in, hidden), nn.Tanh(), nn.Linear(hidden, hidden),
                                    nn.Tanh(), nn.Linear(hidden, 1))
@@ -41,7 +51,11 @@ class PairwiseExtractor(nn.Module):
 
     def forward_actor(self, obs: torch.Tensor) -> torch.Tensor:
         pairs, _ = self._pairs(obs)
-        return self.actor(pairs).reshape(obs.shape[0], self.n * self.m)
+        logits = self.actor(pairs).reshape(obs.shape[0], self.n * self.m)
+        if self.range_mask is not None:
+            far = obs.reshape(obs.shape[0], self.n * self.m, 3)[..., 2] > self.range_mask
+            logits = torch.where(far, torch.full_like(logits, MASKED_LOGIT), logits)
+        return logits
 
     def forward_critic(self, obs: torch.Tensor) -> torch.Tensor:
         _, column = self._pairs(obs)
@@ -55,16 +69,17 @@ class PairwiseCoordinatorPolicy(ActorCriticPolicy):
     """ActorCriticPolicy whose logits come straight from `PairwiseExtractor` (no dense head)."""
 
     def __init__(self, observation_space, action_space, lr_schedule, n_cameras: int = 4,
-                 n_targets: int = 5, hidden: int = 64, row_context: bool = False, **kwargs):
+                 n_targets: int = 5, hidden: int = 64, row_context: bool = False,
+                 range_mask: float | None = None, **kwargs):
         self.n_cameras, self.n_targets, self.hidden = n_cameras, n_targets, hidden
-        self.row_context = row_context
+        self.row_context, self.range_mask = row_context, range_mask
         kwargs.setdefault("ortho_init", False)
         kwargs.pop("net_arch", None)
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
 
     def _build_mlp_extractor(self) -> None:
         self.mlp_extractor = PairwiseExtractor(self.n_cameras, self.n_targets, self.hidden,
-                                               self.row_context)
+                                               self.row_context, self.range_mask)
 
     def _build(self, lr_schedule) -> None:
         super()._build(lr_schedule)
@@ -75,5 +90,5 @@ class PairwiseCoordinatorPolicy(ActorCriticPolicy):
     def _get_constructor_parameters(self) -> dict:
         data = super()._get_constructor_parameters()
         data.update(n_cameras=self.n_cameras, n_targets=self.n_targets, hidden=self.hidden,
-                    row_context=self.row_context)
+                    row_context=self.row_context, range_mask=self.range_mask)
         return data

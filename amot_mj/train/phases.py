@@ -66,6 +66,15 @@ def train_executor(cfg: Config, k: int, run_dir: Path, total_steps: int, algo: s
                      init_fn=imitate if bc else None, **kw)
 
 
+def range_mask_threshold(cfg: Config) -> float:
+    """Distance feature beyond which a (camera, target) pair is masked: the largest covered
+    feature, plus how far a target can walk in one coordinator period."""
+    from amot_mj.encoding import max_covered_distance_feature
+
+    walk = cfg.target_speed * cfg.coordinator_period  # metres per control step x steps
+    return float(max_covered_distance_feature(cfg) + walk / cfg.max_range)
+
+
 def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_steps: int,
                       n_envs: int = 4, seed: int = 0, hyper: dict | None = None,
                       eval_episodes: int = 4, **kw) -> dict:
@@ -74,6 +83,8 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
              "ent_coef": 0.0, **(hyper or {})}
     if hyper["policy"] == "pairwise":
         hyper.update(n_cameras=cfg.n_cameras, n_targets=cfg.n_targets)
+        if hyper.pop("mask_range", False):
+            hyper["range_mask"] = range_mask_threshold(cfg)
     elif hyper["policy"] != "mlp":
         raise ValueError(f"coordinator policy {hyper['policy']!r} is not 'pairwise' or 'mlp'")
     bank = ExecutorBank.load(Path(executors_dir), cfg)
@@ -95,6 +106,21 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
         return {"bc_decisions": bc, "bc_env_steps": bc * cfg.coordinator_period,
                 **loss_record(losses)}
 
+    credit = hyper.pop("credit", "joint")
+    if credit == "per-target":
+        if hyper["policy"] != "pairwise" or bc:
+            raise ValueError("credit='per-target' needs the pairwise policy and no imitation")
+        from amot_mj.train.factored import train_factored
+
+        keep = ("learning_rate", "gamma", "gae_lambda", "n_steps", "batch_size", "n_epochs",
+                "clip_range", "ent_coef", "hidden", "row_context", "range_mask")
+        return train_factored(make_env=lambda: CoordinatorEnv(cfg, bank),
+                              eval_fn=lambda model: _rollout_gym(eval_env, model, val),
+                              run_dir=run_dir, meta=meta, cfg=cfg, total_steps=total_steps,
+                              n_envs=n_envs, seed=seed,
+                              hyper={k: hyper[k] for k in keep if k in hyper}, **kw)
+    if credit != "joint":
+        raise ValueError(f"credit={credit!r} is not 'joint' or 'per-target'")
     res = train_sb3(make_env=lambda: CoordinatorEnv(cfg, bank), run_dir=run_dir, meta=meta,
                     algo="ppo", total_steps=total_steps, n_envs=n_envs, seed=seed,
                     stream="coordinator", hyper=hyper,

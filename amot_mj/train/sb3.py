@@ -112,7 +112,8 @@ def policy_kwargs(hyper: dict) -> dict:
     act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[hyper.get("activation", "tanh")]
     if hyper.get("policy") == "pairwise":
         return dict(activation_fn=act, n_cameras=hyper["n_cameras"], n_targets=hyper["n_targets"],
-                    hidden=hyper.get("hidden", 64), row_context=hyper.get("row_context", False))
+                    hidden=hyper.get("hidden", 64), row_context=hyper.get("row_context", False),
+                    range_mask=hyper.get("range_mask"))
     return dict(net_arch=list(hyper.get("net_arch", [64, 64])), activation_fn=act)
 
 
