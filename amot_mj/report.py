@@ -61,15 +61,19 @@ def evaluate_runs(spec: dict, runs_dir, results_dir, episodes: int, val_episodes
     return out
 
 
-def _progress_copy(spec: dict, runs_dir, results_dir) -> None:
-    """Each run's progress.csv and summary.json under results/, so the tables' and figure's
-    inputs are kept in git and the figure is redrawn without runs/."""
-    runs_root = Path(runs_dir) / spec["name"]
-    for pattern in ("seed*/**/progress.csv", "seed*/**/summary.json"):
-        for src in runs_root.glob(pattern):
-            dst = Path(results_dir) / "progress" / src.relative_to(runs_root)
-            dst.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(src, dst)
+def copy_progress(spec: dict, runs_dir, results_dir) -> int:
+    """Each run's progress.csv, summary.json, config.json and init.json (search trials too) under
+    ``<results>/progress/``, so the tables' and figure's inputs are kept in git and the figure is
+    redrawn without runs/. Returns the number of files copied."""
+    runs_root, n = Path(runs_dir) / spec["name"], 0
+    for pattern in ("progress.csv", "summary.json", "config.json", "init.json"):
+        for top in ("seed*", "search"):
+            for src in runs_root.glob(f"{top}/**/{pattern}"):
+                dst = Path(results_dir) / "progress" / src.relative_to(runs_root)
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(src, dst)
+                n += 1
+    return n
 
 
 def paired_ci(diff: np.ndarray, confidence: float = 0.95) -> tuple[float, float, float]:
@@ -146,6 +150,12 @@ def tables(spec: dict, evals: dict, results_dir) -> str:
     return md
 
 
+def _env_steps(summary: Path) -> int:
+    """A run's environment control steps (demonstrations included) from its summary.json."""
+    d = read_json(summary, "run summary", ("num_timesteps",))
+    return int(d.get("env_steps", d["num_timesteps"]))
+
+
 def _read_curve(path: Path):
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
@@ -173,10 +183,9 @@ def figure(spec: dict, results_dir, out=None, points: int = 60) -> Path:
                 if not f.is_file():
                     continue
                 x, y = _read_curve(f)
-                if m in RUN_NAMES:  # after the executors' steps, counted in full
-                    x = x + sum(read_json(e, "run summary", ("num_timesteps",))["num_timesteps"]
-                                for e in (res / "progress" / f"seed{s}" / "executors")
-                                .glob("k*/summary.json"))
+                if m in RUN_NAMES:  # after the executors' steps (demonstrations too), in full
+                    x = x + sum(_env_steps(e) for e in (res / "progress" / f"seed{s}" /
+                                                        "executors").glob("k*/summary.json"))
                     summ = f.with_name("summary.json")
                     if summ.is_file():  # imitation's demonstrations come before PPO
                         x = x + read_json(summ, "run summary").get("bc_env_steps", 0)
@@ -226,7 +235,7 @@ def report(spec: dict, runs_dir, results_dir, log=print) -> str:
     evals = evaluate_runs(spec, runs_dir, results_dir, int(ev.get("episodes", 50)),
                           int(ev.get("val_episodes", 10)), log=log,
                           episode_steps=ev.get("episode_steps"))
-    _progress_copy(spec, runs_dir, results_dir)
+    copy_progress(spec, runs_dir, results_dir)
     md = tables(spec, evals, results_dir)
     figure(spec, results_dir)
     chosen = best_seeds(spec, results_dir)

@@ -362,7 +362,7 @@ def _run_jobs(spec: dict, todo: list[Job], jobs: list[Job], log) -> None:
             pending.remove(j)
             refs[j.key] = task.remote(j.command(), str(j.run_dir.parent / "logs" /
                                                        f"{j.run_dir.name}.log"))
-            log(f"  started {j.key} ({j.state()})")
+            log(f"  queued {j.key} ({j.state()})")
         if not refs:
             blocked = [j.key for j in pending]
             raise FileFormatError(f"sweep {spec['name']}: jobs {blocked} wait on trainings "

@@ -43,6 +43,10 @@ def main(argv=None) -> int:
         run_sweep(spec, a.runs, a.address, a.max_parallel, results_dir=results)
     write_manifest(spec, a.runs, f"{results}/manifest.json", results)
     print(f"trainings: {time.perf_counter() - t0:.0f} s", flush=True)
+    from amot_mj.report import copy_progress
+
+    copied = copy_progress(spec, a.runs, results)  # also mid-sweep: what has finished so far
+    print(f"copied {copied} progress/summary files to {results}/progress/", flush=True)
     if a.report:
         print(report(spec, a.runs, results))
         print(f"wrote {results}/table1.md, table1.json, fig5.png, shipped_seeds.json "

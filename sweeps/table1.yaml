@@ -14,7 +14,7 @@ seeds: [0, 1, 2]
 executors:
   k: [1, 2, 3, 4, 5, 6, 7]
   total_steps: 30000          # PPO steps per k; SB3 rounds to 30,720 (15 rollouts of 8 x 256)
-  args: {targets: coverable, bc_steps: 20000, bc_epochs: 20, n_envs: 8, eval_every: 10000,
+  args: {targets: coverable, bc_steps: 20000, bc_epochs: 100, n_envs: 8, eval_every: 10000,
          eval_episodes: 20, checkpoint_every: 10000}
 methods:
   hrl:                          # Ours (HRL): executors, then a coordinator trained by PPO
