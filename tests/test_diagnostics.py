@@ -120,6 +120,10 @@ def test_frozen_mlp_matches_torch_argmax():
         fast = FrozenMLP(policy)
         assert np.array_equal(fast.act(x), greedy_actions(policy, x)), algo
         assert np.array_equal(fast.act(x[:1]), greedy_actions(policy, x[:1]))
+        with torch.no_grad():  # weights edited in place (as a test that scrambles them does)
+            for prm in policy.parameters():
+                prm.mul_(-1.5)
+        assert np.array_equal(fast.act(x), greedy_actions(policy, x)), "a stale copy"
 
 
 def test_coordinator_target_reward_averages_to_the_reward():

@@ -69,11 +69,15 @@ class FrozenMLP:
             if not isinstance(policy.pi_features_extractor, FlattenExtractor):
                 raise TypeError("FrozenMLP needs a Flatten features extractor")
             modules = list(policy.mlp_extractor.policy_net) + [policy.action_net]
-        self.layers = []  # (W^T (in, out), b (out,), activation or None)
+        # (W^T (in, out), b (out,), activation or None): views of the torch parameters, not
+        # copies, so the numpy path always computes with the policy's current weights
+        self.layers = []
         for mod in modules:
             if isinstance(mod, torch.nn.Linear):
-                self.layers.append([mod.weight.detach().numpy().T.astype(np.float32).copy(),
-                                    mod.bias.detach().numpy().astype(np.float32).copy(), None])
+                w, b = mod.weight.detach().numpy(), mod.bias.detach().numpy()
+                if w.dtype != np.float32:
+                    raise TypeError(f"FrozenMLP needs float32 weights, got {w.dtype}")
+                self.layers.append([w.T, b, None])
             elif isinstance(mod, (torch.nn.Tanh, torch.nn.ReLU)):
                 self.layers[-1][2] = np.tanh if isinstance(mod, torch.nn.Tanh) else _relu
             else:
