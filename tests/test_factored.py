@@ -57,16 +57,32 @@ def test_per_target_runs_exports_resumes_and_is_deterministic(tmp_path):
     assert set(acts) == set(env.possible_agents)
 
 
-def test_per_target_credit_learns(tmp_path):
-    """2,048 decisions lift the validation score of the pairwise coordinator well above where
-    it starts (every bit a coin flip)."""
-    run = train(tmp_path, "learn", "--total-steps", "2048", "--n-envs", "8", "--n-steps", "128",
-                "--batch-size", "256", "--learning-rate", "1e-3", "--gamma", "0.9",
-                "--eval-every", "100000", "--eval-episodes", "2")
-    from amot_mj.evaluate import evaluate
+def test_each_bit_learns_from_its_own_targets_advantage():
+    """With an advantage for target 0 only, the surrogate's gradient reaches the logits of the
+    bits (i, 0) and no other bit; with the same advantage for every target it is SB3's joint
+    estimator (one advantage for all bits)."""
+    from amot_mj.train.factored import per_target_surrogate
 
-    cfg = load_config("n4m5", episode_steps=100)
-    trained = evaluate(cfg, "hrl", 3, path=run, progress=False, split="validation")
-    rows = (run / "progress.csv").read_text().splitlines()[1:]
-    first = 100 * np.mean([float(r.split(",")[3]) for r in rows[:8]])  # progress.csv: [0, 1]
-    assert trained["vdm2c"]["mean"] > first + 3.0, (first, trained["vdm2c"]["mean"])
+    n, m, b = 3, 4, 16
+    rng = np.random.default_rng(0)
+    logits = torch.tensor(rng.normal(size=(b, n * m)), requires_grad=True)
+    g = torch.tensor(rng.integers(0, 2, (b, n * m)), dtype=torch.float64)
+    old = -torch.nn.functional.binary_cross_entropy_with_logits(logits.detach(), g,
+                                                                 reduction="none")
+    adv = torch.zeros(b, m, dtype=torch.float64)
+    adv[:, 0] = torch.tensor(rng.normal(size=b))
+    bits = adv[:, None, :].expand(-1, n, -1).reshape(b, n * m)
+    loss, _ = per_target_surrogate(logits, g, old, bits, 0.2)
+    loss.backward()
+    grad = logits.grad.reshape(b, n, m)
+    assert grad[..., 0].abs().sum() > 0
+    assert torch.all(grad[..., 1:] == 0)
+    # one advantage for every bit: the joint estimator's gradient, bit for bit
+    joint = torch.tensor(rng.normal(size=(b, 1))).expand(-1, n * m)
+    l1 = logits.detach().clone().requires_grad_(True)
+    per_target_surrogate(l1, g, old, joint, 0.2)[0].backward()
+    l2 = logits.detach().clone().requires_grad_(True)
+    ratio = torch.exp(-torch.nn.functional.binary_cross_entropy_with_logits(l2, g, reduction="none")
+                      - old)
+    (-torch.min(ratio * joint, torch.clamp(ratio, 0.8, 1.2) * joint).mean()).backward()
+    assert torch.allclose(l1.grad, l2.grad)

@@ -185,6 +185,15 @@ def train_factored(*, make_env, eval_fn, run_dir: Path, meta: dict, cfg, total_s
             "best_score": best}
 
 
+def per_target_surrogate(logits, g, old_lp, adv_bits, clip: float):
+    """PPO's clipped surrogate with one ratio and one advantage per assignment bit: bit g_ij's
+    ratio pi(g_ij) / pi_old(g_ij) weighs ``adv_bits[:, i m + j]`` (target j's advantage).
+    Returns (loss, ratios)."""
+    ratio = torch.exp(_bit_log_probs(logits, g) - old_lp)
+    clipped = torch.clamp(ratio, 1 - clip, 1 + clip)
+    return -torch.min(ratio * adv_bits, clipped * adv_bits).mean(), ratio
+
+
 def _update(policy, critic, opt, actor_params, h, n, m, o, g, old_lp, adv, ret, gen, log,
             steps) -> None:
     o, g = torch.as_tensor(o), torch.as_tensor(g)
@@ -198,11 +207,8 @@ def _update(policy, critic, opt, actor_params, h, n, m, o, g, old_lp, adv, ret, 
         for s in range(0, N, B):
             i = perm[s:s + B]
             logits = policy.mlp_extractor.forward_actor(o[i])
-            lp = _bit_log_probs(logits, g[i])
-            ratio = torch.exp(lp - old_lp[i])
-            a = adv_bits[i]
-            clipped = torch.clamp(ratio, 1 - h["clip_range"], 1 + h["clip_range"])
-            pg_loss = -torch.min(ratio * a, clipped * a).mean()
+            pg_loss, ratio = per_target_surrogate(logits, g[i], old_lp[i], adv_bits[i],
+                                                  h["clip_range"])
             p = torch.sigmoid(logits)
             entropy = nn.functional.binary_cross_entropy_with_logits(logits, p).mean()
             v_loss = nn.functional.mse_loss(critic(o[i]), ret[i])
