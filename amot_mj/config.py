@@ -97,6 +97,10 @@ class Config:
     # executor env's targets at reset: "anywhere" (uniform), "coverable" (a set one grid pose of
     # the camera covers, what a coordinator tends to assign), or "mixed" (either, half the time)
     executor_targets: str = "anywhere"
+    # --- reconstruction (beyond the paper; amot_mj/reconstruction.py) ---
+    detector: str = "projection"  # "projection" (centre + pixel noise), "render" (segmentation
+    # centroid, needs GL) or "none" (no reconstruction_error in infos)
+    detector_noise_px: float = 1.0  # std of the projection detector's noise per pixel axis
 
     _RANGES = {
         "n_cameras": (2, 16),
@@ -122,6 +126,7 @@ class Config:
         "beta": (0.0, 10.0),
         "executor_alpha": (0.1, 3.0),
         "no_cover_reward": (-10.0, 0.0),
+        "detector_noise_px": (0.0, 100.0),
     }
     _CHOICES = {
         "range_metric": ("ground", "euclidean"),
@@ -129,6 +134,7 @@ class Config:
         "camera_init": ("home", "random"),
         "executor_mounts": ("perimeter", "config"),
         "executor_targets": ("anywhere", "coverable", "mixed"),
+        "detector": ("projection", "render", "none"),
     }
 
     def __post_init__(self) -> None:

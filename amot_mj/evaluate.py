@@ -1,4 +1,5 @@
-"""Episodes -> metrics: run a method on MultiCameraEnv and summarise VDM2C, M2C and coverage."""
+"""Episodes -> metrics: run a method on MultiCameraEnv and summarise VDM2C, M2C, coverage and
+the measured 3D reconstruction error (`amot_mj.reconstruction`)."""
 
 from __future__ import annotations
 
@@ -13,8 +14,13 @@ from amot_mj.config import Config, load_config
 from amot_mj.envs import MultiCameraEnv
 from amot_mj.io import atomic_write_json
 from amot_mj.policies import make_policy
+from amot_mj.reconstruction import summarise
 
-METRICS = ("vdm2c", "m2c", "coverage")
+METRICS = ("vdm2c", "m2c", "coverage")  # per-step means, reported x100 (%)
+# per-episode summaries of the reconstruction error over the episode's target-steps
+# (`amot_mj.reconstruction.summarise`): RMSE and median over reconstructed target-steps
+# (metres), and the share of all target-steps reconstructed within 0.5 m (reported x100, %)
+RECONSTRUCTION = ("rmse", "median_error", "within")
 
 
 def run_episode(env: MultiCameraEnv, policy, seed: int, on_step=None) -> dict[str, float]:
@@ -28,17 +34,24 @@ def run_episode(env: MultiCameraEnv, policy, seed: int, on_step=None) -> dict[st
     if on_step is not None:
         on_step(env, policy, None, infos, None)
     sums = dict.fromkeys(METRICS, 0.0)
-    steps = 0
+    steps, errs = 0, []
     while env.agents:
         actions = policy.act(obs)
         obs, _, _, _, infos = env.step(actions)
         met = policy.step_metrics() or infos[env.possible_agents[0]]
         for k in METRICS:
             sums[k] += met[k]
+        if env.cfg.detector != "none":
+            sensing = policy.step_sensing()  # the Oracle senses from its own (best) poses
+            errs.append(infos[env.possible_agents[0]]["reconstruction_error"] if sensing is None
+                        else env.reconstruction_errors(*sensing))
         steps += 1
         if on_step is not None:
             on_step(env, policy, actions, infos, met)
-    return {k: v / steps for k, v in sums.items()}
+    out = {k: v / steps for k, v in sums.items()}
+    if errs:
+        out.update({k: v for k, v in summarise(np.array(errs)).items() if k in RECONSTRUCTION})
+    return out
 
 
 def evaluate(cfg: Config | str, method: str, episodes: int = 20, seed: int | None = None,
@@ -51,28 +64,37 @@ def evaluate(cfg: Config | str, method: str, episodes: int = 20, seed: int | Non
     seed = seeds.split_seeds(split, seed, episodes).start
     env = MultiCameraEnv(cfg)
     policy = make_policy(method, env, path=path)
-    per_episode = {k: [] for k in METRICS}
+    keys = METRICS + (RECONSTRUCTION if cfg.detector != "none" else ())
+    per_episode = {k: [] for k in keys}
     t0 = time.perf_counter()
     bar = tqdm(range(seed, seed + episodes), desc=f"{method} {cfg.name}", disable=not progress,
                leave=False)
     for s in bar:
         res = run_episode(env, policy, s)
-        for k in METRICS:
+        for k in keys:
             per_episode[k].append(res[k])
         bar.set_postfix(vdm2c=f"{100 * np.mean(per_episode['vdm2c']):.1f}")
     out = {"method": method, "preset": cfg.name, "episodes": episodes, "split": split,
            "seeds": [seed, seed + episodes - 1], "episode_steps": cfg.episode_steps,
            "wall_s": time.perf_counter() - t0, "per_episode": per_episode}
-    for k in METRICS:
-        v = np.array(per_episode[k]) * 100
-        out[k] = {"mean": float(v.mean()), "std": float(v.std())}
+    for k in keys:
+        v = np.array(per_episode[k]) * (1.0 if k in ("rmse", "median_error") else 100.0)
+        ok = v[np.isfinite(v)]  # an episode with nothing reconstructed has no RMSE
+        out[k] = {"mean": float(ok.mean()) if len(ok) else float("nan"),
+                  "std": float(ok.std()) if len(ok) else float("nan")}
+    if cfg.detector != "none":
+        out["detector"] = {"kind": cfg.detector, "noise_px": cfg.detector_noise_px}
     return out
 
 
 def format_result(r: dict) -> str:
+    rec = ""
+    if "rmse" in r:
+        rec = (f"  RMSE {r['rmse']['mean']:5.3f} m  median {r['median_error']['mean']:5.3f} m  "
+               f"within 0.5 m {r['within']['mean']:5.1f}%")
     return (f"{r['method']:>8} {r['preset']}: VDM2C {r['vdm2c']['mean']:6.2f} +- "
             f"{r['vdm2c']['std']:5.2f}  M2C {r['m2c']['mean']:6.2f} +- {r['m2c']['std']:5.2f}  "
-            f"coverage {r['coverage']['mean']:6.2f} +- {r['coverage']['std']:5.2f}  "
+            f"coverage {r['coverage']['mean']:6.2f} +- {r['coverage']['std']:5.2f}{rec}  "
             f"({r['episodes']} episodes, {r['wall_s']:.1f} s)")
 
 

@@ -2,9 +2,12 @@
 """Environment steps per second against a floor measured in the same run.
 
 The floor of an environment is a bare loop over the same MuJoCo model: ``mj_step`` with the same
-substeps plus the geometry call (`amot_mj.sim.simulation.observe_state`). ``ratio`` is the env's
-time per step divided by the floor's (1.0 = no overhead). CoordinatorEnv's step runs
-``coordinator_period`` control steps, so its floor does too.
+substeps plus the sensing: the geometry call (`amot_mj.sim.simulation.observe_state`) and, for
+MultiCameraEnv with a detector (``--detector``, default the preset's ``projection``), the
+reconstruction of every target from its detections (`amot_mj.reconstruction.measure`), which the
+environment reports each step. ``ratio`` is the env's time per step divided by the floor's (1.0 =
+no overhead). CoordinatorEnv's step runs ``coordinator_period`` control steps, so its floor does
+too.
 """
 
 from __future__ import annotations
@@ -30,6 +33,8 @@ class Args:
     steps: int = arg(2000, "steps per timing (coordinator: steps // period)")
     repeats: int = arg(5, "timings per measurement, env and floor alternating; the fastest is kept")
     json: bool = arg(False, "print one JSON object instead of a table")
+    detector: str | None = arg(None, "MultiCameraEnv's detector: projection, render or none "
+                               "(default: the preset's)")
 
 
 def best_times(fns, steps: int, repeats: int) -> list[float]:
@@ -44,17 +49,23 @@ def best_times(fns, steps: int, repeats: int) -> list[float]:
     return [b / steps for b in best]
 
 
-def floor_fn(sim, per_step: int = 1):
+def floor_fn(sim, per_step: int = 1, reconstruct: bool = False):
     import mujoco  # after amot_mj, which picks the headless GL backend
+
+    from amot_mj import reconstruction
 
     m, d, cfg = sim.model, sim.data, sim.cfg
     cam_ids, mocap = sim.cam_ids, sim.mocap_ids
+    rng = np.random.default_rng(0)
 
     def run(steps):
         for _ in range(steps):
             for _ in range(per_step):
                 mujoco.mj_step(m, d, nstep=cfg.substeps)
-                observe_state(cfg, d.cam_xpos[cam_ids], d.cam_xmat[cam_ids], d.mocap_pos[mocap])
+                xpos, xmat, pos = d.cam_xpos[cam_ids], d.cam_xmat[cam_ids], d.mocap_pos[mocap]
+                g = observe_state(cfg, xpos, xmat, pos)
+                if reconstruct:
+                    reconstruction.measure(cfg, xpos, xmat, pos, g.covered, rng)
     return run
 
 
@@ -104,6 +115,8 @@ def main(argv=None):
     results = {"MultiCameraEnv": {}, "ExecutorEnv(k=2)": {}, "CoordinatorEnv": {}}
     for preset in a.presets:
         cfg = load_config(preset)
+        if a.detector is not None:
+            cfg = cfg.replace(detector=a.detector)
         for name, make, per_step, n in [
             ("MultiCameraEnv", bench_multi, 1, a.steps),
             ("ExecutorEnv(k=2)", bench_executor, 1, a.steps),
@@ -112,7 +125,8 @@ def main(argv=None):
         ]:
             env, run = make(cfg, n, a.repeats)
             run(min(n, 50))  # warm up
-            t_env, t_floor = best_times([run, floor_fn(env.sim, per_step)], n, a.repeats)
+            recon = name == "MultiCameraEnv" and cfg.detector == "projection"
+            t_env, t_floor = best_times([run, floor_fn(env.sim, per_step, recon)], n, a.repeats)
             results[name][preset] = {"steps_per_s": 1 / t_env, "floor_steps_per_s": 1 / t_floor,
                                      "ratio": t_env / t_floor}
     if a.json:

@@ -9,6 +9,7 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
+from amot_mj import reconstruction
 from amot_mj.config import Config, load_config
 from amot_mj.encoding import N_ACTIONS, check_action, check_action_array, encode_rp, rp_bounds
 from amot_mj.envs.common import SimEnvMixin, readonly, step_info
@@ -40,8 +41,13 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
 
     **Info** (every agent its own dict, with the same content): ``vdm2c``, ``m2c``, ``coverage``
     (floats), ``coverage_matrix`` ((n, m) bool, camera i covers target j; read-only), ``t``
-    (control step). Observations and ``rp`` are read-only views: mutating what the environment
-    returns raises instead of changing what other agents see.
+    (control step) and ``reconstruction_error`` ((m,) metres, NaN where fewer than two cameras
+    cover the target: every covering camera detects it and the detections are triangulated,
+    `amot_mj.reconstruction`; absent with ``detector="none"``). The detector's noise has its own
+    generator, seeded from the episode's seed, so it never changes the trajectory; the vectorised
+    fast path `step_array` computes no reconstruction. Observations and ``rp`` are read-only
+    views: mutating what the environment returns raises instead of changing what other agents
+    see.
 
     **Starting state.** Cameras at home (looking at the centre; ``camera_init="random"``: a
     random grid pose), targets uniform in the arena.
@@ -74,6 +80,8 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         self._np_random, _ = seeding.np_random(None)
         self._rp = np.zeros((n, m, 3), dtype=np.float32)
         self.geometry = None  # the latest amot_mj.sim.Observation (ground truth, for tools)
+        self._det_seed, self._det_episode, self._det_rng = None, -1, None
+        self._seg = None  # (renderer, cameras) of the render detector, made on first use
 
     @functools.cache  # noqa: B019 - spaces are per env and immutable
     def observation_space(self, agent):
@@ -95,9 +103,47 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         self.sim.reset(self._np_random, init=self.cfg.camera_init)
         self.agents = list(self.possible_agents)
         self._live = frozenset(self.agents)
+        self._reset_detector(seed)
         obs = self._observe()
-        info = {**step_info(self.geometry), "t": 0}
+        info = self._info(0)
         return obs, {a: dict(info) for a in self.agents}
+
+    def _reset_detector(self, seed: int | None) -> None:
+        if seed is not None:
+            self._det_seed, self._det_episode = int(seed), 0
+        else:
+            if self._det_seed is None:  # never seeded: a seed of its own, drawn once
+                import secrets
+
+                self._det_seed = secrets.randbits(63)
+            self._det_episode += 1
+        self._det_rng = reconstruction.detector_rng(self._det_seed, self._det_episode)
+
+    def reconstruction_errors(self, cam_xpos=None, cam_xmat=None, covered=None) -> np.ndarray:
+        """(m,) errors (m) of reconstructing every target from this instant's detections (NaN:
+        fewer than two detections); draws the detector's noise. Given camera frames and a
+        coverage matrix (the Oracle's best poses), the projection detector senses from those
+        instead of the cameras' own."""
+        g, sim = self.geometry, self.sim
+        if cam_xpos is not None:
+            return reconstruction.measure(self.cfg, cam_xpos, cam_xmat, sim.target_pos, covered,
+                                          self._det_rng)
+        render = None
+        if self.cfg.detector == "render":
+            if self._seg is None:
+                from amot_mj.render.offscreen import make_renderer
+
+                self._seg = make_renderer(sim.model, self.cfg.render_height, self.cfg.render_width)
+            render = (self._seg, sim.data, [int(c) for c in sim.cam_ids], sim.target_geom_ids)
+        return reconstruction.measure(self.cfg, sim.cam_xpos, sim.cam_xmat, sim.target_pos,
+                                      g.covered, self._det_rng, detector=self.cfg.detector,
+                                      render=render)
+
+    def _info(self, t: int) -> dict:
+        info = {**step_info(self.geometry), "t": t}
+        if self.cfg.detector != "none":
+            info["reconstruction_error"] = readonly(self.reconstruction_errors())
+        return info
 
     def actions_array(self, actions: dict) -> np.ndarray:
         """Validate a dict of actions (one per live agent) into an (n,) int array."""
@@ -117,7 +163,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         obs = self._last_obs
         g = self.geometry
         r = g.metrics["vdm2c"]
-        info = {**step_info(g), "t": self.sim.t}
+        info = self._info(self.sim.t)
         done = self.sim.t >= self.cfg.episode_steps
         agents = self.agents
         rewards = dict.fromkeys(agents, r)
@@ -148,3 +194,9 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
 
     def state(self) -> np.ndarray:
         return self._rp.reshape(-1).copy()
+
+    def close(self):
+        if self._seg is not None:
+            self._seg.close()
+            self._seg = None
+        super().close()

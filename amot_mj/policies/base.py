@@ -62,6 +62,11 @@ class Policy:
     def step_metrics(self) -> dict | None:
         return None
 
+    def step_sensing(self):
+        """None, or (cam_xpos (n, 3), cam_xmat (n, 9), covered (n, m)) the policy senses from
+        when that is not the environment's cameras (the Oracle's best poses)."""
+        return None
+
 
 def stack_observations(agents, observations: dict) -> np.ndarray:
     """{agent: (3 m,)} -> (n, 3 m) float32 in agent order."""

@@ -69,7 +69,8 @@ class OracleSolver:
         current = np.stack([self.sim.pan_idx, self.sim.tilt_idx], axis=-1)  # (n, 2)
         ok = (patterns & best_combo[None]) == best_combo[None]  # (P, n)
         d = np.abs(self.grid[:, None, :] - current[None]).sum(-1)  # (P, n)
-        poses = self.grid[np.argmin(np.where(ok, d, np.iinfo(np.int64).max), axis=0)]
+        self.last_pose_index = np.argmin(np.where(ok, d, np.iinfo(np.int64).max), axis=0)
+        poses = self.grid[self.last_pose_index]
         # the best coverage pattern as an (n, m) assignment: camera i should cover target j
         self.last_assignment = (best_combo[:, None] & self.bits[None]) != 0
         return best_met, poses
@@ -107,3 +108,10 @@ class Oracle(Policy):
     def step_metrics(self) -> dict:
         met, _ = self._solution()
         return met
+
+    def step_sensing(self):
+        """The cameras at the best configuration's poses, covering its pattern."""
+        self._solution()
+        s = self.solver
+        xmat = s.pose_xmat[s.last_pose_index, np.arange(self.env.sim.n)]
+        return s.cam_xpos, xmat, s.last_assignment

@@ -42,6 +42,20 @@ def read_latest(run_dir: Path) -> dict | None:
     return d
 
 
+def _without_new_defaults(saved: dict, meta: dict) -> dict:
+    """``meta`` less the config fields that a run saved before they existed, where they hold
+    their default value: such a field cannot have changed the run, so it does not block
+    resuming it."""
+    from amot_mj.config import Config
+
+    cfg, old = meta.get("config"), saved.get("config")
+    if not isinstance(cfg, dict) or not isinstance(old, dict):
+        return meta
+    defaults = json.loads(json.dumps(Config().to_dict()))
+    new = {k for k in cfg if k not in old and k in defaults and cfg[k] == defaults[k]}
+    return {**meta, "config": {k: v for k, v in cfg.items() if k not in new}} if new else meta
+
+
 def prepare_run(run_dir: Path, meta: dict, resume: bool,
                 checkpoint: str = "latest.zip") -> Path | None:
     """Create the run folder or check it for resuming. Returns the checkpoint to resume or None.
@@ -58,6 +72,7 @@ def prepare_run(run_dir: Path, meta: dict, resume: bool,
                                    "--resume")
         saved = read_json(cfg_file, "run config", (), "start a new run with another --run-name")
         meta = json.loads(json.dumps(meta))  # tuples -> lists, as saved
+        meta = _without_new_defaults(saved, meta)
         diff = {k: (saved.get(k), meta.get(k)) for k in set(saved) | set(meta)
                 if k not in ("total_steps",) and saved.get(k) != meta.get(k)}
         if diff:

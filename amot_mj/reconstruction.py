@@ -1,0 +1,209 @@
+"""3D reconstruction from the cameras' detections: what VDM2C stands in for, measured.
+
+Every camera that covers a target detects it in its image, and every target that two or more
+cameras cover is triangulated from those detections:
+
+- **Cameras.** The pinhole model of a MuJoCo camera at the render resolution: focal length
+  ``f = (render_height / 2) / tan(fovy / 2)`` pixels on both axes (MuJoCo keeps square pixels
+  and derives the horizontal field of view from the aspect), principal point at the image centre.
+  The MuJoCo camera looks along -z of its frame with x right and y up; image coordinates are
+  OpenCV's (u right, v down, origin at the top-left corner of the top-left pixel).
+- **Detections** (`DETECTORS`): ``projection`` projects the target centre and adds Gaussian noise
+  of ``detector_noise_px`` pixels on each axis; ``render`` takes the centroid of the target's
+  pixels in the camera's segmentation render (the real pipeline; needs GL).
+- **Triangulation.** Two views: OpenCV's ``cv2.triangulatePoints``; more: the linear least-squares
+  DLT over every covering view (the stacked ``u p3 - p1``, ``v p3 - p2`` rows, each scaled to
+  unit length, solved in the least-squares sense for X with its fourth coordinate 1).
+
+The detector's noise comes from a generator of its own (`detector_rng`), seeded from the
+episode's seed: the same seed gives the same errors, and the noise never touches the
+environment's own generator, so turning it on or off leaves the trajectory unchanged.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import cv2
+import numpy as np
+
+from amot_mj.config import Config
+
+DETECTORS = ("projection", "render")
+DETECTOR_STREAM = 0xDE7EC7  # mixed into the episode seed for the detector's generator
+SUCCESS_RADIUS = 0.5  # metres: a target-step "reconstructed within 0.5 m"
+
+
+def focal_px(cfg: Config) -> float:
+    return (cfg.render_height / 2) / math.tan(math.radians(cfg.fovy_deg) / 2)
+
+
+def intrinsics(cfg: Config) -> np.ndarray:
+    """K (3, 3) of every camera at the render resolution."""
+    f = focal_px(cfg)
+    return np.array([[f, 0.0, cfg.render_width / 2], [0.0, f, cfg.render_height / 2],
+                     [0.0, 0.0, 1.0]])
+
+
+def projection_matrices(cfg: Config, cam_xpos, cam_xmat) -> np.ndarray:
+    """P = K [R | t] (n, 3, 4) from MuJoCo's camera frames (cam_xpos (n, 3), cam_xmat (n, 9))."""
+    c = np.asarray(cam_xpos, dtype=np.float64).reshape(-1, 3)
+    rt = np.empty((len(c), 3, 4))
+    rt[:, :, :3] = np.asarray(cam_xmat, dtype=np.float64).reshape(-1, 3, 3).transpose(0, 2, 1)
+    rt[:, 1:, :3] *= -1.0  # MuJoCo camera axes (x right, y up, z back) -> OpenCV (y down, z ahead)
+    rt[:, :, 3] = -(rt[:, :, :3] @ c[:, :, None])[..., 0]
+    return _intrinsics(cfg.render_width, cfg.render_height, cfg.fovy_deg) @ rt
+
+
+@functools.lru_cache(maxsize=64)
+def _intrinsics(width: int, height: int, fovy_deg: float) -> np.ndarray:
+    f = (height / 2) / math.tan(math.radians(fovy_deg) / 2)
+    k = np.array([[f, 0.0, width / 2], [0.0, f, height / 2], [0.0, 0.0, 1.0]])
+    k.flags.writeable = False
+    return k
+
+
+def project(P: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Pixel coordinates (n, m, 2) of points (m, 3) in every camera (P (n, 3, 4))."""
+    hom = np.concatenate([points, np.ones((len(points), 1))], axis=-1)
+    x = np.einsum("nij,mj->nmi", P, hom)
+    return x[..., :2] / x[..., 2:3]
+
+
+def detect_projection(P: np.ndarray, target_pos: np.ndarray, covered: np.ndarray,
+                      noise_px: float, rng: np.random.Generator | None) -> np.ndarray:
+    """(n, m, 2) detections: the projected centres plus N(0, noise_px^2) per axis where
+    ``covered``; NaN elsewhere. The noise is drawn for every (camera, target) pair, covered or
+    not, so how many numbers the generator gives never depends on the coverage."""
+    uv = project(P, np.asarray(target_pos, dtype=np.float64))
+    if noise_px > 0:
+        if rng is None:
+            raise ValueError("detector noise needs a generator (detector_rng)")
+        uv = uv + rng.normal(0.0, noise_px, size=uv.shape)
+    return np.where(np.asarray(covered, dtype=bool)[..., None], uv, np.nan)
+
+
+def detect_render(renderer, data, cameras, geom_ids, covered: np.ndarray) -> np.ndarray:
+    """(n, m, 2) centroids of each target's pixels in each camera's segmentation render, NaN
+    where the camera does not cover the target or sees none of its pixels."""
+    import mujoco
+
+    from amot_mj.render.offscreen import scene_option
+
+    covered = np.asarray(covered, dtype=bool)
+    out = np.full(covered.shape + (2,), np.nan)
+    renderer.enable_segmentation_rendering()
+    try:
+        for i, cam in enumerate(cameras):
+            if not covered[i].any():
+                continue
+            renderer.update_scene(data, camera=cam, scene_option=scene_option())
+            seg = renderer.render()
+            is_geom = seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
+            for j in np.flatnonzero(covered[i]):
+                rows, cols = np.nonzero(is_geom & (seg[..., 0] == geom_ids[j]))
+                if len(rows):
+                    out[i, j] = cols.mean() + 0.5, rows.mean() + 0.5  # pixel centres
+    finally:
+        renderer.disable_segmentation_rendering()
+    return out
+
+
+def triangulate(P: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """One point (3,) from v >= 2 views (P (v, 3, 4), uv (v, 2)): cv2.triangulatePoints for two
+    views, the linear least-squares DLT solution for more (rows ``u p3 - p1``, ``v p3 - p2``,
+    each scaled to unit length, solved for X with its fourth coordinate 1)."""
+    if len(P) < 2:
+        raise ValueError(f"triangulation needs at least two views, got {len(P)}")
+    if len(P) == 2:
+        X = cv2.triangulatePoints(P[0], P[1], uv[0].reshape(2, 1), uv[1].reshape(2, 1))[:, 0]
+    else:
+        A = np.concatenate([uv[:, :1] * P[:, 2] - P[:, 0], uv[:, 1:] * P[:, 2] - P[:, 1]])
+        return _dlt_solve(A[None])[0]
+    return X[:3] / X[3]
+
+
+def reconstruct(P: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """(m, 3) positions from detections uv (n, m, 2) (NaN = no detection); NaN rows for targets
+    with fewer than two detections. Batched: one ``cv2.triangulatePoints`` call per camera pair
+    that is the only pair seeing some targets, one stacked SVD for every target seen three or
+    more times (rows of cameras that do not see a target are zero, which leaves its DLT
+    solution unchanged)."""
+    n, m = uv.shape[:2]
+    out = np.full((m, 3), np.nan)
+    seen = ~np.isnan(uv[..., 0])  # (n, m)
+    count = seen.sum(axis=0)
+    two = np.flatnonzero(count == 2)
+    if len(two):
+        first = seen[:, two].argmax(axis=0)  # the lower camera index of each pair
+        second = n - 1 - seen[::-1, two].argmax(axis=0)
+        code = first * n + second
+        for c in np.unique(code):
+            cols = two[code == c]
+            a, b = divmod(int(c), n)
+            X = cv2.triangulatePoints(P[a], P[b], np.ascontiguousarray(uv[a, cols].T),
+                                      np.ascontiguousarray(uv[b, cols].T))
+            out[cols] = (X[:3] / X[3]).T
+    many = np.flatnonzero(count >= 3)
+    if len(many):
+        mask = seen[:, many, None]  # (n, k, 1)
+        w = np.where(mask, uv[:, many], 0.0)  # (n, k, 2)
+        p3 = P[:, None, 2]  # (n, 1, 4)
+        rows = np.concatenate([(w[..., :1] * p3 - P[:, None, 0]) * mask,
+                               (w[..., 1:] * p3 - P[:, None, 1]) * mask])  # (2n, k, 4)
+        out[many] = _dlt_solve(rows.transpose(1, 0, 2))
+    return out
+
+
+def _dlt_solve(A: np.ndarray) -> np.ndarray:
+    """Least-squares X (k, 3) of the DLT systems A (k, rows, 4) [X; 1] = 0: each row scaled to
+    unit length, then the 3 x 3 normal equations (zero rows drop out)."""
+    norm = np.linalg.norm(A, axis=-1, keepdims=True)
+    A = A / np.where(norm > 0, norm, 1.0)
+    a3, b = A[..., :3], -A[..., 3]
+    lhs = np.einsum("kri,krj->kij", a3, a3)
+    rhs = np.einsum("kri,kr->ki", a3, b)
+    return np.linalg.solve(lhs, rhs[..., None])[..., 0]
+
+
+def errors(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """(m,) Euclidean errors in metres, NaN where the target was not reconstructed."""
+    return np.linalg.norm(np.asarray(estimate) - np.asarray(truth), axis=-1)
+
+
+def summarise(errs: np.ndarray, radius: float = SUCCESS_RADIUS) -> dict[str, float]:
+    """Over target-steps (any shape, NaN = not reconstructed): ``rmse`` and ``median_error``
+    over reconstructed ones (NaN if none), ``within`` = share of all target-steps reconstructed
+    within ``radius`` (a target that is not reconstructed counts as a failure) and
+    ``reconstructed`` = share reconstructed at all."""
+    e = np.asarray(errs, dtype=np.float64).ravel()
+    ok = np.isfinite(e)
+    return {"rmse": float(np.sqrt(np.mean(e[ok] ** 2))) if ok.any() else float("nan"),
+            "median_error": float(np.median(e[ok])) if ok.any() else float("nan"),
+            "within": float(np.mean(ok & (np.nan_to_num(e, nan=np.inf) <= radius)))
+            if len(e) else float("nan"),
+            "reconstructed": float(ok.mean()) if len(e) else float("nan")}
+
+
+def detector_rng(seed: int | None, episode: int) -> np.random.Generator:
+    """The detector's own generator for episode ``episode`` after a reset with ``seed``."""
+    entropy = [DETECTOR_STREAM, episode] + ([] if seed is None else [int(seed)])
+    return np.random.default_rng(entropy)
+
+
+def measure(cfg: Config, cam_xpos, cam_xmat, target_pos, covered, rng, noise_px=None,
+            detector: str = "projection", render=None) -> np.ndarray:
+    """(m,) reconstruction errors of one instant. ``render``: (renderer, data, cameras,
+    geom_ids) for ``detector="render"``."""
+    P = projection_matrices(cfg, cam_xpos, cam_xmat)
+    if detector == "projection":
+        noise = cfg.detector_noise_px if noise_px is None else noise_px
+        uv = detect_projection(P, target_pos, covered, noise, rng)
+    elif detector == "render":
+        if render is None:
+            raise ValueError("detector='render' needs (renderer, data, cameras, geom_ids)")
+        uv = detect_render(*render, covered)
+    else:
+        raise ValueError(f"detector={detector!r} is not one of {DETECTORS}")
+    return errors(reconstruct(P, uv), target_pos)
