@@ -23,7 +23,8 @@ import yaml
 from amot_mj.errors import ConfigError
 
 PRESET_DIR = Path(__file__).parent / "presets"
-PRESETS = ("n4m5", "n4m6", "n4m7", "n6m5", "n6m6")
+PRESETS = ("n4m5", "n4m6", "n4m7", "n6m5", "n6m6")  # the paper's Table I settings
+OCCLUDER_PRESETS = ("n4m5-occ", "n6m6-occ")  # the same worlds with static occluders (ours)
 _INT_FIELDS = frozenset({"n_cameras", "n_targets", "render_width", "render_height", "substeps",
                          "episode_steps", "coordinator_period", "max_executor_targets"})
 
@@ -63,6 +64,10 @@ class Config:
     arena_size: float = 100.0  # the arena is [0, size]^2 on the ground plane z = 0
     camera_height: float = 50.0  # mount height of every camera
     mounts: tuple[tuple[float, float], ...] | None = None  # (x, y) per camera; None: perimeter rule
+    # static occluders (beyond the paper): mappings {kind: box, x, y, hx, hy, height} (half
+    # extents hx, hy) or {kind: pillar, x, y, radius, height}, standing on the ground; they block
+    # the line of sight from a camera to a target centre (rigs and targets never occlude)
+    occluders: tuple = ()
     # --- optics ---
     fovy_deg: float = 33.75  # vertical field of view (MuJoCo camera fovy)
     fovx_deg: float = 60.0  # horizontal field of view (used by coverage; renders use the aspect)
@@ -199,6 +204,7 @@ class Config:
                     raise ConfigError(f"config field mounts: cameras {b} and {a} share the mount "
                                      f"{mounts[a]}; give each camera its own place")
         object.__setattr__(self, "mounts", mounts)
+        object.__setattr__(self, "occluders", _occluders(self.occluders, self.arena_size))
         stiffness = self.servo_kp * self.timestep ** 2 / RIG_MIN_INERTIA
         if stiffness > STABILITY_LIMIT:
             raise ConfigError(
@@ -228,6 +234,7 @@ class Config:
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["mounts"] = [list(m) for m in self.mounts]
+        d["occluders"] = [occluder_dict(o) for o in self.occluders]
         d["pan_range_deg"] = list(self.pan_range_deg)
         d["tilt_range_deg"] = list(self.tilt_range_deg)
         return d
@@ -275,12 +282,14 @@ def from_json(text: str) -> Config:
 
 
 def load_config(preset: str | Path = "n4m5", **overrides: Any) -> Config:
-    """Load a preset by name (`n4m5 n4m6 n4m7 n6m5 n6m6`) or a YAML file, then apply overrides."""
+    """Load a preset by name (`n4m5 n4m6 n4m7 n6m5 n6m6`, `n4m5-occ n6m6-occ`) or a YAML file,
+    then apply overrides."""
     path = Path(preset)
-    if str(preset) in PRESETS:
+    if str(preset) in PRESETS + OCCLUDER_PRESETS:
         path = PRESET_DIR / f"{preset}.yaml"
     elif not path.is_file():
-        raise ConfigError(f"unknown preset {str(preset)!r}: use one of {PRESETS} or a path to a YAML file")
+        raise ConfigError(f"unknown preset {str(preset)!r}: use one of "
+                          f"{PRESETS + OCCLUDER_PRESETS} or a path to a YAML file")
     try:
         data = yaml.safe_load(path.read_text()) or {}
     except yaml.YAMLError as e:
@@ -290,3 +299,49 @@ def load_config(preset: str | Path = "n4m5", **overrides: Any) -> Config:
     data.setdefault("name", path.stem)
     data.update(overrides)
     return from_dict(data)
+
+
+OCCLUDER_FIELDS = {"box": ("x", "y", "hx", "hy", "height"), "pillar": ("x", "y", "radius", "height")}
+
+
+def occluder_dict(o: tuple) -> dict:
+    """The YAML / JSON form of a normalised occluder tuple."""
+    kind, x, y, a, b, h = o
+    if kind == "box":
+        return {"kind": kind, "x": x, "y": y, "hx": a, "hy": b, "height": h}
+    return {"kind": kind, "x": x, "y": y, "radius": a, "height": h}
+
+
+def _occluders(value, size: float) -> tuple:
+    """Normalise ``occluders`` to ((kind, x, y, half_x, half_y, height), ...); ConfigError."""
+    if value is None:
+        return ()
+    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)):
+        raise ConfigError(f"config field occluders={value!r} must be a list of mappings "
+                          "{kind: box|pillar, ...}")
+    out = []
+    for k, o in enumerate(value):
+        if isinstance(o, tuple) and len(o) == 6 and o[0] in OCCLUDER_FIELDS:
+            o = occluder_dict(o)
+        if not isinstance(o, dict) or o.get("kind") not in OCCLUDER_FIELDS:
+            raise ConfigError(f"config field occluders[{k}]={o!r} must be a mapping with kind "
+                              f"box or pillar")
+        need = OCCLUDER_FIELDS[o["kind"]]
+        if set(o) != {"kind", *need}:
+            raise ConfigError(f"config field occluders[{k}] ({o['kind']}) needs exactly the keys "
+                              f"{['kind', *need]}, got {sorted(o)}")
+        try:
+            vals = {f: float(o[f]) for f in need}
+        except (TypeError, ValueError):
+            raise ConfigError(f"config field occluders[{k}]: {need} must be numbers") from None
+        if not all(math.isfinite(v) for v in vals.values()):
+            raise ConfigError(f"config field occluders[{k}]: values must be finite")
+        a = vals["hx"] if o["kind"] == "box" else vals["radius"]
+        b = vals["hy"] if o["kind"] == "box" else vals["radius"]
+        if min(a, b, vals["height"]) <= 0:
+            raise ConfigError(f"config field occluders[{k}]: sizes and height must be > 0")
+        if not (a <= vals["x"] <= size - a and b <= vals["y"] <= size - b):
+            raise ConfigError(f"config field occluders[{k}] at ({vals['x']}, {vals['y']}) does not "
+                              f"fit inside the arena [0, {size}]^2")
+        out.append((o["kind"], vals["x"], vals["y"], a, b, vals["height"]))
+    return tuple(out)

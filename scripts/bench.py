@@ -63,7 +63,7 @@ def floor_fn(sim, per_step: int = 1, reconstruct: bool = False):
             for _ in range(per_step):
                 mujoco.mj_step(m, d, nstep=cfg.substeps)
                 xpos, xmat, pos = d.cam_xpos[cam_ids], d.cam_xmat[cam_ids], d.mocap_pos[mocap]
-                g = observe_state(cfg, xpos, xmat, pos)
+                g = observe_state(cfg, xpos, xmat, pos, sim.line_of_sight())
                 if reconstruct:
                     reconstruction.measure(cfg, xpos, xmat, pos, g.covered, rng)
     return run

@@ -91,7 +91,8 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
             xpos, xmat = sim.pose_frame(0, pan, tilt)
             pts = np.column_stack([rng.uniform(lo, hi, size=(candidates, 2)),
                                    np.full(candidates, sim.z_target)])
-            covered = np.flatnonzero(observe_state(cfg, xpos, xmat, pts).covered[0])
+            visible = sim.line_of_sight(pts, xpos[None])
+            covered = np.flatnonzero(observe_state(cfg, xpos, xmat, pts, visible).covered[0])
             if len(covered) >= self.k:
                 return pts[rng.choice(covered, size=self.k, replace=False), :2]
         return None

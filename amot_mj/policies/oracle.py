@@ -48,6 +48,9 @@ class OracleSolver:
         yaw, pitch, _ = geometry.relative_angles(self.cam_xpos[None], self.pose_xmat, target_pos)
         rng = geometry.viewing_range(self.cam_xpos, target_pos, cfg.range_metric)
         cov = geometry.coverage_matrix(yaw, pitch, rng[None], hx, hy, cfg.max_range)  # (P, n, m)
+        visible = self.sim.line_of_sight(target_pos, self.cam_xpos)  # pose-independent
+        if visible is not None:
+            cov &= visible[None]
         patterns = cov.astype(np.int64) @ self.bits  # (P, n)
         tri = geometry.triangulation_angles(self.cam_xpos, target_pos)
         maximal = []

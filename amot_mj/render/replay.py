@@ -17,7 +17,7 @@ from amot_mj._gl import import_dm_control
 from amot_mj.config import from_json
 from amot_mj.errors import UsageError
 from amot_mj.render.recording import Recording, RecordingError, load_recording
-from amot_mj.sim.simulation import observe_state
+from amot_mj.sim.simulation import line_of_sight, observe_state
 
 dm_mujoco = import_dm_control("mujoco")
 
@@ -100,7 +100,10 @@ class Replay:
         cam_xpos = np.array([d.cam_xpos[c] for c in self.camera_names])
         cam_xmat = np.array([d.cam_xmat[c] for c in self.camera_names])
         mids = [p.model.body(n).mocapid[0] for n in self.rec.target_names]
-        return observe_state(self.cfg, cam_xpos, cam_xmat, p.data.mocap_pos[mids])
+        pos = p.data.mocap_pos[mids]
+        visible = (line_of_sight(p.model.ptr, p.data.ptr, cam_xpos, pos)
+                   if self.cfg.occluders else None)
+        return observe_state(self.cfg, cam_xpos, cam_xmat, pos, visible)
 
     def check(self) -> list[Mismatch]:
         """Recompute every step and compare with the recording; [] when all match exactly."""

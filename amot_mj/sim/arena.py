@@ -10,6 +10,7 @@ pan joint i       ``rig{i}/pan``           hinge about world z, relative to home
 tilt joint i      ``rig{i}/tilt``          elevation of the optical axis (+ up)
 actuators         ``rig{i}/pan``, ``rig{i}/tilt``  position servos
 target j          body and geom ``target{j}``   a mocap body at the capsule centre
+occluder k        geom ``occluder{k}``     static box / cylinder, geom group OCCLUDER_GROUP
 ================  =======================  ==========================================
 """
 
@@ -26,6 +27,7 @@ from amot_mj.config import Config
 mjcf = import_dm_control("mjcf")
 
 JOINT_MARGIN = math.radians(1.0)
+OCCLUDER_GROUP = 3  # the only geom group the line-of-sight rays test
 
 
 def camera_name(i: int) -> str:
@@ -91,6 +93,11 @@ def build_arena(cfg: Config, mounts=None, n_targets: int | None = None) -> mjcf.
         site = arena.worldbody.add("site", name=f"mount{i}", pos=[x, y, cfg.camera_height],
                                    euler=[0, 0, yaw], size=[0.3], group=4)
         site.attach(rig)
+    for k, (kind, x, y, a, b, h) in enumerate(cfg.occluders):
+        arena.worldbody.add("geom", name=f"occluder{k}", type="box" if kind == "box" else "cylinder",
+                            pos=[x, y, h / 2], size=[a, b, h / 2] if kind == "box" else [a, h / 2],
+                            group=OCCLUDER_GROUP, contype=0, conaffinity=0,
+                            rgba=[0.55, 0.52, 0.48, 1.0])
     half = max(cfg.target_height / 2 - cfg.target_radius, 1e-3)
     for j in range(n_targets):
         body = arena.worldbody.add("body", name=f"target{j}", mocap=True,

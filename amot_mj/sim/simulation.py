@@ -16,7 +16,13 @@ from amot_mj import geometry
 from amot_mj.config import Config
 from amot_mj.encoding import N_ACTIONS, decode_actions, encode_actions
 from amot_mj.errors import PhysicsError
-from amot_mj.sim.arena import build_arena, camera_name, home_pose, target_centre_height
+from amot_mj.sim.arena import (
+    OCCLUDER_GROUP,
+    build_arena,
+    camera_name,
+    home_pose,
+    target_centre_height,
+)
 
 __all__ = ["N_ACTIONS", "Observation", "Simulation", "decode_actions", "encode_actions",
            "observe_state"]
@@ -82,6 +88,8 @@ class Simulation:
         self._cam_xpos = self.data.cam_xpos
         self._cam_xmat = self.data.cam_xmat
         self._scratch = None  # MjData for pose_frame, made on first use
+        self.occluder_geom_ids = np.array([m.geom(f"occluder{k}").id
+                                           for k in range(len(cfg.occluders))], dtype=np.int64)
 
     @property
     def pan_idx(self) -> np.ndarray:
@@ -223,16 +231,55 @@ class Simulation:
         else:
             self._mocap_pos[self.mocap_ids, :2] = pos + delta * (speed / dist)[:, None]
 
+    def line_of_sight(self, target_pos: np.ndarray | None = None,
+                      cam_xpos: np.ndarray | None = None) -> np.ndarray | None:
+        """(n, m) bool: the segment from camera i to target j's centre meets no occluder; None
+        without occluders (everything visible). See `line_of_sight`."""
+        if not len(self.occluder_geom_ids):
+            return None
+        pos = self.target_pos if target_pos is None else target_pos
+        return line_of_sight(self.model, self.data, self.cam_xpos if cam_xpos is None else cam_xpos,
+                             pos)
+
     def observe(self) -> Observation:
-        return observe_state(self.cfg, self.cam_xpos, self.cam_xmat, self.target_pos)
+        return observe_state(self.cfg, self.cam_xpos, self.cam_xmat, self.target_pos,
+                             self.line_of_sight())
 
 
-def observe_state(cfg: Config, cam_xpos, cam_xmat, target_pos) -> Observation:
-    """The geometry and metrics of one instant from MuJoCo's camera frames and target positions."""
+_OCCLUDER_RAYS = np.zeros(mujoco.mjNGROUP, dtype=np.uint8)
+_OCCLUDER_RAYS[OCCLUDER_GROUP] = 1
+
+
+def line_of_sight(model, data, cam_xpos, target_pos) -> np.ndarray:
+    """(n, m) bool: the straight segment from each camera to each target centre meets no
+    geom of the occluders' group (`mujoco.mj_multiRay` from every camera; rigs, targets and the
+    floor are in other groups and never occlude). ``data`` must hold the current kinematics."""
+    cams = np.asarray(cam_xpos, dtype=np.float64).reshape(-1, 3)
+    pos = np.asarray(target_pos, dtype=np.float64).reshape(-1, 3)
+    m = len(pos)
+    ids, dist = np.zeros(m, dtype=np.int32), np.zeros(m, dtype=np.float64)
+    out = np.empty((len(cams), m), dtype=bool)
+    for i, c in enumerate(cams):
+        vec = pos - c
+        length = np.linalg.norm(vec, axis=-1)
+        unit = np.ascontiguousarray(vec / length[:, None]).ravel()
+        mujoco.mj_multiRay(model, data, np.ascontiguousarray(c), unit, _OCCLUDER_RAYS, 1, -1,
+                           ids, dist, None, m, mujoco.mjMAXVAL)
+        out[i] = (ids < 0) | (dist >= length)
+    return out
+
+
+def observe_state(cfg: Config, cam_xpos, cam_xmat, target_pos, visible=None) -> Observation:
+    """The geometry and metrics of one instant from MuJoCo's camera frames and target positions.
+
+    ``visible`` ((n, m) bool or None): line of sight (`Simulation.line_of_sight`); a target is
+    covered only where it is in the frustum, in range and visible."""
     yaw, pitch, dist = geometry.relative_angles(cam_xpos, cam_xmat, target_pos)
     rng = geometry.viewing_range(cam_xpos, target_pos, cfg.range_metric)
     hx, hy = cfg.half_fov
     covered = geometry.coverage_matrix(yaw, pitch, rng, hx, hy, cfg.max_range)
+    if visible is not None:
+        covered &= visible
     tri = geometry.triangulation_angles(cam_xpos, target_pos)
     met = {k: float(v) for k, v in geometry.metrics(covered, tri).items()}
     return Observation(yaw, pitch, dist, covered, tri, met)
