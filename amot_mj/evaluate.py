@@ -13,14 +13,15 @@ from amot_mj import seeds
 from amot_mj.config import Config, load_config
 from amot_mj.envs import MultiCameraEnv
 from amot_mj.io import atomic_write_json
+from amot_mj.metrics import REGISTRY, episode_metrics, reported, step_metrics
 from amot_mj.policies import make_policy
 from amot_mj.reconstruction import summarise
 
-METRICS = ("vdm2c", "m2c", "coverage")  # per-step means, reported x100 (%)
+METRICS = step_metrics()  # per-step means (`amot_mj.metrics.REGISTRY`), reported x100 (%)
 # per-episode summaries of the reconstruction error over the episode's target-steps
 # (`amot_mj.reconstruction.summarise`): RMSE and median over reconstructed target-steps
 # (metres), and the share of all target-steps reconstructed within 0.5 m (reported x100, %)
-RECONSTRUCTION = ("rmse", "median_error", "within")
+RECONSTRUCTION = episode_metrics()
 
 
 def run_episode(env: MultiCameraEnv, policy, seed: int, on_step=None) -> dict[str, float]:
@@ -64,7 +65,7 @@ def evaluate(cfg: Config | str, method: str, episodes: int = 20, seed: int | Non
     seed = seeds.split_seeds(split, seed, episodes).start
     env = MultiCameraEnv(cfg)
     policy = make_policy(method, env, path=path)
-    keys = METRICS + (RECONSTRUCTION if cfg.detector != "none" else ())
+    keys = reported(cfg)
     per_episode = {k: [] for k in keys}
     t0 = time.perf_counter()
     bar = tqdm(range(seed, seed + episodes), desc=f"{method} {cfg.name}", disable=not progress,
@@ -78,7 +79,7 @@ def evaluate(cfg: Config | str, method: str, episodes: int = 20, seed: int | Non
            "seeds": [seed, seed + episodes - 1], "episode_steps": cfg.episode_steps,
            "wall_s": time.perf_counter() - t0, "per_episode": per_episode}
     for k in keys:
-        v = np.array(per_episode[k]) * (1.0 if k in ("rmse", "median_error") else 100.0)
+        v = np.array(per_episode[k]) * REGISTRY[k].scale
         ok = v[np.isfinite(v)]  # an episode with nothing reconstructed has no RMSE
         out[k] = {"mean": float(ok.mean()) if len(ok) else float("nan"),
                   "std": float(ok.std()) if len(ok) else float("nan")}
@@ -88,14 +89,16 @@ def evaluate(cfg: Config | str, method: str, episodes: int = 20, seed: int | Non
 
 
 def format_result(r: dict) -> str:
-    rec = ""
-    if "rmse" in r:
-        rec = (f"  RMSE {r['rmse']['mean']:5.3f} m  median {r['median_error']['mean']:5.3f} m  "
-               f"within 0.5 m {r['within']['mean']:5.1f}%")
-    return (f"{r['method']:>8} {r['preset']}: VDM2C {r['vdm2c']['mean']:6.2f} +- "
-            f"{r['vdm2c']['std']:5.2f}  M2C {r['m2c']['mean']:6.2f} +- {r['m2c']['std']:5.2f}  "
-            f"coverage {r['coverage']['mean']:6.2f} +- {r['coverage']['std']:5.2f}{rec}  "
-            f"({r['episodes']} episodes, {r['wall_s']:.1f} s)")
+    """One line per result: every registered metric it has, mean +- std over episodes."""
+    parts = []
+    for k, m in REGISTRY.items():
+        if k not in r:
+            continue
+        mean, std = r[k]["mean"], r[k]["std"]
+        unit = "" if m.unit == "%" else f" {m.unit}"
+        parts.append(f"{m.label} {mean:6{m.fmt}} +- {std:5{m.fmt}}{unit}")
+    return (f"{r['method']:>8} {r['preset']}: " + "  ".join(parts)
+            + f"  ({r['episodes']} episodes, {r['wall_s']:.1f} s)")
 
 
 def write_json(obj, path: str | Path) -> None:

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from amot_mj.io import atomic_write_json, atomic_write_text, read_json
+from amot_mj.metrics import REGISTRY, episode_metrics
 
 NAMES = {"greedy": "Greedy", "maddpg": "MADDPG", "mappo": "MAPPO", "hrl": "Ours (HRL)",
          "hrl_bc": "HRL + imitation (variant)", "oracle": "Oracle (ceiling)"}
@@ -141,6 +142,21 @@ def tables(spec: dict, evals: dict, results_dir) -> str:
                 summary[p].setdefault("paired", {})[m] = [mean, low, high]
                 row.append(f"{mean:+.2f} [{low:+.2f}, {high:+.2f}]")
             lines.append(f"| {p} | " + " | ".join(row) + " |")
+    recon = [k for k in episode_metrics()
+             if all(k in r for r in evals.values())]  # evaluations made with a detector
+    for k in recon:
+        metric = REGISTRY[k]
+        lines += ["", f"{metric.label} ({metric.unit}): mean ± std over training seeds of each "
+                  f"seed's mean over {n_ep} evaluation episodes (detector "
+                  f"{next(iter(evals.values())).get('detector', {})}).", "", head]
+        for p in presets:
+            row = []
+            for m in methods:
+                keys = [(m, p, None)] if m in ("greedy", "oracle") else [(m, p, s) for s in seeds]
+                v = np.array([evals[key][k]["mean"] for key in keys])
+                summary[p].setdefault(k, {})[m] = {"seed_means": v.tolist(), "mean": float(v.mean())}
+                row.append(f"{v.mean():{metric.fmt}} ± {v.std(ddof=1) if len(v) > 1 else 0.0:{metric.fmt}}")
+            lines.append(f"| {p} | " + " | ".join(row) + " |")
     md = "\n".join(lines) + "\n"
     res = Path(results_dir)
     atomic_write_text(res / "table1.md", md)
@@ -209,6 +225,42 @@ def figure(spec: dict, results_dir, out=None, points: int = 60) -> Path:
     return out
 
 
+def figure_vdm2c_rmse(results: list[dict], out) -> Path:
+    """VDM2C (x) against the reconstruction RMSE (y), one point per (method, preset): the mean
+    over the given evaluation results (training seeds averaged), coloured by method."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cells: dict[tuple[str, str], list[dict]] = {}
+    for r in results:
+        if "rmse" in r:
+            cells.setdefault((r["method"], r["preset"]), []).append(r)
+    if not cells:
+        raise ValueError("no evaluation result has a reconstruction RMSE (made with detector "
+                         "'none', or before the reconstruction existed): evaluate again")
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    methods = sorted({m for m, _ in cells}, key=lambda m: ORDER.index(m) if m in ORDER else 99)
+    for k, method in enumerate(methods):
+        pts = [(np.mean([r["vdm2c"]["mean"] for r in rs]), np.mean([r["rmse"]["mean"] for r in rs]),
+                p) for (m, p), rs in sorted(cells.items()) if m == method]
+        x, y, names = zip(*pts, strict=True)
+        ax.scatter(x, y, label=NAMES.get(method, method), color=f"C{k}")
+        for xi, yi, name in pts:
+            ax.annotate(name, (xi, yi), fontsize=7, xytext=(3, 2), textcoords="offset points")
+    ax.set(xlabel="VDM2C (%)", ylabel="reconstruction RMSE (m)",
+           title="VDM2C against the measured reconstruction error")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
 def _smooth(y: np.ndarray, k: int = 20) -> np.ndarray:
     if len(y) < k:
         return y
@@ -238,6 +290,8 @@ def report(spec: dict, runs_dir, results_dir, log=print) -> str:
     copy_progress(spec, runs_dir, results_dir)
     md = tables(spec, evals, results_dir)
     figure(spec, results_dir)
+    if all("rmse" in r for r in evals.values()):
+        figure_vdm2c_rmse(list(evals.values()), Path(results_dir) / "vdm2c_vs_rmse.png")
     chosen = best_seeds(spec, results_dir)
     atomic_write_json(Path(results_dir) / "shipped_seeds.json",
                       {f"{m}/{p}": s for (m, p), s in chosen.items()})

@@ -220,3 +220,21 @@ def test_runs_saved_before_a_new_config_field_still_resume(tmp_path):
     changed = {**cfg, "detector_noise_px": 3.0}  # not the default: that is another run
     with pytest.raises(RunMismatchError, match="detector_noise_px"):
         prepare_run(tmp_path / "run", {"config": changed, "seed": 0}, resume=True)
+
+
+def test_metric_registry_drives_the_summary_line_and_the_scatter(tmp_path):
+    from amot_mj.evaluate import format_result
+    from amot_mj.metrics import REGISTRY, reported
+    from amot_mj.report import figure_vdm2c_rmse
+
+    assert set(reported(load_config("n4m5"))) == set(REGISTRY)
+    assert "rmse" not in reported(load_config("n4m5", detector="none"))
+    r = {"method": "greedy", "preset": "n4m5", "episodes": 2, "wall_s": 0.1,
+         **{k: {"mean": 0.5, "std": 0.1} for k in REGISTRY}}
+    line = format_result(r)
+    assert all(m.label in line for m in REGISTRY.values())
+    out = figure_vdm2c_rmse([r, {**r, "preset": "n6m6"}, {**r, "method": "oracle"}],
+                            tmp_path / "f.png")
+    assert out.stat().st_size > 1000
+    with pytest.raises(ValueError, match="RMSE"):
+        figure_vdm2c_rmse([{k: v for k, v in r.items() if k != "rmse"}], tmp_path / "g.png")

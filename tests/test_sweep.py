@@ -108,9 +108,12 @@ def test_smoke_sweep_resumes_and_skips(tmp_path):
     rows = (j.run_dir / "progress.csv").read_text().splitlines()[1:]
     assert json.loads((j.run_dir / "summary.json").read_text())["num_timesteps"] >= j.total_steps
     assert len(rows) >= 2  # the resumed run appended to the same progress log
-    for f in ("table1.md", "table1.json", "fig5.png", "shipped_seeds.json", "manifest.json"):
+    for f in ("table1.md", "table1.json", "fig5.png", "shipped_seeds.json", "manifest.json",
+              "vdm2c_vs_rmse.png"):
         assert (res / f).is_file(), f
     table = json.loads((res / "table1.json").read_text())
+    assert set(table["results"]["n6m5"]["rmse"]) == {"greedy", "hrl", "mappo", "oracle"}
+    assert "RMSE (m)" in (res / "table1.md").read_text()
     assert set(table["results"]["n4m5"]["paired"]) == {"greedy", "mappo", "oracle"}
     assert (res / "progress" / "seed1" / "coordinator_n6m5" / "progress.csv").is_file()
     # the best-validation seed of each (method, preset) ships, and loads like any shipped policy

@@ -1,0 +1,49 @@
+"""The registry of reported metrics: what evaluation, its one-line summary and the tables show.
+
+Each metric is either a **step** metric (a number per control step from the sensing; an
+episode's value is its mean over steps) or an **episode** metric (a summary of the episode's
+per-step reconstruction errors, `amot_mj.reconstruction.summarise`). ``scale`` converts the stored
+value (a fraction, or metres) to the reported one (percent, or metres). Adding a metric to the
+tables and to every evaluation is one entry here (plus its computation in the sensing core or in
+`reconstruction.summarise`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Metric:
+    name: str
+    label: str
+    kind: str  # "step" or "episode"
+    scale: float  # stored value x scale = reported value
+    unit: str
+    higher_is_better: bool
+    fmt: str = ".2f"
+    needs_detector: bool = False  # only where the config's detector is not "none"
+
+
+REGISTRY: dict[str, Metric] = {m.name: m for m in (
+    Metric("vdm2c", "VDM2C", "step", 100.0, "%", True),
+    Metric("m2c", "M2C", "step", 100.0, "%", True),
+    Metric("coverage", "coverage", "step", 100.0, "%", True),
+    Metric("rmse", "RMSE", "episode", 1.0, "m", False, ".3f", True),
+    Metric("median_error", "median error", "episode", 1.0, "m", False, ".3f", True),
+    Metric("within", "within 0.5 m", "episode", 100.0, "%", True, ".1f", True),
+)}
+
+
+def step_metrics() -> tuple[str, ...]:
+    return tuple(k for k, m in REGISTRY.items() if m.kind == "step")
+
+
+def episode_metrics() -> tuple[str, ...]:
+    return tuple(k for k, m in REGISTRY.items() if m.kind == "episode")
+
+
+def reported(cfg) -> tuple[str, ...]:
+    """The metrics an evaluation under ``cfg`` reports (reconstruction needs a detector)."""
+    return tuple(k for k, m in REGISTRY.items()
+                 if not m.needs_detector or cfg.detector != "none")
