@@ -77,15 +77,27 @@ def target_scores(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return np.where(two, np.minimum(theta, np.pi / 2) / (np.pi / 2), 0.0)
 
 
+def vdm2c_share(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """VDM2C = mean_j s_j, (...,) in [0, 1]."""
+    return target_scores(covered, tri).sum(axis=-1) / covered.shape[-1]
+
+
+def m2c_share(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """M2C = mean_j I_j: the share of targets covered by two or more cameras, (...,)."""
+    return (covered.sum(axis=-2) >= 2).sum(axis=-1) / covered.shape[-1]
+
+
+def coverage_share(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """The share of targets covered by at least one camera, (...,)."""
+    return (covered.sum(axis=-2) >= 1).sum(axis=-1) / covered.shape[-1]
+
+
 def metrics(covered: np.ndarray, tri: np.ndarray) -> dict[str, np.ndarray]:
-    """VDM2C = mean_j s_j, M2C = mean_j I_j, coverage = mean_j [any camera covers j]."""
-    count = covered.sum(axis=-2)
-    m = covered.shape[-1]
-    return {
-        "vdm2c": target_scores(covered, tri).sum(axis=-1) / m,
-        "m2c": (count >= 2).sum(axis=-1) / m,
-        "coverage": (count >= 1).sum(axis=-1) / m,
-    }
+    """Every step metric of the registry (`amot_mj.metrics.REGISTRY`: VDM2C, M2C, coverage)
+    from a coverage matrix (..., n, m) and the triangulation angles (..., n, n, m)."""
+    from amot_mj.metrics import STEP
+
+    return {k: m.compute(covered, tri) for k, m in STEP.items()}
 
 
 def vdm2c(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:

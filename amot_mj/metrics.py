@@ -10,7 +10,10 @@ tables and to every evaluation is one entry here (plus its computation in the se
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+
+from amot_mj import geometry
 
 
 @dataclass(frozen=True)
@@ -23,16 +26,21 @@ class Metric:
     higher_is_better: bool
     fmt: str = ".2f"
     needs_detector: bool = False  # only where the config's detector is not "none"
+    # step metrics: (covered (..., n, m), tri (..., n, n, m)) -> (...,), in the sensing core
+    compute: Callable | None = None
 
 
 REGISTRY: dict[str, Metric] = {m.name: m for m in (
-    Metric("vdm2c", "VDM2C", "step", 100.0, "%", True),
-    Metric("m2c", "M2C", "step", 100.0, "%", True),
-    Metric("coverage", "coverage", "step", 100.0, "%", True),
+    Metric("vdm2c", "VDM2C", "step", 100.0, "%", True, compute=geometry.vdm2c_share),
+    Metric("m2c", "M2C", "step", 100.0, "%", True, compute=geometry.m2c_share),
+    Metric("coverage", "coverage", "step", 100.0, "%", True, compute=geometry.coverage_share),
     Metric("rmse", "RMSE", "episode", 1.0, "m", False, ".3f", True),
     Metric("median_error", "median error", "episode", 1.0, "m", False, ".3f", True),
     Metric("within", "within 0.5 m", "episode", 100.0, "%", True, ".1f", True),
 )}
+
+
+STEP = {k: m for k, m in REGISTRY.items() if m.kind == "step"}
 
 
 def step_metrics() -> tuple[str, ...]:

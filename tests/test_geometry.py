@@ -111,3 +111,40 @@ def test_batched_matches_loop():
 def test_angle_reward():
     r = geometry.angle_reward(np.radians([0.0, 15.0, -15.0, 29.99, 30.0, 40.0]), HX)
     assert r == pytest.approx([1.0, 0.5, 0.5, 1 - 29.99 / 30, -1.0, -1.0])
+
+
+def test_the_sensing_core_is_batched_and_the_oracle_senses_through_it():
+    """observe_state over a leading batch dimension equals one call per instant, with and
+    without the visibility hook; the Oracle's per-pose coverage is the same rule."""
+    from amot_mj.config import load_config
+    from amot_mj.policies.oracle import OracleSolver
+    from amot_mj.sim import Simulation
+    from amot_mj.sim.simulation import observe_state
+
+    cfg = load_config("n4m5-occ")
+    sim = Simulation(cfg)
+    xs, ms, ps, vs = [], [], [], []
+    for t in range(6):
+        sim.reset(np.random.default_rng(t), init="random")
+        xs.append(sim.cam_xpos.copy())
+        ms.append(sim.cam_xmat.copy())
+        ps.append(sim.target_pos.copy())
+        vs.append(sim.line_of_sight())
+    batch = observe_state(cfg, np.array(xs), np.array(ms), np.array(ps), np.array(vs))
+    for t in range(6):
+        one = observe_state(cfg, xs[t], ms[t], ps[t], vs[t])
+        assert np.array_equal(batch.covered[t], one.covered)
+        assert np.allclose(batch.tri[t], one.tri)
+        for k, v in one.metrics.items():
+            assert isinstance(v, float) and batch.metrics[k][t] == pytest.approx(v, abs=1e-12)
+    solver = OracleSolver(sim)
+    solver.solve(ps[-1])
+    for p in (0, 17, len(solver.grid) - 1):
+        per_pose = observe_state(cfg, solver.cam_xpos, solver.pose_xmat[p], ps[-1],
+                                 sim.line_of_sight(ps[-1], solver.cam_xpos))
+        bits = per_pose.covered.astype(np.int64) @ solver.bits
+        from amot_mj.sim.simulation import coverage
+
+        *_, cov = coverage(cfg, solver.cam_xpos[None], solver.pose_xmat, ps[-1],
+                           sim.line_of_sight(ps[-1], solver.cam_xpos)[None])
+        assert np.array_equal(cov[p].astype(np.int64) @ solver.bits, bits)

@@ -10,6 +10,7 @@ import numpy as np
 from amot_mj import geometry
 from amot_mj.encoding import encode_actions
 from amot_mj.policies.base import Policy
+from amot_mj.sim.simulation import coverage
 
 
 class OracleSolver:
@@ -44,13 +45,9 @@ class OracleSolver:
     def solve(self, target_pos: np.ndarray):
         """-> (metrics dict of the best configuration, (n, 2) best grid pose per camera)."""
         cfg, n = self.cfg, self.sim.n
-        hx, hy = cfg.half_fov
-        yaw, pitch, _ = geometry.relative_angles(self.cam_xpos[None], self.pose_xmat, target_pos)
-        rng = geometry.viewing_range(self.cam_xpos, target_pos, cfg.range_metric)
-        cov = geometry.coverage_matrix(yaw, pitch, rng[None], hx, hy, cfg.max_range)  # (P, n, m)
         visible = self.sim.line_of_sight(target_pos, self.cam_xpos)  # pose-independent
-        if visible is not None:
-            cov &= visible[None]
+        *_, cov = coverage(cfg, self.cam_xpos[None], self.pose_xmat, target_pos,
+                           None if visible is None else visible[None])  # (P, n, m)
         patterns = cov.astype(np.int64) @ self.bits  # (P, n)
         tri = geometry.triangulation_angles(self.cam_xpos, target_pos)
         maximal = []

@@ -37,14 +37,14 @@ import numpy as np
 
 from amot_mj.errors import FileFormatError
 from amot_mj.io import atomic_write_bytes
+from amot_mj.metrics import step_metrics
 
 FORMAT_VERSION = 1
 SCALARS = ("format_version", "xml", "config_json", "method", "preset", "seed", "has_assignment")
 NAMES = ("camera_names", "target_names")
-PER_STEP = ("qpos", "mocap_pos", "ctrl", "actions", "assignment", "coverage_matrix", "vdm2c",
-            "m2c", "coverage")
+METRIC_KEYS = step_metrics()  # every step metric of the registry (amot_mj.metrics), per step
+PER_STEP = ("qpos", "mocap_pos", "ctrl", "actions", "assignment", "coverage_matrix") + METRIC_KEYS
 KEYS = SCALARS + NAMES + PER_STEP
-METRIC_KEYS = ("vdm2c", "m2c", "coverage")
 
 # What every member must be: dtype kinds and number of dimensions ("U": str, "i": int,
 # "f": float, "b": bool). Shapes are then checked against the config and the compiled XML.
@@ -53,7 +53,7 @@ SPEC = {"format_version": ("i", 0), "xml": ("U", 0), "config_json": ("U", 0), "m
         "camera_names": ("U", 1), "target_names": ("U", 1),
         "qpos": ("f", 2), "mocap_pos": ("f", 3), "ctrl": ("f", 2), "actions": ("i", 2),
         "assignment": ("b", 3), "coverage_matrix": ("b", 3),
-        "vdm2c": ("f", 1), "m2c": ("f", 1), "coverage": ("f", 1)}
+        **{k: ("f", 1) for k in METRIC_KEYS}}
 MAX_TEXT_BYTES = 64 * 2 ** 20  # the XML and config members (str, 4 bytes per character)
 MAX_BYTES = 4 * 2 ** 30  # all members together, decompressed
 MAX_MEMBERS = 64
@@ -234,7 +234,7 @@ def _load(path: Path, r: _Reader) -> Recording:
     rows = arrays["qpos"].shape[0]
     want = {"mocap_pos": (rows, model.nmocap, 3), "ctrl": (rows, model.nu),
             "actions": (rows, n), "assignment": (rows, n, m), "coverage_matrix": (rows, n, m),
-            "vdm2c": (rows,), "m2c": (rows,), "coverage": (rows,)}
+            **{k: (rows,) for k in METRIC_KEYS}}
     for k, shape in want.items():
         arrays[k] = r.read(k, lambda s, shape=shape: s == shape)
     for k in ("qpos", "mocap_pos", "ctrl") + METRIC_KEYS:

@@ -16,7 +16,7 @@ import numpy as np
 from amot_mj._gl import import_dm_control
 from amot_mj.config import from_json
 from amot_mj.errors import UsageError
-from amot_mj.render.recording import Recording, RecordingError, load_recording
+from amot_mj.render.recording import METRIC_KEYS, Recording, RecordingError, load_recording
 from amot_mj.sim.simulation import line_of_sight, observe_state
 
 dm_mujoco = import_dm_control("mujoco")
@@ -113,7 +113,7 @@ class Replay:
             if not np.array_equal(obs.covered, self.rec.coverage_matrix[t]):
                 out.append(Mismatch(t, "coverage_matrix", self.rec.coverage_matrix[t].astype(int),
                                     obs.covered.astype(int)))
-            for k in ("vdm2c", "m2c", "coverage"):
+            for k in METRIC_KEYS:
                 if obs.metrics[k] != float(getattr(self.rec, k)[t]):
                     out.append(Mismatch(t, k, float(getattr(self.rec, k)[t]), obs.metrics[k]))
         return out

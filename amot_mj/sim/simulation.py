@@ -269,17 +269,31 @@ def line_of_sight(model, data, cam_xpos, target_pos) -> np.ndarray:
     return out
 
 
-def observe_state(cfg: Config, cam_xpos, cam_xmat, target_pos, visible=None) -> Observation:
-    """The geometry and metrics of one instant from MuJoCo's camera frames and target positions.
-
-    ``visible`` ((n, m) bool or None): line of sight (`Simulation.line_of_sight`); a target is
-    covered only where it is in the frustum, in range and visible."""
+def coverage(cfg: Config, cam_xpos, cam_xmat, target_pos, visible=None):
+    """The one coverage rule: (yaw, pitch, dist, covered), each (..., n, m), batched over any
+    leading dimensions. Camera i covers target j when |yaw| < hfov/2, |pitch| < vfov/2, the
+    range (``range_metric``) is at most ``max_range`` and, given ``visible`` ((..., n, m) bool,
+    `line_of_sight`), nothing occludes the line between them."""
     yaw, pitch, dist = geometry.relative_angles(cam_xpos, cam_xmat, target_pos)
     rng = geometry.viewing_range(cam_xpos, target_pos, cfg.range_metric)
     hx, hy = cfg.half_fov
     covered = geometry.coverage_matrix(yaw, pitch, rng, hx, hy, cfg.max_range)
     if visible is not None:
         covered &= visible
+    return yaw, pitch, dist, covered
+
+
+def observe_state(cfg: Config, cam_xpos, cam_xmat, target_pos, visible=None) -> Observation:
+    """The sensing core: the geometry and every step metric of the registry
+    (`amot_mj.metrics`) from MuJoCo's camera frames and the target positions, batched over any
+    leading dimensions (metrics are floats for one instant, arrays for a batch).
+
+    Every environment (through `Simulation.observe`), the vectorised MARL copies, the replay,
+    ExecutorEnv's coverable sets and the Oracle (`coverage`, for every grid pose at once) sense
+    through it. ``visible``: the visibility hook (`line_of_sight`; None: nothing occludes)."""
+    yaw, pitch, dist, covered = coverage(cfg, cam_xpos, cam_xmat, target_pos, visible)
     tri = geometry.triangulation_angles(cam_xpos, target_pos)
-    met = {k: float(v) for k, v in geometry.metrics(covered, tri).items()}
+    met = geometry.metrics(covered, tri)
+    if covered.ndim == 2:
+        met = {k: float(v) for k, v in met.items()}
     return Observation(yaw, pitch, dist, covered, tri, met)
