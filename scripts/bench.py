@@ -35,6 +35,11 @@ class Args:
     json: bool = arg(False, "print one JSON object instead of a table")
     detector: str | None = arg(None, "MultiCameraEnv's detector: projection, render or none "
                                "(default: the preset's)")
+    batched: bool = arg(False, "measure BatchedMultiCameraEnv (MuJoCo Warp) env steps/s against "
+                        "--num-worlds, beside the native MultiCameraEnv (needs the [gpu] extra)")
+    num_worlds: list[int] = arg(default_factory=lambda: [1, 64, 1024],
+                                help="world counts for --batched")
+    device: str = arg("cpu", "device for --batched: cpu or cuda")
 
 
 def best_times(fns, steps: int, repeats: int) -> list[float]:
@@ -110,8 +115,50 @@ def bench_coordinator(cfg, steps, repeats):
     return env, run
 
 
+def bench_batched(a) -> dict:
+    """World steps per second of the batched backend against the native env, in one run."""
+    import torch
+
+    from amot_mj.batched import BatchedMultiCameraEnv
+
+    out = {}
+    for preset in a.presets:
+        cfg = load_config(preset, detector="none")
+        env, run = bench_multi(cfg, a.steps, a.repeats)
+        run(min(a.steps, 50))
+        native = 1 / best_times([run], a.steps, a.repeats)[0]
+        rows = {"native_steps_per_s": native}
+        for nw in a.num_worlds:
+            batch = BatchedMultiCameraEnv(cfg, nw, a.device)
+            batch.reset(seed=0)
+            acts = torch.randint(0, 9, (nw, cfg.n_cameras), generator=torch.Generator().manual_seed(0))
+            acts = acts.to(batch.torch_device)
+            batch.step(acts)  # compile / warm up
+            steps = max(3, min(a.steps, 200_000 // nw))
+
+            def go(k, batch=batch, acts=acts):
+                for _ in range(k):
+                    batch.step(acts)
+            t = best_times([go], steps, max(1, min(a.repeats, 3)))[0]
+            rows[str(nw)] = {"world_steps_per_s": nw / t, "ratio_to_native": nw / t / native}
+        out[preset] = rows
+    return out
+
+
 def main(argv=None):
     a = parse(Args, argv)
+    if a.batched:
+        res = bench_batched(a)
+        if a.json:
+            print(json.dumps(res, indent=2))
+            return res
+        print(f"{'preset':<6} {'worlds':>7} {'world steps/s':>14} {'native steps/s':>15} {'ratio':>7}")
+        for preset, rows in res.items():
+            for nw in a.num_worlds:
+                r = rows[str(nw)]
+                print(f"{preset:<6} {nw:7d} {r['world_steps_per_s']:14.0f} "
+                      f"{rows['native_steps_per_s']:15.0f} {r['ratio_to_native']:7.2f}")
+        return res
     results = {"MultiCameraEnv": {}, "ExecutorEnv(k=2)": {}, "CoordinatorEnv": {}}
     for preset in a.presets:
         cfg = load_config(preset)

@@ -27,6 +27,10 @@ class Args:
     critic_lr: float | None = arg(None, "MADDPG critic learning rate (default 1e-3)")
     seed: int = arg(0, "training seed")
     checkpoint_every: int = arg(50_000, "steps between atomic checkpoints")
+    backend: str = arg("native", "native (MultiCameraEnv copies) or warp (MuJoCo Warp worlds; "
+                       "MAPPO only; needs the [gpu] extra)")
+    num_worlds: int | None = arg(None, "worlds of the warp backend (default: --n-envs)")
+    device: str = arg("cpu", "warp backend device: cpu or cuda")
     resume: bool = arg(False, "continue an interrupted run from its latest checkpoint")
     progress: bool = arg(True, "show a progress bar")
     stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)")
@@ -42,6 +46,15 @@ def main(argv=None):
         value = getattr(a, name)
         if value is not None and not (isinstance(value, float) and 0.0 < value < 1.0):
             raise UsageError(f"--{name.replace('_', '-')} {value!r} must be in (0, 1)")
+    if a.backend not in ("native", "warp"):
+        raise UsageError(f"--backend {a.backend!r} is not native or warp")
+    if a.backend == "warp" and a.algo != "mappo":
+        raise UsageError("--backend warp runs MAPPO only (MADDPG's replay loop stays native)")
+    if a.num_worlds is not None:
+        if a.backend != "warp":
+            raise UsageError("--num-worlds needs --backend warp")
+        check_range("num_worlds", a.num_worlds, 1, 1_000_000)
+        a.n_envs = a.num_worlds
     if a.critic_lr is not None and a.algo != "maddpg":
         raise UsageError("--critic-lr is a MADDPG setting (MAPPO's --lr covers its critic)")
     from amot_mj.config import load_config
@@ -56,7 +69,7 @@ def main(argv=None):
     if a.algo == "mappo":
         lrs = {} if a.lr is None else {"lr": a.lr}
         res = train_mappo(cfg, run_dir, MAPPOConfig(**common, **lrs), a.resume, a.progress,
-                          a.stop_after)
+                          a.stop_after, backend=a.backend, device=a.device)
     else:
         lrs = {k: v for k, v in (("actor_lr", a.lr), ("critic_lr", a.critic_lr)) if v is not None}
         res = train_maddpg(cfg, run_dir, MADDPGConfig(**common, **lrs), a.resume, a.progress,

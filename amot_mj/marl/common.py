@@ -82,19 +82,30 @@ def policy_meta(algo: str, n: int, m: int, hidden: int, cfg) -> dict:
             "hidden": hidden, "config": cfg.to_dict()}
 
 
-def begin_training(algo: str, cfg, run_dir: Path, hp, resume: bool, required=()):
-    """Run folder (or resume check), seeding, one torch thread, the vectorised env copies.
-    Returns (run_dir, latest checkpoint dict or None, VecMultiCamera)."""
+def begin_training(algo: str, cfg, run_dir: Path, hp, resume: bool, required=(),
+                   backend: str = "native", device: str = "cpu"):
+    """Run folder (or resume check), seeding, one torch thread, the vectorised env copies:
+    ``backend="native"`` (`VecMultiCamera`, MultiCameraEnv copies in this process) or
+    ``"warp"`` (`amot_mj.batched.BatchedVec`, all copies as MuJoCo Warp worlds on ``device``).
+    Returns (run_dir, latest checkpoint dict or None, the vectorised env)."""
     from dataclasses import asdict
 
     from amot_mj.marl.vec import VecMultiCamera
 
+    if backend not in ("native", "warp"):
+        raise ValueError(f"backend={backend!r} is not 'native' or 'warp'")
     seeds.check_train_seed(hp.seed)
     run_dir = Path(run_dir)
     meta = {"kind": algo, "config": cfg.to_dict(), "hp": {**asdict(hp), "total_steps": None}}
+    if backend != "native":  # native runs keep the meta they always had (resume compares it)
+        meta["backend"] = {"kind": backend, "device": device}
     ckpt = start_run(run_dir, meta, resume, required)
     torch.manual_seed(hp.seed)
     torch.set_num_threads(1)
+    if backend == "warp":
+        from amot_mj.batched import BatchedVec
+
+        return run_dir, ckpt, BatchedVec(cfg, hp.n_envs, hp.seed, stream=algo, device=device)
     return run_dir, ckpt, VecMultiCamera(cfg, hp.n_envs, hp.seed, stream=algo)
 
 

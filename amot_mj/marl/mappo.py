@@ -89,9 +89,13 @@ class MAPPOAgent(nn.Module):
 
 
 def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = False,
-                progress: bool = True, stop_after: int | None = None) -> dict:
+                progress: bool = True, stop_after: int | None = None, backend: str = "native",
+                device: str = "cpu") -> dict:
+    """``backend="warp"``: the ``hp.n_envs`` copies are MuJoCo Warp worlds on ``device``
+    (`amot_mj.batched`)."""
     run_dir, ckpt, vec = begin_training("mappo", cfg, run_dir, hp, resume,
-                                        ("agent", "optimizer", "value_norm", "rng"))
+                                        ("agent", "optimizer", "value_norm", "rng"),
+                                        backend=backend, device=device)
     n, m, E, T = vec.n, vec.m, hp.n_envs, hp.rollout
     agent = MAPPOAgent(n, m, hp.hidden)
     opt = torch.optim.Adam(agent.parameters(), lr=hp.lr, eps=1e-5)

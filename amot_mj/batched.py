@@ -1,0 +1,315 @@
+"""BatchedMultiCameraEnv: the MultiCameraEnv world for N worlds at once on MuJoCo Warp.
+
+The same MJCF, servo physics and substeps (``mujoco_warp.step``), the same target walk, geometry
+and metrics, batched over worlds and kept on the device: observations, rewards, coverage and the
+camera frames are torch tensors that share memory with Warp (``wp.to_torch``), so a trainer on the
+same device reads them without copies.
+
+Differences from `amot_mj.envs.MultiCameraEnv` (float64, one world): the batch works in float32
+(MuJoCo Warp's precision), so joint angles and camera frames differ from the native ones by about
+1e-6; a target within that distance of a frustum edge can be covered in one and not the other.
+Targets draw their waypoints from per-world streams on the device (`torch.Generator` seeded from
+the reset seed), not from NumPy: the same seed gives the same batch, but not the native env's
+trajectories, unless waypoints are set (`set_waypoints`, what the equivalence test does).
+Occluders are not supported yet (a ValueError says so).
+
+Requires the optional extra ``[gpu]`` (``mujoco-warp``, ``warp-lang``); runs on ``device="cpu"``
+(Warp's CPU backend, for development and tests) or ``"cuda"``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+
+from amot_mj.config import Config, load_config
+from amot_mj.sim.simulation import Simulation
+
+
+def _import_warp():
+    try:
+        import mujoco_warp as mjw
+        import warp as wp
+    except ImportError as err:  # pragma: no cover - depends on the install
+        raise ImportError(f"BatchedMultiCameraEnv needs MuJoCo Warp ({err}); install the extra: "
+                          "pip install -e '.[gpu]'") from None
+    return wp, mjw
+
+
+def relative_angles(cam_xpos, cam_xmat, target_pos):
+    """(yaw, pitch, dist) (N, n, m) from cam_xpos (N, n, 3), cam_xmat (N, n, 3, 3) (columns:
+    camera axes), target_pos (N, m, 3); the formulas of `amot_mj.geometry`."""
+    delta = target_pos[:, None, :, :] - cam_xpos[:, :, None, :]  # (N, n, m, 3)
+    c = torch.einsum("nilk,nijl->nijk", cam_xmat, delta)  # R^T delta
+    yaw = torch.atan2(c[..., 0], -c[..., 2])
+    pitch = torch.atan2(c[..., 1], -c[..., 2])
+    return yaw, pitch, torch.linalg.vector_norm(c, dim=-1)
+
+
+def sense(cfg: Config, cam_xpos, cam_xmat, target_pos):
+    """The sensing core batched on the device: (yaw, pitch, dist, covered, vdm2c, m2c, coverage)
+    with covered (N, n, m) bool and the metrics (N,)."""
+    yaw, pitch, dist = relative_angles(cam_xpos, cam_xmat, target_pos)
+    delta = target_pos[:, None, :, :] - cam_xpos[:, :, None, :]
+    rng = torch.linalg.vector_norm(delta[..., :2] if cfg.range_metric == "ground" else delta,
+                                   dim=-1)
+    hx, hy = cfg.half_fov
+    covered = (yaw.abs() < hx) & (pitch.abs() < hy) & (rng <= cfg.max_range)
+    v = -delta / torch.linalg.vector_norm(delta, dim=-1, keepdim=True)  # (N, n, m, 3) to cameras
+    cos = torch.einsum("namk,nbmk->nabm", v, v).clamp(-1.0, 1.0)
+    tri = torch.arccos(cos)  # (N, n, n, m)
+    both = covered[:, :, None, :] & covered[:, None, :, :]
+    theta = torch.where(both, tri, torch.zeros_like(tri)).amax(dim=(1, 2))  # (N, m)
+    count = covered.sum(dim=1)
+    two = count >= 2
+    score = torch.where(two, theta.clamp(max=math.pi / 2) / (math.pi / 2), torch.zeros_like(theta))
+    m = covered.shape[-1]
+    return (yaw, pitch, dist, covered, score.sum(-1) / m, two.sum(-1) / m, (count >= 1).sum(-1) / m)
+
+
+class BatchedMultiCameraEnv:
+    """N MultiCameraEnv worlds stepped in one call each control step (see the module doc).
+
+    ``reset(seed) -> (obs (N, n, 3m), info)``; ``step(actions (N, n) int) -> (obs, reward (N,),
+    terminated (N,), truncated (N,), info)`` with ``info["coverage_matrix"]`` (N, n, m) and
+    ``info["vdm2c"]`` (N,). A world whose episode ends is reset at once (its next observation is
+    the new episode's first; ``info["final_obs"]`` holds the last one). Attributes ``cam_xpos``
+    (N, n, 3), ``cam_xmat`` (N, n, 9) and ``target_pos`` (N, m, 3) are device tensors.
+    """
+
+    def __init__(self, cfg: Config | str, num_worlds: int, device: str = "cpu"):
+        self.cfg = load_config(cfg) if isinstance(cfg, str) else cfg
+        if self.cfg.occluders:
+            raise ValueError("BatchedMultiCameraEnv does not model occluders yet; use "
+                             "MultiCameraEnv for the *-occ presets")
+        if isinstance(num_worlds, bool) or not isinstance(num_worlds, int) or num_worlds < 1:
+            raise ValueError(f"num_worlds={num_worlds!r} must be a positive integer")
+        if device not in ("cpu", "cuda") and not str(device).startswith("cuda:"):
+            raise ValueError(f"device={device!r} is not 'cpu' or 'cuda[:k]'")
+        wp, mjw = _import_warp()
+        self._wp, self._mjw = wp, mjw
+        self.num_worlds, self.device = num_worlds, device
+        self.sim = Simulation(self.cfg)  # the same MJCF; host reference for indices and limits
+        sim = self.sim
+        sim.reset(np.random.default_rng(0))
+        self.n, self.m = sim.n, sim.m
+        with wp.ScopedDevice(device):
+            self._model = mjw.put_model(sim.model)
+            self._data = mjw.put_data(sim.model, sim.data, nworld=num_worlds)
+        d = self._data
+        self._qpos, self._qvel = wp.to_torch(d.qpos), wp.to_torch(d.qvel)
+        self._ctrl = wp.to_torch(d.ctrl)
+        self._mocap = wp.to_torch(d.mocap_pos)  # (N, nmocap, 3)
+        self._cam_xpos, self._cam_xmat = wp.to_torch(d.cam_xpos), wp.to_torch(d.cam_xmat)
+        self._time = wp.to_torch(d.time)
+        dev = self._qpos.device
+        self.torch_device = dev
+        as_t = lambda a: torch.as_tensor(np.asarray(a), device=dev)  # noqa: E731
+        self._cam_ids = as_t(sim.cam_ids).long()
+        mocap = sim.mocap_ids
+        self._mocap_ids = (torch.arange(mocap.start, mocap.stop, device=dev)
+                           if isinstance(mocap, slice) else as_t(mocap).long())
+        self._pan_q, self._tilt_q = as_t(sim.pan_qadr).long(), as_t(sim.tilt_qadr).long()
+        self._pan_a, self._tilt_a = as_t(sim.pan_act).long(), as_t(sim.tilt_act).long()
+        self._lo = as_t([sim.pan_lim[0], sim.tilt_lim[0]]).long()
+        self._hi = as_t([sim.pan_lim[1], sim.tilt_lim[1]]).long()
+        self._delta = as_t(sim._delta).long()  # (9, 2): action -> (pan, tilt) step
+        self._home_tilt = as_t(sim.home_tilt).long()
+        self.grid_idx = torch.zeros(num_worlds, self.n, 2, dtype=torch.long, device=dev)
+        self.waypoints = torch.zeros(num_worlds, self.m, 2, device=dev)
+        self.t = torch.zeros(num_worlds, dtype=torch.long, device=dev)
+        self._qpos0 = torch.as_tensor(sim.model.qpos0, dtype=torch.float32, device=dev)
+        self._gen = torch.Generator(device=dev)
+
+    # ---- views ----
+    @property
+    def cam_xpos(self) -> torch.Tensor:
+        return self._cam_xpos[:, self._cam_ids]
+
+    @property
+    def cam_xmat(self) -> torch.Tensor:
+        """(N, n, 9) row-major, as MuJoCo's ``cam_xmat``."""
+        return self._cam_xmat[:, self._cam_ids].reshape(self.num_worlds, self.n, 9)
+
+    @property
+    def target_pos(self) -> torch.Tensor:
+        return self._mocap[:, self._mocap_ids]
+
+    # ---- episodes ----
+    def _uniform(self, *shape) -> torch.Tensor:
+        lo, hi = self.cfg.waypoint_margin, self.cfg.arena_size - self.cfg.waypoint_margin
+        return lo + (hi - lo) * torch.rand(*shape, generator=self._gen, device=self.torch_device)
+
+    def _reset_worlds(self, worlds: torch.Tensor) -> None:
+        k = len(worlds)
+        if k == 0:
+            return
+        self._qpos[worlds] = self._qpos0
+        self._qvel[worlds] = 0.0
+        self._time[worlds] = 0.0
+        xy = self._uniform(k, self.m, 2)
+        self.waypoints[worlds] = self._uniform(k, self.m, 2)
+        grid = torch.zeros(k, self.n, 2, dtype=torch.long, device=self.torch_device)
+        if self.cfg.camera_init == "home":
+            grid[:, :, 1] = self._home_tilt
+        else:
+            r = torch.rand(k, self.n, 2, generator=self._gen, device=self.torch_device)
+            grid = (self._lo + (r * (self._hi - self._lo + 1).float()).long()).clamp(self._lo,
+                                                                                      self._hi)
+        self.grid_idx[worlds] = grid
+        self._apply_setpoints(worlds, qpos_too=True)
+        z = self.sim.z_target
+        pos = torch.cat([xy, torch.full((k, self.m, 1), z, device=self.torch_device)], dim=-1)
+        rows = self._mocap[worlds]
+        rows[:, self._mocap_ids] = pos
+        self._mocap[worlds] = rows
+        self.t[worlds] = 0
+
+    def _apply_setpoints(self, worlds=None, qpos_too: bool = False) -> None:
+        sp = self.grid_idx.float() * self.sim.step_rad  # (N, n, 2)
+        w = slice(None) if worlds is None else worlds
+        ctrl = self._ctrl[w]
+        ctrl[:, self._pan_a] = sp[w][..., 0]
+        ctrl[:, self._tilt_a] = sp[w][..., 1]
+        self._ctrl[w] = ctrl
+        if qpos_too:
+            q = self._qpos[w]
+            q[:, self._pan_q] = sp[w][..., 0]
+            q[:, self._tilt_q] = sp[w][..., 1]
+            self._qpos[w] = q
+
+    def _kinematics(self) -> None:
+        with self._wp.ScopedDevice(self.device):
+            self._mjw.kinematics(self._model, self._data)
+            self._mjw.camlight(self._model, self._data)
+
+    def reset(self, seed: int | None = None):
+        if seed is not None:
+            self._gen.manual_seed(int(seed))
+        self._reset_worlds(torch.arange(self.num_worlds, device=self.torch_device))
+        self._kinematics()
+        return self._observe()
+
+    def set_waypoints(self, world: int, waypoints) -> None:
+        """Set world ``world``'s current waypoints (m, 2) (for tests against MultiCameraEnv)."""
+        self.waypoints[world] = torch.as_tensor(np.asarray(waypoints), dtype=torch.float32,
+                                                device=self.torch_device)
+
+    def set_state(self, world: int, grid_idx, target_xy, waypoints) -> None:
+        """Put world ``world`` in the state of a native env: grid setpoints (n, 2), targets
+        (m, 2) and waypoints (m, 2); joints at the setpoints, at rest."""
+        dev = self.torch_device
+        self.grid_idx[world] = torch.as_tensor(np.asarray(grid_idx), dtype=torch.long, device=dev)
+        w = torch.tensor([world], device=dev)
+        self._qvel[w] = 0.0
+        self._apply_setpoints(w, qpos_too=True)
+        rows = self._mocap[w]
+        rows[0, self._mocap_ids, :2] = torch.as_tensor(np.asarray(target_xy), dtype=torch.float32,
+                                                       device=dev)
+        self._mocap[w] = rows
+        self.set_waypoints(world, waypoints)
+        self._kinematics()
+
+    def _move_targets(self) -> torch.Tensor:
+        """Each target walks target_speed toward its waypoint; on arrival it stops there and a
+        new waypoint is drawn. Returns the (N, m) arrivals."""
+        pos = self._mocap[:, self._mocap_ids, :2]
+        delta = self.waypoints - pos
+        dist = torch.linalg.vector_norm(delta, dim=-1)
+        speed = self.cfg.target_speed
+        arrived = dist <= speed
+        step = delta * (speed / dist.clamp(min=1e-12))[..., None]
+        new = torch.where(arrived[..., None], self.waypoints, pos + step)
+        rows = self._mocap.clone()
+        rows[:, self._mocap_ids, :2] = new
+        self._mocap.copy_(rows)
+        if bool(arrived.any()):
+            fresh = self._uniform(*self.waypoints.shape)
+            self.waypoints = torch.where(arrived[..., None], fresh, self.waypoints)
+        return arrived
+
+    def step(self, actions):
+        a = torch.as_tensor(actions, device=self.torch_device)
+        if a.shape != (self.num_worlds, self.n) or a.dtype not in (torch.int64, torch.int32,
+                                                                  torch.int16, torch.uint8):
+            raise ValueError(f"actions must be an integer tensor of shape ({self.num_worlds}, "
+                             f"{self.n}), got {tuple(a.shape)} {a.dtype}")
+        if bool(((a < 0) | (a > 8)).any()):
+            raise ValueError("actions must lie in 0..8 (a = 3 (pan + 1) + (tilt + 1))")
+        self.grid_idx = torch.minimum(torch.maximum(self.grid_idx + self._delta[a.long()],
+                                                    self._lo), self._hi)
+        self._apply_setpoints()
+        self._move_targets()
+        with self._wp.ScopedDevice(self.device):
+            for _ in range(self.cfg.substeps):
+                self._mjw.step(self._model, self._data)
+        self._kinematics()
+        self.t += 1
+        obs, info = self._observe()
+        reward = info["vdm2c"].clone()
+        truncated = self.t >= self.cfg.episode_steps
+        terminated = torch.zeros_like(truncated)
+        if bool(truncated.any()):
+            info["final_obs"] = obs.clone()
+            done = torch.nonzero(truncated).flatten()
+            self._reset_worlds(done)
+            self._kinematics()
+            obs, _ = self._observe()  # info stays the step's; obs is the new episodes' first
+        return obs, reward, terminated, truncated, info
+
+    def _observe(self):
+        cfg = self.cfg
+        xmat = self._cam_xmat[:, self._cam_ids]  # (N, n, 3, 3)
+        yaw, pitch, dist, covered, vdm2c, m2c, cov = sense(cfg, self.cam_xpos, xmat,
+                                                           self.target_pos)
+        hx, hy = cfg.half_fov
+        rp = torch.stack([yaw / hx, pitch / hy, dist / cfg.max_range], dim=-1)  # (N, n, m, 3)
+        obs = rp.reshape(self.num_worlds, self.n, 3 * self.m).float()
+        return obs, {"coverage_matrix": covered, "vdm2c": vdm2c, "m2c": m2c, "coverage": cov}
+
+
+class BatchedVec:
+    """`amot_mj.marl.vec.VecMultiCamera`'s interface over a `BatchedMultiCameraEnv`, so the MARL
+    trainers run on the batched backend unchanged: ``reset() -> obs (E, n, 3m), state (E, 3nm)``,
+    ``step(actions (E, n)) -> obs, state, reward (E,), done (E,), finished, (final_obs,
+    final_state)`` as NumPy arrays (on the CPU device the copies are the only cost; a device-side
+    trainer would keep the tensors). The worlds' targets draw from one device stream seeded with
+    the run's first training seed (`amot_mj.seeds`, stream and training seed as the native copies).
+    """
+
+    def __init__(self, cfg: Config, n_envs: int, seed: int, stream: str = "mappo",
+                 device: str = "cpu"):
+        from amot_mj import seeds
+
+        self.env = BatchedMultiCameraEnv(cfg, n_envs, device)
+        self.n, self.m, self.n_envs = self.env.n, self.env.m, n_envs
+        self.seed, self.stream, self.episodes = seed, stream, 0
+        self._first_seed = seeds.training_seed(stream, seed, 0)
+        self.ep_return = np.zeros(n_envs)
+        self.ep_len = np.zeros(n_envs, dtype=np.int64)
+
+    def _state(self, obs: np.ndarray) -> np.ndarray:
+        return obs.reshape(self.n_envs, -1)
+
+    def reset(self):
+        obs, _ = self.env.reset(seed=(self._first_seed + self.episodes) % 2 ** 63)
+        self.episodes += self.n_envs
+        o = obs.cpu().numpy()
+        return o, self._state(o)
+
+    def step(self, actions: np.ndarray):
+        obs, reward, _, trunc, info = self.env.step(torch.as_tensor(np.asarray(actions)))
+        o, r, done = obs.cpu().numpy(), reward.cpu().numpy().astype(np.float64), trunc.cpu().numpy()
+        self.ep_return += r
+        self.ep_len += 1
+        final_obs = np.zeros_like(o)
+        finished = []
+        if done.any():
+            final_obs[done] = info["final_obs"].cpu().numpy()[done]
+            for k in np.flatnonzero(done):
+                finished.append((float(self.ep_return[k]), float(self.ep_return[k] / self.ep_len[k])))
+                self.ep_return[k], self.ep_len[k] = 0.0, 0
+            self.episodes += int(done.sum())
+        return o, self._state(o), r, done, finished, (final_obs, self._state(final_obs))
