@@ -8,9 +8,11 @@ same device reads them without copies.
 Differences from `amot_mj.envs.MultiCameraEnv` (float64, one world): the batch works in float32
 (MuJoCo Warp's precision), so joint angles and camera frames differ from the native ones by about
 1e-6; a target within that distance of a frustum edge can be covered in one and not the other.
-Targets draw their waypoints from per-world streams on the device (`torch.Generator` seeded from
-the reset seed), not from NumPy: the same seed gives the same batch, but not the native env's
-trajectories, unless waypoints are set (`set_waypoints`, what the equivalence test does).
+Every random draw (initial targets, waypoints, random poses) comes from a per-world stream on the
+device: a counter-based hash (splitmix64) of (reset seed, world index, draw counter), so world k
+of a batch draws the same numbers whatever the batch size, and the same seed gives the same batch.
+They are not NumPy's streams, so the batch does not reproduce the native env's episodes unless
+their state and waypoints are set (`set_state`, `set_waypoints`: what the equivalence test does).
 Occluders are not supported yet (a ValueError says so).
 
 Requires the optional extra ``[gpu]`` (``mujoco-warp``, ``warp-lang``); runs on ``device="cpu"``
@@ -69,6 +71,32 @@ def sense(cfg: Config, cam_xpos, cam_xmat, target_pos):
     return (yaw, pitch, dist, covered, score.sum(-1) / m, two.sum(-1) / m, (count >= 1).sum(-1) / m)
 
 
+_GOLDEN = -7046029254386353131  # 0x9E3779B97F4A7C15 as a signed 64-bit integer
+_MIX1 = -4658895280553007687  # 0xBF58476D1CE4E5B9
+_MIX2 = -7723592293110705685  # 0x94D049BB133111EB
+
+
+def _shr(z: torch.Tensor, bits: int) -> torch.Tensor:
+    """Logical right shift of int64 tensors (torch's >> is arithmetic)."""
+    return (z >> bits) & ((1 << (64 - bits)) - 1)
+
+
+def _mix(z: torch.Tensor) -> torch.Tensor:
+    """splitmix64's step: add the golden gamma, then its finaliser (int64 wraps modulo 2^64)."""
+    z = z + _GOLDEN
+    z = (z ^ _shr(z, 30)) * _MIX1
+    z = (z ^ _shr(z, 27)) * _MIX2
+    return z ^ _shr(z, 31)
+
+
+def _splitmix_uniform(seed: int, world: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """float64 uniforms in [0, 1): a counter-based stream per world, hash(hash(hash(seed) ^
+    world) ^ index) with splitmix64's mixer."""
+    s = _mix(torch.tensor(seed, dtype=torch.long, device=world.device))
+    z = _mix(_mix(s ^ world) ^ index)
+    return _shr(z, 11).to(torch.float64) / float(1 << 53)
+
+
 class BatchedMultiCameraEnv:
     """N MultiCameraEnv worlds stepped in one call each control step (see the module doc).
 
@@ -121,7 +149,9 @@ class BatchedMultiCameraEnv:
         self.waypoints = torch.zeros(num_worlds, self.m, 2, device=dev)
         self.t = torch.zeros(num_worlds, dtype=torch.long, device=dev)
         self._qpos0 = torch.as_tensor(sim.model.qpos0, dtype=torch.float32, device=dev)
-        self._gen = torch.Generator(device=dev)
+        self._seed = 0
+        self._draws = torch.zeros(num_worlds, dtype=torch.long, device=dev)  # per-world counter
+        self._world = torch.arange(num_worlds, dtype=torch.long, device=dev)
 
     # ---- views ----
     @property
@@ -138,9 +168,17 @@ class BatchedMultiCameraEnv:
         return self._mocap[:, self._mocap_ids]
 
     # ---- episodes ----
-    def _uniform(self, *shape) -> torch.Tensor:
+    def _rand(self, worlds: torch.Tensor, *shape) -> torch.Tensor:
+        """Uniform [0, 1) numbers (len(worlds), *shape), each world from its own stream."""
+        k = int(np.prod(shape)) if shape else 1
+        idx = self._draws[worlds, None] + torch.arange(k, device=self.torch_device)
+        self._draws[worlds] += k
+        u = _splitmix_uniform(self._seed, self._world[worlds, None], idx)
+        return u.reshape(len(worlds), *shape).to(torch.float32)
+
+    def _uniform(self, worlds: torch.Tensor, *shape) -> torch.Tensor:
         lo, hi = self.cfg.waypoint_margin, self.cfg.arena_size - self.cfg.waypoint_margin
-        return lo + (hi - lo) * torch.rand(*shape, generator=self._gen, device=self.torch_device)
+        return lo + (hi - lo) * self._rand(worlds, *shape)
 
     def _reset_worlds(self, worlds: torch.Tensor) -> None:
         k = len(worlds)
@@ -149,13 +187,13 @@ class BatchedMultiCameraEnv:
         self._qpos[worlds] = self._qpos0
         self._qvel[worlds] = 0.0
         self._time[worlds] = 0.0
-        xy = self._uniform(k, self.m, 2)
-        self.waypoints[worlds] = self._uniform(k, self.m, 2)
+        xy = self._uniform(worlds, self.m, 2)
+        self.waypoints[worlds] = self._uniform(worlds, self.m, 2)
         grid = torch.zeros(k, self.n, 2, dtype=torch.long, device=self.torch_device)
         if self.cfg.camera_init == "home":
             grid[:, :, 1] = self._home_tilt
         else:
-            r = torch.rand(k, self.n, 2, generator=self._gen, device=self.torch_device)
+            r = self._rand(worlds, self.n, 2)
             grid = (self._lo + (r * (self._hi - self._lo + 1).float()).long()).clamp(self._lo,
                                                                                       self._hi)
         self.grid_idx[worlds] = grid
@@ -187,7 +225,8 @@ class BatchedMultiCameraEnv:
 
     def reset(self, seed: int | None = None):
         if seed is not None:
-            self._gen.manual_seed(int(seed))
+            self._seed = int(seed) % 2 ** 63
+            self._draws.zero_()
         self._reset_worlds(torch.arange(self.num_worlds, device=self.torch_device))
         self._kinematics()
         return self._observe()
@@ -226,8 +265,10 @@ class BatchedMultiCameraEnv:
         rows[:, self._mocap_ids, :2] = new
         self._mocap.copy_(rows)
         if bool(arrived.any()):
-            fresh = self._uniform(*self.waypoints.shape)
-            self.waypoints = torch.where(arrived[..., None], fresh, self.waypoints)
+            worlds = torch.nonzero(arrived.any(dim=1)).flatten()
+            fresh = self._uniform(worlds, self.m, 2)  # only the worlds where a target arrived
+            wp = self.waypoints[worlds]
+            self.waypoints[worlds] = torch.where(arrived[worlds, :, None], fresh, wp)
         return arrived
 
     def step(self, actions):

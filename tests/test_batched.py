@@ -56,6 +56,9 @@ def test_shapes_seeds_and_autoreset():
     assert a.target_pos.shape == (4, 5, 3)
     assert torch.equal(obs_a, obs_b)  # same seed, same batch
     assert not torch.equal(obs_a, b.reset(seed=4)[0])
+    assert not torch.equal(obs_a[0], obs_a[1])  # worlds draw from streams of their own
+    wide = BatchedMultiCameraEnv(cfg, 7, "cpu")
+    assert torch.equal(wide.reset(seed=3)[0][:4], obs_a)  # world k's stream ignores the size
     b.reset(seed=3)
     acts = torch.as_tensor(np.random.default_rng(0).integers(0, 9, (5, 4, 4)))
     for t in range(5):
