@@ -46,7 +46,10 @@ def perimeter_point(s: float, size: float) -> tuple[float, float]:
 def perimeter_mounts(n: int, size: float) -> tuple[tuple[float, float], ...]:
     """Mount i at arc length (i + 0.5) * perimeter / n, counter-clockwise from corner (0, 0)."""
     points = (perimeter_point((i + 0.5) * 4.0 * size / n, size) for i in range(n))
-    return tuple((round(x, 9), round(y, 9)) for x, y in points)
+    # rounded to 9 decimals for readable configs, then clipped: rounding must not push a mount
+    # off the arena (found by the config fuzz test with arena_size=10.920124584639467)
+    return tuple((min(max(round(x, 9), 0.0), size), min(max(round(y, 9), 0.0), size))
+                 for x, y in points)
 
 
 @dataclass(frozen=True)
