@@ -66,6 +66,6 @@ def test_frozen():
 
 def test_perimeter_mounts_stay_on_the_arena_after_rounding():
     """Found by the fuzz test: rounding a mount to 9 decimals pushed it off a 10.92... arena."""
-    for size in (10.920124584639467, 3.3333333333, 77.7777777777):
+    for size in (10.920124584639467, 13.3333333333, 77.7777777777):
         cfg = load_config("n4m5", arena_size=size)
         assert all(0.0 <= v <= size for xy in cfg.mounts for v in xy), cfg.mounts
