@@ -136,9 +136,15 @@ class BatchedMultiCameraEnv:
         self.torch_device = dev
         as_t = lambda a: torch.as_tensor(np.asarray(a), device=dev)  # noqa: E731
         self._cam_ids = as_t(sim.cam_ids).long()
+        ids = np.asarray(sim.cam_ids)
+        # the rig cameras are consecutive in the compiled model: a slice keeps them a view
+        self._cam_sel = (slice(int(ids[0]), int(ids[-1]) + 1)
+                         if np.array_equal(ids, np.arange(ids[0], ids[0] + len(ids)))
+                         else self._cam_ids)
         mocap = sim.mocap_ids
         self._mocap_ids = (torch.arange(mocap.start, mocap.stop, device=dev)
                            if isinstance(mocap, slice) else as_t(mocap).long())
+        self._mocap_sel = mocap if isinstance(mocap, slice) else self._mocap_ids
         self._pan_q, self._tilt_q = as_t(sim.pan_qadr).long(), as_t(sim.tilt_qadr).long()
         self._pan_a, self._tilt_a = as_t(sim.pan_act).long(), as_t(sim.tilt_act).long()
         self._lo = as_t([sim.pan_lim[0], sim.tilt_lim[0]]).long()
@@ -156,16 +162,19 @@ class BatchedMultiCameraEnv:
     # ---- views ----
     @property
     def cam_xpos(self) -> torch.Tensor:
-        return self._cam_xpos[:, self._cam_ids]
+        """(N, n, 3): a view of Warp's ``cam_xpos`` (no copy) where the rig cameras are
+        consecutive in the model, as in every arena we build."""
+        return self._cam_xpos[:, self._cam_sel]
 
     @property
     def cam_xmat(self) -> torch.Tensor:
-        """(N, n, 9) row-major, as MuJoCo's ``cam_xmat``."""
-        return self._cam_xmat[:, self._cam_ids].reshape(self.num_worlds, self.n, 9)
+        """(N, n, 9) row-major, as MuJoCo's ``cam_xmat`` (a view, as ``cam_xpos``)."""
+        return self._cam_xmat[:, self._cam_sel].reshape(self.num_worlds, self.n, 9)
 
     @property
     def target_pos(self) -> torch.Tensor:
-        return self._mocap[:, self._mocap_ids]
+        """(N, m, 3): a view of Warp's ``mocap_pos``."""
+        return self._mocap[:, self._mocap_sel]
 
     # ---- episodes ----
     def _rand(self, worlds: torch.Tensor, *shape) -> torch.Tensor:
@@ -302,7 +311,7 @@ class BatchedMultiCameraEnv:
 
     def _observe(self):
         cfg = self.cfg
-        xmat = self._cam_xmat[:, self._cam_ids]  # (N, n, 3, 3)
+        xmat = self._cam_xmat[:, self._cam_sel]  # (N, n, 3, 3)
         yaw, pitch, dist, covered, vdm2c, m2c, cov = sense(cfg, self.cam_xpos, xmat,
                                                            self.target_pos)
         hx, hy = cfg.half_fov
