@@ -269,10 +269,8 @@ class BatchedMultiCameraEnv:
         speed = self.cfg.target_speed
         arrived = dist <= speed
         step = delta * (speed / dist.clamp(min=1e-12))[..., None]
-        new = torch.where(arrived[..., None], self.waypoints, pos + step)
-        rows = self._mocap.clone()
-        rows[:, self._mocap_ids, :2] = new
-        self._mocap.copy_(rows)
+        self._mocap[:, self._mocap_sel, :2] = torch.where(arrived[..., None], self.waypoints,
+                                                           pos + step)  # in place, no copy
         if bool(arrived.any()):
             worlds = torch.nonzero(arrived.any(dim=1)).flatten()
             fresh = self._uniform(worlds, self.m, 2)  # only the worlds where a target arrived

@@ -37,14 +37,12 @@ SUCCESS_RADIUS = 0.5  # metres: a target-step "reconstructed within 0.5 m"
 
 
 def focal_px(cfg: Config) -> float:
-    return (cfg.render_height / 2) / math.tan(math.radians(cfg.fovy_deg) / 2)
+    return float(intrinsics(cfg)[0, 0])
 
 
 def intrinsics(cfg: Config) -> np.ndarray:
-    """K (3, 3) of every camera at the render resolution."""
-    f = focal_px(cfg)
-    return np.array([[f, 0.0, cfg.render_width / 2], [0.0, f, cfg.render_height / 2],
-                     [0.0, 0.0, 1.0]])
+    """K (3, 3) of every camera at the render resolution (read-only, cached)."""
+    return _intrinsics(cfg.render_width, cfg.render_height, cfg.fovy_deg)
 
 
 def projection_matrices(cfg: Config, cam_xpos, cam_xmat) -> np.ndarray:
@@ -54,7 +52,7 @@ def projection_matrices(cfg: Config, cam_xpos, cam_xmat) -> np.ndarray:
     rt[:, :, :3] = np.asarray(cam_xmat, dtype=np.float64).reshape(-1, 3, 3).transpose(0, 2, 1)
     rt[:, 1:, :3] *= -1.0  # MuJoCo camera axes (x right, y up, z back) -> OpenCV (y down, z ahead)
     rt[:, :, 3] = -(rt[:, :, :3] @ c[:, :, None])[..., 0]
-    return _intrinsics(cfg.render_width, cfg.render_height, cfg.fovy_deg) @ rt
+    return intrinsics(cfg) @ rt
 
 
 @functools.lru_cache(maxsize=64)
