@@ -319,12 +319,14 @@ class BatchedMultiCameraEnv:
 
 
 class BatchedVec:
-    """`amot_mj.marl.vec.VecMultiCamera`'s interface over a `BatchedMultiCameraEnv`, so the MARL
-    trainers run on the batched backend unchanged: ``reset() -> obs (E, n, 3m), state (E, 3nm)``,
-    ``step(actions (E, n)) -> obs, state, reward (E,), done (E,), finished, (final_obs,
-    final_state)`` as NumPy arrays (on the CPU device the copies are the only cost; a device-side
-    trainer would keep the tensors). The worlds' targets draw from one device stream seeded with
-    the run's first training seed (`amot_mj.seeds`, stream and training seed as the native copies).
+    """`amot_mj.marl.vec.VecMultiCamera`'s interface over a `BatchedMultiCameraEnv`, kept on the
+    device: ``reset() -> obs (E, n, 3m), state (E, 3nm)``, ``step(actions (E, n)) -> obs, state,
+    reward (E,), done (E,), finished, (final_obs, final_state)``, every array a torch tensor on
+    the env's device (no host copy; ``finished``, the (return, mean VDM2C) of the episodes that
+    ended, is the one host list, built only on the steps where episodes end). MAPPO's resident
+    loop (`amot_mj.marl.mappo`) consumes these tensors directly. The worlds' targets draw from one
+    device stream seeded with the run's first training seed (`amot_mj.seeds`, stream and
+    training seed as the native copies).
     """
 
     def __init__(self, cfg: Config, n_envs: int, seed: int, stream: str = "mappo",
@@ -333,31 +335,31 @@ class BatchedVec:
 
         self.env = BatchedMultiCameraEnv(cfg, n_envs, device)
         self.n, self.m, self.n_envs = self.env.n, self.env.m, n_envs
+        self.device = self.env.torch_device
         self.seed, self.stream, self.episodes = seed, stream, 0
         self._first_seed = seeds.training_seed(stream, seed, 0)
-        self.ep_return = np.zeros(n_envs)
-        self.ep_len = np.zeros(n_envs, dtype=np.int64)
+        self.ep_return = torch.zeros(n_envs, dtype=torch.float64, device=self.device)
+        self.ep_len = torch.zeros(n_envs, dtype=torch.long, device=self.device)
 
-    def _state(self, obs: np.ndarray) -> np.ndarray:
+    def _state(self, obs: torch.Tensor) -> torch.Tensor:
         return obs.reshape(self.n_envs, -1)
 
     def reset(self):
         obs, _ = self.env.reset(seed=(self._first_seed + self.episodes) % 2 ** 63)
         self.episodes += self.n_envs
-        o = obs.cpu().numpy()
-        return o, self._state(o)
+        return obs, self._state(obs)
 
-    def step(self, actions: np.ndarray):
-        obs, reward, _, trunc, info = self.env.step(torch.as_tensor(np.asarray(actions)))
-        o, r, done = obs.cpu().numpy(), reward.cpu().numpy().astype(np.float64), trunc.cpu().numpy()
-        self.ep_return += r
+    def step(self, actions: torch.Tensor):
+        obs, reward, _, done, info = self.env.step(actions)
+        self.ep_return += reward.double()
         self.ep_len += 1
-        final_obs = np.zeros_like(o)
         finished = []
-        if done.any():
-            final_obs[done] = info["final_obs"].cpu().numpy()[done]
-            for k in np.flatnonzero(done):
-                finished.append((float(self.ep_return[k]), float(self.ep_return[k] / self.ep_len[k])))
-                self.ep_return[k], self.ep_len[k] = 0.0, 0
-            self.episodes += int(done.sum())
-        return o, self._state(o), r, done, finished, (final_obs, self._state(final_obs))
+        final_obs = torch.zeros_like(obs)
+        if bool(done.any()):
+            final_obs[done] = info["final_obs"][done]
+            ret, length = self.ep_return[done], self.ep_len[done]
+            finished = [(float(r), float(r / k)) for r, k in zip(ret.tolist(), length.tolist(), strict=True)]
+            self.ep_return[done] = 0.0
+            self.ep_len[done] = 0
+            self.episodes += len(finished)
+        return obs, self._state(obs), reward, done, finished, (final_obs, self._state(final_obs))

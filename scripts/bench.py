@@ -40,6 +40,8 @@ class Args:
     num_worlds: list[int] = arg(default_factory=lambda: [1, 64, 1024],
                                 help="world counts for --batched")
     device: str = arg("cpu", "device for --batched: cpu or cuda")
+    mappo_steps: int = arg(0, "with --batched: also time this many MAPPO training steps on the "
+                           "warp backend at each --num-worlds, beside native MAPPO (8 copies)")
 
 
 def best_times(fns, steps: int, repeats: int) -> list[float]:
@@ -141,8 +143,33 @@ def bench_batched(a) -> dict:
                     batch.step(acts)
             t = best_times([go], steps, max(1, min(a.repeats, 3)))[0]
             rows[str(nw)] = {"world_steps_per_s": nw / t, "ratio_to_native": nw / t / native}
+        if a.mappo_steps:
+            rows["mappo"] = bench_mappo(cfg, a)
         out[preset] = rows
     return out
+
+
+def bench_mappo(cfg, a) -> dict:
+    """MAPPO training steps/s (rollouts and updates, one short run each): native (8 copies)
+    and the warp backend at each --num-worlds (rollout 100 steps per world, as the default)."""
+    import tempfile
+    from pathlib import Path
+
+    from amot_mj.marl.mappo import MAPPOConfig, train_mappo
+
+    def rate(backend, n_envs):
+        hp = MAPPOConfig(total_steps=max(a.mappo_steps, 2 * 100 * n_envs), n_envs=n_envs)
+        with tempfile.TemporaryDirectory() as d:
+            r = train_mappo(cfg, Path(d) / "run", hp, progress=False, backend=backend,
+                            device=a.device if backend == "warp" else "cpu")
+        return r["steps_per_s"]
+
+    native = rate("native", 8)
+    rows = {"native_steps_per_s": native}
+    for nw in a.num_worlds:
+        sps = rate("warp", nw)
+        rows[str(nw)] = {"train_steps_per_s": sps, "ratio_to_native": sps / native}
+    return rows
 
 
 def main(argv=None):
@@ -158,6 +185,12 @@ def main(argv=None):
                 r = rows[str(nw)]
                 print(f"{preset:<6} {nw:7d} {r['world_steps_per_s']:14.0f} "
                       f"{rows['native_steps_per_s']:15.0f} {r['ratio_to_native']:7.2f}")
+            if "mappo" in rows:
+                mp = rows["mappo"]
+                for nw in a.num_worlds:
+                    print(f"{preset:<6} {nw:7d} MAPPO training steps/s {mp[str(nw)]['train_steps_per_s']:.0f}"
+                          f" (native MAPPO {mp['native_steps_per_s']:.0f}, ratio "
+                          f"{mp[str(nw)]['ratio_to_native']:.2f})")
         return res
     results = {"MultiCameraEnv": {}, "ExecutorEnv(k=2)": {}, "CoordinatorEnv": {}}
     for preset in a.presets:

@@ -1,5 +1,6 @@
 """The batched MuJoCo Warp backend (amot_mj/batched.py) on the CPU: equivalence with
-MultiCameraEnv, resets, and MAPPO's known-answer task on the batched path."""
+MultiCameraEnv, resets, the device-resident MAPPO loop and MAPPO's known-answer task on the
+batched path."""
 
 import numpy as np
 import pytest
@@ -77,6 +78,30 @@ def test_shapes_seeds_and_autoreset():
         a.step(torch.full((4, 4), 9))
     with pytest.raises(ValueError, match="occluders"):
         BatchedMultiCameraEnv(load_config("n4m5-occ"), 2)
+
+
+def test_batched_vec_keeps_tensors_on_the_device_and_mappo_is_deterministic(tmp_path):
+    from amot_mj.batched import BatchedVec
+    from amot_mj.marl.mappo import MAPPOConfig, train_mappo
+
+    cfg = load_config("n4m5", episode_steps=30)
+    vec = BatchedVec(cfg, 3, seed=0)
+    obs, state = vec.reset()
+    out = vec.step(torch.zeros((3, vec.n), dtype=torch.long))
+    for x in (obs, state, *out[:4], *out[5]):
+        assert isinstance(x, torch.Tensor) and x.device == vec.device  # no host copies
+    assert out[0].shape == (3, vec.n, 3 * vec.m) and out[3].dtype == torch.bool
+    for _ in range(29):
+        *_, finished, _ = vec.step(torch.zeros((3, vec.n), dtype=torch.long))
+    assert len(finished) == 3 and vec.episodes == 6  # every world ended at step 30
+
+    hp = MAPPOConfig(total_steps=240, n_envs=3, rollout=40, hidden=8, seed=1)
+    weights = []
+    for run in ("a", "b"):
+        train_mappo(cfg, tmp_path / run, hp, progress=False, backend="warp", device="cpu")
+        weights.append(torch.load(tmp_path / run / "checkpoints" / "latest.pt",
+                                  weights_only=True)["agent"])
+    assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])  # same seed
 
 
 @pytest.mark.slow

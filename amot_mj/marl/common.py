@@ -50,15 +50,22 @@ def checkpoint_errors(run_dir: Path):
             from None
 
 
-def gae(rewards: np.ndarray, values: np.ndarray, dones: np.ndarray, boot: np.ndarray,
-        gamma: float, lam: float) -> np.ndarray:
+def gae(rewards, values, dones, boot, gamma: float, lam: float):
     """Generalised advantage estimates for episodes that end only by truncation.
 
     rewards, dones, boot: (T, E); values: (T + 1, E), values[T] the value after the last step.
     Where ``dones[t]``, the episode was cut after step t: its next value is ``boot[t]`` (the value
     of the state it was cut at), not ``values[t + 1]`` (the next episode's first state), and the
-    recursion does not run across the cut.
+    recursion does not run across the cut. NumPy arrays (float32 result) or torch tensors (on
+    their device).
     """
+    if isinstance(rewards, torch.Tensor):  # the device-resident loop: the same recursion
+        adv, last = torch.zeros_like(rewards), torch.zeros_like(rewards[0])
+        for t in reversed(range(len(rewards))):
+            next_v = torch.where(dones[t] > 0, boot[t], values[t + 1])
+            last = rewards[t] + gamma * next_v - values[t] + gamma * lam * (1.0 - dones[t]) * last
+            adv[t] = last
+        return adv
     T = len(rewards)
     adv = np.zeros_like(rewards, dtype=np.float32)
     last = np.zeros(rewards.shape[1:], np.float32)

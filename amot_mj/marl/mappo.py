@@ -88,20 +88,121 @@ class MAPPOAgent(nn.Module):
         return self.critic(state).squeeze(-1)
 
 
+def _sample(agent: MAPPOAgent, obs: torch.Tensor, rng: torch.Generator):
+    """Actions (E, n) by inverse-CDF sampling from the generator, and their log-probabilities."""
+    lg = agent.logits(obs)
+    dist = torch.distributions.Categorical(logits=lg)
+    u = torch.rand(lg.shape[:-1], generator=rng, device=lg.device)
+    act = (torch.softmax(lg, -1).cumsum(-1) < u[..., None]).sum(-1).clamp(max=8)
+    return act, dist.log_prob(act)
+
+
+def _rollout_native(agent, vec, vnorm, rng, T, obs, state, prog, steps):
+    """T steps of the NumPy copies (`VecMultiCamera`) into NumPy buffers."""
+    n, m, E = vec.n, vec.m, vec.n_envs
+    b = {"obs": np.zeros((T, E, n, 3 * m), np.float32),
+         "state": np.zeros((T, E, 3 * n * m), np.float32),
+         "act": np.zeros((T, E, n), np.int64), "logp": np.zeros((T, E, n), np.float32),
+         "rew": np.zeros((T, E), np.float32), "done": np.zeros((T, E), np.float32),
+         "val": np.zeros((T + 1, E), np.float32),
+         "boot": np.zeros((T, E), np.float32)}  # V(state the episode was cut at), where done
+    for t in range(T):
+        with torch.no_grad():
+            act, logp = _sample(agent, torch.as_tensor(obs), rng)
+            b["logp"][t] = logp.numpy()
+            b["val"][t] = agent.value(torch.as_tensor(state)).numpy() * vnorm.std + vnorm.mean
+        b["obs"][t], b["state"][t], b["act"][t] = obs, state, act.numpy()
+        obs, state, rew, done, finished, (_, final_state) = vec.step(b["act"][t])
+        b["rew"][t], b["done"][t] = rew, done
+        if done.any():
+            with torch.no_grad():
+                v = agent.value(torch.as_tensor(final_state)).numpy() * vnorm.std + vnorm.mean
+            b["boot"][t] = np.where(done, v, 0.0)
+        steps += E
+        prog.episodes(steps, finished)
+    with torch.no_grad():
+        b["val"][T] = agent.value(torch.as_tensor(state)).numpy() * vnorm.std + vnorm.mean
+    return b, obs, state, steps
+
+
+def _rollout_resident(agent, vec, vnorm, rng, T, obs, state, prog, steps):
+    """T steps of the batched worlds (`amot_mj.batched.BatchedVec`) into torch buffers on their
+    device: observations, actions and rewards never leave it."""
+    n, m, E, dev = vec.n, vec.m, vec.n_envs, vec.device
+    z = lambda *shape, dtype=torch.float32: torch.zeros(shape, dtype=dtype, device=dev)  # noqa: E731
+    b = {"obs": z(T, E, n, 3 * m), "state": z(T, E, 3 * n * m), "act": z(T, E, n, dtype=torch.long),
+         "logp": z(T, E, n), "rew": z(T, E), "done": z(T, E), "val": z(T + 1, E), "boot": z(T, E)}
+    with torch.no_grad():
+        for t in range(T):
+            act, b["logp"][t] = _sample(agent, obs, rng)
+            b["val"][t] = agent.value(state) * vnorm.std + vnorm.mean
+            b["obs"][t], b["state"][t], b["act"][t] = obs, state, act
+            obs, state, rew, done, finished, (_, final_state) = vec.step(act)
+            b["rew"][t], b["done"][t] = rew, done
+            if finished:
+                v = agent.value(final_state) * vnorm.std + vnorm.mean
+                b["boot"][t] = torch.where(done, v, torch.zeros_like(v))
+            steps += E
+            prog.episodes(steps, finished)
+        b["val"][T] = agent.value(state) * vnorm.std + vnorm.mean
+    return b, obs, state, steps
+
+
+def _ppo_update(agent, opt, hp: MAPPOConfig, vnorm: RunningNorm, b: dict, rng, dev):
+    """GAE, value-normalisation update and the clipped-PPO epochs on one rollout ``b`` (NumPy
+    buffers, or torch buffers on ``dev``)."""
+    T, E, n, d = b["obs"].shape
+    # Episodes end only by truncation: bootstrap from the value of the state they were cut at.
+    adv = gae(b["rew"], b["val"], b["done"], b["boot"], hp.gamma, hp.gae_lambda)
+    ret = adv + b["val"][:T]
+    vnorm.update(ret if isinstance(ret, np.ndarray) else ret.cpu().numpy())
+    t = lambda x, *shape: torch.as_tensor(x, device=dev).reshape(*shape)  # noqa: E731
+    f_obs, f_state = t(b["obs"], T * E, n, d), t(b["state"], T * E, -1)
+    f_act, f_logp = t(b["act"], T * E, n), t(b["logp"], T * E, n)
+    f_adv = t(adv, T * E)
+    f_ret = t((ret.reshape(T * E) - vnorm.mean) / vnorm.std, T * E)  # NumPy's arithmetic, natively
+    idx = np.arange(T * E)
+    np_rng = np.random.default_rng(int(torch.randint(0, 2**31 - 1, (1,), generator=rng,
+                                                     device=rng.device)))
+    for _ in range(hp.epochs):
+        np_rng.shuffle(idx)
+        for mb in np.array_split(idx, hp.minibatches):
+            mb_t = torch.as_tensor(mb, device=dev)
+            lg = agent.logits(f_obs[mb_t])
+            dist = torch.distributions.Categorical(logits=lg)
+            logp = dist.log_prob(f_act[mb_t])
+            a = f_adv[mb_t]
+            a = ((a - a.mean()) / (a.std() + 1e-8))[:, None]
+            ratio = torch.exp(logp - f_logp[mb_t])
+            pg = -torch.min(ratio * a, ratio.clamp(1 - hp.clip, 1 + hp.clip) * a).mean()
+            v_loss = ((agent.value(f_state[mb_t]) - f_ret[mb_t]) ** 2).mean()
+            ent = dist.entropy().mean()
+            loss = pg + hp.vf_coef * v_loss - hp.ent_coef * ent
+            opt.zero_grad()
+            loss.backward()
+            nn.utils.clip_grad_norm_(agent.parameters(), hp.max_grad_norm)
+            opt.step()
+    return {"train/policy_loss": pg.item(), "train/value_loss": v_loss.item(),
+            "train/entropy": ent.item()}
+
+
 def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = False,
                 progress: bool = True, stop_after: int | None = None, backend: str = "native",
                 device: str = "cpu") -> dict:
     """``backend="warp"``: the ``hp.n_envs`` copies are MuJoCo Warp worlds on ``device``
-    (`amot_mj.batched`)."""
+    (`amot_mj.batched`), and the whole loop (rollout buffers, GAE, networks, updates) stays on
+    that device; ``"native"``: MultiCameraEnv copies in this process, NumPy buffers."""
     run_dir, ckpt, vec = begin_training("mappo", cfg, run_dir, hp, resume,
                                         ("agent", "optimizer", "value_norm", "rng"),
                                         backend=backend, device=device)
-    n, m, E, T = vec.n, vec.m, hp.n_envs, hp.rollout
-    agent = MAPPOAgent(n, m, hp.hidden)
+    n, m = vec.n, vec.m
+    resident = backend != "native"
+    dev = vec.device if resident else torch.device("cpu")
+    agent = MAPPOAgent(n, m, hp.hidden).to(dev)
     opt = torch.optim.Adam(agent.parameters(), lr=hp.lr, eps=1e-5)
     vnorm = RunningNorm()
     steps, wall0 = 0, 0.0
-    rng = torch.Generator().manual_seed(hp.seed)
+    rng = torch.Generator(device=dev).manual_seed(hp.seed)
     if ckpt is not None:
         with checkpoint_errors(run_dir):
             agent.load_state_dict(ckpt["agent"])
@@ -112,8 +213,10 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
             vec.episodes = int(ckpt["episodes"])
     prog = Progress(run_dir, hp.total_steps, steps, wall0, progress)
     obs, state = vec.reset()
-    last_ckpt, new = steps, 0
+    first, new = steps, 0
+    last_ckpt = steps
     limit = hp.total_steps if stop_after is None else min(hp.total_steps, steps + stop_after)
+    rollout = _rollout_resident if resident else _rollout_native
 
     def checkpoint():
         save_checkpoint(run_dir, {"agent": agent.state_dict(), "optimizer": opt.state_dict(),
@@ -121,68 +224,12 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
                                   "episodes": vec.episodes}, steps, prog.wall_s())
 
     while steps < limit:
-        b_obs = np.zeros((T, E, n, 3 * m), np.float32)
-        b_state = np.zeros((T, E, 3 * n * m), np.float32)
-        b_act = np.zeros((T, E, n), np.int64)
-        b_logp = np.zeros((T, E, n), np.float32)
-        b_rew = np.zeros((T, E), np.float32)
-        b_done = np.zeros((T, E), np.float32)
-        b_val = np.zeros((T + 1, E), np.float32)
-        b_boot = np.zeros((T, E), np.float32)  # V(state the episode was cut at), where done
-        for t in range(T):
-            with torch.no_grad():
-                lg = agent.logits(torch.as_tensor(obs))
-                dist = torch.distributions.Categorical(logits=lg)
-                u = torch.rand(lg.shape[:-1], generator=rng)
-                act = (torch.softmax(lg, -1).cumsum(-1) < u[..., None]).sum(-1).clamp(max=8)
-                b_logp[t] = dist.log_prob(act).numpy()
-                b_val[t] = agent.value(torch.as_tensor(state)).numpy() * vnorm.std + vnorm.mean
-            b_obs[t], b_state[t], b_act[t] = obs, state, act.numpy()
-            obs, state, rew, done, finished, (_, final_state) = vec.step(b_act[t])
-            b_rew[t], b_done[t] = rew, done
-            if done.any():
-                with torch.no_grad():
-                    v = agent.value(torch.as_tensor(final_state)).numpy() * vnorm.std + vnorm.mean
-                b_boot[t] = np.where(done, v, 0.0)
-            steps += E
-            new += E
-            prog.episodes(steps, finished)
-        with torch.no_grad():
-            b_val[T] = agent.value(torch.as_tensor(state)).numpy() * vnorm.std + vnorm.mean
-        # Episodes end only by truncation: bootstrap from the value of the state they were cut at.
-        adv = gae(b_rew, b_val, b_done, b_boot, hp.gamma, hp.gae_lambda)
-        ret = adv + b_val[:T]
-        vnorm.update(ret)
-        f_obs = torch.as_tensor(b_obs.reshape(T * E, n, 3 * m))
-        f_state = torch.as_tensor(b_state.reshape(T * E, -1))
-        f_act = torch.as_tensor(b_act.reshape(T * E, n))
-        f_logp = torch.as_tensor(b_logp.reshape(T * E, n))
-        f_adv = torch.as_tensor(adv.reshape(T * E))
-        f_ret = torch.as_tensor((ret.reshape(T * E) - vnorm.mean) / vnorm.std)
-        idx = np.arange(T * E)
-        np_rng = np.random.default_rng(int(torch.randint(0, 2**31 - 1, (1,), generator=rng)))
-        for _ in range(hp.epochs):
-            np_rng.shuffle(idx)
-            for mb in np.array_split(idx, hp.minibatches):
-                mb_t = torch.as_tensor(mb)
-                lg = agent.logits(f_obs[mb_t])
-                dist = torch.distributions.Categorical(logits=lg)
-                logp = dist.log_prob(f_act[mb_t])
-                a = f_adv[mb_t]
-                a = ((a - a.mean()) / (a.std() + 1e-8))[:, None]
-                ratio = torch.exp(logp - f_logp[mb_t])
-                pg = -torch.min(ratio * a, ratio.clamp(1 - hp.clip, 1 + hp.clip) * a).mean()
-                v_loss = ((agent.value(f_state[mb_t]) - f_ret[mb_t]) ** 2).mean()
-                ent = dist.entropy().mean()
-                loss = pg + hp.vf_coef * v_loss - hp.ent_coef * ent
-                opt.zero_grad()
-                loss.backward()
-                nn.utils.clip_grad_norm_(agent.parameters(), hp.max_grad_norm)
-                opt.step()
-        prog.update(steps, {"train/policy_loss": pg.item(), "train/value_loss": v_loss.item(),
-                            "train/entropy": ent.item()})
+        b, obs, state, steps = rollout(agent, vec, vnorm, rng, hp.rollout, obs, state, prog, steps)
+        prog.update(steps, _ppo_update(agent, opt, hp, vnorm, b, rng, dev))
         if steps - last_ckpt >= hp.checkpoint_every:
             last_ckpt = steps
             checkpoint()
+    new = steps - first
     checkpoint()
-    return finish_training("mappo", cfg, run_dir, hp, prog, vec, {"actor": agent.actor.state_dict()}, steps, new)
+    actor = {k: v.cpu() for k, v in agent.actor.state_dict().items()}
+    return finish_training("mappo", cfg, run_dir, hp, prog, vec, {"actor": actor}, steps, new)
