@@ -2,7 +2,8 @@
 """Environment steps per second against a floor measured in the same run.
 
 The floor of an environment is a bare loop over the same MuJoCo model: ``mj_step`` with the same
-substeps plus the sensing: the geometry call (`amot_mj.sim.simulation.observe_state`) and, for
+substeps plus the sensing of the states the env visits (recorded in a first pass that is also the
+warm-up): the geometry call (`amot_mj.sim.simulation.observe_state`) and, for
 MultiCameraEnv with a detector (``--detector``, default the preset's ``projection``), the
 reconstruction of every target from its detections (`amot_mj.reconstruction.measure`), which the
 environment reports each step. ``ratio`` is the env's time per step divided by the floor's (1.0 =
@@ -40,6 +41,9 @@ class Args:
     num_worlds: list[int] = arg(default_factory=lambda: [1, 64, 1024],
                                 help="world counts for --batched")
     device: str = arg("cpu", "device for --batched: cpu or cuda")
+    sensing: str | None = arg(None, "measure the sensing variants of this preset in one run: "
+                              "MultiCameraEnv as it is, with its -occ occluders, and with "
+                              "detector: render, each against the preset's own floor")
     mappo_steps: int = arg(0, "with --batched: also time this many MAPPO training steps on the "
                            "warp backend at each --num-worlds, beside native MAPPO (8 copies)")
 
@@ -56,23 +60,47 @@ def best_times(fns, steps: int, repeats: int) -> list[float]:
     return [b / steps for b in best]
 
 
-def floor_fn(sim, per_step: int = 1, reconstruct: bool = False):
+def visited_frames(env, run, steps: int) -> list:
+    """(cam_xpos, cam_xmat, target_pos) after every physics step of ``steps`` env steps: the
+    states the env visits, for its floor to sense (so the floor's sensing, whose cost depends on
+    what is covered, works on the env's own states rather than on one frozen pose)."""
+    sim, frames = env.sim, []
+    step = sim.step
+
+    def recording(actions):
+        out = step(actions)
+        frames.append((sim.cam_xpos.copy(), sim.cam_xmat.copy(), sim.target_pos.copy()))
+        return out
+    sim.step = recording
+    try:
+        run(steps)
+    finally:
+        del sim.step
+    return frames
+
+
+def floor_fn(sim, frames, per_step: int = 1, reconstruct: bool = False):
+    """The bare loop: ``mj_step`` with the env's substeps, then the sensing core (and the
+    reconstruction) on the next of the env's visited ``frames``."""
     import mujoco  # after amot_mj, which picks the headless GL backend
 
     from amot_mj import reconstruction
 
     m, d, cfg = sim.model, sim.data, sim.cfg
-    cam_ids, mocap = sim.cam_ids, sim.mocap_ids
     rng = np.random.default_rng(0)
+    pos_k = [0]
 
     def run(steps):
+        k = pos_k[0]
         for _ in range(steps):
             for _ in range(per_step):
                 mujoco.mj_step(m, d, nstep=cfg.substeps)
-                xpos, xmat, pos = d.cam_xpos[cam_ids], d.cam_xmat[cam_ids], d.mocap_pos[mocap]
-                g = observe_state(cfg, xpos, xmat, pos, sim.line_of_sight())
+                xpos, xmat, pos = frames[k % len(frames)]
+                k += 1
+                g = observe_state(cfg, xpos, xmat, pos, sim.line_of_sight(pos, xpos))
                 if reconstruct:
                     reconstruction.measure(cfg, xpos, xmat, pos, g.covered, rng)
+        pos_k[0] = k
     return run
 
 
@@ -172,8 +200,46 @@ def bench_mappo(cfg, a) -> dict:
     return rows
 
 
+def bench_sensing(a) -> dict:
+    """MultiCameraEnv on ``a.sensing`` (e.g. n6m6) against its floor, beside the same world with
+    the occluders of its ``-occ`` preset and with ``detector: render``; every time is also
+    divided by the plain env's and the plain floor's, all from one run (render steps are ~50x
+    dearer, so it is timed on fewer steps)."""
+    from amot_mj.config import OCCLUDER_PRESETS
+
+    base = load_config(a.sensing)
+    variants = {a.sensing: (base, a.steps)}
+    if f"{a.sensing}-occ" in OCCLUDER_PRESETS:
+        variants[f"{a.sensing}-occ"] = (load_config(f"{a.sensing}-occ"), a.steps)
+    variants[f"{a.sensing} detector=render"] = (base.replace(detector="render"),
+                                                max(a.steps // 50, 5))
+    runs, steps = {}, {}
+    for name, (cfg, n) in variants.items():
+        env, run = bench_multi(cfg, n, a.repeats)
+        frames = visited_frames(env, run, n)
+        runs[name], steps[name] = run, n
+        if name == a.sensing:
+            floor = floor_fn(env.sim, frames, 1, cfg.detector == "projection")
+    per = {}
+    per[a.sensing], t_floor = best_times([runs[a.sensing], floor], a.steps, a.repeats)
+    for name in list(runs)[1:]:
+        per[name] = best_times([runs[name]], steps[name], a.repeats)[0]
+    return {name: {"steps_per_s": 1 / t, "ratio_to_floor": t / t_floor,
+                   "ratio_to_plain_env": t / per[a.sensing]} for name, t in per.items()}
+
+
 def main(argv=None):
     a = parse(Args, argv)
+    if a.sensing:
+        res = bench_sensing(a)
+        if a.json:
+            print(json.dumps(res, indent=2))
+            return res
+        print(f"{'MultiCameraEnv':<24} {'steps/s':>9} {'/ floor':>8} {'/ plain env':>12}")
+        for name, r in res.items():
+            print(f"{name:<24} {r['steps_per_s']:9.0f} {r['ratio_to_floor']:8.2f} "
+                  f"{r['ratio_to_plain_env']:12.2f}")
+        return res
     if a.batched:
         res = bench_batched(a)
         if a.json:
@@ -204,9 +270,10 @@ def main(argv=None):
              max(a.steps // cfg.coordinator_period, 1)),
         ]:
             env, run = make(cfg, n, a.repeats)
-            run(min(n, 50))  # warm up
+            frames = visited_frames(env, run, n)  # also the warm-up
             recon = name == "MultiCameraEnv" and cfg.detector == "projection"
-            t_env, t_floor = best_times([run, floor_fn(env.sim, per_step, recon)], n, a.repeats)
+            t_env, t_floor = best_times([run, floor_fn(env.sim, frames, per_step, recon)], n,
+                                        a.repeats)
             results[name][preset] = {"steps_per_s": 1 / t_env, "floor_steps_per_s": 1 / t_floor,
                                      "ratio": t_env / t_floor}
     if a.json:

@@ -1,0 +1,40 @@
+"""scripts/bench.py runs and reports its ratios (no timing is asserted: the machines are shared)."""
+
+import importlib.util
+import math
+import sys
+from pathlib import Path
+
+import pytest
+
+_spec = importlib.util.spec_from_file_location(
+    "bench", Path(__file__).resolve().parents[1] / "scripts" / "bench.py")
+bench = importlib.util.module_from_spec(_spec)
+sys.modules["bench"] = bench  # its dataclass resolves annotations through it
+_spec.loader.exec_module(bench)
+
+
+def test_env_table_has_a_ratio_per_environment_and_preset(capsys):
+    res = bench.main(["--presets", "n4m5", "--steps", "20", "--repeats", "1", "--json"])
+    assert set(res) == {"MultiCameraEnv", "ExecutorEnv(k=2)", "CoordinatorEnv"}
+    for rows in res.values():
+        r = rows["n4m5"]
+        assert r["ratio"] > 0 and math.isclose(r["ratio"], r["floor_steps_per_s"] / r["steps_per_s"])
+
+
+@pytest.mark.slow
+def test_sensing_variants_are_measured_against_the_plain_floor():
+    res = bench.main(["--sensing", "n4m5", "--steps", "20", "--repeats", "1", "--json"])
+    assert list(res) == ["n4m5", "n4m5-occ", "n4m5 detector=render"]
+    assert res["n4m5"]["ratio_to_plain_env"] == 1.0
+    assert all(r["ratio_to_floor"] > 0 for r in res.values())
+
+
+def test_floor_senses_the_states_the_env_visits():
+    from amot_mj.config import load_config
+
+    env, run = bench.bench_multi(load_config("n4m5"), 30, 1)
+    frames = bench.visited_frames(env, run, 30)
+    assert len(frames) == 30 and "step" not in vars(env.sim)  # the recording hook is gone
+    moved = sum(not (a[2] == b[2]).all() for a, b in zip(frames, frames[1:], strict=False))
+    assert moved == 29  # the targets walk: every recorded state differs from the one before
