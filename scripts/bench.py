@@ -7,8 +7,9 @@ warm-up): the geometry call (`amot_mj.sim.simulation.observe_state`) and, for
 MultiCameraEnv with a detector (``--detector``, default the preset's ``projection``), the
 reconstruction of every target from its detections (`amot_mj.reconstruction.measure`), which the
 environment reports each step. ``ratio`` is the env's time per step divided by the floor's (1.0 =
-no overhead). CoordinatorEnv's step runs ``coordinator_period`` control steps, so its floor does
-too.
+no overhead). CoordinatorEnv's step runs ``coordinator_period`` control steps with the scripted
+executor, so its floor does too, and counts the executor's own arithmetic (its observation
+encoding and action choice).
 """
 
 from __future__ import annotations
@@ -79,9 +80,10 @@ def visited_frames(env, run, steps: int) -> list:
     return frames
 
 
-def floor_fn(sim, frames, per_step: int = 1, reconstruct: bool = False):
+def floor_fn(sim, frames, per_step: int = 1, reconstruct: bool = False, executor=None):
     """The bare loop: ``mj_step`` with the env's substeps, then the sensing core (and the
-    reconstruction) on the next of the env's visited ``frames``."""
+    reconstruction) on the next of the env's visited ``frames``; ``executor(observation)``, where
+    given, is the executor's own arithmetic (CoordinatorEnv's floor counts it)."""
     import mujoco  # after amot_mj, which picks the headless GL backend
 
     from amot_mj import reconstruction
@@ -100,6 +102,8 @@ def floor_fn(sim, frames, per_step: int = 1, reconstruct: bool = False):
                 g = observe_state(cfg, xpos, xmat, pos, sim.line_of_sight(pos, xpos))
                 if reconstruct:
                     reconstruction.measure(cfg, xpos, xmat, pos, g.covered, rng)
+                if executor is not None:
+                    executor(g)
         pos_k[0] = k
     return run
 
@@ -135,7 +139,7 @@ def bench_executor(cfg, steps, repeats, k=2):
 def bench_coordinator(cfg, steps, repeats):
     env = CoordinatorEnv(cfg)
     env.reset(seed=0)
-    acts = np.random.default_rng(0).integers(0, 2, size=(64, env.action_space.n)).astype(np.int8)
+    acts = coordinator_actions(env)
 
     def run(n):
         for i in range(n):
@@ -143,6 +147,19 @@ def bench_coordinator(cfg, steps, repeats):
             if trunc:
                 env.reset()
     return env, run
+
+
+def scripted_executor_arithmetic(env):
+    """The scripted executor's work per control step (encode the observation, act on the
+    assignment the benchmark's first coordinator action makes), for CoordinatorEnv's floor."""
+    from amot_mj.encoding import encode_rp
+
+    asg = env.assignment_from_action(coordinator_actions(env)[0])
+    return lambda g: env.executor.act(encode_rp(env.cfg, g), asg)
+
+
+def coordinator_actions(env) -> np.ndarray:  # one definition for the env and its floor
+    return np.random.default_rng(0).integers(0, 2, size=(64, env.action_space.n)).astype(np.int8)
 
 
 def bench_batched(a) -> dict:
@@ -272,8 +289,9 @@ def main(argv=None):
             env, run = make(cfg, n, a.repeats)
             frames = visited_frames(env, run, n)  # also the warm-up
             recon = name == "MultiCameraEnv" and cfg.detector == "projection"
-            t_env, t_floor = best_times([run, floor_fn(env.sim, frames, per_step, recon)], n,
-                                        a.repeats)
+            executor = scripted_executor_arithmetic(env) if name == "CoordinatorEnv" else None
+            floor = floor_fn(env.sim, frames, per_step, recon, executor)
+            t_env, t_floor = best_times([run, floor], n, a.repeats)
             results[name][preset] = {"steps_per_s": 1 / t_env, "floor_steps_per_s": 1 / t_floor,
                                      "ratio": t_env / t_floor}
     if a.json:

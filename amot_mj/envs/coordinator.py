@@ -107,18 +107,20 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
         assignment = self.assignment_from_action(action)
         if self.geometry is None or self.sim.t >= self.cfg.episode_steps:
             raise RuntimeError("step() called on a finished (or never reset) episode; call reset()")
-        vd, cov, scores = [], [], []
+        vd, cov, covered, tri = [], [], [], []
         for _ in range(min(self.cfg.coordinator_period, self.cfg.episode_steps - self.sim.t)):
             actions = check_action_array(self.executor.act(self._rp, assignment), self.sim.n,
                                          self._executor_where)
             self.sim.step(actions)
-            self._obs()
-            vd.append(self.geometry.metrics["vdm2c"])
-            cov.append(self.geometry.metrics["coverage"])
-            scores.append(target_scores(self.geometry.covered, self.geometry.tri))
+            g = self.sim.observe()
+            self.geometry, self._rp = g, encode_rp(self.cfg, g)
+            vd.append(g.metrics["vdm2c"])
+            cov.append(g.metrics["coverage"])
+            covered.append(g.covered)
+            tri.append(g.tri)
         reward = coordinator_reward(vd, cov, self.cfg)
         per_target = (np.full(self.sim.m, self.cfg.no_cover_reward) if max(cov) == 0.0
-                      else np.mean(scores, axis=0))
+                      else target_scores(np.stack(covered), np.stack(tri)).mean(axis=0))
         info = {**step_info(self.geometry), "t": self.sim.t, "reward_vdm2c": float(np.mean(vd)),
                 "no_cover": max(cov) == 0.0, "period_vdm2c": np.array(vd),
                 "target_reward": per_target}
