@@ -25,6 +25,13 @@ if "MUJOCO_GL" not in os.environ:
 
 try:
     import mujoco  # noqa: E402,F401  (mujoco loads the GL backend named by MUJOCO_GL on import)
+except ModuleNotFoundError as _err:
+    if _err.name != "mujoco":
+        raise
+    raise ModuleNotFoundError("amot_mj needs the mujoco package, which is not installed in this "
+                              f"Python ({sys.executable}); install the project with "
+                              "`pip install -e .` (or activate its virtual environment)",
+                              name="mujoco") from None
 except (ImportError, AttributeError, RuntimeError, OSError) as _err:
     from amot_mj._gl import GL_HELP, GLUnavailableError
 

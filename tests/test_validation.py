@@ -174,3 +174,13 @@ def test_executor_render_draws_the_moved_mount():
         moved.append(tuple(np.round(env.sim.cam_xpos[0], 6)))
     assert len(set(moved)) > 1  # the mount really moved between episodes
     env.close()
+
+
+def test_missing_mujoco_is_named_as_a_missing_package_not_a_gl_problem():
+    import subprocess
+    import sys
+
+    code = "import sys; sys.modules['mujoco'] = None; import amot_mj"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode != 0
+    assert "needs the mujoco package" in out.stderr and "OpenGL" not in out.stderr
