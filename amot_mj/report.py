@@ -21,14 +21,26 @@ from amot_mj.io import atomic_write_json, atomic_write_text, read_json
 from amot_mj.metrics import REGISTRY, episode_metrics
 
 NAMES = {"greedy": "Greedy", "maddpg": "MADDPG", "mappo": "MAPPO", "hrl": "Ours (HRL)",
-         "hrl_bc": "HRL + imitation (variant)", "oracle": "Oracle (ceiling)"}
+         "hrl_bc": "HRL + imitation (variant)", "oracle": "Oracle (ceiling)",
+         "hrl-oracle-assign": "Oracle assignment + trained executors",
+         "scripted-oracle-assign": "Oracle assignment + scripted tracker",
+         "scripted-pair-assign": "best-angle pair rule + scripted tracker"}
 ORDER = ("greedy", "maddpg", "mappo", "hrl", "hrl_bc", "oracle")
-RUN_NAMES = {"hrl": "coordinator_{p}", "hrl_bc": "coordinator_bc_{p}"}
+# Diagnostic rows (issue 9): where a remaining gap of the hierarchy lies. The first runs each
+# training seed's executors; the other two need no training.
+DIAGNOSTICS = ("hrl-oracle-assign", "scripted-oracle-assign", "scripted-pair-assign")
+UNTRAINED = ("greedy", "oracle", "scripted-oracle-assign", "scripted-pair-assign")
+RUN_NAMES = {"hrl": "coordinator_{p}", "hrl_bc": "coordinator_bc_{p}",
+             "hrl-oracle-assign": "executors"}
 
 
 def run_folder(runs_root: Path, method: str, preset: str, seed: int) -> Path:
     name = RUN_NAMES.get(method, method + "_{p}").format(p=preset)
     return Path(runs_root) / f"seed{seed}" / name
+
+
+def _keys(method: str, preset: str, seeds) -> list[tuple]:
+    return [(method, preset, None)] if method in UNTRAINED else [(method, preset, s) for s in seeds]
 
 
 def evaluate_runs(spec: dict, runs_dir, results_dir, episodes: int, val_episodes: int = 10,
@@ -39,14 +51,16 @@ def evaluate_runs(spec: dict, runs_dir, results_dir, episodes: int, val_episodes
 
     runs_root, res = Path(runs_dir) / spec["name"], Path(results_dir)
     out = {}
-    cells = [(m, p, s) for p in spec["presets"] for m in spec["methods"] for s in spec["seeds"]]
-    cells += [(m, p, None) for p in spec["presets"] for m in ("greedy", "oracle")]
+    diagnostics = DIAGNOSTICS if "hrl" in spec["methods"] else ()
+    cells = [k for p in spec["presets"]
+             for m in (*spec["methods"], "greedy", "oracle", *diagnostics)
+             for k in _keys(m, p, spec["seeds"])]
     for method, preset, seed in cells:
         path = None if seed is None else run_folder(runs_root, method, preset, seed)
         tag = f"{method}_{preset}" + ("" if seed is None else f"_seed{seed}")
         for split, n in (("evaluation", episodes), ("validation", val_episodes)):
-            if split == "validation" and seed is None:
-                continue
+            if split == "validation" and (seed is None or method in DIAGNOSTICS):
+                continue  # validation scores choose what to ship: trained methods only
             f = res / ("eval" if split == "evaluation" else "val") / f"{tag}.json"
             if f.is_file() and read_json(f, "evaluation", ("episodes",))["episodes"] == n:
                 r = read_json(f, "evaluation", ("per_episode",))
@@ -94,22 +108,23 @@ def _fmt(v: np.ndarray) -> str:
     return f"{v.mean():.2f} ± {v.std(ddof=1) if len(v) > 1 else 0.0:.2f}"
 
 
-def tables(spec: dict, evals: dict, results_dir) -> str:
-    """Markdown of the three tables; also written to <results>/table1.md and .json."""
+def tables(spec: dict, evals: dict, results_dir, shipped: dict | None = None) -> str:
+    """Markdown of the tables (Table I over training seeds, per episode, paired; the diagnostic
+    rows; with ``shipped`` = {(method, preset): seed}, the shipped policies and their paired
+    comparison, which is what issue 9's bars read); also written to <results>/table1.md and
+    .json."""
     presets, seeds = spec["presets"], spec["seeds"]
     methods = [m for m in ORDER if m in spec["methods"] or m in ("greedy", "oracle")]
 
     def seed_means(m, p):
-        keys = [(m, p, None)] if m in ("greedy", "oracle") else [(m, p, s) for s in seeds]
-        return np.array([evals[k]["vdm2c"]["mean"] for k in keys])
+        return np.array([evals[k]["vdm2c"]["mean"] for k in _keys(m, p, seeds)])
 
     def episodes(m, p):
         """(episodes,) per-episode VDM2C x100, averaged over training seeds."""
-        keys = [(m, p, None)] if m in ("greedy", "oracle") else [(m, p, s) for s in seeds]
-        return 100 * np.mean([evals[k]["per_episode"]["vdm2c"] for k in keys], axis=0)
+        return 100 * np.mean([evals[k]["per_episode"]["vdm2c"] for k in _keys(m, p, seeds)],
+                             axis=0)
 
-    n_ep = evals[(methods[0], presets[0], None if methods[0] in ("greedy", "oracle")
-                  else seeds[0])]["episodes"]
+    n_ep = evals[_keys(methods[0], presets[0], seeds)[0]]["episodes"]
     head = "| preset | " + " | ".join(NAMES[m] for m in methods) + " |\n|---|" + "---|" * len(
         methods)
     lines = [f"VDM2C %: mean ± std over {len(seeds)} training seeds of each seed's mean over "
@@ -152,11 +167,27 @@ def tables(spec: dict, evals: dict, results_dir) -> str:
         for p in presets:
             row = []
             for m in methods:
-                keys = [(m, p, None)] if m in ("greedy", "oracle") else [(m, p, s) for s in seeds]
-                v = np.array([evals[key][k]["mean"] for key in keys])
+                v = np.array([evals[key][k]["mean"] for key in _keys(m, p, seeds)])
                 summary[p].setdefault(k, {})[m] = {"seed_means": v.tolist(), "mean": float(v.mean())}
                 row.append(f"{v.mean():{metric.fmt}} ± {v.std(ddof=1) if len(v) > 1 else 0.0:{metric.fmt}}")
             lines.append(f"| {p} | " + " | ".join(row) + " |")
+    diag = [m for m in DIAGNOSTICS if all(k in evals for p in presets for k in _keys(m, p, seeds))]
+    if diag:
+        lines += ["", f"Diagnostic rows (VDM2C %, {n_ep} evaluation episodes; the trained "
+                  "executors' row is mean ± std over training seeds, each seed's executors "
+                  "given the Oracle's assignment): where a remaining gap lies.", "",
+                  "| preset | " + " | ".join(NAMES[m] for m in diag) + " |",
+                  "|---|" + "---|" * len(diag)]
+        for p in presets:
+            row = []
+            for m in diag:
+                v = seed_means(m, p)
+                summary[p].setdefault("diagnostics", {})[m] = {"seed_means": v.tolist(),
+                                                               "mean": float(v.mean())}
+                row.append(_fmt(v))
+            lines.append(f"| {p} | " + " | ".join(row) + " |")
+    if shipped:
+        lines += _shipped_tables(spec, evals, shipped, methods, n_ep, summary)
     md = "\n".join(lines) + "\n"
     res = Path(results_dir)
     atomic_write_text(res / "table1.md", md)
@@ -164,6 +195,61 @@ def tables(spec: dict, evals: dict, results_dir) -> str:
                                             "episodes": n_ep, "results": summary,
                                             "mean_over_presets": means})
     return md
+
+
+def _shipped_tables(spec, evals, shipped, methods, n_ep, summary) -> list[str]:
+    """The shipped policy of each trained (method, preset) is its best-validation training seed:
+    their evaluation VDM2C, the shipped hierarchy minus each shipped method paired on the same
+    episodes, and the shipped hierarchy's executors given the Oracle's assignment minus the
+    scripted tracker given it (issue 9's two bars)."""
+    presets = spec["presets"]
+
+    def key(m, p):
+        return (m, p, None) if m in UNTRAINED else (m, p, shipped[(m, p)])
+
+    def per_episode(k):
+        return 100 * np.asarray(evals[k]["per_episode"]["vdm2c"])
+
+    lines = ["", f"Shipped policies (each trained method's best-validation training seed, "
+             f"`shipped_seeds.json`): VDM2C % over {n_ep} evaluation episodes.", "",
+             "| preset | " + " | ".join(NAMES[m] for m in methods) + " |",
+             "|---|" + "---|" * len(methods)]
+    ship = {}
+    for p in presets:
+        ship[p] = {m: float(evals[key(m, p)]["vdm2c"]["mean"]) for m in methods}
+        lines.append(f"| {p} | " + " | ".join(f"{ship[p][m]:.2f}" for m in methods) + " |")
+    lines.append("| mean | " + " | ".join(f"{np.mean([ship[p][m] for p in presets]):.2f}"
+                                          for m in methods) + " |")
+    if "hrl" not in spec["methods"]:
+        return lines
+    others = [m for m in methods if m != "hrl"]
+    lines += ["", "Shipped Ours (HRL) minus each shipped method, paired on the same evaluation "
+              "episodes: mean [95% BCa bootstrap CI].", "",
+              "| preset | " + " | ".join(NAMES[m] for m in others) + " |",
+              "|---|" + "---|" * len(others)]
+    for p in presets:
+        row = []
+        for m in others:
+            d = paired_ci(per_episode(key("hrl", p)) - per_episode(key(m, p)))
+            summary[p].setdefault("shipped_paired", {})[m] = list(d)
+            row.append(f"{d[0]:+.2f} [{d[1]:+.2f}, {d[2]:+.2f}]")
+        lines.append(f"| {p} | " + " | ".join(row) + " |")
+    for p in presets:
+        summary[p]["shipped"] = ship[p]
+    if all(("hrl-oracle-assign", p, shipped[("hrl", p)]) in evals
+           and ("scripted-oracle-assign", p, None) in evals for p in presets):
+        lines += ["", "Given the Oracle's assignment: the shipped hierarchy's executors minus the "
+                  "scripted tracker, paired on the same evaluation episodes: mean [95% BCa "
+                  "bootstrap CI].", "", "| preset | trained executors | scripted tracker | "
+                  "difference |", "|---|---|---|---|"]
+        for p in presets:
+            a = per_episode(("hrl-oracle-assign", p, shipped[("hrl", p)]))
+            b = per_episode(("scripted-oracle-assign", p, None))
+            d = paired_ci(a - b)
+            summary[p]["shipped_executors_minus_scripted"] = list(d)
+            lines.append(f"| {p} | {a.mean():.2f} | {b.mean():.2f} | "
+                         f"{d[0]:+.2f} [{d[1]:+.2f}, {d[2]:+.2f}] |")
+    return lines
 
 
 def _env_steps(summary: Path) -> int:
@@ -288,11 +374,12 @@ def report(spec: dict, runs_dir, results_dir, log=print) -> str:
                           int(ev.get("val_episodes", 10)), log=log,
                           episode_steps=ev.get("episode_steps"))
     copy_progress(spec, runs_dir, results_dir)
-    md = tables(spec, evals, results_dir)
-    figure(spec, results_dir)
-    if all("rmse" in r for r in evals.values()):
-        figure_vdm2c_rmse(list(evals.values()), Path(results_dir) / "vdm2c_vs_rmse.png")
     chosen = best_seeds(spec, results_dir)
     atomic_write_json(Path(results_dir) / "shipped_seeds.json",
                       {f"{m}/{p}": s for (m, p), s in chosen.items()})
+    md = tables(spec, evals, results_dir, shipped=chosen)
+    figure(spec, results_dir)
+    main = [r for (m, _, _), r in evals.items() if m not in DIAGNOSTICS]
+    if all("rmse" in r for r in main):
+        figure_vdm2c_rmse(main, Path(results_dir) / "vdm2c_vs_rmse.png")
     return md

@@ -25,7 +25,8 @@ NAMES = {"greedy": "Greedy", "maddpg": "MADDPG", "mappo": "MAPPO", "hrl": "Ours 
          "oracle": "Oracle (ceiling)",
          # diagnostics (issue 9): the Oracle's best pattern as the assignment
          "hrl-oracle-assign": "Oracle assignment + trained executors",
-         "scripted-oracle-assign": "Oracle assignment + scripted tracker"}
+         "scripted-oracle-assign": "Oracle assignment + scripted tracker",
+         "scripted-pair-assign": "best-angle pair rule + scripted tracker"}
 
 
 @dataclass

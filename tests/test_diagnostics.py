@@ -30,6 +30,31 @@ def test_oracle_assignment_is_the_oracles_best_pattern(name):
     assert run_episode(env, make_policy(name, env), 4) == run_episode(env, make_policy(name, env), 4)
 
 
+def test_pair_rule_gives_each_target_its_widest_pair_in_range():
+    from amot_mj import geometry
+
+    env = MultiCameraEnv(load_config("n4m5", episode_steps=12))
+    policy = make_policy("scripted-pair-assign", env)
+    obs, _ = env.reset(seed=5)
+    policy.reset(seed=5)
+    policy.act(obs)
+    asg = policy.assignment()
+    sim, cfg = env.sim, env.cfg
+    in_range = geometry.viewing_range(sim.cam_xpos, sim.target_pos) <= cfg.max_range
+    tri = np.minimum(geometry.triangulation_angles(sim.cam_xpos, sim.target_pos), np.pi / 2)
+    for j in range(sim.m):
+        cams = np.flatnonzero(asg[:, j])
+        pairs = [(a, b) for a in range(sim.n) for b in range(sim.n)
+                 if a != b and in_range[a, j] and in_range[b, j]]
+        if pairs:
+            assert len(cams) == 2 and in_range[cams, j].all()
+            assert np.isclose(tri[cams[0], cams[1], j], max(tri[a, b, j] for a, b in pairs))
+        else:
+            assert np.array_equal(asg[:, j], in_range[:, j])
+    with pytest.raises(Exception, match="scripted tracker"):
+        make_policy("scripted-pair-assign", env, path="runs/x")
+
+
 def test_scripted_oracle_assign_beats_greedy_on_validation():
     cfg = load_config("n4m5", episode_steps=100)
     a = evaluate(cfg, "scripted-oracle-assign", 3, progress=False, split="validation")

@@ -115,6 +115,13 @@ def test_smoke_sweep_resumes_and_skips(tmp_path):
     assert set(table["results"]["n6m5"]["rmse"]) == {"greedy", "hrl", "mappo", "oracle"}
     assert "RMSE (m)" in (res / "table1.md").read_text()
     assert set(table["results"]["n4m5"]["paired"]) == {"greedy", "mappo", "oracle"}
+    from amot_mj.report import DIAGNOSTICS
+
+    assert set(table["results"]["n6m5"]["diagnostics"]) == set(DIAGNOSTICS)
+    assert len(table["results"]["n6m5"]["diagnostics"]["hrl-oracle-assign"]["seed_means"]) == 2
+    assert set(table["results"]["n4m5"]["shipped_paired"]) == {"greedy", "mappo", "oracle"}
+    assert len(table["results"]["n4m5"]["shipped_executors_minus_scripted"]) == 3
+    assert "Shipped Ours (HRL) minus each shipped method" in (res / "table1.md").read_text()
     assert (res / "progress" / "seed1" / "coordinator_n6m5" / "progress.csv").is_file()
     # the best-validation seed of each (method, preset) ships, and loads like any shipped policy
     dest = tmp_path / "assets"

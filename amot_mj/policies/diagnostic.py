@@ -6,6 +6,10 @@ They say where a gap of the hierarchy lies (issue 9):
   (`OracleSolver`, exact over all grid poses) is the assignment; the trained executors track it.
 * ``scripted-oracle-assign``: the same assignment, tracked by the scripted centring tracker
   (`amot_mj.control.ScriptedExecutor`) with K = m (no assigned target dropped).
+* ``scripted-pair-assign``: the best scripted assignment rule we have, no search over poses:
+  every period each target goes to the pair of cameras, both within range of it, with the
+  widest triangulation angle (capped at 90 degrees; the first such pair on ties), or to the one
+  camera in range when there is no pair; the scripted tracker (K = m) follows it.
 
 If the trained executors fall short of the scripted tracker here, the executors are the
 bottleneck; if ``scripted-oracle-assign`` beats the trained hierarchy, the coordinator is.
@@ -22,7 +26,7 @@ from amot_mj.assets import assets_dir
 from amot_mj.control import ScriptedExecutor
 from amot_mj.policies.oracle import OracleSolver
 
-DIAGNOSTICS = ("hrl-oracle-assign", "scripted-oracle-assign")
+DIAGNOSTICS = ("hrl-oracle-assign", "scripted-oracle-assign", "scripted-pair-assign")
 
 
 class OracleAssigner:
@@ -40,11 +44,44 @@ class OracleAssigner:
         return self.solver.last_assignment.reshape(-1).astype(np.int8), None
 
 
+class PairAssigner:
+    """A coordinator (the interface of an SB3 policy) that assigns each target to its best-angled
+    pair of cameras in range (see the module doc)."""
+
+    def __init__(self, env):
+        self.env = env
+        self.observation_space = env.state_space
+        self.action_space = spaces.MultiBinary(env.sim.n * env.sim.m)
+
+    def assignment(self) -> np.ndarray:
+        from amot_mj import geometry
+
+        sim, cfg = self.env.sim, self.env.cfg
+        xpos, pos = sim.cam_xpos, sim.target_pos
+        n, m = sim.n, sim.m
+        in_range = geometry.viewing_range(xpos, pos, cfg.range_metric) <= cfg.max_range  # (n, m)
+        angle = np.minimum(geometry.triangulation_angles(xpos, pos), np.pi / 2)  # (n, n, m)
+        ok = in_range[:, None, :] & in_range[None, :, :] & ~np.eye(n, dtype=bool)[..., None]
+        score = np.where(ok, angle, -1.0).reshape(n * n, m)
+        best = score.argmax(axis=0)
+        out = np.zeros((n, m), dtype=bool)
+        for j in range(m):
+            if score[best[j], j] >= 0:
+                a, b = divmod(int(best[j]), n)
+                out[[a, b], j] = True
+            else:
+                out[:, j] = in_range[:, j]  # at most one camera in range
+        return out
+
+    def predict(self, obs, deterministic: bool = True):
+        return self.assignment().reshape(-1).astype(np.int8), None
+
+
 def make_diagnostic(name: str, env, path=None):
     from amot_mj.policies.hierarchical import ExecutorBank, Hierarchical
 
     cfg = env.cfg
-    if name == "scripted-oracle-assign":
+    if name in ("scripted-oracle-assign", "scripted-pair-assign"):
         if path is not None:
             from amot_mj.errors import UsageError
 
@@ -53,6 +90,7 @@ def make_diagnostic(name: str, env, path=None):
     else:
         folder = Path(path) if path is not None else assets_dir() / "policies" / "executors"
         executors = ExecutorBank.load(folder, cfg, k_max=cfg.n_targets)
-    policy = Hierarchical(env, OracleAssigner(env), executors)
+    assigner = PairAssigner(env) if name == "scripted-pair-assign" else OracleAssigner(env)
+    policy = Hierarchical(env, assigner, executors)
     policy.name = name
     return policy
