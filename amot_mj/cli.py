@@ -85,8 +85,11 @@ def check_training_args(a) -> None:
 
 def run_options(a) -> dict:
     """The run-control arguments the SB3 phases share, as keyword arguments."""
-    return {k: getattr(a, k) for k in ("eval_episodes", "resume", "progress", "checkpoint_every",
-                                       "eval_every", "stop_after")}
+    out = {k: getattr(a, k) for k in ("eval_episodes", "resume", "progress", "checkpoint_every",
+                                      "eval_every", "stop_after")}
+    if getattr(a, "workers", 0):
+        out["workers"] = a.workers
+    return out
 
 
 def one_line(err: BaseException) -> str:

@@ -20,7 +20,9 @@ class Args:
     run_name: str | None = arg(None, "run folder name (default: coordinator_<preset>)")
     runs_dir: str = arg("runs", "where run folders live")
     total_steps: int = arg(40_000, "coordinator decisions (each = coordinator_period control steps)")
-    n_envs: int = arg(4, "parallel environment copies (in-process)")
+    n_envs: int = arg(4, "parallel environment copies")
+    workers: int = arg(0, "processes that step the copies (0: all in this process; 2 on a "
+                          "2-core machine for one run; the same results either way)")
     seed: int = arg(0, "training seed")
     checkpoint_every: int = arg(4_000, "decisions between atomic checkpoints")
     eval_every: int = arg(4_000, "decisions between best-model evaluations")
@@ -57,6 +59,8 @@ def main(argv=None):
 
     cfg = load_config(a.preset)
     run_dir = Path(a.runs_dir) / (a.run_name or f"coordinator_{cfg.name}")
+    if not 0 <= a.workers <= a.n_envs:
+        raise UsageError(f"--workers {a.workers} must be in 0..--n-envs ({a.n_envs})")
     if a.credit not in ("joint", "per-target"):
         raise UsageError(f"--credit {a.credit!r} is not joint or per-target")
     if a.credit == "per-target" and (a.policy != "pairwise" or a.bc_decisions):

@@ -21,7 +21,9 @@ class Args:
     runs_dir: str = arg("runs", "where run folders live")
     total_steps: int = arg(300_000, "environment steps per executor model")
     algo: str = arg("ppo", "ppo or dqn")
-    n_envs: int = arg(8, "parallel environment copies (in-process)")
+    n_envs: int = arg(8, "parallel environment copies")
+    workers: int = arg(0, "processes that step the copies (0: all in this process; 2 on a "
+                          "2-core machine for one run; the same results either way)")
     seed: int = arg(0, "training seed")
     episode_steps: int = arg(200, "executor episode length (control steps)")
     targets: str = arg("anywhere", "initial targets: anywhere, coverable (a set one pose covers) "
@@ -58,6 +60,8 @@ def main(argv=None):
     check_range("bc_epochs", a.bc_epochs, 1, 1000)
     if not 0.0 <= a.bc_noise < 1.0:
         raise UsageError(f"--bc-noise {a.bc_noise} must be in [0, 1)")
+    if not 0 <= a.workers <= a.n_envs:
+        raise UsageError(f"--workers {a.workers} must be in 0..--n-envs ({a.n_envs})")
     if not 0.0 < a.learning_rate < 1.0:
         raise UsageError(f"--learning-rate {a.learning_rate} must be in (0, 1)")
     from amot_mj.config import load_config

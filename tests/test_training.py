@@ -86,6 +86,32 @@ def test_coordinator_and_hrl_end_to_end(executors, tmp_path):
         make_policy("hrl", env6, path=coord)
 
 
+@pytest.mark.parametrize("phase", ["executor", "coordinator"])
+def test_worker_processes_give_the_same_weights(phase, executors, tmp_path):
+    """Stepping the copies in 2 worker processes (ShardedVecEnv) trains exactly what stepping
+    them in this process does: same seed, same trajectory, same weights."""
+    import torch
+
+    from amot_mj.train.phases import train_coordinator, train_executor
+
+    cfg = load_config("n4m5", episode_steps=30)
+    weights = []
+    for workers in (0, 2):
+        run_dir = tmp_path / f"w{workers}"
+        common = dict(n_envs=3, seed=1, progress=False, eval_episodes=1, eval_every=10**6,
+                      checkpoint_every=10**6, workers=workers)
+        if phase == "executor":
+            train_executor(cfg.replace(executor_targets="coverable"), 2, run_dir, 384,
+                           hyper={"net_arch": [16], "n_steps": 64, "batch_size": 64}, **common)
+        else:
+            train_coordinator(cfg, executors, run_dir, 96,
+                              hyper={"n_steps": 16, "batch_size": 24, "hidden": 16}, **common)
+        weights.append(torch.load(run_dir / "final" / "policy.pt", weights_only=True))
+    a, b = weights
+    flat = a.get("policy", a)
+    assert all(torch.equal(flat[k], b.get("policy", b)[k]) for k in flat)
+
+
 def test_batched_executor_inference_equals_per_camera(executors):
     cfg = load_config("n6m6")
     bank = ExecutorBank.load(executors, cfg)

@@ -112,6 +112,9 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
             raise ValueError("credit='per-target' needs the pairwise policy and no imitation")
         from amot_mj.train.factored import train_factored
 
+        if kw.pop("workers", 0):
+            raise ValueError("credit='per-target' steps its copies in this process; drop workers")
+
         keep = ("learning_rate", "gamma", "gae_lambda", "n_steps", "batch_size", "n_epochs",
                 "clip_range", "ent_coef", "hidden", "row_context", "range_mask")
         return train_factored(make_env=lambda: CoordinatorEnv(cfg, bank),

@@ -10,11 +10,11 @@ import numpy as np
 import torch
 from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.vec_env import DummyVecEnv
 
 from amot_mj import seeds
 from amot_mj.io import atomic_write, atomic_write_json, read_json
 from amot_mj.policies.io import export_sb3_policy, safe_sb3_load
+from amot_mj.train.parallel import make_vec_env
 from amot_mj.train.progress import ProgressLog
 from amot_mj.train.runs import prepare_run, read_latest
 
@@ -153,15 +153,17 @@ def schedules_for(algo: str, hyper: dict) -> dict:
 def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: int, n_envs: int,
               seed: int, stream: str, hyper: dict, evaluate_fn, steps_per_call: int = 1,
               resume: bool = False, progress: bool = True, checkpoint_every: int = 20_000,
-              eval_every: int = 20_000, stop_after: int | None = None, init_fn=None) -> dict:
+              eval_every: int = 20_000, stop_after: int | None = None, init_fn=None,
+              workers: int = 0) -> dict:
     """Train (or resume) and export ``best/policy.{pt,json}`` and ``final/policy.{pt,json}``.
 
     ``seed`` seeds SB3 (torch, the action sampling); the environment copies reset from the
     training seed block of (``stream``, ``seed``) (`amot_mj.seeds`), never from validation or
     evaluation seeds. ``stop_after`` stops after that many new steps (for tests of interruption
     and resume). ``init_fn(model) -> dict`` runs once on a fresh model before RL (imitation);
-    what it returns is kept in ``init.json`` and the summary. Returns a summary with
-    num_timesteps, wall_s and steps_per_s.
+    what it returns is kept in ``init.json`` and the summary. ``workers``: 0 steps the copies in
+    this process (`DummyVecEnv`); k >= 1 in k worker processes (`amot_mj.train.parallel`), with
+    the same results. Returns a summary with num_timesteps, wall_s and steps_per_s.
     """
     if algo not in ALGOS:
         raise ValueError(f"algo={algo!r} is not one of {sorted(ALGOS)}")
@@ -171,7 +173,7 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
     run_dir = Path(run_dir)
     latest = prepare_run(run_dir, {**meta, "algo": algo, "hyper": hyper, "seed": seed,
                                    "n_envs": n_envs}, resume)
-    vec = DummyVecEnv([make_env for _ in range(n_envs)])
+    vec = make_vec_env([make_env for _ in range(n_envs)], workers)
     if latest is not None:
         model = safe_sb3_load(ALGOS[algo], latest, vec, schedules_for(algo, hyper),
                               {"policy_kwargs": policy_kwargs(hyper),
