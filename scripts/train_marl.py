@@ -31,6 +31,8 @@ class Args:
                        "MAPPO only; needs the [gpu] extra)")
     num_worlds: int | None = arg(None, "worlds of the warp backend (default: --n-envs)")
     device: str = arg("cpu", "warp backend device: cpu or cuda")
+    workers: int = arg(0, "processes that step the native copies (0: all in this process; 2 on "
+                       "a 2-core machine for one run; the same results either way)")
     resume: bool = arg(False, "continue an interrupted run from its latest checkpoint")
     progress: bool = arg(True, "show a progress bar")
     stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)")
@@ -55,6 +57,10 @@ def main(argv=None):
             raise UsageError("--num-worlds needs --backend warp")
         check_range("num_worlds", a.num_worlds, 1, 1_000_000)
         a.n_envs = a.num_worlds
+    if not 0 <= a.workers <= a.n_envs:
+        raise UsageError(f"--workers {a.workers} must be in 0..--n-envs ({a.n_envs})")
+    if a.workers and a.backend != "native":
+        raise UsageError("--workers steps native copies; the warp backend batches its worlds")
     if a.critic_lr is not None and a.algo != "maddpg":
         raise UsageError("--critic-lr is a MADDPG setting (MAPPO's --lr covers its critic)")
     from amot_mj.config import load_config
@@ -69,11 +75,11 @@ def main(argv=None):
     if a.algo == "mappo":
         lrs = {} if a.lr is None else {"lr": a.lr}
         res = train_mappo(cfg, run_dir, MAPPOConfig(**common, **lrs), a.resume, a.progress,
-                          a.stop_after, backend=a.backend, device=a.device)
+                          a.stop_after, backend=a.backend, device=a.device, workers=a.workers)
     else:
         lrs = {k: v for k, v in (("actor_lr", a.lr), ("critic_lr", a.critic_lr)) if v is not None}
         res = train_maddpg(cfg, run_dir, MADDPGConfig(**common, **lrs), a.resume, a.progress,
-                           a.stop_after)
+                           a.stop_after, workers=a.workers)
     atomic_write_json(run_dir / "summary.json", res)
     print(f"{a.algo} {cfg.name} -> {run_dir}: {res['num_timesteps']} steps, {res['wall_s']:.0f} s, "
           f"{res['steps_per_s']:.0f} steps/s, recent training VDM2C {res['recent_vdm2c']:.3f}")

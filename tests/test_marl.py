@@ -145,3 +145,44 @@ def test_gae_bootstraps_at_truncation():
     a1 = 1 + 0.9 * 2.0 - 0.5  # from the cut state's value, not the next episode's first
     a0 = (1 + 0.9 * 0.5 - 0.5) + 0.9 * 0.8 * a1
     assert adv[:, 0].tolist() == pytest.approx([a0, a1, a2])
+
+
+def test_sharded_copies_step_exactly_like_in_process_copies():
+    from amot_mj.marl.vec import ShardedVecMultiCamera, VecMultiCamera
+
+    cfg = load_config("n4m5", episode_steps=7)
+    a, b = VecMultiCamera(cfg, 3, seed=2), ShardedVecMultiCamera(cfg, 3, seed=2, workers=2)
+    try:
+        for x, y in zip(a.reset(), b.reset(), strict=True):
+            assert np.array_equal(x, y)
+        rng = np.random.default_rng(0)
+        for _ in range(16):  # two episode ends: the resets draw the same seeds
+            act = rng.integers(0, 9, size=(3, 4))
+            ra, rb = a.step(act), b.step(act)
+            for x, y in zip(ra[:4] + ra[5], rb[:4] + rb[5], strict=True):
+                assert np.array_equal(x, y)
+            assert ra[4] == rb[4]
+        assert a.episodes == b.episodes == 9
+    finally:
+        b.close()
+
+
+@pytest.mark.parametrize("algo", ["mappo", "maddpg"])
+def test_worker_processes_train_the_same_weights(algo, tmp_path):
+    import torch
+
+    cfg = load_config("n4m5", episode_steps=20)
+    weights = []
+    for workers in (0, 2):
+        if algo == "mappo":
+            train_mappo(cfg, tmp_path / f"w{workers}", MAPPOConfig(total_steps=240, n_envs=3,
+                        rollout=40, hidden=8), progress=False, workers=workers)
+        else:
+            train_maddpg(cfg, tmp_path / f"w{workers}", MADDPGConfig(
+                total_steps=240, n_envs=3, hidden=8, learning_starts=60, batch_size=32),
+                progress=False, workers=workers)
+        weights.append(torch.load(tmp_path / f"w{workers}" / "final" / "policy.pt",
+                                  weights_only=True))
+    for key in weights[0]:
+        for k in weights[0][key]:
+            assert torch.equal(weights[0][key][k], weights[1][key][k])

@@ -90,10 +90,12 @@ def policy_meta(algo: str, n: int, m: int, hidden: int, cfg) -> dict:
 
 
 def begin_training(algo: str, cfg, run_dir: Path, hp, resume: bool, required=(),
-                   backend: str = "native", device: str = "cpu"):
+                   backend: str = "native", device: str = "cpu", workers: int = 0):
     """Run folder (or resume check), seeding, one torch thread, the vectorised env copies:
     ``backend="native"`` (`VecMultiCamera`, MultiCameraEnv copies in this process) or
-    ``"warp"`` (`amot_mj.batched.BatchedVec`, all copies as MuJoCo Warp worlds on ``device``).
+    ``"warp"`` (`amot_mj.batched.BatchedVec`, all copies as MuJoCo Warp worlds on ``device``);
+    native with ``workers`` >= 1: the copies in that many processes (`ShardedVecMultiCamera`,
+    the same numbers).
     Returns (run_dir, latest checkpoint dict or None, the vectorised env)."""
     from dataclasses import asdict
 
@@ -101,6 +103,8 @@ def begin_training(algo: str, cfg, run_dir: Path, hp, resume: bool, required=(),
 
     if backend not in ("native", "warp"):
         raise ValueError(f"backend={backend!r} is not 'native' or 'warp'")
+    if workers and backend != "native":
+        raise ValueError("workers step native copies; the warp backend batches its worlds")
     seeds.check_train_seed(hp.seed)
     run_dir = Path(run_dir)
     meta = {"kind": algo, "config": cfg.to_dict(), "hp": {**asdict(hp), "total_steps": None}}
@@ -113,6 +117,11 @@ def begin_training(algo: str, cfg, run_dir: Path, hp, resume: bool, required=(),
         from amot_mj.batched import BatchedVec
 
         return run_dir, ckpt, BatchedVec(cfg, hp.n_envs, hp.seed, stream=algo, device=device)
+    if workers:
+        from amot_mj.marl.vec import ShardedVecMultiCamera
+
+        return run_dir, ckpt, ShardedVecMultiCamera(cfg, hp.n_envs, hp.seed, stream=algo,
+                                                    workers=workers)
     return run_dir, ckpt, VecMultiCamera(cfg, hp.n_envs, hp.seed, stream=algo)
 
 
@@ -124,5 +133,7 @@ def finish_training(algo: str, cfg, run_dir: Path, hp, prog: ProgressLog, vec, w
     wall = prog.wall_s()
     recent = float(np.mean(prog.recent)) if prog.recent else float("nan")
     prog.close()
+    if callable(getattr(vec, "close", None)):
+        vec.close()  # worker processes, where there are any
     return {"num_timesteps": steps, "env_steps": steps, "new_steps": new, "wall_s": wall,
             "steps_per_s": steps / wall if wall else float("nan"), "recent_vdm2c": recent}

@@ -77,10 +77,10 @@ def polyak(target: nn.Module, source: nn.Module, tau: float) -> None:
 
 
 def train_maddpg(cfg: Config, run_dir: Path, hp: MADDPGConfig, resume: bool = False,
-                 progress: bool = True, stop_after: int | None = None) -> dict:
+                 progress: bool = True, stop_after: int | None = None, workers: int = 0) -> dict:
     run_dir, ckpt, vec = begin_training("maddpg", cfg, run_dir, hp, resume,
                                         ("actors", "critic", "actors_t", "critic_t", "opt_a",
-                                         "opt_c"))
+                                         "opt_c"), workers=workers)
     n, m, E = vec.n, vec.m, hp.n_envs
     d = 3 * m
     actors, critic = BatchedActors(n, d, hp.hidden), Critic(n, m, 2 * hp.hidden)

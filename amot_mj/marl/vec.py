@@ -64,3 +64,125 @@ class VecMultiCamera:
             self.envs[k].reset(seed=self._next_seed())
         obs, state = self._obs()
         return obs, state, rewards, dones, finished, (final_obs, final_state)
+
+
+def _shard_worker(remote, parent_remote, cfg: Config, count: int) -> None:
+    parent_remote.close()
+    envs = [MultiCameraEnv(cfg) for _ in range(count)]
+
+    def rp(idx):
+        return np.stack([envs[i].rp for i in idx])
+
+    everyone = range(count)
+    while True:
+        try:
+            cmd, data = remote.recv()
+        except (EOFError, KeyboardInterrupt):
+            break
+        if cmd == "step":
+            rewards = np.empty(count)
+            for k, e in enumerate(envs):
+                e.step_array(data[k])
+                rewards[k] = e.geometry.metrics["vdm2c"]
+            dones = np.array([e.sim.t >= e.cfg.episode_steps for e in envs])
+            remote.send((rp(everyone), rewards, dones))
+        elif cmd == "reset":  # [(local index, seed)]
+            for i, s in data:
+                envs[i].reset(seed=s)
+            remote.send(rp([i for i, _ in data]))
+        elif cmd == "close":
+            for e in envs:
+                e.close()
+            remote.close()
+            break
+
+
+class ShardedVecMultiCamera(VecMultiCamera):
+    """`VecMultiCamera` with its copies stepped in ``workers`` processes (contiguous shards).
+    The main process hands out the episode seeds in the same order as `VecMultiCamera` (copy
+    index order, one counter for the run), so both give the same observations, rewards and
+    seeds, step for step (tested)."""
+
+    def __init__(self, cfg: Config, n_envs: int, seed: int, stream: str = "mappo",
+                 workers: int = 2):
+        import multiprocessing as mp
+
+        if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= n_envs:
+            raise ValueError(f"workers={workers!r} must be an integer in 1..{n_envs} (the copies)")
+        probe = MultiCameraEnv(cfg)
+        self.n, self.m = probe.sim.n, probe.sim.m
+        probe.close()
+        self.seed, self.stream, self.episodes, self.n_envs = seed, stream, 0, n_envs
+        seeds.training_block(stream, seed)
+        self.ep_return = np.zeros(n_envs)
+        self.ep_len = np.zeros(n_envs, dtype=np.int64)
+        bounds = np.linspace(0, n_envs, workers + 1).round().astype(int)
+        self.shards = [list(range(bounds[w], bounds[w + 1])) for w in range(workers)]
+        ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods()
+                             else "spawn")
+        self.remotes, self.procs = [], []
+        for shard in self.shards:
+            parent, child = ctx.Pipe()
+            p = ctx.Process(target=_shard_worker, args=(child, parent, cfg, len(shard)),
+                            daemon=True)
+            p.start()
+            child.close()
+            self.remotes.append(parent)
+            self.procs.append(p)
+        self._rp = np.zeros((n_envs, self.n, self.m, 3), np.float32)
+
+    def _obs(self):
+        rp = self._rp.copy()
+        return rp.reshape(self.n_envs, self.n, -1), rp.reshape(self.n_envs, -1)
+
+    def _reset_copies(self, copies) -> None:
+        """Reset the given copies (ascending index) with the next seeds of the run."""
+        jobs = {}
+        for k in copies:
+            w = next(i for i, s in enumerate(self.shards) if k in s)
+            jobs.setdefault(w, []).append((k, self._next_seed()))
+        for w, items in jobs.items():
+            self.remotes[w].send(("reset", [(k - self.shards[w][0], s) for k, s in items]))
+        for w, items in jobs.items():
+            self._rp[[k for k, _ in items]] = self.remotes[w].recv()
+
+    def reset(self):
+        self._reset_copies(range(self.n_envs))
+        return self._obs()
+
+    def step(self, actions: np.ndarray):
+        actions = np.asarray(actions)
+        for remote, shard in zip(self.remotes, self.shards, strict=True):
+            remote.send(("step", actions[shard[0]:shard[-1] + 1]))
+        rewards, dones = np.empty(self.n_envs), np.zeros(self.n_envs, dtype=bool)
+        for remote, shard in zip(self.remotes, self.shards, strict=True):
+            rp, r, d = remote.recv()
+            sl = slice(shard[0], shard[-1] + 1)
+            self._rp[sl], rewards[sl], dones[sl] = rp, r, d
+        self.ep_return += rewards
+        self.ep_len += 1
+        final_obs, final_state = self._obs()
+        final_obs[~dones] = 0.0
+        final_state[~dones] = 0.0
+        finished = []
+        for k in np.flatnonzero(dones):
+            finished.append((float(self.ep_return[k]), float(self.ep_return[k] / self.ep_len[k])))
+            self.ep_return[k], self.ep_len[k] = 0.0, 0
+        if dones.any():
+            self._reset_copies(np.flatnonzero(dones))
+        obs, state = self._obs()
+        return obs, state, rewards, dones, finished, (final_obs, final_state)
+
+    def close(self) -> None:
+        for remote in self.remotes:
+            try:
+                remote.send(("close", None))
+            except (BrokenPipeError, OSError):
+                pass
+        for p in self.procs:
+            p.join(timeout=10)
+        self.remotes, self.procs = [], []
+
+    def __del__(self):  # the daemon workers would outlive a trainer that forgot close()
+        if getattr(self, "procs", None):
+            self.close()
