@@ -45,6 +45,11 @@ class Args:
     sensing: str | None = arg(None, "measure the sensing variants of this preset in one run: "
                               "MultiCameraEnv as it is, with its -occ occluders, and with "
                               "detector: render, each against the preset's own floor")
+    train: bool = arg(False, "time every trainer (executor and coordinator PPO, MAPPO, MADDPG) "
+                      "with its copies in this process and in --train-workers processes: steps/s "
+                      "and the shares of env stepping, inference and updates")
+    train_workers: int = arg(2, "worker processes for --train's second configuration")
+    train_scale: float = arg(1.0, "--train's run lengths x this (1: about 10-30 s per run)")
     mappo_steps: int = arg(0, "with --batched: also time this many MAPPO training steps on the "
                            "warp backend at each --num-worlds, beside native MAPPO (8 copies)")
 
@@ -245,8 +250,119 @@ def bench_sensing(a) -> dict:
                    "ratio_to_plain_env": t / per[a.sensing]} for name, t in per.items()}
 
 
+class _Timers:
+    """Wall seconds spent inside patched callables (by label), for --train's breakdown."""
+
+    def __init__(self):
+        self.s: dict[str, float] = {}
+        self._undo = []
+
+    def wrap(self, owner, name: str, label: str) -> None:
+        f = getattr(owner, name)
+
+        def timed(*args, **kw):
+            t0 = time.perf_counter()
+            try:
+                return f(*args, **kw)
+            finally:
+                self.s[label] = self.s.get(label, 0.0) + time.perf_counter() - t0
+        setattr(owner, name, timed)
+        self._undo.append((owner, name, f))
+
+    def restore(self) -> None:
+        for owner, name, f in reversed(self._undo):
+            setattr(owner, name, f)
+        self._undo.clear()
+
+
+def bench_train(a) -> dict:
+    """Each trainer for a short run, copies in process (workers 0) and in worker processes:
+    steps/s (environment control steps), the shares of wall time in env stepping (the trainer's
+    wait for its copies), inference (the rest of rollout collection) and updates, and the
+    speed-up against workers 0 measured in the same run."""
+    import tempfile
+    from pathlib import Path
+
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+    from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+    from amot_mj.assets import assets_dir
+    from amot_mj.marl import maddpg, mappo
+    from amot_mj.marl.vec import ShardedVecMultiCamera, VecMultiCamera
+    from amot_mj.train.phases import train_coordinator, train_executor
+
+    cfg = load_config("n4m5")
+    sc = a.train_scale
+    quiet = dict(progress=False, eval_episodes=1, eval_every=10**9, checkpoint_every=10**9)
+    trainers = {  # name: (run, control steps per trainer step, kind)
+        "executor PPO (k=2)": (
+            lambda d, w: train_executor(cfg, 2, d, int(16384 * sc), n_envs=8, workers=w,
+                                        **quiet), 1, "sb3"),
+        "coordinator PPO": (
+            lambda d, w: train_coordinator(cfg, assets_dir() / "policies" / "executors", d,
+                                           int(2048 * sc), n_envs=8, workers=w,
+                                           hyper={"row_context": True, "batch_size": 256},
+                                           **quiet), cfg.coordinator_period, "sb3"),
+        "MAPPO": (lambda d, w: mappo.train_mappo(
+            cfg, d, mappo.MAPPOConfig(total_steps=int(16000 * sc)), progress=False,
+            workers=w), 1, "mappo"),
+        "MADDPG": (lambda d, w: maddpg.train_maddpg(
+            cfg, d, maddpg.MADDPGConfig(total_steps=int(16000 * sc), learning_starts=2000),
+            progress=False, workers=w), 1, "maddpg"),
+    }
+    out = {}
+    for name, (train, per_step, kind) in trainers.items():
+        rows = {}
+        for workers in (0, a.train_workers):
+            tm = _Timers()
+            if kind == "sb3":
+                tm.wrap(VecEnv, "step", "env")
+                tm.wrap(OnPolicyAlgorithm, "collect_rollouts", "rollout")
+                tm.wrap(PPO, "train", "updates")
+            elif kind == "mappo":
+                for cls in (VecMultiCamera, ShardedVecMultiCamera):
+                    tm.wrap(cls, "step", "env")
+                tm.wrap(mappo, "_rollout_native", "rollout")
+                tm.wrap(mappo, "_ppo_update", "updates")
+            else:
+                for cls in (VecMultiCamera, ShardedVecMultiCamera):
+                    tm.wrap(cls, "step", "env")
+                tm.wrap(maddpg, "_update", "updates")
+            try:
+                with tempfile.TemporaryDirectory() as d:
+                    res = train(Path(d) / "run", workers)
+            finally:
+                tm.restore()
+            # the trainer's own clock: learning only (not start-up, imports or worker spawns)
+            wall = res["new_steps"] / res["steps_per_s"]
+            steps = res["new_steps"] * per_step
+            env, upd = tm.s.get("env", 0.0), tm.s.get("updates", 0.0)
+            infer = (tm.s["rollout"] - env) if "rollout" in tm.s else max(wall - env - upd, 0.0)
+            rows[str(workers)] = {"steps_per_s": steps / wall, "wall_s": wall,
+                                  "env_share": env / wall, "inference_share": infer / wall,
+                                  "updates_share": upd / wall}
+        base = rows["0"]["steps_per_s"]
+        for r in rows.values():
+            r["speedup"] = r["steps_per_s"] / base
+        out[name] = rows
+    return out
+
+
 def main(argv=None):
     a = parse(Args, argv)
+    if a.train:
+        res = bench_train(a)
+        if a.json:
+            print(json.dumps(res, indent=2))
+            return res
+        print(f"{'trainer':<20} {'workers':>7} {'steps/s':>9} {'speed-up':>9} {'env':>6} "
+              f"{'infer':>6} {'update':>7}")
+        for name, rows in res.items():
+            for w, r in rows.items():
+                print(f"{name:<20} {w:>7} {r['steps_per_s']:9.0f} {r['speedup']:9.2f} "
+                      f"{r['env_share']:6.0%} {r['inference_share']:6.0%} {r['updates_share']:7.0%}")
+        return res
     if a.sensing:
         res = bench_sensing(a)
         if a.json:

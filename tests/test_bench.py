@@ -38,3 +38,15 @@ def test_floor_senses_the_states_the_env_visits():
     assert len(frames) == 30 and "step" not in vars(env.sim)  # the recording hook is gone
     moved = sum(not (a[2] == b[2]).all() for a, b in zip(frames, frames[1:], strict=False))
     assert moved == 29  # the targets walk: every recorded state differs from the one before
+
+
+@pytest.mark.slow
+def test_train_breakdown_reports_every_trainer_with_and_without_workers():
+    res = bench.main(["--train", "--train-scale", "0.05", "--json"])
+    assert list(res) == ["executor PPO (k=2)", "coordinator PPO", "MAPPO", "MADDPG"]
+    for rows in res.values():
+        assert set(rows) == {"0", "2"} and rows["0"]["speedup"] == 1.0
+        for r in rows.values():
+            shares = [r["env_share"], r["inference_share"], r["updates_share"]]
+            assert r["steps_per_s"] > 0 and all(0.0 <= x <= 1.0 for x in shares)
+            assert sum(shares) <= 1.0 + 1e-9
