@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from amot_mj.config import Config
-from amot_mj.render.offscreen import make_renderer, scene_option
+from amot_mj.render.offscreen import coarse_planes, make_renderer, scene_option
 
 COUNT_RGBA = np.array([[0.90, 0.20, 0.20, 1.0],   # covered by 0 cameras
                        [1.00, 0.70, 0.10, 1.0],   # 1 camera
@@ -48,6 +48,7 @@ class FrameRenderer:
     def __init__(self, xml: str, cfg: Config, camera_names, target_names):
         self.cfg = cfg
         self.model = mujoco.MjModel.from_xml_string(xml)
+        coarse_planes(self.model)  # before the renderers: their contexts bake the plane grids
         self.data = mujoco.MjData(self.model)
         self.cams = [self.model.camera(c).id for c in camera_names]
         self.camera_names = list(camera_names)

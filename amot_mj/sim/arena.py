@@ -52,6 +52,11 @@ def home_pose(cfg: Config, mount_xy) -> tuple[float, int]:
     return yaw, int(np.clip(round(-depression / cfg.step_deg), lo, hi))
 
 
+def floor_grid_spacing(arena_size: float) -> float:
+    """Render-grid spacing of the floor plane: 20 x 20 quads whatever the arena's size."""
+    return arena_size / 20
+
+
 def build_arena(cfg: Config, mounts=None, n_targets: int | None = None) -> mjcf.RootElement:
     """The arena MJCF for `cfg` (or for the given mounts / number of targets)."""
     mounts = cfg.mounts if mounts is None else mounts
@@ -63,7 +68,11 @@ def build_arena(cfg: Config, mounts=None, n_targets: int | None = None) -> mjcf.
     arena.statistic.extent = s
     arena.statistic.center = [s / 2, s / 2, cfg.camera_height / 2]
     floor = arena.find("geom", "floor")
-    floor.size = [s / 2, s / 2, 0.1]
+    # The third size is the spacing of the grid the plane is drawn with (rendering only):
+    # 0.1 m on a 100 m floor drew 10^6 quads per view, about 8 ms of every camera view in
+    # Mesa's llvmpipe (4x the rest of the view); s / 20 draws 400, and the pictures differ by
+    # at most 1/255 on 0.02% of the pixels (measured, session 4).
+    floor.size = [s / 2, s / 2, floor_grid_spacing(s)]
     floor.pos = [s / 2, s / 2, 0]
     for name, pos, size in [("curb_s", (s / 2, -0.25), (s / 2 + 0.5, 0.25)),
                             ("curb_n", (s / 2, s + 0.25), (s / 2 + 0.5, 0.25)),
