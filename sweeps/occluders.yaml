@@ -1,7 +1,13 @@
 # The occluder presets of issue 10 (n4m5-occ, n6m6-occ), trained and compared exactly as
 # sweeps/table1.yaml compares the paper's presets: the same methods, budgets (657,120 control
 # steps per learned method and preset), executor recipe, search (3 trials per method, here on
-# n4m5-occ) and 3 training seeds. STATUS: planned, not yet run (session 3).
+# n4m5-occ) and 3 training seeds. The executor section is table1's, seed for seed (executors are
+# trained in the open arena, shared by every preset), so its runs are the same weights: copying
+# runs/table1/seed*/executors to runs/occluders/seed*/executors makes the sweep skip them as
+# finished (`for s in 0 1 2; do mkdir -p runs/occluders/seed$s; cp -a runs/table1/seed$s/executors
+# runs/occluders/seed$s/; done`); without the copy it retrains them (about 12 minutes).
+# STATUS: started in session 4 after table1; resume with
+# `python scripts/sweep.py sweeps/occluders.yaml`.
 name: occluders
 presets: [n4m5-occ, n6m6-occ]
 seeds: [0, 1, 2]
