@@ -123,11 +123,14 @@ def test_occluder_recordings_replay_exactly(tmp_path):
 
 @pytest.mark.parametrize("method", ["hrl", "mappo"])
 def test_without_occluders_nothing_changed(method):
-    """Recordings made before occluders existed (the shipped policies, n6m6, 60 steps): the same
+    """Recordings made before occluders existed (the then shipped policies, n6m6, 60 steps): the same
     seed gives the same trajectory, coverage and metrics now, and the replay check passes."""
     path = DATA / f"{method}_n6m6_before_occluders.npz"
     before = load_recording(path)
-    now = record_rollout(load_config("n6m6", episode_steps=60), method, int(before.seed))
+    # the policies shipped when the recordings were made (session 3), kept beside them
+    policy = DATA / "policies_before_occluders" / f"{method}_n6m6"
+    now = record_rollout(load_config("n6m6", episode_steps=60), method, int(before.seed),
+                         path=policy)
     for key in ("qpos", "mocap_pos", "actions", "coverage_matrix", "vdm2c", "m2c", "coverage"):
         assert np.array_equal(getattr(now, key), getattr(before, key)), key
     assert Replay.from_file(path).check() == []
