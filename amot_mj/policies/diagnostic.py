@@ -3,7 +3,8 @@
 They say where a gap of the hierarchy lies (issue 9):
 
 * ``hrl-oracle-assign``: every ``coordinator_period`` steps the Oracle's best coverage pattern
-  (`OracleSolver`, exact over all grid poses) is the assignment; the trained executors track it.
+  (`OracleSolver`, exact over all grid poses) is the assignment; the trained executors track it
+  (by default those of the hierarchy shipped for the preset).
 * ``scripted-oracle-assign``: the same assignment, tracked by the scripted centring tracker
   (`amot_mj.control.ScriptedExecutor`) with K = m (no assigned target dropped).
 * ``scripted-pair-assign``: the best scripted assignment rule we have, no search over poses:
@@ -77,6 +78,20 @@ class PairAssigner:
         return self.assignment().reshape(-1).astype(np.int8), None
 
 
+def shipped_executors(preset: str) -> Path:
+    """The executors of the hierarchy shipped for ``preset`` (its config.json names them), or
+    ``assets/policies/executors`` where no hierarchy is shipped for it."""
+    import json
+
+    folder = assets_dir() / "policies" / "hrl" / preset
+    meta = folder / "config.json"
+    if meta.is_file():
+        rel = json.loads(meta.read_text()).get("executors")
+        if isinstance(rel, str):
+            return Path(rel) if Path(rel).is_absolute() else (folder / rel).resolve()
+    return assets_dir() / "policies" / "executors"
+
+
 def make_diagnostic(name: str, env, path=None):
     from amot_mj.policies.hierarchical import ExecutorBank, Hierarchical
 
@@ -88,7 +103,7 @@ def make_diagnostic(name: str, env, path=None):
             raise UsageError(f"{name} uses the scripted tracker; drop path={path!r}")
         executors = ScriptedExecutor(cfg.replace(max_executor_targets=cfg.n_targets))
     else:
-        folder = Path(path) if path is not None else assets_dir() / "policies" / "executors"
+        folder = Path(path) if path is not None else shipped_executors(cfg.name)
         executors = ExecutorBank.load(folder, cfg, k_max=cfg.n_targets)
     assigner = PairAssigner(env) if name == "scripted-pair-assign" else OracleAssigner(env)
     policy = Hierarchical(env, assigner, executors)
