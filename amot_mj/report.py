@@ -272,6 +272,7 @@ def figure(spec: dict, results_dir, out=None, points: int = 60) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
 
     res = Path(results_dir)
     presets = spec["presets"]
@@ -301,6 +302,7 @@ def figure(spec: dict, results_dir, out=None, points: int = 60) -> Path:
             ax.plot(grid, 100 * ys.mean(0), label=NAMES[m])
             ax.fill_between(grid, 100 * ys.min(0), 100 * ys.max(0), alpha=0.2)
         ax.set(title=p, xlabel="environment control steps", ylabel="training episode VDM2C (%)")
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x / 1000:.0f}k"))
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=8)
     fig.tight_layout()
