@@ -184,3 +184,65 @@ def test_missing_mujoco_is_named_as_a_missing_package_not_a_gl_problem():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode != 0
     assert "needs the mujoco package" in out.stderr and "OpenGL" not in out.stderr
+
+
+class _Fails:
+    """A picklable env factory whose env raises on its third step (or at creation)."""
+
+    def __init__(self, at_creation: bool = False):
+        self.at_creation = at_creation
+
+    def __call__(self):
+        import gymnasium as gym
+        import numpy as np
+
+        if self.at_creation:
+            raise OSError("no such arena")
+
+        class Env(gym.Env):
+            observation_space = gym.spaces.Box(-1, 1, (2,))
+            action_space = gym.spaces.Discrete(2)
+
+            def reset(self, *, seed=None, options=None):
+                self.t = 0
+                return np.zeros(2, np.float32), {}
+
+            def step(self, action):
+                self.t += 1
+                if self.t == 3:
+                    raise ValueError("boom in step 3")
+                return np.zeros(2, np.float32), 0.0, False, False, {}
+        return Env()
+
+
+def test_a_failing_copy_in_a_worker_process_is_reported_with_its_error():
+    import numpy as np
+
+    from amot_mj.train.parallel import ShardedVecEnv, WorkerError
+
+    vec = ShardedVecEnv([_Fails(), _Fails()], workers=2)
+    try:
+        vec.reset()
+        vec.step(np.zeros(2, dtype=np.int64))
+        vec.step(np.zeros(2, dtype=np.int64))
+        with pytest.raises(WorkerError, match="boom in step 3"):
+            vec.step(np.zeros(2, dtype=np.int64))
+    finally:
+        vec.close()
+    with pytest.raises(WorkerError, match="no such arena"):
+        ShardedVecEnv([_Fails(at_creation=True)], workers=1)
+
+
+def test_a_bad_action_in_a_marl_worker_names_the_problem():
+    import numpy as np
+
+    from amot_mj.marl.vec import ShardedVecMultiCamera
+    from amot_mj.train.parallel import WorkerError
+
+    vec = ShardedVecMultiCamera(load_config("n4m5", episode_steps=5), 2, seed=0, workers=2)
+    try:
+        vec.reset()
+        with pytest.raises(WorkerError, match="0..8"):
+            vec.step(np.full((2, 4), 9))
+    finally:
+        vec.close()

@@ -67,8 +67,23 @@ class VecMultiCamera:
 
 
 def _shard_worker(remote, parent_remote, cfg: Config, count: int) -> None:
+    from amot_mj.train.parallel import send_failure
+
     parent_remote.close()
-    envs = [MultiCameraEnv(cfg) for _ in range(count)]
+    try:
+        envs = [MultiCameraEnv(cfg) for _ in range(count)]
+        remote.send("ready")
+    except Exception:  # noqa: BLE001 - reported to the trainer, which raises it
+        send_failure(remote)
+        return
+    try:
+        _serve_shard(remote, envs)
+    except Exception:  # noqa: BLE001
+        send_failure(remote)
+
+
+def _serve_shard(remote, envs) -> None:
+    count = len(envs)
 
     def rp(idx):
         return np.stack([envs[i].rp for i in idx])
@@ -107,6 +122,8 @@ class ShardedVecMultiCamera(VecMultiCamera):
                  workers: int = 2):
         import multiprocessing as mp
 
+        from amot_mj.train.parallel import recv
+
         if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= n_envs:
             raise ValueError(f"workers={workers!r} must be an integer in 1..{n_envs} (the copies)")
         probe = MultiCameraEnv(cfg)
@@ -129,6 +146,8 @@ class ShardedVecMultiCamera(VecMultiCamera):
             child.close()
             self.remotes.append(parent)
             self.procs.append(p)
+        for w, remote in enumerate(self.remotes):
+            recv(remote, w)  # "ready", or the error that made the copies fail
         self._rp = np.zeros((n_envs, self.n, self.m, 3), np.float32)
 
     def _obs(self):
@@ -137,6 +156,8 @@ class ShardedVecMultiCamera(VecMultiCamera):
 
     def _reset_copies(self, copies) -> None:
         """Reset the given copies (ascending index) with the next seeds of the run."""
+        from amot_mj.train.parallel import recv
+
         jobs = {}
         for k in copies:
             w = next(i for i, s in enumerate(self.shards) if k in s)
@@ -144,19 +165,21 @@ class ShardedVecMultiCamera(VecMultiCamera):
         for w, items in jobs.items():
             self.remotes[w].send(("reset", [(k - self.shards[w][0], s) for k, s in items]))
         for w, items in jobs.items():
-            self._rp[[k for k, _ in items]] = self.remotes[w].recv()
+            self._rp[[k for k, _ in items]] = recv(self.remotes[w], w)
 
     def reset(self):
         self._reset_copies(range(self.n_envs))
         return self._obs()
 
     def step(self, actions: np.ndarray):
+        from amot_mj.train.parallel import recv
+
         actions = np.asarray(actions)
         for remote, shard in zip(self.remotes, self.shards, strict=True):
             remote.send(("step", actions[shard[0]:shard[-1] + 1]))
         rewards, dones = np.empty(self.n_envs), np.zeros(self.n_envs, dtype=bool)
-        for remote, shard in zip(self.remotes, self.shards, strict=True):
-            rp, r, d = remote.recv()
+        for w, (remote, shard) in enumerate(zip(self.remotes, self.shards, strict=True)):
+            rp, r, d = recv(remote, w)
             sl = slice(shard[0], shard[-1] + 1)
             self._rp[sl], rewards[sl], dones[sl] = rp, r, d
         self.ep_return += rewards

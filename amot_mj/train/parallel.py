@@ -14,7 +14,9 @@ same weights whatever the number of workers (tested).
 from __future__ import annotations
 
 import multiprocessing as mp
+import traceback
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -22,68 +24,111 @@ import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper, VecEnv
 
-__all__ = ["ShardedVecEnv", "make_vec_env"]
+__all__ = ["ShardedVecEnv", "WorkerError", "make_vec_env", "recv"]
+
+
+class WorkerError(RuntimeError):
+    """A worker process's environment copy raised (its traceback is in the message), or the
+    worker died without replying."""
+
+
+@dataclass
+class _Failure:
+    text: str  # the worker's traceback
+
+
+def recv(remote, worker: int):
+    """The next reply of ``worker``; a failure there becomes a WorkerError here."""
+    try:
+        reply = remote.recv()
+    except (EOFError, ConnectionResetError) as err:
+        raise WorkerError(f"worker process {worker} exited without replying "
+                          f"({type(err).__name__}); run with workers=0 to see the environment's "
+                          "error in this process") from None
+    if isinstance(reply, _Failure):
+        raise WorkerError(f"an environment copy in worker process {worker} raised:\n{reply.text}")
+    return reply
+
+
+def send_failure(remote) -> None:
+    """In a worker: report the exception being handled to the trainer's process."""
+    remote.send(_Failure(traceback.format_exc()))
 
 
 def _worker(remote, parent_remote, fns_wrapper: CloudpickleWrapper) -> None:
-    from stable_baselines3.common.env_util import is_wrapped
     from stable_baselines3.common.vec_env.patch_gym import _patch_env
 
     parent_remote.close()
-    envs = [_patch_env(fn()) for fn in fns_wrapper.var]
+    try:
+        envs = [_patch_env(fn()) for fn in fns_wrapper.var]
+    except Exception:  # noqa: BLE001 - reported to the trainer, which raises it
+        send_failure(remote)
+        return
     while True:
         try:
             cmd, data = remote.recv()
         except (EOFError, KeyboardInterrupt):
             break
-        if cmd == "step":
-            out = []
-            for env, action in zip(envs, data, strict=True):
-                obs, reward, terminated, truncated, info = env.step(action)
-                done = terminated or truncated
-                info["TimeLimit.truncated"] = truncated and not terminated
-                reset_info = {}
-                if done:
-                    info["terminal_observation"] = obs
-                    obs, reset_info = env.reset()
-                out.append((obs, reward, done, info, reset_info))
-            remote.send(out)
-        elif cmd == "reset":
-            out = []
-            for env, (seed, options) in zip(envs, data, strict=True):
-                out.append(env.reset(seed=seed, **({"options": options} if options else {})))
-            remote.send(out)
-        elif cmd == "get_spaces":
-            remote.send((envs[0].observation_space, envs[0].action_space))
-        elif cmd == "env_method":
-            idx, name, args, kwargs = data
-            remote.send([envs[i].get_wrapper_attr(name)(*args, **kwargs) for i in idx])
-        elif cmd == "get_attr":
-            idx, name = data
-            remote.send([envs[i].get_wrapper_attr(name) for i in idx])
-        elif cmd == "has_attr":
-            def has(env, name=data):
-                try:
-                    env.get_wrapper_attr(name)
-                    return True
-                except AttributeError:
-                    return False
-            remote.send(all(has(env) for env in envs))
-        elif cmd == "set_attr":
-            idx, name, value = data
-            for i in idx:
-                setattr(envs[i], name, value)
-            remote.send(None)
-        elif cmd == "is_wrapped":
-            idx, cls = data
-            remote.send([is_wrapped(envs[i], cls) for i in idx])
-        elif cmd == "close":
-            for env in envs:
-                env.close()
-            remote.close()
-            break
-        else:  # pragma: no cover - a programming error
-            raise NotImplementedError(f"ShardedVecEnv worker: unknown command {cmd!r}")
+        try:
+            if not _serve(remote, envs, cmd, data):
+                break
+        except Exception:  # noqa: BLE001 - reported to the trainer, which raises it
+            send_failure(remote)
+
+
+def _has(env, name: str) -> bool:
+    try:
+        env.get_wrapper_attr(name)
+        return True
+    except AttributeError:
+        return False
+
+
+def _serve(remote, envs, cmd: str, data) -> bool:
+    """Answer one command of the trainer's process; False after 'close'."""
+    from stable_baselines3.common.env_util import is_wrapped
+
+    if cmd == "step":
+        out = []
+        for env, action in zip(envs, data, strict=True):
+            obs, reward, terminated, truncated, info = env.step(action)
+            done = terminated or truncated
+            info["TimeLimit.truncated"] = truncated and not terminated
+            reset_info = {}
+            if done:
+                info["terminal_observation"] = obs
+                obs, reset_info = env.reset()
+            out.append((obs, reward, done, info, reset_info))
+        remote.send(out)
+    elif cmd == "reset":
+        remote.send([env.reset(seed=seed, **({"options": options} if options else {}))
+                     for env, (seed, options) in zip(envs, data, strict=True)])
+    elif cmd == "get_spaces":
+        remote.send((envs[0].observation_space, envs[0].action_space))
+    elif cmd == "env_method":
+        idx, name, args, kwargs = data
+        remote.send([envs[i].get_wrapper_attr(name)(*args, **kwargs) for i in idx])
+    elif cmd == "get_attr":
+        idx, name = data
+        remote.send([envs[i].get_wrapper_attr(name) for i in idx])
+    elif cmd == "has_attr":
+        remote.send(all(_has(env, data) for env in envs))
+    elif cmd == "set_attr":
+        idx, name, value = data
+        for i in idx:
+            setattr(envs[i], name, value)
+        remote.send(None)
+    elif cmd == "is_wrapped":
+        idx, cls = data
+        remote.send([is_wrapped(envs[i], cls) for i in idx])
+    elif cmd == "close":
+        for env in envs:
+            env.close()
+        remote.close()
+        return False
+    else:  # pragma: no cover - a programming error
+        raise NotImplementedError(f"ShardedVecEnv worker: unknown command {cmd!r}")
+    return True
 
 
 class ShardedVecEnv(VecEnv):
@@ -110,7 +155,7 @@ class ShardedVecEnv(VecEnv):
             work.close()
         self.waiting, self.closed = False, False
         self.remotes[0].send(("get_spaces", None))
-        observation_space, action_space = self.remotes[0].recv()
+        observation_space, action_space = recv(self.remotes[0], 0)
         super().__init__(n, observation_space, action_space)
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -119,8 +164,8 @@ class ShardedVecEnv(VecEnv):
         self.waiting = True
 
     def step_wait(self):
-        results = [r for remote in self.remotes for r in remote.recv()]
         self.waiting = False
+        results = [r for w, remote in enumerate(self.remotes) for r in recv(remote, w)]
         obs, rews, dones, infos, self.reset_infos = zip(*results, strict=True)
         # the dtypes of DummyVecEnv's buffers, so the trainer computes exactly the same numbers
         return (self._stack(obs), np.array(rews, dtype=np.float32), np.array(dones, dtype=bool),
@@ -132,7 +177,7 @@ class ShardedVecEnv(VecEnv):
     def reset(self):
         for remote, shard in zip(self.remotes, self.shards, strict=True):
             remote.send(("reset", [(self._seeds[i], self._options[i]) for i in shard]))
-        results = [r for remote in self.remotes for r in remote.recv()]
+        results = [r for w, remote in enumerate(self.remotes) for r in recv(remote, w)]
         obs, self.reset_infos = zip(*results, strict=True)
         self._reset_seeds()
         self._reset_options()
@@ -141,11 +186,13 @@ class ShardedVecEnv(VecEnv):
     def close(self) -> None:
         if self.closed:
             return
-        if self.waiting:
-            for remote in self.remotes:
-                remote.recv()
         for remote in self.remotes:
-            remote.send(("close", None))
+            try:
+                if self.waiting:
+                    remote.recv()
+                remote.send(("close", None))
+            except (EOFError, BrokenPipeError, OSError):
+                pass  # a worker that already failed
         for proc in self.processes:
             proc.join()
         for remote in self.remotes:
@@ -163,7 +210,7 @@ class ShardedVecEnv(VecEnv):
         groups = self._by_worker(indices)
         for w, local in groups.items():
             self.remotes[w].send((cmd, (local, *data)))
-        return [x for w in groups for x in self.remotes[w].recv()]
+        return [x for w in groups for x in recv(self.remotes[w], w)]
 
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
         return self._ask("get_attr", indices, attr_name)
@@ -173,7 +220,7 @@ class ShardedVecEnv(VecEnv):
         for w, local in groups.items():
             self.remotes[w].send(("set_attr", (local, attr_name, value)))
         for w in groups:
-            self.remotes[w].recv()
+            recv(self.remotes[w], w)
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
         return self._ask("env_method", indices, method_name, method_args, method_kwargs)
@@ -184,7 +231,7 @@ class ShardedVecEnv(VecEnv):
     def has_attr(self, attr_name: str) -> bool:
         for remote in self.remotes:
             remote.send(("has_attr", attr_name))
-        return all(remote.recv() for remote in self.remotes)
+        return all(recv(remote, w) for w, remote in enumerate(self.remotes))
 
     def get_images(self) -> Sequence[np.ndarray | None]:  # pragma: no cover - not rendered
         return [None] * self.num_envs
