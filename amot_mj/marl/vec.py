@@ -122,10 +122,10 @@ class ShardedVecMultiCamera(VecMultiCamera):
                  workers: int = 2):
         import multiprocessing as mp
 
-        from amot_mj.train.parallel import recv
+        from amot_mj.train.parallel import recv, shards
 
-        if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= n_envs:
-            raise ValueError(f"workers={workers!r} must be an integer in 1..{n_envs} (the copies)")
+        self.shards = shards(n_envs, workers)  # checks workers first
+        self._worker_of = [w for w, shard in enumerate(self.shards) for _ in shard]
         probe = MultiCameraEnv(cfg)
         self.n, self.m = probe.sim.n, probe.sim.m
         probe.close()
@@ -133,8 +133,6 @@ class ShardedVecMultiCamera(VecMultiCamera):
         seeds.training_block(stream, seed)
         self.ep_return = np.zeros(n_envs)
         self.ep_len = np.zeros(n_envs, dtype=np.int64)
-        bounds = np.linspace(0, n_envs, workers + 1).round().astype(int)
-        self.shards = [list(range(bounds[w], bounds[w + 1])) for w in range(workers)]
         ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods()
                              else "spawn")
         self.remotes, self.procs = [], []
@@ -160,7 +158,7 @@ class ShardedVecMultiCamera(VecMultiCamera):
 
         jobs = {}
         for k in copies:
-            w = next(i for i, s in enumerate(self.shards) if k in s)
+            w = self._worker_of[k]
             jobs.setdefault(w, []).append((k, self._next_seed()))
         for w, items in jobs.items():
             self.remotes[w].send(("reset", [(k - self.shards[w][0], s) for k, s in items]))

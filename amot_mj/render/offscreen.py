@@ -29,9 +29,11 @@ def coarse_planes(model: mujoco.MjModel) -> None:
     """Draw every plane with at most 20 x 20 grid quads (``geom_size[:, 2]``, the render-grid
     spacing; rendering only, and read when a renderer is made): recordings made before the arena
     did so themselves (0.1 m spacing) render 4x faster, with the same picture."""
+    from amot_mj.sim.arena import floor_grid_spacing
+
     planes = model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE
-    extent = model.geom_size[planes, :2].max(axis=1)
-    model.geom_size[planes, 2] = np.maximum(model.geom_size[planes, 2], extent / 10)
+    size = 2 * model.geom_size[planes, :2].max(axis=1)  # geom sizes are half-lengths
+    model.geom_size[planes, 2] = np.maximum(model.geom_size[planes, 2], floor_grid_spacing(size))
 
 
 def scene_option(frustums: bool = False) -> mujoco.MjvOption:

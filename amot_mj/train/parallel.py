@@ -24,7 +24,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper, VecEnv
 
-__all__ = ["ShardedVecEnv", "WorkerError", "make_vec_env", "recv"]
+__all__ = ["ShardedVecEnv", "WorkerError", "make_vec_env", "recv", "shards"]
 
 
 class WorkerError(RuntimeError):
@@ -48,6 +48,15 @@ def recv(remote, worker: int):
     if isinstance(reply, _Failure):
         raise WorkerError(f"an environment copy in worker process {worker} raised:\n{reply.text}")
     return reply
+
+
+def shards(n: int, workers: int) -> list[list[int]]:
+    """Copies 0..n-1 in ``workers`` contiguous shards, as even as can be (ValueError unless
+    1 <= workers <= n)."""
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= n:
+        raise ValueError(f"workers={workers!r} must be an integer in 1..{n} (the copies)")
+    bounds = np.linspace(0, n, workers + 1).round().astype(int)
+    return [list(range(bounds[w], bounds[w + 1])) for w in range(workers)]
 
 
 def send_failure(remote) -> None:
@@ -137,13 +146,10 @@ class ShardedVecEnv(VecEnv):
     def __init__(self, env_fns: list[Callable[[], gym.Env]], workers: int = 2,
                  start_method: str | None = None):
         n = len(env_fns)
-        if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= n:
-            raise ValueError(f"workers={workers!r} must be an integer in 1..{n} (the copies)")
         if start_method is None:
             start_method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
         ctx = mp.get_context(start_method)
-        bounds = np.linspace(0, n, workers + 1).round().astype(int)
-        self.shards = [list(range(bounds[w], bounds[w + 1])) for w in range(workers)]
+        self.shards = shards(n, workers)
         self._where = [(w, k) for w, shard in enumerate(self.shards) for k in range(len(shard))]
         self.remotes, work_remotes = zip(*[ctx.Pipe() for _ in range(workers)], strict=True)
         self.processes = []
