@@ -98,6 +98,9 @@ class Config:
     max_executor_targets: int = 7  # K: executor models for k = 1..K (DESIGN.md: the largest m)
     beta: float = 0.01  # executor's movement cost weight (eq. 3)
     executor_alpha: float = 1.0  # alpha_max of eq. 4-5 as a multiple of the half FoV (DESIGN: 1)
+    # beyond the paper: + lambda x (share of the k targets the camera covers) in the executor
+    # reward (DESIGN: 0, eq. 3-5 alone; README "Executors that cover")
+    executor_cover_bonus: float = 0.0
     no_cover_reward: float = -0.1  # coordinator reward when no target was covered (eq. 1b)
     camera_init: str = "home"  # MultiCameraEnv / CoordinatorEnv initial pose: "home" or "random"
     executor_init: str = "random"  # executor env's initial pose: "random" (grid) or "home"
@@ -133,6 +136,7 @@ class Config:
         "max_executor_targets": (1, 8),
         "beta": (0.0, 10.0),
         "executor_alpha": (0.1, 3.0),
+        "executor_cover_bonus": (0.0, 100.0),
         "no_cover_reward": (-10.0, 0.0),
         "detector_noise_px": (0.0, 100.0),
     }

@@ -12,16 +12,32 @@ from amot_mj.config import Config
 from amot_mj.encoding import encode_actions, rp_scales
 
 
-def toward(yaw: np.ndarray, pitch: np.ndarray, mask: np.ndarray, deadband: float):
-    """Directions (pan, tilt) in {-1, 0, 1} toward the mean yaw / pitch of the masked targets.
+CENTRES = ("mean", "midrange")
 
-    yaw, pitch (n, m) radians, mask (n, m) bool. Cameras whose mask is empty get (0, 0). Positive
-    yaw (target right) needs a clockwise pan (-1); positive pitch (target up) a tilt up (+1).
+
+def toward(yaw: np.ndarray, pitch: np.ndarray, mask: np.ndarray, deadband: float,
+           centre: str = "mean"):
+    """Directions (pan, tilt) in {-1, 0, 1} toward the centre yaw / pitch of the masked targets.
+
+    yaw, pitch (n, m) radians, mask (n, m) bool. ``centre``: ``"mean"`` (the default: the mean
+    of the targets' yaw and of their pitch) or ``"midrange"`` (the middle of their smallest
+    enclosing yaw and pitch intervals, which keeps the outermost targets in view; README,
+    "Executors that cover"). Cameras whose mask is empty get (0, 0). Positive yaw (target
+    right) needs a clockwise pan (-1); positive pitch (target up) a tilt up (+1).
     """
     cnt = mask.sum(axis=-1)
-    safe = np.maximum(cnt, 1)
-    my = (yaw * mask).sum(axis=-1) / safe
-    mp = (pitch * mask).sum(axis=-1) / safe
+    if centre == "mean":
+        safe = np.maximum(cnt, 1)
+        my = (yaw * mask).sum(axis=-1) / safe
+        mp = (pitch * mask).sum(axis=-1) / safe
+    elif centre == "midrange":
+        def mid(x):
+            hi, lo = np.where(mask, x, -np.inf).max(axis=-1), np.where(mask, x, np.inf).min(axis=-1)
+            return np.where(cnt > 0, (np.where(cnt > 0, hi, 0.0) + np.where(cnt > 0, lo, 0.0)) / 2, 0.0)
+
+        my, mp = mid(yaw), mid(pitch)
+    else:
+        raise ValueError(f"centre={centre!r} is not one of {CENTRES}")
     pan = np.where(np.abs(my) > deadband, -np.sign(my), 0).astype(np.int64)
     tilt = np.where(np.abs(mp) > deadband, np.sign(mp), 0).astype(np.int64)
     has = cnt > 0
@@ -46,10 +62,15 @@ def select_assigned(rp: np.ndarray, assignment: np.ndarray, k_max: int) -> np.nd
 
 class ScriptedExecutor:
     """Turns each camera toward the centre (yaw / pitch) of its assigned targets, one 5-degree
-    step per axis per control step, with a dead band of half a step. Implements ExecutorPolicy."""
+    step per axis per control step, with a dead band of half a step. Implements ExecutorPolicy.
 
-    def __init__(self, cfg: Config):
-        self.cfg = cfg
+    ``centre``: ``"mean"`` (the scripted tracker of the diagnostics and of CoordinatorEnv) or
+    ``"midrange"`` (see `toward`)."""
+
+    def __init__(self, cfg: Config, centre: str = "mean"):
+        if centre not in CENTRES:
+            raise ValueError(f"centre={centre!r} is not one of {CENTRES}")
+        self.cfg, self.centre = cfg, centre
         self.scales = rp_scales(cfg)
         self.deadband = np.radians(cfg.step_deg) / 2
 
@@ -59,5 +80,5 @@ class ScriptedExecutor:
     def act(self, rp: np.ndarray, assignment: np.ndarray) -> np.ndarray:
         mask = select_assigned(rp, assignment, self.cfg.max_executor_targets)
         pan, tilt = toward(rp[..., 0] * self.scales[0], rp[..., 1] * self.scales[1], mask,
-                           self.deadband)
+                           self.deadband, self.centre)
         return encode_actions(pan, tilt)

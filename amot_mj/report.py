@@ -24,12 +24,15 @@ NAMES = {"greedy": "Greedy", "maddpg": "MADDPG", "mappo": "MAPPO", "hrl": "Ours 
          "hrl_bc": "HRL + imitation (variant)", "oracle": "Oracle (ceiling)",
          "hrl-oracle-assign": "Oracle assignment + trained executors",
          "scripted-oracle-assign": "Oracle assignment + scripted tracker",
+         "midrange-oracle-assign": "Oracle assignment + midrange tracker",
          "scripted-pair-assign": "best-angle pair rule + scripted tracker"}
 ORDER = ("greedy", "maddpg", "mappo", "hrl", "hrl_bc", "oracle")
 # Diagnostic rows (issue 9): where a remaining gap of the hierarchy lies. The first runs each
-# training seed's executors; the other two need no training.
-DIAGNOSTICS = ("hrl-oracle-assign", "scripted-oracle-assign", "scripted-pair-assign")
-UNTRAINED = ("greedy", "oracle", "scripted-oracle-assign", "scripted-pair-assign")
+# training seed's executors; the others need no training.
+DIAGNOSTICS = ("hrl-oracle-assign", "scripted-oracle-assign", "midrange-oracle-assign",
+               "scripted-pair-assign")
+UNTRAINED = ("greedy", "oracle", "scripted-oracle-assign", "midrange-oracle-assign",
+             "scripted-pair-assign")
 RUN_NAMES = {"hrl": "coordinator_{p}", "hrl_bc": "coordinator_bc_{p}",
              "hrl-oracle-assign": "executors"}
 

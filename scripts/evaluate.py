@@ -17,7 +17,7 @@ class Args:
     preset: str = arg("n4m5", "preset name (n4m5 n4m6 n4m7 n6m5 n6m6) or a YAML config path")
     methods: list[str] = arg(default_factory=lambda: ["greedy", "oracle"],
                              help="methods: greedy oracle hrl mappo maddpg hrl-oracle-assign "
-                                  "scripted-oracle-assign scripted-pair-assign")
+                                  "scripted-oracle-assign midrange-oracle-assign scripted-pair-assign")
     episodes: int = arg(20, "evaluation episodes per method")
     split: str = arg("evaluation", "seed range: evaluation (reported results, from 1,000,000) or "
                      "validation (development choices, from 900,000); see amot_mj/seeds.py")

@@ -26,6 +26,7 @@ NAMES = {"greedy": "Greedy", "maddpg": "MADDPG", "mappo": "MAPPO", "hrl": "Ours 
          # diagnostics (issue 9): the Oracle's best pattern as the assignment
          "hrl-oracle-assign": "Oracle assignment + trained executors",
          "scripted-oracle-assign": "Oracle assignment + scripted tracker",
+         "midrange-oracle-assign": "Oracle assignment + midrange tracker",
          "scripted-pair-assign": "best-angle pair rule + scripted tracker"}
 
 

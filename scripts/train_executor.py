@@ -32,10 +32,14 @@ class Args:
                              "the preset's, 0.01)")
     alpha: float | None = arg(None, "alpha_max of eq. 4-5 as a multiple of the half FoV "
                               "(default 1)")
+    cover_bonus: float | None = arg(None, "beyond the paper: weight lambda of the share of the k "
+                                    "targets covered, added to eq. 3-5 (default 0: eq. 3-5 alone)")
     learning_rate: float = arg(3e-4, "Adam learning rate of PPO (or DQN)")
     bc_steps: int = arg(0, "warm start: first imitate the scripted tracker on this many "
                         "demonstration steps (they count toward the budget), then PPO")
     bc_epochs: int = arg(20, "behaviour-cloning epochs over the demonstrations")
+    bc_centre: str = arg("mean", "what the cloned tracker centres: the targets' mean (the "
+                         "scripted tracker) or their midrange (keeps the outermost in view)")
     bc_noise: float = arg(0.3, "share of demonstration steps that execute a random action "
                           "(labelled with the tracker's)")
     checkpoint_every: int = arg(20_000, "steps between atomic checkpoints")
@@ -58,6 +62,10 @@ def main(argv=None):
         raise UsageError("--bc-steps needs --algo ppo (an actor-critic policy)")
     check_range("bc_steps", a.bc_steps, 0, 10_000_000)
     check_range("bc_epochs", a.bc_epochs, 1, 1000)
+    from amot_mj.control import CENTRES
+
+    if a.bc_centre not in CENTRES:
+        raise UsageError(f"--bc-centre {a.bc_centre!r} is not one of {', '.join(CENTRES)}")
     if not 0.0 <= a.bc_noise < 1.0:
         raise UsageError(f"--bc-noise {a.bc_noise} must be in [0, 1)")
     if not 0 <= a.workers <= a.n_envs:
@@ -69,10 +77,13 @@ def main(argv=None):
 
     cfg = load_config(a.preset, episode_steps=a.episode_steps, executor_targets=a.targets,
                       **({} if a.beta is None else {"beta": a.beta}),
-                      **({} if a.alpha is None else {"executor_alpha": a.alpha}))
+                      **({} if a.alpha is None else {"executor_alpha": a.alpha}),
+                      **({} if a.cover_bonus is None else {"executor_cover_bonus": a.cover_bonus}))
     hyper = {"net_arch": a.net_arch, "learning_rate": a.learning_rate}
     if a.bc_steps:
         hyper.update(bc_steps=a.bc_steps, bc_epochs=a.bc_epochs, bc_noise=a.bc_noise)
+        if a.bc_centre != "mean":  # the default stays out of hyper: earlier runs resume unchanged
+            hyper["bc_centre"] = a.bc_centre
     for k in a.k:
         run_dir = Path(a.runs_dir) / a.run_name / f"k{k}"
         res = train_executor(cfg, k, run_dir, a.total_steps, algo=a.algo, n_envs=a.n_envs,

@@ -7,15 +7,16 @@
 # (trained once per seed, shared by the presets, counted in full for each), plus the coordinator's
 # 60,416 decisions x 5 = 302,080: 657,120 control steps, which MAPPO and MADDPG get too (`match`).
 # The variant hrl_bc spends 10,000 decisions on demonstrations and 50,176 on PPO (300,880 steps).
-# Wall time on the 2-core machine: see README ("Sweeps on Ray").
+# The executors clone the midrange tracker before PPO (`bc_centre: midrange`, session 5; sessions
+# 3-4 cloned the mean tracker). Wall time on the 2-core machine: see README ("Sweeps on Ray").
 name: table1
 presets: [n4m5, n4m6, n4m7, n6m5, n6m6]
 seeds: [0, 1, 2]
 executors:
   k: [1, 2, 3, 4, 5, 6, 7]
   total_steps: 30000          # PPO steps per k; SB3 rounds to 30,720 (15 rollouts of 8 x 256)
-  args: {targets: coverable, bc_steps: 20000, bc_epochs: 100, n_envs: 8, eval_every: 10000,
-         eval_episodes: 20, checkpoint_every: 10000}
+  args: {targets: coverable, bc_steps: 20000, bc_epochs: 100, bc_centre: midrange, n_envs: 8,
+         eval_every: 10000, eval_episodes: 20, checkpoint_every: 10000}
 methods:
   hrl:                          # Ours (HRL): executors, then a coordinator trained by PPO
     total_steps: 60000          # decisions -> 60,416 (59 rollouts of 8 x 128) x 5 control steps

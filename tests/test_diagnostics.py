@@ -12,7 +12,8 @@ from amot_mj.policies import make_policy
 from amot_mj.policies.oracle import OracleSolver
 
 
-@pytest.mark.parametrize("name", ["scripted-oracle-assign", "hrl-oracle-assign"])
+@pytest.mark.parametrize("name", ["scripted-oracle-assign", "midrange-oracle-assign",
+                                  "hrl-oracle-assign"])
 def test_oracle_assignment_is_the_oracles_best_pattern(name):
     env = MultiCameraEnv(load_config("n4m5", episode_steps=12))
     policy = make_policy(name, env)
@@ -121,6 +122,12 @@ def test_executor_cloning_of_the_scripted_tracker():
     assert not np.array_equal(obs, other[0])
     with pytest.raises(ValueError, match="noise"):
         collect_scripted_executor_steps(cfg, 2, 10, seed=0, gamma=0.9, noise=1.0)
+    # the midrange tracker as the teacher: its labels, on the same episodes' seeds
+    mid = collect_scripted_executor_steps(cfg, 3, 600, seed=0, gamma=0.9, noise=0.3,
+                                          centre="midrange")
+    labels = ScriptedExecutor(cfg, "midrange").act(mid[0].reshape(600, 3, 3), np.ones((600, 3), bool))
+    assert np.array_equal(mid[1], labels)
+    assert not np.array_equal(labels, teacher.act(mid[0].reshape(600, 3, 3), np.ones((600, 3), bool)))
     model = PPO("MlpPolicy", ExecutorEnv(cfg, 2), seed=0, device="cpu")
     before = (model.policy.predict(obs, deterministic=True)[0] == act).mean()
     losses = behaviour_clone(model.policy, obs, act, ret, epochs=40, lr=3e-3)

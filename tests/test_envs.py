@@ -156,6 +156,27 @@ def test_executor_reward_hand_computed():
     assert terms["reward"] == pytest.approx(0.75)
 
 
+def test_executor_cover_bonus_adds_the_covered_share():
+    cfg = load_config("n4m5", executor_cover_bonus=2.0)
+    yaw, pitch = np.radians([40.0, 0.0]), np.radians([0.0, 16.875 / 2])
+    terms = executor_reward(yaw, pitch, 0, cfg, np.array([False, True]))
+    assert terms["reward_cover"] == pytest.approx(2.0 * 0.5)
+    assert terms["reward"] == pytest.approx(0.75 + 1.0)
+    with pytest.raises(ValueError, match="covered"):
+        executor_reward(yaw, pitch, 0, cfg)
+    # the default (DESIGN.md: eq. 3-5 alone) has no such term
+    assert "reward_cover" not in executor_reward(yaw, pitch, 0, load_config("n4m5"),
+                                                 np.array([False, True]))
+    env = ExecutorEnv(load_config("n4m5", executor_cover_bonus=2.0, **SHORT), k=3)
+    env.reset(seed=0)
+    env.action_space.seed(2)
+    for _ in range(30):
+        _, r, _, _, info = env.step(env.action_space.sample())
+        assert info["reward_cover"] == pytest.approx(2.0 * env.geometry.covered[0].mean())
+        assert r == pytest.approx(info["reward_h"] + info["reward_v"] + info["reward_cost"]
+                                  + info["reward_cover"], abs=1e-12)
+
+
 def test_executor_info_terms_add_up():
     env = ExecutorEnv(load_config("n4m5", **SHORT), k=2)
     env.reset(seed=0)

@@ -311,6 +311,8 @@ def test_render_script_refuses_bad_recordings(bad_recordings, tmp_path, which, f
     ("record.py", ["--method", "greedy", "--preset", "n4m5", "--out", "{tmp}"], "directory"),
     ("train_marl.py", ["--algo", "ppo"], "mappo or maddpg"),
     ("train_executor.py", ["--seed", "900000", "--runs-dir", "{tmp}"], "--seed"),
+    ("train_executor.py", ["--bc-centre", "median", "--runs-dir", "{tmp}"], "--bc-centre"),
+    ("train_executor.py", ["--cover-bonus", "-1", "--runs-dir", "{tmp}"], "executor_cover_bonus"),
     ("train_coordinator.py", ["--total-steps", "0", "--runs-dir", "{tmp}"], "--total-steps"),
     ("replay.py", ["{tmp}/missing.npz"], "does not exist"),
     ("table.py", ["--episodes", "0", "--presets", "n4m5", "--methods", "greedy",

@@ -92,6 +92,28 @@ def test_scripted_executor_turns_toward_assigned_and_idles_unassigned():
     assert a.tolist() == [0, 4]
 
 
+def test_midrange_tracker_keeps_the_outlier_in_view():
+    from amot_mj.control import toward
+
+    # three targets at yaw -10, -10, +20 degrees: the mean (0) is inside the dead band, so the
+    # mean tracker holds; the midrange (+5) needs a clockwise pan (-1). Pitch: -4, -4, +8: mean 0,
+    # midrange +2 (inside the 2.5-degree dead band). An empty row holds in both.
+    yaw = np.radians([[-10.0, -10.0, 20.0], [0.0, 0.0, 0.0]])
+    pitch = np.radians([[-4.0, -4.0, 8.0], [0.0, 0.0, 0.0]])
+    mask = np.array([[1, 1, 1], [0, 0, 0]], dtype=bool)
+    db = np.radians(2.5)
+    assert [x.tolist() for x in toward(yaw, pitch, mask, db)] == [[0, 0], [0, 0]]
+    assert [x.tolist() for x in toward(yaw, pitch, mask, db, "midrange")] == [[-1, 0], [0, 0]]
+    # one target: midrange and mean agree
+    one = np.array([[True, False, False], [False, False, False]])
+    assert all(np.array_equal(a, b) for a, b in zip(toward(yaw, pitch, one, db),
+                                                    toward(yaw, pitch, one, db, "midrange")))
+    with pytest.raises(ValueError, match="centre"):
+        toward(yaw, pitch, mask, db, "median")
+    with pytest.raises(ValueError, match="centre"):
+        ScriptedExecutor(load_config("n4m5"), centre="median")
+
+
 def test_make_policy_errors():
     env = MultiCameraEnv(load_config("n4m5"))
     with pytest.raises(ValueError, match="unknown method"):

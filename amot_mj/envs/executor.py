@@ -13,12 +13,18 @@ from amot_mj.envs.common import SimEnvMixin, step_info
 from amot_mj.sim.simulation import Simulation, observe_state
 
 
-def executor_reward(yaw: np.ndarray, pitch: np.ndarray, moved: int, cfg: Config) -> dict:
+def executor_reward(yaw: np.ndarray, pitch: np.ndarray, moved: int, cfg: Config,
+                    covered: np.ndarray | None = None) -> dict:
     """Eq. 3-5 for one camera: terms that add up to ``reward``.
 
     ``reward_h`` = mean_j r^h_j, ``reward_v`` = mean_j r^v_j (eq. 4, 5 with alpha_max =
     ``executor_alpha`` x half FoV; DESIGN.md's 1 by default),
     ``reward_cost`` = -beta * cost, cost = number of axes whose setpoint moved (0, 1, 2).
+    Beyond the paper, with ``executor_cover_bonus`` = lambda > 0 (DESIGN.md's 0 by default):
+    ``reward_cover`` = lambda * mean_j covered_j, the share of the k targets the camera covers
+    (``covered``, (k,) bool: frustum, range and line of sight), which is what VDM2C needs of an
+    executor; eq. 4-5 alone are maximised by centring the targets' mean, which lets an outlier
+    leave the frustum (README, "Executors that cover").
     """
     hx, hy = (cfg.executor_alpha * h for h in cfg.half_fov)
     terms = {
@@ -26,7 +32,13 @@ def executor_reward(yaw: np.ndarray, pitch: np.ndarray, moved: int, cfg: Config)
         "reward_v": float(geometry.angle_reward(pitch, hy).mean()),
         "reward_cost": -cfg.beta * float(moved),
     }
-    terms["reward"] = terms["reward_h"] + terms["reward_v"] + terms["reward_cost"]
+    total = terms["reward_h"] + terms["reward_v"] + terms["reward_cost"]
+    if cfg.executor_cover_bonus:
+        if covered is None:
+            raise ValueError("executor_cover_bonus > 0 needs the covered flags of the k targets")
+        terms["reward_cover"] = cfg.executor_cover_bonus * float(np.mean(covered))
+        total += terms["reward_cover"]
+    terms["reward"] = total
     return terms
 
 
@@ -48,7 +60,8 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
 
     **Rewards** (eq. 3-5): ``reward = reward_h + reward_v + reward_cost`` with
     ``reward_h = mean_j r^h_j``, ``r^h = 1 - |yaw| / (hfov/2)`` inside the half FoV else -1, the
-    same for pitch with vfov, ``reward_cost = -beta * (axes moved)``. The terms are in ``info``
+    same for pitch with vfov, ``reward_cost = -beta * (axes moved)``; with ``executor_cover_bonus`` = lambda > 0 (beyond
+    the paper), ``+ reward_cover = lambda x (share of the k targets covered)``. The terms are in ``info``
     with ``vdm2c``, ``m2c``, ``coverage``, ``coverage_matrix`` and ``n_covered``.
 
     **Episode end.** Truncated after ``episode_steps``; never terminated.
@@ -118,7 +131,7 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
         moved = self.sim.step(np.array([a]))
         obs = self._obs()
         g = self.geometry
-        terms = executor_reward(g.yaw[0], g.pitch[0], int(moved[0]), self.cfg)
+        terms = executor_reward(g.yaw[0], g.pitch[0], int(moved[0]), self.cfg, g.covered[0])
         reward = terms.pop("reward")
         info = {**terms, **step_info(g), "n_covered": int(g.covered.sum())}
         truncated = self.sim.t >= self.cfg.episode_steps

@@ -7,6 +7,9 @@ They say where a gap of the hierarchy lies (issue 9):
   (by default those of the hierarchy shipped for the preset).
 * ``scripted-oracle-assign``: the same assignment, tracked by the scripted centring tracker
   (`amot_mj.control.ScriptedExecutor`) with K = m (no assigned target dropped).
+* ``midrange-oracle-assign``: the same assignment, tracked by the scripted tracker that centres
+  the midrange of its targets instead of their mean (``ScriptedExecutor(centre="midrange")``,
+  K = m): what the executors clone with ``--bc-centre midrange``.
 * ``scripted-pair-assign``: the best scripted assignment rule we have, no search over poses:
   every period each target goes to the pair of cameras, both within range of it, with the
   widest triangulation angle (capped at 90 degrees; the first such pair on ties), or to the one
@@ -27,7 +30,10 @@ from amot_mj.assets import assets_dir
 from amot_mj.control import ScriptedExecutor
 from amot_mj.policies.oracle import OracleSolver
 
-DIAGNOSTICS = ("hrl-oracle-assign", "scripted-oracle-assign", "scripted-pair-assign")
+DIAGNOSTICS = ("hrl-oracle-assign", "scripted-oracle-assign", "midrange-oracle-assign",
+               "scripted-pair-assign")
+SCRIPTED = {"scripted-oracle-assign": "mean", "midrange-oracle-assign": "midrange",
+            "scripted-pair-assign": "mean"}  # diagnostic -> the scripted tracker's centre
 
 
 class OracleAssigner:
@@ -96,12 +102,12 @@ def make_diagnostic(name: str, env, path=None):
     from amot_mj.policies.hierarchical import ExecutorBank, Hierarchical
 
     cfg = env.cfg
-    if name in ("scripted-oracle-assign", "scripted-pair-assign"):
+    if name in SCRIPTED:
         if path is not None:
             from amot_mj.errors import UsageError
 
             raise UsageError(f"{name} uses the scripted tracker; drop path={path!r}")
-        executors = ScriptedExecutor(cfg.replace(max_executor_targets=cfg.n_targets))
+        executors = ScriptedExecutor(cfg.replace(max_executor_targets=cfg.n_targets), SCRIPTED[name])
     else:
         folder = Path(path) if path is not None else shipped_executors(cfg.name)
         executors = ExecutorBank.load(folder, cfg, k_max=cfg.n_targets)

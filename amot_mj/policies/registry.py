@@ -5,7 +5,7 @@ from __future__ import annotations
 from amot_mj.errors import UsageError
 
 METHODS = ("greedy", "oracle", "hrl", "mappo", "maddpg", "hrl-oracle-assign",
-           "scripted-oracle-assign", "scripted-pair-assign")
+           "scripted-oracle-assign", "midrange-oracle-assign", "scripted-pair-assign")
 
 
 def make_policy(name: str, env, path=None, **kwargs):
@@ -14,7 +14,7 @@ def make_policy(name: str, env, path=None, **kwargs):
     ``"greedy"`` and ``"oracle"`` need no training. Trained methods load from ``path`` (a run
     folder or policy folder), or, with no path, from the policy shipped for the env's preset.
     The diagnostics ``"hrl-oracle-assign"`` (``path``: an executors folder),
-    ``"scripted-oracle-assign"`` and ``"scripted-pair-assign"`` are in
+    ``"scripted-oracle-assign"``, ``"midrange-oracle-assign"`` and ``"scripted-pair-assign"`` are in
     `amot_mj.policies.diagnostic`.
     """
     from amot_mj.policies.greedy import Greedy
@@ -29,7 +29,9 @@ def make_policy(name: str, env, path=None, **kwargs):
         from amot_mj.policies.marl import MARLPolicy
 
         return MARLPolicy(env, name, path)
-    if name in ("hrl-oracle-assign", "scripted-oracle-assign", "scripted-pair-assign"):
+    from amot_mj.policies.diagnostic import DIAGNOSTICS
+
+    if name in DIAGNOSTICS:
         from amot_mj.policies.diagnostic import make_diagnostic
 
         return make_diagnostic(name, env, path)

@@ -4,7 +4,9 @@ PPO trains it as usual (a warm start; the cloned policy is a best-model candidat
 - Coordinator (a variant beyond the paper, ``hrl_bc``): the teacher is the Oracle's best coverage
   pattern; the frozen executors track it while it is recorded. Their control steps count toward
   the hierarchy's budget (``bc_decisions * coordinator_period``).
-- Executors (``bc_steps``): the teacher is the scripted centring tracker (`ScriptedExecutor`).
+- Executors (``bc_steps``): the teacher is the scripted centring tracker (`ScriptedExecutor`),
+  which centres the targets' mean (``bc_centre="mean"``, the default) or their midrange
+  (``"midrange"``).
   With probability ``noise`` the executed action is uniform random while the label stays the
   teacher's (noise injection, as in DART), so the clone sees the states its own errors lead to.
   Every demonstration step counts toward the executor's budget.
@@ -52,15 +54,16 @@ def collect_oracle_decisions(cfg, executors, n_decisions: int, seed: int, gamma:
 
 
 def collect_scripted_executor_steps(cfg, k: int, n_steps: int, seed: int, gamma: float,
-                                    noise: float = 0.3):
+                                    noise: float = 0.3, centre: str = "mean"):
     """(obs (N, 3k) float32, teacher action (N,) int64, discounted return (N,)) from ExecutorEnv
-    episodes where the scripted tracker acts, or with probability ``noise`` a random action."""
+    episodes where the scripted tracker (centring ``centre``) acts, or with probability
+    ``noise`` a random action."""
     from amot_mj.control import ScriptedExecutor
     from amot_mj.envs import ExecutorEnv
 
     if not 0.0 <= noise < 1.0:
         raise ValueError(f"bc noise={noise!r} must be in [0, 1)")
-    env, teacher = ExecutorEnv(cfg, k), ScriptedExecutor(cfg)
+    env, teacher = ExecutorEnv(cfg, k), ScriptedExecutor(cfg, centre)
     stream = seeds.executor_stream(k)
     rng = np.random.default_rng(seeds.training_seed(stream, seed, BC_INDEX - 1))
     everything = np.ones((1, k), dtype=bool)

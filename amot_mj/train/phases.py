@@ -53,7 +53,7 @@ def train_executor(cfg: Config, k: int, run_dir: Path, total_steps: int, algo: s
 
         obs, act, ret = collect_scripted_executor_steps(
             cfg, k, bc, seed, gamma=float(hyper.get("gamma", 0.95)),
-            noise=float(hyper.get("bc_noise", 0.3)))
+            noise=float(hyper.get("bc_noise", 0.3)), centre=hyper.get("bc_centre", "mean"))
         losses = behaviour_clone(model.policy, obs, act, ret,
                                  epochs=int(hyper.get("bc_epochs", 20)),
                                  lr=float(hyper.get("bc_lr", 1e-3)), seed=seed)
