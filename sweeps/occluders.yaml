@@ -1,13 +1,14 @@
 # The occluder presets of issue 10 (n4m5-occ, n6m6-occ), trained and compared exactly as
 # sweeps/table1.yaml compares the paper's presets: the same methods, budgets (657,120 control
 # steps per learned method and preset), executor recipe, search (3 trials per method, here on
-# n4m5-occ) and 3 training seeds. The executor section is table1's, seed for seed (executors are
-# trained in the open arena, shared by every preset), so its runs are the same weights: copying
-# runs/table1/seed*/executors to runs/occluders/seed*/executors makes the sweep skip them as
-# finished (`for s in 0 1 2; do mkdir -p runs/occluders/seed$s; cp -a runs/table1/seed$s/executors
-# runs/occluders/seed$s/; done`); without the copy it retrains them (about 12 minutes).
-# STATUS: started in session 4 after table1; resume with
-# `python scripts/sweep.py sweeps/occluders.yaml`.
+# n4m5-occ) and 3 training seeds. The executor section is the session-4 table1 recipe, seed for
+# seed (executors are trained in the open arena, shared by every preset; they clone the mean
+# tracker, where table1 clones the midrange tracker since session 5), so its runs were copies:
+# `for s in 0 1 2; do mkdir -p runs/occluders/seed$s; cp -a runs/table1/seed$s/executors
+# runs/occluders/seed$s/; done` made the sweep skip them as finished; without the copy it
+# retrains them (about 12 minutes).
+# STATUS: finished in session 5 (sessions 4-5, results/occluders/). Rerunning it with table1's
+# session-5 executors (`bc_centre: midrange`) is left for a later session.
 name: occluders
 presets: [n4m5-occ, n6m6-occ]
 seeds: [0, 1, 2]

@@ -176,3 +176,26 @@ def test_coordinator_target_reward_averages_to_the_reward():
     env.reset(seed=0)
     _, r, _, _, info = env.step(np.zeros(20, np.int8))
     assert r == env.cfg.no_cover_reward and np.all(info["target_reward"] == r)
+
+
+def test_centres_script_reward_prefers_mean_vdm2c_prefers_midrange(tmp_path):
+    """The finding behind the midrange teacher (README, "Executors that cover"), on the first
+    validation episode of n4m5: given the Oracle's assignment, eq. 3-5 score the mean tracker
+    higher and VDM2C scores the midrange tracker higher."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, str(root / "scripts" / "centres.py"), "--presets", "n4m5",
+                          "--episodes", "1", "--out", str(tmp_path / "c.json")],
+                         capture_output=True, text=True, cwd=root, timeout=300)
+    assert out.returncode == 0, out.stderr
+    r = json.loads((tmp_path / "c.json").read_text())["presets"]["n4m5"]
+    assert r["mean"]["executor_reward"] > r["midrange"]["executor_reward"]
+    assert r["midrange"]["vdm2c"] > r["mean"]["vdm2c"]
+    assert r["midrange"]["assigned_covered"] > r["mean"]["assigned_covered"]
+    bad = subprocess.run([sys.executable, str(root / "scripts" / "centres.py"), "--episodes", "0"],
+                         capture_output=True, text=True, cwd=root, timeout=300)
+    assert bad.returncode == 2 and "episodes" in bad.stderr
