@@ -17,6 +17,7 @@ seeds; `amot_mj.report.best_seeds`)::
     assets/policies/executors_<sweep>/seed<s>/k{k}.*  <- <runs>/<sweep>/seed<s>/executors/k{k}/best
     assets/policies/<algo>/<preset>/...  <- <runs>/<sweep>/seed<s>/<algo>_<preset>/final
     assets/policies/SHIPPED.json         which sweep and seed each shipped file came from
+                                         ({"sweeps": {name: record}}, one record per sweep)
 """
 
 from __future__ import annotations
@@ -77,8 +78,20 @@ def ship_sweep(a) -> list[str]:
         else:
             copy_pair(run / "final" / "policy", dest / method / preset / "policy")
         shipped.append(f"{method} {preset} (seed {seed})")
-    atomic_write_json(dest / "SHIPPED.json", record)
+    atomic_write_json(dest / "SHIPPED.json", {"sweeps": {**shipped_record(dest), spec["name"]: record}})
     return shipped
+
+
+def shipped_record(dest: Path) -> dict:
+    """{sweep name: record} already in ``dest/SHIPPED.json`` (each sweep ships its own presets;
+    a record of the older one-sweep form is kept under its sweep's name)."""
+    f = dest / "SHIPPED.json"
+    if not f.is_file():
+        return {}
+    old = read_json(f, "shipped-policies record", (), "delete it; shipping again rewrites it")
+    if "sweeps" in old and isinstance(old["sweeps"], dict):
+        return dict(old["sweeps"])
+    return {old["sweep"]: old} if isinstance(old.get("sweep"), str) else {}
 
 
 def main(argv=None):

@@ -129,7 +129,7 @@ def test_smoke_sweep_resumes_and_skips(tmp_path):
                           str(SMOKE), "--runs-dir", str(runs), "--results", str(res), "--dest",
                           str(dest)], capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert out.returncode == 0, out.stdout + out.stderr
-    record = json.loads((dest / "SHIPPED.json").read_text())
+    record = json.loads((dest / "SHIPPED.json").read_text())["sweeps"]["smoke"]
     assert record["sweep"] == "smoke" and record["seeds"] == json.loads(
         (res / "shipped_seeds.json").read_text())
     from amot_mj.config import load_config
