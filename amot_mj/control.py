@@ -11,7 +11,6 @@ import numpy as np
 from amot_mj.config import Config
 from amot_mj.encoding import encode_actions, rp_scales
 
-
 CENTRES = ("mean", "midrange")
 
 
@@ -31,9 +30,9 @@ def toward(yaw: np.ndarray, pitch: np.ndarray, mask: np.ndarray, deadband: float
         my = (yaw * mask).sum(axis=-1) / safe
         mp = (pitch * mask).sum(axis=-1) / safe
     elif centre == "midrange":
-        def mid(x):
+        def mid(x):  # an empty row (hi -inf, lo +inf) gets 0
             hi, lo = np.where(mask, x, -np.inf).max(axis=-1), np.where(mask, x, np.inf).min(axis=-1)
-            return np.where(cnt > 0, (np.where(cnt > 0, hi, 0.0) + np.where(cnt > 0, lo, 0.0)) / 2, 0.0)
+            return (np.where(cnt > 0, hi, 0.0) + np.where(cnt > 0, lo, 0.0)) / 2
 
         my, mp = mid(yaw), mid(pitch)
     else:

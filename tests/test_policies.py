@@ -106,8 +106,8 @@ def test_midrange_tracker_keeps_the_outlier_in_view():
     assert [x.tolist() for x in toward(yaw, pitch, mask, db, "midrange")] == [[-1, 0], [0, 0]]
     # one target: midrange and mean agree
     one = np.array([[True, False, False], [False, False, False]])
-    assert all(np.array_equal(a, b) for a, b in zip(toward(yaw, pitch, one, db),
-                                                    toward(yaw, pitch, one, db, "midrange")))
+    pairs = zip(toward(yaw, pitch, one, db), toward(yaw, pitch, one, db, "midrange"), strict=True)
+    assert all(np.array_equal(a, b) for a, b in pairs)
     with pytest.raises(ValueError, match="centre"):
         toward(yaw, pitch, mask, db, "median")
     with pytest.raises(ValueError, match="centre"):

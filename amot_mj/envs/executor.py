@@ -60,9 +60,9 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
 
     **Rewards** (eq. 3-5): ``reward = reward_h + reward_v + reward_cost`` with
     ``reward_h = mean_j r^h_j``, ``r^h = 1 - |yaw| / (hfov/2)`` inside the half FoV else -1, the
-    same for pitch with vfov, ``reward_cost = -beta * (axes moved)``; with ``executor_cover_bonus`` = lambda > 0 (beyond
-    the paper), ``+ reward_cover = lambda x (share of the k targets covered)``. The terms are in ``info``
-    with ``vdm2c``, ``m2c``, ``coverage``, ``coverage_matrix`` and ``n_covered``.
+    same for pitch with vfov, ``reward_cost = -beta * (axes moved)``; with
+    ``executor_cover_bonus`` = lambda > 0 (beyond the paper), ``+ reward_cover = lambda x (share
+    of the k targets covered)``. The terms are in ``info`` with ``vdm2c``, ``m2c``, ``coverage``, ``coverage_matrix`` and ``n_covered``.
 
     **Episode end.** Truncated after ``episode_steps``; never terminated.
 
