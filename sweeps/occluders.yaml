@@ -1,22 +1,21 @@
 # The occluder presets of issue 10 (n4m5-occ, n6m6-occ), trained and compared exactly as
 # sweeps/table1.yaml compares the paper's presets: the same methods, budgets (657,120 control
 # steps per learned method and preset), executor recipe, search (3 trials per method, here on
-# n4m5-occ) and 3 training seeds. The executor section is the session-4 table1 recipe, seed for
-# seed (executors are trained in the open arena, shared by every preset; they clone the mean
-# tracker, where table1 clones the midrange tracker since session 5), so its runs were copies:
-# `for s in 0 1 2; do mkdir -p runs/occluders/seed$s; cp -a runs/table1/seed$s/executors
-# runs/occluders/seed$s/; done` made the sweep skip them as finished; without the copy it
-# retrains them (about 12 minutes).
-# STATUS: finished in session 5 (sessions 4-5, results/occluders/). Rerunning it with table1's
-# session-5 executors (`bc_centre: midrange`) is left for a later session.
+# n4m5-occ) and 3 training seeds. The executor section is table1's, seed for seed (executors are
+# trained in the open arena, shared by every preset; since session 5 they clone the midrange
+# tracker), so its runs are the same weights: `for s in 0 1 2; do mkdir -p runs/occluders/seed$s;
+# cp -a runs/table1/seed$s/executors runs/occluders/seed$s/; done` makes the sweep skip them as
+# finished; without the copy it retrains them (about 12 minutes).
+# STATUS: sessions 4-5. Session 5 trained the hierarchy's part again over table1's session-5
+# executors (the MAPPO / MADDPG runs and trials of session 4 unchanged).
 name: occluders
 presets: [n4m5-occ, n6m6-occ]
 seeds: [0, 1, 2]
 executors:
   k: [1, 2, 3, 4, 5, 6, 7]
   total_steps: 30000          # PPO steps per k; SB3 rounds to 30,720 (15 rollouts of 8 x 256)
-  args: {targets: coverable, bc_steps: 20000, bc_epochs: 100, n_envs: 8, eval_every: 10000,
-         eval_episodes: 20, checkpoint_every: 10000}
+  args: {targets: coverable, bc_steps: 20000, bc_epochs: 100, bc_centre: midrange, n_envs: 8,
+         eval_every: 10000, eval_episodes: 20, checkpoint_every: 10000}
 methods:
   hrl:                          # Ours (HRL): executors, then a coordinator trained by PPO
     total_steps: 60000          # decisions -> 60,416 (59 rollouts of 8 x 128) x 5 control steps
