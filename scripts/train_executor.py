@@ -66,6 +66,9 @@ def main(argv=None):
 
     if a.bc_centre not in CENTRES:
         raise UsageError(f"--bc-centre {a.bc_centre!r} is not one of {', '.join(CENTRES)}")
+    if a.bc_centre != "mean" and not a.bc_steps:
+        raise UsageError(f"--bc-centre {a.bc_centre} chooses the cloned tracker; it needs "
+                         "--bc-steps N > 0 (cloning is off by default)")
     if not 0.0 <= a.bc_noise < 1.0:
         raise UsageError(f"--bc-noise {a.bc_noise} must be in [0, 1)")
     if not 0 <= a.workers <= a.n_envs:

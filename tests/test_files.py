@@ -312,6 +312,7 @@ def test_render_script_refuses_bad_recordings(bad_recordings, tmp_path, which, f
     ("train_marl.py", ["--algo", "ppo"], "mappo or maddpg"),
     ("train_executor.py", ["--seed", "900000", "--runs-dir", "{tmp}"], "--seed"),
     ("train_executor.py", ["--bc-centre", "median", "--runs-dir", "{tmp}"], "--bc-centre"),
+    ("train_executor.py", ["--bc-centre", "midrange", "--runs-dir", "{tmp}"], "--bc-steps"),
     ("train_executor.py", ["--cover-bonus", "-1", "--runs-dir", "{tmp}"], "executor_cover_bonus"),
     ("train_coordinator.py", ["--total-steps", "0", "--runs-dir", "{tmp}"], "--total-steps"),
     ("replay.py", ["{tmp}/missing.npz"], "does not exist"),
