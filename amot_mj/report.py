@@ -19,6 +19,7 @@ import numpy as np
 
 from amot_mj.io import atomic_write_json, atomic_write_text, read_json
 from amot_mj.metrics import REGISTRY, episode_metrics
+from amot_mj.policies.diagnostic import DIAGNOSTICS, SCRIPTED
 
 NAMES = {"greedy": "Greedy", "maddpg": "MADDPG", "mappo": "MAPPO", "hrl": "Ours (HRL)",
          "hrl_bc": "HRL + imitation (variant)", "oracle": "Oracle (ceiling)",
@@ -27,12 +28,10 @@ NAMES = {"greedy": "Greedy", "maddpg": "MADDPG", "mappo": "MAPPO", "hrl": "Ours 
          "midrange-oracle-assign": "Oracle assignment + midrange tracker",
          "scripted-pair-assign": "best-angle pair rule + scripted tracker"}
 ORDER = ("greedy", "maddpg", "mappo", "hrl", "hrl_bc", "oracle")
-# Diagnostic rows (issue 9): where a remaining gap of the hierarchy lies. The first runs each
-# training seed's executors; the others need no training.
-DIAGNOSTICS = ("hrl-oracle-assign", "scripted-oracle-assign", "midrange-oracle-assign",
-               "scripted-pair-assign")
-UNTRAINED = ("greedy", "oracle", "scripted-oracle-assign", "midrange-oracle-assign",
-             "scripted-pair-assign")
+# Diagnostic rows (issue 9, `amot_mj.policies.diagnostic.DIAGNOSTICS`): where a remaining gap of
+# the hierarchy lies. hrl-oracle-assign runs each training seed's executors; the scripted ones
+# need no training.
+UNTRAINED = ("greedy", "oracle", *SCRIPTED)
 RUN_NAMES = {"hrl": "coordinator_{p}", "hrl_bc": "coordinator_bc_{p}",
              "hrl-oracle-assign": "executors"}
 

@@ -27,38 +27,36 @@ class Args:
     out: str | None = arg(None, "write the figures as JSON here")
 
 
+# centre -> the diagnostic whose scripted tracker centres so, given the Oracle's assignment
+DIAGNOSTIC = {"mean": "scripted-oracle-assign", "midrange": "midrange-oracle-assign"}
+
+
 def measure(preset: str, centre: str, episodes: int) -> dict:
     import numpy as np
 
     from amot_mj import seeds
     from amot_mj.config import load_config
-    from amot_mj.control import ScriptedExecutor
     from amot_mj.envs import MultiCameraEnv
     from amot_mj.envs.executor import executor_reward
-    from amot_mj.policies.diagnostic import OracleAssigner
-    from amot_mj.policies.hierarchical import Hierarchical
+    from amot_mj.evaluate import run_episode
+    from amot_mj.policies import make_policy
 
     cfg = load_config(preset)
     env = MultiCameraEnv(cfg)
-    executors = ScriptedExecutor(cfg.replace(max_executor_targets=cfg.n_targets), centre)
-    policy = Hierarchical(env, OracleAssigner(env), executors)
-    vdm2c, reward, covered = [], [], []
-    for s in seeds.split_seeds("validation", None, episodes):
-        obs, _ = env.reset(seed=s)
-        policy.reset(seed=s)
-        total, steps = 0.0, 0
-        while env.agents:
-            actions = policy.act(obs)
-            assigned = policy.assignment().copy()
-            obs, _, _, _, infos = env.step(actions)
-            g = env.geometry
-            for i in np.flatnonzero(assigned.any(axis=1)):
-                a = assigned[i]
-                reward.append(executor_reward(g.yaw[i][a], g.pitch[i][a], 0, cfg)["reward"])
-                covered.append(g.covered[i][a].mean())
-            total += infos[env.possible_agents[0]]["vdm2c"]
-            steps += 1
-        vdm2c.append(total / steps)
+    policy = make_policy(DIAGNOSTIC[centre], env)
+    reward, covered = [], []
+
+    def on_step(env, policy, actions, infos, metrics):
+        if actions is None:  # after reset
+            return
+        g, assigned = env.geometry, policy.assignment()  # the assignment behind this step
+        for i in np.flatnonzero(assigned.any(axis=1)):
+            a = assigned[i]
+            reward.append(executor_reward(g.yaw[i][a], g.pitch[i][a], 0, cfg)["reward"])
+            covered.append(g.covered[i][a].mean())
+
+    vdm2c = [run_episode(env, policy, s, on_step)["vdm2c"]
+             for s in seeds.split_seeds("validation", None, episodes)]
     return {"vdm2c": 100 * float(np.mean(vdm2c)), "executor_reward": float(np.mean(reward)),
             "assigned_covered": 100 * float(np.mean(covered))}
 

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from amot_mj.errors import UsageError
+from amot_mj.policies.diagnostic import DIAGNOSTICS
 
-METHODS = ("greedy", "oracle", "hrl", "mappo", "maddpg", "hrl-oracle-assign",
-           "scripted-oracle-assign", "midrange-oracle-assign", "scripted-pair-assign")
+METHODS = ("greedy", "oracle", "hrl", "mappo", "maddpg", *DIAGNOSTICS)
 
 
 def make_policy(name: str, env, path=None, **kwargs):
@@ -29,8 +29,6 @@ def make_policy(name: str, env, path=None, **kwargs):
         from amot_mj.policies.marl import MARLPolicy
 
         return MARLPolicy(env, name, path)
-    from amot_mj.policies.diagnostic import DIAGNOSTICS
-
     if name in DIAGNOSTICS:
         from amot_mj.policies.diagnostic import make_diagnostic
 
