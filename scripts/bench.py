@@ -48,7 +48,11 @@ class Args:
     train: bool = arg(False, "time every trainer (executor and coordinator PPO, MAPPO, MADDPG) "
                       "with its copies in this process and in --train-workers processes: steps/s "
                       "and the shares of env stepping, inference and updates")
-    train_workers: int = arg(2, "worker processes for --train's second configuration")
+    train_workers: int = arg(2, "worker processes for --train's workers configuration")
+    train_episode_steps: int | None = arg(None, "--train's episode length (default: the "
+                                          "preset's)")
+    curves: str | None = arg(None, "with --train: keep the runs under this folder and draw "
+                             "their learning curves over each other in <folder>/curves.png")
     train_scale: float = arg(1.0, "--train's run lengths x this (1: about 10-30 s per run)")
     mappo_steps: int = arg(0, "with --batched: also time this many MAPPO training steps on the "
                            "warp backend at each --num-worlds, beside native MAPPO (8 copies)")
@@ -276,10 +280,13 @@ class _Timers:
 
 
 def bench_train(a) -> dict:
-    """Each trainer for a short run, copies in process (workers 0) and in worker processes:
-    steps/s (environment control steps), the shares of wall time in env stepping (the trainer's
-    wait for its copies), inference (the rest of rollout collection) and updates, and the
-    speed-up against workers 0 measured in the same run."""
+    """Each trainer for a short run in each of its configurations: the copies stepped one by
+    one in this process (the baseline), as one batch in this process (``batch``, where the
+    trainer has it) and in ``--train-workers`` processes. Per configuration: steps/s
+    (environment control steps), the shares of wall time in env stepping (the trainer's wait
+    for its copies), inference (the rest of rollout collection) and updates, the speed-up
+    against the baseline measured in the same run, and whether its learning curve (the
+    progress.csv episode rewards) equals the baseline's."""
     import tempfile
     from pathlib import Path
 
@@ -292,61 +299,117 @@ def bench_train(a) -> dict:
     from amot_mj.marl.vec import ShardedVecMultiCamera, VecMultiCamera
     from amot_mj.train.phases import train_coordinator, train_executor
 
-    cfg = load_config("n4m5")
+    cfg = load_config("n4m5", **({"episode_steps": a.train_episode_steps}
+                                 if a.train_episode_steps else {}))
     sc = a.train_scale
     quiet = dict(progress=False, eval_episodes=1, eval_every=10**9, checkpoint_every=10**9)
-    trainers = {  # name: (run, control steps per trainer step, kind)
+    w = a.train_workers
+    trainers = {  # name: (run(dir, **config), control steps per trainer step, kind, configs)
         "executor PPO (k=2)": (
-            lambda d, w: train_executor(cfg, 2, d, int(16384 * sc), n_envs=8, workers=w,
-                                        **quiet), 1, "sb3"),
+            lambda d, **o: train_executor(cfg, 2, d, int(16384 * sc), n_envs=8, **o, **quiet),
+            1, "sb3", {"one by one": {"batch": False}, "batch": {"batch": True},
+                       f"{w} workers": {"workers": w}}),
         "coordinator PPO": (
-            lambda d, w: train_coordinator(cfg, assets_dir() / "policies" / "executors", d,
-                                           int(2048 * sc), n_envs=8, workers=w,
-                                           hyper={"row_context": True, "batch_size": 256},
-                                           **quiet), cfg.coordinator_period, "sb3"),
-        "MAPPO": (lambda d, w: mappo.train_mappo(
-            cfg, d, mappo.MAPPOConfig(total_steps=int(16000 * sc)), progress=False,
-            workers=w), 1, "mappo"),
-        "MADDPG": (lambda d, w: maddpg.train_maddpg(
+            lambda d, **o: train_coordinator(cfg, assets_dir() / "policies" / "executors", d,
+                                             int(2048 * sc), n_envs=8,
+                                             hyper={"row_context": True, "batch_size": 256},
+                                             **o, **quiet),
+            cfg.coordinator_period, "sb3", {"one by one": {}, f"{w} workers": {"workers": w}}),
+        "MAPPO": (lambda d, **o: mappo.train_mappo(
+            cfg, d, mappo.MAPPOConfig(total_steps=int(16000 * sc)), progress=False, **o), 1,
+            "mappo", {"one by one": {"batch": False}, "batch": {"batch": True},
+                      f"{w} workers": {"workers": w}}),
+        "MADDPG": (lambda d, **o: maddpg.train_maddpg(
             cfg, d, maddpg.MADDPGConfig(total_steps=int(16000 * sc), learning_starts=2000),
-            progress=False, workers=w), 1, "maddpg"),
+            progress=False, **o), 1, "maddpg",
+            {"one by one": {"batch": False}, "batch": {"batch": True},
+             f"{w} workers": {"workers": w}}),
     }
     out = {}
-    for name, (train, per_step, kind) in trainers.items():
-        rows = {}
-        for workers in (0, a.train_workers):
-            tm = _Timers()
-            if kind == "sb3":
-                tm.wrap(VecEnv, "step", "env")
-                tm.wrap(OnPolicyAlgorithm, "collect_rollouts", "rollout")
-                tm.wrap(PPO, "train", "updates")
-            elif kind == "mappo":
-                for cls in (VecMultiCamera, ShardedVecMultiCamera):
-                    tm.wrap(cls, "step", "env")
-                tm.wrap(mappo, "_rollout_native", "rollout")
-                tm.wrap(mappo, "_ppo_update", "updates")
-            else:
-                for cls in (VecMultiCamera, ShardedVecMultiCamera):
-                    tm.wrap(cls, "step", "env")
-                tm.wrap(maddpg, "_update", "updates")
-            try:
-                with tempfile.TemporaryDirectory() as d:
-                    res = train(Path(d) / "run", workers)
-            finally:
-                tm.restore()
-            # the trainer's own clock: learning only (not start-up, imports or worker spawns)
-            wall = res["new_steps"] / res["steps_per_s"]
-            steps = res["new_steps"] * per_step
-            env, upd = tm.s.get("env", 0.0), tm.s.get("updates", 0.0)
-            infer = (tm.s["rollout"] - env) if "rollout" in tm.s else max(wall - env - upd, 0.0)
-            rows[str(workers)] = {"steps_per_s": steps / wall, "wall_s": wall,
-                                  "env_share": env / wall, "inference_share": infer / wall,
-                                  "updates_share": upd / wall}
-        base = rows["0"]["steps_per_s"]
-        for r in rows.values():
-            r["speedup"] = r["steps_per_s"] / base
-        out[name] = rows
+    keep = Path(a.curves) if a.curves else None
+    with tempfile.TemporaryDirectory() as tmp:
+        root = keep or Path(tmp)
+        for name, (train, per_step, kind, configs) in trainers.items():
+            rows, curves = {}, {}
+            for label, opts in configs.items():
+                tm = _Timers()
+                if kind == "sb3":
+                    tm.wrap(VecEnv, "step", "env")
+                    tm.wrap(OnPolicyAlgorithm, "collect_rollouts", "rollout")
+                    tm.wrap(PPO, "train", "updates")
+                else:
+                    for cls in (VecMultiCamera, ShardedVecMultiCamera):
+                        tm.wrap(cls, "step", "env")
+                    if kind == "mappo":
+                        tm.wrap(mappo, "_rollout_native", "rollout")
+                        tm.wrap(mappo, "_ppo_update", "updates")
+                    else:
+                        tm.wrap(maddpg, "_update", "updates")
+                run_dir = root / _slug(name) / _slug(label)
+                if run_dir.exists():
+                    import shutil
+
+                    shutil.rmtree(run_dir)
+                try:
+                    res = train(run_dir, **opts)
+                finally:
+                    tm.restore()
+                curves[label] = _curve(run_dir)
+                # the trainer's own clock: learning only (not start-up, imports or worker spawns)
+                wall = res["new_steps"] / res["steps_per_s"]
+                steps = res["new_steps"] * per_step
+                env, upd = tm.s.get("env", 0.0), tm.s.get("updates", 0.0)
+                infer = (tm.s["rollout"] - env) if "rollout" in tm.s else max(wall - env - upd, 0.0)
+                rows[label] = {"steps_per_s": steps / wall, "wall_s": wall,
+                               "env_share": env / wall, "inference_share": infer / wall,
+                               "updates_share": upd / wall}
+            base_label = next(iter(configs))
+            base = rows[base_label]["steps_per_s"]
+            for label, r in rows.items():
+                r["speedup"] = r["steps_per_s"] / base
+                r["episodes"] = len(curves[label])
+                r["same_curve"] = curves[label] == curves[base_label]
+            out[name] = rows
+    if keep is not None:
+        plot_curves(keep, out)
     return out
+
+
+def _slug(text: str) -> str:
+    return "".join(c if c.isalnum() else "_" for c in text).strip("_").lower()
+
+
+def _curve(run_dir) -> list[tuple[float, float]]:
+    """(env_steps, episode_reward) of every episode in a run's progress.csv."""
+    import csv
+
+    with open(run_dir / "progress.csv", newline="") as f:
+        return [(float(r["env_steps"]), float(r["episode_reward"])) for r in csv.DictReader(f)]
+
+
+def plot_curves(root, res: dict) -> None:
+    """``root``/curves.png: each trainer's learning curves (episode reward against control
+    steps), one line per configuration, drawn over each other."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(res), figsize=(4.2 * len(res), 3.4))
+    styles = [dict(lw=3.0, alpha=0.45), dict(lw=1.4, ls="--"), dict(lw=1.0, ls=":", c="k")]
+    for ax, (name, rows) in zip(np.atleast_1d(axes), res.items(), strict=True):
+        for (label, r), style in zip(rows.items(), styles, strict=False):
+            pts = np.array(_curve(root / _slug(name) / _slug(label))).reshape(-1, 2)
+            x = np.unique(pts[:, 0])  # the mean reward of the episodes that end at each step
+            y = [pts[pts[:, 0] == v, 1].mean() for v in x]
+            ax.plot(x, y, label=f"{label}: {r['steps_per_s']:.0f} steps/s", **style)
+        ax.set_title(name)
+        ax.set_xlabel("trainer steps")
+        ax.legend(fontsize=7)
+    np.atleast_1d(axes)[0].set_ylabel("episode reward")
+    fig.tight_layout()
+    fig.savefig(root / "curves.png", dpi=110)
+    plt.close(fig)
 
 
 def main(argv=None):
@@ -356,12 +419,13 @@ def main(argv=None):
         if a.json:
             print(json.dumps(res, indent=2))
             return res
-        print(f"{'trainer':<20} {'workers':>7} {'steps/s':>9} {'speed-up':>9} {'env':>6} "
-              f"{'infer':>6} {'update':>7}")
+        print(f"{'trainer':<20} {'copies stepped':<14} {'steps/s':>9} {'speed-up':>9} "
+              f"{'env':>6} {'infer':>6} {'update':>7} {'same curve':>11}")
         for name, rows in res.items():
-            for w, r in rows.items():
-                print(f"{name:<20} {w:>7} {r['steps_per_s']:9.0f} {r['speedup']:9.2f} "
-                      f"{r['env_share']:6.0%} {r['inference_share']:6.0%} {r['updates_share']:7.0%}")
+            for label, r in rows.items():
+                print(f"{name:<20} {label:<14} {r['steps_per_s']:9.0f} {r['speedup']:9.2f} "
+                      f"{r['env_share']:6.0%} {r['inference_share']:6.0%} "
+                      f"{r['updates_share']:7.0%} {str(r['same_curve']):>11}")
         return res
     if a.sensing:
         res = bench_sensing(a)

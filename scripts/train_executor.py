@@ -24,6 +24,8 @@ class Args:
     n_envs: int = arg(8, "parallel environment copies")
     workers: int = arg(0, "processes that step the copies (0: all in this process; 2 on a "
                           "2-core machine for one run; the same results either way)")
+    batch: bool = arg(True, "step the in-process copies as one batch (ExecutorVecEnv: the same "
+                      "numbers as one by one, ~2.5x faster); --no-batch: one by one")
     seed: int = arg(0, "training seed")
     episode_steps: int = arg(200, "executor episode length (control steps)")
     targets: str = arg("anywhere", "initial targets: anywhere, coverable (a set one pose covers) "
@@ -90,7 +92,7 @@ def main(argv=None):
     for k in a.k:
         run_dir = Path(a.runs_dir) / a.run_name / f"k{k}"
         res = train_executor(cfg, k, run_dir, a.total_steps, algo=a.algo, n_envs=a.n_envs,
-                             seed=a.seed, hyper=hyper, **run_options(a))
+                             seed=a.seed, hyper=hyper, batch=a.batch, **run_options(a))
         write_summary(run_dir, res)
         print(summary_line(f"executor k={k} -> {run_dir}", res), flush=True)
 

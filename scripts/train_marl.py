@@ -33,6 +33,8 @@ class Args:
     device: str = arg("cpu", "warp backend device: cpu or cuda")
     workers: int = arg(0, "processes that step the native copies (0: all in this process; 2 on "
                        "a 2-core machine for one run; the same results either way)")
+    batch: bool = arg(True, "step the in-process native copies as one batch (the same numbers "
+                      "as one by one, faster); --no-batch: one by one")
     resume: bool = arg(False, "continue an interrupted run from its latest checkpoint")
     progress: bool = arg(True, "show a progress bar")
     stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)")
@@ -75,11 +77,12 @@ def main(argv=None):
     if a.algo == "mappo":
         lrs = {} if a.lr is None else {"lr": a.lr}
         res = train_mappo(cfg, run_dir, MAPPOConfig(**common, **lrs), a.resume, a.progress,
-                          a.stop_after, backend=a.backend, device=a.device, workers=a.workers)
+                          a.stop_after, backend=a.backend, device=a.device, workers=a.workers,
+                          batch=a.batch)
     else:
         lrs = {k: v for k, v in (("actor_lr", a.lr), ("critic_lr", a.critic_lr)) if v is not None}
         res = train_maddpg(cfg, run_dir, MADDPGConfig(**common, **lrs), a.resume, a.progress,
-                           a.stop_after, workers=a.workers)
+                           a.stop_after, workers=a.workers, batch=a.batch)
     atomic_write_json(run_dir / "summary.json", res)
     print(f"{a.algo} {cfg.name} -> {run_dir}: {res['num_timesteps']} steps, {res['wall_s']:.0f} s, "
           f"{res['steps_per_s']:.0f} steps/s, recent training VDM2C {res['recent_vdm2c']:.3f}")

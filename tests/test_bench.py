@@ -41,12 +41,18 @@ def test_floor_senses_the_states_the_env_visits():
 
 
 @pytest.mark.slow
-def test_train_breakdown_reports_every_trainer_with_and_without_workers():
-    res = bench.main(["--train", "--train-scale", "0.05", "--json"])
+def test_train_breakdown_reports_every_trainer_in_every_configuration(tmp_path):
+    res = bench.main(["--train", "--train-scale", "0.05", "--json", "--curves", str(tmp_path),
+                      "--train-episode-steps", "40"])
     assert list(res) == ["executor PPO (k=2)", "coordinator PPO", "MAPPO", "MADDPG"]
-    for rows in res.values():
-        assert set(rows) == {"0", "2"} and rows["0"]["speedup"] == 1.0
+    assert (tmp_path / "curves.png").stat().st_size > 0
+    for name, rows in res.items():
+        expected = ["one by one", "2 workers"] if name == "coordinator PPO" else \
+            ["one by one", "batch", "2 workers"]
+        assert list(rows) == expected and rows["one by one"]["speedup"] == 1.0
         for r in rows.values():
+            # the batch and the workers compute what one-by-one stepping does: the same curve
+            assert r["same_curve"] is True and r["episodes"] > 0
             shares = [r["env_share"], r["inference_share"], r["updates_share"]]
             assert r["steps_per_s"] > 0 and all(0.0 <= x <= 1.0 for x in shares)
             assert sum(shares) <= 1.0 + 1e-9

@@ -90,12 +90,14 @@ def policy_meta(algo: str, n: int, m: int, hidden: int, cfg) -> dict:
 
 
 def begin_training(algo: str, cfg, run_dir: Path, hp, resume: bool, required=(),
-                   backend: str = "native", device: str = "cpu", workers: int = 0):
+                   backend: str = "native", device: str = "cpu", workers: int = 0,
+                   batch: bool = True):
     """Run folder (or resume check), seeding, one torch thread, the vectorised env copies:
     ``backend="native"`` (`VecMultiCamera`, MultiCameraEnv copies in this process) or
     ``"warp"`` (`amot_mj.batched.BatchedVec`, all copies as MuJoCo Warp worlds on ``device``);
     native with ``workers`` >= 1: the copies in that many processes (`ShardedVecMultiCamera`,
-    the same numbers).
+    the same numbers); ``batch`` False steps the in-process copies one by one instead of as a
+    batch (`amot_mj.marl.vec.step_copies`; the same numbers, slower).
     Returns (run_dir, latest checkpoint dict or None, the vectorised env)."""
     from dataclasses import asdict
 
@@ -122,7 +124,7 @@ def begin_training(algo: str, cfg, run_dir: Path, hp, resume: bool, required=(),
 
         return run_dir, ckpt, ShardedVecMultiCamera(cfg, hp.n_envs, hp.seed, stream=algo,
                                                     workers=workers)
-    return run_dir, ckpt, VecMultiCamera(cfg, hp.n_envs, hp.seed, stream=algo)
+    return run_dir, ckpt, VecMultiCamera(cfg, hp.n_envs, hp.seed, stream=algo, batch=batch)
 
 
 def finish_training(algo: str, cfg, run_dir: Path, hp, prog: ProgressLog, vec, weights: dict,

@@ -77,10 +77,11 @@ def polyak(target: nn.Module, source: nn.Module, tau: float) -> None:
 
 
 def train_maddpg(cfg: Config, run_dir: Path, hp: MADDPGConfig, resume: bool = False,
-                 progress: bool = True, stop_after: int | None = None, workers: int = 0) -> dict:
+                 progress: bool = True, stop_after: int | None = None, workers: int = 0,
+                 batch: bool = True) -> dict:
     run_dir, ckpt, vec = begin_training("maddpg", cfg, run_dir, hp, resume,
                                         ("actors", "critic", "actors_t", "critic_t", "opt_a",
-                                         "opt_c"), workers=workers)
+                                         "opt_c"), workers=workers, batch=batch)
     n, m, E = vec.n, vec.m, hp.n_envs
     d = 3 * m
     actors, critic = BatchedActors(n, d, hp.hidden), Critic(n, m, 2 * hp.hidden)

@@ -188,13 +188,14 @@ def _ppo_update(agent, opt, hp: MAPPOConfig, vnorm: RunningNorm, b: dict, rng, d
 
 def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = False,
                 progress: bool = True, stop_after: int | None = None, backend: str = "native",
-                device: str = "cpu", workers: int = 0) -> dict:
+                device: str = "cpu", workers: int = 0, batch: bool = True) -> dict:
     """``backend="warp"``: the ``hp.n_envs`` copies are MuJoCo Warp worlds on ``device``
     (`amot_mj.batched`), and the whole loop (rollout buffers, GAE, networks, updates) stays on
     that device; ``"native"``: MultiCameraEnv copies in this process, NumPy buffers."""
     run_dir, ckpt, vec = begin_training("mappo", cfg, run_dir, hp, resume,
                                         ("agent", "optimizer", "value_norm", "rng"),
-                                        backend=backend, device=device, workers=workers)
+                                        backend=backend, device=device, workers=workers,
+                                        batch=batch)
     n, m = vec.n, vec.m
     resident = backend != "native"
     dev = vec.device if resident else torch.device("cpu")

@@ -6,7 +6,31 @@ import numpy as np
 
 from amot_mj import seeds
 from amot_mj.config import Config
+from amot_mj.encoding import check_action_array, encode_rp
 from amot_mj.envs import MultiCameraEnv
+from amot_mj.envs.common import readonly
+from amot_mj.sim.batch import SimBatch, split
+
+
+def step_copies(envs: list[MultiCameraEnv], batch: SimBatch, actions) -> tuple:
+    """``MultiCameraEnv.step_array`` of every copy, as one batch: (E, n) actions -> (rewards (E,),
+    dones (E,)); each copy is left as its own step_array would leave it (tested bit for bit)."""
+    cfg = envs[0].cfg
+    for e in envs:
+        if e.geometry is None or e.sim.t >= cfg.episode_steps:
+            raise RuntimeError("step called on a finished (or never reset) episode; call reset()")
+    acts = np.asarray(actions)
+    check_action_array(acts.reshape(-1), acts.size)
+    if acts.shape != (len(envs), envs[0].sim.n):
+        raise ValueError(f"actions must have shape {(len(envs), envs[0].sim.n)}, one per copy "
+                         f"and camera, got {acts.shape}")
+    batch.step(acts.astype(np.int64, copy=False))
+    g = batch.observe()
+    rp = encode_rp(cfg, g)
+    for i, e in enumerate(envs):
+        e.geometry, e._rp = split(g, i), readonly(rp[i])
+    dones = np.array([e.sim.t >= cfg.episode_steps for e in envs])
+    return g.metrics["vdm2c"].astype(np.float64), dones
 
 
 class VecMultiCamera:
@@ -21,8 +45,11 @@ class VecMultiCamera:
     ``amot_mj.seeds.training_seed(stream, seed, e)``: the run's own training block, disjoint
     from validation, evaluation and every other run."""
 
-    def __init__(self, cfg: Config, n_envs: int, seed: int, stream: str = "mappo"):
+    def __init__(self, cfg: Config, n_envs: int, seed: int, stream: str = "mappo",
+                 batch: bool = True):
         self.envs = [MultiCameraEnv(cfg) for _ in range(n_envs)]
+        # batch: the copies step as one (`step_copies`); False: one by one (the same numbers)
+        self.batch = SimBatch([e.sim for e in self.envs]) if batch else None
         self.n, self.m = self.envs[0].sim.n, self.envs[0].sim.m
         self.seed, self.stream, self.episodes = seed, stream, 0
         seeds.training_block(stream, seed)  # a bad stream or seed fails here
@@ -45,14 +72,15 @@ class VecMultiCamera:
         return self._obs()
 
     def step(self, actions: np.ndarray):
-        rewards = np.empty(self.n_envs)
-        dones = np.zeros(self.n_envs, dtype=bool)
+        if self.batch is not None:
+            rewards, dones = step_copies(self.envs, self.batch, actions)
+        else:
+            rewards, dones = np.empty(self.n_envs), np.zeros(self.n_envs, dtype=bool)
+            for k, e in enumerate(self.envs):
+                e.step_array(actions[k])
+                rewards[k] = e.geometry.metrics["vdm2c"]
+                dones[k] = e.sim.t >= e.cfg.episode_steps
         finished = []
-        for k, e in enumerate(self.envs):
-            e.step_array(actions[k])
-            rewards[k] = e.geometry.metrics["vdm2c"]
-            if e.sim.t >= e.cfg.episode_steps:
-                dones[k] = True
         self.ep_return += rewards
         self.ep_len += 1
         final_obs, final_state = self._obs()
@@ -89,17 +117,14 @@ def _serve_shard(remote, envs) -> None:
         return np.stack([envs[i].rp for i in idx])
 
     everyone = range(count)
+    batch = SimBatch([e.sim for e in envs])
     while True:
         try:
             cmd, data = remote.recv()
         except (EOFError, KeyboardInterrupt):
             break
         if cmd == "step":
-            rewards = np.empty(count)
-            for k, e in enumerate(envs):
-                e.step_array(data[k])
-                rewards[k] = e.geometry.metrics["vdm2c"]
-            dones = np.array([e.sim.t >= e.cfg.episode_steps for e in envs])
+            rewards, dones = step_copies(envs, batch, data)
             remote.send((rp(everyone), rewards, dones))
         elif cmd == "reset":  # [(local index, seed)]
             for i, s in data:

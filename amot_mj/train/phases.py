@@ -38,7 +38,13 @@ def _rollout_gym(env, model, seeds) -> dict:
 
 def train_executor(cfg: Config, k: int, run_dir: Path, total_steps: int, algo: str = "ppo",
                    n_envs: int = 8, seed: int = 0, hyper: dict | None = None,
-                   eval_episodes: int = 5, **kw) -> dict:
+                   eval_episodes: int = 5, batch: bool = True, **kw) -> dict:
+    """Phase 1 for k targets (`train_sb3` does the run). ``batch`` (default): the copies in this
+    process step as one batch (`ExecutorVecEnv`; the same numbers as DummyVecEnv, about 2.5x
+    faster); False: one by one (DummyVecEnv). With ``workers`` >= 1 they step in worker
+    processes instead."""
+    from amot_mj.train.vec_executor import ExecutorVecEnv
+
     hyper = {"net_arch": [64, 64], "n_steps": 256, "batch_size": 256, **(hyper or {})}
     eval_env = ExecutorEnv(cfg, k)
     val = seeds.VALIDATION.check(VAL_SEED_START, eval_episodes)
@@ -63,7 +69,8 @@ def train_executor(cfg: Config, k: int, run_dir: Path, total_steps: int, algo: s
                      total_steps=total_steps, n_envs=n_envs, seed=seed,
                      stream=seeds.executor_stream(k), hyper=hyper,
                      evaluate_fn=lambda model: _rollout_gym(eval_env, model, val),
-                     init_fn=imitate if bc else None, **kw)
+                     init_fn=imitate if bc else None,
+                     batched=ExecutorVecEnv if batch else None, **kw)
 
 
 def range_mask_threshold(cfg: Config) -> float:

@@ -154,7 +154,7 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
               seed: int, stream: str, hyper: dict, evaluate_fn, steps_per_call: int = 1,
               resume: bool = False, progress: bool = True, checkpoint_every: int = 20_000,
               eval_every: int = 20_000, stop_after: int | None = None, init_fn=None,
-              workers: int = 0) -> dict:
+              workers: int = 0, batched=None) -> dict:
     """Train (or resume) and export ``best/policy.{pt,json}`` and ``final/policy.{pt,json}``.
 
     ``seed`` seeds SB3 (torch, the action sampling); the environment copies reset from the
@@ -162,8 +162,8 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
     evaluation seeds. ``stop_after`` stops after that many new steps (for tests of interruption
     and resume). ``init_fn(model) -> dict`` runs once on a fresh model before RL (imitation);
     what it returns is kept in ``init.json`` and the summary. ``workers``: 0 steps the copies in
-    this process (`DummyVecEnv`); k >= 1 in k worker processes (`amot_mj.train.parallel`), with
-    the same results. Returns a summary with num_timesteps, wall_s and steps_per_s.
+    this process (`DummyVecEnv`, or ``batched``, a subclass that steps them as one batch, where
+    given); k >= 1 in k worker processes (`amot_mj.train.parallel`), with the same results. Returns a summary with num_timesteps, wall_s and steps_per_s.
     """
     if algo not in ALGOS:
         raise ValueError(f"algo={algo!r} is not one of {sorted(ALGOS)}")
@@ -173,7 +173,7 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
     run_dir = Path(run_dir)
     latest = prepare_run(run_dir, {**meta, "algo": algo, "hyper": hyper, "seed": seed,
                                    "n_envs": n_envs}, resume)
-    vec = make_vec_env([make_env for _ in range(n_envs)], workers)
+    vec = make_vec_env([make_env for _ in range(n_envs)], workers, batched)
     if latest is not None:
         model = safe_sb3_load(ALGOS[algo], latest, vec, schedules_for(algo, hyper),
                               {"policy_kwargs": policy_kwargs(hyper),
