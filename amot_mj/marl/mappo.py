@@ -91,10 +91,11 @@ class MAPPOAgent(nn.Module):
 def _sample(agent: MAPPOAgent, obs: torch.Tensor, rng: torch.Generator):
     """Actions (E, n) by inverse-CDF sampling from the generator, and their log-probabilities."""
     lg = agent.logits(obs)
-    dist = torch.distributions.Categorical(logits=lg)
     u = torch.rand(lg.shape[:-1], generator=rng, device=lg.device)
     act = (torch.softmax(lg, -1).cumsum(-1) < u[..., None]).sum(-1).clamp(max=8)
-    return act, dist.log_prob(act)
+    # Categorical(logits=lg).log_prob(act), the same operations without its argument checks
+    logp = (lg - lg.logsumexp(-1, keepdim=True)).gather(-1, act.unsqueeze(-1)).squeeze(-1)
+    return act, logp
 
 
 def _rollout_native(agent, vec, vnorm, rng, T, obs, state, prog, steps):
