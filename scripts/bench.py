@@ -45,10 +45,15 @@ class Args:
     sensing: str | None = arg(None, "measure the sensing variants of this preset in one run: "
                               "MultiCameraEnv as it is, with its -occ occluders, and with "
                               "detector: render, each against the preset's own floor")
+    threads: bool = arg(False, "time the physics of COPIES copies (mj_step with the substeps, "
+                        "kinematics) per vectorised step, serially and split over two threads "
+                        "(MuJoCo releases the GIL), on --presets")
     train: bool = arg(False, "time every trainer (executor and coordinator PPO, MAPPO, MADDPG) "
                       "with its copies in this process and in --train-workers processes: steps/s "
                       "and the shares of env stepping, inference and updates")
     train_workers: int = arg(2, "worker processes for --train's workers configuration")
+    train_preset: str = arg("n4m5", "--train's preset (the coordinator runs over the shipped "
+                            "K = 3 executors)")
     train_episode_steps: int | None = arg(None, "--train's episode length (default: the "
                                           "preset's)")
     curves: str | None = arg(None, "with --train: keep the runs under this folder and draw "
@@ -143,6 +148,80 @@ def bench_executor(cfg, steps, repeats, k=2):
             if trunc:
                 env.reset()
     return env, run
+
+
+COPIES = 8  # environment copies of the batched rows (the trainers' default)
+
+
+def bench_vec_executor(cfg, steps, repeats, k=2):
+    """`ExecutorVecEnv` over COPIES ExecutorEnv copies (the executor trainer's env)."""
+    from amot_mj.train.vec_executor import ExecutorVecEnv
+
+    vec = ExecutorVecEnv([lambda: ExecutorEnv(cfg, k)] * COPIES)
+    vec.seed(0)
+    vec.reset()
+    acts = np.random.default_rng(0).integers(0, 9, size=(steps, COPIES))
+
+    def run(n):
+        for i in range(n):
+            vec.step(acts[i % len(acts)])
+    return vec, run
+
+
+def bench_vec_multi(cfg, steps, repeats):
+    """`VecMultiCamera` with COPIES copies (the MAPPO and MADDPG trainers' env)."""
+    from amot_mj.marl.vec import VecMultiCamera
+
+    vec = VecMultiCamera(cfg, COPIES, seed=0)
+    vec.reset()
+    acts = np.random.default_rng(0).integers(0, 9, size=(steps, COPIES, cfg.n_cameras))
+
+    def run(n):
+        for i in range(n):
+            vec.step(acts[i % len(acts)])
+    return vec, run
+
+
+def visited_batch_frames(batch, run, steps: int) -> list:
+    """`visited_frames` for a `SimBatch`: the stacked frames every batched step senses."""
+    frames, observe = [], batch.observe
+
+    def recording():
+        out = observe()
+        frames.append((batch._xpos.copy(), batch._xmat.copy(), batch._pos.copy()))
+        return out
+    batch.observe = recording
+    try:
+        run(steps)
+    finally:
+        del batch.observe
+    return frames
+
+
+def floor_batch_fn(batch, frames):
+    """The batched rows' floor: ``mj_step`` with the substeps for every copy, then one batched
+    call of the sensing core on the next of the visited ``frames`` (occluders: each copy's rays)."""
+    import mujoco
+
+    from amot_mj.sim.simulation import line_of_sight
+
+    sims, cfg = batch.sims, batch.cfg
+    pos_k = [0]
+
+    def run(steps):
+        k = pos_k[0]
+        for _ in range(steps):
+            for s in sims:
+                mujoco.mj_step(s.model, s.data, nstep=cfg.substeps)
+            xpos, xmat, pos = frames[k % len(frames)]
+            k += 1
+            visible = None
+            if batch._occluded:
+                visible = np.stack([line_of_sight(s.model, s.data, xpos[i], pos[i])
+                                    for i, s in enumerate(sims)])
+            observe_state(cfg, xpos, xmat, pos, visible)
+        pos_k[0] = k
+    return run
 
 
 def bench_coordinator(cfg, steps, repeats):
@@ -254,6 +333,49 @@ def bench_sensing(a) -> dict:
                    "ratio_to_plain_env": t / per[a.sensing]} for name, t in per.items()}
 
 
+def bench_threads(a) -> dict:
+    """Seconds per vectorised step of the copies' physics (what `SimBatch.step` loops over):
+    serially, and half in a helper thread while this one steps the other half (a one-thread
+    pool: one hand-off per step). ``speedup`` > 1 would mean the threads win."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    import mujoco
+
+    def physics(sims):
+        for s in sims:
+            mujoco.mj_step(s.model, s.data, nstep=s.cfg.substeps)
+            mujoco.mj_kinematics(s.model, s.data)
+            mujoco.mj_camlight(s.model, s.data)
+
+    out = {}
+    with ThreadPoolExecutor(1) as pool:
+        for preset in a.presets:
+            cfg = load_config(preset)
+            for name, make in (("ExecutorEnv(k=2)", lambda: ExecutorEnv(cfg, 2)),
+                               ("MultiCameraEnv", lambda: MultiCameraEnv(cfg))):
+                envs = [make() for _ in range(COPIES)]
+                for i, e in enumerate(envs):
+                    e.reset(seed=i)
+                sims = [e.sim for e in envs]
+                half = COPIES // 2
+
+                def serial(n):
+                    for _ in range(n):
+                        physics(sims)
+
+                def threaded(n):
+                    for _ in range(n):
+                        job = pool.submit(physics, sims[:half])
+                        physics(sims[half:])
+                        job.result()
+                t_serial, t_threads = best_times([serial, threaded], max(a.steps // COPIES, 1),
+                                                 a.repeats)
+                out.setdefault(name, {})[preset] = {
+                    "serial_us_per_step": 1e6 * t_serial, "threads_us_per_step": 1e6 * t_threads,
+                    "speedup": t_serial / t_threads}
+    return out
+
+
 class _Timers:
     """Wall seconds spent inside patched callables (by label), for --train's breakdown."""
 
@@ -299,8 +421,8 @@ def bench_train(a) -> dict:
     from amot_mj.marl.vec import ShardedVecMultiCamera, VecMultiCamera
     from amot_mj.train.phases import train_coordinator, train_executor
 
-    cfg = load_config("n4m5", **({"episode_steps": a.train_episode_steps}
-                                 if a.train_episode_steps else {}))
+    cfg = load_config(a.train_preset, **({"episode_steps": a.train_episode_steps}
+                                         if a.train_episode_steps else {}))
     sc = a.train_scale
     quiet = dict(progress=False, eval_episodes=1, eval_every=10**9, checkpoint_every=10**9)
     w = a.train_workers
@@ -427,6 +549,18 @@ def main(argv=None):
                       f"{r['env_share']:6.0%} {r['inference_share']:6.0%} "
                       f"{r['updates_share']:7.0%} {str(r['same_curve']):>11}")
         return res
+    if a.threads:
+        res = bench_threads(a)
+        if a.json:
+            print(json.dumps(res, indent=2))
+            return res
+        print(f"{'physics of ' + str(COPIES) + ' copies':<22} {'preset':<8} {'serial us':>10} "
+              f"{'2 threads us':>13} {'speed-up':>9}")
+        for name, rows in res.items():
+            for preset, r in rows.items():
+                print(f"{name:<22} {preset:<8} {r['serial_us_per_step']:10.0f} "
+                      f"{r['threads_us_per_step']:13.0f} {r['speedup']:9.2f}")
+        return res
     if a.sensing:
         res = bench_sensing(a)
         if a.json:
@@ -474,14 +608,25 @@ def main(argv=None):
             t_env, t_floor = best_times([run, floor], n, a.repeats)
             results[name][preset] = {"steps_per_s": 1 / t_env, "floor_steps_per_s": 1 / t_floor,
                                      "ratio": t_env / t_floor}
+        for name, make in ((f"ExecutorVecEnv(k=2, {COPIES} copies)", bench_vec_executor),
+                           (f"VecMultiCamera({COPIES} copies)", bench_vec_multi)):
+            n = max(a.steps // COPIES, 1)
+            vec, run = make(cfg, n, a.repeats)
+            frames = visited_batch_frames(vec.batch, run, n)
+            t_env, t_floor = best_times([run, floor_batch_fn(vec.batch, frames)], n, a.repeats)
+            # per copy-step, as the single environments' rows
+            results.setdefault(name, {})[preset] = {
+                "steps_per_s": COPIES / t_env, "floor_steps_per_s": COPIES / t_floor,
+                "ratio": t_env / t_floor}
     if a.json:
         print(json.dumps(results, indent=2))
         return results
-    print(f"{'environment':<18} {'preset':<6} {'env steps/s':>12} {'floor steps/s':>14} {'ratio':>6}")
+    print(f"{'environment':<30} {'preset':<8} {'env steps/s':>12} {'floor steps/s':>14} "
+          f"{'ratio':>6}")
     for name, rows in results.items():
         for preset, r in rows.items():
-            print(f"{name:<18} {preset:<6} {r['steps_per_s']:12.0f} {r['floor_steps_per_s']:14.0f} "
-                  f"{r['ratio']:6.2f}")
+            print(f"{name:<30} {preset:<8} {r['steps_per_s']:12.0f} "
+                  f"{r['floor_steps_per_s']:14.0f} {r['ratio']:6.2f}")
     return results
 
 

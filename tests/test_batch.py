@@ -127,3 +127,17 @@ def test_step_copies_names_bad_actions():
     vec.envs[0].sim.t = 3
     with pytest.raises(RuntimeError, match="reset"):
         vec.step(np.zeros((2, 4), dtype=np.int64))
+
+
+def test_an_unstable_copy_raises_naming_the_settings():
+    from amot_mj.errors import PhysicsError
+    from amot_mj.marl.vec import VecMultiCamera
+
+    vec = VecMultiCamera(load_config("n4m5"), 3, seed=0)
+    vec.reset()
+    model = vec.envs[1].model  # one copy's servo made far too stiff: it diverges
+    model.actuator_gainprm[:, 0] = 1e7
+    model.actuator_biasprm[:, 1] = -1e7
+    with pytest.raises(PhysicsError, match="timestep=0.005.*servo_kp"):
+        for _ in range(20):
+            vec.step(np.full((3, 4), 8, dtype=np.int64))

@@ -16,7 +16,8 @@ _spec.loader.exec_module(bench)
 
 def test_env_table_has_a_ratio_per_environment_and_preset(capsys):
     res = bench.main(["--presets", "n4m5", "--steps", "20", "--repeats", "1", "--json"])
-    assert set(res) == {"MultiCameraEnv", "ExecutorEnv(k=2)", "CoordinatorEnv"}
+    assert set(res) == {"MultiCameraEnv", "ExecutorEnv(k=2)", "CoordinatorEnv",
+                        "ExecutorVecEnv(k=2, 8 copies)", "VecMultiCamera(8 copies)"}
     for rows in res.values():
         r = rows["n4m5"]
         assert r["ratio"] > 0 and math.isclose(r["ratio"], r["floor_steps_per_s"] / r["steps_per_s"])
@@ -28,6 +29,25 @@ def test_sensing_variants_are_measured_against_the_plain_floor():
     assert list(res) == ["n4m5", "n4m5-occ", "n4m5 detector=render"]
     assert res["n4m5"]["ratio_to_plain_env"] == 1.0
     assert all(r["ratio_to_floor"] > 0 for r in res.values())
+
+
+def test_batched_floor_senses_the_states_the_batch_visits():
+    from amot_mj.config import load_config
+
+    vec, run = bench.bench_vec_multi(load_config("n4m5-occ"), 12, 1)
+    frames = bench.visited_batch_frames(vec.batch, run, 12)
+    assert len(frames) == 12 and "observe" not in vars(vec.batch)
+    assert frames[0][0].shape == (8, 4, 3) and not (frames[0][2] == frames[1][2]).all()
+    bench.floor_batch_fn(vec.batch, frames)(3)  # occluded: each copy's rays
+
+
+def test_threads_report_both_ways_for_each_environment():
+    res = bench.main(["--threads", "--presets", "n4m5", "--steps", "16", "--repeats", "1",
+                      "--json"])
+    assert set(res) == {"ExecutorEnv(k=2)", "MultiCameraEnv"}
+    for rows in res.values():
+        r = rows["n4m5"]
+        assert math.isclose(r["speedup"], r["serial_us_per_step"] / r["threads_us_per_step"])
 
 
 def test_floor_senses_the_states_the_env_visits():

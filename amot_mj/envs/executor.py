@@ -28,8 +28,8 @@ def executor_reward(yaw: np.ndarray, pitch: np.ndarray, moved: int, cfg: Config,
     """
     hx, hy = (cfg.executor_alpha * h for h in cfg.half_fov)
     terms = {
-        "reward_h": float(geometry.angle_reward(yaw, hx).mean()),
-        "reward_v": float(geometry.angle_reward(pitch, hy).mean()),
+        "reward_h": _mean_angle_reward(yaw, hx),
+        "reward_v": _mean_angle_reward(pitch, hy),
         "reward_cost": -cfg.beta * float(moved),
     }
     total = terms["reward_h"] + terms["reward_v"] + terms["reward_cost"]
@@ -40,6 +40,18 @@ def executor_reward(yaw: np.ndarray, pitch: np.ndarray, moved: int, cfg: Config,
         total += terms["reward_cover"]
     terms["reward"] = total
     return terms
+
+
+def _mean_angle_reward(angle: np.ndarray, alpha_max: float) -> float:
+    """``float(geometry.angle_reward(angle, alpha_max).mean())`` for a 1-D ``angle``; below 8
+    values in plain floats (NumPy sums fewer than 8 values in order too: the same float)."""
+    if len(angle) >= 8:
+        return float(geometry.angle_reward(angle, alpha_max).mean())
+    total = 0.0
+    for a in angle.tolist():
+        a = abs(a)
+        total += 1.0 - a / alpha_max if a < alpha_max else -1.0
+    return total / len(angle)
 
 
 class ExecutorEnv(SimEnvMixin, gym.Env):

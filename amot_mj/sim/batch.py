@@ -66,17 +66,20 @@ class SimBatch:
         for i in np.flatnonzero(arrived.any(axis=1)):
             s = sims[i]
             s.waypoints[arrived[i]] = s._rng.uniform(lo, hi, size=(int(arrived[i].sum()), 2))
-        ci, substeps = first._ctrl_idx, cfg.substeps
+        ci = first._ctrl_idx
         for i, s in enumerate(sims):
             s.grid_idx = new[i]
             s._ctrl[ci] = ctrl[i]
             s._mocap_pos[s.mocap_ids, :2] = pos[i]
-            mujoco.mj_step(s.model, s.data, nstep=substeps)
-            if s._warnings.any():
-                s._raise_unstable()
-            mujoco.mj_kinematics(s.model, s.data)
-            mujoco.mj_camlight(s.model, s.data)
             s.t += 1
+        # in this thread: a helper thread for half the copies loses here (scripts/bench.py
+        # --threads; README, "Benchmarks")
+        _physics(sims)
+        if np.concatenate([s._warnings for s in sims]).any():  # one check for all copies
+            for s in sims:
+                if s._warnings.any():
+                    s.t -= 1  # the step that went wrong, as Simulation.step reports it
+                    s._raise_unstable()
         return moved
 
     def observe(self) -> Observation:
@@ -88,6 +91,15 @@ class SimBatch:
             self._pos[i] = s._mocap_pos[s.mocap_ids]
         visible = (np.stack([s.line_of_sight() for s in self.sims]) if self._occluded else None)
         return observe_state(self.cfg, self._xpos, self._xmat, self._pos, visible)
+
+
+def _physics(sims) -> None:
+    """``mj_step`` with the substeps, then the kinematics of the final state (as
+    `Simulation.step`), for each simulation in turn."""
+    for s in sims:
+        mujoco.mj_step(s.model, s.data, nstep=s.cfg.substeps)
+        mujoco.mj_kinematics(s.model, s.data)
+        mujoco.mj_camlight(s.model, s.data)
 
 
 def split(g: Observation, i: int, metrics: dict | None = None) -> Observation:
