@@ -141,3 +141,17 @@ def test_an_unstable_copy_raises_naming_the_settings():
     with pytest.raises(PhysicsError, match="timestep=0.005.*servo_kp"):
         for _ in range(20):
             vec.step(np.full((3, 4), 8, dtype=np.int64))
+
+
+def test_training_leaves_torch_distribution_checks_as_they_were():
+    import torch
+
+    from amot_mj.train.sb3 import unchecked_distributions
+
+    assert torch.distributions.Distribution._validate_args is True
+    with unchecked_distributions():
+        assert torch.distributions.Distribution._validate_args is False
+    assert torch.distributions.Distribution._validate_args is True
+    with pytest.raises(KeyError), unchecked_distributions():
+        raise KeyError("a failing run")
+    assert torch.distributions.Distribution._validate_args is True

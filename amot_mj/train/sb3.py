@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from pathlib import Path
@@ -150,6 +151,21 @@ def schedules_for(algo: str, hyper: dict) -> dict:
     return {"lr_schedule": lr, "exploration_schedule": hyper.get("exploration_final_eps", 0.05)}
 
 
+@contextlib.contextmanager
+def unchecked_distributions():
+    """torch.distributions without their argument checks, for the duration (then as before).
+
+    SB3 builds a distribution object per forward pass; checking its logits and actions costs
+    10-20% of an executor PPO run here and changes no number (same seed: the same weights,
+    checked). A diverged run still fails: sampling from NaN probabilities raises in torch."""
+    before = torch.distributions.Distribution._validate_args
+    torch.distributions.Distribution.set_default_validate_args(False)
+    try:
+        yield
+    finally:
+        torch.distributions.Distribution.set_default_validate_args(before)
+
+
 def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: int, n_envs: int,
               seed: int, stream: str, hyper: dict, evaluate_fn, steps_per_call: int = 1,
               resume: bool = False, progress: bool = True, checkpoint_every: int = 20_000,
@@ -209,8 +225,9 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
     t0 = time.perf_counter()
     if remaining > 0:
         model._last_obs = None  # reset the copies (with the seeds above) when learning starts
-        model.learn(remaining, callback=cb, reset_num_timesteps=False, tb_log_name="run",
-                    progress_bar=False)
+        with unchecked_distributions():
+            model.learn(remaining, callback=cb, reset_num_timesteps=False, tb_log_name="run",
+                        progress_bar=False)
     wall = time.perf_counter() - t0
     new_steps = model.num_timesteps - done
     export_sb3_policy(model, run_dir / "final" / "policy",
