@@ -528,7 +528,7 @@ def plot_curves(root, res: dict) -> None:
             y = [pts[pts[:, 0] == v, 1].mean() for v in x]
             ax.plot(x, y, label=f"{label}: {r['steps_per_s']:.0f} steps/s", **style)
         ax.set_title(name)
-        ax.set_xlabel("trainer steps")
+        ax.set_xlabel("environment control steps")
         ax.legend(fontsize=7)
     np.atleast_1d(axes)[0].set_ylabel("episode reward")
     fig.tight_layout()
