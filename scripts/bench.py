@@ -14,6 +14,7 @@ encoding and action choice).
 
 from __future__ import annotations
 
+import functools
 import json
 import sys
 import time
@@ -335,46 +336,42 @@ def bench_sensing(a) -> dict:
                    "ratio_to_plain_env": t / per[a.sensing]} for name, t in per.items()}
 
 
+def _serial_vs_threads(sims, pool, a) -> dict:
+    from amot_mj.sim.batch import step_physics as _physics
+
+    half = len(sims) // 2
+
+    def serial(n):
+        for _ in range(n):
+            _physics(sims)
+
+    def threaded(n):
+        for _ in range(n):
+            job = pool.submit(_physics, sims[:half])
+            _physics(sims[half:])
+            job.result()
+    t_serial, t_threads = best_times([serial, threaded], max(a.steps // COPIES, 1), a.repeats)
+    return {"serial_us_per_step": 1e6 * t_serial, "threads_us_per_step": 1e6 * t_threads,
+            "speedup": t_serial / t_threads}
+
+
 def bench_threads(a) -> dict:
     """Seconds per vectorised step of the copies' physics (what `SimBatch.step` loops over):
     serially, and half in a helper thread while this one steps the other half (a one-thread
     pool: one hand-off per step). ``speedup`` > 1 would mean the threads win."""
     from concurrent.futures import ThreadPoolExecutor
 
-    import mujoco
-
-    def physics(sims):
-        for s in sims:
-            mujoco.mj_step(s.model, s.data, nstep=s.cfg.substeps)
-            mujoco.mj_kinematics(s.model, s.data)
-            mujoco.mj_camlight(s.model, s.data)
-
     out = {}
     with ThreadPoolExecutor(1) as pool:
         for preset in a.presets:
             cfg = load_config(preset)
-            for name, make in (("ExecutorEnv(k=2)", lambda: ExecutorEnv(cfg, 2)),
-                               ("MultiCameraEnv", lambda: MultiCameraEnv(cfg))):
+            for name, make in (("ExecutorEnv(k=2)", functools.partial(ExecutorEnv, cfg, 2)),
+                               ("MultiCameraEnv", functools.partial(MultiCameraEnv, cfg))):
                 envs = [make() for _ in range(COPIES)]
                 for i, e in enumerate(envs):
                     e.reset(seed=i)
-                sims = [e.sim for e in envs]
-                half = COPIES // 2
-
-                def serial(n):
-                    for _ in range(n):
-                        physics(sims)
-
-                def threaded(n):
-                    for _ in range(n):
-                        job = pool.submit(physics, sims[:half])
-                        physics(sims[half:])
-                        job.result()
-                t_serial, t_threads = best_times([serial, threaded], max(a.steps // COPIES, 1),
-                                                 a.repeats)
-                out.setdefault(name, {})[preset] = {
-                    "serial_us_per_step": 1e6 * t_serial, "threads_us_per_step": 1e6 * t_threads,
-                    "speedup": t_serial / t_threads}
+                out.setdefault(name, {})[preset] = _serial_vs_threads([e.sim for e in envs],
+                                                                      pool, a)
     return out
 
 
@@ -411,6 +408,7 @@ def bench_train(a) -> dict:
     for its copies), inference (the rest of rollout collection) and updates, the speed-up
     against the baseline measured in the same run, and whether its learning curve (the
     progress.csv episode rewards) equals the baseline's."""
+    import shutil
     import tempfile
     from pathlib import Path
 
@@ -470,9 +468,7 @@ def bench_train(a) -> dict:
                     else:
                         tm.wrap(maddpg, "_update", "updates")
                 run_dir = root / _slug(name) / _slug(label)
-                if run_dir.exists():
-                    import shutil
-
+                if run_dir.exists():  # a --curves folder of an earlier benchmark
                     shutil.rmtree(run_dir)
                 try:
                     res = train(run_dir, **opts)
@@ -583,72 +579,8 @@ def readme_with_tables(text: str, root) -> str:
     return text
 
 
-def main(argv=None):
-    a = parse(Args, argv)
-    if a.update_readme:
-        from pathlib import Path
-
-        from amot_mj.io import atomic_write
-
-        root = Path(__file__).resolve().parents[1]
-        readme = root / "README.md"
-        text = readme_with_tables(readme.read_text(), root)
-        atomic_write(readme, lambda tmp: tmp.write_text(text))
-        print(f"rewrote the benchmark tables of {readme}")
-        return text
-    if a.train:
-        res = bench_train(a)
-        if a.json:
-            print(json.dumps(res, indent=2))
-            return res
-        print(f"{'trainer':<20} {'copies stepped':<14} {'steps/s':>9} {'speed-up':>9} "
-              f"{'env':>6} {'infer':>6} {'update':>7} {'same curve':>11}")
-        for name, rows in res.items():
-            for label, r in rows.items():
-                print(f"{name:<20} {label:<14} {r['steps_per_s']:9.0f} {r['speedup']:9.2f} "
-                      f"{r['env_share']:6.0%} {r['inference_share']:6.0%} "
-                      f"{r['updates_share']:7.0%} {str(r['same_curve']):>11}")
-        return res
-    if a.threads:
-        res = bench_threads(a)
-        if a.json:
-            print(json.dumps(res, indent=2))
-            return res
-        print(f"{'physics of ' + str(COPIES) + ' copies':<22} {'preset':<8} {'serial us':>10} "
-              f"{'2 threads us':>13} {'speed-up':>9}")
-        for name, rows in res.items():
-            for preset, r in rows.items():
-                print(f"{name:<22} {preset:<8} {r['serial_us_per_step']:10.0f} "
-                      f"{r['threads_us_per_step']:13.0f} {r['speedup']:9.2f}")
-        return res
-    if a.sensing:
-        res = bench_sensing(a)
-        if a.json:
-            print(json.dumps(res, indent=2))
-            return res
-        print(f"{'MultiCameraEnv':<24} {'steps/s':>9} {'/ floor':>8} {'/ plain env':>12}")
-        for name, r in res.items():
-            print(f"{name:<24} {r['steps_per_s']:9.0f} {r['ratio_to_floor']:8.2f} "
-                  f"{r['ratio_to_plain_env']:12.2f}")
-        return res
-    if a.batched:
-        res = bench_batched(a)
-        if a.json:
-            print(json.dumps(res, indent=2))
-            return res
-        print(f"{'preset':<6} {'worlds':>7} {'world steps/s':>14} {'native steps/s':>15} {'ratio':>7}")
-        for preset, rows in res.items():
-            for nw in a.num_worlds:
-                r = rows[str(nw)]
-                print(f"{preset:<6} {nw:7d} {r['world_steps_per_s']:14.0f} "
-                      f"{rows['native_steps_per_s']:15.0f} {r['ratio_to_native']:7.2f}")
-            if "mappo" in rows:
-                mp = rows["mappo"]
-                for nw in a.num_worlds:
-                    print(f"{preset:<6} {nw:7d} MAPPO training steps/s {mp[str(nw)]['train_steps_per_s']:.0f}"
-                          f" (native MAPPO {mp['native_steps_per_s']:.0f}, ratio "
-                          f"{mp[str(nw)]['ratio_to_native']:.2f})")
-        return res
+def bench_envs(a) -> dict:
+    """Every environment (and the batched paths) on every preset against its floor."""
     results = {"MultiCameraEnv": {}, "ExecutorEnv(k=2)": {}, "CoordinatorEnv": {}}
     for preset in a.presets:
         cfg = load_config(preset)
@@ -678,16 +610,89 @@ def main(argv=None):
             results.setdefault(name, {})[preset] = {
                 "steps_per_s": COPIES / t_env, "floor_steps_per_s": COPIES / t_floor,
                 "ratio": t_env / t_floor}
-    if a.json:
-        print(json.dumps(results, indent=2))
-        return results
+    return results
+
+
+def show_envs(res: dict, a) -> None:
     print(f"{'environment':<30} {'preset':<8} {'env steps/s':>12} {'floor steps/s':>14} "
           f"{'ratio':>6}")
-    for name, rows in results.items():
+    for name, rows in res.items():
         for preset, r in rows.items():
             print(f"{name:<30} {preset:<8} {r['steps_per_s']:12.0f} "
                   f"{r['floor_steps_per_s']:14.0f} {r['ratio']:6.2f}")
-    return results
+
+
+def show_train(res: dict, a) -> None:
+    print(f"{'trainer':<20} {'copies stepped':<14} {'steps/s':>9} {'speed-up':>9} "
+          f"{'env':>6} {'infer':>6} {'update':>7} {'same curve':>11}")
+    for name, rows in res.items():
+        for label, r in rows.items():
+            print(f"{name:<20} {label:<14} {r['steps_per_s']:9.0f} {r['speedup']:9.2f} "
+                  f"{r['env_share']:6.0%} {r['inference_share']:6.0%} "
+                  f"{r['updates_share']:7.0%} {str(r['same_curve']):>11}")
+
+
+def show_threads(res: dict, a) -> None:
+    print(f"{'physics of ' + str(COPIES) + ' copies':<22} {'preset':<8} {'serial us':>10} "
+          f"{'2 threads us':>13} {'speed-up':>9}")
+    for name, rows in res.items():
+        for preset, r in rows.items():
+            print(f"{name:<22} {preset:<8} {r['serial_us_per_step']:10.0f} "
+                  f"{r['threads_us_per_step']:13.0f} {r['speedup']:9.2f}")
+
+
+def show_sensing(res: dict, a) -> None:
+    print(f"{'MultiCameraEnv':<24} {'steps/s':>9} {'/ floor':>8} {'/ plain env':>12}")
+    for name, r in res.items():
+        print(f"{name:<24} {r['steps_per_s']:9.0f} {r['ratio_to_floor']:8.2f} "
+              f"{r['ratio_to_plain_env']:12.2f}")
+
+
+def show_batched(res: dict, a) -> None:
+    print(f"{'preset':<6} {'worlds':>7} {'world steps/s':>14} {'native steps/s':>15} {'ratio':>7}")
+    for preset, rows in res.items():
+        for nw in a.num_worlds:
+            r = rows[str(nw)]
+            print(f"{preset:<6} {nw:7d} {r['world_steps_per_s']:14.0f} "
+                  f"{rows['native_steps_per_s']:15.0f} {r['ratio_to_native']:7.2f}")
+        if "mappo" in rows:
+            mp = rows["mappo"]
+            for nw in a.num_worlds:
+                print(f"{preset:<6} {nw:7d} MAPPO training steps/s "
+                      f"{mp[str(nw)]['train_steps_per_s']:.0f} (native MAPPO "
+                      f"{mp['native_steps_per_s']:.0f}, ratio {mp[str(nw)]['ratio_to_native']:.2f})")
+
+
+def update_readme() -> str:
+    from pathlib import Path
+
+    from amot_mj.io import atomic_write
+
+    root = Path(__file__).resolve().parents[1]
+    readme = root / "README.md"
+    text = readme_with_tables(readme.read_text(), root)
+    atomic_write(readme, lambda tmp: tmp.write_text(text))
+    print(f"rewrote the benchmark tables of {readme}")
+    return text
+
+
+def main(argv=None):
+    a = parse(Args, argv)
+    if a.update_readme:
+        return update_readme()
+    for on, run, show in ((a.train, bench_train, show_train),
+                          (a.threads, bench_threads, show_threads),
+                          (a.sensing, bench_sensing, show_sensing),
+                          (a.batched, bench_batched, show_batched),
+                          (True, bench_envs, show_envs)):
+        if on:
+            res = run(a)
+            if a.json:
+                print(json.dumps(res, indent=2))
+            else:
+                show(res, a)
+            return res
+    return None
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ class Args:
     workers: int = arg(0, "processes that step the copies (0: all in this process; 2 on a "
                           "2-core machine for one run; the same results either way)")
     batch: bool = arg(True, "step the in-process copies as one batch (ExecutorVecEnv: the same "
-                      "numbers as one by one, ~2.5x faster); --no-batch: one by one")
+                      "numbers as one by one, ~1.5x faster runs); --no-batch: one by one")
     seed: int = arg(0, "training seed")
     episode_steps: int = arg(200, "executor episode length (control steps)")
     targets: str = arg("anywhere", "initial targets: anywhere, coverable (a set one pose covers) "

@@ -20,7 +20,7 @@ import numpy as np
 
 from amot_mj.sim.simulation import Observation, Simulation, observe_state
 
-__all__ = ["SimBatch", "split"]
+__all__ = ["SimBatch", "split", "step_physics"]
 
 
 class SimBatch:
@@ -74,7 +74,7 @@ class SimBatch:
             s.t += 1
         # in this thread: a helper thread for half the copies loses here (scripts/bench.py
         # --threads; README, "Benchmarks")
-        _physics(sims)
+        step_physics(sims)
         if np.concatenate([s._warnings for s in sims]).any():  # one check for all copies
             for s in sims:
                 if s._warnings.any():
@@ -93,7 +93,7 @@ class SimBatch:
         return observe_state(self.cfg, self._xpos, self._xmat, self._pos, visible)
 
 
-def _physics(sims) -> None:
+def step_physics(sims) -> None:
     """``mj_step`` with the substeps, then the kinematics of the final state (as
     `Simulation.step`), for each simulation in turn."""
     for s in sims:

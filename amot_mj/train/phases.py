@@ -40,8 +40,8 @@ def train_executor(cfg: Config, k: int, run_dir: Path, total_steps: int, algo: s
                    n_envs: int = 8, seed: int = 0, hyper: dict | None = None,
                    eval_episodes: int = 5, batch: bool = True, **kw) -> dict:
     """Phase 1 for k targets (`train_sb3` does the run). ``batch`` (default): the copies in this
-    process step as one batch (`ExecutorVecEnv`; the same numbers as DummyVecEnv, about 2.5x
-    faster); False: one by one (DummyVecEnv). With ``workers`` >= 1 they step in worker
+    process step as one batch (`ExecutorVecEnv`; the same numbers as DummyVecEnv, its env steps
+    about 2x faster, the run about 1.5x); False: one by one (DummyVecEnv). With ``workers`` >= 1 they step in worker
     processes instead."""
     from amot_mj.train.vec_executor import ExecutorVecEnv
 
