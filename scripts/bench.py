@@ -384,6 +384,7 @@ class _Timers:
 
     def wrap(self, owner, name: str, label: str) -> None:
         f = getattr(owner, name)
+        own = name in vars(owner)  # an inherited attribute is deleted again, not copied down
 
         def timed(*args, **kw):
             t0 = time.perf_counter()
@@ -392,11 +393,14 @@ class _Timers:
             finally:
                 self.s[label] = self.s.get(label, 0.0) + time.perf_counter() - t0
         setattr(owner, name, timed)
-        self._undo.append((owner, name, f))
+        self._undo.append((owner, name, f, own))
 
     def restore(self) -> None:
-        for owner, name, f in reversed(self._undo):
-            setattr(owner, name, f)
+        for owner, name, f, own in reversed(self._undo):
+            if own:
+                setattr(owner, name, f)
+            else:
+                delattr(owner, name)
         self._undo.clear()
 
 
@@ -418,7 +422,7 @@ def bench_train(a) -> dict:
 
     from amot_mj.assets import assets_dir
     from amot_mj.marl import maddpg, mappo
-    from amot_mj.marl.vec import ShardedVecMultiCamera, VecMultiCamera
+    from amot_mj.marl.vec import VecMultiCamera
     from amot_mj.train.phases import train_coordinator, train_executor
 
     cfg = load_config(a.train_preset, **({"episode_steps": a.train_episode_steps}
@@ -460,8 +464,7 @@ def bench_train(a) -> dict:
                     tm.wrap(OnPolicyAlgorithm, "collect_rollouts", "rollout")
                     tm.wrap(PPO, "train", "updates")
                 else:
-                    for cls in (VecMultiCamera, ShardedVecMultiCamera):
-                        tm.wrap(cls, "step", "env")
+                    tm.wrap(VecMultiCamera, "step", "env")  # ShardedVecMultiCamera's too
                     if kind == "mappo":
                         tm.wrap(mappo, "_rollout_native", "rollout")
                         tm.wrap(mappo, "_ppo_update", "updates")

@@ -96,3 +96,21 @@ def test_readme_tables_are_rewritten_between_their_markers(tmp_path):
     out = bench.readme_with_tables("a\n<!-- bench:env -->\nold\n<!-- /bench:env -->\nb", tmp_path)
     assert out == ("a\n<!-- bench:env -->\n" + bench.markdown(res) + "\n<!-- /bench:env -->\nb")
     assert "| MultiCameraEnv | n4m5 | 10 | 20 | 2.00 |" in out
+
+
+def test_timers_count_an_inherited_method_once_and_leave_no_trace():
+    class Base:
+        def step(self):
+            return 1
+
+    class Child(Base):
+        pass
+
+    tm = bench._Timers()
+    tm.wrap(Base, "step", "env")
+    assert Child().step() == 1 and "env" in tm.s
+    tm.restore()
+    assert "step" not in vars(Child) and Base.step(Child()) == 1
+    tm.wrap(Child, "step", "child")  # inherited: deleted again on restore, not copied down
+    tm.restore()
+    assert "step" not in vars(Child)

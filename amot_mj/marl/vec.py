@@ -66,30 +66,39 @@ class VecMultiCamera:
         rp = np.stack([e.rp for e in self.envs])  # (E, n, m, 3)
         return rp.reshape(self.n_envs, self.n, -1), rp.reshape(self.n_envs, -1)
 
+    def _step_copies(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Step every copy: (rewards (E,), dones (E,))."""
+        if self.batch is not None:
+            return step_copies(self.envs, self.batch, actions)
+        rewards, dones = np.empty(self.n_envs), np.zeros(self.n_envs, dtype=bool)
+        for k, e in enumerate(self.envs):
+            e.step_array(actions[k])
+            rewards[k] = e.geometry.metrics["vdm2c"]
+            dones[k] = e.sim.t >= e.cfg.episode_steps
+        return rewards, dones
+
+    def _reset_copies(self, copies) -> None:
+        """Reset the given copies (ascending index) with the next seeds of the run."""
+        for k in copies:
+            self.envs[k].reset(seed=self._next_seed())
+
     def reset(self):
-        for e in self.envs:
-            e.reset(seed=self._next_seed())
+        self._reset_copies(range(self.n_envs))
         return self._obs()
 
     def step(self, actions: np.ndarray):
-        if self.batch is not None:
-            rewards, dones = step_copies(self.envs, self.batch, actions)
-        else:
-            rewards, dones = np.empty(self.n_envs), np.zeros(self.n_envs, dtype=bool)
-            for k, e in enumerate(self.envs):
-                e.step_array(actions[k])
-                rewards[k] = e.geometry.metrics["vdm2c"]
-                dones[k] = e.sim.t >= e.cfg.episode_steps
-        finished = []
+        rewards, dones = self._step_copies(actions)
         self.ep_return += rewards
         self.ep_len += 1
         final_obs, final_state = self._obs()
         final_obs[~dones] = 0.0
         final_state[~dones] = 0.0
+        finished = []
         for k in np.flatnonzero(dones):
             finished.append((float(self.ep_return[k]), float(self.ep_return[k] / self.ep_len[k])))
             self.ep_return[k], self.ep_len[k] = 0.0, 0
-            self.envs[k].reset(seed=self._next_seed())
+        if dones.any():
+            self._reset_copies(np.flatnonzero(dones))
         obs, state = self._obs()
         return obs, state, rewards, dones, finished, (final_obs, final_state)
 
@@ -190,11 +199,7 @@ class ShardedVecMultiCamera(VecMultiCamera):
         for w, items in jobs.items():
             self._rp[[k for k, _ in items]] = recv(self.remotes[w], w)
 
-    def reset(self):
-        self._reset_copies(range(self.n_envs))
-        return self._obs()
-
-    def step(self, actions: np.ndarray):
+    def _step_copies(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         from amot_mj.train.parallel import recv
 
         actions = np.asarray(actions)
@@ -205,19 +210,7 @@ class ShardedVecMultiCamera(VecMultiCamera):
             rp, r, d = recv(remote, w)
             sl = slice(shard[0], shard[-1] + 1)
             self._rp[sl], rewards[sl], dones[sl] = rp, r, d
-        self.ep_return += rewards
-        self.ep_len += 1
-        final_obs, final_state = self._obs()
-        final_obs[~dones] = 0.0
-        final_state[~dones] = 0.0
-        finished = []
-        for k in np.flatnonzero(dones):
-            finished.append((float(self.ep_return[k]), float(self.ep_return[k] / self.ep_len[k])))
-            self.ep_return[k], self.ep_len[k] = 0.0, 0
-        if dones.any():
-            self._reset_copies(np.flatnonzero(dones))
-        obs, state = self._obs()
-        return obs, state, rewards, dones, finished, (final_obs, final_state)
+        return rewards, dones
 
     def close(self) -> None:
         for remote in self.remotes:
