@@ -9,7 +9,14 @@ reconstruction of every target from its detections (`amot_mj.reconstruction.meas
 environment reports each step. ``ratio`` is the env's time per step divided by the floor's (1.0 =
 no overhead). CoordinatorEnv's step runs ``coordinator_period`` control steps with the scripted
 executor, so its floor does too, and counts the executor's own arithmetic (its observation
-encoding and action choice).
+encoding and action choice). The batched rows (`ExecutorVecEnv`, `VecMultiCamera`: 8 copies
+stepped by `amot_mj.sim.batch.SimBatch`) are timed per copy-step against a batched floor:
+``mj_step`` for every copy, then one batched sensing call on the states the batch visited.
+
+Other modes: ``--train`` (each trainer's throughput, configurations side by side, with its
+learning curves), ``--threads`` (the copies' physics serially and over two threads),
+``--sensing`` (occluders and the render detector), ``--batched`` (MuJoCo Warp), and
+``--update-readme`` (the README's tables from the committed results/bench*.json).
 """
 
 from __future__ import annotations
@@ -52,8 +59,9 @@ class Args:
     update_readme: bool = arg(False, "rewrite the README's benchmark tables (between their "
                               "<!-- bench:... --> markers) from the committed results/bench*.json")
     train: bool = arg(False, "time every trainer (executor and coordinator PPO, MAPPO, MADDPG) "
-                      "with its copies in this process and in --train-workers processes: steps/s "
-                      "and the shares of env stepping, inference and updates")
+                      "with its copies stepped one by one, as one batch (where it has one) and "
+                      "in --train-workers processes: steps/s, the shares of env stepping, "
+                      "inference and updates, and whether the learning curves agree")
     train_workers: int = arg(2, "worker processes for --train's workers configuration")
     train_preset: str = arg("n4m5", "--train's preset (the coordinator runs over the shipped "
                             "K = 3 executors)")
