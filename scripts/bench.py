@@ -448,7 +448,9 @@ def bench_train(a) -> dict:
                                              int(2048 * sc), n_envs=8,
                                              hyper={"row_context": True, "batch_size": 256},
                                              **o, **quiet),
-            cfg.coordinator_period, "sb3", {"one by one": {}, f"{w} workers": {"workers": w}}),
+            cfg.coordinator_period, "sb3", {"one by one": {"batch": False},
+                                            "batch": {"batch": True},
+                                            f"{w} workers": {"workers": w}}),
         "MAPPO": (lambda d, **o: mappo.train_mappo(
             cfg, d, mappo.MAPPOConfig(total_steps=int(16000 * sc)), progress=False, **o), 1,
             "mappo", {"one by one": {"batch": False}, "batch": {"batch": True},

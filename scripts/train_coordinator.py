@@ -23,6 +23,9 @@ class Args:
     n_envs: int = arg(4, "parallel environment copies")
     workers: int = arg(0, "processes that step the copies (0: all in this process; 2 on a "
                           "2-core machine for one run; the same results either way)")
+    batch: bool = arg(True, "step the in-process copies' physics and sensing as one batch "
+                      "(CoordinatorVecEnv: the same numbers as one by one); --no-batch: one by "
+                      "one")
     seed: int = arg(0, "training seed")
     checkpoint_every: int = arg(4_000, "decisions between atomic checkpoints")
     eval_every: int = arg(4_000, "decisions between best-model evaluations")
@@ -75,7 +78,7 @@ def main(argv=None):
     if a.bc_decisions:
         hyper.update(bc_decisions=a.bc_decisions, bc_epochs=a.bc_epochs)
     res = train_coordinator(cfg, Path(a.executors), run_dir, a.total_steps, n_envs=a.n_envs,
-                            seed=a.seed, hyper=hyper, **run_options(a))
+                            seed=a.seed, hyper=hyper, batch=a.batch, **run_options(a))
     write_summary(run_dir, res)
     print(summary_line(f"coordinator {cfg.name} -> {run_dir}", res), flush=True)
 

@@ -10,8 +10,15 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from amot_mj import seeds
 from amot_mj.config import load_config
-from amot_mj.envs import ExecutorEnv, MultiCameraEnv
+from amot_mj.envs import CoordinatorEnv, ExecutorEnv, MultiCameraEnv
 from amot_mj.train.vec_executor import ExecutorVecEnv
+
+
+@pytest.fixture
+def executors():
+    from amot_mj.assets import assets_dir
+
+    return assets_dir() / "policies" / "executors"  # the K = 3 bank the tests ship
 
 
 def assert_same(x, y, where=""):
@@ -155,3 +162,63 @@ def test_training_leaves_torch_distribution_checks_as_they_were():
     with pytest.raises(KeyError), unchecked_distributions():
         raise KeyError("a failing run")
     assert torch.distributions.Distribution._validate_args is True
+
+
+@pytest.mark.parametrize("preset, executor", [("n4m5", "scripted"), ("n6m6-occ", "bank")])
+def test_coordinator_vec_env_steps_exactly_like_dummy_vec_env(preset, executor, executors):
+    from amot_mj.policies.hierarchical import ExecutorBank
+    from amot_mj.train.vec_coordinator import CoordinatorVecEnv
+
+    # 23 control steps: 4 full periods and a short one, then the resets
+    cfg = load_config(preset, episode_steps=23)
+    bank = ExecutorBank.load(executors, cfg) if executor == "bank" else None
+    fns = [lambda: CoordinatorEnv(cfg, bank)] * 3
+    a, b = DummyVecEnv(fns), CoordinatorVecEnv(fns)
+    a.seed(5)
+    b.seed(5)
+    assert_same(a.reset(), b.reset())
+    acts = np.random.default_rng(1).integers(0, 2, size=(14, 3, cfg.n_cameras * cfg.n_targets))
+    for t, act in enumerate(acts.astype(np.int8)):
+        assert_same(list(a.step(act)), list(b.step(act)), f"decision {t}")
+        for ea, eb in zip(a.envs, b.envs, strict=True):
+            assert_same(geometry_of(ea), geometry_of(eb), f"geometry at decision {t}")
+    # episodes of 5 decisions (4 periods of 5 steps, one of 3): reset after decisions 5 and 10,
+    # then 4 full periods
+    assert b.envs[0].sim.t == 20
+
+
+def test_coordinator_vec_env_falls_back_for_copies_out_of_step():
+    from amot_mj.train.vec_coordinator import CoordinatorVecEnv
+
+    cfg = load_config("n4m5", episode_steps=20)
+    fns = [lambda: CoordinatorEnv(cfg)] * 2
+    a, b = DummyVecEnv(fns), CoordinatorVecEnv(fns)
+    for v in (a, b):
+        v.seed(2)
+        v.reset()
+        v.step(np.ones((2, 20), dtype=np.int8))
+        v.env_method("reset", seed=9, indices=[1])  # copy 1 starts over by hand
+    act = np.zeros((2, 20), dtype=np.int8)
+    for _ in range(5):
+        assert_same(list(a.step(act)), list(b.step(act)))
+    with pytest.raises(TypeError, match="bare CoordinatorEnv"):
+        CoordinatorVecEnv([lambda: gym.wrappers.TimeLimit(CoordinatorEnv(cfg), 10)])
+
+
+def test_batched_coordinator_training_gives_the_same_weights(executors, tmp_path):
+    import torch
+
+    from amot_mj.train.phases import train_coordinator
+
+    cfg = load_config("n4m5", episode_steps=30)
+    weights = []
+    for batch in (False, True):
+        run_dir = tmp_path / f"b{int(batch)}"
+        train_coordinator(cfg, executors, run_dir, 96, n_envs=3, seed=1, batch=batch,
+                          progress=False, eval_episodes=1, eval_every=10**6,
+                          checkpoint_every=10**6,
+                          hyper={"n_steps": 16, "batch_size": 24, "hidden": 16})
+        weights.append(torch.load(run_dir / "final" / "policy.pt", weights_only=True))
+    a, b = weights
+    flat = a.get("policy", a)
+    assert all(torch.equal(flat[k], b.get("policy", b)[k]) for k in flat)

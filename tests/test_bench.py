@@ -66,10 +66,9 @@ def test_train_breakdown_reports_every_trainer_in_every_configuration(tmp_path):
                       "--train-episode-steps", "40"])
     assert list(res) == ["executor PPO (k=2)", "coordinator PPO", "MAPPO", "MADDPG"]
     assert (tmp_path / "curves.png").stat().st_size > 0
-    for name, rows in res.items():
-        expected = ["one by one", "2 workers"] if name == "coordinator PPO" else \
-            ["one by one", "batch", "2 workers"]
-        assert list(rows) == expected and rows["one by one"]["speedup"] == 1.0
+    for rows in res.values():
+        assert list(rows) == ["one by one", "batch", "2 workers"]
+        assert rows["one by one"]["speedup"] == 1.0
         for r in rows.values():
             # the batch and the workers compute what one-by-one stepping does: the same curve
             assert r["same_curve"] is True and r["episodes"] > 0

@@ -104,20 +104,42 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
         return a.reshape(n, m).astype(bool)
 
     def step(self, action):
+        assignment = self.begin_decision(action)
+        for _ in range(self.period_steps()):
+            self.sim.step(self.executor_actions(assignment))
+            g = self.sim.observe()
+            self.record(g, encode_rp(self.cfg, g))
+        return self.end_decision()
+
+    # The pieces of `step`, also for a vectorised env that steps many copies' simulations as
+    # one batch (`amot_mj.train.vec_coordinator.CoordinatorVecEnv`) between them.
+    def begin_decision(self, action) -> np.ndarray:
+        """Validate a decision and open its period; returns the (n, m) bool assignment."""
         assignment = self.assignment_from_action(action)
         if self.geometry is None or self.sim.t >= self.cfg.episode_steps:
             raise RuntimeError("step() called on a finished (or never reset) episode; call reset()")
-        vd, cov, covered, tri = [], [], [], []
-        for _ in range(min(self.cfg.coordinator_period, self.cfg.episode_steps - self.sim.t)):
-            actions = check_action_array(self.executor.act(self._rp, assignment), self.sim.n,
-                                         self._executor_where)
-            self.sim.step(actions)
-            g = self.sim.observe()
-            self.geometry, self._rp = g, encode_rp(self.cfg, g)
-            vd.append(g.metrics["vdm2c"])
-            cov.append(g.metrics["coverage"])
-            covered.append(g.covered)
-            tri.append(g.tri)
+        self._period = ([], [], [], [])  # VDM2C, coverage, coverage matrix, triangulation
+        return assignment
+
+    def period_steps(self) -> int:
+        """Control steps of the open period (the last one of an episode may be shorter)."""
+        return min(self.cfg.coordinator_period, self.cfg.episode_steps - self.sim.t)
+
+    def executor_actions(self, assignment: np.ndarray) -> np.ndarray:
+        """The executor's validated (n,) actions for the current state."""
+        return check_action_array(self.executor.act(self._rp, assignment), self.sim.n,
+                                  self._executor_where)
+
+    def record(self, g, rp: np.ndarray) -> None:
+        """Take one control step's geometry ``g`` and encoded state ``rp`` (n, m, 3)."""
+        self.geometry, self._rp = g, rp
+        for out, x in zip(self._period, (g.metrics["vdm2c"], g.metrics["coverage"], g.covered,
+                                         g.tri), strict=True):
+            out.append(x)
+
+    def end_decision(self):
+        """Close the period: ``(obs, reward, terminated, truncated, info)`` of the step."""
+        vd, cov, covered, tri = self._period
         reward = coordinator_reward(vd, cov, self.cfg)
         per_target = (np.full(self.sim.m, self.cfg.no_cover_reward) if max(cov) == 0.0
                       else target_scores(np.stack(covered), np.stack(tri)).mean(axis=0))

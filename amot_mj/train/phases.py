@@ -84,8 +84,12 @@ def range_mask_threshold(cfg: Config) -> float:
 
 def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_steps: int,
                       n_envs: int = 4, seed: int = 0, hyper: dict | None = None,
-                      eval_episodes: int = 4, **kw) -> dict:
-    """``total_steps`` counts coordinator decisions (each runs coordinator_period control steps)."""
+                      eval_episodes: int = 4, batch: bool = True, **kw) -> dict:
+    """``total_steps`` counts coordinator decisions (each runs coordinator_period control steps).
+    ``batch`` (default): the in-process copies' simulations step as one batch
+    (`CoordinatorVecEnv`; the same numbers as DummyVecEnv); False: one by one."""
+    from amot_mj.train.vec_coordinator import CoordinatorVecEnv
+
     hyper = {"policy": "pairwise", "net_arch": [128, 128], "n_steps": 128, "batch_size": 128,
              "ent_coef": 0.0, **(hyper or {})}
     if hyper["policy"] == "pairwise":
@@ -135,7 +139,8 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
                     algo="ppo", total_steps=total_steps, n_envs=n_envs, seed=seed,
                     stream="coordinator", hyper=hyper,
                     evaluate_fn=lambda model: _rollout_gym(eval_env, model, val),
-                    steps_per_call=cfg.coordinator_period, init_fn=imitate if bc else None, **kw)
+                    steps_per_call=cfg.coordinator_period, init_fn=imitate if bc else None,
+                    batched=CoordinatorVecEnv if batch else None, **kw)
     return res
 
 
