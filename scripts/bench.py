@@ -166,7 +166,7 @@ COPIES = 8  # environment copies of the batched rows (the trainers' default)
 
 def bench_vec_executor(cfg, steps, repeats, k=2):
     """`ExecutorVecEnv` over COPIES ExecutorEnv copies (the executor trainer's env)."""
-    from amot_mj.train.vec_executor import ExecutorVecEnv
+    from amot_mj.train.vec_batched import ExecutorVecEnv
 
     vec = ExecutorVecEnv([lambda: ExecutorEnv(cfg, k)] * COPIES)
     vec.seed(0)

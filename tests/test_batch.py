@@ -11,7 +11,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from amot_mj import seeds
 from amot_mj.config import load_config
 from amot_mj.envs import CoordinatorEnv, ExecutorEnv, MultiCameraEnv
-from amot_mj.train.vec_executor import ExecutorVecEnv
+from amot_mj.train.vec_batched import CoordinatorVecEnv, ExecutorVecEnv
 
 
 @pytest.fixture
@@ -70,7 +70,7 @@ def test_executor_vec_env_refuses_what_it_cannot_batch():
         ExecutorVecEnv([lambda: ExecutorEnv(cfg, 2), lambda: ExecutorEnv(cfg, 3)])
     vec = ExecutorVecEnv([lambda: ExecutorEnv(cfg, 2)] * 2)
     vec.reset()
-    with pytest.raises(TypeError, match="integers"):
+    with pytest.raises(TypeError, match="integer"):
         vec.step(np.array([np.nan, 1.0]))
     with pytest.raises(ValueError, match="outside 0..8"):
         vec.step(np.array([3, 9]))
@@ -167,7 +167,6 @@ def test_training_leaves_torch_distribution_checks_as_they_were():
 @pytest.mark.parametrize("preset, executor", [("n4m5", "scripted"), ("n6m6-occ", "bank")])
 def test_coordinator_vec_env_steps_exactly_like_dummy_vec_env(preset, executor, executors):
     from amot_mj.policies.hierarchical import ExecutorBank
-    from amot_mj.train.vec_coordinator import CoordinatorVecEnv
 
     # 23 control steps: 4 full periods and a short one, then the resets
     cfg = load_config(preset, episode_steps=23)
@@ -188,7 +187,6 @@ def test_coordinator_vec_env_steps_exactly_like_dummy_vec_env(preset, executor, 
 
 
 def test_coordinator_vec_env_falls_back_for_copies_out_of_step():
-    from amot_mj.train.vec_coordinator import CoordinatorVecEnv
 
     cfg = load_config("n4m5", episode_steps=20)
     fns = [lambda: CoordinatorEnv(cfg)] * 2

@@ -112,7 +112,7 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
         return self.end_decision()
 
     # The pieces of `step`, also for a vectorised env that steps many copies' simulations as
-    # one batch (`amot_mj.train.vec_coordinator.CoordinatorVecEnv`) between them.
+    # one batch (`amot_mj.train.vec_batched.CoordinatorVecEnv`) between them.
     def begin_decision(self, action) -> np.ndarray:
         """Validate a decision and open its period; returns the (n, m) bool assignment."""
         assignment = self.assignment_from_action(action)

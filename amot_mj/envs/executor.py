@@ -137,14 +137,25 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
         return obs, {**step_info(self.geometry), "n_covered": int(self.geometry.covered.sum())}
 
     def step(self, action):
+        moved = self.sim.step(np.array([self.begin_step(action)]))
+        g = self.sim.observe()
+        return self.end_step(g, encode_rp(self.cfg, g), int(moved[0]))
+
+    # The two halves of `step`, also for a vectorised env that steps many copies' simulations as
+    # one batch between them (`amot_mj.train.vec_batched.ExecutorVecEnv`).
+    def begin_step(self, action) -> int:
+        """The validated action of a step of a running episode."""
         a = check_action(action)
         if self.geometry is None or self.sim.t >= self.cfg.episode_steps:
             raise RuntimeError("step() called on a finished (or never reset) episode; call reset()")
-        moved = self.sim.step(np.array([a]))
-        obs = self._obs()
-        g = self.geometry
-        terms = executor_reward(g.yaw[0], g.pitch[0], int(moved[0]), self.cfg, g.covered[0])
+        return a
+
+    def end_step(self, g, rp: np.ndarray, moved: int):
+        """Take the step's geometry ``g``, encoded state ``rp`` (1, k, 3) and axes ``moved``:
+        ``(obs, reward, terminated, truncated, info)``."""
+        self.geometry = g
+        terms = executor_reward(g.yaw[0], g.pitch[0], moved, self.cfg, g.covered[0])
         reward = terms.pop("reward")
         info = {**terms, **step_info(g), "n_covered": int(g.covered.sum())}
         truncated = self.sim.t >= self.cfg.episode_steps
-        return obs, reward, False, truncated, info
+        return rp.reshape(-1), reward, False, truncated, info

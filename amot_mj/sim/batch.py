@@ -102,8 +102,7 @@ def step_physics(sims) -> None:
         mujoco.mj_camlight(s.model, s.data)
 
 
-def split(g: Observation, i: int, metrics: dict | None = None) -> Observation:
-    """Copy i's Observation from a batched one (views; ``metrics``: its floats, where known)."""
-    if metrics is None:
-        metrics = {k: float(v[i]) for k, v in g.metrics.items()}
-    return Observation(g.yaw[i], g.pitch[i], g.dist[i], g.covered[i], g.tri[i], metrics)
+def split(g: Observation, i: int) -> Observation:
+    """Copy i's Observation from a batched one (array views, its metrics as floats)."""
+    return Observation(g.yaw[i], g.pitch[i], g.dist[i], g.covered[i], g.tri[i],
+                       {k: float(v[i]) for k, v in g.metrics.items()})
