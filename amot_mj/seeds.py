@@ -3,8 +3,9 @@
 =================  =====================================  =========================================
 stream             seeds                                  used by
 =================  =====================================  =========================================
-evaluation         1,000,000 .. 1,999,999                 `amot_mj.evaluate`, ``scripts/table.py``
-validation         900,000 .. 999,999                     best-model selection during training
+test               2,000,000 .. 2,999,999                 the frozen protocol's one final evaluation
+evaluation         1,000,000 .. 1,999,999                 development evaluation, ``scripts/table.py``
+validation         900,000 .. 999,999                     every choice: checkpoints, search, seeds
 training           ``TRAIN_BASE`` + (stream, seed) block   every training episode (below)
 =================  =====================================  =========================================
 
@@ -12,9 +13,11 @@ A training run is identified by its stream (``executor_k1`` .. ``executor_k8``,
 ``coordinator``, ``mappo``, ``maddpg``) and its training seed ``s`` in ``0 .. MAX_TRAIN_SEED``.
 It owns the block ``TRAIN_BASE + (stream_id * 2^16 + s) * 2^40`` of ``2^40`` seeds, and its
 episode or environment-copy ``i`` uses seed ``block + i``. Blocks of different runs never
-overlap, and every block lies above 2^60, far above the validation and evaluation ranges, so no
-training seed and no budget the scripts accept (``MAX_TRAIN_INDEX`` episodes per run) can reach
-a validation or evaluation seed. Nothing is ever chosen on evaluation seeds.
+overlap, and every block lies above 2^60, far above the validation, evaluation and test ranges,
+so no training seed and no budget the scripts accept (``MAX_TRAIN_INDEX`` episodes per run) can
+reach them. Nothing is ever chosen on evaluation or test seeds. The test split is read once per
+frozen sweep protocol (`amot_mj.report`, which writes the protocol's sha256 and commit first);
+the evaluation split is the one development looked at.
 """
 
 from __future__ import annotations
@@ -49,7 +52,8 @@ class SeedRange:
 
 VALIDATION = SeedRange("validation", 900_000, 100_000)
 EVALUATION = SeedRange("evaluation", 1_000_000, 1_000_000)
-SPLITS = {"evaluation": EVALUATION, "validation": VALIDATION}
+TEST = SeedRange("test", 2_000_000, 1_000_000)
+SPLITS = {"evaluation": EVALUATION, "validation": VALIDATION, "test": TEST}
 VAL_SEED_START = VALIDATION.start
 EVAL_SEED_START = EVALUATION.start
 
@@ -60,7 +64,7 @@ TRAIN_BASE = 2 ** 60
 
 
 def split_seeds(split: str, first: int | None, count: int) -> range:
-    """The seeds of ``count`` episodes of ``split`` ('evaluation' or 'validation') from ``first``
+    """The seeds of ``count`` episodes of ``split`` ('evaluation', 'validation' or 'test') from ``first``
     (default: the start of its range); UsageError when they leave the range."""
     if split not in SPLITS:
         raise UsageError(f"split {split!r} is not one of {sorted(SPLITS)}")
@@ -95,9 +99,9 @@ def executor_stream(k: int) -> str:
 
 
 def stream_of(seed: int) -> str:
-    """Which named stream a seed belongs to ('evaluation', 'validation', a training stream, or
+    """Which named stream a seed belongs to ('evaluation', 'validation', 'test', a training stream, or
     'other' for seeds no part of amot_mj hands out)."""
-    for r in (EVALUATION, VALIDATION):
+    for r in (EVALUATION, VALIDATION, TEST):
         if r.start <= seed < r.stop:
             return r.name
     if seed >= TRAIN_BASE:

@@ -6,7 +6,7 @@ Without --sweep (the layout of single runs)::
     assets/policies/executors/k{k}.pt|json          <- runs/executors/k{k}/best/policy.*
     assets/policies/hrl/<preset>/coordinator.pt|json, config.json
                                                     <- runs/coordinator_<preset>/best/policy.*
-    assets/policies/<algo>/<preset>/policy.pt|json  <- runs/<algo>_<preset>/final/policy.*
+    assets/policies/<algo>/<preset>/policy.pt|json  <- runs/<algo>_<preset>/best/policy.* (else final)
 
 With --sweep SWEEP.yaml: for every (method, preset), the training seed that
 ``<results>/shipped_seeds.json`` names (the best on validation seeds, never on evaluation
@@ -15,7 +15,9 @@ seeds; `amot_mj.report.best_seeds`)::
     assets/policies/hrl/<preset>/...     <- <runs>/<sweep>/seed<s>/coordinator_<preset>/best
     assets/policies/hrl_bc/<preset>/...  <- <runs>/<sweep>/seed<s>/coordinator_bc_<preset>/best
     assets/policies/executors_<sweep>/seed<s>/k{k}.*  <- <runs>/<sweep>/seed<s>/executors/k{k}/best
-    assets/policies/<algo>/<preset>/...  <- <runs>/<sweep>/seed<s>/<algo>_<preset>/final
+    assets/policies/<method>/<preset>/...  <- <runs>/<sweep>/seed<s>/<method>_<preset>/best
+                                            (mappo, mappo_bc, maddpg: the best validation
+                                            checkpoint, as for every learned method)
     assets/policies/SHIPPED.json         which sweep and seed each shipped file came from
                                          ({"sweeps": {name: record}}, one record per sweep)
 """
@@ -76,7 +78,9 @@ def ship_sweep(a) -> list[str]:
                           dest / ex_dir / f"k{k}")
             ship_coordinator(run, dest / method / preset, f"../../{ex_dir}")
         else:
-            copy_pair(run / "final" / "policy", dest / method / preset / "policy")
+            best = run / "best" / "policy"
+            copy_pair(best if best.with_suffix(".pt").is_file() else run / "final" / "policy",
+                      dest / method / preset / "policy")
         shipped.append(f"{method} {preset} (seed {seed})")
     atomic_write_json(dest / "SHIPPED.json", {"sweeps": {**shipped_record(dest), spec["name"]: record}})
     return shipped
@@ -113,7 +117,9 @@ def main(argv=None):
             ship_coordinator(coord, dest / "hrl" / p, "../../executors")
             shipped.append(f"hrl {p}")
         for algo in ("mappo", "maddpg"):
-            src = runs / f"{algo}_{p}" / "final" / "policy"
+            src = runs / f"{algo}_{p}" / "best" / "policy"
+            if not src.with_suffix(".pt").is_file():
+                src = runs / f"{algo}_{p}" / "final" / "policy"
             if src.with_suffix(".pt").is_file():
                 copy_pair(src, dest / algo / p / "policy")
                 shipped.append(f"{algo} {p}")

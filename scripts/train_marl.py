@@ -25,6 +25,17 @@ class Args:
     lr: float | None = arg(None, "Adam learning rate (MAPPO: actor and critic, default 5e-4; "
                            "MADDPG: actors, default 5e-4)")
     critic_lr: float | None = arg(None, "MADDPG critic learning rate (default 1e-3)")
+    gamma: float = arg(0.95, "discount per control step")
+    ent_coef: float | None = arg(None, "MAPPO entropy bonus (default 0.01)")
+    explore_eps: float | None = arg(None, "MADDPG chance of a uniform random action while "
+                                    "collecting (default 0.1)")
+    eval_every: int = arg(50_000, "control steps between best-checkpoint validations (and one "
+                          "at the end): best/policy.* holds the best validation VDM2C")
+    eval_episodes: int = arg(10, "validation episodes per best-checkpoint validation")
+    bc_steps: int = arg(0, "MAPPO + imitation: first clone the scripted policy (pair rule + "
+                        "midrange tracker) on this many demonstration control steps, counted in "
+                        "--total-steps; 0 = plain MAPPO")
+    bc_epochs: int = arg(20, "behaviour-cloning epochs over the demonstrations")
     seed: int = arg(0, "training seed")
     checkpoint_every: int = arg(50_000, "steps between atomic checkpoints")
     backend: str = arg("native", "native (MultiCameraEnv copies) or warp (MuJoCo Warp worlds; "
@@ -65,6 +76,17 @@ def main(argv=None):
         raise UsageError("--workers steps native copies; the warp backend batches its worlds")
     if a.critic_lr is not None and a.algo != "maddpg":
         raise UsageError("--critic-lr is a MADDPG setting (MAPPO's --lr covers its critic)")
+    if a.ent_coef is not None and (a.algo != "mappo" or not 0.0 <= a.ent_coef < 1.0):
+        raise UsageError(f"--ent-coef {a.ent_coef!r} is a MAPPO setting in [0, 1)")
+    if a.explore_eps is not None and (a.algo != "maddpg" or not 0.0 <= a.explore_eps < 1.0):
+        raise UsageError(f"--explore-eps {a.explore_eps!r} is a MADDPG setting in [0, 1)")
+    if not (isinstance(a.gamma, float) and 0.0 < a.gamma < 1.0):
+        raise UsageError(f"--gamma {a.gamma!r} must be in (0, 1)")
+    check_range("eval_episodes", a.eval_episodes, 1, 1000)
+    check_range("bc_epochs", a.bc_epochs, 1, 10_000)
+    if a.bc_steps and (a.algo != "mappo" or a.backend != "native"):
+        raise UsageError("--bc-steps clones the scripted policy into MAPPO (native backend) only")
+    check_range("bc_steps", a.bc_steps, 0, max(a.total_steps - 1, 0))
     from amot_mj.config import load_config
     from amot_mj.io import atomic_write_json
     from amot_mj.marl.maddpg import MADDPGConfig, train_maddpg
@@ -73,14 +95,20 @@ def main(argv=None):
     cfg = load_config(a.preset)
     run_dir = Path(a.runs_dir) / (a.run_name or f"{a.algo}_{cfg.name}")
     common = dict(total_steps=a.total_steps, n_envs=a.n_envs, hidden=a.hidden, seed=a.seed,
-                  checkpoint_every=a.checkpoint_every)
+                  checkpoint_every=a.checkpoint_every, gamma=a.gamma, eval_every=a.eval_every,
+                  eval_episodes=a.eval_episodes)
     if a.algo == "mappo":
         lrs = {} if a.lr is None else {"lr": a.lr}
+        if a.ent_coef is not None:
+            lrs["ent_coef"] = a.ent_coef
+        if a.bc_steps:
+            lrs.update(bc_steps=a.bc_steps, bc_epochs=a.bc_epochs)
         res = train_mappo(cfg, run_dir, MAPPOConfig(**common, **lrs), a.resume, a.progress,
                           a.stop_after, backend=a.backend, device=a.device, workers=a.workers,
                           batch=a.batch)
     else:
-        lrs = {k: v for k, v in (("actor_lr", a.lr), ("critic_lr", a.critic_lr)) if v is not None}
+        lrs = {k: v for k, v in (("actor_lr", a.lr), ("critic_lr", a.critic_lr),
+                                 ("explore_eps", a.explore_eps)) if v is not None}
         res = train_maddpg(cfg, run_dir, MADDPGConfig(**common, **lrs), a.resume, a.progress,
                            a.stop_after, workers=a.workers, batch=a.batch)
     atomic_write_json(run_dir / "summary.json", res)

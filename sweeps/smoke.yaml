@@ -1,5 +1,6 @@
-# A tiny sweep for the tests and a first look: 2 presets x 2 methods x 2 training seeds, a few
-# hundred steps each, after a search of 2 trials per method on n4m5. `python scripts/sweep.py sweeps/smoke.yaml --runs /tmp/runs --results /tmp/res`
+# A tiny sweep for the tests and a first look: 2 presets x 3 methods x 2 training seeds, a few
+# hundred steps each, after a random search of 2 trials per searched method on n4m5 (each trial
+# half its method's budget). `python scripts/sweep.py sweeps/smoke.yaml --runs /tmp/runs --results /tmp/res`
 name: smoke
 presets: [n4m5, n6m5]
 seeds: [0, 1]
@@ -11,16 +12,23 @@ executors:
 methods:
   hrl:
     total_steps: 64      # coordinator decisions (x coordinator_period control steps)
-    args: {n_envs: 1, n_steps: 32, batch_size: 32, eval_episodes: 1, eval_every: 64,
-           checkpoint_every: 32}
+    args: {n_envs: 1, n_steps: 32, batch_size: 32, checkpoint_every: 32}
   mappo:
     total_steps: match   # exactly the hierarchy's control steps
     args: {n_envs: 2, hidden: 8, checkpoint_every: 200}
-search:                # the same search effort for each learned method: 2 trials of 1,200 steps
+  mappo_bc:
+    total_steps: match   # the same, its demonstrations counted
+    args: {n_envs: 2, hidden: 8, checkpoint_every: 200, bc_steps: 100, bc_epochs: 2}
+validation: {every: 200, episodes: 1}   # every method's best checkpoint, the same cadence
+search:
   presets: [n4m5]
-  env_steps: 1200
+  fraction: 0.5
+  trials: 2
+  sampler_seed: 0
   val_episodes: 1
-  trials:
-    hrl: [{learning_rate: 0.0003}, {learning_rate: 0.001}]
-    mappo: [{lr: 0.0005}, {lr: 0.001}]
+  space:
+    hrl: {learning_rate: [log, 1.0e-4, 3.0e-3], gamma: [horizon, 0.9, 0.99, 5],
+          ent_coef: [log, 1.0e-5, 1.0e-2], hidden: [choice, 8, 16]}
+    mappo: {lr: [log, 1.0e-4, 3.0e-3], gamma: [horizon, 0.9, 0.99, 1],
+            ent_coef: [log, 1.0e-4, 1.0e-1], hidden: [choice, 8, 16]}
 evaluate: {episodes: 2, val_episodes: 1, episode_steps: 20}

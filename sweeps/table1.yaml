@@ -1,17 +1,22 @@
-# The Table I / Fig. 5 sweep of issue 9: 5 presets x 4 learned methods (the paper's hierarchy,
-# the imitation variant, MAPPO, MADDPG) x 3 training seeds, after the same hyperparameter search
-# for every learned method, and with the same environment control steps for every learned method
-# on a preset (the hierarchy's executor steps, demonstrations included, counted in full).
+# The Table I / Fig. 5 sweep under parity: 5 presets x 5 learned methods (the paper's hierarchy,
+# its imitation variant, MAPPO, MAPPO + imitation, MADDPG) x 5 training seeds, after the same
+# random search for every searched method, with the same environment control steps for every
+# learned method on a preset (the hierarchy's executor steps, demonstrations included, counted
+# in full), and every learned method's best validation checkpoint kept the same way.
 #
 # Budget per preset: executors 7 x (20,000 demonstration + 30,720 PPO) = 355,040 control steps
 # (trained once per seed, shared by the presets, counted in full for each), plus the coordinator's
-# 60,416 decisions x 5 = 302,080: 657,120 control steps, which MAPPO and MADDPG get too (`match`).
-# The variant hrl_bc spends 10,000 decisions on demonstrations and 50,176 on PPO (300,880 steps).
-# The executors clone the midrange tracker before PPO (`bc_centre: midrange`, session 5; sessions
-# 3-4 cloned the mean tracker). Wall time on the 2-core machine: see README ("Sweeps on Ray").
+# 60,416 decisions x 5 = 302,080: 657,120 control steps, which MAPPO, MAPPO + imitation and
+# MADDPG get too (`match`). MAPPO + imitation spends 140,000 of them (the executors' 7 x 20,000
+# demonstration steps) on demonstrations of the scripted policy. The variant hrl_bc spends 10,000
+# decisions on demonstrations and 50,176 on PPO (300,880 steps).
+#
+# The protocol is frozen once this file is committed: the report writes its sha256 and the code's
+# commit into results/table1/protocol.json before it first evaluates the test split, and refuses
+# to evaluate that split again under another file.
 name: table1
 presets: [n4m5, n4m6, n4m7, n6m5, n6m6]
-seeds: [0, 1, 2]
+seeds: [0, 1, 2, 3, 4]
 executors:
   k: [1, 2, 3, 4, 5, 6, 7]
   total_steps: 30000          # PPO steps per k; SB3 rounds to 30,720 (15 rollouts of 8 x 256)
@@ -20,27 +25,34 @@ executors:
 methods:
   hrl:                          # Ours (HRL): executors, then a coordinator trained by PPO
     total_steps: 60000          # decisions -> 60,416 (59 rollouts of 8 x 128) x 5 control steps
-    args: {n_envs: 8, batch_size: 256, gamma: 0.9, row_context: true, eval_every: 5000,
-           checkpoint_every: 5000}
+    args: {n_envs: 8, batch_size: 256, row_context: true, checkpoint_every: 5000}
   hrl_bc:                       # variant: imitate the Oracle's assignment, then PPO; same budget
     total_steps: 50000          # 10,000 demonstration + 50,176 PPO decisions
-    args: {bc_decisions: 10000, bc_epochs: 30, n_envs: 8, batch_size: 256, gamma: 0.9,
-           row_context: true, eval_every: 5000, checkpoint_every: 5000}
+    args: {bc_decisions: 10000, bc_epochs: 30, n_envs: 8, batch_size: 256, row_context: true,
+           checkpoint_every: 5000}
   mappo:
     total_steps: match
     args: {n_envs: 8}
+  mappo_bc:                     # variant: clone the scripted policy (140,000 steps), then PPO
+    total_steps: match
+    args: {n_envs: 8, bc_epochs: 20}
   maddpg:
     total_steps: match
     args: {n_envs: 8}
-search:                         # the same effort for each learned method: 3 trials of 153,600
-  presets: [n4m6]               # control steps on n4m6, training seed 0, 10 validation episodes;
-  seed: 0                       # the learning rate at 1/2, 1 and 2 times each method's default
-  env_steps: 150000             # (the hierarchy's trials also choose its credit assignment)
+validation: {every: 50000, episodes: 10}  # best checkpoint: every 50,000 control steps, 10 episodes
+search:                         # random search, 8 trials per method, each a quarter of its
+  presets: [n4m6]               # method's budget (the hierarchy's trials over their own
+  seed: 0                       # quarter-budget executors), training seed 0, scored on 10
+  fraction: 0.25                # validation episodes; the variants take their base's choice
+  trials: 8
+  sampler_seed: 0
   val_episodes: 10
-  trials:
-    hrl: [{learning_rate: 0.001, credit: joint}, {learning_rate: 0.0005, credit: per-target},
-          {learning_rate: 0.001, credit: per-target}]
-    mappo: [{lr: 0.00025}, {lr: 0.0005}, {lr: 0.001}]
-    maddpg: [{lr: 0.00025, critic_lr: 0.0005}, {lr: 0.0005, critic_lr: 0.001},
-             {lr: 0.001, critic_lr: 0.002}]
+  space:                        # the same roles in the same order: lr, discount, exploration, width
+                                # (width capped at 128: the 14 core-hour budget of the sweep)
+    hrl: {learning_rate: [log, 5.0e-5, 5.0e-3], gamma: [horizon, 0.9, 0.995, 5],
+          ent_coef: [log, 1.0e-5, 1.0e-2], hidden: [choice, 32, 64, 128]}
+    mappo: {lr: [log, 5.0e-5, 5.0e-3], gamma: [horizon, 0.9, 0.995, 1],
+            ent_coef: [log, 1.0e-4, 1.0e-1], hidden: [choice, 32, 64, 128]}
+    maddpg: {lr: [log, 5.0e-5, 5.0e-3], critic_lr: [times, lr, 2], gamma: [horizon, 0.9, 0.995, 1],
+             explore_eps: [log, 0.01, 0.5], hidden: [choice, 32, 64, 128]}
 evaluate: {episodes: 50, val_episodes: 10}

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from amot_mj.errors import ConfigError
-from amot_mj.sweep import load_sweep, plan, read_choice, search_jobs
+from amot_mj.sweep import draw_trials, load_sweep, plan, read_choice, search_jobs
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "sweeps" / "smoke.yaml"
@@ -24,32 +24,67 @@ def test_plan_matches_budgets_and_dependencies(tmp_path):
     with pytest.raises(ConfigError, match="choice"):
         plan(spec, tmp_path)  # the main trainings wait for the search
     jobs = {j.key: j for j in plan(spec, tmp_path, CHOICE)}
-    assert len(jobs) == 2 * (2 + 2 + 2)  # seeds x (executors + coordinators + mappo)
+    assert len(jobs) == 2 * (2 + 2 + 2 + 2)  # seeds x (executors + coordinators + 2 MAPPOs)
     coord = jobs["seed1/coordinator_n6m5"]
     assert coord.deps == ["seed1/executors/k1", "seed1/executors/k2"]
     # the baseline gets exactly the hierarchy's control steps: executors in full + decisions x 5
     ex = 2 * 256  # SB3 rounds each executor's 128 steps up to one rollout of 1 x 256
     assert jobs["seed0/mappo_n4m5"].total_steps == ex + 64 * 5
+    assert jobs["seed0/mappo_bc_n4m5"].total_steps == ex + 64 * 5  # demonstrations inside it
     assert "--seed" in jobs["seed1/mappo_n4m5"].args
-    # the search's choice sets the searched arguments of every preset's main runs
+    # the search's choice sets the searched arguments of every preset's main runs; the variant
+    # takes its base method's choice
     args = jobs["seed1/coordinator_n6m5"].args
     assert args[args.index("--learning-rate") + 1] == "0.001"
-    args = jobs["seed0/mappo_n6m5"].args
-    assert args[args.index("--lr") + 1] == "0.0005"
+    for key in ("seed0/mappo_n6m5", "seed0/mappo_bc_n6m5"):
+        args = jobs[key].args
+        assert args[args.index("--lr") + 1] == "0.0005"
+    # every learned method keeps its best checkpoint on the same cadence of control steps
+    assert jobs["seed0/mappo_n4m5"].args[jobs["seed0/mappo_n4m5"].args.index("--eval-every") + 1] \
+        == "200"
+    assert coord.args[coord.args.index("--eval-every") + 1] == "40"  # 200 / coordinator_period
+
+
+def test_demonstrations_count_in_the_matched_budget(tmp_path):
+    """With demonstrations in the executors' recipe, 'match' counts them in full, and mappo_bc
+    gets as many demonstration steps by default."""
+    text = SMOKE.read_text().replace("checkpoint_every: 64, targets: coverable}",
+                                     "checkpoint_every: 64, targets: coverable, bc_steps: 300}")
+    text = text.replace("bc_steps: 100, ", "")
+    f = tmp_path / "s.yaml"
+    f.write_text(text)
+    spec = load_sweep(f)
+    jobs = {j.key: j for j in plan(spec, tmp_path, CHOICE)}
+    assert jobs["seed0/mappo_n4m5"].total_steps == 2 * (256 + 300) + 64 * 5
+    args = jobs["seed0/mappo_bc_n4m5"].args
+    assert args[args.index("--bc-steps") + 1] == "600"
+    trials = {j.key: j for j in search_jobs(spec, tmp_path)}
+    # a trial at half the budget: executors at half (64 -> one rollout of 256, 150 demos each)
+    # plus 32 decisions x 5
+    assert trials["search/mappo_n4m5_t0"].total_steps == 2 * (256 + 150) + 32 * 5
 
 
 def test_search_gives_every_method_the_same_effort(tmp_path):
     spec = load_sweep(SMOKE)
     trials = {j.key: j for j in search_jobs(spec, tmp_path)}
-    assert sorted(trials) == ["search/hrl_n4m5_t0", "search/hrl_n4m5_t1", "search/mappo_n4m5_t0",
-                              "search/mappo_n4m5_t1"]
-    # the same environment control steps per trial: 1,200 / 5 = 240 decisions, which SB3 rounds
-    # up to whole rollouts of 32 (256 decisions = 1,280 control steps), and MAPPO gets as many
-    assert trials["search/hrl_n4m5_t0"].total_steps == 256
-    assert trials["search/mappo_n4m5_t1"].total_steps == 1280
-    assert trials["search/hrl_n4m5_t0"].deps == ["seed0/executors/k1", "seed0/executors/k2"]
+    assert sorted(trials) == ["search/executors/k1", "search/executors/k2", "search/hrl_n4m5_t0",
+                              "search/hrl_n4m5_t1", "search/mappo_n4m5_t0", "search/mappo_n4m5_t1"]
+    # each trial gets half its method's budget, counted as the main run: the hierarchy's trial
+    # trains its own executors at half (64 steps, one SB3 rollout of 256 each) and 32 decisions
+    assert trials["search/executors/k1"].total_steps == 64
+    assert trials["search/hrl_n4m5_t0"].total_steps == 32
+    assert trials["search/hrl_n4m5_t0"].deps == ["search/executors/k1", "search/executors/k2"]
+    assert trials["search/mappo_n4m5_t1"].total_steps == 2 * 256 + 32 * 5
+    # random search: trial t of every method maps the same draws through its own ranges
+    drawn = draw_trials(spec["search"])
+    assert len(drawn["hrl"]) == len(drawn["mappo"]) == 2
+    for h, m in zip(drawn["hrl"], drawn["mappo"], strict=True):
+        assert h["learning_rate"] == m["lr"]
+        assert h["gamma"] == pytest.approx(m["gamma"] ** 5, rel=1e-3)  # per decision of 5 steps
+        assert h["hidden"] == m["hidden"] and 1e-4 <= m["lr"] <= 3e-3
+    assert drawn == draw_trials(spec["search"])  # the same search every time
     lr = trials["search/mappo_n4m5_t1"].args
-    assert lr[lr.index("--lr") + 1] == "0.001"
+    assert lr[lr.index("--lr") + 1] == str(drawn["mappo"][1]["lr"])
     assert read_choice(spec, tmp_path) is None
 
 
@@ -58,9 +93,22 @@ def test_search_gives_every_method_the_same_effort(tmp_path):
     ("{env_steps: 10, trials: {hrl: [{}]}}", "exactly the learned methods"),
     ("{env_steps: 10, trials: {hrl: [{}], mappo: [{}]}, presets: [n6m6]}", "not presets"),
     ("{trials: {hrl: [{}], mappo: [{}]}}", "env_steps"),
-    ("{env_steps: 10, trials: {hrl: [{}], mappo: [{}]}, budget: 3}", "unknown search keys")])
+    ("{env_steps: 10, trials: {hrl: [{}], mappo: [{}]}, budget: 3}", "unknown search keys"),
+    ("{trials: 2, fraction: 0.5}", "space"),
+    ("{trials: 2, fraction: 1.5, space: {hrl: {lr: [log, 1, 2]}, mappo: {lr: [log, 1, 2]}}}",
+     "fraction"),
+    ("{trials: 2, fraction: 0.5, space: {hrl: {lr: [log, 1, 2]}}}", "exactly the learned"),
+    ("{trials: 2, fraction: 0.5, space: {hrl: {lr: [log, 2, 1]}, mappo: {lr: [log, 1, 2]}}}",
+     "not a valid log range"),
+    ("{trials: 2, fraction: 0.5, space: {hrl: {g: [horizon, 0.9, 1.2, 5]}, "
+     "mappo: {lr: [log, 1, 2]}}}", "not a valid horizon range"),
+    ("{trials: 2, fraction: 0.5, space: {hrl: {c: [times, lr, 2]}, mappo: {lr: [log, 1, 2]}}}",
+     "not a valid times range"),
+    ("{trials: 2, fraction: 0.5, space: {hrl: {lr: [normal, 1, 2]}, mappo: {lr: [log, 1, 2]}}}",
+     "kind in")])
 def test_bad_search_sections(tmp_path, search, fragment):
     text = SMOKE.read_text().split("search:")[0] + f"search: {search}\n"
+    text += "evaluate: {episodes: 2}\n"
     f = tmp_path / "s.yaml"
     f.write_text(text)
     with pytest.raises(ConfigError, match=fragment):

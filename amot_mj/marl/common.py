@@ -15,7 +15,8 @@ from amot_mj.marl.nets import mlp
 from amot_mj.train.progress import ProgressLog
 from amot_mj.train.runs import prepare_run
 
-__all__ = ["Progress", "begin_training", "finish_training", "gae", "mlp", "save_checkpoint"]
+__all__ = ["Progress", "Validator", "begin_training", "finish_training", "gae", "mlp",
+           "save_checkpoint", "validation_vdm2c"]
 
 Progress = ProgressLog  # the one progress logger (progress.csv, TensorBoard, tqdm)
 
@@ -76,6 +77,70 @@ def gae(rewards, values, dones, boot, gamma: float, lam: float):
         last = delta + gamma * lam * nonterm * last
         adv[t] = last
     return adv
+
+
+def validation_vdm2c(cfg, act, episodes: int) -> dict:
+    """Mean VDM2C of the greedy policy ``act`` ((n, 3m) observations -> (n,) actions) over the
+    first ``episodes`` validation seeds: the score that picks every learned method's best
+    checkpoint (the coordinator's `amot_mj.train.phases` rollouts score the same seeds)."""
+    from amot_mj.envs import MultiCameraEnv
+
+    env = MultiCameraEnv(cfg.replace(detector="none"))  # VDM2C needs no detector
+    per = []
+    for s in seeds.VALIDATION.check(seeds.VAL_SEED_START, episodes):
+        env.reset(seed=int(s))
+        total, steps = 0.0, 0
+        while env.sim.t < cfg.episode_steps:
+            env.step_array(act(np.array(env.rp).reshape(env.sim.n, -1)))
+            total += float(env.geometry.metrics["vdm2c"])
+            steps += 1
+        per.append(total / steps)
+    env.close()
+    return {"score": float(np.mean(per)), "vdm2c": float(np.mean(per)), "episodes": episodes}
+
+
+class Validator:
+    """Best-checkpoint selection on validation seeds, as for every learned method of a sweep: at
+    every multiple of ``every`` environment control steps that a run crosses (and at its end, and
+    after imitation), `validation_vdm2c` of the greedy policy; a better score exports
+    ``best/policy.{pt,json}`` and ``best/metrics.json``. ``every`` = 0 turns it off. Validation
+    episodes never count toward the run's budget; the best score survives a resume."""
+
+    def __init__(self, cfg, run_dir: Path, every: int, episodes: int, act_fn, weights_fn,
+                 meta: dict):
+        self.cfg, self.run_dir, self.every, self.episodes = cfg, Path(run_dir), every, episodes
+        self.act_fn, self.weights_fn, self.meta = act_fn, weights_fn, meta
+        self.best = -np.inf
+        f = self.run_dir / "best" / "metrics.json"
+        if f.is_file():
+            from amot_mj.io import read_json
+
+            self.best = float(read_json(f, "best-model record", ("score",),
+                                        "delete the best/ folder; the next evaluation writes it "
+                                        "again")["score"])
+
+    def crossed(self, before: int, after: int) -> bool:
+        return self.every > 0 and after // self.every > before // self.every
+
+    def __call__(self, steps: int, prog=None) -> dict | None:
+        if self.every <= 0:
+            return None
+        with torch.no_grad():
+            res = validation_vdm2c(self.cfg, self.act_fn(), self.episodes)
+        if prog is not None:
+            prog.update(steps, {"eval/vdm2c": res["vdm2c"]})
+        log = self.run_dir / "validation.csv"
+        with open(log, "a") as f:  # one row per evaluation: what chose best/
+            if f.tell() == 0:
+                f.write("env_steps,val_vdm2c\n")
+            f.write(f"{steps},{res['vdm2c']!r}\n")
+        if res["score"] > self.best:
+            self.best = res["score"]
+            write_policy(self.run_dir, "best", self.weights_fn(),
+                         {**self.meta, "num_timesteps": steps})
+            atomic_write_json(self.run_dir / "best" / "metrics.json",
+                              {**res, "num_timesteps": steps})
+        return res
 
 
 def write_policy(run_dir: Path, which: str, weights: dict, meta: dict) -> None:
@@ -139,3 +204,11 @@ def finish_training(algo: str, cfg, run_dir: Path, hp, prog: ProgressLog, vec, w
         vec.close()  # worker processes, where there are any
     return {"num_timesteps": steps, "env_steps": steps, "new_steps": new, "wall_s": wall,
             "steps_per_s": steps / wall if wall else float("nan"), "recent_vdm2c": recent}
+
+
+def make_validator(algo: str, cfg, run_dir: Path, hp, n: int, m: int, policy_fn, weights_fn):
+    """The run's `Validator` (``hp.eval_every``, ``hp.eval_episodes``), exporting what
+    ``weights_fn()`` returns, acting with ``policy_fn()`` (a greedy MAPPO / MADDPG policy)."""
+    meta = policy_meta(algo, n, m, hp.hidden, cfg)
+    return Validator(cfg, run_dir, hp.eval_every, hp.eval_episodes,
+                     lambda: policy_fn().act, weights_fn, meta)

@@ -22,6 +22,7 @@ from amot_mj.marl.common import (
     begin_training,
     checkpoint_errors,
     finish_training,
+    make_validator,
     save_checkpoint,
 )
 from amot_mj.marl.nets import BatchedActors, MADDPGPolicy, mlp
@@ -47,6 +48,8 @@ class MADDPGConfig:
     hidden: int = 64
     seed: int = 0
     checkpoint_every: int = 50_000
+    eval_every: int = 0  # control steps between best-checkpoint validations (0: none)
+    eval_episodes: int = 10
 
 
 class Critic(nn.Module):
@@ -106,6 +109,10 @@ def train_maddpg(cfg: Config, run_dir: Path, hp: MADDPGConfig, resume: bool = Fa
         rng = np.random.default_rng([hp.seed, steps])
         # the replay buffer is not checkpointed (hundreds of MB); it refills after resume
     prog = Progress(run_dir, hp.total_steps, steps, wall0, progress)
+    validate = make_validator("maddpg", cfg, run_dir, hp, n, m,
+                              lambda: MADDPGPolicy(actors, n, m),
+                              lambda: {"actors": {k: v.detach().clone()
+                                                  for k, v in actors.state_dict().items()}})
     obs, _ = vec.reset()
     last_ckpt, new = steps, 0
     limit = hp.total_steps if stop_after is None else min(hp.total_steps, steps + stop_after)
@@ -140,11 +147,19 @@ def train_maddpg(cfg: Config, run_dir: Path, hp: MADDPGConfig, resume: bool = Fa
                 losses = _update(buf, size, rng, hp, actors, critic, actors_t, critic_t, opt_a, opt_c)
         if vsteps % 50 == 0:
             prog.update(steps, losses)
+        if validate.crossed(steps - E, steps) and steps < hp.total_steps:
+            validate(steps, prog)
+            actors.train()
         if steps - last_ckpt >= hp.checkpoint_every:
             last_ckpt = steps
             checkpoint()
+    if steps >= hp.total_steps:
+        validate(steps, prog)  # the last weights are a candidate too
     checkpoint()
-    return finish_training("maddpg", cfg, run_dir, hp, prog, vec, {"actors": actors.state_dict()}, steps, new)
+    res = finish_training("maddpg", cfg, run_dir, hp, prog, vec, {"actors": actors.state_dict()},
+                          steps, new)
+    res["best_score"] = validate.best
+    return res
 
 
 def _update(buf, size, rng, hp, actors, critic, actors_t, critic_t, opt_a, opt_c) -> dict:

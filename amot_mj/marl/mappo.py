@@ -15,12 +15,14 @@ import torch
 from torch import nn
 
 from amot_mj.config import Config
+from amot_mj.io import atomic_write_json
 from amot_mj.marl.common import (
     Progress,
     begin_training,
     checkpoint_errors,
     finish_training,
     gae,
+    make_validator,
     save_checkpoint,
 )
 from amot_mj.marl.nets import MAPPOActor, MAPPOPolicy, mlp
@@ -45,6 +47,12 @@ class MAPPOConfig:
     hidden: int = 64
     seed: int = 0
     checkpoint_every: int = 50_000
+    eval_every: int = 0  # control steps between best-checkpoint validations (0: none)
+    eval_episodes: int = 10
+    bc_steps: int = 0  # demonstration control steps of the scripted policy (counted)
+    bc_epochs: int = 20
+    bc_lr: float = 1e-3
+    bc_noise: float = 0.3  # chance that a camera executes a random action (label: the teacher's)
 
 
 class RunningNorm:
@@ -187,6 +195,44 @@ def _ppo_update(agent, opt, hp: MAPPOConfig, vnorm: RunningNorm, b: dict, rng, d
             "train/entropy": ent.item()}
 
 
+def imitate(cfg: Config, agent: MAPPOAgent, vnorm: RunningNorm, hp: MAPPOConfig) -> dict:
+    """Behaviour cloning of the ``scripted`` policy before PPO (``mappo_bc``): the shared actor
+    learns the teacher's actions on ``hp.bc_steps`` demonstration control steps, and the critic
+    is warmed up on the demonstrations' discounted team returns (the value normalisation starts
+    from their statistics), as the hierarchy's imitation variant fits its value head."""
+    from amot_mj.train.imitation import collect_scripted_team_steps
+
+    obs, state, act, ret = collect_scripted_team_steps(cfg, hp.bc_steps, hp.seed, hp.gamma,
+                                                       hp.bc_noise)
+    vnorm.update(ret)
+    target = (ret - vnorm.mean) / vnorm.std
+    gen = torch.Generator().manual_seed(hp.seed)
+    opt = torch.optim.Adam(agent.parameters(), lr=hp.bc_lr)
+    x, s = torch.as_tensor(obs), torch.as_tensor(state)
+    y, v = torch.as_tensor(act), torch.as_tensor(target, dtype=torch.float32)
+    losses, mses = [], []
+    for _ in range(hp.bc_epochs):
+        perm = torch.randperm(len(x), generator=gen)
+        nll_sum = mse_sum = 0.0
+        for i in range(0, len(x), 256):
+            idx = perm[i:i + 256]
+            lg = agent.logits(x[idx])
+            nll = -(lg - lg.logsumexp(-1, keepdim=True)).gather(
+                -1, y[idx].unsqueeze(-1)).mean()
+            mse = ((agent.value(s[idx]) - v[idx]) ** 2).mean()
+            loss = nll + 0.5 * mse
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            nll_sum += nll.item() * len(idx)
+            mse_sum += mse.item() * len(idx)
+        losses.append(nll_sum / len(x))
+        mses.append(mse_sum / len(x))
+    return {"bc_steps": hp.bc_steps, "bc_env_steps": hp.bc_steps, "teacher": "scripted",
+            "bc_loss_first": losses[0], "bc_loss_last": losses[-1],
+            "bc_value_mse_first": mses[0], "bc_value_mse_last": mses[-1]}
+
+
 def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = False,
                 progress: bool = True, stop_after: int | None = None, backend: str = "native",
                 device: str = "cpu", workers: int = 0, batch: bool = True) -> dict:
@@ -213,7 +259,17 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
             steps, wall0 = int(ckpt["steps"]), float(ckpt["wall_s"])
             rng.set_state(ckpt["rng"])
             vec.episodes = int(ckpt["episodes"])
+    validate = make_validator("mappo", cfg, run_dir, hp, n, m,
+                              lambda: MAPPOPolicy(agent.actor, n, m),
+                              lambda: {"actor": {k: v.detach().cpu().clone()
+                                                 for k, v in agent.actor.state_dict().items()}})
+    if ckpt is None and hp.bc_steps:
+        init = imitate(cfg, agent, vnorm, hp)
+        steps = hp.bc_steps  # the demonstrations count toward the budget
+        atomic_write_json(run_dir / "init.json", init)
     prog = Progress(run_dir, hp.total_steps, steps, wall0, progress)
+    if ckpt is None and hp.bc_steps:
+        validate(steps, prog)  # the cloned policy is a candidate, as for every imitation variant
     obs, state = vec.reset()
     first = steps
     last_ckpt = steps
@@ -225,13 +281,25 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
                                   "value_norm": vnorm.state(), "rng": rng.get_state(),
                                   "episodes": vec.episodes}, steps, prog.wall_s())
 
+    if ckpt is None and hp.bc_steps:
+        checkpoint()  # a resume never repeats the imitation
     while steps < limit:
+        before = steps
         b, obs, state, steps = rollout(agent, vec, vnorm, rng, hp.rollout, obs, state, prog, steps)
         prog.update(steps, _ppo_update(agent, opt, hp, vnorm, b, rng, dev))
+        if validate.crossed(before, steps) and steps < hp.total_steps:
+            validate(steps, prog)
+            agent.train()
         if steps - last_ckpt >= hp.checkpoint_every:
             last_ckpt = steps
             checkpoint()
     new = steps - first
+    if steps >= hp.total_steps:
+        validate(steps, prog)  # the last weights are a candidate too
     checkpoint()
     actor = {k: v.cpu() for k, v in agent.actor.state_dict().items()}
-    return finish_training("mappo", cfg, run_dir, hp, prog, vec, {"actor": actor}, steps, new)
+    res = finish_training("mappo", cfg, run_dir, hp, prog, vec, {"actor": actor}, steps, new)
+    if hp.bc_steps:
+        res["bc_env_steps"] = hp.bc_steps
+    res["best_score"] = validate.best
+    return res

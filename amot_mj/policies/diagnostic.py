@@ -1,6 +1,6 @@
 """Diagnostic hierarchies: known-good assignments over trained or scripted executors.
 
-They say where a gap of the hierarchy lies (issue 9):
+They say where a gap of the hierarchy lies:
 
 * ``hrl-oracle-assign``: every ``coordinator_period`` steps the Oracle's best coverage pattern
   (`OracleSolver`, exact over all grid poses) is the assignment; the trained executors track it
@@ -14,6 +14,10 @@ They say where a gap of the hierarchy lies (issue 9):
   every period each target goes to the pair of cameras, both within range of it, with the
   widest triangulation angle (capped at 90 degrees; the first such pair on ties), or to the one
   camera in range when there is no pair; the scripted tracker (K = m) follows it.
+
+The strongest of these rules as a full policy, with the tracker that scores best, is the
+``scripted`` baseline (`make_scripted`): the pair rule tracked by the midrange tracker. It learns
+nothing, and it is what ``mappo_bc`` clones.
 
 If the trained executors fall short of the scripted tracker here, the executors are the
 bottleneck; if ``scripted-oracle-assign`` beats the trained hierarchy, the coordinator is.
@@ -96,6 +100,23 @@ def shipped_executors(preset: str) -> Path:
         if isinstance(rel, str):
             return Path(rel) if Path(rel).is_absolute() else (folder / rel).resolve()
     return assets_dir() / "policies" / "executors"
+
+
+def make_scripted(env, path=None):
+    """The ``scripted`` baseline: every ``coordinator_period`` steps each target goes to its
+    best-angled pair of cameras in range (`PairAssigner`), and the midrange tracker
+    (``ScriptedExecutor(centre="midrange")``, K = m) follows the assignment."""
+    from amot_mj.policies.hierarchical import Hierarchical
+
+    if path is not None:
+        from amot_mj.errors import UsageError
+
+        raise UsageError(f"method 'scripted' needs no trained weights; drop path={path!r}")
+    cfg = env.cfg
+    executors = ScriptedExecutor(cfg.replace(max_executor_targets=cfg.n_targets), "midrange")
+    policy = Hierarchical(env, PairAssigner(env), executors)
+    policy.name = "scripted"
+    return policy
 
 
 def make_diagnostic(name: str, env, path=None):

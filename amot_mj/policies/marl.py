@@ -17,13 +17,18 @@ SHAPE_FIELDS = ("n_cameras", "n_targets", "fovx_deg", "fovy_deg", "max_range", "
                 "mounts")
 
 
-def _policy_stem(algo: str, env, path) -> Path:
-    folder = Path(path) if path is not None else assets_dir() / "policies" / algo / env.cfg.name
-    for stem in (folder / "policy", folder / "final" / "policy"):
+def _policy_stem(method: str, env, path) -> Path:
+    """A shipped folder's ``policy``, else a run's best validation checkpoint ``best/policy``,
+    else its last weights ``final/policy``."""
+    folder = Path(path) if path is not None else assets_dir() / "policies" / method / env.cfg.name
+    for stem in (folder / "policy", folder / "best" / "policy", folder / "final" / "policy"):
         if stem.with_suffix(".pt").is_file():
             return stem
-    hint = f"train one with scripts/train_marl.py --algo {algo} --preset {env.cfg.name}"
-    raise FileNotFoundError(f"no {algo} policy (policy.pt or final/policy.pt) in {folder}; {hint}")
+    algo = "mappo" if method == "mappo_bc" else method
+    extra = " --bc-steps 140000" if method == "mappo_bc" else ""
+    hint = f"train one with scripts/train_marl.py --algo {algo} --preset {env.cfg.name}{extra}"
+    raise FileNotFoundError(f"no {method} policy (policy.pt, best/policy.pt or final/policy.pt) "
+                            f"in {folder}; {hint}")
 
 
 class MARLPolicy(Policy):
@@ -35,6 +40,7 @@ class MARLPolicy(Policy):
 
         self.name = algo
         stem = _policy_stem(algo, env, path)
+        algo = "mappo" if algo == "mappo_bc" else algo  # MAPPO weights, cloned before PPO
         fix = "restore it, or retrain with scripts/train_marl.py"
         try:
             meta = read_json(stem.with_suffix(".json"), f"{algo} policy description",

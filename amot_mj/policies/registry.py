@@ -5,13 +5,15 @@ from __future__ import annotations
 from amot_mj.errors import UsageError
 from amot_mj.policies.diagnostic import DIAGNOSTICS
 
-METHODS = ("greedy", "oracle", "hrl", "mappo", "maddpg", *DIAGNOSTICS)
+METHODS = ("greedy", "scripted", "oracle", "hrl", "mappo", "mappo_bc", "maddpg", *DIAGNOSTICS)
 
 
 def make_policy(name: str, env, path=None, **kwargs):
     """Build the policy ``name`` for a `MultiCameraEnv`.
 
-    ``"greedy"`` and ``"oracle"`` need no training. Trained methods load from ``path`` (a run
+    ``"greedy"``, ``"scripted"`` (the best-angle pair rule with the midrange tracker) and
+    ``"oracle"`` need no training. ``"mappo_bc"`` is MAPPO pre-trained by behaviour cloning of
+    ``"scripted"`` (a MAPPO policy file; shipped under its own name). Trained methods load from ``path`` (a run
     folder or policy folder), or, with no path, from the policy shipped for the env's preset.
     The diagnostics ``"hrl-oracle-assign"`` (``path``: an executors folder),
     ``"scripted-oracle-assign"``, ``"midrange-oracle-assign"`` and ``"scripted-pair-assign"`` are in
@@ -25,10 +27,14 @@ def make_policy(name: str, env, path=None, **kwargs):
         from amot_mj.policies.hierarchical import Hierarchical
 
         return Hierarchical.load(env, path)
-    if name in ("mappo", "maddpg"):
+    if name in ("mappo", "maddpg", "mappo_bc"):
         from amot_mj.policies.marl import MARLPolicy
 
         return MARLPolicy(env, name, path)
+    if name == "scripted":
+        from amot_mj.policies.diagnostic import make_scripted
+
+        return make_scripted(env, path)
     if name in DIAGNOSTICS:
         from amot_mj.policies.diagnostic import make_diagnostic
 

@@ -4,6 +4,12 @@ PPO trains it as usual (a warm start; the cloned policy is a best-model candidat
 - Coordinator (a variant beyond the paper, ``hrl_bc``): the teacher is the Oracle's best coverage
   pattern; the frozen executors track it while it is recorded. Their control steps count toward
   the hierarchy's budget (``bc_decisions * coordinator_period``).
+- MAPPO (``mappo_bc``, a variant of the MAPPO baseline): the teacher is the ``scripted`` policy
+  (the best-angle pair rule with the midrange tracker, `amot_mj.policies.diagnostic`); the
+  shared actor learns every camera's action from its local observation and the critic is
+  warmed up on the team's discounted returns (`amot_mj.marl.mappo.imitate`). With
+  probability ``noise`` a camera's executed action is uniform random (label: the teacher's).
+  Every demonstration control step counts toward the budget.
 - Executors (``bc_steps``): the teacher is the scripted centring tracker (`ScriptedExecutor`),
   which centres the targets' mean (``bc_centre="mean"``, the default) or their midrange
   (``"midrange"``).
@@ -84,6 +90,48 @@ def collect_scripted_executor_steps(cfg, k: int, n_steps: int, seed: int, gamma:
     end_buf[-1] = True
     return (np.stack(obs_buf).astype(np.float32), np.array(act_buf, dtype=np.int64),
             discounted_returns(np.array(rew_buf), np.array(end_buf), gamma))
+
+
+def collect_scripted_team_steps(cfg, n_steps: int, seed: int, gamma: float, noise: float = 0.3):
+    """(obs (N, n, 3m), state (N, 3nm), teacher actions (N, n) int64, discounted team return
+    (N,)) float32 from MultiCameraEnv episodes where the ``scripted`` policy acts, each camera
+    executing a uniform random action instead with probability ``noise``."""
+    from amot_mj.envs import MultiCameraEnv
+    from amot_mj.policies.diagnostic import make_scripted
+
+    if not 0.0 <= noise < 1.0:
+        raise ValueError(f"bc noise={noise!r} must be in [0, 1)")
+    env = MultiCameraEnv(cfg.replace(detector="none"))
+    teacher = make_scripted(env)
+    rng = np.random.default_rng(seeds.training_seed("mappo", seed, BC_INDEX - 1))
+    agents, n = env.possible_agents, env.sim.n
+    obs_buf, state_buf, act_buf, rew_buf, end_buf, episode = [], [], [], [], [], 0
+
+    def reset():
+        s = seeds.training_seed("mappo", seed, BC_INDEX + episode)
+        first = env.reset(seed=s)[0]
+        teacher.reset(seed=s)
+        return first
+
+    obs = reset()
+    while len(obs_buf) < n_steps:
+        label = teacher.act(obs)
+        a = np.array([int(label[x]) for x in agents], dtype=np.int64)
+        obs_buf.append(env.rp.reshape(n, -1).copy())
+        state_buf.append(env.rp.reshape(-1).copy())
+        act_buf.append(a)
+        explore = rng.random(n) < noise
+        executed = np.where(explore, rng.integers(0, 9, n), a)
+        obs, rew, _, trunc, _ = env.step({x: int(executed[i]) for i, x in enumerate(agents)})
+        rew_buf.append(rew[agents[0]])
+        end_buf.append(trunc[agents[0]])
+        if trunc[agents[0]]:
+            episode += 1
+            obs = reset()
+    end_buf[-1] = True
+    env.close()
+    return (np.stack(obs_buf).astype(np.float32), np.stack(state_buf).astype(np.float32),
+            np.stack(act_buf), discounted_returns(np.array(rew_buf), np.array(end_buf), gamma))
 
 
 def discounted_returns(rewards: np.ndarray, ends: np.ndarray, gamma: float) -> np.ndarray:

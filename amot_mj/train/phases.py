@@ -36,6 +36,12 @@ def _rollout_gym(env, model, seeds) -> dict:
             "vdm2c": float(np.mean(vdm)), "targets_covered": float(np.mean(covered))}
 
 
+def _by_vdm2c(res: dict) -> dict:
+    """A coordinator's checkpoints are chosen by validation VDM2C, as every learned method's
+    (`amot_mj.marl.common.Validator`); its reward (-0.1 when nothing is covered) is kept too."""
+    return {**res, "score": res["vdm2c"]}
+
+
 def train_executor(cfg: Config, k: int, run_dir: Path, total_steps: int, algo: str = "ppo",
                    n_envs: int = 8, seed: int = 0, hyper: dict | None = None,
                    eval_episodes: int = 5, batch: bool = True, **kw) -> dict:
@@ -129,7 +135,7 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
         keep = ("learning_rate", "gamma", "gae_lambda", "n_steps", "batch_size", "n_epochs",
                 "clip_range", "ent_coef", "hidden", "row_context", "range_mask")
         return train_factored(make_env=lambda: CoordinatorEnv(cfg, bank),
-                              eval_fn=lambda model: _rollout_gym(eval_env, model, val),
+                              eval_fn=lambda model: _by_vdm2c(_rollout_gym(eval_env, model, val)),
                               run_dir=run_dir, meta=meta, cfg=cfg, total_steps=total_steps,
                               n_envs=n_envs, seed=seed,
                               hyper={k: hyper[k] for k in keep if k in hyper}, **kw)
@@ -138,7 +144,7 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
     res = train_sb3(make_env=lambda: CoordinatorEnv(cfg, bank), run_dir=run_dir, meta=meta,
                     algo="ppo", total_steps=total_steps, n_envs=n_envs, seed=seed,
                     stream="coordinator", hyper=hyper,
-                    evaluate_fn=lambda model: _rollout_gym(eval_env, model, val),
+                    evaluate_fn=lambda model: _by_vdm2c(_rollout_gym(eval_env, model, val)),
                     steps_per_call=cfg.coordinator_period, init_fn=imitate if bc else None,
                     batched=CoordinatorVecEnv if batch else None, **kw)
     return res
