@@ -1,12 +1,20 @@
 """After a sweep: evaluate every training seed, tabulate over seeds, compare paired, plot.
 
-* `evaluate_runs`: each (method, preset, training seed) on the evaluation seeds, and Greedy and
-  the Oracle once per preset, cached as JSON under ``<results>/eval/`` (a finished file is never
-  recomputed). Validation-seed scores (for choosing what to ship) go to ``<results>/val/``.
-* `tables`: Table I as the mean +- std over training seeds of each seed's evaluation mean; the
-  per-episode mean +- std (as the paper reports it); and the hierarchy minus each other method,
-  paired on the same evaluation episodes, with a 95% bootstrap interval (``scipy.stats.bootstrap``).
-* `figure`: the Fig. 5 analogue, a panel per preset, mean and band over training seeds.
+* `evaluate_runs`: each (method, preset, training seed) on a split's seeds, and the untrained
+  rows (Greedy, the scripted pair rule, the Oracle) once per preset, cached as JSON under
+  ``<results>/test/`` (the test split, Table I), ``<results>/eval/`` (the development
+  evaluation split) and ``<results>/val/`` (validation: what to ship); a finished file is never
+  recomputed.
+* `freeze_protocol`: before the test split is first evaluated, the sweep file's sha256 and the
+  code's commit go to ``<results>/protocol.json``; the test split is never evaluated under
+  another sweep file.
+* `tables`: Table I as the mean +- std over training seeds of each seed's mean; rliable's mean
+  and IQM over (seed, preset) runs with stratified-bootstrap CIs and the probability that Ours
+  improves on each method (`amot_mj.stats`); the hierarchy minus each method per preset with a
+  hierarchical bootstrap (seeds, then the shared episodes); the per-episode mean +- std (as the
+  paper reports it).
+* `figure`: the Fig. 5 analogue, a panel per preset, mean and band over training seeds; and the
+  performance profile over the five presets.
 """
 
 from __future__ import annotations
@@ -22,16 +30,18 @@ from amot_mj.metrics import REGISTRY, episode_metrics
 from amot_mj.policies.diagnostic import DIAGNOSTICS, SCRIPTED
 
 NAMES = {"greedy": "Greedy", "maddpg": "MADDPG", "mappo": "MAPPO", "hrl": "Ours (HRL)",
+         "scripted": "Scripted (pair rule + midrange)", "mappo_bc": "MAPPO + imitation",
          "hrl_bc": "HRL + imitation (variant)", "oracle": "Oracle (ceiling)",
          "hrl-oracle-assign": "Oracle assignment + trained executors",
          "scripted-oracle-assign": "Oracle assignment + scripted tracker",
          "midrange-oracle-assign": "Oracle assignment + midrange tracker",
          "scripted-pair-assign": "best-angle pair rule + scripted tracker"}
-ORDER = ("greedy", "maddpg", "mappo", "hrl", "hrl_bc", "oracle")
-# Diagnostic rows (issue 9, `amot_mj.policies.diagnostic.DIAGNOSTICS`): where a remaining gap of
-# the hierarchy lies. hrl-oracle-assign runs each training seed's executors; the scripted ones
-# need no training.
-UNTRAINED = ("greedy", "oracle", *SCRIPTED)
+ORDER = ("greedy", "scripted", "maddpg", "mappo", "mappo_bc", "hrl", "hrl_bc", "oracle")
+# Diagnostic rows (`amot_mj.policies.diagnostic.DIAGNOSTICS`): where a remaining gap of the
+# hierarchy lies. hrl-oracle-assign runs each training seed's executors; the scripted ones need
+# no training.
+UNTRAINED = ("greedy", "scripted", "oracle", *SCRIPTED)
+SPLIT_DIRS = {"test": "test", "evaluation": "eval", "validation": "val"}
 RUN_NAMES = {"hrl": "coordinator_{p}", "hrl_bc": "coordinator_bc_{p}",
              "hrl-oracle-assign": "executors"}
 
@@ -46,8 +56,10 @@ def _keys(method: str, preset: str, seeds) -> list[tuple]:
 
 
 def evaluate_runs(spec: dict, runs_dir, results_dir, episodes: int, val_episodes: int = 10,
-                  progress: bool = False, log=print, episode_steps: int | None = None) -> dict:
-    """Evaluation JSON per (method, preset, seed); returns {(method, preset, seed): result}."""
+                  progress: bool = False, log=print, episode_steps: int | None = None,
+                  split: str = "evaluation") -> dict:
+    """Evaluation JSON per (method, preset, seed) on ``split`` ('test' or 'evaluation'), and the
+    validation scores of the trained runs; returns {(method, preset, seed): result on split}."""
     from amot_mj.config import load_config
     from amot_mj.evaluate import evaluate
 
@@ -55,27 +67,64 @@ def evaluate_runs(spec: dict, runs_dir, results_dir, episodes: int, val_episodes
     out = {}
     diagnostics = DIAGNOSTICS if "hrl" in spec["methods"] else ()
     cells = [k for p in spec["presets"]
-             for m in (*spec["methods"], "greedy", "oracle", *diagnostics)
+             for m in (*spec["methods"], "greedy", "scripted", "oracle", *diagnostics)
              for k in _keys(m, p, spec["seeds"])]
     for method, preset, seed in cells:
         path = None if seed is None else run_folder(runs_root, method, preset, seed)
         tag = f"{method}_{preset}" + ("" if seed is None else f"_seed{seed}")
-        for split, n in (("evaluation", episodes), ("validation", val_episodes)):
-            if split == "validation" and (seed is None or method in DIAGNOSTICS):
+        for sp, n in ((split, episodes), ("validation", val_episodes)):
+            if sp == "validation" and (seed is None or method in DIAGNOSTICS):
                 continue  # validation scores choose what to ship: trained methods only
-            f = res / ("eval" if split == "evaluation" else "val") / f"{tag}.json"
+            if sp == "test" and method in DIAGNOSTICS:
+                continue  # the diagnostics explain the development evaluation
+            f = res / SPLIT_DIRS[sp] / f"{tag}.json"
             if f.is_file() and read_json(f, "evaluation", ("episodes",))["episodes"] == n:
                 r = read_json(f, "evaluation", ("per_episode",))
             else:
-                log(f"  evaluating {tag} on {n} {split} episodes")
+                log(f"  evaluating {tag} on {n} {sp} episodes")
                 cfg = load_config(preset, **({} if episode_steps is None else
                                              {"episode_steps": episode_steps}))
                 r = evaluate(cfg, "hrl" if method == "hrl_bc" else method, n, path=path,
-                             progress=progress, split=split)
+                             progress=progress, split=sp)
                 atomic_write_json(f, r)
-            if split == "evaluation":
+            if sp == split:
                 out[(method, preset, seed)] = r
     return out
+
+
+def freeze_protocol(sweep_file, results_dir) -> dict:
+    """Write (or check) ``<results>/protocol.json``: the sweep file's sha256 and the code's commit,
+    before the test split is first evaluated. A second report under another sweep file is
+    refused: the test split is evaluated once per frozen protocol."""
+    import datetime
+    import hashlib
+    import subprocess
+
+    digest = hashlib.sha256(Path(sweep_file).read_bytes()).hexdigest()
+    f = Path(results_dir) / "protocol.json"
+    if f.is_file():
+        rec = read_json(f, "frozen protocol", ("sweep_sha256",))
+        if rec["sweep_sha256"] != digest:
+            from amot_mj.errors import ConfigError
+
+            raise ConfigError(f"{f} froze another sweep file (sha256 {rec['sweep_sha256'][:12]}, "
+                              f"now {digest[:12]}): the test split was already evaluated under "
+                              "that protocol; restore the frozen sweep file, or report to a new "
+                              "--results folder with a new sweep name")
+        return rec
+
+    def git(*args):
+        try:
+            return subprocess.run(["git", *args], capture_output=True, text=True, timeout=30,
+                                  cwd=Path(__file__).resolve().parents[1]).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            return ""
+
+    rec = {"sweep_file": str(sweep_file), "sweep_sha256": digest, "report_commit": git(
+        "rev-parse", "HEAD"), "uncommitted_changes": bool(git("status", "--porcelain", "amot_mj")),
+        "frozen_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+    atomic_write_json(f, rec)
+    return rec
 
 
 def copy_progress(spec: dict, runs_dir, results_dir) -> int:
@@ -110,28 +159,35 @@ def _fmt(v: np.ndarray) -> str:
     return f"{v.mean():.2f} ± {v.std(ddof=1) if len(v) > 1 else 0.0:.2f}"
 
 
-def tables(spec: dict, evals: dict, results_dir, shipped: dict | None = None) -> str:
-    """Markdown of the tables (Table I over training seeds, per episode, paired; the diagnostic
-    rows; with ``shipped`` = {(method, preset): seed}, the shipped policies and their paired
-    comparison, which is what issue 9's bars read); also written to <results>/table1.md and
-    .json."""
-    presets, seeds = spec["presets"], spec["seeds"]
-    methods = [m for m in ORDER if m in spec["methods"] or m in ("greedy", "oracle")]
+def tables(spec: dict, evals: dict, results_dir, shipped: dict | None = None,
+           dev: dict | None = None, split: str = "evaluation") -> str:
+    """Markdown of the tables (Table I over training seeds on ``split``; rliable's aggregates;
+    the hierarchical-bootstrap paired differences; per episode; the diagnostic rows; with
+    ``shipped`` = {(method, preset): seed}, the shipped policies; with ``dev``, the development
+    evaluation split's Table I beside it); also written to <results>/table1.md and .json."""
+    from amot_mj.stats import aggregates, hierarchical_paired
 
-    def seed_means(m, p):
-        return np.array([evals[k]["vdm2c"]["mean"] for k in _keys(m, p, seeds)])
+    presets, seeds = spec["presets"], spec["seeds"]
+    methods = [m for m in ORDER if m in spec["methods"] or m in UNTRAINED[:3]]
+    methods = [m for m in methods if all(k in evals for p in presets for k in _keys(m, p, seeds))]
+
+    def seed_means(m, p, ev=evals):
+        return np.array([ev[k]["vdm2c"]["mean"] for k in _keys(m, p, seeds)])
+
+    def per_seed(m, p):
+        """(seeds, episodes) per-episode VDM2C x100 of each training seed."""
+        return 100 * np.array([evals[k]["per_episode"]["vdm2c"] for k in _keys(m, p, seeds)])
 
     def episodes(m, p):
         """(episodes,) per-episode VDM2C x100, averaged over training seeds."""
-        return 100 * np.mean([evals[k]["per_episode"]["vdm2c"] for k in _keys(m, p, seeds)],
-                             axis=0)
+        return per_seed(m, p).mean(axis=0)
 
     n_ep = evals[_keys(methods[0], presets[0], seeds)[0]]["episodes"]
+    where = {"test": "test", "evaluation": "development evaluation"}.get(split, split)
     head = "| preset | " + " | ".join(NAMES[m] for m in methods) + " |\n|---|" + "---|" * len(
         methods)
     lines = [f"VDM2C %: mean ± std over {len(seeds)} training seeds of each seed's mean over "
-             f"{n_ep} evaluation episodes (Greedy and the Oracle have no training seed).", "",
-             head]
+             f"{n_ep} {where} episodes (the untrained rows have no training seed).", "", head]
     summary = {}
     for p in presets:
         row = []
@@ -142,22 +198,54 @@ def tables(spec: dict, evals: dict, results_dir, shipped: dict | None = None) ->
         lines.append(f"| {p} | " + " | ".join(row) + " |")
     means = {m: float(np.mean([summary[p][m]["mean"] for p in presets])) for m in methods}
     lines.append("| mean | " + " | ".join(f"{means[m]:.2f}" for m in methods) + " |")
-    lines += ["", f"VDM2C %: per-episode mean ± std ({n_ep} episodes; trained methods averaged "
-              "over training seeds episode by episode), as the paper reports it.", "", head]
-    for p in presets:
-        lines.append(f"| {p} | " + " | ".join(_fmt(episodes(m, p)) for m in methods) + " |")
-    if "hrl" in spec["methods"]:
+    agg = {}
+    if "hrl" in methods and len(presets) > 1:
+        scores = {m: np.array([seed_means(m, p) for p in presets]).T for m in methods}
+        agg = aggregates(scores, reference="hrl")
+        lines += ["", "Over the (training seed, preset) runs, rliable's stratified bootstrap "
+                  "over training seeds (95% CIs): mean and IQM of VDM2C %, and the probability "
+                  "that Ours (HRL) scores above each method on a preset.", "",
+                  "| method | mean [95% CI] | IQM [95% CI] | P(Ours > method) [95% CI] |",
+                  "|---|---|---|---|"]
+        for m in methods:
+            mean, iqm = agg[m]["mean"], agg[m]["iqm"]
+            poi = agg.get("poi", {}).get(m)
+            lines.append(f"| {NAMES[m]} | {mean[0]:.2f} [{mean[1]:.2f}, {mean[2]:.2f}] | "
+                         f"{iqm[0]:.2f} [{iqm[1]:.2f}, {iqm[2]:.2f}] | "
+                         + ("-" if poi is None else f"{poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}]")
+                         + " |")
+    if "hrl" in methods:
         others = [m for m in methods if m != "hrl"]
-        lines += ["", "Ours (HRL) minus each method, paired on the same evaluation episodes: mean "
-                  "difference [95% bootstrap CI] (scipy.stats.bootstrap, BCa, 10,000 resamples).",
+        lines += ["", "Ours (HRL) minus each method: mean difference [95% CI] from a hierarchical "
+                  "bootstrap (training seeds of each method resampled, then the shared "
+                  f"{where} episodes; `amot_mj.stats.hierarchical_paired`, 10,000 resamples).",
                   "", "| preset | " + " | ".join(NAMES[m] for m in others) + " |",
                   "|---|" + "---|" * len(others)]
         for p in presets:
             row = []
             for m in others:
-                mean, low, high = paired_ci(episodes("hrl", p) - episodes(m, p))
+                mean, low, high = hierarchical_paired(per_seed("hrl", p), per_seed(m, p))
                 summary[p].setdefault("paired", {})[m] = [mean, low, high]
                 row.append(f"{mean:+.2f} [{low:+.2f}, {high:+.2f}]")
+            lines.append(f"| {p} | " + " | ".join(row) + " |")
+    lines += ["", f"VDM2C %: per-episode mean ± std ({n_ep} episodes; trained methods averaged "
+              "over training seeds episode by episode), as the paper reports it.", "", head]
+    for p in presets:
+        lines.append(f"| {p} | " + " | ".join(_fmt(episodes(m, p)) for m in methods) + " |")
+    if dev:
+        dmethods = [m for m in methods if all(k in dev for p in presets
+                                              for k in _keys(m, p, seeds))]
+        d_ep = dev[_keys(dmethods[0], presets[0], seeds)[0]]["episodes"]
+        lines += ["", f"Development evaluation split (VDM2C %, mean ± std over training seeds, "
+                  f"{d_ep} episodes): the split that was looked at while the recipes were "
+                  "developed; the test split above was evaluated once, after the sweep file was "
+                  "frozen.", "",
+                  "| preset | " + " | ".join(NAMES[m] for m in dmethods) + " |",
+                  "|---|" + "---|" * len(dmethods)]
+        for p in presets:
+            row = [_fmt(seed_means(m, p, dev)) for m in dmethods]
+            for m in dmethods:
+                summary[p].setdefault("development", {})[m] = float(seed_means(m, p, dev).mean())
             lines.append(f"| {p} | " + " | ".join(row) + " |")
     recon = [k for k in episode_metrics()
              if all(k in r for r in evals.values())]  # evaluations made with a detector
@@ -173,9 +261,11 @@ def tables(spec: dict, evals: dict, results_dir, shipped: dict | None = None) ->
                 summary[p].setdefault(k, {})[m] = {"seed_means": v.tolist(), "mean": float(v.mean())}
                 row.append(f"{v.mean():{metric.fmt}} ± {v.std(ddof=1) if len(v) > 1 else 0.0:{metric.fmt}}")
             lines.append(f"| {p} | " + " | ".join(row) + " |")
-    diag = [m for m in DIAGNOSTICS if all(k in evals for p in presets for k in _keys(m, p, seeds))]
+    src = dev if dev else evals  # the diagnostics explain the development evaluation split
+    diag = [m for m in DIAGNOSTICS if all(k in src for p in presets for k in _keys(m, p, seeds))]
     if diag:
-        lines += ["", f"Diagnostic rows (VDM2C %, {n_ep} evaluation episodes; the trained "
+        d_ep = src[_keys(diag[0], presets[0], seeds)[0]]["episodes"]
+        lines += ["", f"Diagnostic rows (VDM2C %, {d_ep} development evaluation episodes; the trained "
                   "executors' row is mean ± std over training seeds, each seed's executors "
                   "given the Oracle's assignment): where a remaining gap lies.", "",
                   "| preset | " + " | ".join(NAMES[m] for m in diag) + " |",
@@ -183,7 +273,7 @@ def tables(spec: dict, evals: dict, results_dir, shipped: dict | None = None) ->
         for p in presets:
             row = []
             for m in diag:
-                v = seed_means(m, p)
+                v = seed_means(m, p, src)
                 summary[p].setdefault("diagnostics", {})[m] = {"seed_means": v.tolist(),
                                                                "mean": float(v.mean())}
                 row.append(_fmt(v))
@@ -194,8 +284,8 @@ def tables(spec: dict, evals: dict, results_dir, shipped: dict | None = None) ->
     res = Path(results_dir)
     atomic_write_text(res / "table1.md", md)
     atomic_write_json(res / "table1.json", {"sweep": spec["name"], "seeds": seeds,
-                                            "episodes": n_ep, "results": summary,
-                                            "mean_over_presets": means})
+                                            "split": split, "episodes": n_ep, "results": summary,
+                                            "mean_over_presets": means, "aggregates": agg})
     return md
 
 
@@ -203,7 +293,7 @@ def _shipped_tables(spec, evals, shipped, methods, n_ep, summary) -> list[str]:
     """The shipped policy of each trained (method, preset) is its best-validation training seed:
     their evaluation VDM2C, the shipped hierarchy minus each shipped method paired on the same
     episodes, and the shipped hierarchy's executors given the Oracle's assignment minus the
-    scripted tracker given it (issue 9's two bars)."""
+    scripted tracker given it."""
     presets = spec["presets"]
 
     def key(m, p):
@@ -370,20 +460,55 @@ def best_seeds(spec: dict, results_dir) -> dict:
     return out
 
 
-def report(spec: dict, runs_dir, results_dir, log=print) -> str:
+def report(spec: dict, runs_dir, results_dir, log=print, sweep_file=None,
+           split: str = "test") -> str:
     """Evaluate, tabulate, plot and choose the seeds to ship, as the sweep's ``evaluate`` section
-    says (``episodes``, default 50; ``val_episodes``, default 10; ``episode_steps``)."""
+    says (``episodes``, default 50; ``val_episodes``, default 10; ``episode_steps``).
+
+    ``split="test"`` (the default): the protocol is frozen first (`freeze_protocol`, which
+    needs ``sweep_file``), the development evaluation split is evaluated (with the diagnostic
+    rows), then the test split once; Table I, the statistics, the marl-eval export and the
+    performance profile come from the test split. ``split="evaluation"``: the development split
+    only (no test evaluation)."""
     ev = spec.get("evaluate", {})
-    evals = evaluate_runs(spec, runs_dir, results_dir, int(ev.get("episodes", 50)),
-                          int(ev.get("val_episodes", 10)), log=log,
-                          episode_steps=ev.get("episode_steps"))
-    copy_progress(spec, runs_dir, results_dir)
-    chosen = best_seeds(spec, results_dir)
-    atomic_write_json(Path(results_dir) / "shipped_seeds.json",
+    n, n_val = int(ev.get("episodes", 50)), int(ev.get("val_episodes", 10))
+    res = Path(results_dir)
+    if split not in ("test", "evaluation"):
+        raise ValueError(f"split={split!r} is not 'test' or 'evaluation'")
+    if split == "test":
+        if sweep_file is None:
+            raise ValueError("a test-split report freezes the protocol: pass sweep_file")
+        freeze_protocol(sweep_file, res)
+    dev = evaluate_runs(spec, runs_dir, res, n, n_val, log=log,
+                        episode_steps=ev.get("episode_steps"), split="evaluation")
+    evals = dev if split == "evaluation" else evaluate_runs(
+        spec, runs_dir, res, n, n_val, log=log, episode_steps=ev.get("episode_steps"),
+        split="test")
+    copy_progress(spec, runs_dir, res)
+    chosen = best_seeds(spec, res)
+    atomic_write_json(res / "shipped_seeds.json",
                       {f"{m}/{p}": s for (m, p), s in chosen.items()})
-    md = tables(spec, evals, results_dir, shipped=chosen)
-    figure(spec, results_dir)
-    main = [r for (m, _, _), r in evals.items() if m not in DIAGNOSTICS]
-    if all("rmse" in r for r in main):
-        figure_vdm2c_rmse(main, Path(results_dir) / "vdm2c_vs_rmse.png")
+    md = tables(spec, evals, res, shipped=chosen, dev=dev if split == "test" else None,
+                split=split)
+    figure(spec, res)
+    main = {k: r for k, r in evals.items() if k[0] not in DIAGNOSTICS}
+    if all("rmse" in r for r in main.values()):
+        figure_vdm2c_rmse(list(main.values()), res / "vdm2c_vs_rmse.png")
+    from amot_mj.stats import marl_eval_json, performance_profile_figure
+
+    steps = {}
+    for (m, p, s) in main:
+        summ = res / "progress" / f"seed{s}" / RUN_NAMES.get(m, m + "_{p}").format(p=p) / \
+            "summary.json"
+        if s is not None and summ.is_file():
+            steps[(m, p, s)] = _env_steps(summ)
+    atomic_write_json(res / "marl_eval.json", marl_eval_json(main, steps=steps))
+    if "hrl" in spec["methods"] and len(spec["presets"]) > 1:
+        scores = {m: np.array([[main[k]["vdm2c"]["mean"] for k in _keys(m, p, spec["seeds"])]
+                                     for p in spec["presets"]]).T
+                  for m in ORDER if all(k in main for p in spec["presets"]
+                                        for k in _keys(m, p, spec["seeds"]))}
+        performance_profile_figure(scores, NAMES, res / "profile.png",
+                                   f"Performance profile over {len(spec['presets'])} presets "
+                                   f"({split} split)")
     return md

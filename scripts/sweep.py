@@ -29,6 +29,8 @@ class Args:
     max_parallel: int | None = arg(None, "trainings at once on this machine (default: its cores)")
     train: bool = arg(True, "run the trainings (--no-train: only evaluate and report)")
     report: bool = arg(True, "evaluate, tabulate and plot at the end")
+    split: str = arg("test", "the report's split: test (freezes the protocol, then evaluates the "
+                     "test split once; Table I) or evaluation (the development split only)")
 
 
 def main(argv=None) -> int:
@@ -36,6 +38,10 @@ def main(argv=None) -> int:
     from amot_mj.report import report
     from amot_mj.sweep import load_sweep, run_sweep, write_manifest
 
+    if a.split not in ("test", "evaluation"):
+        from amot_mj.errors import UsageError
+
+        raise UsageError(f"--split {a.split!r} is not test or evaluation")
     spec = load_sweep(a.sweep)
     results = a.results or f"results/{spec['name']}"
     t0 = time.perf_counter()
@@ -48,8 +54,9 @@ def main(argv=None) -> int:
     copied = copy_progress(spec, a.runs, results)  # also mid-sweep: what has finished so far
     print(f"copied {copied} progress/summary files to {results}/progress/", flush=True)
     if a.report:
-        print(report(spec, a.runs, results))
-        print(f"wrote {results}/table1.md, table1.json, fig5.png, shipped_seeds.json "
+        print(report(spec, a.runs, results, sweep_file=a.sweep, split=a.split))
+        print(f"wrote {results}/table1.md, table1.json, fig5.png, profile.png, marl_eval.json, "
+              f"shipped_seeds.json "
               f"({time.perf_counter() - t0:.0f} s in all)")
     return 0
 

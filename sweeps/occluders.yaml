@@ -1,13 +1,11 @@
-# The occluder presets of issue 10 (n4m5-occ, n6m6-occ), trained and compared exactly as
-# sweeps/table1.yaml compares the paper's presets: the same methods, budgets (657,120 control
-# steps per learned method and preset), executor recipe, search (3 trials per method, here on
-# n4m5-occ) and 3 training seeds. The executor section is table1's, seed for seed (executors are
-# trained in the open arena, shared by every preset; since session 5 they clone the midrange
-# tracker), so its runs are the same weights: `for s in 0 1 2; do mkdir -p runs/occluders/seed$s;
-# cp -a runs/table1/seed$s/executors runs/occluders/seed$s/; done` makes the sweep skip them as
-# finished; without the copy it retrains them (about 12 minutes).
-# STATUS: sessions 4-5. Session 5 trained the hierarchy's part again over table1's session-5
-# executors (the MAPPO / MADDPG runs and trials of session 4 unchanged).
+# The occluder presets (n4m5-occ, n6m6-occ), trained and compared as the earlier Table I sweep
+# compared the paper's presets: the same methods, budgets (657,120 control steps per learned
+# method and preset), executor recipe (clones of the midrange tracker, then PPO), a search of 3
+# listed trials per method on n4m5-occ, and 3 training seeds. Executors are trained in the open
+# arena and shared by every preset; copying a finished sweep's executor runs into
+# runs/occluders/seed<s>/executors makes this sweep skip them as finished (without the copy it
+# retrains them, about 12 minutes). This sweep made the shipped occluder policies and
+# results/occluders/.
 name: occluders
 presets: [n4m5-occ, n6m6-occ]
 seeds: [0, 1, 2]

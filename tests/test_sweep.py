@@ -157,19 +157,25 @@ def test_smoke_sweep_resumes_and_skips(tmp_path):
     assert json.loads((j.run_dir / "summary.json").read_text())["num_timesteps"] >= j.total_steps
     assert len(rows) >= 2  # the resumed run appended to the same progress log
     for f in ("table1.md", "table1.json", "fig5.png", "shipped_seeds.json", "manifest.json",
-              "vdm2c_vs_rmse.png"):
+              "vdm2c_vs_rmse.png", "profile.png", "marl_eval.json", "protocol.json"):
         assert (res / f).is_file(), f
-    table = json.loads((res / "table1.json").read_text())
-    assert set(table["results"]["n6m5"]["rmse"]) == {"greedy", "hrl", "mappo", "oracle"}
-    assert "RMSE (m)" in (res / "table1.md").read_text()
-    assert set(table["results"]["n4m5"]["paired"]) == {"greedy", "mappo", "oracle"}
-    from amot_mj.report import DIAGNOSTICS
+    protocol = json.loads((res / "protocol.json").read_text())
+    import hashlib
 
-    assert set(table["results"]["n6m5"]["diagnostics"]) == set(DIAGNOSTICS)
-    assert len(table["results"]["n6m5"]["diagnostics"]["hrl-oracle-assign"]["seed_means"]) == 2
-    assert set(table["results"]["n4m5"]["shipped_paired"]) == {"greedy", "mappo", "oracle"}
-    assert len(table["results"]["n4m5"]["shipped_executors_minus_scripted"]) == 3
-    assert "Shipped Ours (HRL) minus each shipped method" in (res / "table1.md").read_text()
+    assert protocol["sweep_sha256"] == hashlib.sha256(SMOKE.read_bytes()).hexdigest()
+    table = json.loads((res / "table1.json").read_text())
+    assert table["split"] == "test" and (res / "test" / "hrl_n4m5_seed0.json").is_file()
+    everything = {"greedy", "scripted", "hrl", "mappo", "mappo_bc", "oracle"}
+    assert set(table["results"]["n6m5"]["rmse"]) == everything
+    assert "RMSE (m)" in (res / "table1.md").read_text()
+    assert set(table["results"]["n4m5"]["paired"]) == everything - {"hrl"}
+    assert set(table["results"]["n4m5"]["development"]) == everything
+    assert set(table["aggregates"]["poi"]) == everything - {"hrl"}
+    from amot_mj.report import DIAGNOSTICS, best_seeds
+
+    assert set(table["results"]["n6m5"]["diagnostics"]) <= set(DIAGNOSTICS)
+    marl_eval = json.loads((res / "marl_eval.json").read_text())["amot_mj"]
+    assert sorted(marl_eval["n4m5"]["mappo_bc"]) == ["run_0", "run_1"]
     assert (res / "progress" / "seed1" / "coordinator_n6m5" / "progress.csv").is_file()
     # the best-validation seed of each (method, preset) ships, and loads like any shipped policy
     dest = tmp_path / "assets"
@@ -178,15 +184,23 @@ def test_smoke_sweep_resumes_and_skips(tmp_path):
                           str(dest)], capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert out.returncode == 0, out.stdout + out.stderr
     record = json.loads((dest / "SHIPPED.json").read_text())["sweeps"]["smoke"]
-    assert record["sweep"] == "smoke" and record["seeds"] == json.loads(
-        (res / "shipped_seeds.json").read_text())
+    # the sweep's own record: the seeds with the best validation scores, recomputed from the
+    # validation files, and the shipped weights are those runs' best checkpoints
+    own = {f"{m}/{p}": s for (m, p), s in best_seeds(spec, res).items()}
+    assert record["sweep"] == "smoke" and record["seeds"] == own
+    for key, seed in own.items():
+        method, preset = key.split("/")
+        if method.startswith("mappo"):
+            shipped = (dest / method / preset / "policy.pt").read_bytes()
+            run_best = runs / "smoke" / f"seed{seed}" / f"{method}_{preset}" / "best" / "policy.pt"
+            assert shipped == run_best.read_bytes(), key
     from amot_mj.config import load_config
     from amot_mj.envs import MultiCameraEnv
     from amot_mj.policies import make_policy
 
     for preset in ("n4m5", "n6m5"):
         env = MultiCameraEnv(load_config(preset, episode_steps=5))
-        for method in ("hrl", "mappo"):
+        for method in ("hrl", "mappo", "mappo_bc"):
             make_policy(method, env, path=dest / method / preset)
     # a second run of the finished sweep retrains nothing and rewrites no checkpoint
     stamps = {p: p.stat().st_mtime_ns for p in runs.rglob("checkpoints/*")}

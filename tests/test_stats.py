@@ -1,0 +1,165 @@
+"""Known answers for the statistics behind Table I: the paired BCa interval, the hierarchical
+bootstrap over seeds and episodes, rliable's aggregates, the marl-eval export, the frozen
+protocol, and seed choice from validation only."""
+
+import json
+
+import numpy as np
+import pytest
+
+from amot_mj.report import best_seeds, freeze_protocol, paired_ci
+from amot_mj.stats import aggregates, hierarchical_paired, marl_eval_json, scores_from_marl_eval
+
+
+def test_paired_ci_is_scipys_bca_interval():
+    from scipy.stats import bootstrap
+
+    diff = np.random.default_rng(7).normal(1.5, 2.0, 40)
+    mean, low, high = paired_ci(diff)
+    ci = bootstrap((diff,), np.mean, n_resamples=10_000, confidence_level=0.95, method="BCa",
+                   random_state=0).confidence_interval
+    assert mean == pytest.approx(diff.mean())
+    assert (low, high) == (pytest.approx(ci.low), pytest.approx(ci.high))
+
+
+def test_paired_ci_matches_the_normal_interval_on_a_large_sample():
+    diff = np.random.default_rng(3).normal(0.0, 1.0, 2000)
+    mean, low, high = paired_ci(diff)
+    half = 1.96 * diff.std(ddof=1) / np.sqrt(len(diff))
+    assert high - mean == pytest.approx(half, rel=0.1)
+    assert mean - low == pytest.approx(half, rel=0.1)
+
+
+def synthetic(rng, seeds=5, episodes=50, sigma_seed=1.0, sigma_ep=1.0, delta=1.0):
+    """Two methods on shared episodes: a seed effect per training run, an episode effect shared
+    by both methods (cancelled by the pairing), and noise."""
+    shared = rng.normal(0, 3.0, episodes)
+    a = delta + rng.normal(0, sigma_seed, (seeds, 1)) + shared + rng.normal(0, sigma_ep,
+                                                                           (seeds, episodes))
+    b = rng.normal(0, sigma_seed, (seeds, 1)) + shared + rng.normal(0, sigma_ep, (seeds, episodes))
+    return a, b
+
+
+def test_hierarchical_interval_has_the_known_width():
+    """With seed variance s^2 and S seeds per method, the difference of means has standard error
+    about sqrt(2 s^2 / S + 2 e^2 / (S E)); the interval is about +-1.96 of it (the bootstrap over
+    5 seeds shrinks it by sqrt(4/5), which the bound allows)."""
+    rng = np.random.default_rng(0)
+    widths = []
+    for _ in range(40):
+        a, b = synthetic(rng, sigma_seed=2.0, sigma_ep=1.0)
+        _, low, high = hierarchical_paired(a, b, reps=4000)
+        widths.append(high - low)
+    se = np.sqrt(2 * 4.0 / 5 + 2 * 1.0 / (5 * 50))
+    assert np.mean(widths) == pytest.approx(2 * 1.96 * se * np.sqrt(4 / 5), rel=0.2)
+
+
+def test_hierarchical_interval_covers_the_true_difference():
+    rng = np.random.default_rng(1)
+    hits = 0
+    trials = 150
+    for _ in range(trials):
+        a, b = synthetic(rng, seeds=8, sigma_seed=1.5)
+        _, low, high = hierarchical_paired(a, b, reps=2000)
+        hits += low <= 1.0 <= high
+    assert 0.82 <= hits / trials <= 0.99
+
+
+def test_resampling_episodes_alone_would_be_too_narrow():
+    """The failure the hierarchical bootstrap fixes: with a large seed variance, an interval
+    over episodes of the seed-averaged scores misses the truth far more often than 5%."""
+    rng = np.random.default_rng(2)
+    ours = episodes_only = 0
+    for _ in range(100):
+        a, b = synthetic(rng, seeds=5, sigma_seed=2.0, sigma_ep=0.5)
+        _, lo, hi = hierarchical_paired(a, b, reps=2000)
+        ours += lo <= 1.0 <= hi
+        _, lo, hi = paired_ci(a.mean(0) - b.mean(0))
+        episodes_only += lo <= 1.0 <= hi
+    assert ours >= 80 and episodes_only <= 40
+
+
+def test_one_seed_rows_and_shape_checks():
+    a = np.arange(10.0)[None] + 1.0
+    mean, low, high = hierarchical_paired(a, np.arange(10.0)[None])
+    assert (mean, low, high) == pytest.approx((1.0, 1.0, 1.0))  # a constant difference
+    with pytest.raises(ValueError, match="same episodes"):
+        hierarchical_paired(np.zeros((2, 5)), np.zeros((2, 6)))
+
+
+def test_rliable_aggregates_and_probability_of_improvement():
+    rng = np.random.default_rng(0)
+    good = 80 + rng.normal(0, 1, (5, 5))
+    bad = 70 + rng.normal(0, 1, (5, 5))
+    agg = aggregates({"hrl": good, "mappo": bad}, reference="hrl", reps=1000)
+    mean, low, high = agg["hrl"]["mean"]
+    assert mean == pytest.approx(good.mean()) and low < mean < high
+    assert agg["mappo"]["iqm"][0] == pytest.approx(70, abs=1.0)
+    assert agg["poi"]["mappo"][0] == pytest.approx(1.0)  # every run of hrl above every mappo run
+    tie = aggregates({"hrl": good, "same": good.copy()}, reference="hrl", reps=1000)
+    assert tie["poi"]["same"][0] == pytest.approx(0.5)
+
+
+def evals_for(rng, methods=("hrl", "mappo"), presets=("n4m5", "n6m5"), seeds=(0, 1, 2)):
+    out = {}
+    for m in methods:
+        for p in presets:
+            for s in seeds:
+                per = rng.uniform(0.5, 0.9, 4)
+                out[(m, p, s)] = {"per_episode": {"vdm2c": per.tolist()},
+                                  "vdm2c": {"mean": 100 * per.mean()}}
+    out[("greedy", "n4m5", None)] = out[("greedy", "n6m5", None)] = {
+        "per_episode": {"vdm2c": [0.5, 0.6, 0.7, 0.8]}, "vdm2c": {"mean": 65.0}}
+    return out
+
+
+def test_marl_eval_export_loads_back_into_rliable(tmp_path):
+    from rliable import library, metrics
+
+    evals = evals_for(np.random.default_rng(0))
+    f = tmp_path / "marl_eval.json"
+    f.write_text(json.dumps(marl_eval_json(evals, steps={("hrl", "n4m5", 0): 1234})))
+    data = json.loads(f.read_text())
+    run = data["amot_mj"]["n4m5"]["hrl"]["run_0"]
+    assert run["step_0"]["step_count"] == 1234
+    assert run["absolute_metrics"]["vdm2c"] == pytest.approx(
+        [100 * v for v in evals[("hrl", "n4m5", 0)]["per_episode"]["vdm2c"]])
+    scores = scores_from_marl_eval(data)
+    assert scores["hrl"].shape == (3, 2) and scores["greedy"].shape == (1, 2)
+    assert scores["mappo"][1, 1] == pytest.approx(evals[("mappo", "n6m5", 1)]["vdm2c"]["mean"])
+    point, ci = library.get_interval_estimates(
+        {m: v for m, v in scores.items() if m != "greedy"}, metrics.aggregate_iqm, reps=200)
+    assert np.ravel(ci["hrl"]).shape == (2,) and point["hrl"] == pytest.approx(
+        metrics.aggregate_iqm(scores["hrl"]))
+
+
+def test_best_seeds_read_validation_only(tmp_path):
+    spec = {"presets": ["n4m5"], "methods": ["hrl", "mappo"], "seeds": [0, 1, 2]}
+    rng = np.random.default_rng(0)
+    for split in ("val", "eval", "test"):
+        (tmp_path / split).mkdir()
+        for m in spec["methods"]:
+            for s in spec["seeds"]:
+                (tmp_path / split / f"{m}_n4m5_seed{s}.json").write_text(json.dumps(
+                    {"vdm2c": {"mean": float(rng.uniform(50, 90))}}))
+    chosen = best_seeds(spec, tmp_path)
+    for split in ("eval", "test"):  # evaluation and test scores may say anything
+        for f in (tmp_path / split).glob("*.json"):
+            f.write_text(json.dumps({"vdm2c": {"mean": float(rng.uniform(0, 100))}}))
+    assert best_seeds(spec, tmp_path) == chosen
+    val = {s: json.loads((tmp_path / "val" / f"hrl_n4m5_seed{s}.json").read_text())
+           for s in spec["seeds"]}
+    assert chosen[("hrl", "n4m5")] == max(val, key=lambda s: val[s]["vdm2c"]["mean"])
+
+
+def test_protocol_is_frozen_before_the_test_split(tmp_path):
+    from amot_mj.errors import ConfigError
+
+    sweep = tmp_path / "s.yaml"
+    sweep.write_text("name: x\n")
+    rec = freeze_protocol(sweep, tmp_path / "res")
+    assert len(rec["sweep_sha256"]) == 64 and rec["report_commit"] is not None
+    assert freeze_protocol(sweep, tmp_path / "res") == rec  # the same file: the same record
+    sweep.write_text("name: x\nseeds: [0]\n")
+    with pytest.raises(ConfigError, match="froze another sweep file"):
+        freeze_protocol(sweep, tmp_path / "res")
