@@ -1,0 +1,393 @@
+#!/usr/bin/env python
+"""Write every results and benchmark table of README.md and docs/*.md from the committed JSON.
+
+A page marks each generated table with a pair of HTML comments, ``<!-- NAME -->`` and
+``<!-- /NAME -->``, where NAME is a key of `TABLES` (for example ``table1:vdm2c`` or
+``bench:env``); everything between the two is replaced by what that table's function makes of
+the JSON under ``results/``. No table between markers is edited by hand: rerun this script after
+a sweep or a benchmark writes new JSON (``--check`` only reports the pages that differ, exit
+status 1). To add a table, add a function to `TABLES` and its markers to a page.
+
+The Table I functions read ``results/<sweep>/table1.json`` as ``amot_mj.report`` writes it, one
+section per preset (``results[preset][section]``); a method column is any key whose value holds
+``seed_means``, so new methods and new sections appear without a change here.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PAGES = ("README.md", "docs/*.md")
+
+# Column order and names of the methods (amot_mj.report's names win where it has them).
+ORDER = ("greedy", "maddpg", "mappo", "hrl", "hrl_bc", "oracle")
+NAMES = {"greedy": "Greedy", "maddpg": "MADDPG", "mappo": "MAPPO", "hrl": "Ours (HRL)",
+         "hrl_bc": "HRL + imitation (variant)", "oracle": "Oracle (ceiling)",
+         "hrl-oracle-assign": "Oracle assignment + trained executors",
+         "scripted-oracle-assign": "Oracle assignment + scripted tracker",
+         "midrange-oracle-assign": "Oracle assignment + midrange tracker",
+         "scripted-pair-assign": "best-angle pair rule + scripted tracker"}
+# The reconstruction metrics of table1.json: section -> (label, unit, format)
+METRICS = {"rmse": ("RMSE", "m", ".3f"), "median_error": ("median error", "m", ".3f"),
+           "within": ("within 0.5 m", "%", ".1f")}
+
+
+class TableError(ValueError):
+    """A page or a JSON file does not hold what its table needs."""
+
+
+def _names() -> dict:
+    try:
+        from amot_mj import report
+    except ImportError:  # the report's optional dependencies are missing: our own names
+        return NAMES
+    return {**NAMES, **getattr(report, "NAMES", {})}
+
+
+def _read(rel: str) -> dict:
+    path = ROOT / rel
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise TableError(f"{rel} is missing: rerun what writes it or drop its table") from None
+    except json.JSONDecodeError as err:
+        raise TableError(f"{rel} is not valid JSON ({err})") from None
+
+
+def _get(d: dict, keys: tuple, where: str):
+    for k in keys:
+        if not isinstance(d, dict) or k not in d:
+            raise TableError(f"{where}: no key {'/'.join(map(str, keys))!r}")
+        d = d[k]
+    return d
+
+
+def _table(head: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def _mean_std(cell: dict, fmt: str = ".2f") -> str:
+    v = [float(x) for x in cell["seed_means"]]
+    mean = sum(v) / len(v)
+    std = (sum((x - mean) ** 2 for x in v) / (len(v) - 1)) ** 0.5 if len(v) > 1 else 0.0
+    return f"{mean:{fmt}} ± {std:{fmt}}"
+
+
+def _ci(triple) -> str:
+    mean, low, high = triple
+    return f"{mean:+.2f} [{low:+.2f}, {high:+.2f}]"
+
+
+def _columns(per_preset: dict, keep=lambda v: True) -> list[str]:
+    """Method keys over all presets, known methods first, then the rest as they appear."""
+    seen = []
+    for row in per_preset.values():
+        seen += [k for k, v in row.items() if keep(v) and k not in seen]
+    return [m for m in ORDER if m in seen] + [m for m in seen if m not in ORDER]
+
+
+def _is_method(v) -> bool:
+    return isinstance(v, dict) and "seed_means" in v
+
+
+# ---------------------------------------------------------------- Table I (any sweep)
+
+@dataclass
+class Sweep:
+    """One sweep's table1.json (``results/<name>/table1.json``)."""
+
+    name: str
+
+    @property
+    def rel(self) -> str:
+        return f"results/{self.name}/table1.json"
+
+    def load(self) -> dict:
+        d = _read(self.rel)
+        _get(d, ("results",), self.rel)
+        return d
+
+    def caption(self, d: dict, what: str) -> str:
+        seeds = len(d.get("seeds", []))
+        return (f"{what}: mean ± std over {seeds} training seeds of each seed's mean over "
+                f"{d.get('episodes', '?')} evaluation episodes (Greedy and the Oracle have no "
+                "training seed).")
+
+    def methods(self, d: dict, section: str | None = None) -> str:
+        """A method-by-preset table of seed means (``section`` None: VDM2C, the top level)."""
+        names, res = _names(), d["results"]
+        rows_in = {p: (r if section is None else _get(r, (section,), f"{self.rel} {p}"))
+                   for p, r in res.items()}
+        cols = _columns(rows_in, _is_method)
+        label, unit, fmt = METRICS.get(section, ("VDM2C", "%", ".2f"))
+        rows = [[p] + [_mean_std(_get(r, (m,), f"{self.rel} {p}"), fmt) for m in cols]
+                for p, r in rows_in.items()]
+        if section is None:
+            means = d.get("mean_over_presets") or {
+                m: sum(r[m]["mean"] for r in rows_in.values()) / len(rows_in) for m in cols}
+            rows.append(["mean"] + [f"{means[m]:.2f}" for m in cols])
+        table = _table(["preset"] + [names.get(m, m) for m in cols], rows)
+        return f"{self.caption(d, f'{label} ({unit})')}\n\n{table}"
+
+    def paired(self, d: dict, section: str = "paired", what: str = "") -> str:
+        names, res = _names(), d["results"]
+        rows_in = {p: _get(r, (section,), f"{self.rel} {p}") for p, r in res.items()}
+        cols = _columns(rows_in)
+        rows = [[p] + [_ci(r[m]) for m in cols] for p, r in rows_in.items()]
+        return (f"{what} paired on the same evaluation episodes: mean difference [95% BCa "
+                "bootstrap CI] (scipy.stats.bootstrap, 10,000 resamples).\n\n"
+                + _table(["preset"] + [names.get(m, m) for m in cols], rows))
+
+    def diagnostics(self, d: dict) -> str:
+        names, res = _names(), d["results"]
+        rows_in = {p: _get(r, ("diagnostics",), f"{self.rel} {p}") for p, r in res.items()}
+        cols = _columns(rows_in, _is_method)
+        rows = [[p] + [_mean_std(r[m]) for m in cols] for p, r in rows_in.items()]
+        return (f"Diagnostic rows (VDM2C %, {d.get('episodes', '?')} evaluation episodes; the "
+                "trained executors' row is mean ± std over training seeds, each seed's executors "
+                "given the Oracle's assignment): where a remaining gap lies.\n\n"
+                + _table(["preset"] + [names.get(m, m) for m in cols], rows))
+
+    def shipped(self, d: dict) -> str:
+        names, res = _names(), d["results"]
+        rows_in = {p: _get(r, ("shipped",), f"{self.rel} {p}") for p, r in res.items()}
+        cols = _columns(rows_in)
+        rows = [[p] + [f"{r[m]:.2f}" for m in cols] for p, r in rows_in.items()]
+        rows.append(["mean"] + [f"{sum(r[m] for r in rows_in.values()) / len(rows_in):.2f}"
+                                for m in cols])
+        return (f"Shipped policies (each trained method's best-validation training seed, "
+                f"`results/{self.name}/shipped_seeds.json`): VDM2C % over "
+                f"{d.get('episodes', '?')} evaluation episodes.\n\n"
+                + _table(["preset"] + [names.get(m, m) for m in cols], rows))
+
+    def shipped_executors(self, d: dict) -> str:
+        """The shipped hierarchy's executors (its seed's diagnostic) minus the scripted tracker,
+        both given the Oracle's assignment."""
+        seeds = list(_get(d, ("seeds",), self.rel))
+        ship_rel = f"results/{self.name}/shipped_seeds.json"
+        shipped = _read(ship_rel)
+        rows = []
+        for p, r in d["results"].items():
+            seed = _get(shipped, (f"hrl/{p}",), ship_rel)
+            diag = _get(r, ("diagnostics",), f"{self.rel} {p}")
+            trained = _get(diag, ("hrl-oracle-assign", "seed_means"), f"{self.rel} {p}")
+            scripted = _get(diag, ("scripted-oracle-assign", "mean"), f"{self.rel} {p}")
+            diff = _get(r, ("shipped_executors_minus_scripted",), f"{self.rel} {p}")
+            rows.append([p, f"{trained[seeds.index(seed)]:.2f}", f"{scripted:.2f}", _ci(diff)])
+        return ("Given the Oracle's assignment: the shipped hierarchy's executors minus the "
+                "scripted tracker, paired on the same evaluation episodes: mean [95% BCa "
+                "bootstrap CI].\n\n"
+                + _table(["preset", "trained executors", "scripted tracker", "difference"], rows))
+
+
+def _sweep_tables(name: str) -> dict:
+    s = Sweep(name)
+    out = {f"{name}:vdm2c": lambda: s.methods(s.load()),
+           f"{name}:paired": lambda: s.paired(s.load(), what="Ours (HRL) minus each method,"),
+           f"{name}:diagnostics": lambda: s.diagnostics(s.load()),
+           f"{name}:shipped": lambda: s.shipped(s.load()),
+           f"{name}:shipped-paired": lambda: s.paired(
+               s.load(), "shipped_paired", "Shipped Ours (HRL) minus each shipped method,"),
+           f"{name}:shipped-executors": lambda: s.shipped_executors(s.load())}
+    for k in METRICS:
+        out[f"{name}:{k}"] = lambda k=k: s.methods(s.load(), k)
+    return out
+
+
+def search_table(sweep: str = "table1") -> str:
+    """Every search trial: its arguments and its validation score; the chosen one in bold."""
+    scores = _read(f"results/{sweep}/search/scores.json")
+    choice = _read(f"results/{sweep}/search/choice.json")
+    names, rows = _names(), []
+    for key, vals in _get(scores, ("scores",), "scores.json").items():
+        method, preset = key.split("/", 1)
+        trials = _get(choice, ("trials", method), "choice.json")
+        chosen = _get(choice, ("choice", f"{method}/*", "trial"), "choice.json")
+        for t, (args, v) in enumerate(zip(trials, vals, strict=True)):
+            text = ", ".join(f"{a} {x:g}" if isinstance(x, float) else f"{a} {x}"
+                             for a, x in args.items())
+            score = f"**{v:.2f}**" if t == chosen else f"{v:.2f}"
+            rows.append([names.get(method, method), preset, str(t), text, score])
+    return (f"Search trials (validation VDM2C %, {scores.get('val_episodes', '?')} validation "
+            "episodes each; bold: the trial chosen).\n\n"
+            + _table(["method", "preset", "trial", "arguments", "validation VDM2C"], rows))
+
+
+# ---------------------------------------------------------------- reconstruction, ablations
+
+def reconstruction_table() -> str:
+    """The shipped policies of the open presets on every preset (occluder presets: a transfer):
+    VDM2C / RMSE / within 0.5 m over validation episodes (results/reconstruction/*.json)."""
+    names, cells, order = _names(), {}, []
+    for f in sorted((ROOT / "results" / "reconstruction").glob("*.json")):
+        d = _read(str(f.relative_to(ROOT)))
+        for r in _get(d, ("results",), f.name):
+            p = r["preset"]
+            order += [p] if p not in order else []
+            cells.setdefault(p, {})[r["method"]] = (
+                f"{r['vdm2c']['mean']:.2f} / {r['rmse']['mean']:.3f} / {r['within']['mean']:.1f}")
+    presets = sorted(order, key=lambda p: (p.replace("-occ", ""), p))
+    cols = _columns(cells)
+    rows = [[p] + [cells[p].get(m, "") for m in cols] for p in presets]
+    return _table(["preset: VDM2C / RMSE (m) / within 0.5 m (%)"]
+                  + [names.get(m, m) for m in cols], rows)
+
+
+def centres_table() -> str:
+    d = _read("results/dev_issue9/centres.json")
+    rows = []
+    for p, r in _get(d, ("presets",), "centres.json").items():
+        mean, mid = r["mean"], r["midrange"]
+        rows.append([p, f"{mean['vdm2c']:.2f} / {mid['vdm2c']:.2f}",
+                     f"{mean['executor_reward']:.3f} / {mid['executor_reward']:.3f}",
+                     f"{mean['assigned_covered']:.1f} / {mid['assigned_covered']:.1f}"])
+    return (f"{d.get('episodes', '?')} {d.get('split', '')} episodes per preset, the Oracle's "
+            "assignment.\n\n" + _table(
+                ["preset", "VDM2C mean / midrange", "eq. 3-5 reward mean / midrange",
+                 "assigned pairs covered (%) mean / midrange"], rows))
+
+
+def paired_table(files: dict[str, str]) -> str:
+    """Rows ``label: results/dev_issue9/paired/<file>.json``: A minus B per preset."""
+    rows, presets, meta = [], None, None
+    for label, stem in files.items():
+        rel = f"results/dev_issue9/paired/{stem}.json"
+        d = _read(rel)
+        res = _get(d, ("presets",), rel)
+        presets = presets or list(res)
+        meta = meta or d
+        rows.append([label] + [_ci(_get(res, (p, "diff"), rel)) for p in presets])
+    caption = (f"A minus `{meta['b']}`, paired on {meta['episodes']} {meta['split']} episodes "
+               f"(seeds from {meta['first_seed']:,}): mean [95% BCa bootstrap CI].")
+    return caption + "\n\n" + _table(["A"] + presets, rows)
+
+
+PAIRED_MIDRANGE = {
+    "`midrange-oracle-assign` (the midrange tracker itself)": "s5_midrange_tracker",
+    "executors: clone the midrange tracker + PPO 30k": "s5_exec_mid_cov0",
+    "the same with `--cover-bonus 10`": "s5_exec_mid_cov10",
+    "executors: clone the mean tracker + PPO 30k with `--cover-bonus 1`": "s5_exec_cov1"}
+PAIRED_CLONE = {
+    "clone the tracker (20k demos, 20 epochs) + PPO 130k, lr 3e-4": "exec_bc_lr3e-4_vs_scripted",
+    "the same, PPO lr 1e-4": "exec_bc_lr1e-4_vs_scripted",
+    "clone the tracker (20k demos, 100 epochs) + PPO 30k": "exec_bc100_vs_scripted",
+    "clone (100 epochs) + PPO 60k, `--alpha 0.8`": "s4_alpha08",
+    "clone (100 epochs) + PPO 30k, `--alpha 0.8`": "s4_alpha08_30k"}
+
+
+# ---------------------------------------------------------------- benchmarks
+
+COPIES = 8  # the copies of the batched rows (scripts/bench.py)
+
+
+def bench_table(rel: str) -> str:
+    """A markdown table of one ``scripts/bench.py --json`` result (env, threads or train)."""
+    res = _read(rel)
+    first = next(iter(next(iter(res.values())).values()))
+    if "ratio" in first:
+        head = ["environment", "preset", "env steps/s", "floor steps/s",
+                "ratio (env time / floor time)"]
+        rows = [[name, p, f"{r['steps_per_s']:.0f}", f"{r['floor_steps_per_s']:.0f}",
+                 f"{r['ratio']:.2f}"] for name, rs in res.items() for p, r in rs.items()]
+    elif "serial_us_per_step" in first:
+        head = [f"physics of {COPIES} copies", "preset", "serial (us per step)",
+                "helper thread + this one (us)", "speed-up"]
+        rows = [[name, p, f"{r['serial_us_per_step']:.0f}", f"{r['threads_us_per_step']:.0f}",
+                 f"{r['speedup']:.2f}"] for name, rs in res.items() for p, r in rs.items()]
+    else:
+        head = ["trainer", "copies stepped", "steps/s", "speed-up", "env stepping", "inference",
+                "updates", "same curve"]
+        rows = [[name, label, f"{r['steps_per_s']:.0f}", f"{r['speedup']:.2f}",
+                 f"{r['env_share']:.0%}", f"{r['inference_share']:.0%}",
+                 f"{r['updates_share']:.0%}", "yes" if r["same_curve"] else "NO"]
+                for name, rs in res.items() for label, r in rs.items()]
+    return _table(head, rows)
+
+
+def sensing_table(rel: str = "results/bench_sensing_n6m6.json") -> str:
+    res = _read(rel)
+    rows = [[name, f"{r['steps_per_s']:,.0f}", f"{r['ratio_to_floor']:.2f}",
+             f"{r['ratio_to_plain_env']:.2f}"] for name, r in res.items()]
+    return _table(["MultiCameraEnv", "steps/s", "/ its floor", "/ plain env"], rows)
+
+
+TABLES = {
+    **_sweep_tables("table1"),
+    **_sweep_tables("occluders"),
+    "table1:search": search_table,
+    "reconstruction:transfer": reconstruction_table,
+    "ablation:centres": centres_table,
+    "ablation:midrange": lambda: paired_table(PAIRED_MIDRANGE),
+    "ablation:clone": lambda: paired_table(PAIRED_CLONE),
+    "bench:env": lambda: bench_table("results/bench.json"),
+    "bench:threads": lambda: bench_table("results/bench_threads.json"),
+    "bench:train": lambda: bench_table("results/bench_train.json"),
+    "bench:train-n6m6": lambda: bench_table("results/bench_train_n6m6.json"),
+    "bench:sensing": sensing_table,
+}
+
+_MARK = re.compile(r"<!-- ([a-z0-9_-]+:[a-z0-9_-]+) -->")
+
+
+def rewrite(text: str, where: str = "page", tables: dict | None = None) -> str:
+    """``text`` with every marked table rewritten by its function."""
+    tables = TABLES if tables is None else tables
+    out, pos = [], 0
+    for match in _MARK.finditer(text):
+        if match.start() < pos:
+            continue  # inside a block already rewritten
+        name = match.group(1)
+        if name not in tables:
+            raise TableError(f"{where}: unknown table {name!r}; known: {sorted(tables)}")
+        end = text.find(f"<!-- /{name} -->", match.end())
+        if end < 0:
+            raise TableError(f"{where}: table {name!r} has no closing <!-- /{name} -->")
+        out += [text[pos:match.end()], "\n", tables[name](), "\n"]
+        pos = end
+    return "".join(out) + text[pos:]
+
+
+def pages(root: Path = ROOT) -> list[Path]:
+    return [p for pattern in PAGES for p in sorted(root.glob(pattern))]
+
+
+def used(root: Path = ROOT) -> set[str]:
+    """Table names marked on the pages."""
+    return {m for p in pages(root) for m in _MARK.findall(p.read_text())}
+
+
+def main(argv=None) -> int:
+    from amot_mj.io import atomic_write_text
+
+    argv = sys.argv[1:] if argv is None else argv
+    if set(argv) - {"--check"}:
+        print(f"error: unknown arguments {argv}; usage: docs_tables.py [--check]",
+              file=sys.stderr)
+        return 2
+    check = "--check" in argv
+    stale = []
+    try:
+        for page in pages():
+            text = page.read_text()
+            new = rewrite(text, str(page.relative_to(ROOT)))
+            if new != text:
+                stale.append(str(page.relative_to(ROOT)))
+                if not check:
+                    atomic_write_text(page, new)
+    except TableError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    verb = "differ from the JSON" if check else "rewritten"
+    print(f"{len(stale)} page(s) {verb}" + (f": {', '.join(stale)}" if stale else ""))
+    return 1 if check and stale else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
