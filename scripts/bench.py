@@ -15,8 +15,9 @@ stepped by `amot_mj.sim.batch.SimBatch`) are timed per copy-step against a batch
 
 Other modes: ``--train`` (each trainer's throughput, configurations side by side, with its
 learning curves), ``--threads`` (the copies' physics serially and over two threads),
-``--sensing`` (occluders and the render detector), ``--batched`` (MuJoCo Warp), and
-``--update-readme`` (the README's tables from the committed results/bench*.json).
+``--sensing`` (occluders and the render detector) and ``--batched`` (MuJoCo Warp). The
+benchmark tables of the README and the docs are written from the committed results/bench*.json
+by ``scripts/docs_tables.py``.
 """
 
 from __future__ import annotations
@@ -56,8 +57,6 @@ class Args:
     threads: bool = arg(False, "time the physics of COPIES copies (mj_step with the substeps, "
                         "kinematics) per vectorised step, serially and split over two threads "
                         "(MuJoCo releases the GIL), on --presets")
-    update_readme: bool = arg(False, "rewrite the README's benchmark tables (between their "
-                              "<!-- bench:... --> markers) from the committed results/bench*.json")
     train: bool = arg(False, "time every trainer (executor and coordinator PPO, MAPPO, MADDPG) "
                       "with its copies stepped one by one, as one batch (where it has one) and "
                       "in --train-workers processes: steps/s, the shares of env stepping, "
@@ -545,53 +544,6 @@ def plot_curves(root, res: dict) -> None:
     plt.close(fig)
 
 
-# README blocks: marker name -> the JSON file its table is made from
-README_TABLES = {"bench:env": "results/bench.json", "bench:threads": "results/bench_threads.json",
-                 "bench:train": "results/bench_train.json",
-                 "bench:train-n6m6": "results/bench_train_n6m6.json"}
-
-
-def markdown(res: dict) -> str:
-    """A markdown table of one ``--json`` result (any mode but --batched / --sensing)."""
-    first = next(iter(next(iter(res.values())).values()))
-    if "ratio" in first:
-        lines = ["| environment | preset | env steps/s | floor steps/s | ratio (env time / floor "
-                 "time) |", "|---|---|---|---|---|"]
-        lines += [f"| {name} | {p} | {r['steps_per_s']:.0f} | {r['floor_steps_per_s']:.0f} | "
-                  f"{r['ratio']:.2f} |" for name, rows in res.items() for p, r in rows.items()]
-    elif "serial_us_per_step" in first:
-        lines = [f"| physics of {COPIES} copies | preset | serial (us per step) | helper thread + "
-                 "this one (us) | speed-up |", "|---|---|---|---|---|"]
-        lines += [f"| {name} | {p} | {r['serial_us_per_step']:.0f} | "
-                  f"{r['threads_us_per_step']:.0f} | {r['speedup']:.2f} |"
-                  for name, rows in res.items() for p, r in rows.items()]
-    else:
-        lines = ["| trainer | copies stepped | steps/s | speed-up | env stepping | inference | "
-                 "updates | same curve |", "|---|---|---|---|---|---|---|---|"]
-        lines += [f"| {name} | {label} | {r['steps_per_s']:.0f} | {r['speedup']:.2f} | "
-                  f"{r['env_share']:.0%} | {r['inference_share']:.0%} | {r['updates_share']:.0%} "
-                  f"| {'yes' if r['same_curve'] else 'NO'} |"
-                  for name, rows in res.items() for label, r in rows.items()]
-    return "\n".join(lines)
-
-
-def readme_with_tables(text: str, root) -> str:
-    """``text`` (the README) with every marked block rewritten from its JSON under ``root``."""
-    from pathlib import Path
-
-    from amot_mj.io import read_json
-
-    for marker, rel in README_TABLES.items():
-        start, end = f"<!-- {marker} -->", f"<!-- /{marker} -->"
-        if start not in text:
-            continue
-        head, rest = text.split(start, 1)
-        _, tail = rest.split(end, 1)
-        table = markdown(read_json(Path(root) / rel, "benchmark result"))
-        text = f"{head}{start}\n{table}\n{end}{tail}"
-    return text
-
-
 def bench_envs(a) -> dict:
     """Every environment (and the batched paths) on every preset against its floor."""
     results = {"MultiCameraEnv": {}, "ExecutorEnv(k=2)": {}, "CoordinatorEnv": {}}
@@ -676,23 +628,8 @@ def show_batched(res: dict, a) -> None:
                       f"{mp['native_steps_per_s']:.0f}, ratio {mp[str(nw)]['ratio_to_native']:.2f})")
 
 
-def update_readme() -> str:
-    from pathlib import Path
-
-    from amot_mj.io import atomic_write
-
-    root = Path(__file__).resolve().parents[1]
-    readme = root / "README.md"
-    text = readme_with_tables(readme.read_text(), root)
-    atomic_write(readme, lambda tmp: tmp.write_text(text))
-    print(f"rewrote the benchmark tables of {readme}")
-    return text
-
-
 def main(argv=None):
     a = parse(Args, argv)
-    if a.update_readme:
-        return update_readme()
     for on, run, show in ((a.train, bench_train, show_train),
                           (a.threads, bench_threads, show_threads),
                           (a.sensing, bench_sensing, show_sensing),

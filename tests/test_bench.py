@@ -77,26 +77,6 @@ def test_train_breakdown_reports_every_trainer_in_every_configuration(tmp_path):
             assert sum(shares) <= 1.0 + 1e-9
 
 
-def test_readme_tables_are_the_committed_benchmark_results():
-    """The README's benchmark tables are what `bench.py --update-readme` makes of the committed
-    results/bench*.json (rerun it after a new benchmark run)."""
-    root = Path(__file__).resolve().parents[1]
-    text = (root / "README.md").read_text()
-    for marker in bench.README_TABLES:
-        assert f"<!-- {marker} -->" in text, marker
-    assert bench.readme_with_tables(text, root) == text
-
-
-def test_readme_tables_are_rewritten_between_their_markers(tmp_path):
-    (tmp_path / "results").mkdir()
-    res = {"MultiCameraEnv": {"n4m5": {"steps_per_s": 10.0, "floor_steps_per_s": 20.0,
-                                       "ratio": 2.0}}}
-    (tmp_path / "results" / "bench.json").write_text(__import__("json").dumps(res))
-    out = bench.readme_with_tables("a\n<!-- bench:env -->\nold\n<!-- /bench:env -->\nb", tmp_path)
-    assert out == ("a\n<!-- bench:env -->\n" + bench.markdown(res) + "\n<!-- /bench:env -->\nb")
-    assert "| MultiCameraEnv | n4m5 | 10 | 20 | 2.00 |" in out
-
-
 def test_timers_count_an_inherited_method_once_and_leave_no_trace():
     class Base:
         def step(self):

@@ -1,0 +1,125 @@
+"""The docs site builds strictly, has every page, and its tables (and the README's) are what
+scripts/docs_tables.py writes from the committed JSON."""
+
+import importlib.util
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+_spec = importlib.util.spec_from_file_location("docs_tables", ROOT / "scripts" / "docs_tables.py")
+docs_tables = importlib.util.module_from_spec(_spec)
+sys.modules["docs_tables"] = docs_tables
+_spec.loader.exec_module(docs_tables)
+
+PAGES = {"Getting started": "getting-started.md", "Environments": "environments.md",
+         "Methods": "methods.md", "Design": "design.md",
+         "Reconstruction and occluders": "reconstruction.md",
+         "Training and sweeps": "training.md", "Recording, replay and video": "recording.md",
+         "Results": "results.md", "Ablations": "ablations.md", "Benchmarks": "benchmarks.md",
+         "Errors and limits": "errors.md", "API reference": "api.md"}
+
+
+def _mkdocs(root: Path, site: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-f",
+                           str(root / "mkdocs.yml"), "-d", str(site)],
+                          capture_output=True, text=True, cwd=root, timeout=600)
+
+
+def _copy_docs(tmp: Path) -> Path:
+    """The parts of the repository the site is built from."""
+    root = tmp / "repo"
+    for d in ("docs", "amot_mj", "videos"):
+        shutil.copytree(ROOT / d, root / d, ignore=shutil.ignore_patterns("__pycache__"))
+    for f in ("mkdocs.yml", "CHANGELOG.md"):
+        shutil.copy(ROOT / f, root / f)
+    for png in ROOT.glob("results/**/*.png"):
+        (root / png.relative_to(ROOT)).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(png, root / png.relative_to(ROOT))
+    return root
+
+
+def test_the_site_builds_strictly(tmp_path):
+    out = _mkdocs(ROOT, tmp_path / "site")
+    assert out.returncode == 0, out.stderr[-3000:]
+    for page in PAGES.values():
+        assert (tmp_path / "site" / page.removesuffix(".md") / "index.html").is_file(), page
+    api = (tmp_path / "site" / "api" / "index.html").read_text()
+    assert "amot_mj.config.load_config" in api  # mkdocstrings rendered the reference
+    env = (tmp_path / "site" / "environments" / "index.html").read_text()
+    assert "Observation space" in env  # the environments' manuals from their docstrings
+
+
+@pytest.mark.parametrize("bad", ["[a link](no-such-page.md)", "::: amot_mj.no_such_module"])
+def test_a_broken_link_or_reference_fails_the_build(tmp_path, bad):
+    root = _copy_docs(tmp_path)
+    page = root / "docs" / "methods.md"
+    page.write_text(page.read_text() + f"\n\n{bad}\n")
+    out = _mkdocs(root, tmp_path / "site")
+    assert out.returncode != 0
+
+
+def test_the_docs_have_every_page_in_the_nav():
+    import yaml
+
+    nav = yaml.safe_load((ROOT / "mkdocs.yml").read_text().split("\nhooks:")[0])["nav"]
+    entries = {k: v for item in nav for k, v in item.items()}
+    for title, page in PAGES.items():
+        assert entries.get(title) == page, title
+        assert (ROOT / "docs" / page).is_file(), page
+
+
+def test_every_table_equals_what_the_generator_writes_now():
+    """README.md and docs/*.md hold exactly what scripts/docs_tables.py makes of the committed
+    JSON (after a new sweep or benchmark: python scripts/docs_tables.py)."""
+    for page in docs_tables.pages():
+        text = page.read_text()
+        assert docs_tables.rewrite(text, page.name) == text, page
+    used = docs_tables.used()
+    assert used == set(docs_tables.TABLES), set(docs_tables.TABLES) ^ used  # none left unused
+    assert "table1:vdm2c" in docs_tables._MARK.findall((ROOT / "README.md").read_text())
+    assert docs_tables.main(["--check"]) == 0
+
+
+def test_a_table_is_rewritten_between_its_markers_only():
+    tables = {"t:one": lambda: "| a |\n|---|\n| 1 |"}
+    text = "head\n<!-- t:one -->\nstale\n<!-- /t:one -->\ntail <!-- not:a-table"
+    out = docs_tables.rewrite(text, tables=tables)
+    assert out == "head\n<!-- t:one -->\n| a |\n|---|\n| 1 |\n<!-- /t:one -->\ntail <!-- not:a-table"
+    assert docs_tables.rewrite(out, tables=tables) == out
+    with pytest.raises(docs_tables.TableError, match="unknown table 'x:y'"):
+        docs_tables.rewrite("<!-- x:y -->\n<!-- /x:y -->", tables=tables)
+    with pytest.raises(docs_tables.TableError, match="no closing"):
+        docs_tables.rewrite("<!-- t:one -->\n", tables=tables)
+
+
+def test_table1_reads_new_methods_and_sections_from_the_json(tmp_path, monkeypatch):
+    """A new method column appears without a change to the generator; a missing section names
+    the file and the key."""
+    cell = {"seed_means": [70.0, 72.0], "mean": 71.0}
+    res = {"n4m5": {"greedy": {"seed_means": [60.0], "mean": 60.0}, "hrl": cell,
+                    "new_method": {"seed_means": [80.0, 82.0, 84.0], "mean": 82.0}}}
+    (tmp_path / "results" / "s").mkdir(parents=True)
+    (tmp_path / "results" / "s" / "table1.json").write_text(json.dumps(
+        {"seeds": [0, 1, 2], "episodes": 50, "results": res}))
+    monkeypatch.setattr(docs_tables, "ROOT", tmp_path)
+    out = docs_tables._sweep_tables("s")["s:vdm2c"]()
+    assert "| preset | Greedy | Ours (HRL) | new_method |" in out
+    assert "| n4m5 | 60.00 ± 0.00 | 71.00 ± 1.41 | 82.00 ± 2.00 |" in out
+    assert "| mean | 60.00 | 71.00 | 82.00 |" in out
+    with pytest.raises(docs_tables.TableError, match="results/s/table1.json n4m5: no key 'rmse'"):
+        docs_tables._sweep_tables("s")["s:rmse"]()
+
+
+def test_the_benchmark_tables_come_from_their_json(tmp_path, monkeypatch):
+    (tmp_path / "results").mkdir()
+    res = {"MultiCameraEnv": {"n4m5": {"steps_per_s": 10.0, "floor_steps_per_s": 20.0,
+                                       "ratio": 2.0}}}
+    (tmp_path / "results" / "bench.json").write_text(json.dumps(res))
+    monkeypatch.setattr(docs_tables, "ROOT", tmp_path)
+    out = docs_tables.rewrite("a\n<!-- bench:env -->\nold\n<!-- /bench:env -->\nb")
+    assert "| MultiCameraEnv | n4m5 | 10 | 20 | 2.00 |" in out and "old" not in out
