@@ -38,9 +38,14 @@ except (ImportError, AttributeError, RuntimeError, OSError) as _err:
     raise GLUnavailableError(GL_HELP.format(gl=os.environ.get("MUJOCO_GL"), err=repr(_err))) \
         from _err
 
+from importlib.metadata import PackageNotFoundError, version  # noqa: E402
+
 from amot_mj.config import PRESETS, Config, load_config  # noqa: E402
 
-__version__ = "0.1.0"
+try:
+    __version__ = version("amot_mj")  # the installed distribution's metadata (pyproject.toml)
+except PackageNotFoundError:  # imported from a source tree that was never installed
+    __version__ = "0+unknown"
 
 _LAZY = {"CoordinatorEnv": "amot_mj.envs", "ExecutorEnv": "amot_mj.envs",
          "MultiCameraEnv": "amot_mj.envs", "make_policy": "amot_mj.policies"}

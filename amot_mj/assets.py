@@ -1,16 +1,30 @@
-"""Where the project's data lives: MJCF scenes and shipped policies under the top-level assets/."""
+"""Where the project's data lives: the MJCF scenes and the shipped policies.
+
+A regular install (``pip install .``, or the wheel) carries them as the package data folder
+``amot_mj/_assets``; a source checkout or an editable install reads the repository's top-level
+``assets/``. The environment variable ``AMOT_MJ_ASSETS`` overrides both.
+"""
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
 
+_PACKAGED = Path(__file__).resolve().parent / "_assets"
+_REPOSITORY = Path(__file__).resolve().parents[1] / "assets"
+
 
 def assets_dir() -> Path:
-    """The `assets/` folder (override with the environment variable AMOT_MJ_ASSETS)."""
-    path = Path(os.environ.get("AMOT_MJ_ASSETS", Path(__file__).resolve().parents[1] / "assets"))
-    if not (path / "arena.xml").is_file():
-        raise FileNotFoundError(
-            f"amot_mj assets not found at {path}: install the package from its repository with "
-            "`pip install -e .`, or point AMOT_MJ_ASSETS at the repository's assets/ folder")
-    return path
+    """The assets folder: ``AMOT_MJ_ASSETS``, else the installed package data, else the
+    repository's ``assets/``; FileNotFoundError naming the places looked at and the fix."""
+    if "AMOT_MJ_ASSETS" in os.environ:
+        candidates = [Path(os.environ["AMOT_MJ_ASSETS"])]
+    else:
+        candidates = [_PACKAGED, _REPOSITORY]
+    for path in candidates:
+        if (path / "arena.xml").is_file():
+            return path
+    raise FileNotFoundError(
+        f"amot_mj assets not found (looked in {', '.join(map(str, candidates))}): reinstall "
+        "the package (`pip install .` carries them), or point AMOT_MJ_ASSETS at a copy of the "
+        "repository's assets/ folder")

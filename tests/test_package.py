@@ -1,0 +1,100 @@
+"""The package installs as a package: the wheel carries the MJCF and the shipped policies, and an
+evaluation of the shipped hierarchy runs from a directory outside the repository."""
+
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import time
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SOURCES = ("amot_mj", "assets", "pyproject.toml", "setup.py", "MANIFEST.in", "README.md",
+           "CHANGELOG.md")
+
+
+def test_version_comes_from_the_package_metadata():
+    from importlib.metadata import version
+
+    import amot_mj
+
+    assert amot_mj.__version__ == version("amot_mj")
+
+
+def test_assets_are_found_without_the_environment_variable(monkeypatch):
+    from amot_mj.assets import assets_dir
+
+    monkeypatch.delenv("AMOT_MJ_ASSETS", raising=False)
+    assert (assets_dir() / "arena.xml").is_file()
+    assert (assets_dir() / "policies" / "hrl" / "n4m5" / "config.json").is_file()
+
+
+def test_a_missing_assets_folder_is_named(monkeypatch, tmp_path):
+    from amot_mj.assets import assets_dir
+
+    monkeypatch.setenv("AMOT_MJ_ASSETS", str(tmp_path))
+    with pytest.raises(FileNotFoundError, match="AMOT_MJ_ASSETS"):
+        assets_dir()
+
+
+def _run(cmd, **kw):
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=900, **kw)
+    assert out.returncode == 0, f"{cmd}\n{out.stdout[-2000:]}\n{out.stderr[-3000:]}"
+    return out
+
+
+@pytest.mark.slow
+def test_the_wheel_installs_and_evaluates_outside_the_repository(tmp_path):
+    """Build an sdist and a wheel (python -m build, from a copy of the sources), install the wheel
+    into a fresh virtual environment (its dependencies from this environment's site-packages
+    through a .pth file, the package itself only from the wheel), then evaluate the shipped
+    hierarchy on n4m5 from a directory outside the repository with no AMOT_MJ_ASSETS."""
+    t0 = time.perf_counter()
+    src = tmp_path / "src"
+    for name in SOURCES:
+        (shutil.copytree if (ROOT / name).is_dir() else shutil.copy)(
+            ROOT / name, src / name, **({"ignore": shutil.ignore_patterns("__pycache__")}
+                                        if (ROOT / name).is_dir() else {}))
+    _run([sys.executable, "-m", "build", "--no-isolation", "--outdir", str(tmp_path / "dist"),
+          str(src)])
+    wheel = next((tmp_path / "dist").glob("amot_mj-*.whl"))
+    names = zipfile.ZipFile(wheel).namelist()
+    assert "amot_mj/_assets/arena.xml" in names and "amot_mj/_assets/rig.xml" in names
+    assert "amot_mj/_assets/policies/hrl/n4m5/coordinator.pt" in names
+    assert "amot_mj/presets/n4m5.yaml" in names
+    t_build = time.perf_counter() - t0
+
+    fresh = tmp_path / "fresh"
+    _run([sys.executable, "-m", "venv", "--without-pip", str(fresh)])
+    py = fresh / "bin" / "python"
+    site = Path(_run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"])
+                .stdout.strip())
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "AMOT_MJ_ASSETS")}
+    _run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps", "--no-index",
+          "-q", str(wheel)], env=env)
+    assert (site / "amot_mj" / "_assets" / "arena.xml").is_file()
+    # then the dependencies (mujoco, torch, ...) from this environment, after the wheel so that
+    # pip never sees another amot_mj; the .pth files there (an editable amot_mj among them) are
+    # not processed from a path added this way
+    (site / "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    t_install = time.perf_counter() - t0 - t_build
+
+    outside = tmp_path / "elsewhere"
+    outside.mkdir()
+    env["MUJOCO_GL"] = os.environ.get("MUJOCO_GL", "egl")
+    check = ("import amot_mj, amot_mj.assets as a; from amot_mj.evaluate import evaluate\n"
+             f"assert amot_mj.__file__.startswith({str(fresh)!r}), amot_mj.__file__\n"
+             f"assert str(a.assets_dir()).startswith({str(fresh)!r}), a.assets_dir()\n"
+             "r = evaluate('n4m5', 'hrl', episodes=2, progress=False)\n"
+             "print(amot_mj.__version__, r['vdm2c']['mean'])\n")
+    out = _run([str(py), "-c", check], cwd=outside, env=env)
+    version, vdm2c = out.stdout.split()
+    assert f'\nversion = "{version}"\n' in (ROOT / "pyproject.toml").read_text()
+    assert 60.0 < float(vdm2c) <= 100.0  # the shipped hierarchy, not a stub
+    t_eval = time.perf_counter() - t0 - t_build - t_install
+    print(f"wheel test: build {t_build:.1f} s, install {t_install:.1f} s, "
+          f"evaluate {t_eval:.1f} s")
