@@ -78,8 +78,12 @@ def test_shipped_policy_for_other_preset_is_refused():
         make_policy("mappo", env, path=assets_dir() / "policies" / "mappo" / "n6m5")
 
 
-def test_unshipped_preset_says_how_to_train():
-    env = MultiCameraEnv(load_config("n4m5", name="custom"))
-    with pytest.raises(FileNotFoundError, match="train"):
+def test_unshipped_settings_say_how_to_train():
+    from amot_mj.policies.io import PolicyLoadError
+
+    env = MultiCameraEnv(load_config("n4m5", name="custom", n_cameras=5))
+    with pytest.raises(PolicyLoadError, match="n_cameras.*train one with"):
         make_policy("mappo", env)
     assert np.isfinite(env.reset(seed=0)[0]["cam0"]).all()
+    # a config of another name with a shipped policy's settings takes that policy
+    assert make_policy("mappo", MultiCameraEnv(load_config("n4m5", name="custom"))).name == "mappo"

@@ -8,7 +8,6 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
-from amot_mj.assets import assets_dir
 from amot_mj.config import Config, from_dict
 from amot_mj.control import select_assigned
 from amot_mj.encoding import rp_bounds
@@ -186,9 +185,11 @@ class Hierarchical(Policy):
     @classmethod
     def load(cls, env, path=None) -> Hierarchical:
         """From a coordinator run folder (runs/<name>/) or a shipped policy folder; None: the
-        shipped policy for the env's preset (assets/policies/hrl/<preset>/)."""
+        shipped hierarchy trained for the env's settings (`amot_mj.policies.shipped`)."""
+        from amot_mj.policies.shipped import find_shipped
+
         cfg = env.cfg
-        folder = Path(path) if path is not None else assets_dir() / "policies" / "hrl" / cfg.name
+        folder = Path(path) if path is not None else find_shipped("hrl", cfg)
         meta_file = folder / "config.json"
         if not meta_file.is_file():
             hint = "train one with scripts/train_coordinator.py" if path is None else ""

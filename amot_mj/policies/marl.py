@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 
-from amot_mj.assets import assets_dir
 from amot_mj.errors import FileFormatError
 from amot_mj.io import load_weights, read_json
 from amot_mj.policies.base import Policy, stack_observations
@@ -18,7 +17,11 @@ SHAPE_FIELDS = ("n_cameras", "n_targets", "fovx_deg", "fovy_deg", "max_range", "
 
 
 def _policy_stem(algo: str, env, path) -> Path:
-    folder = Path(path) if path is not None else assets_dir() / "policies" / algo / env.cfg.name
+    if path is None:
+        from amot_mj.policies.shipped import find_shipped
+
+        path = find_shipped(algo, env.cfg)  # the shipped policy trained for these settings
+    folder = Path(path)
     for stem in (folder / "policy", folder / "final" / "policy"):
         if stem.with_suffix(".pt").is_file():
             return stem

@@ -1,0 +1,95 @@
+"""Find the shipped policy trained for a configuration, by what it was trained for.
+
+A shipped policy folder (``assets/policies/<method>/<preset>/``) records the configuration it was
+trained with. `find_shipped` returns the folder whose saved configuration agrees with the
+environment's on every field in `TRAINED_FOR` (what the networks' inputs and outputs mean), so a
+user's YAML file that changes only, say, the detector noise or the episode length uses the policy
+of its preset, whatever the file is called. The folder named like the config is tried first. No
+match: `PolicyLoadError` naming the closest policy and the fields that differ.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+from amot_mj.assets import assets_dir
+from amot_mj.config import Config
+from amot_mj.policies.io import PolicyLoadError
+
+# What a policy was trained for: cameras and targets, where the cameras stand, their optics and
+# action set, the world's geometry and what blocks the view.
+TRAINED_FOR = ("n_cameras", "n_targets", "mounts", "fovx_deg", "fovy_deg", "max_range",
+               "range_metric", "step_deg", "pan_range_deg", "tilt_range_deg", "arena_size",
+               "camera_height", "occluders")
+# ... and, for a hierarchy, how often its coordinator decides.
+FIELDS = {"hrl": TRAINED_FOR + ("coordinator_period",)}
+# Where each method's folder records its training config: (file, key holding the config).
+DESCRIPTION = {"hrl": ("config.json", "config"), "mappo": ("policy.json", "config"),
+               "maddpg": ("policy.json", "config")}
+TRAIN_HINT = {"hrl": "scripts/train_coordinator.py", "mappo": "scripts/train_marl.py --algo mappo",
+              "maddpg": "scripts/train_marl.py --algo maddpg"}
+
+
+def _defaults() -> dict:
+    """Config defaults, for fields a policy saved before they existed (as JSON values)."""
+    out = {}
+    for f in dataclasses.fields(Config):
+        if f.default is not dataclasses.MISSING:
+            out[f.name] = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            out[f.name] = f.default_factory()
+    return json.loads(json.dumps(out, default=list))
+
+
+def _saved_config(folder: Path, method: str) -> dict | None:
+    name, key = DESCRIPTION[method]
+    try:
+        saved = json.loads((folder / name).read_text()).get(key)
+    except (OSError, ValueError, AttributeError):
+        return None  # not a policy folder (or a broken one: loading it names the problem)
+    return saved if isinstance(saved, dict) else None
+
+
+def differences(saved: dict, cfg: Config, fields=TRAINED_FOR) -> dict[str, tuple]:
+    """``{field: (saved value, config value)}`` for the fields where they differ."""
+    mine, defaults = json.loads(json.dumps(cfg.to_dict())), _defaults()
+    return {f: (saved.get(f, defaults.get(f)), mine.get(f)) for f in fields
+            if saved.get(f, defaults.get(f)) != mine.get(f)}
+
+
+def find_shipped(method: str, cfg: Config) -> Path:
+    """The folder of the ``method`` policy shipped for ``cfg``'s settings (see module doc).
+
+    Raises FileNotFoundError when nothing is shipped for ``method``, and PolicyLoadError naming
+    the closest shipped policy and the fields that differ when none was trained for ``cfg``.
+    """
+    if method not in DESCRIPTION:
+        raise ValueError(f"no shipped policies for method {method!r}; "
+                         f"shipped: {sorted(DESCRIPTION)}")
+    root = assets_dir() / "policies" / method
+    folders = sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
+    folders.sort(key=lambda p: p.name != cfg.name)  # the config's namesake first
+    fields = FIELDS.get(method, TRAINED_FOR)
+    closest = None
+    for folder in folders:
+        saved = _saved_config(folder, method)
+        if saved is None:
+            continue
+        diff = differences(saved, cfg, fields)
+        if not diff:
+            if folder.name != cfg.name:
+                print(f"using the {method} policy shipped for {folder.name}: trained for the "
+                      f"same cameras, targets, mounts, optics, actions and occluders as "
+                      f"{cfg.name!r}", file=sys.stderr)
+            return folder
+        if closest is None or len(diff) < len(closest[1]):
+            closest = (folder.name, diff)
+    hint = f"train one with {TRAIN_HINT[method]}, or pass path= (--path) to a run of your own"
+    if closest is None:
+        raise FileNotFoundError(f"no {method} policy is shipped in {root}; {hint}")
+    what = "; ".join(f"{f} (saved {a}, yours {b})" for f, (a, b) in closest[1].items())
+    raise PolicyLoadError(f"no shipped {method} policy was trained for the settings of "
+                          f"{cfg.name!r}; the closest, {closest[0]}, differs in {what}; {hint}")
