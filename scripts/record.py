@@ -1,38 +1,10 @@
 #!/usr/bin/env python
-"""Record one rollout of a method on a preset to a self-contained .npz (see README, Recordings)."""
-
-from __future__ import annotations
+"""`amot-mj record`: the program lives in amot_mj/commands/record.py (run either way)."""
 
 import sys
-from dataclasses import dataclass
 
-from amot_mj.cli import arg, parse, run_main
-
-
-@dataclass
-class Args:
-    """Record a rollout: qpos, mocap, ctrl, actions, assignment, coverage and metrics per step."""
-
-    out: str = arg("recordings/rollout.npz", "output .npz path")
-    method: str = arg("greedy", "greedy oracle hrl mappo maddpg")
-    preset: str = arg("n4m5", "preset name or YAML path")
-    seed: int = arg(1_000_000, "episode seed")
-    episode_steps: int | None = arg(None, "override the episode length")
-    path: str | None = arg(None, "run or policy folder for trained methods (default: shipped)")
-
-
-def main(argv=None):
-    a = parse(Args, argv)
-    from amot_mj.config import load_config
-    from amot_mj.render.recording import record_rollout
-
-    cfg = load_config(a.preset, **({} if a.episode_steps is None else
-                                   {"episode_steps": a.episode_steps}))
-    rec = record_rollout(cfg, a.method, a.seed, path=a.path)
-    rec.save(a.out)
-    print(f"recorded {rec.steps} steps of {a.method} on {cfg.name} (seed {a.seed}), mean VDM2C "
-          f"{100 * rec.vdm2c[1:].mean():.2f} -> {a.out}")
-
+from amot_mj.cli import run_main
+from amot_mj.commands.record import main
 
 if __name__ == "__main__":
     sys.exit(run_main(main))

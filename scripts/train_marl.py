@@ -1,92 +1,10 @@
 #!/usr/bin/env python
-"""Train the MAPPO or MADDPG baseline on MultiCameraEnv; saves under runs/<run_name>/."""
-
-from __future__ import annotations
+"""`amot-mj train-marl`: the program lives in amot_mj/commands/train_marl.py (run either way)."""
 
 import sys
-from dataclasses import dataclass
-from pathlib import Path
 
-from amot_mj.cli import arg, check_range, check_training_args, parse, run_main
-from amot_mj.errors import UsageError
-
-
-@dataclass
-class Args:
-    """Train a multi-agent baseline (every camera an agent, shared VDM2C reward)."""
-
-    algo: str = arg("mappo", "mappo or maddpg")
-    preset: str = arg("n4m5", "config preset or YAML path")
-    run_name: str | None = arg(None, "run folder name (default: <algo>_<preset>)")
-    runs_dir: str = arg("runs", "where run folders live")
-    total_steps: int = arg(500_000, "environment control steps (all copies together)")
-    n_envs: int = arg(8, "environment copies (in process)")
-    hidden: int = arg(64, "hidden layer width")
-    lr: float | None = arg(None, "Adam learning rate (MAPPO: actor and critic, default 5e-4; "
-                           "MADDPG: actors, default 5e-4)")
-    critic_lr: float | None = arg(None, "MADDPG critic learning rate (default 1e-3)")
-    seed: int = arg(0, "training seed")
-    checkpoint_every: int = arg(50_000, "steps between atomic checkpoints")
-    backend: str = arg("native", "native (MultiCameraEnv copies) or warp (MuJoCo Warp worlds; "
-                       "MAPPO only; needs the [gpu] extra)")
-    num_worlds: int | None = arg(None, "worlds of the warp backend (default: --n-envs)")
-    device: str = arg("cpu", "warp backend device: cpu or cuda")
-    workers: int = arg(0, "processes that step the native copies (0: all in this process; 2 on "
-                       "a 2-core machine for one run; the same results either way)")
-    batch: bool = arg(True, "step the in-process native copies as one batch (the same numbers "
-                      "as one by one, faster); --no-batch: one by one")
-    resume: bool = arg(False, "continue an interrupted run from its latest checkpoint")
-    progress: bool = arg(True, "show a progress bar")
-    stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)")
-
-
-def main(argv=None):
-    a = parse(Args, argv)
-    if a.algo not in ("mappo", "maddpg"):
-        raise UsageError(f"--algo {a.algo!r} is not mappo or maddpg")
-    check_training_args(a)
-    check_range("hidden", a.hidden, 1, 4096)
-    for name in ("lr", "critic_lr"):
-        value = getattr(a, name)
-        if value is not None and not (isinstance(value, float) and 0.0 < value < 1.0):
-            raise UsageError(f"--{name.replace('_', '-')} {value!r} must be in (0, 1)")
-    if a.backend not in ("native", "warp"):
-        raise UsageError(f"--backend {a.backend!r} is not native or warp")
-    if a.backend == "warp" and a.algo != "mappo":
-        raise UsageError("--backend warp runs MAPPO only (MADDPG's replay loop stays native)")
-    if a.num_worlds is not None:
-        if a.backend != "warp":
-            raise UsageError("--num-worlds needs --backend warp")
-        check_range("num_worlds", a.num_worlds, 1, 1_000_000)
-        a.n_envs = a.num_worlds
-    if not 0 <= a.workers <= a.n_envs:
-        raise UsageError(f"--workers {a.workers} must be in 0..--n-envs ({a.n_envs})")
-    if a.workers and a.backend != "native":
-        raise UsageError("--workers steps native copies; the warp backend batches its worlds")
-    if a.critic_lr is not None and a.algo != "maddpg":
-        raise UsageError("--critic-lr is a MADDPG setting (MAPPO's --lr covers its critic)")
-    from amot_mj.config import load_config
-    from amot_mj.io import atomic_write_json
-    from amot_mj.marl.maddpg import MADDPGConfig, train_maddpg
-    from amot_mj.marl.mappo import MAPPOConfig, train_mappo
-
-    cfg = load_config(a.preset)
-    run_dir = Path(a.runs_dir) / (a.run_name or f"{a.algo}_{cfg.name}")
-    common = dict(total_steps=a.total_steps, n_envs=a.n_envs, hidden=a.hidden, seed=a.seed,
-                  checkpoint_every=a.checkpoint_every)
-    if a.algo == "mappo":
-        lrs = {} if a.lr is None else {"lr": a.lr}
-        res = train_mappo(cfg, run_dir, MAPPOConfig(**common, **lrs), a.resume, a.progress,
-                          a.stop_after, backend=a.backend, device=a.device, workers=a.workers,
-                          batch=a.batch)
-    else:
-        lrs = {k: v for k, v in (("actor_lr", a.lr), ("critic_lr", a.critic_lr)) if v is not None}
-        res = train_maddpg(cfg, run_dir, MADDPGConfig(**common, **lrs), a.resume, a.progress,
-                           a.stop_after, workers=a.workers, batch=a.batch)
-    atomic_write_json(run_dir / "summary.json", res)
-    print(f"{a.algo} {cfg.name} -> {run_dir}: {res['num_timesteps']} steps, {res['wall_s']:.0f} s, "
-          f"{res['steps_per_s']:.0f} steps/s, recent training VDM2C {res['recent_vdm2c']:.3f}")
-
+from amot_mj.cli import run_main
+from amot_mj.commands.train_marl import main
 
 if __name__ == "__main__":
     sys.exit(run_main(main))

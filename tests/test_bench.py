@@ -1,17 +1,10 @@
-"""scripts/bench.py runs and reports its ratios (no timing is asserted: the machines are shared)."""
+"""amot-mj bench (scripts/bench.py) runs and reports its ratios (no timing is asserted: the machines are shared)."""
 
-import importlib.util
 import math
-import sys
-from pathlib import Path
 
 import pytest
 
-_spec = importlib.util.spec_from_file_location(
-    "bench", Path(__file__).resolve().parents[1] / "scripts" / "bench.py")
-bench = importlib.util.module_from_spec(_spec)
-sys.modules["bench"] = bench  # its dataclass resolves annotations through it
-_spec.loader.exec_module(bench)
+from amot_mj.commands import bench
 
 
 def test_env_table_has_a_ratio_per_environment_and_preset(capsys):

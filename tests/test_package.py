@@ -1,6 +1,7 @@
 """The package installs as a package: the wheel carries the MJCF and the shipped policies, and an
 evaluation of the shipped hierarchy runs from a directory outside the repository."""
 
+import json
 import os
 import shutil
 import subprocess
@@ -86,15 +87,19 @@ def test_the_wheel_installs_and_evaluates_outside_the_repository(tmp_path):
     outside = tmp_path / "elsewhere"
     outside.mkdir()
     env["MUJOCO_GL"] = os.environ.get("MUJOCO_GL", "egl")
-    check = ("import amot_mj, amot_mj.assets as a; from amot_mj.evaluate import evaluate\n"
+    check = ("import amot_mj, amot_mj.assets as a\n"
              f"assert amot_mj.__file__.startswith({str(fresh)!r}), amot_mj.__file__\n"
              f"assert str(a.assets_dir()).startswith({str(fresh)!r}), a.assets_dir()\n"
-             "r = evaluate('n4m5', 'hrl', episodes=2, progress=False)\n"
-             "print(amot_mj.__version__, r['vdm2c']['mean'])\n")
-    out = _run([str(py), "-c", check], cwd=outside, env=env)
-    version, vdm2c = out.stdout.split()
+             "print(amot_mj.__version__)\n")
+    version = _run([str(py), "-c", check], cwd=outside, env=env).stdout.strip()
     assert f'\nversion = "{version}"\n' in (ROOT / "pyproject.toml").read_text()
-    assert 60.0 < float(vdm2c) <= 100.0  # the shipped hierarchy, not a stub
+    # the console script of the wheel: the shipped hierarchy on n4m5, two evaluation episodes
+    out = _run([str(fresh / "bin" / "amot-mj"), "evaluate", "--preset", "n4m5", "--methods", "hrl",
+                "--episodes", "2", "--no-progress", "--out", "hrl.json"], cwd=outside, env=env)
+    assert "hrl n4m5: VDM2C" in out.stdout
+    result = json.loads((outside / "hrl.json").read_text())
+    vdm2c = result["results"][0]["vdm2c"]["mean"]
+    assert 60.0 < vdm2c <= 100.0  # the shipped hierarchy, not a stub
     t_eval = time.perf_counter() - t0 - t_build - t_install
     print(f"wheel test: build {t_build:.1f} s, install {t_install:.1f} s, "
           f"evaluate {t_eval:.1f} s")

@@ -29,8 +29,8 @@ FIELDS = {"hrl": TRAINED_FOR + ("coordinator_period",)}
 # Where each method's folder records its training config: (file, key holding the config).
 DESCRIPTION = {"hrl": ("config.json", "config"), "mappo": ("policy.json", "config"),
                "maddpg": ("policy.json", "config")}
-TRAIN_HINT = {"hrl": "scripts/train_coordinator.py", "mappo": "scripts/train_marl.py --algo mappo",
-              "maddpg": "scripts/train_marl.py --algo maddpg"}
+TRAIN_HINT = {"hrl": "amot-mj train-coordinator", "mappo": "amot-mj train-marl --algo mappo",
+              "maddpg": "amot-mj train-marl --algo maddpg"}
 
 
 def _defaults() -> dict:

@@ -1,0 +1,72 @@
+"""Inspect a recording in dm_control with no viewer: summary table, --check, one rendered view."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+from amot_mj.cli import arg, check_range, parse, run_main
+from amot_mj.errors import UsageError
+
+
+@dataclass
+class Args:
+    """Replay a recording: per-step summary; --check recomputes metrics; --step/--camera/--out
+    renders one view."""
+
+    recording: str = arg(help="the .npz recording")
+    check: bool = arg(False, "recompute coverage and metrics at every step and compare")
+    step: int | None = arg(None, "step to show or render (0 = after reset)")
+    camera: str | None = arg(None, "camera to render (e.g. rig0/cam0, or overview)")
+    out: str | None = arg(None, "PNG path for the rendered view (needs --step and --camera)")
+    every: int = arg(1, "print every N-th step in the summary table")
+
+
+def main(argv=None) -> int:
+    a = parse(Args, argv)
+    from amot_mj.render.replay import Replay
+
+    check_range("every", a.every, 1, 10 ** 9)
+    rp = Replay.from_file(a.recording)
+    if a.out or a.camera:
+        if a.step is None or a.camera is None or a.out is None:
+            raise UsageError("rendering a view needs all of --step, --camera and --out")
+        return render_view(rp, a.step, a.camera, a.out)
+    if a.check:
+        bad = rp.check()
+        for mm in bad[:50]:
+            print(f"step {mm.step:4d} {mm.what}: recorded {mm.recorded} replayed {mm.replayed}")
+        print(f"check: {rp.steps + 1} steps, {len(bad)} mismatches"
+              + (" - recording reproduces exactly" if not bad else ""))
+        return 1 if bad else 0
+    steps = [rp.check_step(a.step)] if a.step is not None else range(0, rp.steps + 1, a.every)
+    rows = list(rp.summary_rows())
+    print(f"{rp.rec.method} on {rp.rec.preset}, seed {rp.rec.seed}, {rp.steps} steps; "
+          f"cameras {rp.camera_names}")
+    print(f"{'step':>5} {'VDM2C':>6}  coverage (target: cameras)")
+    for t in steps:
+        _, v, cov = rows[t]
+        cells = "  ".join(f"{tn}:{'+'.join(c.split('/')[1] for c in cams) or '-'}"
+                          for tn, cams in cov.items())
+        print(f"{t:5d} {100 * v:6.1f}  {cells}")
+    return 0
+
+
+def render_view(rp, step: int, camera: str, out: str) -> int:
+    import imageio.v2 as imageio
+
+    from amot_mj.render.offscreen import make_renderer, scene_option
+
+    rp.check_camera(camera)
+    physics = rp.seek(step)
+    cfg = rp.cfg
+    r = make_renderer(physics.model.ptr, cfg.render_height, cfg.render_width)
+    r.update_scene(physics.data.ptr, camera=camera, scene_option=scene_option())
+    imageio.imwrite(out, r.render())
+    r.close()
+    print(f"wrote {out} ({camera} at step {step})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run_main(main))

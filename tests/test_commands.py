@@ -1,0 +1,65 @@
+"""The console script amot-mj: its help, every subcommand's help, and each subcommand's one-line
+refusal of a bad argument (exit status 2, before any work starts)."""
+
+import subprocess
+import sys
+
+import pytest
+
+from amot_mj.commands import COMMANDS, main
+
+
+def test_help_lists_every_subcommand(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: amot-mj SUBCOMMAND")
+    for name in ("evaluate", "train-executor", "train-coordinator", "train-marl", "sweep",
+                 "render", "record", "replay", "bench", "table"):
+        assert f"\n  {name} " in out, name
+    assert set(COMMANDS) == {"evaluate", "train-executor", "train-coordinator", "train-marl",
+                             "sweep", "render", "record", "replay", "bench", "table"}
+
+
+def test_the_module_runs_as_the_console_script():
+    out = subprocess.run([sys.executable, "-m", "amot_mj.commands", "--help"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and "train-coordinator" in out.stdout
+    bad = subprocess.run([sys.executable, "-m", "amot_mj.commands", "evaluate", "--episodes", "0"],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1
+    assert bad.stderr.startswith("error: number of evaluation episodes 0")
+
+
+@pytest.mark.parametrize("name", list(COMMANDS))
+def test_every_subcommand_has_its_help(name, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main([name, "--help"])
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out.startswith(f"usage: amot-mj {name} ")
+
+
+@pytest.mark.parametrize("name, args, says", [
+    ("evaluate", ["--preset", "nope"], "unknown preset 'nope'"),
+    ("train-executor", ["--total-steps", "0"], "--total-steps 0 is out of range"),
+    ("train-coordinator", ["--total-steps", "0"], "--total-steps 0 is out of range"),
+    ("train-marl", ["--algo", "mappo", "--n-envs", "0"], "--n-envs 0 is out of range"),
+    ("sweep", ["{tmp}/no_such_sweep.yaml"], "no_such_sweep.yaml does not exist"),
+    ("render", ["{tmp}/no_such.npz"], "no_such.npz does not exist"),
+    ("record", ["--method", "nope", "--out", "{tmp}/x.npz"], "unknown method 'nope'"),
+    ("replay", ["{tmp}/no_such.npz"], "no_such.npz does not exist"),
+    ("bench", ["--presets", "nope"], "unknown preset 'nope'"),
+    ("table", ["--episodes", "0"], "number of evaluation episodes 0"),
+])
+def test_each_subcommand_refuses_a_bad_argument_in_one_line(name, args, says, tmp_path, capsys,
+                                                            monkeypatch):
+    monkeypatch.chdir(tmp_path)  # nothing is written where the tests run
+    assert main([name, *(a.format(tmp=tmp_path) for a in args)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: ") and says in err, err
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "x.npz").exists()
+
+
+def test_an_unknown_subcommand_is_refused_in_one_line(capsys):
+    assert main(["evaluat"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "unknown subcommand 'evaluat'" in err
