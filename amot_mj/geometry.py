@@ -1,4 +1,4 @@
-"""Pure array geometry and metrics (DESIGN.md, "Geometry" and "Metrics").
+"""Pure array geometry and metrics (docs/design.md, "Units and geometry" and "Coverage and VDM2C").
 
 No environment state: every function takes arrays and returns arrays, vectorised over cameras x
 targets (and any leading batch dimensions where noted). Angles are in radians.
@@ -71,7 +71,7 @@ def best_triangulation(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
 
 
 def target_scores(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """s_j = I_j * min(theta_j, 90 deg) / 90 deg, (..., m) in [0, 1] (DESIGN.md's reading of eq. 2)."""
+    """s_j = I_j * min(theta_j, 90 deg) / 90 deg, (..., m) in [0, 1] (eq. 2 as docs/design.md, "Coverage and VDM2C", reads it)."""
     theta = best_triangulation(covered, tri)
     two = covered.sum(axis=-2) >= 2
     return np.where(two, np.minimum(theta, np.pi / 2) / (np.pi / 2), 0.0)

@@ -179,7 +179,7 @@ def test_coordinator_target_reward_averages_to_the_reward():
 
 
 def test_centres_script_reward_prefers_mean_vdm2c_prefers_midrange(tmp_path):
-    """The finding behind the midrange teacher (README, "Executors that cover"), on the first
+    """The finding behind the midrange teacher (docs/ablations.md, "Mean against midrange centring"), on the first
     validation episode of n4m5: given the Oracle's assignment, eq. 3-5 score the mean tracker
     higher and VDM2C scores the midrange tracker higher."""
     import json

@@ -164,7 +164,7 @@ def test_executor_cover_bonus_adds_the_covered_share():
     assert terms["reward"] == pytest.approx(0.75 + 1.0)
     with pytest.raises(ValueError, match="covered"):
         executor_reward(yaw, pitch, 0, cfg)
-    # the default (DESIGN.md: eq. 3-5 alone) has no such term
+    # the default (docs/design.md: eq. 3-5 alone) has no such term
     assert "reward_cover" not in executor_reward(yaw, pitch, 0, load_config("n4m5"),
                                                  np.array([False, True]))
     env = ExecutorEnv(load_config("n4m5", executor_cover_bonus=2.0, **SHORT), k=3)

@@ -127,7 +127,7 @@ def test_without_occluders_nothing_changed(method):
     seed gives the same trajectory, coverage and metrics now, and the replay check passes."""
     path = DATA / f"{method}_n6m6_before_occluders.npz"
     before = load_recording(path)
-    # the policies shipped when the recordings were made (session 3), kept beside them
+    # the policies shipped when the recordings were made, kept beside them
     policy = DATA / "policies_before_occluders" / f"{method}_n6m6"
     now = record_rollout(load_config("n6m6", episode_steps=60), method, int(before.seed),
                          path=policy)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from amot_mj.cli import arg, parse, run_main
 
-PAPER = {  # the paper's Table I, VDM2C %, their simulator (DESIGN.md)
+PAPER = {  # the paper's Table I, VDM2C %, their simulator (docs/results.md)
     "n4m5": {"greedy": "34.74 ± 5.32", "maddpg": "50.65 ± 9.51", "mappo": "55.48 ± 8.03", "hrl": "67.37 ± 5.32"},
     "n4m6": {"greedy": "34.59 ± 5.46", "maddpg": "50.49 ± 9.12", "mappo": "53.21 ± 8.05", "hrl": "65.59 ± 5.46"},
     "n4m7": {"greedy": "33.62 ± 5.81", "maddpg": "49.62 ± 9.59", "mappo": "52.80 ± 9.53", "hrl": "64.34 ± 5.81"},
@@ -22,7 +22,7 @@ PAPER = {  # the paper's Table I, VDM2C %, their simulator (DESIGN.md)
 ORDER = ("greedy", "maddpg", "mappo", "hrl", "oracle")
 NAMES = {"greedy": "Greedy", "maddpg": "MADDPG", "mappo": "MAPPO", "hrl": "Ours (HRL)",
          "oracle": "Oracle (ceiling)",
-         # diagnostics (issue 9): the Oracle's best pattern as the assignment
+         # diagnostics: the Oracle's best pattern as the assignment
          "hrl-oracle-assign": "Oracle assignment + trained executors",
          "scripted-oracle-assign": "Oracle assignment + scripted tracker",
          "midrange-oracle-assign": "Oracle assignment + midrange tracker",

@@ -15,7 +15,7 @@ from amot_mj.sim.simulation import Simulation
 
 
 def coordinator_reward(vdm2c_steps, coverage_steps, cfg: Config) -> float:
-    """Eq. 1 as DESIGN.md reads it: mean VDM2C over the period, or ``no_cover_reward`` (-0.1)
+    """Eq. 1 as docs/design.md ("The rewards") reads it: mean VDM2C over the period, or ``no_cover_reward`` (-0.1)
     when no target was covered by any camera at any step of the period (case b)."""
     if max(coverage_steps) == 0.0:
         return cfg.no_cover_reward

@@ -18,13 +18,13 @@ def executor_reward(yaw: np.ndarray, pitch: np.ndarray, moved: int, cfg: Config,
     """Eq. 3-5 for one camera: terms that add up to ``reward``.
 
     ``reward_h`` = mean_j r^h_j, ``reward_v`` = mean_j r^v_j (eq. 4, 5 with alpha_max =
-    ``executor_alpha`` x half FoV; DESIGN.md's 1 by default),
+    ``executor_alpha`` x half FoV; 1 by default, docs/design.md "The rewards"),
     ``reward_cost`` = -beta * cost, cost = number of axes whose setpoint moved (0, 1, 2).
-    Beyond the paper, with ``executor_cover_bonus`` = lambda > 0 (DESIGN.md's 0 by default):
+    Beyond the paper, with ``executor_cover_bonus`` = lambda > 0 (0 by default):
     ``reward_cover`` = lambda * mean_j covered_j, the share of the k targets the camera covers
     (``covered``, (k,) bool: frustum, range and line of sight), which is what VDM2C needs of an
     executor; eq. 4-5 alone are maximised by centring the targets' mean, which lets an outlier
-    leave the frustum (README, "Executors that cover").
+    leave the frustum (docs/ablations.md, "Mean against midrange centring").
     """
     hx, hy = (cfg.executor_alpha * h for h in cfg.half_fov)
     terms = {

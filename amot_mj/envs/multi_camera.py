@@ -20,7 +20,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
     """Every pan-tilt camera is an agent; the team shares the reward VDM2C_t.
 
     **Description.** n cameras on the boundary of the arena track m targets that walk between
-    random waypoints (DESIGN.md). This is the setting of the MAPPO / MADDPG baselines and the one
+    random waypoints (docs/design.md). This is the setting of the MAPPO / MADDPG baselines and the one
     every policy (Greedy, Oracle, the hierarchy) is evaluated on.
 
     **Agents.** ``cam0 .. cam{n-1}``; camera i is MuJoCo camera ``rig{i}/cam{i}``.
@@ -37,7 +37,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
     **State** (``state()``): the global state S = (rp_11, ..., rp_1m, rp_21, ..., rp_nm), the
     agents' observations concatenated in agent order, ``Box(3 n m)``.
 
-    **Rewards.** Every agent receives VDM2C_t in [0, 1] (DESIGN.md, "Metrics").
+    **Rewards.** Every agent receives VDM2C_t in [0, 1] (docs/design.md, "Coverage and VDM2C").
 
     **Info** (every agent its own dict, with the same content): ``vdm2c``, ``m2c``, ``coverage``
     (floats), ``coverage_matrix`` ((n, m) bool, camera i covers target j; read-only), ``t``

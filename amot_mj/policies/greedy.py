@@ -1,4 +1,4 @@
-"""Greedy baseline (paper IV.C as DESIGN.md reads it)."""
+"""Greedy baseline (paper IV.C as docs/design.md reads it)."""
 
 from __future__ import annotations
 

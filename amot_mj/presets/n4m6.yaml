@@ -1,4 +1,4 @@
-# Table I setting: 4 cameras, 6 targets; every other field is the DESIGN.md default.
+# Table I setting: 4 cameras, 6 targets; every other field is its default (docs/design.md).
 name: n4m6
 n_cameras: 4
 n_targets: 6

@@ -1,4 +1,4 @@
-# Table I setting: 6 cameras, 6 targets; every other field is the DESIGN.md default.
+# Table I setting: 6 cameras, 6 targets; every other field is its default (docs/design.md).
 name: n6m6
 n_cameras: 6
 n_targets: 6

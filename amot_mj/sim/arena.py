@@ -71,7 +71,7 @@ def build_arena(cfg: Config, mounts=None, n_targets: int | None = None) -> mjcf.
     # The third size is the spacing of the grid the plane is drawn with (rendering only):
     # 0.1 m on a 100 m floor drew 10^6 quads per view, about 8 ms of every camera view in
     # Mesa's llvmpipe (4x the rest of the view); s / 20 draws 400, and the pictures differ by
-    # at most 1/255 on 0.02% of the pixels (measured, session 4).
+    # at most 1/255 on 0.02% of the pixels (measured).
     floor.size = [s / 2, s / 2, floor_grid_spacing(s)]
     floor.pos = [s / 2, s / 2, 0]
     for name, pos, size in [("curb_s", (s / 2, -0.25), (s / 2 + 0.5, 0.25)),

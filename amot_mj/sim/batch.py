@@ -73,7 +73,7 @@ class SimBatch:
             s._mocap_pos[s.mocap_ids, :2] = pos[i]
             s.t += 1
         # in this thread: a helper thread for half the copies loses here (scripts/bench.py
-        # --threads; README, "Benchmarks")
+        # --threads; docs/benchmarks.md, "Threads")
         step_physics(sims)
         if np.concatenate([s._warnings for s in sims]).any():  # one check for all copies
             for s in sims:
