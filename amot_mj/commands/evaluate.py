@@ -28,6 +28,7 @@ class Args:
 
 
 def main(argv=None) -> list[dict]:
+    """Run ``amot-mj evaluate`` with ``argv`` (default: the command line)."""
     a = parse(Args, argv)
     overrides = {} if a.episode_steps is None else {"episode_steps": a.episode_steps}
     from amot_mj import seeds

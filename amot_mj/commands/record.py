@@ -21,6 +21,7 @@ class Args:
 
 
 def main(argv=None):
+    """Run ``amot-mj record`` with ``argv`` (default: the command line)."""
     a = parse(Args, argv)
     from amot_mj.config import load_config
     from amot_mj.render.recording import record_rollout

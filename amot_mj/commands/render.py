@@ -28,6 +28,7 @@ class Args:
 
 
 def main(argv=None) -> int:
+    """Run ``amot-mj render`` with ``argv`` (default: the command line)."""
     a = parse(Args, argv)
     from amot_mj.render.recording import load_recording, record_rollout
     from amot_mj.render.video import render_recording

@@ -31,6 +31,7 @@ class Args:
 
 
 def main(argv=None) -> int:
+    """Run ``amot-mj sweep`` with ``argv`` (default: the command line)."""
     a = parse(Args, argv)
     from amot_mj.report import report
     from amot_mj.sweep import load_sweep, run_sweep, write_manifest

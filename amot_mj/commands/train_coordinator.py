@@ -52,6 +52,7 @@ class Args:
 
 
 def main(argv=None):
+    """Run ``amot-mj train-coordinator`` with ``argv`` (default: the command line)."""
     a = parse(Args, argv)
     check_training_args(a)
     if a.policy not in ("pairwise", "mlp"):

@@ -53,6 +53,7 @@ class Args:
 
 
 def main(argv=None):
+    """Run ``amot-mj train-executor`` with ``argv`` (default: the command line)."""
     a = parse(Args, argv)
     check_training_args(a)
     for k in a.k:

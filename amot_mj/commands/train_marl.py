@@ -40,6 +40,7 @@ class Args:
 
 
 def main(argv=None):
+    """Run ``amot-mj train-marl`` with ``argv`` (default: the command line)."""
     a = parse(Args, argv)
     if a.algo not in ("mappo", "maddpg"):
         raise UsageError(f"--algo {a.algo!r} is not mappo or maddpg")
