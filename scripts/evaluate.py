@@ -1,5 +1,6 @@
 #!/usr/bin/env python
-"""Evaluate methods on a preset: VDM2C / M2C / coverage mean +- std (x100), printed and as JSON."""
+"""Evaluate methods on a preset: VDM2C / M2C / coverage mean +- std (x100), printed and as JSON;
+--rerun DIR also writes every episode as a Rerun .rrd for the interactive viewer."""
 
 from __future__ import annotations
 
@@ -26,6 +27,14 @@ class Args:
     path: str | None = arg(None, "run or policy folder for a trained method (default: shipped)")
     out: str | None = arg(None, "write the results as JSON here")
     progress: bool = arg(True, "show progress bars")
+    rerun: str | None = arg(None, "also write every episode as a Rerun .rrd into this folder, "
+                            "<method>_<preset>_seed<seed>.rrd (the episodes are run once more "
+                            "with their seeds and recorded; needs the viz extra)")
+    images: bool = arg(False, "with --rerun: also log every camera's view (JPEG) at every step")
+    serve: bool = arg(False, "with --rerun: serve the .rrd files in Rerun's web viewer on "
+                      "localhost")
+    web_port: int = arg(9090, "with --serve: the web viewer's port")
+    grpc_port: int = arg(9876, "with --serve: the port the viewer streams the recordings from")
 
 
 def main(argv=None) -> list[dict]:
@@ -41,6 +50,16 @@ def main(argv=None) -> list[dict]:
     unknown = sorted(set(a.methods) - set(METHODS))
     if unknown:
         raise UsageError(f"unknown method(s) {unknown}; available: {list(METHODS)}")
+    if a.rerun is None and (a.images or a.serve):
+        raise UsageError("--images and --serve go with --rerun DIR")
+    if a.rerun is not None:
+        from pathlib import Path
+
+        from amot_mj.render.rerun import check_cli
+
+        check_cli(a.web_port, a.grpc_port)  # a missing extra fails before any work
+        if Path(a.rerun).exists() and not Path(a.rerun).is_dir():
+            raise UsageError(f"--rerun {a.rerun} is a file; give a folder for the .rrd files")
     results = []
     for m in a.methods:
         r = evaluate(cfg, m, a.episodes, seed, path=a.path, progress=a.progress, split=a.split)
@@ -49,8 +68,27 @@ def main(argv=None) -> list[dict]:
     if a.out:
         write_json({"preset": cfg.name, "config": cfg.to_dict(), "results": results}, a.out)
         print(f"wrote {a.out}")
+    if a.rerun is not None:
+        write_rerun(a, cfg, seed)
     return results
 
+
+def write_rerun(a, cfg, seed: int) -> None:
+    """Every episode of every method, recorded again from its seed, as one .rrd each."""
+    from pathlib import Path
+
+    from amot_mj.render.recording import record_rollout
+    from amot_mj.render.rerun import export, serve
+
+    paths = []
+    for m in a.methods:
+        for s in range(seed, seed + a.episodes):
+            rec = record_rollout(cfg, m, s, path=a.path)
+            st = export([(rec, Path(a.rerun) / f"{m}_{cfg.name}_seed{s}.rrd")], images=a.images,
+                        progress=a.progress)
+            paths.append(st[0]["path"])
+    if a.serve:
+        serve(paths, web_port=a.web_port, grpc_port=a.grpc_port)
 
 if __name__ == "__main__":
     sys.exit(run_main(main))

@@ -1,5 +1,6 @@
 #!/usr/bin/env python
-"""Render a recording (or a fresh rollout) to MP4, headless: overview + every camera, labelled."""
+"""Render a recording (or a fresh rollout) to MP4, headless: overview + every camera, labelled;
+--rerun also writes it as a Rerun .rrd for the interactive viewer."""
 
 from __future__ import annotations
 
@@ -26,13 +27,25 @@ class Args:
     still: int | None = arg(None, "also write the tiled frame of this step as a PNG")
     still_out: str | None = arg(None, "PNG path for --still (default: beside the MP4)")
     progress: bool = arg(True, "show a progress bar")
+    rerun: str | None = arg(None, "also write a Rerun .rrd here (needs the viz extra)")
+    images: bool = arg(False, "with --rerun: also log every camera's view (JPEG) at every step")
+    video: bool = arg(True, "write the MP4 (--no-video with --rerun writes only the .rrd)")
+    serve: bool = arg(False, "with --rerun: serve the .rrd in Rerun's web viewer on localhost")
+    web_port: int = arg(9090, "with --serve: the web viewer's port")
+    grpc_port: int = arg(9876, "with --serve: the port the viewer streams the recording from")
 
 
 def main(argv=None) -> int:
     a = parse(Args, argv)
+    from amot_mj.errors import UsageError
     from amot_mj.render.recording import load_recording, record_rollout
-    from amot_mj.render.video import render_recording
 
+    if a.rerun is None and (a.images or a.serve or not a.video):
+        raise UsageError("--images, --serve and --no-video go with --rerun OUT.rrd")
+    if a.rerun is not None:
+        from amot_mj.render.rerun import check_cli
+
+        check_cli(a.web_port, a.grpc_port, a.rerun)  # a missing extra fails before any work
     if a.recording:
         rec = load_recording(a.recording)
         name = Path(a.recording).stem
@@ -43,6 +56,19 @@ def main(argv=None) -> int:
                                        {"episode_steps": a.episode_steps}))
         rec = record_rollout(cfg, a.method, a.seed, path=a.path)
         name = f"{a.method}_{cfg.name}_seed{a.seed}"
+    if a.video:
+        write_video(a, rec, name)
+    if a.rerun is not None:
+        from amot_mj.render.rerun import export
+
+        export([(rec, a.rerun)], images=a.images, serve_after=a.serve, web_port=a.web_port,
+               grpc_port=a.grpc_port, progress=a.progress)
+    return 0
+
+
+def write_video(a, rec, name: str) -> None:
+    from amot_mj.render.video import render_recording
+
     out = a.out or f"videos/{name}.mp4"
     stats = render_recording(rec, out, fps=a.fps, progress=a.progress)
     if a.still is not None:
@@ -54,7 +80,6 @@ def main(argv=None) -> int:
     w, h = stats["size"]
     print(f"wrote {stats['path']}: {stats['frames']} frames {w}x{h} in {stats['seconds']:.1f} s "
           f"({stats['ms_per_camera_view']:.1f} ms per camera view)")
-    return 0
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 #!/usr/bin/env python
-"""Inspect a recording in dm_control with no viewer: summary table, --check, one rendered view."""
+"""Inspect a recording in dm_control with no viewer: summary table, --check, one rendered view;
+--rerun converts it to a Rerun .rrd for the interactive viewer (--serve: in the browser)."""
 
 from __future__ import annotations
 
@@ -21,6 +22,11 @@ class Args:
     camera: str | None = arg(None, "camera to render (e.g. rig0/cam0, or overview)")
     out: str | None = arg(None, "PNG path for the rendered view (needs --step and --camera)")
     every: int = arg(1, "print every N-th step in the summary table")
+    rerun: str | None = arg(None, "write the recording as a Rerun .rrd here (needs the viz extra)")
+    images: bool = arg(False, "with --rerun: also log every camera's view (JPEG) at every step")
+    serve: bool = arg(False, "with --rerun: serve the .rrd in Rerun's web viewer on localhost")
+    web_port: int = arg(9090, "with --serve: the web viewer's port")
+    grpc_port: int = arg(9876, "with --serve: the port the viewer streams the recording from")
 
 
 def main(argv=None) -> int:
@@ -28,6 +34,13 @@ def main(argv=None) -> int:
     from amot_mj.render.replay import Replay
 
     check_range("every", a.every, 1, 10 ** 9)
+    if a.rerun is not None:
+        if a.check or a.step is not None or a.camera or a.out:
+            raise UsageError("--rerun converts the whole recording; run --check, --step, "
+                             "--camera and --out without it")
+        return to_rerun(a)
+    if a.images or a.serve:
+        raise UsageError("--images and --serve go with --rerun OUT.rrd")
     rp = Replay.from_file(a.recording)
     if a.out or a.camera:
         if a.step is None or a.camera is None or a.out is None:
@@ -50,6 +63,16 @@ def main(argv=None) -> int:
         cells = "  ".join(f"{tn}:{'+'.join(c.split('/')[1] for c in cams) or '-'}"
                           for tn, cams in cov.items())
         print(f"{t:5d} {100 * v:6.1f}  {cells}")
+    return 0
+
+
+def to_rerun(a) -> int:
+    from amot_mj.render.recording import load_recording
+    from amot_mj.render.rerun import check_cli, export
+
+    check_cli(a.web_port, a.grpc_port, a.rerun)  # a missing extra fails before any work
+    export([(load_recording(a.recording), a.rerun)], images=a.images, serve_after=a.serve,
+           web_port=a.web_port, grpc_port=a.grpc_port, progress=True)
     return 0
 
 

@@ -1,0 +1,492 @@
+"""Interactive replay with Rerun: an episode as an ``.rrd`` file to scrub, orbit and inspect.
+
+    from amot_mj.render.recording import load_recording
+    from amot_mj.render.rerun import write_rrd
+    write_rrd(load_recording("rollout.npz"), "rollout.rrd", images=True)
+    # then: rerun rollout.rrd   (or scripts/replay.py rollout.npz --rerun rollout.rrd --serve)
+
+What the file holds (entity paths; timelines ``step``, the recording's row, 0 = after reset, and
+``sim_time``, seconds of simulated time):
+
+==========================================  =================================================
+``/world/arena/<geom>``                     static: the floor and curbs (boxes), logged once
+``/world/arena/occluders/<geom>``           static: the occluders (boxes, cylinders)
+``/world/cameras/rig{i}/cam{i}``            every step: `Transform3D` (cam_xpos, cam_xmat)
+``/world/cameras/rig{i}/cam{i}/image``      static `Pinhole` (the camera's fovy at the render
+                                            resolution and aspect, MuJoCo's axes RUB);
+                                            with ``images``: a JPEG of the camera's view
+``/world/targets/target{j}``                every step: the true position, coloured by how many
+                                            cameras cover it (red 0, amber 1, green 2+)
+``/world/triangulated/target{j}``           the triangulated position (empty where fewer than
+                                            two cameras cover it) and ``.../error_line``, a
+                                            line from the truth to it
+``/world/assignment/rig{i}/cam{i}``         lines camera -> each target it was assigned
+``/metrics/{vdm2c,m2c,coverage,rmse}``      scalars; rmse over the step's triangulated targets
+``/error/target{j}``                        the target's reconstruction error (m)
+``/pan_tilt/rig{i}/cam{i}/{pan,tilt}``      joint angles in degrees
+==========================================  =================================================
+
+The triangulation is the environment's: the detector and DLT of `amot_mj.reconstruction`, with
+the detector's generator seeded from the recording's seed (`reconstruction.detector_rng`) and
+one draw per row, as the environment draws it, so the errors equal the environment's
+``info["reconstruction_error"]`` for every method that senses from its own cameras (all but the
+Oracle, which draws once more per step for its own best poses).
+
+``rerun`` is imported lazily: amot_mj imports without it, and a missing (or other) version
+gives `RerunUnavailableError`, one line naming the extra to install. ``.rrd`` files are tied to
+the Rerun version that wrote them; amot_mj pins ``rerun-sdk`` (`RERUN_VERSION`) in its ``viz``
+extra.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from amot_mj.errors import AmotError, UsageError
+
+RERUN_VERSION = "0.41.0"
+INSTALL_HINT = 'pip install -e ".[viz]"'
+APPLICATION_ID = "amot_mj"
+JPEG_QUALITY = 80
+ESTIMATE_RGB = (255, 255, 255)
+
+
+def count_colors() -> np.ndarray:
+    """(3, 3) uint8 RGB of a target covered by 0, 1, 2+ cameras: the video's colours."""
+    from amot_mj.render.frames import COUNT_RGBA
+
+    return np.round(COUNT_RGBA[:, :3] * 255).astype(np.uint8)
+
+
+def camera_color(i: int) -> list[int]:
+    """RGB of camera i: the colour of its frustum in the video."""
+    from amot_mj.render.frames import CAM_RGB
+
+    return [round(255 * c) for c in CAM_RGB[i % len(CAM_RGB)]]
+
+
+class RerunUnavailableError(AmotError, ImportError):
+    """rerun-sdk is missing, or not the version amot_mj writes .rrd files with."""
+
+
+def import_rerun():
+    """The ``rerun`` module at `RERUN_VERSION`, or `RerunUnavailableError` naming the fix."""
+    try:
+        import rerun as rr
+    except ImportError as err:
+        raise RerunUnavailableError(
+            f"writing a Rerun recording (.rrd) needs rerun-sdk=={RERUN_VERSION}, which is not "
+            f"installed ({err}); install amot_mj's viz extra: {INSTALL_HINT}") from None
+    version = getattr(rr, "__version__", "unknown")
+    if version != RERUN_VERSION:
+        raise RerunUnavailableError(
+            f"rerun-sdk {version} is installed, but amot_mj writes .rrd files with rerun-sdk=="
+            f"{RERUN_VERSION} (a file opens only in the viewer of its version); install amot_mj's "
+            f"viz extra: {INSTALL_HINT}")
+    return rr
+
+
+def camera_entity(name: str) -> str:
+    return f"/world/cameras/{name}"
+
+
+def target_entity(name: str) -> str:
+    return f"/world/targets/{name}"
+
+
+@dataclass
+class EpisodeArrays:
+    """What is logged, per row of a recording (T + 1 rows), from its replayed physics."""
+
+    cam_xpos: np.ndarray  # (T+1, n, 3)
+    cam_xmat: np.ndarray  # (T+1, n, 3, 3)
+    pan_tilt: np.ndarray  # (T+1, n, 2) radians
+    target_pos: np.ndarray  # (T+1, m, 3)
+    estimate: np.ndarray | None  # (T+1, m, 3) triangulated, NaN where not; None: no detector
+    error: np.ndarray | None  # (T+1, m) metres, NaN where not triangulated
+    sim_time: np.ndarray  # (T+1,) seconds
+
+
+def episode_arrays(rec, cfg=None) -> EpisodeArrays:
+    """Replay ``rec`` (a `Recording`) in MuJoCo and triangulate every row as the env does."""
+    import mujoco
+
+    from amot_mj import reconstruction
+    from amot_mj.config import from_json
+
+    cfg = from_json(rec.config_json) if cfg is None else cfg
+    model = mujoco.MjModel.from_xml_string(rec.xml)
+    data = mujoco.MjData(model)
+    cams = [model.camera(c).id for c in rec.camera_names]
+    mocap = [model.body(t).mocapid[0] for t in rec.target_names]
+    pan = [model.jnt_qposadr[model.joint(c.split("/")[0] + "/pan").id] for c in rec.camera_names]
+    tilt = [model.jnt_qposadr[model.joint(c.split("/")[0] + "/tilt").id] for c in rec.camera_names]
+    rows, n, m = rec.steps + 1, len(cams), len(mocap)
+    xpos, xmat = np.empty((rows, n, 3)), np.empty((rows, n, 3, 3))
+    for t in range(rows):
+        data.qpos[:] = rec.qpos[t]
+        data.mocap_pos[:] = rec.mocap_pos[t]
+        data.ctrl[:] = rec.ctrl[t]
+        mujoco.mj_kinematics(model, data)  # what the simulation leaves after every step
+        mujoco.mj_camlight(model, data)
+        xpos[t] = data.cam_xpos[cams]
+        xmat[t] = data.cam_xmat[cams].reshape(n, 3, 3)
+    pos = rec.mocap_pos[:, mocap]
+    pan_tilt = np.stack([rec.qpos[:, pan], rec.qpos[:, tilt]], axis=-1)
+    estimate = error = None
+    if cfg.detector != "none":
+        rng = reconstruction.detector_rng(rec.seed, 0)
+        estimate = np.full((rows, m, 3), np.nan)
+        renderer = None
+        if cfg.detector == "render":  # the centroid of the target's pixels, as the env's
+            from amot_mj.render.offscreen import make_renderer
+
+            renderer = make_renderer(model, cfg.render_height, cfg.render_width)
+            geoms = [model.geom(t).id for t in rec.target_names]
+        try:
+            for t in range(rows):
+                P = reconstruction.projection_matrices(cfg, xpos[t], xmat[t].reshape(n, 9))
+                covered = rec.coverage_matrix[t]
+                if renderer is not None:
+                    data.qpos[:] = rec.qpos[t]
+                    data.mocap_pos[:] = rec.mocap_pos[t]
+                    mujoco.mj_kinematics(model, data)
+                    mujoco.mj_camlight(model, data)
+                    uv = reconstruction.detect_render(renderer, data, cams, geoms, covered)
+                else:
+                    uv = reconstruction.detect_projection(P, pos[t], covered,
+                                                          cfg.detector_noise_px, rng)
+                estimate[t] = reconstruction.reconstruct(P, uv)
+        finally:
+            if renderer is not None:
+                renderer.close()
+        error = reconstruction.errors(estimate, pos)
+    dt = cfg.timestep * cfg.substeps
+    return EpisodeArrays(xpos, xmat, pan_tilt, pos, estimate, error, np.arange(rows) * dt)
+
+
+def _static_arena(rr, stream, rec) -> None:
+    """The geoms welded to the world (floor, curbs, occluders) as boxes and cylinders."""
+    import mujoco
+
+    from amot_mj.sim.arena import OCCLUDER_GROUP
+
+    model = mujoco.MjModel.from_xml_string(rec.xml)
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    G = mujoco.mjtGeom
+    for g in range(model.ngeom):
+        if model.body_weldid[model.geom_bodyid[g]] != 0:
+            continue  # moving (rig parts, targets): the frustums and points show those
+        name = model.geom(g).name or f"geom{g}"
+        color = _geom_rgb(model, g)
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, data.geom_xmat[g])
+        xyzw = [quat[1], quat[2], quat[3], quat[0]]
+        centre, size, kind = data.geom_xpos[g], model.geom_size[g], model.geom_type[g]
+        path = ("/world/arena/occluders/" if model.geom_group[g] == OCCLUDER_GROUP
+                else "/world/arena/") + name
+        if kind == G.mjGEOM_PLANE:
+            half = [size[0], size[1], 0.01]
+            arch = rr.Boxes3D(centers=[centre - [0, 0, 0.01]], half_sizes=[half],
+                              quaternions=[xyzw], colors=[color], fill_mode="solid")
+        elif kind == G.mjGEOM_BOX:
+            arch = rr.Boxes3D(centers=[centre], half_sizes=[size], quaternions=[xyzw],
+                              colors=[color], fill_mode="solid")
+        elif kind == G.mjGEOM_CYLINDER:
+            arch = rr.Cylinders3D(centers=[centre], lengths=[2 * size[1]], radii=[size[0]],
+                                  quaternions=[xyzw], colors=[color], fill_mode="solid")
+        elif kind == G.mjGEOM_SPHERE:
+            arch = rr.Ellipsoids3D(centers=[centre], half_sizes=[[size[0]] * 3], colors=[color],
+                                   fill_mode="solid")
+        elif kind == G.mjGEOM_CAPSULE:
+            axis = data.geom_xmat[g].reshape(3, 3)[:, 2]
+            arch = rr.Capsules3D(translations=[centre - axis * size[1]], lengths=[2 * size[1]],
+                                 radii=[size[0]], quaternions=[xyzw], colors=[color])
+        else:
+            continue
+        stream.log(path, arch, static=True)
+
+
+def _geom_rgb(model, g: int) -> np.ndarray:
+    """The geom's colour: its material's (times the mean of its texture, as a checker floor
+    looks from afar), else its own rgba."""
+    import mujoco
+
+    mat = model.geom_matid[g]
+    if mat < 0:
+        return (np.clip(model.geom_rgba[g, :3], 0, 1) * 255).astype(np.uint8)
+    rgb = np.clip(model.mat_rgba[mat, :3], 0, 1)
+    tex = model.mat_texid[mat, int(mujoco.mjtTextureRole.mjTEXROLE_RGB)]
+    if tex >= 0 and model.tex_nchannel[tex] >= 3:
+        size = model.tex_height[tex] * model.tex_width[tex] * model.tex_nchannel[tex]
+        pix = model.tex_data[model.tex_adr[tex]:model.tex_adr[tex] + size]
+        rgb = rgb * pix.reshape(-1, model.tex_nchannel[tex])[:, :3].mean(axis=0) / 255
+    return (rgb * 255).astype(np.uint8)
+
+
+def _strips(rr, entity, times, starts, ends, rows, color, radius, stream) -> None:
+    """Per row, line strips start -> end (``rows``: the row of each strip, sorted); a row without
+    strips gets an empty batch, which clears the previous row's lines."""
+    counts = np.bincount(np.asarray(rows, dtype=np.int64), minlength=len(times[0].times))
+    strips = np.stack([starts, ends], axis=1).reshape(-1, 2, 3)
+    cols = rr.LineStrips3D.columns(strips=list(strips)).partition(counts)
+    stream.send_columns(entity, indexes=times, columns=cols)
+    stream.log(entity, rr.LineStrips3D.from_fields(colors=[color], radii=[radius]), static=True)
+
+
+def log_recording(rec, stream, images: bool = False, arrays: EpisodeArrays | None = None,
+                  progress: bool = False) -> EpisodeArrays:
+    """Log the recording ``rec`` to the Rerun ``stream`` (a ``rerun.RecordingStream``)."""
+    rr = import_rerun()
+    from amot_mj.config import from_json
+
+    cfg = from_json(rec.config_json)
+    ep = episode_arrays(rec, cfg) if arrays is None else arrays
+    rows = rec.steps + 1
+    steps = np.arange(rows)
+    times = [rr.TimeColumn("step", sequence=steps), rr.TimeColumn("sim_time", duration=ep.sim_time)]
+    W, H = cfg.render_width, cfg.render_height
+    stream.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    stream.log("/", rr.TextDocument(
+        f"{rec.method} on {rec.preset}, seed {rec.seed}: {rec.steps} control steps of "
+        f"{cfg.timestep * cfg.substeps:g} s, {len(rec.camera_names)} cameras, "
+        f"{len(rec.target_names)} targets.\n\nTargets: red = seen by no camera, amber = one, "
+        "green = two or more (triangulated, white point and line to the truth). Lines from a "
+        "camera: the coordinator's assignment."), static=True)
+    _static_arena(rr, stream, rec)
+
+    from amot_mj.reconstruction import intrinsics
+
+    K = np.asarray(intrinsics(cfg))
+    for i, cam in enumerate(rec.camera_names):
+        e = camera_entity(cam)
+        stream.send_columns(e, indexes=times, columns=rr.Transform3D.columns(
+            translation=ep.cam_xpos[:, i], mat3x3=ep.cam_xmat[:, i]))
+        color = camera_color(i)
+        stream.log(f"{e}/image", rr.Pinhole(image_from_camera=K, resolution=[W, H],
+                                            camera_xyz=rr.ViewCoordinates.RUB,
+                                            image_plane_distance=0.15 * cfg.max_range,
+                                            color=color), static=True)
+        deg = np.degrees(ep.pan_tilt[:, i])
+        for k, joint in enumerate(("pan", "tilt")):
+            stream.send_columns(f"/pan_tilt/{cam}/{joint}", indexes=times,
+                                columns=rr.Scalars.columns(scalars=deg[:, k]))
+    counts = np.minimum(rec.coverage_matrix.sum(axis=1), 2)  # (T+1, m)
+    palette = count_colors()
+    radius = max(float(cfg.target_radius), 0.015 * cfg.arena_size)  # visible from afar
+    for j, tn in enumerate(rec.target_names):
+        e = target_entity(tn)
+        stream.send_columns(e, indexes=times, columns=rr.Points3D.columns(
+            positions=ep.target_pos[:, j], colors=palette[counts[:, j]]))
+        stream.log(e, rr.Points3D.from_fields(radii=[radius], labels=[tn], show_labels=False),
+                   static=True)
+    if ep.estimate is not None:
+        ok = np.isfinite(ep.error)  # (T+1, m)
+        for j, tn in enumerate(rec.target_names):
+            e = f"/world/triangulated/{tn}"
+            r = np.flatnonzero(ok[:, j])
+            stream.send_columns(e, indexes=times, columns=rr.Points3D.columns(
+                positions=ep.estimate[r, j]).partition(ok[:, j].astype(np.int64)))
+            stream.log(e, rr.Points3D.from_fields(radii=[0.6 * radius], colors=[ESTIMATE_RGB]),
+                       static=True)
+            _strips(rr, f"{e}/error_line", times, ep.target_pos[r, j], ep.estimate[r, j], r,
+                    ESTIMATE_RGB, 0.15 * radius, stream)
+            if len(r):
+                stream.send_columns(f"/error/{tn}", indexes=[
+                    rr.TimeColumn("step", sequence=steps[r]),
+                    rr.TimeColumn("sim_time", duration=ep.sim_time[r])],
+                    columns=rr.Scalars.columns(scalars=ep.error[r, j]))
+        sq = np.where(ok, ep.error, 0.0) ** 2
+        have = ok.any(axis=1)
+        rmse = np.sqrt(sq.sum(axis=1)[have] / ok.sum(axis=1)[have])
+        if have.any():
+            stream.send_columns("/metrics/rmse", indexes=[
+                rr.TimeColumn("step", sequence=steps[have]),
+                rr.TimeColumn("sim_time", duration=ep.sim_time[have])],
+                columns=rr.Scalars.columns(scalars=rmse))
+    for k in ("vdm2c", "m2c", "coverage"):
+        stream.send_columns(f"/metrics/{k}", indexes=times,
+                            columns=rr.Scalars.columns(scalars=np.asarray(getattr(rec, k))))
+    if rec.has_assignment:
+        for i, cam in enumerate(rec.camera_names):
+            r, j = np.nonzero(rec.assignment[:, i])  # row-major: rows sorted
+            _strips(rr, f"/world/assignment/{cam}", times, ep.cam_xpos[r, i],
+                    ep.target_pos[r, j], r, camera_color(i), 0.25 * radius, stream)
+    if images:
+        _log_images(rr, stream, rec, cfg, ep, times, counts, progress)
+    return ep
+
+
+def _log_images(rr, stream, rec, cfg, ep, times, counts, progress) -> None:
+    """Every camera's render of every row, JPEG-encoded, targets coloured by coverage count."""
+    import cv2
+    import mujoco
+    from tqdm.auto import tqdm
+
+    from amot_mj.render.frames import COUNT_RGBA
+    from amot_mj.render.offscreen import coarse_planes, make_renderer, scene_option
+
+    model = mujoco.MjModel.from_xml_string(rec.xml)
+    coarse_planes(model)
+    data = mujoco.MjData(model)
+    renderer = make_renderer(model, cfg.render_height, cfg.render_width)
+    opt = scene_option()
+    cams = [model.camera(c).id for c in rec.camera_names]
+    geoms = [model.geom(t).id for t in rec.target_names]
+    blobs: list[list[bytes]] = [[] for _ in cams]
+    try:
+        for t in tqdm(range(rec.steps + 1), desc="rerun images", disable=not progress,
+                      leave=False):
+            data.qpos[:] = rec.qpos[t]
+            data.mocap_pos[:] = rec.mocap_pos[t]
+            mujoco.mj_forward(model, data)
+            model.geom_rgba[geoms] = COUNT_RGBA[counts[t]]
+            for i, cam in enumerate(cams):
+                renderer.update_scene(data, camera=cam, scene_option=opt)
+                img = renderer.render()
+                ok, buf = cv2.imencode(".jpg", img[..., ::-1],
+                                       [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+                if not ok:
+                    raise RuntimeError("JPEG encoding failed")
+                blobs[i].append(buf.tobytes())
+    finally:
+        renderer.close()
+    for i, cam in enumerate(rec.camera_names):
+        stream.send_columns(f"{camera_entity(cam)}/image", indexes=times,
+                            columns=rr.EncodedImage.columns(blob=blobs[i],
+                                                            media_type=["image/jpeg"] * len(blobs[i])))
+
+
+def blueprint(rec, images: bool, cfg=None):
+    """The viewer's default layout: the arena in 3D beside the scalars (and the camera views)."""
+    import rerun.blueprint as rrb
+
+    from amot_mj.config import from_json
+
+    s = (from_json(rec.config_json) if cfg is None else cfg).arena_size
+
+    plots = rrb.Vertical(
+        rrb.TimeSeriesView(origin="/metrics", name="VDM2C, M2C, coverage, RMSE (m)"),
+        rrb.TimeSeriesView(origin="/error", name="reconstruction error (m)"),
+        rrb.TimeSeriesView(origin="/pan_tilt", name="pan / tilt (deg)"))
+    eye = rrb.EyeControls3D(position=[0.5 * s, -0.42 * s, 0.72 * s],
+                            look_target=[0.5 * s, 0.45 * s, 0.0], eye_up=[0.0, 0.0, 1.0])
+    arena = rrb.Spatial3DView(origin="/world", name="arena", eye_controls=eye)
+    if images:
+        views = rrb.Grid(*[rrb.Spatial2DView(origin=f"{camera_entity(c)}/image", name=c)
+                           for c in rec.camera_names])
+        root = rrb.Vertical(rrb.Horizontal(arena, plots, column_shares=[3, 2]), views,
+                            row_shares=[2, 1])
+    else:
+        root = rrb.Horizontal(arena, plots, column_shares=[3, 2])
+    return rrb.Blueprint(root, rrb.BlueprintPanel(state="collapsed"),
+                         rrb.SelectionPanel(state="collapsed"), rrb.TimePanel(state="collapsed"))
+
+
+def write_rrd(rec, out, images: bool = False, progress: bool = False) -> dict:
+    """Write ``rec`` to the ``.rrd`` file ``out`` (atomically). Returns figures of the run."""
+    rr = import_rerun()
+    from amot_mj.io import atomic_write
+
+    out = check_rrd_path(out)
+    t0 = time.perf_counter()
+
+    def write(tmp: Path) -> None:
+        stream = rr.RecordingStream(APPLICATION_ID, recording_id=_recording_id(rec),
+                                    send_properties=False)
+        stream.save(tmp, default_blueprint=blueprint(rec, images))
+        try:
+            stream.send_recording_name(f"{rec.method} {rec.preset} seed {rec.seed}")
+            log_recording(rec, stream, images=images, progress=progress)
+        finally:
+            stream.flush()
+            stream.disconnect()
+
+    atomic_write(out, write)
+    return {"path": str(out), "rows": rec.steps + 1, "bytes": out.stat().st_size,
+            "seconds": time.perf_counter() - t0, "images": images}
+
+
+def _recording_id(rec) -> str:
+    """The same recording gives the same id (Rerun merges files of one id in the viewer)."""
+    import hashlib
+    import uuid
+
+    h = hashlib.sha256(rec.qpos.tobytes() + rec.mocap_pos.tobytes()
+                       + f"{rec.method}|{rec.preset}|{rec.seed}".encode()).digest()
+    return str(uuid.UUID(bytes=h[:16], version=4))
+
+
+def viewer_url(web_port: int = 9090, grpc_port: int = 9876) -> str:
+    """The web viewer's address, connected to the served recordings."""
+    return (f"http://127.0.0.1:{web_port}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc_port}"
+            "%2Fproxy")
+
+
+def serve(paths, web_port: int = 9090, grpc_port: int = 9876, block: bool = True):
+    """Serve the ``.rrd`` files in Rerun's web viewer on localhost (``rerun --serve-web``);
+    blocks until interrupted unless ``block`` is False (then returns the process)."""
+    import_rerun()
+    for p in paths:
+        if not Path(p).is_file():
+            raise UsageError(f"cannot serve {p}: no such file")
+    cmd = [sys.executable, "-m", "rerun", "--serve-web", "--bind", "127.0.0.1",
+           "--web-viewer-port", str(web_port), "--port", str(grpc_port),
+           *[str(p) for p in paths]]
+    proc = subprocess.Popen(cmd)
+    print(f"serving {len(paths)} recording(s): open {viewer_url(web_port, grpc_port)} "
+          "(Ctrl-C stops)", flush=True)
+    if not block:
+        return proc
+    try:
+        return proc.wait()
+    except KeyboardInterrupt:
+        proc.terminate()
+        proc.wait(timeout=10)
+        return 0
+
+
+
+def check_rrd_path(path) -> Path:
+    path = Path(path)
+    if path.suffix != ".rrd":
+        raise UsageError(f"--rerun {path}: a Rerun recording is a .rrd file; give a name ending "
+                         "in .rrd")
+    if path.is_dir():
+        raise UsageError(f"--rerun {path} is a directory; give a file name ending in .rrd")
+    return path
+
+
+def check_cli(web_port: int = 9090, grpc_port: int = 9876, path=None):
+    """What the scripts check before any work: the output path, the ports, rerun-sdk itself."""
+    from amot_mj.cli import check_range
+
+    if path is not None:
+        check_rrd_path(path)
+    check_range("web_port", web_port, 1, 65535)
+    check_range("grpc_port", grpc_port, 1, 65535)
+    if web_port == grpc_port:
+        raise UsageError(f"--web-port and --grpc-port are both {web_port}; give two ports")
+    return import_rerun()
+
+
+def export(items, images: bool = False, serve_after: bool = False, web_port: int = 9090,
+           grpc_port: int = 9876, progress: bool = False) -> list[dict]:
+    """The scripts' ``--rerun``: write each (recording, path) of ``items`` as an .rrd, print one
+    line per file, then (``serve_after``) serve them all in the web viewer until interrupted."""
+    out = []
+    for rec, path in items:
+        st = write_rrd(rec, path, images=images, progress=progress)
+        print(f"wrote {st['path']}: {st['rows'] - 1} steps{' with images' if images else ''}, "
+              f"{st['bytes'] / 2 ** 20:.2f} MiB in {st['seconds']:.2f} s", flush=True)
+        out.append(st)
+    if serve_after:
+        serve([st["path"] for st in out], web_port=web_port, grpc_port=grpc_port)
+    return out
