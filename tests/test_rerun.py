@@ -327,3 +327,12 @@ def test_scripts_write_rrd_files(tmp_path, capsys):
     e = rr.chunk.RrdReader(files[0]).stream().collect()
     assert column(a, "/metrics/vdm2c", "Scalars:scalars") == \
         column(e, "/metrics/vdm2c", "Scalars:scalars")
+
+
+def test_bench_reports_seconds_and_sizes(capsys):
+    """scripts/bench_rerun.py runs and reports (no timing is asserted: the machines are shared)."""
+    out = script("bench_rerun").main(["--preset", "n4m5", "--method", "greedy", "--steps", "3",
+                                      "--repeats", "1", "--json"])
+    assert out["steps"] == 3 and out["convert_s_min"] > 0 and out["rerun_sdk"] == "0.41.0"
+    assert out["images_bytes"] > out["bytes"] > 0
+    assert '"convert_s_median"' in capsys.readouterr().out

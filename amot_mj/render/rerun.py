@@ -297,7 +297,7 @@ def log_recording(rec, stream, images: bool = False, arrays: EpisodeArrays | Non
             stream.log(e, rr.Points3D.from_fields(radii=[0.6 * radius], colors=[ESTIMATE_RGB]),
                        static=True)
             _strips(rr, f"{e}/error_line", times, ep.target_pos[r, j], ep.estimate[r, j], r,
-                    ESTIMATE_RGB, 0.15 * radius, stream)
+                    ESTIMATE_RGB, rr.components.Radius.ui_points(1.5), stream)
             if len(r):
                 stream.send_columns(f"/error/{tn}", indexes=[
                     rr.TimeColumn("step", sequence=steps[r]),
@@ -318,7 +318,8 @@ def log_recording(rec, stream, images: bool = False, arrays: EpisodeArrays | Non
         for i, cam in enumerate(rec.camera_names):
             r, j = np.nonzero(rec.assignment[:, i])  # row-major: rows sorted
             _strips(rr, f"/world/assignment/{cam}", times, ep.cam_xpos[r, i],
-                    ep.target_pos[r, j], r, camera_color(i), 0.25 * radius, stream)
+                    ep.target_pos[r, j], r, camera_color(i),
+                    rr.components.Radius.ui_points(1.5), stream)
     if images:
         _log_images(rr, stream, rec, cfg, ep, times, counts, progress)
     return ep
@@ -376,18 +377,18 @@ def blueprint(rec, images: bool, cfg=None):
         rrb.TimeSeriesView(origin="/metrics", name="VDM2C, M2C, coverage, RMSE (m)"),
         rrb.TimeSeriesView(origin="/error", name="reconstruction error (m)"),
         rrb.TimeSeriesView(origin="/pan_tilt", name="pan / tilt (deg)"))
-    eye = rrb.EyeControls3D(position=[0.5 * s, -0.42 * s, 0.72 * s],
-                            look_target=[0.5 * s, 0.45 * s, 0.0], eye_up=[0.0, 0.0, 1.0])
+    eye = rrb.EyeControls3D(position=[0.5 * s, -0.52 * s, 0.88 * s],  # above the mounts
+                            look_target=[0.5 * s, 0.48 * s, 0.12 * s], eye_up=[0.0, 0.0, 1.0])
     arena = rrb.Spatial3DView(origin="/world", name="arena", eye_controls=eye)
     if images:
         views = rrb.Grid(*[rrb.Spatial2DView(origin=f"{camera_entity(c)}/image", name=c)
                            for c in rec.camera_names])
         root = rrb.Vertical(rrb.Horizontal(arena, plots, column_shares=[3, 2]), views,
-                            row_shares=[2, 1])
+                            row_shares=[3, 1])
     else:
         root = rrb.Horizontal(arena, plots, column_shares=[3, 2])
     return rrb.Blueprint(root, rrb.BlueprintPanel(state="collapsed"),
-                         rrb.SelectionPanel(state="collapsed"), rrb.TimePanel(state="collapsed"))
+                         rrb.SelectionPanel(state="collapsed"), rrb.TimePanel(state="collapsed", timeline="step", fps=10))
 
 
 def write_rrd(rec, out, images: bool = False, progress: bool = False) -> dict:
