@@ -11,6 +11,7 @@ import pytest
 
 from amot_mj.cli import run_main
 from amot_mj.config import load_config
+from amot_mj.errors import UsageError
 from amot_mj.render import rerun as rrd
 from amot_mj.render.recording import Recorder, RecordingError, record_rollout
 
@@ -336,3 +337,49 @@ def test_bench_reports_seconds_and_sizes(capsys):
     assert out["steps"] == 3 and out["convert_s_min"] > 0 and out["rerun_sdk"] == "0.41.0"
     assert out["images_bytes"] > out["bytes"] > 0
     assert '"convert_s_median"' in capsys.readouterr().out
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_serve_hosts_the_web_viewer_on_localhost_and_stops(tmp_path):
+    import time
+    import urllib.request
+
+    rec = record_rollout(load_config("n4m5", episode_steps=2), "greedy", 1)
+    path = rrd.write_rrd(rec, tmp_path / "s.rrd")["path"]
+    web, grpc = free_port(), free_port()
+    proc = rrd.serve([path], web_port=web, grpc_port=grpc, block=False)
+    try:
+        page = None
+        for _ in range(120):
+            try:
+                page = urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=2).read()
+                break
+            except OSError:
+                assert proc.poll() is None, "the server stopped"
+                time.sleep(0.25)
+        assert page is not None and b"Rerun" in page
+        assert f"127.0.0.1%3A{grpc}" in rrd.viewer_url(web, grpc)
+    finally:
+        rrd.stop_server(proc)
+    assert proc.poll() is not None
+
+
+def test_serve_on_a_taken_port_says_so(tmp_path):
+    import socket
+
+    rec = record_rollout(load_config("n4m5", episode_steps=2), "greedy", 1)
+    path = rrd.write_rrd(rec, tmp_path / "s.rrd")["path"]
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        with pytest.raises(UsageError, match="--web-port"):
+            rrd.serve([path], web_port=s.getsockname()[1], grpc_port=free_port())
+    with pytest.raises(UsageError, match="no such file"):
+        rrd.serve([tmp_path / "none.rrd"])

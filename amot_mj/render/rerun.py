@@ -441,18 +441,45 @@ def serve(paths, web_port: int = 9090, grpc_port: int = 9876, block: bool = True
     cmd = [sys.executable, "-m", "rerun", "--serve-web", "--bind", "127.0.0.1",
            "--web-viewer-port", str(web_port), "--port", str(grpc_port),
            *[str(p) for p in paths]]
-    proc = subprocess.Popen(cmd)
+    proc = subprocess.Popen(cmd, start_new_session=True)  # its own group: stopped as one
     print(f"serving {len(paths)} recording(s): open {viewer_url(web_port, grpc_port)} "
           "(Ctrl-C stops)", flush=True)
     if not block:
         return proc
-    try:
-        return proc.wait()
-    except KeyboardInterrupt:
-        proc.terminate()
-        proc.wait(timeout=10)
-        return 0
+    import signal
 
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, stop)  # a terminated script stops its server too
+    try:
+        rc = proc.wait()
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        stop_server(proc)
+    if rc != 0:
+        raise UsageError(f"the Rerun web viewer stopped with exit status {rc} (see its log "
+                         f"above); if port {web_port} or {grpc_port} is taken, pick others with "
+                         "--web-port and --grpc-port")
+    return rc
+
+
+def stop_server(proc) -> None:
+    """Stop a server `serve` started (``python -m rerun`` runs the viewer binary as a child)."""
+    import os
+    import signal
+
+    try:
+        os.killpg(proc.pid, signal.SIGTERM)
+    except ProcessLookupError:
+        return
+    try:
+        proc.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
 
 
 def check_rrd_path(path) -> Path:
