@@ -46,6 +46,15 @@ def episode(tmp_path_factory):
     return cfg, rec, infos, stats, store
 
 
+def test_file_is_complete_for_the_rerun_tools(episode):
+    """`rerun rrd verify` (the CLI of the pinned version) accepts it; the footer is there."""
+    path = episode[3]["path"]
+    out = subprocess.run([sys.executable, "-m", "rerun", "rrd", "verify", path],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and "verified without error" in out.stdout + out.stderr, out
+    assert len(rr.chunk.RrdReader(path).store()) == len(episode[4])  # reads the manifest
+
+
 def run_recorded(cfg, method, seed):
     """(recording, the env's per-row infos) of one episode."""
     from amot_mj.envs import MultiCameraEnv
