@@ -319,9 +319,9 @@ def sensing_table(rel: str = "results/bench_sensing_n6m6.json") -> str:
 
 
 TABLES = {
-    **_sweep_tables("table1"),
+    **_sweep_tables("table1_earlier"),
     **_sweep_tables("occluders"),
-    "table1:search": search_table,
+    "table1_earlier:search": lambda: search_table("table1_earlier"),
     "reconstruction:transfer": reconstruction_table,
     "ablation:centres": centres_table,
     "ablation:midrange": lambda: paired_table(PAIRED_MIDRANGE),
