@@ -9,7 +9,7 @@ from pathlib import Path
 from mkdocs.structure.files import File
 
 ROOT = Path(__file__).resolve().parents[1]
-FIGURES = ("videos/*.png", "videos/*.mp4", "results/table1/*.png", "results/occluders/*.png",
+FIGURES = ("videos/*.png", "videos/*.mp4", "results/table1/*.png", "results/table1_earlier/*.png", "results/occluders/*.png",
            "results/reconstruction/*.png", "results/bench_train/*.png")
 
 
