@@ -55,40 +55,67 @@ def _keys(method: str, preset: str, seeds) -> list[tuple]:
     return [(method, preset, None)] if method in UNTRAINED else [(method, preset, s) for s in seeds]
 
 
+def _item(runs, spec: dict, method: str, preset: str, seed, n: int, split: str,
+          episode_steps) -> dict:
+    """What an evaluation task needs: the method, its settings, and where its run folder
+    (and a coordinator's executors) live."""
+    item = {"method": "hrl" if method == "hrl_bc" else method, "preset": preset, "episodes": n,
+            "split": split, "episode_steps": episode_steps, "run": None, "executors": None}
+    if seed is None:
+        return item
+    if runs.direct:
+        item["run"] = str(run_folder(runs.local / spec["name"], method, preset, seed))
+        return item
+    rel = run_folder(Path(spec["name"]), method, preset, seed)
+    item["run"] = rel.as_posix()
+    if method in ("hrl", "hrl_bc"):
+        item["executors"] = (rel.parent / "executors").as_posix()
+    return item
+
+
 def evaluate_runs(spec: dict, runs_dir, results_dir, episodes: int, val_episodes: int = 10,
                   progress: bool = False, log=print, episode_steps: int | None = None,
-                  split: str = "evaluation") -> dict:
+                  split: str = "evaluation", also: tuple[str, ...] = ()) -> dict:
     """Evaluation JSON per (method, preset, seed) on ``split`` ('test' or 'evaluation'), and the
-    validation scores of the trained runs; returns {(method, preset, seed): result on split}."""
-    from amot_mj.config import load_config
-    from amot_mj.evaluate import evaluate
+    validation scores of the trained runs; returns {(method, preset, seed): result on split}.
 
-    runs_root, res = Path(runs_dir) / spec["name"], Path(results_dir)
-    out = {}
+    Every evaluation not yet on file runs as a Ray task of one CPU (`amot_mj.cluster`), those
+    of the splits ``also`` in the same batch; ``runs_dir`` is a local folder or a
+    `amot_mj.cluster.Runs` (a storage URI)."""
+    from amot_mj.cluster import Runs, evaluate_all
+
+    runs = Runs.coerce(runs_dir)
+    res = Path(results_dir)
     diagnostics = DIAGNOSTICS if "hrl" in spec["methods"] else ()
     cells = [k for p in spec["presets"]
              for m in (*spec["methods"], "greedy", "scripted", "oracle", *diagnostics)
              for k in _keys(m, p, spec["seeds"])]
-    for method, preset, seed in cells:
-        path = None if seed is None else run_folder(runs_root, method, preset, seed)
-        tag = f"{method}_{preset}" + ("" if seed is None else f"_seed{seed}")
-        for sp, n in ((split, episodes), ("validation", val_episodes)):
-            if sp == "validation" and (seed is None or method in DIAGNOSTICS):
-                continue  # validation scores choose what to ship: trained methods only
-            if sp == "test" and method in DIAGNOSTICS:
-                continue  # the diagnostics explain the development evaluation
-            f = res / SPLIT_DIRS[sp] / f"{tag}.json"
-            if f.is_file() and read_json(f, "evaluation", ("episodes",))["episodes"] == n:
-                r = read_json(f, "evaluation", ("per_episode",))
-            else:
-                log(f"  evaluating {tag} on {n} {sp} episodes")
-                cfg = load_config(preset, **({} if episode_steps is None else
-                                             {"episode_steps": episode_steps}))
-                r = evaluate(cfg, "hrl" if method == "hrl_bc" else method, n, path=path,
-                             progress=progress, split=sp)
-                atomic_write_json(f, r)
-            if sp == split:
-                out[(method, preset, seed)] = r
+    wanted, todo = [], []
+    for main in (split, *[a for a in also if a != split]):
+        for method, preset, seed in cells:
+            tag = f"{method}_{preset}" + ("" if seed is None else f"_seed{seed}")
+            for sp, n in ((main, episodes), ("validation", val_episodes)):
+                if sp == "validation" and (seed is None or method in DIAGNOSTICS):
+                    continue  # validation scores choose what to ship: trained methods only
+                if sp == "test" and method in DIAGNOSTICS:
+                    continue  # the diagnostics explain the development evaluation
+                f = res / SPLIT_DIRS[sp] / f"{tag}.json"
+                if main == split:
+                    wanted.append(((method, preset, seed), sp, f))
+                if any(t[0] == f for t in todo):
+                    continue
+                if not (f.is_file() and read_json(f, "evaluation", ("episodes",))["episodes"]
+                        == n):
+                    log(f"  evaluating {tag} on {n} {sp} episodes")
+                    todo.append((f, _item(runs, spec, method, preset, seed, n, sp,
+                                          episode_steps)))
+    for (f, _), r in zip(todo, evaluate_all([i for _, i in todo], runs, log),
+                         strict=True):
+        atomic_write_json(f, r)
+    out = {}
+    for key, sp, f in wanted:
+        if sp == split:
+            out[key] = read_json(f, "evaluation", ("per_episode",))
     return out
 
 
@@ -130,15 +157,34 @@ def freeze_protocol(sweep_file, results_dir) -> dict:
 def copy_progress(spec: dict, runs_dir, results_dir) -> int:
     """Each run's progress.csv, summary.json, config.json and init.json (search trials too) under
     ``<results>/progress/``, so the tables' and figure's inputs are kept in git and the figure is
-    redrawn without runs/. Returns the number of files copied."""
-    runs_root, n = Path(runs_dir) / spec["name"], 0
-    for pattern in ("progress.csv", "summary.json", "config.json", "init.json"):
-        for top in ("seed*", "search"):
-            for src in runs_root.glob(f"{top}/**/{pattern}"):
-                dst = Path(results_dir) / "progress" / src.relative_to(runs_root)
-                dst.parent.mkdir(parents=True, exist_ok=True)
-                shutil.copyfile(src, dst)
-                n += 1
+    redrawn without runs/ (from a storage URI: downloaded). Returns the number of files copied."""
+    import fnmatch
+
+    from amot_mj.cluster import Runs
+
+    runs = Runs.coerce(runs_dir)
+    patterns = ("progress.csv", "summary.json", "config.json", "init.json")
+    n = 0
+    if runs.direct:
+        runs_root = runs.local / spec["name"]
+        for pattern in patterns:
+            for top in ("seed*", "search"):
+                for src in runs_root.glob(f"{top}/**/{pattern}"):
+                    dst = Path(results_dir) / "progress" / src.relative_to(runs_root)
+                    dst.parent.mkdir(parents=True, exist_ok=True)
+                    shutil.copyfile(src, dst)
+                    n += 1
+        return n
+    from amot_mj.io import atomic_write_bytes
+
+    store = runs.store()
+    for f in store.files(spec["name"]):
+        parts = f.split("/")[1:]
+        if len(parts) >= 2 and parts[-1] in patterns and (
+                fnmatch.fnmatch(parts[0], "seed*") or parts[0] == "search"):
+            atomic_write_bytes(Path(results_dir) / "progress" / "/".join(parts),
+                               store.read_bytes(f))
+            n += 1
     return n
 
 
@@ -480,7 +526,8 @@ def report(spec: dict, runs_dir, results_dir, log=print, sweep_file=None,
             raise ValueError("a test-split report freezes the protocol: pass sweep_file")
         freeze_protocol(sweep_file, res)
     dev = evaluate_runs(spec, runs_dir, res, n, n_val, log=log,
-                        episode_steps=ev.get("episode_steps"), split="evaluation")
+                        episode_steps=ev.get("episode_steps"), split="evaluation",
+                        also=("test",) if split == "test" else ())  # one batch of tasks
     evals = dev if split == "evaluation" else evaluate_runs(
         spec, runs_dir, res, n, n_val, log=log, episode_steps=ev.get("episode_steps"),
         split="test")

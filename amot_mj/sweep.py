@@ -64,8 +64,6 @@ main trainings start once the choice is known.
 from __future__ import annotations
 
 import json
-import os
-import subprocess
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -96,6 +94,7 @@ class Job:
     run_dir: Path
     total_steps: int
     deps: list[str] = field(default_factory=list)
+    per_step: int = 1  # environment control steps per counted step (a coordinator's period)
 
     def state(self) -> str:
         """'done', 'partial' (interrupted: resume it) or 'new'."""
@@ -124,60 +123,321 @@ def _flag_args(args: dict) -> list[str]:
     return out
 
 
+# ----------------------------------------------------------------------------- the schema
+
+SCRIPT = {"hrl": "train_coordinator.py", "hrl_bc": "train_coordinator.py",
+          "mappo": "train_marl.py", "mappo_bc": "train_marl.py", "maddpg": "train_marl.py",
+          "executors": "train_executor.py"}
+# the arguments a sweep sets itself: a sweep file's args never give them
+RESERVED = {"train_executor.py": {"k", "run_name", "runs_dir", "total_steps", "seed"},
+            "train_coordinator.py": {"preset", "executors", "run_name", "runs_dir",
+                                     "total_steps", "seed"},
+            "train_marl.py": {"algo", "preset", "run_name", "runs_dir", "total_steps", "seed"}}
+RUN_CONTROL = {"resume", "progress", "stop_after"}  # the sweep's own, for every script
+COUNTS = {"n_envs", "n_steps", "batch_size", "checkpoint_every", "eval_every", "eval_episodes",
+          "hidden", "bc_epochs", "episode_steps", "num_worlds"}  # integer arguments >= 1
+MAX_EPISODES = 100_000  # evaluation and validation episodes (the validation split's size)
+MAX_TRIALS = 1000
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _script_fields(script: str) -> dict:
+    """{argument: type hint} of a training script's ``Args`` dataclass."""
+    import dataclasses
+    import importlib
+    import typing
+
+    cls = importlib.import_module("amot_mj.commands." + script.removesuffix(".py")).Args
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls)}
+
+
+def check_script_args(where: str, script: str, args, allow_reserved: bool = False) -> dict:
+    """A sweep file's ``args`` for ``script``: a mapping of its known options (not those the
+    sweep sets itself), each of the option's type and range; ConfigError naming the field."""
+    import math
+    import types
+    import typing
+
+    from amot_mj.cli import MAX_ENVS, MAX_TOTAL_STEPS
+
+    if args is None:
+        return {}
+    if not isinstance(args, dict):
+        raise ConfigError(f"{where} must be a mapping of {script} options, got {args!r}")
+    fields = _script_fields(script)
+    for name, value in args.items():
+        at = f"{where}.{name}"
+        if not isinstance(name, str) or name not in fields:
+            raise ConfigError(f"{at}: {name!r} is not an option of {script}; known: "
+                              f"{sorted(set(fields) - RESERVED[script] - RUN_CONTROL)}")
+        if name in RUN_CONTROL or (name in RESERVED[script] and not allow_reserved):
+            raise ConfigError(f"{at}: the sweep sets --{name.replace('_', '-')} itself; remove "
+                              "it from args")
+        hint = fields[name]
+        if typing.get_origin(hint) in (typing.Union, types.UnionType):
+            hint = next(a for a in typing.get_args(hint) if a is not type(None))
+        if hint is bool:
+            ok = isinstance(value, bool)
+        elif hint is int:
+            lo = 1 if name in COUNTS else 0
+            hi = MAX_ENVS if name in ("n_envs", "num_worlds") else 4096 if name == "hidden" \
+                else MAX_TOTAL_STEPS
+            ok = _is_int(value) and lo <= value <= hi
+            if not ok:
+                raise ConfigError(f"{at} = {value!r} must be an integer in {lo}..{hi}")
+        elif hint is float:
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and \
+                math.isfinite(value)
+        elif hint is str:
+            ok = isinstance(value, str) and value.strip() != "" and not value.startswith("-")
+        elif typing.get_origin(hint) in (list, tuple):
+            ok = isinstance(value, list) and len(value) >= 1 and all(
+                _is_int(x) and 1 <= x <= 1_000_000 for x in value)
+        else:
+            ok = False
+        if not ok:
+            kind = getattr(hint, "__name__", str(hint))
+            raise ConfigError(f"{at} = {value!r} is not a valid {kind}"
+                              + (" (a value never starts with '-')" if hint is str else
+                                 " (a non-empty list of integers >= 1)"
+                                 if typing.get_origin(hint) in (list, tuple) else ""))
+    return args
+
+
+def _keys(where: str, data, cls, required=()) -> dict:
+    """``data`` is a mapping whose keys are fields of the dataclass ``cls``."""
+    import dataclasses
+
+    allowed = [f.name for f in dataclasses.fields(cls)]
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where} must be a mapping with keys {allowed}, got {data!r}")
+    unknown = sorted(map(str, set(data) - set(allowed)))
+    missing = sorted(set(required) - set(data))
+    if unknown or missing:
+        raise ConfigError(f"{where}: unknown keys {unknown}, missing keys {missing}; "
+                          f"allowed: {sorted(allowed)}")
+    return data
+
+
+def _int_in(where: str, v, lo: int, hi: int) -> int:
+    if not _is_int(v) or not lo <= v <= hi:
+        raise ConfigError(f"{where} = {v!r} must be an integer in {lo}..{hi}")
+    return v
+
+
+def _unique_list(where: str, v, check) -> list:
+    if not isinstance(v, list) or not v:
+        raise ConfigError(f"{where} must be a non-empty list, got {v!r}")
+    for i, x in enumerate(v):
+        check(f"{where}[{i}]", x)
+    dup = sorted({repr(x) for x in v if v.count(x) > 1})
+    if dup:
+        raise ConfigError(f"{where} lists {', '.join(dup)} more than once")
+    return v
+
+
+@dataclass(frozen=True)
+class ExecutorSpec:
+    """``executors:`` the hierarchy's phase 1, shared by every preset of a seed."""
+
+    k: list
+    total_steps: int
+    args: dict | None = None
+
+    @classmethod
+    def check(cls, where: str, data) -> ExecutorSpec:
+        from amot_mj.cli import MAX_TOTAL_STEPS
+
+        _keys(where, data, cls, ("k", "total_steps"))
+        _unique_list(f"{where}.k", data["k"], lambda w, x: _int_in(w, x, 1, 8))
+        _int_in(f"{where}.total_steps", data["total_steps"], 1, MAX_TOTAL_STEPS)
+        check_script_args(f"{where}.args", "train_executor.py", data.get("args"))
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """``methods.<m>:`` a learned method's budget and arguments."""
+
+    total_steps: int | str
+    args: dict | None = None
+
+    @classmethod
+    def check(cls, where: str, method: str, data) -> MethodSpec:
+        from amot_mj.cli import MAX_TOTAL_STEPS
+
+        _keys(where, data, cls, ("total_steps",))
+        steps = data["total_steps"]
+        if steps == "match":
+            if method in ("hrl", "hrl_bc"):
+                raise ConfigError(f"{where}.total_steps: 'match' gives a baseline the "
+                                  "hierarchy's steps; give the hierarchy its decisions")
+        else:
+            _int_in(f"{where}.total_steps", steps, 1, MAX_TOTAL_STEPS)
+        check_script_args(f"{where}.args", SCRIPT[method], data.get("args"))
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class EvaluateSpec:
+    """``evaluate:`` the report's episodes per run (and per validation), their length."""
+
+    episodes: int = 50
+    val_episodes: int = 10
+    episode_steps: int | None = None
+
+    @classmethod
+    def check(cls, where: str, data) -> EvaluateSpec:
+        _keys(where, data, cls)
+        for k in ("episodes", "val_episodes", "episode_steps"):
+            if k in data:
+                _int_in(f"{where}.{k}", data[k], 1, MAX_EPISODES)
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class ValidationSpec:
+    """``validation:`` every learned method's best-checkpoint cadence."""
+
+    every: int = 50_000
+    episodes: int = 10
+
+    @classmethod
+    def check(cls, where: str, data) -> ValidationSpec:
+        from amot_mj.cli import MAX_TOTAL_STEPS
+
+        if not isinstance(data, dict) or set(data) - {"every", "episodes"} or not all(
+                _is_int(data.get(k, 1)) and data.get(k, 1) >= 1 for k in data):
+            raise ConfigError(f"{where} must be {{every: <control steps>, episodes: <n>}} with "
+                              f"integers >= 1, got {data!r}")
+        _int_in(f"{where}.every", data.get("every", 1), 1, MAX_TOTAL_STEPS)
+        _int_in(f"{where}.episodes", data.get("episodes", 1), 1, MAX_EPISODES)
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A sweep file, as the schema checks it (see the module text for what each key means)."""
+
+    name: str
+    presets: list
+    seeds: list
+    methods: dict
+    executors: ExecutorSpec | None = None
+    evaluate: EvaluateSpec | None = None
+    validation: ValidationSpec | None = None
+    search: dict | None = None
+    runs_dir: str | None = None  # accepted for older files; the command line's --runs decides
+
+    @classmethod
+    def check(cls, spec, path) -> SweepSpec:
+        """Every field of a sweep file, before anything runs: ConfigError naming the field."""
+        from amot_mj.paths import check_plain_name
+        from amot_mj.seeds import MAX_TRAIN_SEED
+
+        where = f"sweep file {path}"
+        if not isinstance(spec, dict):
+            raise ConfigError(f"{where} must hold a mapping")
+        unknown = sorted(map(str, set(spec) - SWEEP_KEYS))
+        missing = sorted({"name", "presets", "seeds", "methods"} - set(spec))
+        if unknown or missing:
+            raise ConfigError(f"{where}: unknown keys {unknown}, missing keys {missing}; "
+                              f"allowed: {sorted(SWEEP_KEYS)}")
+        check_plain_name(spec["name"], f"{where}: name")
+        _unique_list(f"{where}: presets", spec["presets"],
+                     lambda w, x: check_plain_name(x, f"{w}: preset"))
+        from amot_mj.config import load_config
+
+        for p in spec["presets"]:
+            load_config(p)
+        methods = spec["methods"]
+        if not isinstance(methods, dict):
+            raise ConfigError(f"{where}: methods must be a mapping of {METHODS}, got "
+                              f"{methods!r}")
+        bad = sorted(map(str, set(methods) - set(METHODS)))
+        if bad:
+            raise ConfigError(f"{where}: unknown method(s) {bad}; use {METHODS}")
+        if not methods:
+            raise ConfigError(f"{where}: methods is empty; name at least one of {METHODS}")
+        _unique_list(f"{where}: seeds", spec["seeds"],
+                     lambda w, x: _int_in(w, x, 0, MAX_TRAIN_SEED))
+        if {"hrl", "hrl_bc"} & set(methods) and "executors" not in spec:
+            raise ConfigError(f"{where}: methods hrl and hrl_bc need an 'executors' section")
+        ex = ExecutorSpec.check(f"{where}: executors", spec["executors"]) \
+            if "executors" in spec else None
+        ms = {m: MethodSpec.check(f"{where}: methods.{m}", m, d) for m, d in methods.items()}
+        for m, d in ms.items():
+            if d.total_steps == "match" and "hrl" not in methods:
+                raise ConfigError(f"{where}: methods.{m}.total_steps 'match' needs method hrl")
+        if "mappo_bc" in methods and "executors" not in spec and \
+                "bc_steps" not in (methods["mappo_bc"].get("args") or {}):
+            raise ConfigError(f"{where}: mappo_bc needs args.bc_steps, or an 'executors' "
+                              "section whose demonstration steps it matches")
+        ev = EvaluateSpec.check(f"{where}: evaluate", spec["evaluate"]) \
+            if "evaluate" in spec else None
+        val = ValidationSpec.check(f"{where}: 'validation'", spec["validation"]) \
+            if spec.get("validation") is not None else None
+        if spec.get("runs_dir") is not None and not isinstance(spec["runs_dir"], str):
+            raise ConfigError(f"{where}: runs_dir must be a folder name")
+        return cls(spec["name"], spec["presets"], spec["seeds"], ms, ex, ev, val,
+                   spec.get("search"), spec.get("runs_dir"))
+
+
 def load_sweep(path: str | Path) -> dict:
-    """Read and check a sweep file (ConfigError naming what is wrong)."""
+    """Read a sweep file and check it in full against the schema (`SweepSpec`, the presets,
+    the search) before anything runs; ConfigError naming what is wrong. Returns the mapping."""
     path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"sweep file {path} is a directory; give a sweep YAML file "
+                          "(sweeps/*.yaml)")
     try:
         spec = yaml.safe_load(path.read_text())
     except FileNotFoundError:
         raise ConfigError(f"sweep file {path} does not exist") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(f"sweep file {path} cannot be read ({err})") from None
     except yaml.YAMLError as err:
         raise ConfigError(f"sweep file {path} is not valid YAML ({err})") from None
-    if not isinstance(spec, dict):
-        raise ConfigError(f"sweep file {path} must hold a mapping")
-    unknown = sorted(set(spec) - SWEEP_KEYS)
-    missing = sorted({"name", "presets", "seeds", "methods"} - set(spec))
-    if unknown or missing:
-        raise ConfigError(f"sweep file {path}: unknown keys {unknown}, missing keys {missing}; "
-                          f"allowed: {sorted(SWEEP_KEYS)}")
-    bad = sorted(set(spec["methods"]) - set(METHODS))
-    if bad:
-        raise ConfigError(f"sweep file {path}: unknown method(s) {bad}; use {METHODS}")
-    if {"hrl", "hrl_bc"} & set(spec["methods"]) and "executors" not in spec:
-        raise ConfigError(f"sweep file {path}: methods hrl and hrl_bc need an 'executors' section")
-    if "mappo_bc" in spec["methods"] and "executors" not in spec and \
-            "bc_steps" not in (spec["methods"]["mappo_bc"].get("args") or {}):
-        raise ConfigError(f"sweep file {path}: mappo_bc needs args.bc_steps, or an 'executors' "
-                          "section whose demonstration steps it matches")
-    v = spec.get("validation")
-    if v is not None and (not isinstance(v, dict) or set(v) - {"every", "episodes"} or not all(
-            isinstance(v.get(k, 1), int) and not isinstance(v.get(k, 1), bool)
-            and v.get(k, 1) >= 1 for k in ("every", "episodes"))):
-        raise ConfigError(f"sweep file {path}: 'validation' must be {{every: <control steps>, "
-                          f"episodes: <n>}} with integers >= 1, got {v!r}")
-    from amot_mj.config import load_config
-
-    for p in spec["presets"]:
-        load_config(p)
+    except RecursionError:
+        raise ConfigError(f"sweep file {path} is nested too deeply") from None
+    SweepSpec.check(spec, path)
     if "search" in spec:
         _check_search(spec, path)
     return spec
 
 
 def _check_search(spec: dict, path) -> None:
+    from amot_mj.paths import check_plain_name
+    from amot_mj.seeds import MAX_TRAIN_SEED
+
     s = spec["search"]
     if not isinstance(s, dict) or "trials" not in s:
         raise ConfigError(f"sweep file {path}: 'search' must be a mapping with 'trials' "
                           f"(allowed keys {sorted(SEARCH_KEYS)})")
-    unknown = sorted(set(s) - SEARCH_KEYS)
+    unknown = sorted(map(str, set(s) - SEARCH_KEYS))
     if unknown:
         raise ConfigError(f"sweep file {path}: unknown search keys {unknown}; allowed "
                           f"{sorted(SEARCH_KEYS)}")
+    where = f"sweep file {path}: search"
+    if "seed" in s:
+        _int_in(f"{where}.seed", s["seed"], 0, MAX_TRAIN_SEED)
+    if "sampler_seed" in s:
+        _int_in(f"{where}.sampler_seed", s["sampler_seed"], 0, 2 ** 63 - 1)
+    if "val_episodes" in s:
+        _int_in(f"{where}.val_episodes", s["val_episodes"], 1, MAX_EPISODES)
+    if "presets" in s:
+        _unique_list(f"{where}.presets", s["presets"],
+                     lambda w, x: check_plain_name(x, f"{w}: preset"))
     learned = sorted(set(spec["methods"]) - set(BASE))
     if isinstance(s["trials"], int) and not isinstance(s["trials"], bool):
         if s["trials"] < 1 or "space" not in s or "fraction" not in s or "env_steps" in s:
             raise ConfigError(f"sweep file {path}: a random search needs trials >= 1, 'space' "
                               "and 'fraction' (and no 'env_steps')")
+        _int_in(f"{where}.trials", s["trials"], 1, MAX_TRIALS)
         f = s["fraction"]
         if isinstance(f, bool) or not isinstance(f, (int, float)) or not 0 < f <= 1:
             raise ConfigError(f"sweep file {path}: search fraction {f!r} must be in (0, 1]")
@@ -191,9 +451,14 @@ def _check_search(spec: dict, path) -> None:
                                   "names to ranges")
             for name, r in ranges.items():
                 _check_range(path, m, name, r, ranges)
+            _check_space_names(f"{where}.space.{m}", m, ranges)
+        _check_bad_presets(spec, s, path)
         return
     if "env_steps" not in s:
         raise ConfigError(f"sweep file {path}: a search with listed trials needs 'env_steps'")
+    from amot_mj.cli import MAX_TOTAL_STEPS
+
+    _int_in(f"{where}.env_steps", s["env_steps"], 1, MAX_TOTAL_STEPS)
     trials = s["trials"]
     if not isinstance(trials, dict) or sorted(trials) != learned:
         raise ConfigError(f"sweep file {path}: search trials must name exactly the learned "
@@ -207,9 +472,25 @@ def _check_search(spec: dict, path) -> None:
         if not all(isinstance(x, dict) for x in t):
             raise ConfigError(f"sweep file {path}: search trials of {m} must be mappings of "
                               "script arguments")
+        for i, x in enumerate(t):
+            check_script_args(f"{where}.trials.{m}[{i}]", SCRIPT[m], x)
+    _check_bad_presets(spec, s, path)
+
+
+def _check_bad_presets(spec: dict, s: dict, path) -> None:
     bad = sorted(set(s.get("presets", [])) - set(spec["presets"]))
     if bad:
         raise ConfigError(f"sweep file {path}: search presets {bad} are not presets of the sweep")
+
+
+def _check_space_names(where: str, method: str, ranges: dict) -> None:
+    """A search range names an option of the method's script that the sweep does not set."""
+    script = SCRIPT[method]
+    fields = _script_fields(script)
+    for name in ranges:
+        if name not in fields or name in RESERVED[script] | RUN_CONTROL:
+            raise ConfigError(f"{where}.{name}: {name!r} is not an option of {script} a search "
+                              f"may set; known: {sorted(set(fields) - RESERVED[script] - RUN_CONTROL)}")
 
 
 def _check_range(path, method: str, name: str, r, ranges: dict) -> None:
@@ -366,7 +647,7 @@ def search_jobs(spec: dict, runs_dir: str | Path) -> list[Job]:
                                     ["--preset", preset, "--executors", str(ex_dir),
                                      "--runs-dir", str(sdir), "--run-name", name, "--total-steps",
                                      str(h_total), "--seed", str(seed), *_flag_args(args)],
-                                    sdir / name, h_total, deps=ex_keys))
+                                    sdir / name, h_total, deps=ex_keys, per_step=period))
                 else:
                     own = steps
                     if "hrl" not in trials and fraction is not None:
@@ -447,7 +728,8 @@ def plan(spec: dict, runs_dir: str | Path, choice: dict | None = None) -> list[J
                                  "--runs-dir", str(sdir), "--run-name", run_name,
                                  "--total-steps", str(h["total_steps"]), "--seed", str(seed),
                                  *_flag_args(h_args)],
-                                sdir / run_name, int(h["total_steps"]), deps=list(ex_keys)))
+                                sdir / run_name, int(h["total_steps"]), deps=list(ex_keys),
+                                per_step=cfg.coordinator_period))
             for method in ("mappo", "mappo_bc", "maddpg"):
                 if method not in methods:
                     continue
@@ -478,82 +760,160 @@ def _sb3_rounded(total: int, args: dict, n_envs: int, n_steps: int) -> int:
     return -(-int(total) // per) * per
 
 
-def _run(command: list[str], log: str) -> int:
-    Path(log).parent.mkdir(parents=True, exist_ok=True)
-    with open(log, "a") as f:
-        return subprocess.run(command, stdout=f, stderr=subprocess.STDOUT, cwd=ROOT,
-                              env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
-                              ).returncode
+def job_state(job: Job, runs) -> str:
+    """'done', 'partial' or 'new', from where the run folders live (``runs``: a `Runs`, or a
+    local folder): the stored ``summary.json`` with the full budget, else ``config.json``."""
+    from amot_mj.cluster import Runs
+
+    runs = Runs.coerce(runs)
+    if runs.direct:
+        return job.state()
+    store, rel = runs.store(), runs.rel(job.run_dir)
+    if store.is_file(f"{rel}/summary.json"):
+        s = store.read_json(f"{rel}/summary.json", "run summary", ("num_timesteps",))
+        if s["num_timesteps"] >= job.total_steps:
+            return "done"
+    return "partial" if store.is_file(f"{rel}/config.json") else "new"
 
 
-def run_sweep(spec: dict, runs_dir: str | Path, address: str | None = None,
+def run_sweep(spec: dict, runs_dir, address: str | None = None,
               max_parallel: int | None = None, log=print,
               results_dir: str | Path | None = None) -> dict:
     """Run every unfinished training of ``spec`` on Ray; returns {job key: state before}.
 
-    With a search: the executors and the trials first, then the trials' validation scores and
-    the choice (`choose`, written under ``<results_dir>/search/``), then the main trainings.
+    ``runs_dir``: a local folder, or a `amot_mj.cluster.Runs` (a ``--storage`` URI). With a
+    search: the executors and the trials first, then the trials' validation scores and the
+    choice (`choose`, written under ``<results_dir>/search/``), then the main trainings.
     """
-    import ray
+    from amot_mj.cluster import Runs, ray_session
 
+    runs = Runs.coerce(runs_dir)
+    root = runs.plan_root()
     results_dir = Path(results_dir or f"results/{spec['name']}")
-    stage1 = executor_jobs(spec, runs_dir) + search_jobs(spec, runs_dir)
+    stage1 = executor_jobs(spec, root) + search_jobs(spec, root)
     choice = read_choice(spec, results_dir)
-    main = plan(spec, runs_dir, choice) if ("search" not in spec or choice) else []
+    main = plan(spec, root, choice) if ("search" not in spec or choice) else []
     known = {j.key: j for j in stage1 + main}
-    before = {k: j.state() for k, j in known.items()}
+    before = {k: job_state(j, runs) for k, j in known.items()}
     todo = [j for j in known.values() if before[j.key] != "done"]
     log(f"sweep {spec['name']}: {len(known)} trainings"
         f"{'' if main or 'search' not in spec else ' before the search choice'}, "
         f"{len(known) - len(todo)} done, {sum(before[j.key] == 'partial' for j in todo)} to "
-        f"resume, {sum(before[j.key] == 'new' for j in todo)} new")
+        f"resume, {sum(before[j.key] == 'new' for j in todo)} new"
+        + ("" if runs.direct else f" (storage {runs.storage})"))
     if not todo and (main or "search" not in spec):
         return before
-    started = not ray.is_initialized()
-    if started:
-        ray.init(address=address, num_cpus=None if address else (max_parallel or os.cpu_count()),
-                 include_dashboard=False, log_to_driver=False, configure_logging=False)
-    try:
+    with ray_session(runs, address, max_parallel):
+        state = dict(before)
         if "search" in spec and not main:
-            _run_jobs(spec, [j for j in stage1 if j.state() != "done"], stage1, log)
-            choice = choose(spec, runs_dir, results_dir, log)
-            main = plan(spec, runs_dir, choice)
+            _run_jobs(spec, [j for j in stage1 if state[j.key] != "done"], stage1, log, runs,
+                      state)
+            choice = choose(spec, runs, results_dir, log)
+            main = plan(spec, root, choice)
             for j in main:
-                before.setdefault(j.key, j.state())
+                before.setdefault(j.key, job_state(j, runs))
+                state.setdefault(j.key, before[j.key])
         every = stage1 + [j for j in main if j.key not in {x.key for x in stage1}]
-        _run_jobs(spec, [j for j in every if j.state() != "done"], every, log)
-    finally:
-        if started:
-            ray.shutdown()
+        _run_jobs(spec, [j for j in every if state[j.key] != "done"], every, log, runs, state)
     return before
 
 
-def _run_jobs(spec: dict, todo: list[Job], jobs: list[Job], log) -> None:
-    """Run ``todo`` as Ray tasks, each once the jobs it depends on are done."""
+def _rates(jobs: list[Job], runs, state: dict) -> dict:
+    """{script: steps per wall second} of the finished trainings' recorded wall times."""
+    steps, wall = {}, {}
+    store = runs.store()
+    for j in jobs:
+        if state.get(j.key) != "done":
+            continue
+        try:
+            s = store.read_json(f"{runs.rel(j.run_dir)}/summary.json", "run summary")
+        except (FileFormatError, OSError):
+            continue
+        if isinstance(s.get("wall_s"), (int, float)) and s["wall_s"] > 0 and \
+                isinstance(s.get("num_timesteps"), (int, float)):
+            steps[j.script] = steps.get(j.script, 0) + s["num_timesteps"]
+            wall[j.script] = wall.get(j.script, 0) + s["wall_s"]
+    return {k: steps[k] / wall[k] for k in steps}
+
+
+def _run_jobs(spec: dict, todo: list[Job], jobs: list[Job], log, runs=None,
+              state: dict | None = None) -> None:
+    """Run ``todo`` as Ray tasks, each once the jobs it depends on are done, with a live line of
+    progress. A training's user error (exit 2) is not retried: its log tail is shown and the
+    sweep stops; one whose node died is retried by Ray and resumes."""
     import ray
 
-    task = ray.remote(num_cpus=1)(_run)
+    from amot_mj import cluster
+
+    runs = cluster.Runs.coerce(runs if runs is not None else Path("."))
+    state = state if state is not None else {j.key: job_state(j, runs) for j in jobs}
+    by_key = {j.key: j for j in jobs}
+    task = ray.remote(num_cpus=1, max_retries=cluster.MAX_RETRIES)(cluster.train_task)
+    board = cluster.make_board()
+    status = cluster.Status(log)
+    rates, cores = _rates(jobs, runs, state), cluster.slots()
     refs: dict[str, object] = {}
     pending = list(todo)
-    while pending or refs:
-        ready = [j for j in pending if all(d not in refs and _done(d, jobs) for d in j.deps)]
-        for j in ready:
-            pending.remove(j)
-            refs[j.key] = task.remote(j.command(), str(j.run_dir.parent / "logs" /
-                                                       f"{j.run_dir.name}.log"))
-            log(f"  queued {j.key} ({j.state()})")
-        if not refs:
-            blocked = [j.key for j in pending]
-            raise FileFormatError(f"sweep {spec['name']}: jobs {blocked} wait on trainings "
-                                  "that failed; see their logs")
-        done, _ = ray.wait(list(refs.values()), num_returns=1)
-        key = next(k for k, r in refs.items() if r == done[0])
-        rc = ray.get(refs.pop(key))
-        job = next(j for j in jobs if j.key == key)
-        if rc != 0:
-            raise FileFormatError(f"training {key} failed (exit {rc}); see "
-                                  f"{job.run_dir.parent / 'logs' / (job.run_dir.name + '.log')}")
-        log(f"  finished {key}")
+    try:
+        while pending or refs:
+            ready = [j for j in pending if all(state.get(d) == "done" for d in j.deps)]
+            for j in ready:
+                pending.remove(j)
+                deps = tuple(runs.rel(by_key[d].run_dir) for d in j.deps)
+                ex = j.args[j.args.index("--executors") + 1] if "--executors" in j.args else None
+                refs[j.key] = task.remote(j, runs, board, deps,
+                                          None if ex is None else runs.rel(ex))
+                status.say(f"  queued {j.key} ({state[j.key]})")
+            if not refs:
+                blocked = [j.key for j in pending]
+                raise FileFormatError(f"sweep {spec['name']}: jobs {blocked} wait on trainings "
+                                      "that failed; see their logs")
+            done, _ = ray.wait(list(refs.values()), num_returns=1, timeout=2.0)
+            try:
+                rows = ray.get(board.snapshot.remote(), timeout=10)
+            except (ray.exceptions.RayError, TimeoutError):
+                rows = {}
+            running = {k: (by_key[k], rows.get(k, {})) for k in refs}
+            status.show(cluster.status_line(sum(v == "done" for v in state.values()), running,
+                                            pending, rates, cores))
+            if not done:
+                continue
+            key = next(k for k, r in refs.items() if r == done[0])
+            job = by_key[key]
+            where = runs.where(job.run_dir.parent / "logs" / (job.run_dir.name + ".log"))
+            try:
+                res = cluster.get(refs.pop(key))
+            except ray.exceptions.RayError as err:
+                raise FileFormatError(f"training {key} failed on Ray after "
+                                      f"{cluster.MAX_RETRIES} retries ({type(err).__name__}: "
+                                      f"{str(err).strip().splitlines()[0]}); see {where}; a "
+                                      "rerun resumes it") from None
+            if res["rc"] != 0:
+                status.close()
+                log(f"  {key}: the last lines of its log ({where}):")
+                for line in res["tail"].splitlines():
+                    log(f"    | {line}")
+                if res["rc"] == cluster.USER_ERROR:
+                    raise FileFormatError(f"training {key} stopped on a user error (exit 2, not "
+                                          f"retried): {_last_error(res['tail'])}; fix the sweep "
+                                          f"file, see {where}")
+                raise FileFormatError(f"training {key} failed (exit {res['rc']}); see {where}")
+            state[key] = job_state(job, runs)
+            if state[key] != "done":
+                raise FileFormatError(f"training {key} ended without its summary of "
+                                      f"{job.total_steps} steps; see {where}")
+            if res.get("wall_s") and res.get("steps"):
+                r = rates.get(job.script)
+                rates[job.script] = res["steps"] / res["wall_s"] if r is None else \
+                    0.5 * (r + res["steps"] / res["wall_s"])
+            status.say(f"  finished {key}")
+    finally:
+        status.close()
+
+
+def _last_error(tail: str) -> str:
+    lines = [x for x in tail.splitlines() if x.startswith("error:")]
+    return lines[-1][len("error:"):].strip() if lines else "see its log"
 
 
 def _done(key: str, jobs: list[Job]) -> bool:
@@ -573,30 +933,41 @@ def read_choice(spec: dict, results_dir: str | Path) -> dict | None:
     return d["choice"]
 
 
-def choose(spec: dict, runs_dir: str | Path, results_dir: str | Path, log=print) -> dict:
-    """Score every trial on validation seeds (cached per trial), pick each method's best, and
-    write ``<results>/search/scores.json`` and ``choice.json``. Returns the choice."""
-    from amot_mj.config import load_config
-    from amot_mj.evaluate import evaluate
+def choose(spec: dict, runs_dir, results_dir: str | Path, log=print) -> dict:
+    """Score every trial on validation seeds (cached per trial; the missing ones as Ray tasks,
+    one CPU each), pick each method's best, and write ``<results>/search/scores.json`` and
+    ``choice.json``. Returns the choice."""
+    from amot_mj.cluster import Runs, evaluate_all
 
+    runs = Runs.coerce(runs_dir)
     s, out = spec["search"], Path(results_dir) / "search"
     n = int(s.get("val_episodes", 10))
     presets = s.get("presets", spec["presets"])
     scores, choice = {}, {}
     trials = draw_trials(s)
-    for job in search_jobs(spec, runs_dir):
+    jobs = search_jobs(spec, runs.plan_root())
+    by_key = {j.key: j for j in executor_jobs(spec, runs.plan_root()) + jobs}
+    cells, todo = [], []
+    for job in jobs:
         if "/executors/" in job.key:
             continue
         name = job.run_dir.name
         method, preset, _ = name.rsplit("_", 2)  # <method>_<preset>_t<trial>
         f = out / f"{name}.json"
-        if f.is_file() and read_json(f, "trial score", ("episodes",))["episodes"] == n:
-            r = read_json(f, "trial score", ("vdm2c",))
-        else:
-            log(f"  scoring {name} on {n} validation episodes")
-            r = evaluate(load_config(preset), method, n, path=job.run_dir, progress=False,
-                         split="validation")
-            atomic_write_json(f, r)
+        cells.append((method, preset, f))
+        if not (f.is_file() and read_json(f, "trial score", ("episodes",))["episodes"] == n):
+            ex = by_key[job.deps[0]].run_dir.parent if job.deps else None
+            todo.append((f, {"method": method, "preset": preset, "episodes": n,
+                             "split": "validation", "episode_steps": None,
+                             "run": str(job.run_dir) if runs.direct else runs.rel(job.run_dir),
+                             "executors": None if ex is None else runs.rel(ex)}))
+    for f, _ in todo:
+        log(f"  scoring {f.stem} on {n} validation episodes")
+    for (f, _), r in zip(todo, evaluate_all([i for _, i in todo], runs, log, "trial scores"),
+                         strict=True):
+        atomic_write_json(f, r)
+    for method, preset, f in cells:
+        r = read_json(f, "trial score", ("vdm2c",))
         scores.setdefault(f"{method}/{preset}", []).append(r["vdm2c"]["mean"])
     for key, vals in scores.items():
         method, preset = key.split("/")
@@ -611,18 +982,23 @@ def choose(spec: dict, runs_dir: str | Path, results_dir: str | Path, log=print)
     return choice
 
 
-def write_manifest(spec: dict, runs_dir: str | Path, out: str | Path,
+def write_manifest(spec: dict, runs_dir, out: str | Path,
                    results_dir: str | Path | None = None) -> Path:
     """What the sweep trained, with each run's budget and wall time (for the README)."""
+    from amot_mj.cluster import Runs
+
+    runs = Runs.coerce(runs_dir)
+    root = runs.plan_root()
+    store = runs.store()
     rows = []
     choice = read_choice(spec, results_dir or Path(out).parent)
-    jobs = executor_jobs(spec, runs_dir) + search_jobs(spec, runs_dir)
+    jobs = executor_jobs(spec, root) + search_jobs(spec, root)
     if "search" not in spec or choice is not None:
-        jobs += [j for j in plan(spec, runs_dir, choice) if j.key not in {x.key for x in jobs}]
+        jobs += [j for j in plan(spec, root, choice) if j.key not in {x.key for x in jobs}]
     for j in jobs:
-        s = j.run_dir / "summary.json"
-        summary = json.loads(s.read_text()) if s.is_file() else {}
-        rows.append({"key": j.key, "run_dir": str(j.run_dir), "total_steps": j.total_steps,
-                     "state": j.state(), "wall_s": summary.get("wall_s"),
+        rel = f"{runs.rel(j.run_dir)}/summary.json"
+        summary = json.loads(store.read_bytes(rel)) if store.is_file(rel) else {}
+        rows.append({"key": j.key, "run_dir": runs.where(j.run_dir), "total_steps": j.total_steps,
+                     "state": job_state(j, runs), "wall_s": summary.get("wall_s"),
                      "env_steps": summary.get("env_steps")})
     return atomic_write_json(out, {"sweep": spec["name"], "runs": rows})

@@ -2,16 +2,21 @@
 
     python scripts/sweep.py sweeps/smoke.yaml                       # local Ray, this machine
     python scripts/sweep.py sweeps/table1.yaml --address auto       # an existing Ray cluster
+    python scripts/sweep.py sweeps/table1.yaml --address auto --storage s3://bucket/runs
 
 Finished trainings are skipped (nothing retrained, no checkpoint rewritten); interrupted ones
-continue with --resume. See amot_mj/sweep.py for the file format.
+continue with --resume. With --storage, no node needs the repository or a shared folder: the
+code goes to the workers as Ray's runtime_env, and each training works in node-local scratch and
+uploads its run folder (`amot_mj.cluster`). See amot_mj/sweep.py for the file format.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 from amot_mj.cli import arg, parse, run_main
 
@@ -21,7 +26,15 @@ class Args:
     """Run the trainings of SWEEP.yaml on Ray, then write its tables and figure."""
 
     sweep: str = arg(help="the sweep file (sweeps/*.yaml)")
-    runs: str = arg("runs", "where run folders live (<runs>/<sweep name>/seed<s>/...)")
+    runs: str | None = arg(None, "where run folders live, a folder every node sees "
+                                 "(<runs>/<sweep name>/seed<s>/...; default runs)")
+    storage: str | None = arg(None, "where run folders live for a cluster without a shared "
+                                    "folder: a folder or a URI (file://, s3://, gs://); each "
+                                    "training works in node-local scratch and uploads there")
+    scratch: str | None = arg(None, "with --storage: each node's scratch folder (default: its "
+                                    "temporary folder, or $AMOT_MJ_SCRATCH)")
+    upload_every: float = arg(30.0, "with --storage: seconds between a training's uploads of "
+                                    "its newest checkpoint")
     results: str | None = arg(None, "where tables, figure and evaluation JSON go "
                                     "(default results/<sweep name>)")
     address: str | None = arg(None, "Ray cluster address (default: start Ray on this machine)")
@@ -35,29 +48,37 @@ class Args:
 def main(argv=None) -> int:
     """Run ``amot-mj sweep`` with ``argv`` (default: the command line)."""
     a = parse(Args, argv)
+    from amot_mj.cluster import Runs, check_address, set_defaults
+    from amot_mj.errors import UsageError
     from amot_mj.report import report
     from amot_mj.sweep import load_sweep, run_sweep, write_manifest
 
     if a.split not in ("test", "evaluation"):
-        from amot_mj.errors import UsageError
-
         raise UsageError(f"--split {a.split!r} is not test or evaluation")
-    spec = load_sweep(a.sweep)
-    results = a.results or f"results/{spec['name']}"
+    if a.max_parallel is not None and a.max_parallel < 1:
+        raise UsageError(f"--max-parallel {a.max_parallel} must be >= 1 (trainings at once); "
+                         "leave it out for one per core")
+    spec = load_sweep(a.sweep)  # the whole file is checked before Ray starts
+    runs = Runs.at(a.runs, a.storage, a.scratch, a.upload_every)  # absolute, for every task
+    results = Path(a.results or f"results/{spec['name']}")
+    results = results if results.is_absolute() else Path(os.getcwd()) / results
+    check_address(a.address)
+    set_defaults(a.address, a.max_parallel)  # the report's evaluation tasks run there too
     t0 = time.perf_counter()
     if a.train:
-        run_sweep(spec, a.runs, a.address, a.max_parallel, results_dir=results)
-    write_manifest(spec, a.runs, f"{results}/manifest.json", results)
-    print(f"trainings: {time.perf_counter() - t0:.0f} s", flush=True)
+        run_sweep(spec, runs, a.address, a.max_parallel, results_dir=results)
+    write_manifest(spec, runs, results / "manifest.json", results)
+    t_train = time.perf_counter() - t0
+    print(f"trainings: {t_train:.0f} s", flush=True)
     from amot_mj.report import copy_progress
 
-    copied = copy_progress(spec, a.runs, results)  # also mid-sweep: what has finished so far
+    copied = copy_progress(spec, runs, results)  # also mid-sweep: what has finished so far
     print(f"copied {copied} progress/summary files to {results}/progress/", flush=True)
     if a.report:
-        print(report(spec, a.runs, results, sweep_file=a.sweep, split=a.split))
+        print(report(spec, runs, results, sweep_file=a.sweep, split=a.split))
         print(f"wrote {results}/table1.md, table1.json, fig5.png, profile.png, marl_eval.json, "
-              f"shipped_seeds.json "
-              f"({time.perf_counter() - t0:.0f} s in all)")
+              f"shipped_seeds.json (report {time.perf_counter() - t0 - t_train:.0f} s, "
+              f"{time.perf_counter() - t0:.0f} s in all)")
     return 0
 
 
