@@ -73,6 +73,9 @@ class Runs:
             raise UsageError(f"--upload-every {upload_every} must be > 0 seconds")
         base = Path(cwd or os.getcwd())
         if storage is not None:
+            if scratch is not None:  # the same path on every node, as the driver means it
+                scratch = str(Path(scratch).expanduser() if Path(scratch).expanduser()
+                              .is_absolute() else base / scratch)
             return cls(storage=canonical(storage, base), scratch=scratch,
                        upload_every=float(upload_every))
         local = Path(runs or "runs").expanduser()
