@@ -358,7 +358,7 @@ def train_task(job, runs: Runs, board=None, deps: tuple[str, ...] = (),
     trains (`amot_mj.storage.Mirror`), and removes the scratch folder at the end."""
     import json
 
-    from amot_mj.storage import Mirror, fetch
+    from amot_mj.storage import Mirror, Superseded, fetch
 
     key = job.key
     start = time.time()
@@ -371,17 +371,20 @@ def train_task(job, runs: Runs, board=None, deps: tuple[str, ...] = (),
     else:
         store = runs.store()
         rel = runs.rel(job.run_dir)
-        scratch = _scratch_root(runs) / f"{key.replace('/', '.')}-{uuid.uuid4().hex[:8]}"
+        token = uuid.uuid4().hex
+        scratch = _scratch_root(runs) / f"{key.replace('/', '.')}-{token[:8]}"
         shutil.rmtree(scratch, ignore_errors=True)
         (scratch / "tmp").mkdir(parents=True)
-        run_dir = fetch(store, scratch, rel, list(deps), executors_rel=executors)
         parent = Path(rel).parent.as_posix()
         log_rel = f"{parent}/logs/{Path(rel).name}.log"
         log = scratch / log_rel
+        mirror = Mirror(store, scratch / rel, rel, executors, log, log_rel,
+                        owner_rel=f"{parent}/logs/{Path(rel).name}.owner", token=token)
+        mirror.claim()  # an earlier attempt, on a node given up for dead, stops uploading
+        run_dir = fetch(store, scratch, rel, list(deps), executors_rel=executors)
         log.parent.mkdir(parents=True, exist_ok=True)
         if store.is_file(log_rel):
             log.write_bytes(store.read_bytes(log_rel))
-        mirror = Mirror(store, run_dir, rel, executors, log, log_rel)
         mirror.mark_present()
         resume = (run_dir / "config.json").is_file()
         latest = run_dir / "checkpoints" / "latest.json"
@@ -413,13 +416,23 @@ def train_task(job, runs: Runs, board=None, deps: tuple[str, ...] = (),
                     time.time() > t_first + 1 and steps > first else None
                 board.report.remote(key, {"steps": steps, "rate": rate, "node": _node()})
             if mirror is not None and time.time() - last_up >= runs.upload_every:
-                mirror.tick()
+                try:
+                    mirror.tick()
+                except Superseded:
+                    proc.kill()
+                    proc.wait()
+                    shutil.rmtree(scratch, ignore_errors=True)
+                    return {"rc": -1, "tail": "superseded by another attempt", "node": _node(),
+                            "wall_s": None, "steps": None}
                 last_up = time.time()
         rc = proc.wait()
     if mirror is not None:
         with open(log, "a") as f:
             f.write(f"[sweep] exit status {rc} after {time.time() - start:.0f} s\n")
-        mirror.final()
+        try:
+            mirror.final()
+        except Superseded:
+            rc = -1
     summary = run_dir / "summary.json"
     out = {"rc": rc, "tail": _tail(log, offset), "node": _node(), "wall_s": None, "steps": None}
     if summary.is_file():

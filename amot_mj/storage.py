@@ -18,6 +18,7 @@ import json
 import os
 import posixpath
 import shutil
+import time
 from pathlib import Path
 
 from amot_mj.errors import FileFormatError, UsageError
@@ -152,10 +153,20 @@ class RunStore:
 
         base = self.path(rel)
         sel = pafs.FileSelector(base, recursive=True, allow_not_found=True)
+        for attempt in range(5):  # a file renamed while we list it: list again
+            try:
+                infos = self.fs.get_file_info(sel)
+                break
+            except FileNotFoundError:
+                if attempt == 4:
+                    raise
+                time.sleep(0.2)
         out = []
-        for info in self.fs.get_file_info(sel):
-            if info.type == pafs.FileType.File:
-                sub = posixpath.relpath(info.path, self.root)
+        for info in infos:
+            sub = posixpath.relpath(info.path, self.root)
+            # a name starting with '.' is a write in flight (`amot_mj.io.atomic_write`)
+            if info.type == pafs.FileType.File and not any(
+                    p.startswith(".") for p in sub.split("/")):
                 out.append(sub)
         return sorted(out)
 
@@ -170,7 +181,11 @@ class RunStore:
             sub = posixpath.relpath(f, posixpath.normpath(rel))
             if set(sub.split("/")[:-1]) & set(skip):
                 continue
-            atomic_write_bytes(Path(dest) / sub, self.read_bytes(f))
+            try:
+                data = self.read_bytes(f)
+            except FileNotFoundError:  # replaced meanwhile; its new version is listed next time
+                continue
+            atomic_write_bytes(Path(dest) / sub, data)
             n += 1
         return n
 
@@ -223,12 +238,22 @@ def _stat(path: Path) -> tuple[int, int]:
     return st.st_size, st.st_mtime_ns
 
 
+class Superseded(RuntimeError):
+    """Another attempt of the same training took its run folder over (this one's node was
+    given up for dead): this attempt stops uploading."""
+
+
 class Mirror:
     """Uploads a training's local run folder ``local`` to ``rel`` in ``store`` while it trains
-    (`tick`) and after it ended (`final`). ``log`` (a local file) goes to ``log_rel`` too."""
+    (`tick`) and after it ended (`final`). ``log`` (a local file) goes to ``log_rel`` too.
+
+    With ``owner_rel``, the mirror first claims the run (`claim`: its token in that file) and
+    uploads only while the token is still its own, so an attempt on a node Ray gave up for dead
+    never overwrites the attempt that replaced it."""
 
     def __init__(self, store: RunStore, local: Path, rel: str, executors_rel: str | None = None,
-                 log: Path | None = None, log_rel: str | None = None):
+                 log: Path | None = None, log_rel: str | None = None,
+                 owner_rel: str | None = None, token: str = ""):
         self.store, self.local, self.rel = store, Path(local), rel
         self.executors_rel = executors_rel
         self.log, self.log_rel = log, log_rel
@@ -236,6 +261,22 @@ class Mirror:
         self.checkpoint: bytes | None = None
         self.stage = self.local.parent / f".{self.local.name}.stage"
         self.uploads = 0
+        self.owner_rel, self.token = owner_rel, token.encode()
+
+    def claim(self) -> None:
+        """Take the run over (before downloading it)."""
+        if self.owner_rel is not None:
+            self.store.write_bytes(self.owner_rel, self.token)
+
+    def check_owner(self) -> None:
+        """Superseded if another attempt claimed the run since."""
+        if self.owner_rel is not None:
+            try:
+                now = self.store.read_bytes(self.owner_rel)
+            except FileNotFoundError:
+                now = b""
+            if now != self.token:
+                raise Superseded(f"{self.store.url(self.rel)} was taken over by another attempt")
 
     def mark_present(self) -> None:
         """Count the files already in the local folder (just downloaded) as uploaded."""
@@ -331,11 +372,13 @@ class Mirror:
 
     def tick(self) -> None:
         """While the training runs: every changed file, and the newest complete checkpoint."""
+        self.check_owner()
         self._ordinary()
         self._pair()
 
     def final(self) -> None:
         """After the training ended: everything that changed, ``summary.json`` last."""
+        self.check_owner()
         self._ordinary()
         self._pair()
         for sub, path in list(self._walk()):
