@@ -362,6 +362,8 @@ def train_task(job, runs: Runs, board=None, deps: tuple[str, ...] = (),
 
     key = job.key
     start = time.time()
+    if board is not None:
+        board.report.remote(key, {"steps": 0, "rate": None, "node": _node()})
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     if runs.direct:
         run_dir = Path(job.run_dir)
@@ -409,6 +411,11 @@ def train_task(job, runs: Runs, board=None, deps: tuple[str, ...] = (),
         while proc.poll() is None:
             time.sleep(1.0)
             steps = _last_steps(run_dir / "progress.csv", job.per_step)
+            try:  # the newest checkpoint, where the progress log is not flushed yet
+                steps = max(steps, int(json.loads((run_dir / "checkpoints" / "latest.json")
+                                                  .read_text())["num_timesteps"]))
+            except (OSError, ValueError, KeyError, TypeError):
+                pass
             if first is None and steps:
                 first, t_first = steps, time.time()
             if board is not None:

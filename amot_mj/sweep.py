@@ -873,9 +873,11 @@ def _run_jobs(spec: dict, todo: list[Job], jobs: list[Job], log, runs=None,
                 rows = ray.get(board.snapshot.remote(), timeout=10)
             except (ray.exceptions.RayError, TimeoutError):
                 rows = {}
-            running = {k: (by_key[k], rows.get(k, {})) for k in refs}
+            # a submitted task runs once it told the board; until then Ray holds it queued
+            running = {k: (by_key[k], rows[k]) for k in refs if k in rows}
+            waiting = pending + [by_key[k] for k in refs if k not in rows]
             status.show(cluster.status_line(sum(v == "done" for v in state.values()), running,
-                                            pending, rates, cores))
+                                            waiting, rates, cores))
             if not done:
                 continue
             key = next(k for k, r in refs.items() if r == done[0])

@@ -189,3 +189,23 @@ def test_relative_runs_from_another_directory(tmp_path):
     assert "1 done, 0 to resume, 0 new" in out.stdout
     assert (elsewhere / "rr" / "rel" / "seed0" / "mappo_n4m5" / "summary.json").is_file()
     assert not (ROOT / "rr").exists() and not (ROOT / "runs" / "rel").exists()
+
+
+def test_a_user_error_is_not_retried_and_its_log_tail_is_shown(tmp_path):
+    """A training that stops on a user error (exit 2) runs once; the sweep shows its log's tail
+    and stops with one line naming the training."""
+    (tmp_path / "m.yaml").write_text(
+        "name: bad\npresets: [n4m5]\nseeds: [0]\nmethods:\n  mappo: {total_steps: 64, args: "
+        "{n_envs: 1, workers: 3}}\n")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "egl"}
+    out = subprocess.run([sys.executable, "-m", "amot_mj.commands", "sweep",
+                          str(tmp_path / "m.yaml"), "--storage", tmp_path / "store",
+                          "--results", tmp_path / "res", "--no-report", "--max-parallel", "1"],
+                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 2, out.stdout + out.stderr
+    err = [x for x in out.stderr.splitlines() if x.startswith("error:")]  # Ray may warn too
+    assert len(err) == 1 and "seed0/mappo_n4m5" in err[0] and "not retried" in err[0], err
+    assert "--workers 3" in err[0]
+    assert "| error: --workers 3" in out.stdout  # the tail of its log
+    log = (tmp_path / "store" / "bad" / "seed0" / "logs" / "mappo_n4m5.log").read_text()
+    assert log.count("[sweep] attempt") == 1
