@@ -17,7 +17,14 @@ Each training is one of the project's training scripts, run as a Ray task in a s
 skipped (nothing is retrained, no checkpoint rewritten); one whose folder exists without it was
 interrupted and continues with ``--resume``. ``total_steps: match`` gives a baseline exactly the
 hierarchy's environment control steps (its executors' steps counted in full, demonstrations
-included, plus its coordinator's decisions times ``coordinator_period``).
+included, plus its coordinator's decisions times ``coordinator_period``). With a storage URI
+(`amot_mj.cluster.Runs`, ``--storage``) the same layout lives there, and each task trains in
+node-local scratch and uploads (`amot_mj.storage`).
+
+`load_sweep` checks the whole file against a schema (`SweepSpec`) before anything runs: names
+that become folders are plain names (`amot_mj.paths`), seeds, ``k`` and budgets are integers in
+range, and every ``args`` key is an option of its training script that the sweep does not set
+itself, with a value of that option's type (never a flag).
 
 ``mappo_bc`` (MAPPO + imitation) clones the ``scripted`` policy first; its ``bc_steps`` default to
 the hierarchy's executors' demonstration steps (every k's ``bc_steps``), counted in its budget.
@@ -916,10 +923,6 @@ def _run_jobs(spec: dict, todo: list[Job], jobs: list[Job], log, runs=None,
 def _last_error(tail: str) -> str:
     lines = [x for x in tail.splitlines() if x.startswith("error:")]
     return lines[-1][len("error:"):].strip() if lines else "see its log"
-
-
-def _done(key: str, jobs: list[Job]) -> bool:
-    return next(j for j in jobs if j.key == key).state() == "done"
 
 
 def read_choice(spec: dict, results_dir: str | Path) -> dict | None:
