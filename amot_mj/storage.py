@@ -27,6 +27,12 @@ SKIP_FOR_EVALUATION = ("checkpoints", "tb")  # what an evaluation of a run never
 CHECKPOINTS = "checkpoints"
 
 
+def relative(path: str, start: str) -> str:
+    """``posixpath.relpath`` of two storage paths without asking for the working directory
+    (a task's working directory may be gone by the time it runs)."""
+    return posixpath.relpath("/" + path.lstrip("/"), "/" + start.lstrip("/"))
+
+
 def _is_uri(text: str) -> bool:
     return "://" in text
 
@@ -163,7 +169,7 @@ class RunStore:
                 time.sleep(0.2)
         out = []
         for info in infos:
-            sub = posixpath.relpath(info.path, self.root)
+            sub = relative(info.path, self.root)
             # a name starting with '.' is a write in flight (`amot_mj.io.atomic_write`)
             if info.type == pafs.FileType.File and not any(
                     p.startswith(".") for p in sub.split("/")):
@@ -178,7 +184,7 @@ class RunStore:
 
         n = 0
         for f in self.files(rel):
-            sub = posixpath.relpath(f, posixpath.normpath(rel))
+            sub = relative(f, posixpath.normpath(rel))
             if set(sub.split("/")[:-1]) & set(skip):
                 continue
             try:
@@ -215,7 +221,7 @@ def portable_config(local_file: Path, run_rel: str, executors_rel: str | None) -
     meta = json.loads(data)
     if meta.get("kind") != "coordinator" or "executors" not in meta:
         return data
-    meta["executors"] = posixpath.relpath(executors_rel, run_rel)
+    meta["executors"] = relative(executors_rel, run_rel)
     return json.dumps(meta, indent=2, sort_keys=True).encode()
 
 
