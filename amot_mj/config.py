@@ -1,6 +1,6 @@
 """Configuration: one frozen, validated dataclass, loaded from YAML presets with overrides.
 
-Every number of `../shared/DESIGN.md` is a field here, never a constant in the code. A bad value
+Every number of the design notes (DESIGN.md) is a field here, never a constant in the code. A bad value
 raises `ConfigError` (a ``ValueError``) naming the field, the value and what is allowed::
 
     cfg = load_config("n4m5", episode_steps=100)   # a preset name or a YAML path, then overrides
@@ -21,6 +21,7 @@ from typing import Any
 import yaml
 
 from amot_mj.errors import ConfigError
+from amot_mj.paths import is_plain_name
 
 PRESET_DIR = Path(__file__).parent / "presets"
 PRESETS = ("n4m5", "n4m6", "n4m7", "n6m5", "n6m6")  # the paper's Table I settings
@@ -151,9 +152,10 @@ class Config:
 
     def __post_init__(self) -> None:
         known = {f.name for f in fields(self)}
-        if not isinstance(self.name, str) or not self.name.strip():
-            raise ConfigError(f"config field name={self.name!r} must be a non-empty string "
-                              "(the preset's name, used for run folders and shipped policies)")
+        if not is_plain_name(self.name):
+            raise ConfigError(f"config field name={self.name!r:.160} must be a plain name: 1 to "
+                              "128 letters, digits, '.', '_' or '-', not '.' or '..' (it names "
+                              "run folders and shipped policies)")
         for name, (lo, hi) in self._RANGES.items():
             value = getattr(self, name)
             want_int = name in _INT_FIELDS
@@ -190,6 +192,10 @@ class Config:
         if mounts is None:
             mounts = perimeter_mounts(self.n_cameras, self.arena_size)
         try:
+            if isinstance(mounts, (str, bytes)) or any(
+                    isinstance(p, (str, bytes)) or isinstance(v, (str, bytes, bool))
+                    for p in mounts for v in p):
+                raise TypeError("strings are not coordinates")
             mounts = tuple((float(x), float(y)) for x, y in mounts)
         except (TypeError, ValueError):
             raise ConfigError(f"config field mounts={self.mounts!r} must be a list of [x, y] pairs") from None
@@ -281,10 +287,13 @@ def from_dict(d: Mapping[str, Any]) -> Config:
 
 
 def from_json(text: str) -> Config:
+    from amot_mj.errors import FileFormatError
+    from amot_mj.io import parse_json
+
     try:
-        d = json.loads(text)
-    except (TypeError, json.JSONDecodeError) as err:
-        raise ConfigError(f"config JSON cannot be parsed ({err})") from None
+        d = parse_json(text, "config JSON", "give the config of a run or a recording")
+    except FileFormatError as err:
+        raise ConfigError(str(err)) from None
     return from_dict(d)
 
 
@@ -297,15 +306,52 @@ def load_config(preset: str | Path = "n4m5", **overrides: Any) -> Config:
     elif not path.is_file():
         raise ConfigError(f"unknown preset {str(preset)!r}: use one of "
                           f"{PRESETS + OCCLUDER_PRESETS} or a path to a YAML file")
+    data = read_yaml(path)
+    data.setdefault("name", path.stem)
+    base = from_dict(data)  # the file alone must be a valid config: an override never hides a bad
+    return base if not overrides else from_dict({**data, **overrides})  # value in it
+
+
+MAX_YAML_BYTES = 1 << 20  # a config file (the presets are under 2 kB)
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing a key given twice in one mapping (YAML keeps the last)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            try:
+                dup = key in seen
+            except TypeError:  # an unhashable key: the base class names it
+                break
+            if dup:
+                raise ConfigError(f"key {key!r} is given twice (line {key_node.start_mark.line + 1}"
+                                  "); keep one")
+            seen.add(key)
+        return super().construct_mapping(node, deep)
+
+
+def read_yaml(path: Path) -> dict:
+    """A YAML file's mapping: at most `MAX_YAML_BYTES`, not empty, no key twice; ConfigError."""
     try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as e:
-        raise ConfigError(f"cannot parse config file {path}: {e}") from None
+        size = path.stat().st_size
+        if size > MAX_YAML_BYTES:
+            raise ConfigError(f"config file {path} has {size} bytes, more than the "
+                              f"{MAX_YAML_BYTES} allowed; is it a config?")
+        data = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)  # noqa: S506 (a safe loader)
+    except ConfigError as err:
+        raise ConfigError(f"config file {path}: {err}") from None
+    except (yaml.YAMLError, OSError, UnicodeDecodeError, RecursionError) as e:
+        raise ConfigError(f"cannot parse config file {path}: {' '.join(str(e).split())[:300]}") \
+            from None
+    if data is None:
+        raise ConfigError(f"config file {path} is empty; give at least one field (e.g. name: "
+                          f"{path.stem}), or use a preset")
     if not isinstance(data, dict):
         raise ConfigError(f"config file {path} must hold a mapping of field: value")
-    data.setdefault("name", path.stem)
-    data.update(overrides)
-    return from_dict(data)
+    return data
 
 
 OCCLUDER_FIELDS = {"box": ("x", "y", "hx", "hy", "height"), "pillar": ("x", "y", "radius", "height")}

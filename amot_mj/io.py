@@ -3,7 +3,10 @@
 * `atomic_write(path, write)` is the one temp-file-then-``os.replace`` writer of the project:
   a crash mid-write leaves the old file (or none), never a torn one, and never a stray temp file.
 * `read_json(path, what, required)` reads a JSON object and names the file and what is wrong.
-* `load_weights(path, what, required)` reads torch tensors with ``weights_only=True``.
+* `load_weights(path, what, required)` reads torch tensors with ``weights_only=True``; every
+  floating tensor must be float32 or float64 and finite.
+* `parse_json(text, where)` is the one JSON parser: at most `MAX_JSON_BYTES` and nested at most
+  `MAX_JSON_DEPTH` deep, checked before the parse (no RecursionError, no gigabyte string).
 """
 
 from __future__ import annotations
@@ -15,6 +18,47 @@ from pathlib import Path
 from typing import Any
 
 from amot_mj.errors import FileFormatError
+
+MAX_JSON_BYTES = 64 * 2 ** 20  # a JSON file amot_mj reads (the largest written is ~100 kB)
+MAX_JSON_DEPTH = 64  # nesting of arrays and objects (amot_mj writes at most 6)
+
+
+def json_depth(text: str) -> int:
+    """The deepest nesting of ``[``/``{`` in JSON text, strings skipped (linear, no recursion)."""
+    import re
+
+    if "[" not in text and "{" not in text:
+        return 0
+    # strings removed (escapes included), then only the brackets kept
+    bare = re.sub(r'"(?:[^"\\]|\\.)*"', "", text)
+    depth = top = 0
+    for ch in re.sub(r"[^\[\]{}]", "", bare):
+        if ch in "[{":
+            depth += 1
+            top = max(top, depth)
+        else:
+            depth -= 1
+    return top
+
+
+def parse_json(text: str, where: str = "JSON text", fix: str = "write it again"):
+    """``json.loads(text)`` within the budgets; FileFormatError naming ``where`` otherwise."""
+    if not isinstance(text, str):
+        raise FileFormatError(f"{where} must be JSON text, not {type(text).__name__}; {fix}")
+    if len(text) > MAX_JSON_BYTES:
+        raise FileFormatError(f"{where} holds {len(text)} characters, more than the "
+                              f"{MAX_JSON_BYTES} allowed; {fix}")
+    depth = json_depth(text)
+    if depth > MAX_JSON_DEPTH:
+        raise FileFormatError(f"{where} is nested {depth} deep, more than the {MAX_JSON_DEPTH} "
+                              f"allowed; {fix}")
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as err:
+        raise FileFormatError(f"{where} is not valid JSON ({err}); {fix}") from None
+    except (RecursionError, ValueError) as err:  # a depth the scan above missed, huge numbers
+        raise FileFormatError(f"{where} cannot be parsed ({type(err).__name__}: "
+                              f"{str(err)[:200]}); {fix}") from None
 
 
 def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> Path:
@@ -53,15 +97,18 @@ def read_json(path: str | Path, what: str = "file", required: Iterable[str] = ()
     """A JSON object from ``path`` with the keys ``required``; FileFormatError otherwise."""
     path = Path(path)
     try:
+        if path.is_dir():
+            raise IsADirectoryError("it is a directory; give a file")
+        size = path.stat().st_size
+        if size > MAX_JSON_BYTES:
+            raise FileFormatError(f"{what} {path} has {size} bytes, more than the "
+                                  f"{MAX_JSON_BYTES} allowed; {fix}")
         text = path.read_text()
     except FileNotFoundError:
         raise FileFormatError(f"{what} {path} is missing; {fix}") from None
     except (OSError, UnicodeDecodeError) as err:
         raise FileFormatError(f"{what} {path} cannot be read ({err}); {fix}") from None
-    try:
-        obj = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise FileFormatError(f"{what} {path} is not valid JSON ({err}); {fix}") from None
+    obj = parse_json(text, f"{what} {path}", fix)
     if not isinstance(obj, dict):
         raise FileFormatError(f"{what} {path} must hold a JSON object, not {type(obj).__name__}; "
                               f"{fix}")
@@ -87,6 +134,7 @@ def load_weights(path: str | Path, what: str = "weights", required: Iterable[str
                               f"{fix}") from None
     if not isinstance(obj, dict):
         raise FileFormatError(f"{what} {path} holds a {type(obj).__name__}, not a dict; {fix}")
+    check_tensors(obj, f"{what} {path}", fix)
     missing = [k for k in required if k not in obj]
     if missing:
         raise FileFormatError(f"{what} {path} lacks key(s) {missing}; {fix}")
@@ -97,3 +145,65 @@ def atomic_torch_save(obj, path: str | Path) -> Path:
     import torch
 
     return atomic_write(path, lambda tmp: torch.save(obj, tmp))
+
+
+def check_tensors(obj, where: str, fix: str, _depth: int = 0) -> None:
+    """Every floating tensor in ``obj`` (nested dicts, lists, tuples) is float32 or float64 and
+    finite; FileFormatError naming the entry otherwise (a half-precision or diverged file would
+    load into float32 networks silently, or act as NaN)."""
+    import torch
+
+    stack = [("", obj)]
+    while stack:
+        key, v = stack.pop()
+        if isinstance(v, torch.Tensor):
+            if v.is_floating_point() or v.is_complex():
+                if v.dtype not in (torch.float32, torch.float64):
+                    raise FileFormatError(f"{where}: tensor {key or '(top)'} is {v.dtype}; amot_mj "
+                                          f"writes float32 - {fix}")
+                if not bool(torch.isfinite(v).all()):
+                    raise FileFormatError(f"{where}: tensor {key or '(top)'} holds NaN or "
+                                          f"infinite values; {fix}")
+        elif isinstance(v, dict):
+            stack.extend((f"{key}.{k}" if key else str(k), x) for k, x in v.items())
+        elif isinstance(v, (list, tuple)):
+            stack.extend((f"{key}[{i}]", x) for i, x in enumerate(v))
+        elif isinstance(v, float) and not (v == v and abs(v) != float("inf")):
+            raise FileFormatError(f"{where}: entry {key} is {v}; {fix}")
+
+
+def staged_path(path: str | Path) -> Path:
+    """Where `write_staged` puts the new content of ``path`` before `commit_staged`."""
+    path = Path(path)
+    return path.with_name(f".{path.name}.staged")
+
+
+def write_staged(path: str | Path, write: Callable[[Path], Any]) -> Path:
+    """Fill ``staged_path(path)`` (atomically, flushed to disk) without touching ``path``: the
+    first half of a two-file commit (a checkpoint, then its record, then `commit_staged`)."""
+    staged = staged_path(path)
+
+    def fill(tmp: Path) -> None:
+        write(tmp)
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+    return atomic_write(staged, fill)
+
+
+def commit_staged(path: str | Path) -> Path:
+    """Rename ``staged_path(path)`` over ``path`` (the second half of the two-file commit)."""
+    os.replace(staged_path(path), path)
+    return Path(path)
+
+
+def sha256_file(path: str | Path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()

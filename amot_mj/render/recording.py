@@ -27,7 +27,6 @@ vdm2c, m2c, coverage (T+1,) float64      the environment's metrics
 from __future__ import annotations
 
 import io
-import json
 import math
 import zipfile
 from dataclasses import dataclass
@@ -36,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from amot_mj.errors import FileFormatError
-from amot_mj.io import atomic_write_bytes
+from amot_mj.io import atomic_write_bytes, parse_json
 from amot_mj.metrics import step_metrics
 
 FORMAT_VERSION = 1
@@ -54,9 +53,24 @@ SPEC = {"format_version": ("i", 0), "xml": ("U", 0), "config_json": ("U", 0), "m
         "qpos": ("f", 2), "mocap_pos": ("f", 3), "ctrl": ("f", 2), "actions": ("i", 2),
         "assignment": ("b", 3), "coverage_matrix": ("b", 3),
         **{k: ("f", 1) for k in METRIC_KEYS}}
-MAX_TEXT_BYTES = 64 * 2 ** 20  # the XML and config members (str, 4 bytes per character)
-MAX_BYTES = 4 * 2 ** 30  # all members together, decompressed
+MAX_TEXT_BYTES = 4 * 2 ** 20  # the XML and config members (str, 4 bytes per character; the
+# XML of the largest preset is about 30 kB, 120 kB stored)
+MAX_BYTES = 2 * 2 ** 30  # all members together, decompressed (16 cameras, 16 targets and 10^6
+# steps, the largest a config allows, are about 1.6 GB)
 MAX_MEMBERS = 64
+# Compression: a recording of real motion compresses 3-10x (measured 3.4-9.1); all-False
+# assignment arrays reach ~260x alone. Beyond SMALL_BYTES decompressed, the file as a whole may
+# compress at most MAX_RATIO times, so a small file cannot claim gigabytes (a zip bomb).
+MAX_RATIO = 50
+SMALL_BYTES = 16 * 2 ** 20
+# The recording's MJCF, checked before MuJoCo compiles it (`check_mjcf`): what makes MuJoCo
+# allocate beyond the text's own size is bounded.
+MJCF_LIMITS = {"elements": 100_000, "bodies": 2_000, "hfield_cells": 2 ** 20,
+               "texture_pixels": 2 ** 22, "textures_pixels": 2 ** 23, "mesh_numbers": 2 ** 20,
+               "size_memory": 64 * 2 ** 20, "size_int": 10 ** 6, "offscreen": (1920, 1080),
+               "shadowsize": 8192, "offsamples": 16}
+MJCF_REFUSED = ("include", "replicate", "composite", "flexcomp", "plugin", "extension",
+                "instance", "skin", "flex", "model", "attach")
 
 
 class RecordingError(FileFormatError):
@@ -170,6 +184,101 @@ class _Reader:
         return arr.reshape(shape, order="F" if fortran else "C")
 
 
+def _mem_bytes(text: str) -> float:
+    """MuJoCo's ``<size memory="...">`` (bytes, with K/M/G/T suffixes) as a number."""
+    t = text.strip()
+    scale = {"K": 2 ** 10, "M": 2 ** 20, "G": 2 ** 30, "T": 2 ** 40}.get(t[-1:].upper(), 1)
+    return float(t[:-1] if scale != 1 else t) * scale
+
+
+def check_mjcf(xml: str, where: str = "MJCF") -> None:
+    """Bound what the XML makes MuJoCo allocate, before it compiles it: no DTD or entity, no
+    file, include or generator element (`MJCF_REFUSED`), and the counts and sizes of
+    `MJCF_LIMITS` (elements, bodies, heightfield cells, texture pixels, mesh numbers, the
+    ``<size>`` arena and the offscreen buffer). ValueError naming the element otherwise."""
+    import xml.etree.ElementTree as ET
+
+    L = MJCF_LIMITS
+    if "<!DOCTYPE" in xml or "<!ENTITY" in xml:
+        raise ValueError(f"{where} has a DTD or an entity; MJCF needs neither")
+    try:
+        root = ET.fromstring(xml)
+    except ET.ParseError as err:
+        raise ValueError(f"{where} does not compile (not well-formed XML: {err})") from None
+
+    def num(el, attr, default=0.0):
+        try:
+            return float(el.get(attr, default))
+        except ValueError:
+            raise ValueError(f"{where}: <{el.tag} {attr}={el.get(attr)!r}> is not a number") \
+                from None
+
+    count = bodies = tex_total = 0
+    for el in root.iter():
+        count += 1
+        if count > L["elements"]:
+            raise ValueError(f"{where} has more than {L['elements']} elements")
+        tag = el.tag
+        if tag in MJCF_REFUSED:
+            raise ValueError(f"{where} has a <{tag}> element; a recording's MJCF is compiled "
+                             "and self-contained")
+        for attr in ("file", "meshdir", "texturedir", "assetdir", "fileright", "fileleft",
+                     "fileup", "filedown", "filefront", "fileback"):
+            if attr in el.attrib:
+                raise ValueError(f"{where}: <{tag} {attr}=...> reads a file; a recording's MJCF "
+                                 "is self-contained")
+        if tag == "body":
+            bodies += 1
+            if bodies > L["bodies"]:
+                raise ValueError(f"{where} has more than {L['bodies']} bodies")
+        elif tag == "hfield":
+            cells = num(el, "nrow") * num(el, "ncol")
+            if cells > L["hfield_cells"]:
+                raise ValueError(f"{where}: hfield {el.get('name')!r} has {cells:.0f} cells, "
+                                 f"more than {L['hfield_cells']}")
+        elif tag == "texture":
+            faces = 6 if el.get("type") in ("cube", "skybox") else 1
+            px = num(el, "width") * max(num(el, "height"), 1.0) * faces
+            tex_total += px
+            if px > L["texture_pixels"] or tex_total > L["textures_pixels"]:
+                raise ValueError(f"{where}: texture {el.get('name')!r} of "
+                                 f"{el.get('width')} x {el.get('height')} pixels is beyond the "
+                                 f"{L['texture_pixels']}-pixel limit (all textures: "
+                                 f"{L['textures_pixels']})")
+        elif tag == "mesh":
+            if "builtin" in el.attrib:
+                raise ValueError(f"{where}: mesh {el.get('name')!r} is generated (builtin); a "
+                                 "recording's meshes are explicit")
+            numbers = sum(len(el.get(a, "").split()) for a in ("vertex", "face", "normal",
+                                                               "texcoord"))
+            if numbers > L["mesh_numbers"]:
+                raise ValueError(f"{where}: mesh {el.get('name')!r} has {numbers} numbers, more "
+                                 f"than {L['mesh_numbers']}")
+        elif tag == "size":
+            for attr, value in el.attrib.items():
+                if attr == "memory":
+                    try:
+                        big = _mem_bytes(value) > L["size_memory"]
+                    except ValueError:
+                        raise ValueError(f"{where}: <size memory={value!r}> is not a size") \
+                            from None
+                    if big:
+                        raise ValueError(f"{where}: <size memory={value!r}> is more than "
+                                         f"{L['size_memory']} bytes")
+                elif num(el, attr) > L["size_int"]:
+                    raise ValueError(f"{where}: <size {attr}={value!r}> is more than "
+                                     f"{L['size_int']}")
+        elif tag == "global":
+            w, h = L["offscreen"]
+            if num(el, "offwidth") > w or num(el, "offheight") > h:
+                raise ValueError(f"{where}: offscreen buffer {el.get('offwidth')} x "
+                                 f"{el.get('offheight')} is beyond {w} x {h}")
+        elif tag == "quality":
+            if num(el, "shadowsize") > L["shadowsize"] or num(el, "offsamples") > L["offsamples"]:
+                raise ValueError(f"{where}: <quality> shadowsize or offsamples beyond "
+                                 f"{L['shadowsize']} / {L['offsamples']}")
+
+
 def load_recording(path: str | Path, max_bytes: int = MAX_BYTES) -> Recording:
     """Load and validate a recording; `RecordingError` says what is wrong and how to fix it.
 
@@ -186,6 +295,7 @@ def load_recording(path: str | Path, max_bytes: int = MAX_BYTES) -> Recording:
             if len(z.infolist()) > MAX_MEMBERS:
                 raise RecordingError(f"recording {path} has {len(z.infolist())} members; the "
                                      "format has 18 - record it again")
+            _check_sizes(path, z.infolist(), max_bytes)
             names = {n[:-4] for n in z.namelist() if n.endswith(".npy")}
             missing = [k for k in KEYS if k not in names]
             if missing:
@@ -200,6 +310,59 @@ def load_recording(path: str | Path, max_bytes: int = MAX_BYTES) -> Recording:
                              f"{err}); record it again with scripts/record.py") from None
 
 
+def _check_sizes(path: Path, infos, max_bytes: int) -> None:
+    """The zip's own directory, before any member is read: each member stored or deflated (what
+    numpy writes), the decompressed total within ``max_bytes``, and the compression ratio of
+    the whole within `MAX_RATIO` once it is beyond `SMALL_BYTES`."""
+    total = packed = 0
+    biggest = max(infos, key=lambda i: i.file_size, default=None)
+    for info in infos:
+        if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+            raise RecordingError(f"recording {path}: member {info.filename!r} uses compression "
+                                 f"method {info.compress_type}; numpy writes stored or deflated "
+                                 "members - record it again")
+        total += info.file_size
+        packed += info.compress_size
+        if info.file_size > max_bytes or total > max_bytes:
+            raise RecordingError(f"recording {path}: its members hold more than the {max_bytes} "
+                                 f"bytes allowed decompressed (member {info.filename!r}: "
+                                 f"{info.file_size}); record a shorter episode")
+    if total > SMALL_BYTES and total > MAX_RATIO * max(packed, 1):
+        raise RecordingError(f"recording {path}: {packed} bytes compressed claim {total} bytes "
+                             f"decompressed (the largest, member {biggest.filename[:-4]!r}: "
+                             f"{biggest.file_size}), a ratio of {total / max(packed, 1):.0f} "
+                             f"beyond the {MAX_RATIO} a recording reaches; the file is a zip "
+                             "bomb or damaged - record it again")
+
+
+def _cross_check(r: _Reader, cfg, model, cams, arrays: dict) -> None:
+    """The compiled model and the metrics agree with the recording's config."""
+    import mujoco
+
+    for name in cams:
+        c = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, str(name))
+        if abs(float(model.cam_fovy[c]) - cfg.fovy_deg) > 1e-6:
+            raise r.fail(f"camera {str(name)!r} of its XML has fovy {float(model.cam_fovy[c])}, "
+                         f"its config_json fovy_deg {cfg.fovy_deg}; XML and config disagree")
+    if abs(float(model.opt.timestep) - cfg.timestep) > 1e-12:
+        raise r.fail(f"its XML has timestep {float(model.opt.timestep)}, its config_json "
+                     f"{cfg.timestep}; XML and config disagree")
+    if model.nmocap != cfg.n_targets:
+        raise r.fail(f"its XML has {model.nmocap} mocap bodies for {cfg.n_targets} targets")
+    for k in METRIC_KEYS:
+        v = arrays[k]
+        if ((v < 0) | (v > 1 + 1e-9)).any():
+            t = int(np.flatnonzero((v < 0) | (v > 1 + 1e-9))[0])
+            raise r.fail(f"member {k!r} is {v[t]} at step {t}; a share lies in [0, 1]")
+    cover = arrays["coverage_matrix"].sum(axis=1)  # (rows, m): cameras per target
+    for k, least in (("coverage", 1), ("m2c", 2)):
+        if k in arrays and not np.allclose(arrays[k], (cover >= least).mean(axis=1), atol=1e-9):
+            t = int(np.flatnonzero(~np.isclose(arrays[k], (cover >= least).mean(axis=1),
+                                               atol=1e-9))[0])
+            raise r.fail(f"member {k!r} at step {t} ({arrays[k][t]}) disagrees with its "
+                         "coverage_matrix")
+
+
 def _load(path: Path, r: _Reader) -> Recording:
     import mujoco
 
@@ -211,13 +374,17 @@ def _load(path: Path, r: _Reader) -> Recording:
         raise RecordingError(f"recording {path} has format version {version}; this amot_mj reads "
                              f"version {FORMAT_VERSION}")
     try:
-        cfg_dict = json.loads(str(scalar["config_json"]))
+        cfg_dict = parse_json(str(scalar["config_json"]), "config_json")
         cfg = from_dict(cfg_dict)
-    except (json.JSONDecodeError, ValueError, TypeError) as err:
+    except (ValueError, TypeError) as err:
         raise r.fail(f"its config_json is not a valid amot_mj config ({err})") from None
     n, m = cfg.n_cameras, cfg.n_targets
     cams = r.read("camera_names", lambda s: s == (n,), limit=MAX_TEXT_BYTES)
     targets = r.read("target_names", lambda s: s == (m,), limit=MAX_TEXT_BYTES)
+    try:
+        check_mjcf(str(scalar["xml"]), "its XML")
+    except ValueError as err:
+        raise r.fail(str(err)) from None
     try:
         model = mujoco.MjModel.from_xml_string(str(scalar["xml"]))
     except Exception as err:  # mujoco raises ValueError, but be safe about its types
@@ -243,6 +410,7 @@ def _load(path: Path, r: _Reader) -> Recording:
     a = arrays["actions"]
     if (a[0] != -1).any() or (a[1:] < 0).any() or (a[1:] > 8).any():
         raise r.fail("its actions are not -1 in row 0 and 0..8 after")
+    _cross_check(r, cfg, model, cams, arrays)
     return Recording(
         xml=str(scalar["xml"]), config_json=str(scalar["config_json"]),
         method=str(scalar["method"]), preset=str(scalar["preset"]), seed=int(scalar["seed"]),

@@ -1,0 +1,47 @@
+"""The one path rule: a name that becomes part of a path is a plain name, and every path built
+from user input is resolved and checked to lie under its root. The lowest layer: no imports
+beyond the standard library and `amot_mj.errors`.
+
+* `check_name(name, what)`: ``[A-Za-z0-9._-]+``, not ``.`` or ``..``, at most `MAX_NAME` characters
+  (a config's ``name``, a run's ``--run-name``, a sweep's or a method's name).
+* `under(root, *parts, what)`: ``root / parts`` resolved, refused unless it lies under ``root``
+  resolved (symbolic links followed), so ``..`` or a link cannot lead a write elsewhere.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from amot_mj.errors import UsageError
+
+MAX_NAME = 128
+NAME_RE = re.compile(r"[A-Za-z0-9._-]+")
+
+
+class PathError(UsageError):
+    """A name that would become a path is not a plain name, or a path leaves its root."""
+
+
+def is_plain_name(name) -> bool:
+    return (isinstance(name, str) and len(name) <= MAX_NAME and NAME_RE.fullmatch(name) is not None
+            and name not in (".", ".."))
+
+
+def check_name(name, what: str = "name") -> str:
+    """``name`` if it is a plain name (letters, digits, ``.``, ``_``, ``-``; not ``.`` or
+    ``..``); `PathError` naming ``what`` otherwise."""
+    if not is_plain_name(name):
+        raise PathError(f"{what} {name!r:.160} is not a plain name: use 1 to {MAX_NAME} letters, "
+                        "digits, '.', '_' or '-' (no '/', no '..'), since it names a folder")
+    return name
+
+
+def under(root: str | Path, *parts: str | Path, what: str = "path") -> Path:
+    """``root / parts``, resolved, if it lies under ``root`` (resolved); `PathError` otherwise."""
+    base = Path(root).resolve()
+    path = base.joinpath(*parts).resolve()
+    if path != base and base not in path.parents:
+        raise PathError(f"{what} {Path(root).joinpath(*parts)} resolves to {path}, outside "
+                        f"{base}; give a plain name that stays under it")
+    return path
