@@ -13,7 +13,7 @@ device: a counter-based hash (splitmix64) of (reset seed, world index, draw coun
 of a batch draws the same numbers whatever the batch size, and the same seed gives the same batch.
 They are not NumPy's streams, so the batch does not reproduce the native env's episodes unless
 their state and waypoints are set (`set_state`, `set_waypoints`: what the equivalence test does).
-Occluders are not supported yet (a ValueError says so).
+Occluders are not supported yet (a ConfigError says so).
 
 Requires the optional extra ``[gpu]`` (``mujoco-warp``, ``warp-lang``); runs on ``device="cpu"``
 (Warp's CPU backend, for development and tests) or ``"cuda"``.
@@ -22,12 +22,57 @@ Requires the optional extra ``[gpu]`` (``mujoco-warp``, ``warp-lang``); runs on 
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 import torch
 
 from amot_mj.config import Config, load_config
+from amot_mj.errors import ConfigError, UsageError
 from amot_mj.sim.simulation import Simulation
+
+MAX_WORLDS = 2 ** 20  # worlds of one batch, whatever the device's memory
+# Bytes a world takes beyond MuJoCo Warp's own data (its arrays, summed from a one-world probe):
+# the step's temporaries and the env's tensors (sensing's (n, n, m) angles among them); a batch
+# is refused unless MEMORY_FACTOR x its data fits in the device's free memory.
+MEMORY_FACTOR = 4
+
+
+def free_memory(device: str) -> int:
+    """Bytes free on ``device`` (host: MemAvailable of /proc/meminfo; a GPU: Warp's count)."""
+    wp, _ = _import_warp()
+    if device == "cpu":
+        try:
+            with open("/proc/meminfo") as f:
+                for line in f:
+                    if line.startswith("MemAvailable:"):
+                        return int(line.split()[1]) * 1024
+        except OSError:
+            pass
+    return int(wp.get_device(device).free_memory)
+
+
+def check_device(device) -> str:
+    """``device`` is ``cpu``, ``cuda`` or ``cuda:k`` and exists here; UsageError otherwise."""
+    if not isinstance(device, str) or not (device in ("cpu", "cuda") or (
+            device.startswith("cuda:") and device[5:].isdigit())):
+        raise UsageError(f"device={device!r:.80} is not 'cpu' or 'cuda[:k]'")
+    if device != "cpu":
+        wp, _ = _import_warp()
+        count = wp.get_cuda_device_count() if wp.is_cuda_available() else 0
+        k = int(device[5:]) if ":" in device else 0
+        if k >= count:
+            raise UsageError(f"device={device!r}: Warp sees {count} CUDA device(s) on this "
+                             "machine; use device='cpu' (or --device cpu)")
+    return device
+
+
+def _check_seed(seed) -> int | None:
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise UsageError(f"seed={seed!r:.80} must be a non-negative integer or None")
+    return int(seed)
 
 
 def _import_warp():
@@ -110,12 +155,14 @@ class BatchedMultiCameraEnv:
     def __init__(self, cfg: Config | str, num_worlds: int, device: str = "cpu"):
         self.cfg = load_config(cfg) if isinstance(cfg, str) else cfg
         if self.cfg.occluders:
-            raise ValueError("BatchedMultiCameraEnv does not model occluders yet; use "
-                             "MultiCameraEnv for the *-occ presets")
-        if isinstance(num_worlds, bool) or not isinstance(num_worlds, int) or num_worlds < 1:
-            raise ValueError(f"num_worlds={num_worlds!r} must be a positive integer")
-        if device not in ("cpu", "cuda") and not str(device).startswith("cuda:"):
-            raise ValueError(f"device={device!r} is not 'cpu' or 'cuda[:k]'")
+            raise ConfigError("BatchedMultiCameraEnv does not model occluders yet; use "
+                              "MultiCameraEnv (--backend native) for the *-occ presets")
+        if isinstance(num_worlds, bool) or not isinstance(num_worlds, numbers.Integral) \
+                or not 1 <= num_worlds <= MAX_WORLDS:
+            raise UsageError(f"num_worlds={num_worlds!r:.80} must be an integer in "
+                             f"1..{MAX_WORLDS}")
+        num_worlds = int(num_worlds)
+        check_device(device)
         wp, mjw = _import_warp()
         self._wp, self._mjw = wp, mjw
         self.num_worlds, self.device = num_worlds, device
@@ -125,6 +172,15 @@ class BatchedMultiCameraEnv:
         self.n, self.m = sim.n, sim.m
         with wp.ScopedDevice(device):
             self._model = mjw.put_model(sim.model)
+            probe = mjw.put_data(sim.model, sim.data, nworld=1)
+            per_world = sum(v.capacity for v in vars(probe).values() if isinstance(v, wp.array))
+            del probe
+            need, free = MEMORY_FACTOR * per_world * num_worlds, free_memory(device)
+            if need > free:
+                raise UsageError(f"num_worlds={num_worlds} needs about {need / 2 ** 30:.2f} GiB "
+                                 f"on {device} ({MEMORY_FACTOR} x {per_world} bytes a world), "
+                                 f"more than the {free / 2 ** 30:.2f} GiB free; use at most "
+                                 f"{max(free // (MEMORY_FACTOR * per_world), 1)} worlds")
             self._data = mjw.put_data(sim.model, sim.data, nworld=num_worlds)
         d = self._data
         self._qpos, self._qvel = wp.to_torch(d.qpos), wp.to_torch(d.qvel)
@@ -156,6 +212,7 @@ class BatchedMultiCameraEnv:
         self.t = torch.zeros(num_worlds, dtype=torch.long, device=dev)
         self._qpos0 = torch.as_tensor(sim.model.qpos0, dtype=torch.float32, device=dev)
         self._seed = 0
+        self._was_reset = False
         self._draws = torch.zeros(num_worlds, dtype=torch.long, device=dev)  # per-world counter
         self._world = torch.arange(num_worlds, dtype=torch.long, device=dev)
 
@@ -233,23 +290,53 @@ class BatchedMultiCameraEnv:
             self._mjw.camlight(self._model, self._data)
 
     def reset(self, seed: int | None = None):
+        seed = _check_seed(seed)
         if seed is not None:
-            self._seed = int(seed) % 2 ** 63
+            self._seed = seed % 2 ** 63
             self._draws.zero_()
         self._reset_worlds(torch.arange(self.num_worlds, device=self.torch_device))
         self._kinematics()
+        self._was_reset = True
         return self._observe()
+
+    def _world_index(self, world) -> int:
+        if isinstance(world, bool) or not isinstance(world, numbers.Integral) \
+                or not 0 <= world < self.num_worlds:
+            raise UsageError(f"world={world!r:.80} must be an integer in 0..{self.num_worlds - 1}")
+        return int(world)
+
+    def _points(self, value, what: str) -> np.ndarray:
+        """(m, 2) finite points inside the arena."""
+        a = np.asarray(value)
+        if a.shape != (self.m, 2) or a.dtype.kind not in "iuf":
+            raise UsageError(f"{what} must be numbers of shape ({self.m}, 2), got {a.dtype} "
+                             f"{a.shape}")
+        size = self.cfg.arena_size
+        if not np.isfinite(a).all() or (a < 0).any() or (a > size).any():
+            raise UsageError(f"{what} must be finite and inside the arena [0, {size}]^2")
+        return a
 
     def set_waypoints(self, world: int, waypoints) -> None:
         """Set world ``world``'s current waypoints (m, 2) (for tests against MultiCameraEnv)."""
-        self.waypoints[world] = torch.as_tensor(np.asarray(waypoints), dtype=torch.float32,
-                                                device=self.torch_device)
+        world = self._world_index(world)
+        self.waypoints[world] = torch.as_tensor(self._points(waypoints, "waypoints"),
+                                                dtype=torch.float32, device=self.torch_device)
 
     def set_state(self, world: int, grid_idx, target_xy, waypoints) -> None:
         """Put world ``world`` in the state of a native env: grid setpoints (n, 2), targets
         (m, 2) and waypoints (m, 2); joints at the setpoints, at rest."""
         dev = self.torch_device
-        self.grid_idx[world] = torch.as_tensor(np.asarray(grid_idx), dtype=torch.long, device=dev)
+        world = self._world_index(world)
+        grid = np.asarray(grid_idx)
+        lo, hi = self._lo.cpu().numpy(), self._hi.cpu().numpy()
+        if grid.shape != (self.n, 2) or grid.dtype.kind not in "iu" or (grid < lo).any() \
+                or (grid > hi).any():
+            raise UsageError(f"grid_idx must be integers of shape ({self.n}, 2) with pan in "
+                             f"{lo[0]}..{hi[0]} and tilt in {lo[1]}..{hi[1]} (setpoint / "
+                             f"step_deg), got {grid.dtype} {grid.shape}")
+        target_xy = self._points(target_xy, "target_xy")
+        self._points(waypoints, "waypoints")
+        self.grid_idx[world] = torch.as_tensor(grid, dtype=torch.long, device=dev)
         w = torch.tensor([world], device=dev)
         self._qvel[w] = 0.0
         self._apply_setpoints(w, qpos_too=True)
@@ -259,6 +346,7 @@ class BatchedMultiCameraEnv:
         self._mocap[w] = rows
         self.set_waypoints(world, waypoints)
         self._kinematics()
+        self._was_reset = True
 
     def _move_targets(self) -> torch.Tensor:
         """Each target walks target_speed toward its waypoint; on arrival it stops there and a
@@ -279,9 +367,16 @@ class BatchedMultiCameraEnv:
         return arrived
 
     def step(self, actions):
-        a = torch.as_tensor(actions, device=self.torch_device)
+        if not self._was_reset:
+            raise RuntimeError("step() called before reset(); call reset() first")
+        try:
+            a = torch.as_tensor(actions, device=self.torch_device)
+        except (TypeError, ValueError, RuntimeError) as err:
+            raise TypeError(f"actions must be an integer tensor or array of shape "
+                            f"({self.num_worlds}, {self.n}) ({err})") from None
         if a.shape != (self.num_worlds, self.n) or a.dtype not in (torch.int64, torch.int32,
-                                                                  torch.int16, torch.uint8):
+                                                                  torch.int16, torch.int8,
+                                                                  torch.uint8):
             raise ValueError(f"actions must be an integer tensor of shape ({self.num_worlds}, "
                              f"{self.n}), got {tuple(a.shape)} {a.dtype}")
         if bool(((a < 0) | (a > 8)).any()):

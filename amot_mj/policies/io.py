@@ -17,7 +17,8 @@ import torch
 from gymnasium import spaces
 
 from amot_mj.errors import FileFormatError
-from amot_mj.io import atomic_torch_save, atomic_write_json, load_weights, read_json
+from amot_mj.io import (MAX_JSON_BYTES, atomic_torch_save, atomic_write_json, load_weights,
+                        parse_json, read_json)
 
 ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
 POLICY_KEYS = ("algo", "observation_space", "action_space", "activation")
@@ -79,6 +80,77 @@ def export_sb3_policy(model, stem: Path, extra: dict | None = None) -> None:
     atomic_write_json(stem.with_suffix(".json"), meta)
 
 
+MAX_WIDTH = 4096  # hidden units of one layer (shipped: 64-128)
+MAX_DEPTH = 16  # hidden layers of one network (shipped: 2)
+MAX_PARAMS = 2 ** 24  # weights of one network, counted from the description before building it
+MAX_SPACE = 2 ** 16  # observation features, discrete actions or assignment bits
+
+
+def _space_size(d, what: str) -> int:
+    if not isinstance(d, dict) or d.get("type") not in ("Box", "Discrete", "MultiBinary"):
+        raise PolicyLoadError(f"{what} must be a Box, Discrete or MultiBinary description")
+    if d["type"] == "Box":
+        shape = d.get("shape")
+        if not isinstance(shape, list) or not 1 <= len(shape) <= 4 or not all(
+                isinstance(x, int) and not isinstance(x, bool) and x >= 1 for x in shape):
+            raise PolicyLoadError(f"{what} shape {shape!r:.80} must be 1 to 4 positive integers")
+        size = int(np.prod(shape, dtype=np.float64))
+    else:
+        size = d.get("n")
+        if isinstance(size, bool) or not isinstance(size, int) or size < 1:
+            raise PolicyLoadError(f"{what} n={size!r:.80} must be a positive integer")
+    if size > MAX_SPACE:
+        raise PolicyLoadError(f"{what} has {size} elements, more than the {MAX_SPACE} allowed")
+    return size
+
+
+def _widths(arch, what: str) -> list[list[int]]:
+    """The hidden sizes of each network in ``arch`` (a list, or SB3's dict of pi/vf/qf lists)."""
+    nets = list(arch.values()) if isinstance(arch, dict) else [arch]
+    if isinstance(arch, dict) and not set(arch) <= {"pi", "vf", "qf"}:
+        raise PolicyLoadError(f"{what} keys {sorted(arch)} are not pi, vf or qf")
+    for net in nets:
+        if not isinstance(net, list) or len(net) > MAX_DEPTH or not all(
+                isinstance(w, int) and not isinstance(w, bool) and 1 <= w <= MAX_WIDTH
+                for w in net):
+            raise PolicyLoadError(f"{what} {arch!r:.120} must list at most {MAX_DEPTH} layer "
+                                  f"widths, each 1..{MAX_WIDTH}")
+    return nets
+
+
+def check_network(meta: dict, where: str) -> None:
+    """The network a policy description builds is within `MAX_WIDTH`, `MAX_DEPTH` and
+    `MAX_PARAMS`, checked from the JSON alone (torch builds nothing before this passes), and its
+    algorithm and class are ones amot_mj writes."""
+    algo = meta.get("algo")
+    if algo not in ("ppo", "dqn"):
+        raise PolicyLoadError(f"{where}: unknown algo {algo!r:.80}; amot_mj writes ppo or dqn")
+    if meta.get("activation") not in ACTIVATIONS:
+        raise PolicyLoadError(f"{where}: activation {meta.get('activation')!r:.80} is not one "
+                              f"of {sorted(ACTIVATIONS)}")
+    n_in = _space_size(meta["observation_space"], f"{where}: observation_space")
+    n_out = _space_size(meta["action_space"], f"{where}: action_space")
+    pol = meta.get("policy")
+    if pol is not None:
+        if not isinstance(pol, dict) or pol.get("class") != "pairwise":
+            raise PolicyLoadError(f"{where}: policy {pol!r:.80} is not a pairwise description")
+        if algo != "ppo":
+            raise PolicyLoadError(f"{where}: the pairwise policy is a PPO policy, not {algo!r}")
+        for key, hi in (("n_cameras", 16), ("n_targets", 16), ("hidden", MAX_WIDTH)):
+            v = pol.get(key)
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= hi:
+                raise PolicyLoadError(f"{where}: policy.{key}={v!r:.80} must be an integer in "
+                                      f"1..{hi}")
+        return
+    params = 0
+    for net in _widths(meta.get("net_arch", [64, 64]), f"{where}: net_arch"):
+        sizes = [n_in, *net, n_out]
+        params += sum(a * b + b for a, b in zip(sizes, sizes[1:]))
+    if params > MAX_PARAMS:
+        raise PolicyLoadError(f"{where}: net_arch {meta.get('net_arch')} has {params} weights, "
+                              f"more than the {MAX_PARAMS} allowed")
+
+
 def build_sb3_policy(meta: dict):
     from stable_baselines3.common.policies import ActorCriticPolicy
     from stable_baselines3.dqn.policies import DQNPolicy
@@ -110,6 +182,7 @@ def load_policy(stem: Path):
     fix = "re-export the policy (scripts/ship_policies.py) or retrain it"
     try:
         meta = read_json(js, "policy description", POLICY_KEYS, fix)
+        check_network(meta, f"policy description {js}")
         policy = build_sb3_policy(meta)
     except FileFormatError as err:
         raise PolicyLoadError(str(err)) from None
@@ -120,6 +193,13 @@ def load_policy(stem: Path):
         state = load_weights(pt, "policy weights")
     except FileFormatError as err:
         raise PolicyLoadError(str(err)) from None
+    odd = [k for k, v in state.items() if not isinstance(v, torch.Tensor)
+           or (v.is_floating_point() and v.dtype != torch.float32)]
+    if odd:
+        v = state[odd[0]]
+        raise PolicyLoadError(f"policy weights {pt}: entry {odd[0]!r} is "
+                              f"{getattr(v, 'dtype', type(v).__name__)}, not a float32 tensor; "
+                              f"{fix}")
     try:
         policy.load_state_dict(state)
     except Exception as err:
@@ -131,19 +211,41 @@ def load_policy(stem: Path):
     return policy
 
 
+MAX_CHECKPOINT_BYTES = 2 ** 30  # an SB3 checkpoint's members, decompressed
+
+
 def _sb3_data_keys(path: Path) -> dict:
+    fix = "delete it to restart, or restore the previous copy"
     try:
         with zipfile.ZipFile(path) as z:
-            data = json.loads(z.read("data"))
+            infos = z.infolist()
+            total = sum(i.file_size for i in infos)
+            if total > MAX_CHECKPOINT_BYTES or any(
+                    i.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED)
+                    for i in infos):
+                raise PolicyLoadError(f"checkpoint {path} claims {total} bytes decompressed "
+                                      f"(at most {MAX_CHECKPOINT_BYTES}) or an unknown "
+                                      f"compression; {fix}")
+            if z.getinfo("data").file_size > MAX_JSON_BYTES:
+                raise PolicyLoadError(f"checkpoint {path}: its data member is beyond "
+                                      f"{MAX_JSON_BYTES} bytes; {fix}")
+            data = parse_json(z.read("data").decode(), f"checkpoint {path} (data)", fix)
             for member in ("policy.pth",):
                 z.read(member)  # checks the CRC: a truncated or damaged member fails here
         if not isinstance(data, dict):
             raise json.JSONDecodeError("not an object", "", 0)
-        return data
+    except FileFormatError as err:
+        raise PolicyLoadError(str(err)) from None
     except (zipfile.BadZipFile, KeyError, json.JSONDecodeError, EOFError, OSError,
-            UnicodeDecodeError) as err:
-        raise PolicyLoadError(f"checkpoint {path} is corrupt or truncated ({err}); delete it to "
-                              "restart, or restore the previous copy") from None
+            UnicodeDecodeError, ValueError, NotImplementedError) as err:
+        raise PolicyLoadError(f"checkpoint {path} is corrupt or truncated ({err}); {fix}") \
+            from None
+    for key, lo in (("num_timesteps", 0), ("n_envs", 1)):
+        v = data.get(key)
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= 10 ** 12:
+            raise PolicyLoadError(f"checkpoint {path}: {key}={v!r:.80} must be an integer >= "
+                                  f"{lo}; {fix}")
+    return data
 
 
 def safe_sb3_load(cls, path: Path, env, schedules: dict, objects: dict | None = None):
@@ -157,6 +259,9 @@ def safe_sb3_load(cls, path: Path, env, schedules: dict, objects: dict | None = 
     from stable_baselines3.common.utils import ConstantSchedule
 
     data = _sb3_data_keys(Path(path))
+    if data["n_envs"] != getattr(env, "num_envs", data["n_envs"]):
+        raise PolicyLoadError(f"checkpoint {path} was saved with n_envs={data['n_envs']}, this "
+                              f"run has {env.num_envs}; resume with --n-envs {data['n_envs']}")
     replace = {
         "policy_class": cls.policy_aliases["MlpPolicy"],
         "observation_space": env.observation_space,
