@@ -68,11 +68,52 @@ def check_range(name: str, value, lo, hi):
     return value
 
 
+def check_device(name: str, value) -> str:
+    """A ``--device``: ``cpu``, ``cuda`` or ``cuda:k``, and a CUDA device must exist here (torch
+    or Warp sees it); UsageError naming the argument otherwise."""
+    flag = f"--{name.replace('_', '-')}"
+    if not isinstance(value, str) or not (value in ("cpu", "cuda") or (
+            value.startswith("cuda:") and value[5:].isdigit())):
+        raise UsageError(f"{flag} {value!r:.80} is not cpu, cuda or cuda:K")
+    if value != "cpu":
+        k = int(value[5:]) if ":" in value else 0
+        count = 0
+        try:
+            import torch
+
+            count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        except Exception:  # noqa: BLE001 - a broken CUDA install counts as none
+            count = 0
+        if count == 0:
+            try:
+                import warp as wp
+
+                wp.config.quiet = True
+                count = wp.get_cuda_device_count() if wp.is_cuda_available() else 0
+            except Exception:  # noqa: BLE001 - no Warp, or no driver: no CUDA device
+                count = 0
+        if k >= count:
+            raise UsageError(f"{flag} {value}: this machine has {count} CUDA device(s); use "
+                             f"{flag} cpu")
+    return value
+
+
+def check_paths(a) -> None:
+    """``--run-name`` (and ``--k`` sub-runs) become folder names: each a plain name."""
+    from amot_mj.paths import check_name
+
+    if getattr(a, "run_name", None) is not None:
+        check_name(a.run_name, "--run-name")
+
+
 def check_training_args(a) -> None:
     """The budget and seed arguments every training script shares (`amot_mj.seeds` sizes the
-    seed blocks for these bounds)."""
+    seed blocks for these bounds), the run name (a plain name) and the device."""
     from amot_mj import seeds
 
+    check_paths(a)
+    if hasattr(a, "device"):
+        check_device("device", a.device)
     check_range("total_steps", a.total_steps, 1, MAX_TOTAL_STEPS)
     check_range("n_envs", a.n_envs, 1, MAX_ENVS)
     check_range("seed", a.seed, 0, seeds.MAX_TRAIN_SEED)
@@ -97,15 +138,38 @@ def one_line(err: BaseException) -> str:
     return " ".join(str(msg).split()) or type(err).__name__
 
 
+# What a user's input can raise besides the project's own errors: a path that is missing,
+# exists, is (or is not) a folder, or may not be written.
+USER_OS_ERRORS = (FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError,
+                  PermissionError)
+
+
+def check_out(name: str, value, suffixes: tuple[str, ...] = ()) -> str:
+    """An output file argument: not a folder, and (where given) one of ``suffixes``."""
+    from pathlib import Path
+
+    flag = f"--{name.replace('_', '-')}"
+    if value is None:
+        return value
+    p = Path(value)
+    if p.is_dir():
+        raise UsageError(f"{flag} {value} is a directory; give a file name"
+                         + (f" ending in {' or '.join(suffixes)}" if suffixes else ""))
+    if suffixes and p.suffix.lower() not in suffixes:
+        raise UsageError(f"{flag} {value} must end in {' or '.join(suffixes)}")
+    return value
+
+
 def run_main(main, argv=None) -> int:
     """Run a script's ``main``: a user error (an `amot_mj.errors.AmotError`, a missing or existing
-    file) prints one line ``error: ...`` on stderr and returns 2; anything else is a bug and
-    keeps its traceback."""
+    file, a folder where a file is needed, a path that may not be written) prints one line
+    ``error: ...`` on stderr and returns 2; anything else is a bug and keeps its traceback."""
     try:
         rc = main(argv)
-    except (AmotError, FileNotFoundError, FileExistsError) as err:
+    except (AmotError, *USER_OS_ERRORS) as err:
         print(f"error: {one_line(err)}", file=sys.stderr)
         return 2
+
     except KeyboardInterrupt:
         print("interrupted; a training run continues with --resume", file=sys.stderr)
         return 130

@@ -175,7 +175,7 @@ def check_tensors(obj, where: str, fix: str, _depth: int = 0) -> None:
 def staged_path(path: str | Path) -> Path:
     """Where `write_staged` puts the new content of ``path`` before `commit_staged`."""
     path = Path(path)
-    return path.with_name(f".{path.name}.staged")
+    return path.with_name(f".{path.stem}.staged{path.suffix}")
 
 
 def write_staged(path: str | Path, write: Callable[[Path], Any]) -> Path:

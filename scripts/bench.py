@@ -689,8 +689,35 @@ def update_readme() -> str:
     return text
 
 
+def check_args(a) -> None:
+    """Every argument in range before anything is timed (one line, exit 2 otherwise)."""
+    from amot_mj.batched import MAX_WORLDS
+    from amot_mj.cli import check_device, check_range
+    from amot_mj.errors import UsageError
+
+    check_range("steps", a.steps, 1, 10 ** 8)
+    check_range("repeats", a.repeats, 1, 1000)
+    for nw in a.num_worlds:
+        check_range("num_worlds", nw, 1, MAX_WORLDS)
+    check_device("device", a.device)
+    check_range("train_workers", a.train_workers, 1, 64)
+    check_range("mappo_steps", a.mappo_steps, 0, 10 ** 8)
+    if a.train_episode_steps is not None:
+        check_range("train_episode_steps", a.train_episode_steps, 1, 1_000_000)
+    if not 0.0 < a.train_scale <= 1000.0:
+        raise UsageError(f"--train-scale {a.train_scale} must be in (0, 1000]")
+    from amot_mj.config import OCCLUDER_PRESETS
+
+    for p in a.presets + ([a.sensing] if a.sensing else []):
+        if p not in PRESETS + OCCLUDER_PRESETS:
+            load_config(p)  # a YAML path, or the error naming the presets
+    if a.detector not in (None, "projection", "render", "none"):
+        raise UsageError(f"--detector {a.detector!r} is not projection, render or none")
+
+
 def main(argv=None):
     a = parse(Args, argv)
+    check_args(a)
     if a.update_readme:
         return update_readme()
     for on, run, show in ((a.train, bench_train, show_train),

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from amot_mj.cli import arg, parse, run_main
-from amot_mj.errors import FileFormatError
+from amot_mj.cli import arg, check_out, check_range, parse, run_main
+from amot_mj.errors import FileFormatError, UsageError
 from amot_mj.io import read_json
 
 
@@ -63,6 +63,10 @@ def main(argv=None):
     import matplotlib.pyplot as plt
 
     runs = Path(a.runs_dir)
+    if not runs.is_dir():
+        raise UsageError(f"--runs-dir {runs} is not a folder; give the folder of the run folders")
+    check_out("out", a.out, (".png", ".pdf", ".svg"))
+    check_range("smooth", a.smooth, 1, 10 ** 6)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     drawn = 0
     for label, run in [("Ours (HRL)", runs / f"coordinator_{a.preset}"),

@@ -10,7 +10,7 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 
-from amot_mj.cli import arg, parse, run_main
+from amot_mj.cli import arg, check_out, parse, run_main
 
 
 @dataclass
@@ -23,6 +23,7 @@ class Args:
 
 def main(argv=None) -> int:
     a = parse(Args, argv)
+    check_out("out", a.out, (".png", ".pdf", ".svg"))
     from amot_mj.io import read_json
     from amot_mj.report import figure_vdm2c_rmse
 

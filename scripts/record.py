@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 
-from amot_mj.cli import arg, parse, run_main
+from amot_mj.cli import arg, check_out, check_range, parse, run_main
 
 
 @dataclass
@@ -23,6 +23,10 @@ class Args:
 
 def main(argv=None):
     a = parse(Args, argv)
+    check_range("seed", a.seed, 0, 2 ** 32 - 1)
+    if a.episode_steps is not None:
+        check_range("episode_steps", a.episode_steps, 1, 1_000_000)
+    check_out("out", a.out, (".npz",))
     from amot_mj.config import load_config
     from amot_mj.render.recording import record_rollout
 

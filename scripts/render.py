@@ -7,7 +7,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from amot_mj.cli import arg, parse, run_main
+from amot_mj.cli import arg, check_out, check_range, parse, run_main
+from amot_mj.errors import UsageError
 
 
 @dataclass
@@ -30,6 +31,16 @@ class Args:
 
 def main(argv=None) -> int:
     a = parse(Args, argv)
+    check_range("seed", a.seed, 0, 2 ** 32 - 1)
+    check_range("fps", a.fps, 1, 240)
+    if a.episode_steps is not None:
+        check_range("episode_steps", a.episode_steps, 1, 1_000_000)
+    if a.still_out is not None and a.still is None:
+        raise UsageError("--still-out names the PNG of --still STEP; give --still too")
+    if a.still is not None:
+        check_range("still", a.still, 0, 1_000_000)
+    check_out("out", a.out, (".mp4",))
+    check_out("still_out", a.still_out, (".png",))
     from amot_mj.render.recording import load_recording, record_rollout
     from amot_mj.render.video import render_recording
 
@@ -44,6 +55,8 @@ def main(argv=None) -> int:
         rec = record_rollout(cfg, a.method, a.seed, path=a.path)
         name = f"{a.method}_{cfg.name}_seed{a.seed}"
     out = a.out or f"videos/{name}.mp4"
+    if a.still is not None and a.still > rec.steps:
+        raise UsageError(f"--still {a.still} is beyond the recording's {rec.steps} steps")
     stats = render_recording(rec, out, fps=a.fps, progress=a.progress)
     if a.still is not None:
         from amot_mj.render.video import render_still

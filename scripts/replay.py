@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 
-from amot_mj.cli import arg, check_range, parse, run_main
+from amot_mj.cli import arg, check_out, check_range, parse, run_main
 from amot_mj.errors import UsageError
 
 
@@ -28,6 +28,7 @@ def main(argv=None) -> int:
     from amot_mj.render.replay import Replay
 
     check_range("every", a.every, 1, 10 ** 9)
+    check_out("out", a.out, (".png", ".jpg", ".jpeg"))
     rp = Replay.from_file(a.recording)
     if a.out or a.camera:
         if a.step is None or a.camera is None or a.out is None:

@@ -29,6 +29,7 @@ from pathlib import Path
 
 from amot_mj.cli import arg, parse, run_main
 from amot_mj.config import PRESETS
+from amot_mj.errors import UsageError
 from amot_mj.io import atomic_write, atomic_write_json, read_json
 
 
@@ -101,6 +102,8 @@ def main(argv=None):
         print("shipped: " + ", ".join(shipped))
         return
     runs, dest = Path(a.runs_dir), Path(a.dest)
+    if not runs.is_dir():
+        raise UsageError(f"--runs-dir {runs} is not a folder; give the folder of the run folders")
     shipped = []
     for k in range(1, 9):
         src = runs / "executors" / f"k{k}" / "best" / "policy"

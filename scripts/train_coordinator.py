@@ -7,7 +7,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from amot_mj.cli import arg, check_training_args, parse, run_main, run_options
+from amot_mj.cli import arg, check_range, check_training_args, parse, run_main, run_options
 from amot_mj.errors import UsageError
 
 
@@ -57,6 +57,19 @@ def main(argv=None):
     check_training_args(a)
     if a.policy not in ("pairwise", "mlp"):
         raise UsageError(f"--policy {a.policy!r} is not pairwise or mlp")
+    check_range("hidden", a.hidden, 1, 4096)
+    for w in a.net_arch:
+        check_range("net_arch", w, 1, 4096)
+    check_range("n_steps", a.n_steps, 1, 1_000_000)
+    if a.n_steps * a.n_envs < 2:  # SB3's PPO asserts it
+        raise UsageError(f"--n-steps {a.n_steps} x --n-envs {a.n_envs} must be at least 2 (PPO "
+                         "needs two steps per rollout)")
+    check_range("batch_size", a.batch_size, 2, a.n_steps * a.n_envs)  # PPO asserts > 1
+    if not 0.0 < a.learning_rate < 1.0 or not 0.0 <= a.gamma <= 1.0 or not 0.0 <= a.ent_coef <= 1.0:
+        raise UsageError(f"--learning-rate {a.learning_rate} must be in (0, 1), --gamma "
+                         f"{a.gamma} and --ent-coef {a.ent_coef} in [0, 1]")
+    check_range("bc_decisions", a.bc_decisions, 0, 10_000_000)
+    check_range("bc_epochs", a.bc_epochs, 1, 1000)
     from amot_mj.config import load_config
     from amot_mj.train.phases import summary_line, train_coordinator, write_summary
 

@@ -71,6 +71,9 @@ def main(argv=None):
     from amot_mj.marl.mappo import MAPPOConfig, train_mappo
 
     cfg = load_config(a.preset)
+    if a.backend == "warp" and cfg.occluders:
+        raise UsageError(f"--backend warp does not model occluders (preset {cfg.name}); use "
+                         "--backend native")
     run_dir = Path(a.runs_dir) / (a.run_name or f"{a.algo}_{cfg.name}")
     common = dict(total_steps=a.total_steps, n_envs=a.n_envs, hidden=a.hidden, seed=a.seed,
                   checkpoint_every=a.checkpoint_every)

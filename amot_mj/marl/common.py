@@ -13,7 +13,7 @@ from amot_mj.errors import FileFormatError
 from amot_mj.io import atomic_torch_save, atomic_write_json, load_weights
 from amot_mj.marl.nets import mlp
 from amot_mj.train.progress import ProgressLog
-from amot_mj.train.runs import prepare_run
+from amot_mj.train.runs import commit_checkpoint, prepare_run
 
 __all__ = ["Progress", "begin_training", "finish_training", "gae", "mlp", "save_checkpoint"]
 
@@ -21,11 +21,11 @@ Progress = ProgressLog  # the one progress logger (progress.csv, TensorBoard, tq
 
 
 def save_checkpoint(run_dir: Path, state: dict, steps: int, wall_s: float) -> None:
-    """``checkpoints/latest.pt`` (all training state) and ``latest.json``, both atomically."""
-    atomic_torch_save({**state, "steps": steps, "wall_s": wall_s},
-                      Path(run_dir) / "checkpoints" / "latest.pt")
-    atomic_write_json(Path(run_dir) / "checkpoints" / "latest.json",
-                      {"num_timesteps": steps, "wall_s": wall_s})
+    """``checkpoints/latest.pt`` (all training state) and ``latest.json``, one pair, with the
+    progress log flushed and fsynced (`amot_mj.train.runs.commit_checkpoint`)."""
+    commit_checkpoint(run_dir, "latest.pt",
+                      lambda tmp: torch.save({**state, "steps": steps, "wall_s": wall_s}, tmp),
+                      steps, wall_s)
 
 
 def start_run(run_dir: Path, meta: dict, resume: bool, required=()) -> dict | None:

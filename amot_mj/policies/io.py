@@ -17,8 +17,14 @@ import torch
 from gymnasium import spaces
 
 from amot_mj.errors import FileFormatError
-from amot_mj.io import (MAX_JSON_BYTES, atomic_torch_save, atomic_write_json, load_weights,
-                        parse_json, read_json)
+from amot_mj.io import (
+    MAX_JSON_BYTES,
+    atomic_torch_save,
+    atomic_write_json,
+    load_weights,
+    parse_json,
+    read_json,
+)
 
 ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
 POLICY_KEYS = ("algo", "observation_space", "action_space", "activation")
@@ -145,7 +151,7 @@ def check_network(meta: dict, where: str) -> None:
     params = 0
     for net in _widths(meta.get("net_arch", [64, 64]), f"{where}: net_arch"):
         sizes = [n_in, *net, n_out]
-        params += sum(a * b + b for a, b in zip(sizes, sizes[1:]))
+        params += sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:], strict=True))
     if params > MAX_PARAMS:
         raise PolicyLoadError(f"{where}: net_arch {meta.get('net_arch')} has {params} weights, "
                               f"more than the {MAX_PARAMS} allowed")

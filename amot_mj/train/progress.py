@@ -3,11 +3,17 @@
 ``progress.csv`` has one row per finished training episode: ``env_steps`` (environment control
 steps so far), ``wall_s`` (training wall time, carried over on resume), ``episode_reward`` and
 ``episode_vdm2c`` (the episode's mean VDM2C). `scripts/plot_curves.py` reads it.
+
+Every checkpoint flushes and fsyncs the log (`sync`, called by
+`amot_mj.train.runs.commit_checkpoint`) and records its size; a resumed run truncates the log
+to that size, so the rows of steps after the checkpoint (which the run repeats) never appear
+twice, and no row before it is lost.
 """
 
 from __future__ import annotations
 
 import csv
+import os
 import time
 from pathlib import Path
 
@@ -15,6 +21,37 @@ import numpy as np
 from tqdm.auto import tqdm
 
 COLUMNS = ("env_steps", "wall_s", "episode_reward", "episode_vdm2c")
+_OPEN: dict[Path, ProgressLog] = {}  # the open log of each run folder (resolved)
+
+
+def sync(run_dir: Path) -> tuple[int, int] | None:
+    """Flush and fsync the open log of ``run_dir``: (its size in bytes, the run's total steps),
+    or None when no log is open there."""
+    log = _OPEN.get(Path(run_dir).resolve())
+    if log is None:
+        return None
+    log.flush()
+    return log.csv_file.tell(), log.total
+
+
+def _rewind(run_dir: Path, total: int) -> None:
+    """Before a resumed run appends: keep the rows its checkpoint covers, refuse another
+    total."""
+    from amot_mj.train.runs import check_total, read_latest
+
+    f = Path(run_dir) / "progress.csv"
+    if not f.is_file():
+        return
+    rec = read_latest(run_dir) if (Path(run_dir) / "checkpoints" / "latest.json").is_file() \
+        else None
+    if rec is not None:
+        check_total(run_dir, total)
+        keep = rec.get("progress_bytes")  # absent in records of an older amot_mj: keep all
+    else:
+        keep = 0  # no checkpoint: the run starts again from step 0
+    if keep is not None and f.stat().st_size > keep:
+        with open(f, "r+b") as fh:
+            fh.truncate(keep)
 
 
 class ProgressLog:
@@ -24,8 +61,11 @@ class ProgressLog:
     def __init__(self, run_dir: Path, total: int, start: int = 0, wall_offset: float = 0.0,
                  show: bool = True, tensorboard: bool = True, window: int = 20):
         self.run_dir = Path(run_dir)
+        self.total = int(total)
+        _rewind(self.run_dir, self.total)
         self.t0, self.offset = time.perf_counter(), float(wall_offset)
         self.csv_file = open(self.run_dir / "progress.csv", "a", newline="")  # noqa: SIM115
+        _OPEN[self.run_dir.resolve()] = self
         self.csv = csv.writer(self.csv_file)
         if self.csv_file.tell() == 0:
             self.csv.writerow(COLUMNS)
@@ -66,9 +106,13 @@ class ProgressLog:
                                  vdm2c=f"{np.mean(self.recent):.3f}", refresh=False)
 
     def flush(self) -> None:
+        """Flush the rows to the file and fsync it (a checkpoint's rows survive a crash)."""
         self.csv_file.flush()
+        os.fsync(self.csv_file.fileno())
 
     def close(self) -> None:
+        if _OPEN.get(self.run_dir.resolve()) is self:
+            del _OPEN[self.run_dir.resolve()]
         self.csv_file.close()
         if self.tb is not None:
             self.tb.close()

@@ -5,7 +5,8 @@
     config.json          resolved environment config + training arguments (written once)
     tb/                  TensorBoard logs
     progress.csv         env_steps, wall_s, episode reward and VDM2C (for the Fig. 5 plot)
-    checkpoints/latest.*, latest.json   the newest checkpoint (atomic), resumable
+    checkpoints/latest.*, latest.json   the newest checkpoint and its record, one pair
+                                        (`commit_checkpoint`, `resume_checkpoint`), resumable
     best/policy.pt, best/policy.json, best/metrics.json   the best policy by periodic evaluation
     final/policy.pt, final/policy.json    the policy at the end of training
 """
@@ -13,13 +14,24 @@
 from __future__ import annotations
 
 import json
+import sys
+import zipfile
+from collections.abc import Callable
 from pathlib import Path
 
 from amot_mj.errors import AmotError
-from amot_mj.io import atomic_write_json, atomic_write_text, read_json
+from amot_mj.io import (
+    atomic_write_json,
+    atomic_write_text,
+    commit_staged,
+    read_json,
+    sha256_file,
+    staged_path,
+    write_staged,
+)
 
-__all__ = ["RunExistsError", "RunMismatchError", "atomic_write_text", "prepare_run",
-           "read_latest"]
+__all__ = ["RunExistsError", "RunMismatchError", "atomic_write_text", "check_total",
+           "commit_checkpoint", "prepare_run", "read_latest", "resume_checkpoint"]
 
 
 class RunMismatchError(AmotError, ValueError):
@@ -37,9 +49,117 @@ def read_latest(run_dir: Path) -> dict | None:
         return None
     d = read_json(f, "checkpoint record", ("num_timesteps", "wall_s"),
                   "delete the checkpoints/ folder to restart the run")
-    if not all(isinstance(d[k], (int, float)) for k in ("num_timesteps", "wall_s")):
-        raise RunMismatchError(f"checkpoint record {f}: num_timesteps and wall_s must be numbers")
+    if not all(isinstance(d[k], (int, float)) and not isinstance(d[k], bool) and d[k] >= 0
+               for k in ("num_timesteps", "wall_s")):
+        raise RunMismatchError(f"checkpoint record {f}: num_timesteps and wall_s must be "
+                               "non-negative numbers; delete the checkpoints/ folder to restart "
+                               "the run")
+    for k in ("progress_bytes", "total_steps"):
+        if k in d and (isinstance(d[k], bool) or not isinstance(d[k], int) or d[k] < 0):
+            raise RunMismatchError(f"checkpoint record {f}: {k} must be a non-negative integer; "
+                                   "delete the checkpoints/ folder to restart the run")
     return d
+
+
+def commit_checkpoint(run_dir: Path, name: str, write: Callable[[Path], object], steps: int,
+                      wall_s: float) -> Path:
+    """Save ``checkpoints/<name>`` (``write(tmp)`` fills it) and ``checkpoints/latest.json`` as one
+    pair. The progress log is flushed and fsynced first (its size goes in the record, so a
+    resumed run drops the rows written after the checkpoint); the checkpoint is staged, the
+    record written with its SHA-256, then the staged file renamed into place. A kill at any
+    moment leaves the old pair, or a record whose staged checkpoint `resume_checkpoint` renames
+    into place (its digest proves it is the one the record describes)."""
+    from amot_mj.train import progress
+
+    ck = Path(run_dir) / "checkpoints" / name
+    log = progress.sync(run_dir)
+    staged = write_staged(ck, write)
+    record = {"num_timesteps": int(steps), "wall_s": float(wall_s), "checkpoint": name,
+              "sha256": sha256_file(staged)}
+    if log is not None:
+        record.update(progress_bytes=log[0], total_steps=int(log[1]))
+    atomic_write_json(ck.parent / "latest.json", record)
+    return commit_staged(ck)
+
+
+def _pair_error(run_dir: Path, ck: Path, rec: Path, what: str) -> RunMismatchError:
+    return RunMismatchError(
+        f"--resume: checkpoint {ck} and its record {rec} {what}; the run cannot continue from "
+        f"them. Restore both from a copy, or start the run again: delete {Path(run_dir)} (or pick "
+        "another --run-name) and run without --resume")
+
+
+def resume_checkpoint(run_dir: Path, name: str) -> Path | None:
+    """The checkpoint to resume, read with its record as one pair: both present and agreeing
+    (the record's SHA-256 is the checkpoint's), or neither (nothing was checkpointed: None, and a
+    note says the run starts from step 0). One without the other, or a digest that differs,
+    is a `RunMismatchError` naming both files and the fix."""
+    run_dir = Path(run_dir)
+    ck = run_dir / "checkpoints" / name
+    rec_file = ck.parent / "latest.json"
+    staged = staged_path(ck)
+    if not rec_file.is_file():
+        if ck.is_file():
+            raise _pair_error(run_dir, ck, rec_file, "disagree: the record is missing")
+        if staged.is_file():
+            staged.unlink()  # a first checkpoint killed before its record: never committed
+        print(f"note: --resume: {run_dir} has no checkpoint yet; it starts from step 0",
+              file=sys.stderr)
+        return None
+    rec = read_latest(run_dir)
+    digest = rec.get("sha256")
+    if digest is None:  # a record of an older amot_mj: no digest to compare
+        if not ck.is_file():
+            raise _pair_error(run_dir, ck, rec_file, "disagree: the checkpoint is missing")
+        return ck
+    if ck.is_file() and sha256_file(ck) == digest:
+        if staged.is_file():
+            staged.unlink()  # a newer checkpoint killed before its record: never committed
+        return ck
+    if staged.is_file() and sha256_file(staged) == digest:
+        commit_staged(ck)  # killed between the record and the rename: finish the commit
+        return ck
+    if not ck.is_file():
+        raise _pair_error(run_dir, ck, rec_file, "disagree: the checkpoint is missing")
+    steps = _checkpoint_steps(ck)
+    if steps is None or steps == rec["num_timesteps"]:
+        return ck  # the same step (a damaged file: its loader names what is wrong with it)
+    raise _pair_error(run_dir, ck, rec_file, f"disagree: the checkpoint holds step {steps}, the "
+                      f"record step {rec['num_timesteps']}")
+
+
+def _checkpoint_steps(ck: Path) -> int | None:
+    """The step a checkpoint holds (MARL ``.pt``: ``steps``; SB3 ``.zip``: its data's
+    ``num_timesteps``), or None where the file cannot tell."""
+    from amot_mj.errors import FileFormatError
+    from amot_mj.io import load_weights, parse_json
+
+    try:
+        if ck.suffix == ".zip":
+
+
+            with zipfile.ZipFile(ck) as z:
+                if z.getinfo("data").file_size > 2 ** 26:
+                    return None
+                steps = parse_json(z.read("data").decode()).get("num_timesteps")
+        else:
+            steps = load_weights(ck).get("steps")
+    except (FileFormatError, KeyError, OSError, ValueError, zipfile.BadZipFile, AttributeError):
+        return None
+    return steps if isinstance(steps, int) and not isinstance(steps, bool) else None
+
+
+def check_total(run_dir: Path, total_steps: int) -> None:
+    """A resumed run keeps the ``--total-steps`` of its checkpoint record (where it holds one)."""
+    f = Path(run_dir) / "checkpoints" / "latest.json"
+    if not f.is_file():
+        return
+    saved = read_latest(run_dir).get("total_steps")
+    if saved is not None and saved != total_steps:
+        raise RunMismatchError(f"--resume: {Path(run_dir)} was started with --total-steps "
+                               f"{saved} (checkpoint record {f}), not {total_steps}; resume with "
+                               f"--total-steps {saved}, or start a new run with another "
+                               "--run-name")
 
 
 def _without_new_defaults(saved: dict, meta: dict) -> dict:
@@ -65,7 +185,6 @@ def prepare_run(run_dir: Path, meta: dict, resume: bool,
     """
     run_dir = Path(run_dir)
     cfg_file = run_dir / "config.json"
-    latest = run_dir / "checkpoints" / checkpoint
     if resume:
         if not cfg_file.is_file():
             raise RunMismatchError(f"--resume: {run_dir} has no config.json; start it without "
@@ -78,8 +197,7 @@ def prepare_run(run_dir: Path, meta: dict, resume: bool,
         if diff:
             raise RunMismatchError(f"--resume: {run_dir} was started with other settings "
                                    f"(saved, asked): {diff}; resume with the same arguments")
-        read_latest(run_dir)  # a damaged record fails now, not after training
-        return latest if latest.is_file() else None
+        return resume_checkpoint(run_dir, checkpoint)
     if cfg_file.exists():
         raise RunExistsError(f"run folder {run_dir} exists; pass --resume to continue it or pick "
                              "another --run-name")

@@ -17,7 +17,13 @@ from amot_mj.io import atomic_write, atomic_write_json, read_json
 from amot_mj.policies.io import export_sb3_policy, safe_sb3_load
 from amot_mj.train.parallel import make_vec_env
 from amot_mj.train.progress import ProgressLog
-from amot_mj.train.runs import prepare_run, read_latest
+from amot_mj.train.runs import (
+    RunMismatchError,
+    check_total,
+    commit_checkpoint,
+    prepare_run,
+    read_latest,
+)
 
 ALGOS = {"ppo": PPO, "dqn": DQN}
 
@@ -83,9 +89,13 @@ class RunCallback(BaseCallback):
         self.log.update(self.num_timesteps)
         if self.num_timesteps - self._last_eval >= self.eval_every:
             self._evaluate()
+        return True
+
+    def _on_rollout_start(self) -> None:
+        # here, not in _on_step: a step's callback runs before the update on the rollout it
+        # ends, so a checkpoint there would lose that update on resume
         if self.num_timesteps - self._last_ckpt >= self.ckpt_every:
             self.checkpoint()
-        return True
 
     def _evaluate(self) -> None:
         self._last_eval = self.num_timesteps
@@ -98,10 +108,8 @@ class RunCallback(BaseCallback):
 
     def checkpoint(self) -> None:
         self._last_ckpt = self.num_timesteps
-        self.log.flush()
-        atomic_save_model(self.model, self.run_dir / "checkpoints" / "latest.zip")
-        atomic_write_json(self.run_dir / "checkpoints" / "latest.json",
-                          {"num_timesteps": self.num_timesteps, "wall_s": self.wall_s()})
+        commit_checkpoint(self.run_dir, "latest.zip", lambda tmp: self.model.save(str(tmp)),
+                          self.num_timesteps, self.wall_s())
 
     def _on_training_end(self) -> None:
         self._evaluate()
@@ -189,12 +197,21 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
     run_dir = Path(run_dir)
     latest = prepare_run(run_dir, {**meta, "algo": algo, "hyper": hyper, "seed": seed,
                                    "n_envs": n_envs}, resume)
+    if latest is not None:
+        check_total(run_dir, total_steps)  # before any environment copy starts
     vec = make_vec_env([make_env for _ in range(n_envs)], workers, batched)
     if latest is not None:
         model = safe_sb3_load(ALGOS[algo], latest, vec, schedules_for(algo, hyper),
                               {"policy_kwargs": policy_kwargs(hyper),
                                "policy_class": policy_class(algo, hyper)})
         model.tensorboard_log = str(run_dir / "tb")
+        rec = read_latest(run_dir)
+        if rec is not None and rec["num_timesteps"] != model.num_timesteps:
+            raise RunMismatchError(f"--resume: checkpoint {latest} holds step "
+                                   f"{model.num_timesteps}, its record "
+                                   f"{run_dir / 'checkpoints' / 'latest.json'} step "
+                                   f"{rec['num_timesteps']}; restore both from a copy, or delete "
+                                   f"{run_dir} and start the run again")
     else:
         model = make_model(algo, vec, hyper, seed, run_dir / "tb")
     extra = {"config": meta.get("config", {})}
