@@ -17,7 +17,7 @@ import torch
 from amot_mj.cli import run_main
 from amot_mj.config import Config, load_config
 from amot_mj.errors import AmotError, ConfigError, FileFormatError, UsageError
-from amot_mj.io import MAX_JSON_DEPTH, read_json
+from amot_mj.io import read_json
 from amot_mj.paths import PathError, check_name, under
 from amot_mj.render.recording import RecordingError, load_recording, record_rollout
 
@@ -27,6 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def script(name):
     spec = importlib.util.spec_from_file_location(f"script_{name}", ROOT / "scripts" / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses look their module up there
     spec.loader.exec_module(mod)
     return mod
 
@@ -261,6 +262,8 @@ def test_sb3_data_with_bad_counts_is_refused(tmp_path, key, value):
 def test_json_nested_100000_deep_is_a_clear_error(tmp_path):
     f = tmp_path / "deep.json"
     f.write_text('{"a": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    from amot_mj.io import MAX_JSON_DEPTH
+
     with pytest.raises(FileFormatError, match=f"nested 100001 deep, more than the {MAX_JSON_DEPTH}"):
         read_json(f, "table")
     from amot_mj.config import from_json

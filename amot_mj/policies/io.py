@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -243,7 +244,7 @@ def _sb3_data_keys(path: Path) -> dict:
     except FileFormatError as err:
         raise PolicyLoadError(str(err)) from None
     except (zipfile.BadZipFile, KeyError, json.JSONDecodeError, EOFError, OSError,
-            UnicodeDecodeError, ValueError, NotImplementedError) as err:
+            UnicodeDecodeError, ValueError, NotImplementedError, zlib.error) as err:
         raise PolicyLoadError(f"checkpoint {path} is corrupt or truncated ({err}); {fix}") \
             from None
     for key, lo in (("num_timesteps", 0), ("n_envs", 1)):

@@ -29,6 +29,7 @@ from __future__ import annotations
 import io
 import math
 import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -140,7 +141,7 @@ class _Reader:
                 shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
             else:
                 raise self.fail(f"member {key!r} has .npy version {version}")
-        except (ValueError, EOFError, OSError, zipfile.BadZipFile) as err:
+        except (ValueError, EOFError, OSError, zipfile.BadZipFile, zlib.error) as err:
             f.close()
             raise self.fail(f"member {key!r} has no valid .npy header ({err})") from None
         if dtype.hasobject or dtype.kind != kind or len(shape) != ndim:
@@ -175,7 +176,7 @@ class _Reader:
                         break
                     got += k
                 extra = f.read(1)  # reaching the end checks the CRC
-            except (zipfile.BadZipFile, EOFError, OSError, ValueError) as err:
+            except (zipfile.BadZipFile, EOFError, OSError, ValueError, zlib.error) as err:
                 raise self.fail(f"member {key!r} is corrupt ({err})") from None
             if got != nbytes or extra:
                 raise self.fail(f"member {key!r} does not hold the {nbytes} bytes its header "
@@ -305,7 +306,8 @@ def load_recording(path: str | Path, max_bytes: int = MAX_BYTES) -> Recording:
             return _load(path, _Reader(path, z, max_bytes))
     except RecordingError:
         raise
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError, ValueError) as err:
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError, ValueError,
+            zlib.error, NotImplementedError) as err:
         raise RecordingError(f"recording {path} is corrupt or truncated ({type(err).__name__}: "
                              f"{err}); record it again with scripts/record.py") from None
 

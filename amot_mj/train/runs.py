@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import sys
 import zipfile
+import zlib
 from collections.abc import Callable
 from pathlib import Path
 
@@ -144,7 +145,8 @@ def _checkpoint_steps(ck: Path) -> int | None:
                 steps = parse_json(z.read("data").decode()).get("num_timesteps")
         else:
             steps = load_weights(ck).get("steps")
-    except (FileFormatError, KeyError, OSError, ValueError, zipfile.BadZipFile, AttributeError):
+    except (FileFormatError, KeyError, OSError, ValueError, zipfile.BadZipFile, AttributeError,
+            zlib.error, UnicodeDecodeError):
         return None
     return steps if isinstance(steps, int) and not isinstance(steps, bool) else None
 
