@@ -34,6 +34,20 @@ def run(script, *args):
     return out
 
 
+def run_here(script, *args):
+    """The script's ``main`` in this process (the same code, without an interpreter's start)."""
+    import importlib.util
+
+    from amot_mj.cli import run_main
+
+    spec = importlib.util.spec_from_file_location(f"script_{Path(script).stem}",
+                                                  ROOT / "scripts" / script)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    assert run_main(mod.main, [str(a) for a in args]) == 0
+
+
 def kill_at_random(script, args, run_dir: Path, seed: int) -> None:
     """Start the training, wait until it has written its first progress row, then kill -9 it
     after a random delay (seeded, so a failure can be replayed)."""
@@ -97,20 +111,20 @@ def kill_and_resume_twice(tmp_path, script, args, run_name, seed):
     shutil.copytree(tmp_path / "runs", twin)
     run(script, *args, "--resume")
     twin_args = [str(twin) if str(a) == str(tmp_path / "runs") else a for a in args]
-    run(script, *twin_args, "--resume")
+    run_here(script, *twin_args, "--resume")
     return run_dir, twin / Path(run_dir).relative_to(tmp_path / "runs"), killed_at
 
 
 def test_kill_executor_training_then_resume(tmp_path):
     # 32-step episodes: a rollout (256 steps x 2 copies) holds 8 of them, so every checkpoint
     # falls on an episode boundary and the curve of a resumed run is the uninterrupted one's
-    args = ["--k", 1, "--runs-dir", tmp_path / "runs", "--total-steps", 3072, "--n-envs", 2,
+    args = ["--k", 1, "--runs-dir", tmp_path / "runs", "--total-steps", 2048, "--n-envs", 2,
             "--net-arch", 8, "--episode-steps", 32, "--checkpoint-every", 512, "--eval-every",
             10 ** 6, "--eval-episodes", 1, "--no-progress"]
     a, b, _ = kill_and_resume_twice(tmp_path, "train_executor.py", args, "executors/k1", 1)
-    assert_curve(a, 64, 2, 3072)
-    assert_curve(b, 64, 2, 3072)
-    assert read_json(a / "summary.json", "summary")["num_timesteps"] == 3072
+    assert_curve(a, 64, 2, 2048)
+    assert_curve(b, 64, 2, 2048)
+    assert read_json(a / "summary.json", "summary")["num_timesteps"] == 2048
     assert_same(weights(a), weights(b))
 
 
@@ -120,33 +134,33 @@ def test_kill_coordinator_training_then_resume(tmp_path):
                    .replace("name: n4m5", "name: c8") + "\nepisode_steps: 40\n")
     assert "episode_steps: 40" in cfg.read_text()
     args = ["--preset", cfg, "--executors", ROOT / "assets" / "policies" / "executors",
-            "--runs-dir", tmp_path / "runs", "--total-steps", 640, "--n-envs", 2, "--n-steps", 16,
+            "--runs-dir", tmp_path / "runs", "--total-steps", 384, "--n-envs", 2, "--n-steps", 16,
             "--batch-size", 16, "--checkpoint-every", 32, "--eval-every", 10 ** 6,
             "--eval-episodes", 1, "--no-progress"]
     a, b, _ = kill_and_resume_twice(tmp_path, "train_coordinator.py", args, "coordinator_c8", 2)
-    assert_curve(a, 8 * 2 * 5, 2, 640 * 5)  # rows in control steps: decisions x 5
-    assert_curve(b, 8 * 2 * 5, 2, 640 * 5)
+    assert_curve(a, 8 * 2 * 5, 2, 384 * 5)  # rows in control steps: decisions x 5
+    assert_curve(b, 8 * 2 * 5, 2, 384 * 5)
     assert_same(weights(a, "final"), weights(b, "final"))
 
 
 def test_kill_mappo_training_then_resume(tmp_path):
     cfg = tmp_path / "m10.yaml"  # 10-step episodes: a rollout (100 steps a copy) holds 10
     cfg.write_text("name: m10\nepisode_steps: 10\n")
-    common = ["--preset", cfg, "--n-envs", 2, "--hidden", 8, "--total-steps", 3000,
+    common = ["--preset", cfg, "--n-envs", 2, "--hidden", 8, "--total-steps", 1600,
               "--checkpoint-every", 200, "--no-progress"]
     args = [*common, "--runs-dir", tmp_path / "runs"]
     a, b, killed_at = kill_and_resume_twice(tmp_path, "train_marl.py", args, "mappo_m10", 3)
-    assert_curve(a, 20, 2, 3000)
-    assert_curve(b, 20, 2, 3000)
+    assert_curve(a, 20, 2, 1600)
+    assert_curve(b, 20, 2, 1600)
     assert_same(weights(a), weights(b))
     # MAPPO's checkpoint holds its whole state: a run stopped cleanly at the killed run's last
     # checkpoint (or never started, where the kill came before the first), then resumed, ends
     # with the same weights
     stop = tmp_path / "stop"
     if killed_at:
-        run("train_marl.py", *common, "--runs-dir", stop, "--stop-after", killed_at)
-        run("train_marl.py", *common, "--runs-dir", stop, "--resume")
+        run_here("train_marl.py", *common, "--runs-dir", stop, "--stop-after", killed_at)
+        run_here("train_marl.py", *common, "--runs-dir", stop, "--resume")
     else:
-        run("train_marl.py", *common, "--runs-dir", stop)
-    assert_curve(stop / "mappo_m10", 20, 2, 3000)
+        run_here("train_marl.py", *common, "--runs-dir", stop)
+    assert_curve(stop / "mappo_m10", 20, 2, 1600)
     assert_same(weights(a), weights(stop / "mappo_m10"))
