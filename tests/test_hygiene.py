@@ -10,7 +10,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PATTERN = r"sessions? [0-9]|issue [0-9]|\.\./shared"
 # Files whose remaining hits are cleaned where they are maintained; this set only shrinks.
-PENDING = {"amot_mj/config.py"}
+PENDING: set[str] = set()
 
 
 def _hits() -> dict[str, list[str]]:

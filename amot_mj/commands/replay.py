@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 
-from amot_mj.cli import arg, check_range, parse, run_main
+from amot_mj.cli import arg, check_out, check_range, parse, run_main
 from amot_mj.errors import UsageError
 
 
@@ -33,6 +33,7 @@ def main(argv=None) -> int:
     from amot_mj.render.replay import Replay
 
     check_range("every", a.every, 1, 10 ** 9)
+    check_out("out", a.out, (".png", ".jpg", ".jpeg"))
     if a.rerun is not None:
         if a.check or a.step is not None or a.camera or a.out:
             raise UsageError("--rerun converts the whole recording; run --check, --step, "

@@ -93,10 +93,12 @@ def import_rerun():
 
 
 def camera_entity(name: str) -> str:
+    """The entity path of camera ``name``."""
     return f"/world/cameras/{name}"
 
 
 def target_entity(name: str) -> str:
+    """The entity path of target ``name``."""
     return f"/world/targets/{name}"
 
 
@@ -483,6 +485,7 @@ def stop_server(proc) -> None:
 
 
 def check_rrd_path(path) -> Path:
+    """``path`` as a Path if it names an ``.rrd`` file; UsageError otherwise."""
     path = Path(path)
     if path.suffix != ".rrd":
         raise UsageError(f"--rerun {path}: a Rerun recording is a .rrd file; give a name ending "
