@@ -15,7 +15,7 @@ from amot_mj.envs import MultiCameraEnv
 from amot_mj.io import atomic_write_json
 from amot_mj.metrics import REGISTRY, episode_metrics, reported, step_metrics
 from amot_mj.policies import make_policy
-from amot_mj.reconstruction import summarise
+from amot_mj.reconstruction import as_reported, summarise
 
 METRICS = step_metrics()  # per-step means (`amot_mj.metrics.REGISTRY`), reported x100 (%)
 # per-episode summaries of the reconstruction error over the episode's target-steps
@@ -35,7 +35,7 @@ def run_episode(env: MultiCameraEnv, policy, seed: int, on_step=None) -> dict[st
     if on_step is not None:
         on_step(env, policy, None, infos, None)
     sums = dict.fromkeys(METRICS, 0.0)
-    steps, errs = 0, []
+    steps, errs, done = 0, [], []
     while env.agents:
         actions = policy.act(obs)
         obs, _, _, _, infos = env.step(actions)
@@ -44,14 +44,20 @@ def run_episode(env: MultiCameraEnv, policy, seed: int, on_step=None) -> dict[st
             sums[k] += met[k]
         if env.cfg.detector != "none":
             sensing = policy.step_sensing()  # the Oracle senses from its own (best) poses
-            errs.append(infos[env.possible_agents[0]]["reconstruction_error"] if sensing is None
-                        else env.reconstruction_errors(*sensing))
+            if sensing is None:
+                info = infos[env.possible_agents[0]]
+                err, ok = info["reconstruction_error"], info["reconstructed"]
+            else:
+                err, ok = as_reported(env.reconstruction_errors(*sensing))
+            errs.append(err)
+            done.append(ok)
         steps += 1
         if on_step is not None:
             on_step(env, policy, actions, infos, met)
     out = {k: v / steps for k, v in sums.items()}
     if errs:
-        out.update({k: v for k, v in summarise(np.array(errs)).items() if k in RECONSTRUCTION})
+        summary = summarise(np.array(errs), np.array(done))
+        out.update({k: v for k, v in summary.items() if k in RECONSTRUCTION})
     return out
 
 

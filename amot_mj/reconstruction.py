@@ -184,18 +184,31 @@ def errors(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.asarray(estimate) - np.asarray(truth), axis=-1)
 
 
-def summarise(errs: np.ndarray, radius: float = SUCCESS_RADIUS) -> dict[str, float]:
-    """Over target-steps (any shape, NaN = not reconstructed): ``rmse`` and ``median_error``
-    over reconstructed ones (NaN if none), ``within`` = share of all target-steps reconstructed
-    within ``radius`` (a target that is not reconstructed counts as a failure) and
-    ``reconstructed`` = share reconstructed at all."""
+def summarise(errs: np.ndarray, reconstructed: np.ndarray | None = None,
+              radius: float = SUCCESS_RADIUS) -> dict[str, float]:
+    """Over target-steps (any shape): ``rmse`` and ``median_error`` over reconstructed ones (NaN
+    if none), ``within`` = share of all target-steps reconstructed within ``radius`` (a target
+    that is not reconstructed counts as a failure) and ``reconstructed`` = share reconstructed
+    at all. ``reconstructed``: the boolean mask beside finite errors (as the environment's info
+    reports them, `as_reported`); None: NaN in ``errs`` marks what was not reconstructed."""
     e = np.asarray(errs, dtype=np.float64).ravel()
-    ok = np.isfinite(e)
+    ok = np.isfinite(e) if reconstructed is None else np.asarray(reconstructed, bool).ravel()
+    if ok.shape != e.shape:
+        raise ValueError(f"reconstructed has {ok.size} entries for {e.size} errors")
     return {"rmse": float(np.sqrt(np.mean(e[ok] ** 2))) if ok.any() else float("nan"),
             "median_error": float(np.median(e[ok])) if ok.any() else float("nan"),
-            "within": float(np.mean(ok & (np.nan_to_num(e, nan=np.inf) <= radius)))
+            "within": float(np.mean(ok & (np.where(ok, e, np.inf) <= radius)))
             if len(e) else float("nan"),
             "reconstructed": float(ok.mean()) if len(e) else float("nan")}
+
+
+def as_reported(errs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(errors, reconstructed) from NaN-coded errors (`measure`): the errors with 0.0 where the
+    target was not reconstructed (every entry finite, so equal seeds give equal infos) and the
+    (m,) bool mask of the targets that were."""
+    e = np.asarray(errs, dtype=np.float64)
+    ok = np.isfinite(e)
+    return np.where(ok, e, 0.0), ok
 
 
 def detector_rng(seed: int | None, episode: int) -> np.random.Generator:

@@ -102,6 +102,12 @@ def test_summary_counts_unreconstructed_targets_as_failures():
     assert s["rmse"] == pytest.approx(math.sqrt((0.01 + 0.36 + 0.09 + 0.04) / 4))
     assert s["median_error"] == pytest.approx(0.25)
     assert math.isnan(rec.summarise(np.full(3, np.nan))["rmse"])
+    # the environment's report: finite errors beside a mask, summarised to the same numbers
+    finite, ok = rec.as_reported(e)
+    assert np.isfinite(finite).all() and ok.dtype == bool and ok.sum() == 4
+    assert rec.summarise(finite, ok) == s
+    with pytest.raises(ValueError, match="entries"):
+        rec.summarise(finite, ok[:1])
 
 
 def rollout(cfg, seed=7, steps=30):
@@ -136,8 +142,12 @@ def test_same_seed_same_errors_and_noise_never_moves_the_world():
     env = MultiCameraEnv(cfg)
     env.reset(seed=0)
     _, _, _, _, info = env.step(dict.fromkeys(env.agents, 4))
-    e = info["cam1"]["reconstruction_error"]
-    assert e.shape == (cfg.n_targets,) and not e.flags.writeable
+    e, ok = info["cam1"]["reconstruction_error"], info["cam1"]["reconstructed"]
+    assert e.shape == ok.shape == (cfg.n_targets,) and not e.flags.writeable
+    assert not ok.flags.writeable and ok.dtype == bool
+    # finite everywhere (0.0 where not reconstructed): two seeded resets give equal infos
+    assert np.isfinite(e).all() and np.all(e[~ok] == 0.0)
+    assert np.array_equal(ok, info["cam1"]["coverage_matrix"].sum(axis=0) >= 2)
 
 
 def test_render_detector_agrees_with_projection():

@@ -160,7 +160,8 @@ def test_vdm2c_m2c_coverage_scalars_equal_the_envs_info(episode):
 
 def test_triangulation_is_the_envs_and_drawn_with_a_line_to_the_truth(episode):
     _, rec, infos, _, store = episode
-    env_err = np.array([info["reconstruction_error"] for info in infos])  # (T+1, m)
+    env_err = np.array([np.where(info["reconstructed"], info["reconstruction_error"], np.nan)
+                        for info in infos])  # (T+1, m)
     assert np.isfinite(env_err).sum() > 50
     for j, tn in enumerate(rec.target_names):
         ok = np.isfinite(env_err[:, j])
@@ -199,7 +200,8 @@ def test_other_detectors(detector, tmp_path):
                                                      "/metrics/rmse"))]
         assert "/metrics/vdm2c:Scalars:scalars" in cols
         return
-    env_err = np.array([info["reconstruction_error"] for info in infos])
+    env_err = np.array([np.where(info["reconstructed"], info["reconstruction_error"], np.nan)
+                        for info in infos])
     assert np.isfinite(env_err).sum() >= 4
     np.testing.assert_allclose(ep.error, env_err, rtol=1e-9)  # NaN where the env has NaN
 

@@ -41,9 +41,13 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
 
     **Info** (every agent its own dict, with the same content): ``vdm2c``, ``m2c``, ``coverage``
     (floats), ``coverage_matrix`` ((n, m) bool, camera i covers target j; read-only), ``t``
-    (control step) and ``reconstruction_error`` ((m,) metres, NaN where fewer than two cameras
-    cover the target: every covering camera detects it and the detections are triangulated,
-    `amot_mj.reconstruction`; absent with ``detector="none"``). The detector's noise has its own
+    (control step), and with a detector (absent with ``detector="none"``) two (m,) arrays:
+    ``reconstructed`` (bool: two or more cameras cover the target, every covering camera detects
+    it and the detections are triangulated, `amot_mj.reconstruction`) and
+    ``reconstruction_error`` (metres, the triangulation's distance to the truth where
+    ``reconstructed``, 0.0 elsewhere). Every number in an info is finite, so two resets with the
+    same seed give equal infos (PettingZoo's ``parallel_seed_test``); read the errors through the
+    mask, e.g. ``reconstruction.summarise(err, reconstructed)``. The detector's noise has its own
     generator, seeded from the episode's seed, so it never changes the trajectory; the vectorised
     fast path `step_array` computes no reconstruction. Observations and ``rp`` are read-only
     views: mutating what the environment returns raises instead of changing what other agents
@@ -121,7 +125,8 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
 
     def reconstruction_errors(self, cam_xpos=None, cam_xmat=None, covered=None) -> np.ndarray:
         """(m,) errors (m) of reconstructing every target from this instant's detections (NaN:
-        fewer than two detections); draws the detector's noise. Given camera frames and a
+        fewer than two detections; the info reports them as `reconstruction.as_reported` does);
+        draws the detector's noise. Given camera frames and a
         coverage matrix (the Oracle's best poses), the projection detector senses from those
         instead of the cameras' own."""
         g, sim = self.geometry, self.sim
@@ -142,7 +147,8 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
     def _info(self, t: int) -> dict:
         info = {**step_info(self.geometry), "t": t}
         if self.cfg.detector != "none":
-            info["reconstruction_error"] = readonly(self.reconstruction_errors())
+            err, ok = reconstruction.as_reported(self.reconstruction_errors())
+            info["reconstruction_error"], info["reconstructed"] = readonly(err), readonly(ok)
         return info
 
     def actions_array(self, actions: dict) -> np.ndarray:

@@ -29,7 +29,7 @@ What the file holds (entity paths; timelines ``step``, the recording's row, 0 = 
 The triangulation is the environment's: the detector and DLT of `amot_mj.reconstruction`, with
 the detector's generator seeded from the recording's seed (`reconstruction.detector_rng`) and
 one draw per row, as the environment draws it, so the errors equal the environment's
-``info["reconstruction_error"]`` for every method that senses from its own cameras (all but the
+``info["reconstruction_error"]`` (where ``info["reconstructed"]``) for every method that senses from its own cameras (all but the
 Oracle, which draws once more per step for its own best poses).
 
 ``rerun`` is imported lazily: amot_mj imports without it, and a missing (or other) version
