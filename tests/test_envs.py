@@ -23,9 +23,14 @@ def test_gymnasium_and_sb3_checks(make):
     sb3_check_env(make(), warn=True)
 
 
-def test_registered_ids():
-    env = gym.make("amot_mj/Executor-v0", cfg="n4m5", k=1)
-    env.reset(seed=0)
+@pytest.mark.parametrize(("env_id", "kwargs", "cls", "size"), [
+    ("amot_mj/Executor-v0", {"k": 2}, ExecutorEnv, 6),
+    ("amot_mj/Coordinator-v0", {}, CoordinatorEnv, 60)])
+def test_registered_ids(env_id, kwargs, cls, size):
+    env = gym.make(env_id, cfg="n4m5", **kwargs)
+    assert type(env.unwrapped) is cls
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (size,) and env.observation_space.contains(obs)
     env.close()
 
 
