@@ -77,9 +77,12 @@ def target_scores(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return np.where(two, np.minimum(theta, np.pi / 2) / (np.pi / 2), 0.0)
 
 
-def vdm2c_share(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
+def vdm2c(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
     """VDM2C = mean_j s_j, (...,) in [0, 1]."""
     return target_scores(covered, tri).sum(axis=-1) / covered.shape[-1]
+
+
+vdm2c_share = vdm2c  # the earlier name (the metric registry used it)
 
 
 def m2c_share(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
@@ -90,18 +93,6 @@ def m2c_share(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
 def coverage_share(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
     """The share of targets covered by at least one camera, (...,)."""
     return (covered.sum(axis=-2) >= 1).sum(axis=-1) / covered.shape[-1]
-
-
-def metrics(covered: np.ndarray, tri: np.ndarray) -> dict[str, np.ndarray]:
-    """Every step metric of the registry (`amot_mj.metrics.REGISTRY`: VDM2C, M2C, coverage)
-    from a coverage matrix (..., n, m) and the triangulation angles (..., n, n, m)."""
-    from amot_mj.metrics import STEP
-
-    return {k: m.compute(covered, tri) for k, m in STEP.items()}
-
-
-def vdm2c(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    return target_scores(covered, tri).mean(axis=-1)
 
 
 def angle_reward(angle: np.ndarray, alpha_max: float) -> np.ndarray:

@@ -31,7 +31,7 @@ class Metric:
 
 
 REGISTRY: dict[str, Metric] = {m.name: m for m in (
-    Metric("vdm2c", "VDM2C", "step", 100.0, "%", True, compute=geometry.vdm2c_share),
+    Metric("vdm2c", "VDM2C", "step", 100.0, "%", True, compute=geometry.vdm2c),
     Metric("m2c", "M2C", "step", 100.0, "%", True, compute=geometry.m2c_share),
     Metric("coverage", "coverage", "step", 100.0, "%", True, compute=geometry.coverage_share),
     Metric("rmse", "RMSE", "episode", 1.0, "m", False, ".3f", True),
@@ -41,6 +41,12 @@ REGISTRY: dict[str, Metric] = {m.name: m for m in (
 
 
 STEP = {k: m for k, m in REGISTRY.items() if m.kind == "step"}
+
+
+def compute(covered, tri) -> dict:
+    """Every step metric of the registry (VDM2C, M2C, coverage) from a coverage matrix
+    (..., n, m) and the triangulation angles (..., n, n, m): arrays (...,)."""
+    return {k: m.compute(covered, tri) for k, m in STEP.items()}
 
 
 def step_metrics() -> tuple[str, ...]:

@@ -83,12 +83,12 @@ def detect_projection(P: np.ndarray, target_pos: np.ndarray, covered: np.ndarray
     return np.where(np.asarray(covered, dtype=bool)[..., None], uv, np.nan)
 
 
-def detect_render(renderer, data, cameras, geom_ids, covered: np.ndarray) -> np.ndarray:
+def detect_render(renderer, data, cameras, geom_ids, covered: np.ndarray,
+                  scene_option) -> np.ndarray:
     """(n, m, 2) centroids of each target's pixels in each camera's segmentation render, NaN
-    where the camera does not cover the target or sees none of its pixels."""
+    where the camera does not cover the target or sees none of its pixels. ``scene_option``:
+    the `mujoco.MjvOption` that draws the arena (`amot_mj.render.offscreen.scene_option`)."""
     import mujoco
-
-    from amot_mj.render.offscreen import scene_option
 
     covered = np.asarray(covered, dtype=bool)
     out = np.full(covered.shape + (2,), np.nan)
@@ -97,7 +97,7 @@ def detect_render(renderer, data, cameras, geom_ids, covered: np.ndarray) -> np.
         for i, cam in enumerate(cameras):
             if not covered[i].any():
                 continue
-            renderer.update_scene(data, camera=cam, scene_option=scene_option())
+            renderer.update_scene(data, camera=cam, scene_option=scene_option)
             seg = renderer.render()
             is_geom = seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
             for j in np.flatnonzero(covered[i]):
@@ -220,15 +220,17 @@ def detector_rng(seed: int | None, episode: int) -> np.random.Generator:
 def measure(cfg: Config, cam_xpos, cam_xmat, target_pos, covered, rng, noise_px=None,
             detector: str = "projection", render=None) -> np.ndarray:
     """(m,) reconstruction errors of one instant. ``render``: (renderer, data, cameras,
-    geom_ids) for ``detector="render"``."""
+    geom_ids, scene_option) for ``detector="render"`` (`detect_render`)."""
     P = projection_matrices(cfg, cam_xpos, cam_xmat)
     if detector == "projection":
         noise = cfg.detector_noise_px if noise_px is None else noise_px
         uv = detect_projection(P, target_pos, covered, noise, rng)
     elif detector == "render":
         if render is None:
-            raise ValueError("detector='render' needs (renderer, data, cameras, geom_ids)")
-        uv = detect_render(*render, covered)
+            raise ValueError("detector='render' needs (renderer, data, cameras, geom_ids, "
+                             "scene_option)")
+        renderer, data, cameras, geom_ids, option = render
+        uv = detect_render(renderer, data, cameras, geom_ids, covered, option)
     else:
         raise ValueError(f"detector={detector!r} is not one of {DETECTORS}")
     return errors(reconstruct(P, uv), target_pos)

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from amot_mj import geometry
+from amot_mj import geometry, metrics
 
 HX, HY = math.radians(30), math.radians(16.875)
 DOWN = np.eye(3).reshape(1, 9)  # camera -z = world -z: looking straight down
@@ -88,7 +88,7 @@ def test_metrics_hand_worked():
                    dtype=bool)
     s = geometry.target_scores(cov, tri)
     assert s == pytest.approx([0.5, 1.0, 0.0])
-    met = geometry.metrics(cov, tri)
+    met = metrics.compute(cov, tri)
     assert met["vdm2c"] == pytest.approx(0.5)
     assert met["m2c"] == pytest.approx(2 / 3)
     assert met["coverage"] == pytest.approx(1.0)

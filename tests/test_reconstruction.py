@@ -153,7 +153,7 @@ def test_same_seed_same_errors_and_noise_never_moves_the_world():
 def test_render_detector_agrees_with_projection():
     """At zero noise the segmentation centroid and the projected centre agree to within the
     pixel quantisation (and the capsule's perspective), and both reconstruct the target."""
-    from amot_mj.render.offscreen import make_renderer
+    from amot_mj.render.offscreen import make_renderer, scene_option
 
     cfg = load_config("n4m7")
     sim = Simulation(cfg)
@@ -166,7 +166,7 @@ def test_render_detector_agrees_with_projection():
             P = rec.projection_matrices(cfg, sim.cam_xpos, sim.cam_xmat)
             proj = rec.detect_projection(P, sim.target_pos, g.covered, 0.0, None)
             seen = rec.detect_render(renderer, sim.data, [int(c) for c in sim.cam_ids],
-                                     sim.target_geom_ids, g.covered)
+                                     sim.target_geom_ids, g.covered, scene_option())
             both = np.isfinite(seen).all(-1) & g.covered
             errs = rec.errors(rec.reconstruct(P, seen), sim.target_pos)
             ok = np.isfinite(errs)

@@ -1,13 +1,171 @@
-"""Layering: lower modules never import higher ones; one atomic writer; one progress logger."""
+"""Structure: the layer order of the package, read from the source (every import, top-level or
+inside a function), no import circles, module sizes; one atomic writer; one progress logger;
+what importing the package and evaluating a method load."""
 
-import re
+from __future__ import annotations
+
+import ast
 import subprocess
 import sys
+from functools import cache
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+PKG = ROOT / "amot_mj"
+
+# The floors of the package, lowest first: a module may import from its own floor and the floors
+# below it, never from one above. An entry names a module or a package (all of its modules);
+# the longest entry that matches a module decides its floor.
+LAYERS: tuple[tuple[str, ...], ...] = (
+    ("errors", "stats", "assets", "_gl"),  # the ground: no amot_mj imports but errors
+    ("config", "seeds", "io"),
+    # run plumbing under every trainer: run folders, progress logs, checkpoints, worker pipes
+    # (train.runs and train.progress still live in train/, on this floor)
+    ("runtime", "train.runs", "train.progress"),
+    ("geometry",),  # pure array geometry
+    ("metrics", "encoding"),  # the metric registry; action and observation encoding
+    ("reconstruction", "control"),  # detections and triangulation; scripted control
+    ("sim", "batched"),  # the simulation (native and MuJoCo Warp backends)
+    ("render.offscreen", "render.frames"),  # drawing an arena (what an env's render() uses)
+    ("envs",),
+    ("policies.networks",),  # the networks of the learned policies (inference)
+    ("policies",),
+    ("evaluate",),
+    ("train",),  # the trainers: SB3 phases, imitation, factored coordinator
+    ("marl",),  # the MARL trainers (MAPPO, MADDPG) and their vectorised copies
+    ("render",),  # recording a rollout, replay, video, Rerun (above evaluate and policies)
+    ("sweep", "report"),
+    ("cli", "commands", ""),  # the command line; "" is the package itself (amot_mj/__init__)
+)
+MAX_LINES = 400
+# Modules over MAX_LINES lines today (each one a split to make); a new one fails the test.
+OVERSIZED = {"amot_mj.commands.bench", "amot_mj.render.rerun", "amot_mj.report", "amot_mj.sweep"}
+
+
+@cache
+def modules() -> dict[str, Path]:
+    out = {}
+    for p in sorted(PKG.rglob("*.py")):
+        parts = list(p.relative_to(ROOT).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = p
+    return out
+
+
+def imports(name: str) -> list[tuple[str, int]]:
+    """(module imported, line) for every amot_mj import of module ``name``, anywhere in it."""
+    path = modules()[name]
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            found += [(a.name, node.lineno) for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[:len(package.split(".")) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module
+            for a in node.names:  # `from amot_mj import seeds` imports the module amot_mj.seeds
+                full = f"{mod}.{a.name}"
+                found.append((full if full in modules() else mod, node.lineno))
+    return [(m, line) for m, line in found if m == "amot_mj" or m.startswith("amot_mj.")]
+
+
+def floor(name: str) -> int:
+    rel = name[len("amot_mj."):] if name != "amot_mj" else ""
+    best, where = -1, None
+    for i, entries in enumerate(LAYERS):
+        for e in entries:
+            if (rel == e or rel.startswith(e + ".") or e == "") and len(e) > best:
+                best, where = len(e), i
+    assert where is not None, f"{name} is on no floor of LAYERS"
+    return where
+
+
+def upward_imports() -> list[str]:
+    out = []
+    for name in modules():
+        for dep, line in imports(name):
+            if floor(dep) > floor(name):
+                out.append(f"{name}:{line} imports {dep} "
+                           f"(floor {floor(dep)} above its own {floor(name)})")
+    return out
+
+
+def circles() -> list[list[str]]:
+    """The strongly connected components of the module import graph with more than one module
+    (Tarjan's algorithm)."""
+    graph = {n: sorted({d for d, _ in imports(n) if d in modules() and d != n}) for n in modules()}
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    return out
+
+
+def oversized() -> dict[str, int]:
+    sizes = {n: len(p.read_text().splitlines()) for n, p in modules().items()}
+    return {n: k for n, k in sorted(sizes.items()) if k > MAX_LINES}
+
+
+def test_layer_order_circles_and_sizes():
+    up, loops, big = upward_imports(), circles(), oversized()
+    print(f"\n{len(modules())} modules: {len(up)} imports up the layer order, {len(loops)} "
+          f"circles, {len(big)} modules over {MAX_LINES} lines {big}")
+    assert not up, "\n".join(up)
+    assert not loops, loops
+    assert set(big) <= OVERSIZED, f"new modules over {MAX_LINES} lines: {set(big) - OVERSIZED}"
+
+
+def test_every_module_is_on_a_floor_and_the_checks_can_fail(tmp_path):
+    for name in modules():
+        floor(name)  # raises for a module LAYERS does not place
+    assert floor("amot_mj.geometry") < floor("amot_mj.metrics") < floor("amot_mj.sim.core")
+    assert floor("amot_mj.render.frames") < floor("amot_mj.envs") < floor("amot_mj.render.video")
+    assert floor("amot_mj.policies.networks") < floor("amot_mj.policies.marl")
+    assert floor("amot_mj.runtime.workers") < floor("amot_mj.train") < floor("amot_mj.marl")
+    # the reader sees imports inside functions and relative ones, and finds a circle
+    probes = {"amot_mj.sim.probe": "def f():\n    from amot_mj import envs\n"
+                                   "    from .. import sweep\n    from . import probe2\n",
+              "amot_mj.sim.probe2": "import amot_mj.sim.probe\n"}
+    mods = modules()
+    for name, src in probes.items():
+        mods[name] = tmp_path / f"{name}.py"
+        mods[name].write_text(src)
+    try:
+        assert [m for m, _ in imports("amot_mj.sim.probe")] == ["amot_mj.envs", "amot_mj.sweep",
+                                                                "amot_mj.sim.probe2"]
+        assert len([u for u in upward_imports() if "probe" in u]) == 2
+        assert circles() == [["amot_mj.sim.probe", "amot_mj.sim.probe2"]]
+    finally:
+        for name in probes:
+            del mods[name]
 
 
 def modules_after(code: str) -> set[str]:
@@ -31,16 +189,6 @@ def test_package_import_is_light_and_api_still_works():
     assert {"gymnasium", "pettingzoo"} <= mods
 
 
-def test_sim_does_not_import_render():
-    mods = modules_after("import amot_mj.sim.arena, amot_mj.sim.simulation")
-    assert not {m for m in mods if m.startswith("amot_mj.render")}
-
-
-def test_envs_do_not_import_policies():
-    mods = modules_after("from amot_mj.envs import CoordinatorEnv\nCoordinatorEnv('n4m5')")
-    assert not {m for m in mods if m.startswith("amot_mj.policies")}
-
-
 @pytest.mark.parametrize("algo", ["mappo", "maddpg", "hrl"])
 def test_evaluating_a_trained_method_imports_no_training_code(algo):
     mods = modules_after("from amot_mj.evaluate import evaluate\n"
@@ -55,17 +203,52 @@ def sources():
     return [p for d in ("amot_mj", "scripts") for p in (ROOT / d).rglob("*.py")]
 
 
+def file_moves(tree: ast.AST) -> list[int]:
+    """Lines that move or rename a file: os.replace / os.rename / shutil.move, or a one-argument
+    ``.replace(target)`` / ``.rename(target)`` (pathlib; str.replace takes two)."""
+    lines = []
+    for node in ast.walk(tree):
+        if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)):
+            continue
+        f = node.func
+        owner = f.value.id if isinstance(f.value, ast.Name) else None
+        if (owner in ("os", "shutil") and f.attr in ("replace", "rename", "renames", "move")) \
+                or (f.attr in ("replace", "rename") and len(node.args) == 1 and not node.keywords):
+            lines.append(node.lineno)
+    return lines
+
+
 def test_one_atomic_writer():
-    hits = [str(p.relative_to(ROOT)) for p in sources()
-            if re.search(r"os\.replace\(|\.replace\(path\)|\.replace\(out\)|tmp\.replace\(",
-                         p.read_text())]
+    hits = [str(p.relative_to(ROOT)) for p in sources() if file_moves(ast.parse(p.read_text()))]
     assert hits == ["amot_mj/io.py"], hits
+    probe = "import shutil\nshutil.move(a, b)\nPath(t).replace(p)\n'x'.replace('a', 'b')\n"
+    assert file_moves(ast.parse(probe)) == [2, 3]
+
+
+def progress_appends(tree: ast.AST) -> bool:
+    """A module that names the file progress.csv (a string constant, not a comment or a
+    docstring) and opens a file for appending (open(..., "a") or Path.open("a"))."""
+    if not any(isinstance(c, ast.Constant) and isinstance(c.value, str)
+               and c.value.endswith("progress.csv") and " " not in c.value
+               for c in ast.walk(tree)):
+        return False
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call):
+            f = node.func
+            name = f.id if isinstance(f, ast.Name) else getattr(f, "attr", None)
+            modes = [a.value for a in node.args + [k.value for k in node.keywords]
+                     if isinstance(a, ast.Constant) and isinstance(a.value, str)]
+            if name == "open" and any(m.startswith("a") for m in modes):
+                return True
+    return False
 
 
 def test_one_progress_logger():
     writers = [str(p.relative_to(ROOT)) for p in sources()
-               if re.search(r'"progress\.csv".*"a"', p.read_text())]
+               if progress_appends(ast.parse(p.read_text()))]
     assert writers == ["amot_mj/train/progress.py"], writers
+    probe = "def log(d):\n    with (d / 'progress.csv').open(mode='a') as f:\n        f.write('')\n"
+    assert progress_appends(ast.parse(probe))
     from amot_mj.marl import common
     from amot_mj.train.progress import ProgressLog
 

@@ -135,11 +135,12 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
                                           self._det_rng)
         render = None
         if self.cfg.detector == "render":
-            if self._seg is None:
-                from amot_mj.render.offscreen import make_renderer
+            from amot_mj.render.offscreen import make_renderer, scene_option
 
+            if self._seg is None:
                 self._seg = make_renderer(sim.model, self.cfg.render_height, self.cfg.render_width)
-            render = (self._seg, sim.data, [int(c) for c in sim.cam_ids], sim.target_geom_ids)
+            render = (self._seg, sim.data, [int(c) for c in sim.cam_ids], sim.target_geom_ids,
+                      scene_option())
         return reconstruction.measure(self.cfg, sim.cam_xpos, sim.cam_xmat, sim.target_pos,
                                       g.covered, self._det_rng, detector=self.cfg.detector,
                                       render=render)

@@ -1,82 +1,24 @@
-"""Shared pieces of the MARL trainers: checkpoints, run start and finish, GAE."""
+"""Shared pieces of the MARL trainers: run start and finish, validation, exports (checkpoints:
+`amot_mj.runtime.checkpoints`; GAE: `amot_mj.train.advantages`, both re-exported here)."""
 
 from __future__ import annotations
 
-import contextlib
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from amot_mj import seeds
-from amot_mj.errors import FileFormatError
-from amot_mj.io import atomic_torch_save, atomic_write_json, load_weights
-from amot_mj.marl.nets import mlp
+from amot_mj.io import atomic_torch_save, atomic_write_json
+from amot_mj.policies.networks import mlp
+from amot_mj.runtime.checkpoints import checkpoint_errors, save_checkpoint, start_run
+from amot_mj.train.advantages import gae
 from amot_mj.train.progress import ProgressLog
-from amot_mj.train.runs import prepare_run
 
-__all__ = ["Progress", "Validator", "begin_training", "finish_training", "gae", "mlp",
-           "save_checkpoint", "validation_vdm2c"]
+__all__ = ["Progress", "Validator", "begin_training", "checkpoint_errors", "finish_training", "gae",
+           "mlp", "save_checkpoint", "start_run", "validation_vdm2c"]
 
 Progress = ProgressLog  # the one progress logger (progress.csv, TensorBoard, tqdm)
-
-
-def save_checkpoint(run_dir: Path, state: dict, steps: int, wall_s: float) -> None:
-    """``checkpoints/latest.pt`` (all training state) and ``latest.json``, both atomically."""
-    atomic_torch_save({**state, "steps": steps, "wall_s": wall_s},
-                      Path(run_dir) / "checkpoints" / "latest.pt")
-    atomic_write_json(Path(run_dir) / "checkpoints" / "latest.json",
-                      {"num_timesteps": steps, "wall_s": wall_s})
-
-
-def start_run(run_dir: Path, meta: dict, resume: bool, required=()) -> dict | None:
-    """Create (or check, for --resume) the run folder; returns the latest checkpoint or None."""
-    latest = prepare_run(run_dir, meta, resume, checkpoint="latest.pt")
-    if latest is None:
-        return None
-    return load_weights(latest, "training checkpoint", ("steps", "wall_s", "episodes", *required),
-                        "delete it to restart the run, or restore the previous copy")
-
-
-@contextlib.contextmanager
-def checkpoint_errors(run_dir: Path):
-    """Turn a checkpoint that does not fit the networks into one FileFormatError."""
-    try:
-        yield
-    except (KeyError, RuntimeError, ValueError, TypeError) as err:
-        path = Path(run_dir) / "checkpoints" / "latest.pt"
-        raise FileFormatError(f"training checkpoint {path} does not fit this run "
-                               f"({type(err).__name__}: {str(err).splitlines()[0][:200]}); delete "
-                               "it to restart, or resume with the arguments it was made with") \
-            from None
-
-
-def gae(rewards, values, dones, boot, gamma: float, lam: float):
-    """Generalised advantage estimates for episodes that end only by truncation.
-
-    rewards, dones, boot: (T, E); values: (T + 1, E), values[T] the value after the last step.
-    Where ``dones[t]``, the episode was cut after step t: its next value is ``boot[t]`` (the value
-    of the state it was cut at), not ``values[t + 1]`` (the next episode's first state), and the
-    recursion does not run across the cut. NumPy arrays (float32 result) or torch tensors (on
-    their device).
-    """
-    if isinstance(rewards, torch.Tensor):  # the device-resident loop: the same recursion
-        adv, last = torch.zeros_like(rewards), torch.zeros_like(rewards[0])
-        for t in reversed(range(len(rewards))):
-            next_v = torch.where(dones[t] > 0, boot[t], values[t + 1])
-            last = rewards[t] + gamma * next_v - values[t] + gamma * lam * (1.0 - dones[t]) * last
-            adv[t] = last
-        return adv
-    T = len(rewards)
-    adv = np.zeros_like(rewards, dtype=np.float32)
-    last = np.zeros(rewards.shape[1:], np.float32)
-    for t in reversed(range(T)):
-        nonterm = 1.0 - dones[t]
-        next_v = np.where(dones[t] > 0, boot[t], values[t + 1])
-        delta = rewards[t] + gamma * next_v - values[t]
-        last = delta + gamma * lam * nonterm * last
-        adv[t] = last
-    return adv
 
 
 def validation_vdm2c(cfg, act, episodes: int) -> dict:

@@ -25,7 +25,7 @@ from amot_mj.marl.common import (
     make_validator,
     save_checkpoint,
 )
-from amot_mj.marl.nets import BatchedActors, MADDPGPolicy, mlp
+from amot_mj.policies.networks import BatchedActors, MADDPGPolicy, mlp
 
 __all__ = ["BatchedActors", "MADDPGConfig", "MADDPGPolicy", "train_maddpg"]
 

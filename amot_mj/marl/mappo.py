@@ -25,7 +25,7 @@ from amot_mj.marl.common import (
     make_validator,
     save_checkpoint,
 )
-from amot_mj.marl.nets import MAPPOActor, MAPPOPolicy, mlp
+from amot_mj.policies.networks import MAPPOActor, MAPPOPolicy, mlp
 
 __all__ = ["MAPPOAgent", "MAPPOConfig", "MAPPOPolicy", "train_mappo"]
 

@@ -104,7 +104,7 @@ class VecMultiCamera:
 
 
 def _shard_worker(remote, parent_remote, cfg: Config, count: int) -> None:
-    from amot_mj.train.parallel import send_failure
+    from amot_mj.runtime.workers import send_failure
 
     parent_remote.close()
     try:
@@ -156,7 +156,7 @@ class ShardedVecMultiCamera(VecMultiCamera):
                  workers: int = 2):
         import multiprocessing as mp
 
-        from amot_mj.train.parallel import recv, shards
+        from amot_mj.runtime.workers import recv, shards
 
         self.shards = shards(n_envs, workers)  # checks workers first
         self._worker_of = [w for w, shard in enumerate(self.shards) for _ in shard]
@@ -188,7 +188,7 @@ class ShardedVecMultiCamera(VecMultiCamera):
 
     def _reset_copies(self, copies) -> None:
         """Reset the given copies (ascending index) with the next seeds of the run."""
-        from amot_mj.train.parallel import recv
+        from amot_mj.runtime.workers import recv
 
         jobs = {}
         for k in copies:
@@ -200,7 +200,7 @@ class ShardedVecMultiCamera(VecMultiCamera):
             self._rp[[k for k, _ in items]] = recv(self.remotes[w], w)
 
     def _step_copies(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        from amot_mj.train.parallel import recv
+        from amot_mj.runtime.workers import recv
 
         actions = np.asarray(actions)
         for remote, shard in zip(self.remotes, self.shards, strict=True):

@@ -39,7 +39,7 @@ class MARLPolicy(Policy):
 
     def __init__(self, env, algo: str, path=None):
         super().__init__(env)
-        from amot_mj.marl.nets import BatchedActors, MADDPGPolicy, MAPPOActor, MAPPOPolicy
+        from amot_mj.policies.networks import BatchedActors, MADDPGPolicy, MAPPOActor, MAPPOPolicy
 
         self.name = algo
         stem = _policy_stem(algo, env, path)

@@ -7,7 +7,7 @@ import itertools
 import mujoco
 import numpy as np
 
-from amot_mj import geometry
+from amot_mj import geometry, metrics
 from amot_mj.encoding import encode_actions
 from amot_mj.policies.base import Policy
 from amot_mj.sim.simulation import coverage
@@ -60,7 +60,7 @@ class OracleSolver:
         for s in range(0, len(mesh), self.chunk):
             combos = mesh[s:s + self.chunk]
             covered = ((combos[..., None] & self.bits) != 0)  # (C, n, m)
-            met = geometry.metrics(covered, tri[None])
+            met = metrics.compute(covered, tri[None])
             c = int(np.argmax(met["vdm2c"]))
             if met["vdm2c"][c] > best_val:
                 best_val, best_combo = float(met["vdm2c"][c]), combos[c]

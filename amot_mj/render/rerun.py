@@ -145,10 +145,11 @@ def episode_arrays(rec, cfg=None) -> EpisodeArrays:
         estimate = np.full((rows, m, 3), np.nan)
         renderer = None
         if cfg.detector == "render":  # the centroid of the target's pixels, as the env's
-            from amot_mj.render.offscreen import make_renderer
+            from amot_mj.render.offscreen import make_renderer, scene_option
 
             renderer = make_renderer(model, cfg.render_height, cfg.render_width)
             geoms = [model.geom(t).id for t in rec.target_names]
+            opt = scene_option()
         try:
             for t in range(rows):
                 P = reconstruction.projection_matrices(cfg, xpos[t], xmat[t].reshape(n, 9))
@@ -158,7 +159,7 @@ def episode_arrays(rec, cfg=None) -> EpisodeArrays:
                     data.mocap_pos[:] = rec.mocap_pos[t]
                     mujoco.mj_kinematics(model, data)
                     mujoco.mj_camlight(model, data)
-                    uv = reconstruction.detect_render(renderer, data, cams, geoms, covered)
+                    uv = reconstruction.detect_render(renderer, data, cams, geoms, covered, opt)
                 else:
                     uv = reconstruction.detect_projection(P, pos[t], covered,
                                                           cfg.detector_noise_px, rng)
@@ -494,12 +495,11 @@ def check_rrd_path(path) -> Path:
 
 def check_cli(web_port: int = 9090, grpc_port: int = 9876, path=None):
     """What the scripts check before any work: the output path, the ports, rerun-sdk itself."""
-    from amot_mj.cli import check_range
-
     if path is not None:
         check_rrd_path(path)
-    check_range("web_port", web_port, 1, 65535)
-    check_range("grpc_port", grpc_port, 1, 65535)
+    for name, port in (("web-port", web_port), ("grpc-port", grpc_port)):
+        if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
+            raise UsageError(f"--{name} {port!r} is out of range; allowed 1..65535")
     if web_port == grpc_port:
         raise UsageError(f"--web-port and --grpc-port are both {web_port}; give two ports")
     return import_rerun()

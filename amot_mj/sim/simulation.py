@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from amot_mj import geometry
+from amot_mj import geometry, metrics
 from amot_mj.config import Config
 from amot_mj.encoding import N_ACTIONS, decode_actions, encode_actions
 from amot_mj.errors import PhysicsError
@@ -293,7 +293,7 @@ def observe_state(cfg: Config, cam_xpos, cam_xmat, target_pos, visible=None) -> 
     through it. ``visible``: the visibility hook (`line_of_sight`; None: nothing occludes)."""
     yaw, pitch, dist, covered = coverage(cfg, cam_xpos, cam_xmat, target_pos, visible)
     tri = geometry.triangulation_angles(cam_xpos, target_pos)
-    met = geometry.metrics(covered, tri)
+    met = metrics.compute(covered, tri)
     if covered.ndim == 2:
         met = {k: float(v) for k, v in met.items()}
     return Observation(yaw, pitch, dist, covered, tri, met)

@@ -1,0 +1,43 @@
+"""Training checkpoints and run folders: ``checkpoints/latest.{pt,json}``, starting or resuming
+a run (`amot_mj.train.runs.prepare_run`), and one error for a checkpoint that does not fit."""
+
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+
+from amot_mj.errors import FileFormatError
+from amot_mj.io import atomic_torch_save, atomic_write_json, load_weights
+from amot_mj.train.runs import prepare_run
+
+__all__ = ["checkpoint_errors", "save_checkpoint", "start_run"]
+
+
+def save_checkpoint(run_dir: Path, state: dict, steps: int, wall_s: float) -> None:
+    """``checkpoints/latest.pt`` (all training state) and ``latest.json``, both atomically."""
+    atomic_torch_save({**state, "steps": steps, "wall_s": wall_s},
+                      Path(run_dir) / "checkpoints" / "latest.pt")
+    atomic_write_json(Path(run_dir) / "checkpoints" / "latest.json",
+                      {"num_timesteps": steps, "wall_s": wall_s})
+
+
+def start_run(run_dir: Path, meta: dict, resume: bool, required=()) -> dict | None:
+    """Create (or check, for --resume) the run folder; returns the latest checkpoint or None."""
+    latest = prepare_run(run_dir, meta, resume, checkpoint="latest.pt")
+    if latest is None:
+        return None
+    return load_weights(latest, "training checkpoint", ("steps", "wall_s", "episodes", *required),
+                        "delete it to restart the run, or restore the previous copy")
+
+
+@contextlib.contextmanager
+def checkpoint_errors(run_dir: Path):
+    """Turn a checkpoint that does not fit the networks into one FileFormatError."""
+    try:
+        yield
+    except (KeyError, RuntimeError, ValueError, TypeError) as err:
+        path = Path(run_dir) / "checkpoints" / "latest.pt"
+        raise FileFormatError(f"training checkpoint {path} does not fit this run "
+                               f"({type(err).__name__}: {str(err).splitlines()[0][:200]}); delete "
+                               "it to restart, or resume with the arguments it was made with") \
+            from None

@@ -1,0 +1,253 @@
+"""ShardedVecEnv: SB3's VecEnv over a few worker processes, each stepping a shard of the copies.
+
+SB3's `SubprocVecEnv` gives every environment copy a process of its own, so each step of each
+copy pays an inter-process round trip; for our environments (0.1-1 ms a step) that costs about as
+much as the step. Here ``workers`` processes (one per core) each hold a contiguous shard of the
+copies and step them in turn, so a vectorised step costs one round trip per worker, and the
+shards step in parallel while the trainer's process waits.
+
+Every copy computes exactly what it computes in `DummyVecEnv` (the same seeds, the same
+auto-reset with ``terminal_observation``), so a training run gives the same trajectory and the
+same weights whatever the number of workers (tested).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import traceback
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env import DummyVecEnv
+from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper, VecEnv
+
+__all__ = ["ShardedVecEnv", "WorkerError", "make_vec_env", "recv", "shards"]
+
+
+class WorkerError(RuntimeError):
+    """A worker process's environment copy raised (its traceback is in the message), or the
+    worker died without replying."""
+
+
+@dataclass
+class _Failure:
+    text: str  # the worker's traceback
+
+
+def recv(remote, worker: int):
+    """The next reply of ``worker``; a failure there becomes a WorkerError here."""
+    try:
+        reply = remote.recv()
+    except (EOFError, ConnectionResetError) as err:
+        raise WorkerError(f"worker process {worker} exited without replying "
+                          f"({type(err).__name__}); run with workers=0 to see the environment's "
+                          "error in this process") from None
+    if isinstance(reply, _Failure):
+        raise WorkerError(f"an environment copy in worker process {worker} raised:\n{reply.text}")
+    return reply
+
+
+def shards(n: int, workers: int) -> list[list[int]]:
+    """Copies 0..n-1 in ``workers`` contiguous shards, as even as can be (ValueError unless
+    1 <= workers <= n)."""
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= n:
+        raise ValueError(f"workers={workers!r} must be an integer in 1..{n} (the copies)")
+    bounds = np.linspace(0, n, workers + 1).round().astype(int)
+    return [list(range(bounds[w], bounds[w + 1])) for w in range(workers)]
+
+
+def send_failure(remote) -> None:
+    """In a worker: report the exception being handled to the trainer's process."""
+    remote.send(_Failure(traceback.format_exc()))
+
+
+def _worker(remote, parent_remote, fns_wrapper: CloudpickleWrapper) -> None:
+    from stable_baselines3.common.vec_env.patch_gym import _patch_env
+
+    parent_remote.close()
+    try:
+        envs = [_patch_env(fn()) for fn in fns_wrapper.var]
+    except Exception:  # noqa: BLE001 - reported to the trainer, which raises it
+        send_failure(remote)
+        return
+    while True:
+        try:
+            cmd, data = remote.recv()
+        except (EOFError, KeyboardInterrupt):
+            break
+        try:
+            if not _serve(remote, envs, cmd, data):
+                break
+        except Exception:  # noqa: BLE001 - reported to the trainer, which raises it
+            send_failure(remote)
+
+
+def _has(env, name: str) -> bool:
+    try:
+        env.get_wrapper_attr(name)
+        return True
+    except AttributeError:
+        return False
+
+
+def _serve(remote, envs, cmd: str, data) -> bool:
+    """Answer one command of the trainer's process; False after 'close'."""
+    from stable_baselines3.common.env_util import is_wrapped
+
+    if cmd == "step":
+        out = []
+        for env, action in zip(envs, data, strict=True):
+            obs, reward, terminated, truncated, info = env.step(action)
+            done = terminated or truncated
+            info["TimeLimit.truncated"] = truncated and not terminated
+            reset_info = {}
+            if done:
+                info["terminal_observation"] = obs
+                obs, reset_info = env.reset()
+            out.append((obs, reward, done, info, reset_info))
+        remote.send(out)
+    elif cmd == "reset":
+        remote.send([env.reset(seed=seed, **({"options": options} if options else {}))
+                     for env, (seed, options) in zip(envs, data, strict=True)])
+    elif cmd == "get_spaces":
+        remote.send((envs[0].observation_space, envs[0].action_space))
+    elif cmd == "env_method":
+        idx, name, args, kwargs = data
+        remote.send([envs[i].get_wrapper_attr(name)(*args, **kwargs) for i in idx])
+    elif cmd == "get_attr":
+        idx, name = data
+        remote.send([envs[i].get_wrapper_attr(name) for i in idx])
+    elif cmd == "has_attr":
+        remote.send(all(_has(env, data) for env in envs))
+    elif cmd == "set_attr":
+        idx, name, value = data
+        for i in idx:
+            setattr(envs[i], name, value)
+        remote.send(None)
+    elif cmd == "is_wrapped":
+        idx, cls = data
+        remote.send([is_wrapped(envs[i], cls) for i in idx])
+    elif cmd == "close":
+        for env in envs:
+            env.close()
+        remote.close()
+        return False
+    else:  # pragma: no cover - a programming error
+        raise NotImplementedError(f"ShardedVecEnv worker: unknown command {cmd!r}")
+    return True
+
+
+class ShardedVecEnv(VecEnv):
+    """``len(env_fns)`` copies in ``workers`` processes (contiguous shards, as even as can be)."""
+
+    def __init__(self, env_fns: list[Callable[[], gym.Env]], workers: int = 2,
+                 start_method: str | None = None):
+        n = len(env_fns)
+        if start_method is None:
+            start_method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
+        ctx = mp.get_context(start_method)
+        self.shards = shards(n, workers)
+        self._where = [(w, k) for w, shard in enumerate(self.shards) for k in range(len(shard))]
+        self.remotes, work_remotes = zip(*[ctx.Pipe() for _ in range(workers)], strict=True)
+        self.processes = []
+        for shard, work, remote in zip(self.shards, work_remotes, self.remotes, strict=True):
+            fns = CloudpickleWrapper([env_fns[i] for i in shard])
+            proc = ctx.Process(target=_worker, args=(work, remote, fns), daemon=True)
+            proc.start()
+            self.processes.append(proc)
+            work.close()
+        self.waiting, self.closed = False, False
+        self.remotes[0].send(("get_spaces", None))
+        observation_space, action_space = recv(self.remotes[0], 0)
+        super().__init__(n, observation_space, action_space)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        for remote, shard in zip(self.remotes, self.shards, strict=True):
+            remote.send(("step", [actions[i] for i in shard]))
+        self.waiting = True
+
+    def step_wait(self):
+        self.waiting = False
+        results = [r for w, remote in enumerate(self.remotes) for r in recv(remote, w)]
+        obs, rews, dones, infos, self.reset_infos = zip(*results, strict=True)
+        # the dtypes of DummyVecEnv's buffers, so the trainer computes exactly the same numbers
+        return (self._stack(obs), np.array(rews, dtype=np.float32), np.array(dones, dtype=bool),
+                list(infos))
+
+    def _stack(self, obs) -> np.ndarray:
+        return np.stack(obs).astype(self.observation_space.dtype, copy=False)
+
+    def reset(self):
+        for remote, shard in zip(self.remotes, self.shards, strict=True):
+            remote.send(("reset", [(self._seeds[i], self._options[i]) for i in shard]))
+        results = [r for w, remote in enumerate(self.remotes) for r in recv(remote, w)]
+        obs, self.reset_infos = zip(*results, strict=True)
+        self._reset_seeds()
+        self._reset_options()
+        return self._stack(obs)
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        for remote in self.remotes:
+            try:
+                if self.waiting:
+                    remote.recv()
+                remote.send(("close", None))
+            except (EOFError, BrokenPipeError, OSError):
+                pass  # a worker that already failed
+        for proc in self.processes:
+            proc.join()
+        for remote in self.remotes:
+            remote.close()
+        self.closed = True
+
+    def _by_worker(self, indices) -> dict[int, list[int]]:
+        out: dict[int, list[int]] = {}
+        for i in self._get_indices(indices):
+            w, k = self._where[i]
+            out.setdefault(w, []).append(k)
+        return out
+
+    def _ask(self, cmd: str, indices, *data) -> list[Any]:
+        groups = self._by_worker(indices)
+        for w, local in groups.items():
+            self.remotes[w].send((cmd, (local, *data)))
+        return [x for w in groups for x in recv(self.remotes[w], w)]
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return self._ask("get_attr", indices, attr_name)
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        groups = self._by_worker(indices)
+        for w, local in groups.items():
+            self.remotes[w].send(("set_attr", (local, attr_name, value)))
+        for w in groups:
+            recv(self.remotes[w], w)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
+        return self._ask("env_method", indices, method_name, method_args, method_kwargs)
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return self._ask("is_wrapped", indices, wrapper_class)
+
+    def has_attr(self, attr_name: str) -> bool:
+        for remote in self.remotes:
+            remote.send(("has_attr", attr_name))
+        return all(recv(remote, w) for w, remote in enumerate(self.remotes))
+
+    def get_images(self) -> Sequence[np.ndarray | None]:  # pragma: no cover - not rendered
+        return [None] * self.num_envs
+
+
+def make_vec_env(env_fns: list[Callable[[], gym.Env]], workers: int = 0,
+                 batched: type[DummyVecEnv] | None = None) -> VecEnv:
+    """``workers`` 0: `DummyVecEnv` (every copy in this process), or ``batched`` (a DummyVecEnv
+    subclass that steps the copies as one batch, e.g. `amot_mj.train.vec_batched.ExecutorVecEnv`)
+    where given; k >= 1: `ShardedVecEnv` with k worker processes."""
+    if workers == 0:
+        return (batched or DummyVecEnv)(env_fns)
+    return ShardedVecEnv(env_fns, workers)
