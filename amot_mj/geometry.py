@@ -45,12 +45,13 @@ def viewing_range(cam_xpos: np.ndarray, targets: np.ndarray, metric: str = "grou
     return np.sqrt(np.einsum("...k,...k->...", delta, delta))
 
 
-def coverage_matrix(yaw, pitch, rng, half_fov_x: float, half_fov_y: float, max_range: float):
-    """covered_ij = |yaw| < hfov/2 and |pitch| < vfov/2 and range <= max_range (bool, (..., n, m)).
+def coverage_matrix(yaw, pitch, reach, half_fov_x: float, half_fov_y: float, max_range: float):
+    """covered_ij = |yaw| < hfov/2 and |pitch| < vfov/2 and reach <= max_range (bool, (..., n, m));
+    ``reach`` is the viewing distance (`viewing_range`).
 
     The strict inequalities also exclude targets behind the camera (|yaw| > pi/2 there).
     """
-    return (np.abs(yaw) < half_fov_x) & (np.abs(pitch) < half_fov_y) & (rng <= max_range)
+    return (np.abs(yaw) < half_fov_x) & (np.abs(pitch) < half_fov_y) & (reach <= max_range)
 
 
 def triangulation_angles(cam_xpos: np.ndarray, targets: np.ndarray) -> np.ndarray:

@@ -111,7 +111,7 @@ def test_vec_multi_camera_steps_exactly_like_the_copies_alone(preset):
         for i, e in enumerate(alone):
             e.step_array(act[i])
             assert rewards[i] == e.geometry.metrics["vdm2c"], t
-            assert dones[i] == (e.sim.t >= cfg.episode_steps)
+            assert dones[i] == (e.sim.t >= cfg.episode_steps) == e.sim.episode_over
             if dones[i]:
                 e.reset(seed=seeds.training_seed("mappo", 4, episode))
                 episode += 1

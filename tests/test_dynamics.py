@@ -156,3 +156,27 @@ def test_coverable_executor_targets_fit_one_pose(k):
     assert hits["coverable"] == 8
     if k == 5:
         assert hits["anywhere"] <= 4  # uniform sets of five rarely fit one view
+
+
+def test_the_core_runs_over_numpy_and_torch_alike():
+    """The setpoint clip and the target walk of amot_mj.sim.core are array-namespace code:
+    torch tensors (float64) give NumPy's numbers exactly, arrivals included."""
+    torch = pytest.importorskip("torch")
+    from amot_mj.sim import core
+
+    rng = np.random.default_rng(0)
+    grid = rng.integers(-40, 40, size=(5, 4, 2))
+    steps = rng.integers(-1, 2, size=(5, 4, 2))
+    lo, hi = np.array([-36, -18]), np.array([36, 5])
+    a = core.clip_setpoints(grid, steps, lo, hi)
+    b = core.clip_setpoints(*map(torch.as_tensor, (grid, steps, lo, hi)), xp=torch)
+    assert all(np.array_equal(x, y.numpy()) for x, y in zip(a, b, strict=True))
+    assert (a[0] >= lo).all() and (a[0] <= hi).all() and a[1].max() == 2
+    pos = rng.uniform(0, 100, (3, 6, 2))
+    way = pos + rng.uniform(-2, 2, (3, 6, 2))
+    for speed in (1.2, 0.01):  # with arrivals, and without (the fast path)
+        a = core.walk_targets(pos, way, speed)
+        b = core.walk_targets(torch.as_tensor(pos), torch.as_tensor(way), speed, xp=torch)
+        assert all(np.array_equal(x, y.numpy()) for x, y in zip(a, b, strict=True))
+        assert np.array_equal(a[0][a[1]], way[a[1]])  # arrivals stop on the waypoint
+    assert a[1].sum() == 0 and core.walk_targets(pos, way, 1.2)[1].sum() > 0

@@ -41,7 +41,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 )
 MAX_LINES = 400
 # Modules over MAX_LINES lines today (each one a split to make); a new one fails the test.
-OVERSIZED = {"amot_mj.commands.bench", "amot_mj.render.rerun", "amot_mj.report", "amot_mj.sweep"}
+OVERSIZED = {"amot_mj.commands.bench", "amot_mj.report", "amot_mj.sweep"}
 
 
 @cache
@@ -166,6 +166,17 @@ def test_every_module_is_on_a_floor_and_the_checks_can_fail(tmp_path):
     finally:
         for name in probes:
             del mods[name]
+
+
+def test_simbatch_uses_only_what_simulation_makes_public():
+    """SimBatch runs the core over E copies through the copies' public methods: no attribute
+    with a leading underscore of anything but itself."""
+    tree = ast.parse((PKG / "sim" / "batch.py").read_text())
+    private = sorted({f"{n.value.id}.{n.attr}" for n in ast.walk(tree)
+                      if isinstance(n, ast.Attribute) and n.attr.startswith("_")
+                      and not n.attr.startswith("__") and isinstance(n.value, ast.Name)
+                      and n.value.id != "self"})
+    assert not private, private
 
 
 def modules_after(code: str) -> set[str]:

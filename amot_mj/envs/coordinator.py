@@ -116,7 +116,7 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
     def begin_decision(self, action) -> np.ndarray:
         """Validate a decision and open its period; returns the (n, m) bool assignment."""
         assignment = self.assignment_from_action(action)
-        if self.geometry is None or self.sim.t >= self.cfg.episode_steps:
+        if self.geometry is None or self.sim.episode_over:
             raise RuntimeError("step() called on a finished (or never reset) episode; call reset()")
         self._period = ([], [], [], [])  # VDM2C, coverage, coverage matrix, triangulation
         return assignment
@@ -146,5 +146,5 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
         info = {**step_info(self.geometry), "t": self.sim.t, "reward_vdm2c": float(np.mean(vd)),
                 "no_cover": max(cov) == 0.0, "period_vdm2c": np.array(vd),
                 "target_reward": per_target}
-        truncated = self.sim.t >= self.cfg.episode_steps
+        truncated = self.sim.episode_over
         return self._rp.reshape(-1).copy(), reward, False, truncated, info

@@ -146,7 +146,7 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
     def begin_step(self, action) -> int:
         """The validated action of a step of a running episode."""
         a = check_action(action)
-        if self.geometry is None or self.sim.t >= self.cfg.episode_steps:
+        if self.geometry is None or self.sim.episode_over:
             raise RuntimeError("step() called on a finished (or never reset) episode; call reset()")
         return a
 
@@ -157,5 +157,5 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
         terms = executor_reward(g.yaw[0], g.pitch[0], moved, self.cfg, g.covered[0])
         reward = terms.pop("reward")
         info = {**terms, **step_info(g), "n_covered": int(g.covered.sum())}
-        truncated = self.sim.t >= self.cfg.episode_steps
+        truncated = self.sim.episode_over
         return rp.reshape(-1), reward, False, truncated, info

@@ -171,7 +171,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         g = self.geometry
         r = g.metrics["vdm2c"]
         info = self._info(self.sim.t)
-        done = self.sim.t >= self.cfg.episode_steps
+        done = self.sim.episode_over
         agents = self.agents
         rewards = dict.fromkeys(agents, r)
         terms = dict.fromkeys(agents, False)
@@ -188,7 +188,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         return self._step(check_action_array(actions, self.sim.n))
 
     def _step(self, actions: np.ndarray) -> np.ndarray:
-        if self.geometry is None or self.sim.t >= self.cfg.episode_steps:
+        if self.geometry is None or self.sim.episode_over:
             raise RuntimeError("step called on a finished (or never reset) episode; call reset()")
         moved = self.sim.step(actions)
         self._last_obs = self._observe()

@@ -32,7 +32,7 @@ def validation_vdm2c(cfg, act, episodes: int) -> dict:
     for s in seeds.VALIDATION.check(seeds.VAL_SEED_START, episodes):
         env.reset(seed=int(s))
         total, steps = 0.0, 0
-        while env.sim.t < cfg.episode_steps:
+        while not env.sim.episode_over:
             env.step_array(act(np.array(env.rp).reshape(env.sim.n, -1)))
             total += float(env.geometry.metrics["vdm2c"])
             steps += 1

@@ -17,7 +17,7 @@ def step_copies(envs: list[MultiCameraEnv], batch: SimBatch, actions) -> tuple:
     dones (E,)); each copy is left as its own step_array would leave it (tested bit for bit)."""
     cfg = envs[0].cfg
     for e in envs:
-        if e.geometry is None or e.sim.t >= cfg.episode_steps:
+        if e.geometry is None or e.sim.episode_over:
             raise RuntimeError("step called on a finished (or never reset) episode; call reset()")
     acts = np.asarray(actions)
     check_action_array(acts.reshape(-1), acts.size)
@@ -29,7 +29,7 @@ def step_copies(envs: list[MultiCameraEnv], batch: SimBatch, actions) -> tuple:
     rp = encode_rp(cfg, g)
     for i, e in enumerate(envs):
         e.geometry, e._rp = split(g, i), readonly(rp[i])
-    dones = np.array([e.sim.t >= cfg.episode_steps for e in envs])
+    dones = np.array([e.sim.episode_over for e in envs])
     return g.metrics["vdm2c"].astype(np.float64), dones
 
 
@@ -74,7 +74,7 @@ class VecMultiCamera:
         for k, e in enumerate(self.envs):
             e.step_array(actions[k])
             rewards[k] = e.geometry.metrics["vdm2c"]
-            dones[k] = e.sim.t >= e.cfg.episode_steps
+            dones[k] = e.sim.episode_over
         return rewards, dones
 
     def _reset_copies(self, copies) -> None:

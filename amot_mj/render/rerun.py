@@ -43,12 +43,13 @@ from __future__ import annotations
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from amot_mj.errors import AmotError, UsageError
+from amot_mj.render.episode_arrays import EpisodeArrays, episode_arrays
+from amot_mj.render.rerun_arena import log_static_arena
 
 RERUN_VERSION = "0.41.0"
 INSTALL_HINT = 'pip install -e ".[viz]"'
@@ -93,143 +94,13 @@ def import_rerun():
 
 
 def camera_entity(name: str) -> str:
+    """The entity path of camera ``name`` (``rig{i}/cam{i}``)."""
     return f"/world/cameras/{name}"
 
 
 def target_entity(name: str) -> str:
+    """The entity path of target ``name``."""
     return f"/world/targets/{name}"
-
-
-@dataclass
-class EpisodeArrays:
-    """What is logged, per row of a recording (T + 1 rows), from its replayed physics."""
-
-    cam_xpos: np.ndarray  # (T+1, n, 3)
-    cam_xmat: np.ndarray  # (T+1, n, 3, 3)
-    pan_tilt: np.ndarray  # (T+1, n, 2) radians
-    target_pos: np.ndarray  # (T+1, m, 3)
-    estimate: np.ndarray | None  # (T+1, m, 3) triangulated, NaN where not; None: no detector
-    error: np.ndarray | None  # (T+1, m) metres, NaN where not triangulated
-    sim_time: np.ndarray  # (T+1,) seconds
-
-
-def episode_arrays(rec, cfg=None) -> EpisodeArrays:
-    """Replay ``rec`` (a `Recording`) in MuJoCo and triangulate every row as the env does."""
-    import mujoco
-
-    from amot_mj import reconstruction
-    from amot_mj.config import from_json
-
-    cfg = from_json(rec.config_json) if cfg is None else cfg
-    model = mujoco.MjModel.from_xml_string(rec.xml)
-    data = mujoco.MjData(model)
-    cams = [model.camera(c).id for c in rec.camera_names]
-    mocap = [model.body(t).mocapid[0] for t in rec.target_names]
-    pan = [model.jnt_qposadr[model.joint(c.split("/")[0] + "/pan").id] for c in rec.camera_names]
-    tilt = [model.jnt_qposadr[model.joint(c.split("/")[0] + "/tilt").id] for c in rec.camera_names]
-    rows, n, m = rec.steps + 1, len(cams), len(mocap)
-    xpos, xmat = np.empty((rows, n, 3)), np.empty((rows, n, 3, 3))
-    for t in range(rows):
-        data.qpos[:] = rec.qpos[t]
-        data.mocap_pos[:] = rec.mocap_pos[t]
-        data.ctrl[:] = rec.ctrl[t]
-        mujoco.mj_kinematics(model, data)  # what the simulation leaves after every step
-        mujoco.mj_camlight(model, data)
-        xpos[t] = data.cam_xpos[cams]
-        xmat[t] = data.cam_xmat[cams].reshape(n, 3, 3)
-    pos = rec.mocap_pos[:, mocap]
-    pan_tilt = np.stack([rec.qpos[:, pan], rec.qpos[:, tilt]], axis=-1)
-    estimate = error = None
-    if cfg.detector != "none":
-        rng = reconstruction.detector_rng(rec.seed, 0)
-        estimate = np.full((rows, m, 3), np.nan)
-        renderer = None
-        if cfg.detector == "render":  # the centroid of the target's pixels, as the env's
-            from amot_mj.render.offscreen import make_renderer, scene_option
-
-            renderer = make_renderer(model, cfg.render_height, cfg.render_width)
-            geoms = [model.geom(t).id for t in rec.target_names]
-            opt = scene_option()
-        try:
-            for t in range(rows):
-                P = reconstruction.projection_matrices(cfg, xpos[t], xmat[t].reshape(n, 9))
-                covered = rec.coverage_matrix[t]
-                if renderer is not None:
-                    data.qpos[:] = rec.qpos[t]
-                    data.mocap_pos[:] = rec.mocap_pos[t]
-                    mujoco.mj_kinematics(model, data)
-                    mujoco.mj_camlight(model, data)
-                    uv = reconstruction.detect_render(renderer, data, cams, geoms, covered, opt)
-                else:
-                    uv = reconstruction.detect_projection(P, pos[t], covered,
-                                                          cfg.detector_noise_px, rng)
-                estimate[t] = reconstruction.reconstruct(P, uv)
-        finally:
-            if renderer is not None:
-                renderer.close()
-        error = reconstruction.errors(estimate, pos)
-    dt = cfg.timestep * cfg.substeps
-    return EpisodeArrays(xpos, xmat, pan_tilt, pos, estimate, error, np.arange(rows) * dt)
-
-
-def _static_arena(rr, stream, rec) -> None:
-    """The geoms welded to the world (floor, curbs, occluders) as boxes and cylinders."""
-    import mujoco
-
-    from amot_mj.sim.arena import OCCLUDER_GROUP
-
-    model = mujoco.MjModel.from_xml_string(rec.xml)
-    data = mujoco.MjData(model)
-    mujoco.mj_kinematics(model, data)
-    G = mujoco.mjtGeom
-    for g in range(model.ngeom):
-        if model.body_weldid[model.geom_bodyid[g]] != 0:
-            continue  # moving (rig parts, targets): the frustums and points show those
-        name = model.geom(g).name or f"geom{g}"
-        color = _geom_rgb(model, g)
-        quat = np.empty(4)
-        mujoco.mju_mat2Quat(quat, data.geom_xmat[g])
-        xyzw = [quat[1], quat[2], quat[3], quat[0]]
-        centre, size, kind = data.geom_xpos[g], model.geom_size[g], model.geom_type[g]
-        path = ("/world/arena/occluders/" if model.geom_group[g] == OCCLUDER_GROUP
-                else "/world/arena/") + name
-        if kind == G.mjGEOM_PLANE:
-            half = [size[0], size[1], 0.01]
-            arch = rr.Boxes3D(centers=[centre - [0, 0, 0.01]], half_sizes=[half],
-                              quaternions=[xyzw], colors=[color], fill_mode="solid")
-        elif kind == G.mjGEOM_BOX:
-            arch = rr.Boxes3D(centers=[centre], half_sizes=[size], quaternions=[xyzw],
-                              colors=[color], fill_mode="solid")
-        elif kind == G.mjGEOM_CYLINDER:
-            arch = rr.Cylinders3D(centers=[centre], lengths=[2 * size[1]], radii=[size[0]],
-                                  quaternions=[xyzw], colors=[color], fill_mode="solid")
-        elif kind == G.mjGEOM_SPHERE:
-            arch = rr.Ellipsoids3D(centers=[centre], half_sizes=[[size[0]] * 3], colors=[color],
-                                   fill_mode="solid")
-        elif kind == G.mjGEOM_CAPSULE:
-            axis = data.geom_xmat[g].reshape(3, 3)[:, 2]
-            arch = rr.Capsules3D(translations=[centre - axis * size[1]], lengths=[2 * size[1]],
-                                 radii=[size[0]], quaternions=[xyzw], colors=[color])
-        else:
-            continue
-        stream.log(path, arch, static=True)
-
-
-def _geom_rgb(model, g: int) -> np.ndarray:
-    """The geom's colour: its material's (times the mean of its texture, as a checker floor
-    looks from afar), else its own rgba."""
-    import mujoco
-
-    mat = model.geom_matid[g]
-    if mat < 0:
-        return (np.clip(model.geom_rgba[g, :3], 0, 1) * 255).astype(np.uint8)
-    rgb = np.clip(model.mat_rgba[mat, :3], 0, 1)
-    tex = model.mat_texid[mat, int(mujoco.mjtTextureRole.mjTEXROLE_RGB)]
-    if tex >= 0 and model.tex_nchannel[tex] >= 3:
-        size = model.tex_height[tex] * model.tex_width[tex] * model.tex_nchannel[tex]
-        pix = model.tex_data[model.tex_adr[tex]:model.tex_adr[tex] + size]
-        rgb = rgb * pix.reshape(-1, model.tex_nchannel[tex])[:, :3].mean(axis=0) / 255
-    return (rgb * 255).astype(np.uint8)
 
 
 def _strips(rr, entity, times, starts, ends, rows, color, radius, stream) -> None:
@@ -261,7 +132,7 @@ def log_recording(rec, stream, images: bool = False, arrays: EpisodeArrays | Non
         f"{len(rec.target_names)} targets.\n\nTargets: red = seen by no camera, amber = one, "
         "green = two or more (triangulated, white point and line to the truth). Lines from a "
         "camera: the coordinator's assignment."), static=True)
-    _static_arena(rr, stream, rec)
+    log_static_arena(rr, stream, rec)
 
     from amot_mj.reconstruction import intrinsics
 
@@ -484,6 +355,7 @@ def stop_server(proc) -> None:
 
 
 def check_rrd_path(path) -> Path:
+    """``path`` as a Path, or UsageError unless it names a .rrd file (not a folder)."""
     path = Path(path)
     if path.suffix != ".rrd":
         raise UsageError(f"--rerun {path}: a Rerun recording is a .rrd file; give a name ending "

@@ -2,13 +2,14 @@
 
 A vectorised trainer holds E copies of one arena (same config, cameras and targets). Stepping
 them one by one spends most of the time in NumPy calls on tiny arrays (the setpoint grid, the
-target walk, the geometry); here those run once over (E, n) / (E, m) arrays, and only what must
-touch each copy's MuJoCo data stays in a loop (setpoints, targets, ``mj_step`` with the
-substeps, the kinematics, reading the camera frames).
+target walk, the geometry); here the functions of `amot_mj.sim.core` run once over (E, n) /
+(E, m) arrays (the same functions `Simulation` runs for one copy), and only what must touch each
+copy's MuJoCo data stays in a loop (setpoints, targets, ``mj_step`` with the substeps, the
+kinematics, reading the camera frames), through each copy's public methods.
 
 The numbers are the ones the copies' own `Simulation.step` / `observe` compute: the same
-elementwise operations on the same float64 values, and a target that reaches its waypoint draws
-the next one from its copy's generator, in the same order (tested bit for bit).
+functions on the same float64 values, and a target that reaches its waypoint draws the next one
+from its copy's generator, in the same order (tested bit for bit).
 """
 
 from __future__ import annotations
@@ -18,7 +19,14 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
-from amot_mj.sim.simulation import Observation, Simulation, observe_state
+from amot_mj.sim.core import (
+    Observation,
+    clip_setpoints,
+    observe_state,
+    redraw_waypoints,
+    walk_targets,
+)
+from amot_mj.sim.simulation import Simulation
 
 __all__ = ["SimBatch", "split", "step_physics"]
 
@@ -42,53 +50,42 @@ class SimBatch:
         self._xmat = np.empty((E, n, 9))
         self._pos = np.empty((E, m, 3))
         self._occluded = bool(len(first.occluder_geom_ids))
-        cfg = self.cfg
-        self._margin = (cfg.waypoint_margin, cfg.arena_size - cfg.waypoint_margin)
+        self._steps, self._lo, self._hi = first.action_steps, first.grid_lo, first.grid_hi
+        self._step_rad = first.step_rad
+        self._warnings = [s.warning_counts for s in self.sims]  # live views
+        self._draw = [s.draw_waypoints for s in self.sims]
 
     def step(self, actions: np.ndarray) -> np.ndarray:
         """(E, n) validated integer actions -> (E, n) axes moved, as each copy's `Simulation.step`."""
-        sims, cfg = self.sims, self.cfg
-        first = sims[0]
+        sims = self.sims
         grid = np.stack([s.grid_idx for s in sims])  # (E, n, 2)
-        new = np.minimum(np.maximum(grid + first._delta[actions], first._lo), first._hi)
-        moved = (new != grid).sum(axis=-1)
-        ctrl = new.reshape(len(sims), -1) * first.step_rad
-        # the target walk (Simulation._move_targets, every copy at once)
-        pos = np.stack([s._mocap_pos[s.mocap_ids, :2] for s in sims])  # (E, m, 2)
-        way = np.stack([s.waypoints for s in sims])
-        delta = way - pos
-        dist = np.sqrt(np.einsum("eij,eij->ei", delta, delta))
-        speed = cfg.target_speed
-        arrived = dist <= speed
-        pos = np.where(arrived[..., None], way,
-                       pos + delta * (speed / np.maximum(dist, 1e-12))[..., None])
-        lo, hi = self._margin
-        for i in np.flatnonzero(arrived.any(axis=1)):
-            s = sims[i]
-            s.waypoints[arrived[i]] = s._rng.uniform(lo, hi, size=(int(arrived[i].sum()), 2))
-        ci = first._ctrl_idx
+        new, moved = clip_setpoints(grid, self._steps[actions], self._lo, self._hi)
+        ctrl = new.reshape(len(sims), -1) * self._step_rad
+        way = [s.waypoints for s in sims]
+        xy, arrived = walk_targets(np.stack([s.target_pos[:, :2] for s in sims]), np.stack(way),
+                                   self.cfg.target_speed)
+        if arrived.any():
+            redraw_waypoints(way, arrived, lambda i, k: self._draw[i](i, k))
         for i, s in enumerate(sims):
-            s.grid_idx = new[i]
-            s._ctrl[ci] = ctrl[i]
-            s._mocap_pos[s.mocap_ids, :2] = pos[i]
-            s.t += 1
+            s.set_setpoints(new[i], ctrl[i])
+            s.set_target_xy(xy[i])
         # in this thread: a helper thread for half the copies loses here (scripts/bench.py
         # --threads; docs/benchmarks.md, "Threads")
         step_physics(sims)
-        if np.concatenate([s._warnings for s in sims]).any():  # one check for all copies
+        if np.concatenate(self._warnings).any():  # one check for all copies
             for s in sims:
-                if s._warnings.any():
-                    s.t -= 1  # the step that went wrong, as Simulation.step reports it
-                    s._raise_unstable()
+                s.check_stable()
+        for s in sims:
+            s.t += 1
         return moved
 
     def observe(self) -> Observation:
         """Every copy's `Simulation.observe`, as one batched Observation ((E, n, m) arrays,
         metrics (E,) arrays); `split` gives the copies' own."""
         for i, s in enumerate(self.sims):
-            self._xpos[i] = s._cam_xpos[s.cam_ids]
-            self._xmat[i] = s._cam_xmat[s.cam_ids]
-            self._pos[i] = s._mocap_pos[s.mocap_ids]
+            self._xpos[i] = s.cam_xpos
+            self._xmat[i] = s.cam_xmat
+            self._pos[i] = s.target_pos
         visible = (np.stack([s.line_of_sight() for s in self.sims]) if self._occluded else None)
         return observe_state(self.cfg, self._xpos, self._xmat, self._pos, visible)
 

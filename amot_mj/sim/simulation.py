@@ -1,18 +1,19 @@
 """The simulation: a compiled arena, servo setpoints on the action grid, moving targets.
 
-It gathers MuJoCo state and calls `amot_mj.geometry`; environments wrap it. Names are looked up
-once at construction. All randomness comes from the generator passed to `reset`.
+It holds one arena's MuJoCo model and data and runs the arithmetic of `amot_mj.sim.core` (the
+setpoint grid, the target walk, the sensing) as its one-copy case; environments wrap it, and
+`amot_mj.sim.batch.SimBatch` runs the same functions over E copies through the public methods
+below. Names are looked up once at construction. All randomness comes from the generator passed
+to `reset`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from amot_mj import geometry, metrics
 from amot_mj.config import Config
 from amot_mj.encoding import N_ACTIONS, decode_actions, encode_actions
 from amot_mj.errors import PhysicsError
@@ -23,21 +24,17 @@ from amot_mj.sim.arena import (
     home_pose,
     target_centre_height,
 )
+from amot_mj.sim.core import (
+    Observation,
+    clip_setpoints,
+    coverage,
+    observe_state,
+    redraw_waypoints,
+    walk_targets,
+)
 
-__all__ = ["N_ACTIONS", "Observation", "Simulation", "decode_actions", "encode_actions",
-           "observe_state"]
-
-
-@dataclass(frozen=True)
-class Observation:
-    """Geometry of one instant: relative angles (rad), distances, coverage and triangulation."""
-
-    yaw: np.ndarray  # (n, m)
-    pitch: np.ndarray  # (n, m)
-    dist: np.ndarray  # (n, m) 3D distance
-    covered: np.ndarray  # (n, m) bool
-    tri: np.ndarray  # (n, n, m) triangulation angles
-    metrics: dict  # vdm2c, m2c, coverage (floats)
+__all__ = ["N_ACTIONS", "Observation", "Simulation", "coverage", "decode_actions",
+           "encode_actions", "line_of_sight", "observe_state"]
 
 
 class Simulation:
@@ -73,10 +70,11 @@ class Simulation:
         self.home_tilt = np.array([home_pose(cfg, xy)[1] for xy in self.mounts])
         # grid setpoints, (n, 2): pan and tilt indices (radians = index * step_rad)
         self.grid_idx = np.stack([np.zeros(self.n, dtype=np.int64), self.home_tilt], axis=-1)
-        self._lo = np.array([self.pan_lim[0], self.tilt_lim[0]])
-        self._hi = np.array([self.pan_lim[1], self.tilt_lim[1]])
+        self.grid_lo = np.array([self.pan_lim[0], self.tilt_lim[0]])  # (pan, tilt) limits
+        self.grid_hi = np.array([self.pan_lim[1], self.tilt_lim[1]])
         pan_dir, tilt_dir = decode_actions(np.arange(N_ACTIONS))
-        self._delta = np.stack([pan_dir, tilt_dir], axis=-1)  # action -> (pan, tilt) step
+        self.action_steps = np.stack([pan_dir, tilt_dir], axis=-1)  # action -> (pan, tilt) step
+        self._delta = self.action_steps  # the name amot_mj.batched reads
         self._ctrl_idx = np.stack([self.pan_act, self.tilt_act], axis=-1).ravel()
         self.waypoints = np.zeros((self.m, 2))
         self.t = 0
@@ -175,14 +173,24 @@ class Simulation:
         self.t = 0
         mujoco.mj_forward(self.model, self.data)
 
+    @property
+    def episode_over(self) -> bool:
+        """``episode_steps`` control steps have run since the last reset."""
+        return self.t >= self.cfg.episode_steps
+
     def step(self, actions: np.ndarray) -> np.ndarray:
         """Apply one action per camera (ints in 0..8, validated by the caller), move the targets,
         run the substeps. Returns the number of axes whose setpoint moved, per camera (0, 1, 2)."""
-        new = np.minimum(np.maximum(self.grid_idx + self._delta[actions], self._lo), self._hi)
-        moved = (new != self.grid_idx).sum(axis=1)
+        # (set_setpoints, set_target_xy and check_stable, written out: this is the hot path)
+        new, moved = clip_setpoints(self.grid_idx, self.action_steps[actions], self.grid_lo,
+                                    self.grid_hi)
         self.grid_idx = new
         self._ctrl[self._ctrl_idx] = new.ravel() * self.step_rad
-        self._move_targets()
+        xy, arrived = walk_targets(self._mocap_pos[self.mocap_ids, :2], self.waypoints,
+                                   self.cfg.target_speed)
+        self._mocap_pos[self.mocap_ids, :2] = xy
+        if arrived.any():
+            redraw_waypoints((self.waypoints,), arrived[None], self.draw_waypoints)
         mujoco.mj_step(self.model, self.data, nstep=self.cfg.substeps)
         if self._warnings.any():
             self._raise_unstable()
@@ -191,6 +199,33 @@ class Simulation:
         mujoco.mj_camlight(self.model, self.data)
         self.t += 1
         return moved
+
+    # ---- the pieces of a step, for SimBatch (E copies of the same core) ----
+    def set_setpoints(self, grid: np.ndarray, ctrl: np.ndarray) -> None:
+        """Grid setpoints (n, 2) and the servo targets they give, ``ctrl`` (2 n,) radians in
+        (pan, tilt) order per camera: ``grid.ravel() * step_rad``."""
+        self.grid_idx = grid
+        self._ctrl[self._ctrl_idx] = ctrl
+
+    def set_target_xy(self, xy: np.ndarray) -> None:
+        """Move the targets to ground positions ``xy`` (m, 2) (their height stays)."""
+        self._mocap_pos[self.mocap_ids, :2] = xy
+
+    def draw_waypoints(self, copy: int, k: int) -> np.ndarray:
+        """The next ``k`` waypoints (k, 2) from this simulation's generator (``copy``: its
+        index in a `redraw_waypoints` call, unused)."""
+        lo, hi = self.cfg.waypoint_margin, self.cfg.arena_size - self.cfg.waypoint_margin
+        return self._rng.uniform(lo, hi, size=(k, 2))
+
+    @property
+    def warning_counts(self) -> np.ndarray:
+        """MuJoCo's warning counters (a live view): any non-zero entry means instability."""
+        return self._warnings
+
+    def check_stable(self) -> None:
+        """PhysicsError (naming the warnings and the fix) if MuJoCo warned during the step."""
+        if self._warnings.any():
+            self._raise_unstable()
 
     def pose_frame(self, i: int, pan_idx: int, tilt_idx: int, data=None):
         """(cam_xpos, cam_xmat) of camera i at a grid pose, computed in a scratch MjData."""
@@ -213,23 +248,6 @@ class Simulation:
             f"and MuJoCo reset its state. Settings: timestep={cfg.timestep}, "
             f"servo_kp={cfg.servo_kp}, substeps={cfg.substeps}. Fix: lower timestep or "
             "servo_kp (servo_kp * timestep^2 / 0.0433 must stay well below 10), and reset().")
-
-    def _move_targets(self) -> None:
-        """Each target walks target_speed toward its waypoint; on arrival it stops there and
-        draws the next waypoint (only then, so the generator's stream follows the walk)."""
-        pos = self._mocap_pos[self.mocap_ids, :2]
-        delta = self.waypoints - pos
-        dist = np.sqrt(np.einsum("ij,ij->i", delta, delta))
-        speed = self.cfg.target_speed
-        arrived = dist <= speed
-        if arrived.any():
-            step = delta * (speed / np.maximum(dist, 1e-12))[:, None]
-            self._mocap_pos[self.mocap_ids, :2] = np.where(arrived[:, None], self.waypoints,
-                                                           pos + step)
-            lo, hi = self.cfg.waypoint_margin, self.cfg.arena_size - self.cfg.waypoint_margin
-            self.waypoints[arrived] = self._rng.uniform(lo, hi, size=(int(arrived.sum()), 2))
-        else:
-            self._mocap_pos[self.mocap_ids, :2] = pos + delta * (speed / dist)[:, None]
 
     def line_of_sight(self, target_pos: np.ndarray | None = None,
                       cam_xpos: np.ndarray | None = None) -> np.ndarray | None:
@@ -267,33 +285,3 @@ def line_of_sight(model, data, cam_xpos, target_pos) -> np.ndarray:
                            ids, dist, None, m, mujoco.mjMAXVAL)
         out[i] = (ids < 0) | (dist >= length)
     return out
-
-
-def coverage(cfg: Config, cam_xpos, cam_xmat, target_pos, visible=None):
-    """The one coverage rule: (yaw, pitch, dist, covered), each (..., n, m), batched over any
-    leading dimensions. Camera i covers target j when |yaw| < hfov/2, |pitch| < vfov/2, the
-    range (``range_metric``) is at most ``max_range`` and, given ``visible`` ((..., n, m) bool,
-    `line_of_sight`), nothing occludes the line between them."""
-    yaw, pitch, dist = geometry.relative_angles(cam_xpos, cam_xmat, target_pos)
-    rng = geometry.viewing_range(cam_xpos, target_pos, cfg.range_metric)
-    hx, hy = cfg.half_fov
-    covered = geometry.coverage_matrix(yaw, pitch, rng, hx, hy, cfg.max_range)
-    if visible is not None:
-        covered &= visible
-    return yaw, pitch, dist, covered
-
-
-def observe_state(cfg: Config, cam_xpos, cam_xmat, target_pos, visible=None) -> Observation:
-    """The sensing core: the geometry and every step metric of the registry
-    (`amot_mj.metrics`) from MuJoCo's camera frames and the target positions, batched over any
-    leading dimensions (metrics are floats for one instant, arrays for a batch).
-
-    Every environment (through `Simulation.observe`), the vectorised MARL copies, the replay,
-    ExecutorEnv's coverable sets and the Oracle (`coverage`, for every grid pose at once) sense
-    through it. ``visible``: the visibility hook (`line_of_sight`; None: nothing occludes)."""
-    yaw, pitch, dist, covered = coverage(cfg, cam_xpos, cam_xmat, target_pos, visible)
-    tri = geometry.triangulation_angles(cam_xpos, target_pos)
-    met = metrics.compute(covered, tri)
-    if covered.ndim == 2:
-        met = {k: float(v) for k, v in met.items()}
-    return Observation(yaw, pitch, dist, covered, tri, met)

@@ -1,0 +1,107 @@
+"""The simulation's arithmetic, written once: the setpoint grid, the target walk and the sensing.
+
+Every function works on arrays with any leading batch dimensions, so `Simulation` (one copy:
+(n, 2) setpoints, (m, 2) targets) and `SimBatch` (E copies: (E, n, 2), (E, m, 2)) run the same
+lines on the same float64 values, and their numbers agree bit for bit. The setpoint and walk
+functions take an array namespace ``xp`` (NumPy by default; anything with NumPy's ``minimum``,
+``maximum``, ``sqrt``, ``einsum`` and ``where``, such as torch, works) and use only methods that
+NumPy arrays and torch tensors share. MuJoCo itself (the servos, ``mj_step``, the camera frames)
+stays with the callers; so does every random draw (each copy's own generator).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from amot_mj import geometry, metrics
+from amot_mj.config import Config
+
+__all__ = ["Observation", "clip_setpoints", "coverage", "observe_state", "redraw_waypoints",
+           "walk_targets"]
+
+
+@dataclass(frozen=True)
+class Observation:
+    """Geometry of one instant: relative angles (rad), distances, coverage and triangulation."""
+
+    yaw: np.ndarray  # (n, m)
+    pitch: np.ndarray  # (n, m)
+    dist: np.ndarray  # (n, m) 3D distance
+    covered: np.ndarray  # (n, m) bool
+    tri: np.ndarray  # (n, n, m) triangulation angles
+    metrics: dict  # vdm2c, m2c, coverage (floats)
+
+
+# ---- control: the setpoint grid ------------------------------------------------------------
+
+def clip_setpoints(grid, steps, lo, hi, xp=np):
+    """One action's step on the setpoint grid: ``grid + steps`` clipped to [lo, hi] per axis.
+
+    grid, steps (..., n, 2) integer grid indices (pan, tilt), lo / hi (2,) the joint limits on
+    the grid. Returns the new grid and the number of axes whose setpoint moved, (..., n)."""
+    new = xp.minimum(xp.maximum(grid + steps, lo), hi)
+    return new, (new != grid).sum(axis=-1)
+
+
+# ---- the target walk -----------------------------------------------------------------------
+
+def walk_targets(pos, waypoints, speed: float, xp=np):
+    """Each target walks ``speed`` toward its waypoint; within ``speed`` of it, it stops there.
+
+    pos, waypoints (..., m, 2) ground positions. Returns the new positions and ``arrived``
+    (..., m) bool: the targets that reached their waypoint this step (they need a new one,
+    `redraw_waypoints`)."""
+    delta = waypoints - pos
+    dist = xp.sqrt(xp.einsum("...k,...k->...", delta, delta))
+    arrived = dist <= speed
+    if not arrived.any():  # the usual step: nobody arrives, every dist > speed > 0
+        return pos + delta * (speed / dist)[..., None], arrived
+    step = delta * (speed / dist.clip(min=1e-12))[..., None]
+    return xp.where(arrived[..., None], waypoints, pos + step), arrived
+
+
+def redraw_waypoints(waypoints: Sequence[np.ndarray], arrived: np.ndarray,
+                     draw: Callable[[int, int], np.ndarray]) -> None:
+    """Give every target that arrived its next waypoint, in place: ``waypoints[i]`` (m, 2) is
+    copy i's, ``arrived`` (E, m), and ``draw(i, k)`` returns copy i's next k waypoints (k, 2)
+    from its own generator. Only arrivals draw, in target order, so a copy's stream follows its
+    walk whatever the other copies do."""
+    for i in np.flatnonzero(arrived.any(axis=-1)):
+        waypoints[i][arrived[i]] = draw(int(i), int(arrived[i].sum()))
+
+
+# ---- sensing -------------------------------------------------------------------------------
+
+def coverage(cfg: Config, cam_xpos, cam_xmat, target_pos, visible=None):
+    """The one coverage rule: (yaw, pitch, dist, covered), each (..., n, m), batched over any
+    leading dimensions. Camera i covers target j when |yaw| < hfov/2, |pitch| < vfov/2, the
+    viewing distance (``range_metric``) is at most ``max_range`` and, given ``visible``
+    ((..., n, m) bool, `amot_mj.sim.simulation.line_of_sight`), nothing occludes the line
+    between them."""
+    yaw, pitch, dist = geometry.relative_angles(cam_xpos, cam_xmat, target_pos)
+    reach = geometry.viewing_range(cam_xpos, target_pos, cfg.range_metric)
+    hx, hy = cfg.half_fov
+    covered = geometry.coverage_matrix(yaw, pitch, reach, hx, hy, cfg.max_range)
+    if visible is not None:
+        covered &= visible
+    return yaw, pitch, dist, covered
+
+
+def observe_state(cfg: Config, cam_xpos, cam_xmat, target_pos, visible=None) -> Observation:
+    """The sensing core: the geometry and every step metric of the registry
+    (`amot_mj.metrics`) from MuJoCo's camera frames and the target positions, batched over any
+    leading dimensions (metrics are floats for one instant, arrays for a batch).
+
+    Every environment (through `Simulation.observe`), the vectorised MARL copies (`SimBatch`),
+    the replay, ExecutorEnv's coverable sets and the Oracle (`coverage`, for every grid pose at
+    once) sense through it. ``visible``: the visibility hook (line of sight; None: nothing
+    occludes)."""
+    yaw, pitch, dist, covered = coverage(cfg, cam_xpos, cam_xmat, target_pos, visible)
+    tri = geometry.triangulation_angles(cam_xpos, target_pos)
+    met = metrics.compute(covered, tri)
+    if covered.ndim == 2:
+        met = {k: float(v) for k, v in met.items()}
+    return Observation(yaw, pitch, dist, covered, tri, met)
