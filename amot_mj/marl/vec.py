@@ -104,46 +104,34 @@ class VecMultiCamera:
 
 
 def _shard_worker(remote, parent_remote, cfg: Config, count: int) -> None:
-    from amot_mj.runtime.workers import send_failure
+    from amot_mj.runtime.workers import serve_forever
 
-    parent_remote.close()
-    try:
+    def setup():
         envs = [MultiCameraEnv(cfg) for _ in range(count)]
-        remote.send("ready")
-    except Exception:  # noqa: BLE001 - reported to the trainer, which raises it
-        send_failure(remote)
-        return
-    try:
-        _serve_shard(remote, envs)
-    except Exception:  # noqa: BLE001
-        send_failure(remote)
+        return envs, SimBatch([e.sim for e in envs])
+
+    serve_forever(remote, parent_remote, setup, _serve_shard, ready=True)
 
 
-def _serve_shard(remote, envs) -> None:
-    count = len(envs)
-
-    def rp(idx):
-        return np.stack([envs[i].rp for i in idx])
-
-    everyone = range(count)
-    batch = SimBatch([e.sim for e in envs])
-    while True:
-        try:
-            cmd, data = remote.recv()
-        except (EOFError, KeyboardInterrupt):
-            break
-        if cmd == "step":
-            rewards, dones = step_copies(envs, batch, data)
-            remote.send((rp(everyone), rewards, dones))
-        elif cmd == "reset":  # [(local index, seed)]
-            for i, s in data:
-                envs[i].reset(seed=s)
-            remote.send(rp([i for i, _ in data]))
-        elif cmd == "close":
-            for e in envs:
-                e.close()
-            remote.close()
-            break
+def _serve_shard(remote, copies, cmd: str, data) -> bool:
+    """Answer one command of `ShardedVecMultiCamera` (the worker protocol of
+    `amot_mj.runtime.workers.serve_forever`); False after 'close'."""
+    envs, batch = copies
+    if cmd == "step":
+        rewards, dones = step_copies(envs, batch, data)
+        remote.send((np.stack([e.rp for e in envs]), rewards, dones))
+    elif cmd == "reset":  # [(local index, seed)]
+        for i, s in data:
+            envs[i].reset(seed=s)
+        remote.send(np.stack([envs[i].rp for i, _ in data]))
+    elif cmd == "close":
+        for e in envs:
+            e.close()
+        remote.close()
+        return False
+    else:  # pragma: no cover - a programming error
+        raise NotImplementedError(f"ShardedVecMultiCamera worker: unknown command {cmd!r}")
+    return True
 
 
 class ShardedVecMultiCamera(VecMultiCamera):

@@ -24,7 +24,8 @@ import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper, VecEnv
 
-__all__ = ["ShardedVecEnv", "WorkerError", "make_vec_env", "recv", "shards"]
+__all__ = ["ShardedVecEnv", "WorkerError", "make_vec_env", "recv", "send_failure",
+           "serve_forever", "shards"]
 
 
 class WorkerError(RuntimeError):
@@ -64,12 +65,19 @@ def send_failure(remote) -> None:
     remote.send(_Failure(traceback.format_exc()))
 
 
-def _worker(remote, parent_remote, fns_wrapper: CloudpickleWrapper) -> None:
-    from stable_baselines3.common.vec_env.patch_gym import _patch_env
-
+def serve_forever(remote, parent_remote, setup: Callable[[], Any],
+                  answer: Callable[[Any, Any, str, Any], bool], ready: bool = False) -> None:
+    """The one worker protocol: a worker builds its copies with ``setup()`` (``ready``: then
+    sends ``"ready"``), and answers every ``(cmd, data)`` the trainer sends with
+    ``answer(remote, copies, cmd, data)`` (which sends its reply and returns False after
+    ``"close"``) until then, or until the pipe closes. Whatever raises, in the setup or in a
+    command, goes to the trainer as its traceback (`send_failure`), where `recv` raises it as
+    a WorkerError; a failed setup ends the worker, a failed command does not."""
     parent_remote.close()
     try:
-        envs = [_patch_env(fn()) for fn in fns_wrapper.var]
+        copies = setup()
+        if ready:
+            remote.send("ready")
     except Exception:  # noqa: BLE001 - reported to the trainer, which raises it
         send_failure(remote)
         return
@@ -79,10 +87,17 @@ def _worker(remote, parent_remote, fns_wrapper: CloudpickleWrapper) -> None:
         except (EOFError, KeyboardInterrupt):
             break
         try:
-            if not _serve(remote, envs, cmd, data):
+            if not answer(remote, copies, cmd, data):
                 break
         except Exception:  # noqa: BLE001 - reported to the trainer, which raises it
             send_failure(remote)
+
+
+def _worker(remote, parent_remote, fns_wrapper: CloudpickleWrapper) -> None:
+    from stable_baselines3.common.vec_env.patch_gym import _patch_env
+
+    serve_forever(remote, parent_remote, lambda: [_patch_env(fn()) for fn in fns_wrapper.var],
+                  _serve)
 
 
 def _has(env, name: str) -> bool:
