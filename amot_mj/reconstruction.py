@@ -83,12 +83,12 @@ def detect_projection(P: np.ndarray, target_pos: np.ndarray, covered: np.ndarray
     return np.where(np.asarray(covered, dtype=bool)[..., None], uv, np.nan)
 
 
-def detect_render(renderer, data, cameras, geom_ids, covered: np.ndarray) -> np.ndarray:
+def detect_render(renderer, data, cameras, geom_ids, covered: np.ndarray,
+                  scene_option) -> np.ndarray:
     """(n, m, 2) centroids of each target's pixels in each camera's segmentation render, NaN
-    where the camera does not cover the target or sees none of its pixels."""
+    where the camera does not cover the target or sees none of its pixels. ``scene_option``:
+    the `mujoco.MjvOption` that draws the arena (`amot_mj.render.offscreen.scene_option`)."""
     import mujoco
-
-    from amot_mj.render.offscreen import scene_option
 
     covered = np.asarray(covered, dtype=bool)
     out = np.full(covered.shape + (2,), np.nan)
@@ -97,7 +97,7 @@ def detect_render(renderer, data, cameras, geom_ids, covered: np.ndarray) -> np.
         for i, cam in enumerate(cameras):
             if not covered[i].any():
                 continue
-            renderer.update_scene(data, camera=cam, scene_option=scene_option())
+            renderer.update_scene(data, camera=cam, scene_option=scene_option)
             seg = renderer.render()
             is_geom = seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
             for j in np.flatnonzero(covered[i]):
@@ -184,18 +184,31 @@ def errors(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.asarray(estimate) - np.asarray(truth), axis=-1)
 
 
-def summarise(errs: np.ndarray, radius: float = SUCCESS_RADIUS) -> dict[str, float]:
-    """Over target-steps (any shape, NaN = not reconstructed): ``rmse`` and ``median_error``
-    over reconstructed ones (NaN if none), ``within`` = share of all target-steps reconstructed
-    within ``radius`` (a target that is not reconstructed counts as a failure) and
-    ``reconstructed`` = share reconstructed at all."""
+def summarise(errs: np.ndarray, reconstructed: np.ndarray | None = None,
+              radius: float = SUCCESS_RADIUS) -> dict[str, float]:
+    """Over target-steps (any shape): ``rmse`` and ``median_error`` over reconstructed ones (NaN
+    if none), ``within`` = share of all target-steps reconstructed within ``radius`` (a target
+    that is not reconstructed counts as a failure) and ``reconstructed`` = share reconstructed
+    at all. ``reconstructed``: the boolean mask beside finite errors (as the environment's info
+    reports them, `as_reported`); None: NaN in ``errs`` marks what was not reconstructed."""
     e = np.asarray(errs, dtype=np.float64).ravel()
-    ok = np.isfinite(e)
+    ok = np.isfinite(e) if reconstructed is None else np.asarray(reconstructed, bool).ravel()
+    if ok.shape != e.shape:
+        raise ValueError(f"reconstructed has {ok.size} entries for {e.size} errors")
     return {"rmse": float(np.sqrt(np.mean(e[ok] ** 2))) if ok.any() else float("nan"),
             "median_error": float(np.median(e[ok])) if ok.any() else float("nan"),
-            "within": float(np.mean(ok & (np.nan_to_num(e, nan=np.inf) <= radius)))
+            "within": float(np.mean(ok & (np.where(ok, e, np.inf) <= radius)))
             if len(e) else float("nan"),
             "reconstructed": float(ok.mean()) if len(e) else float("nan")}
+
+
+def as_reported(errs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(errors, reconstructed) from NaN-coded errors (`measure`): the errors with 0.0 where the
+    target was not reconstructed (every entry finite, so equal seeds give equal infos) and the
+    (m,) bool mask of the targets that were."""
+    e = np.asarray(errs, dtype=np.float64)
+    ok = np.isfinite(e)
+    return np.where(ok, e, 0.0), ok
 
 
 def detector_rng(seed: int | None, episode: int) -> np.random.Generator:
@@ -207,15 +220,17 @@ def detector_rng(seed: int | None, episode: int) -> np.random.Generator:
 def measure(cfg: Config, cam_xpos, cam_xmat, target_pos, covered, rng, noise_px=None,
             detector: str = "projection", render=None) -> np.ndarray:
     """(m,) reconstruction errors of one instant. ``render``: (renderer, data, cameras,
-    geom_ids) for ``detector="render"``."""
+    geom_ids, scene_option) for ``detector="render"`` (`detect_render`)."""
     P = projection_matrices(cfg, cam_xpos, cam_xmat)
     if detector == "projection":
         noise = cfg.detector_noise_px if noise_px is None else noise_px
         uv = detect_projection(P, target_pos, covered, noise, rng)
     elif detector == "render":
         if render is None:
-            raise ValueError("detector='render' needs (renderer, data, cameras, geom_ids)")
-        uv = detect_render(*render, covered)
+            raise ValueError("detector='render' needs (renderer, data, cameras, geom_ids, "
+                             "scene_option)")
+        renderer, data, cameras, geom_ids, option = render
+        uv = detect_render(renderer, data, cameras, geom_ids, covered, option)
     else:
         raise ValueError(f"detector={detector!r} is not one of {DETECTORS}")
     return errors(reconstruct(P, uv), target_pos)

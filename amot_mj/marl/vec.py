@@ -17,7 +17,7 @@ def step_copies(envs: list[MultiCameraEnv], batch: SimBatch, actions) -> tuple:
     dones (E,)); each copy is left as its own step_array would leave it (tested bit for bit)."""
     cfg = envs[0].cfg
     for e in envs:
-        if e.geometry is None or e.sim.t >= cfg.episode_steps:
+        if e.geometry is None or e.sim.episode_over:
             raise RuntimeError("step called on a finished (or never reset) episode; call reset()")
     acts = np.asarray(actions)
     check_action_array(acts.reshape(-1), acts.size)
@@ -29,7 +29,7 @@ def step_copies(envs: list[MultiCameraEnv], batch: SimBatch, actions) -> tuple:
     rp = encode_rp(cfg, g)
     for i, e in enumerate(envs):
         e.geometry, e._rp = split(g, i), readonly(rp[i])
-    dones = np.array([e.sim.t >= cfg.episode_steps for e in envs])
+    dones = np.array([e.sim.episode_over for e in envs])
     return g.metrics["vdm2c"].astype(np.float64), dones
 
 
@@ -74,7 +74,7 @@ class VecMultiCamera:
         for k, e in enumerate(self.envs):
             e.step_array(actions[k])
             rewards[k] = e.geometry.metrics["vdm2c"]
-            dones[k] = e.sim.t >= e.cfg.episode_steps
+            dones[k] = e.sim.episode_over
         return rewards, dones
 
     def _reset_copies(self, copies) -> None:
@@ -104,46 +104,34 @@ class VecMultiCamera:
 
 
 def _shard_worker(remote, parent_remote, cfg: Config, count: int) -> None:
-    from amot_mj.train.parallel import send_failure
+    from amot_mj.runtime.workers import serve_forever
 
-    parent_remote.close()
-    try:
+    def setup():
         envs = [MultiCameraEnv(cfg) for _ in range(count)]
-        remote.send("ready")
-    except Exception:  # noqa: BLE001 - reported to the trainer, which raises it
-        send_failure(remote)
-        return
-    try:
-        _serve_shard(remote, envs)
-    except Exception:  # noqa: BLE001
-        send_failure(remote)
+        return envs, SimBatch([e.sim for e in envs])
+
+    serve_forever(remote, parent_remote, setup, _serve_shard, ready=True)
 
 
-def _serve_shard(remote, envs) -> None:
-    count = len(envs)
-
-    def rp(idx):
-        return np.stack([envs[i].rp for i in idx])
-
-    everyone = range(count)
-    batch = SimBatch([e.sim for e in envs])
-    while True:
-        try:
-            cmd, data = remote.recv()
-        except (EOFError, KeyboardInterrupt):
-            break
-        if cmd == "step":
-            rewards, dones = step_copies(envs, batch, data)
-            remote.send((rp(everyone), rewards, dones))
-        elif cmd == "reset":  # [(local index, seed)]
-            for i, s in data:
-                envs[i].reset(seed=s)
-            remote.send(rp([i for i, _ in data]))
-        elif cmd == "close":
-            for e in envs:
-                e.close()
-            remote.close()
-            break
+def _serve_shard(remote, copies, cmd: str, data) -> bool:
+    """Answer one command of `ShardedVecMultiCamera` (the worker protocol of
+    `amot_mj.runtime.workers.serve_forever`); False after 'close'."""
+    envs, batch = copies
+    if cmd == "step":
+        rewards, dones = step_copies(envs, batch, data)
+        remote.send((np.stack([e.rp for e in envs]), rewards, dones))
+    elif cmd == "reset":  # [(local index, seed)]
+        for i, s in data:
+            envs[i].reset(seed=s)
+        remote.send(np.stack([envs[i].rp for i, _ in data]))
+    elif cmd == "close":
+        for e in envs:
+            e.close()
+        remote.close()
+        return False
+    else:  # pragma: no cover - a programming error
+        raise NotImplementedError(f"ShardedVecMultiCamera worker: unknown command {cmd!r}")
+    return True
 
 
 class ShardedVecMultiCamera(VecMultiCamera):
@@ -156,7 +144,7 @@ class ShardedVecMultiCamera(VecMultiCamera):
                  workers: int = 2):
         import multiprocessing as mp
 
-        from amot_mj.train.parallel import recv, shards
+        from amot_mj.runtime.workers import recv, shards
 
         self.shards = shards(n_envs, workers)  # checks workers first
         self._worker_of = [w for w, shard in enumerate(self.shards) for _ in shard]
@@ -188,7 +176,7 @@ class ShardedVecMultiCamera(VecMultiCamera):
 
     def _reset_copies(self, copies) -> None:
         """Reset the given copies (ascending index) with the next seeds of the run."""
-        from amot_mj.train.parallel import recv
+        from amot_mj.runtime.workers import recv
 
         jobs = {}
         for k in copies:
@@ -200,7 +188,7 @@ class ShardedVecMultiCamera(VecMultiCamera):
             self._rp[[k for k, _ in items]] = recv(self.remotes[w], w)
 
     def _step_copies(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        from amot_mj.train.parallel import recv
+        from amot_mj.runtime.workers import recv
 
         actions = np.asarray(actions)
         for remote, shard in zip(self.remotes, self.shards, strict=True):
