@@ -6,9 +6,9 @@ from __future__ import annotations
 import contextlib
 from pathlib import Path
 
-from amot_mj.errors import FileFormatError
 import torch
 
+from amot_mj.errors import FileFormatError
 from amot_mj.io import load_weights
 from amot_mj.train.runs import commit_checkpoint, prepare_run
 
