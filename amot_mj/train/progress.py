@@ -20,18 +20,10 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
+from amot_mj.train.runs import OPEN_LOGS as _OPEN  # the open log of each run folder (resolved)
+from amot_mj.train.runs import sync_progress as sync  # noqa: F401  (flush and fsync a run's log)
+
 COLUMNS = ("env_steps", "wall_s", "episode_reward", "episode_vdm2c")
-_OPEN: dict[Path, ProgressLog] = {}  # the open log of each run folder (resolved)
-
-
-def sync(run_dir: Path) -> tuple[int, int] | None:
-    """Flush and fsync the open log of ``run_dir``: (its size in bytes, the run's total steps),
-    or None when no log is open there."""
-    log = _OPEN.get(Path(run_dir).resolve())
-    if log is None:
-        return None
-    log.flush()
-    return log.csv_file.tell(), log.total
 
 
 def _rewind(run_dir: Path, total: int) -> None:

@@ -62,6 +62,19 @@ def read_latest(run_dir: Path) -> dict | None:
     return d
 
 
+OPEN_LOGS: dict = {}  # the open progress log (`amot_mj.train.progress.ProgressLog`) of each run
+
+
+def sync_progress(run_dir: Path) -> tuple[int, int] | None:
+    """Flush and fsync the open progress log of ``run_dir``: (its size in bytes, the run's total
+    steps), or None when no log is open there."""
+    log = OPEN_LOGS.get(Path(run_dir).resolve())
+    if log is None:
+        return None
+    log.flush()
+    return log.csv_file.tell(), log.total
+
+
 def commit_checkpoint(run_dir: Path, name: str, write: Callable[[Path], object], steps: int,
                       wall_s: float) -> Path:
     """Save ``checkpoints/<name>`` (``write(tmp)`` fills it) and ``checkpoints/latest.json`` as one
@@ -70,10 +83,8 @@ def commit_checkpoint(run_dir: Path, name: str, write: Callable[[Path], object],
     record written with its SHA-256, then the staged file renamed into place. A kill at any
     moment leaves the old pair, or a record whose staged checkpoint `resume_checkpoint` renames
     into place (its digest proves it is the one the record describes)."""
-    from amot_mj.train import progress
-
     ck = Path(run_dir) / "checkpoints" / name
-    log = progress.sync(run_dir)
+    log = sync_progress(run_dir)
     staged = write_staged(ck, write)
     record = {"num_timesteps": int(steps), "wall_s": float(wall_s), "checkpoint": name,
               "sha256": sha256_file(staged)}
