@@ -48,11 +48,15 @@ search:                         # random search, 8 trials per method, each a qua
   sampler_seed: 0
   val_episodes: 10
   space:                        # the same roles in the same order: lr, discount, exploration, width
-                                # (width capped at 128: the 14 core-hour budget of the sweep)
-    hrl: {learning_rate: [log, 5.0e-5, 5.0e-3], gamma: [horizon, 0.9, 0.995, 5],
-          ent_coef: [log, 1.0e-5, 1.0e-2], hidden: [choice, 32, 64, 128]}
-    mappo: {lr: [log, 5.0e-5, 5.0e-3], gamma: [horizon, 0.9, 0.995, 1],
-            ent_coef: [log, 1.0e-4, 1.0e-1], hidden: [choice, 32, 64, 128]}
-    maddpg: {lr: [log, 5.0e-5, 5.0e-3], critic_lr: [times, lr, 2], gamma: [horizon, 0.9, 0.995, 1],
-             explore_eps: [log, 0.01, 0.5], hidden: [choice, 32, 64, 128]}
+                                # (width capped at 128: the 14 core-hour budget of the sweep). A
+                                # first round over lr [5e-5, 5e-3] and width {32, 64, 128} chose
+                                # MAPPO's lr at the range's bottom and the hierarchy's smallest
+                                # width, so both ranges were widened for every method (its trials:
+                                # results/table1/search_round1/)
+    hrl: {learning_rate: [log, 5.0e-6, 5.0e-3], gamma: [horizon, 0.9, 0.995, 5],
+          ent_coef: [log, 1.0e-5, 1.0e-2], hidden: [choice, 16, 32, 64, 128]}
+    mappo: {lr: [log, 5.0e-6, 5.0e-3], gamma: [horizon, 0.9, 0.995, 1],
+            ent_coef: [log, 1.0e-4, 1.0e-1], hidden: [choice, 16, 32, 64, 128]}
+    maddpg: {lr: [log, 5.0e-6, 5.0e-3], critic_lr: [times, lr, 2], gamma: [horizon, 0.9, 0.995, 1],
+             explore_eps: [log, 0.01, 0.5], hidden: [choice, 16, 32, 64, 128]}
 evaluate: {episodes: 50, val_episodes: 10}
