@@ -74,9 +74,15 @@ class ScriptedExecutor:
         self.deadband = np.radians(cfg.step_deg) / 2
 
     def reset(self, seed: int | None = None) -> None:
+        """Nothing to clear: the scripted executor has no state."""
         pass
 
     def act(self, rp: np.ndarray, assignment: np.ndarray) -> np.ndarray:
+        """Actions (n,) in 0..8 that turn each camera toward its assigned targets.
+
+        rp (n, m, 3) encoded relative positions, assignment (n, m) bool; at most
+        ``cfg.max_executor_targets`` targets per camera are kept (those nearest its optical
+        axis)."""
         mask = select_assigned(rp, assignment, self.cfg.max_executor_targets)
         pan, tilt = toward(rp[..., 0] * self.scales[0], rp[..., 1] * self.scales[1], mask,
                            self.deadband, self.centre)

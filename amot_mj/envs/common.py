@@ -34,13 +34,17 @@ class SimEnvMixin:
 
     @property
     def model(self):
+        """The MuJoCo model (``mujoco.MjModel``) of the simulation, for read-only inspection."""
         return self.sim.model
 
     @property
     def data(self):
+        """The MuJoCo data (``mujoco.MjData``) of the simulation, for read-only inspection."""
         return self.sim.data
 
     def render(self):
+        """A tiled RGB frame (H, W, 3) uint8 of every camera's view with the coverage drawn and the
+        step's VDM2C in the caption; None unless ``render_mode="rgb_array"``."""
         if self.render_mode is None:
             return None
         from amot_mj.render.frames import FrameRenderer
@@ -54,6 +58,7 @@ class SimEnvMixin:
                                     f"t={self.sim.t}  VDM2C {100 * g.metrics['vdm2c']:.1f}")
 
     def close(self):
+        """Release the renderer, if one was opened; the environment can render again afterwards."""
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

@@ -83,6 +83,8 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
         return self._rp.reshape(-1)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode: cameras at their initial poses (``camera_init``), targets drawn from
+        ``seed``, the executor reset. Returns ``(obs (3 n m,) float32, info)``."""
         super().reset(seed=seed)
         self.sim.reset(self.np_random, init=self.cfg.camera_init)
         self.executor.reset(seed=seed)
@@ -90,6 +92,8 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
         return obs.copy(), {**step_info(self.geometry), "t": 0}
 
     def assignment_from_action(self, action) -> np.ndarray:
+        """The (n, m) bool assignment of an action of shape (n m,) or (n, m) with entries 0 / 1;
+        ValueError for a wrong shape or values, TypeError for a non-binary dtype."""
         a = np.asarray(action)
         n, m = self.sim.n, self.sim.m
         if a.shape not in ((n * m,), (n, m)):
@@ -104,6 +108,9 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
         return a.reshape(n, m).astype(bool)
 
     def step(self, action):
+        """Assign targets with ``action`` and let the executor track them for one period
+        (``coordinator_period`` control steps, fewer at the episode's end). Returns ``(obs, reward,
+        terminated, truncated, info)`` (see the class doc)."""
         assignment = self.begin_decision(action)
         for _ in range(self.period_steps()):
             self.sim.step(self.executor_actions(assignment))

@@ -127,6 +127,10 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
         return encode_rp(self.cfg, self.geometry).reshape(-1)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode: the camera on a sampled mount, targets drawn from ``seed`` (anywhere
+        in the arena, coverable by the camera, or either at random, by ``executor_targets``).
+        Returns ``(obs (3k,) float32, info)`` with ``n_covered`` the number of targets the camera
+        covers."""
         super().reset(seed=seed)
         self.sim.set_mount(0, self._sample_mount())
         mode, xy = self.cfg.executor_targets, None
@@ -137,6 +141,8 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
         return obs, {**step_info(self.geometry), "n_covered": int(self.geometry.covered.sum())}
 
     def step(self, action):
+        """Move the camera by ``action`` in 0..8 for one control step. Returns ``(obs, reward,
+        terminated, truncated, info)`` with the reward terms of `executor_reward` in ``info``."""
         moved = self.sim.step(np.array([self.begin_step(action)]))
         g = self.sim.observe()
         return self.end_step(g, encode_rp(self.cfg, g), int(moved[0]))

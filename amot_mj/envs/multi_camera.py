@@ -89,10 +89,12 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
 
     @functools.cache  # noqa: B019 - spaces are per env and immutable
     def observation_space(self, agent):
+        """Every agent's observation space, ``Box(3 m)`` float32 (see the class doc)."""
         return self._obs_space
 
     @functools.cache  # noqa: B019
     def action_space(self, agent):
+        """Every agent's action space, ``Discrete(9)`` (see the class doc)."""
         return self._act_space
 
     def _observe(self):
@@ -102,6 +104,8 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         return {a: flat[i] for i, a in enumerate(self.possible_agents)}
 
     def reset(self, seed: int | None = None, options: dict | None = None):
+        """Start an episode (reseeded when ``seed`` is given): cameras at their initial poses,
+        targets uniform in the arena. Returns ``(observations, infos)``, one entry per agent."""
         if seed is not None or self._np_random is None:
             self._np_random, _ = seeding.np_random(seed)
         self.sim.reset(self._np_random, init=self.cfg.camera_init)
@@ -164,6 +168,11 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         return np.array([check_action(actions[a], f"action of {a}") for a in self.possible_agents])
 
     def step(self, actions: dict):
+        """Move every camera by its action in 0..8 for one control step.
+
+        ``actions``: {agent: action} for the live agents. Returns PettingZoo's ``(observations,
+        rewards, terminations, truncations, infos)``; every agent's reward is the step's VDM2C.
+        After the last step ``agents`` is empty; stepping again raises RuntimeError."""
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
         self._step(self.actions_array(actions))
@@ -200,9 +209,12 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         return self._rp
 
     def state(self) -> np.ndarray:
+        """The global state S (3 n m,) float32: every agent's observation in agent order (a
+        copy)."""
         return self._rp.reshape(-1).copy()
 
     def close(self):
+        """Release the detector's segmentation renderer and the frame renderer, if opened."""
         if self._seg is not None:
             self._seg.close()
             self._seg = None

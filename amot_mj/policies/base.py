@@ -26,9 +26,13 @@ class ExecutorPolicy(Protocol):
     assigned target holds still (action 4).
     """
 
-    def reset(self, seed: int | None = None) -> None: ...
+    def reset(self, seed: int | None = None) -> None:
+        """Clear internal state at the start of an episode (``seed``: the episode's seed, if
+        any)."""
 
-    def act(self, rp: np.ndarray, assignment: np.ndarray) -> np.ndarray: ...
+    def act(self, rp: np.ndarray, assignment: np.ndarray) -> np.ndarray:
+        """Actions (n,) in 0..8 for rp (n, m, 3) encoded relative positions and assignment (n, m)
+        bool."""
 
 
 class Policy:
@@ -49,6 +53,8 @@ class Policy:
         """Clear internal state at the start of an episode."""
 
     def act_array(self, observations: dict) -> np.ndarray:
+        """Actions (n,) in 0..8, one per camera in agent order, for the live agents'
+        ``observations`` ({agent: (3m,) float32}); subclasses implement it."""
         raise NotImplementedError
 
     def act(self, observations: dict) -> dict:
@@ -57,9 +63,13 @@ class Policy:
         return {a: int(arr[i]) for i, a in enumerate(self.agents) if a in observations}
 
     def assignment(self) -> np.ndarray | None:
+        """The (n, m) bool target assignment behind the last action, or None for methods without
+        one."""
         return None
 
     def step_metrics(self) -> dict | None:
+        """Metrics that replace the environment's for the last step (the Oracle ceiling's), or None
+        to use the environment's."""
         return None
 
     def step_sensing(self):

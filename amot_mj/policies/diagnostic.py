@@ -51,6 +51,8 @@ class OracleAssigner:
         self.action_space = spaces.MultiBinary(env.sim.n * env.sim.m)
 
     def predict(self, obs, deterministic: bool = True):
+        """The Oracle's best coverage assignment for the current target positions, as SB3's
+        ``predict`` returns it: ``(assignment (n m,) int8, None)``; ``obs`` is not read."""
         self.solver.solve(self.env.sim.target_pos.copy())
         return self.solver.last_assignment.reshape(-1).astype(np.int8), None
 
@@ -65,6 +67,8 @@ class PairAssigner:
         self.action_space = spaces.MultiBinary(env.sim.n * env.sim.m)
 
     def assignment(self) -> np.ndarray:
+        """Each target's best-angled pair of cameras in range (triangulation angle capped at 90
+        degrees), or its one camera in range; (n, m) bool."""
         from amot_mj import geometry
 
         sim, cfg = self.env.sim, self.env.cfg
@@ -85,6 +89,8 @@ class PairAssigner:
         return out
 
     def predict(self, obs, deterministic: bool = True):
+        """`assignment` as SB3's ``predict`` returns it: ``((n m,) int8, None)``; ``obs`` is not
+        read."""
         return self.assignment().reshape(-1).astype(np.int8), None
 
 
@@ -120,6 +126,10 @@ def make_scripted(env, path=None):
 
 
 def make_diagnostic(name: str, env, path=None):
+    """The diagnostic hierarchy ``name`` (one of `DIAGNOSTICS`, see the module doc) on ``env``.
+
+    Scripted-tracker diagnostics take no ``path`` (UsageError otherwise); ``hrl-oracle-assign``
+    loads its executors from ``path``, or those shipped for the preset when None."""
     from amot_mj.policies.hierarchical import ExecutorBank, Hierarchical
 
     cfg = env.cfg

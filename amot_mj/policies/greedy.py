@@ -25,10 +25,14 @@ class Greedy(Policy):
         self.sweep = np.ones(self.sim.n, dtype=np.int64)
 
     def reset(self, seed: int | None = None) -> None:
+        """Start the idle sweeps afresh: even cameras sweep their pan up, odd ones down."""
         # Alternate initial sweep directions so neighbours do not sweep in lockstep.
         self.sweep = np.where(np.arange(self.sim.n) % 2 == 0, 1, -1)
 
     def act_array(self, observations: dict) -> np.ndarray:
+        """Actions (n,) in 0..8 from the environment's ground-truth geometry (``observations`` are
+        not read): toward the centre of the targets in view, else the pan sweep with the tilt
+        returning home."""
         g, sim = self.env.geometry, self.sim
         pan, tilt = toward(g.yaw, g.pitch, g.covered, self.deadband)
         idle = ~g.covered.any(axis=-1)

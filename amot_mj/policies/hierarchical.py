@@ -22,6 +22,8 @@ SEMANTIC_FIELDS = ("fovx_deg", "fovy_deg", "max_range", "range_metric", "step_de
 
 
 def check_spaces(model, obs_space, act_space, what: str) -> None:
+    """PolicyLoadError unless ``model``'s observation shape and action space match ``obs_space`` and
+    ``act_space``; ``what`` names the model in the message."""
     got_o, got_a = model.observation_space, model.action_space
     problems = []
     if getattr(got_o, "shape", None) != obs_space.shape:
@@ -33,6 +35,8 @@ def check_spaces(model, obs_space, act_space, what: str) -> None:
 
 
 def check_config(saved: dict, cfg: Config, what: str, fields=SEMANTIC_FIELDS) -> None:
+    """PolicyLoadError when the ``saved`` config of a trained model differs from ``cfg`` in any of
+    ``fields`` (those that change what the model sees or does); ``what`` names the model."""
     diff = {f: (saved.get(f), cfg.to_dict().get(f)) for f in fields
             if f in saved and saved.get(f) != cfg.to_dict().get(f)}
     if diff:
@@ -83,6 +87,7 @@ class FrozenMLP:
                 raise TypeError(f"FrozenMLP cannot run layer {type(mod).__name__}")
 
     def logits(self, obs: np.ndarray) -> np.ndarray:
+        """Logits (B, n_out) float32 of a batch of observations (B, n_in)."""
         x = np.asarray(obs, dtype=np.float32)
         for w, b, act in self.layers:
             x = x @ w + b
@@ -91,6 +96,7 @@ class FrozenMLP:
         return x
 
     def act(self, obs: np.ndarray) -> np.ndarray:
+        """The argmax actions (B,) of a batch of observations (B, n_in)."""
         return self.logits(obs).argmax(axis=-1)
 
 
@@ -139,9 +145,15 @@ class ExecutorBank:
         return cls(models, cfg, k_max)
 
     def reset(self, seed: int | None = None) -> None:
+        """Nothing to clear: the frozen executors have no state."""
         pass
 
     def act(self, rp: np.ndarray, assignment: np.ndarray) -> np.ndarray:
+        """Actions (n,) in 0..8: each camera's executor model for its number k of assigned targets
+        (at most ``k_max``, those nearest its optical axis, in index order) acts on their encoded
+        positions; a camera with none holds still (4).
+
+        rp (n, m, 3) encoded relative positions, assignment (n, m) bool."""
         rp = np.asarray(rp, dtype=np.float32)
         mask = select_assigned(rp, assignment, self.k_max)
         counts = mask.sum(axis=-1)
@@ -222,12 +234,16 @@ class Hierarchical(Policy):
         return cls(env, load_policy(stem), executors)
 
     def reset(self, seed: int | None = None) -> None:
+        """Restart the coordinator's period count, so the first step assigns afresh."""
         self.t = 0
 
     def assignment(self) -> np.ndarray:
+        """The (n, m) bool assignment of the current coordinator period."""
         return self._assignment
 
     def act_array(self, observations: dict) -> np.ndarray:
+        """Actions (n,) in 0..8: at the start of each period the coordinator assigns targets from
+        the global state; every step the executors track the assignment."""
         rp = stack_observations(self.agents, observations).reshape(self.n, self.m, 3)
         if self.t % self.period == 0:
             g, _ = self.coordinator.predict(rp.reshape(-1), deterministic=True)

@@ -47,6 +47,8 @@ def _space_to_json(space) -> dict:
 
 
 def space_from_json(d: dict):
+    """The Gymnasium space (Box float32, Discrete or MultiBinary) described by the JSON dict ``d``
+    of a policy's metadata; PolicyLoadError for another type."""
     if d["type"] == "Box":
         shape = tuple(d["shape"])
         return spaces.Box(np.array(d["low"], np.float32).reshape(shape),
@@ -159,6 +161,9 @@ def check_network(meta: dict, where: str) -> None:
 
 
 def build_sb3_policy(meta: dict):
+    """A fresh SB3 policy (PPO actor-critic, DQN, or the pairwise coordinator) built from a saved
+    policy's metadata ``meta`` (spaces, algorithm, architecture, activation), ready for its weights;
+    PolicyLoadError for an unknown algorithm."""
     from stable_baselines3.common.policies import ActorCriticPolicy
     from stable_baselines3.dqn.policies import DQNPolicy
 

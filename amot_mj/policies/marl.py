@@ -80,4 +80,5 @@ class MARLPolicy(Policy):
                                   "is corrupt or mixed up - retrain or restore it") from None
 
     def act_array(self, observations: dict) -> np.ndarray:
+        """Greedy actions (n,) in 0..8 of the trained actor(s) on the stacked observations."""
         return self.impl.act(stack_observations(self.agents, observations))

@@ -13,6 +13,8 @@ from torch import nn
 
 
 def mlp(sizes, act=nn.Tanh, out_gain: float = 1.0) -> nn.Sequential:
+    """A fully connected network of layer widths ``sizes`` with ``act`` between the layers:
+    orthogonal weights (gain sqrt 2, ``out_gain`` for the last layer) and zero biases."""
     layers = []
     for i in range(len(sizes) - 1):
         lin = nn.Linear(sizes[i], sizes[i + 1])
@@ -45,6 +47,7 @@ class BatchedActors(nn.Module):
             self.b.append(nn.Parameter(torch.zeros(n, sizes[i + 1])))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Logits (..., n, 9) of the n actors for observations x (..., n, d)."""
         for i in range(3):
             x = torch.einsum("...nd,nde->...ne", x, self.w[i]) + self.b[i]
             if i < 2:
@@ -61,6 +64,7 @@ class MAPPOPolicy:
 
     @torch.no_grad()
     def act(self, obs: np.ndarray) -> np.ndarray:
+        """Actions (n,) in 0..8 for the local observations obs (n, 3m)."""
         x = torch.as_tensor(obs, dtype=torch.float32)
         return self.actor(torch.cat([x, self.ids], dim=-1)).argmax(-1).numpy()
 
@@ -73,4 +77,5 @@ class MADDPGPolicy:
 
     @torch.no_grad()
     def act(self, obs: np.ndarray) -> np.ndarray:
+        """Actions (n,) in 0..8 for the local observations obs (n, 3m), one actor per camera."""
         return self.actors(torch.as_tensor(obs, dtype=torch.float32)).argmax(-1).numpy()

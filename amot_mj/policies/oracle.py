@@ -96,9 +96,12 @@ class Oracle(Policy):
         return self._cache
 
     def reset(self, seed: int | None = None) -> None:
+        """Forget the cached solution."""
         self._cache_t, self._cache = -1, None
 
     def act_array(self, observations: dict) -> np.ndarray:
+        """Actions (n,) in 0..8 that move each camera one grid step per axis toward its best pose
+        (``observations`` are not read)."""
         _, poses = self._solution()
         sim = self.env.sim
         pan = np.sign(poses[:, 0] - sim.pan_idx)
@@ -106,6 +109,7 @@ class Oracle(Policy):
         return encode_actions(pan, tilt)
 
     def step_metrics(self) -> dict:
+        """The exact best metrics over all grid poses for the current target positions."""
         met, _ = self._solution()
         return met
 

@@ -23,6 +23,9 @@ MASKED_LOGIT = -20.0
 
 
 class PairwiseExtractor(nn.Module):
+    """SB3 features-to-latent module of the pairwise coordinator (see the module doc): the actor's
+    latent is one logit per (camera, target) pair, the critic's a mean-pooled per-target embedding
+    of width ``hidden``."""
     def __init__(self, n_cameras: int, n_targets: int, hidden: int = 64, row_context: bool = False,
                  range_mask: float | None = None):
         super().__init__()
@@ -50,6 +53,8 @@ class PairwiseExtractor(nn.Module):
         return torch.cat(parts, dim=-1), column[:, 0]
 
     def forward_actor(self, obs: torch.Tensor) -> torch.Tensor:
+        """Logits (B, n m) of the assignment bits for observations obs (B, 3 n m); pairs beyond
+        ``range_mask`` get `MASKED_LOGIT`."""
         pairs, _ = self._pairs(obs)
         logits = self.actor(pairs).reshape(obs.shape[0], self.n * self.m)
         if self.range_mask is not None:
@@ -58,10 +63,13 @@ class PairwiseExtractor(nn.Module):
         return logits
 
     def forward_critic(self, obs: torch.Tensor) -> torch.Tensor:
+        """The critic's latent (B, hidden): the mean over targets of each target's column
+        embedding."""
         _, column = self._pairs(obs)
         return self.critic(column).mean(dim=1)
 
     def forward(self, obs: torch.Tensor):
+        """``(forward_actor(obs), forward_critic(obs))``, as SB3's mlp extractor returns."""
         return self.forward_actor(obs), self.forward_critic(obs)
 
 

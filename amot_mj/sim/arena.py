@@ -31,10 +31,12 @@ OCCLUDER_GROUP = 3  # the only geom group the line-of-sight rays test
 
 
 def camera_name(i: int) -> str:
+    """The MuJoCo name of camera ``i``: ``"rig<i>/cam<i>"``."""
     return f"rig{i}/cam{i}"
 
 
 def target_centre_height(cfg: Config) -> float:
+    """Height in metres of a target's centre above the floor (half its height)."""
     return cfg.target_height / 2
 
 

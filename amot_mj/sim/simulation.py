@@ -110,14 +110,17 @@ class Simulation:
     # ---- state ----
     @property
     def cam_xpos(self) -> np.ndarray:
+        """(n, 3) world positions of the rig cameras in metres (a copy)."""
         return self._cam_xpos[self.cam_ids]
 
     @property
     def cam_xmat(self) -> np.ndarray:
+        """(n, 9) row-major orientations of the rig cameras, as MuJoCo's ``cam_xmat`` (a copy)."""
         return self._cam_xmat[self.cam_ids]
 
     @property
     def target_pos(self) -> np.ndarray:
+        """(m, 3) target positions in metres (the mocap bodies)."""
         return self._mocap_pos[self.mocap_ids]
 
     @property
@@ -260,6 +263,8 @@ class Simulation:
                              pos)
 
     def observe(self) -> Observation:
+        """The `Observation` of the current state: angles, distances, coverage, triangulation angles
+        and metrics (with line of sight where there are occluders)."""
         return observe_state(self.cfg, self.cam_xpos, self.cam_xmat, self.target_pos,
                              self.line_of_sight())
 
