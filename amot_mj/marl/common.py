@@ -62,9 +62,15 @@ class Validator:
                                         "again")["score"])
 
     def crossed(self, before: int, after: int) -> bool:
+        """Whether a run that went from ``before`` to ``after`` control steps crossed a multiple of
+        ``every`` (always False when validation is off)."""
         return self.every > 0 and after // self.every > before // self.every
 
     def __call__(self, steps: int, prog=None) -> dict | None:
+        """Validate the current policy at ``steps`` control steps: append a row to
+        ``validation.csv``, log ``eval/vdm2c`` to ``prog`` (a progress log, optional) and export
+        ``best/`` when the score beats the best so far. Returns the validation result, or None when
+        validation is off."""
         if self.every <= 0:
             return None
         with torch.no_grad():

@@ -32,6 +32,7 @@ __all__ = ["BatchedActors", "MADDPGConfig", "MADDPGPolicy", "train_maddpg"]
 
 @dataclass
 class MADDPGConfig:
+    """MADDPG's hyperparameters; steps count environment control steps of all copies together."""
     total_steps: int = 500_000  # environment control steps (all copies together)
     n_envs: int = 8
     buffer_size: int = 200_000  # transitions (one per environment copy per step)
@@ -82,6 +83,13 @@ def polyak(target: nn.Module, source: nn.Module, tau: float) -> None:
 def train_maddpg(cfg: Config, run_dir: Path, hp: MADDPGConfig, resume: bool = False,
                  progress: bool = True, stop_after: int | None = None, workers: int = 0,
                  batch: bool = True) -> dict:
+    """Train MADDPG on ``cfg`` into ``run_dir`` (``resume``: continue from its checkpoint).
+
+    Collects ``hp.total_steps`` control steps over ``hp.n_envs`` copies (in ``workers`` processes
+    when >= 1; ``batch`` steps in-process copies as one batch), with checkpoints, optional
+    validation of the best model and a progress log; ``stop_after`` ends the call after that many
+    new steps (the run can be resumed). Exports ``final/policy.{pt,json}`` and returns the run's
+    summary."""
     run_dir, ckpt, vec = begin_training("maddpg", cfg, run_dir, hp, resume,
                                         ("actors", "critic", "actors_t", "critic_t", "opt_a",
                                          "opt_c"), workers=workers, batch=batch)

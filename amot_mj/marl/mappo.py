@@ -32,6 +32,8 @@ __all__ = ["MAPPOAgent", "MAPPOConfig", "MAPPOPolicy", "train_mappo"]
 
 @dataclass
 class MAPPOConfig:
+    """MAPPO's hyperparameters; steps count environment control steps of all copies together,
+    ``bc_*`` the optional imitation warm start from the scripted policy."""
     total_steps: int = 500_000  # environment control steps (all copies together)
     n_envs: int = 8
     rollout: int = 100  # steps per copy per update
@@ -80,6 +82,8 @@ class RunningNorm:
 
 
 class MAPPOAgent(nn.Module):
+    """MAPPO's networks: the shared actor (local observation plus the camera's one-hot) and the
+    centralised critic on the global state (3 n m)."""
     def __init__(self, n: int, m: int, hidden: int = 64):
         super().__init__()
         self.n, self.m, self.hidden = n, m, hidden
@@ -93,6 +97,7 @@ class MAPPOAgent(nn.Module):
         return self.actor(torch.cat([obs, ids], dim=-1))
 
     def value(self, state: torch.Tensor) -> torch.Tensor:
+        """The critic's value of the global state: state (..., 3 n m) -> (...,)."""
         return self.critic(state).squeeze(-1)
 
 

@@ -83,10 +83,14 @@ class VecMultiCamera:
             self.envs[k].reset(seed=self._next_seed())
 
     def reset(self):
+        """Reset every copy with its next training seed; returns ``(obs (E, n, 3m), state (E,
+        3nm))``."""
         self._reset_copies(range(self.n_envs))
         return self._obs()
 
     def step(self, actions: np.ndarray):
+        """Step every copy with ``actions`` (E, n) in 0..8; returns ``(obs, state, reward (E,), done
+        (E,), finished, (final_obs, final_state))`` as the class doc describes."""
         rewards, dones = self._step_copies(actions)
         self.ep_return += rewards
         self.ep_len += 1
@@ -201,6 +205,7 @@ class ShardedVecMultiCamera(VecMultiCamera):
         return rewards, dones
 
     def close(self) -> None:
+        """Tell the workers to close their copies and wait for them (10 s each at most)."""
         for remote in self.remotes:
             try:
                 remote.send(("close", None))

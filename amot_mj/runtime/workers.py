@@ -180,11 +180,15 @@ class ShardedVecEnv(VecEnv):
         super().__init__(n, observation_space, action_space)
 
     def step_async(self, actions: np.ndarray) -> None:
+        """Send every worker its copies' actions (``actions`` indexed by copy); collect the results
+        with `step_wait`."""
         for remote, shard in zip(self.remotes, self.shards, strict=True):
             remote.send(("step", [actions[i] for i in shard]))
         self.waiting = True
 
     def step_wait(self):
+        """The results of `step_async`: ``(obs, rewards (N,) float32, dones (N,) bool, infos)`` in
+        copy order, as `DummyVecEnv` returns them."""
         self.waiting = False
         results = [r for w, remote in enumerate(self.remotes) for r in recv(remote, w)]
         obs, rews, dones, infos, self.reset_infos = zip(*results, strict=True)
@@ -196,6 +200,8 @@ class ShardedVecEnv(VecEnv):
         return np.stack(obs).astype(self.observation_space.dtype, copy=False)
 
     def reset(self):
+        """Reset every copy with its pending seed and options; returns the stacked first
+        observations."""
         for remote, shard in zip(self.remotes, self.shards, strict=True):
             remote.send(("reset", [(self._seeds[i], self._options[i]) for i in shard]))
         results = [r for w, remote in enumerate(self.remotes) for r in recv(remote, w)]
@@ -205,6 +211,7 @@ class ShardedVecEnv(VecEnv):
         return self._stack(obs)
 
     def close(self) -> None:
+        """Close the copies and wait for the worker processes to exit (idempotent)."""
         if self.closed:
             return
         for remote in self.remotes:
@@ -234,9 +241,12 @@ class ShardedVecEnv(VecEnv):
         return [x for w in groups for x in recv(self.remotes[w], w)]
 
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        """The attribute ``attr_name`` of the copies at ``indices`` (all when None)."""
         return self._ask("get_attr", indices, attr_name)
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        """Set the attribute ``attr_name`` to ``value`` in the copies at ``indices`` (all when
+        None)."""
         groups = self._by_worker(indices)
         for w, local in groups.items():
             self.remotes[w].send(("set_attr", (local, attr_name, value)))
@@ -244,17 +254,22 @@ class ShardedVecEnv(VecEnv):
             recv(self.remotes[w], w)
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
+        """Call ``method_name(*method_args, **method_kwargs)`` on the copies at ``indices`` (all
+        when None); returns their results."""
         return self._ask("env_method", indices, method_name, method_args, method_kwargs)
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        """Whether each copy at ``indices`` (all when None) is wrapped in ``wrapper_class``."""
         return self._ask("is_wrapped", indices, wrapper_class)
 
     def has_attr(self, attr_name: str) -> bool:
+        """Whether every copy has the attribute ``attr_name``."""
         for remote in self.remotes:
             remote.send(("has_attr", attr_name))
         return all(recv(remote, w) for w, remote in enumerate(self.remotes))
 
     def get_images(self) -> Sequence[np.ndarray | None]:  # pragma: no cover - not rendered
+        """No images: the copies are not rendered (one None per copy)."""
         return [None] * self.num_envs
 
 

@@ -45,6 +45,7 @@ class PerTargetCritic(nn.Module):
         self.head = nn.Sequential(nn.Linear(2 * hidden, hidden), nn.Tanh(), nn.Linear(hidden, 1))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """Per-target values (B, m) for global states obs (B, 3 n m)."""
         b = obs.shape[0]
         column = obs.reshape(b, self.n, self.m, 3).permute(0, 2, 1, 3).reshape(b, self.m, -1)
         h = self.embed(column)

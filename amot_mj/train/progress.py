@@ -73,9 +73,12 @@ class ProgressLog:
         self.recent: list[float] = []  # recent episode VDM2C
 
     def wall_s(self) -> float:
+        """Training wall time in seconds, including what earlier sessions of a resumed run took."""
         return self.offset + time.perf_counter() - self.t0
 
     def episode(self, env_steps: int, reward: float, vdm2c: float) -> None:
+        """Log a finished episode: a ``progress.csv`` row at ``env_steps`` control steps with its
+        ``reward`` (return) and mean ``vdm2c``, and the TensorBoard scalars where enabled."""
         self.csv.writerow([env_steps, f"{self.wall_s():.2f}", f"{reward:.5f}", f"{vdm2c:.5f}"])
         self.recent = (self.recent + [float(vdm2c)])[-self.window:]
         self.recent_reward = (self.recent_reward + [float(reward)])[-self.window:]
@@ -89,6 +92,8 @@ class ProgressLog:
             self.episode(env_steps, ret, vdm)
 
     def update(self, steps: int, scalars: dict | None = None) -> None:
+        """Advance the bar to ``steps`` control steps and log ``scalars`` ({tag: value}) to
+        TensorBoard where enabled."""
         if self.tb is not None:
             for k, v in (scalars or {}).items():
                 self.tb.add_scalar(k, v, steps)
@@ -103,6 +108,7 @@ class ProgressLog:
         os.fsync(self.csv_file.fileno())
 
     def close(self) -> None:
+        """Close the CSV file, TensorBoard writer and bar; the run folder can be logged to again."""
         if _OPEN.get(self.run_dir.resolve()) is self:
             del _OPEN[self.run_dir.resolve()]
         self.csv_file.close()

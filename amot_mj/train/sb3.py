@@ -75,6 +75,7 @@ class RunCallback(BaseCallback):
                                latest["wall_s"] if latest else 0.0, self.show, tensorboard=False)
 
     def wall_s(self) -> float:
+        """Training wall time in seconds, carried over on resume."""
         return self.log.wall_s()
 
     def _on_step(self) -> bool:
@@ -107,6 +108,7 @@ class RunCallback(BaseCallback):
             save_best(self.export, self.model, self.run_dir, res, self.num_timesteps)
 
     def checkpoint(self) -> None:
+        """Write the model's atomic checkpoint ``latest.zip`` at the current step count."""
         self._last_ckpt = self.num_timesteps
         commit_checkpoint(self.run_dir, "latest.zip", lambda tmp: self.model.save(str(tmp)),
                           self.num_timesteps, self.wall_s())
@@ -118,6 +120,8 @@ class RunCallback(BaseCallback):
 
 
 def policy_kwargs(hyper: dict) -> dict:
+    """SB3 ``policy_kwargs`` from the run's hyperparameters: the activation (``tanh`` or ``relu``)
+    and either the pairwise coordinator's settings or the MLP's ``net_arch``."""
     act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[hyper.get("activation", "tanh")]
     if hyper.get("policy") == "pairwise":
         return dict(activation_fn=act, n_cameras=hyper["n_cameras"], n_targets=hyper["n_targets"],
@@ -127,6 +131,8 @@ def policy_kwargs(hyper: dict) -> dict:
 
 
 def policy_class(algo: str, hyper: dict):
+    """The SB3 policy class for ``algo`` and ``hyper``: the pairwise coordinator, or the algorithm's
+    MLP policy."""
     if hyper.get("policy") == "pairwise":
         from amot_mj.policies.structured import PairwiseCoordinatorPolicy
 
@@ -135,6 +141,8 @@ def policy_class(algo: str, hyper: dict):
 
 
 def make_model(algo: str, vec_env, hyper: dict, seed: int, tb_dir: Path):
+    """A new SB3 model (PPO, else DQN) on ``vec_env`` with the run's hyperparameters (defaults where
+    absent), ``seed``, on the CPU, logging TensorBoard to ``tb_dir``."""
     common = dict(seed=seed, device="cpu", verbose=0, tensorboard_log=str(tb_dir),
                   learning_rate=hyper.get("learning_rate", 3e-4), gamma=hyper.get("gamma", 0.95))
     if algo == "ppo":
@@ -153,6 +161,8 @@ def make_model(algo: str, vec_env, hyper: dict, seed: int, tb_dir: Path):
 
 
 def schedules_for(algo: str, hyper: dict) -> dict:
+    """The schedules to override when a checkpoint of ``algo`` is loaded (constant learning rate,
+    and PPO's clip range or DQN's final exploration rate)."""
     lr = hyper.get("learning_rate", 3e-4)
     if algo == "ppo":
         return {"lr_schedule": lr, "clip_range": hyper.get("clip_range", 0.2)}

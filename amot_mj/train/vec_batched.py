@@ -74,6 +74,8 @@ class ExecutorVecEnv(_BatchedVecEnv):
     shared = {"config": "cfg", "k": "k"}
 
     def step_wait(self):
+        """Step every copy's camera with its pending action in one batched physics step; SB3's
+        ``(obs, rewards, dones, infos)`` with auto-reset."""
         envs = self.envs
         acts = np.array([[e.begin_step(a)] for e, a in zip(envs, self.actions, strict=True)])
         moved = self.batch.step(acts)[:, 0]
@@ -91,6 +93,9 @@ class CoordinatorVecEnv(_BatchedVecEnv):
     env_class = CoordinatorEnv
 
     def step_wait(self):
+        """One coordinator decision in every copy: the assignments, then the period's control steps
+        batched over copies (copies out of step are stepped one by one); SB3's ``(obs, rewards,
+        dones, infos)`` with auto-reset."""
         envs = self.envs
         if len({e.sim.t for e in envs}) > 1:  # out of step: one by one, as DummyVecEnv
             return super().step_wait()
