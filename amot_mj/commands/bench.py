@@ -132,6 +132,9 @@ def floor_fn(sim, frames, per_step: int = 1, reconstruct: bool = False, executor
 
 
 def bench_multi(cfg, steps, repeats):
+    """Benchmark `MultiCameraEnv` on ``cfg``: returns ``(env, run)``, ``run(n)`` taking ``n`` steps
+    of fixed random joint actions (reset when the episode ends). ``repeats`` is unused here (the
+    caller times the runs)."""
     env = MultiCameraEnv(cfg)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
@@ -147,6 +150,8 @@ def bench_multi(cfg, steps, repeats):
 
 
 def bench_executor(cfg, steps, repeats, k=2):
+    """Benchmark `ExecutorEnv` with ``k`` targets: returns ``(env, run)``, ``run(n)`` taking ``n``
+    steps of fixed random actions (reset on truncation). ``repeats`` is unused here."""
     env = ExecutorEnv(cfg, k)
     env.reset(seed=0)
     acts = np.random.default_rng(0).integers(0, 9, size=steps).tolist()
@@ -234,6 +239,8 @@ def floor_batch_fn(batch, frames):
 
 
 def bench_coordinator(cfg, steps, repeats):
+    """Benchmark `CoordinatorEnv`: returns ``(env, run)``, ``run(n)`` taking ``n`` steps of the 64
+    fixed assignments of `coordinator_actions` (reset on truncation). ``repeats`` is unused here."""
     env = CoordinatorEnv(cfg)
     env.reset(seed=0)
     acts = coordinator_actions(env)
@@ -256,6 +263,8 @@ def scripted_executor_arithmetic(env):
 
 
 def coordinator_actions(env) -> np.ndarray:  # one definition for the env and its floor
+    """64 fixed random assignment actions (64, n m) int8 in {0, 1} for ``env``'s coordinator action
+    space (seed 0), shared by the env's benchmark and its floor."""
     return np.random.default_rng(0).integers(0, 2, size=(64, env.action_space.n)).astype(np.int8)
 
 
@@ -578,6 +587,8 @@ def bench_envs(a) -> dict:
 
 
 def show_envs(res: dict, a) -> None:
+    """Print the environment benchmark ``res`` (env and floor steps per second, their ratio) as a
+    table; ``a`` are the command's arguments."""
     print(f"{'environment':<30} {'preset':<8} {'env steps/s':>12} {'floor steps/s':>14} "
           f"{'ratio':>6}")
     for name, rows in res.items():
@@ -587,6 +598,8 @@ def show_envs(res: dict, a) -> None:
 
 
 def show_train(res: dict, a) -> None:
+    """Print the training benchmark ``res`` (steps per second, speed-up, time shares of env,
+    inference and updates, whether the learning curve is the same) as a table."""
     print(f"{'trainer':<20} {'copies stepped':<14} {'steps/s':>9} {'speed-up':>9} "
           f"{'env':>6} {'infer':>6} {'update':>7} {'same curve':>11}")
     for name, rows in res.items():
@@ -597,6 +610,8 @@ def show_train(res: dict, a) -> None:
 
 
 def show_threads(res: dict, a) -> None:
+    """Print the physics-threads benchmark ``res`` (microseconds per step serial and on 2 threads,
+    speed-up) as a table."""
     print(f"{'physics of ' + str(COPIES) + ' copies':<22} {'preset':<8} {'serial us':>10} "
           f"{'2 threads us':>13} {'speed-up':>9}")
     for name, rows in res.items():
@@ -606,6 +621,8 @@ def show_threads(res: dict, a) -> None:
 
 
 def show_sensing(res: dict, a) -> None:
+    """Print the sensing benchmark ``res`` (steps per second and ratios to the floor and to the
+    plain env) as a table."""
     print(f"{'MultiCameraEnv':<24} {'steps/s':>9} {'/ floor':>8} {'/ plain env':>12}")
     for name, r in res.items():
         print(f"{name:<24} {r['steps_per_s']:9.0f} {r['ratio_to_floor']:8.2f} "
@@ -613,6 +630,9 @@ def show_sensing(res: dict, a) -> None:
 
 
 def show_batched(res: dict, a) -> None:
+    """Print the batched-env benchmark ``res`` per preset and number of worlds (``a.num_worlds``):
+    world steps per second against the native env, and MAPPO training steps per second where
+    measured."""
     print(f"{'preset':<6} {'worlds':>7} {'world steps/s':>14} {'native steps/s':>15} {'ratio':>7}")
     for preset, rows in res.items():
         for nw in a.num_worlds:

@@ -29,6 +29,9 @@ class Args:
 
 
 def main(argv=None) -> int:
+    """Entry point of the replay command: check a recording against a replay, render one camera view
+    at a step, print recorded steps, or convert the recording to a Rerun file. Returns the exit
+    status (1 when ``--check`` finds mismatches, else 0); bad arguments raise UsageError."""
     a = parse(Args, argv)
     from amot_mj.render.replay import Replay
 
@@ -67,6 +70,8 @@ def main(argv=None) -> int:
 
 
 def to_rerun(a) -> int:
+    """Convert ``a.recording`` to the Rerun file ``a.rerun`` (optionally with camera images and
+    serving it in the web viewer); returns 0."""
     from amot_mj.render.recording import load_recording
     from amot_mj.render.rerun import check_cli, export
 
@@ -77,6 +82,8 @@ def to_rerun(a) -> int:
 
 
 def render_view(rp, step: int, camera: str, out: str) -> int:
+    """Render camera ``camera`` of the replayed recording ``rp`` at control step ``step`` and write
+    the image to ``out`` (.png / .jpg); returns 0."""
     import imageio.v2 as imageio
 
     from amot_mj.render.offscreen import make_renderer, scene_option

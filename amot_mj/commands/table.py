@@ -43,10 +43,14 @@ class Args:
 
 
 def cell(r) -> str:
+    """One table cell: an evaluation result's VDM2C as ``mean ± std`` with two decimals."""
     return f"{r['vdm2c']['mean']:.2f} ± {r['vdm2c']['std']:.2f}"
 
 
 def main(argv=None):
+    """Entry point of the table command: evaluate every method on every preset, write the VDM2C
+    table to ``--out`` (.md and .json) and print it; methods without a trained model are skipped
+    and listed."""
     a = parse(Args, argv)
     from tqdm.auto import tqdm
 

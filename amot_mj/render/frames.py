@@ -36,6 +36,8 @@ def _add_geom(scene, kind, size, pos, mat, rgba):
 
 
 def add_line(scene, a, b, rgba, width: float = 2.0) -> None:
+    """Append a line segment from ``a`` to ``b`` (world coordinates, metres) of colour ``rgba`` and
+    width ``width`` (pixels) to the MuJoCo ``scene``; nothing when the scene is full."""
     g = _add_geom(scene, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3), np.eye(3), rgba)
     if g is not None:
         mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, width, np.asarray(a, float),
@@ -65,6 +67,8 @@ class FrameRenderer:
 
     @classmethod
     def for_sim(cls, sim) -> FrameRenderer:
+        """A renderer for the cameras and targets of the `Simulation` ``sim`` (from its XML and
+        config)."""
         from amot_mj.sim.arena import camera_name
 
         return cls(sim.xml, sim.cfg, [camera_name(i) for i in range(sim.n)],
@@ -85,6 +89,7 @@ class FrameRenderer:
         return 2 * self.tw + self.cols * self.tw, 2 * self.th
 
     def close(self) -> None:
+        """Release the view and overview renderers."""
         self.view.close()
         self.over.close()
 

@@ -80,6 +80,14 @@ class RecordingError(FileFormatError):
 
 @dataclass
 class Recording:
+    """One recorded rollout, replayable without the code of the run.
+
+    Row t of every per-step array is the state after control step t (row 0: after reset), T + 1 rows
+    in all: ``qpos`` (T+1, nq), ``mocap_pos`` (T+1, m, 3) target positions in metres, ``ctrl`` (T+1,
+    nu) joint setpoints in radians, ``actions`` (T+1, n) in 0..8 (-1 in row 0), ``assignment`` and
+    ``coverage_matrix`` (T+1, n, m) bool, the metrics ``vdm2c``, ``m2c``, ``coverage`` (T+1,).
+    ``xml`` and ``config_json`` are the model and config of the run, the names those of its cameras
+    and targets; ``has_assignment`` tells whether the method assigned targets."""
     xml: str
     config_json: str
     method: str
@@ -431,6 +439,9 @@ class Recorder:
         self.env = None
 
     def on_step(self, env, policy, actions, infos, met) -> None:
+        """Record the state after a reset (``actions`` None) or a step: joints, targets, setpoints,
+        the agents' ``actions`` ({agent: action}), ``policy``'s assignment (if it has one), coverage
+        and metrics of ``env``. ``infos`` and ``met`` are not read."""
         self.env = env
         n, m = env.sim.n, env.sim.m
         assignment = policy.assignment() if actions is not None else None
@@ -453,6 +464,8 @@ class Recorder:
             r[k].append(g.metrics[k])
 
     def recording(self) -> Recording:
+        """The `Recording` of what was collected so far; RuntimeError before the first call of
+        `on_step`."""
         from amot_mj.sim.arena import camera_name
 
         env = self.env

@@ -32,6 +32,8 @@ class UnknownCamera(UsageError, KeyError):
 
 @dataclass
 class Mismatch:
+    """A value of the replay that differs from the recording: control step, what (a metric or array
+    name), the recorded and the replayed value."""
     step: int
     what: str
     recorded: object
@@ -39,6 +41,9 @@ class Mismatch:
 
 
 class Replay:
+    """A `Recording` replayed in `dm_control.mujoco.Physics` (see the module doc): seek to a step,
+    read joint angles and target positions, check that the replay reproduces the recorded coverage
+    and metrics."""
     def __init__(self, rec: Recording):
         """``rec`` from `load_recording` (which validates a file), or built in memory."""
         self.rec = rec
@@ -57,18 +62,22 @@ class Replay:
 
     @classmethod
     def from_file(cls, path) -> Replay:
+        """The replay of the recording file at ``path`` (validated by `load_recording`)."""
         return cls(load_recording(path))
 
     @property
     def steps(self) -> int:
+        """Number of control steps T of the recording (steps are 0..T)."""
         return self.rec.steps
 
     def check_step(self, t: int) -> int:
+        """``t`` as an int when it is a step of the recording (0..T); StepOutOfRange otherwise."""
         if isinstance(t, bool) or not isinstance(t, (int, np.integer)) or not 0 <= t <= self.steps:
             raise StepOutOfRange(f"step {t!r} is out of range: this recording has steps 0..{self.steps}")
         return int(t)
 
     def check_camera(self, name: str) -> str:
+        """``name`` when the recording's model has that camera; UnknownCamera otherwise."""
         if name not in self.all_cameras:
             raise UnknownCamera(f"unknown camera {name!r}; this recording has {self.all_cameras}")
         return name
@@ -84,12 +93,14 @@ class Replay:
         return p
 
     def joint_angles(self, t: int) -> dict[str, tuple[float, float]]:
+        """{camera: (pan, tilt)} joint angles in radians at step ``t``."""
         p = self.seek(t)
         q = p.named.data.qpos
         return {c: (float(q[c.split("/")[0] + "/pan"][0]), float(q[c.split("/")[0] + "/tilt"][0]))
                 for c in self.camera_names}
 
     def target_positions(self, t: int) -> dict[str, np.ndarray]:
+        """{target: (3,) position in metres} at step ``t``."""
         p = self.seek(t)
         return {n: p.named.data.xpos[n].copy() for n in self.rec.target_names}
 

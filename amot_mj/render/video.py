@@ -15,6 +15,8 @@ from amot_mj.render.recording import Recording
 
 
 def frame_text(rec: Recording, t: int) -> str:
+    """The caption of frame ``t``: preset, method, seed, step, the step's VDM2C and (after step 0)
+    its mean over steps 1..t, in percent."""
     mean = float(rec.vdm2c[1:t + 1].mean()) if t else float("nan")
     return (f"{rec.preset} {rec.method} seed {rec.seed}  t={t:3d}  VDM2C {100 * rec.vdm2c[t]:5.1f}"
             + (f"  mean {100 * mean:5.1f}" if t else ""))
