@@ -290,6 +290,12 @@ class BatchedMultiCameraEnv:
             self._mjw.camlight(self._model, self._data)
 
     def reset(self, seed: int | None = None):
+        """Start a new episode in every world and return its first observation.
+
+        ``seed`` (an int, or None to continue the current streams) reseeds every world's device
+        stream and zeroes its draw counters. Returns ``(obs, info)``: obs (N, n, 3m) float32 encoded
+        relative positions, info the coverage matrix (N, n, m) and the metrics ``vdm2c``, ``m2c``,
+        ``coverage`` (N,)."""
         seed = _check_seed(seed)
         if seed is not None:
             self._seed = seed % 2 ** 63
@@ -367,6 +373,14 @@ class BatchedMultiCameraEnv:
         return arrived
 
     def step(self, actions):
+        """Advance every world by one control step.
+
+        ``actions`` (N, n) integers in 0..8, ``a = 3 (pan + 1) + (tilt + 1)``: each camera's grid
+        setpoint moves one step per axis, the servos run ``cfg.substeps`` physics steps and the
+        targets walk. Returns ``(obs, reward, terminated, truncated, info)`` with reward the VDM2C
+        (N,), the flags (N,) bool; worlds whose episode ends are reset at once, their last
+        observation in ``info["final_obs"]``. Raises RuntimeError before `reset`, TypeError /
+        ValueError for bad actions."""
         if not self._was_reset:
             raise RuntimeError("step() called before reset(); call reset() first")
         try:
@@ -440,11 +454,19 @@ class BatchedVec:
         return obs.reshape(self.n_envs, -1)
 
     def reset(self):
+        """Start the next episodes of all copies (seeds from the run's stream); returns ``(obs (E,
+        n, 3m), state (E, 3nm))``."""
         obs, _ = self.env.reset(seed=(self._first_seed + self.episodes) % 2 ** 63)
         self.episodes += self.n_envs
         return obs, self._state(obs)
 
     def step(self, actions: torch.Tensor):
+        """Step every copy with ``actions`` (E, n) in 0..8.
+
+        Returns ``(obs, state, reward (E,), done (E,), finished, (final_obs, final_state))``:
+        ``finished`` lists the (return, mean VDM2C) of the episodes that ended on this step, and
+        ``final_obs`` / ``final_state`` hold those copies' last observations (zeros elsewhere);
+        ended copies are already reset in ``obs`` and ``state``."""
         obs, reward, _, done, info = self.env.step(actions)
         self.ep_return += reward.double()
         self.ep_len += 1

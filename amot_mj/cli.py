@@ -134,6 +134,8 @@ def run_options(a) -> dict:
 
 
 def one_line(err: BaseException) -> str:
+    """An exception's message on one line (whitespace collapsed; a KeyError's key unquoted; the
+    exception's type name when the message is empty)."""
     msg = err.args[0] if isinstance(err, KeyError) and err.args else str(err)
     return " ".join(str(msg).split()) or type(err).__name__
 

@@ -81,14 +81,18 @@ def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> Path:
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` atomically (see `atomic_write`); returns the path."""
     return atomic_write(path, lambda tmp: tmp.write_text(text))
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (see `atomic_write`); returns the path."""
     return atomic_write(path, lambda tmp: tmp.write_bytes(data))
 
 
 def atomic_write_json(path: str | Path, obj, **kw) -> Path:
+    """Write ``obj`` as JSON (indent 2 unless ``indent`` is given; other keywords go to
+    ``json.dumps``) to ``path`` atomically; returns the path."""
     return atomic_write_text(path, json.dumps(obj, indent=kw.pop("indent", 2), **kw))
 
 
@@ -142,6 +146,7 @@ def load_weights(path: str | Path, what: str = "weights", required: Iterable[str
 
 
 def atomic_torch_save(obj, path: str | Path) -> Path:
+    """``torch.save(obj)`` to ``path`` atomically (see `atomic_write`); returns the path."""
     import torch
 
     return atomic_write(path, lambda tmp: torch.save(obj, tmp))
@@ -200,6 +205,7 @@ def commit_staged(path: str | Path) -> Path:
 
 
 def sha256_file(path: str | Path) -> str:
+    """The SHA-256 hex digest of the file at ``path`` (read in 1 MiB blocks)."""
     import hashlib
 
     h = hashlib.sha256()

@@ -18,6 +18,10 @@ from amot_mj import geometry
 
 @dataclass(frozen=True)
 class Metric:
+    """One reported metric: its key ``name``, table ``label``, ``kind`` (``"step"`` or
+    ``"episode"``), ``scale`` from the stored to the reported value, ``unit``, direction
+    (``higher_is_better``), format ``fmt``, whether it ``needs_detector``, and for step metrics
+    ``compute(covered (..., n, m), tri (..., n, n, m)) -> (...,)``."""
     name: str
     label: str
     kind: str  # "step" or "episode"
@@ -50,10 +54,12 @@ def compute(covered, tri) -> dict:
 
 
 def step_metrics() -> tuple[str, ...]:
+    """The names of the step metrics, in registry order."""
     return tuple(k for k, m in REGISTRY.items() if m.kind == "step")
 
 
 def episode_metrics() -> tuple[str, ...]:
+    """The names of the episode metrics, in registry order."""
     return tuple(k for k, m in REGISTRY.items() if m.kind == "episode")
 
 

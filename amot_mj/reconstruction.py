@@ -37,6 +37,7 @@ SUCCESS_RADIUS = 0.5  # metres: a target-step "reconstructed within 0.5 m"
 
 
 def focal_px(cfg: Config) -> float:
+    """The focal length in pixels of every camera at the render resolution."""
     return float(intrinsics(cfg)[0, 0])
 
 

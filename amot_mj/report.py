@@ -47,6 +47,8 @@ RUN_NAMES = {"hrl": "coordinator_{p}", "hrl_bc": "coordinator_bc_{p}",
 
 
 def run_folder(runs_root: Path, method: str, preset: str, seed: int) -> Path:
+    """The run folder of ``method`` on ``preset`` for training seed ``seed`` under ``runs_root``:
+    ``seed<seed>/<run name>``."""
     name = RUN_NAMES.get(method, method + "_{p}").format(p=preset)
     return Path(runs_root) / f"seed{seed}" / name
 

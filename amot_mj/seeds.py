@@ -29,12 +29,14 @@ from amot_mj.errors import UsageError
 
 @dataclass(frozen=True)
 class SeedRange:
+    """A named, disjoint block of episode seeds: ``start .. start + size - 1``."""
     name: str
     start: int
     size: int
 
     @property
     def stop(self) -> int:
+        """One past the last seed of the range."""
         return self.start + self.size
 
     def check(self, first: int, count: int = 1) -> range:
@@ -73,6 +75,8 @@ def split_seeds(split: str, first: int | None, count: int) -> range:
 
 
 def check_train_seed(seed) -> int:
+    """``seed`` when it is a valid training seed (an int in 0..`MAX_TRAIN_SEED`); UsageError
+    otherwise."""
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_TRAIN_SEED:
         raise UsageError(f"training seed {seed!r} must be an integer in 0..{MAX_TRAIN_SEED}")
     return seed
@@ -95,6 +99,7 @@ def training_seed(stream: str, seed: int, index: int) -> int:
 
 
 def executor_stream(k: int) -> str:
+    """The seed stream name of the executor trained for ``k`` targets (``"executor_k<k>"``)."""
     return f"executor_k{k}"
 
 

@@ -113,6 +113,7 @@ class Job:
         return "partial" if (self.run_dir / "config.json").is_file() else "new"
 
     def command(self) -> list[str]:
+        """The command line that runs the job (``--resume`` when it is partial, no progress bar)."""
         resume = ["--resume"] if self.state() == "partial" else []
         return [sys.executable, str(SCRIPTS / self.script), *self.args, *resume, "--no-progress"]
 
@@ -257,6 +258,8 @@ class ExecutorSpec:
 
     @classmethod
     def check(cls, where: str, data) -> ExecutorSpec:
+        """The `ExecutorSpec` of the sweep file's mapping ``data`` at ``where``; ConfigError naming
+        the bad key or value."""
         from amot_mj.cli import MAX_TOTAL_STEPS
 
         _keys(where, data, cls, ("k", "total_steps"))
@@ -275,6 +278,9 @@ class MethodSpec:
 
     @classmethod
     def check(cls, where: str, method: str, data) -> MethodSpec:
+        """The `MethodSpec` of ``method`` from the sweep file's mapping ``data`` at ``where``
+        (``total_steps`` an int or ``"match"``, the latter not for the hierarchy); ConfigError
+        naming the bad key or value."""
         from amot_mj.cli import MAX_TOTAL_STEPS
 
         _keys(where, data, cls, ("total_steps",))
@@ -299,6 +305,8 @@ class EvaluateSpec:
 
     @classmethod
     def check(cls, where: str, data) -> EvaluateSpec:
+        """The `EvaluateSpec` of the sweep file's mapping ``data`` at ``where``; ConfigError naming
+        the bad key or value."""
         _keys(where, data, cls)
         for k in ("episodes", "val_episodes", "episode_steps"):
             if k in data:
@@ -315,6 +323,8 @@ class ValidationSpec:
 
     @classmethod
     def check(cls, where: str, data) -> ValidationSpec:
+        """The `ValidationSpec` of the sweep file's mapping ``data`` at ``where`` (``every`` in
+        control steps, ``episodes``, integers >= 1); ConfigError otherwise."""
         from amot_mj.cli import MAX_TOTAL_STEPS
 
         if not isinstance(data, dict) or set(data) - {"every", "episodes"} or not all(
