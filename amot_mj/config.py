@@ -30,10 +30,9 @@ _INT_FIELDS = frozenset({"n_cameras", "n_targets", "render_width", "render_heigh
                          "episode_steps", "coordinator_period", "max_executor_targets"})
 
 
-# Smallest moment of inertia of a rig joint (kg m^2; the tilt axis, from assets/rig.xml, checked
-# against the compiled model by tests/test_config.py). A position servo of stiffness kp on it is
-# integrated stably while kp * timestep^2 / inertia stays below about 20 (measured: BADQACC at
-# 25 and above; kp 500 at 0.005 s is 0.29); configs above STABILITY_LIMIT are refused.
+# Smallest moment of inertia of a rig joint (kg m^2, the tilt axis of assets/rig.xml; tested). A
+# servo of stiffness kp on it is stable while kp * timestep^2 / inertia < ~20 (BADQACC from 25;
+# kp 500 at 0.005 s is 0.29); configs above STABILITY_LIMIT are refused.
 RIG_MIN_INERTIA = 0.0433
 STABILITY_LIMIT = 10.0
 
@@ -47,8 +46,7 @@ def perimeter_point(s: float, size: float) -> tuple[float, float]:
 def perimeter_mounts(n: int, size: float) -> tuple[tuple[float, float], ...]:
     """Mount i at arc length (i + 0.5) * perimeter / n, counter-clockwise from corner (0, 0)."""
     points = (perimeter_point((i + 0.5) * 4.0 * size / n, size) for i in range(n))
-    # rounded to 9 decimals for readable configs, then clipped: rounding must not push a mount
-    # off the arena (found by the config fuzz test with arena_size=10.920124584639467)
+    # rounded to 9 decimals, then clipped so that rounding never pushes a mount off the arena
     return tuple((min(max(round(x, 9), 0.0), size), min(max(round(y, 9), 0.0), size))
                  for x, y in points)
 
@@ -68,9 +66,8 @@ class Config:
     arena_size: float = 100.0  # the arena is [0, size]^2 on the ground plane z = 0
     camera_height: float = 50.0  # mount height of every camera
     mounts: tuple[tuple[float, float], ...] | None = None  # (x, y) per camera; None: perimeter rule
-    # static occluders (beyond the paper): mappings {kind: box, x, y, hx, hy, height} (half
-    # extents hx, hy) or {kind: pillar, x, y, radius, height}, standing on the ground; they block
-    # the line of sight from a camera to a target centre (rigs and targets never occlude)
+    # static occluders (beyond the paper): {kind: box, x, y, hx, hy, height} (half extents) or
+    # {kind: pillar, x, y, radius, height}; they block camera-to-target lines of sight
     occluders: tuple = ()
     # --- optics ---
     fovy_deg: float = 33.75  # vertical field of view (MuJoCo camera fovy)
@@ -98,16 +95,14 @@ class Config:
     coordinator_period: int = 5  # control steps per coordinator decision
     max_executor_targets: int = 7  # K: executor models for k = 1..K (docs/design.md: the largest m)
     beta: float = 0.01  # executor's movement cost weight (eq. 3)
-    executor_alpha: float = 1.0  # alpha_max of eq. 4-5 as a multiple of the half FoV (DESIGN: 1)
-    # beyond the paper: + lambda x (share of the k targets the camera covers) in the executor
-    # reward (DESIGN: 0, eq. 3-5 alone; README "Executors that cover")
+    executor_alpha: float = 1.0  # alpha_max of eq. 4-5 as a multiple of the half FoV
+    # beyond the paper: + lambda x (share of its k targets covered) in the executor reward
     executor_cover_bonus: float = 0.0
     no_cover_reward: float = -0.1  # coordinator reward when no target was covered (eq. 1b)
     camera_init: str = "home"  # MultiCameraEnv / CoordinatorEnv initial pose: "home" or "random"
     executor_init: str = "random"  # executor env's initial pose: "random" (grid) or "home"
     executor_mounts: str = "perimeter"  # executor env's mount: "perimeter" (uniform) or "config"
-    # executor env's targets at reset: "anywhere" (uniform), "coverable" (a set one grid pose of
-    # the camera covers, what a coordinator tends to assign), or "mixed" (either, half the time)
+    # executor env's targets at reset: "anywhere", "coverable" (one grid pose covers them), "mixed"
     executor_targets: str = "anywhere"
     # --- reconstruction (beyond the paper; amot_mj/reconstruction.py) ---
     detector: str = "projection"  # "projection" (centre + pixel noise), "render" (segmentation
@@ -242,9 +237,11 @@ class Config:
 
     @property
     def control_dt(self) -> float:
+        """Seconds per control step: ``timestep * substeps``."""
         return self.timestep * self.substeps
 
     def to_dict(self) -> dict[str, Any]:
+        """The config as a JSON-ready dict (tuples as lists, occluders as dicts)."""
         d = dataclasses.asdict(self)
         d["mounts"] = [list(m) for m in self.mounts]
         d["occluders"] = [occluder_dict(o) for o in self.occluders]
@@ -253,6 +250,7 @@ class Config:
         return d
 
     def to_json(self) -> str:
+        """The config as JSON with sorted keys (the form written into runs and recordings)."""
         return json.dumps(self.to_dict(), sort_keys=True)
 
     @property
@@ -270,6 +268,7 @@ class Config:
 
 
 def from_dict(d: Mapping[str, Any]) -> Config:
+    """A `Config` from a mapping of field: value; ConfigError for unknown or bad fields."""
     if not isinstance(d, Mapping):
         raise ConfigError(f"a config must be a mapping of field: value, not {type(d).__name__} "
                           f"{d!r:.80}")
@@ -287,6 +286,7 @@ def from_dict(d: Mapping[str, Any]) -> Config:
 
 
 def from_json(text: str) -> Config:
+    """A `Config` from JSON text (as `Config.to_json` writes it); ConfigError if it is bad."""
     from amot_mj.errors import FileFormatError
     from amot_mj.io import parse_json
 
