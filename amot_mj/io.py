@@ -23,6 +23,12 @@ MAX_JSON_BYTES = 64 * 2 ** 20  # a JSON file amot_mj reads (the largest written 
 MAX_JSON_DEPTH = 64  # nesting of arrays and objects (amot_mj writes at most 6)
 
 
+
+def first_line(err: BaseException) -> str:
+    """The first line of an exception's message ('' for an empty one), for one-line errors."""
+    lines = str(err).strip().splitlines()
+    return lines[0] if lines else ""
+
 def json_depth(text: str) -> int:
     """The deepest nesting of ``[``/``{`` in JSON text, strings skipped (linear, no recursion)."""
     import re
@@ -134,7 +140,7 @@ def load_weights(path: str | Path, what: str = "weights", required: Iterable[str
         obj = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises many types for a bad file
         raise FileFormatError(f"{what} {path} is corrupt or not a torch file of amot_mj "
-                              f"({type(err).__name__}: {str(err).splitlines()[0][:200]}); "
+                              f"({type(err).__name__}: {first_line(err)[:200]}); "
                               f"{fix}") from None
     if not isinstance(obj, dict):
         raise FileFormatError(f"{what} {path} holds a {type(obj).__name__}, not a dict; {fix}")

@@ -78,7 +78,7 @@ from pathlib import Path
 import yaml
 
 from amot_mj.errors import ConfigError, FileFormatError
-from amot_mj.io import atomic_write_json, read_json
+from amot_mj.io import atomic_write_json, first_line, read_json
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ROOT / "scripts"
@@ -905,7 +905,7 @@ def _run_jobs(spec: dict, todo: list[Job], jobs: list[Job], log, runs=None,
             except ray.exceptions.RayError as err:
                 raise FileFormatError(f"training {key} failed on Ray after "
                                       f"{cluster.MAX_RETRIES} retries ({type(err).__name__}: "
-                                      f"{str(err).strip().splitlines()[0]}); see {where}; a "
+                                      f"{first_line(err)}); see {where}; a "
                                       "rerun resumes it") from None
             if res["rc"] != 0:
                 status.close()

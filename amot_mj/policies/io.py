@@ -22,6 +22,7 @@ from amot_mj.io import (
     MAX_JSON_BYTES,
     atomic_torch_save,
     atomic_write_json,
+    first_line,
     load_weights,
     parse_json,
     read_json,
@@ -215,7 +216,7 @@ def load_policy(stem: Path):
     try:
         policy.load_state_dict(state)
     except Exception as err:
-        raise PolicyLoadError(f"cannot load weights {pt}: {str(err).splitlines()[0][:300]}. The "
+        raise PolicyLoadError(f"cannot load weights {pt}: {first_line(err)[:300]}. The "
                               "file is corrupt or was saved for other network shapes; retrain or "
                               "restore it") from None
     policy.set_training_mode(False)
@@ -298,6 +299,6 @@ def safe_sb3_load(cls, path: Path, env, schedules: dict, objects: dict | None = 
         return cls.load(str(path), env=env, device="cpu", custom_objects=custom)
     except Exception as err:  # SB3 and torch raise many types for a damaged or foreign zip
         raise PolicyLoadError(f"checkpoint {path} cannot be loaded ({type(err).__name__}: "
-                              f"{str(err).splitlines()[0][:300] if str(err) else ''}); it is "
+                              f"{first_line(err)[:300]}); it is "
                               "damaged or was saved for other shapes - delete it to restart, or "
                               "restore the previous copy") from None

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from amot_mj.errors import FileFormatError
-from amot_mj.io import atomic_write_bytes, parse_json
+from amot_mj.io import atomic_write_bytes, first_line, parse_json
 from amot_mj.metrics import step_metrics
 
 FORMAT_VERSION = 1
@@ -398,7 +398,7 @@ def _load(path: Path, r: _Reader) -> Recording:
     try:
         model = mujoco.MjModel.from_xml_string(str(scalar["xml"]))
     except Exception as err:  # mujoco raises ValueError, but be safe about its types
-        raise r.fail(f"its XML does not compile ({str(err).splitlines()[0][:200]})") from None
+        raise r.fail(f"its XML does not compile ({first_line(err)[:200]})") from None
     for name in cams:
         if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, str(name)) < 0:
             raise r.fail(f"camera {str(name)!r} is not in its own XML")

@@ -9,7 +9,7 @@ from pathlib import Path
 import torch
 
 from amot_mj.errors import FileFormatError
-from amot_mj.io import load_weights
+from amot_mj.io import first_line, load_weights
 from amot_mj.train.runs import commit_checkpoint, prepare_run
 
 __all__ = ["checkpoint_errors", "save_checkpoint", "start_run"]
@@ -40,6 +40,6 @@ def checkpoint_errors(run_dir: Path):
     except (KeyError, RuntimeError, ValueError, TypeError) as err:
         path = Path(run_dir) / "checkpoints" / "latest.pt"
         raise FileFormatError(f"training checkpoint {path} does not fit this run "
-                               f"({type(err).__name__}: {str(err).splitlines()[0][:200]}); delete "
+                               f"({type(err).__name__}: {first_line(err)[:200]}); delete "
                                "it to restart, or resume with the arguments it was made with") \
             from None
