@@ -172,7 +172,9 @@ def ray_session(runs: Runs, address: str | None = None, max_parallel: int | None
         raise UsageError(f"--max-parallel {max_parallel} must be >= 1 (trainings at once)")
     check_address(address)
     try:
-        ray.init(address=address, num_cpus=None if address else (max_parallel or os.cpu_count()),
+        # address None: a new local instance ("local"), never another session's running cluster
+        ray.init(address=address or "local",
+                 num_cpus=None if address else (max_parallel or os.cpu_count()),
                  include_dashboard=False, log_to_driver=False, configure_logging=False,
                  runtime_env=runtime_env(runs) or None)
     except ConnectionError as err:
