@@ -547,9 +547,8 @@ def report(spec: dict, runs_dir, results_dir, log=print, sweep_file=None,
 
     steps = {}
     for (m, p, s) in main:
-        summ = res / "progress" / f"seed{s}" / RUN_NAMES.get(m, m + "_{p}").format(p=p) / \
-            "summary.json"
-        if s is not None and summ.is_file():
+        summ = None if s is None else run_folder(res / "progress", m, p, s) / "summary.json"
+        if summ is not None and summ.is_file():
             steps[(m, p, s)] = _env_steps(summ)
     atomic_write_json(res / "marl_eval.json", marl_eval_json(main, steps=steps))
     if "hrl" in spec["methods"] and len(spec["presets"]) > 1:
