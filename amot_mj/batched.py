@@ -27,6 +27,7 @@ import numbers
 import numpy as np
 import torch
 
+from amot_mj.cli import cuda_device_count
 from amot_mj.config import Config, load_config
 from amot_mj.errors import ConfigError, UsageError
 from amot_mj.sim.simulation import Simulation
@@ -58,12 +59,10 @@ def check_device(device) -> str:
             device.startswith("cuda:") and device[5:].isdigit())):
         raise UsageError(f"device={device!r:.80} is not 'cpu' or 'cuda[:k]'")
     if device != "cpu":
-        wp, _ = _import_warp()
-        count = wp.get_cuda_device_count() if wp.is_cuda_available() else 0
-        k = int(device[5:]) if ":" in device else 0
-        if k >= count:
-            raise UsageError(f"device={device!r}: Warp sees {count} CUDA device(s) on this "
-                             "machine; use device='cpu' (or --device cpu)")
+        count = cuda_device_count()
+        if (int(device[5:]) if ":" in device else 0) >= count:
+            raise UsageError(f"device={device!r}: this machine has {count} CUDA device(s); "
+                             "use device='cpu' (or --device cpu)")
     return device
 
 

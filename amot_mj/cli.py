@@ -68,6 +68,31 @@ def check_range(name: str, value, lo, hi):
     return value
 
 
+def cuda_device_count() -> int:
+    """The CUDA devices torch or Warp can use here; 0 without asking Warp (which prints a warning
+    on every start without a driver) where no CUDA driver library loads."""
+    import ctypes
+
+    try:
+        ctypes.CDLL("libcuda.so.1")
+    except OSError:
+        return 0
+    try:
+        import torch
+
+        if torch.cuda.is_available():
+            return torch.cuda.device_count()
+    except Exception:  # noqa: BLE001 - a broken CUDA install counts as none
+        pass
+    try:
+        import warp as wp
+
+        wp.config.quiet = True
+        return wp.get_cuda_device_count() if wp.is_cuda_available() else 0
+    except Exception:  # noqa: BLE001 - no Warp, or no driver: no CUDA device
+        return 0
+
+
 def check_device(name: str, value) -> str:
     """A ``--device``: ``cpu``, ``cuda`` or ``cuda:k``, and a CUDA device must exist here (torch
     or Warp sees it); UsageError naming the argument otherwise."""
@@ -76,23 +101,8 @@ def check_device(name: str, value) -> str:
             value.startswith("cuda:") and value[5:].isdigit())):
         raise UsageError(f"{flag} {value!r:.80} is not cpu, cuda or cuda:K")
     if value != "cpu":
-        k = int(value[5:]) if ":" in value else 0
-        count = 0
-        try:
-            import torch
-
-            count = torch.cuda.device_count() if torch.cuda.is_available() else 0
-        except Exception:  # noqa: BLE001 - a broken CUDA install counts as none
-            count = 0
-        if count == 0:
-            try:
-                import warp as wp
-
-                wp.config.quiet = True
-                count = wp.get_cuda_device_count() if wp.is_cuda_available() else 0
-            except Exception:  # noqa: BLE001 - no Warp, or no driver: no CUDA device
-                count = 0
-        if k >= count:
+        count = cuda_device_count()
+        if (int(value[5:]) if ":" in value else 0) >= count:
             raise UsageError(f"{flag} {value}: this machine has {count} CUDA device(s); use "
                              f"{flag} cpu")
     return value

@@ -33,7 +33,8 @@ def script(name):
 
 
 def refused(capsys, name, *args, fragment=""):
-    """``scripts/<name>.py args`` returns 2 with one line ``error: ...`` holding ``fragment``."""
+    """``scripts/<name>.py args`` returns 2 with one line ``error: ...`` holding ``fragment``.
+    Given pytest's ``capfd``, what native libraries write to the descriptors counts too."""
     rc = run_main(script(name).main, [str(a) for a in args])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and err[0].startswith("error: "), (rc, err)
@@ -426,7 +427,7 @@ def test_resume_with_no_checkpoint_says_it_starts_from_zero(tmp_path, capsys):
     ("plot_rmse", ["{tmp}/deep.json", "--out", "{tmp}"], "directory"),
     ("ship_policies", ["--runs-dir", "{tmp}/missing", "--dest", "{tmp}/dest"], "--runs-dir"),
 ])
-def test_script_errors_are_one_line(capsys, tmp_path, small_recording, name, args, fragment):
+def test_script_errors_are_one_line(capfd, tmp_path, small_recording, name, args, fragment):
     import torch.cuda
 
     if "cuda" in args and torch.cuda.is_available():
@@ -434,7 +435,7 @@ def test_script_errors_are_one_line(capsys, tmp_path, small_recording, name, arg
     (tmp_path / "deep.json").write_text("[" * 100_000 + "]" * 100_000)
     (tmp_path / "neg.yaml").write_text("episode_steps: -5\n")
     args = [a.replace("{tmp}", str(tmp_path)).replace("{rec}", str(small_recording)) for a in args]
-    refused(capsys, name, *args, fragment=fragment)
+    refused(capfd, name, *args, fragment=fragment)
     assert not (tmp_path / "r").exists() and not (tmp_path / "dest").exists()
 
 
