@@ -6,6 +6,10 @@ targets (and any leading batch dimensions where noted). Angles are in radians.
 Conventions (MuJoCo): a camera looks along its frame's -z, +x is image-right, +y image-up. For
 camera i at `cam_xpos[i]` with rotation `cam_xmat[i]` (local -> world) and target j at `p[j]`,
 ``c = R_i^T (p_j - x_i)``, ``yaw = atan2(c_x, -c_z)``, ``pitch = atan2(c_y, -c_z)``.
+
+Every function also runs on torch tensors (the MuJoCo Warp backend senses through the same lines
+on the device): `namespace` picks the array module from the arguments, and only functions that
+NumPy and torch share, with the same signature, are used.
 """
 
 from __future__ import annotations
@@ -13,13 +17,25 @@ from __future__ import annotations
 import numpy as np
 
 
+def namespace(*arrays):
+    """The array module of ``arrays``: torch where any is a torch tensor, NumPy otherwise."""
+    for a in arrays:
+        if type(a).__module__.startswith("torch"):
+            import torch
+
+            return torch
+    return np
+
+
 def camera_frame_offsets(cam_xpos: np.ndarray, cam_xmat: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """Targets in each camera's frame: (..., n, 3), (..., n, 9 | 3, 3), (..., m, 3) -> (..., n, m, 3)."""
-    rot = np.asarray(cam_xmat, dtype=np.float64).reshape(*np.shape(cam_xmat)[:-1] + (3, 3)) \
-        if np.shape(cam_xmat)[-1] == 9 else np.asarray(cam_xmat, dtype=np.float64)
+    xp = namespace(cam_xpos, cam_xmat, targets)
+    if xp is np:
+        cam_xmat = np.asarray(cam_xmat, dtype=np.float64)
+    rot = cam_xmat.reshape(*cam_xmat.shape[:-1], 3, 3) if cam_xmat.shape[-1] == 9 else cam_xmat
     delta = targets[..., None, :, :] - cam_xpos[..., :, None, :]  # (..., n, m, 3) world
     # c[..., i, j, k] = sum_l R[..., i, l, k] * delta[..., i, j, l]  (R^T delta)
-    return np.einsum("...ilk,...ijl->...ijk", rot, delta)
+    return xp.einsum("...ilk,...ijl->...ijk", rot, delta)
 
 
 def relative_angles(cam_xpos: np.ndarray, cam_xmat: np.ndarray, targets: np.ndarray):
@@ -28,10 +44,11 @@ def relative_angles(cam_xpos: np.ndarray, cam_xmat: np.ndarray, targets: np.ndar
     Returns three arrays of shape (..., n, m). Both angles are 0 on the optical axis; yaw > 0 is
     image-right, pitch > 0 is image-up.
     """
+    xp = namespace(cam_xpos, cam_xmat, targets)
     c = camera_frame_offsets(cam_xpos, cam_xmat, targets)
-    yaw = np.arctan2(c[..., 0], -c[..., 2])
-    pitch = np.arctan2(c[..., 1], -c[..., 2])
-    dist = np.sqrt(np.einsum("...k,...k->...", c, c))
+    yaw = xp.arctan2(c[..., 0], -c[..., 2])
+    pitch = xp.arctan2(c[..., 1], -c[..., 2])
+    dist = xp.sqrt(xp.einsum("...k,...k->...", c, c))
     return yaw, pitch, dist
 
 
@@ -42,7 +59,8 @@ def viewing_range(cam_xpos: np.ndarray, targets: np.ndarray, metric: str = "grou
         delta = delta[..., :2]
     elif metric != "euclidean":
         raise ValueError(f"range metric {metric!r} is not 'ground' or 'euclidean'")
-    return np.sqrt(np.einsum("...k,...k->...", delta, delta))
+    xp = namespace(cam_xpos, targets)
+    return xp.sqrt(xp.einsum("...k,...k->...", delta, delta))
 
 
 def coverage_matrix(yaw, pitch, reach, half_fov_x: float, half_fov_y: float, max_range: float):
@@ -51,15 +69,17 @@ def coverage_matrix(yaw, pitch, reach, half_fov_x: float, half_fov_y: float, max
 
     The strict inequalities also exclude targets behind the camera (|yaw| > pi/2 there).
     """
-    return (np.abs(yaw) < half_fov_x) & (np.abs(pitch) < half_fov_y) & (reach <= max_range)
+    xp = namespace(yaw)
+    return (xp.abs(yaw) < half_fov_x) & (xp.abs(pitch) < half_fov_y) & (reach <= max_range)
 
 
 def triangulation_angles(cam_xpos: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """Angle at p_j between x_a - p_j and x_b - p_j, (..., n, n, m) radians (0 on the diagonal)."""
+    xp = namespace(cam_xpos, targets)
     v = cam_xpos[..., :, None, :] - targets[..., None, :, :]  # (..., n, m, 3)
-    v = v / np.sqrt(np.einsum("...k,...k->...", v, v))[..., None]
-    cos = np.einsum("...amk,...bmk->...abm", v, v)
-    return np.arccos(np.clip(cos, -1.0, 1.0))
+    v = v / xp.sqrt(xp.einsum("...k,...k->...", v, v))[..., None]
+    cos = xp.einsum("...amk,...bmk->...abm", v, v)
+    return xp.arccos(xp.clip(cos, -1.0, 1.0))
 
 
 def best_triangulation(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
@@ -67,15 +87,18 @@ def best_triangulation(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
 
     covered (..., n, m) bool, tri (..., n, n, m) -> (..., m); 0 where fewer than two cameras cover j.
     """
+    xp = namespace(tri)
     both = covered[..., :, None, :] & covered[..., None, :, :]
-    return np.where(both, tri, 0.0).max(axis=(-3, -2))
+    best = xp.where(both, tri, 0.0)
+    return best.max(axis=(-3, -2)) if xp is np else best.amax(dim=(-3, -2))
 
 
 def target_scores(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
     """s_j = I_j * min(theta_j, 90 deg) / 90 deg, (..., m) in [0, 1] (eq. 2 as docs/design.md, "Coverage and VDM2C", reads it)."""
+    xp = namespace(tri)
     theta = best_triangulation(covered, tri)
     two = covered.sum(axis=-2) >= 2
-    return np.where(two, np.minimum(theta, np.pi / 2) / (np.pi / 2), 0.0)
+    return xp.where(two, theta.clip(max=np.pi / 2) / (np.pi / 2), 0.0)
 
 
 def vdm2c(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
@@ -98,5 +121,6 @@ def coverage_share(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
 
 def angle_reward(angle: np.ndarray, alpha_max: float) -> np.ndarray:
     """Eq. 4 / 5: 1 - |a| / a_max inside the half field of view, -1 outside."""
-    a = np.abs(angle)
-    return np.where(a < alpha_max, 1.0 - a / alpha_max, -1.0)
+    xp = namespace(angle)
+    a = xp.abs(angle)
+    return xp.where(a < alpha_max, 1.0 - a / alpha_max, -1.0)

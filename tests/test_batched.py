@@ -56,7 +56,7 @@ def test_shapes_seeds_and_autoreset():
     assert a.cam_xpos.shape == (4, 4, 3) and a.cam_xmat.shape == (4, 4, 9)
     assert a.target_pos.shape == (4, 5, 3)
     # the attributes share memory with Warp's arrays: no copies
-    assert a.cam_xpos.data_ptr() >= a._cam_xpos.data_ptr() and a.cam_xpos._base is not None
+    assert a.cam_xpos.data_ptr() >= a.physics._cam_xpos.data_ptr() and a.cam_xpos._base is not None
     assert a.target_pos._base is not None
     assert torch.equal(obs_a, obs_b)  # same seed, same batch
     assert not torch.equal(obs_a, b.reset(seed=4)[0])

@@ -42,8 +42,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 )
 MAX_LINES = 400
 # Modules over MAX_LINES lines today (each one a split to make); a new one fails the test.
-OVERSIZED = {"amot_mj.commands.bench", "amot_mj.report", "amot_mj.sweep", "amot_mj.batched",
-             "amot_mj.cluster", "amot_mj.render.recording"}
+OVERSIZED = {"amot_mj.commands.bench", "amot_mj.report", "amot_mj.sweep", "amot_mj.cluster", "amot_mj.render.recording"}
 
 
 @cache
@@ -170,15 +169,35 @@ def test_every_module_is_on_a_floor_and_the_checks_can_fail(tmp_path):
             del mods[name]
 
 
-def test_simbatch_uses_only_what_simulation_makes_public():
-    """SimBatch runs the core over E copies through the copies' public methods: no attribute
-    with a leading underscore of anything but itself."""
-    tree = ast.parse((PKG / "sim" / "batch.py").read_text())
-    private = sorted({f"{n.value.id}.{n.attr}" for n in ast.walk(tree)
+@pytest.mark.parametrize("module", ["sim/batch.py", "batched.py", "sim/warp.py"])
+def test_the_backends_use_only_what_the_simulation_makes_public(module):
+    """SimBatch and the Warp env run the core through public methods: no attribute with a
+    leading underscore of anything but ``self`` itself (``sim._x`` and ``self.physics._x`` fail)."""
+    tree = ast.parse((PKG / module).read_text())
+    private = sorted({f"{ast.unparse(n.value)}.{n.attr}" for n in ast.walk(tree)
                       if isinstance(n, ast.Attribute) and n.attr.startswith("_")
-                      and not n.attr.startswith("__") and isinstance(n.value, ast.Name)
-                      and n.value.id != "self"})
+                      and not n.attr.startswith("__")
+                      and not (isinstance(n.value, ast.Name) and n.value.id == "self")})
     assert not private, private
+
+
+# the arithmetic of sensing and of the target walk: written once, in geometry and sim/core
+SENSING_CALLS = {"arctan2", "atan2", "arccos", "acos", "einsum", "vector_norm", "sqrt", "minimum",
+                 "maximum", "clip", "clamp"}
+
+
+@pytest.mark.parametrize("module", ["sim/simulation.py", "sim/batch.py", "batched.py",
+                                    "sim/warp.py", "envs/multi_camera.py"])
+def test_no_copy_of_the_step_or_sensing_arithmetic(module):
+    """The simulation, SimBatch and the Warp backend call the core for the setpoint clip, the
+    target walk and the sensing; none of them computes angles, norms or clips of its own (the
+    one exception: the occluders' rays measure each segment's length, `line_of_sight`)."""
+    tree = ast.parse((PKG / module).read_text())
+    calls = sorted({f"{n.func.attr}@{n.lineno}" for n in ast.walk(tree)
+                    if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute)
+                    and n.func.attr in SENSING_CALLS})
+    allowed = {"sim/simulation.py": {"norm"}, "batched.py": {"clamp"}}.get(module, set())
+    assert [c for c in calls if c.split("@")[0] not in allowed] == [], calls
 
 
 def modules_after(code: str) -> set[str]:

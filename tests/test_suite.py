@@ -304,7 +304,8 @@ def batched_rollout(preset: str, seed: int, worlds: int = 2, steps: int = STEPS 
     from amot_mj.batched import BatchedMultiCameraEnv
 
     env = BatchedMultiCameraEnv(cfg_of(preset, detector="none"), worlds, "cpu")
-    inner = [env._qpos, env._qvel, env._ctrl, env._mocap, env._cam_xpos, env._cam_xmat,
+    p = env.physics
+    inner = [p._qpos, p._qvel, p._ctrl, p._mocap, p._cam_xpos, p._cam_xmat,
              env.grid_idx, env.waypoints, env.t]
     rng = np.random.default_rng(seed)
 

@@ -74,7 +74,6 @@ class Simulation:
         self.grid_hi = np.array([self.pan_lim[1], self.tilt_lim[1]])
         pan_dir, tilt_dir = decode_actions(np.arange(N_ACTIONS))
         self.action_steps = np.stack([pan_dir, tilt_dir], axis=-1)  # action -> (pan, tilt) step
-        self._delta = self.action_steps  # the name amot_mj.batched reads
         self._ctrl_idx = np.stack([self.pan_act, self.tilt_act], axis=-1).ravel()
         self.waypoints = np.zeros((self.m, 2))
         self.t = 0

@@ -1,0 +1,229 @@
+"""The MuJoCo Warp backend: N copies of one arena's physics on a device, and their random draws.
+
+This module supplies only what the native backend gets from MuJoCo and NumPy: the physics step
+(``mujoco_warp.step`` with the substeps, then the kinematics and the camera frames), the state it
+reads and writes (joints, servo targets, mocap targets, camera frames, as torch tensors sharing
+memory with Warp's arrays) and each world's random numbers. The control, the target walk and the
+sensing are `amot_mj.sim.core`'s, run over torch tensors by `amot_mj.batched`.
+
+Random draws: a counter-based hash (splitmix64) of (reset seed, world index, draw counter), so
+world k of a batch draws the same numbers whatever the batch size, and the same seed gives the
+same batch. They are not NumPy's streams.
+
+Requires the optional extra ``[gpu]`` (``mujoco-warp``, ``warp-lang``); runs on ``device="cpu"``
+(Warp's CPU backend) or ``"cuda"``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from amot_mj.cli import cuda_device_count
+from amot_mj.errors import UsageError
+from amot_mj.sim.simulation import Simulation
+
+__all__ = ["MAX_WORLDS", "MEMORY_FACTOR", "WarpPhysics", "check_device", "free_memory"]
+
+MAX_WORLDS = 2 ** 20  # worlds of one batch, whatever the device's memory
+# Bytes a world takes beyond MuJoCo Warp's own data (its arrays, summed from a one-world probe):
+# the step's temporaries and the env's tensors (sensing's (n, n, m) angles among them); a batch
+# is refused unless MEMORY_FACTOR x its data fits in the device's free memory.
+MEMORY_FACTOR = 4
+
+
+def import_warp():
+    """``(warp, mujoco_warp)``; ImportError naming the extra to install where they are missing."""
+    try:
+        import mujoco_warp as mjw
+        import warp as wp
+    except ImportError as err:  # pragma: no cover - depends on the install
+        raise ImportError(f"BatchedMultiCameraEnv needs MuJoCo Warp ({err}); install the extra: "
+                          "pip install -e '.[gpu]'") from None
+    return wp, mjw
+
+
+def free_memory(device: str) -> int:
+    """Bytes free on ``device`` (host: MemAvailable of /proc/meminfo; a GPU: Warp's count)."""
+    wp, _ = import_warp()
+    if device == "cpu":
+        try:
+            with open("/proc/meminfo") as f:
+                for line in f:
+                    if line.startswith("MemAvailable:"):
+                        return int(line.split()[1]) * 1024
+        except OSError:
+            pass
+    return int(wp.get_device(device).free_memory)
+
+
+def check_device(device) -> str:
+    """``device`` is ``cpu``, ``cuda`` or ``cuda:k`` and exists here; UsageError otherwise."""
+    if not isinstance(device, str) or not (device in ("cpu", "cuda") or (
+            device.startswith("cuda:") and device[5:].isdigit())):
+        raise UsageError(f"device={device!r:.80} is not 'cpu' or 'cuda[:k]'")
+    if device != "cpu":
+        count = cuda_device_count()
+        if (int(device[5:]) if ":" in device else 0) >= count:
+            raise UsageError(f"device={device!r}: this machine has {count} CUDA device(s); "
+                             "use device='cpu' (or --device cpu)")
+    return device
+
+
+# ---- the random draws: splitmix64 over (seed, world, counter) -----------------------------
+_GOLDEN = -7046029254386353131  # 0x9E3779B97F4A7C15 as a signed 64-bit integer
+_MIX1 = -4658895280553007687  # 0xBF58476D1CE4E5B9
+_MIX2 = -7723592293110705685  # 0x94D049BB133111EB
+
+
+def _shr(z: torch.Tensor, bits: int) -> torch.Tensor:
+    """Logical right shift of int64 tensors (torch's >> is arithmetic)."""
+    return (z >> bits) & ((1 << (64 - bits)) - 1)
+
+
+def _mix(z: torch.Tensor) -> torch.Tensor:
+    """splitmix64's step: add the golden gamma, then its finaliser (int64 wraps modulo 2^64)."""
+    z = z + _GOLDEN
+    z = (z ^ _shr(z, 30)) * _MIX1
+    z = (z ^ _shr(z, 27)) * _MIX2
+    return z ^ _shr(z, 31)
+
+
+def splitmix_uniform(seed: int, world: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """float64 uniforms in [0, 1): a counter-based stream per world, hash(hash(hash(seed) ^
+    world) ^ index) with splitmix64's mixer."""
+    s = _mix(torch.tensor(seed, dtype=torch.long, device=world.device))
+    z = _mix(_mix(s ^ world) ^ index)
+    return _shr(z, 11).to(torch.float64) / float(1 << 53)
+
+
+class WarpPhysics:
+    """``num_worlds`` copies of ``sim``'s model on MuJoCo Warp (``device``), at rest.
+
+    State views (torch, sharing memory with Warp, no copies): `cam_xpos` (N, n, 3), `cam_xmat`
+    (N, n, 3, 3), `target_pos` (N, m, 3). `set_setpoints`, `set_target_xy` and `rest` write the
+    state; `step` runs the substeps and the kinematics; `uniform` draws each world's numbers.
+    ``sim`` is the host reference for the indices, limits and the grid's step.
+    """
+
+    def __init__(self, sim: Simulation, num_worlds: int, device: str):
+        wp, mjw = import_warp()
+        self._wp, self._mjw, self.device = wp, mjw, device
+        self.num_worlds, self.substeps = num_worlds, sim.cfg.substeps
+        with wp.ScopedDevice(device):
+            self._model = mjw.put_model(sim.model)
+            probe = mjw.put_data(sim.model, sim.data, nworld=1)
+            per_world = sum(v.capacity for v in vars(probe).values() if isinstance(v, wp.array))
+            del probe
+            need, free = MEMORY_FACTOR * per_world * num_worlds, free_memory(device)
+            if need > free:
+                raise UsageError(f"num_worlds={num_worlds} needs about {need / 2 ** 30:.2f} GiB "
+                                 f"on {device} ({MEMORY_FACTOR} x {per_world} bytes a world), "
+                                 f"more than the {free / 2 ** 30:.2f} GiB free; use at most "
+                                 f"{max(free // (MEMORY_FACTOR * per_world), 1)} worlds")
+            self._data = mjw.put_data(sim.model, sim.data, nworld=num_worlds)
+        d = self._data
+        self._qpos, self._qvel = wp.to_torch(d.qpos), wp.to_torch(d.qvel)
+        self._ctrl, self._time = wp.to_torch(d.ctrl), wp.to_torch(d.time)
+        self._mocap = wp.to_torch(d.mocap_pos)  # (N, nmocap, 3)
+        self._cam_xpos, self._cam_xmat = wp.to_torch(d.cam_xpos), wp.to_torch(d.cam_xmat)
+        dev = self.torch_device = self._qpos.device
+        as_t = lambda a: torch.as_tensor(np.asarray(a), device=dev)  # noqa: E731
+        ids = np.asarray(sim.cam_ids)
+        # the rig cameras are consecutive in the compiled model: a slice keeps them a view
+        self._cam_sel = (slice(int(ids[0]), int(ids[-1]) + 1)
+                         if np.array_equal(ids, np.arange(ids[0], ids[0] + len(ids)))
+                         else as_t(ids).long())
+        mocap = sim.mocap_ids
+        self._mocap_ids = (torch.arange(mocap.start, mocap.stop, device=dev)
+                           if isinstance(mocap, slice) else as_t(mocap).long())
+        self._mocap_sel = mocap if isinstance(mocap, slice) else self._mocap_ids
+        self._pan_q, self._tilt_q = as_t(sim.pan_qadr).long(), as_t(sim.tilt_qadr).long()
+        self._pan_a, self._tilt_a = as_t(sim.pan_act).long(), as_t(sim.tilt_act).long()
+        self._qpos0 = torch.as_tensor(sim.model.qpos0, dtype=torch.float32, device=dev)
+        self.step_rad, self.z_target = sim.step_rad, sim.z_target
+        self._seed = 0
+        self._draws = torch.zeros(num_worlds, dtype=torch.long, device=dev)  # per-world counter
+        self._world = torch.arange(num_worlds, dtype=torch.long, device=dev)
+
+    # ---- state views ----
+    @property
+    def cam_xpos(self) -> torch.Tensor:
+        """(N, n, 3): a view of Warp's ``cam_xpos`` where the rig cameras are consecutive."""
+        return self._cam_xpos[:, self._cam_sel]
+
+    @property
+    def cam_xmat(self) -> torch.Tensor:
+        """(N, n, 3, 3): MuJoCo's camera rotations (columns: the camera axes), a view."""
+        return self._cam_xmat[:, self._cam_sel]
+
+    @property
+    def target_pos(self) -> torch.Tensor:
+        """(N, m, 3): a view of Warp's ``mocap_pos``."""
+        return self._mocap[:, self._mocap_sel]
+
+    @property
+    def target_xy(self) -> torch.Tensor:
+        """(N, m, 2): the targets' ground positions (a copy)."""
+        return self._mocap[:, self._mocap_ids, :2]
+
+    # ---- writing the state ----
+    def rest(self, worlds: torch.Tensor) -> None:
+        """Joints at the model's rest pose, still, time 0, in ``worlds``."""
+        self._qpos[worlds] = self._qpos0
+        self._qvel[worlds] = 0.0
+        self._time[worlds] = 0.0
+
+    def set_setpoints(self, grid: torch.Tensor, worlds=None, qpos_too: bool = False) -> None:
+        """Servo targets from the grid setpoints ``grid`` (N, n, 2) (of ``worlds``, all by
+        default); ``qpos_too`` puts the joints there as well (a reset)."""
+        sp = grid.float() * self.step_rad
+        w = slice(None) if worlds is None else worlds
+        ctrl = self._ctrl[w]
+        ctrl[:, self._pan_a] = sp[..., 0]
+        ctrl[:, self._tilt_a] = sp[..., 1]
+        self._ctrl[w] = ctrl
+        if qpos_too:
+            q = self._qpos[w]
+            q[:, self._pan_q] = sp[..., 0]
+            q[:, self._tilt_q] = sp[..., 1]
+            self._qpos[w] = q
+
+    def set_target_xy(self, xy: torch.Tensor, worlds=None) -> None:
+        """The targets' ground positions (N, m, 2) (of ``worlds``, all by default); with
+        ``worlds`` given, their height is set too (a reset)."""
+        if worlds is None:
+            self._mocap[:, self._mocap_sel, :2] = xy  # in place, no copy
+            return
+        z = torch.full((len(worlds), xy.shape[1], 1), self.z_target, device=self.torch_device)
+        rows = self._mocap[worlds]
+        rows[:, self._mocap_ids] = torch.cat([xy, z], dim=-1)
+        self._mocap[worlds] = rows
+
+    # ---- physics ----
+    def kinematics(self) -> None:
+        """Positions and camera frames of the current joints (``kinematics`` and ``camlight``)."""
+        with self._wp.ScopedDevice(self.device):
+            self._mjw.kinematics(self._model, self._data)
+            self._mjw.camlight(self._model, self._data)
+
+    def step(self) -> None:
+        """The substeps of one control step in every world, then the final state's kinematics."""
+        with self._wp.ScopedDevice(self.device):
+            for _ in range(self.substeps):
+                self._mjw.step(self._model, self._data)
+        self.kinematics()
+
+    # ---- random draws ----
+    def seed(self, seed: int) -> None:
+        """Reseed every world's stream and zero its draw counter."""
+        self._seed = seed % 2 ** 63
+        self._draws.zero_()
+
+    def uniform(self, worlds: torch.Tensor, *shape) -> torch.Tensor:
+        """float32 uniforms in [0, 1), (len(worlds), *shape), each world from its own stream."""
+        k = int(np.prod(shape)) if shape else 1
+        idx = self._draws[worlds, None] + torch.arange(k, device=self.torch_device)
+        self._draws[worlds] += k
+        u = splitmix_uniform(self._seed, self._world[worlds, None], idx)
+        return u.reshape(len(worlds), *shape).to(torch.float32)
