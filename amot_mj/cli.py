@@ -15,11 +15,12 @@ MAX_TOTAL_STEPS = 10 ** 9  # per training run (environment steps or coordinator 
 MAX_ENVS = 1024  # environment copies per training run
 
 
-def arg(default=MISSING, help: str = "", positional: bool = False, **kw):
+def arg(default=MISSING, help: str = "", positional: bool = False, extend: bool = False, **kw):
     """A dataclass field with a help line (``default_factory`` allowed through ``kw``).
 
-    A field without a default, or with ``positional=True``, is a positional argument."""
-    meta = {"help": help, "positional": positional}
+    A field without a default, or with ``positional=True``, is a positional argument; a list
+    field with ``extend=True`` may be given more than once (the values add up)."""
+    meta = {"help": help, "positional": positional, "extend": extend}
     if default is MISSING:
         return field(metadata=meta, **kw)
     return field(default=default, metadata=meta, **kw)
@@ -48,6 +49,8 @@ def parse(cls, argv=None, description: str | None = None):
             continue
         if origin in (list, tuple):
             kw.update(nargs="+", type=args[0])
+            if f.metadata.get("extend"):  # given more than once, the values add up
+                kw["action"] = "extend"
         else:
             kw["type"] = t
         if positional:
@@ -58,6 +61,44 @@ def parse(cls, argv=None, description: str | None = None):
             p.add_argument(name, dest=f.name, default=default, **kw)
     ns = p.parse_args(argv)
     return cls(**vars(ns))
+
+
+def set_arg():
+    """The ``--set key=value ...`` field every command that builds a config has."""
+    return arg(default_factory=list, extend=True,
+               help="config overrides key=value, each value in YAML (e.g. --set "
+                    "detector_noise_px=2.0 episode_steps=100 'mounts=[[0, 50], [50, 0]]'); "
+                    "any field of the config (docs/design.md), checked as a config file is")
+
+
+def config_overrides(a, flags: dict[str, str] | None = None) -> dict:
+    """The config overrides of a command's arguments ``a``: each shorthand flag of ``flags``
+    ({argument: config field}) that is not None, then every ``--set key=value`` (a YAML value).
+    A ``--set`` wins over a shorthand left at its default; UsageError for a pair without '=', a
+    field set twice, or one set both by ``--set`` and by a shorthand given another value. The
+    values are checked by `Config` when the config is built (`amot_mj.config.load_config`)."""
+    import yaml
+
+    defaults = {f.name: f.default for f in dataclasses.fields(a)}
+    out = {field: getattr(a, name) for name, field in (flags or {}).items()
+           if getattr(a, name) is not None}
+    given = {field: f"--{name.replace('_', '-')}" for name, field in (flags or {}).items()
+             if getattr(a, name) is not None and getattr(a, name) != defaults.get(name)}
+    for item in getattr(a, "set", None) or ():
+        key, eq, text = str(item).partition("=")
+        key = key.strip()
+        if not eq or not key:
+            raise UsageError(f"--set {item!r:.80} is not key=value (for example --set "
+                             "episode_steps=100)")
+        if key in given:
+            raise UsageError(f"--set {key}= repeats {given[key]}; give the value once")
+        try:
+            value = yaml.safe_load(text) if text.strip() else None
+        except yaml.YAMLError as err:
+            raise UsageError(f"--set {key}={text!r:.80}: not a YAML value ("
+                             f"{one_line(err)})") from None
+        out[key], given[key] = value, f"--set {key}="
+    return out
 
 
 def check_range(name: str, value, lo, hi):

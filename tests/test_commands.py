@@ -63,3 +63,46 @@ def test_an_unknown_subcommand_is_refused_in_one_line(capsys):
     assert main(["evaluat"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "unknown subcommand 'evaluat'" in err
+
+
+# ---- one override mechanism: --set key=value, checked by Config ----
+def test_set_overrides_any_config_field_through_every_config_building_command(tmp_path):
+    import json
+
+    from amot_mj.cli import config_overrides, parse
+    from amot_mj.commands import (
+        evaluate,
+        record,
+        render,
+        train_coordinator,
+        train_executor,
+        train_marl,
+    )
+
+    for mod in (evaluate, record, render, train_coordinator, train_executor, train_marl):
+        a = parse(mod.Args, ["--set", "detector_noise_px=2.5", "mounts=[[0, 50], [50, 0]]",
+                             "--set", "camera_init=random"])
+        assert config_overrides(a)["detector_noise_px"] == 2.5, mod
+        assert config_overrides(a)["mounts"] == [[0, 50], [50, 0]]
+        assert config_overrides(a)["camera_init"] == "random"  # given twice: the values add up
+    out = tmp_path / "r.json"
+    assert main(["evaluate", "--methods", "greedy", "--episodes", "1", "--no-progress",
+                 "--set", "episode_steps=3", "detector_noise_px=4.0", "--out", str(out)]) == 0
+    saved = json.loads(out.read_text())
+    cfg = saved[0]["config"] if isinstance(saved, list) else saved["config"]
+    assert cfg["episode_steps"] == 3 and cfg["detector_noise_px"] == 4.0
+
+
+@pytest.mark.parametrize("args,says", [
+    (["--set", "episode_steps"], "is not key=value"),
+    (["--set", "=3"], "is not key=value"),
+    (["--set", "no_such_field=1"], "unknown config field(s) ['no_such_field']"),
+    (["--set", "episode_steps=-5"], "episode_steps=-5 is out of range"),
+    (["--set", "episode_steps=[1"], "not a YAML value"),
+    (["--set", "episode_steps=3", "episode_steps=4"], "give the value once"),
+    (["--episode-steps", "3", "--set", "episode_steps=4"], "repeats --episode-steps"),
+])
+def test_set_refuses_bad_pairs_in_one_line(args, says, capsys):
+    assert main(["evaluate", "--methods", "greedy", "--episodes", "1", "--no-progress", *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and says in err[0], err

@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 
-from amot_mj.cli import arg, parse, run_main
+from amot_mj.cli import arg, config_overrides, parse, run_main, set_arg
 from amot_mj.evaluate import evaluate, format_result, write_json
 
 
@@ -23,6 +23,7 @@ class Args:
                      "validation (development choices, from 900,000); see amot_mj/seeds.py")
     seed: int | None = arg(None, "first seed (default: the start of the split's range)")
     episode_steps: int | None = arg(None, "override the episode length (control steps)")
+    set: list[str] = set_arg()
     path: str | None = arg(None, "run or policy folder for a trained method (default: shipped)")
     out: str | None = arg(None, "write the results as JSON here")
     progress: bool = arg(True, "show progress bars")
@@ -39,13 +40,12 @@ class Args:
 def main(argv=None) -> list[dict]:
     """Run ``amot-mj evaluate`` with ``argv`` (default: the command line)."""
     a = parse(Args, argv)
-    overrides = {} if a.episode_steps is None else {"episode_steps": a.episode_steps}
     from amot_mj import seeds
     from amot_mj.config import load_config
     from amot_mj.errors import UsageError
     from amot_mj.policies import METHODS
 
-    cfg = load_config(a.preset, **overrides)
+    cfg = load_config(a.preset, **config_overrides(a, {"episode_steps": "episode_steps"}))
     seed = seeds.split_seeds(a.split, a.seed, a.episodes).start  # fails before any work
     unknown = sorted(set(a.methods) - set(METHODS))
     if unknown:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 
-from amot_mj.cli import arg, check_out, check_range, parse, run_main
+from amot_mj.cli import arg, check_out, check_range, config_overrides, parse, run_main, set_arg
 
 
 @dataclass
@@ -17,6 +17,7 @@ class Args:
     preset: str = arg("n4m5", "preset name or YAML path")
     seed: int = arg(1_000_000, "episode seed")
     episode_steps: int | None = arg(None, "override the episode length")
+    set: list[str] = set_arg()
     path: str | None = arg(None, "run or policy folder for trained methods (default: shipped)")
 
 
@@ -30,8 +31,7 @@ def main(argv=None):
     from amot_mj.config import load_config
     from amot_mj.render.recording import record_rollout
 
-    cfg = load_config(a.preset, **({} if a.episode_steps is None else
-                                   {"episode_steps": a.episode_steps}))
+    cfg = load_config(a.preset, **config_overrides(a, {"episode_steps": "episode_steps"}))
     rec = record_rollout(cfg, a.method, a.seed, path=a.path)
     rec.save(a.out)
     print(f"recorded {rec.steps} steps of {a.method} on {cfg.name} (seed {a.seed}), mean VDM2C "

@@ -7,7 +7,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from amot_mj.cli import arg, check_out, check_range, parse, run_main
+from amot_mj.cli import arg, check_out, check_range, config_overrides, parse, run_main, set_arg
 from amot_mj.errors import UsageError
 
 
@@ -22,6 +22,7 @@ class Args:
     preset: str = arg("n4m5", "preset to run when no recording is given")
     seed: int = arg(1_000_000, "episode seed when no recording is given")
     episode_steps: int | None = arg(None, "episode length when no recording is given")
+    set: list[str] = set_arg()
     path: str | None = arg(None, "run or policy folder for trained methods")
     fps: int = arg(10, "frames per second (one frame per control step)")
     still: int | None = arg(None, "also write the tiled frame of this step as a PNG")
@@ -64,8 +65,7 @@ def main(argv=None) -> int:
     else:
         from amot_mj.config import load_config
 
-        cfg = load_config(a.preset, **({} if a.episode_steps is None else
-                                       {"episode_steps": a.episode_steps}))
+        cfg = load_config(a.preset, **config_overrides(a, {"episode_steps": "episode_steps"}))
         rec = record_rollout(cfg, a.method, a.seed, path=a.path)
         name = f"{a.method}_{cfg.name}_seed{a.seed}"
     if a.video:

@@ -6,7 +6,16 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from amot_mj.cli import arg, check_range, check_training_args, parse, run_main, run_options
+from amot_mj.cli import (
+    arg,
+    check_range,
+    check_training_args,
+    config_overrides,
+    parse,
+    run_main,
+    run_options,
+    set_arg,
+)
 from amot_mj.errors import UsageError
 
 
@@ -15,6 +24,7 @@ class Args:
     """Train the coordinator of one preset; saves under runs/<run_name>/."""
 
     preset: str = arg("n4m5", "config preset or YAML path")
+    set: list[str] = set_arg()
     executors: str = arg("runs/executors", "folder of executor runs (k1/ k2/ ...) or shipped k*.pt")
     run_name: str | None = arg(None, "run folder name (default: coordinator_<preset>)")
     runs_dir: str = arg("runs", "where run folders live")
@@ -73,7 +83,7 @@ def main(argv=None):
     from amot_mj.config import load_config
     from amot_mj.train.phases import summary_line, train_coordinator, write_summary
 
-    cfg = load_config(a.preset)
+    cfg = load_config(a.preset, **config_overrides(a))
     run_dir = Path(a.runs_dir) / (a.run_name or f"coordinator_{cfg.name}")
     if not 0 <= a.workers <= a.n_envs:
         raise UsageError(f"--workers {a.workers} must be in 0..--n-envs ({a.n_envs})")

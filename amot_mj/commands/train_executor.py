@@ -6,7 +6,16 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from amot_mj.cli import arg, check_range, check_training_args, parse, run_main, run_options
+from amot_mj.cli import (
+    arg,
+    check_range,
+    check_training_args,
+    config_overrides,
+    parse,
+    run_main,
+    run_options,
+    set_arg,
+)
 from amot_mj.errors import UsageError
 
 
@@ -27,6 +36,7 @@ class Args:
                       "numbers as one by one, ~1.5x faster runs); --no-batch: one by one")
     seed: int = arg(0, "training seed")
     episode_steps: int = arg(200, "executor episode length (control steps)")
+    set: list[str] = set_arg()
     targets: str = arg("anywhere", "initial targets: anywhere, coverable (a set one pose covers) "
                        "or mixed (config field executor_targets)")
     beta: float | None = arg(None, "movement cost weight of the executor reward (eq. 3; default: "
@@ -80,10 +90,9 @@ def main(argv=None):
     from amot_mj.config import load_config
     from amot_mj.train.phases import summary_line, train_executor, write_summary
 
-    cfg = load_config(a.preset, episode_steps=a.episode_steps, executor_targets=a.targets,
-                      **({} if a.beta is None else {"beta": a.beta}),
-                      **({} if a.alpha is None else {"executor_alpha": a.alpha}),
-                      **({} if a.cover_bonus is None else {"executor_cover_bonus": a.cover_bonus}))
+    cfg = load_config(a.preset, **config_overrides(a, {
+        "episode_steps": "episode_steps", "targets": "executor_targets", "beta": "beta",
+        "alpha": "executor_alpha", "cover_bonus": "executor_cover_bonus"}))
     hyper = {"net_arch": a.net_arch, "learning_rate": a.learning_rate}
     if a.bc_steps:
         hyper.update(bc_steps=a.bc_steps, bc_epochs=a.bc_epochs, bc_noise=a.bc_noise)

@@ -6,7 +6,15 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from amot_mj.cli import arg, check_range, check_training_args, parse, run_main
+from amot_mj.cli import (
+    arg,
+    check_range,
+    check_training_args,
+    config_overrides,
+    parse,
+    run_main,
+    set_arg,
+)
 from amot_mj.errors import UsageError
 
 
@@ -16,6 +24,7 @@ class Args:
 
     algo: str = arg("mappo", "mappo or maddpg")
     preset: str = arg("n4m5", "config preset or YAML path")
+    set: list[str] = set_arg()
     run_name: str | None = arg(None, "run folder name (default: <algo>_<preset>)")
     runs_dir: str = arg("runs", "where run folders live")
     total_steps: int = arg(500_000, "environment control steps (all copies together)")
@@ -92,7 +101,7 @@ def main(argv=None):
     from amot_mj.marl.maddpg import MADDPGConfig, train_maddpg
     from amot_mj.marl.mappo import MAPPOConfig, train_mappo
 
-    cfg = load_config(a.preset)
+    cfg = load_config(a.preset, **config_overrides(a))
     if a.backend == "warp" and cfg.occluders:
         raise UsageError(f"--backend warp does not model occluders (preset {cfg.name}); use "
                          "--backend native")
