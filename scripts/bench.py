@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""`amot-mj bench`: the program lives in amot_mj/commands/bench.py (run either way)."""
+"""`amot-mj bench`: the command is amot_mj/commands/bench.py, the measurements amot_mj/bench/ (run either way)."""
 
 import sys
 

@@ -1,9 +1,11 @@
-"""amot-mj bench (scripts/bench.py) runs and reports its ratios (no timing is asserted: the machines are shared)."""
+"""amot-mj bench (scripts/bench.py, amot_mj.bench) runs and reports its ratios (no timing is asserted: the machines are shared)."""
 
 import math
+import types
 
 import pytest
 
+from amot_mj.bench import floors, output, subjects, train
 from amot_mj.commands import bench
 
 
@@ -27,11 +29,11 @@ def test_sensing_variants_are_measured_against_the_plain_floor():
 def test_batched_floor_senses_the_states_the_batch_visits():
     from amot_mj.config import load_config
 
-    vec, run = bench.bench_vec_multi(load_config("n4m5-occ"), 12, 1)
-    frames = bench.visited_batch_frames(vec.batch, run, 12)
+    vec, run = subjects.bench_vec_multi(load_config("n4m5-occ"), 12, 1)
+    frames = floors.visited_batch_frames(vec.batch, run, 12)
     assert len(frames) == 12 and "observe" not in vars(vec.batch)
     assert frames[0][0].shape == (8, 4, 3) and not (frames[0][2] == frames[1][2]).all()
-    bench.floor_batch_fn(vec.batch, frames)(3)  # occluded: each copy's rays
+    floors.floor_batch_fn(vec.batch, frames)(3)  # occluded: each copy's rays
 
 
 def test_threads_report_both_ways_for_each_environment():
@@ -46,8 +48,8 @@ def test_threads_report_both_ways_for_each_environment():
 def test_floor_senses_the_states_the_env_visits():
     from amot_mj.config import load_config
 
-    env, run = bench.bench_multi(load_config("n4m5"), 30, 1)
-    frames = bench.visited_frames(env, run, 30)
+    env, run = subjects.bench_multi(load_config("n4m5"), 30, 1)
+    frames = floors.visited_frames(env, run, 30)
     assert len(frames) == 30 and "step" not in vars(env.sim)  # the recording hook is gone
     moved = sum(not (a[2] == b[2]).all() for a, b in zip(frames, frames[1:], strict=False))
     assert moved == 29  # the targets walk: every recorded state differs from the one before
@@ -78,7 +80,7 @@ def test_timers_count_an_inherited_method_once_and_leave_no_trace():
     class Child(Base):
         pass
 
-    tm = bench._Timers()
+    tm = train._Timers()
     tm.wrap(Base, "step", "env")
     assert Child().step() == 1 and "env" in tm.s
     tm.restore()
@@ -86,3 +88,20 @@ def test_timers_count_an_inherited_method_once_and_leave_no_trace():
     tm.wrap(Child, "step", "child")  # inherited: deleted again on restore, not copied down
     tm.restore()
     assert "step" not in vars(Child)
+
+
+def test_tables_keep_their_columns(capsys):
+    res = {"MultiCameraEnv": {"n4m5": {"steps_per_s": 1234.4, "floor_steps_per_s": 2345.6,
+                                       "ratio": 1.9}}}
+    output.show_envs(res, None)
+    assert capsys.readouterr().out.splitlines() == [
+        "environment                    preset    env steps/s  floor steps/s  ratio",
+        "MultiCameraEnv                 n4m5             1234           2346   1.90"]
+    rows = {"native_steps_per_s": 10.0, "2": {"world_steps_per_s": 18.0, "ratio_to_native": 0.9},
+            "mappo": {"native_steps_per_s": 8.0,
+                      "2": {"train_steps_per_s": 4.0, "ratio_to_native": 0.5}}}
+    output.show_batched({"n4m5": rows}, types.SimpleNamespace(num_worlds=[2]))
+    assert capsys.readouterr().out.splitlines() == [
+        "preset  worlds  world steps/s  native steps/s   ratio",
+        "n4m5         2             18              10    0.90",
+        "n4m5         2 MAPPO training steps/s 4 (native MAPPO 8, ratio 0.50)"]

@@ -35,6 +35,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("evaluate",),
     ("train",),  # the trainers: SB3 phases, imitation, factored coordinator
     ("marl",),  # the MARL trainers (MAPPO, MADDPG) and their vectorised copies
+    ("bench",),  # the benchmark: the envs, batches and trainers it measures are all below
     ("render",),  # recording a rollout, replay, video, Rerun (above evaluate and policies)
     ("cluster",),  # a sweep's Ray tasks: train, upload, evaluate
     ("sweep", "report"),
@@ -42,8 +43,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 )
 MAX_LINES = 400
 # Modules over MAX_LINES lines today (each one a split to make); a new one fails the test.
-OVERSIZED = {"amot_mj.commands.bench", "amot_mj.report", "amot_mj.sweep", "amot_mj.batched",
-             "amot_mj.cluster", "amot_mj.render.recording"}
+OVERSIZED = {"amot_mj.report", "amot_mj.sweep", "amot_mj.batched", "amot_mj.cluster",
+             "amot_mj.render.recording"}
 
 
 @cache
@@ -152,6 +153,7 @@ def test_every_module_is_on_a_floor_and_the_checks_can_fail(tmp_path):
     assert floor("amot_mj.render.frames") < floor("amot_mj.envs") < floor("amot_mj.render.video")
     assert floor("amot_mj.policies.networks") < floor("amot_mj.policies.marl")
     assert floor("amot_mj.runtime.workers") < floor("amot_mj.train") < floor("amot_mj.marl")
+    assert floor("amot_mj.marl.mappo") < floor("amot_mj.bench.train") < floor("amot_mj.commands.bench")
     # the reader sees imports inside functions and relative ones, and finds a circle
     probes = {"amot_mj.sim.probe": "def f():\n    from amot_mj import envs\n"
                                    "    from .. import sweep\n    from . import probe2\n",

@@ -1,0 +1,53 @@
+"""Environment steps per second against a floor measured in the same run (``amot-mj bench``).
+
+The floor of an environment is a bare loop over the same MuJoCo model: ``mj_step`` with the same
+substeps plus the sensing of the states the env visits (recorded in a first pass that is also the
+warm-up): the geometry call (`amot_mj.sim.simulation.observe_state`) and, for
+MultiCameraEnv with a detector (``--detector``, default the preset's ``projection``), the
+reconstruction of every target from its detections (`amot_mj.reconstruction.measure`), which the
+environment reports each step. ``ratio`` is the env's time per step divided by the floor's (1.0 =
+no overhead). CoordinatorEnv's step runs ``coordinator_period`` control steps with the scripted
+executor, so its floor does too, and counts the executor's own arithmetic (its observation
+encoding and action choice). The batched rows (`ExecutorVecEnv`, `VecMultiCamera`: 8 copies
+stepped by `amot_mj.sim.batch.SimBatch`) are timed per copy-step against a batched floor:
+``mj_step`` for every copy, then one batched sensing call on the states the batch visited.
+
+Other modes: ``--train`` (each trainer's throughput, configurations side by side, with its
+learning curves), ``--threads`` (the copies' physics serially and over two threads),
+``--sensing`` (occluders and the render detector) and ``--batched`` (MuJoCo Warp). The
+benchmark tables of the README and the docs are written from the committed results/bench*.json
+by ``scripts/docs_tables.py``.
+
+The modules: `amot_mj.bench.subjects` (the measured envs and the timing loop),
+`amot_mj.bench.floors` (the floors), `amot_mj.bench.envs` (the default mode, ``--sensing`` and
+``--threads``), `amot_mj.bench.batched` (``--batched``), `amot_mj.bench.train` (``--train``) and
+`amot_mj.bench.output` (the tables and the JSON).
+"""
+
+from __future__ import annotations
+
+from amot_mj.bench.batched import bench_batched
+from amot_mj.bench.envs import bench_envs, bench_sensing, bench_threads
+from amot_mj.bench.output import (
+    print_result,
+    show_batched,
+    show_envs,
+    show_sensing,
+    show_threads,
+    show_train,
+)
+from amot_mj.bench.train import bench_train
+
+# (argument that picks the mode, measurement, table), the first one set wins; none: the envs
+MODES = (("train", bench_train, show_train), ("threads", bench_threads, show_threads),
+         ("sensing", bench_sensing, show_sensing), ("batched", bench_batched, show_batched))
+
+
+def run(a) -> dict:
+    """Measure the mode that the checked arguments ``a`` (`amot_mj.commands.bench.Args`) pick,
+    print the result (a table, or one JSON object with ``a.json``) and return it."""
+    measure, show = next(((m, s) for name, m, s in MODES if getattr(a, name)),
+                         (bench_envs, show_envs))
+    res = measure(a)
+    print_result(res, show, a)
+    return res
