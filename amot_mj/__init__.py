@@ -40,7 +40,13 @@ except (ImportError, AttributeError, RuntimeError, OSError) as _err:
 
 from importlib.metadata import PackageNotFoundError, version  # noqa: E402
 
-from amot_mj.config import PRESETS, Config, load_config  # noqa: E402
+from amot_mj.config import (  # noqa: E402
+    ALL_PRESETS,
+    OCCLUDER_PRESETS,
+    TABLE1_PRESETS,
+    Config,
+    load_config,
+)
 
 try:
     __version__ = version("amot_mj")  # the installed distribution's metadata (pyproject.toml)
@@ -49,7 +55,7 @@ except PackageNotFoundError:  # imported from a source tree that was never insta
 
 _LAZY = {"CoordinatorEnv": "amot_mj.envs", "ExecutorEnv": "amot_mj.envs",
          "MultiCameraEnv": "amot_mj.envs", "make_policy": "amot_mj.policies"}
-__all__ = ["PRESETS", "Config", "load_config", *_LAZY]
+__all__ = ["TABLE1_PRESETS", "OCCLUDER_PRESETS", "ALL_PRESETS", "Config", "load_config", *_LAZY]
 
 
 def __getattr__(name: str):

@@ -24,8 +24,9 @@ from amot_mj.errors import ConfigError
 from amot_mj.paths import is_plain_name
 
 PRESET_DIR = Path(__file__).parent / "presets"
-PRESETS = ("n4m5", "n4m6", "n4m7", "n6m5", "n6m6")  # the paper's Table I settings
+TABLE1_PRESETS = ("n4m5", "n4m6", "n4m7", "n6m5", "n6m6")  # the paper's Table I settings
 OCCLUDER_PRESETS = ("n4m5-occ", "n6m6-occ")  # the same worlds with static occluders (ours)
+ALL_PRESETS = TABLE1_PRESETS + OCCLUDER_PRESETS  # every shipped preset
 _INT_FIELDS = frozenset({"n_cameras", "n_targets", "render_width", "render_height", "substeps",
                          "episode_steps", "coordinator_period", "max_executor_targets"})
 
@@ -96,8 +97,7 @@ class Config:
     max_executor_targets: int = 7  # K: executor models for k = 1..K (docs/design.md: the largest m)
     beta: float = 0.01  # executor's movement cost weight (eq. 3)
     executor_alpha: float = 1.0  # alpha_max of eq. 4-5 as a multiple of the half FoV
-    # beyond the paper: + lambda x (share of its k targets covered) in the executor reward
-    executor_cover_bonus: float = 0.0
+    executor_cover_bonus: float = 0.0  # beyond the paper: reward + this x share of its k covered
     no_cover_reward: float = -0.1  # coordinator reward when no target was covered (eq. 1b)
     camera_init: str = "home"  # MultiCameraEnv / CoordinatorEnv initial pose: "home" or "random"
     executor_init: str = "random"  # executor env's initial pose: "random" (grid) or "home"
@@ -301,11 +301,11 @@ def load_config(preset: str | Path = "n4m5", **overrides: Any) -> Config:
     """Load a preset by name (`n4m5 n4m6 n4m7 n6m5 n6m6`, `n4m5-occ n6m6-occ`) or a YAML file,
     then apply overrides."""
     path = Path(preset)
-    if str(preset) in PRESETS + OCCLUDER_PRESETS:
+    if str(preset) in ALL_PRESETS:
         path = PRESET_DIR / f"{preset}.yaml"
     elif not path.is_file():
         raise ConfigError(f"unknown preset {str(preset)!r}: use one of "
-                          f"{PRESETS + OCCLUDER_PRESETS} or a path to a YAML file")
+                          f"{ALL_PRESETS} or a path to a YAML file")
     data = read_yaml(path)
     data.setdefault("name", path.stem)
     base = from_dict(data)  # the file alone must be a valid config: an override never hides a bad

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from amot_mj.cli import arg, parse, run_main
-from amot_mj.config import PRESETS
+from amot_mj.config import TABLE1_PRESETS
 from amot_mj.errors import UsageError
 from amot_mj.io import atomic_write, atomic_write_json, read_json
 
@@ -114,7 +114,7 @@ def main(argv=None):
         if src.with_suffix(".pt").is_file():
             copy_pair(src, dest / "executors" / f"k{k}")
             shipped.append(f"executor k={k}")
-    for p in PRESETS:
+    for p in TABLE1_PRESETS:
         coord = runs / f"coordinator_{p}"
         if (coord / "best" / "policy.pt").is_file():
             ship_coordinator(coord, dest / "hrl" / p, "../../executors")

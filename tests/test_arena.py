@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 from dm_control import mujoco as dm_mujoco
 
-from amot_mj.config import PRESETS, load_config
+from amot_mj.config import TABLE1_PRESETS, load_config
 from amot_mj.sim import Simulation, camera_name
 
 
-@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("preset", TABLE1_PRESETS)
 def test_preset_builds_and_steps_clean(preset):
     cfg = load_config(preset)
     sim = Simulation(cfg)

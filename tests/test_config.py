@@ -3,10 +3,10 @@ import dataclasses
 import pytest
 
 import amot_mj
-from amot_mj.config import PRESETS, Config, from_json, load_config, perimeter_mounts
+from amot_mj.config import TABLE1_PRESETS, Config, from_json, load_config, perimeter_mounts
 
 
-@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("preset", TABLE1_PRESETS)
 def test_presets_load(preset):
     cfg = load_config(preset)
     assert cfg.name == preset
@@ -54,8 +54,15 @@ def test_bad_values_raise(field, value, fragment):
 def test_unknown_field_and_preset():
     with pytest.raises(ValueError, match="unknown config field"):
         load_config("n4m5", n_camera=3)
-    with pytest.raises(ValueError, match="unknown preset"):
+    with pytest.raises(ValueError, match="unknown preset") as err:
         load_config("n9m9")
+    assert all(p in str(err.value) for p in amot_mj.ALL_PRESETS)  # the error names every preset
+
+
+def test_preset_lists():
+    assert amot_mj.ALL_PRESETS == amot_mj.TABLE1_PRESETS + amot_mj.OCCLUDER_PRESETS
+    assert len(amot_mj.TABLE1_PRESETS) == 5 and not hasattr(amot_mj, "PRESETS")
+    assert {load_config(p).name for p in amot_mj.ALL_PRESETS} == set(amot_mj.ALL_PRESETS)
 
 
 def test_frozen():

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from amot_mj.config import PRESETS, load_config
+from amot_mj.config import TABLE1_PRESETS, load_config
 from amot_mj.encoding import encode_actions, max_covered_distance_feature
 from amot_mj.envs import ExecutorEnv, MultiCameraEnv
 from amot_mj.sim import Simulation
@@ -104,7 +104,7 @@ def test_executor_mounts_cover_the_whole_perimeter():
         assert tuple(np.round(env.sim.cam_xpos[0][:2], 9)) in cfg.mounts
 
 
-@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("preset", TABLE1_PRESETS)
 def test_observation_features_mean_what_the_docs_say(preset):
     cfg = load_config(preset)
     env = MultiCameraEnv(cfg.replace(camera_init="random", episode_steps=200))

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from amot_mj.config import PRESETS, load_config
+from amot_mj.config import TABLE1_PRESETS, load_config
 from amot_mj.envs import MultiCameraEnv
 from amot_mj.evaluate import run_episode
 from amot_mj.policies import make_policy
@@ -46,7 +46,7 @@ def score(env, make) -> float:
     return 100 * float(np.mean([run_episode(env, make(), s)["vdm2c"] for s in FLOOR_SEEDS]))
 
 
-@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("preset", TABLE1_PRESETS)
 def test_shipped_policies_beat_the_floor_random_fails(preset):
     env = MultiCameraEnv(load_config(preset, episode_steps=100))
     floor = FLOORS[preset]
@@ -57,7 +57,7 @@ def test_shipped_policies_beat_the_floor_random_fails(preset):
 
 
 @pytest.mark.parametrize("method", ["hrl", "mappo", "maddpg"])
-@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("preset", TABLE1_PRESETS)
 def test_shipped_policy_loads_and_acts(method, preset):
     env = MultiCameraEnv(load_config(preset, episode_steps=15))
     policy = make_policy(method, env)  # no path: the shipped policy for this preset

@@ -29,10 +29,9 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-from amot_mj.config import OCCLUDER_PRESETS, PRESETS, load_config
+from amot_mj.config import ALL_PRESETS, OCCLUDER_PRESETS, load_config
 from amot_mj.envs import CoordinatorEnv, ExecutorEnv, MultiCameraEnv
 
-EVERY_PRESET = PRESETS + OCCLUDER_PRESETS  # the paper's five, then the occluder worlds
 KS = range(1, 8)  # ExecutorEnv's k: 1 .. the largest m of the presets
 STEPS = 7  # control steps per episode in the suite
 SHORT = {"episode_steps": STEPS, "coordinator_period": 3}  # coordinator: periods 3, 3, 1
@@ -64,9 +63,9 @@ def make_gym(kind: str, preset: str, **over):
 
 
 GYM = [f"executor-k{k}" for k in KS] + ["coordinator"]
-GYM_CASES = [pytest.param(kind, p, id=f"{kind}-{p}") for kind in GYM for p in EVERY_PRESET]
+GYM_CASES = [pytest.param(kind, p, id=f"{kind}-{p}") for kind in GYM for p in ALL_PRESETS]
 BANK_CASES = [pytest.param("coordinator-bank", p, id=f"coordinator-bank-{p}",
-                           marks=pytest.mark.slow) for p in EVERY_PRESET]
+                           marks=pytest.mark.slow) for p in ALL_PRESETS]
 
 
 def reward_range(env) -> tuple[float, float]:
@@ -276,7 +275,7 @@ def _equal(a, b) -> bool:
 
 # ---- MultiCameraEnv --------------------------------------------------------------------------
 
-@pytest.mark.parametrize("preset", EVERY_PRESET)
+@pytest.mark.parametrize("preset", ALL_PRESETS)
 def test_multi_camera_env(preset):
     cfg = cfg_of(preset)
     parallel_api_test(MultiCameraEnv(cfg), num_cycles=ROLLOUT)
@@ -343,7 +342,7 @@ def torch_equal(a, b) -> bool:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("preset", EVERY_PRESET)
+@pytest.mark.parametrize("preset", ALL_PRESETS)
 def test_batched_env_on_cpu(preset):
     pytest.importorskip("mujoco_warp")
     if preset in OCCLUDER_PRESETS:  # documented: it refuses the occluder worlds in one line

@@ -8,14 +8,14 @@ import sys
 from dataclasses import dataclass
 
 from amot_mj.cli import arg, parse, run_main
-from amot_mj.config import OCCLUDER_PRESETS, PRESETS, load_config
+from amot_mj.config import ALL_PRESETS, TABLE1_PRESETS, load_config
 
 
 @dataclass
 class Args:
     """Benchmark env steps/s against the bare mj_step + geometry floor."""
 
-    presets: list[str] = arg(default_factory=lambda: list(PRESETS), help="presets to measure")
+    presets: list[str] = arg(default_factory=lambda: list(TABLE1_PRESETS), help="presets to measure")
     steps: int = arg(2000, "steps per timing (coordinator: steps // period)")
     repeats: int = arg(5, "timings per measurement, env and floor alternating; the fastest is kept")
     json: bool = arg(False, "print one JSON object instead of a table")
@@ -66,7 +66,7 @@ def check_args(a) -> None:
     if not 0.0 < a.train_scale <= 1000.0:
         raise UsageError(f"--train-scale {a.train_scale} must be in (0, 1000]")
     for p in a.presets + ([a.sensing] if a.sensing else []):
-        if p not in PRESETS + OCCLUDER_PRESETS:
+        if p not in ALL_PRESETS:
             load_config(p)  # a YAML path, or the error naming the presets
     if a.detector not in (None, "projection", "render", "none"):
         raise UsageError(f"--detector {a.detector!r} is not projection, render or none")
