@@ -42,8 +42,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 )
 MAX_LINES = 400
 # Modules over MAX_LINES lines today (each one a split to make); a new one fails the test.
-OVERSIZED = {"amot_mj.commands.bench", "amot_mj.report", "amot_mj.sweep", "amot_mj.batched",
-             "amot_mj.cluster", "amot_mj.render.recording"}
+OVERSIZED = {"amot_mj.commands.bench", "amot_mj.report", "amot_mj.batched", "amot_mj.cluster",
+             "amot_mj.render.recording"}
 
 
 @cache

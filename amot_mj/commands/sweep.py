@@ -7,7 +7,7 @@
 Finished trainings are skipped (nothing retrained, no checkpoint rewritten); interrupted ones
 continue with --resume. With --storage, no node needs the repository or a shared folder: the
 code goes to the workers as Ray's runtime_env, and each training works in node-local scratch and
-uploads its run folder (`amot_mj.cluster`). See amot_mj/sweep.py for the file format.
+uploads its run folder (`amot_mj.cluster`). See amot_mj/sweep/__init__.py for the file format.
 """
 
 from __future__ import annotations

@@ -1,0 +1,110 @@
+"""Sweeps: every training of a comparison, from one YAML file, on Ray (local or a cluster).
+
+A sweep file names the presets, the training seeds, the executor phase (shared by every preset
+of a seed) and the methods with their budgets and arguments::
+
+    name: smoke
+    presets: [n4m5, n6m5]
+    seeds: [0, 1]
+    executors: {k: [1, 2], total_steps: 256, args: {n_envs: 2, net_arch: [16]}}
+    methods:
+      hrl:   {total_steps: 64, args: {n_envs: 2}}        # coordinator decisions
+      mappo: {total_steps: match, args: {n_envs: 2}}      # the hierarchy's control steps
+    evaluate: {episodes: 2}
+
+Each training is one of the project's training scripts, run as a Ray task in a subprocess, in
+``<runs>/<name>/seed<s>/...``. A training whose ``summary.json`` records its full budget is
+skipped (nothing is retrained, no checkpoint rewritten); one whose folder exists without it was
+interrupted and continues with ``--resume``. ``total_steps: match`` gives a baseline exactly the
+hierarchy's environment control steps (its executors' steps counted in full, demonstrations
+included, plus its coordinator's decisions times ``coordinator_period``). With a storage URI
+(`amot_mj.cluster.Runs`, ``--storage``) the same layout lives there, and each task trains in
+node-local scratch and uploads (`amot_mj.storage`).
+
+`load_sweep` checks the whole file against a schema (`SweepSpec`) before anything runs: names
+that become folders are plain names (`amot_mj.paths`), seeds, ``k`` and budgets are integers in
+range, and every ``args`` key is an option of its training script that the sweep does not set
+itself, with a value of that option's type (never a flag).
+
+``mappo_bc`` (MAPPO + imitation) clones the ``scripted`` policy first; its ``bc_steps`` default to
+the hierarchy's executors' demonstration steps (every k's ``bc_steps``), counted in its budget.
+
+An optional ``validation`` section sets how every learned method keeps its best checkpoint: an
+evaluation on the first ``episodes`` validation seeds every ``every`` environment control steps
+(the coordinators every ``every / coordinator_period`` decisions), the same for all::
+
+    validation: {every: 50000, episodes: 10}
+
+An optional ``search`` section gives every learned method the same hyperparameter search: the
+same number of trials, each with the same ``fraction`` of its method's main budget (counted as
+the main run is: a hierarchy trial trains its own executors at that fraction, shared by the
+hierarchy's trials, and counts their steps), trained on the search presets with one training
+seed and scored on validation seeds only. Random search: trial t of every method maps the same
+uniform draws (``sampler_seed``, t) through that method's ranges, in the order the ranges are
+listed (so the i-th range of each method plays the same role: learning rate, discount,
+exploration, width)::
+
+    search:
+      presets: [n4m6]        # where the trials run (default: every preset of the sweep)
+      seed: 0                # their training seed
+      fraction: 0.25         # of each method's main budget
+      trials: 8
+      sampler_seed: 0
+      val_episodes: 10
+      space:                 # name: [log, lo, hi] | [uniform, lo, hi] | [choice, a, b, ...]
+        hrl:    {learning_rate: [log, 5.0e-5, 5.0e-3], gamma: [horizon, 0.9, 0.995, 5], ...}
+        mappo:  {lr: [log, 5.0e-5, 5.0e-3], gamma: [horizon, 0.9, 0.995, 1], ...}
+        maddpg: {lr: [log, ...], critic_lr: [times, lr, 2], ...}
+
+``[horizon, lo, hi, k]`` draws a per-control-step discount in [lo, hi] (uniform in log(1 - gamma))
+and gives its k-th power (k = coordinator_period for a per-decision discount); ``[times, name,
+f]`` is f times another drawn value and draws nothing. An older form lists the trials by hand
+(``env_steps`` and ``trials: {method: [args, ...]}``).
+
+The best trial of each method (by validation VDM2C; ties to the earlier trial) on each search
+preset sets that method's arguments for that preset; with one search preset, for every preset.
+The variants take their base method's choice: ``hrl_bc`` that of ``hrl``, ``mappo_bc`` that of
+``mappo``. The trials, their scores and the choice are written to ``<results>/search/``; the
+main trainings start once the choice is known.
+"""
+
+from amot_mj.sweep.choice import choose, read_choice
+from amot_mj.sweep.jobs import (
+    ROOT,
+    SCRIPTS,
+    Job,
+    demonstration_steps,
+    executor_jobs,
+    job_state,
+    plan,
+    search_jobs,
+)
+from amot_mj.sweep.load import draw_trials, load_sweep
+from amot_mj.sweep.manifest import write_manifest
+from amot_mj.sweep.run import run_sweep
+from amot_mj.sweep.schema import (
+    BASE,
+    COUNTS,
+    DISTRIBUTIONS,
+    MAX_EPISODES,
+    MAX_TRIALS,
+    METHODS,
+    RESERVED,
+    RUN_CONTROL,
+    SCRIPT,
+    SEARCH_KEYS,
+    SWEEP_KEYS,
+    EvaluateSpec,
+    ExecutorSpec,
+    MethodSpec,
+    SweepSpec,
+    ValidationSpec,
+    check_script_args,
+)
+
+__all__ = ["BASE", "COUNTS", "DISTRIBUTIONS", "MAX_EPISODES", "MAX_TRIALS", "METHODS", "RESERVED",
+           "ROOT", "RUN_CONTROL", "SCRIPT", "SCRIPTS", "SEARCH_KEYS", "SWEEP_KEYS", "EvaluateSpec",
+           "ExecutorSpec", "Job", "MethodSpec", "SweepSpec", "ValidationSpec",
+           "check_script_args", "choose", "demonstration_steps", "draw_trials", "executor_jobs",
+           "job_state", "load_sweep", "plan", "read_choice", "run_sweep", "search_jobs",
+           "write_manifest"]

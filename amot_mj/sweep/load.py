@@ -1,0 +1,186 @@
+"""Reading a sweep file: `load_sweep` (the whole file checked against the schema), the search
+section's checks and its trials (`draw_trials`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from amot_mj.errors import ConfigError
+from amot_mj.sweep.schema import (
+    BASE,
+    DISTRIBUTIONS,
+    MAX_EPISODES,
+    MAX_TRIALS,
+    RESERVED,
+    RUN_CONTROL,
+    SCRIPT,
+    SEARCH_KEYS,
+    SweepSpec,
+    _int_in,
+    _script_fields,
+    _unique_list,
+    check_script_args,
+)
+
+
+def load_sweep(path: str | Path) -> dict:
+    """Read a sweep file and check it in full against the schema (`SweepSpec`, the presets,
+    the search) before anything runs; ConfigError naming what is wrong. Returns the mapping."""
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"sweep file {path} is a directory; give a sweep YAML file "
+                          "(sweeps/*.yaml)")
+    try:
+        spec = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"sweep file {path} does not exist") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(f"sweep file {path} cannot be read ({err})") from None
+    except yaml.YAMLError as err:
+        raise ConfigError(f"sweep file {path} is not valid YAML ({err})") from None
+    except RecursionError:
+        raise ConfigError(f"sweep file {path} is nested too deeply") from None
+    SweepSpec.check(spec, path)
+    if "search" in spec:
+        _check_search(spec, path)
+    return spec
+
+
+def _check_search(spec: dict, path) -> None:
+    from amot_mj.paths import check_plain_name
+    from amot_mj.seeds import MAX_TRAIN_SEED
+
+    s = spec["search"]
+    if not isinstance(s, dict) or "trials" not in s:
+        raise ConfigError(f"sweep file {path}: 'search' must be a mapping with 'trials' "
+                          f"(allowed keys {sorted(SEARCH_KEYS)})")
+    unknown = sorted(map(str, set(s) - SEARCH_KEYS))
+    if unknown:
+        raise ConfigError(f"sweep file {path}: unknown search keys {unknown}; allowed "
+                          f"{sorted(SEARCH_KEYS)}")
+    where = f"sweep file {path}: search"
+    if "seed" in s:
+        _int_in(f"{where}.seed", s["seed"], 0, MAX_TRAIN_SEED)
+    if "sampler_seed" in s:
+        _int_in(f"{where}.sampler_seed", s["sampler_seed"], 0, 2 ** 63 - 1)
+    if "val_episodes" in s:
+        _int_in(f"{where}.val_episodes", s["val_episodes"], 1, MAX_EPISODES)
+    if "presets" in s:
+        _unique_list(f"{where}.presets", s["presets"],
+                     lambda w, x: check_plain_name(x, f"{w}: preset"))
+    learned = sorted(set(spec["methods"]) - set(BASE))
+    if isinstance(s["trials"], int) and not isinstance(s["trials"], bool):
+        if s["trials"] < 1 or "space" not in s or "fraction" not in s or "env_steps" in s:
+            raise ConfigError(f"sweep file {path}: a random search needs trials >= 1, 'space' "
+                              "and 'fraction' (and no 'env_steps')")
+        _int_in(f"{where}.trials", s["trials"], 1, MAX_TRIALS)
+        f = s["fraction"]
+        if isinstance(f, bool) or not isinstance(f, (int, float)) or not 0 < f <= 1:
+            raise ConfigError(f"sweep file {path}: search fraction {f!r} must be in (0, 1]")
+        space = s["space"]
+        if not isinstance(space, dict) or sorted(space) != learned:
+            raise ConfigError(f"sweep file {path}: search space must name exactly the learned "
+                              f"methods {learned} (variants take their base method's choice)")
+        for m, ranges in space.items():
+            if not isinstance(ranges, dict) or not ranges:
+                raise ConfigError(f"sweep file {path}: search space of {m} must map argument "
+                                  "names to ranges")
+            for name, r in ranges.items():
+                _check_range(path, m, name, r, ranges)
+            _check_space_names(f"{where}.space.{m}", m, ranges)
+        _check_bad_presets(spec, s, path)
+        return
+    if "env_steps" not in s:
+        raise ConfigError(f"sweep file {path}: a search with listed trials needs 'env_steps'")
+    from amot_mj.cli import MAX_TOTAL_STEPS
+
+    _int_in(f"{where}.env_steps", s["env_steps"], 1, MAX_TOTAL_STEPS)
+    trials = s["trials"]
+    if not isinstance(trials, dict) or sorted(trials) != learned:
+        raise ConfigError(f"sweep file {path}: search trials must name exactly the learned "
+                          f"methods {learned} (hrl_bc takes hrl's choice), got "
+                          f"{sorted(trials) if isinstance(trials, dict) else trials!r}")
+    counts = {m: len(t) if isinstance(t, list) else -1 for m, t in trials.items()}
+    if len(set(counts.values())) != 1 or min(counts.values()) < 1:
+        raise ConfigError(f"sweep file {path}: every method needs the same number (>= 1) of "
+                          f"search trials, a list of argument mappings; got {counts}")
+    for m, t in trials.items():
+        if not all(isinstance(x, dict) for x in t):
+            raise ConfigError(f"sweep file {path}: search trials of {m} must be mappings of "
+                              "script arguments")
+        for i, x in enumerate(t):
+            check_script_args(f"{where}.trials.{m}[{i}]", SCRIPT[m], x)
+    _check_bad_presets(spec, s, path)
+
+
+def _check_bad_presets(spec: dict, s: dict, path) -> None:
+    bad = sorted(set(s.get("presets", [])) - set(spec["presets"]))
+    if bad:
+        raise ConfigError(f"sweep file {path}: search presets {bad} are not presets of the sweep")
+
+
+def _check_space_names(where: str, method: str, ranges: dict) -> None:
+    """A search range names an option of the method's script that the sweep does not set."""
+    script = SCRIPT[method]
+    fields = _script_fields(script)
+    for name in ranges:
+        if name not in fields or name in RESERVED[script] | RUN_CONTROL:
+            raise ConfigError(f"{where}.{name}: {name!r} is not an option of {script} a search "
+                              f"may set; known: {sorted(set(fields) - RESERVED[script] - RUN_CONTROL)}")
+
+
+def _check_range(path, method: str, name: str, r, ranges: dict) -> None:
+    where = f"sweep file {path}: search range {method}.{name}"
+    if not isinstance(r, list) or len(r) < 2 or r[0] not in DISTRIBUTIONS:
+        raise ConfigError(f"{where} must be a list [kind, ...] with kind in {DISTRIBUTIONS}, "
+                          f"got {r!r}")
+    kind, args = r[0], r[1:]
+    num = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in args)
+    ok = {"log": num and len(args) == 2 and 0 < args[0] < args[1],
+          "uniform": num and len(args) == 2 and args[0] < args[1],
+          "horizon": num and len(args) == 3 and 0 < args[0] < args[1] < 1 and args[2] >= 1,
+          "choice": len(args) >= 1,
+          "times": len(args) == 2 and args[0] in ranges and ranges[args[0]][0] != "times"
+                   and isinstance(args[1], (int, float))}[kind]
+    if not ok:
+        raise ConfigError(f"{where} = {r!r} is not a valid {kind} range (log: [log, lo, hi] with "
+                          "0 < lo < hi; horizon: [horizon, lo, hi, k] with 0 < lo < hi < 1; "
+                          "times: [times, other, factor])")
+
+
+def draw_trials(search: dict) -> dict:
+    """{method: [args of trial 0, 1, ...]}: the listed trials, or the random search's draws
+    (trial t of every method maps the same uniforms through its own ranges)."""
+    import numpy as np
+
+    if isinstance(search["trials"], dict):
+        return search["trials"]
+    out = {}
+    for method, ranges in search["space"].items():
+        trials = []
+        for t in range(search["trials"]):
+            u = np.random.default_rng([int(search.get("sampler_seed", 0)), t]).random(16)
+            args, i = {}, 0
+            for name, (kind, *a) in ranges.items():
+                if kind == "times":
+                    continue
+                x = float(u[i])
+                i += 1
+                if kind == "log":
+                    v = float(np.exp(np.log(a[0]) + x * (np.log(a[1]) - np.log(a[0]))))
+                elif kind == "uniform":
+                    v = float(a[0] + x * (a[1] - a[0]))
+                elif kind == "horizon":  # log(1 - gamma) uniform, then the k-th power
+                    lo, hi = np.log(1 - a[1]), np.log(1 - a[0])
+                    v = float((1 - np.exp(lo + x * (hi - lo))) ** a[2])
+                else:
+                    v = a[min(int(x * len(a)), len(a) - 1)]
+                args[name] = float(f"{v:.4g}") if isinstance(v, float) else v
+            for name, (kind, *a) in ranges.items():
+                if kind == "times":
+                    args[name] = float(f"{args[a[0]] * a[1]:.4g}")
+            trials.append(args)
+        out[method] = trials
+    return out

@@ -1,0 +1,32 @@
+"""The sweep's manifest: what it trained, with each run's budget and wall time."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from amot_mj.io import atomic_write_json
+from amot_mj.sweep.choice import read_choice
+from amot_mj.sweep.jobs import executor_jobs, job_state, plan, search_jobs
+
+
+def write_manifest(spec: dict, runs_dir, out: str | Path,
+                   results_dir: str | Path | None = None) -> Path:
+    """What the sweep trained, with each run's budget and wall time (for the README)."""
+    from amot_mj.cluster import Runs
+
+    runs = Runs.coerce(runs_dir)
+    root = runs.plan_root()
+    store = runs.store()
+    rows = []
+    choice = read_choice(spec, results_dir or Path(out).parent)
+    jobs = executor_jobs(spec, root) + search_jobs(spec, root)
+    if "search" not in spec or choice is not None:
+        jobs += [j for j in plan(spec, root, choice) if j.key not in {x.key for x in jobs}]
+    for j in jobs:
+        rel = f"{runs.rel(j.run_dir)}/summary.json"
+        summary = json.loads(store.read_bytes(rel)) if store.is_file(rel) else {}
+        rows.append({"key": j.key, "run_dir": runs.where(j.run_dir), "total_steps": j.total_steps,
+                     "state": job_state(j, runs), "wall_s": summary.get("wall_s"),
+                     "env_steps": summary.get("env_steps")})
+    return atomic_write_json(out, {"sweep": spec["name"], "runs": rows})

@@ -1,0 +1,153 @@
+"""Running a sweep on Ray: `run_sweep` (the search first, then the main trainings), each
+training a task once its dependencies are done, with a live line of progress."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from amot_mj.errors import FileFormatError
+from amot_mj.io import first_line
+from amot_mj.sweep.choice import choose, read_choice
+from amot_mj.sweep.jobs import Job, executor_jobs, job_state, plan, search_jobs
+
+
+def run_sweep(spec: dict, runs_dir, address: str | None = None,
+              max_parallel: int | None = None, log=print,
+              results_dir: str | Path | None = None) -> dict:
+    """Run every unfinished training of ``spec`` on Ray; returns {job key: state before}.
+
+    ``runs_dir``: a local folder, or a `amot_mj.cluster.Runs` (a ``--storage`` URI). With a
+    search: the executors and the trials first, then the trials' validation scores and the
+    choice (`choose`, written under ``<results_dir>/search/``), then the main trainings.
+    """
+    from amot_mj.cluster import Runs, ray_session
+
+    runs = Runs.coerce(runs_dir)
+    root = runs.plan_root()
+    results_dir = Path(results_dir or f"results/{spec['name']}")
+    stage1 = executor_jobs(spec, root) + search_jobs(spec, root)
+    choice = read_choice(spec, results_dir)
+    main = plan(spec, root, choice) if ("search" not in spec or choice) else []
+    known = {j.key: j for j in stage1 + main}
+    before = {k: job_state(j, runs) for k, j in known.items()}
+    todo = [j for j in known.values() if before[j.key] != "done"]
+    log(f"sweep {spec['name']}: {len(known)} trainings"
+        f"{'' if main or 'search' not in spec else ' before the search choice'}, "
+        f"{len(known) - len(todo)} done, {sum(before[j.key] == 'partial' for j in todo)} to "
+        f"resume, {sum(before[j.key] == 'new' for j in todo)} new"
+        + ("" if runs.direct else f" (storage {runs.storage})"))
+    if not todo and (main or "search" not in spec):
+        return before
+    with ray_session(runs, address, max_parallel):
+        state = dict(before)
+        if "search" in spec and not main:
+            _run_jobs(spec, [j for j in stage1 if state[j.key] != "done"], stage1, log, runs,
+                      state)
+            choice = choose(spec, runs, results_dir, log)
+            main = plan(spec, root, choice)
+            for j in main:
+                before.setdefault(j.key, job_state(j, runs))
+                state.setdefault(j.key, before[j.key])
+        every = stage1 + [j for j in main if j.key not in {x.key for x in stage1}]
+        _run_jobs(spec, [j for j in every if state[j.key] != "done"], every, log, runs, state)
+    return before
+
+
+def _rates(jobs: list[Job], runs, state: dict) -> dict:
+    """{script: steps per wall second} of the finished trainings' recorded wall times."""
+    steps, wall = {}, {}
+    store = runs.store()
+    for j in jobs:
+        if state.get(j.key) != "done":
+            continue
+        try:
+            s = store.read_json(f"{runs.rel(j.run_dir)}/summary.json", "run summary")
+        except (FileFormatError, OSError):
+            continue
+        if isinstance(s.get("wall_s"), (int, float)) and s["wall_s"] > 0 and \
+                isinstance(s.get("num_timesteps"), (int, float)):
+            steps[j.script] = steps.get(j.script, 0) + s["num_timesteps"]
+            wall[j.script] = wall.get(j.script, 0) + s["wall_s"]
+    return {k: steps[k] / wall[k] for k in steps}
+
+
+def _run_jobs(spec: dict, todo: list[Job], jobs: list[Job], log, runs=None,
+              state: dict | None = None) -> None:
+    """Run ``todo`` as Ray tasks, each once the jobs it depends on are done, with a live line of
+    progress. A training's user error (exit 2) is not retried: its log tail is shown and the
+    sweep stops; one whose node died is retried by Ray and resumes."""
+    import ray
+
+    from amot_mj import cluster
+
+    runs = cluster.Runs.coerce(runs if runs is not None else Path("."))
+    state = state if state is not None else {j.key: job_state(j, runs) for j in jobs}
+    by_key = {j.key: j for j in jobs}
+    task = ray.remote(num_cpus=1, max_retries=cluster.MAX_RETRIES)(cluster.train_task)
+    board = cluster.make_board()
+    status = cluster.Status(log)
+    rates, cores = _rates(jobs, runs, state), cluster.slots()
+    refs: dict[str, object] = {}
+    pending = list(todo)
+    try:
+        while pending or refs:
+            ready = [j for j in pending if all(state.get(d) == "done" for d in j.deps)]
+            for j in ready:
+                pending.remove(j)
+                deps = tuple(runs.rel(by_key[d].run_dir) for d in j.deps)
+                ex = j.args[j.args.index("--executors") + 1] if "--executors" in j.args else None
+                refs[j.key] = task.remote(j, runs, board, deps,
+                                          None if ex is None else runs.rel(ex))
+                status.say(f"  queued {j.key} ({state[j.key]})")
+            if not refs:
+                blocked = [j.key for j in pending]
+                raise FileFormatError(f"sweep {spec['name']}: jobs {blocked} wait on trainings "
+                                      "that failed; see their logs")
+            done, _ = ray.wait(list(refs.values()), num_returns=1, timeout=2.0)
+            try:
+                rows = ray.get(board.snapshot.remote(), timeout=10)
+            except (ray.exceptions.RayError, TimeoutError):
+                rows = {}
+            # a submitted task runs once it told the board; until then Ray holds it queued
+            running = {k: (by_key[k], rows[k]) for k in refs if k in rows}
+            waiting = pending + [by_key[k] for k in refs if k not in rows]
+            status.show(cluster.status_line(sum(v == "done" for v in state.values()), running,
+                                            waiting, rates, cores))
+            if not done:
+                continue
+            key = next(k for k, r in refs.items() if r == done[0])
+            job = by_key[key]
+            where = runs.where(job.run_dir.parent / "logs" / (job.run_dir.name + ".log"))
+            try:
+                res = cluster.get(refs.pop(key))
+            except ray.exceptions.RayError as err:
+                raise FileFormatError(f"training {key} failed on Ray after "
+                                      f"{cluster.MAX_RETRIES} retries ({type(err).__name__}: "
+                                      f"{first_line(err)}); see {where}; a "
+                                      "rerun resumes it") from None
+            if res["rc"] != 0:
+                status.close()
+                log(f"  {key}: the last lines of its log ({where}):")
+                for line in res["tail"].splitlines():
+                    log(f"    | {line}")
+                if res["rc"] == cluster.USER_ERROR:
+                    raise FileFormatError(f"training {key} stopped on a user error (exit 2, not "
+                                          f"retried): {_last_error(res['tail'])}; fix the sweep "
+                                          f"file, see {where}")
+                raise FileFormatError(f"training {key} failed (exit {res['rc']}); see {where}")
+            state[key] = job_state(job, runs)
+            if state[key] != "done":
+                raise FileFormatError(f"training {key} ended without its summary of "
+                                      f"{job.total_steps} steps; see {where}")
+            if res.get("wall_s") and res.get("steps"):
+                r = rates.get(job.script)
+                rates[job.script] = res["steps"] / res["wall_s"] if r is None else \
+                    0.5 * (r + res["steps"] / res["wall_s"])
+            status.say(f"  finished {key}")
+    finally:
+        status.close()
+
+
+def _last_error(tail: str) -> str:
+    lines = [x for x in tail.splitlines() if x.startswith("error:")]
+    return lines[-1][len("error:"):].strip() if lines else "see its log"

@@ -1,0 +1,290 @@
+"""A sweep file's schema: the sections (`SweepSpec` and its parts) and the checks of every
+script argument a sweep file gives (`check_script_args`); what each key means is in
+`amot_mj.sweep`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from amot_mj.errors import ConfigError
+
+METHODS = ("hrl", "hrl_bc", "mappo", "mappo_bc", "maddpg")  # *_bc: imitation, then RL
+BASE = {"hrl_bc": "hrl", "mappo_bc": "mappo"}  # a variant takes its base method's search choice
+SWEEP_KEYS = {"name", "presets", "seeds", "executors", "methods", "evaluate", "runs_dir", "search",
+              "validation"}
+SEARCH_KEYS = {"presets", "seed", "env_steps", "val_episodes", "trials", "fraction", "space",
+               "sampler_seed"}
+DISTRIBUTIONS = ("log", "uniform", "choice", "horizon", "times")
+
+
+# ----------------------------------------------------------------------------- the schema
+
+SCRIPT = {"hrl": "train_coordinator.py", "hrl_bc": "train_coordinator.py",
+          "mappo": "train_marl.py", "mappo_bc": "train_marl.py", "maddpg": "train_marl.py",
+          "executors": "train_executor.py"}
+# the arguments a sweep sets itself: a sweep file's args never give them
+RESERVED = {"train_executor.py": {"k", "run_name", "runs_dir", "total_steps", "seed"},
+            "train_coordinator.py": {"preset", "executors", "run_name", "runs_dir",
+                                     "total_steps", "seed"},
+            "train_marl.py": {"algo", "preset", "run_name", "runs_dir", "total_steps", "seed"}}
+RUN_CONTROL = {"resume", "progress", "stop_after"}  # the sweep's own, for every script
+COUNTS = {"n_envs", "n_steps", "batch_size", "checkpoint_every", "eval_every", "eval_episodes",
+          "hidden", "bc_epochs", "episode_steps", "num_worlds"}  # integer arguments >= 1
+MAX_EPISODES = 100_000  # evaluation and validation episodes (the validation split's size)
+MAX_TRIALS = 1000
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _script_fields(script: str) -> dict:
+    """{argument: type hint} of a training script's ``Args`` dataclass."""
+    import dataclasses
+    import importlib
+    import typing
+
+    cls = importlib.import_module("amot_mj.commands." + script.removesuffix(".py")).Args
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls)}
+
+
+def check_script_args(where: str, script: str, args, allow_reserved: bool = False) -> dict:
+    """A sweep file's ``args`` for ``script``: a mapping of its known options (not those the
+    sweep sets itself), each of the option's type and range; ConfigError naming the field."""
+    import math
+    import types
+    import typing
+
+    from amot_mj.cli import MAX_ENVS, MAX_TOTAL_STEPS
+
+    if args is None:
+        return {}
+    if not isinstance(args, dict):
+        raise ConfigError(f"{where} must be a mapping of {script} options, got {args!r}")
+    fields = _script_fields(script)
+    for name, value in args.items():
+        at = f"{where}.{name}"
+        if not isinstance(name, str) or name not in fields:
+            raise ConfigError(f"{at}: {name!r} is not an option of {script}; known: "
+                              f"{sorted(set(fields) - RESERVED[script] - RUN_CONTROL)}")
+        if name in RUN_CONTROL or (name in RESERVED[script] and not allow_reserved):
+            raise ConfigError(f"{at}: the sweep sets --{name.replace('_', '-')} itself; remove "
+                              "it from args")
+        hint = fields[name]
+        if typing.get_origin(hint) in (typing.Union, types.UnionType):
+            hint = next(a for a in typing.get_args(hint) if a is not type(None))
+        if hint is bool:
+            ok = isinstance(value, bool)
+        elif hint is int:
+            lo = 1 if name in COUNTS else 0
+            hi = MAX_ENVS if name in ("n_envs", "num_worlds") else 4096 if name == "hidden" \
+                else MAX_TOTAL_STEPS
+            ok = _is_int(value) and lo <= value <= hi
+            if not ok:
+                raise ConfigError(f"{at} = {value!r} must be an integer in {lo}..{hi}")
+        elif hint is float:
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and \
+                math.isfinite(value)
+        elif hint is str:
+            ok = isinstance(value, str) and value.strip() != "" and not value.startswith("-")
+        elif typing.get_origin(hint) in (list, tuple):
+            ok = isinstance(value, list) and len(value) >= 1 and all(
+                _is_int(x) and 1 <= x <= 1_000_000 for x in value)
+        else:
+            ok = False
+        if not ok:
+            kind = getattr(hint, "__name__", str(hint))
+            raise ConfigError(f"{at} = {value!r} is not a valid {kind}"
+                              + (" (a value never starts with '-')" if hint is str else
+                                 " (a non-empty list of integers >= 1)"
+                                 if typing.get_origin(hint) in (list, tuple) else ""))
+    return args
+
+
+def _keys(where: str, data, cls, required=()) -> dict:
+    """``data`` is a mapping whose keys are fields of the dataclass ``cls``."""
+    import dataclasses
+
+    allowed = [f.name for f in dataclasses.fields(cls)]
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where} must be a mapping with keys {allowed}, got {data!r}")
+    unknown = sorted(map(str, set(data) - set(allowed)))
+    missing = sorted(set(required) - set(data))
+    if unknown or missing:
+        raise ConfigError(f"{where}: unknown keys {unknown}, missing keys {missing}; "
+                          f"allowed: {sorted(allowed)}")
+    return data
+
+
+def _int_in(where: str, v, lo: int, hi: int) -> int:
+    if not _is_int(v) or not lo <= v <= hi:
+        raise ConfigError(f"{where} = {v!r} must be an integer in {lo}..{hi}")
+    return v
+
+
+def _unique_list(where: str, v, check) -> list:
+    if not isinstance(v, list) or not v:
+        raise ConfigError(f"{where} must be a non-empty list, got {v!r}")
+    for i, x in enumerate(v):
+        check(f"{where}[{i}]", x)
+    dup = sorted({repr(x) for x in v if v.count(x) > 1})
+    if dup:
+        raise ConfigError(f"{where} lists {', '.join(dup)} more than once")
+    return v
+
+
+@dataclass(frozen=True)
+class ExecutorSpec:
+    """``executors:`` the hierarchy's phase 1, shared by every preset of a seed."""
+
+    k: list
+    total_steps: int
+    args: dict | None = None
+
+    @classmethod
+    def check(cls, where: str, data) -> ExecutorSpec:
+        """The `ExecutorSpec` of the sweep file's mapping ``data`` at ``where``; ConfigError naming
+        the bad key or value."""
+        from amot_mj.cli import MAX_TOTAL_STEPS
+
+        _keys(where, data, cls, ("k", "total_steps"))
+        _unique_list(f"{where}.k", data["k"], lambda w, x: _int_in(w, x, 1, 8))
+        _int_in(f"{where}.total_steps", data["total_steps"], 1, MAX_TOTAL_STEPS)
+        check_script_args(f"{where}.args", "train_executor.py", data.get("args"))
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """``methods.<m>:`` a learned method's budget and arguments."""
+
+    total_steps: int | str
+    args: dict | None = None
+
+    @classmethod
+    def check(cls, where: str, method: str, data) -> MethodSpec:
+        """The `MethodSpec` of ``method`` from the sweep file's mapping ``data`` at ``where``
+        (``total_steps`` an int or ``"match"``, the latter not for the hierarchy); ConfigError
+        naming the bad key or value."""
+        from amot_mj.cli import MAX_TOTAL_STEPS
+
+        _keys(where, data, cls, ("total_steps",))
+        steps = data["total_steps"]
+        if steps == "match":
+            if method in ("hrl", "hrl_bc"):
+                raise ConfigError(f"{where}.total_steps: 'match' gives a baseline the "
+                                  "hierarchy's steps; give the hierarchy its decisions")
+        else:
+            _int_in(f"{where}.total_steps", steps, 1, MAX_TOTAL_STEPS)
+        check_script_args(f"{where}.args", SCRIPT[method], data.get("args"))
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class EvaluateSpec:
+    """``evaluate:`` the report's episodes per run (and per validation), their length."""
+
+    episodes: int = 50
+    val_episodes: int = 10
+    episode_steps: int | None = None
+
+    @classmethod
+    def check(cls, where: str, data) -> EvaluateSpec:
+        """The `EvaluateSpec` of the sweep file's mapping ``data`` at ``where``; ConfigError naming
+        the bad key or value."""
+        _keys(where, data, cls)
+        for k in ("episodes", "val_episodes", "episode_steps"):
+            if k in data:
+                _int_in(f"{where}.{k}", data[k], 1, MAX_EPISODES)
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class ValidationSpec:
+    """``validation:`` every learned method's best-checkpoint cadence."""
+
+    every: int = 50_000
+    episodes: int = 10
+
+    @classmethod
+    def check(cls, where: str, data) -> ValidationSpec:
+        """The `ValidationSpec` of the sweep file's mapping ``data`` at ``where`` (``every`` in
+        control steps, ``episodes``, integers >= 1); ConfigError otherwise."""
+        from amot_mj.cli import MAX_TOTAL_STEPS
+
+        if not isinstance(data, dict) or set(data) - {"every", "episodes"} or not all(
+                _is_int(data.get(k, 1)) and data.get(k, 1) >= 1 for k in data):
+            raise ConfigError(f"{where} must be {{every: <control steps>, episodes: <n>}} with "
+                              f"integers >= 1, got {data!r}")
+        _int_in(f"{where}.every", data.get("every", 1), 1, MAX_TOTAL_STEPS)
+        _int_in(f"{where}.episodes", data.get("episodes", 1), 1, MAX_EPISODES)
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A sweep file, as the schema checks it (see the module text for what each key means)."""
+
+    name: str
+    presets: list
+    seeds: list
+    methods: dict
+    executors: ExecutorSpec | None = None
+    evaluate: EvaluateSpec | None = None
+    validation: ValidationSpec | None = None
+    search: dict | None = None
+    runs_dir: str | None = None  # accepted for older files; the command line's --runs decides
+
+    @classmethod
+    def check(cls, spec, path) -> SweepSpec:
+        """Every field of a sweep file, before anything runs: ConfigError naming the field."""
+        from amot_mj.paths import check_plain_name
+        from amot_mj.seeds import MAX_TRAIN_SEED
+
+        where = f"sweep file {path}"
+        if not isinstance(spec, dict):
+            raise ConfigError(f"{where} must hold a mapping")
+        unknown = sorted(map(str, set(spec) - SWEEP_KEYS))
+        missing = sorted({"name", "presets", "seeds", "methods"} - set(spec))
+        if unknown or missing:
+            raise ConfigError(f"{where}: unknown keys {unknown}, missing keys {missing}; "
+                              f"allowed: {sorted(SWEEP_KEYS)}")
+        check_plain_name(spec["name"], f"{where}: name")
+        _unique_list(f"{where}: presets", spec["presets"],
+                     lambda w, x: check_plain_name(x, f"{w}: preset"))
+        from amot_mj.config import load_config
+
+        for p in spec["presets"]:
+            load_config(p)
+        methods = spec["methods"]
+        if not isinstance(methods, dict):
+            raise ConfigError(f"{where}: methods must be a mapping of {METHODS}, got "
+                              f"{methods!r}")
+        bad = sorted(map(str, set(methods) - set(METHODS)))
+        if bad:
+            raise ConfigError(f"{where}: unknown method(s) {bad}; use {METHODS}")
+        if not methods:
+            raise ConfigError(f"{where}: methods is empty; name at least one of {METHODS}")
+        _unique_list(f"{where}: seeds", spec["seeds"],
+                     lambda w, x: _int_in(w, x, 0, MAX_TRAIN_SEED))
+        if {"hrl", "hrl_bc"} & set(methods) and "executors" not in spec:
+            raise ConfigError(f"{where}: methods hrl and hrl_bc need an 'executors' section")
+        ex = ExecutorSpec.check(f"{where}: executors", spec["executors"]) \
+            if "executors" in spec else None
+        ms = {m: MethodSpec.check(f"{where}: methods.{m}", m, d) for m, d in methods.items()}
+        for m, d in ms.items():
+            if d.total_steps == "match" and "hrl" not in methods:
+                raise ConfigError(f"{where}: methods.{m}.total_steps 'match' needs method hrl")
+        if "mappo_bc" in methods and "executors" not in spec and \
+                "bc_steps" not in (methods["mappo_bc"].get("args") or {}):
+            raise ConfigError(f"{where}: mappo_bc needs args.bc_steps, or an 'executors' "
+                              "section whose demonstration steps it matches")
+        ev = EvaluateSpec.check(f"{where}: evaluate", spec["evaluate"]) \
+            if "evaluate" in spec else None
+        val = ValidationSpec.check(f"{where}: 'validation'", spec["validation"]) \
+            if spec.get("validation") is not None else None
+        if spec.get("runs_dir") is not None and not isinstance(spec["runs_dir"], str):
+            raise ConfigError(f"{where}: runs_dir must be a folder name")
+        return cls(spec["name"], spec["presets"], spec["seeds"], ms, ex, ev, val,
+                   spec.get("search"), spec.get("runs_dir"))
