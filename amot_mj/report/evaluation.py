@@ -1,0 +1,163 @@
+"""The report's inputs: every run evaluated on a split's seeds (`evaluate_runs`, cached as
+JSON), the frozen protocol (`freeze_protocol`), the runs' progress files (`copy_progress`) and
+the seeds to ship (`best_seeds`)."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from amot_mj.io import atomic_write_json, read_json
+from amot_mj.policies.diagnostic import DIAGNOSTICS
+from amot_mj.report.names import SPLIT_DIRS, _keys, run_folder
+
+
+def _item(runs, spec: dict, method: str, preset: str, seed, n: int, split: str,
+          episode_steps) -> dict:
+    """What an evaluation task needs: the method, its settings, and where its run folder
+    (and a coordinator's executors) live."""
+    item = {"method": "hrl" if method == "hrl_bc" else method, "preset": preset, "episodes": n,
+            "split": split, "episode_steps": episode_steps, "run": None, "executors": None}
+    if seed is None:
+        return item
+    if runs.direct:
+        item["run"] = str(run_folder(runs.local / spec["name"], method, preset, seed))
+        return item
+    rel = run_folder(Path(spec["name"]), method, preset, seed)
+    item["run"] = rel.as_posix()
+    if method in ("hrl", "hrl_bc"):
+        item["executors"] = (rel.parent / "executors").as_posix()
+    return item
+
+
+def evaluate_runs(spec: dict, runs_dir, results_dir, episodes: int, val_episodes: int = 10,
+                  progress: bool = False, log=print, episode_steps: int | None = None,
+                  split: str = "evaluation", also: tuple[str, ...] = ()) -> dict:
+    """Evaluation JSON per (method, preset, seed) on ``split`` ('test' or 'evaluation'), and the
+    validation scores of the trained runs; returns {(method, preset, seed): result on split}.
+
+    Every evaluation not yet on file runs as a Ray task of one CPU (`amot_mj.cluster`), those
+    of the splits ``also`` in the same batch; ``runs_dir`` is a local folder or a
+    `amot_mj.cluster.Runs` (a storage URI)."""
+    from amot_mj.cluster import Runs, evaluate_all
+
+    runs = Runs.coerce(runs_dir)
+    res = Path(results_dir)
+    diagnostics = DIAGNOSTICS if "hrl" in spec["methods"] else ()
+    cells = [k for p in spec["presets"]
+             for m in (*spec["methods"], "greedy", "scripted", "oracle", *diagnostics)
+             for k in _keys(m, p, spec["seeds"])]
+    wanted, todo = [], []
+    for main in (split, *[a for a in also if a != split]):
+        for method, preset, seed in cells:
+            tag = f"{method}_{preset}" + ("" if seed is None else f"_seed{seed}")
+            for sp, n in ((main, episodes), ("validation", val_episodes)):
+                if sp == "validation" and (seed is None or method in DIAGNOSTICS):
+                    continue  # validation scores choose what to ship: trained methods only
+                if sp == "test" and method in DIAGNOSTICS:
+                    continue  # the diagnostics explain the development evaluation
+                f = res / SPLIT_DIRS[sp] / f"{tag}.json"
+                if main == split:
+                    wanted.append(((method, preset, seed), sp, f))
+                if any(t[0] == f for t in todo):
+                    continue
+                if not (f.is_file() and read_json(f, "evaluation", ("episodes",))["episodes"]
+                        == n):
+                    log(f"  evaluating {tag} on {n} {sp} episodes")
+                    todo.append((f, _item(runs, spec, method, preset, seed, n, sp,
+                                          episode_steps)))
+    for (f, _), r in zip(todo, evaluate_all([i for _, i in todo], runs, log),
+                         strict=True):
+        atomic_write_json(f, r)
+    out = {}
+    for key, sp, f in wanted:
+        if sp == split:
+            out[key] = read_json(f, "evaluation", ("per_episode",))
+    return out
+
+
+def freeze_protocol(sweep_file, results_dir) -> dict:
+    """Write (or check) ``<results>/protocol.json``: the sweep file's sha256 and the code's commit,
+    before the test split is first evaluated. A second report under another sweep file is
+    refused: the test split is evaluated once per frozen protocol."""
+    import datetime
+    import hashlib
+    import subprocess
+
+    digest = hashlib.sha256(Path(sweep_file).read_bytes()).hexdigest()
+    f = Path(results_dir) / "protocol.json"
+    if f.is_file():
+        rec = read_json(f, "frozen protocol", ("sweep_sha256",))
+        if rec["sweep_sha256"] != digest:
+            from amot_mj.errors import ConfigError
+
+            raise ConfigError(f"{f} froze another sweep file (sha256 {rec['sweep_sha256'][:12]}, "
+                              f"now {digest[:12]}): the test split was already evaluated under "
+                              "that protocol; restore the frozen sweep file, or report to a new "
+                              "--results folder with a new sweep name")
+        return rec
+
+    def git(*args):
+        try:
+            return subprocess.run(["git", *args], capture_output=True, text=True, timeout=30,
+                                  cwd=Path(__file__).resolve().parents[2]).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            return ""
+
+    rec = {"sweep_file": str(sweep_file), "sweep_sha256": digest, "report_commit": git(
+        "rev-parse", "HEAD"), "uncommitted_changes": bool(git("status", "--porcelain", "amot_mj")),
+        "frozen_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+    atomic_write_json(f, rec)
+    return rec
+
+
+def copy_progress(spec: dict, runs_dir, results_dir) -> int:
+    """Each run's progress.csv, summary.json, config.json and init.json (search trials too) under
+    ``<results>/progress/``, so the tables' and figure's inputs are kept in git and the figure is
+    redrawn without runs/ (from a storage URI: downloaded). Returns the number of files copied."""
+    import fnmatch
+
+    from amot_mj.cluster import Runs
+
+    runs = Runs.coerce(runs_dir)
+    patterns = ("progress.csv", "summary.json", "config.json", "init.json")
+    n = 0
+    if runs.direct:
+        runs_root = runs.local / spec["name"]
+        for pattern in patterns:
+            for top in ("seed*", "search"):
+                for src in runs_root.glob(f"{top}/**/{pattern}"):
+                    dst = Path(results_dir) / "progress" / src.relative_to(runs_root)
+                    dst.parent.mkdir(parents=True, exist_ok=True)
+                    shutil.copyfile(src, dst)
+                    n += 1
+        return n
+    from amot_mj.io import atomic_write_bytes
+
+    store = runs.store()
+    for f in store.files(spec["name"]):
+        parts = f.split("/")[1:]
+        if len(parts) >= 2 and parts[-1] in patterns and (
+                fnmatch.fnmatch(parts[0], "seed*") or parts[0] == "search"):
+            atomic_write_bytes(Path(results_dir) / "progress" / "/".join(parts),
+                               store.read_bytes(f))
+            n += 1
+    return n
+
+
+def _env_steps(summary: Path) -> int:
+    """A run's environment control steps (demonstrations included) from its summary.json."""
+    d = read_json(summary, "run summary", ("num_timesteps",))
+    return int(d.get("env_steps", d["num_timesteps"]))
+
+
+def best_seeds(spec: dict, results_dir) -> dict:
+    """{(method, preset): training seed with the best validation VDM2C} (never evaluation)."""
+    res = Path(results_dir)
+    out = {}
+    for p in spec["presets"]:
+        for m in spec["methods"]:
+            scores = {s: read_json(res / "val" / f"{m}_{p}_seed{s}.json", "validation",
+                                   ("vdm2c",))["vdm2c"]["mean"] for s in spec["seeds"]}
+            out[(m, p)] = max(scores, key=lambda s: (scores[s], -s))
+    return out

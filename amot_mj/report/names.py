@@ -1,0 +1,35 @@
+"""The report's names: the methods' display names and order, the untrained rows, the split
+folders, and where a method's run folder lives (`run_folder`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from amot_mj.policies.diagnostic import SCRIPTED
+
+NAMES = {"greedy": "Greedy", "maddpg": "MADDPG", "mappo": "MAPPO", "hrl": "Ours (HRL)",
+         "scripted": "Scripted (pair rule + midrange)", "mappo_bc": "MAPPO + imitation",
+         "hrl_bc": "HRL + imitation (variant)", "oracle": "Oracle (ceiling)",
+         "hrl-oracle-assign": "Oracle assignment + trained executors",
+         "scripted-oracle-assign": "Oracle assignment + scripted tracker",
+         "midrange-oracle-assign": "Oracle assignment + midrange tracker",
+         "scripted-pair-assign": "best-angle pair rule + scripted tracker"}
+ORDER = ("greedy", "scripted", "maddpg", "mappo", "mappo_bc", "hrl", "hrl_bc", "oracle")
+# Diagnostic rows (`amot_mj.policies.diagnostic.DIAGNOSTICS`): where a remaining gap of the
+# hierarchy lies. hrl-oracle-assign runs each training seed's executors; the scripted ones need
+# no training.
+UNTRAINED = ("greedy", "scripted", "oracle", *SCRIPTED)
+SPLIT_DIRS = {"test": "test", "evaluation": "eval", "validation": "val"}
+RUN_NAMES = {"hrl": "coordinator_{p}", "hrl_bc": "coordinator_bc_{p}",
+             "hrl-oracle-assign": "executors"}
+
+
+def run_folder(runs_root: Path, method: str, preset: str, seed: int) -> Path:
+    """The run folder of ``method`` on ``preset`` for training seed ``seed`` under ``runs_root``:
+    ``seed<seed>/<run name>``."""
+    name = RUN_NAMES.get(method, method + "_{p}").format(p=preset)
+    return Path(runs_root) / f"seed{seed}" / name
+
+
+def _keys(method: str, preset: str, seeds) -> list[tuple]:
+    return [(method, preset, None)] if method in UNTRAINED else [(method, preset, s) for s in seeds]
