@@ -42,8 +42,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 )
 MAX_LINES = 400
 # Modules over MAX_LINES lines today (each one a split to make); a new one fails the test.
-OVERSIZED = {"amot_mj.commands.bench", "amot_mj.batched", "amot_mj.cluster",
-             "amot_mj.render.recording"}
+OVERSIZED = {"amot_mj.commands.bench", "amot_mj.batched", "amot_mj.render.recording"}
 
 
 @cache
@@ -257,7 +256,7 @@ def progress_appends(tree: ast.AST) -> bool:
 
 
 # modules that read progress.csv and append to other files (a sweep task's log), checked by hand
-READS_PROGRESS_APPENDS_ELSEWHERE = {"amot_mj/cluster.py"}
+READS_PROGRESS_APPENDS_ELSEWHERE = {"amot_mj/cluster/tasks.py"}
 
 
 def test_one_progress_logger():

@@ -1,0 +1,81 @@
+"""Where a sweep's run folders live, and how its tasks reach them (`Runs`): a local folder
+written in place, or a storage URI that each task uploads to."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from amot_mj.errors import UsageError
+
+
+@dataclass
+class Runs:
+    """Where a sweep's run folders live, and how its tasks reach them.
+
+    ``storage`` None: the local folder ``local`` (absolute), written in place. Otherwise the
+    canonical storage URI; ``scratch`` is each node's scratch root (default: its temp folder),
+    ``upload_every`` the seconds between a training's uploads."""
+
+    local: Path | None = None
+    storage: str | None = None
+    scratch: str | None = None
+    upload_every: float = 30.0
+
+    @classmethod
+    def at(cls, runs=None, storage=None, scratch=None, upload_every: float = 30.0,
+           cwd=None) -> Runs:
+        """From the command line's ``--runs`` / ``--storage``: relative paths are made absolute
+        against ``cwd`` (default: this process's), so every task means the same folder."""
+        from amot_mj.storage import canonical
+
+        if runs is not None and storage is not None:
+            raise UsageError("give --runs (a folder every node sees) or --storage (a folder or "
+                             "URI that tasks upload to), not both")
+        if scratch is not None and storage is None:
+            raise UsageError("--scratch is where trainings work before they upload to "
+                             "--storage; give --storage too")
+        if upload_every <= 0:
+            raise UsageError(f"--upload-every {upload_every} must be > 0 seconds")
+        base = Path(cwd or os.getcwd())
+        if storage is not None:
+            if scratch is not None:  # the same path on every node, as the driver means it
+                scratch = str(Path(scratch).expanduser() if Path(scratch).expanduser()
+                              .is_absolute() else base / scratch)
+            return cls(storage=canonical(storage, base), scratch=scratch,
+                       upload_every=float(upload_every))
+        local = Path(runs or "runs").expanduser()
+        return cls(local=(local if local.is_absolute() else base / local).resolve())
+
+    @classmethod
+    def coerce(cls, runs) -> Runs:
+        """A `Runs`, or a local folder (str or Path) as one."""
+        return runs if isinstance(runs, Runs) else cls.at(runs=runs)
+
+    @property
+    def direct(self) -> bool:
+        """Run folders in a local folder, written in place (no storage URI)."""
+        return self.storage is None
+
+    def store(self):
+        """The `amot_mj.storage.RunStore` of these run folders (a local one for ``--runs``)."""
+        from amot_mj.storage import RunStore
+
+        return RunStore(self.storage if self.storage else self.local)
+
+    def plan_root(self) -> Path:
+        """The ``runs_dir`` to plan jobs with: the local folder, or '.' (paths relative to the
+        storage root, and to a task's scratch folder)."""
+        return self.local if self.direct else Path(".")
+
+    def rel(self, path) -> str:
+        """A planned run folder as a path relative to the storage root."""
+        path = Path(path)
+        if self.direct and path.is_absolute():
+            path = path.relative_to(self.local)
+        return path.as_posix()
+
+    def where(self, path) -> str:
+        """A planned run folder as the user finds it (for messages)."""
+        return str(path) if self.direct else self.store().url(self.rel(path))
