@@ -42,7 +42,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 )
 MAX_LINES = 400
 # Modules over MAX_LINES lines today (each one a split to make); a new one fails the test.
-OVERSIZED = {"amot_mj.commands.bench", "amot_mj.batched", "amot_mj.render.recording"}
+OVERSIZED = {"amot_mj.commands.bench", "amot_mj.batched"}
 
 
 @cache

@@ -1,0 +1,72 @@
+"""Recording a rollout: `Recorder` collects an episode step by step, `record_rollout` runs one."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from amot_mj.render.recording.schema import METRIC_KEYS, PER_STEP, Recording
+
+
+class Recorder:
+    """Collects a `MultiCameraEnv` rollout: pass ``recorder.on_step`` to
+    `amot_mj.evaluate.run_episode`, which calls it after reset (actions None) and every step."""
+
+    def __init__(self, method: str, seed: int):
+        self.method, self.seed = method, seed
+        self.rows: dict[str, list] = {k: [] for k in PER_STEP}
+        self.has_assignment = False
+        self.env = None
+
+    def on_step(self, env, policy, actions, infos, met) -> None:
+        """Record the state after a reset (``actions`` None) or a step: joints, targets, setpoints,
+        the agents' ``actions`` ({agent: action}), ``policy``'s assignment (if it has one), coverage
+        and metrics of ``env``. ``infos`` and ``met`` are not read."""
+        self.env = env
+        n, m = env.sim.n, env.sim.m
+        assignment = policy.assignment() if actions is not None else None
+        if assignment is not None:
+            self.has_assignment = True
+        else:
+            assignment = np.zeros((n, m), dtype=bool)
+        if actions is None:
+            arr = np.full(n, -1, dtype=np.int64)
+        else:
+            arr = np.array([actions[a] for a in env.possible_agents], dtype=np.int64)
+        d, g, r = env.data, env.geometry, self.rows
+        r["qpos"].append(d.qpos.copy())
+        r["mocap_pos"].append(d.mocap_pos.copy())
+        r["ctrl"].append(d.ctrl.copy())
+        r["actions"].append(arr)
+        r["assignment"].append(np.asarray(assignment, dtype=bool).copy())
+        r["coverage_matrix"].append(g.covered.copy())
+        for k in METRIC_KEYS:
+            r[k].append(g.metrics[k])
+
+    def recording(self) -> Recording:
+        """The `Recording` of what was collected so far; RuntimeError before the first call of
+        `on_step`."""
+        from amot_mj.sim.arena import camera_name
+
+        env = self.env
+        if env is None:
+            raise RuntimeError("nothing recorded yet")
+        return Recording(
+            xml=env.sim.xml, config_json=env.cfg.to_json(), method=self.method,
+            preset=env.cfg.name, seed=self.seed,
+            camera_names=[camera_name(i) for i in range(env.sim.n)],
+            target_names=[f"target{j}" for j in range(env.sim.m)],
+            has_assignment=self.has_assignment,
+            **{k: np.array(v) for k, v in self.rows.items()})
+
+
+def record_rollout(cfg, method: str, seed: int, path=None) -> Recording:
+    """Run one episode of ``method`` (weights from ``path`` where it needs them) on ``cfg``."""
+    from amot_mj.envs import MultiCameraEnv
+    from amot_mj.evaluate import run_episode
+    from amot_mj.policies import make_policy
+
+    env = MultiCameraEnv(cfg)
+    policy = make_policy(method, env, path=path)
+    rec = Recorder(method, seed)
+    run_episode(env, policy, seed, on_step=rec.on_step)
+    return rec.recording()
