@@ -42,8 +42,6 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("commands", ""),  # the command line; "" is the package itself (amot_mj/__init__)
 )
 MAX_LINES = 400
-# Modules over MAX_LINES lines today (each one a split to make); a new one fails the test.
-OVERSIZED = {"amot_mj.report", "amot_mj.sweep", "amot_mj.cluster", "amot_mj.render.recording"}
 
 
 @cache
@@ -142,7 +140,7 @@ def test_layer_order_circles_and_sizes():
           f"circles, {len(big)} modules over {MAX_LINES} lines {big}")
     assert not up, "\n".join(up)
     assert not loops, loops
-    assert set(big) <= OVERSIZED, f"new modules over {MAX_LINES} lines: {set(big) - OVERSIZED}"
+    assert not big, f"modules over {MAX_LINES} lines: {big}"
 
 
 def test_every_module_is_on_a_floor_and_the_checks_can_fail(tmp_path):
@@ -278,7 +276,7 @@ def progress_appends(tree: ast.AST) -> bool:
 
 
 # modules that read progress.csv and append to other files (a sweep task's log), checked by hand
-READS_PROGRESS_APPENDS_ELSEWHERE = {"amot_mj/cluster.py"}
+READS_PROGRESS_APPENDS_ELSEWHERE = {"amot_mj/cluster/tasks.py"}
 
 
 def test_one_progress_logger():
