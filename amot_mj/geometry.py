@@ -20,7 +20,7 @@ import numpy as np
 def namespace(*arrays):
     """The array module of ``arrays``: torch where any is a torch tensor, NumPy otherwise."""
     for a in arrays:
-        if type(a).__module__.startswith("torch"):
+        if type(a) is not np.ndarray and type(a).__module__.startswith("torch"):  # hot path
             import torch
 
             return torch
@@ -98,7 +98,8 @@ def target_scores(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
     xp = namespace(tri)
     theta = best_triangulation(covered, tri)
     two = covered.sum(axis=-2) >= 2
-    return xp.where(two, theta.clip(max=np.pi / 2) / (np.pi / 2), 0.0)
+    capped = np.minimum(theta, np.pi / 2) if xp is np else theta.clamp(max=np.pi / 2)
+    return xp.where(two, capped / (np.pi / 2), 0.0)
 
 
 def vdm2c(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
