@@ -25,8 +25,9 @@ ROOT = Path(__file__).resolve().parents[1]
 PAGES = ("README.md", "docs/*.md")
 
 # Column order and names of the methods (amot_mj.report's names win where it has them).
-ORDER = ("greedy", "maddpg", "mappo", "hrl", "hrl_bc", "oracle")
-NAMES = {"greedy": "Greedy", "maddpg": "MADDPG", "mappo": "MAPPO", "hrl": "Ours (HRL)",
+ORDER = ("greedy", "scripted", "maddpg", "mappo", "mappo_bc", "hrl", "hrl_bc", "oracle")
+NAMES = {"greedy": "Greedy", "scripted": "Scripted (pair rule + midrange)", "maddpg": "MADDPG",
+         "mappo": "MAPPO", "mappo_bc": "MAPPO + imitation", "hrl": "Ours (HRL)",
          "hrl_bc": "HRL + imitation (variant)", "oracle": "Oracle (ceiling)",
          "hrl-oracle-assign": "Oracle assignment + trained executors",
          "scripted-oracle-assign": "Oracle assignment + scripted tracker",
@@ -80,9 +81,9 @@ def _mean_std(cell: dict, fmt: str = ".2f") -> str:
     return f"{mean:{fmt}} ± {std:{fmt}}"
 
 
-def _ci(triple) -> str:
+def _ci(triple, fmt: str = "+.2f") -> str:
     mean, low, high = triple
-    return f"{mean:+.2f} [{low:+.2f}, {high:+.2f}]"
+    return f"{mean:{fmt}} [{low:{fmt}}, {high:{fmt}}]"
 
 
 def _columns(per_preset: dict, keep=lambda v: True) -> list[str]:
@@ -116,9 +117,46 @@ class Sweep:
 
     def caption(self, d: dict, what: str) -> str:
         seeds = len(d.get("seeds", []))
+        split = {"test": "test", "evaluation": "evaluation"}.get(d.get("split"), "evaluation")
         return (f"{what}: mean ± std over {seeds} training seeds of each seed's mean over "
-                f"{d.get('episodes', '?')} evaluation episodes (Greedy and the Oracle have no "
-                "training seed).")
+                f"{d.get('episodes', '?')} {split} episodes (the untrained rows have no training "
+                "seed).")
+
+    def aggregates(self, d: dict) -> str:
+        """rliable's mean and IQM over (training seed, preset) runs and the probability that
+        Ours improves on each method, each with its 95% stratified-bootstrap CI."""
+        names, agg = _names(), _get(d, ("aggregates",), self.rel)
+        poi = agg.get("poi", {})
+        rows = [[names.get(m, m), _ci(a["mean"], ".2f"), _ci(a["iqm"], ".2f"),
+                 _ci(poi[m], ".2f") if m in poi else "-"]
+                for m, a in agg.items() if m != "poi"]
+        return (f"Over the (training seed, preset) runs of the {d.get('split', 'evaluation')} "
+                "split, rliable's stratified bootstrap over training seeds (95% CIs): mean and "
+                "IQM of VDM2C %, and the probability that Ours (HRL) scores above each method on "
+                "a preset.\n\n"
+                + _table(["method", "mean [95% CI]", "IQM [95% CI]",
+                          "P(Ours > method) [95% CI]"], rows))
+
+    def hierarchical(self, d: dict) -> str:
+        """Ours minus each method per preset, from the hierarchical bootstrap."""
+        names, res = _names(), d["results"]
+        rows_in = {p: _get(r, ("paired",), f"{self.rel} {p}") for p, r in res.items()}
+        cols = _columns(rows_in)
+        rows = [[p] + [_ci(r[m]) for m in cols] for p, r in rows_in.items()]
+        return (f"Ours (HRL) minus each method, {d.get('split', 'evaluation')} split: mean "
+                "difference [95% CI] from a hierarchical bootstrap (the training seeds of each "
+                "method resampled, then the shared episodes; `amot_mj.stats.hierarchical_paired`)."
+                "\n\n" + _table(["preset"] + [names.get(m, m) for m in cols], rows))
+
+    def development(self, d: dict) -> str:
+        """The development evaluation split's seed-mean VDM2C beside the test split's."""
+        names, res = _names(), d["results"]
+        rows_in = {p: _get(r, ("development",), f"{self.rel} {p}") for p, r in res.items()}
+        cols = _columns(rows_in)
+        rows = [[p] + [f"{r[m]:.2f}" for m in cols] for p, r in rows_in.items()]
+        return ("Development evaluation split (VDM2C %, mean over training seeds): the split "
+                "looked at while the recipes were developed.\n\n"
+                + _table(["preset"] + [names.get(m, m) for m in cols], rows))
 
     def methods(self, d: dict, section: str | None = None) -> str:
         """A method-by-preset table of seed means (``section`` None: VDM2C, the top level)."""
@@ -321,6 +359,11 @@ def sensing_table(rel: str = "results/bench_sensing_n6m6.json") -> str:
 TABLES = {
     **_sweep_tables("table1_earlier"),
     **_sweep_tables("occluders"),
+    **_sweep_tables("table1"),
+    "table1:aggregates": lambda: Sweep("table1").aggregates(Sweep("table1").load()),
+    "table1:hierarchical": lambda: Sweep("table1").hierarchical(Sweep("table1").load()),
+    "table1:development": lambda: Sweep("table1").development(Sweep("table1").load()),
+    "table1:search": lambda: search_table("table1"),
     "table1_earlier:search": lambda: search_table("table1_earlier"),
     "reconstruction:transfer": reconstruction_table,
     "ablation:centres": centres_table,
