@@ -359,10 +359,6 @@ def sensing_table(rel: str = "results/bench_sensing_n6m6.json") -> str:
 TABLES = {
     **_sweep_tables("table1_earlier"),
     **_sweep_tables("occluders"),
-    **_sweep_tables("table1"),
-    "table1:aggregates": lambda: Sweep("table1").aggregates(Sweep("table1").load()),
-    "table1:hierarchical": lambda: Sweep("table1").hierarchical(Sweep("table1").load()),
-    "table1:development": lambda: Sweep("table1").development(Sweep("table1").load()),
     "table1:search": lambda: search_table("table1"),
     "table1_earlier:search": lambda: search_table("table1_earlier"),
     "reconstruction:transfer": reconstruction_table,
@@ -375,6 +371,21 @@ TABLES = {
     "bench:train-n6m6": lambda: bench_table("results/bench_train_n6m6.json"),
     "bench:sensing": sensing_table,
 }
+
+
+
+def parity_tables(name: str) -> dict:
+    """The tables of a sweep reported on the test split: Table I and the rest (`_sweep_tables`),
+    rliable's aggregates, the hierarchical paired differences and the development split."""
+    s = Sweep(name)
+    return {**_sweep_tables(name),
+            f"{name}:aggregates": lambda: s.aggregates(s.load()),
+            f"{name}:hierarchical": lambda: s.hierarchical(s.load()),
+            f"{name}:development": lambda: s.development(s.load())}
+
+
+if (ROOT / "results" / "table1" / "table1.json").is_file():  # once the parity sweep's report ran
+    TABLES.update(parity_tables("table1"))
 
 _MARK = re.compile(r"<!-- ([a-z0-9_-]+:[a-z0-9_-]+) -->")
 
