@@ -101,14 +101,18 @@ class MAPPOAgent(nn.Module):
         return self.critic(state).squeeze(-1)
 
 
+def _log_prob(lg: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+    """``Categorical(logits=lg).log_prob(act)``: the same operations without its argument
+    checks."""
+    return (lg - lg.logsumexp(-1, keepdim=True)).gather(-1, act.unsqueeze(-1)).squeeze(-1)
+
+
 def _sample(agent: MAPPOAgent, obs: torch.Tensor, rng: torch.Generator):
     """Actions (E, n) by inverse-CDF sampling from the generator, and their log-probabilities."""
     lg = agent.logits(obs)
     u = torch.rand(lg.shape[:-1], generator=rng, device=lg.device)
     act = (torch.softmax(lg, -1).cumsum(-1) < u[..., None]).sum(-1).clamp(max=8)
-    # Categorical(logits=lg).log_prob(act), the same operations without its argument checks
-    logp = (lg - lg.logsumexp(-1, keepdim=True)).gather(-1, act.unsqueeze(-1)).squeeze(-1)
-    return act, logp
+    return act, _log_prob(lg, act)
 
 
 def _rollout_native(agent, vec, vnorm, rng, T, obs, state, prog, steps):
@@ -221,9 +225,7 @@ def imitate(cfg: Config, agent: MAPPOAgent, vnorm: RunningNorm, hp: MAPPOConfig)
         nll_sum = mse_sum = 0.0
         for i in range(0, len(x), 256):
             idx = perm[i:i + 256]
-            lg = agent.logits(x[idx])
-            nll = -(lg - lg.logsumexp(-1, keepdim=True)).gather(
-                -1, y[idx].unsqueeze(-1)).mean()
+            nll = -_log_prob(agent.logits(x[idx]), y[idx]).mean()
             mse = ((agent.value(s[idx]) - v[idx]) ** 2).mean()
             loss = nll + 0.5 * mse
             opt.zero_grad()
