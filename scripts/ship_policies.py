@@ -43,6 +43,9 @@ class Args:
     dest: str = arg("assets/policies", "destination folder")
     sweep: str | None = arg(None, "ship the best-validation seeds of this sweep file")
     results: str | None = arg(None, "the sweep's results folder (default results/<sweep name>)")
+    storage: str | None = arg(None, "with --sweep: read the run folders from this storage (a "
+                              "folder or a URI pyarrow or fsspec opens, as the sweep's "
+                              "--storage) instead of --runs-dir")
 
 
 def copy_pair(src_stem: Path, dst_stem: Path) -> None:
@@ -60,7 +63,6 @@ def ship_coordinator(run: Path, out: Path, executors_rel: str) -> None:
 
 
 def ship_sweep(a) -> list[str]:
-    from amot_mj.report import run_folder
     from amot_mj.sweep import load_sweep
 
     spec = load_sweep(a.sweep)
@@ -68,6 +70,43 @@ def ship_sweep(a) -> list[str]:
     chosen = read_json(results / "shipped_seeds.json", "shipped seeds", (),
                        "run the sweep's report first (scripts/sweep.py SWEEP --no-train)")
     runs, dest = Path(a.runs_dir) / spec["name"], Path(a.dest)
+    if a.storage:
+        import tempfile
+
+        with tempfile.TemporaryDirectory(prefix="amot-ship-") as scratch:
+            return _ship(a, spec, chosen, fetch_chosen(a.storage, spec, chosen, Path(scratch)),
+                         dest)
+    return _ship(a, spec, chosen, runs, dest)
+
+
+def fetch_chosen(storage: str, spec: dict, chosen: dict, scratch: Path) -> Path:
+    """Download what shipping the ``chosen`` seeds reads (each run's ``config.json``, ``best/``
+    and ``final/``; a hierarchy's executors) from ``storage`` into ``scratch``; returns the
+    sweep's folder there."""
+    from amot_mj.report import run_folder
+    from amot_mj.storage import RunStore
+
+    store, name = RunStore(storage), spec["name"]
+    for key, seed in sorted(chosen.items()):
+        method, preset = key.split("/")
+        rels = [run_folder(Path(name), method, preset, seed).as_posix()]
+        if method in ("hrl", "hrl_bc"):
+            rels += [f"{name}/seed{seed}/executors/k{k}" for k in spec["executors"]["k"]]
+        for rel in rels:
+            if not store.is_dir(rel):
+                raise UsageError(f"--storage {store.uri} has no run folder {rel}; give the "
+                                 "sweep's storage, or --runs-dir for local run folders")
+            for sub in ("best", "final"):
+                store.download(f"{rel}/{sub}", scratch / rel / sub)
+            if store.is_file(f"{rel}/config.json"):
+                (scratch / rel).mkdir(parents=True, exist_ok=True)
+                (scratch / rel / "config.json").write_bytes(store.read_bytes(f"{rel}/config.json"))
+    return scratch / name
+
+
+def _ship(a, spec: dict, chosen: dict, runs: Path, dest: Path) -> list[str]:
+    from amot_mj.report import run_folder
+
     shipped, record = [], {"sweep": spec["name"], "sweep_file": str(a.sweep), "seeds": chosen}
     for key, seed in sorted(chosen.items()):
         method, preset = key.split("/")

@@ -183,6 +183,16 @@ def test_smoke_sweep_resumes_and_skips(tmp_path):
                           str(SMOKE), "--runs-dir", str(runs), "--results", str(res), "--dest",
                           str(dest)], capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert out.returncode == 0, out.stdout + out.stderr
+    # from the storage (the same folders as a file:// URI), the same bytes ship
+    via = tmp_path / "assets_from_storage"
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "ship_policies.py"), "--sweep",
+                          str(SMOKE), "--storage", runs.as_uri(), "--runs-dir",
+                          str(tmp_path / "nowhere"), "--results", str(res), "--dest", str(via)],
+                         capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert out.returncode == 0, out.stdout + out.stderr
+    weights = sorted(p.relative_to(dest) for p in dest.rglob("*.pt"))
+    assert weights and weights == sorted(p.relative_to(via) for p in via.rglob("*.pt"))
+    assert all((via / w).read_bytes() == (dest / w).read_bytes() for w in weights)
     record = json.loads((dest / "SHIPPED.json").read_text())["sweeps"]["smoke"]
     # the sweep's own record: the seeds with the best validation scores, recomputed from the
     # validation files, and the shipped weights are those runs' best checkpoints
