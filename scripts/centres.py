@@ -6,7 +6,7 @@ For each preset and centre, prints the VDM2C and the executor reward of eq. 3-5 
 reward_v, no cost term) averaged over every (camera, step) with at least one assigned target,
 and the share of assigned (camera, target) pairs that the camera covers::
 
-    python scripts/centres.py --presets n4m5 n4m7 --episodes 20 --out results/dev_issue9/centres.json
+    python scripts/centres.py --presets n4m5 n4m7 --episodes 20 --out results/recipe_development/centres.json
 """
 
 from __future__ import annotations

@@ -279,7 +279,7 @@ def reconstruction_table() -> str:
 
 
 def centres_table() -> str:
-    d = _read("results/dev_issue9/centres.json")
+    d = _read("results/recipe_development/centres.json")
     rows = []
     for p, r in _get(d, ("presets",), "centres.json").items():
         mean, mid = r["mean"], r["midrange"]
@@ -293,10 +293,10 @@ def centres_table() -> str:
 
 
 def paired_table(files: dict[str, str]) -> str:
-    """Rows ``label: results/dev_issue9/paired/<file>.json``: A minus B per preset."""
+    """Rows ``label: results/recipe_development/paired/<file>.json``: A minus B per preset."""
     rows, presets, meta = [], None, None
     for label, stem in files.items():
-        rel = f"results/dev_issue9/paired/{stem}.json"
+        rel = f"results/recipe_development/paired/{stem}.json"
         d = _read(rel)
         res = _get(d, ("presets",), rel)
         presets = presets or list(res)

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PATTERN = r"sessions? [0-9]|issue [0-9]|\.\./shared"
+PATTERN = r"(^|[^a-z])(sessions?|issues?)[ _#-]{0,2}[0-9]|\.\./shared"
 # Files whose remaining hits are cleaned where they are maintained; this set only shrinks.
 PENDING: set[str] = set()
 
@@ -43,6 +43,8 @@ def test_the_pending_files_still_need_cleaning():
 def test_the_pattern_finds_what_it_is_for():
     word, num = "Session", 3  # built here, so that this file holds no hit itself
     for text in (f"{word} {num}", f"{word.lower()}s {num}-5", f"issue {num}",
+                 f"results/dev_issue{num}", f"issue_{num}", f"issue #{num}",
                  "see ." + "./shared/DESIGN.md"):
         assert re.search(PATTERN, text, re.IGNORECASE), text
-    assert not re.search(PATTERN, "the session's runs, dev_issue9", re.IGNORECASE)
+    for text in ("the session's runs, recipe_development", f"tissue{num}", "an issue of 2 kinds"):
+        assert not re.search(PATTERN, text, re.IGNORECASE), text
