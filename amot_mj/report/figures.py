@@ -10,7 +10,7 @@ import numpy as np
 
 from amot_mj.io import read_json
 from amot_mj.report.evaluation import _env_steps
-from amot_mj.report.names import NAMES, ORDER, RUN_NAMES
+from amot_mj.report.names import NAMES, ORDER, RUN_NAMES, run_folder
 
 
 def _read_curve(path: Path):
@@ -36,14 +36,13 @@ def figure(spec: dict, results_dir, out=None, points: int = 60) -> Path:
         for m in [m for m in ORDER if m in spec["methods"]]:
             curves = []
             for s in spec["seeds"]:
-                name = RUN_NAMES.get(m, m + "_{p}").format(p=p)
-                f = res / "progress" / f"seed{s}" / name / "progress.csv"
+                f = run_folder(res / "progress", m, p, s) / "progress.csv"
                 if not f.is_file():
                     continue
                 x, y = _read_curve(f)
                 if m in RUN_NAMES:  # after the executors' steps (demonstrations too), in full
-                    x = x + sum(_env_steps(e) for e in (res / "progress" / f"seed{s}" /
-                                                        "executors").glob("k*/summary.json"))
+                    executors = run_folder(res / "progress", "hrl-oracle-assign", p, s)
+                    x = x + sum(_env_steps(e) for e in executors.glob("k*/summary.json"))
                     summ = f.with_name("summary.json")
                     if summ.is_file():  # imitation's demonstrations come before PPO
                         x = x + read_json(summ, "run summary").get("bc_env_steps", 0)
