@@ -114,12 +114,13 @@ def _shard_worker(remote, parent_remote, cfg: Config, count: int) -> None:
         envs = [MultiCameraEnv(cfg) for _ in range(count)]
         return envs, SimBatch([e.sim for e in envs])
 
-    serve_forever(remote, parent_remote, setup, _serve_shard, ready=True)
+    serve_forever(remote, parent_remote, setup, _serve_shard,
+                  close=lambda copies: [e.close() for e in copies[0]], ready=True)
 
 
-def _serve_shard(remote, copies, cmd: str, data) -> bool:
+def _serve_shard(remote, copies, cmd: str, data) -> None:
     """Answer one command of `ShardedVecMultiCamera` (the worker protocol of
-    `amot_mj.runtime.workers.serve_forever`); False after 'close'."""
+    `amot_mj.runtime.workers.serve_forever`, which handles ``close``)."""
     envs, batch = copies
     if cmd == "step":
         rewards, dones = step_copies(envs, batch, data)
@@ -128,14 +129,8 @@ def _serve_shard(remote, copies, cmd: str, data) -> bool:
         for i, s in data:
             envs[i].reset(seed=s)
         remote.send(np.stack([envs[i].rp for i, _ in data]))
-    elif cmd == "close":
-        for e in envs:
-            e.close()
-        remote.close()
-        return False
     else:  # pragma: no cover - a programming error
         raise NotImplementedError(f"ShardedVecMultiCamera worker: unknown command {cmd!r}")
-    return True
 
 
 class ShardedVecMultiCamera(VecMultiCamera):

@@ -66,13 +66,14 @@ def send_failure(remote) -> None:
 
 
 def serve_forever(remote, parent_remote, setup: Callable[[], Any],
-                  answer: Callable[[Any, Any, str, Any], bool], ready: bool = False) -> None:
+                  answer: Callable[[Any, Any, str, Any], None],
+                  close: Callable[[Any], None] = lambda copies: None, ready: bool = False) -> None:
     """The one worker protocol: a worker builds its copies with ``setup()`` (``ready``: then
     sends ``"ready"``), and answers every ``(cmd, data)`` the trainer sends with
-    ``answer(remote, copies, cmd, data)`` (which sends its reply and returns False after
-    ``"close"``) until then, or until the pipe closes. Whatever raises, in the setup or in a
-    command, goes to the trainer as its traceback (`send_failure`), where `recv` raises it as
-    a WorkerError; a failed setup ends the worker, a failed command does not."""
+    ``answer(remote, copies, cmd, data)`` (which sends its reply) until ``"close"`` (then
+    ``close(copies)`` and the pipe closes) or until the pipe closes. Whatever raises, in the
+    setup or in a command, goes to the trainer as its traceback (`send_failure`), where `recv`
+    raises it as a WorkerError; a failed setup ends the worker, a failed command does not."""
     parent_remote.close()
     try:
         copies = setup()
@@ -86,9 +87,12 @@ def serve_forever(remote, parent_remote, setup: Callable[[], Any],
             cmd, data = remote.recv()
         except (EOFError, KeyboardInterrupt):
             break
+        if cmd == "close":
+            close(copies)
+            remote.close()
+            break
         try:
-            if not answer(remote, copies, cmd, data):
-                break
+            answer(remote, copies, cmd, data)
         except Exception:  # noqa: BLE001 - reported to the trainer, which raises it
             send_failure(remote)
 
@@ -97,7 +101,7 @@ def _worker(remote, parent_remote, fns_wrapper: CloudpickleWrapper) -> None:
     from stable_baselines3.common.vec_env.patch_gym import _patch_env
 
     serve_forever(remote, parent_remote, lambda: [_patch_env(fn()) for fn in fns_wrapper.var],
-                  _serve)
+                  _serve, close=lambda envs: [env.close() for env in envs])
 
 
 def _has(env, name: str) -> bool:
@@ -108,8 +112,8 @@ def _has(env, name: str) -> bool:
         return False
 
 
-def _serve(remote, envs, cmd: str, data) -> bool:
-    """Answer one command of the trainer's process; False after 'close'."""
+def _serve(remote, envs, cmd: str, data) -> None:
+    """Answer one command of the trainer's process (``close`` is `serve_forever`'s)."""
     from stable_baselines3.common.env_util import is_wrapped
 
     if cmd == "step":
@@ -145,14 +149,8 @@ def _serve(remote, envs, cmd: str, data) -> bool:
     elif cmd == "is_wrapped":
         idx, cls = data
         remote.send([is_wrapped(envs[i], cls) for i in idx])
-    elif cmd == "close":
-        for env in envs:
-            env.close()
-        remote.close()
-        return False
     else:  # pragma: no cover - a programming error
         raise NotImplementedError(f"ShardedVecEnv worker: unknown command {cmd!r}")
-    return True
 
 
 class ShardedVecEnv(VecEnv):
