@@ -112,15 +112,16 @@ def freeze_protocol(sweep_file, results_dir) -> dict:
 
 
 def copy_progress(spec: dict, runs_dir, results_dir) -> int:
-    """Each run's progress.csv, summary.json, config.json and init.json (search trials too) under
-    ``<results>/progress/``, so the tables' and figure's inputs are kept in git and the figure is
-    redrawn without runs/ (from a storage URI: downloaded). Returns the number of files copied."""
+    """Each run's progress.csv, summary.json, config.json, init.json and validation.csv (search
+    trials too) under ``<results>/progress/``, so the tables' and figure's inputs are kept in git
+    and the figure is redrawn without runs/ (from a storage URI: downloaded). Returns the number
+    of files copied."""
     import fnmatch
 
     from amot_mj.cluster import Runs
 
     runs = Runs.coerce(runs_dir)
-    patterns = ("progress.csv", "summary.json", "config.json", "init.json")
+    patterns = ("progress.csv", "summary.json", "config.json", "init.json", "validation.csv")
     n = 0
     if runs.direct:
         runs_root = runs.local / spec["name"]
