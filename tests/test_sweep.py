@@ -157,8 +157,13 @@ def test_smoke_sweep_resumes_and_skips(tmp_path):
     assert json.loads((j.run_dir / "summary.json").read_text())["num_timesteps"] >= j.total_steps
     assert len(rows) >= 2  # the resumed run appended to the same progress log
     for f in ("table1.md", "table1.json", "fig5.png", "shipped_seeds.json", "manifest.json",
-              "vdm2c_vs_rmse.png", "profile.png", "marl_eval.json", "protocol.json"):
+              "vdm2c_vs_rmse.png", "profile.png", "marl_eval.json", "protocol.json",
+              "timing.json"):
         assert (res / f).is_file(), f
+    timing = json.loads((res / "timing.json").read_text())
+    assert set(timing["wall_s"]) == {"trainings", "evaluation", "tables"}
+    assert "timing (" in out.stdout and "utilisation of" in out.stdout
+    assert timing["evaluations"] > 0 and timing["recorded_training_s"] > 0
     protocol = json.loads((res / "protocol.json").read_text())
     import hashlib
 
@@ -218,3 +223,36 @@ def test_smoke_sweep_resumes_and_skips(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "0 to resume, 0 new" in out.stdout
     assert stamps == {p: p.stat().st_mtime_ns for p in runs.rglob("checkpoints/*")}
+
+
+def test_timing_counts_recorded_task_time_against_wall_time_and_cores(tmp_path):
+    import os
+    import time
+
+    from amot_mj.sweep.timing import timing_record, write_timing
+
+    res = tmp_path / "res"
+    (res / "test").mkdir(parents=True)
+    (res / "val").mkdir()
+    (res / "manifest.json").write_text(json.dumps({"runs": [
+        {"key": "a", "wall_s": 100.0}, {"key": "b", "wall_s": 200.0}, {"key": "c",
+                                                                       "wall_s": None}]}))
+    old = res / "val" / "old.json"
+    old.write_text(json.dumps({"wall_s": 1000.0}))
+    os.utime(old, (1.0, 1.0))  # written by an earlier invocation: not this one's time
+    since = time.time() - 1
+    for name in ("x", "y"):
+        (res / "test" / f"{name}.json").write_text(json.dumps({"wall_s": 5.0}))
+    wall = {"trainings": 200.0, "evaluation": 10.0, "tables": 3.0}
+    rec = timing_record(res, wall, 2, since)
+    assert rec["recorded_training_s"] == 300.0 and rec["trainings"] == 2
+    assert rec["recorded_evaluation_s"] == 10.0 and rec["evaluations"] == 2
+    u = rec["utilisation"]
+    assert u["trainings"] == 0.75 and u["evaluation"] == 0.5
+    assert u["trainings_and_evaluation"] == pytest.approx(310 / 420)
+    assert rec["wall_total_s"] == 213.0
+    again = timing_record(res, wall, 2, since, trained=False)  # --no-train: evaluation only
+    assert again["utilisation"]["trainings"] is None
+    assert again["utilisation"]["trainings_and_evaluation"] == 0.5
+    path, line = write_timing(res, wall, 2, since)
+    assert json.loads(path.read_text()) == rec and "trainings 75%" in line

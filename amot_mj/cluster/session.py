@@ -88,6 +88,21 @@ def ray_session(runs: Runs, address: str | None = None, max_parallel: int | None
         ray.shutdown()
 
 
+def cluster_cpus(address: str | None = None, max_parallel: int | None = None) -> int:
+    """The CPUs a sweep's tasks had: ``max_parallel`` or this machine's cores for a local
+    session, the cluster's CPUs at ``address`` (asked of Ray) otherwise."""
+    if address is None:
+        return max_parallel or os.cpu_count() or 1
+    import ray
+
+    ray.init(address=address, include_dashboard=False, log_to_driver=False,
+             configure_logging=False)
+    try:
+        return slots()
+    finally:
+        ray.shutdown()
+
+
 def slots() -> int:
     """The trainings the cluster runs at once (its CPUs)."""
     import ray

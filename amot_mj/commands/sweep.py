@@ -64,7 +64,7 @@ def main(argv=None) -> int:
     results = results if results.is_absolute() else Path(os.getcwd()) / results
     check_address(a.address)
     set_defaults(a.address, a.max_parallel)  # the report's evaluation tasks run there too
-    t0 = time.perf_counter()
+    t0, started = time.perf_counter(), time.time()
     if a.train:
         run_sweep(spec, runs, a.address, a.max_parallel, results_dir=results)
     write_manifest(spec, runs, results / "manifest.json", results)
@@ -74,11 +74,18 @@ def main(argv=None) -> int:
 
     copied = copy_progress(spec, runs, results)  # also mid-sweep: what has finished so far
     print(f"copied {copied} progress/summary files to {results}/progress/", flush=True)
+    wall = {"trainings": t_train}
     if a.report:
-        print(report(spec, runs, results, sweep_file=a.sweep, split=a.split))
+        print(report(spec, runs, results, sweep_file=a.sweep, split=a.split, timing=wall))
         print(f"wrote {results}/table1.md, table1.json, fig5.png, profile.png, marl_eval.json, "
               f"shipped_seeds.json (report {time.perf_counter() - t0 - t_train:.0f} s, "
               f"{time.perf_counter() - t0:.0f} s in all)")
+    from amot_mj.cluster.session import cluster_cpus
+    from amot_mj.sweep.timing import write_timing
+
+    path, line = write_timing(results, wall, cluster_cpus(a.address, a.max_parallel), started,
+                              a.train)
+    print(f"timing ({path}): {line}")
     return 0
 
 

@@ -42,7 +42,7 @@ __all__ = ["NAMES", "ORDER", "RUN_NAMES", "SPLIT_DIRS", "UNTRAINED", "best_seeds
 
 
 def report(spec: dict, runs_dir, results_dir, log=print, sweep_file=None,
-           split: str = "test") -> str:
+           split: str = "test", timing: dict | None = None) -> str:
     """Evaluate, tabulate, plot and choose the seeds to ship, as the sweep's ``evaluate`` section
     says (``episodes``, default 50; ``val_episodes``, default 10; ``episode_steps``).
 
@@ -50,7 +50,11 @@ def report(spec: dict, runs_dir, results_dir, log=print, sweep_file=None,
     needs ``sweep_file``), the development evaluation split is evaluated (with the diagnostic
     rows), then the test split once; Table I, the statistics, the marl-eval export and the
     performance profile come from the test split. ``split="evaluation"``: the development split
-    only (no test evaluation)."""
+    only (no test evaluation). ``timing``, a dict, receives the wall seconds of the evaluation
+    (``"evaluation"``) and of the tables and figures (``"tables"``)."""
+    import time
+
+    t0 = time.perf_counter()
     ev = spec.get("evaluate", {})
     n, n_val = int(ev.get("episodes", 50)), int(ev.get("val_episodes", 10))
     res = Path(results_dir)
@@ -66,6 +70,7 @@ def report(spec: dict, runs_dir, results_dir, log=print, sweep_file=None,
     evals = dev if split == "evaluation" else evaluate_runs(
         spec, runs_dir, res, n, n_val, log=log, episode_steps=ev.get("episode_steps"),
         split="test")
+    t_eval = time.perf_counter()
     copy_progress(spec, runs_dir, res)
     chosen = best_seeds(spec, res)
     atomic_write_json(res / "shipped_seeds.json",
@@ -92,4 +97,6 @@ def report(spec: dict, runs_dir, results_dir, log=print, sweep_file=None,
         performance_profile_figure(scores, NAMES, res / "profile.png",
                                    f"Performance profile over {len(spec['presets'])} presets "
                                    f"({split} split)")
+    if timing is not None:
+        timing.update(evaluation=t_eval - t0, tables=time.perf_counter() - t_eval)
     return md

@@ -1,0 +1,81 @@
+"""Where a sweep's wall time went: trainings, evaluation, tables and figures, and how busy the
+cores were (recorded task time divided by wall time x cores)."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from amot_mj.io import atomic_write_json
+
+__all__ = ["timing_record", "write_timing"]
+
+
+def _recorded_evaluation_s(results_dir: Path, since: float) -> tuple[float, int]:
+    """The evaluation tasks' own wall seconds (each evaluation JSON's ``wall_s``) of the files
+    written at or after ``since`` (a ``time.time()``), and their number."""
+    total, n = 0.0, 0
+    for split in ("test", "eval", "val"):
+        for f in sorted((results_dir / split).glob("*.json")):
+            if f.stat().st_mtime < since:
+                continue  # an earlier invocation's (a cached evaluation is not recomputed)
+            try:
+                wall = json.loads(f.read_text()).get("wall_s")
+            except (OSError, ValueError):
+                continue
+            if isinstance(wall, (int, float)):
+                total, n = total + float(wall), n + 1
+    return total, n
+
+
+def timing_record(results_dir, wall: dict, cores: int, since: float,
+                  trained: bool = True) -> dict:
+    """The sweep's timing: ``wall`` = {"trainings": s, "evaluation": s, "tables": s} as the driver
+    measured them; recorded training time from ``manifest.json`` (every run's ``wall_s``: for a
+    sweep from a clean storage, what this invocation trained), recorded evaluation time from the
+    evaluation files written since ``since``; utilisation = recorded / (wall x cores) for the
+    trainings, the evaluation and both together. ``trained`` False (``--no-train``): the
+    recorded training time is the sweep's, not this invocation's, and takes no share."""
+    res = Path(results_dir)
+    manifest = json.loads((res / "manifest.json").read_text()) if (
+        res / "manifest.json").is_file() else {"runs": []}
+    runs = [r for r in manifest.get("runs", []) if isinstance(r.get("wall_s"), (int, float))]
+    train_s = sum(float(r["wall_s"]) for r in runs)
+    eval_s, n_eval = _recorded_evaluation_s(res, since)
+
+    def share(task_s, wall_s):
+        return None if not wall_s else task_s / (wall_s * cores)
+
+    w_train, w_eval = float(wall.get("trainings", 0.0)), float(wall.get("evaluation", 0.0))
+    mine = train_s if trained else 0.0
+    return {"cores": cores, "wall_s": {k: float(v) for k, v in wall.items()}, "trained": trained,
+            "wall_total_s": float(sum(wall.values())),
+            "recorded_training_s": train_s, "trainings": len(runs),
+            "recorded_evaluation_s": eval_s, "evaluations": n_eval,
+            "utilisation": {"trainings": share(mine, w_train) if trained else None,
+                            "evaluation": share(eval_s, w_eval),
+                            "trainings_and_evaluation": share(mine + eval_s,
+                                                              (w_train if trained else 0.0)
+                                                              + w_eval)}}
+
+
+def write_timing(results_dir, wall: dict, cores: int | None, since: float,
+                 trained: bool = True) -> tuple[Path, str]:
+    """`timing_record` into ``<results>/timing.json``; returns the path and a one-line summary."""
+    cores = cores or os.cpu_count() or 1
+    rec = timing_record(results_dir, wall, cores, since, trained)
+    u = rec["utilisation"]
+
+    def pct(v):
+        return "-" if v is None else f"{100 * v:.0f}%"
+
+    line = (f"wall {rec['wall_total_s']:.0f} s (trainings {rec['wall_s'].get('trainings', 0):.0f}"
+            f", evaluation {rec['wall_s'].get('evaluation', 0):.0f}, tables "
+            f"{rec['wall_s'].get('tables', 0):.0f}); recorded training "
+            f"{rec['recorded_training_s'] / 3600:.2f} core-h over {rec['trainings']} runs, "
+            f"evaluation {rec['recorded_evaluation_s'] / 3600:.2f} core-h over "
+            f"{rec['evaluations']} files; utilisation of {cores} cores: trainings "
+            f"{pct(u['trainings'])}, evaluation {pct(u['evaluation'])}, both "
+            f"{pct(u['trainings_and_evaluation'])}")
+    return atomic_write_json(Path(results_dir) / "timing.json", rec), line
