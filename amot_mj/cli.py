@@ -79,6 +79,8 @@ def config_overrides(a, flags: dict[str, str] | None = None) -> dict:
     values are checked by `Config` when the config is built (`amot_mj.config.load_config`)."""
     import yaml
 
+    from amot_mj.io import parse_yaml
+
     defaults = {f.name: f.default for f in dataclasses.fields(a)}
     out = {field: getattr(a, name) for name, field in (flags or {}).items()
            if getattr(a, name) is not None}
@@ -93,10 +95,10 @@ def config_overrides(a, flags: dict[str, str] | None = None) -> dict:
         if key in given:
             raise UsageError(f"--set {key}= repeats {given[key]}; give the value once")
         try:
-            value = yaml.safe_load(text) if text.strip() else None
-        except yaml.YAMLError as err:
+            value = parse_yaml(text) if text.strip() else None
+        except (yaml.YAMLError, RecursionError) as err:
             raise UsageError(f"--set {key}={text!r:.80}: not a YAML value ("
-                             f"{one_line(err)})") from None
+                             f"{one_line(err)[:200]})") from None
         out[key], given[key] = value, f"--set {key}="
     return out
 

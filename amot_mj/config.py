@@ -315,32 +315,17 @@ def load_config(preset: str | Path = "n4m5", **overrides: Any) -> Config:
 MAX_YAML_BYTES = 1 << 20  # a config file (the presets are under 2 kB)
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """PyYAML's safe loader, refusing a key given twice in one mapping (YAML keeps the last)."""
-
-    def construct_mapping(self, node, deep=False):
-        seen = set()
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=True)
-            try:
-                dup = key in seen
-            except TypeError:  # an unhashable key: the base class names it
-                break
-            if dup:
-                raise ConfigError(f"key {key!r} is given twice (line {key_node.start_mark.line + 1}"
-                                  "); keep one")
-            seen.add(key)
-        return super().construct_mapping(node, deep)
-
-
 def read_yaml(path: Path) -> dict:
-    """A YAML file's mapping: at most `MAX_YAML_BYTES`, not empty, no key twice; ConfigError."""
+    """A YAML file's mapping: at most `MAX_YAML_BYTES`, not empty, no key twice, no alias
+    (`amot_mj.io.parse_yaml`); ConfigError."""
+    from amot_mj.io import parse_yaml
+
     try:
         size = path.stat().st_size
         if size > MAX_YAML_BYTES:
             raise ConfigError(f"config file {path} has {size} bytes, more than the "
                               f"{MAX_YAML_BYTES} allowed; is it a config?")
-        data = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)  # noqa: S506 (a safe loader)
+        data = parse_yaml(path.read_text())
     except ConfigError as err:
         raise ConfigError(f"config file {path}: {err}") from None
     except (yaml.YAMLError, OSError, UnicodeDecodeError, RecursionError) as e:

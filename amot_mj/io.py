@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 from collections.abc import Callable, Iterable
@@ -65,6 +66,49 @@ def parse_json(text: str, where: str = "JSON text", fix: str = "write it again")
     except (RecursionError, ValueError) as err:  # a depth the scan above missed, huge numbers
         raise FileFormatError(f"{where} cannot be parsed ({type(err).__name__}: "
                               f"{str(err)[:200]}); {fix}") from None
+
+
+@functools.cache
+def _yaml_loader():
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        """PyYAML's safe loader, refusing a key given twice in one mapping (YAML would keep the
+        last) and every alias (``*name``: a few hundred bytes of nested aliases expand to
+        billions of values)."""
+
+        def compose_node(self, parent, index):
+            if self.check_event(yaml.AliasEvent):
+                event = self.peek_event()
+                raise yaml.composer.ComposerError(
+                    None, None, f"the alias *{event.anchor} (line {event.start_mark.line + 1}) "
+                    "is not allowed; write the value out", event.start_mark)
+            return super().compose_node(parent, index)
+
+        def construct_mapping(self, node, deep=False):
+            seen = set()
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    dup = key in seen
+                except TypeError:  # an unhashable key: the base class names it
+                    break
+                if dup:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"key {key!r} is given twice (line "
+                        f"{key_node.start_mark.line + 1}); keep one", key_node.start_mark)
+                seen.add(key)
+            return super().construct_mapping(node, deep)
+
+    return Loader
+
+
+def parse_yaml(text: str):
+    """YAML text with the project's loader (safe; no key twice; no aliases). Raises
+    ``yaml.YAMLError`` naming the line, or RecursionError for absurd nesting."""
+    import yaml
+
+    return yaml.load(text, Loader=_yaml_loader())  # noqa: S506 - a SafeLoader subclass
 
 
 def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> Path:

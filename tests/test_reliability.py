@@ -462,6 +462,39 @@ def test_yaml_duplicate_keys_empty_files_and_string_mounts(tmp_path):
         Config(mounts=(("0", "0"), (100, 0), (100, 100), (0, 100)))
 
 
+def alias_bomb(levels: int = 8) -> str:
+    """A few hundred bytes of nested YAML aliases that expand to 10^(levels + 1) values."""
+    s = "&a0 [1,1,1,1,1,1,1,1,1,1]"
+    for i in range(1, levels + 1):
+        s = f"&a{i} [" + s + "," + ",".join([f"*a{i - 1}"] * 9) + "]"
+    return s
+
+
+def test_yaml_aliases_are_refused_in_configs_sweeps_and_set(tmp_path, capsys):
+    """An alias bomb (361 bytes, 10^9 values) used to spin for minutes and take gigabytes in
+    every YAML reader; aliases are refused at once, with the line."""
+    from amot_mj.commands import main as amot
+    from amot_mj.sweep import load_sweep
+
+    bomb = alias_bomb()
+    assert len(bomb) < 400
+    f = tmp_path / "c.yaml"
+    f.write_text(f"mounts: {bomb}\n")
+    with pytest.raises(ConfigError, match=r"alias \*a0 \(line 1\) is not allowed"):
+        load_config(f)
+    f.write_text("name: x\nfovx_deg: &f 60\nfovy_deg: *f\n")  # a harmless alias: refused too
+    with pytest.raises(ConfigError, match=r"alias \*f \(line 3\)"):
+        load_config(f)
+    s = tmp_path / "s.yaml"
+    s.write_text(f"name: bomb\npresets: [n4m5]\nseeds: {bomb}\n")
+    with pytest.raises(ConfigError, match="alias"):
+        load_sweep(s)
+    assert amot(["evaluate", "--methods", "greedy", "--episodes", "1", "--no-progress", "--set",
+                 f"mounts={bomb}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "alias *a0" in err[0] and "not allowed" in err[0], err
+
+
 def test_a_yaml_value_is_checked_even_when_an_override_replaces_it(tmp_path):
     f = tmp_path / "c.yaml"
     f.write_text("episode_steps: -5\n")

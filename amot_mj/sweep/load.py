@@ -8,6 +8,7 @@ from pathlib import Path
 import yaml
 
 from amot_mj.errors import ConfigError
+from amot_mj.io import parse_yaml
 from amot_mj.sweep.schema import (
     BASE,
     DISTRIBUTIONS,
@@ -33,13 +34,14 @@ def load_sweep(path: str | Path) -> dict:
         raise ConfigError(f"sweep file {path} is a directory; give a sweep YAML file "
                           "(sweeps/*.yaml)")
     try:
-        spec = yaml.safe_load(path.read_text())
+        spec = parse_yaml(path.read_text())
     except FileNotFoundError:
         raise ConfigError(f"sweep file {path} does not exist") from None
     except (OSError, UnicodeDecodeError) as err:
         raise ConfigError(f"sweep file {path} cannot be read ({err})") from None
     except yaml.YAMLError as err:
-        raise ConfigError(f"sweep file {path} is not valid YAML ({err})") from None
+        raise ConfigError(f"sweep file {path} is not valid YAML ("
+                          f"{' '.join(str(err).split())[:300]})") from None
     except RecursionError:
         raise ConfigError(f"sweep file {path} is nested too deeply") from None
     SweepSpec.check(spec, path)
