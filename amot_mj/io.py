@@ -70,12 +70,14 @@ def parse_json(text: str, where: str = "JSON text", fix: str = "write it again")
 
 @functools.cache
 def _yaml_loader():
+    import re
+
     import yaml
 
     class Loader(yaml.SafeLoader):
         """PyYAML's safe loader, refusing a key given twice in one mapping (YAML would keep the
         last) and every alias (``*name``: a few hundred bytes of nested aliases expand to
-        billions of values)."""
+        billions of values); ``1e-3`` is a float, as in YAML 1.2 (YAML 1.1 reads a string)."""
 
         def compose_node(self, parent, index):
             if self.check_event(yaml.AliasEvent):
@@ -88,6 +90,8 @@ def _yaml_loader():
         def construct_mapping(self, node, deep=False):
             seen = set()
             for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":  # "<<:", flattened by the base
+                    continue
                 key = self.construct_object(key_node, deep=True)
                 try:
                     dup = key in seen
@@ -100,15 +104,23 @@ def _yaml_loader():
                 seen.add(key)
             return super().construct_mapping(node, deep)
 
+    Loader.add_implicit_resolver(  # YAML 1.2 floats: 1e-3, 3E+4, .5 (the 1.1 forms stay)
+        "tag:yaml.org,2002:float",
+        re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+        list("-+0123456789."))
     return Loader
 
 
 def parse_yaml(text: str):
-    """YAML text with the project's loader (safe; no key twice; no aliases). Raises
-    ``yaml.YAMLError`` naming the line, or RecursionError for absurd nesting."""
+    """YAML text with the project's loader (safe; no key twice; no aliases; YAML 1.2 floats).
+    Raises ``yaml.YAMLError`` naming the line (also for a value PyYAML cannot build, such as the
+    date 2024-13-45), or RecursionError for absurd nesting."""
     import yaml
 
-    return yaml.load(text, Loader=_yaml_loader())  # noqa: S506 - a SafeLoader subclass
+    try:
+        return yaml.load(text, Loader=_yaml_loader())  # noqa: S506 - a SafeLoader subclass
+    except (ValueError, TypeError, OverflowError) as err:  # a scalar PyYAML cannot construct
+        raise yaml.YAMLError(f"a value cannot be read ({first_line(err)})") from None
 
 
 def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> Path:

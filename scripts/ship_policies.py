@@ -140,6 +140,9 @@ def shipped_record(dest: Path) -> dict:
 
 def main(argv=None):
     a = parse(Args, argv)
+    if a.storage and not a.sweep:
+        raise UsageError("--storage ships a sweep's chosen seeds: give --sweep SWEEP.yaml too "
+                         "(without a sweep, --runs-dir names the local run folders)")
     if a.sweep:
         shipped = ship_sweep(a)
         print("shipped: " + ", ".join(shipped))

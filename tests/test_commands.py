@@ -85,6 +85,9 @@ def test_set_overrides_any_config_field_through_every_config_building_command(tm
         assert config_overrides(a)["detector_noise_px"] == 2.5, mod
         assert config_overrides(a)["mounts"] == [[0, 50], [50, 0]]
         assert config_overrides(a)["camera_init"] == "random"  # given twice: the values add up
+    a = parse(train_executor.Args, ["--set", "beta=1e-3", "executor_alpha=2E+0"])
+    assert config_overrides(a)["beta"] == 0.001  # YAML 1.2 floats, not the strings of YAML 1.1
+    assert config_overrides(a)["executor_alpha"] == 2.0
     out = tmp_path / "r.json"
     assert main(["evaluate", "--methods", "greedy", "--episodes", "1", "--no-progress",
                  "--set", "episode_steps=3", "detector_noise_px=4.0", "--out", str(out)]) == 0
@@ -99,6 +102,8 @@ def test_set_overrides_any_config_field_through_every_config_building_command(tm
     (["--set", "no_such_field=1"], "unknown config field(s) ['no_such_field']"),
     (["--set", "episode_steps=-5"], "episode_steps=-5 is out of range"),
     (["--set", "episode_steps=[1"], "not a YAML value"),
+    (["--set", "beta=2024-13-45"], "a value cannot be read"),
+    (["--set", "episode_steps=!!int x"], "a value cannot be read"),
     (["--set", "episode_steps=3", "episode_steps=4"], "give the value once"),
     (["--episode-steps", "3", "--set", "episode_steps=4"], "repeats --episode-steps"),
 ])

@@ -407,6 +407,7 @@ def test_resume_with_no_checkpoint_says_it_starts_from_zero(tmp_path, capsys):
     ("render", ["--fps", "100000"], "--fps"),
     ("render", ["--still-out", "{tmp}/a.png"], "--still"),
     ("render", ["--out", "{tmp}"], "directory"),
+    ("render", ["{rec}", "--set", "episode_steps=5"], "a recording keeps its own"),
     ("replay", ["{rec}", "--step", "1", "--camera", "rig0/cam0", "--out", "{tmp}"], "directory"),
     ("train_marl", ["--device", "cuda", "--runs-dir", "{tmp}/r"], "--device cuda"),
     ("train_marl", ["--device", "bogus", "--runs-dir", "{tmp}/r"], "--device"),
@@ -426,6 +427,7 @@ def test_resume_with_no_checkpoint_says_it_starts_from_zero(tmp_path, capsys):
     ("plot_rmse", ["{tmp}/deep.json", "--out", "{tmp}/f.png"], "nested"),
     ("plot_rmse", ["{tmp}/deep.json", "--out", "{tmp}"], "directory"),
     ("ship_policies", ["--runs-dir", "{tmp}/missing", "--dest", "{tmp}/dest"], "--runs-dir"),
+    ("ship_policies", ["--storage", "{tmp}", "--dest", "{tmp}/dest"], "give --sweep"),
 ])
 def test_script_errors_are_one_line(capfd, tmp_path, small_recording, name, args, fragment):
     import torch.cuda

@@ -256,3 +256,5 @@ def test_timing_counts_recorded_task_time_against_wall_time_and_cores(tmp_path):
     assert again["utilisation"]["trainings_and_evaluation"] == 0.5
     path, line = write_timing(res, wall, 2, since)
     assert json.loads(path.read_text()) == rec and "trainings 75%" in line
+    rerun = timing_record(res, wall, 2, since, done_before=frozenset({"b"}))  # b: skipped
+    assert rerun["recorded_training_s"] == 100.0 and rerun["utilisation"]["trainings"] == 0.25

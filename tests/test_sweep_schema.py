@@ -63,6 +63,8 @@ def edited(tmp_path, old, new):
      "args: {n_envs: 2, hidden: [8, --seed]}", "methods.mappo.args.hidden"),
     (r"net_arch: \[8\]", "net_arch: [8, '--k']", "executors.args.net_arch"),
     (r"targets: coverable\}", "targets: coverable, n_envs: 2}", "given twice"),
+    (r"args: \{n_envs: 2, hidden: 8, checkpoint_every: 200\}",
+     "args: {n_envs: 2, set: [episode_steps]}", "methods.mappo.args.set"),
     (r"methods:\n(.|\n)*?validation", "methods: {}\nvalidation", "methods"),
     (r"search:", "search:\n  seed: -3", "search.seed"),
     (r"val_episodes: 1\n  space", "val_episodes: 0\n  space", "search.val_episodes"),
@@ -81,6 +83,12 @@ def test_sweep_file_that_is_a_directory_or_empty(tmp_path):
     (tmp_path / "e.yaml").write_text("")
     with pytest.raises(ConfigError, match="mapping"):
         load_sweep(tmp_path / "e.yaml")
+
+
+def test_a_sweep_passes_set_pairs_to_its_trainings(tmp_path):
+    spec = load_sweep(edited(tmp_path, r"args: \{n_envs: 2, hidden: 8, checkpoint_every: 200\}",
+                             "args: {n_envs: 2, set: [episode_steps=100, 'beta=1e-3']}"))
+    assert spec["methods"]["mappo"]["args"]["set"] == ["episode_steps=100", "beta=1e-3"]
 
 
 def test_the_shipped_sweep_files_pass_the_schema():

@@ -90,13 +90,18 @@ def ray_session(runs: Runs, address: str | None = None, max_parallel: int | None
 
 def cluster_cpus(address: str | None = None, max_parallel: int | None = None) -> int:
     """The CPUs a sweep's tasks had: ``max_parallel`` or this machine's cores for a local
-    session, the cluster's CPUs at ``address`` (asked of Ray) otherwise."""
-    if address is None:
-        return max_parallel or os.cpu_count() or 1
+    session, the cluster's CPUs at ``address`` (asked of Ray; if the cluster is gone, this
+    machine's count)."""
+    local = max_parallel or os.cpu_count() or 1
+    if address in (None, "local"):
+        return local
     import ray
 
-    ray.init(address=address, include_dashboard=False, log_to_driver=False,
-             configure_logging=False)
+    try:
+        ray.init(address=address, include_dashboard=False, log_to_driver=False,
+                 configure_logging=False)
+    except Exception:  # noqa: BLE001 - the sweep is done; its timing must not fail it
+        return local
     try:
         return slots()
     finally:

@@ -47,6 +47,9 @@ def main(argv=None) -> int:
         check_range("episode_steps", a.episode_steps, 1, 1_000_000)
     if a.still_out is not None and a.still is None:
         raise UsageError("--still-out names the PNG of --still STEP; give --still too")
+    if a.recording and (a.set or a.episode_steps is not None):
+        raise UsageError("--set and --episode-steps build the config of a new rollout; a "
+                         "recording keeps its own (leave them out, or leave out the recording)")
     if a.still is not None:
         check_range("still", a.still, 0, 1_000_000)
     check_out("out", a.out, (".mp4",))

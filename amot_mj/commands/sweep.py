@@ -64,6 +64,10 @@ def main(argv=None) -> int:
     results = results if results.is_absolute() else Path(os.getcwd()) / results
     check_address(a.address)
     set_defaults(a.address, a.max_parallel)  # the report's evaluation tasks run there too
+    from amot_mj.sweep.manifest import manifest_rows
+
+    done_before = frozenset(r["key"] for r in manifest_rows(spec, runs, results)
+                            if r["state"] == "done")
     t0, started = time.perf_counter(), time.time()
     if a.train:
         run_sweep(spec, runs, a.address, a.max_parallel, results_dir=results)
@@ -84,7 +88,7 @@ def main(argv=None) -> int:
     from amot_mj.sweep.timing import write_timing
 
     path, line = write_timing(results, wall, cluster_cpus(a.address, a.max_parallel), started,
-                              a.train)
+                              a.train, done_before)
     print(f"timing ({path}): {line}")
     return 0
 

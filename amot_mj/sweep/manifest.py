@@ -13,13 +13,21 @@ from amot_mj.sweep.jobs import executor_jobs, job_state, plan, search_jobs
 def write_manifest(spec: dict, runs_dir, out: str | Path,
                    results_dir: str | Path | None = None) -> Path:
     """What the sweep trained, with each run's budget and wall time (for the README)."""
+    return atomic_write_json(out, {"sweep": spec["name"],
+                                   "runs": manifest_rows(spec, runs_dir, results_dir or
+                                                         Path(out).parent)})
+
+
+def manifest_rows(spec: dict, runs_dir, results_dir: str | Path) -> list[dict]:
+    """One row per training of the sweep (as far as the search's choice is known): its key,
+    run folder, budget, state and, once finished, its recorded ``wall_s`` and ``env_steps``."""
     from amot_mj.cluster import Runs
 
     runs = Runs.coerce(runs_dir)
     root = runs.plan_root()
     store = runs.store()
     rows = []
-    choice = read_choice(spec, results_dir or Path(out).parent)
+    choice = read_choice(spec, results_dir)
     jobs = executor_jobs(spec, root) + search_jobs(spec, root)
     if "search" not in spec or choice is not None:
         jobs += [j for j in plan(spec, root, choice) if j.key not in {x.key for x in jobs}]
@@ -29,4 +37,4 @@ def write_manifest(spec: dict, runs_dir, out: str | Path,
         rows.append({"key": j.key, "run_dir": runs.where(j.run_dir), "total_steps": j.total_steps,
                      "state": job_state(j, runs), "wall_s": summary.get("wall_s"),
                      "env_steps": summary.get("env_steps")})
-    return atomic_write_json(out, {"sweep": spec["name"], "runs": rows})
+    return rows

@@ -88,6 +88,9 @@ def check_script_args(where: str, script: str, args, allow_reserved: bool = Fals
                 math.isfinite(value)
         elif hint is str:
             ok = isinstance(value, str) and value.strip() != "" and not value.startswith("-")
+        elif typing.get_origin(hint) in (list, tuple) and typing.get_args(hint)[:1] == (str,):
+            ok = isinstance(value, list) and len(value) >= 1 and all(  # --set key=value pairs
+                isinstance(x, str) and "=" in x and not x.startswith("-") for x in value)
         elif typing.get_origin(hint) in (list, tuple):
             ok = isinstance(value, list) and len(value) >= 1 and all(
                 _is_int(x) and 1 <= x <= 1_000_000 for x in value)
@@ -95,10 +98,12 @@ def check_script_args(where: str, script: str, args, allow_reserved: bool = Fals
             ok = False
         if not ok:
             kind = getattr(hint, "__name__", str(hint))
+            listed = typing.get_origin(hint) in (list, tuple)
             raise ConfigError(f"{at} = {value!r} is not a valid {kind}"
                               + (" (a value never starts with '-')" if hint is str else
-                                 " (a non-empty list of integers >= 1)"
-                                 if typing.get_origin(hint) in (list, tuple) else ""))
+                                 " (a non-empty list of key=value strings)"
+                                 if listed and typing.get_args(hint)[:1] == (str,) else
+                                 " (a non-empty list of integers >= 1)" if listed else ""))
     return args
 
 

@@ -30,7 +30,7 @@ def _recorded_evaluation_s(results_dir: Path, since: float) -> tuple[float, int]
 
 
 def timing_record(results_dir, wall: dict, cores: int, since: float,
-                  trained: bool = True) -> dict:
+                  trained: bool = True, done_before: frozenset = frozenset()) -> dict:
     """The sweep's timing: ``wall`` = {"trainings": s, "evaluation": s, "tables": s} as the driver
     measured them; recorded training time from ``manifest.json`` (every run's ``wall_s``: for a
     sweep from a clean storage, what this invocation trained), recorded evaluation time from the
@@ -40,7 +40,8 @@ def timing_record(results_dir, wall: dict, cores: int, since: float,
     res = Path(results_dir)
     manifest = json.loads((res / "manifest.json").read_text()) if (
         res / "manifest.json").is_file() else {"runs": []}
-    runs = [r for r in manifest.get("runs", []) if isinstance(r.get("wall_s"), (int, float))]
+    runs = [r for r in manifest.get("runs", []) if isinstance(r.get("wall_s"), (int, float))
+            and r.get("key") not in done_before]
     train_s = sum(float(r["wall_s"]) for r in runs)
     eval_s, n_eval = _recorded_evaluation_s(res, since)
 
@@ -50,6 +51,7 @@ def timing_record(results_dir, wall: dict, cores: int, since: float,
     w_train, w_eval = float(wall.get("trainings", 0.0)), float(wall.get("evaluation", 0.0))
     mine = train_s if trained else 0.0
     return {"cores": cores, "wall_s": {k: float(v) for k, v in wall.items()}, "trained": trained,
+            "finished_before": len(done_before),
             "wall_total_s": float(sum(wall.values())),
             "recorded_training_s": train_s, "trainings": len(runs),
             "recorded_evaluation_s": eval_s, "evaluations": n_eval,
@@ -61,10 +63,10 @@ def timing_record(results_dir, wall: dict, cores: int, since: float,
 
 
 def write_timing(results_dir, wall: dict, cores: int | None, since: float,
-                 trained: bool = True) -> tuple[Path, str]:
+                 trained: bool = True, done_before: frozenset = frozenset()) -> tuple[Path, str]:
     """`timing_record` into ``<results>/timing.json``; returns the path and a one-line summary."""
     cores = cores or os.cpu_count() or 1
-    rec = timing_record(results_dir, wall, cores, since, trained)
+    rec = timing_record(results_dir, wall, cores, since, trained, done_before)
     u = rec["utilisation"]
 
     def pct(v):
