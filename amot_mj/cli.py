@@ -77,16 +77,24 @@ def config_overrides(a, flags: dict[str, str] | None = None) -> dict:
     A ``--set`` wins over a shorthand left at its default; UsageError for a pair without '=', a
     field set twice, or one set both by ``--set`` and by a shorthand given another value. The
     values are checked by `Config` when the config is built (`amot_mj.config.load_config`)."""
-    import yaml
-
-    from amot_mj.io import parse_yaml
-
     defaults = {f.name: f.default for f in dataclasses.fields(a)}
     out = {field: getattr(a, name) for name, field in (flags or {}).items()
            if getattr(a, name) is not None}
     given = {field: f"--{name.replace('_', '-')}" for name, field in (flags or {}).items()
              if getattr(a, name) is not None and getattr(a, name) != defaults.get(name)}
-    for item in getattr(a, "set", None) or ():
+    return {**out, **parse_set_pairs(getattr(a, "set", None) or (), given)}
+
+
+def parse_set_pairs(items, given: dict | None = None) -> dict:
+    """``key=value`` strings (``--set``, or a sweep file's ``set:``) as {key: YAML value};
+    UsageError for a pair without '=' or a key set twice (or already in ``given``, {key: the
+    flag that set it})."""
+    import yaml
+
+    from amot_mj.io import parse_yaml
+
+    out, given = {}, dict(given or {})
+    for item in items:
         key, eq, text = str(item).partition("=")
         key = key.strip()
         if not eq or not key:

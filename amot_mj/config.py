@@ -38,6 +38,16 @@ RIG_MIN_INERTIA = 0.0433
 STABILITY_LIMIT = 10.0
 
 
+def _real(v) -> float:
+    """A real number (not a bool or a string) as a float; ValueError otherwise."""
+    if isinstance(v, bool) or not isinstance(v, numbers.Real):
+        raise ValueError(f"{v!r:.40} is not a number")
+    try:
+        return float(v)
+    except OverflowError:
+        raise ValueError(f"{str(v)[:40]}... is too large") from None
+
+
 def perimeter_point(s: float, size: float) -> tuple[float, float]:
     """The boundary point at arc length s, counter-clockwise from corner (0, 0)."""
     side, t = divmod(s, size)
@@ -156,9 +166,13 @@ class Config:
             want_int = name in _INT_FIELDS
             if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 raise ConfigError(f"config field {name}={value!r} must be a number in [{lo}, {hi}]")
-            if want_int and not float(value).is_integer():
+            try:
+                f = _real(value)
+            except ValueError:
+                raise ConfigError(f"config field {name} is out of range; allowed [{lo}, {hi}]") from None
+            if want_int and not f.is_integer():
                 raise ConfigError(f"config field {name}={value!r} must be an integer in [{lo}, {hi}]")
-            if not (math.isfinite(value) and lo <= value <= hi):
+            if not (math.isfinite(f) and lo <= f <= hi):
                 raise ConfigError(f"config field {name}={value!r} is out of range; allowed [{lo}, {hi}]")
             object.__setattr__(self, name, int(value) if want_int else float(value))
         for name, choices in self._CHOICES.items():
@@ -168,7 +182,9 @@ class Config:
         for name in ("pan_range_deg", "tilt_range_deg"):
             value = getattr(self, name)
             try:
-                lo, hi = (float(v) for v in value)
+                if not isinstance(value, (list, tuple)):
+                    raise TypeError("not a list")
+                lo, hi = (_real(v) for v in value)
             except (TypeError, ValueError):
                 raise ConfigError(f"config field {name}={value!r} must be a pair [low, high] in degrees") from None
             limit = (-180.0, 180.0) if name == "pan_range_deg" else (-90.0, 90.0)
@@ -187,11 +203,9 @@ class Config:
         if mounts is None:
             mounts = perimeter_mounts(self.n_cameras, self.arena_size)
         try:
-            if isinstance(mounts, (str, bytes)) or any(
-                    isinstance(p, (str, bytes)) or isinstance(v, (str, bytes, bool))
-                    for p in mounts for v in p):
-                raise TypeError("strings are not coordinates")
-            mounts = tuple((float(x), float(y)) for x, y in mounts)
+            if not isinstance(mounts, (list, tuple)) or not all(isinstance(p, (list, tuple)) for p in mounts):
+                raise TypeError("a list of [x, y] lists")
+            mounts = tuple((_real(x), _real(y)) for x, y in mounts)
         except (TypeError, ValueError):
             raise ConfigError(f"config field mounts={self.mounts!r} must be a list of [x, y] pairs") from None
         if len(mounts) != self.n_cameras:
@@ -361,7 +375,8 @@ def _occluders(value, size: float) -> tuple:
     for k, o in enumerate(value):
         if isinstance(o, tuple) and len(o) == 6 and o[0] in OCCLUDER_FIELDS:
             o = occluder_dict(o)
-        if not isinstance(o, dict) or o.get("kind") not in OCCLUDER_FIELDS:
+        if not isinstance(o, dict) or not isinstance(o.get("kind"), str) \
+                or o["kind"] not in OCCLUDER_FIELDS:
             raise ConfigError(f"config field occluders[{k}]={o!r} must be a mapping with kind "
                               f"box or pillar")
         need = OCCLUDER_FIELDS[o["kind"]]
@@ -369,7 +384,7 @@ def _occluders(value, size: float) -> tuple:
             raise ConfigError(f"config field occluders[{k}] ({o['kind']}) needs exactly the keys "
                               f"{['kind', *need]}, got {sorted(o)}")
         try:
-            vals = {f: float(o[f]) for f in need}
+            vals = {f: _real(o[f]) for f in need}
         except (TypeError, ValueError):
             raise ConfigError(f"config field occluders[{k}]: {need} must be numbers") from None
         if not all(math.isfinite(v) for v in vals.values()):

@@ -140,6 +140,8 @@ def shipped_record(dest: Path) -> dict:
 
 def main(argv=None):
     a = parse(Args, argv)
+    if a.storage is not None and not a.storage.strip():
+        raise UsageError("--storage is empty; give the sweep's storage (a folder or a URI)")
     if a.storage and not a.sweep:
         raise UsageError("--storage ships a sweep's chosen seeds: give --sweep SWEEP.yaml too "
                          "(without a sweep, --runs-dir names the local run folders)")

@@ -497,6 +497,33 @@ def test_yaml_aliases_are_refused_in_configs_sweeps_and_set(tmp_path, capsys):
     assert len(err) == 1 and "alias *a0" in err[0] and "not allowed" in err[0], err
 
 
+@pytest.mark.parametrize("over,fragment", [
+    ({"episode_steps": 10 ** 400}, "episode_steps is out of range"),
+    ({"mounts": [[0, 10 ** 400], [1, 2], [3, 4], [5, 6]]}, "mounts"),
+    ({"pan_range_deg": "05"}, "pan_range_deg"),
+    ({"pan_range_deg": {-90: "a", 90: "b"}}, "pan_range_deg"),
+    ({"mounts": [{0: "a", 50: "b"}] * 4}, "mounts"),
+    ({"occluders": [{"kind": [1]}]}, "kind box or pillar"),
+    ({"occluders": [{"kind": "pillar", "x": "50", "y": True, "radius": 2, "height": 3}]},
+     "must be numbers"),
+])
+def test_huge_numbers_and_coercions_are_refused(over, fragment):
+    """400-digit integers used to raise OverflowError; strings, mappings and bools used to be
+    read as coordinates."""
+    with pytest.raises(ConfigError, match=fragment):
+        load_config("n4m5", **over)
+
+
+def test_storage_that_cannot_hold_runs_is_refused(tmp_path):
+    from amot_mj.storage import RunStore, canonical
+
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(UsageError, match="is a file"):
+        RunStore(tmp_path / "afile")
+    with pytest.raises(UsageError, match="names no bucket"):
+        canonical("s3://")
+
+
 def test_a_yaml_value_is_checked_even_when_an_override_replaces_it(tmp_path):
     f = tmp_path / "c.yaml"
     f.write_text("episode_steps: -5\n")

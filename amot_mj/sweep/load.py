@@ -3,6 +3,7 @@ section's checks and its trials (`draw_trials`)."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import yaml
@@ -34,6 +35,11 @@ def load_sweep(path: str | Path) -> dict:
         raise ConfigError(f"sweep file {path} is a directory; give a sweep YAML file "
                           "(sweeps/*.yaml)")
     try:
+        from amot_mj.config import MAX_YAML_BYTES
+
+        if path.stat().st_size > MAX_YAML_BYTES:
+            raise ConfigError(f"sweep file {path} has {path.stat().st_size} bytes, more than the "
+                              f"{MAX_YAML_BYTES} allowed; is it a sweep file?")
         spec = parse_yaml(path.read_text())
     except FileNotFoundError:
         raise ConfigError(f"sweep file {path} does not exist") from None
@@ -47,7 +53,29 @@ def load_sweep(path: str | Path) -> dict:
     SweepSpec.check(spec, path)
     if "search" in spec:
         _check_search(spec, path)
+    _check_set_pairs(spec, path)
     return spec
+
+
+def _check_set_pairs(spec: dict, path) -> None:
+    """Every ``set:`` list of the executors' or a method's args builds a valid config on every
+    preset of the sweep (as its trainings will), before anything runs."""
+    from amot_mj.cli import parse_set_pairs
+    from amot_mj.config import load_config
+    from amot_mj.errors import UsageError
+
+    sections = [("executors", spec.get("executors") or {})] + [
+        (f"methods.{m}", v or {}) for m, v in spec["methods"].items()]
+    for where, sec in sections:
+        pairs = (sec.get("args") or {}).get("set")
+        if not pairs:
+            continue
+        try:
+            over = parse_set_pairs(pairs)
+            for p in spec["presets"]:
+                load_config(p, **over)
+        except (UsageError, ConfigError) as err:
+            raise ConfigError(f"sweep file {path}: {where}.args.set: {err}") from None
 
 
 def _check_search(spec: dict, path) -> None:
@@ -92,6 +120,9 @@ def _check_search(spec: dict, path) -> None:
             for name, r in ranges.items():
                 _check_range(path, m, name, r, ranges)
             _check_space_names(f"{where}.space.{m}", m, ranges)
+        for m, trials in draw_trials(s).items():  # every draw is a valid argument of its script
+            for t, args in enumerate(trials):
+                check_script_args(f"{where}.space.{m} (trial {t} draws {args})", SCRIPT[m], args)
         _check_bad_presets(spec, s, path)
         return
     if "env_steps" not in s:
@@ -139,13 +170,15 @@ def _check_range(path, method: str, name: str, r, ranges: dict) -> None:
         raise ConfigError(f"{where} must be a list [kind, ...] with kind in {DISTRIBUTIONS}, "
                           f"got {r!r}")
     kind, args = r[0], r[1:]
-    num = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in args)
+    num = all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+              for x in args)
     ok = {"log": num and len(args) == 2 and 0 < args[0] < args[1],
           "uniform": num and len(args) == 2 and args[0] < args[1],
-          "horizon": num and len(args) == 3 and 0 < args[0] < args[1] < 1 and args[2] >= 1,
+          "horizon": num and len(args) == 3 and 0 < args[0] < args[1] < 1 and 1 <= args[2] <= 100,
           "choice": len(args) >= 1,
           "times": len(args) == 2 and args[0] in ranges and ranges[args[0]][0] != "times"
-                   and isinstance(args[1], (int, float))}[kind]
+                   and isinstance(args[1], (int, float)) and not isinstance(args[1], bool)
+                   and math.isfinite(args[1]) and 0 < args[1] <= 1000}[kind]
     if not ok:
         raise ConfigError(f"{where} = {r!r} is not a valid {kind} range (log: [log, lo, hi] with "
                           "0 < lo < hi; horizon: [horizon, lo, hi, k] with 0 < lo < hi < 1; "

@@ -49,6 +49,13 @@ def _script_fields(script: str) -> dict:
     return {f.name: hints[f.name] for f in dataclasses.fields(cls)}
 
 
+# Float options with a meaning outside which a training would stop: checked in the sweep file
+FLOAT_RANGES = {"learning_rate": (0.0, 1.0), "lr": (0.0, 1.0), "critic_lr": (0.0, 1.0),
+                "bc_lr": (0.0, 1.0), "gamma": (0.0, 1.0), "gae_lambda": (0.0, 1.0),
+                "ent_coef": (0.0, 1.0), "explore_eps": (0.0, 1.0), "clip_range": (0.0, 1.0)}
+POSITIVE = {"learning_rate", "lr", "critic_lr", "bc_lr", "clip_range"}  # > 0, not >= 0
+
+
 def check_script_args(where: str, script: str, args, allow_reserved: bool = False) -> dict:
     """A sweep file's ``args`` for ``script``: a mapping of its known options (not those the
     sweep sets itself), each of the option's type and range; ConfigError naming the field."""
@@ -84,16 +91,21 @@ def check_script_args(where: str, script: str, args, allow_reserved: bool = Fals
             if not ok:
                 raise ConfigError(f"{at} = {value!r} must be an integer in {lo}..{hi}")
         elif hint is float:
+            lo, hi = FLOAT_RANGES.get(name, (-math.inf, math.inf))
             ok = isinstance(value, (int, float)) and not isinstance(value, bool) and \
-                math.isfinite(value)
+                math.isfinite(value) and lo <= value <= hi and (value > 0 or name not in POSITIVE)
+            if not ok and name in FLOAT_RANGES:
+                raise ConfigError(f"{at} = {value!r} must be a number in "
+                                  f"{'(' if name in POSITIVE else '['}{lo}, {hi}]")
         elif hint is str:
             ok = isinstance(value, str) and value.strip() != "" and not value.startswith("-")
         elif typing.get_origin(hint) in (list, tuple) and typing.get_args(hint)[:1] == (str,):
             ok = isinstance(value, list) and len(value) >= 1 and all(  # --set key=value pairs
                 isinstance(x, str) and "=" in x and not x.startswith("-") for x in value)
         elif typing.get_origin(hint) in (list, tuple):
+            top = 4096 if name == "net_arch" else 1_000_000  # widths: as the scripts allow
             ok = isinstance(value, list) and len(value) >= 1 and all(
-                _is_int(x) and 1 <= x <= 1_000_000 for x in value)
+                _is_int(x) and 1 <= x <= top for x in value)
         else:
             ok = False
         if not ok:
