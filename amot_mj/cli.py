@@ -144,10 +144,11 @@ def cuda_device_count() -> int:
         return 0
 
 
-def check_device(name: str, value) -> str:
+def check_device(name: str, value, flag: str | None = None) -> str:
     """A ``--device``: ``cpu``, ``cuda`` or ``cuda:k``, and a CUDA device must exist here (torch
-    or Warp sees it); UsageError naming the argument otherwise."""
-    flag = f"--{name.replace('_', '-')}"
+    or Warp sees it); UsageError naming the argument (``flag``, default ``--<name>``)
+    otherwise."""
+    flag = flag or f"--{name.replace('_', '-')}"
     if not isinstance(value, str) or not (value in ("cpu", "cuda") or (
             value.startswith("cuda:") and value[5:].isdigit())):
         raise UsageError(f"{flag} {value!r:.80} is not cpu, cuda or cuda:K")

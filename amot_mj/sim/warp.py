@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from amot_mj.cli import cuda_device_count
+from amot_mj.cli import check_device as _check_device
 from amot_mj.errors import UsageError
 from amot_mj.sim.simulation import Simulation
 
@@ -58,16 +58,9 @@ def free_memory(device: str) -> int:
 
 
 def check_device(device) -> str:
-    """``device`` is ``cpu``, ``cuda`` or ``cuda:k`` and exists here; UsageError otherwise."""
-    if not isinstance(device, str) or not (device in ("cpu", "cuda") or (
-            device.startswith("cuda:") and device[5:].isdigit())):
-        raise UsageError(f"device={device!r:.80} is not 'cpu' or 'cuda[:k]'")
-    if device != "cpu":
-        count = cuda_device_count()
-        if (int(device[5:]) if ":" in device else 0) >= count:
-            raise UsageError(f"device={device!r}: this machine has {count} CUDA device(s); "
-                             "use device='cpu' (or --device cpu)")
-    return device
+    """``device`` is ``cpu``, ``cuda`` or ``cuda:k`` and exists here (`amot_mj.cli.check_device`,
+    worded for the library call); UsageError otherwise."""
+    return _check_device("device", device, flag="device=")
 
 
 # ---- the random draws: splitmix64 over (seed, world, counter) -----------------------------
