@@ -148,6 +148,30 @@ class Sweep:
                 "method resampled, then the shared episodes; `amot_mj.stats.hierarchical_paired`)."
                 "\n\n" + _table(["preset"] + [names.get(m, m) for m in cols], rows))
 
+    def reading(self, d: dict) -> str:
+        """Per preset, the baselines Ours leads with the hierarchical bootstrap's 95% CI above 0,
+        and the ones it does not (CI touching or below 0). Its own variant and the Oracle
+        ceiling are not baselines."""
+        names, res = _names(), d["results"]
+        not_baselines = ("hrl_bc", "oracle")
+        rows, every = [], 0
+        for p, r in res.items():
+            paired = _get(r, ("paired",), f"{self.rel} {p}")
+            base = [m for m in paired if m not in not_baselines]
+            lead = [m for m in base if paired[m][1] > 0]
+            rest = [m for m in base if paired[m][1] <= 0]
+            every += not rest
+            rows.append([p, "yes" if not rest else "no",
+                         ", ".join(names.get(m, m) for m in lead) or "none",
+                         ", ".join(f"{names.get(m, m)} ({_ci(paired[m])})" for m in rest)
+                         or "none"])
+        return (f"Where Ours (HRL) leads every baseline on the {d.get('split', 'evaluation')} "
+                f"split: {every} of {len(res)} presets. A lead is a hierarchical-bootstrap 95% "
+                "CI of Ours minus the baseline above 0 (training seeds and episodes resampled); "
+                "the variant HRL + imitation and the Oracle ceiling are not baselines.\n\n"
+                + _table(["preset", "leads every baseline", "leads (CI above 0)",
+                          "does not lead (difference [95% CI])"], rows))
+
     def development(self, d: dict) -> str:
         """The development evaluation split's seed-mean VDM2C beside the test split's."""
         names, res = _names(), d["results"]
@@ -381,6 +405,7 @@ def parity_tables(name: str) -> dict:
     return {**_sweep_tables(name),
             f"{name}:aggregates": lambda: s.aggregates(s.load()),
             f"{name}:hierarchical": lambda: s.hierarchical(s.load()),
+            f"{name}:reading": lambda: s.reading(s.load()),
             f"{name}:development": lambda: s.development(s.load())}
 
 

@@ -123,3 +123,21 @@ def test_the_benchmark_tables_come_from_their_json(tmp_path, monkeypatch):
     monkeypatch.setattr(docs_tables, "ROOT", tmp_path)
     out = docs_tables.rewrite("a\n<!-- bench:env -->\nold\n<!-- /bench:env -->\nb")
     assert "| MultiCameraEnv | n4m5 | 10 | 20 | 2.00 |" in out and "old" not in out
+
+
+def test_the_reading_of_table1_counts_leads_by_the_lower_confidence_bound(tmp_path, monkeypatch):
+    """A lead needs the interval's lower end above 0; the variant and the ceiling are no
+    baselines; a preset without every lead says which baseline and its interval."""
+    res = {"n4m5": {"paired": {"greedy": [5.0, 4.0, 6.0], "scripted": [1.0, -0.2, 2.0],
+                               "hrl_bc": [-1.0, -2.0, -0.5], "oracle": [-5.0, -6.0, -4.0]}},
+           "n4m6": {"paired": {"greedy": [5.0, 4.0, 6.0], "scripted": [1.0, 0.0, 2.0]}},
+           "n6m5": {"paired": {"greedy": [5.0, 4.0, 6.0], "mappo_bc": [0.5, 0.1, 0.9]}}}
+    (tmp_path / "results" / "s").mkdir(parents=True)
+    (tmp_path / "results" / "s" / "table1.json").write_text(json.dumps(
+        {"split": "test", "results": res}))
+    monkeypatch.setattr(docs_tables, "ROOT", tmp_path)
+    out = docs_tables.parity_tables("s")["s:reading"]()
+    assert "on the test split: 1 of 3 presets" in out
+    assert "| n4m5 | no | Greedy | Scripted (pair rule + midrange) (+1.00 [-0.20, +2.00]) |" in out
+    assert "| n4m6 | no | Greedy | Scripted (pair rule + midrange) (+1.00 [+0.00, +2.00]) |" in out
+    assert "| n6m5 | yes | Greedy, MAPPO + imitation | none |" in out
