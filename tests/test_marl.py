@@ -71,7 +71,8 @@ def test_train_marl_script_smoke_and_resume(algo, tmp_path):
         out = subprocess.run([sys.executable, str(ROOT / "scripts" / "train_marl.py"), "--algo",
                               algo, "--preset", "n4m5", "--runs-dir", str(tmp_path),
                               "--n-envs", "2", "--hidden", "8", "--total-steps", "600",
-                              "--checkpoint-every", "200", "--no-progress", *args],
+                              "--checkpoint-every", "200", "--no-progress", "--set", "episode_steps=100",
+                              *args],
                              capture_output=True, text=True, cwd=ROOT, timeout=600)
         assert out.returncode == 0, out.stdout + out.stderr
         return out.stdout
@@ -82,6 +83,13 @@ def test_train_marl_script_smoke_and_resume(algo, tmp_path):
     out = run("--resume")
     assert json.loads(latest.read_text())["num_timesteps"] >= 600 and "steps" in out
     run_dir = tmp_path / f"{algo}_n4m5"
+    recent = json.loads((run_dir / "summary.json").read_text())["recent_vdm2c"]
+    assert recent is not None  # episodes of 100 steps ended
+    again = run("--resume")  # a finished run resumed: its recent episodes are still reported
+    assert "nan" not in again and "recent training VDM2C" in again, again
+    # the same episodes, read back from progress.csv (which keeps 5 decimals)
+    resumed = json.loads((run_dir / "summary.json").read_text())["recent_vdm2c"]
+    assert resumed == pytest.approx(recent, abs=1e-5)
     # the exported policy is the checkpointed one, and it acts the same after reloading
     import torch
 

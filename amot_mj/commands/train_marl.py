@@ -124,8 +124,10 @@ def main(argv=None):
         res = train_maddpg(cfg, run_dir, MADDPGConfig(**common, **lrs), a.resume, a.progress,
                            a.stop_after, workers=a.workers, batch=a.batch)
     atomic_write_json(run_dir / "summary.json", res)
+    recent = res["recent_vdm2c"]
     print(f"{a.algo} {cfg.name} -> {run_dir}: {res['num_timesteps']} steps, {res['wall_s']:.0f} s, "
-          f"{res['steps_per_s']:.0f} steps/s, recent training VDM2C {res['recent_vdm2c']:.3f}")
+          f"{res['steps_per_s']:.0f} steps/s, " + ("no training episode ended yet" if recent is None
+                                                    else f"recent training VDM2C {recent:.3f}"))
 
 
 if __name__ == "__main__":

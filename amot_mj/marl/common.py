@@ -146,7 +146,7 @@ def finish_training(algo: str, cfg, run_dir: Path, hp, prog: ProgressLog, vec, w
     write_policy(run_dir, "final", weights,
                  {**policy_meta(algo, vec.n, vec.m, hp.hidden, cfg), "num_timesteps": steps})
     wall = prog.wall_s()
-    recent = float(np.mean(prog.recent)) if prog.recent else float("nan")
+    recent = float(np.mean(prog.recent)) if prog.recent else None  # no episode ended yet
     prog.close()
     if callable(getattr(vec, "close", None)):
         vec.close()  # worker processes, where there are any

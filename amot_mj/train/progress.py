@@ -46,6 +46,20 @@ def _rewind(run_dir: Path, total: int) -> None:
             fh.truncate(keep)
 
 
+def _last_rows(f: Path, window: int) -> tuple[list[float], list[float]]:
+    """The returns and VDM2C of the last ``window`` episodes already logged (a resumed run's
+    recent episodes, so that a run resumed at its end still reports them)."""
+    if not f.is_file():
+        return [], []
+    with open(f, newline="") as fh:
+        rows = [r for r in csv.reader(fh) if len(r) == len(COLUMNS) and r[0] != COLUMNS[0]]
+    try:
+        tail = [(float(r[2]), float(r[3])) for r in rows[-window:]]
+    except ValueError:  # a hand-edited log: no recent episodes rather than a wrong figure
+        return [], []
+    return [r for r, _ in tail], [v for _, v in tail]
+
+
 class ProgressLog:
     """Append-only progress of one run. ``tensorboard=False`` where the trainer logs TensorBoard
     itself (SB3); otherwise episode and update scalars go to ``<run_dir>/tb``."""
@@ -69,8 +83,7 @@ class ProgressLog:
         self.bar = tqdm(total=total, initial=start, disable=not show, desc=self.run_dir.name,
                         unit="step", smoothing=0.05)
         self.window = window
-        self.recent_reward: list[float] = []
-        self.recent: list[float] = []  # recent episode VDM2C
+        self.recent_reward, self.recent = _last_rows(self.run_dir / "progress.csv", window)
 
     def wall_s(self) -> float:
         """Training wall time in seconds, including what earlier sessions of a resumed run took."""
