@@ -104,24 +104,56 @@ def fetch_chosen(storage: str, spec: dict, chosen: dict, scratch: Path) -> Path:
     return scratch / name
 
 
-def _ship(a, spec: dict, chosen: dict, runs: Path, dest: Path) -> list[str]:
+def _plan(spec: dict, chosen: dict, runs: Path, dest: Path) -> list[tuple]:
+    """What shipping ``chosen`` copies: (kind, source, destination) rows, kind "pair" (a
+    policy's .pt and .json) or "coordinator" (a coordinator's pair and its config)."""
     from amot_mj.report import run_folder
 
-    shipped, record = [], {"sweep": spec["name"], "sweep_file": str(a.sweep), "seeds": chosen}
+    plan = []
     for key, seed in sorted(chosen.items()):
         method, preset = key.split("/")
         run = run_folder(runs, method, preset, seed)
         if method in ("hrl", "hrl_bc"):
             ex_dir = f"executors_{spec['name']}/seed{seed}"
-            for k in spec["executors"]["k"]:
-                copy_pair(runs / f"seed{seed}" / "executors" / f"k{k}" / "best" / "policy",
-                          dest / ex_dir / f"k{k}")
-            ship_coordinator(run, dest / method / preset, f"../../{ex_dir}")
+            plan += [("pair", runs / f"seed{seed}" / "executors" / f"k{k}" / "best" / "policy",
+                      dest / ex_dir / f"k{k}") for k in spec["executors"]["k"]]
+            plan.append(("coordinator", run, (dest / method / preset, f"../../{ex_dir}")))
         else:
             best = run / "best" / "policy"
-            copy_pair(best if best.with_suffix(".pt").is_file() else run / "final" / "policy",
-                      dest / method / preset / "policy")
-        shipped.append(f"{method} {preset} (seed {seed})")
+            plan.append(("pair", best if best.with_suffix(".pt").is_file()
+                         else run / "final" / "policy", dest / method / preset / "policy"))
+    return plan
+
+
+def _missing(plan: list[tuple]) -> list[Path]:
+    need = []
+    for kind, src, _ in plan:
+        stems = [src] if kind == "pair" else [src / "best" / "policy"]
+        need += [st.with_suffix(e) for st in stems for e in (".pt", ".json")]
+        if kind == "coordinator":
+            need.append(src / "config.json")
+    return [f for f in need if not f.is_file()]
+
+
+def _ship(a, spec: dict, chosen: dict, runs: Path, dest: Path) -> list[str]:
+    """Check that every file the chosen seeds need is there, then copy them: a run that is
+    missing leaves ``dest`` as it was."""
+    plan = _plan(spec, chosen, runs, dest)
+    missing = _missing(plan)
+    if missing:
+        where = f"--storage {a.storage}" if a.storage else f"--runs-dir {a.runs_dir}"
+        names = ", ".join(f.relative_to(runs.parent).as_posix() for f in missing[:3])
+        more = f" and {len(missing) - 3} more" if len(missing) > 3 else ""
+        raise UsageError(f"{where} lacks {len(missing)} file(s) the shipped seeds need: "
+                         f"{names}{more}; finish those runs (the sweep command resumes them), "
+                         "or give the folder or storage the sweep wrote; nothing was shipped")
+    for kind, src, dst in plan:
+        if kind == "pair":
+            copy_pair(src, dst)
+        else:
+            ship_coordinator(src, *dst)
+    shipped = [f"{key.replace('/', ' ')} (seed {seed})" for key, seed in sorted(chosen.items())]
+    record = {"sweep": spec["name"], "sweep_file": str(a.sweep), "seeds": chosen}
     atomic_write_json(dest / "SHIPPED.json", {"sweeps": {**shipped_record(dest), spec["name"]: record}})
     return shipped
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from amot_mj.errors import ConfigError
+from amot_mj.errors import ConfigError, UsageError
 from amot_mj.sweep import draw_trials, load_sweep, plan, read_choice, search_jobs
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -258,3 +258,45 @@ def test_timing_counts_recorded_task_time_against_wall_time_and_cores(tmp_path):
     assert json.loads(path.read_text()) == rec and "trainings 75%" in line
     rerun = timing_record(res, wall, 2, since, done_before=frozenset({"b"}))  # b: skipped
     assert rerun["recorded_training_s"] == 100.0 and rerun["utilisation"]["trainings"] == 0.25
+
+
+def test_shipping_with_a_missing_run_changes_nothing_and_names_the_file(tmp_path, capsys):
+    """Every file the chosen seeds need is checked before the first copy: a missing one is
+    named relative to the runs (never a temporary folder), and the destination stays as it
+    was, with and without --storage."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import ship_policies
+
+    runs = tmp_path / "runs"
+    chosen = {"hrl/n4m5": 1, "mappo/n4m5": 0, "mappo_bc/n6m5": 1}
+    for rel in ("smoke/seed1/coordinator_n4m5/best", "smoke/seed1/executors/k1/best",
+                "smoke/seed1/executors/k2/best", "smoke/seed0/mappo_n4m5/best"):
+        (runs / rel).mkdir(parents=True)
+        for ext in (".pt", ".json"):
+            (runs / rel / f"policy{ext}").write_bytes(b"weights")
+    (runs / "smoke/seed1/coordinator_n4m5/config.json").write_text('{"config": {}}')
+    res = tmp_path / "res"
+    res.mkdir()
+    (res / "shipped_seeds.json").write_text(json.dumps(chosen))
+    dest = tmp_path / "dest"
+    (dest / "mappo" / "n4m5").mkdir(parents=True)
+    (dest / "mappo" / "n4m5" / "policy.pt").write_bytes(b"old")
+    before = sorted(p.relative_to(dest) for p in dest.rglob("*"))
+    lacks = (r"lacks 2 file\(s\) the shipped seeds need: smoke/seed1/mappo_bc_n6m5/final/"
+             r"policy.pt, smoke/seed1/mappo_bc_n6m5/final/policy.json; .*nothing was shipped")
+    for where, match in ((["--runs-dir", str(runs)], lacks),
+                         (["--storage", runs.as_uri()], "has no run folder smoke/seed1/mappo_bc")):
+        with pytest.raises(UsageError, match=match) as err:
+            ship_policies.main(["--sweep", str(SMOKE), "--results", str(res), "--dest",
+                                str(dest), *where])
+        assert "amot-ship-" not in str(err.value)
+        assert sorted(p.relative_to(dest) for p in dest.rglob("*")) == before
+        assert (dest / "mappo" / "n4m5" / "policy.pt").read_bytes() == b"old"
+    for ext in (".pt", ".json"):  # once the run is there, everything ships
+        (runs / "smoke/seed1/mappo_bc_n6m5/best").mkdir(parents=True, exist_ok=True)
+        (runs / "smoke/seed1/mappo_bc_n6m5/best" / f"policy{ext}").write_bytes(b"new")
+    ship_policies.main(["--sweep", str(SMOKE), "--results", str(res), "--dest", str(dest),
+                        "--runs-dir", str(runs)])
+    assert (dest / "mappo" / "n4m5" / "policy.pt").read_bytes() == b"weights"
+    assert (dest / "hrl" / "n4m5" / "coordinator.pt").is_file()
+    assert json.loads((dest / "SHIPPED.json").read_text())["sweeps"]["smoke"]["seeds"] == chosen
