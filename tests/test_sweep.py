@@ -300,3 +300,24 @@ def test_shipping_with_a_missing_run_changes_nothing_and_names_the_file(tmp_path
     assert (dest / "mappo" / "n4m5" / "policy.pt").read_bytes() == b"weights"
     assert (dest / "hrl" / "n4m5" / "coordinator.pt").is_file()
     assert json.loads((dest / "SHIPPED.json").read_text())["sweeps"]["smoke"]["seeds"] == chosen
+
+
+def test_copied_run_configs_hold_no_machine_path():
+    """config.json copied into the results names run folders as <runs>/<sweep>/..., wherever
+    the runs lived (a local folder or a node's scratch folder); anything else is unchanged,
+    and a file with nothing to change keeps its bytes."""
+    from amot_mj.report.evaluation import portable_config
+
+    cfg = {"config": {"seed": 3, "note": "/etc/table1/x"}, "run_dir": "/data/r/table1/seed0/mappo_n4m5",
+           "executors": "/tmp/amot-scratch-1/table1/seed0/executors", "paths": ["/a/table1/search/t0"]}
+    out = json.loads(portable_config(json.dumps(cfg).encode(), "table1"))
+    assert out["run_dir"] == "<runs>/table1/seed0/mappo_n4m5"
+    assert out["executors"] == "<runs>/table1/seed0/executors"
+    assert out["paths"] == ["<runs>/table1/search/t0"] and out["config"]["seed"] == 3
+    assert out["config"]["note"] == "<runs>/table1/x"  # any absolute path through the sweep's folder
+    same = json.dumps({"run_dir": "runs/table1/seed0"}).encode()
+    assert portable_config(same, "table1") == same and portable_config(b"{not", "t") == b"{not"
+    homes = ('"/work/', '"/home/', '"/tmp/', '"/Users/', '"/root/')
+    committed = [f for f in (ROOT / "results").rglob("*.json")
+                 if any(h in f.read_text() for h in homes)]
+    assert not committed, committed[:3]

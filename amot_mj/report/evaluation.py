@@ -130,7 +130,10 @@ def copy_progress(spec: dict, runs_dir, results_dir) -> int:
                 for src in runs_root.glob(f"{top}/**/{pattern}"):
                     dst = Path(results_dir) / "progress" / src.relative_to(runs_root)
                     dst.parent.mkdir(parents=True, exist_ok=True)
-                    shutil.copyfile(src, dst)
+                    if pattern == "config.json":
+                        dst.write_bytes(portable_config(src.read_bytes(), spec["name"]))
+                    else:
+                        shutil.copyfile(src, dst)
                     n += 1
         return n
     from amot_mj.io import atomic_write_bytes
@@ -140,10 +143,37 @@ def copy_progress(spec: dict, runs_dir, results_dir) -> int:
         parts = f.split("/")[1:]
         if len(parts) >= 2 and parts[-1] in patterns and (
                 fnmatch.fnmatch(parts[0], "seed*") or parts[0] == "search"):
+            data = store.read_bytes(f)
             atomic_write_bytes(Path(results_dir) / "progress" / "/".join(parts),
-                               store.read_bytes(f))
+                               portable_config(data, spec["name"])
+                               if parts[-1] == "config.json" else data)
             n += 1
     return n
+
+
+def portable_config(data: bytes, sweep: str) -> bytes:
+    """A run's ``config.json`` with every absolute path into the sweep's run folders (its
+    ``run_dir``, a coordinator's ``executors``; on this machine's runs folder or a node's
+    scratch folder) written as ``<runs>/<sweep>/...``: the results hold no machine's paths."""
+    import json
+
+    mark = f"/{sweep}/"
+
+    def fix(v):
+        if isinstance(v, dict):
+            return {k: fix(x) for k, x in v.items()}
+        if isinstance(v, list):
+            return [fix(x) for x in v]
+        if isinstance(v, str) and v.startswith("/") and mark in v:
+            return "<runs>/" + v[v.index(mark) + 1:]
+        return v
+
+    try:
+        old = json.loads(data)
+    except (ValueError, UnicodeDecodeError):
+        return data  # not JSON: copied as it is (the report reads only its own fields)
+    new = fix(old)
+    return data if new == old else (json.dumps(new, indent=2) + "\n").encode()
 
 
 def _env_steps(summary: Path) -> int:

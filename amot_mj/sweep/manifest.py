@@ -34,7 +34,8 @@ def manifest_rows(spec: dict, runs_dir, results_dir: str | Path) -> list[dict]:
     for j in jobs:
         rel = f"{runs.rel(j.run_dir)}/summary.json"
         summary = json.loads(store.read_bytes(rel)) if store.is_file(rel) else {}
-        rows.append({"key": j.key, "run_dir": runs.where(j.run_dir), "total_steps": j.total_steps,
+        rows.append({"key": j.key, "run_dir": f"<runs>/{runs.rel(j.run_dir)}",  # no machine's path
+                     "total_steps": j.total_steps,
                      "state": job_state(j, runs), "wall_s": summary.get("wall_s"),
                      "env_steps": summary.get("env_steps")})
     return rows
