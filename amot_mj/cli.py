@@ -195,11 +195,16 @@ def run_options(a) -> dict:
     return out
 
 
-def one_line(err: BaseException) -> str:
+def one_line(err: BaseException, limit: int = 1200) -> str:
     """An exception's message on one line (whitespace collapsed; a KeyError's key unquoted; the
-    exception's type name when the message is empty)."""
+    exception's type name when the message is empty), at most about ``limit`` characters: a
+    longer one (a huge value quoted back) keeps its start and its end, where the fix is."""
     msg = err.args[0] if isinstance(err, KeyError) and err.args else str(err)
-    return " ".join(str(msg).split()) or type(err).__name__
+    line = " ".join(str(msg).split()) or type(err).__name__
+    if len(line) <= limit:
+        return line
+    head, tail = line[:limit * 2 // 3], line[-(limit // 3):]
+    return f"{head} ... [{len(line) - len(head) - len(tail)} characters left out] ... {tail}"
 
 
 # What a user's input can raise besides the project's own errors: a path that is missing,

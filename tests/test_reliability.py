@@ -575,3 +575,24 @@ def test_batched_env_on_a_missing_gpu_is_a_project_error():
     with pytest.raises(ConfigError, match="occluders"):
         BatchedMultiCameraEnv("n4m5-occ", 2)
 
+
+
+def test_an_error_quoting_a_huge_value_stays_a_short_line(tmp_path, capsys):
+    """A config whose value is huge (here a 100,000-character string, or four mounts of 30,000
+    numbers each) is refused in one line of bounded length."""
+    from amot_mj.cli import one_line, run_main
+    from amot_mj.commands.evaluate import main
+
+    bad = tmp_path / "huge.yaml"
+    row = "[" + ", ".join(["1.0"] * 30000) + "]"
+    for text in ("n_cameras: 4\nbeta: '" + "x" * 100000 + "'\n",
+                 "n_cameras: 4\nmounts: [" + ", ".join([row] * 4) + "]\n"):
+        bad.write_text(text)
+        assert run_main(main, ["--method", "greedy", "--preset", str(bad), "--episodes", "1"]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and err.count("\n") == 1 and len(err) < 1400, len(err)
+        assert "characters left out" in err
+    msg = "x" * 5000 + " fix: do this"
+    short = one_line(ValueError(msg))
+    assert short.startswith("x" * 100) and short.endswith("fix: do this") and len(short) < 1300
+    assert one_line(ValueError("short  \n message")) == "short message"
