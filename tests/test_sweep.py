@@ -321,3 +321,23 @@ def test_copied_run_configs_hold_no_machine_path():
     committed = [f for f in (ROOT / "results").rglob("*.json")
                  if any(h in f.read_text() for h in homes)]
     assert not committed, committed[:3]
+
+
+def test_evaluations_are_handed_over_as_they_finish(tmp_path):
+    """An evaluation batch that fails part-way has already handed over (and the report written)
+    what finished before the failure: one CPU runs the tasks in order, the third one fails."""
+    from amot_mj.cluster import Runs, evaluate_all
+    from amot_mj.cluster.session import _DEFAULTS, set_defaults
+
+    item = {"method": "greedy", "preset": "n4m5", "episodes": 1, "split": "evaluation",
+            "episode_steps": 10, "run": None, "executors": None}
+    bad = {**item, "method": "mappo", "run": str(tmp_path / "no_such_run")}
+    got, saved = [], dict(_DEFAULTS)
+    set_defaults(max_parallel=1)
+    try:
+        with pytest.raises(Exception, match="no_such_run"):
+            evaluate_all([item, {**item, "episodes": 2}, bad], Runs.coerce(tmp_path),
+                         log=lambda *a: None, on_result=lambda i, r: got.append((i, r["episodes"])))
+    finally:
+        set_defaults(**saved)
+    assert got == [(0, 1), (1, 2)]

@@ -213,9 +213,12 @@ def get(ref):
         raise
 
 
-def evaluate_all(items: list[dict], runs: Runs, log=print, what: str = "evaluations") -> list:
+def evaluate_all(items: list[dict], runs: Runs, log=print, what: str = "evaluations",
+                 on_result=None) -> list:
     """Every item as a Ray task of one CPU (a local Ray is started if none runs); the results
-    in the items' order. The first failure stops the rest and raises."""
+    in the items' order. ``on_result(i, result)`` is called as each one arrives (the callers
+    write it to disk then, so an interrupted evaluation keeps what it finished). The first
+    failure stops the rest and raises."""
     if not items:
         return []
     import ray
@@ -230,6 +233,8 @@ def evaluate_all(items: list[dict], runs: Runs, log=print, what: str = "evaluati
             done, left = ray.wait(left, num_returns=1, timeout=5.0)
             for r in done:
                 out[index[r]] = get(r)
+                if on_result is not None:
+                    on_result(index[r], out[index[r]])
             status.show(f"{what} {len(items) - len(left)}/{len(items)} done, "
                         f"{time.time() - t0:.0f} s")
         status.close()

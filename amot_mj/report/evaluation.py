@@ -66,9 +66,8 @@ def evaluate_runs(spec: dict, runs_dir, results_dir, episodes: int, val_episodes
                     log(f"  evaluating {tag} on {n} {sp} episodes")
                     todo.append((f, _item(runs, spec, method, preset, seed, n, sp,
                                           episode_steps)))
-    for (f, _), r in zip(todo, evaluate_all([i for _, i in todo], runs, log),
-                         strict=True):
-        atomic_write_json(f, r)
+    evaluate_all([i for _, i in todo], runs, log,  # each written as it arrives
+                 on_result=lambda i, r: atomic_write_json(todo[i][0], r))
     out = {}
     for key, sp, f in wanted:
         if sp == split:

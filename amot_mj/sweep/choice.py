@@ -55,9 +55,8 @@ def choose(spec: dict, runs_dir, results_dir: str | Path, log=print) -> dict:
                              "executors": None if ex is None else runs.rel(ex)}))
     for f, _ in todo:
         log(f"  scoring {f.stem} on {n} validation episodes")
-    for (f, _), r in zip(todo, evaluate_all([i for _, i in todo], runs, log, "trial scores"),
-                         strict=True):
-        atomic_write_json(f, r)
+    evaluate_all([i for _, i in todo], runs, log, "trial scores",  # each written as it arrives
+                 on_result=lambda i, r: atomic_write_json(todo[i][0], r))
     for method, preset, f in cells:
         r = read_json(f, "trial score", ("vdm2c",))
         scores.setdefault(f"{method}/{preset}", []).append(r["vdm2c"]["mean"])
