@@ -26,10 +26,19 @@ def arg(default=MISSING, help: str = "", positional: bool = False, extend: bool 
     return field(default=default, metadata=meta, **kw)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors on one line, like every other error of the project's scripts:
+    ``error: <what>; <prog> --help lists the arguments`` and exit status 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"error: {' '.join(message.split())}; `{self.prog} --help` lists the "
+                     "arguments\n")
+
+
 def parse(cls, argv=None, description: str | None = None):
     """Parse argv into the dataclass ``cls``; bool fields become --flag / --no-flag."""
-    p = argparse.ArgumentParser(description=description or cls.__doc__,
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = _Parser(description=description or cls.__doc__,
+                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):
         t = hints[f.name]
@@ -242,4 +251,6 @@ def run_main(main, argv=None) -> int:
     except KeyboardInterrupt:
         print("interrupted; a training run continues with --resume", file=sys.stderr)
         return 130
+    except SystemExit as exit_:  # argparse: --help (0) or its one-line error (2)
+        return exit_.code if isinstance(exit_.code, int) else 2
     return rc if isinstance(rc, int) else 0

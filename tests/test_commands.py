@@ -32,9 +32,7 @@ def test_the_module_runs_as_the_console_script():
 
 @pytest.mark.parametrize("name", list(COMMANDS))
 def test_every_subcommand_has_its_help(name, capsys):
-    with pytest.raises(SystemExit) as exit_:
-        main([name, "--help"])
-    assert exit_.value.code == 0
+    assert main([name, "--help"]) == 0
     assert capsys.readouterr().out.startswith(f"usage: amot-mj {name} ")
 
 

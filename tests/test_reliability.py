@@ -428,6 +428,9 @@ def test_resume_with_no_checkpoint_says_it_starts_from_zero(tmp_path, capsys):
     ("plot_rmse", ["{tmp}/deep.json", "--out", "{tmp}"], "directory"),
     ("ship_policies", ["--runs-dir", "{tmp}/missing", "--dest", "{tmp}/dest"], "--runs-dir"),
     ("ship_policies", ["--storage", "{tmp}", "--dest", "{tmp}/dest"], "give --sweep"),
+    ("evaluate", ["--no-such-flag", "1"], "unrecognized arguments: --no-such-flag"),  # argparse's
+    ("train_marl", ["--total-steps", "many", "--runs-dir", "{tmp}/r"], "invalid int value"),
+    ("sweep", [], "required: sweep"),
 ])
 def test_script_errors_are_one_line(capfd, tmp_path, small_recording, name, args, fragment):
     import torch.cuda
