@@ -115,6 +115,16 @@ class Sweep:
         _get(d, ("results",), self.rel)
         return d
 
+    @staticmethod
+    def split(d: dict) -> str:
+        """The words for the split a table1.json was reported on."""
+        return "test" if d.get("split") == "test" else "evaluation"
+
+    @staticmethod
+    def diagnostics_split(d: dict) -> str:
+        """The diagnostic rows explain the development evaluation split (on a test report too)."""
+        return "development evaluation" if d.get("split") == "test" else "evaluation"
+
     def caption(self, d: dict, what: str) -> str:
         seeds = len(d.get("seeds", []))
         split = {"test": "test", "evaluation": "evaluation"}.get(d.get("split"), "evaluation")
@@ -203,7 +213,7 @@ class Sweep:
         rows_in = {p: _get(r, (section,), f"{self.rel} {p}") for p, r in res.items()}
         cols = _columns(rows_in)
         rows = [[p] + [_ci(r[m]) for m in cols] for p, r in rows_in.items()]
-        return (f"{what} paired on the same evaluation episodes: mean difference [95% BCa "
+        return (f"{what} paired on the same {self.split(d)} episodes: mean difference [95% BCa "
                 "bootstrap CI] (scipy.stats.bootstrap, 10,000 resamples).\n\n"
                 + _table(["preset"] + [names.get(m, m) for m in cols], rows))
 
@@ -212,7 +222,8 @@ class Sweep:
         rows_in = {p: _get(r, ("diagnostics",), f"{self.rel} {p}") for p, r in res.items()}
         cols = _columns(rows_in, _is_method)
         rows = [[p] + [_mean_std(r[m]) for m in cols] for p, r in rows_in.items()]
-        return (f"Diagnostic rows (VDM2C %, {d.get('episodes', '?')} evaluation episodes; the "
+        return (f"Diagnostic rows (VDM2C %, {d.get('episodes', '?')} "
+                f"{self.diagnostics_split(d)} episodes; the "
                 "trained executors' row is mean ± std over training seeds, each seed's executors "
                 "given the Oracle's assignment): where a remaining gap lies.\n\n"
                 + _table(["preset"] + [names.get(m, m) for m in cols], rows))
@@ -226,7 +237,7 @@ class Sweep:
                                 for m in cols])
         return (f"Shipped policies (each trained method's best-validation training seed, "
                 f"`results/{self.name}/shipped_seeds.json`): VDM2C % over "
-                f"{d.get('episodes', '?')} evaluation episodes.\n\n"
+                f"{d.get('episodes', '?')} {self.split(d)} episodes.\n\n"
                 + _table(["preset"] + [names.get(m, m) for m in cols], rows))
 
     def shipped_executors(self, d: dict) -> str:
@@ -244,7 +255,8 @@ class Sweep:
             diff = _get(r, ("shipped_executors_minus_scripted",), f"{self.rel} {p}")
             rows.append([p, f"{trained[seeds.index(seed)]:.2f}", f"{scripted:.2f}", _ci(diff)])
         return ("Given the Oracle's assignment: the shipped hierarchy's executors minus the "
-                "scripted tracker, paired on the same evaluation episodes: mean [95% BCa "
+                f"scripted tracker, paired on the same {self.diagnostics_split(d)} episodes: mean "
+                "[95% BCa "
                 "bootstrap CI].\n\n"
                 + _table(["preset", "trained executors", "scripted tracker", "difference"], rows))
 
@@ -399,10 +411,19 @@ TABLES = {
 
 
 def parity_tables(name: str) -> dict:
-    """The tables of a sweep reported on the test split: Table I and the rest (`_sweep_tables`),
-    rliable's aggregates, the hierarchical paired differences and the development split."""
+    """The tables of a sweep reported on the test split: Table I and those of the rest
+    (`_sweep_tables`) whose sections its table1.json holds, rliable's aggregates, the
+    hierarchical paired differences, their reading and the development split."""
     s = Sweep(name)
-    return {**_sweep_tables(name),
+    res = s.load()["results"]
+    sections = {"paired": None,  # its paired differences are the hierarchical ones
+                "diagnostics": "diagnostics", "shipped": "shipped",
+                "shipped-paired": "shipped_paired",
+                "shipped-executors": "shipped_executors_minus_scripted", **{k: k for k in METRICS}}
+    tables = {k: v for k, v in _sweep_tables(name).items()
+              if (key := k.split(":", 1)[1]) not in sections
+              or (sections[key] is not None and all(sections[key] in r for r in res.values()))}
+    return {**tables,
             f"{name}:aggregates": lambda: s.aggregates(s.load()),
             f"{name}:hierarchical": lambda: s.hierarchical(s.load()),
             f"{name}:reading": lambda: s.reading(s.load()),

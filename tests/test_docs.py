@@ -136,7 +136,11 @@ def test_the_reading_of_table1_counts_leads_by_the_lower_confidence_bound(tmp_pa
     (tmp_path / "results" / "s" / "table1.json").write_text(json.dumps(
         {"split": "test", "results": res}))
     monkeypatch.setattr(docs_tables, "ROOT", tmp_path)
-    out = docs_tables.parity_tables("s")["s:reading"]()
+    tables = docs_tables.parity_tables("s")
+    # the episode-only paired table and the sections this JSON lacks are not offered
+    assert {"s:paired", "s:shipped-executors", "s:rmse", "s:diagnostics"}.isdisjoint(tables)
+    assert {"s:vdm2c", "s:reading", "s:hierarchical", "s:aggregates"} <= set(tables)
+    out = tables["s:reading"]()
     assert "on the test split: 1 of 3 presets" in out
     assert "| n4m5 | no | Greedy | Scripted (pair rule + midrange) (+1.00 [-0.20, +2.00]) |" in out
     assert "| n4m6 | no | Greedy | Scripted (pair rule + midrange) (+1.00 [+0.00, +2.00]) |" in out
