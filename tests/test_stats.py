@@ -163,3 +163,35 @@ def test_protocol_is_frozen_before_the_test_split(tmp_path):
     sweep.write_text("name: x\nseeds: [0]\n")
     with pytest.raises(ConfigError, match="froze another sweep file"):
         freeze_protocol(sweep, tmp_path / "res")
+
+
+def test_a_test_report_takes_the_diagnostics_from_the_development_split(tmp_path):
+    """On a test-split report the diagnostic rows (evaluated on the development split only) and
+    the shipped executors' comparison come from the development split; Table I, the paired
+    table and the reading's inputs from the test split."""
+    from amot_mj.report import tables
+
+    rng = np.random.default_rng(1)
+    spec = {"name": "s", "presets": ["n4m5", "n6m5"], "seeds": [0, 1, 2], "methods": {"hrl": {},
+                                                                                   "mappo": {}}}
+    test, dev = evals_for(rng), evals_for(rng)
+    for r in (*test.values(), *dev.values()):
+        r["episodes"] = 4
+    for p in spec["presets"]:
+        for s in spec["seeds"]:
+            dev[("hrl-oracle-assign", p, s)] = {"per_episode": {"vdm2c": [0.9, 0.8, 0.7, 0.6]},
+                                                "vdm2c": {"mean": 75.0}, "episodes": 4}
+        dev[("scripted-oracle-assign", p, None)] = {"per_episode": {"vdm2c": [0.7, 0.6, 0.5, 0.4]},
+                                                    "vdm2c": {"mean": 55.0}, "episodes": 4}
+    shipped = {("hrl", p): 1 for p in spec["presets"]} | {("mappo", p): 0 for p in spec["presets"]}
+    tables(spec, test, tmp_path, shipped=shipped, dev=dev, split="test")
+    out = json.loads((tmp_path / "table1.json").read_text())
+    assert out["split"] == "test"
+    r = out["results"]["n4m5"]
+    assert r["diagnostics"]["hrl-oracle-assign"]["mean"] == pytest.approx(75.0)
+    assert r["shipped_executors_minus_scripted"] == pytest.approx([20.0, 20.0, 20.0])
+    assert r["hrl"]["mean"] == pytest.approx(np.mean([test[("hrl", "n4m5", s)]["vdm2c"]["mean"]
+                                                      for s in spec["seeds"]]))
+    assert r["development"]["hrl"] == pytest.approx(np.mean(
+        [dev[("hrl", "n4m5", s)]["vdm2c"]["mean"] for s in spec["seeds"]]))
+    assert set(r["paired"]) == {"greedy", "mappo"}

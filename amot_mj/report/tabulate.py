@@ -151,7 +151,7 @@ def tables(spec: dict, evals: dict, results_dir, shipped: dict | None = None,
                 row.append(_fmt(v))
             lines.append(f"| {p} | " + " | ".join(row) + " |")
     if shipped:
-        lines += _shipped_tables(spec, evals, shipped, methods, n_ep, summary)
+        lines += _shipped_tables(spec, evals, shipped, methods, n_ep, summary, src)
     md = "\n".join(lines) + "\n"
     res = Path(results_dir)
     atomic_write_text(res / "table1.md", md)
@@ -161,18 +161,19 @@ def tables(spec: dict, evals: dict, results_dir, shipped: dict | None = None,
     return md
 
 
-def _shipped_tables(spec, evals, shipped, methods, n_ep, summary) -> list[str]:
+def _shipped_tables(spec, evals, shipped, methods, n_ep, summary, diag=None) -> list[str]:
     """The shipped policy of each trained (method, preset) is its best-validation training seed:
     their evaluation VDM2C, the shipped hierarchy minus each shipped method paired on the same
     episodes, and the shipped hierarchy's executors given the Oracle's assignment minus the
-    scripted tracker given it."""
+    scripted tracker given it (on ``diag``, the split the diagnostic rows were evaluated on)."""
+    diag = evals if diag is None else diag
     presets = spec["presets"]
 
     def key(m, p):
         return (m, p, None) if m in UNTRAINED else (m, p, shipped[(m, p)])
 
-    def per_episode(k):
-        return 100 * np.asarray(evals[k]["per_episode"]["vdm2c"])
+    def per_episode(k, ev=evals):
+        return 100 * np.asarray(ev[k]["per_episode"]["vdm2c"])
 
     lines = ["", f"Shipped policies (each trained method's best-validation training seed, "
              f"`shipped_seeds.json`): VDM2C % over {n_ep} evaluation episodes.", "",
@@ -200,15 +201,15 @@ def _shipped_tables(spec, evals, shipped, methods, n_ep, summary) -> list[str]:
         lines.append(f"| {p} | " + " | ".join(row) + " |")
     for p in presets:
         summary[p]["shipped"] = ship[p]
-    if all(("hrl-oracle-assign", p, shipped[("hrl", p)]) in evals
-           and ("scripted-oracle-assign", p, None) in evals for p in presets):
+    if all(("hrl-oracle-assign", p, shipped[("hrl", p)]) in diag
+           and ("scripted-oracle-assign", p, None) in diag for p in presets):
         lines += ["", "Given the Oracle's assignment: the shipped hierarchy's executors minus the "
                   "scripted tracker, paired on the same evaluation episodes: mean [95% BCa "
                   "bootstrap CI].", "", "| preset | trained executors | scripted tracker | "
                   "difference |", "|---|---|---|---|"]
         for p in presets:
-            a = per_episode(("hrl-oracle-assign", p, shipped[("hrl", p)]))
-            b = per_episode(("scripted-oracle-assign", p, None))
+            a = per_episode(("hrl-oracle-assign", p, shipped[("hrl", p)]), diag)
+            b = per_episode(("scripted-oracle-assign", p, None), diag)
             d = paired_ci(a - b)
             summary[p]["shipped_executors_minus_scripted"] = list(d)
             lines.append(f"| {p} | {a.mean():.2f} | {b.mean():.2f} | "
