@@ -31,7 +31,7 @@ class _Parser(argparse.ArgumentParser):
     ``error: <what>; <prog> --help lists the arguments`` and exit status 2."""
 
     def error(self, message: str):
-        self.exit(2, f"error: {' '.join(message.split())}; `{self.prog} --help` lists the "
+        self.exit(2, f"error: {one_line(ValueError(message))}; `{self.prog} --help` lists the "
                      "arguments\n")
 
 
@@ -210,8 +210,9 @@ def one_line(err: BaseException, limit: int = 1200) -> str:
     longer one (a huge value quoted back) keeps its start and its end, where the fix is."""
     msg = err.args[0] if isinstance(err, KeyError) and err.args else str(err)
     line = " ".join(str(msg).split()) or type(err).__name__
-    if len(line) <= limit:
+    if len(line) <= max(limit, 30):
         return line
+    limit = max(limit, 30)
     head, tail = line[:limit * 2 // 3], line[-(limit // 3):]
     return f"{head} ... [{len(line) - len(head) - len(tail)} characters left out] ... {tail}"
 
@@ -252,5 +253,8 @@ def run_main(main, argv=None) -> int:
         print("interrupted; a training run continues with --resume", file=sys.stderr)
         return 130
     except SystemExit as exit_:  # argparse: --help (0) or its one-line error (2)
-        return exit_.code if isinstance(exit_.code, int) else 2
+        if exit_.code is None or isinstance(exit_.code, int):
+            return exit_.code or 0
+        print(f"error: {one_line(ValueError(exit_.code))}", file=sys.stderr)  # sys.exit("...")
+        return 1
     return rc if isinstance(rc, int) else 0

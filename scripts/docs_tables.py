@@ -140,7 +140,7 @@ class Sweep:
         rows = [[names.get(m, m), _ci(a["mean"], ".2f"), _ci(a["iqm"], ".2f"),
                  _ci(poi[m], ".2f") if m in poi else "-"]
                 for m, a in agg.items() if m != "poi"]
-        return (f"Over the (training seed, preset) runs of the {d.get('split', 'evaluation')} "
+        return (f"Over the (training seed, preset) runs of the {self.split(d)} "
                 "split, rliable's stratified bootstrap over training seeds (95% CIs): mean and "
                 "IQM of VDM2C %, and the probability that Ours (HRL) scores above each method on "
                 "a preset.\n\n"
@@ -153,7 +153,7 @@ class Sweep:
         rows_in = {p: _get(r, ("paired",), f"{self.rel} {p}") for p, r in res.items()}
         cols = _columns(rows_in)
         rows = [[p] + [_ci(r[m]) for m in cols] for p, r in rows_in.items()]
-        return (f"Ours (HRL) minus each method, {d.get('split', 'evaluation')} split: mean "
+        return (f"Ours (HRL) minus each method, {self.split(d)} split: mean "
                 "difference [95% CI] from a hierarchical bootstrap (the training seeds of each "
                 "method resampled, then the shared episodes; `amot_mj.stats.hierarchical_paired`)."
                 "\n\n" + _table(["preset"] + [names.get(m, m) for m in cols], rows))
@@ -170,12 +170,12 @@ class Sweep:
             base = [m for m in paired if m not in not_baselines]
             lead = [m for m in base if paired[m][1] > 0]
             rest = [m for m in base if paired[m][1] <= 0]
-            every += not rest
-            rows.append([p, "yes" if not rest else "no",
+            every += bool(base) and not rest
+            rows.append([p, "no baseline" if not base else "yes" if not rest else "no",
                          ", ".join(names.get(m, m) for m in lead) or "none",
                          ", ".join(f"{names.get(m, m)} ({_ci(paired[m])})" for m in rest)
                          or "none"])
-        return (f"Where Ours (HRL) leads every baseline on the {d.get('split', 'evaluation')} "
+        return (f"Where Ours (HRL) leads every baseline on the {self.split(d)} "
                 f"split: {every} of {len(res)} presets. A lead is a hierarchical-bootstrap 95% "
                 "CI of Ours minus the baseline above 0 (training seeds and episodes resampled); "
                 "the variant HRL + imitation and the Oracle ceiling are not baselines.\n\n"
@@ -415,7 +415,10 @@ def parity_tables(name: str) -> dict:
     (`_sweep_tables`) whose sections its table1.json holds, rliable's aggregates, the
     hierarchical paired differences, their reading and the development split."""
     s = Sweep(name)
-    res = s.load()["results"]
+    try:
+        res = s.load()["results"]
+    except TableError:  # a broken table1.json: every table says why when it is made
+        res = {}
     sections = {"paired": None,  # its paired differences are the hierarchical ones
                 "diagnostics": "diagnostics", "shipped": "shipped",
                 "shipped-paired": "shipped_paired",

@@ -126,12 +126,16 @@ def _plan(spec: dict, chosen: dict, runs: Path, dest: Path) -> list[tuple]:
 
 
 def _missing(plan: list[tuple]) -> list[Path]:
+    """The files of ``plan`` that are not there; a coordinator's config.json is read too (a
+    broken one raises here, before anything is copied)."""
     need = []
     for kind, src, _ in plan:
         stems = [src] if kind == "pair" else [src / "best" / "policy"]
         need += [st.with_suffix(e) for st in stems for e in (".pt", ".json")]
         if kind == "coordinator":
             need.append(src / "config.json")
+            if need[-1].is_file():
+                read_json(need[-1], "run config", ("config",))
     return [f for f in need if not f.is_file()]
 
 

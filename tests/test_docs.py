@@ -131,7 +131,8 @@ def test_the_reading_of_table1_counts_leads_by_the_lower_confidence_bound(tmp_pa
     res = {"n4m5": {"paired": {"greedy": [5.0, 4.0, 6.0], "scripted": [1.0, -0.2, 2.0],
                                "hrl_bc": [-1.0, -2.0, -0.5], "oracle": [-5.0, -6.0, -4.0]}},
            "n4m6": {"paired": {"greedy": [5.0, 4.0, 6.0], "scripted": [1.0, 0.0, 2.0]}},
-           "n6m5": {"paired": {"greedy": [5.0, 4.0, 6.0], "mappo_bc": [0.5, 0.1, 0.9]}}}
+           "n6m5": {"paired": {"greedy": [5.0, 4.0, 6.0], "mappo_bc": [0.5, 0.1, 0.9]}},
+           "n6m6": {"paired": {"hrl_bc": [1.0, 0.5, 1.5]}}}  # no baseline: not a lead
     (tmp_path / "results" / "s").mkdir(parents=True)
     (tmp_path / "results" / "s" / "table1.json").write_text(json.dumps(
         {"split": "test", "results": res}))
@@ -141,7 +142,8 @@ def test_the_reading_of_table1_counts_leads_by_the_lower_confidence_bound(tmp_pa
     assert {"s:paired", "s:shipped-executors", "s:rmse", "s:diagnostics"}.isdisjoint(tables)
     assert {"s:vdm2c", "s:reading", "s:hierarchical", "s:aggregates"} <= set(tables)
     out = tables["s:reading"]()
-    assert "on the test split: 1 of 3 presets" in out
+    assert "on the test split: 1 of 4 presets" in out
+    assert "| n6m6 | no baseline | none | none |" in out
     assert "| n4m5 | no | Greedy | Scripted (pair rule + midrange) (+1.00 [-0.20, +2.00]) |" in out
     assert "| n4m6 | no | Greedy | Scripted (pair rule + midrange) (+1.00 [+0.00, +2.00]) |" in out
     assert "| n6m5 | yes | Greedy, MAPPO + imitation | none |" in out

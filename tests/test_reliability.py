@@ -599,3 +599,20 @@ def test_an_error_quoting_a_huge_value_stays_a_short_line(tmp_path, capsys):
     short = one_line(ValueError(msg))
     assert short.startswith("x" * 100) and short.endswith("fix: do this") and len(short) < 1300
     assert one_line(ValueError("short  \n message")) == "short message"
+
+
+def test_run_main_keeps_the_meaning_of_system_exit(capsys):
+    """sys.exit() is success, sys.exit(n) is n, sys.exit("text") is an error line and 1; an
+    argparse error quoting a huge value is one bounded line."""
+    import sys
+
+    from amot_mj.cli import run_main
+    from amot_mj.commands.evaluate import main
+
+    assert run_main(lambda argv: sys.exit(), []) == 0
+    assert run_main(lambda argv: sys.exit(3), []) == 3
+    assert run_main(lambda argv: sys.exit("it broke"), []) == 1
+    assert capsys.readouterr().err == "error: it broke\n"
+    assert run_main(main, ["--episodes", "x" * 5000]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and len(err) < 1400 and err.endswith("lists the arguments\n")

@@ -295,6 +295,13 @@ def test_shipping_with_a_missing_run_changes_nothing_and_names_the_file(tmp_path
     for ext in (".pt", ".json"):  # once the run is there, everything ships
         (runs / "smoke/seed1/mappo_bc_n6m5/best").mkdir(parents=True, exist_ok=True)
         (runs / "smoke/seed1/mappo_bc_n6m5/best" / f"policy{ext}").write_bytes(b"new")
+    good = (runs / "smoke/seed1/coordinator_n4m5/config.json").read_text()
+    (runs / "smoke/seed1/coordinator_n4m5/config.json").write_text('{"x": 1}')  # broken
+    with pytest.raises(Exception, match="config"):
+        ship_policies.main(["--sweep", str(SMOKE), "--results", str(res), "--dest", str(dest),
+                            "--runs-dir", str(runs)])
+    assert sorted(p.relative_to(dest) for p in dest.rglob("*")) == before
+    (runs / "smoke/seed1/coordinator_n4m5/config.json").write_text(good)
     ship_policies.main(["--sweep", str(SMOKE), "--results", str(res), "--dest", str(dest),
                         "--runs-dir", str(runs)])
     assert (dest / "mappo" / "n4m5" / "policy.pt").read_bytes() == b"weights"
@@ -308,13 +315,14 @@ def test_copied_run_configs_hold_no_machine_path():
     and a file with nothing to change keeps its bytes."""
     from amot_mj.report.evaluation import portable_config
 
-    cfg = {"config": {"seed": 3, "note": "/etc/table1/x"}, "run_dir": "/data/r/table1/seed0/mappo_n4m5",
+    cfg = {"config": {"seed": 3, "note": "/etc/table1/x"},
+           "run_dir": "/data/table1/runs/table1/seed0/mappo_n4m5",  # the root holds the name too
            "executors": "/tmp/amot-scratch-1/table1/seed0/executors", "paths": ["/a/table1/search/t0"]}
     out = json.loads(portable_config(json.dumps(cfg).encode(), "table1"))
     assert out["run_dir"] == "<runs>/table1/seed0/mappo_n4m5"
     assert out["executors"] == "<runs>/table1/seed0/executors"
     assert out["paths"] == ["<runs>/table1/search/t0"] and out["config"]["seed"] == 3
-    assert out["config"]["note"] == "<runs>/table1/x"  # any absolute path through the sweep's folder
+    assert out["config"]["note"] == "/etc/table1/x"  # not a run folder of the sweep
     same = json.dumps({"run_dir": "runs/table1/seed0"}).encode()
     assert portable_config(same, "table1") == same and portable_config(b"{not", "t") == b"{not"
     homes = ('"/work/', '"/home/', '"/tmp/', '"/Users/', '"/root/')
@@ -324,10 +332,16 @@ def test_copied_run_configs_hold_no_machine_path():
 
 
 def test_evaluations_are_handed_over_as_they_finish(tmp_path):
-    """An evaluation batch that fails part-way has already handed over (and the report written)
-    what finished before the failure: one CPU runs the tasks in order, the third one fails."""
+    """An evaluation batch that fails part-way has already handed over what finished before
+    the failure (the report and the search write each result as it is handed over): a fresh
+    local Ray of one CPU runs the tasks in the order they were submitted, the third one fails."""
+    import ray
+
     from amot_mj.cluster import Runs, evaluate_all
     from amot_mj.cluster.session import _DEFAULTS, set_defaults
+
+    if ray.is_initialized():
+        pytest.skip("a Ray session is already running: the one-CPU session cannot be started")
 
     item = {"method": "greedy", "preset": "n4m5", "episodes": 1, "split": "evaluation",
             "episode_steps": 10, "run": None, "executors": None}

@@ -153,18 +153,21 @@ def copy_progress(spec: dict, runs_dir, results_dir) -> int:
 def portable_config(data: bytes, sweep: str) -> bytes:
     """A run's ``config.json`` with every absolute path into the sweep's run folders (its
     ``run_dir``, a coordinator's ``executors``; on this machine's runs folder or a node's
-    scratch folder) written as ``<runs>/<sweep>/...``: the results hold no machine's paths."""
+    scratch folder: ``.../<sweep>/seed<s>/...`` or ``.../<sweep>/search/...``) written as
+    ``<runs>/<sweep>/...``: the results hold no machine's paths. Other paths stay."""
     import json
+    import re
 
-    mark = f"/{sweep}/"
+    mark = re.compile(rf"/{re.escape(sweep)}/(?:seed\d+|search)(?:/|$)")
 
     def fix(v):
         if isinstance(v, dict):
             return {k: fix(x) for k, x in v.items()}
         if isinstance(v, list):
             return [fix(x) for x in v]
-        if isinstance(v, str) and v.startswith("/") and mark in v:
-            return "<runs>/" + v[v.index(mark) + 1:]
+        if isinstance(v, str) and v.startswith("/"):
+            found = list(mark.finditer(v))  # the last: a runs root may hold the sweep's name
+            return "<runs>/" + v[found[-1].start() + 1:] if found else v
         return v
 
     try:

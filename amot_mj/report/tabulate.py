@@ -124,7 +124,7 @@ def tables(spec: dict, evals: dict, results_dir, shipped: dict | None = None,
     for k in recon:
         metric = REGISTRY[k]
         lines += ["", f"{metric.label} ({metric.unit}): mean ± std over training seeds of each "
-                  f"seed's mean over {n_ep} evaluation episodes (detector "
+                  f"seed's mean over {n_ep} {where} episodes (detector "
                   f"{next(iter(evals.values())).get('detector', {})}).", "", head]
         for p in presets:
             row = []
@@ -151,7 +151,8 @@ def tables(spec: dict, evals: dict, results_dir, shipped: dict | None = None,
                 row.append(_fmt(v))
             lines.append(f"| {p} | " + " | ".join(row) + " |")
     if shipped:
-        lines += _shipped_tables(spec, evals, shipped, methods, n_ep, summary, src)
+        lines += _shipped_tables(spec, evals, shipped, methods, n_ep, summary, src,
+                                 where, "development evaluation" if dev else where)
     md = "\n".join(lines) + "\n"
     res = Path(results_dir)
     atomic_write_text(res / "table1.md", md)
@@ -161,7 +162,8 @@ def tables(spec: dict, evals: dict, results_dir, shipped: dict | None = None,
     return md
 
 
-def _shipped_tables(spec, evals, shipped, methods, n_ep, summary, diag=None) -> list[str]:
+def _shipped_tables(spec, evals, shipped, methods, n_ep, summary, diag=None,
+                    where: str = "evaluation", diag_where: str = "evaluation") -> list[str]:
     """The shipped policy of each trained (method, preset) is its best-validation training seed:
     their evaluation VDM2C, the shipped hierarchy minus each shipped method paired on the same
     episodes, and the shipped hierarchy's executors given the Oracle's assignment minus the
@@ -176,7 +178,7 @@ def _shipped_tables(spec, evals, shipped, methods, n_ep, summary, diag=None) -> 
         return 100 * np.asarray(ev[k]["per_episode"]["vdm2c"])
 
     lines = ["", f"Shipped policies (each trained method's best-validation training seed, "
-             f"`shipped_seeds.json`): VDM2C % over {n_ep} evaluation episodes.", "",
+             f"`shipped_seeds.json`): VDM2C % over {n_ep} {where} episodes.", "",
              "| preset | " + " | ".join(NAMES[m] for m in methods) + " |",
              "|---|" + "---|" * len(methods)]
     ship = {}
@@ -188,7 +190,7 @@ def _shipped_tables(spec, evals, shipped, methods, n_ep, summary, diag=None) -> 
     if "hrl" not in spec["methods"]:
         return lines
     others = [m for m in methods if m != "hrl"]
-    lines += ["", "Shipped Ours (HRL) minus each shipped method, paired on the same evaluation "
+    lines += ["", f"Shipped Ours (HRL) minus each shipped method, paired on the same {where} "
               "episodes: mean [95% BCa bootstrap CI].", "",
               "| preset | " + " | ".join(NAMES[m] for m in others) + " |",
               "|---|" + "---|" * len(others)]
@@ -204,7 +206,7 @@ def _shipped_tables(spec, evals, shipped, methods, n_ep, summary, diag=None) -> 
     if all(("hrl-oracle-assign", p, shipped[("hrl", p)]) in diag
            and ("scripted-oracle-assign", p, None) in diag for p in presets):
         lines += ["", "Given the Oracle's assignment: the shipped hierarchy's executors minus the "
-                  "scripted tracker, paired on the same evaluation episodes: mean [95% BCa "
+                  f"scripted tracker, paired on the same {diag_where} episodes: mean [95% BCa "
                   "bootstrap CI].", "", "| preset | trained executors | scripted tracker | "
                   "difference |", "|---|---|---|---|"]
         for p in presets:
