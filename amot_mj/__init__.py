@@ -33,10 +33,13 @@ except ModuleNotFoundError as _err:
                               "`pip install -e .` (or activate its virtual environment)",
                               name="mujoco") from None
 except (ImportError, AttributeError, RuntimeError, OSError) as _err:
-    from amot_mj._gl import GL_HELP, GLUnavailableError
+    from amot_mj._gl import GL_HELP, GLUnavailableError, started_as_command
 
-    raise GLUnavailableError(GL_HELP.format(gl=os.environ.get("MUJOCO_GL"), err=repr(_err))) \
-        from _err
+    _msg = GL_HELP.format(gl=os.environ.get("MUJOCO_GL"), err=repr(_err))
+    if started_as_command():  # `amot-mj ...` or scripts/*.py: one line, as every user error
+        print(f"error: {_msg}", file=sys.stderr)
+        raise SystemExit(2) from None
+    raise GLUnavailableError(_msg) from _err
 
 from importlib.metadata import PackageNotFoundError, version  # noqa: E402
 

@@ -14,7 +14,25 @@ GL_HELP = ("MuJoCo could not set up offscreen OpenGL (MUJOCO_GL={gl!r}): {err}. 
            "OSMesa (`apt-get install libosmesa6`) and run with MUJOCO_GL=osmesa; set MUJOCO_GL "
            "before anything imports mujoco.")
 
-__all__ = ["GL_HELP", "GLUnavailableError", "import_dm_control"]
+__all__ = ["GL_HELP", "GLUnavailableError", "import_dm_control", "started_as_command"]
+
+
+def started_as_command() -> bool:
+    """Whether this Python runs one of the project's commands (``amot-mj``, ``python -m
+    amot_mj.commands`` or a ``scripts/*.py`` of this source tree), not a user's own program."""
+    import sys
+    from pathlib import Path
+
+    orig = list(getattr(sys, "orig_argv", []))
+    if "-m" in orig[:-1] and orig[orig.index("-m") + 1] == "amot_mj.commands":
+        return True  # while `python -m` imports the package, sys.argv[0] is only "-m"
+    argv0 = Path(sys.argv[0]) if sys.argv and sys.argv[0] else Path()
+    if argv0.name == "amot-mj" or argv0.as_posix().endswith("amot_mj/commands/__main__.py"):
+        return True
+    try:
+        return argv0.resolve().parent == Path(__file__).resolve().parents[1] / "scripts"
+    except OSError:
+        return False
 
 
 def import_dm_control(module: str = "mjcf"):

@@ -616,3 +616,22 @@ def test_run_main_keeps_the_meaning_of_system_exit(capsys):
     assert run_main(main, ["--episodes", "x" * 5000]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and len(err) < 1400 and err.endswith("lists the arguments\n")
+
+
+def test_no_gl_is_one_line_for_the_commands_and_an_exception_for_a_program(tmp_path):
+    """A missing MUJOCO_GL backend: the commands print one line with the fix and exit 2; a
+    user's program that imports amot_mj gets GLUnavailableError."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "MUJOCO_GL": "no-such-backend"}
+    for cmd in ([sys.executable, "-m", "amot_mj.commands", "--help"],
+                [sys.executable, str(ROOT / "scripts" / "evaluate.py"), "--help"]):
+        out = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120, cwd=tmp_path)
+        assert out.returncode == 2 and out.stderr.count("\n") == 1, out.stderr
+        assert out.stderr.startswith("error: MuJoCo could not set up offscreen OpenGL") \
+            and "MUJOCO_GL=egl" in out.stderr
+    lib = subprocess.run([sys.executable, "-c", "import amot_mj"], capture_output=True,
+                         text=True, env=env, timeout=120, cwd=tmp_path)
+    assert lib.returncode == 1 and "amot_mj.errors.GLUnavailableError" in lib.stderr
