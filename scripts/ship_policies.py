@@ -15,6 +15,8 @@ seeds; `amot_mj.report.best_seeds`)::
     assets/policies/hrl/<preset>/...     <- <runs>/<sweep>/seed<s>/coordinator_<preset>/best
     assets/policies/hrl_bc/<preset>/...  <- <runs>/<sweep>/seed<s>/coordinator_bc_<preset>/best
     assets/policies/executors_<sweep>/seed<s>/k{k}.*  <- <runs>/<sweep>/seed<s>/executors/k{k}/best
+                                         (the seeds no shipped coordinator uses any more are
+                                         removed from executors_<sweep>/)
     assets/policies/<method>/<preset>/...  <- <runs>/<sweep>/seed<s>/<method>_<preset>/best
                                             (mappo, mappo_bc, maddpg: the best validation
                                             checkpoint, as for every learned method)
@@ -156,6 +158,10 @@ def _ship(a, spec: dict, chosen: dict, runs: Path, dest: Path) -> list[str]:
             copy_pair(src, dst)
         else:
             ship_coordinator(src, *dst)
+    keep = {f"seed{seed}" for key, seed in chosen.items() if key.split("/")[0] in ("hrl", "hrl_bc")}
+    for old in sorted((dest / f"executors_{spec['name']}").glob("seed*")):
+        if old.name not in keep:  # executors this sweep shipped before, which no coordinator uses now
+            shutil.rmtree(old)
     shipped = [f"{key.replace('/', ' ')} (seed {seed})" for key, seed in sorted(chosen.items())]
     record = {"sweep": spec["name"], "sweep_file": str(a.sweep), "seeds": chosen}
     atomic_write_json(dest / "SHIPPED.json", {"sweeps": {**shipped_record(dest), spec["name"]: record}})

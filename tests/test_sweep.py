@@ -281,6 +281,9 @@ def test_shipping_with_a_missing_run_changes_nothing_and_names_the_file(tmp_path
     dest = tmp_path / "dest"
     (dest / "mappo" / "n4m5").mkdir(parents=True)
     (dest / "mappo" / "n4m5" / "policy.pt").write_bytes(b"old")
+    for sweep in ("smoke", "other"):  # executors shipped before, by this sweep and another
+        (dest / f"executors_{sweep}" / "seed7").mkdir(parents=True)
+        (dest / f"executors_{sweep}" / "seed7" / "k1.pt").write_bytes(b"old")
     before = sorted(p.relative_to(dest) for p in dest.rglob("*"))
     lacks = (r"lacks 2 file\(s\) the shipped seeds need: smoke/seed1/mappo_bc_n6m5/final/"
              r"policy.pt, smoke/seed1/mappo_bc_n6m5/final/policy.json; .*nothing was shipped")
@@ -306,6 +309,8 @@ def test_shipping_with_a_missing_run_changes_nothing_and_names_the_file(tmp_path
                         "--runs-dir", str(runs)])
     assert (dest / "mappo" / "n4m5" / "policy.pt").read_bytes() == b"weights"
     assert (dest / "hrl" / "n4m5" / "coordinator.pt").is_file()
+    assert sorted(p.name for p in (dest / "executors_smoke").iterdir()) == ["seed1"]
+    assert (dest / "executors_other" / "seed7" / "k1.pt").is_file()  # another sweep's: kept
     assert json.loads((dest / "SHIPPED.json").read_text())["sweeps"]["smoke"]["seeds"] == chosen
 
 
