@@ -218,3 +218,29 @@ def test_status_line_counts_and_eta():
     assert line == ("trainings 3 done, 1 running, 1 queued | seed0/mappo_n4m5 500/1000 50/s "
                     "| ETA 0m10s")
     assert status_line(0, {}, queued, {}, 2).endswith("ETA ?")
+
+
+def test_jobs_are_submitted_longest_expected_first_by_their_kind():
+    """MADDPG and MAPPO share a script but not a speed: rates are per kind, and the ready jobs
+    go to Ray longest expected first, a kind with no recorded rate before all, ties in plan
+    order."""
+    from amot_mj.sweep.run import longest_first
+
+    def job(key, script, args, steps):
+        return Job(key, script, args, Path(key), steps)
+
+    mappo = job("s0/mappo", "train_marl.py", ["--algo", "mappo"], 1000)
+    maddpg = job("s0/maddpg", "train_marl.py", ["--algo", "maddpg"], 1000)
+    coord = job("s0/coordinator", "train_coordinator.py", [], 100)
+    coord_bc = job("s0/coordinator_bc", "train_coordinator.py", ["--bc-decisions", "10"], 100)
+    mappo1 = job("s1/mappo", "train_marl.py", ["--algo", "mappo"], 1000)
+    assert (mappo.kind, maddpg.kind, coord.kind, coord_bc.kind) == (
+        "train_marl.py:mappo", "train_marl.py:maddpg", "train_coordinator.py",
+        "train_coordinator.py+bc")
+    rates = {"train_marl.py:mappo": 10.0, "train_marl.py:maddpg": 2.0,
+             "train_coordinator.py": 5.0}  # 100 s, 500 s, 20 s; the bc variant has no rate
+    order = longest_first([coord, mappo, maddpg, mappo1, coord_bc], rates)
+    assert [j.key for j in order] == ["s0/coordinator_bc", "s0/maddpg", "s0/mappo", "s1/mappo",
+                                      "s0/coordinator"]
+    line = status_line(0, {}, [mappo, maddpg], rates, 2)
+    assert line.endswith("ETA 5m00s")  # (100 + 500) s over 2 cores

@@ -85,16 +85,16 @@ class Status:
 
 def eta(queued: list, running: dict, rates: dict, cores: int) -> float | None:
     """Seconds left: each unfinished training's steps left at its own rate (running) or its
-    script's recorded rate (steps per wall second of finished trainings), spread over
-    ``cores``; None while a script has no rate yet."""
+    kind's recorded rate (steps per wall second of finished trainings; `Job.kind`), spread
+    over ``cores``; None while a kind has no rate yet."""
     total = 0.0
     for job in queued:
-        r = rates.get(job.script)
+        r = rates.get(job.kind)
         if not r:
             return None
         total += job.total_steps / r
     for job, row in running.values():
-        r = row.get("rate") or rates.get(job.script)
+        r = row.get("rate") or rates.get(job.kind)
         if not r:
             return None
         total += max(0, job.total_steps - row.get("steps", 0)) / r

@@ -28,6 +28,15 @@ class Job:
     deps: list[str] = field(default_factory=list)
     per_step: int = 1  # environment control steps per counted step (a coordinator's period)
 
+    @property
+    def kind(self) -> str:
+        """What runs at one speed: the script, its ``--algo`` and whether it imitates first
+        (``train_marl.py:maddpg``, ``train_coordinator.py+bc``); the sweep's recorded rates and
+        its ETA are per kind."""
+        algo = f":{self.args[self.args.index('--algo') + 1]}" if "--algo" in self.args[:-1] else ""
+        bc = "+bc" if any(a in ("--bc-steps", "--bc-decisions") for a in self.args) else ""
+        return f"{self.script}{algo}{bc}"
+
     def state(self) -> str:
         """'done', 'partial' (interrupted: resume it) or 'new'."""
         summary = self.run_dir / "summary.json"

@@ -53,8 +53,19 @@ def run_sweep(spec: dict, runs_dir, address: str | None = None,
     return before
 
 
+def longest_first(jobs: list[Job], rates: dict) -> list[Job]:
+    """``jobs`` in the order to submit them: the longest expected first (steps over its kind's
+    recorded rate; a kind with no rate yet first of all, in plan order), so that the sweep's
+    last minutes are not one long training on one core while the others idle."""
+    def expected(j: Job) -> float:
+        r = rates.get(j.kind)
+        return float("inf") if not r else j.total_steps / r
+
+    return sorted(jobs, key=expected, reverse=True)  # stable: equal ones keep plan order
+
+
 def _rates(jobs: list[Job], runs, state: dict) -> dict:
-    """{script: steps per wall second} of the finished trainings' recorded wall times."""
+    """{kind: steps per wall second} of the finished trainings' recorded wall times."""
     steps, wall = {}, {}
     store = runs.store()
     for j in jobs:
@@ -66,8 +77,8 @@ def _rates(jobs: list[Job], runs, state: dict) -> dict:
             continue
         if isinstance(s.get("wall_s"), (int, float)) and s["wall_s"] > 0 and \
                 isinstance(s.get("num_timesteps"), (int, float)):
-            steps[j.script] = steps.get(j.script, 0) + s["num_timesteps"]
-            wall[j.script] = wall.get(j.script, 0) + s["wall_s"]
+            steps[j.kind] = steps.get(j.kind, 0) + s["num_timesteps"]
+            wall[j.kind] = wall.get(j.kind, 0) + s["wall_s"]
     return {k: steps[k] / wall[k] for k in steps}
 
 
@@ -92,7 +103,7 @@ def _run_jobs(spec: dict, todo: list[Job], jobs: list[Job], log, runs=None,
     try:
         while pending or refs:
             ready = [j for j in pending if all(state.get(d) == "done" for d in j.deps)]
-            for j in ready:
+            for j in longest_first(ready, rates):
                 pending.remove(j)
                 deps = tuple(runs.rel(by_key[d].run_dir) for d in j.deps)
                 ex = j.args[j.args.index("--executors") + 1] if "--executors" in j.args else None
@@ -140,8 +151,8 @@ def _run_jobs(spec: dict, todo: list[Job], jobs: list[Job], log, runs=None,
                 raise FileFormatError(f"training {key} ended without its summary of "
                                       f"{job.total_steps} steps; see {where}")
             if res.get("wall_s") and res.get("steps"):
-                r = rates.get(job.script)
-                rates[job.script] = res["steps"] / res["wall_s"] if r is None else \
+                r = rates.get(job.kind)
+                rates[job.kind] = res["steps"] / res["wall_s"] if r is None else \
                     0.5 * (r + res["steps"] / res["wall_s"])
             status.say(f"  finished {key}")
     finally:
