@@ -159,3 +159,28 @@ def test_mismatched_and_corrupt_policies(executors, tmp_path):
     (tmp_path / "bad.zip").write_bytes(b"PK\x03\x04 truncated")
     with pytest.raises(PolicyLoadError, match="corrupt or truncated"):
         safe_sb3_load(PPO, tmp_path / "bad.zip", ExecutorEnv(load_config("n4m5"), 1), {})
+
+
+def test_the_imitation_phase_counts_in_the_recorded_wall_time(tmp_path):
+    """An imitating run's recorded wall time (summary and checkpoint) includes its imitation
+    phase, which init.json times: the sweep's recorded core-hours are the whole training."""
+    import json
+
+    from amot_mj.config import load_config
+    from amot_mj.marl.mappo import MAPPOConfig, train_mappo
+    from amot_mj.train.phases import train_executor
+
+    cfg = load_config("n4m5", episode_steps=20)
+    ex = train_executor(cfg, 1, tmp_path / "ex", 128, n_envs=1, eval_episodes=1,
+                        hyper={"n_steps": 64, "batch_size": 64, "net_arch": [8],
+                               "bc_steps": 200, "bc_epochs": 2}, progress=False,
+                        checkpoint_every=64, eval_every=128)
+    mp = train_mappo(cfg, tmp_path / "mp", MAPPOConfig(total_steps=160, n_envs=2, rollout=10,
+                                                       hidden=8, bc_steps=40, bc_epochs=2,
+                                                       checkpoint_every=40), progress=False)
+    for res, run in ((ex, tmp_path / "ex"), (mp, tmp_path / "mp")):
+        init = json.loads((run / "init.json").read_text())["init_wall_s"]
+        latest = json.loads((run / "checkpoints" / "latest.json").read_text())["wall_s"]
+        assert 0 < init < res["wall_s"] and latest >= init, (run, init, res["wall_s"])
+        rows = (run / "progress.csv").read_text().splitlines()[1:]
+        assert rows and float(rows[0].split(",")[1]) >= init  # the clock starts before imitation

@@ -7,6 +7,8 @@ centralised critic on the global state S; GAE; the clipped PPO objective; value 
 
 from __future__ import annotations
 
+import time
+
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -271,8 +273,10 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
                               lambda: {"actor": {k: v.detach().cpu().clone()
                                                  for k, v in agent.actor.state_dict().items()}})
     if ckpt is None and hp.bc_steps:
+        t_init = time.perf_counter()
         init = imitate(cfg, agent, vnorm, hp)
         steps = hp.bc_steps  # the demonstrations count toward the budget
+        wall0 = init["init_wall_s"] = time.perf_counter() - t_init  # counted in the wall time
         atomic_write_json(run_dir / "init.json", init)
     prog = Progress(run_dir, hp.total_steps, steps, wall0, progress)
     if ckpt is None and hp.bc_steps:

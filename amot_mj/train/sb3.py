@@ -45,12 +45,16 @@ class RunCallback(BaseCallback):
 
     ``evaluate_fn(model) -> dict`` must return at least ``score`` (higher is better).
     ``steps_per_call`` converts SB3 timesteps to environment control steps for the CSV.
+    ``wall_offset``: seconds already spent before learning (an imitation phase), counted in
+    the run's wall time when there is no checkpoint yet to carry it.
     """
 
     def __init__(self, run_dir: Path, total_steps: int, checkpoint_every: int, eval_every: int,
-                 evaluate_fn, steps_per_call: int = 1, progress: bool = True, export=None):
+                 evaluate_fn, steps_per_call: int = 1, progress: bool = True, export=None,
+                 wall_offset: float = 0.0):
         super().__init__()
         self.run_dir = Path(run_dir)
+        self.wall_offset = float(wall_offset)
         self.total, self.ckpt_every, self.eval_every = total_steps, checkpoint_every, eval_every
         self.evaluate_fn, self.spc, self.show = evaluate_fn, steps_per_call, progress
         self.export = export  # (model, stem, extra_meta) -> writes stem.pt / stem.json
@@ -72,7 +76,8 @@ class RunCallback(BaseCallback):
         self._last_ckpt = self._last_eval = self.num_timesteps
         latest = read_latest(self.run_dir)
         self.log = ProgressLog(self.run_dir, self.total, self.num_timesteps,
-                               latest["wall_s"] if latest else 0.0, self.show, tensorboard=False)
+                               latest["wall_s"] if latest else self.wall_offset, self.show,
+                               tensorboard=False)
 
     def wall_s(self) -> float:
         """Training wall time in seconds, carried over on resume."""
@@ -233,9 +238,11 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
     if init_fn is not None:
         init_file = run_dir / "init.json"
         if latest is None:
+            t_init = time.perf_counter()
             init = init_fn(model)
             res = evaluate_fn(model)  # before any RL: the initialised policy is a candidate too
             init["init_eval_score"] = res["score"]
+            init["init_wall_s"] = time.perf_counter() - t_init  # counted in the run's wall time
             save_best(export, model, run_dir, res, 0)
             atomic_write_json(init_file, init)
         elif init_file.is_file():
@@ -248,7 +255,8 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
     if stop_after is not None:
         remaining = min(remaining, stop_after)
     cb = RunCallback(run_dir, total_steps, checkpoint_every, eval_every, evaluate_fn,
-                     steps_per_call, progress, export=export)
+                     steps_per_call, progress, export=export,
+                     wall_offset=float(init.get("init_wall_s", 0.0)))
     t0 = time.perf_counter()
     if remaining > 0:
         model._last_obs = None  # reset the copies (with the seeds above) when learning starts
@@ -261,7 +269,7 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
                       {**extra, "num_timesteps": model.num_timesteps})
     vec.close()
     latest_rec = read_latest(run_dir)
-    total_wall = latest_rec["wall_s"] if latest_rec else wall
+    total_wall = latest_rec["wall_s"] if latest_rec else wall + float(init.get("init_wall_s", 0.0))
     return {"num_timesteps": model.num_timesteps, "new_steps": new_steps, "wall_s": total_wall,
             "steps_per_s": new_steps / wall if wall > 0 else float("nan"),
             "env_steps": model.num_timesteps * steps_per_call + int(init.get("bc_env_steps", 0)),
