@@ -410,6 +410,46 @@ TABLES = {
 
 
 
+def time_table(sweep: str) -> str:
+    """A sweep's recorded time: every training's own wall seconds from ``manifest.json``,
+    grouped (the search with its trials' executors, the executors, each method's main runs),
+    and every evaluation's from the evaluation JSON of each split (cached ones included)."""
+    rel = f"results/{sweep}/manifest.json"
+    runs = _get(_read(rel), ("runs",), rel)
+    groups: dict[str, list[float]] = {}
+    presets = {p for r in runs for p in [r["key"].rsplit("_", 1)[-1]]}
+    for r in runs:
+        key, wall = r["key"], r.get("wall_s")
+        if not isinstance(wall, (int, float)):
+            raise TableError(f"{rel}: {key} has no recorded wall_s (not finished): finish the "
+                             "sweep first")
+        if key.startswith("search/"):
+            group = "search (every trial, with the hierarchy's own executors)"
+        elif "/executors/" in key:
+            group = "executors (7 per training seed)"
+        else:
+            name = key.split("/", 1)[1].rsplit("_", 1)[0] if key.rsplit("_", 1)[-1] in presets \
+                else key.split("/", 1)[1]
+            group = {"coordinator": "Ours (HRL): coordinators",
+                     "coordinator_bc": "HRL + imitation: coordinators"}.get(
+                         name, _names().get(name, name))
+        groups.setdefault(group, []).append(float(wall))
+    rows = [[g, str(len(v)), f"{sum(v) / 3600:.2f}"] for g, v in groups.items()]
+    total = sum(sum(v) for v in groups.values())
+    rows.append(["**training, all**", str(sum(len(v) for v in groups.values())),
+                 f"**{total / 3600:.2f}**"])
+    for split, what in (("val", "validation"), ("eval", "development evaluation"),
+                        ("test", "test")):
+        files = sorted((ROOT / "results" / sweep / split).glob("*.json"))
+        walls = [_get(_read(f"results/{sweep}/{split}/{f.name}"), ("wall_s",),
+                      f"results/{sweep}/{split}/{f.name}") for f in files]
+        if files:
+            rows.append([f"evaluation: {what}", str(len(files)), f"{sum(walls) / 3600:.2f}"])
+    return (f"Recorded time of `sweeps/{sweep}.yaml`: each task's own wall time (one core each), "
+            "summed, from `manifest.json` and the evaluation files.\n\n"
+            + _table(["what", "runs", "core-hours"], rows))
+
+
 def parity_tables(name: str) -> dict:
     """The tables of a sweep reported on the test split: Table I and those of the rest
     (`_sweep_tables`) whose sections its table1.json holds, rliable's aggregates, the
@@ -430,6 +470,7 @@ def parity_tables(name: str) -> dict:
             f"{name}:aggregates": lambda: s.aggregates(s.load()),
             f"{name}:hierarchical": lambda: s.hierarchical(s.load()),
             f"{name}:reading": lambda: s.reading(s.load()),
+            f"{name}:time": lambda: time_table(name),
             f"{name}:development": lambda: s.development(s.load())}
 
 

@@ -8,7 +8,6 @@ centralised critic on the global state S; GAE; the clipped PPO objective; value 
 from __future__ import annotations
 
 import time
-
 from dataclasses import dataclass
 from pathlib import Path
 
