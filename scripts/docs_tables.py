@@ -417,7 +417,7 @@ def time_table(sweep: str) -> str:
     rel = f"results/{sweep}/manifest.json"
     runs = _get(_read(rel), ("runs",), rel)
     groups: dict[str, list[float]] = {}
-    presets = {p for r in runs for p in [r["key"].rsplit("_", 1)[-1]]}
+    presets = set(Sweep(sweep).load()["results"])
     for r in runs:
         key, wall = r["key"], r.get("wall_s")
         if not isinstance(wall, (int, float)):

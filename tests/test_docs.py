@@ -147,3 +147,27 @@ def test_the_reading_of_table1_counts_leads_by_the_lower_confidence_bound(tmp_pa
     assert "| n4m5 | no | Greedy | Scripted (pair rule + midrange) (+1.00 [-0.20, +2.00]) |" in out
     assert "| n4m6 | no | Greedy | Scripted (pair rule + midrange) (+1.00 [+0.00, +2.00]) |" in out
     assert "| n6m5 | yes | Greedy, MAPPO + imitation | none |" in out
+
+
+def test_the_time_table_sums_recorded_seconds_by_group(tmp_path, monkeypatch):
+    res = tmp_path / "results" / "s"
+    (res / "test").mkdir(parents=True)
+    (res / "table1.json").write_text(json.dumps({"results": {"n4m5": {}, "n6m5": {}}}))
+    rows = [("search/hrl_n4m6_t0", 360), ("search/seed0/executors/k1", 360),
+            ("seed0/executors/k1", 1800), ("seed0/coordinator_n4m5", 3600),
+            ("seed1/coordinator_bc_n6m5", 1800), ("seed0/mappo_bc_n4m5", 7200)]
+    (res / "manifest.json").write_text(json.dumps(
+        {"runs": [{"key": k, "wall_s": w} for k, w in rows]}))
+    (res / "test" / "a.json").write_text(json.dumps({"wall_s": 1800}))
+    (res / "test" / "b.json").write_text(json.dumps({"wall_s": 1800}))
+    monkeypatch.setattr(docs_tables, "ROOT", tmp_path)
+    out = docs_tables.time_table("s")
+    assert "| search (every trial, with the hierarchy's own executors) | 2 | 0.20 |" in out
+    assert "| executors (7 per training seed) | 1 | 0.50 |" in out
+    assert "| Ours (HRL): coordinators | 1 | 1.00 |" in out
+    assert "| HRL + imitation: coordinators | 1 | 0.50 |" in out
+    assert "| MAPPO + imitation | 1 | 2.00 |" in out
+    assert "| **training, all** | 6 | **4.20** |" in out and "| evaluation: test | 2 | 1.00 |" in out
+    (res / "manifest.json").write_text(json.dumps({"runs": [{"key": "seed0/x_n4m5"}]}))
+    with pytest.raises(docs_tables.TableError, match="seed0/x_n4m5 has no recorded wall_s"):
+        docs_tables.time_table("s")
