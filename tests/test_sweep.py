@@ -360,3 +360,16 @@ def test_evaluations_are_handed_over_as_they_finish(tmp_path):
     finally:
         set_defaults(**saved)
     assert got == [(0, 1), (1, 2)]
+
+
+def test_a_report_refuses_unfinished_trainings(tmp_path):
+    """--no-train over runs that are not all finished is refused before anything is evaluated
+    (a partial run's best checkpoint is not what its training would keep)."""
+    from amot_mj.commands.sweep import main
+
+    with pytest.raises(UsageError, match=r"trainings of sweep smoke are not finished .*"
+                                         r"seed0/executors/k1 \(new\).*without --no-train"):
+        main([str(SMOKE), "--runs", str(tmp_path / "runs"), "--results", str(tmp_path / "res"),
+              "--no-train"])
+    assert not (tmp_path / "res" / "protocol.json").exists()
+    assert not list((tmp_path / "res").glob("*/*.json"))  # nothing evaluated

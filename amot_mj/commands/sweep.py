@@ -73,6 +73,8 @@ def main(argv=None) -> int:
         run_sweep(spec, runs, a.address, a.max_parallel, results_dir=results)
     write_manifest(spec, runs, results / "manifest.json", results)
     t_train = time.perf_counter() - t0
+    if a.report:
+        _check_finished(spec, results)
     print(f"trainings: {t_train:.0f} s", flush=True)
     from amot_mj.report import copy_progress
 
@@ -91,6 +93,24 @@ def main(argv=None) -> int:
                               a.train, done_before)
     print(f"timing ({path}): {line}")
     return 0
+
+
+def _check_finished(spec: dict, results: Path) -> None:
+    """The report evaluates finished trainings only: a partial run's best checkpoint is not the
+    one its training would keep."""
+    import json
+
+    from amot_mj.errors import UsageError
+    from amot_mj.sweep import read_choice
+
+    rows = json.loads((results / "manifest.json").read_text())["runs"]
+    left = [f"{r['key']} ({r['state']})" for r in rows if r["state"] != "done"]
+    if "search" in spec and read_choice(spec, results) is None:
+        left.append("the search's choice, hence every main training")
+    if left:
+        raise UsageError(f"{len(left)} trainings of sweep {spec['name']} are not finished "
+                         f"({', '.join(left[:3])}{', ...' if len(left) > 3 else ''}); run the "
+                         "sweep without --no-train to finish them (it resumes), then report")
 
 
 if __name__ == "__main__":
