@@ -88,6 +88,59 @@ def test_search_gives_every_method_the_same_effort(tmp_path):
     assert read_choice(spec, tmp_path) is None
 
 
+def test_a_made_choice_puts_the_search_on_record(tmp_path):
+    from amot_mj.io import atomic_write_json
+    from amot_mj.sweep.manifest import manifest_rows
+    from amot_mj.sweep.run import first_stage
+
+    spec, runs, res = load_sweep(SMOKE), tmp_path / "runs", tmp_path / "res"
+    trials = search_jobs(spec, runs)
+    assert {j.key for j in trials} <= {j.key for j in first_stage(spec, runs, None)}
+    drawn = draw_trials(spec["search"])
+    atomic_write_json(res / "search" / "choice.json", {"sweep": "smoke", "trials": drawn,
+                                                       "choice": CHOICE})
+    for i, j in enumerate(trials):  # the progress copies a report keeps in git
+        short = j.total_steps - 1 if i == 0 else j.total_steps  # the first one fell short
+        atomic_write_json(res / "progress" / j.key / "summary.json",
+                          {"num_timesteps": short, "wall_s": 2.0 + i})
+    choice = read_choice(spec, res)
+    stage = first_stage(spec, runs, choice)  # the run folders are gone: no trial retrains
+    assert stage and not any(j.key.startswith("search/") for j in stage)
+    rows = {r["key"]: r for r in manifest_rows(spec, runs, res)}
+    assert rows[trials[0].key]["state"] == "new" and rows[trials[0].key]["wall_s"] is None
+    for i, j in enumerate(trials[1:], 1):
+        assert (rows[j.key]["state"], rows[j.key]["wall_s"]) == ("done", 2.0 + i)
+    assert rows["seed0/mappo_n4m5"]["state"] == "new"  # a main training is not on record
+
+
+def test_an_evaluation_on_file_is_reused_only_for_the_training_it_evaluated(tmp_path):
+    from amot_mj.cluster import Runs
+    from amot_mj.io import atomic_write_json
+    from amot_mj.report.evaluation import on_file, run_fingerprint
+
+    spec, runs = load_sweep(SMOKE), Runs.at(runs=tmp_path / "runs")
+    run = tmp_path / "runs" / "smoke" / "seed0"
+    atomic_write_json(run / "mappo_n4m5" / "summary.json", {"num_timesteps": 10, "wall_s": 1.0})
+    for k in (1, 2):
+        atomic_write_json(run / "executors" / f"k{k}" / "summary.json", {"wall_s": float(k)})
+    fp = run_fingerprint(runs, spec, "mappo", "n4m5", 0)
+    ex = run_fingerprint(runs, spec, "hrl-oracle-assign", "n4m5", 0)  # over the executors
+    assert fp and ex and fp != ex and run_fingerprint(runs, spec, "mappo", "n6m5", 0) is None
+    assert run_fingerprint(runs, spec, "greedy", "n4m5", None) is None
+    f = tmp_path / "eval" / "mappo_n4m5_seed0.json"
+    assert not on_file(f, 2, fp)
+    atomic_write_json(f, {"episodes": 2, "run_fingerprint": fp})
+    assert on_file(f, 2, fp) and not on_file(f, 3, fp)
+    atomic_write_json(run / "mappo_n4m5" / "summary.json", {"num_timesteps": 10, "wall_s": 1.5})
+    assert not on_file(f, 2, run_fingerprint(runs, spec, "mappo", "n4m5", 0))  # retrained
+    atomic_write_json(run / "executors" / "k2" / "summary.json", {"wall_s": 9.0})
+    assert run_fingerprint(runs, spec, "hrl-oracle-assign", "n4m5", 0) != ex
+    atomic_write_json(f, {"episodes": 2})  # a file that does not say what it evaluated
+    assert not on_file(f, 2, fp)
+    atomic_write_json(f, {"episodes": 2, "run_fingerprint": None})
+    assert on_file(f, 2, None)  # an untrained method's
+
+
 @pytest.mark.parametrize("search,fragment", [
     ("{env_steps: 10, trials: {hrl: [{}], mappo: [{}, {}]}}", "same number"),
     ("{env_steps: 10, trials: {hrl: [{}]}}", "exactly the learned methods"),

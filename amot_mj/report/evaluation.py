@@ -30,6 +30,37 @@ def _item(runs, spec: dict, method: str, preset: str, seed, n: int, split: str,
     return item
 
 
+def run_fingerprint(runs, spec: dict, method: str, preset: str, seed) -> str | None:
+    """The sha256 over every ``summary.json`` in the run folder an evaluation loads (an
+    executors folder: each executor's), None for an untrained method or a missing run. A
+    retrained run has another one (its recorded wall time, at least), so an evaluation on file
+    is reused only for the training it evaluated."""
+    import hashlib
+
+    if seed is None:
+        return None
+    rel = run_folder(Path(spec["name"]), method, preset, seed).as_posix()
+    store = runs.store()
+    names = [f for f in store.files(rel) if f.rsplit("/", 1)[-1] == "summary.json"]
+    if not names:
+        return None
+    h = hashlib.sha256()
+    for name in names:
+        h.update(name[len(rel):].encode() + b"\0" + store.read_bytes(name) + b"\0")
+    return h.hexdigest()
+
+
+def on_file(f: Path, episodes: int, fingerprint: str | None) -> bool:
+    """Whether the evaluation JSON ``f`` can be reused: it holds ``episodes`` episodes of the run
+    whose `run_fingerprint` is ``fingerprint`` (a file from another training is evaluated
+    again)."""
+    if not f.is_file():
+        return False
+    rec = read_json(f, "evaluation", ("episodes",),
+                    "delete it; the next report evaluates that run again")
+    return rec["episodes"] == episodes and rec.get("run_fingerprint") == fingerprint
+
+
 def evaluate_runs(spec: dict, runs_dir, results_dir, episodes: int, val_episodes: int = 10,
                   progress: bool = False, log=print, episode_steps: int | None = None,
                   split: str = "evaluation", also: tuple[str, ...] = ()) -> dict:
@@ -47,10 +78,13 @@ def evaluate_runs(spec: dict, runs_dir, results_dir, episodes: int, val_episodes
     cells = [k for p in spec["presets"]
              for m in (*spec["methods"], "greedy", "scripted", "oracle", *diagnostics)
              for k in _keys(m, p, spec["seeds"])]
-    wanted, todo = [], []
+    wanted, todo, prints = [], [], {}
     for main in (split, *[a for a in also if a != split]):
         for method, preset, seed in cells:
             tag = f"{method}_{preset}" + ("" if seed is None else f"_seed{seed}")
+            if (method, preset, seed) not in prints:
+                prints[method, preset, seed] = run_fingerprint(runs, spec, method, preset, seed)
+            fp = prints[method, preset, seed]
             for sp, n in ((main, episodes), ("validation", val_episodes)):
                 if sp == "validation" and (seed is None or method in DIAGNOSTICS):
                     continue  # validation scores choose what to ship: trained methods only
@@ -61,13 +95,13 @@ def evaluate_runs(spec: dict, runs_dir, results_dir, episodes: int, val_episodes
                     wanted.append(((method, preset, seed), sp, f))
                 if any(t[0] == f for t in todo):
                     continue
-                if not (f.is_file() and read_json(f, "evaluation", ("episodes",))["episodes"]
-                        == n):
+                if not on_file(f, n, fp):
                     log(f"  evaluating {tag} on {n} {sp} episodes")
                     todo.append((f, _item(runs, spec, method, preset, seed, n, sp,
-                                          episode_steps)))
-    evaluate_all([i for _, i in todo], runs, log,  # each written as it arrives
-                 on_result=lambda i, r: atomic_write_json(todo[i][0], r))
+                                          episode_steps), fp))
+    evaluate_all([i for _, i, _ in todo], runs, log,  # each written as it arrives
+                 on_result=lambda i, r: atomic_write_json(
+                     todo[i][0], {**r, "run_fingerprint": todo[i][2]}))
     out = {}
     for key, sp, f in wanted:
         if sp == split:

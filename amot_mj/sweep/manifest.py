@@ -34,8 +34,24 @@ def manifest_rows(spec: dict, runs_dir, results_dir: str | Path) -> list[dict]:
     for j in jobs:
         rel = f"{runs.rel(j.run_dir)}/summary.json"
         summary = json.loads(store.read_bytes(rel)) if store.is_file(rel) else {}
+        state = job_state(j, runs)
+        if state == "new" and choice is not None and j.key.startswith("search/"):
+            summary, state = _on_record(Path(results_dir), rel, j.total_steps)
         rows.append({"key": j.key, "run_dir": f"<runs>/{runs.rel(j.run_dir)}",  # no machine's path
                      "total_steps": j.total_steps,
-                     "state": job_state(j, runs), "wall_s": summary.get("wall_s"),
+                     "state": state, "wall_s": summary.get("wall_s"),
                      "env_steps": summary.get("env_steps")})
     return rows
+
+
+def _on_record(results_dir: Path, rel: str, total_steps: int) -> tuple[dict, str]:
+    """A search trial whose run folder is gone once the choice is made: its copied summary under
+    ``<results>/progress/`` ('done' with the full budget), else ('new')."""
+    f = results_dir / "progress" / rel.split("/", 1)[1]
+    try:
+        summary = json.loads(f.read_text())
+    except (OSError, ValueError):
+        return {}, "new"
+    done = isinstance(summary.get("num_timesteps"), (int, float)) and \
+        summary["num_timesteps"] >= total_steps
+    return (summary, "done") if done else ({}, "new")

@@ -25,8 +25,8 @@ def run_sweep(spec: dict, runs_dir, address: str | None = None,
     runs = Runs.coerce(runs_dir)
     root = runs.plan_root()
     results_dir = Path(results_dir or f"results/{spec['name']}")
-    stage1 = executor_jobs(spec, root) + search_jobs(spec, root)
     choice = read_choice(spec, results_dir)
+    stage1 = first_stage(spec, root, choice)
     main = plan(spec, root, choice) if ("search" not in spec or choice) else []
     known = {j.key: j for j in stage1 + main}
     before = {k: job_state(j, runs) for k, j in known.items()}
@@ -51,6 +51,14 @@ def run_sweep(spec: dict, runs_dir, address: str | None = None,
         every = stage1 + [j for j in main if j.key not in {x.key for x in stage1}]
         _run_jobs(spec, [j for j in every if state[j.key] != "done"], every, log, runs, state)
     return before
+
+
+def first_stage(spec: dict, root, choice: dict | None) -> list[Job]:
+    """The trainings before the main ones: the executors, and the search's trials until its
+    choice is made. Once the choice is on file the search is on record (its trials' scores and
+    progress copies under ``<results>``), so a sweep resumed from a storage that lacks the
+    trials' folders trains the main runs only."""
+    return executor_jobs(spec, root) + ([] if choice else search_jobs(spec, root))
 
 
 def longest_first(jobs: list[Job], rates: dict) -> list[Job]:
