@@ -218,6 +218,10 @@ def test_status_line_counts_and_eta():
     assert line == ("trainings 3 done, 1 running, 1 queued | seed0/mappo_n4m5 500/1000 50/s "
                     "| ETA 0m10s")
     assert status_line(0, {}, queued, {}, 2).endswith("ETA ?")
+    # before any of its kind has finished, a queued training goes at its running kin's rate:
+    # 500 left at 50/s + 1000 at 50/s, over 2 cores
+    assert status_line(0, {job.key: (job, {"steps": 500, "rate": 50.0})}, queued, {},
+                       2).endswith("ETA 0m15s")
 
 
 def test_jobs_are_submitted_longest_expected_first_by_their_kind():

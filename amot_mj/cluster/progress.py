@@ -86,10 +86,16 @@ class Status:
 def eta(queued: list, running: dict, rates: dict, cores: int) -> float | None:
     """Seconds left: each unfinished training's steps left at its own rate (running) or its
     kind's recorded rate (steps per wall second of finished trainings; `Job.kind`), spread
-    over ``cores``; None while a kind has no rate yet."""
+    over ``cores``. A kind with no finished training yet takes the live rate of its running
+    ones; None while a queued kind has neither."""
+    live = {}
+    for job, row in running.values():
+        if row.get("rate"):
+            live.setdefault(job.kind, []).append(row["rate"])
     total = 0.0
     for job in queued:
-        r = rates.get(job.kind)
+        r = rates.get(job.kind) or (sum(live[job.kind]) / len(live[job.kind])
+                                    if job.kind in live else None)
         if not r:
             return None
         total += job.total_steps / r
