@@ -450,6 +450,36 @@ def time_table(sweep: str) -> str:
             + _table(["what", "runs", "core-hours"], rows))
 
 
+def wall_table(rel: str) -> str:
+    """One sweep invocation's wall time from its ``timing.json`` (`amot_mj.sweep.timing`): each
+    phase's wall seconds, the recorded task time in it and the cores' utilisation."""
+    d = _read(rel)
+    wall, util = _get(d, ("wall_s",), rel), _get(d, ("utilisation",), rel)
+    cores = _get(d, ("cores",), rel)
+    train_s, n_train, eval_s, n_eval, total = (_get(d, (k,), rel) for k in (
+        "recorded_training_s", "trainings", "recorded_evaluation_s", "evaluations",
+        "wall_total_s"))
+
+    def pct(v):
+        return "-" if v is None else f"{100 * v:.0f}%"
+
+    def hms(s):
+        return f"{int(s) // 3600}h {int(s) % 3600 // 60:02d}m {int(s) % 60:02d}s"
+
+    rows = [["trainings", hms(wall.get("trainings", 0.0)),
+             f"{train_s / 3600:.2f} ({n_train} runs)",
+             pct(util.get("trainings"))],
+            ["evaluation (Ray tasks)", hms(wall.get("evaluation", 0.0)),
+             f"{eval_s / 3600:.2f} ({n_eval} files)",
+             pct(util.get("evaluation"))],
+            ["tables and figures (driver)", hms(wall.get("tables", 0.0)), "-", "-"],
+            ["**all**", f"**{hms(total)}**", f"{(train_s + eval_s) / 3600:.2f}",
+             f"**{pct(util.get('trainings_and_evaluation'))}**"]]
+    return (f"Wall time of one uninterrupted invocation on {cores} cores (`{rel}`); utilisation "
+            "is the recorded task time divided by wall time x cores.\n\n"
+            + _table(["phase", "wall time", "recorded task time (core-h)", "utilisation"], rows))
+
+
 def parity_tables(name: str) -> dict:
     """The tables of a sweep reported on the test split: Table I and those of the rest
     (`_sweep_tables`) whose sections its table1.json holds, rliable's aggregates, the
@@ -476,6 +506,8 @@ def parity_tables(name: str) -> dict:
 
 if (ROOT / "results" / "table1" / "table1.json").is_file():  # once the parity sweep's report ran
     TABLES.update(parity_tables("table1"))
+if (ROOT / "results" / "occluders_timed" / "timing.json").is_file():  # the timed cluster run
+    TABLES["occluders_timed:wall"] = lambda: wall_table("results/occluders_timed/timing.json")
 
 _MARK = re.compile(r"<!-- ([a-z0-9_-]+:[a-z0-9_-]+) -->")
 

@@ -171,3 +171,21 @@ def test_the_time_table_sums_recorded_seconds_by_group(tmp_path, monkeypatch):
     (res / "manifest.json").write_text(json.dumps({"runs": [{"key": "seed0/x_n4m5"}]}))
     with pytest.raises(docs_tables.TableError, match="seed0/x_n4m5 has no recorded wall_s"):
         docs_tables.time_table("s")
+
+
+def test_the_wall_time_table_comes_from_timing_json(tmp_path, monkeypatch):
+    rec = {"cores": 2, "wall_s": {"trainings": 3600.0, "evaluation": 600.0, "tables": 12.0},
+           "wall_total_s": 4212.0, "recorded_training_s": 6840.0, "trainings": 30,
+           "recorded_evaluation_s": 1080.0, "evaluations": 90,
+           "utilisation": {"trainings": 0.95, "evaluation": 0.9, "trainings_and_evaluation": None}}
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "t.json").write_text(json.dumps(rec))
+    monkeypatch.setattr(docs_tables, "ROOT", tmp_path)
+    out = docs_tables.wall_table("results/t.json")
+    assert "| trainings | 1h 00m 00s | 1.90 (30 runs) | 95% |" in out
+    assert "| evaluation (Ray tasks) | 0h 10m 00s | 0.30 (90 files) | 90% |" in out
+    assert "| **all** | **1h 10m 12s** | 2.20 | **-** |" in out
+    del rec["recorded_evaluation_s"]
+    (tmp_path / "results" / "t.json").write_text(json.dumps(rec))
+    with pytest.raises(docs_tables.TableError, match="recorded_evaluation_s"):
+        docs_tables.wall_table("results/t.json")
