@@ -164,7 +164,12 @@ def _ship(a, spec: dict, chosen: dict, runs: Path, dest: Path) -> list[str]:
             shutil.rmtree(old)
     shipped = [f"{key.replace('/', ' ')} (seed {seed})" for key, seed in sorted(chosen.items())]
     record = {"sweep": spec["name"], "sweep_file": str(a.sweep), "seeds": chosen}
-    atomic_write_json(dest / "SHIPPED.json", {"sweeps": {**shipped_record(dest), spec["name"]: record}})
+    others = {}
+    for name, rec in shipped_record(dest).items():  # what another sweep shipped and this replaced
+        left = {k: v for k, v in rec.get("seeds", {}).items() if k not in chosen}
+        if left and name != spec["name"]:
+            others[name] = {**rec, "seeds": left}
+    atomic_write_json(dest / "SHIPPED.json", {"sweeps": {**others, spec["name"]: record}})
     return shipped
 
 

@@ -87,3 +87,29 @@ def test_unshipped_settings_say_how_to_train():
     assert np.isfinite(env.reset(seed=0)[0]["cam0"]).all()
     # a config of another name with a shipped policy's settings takes that policy
     assert make_policy("mappo", MultiCameraEnv(load_config("n4m5", name="custom"))).name == "mappo"
+
+
+def test_the_shipped_record_is_each_sweeps_own_choice():
+    """SHIPPED.json names, for every shipped (method, preset), the sweep and the training seed
+    it came from: the seed its sweep's report chose (``results/<sweep>/shipped_seeds.json``),
+    from the sweep file of that name, and one sweep per (method, preset)."""
+    import json
+    from pathlib import Path
+
+    import yaml
+
+    root = Path(__file__).resolve().parents[1]
+    record = json.loads((root / "assets" / "policies" / "SHIPPED.json").read_text())["sweeps"]
+    assert record, "SHIPPED.json names no sweep"
+    owners = {}
+    for name, rec in record.items():
+        assert rec["sweep"] == name
+        assert yaml.safe_load((root / rec["sweep_file"]).read_text())["name"] == name
+        chosen = json.loads((root / "results" / name / "shipped_seeds.json").read_text())
+        assert rec["seeds"] and all(chosen[k] == s for k, s in rec["seeds"].items()), name
+        for key in rec["seeds"]:
+            assert owners.setdefault(key, name) == name, f"{key} shipped by two sweeps"
+        for key, seed in rec["seeds"].items():  # the files are there
+            method, preset = key.split("/")
+            folder = root / "assets" / "policies" / method / preset
+            assert folder.is_dir() and any(folder.iterdir()), f"{key}: nothing in {folder}"

@@ -337,6 +337,10 @@ def test_shipping_with_a_missing_run_changes_nothing_and_names_the_file(tmp_path
     for sweep in ("smoke", "other"):  # executors shipped before, by this sweep and another
         (dest / f"executors_{sweep}" / "seed7").mkdir(parents=True)
         (dest / f"executors_{sweep}" / "seed7" / "k1.pt").write_bytes(b"old")
+    earlier = {"hrl/n4m5": 2, "hrl/n6m6": 0}  # another sweep shipped n4m5, which this replaces
+    (dest / "SHIPPED.json").write_text(json.dumps({"sweeps": {"earlier": {
+        "sweep": "earlier", "sweep_file": "sweeps/earlier.yaml", "seeds": earlier},
+        "gone": {"sweep": "gone", "sweep_file": "sweeps/gone.yaml", "seeds": {"mappo/n4m5": 3}}}}))
     before = sorted(p.relative_to(dest) for p in dest.rglob("*"))
     lacks = (r"lacks 2 file\(s\) the shipped seeds need: smoke/seed1/mappo_bc_n6m5/final/"
              r"policy.pt, smoke/seed1/mappo_bc_n6m5/final/policy.json; .*nothing was shipped")
@@ -364,7 +368,10 @@ def test_shipping_with_a_missing_run_changes_nothing_and_names_the_file(tmp_path
     assert (dest / "hrl" / "n4m5" / "coordinator.pt").is_file()
     assert sorted(p.name for p in (dest / "executors_smoke").iterdir()) == ["seed1"]
     assert (dest / "executors_other" / "seed7" / "k1.pt").is_file()  # another sweep's: kept
-    assert json.loads((dest / "SHIPPED.json").read_text())["sweeps"]["smoke"]["seeds"] == chosen
+    record = json.loads((dest / "SHIPPED.json").read_text())["sweeps"]
+    assert record["smoke"]["seeds"] == chosen
+    # each file is named by the sweep that shipped it last: what smoke replaced leaves the others
+    assert record["earlier"]["seeds"] == {"hrl/n6m6": 0} and "gone" not in record
 
 
 def test_copied_run_configs_hold_no_machine_path():
