@@ -455,6 +455,8 @@ def wall_table(rel: str) -> str:
     phase's wall seconds, the recorded task time in it and the cores' utilisation."""
     d = _read(rel)
     wall, util = _get(d, ("wall_s",), rel), _get(d, ("utilisation",), rel)
+    if not (isinstance(wall, dict) and isinstance(util, dict)):
+        raise TableError(f"{rel}: wall_s and utilisation must be objects; rerun the sweep")
     cores = _get(d, ("cores",), rel)
     train_s, n_train, eval_s, n_eval, total = (_get(d, (k,), rel) for k in (
         "recorded_training_s", "trainings", "recorded_evaluation_s", "evaluations",

@@ -111,6 +111,14 @@ def test_a_made_choice_puts_the_search_on_record(tmp_path):
     for i, j in enumerate(trials[1:], 1):
         assert (rows[j.key]["state"], rows[j.key]["wall_s"]) == ("done", 2.0 + i)
     assert rows["seed0/mappo_n4m5"]["state"] == "new"  # a main training is not on record
+    # a report is refused for the main trainings only: the search is its choice's record
+    from amot_mj.commands.sweep import _check_finished
+    from amot_mj.sweep import write_manifest
+
+    write_manifest(spec, runs, res / "manifest.json", res)
+    with pytest.raises(UsageError, match="trainings of sweep smoke are not finished") as err:
+        _check_finished(spec, res)
+    assert "search/" not in str(err.value) and "seed0/" in str(err.value)
 
 
 def test_an_evaluation_on_file_is_reused_only_for_the_training_it_evaluated(tmp_path):
@@ -133,8 +141,11 @@ def test_an_evaluation_on_file_is_reused_only_for_the_training_it_evaluated(tmp_
     assert on_file(f, 2, fp) and not on_file(f, 3, fp)
     atomic_write_json(run / "mappo_n4m5" / "summary.json", {"num_timesteps": 10, "wall_s": 1.5})
     assert not on_file(f, 2, run_fingerprint(runs, spec, "mappo", "n4m5", 0))  # retrained
+    atomic_write_json(run / "coordinator_n4m5" / "summary.json", {"wall_s": 3.0})
+    hrl = run_fingerprint(runs, spec, "hrl", "n4m5", 0)
     atomic_write_json(run / "executors" / "k2" / "summary.json", {"wall_s": 9.0})
     assert run_fingerprint(runs, spec, "hrl-oracle-assign", "n4m5", 0) != ex
+    assert run_fingerprint(runs, spec, "hrl", "n4m5", 0) != hrl  # it acts through them
     atomic_write_json(f, {"episodes": 2})  # a file that does not say what it evaluated
     assert not on_file(f, 2, fp)
     atomic_write_json(f, {"episodes": 2, "run_fingerprint": None})

@@ -104,8 +104,11 @@ def _check_finished(spec: dict, results: Path) -> None:
     from amot_mj.sweep import read_choice
 
     rows = json.loads((results / "manifest.json").read_text())["runs"]
-    left = [f"{r['key']} ({r['state']})" for r in rows if r["state"] != "done"]
-    if "search" in spec and read_choice(spec, results) is None:
+    chosen = "search" in spec and read_choice(spec, results) is not None
+    # once the choice is on file, the search is its record: the trials need not be on hand
+    left = [f"{r['key']} ({r['state']})" for r in rows if r["state"] != "done"
+            and not (chosen and r["key"].startswith("search/"))]
+    if "search" in spec and not chosen:
         left.append("the search's choice, hence every main training")
     if left:
         raise UsageError(f"{len(left)} trainings of sweep {spec['name']} are not finished "

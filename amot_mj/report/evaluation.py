@@ -31,23 +31,28 @@ def _item(runs, spec: dict, method: str, preset: str, seed, n: int, split: str,
 
 
 def run_fingerprint(runs, spec: dict, method: str, preset: str, seed) -> str | None:
-    """The sha256 over every ``summary.json`` in the run folder an evaluation loads (an
-    executors folder: each executor's), None for an untrained method or a missing run. A
+    """The sha256 over every ``summary.json`` in the run folders an evaluation loads (a
+    hierarchy's: its coordinator's and its seed's executors'; an executors folder: each
+    executor's), None for an untrained method or a missing run. A
     retrained run has another one (its recorded wall time, at least), so an evaluation on file
     is reused only for the training it evaluated."""
     import hashlib
 
     if seed is None:
         return None
-    rel = run_folder(Path(spec["name"]), method, preset, seed).as_posix()
+    root = Path(spec["name"])
+    rel = run_folder(root, method, preset, seed).as_posix()
+    folders = [rel]
+    if method in ("hrl", "hrl_bc"):  # a coordinator acts through its seed's executors
+        folders.append(run_folder(root, "hrl-oracle-assign", preset, seed).as_posix())
     store = runs.store()
-    names = [f for f in store.files(rel) if f.rsplit("/", 1)[-1] == "summary.json"]
-    if not names:
-        return None
-    h = hashlib.sha256()
-    for name in names:
-        h.update(name[len(rel):].encode() + b"\0" + store.read_bytes(name) + b"\0")
-    return h.hexdigest()
+    h, found = hashlib.sha256(), False
+    for folder in folders:
+        for name in store.files(folder):
+            if name.rsplit("/", 1)[-1] == "summary.json":
+                found = True
+                h.update(name.encode() + b"\0" + store.read_bytes(name) + b"\0")
+    return h.hexdigest() if found else None
 
 
 def on_file(f: Path, episodes: int, fingerprint: str | None) -> bool:

@@ -35,7 +35,7 @@ def manifest_rows(spec: dict, runs_dir, results_dir: str | Path) -> list[dict]:
         rel = f"{runs.rel(j.run_dir)}/summary.json"
         summary = json.loads(store.read_bytes(rel)) if store.is_file(rel) else {}
         state = job_state(j, runs)
-        if state == "new" and choice is not None and j.key.startswith("search/"):
+        if state != "done" and choice is not None and j.key.startswith("search/"):
             summary, state = _on_record(Path(results_dir), rel, j.total_steps)
         rows.append({"key": j.key, "run_dir": f"<runs>/{runs.rel(j.run_dir)}",  # no machine's path
                      "total_steps": j.total_steps,
