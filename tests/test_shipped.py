@@ -109,7 +109,7 @@ def test_the_shipped_record_is_each_sweeps_own_choice():
         assert rec["seeds"] and all(chosen[k] == s for k, s in rec["seeds"].items()), name
         for key in rec["seeds"]:
             assert owners.setdefault(key, name) == name, f"{key} shipped by two sweeps"
-        for key, seed in rec["seeds"].items():  # the files are there
+        for key in rec["seeds"]:  # the files are there
             method, preset = key.split("/")
             folder = root / "assets" / "policies" / method / preset
             assert folder.is_dir() and any(folder.iterdir()), f"{key}: nothing in {folder}"
