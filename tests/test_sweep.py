@@ -111,6 +111,15 @@ def test_a_made_choice_puts_the_search_on_record(tmp_path):
     for i, j in enumerate(trials[1:], 1):
         assert (rows[j.key]["state"], rows[j.key]["wall_s"]) == ("done", 2.0 + i)
     assert rows["seed0/mappo_n4m5"]["state"] == "new"  # a main training is not on record
+    # the trials on record give each kind its rate before any main training finishes
+    from amot_mj.sweep.run import _recorded_rates
+
+    rates = _recorded_rates(trials, res)
+    assert set(rates) == {j.kind for j in trials}
+    for kind in rates:  # steps over wall seconds of the summaries on record (the short one too)
+        mine = [(i, t) for i, t in enumerate(trials) if t.kind == kind]
+        steps = sum(t.total_steps - (i == 0) for i, t in mine)
+        assert rates[kind] == pytest.approx(steps / sum(2.0 + i for i, _ in mine))
     # a report is refused for the main trainings only: the search is its choice's record
     from amot_mj.commands.sweep import _check_finished
     from amot_mj.sweep import write_manifest

@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from amot_mj.errors import FileFormatError
-from amot_mj.io import first_line
+from amot_mj.io import first_line, read_json
 from amot_mj.sweep.choice import choose, read_choice
 from amot_mj.sweep.jobs import Job, executor_jobs, job_state, plan, search_jobs
 
@@ -49,7 +49,10 @@ def run_sweep(spec: dict, runs_dir, address: str | None = None,
                 before.setdefault(j.key, job_state(j, runs))
                 state.setdefault(j.key, before[j.key])
         every = stage1 + [j for j in main if j.key not in {x.key for x in stage1}]
-        _run_jobs(spec, [j for j in every if state[j.key] != "done"], every, log, runs, state)
+        prior = _recorded_rates(search_jobs(spec, root), results_dir) if (
+            "search" in spec and stage1 == executor_jobs(spec, root)) else {}
+        _run_jobs(spec, [j for j in every if state[j.key] != "done"], every, log, runs, state,
+                  prior)
     return before
 
 
@@ -90,8 +93,25 @@ def _rates(jobs: list[Job], runs, state: dict) -> dict:
     return {k: steps[k] / wall[k] for k in steps}
 
 
+def _recorded_rates(jobs: list[Job], results_dir: Path) -> dict:
+    """{kind: steps per wall second} of the search trials on record (their summary copies under
+    ``<results>/progress/``): the rates a sweep starts from once its trials' folders are gone."""
+    steps, wall = {}, {}
+    for j in jobs:
+        f = Path(results_dir) / "progress" / j.key / "summary.json"
+        try:
+            s = read_json(f, "run summary")
+        except (FileFormatError, OSError):
+            continue
+        if isinstance(s.get("wall_s"), (int, float)) and s["wall_s"] > 0 and \
+                isinstance(s.get("num_timesteps"), (int, float)):
+            steps[j.kind] = steps.get(j.kind, 0) + s["num_timesteps"]
+            wall[j.kind] = wall.get(j.kind, 0) + s["wall_s"]
+    return {k: steps[k] / wall[k] for k in steps}
+
+
 def _run_jobs(spec: dict, todo: list[Job], jobs: list[Job], log, runs=None,
-              state: dict | None = None) -> None:
+              state: dict | None = None, prior: dict | None = None) -> None:
     """Run ``todo`` as Ray tasks, each once the jobs it depends on are done, with a live line of
     progress. A training's user error (exit 2) is not retried: its log tail is shown and the
     sweep stops; one whose node died is retried by Ray and resumes."""
@@ -105,7 +125,7 @@ def _run_jobs(spec: dict, todo: list[Job], jobs: list[Job], log, runs=None,
     task = ray.remote(num_cpus=1, max_retries=cluster.MAX_RETRIES)(cluster.train_task)
     board = cluster.make_board()
     status = cluster.Status(log)
-    rates, cores = _rates(jobs, runs, state), cluster.slots()
+    rates, cores = {**(prior or {}), **_rates(jobs, runs, state)}, cluster.slots()
     refs: dict[str, object] = {}
     pending = list(todo)
     try:
