@@ -75,39 +75,34 @@ def longest_first(jobs: list[Job], rates: dict) -> list[Job]:
     return sorted(jobs, key=expected, reverse=True)  # stable: equal ones keep plan order
 
 
-def _rates(jobs: list[Job], runs, state: dict) -> dict:
-    """{kind: steps per wall second} of the finished trainings' recorded wall times."""
+def _per_kind(jobs: list[Job], read) -> dict:
+    """{kind: steps per wall second} over the summaries ``read(job)`` gives (None: skipped)."""
     steps, wall = {}, {}
-    store = runs.store()
     for j in jobs:
-        if state.get(j.key) != "done":
-            continue
         try:
-            s = store.read_json(f"{runs.rel(j.run_dir)}/summary.json", "run summary")
+            s = read(j)
         except (FileFormatError, OSError):
             continue
-        if isinstance(s.get("wall_s"), (int, float)) and s["wall_s"] > 0 and \
-                isinstance(s.get("num_timesteps"), (int, float)):
+        if s is not None and isinstance(s.get("wall_s"), (int, float)) and s["wall_s"] > 0 \
+                and isinstance(s.get("num_timesteps"), (int, float)):
             steps[j.kind] = steps.get(j.kind, 0) + s["num_timesteps"]
             wall[j.kind] = wall.get(j.kind, 0) + s["wall_s"]
     return {k: steps[k] / wall[k] for k in steps}
+
+
+def _rates(jobs: list[Job], runs, state: dict) -> dict:
+    """{kind: steps per wall second} of the finished trainings' recorded wall times."""
+    store = runs.store()
+    return _per_kind(jobs, lambda j: store.read_json(f"{runs.rel(j.run_dir)}/summary.json",
+                                                     "run summary")
+                     if state.get(j.key) == "done" else None)
 
 
 def _recorded_rates(jobs: list[Job], results_dir: Path) -> dict:
     """{kind: steps per wall second} of the search trials on record (their summary copies under
     ``<results>/progress/``): the rates a sweep starts from once its trials' folders are gone."""
-    steps, wall = {}, {}
-    for j in jobs:
-        f = Path(results_dir) / "progress" / j.key / "summary.json"
-        try:
-            s = read_json(f, "run summary")
-        except (FileFormatError, OSError):
-            continue
-        if isinstance(s.get("wall_s"), (int, float)) and s["wall_s"] > 0 and \
-                isinstance(s.get("num_timesteps"), (int, float)):
-            steps[j.kind] = steps.get(j.kind, 0) + s["num_timesteps"]
-            wall[j.kind] = wall.get(j.kind, 0) + s["wall_s"]
-    return {k: steps[k] / wall[k] for k in steps}
+    return _per_kind(jobs, lambda j: read_json(
+        Path(results_dir) / "progress" / j.key / "summary.json", "run summary"))
 
 
 def _run_jobs(spec: dict, todo: list[Job], jobs: list[Job], log, runs=None,
