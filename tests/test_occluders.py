@@ -131,6 +131,9 @@ def test_without_occluders_nothing_changed(method):
     policy = DATA / "policies_before_occluders" / f"{method}_n6m6"
     now = record_rollout(load_config("n6m6", episode_steps=60), method, int(before.seed),
                          path=policy)
-    for key in ("qpos", "mocap_pos", "actions", "coverage_matrix", "vdm2c", "m2c", "coverage"):
+    for key in ("qpos", "mocap_pos", "actions", "coverage_matrix"):  # the trajectory: exact
         assert np.array_equal(getattr(now, key), getattr(before, key)), key
+    for key in ("vdm2c", "m2c", "coverage"):  # the metrics, to the last bits numpy's trig keeps
+        np.testing.assert_allclose(getattr(now, key), getattr(before, key), rtol=0, atol=1e-12,
+                                   err_msg=key)
     assert Replay.from_file(path).check() == []

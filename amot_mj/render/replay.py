@@ -22,6 +22,9 @@ from amot_mj.sim.simulation import line_of_sight, observe_state
 dm_mujoco = import_dm_control("mujoco")
 
 
+
+METRIC_ATOL = 1e-12  # a recorded metric matches its replay within this
+
 class StepOutOfRange(UsageError, IndexError):
     """A step index outside the recording."""
 
@@ -117,7 +120,8 @@ class Replay:
         return observe_state(self.cfg, cam_xpos, cam_xmat, pos, visible)
 
     def check(self) -> list[Mismatch]:
-        """Recompute every step and compare with the recording; [] when all match exactly."""
+        """Recompute every step and compare with the recording; [] when all match: the coverage
+        exactly, the metrics to 1e-12 (numpy builds differ in the last bits of their trig)."""
         out = []
         for t in range(self.steps + 1):
             obs = self.recompute(t)
@@ -125,7 +129,7 @@ class Replay:
                 out.append(Mismatch(t, "coverage_matrix", self.rec.coverage_matrix[t].astype(int),
                                     obs.covered.astype(int)))
             for k in METRIC_KEYS:
-                if obs.metrics[k] != float(getattr(self.rec, k)[t]):
+                if not abs(obs.metrics[k] - float(getattr(self.rec, k)[t])) <= METRIC_ATOL:
                     out.append(Mismatch(t, k, float(getattr(self.rec, k)[t]), obs.metrics[k]))
         return out
 
