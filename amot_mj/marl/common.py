@@ -151,7 +151,7 @@ def finish_training(algo: str, cfg, run_dir: Path, hp, prog: ProgressLog, vec, w
     if callable(getattr(vec, "close", None)):
         vec.close()  # worker processes, where there are any
     return {"num_timesteps": steps, "env_steps": steps, "new_steps": new, "wall_s": wall,
-            "steps_per_s": steps / wall if wall else float("nan"), "recent_vdm2c": recent}
+            "steps_per_s": steps / wall if wall else 0.0, "recent_vdm2c": recent}
 
 
 def make_validator(algo: str, cfg, run_dir: Path, hp, n: int, m: int, policy_fn, weights_fn):

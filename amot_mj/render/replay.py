@@ -21,8 +21,6 @@ from amot_mj.sim.simulation import line_of_sight, observe_state
 
 dm_mujoco = import_dm_control("mujoco")
 
-
-
 METRIC_ATOL = 1e-12  # a recorded metric matches its replay within this
 
 class StepOutOfRange(UsageError, IndexError):

@@ -41,8 +41,8 @@ class Job:
         """'done', 'partial' (interrupted: resume it) or 'new'."""
         summary = self.run_dir / "summary.json"
         if summary.is_file():
-            s = read_json(summary, "run summary", ("num_timesteps",))
-            if s["num_timesteps"] >= self.total_steps:
+            if summary_done(read_json(summary, "run summary", ("num_timesteps",)),
+                            self.total_steps):
                 return "done"
         return "partial" if (self.run_dir / "config.json").is_file() else "new"
 
@@ -277,6 +277,12 @@ def _sb3_rounded(total: int, args: dict, n_envs: int, n_steps: int) -> int:
     return -(-int(total) // per) * per
 
 
+def summary_done(summary: dict, total_steps: int) -> bool:
+    """Whether a run's ``summary.json`` content records its whole budget of ``total_steps``."""
+    n = summary.get("num_timesteps")
+    return isinstance(n, (int, float)) and not isinstance(n, bool) and n >= total_steps
+
+
 def job_state(job: Job, runs) -> str:
     """'done', 'partial' or 'new', from where the run folders live (``runs``: a `Runs`, or a
     local folder): the stored ``summary.json`` with the full budget, else ``config.json``."""
@@ -287,7 +293,7 @@ def job_state(job: Job, runs) -> str:
         return job.state()
     store, rel = runs.store(), runs.rel(job.run_dir)
     if store.is_file(f"{rel}/summary.json"):
-        s = store.read_json(f"{rel}/summary.json", "run summary", ("num_timesteps",))
-        if s["num_timesteps"] >= job.total_steps:
+        if summary_done(store.read_json(f"{rel}/summary.json", "run summary",
+                                        ("num_timesteps",)), job.total_steps):
             return "done"
     return "partial" if store.is_file(f"{rel}/config.json") else "new"

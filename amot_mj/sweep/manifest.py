@@ -7,7 +7,7 @@ from pathlib import Path
 
 from amot_mj.io import atomic_write_json
 from amot_mj.sweep.choice import read_choice
-from amot_mj.sweep.jobs import executor_jobs, job_state, plan, search_jobs
+from amot_mj.sweep.jobs import executor_jobs, job_state, plan, search_jobs, summary_done
 
 
 def write_manifest(spec: dict, runs_dir, out: str | Path,
@@ -52,6 +52,4 @@ def _on_record(results_dir: Path, rel: str, total_steps: int) -> tuple[dict, str
         summary = json.loads(f.read_text())
     except (OSError, ValueError):
         return {}, "new"
-    done = isinstance(summary.get("num_timesteps"), (int, float)) and \
-        summary["num_timesteps"] >= total_steps
-    return (summary, "done") if done else ({}, "new")
+    return (summary, "done") if summary_done(summary, total_steps) else ({}, "new")

@@ -26,6 +26,7 @@ def run_sweep(spec: dict, runs_dir, address: str | None = None,
     root = runs.plan_root()
     results_dir = Path(results_dir or f"results/{spec['name']}")
     choice = read_choice(spec, results_dir)
+    on_record = choice is not None  # the search's trials ran before: their rates are on record
     stage1 = first_stage(spec, root, choice)
     main = plan(spec, root, choice) if ("search" not in spec or choice) else []
     known = {j.key: j for j in stage1 + main}
@@ -50,7 +51,7 @@ def run_sweep(spec: dict, runs_dir, address: str | None = None,
                 state.setdefault(j.key, before[j.key])
         every = stage1 + [j for j in main if j.key not in {x.key for x in stage1}]
         prior = _recorded_rates(search_jobs(spec, root), results_dir) if (
-            "search" in spec and stage1 == executor_jobs(spec, root)) else {}
+            "search" in spec and on_record) else {}
         _run_jobs(spec, [j for j in every if state[j.key] != "done"], every, log, runs, state,
                   prior)
     return before

@@ -183,7 +183,7 @@ def train_factored(*, make_env, eval_fn, run_dir: Path, meta: dict, cfg, total_s
     total_wall = log.wall_s()
     log.close()
     return {"num_timesteps": steps, "new_steps": new, "wall_s": total_wall,
-            "steps_per_s": new / wall if wall > 0 else float("nan"), "env_steps": steps * spc,
+            "steps_per_s": new / wall if wall > 0 else 0.0, "env_steps": steps * spc,
             "best_score": best}
 
 

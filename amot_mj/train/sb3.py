@@ -271,6 +271,6 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
     latest_rec = read_latest(run_dir)
     total_wall = latest_rec["wall_s"] if latest_rec else wall + float(init.get("init_wall_s", 0.0))
     return {"num_timesteps": model.num_timesteps, "new_steps": new_steps, "wall_s": total_wall,
-            "steps_per_s": new_steps / wall if wall > 0 else float("nan"),
+            "steps_per_s": new_steps / wall if wall > 0 else 0.0,  # strict JSON: no NaN
             "env_steps": model.num_timesteps * steps_per_call + int(init.get("bc_env_steps", 0)),
             "best_score": cb.best, **init}
