@@ -23,6 +23,7 @@ dm_mujoco = import_dm_control("mujoco")
 
 METRIC_ATOL = 1e-12  # a recorded metric matches its replay within this
 
+
 class StepOutOfRange(UsageError, IndexError):
     """A step index outside the recording."""
 
