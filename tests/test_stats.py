@@ -3,6 +3,7 @@ bootstrap over seeds and episodes, rliable's aggregates, the marl-eval export, t
 protocol, and seed choice from validation only."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -195,3 +196,26 @@ def test_a_test_report_takes_the_diagnostics_from_the_development_split(tmp_path
     assert r["development"]["hrl"] == pytest.approx(np.mean(
         [dev[("hrl", "n4m5", s)]["vdm2c"]["mean"] for s in spec["seeds"]]))
     assert set(r["paired"]) == {"greedy", "mappo"}
+
+
+def test_the_committed_marl_eval_export_matches_table_one():
+    """The shipped export of the parity sweep loads with rliable unchanged, and each method's
+    per-seed scores are Table I's seed means (the same runs, the same test episodes)."""
+    from rliable import library, metrics
+
+    root = Path(__file__).resolve().parents[1]
+    export, table = root / "results/table1/marl_eval.json", root / "results/table1/table1.json"
+    if not (export.is_file() and table.is_file()):
+        pytest.skip("the parity sweep's report has not been committed")
+    data, t1 = json.loads(export.read_text()), json.loads(table.read_text())
+    presets = sorted(data["amot_mj"])
+    assert presets == sorted(t1["results"])
+    scores = scores_from_marl_eval(data)
+    for method in ("hrl", "hrl_bc", "mappo", "mappo_bc", "maddpg"):
+        assert scores[method].shape == (5, len(presets)), method
+        for j, p in enumerate(presets):
+            assert scores[method][:, j] == pytest.approx(t1["results"][p][method]["seed_means"])
+    point, ci = library.get_interval_estimates(
+        {m: scores[m] for m in ("hrl", "mappo")}, metrics.aggregate_mean, reps=200)
+    lo, hi = np.ravel(ci["hrl"])
+    assert lo <= point["hrl"] <= hi
