@@ -81,7 +81,7 @@ def test_every_table_equals_what_the_generator_writes_now():
         assert docs_tables.rewrite(text, page.name) == text, page
     used = docs_tables.used()
     assert used == set(docs_tables.TABLES), set(docs_tables.TABLES) ^ used  # none left unused
-    assert "table1_earlier:vdm2c" in docs_tables._MARK.findall((ROOT / "README.md").read_text())
+    assert "table1:vdm2c" in docs_tables._MARK.findall((ROOT / "README.md").read_text())
     assert docs_tables.main(["--check"]) == 0
 
 
