@@ -194,3 +194,42 @@ def test_worker_processes_train_the_same_weights(algo, tmp_path):
     for key in weights[0]:
         for k in weights[0][key]:
             assert torch.equal(weights[0][key][k], weights[1][key][k])
+
+
+def test_maddpg_update_gives_the_critic_its_own_loss_gradient_only():
+    """One MADDPG update: the critic's gradient is that of the critic's loss alone (clipped as
+    in training), with nothing added by the actors' loss, and the critic stays trainable."""
+    import copy
+
+    import torch
+    import torch.nn.functional as F
+
+    from amot_mj.marl.maddpg import Critic, _update
+    from amot_mj.policies.networks import BatchedActors
+
+    n, m, d, size = 3, 2, 6, 64
+    hp = MADDPGConfig(hidden=16, batch_size=32)
+    torch.manual_seed(0)
+    actors, critic = BatchedActors(n, d, hp.hidden), Critic(n, m, 2 * hp.hidden)
+    nets = [actors, critic, copy.deepcopy(actors), copy.deepcopy(critic)]
+    before = copy.deepcopy(nets)
+    opts = [torch.optim.Adam(actors.parameters()), torch.optim.Adam(critic.parameters())]
+    r = np.random.default_rng(1)
+    buf = {"obs": r.standard_normal((size, n, d)).astype(np.float32),
+           "act": r.integers(0, 9, (size, n)), "rew": r.standard_normal(size).astype(np.float32),
+           "next": r.standard_normal((size, n, d)).astype(np.float32)}
+    _update(buf, size, np.random.default_rng(7), hp, *nets, *opts)
+
+    _, c0, a0_t, c0_t = before  # the same batch and loss on the weights before the update
+    i = np.random.default_rng(7).integers(0, size, hp.batch_size)
+    o, a = torch.as_tensor(buf["obs"][i]), torch.as_tensor(buf["act"][i])
+    with torch.no_grad():
+        o2 = torch.as_tensor(buf["next"][i])
+        y = torch.as_tensor(buf["rew"][i])[:, None] + hp.gamma * c0_t(
+            o2, F.one_hot(a0_t(o2).argmax(-1), 9).float())
+    F.mse_loss(c0(o, F.one_hot(a, 9).float()), y).backward()
+    torch.nn.utils.clip_grad_norm_(c0.parameters(), 1.0)
+    for p, q in zip(critic.parameters(), c0.parameters(), strict=True):
+        assert p.requires_grad
+        torch.testing.assert_close(p.grad, q.grad, rtol=0, atol=1e-6)
+    assert any(not torch.equal(p, q) for p, q in zip(critic.parameters(), c0.parameters(), strict=True))

@@ -190,9 +190,13 @@ def _update(buf, size, rng, hp, actors, critic, actors_t, critic_t, opt_a, opt_c
     onehot = F.one_hot(a, 9).float()
     eye = torch.eye(n)[None, :, :, None]  # (1, i, j, 1): agent i substitutes its own action
     joint = eye * soft[:, None] + (1 - eye) * onehot[:, None]  # (B, i, n, 9)
-    a_loss = -critic.each(o, joint).mean() + 1e-3 * (logits ** 2).mean()
-    opt_a.zero_grad()
-    a_loss.backward()
+    critic.requires_grad_(False)  # the actors' loss needs the critic's input gradient only
+    try:
+        a_loss = -critic.each(o, joint).mean() + 1e-3 * (logits ** 2).mean()
+        opt_a.zero_grad()
+        a_loss.backward()
+    finally:
+        critic.requires_grad_(True)
     nn.utils.clip_grad_norm_(actors.parameters(), 1.0)
     opt_a.step()
     polyak(actors_t, actors, hp.tau)
