@@ -1,5 +1,5 @@
-"""The policies shipped under assets/policies load for every preset, act deterministically, and
-beat a stated floor that random actions and random weights both fail."""
+"""The policies shipped under assets/policies load for every preset, act deterministically, reach
+a stated floor that random actions fail, and beat their own copies with random weights."""
 
 import numpy as np
 import pytest
@@ -14,14 +14,18 @@ from amot_mj.policies.io import PolicyLoadError
 from amot_mj.seeds import VAL_SEED_START
 
 # Mean VDM2C (x100) over 3 validation episodes of 100 steps that each shipped policy must reach.
-# Measured (2026-12-14, same episodes): random actions 28-42, random weights at most 65.4
-# (the n6m6 hierarchy), shipped policies 68.7 (n4m7 hierarchy) to 89.1.
+# Measured (2026-12-20, same episodes; `python tests/test_shipped.py` prints every figure):
+# random actions 37.7-57.1, every camera held still 72.4-85.2, the shipped policies 73.6 (n4m5
+# MADDPG) to 93.0 (n6m5 hierarchy), their copies with random weights (scramble seed 0) 4.9-37.7,
+# except the n6m6 hierarchy's at 83.2: its random coordinator assigns no camera a target, so every
+# camera holds still and scores what holding still scores. No floor separates that from a trained
+# policy without failing MADDPG, which scores below holding still on four presets over these
+# short episodes, so each shipped policy must also beat its own random-weight copy by
+# SCRAMBLED_MARGIN (measured smallest gap: 7.0, that n6m6 hierarchy; every other gap is over 55).
 FLOORS = {"n4m5": 60.0, "n4m6": 55.0, "n4m7": 55.0, "n6m5": 70.0, "n6m6": 70.0}
 FLOOR_SEEDS = [VAL_SEED_START, VAL_SEED_START + 1, VAL_SEED_START + 2]
-# Measured: the shipped n6m6 hierarchy with random weights (scramble seed 0) scores 83.2 over
-# FLOOR_SEEDS, above the floor of 70; the floor cannot rule it out there, so that one check
-# is not made (the trained policy must still reach the floor).
-SCRAMBLED_ABOVE_FLOOR = {("hrl", "n6m6")}
+SCRAMBLED_MARGIN = 5.0
+SHIPPED_METHODS = ("hrl", "mappo", "mappo_bc", "maddpg")
 
 
 class RandomActions(Policy):
@@ -31,6 +35,13 @@ class RandomActions(Policy):
 
     def act_array(self, observations):
         return self.rng.integers(0, 9, len(self.agents))
+
+
+class HoldStill(Policy):
+    """Every camera keeps its pose (action 4) all episode."""
+
+    def act_array(self, observations):
+        return np.full(len(self.agents), 4)
 
 
 def scramble(policy, seed: int):
@@ -50,15 +61,25 @@ def score(env, make) -> float:
     return 100 * float(np.mean([run_episode(env, make(), s)["vdm2c"] for s in FLOOR_SEEDS]))
 
 
+def figures(preset: str) -> dict:
+    """Score (see `score`) of random actions, holding still, and each shipped policy beside its
+    random-weight copy (key ``method~0``) on ``preset``."""
+    env = MultiCameraEnv(load_config(preset, episode_steps=100))
+    row = {"random": score(env, lambda: RandomActions(env)),
+           "still": score(env, lambda: HoldStill(env))}
+    for method in SHIPPED_METHODS:
+        row[method] = score(env, lambda m=method: make_policy(m, env))
+        row[method + "~0"] = score(env, lambda m=method: scramble(make_policy(m, env), 0))
+    return row
+
+
 @pytest.mark.parametrize("preset", TABLE1_PRESETS)
 def test_shipped_policies_beat_the_floor_random_fails(preset):
-    env = MultiCameraEnv(load_config(preset, episode_steps=100))
-    floor = FLOORS[preset]
-    assert score(env, lambda: RandomActions(env)) < floor
-    for method in ("hrl", "mappo", "maddpg"):
-        if (method, preset) not in SCRAMBLED_ABOVE_FLOOR:
-            assert score(env, lambda m=method: scramble(make_policy(m, env), 0)) < floor, method
-        assert score(env, lambda m=method: make_policy(m, env)) >= floor, method
+    row, floor = figures(preset), FLOORS[preset]
+    assert row["random"] < floor
+    for method in SHIPPED_METHODS:
+        assert row[method] >= floor, method
+        assert row[method] >= row[method + "~0"] + SCRAMBLED_MARGIN, (method, row)
 
 
 @pytest.mark.parametrize("method", ["hrl", "mappo", "maddpg"])
@@ -118,3 +139,13 @@ def test_the_shipped_record_is_each_sweeps_own_choice():
             method, preset = key.split("/")
             folder = root / "assets" / "policies" / method / preset
             assert folder.is_dir() and any(folder.iterdir()), f"{key}: nothing in {folder}"
+
+
+def measure() -> None:
+    """Print the figures behind FLOORS and SCRAMBLED_MARGIN, preset by preset."""
+    for preset in TABLE1_PRESETS:
+        print(preset, " ".join(f"{k} {v:.1f}" for k, v in figures(preset).items()), flush=True)
+
+
+if __name__ == "__main__":
+    measure()
