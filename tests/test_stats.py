@@ -211,6 +211,10 @@ def test_the_committed_marl_eval_export_matches_table_one():
     presets = sorted(data["amot_mj"])
     assert presets == sorted(t1["results"])
     scores = scores_from_marl_eval(data)
+    for p in presets:  # the one evaluation is both the last step's and the absolute metrics
+        for method, runs in data["amot_mj"][p].items():
+            for run in runs.values():
+                assert run["step_0"]["vdm2c"] == run["absolute_metrics"]["vdm2c"], (p, method)
     for method in ("hrl", "hrl_bc", "mappo", "mappo_bc", "maddpg"):
         assert scores[method].shape == (5, len(presets)), method
         for j, p in enumerate(presets):
