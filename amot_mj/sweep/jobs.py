@@ -39,12 +39,9 @@ class Job:
 
     def state(self) -> str:
         """'done', 'partial' (interrupted: resume it) or 'new'."""
-        summary = self.run_dir / "summary.json"
-        if summary.is_file():
-            if summary_done(read_json(summary, "run summary", ("num_timesteps",)),
-                            self.total_steps):
-                return "done"
-        return "partial" if (self.run_dir / "config.json").is_file() else "new"
+        return _state(lambda name: (self.run_dir / name).is_file(),
+                      lambda: read_json(self.run_dir / "summary.json", "run summary",
+                                        ("num_timesteps",)), self.total_steps)
 
     def command(self) -> list[str]:
         """The command line that runs the job (``--resume`` when it is partial, no progress bar)."""
@@ -292,8 +289,15 @@ def job_state(job: Job, runs) -> str:
     if runs.direct:
         return job.state()
     store, rel = runs.store(), runs.rel(job.run_dir)
-    if store.is_file(f"{rel}/summary.json"):
-        if summary_done(store.read_json(f"{rel}/summary.json", "run summary",
-                                        ("num_timesteps",)), job.total_steps):
-            return "done"
-    return "partial" if store.is_file(f"{rel}/config.json") else "new"
+    return _state(lambda name: store.is_file(f"{rel}/{name}"),
+                  lambda: store.read_json(f"{rel}/summary.json", "run summary",
+                                          ("num_timesteps",)), job.total_steps)
+
+
+def _state(is_file, read_summary, total_steps: int) -> str:
+    """'done' when the run folder's ``summary.json`` (``read_summary()``) records the whole
+    budget, else 'partial' when it has a ``config.json``, else 'new' (``is_file(name)``: whether
+    the folder holds that file)."""
+    if is_file("summary.json") and summary_done(read_summary(), total_steps):
+        return "done"
+    return "partial" if is_file("config.json") else "new"
