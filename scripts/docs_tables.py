@@ -127,9 +127,8 @@ class Sweep:
 
     def caption(self, d: dict, what: str) -> str:
         seeds = len(d.get("seeds", []))
-        split = {"test": "test", "evaluation": "evaluation"}.get(d.get("split"), "evaluation")
         return (f"{what}: mean ± std over {seeds} training seeds of each seed's mean over "
-                f"{d.get('episodes', '?')} {split} episodes (the untrained rows have no training "
+                f"{d.get('episodes', '?')} {self.split(d)} episodes (the untrained rows have no training "
                 "seed).")
 
     def aggregates(self, d: dict) -> str:
