@@ -109,3 +109,13 @@ def test_set_refuses_bad_pairs_in_one_line(args, says, capsys):
     assert main(["evaluate", "--methods", "greedy", "--episodes", "1", "--no-progress", *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ") and says in err[0], err
+
+
+def test_evaluate_help_names_every_method():
+    from dataclasses import fields
+
+    from amot_mj.commands.evaluate import Args
+    from amot_mj.policies import METHODS
+
+    help_text = next(f for f in fields(Args) if f.name == "methods").metadata["help"]
+    assert sorted(help_text.removeprefix("methods: ").split()) == sorted(METHODS)

@@ -61,15 +61,24 @@ def test_oracle_is_ceiling_of_greedy():
 def test_greedy_beats_standing_still_and_is_deterministic():
     env = MultiCameraEnv(load_config("n4m5", episode_steps=150))
     greedy = make_policy("greedy", env)
-
-    class Still(amot_mj.policies.Policy):
-        def act_array(self, observations):
-            return np.full(len(self.agents), 4)
-
     g = [episode(env, greedy, s) for s in range(3)]
-    s = [episode(env, Still(env), s) for s in range(3)]
+    s = [episode(env, make_policy("fixed", env), s) for s in range(3)]
     assert np.mean(g) > np.mean(s)
     assert g == [episode(env, greedy, s) for s in range(3)]
+
+
+def test_fixed_cameras_keep_their_initial_pose_all_episode():
+    env = MultiCameraEnv(load_config("n4m5", episode_steps=30, camera_init="random"))
+    fixed = make_policy("fixed", env)
+    obs, _ = env.reset(seed=3)
+    start = env.sim.data.qpos[[*env.sim.pan_qadr, *env.sim.tilt_qadr]].copy()
+    assert np.abs(start).max() > 0.01  # random initial poses, not the home pose
+    while env.agents:
+        obs, *_ = env.step(fixed.act(obs))
+        pose = env.sim.data.qpos[[*env.sim.pan_qadr, *env.sim.tilt_qadr]]
+        np.testing.assert_allclose(pose, start, atol=1e-3)
+    with pytest.raises(amot_mj.errors.UsageError, match="needs no trained weights"):
+        make_policy("fixed", env, path="somewhere")
 
 
 def test_select_assigned_keeps_closest_to_axis():

@@ -15,11 +15,11 @@ from amot_mj.seeds import VAL_SEED_START
 
 # Mean VDM2C (x100) over 3 validation episodes of 100 steps that each shipped policy must reach.
 # Measured (2026-12-20, same episodes; `python tests/test_shipped.py` prints every figure):
-# random actions 37.7-57.1, every camera held still 72.4-85.2, the shipped policies 73.6 (n4m5
+# random actions 37.7-57.1, fixed cameras 72.4-85.2, the shipped policies 73.6 (n4m5
 # MADDPG) to 93.0 (n6m5 hierarchy), their copies with random weights (scramble seed 0) 4.9-37.7,
 # except the n6m6 hierarchy's at 83.2: its random coordinator assigns no camera a target, so every
-# camera holds still and scores what holding still scores. No floor separates that from a trained
-# policy without failing MADDPG, which scores below holding still on four presets over these
+# camera holds still and scores what fixed cameras score. No floor separates that from a trained
+# policy without failing MADDPG, which scores below fixed cameras on four presets over these
 # short episodes, so each shipped policy must also beat its own random-weight copy by
 # SCRAMBLED_MARGIN (measured smallest gap: 7.0, that n6m6 hierarchy; every other gap is over 55).
 FLOORS = {"n4m5": 60.0, "n4m6": 55.0, "n4m7": 55.0, "n6m5": 70.0, "n6m6": 70.0}
@@ -35,13 +35,6 @@ class RandomActions(Policy):
 
     def act_array(self, observations):
         return self.rng.integers(0, 9, len(self.agents))
-
-
-class HoldStill(Policy):
-    """Every camera keeps its pose (action 4) all episode."""
-
-    def act_array(self, observations):
-        return np.full(len(self.agents), 4)
 
 
 def scramble(policy, seed: int):
@@ -62,11 +55,11 @@ def score(env, make) -> float:
 
 
 def figures(preset: str) -> dict:
-    """Score (see `score`) of random actions, holding still, and each shipped policy beside its
+    """Score (see `score`) of random actions, fixed cameras, and each shipped policy beside its
     random-weight copy (key ``method~0``) on ``preset``."""
     env = MultiCameraEnv(load_config(preset, episode_steps=100))
     row = {"random": score(env, lambda: RandomActions(env)),
-           "still": score(env, lambda: HoldStill(env))}
+           "fixed": score(env, lambda: make_policy("fixed", env))}
     for method in SHIPPED_METHODS:
         row[method] = score(env, lambda m=method: make_policy(m, env))
         row[method + "~0"] = score(env, lambda m=method: scramble(make_policy(m, env), 0))

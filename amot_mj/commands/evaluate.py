@@ -16,11 +16,13 @@ class Args:
 
     preset: str = arg("n4m5", "preset name (n4m5 n4m6 n4m7 n6m5 n6m6) or a YAML config path")
     methods: list[str] = arg(default_factory=lambda: ["greedy", "oracle"],
-                             help="methods: greedy oracle hrl mappo maddpg hrl-oracle-assign "
-                                  "scripted-oracle-assign midrange-oracle-assign scripted-pair-assign")
+                             help="methods: fixed greedy scripted oracle hrl mappo mappo_bc "
+                                  "maddpg hrl-oracle-assign scripted-oracle-assign "
+                                  "midrange-oracle-assign scripted-pair-assign")
     episodes: int = arg(20, "evaluation episodes per method")
-    split: str = arg("evaluation", "seed range: evaluation (reported results, from 1,000,000) or "
-                     "validation (development choices, from 900,000); see amot_mj/seeds.py")
+    split: str = arg("evaluation", "seed range: evaluation (development evaluation, from "
+                     "1,000,000), validation (development choices, from 900,000) or test (the "
+                     "protocol's one final read, from 2,000,000); see amot_mj/seeds.py")
     seed: int | None = arg(None, "first seed (default: the start of the split's range)")
     episode_steps: int | None = arg(None, "override the episode length (control steps)")
     set: list[str] = set_arg()

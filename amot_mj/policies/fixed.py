@@ -1,0 +1,21 @@
+"""Fixed cameras: the floor every controller should clear."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from amot_mj.policies.base import Policy
+
+HOLD = 4  # the action that keeps a camera's pan and tilt setpoints
+
+
+class Fixed(Policy):
+    """Every camera holds its initial pose all episode (action 4 for every camera, every step):
+    what the arena's cameras cover with no control at all. It needs no training and reads
+    nothing."""
+
+    name = "fixed"
+
+    def act_array(self, observations: dict) -> np.ndarray:
+        """The hold action for every camera, whatever it observes."""
+        return np.full(len(self.agents), HOLD, dtype=np.int64)
