@@ -423,7 +423,7 @@ def time_table(sweep: str) -> str:
             raise TableError(f"{rel}: {key} has no recorded wall_s (not finished): finish the "
                              "sweep first")
         if key.startswith("search/"):
-            group = "search (every trial, with the hierarchy's own executors)"
+            group = "search on record (every trial, with the hierarchy's own executors)"
         elif "/executors/" in key:
             group = "executors (7 per training seed)"
         else:
@@ -444,8 +444,14 @@ def time_table(sweep: str) -> str:
                       f"results/{sweep}/{split}/{f.name}") for f in files]
         if files:
             rows.append([f"evaluation: {what}", str(len(files)), f"{sum(walls) / 3600:.2f}"])
+    earlier = sorted(p.name for p in (ROOT / "results" / sweep).glob("search_round*")
+                     if p.is_dir())
+    untimed = (f" The earlier search round{'s' if len(earlier) > 1 else ''} in "
+               + ", ".join(f"`results/{sweep}/{e}/`" for e in earlier)
+               + " (its ranges were then widened) trained as many trials at the same fraction "
+               "but was not timed, so it is not in these figures.") if earlier else ""
     return (f"Recorded time of `sweeps/{sweep}.yaml`: each task's own wall time (one core each), "
-            "summed, from `manifest.json` and the evaluation files.\n\n"
+            f"summed, from `manifest.json` and the evaluation files.{untimed}\n\n"
             + _table(["what", "runs", "core-hours"], rows))
 
 

@@ -162,12 +162,15 @@ def test_the_time_table_sums_recorded_seconds_by_group(tmp_path, monkeypatch):
     (res / "test" / "b.json").write_text(json.dumps({"wall_s": 1800}))
     monkeypatch.setattr(docs_tables, "ROOT", tmp_path)
     out = docs_tables.time_table("s")
-    assert "| search (every trial, with the hierarchy's own executors) | 2 | 0.20 |" in out
+    assert "| search on record (every trial, with the hierarchy's own executors) | 2 | 0.20 |" in out
     assert "| executors (7 per training seed) | 1 | 0.50 |" in out
     assert "| Ours (HRL): coordinators | 1 | 1.00 |" in out
     assert "| HRL + imitation: coordinators | 1 | 0.50 |" in out
     assert "| MAPPO + imitation | 1 | 2.00 |" in out
     assert "| **training, all** | 6 | **4.20** |" in out and "| evaluation: test | 2 | 1.00 |" in out
+    assert "not timed" not in out
+    (res / "search_round1").mkdir()  # an earlier, untimed round is said to be left out
+    assert "`results/s/search_round1/` (its ranges were then widened)" in docs_tables.time_table("s")
     (res / "manifest.json").write_text(json.dumps({"runs": [{"key": "seed0/x_n4m5"}]}))
     with pytest.raises(docs_tables.TableError, match="seed0/x_n4m5 has no recorded wall_s"):
         docs_tables.time_table("s")
