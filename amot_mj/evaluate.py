@@ -65,8 +65,9 @@ def evaluate(cfg: Config | str, method: str, episodes: int = 20, seed: int | Non
              path=None, progress: bool = True, split: str = "evaluation") -> dict:
     """Evaluate ``method`` for ``episodes`` episodes with seeds ``seed .. seed + episodes - 1``
     (default: the start of the range), which must lie in the ``split``'s range:
-    ``"evaluation"`` (`amot_mj.seeds.EVALUATION`, for reported results) or ``"validation"``
-    (`amot_mj.seeds.VALIDATION`, for every choice made while developing)."""
+    ``"evaluation"`` (`amot_mj.seeds.EVALUATION`, the development evaluation split),
+    ``"validation"`` (`amot_mj.seeds.VALIDATION`, for every choice made while developing) or
+    ``"test"`` (`amot_mj.seeds.TEST`, read once per frozen protocol)."""
     cfg = load_config(cfg) if isinstance(cfg, str) else cfg
     seed = seeds.split_seeds(split, seed, episodes).start
     env = MultiCameraEnv(cfg)
