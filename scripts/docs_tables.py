@@ -21,18 +21,11 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from amot_mj.policies.names import NAMES, ORDER  # the methods' names and column order
+
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = ("README.md", "docs/*.md")
 
-# Column order and names of the methods (amot_mj.report's names win where it has them).
-ORDER = ("greedy", "scripted", "maddpg", "mappo", "mappo_bc", "hrl", "hrl_bc", "oracle")
-NAMES = {"greedy": "Greedy", "scripted": "Scripted (pair rule + midrange)", "maddpg": "MADDPG",
-         "mappo": "MAPPO", "mappo_bc": "MAPPO + imitation", "hrl": "Ours (HRL)",
-         "hrl_bc": "HRL + imitation (variant)", "oracle": "Oracle (ceiling)",
-         "hrl-oracle-assign": "Oracle assignment + trained executors",
-         "scripted-oracle-assign": "Oracle assignment + scripted tracker",
-         "midrange-oracle-assign": "Oracle assignment + midrange tracker",
-         "scripted-pair-assign": "best-angle pair rule + scripted tracker"}
 # The reconstruction metrics of table1.json: section -> (label, unit, format)
 METRICS = {"rmse": ("RMSE", "m", ".3f"), "median_error": ("median error", "m", ".3f"),
            "within": ("within 0.5 m", "%", ".1f")}
@@ -40,14 +33,6 @@ METRICS = {"rmse": ("RMSE", "m", ".3f"), "median_error": ("median error", "m", "
 
 class TableError(ValueError):
     """A page or a JSON file does not hold what its table needs."""
-
-
-def _names() -> dict:
-    try:
-        from amot_mj import report
-    except ImportError:  # the report's optional dependencies are missing: our own names
-        return NAMES
-    return {**NAMES, **getattr(report, "NAMES", {})}
 
 
 def _read(rel: str) -> dict:
@@ -134,7 +119,7 @@ class Sweep:
     def aggregates(self, d: dict) -> str:
         """rliable's mean and IQM over (training seed, preset) runs and the probability that
         Ours improves on each method, each with its 95% stratified-bootstrap CI."""
-        names, agg = _names(), _get(d, ("aggregates",), self.rel)
+        names, agg = NAMES, _get(d, ("aggregates",), self.rel)
         poi = agg.get("poi", {})
         rows = [[names.get(m, m), _ci(a["mean"], ".2f"), _ci(a["iqm"], ".2f"),
                  _ci(poi[m], ".2f") if m in poi else "-"]
@@ -148,7 +133,7 @@ class Sweep:
 
     def hierarchical(self, d: dict) -> str:
         """Ours minus each method per preset, from the hierarchical bootstrap."""
-        names, res = _names(), d["results"]
+        names, res = NAMES, d["results"]
         rows_in = {p: _get(r, ("paired",), f"{self.rel} {p}") for p, r in res.items()}
         cols = _columns(rows_in)
         rows = [[p] + [_ci(r[m]) for m in cols] for p, r in rows_in.items()]
@@ -161,7 +146,7 @@ class Sweep:
         """Per preset, the baselines Ours leads with the hierarchical bootstrap's 95% CI above 0,
         and the ones it does not (CI touching or below 0). Its own variant and the Oracle
         ceiling are not baselines."""
-        names, res = _names(), d["results"]
+        names, res = NAMES, d["results"]
         not_baselines = ("hrl_bc", "oracle")
         rows, every = [], 0
         for p, r in res.items():
@@ -183,7 +168,7 @@ class Sweep:
 
     def development(self, d: dict) -> str:
         """The development evaluation split's seed-mean VDM2C beside the test split's."""
-        names, res = _names(), d["results"]
+        names, res = NAMES, d["results"]
         rows_in = {p: _get(r, ("development",), f"{self.rel} {p}") for p, r in res.items()}
         cols = _columns(rows_in)
         rows = [[p] + [f"{r[m]:.2f}" for m in cols] for p, r in rows_in.items()]
@@ -193,7 +178,7 @@ class Sweep:
 
     def methods(self, d: dict, section: str | None = None) -> str:
         """A method-by-preset table of seed means (``section`` None: VDM2C, the top level)."""
-        names, res = _names(), d["results"]
+        names, res = NAMES, d["results"]
         rows_in = {p: (r if section is None else _get(r, (section,), f"{self.rel} {p}"))
                    for p, r in res.items()}
         cols = _columns(rows_in, _is_method)
@@ -208,7 +193,7 @@ class Sweep:
         return f"{self.caption(d, f'{label} ({unit})')}\n\n{table}"
 
     def paired(self, d: dict, section: str = "paired", what: str = "") -> str:
-        names, res = _names(), d["results"]
+        names, res = NAMES, d["results"]
         rows_in = {p: _get(r, (section,), f"{self.rel} {p}") for p, r in res.items()}
         cols = _columns(rows_in)
         rows = [[p] + [_ci(r[m]) for m in cols] for p, r in rows_in.items()]
@@ -217,7 +202,7 @@ class Sweep:
                 + _table(["preset"] + [names.get(m, m) for m in cols], rows))
 
     def diagnostics(self, d: dict) -> str:
-        names, res = _names(), d["results"]
+        names, res = NAMES, d["results"]
         rows_in = {p: _get(r, ("diagnostics",), f"{self.rel} {p}") for p, r in res.items()}
         cols = _columns(rows_in, _is_method)
         rows = [[p] + [_mean_std(r[m]) for m in cols] for p, r in rows_in.items()]
@@ -228,7 +213,7 @@ class Sweep:
                 + _table(["preset"] + [names.get(m, m) for m in cols], rows))
 
     def shipped(self, d: dict) -> str:
-        names, res = _names(), d["results"]
+        names, res = NAMES, d["results"]
         rows_in = {p: _get(r, ("shipped",), f"{self.rel} {p}") for p, r in res.items()}
         cols = _columns(rows_in)
         rows = [[p] + [f"{r[m]:.2f}" for m in cols] for p, r in rows_in.items()]
@@ -278,7 +263,7 @@ def search_table(sweep: str = "table1") -> str:
     """Every search trial: its arguments and its validation score; the chosen one in bold."""
     scores = _read(f"results/{sweep}/search/scores.json")
     choice = _read(f"results/{sweep}/search/choice.json")
-    names, rows = _names(), []
+    names, rows = NAMES, []
     for key, vals in _get(scores, ("scores",), "scores.json").items():
         method, preset = key.split("/", 1)
         trials = _get(choice, ("trials", method), "choice.json")
@@ -298,7 +283,7 @@ def search_table(sweep: str = "table1") -> str:
 def reconstruction_table() -> str:
     """The shipped policies of the open presets on every preset (occluder presets: a transfer):
     VDM2C / RMSE / within 0.5 m over validation episodes (results/reconstruction/*.json)."""
-    names, cells, order = _names(), {}, []
+    names, cells, order = NAMES, {}, []
     for f in sorted((ROOT / "results" / "reconstruction").glob("*.json")):
         d = _read(str(f.relative_to(ROOT)))
         for r in _get(d, ("results",), f.name):
@@ -431,7 +416,7 @@ def time_table(sweep: str) -> str:
                 else key.split("/", 1)[1]
             group = {"coordinator": "Ours (HRL): coordinators",
                      "coordinator_bc": "HRL + imitation: coordinators"}.get(
-                         name, _names().get(name, name))
+                         name, NAMES.get(name, name))
         groups.setdefault(group, []).append(float(wall))
     rows = [[g, str(len(v)), f"{sum(v) / 3600:.2f}"] for g, v in groups.items()]
     total = sum(sum(v) for v in groups.values())

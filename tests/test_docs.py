@@ -192,3 +192,14 @@ def test_the_wall_time_table_comes_from_timing_json(tmp_path, monkeypatch):
     (tmp_path / "results" / "t.json").write_text(json.dumps(rec))
     with pytest.raises(docs_tables.TableError, match="recorded_evaluation_s"):
         docs_tables.wall_table("results/t.json")
+
+
+def test_every_method_has_a_display_name_and_a_row_in_the_methods_page():
+    from amot_mj.policies import METHODS
+    from amot_mj.policies.diagnostic import DIAGNOSTICS
+    from amot_mj.policies.names import NAMES
+
+    assert set(METHODS) <= set(NAMES)
+    page = (Path(__file__).resolve().parents[1] / "docs" / "methods.md").read_text()
+    for name in set(METHODS) - set(DIAGNOSTICS):
+        assert f"| `{name}` |" in page, name

@@ -13,7 +13,7 @@ class Args:
     """Record a rollout: qpos, mocap, ctrl, actions, assignment, coverage and metrics per step."""
 
     out: str = arg("recordings/rollout.npz", "output .npz path")
-    method: str = arg("greedy", "greedy oracle hrl mappo maddpg")
+    method: str = arg("greedy", "a method of make_policy (amot-mj evaluate --help lists them)")
     preset: str = arg("n4m5", "preset name or YAML path")
     seed: int = arg(1_000_000, "episode seed")
     episode_steps: int | None = arg(None, "override the episode length")

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from amot_mj.cli import arg, parse, run_main
+from amot_mj.policies.names import NAMES
+from amot_mj.policies.names import ORDER as ALL_ORDER
 
 PAPER = {  # the paper's Table I, VDM2C %, their simulator (docs/results.md)
     "n4m5": {"greedy": "34.74 ± 5.32", "maddpg": "50.65 ± 9.51", "mappo": "55.48 ± 8.03", "hrl": "67.37 ± 5.32"},
@@ -19,15 +21,7 @@ PAPER = {  # the paper's Table I, VDM2C %, their simulator (docs/results.md)
     "n6m5": {"greedy": "40.88 ± 4.43", "maddpg": "52.54 ± 9.04", "mappo": "56.33 ± 7.29", "hrl": "74.82 ± 4.43"},
     "n6m6": {"greedy": "39.76 ± 4.90", "maddpg": "52.32 ± 9.90", "mappo": "56.98 ± 7.90", "hrl": "73.48 ± 4.90"},
 }
-ORDER = ("greedy", "scripted", "maddpg", "mappo", "mappo_bc", "hrl", "oracle")
-NAMES = {"greedy": "Greedy", "scripted": "Scripted (pair rule + midrange)", "maddpg": "MADDPG",
-         "mappo": "MAPPO", "mappo_bc": "MAPPO + imitation", "hrl": "Ours (HRL)",
-         "oracle": "Oracle (ceiling)",
-         # diagnostics: the Oracle's best pattern as the assignment
-         "hrl-oracle-assign": "Oracle assignment + trained executors",
-         "scripted-oracle-assign": "Oracle assignment + scripted tracker",
-         "midrange-oracle-assign": "Oracle assignment + midrange tracker",
-         "scripted-pair-assign": "best-angle pair rule + scripted tracker"}
+ORDER = tuple(m for m in ALL_ORDER if m != "hrl_bc")  # the columns make_policy can build
 
 
 @dataclass
@@ -62,9 +56,11 @@ def main(argv=None):
     seeds.EVALUATION.check(a.seed, a.episodes)  # bad arguments fail before any work
     for p in a.presets:
         load_config(p)
-    unknown = sorted(set(a.methods) - set(NAMES))
+    from amot_mj.policies import METHODS
+
+    unknown = sorted(set(a.methods) - set(METHODS))
     if unknown:
-        raise UsageError(f"unknown method(s) {unknown}; available: {list(ORDER)}")
+        raise UsageError(f"unknown method(s) {unknown}; available: {list(METHODS)}")
 
     results, missing = {}, {}
     jobs = [(p, m) for p in a.presets for m in a.methods]

@@ -1,20 +1,15 @@
-"""The report's names: the methods' display names and order, the untrained rows, the split
-folders, and where a method's run folder lives (`run_folder`)."""
+"""The report's names: the methods' display names and order (from `amot_mj.policies.names`),
+the untrained rows, the split folders, and where a method's run folder lives (`run_folder`)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from amot_mj.policies.diagnostic import SCRIPTED
+from amot_mj.policies.names import NAMES, ORDER
 
-NAMES = {"greedy": "Greedy", "maddpg": "MADDPG", "mappo": "MAPPO", "hrl": "Ours (HRL)",
-         "scripted": "Scripted (pair rule + midrange)", "mappo_bc": "MAPPO + imitation",
-         "hrl_bc": "HRL + imitation (variant)", "oracle": "Oracle (ceiling)",
-         "hrl-oracle-assign": "Oracle assignment + trained executors",
-         "scripted-oracle-assign": "Oracle assignment + scripted tracker",
-         "midrange-oracle-assign": "Oracle assignment + midrange tracker",
-         "scripted-pair-assign": "best-angle pair rule + scripted tracker"}
-ORDER = ("greedy", "scripted", "maddpg", "mappo", "mappo_bc", "hrl", "hrl_bc", "oracle")
+__all__ = ["NAMES", "ORDER", "RUN_NAMES", "SPLIT_DIRS", "UNTRAINED", "run_folder"]
+
 # Diagnostic rows (`amot_mj.policies.diagnostic.DIAGNOSTICS`): where a remaining gap of the
 # hierarchy lies. hrl-oracle-assign runs each training seed's executors; the scripted ones need
 # no training.
