@@ -197,8 +197,10 @@ def test_worker_processes_train_the_same_weights(algo, tmp_path):
 
 
 def test_maddpg_update_gives_the_critic_its_own_loss_gradient_only():
-    """One MADDPG update: the critic's gradient is that of the critic's loss alone (clipped as
-    in training), with nothing added by the actors' loss, and the critic stays trainable."""
+    """One MADDPG update against the same update written out: the critic's gradient is that of
+    the critic's loss alone (clipped as in training), with nothing added by the actors' loss, the
+    critic stays trainable, and the actors take their loss's gradient through the updated critic
+    and one Adam step, bitwise."""
     import copy
 
     import torch
@@ -218,6 +220,7 @@ def test_maddpg_update_gives_the_critic_its_own_loss_gradient_only():
     buf = {"obs": r.standard_normal((size, n, d)).astype(np.float32),
            "act": r.integers(0, 9, (size, n)), "rew": r.standard_normal(size).astype(np.float32),
            "next": r.standard_normal((size, n, d)).astype(np.float32)}
+    torch.manual_seed(3)  # the Gumbel noise of the actors' loss
     _update(buf, size, np.random.default_rng(7), hp, *nets, *opts)
 
     _, c0, a0_t, c0_t = before  # the same batch and loss on the weights before the update
@@ -231,5 +234,18 @@ def test_maddpg_update_gives_the_critic_its_own_loss_gradient_only():
     torch.nn.utils.clip_grad_norm_(c0.parameters(), 1.0)
     for p, q in zip(critic.parameters(), c0.parameters(), strict=True):
         assert p.requires_grad
-        torch.testing.assert_close(p.grad, q.grad, rtol=0, atol=1e-6)
+        assert torch.equal(p.grad, q.grad)
     assert any(not torch.equal(p, q) for p, q in zip(critic.parameters(), c0.parameters(), strict=True))
+
+    # the actors' side: their loss through the updated critic, clipped, one Adam step
+    a0, c1 = before[0], copy.deepcopy(critic)
+    torch.manual_seed(3)
+    logits = a0(o)
+    soft = F.gumbel_softmax(logits, tau=hp.temperature, hard=True)
+    eye = torch.eye(n)[None, :, :, None]
+    joint = eye * soft[:, None] + (1 - eye) * F.one_hot(a, 9).float()[:, None]
+    (-c1.each(o, joint).mean() + 1e-3 * (logits ** 2).mean()).backward()
+    torch.nn.utils.clip_grad_norm_(a0.parameters(), 1.0)
+    torch.optim.Adam(a0.parameters()).step()
+    for p, q in zip(actors.parameters(), a0.parameters(), strict=True):
+        assert torch.equal(p.grad, q.grad) and torch.equal(p, q)
