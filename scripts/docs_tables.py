@@ -259,6 +259,34 @@ def _sweep_tables(name: str) -> dict:
     return out
 
 
+def fixed_table(sweep: str = "table1") -> str:
+    """Fixed cameras beside every method on the development evaluation split
+    (``results/<sweep>/fixed/paired.json``, `scripts/floor.py`): each method's VDM2C and its
+    difference from fixed cameras with the interval, and where a method is below or level."""
+    rel = f"results/{sweep}/fixed/paired.json"
+    presets = _get(_read(rel), ("presets",), rel)
+    methods = [m for m in ORDER if all(m in _get(r, ("methods",), rel) for r in presets.values())]
+    rows, below, level = [], [], []
+    for p, r in presets.items():
+        row = [p, f"{_get(r, ('fixed',), rel):.2f}"]
+        for m in methods:
+            d, lo, hi = _get(r, ("methods", m, "diff"), rel)
+            row.append(f"{r['methods'][m]['mean']:.2f} ({d:+.2f} [{lo:+.2f}, {hi:+.2f}])")
+            if hi < 0:
+                below.append(f"{NAMES[m]} on {p}")
+            elif lo <= 0:
+                level.append(f"{NAMES[m]} on {p}")
+        rows.append(row)
+    episodes = sorted({r["episodes"] for r in presets.values()})
+    return (f"VDM2C % on {', '.join(map(str, episodes))} development evaluation episodes per "
+            "preset: fixed cameras, and each method's mean over training seeds (minus fixed "
+            "cameras [hierarchical-bootstrap 95% CI over training seeds and the shared "
+            "episodes]).\n\n" + _table(["preset", NAMES["fixed"]] + [NAMES[m] for m in methods],
+                                       rows)
+            + f"\n\nBelow fixed cameras (interval under 0): {', '.join(below) or 'none'}. "
+            f"Level with them (interval across 0): {', '.join(level) or 'none'}.")
+
+
 def search_table(sweep: str = "table1") -> str:
     """Every search trial: its arguments and its validation score; the chosen one in bold."""
     scores = _read(f"results/{sweep}/search/scores.json")
@@ -380,6 +408,7 @@ TABLES = {
     **_sweep_tables("table1_earlier"),
     **_sweep_tables("occluders"),
     "table1:search": lambda: search_table("table1"),
+    "table1:fixed": lambda: fixed_table("table1"),
     "table1_earlier:search": lambda: search_table("table1_earlier"),
     "reconstruction:transfer": reconstruction_table,
     "ablation:centres": centres_table,

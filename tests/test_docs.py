@@ -203,3 +203,67 @@ def test_every_method_has_a_display_name_and_a_row_in_the_methods_page():
     page = (Path(__file__).resolve().parents[1] / "docs" / "methods.md").read_text()
     for name in set(METHODS) - set(DIAGNOSTICS):
         assert f"| `{name}` |" in page, name
+
+
+def test_the_fixed_camera_table_says_who_is_below_and_who_is_level(tmp_path, monkeypatch):
+    res = tmp_path / "results" / "s" / "fixed"
+    res.mkdir(parents=True)
+    cell = lambda mean, d, lo, hi: {"mean": mean, "diff": [d, lo, hi]}  # noqa: E731
+    presets = {"n4m5": {"fixed": 66.0, "episodes": 50, "methods": {
+                   "greedy": cell(70.0, 4.0, 3.0, 5.0), "maddpg": cell(65.0, -1.0, -2.0, 0.5)}},
+               "n6m6": {"fixed": 76.0, "episodes": 50, "methods": {
+                   "greedy": cell(80.0, 4.0, 3.0, 5.0), "maddpg": cell(73.0, -3.0, -5.0, -1.0)}}}
+    (res / "paired.json").write_text(json.dumps({"presets": presets}))
+    monkeypatch.setattr(docs_tables, "ROOT", tmp_path)
+    out = docs_tables.fixed_table("s")
+    assert "| preset | Fixed cameras | Greedy | MADDPG |" in out
+    assert "| n6m6 | 76.00 | 80.00 (+4.00 [+3.00, +5.00]) | 73.00 (-3.00 [-5.00, -1.00]) |" in out
+    assert "interval under 0): MADDPG on n6m6. Level with them (interval across 0): MADDPG on n4m5." \
+        in out
+
+
+def test_floor_script_pairs_files_by_their_names_and_refuses_unpaired_seeds(tmp_path):
+    spec = importlib.util.spec_from_file_location("floor", ROOT / "scripts" / "floor.py")
+    floor = importlib.util.module_from_spec(spec)
+    sys.modules["floor"] = floor  # its dataclass looks its module up
+    spec.loader.exec_module(floor)
+    from amot_mj.errors import UsageError
+
+    def write(name, method, seeds, scores):
+        (tmp_path / name).write_text(json.dumps(
+            {"method": method, "preset": "n4m5", "seeds": seeds, "split": "evaluation",
+             "per_episode": {"vdm2c": scores}}))
+
+    write("hrl_n4m5_seed0.json", "hrl", [10, 11], [0.5, 0.7])
+    write("hrl_bc_n4m5_seed0.json", "hrl", [10, 11], [0.1, 0.3])  # the variant says "hrl"
+    write("greedy_n4m5.json", "greedy", [10, 11], [0.2, 0.2])
+    write("hrl-oracle-assign_n4m5_seed0.json", "hrl-oracle-assign", [10, 11], [0.9, 0.9])
+    evals, seeds = floor.read_evals(tmp_path)
+    assert seeds == {"n4m5": (10, 11)} and set(evals["n4m5"]) == {"hrl", "hrl_bc", "greedy"}
+    assert evals["n4m5"]["hrl_bc"][0].tolist() == pytest.approx([10.0, 30.0])
+    assert evals["n4m5"]["greedy"][None].tolist() == pytest.approx([20.0, 20.0])
+    write("mappo_n4m5_seed0.json", "mappo", [20, 21], [0.5, 0.5])
+    with pytest.raises(UsageError, match="different seeds"):
+        floor.read_evals(tmp_path)
+
+
+def test_floor_script_end_to_end_on_two_episodes(tmp_path):
+    spec = importlib.util.spec_from_file_location("floor_e2e", ROOT / "scripts" / "floor.py")
+    floor = importlib.util.module_from_spec(spec)
+    sys.modules["floor_e2e"] = floor
+    spec.loader.exec_module(floor)
+    from amot_mj.config import load_config
+    from amot_mj.evaluate import evaluate
+
+    ev = tmp_path / "s" / "eval"
+    ev.mkdir(parents=True)
+    (ev / "greedy_n4m5.json").write_text(json.dumps(
+        {"method": "greedy", "preset": "n4m5", "seeds": [1_000_000, 1_000_001],
+         "split": "evaluation", "per_episode": {"vdm2c": [0.9, 0.8]}}))
+    out = floor.main(["--sweep", "s", "--results", str(tmp_path), "--no-progress"])
+    fixed = evaluate(load_config("n4m5"), "fixed", 2, 1_000_000, progress=False)["per_episode"]
+    want = 100 * sum(fixed["vdm2c"]) / 2
+    row = json.loads((tmp_path / "s" / "fixed" / "paired.json").read_text())["presets"]["n4m5"]
+    assert row == out["presets"]["n4m5"] and row["fixed"] == pytest.approx(want)
+    assert row["methods"]["greedy"]["diff"][0] == pytest.approx(85.0 - want)
+    assert (tmp_path / "s" / "fixed" / "fixed_n4m5.json").is_file()
