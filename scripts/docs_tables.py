@@ -460,10 +460,10 @@ def time_table(sweep: str) -> str:
             rows.append([f"evaluation: {what}", str(len(files)), f"{sum(walls) / 3600:.2f}"])
     earlier = sorted(p.name for p in (ROOT / "results" / sweep).glob("search_round*")
                      if p.is_dir())
-    untimed = (f" The earlier search round{'s' if len(earlier) > 1 else ''} in "
+    untimed = (" The trainings of the earlier search "
+               + ("rounds" if len(earlier) > 1 else "round") + " in "
                + ", ".join(f"`results/{sweep}/{e}/`" for e in earlier)
-               + " (its ranges were then widened) trained as many trials at the same fraction "
-               "but was not timed, so it is not in these figures.") if earlier else ""
+               + " were not timed and are not in these figures.") if earlier else ""
     return (f"Recorded time of `sweeps/{sweep}.yaml`: each task's own wall time (one core each), "
             f"summed, from `manifest.json` and the evaluation files.{untimed}\n\n"
             + _table(["what", "runs", "core-hours"], rows))

@@ -170,7 +170,11 @@ def test_the_time_table_sums_recorded_seconds_by_group(tmp_path, monkeypatch):
     assert "| **training, all** | 6 | **4.20** |" in out and "| evaluation: test | 2 | 1.00 |" in out
     assert "not timed" not in out
     (res / "search_round1").mkdir()  # an earlier, untimed round is said to be left out
-    assert "`results/s/search_round1/` (its ranges were then widened)" in docs_tables.time_table("s")
+    assert ("trainings of the earlier search round in `results/s/search_round1/` were not timed"
+            in docs_tables.time_table("s"))
+    (res / "search_round2").mkdir()
+    assert ("search rounds in `results/s/search_round1/`, `results/s/search_round2/` were not"
+            in docs_tables.time_table("s"))
     (res / "manifest.json").write_text(json.dumps({"runs": [{"key": "seed0/x_n4m5"}]}))
     with pytest.raises(docs_tables.TableError, match="seed0/x_n4m5 has no recorded wall_s"):
         docs_tables.time_table("s")
