@@ -213,8 +213,9 @@ def test_the_committed_marl_eval_export_matches_table_one():
     scores = scores_from_marl_eval(data)
     for p in presets:  # the one evaluation is both the last step's and the absolute metrics
         for method, runs in data["amot_mj"][p].items():
-            for run in runs.values():
-                assert run["step_0"]["vdm2c"] == run["absolute_metrics"]["vdm2c"], (p, method)
+            for name, run in runs.items():
+                last = {k: v for k, v in run["step_0"].items() if k != "step_count"}
+                assert last == run["absolute_metrics"], (p, method, name)
     for method in ("hrl", "hrl_bc", "mappo", "mappo_bc", "maddpg"):
         assert scores[method].shape == (5, len(presets)), method
         for j, p in enumerate(presets):
