@@ -79,6 +79,8 @@ def test_fixed_cameras_keep_their_initial_pose_all_episode():
         np.testing.assert_allclose(pose, start, atol=1e-3)
     with pytest.raises(amot_mj.errors.UsageError, match="needs no trained weights"):
         make_policy("fixed", env, path="somewhere")
+    with pytest.raises(amot_mj.errors.UsageError, match=r"takes no option\(s\) \['foo'\]"):
+        make_policy("fixed", env, foo=1)
 
 
 def test_select_assigned_keeps_closest_to_axis():

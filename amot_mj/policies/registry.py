@@ -44,4 +44,11 @@ def make_policy(name: str, env, path=None, **kwargs):
         raise UsageError(f"unknown method {name!r}; available: {sorted(METHODS)}")
     if path is not None:
         raise UsageError(f"method {name!r} needs no trained weights; drop path={path!r}")
+    import inspect
+
+    params = inspect.signature(builders[name]).parameters
+    unknown = sorted(set(kwargs) - {k for k in params if k != "env"})
+    if unknown:
+        raise UsageError(f"method {name!r} takes no option(s) {unknown}; its options: "
+                         f"{[k for k in params if k != 'env'] or 'none'}")
     return builders[name](env, **kwargs)
