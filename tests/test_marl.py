@@ -235,7 +235,8 @@ def test_maddpg_update_gives_the_critic_its_own_loss_gradient_only():
     for p, q in zip(critic.parameters(), c0.parameters(), strict=True):
         assert p.requires_grad
         assert torch.equal(p.grad, q.grad)
-    assert any(not torch.equal(p, q) for p, q in zip(critic.parameters(), c0.parameters(), strict=True))
+    assert any(not torch.equal(p, q)
+               for p, q in zip(critic.parameters(), c0.parameters(), strict=True))
 
     # the actors' side: their loss through the updated critic, clipped, one Adam step
     a0, c1 = before[0], copy.deepcopy(critic)

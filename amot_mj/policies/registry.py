@@ -5,19 +5,21 @@ from __future__ import annotations
 from amot_mj.errors import UsageError
 from amot_mj.policies.diagnostic import DIAGNOSTICS
 
-METHODS = ("fixed", "greedy", "scripted", "oracle", "hrl", "mappo", "mappo_bc", "maddpg", *DIAGNOSTICS)
+METHODS = ("fixed", "greedy", "scripted", "oracle", "hrl", "mappo", "mappo_bc", "maddpg",
+           *DIAGNOSTICS)
 
 
 def make_policy(name: str, env, path=None, **kwargs):
     """Build the policy ``name`` for a `MultiCameraEnv`.
 
     ``"fixed"`` (every camera holds its initial pose), ``"greedy"``, ``"scripted"`` (the
-    best-angle pair rule with the midrange tracker) and ``"oracle"`` need no training. ``"mappo_bc"`` is MAPPO pre-trained by behaviour cloning of
-    ``"scripted"`` (a MAPPO policy file; shipped under its own name). Trained methods load from ``path`` (a run
-    folder or policy folder), or, with no path, from the policy shipped for the env's preset.
-    The diagnostics ``"hrl-oracle-assign"`` (``path``: an executors folder),
-    ``"scripted-oracle-assign"``, ``"midrange-oracle-assign"`` and ``"scripted-pair-assign"`` are in
-    `amot_mj.policies.diagnostic`.
+    best-angle pair rule with the midrange tracker) and ``"oracle"`` need no training.
+    ``"mappo_bc"`` is MAPPO pre-trained by behaviour cloning of ``"scripted"`` (a MAPPO policy
+    file; shipped under its own name). Trained methods load from ``path`` (a run folder or policy
+    folder), or, with no path, from the policy shipped for the env's preset. The diagnostics
+    ``"hrl-oracle-assign"`` (``path``: an executors folder), ``"scripted-oracle-assign"``,
+    ``"midrange-oracle-assign"`` and ``"scripted-pair-assign"`` are in
+    `amot_mj.policies.diagnostic`. Options in ``kwargs`` go to the method's constructor.
     """
     from amot_mj.policies.fixed import Fixed
     from amot_mj.policies.greedy import Greedy
