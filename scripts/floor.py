@@ -5,7 +5,7 @@ development evaluation split: fixed cameras are evaluated on the same episodes a
 hierarchical-bootstrap 95% interval (training seeds and the shared episodes resampled,
 `amot_mj.stats.hierarchical_paired`)::
 
-    python scripts/floor.py --sweep table1     # -> results/table1/fixed/
+    python scripts/floor.py --sweep sweeps/table1.yaml     # -> results/table1/fixed/
 
 Writes ``fixed_<preset>.json`` (the evaluation) and ``paired.json`` (the comparison); the docs
 table ``table1:fixed`` is written from them by ``scripts/docs_tables.py``. The test split is not
@@ -14,7 +14,6 @@ read.
 
 from __future__ import annotations
 
-import re
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,48 +25,41 @@ from amot_mj.cli import arg, parse, run_main
 class Args:
     """Fixed cameras against every method of a sweep's development evaluation files."""
 
-    sweep: str = arg("table1", "the sweep whose results/<sweep>/eval/ files to compare with")
-    results: str = arg("results", "the results folder that holds <sweep>/")
+    sweep: str = arg("sweeps/table1.yaml", "the sweep file whose report's eval/ files to use")
+    results: str = arg("results", "the results folder that holds <sweep name>/")
     progress: bool = arg(True, "show progress bars")
 
 
-def read_evals(folder: Path) -> dict:
-    """{preset: {method: {training seed or None: per-episode VDM2C %}}} and the seeds of every
-    file, from a sweep's evaluation folder (the methods of Table I's columns only)."""
+def read_evals(spec: dict, results_dir) -> tuple[dict, dict]:
+    """{preset: {method: {training seed or None: per-episode VDM2C %}}} for Table I's columns,
+    and each preset's (first, last) episode seed, from the report's development evaluation files
+    (`amot_mj.report.names.eval_file`)."""
     import numpy as np
 
     from amot_mj.errors import UsageError
     from amot_mj.io import read_json
-    from amot_mj.policies.names import ORDER
+    from amot_mj.report.names import ORDER, UNTRAINED, _keys, eval_file
 
-    files = sorted(folder.glob("*.json"))
-    if not files:
-        raise UsageError(f"{folder} holds no evaluation files; run the sweep's report first")
+    methods = [m for m in ORDER if m in (*spec["methods"], *UNTRAINED)]
     out, seeds = {}, {}
-    for f in files:
-        d = read_json(f, "evaluation file", ("preset", "seeds", "per_episode", "split"))
-        seed = re.search(r"_seed(\d+)\.json$", f.name)
-        stem = f.name[:seed.start()] if seed else f.stem
-        if not stem.endswith("_" + d["preset"]):
-            raise UsageError(f"{f}: not named <method>_{d['preset']}[_seed<k>].json")
-        method = stem[:-len(d["preset"]) - 1]  # the file's name: hrl_bc files say "hrl" inside
-        if method not in ORDER:
-            continue  # a diagnostic row
-        if d["split"] != "evaluation":
-            raise UsageError(f"{f}: split {d['split']!r}; this compares on the development "
-                             "evaluation split only")
-        out.setdefault(d["preset"], {}).setdefault(method, {})[
-            int(seed.group(1)) if seed else None] = 100 * np.asarray(d["per_episode"]["vdm2c"])
-        seeds.setdefault(d["preset"], set()).add(tuple(d["seeds"]))
-    for preset, s in seeds.items():
+    for p in spec["presets"]:
+        for m in methods:
+            for _, _, s in _keys(m, p, spec["seeds"]):
+                d = read_json(eval_file(results_dir, "evaluation", m, p, s), "evaluation file",
+                              ("seeds", "per_episode"), "run the sweep's report first")
+                out.setdefault(p, {}).setdefault(m, {})[s] = (
+                    100 * np.asarray(d["per_episode"]["vdm2c"]))
+                seeds.setdefault(p, set()).add(tuple(d["seeds"]))
+    for p, s in seeds.items():
         if len(s) != 1:
-            raise UsageError(f"{folder}: the {preset} files were evaluated on different seeds "
+            raise UsageError(f"{results_dir}: the {p} files were evaluated on different seeds "
                              f"{sorted(s)}; they cannot be paired")
     return out, {p: next(iter(s)) for p, s in seeds.items()}
 
 
-def main(argv=None) -> dict:
-    a = parse(Args, argv)
+def compare(spec: dict, results_dir, progress: bool = True) -> dict:
+    """Evaluate fixed cameras on each preset's episodes and pair every method with them; writes
+    ``<results_dir>/fixed/`` and returns the comparison."""
     import numpy as np
 
     from amot_mj.config import load_config
@@ -75,27 +67,35 @@ def main(argv=None) -> dict:
     from amot_mj.io import atomic_write_json
     from amot_mj.stats import hierarchical_paired
 
-    root = Path(a.results) / a.sweep
-    evals, seeds = read_evals(root / "eval")
-    out = {"sweep": a.sweep, "split": "evaluation", "presets": {}}
-    for preset in sorted(evals):
+    root = Path(results_dir)
+    evals, seeds = read_evals(spec, root)
+    out = {"sweep": spec["name"], "split": "evaluation", "presets": {}}
+    for preset in evals:
         first, last = seeds[preset]
-        r = evaluate(load_config(preset), "fixed", last - first + 1, first, progress=a.progress)
+        r = evaluate(load_config(preset), "fixed", last - first + 1, first, progress=progress)
         write_json(r, root / "fixed" / f"fixed_{preset}.json")
         fixed = 100 * np.asarray(r["per_episode"]["vdm2c"])
         row = {"fixed": float(fixed.mean()), "episodes": len(fixed), "seeds": [first, last],
                "methods": {}}
         for method, runs in evals[preset].items():
-            scores = np.stack([runs[k] for k in sorted(runs, key=lambda k: (k is not None, k))])
+            scores = np.stack(list(runs.values()))
             diff = hierarchical_paired(scores, fixed)
-            row["methods"][method] = {"mean": float(scores.mean()), "training_seeds": len(runs)
-                                      if None not in runs else 0, "diff": list(diff)}
+            row["methods"][method] = {"mean": float(scores.mean()), "diff": list(diff),
+                                      "training_seeds": 0 if None in runs else len(runs)}
             print(f"{preset} {method:10} {scores.mean():6.2f}  minus fixed {diff[0]:+.2f} "
                   f"[{diff[1]:+.2f}, {diff[2]:+.2f}]", flush=True)
         out["presets"][preset] = row
     atomic_write_json(root / "fixed" / "paired.json", out)
     print(f"wrote {root / 'fixed'}")
     return out
+
+
+def main(argv=None) -> dict:
+    a = parse(Args, argv)
+    from amot_mj.sweep import load_sweep
+
+    spec = load_sweep(a.sweep)
+    return compare(spec, Path(a.results) / spec["name"], a.progress)
 
 
 if __name__ == "__main__":

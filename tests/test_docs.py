@@ -226,48 +226,57 @@ def test_the_fixed_camera_table_says_who_is_below_and_who_is_level(tmp_path, mon
         in out
 
 
-def test_floor_script_pairs_files_by_their_names_and_refuses_unpaired_seeds(tmp_path):
-    spec = importlib.util.spec_from_file_location("floor", ROOT / "scripts" / "floor.py")
+def _floor_module(name):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / "floor.py")
     floor = importlib.util.module_from_spec(spec)
-    sys.modules["floor"] = floor  # its dataclass looks its module up
+    sys.modules[name] = floor  # its dataclass looks its module up
     spec.loader.exec_module(floor)
+    return floor
+
+
+def _write_eval(results, name, seeds, scores):
+    (results / "eval").mkdir(parents=True, exist_ok=True)
+    (results / "eval" / name).write_text(json.dumps(
+        {"method": name.split("_n4m5")[0], "preset": "n4m5", "seeds": seeds,
+         "split": "evaluation", "per_episode": {"vdm2c": scores}}))
+
+
+def test_floor_script_reads_the_reports_files_and_refuses_unpaired_seeds(tmp_path):
+    floor = _floor_module("floor")
     from amot_mj.errors import UsageError
 
-    def write(name, method, seeds, scores):
-        (tmp_path / name).write_text(json.dumps(
-            {"method": method, "preset": "n4m5", "seeds": seeds, "split": "evaluation",
-             "per_episode": {"vdm2c": scores}}))
-
-    write("hrl_n4m5_seed0.json", "hrl", [10, 11], [0.5, 0.7])
-    write("hrl_bc_n4m5_seed0.json", "hrl", [10, 11], [0.1, 0.3])  # the variant says "hrl"
-    write("greedy_n4m5.json", "greedy", [10, 11], [0.2, 0.2])
-    write("hrl-oracle-assign_n4m5_seed0.json", "hrl-oracle-assign", [10, 11], [0.9, 0.9])
-    evals, seeds = floor.read_evals(tmp_path)
-    assert seeds == {"n4m5": (10, 11)} and set(evals["n4m5"]) == {"hrl", "hrl_bc", "greedy"}
+    spec = {"name": "s", "presets": ["n4m5"], "methods": ["hrl", "hrl_bc"], "seeds": [0]}
+    _write_eval(tmp_path, "hrl_n4m5_seed0.json", [10, 11], [0.5, 0.7])
+    _write_eval(tmp_path, "hrl_bc_n4m5_seed0.json", [10, 11], [0.1, 0.3])
+    for m in ("greedy", "scripted", "oracle"):
+        _write_eval(tmp_path, f"{m}_n4m5.json", [10, 11], [0.2, 0.2])
+    _write_eval(tmp_path, "hrl-oracle-assign_n4m5_seed0.json", [10, 11], [0.9, 0.9])
+    evals, seeds = floor.read_evals(spec, tmp_path)
+    assert seeds == {"n4m5": (10, 11)}
+    assert set(evals["n4m5"]) == {"hrl", "hrl_bc", "greedy", "scripted", "oracle"}
     assert evals["n4m5"]["hrl_bc"][0].tolist() == pytest.approx([10.0, 30.0])
     assert evals["n4m5"]["greedy"][None].tolist() == pytest.approx([20.0, 20.0])
-    write("mappo_n4m5_seed0.json", "mappo", [20, 21], [0.5, 0.5])
+    _write_eval(tmp_path, "oracle_n4m5.json", [20, 21], [0.5, 0.5])
     with pytest.raises(UsageError, match="different seeds"):
-        floor.read_evals(tmp_path)
+        floor.read_evals(spec, tmp_path)
+    (tmp_path / "eval" / "oracle_n4m5.json").unlink()
+    with pytest.raises(Exception, match="oracle_n4m5.json"):
+        floor.read_evals(spec, tmp_path)
 
 
 def test_floor_script_end_to_end_on_two_episodes(tmp_path):
-    spec = importlib.util.spec_from_file_location("floor_e2e", ROOT / "scripts" / "floor.py")
-    floor = importlib.util.module_from_spec(spec)
-    sys.modules["floor_e2e"] = floor
-    spec.loader.exec_module(floor)
+    floor = _floor_module("floor_e2e")
     from amot_mj.config import load_config
     from amot_mj.evaluate import evaluate
 
-    ev = tmp_path / "s" / "eval"
-    ev.mkdir(parents=True)
-    (ev / "greedy_n4m5.json").write_text(json.dumps(
-        {"method": "greedy", "preset": "n4m5", "seeds": [1_000_000, 1_000_001],
-         "split": "evaluation", "per_episode": {"vdm2c": [0.9, 0.8]}}))
-    out = floor.main(["--sweep", "s", "--results", str(tmp_path), "--no-progress"])
+    spec = {"name": "s", "presets": ["n4m5"], "methods": [], "seeds": [0]}
+    _write_eval(tmp_path, "greedy_n4m5.json", [1_000_000, 1_000_001], [0.9, 0.8])
+    for m in ("scripted", "oracle"):
+        _write_eval(tmp_path, f"{m}_n4m5.json", [1_000_000, 1_000_001], [0.5, 0.5])
+    out = floor.compare(spec, tmp_path, progress=False)
     fixed = evaluate(load_config("n4m5"), "fixed", 2, 1_000_000, progress=False)["per_episode"]
     want = 100 * sum(fixed["vdm2c"]) / 2
-    row = json.loads((tmp_path / "s" / "fixed" / "paired.json").read_text())["presets"]["n4m5"]
+    row = json.loads((tmp_path / "fixed" / "paired.json").read_text())["presets"]["n4m5"]
     assert row == out["presets"]["n4m5"] and row["fixed"] == pytest.approx(want)
     assert row["methods"]["greedy"]["diff"][0] == pytest.approx(85.0 - want)
-    assert (tmp_path / "s" / "fixed" / "fixed_n4m5.json").is_file()
+    assert (tmp_path / "fixed" / "fixed_n4m5.json").is_file()

@@ -2,8 +2,9 @@
 ``amot-mj table`` command and the docs. It imports nothing, so light callers can read it."""
 
 NAMES = {"fixed": "Fixed cameras", "greedy": "Greedy",
-         "scripted": "Scripted (pair rule + midrange)", "maddpg": "MADDPG", "mappo": "MAPPO", "mappo_bc": "MAPPO + imitation",
-         "hrl": "Ours (HRL)", "hrl_bc": "HRL + imitation (variant)", "oracle": "Oracle (ceiling)",
+         "scripted": "Scripted (pair rule + midrange)", "maddpg": "MADDPG", "mappo": "MAPPO",
+         "mappo_bc": "MAPPO + imitation", "hrl": "Ours (HRL)",
+         "hrl_bc": "HRL + imitation (variant)", "oracle": "Oracle (ceiling)",
          # diagnostics: where a remaining gap of the hierarchy lies
          "hrl-oracle-assign": "Oracle assignment + trained executors",
          "scripted-oracle-assign": "Oracle assignment + scripted tracker",

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from amot_mj.io import atomic_write_json, read_json
 from amot_mj.policies.diagnostic import DIAGNOSTICS
-from amot_mj.report.names import SPLIT_DIRS, _keys, run_folder
+from amot_mj.report.names import _keys, eval_file, run_folder
 
 
 def _item(runs, spec: dict, method: str, preset: str, seed, n: int, split: str,
@@ -86,7 +86,6 @@ def evaluate_runs(spec: dict, runs_dir, results_dir, episodes: int, val_episodes
     wanted, todo, prints = [], [], {}
     for main in (split, *[a for a in also if a != split]):
         for method, preset, seed in cells:
-            tag = f"{method}_{preset}" + ("" if seed is None else f"_seed{seed}")
             if (method, preset, seed) not in prints:
                 prints[method, preset, seed] = run_fingerprint(runs, spec, method, preset, seed)
             fp = prints[method, preset, seed]
@@ -95,13 +94,13 @@ def evaluate_runs(spec: dict, runs_dir, results_dir, episodes: int, val_episodes
                     continue  # validation scores choose what to ship: trained methods only
                 if sp == "test" and method in DIAGNOSTICS:
                     continue  # the diagnostics explain the development evaluation
-                f = res / SPLIT_DIRS[sp] / f"{tag}.json"
+                f = eval_file(res, sp, method, preset, seed)
                 if main == split:
                     wanted.append(((method, preset, seed), sp, f))
                 if any(t[0] == f for t in todo):
                     continue
                 if not on_file(f, n, fp):
-                    log(f"  evaluating {tag} on {n} {sp} episodes")
+                    log(f"  evaluating {f.stem} on {n} {sp} episodes")
                     todo.append((f, _item(runs, spec, method, preset, seed, n, sp,
                                           episode_steps), fp))
     evaluate_all([i for _, i, _ in todo], runs, log,  # each written as it arrives
@@ -229,7 +228,7 @@ def best_seeds(spec: dict, results_dir) -> dict:
     out = {}
     for p in spec["presets"]:
         for m in spec["methods"]:
-            scores = {s: read_json(res / "val" / f"{m}_{p}_seed{s}.json", "validation",
+            scores = {s: read_json(eval_file(res, "validation", m, p, s), "validation",
                                    ("vdm2c",))["vdm2c"]["mean"] for s in spec["seeds"]}
             out[(m, p)] = max(scores, key=lambda s: (scores[s], -s))
     return out

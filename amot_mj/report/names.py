@@ -8,7 +8,8 @@ from pathlib import Path
 from amot_mj.policies.diagnostic import SCRIPTED
 from amot_mj.policies.names import NAMES, ORDER
 
-__all__ = ["NAMES", "ORDER", "RUN_NAMES", "SPLIT_DIRS", "UNTRAINED", "run_folder"]
+__all__ = ["NAMES", "ORDER", "RUN_NAMES", "SPLIT_DIRS", "UNTRAINED", "eval_file",
+           "run_folder"]
 
 # Diagnostic rows (`amot_mj.policies.diagnostic.DIAGNOSTICS`): where a remaining gap of the
 # hierarchy lies. hrl-oracle-assign runs each training seed's executors; the scripted ones need
@@ -24,6 +25,14 @@ def run_folder(runs_root: Path, method: str, preset: str, seed: int) -> Path:
     ``seed<seed>/<run name>``."""
     name = RUN_NAMES.get(method, method + "_{p}").format(p=preset)
     return Path(runs_root) / f"seed{seed}" / name
+
+
+def eval_file(results_dir, split: str, method: str, preset: str, seed) -> Path:
+    """Where a report keeps the evaluation of ``method`` on ``preset`` (training seed ``seed``, or
+    None for an untrained row) on ``split``:
+    ``<results>/<split dir>/<method>_<preset>[_seed<k>].json``."""
+    tag = f"{method}_{preset}" + ("" if seed is None else f"_seed{seed}")
+    return Path(results_dir) / SPLIT_DIRS[split] / f"{tag}.json"
 
 
 def _keys(method: str, preset: str, seeds) -> list[tuple]:
