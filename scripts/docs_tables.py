@@ -119,9 +119,9 @@ class Sweep:
     def aggregates(self, d: dict) -> str:
         """rliable's mean and IQM over (training seed, preset) runs and the probability that
         Ours improves on each method, each with its 95% stratified-bootstrap CI."""
-        names, agg = NAMES, _get(d, ("aggregates",), self.rel)
+        agg = _get(d, ("aggregates",), self.rel)
         poi = agg.get("poi", {})
-        rows = [[names.get(m, m), _ci(a["mean"], ".2f"), _ci(a["iqm"], ".2f"),
+        rows = [[NAMES.get(m, m), _ci(a["mean"], ".2f"), _ci(a["iqm"], ".2f"),
                  _ci(poi[m], ".2f") if m in poi else "-"]
                 for m, a in agg.items() if m != "poi"]
         return (f"Over the (training seed, preset) runs of the {self.split(d)} "
@@ -133,20 +133,20 @@ class Sweep:
 
     def hierarchical(self, d: dict) -> str:
         """Ours minus each method per preset, from the hierarchical bootstrap."""
-        names, res = NAMES, d["results"]
+        res = d["results"]
         rows_in = {p: _get(r, ("paired",), f"{self.rel} {p}") for p, r in res.items()}
         cols = _columns(rows_in)
         rows = [[p] + [_ci(r[m]) for m in cols] for p, r in rows_in.items()]
         return (f"Ours (HRL) minus each method, {self.split(d)} split: mean "
                 "difference [95% CI] from a hierarchical bootstrap (the training seeds of each "
                 "method resampled, then the shared episodes; `amot_mj.stats.hierarchical_paired`)."
-                "\n\n" + _table(["preset"] + [names.get(m, m) for m in cols], rows))
+                "\n\n" + _table(["preset"] + [NAMES.get(m, m) for m in cols], rows))
 
     def reading(self, d: dict) -> str:
         """Per preset, the baselines Ours leads with the hierarchical bootstrap's 95% CI above 0,
         and the ones it does not (CI touching or below 0). Its own variant and the Oracle
         ceiling are not baselines."""
-        names, res = NAMES, d["results"]
+        res = d["results"]
         not_baselines = ("hrl_bc", "oracle")
         rows, every = [], 0
         for p, r in res.items():
@@ -156,8 +156,8 @@ class Sweep:
             rest = [m for m in base if paired[m][1] <= 0]
             every += bool(base) and not rest
             rows.append([p, "no baseline" if not base else "yes" if not rest else "no",
-                         ", ".join(names.get(m, m) for m in lead) or "none",
-                         ", ".join(f"{names.get(m, m)} ({_ci(paired[m])})" for m in rest)
+                         ", ".join(NAMES.get(m, m) for m in lead) or "none",
+                         ", ".join(f"{NAMES.get(m, m)} ({_ci(paired[m])})" for m in rest)
                          or "none"])
         return (f"Where Ours (HRL) leads every baseline on the {self.split(d)} "
                 f"split: {every} of {len(res)} presets. A lead is a hierarchical-bootstrap 95% "
@@ -168,17 +168,17 @@ class Sweep:
 
     def development(self, d: dict) -> str:
         """The development evaluation split's seed-mean VDM2C beside the test split's."""
-        names, res = NAMES, d["results"]
+        res = d["results"]
         rows_in = {p: _get(r, ("development",), f"{self.rel} {p}") for p, r in res.items()}
         cols = _columns(rows_in)
         rows = [[p] + [f"{r[m]:.2f}" for m in cols] for p, r in rows_in.items()]
         return ("Development evaluation split (VDM2C %, mean over training seeds): the split "
                 "looked at while the recipes were developed.\n\n"
-                + _table(["preset"] + [names.get(m, m) for m in cols], rows))
+                + _table(["preset"] + [NAMES.get(m, m) for m in cols], rows))
 
     def methods(self, d: dict, section: str | None = None) -> str:
         """A method-by-preset table of seed means (``section`` None: VDM2C, the top level)."""
-        names, res = NAMES, d["results"]
+        res = d["results"]
         rows_in = {p: (r if section is None else _get(r, (section,), f"{self.rel} {p}"))
                    for p, r in res.items()}
         cols = _columns(rows_in, _is_method)
@@ -189,20 +189,20 @@ class Sweep:
             means = d.get("mean_over_presets") or {
                 m: sum(r[m]["mean"] for r in rows_in.values()) / len(rows_in) for m in cols}
             rows.append(["mean"] + [f"{means[m]:.2f}" for m in cols])
-        table = _table(["preset"] + [names.get(m, m) for m in cols], rows)
+        table = _table(["preset"] + [NAMES.get(m, m) for m in cols], rows)
         return f"{self.caption(d, f'{label} ({unit})')}\n\n{table}"
 
     def paired(self, d: dict, section: str = "paired", what: str = "") -> str:
-        names, res = NAMES, d["results"]
+        res = d["results"]
         rows_in = {p: _get(r, (section,), f"{self.rel} {p}") for p, r in res.items()}
         cols = _columns(rows_in)
         rows = [[p] + [_ci(r[m]) for m in cols] for p, r in rows_in.items()]
         return (f"{what} paired on the same {self.split(d)} episodes: mean difference [95% BCa "
                 "bootstrap CI] (scipy.stats.bootstrap, 10,000 resamples).\n\n"
-                + _table(["preset"] + [names.get(m, m) for m in cols], rows))
+                + _table(["preset"] + [NAMES.get(m, m) for m in cols], rows))
 
     def diagnostics(self, d: dict) -> str:
-        names, res = NAMES, d["results"]
+        res = d["results"]
         rows_in = {p: _get(r, ("diagnostics",), f"{self.rel} {p}") for p, r in res.items()}
         cols = _columns(rows_in, _is_method)
         rows = [[p] + [_mean_std(r[m]) for m in cols] for p, r in rows_in.items()]
@@ -210,10 +210,10 @@ class Sweep:
                 f"{self.diagnostics_split(d)} episodes; the "
                 "trained executors' row is mean ± std over training seeds, each seed's executors "
                 "given the Oracle's assignment): where a remaining gap lies.\n\n"
-                + _table(["preset"] + [names.get(m, m) for m in cols], rows))
+                + _table(["preset"] + [NAMES.get(m, m) for m in cols], rows))
 
     def shipped(self, d: dict) -> str:
-        names, res = NAMES, d["results"]
+        res = d["results"]
         rows_in = {p: _get(r, ("shipped",), f"{self.rel} {p}") for p, r in res.items()}
         cols = _columns(rows_in)
         rows = [[p] + [f"{r[m]:.2f}" for m in cols] for p, r in rows_in.items()]
@@ -222,7 +222,7 @@ class Sweep:
         return (f"Shipped policies (each trained method's best-validation training seed, "
                 f"`results/{self.name}/shipped_seeds.json`): VDM2C % over "
                 f"{d.get('episodes', '?')} {self.split(d)} episodes.\n\n"
-                + _table(["preset"] + [names.get(m, m) for m in cols], rows))
+                + _table(["preset"] + [NAMES.get(m, m) for m in cols], rows))
 
     def shipped_executors(self, d: dict) -> str:
         """The shipped hierarchy's executors (its seed's diagnostic) minus the scripted tracker,
@@ -291,7 +291,7 @@ def search_table(sweep: str = "table1") -> str:
     """Every search trial: its arguments and its validation score; the chosen one in bold."""
     scores = _read(f"results/{sweep}/search/scores.json")
     choice = _read(f"results/{sweep}/search/choice.json")
-    names, rows = NAMES, []
+    rows = []
     for key, vals in _get(scores, ("scores",), "scores.json").items():
         method, preset = key.split("/", 1)
         trials = _get(choice, ("trials", method), "choice.json")
@@ -300,7 +300,7 @@ def search_table(sweep: str = "table1") -> str:
             text = ", ".join(f"{a} {x:g}" if isinstance(x, float) else f"{a} {x}"
                              for a, x in args.items())
             score = f"**{v:.2f}**" if t == chosen else f"{v:.2f}"
-            rows.append([names.get(method, method), preset, str(t), text, score])
+            rows.append([NAMES.get(method, method), preset, str(t), text, score])
     return (f"Search trials (validation VDM2C %, {scores.get('val_episodes', '?')} validation "
             "episodes each; bold: the trial chosen).\n\n"
             + _table(["method", "preset", "trial", "arguments", "validation VDM2C"], rows))
@@ -311,7 +311,7 @@ def search_table(sweep: str = "table1") -> str:
 def reconstruction_table() -> str:
     """The shipped policies of the open presets on every preset (occluder presets: a transfer):
     VDM2C / RMSE / within 0.5 m over validation episodes (results/reconstruction/*.json)."""
-    names, cells, order = NAMES, {}, []
+    cells, order = {}, []
     for f in sorted((ROOT / "results" / "reconstruction").glob("*.json")):
         d = _read(str(f.relative_to(ROOT)))
         for r in _get(d, ("results",), f.name):
@@ -323,7 +323,7 @@ def reconstruction_table() -> str:
     cols = _columns(cells)
     rows = [[p] + [cells[p].get(m, "") for m in cols] for p in presets]
     return _table(["preset: VDM2C / RMSE (m) / within 0.5 m (%)"]
-                  + [names.get(m, m) for m in cols], rows)
+                  + [NAMES.get(m, m) for m in cols], rows)
 
 
 def centres_table() -> str:
