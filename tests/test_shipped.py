@@ -75,7 +75,7 @@ def test_shipped_policies_beat_the_floor_random_fails(preset):
         assert row[method] >= row[method + "~0"] + SCRAMBLED_MARGIN, (method, row)
 
 
-@pytest.mark.parametrize("method", ["hrl", "mappo", "maddpg"])
+@pytest.mark.parametrize("method", SHIPPED_METHODS)
 @pytest.mark.parametrize("preset", TABLE1_PRESETS)
 def test_shipped_policy_loads_and_acts(method, preset):
     env = MultiCameraEnv(load_config(preset, episode_steps=15))
