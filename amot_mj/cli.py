@@ -9,6 +9,7 @@ import types
 import typing
 from dataclasses import MISSING, field
 
+from amot_mj.devices import check_device
 from amot_mj.errors import AmotError, UsageError
 
 MAX_TOTAL_STEPS = 10 ** 9  # per training run (environment steps or coordinator decisions)
@@ -125,47 +126,6 @@ def check_range(name: str, value, lo, hi):
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not lo <= value <= hi:
         raise UsageError(f"--{name.replace('_', '-')} {value!r} is out of range; allowed "
                          f"{lo}..{hi}")
-    return value
-
-
-def cuda_device_count() -> int:
-    """The CUDA devices torch or Warp can use here; 0 without asking Warp (which prints a warning
-    on every start without a driver) where no CUDA driver library loads."""
-    import ctypes
-
-    try:
-        ctypes.CDLL("libcuda.so.1")
-    except OSError:
-        return 0
-    try:
-        import torch
-
-        if torch.cuda.is_available():
-            return torch.cuda.device_count()
-    except Exception:  # noqa: BLE001 - a broken CUDA install counts as none
-        pass
-    try:
-        import warp as wp
-
-        wp.config.quiet = True
-        return wp.get_cuda_device_count() if wp.is_cuda_available() else 0
-    except Exception:  # noqa: BLE001 - no Warp, or no driver: no CUDA device
-        return 0
-
-
-def check_device(name: str, value, flag: str | None = None) -> str:
-    """A ``--device``: ``cpu``, ``cuda`` or ``cuda:k``, and a CUDA device must exist here (torch
-    or Warp sees it); UsageError naming the argument (``flag``, default ``--<name>``)
-    otherwise."""
-    flag = flag or f"--{name.replace('_', '-')}"
-    if not isinstance(value, str) or not (value in ("cpu", "cuda") or (
-            value.startswith("cuda:") and value[5:].isdigit())):
-        raise UsageError(f"{flag} {value!r:.80} is not cpu, cuda or cuda:K")
-    if value != "cpu":
-        count = cuda_device_count()
-        if (int(value[5:]) if ":" in value else 0) >= count:
-            raise UsageError(f"{flag} {value}: this machine has {count} CUDA device(s); use "
-                             f"{flag} cpu")
     return value
 
 

@@ -71,9 +71,14 @@ def _scales(cfg: Config) -> tuple[float, float, float]:
 
 
 def encode_rp(cfg: Config, obs) -> np.ndarray:
-    """(n, m, 3) float32 from an observation with ``yaw``, ``pitch`` (rad) and ``dist``."""
-    rp = np.empty(obs.yaw.shape + (3,), dtype=np.float32)
+    """(..., n, m, 3) float32 from a geometry with ``yaw``, ``pitch`` (rad) and ``dist`` (NumPy
+    arrays, or torch tensors: then a float32 tensor on their device)."""
     sx, sy, sd = _scales(cfg)
+    if type(obs.yaw) is not np.ndarray and type(obs.yaw).__module__.startswith("torch"):
+        import torch
+
+        return torch.stack([obs.yaw / sx, obs.pitch / sy, obs.dist / sd], dim=-1).float()
+    rp = np.empty(obs.yaw.shape + (3,), dtype=np.float32)
     rp[..., 0] = obs.yaw / sx
     rp[..., 1] = obs.pitch / sy
     rp[..., 2] = obs.dist / sd

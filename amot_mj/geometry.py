@@ -107,9 +107,6 @@ def vdm2c(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return target_scores(covered, tri).sum(axis=-1) / covered.shape[-1]
 
 
-vdm2c_share = vdm2c  # the earlier name (the metric registry used it)
-
-
 def m2c_share(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
     """M2C = mean_j I_j: the share of targets covered by two or more cameras, (...,)."""
     return (covered.sum(axis=-2) >= 2).sum(axis=-1) / covered.shape[-1]

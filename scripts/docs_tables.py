@@ -375,13 +375,16 @@ COPIES = 8  # the copies of the batched rows (scripts/bench.py)
 
 def bench_table(rel: str) -> str:
     """A markdown table of one ``scripts/bench.py --json`` result (env, threads or train)."""
-    res = _read(rel)
+    res = {k: v for k, v in _read(rel).items() if not k.startswith("_")}  # "_threads": settings
     first = next(iter(next(iter(res.values())).values()))
     if "ratio" in first:
         head = ["environment", "preset", "env steps/s", "floor steps/s",
                 "ratio (env time / floor time)"]
+        iqr = "ratio_iqr" in first
+        head += ["IQR of the pairs' ratios"] if iqr else []
         rows = [[name, p, f"{r['steps_per_s']:.0f}", f"{r['floor_steps_per_s']:.0f}",
-                 f"{r['ratio']:.2f}"] for name, rs in res.items() for p, r in rs.items()]
+                 f"{r['ratio']:.2f}"] + (["{:.2f}-{:.2f}".format(*r["ratio_iqr"])] if iqr else [])
+                for name, rs in res.items() for p, r in rs.items()]
     elif "serial_us_per_step" in first:
         head = [f"physics of {COPIES} copies", "preset", "serial (us per step)",
                 "helper thread + this one (us)", "speed-up"]

@@ -1,4 +1,4 @@
-"""The batched stepping paths (SimBatch, ExecutorVecEnv, VecMultiCamera) compute exactly what
+"""The batched stepping paths (World.join, ExecutorVecEnv, VecMultiCamera) compute exactly what
 the copies compute one by one: same seed, same trajectory, bit for bit."""
 
 from __future__ import annotations

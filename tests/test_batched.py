@@ -1,4 +1,4 @@
-"""The batched MuJoCo Warp backend (amot_mj/batched.py) on the CPU: equivalence with
+"""The batched MuJoCo Warp backend (amot_mj/envs/warp.py) on the CPU: equivalence with
 MultiCameraEnv, resets, the device-resident MAPPO loop and MAPPO's known-answer task on the
 batched path."""
 
@@ -8,9 +8,9 @@ import torch
 
 pytest.importorskip("mujoco_warp")
 
-from amot_mj.batched import BatchedMultiCameraEnv  # noqa: E402
 from amot_mj.config import load_config  # noqa: E402
 from amot_mj.envs import MultiCameraEnv  # noqa: E402
+from amot_mj.envs.warp import BatchedMultiCameraEnv  # noqa: E402
 
 
 @pytest.mark.slow
@@ -81,7 +81,7 @@ def test_shapes_seeds_and_autoreset():
 
 
 def test_batched_vec_keeps_tensors_on_the_device_and_mappo_is_deterministic(tmp_path):
-    from amot_mj.batched import BatchedVec
+    from amot_mj.envs.warp import BatchedVec
     from amot_mj.marl.mappo import MAPPOConfig, train_mappo
 
     cfg = load_config("n4m5", episode_steps=30)

@@ -11,16 +11,22 @@ from amot_mj.commands import bench
 
 def test_env_table_has_a_ratio_per_environment_and_preset(capsys):
     res = bench.main(["--presets", "n4m5", "--steps", "20", "--repeats", "1", "--json"])
+    assert res.pop("_threads")["torch"] == 1  # torch pinned for the measurement
     assert set(res) == {"MultiCameraEnv", "ExecutorEnv(k=2)", "CoordinatorEnv",
                         "ExecutorVecEnv(k=2, 8 copies)", "VecMultiCamera(8 copies)"}
     for rows in res.values():
-        r = rows["n4m5"]
+        r = rows["n4m5"]  # one pair: its ratio is the ratio of the medians
         assert r["ratio"] > 0 and math.isclose(r["ratio"], r["floor_steps_per_s"] / r["steps_per_s"])
+        assert r["pairs"] == 1 and r["ratio_iqr"] == [r["ratio"], r["ratio"]]
+    res = bench.main(["--presets", "n4m5", "--steps", "5", "--repeats", "7", "--json"])
+    r = res["MultiCameraEnv"]["n4m5"]
+    assert r["pairs"] == 7 and r["ratio_iqr"][0] <= r["ratio"] <= r["ratio_iqr"][1]
 
 
 @pytest.mark.slow
 def test_sensing_variants_are_measured_against_the_plain_floor():
     res = bench.main(["--sensing", "n4m5", "--steps", "20", "--repeats", "1", "--json"])
+    assert res.pop("_threads")["torch"] == 1
     assert list(res) == ["n4m5", "n4m5-occ", "n4m5 detector=render"]
     assert res["n4m5"]["ratio_to_plain_env"] == 1.0
     assert all(r["ratio_to_floor"] > 0 for r in res.values())
@@ -30,15 +36,16 @@ def test_batched_floor_senses_the_states_the_batch_visits():
     from amot_mj.config import load_config
 
     vec, run = subjects.bench_vec_multi(load_config("n4m5-occ"), 12, 1)
-    frames = floors.visited_batch_frames(vec.batch, run, 12)
-    assert len(frames) == 12 and "observe" not in vars(vec.batch)
+    frames = floors.visited_batch_frames(vec.world, run, 12)
+    assert len(frames) == 12 and "observe" not in vars(vec.world)
     assert frames[0][0].shape == (8, 4, 3) and not (frames[0][2] == frames[1][2]).all()
-    floors.floor_batch_fn(vec.batch, frames)(3)  # occluded: each copy's rays
+    floors.floor_batch_fn(vec.world, frames)(3)  # occluded: each copy's rays
 
 
 def test_threads_report_both_ways_for_each_environment():
     res = bench.main(["--threads", "--presets", "n4m5", "--steps", "16", "--repeats", "1",
                       "--json"])
+    del res["_threads"]
     assert set(res) == {"ExecutorEnv(k=2)", "MultiCameraEnv"}
     for rows in res.values():
         r = rows["n4m5"]
@@ -59,6 +66,7 @@ def test_floor_senses_the_states_the_env_visits():
 def test_train_breakdown_reports_every_trainer_in_every_configuration(tmp_path):
     res = bench.main(["--train", "--train-scale", "0.05", "--json", "--curves", str(tmp_path),
                       "--train-episode-steps", "40"])
+    del res["_threads"]
     assert list(res) == ["executor PPO (k=2)", "coordinator PPO", "MAPPO", "MADDPG"]
     assert (tmp_path / "curves.png").stat().st_size > 0
     for rows in res.values():
@@ -92,11 +100,12 @@ def test_timers_count_an_inherited_method_once_and_leave_no_trace():
 
 def test_tables_keep_their_columns(capsys):
     res = {"MultiCameraEnv": {"n4m5": {"steps_per_s": 1234.4, "floor_steps_per_s": 2345.6,
-                                       "ratio": 1.9}}}
+                                       "ratio": 1.9, "ratio_iqr": [1.85, 1.96]}},
+           "_threads": {"torch": 1}}
     output.show_envs(res, None)
     assert capsys.readouterr().out.splitlines() == [
-        "environment                    preset    env steps/s  floor steps/s  ratio",
-        "MultiCameraEnv                 n4m5             1234           2346   1.90"]
+        "environment                    preset    env steps/s  floor steps/s  ratio IQR         ",
+        "MultiCameraEnv                 n4m5             1234           2346   1.90 1.85-1.96   "]
     rows = {"native_steps_per_s": 10.0, "2": {"world_steps_per_s": 18.0, "ratio_to_native": 0.9},
             "mappo": {"native_steps_per_s": 8.0,
                       "2": {"train_steps_per_s": 4.0, "ratio_to_native": 0.5}}}

@@ -131,7 +131,7 @@ def test_observation_features_mean_what_the_docs_say(preset):
 
 
 def coverable_by_one_pose(sim) -> bool:
-    from amot_mj.sim.simulation import observe_state
+    from amot_mj.sim.core import observe_state
 
     pts = sim.target_pos.copy()
     for pan in range(sim.pan_lim[0], sim.pan_lim[1] + 1):

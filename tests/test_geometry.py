@@ -119,7 +119,7 @@ def test_the_sensing_core_is_batched_and_the_oracle_senses_through_it():
     from amot_mj.config import load_config
     from amot_mj.policies.oracle import OracleSolver
     from amot_mj.sim import Simulation
-    from amot_mj.sim.simulation import observe_state
+    from amot_mj.sim.core import observe_state
 
     cfg = load_config("n4m5-occ")
     sim = Simulation(cfg)
@@ -143,7 +143,7 @@ def test_the_sensing_core_is_batched_and_the_oracle_senses_through_it():
         per_pose = observe_state(cfg, solver.cam_xpos, solver.pose_xmat[p], ps[-1],
                                  sim.line_of_sight(ps[-1], solver.cam_xpos))
         bits = per_pose.covered.astype(np.int64) @ solver.bits
-        from amot_mj.sim.simulation import coverage
+        from amot_mj.sim.core import coverage
 
         *_, cov = coverage(cfg, solver.cam_xpos[None], solver.pose_xmat, ps[-1],
                            sim.line_of_sight(ps[-1], solver.cam_xpos)[None])

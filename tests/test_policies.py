@@ -6,9 +6,9 @@ import pytest
 import amot_mj
 from amot_mj import geometry
 from amot_mj.config import load_config
+from amot_mj.control import ScriptedExecutor, select_assigned
 from amot_mj.envs import MultiCameraEnv
 from amot_mj.policies import OracleSolver, make_policy
-from amot_mj.policies.executors import ScriptedExecutor, select_assigned
 
 
 def episode(env, policy, seed):

@@ -81,7 +81,7 @@ def peak_rss_of(code: str) -> dict:
     """Run ``code`` (which sets ``out``) in a fresh interpreter: its result and the growth of
     its peak RSS (bytes) from just before the code."""
     prog = ("import json, resource, sys\nimport amot_mj.render.recording, amot_mj.policies.io, "
-            "amot_mj.batched\nbase = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+            "amot_mj.envs.warp\nbase = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
             f"{code}\nout['rss_growth'] = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - "
             "base) * 1024\nprint(json.dumps(out))")
     res = subprocess.run([sys.executable, "-c", prog], capture_output=True, text=True, cwd=ROOT,
@@ -284,10 +284,10 @@ def test_json_that_is_too_large_or_a_folder(tmp_path):
 
 
 def test_a_billion_worlds_are_refused_at_once():
-    out = peak_rss_of(TRY.format(call="amot_mj.batched.BatchedMultiCameraEnv('n4m5', 10 ** 9)"))
+    out = peak_rss_of(TRY.format(call="amot_mj.envs.warp.BatchedMultiCameraEnv('n4m5', 10 ** 9)"))
     assert out["error"].startswith("UsageError") and "num_worlds" in out["error"], out
     assert out["rss_growth"] < 200 * 2 ** 20, out
-    out = peak_rss_of(TRY.format(call="amot_mj.batched.BatchedMultiCameraEnv('n4m5', 2 ** 20)"))
+    out = peak_rss_of(TRY.format(call="amot_mj.envs.warp.BatchedMultiCameraEnv('n4m5', 2 ** 20)"))
     assert out["error"].startswith("UsageError") and "free" in out["error"], out
     assert out["rss_growth"] < 200 * 2 ** 20, out
 
@@ -536,13 +536,13 @@ def test_a_yaml_value_is_checked_even_when_an_override_replaces_it(tmp_path):
 
 @pytest.fixture(scope="module")
 def batch():
-    from amot_mj.batched import BatchedMultiCameraEnv
+    from amot_mj.envs.warp import BatchedMultiCameraEnv
 
     return BatchedMultiCameraEnv(load_config("n4m5", episode_steps=5), np.int64(2))
 
 
 def test_batched_env_checks(batch):
-    from amot_mj.batched import BatchedMultiCameraEnv
+    from amot_mj.envs.warp import BatchedMultiCameraEnv
 
     fresh = BatchedMultiCameraEnv("n4m5", 1)
     with pytest.raises(RuntimeError, match="reset"):
@@ -568,7 +568,7 @@ def test_batched_env_checks(batch):
 
 
 def test_batched_env_on_a_missing_gpu_is_a_project_error():
-    from amot_mj.batched import BatchedMultiCameraEnv
+    from amot_mj.envs.warp import BatchedMultiCameraEnv
 
     if torch.cuda.is_available():
         pytest.skip("this machine has a CUDA device")

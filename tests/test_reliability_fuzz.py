@@ -106,7 +106,7 @@ def test_multi_camera_env_actions(envs, action):
 
 @pytest.fixture(scope="module")
 def batch():
-    from amot_mj.batched import BatchedMultiCameraEnv
+    from amot_mj.envs.warp import BatchedMultiCameraEnv
 
     b = BatchedMultiCameraEnv(load_config("n4m5", episode_steps=10 ** 6), 2)
     b.reset(seed=0)

@@ -19,7 +19,7 @@ PKG = ROOT / "amot_mj"
 # below it, never from one above. An entry names a module or a package (all of its modules);
 # the longest entry that matches a module decides its floor.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors", "paths", "stats", "assets", "_gl"),  # the ground: no amot_mj imports but errors
+    ("errors", "paths", "stats", "assets", "_gl", "devices"),  # the ground: only errors below
     ("config", "seeds", "io", "storage", "cli"),  # cli: argument dataclasses, checks, run_main
     # run plumbing under every trainer: run folders, progress logs, checkpoints, worker pipes
     # (train.runs and train.progress still live in train/, on this floor)
@@ -27,7 +27,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("geometry",),  # pure array geometry
     ("metrics", "encoding"),  # the metric registry; action and observation encoding
     ("reconstruction", "control"),  # detections and triangulation; scripted control
-    ("sim", "batched"),  # the simulation (native and MuJoCo Warp backends)
+    ("sim",),  # the World: one step, reset and sensing over the host and MuJoCo Warp backends
     ("render.offscreen", "render.frames"),  # drawing an arena (what an env's render() uses)
     ("envs",),
     ("policies.networks",),  # the networks of the learned policies (inference)
@@ -169,10 +169,12 @@ def test_every_module_is_on_a_floor_and_the_checks_can_fail(tmp_path):
             del mods[name]
 
 
-@pytest.mark.parametrize("module", ["sim/batch.py", "batched.py", "sim/warp.py"])
+@pytest.mark.parametrize("module", ["sim/world.py", "envs/warp.py", "sim/warp.py",
+                                    "marl/vec.py", "bench/floors.py"])
 def test_the_backends_use_only_what_the_simulation_makes_public(module):
-    """SimBatch and the Warp env run the core through public methods: no attribute with a
-    leading underscore of anything but ``self`` itself (``sim._x`` and ``self.physics._x`` fail)."""
+    """The World, its backends, the Warp env, the MARL copies and the bench's floors run the core
+    through public methods: no attribute with a leading underscore of anything but ``self``
+    itself (``sim._x``, ``e._rp`` and ``self.physics._x`` fail)."""
     tree = ast.parse((PKG / module).read_text())
     private = sorted({f"{ast.unparse(n.value)}.{n.attr}" for n in ast.walk(tree)
                       if isinstance(n, ast.Attribute) and n.attr.startswith("_")
@@ -186,17 +188,18 @@ SENSING_CALLS = {"arctan2", "atan2", "arccos", "acos", "einsum", "vector_norm", 
                  "maximum", "clip", "clamp"}
 
 
-@pytest.mark.parametrize("module", ["sim/simulation.py", "sim/batch.py", "batched.py",
+@pytest.mark.parametrize("module", ["sim/simulation.py", "sim/world.py", "envs/warp.py",
                                     "sim/warp.py", "envs/multi_camera.py"])
 def test_no_copy_of_the_step_or_sensing_arithmetic(module):
-    """The simulation, SimBatch and the Warp backend call the core for the setpoint clip, the
+    """The simulation, the World and the Warp backend call the core for the setpoint clip, the
     target walk and the sensing; none of them computes angles, norms or clips of its own (the
-    one exception: the occluders' rays measure each segment's length, `line_of_sight`)."""
+    exceptions: the occluders' rays measure each segment's length, `line_of_sight`, and the
+    device's random grid pose clamps its draw to the limits)."""
     tree = ast.parse((PKG / module).read_text())
     calls = sorted({f"{n.func.attr}@{n.lineno}" for n in ast.walk(tree)
                     if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute)
                     and n.func.attr in SENSING_CALLS})
-    allowed = {"sim/simulation.py": {"norm"}, "batched.py": {"clamp"}}.get(module, set())
+    allowed = {"sim/world.py": {"norm"}, "sim/warp.py": {"clamp"}}.get(module, set())
     assert [c for c in calls if c.split("@")[0] not in allowed] == [], calls
 
 

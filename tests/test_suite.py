@@ -1,7 +1,7 @@
 """The suite test: every environment x every preset, the way dm_control tests its suite.
 
 Environments: `ExecutorEnv` for k = 1..7, `CoordinatorEnv` (the scripted executor, and the
-shipped executor bank), `MultiCameraEnv`, and `amot_mj.batched.BatchedMultiCameraEnv` on the CPU
+shipped executor bank), `MultiCameraEnv`, and `amot_mj.envs.warp.BatchedMultiCameraEnv` on the CPU
 (where MuJoCo Warp is installed). Presets: the paper's five and the two occluder worlds.
 Properties, each for every pair:
 
@@ -300,7 +300,7 @@ def batched_rollout(preset: str, seed: int, worlds: int = 2, steps: int = STEPS 
                     hostile: bool = False):
     import torch
 
-    from amot_mj.batched import BatchedMultiCameraEnv
+    from amot_mj.envs.warp import BatchedMultiCameraEnv
 
     env = BatchedMultiCameraEnv(cfg_of(preset, detector="none"), worlds, "cpu")
     p = env.physics

@@ -120,7 +120,7 @@ def test_batched_executor_inference_equals_per_camera(executors):
         rp = rng.normal(0, 1.5, (6, 6, 3)).astype(np.float32)
         assign = rng.random((6, 6)) < 0.35
         batched = bank.act(rp, assign)
-        from amot_mj.policies.executors import select_assigned
+        from amot_mj.control import select_assigned
         mask = select_assigned(rp, assign, bank.k_max)
         single = [bank.act_one(rp[i], np.flatnonzero(mask[i])) for i in range(6)]
         assert batched.tolist() == single

@@ -218,7 +218,7 @@ class _Fails:
 def test_a_failing_copy_in_a_worker_process_is_reported_with_its_error():
     import numpy as np
 
-    from amot_mj.train.parallel import ShardedVecEnv, WorkerError
+    from amot_mj.runtime.workers import ShardedVecEnv, WorkerError
 
     vec = ShardedVecEnv([_Fails(), _Fails()], workers=2)
     try:
@@ -237,7 +237,7 @@ def test_a_bad_action_in_a_marl_worker_names_the_problem():
     import numpy as np
 
     from amot_mj.marl.vec import ShardedVecMultiCamera
-    from amot_mj.train.parallel import WorkerError
+    from amot_mj.runtime.workers import WorkerError
 
     vec = ShardedVecMultiCamera(load_config("n4m5", episode_steps=5), 2, seed=0, workers=2)
     try:

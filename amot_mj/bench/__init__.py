@@ -2,14 +2,16 @@
 
 The floor of an environment is a bare loop over the same MuJoCo model: ``mj_step`` with the same
 substeps plus the sensing of the states the env visits (recorded in a first pass that is also the
-warm-up): the geometry call (`amot_mj.sim.simulation.observe_state`) and, for
+warm-up): the geometry call (`amot_mj.sim.core.observe_state`) and, for
 MultiCameraEnv with a detector (``--detector``, default the preset's ``projection``), the
 reconstruction of every target from its detections (`amot_mj.reconstruction.measure`), which the
 environment reports each step. ``ratio`` is the env's time per step divided by the floor's (1.0 =
-no overhead). CoordinatorEnv's step runs ``coordinator_period`` control steps with the scripted
+no overhead): the median, with its interquartile range, of ``--repeats`` (7 by default)
+interleaved env / floor pairs, with torch pinned to one thread (the result's ``_threads`` also
+records the OpenMP and BLAS thread settings of the environment). CoordinatorEnv's step runs ``coordinator_period`` control steps with the scripted
 executor, so its floor does too, and counts the executor's own arithmetic (its observation
 encoding and action choice). The batched rows (`ExecutorVecEnv`, `VecMultiCamera`: 8 copies
-stepped by `amot_mj.sim.batch.SimBatch`) are timed per copy-step against a batched floor:
+stepped by one `amot_mj.sim.world.World`) are timed per copy-step against a batched floor:
 ``mj_step`` for every copy, then one batched sensing call on the states the batch visited.
 
 Other modes: ``--train`` (each trainer's throughput, configurations side by side, with its
@@ -46,8 +48,19 @@ MODES = (("train", bench_train, show_train), ("threads", bench_threads, show_thr
 def run(a) -> dict:
     """Measure the mode that the checked arguments ``a`` (`amot_mj.commands.bench.Args`) pick,
     print the result (a table, or one JSON object with ``a.json``) and return it."""
+    import os
+
+    import torch
+
     measure, show = next(((m, s) for name, m, s in MODES if getattr(a, name)),
                          (bench_envs, show_envs))
-    res = measure(a)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # small networks: intra-op threads only oversubscribe the cores
+    try:
+        res = measure(a)
+    finally:
+        torch.set_num_threads(threads)
+    res["_threads"] = {"torch": 1, **{k: os.environ.get(k) for k in
+                                      ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}}
     print_result(res, show, a)
     return res

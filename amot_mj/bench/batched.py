@@ -1,4 +1,4 @@
-"""``--batched``: the MuJoCo Warp backend (`amot_mj.batched`) against the native env, and with
+"""``--batched``: the MuJoCo Warp backend (`amot_mj.envs.warp`) against the native env, and with
 ``--mappo-steps`` MAPPO training on it against native MAPPO."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ def bench_batched(a) -> dict:
     """World steps per second of the batched backend against the native env, in one run."""
     import torch
 
-    from amot_mj.batched import BatchedMultiCameraEnv
+    from amot_mj.envs.warp import BatchedMultiCameraEnv
 
     out = {}
     for preset in a.presets:

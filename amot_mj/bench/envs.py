@@ -15,6 +15,7 @@ from amot_mj.bench.subjects import (
     bench_vec_executor,
     bench_vec_multi,
     best_times,
+    paired_ratio,
     scripted_executor_arithmetic,
 )
 from amot_mj.config import load_config
@@ -39,19 +40,15 @@ def bench_envs(a) -> dict:
             recon = name == "MultiCameraEnv" and cfg.detector == "projection"
             executor = scripted_executor_arithmetic(env) if name == "CoordinatorEnv" else None
             floor = floor_fn(env.sim, frames, per_step, recon, executor)
-            t_env, t_floor = best_times([run, floor], n, a.repeats)
-            results[name][preset] = {"steps_per_s": 1 / t_env, "floor_steps_per_s": 1 / t_floor,
-                                     "ratio": t_env / t_floor}
+            results[name][preset] = paired_ratio(run, floor, n, a.repeats)
         for name, make in ((f"ExecutorVecEnv(k=2, {COPIES} copies)", bench_vec_executor),
                            (f"VecMultiCamera({COPIES} copies)", bench_vec_multi)):
             n = max(a.steps // COPIES, 1)
             vec, run = make(cfg, n, a.repeats)
-            frames = visited_batch_frames(vec.batch, run, n)
-            t_env, t_floor = best_times([run, floor_batch_fn(vec.batch, frames)], n, a.repeats)
+            frames = visited_batch_frames(vec.world, run, n)
             # per copy-step, as the single environments' rows
-            results.setdefault(name, {})[preset] = {
-                "steps_per_s": COPIES / t_env, "floor_steps_per_s": COPIES / t_floor,
-                "ratio": t_env / t_floor}
+            results.setdefault(name, {})[preset] = paired_ratio(
+                run, floor_batch_fn(vec.world, frames), n, a.repeats, per_step=COPIES)
     return results
 
 
@@ -85,18 +82,20 @@ def bench_sensing(a) -> dict:
 
 def _serial_vs_threads(sims, pool, a) -> dict:
     """Microseconds per step of ``sims``' physics serially and half on ``pool``'s thread."""
-    from amot_mj.sim.batch import step_physics as _physics
+    from amot_mj.sim.world import World
 
-    half = len(sims) // 2
+    physics = World.join(sims).physics
+    substeps, half = sims[0].cfg.substeps, slice(0, len(sims) // 2)
+    rest = slice(len(sims) // 2, None)
 
     def serial(n):
         for _ in range(n):
-            _physics(sims)
+            physics.step(substeps)
 
     def threaded(n):
         for _ in range(n):
-            job = pool.submit(_physics, sims[:half])
-            _physics(sims[half:])
+            job = pool.submit(physics.step, substeps, half)
+            physics.step(substeps, rest)
             job.result()
     t_serial, t_threads = best_times([serial, threaded], max(a.steps // COPIES, 1), a.repeats)
     return {"serial_us_per_step": 1e6 * t_serial, "threads_us_per_step": 1e6 * t_threads,
@@ -104,7 +103,7 @@ def _serial_vs_threads(sims, pool, a) -> dict:
 
 
 def bench_threads(a) -> dict:
-    """Seconds per vectorised step of the copies' physics (what `SimBatch.step` loops over):
+    """Seconds per vectorised step of the copies' physics (what `World.step` loops over):
     serially, and half in a helper thread while this one steps the other half (a one-thread
     pool: one hand-off per step). ``speedup`` > 1 would mean the threads win."""
     from concurrent.futures import ThreadPoolExecutor

@@ -1,6 +1,6 @@
 """The floors: bare loops over the same MuJoCo model as a measured env, on the states it visits.
 
-`visited_frames` (and `visited_batch_frames` for a `SimBatch`) records the states a subject
+`visited_frames` (and `visited_batch_frames` for a `amot_mj.sim.world.World`) records the states a subject
 visits in a first pass, which is also its warm-up; `floor_fn` (and `floor_batch_fn`) then runs
 ``mj_step`` with the same substeps and the sensing core on those states.
 """
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from amot_mj.sim.simulation import observe_state
+from amot_mj.sim.core import observe_state
 
 
 def visited_frames(env, run, steps: int) -> list:
@@ -59,43 +59,39 @@ def floor_fn(sim, frames, per_step: int = 1, reconstruct: bool = False, executor
     return run
 
 
-def visited_batch_frames(batch, run, steps: int) -> list:
-    """`visited_frames` for a `SimBatch`: the stacked frames every batched step senses."""
-    frames, observe = [], batch.observe
+def visited_batch_frames(world, run, steps: int) -> list:
+    """`visited_frames` for a `World`: the stacked frames every batched step senses."""
+    frames, observe = [], world.observe
 
-    def recording():
-        out = observe()
-        frames.append((batch._xpos.copy(), batch._xmat.copy(), batch._pos.copy()))
+    def recording(rows=slice(None)):
+        out = observe(rows)
+        frames.append(world.physics.frames(rows))
         return out
-    batch.observe = recording
+    world.observe = recording
     try:
         run(steps)
     finally:
-        del batch.observe
+        del world.observe
     return frames
 
 
-def floor_batch_fn(batch, frames):
-    """The batched rows' floor: ``mj_step`` with the substeps for every copy, then one batched
-    call of the sensing core on the next of the visited ``frames`` (occluders: each copy's rays)."""
+def floor_batch_fn(world, frames):
+    """The batched rows' floor: ``mj_step`` with the substeps for every world, then one batched
+    call of the sensing core on the next of the visited ``frames`` (occluders: each world's
+    rays)."""
     import mujoco
 
-    from amot_mj.sim.simulation import line_of_sight
-
-    sims, cfg = batch.sims, batch.cfg
+    physics, cfg = world.physics, world.cfg
+    pairs = list(zip(physics.models, physics.datas, strict=True))
     pos_k = [0]
 
     def run(steps):
         k = pos_k[0]
         for _ in range(steps):
-            for s in sims:
-                mujoco.mj_step(s.model, s.data, nstep=cfg.substeps)
+            for model, data in pairs:
+                mujoco.mj_step(model, data, nstep=cfg.substeps)
             xpos, xmat, pos = frames[k % len(frames)]
             k += 1
-            visible = None
-            if batch._occluded:
-                visible = np.stack([line_of_sight(s.model, s.data, xpos[i], pos[i])
-                                    for i, s in enumerate(sims)])
-            observe_state(cfg, xpos, xmat, pos, visible)
+            observe_state(cfg, xpos, xmat, pos, physics.line_of_sight(slice(None), xpos, pos))
         pos_k[0] = k
     return run

@@ -37,12 +37,14 @@ def print_table(columns, rows) -> None:
 def nested(res: dict):
     """``(name, key, r)`` for every row ``r`` of a result ``{name: {key: r}}``, in order."""
     for name, rows in res.items():
+        if name.startswith("_"):  # the run's settings (threads), not a row
+            continue
         for key, r in rows.items():
             yield name, key, r
 
 
 ENV_COLUMNS = (("environment", "<30"), ("preset", "<8"), ("env steps/s", "12.0f"),
-               ("floor steps/s", "14.0f"), ("ratio", "6.2f"))
+               ("floor steps/s", "14.0f"), ("ratio", "6.2f"), ("IQR", "<12"))
 TRAIN_COLUMNS = (("trainer", "<20"), ("copies stepped", "<14"), ("steps/s", "9.0f"),
                  ("speed-up", "9.2f"), ("env", "6.0%"), ("infer", "6.0%"), ("update", "7.0%"),
                  ("same curve", ">11"))
@@ -58,7 +60,8 @@ def show_envs(res: dict, a) -> None:
     """Print the environment benchmark ``res`` (env and floor steps per second, their ratio) as a
     table; ``a`` are the command's arguments."""
     print_table(ENV_COLUMNS, ((name, preset, r["steps_per_s"], r["floor_steps_per_s"],
-                               r["ratio"]) for name, preset, r in nested(res)))
+                               r["ratio"], "{:.2f}-{:.2f}".format(*r["ratio_iqr"]))
+                              for name, preset, r in nested(res)))
 
 
 def show_train(res: dict, a) -> None:

@@ -1,8 +1,8 @@
 """The measured subjects of the benchmark and its timing loop.
 
 Every ``bench_*`` here builds one environment (or one batch of copies) on a config and returns
-``(env, run)``: ``run(n)`` takes ``n`` steps of fixed random actions, which `best_times` times
-against the subject's floor (`amot_mj.bench.floors`).
+``(env, run)``: ``run(n)`` takes ``n`` steps of fixed random actions, which `paired_ratio` times
+against the subject's floor (`amot_mj.bench.floors`), in interleaved env / floor pairs.
 """
 
 from __future__ import annotations
@@ -26,6 +26,32 @@ def best_times(fns, steps: int, repeats: int) -> list[float]:
             fn(steps)
             best[k] = min(best[k], time.perf_counter() - t0)
     return [b / steps for b in best]
+
+
+def paired_times(fns, steps: int, pairs: int) -> list[np.ndarray]:
+    """Seconds per step of each fn in every one of ``pairs`` rounds; within a round the fns run
+    one after the other, so the k-th timings of all fns are taken side by side."""
+    times = np.empty((len(fns), pairs))
+    for p in range(pairs):
+        for k, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            fn(steps)
+            times[k, p] = (time.perf_counter() - t0) / steps
+    return list(times)
+
+
+def ratio_stats(t_env: np.ndarray, t_floor: np.ndarray, per_step: float = 1.0) -> dict:
+    """The row of one subject: the median and interquartile range of the per-pair ratios env /
+    floor, and the median steps per second of each (``per_step`` steps a timed step)."""
+    q1, med, q3 = np.percentile(t_env / t_floor, [25, 50, 75])
+    return {"steps_per_s": per_step / float(np.median(t_env)),
+            "floor_steps_per_s": per_step / float(np.median(t_floor)),
+            "ratio": float(med), "ratio_iqr": [float(q1), float(q3)], "pairs": len(t_env)}
+
+
+def paired_ratio(env_fn, floor_fn, steps: int, pairs: int, per_step: float = 1.0) -> dict:
+    """`ratio_stats` of ``pairs`` interleaved timings of ``env_fn`` and ``floor_fn``."""
+    return ratio_stats(*paired_times([env_fn, floor_fn], steps, pairs), per_step)
 
 
 def bench_multi(cfg, steps, repeats):

@@ -17,7 +17,8 @@ class Args:
 
     presets: list[str] = arg(default_factory=lambda: list(TABLE1_PRESETS), help="presets to measure")
     steps: int = arg(2000, "steps per timing (coordinator: steps // period)")
-    repeats: int = arg(5, "timings per measurement, env and floor alternating; the fastest is kept")
+    repeats: int = arg(7, "timings per measurement, env and floor alternating: the median of "
+                       "the pairs' ratios is reported, with its interquartile range")
     json: bool = arg(False, "print one JSON object instead of a table")
     detector: str | None = arg(None, "MultiCameraEnv's detector: projection, render or none "
                                "(default: the preset's)")
@@ -50,8 +51,9 @@ class Args:
 
 def check_args(a) -> None:
     """Every argument in range before anything is timed (one line, exit 2 otherwise)."""
-    from amot_mj.batched import MAX_WORLDS
-    from amot_mj.cli import check_device, check_range
+    from amot_mj.cli import check_range
+    from amot_mj.devices import check_device
+    from amot_mj.envs.warp import MAX_WORLDS
     from amot_mj.errors import UsageError
 
     check_range("steps", a.steps, 1, 10 ** 8)

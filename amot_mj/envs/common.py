@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from amot_mj.sim.simulation import Observation
+from amot_mj.sim.core import Geometry
 
-__all__ = ["SimEnvMixin", "readonly", "step_info"]
+__all__ = ["EpisodeTally", "SimEnvMixin", "readonly", "step_info"]
 
 
 def readonly(a: np.ndarray) -> np.ndarray:
@@ -18,9 +18,39 @@ def readonly(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def step_info(obs: Observation) -> dict:
+def step_info(obs: Geometry) -> dict:
     """The per-step info every environment reports (a new dict; its array is a read-only copy)."""
     return {**obs.metrics, "coverage_matrix": readonly(obs.covered.copy())}
+
+
+class EpisodeTally:
+    """The episodes of E copies, counted once: each copy's running return, score sum and length.
+
+    ``add(rewards, done, scores=None, rows)`` takes one step of the copies in ``rows`` (all by
+    default): rewards and scores (E',) (scores default to the rewards), done (E',) bool. It
+    returns ``(return, mean score)`` for every episode that ended on this step, in copy order,
+    and starts those copies afresh. Arrays are NumPy's or torch's (``xp``, on ``device``)."""
+
+    def __init__(self, n: int, xp=np, device=None):
+        kw = {} if xp is np else {"device": device}
+        self.returns = xp.zeros(n, dtype=xp.float64, **kw)
+        self.scores = xp.zeros(n, dtype=xp.float64, **kw)
+        self.lengths = xp.zeros(n, dtype=xp.int64, **kw)
+
+    def add(self, rewards, done, scores=None,
+            rows: slice = slice(None)) -> list[tuple[float, float]]:
+        """One step of the copies in ``rows``; the (return, mean score) of the episodes that
+        ended (see the class doc)."""
+        ret, score, length = self.returns[rows], self.scores[rows], self.lengths[rows]
+        ret += rewards
+        score += rewards if scores is None else scores
+        length += 1
+        if not done.any():
+            return []
+        finished = [(r, s / k) for r, s, k in zip(ret[done].tolist(), score[done].tolist(),
+                                                   length[done].tolist(), strict=True)]
+        ret[done], score[done], length[done] = 0.0, 0.0, 0
+        return finished
 
 
 class SimEnvMixin:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
@@ -10,7 +12,8 @@ from amot_mj import geometry
 from amot_mj.config import Config, load_config, perimeter_point
 from amot_mj.encoding import N_ACTIONS, check_action, encode_rp, rp_bounds
 from amot_mj.envs.common import SimEnvMixin, step_info
-from amot_mj.sim.simulation import Simulation, observe_state
+from amot_mj.sim.core import observe_state
+from amot_mj.sim.simulation import Simulation
 
 
 def executor_reward(yaw: np.ndarray, pitch: np.ndarray, moved: int, cfg: Config,
@@ -26,12 +29,8 @@ def executor_reward(yaw: np.ndarray, pitch: np.ndarray, moved: int, cfg: Config,
     executor; eq. 4-5 alone are maximised by centring the targets' mean, which lets an outlier
     leave the frustum (docs/ablations.md, "Mean against midrange centring").
     """
-    hx, hy = (cfg.executor_alpha * h for h in cfg.half_fov)
-    terms = {
-        "reward_h": _mean_angle_reward(yaw, hx),
-        "reward_v": _mean_angle_reward(pitch, hy),
-        "reward_cost": -cfg.beta * float(moved),
-    }
+    reward_h, reward_v = _mean_angle_rewards(yaw, pitch, cfg)
+    terms = {"reward_h": reward_h, "reward_v": reward_v, "reward_cost": -cfg.beta * float(moved)}
     total = terms["reward_h"] + terms["reward_v"] + terms["reward_cost"]
     if cfg.executor_cover_bonus:
         if covered is None:
@@ -42,16 +41,18 @@ def executor_reward(yaw: np.ndarray, pitch: np.ndarray, moved: int, cfg: Config,
     return terms
 
 
-def _mean_angle_reward(angle: np.ndarray, alpha_max: float) -> float:
-    """``float(geometry.angle_reward(angle, alpha_max).mean())`` for a 1-D ``angle``; below 8
-    values in plain floats (NumPy sums fewer than 8 values in order too: the same float)."""
-    if len(angle) >= 8:
-        return float(geometry.angle_reward(angle, alpha_max).mean())
-    total = 0.0
-    for a in angle.tolist():
-        a = abs(a)
-        total += 1.0 - a / alpha_max if a < alpha_max else -1.0
-    return total / len(angle)
+def _mean_angle_rewards(yaw: np.ndarray, pitch: np.ndarray, cfg: Config) -> list[float]:
+    """[mean_j r^h_j, mean_j r^v_j]: `geometry.angle_reward` of the (k,) yaws and pitches, in
+    one call over the (2, k) pair (alpha_max = ``executor_alpha`` x the half FoVs)."""
+    alpha = _alpha_max(cfg.executor_alpha, cfg.half_fov)
+    return geometry.angle_reward(np.stack([yaw, pitch]), alpha).mean(axis=1).tolist()
+
+
+@functools.lru_cache(maxsize=64)
+def _alpha_max(scale: float, half_fov: tuple[float, float]) -> np.ndarray:
+    out = np.array([[scale * half_fov[0]], [scale * half_fov[1]]])
+    out.flags.writeable = False
+    return out
 
 
 class ExecutorEnv(SimEnvMixin, gym.Env):

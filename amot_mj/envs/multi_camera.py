@@ -83,7 +83,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         self.state_space = spaces.Box(np.tile(low, n * m), np.tile(high, n * m), dtype=np.float32)
         self._np_random, _ = seeding.np_random(None)
         self._rp = np.zeros((n, m, 3), dtype=np.float32)
-        self.geometry = None  # the latest amot_mj.sim.Observation (ground truth, for tools)
+        self.geometry = None  # the latest amot_mj.sim.core.Geometry (ground truth, for tools)
         self._det_seed, self._det_episode, self._det_rng = None, -1, None
         self._seg = None  # (renderer, cameras) of the render detector, made on first use
 
@@ -202,6 +202,12 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         moved = self.sim.step(actions)
         self._last_obs = self._observe()
         return moved
+
+    def take_step(self, g, rp: np.ndarray) -> None:
+        """Take the geometry ``g`` and encoding ``rp`` (n, m, 3) of a step that a World over
+        many copies ran for this env (`amot_mj.marl.vec.step_copies`; what `step_array` computes
+        itself)."""
+        self.geometry, self._rp = g, readonly(rp)
 
     @property
     def rp(self) -> np.ndarray:

@@ -107,7 +107,7 @@ def begin_training(algo: str, cfg, run_dir: Path, hp, resume: bool, required=(),
                    batch: bool = True):
     """Run folder (or resume check), seeding, one torch thread, the vectorised env copies:
     ``backend="native"`` (`VecMultiCamera`, MultiCameraEnv copies in this process) or
-    ``"warp"`` (`amot_mj.batched.BatchedVec`, all copies as MuJoCo Warp worlds on ``device``);
+    ``"warp"`` (`amot_mj.envs.warp.BatchedVec`, all copies as MuJoCo Warp worlds on ``device``);
     native with ``workers`` >= 1: the copies in that many processes (`ShardedVecMultiCamera`,
     the same numbers); ``batch`` False steps the in-process copies one by one instead of as a
     batch (`amot_mj.marl.vec.step_copies`; the same numbers, slower).
@@ -129,7 +129,7 @@ def begin_training(algo: str, cfg, run_dir: Path, hp, resume: bool, required=(),
     torch.manual_seed(hp.seed)
     torch.set_num_threads(1)
     if backend == "warp":
-        from amot_mj.batched import BatchedVec
+        from amot_mj.envs.warp import BatchedVec
 
         return run_dir, ckpt, BatchedVec(cfg, hp.n_envs, hp.seed, stream=algo, device=device)
     if workers:

@@ -145,7 +145,7 @@ def _rollout_native(agent, vec, vnorm, rng, T, obs, state, prog, steps):
 
 
 def _rollout_resident(agent, vec, vnorm, rng, T, obs, state, prog, steps):
-    """T steps of the batched worlds (`amot_mj.batched.BatchedVec`) into torch buffers on their
+    """T steps of the batched worlds (`amot_mj.envs.warp.BatchedVec`) into torch buffers on their
     device: observations, actions and rewards never leave it."""
     n, m, E, dev = vec.n, vec.m, vec.n_envs, vec.device
     z = lambda *shape, dtype=torch.float32: torch.zeros(shape, dtype=dtype, device=dev)  # noqa: E731
@@ -245,7 +245,7 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
                 progress: bool = True, stop_after: int | None = None, backend: str = "native",
                 device: str = "cpu", workers: int = 0, batch: bool = True) -> dict:
     """``backend="warp"``: the ``hp.n_envs`` copies are MuJoCo Warp worlds on ``device``
-    (`amot_mj.batched`), and the whole loop (rollout buffers, GAE, networks, updates) stays on
+    (`amot_mj.envs.warp`), and the whole loop (rollout buffers, GAE, networks, updates) stays on
     that device; ``"native"``: MultiCameraEnv copies in this process, NumPy buffers."""
     run_dir, ckpt, vec = begin_training("mappo", cfg, run_dir, hp, resume,
                                         ("agent", "optimizer", "value_norm", "rng"),

@@ -8,11 +8,11 @@ from amot_mj import seeds
 from amot_mj.config import Config
 from amot_mj.encoding import check_action_array, encode_rp
 from amot_mj.envs import MultiCameraEnv
-from amot_mj.envs.common import readonly
-from amot_mj.sim.batch import SimBatch, split
+from amot_mj.envs.common import EpisodeTally
+from amot_mj.sim.world import World
 
 
-def step_copies(envs: list[MultiCameraEnv], batch: SimBatch, actions) -> tuple:
+def step_copies(envs: list[MultiCameraEnv], world: World, actions) -> tuple:
     """``MultiCameraEnv.step_array`` of every copy, as one batch: (E, n) actions -> (rewards (E,),
     dones (E,)); each copy is left as its own step_array would leave it (tested bit for bit)."""
     cfg = envs[0].cfg
@@ -24,11 +24,11 @@ def step_copies(envs: list[MultiCameraEnv], batch: SimBatch, actions) -> tuple:
     if acts.shape != (len(envs), envs[0].sim.n):
         raise ValueError(f"actions must have shape {(len(envs), envs[0].sim.n)}, one per copy "
                          f"and camera, got {acts.shape}")
-    batch.step(acts.astype(np.int64, copy=False))
-    g = batch.observe()
+    world.step(acts.astype(np.int64, copy=False))
+    g = world.observe()
     rp = encode_rp(cfg, g)
     for i, e in enumerate(envs):
-        e.geometry, e._rp = split(g, i), readonly(rp[i])
+        e.take_step(g.world(i), rp[i])
     dones = np.array([e.sim.episode_over for e in envs])
     return g.metrics["vdm2c"].astype(np.float64), dones
 
@@ -49,13 +49,12 @@ class VecMultiCamera:
                  batch: bool = True):
         self.envs = [MultiCameraEnv(cfg) for _ in range(n_envs)]
         # batch: the copies step as one (`step_copies`); False: one by one (the same numbers)
-        self.batch = SimBatch([e.sim for e in self.envs]) if batch else None
+        self.world = World.join([e.sim for e in self.envs]) if batch else None
         self.n, self.m = self.envs[0].sim.n, self.envs[0].sim.m
         self.seed, self.stream, self.episodes = seed, stream, 0
         seeds.training_block(stream, seed)  # a bad stream or seed fails here
         self.n_envs = n_envs
-        self.ep_return = np.zeros(n_envs)
-        self.ep_len = np.zeros(n_envs, dtype=np.int64)
+        self.tally = EpisodeTally(n_envs)
 
     def _next_seed(self) -> int:
         s = seeds.training_seed(self.stream, self.seed, self.episodes)
@@ -68,8 +67,8 @@ class VecMultiCamera:
 
     def _step_copies(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Step every copy: (rewards (E,), dones (E,))."""
-        if self.batch is not None:
-            return step_copies(self.envs, self.batch, actions)
+        if self.world is not None:
+            return step_copies(self.envs, self.world, actions)
         rewards, dones = np.empty(self.n_envs), np.zeros(self.n_envs, dtype=bool)
         for k, e in enumerate(self.envs):
             e.step_array(actions[k])
@@ -92,15 +91,10 @@ class VecMultiCamera:
         """Step every copy with ``actions`` (E, n) in 0..8; returns ``(obs, state, reward (E,), done
         (E,), finished, (final_obs, final_state))`` as the class doc describes."""
         rewards, dones = self._step_copies(actions)
-        self.ep_return += rewards
-        self.ep_len += 1
+        finished = self.tally.add(rewards, dones)
         final_obs, final_state = self._obs()
         final_obs[~dones] = 0.0
         final_state[~dones] = 0.0
-        finished = []
-        for k in np.flatnonzero(dones):
-            finished.append((float(self.ep_return[k]), float(self.ep_return[k] / self.ep_len[k])))
-            self.ep_return[k], self.ep_len[k] = 0.0, 0
         if dones.any():
             self._reset_copies(np.flatnonzero(dones))
         obs, state = self._obs()
@@ -112,7 +106,7 @@ def _shard_worker(remote, parent_remote, cfg: Config, count: int) -> None:
 
     def setup():
         envs = [MultiCameraEnv(cfg) for _ in range(count)]
-        return envs, SimBatch([e.sim for e in envs])
+        return envs, World.join([e.sim for e in envs])
 
     serve_forever(remote, parent_remote, setup, _serve_shard,
                   close=lambda copies: [e.close() for e in copies[0]], ready=True)
@@ -121,9 +115,9 @@ def _shard_worker(remote, parent_remote, cfg: Config, count: int) -> None:
 def _serve_shard(remote, copies, cmd: str, data) -> None:
     """Answer one command of `ShardedVecMultiCamera` (the worker protocol of
     `amot_mj.runtime.workers.serve_forever`, which handles ``close``)."""
-    envs, batch = copies
+    envs, world = copies
     if cmd == "step":
-        rewards, dones = step_copies(envs, batch, data)
+        rewards, dones = step_copies(envs, world, data)
         remote.send((np.stack([e.rp for e in envs]), rewards, dones))
     elif cmd == "reset":  # [(local index, seed)]
         for i, s in data:
@@ -152,8 +146,7 @@ class ShardedVecMultiCamera(VecMultiCamera):
         probe.close()
         self.seed, self.stream, self.episodes, self.n_envs = seed, stream, 0, n_envs
         seeds.training_block(stream, seed)
-        self.ep_return = np.zeros(n_envs)
-        self.ep_len = np.zeros(n_envs, dtype=np.int64)
+        self.tally = EpisodeTally(n_envs)
         ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods()
                              else "spawn")
         self.remotes, self.procs = [], []

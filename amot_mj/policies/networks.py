@@ -1,8 +1,7 @@
 """The networks a trained MAPPO or MADDPG policy needs to act: no training code, no logging.
 
 `amot_mj.policies.marl` loads shipped policies with these alone; the trainers
-(`amot_mj.marl.mappo`, `amot_mj.marl.maddpg`) build on them (``amot_mj.marl.nets`` is the
-earlier name of this module).
+(`amot_mj.marl.mappo`, `amot_mj.marl.maddpg`) build on them.
 """
 
 from __future__ import annotations

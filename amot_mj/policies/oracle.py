@@ -10,7 +10,7 @@ import numpy as np
 from amot_mj import geometry, metrics
 from amot_mj.encoding import encode_actions
 from amot_mj.policies.base import Policy
-from amot_mj.sim.simulation import coverage
+from amot_mj.sim.core import coverage
 
 
 class OracleSolver:

@@ -17,7 +17,8 @@ from amot_mj._gl import import_dm_control
 from amot_mj.config import from_json
 from amot_mj.errors import UsageError
 from amot_mj.render.recording import METRIC_KEYS, Recording, RecordingError, load_recording
-from amot_mj.sim.simulation import line_of_sight, observe_state
+from amot_mj.sim.core import observe_state
+from amot_mj.sim.world import line_of_sight
 
 dm_mujoco = import_dm_control("mujoco")
 

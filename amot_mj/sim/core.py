@@ -1,8 +1,8 @@
 """The simulation's arithmetic, written once: the setpoint grid, the target walk and the sensing.
 
-Every function works on arrays with any leading batch dimensions, so `Simulation` (one copy:
-(n, 2) setpoints, (m, 2) targets) and `SimBatch` (E copies: (E, n, 2), (E, m, 2)) run the same
-lines on the same float64 values, and their numbers agree bit for bit. The setpoint and walk
+Every function works on arrays with any leading batch dimensions: `amot_mj.sim.world.World` runs
+them over its world axis ((E, n, 2) setpoints, (E, m, 2) targets), so one world and many run the
+same lines on the same float64 values, and their numbers agree bit for bit. The setpoint and walk
 functions take an array namespace ``xp`` (NumPy by default; anything with NumPy's ``minimum``,
 ``maximum``, ``sqrt``, ``einsum`` and ``where``, such as torch, works) and use only methods that
 NumPy arrays and torch tensors share. MuJoCo itself (the servos, ``mj_step``, the camera frames)
@@ -19,20 +19,26 @@ import numpy as np
 from amot_mj import geometry, metrics
 from amot_mj.config import Config
 
-__all__ = ["Observation", "clip_setpoints", "coverage", "observe_state", "redraw_waypoints",
+__all__ = ["Geometry", "clip_setpoints", "coverage", "observe_state", "redraw_waypoints",
            "walk_targets"]
 
 
 @dataclass(frozen=True)
-class Observation:
-    """Geometry of one instant: relative angles (rad), distances, coverage and triangulation."""
+class Geometry:
+    """What the cameras see at one instant: relative angles (rad), distances, coverage and
+    triangulation angles, with any leading world axes (shapes below for one world)."""
 
     yaw: np.ndarray  # (n, m)
     pitch: np.ndarray  # (n, m)
     dist: np.ndarray  # (n, m) 3D distance
     covered: np.ndarray  # (n, m) bool
     tri: np.ndarray  # (n, n, m) triangulation angles
-    metrics: dict  # vdm2c, m2c, coverage (floats)
+    metrics: dict  # vdm2c, m2c, coverage (floats; (E,) arrays with a world axis)
+
+    def world(self, k: int) -> Geometry:
+        """World k's Geometry from one with a world axis (array views, its metrics as floats)."""
+        return Geometry(self.yaw[k], self.pitch[k], self.dist[k], self.covered[k], self.tri[k],
+                        {name: float(v[k]) for name, v in self.metrics.items()})
 
 
 # ---- control: the setpoint grid ------------------------------------------------------------
@@ -79,7 +85,7 @@ def coverage(cfg: Config, cam_xpos, cam_xmat, target_pos, visible=None):
     """The one coverage rule: (yaw, pitch, dist, covered), each (..., n, m), batched over any
     leading dimensions. Camera i covers target j when |yaw| < hfov/2, |pitch| < vfov/2, the
     viewing distance (``range_metric``) is at most ``max_range`` and, given ``visible``
-    ((..., n, m) bool, `amot_mj.sim.simulation.line_of_sight`), nothing occludes the line
+    ((..., n, m) bool, `amot_mj.sim.world.line_of_sight`), nothing occludes the line
     between them."""
     yaw, pitch, dist = geometry.relative_angles(cam_xpos, cam_xmat, target_pos)
     reach = geometry.viewing_range(cam_xpos, target_pos, cfg.range_metric)
@@ -90,13 +96,12 @@ def coverage(cfg: Config, cam_xpos, cam_xmat, target_pos, visible=None):
     return yaw, pitch, dist, covered
 
 
-def observe_state(cfg: Config, cam_xpos, cam_xmat, target_pos, visible=None) -> Observation:
+def observe_state(cfg: Config, cam_xpos, cam_xmat, target_pos, visible=None) -> Geometry:
     """The sensing core: the geometry and every step metric of the registry
     (`amot_mj.metrics`) from MuJoCo's camera frames and the target positions, batched over any
     leading dimensions (metrics are floats for one instant, arrays for a batch).
 
-    Every environment (through `Simulation.observe`), the vectorised MARL copies (`SimBatch`),
-    the replay, ExecutorEnv's coverable sets and the Oracle (`coverage`, for every grid pose at
+    Every environment and vector environment (through `amot_mj.sim.world.World.observe`), the replay, ExecutorEnv's coverable sets and the Oracle (`coverage`, for every grid pose at
     once) sense through it. ``visible``: the visibility hook (line of sight; None: nothing
     occludes)."""
     yaw, pitch, dist, covered = coverage(cfg, cam_xpos, cam_xmat, target_pos, visible)
@@ -104,4 +109,4 @@ def observe_state(cfg: Config, cam_xpos, cam_xmat, target_pos, visible=None) -> 
     met = metrics.compute(covered, tri)
     if covered.ndim == 2:
         met = {k: float(v) for k, v in met.items()}
-    return Observation(yaw, pitch, dist, covered, tri, met)
+    return Geometry(yaw, pitch, dist, covered, tri, met)

@@ -1,10 +1,11 @@
 """The MuJoCo Warp backend: N copies of one arena's physics on a device, and their random draws.
 
-This module supplies only what the native backend gets from MuJoCo and NumPy: the physics step
-(``mujoco_warp.step`` with the substeps, then the kinematics and the camera frames), the state it
-reads and writes (joints, servo targets, mocap targets, camera frames, as torch tensors sharing
-memory with Warp's arrays) and each world's random numbers. The control, the target walk and the
-sensing are `amot_mj.sim.core`'s, run over torch tensors by `amot_mj.batched`.
+This module supplies only what the host backend (`amot_mj.sim.world.HostPhysics` and
+`HostDraws`) gets from MuJoCo and NumPy: the physics step (``mujoco_warp.step`` with the
+substeps, then the kinematics and the camera frames), the state it reads and writes (joints,
+servo targets, mocap targets, camera frames, as torch tensors sharing memory with Warp's arrays)
+and each world's random numbers (`DeviceDraws`). The control step, the reset and the sensing
+are `amot_mj.sim.world.World`'s, run over torch tensors.
 
 Random draws: a counter-based hash (splitmix64) of (reset seed, world index, draw counter), so
 world k of a batch draws the same numbers whatever the batch size, and the same seed gives the
@@ -19,11 +20,12 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from amot_mj.cli import check_device as _check_device
+from amot_mj.devices import check_device as _check_device
 from amot_mj.errors import UsageError
 from amot_mj.sim.simulation import Simulation
 
-__all__ = ["MAX_WORLDS", "MEMORY_FACTOR", "WarpPhysics", "check_device", "free_memory"]
+__all__ = ["MAX_WORLDS", "MEMORY_FACTOR", "DeviceDraws", "WarpPhysics", "check_device",
+           "free_memory"]
 
 MAX_WORLDS = 2 ** 20  # worlds of one batch, whatever the device's memory
 # Bytes a world takes beyond MuJoCo Warp's own data (its arrays, summed from a one-world probe):
@@ -58,7 +60,7 @@ def free_memory(device: str) -> int:
 
 
 def check_device(device) -> str:
-    """``device`` is ``cpu``, ``cuda`` or ``cuda:k`` and exists here (`amot_mj.cli.check_device`,
+    """``device`` is ``cpu``, ``cuda`` or ``cuda:k`` and exists here (`amot_mj.devices.check_device`,
     worded for the library call); UsageError otherwise."""
     return _check_device("device", device, flag="device=")
 
@@ -90,19 +92,62 @@ def splitmix_uniform(seed: int, world: torch.Tensor, index: torch.Tensor) -> tor
     return _shr(z, 11).to(torch.float64) / float(1 << 53)
 
 
+class DeviceDraws:
+    """Each world's random numbers from its device stream (`splitmix_uniform` over (seed,
+    world, draw counter)): the random source of a `World` on `WarpPhysics`."""
+
+    def __init__(self, cfg, num_worlds: int, device: torch.device):
+        self.lo, self.hi = cfg.waypoint_margin, cfg.arena_size - cfg.waypoint_margin
+        self.device, self._seed = device, 0
+        self._draws = torch.zeros(num_worlds, dtype=torch.long, device=device)  # per world
+        self._world = torch.arange(num_worlds, dtype=torch.long, device=device)
+
+    def seed(self, seed: int) -> None:
+        """Reseed every world's stream and zero its draw counter."""
+        self._seed = seed % 2 ** 63
+        self._draws.zero_()
+
+    def uniform(self, worlds: torch.Tensor, *shape) -> torch.Tensor:
+        """float32 uniforms in [0, 1), (len(worlds), *shape), each world from its own stream."""
+        k = int(np.prod(shape)) if shape else 1
+        idx = self._draws[worlds, None] + torch.arange(k, device=self.device)
+        self._draws[worlds] += k
+        u = splitmix_uniform(self._seed, self._world[worlds, None], idx)
+        return u.reshape(len(worlds), *shape).to(torch.float32)
+
+    def points(self, worlds: torch.Tensor, k: int) -> torch.Tensor:
+        """(W, k, 2) uniform ground points inside the margin."""
+        return self.lo + (self.hi - self.lo) * self.uniform(worlds, k, 2)
+
+    def grid_pose(self, worlds: torch.Tensor, lo, hi, n: int) -> torch.Tensor:
+        """(W, n, 2) random grid setpoints in lo..hi per axis."""
+        r = self.uniform(worlds, n, 2)
+        return (lo + (r * (hi - lo + 1).float()).long()).clamp(lo, hi)
+
+    def redraw(self, waypoints: torch.Tensor, arrived: torch.Tensor, first: int) -> None:
+        """Fresh waypoints, in place, for the targets that arrived (only the worlds where one
+        did draw; ``first`` is 0: a device World steps all its worlds)."""
+        worlds = torch.nonzero(arrived.any(dim=1)).flatten()
+        fresh = self.points(worlds, waypoints.shape[1])
+        waypoints[worlds] = torch.where(arrived[worlds, :, None], fresh, waypoints[worlds])
+
+
 class WarpPhysics:
-    """``num_worlds`` copies of ``sim``'s model on MuJoCo Warp (``device``), at rest.
+    """``num_worlds`` copies of ``sim``'s model on MuJoCo Warp (``device``), at rest: the
+    physics of a `World` on the device (the interface of `amot_mj.sim.world.HostPhysics`,
+    over torch tensors).
 
     State views (torch, sharing memory with Warp, no copies): `cam_xpos` (N, n, 3), `cam_xmat`
-    (N, n, 3, 3), `target_pos` (N, m, 3). `set_setpoints`, `set_target_xy` and `rest` write the
-    state; `step` runs the substeps and the kinematics; `uniform` draws each world's numbers.
-    ``sim`` is the host reference for the indices, limits and the grid's step.
+    (N, n, 3, 3), `target_pos` (N, m, 3). ``sim`` is the host reference for the indices.
     """
+
+    xp = torch
+
 
     def __init__(self, sim: Simulation, num_worlds: int, device: str):
         wp, mjw = import_warp()
         self._wp, self._mjw, self.device = wp, mjw, device
-        self.num_worlds, self.substeps = num_worlds, sim.cfg.substeps
+        self.num_worlds = self.E = num_worlds
         with wp.ScopedDevice(device):
             self._model = mjw.put_model(sim.model)
             probe = mjw.put_data(sim.model, sim.data, nworld=1)
@@ -134,10 +179,16 @@ class WarpPhysics:
         self._pan_q, self._tilt_q = as_t(sim.pan_qadr).long(), as_t(sim.tilt_qadr).long()
         self._pan_a, self._tilt_a = as_t(sim.pan_act).long(), as_t(sim.tilt_act).long()
         self._qpos0 = torch.as_tensor(sim.model.qpos0, dtype=torch.float32, device=dev)
-        self.step_rad, self.z_target = sim.step_rad, sim.z_target
-        self._seed = 0
-        self._draws = torch.zeros(num_worlds, dtype=torch.long, device=dev)  # per-world counter
-        self._world = torch.arange(num_worlds, dtype=torch.long, device=dev)
+        self._ctrl_idx = as_t(sim.index.ctrl_idx).long()
+
+    def array(self, a: np.ndarray) -> torch.Tensor:
+        """``a`` on the device (floats as float32, MuJoCo Warp's precision)."""
+        t = torch.as_tensor(a, device=self.torch_device)
+        return t.float() if t.is_floating_point() else t
+
+    def worlds(self, rows: slice) -> range:
+        """The world indices of ``rows``."""
+        return range(self.E)[rows]
 
     # ---- state views ----
     @property
@@ -155,43 +206,41 @@ class WarpPhysics:
         """(N, m, 3): a view of Warp's ``mocap_pos``."""
         return self._mocap[:, self._mocap_sel]
 
-    @property
-    def target_xy(self) -> torch.Tensor:
+    def target_xy(self, rows: slice = slice(None)) -> torch.Tensor:
         """(N, m, 2): the targets' ground positions (a copy)."""
-        return self._mocap[:, self._mocap_ids, :2]
+        return self._mocap[rows][:, self._mocap_ids, :2]
+
+    def frames(self, rows: slice = slice(None)):
+        """(cam_xpos (N, n, 3), cam_xmat (N, n, 3, 3), target_pos (N, m, 3)) views."""
+        return self.cam_xpos[rows], self.cam_xmat[rows], self.target_pos[rows]
 
     # ---- writing the state ----
-    def rest(self, worlds: torch.Tensor) -> None:
-        """Joints at the model's rest pose, still, time 0, in ``worlds``."""
-        self._qpos[worlds] = self._qpos0
+    def set_ctrl(self, ctrl: torch.Tensor, rows: slice = slice(None)) -> None:
+        """Servo targets ``ctrl`` (N, 2 n) radians, (pan, tilt) per camera."""
+        self._ctrl[rows, self._ctrl_idx] = ctrl.to(self._ctrl.dtype)
+
+    def set_target_xy(self, xy: torch.Tensor, rows: slice = slice(None)) -> None:
+        """The targets' ground positions (N, m, 2), in place."""
+        self._mocap[rows, self._mocap_sel, :2] = xy
+
+    def place(self, worlds: torch.Tensor, setpoints: torch.Tensor, xy: torch.Tensor,
+              z: float) -> None:
+        """Reset ``worlds``: joints at rest and still, time 0, joints and servos at
+        ``setpoints`` (W, n, 2) radians, targets at ``xy`` (W, m, 2) and height ``z``, then the
+        kinematics."""
+        sp = setpoints.float()
+        q, c = self._qpos[worlds], self._ctrl[worlds]
+        q[:] = self._qpos0
+        q[:, self._pan_q], q[:, self._tilt_q] = sp[..., 0], sp[..., 1]
+        c[:, self._pan_a], c[:, self._tilt_a] = sp[..., 0], sp[..., 1]
+        self._qpos[worlds], self._ctrl[worlds] = q, c
         self._qvel[worlds] = 0.0
         self._time[worlds] = 0.0
-
-    def set_setpoints(self, grid: torch.Tensor, worlds=None, qpos_too: bool = False) -> None:
-        """Servo targets from the grid setpoints ``grid`` (N, n, 2) (of ``worlds``, all by
-        default); ``qpos_too`` puts the joints there as well (a reset)."""
-        sp = grid.float() * self.step_rad
-        w = slice(None) if worlds is None else worlds
-        ctrl = self._ctrl[w]
-        ctrl[:, self._pan_a] = sp[..., 0]
-        ctrl[:, self._tilt_a] = sp[..., 1]
-        self._ctrl[w] = ctrl
-        if qpos_too:
-            q = self._qpos[w]
-            q[:, self._pan_q] = sp[..., 0]
-            q[:, self._tilt_q] = sp[..., 1]
-            self._qpos[w] = q
-
-    def set_target_xy(self, xy: torch.Tensor, worlds=None) -> None:
-        """The targets' ground positions (N, m, 2) (of ``worlds``, all by default); with
-        ``worlds`` given, their height is set too (a reset)."""
-        if worlds is None:
-            self._mocap[:, self._mocap_sel, :2] = xy  # in place, no copy
-            return
-        z = torch.full((len(worlds), xy.shape[1], 1), self.z_target, device=self.torch_device)
+        zs = torch.full((len(worlds), xy.shape[1], 1), z, device=self.torch_device)
         rows = self._mocap[worlds]
-        rows[:, self._mocap_ids] = torch.cat([xy, z], dim=-1)
+        rows[:, self._mocap_ids] = torch.cat([xy.float(), zs], dim=-1)
         self._mocap[worlds] = rows
+        self.kinematics()
 
     # ---- physics ----
     def kinematics(self) -> None:
@@ -200,23 +249,19 @@ class WarpPhysics:
             self._mjw.kinematics(self._model, self._data)
             self._mjw.camlight(self._model, self._data)
 
-    def step(self) -> None:
-        """The substeps of one control step in every world, then the final state's kinematics."""
+    def step(self, substeps: int, rows: slice = slice(None)) -> list[int]:
+        """The substeps of one control step in every world, then the final state's kinematics
+        (``rows`` must be all worlds: the device steps them together). Returns [] (MuJoCo Warp
+        keeps no warning counters)."""
+        if self.worlds(rows) != range(self.E):
+            raise ValueError("WarpPhysics steps every world together; rows must be all of them")
         with self._wp.ScopedDevice(self.device):
-            for _ in range(self.substeps):
+            for _ in range(substeps):
                 self._mjw.step(self._model, self._data)
         self.kinematics()
+        return []
 
-    # ---- random draws ----
-    def seed(self, seed: int) -> None:
-        """Reseed every world's stream and zero its draw counter."""
-        self._seed = seed % 2 ** 63
-        self._draws.zero_()
-
-    def uniform(self, worlds: torch.Tensor, *shape) -> torch.Tensor:
-        """float32 uniforms in [0, 1), (len(worlds), *shape), each world from its own stream."""
-        k = int(np.prod(shape)) if shape else 1
-        idx = self._draws[worlds, None] + torch.arange(k, device=self.torch_device)
-        self._draws[worlds] += k
-        u = splitmix_uniform(self._seed, self._world[worlds, None], idx)
-        return u.reshape(len(worlds), *shape).to(torch.float32)
+    @staticmethod
+    def line_of_sight(rows, cam_xpos, target_pos) -> None:
+        """None: the device backend models no occluders (the env refuses them)."""
+        return None

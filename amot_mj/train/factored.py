@@ -25,6 +25,7 @@ import torch
 from torch import nn
 
 from amot_mj import seeds
+from amot_mj.envs.common import EpisodeTally
 from amot_mj.io import atomic_write_json
 from amot_mj.policies.io import export_sb3_policy
 from amot_mj.policies.structured import PairwiseCoordinatorPolicy
@@ -126,7 +127,7 @@ def train_factored(*, make_env, eval_fn, run_dir: Path, meta: dict, cfg, total_s
                         steps, log.wall_s())
 
     obs = np.stack([e.reset(seed=next_seed())[0] for e in envs]).astype(np.float32)
-    ep_ret, ep_vdm, ep_len = np.zeros(n_envs), np.zeros(n_envs), np.zeros(n_envs)
+    tally = EpisodeTally(n_envs)
     limit = total_steps if stop_after is None else min(total_steps, steps + stop_after)
     last_eval = last_ckpt = steps
     T, new = h["n_steps"], 0
@@ -150,15 +151,12 @@ def train_factored(*, make_env, eval_fn, run_dir: Path, meta: dict, cfg, total_s
             for e, env in enumerate(envs):
                 o, r, _, trunc, info = env.step(buf_g[t, e].astype(np.int8))
                 buf_r[t, e] = info["target_reward"]
-                ep_ret[e] += r
-                ep_vdm[e] += info["reward_vdm2c"]
-                ep_len[e] += 1
+                ended = tally.add(r, np.array([trunc]), info["reward_vdm2c"], slice(e, e + 1))
                 if trunc:
                     buf_d[t, e] = 1.0
                     with torch.no_grad():
                         boot[t, e] = critic(torch.as_tensor(o[None], dtype=torch.float32))[0].numpy()
-                    log.episode((steps + (t + 1) * n_envs) * spc, ep_ret[e], ep_vdm[e] / ep_len[e])
-                    ep_ret[e] = ep_vdm[e] = ep_len[e] = 0.0
+                    log.episode((steps + (t + 1) * n_envs) * spc, *ended[0])
                     o, _ = env.reset(seed=next_seed())
                 obs[e] = o
         with torch.no_grad():

@@ -15,7 +15,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from amot_mj import seeds
 from amot_mj.io import atomic_write, atomic_write_json, read_json
 from amot_mj.policies.io import export_sb3_policy, safe_sb3_load
-from amot_mj.train.parallel import make_vec_env
+from amot_mj.runtime.workers import make_vec_env
 from amot_mj.train.progress import ProgressLog
 from amot_mj.train.runs import (
     RunMismatchError,
@@ -202,7 +202,7 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
     and resume). ``init_fn(model) -> dict`` runs once on a fresh model before RL (imitation);
     what it returns is kept in ``init.json`` and the summary. ``workers``: 0 steps the copies in
     this process (`DummyVecEnv`, or ``batched``, a subclass that steps them as one batch, where
-    given); k >= 1 in k worker processes (`amot_mj.train.parallel`), with the same results. Returns a summary with num_timesteps, wall_s and steps_per_s.
+    given); k >= 1 in k worker processes (`amot_mj.runtime.workers`), with the same results. Returns a summary with num_timesteps, wall_s and steps_per_s.
     """
     if algo not in ALGOS:
         raise ValueError(f"algo={algo!r} is not one of {sorted(ALGOS)}")

@@ -3,7 +3,8 @@ and `CoordinatorVecEnv` (phase 2).
 
 `DummyVecEnv` steps its copies one by one, and most of each copy's step is NumPy calls on
 arrays of a few numbers (the setpoint grid, the target walk, the sensing) plus a deep copy of the
-infos. Here one `amot_mj.sim.batch.SimBatch` steps and senses all E copies at once, and each
+infos. Here one `amot_mj.sim.world.World` over the copies' simulations steps and senses all E
+copies at once, and each
 copy's own environment does the rest: it validates its action before (``begin_step`` /
 ``begin_decision``) and computes its reward, observation and info after (``end_step`` /
 ``end_decision``), with the very functions its ``step`` uses. So observations, rewards, dones
@@ -24,13 +25,13 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from amot_mj.encoding import encode_rp
 from amot_mj.envs.coordinator import CoordinatorEnv
 from amot_mj.envs.executor import ExecutorEnv
-from amot_mj.sim.batch import SimBatch, split
+from amot_mj.sim.world import World
 
 __all__ = ["CoordinatorVecEnv", "ExecutorVecEnv"]
 
 
 class _BatchedVecEnv(DummyVecEnv):
-    """Bare copies of one environment class and config, a SimBatch over their simulations,
+    """Bare copies of one environment class and config, one World over their simulations,
     and DummyVecEnv's bookkeeping of a finished step."""
 
     env_class: type = object
@@ -49,7 +50,7 @@ class _BatchedVecEnv(DummyVecEnv):
             raise ValueError(f"{type(self).__name__}'s copies must share one "
                              + " and ".join(self.shared))
         self.cfg = first.cfg
-        self.batch = SimBatch([e.sim for e in self.envs])
+        self.world = World.join([e.sim for e in self.envs])
 
     def _finish(self, results):
         """DummyVecEnv.step_wait's bookkeeping of each copy's (obs, reward, terminated,
@@ -78,10 +79,10 @@ class ExecutorVecEnv(_BatchedVecEnv):
         ``(obs, rewards, dones, infos)`` with auto-reset."""
         envs = self.envs
         acts = np.array([[e.begin_step(a)] for e, a in zip(envs, self.actions, strict=True)])
-        moved = self.batch.step(acts)[:, 0]
-        g = self.batch.observe()
+        moved = self.world.step(acts)[:, 0]
+        g = self.world.observe()
         rp = encode_rp(self.cfg, g)
-        return self._finish([e.end_step(split(g, i), rp[i], int(moved[i]))
+        return self._finish([e.end_step(g.world(i), rp[i], int(moved[i]))
                              for i, e in enumerate(envs)])
 
 
@@ -101,10 +102,10 @@ class CoordinatorVecEnv(_BatchedVecEnv):
             return super().step_wait()
         assignments = [e.begin_decision(a) for e, a in zip(envs, self.actions, strict=True)]
         for _ in range(envs[0].period_steps()):
-            self.batch.step(np.stack([e.executor_actions(asg)
+            self.world.step(np.stack([e.executor_actions(asg)
                                       for e, asg in zip(envs, assignments, strict=True)]))
-            g = self.batch.observe()
+            g = self.world.observe()
             rp = encode_rp(self.cfg, g)
             for i, e in enumerate(envs):
-                e.record(split(g, i), rp[i])
+                e.record(g.world(i), rp[i])
         return self._finish([e.end_decision() for e in envs])

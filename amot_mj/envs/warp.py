@@ -8,9 +8,9 @@ same device reads them without copies.
 Differences from `amot_mj.envs.MultiCameraEnv` (float64, one world): the batch works in float32
 (MuJoCo Warp's precision), so joint angles and camera frames differ from the native ones by about
 1e-6; a target within that distance of a frustum edge can be covered in one and not the other.
-The control (the setpoint grid), the target walk and the sensing are the native env's own
-functions (`amot_mj.sim.core`, run over torch tensors); the backend (`amot_mj.sim.warp`) supplies
-only the physics step and the random draws. Every random draw (initial targets, waypoints, random
+The control step, the reset and the sensing are the native env's own (`amot_mj.sim.world.World`,
+run over torch tensors); the backend (`amot_mj.sim.warp`) supplies only the physics and the
+random draws. Every random draw (initial targets, waypoints, random
 poses) comes from a per-world stream on the device: a counter-based hash (splitmix64) of (reset
 seed, world index, draw counter), so world k of a batch draws the same numbers whatever the batch
 size, and the same seed gives the same batch. They are not NumPy's streams, so the batch does not
@@ -30,11 +30,19 @@ import numpy as np
 import torch
 
 from amot_mj.config import Config, load_config
-from amot_mj.encoding import rp_scales
+from amot_mj.encoding import encode_rp
+from amot_mj.envs.common import EpisodeTally
 from amot_mj.errors import ConfigError, UsageError
-from amot_mj.sim.core import clip_setpoints, observe_state, walk_targets
 from amot_mj.sim.simulation import Simulation
-from amot_mj.sim.warp import MAX_WORLDS, MEMORY_FACTOR, WarpPhysics, check_device, free_memory
+from amot_mj.sim.warp import (
+    MAX_WORLDS,
+    MEMORY_FACTOR,
+    DeviceDraws,
+    WarpPhysics,
+    check_device,
+    free_memory,
+)
+from amot_mj.sim.world import World
 
 __all__ = ["MAX_WORLDS", "MEMORY_FACTOR", "BatchedMultiCameraEnv", "BatchedVec", "check_device",
            "free_memory"]
@@ -76,17 +84,29 @@ class BatchedMultiCameraEnv:
         self.n, self.m = sim.n, sim.m
         self.physics = WarpPhysics(sim, num_worlds, device)
         dev = self.torch_device = self.physics.torch_device
-        as_t = lambda a: torch.as_tensor(np.asarray(a), device=dev)  # noqa: E731
-        self._lo, self._hi = as_t(sim.grid_lo).long(), as_t(sim.grid_hi).long()
-        self._steps = as_t(sim.action_steps).long()  # (9, 2): action -> (pan, tilt) step
-        self._home_tilt = as_t(sim.home_tilt).long()
-        self._scales = tuple(float(v) for v in rp_scales(self.cfg))
-        self.grid_idx = torch.zeros(num_worlds, self.n, 2, dtype=torch.long, device=dev)
-        self.waypoints = torch.zeros(num_worlds, self.m, 2, device=dev)
-        self.t = torch.zeros(num_worlds, dtype=torch.long, device=dev)
+        self.draws = DeviceDraws(self.cfg, num_worlds, dev)
+        self.world = World(self.cfg, sim.index, self.physics,
+                           np.broadcast_to(sim.home_tilt, (num_worlds, self.n)), self.draws)
+        self._lo = torch.as_tensor(sim.grid_lo, device=dev).long()
+        self._hi = torch.as_tensor(sim.grid_hi, device=dev).long()
         self._was_reset = False
 
     # ---- views ----
+    @property
+    def grid_idx(self) -> torch.Tensor:
+        """(N, n, 2) every world's grid setpoints (the World's own tensor)."""
+        return self.world.grid
+
+    @property
+    def waypoints(self) -> torch.Tensor:
+        """(N, m, 2) every world's waypoints (the World's own tensor)."""
+        return self.world.waypoints
+
+    @property
+    def t(self) -> torch.Tensor:
+        """(N,) control steps since each world's reset."""
+        return self.world.t
+
     @property
     def cam_xpos(self) -> torch.Tensor:
         """(N, n, 3): a view of Warp's ``cam_xpos`` (no copy) where the rig cameras are
@@ -104,28 +124,9 @@ class BatchedMultiCameraEnv:
         return self.physics.target_pos
 
     # ---- episodes ----
-    def _uniform(self, worlds: torch.Tensor, *shape) -> torch.Tensor:
-        lo, hi = self.cfg.waypoint_margin, self.cfg.arena_size - self.cfg.waypoint_margin
-        return lo + (hi - lo) * self.physics.uniform(worlds, *shape)
-
     def _reset_worlds(self, worlds: torch.Tensor) -> None:
-        k = len(worlds)
-        if k == 0:
-            return
-        self.physics.rest(worlds)
-        xy = self._uniform(worlds, self.m, 2)
-        self.waypoints[worlds] = self._uniform(worlds, self.m, 2)
-        grid = torch.zeros(k, self.n, 2, dtype=torch.long, device=self.torch_device)
-        if self.cfg.camera_init == "home":
-            grid[:, :, 1] = self._home_tilt
-        else:
-            r = self.physics.uniform(worlds, self.n, 2)
-            grid = (self._lo + (r * (self._hi - self._lo + 1).float()).long()).clamp(self._lo,
-                                                                                      self._hi)
-        self.grid_idx[worlds] = grid
-        self.physics.set_setpoints(grid, worlds, qpos_too=True)
-        self.physics.set_target_xy(xy, worlds)
-        self.t[worlds] = 0
+        if len(worlds):
+            self.world.reset(worlds, self.cfg.camera_init)
 
     def reset(self, seed: int | None = None):
         """Start a new episode in every world and return its first observation.
@@ -136,9 +137,8 @@ class BatchedMultiCameraEnv:
         ``coverage`` (N,)."""
         seed = _check_seed(seed)
         if seed is not None:
-            self.physics.seed(seed)
+            self.draws.seed(seed)
         self._reset_worlds(torch.arange(self.num_worlds, device=self.torch_device))
-        self.physics.kinematics()
         self._was_reset = True
         return self._observe()
 
@@ -182,25 +182,9 @@ class BatchedMultiCameraEnv:
         self._points(waypoints, "waypoints")
         self.grid_idx[world] = torch.as_tensor(grid, dtype=torch.long, device=dev)
         w = torch.tensor([world], device=dev)
-        self.physics.rest(w)
-        self.physics.set_setpoints(self.grid_idx[w], w, qpos_too=True)
-        self.physics.set_target_xy(xy[None], w)
+        self.physics.place(w, self.grid_idx[w] * self.sim.step_rad, xy[None], self.sim.z_target)
         self.set_waypoints(world, waypoints)
-        self.physics.kinematics()
         self._was_reset = True
-
-    def _move_targets(self) -> torch.Tensor:
-        """The core's target walk; the worlds where a target arrived draw fresh waypoints for
-        their arrivals from their own streams. Returns the (N, m) arrivals."""
-        xy, arrived = walk_targets(self.physics.target_xy, self.waypoints, self.cfg.target_speed,
-                                   xp=torch)
-        self.physics.set_target_xy(xy)
-        if bool(arrived.any()):
-            worlds = torch.nonzero(arrived.any(dim=1)).flatten()
-            fresh = self._uniform(worlds, self.m, 2)  # only the worlds where a target arrived
-            self.waypoints[worlds] = torch.where(arrived[worlds, :, None], fresh,
-                                                 self.waypoints[worlds])
-        return arrived
 
     def step(self, actions):
         """Advance every world by one control step.
@@ -225,12 +209,7 @@ class BatchedMultiCameraEnv:
                              f"{self.n}), got {tuple(a.shape)} {a.dtype}")
         if bool(((a < 0) | (a > 8)).any()):
             raise ValueError("actions must lie in 0..8 (a = 3 (pan + 1) + (tilt + 1))")
-        self.grid_idx, _ = clip_setpoints(self.grid_idx, self._steps[a.long()], self._lo,
-                                          self._hi, xp=torch)
-        self.physics.set_setpoints(self.grid_idx)
-        self._move_targets()
-        self.physics.step()
-        self.t += 1
+        self.world.step(a.long())
         obs, info = self._observe()
         reward = info["vdm2c"].clone()
         truncated = self.t >= self.cfg.episode_steps
@@ -239,17 +218,14 @@ class BatchedMultiCameraEnv:
             info["final_obs"] = obs.clone()
             done = torch.nonzero(truncated).flatten()
             self._reset_worlds(done)
-            self.physics.kinematics()
             obs, _ = self._observe()  # info stays the step's; obs is the new episodes' first
         return obs, reward, terminated, truncated, info
 
     def _observe(self):
         """The core's sensing on the device: the encoded observation (N, n, 3m) float32 and the
         coverage matrix and step metrics (N,)."""
-        g = observe_state(self.cfg, self.cam_xpos, self.physics.cam_xmat, self.target_pos)
-        sx, sy, sd = self._scales
-        rp = torch.stack([g.yaw / sx, g.pitch / sy, g.dist / sd], dim=-1)  # (N, n, m, 3)
-        obs = rp.reshape(self.num_worlds, self.n, 3 * self.m).float()
+        g = self.world.observe()
+        obs = encode_rp(self.cfg, g).reshape(self.num_worlds, self.n, 3 * self.m)
         return obs, {"coverage_matrix": g.covered, **g.metrics}
 
 
@@ -273,8 +249,7 @@ class BatchedVec:
         self.device = self.env.torch_device
         self.seed, self.stream, self.episodes = seed, stream, 0
         self._first_seed = seeds.training_seed(stream, seed, 0)
-        self.ep_return = torch.zeros(n_envs, dtype=torch.float64, device=self.device)
-        self.ep_len = torch.zeros(n_envs, dtype=torch.long, device=self.device)
+        self.tally = EpisodeTally(n_envs, torch, self.device)
 
     def _state(self, obs: torch.Tensor) -> torch.Tensor:
         return obs.reshape(self.n_envs, -1)
@@ -294,15 +269,9 @@ class BatchedVec:
         ``final_obs`` / ``final_state`` hold those copies' last observations (zeros elsewhere);
         ended copies are already reset in ``obs`` and ``state``."""
         obs, reward, _, done, info = self.env.step(actions)
-        self.ep_return += reward.double()
-        self.ep_len += 1
-        finished = []
+        finished = self.tally.add(reward.double(), done)
         final_obs = torch.zeros_like(obs)
-        if bool(done.any()):
+        if finished:
             final_obs[done] = info["final_obs"][done]
-            ret, length = self.ep_return[done], self.ep_len[done]
-            finished = [(float(r), float(r / k)) for r, k in zip(ret.tolist(), length.tolist(), strict=True)]
-            self.ep_return[done] = 0.0
-            self.ep_len[done] = 0
             self.episodes += len(finished)
         return obs, self._state(obs), reward, done, finished, (final_obs, self._state(final_obs))

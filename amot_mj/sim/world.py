@@ -1,0 +1,287 @@
+"""The World: E worlds of one arena, with the control step, the reset and the sensing written once.
+
+A World holds every world's state as arrays with a leading world axis: the setpoint grid
+``grid`` (E, n, 2), the waypoints (E, m, 2), the control step ``t`` (E,), each world's home tilt
+(E, n) and its random generator. Physics sits behind a small interface (`HostPhysics`: one
+``MjModel`` / ``MjData`` pair a world, stepped in a loop on the CPU); the World never touches
+MuJoCo itself. A single simulation is a World of one (`amot_mj.sim.simulation.Simulation` is a
+view of one row of a World), and `World.join` puts the simulations of many environments into one
+World that steps and senses them together, with the very numbers each computes alone.
+
+Every operation takes ``rows``, a slice of the worlds it acts on (all by default): a simulation
+steps its own row, a vector environment all of them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+
+from amot_mj.config import Config
+from amot_mj.errors import PhysicsError
+from amot_mj.sim.arena import OCCLUDER_GROUP
+from amot_mj.sim.core import (
+    Geometry,
+    clip_setpoints,
+    observe_state,
+    redraw_waypoints,
+    walk_targets,
+)
+
+__all__ = ["ALL", "HostPhysics", "World", "line_of_sight"]
+
+ALL = slice(None)
+
+
+class HostPhysics:
+    """The physics of E worlds on the CPU: one ``MjModel`` / ``MjData`` pair a world (a world's
+    mounts live in its model), stepped one by one. ``index`` is the arena's name lookup
+    (`amot_mj.sim.simulation.ArenaIndex`), shared by every world."""
+
+    def __init__(self, index, models: Sequence, datas: Sequence):
+        self.index, self.models, self.datas = index, list(models), list(datas)
+        self.E = len(self.datas)
+        # MjData's buffers never move: views of what every step touches
+        self._ctrl = [d.ctrl for d in self.datas]
+        self._mocap = [d.mocap_pos for d in self.datas]
+        self._warnings = [d.warning.number for d in self.datas]
+
+    xp = np
+
+    @staticmethod
+    def array(a: np.ndarray) -> np.ndarray:
+        """``a`` as this backend's array (the host's: itself)."""
+        return a
+
+    def worlds(self, rows: slice) -> range:
+        """The world indices of ``rows``."""
+        return range(self.E)[rows]
+
+    def frames(self, rows: slice = ALL):
+        """(cam_xpos (E', n, 3), cam_xmat (E', n, 9), target_pos (E', m, 3)) of ``rows``."""
+        ix, worlds = self.index, self.worlds(rows)
+        xpos = np.empty((len(worlds), ix.n, 3))
+        xmat = np.empty((len(worlds), ix.n, 9))
+        pos = np.empty((len(worlds), ix.m, 3))
+        for k, w in enumerate(worlds):
+            d = self.datas[w]
+            xpos[k] = d.cam_xpos[ix.cam_ids]
+            xmat[k] = d.cam_xmat[ix.cam_ids]
+            pos[k] = d.mocap_pos[ix.mocap_ids]
+        return xpos, xmat, pos
+
+    def target_xy(self, rows: slice = ALL) -> np.ndarray:
+        """(E', m, 2) the targets' ground positions (a copy)."""
+        sel = self.index.mocap_ids
+        return np.stack([self._mocap[w][sel, :2] for w in self.worlds(rows)])
+
+    def set_target_xy(self, xy: np.ndarray, rows: slice = ALL) -> None:
+        """Move the targets of ``rows`` to ground positions ``xy`` (E', m, 2)."""
+        sel = self.index.mocap_ids
+        for k, w in enumerate(self.worlds(rows)):
+            self._mocap[w][sel, :2] = xy[k]
+
+    def set_ctrl(self, ctrl: np.ndarray, rows: slice = ALL) -> None:
+        """Servo targets ``ctrl`` (E', 2 n) radians, (pan, tilt) per camera."""
+        sel = self.index.ctrl_idx
+        for k, w in enumerate(self.worlds(rows)):
+            self._ctrl[w][sel] = ctrl[k]
+
+    def place(self, worlds, setpoints: np.ndarray, xy: np.ndarray, z: float) -> None:
+        """Reset ``worlds``: the model's rest state, joints and servos at ``setpoints`` (W, n, 2)
+        radians, targets at ``xy`` (W, m, 2) and height ``z``, then their kinematics."""
+        ix = self.index
+        for k, w in enumerate(worlds):
+            model, d = self.models[w], self.datas[w]
+            mujoco.mj_resetData(model, d)
+            d.qpos[ix.pan_qadr] = setpoints[k, :, 0]
+            d.qpos[ix.tilt_qadr] = setpoints[k, :, 1]
+            d.ctrl[ix.pan_act] = setpoints[k, :, 0]
+            d.ctrl[ix.tilt_act] = setpoints[k, :, 1]
+            d.mocap_pos[ix.mocap_ids, :2] = xy[k]
+            d.mocap_pos[ix.mocap_ids, 2] = z
+            mujoco.mj_forward(model, d)
+
+    def step(self, substeps: int, rows: slice = ALL) -> list[int]:
+        """``mj_step`` with the substeps in every world of ``rows``; returns the worlds where
+        MuJoCo warned (their state is not to be trusted). The others get the kinematics of the
+        final state (``mj_step`` leaves positions one substep stale)."""
+        worlds = self.worlds(rows)
+        for w in worlds:
+            mujoco.mj_step(self.models[w], self.datas[w], nstep=substeps)
+        unstable = [w for w in worlds if self._warnings[w].any()]
+        if unstable:
+            return unstable
+        for w in worlds:
+            mujoco.mj_kinematics(self.models[w], self.datas[w])
+            mujoco.mj_camlight(self.models[w], self.datas[w])
+        return []
+
+    def warnings(self, w: int) -> list[str]:
+        """The names of MuJoCo's warnings raised in world ``w``."""
+        return [mujoco.mjtWarning(i).name for i in np.flatnonzero(self._warnings[w])]
+
+    def line_of_sight(self, rows: slice, cam_xpos, target_pos):
+        """(E', n, m) bool line of sight (`line_of_sight` in each world), None without
+        occluders."""
+        if not len(self.index.occluder_geom_ids):
+            return None
+        return np.stack([line_of_sight(self.models[w], self.datas[w], cam_xpos[k], target_pos[k])
+                         for k, w in enumerate(self.worlds(rows))])
+
+
+class HostDraws:
+    """Each world's random numbers from its own NumPy generator (``rngs[w]``, set at reset)."""
+
+    def __init__(self, cfg: Config, E: int):
+        self.lo, self.hi = cfg.waypoint_margin, cfg.arena_size - cfg.waypoint_margin
+        self.rngs = [np.random.default_rng(0) for _ in range(E)]
+
+    def points(self, worlds, k: int) -> np.ndarray:
+        """(W, k, 2) uniform ground points inside the margin, each world from its generator."""
+        return np.stack([self.rngs[w].uniform(self.lo, self.hi, size=(k, 2)) for w in worlds])
+
+    def grid_pose(self, worlds, lo, hi, n: int) -> np.ndarray:
+        """(W, n, 2) random grid setpoints: pan in lo[0]..hi[0], then tilt in lo[1]..hi[1]."""
+        out = np.empty((len(worlds), n, 2), dtype=np.int64)
+        for k, w in enumerate(worlds):
+            out[k, :, 0] = self.rngs[w].integers(lo[0], hi[0] + 1, size=n)
+            out[k, :, 1] = self.rngs[w].integers(lo[1], hi[1] + 1, size=n)
+        return out
+
+    def redraw(self, waypoints: np.ndarray, arrived: np.ndarray, first: int) -> None:
+        """Give every target that arrived its next waypoint, in place (`redraw_waypoints`);
+        ``waypoints`` and ``arrived`` hold the worlds from ``first`` on."""
+        rngs, lo, hi = self.rngs, self.lo, self.hi
+        redraw_waypoints(waypoints, arrived,
+                         lambda k, c: rngs[first + k].uniform(lo, hi, size=(c, 2)))
+
+
+class World:
+    """E worlds of one arena (see the module doc): ``reset(w, rng)``, ``step(actions)``,
+    ``observe()``. Build one with `World.join` from simulations, or through `Simulation`."""
+
+    def __init__(self, cfg: Config, index, physics, home_tilt, draws=None):
+        self.cfg, self.index, self.physics = cfg, index, physics
+        E, n, m = physics.E, index.n, index.m
+        self.E, self.xp = E, physics.xp
+        self.draws = HostDraws(cfg, E) if draws is None else draws
+        arr = physics.array
+        self.home_tilt = arr(np.array(home_tilt, dtype=np.int64).reshape(E, n))
+        self.grid = arr(np.zeros((E, n, 2), dtype=np.int64))  # pan, tilt setpoints on the grid
+        self.grid[:, :, 1] = self.home_tilt
+        self.waypoints = arr(np.zeros((E, m, 2)))
+        self.t = arr(np.zeros(E, dtype=np.int64))
+        self._steps, self._lo, self._hi = (arr(np.asarray(a, dtype=np.int64)) for a in
+                                           (index.action_steps, index.grid_lo, index.grid_hi))
+
+    @classmethod
+    def join(cls, sims: Sequence) -> World:
+        """One World over the simulations ``sims`` (copies of one arena: same config, cameras
+        and targets), each re-pointed to its row: stepping the World steps them all, and each
+        stays usable alone."""
+        if not sims:
+            raise ValueError("World.join needs at least one simulation")
+        first = sims[0]
+        for s in sims:
+            if s.cfg != first.cfg or s.n != first.n or s.m != first.m:
+                raise ValueError("World.join's simulations must share one config, cameras and "
+                                 "targets (copies of one arena)")
+        physics = HostPhysics(first.index, [s.model for s in sims], [s.data for s in sims])
+        world = cls(first.cfg, first.index, physics, np.stack([s.home_tilt for s in sims]))
+        for k, s in enumerate(sims):
+            world.grid[k], world.waypoints[k], world.t[k] = s.grid_idx, s.waypoints, s.t
+            world.draws.rngs[k] = s.rng
+            s.attach(world, k)
+        return world
+
+    # ---- episodes ----
+    def reset(self, worlds, init: str = "home", target_xy=None, rngs=None) -> None:
+        """New episodes in ``worlds`` (indices): targets uniform in the arena (inside the
+        margin) or at ``target_xy`` (W, m, 2), their first waypoints, cameras at home or a
+        random grid pose (``init``). ``rngs``: the worlds' new generators (host draws)."""
+        ix = self.index
+        if init not in ("home", "random"):
+            raise ValueError(f"init={init!r} is not 'home' or 'random'")
+        if rngs is not None:
+            for w, rng in zip(worlds, rngs, strict=True):
+                self.draws.rngs[w] = rng
+        xy = self.draws.points(worlds, ix.m)
+        if target_xy is not None:
+            xy = target_xy
+        self.waypoints[worlds] = self.draws.points(worlds, ix.m)
+        if init == "home":
+            grid = self.xp.zeros_like(self.grid[worlds])
+            grid[:, :, 1] = self.home_tilt[worlds]
+        else:
+            grid = self.draws.grid_pose(worlds, self._lo, self._hi, ix.n)
+        self.grid[worlds] = grid
+        self.physics.place(worlds, grid * ix.step_rad, xy, ix.z_target)
+        self.t[worlds] = 0
+
+    # ---- the control step ----
+    def step(self, actions, rows: slice = ALL):
+        """One control step of the worlds in ``rows``: ``actions`` (E', n) validated integers
+        in 0..8 move each camera's setpoint one grid step per axis (clipped to the joint
+        ranges), the targets walk (arrivals draw their next waypoints), the servos run
+        ``cfg.substeps`` physics steps. Returns the number of axes whose setpoint moved, (E', n).
+        Raises PhysicsError where MuJoCo warned."""
+        ix, grid, xp = self.index, self.grid[rows], self.xp
+        new, moved = clip_setpoints(grid, self._steps[actions], self._lo, self._hi, xp=xp)
+        grid[...] = new
+        self.physics.set_ctrl(new.reshape(len(new), -1) * ix.step_rad, rows)
+        way = self.waypoints[rows]
+        xy, arrived = walk_targets(self.physics.target_xy(rows), way, self.cfg.target_speed,
+                                   xp=xp)
+        self.physics.set_target_xy(xy, rows)
+        if arrived.any():
+            self.draws.redraw(way, arrived, self.physics.worlds(rows)[0])
+        unstable = self.physics.step(self.cfg.substeps, rows)
+        if unstable:
+            self._raise_unstable(unstable[0])
+        self.t[rows] += 1
+        return moved
+
+    def _raise_unstable(self, w: int) -> None:
+        cfg = self.cfg
+        raise PhysicsError(
+            f"MuJoCo reported {self.physics.warnings(w)} at control step {self.t[w] + 1}: the "
+            f"simulation is unstable and MuJoCo reset its state. Settings: "
+            f"timestep={cfg.timestep}, servo_kp={cfg.servo_kp}, substeps={cfg.substeps}. Fix: "
+            "lower timestep or servo_kp (servo_kp * timestep^2 / 0.0433 must stay well below "
+            "10), and reset().")
+
+    # ---- sensing ----
+    def observe(self, rows: slice = ALL) -> Geometry:
+        """The `Geometry` of the worlds in ``rows``: (E', n, m) angles, distances and coverage,
+        (E', n, n, m) triangulation angles and (E',) metrics (line of sight where there are
+        occluders)."""
+        xpos, xmat, pos = self.physics.frames(rows)
+        visible = self.physics.line_of_sight(rows, xpos, pos)
+        return observe_state(self.cfg, xpos, xmat, pos, visible)
+
+
+_OCCLUDER_RAYS = np.zeros(mujoco.mjNGROUP, dtype=np.uint8)
+_OCCLUDER_RAYS[OCCLUDER_GROUP] = 1
+
+
+def line_of_sight(model, data, cam_xpos, target_pos) -> np.ndarray:
+    """(n, m) bool: the straight segment from each camera to each target centre meets no
+    geom of the occluders' group (`mujoco.mj_multiRay` from every camera; rigs, targets and the
+    floor are in other groups and never occlude). ``data`` must hold the current kinematics."""
+    cams = np.asarray(cam_xpos, dtype=np.float64).reshape(-1, 3)
+    pos = np.asarray(target_pos, dtype=np.float64).reshape(-1, 3)
+    m = len(pos)
+    ids, dist = np.zeros(m, dtype=np.int32), np.zeros(m, dtype=np.float64)
+    out = np.empty((len(cams), m), dtype=bool)
+    for i, c in enumerate(cams):
+        vec = pos - c
+        length = np.linalg.norm(vec, axis=-1)
+        unit = np.ascontiguousarray(vec / length[:, None]).ravel()
+        mujoco.mj_multiRay(model, data, np.ascontiguousarray(c), unit, _OCCLUDER_RAYS, 1, -1,
+                           ids, dist, None, m, mujoco.mjMAXVAL)
+        out[i] = (ids < 0) | (dist >= length)
+    return out
+
