@@ -21,7 +21,11 @@ from typing import Any
 import yaml
 
 from amot_mj.errors import ConfigError
+from amot_mj.layouts import LayoutSpec, layout_spec, perimeter_mounts
+from amot_mj.occluders import normalise as _occluders
+from amot_mj.occluders import occluder_dict
 from amot_mj.paths import is_plain_name
+from amot_mj.values import real as _real
 
 PRESET_DIR = Path(__file__).parent / "presets"
 TABLE1_PRESETS = ("n4m5", "n4m6", "n4m7", "n6m5", "n6m6")  # the paper's Table I settings
@@ -36,30 +40,6 @@ _INT_FIELDS = frozenset({"n_cameras", "n_targets", "render_width", "render_heigh
 # kp 500 at 0.005 s is 0.29); configs above STABILITY_LIMIT are refused.
 RIG_MIN_INERTIA = 0.0433
 STABILITY_LIMIT = 10.0
-
-
-def _real(v) -> float:
-    """A real number (not a bool or a string) as a float; ValueError otherwise."""
-    if isinstance(v, bool) or not isinstance(v, numbers.Real):
-        raise ValueError(f"{v!r:.40} is not a number")
-    try:
-        return float(v)
-    except OverflowError:
-        raise ValueError(f"{str(v)[:40]}... is too large") from None
-
-
-def perimeter_point(s: float, size: float) -> tuple[float, float]:
-    """The boundary point at arc length s, counter-clockwise from corner (0, 0)."""
-    side, t = divmod(s, size)
-    return [(t, 0.0), (size, t), (size - t, size), (0.0, size - t)][int(side) % 4]
-
-
-def perimeter_mounts(n: int, size: float) -> tuple[tuple[float, float], ...]:
-    """Mount i at arc length (i + 0.5) * perimeter / n, counter-clockwise from corner (0, 0)."""
-    points = (perimeter_point((i + 0.5) * 4.0 * size / n, size) for i in range(n))
-    # rounded to 9 decimals, then clipped so that rounding never pushes a mount off the arena
-    return tuple((min(max(round(x, 9), 0.0), size), min(max(round(y, 9), 0.0), size))
-                 for x, y in points)
 
 
 @dataclass(frozen=True)
@@ -77,6 +57,9 @@ class Config:
     arena_size: float = 100.0  # the arena is [0, size]^2 on the ground plane z = 0
     camera_height: float = 50.0  # mount height of every camera
     mounts: tuple[tuple[float, float], ...] | None = None  # (x, y) per camera; None: perimeter rule
+    # a distribution of layouts drawn at every reset (amot_mj.layouts): {n: [lo, hi], m: [lo, hi],
+    # mounts: perimeter | random, spacing}; None: the fixed layout above
+    layout: LayoutSpec | None = None
     # static occluders (beyond the paper): {kind: box, x, y, hx, hy, height} (half extents) or
     # {kind: pillar, x, y, radius, height}; they block camera-to-target lines of sight
     occluders: tuple = ()
@@ -102,6 +85,10 @@ class Config:
     target_radius: float = 0.4
     # --- episodes ---
     episode_steps: int = 300  # control steps per episode (truncation; never terminated)
+    # events (off at 0): per-step chances that a camera fails, a target leaves, one enters a free slot
+    camera_failure_rate: float = 0.0
+    target_leave_rate: float = 0.0
+    target_enter_rate: float = 0.0
     # --- hierarchy and rewards ---
     coordinator_period: int = 5  # control steps per coordinator decision
     max_executor_targets: int = 7  # K: executor models for k = 1..K (docs/design.md: the largest m)
@@ -145,6 +132,8 @@ class Config:
         "executor_cover_bonus": (0.0, 100.0),
         "no_cover_reward": (-10.0, 0.0),
         "detector_noise_px": (0.0, 100.0),
+        "camera_failure_rate": (0.0, 1.0), "target_leave_rate": (0.0, 1.0),
+        "target_enter_rate": (0.0, 1.0),
     }
     _CHOICES = {
         "range_metric": ("ground", "euclidean"),
@@ -227,6 +216,7 @@ class Config:
                                      f"{mounts[a]}; give each camera its own place")
         object.__setattr__(self, "mounts", mounts)
         object.__setattr__(self, "occluders", _occluders(self.occluders, self.arena_size))
+        object.__setattr__(self, "layout", layout_spec(self.layout, self.arena_size))
         stiffness = self.servo_kp * self.timestep ** 2 / RIG_MIN_INERTIA
         if stiffness > STABILITY_LIMIT:
             raise ConfigError(
@@ -250,6 +240,11 @@ class Config:
         return math.tan(math.radians(self.fovx_deg) / 2) / math.tan(math.radians(self.fovy_deg) / 2)
 
     @property
+    def events(self) -> bool:
+        """Whether cameras can fail or targets leave and enter during an episode."""
+        return bool(self.camera_failure_rate or self.target_leave_rate or self.target_enter_rate)
+
+    @property
     def control_dt(self) -> float:
         """Seconds per control step: ``timestep * substeps``."""
         return self.timestep * self.substeps
@@ -261,6 +256,8 @@ class Config:
         d["occluders"] = [occluder_dict(o) for o in self.occluders]
         d["pan_range_deg"] = list(self.pan_range_deg)
         d["tilt_range_deg"] = list(self.tilt_range_deg)
+        if self.layout is not None:
+            d["layout"] = {**d["layout"], "n": list(self.layout.n), "m": list(self.layout.m)}
         return d
 
     def to_json(self) -> str:
@@ -351,50 +348,3 @@ def read_yaml(path: Path) -> dict:
     if not isinstance(data, dict):
         raise ConfigError(f"config file {path} must hold a mapping of field: value")
     return data
-
-
-OCCLUDER_FIELDS = {"box": ("x", "y", "hx", "hy", "height"), "pillar": ("x", "y", "radius", "height")}
-
-
-def occluder_dict(o: tuple) -> dict:
-    """The YAML / JSON form of a normalised occluder tuple."""
-    kind, x, y, a, b, h = o
-    if kind == "box":
-        return {"kind": kind, "x": x, "y": y, "hx": a, "hy": b, "height": h}
-    return {"kind": kind, "x": x, "y": y, "radius": a, "height": h}
-
-
-def _occluders(value, size: float) -> tuple:
-    """Normalise ``occluders`` to ((kind, x, y, half_x, half_y, height), ...); ConfigError."""
-    if value is None:
-        return ()
-    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)):
-        raise ConfigError(f"config field occluders={value!r} must be a list of mappings "
-                          "{kind: box|pillar, ...}")
-    out = []
-    for k, o in enumerate(value):
-        if isinstance(o, tuple) and len(o) == 6 and o[0] in OCCLUDER_FIELDS:
-            o = occluder_dict(o)
-        if not isinstance(o, dict) or not isinstance(o.get("kind"), str) \
-                or o["kind"] not in OCCLUDER_FIELDS:
-            raise ConfigError(f"config field occluders[{k}]={o!r} must be a mapping with kind "
-                              f"box or pillar")
-        need = OCCLUDER_FIELDS[o["kind"]]
-        if set(o) != {"kind", *need}:
-            raise ConfigError(f"config field occluders[{k}] ({o['kind']}) needs exactly the keys "
-                              f"{['kind', *need]}, got {sorted(o)}")
-        try:
-            vals = {f: _real(o[f]) for f in need}
-        except (TypeError, ValueError):
-            raise ConfigError(f"config field occluders[{k}]: {need} must be numbers") from None
-        if not all(math.isfinite(v) for v in vals.values()):
-            raise ConfigError(f"config field occluders[{k}]: values must be finite")
-        a = vals["hx"] if o["kind"] == "box" else vals["radius"]
-        b = vals["hy"] if o["kind"] == "box" else vals["radius"]
-        if min(a, b, vals["height"]) <= 0:
-            raise ConfigError(f"config field occluders[{k}]: sizes and height must be > 0")
-        if not (a <= vals["x"] <= size - a and b <= vals["y"] <= size - b):
-            raise ConfigError(f"config field occluders[{k}] at ({vals['x']}, {vals['y']}) does not "
-                              f"fit inside the arena [0, {size}]^2")
-        out.append((o["kind"], vals["x"], vals["y"], a, b, vals["height"]))
-    return tuple(out)

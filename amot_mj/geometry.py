@@ -102,19 +102,20 @@ def target_scores(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return xp.where(two, capped / (np.pi / 2), 0.0)
 
 
-def vdm2c(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """VDM2C = mean_j s_j, (...,) in [0, 1]."""
-    return target_scores(covered, tri).sum(axis=-1) / covered.shape[-1]
+def vdm2c(covered: np.ndarray, tri: np.ndarray, count=None) -> np.ndarray:
+    """VDM2C = mean_j s_j, (...,) in [0, 1]. ``count`` (...,): the number of targets present
+    where a world has fewer than m (the absent ones are covered by nobody); default m."""
+    return target_scores(covered, tri).sum(axis=-1) / (covered.shape[-1] if count is None else count)
 
 
-def m2c_share(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
+def m2c_share(covered: np.ndarray, tri: np.ndarray, count=None) -> np.ndarray:
     """M2C = mean_j I_j: the share of targets covered by two or more cameras, (...,)."""
-    return (covered.sum(axis=-2) >= 2).sum(axis=-1) / covered.shape[-1]
+    return (covered.sum(axis=-2) >= 2).sum(axis=-1) / (covered.shape[-1] if count is None else count)
 
 
-def coverage_share(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
+def coverage_share(covered: np.ndarray, tri: np.ndarray, count=None) -> np.ndarray:
     """The share of targets covered by at least one camera, (...,)."""
-    return (covered.sum(axis=-2) >= 1).sum(axis=-1) / covered.shape[-1]
+    return (covered.sum(axis=-2) >= 1).sum(axis=-1) / (covered.shape[-1] if count is None else count)
 
 
 def angle_reward(angle: np.ndarray, alpha_max: float) -> np.ndarray:

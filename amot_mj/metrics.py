@@ -21,7 +21,7 @@ class Metric:
     """One reported metric: its key ``name``, table ``label``, ``kind`` (``"step"`` or
     ``"episode"``), ``scale`` from the stored to the reported value, ``unit``, direction
     (``higher_is_better``), format ``fmt``, whether it ``needs_detector``, and for step metrics
-    ``compute(covered (..., n, m), tri (..., n, n, m)) -> (...,)``."""
+    ``compute(covered (..., n, m), tri (..., n, n, m), count) -> (...,)``."""
     name: str
     label: str
     kind: str  # "step" or "episode"
@@ -47,10 +47,11 @@ REGISTRY: dict[str, Metric] = {m.name: m for m in (
 STEP = {k: m for k, m in REGISTRY.items() if m.kind == "step"}
 
 
-def compute(covered, tri) -> dict:
+def compute(covered, tri, count=None) -> dict:
     """Every step metric of the registry (VDM2C, M2C, coverage) from a coverage matrix
-    (..., n, m) and the triangulation angles (..., n, n, m): arrays (...,)."""
-    return {k: m.compute(covered, tri) for k, m in STEP.items()}
+    (..., n, m) and the triangulation angles (..., n, n, m): arrays (...,). ``count`` (...,): the
+    targets present, where a world has fewer than m (default: m)."""
+    return {k: m.compute(covered, tri, count) for k, m in STEP.items()}
 
 
 def step_metrics() -> tuple[str, ...]:

@@ -88,7 +88,7 @@ def detect_render(renderer, data, cameras, geom_ids, covered: np.ndarray,
                   scene_option) -> np.ndarray:
     """(n, m, 2) centroids of each target's pixels in each camera's segmentation render, NaN
     where the camera does not cover the target or sees none of its pixels. ``scene_option``:
-    the `mujoco.MjvOption` that draws the arena (`amot_mj.render.offscreen.scene_option`)."""
+    the `mujoco.MjvOption` that draws the arena (`amot_mj.drawing.offscreen.scene_option`)."""
     import mujoco
 
     covered = np.asarray(covered, dtype=bool)

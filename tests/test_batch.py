@@ -11,7 +11,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from amot_mj import seeds
 from amot_mj.config import load_config
 from amot_mj.envs import CoordinatorEnv, ExecutorEnv, MultiCameraEnv
-from amot_mj.train.vec_batched import CoordinatorVecEnv, ExecutorVecEnv
+from amot_mj.train.sb3_envs import CoordinatorVecEnv, ExecutorVecEnv
 
 
 @pytest.fixture
@@ -95,7 +95,7 @@ def test_batched_executor_training_gives_the_same_weights(tmp_path):
 
 @pytest.mark.parametrize("preset", ["n4m5", "n6m6-occ"])
 def test_vec_multi_camera_steps_exactly_like_the_copies_alone(preset):
-    from amot_mj.marl.vec import VecMultiCamera
+    from amot_mj.marl.team_envs import VecMultiCamera
 
     cfg = load_config(preset, episode_steps=9)
     vec = VecMultiCamera(cfg, 3, seed=4)
@@ -121,7 +121,7 @@ def test_vec_multi_camera_steps_exactly_like_the_copies_alone(preset):
 
 
 def test_step_copies_names_bad_actions():
-    from amot_mj.marl.vec import VecMultiCamera
+    from amot_mj.marl.team_envs import VecMultiCamera
 
     vec = VecMultiCamera(load_config("n4m5", episode_steps=3), 2, seed=0)
     vec.reset()
@@ -138,7 +138,7 @@ def test_step_copies_names_bad_actions():
 
 def test_an_unstable_copy_raises_naming_the_settings():
     from amot_mj.errors import PhysicsError
-    from amot_mj.marl.vec import VecMultiCamera
+    from amot_mj.marl.team_envs import VecMultiCamera
 
     vec = VecMultiCamera(load_config("n4m5"), 3, seed=0)
     vec.reset()

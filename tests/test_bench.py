@@ -102,7 +102,7 @@ def test_tables_keep_their_columns(capsys):
     res = {"MultiCameraEnv": {"n4m5": {"steps_per_s": 1234.4, "floor_steps_per_s": 2345.6,
                                        "ratio": 1.9, "ratio_iqr": [1.85, 1.96]}},
            "_threads": {"torch": 1}}
-    output.show_envs(res, None)
+    output.print_result(res, output.show_envs, types.SimpleNamespace(json=False))
     assert capsys.readouterr().out.splitlines() == [
         "environment                    preset    env steps/s  floor steps/s  ratio IQR         ",
         "MultiCameraEnv                 n4m5             1234           2346   1.90 1.85-1.96   "]
@@ -114,3 +114,13 @@ def test_tables_keep_their_columns(capsys):
         "preset  worlds  world steps/s  native steps/s   ratio",
         "n4m5         2             18              10    0.90",
         "n4m5         2 MAPPO training steps/s 4 (native MAPPO 8, ratio 0.50)"]
+
+
+def test_world_bench_times_one_world_against_single_worlds_and_envs(capsys):
+    res = bench.main(["--world", "--world-sizes", "3", "--presets", "n4m5", "--steps", "6",
+                      "--repeats", "3"])
+    r = res["World(3 worlds)"]["n4m5"]
+    assert r["pairs"] == 3 and r["speedup_iqr"][0] <= r["speedup"] <= r["speedup_iqr"][1]
+    assert min(r["world_steps_per_s"], r["single_worlds_steps_per_s"],
+               r["single_envs_steps_per_s"]) > 0
+    assert "World(3 worlds)" in capsys.readouterr().out  # the table, without the settings

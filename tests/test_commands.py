@@ -76,14 +76,15 @@ def test_set_overrides_any_config_field_through_every_config_building_command(tm
         train_executor,
         train_marl,
     )
+    from amot_mj.train.settings import SETTINGS
 
     for mod in (evaluate, record, render, train_coordinator, train_executor, train_marl):
-        a = parse(mod.Args, ["--set", "detector_noise_px=2.5", "mounts=[[0, 50], [50, 0]]",
+        a = parse(getattr(mod, "Args", None) or SETTINGS[mod.__name__.rpartition(".")[2]], ["--set", "detector_noise_px=2.5", "mounts=[[0, 50], [50, 0]]",
                              "--set", "camera_init=random"])
         assert config_overrides(a)["detector_noise_px"] == 2.5, mod
         assert config_overrides(a)["mounts"] == [[0, 50], [50, 0]]
         assert config_overrides(a)["camera_init"] == "random"  # given twice: the values add up
-    a = parse(train_executor.Args, ["--set", "beta=1e-3", "executor_alpha=2E+0"])
+    a = parse(SETTINGS["train_executor"], ["--set", "beta=1e-3", "executor_alpha=2E+0"])
     assert config_overrides(a)["beta"] == 0.001  # YAML 1.2 floats, not the strings of YAML 1.1
     assert config_overrides(a)["executor_alpha"] == 2.0
     out = tmp_path / "r.json"

@@ -3,7 +3,8 @@ import dataclasses
 import pytest
 
 import amot_mj
-from amot_mj.config import TABLE1_PRESETS, Config, from_json, load_config, perimeter_mounts
+from amot_mj.config import TABLE1_PRESETS, Config, from_json, load_config
+from amot_mj.layouts import perimeter_mounts
 
 
 @pytest.mark.parametrize("preset", TABLE1_PRESETS)

@@ -225,7 +225,7 @@ def test_malformed_marl_policy_files(tmp_path):
 
 
 def test_resume_with_broken_run_files(tmp_path):
-    from amot_mj.train.runs import prepare_run
+    from amot_mj.runtime.run_folders import prepare_run
 
     run = tmp_path / "run"
     meta = {"kind": "executor", "seed": 0}

@@ -106,7 +106,7 @@ def test_train_marl_script_smoke_and_resume(algo, tmp_path):
 
 
 def test_vec_autoreset_and_final_observation():
-    from amot_mj.marl.vec import VecMultiCamera
+    from amot_mj.marl.team_envs import VecMultiCamera
 
     cfg = load_config("n4m5", episode_steps=5)
     vec = VecMultiCamera(cfg, n_envs=2, seed=0, stream="mappo")
@@ -156,7 +156,7 @@ def test_gae_bootstraps_at_truncation():
 
 
 def test_sharded_copies_step_exactly_like_in_process_copies():
-    from amot_mj.marl.vec import ShardedVecMultiCamera, VecMultiCamera
+    from amot_mj.marl.team_envs import ShardedVecMultiCamera, VecMultiCamera
 
     cfg = load_config("n4m5", episode_steps=7)
     a, b = VecMultiCamera(cfg, 3, seed=2), ShardedVecMultiCamera(cfg, 3, seed=2, workers=2)

@@ -49,7 +49,7 @@ def test_bad_occluders_are_refused(bad, fragment):
 def test_line_of_sight_agrees_with_the_segmentation_render():
     """Where a target is in a camera's frustum and range, the pixel at its projected centre
     shows the target when the line of sight is clear and an occluder when it is blocked."""
-    from amot_mj.render.offscreen import make_renderer, scene_option
+    from amot_mj.drawing.offscreen import make_renderer, scene_option
 
     cfg = load_config("n4m5-occ")
     sim = Simulation(cfg)

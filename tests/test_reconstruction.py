@@ -153,7 +153,7 @@ def test_same_seed_same_errors_and_noise_never_moves_the_world():
 def test_render_detector_agrees_with_projection():
     """At zero noise the segmentation centroid and the projected centre agree to within the
     pixel quantisation (and the capsule's perspective), and both reconstruct the target."""
-    from amot_mj.render.offscreen import make_renderer, scene_option
+    from amot_mj.drawing.offscreen import make_renderer, scene_option
 
     cfg = load_config("n4m7")
     sim = Simulation(cfg)
@@ -220,7 +220,7 @@ def test_runs_saved_before_a_new_config_field_still_resume(tmp_path):
     """A config field added later, at its default, does not block resuming an older run."""
     import json
 
-    from amot_mj.train.runs import RunMismatchError, prepare_run
+    from amot_mj.runtime.run_folders import RunMismatchError, prepare_run
 
     cfg = load_config("n4m5").to_dict()
     old = {k: v for k, v in cfg.items() if k not in ("detector", "detector_noise_px")}

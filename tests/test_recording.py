@@ -131,7 +131,7 @@ def test_mp4_frame_count_and_size(tmp_path):
 
 
 def test_no_gl_gives_clear_error(tmp_path):
-    code = ("import amot_mj\nfrom amot_mj.render.offscreen import make_renderer\n"
+    code = ("import amot_mj\nfrom amot_mj.drawing.offscreen import make_renderer\n"
             "from amot_mj.sim import Simulation\n"
             "make_renderer(Simulation(amot_mj.load_config('n4m5')).model, 64, 64)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -295,8 +295,8 @@ def test_a_billion_worlds_are_refused_at_once():
 # ---- 3. resume reads the checkpoint and its record as one pair ----
 def make_run(tmp_path, name="latest.pt", steps=40):
     from amot_mj.marl.common import save_checkpoint
-    from amot_mj.train.progress import ProgressLog
-    from amot_mj.train.runs import prepare_run
+    from amot_mj.runtime.progress import ProgressLog
+    from amot_mj.runtime.run_folders import prepare_run
 
     run = tmp_path / "run"
     meta = {"kind": "t", "seed": 0}
@@ -310,7 +310,7 @@ def make_run(tmp_path, name="latest.pt", steps=40):
 
 
 def test_resume_refuses_a_record_without_its_checkpoint(tmp_path):
-    from amot_mj.train.runs import RunMismatchError, prepare_run
+    from amot_mj.runtime.run_folders import RunMismatchError, prepare_run
 
     run, meta, log = make_run(tmp_path)
     log.close()
@@ -320,7 +320,7 @@ def test_resume_refuses_a_record_without_its_checkpoint(tmp_path):
 
 
 def test_resume_refuses_a_checkpoint_without_its_record(tmp_path):
-    from amot_mj.train.runs import RunMismatchError, prepare_run
+    from amot_mj.runtime.run_folders import RunMismatchError, prepare_run
 
     run, meta, log = make_run(tmp_path)
     log.close()
@@ -331,7 +331,7 @@ def test_resume_refuses_a_checkpoint_without_its_record(tmp_path):
 
 def test_resume_refuses_a_checkpoint_and_record_of_different_steps(tmp_path):
     from amot_mj.marl.common import save_checkpoint
-    from amot_mj.train.runs import RunMismatchError, prepare_run
+    from amot_mj.runtime.run_folders import RunMismatchError, prepare_run
 
     run, meta, log = make_run(tmp_path)
     old = (run / "checkpoints" / "latest.json").read_text()
@@ -345,7 +345,7 @@ def test_resume_refuses_a_checkpoint_and_record_of_different_steps(tmp_path):
 def test_a_kill_between_record_and_rename_rolls_forward(tmp_path):
     from amot_mj.io import staged_path
     from amot_mj.marl.common import save_checkpoint
-    from amot_mj.train.runs import prepare_run
+    from amot_mj.runtime.run_folders import prepare_run
 
     run, meta, log = make_run(tmp_path)
     ck = run / "checkpoints" / "latest.pt"
@@ -360,7 +360,7 @@ def test_a_kill_between_record_and_rename_rolls_forward(tmp_path):
 
 
 def test_progress_log_is_on_disk_at_every_checkpoint_and_rewound_on_resume(tmp_path):
-    from amot_mj.train.progress import ProgressLog
+    from amot_mj.runtime.progress import ProgressLog
 
     run, meta, log = make_run(tmp_path)
     rows = (run / "progress.csv").read_text().splitlines()  # read while the log is open
@@ -373,8 +373,8 @@ def test_progress_log_is_on_disk_at_every_checkpoint_and_rewound_on_resume(tmp_p
 
 
 def test_resume_with_another_total_steps_is_refused(tmp_path):
-    from amot_mj.train.progress import ProgressLog
-    from amot_mj.train.runs import RunMismatchError
+    from amot_mj.runtime.progress import ProgressLog
+    from amot_mj.runtime.run_folders import RunMismatchError
 
     run, meta, log = make_run(tmp_path)
     log.close()
@@ -383,8 +383,8 @@ def test_resume_with_another_total_steps_is_refused(tmp_path):
 
 
 def test_resume_with_no_checkpoint_says_it_starts_from_zero(tmp_path, capsys):
-    from amot_mj.train.progress import ProgressLog
-    from amot_mj.train.runs import prepare_run
+    from amot_mj.runtime.progress import ProgressLog
+    from amot_mj.runtime.run_folders import prepare_run
 
     run = tmp_path / "run"
     prepare_run(run, {"k": 1}, resume=False)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from amot_mj.config import load_config
-from amot_mj.render.offscreen import make_renderer, segmentation_pixels
+from amot_mj.drawing.offscreen import make_renderer, segmentation_pixels
 from amot_mj.sim import Simulation
 
 

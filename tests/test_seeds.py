@@ -10,7 +10,7 @@ from amot_mj.cli import MAX_ENVS, MAX_TOTAL_STEPS
 from amot_mj.config import load_config
 from amot_mj.errors import UsageError
 from amot_mj.evaluate import evaluate
-from amot_mj.marl.vec import VecMultiCamera
+from amot_mj.marl.team_envs import VecMultiCamera
 
 
 def test_named_ranges_do_not_overlap():

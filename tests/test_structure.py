@@ -19,19 +19,18 @@ PKG = ROOT / "amot_mj"
 # below it, never from one above. An entry names a module or a package (all of its modules);
 # the longest entry that matches a module decides its floor.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors", "paths", "stats", "assets", "_gl", "devices"),  # the ground: only errors below
-    ("config", "seeds", "io", "storage", "cli"),  # cli: argument dataclasses, checks, run_main
+    ("errors", "paths", "stats", "assets", "_gl", "devices", "values"),  # the ground
+    # the config and its parts (layouts, occluders); cli: argument dataclasses, checks, run_main
+    ("layouts", "occluders", "config", "seeds", "io", "storage", "cli"),
     # run plumbing under every trainer: run folders, progress logs, checkpoints, worker pipes
-    # (train.runs and train.progress still live in train/, on this floor)
-    ("runtime", "train.runs", "train.progress"),
+    ("runtime",),
     ("geometry",),  # pure array geometry
     ("metrics", "encoding"),  # the metric registry; action and observation encoding
     ("reconstruction", "control"),  # detections and triangulation; scripted control
     ("sim",),  # the World: one step, reset and sensing over the host and MuJoCo Warp backends
-    ("render.offscreen", "render.frames"),  # drawing an arena (what an env's render() uses)
+    ("drawing",),  # drawing an arena (what an env's render() uses)
     ("envs",),
-    ("policies.networks",),  # the networks of the learned policies (inference)
-    ("policies",),
+    ("policies",),  # the policies and the networks they act with (inference only)
     ("evaluate",),
     ("train",),  # the trainers: SB3 phases, imitation, factored coordinator
     ("marl",),  # the MARL trainers (MAPPO, MADDPG) and their vectorised copies
@@ -55,8 +54,29 @@ def modules() -> dict[str, Path]:
     return out
 
 
+def _dynamic_import(node: ast.AST) -> str | None:
+    """The module an ``importlib.import_module(...)`` or ``__import__(...)`` call names: its
+    constant argument, or the constant prefix of a computed one (``"amot_mj.commands." + x``,
+    ``f"amot_mj.commands.{x}"``: the package ``amot_mj.commands``)."""
+    if not isinstance(node, ast.Call) or not node.args:
+        return None
+    f = node.func
+    name = f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", None)
+    if name not in ("import_module", "__import__"):
+        return None
+    arg = node.args[0]
+    if isinstance(arg, ast.BinOp) and isinstance(arg.op, ast.Add):
+        arg = arg.left
+    if isinstance(arg, ast.JoinedStr):
+        arg = arg.values[0] if arg.values else None
+    if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
+        return arg.value.rstrip(".") or None
+    return None
+
+
 def imports(name: str) -> list[tuple[str, int]]:
-    """(module imported, line) for every amot_mj import of module ``name``, anywhere in it."""
+    """(module imported, line) for every amot_mj import of module ``name``, anywhere in it:
+    ``import`` statements and the modules that ``importlib`` / ``__import__`` calls name."""
     path = modules()[name]
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found = []
@@ -72,6 +92,8 @@ def imports(name: str) -> list[tuple[str, int]]:
             for a in node.names:  # `from amot_mj import seeds` imports the module amot_mj.seeds
                 full = f"{mod}.{a.name}"
                 found.append((full if full in modules() else mod, node.lineno))
+        elif (dyn := _dynamic_import(node)) is not None:
+            found.append((dyn, node.lineno))
     return [(m, line) for m, line in found if m == "amot_mj" or m.startswith("amot_mj.")]
 
 
@@ -130,30 +152,51 @@ def circles() -> list[list[str]]:
 
 
 def oversized() -> dict[str, int]:
-    sizes = {n: len(p.read_text().splitlines()) for n, p in modules().items()}
+    """The modules of the package and the scripts over `MAX_LINES` lines."""
+    files = {**modules(), **{f"scripts/{p.name}": p for p in (ROOT / "scripts").glob("*.py")}}
+    sizes = {n: len(p.read_text().splitlines()) for n, p in files.items()}
     return {n: k for n, k in sorted(sizes.items()) if k > MAX_LINES}
 
 
+def folders_across_floors() -> dict[str, list[int]]:
+    """Every sub-package whose modules sit on more than one floor (the package's own top level
+    holds modules of every floor by design)."""
+    floors: dict[str, set[int]] = {}
+    for name, path in modules().items():
+        folder = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        if folder != "amot_mj":
+            floors.setdefault(folder, set()).add(floor(name))
+    return {f: sorted(v) for f, v in floors.items() if len(v) > 1}
+
+
 def test_layer_order_circles_and_sizes():
-    up, loops, big = upward_imports(), circles(), oversized()
+    up, loops, big, split = upward_imports(), circles(), oversized(), folders_across_floors()
     print(f"\n{len(modules())} modules: {len(up)} imports up the layer order, {len(loops)} "
-          f"circles, {len(big)} modules over {MAX_LINES} lines {big}")
+          f"circles, {len(split)} folders across floors, {len(big)} modules over {MAX_LINES} "
+          f"lines {big}")
     assert not up, "\n".join(up)
     assert not loops, loops
+    assert not split, f"folders with modules on several floors: {split}"
     assert not big, f"modules over {MAX_LINES} lines: {big}"
 
 
-def test_every_module_is_on_a_floor_and_the_checks_can_fail(tmp_path):
+def test_every_module_is_on_a_floor_and_the_checks_can_fail(tmp_path, monkeypatch):
     for name in modules():
         floor(name)  # raises for a module LAYERS does not place
+    # a module of sim/ on a floor of its own would split its folder
+    monkeypatch.setitem(globals(), "LAYERS", LAYERS + (("sim.world",),))
+    assert list(folders_across_floors()) == ["amot_mj.sim"]
+    monkeypatch.undo()
+    assert folders_across_floors() == {}
     assert floor("amot_mj.geometry") < floor("amot_mj.metrics") < floor("amot_mj.sim.core")
-    assert floor("amot_mj.render.frames") < floor("amot_mj.envs") < floor("amot_mj.render.video")
-    assert floor("amot_mj.policies.networks") < floor("amot_mj.policies.marl")
+    assert floor("amot_mj.drawing.frames") < floor("amot_mj.envs") < floor("amot_mj.render.video")
+    assert floor("amot_mj.policies.networks") < floor("amot_mj.marl.mappo")
     assert floor("amot_mj.runtime.workers") < floor("amot_mj.train") < floor("amot_mj.marl")
     assert floor("amot_mj.marl.mappo") < floor("amot_mj.bench.train") < floor("amot_mj.commands.bench")
     # the reader sees imports inside functions and relative ones, and finds a circle
     probes = {"amot_mj.sim.probe": "def f():\n    from amot_mj import envs\n"
-                                   "    from .. import sweep\n    from . import probe2\n",
+                                   "    from .. import sweep\n    from . import probe2\n"
+                                   "    importlib.import_module('amot_mj.render.' + x)\n",
               "amot_mj.sim.probe2": "import amot_mj.sim.probe\n"}
     mods = modules()
     for name, src in probes.items():
@@ -161,8 +204,9 @@ def test_every_module_is_on_a_floor_and_the_checks_can_fail(tmp_path):
         mods[name].write_text(src)
     try:
         assert [m for m, _ in imports("amot_mj.sim.probe")] == ["amot_mj.envs", "amot_mj.sweep",
-                                                                "amot_mj.sim.probe2"]
-        assert len([u for u in upward_imports() if "probe" in u]) == 2
+                                                                "amot_mj.sim.probe2",
+                                                                "amot_mj.render"]
+        assert len([u for u in upward_imports() if "probe" in u]) == 3
         assert circles() == [["amot_mj.sim.probe", "amot_mj.sim.probe2"]]
     finally:
         for name in probes:
@@ -170,7 +214,7 @@ def test_every_module_is_on_a_floor_and_the_checks_can_fail(tmp_path):
 
 
 @pytest.mark.parametrize("module", ["sim/world.py", "envs/warp.py", "sim/warp.py",
-                                    "marl/vec.py", "bench/floors.py"])
+                                    "marl/team_envs.py", "bench/floors.py"])
 def test_the_backends_use_only_what_the_simulation_makes_public(module):
     """The World, its backends, the Warp env, the MARL copies and the bench's floors run the core
     through public methods: no attribute with a leading underscore of anything but ``self``
@@ -286,10 +330,10 @@ def test_one_progress_logger():
     writers = [str(p.relative_to(ROOT)) for p in sources()
                if progress_appends(ast.parse(p.read_text()))
                and str(p.relative_to(ROOT)) not in READS_PROGRESS_APPENDS_ELSEWHERE]
-    assert writers == ["amot_mj/train/progress.py"], writers
+    assert writers == ["amot_mj/runtime/progress.py"], writers
     probe = "def log(d):\n    with (d / 'progress.csv').open(mode='a') as f:\n        f.write('')\n"
     assert progress_appends(ast.parse(probe))
     from amot_mj.marl import common
-    from amot_mj.train.progress import ProgressLog
+    from amot_mj.runtime.progress import ProgressLog
 
     assert common.Progress is ProgressLog

@@ -13,7 +13,10 @@ Properties, each for every pair:
   env (returned arrays share no memory with its state, or are read-only);
 - reset randomises (another seed, or no seed, gives another start).
 
-Episodes are short (config overrides), so the whole suite runs in a minute or two.
+`MultiCameraEnv` also runs with a layout distribution (a new number of cameras and targets and
+new mounts at every reset), and with events: cameras that fail (terminated agents) and targets
+that leave and enter during an episode. Episodes are short (config overrides), so the whole suite runs in a
+minute or two.
 """
 
 from __future__ import annotations
@@ -275,9 +278,22 @@ def _equal(a, b) -> bool:
 
 # ---- MultiCameraEnv --------------------------------------------------------------------------
 
-@pytest.mark.parametrize("preset", ALL_PRESETS)
+# layouts as data: a new layout at every reset (amot_mj.layouts)
+LAYOUTS = {
+    "n4m5 random layouts": ("n4m5", {"layout": {"n": [3, 8], "m": [3, 10], "mounts": "random"}}),
+    "n6m6-occ perimeter layouts": ("n6m6-occ", {"layout": {"n": [2, 6], "m": [1, 7]}}),
+    # cameras that fail (terminated agents) and targets that leave and enter mid-episode
+    "n4m5 layouts and events": ("n4m5", {"layout": {"n": [3, 8], "m": [3, 10]},
+                                         "camera_failure_rate": 0.1, "target_leave_rate": 0.1,
+                                         "target_enter_rate": 0.2}),
+    "n6m6 events": ("n6m6", {"camera_failure_rate": 0.1, "target_leave_rate": 0.2}),
+}
+
+
+@pytest.mark.parametrize("preset", list(ALL_PRESETS) + list(LAYOUTS))
 def test_multi_camera_env(preset):
-    cfg = cfg_of(preset)
+    preset, over = LAYOUTS.get(preset, (preset, {}))
+    cfg = cfg_of(preset, **over)
     parallel_api_test(MultiCameraEnv(cfg), num_cycles=ROLLOUT)
     parallel_seed_test(lambda: MultiCameraEnv(cfg), num_cycles=ROLLOUT)
     env = MultiCameraEnv(cfg)

@@ -91,7 +91,7 @@ def test_search_gives_every_method_the_same_effort(tmp_path):
 def test_a_made_choice_puts_the_search_on_record(tmp_path):
     from amot_mj.io import atomic_write_json
     from amot_mj.sweep.manifest import manifest_rows
-    from amot_mj.sweep.run import first_stage
+    from amot_mj.sweep.runner import first_stage
 
     spec, runs, res = load_sweep(SMOKE), tmp_path / "runs", tmp_path / "res"
     trials = search_jobs(spec, runs)
@@ -112,7 +112,7 @@ def test_a_made_choice_puts_the_search_on_record(tmp_path):
         assert (rows[j.key]["state"], rows[j.key]["wall_s"]) == ("done", 2.0 + i)
     assert rows["seed0/mappo_n4m5"]["state"] == "new"  # a main training is not on record
     # the trials on record give each kind its rate before any main training finishes
-    from amot_mj.sweep.run import _recorded_rates
+    from amot_mj.sweep.runner import _recorded_rates
 
     rates = _recorded_rates(trials, res)
     assert set(rates) == {j.kind for j in trials}

@@ -228,7 +228,7 @@ def test_jobs_are_submitted_longest_expected_first_by_their_kind():
     """MADDPG and MAPPO share a script but not a speed: rates are per kind, and the ready jobs
     go to Ray longest expected first, a kind with no recorded rate before all, ties in plan
     order."""
-    from amot_mj.sweep.run import longest_first
+    from amot_mj.sweep.runner import longest_first
 
     def job(key, script, args, steps):
         return Job(key, script, args, Path(key), steps)

@@ -6,9 +6,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from amot_mj.config import RIG_MIN_INERTIA, STABILITY_LIMIT, Config, load_config, perimeter_mounts
+from amot_mj.config import RIG_MIN_INERTIA, STABILITY_LIMIT, Config, load_config
 from amot_mj.envs import CoordinatorEnv, ExecutorEnv, MultiCameraEnv
 from amot_mj.errors import ConfigError, PhysicsError
+from amot_mj.layouts import perimeter_mounts
 from amot_mj.sim import Simulation
 
 
@@ -236,7 +237,7 @@ def test_a_failing_copy_in_a_worker_process_is_reported_with_its_error():
 def test_a_bad_action_in_a_marl_worker_names_the_problem():
     import numpy as np
 
-    from amot_mj.marl.vec import ShardedVecMultiCamera
+    from amot_mj.marl.team_envs import ShardedVecMultiCamera
     from amot_mj.runtime.workers import WorkerError
 
     vec = ShardedVecMultiCamera(load_config("n4m5", episode_steps=5), 2, seed=0, workers=2)

@@ -105,7 +105,7 @@ def coordinator(cfg) -> dict:
 
 
 def vec_multi_camera(cfg) -> dict:
-    from amot_mj.marl.vec import VecMultiCamera
+    from amot_mj.marl.team_envs import VecMultiCamera
 
     vec, rng, out = VecMultiCamera(cfg, 2, seed=5), np.random.default_rng(SEED + 200), {}
     obs, state = vec.reset()
@@ -123,7 +123,7 @@ def vec_multi_camera(cfg) -> dict:
 
 def sb3_vec(cfg, kind: str) -> dict:
     from amot_mj.envs import CoordinatorEnv, ExecutorEnv
-    from amot_mj.train.vec_batched import CoordinatorVecEnv, ExecutorVecEnv
+    from amot_mj.train.sb3_envs import CoordinatorVecEnv, ExecutorVecEnv
 
     if kind == "executor":
         vec = ExecutorVecEnv([lambda: ExecutorEnv(cfg, k=2)] * 2)

@@ -16,19 +16,19 @@ stepped by one `amot_mj.sim.world.World`) are timed per copy-step against a batc
 
 Other modes: ``--train`` (each trainer's throughput, configurations side by side, with its
 learning curves), ``--threads`` (the copies' physics serially and over two threads),
-``--sensing`` (occluders and the render detector) and ``--batched`` (MuJoCo Warp). The
+``--sensing`` (occluders and the render detector), ``--batched`` (MuJoCo Warp) and ``--world``
+(one World of E worlds against E single worlds and E single envs, `amot_mj.bench.world`). The
 benchmark tables of the README and the docs are written from the committed results/bench*.json
 by ``scripts/docs_tables.py``.
 
 The modules: `amot_mj.bench.subjects` (the measured envs and the timing loop),
 `amot_mj.bench.floors` (the floors), `amot_mj.bench.envs` (the default mode, ``--sensing`` and
-``--threads``), `amot_mj.bench.batched` (``--batched``), `amot_mj.bench.train` (``--train``) and
+``--threads``), `amot_mj.bench.warp` (``--batched``), `amot_mj.bench.train` (``--train``) and
 `amot_mj.bench.output` (the tables and the JSON).
 """
 
 from __future__ import annotations
 
-from amot_mj.bench.batched import bench_batched
 from amot_mj.bench.envs import bench_envs, bench_sensing, bench_threads
 from amot_mj.bench.output import (
     print_result,
@@ -37,12 +37,16 @@ from amot_mj.bench.output import (
     show_sensing,
     show_threads,
     show_train,
+    show_world,
 )
 from amot_mj.bench.train import bench_train
+from amot_mj.bench.warp import bench_batched
+from amot_mj.bench.world import bench_world
 
 # (argument that picks the mode, measurement, table), the first one set wins; none: the envs
 MODES = (("train", bench_train, show_train), ("threads", bench_threads, show_threads),
-         ("sensing", bench_sensing, show_sensing), ("batched", bench_batched, show_batched))
+         ("sensing", bench_sensing, show_sensing), ("batched", bench_batched, show_batched),
+         ("world", bench_world, show_world))
 
 
 def run(a) -> dict:

@@ -37,8 +37,6 @@ def print_table(columns, rows) -> None:
 def nested(res: dict):
     """``(name, key, r)`` for every row ``r`` of a result ``{name: {key: r}}``, in order."""
     for name, rows in res.items():
-        if name.startswith("_"):  # the run's settings (threads), not a row
-            continue
         for key, r in rows.items():
             yield name, key, r
 
@@ -87,6 +85,21 @@ def show_sensing(res: dict, a) -> None:
                                    r["ratio_to_plain_env"]) for name, r in res.items()))
 
 
+WORLD_COLUMNS = (("batch", "<18"), ("preset", "<8"), ("World steps/s", "14.0f"),
+                 ("single worlds", "14.0f"), ("single envs", "12.0f"), ("speed-up", "9.2f"),
+                 ("IQR", "<11"), ("over envs", "10.2f"))
+
+
+def show_world(res: dict, a) -> None:
+    """Print the World benchmark ``res``: world-steps per second of one World, of the single
+    worlds and of the single envs, and the World's speed-up over the single worlds (median and
+    IQR of the pairs) and over the single envs."""
+    print_table(WORLD_COLUMNS, ((name, preset, r["world_steps_per_s"],
+                                 r["single_worlds_steps_per_s"], r["single_envs_steps_per_s"],
+                                 r["speedup"], "{:.2f}-{:.2f}".format(*r["speedup_iqr"]),
+                                 r["speedup_over_envs"]) for name, preset, r in nested(res)))
+
+
 def show_batched(res: dict, a) -> None:
     """Print the batched-env benchmark ``res`` per preset and number of worlds (``a.num_worlds``):
     world steps per second against the native env, and MAPPO training steps per second where
@@ -109,5 +122,5 @@ def print_result(res: dict, show, a) -> None:
     """Print ``res`` as one JSON object (``a.json``) or as ``show(res, a)``'s table."""
     if a.json:
         print(json.dumps(res, indent=2))
-    else:
-        show(res, a)
+    else:  # the tables show the rows; the run's settings (``_threads``) are in the JSON
+        show({k: v for k, v in res.items() if not k.startswith("_")}, a)

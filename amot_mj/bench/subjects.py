@@ -119,7 +119,7 @@ def scripted_executor_arithmetic(env):
 
 def bench_vec_executor(cfg, steps, repeats, k=2):
     """`ExecutorVecEnv` over COPIES ExecutorEnv copies (the executor trainer's env)."""
-    from amot_mj.train.vec_batched import ExecutorVecEnv
+    from amot_mj.train.sb3_envs import ExecutorVecEnv
 
     vec = ExecutorVecEnv([lambda: ExecutorEnv(cfg, k)] * COPIES)
     vec.seed(0)
@@ -134,7 +134,7 @@ def bench_vec_executor(cfg, steps, repeats, k=2):
 
 def bench_vec_multi(cfg, steps, repeats):
     """`VecMultiCamera` with COPIES copies (the MAPPO and MADDPG trainers' env)."""
-    from amot_mj.marl.vec import VecMultiCamera
+    from amot_mj.marl.team_envs import VecMultiCamera
 
     vec = VecMultiCamera(cfg, COPIES, seed=0)
     vec.reset()

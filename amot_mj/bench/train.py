@@ -60,7 +60,7 @@ def bench_train(a) -> dict:
 
     from amot_mj.assets import assets_dir
     from amot_mj.marl import maddpg, mappo
-    from amot_mj.marl.vec import VecMultiCamera
+    from amot_mj.marl.team_envs import VecMultiCamera
     from amot_mj.train.phases import train_coordinator, train_executor
 
     cfg = load_config(a.train_preset, **({"episode_steps": a.train_episode_steps}

@@ -18,7 +18,7 @@ rows) are tasks too, one CPU each; the driver only writes their JSON, the tables
 from __future__ import annotations
 
 from amot_mj.cluster.progress import Board, Status, eta, make_board, status_line
-from amot_mj.cluster.runs import Runs
+from amot_mj.cluster.run_store import Runs
 from amot_mj.cluster.session import (
     EXCLUDES,
     ROOT,

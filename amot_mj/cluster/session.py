@@ -8,7 +8,7 @@ import os
 import socket
 from pathlib import Path
 
-from amot_mj.cluster.runs import Runs
+from amot_mj.cluster.run_store import Runs
 from amot_mj.errors import UsageError
 
 ROOT = Path(__file__).resolve().parents[2]

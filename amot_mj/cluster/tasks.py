@@ -16,7 +16,7 @@ import uuid
 from pathlib import Path
 
 from amot_mj.cluster.progress import Status
-from amot_mj.cluster.runs import Runs
+from amot_mj.cluster.run_store import Runs
 from amot_mj.cluster.session import ROOT, ray_session
 
 MAX_RETRIES = 3  # a task whose node (or worker process) died runs again, resuming
@@ -121,7 +121,7 @@ def train_task(job, runs: Runs, board=None, deps: tuple[str, ...] = (),
         module = "amot_mj.commands." + job.script.removesuffix(".py")
         cmd = [sys.executable, "-m", module, *job.args, *(["--resume"] if resume else []),
                "--no-progress"]
-        code = str(Path(__import__("amot_mj").__file__).resolve().parents[1])
+        code = str(Path(__file__).resolve().parents[2])  # the folder that holds amot_mj/
         env.update(PYTHONPATH=os.pathsep.join([code, *filter(None, [env.get("PYTHONPATH")])]),
                    TMPDIR=str(scratch / "tmp"))
         cwd = scratch

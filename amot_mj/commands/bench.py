@@ -45,6 +45,9 @@ class Args:
     curves: str | None = arg(None, "with --train: keep the runs under this folder and draw "
                              "their learning curves over each other in <folder>/curves.png")
     train_scale: float = arg(1.0, "--train's run lengths x this (1: about 10-30 s per run)")
+    world: bool = arg(False, "time one World of --world-sizes worlds against as many single "
+                      "worlds and single envs, each stepping, sensing and encoding")
+    world_sizes: list[int] = arg(default_factory=lambda: [256], help="world counts for --world")
     mappo_steps: int = arg(0, "with --batched: also time this many MAPPO training steps on the "
                            "warp backend at each --num-worlds, beside native MAPPO (8 copies)")
 
@@ -60,6 +63,8 @@ def check_args(a) -> None:
     check_range("repeats", a.repeats, 1, 1000)
     for nw in a.num_worlds:
         check_range("num_worlds", nw, 1, MAX_WORLDS)
+    for nw in a.world_sizes:
+        check_range("world_sizes", nw, 1, 4096)
     check_device("device", a.device)
     check_range("train_workers", a.train_workers, 1, 64)
     check_range("mappo_steps", a.mappo_steps, 0, 10 ** 8)

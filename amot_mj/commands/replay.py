@@ -86,7 +86,7 @@ def render_view(rp, step: int, camera: str, out: str) -> int:
     the image to ``out`` (.png / .jpg); returns 0."""
     import imageio.v2 as imageio
 
-    from amot_mj.render.offscreen import make_renderer, scene_option
+    from amot_mj.drawing.offscreen import make_renderer, scene_option
 
     rp.check_camera(camera)
     physics = rp.seek(step)

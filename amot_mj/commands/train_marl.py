@@ -3,65 +3,22 @@
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
 from amot_mj.cli import (
-    arg,
     check_range,
     check_training_args,
     config_overrides,
     parse,
     run_main,
-    set_arg,
 )
 from amot_mj.errors import UsageError
-
-
-@dataclass
-class Args:
-    """Train a multi-agent baseline (every camera an agent, shared VDM2C reward)."""
-
-    algo: str = arg("mappo", "mappo or maddpg")
-    preset: str = arg("n4m5", "config preset or YAML path")
-    set: list[str] = set_arg()
-    run_name: str | None = arg(None, "run folder name (default: <algo>_<preset>)")
-    runs_dir: str = arg("runs", "where run folders live")
-    total_steps: int = arg(500_000, "environment control steps (all copies together)")
-    n_envs: int = arg(8, "environment copies (in process)")
-    hidden: int = arg(64, "hidden layer width")
-    lr: float | None = arg(None, "Adam learning rate (MAPPO: actor and critic, default 5e-4; "
-                           "MADDPG: actors, default 5e-4)")
-    critic_lr: float | None = arg(None, "MADDPG critic learning rate (default 1e-3)")
-    gamma: float = arg(0.95, "discount per control step")
-    ent_coef: float | None = arg(None, "MAPPO entropy bonus (default 0.01)")
-    explore_eps: float | None = arg(None, "MADDPG chance of a uniform random action while "
-                                    "collecting (default 0.1)")
-    eval_every: int = arg(50_000, "control steps between best-checkpoint validations (and one "
-                          "at the end): best/policy.* holds the best validation VDM2C")
-    eval_episodes: int = arg(10, "validation episodes per best-checkpoint validation")
-    bc_steps: int = arg(0, "MAPPO + imitation: first clone the scripted policy (pair rule + "
-                        "midrange tracker) on this many demonstration control steps, counted in "
-                        "--total-steps; 0 = plain MAPPO")
-    bc_epochs: int = arg(20, "behaviour-cloning epochs over the demonstrations")
-    seed: int = arg(0, "training seed")
-    checkpoint_every: int = arg(50_000, "steps between atomic checkpoints")
-    backend: str = arg("native", "native (MultiCameraEnv copies) or warp (MuJoCo Warp worlds; "
-                       "MAPPO only; needs the [gpu] extra)")
-    num_worlds: int | None = arg(None, "worlds of the warp backend (default: --n-envs)")
-    device: str = arg("cpu", "warp backend device: cpu or cuda")
-    workers: int = arg(0, "processes that step the native copies (0: all in this process; 2 on "
-                       "a 2-core machine for one run; the same results either way)")
-    batch: bool = arg(True, "step the in-process native copies as one batch (the same numbers "
-                      "as one by one, faster); --no-batch: one by one")
-    resume: bool = arg(False, "continue an interrupted run from its latest checkpoint")
-    progress: bool = arg(True, "show a progress bar")
-    stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)")
+from amot_mj.train.settings import MARLSettings
 
 
 def main(argv=None):
     """Run ``amot-mj train-marl`` with ``argv`` (default: the command line)."""
-    a = parse(Args, argv)
+    a = parse(MARLSettings, argv)
     if a.algo not in ("mappo", "maddpg"):
         raise UsageError(f"--algo {a.algo!r} is not mappo or maddpg")
     check_training_args(a)

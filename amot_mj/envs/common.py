@@ -9,13 +9,27 @@ import numpy as np
 
 from amot_mj.sim.core import Geometry
 
-__all__ = ["EpisodeTally", "SimEnvMixin", "readonly", "step_info"]
+__all__ = ["EpisodeTally", "SimEnvMixin", "readonly", "refuse_layouts", "step_info"]
 
 
 def readonly(a: np.ndarray) -> np.ndarray:
     """``a`` marked read-only (in place): safe to hand to several consumers."""
     a.flags.writeable = False
     return a
+
+
+def refuse_layouts(cfg, env: str) -> None:
+    """ConfigError where ``cfg`` has a layout distribution or events, which the environment
+    ``env`` does not model yet (MultiCameraEnv does)."""
+    from amot_mj.errors import ConfigError
+
+    if cfg.layout is not None:
+        raise ConfigError(f"{env} takes one fixed layout; config field layout (a new layout at "
+                          "every reset) is for MultiCameraEnv; set layout: null")
+    if cfg.events:
+        raise ConfigError(f"{env} does not model events; set camera_failure_rate, "
+                          "target_leave_rate and target_enter_rate to 0 (MultiCameraEnv models "
+                          "them)")
 
 
 def step_info(obs: Geometry) -> dict:
@@ -77,7 +91,7 @@ class SimEnvMixin:
         step's VDM2C in the caption; None unless ``render_mode="rgb_array"``."""
         if self.render_mode is None:
             return None
-        from amot_mj.render.frames import FrameRenderer
+        from amot_mj.drawing.frames import FrameRenderer
 
         if self._renderer is None:
             self._renderer = FrameRenderer.for_sim(self.sim)

@@ -9,7 +9,7 @@ from gymnasium import spaces
 from amot_mj.config import Config, load_config
 from amot_mj.control import ScriptedExecutor
 from amot_mj.encoding import check_action_array, encode_rp, rp_bounds
-from amot_mj.envs.common import SimEnvMixin, step_info
+from amot_mj.envs.common import SimEnvMixin, refuse_layouts, step_info
 from amot_mj.geometry import target_scores
 from amot_mj.sim.simulation import Simulation
 
@@ -60,6 +60,7 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
 
     def __init__(self, cfg: Config | str = "n4m5", executor=None):
         self.cfg = load_config(cfg) if isinstance(cfg, str) else cfg
+        refuse_layouts(self.cfg, "CoordinatorEnv")
         if executor is None:
             executor = ScriptedExecutor(self.cfg)
         for attr in ("act", "reset"):
@@ -119,7 +120,7 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
         return self.end_decision()
 
     # The pieces of `step`, also for a vectorised env that steps many copies' simulations as
-    # one batch (`amot_mj.train.vec_batched.CoordinatorVecEnv`) between them.
+    # one batch (`amot_mj.train.sb3_envs.CoordinatorVecEnv`) between them.
     def begin_decision(self, action) -> np.ndarray:
         """Validate a decision and open its period; returns the (n, m) bool assignment."""
         assignment = self.assignment_from_action(action)

@@ -9,9 +9,10 @@ import numpy as np
 from gymnasium import spaces
 
 from amot_mj import geometry
-from amot_mj.config import Config, load_config, perimeter_point
+from amot_mj.config import Config, load_config
 from amot_mj.encoding import N_ACTIONS, check_action, encode_rp, rp_bounds
-from amot_mj.envs.common import SimEnvMixin, step_info
+from amot_mj.envs.common import SimEnvMixin, refuse_layouts, step_info
+from amot_mj.layouts import perimeter_point
 from amot_mj.sim.core import observe_state
 from amot_mj.sim.simulation import Simulation
 
@@ -87,6 +88,7 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
 
     def __init__(self, cfg: Config | str = "n4m5", k: int = 1, render_mode: str | None = None):
         self.cfg = load_config(cfg) if isinstance(cfg, str) else cfg
+        refuse_layouts(self.cfg, "ExecutorEnv")
         if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= k <= 16:
             raise ValueError(f"k={k!r} must be an integer number of targets in 1..16")
         if render_mode not in (None, "rgb_array"):
@@ -149,7 +151,7 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
         return self.end_step(g, encode_rp(self.cfg, g), int(moved[0]))
 
     # The two halves of `step`, also for a vectorised env that steps many copies' simulations as
-    # one batch between them (`amot_mj.train.vec_batched.ExecutorVecEnv`).
+    # one batch between them (`amot_mj.train.sb3_envs.ExecutorVecEnv`).
     def begin_step(self, action) -> int:
         """The validated action of a step of a running episode."""
         a = check_action(action)

@@ -11,8 +11,16 @@ from pettingzoo import ParallelEnv
 
 from amot_mj import reconstruction
 from amot_mj.config import Config, load_config
-from amot_mj.encoding import N_ACTIONS, check_action, check_action_array, encode_rp, rp_bounds
+from amot_mj.encoding import (
+    N_ACTIONS,
+    STAY,
+    check_action,
+    check_action_array,
+    encode_rp,
+    rp_bounds,
+)
 from amot_mj.envs.common import SimEnvMixin, readonly, step_info
+from amot_mj.layouts import sample_layout
 from amot_mj.sim.simulation import Simulation
 
 
@@ -53,6 +61,17 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
     views: mutating what the environment returns raises instead of changing what other agents
     see.
 
+    **Layouts and events** (`amot_mj.layouts`, off by default). With a config's ``layout``
+    (``{n: [lo, hi], m: [lo, hi], mounts: perimeter | random}``) the arena is built for the largest
+    layout: ``possible_agents`` are its cameras, and every reset draws the episode's n, m and
+    mounts (``self.layout``) from the reset's own generator before anything else; ``agents`` are
+    the n cameras present. With ``camera_failure_rate`` > 0 a camera fails at a step drawn at
+    reset (it stops moving and sensing) and is a terminated agent, by PettingZoo's agent-death
+    rules, while the team reward goes on; with ``target_leave_rate`` / ``target_enter_rate`` a
+    target leaves the arena or a new one enters a free slot of the largest layout. Then each
+    agent observes ``Box(4 m)``: per target yaw, pitch, distance and 1 where the target is
+    present (all four 0 for an absent one), and the metrics average over the targets present.
+
     **Starting state.** Cameras at home (looking at the centre; ``camera_init="random"``: a
     random grid pose), targets uniform in the arena.
 
@@ -76,13 +95,17 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         self.agents: list[str] = []
         self._live = frozenset()
         low, high = rp_bounds(self.cfg)
-        m = self.sim.m
+        # who is there changes (layouts, events): a fourth feature per target, 1 where present
+        self._masked = self.cfg.layout is not None or self.cfg.events
+        if self._masked:
+            low, high = np.append(low, 0.0).astype(np.float32), np.append(high, 1.0).astype(np.float32)
+        m, n, k = self.sim.m, self.sim.n, len(low)
         self._obs_space = spaces.Box(np.tile(low, m), np.tile(high, m), dtype=np.float32)
         self._act_space = spaces.Discrete(N_ACTIONS)
-        n = self.sim.n
         self.state_space = spaces.Box(np.tile(low, n * m), np.tile(high, n * m), dtype=np.float32)
         self._np_random, _ = seeding.np_random(None)
-        self._rp = np.zeros((n, m, 3), dtype=np.float32)
+        self._rp = np.zeros((n, m, k), dtype=np.float32)
+        self.layout = None  # the current episode's layout (amot_mj.layouts.Layout) with cfg.layout
         self.geometry = None  # the latest amot_mj.sim.core.Geometry (ground truth, for tools)
         self._det_seed, self._det_episode, self._det_rng = None, -1, None
         self._seg = None  # (renderer, cameras) of the render detector, made on first use
@@ -99,17 +122,34 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
 
     def _observe(self):
         self.geometry = self.sim.observe()
-        self._rp = readonly(encode_rp(self.cfg, self.geometry))
+        self._rp = readonly(self._encode(self.geometry))
         flat = self._rp.reshape(self.sim.n, -1)
+        if self._masked:  # the live agents only
+            return {a: flat[i] for i, a in enumerate(self.possible_agents) if a in self._live}
         return {a: flat[i] for i, a in enumerate(self.possible_agents)}
+
+    def _encode(self, g) -> np.ndarray:
+        """(n, m, 3) encoded features; with a layout distribution (n, m, 4): zeros for absent
+        cameras and targets, and the targets' presence as the fourth feature."""
+        rp = encode_rp(self.cfg, g)
+        if not self._masked:
+            return rp
+        sim = self.sim
+        seen = sim.cams_present[:, None] & sim.targets_present[None, :]
+        return np.concatenate([np.where(seen[..., None], rp, 0.0),
+                               seen[..., None]], axis=-1).astype(np.float32)
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         """Start an episode (reseeded when ``seed`` is given): cameras at their initial poses,
         targets uniform in the arena. Returns ``(observations, infos)``, one entry per agent."""
         if seed is not None or self._np_random is None:
             self._np_random, _ = seeding.np_random(seed)
+        if self.cfg.layout is not None:  # drawn first, from the reset's own generator
+            self.layout = sample_layout(self.cfg.layout, self._np_random, self.cfg.arena_size)
+            self.sim.set_layout(self.layout)
         self.sim.reset(self._np_random, init=self.cfg.camera_init)
-        self.agents = list(self.possible_agents)
+        self.agents = [a for a, on in zip(self.possible_agents, self.sim.cams_present,
+                                          strict=True) if on]
         self._live = frozenset(self.agents)
         self._reset_detector(seed)
         obs = self._observe()
@@ -139,7 +179,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
                                           self._det_rng)
         render = None
         if self.cfg.detector == "render":
-            from amot_mj.render.offscreen import make_renderer, scene_option
+            from amot_mj.drawing.offscreen import make_renderer, scene_option
 
             if self._seg is None:
                 self._seg = make_renderer(sim.model, self.cfg.render_height, self.cfg.render_width)
@@ -165,7 +205,8 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
             unknown = sorted(set(actions) - set(self.agents))
             raise ValueError(f"actions must name every live agent exactly once; missing {missing}, "
                              f"unknown {unknown} (live agents: {self.agents})")
-        return np.array([check_action(actions[a], f"action of {a}") for a in self.possible_agents])
+        return np.array([check_action(actions[a], f"action of {a}") if a in self._live else STAY
+                         for a in self.possible_agents])
 
     def step(self, actions: dict):
         """Move every camera by its action in 0..8 for one control step.
@@ -186,6 +227,12 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         terms = dict.fromkeys(agents, False)
         truncs = dict.fromkeys(agents, done)
         infos = {a: info.copy() for a in agents}
+        if self.cfg.events:  # a camera that failed is a terminated agent; the team goes on
+            present = self.sim.cams_present
+            failed = [a for a in agents if not present[int(a[3:])]]
+            terms.update(dict.fromkeys(failed, True))
+            self.agents = [a for a in agents if a not in failed]
+            self._live = frozenset(self.agents)
         if done:
             self.agents = []
             self._live = frozenset()
@@ -205,7 +252,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
 
     def take_step(self, g, rp: np.ndarray) -> None:
         """Take the geometry ``g`` and encoding ``rp`` (n, m, 3) of a step that a World over
-        many copies ran for this env (`amot_mj.marl.vec.step_copies`; what `step_array` computes
+        many copies ran for this env (`amot_mj.marl.team_envs.step_copies`; what `step_array` computes
         itself)."""
         self.geometry, self._rp = g, readonly(rp)
 

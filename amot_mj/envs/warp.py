@@ -31,7 +31,7 @@ import torch
 
 from amot_mj.config import Config, load_config
 from amot_mj.encoding import encode_rp
-from amot_mj.envs.common import EpisodeTally
+from amot_mj.envs.common import EpisodeTally, refuse_layouts
 from amot_mj.errors import ConfigError, UsageError
 from amot_mj.sim.simulation import Simulation
 from amot_mj.sim.warp import (
@@ -68,6 +68,7 @@ class BatchedMultiCameraEnv:
 
     def __init__(self, cfg: Config | str, num_worlds: int, device: str = "cpu"):
         self.cfg = load_config(cfg) if isinstance(cfg, str) else cfg
+        refuse_layouts(self.cfg, "BatchedMultiCameraEnv")
         if self.cfg.occluders:
             raise ConfigError("BatchedMultiCameraEnv does not model occluders yet; use "
                               "MultiCameraEnv (--backend native) for the *-occ presets")
@@ -230,7 +231,7 @@ class BatchedMultiCameraEnv:
 
 
 class BatchedVec:
-    """`amot_mj.marl.vec.VecMultiCamera`'s interface over a `BatchedMultiCameraEnv`, kept on the
+    """`amot_mj.marl.team_envs.VecMultiCamera`'s interface over a `BatchedMultiCameraEnv`, kept on the
     device: ``reset() -> obs (E, n, 3m), state (E, 3nm)``, ``step(actions (E, n)) -> obs, state,
     reward (E,), done (E,), finished, (final_obs, final_state)``, every array a torch tensor on
     the env's device (no host copy; ``finished``, the (return, mean VDM2C) of the episodes that

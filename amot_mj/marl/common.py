@@ -12,8 +12,8 @@ from amot_mj import seeds
 from amot_mj.io import atomic_torch_save, atomic_write_json
 from amot_mj.policies.networks import mlp
 from amot_mj.runtime.checkpoints import checkpoint_errors, save_checkpoint, start_run
+from amot_mj.runtime.progress import ProgressLog
 from amot_mj.train.advantages import gae
-from amot_mj.train.progress import ProgressLog
 
 __all__ = ["Progress", "Validator", "begin_training", "checkpoint_errors", "finish_training", "gae",
            "mlp", "save_checkpoint", "start_run", "validation_vdm2c"]
@@ -110,11 +110,11 @@ def begin_training(algo: str, cfg, run_dir: Path, hp, resume: bool, required=(),
     ``"warp"`` (`amot_mj.envs.warp.BatchedVec`, all copies as MuJoCo Warp worlds on ``device``);
     native with ``workers`` >= 1: the copies in that many processes (`ShardedVecMultiCamera`,
     the same numbers); ``batch`` False steps the in-process copies one by one instead of as a
-    batch (`amot_mj.marl.vec.step_copies`; the same numbers, slower).
+    batch (`amot_mj.marl.team_envs.step_copies`; the same numbers, slower).
     Returns (run_dir, latest checkpoint dict or None, the vectorised env)."""
     from dataclasses import asdict
 
-    from amot_mj.marl.vec import VecMultiCamera
+    from amot_mj.marl.team_envs import VecMultiCamera
 
     if backend not in ("native", "warp"):
         raise ValueError(f"backend={backend!r} is not 'native' or 'warp'")
@@ -133,7 +133,7 @@ def begin_training(algo: str, cfg, run_dir: Path, hp, resume: bool, required=(),
 
         return run_dir, ckpt, BatchedVec(cfg, hp.n_envs, hp.seed, stream=algo, device=device)
     if workers:
-        from amot_mj.marl.vec import ShardedVecMultiCamera
+        from amot_mj.marl.team_envs import ShardedVecMultiCamera
 
         return run_dir, ckpt, ShardedVecMultiCamera(cfg, hp.n_envs, hp.seed, stream=algo,
                                                     workers=workers)

@@ -56,7 +56,7 @@ def episode_arrays(rec, cfg=None) -> EpisodeArrays:
         estimate = np.full((rows, m, 3), np.nan)
         renderer = None
         if cfg.detector == "render":  # the centroid of the target's pixels, as the env's
-            from amot_mj.render.offscreen import make_renderer, scene_option
+            from amot_mj.drawing.offscreen import make_renderer, scene_option
 
             renderer = make_renderer(model, cfg.render_height, cfg.render_width)
             geoms = [model.geom(t).id for t in rec.target_names]

@@ -60,14 +60,14 @@ ESTIMATE_RGB = (255, 255, 255)
 
 def count_colors() -> np.ndarray:
     """(3, 3) uint8 RGB of a target covered by 0, 1, 2+ cameras: the video's colours."""
-    from amot_mj.render.frames import COUNT_RGBA
+    from amot_mj.drawing.frames import COUNT_RGBA
 
     return np.round(COUNT_RGBA[:, :3] * 255).astype(np.uint8)
 
 
 def camera_color(i: int) -> list[int]:
     """RGB of camera i: the colour of its frustum in the video."""
-    from amot_mj.render.frames import CAM_RGB
+    from amot_mj.drawing.frames import CAM_RGB
 
     return [round(255 * c) for c in CAM_RGB[i % len(CAM_RGB)]]
 
@@ -203,8 +203,8 @@ def _log_images(rr, stream, rec, cfg, ep, times, counts, progress) -> None:
     import mujoco
     from tqdm.auto import tqdm
 
-    from amot_mj.render.frames import COUNT_RGBA
-    from amot_mj.render.offscreen import coarse_planes, make_renderer, scene_option
+    from amot_mj.drawing.frames import COUNT_RGBA
+    from amot_mj.drawing.offscreen import coarse_planes, make_renderer, scene_option
 
     model = mujoco.MjModel.from_xml_string(rec.xml)
     coarse_planes(model)

@@ -9,8 +9,8 @@ import imageio.v2 as imageio
 from tqdm.auto import tqdm
 
 from amot_mj.config import from_json
+from amot_mj.drawing.frames import FrameRenderer
 from amot_mj.io import atomic_write
-from amot_mj.render.frames import FrameRenderer
 from amot_mj.render.recording import Recording
 
 

@@ -1,5 +1,5 @@
 """Training checkpoints and run folders: ``checkpoints/latest.{pt,json}``, starting or resuming
-a run (`amot_mj.train.runs.prepare_run`), and one error for a checkpoint that does not fit."""
+a run (`amot_mj.runtime.run_folders.prepare_run`), and one error for a checkpoint that does not fit."""
 
 from __future__ import annotations
 
@@ -10,14 +10,14 @@ import torch
 
 from amot_mj.errors import FileFormatError
 from amot_mj.io import first_line, load_weights
-from amot_mj.train.runs import commit_checkpoint, prepare_run
+from amot_mj.runtime.run_folders import commit_checkpoint, prepare_run
 
 __all__ = ["checkpoint_errors", "save_checkpoint", "start_run"]
 
 
 def save_checkpoint(run_dir: Path, state: dict, steps: int, wall_s: float) -> None:
     """``checkpoints/latest.pt`` (all training state) and ``latest.json``, one pair, with the
-    progress log flushed and fsynced (`amot_mj.train.runs.commit_checkpoint`)."""
+    progress log flushed and fsynced (`amot_mj.runtime.run_folders.commit_checkpoint`)."""
     commit_checkpoint(run_dir, "latest.pt",
                       lambda tmp: torch.save({**state, "steps": steps, "wall_s": wall_s}, tmp),
                       steps, wall_s)

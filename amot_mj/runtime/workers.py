@@ -274,7 +274,7 @@ class ShardedVecEnv(VecEnv):
 def make_vec_env(env_fns: list[Callable[[], gym.Env]], workers: int = 0,
                  batched: type[DummyVecEnv] | None = None) -> VecEnv:
     """``workers`` 0: `DummyVecEnv` (every copy in this process), or ``batched`` (a DummyVecEnv
-    subclass that steps the copies as one batch, e.g. `amot_mj.train.vec_batched.ExecutorVecEnv`)
+    subclass that steps the copies as one batch, e.g. `amot_mj.train.sb3_envs.ExecutorVecEnv`)
     where given; k >= 1: `ShardedVecEnv` with k worker processes."""
     if workers == 0:
         return (batched or DummyVecEnv)(env_fns)

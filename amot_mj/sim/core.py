@@ -96,17 +96,25 @@ def coverage(cfg: Config, cam_xpos, cam_xmat, target_pos, visible=None):
     return yaw, pitch, dist, covered
 
 
-def observe_state(cfg: Config, cam_xpos, cam_xmat, target_pos, visible=None) -> Geometry:
+def observe_state(cfg: Config, cam_xpos, cam_xmat, target_pos, visible=None,
+                  present=None) -> Geometry:
     """The sensing core: the geometry and every step metric of the registry
     (`amot_mj.metrics`) from MuJoCo's camera frames and the target positions, batched over any
     leading dimensions (metrics are floats for one instant, arrays for a batch).
 
     Every environment and vector environment (through `amot_mj.sim.world.World.observe`), the replay, ExecutorEnv's coverable sets and the Oracle (`coverage`, for every grid pose at
     once) sense through it. ``visible``: the visibility hook (line of sight; None: nothing
-    occludes)."""
+    occludes). ``present``: None (every camera senses, every target is there) or ``(cams
+    (..., n), targets (..., m))`` bool: a camera that is absent or has failed covers nothing, an
+    absent target is covered by nobody and the metrics average over the targets present."""
     yaw, pitch, dist, covered = coverage(cfg, cam_xpos, cam_xmat, target_pos, visible)
     tri = geometry.triangulation_angles(cam_xpos, target_pos)
-    met = metrics.compute(covered, tri)
+    count = None
+    if present is not None:
+        cams, targets = present
+        covered &= cams[..., :, None] & targets[..., None, :]
+        count = targets.sum(axis=-1).clip(min=1)
+    met = metrics.compute(covered, tri, count)
     if covered.ndim == 2:
         met = {k: float(v) for k, v in met.items()}
     return Geometry(yaw, pitch, dist, covered, tri, met)

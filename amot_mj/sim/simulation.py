@@ -17,6 +17,7 @@ import numpy as np
 
 from amot_mj.config import Config
 from amot_mj.encoding import N_ACTIONS, decode_actions
+from amot_mj.layouts import perimeter_mounts
 from amot_mj.sim.arena import build_arena, camera_name, home_pose, target_centre_height
 from amot_mj.sim.core import Geometry
 from amot_mj.sim.world import HostPhysics, World, line_of_sight
@@ -61,6 +62,10 @@ class Simulation:
 
     def __init__(self, cfg: Config, mounts=None, n_targets: int | None = None):
         self.cfg = cfg
+        if cfg.layout is not None and mounts is None:  # built for the largest layout
+            n_max, m_max = cfg.layout.capacity
+            mounts = perimeter_mounts(n_max, cfg.arena_size)
+            n_targets = m_max if n_targets is None else n_targets
         self.mounts = tuple(cfg.mounts if mounts is None else mounts)
         self.n = len(self.mounts)
         self.m = cfg.n_targets if n_targets is None else n_targets
@@ -164,14 +169,25 @@ class Simulation:
     def set_mount(self, i: int, xy) -> None:
         """Move rig i to a new boundary mount (its home yaw follows). Model parameter change."""
         x, y = xy
-        yaw, tilt = home_pose(self.cfg, (x, y))
-        b = self.mount_body_ids[i]
-        self.model.body_pos[b] = (x, y, self.cfg.camera_height)
-        self.model.body_quat[b] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-        self.home_tilt[i] = tilt
+        self.world.set_mount(self._k, i, (x, y))
         mounts = list(self.mounts)
         mounts[i] = (float(x), float(y))
         self.mounts = tuple(mounts)
+
+    def set_layout(self, layout) -> None:
+        """Take ``layout`` (`amot_mj.layouts.Layout`) at the next reset (`World.set_layout`)."""
+        self.world.set_layout(self._k, layout)
+        self.mounts = tuple(layout.mounts) + self.mounts[layout.n:]
+
+    @property
+    def cams_present(self) -> np.ndarray:
+        """(n,) bool: the cameras of the current layout that sense and move (a view)."""
+        return self.world.cams[self._k]
+
+    @property
+    def targets_present(self) -> np.ndarray:
+        """(m,) bool: the targets of the current layout (a view)."""
+        return self.world.targets[self._k]
 
     def reset(self, rng: np.random.Generator, init: str = "home", target_xy=None) -> None:
         """Targets uniform in the arena (inside the margin) or at ``target_xy`` (m, 2), cameras at

@@ -14,14 +14,16 @@ steps its own row, a vector environment all of them.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import mujoco
 import numpy as np
 
 from amot_mj.config import Config
-from amot_mj.errors import PhysicsError
-from amot_mj.sim.arena import OCCLUDER_GROUP
+from amot_mj.encoding import STAY
+from amot_mj.errors import ConfigError, PhysicsError
+from amot_mj.sim.arena import OCCLUDER_GROUP, home_pose
 from amot_mj.sim.core import (
     Geometry,
     clip_setpoints,
@@ -89,6 +91,13 @@ class HostPhysics:
         for k, w in enumerate(self.worlds(rows)):
             self._ctrl[w][sel] = ctrl[k]
 
+    def set_mount(self, w: int, i: int, pos, yaw: float) -> None:
+        """Move rig i of world ``w`` to ``pos`` (x, y, z), its home direction to ``yaw`` (a
+        model parameter: each world has its own model)."""
+        b = self.index.mount_body_ids[i]
+        self.models[w].body_pos[b] = pos
+        self.models[w].body_quat[b] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+
     def place(self, worlds, setpoints: np.ndarray, xy: np.ndarray, z: float) -> None:
         """Reset ``worlds``: the model's rest state, joints and servos at ``setpoints`` (W, n, 2)
         radians, targets at ``xy`` (W, m, 2) and height ``z``, then their kinematics."""
@@ -151,6 +160,22 @@ class HostDraws:
             out[k, :, 1] = self.rngs[w].integers(lo[1], hi[1] + 1, size=n)
         return out
 
+    def events(self, worlds, n: int, m: int, rates) -> tuple:
+        """Each world's event steps, drawn after its reset's other draws: the control step at
+        which each camera fails (W, n), each target leaves (W, m) and each free slot's target
+        enters (W, m) (geometric with the per-step ``rates``; 0: never), then the entering
+        targets' points and waypoints (W, m, 2)."""
+        never = np.iinfo(np.int64).max
+        out = [[] for _ in range(5)]
+        for w in worlds:
+            rng = self.rngs[w]
+            for k, (rate, size) in enumerate(zip(rates, (n, m, m), strict=True)):
+                out[k].append(rng.geometric(rate, size=size) if rate > 0
+                              else np.full(size, never))
+            out[3].append(rng.uniform(self.lo, self.hi, size=(m, 2)))
+            out[4].append(rng.uniform(self.lo, self.hi, size=(m, 2)))
+        return tuple(np.stack(x) for x in out)
+
     def redraw(self, waypoints: np.ndarray, arrived: np.ndarray, first: int) -> None:
         """Give every target that arrived its next waypoint, in place (`redraw_waypoints`);
         ``waypoints`` and ``arrived`` hold the worlds from ``first`` on."""
@@ -174,6 +199,19 @@ class World:
         self.grid[:, :, 1] = self.home_tilt
         self.waypoints = arr(np.zeros((E, m, 2)))
         self.t = arr(np.zeros(E, dtype=np.int64))
+        # who is there: cameras (E, n) that sense and move, targets (E, m) that walk and count
+        self.cams = arr(np.ones((E, n), dtype=bool))
+        self.targets = arr(np.ones((E, m), dtype=bool))
+        # the layouts' own (a reset restores them after an episode's events)
+        self.layout_cams, self.layout_targets = self.cams.copy(), self.targets.copy()
+        self.events = cfg.events
+        self.full = not self.events  # every camera and target present always: no masks applied
+        if self.events:  # each world's event steps, drawn at reset (never: the largest int64)
+            never = np.iinfo(np.int64).max
+            self.fail_step = arr(np.full((E, n), never))
+            self.leave_step = arr(np.full((E, m), never))
+            self.enter_step = arr(np.full((E, m), never))
+            self.enter_xy, self.enter_way = arr(np.zeros((E, m, 2))), arr(np.zeros((E, m, 2)))
         self._steps, self._lo, self._hi = (arr(np.asarray(a, dtype=np.int64)) for a in
                                            (index.action_steps, index.grid_lo, index.grid_hi))
 
@@ -193,9 +231,40 @@ class World:
         world = cls(first.cfg, first.index, physics, np.stack([s.home_tilt for s in sims]))
         for k, s in enumerate(sims):
             world.grid[k], world.waypoints[k], world.t[k] = s.grid_idx, s.waypoints, s.t
+            world.cams[k], world.targets[k] = s.cams_present, s.targets_present
             world.draws.rngs[k] = s.rng
+            world.full &= s.world.full
             s.attach(world, k)
         return world
+
+    # ---- layouts ----
+    def set_mount(self, w: int, i: int, xy) -> None:
+        """Mount camera i of world ``w`` at the boundary point ``xy``; its home pose follows."""
+        yaw, tilt = home_pose(self.cfg, xy)
+        self.physics.set_mount(w, i, (xy[0], xy[1], self.cfg.camera_height), yaw)
+        self.home_tilt[w, i] = tilt
+
+    def set_layout(self, w: int, layout) -> None:
+        """World ``w`` takes ``layout`` (`amot_mj.layouts.Layout`): its first n cameras at the
+        layout's mounts, its first m targets present, the rest parked and masked (every
+        sensing, walk and metric then skips them). Takes effect at the next `reset`."""
+        ix = self.index
+        if not (1 <= layout.n <= ix.n and 1 <= layout.m <= ix.m
+                and len(layout.mounts) == layout.n):
+            raise ConfigError(f"layout n={layout.n}, m={layout.m} with {len(layout.mounts)} mounts "
+                              f"does not fit this World of {ix.n} cameras and {ix.m} targets")
+        for i, xy in enumerate(layout.mounts):
+            self.set_mount(w, i, xy)
+        self.layout_cams[w] = False
+        self.layout_cams[w, :layout.n] = True
+        self.layout_targets[w] = False
+        self.layout_targets[w, :layout.m] = True
+        self.cams[w], self.targets[w] = self.layout_cams[w], self.layout_targets[w]
+        self.full = False
+
+    def park(self) -> float:
+        """Where absent targets wait, on both ground axes: one arena size outside the arena."""
+        return -self.cfg.arena_size
 
     # ---- episodes ----
     def reset(self, worlds, init: str = "home", target_xy=None, rngs=None) -> None:
@@ -208,10 +277,17 @@ class World:
         if rngs is not None:
             for w, rng in zip(worlds, rngs, strict=True):
                 self.draws.rngs[w] = rng
+        if not self.full:  # the layout's cameras and targets, whatever the last episode's events
+            self.cams[worlds], self.targets[worlds] = (self.layout_cams[worlds],
+                                                       self.layout_targets[worlds])
         xy = self.draws.points(worlds, ix.m)
         if target_xy is not None:
             xy = target_xy
         self.waypoints[worlds] = self.draws.points(worlds, ix.m)
+        if not self.full:  # absent targets wait outside the arena, at their waypoint
+            absent = ~self.targets[worlds][..., None]
+            xy = self.xp.where(absent, self.park(), xy)
+            self.waypoints[worlds] = self.xp.where(absent, self.park(), self.waypoints[worlds])
         if init == "home":
             grid = self.xp.zeros_like(self.grid[worlds])
             grid[:, :, 1] = self.home_tilt[worlds]
@@ -220,6 +296,12 @@ class World:
         self.grid[worlds] = grid
         self.physics.place(worlds, grid * ix.step_rad, xy, ix.z_target)
         self.t[worlds] = 0
+        if self.events:
+            cfg = self.cfg
+            (self.fail_step[worlds], self.leave_step[worlds], self.enter_step[worlds],
+             self.enter_xy[worlds], self.enter_way[worlds]) = self.draws.events(
+                worlds, ix.n, ix.m, (cfg.camera_failure_rate, cfg.target_leave_rate,
+                                     cfg.target_enter_rate))
 
     # ---- the control step ----
     def step(self, actions, rows: slice = ALL):
@@ -229,6 +311,8 @@ class World:
         ``cfg.substeps`` physics steps. Returns the number of axes whose setpoint moved, (E', n).
         Raises PhysicsError where MuJoCo warned."""
         ix, grid, xp = self.index, self.grid[rows], self.xp
+        if not self.full:  # absent and failed cameras hold still
+            actions = xp.where(self.cams[rows], actions, STAY)
         new, moved = clip_setpoints(grid, self._steps[actions], self._lo, self._hi, xp=xp)
         grid[...] = new
         self.physics.set_ctrl(new.reshape(len(new), -1) * ix.step_rad, rows)
@@ -236,13 +320,34 @@ class World:
         xy, arrived = walk_targets(self.physics.target_xy(rows), way, self.cfg.target_speed,
                                    xp=xp)
         self.physics.set_target_xy(xy, rows)
+        if not self.full:  # absent targets stand at their waypoint: they never draw
+            arrived = arrived & self.targets[rows]
         if arrived.any():
             self.draws.redraw(way, arrived, self.physics.worlds(rows)[0])
         unstable = self.physics.step(self.cfg.substeps, rows)
         if unstable:
             self._raise_unstable(unstable[0])
         self.t[rows] += 1
+        if self.events:
+            self._events(rows)
         return moved
+
+    def _events(self, rows: slice) -> None:
+        """The events of the step just run: cameras fail (they hold still and sense nothing),
+        targets present at the reset leave (parked outside), free slots' targets enter (at their
+        drawn point, toward their drawn waypoint). Each camera and target has one event at most."""
+        t = self.t[rows][:, None]
+        cams, targets, start = self.cams[rows], self.targets[rows], self.layout_targets[rows]
+        cams &= self.fail_step[rows] != t
+        leave = start & targets & (self.leave_step[rows] == t)
+        enter = ~start & (self.enter_step[rows] == t)
+        if not (leave.any() or enter.any()):
+            return
+        targets[leave], targets[enter] = False, True
+        xy, way = self.physics.target_xy(rows), self.waypoints[rows]
+        xy[leave], way[leave] = self.park(), self.park()
+        xy[enter], way[enter] = self.enter_xy[rows][enter], self.enter_way[rows][enter]
+        self.physics.set_target_xy(xy, rows)
 
     def _raise_unstable(self, w: int) -> None:
         cfg = self.cfg
@@ -260,7 +365,8 @@ class World:
         occluders)."""
         xpos, xmat, pos = self.physics.frames(rows)
         visible = self.physics.line_of_sight(rows, xpos, pos)
-        return observe_state(self.cfg, xpos, xmat, pos, visible)
+        present = None if self.full else (self.cams[rows], self.targets[rows])
+        return observe_state(self.cfg, xpos, xmat, pos, visible, present)
 
 
 _OCCLUDER_RAYS = np.zeros(mujoco.mjNGROUP, dtype=np.uint8)

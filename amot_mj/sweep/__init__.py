@@ -81,7 +81,7 @@ from amot_mj.sweep.jobs import (
 )
 from amot_mj.sweep.load import draw_trials, load_sweep
 from amot_mj.sweep.manifest import write_manifest
-from amot_mj.sweep.run import run_sweep
+from amot_mj.sweep.runner import run_sweep
 from amot_mj.sweep.schema import (
     BASE,
     COUNTS,

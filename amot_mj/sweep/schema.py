@@ -39,12 +39,13 @@ def _is_int(v) -> bool:
 
 
 def _script_fields(script: str) -> dict:
-    """{argument: type hint} of a training script's ``Args`` dataclass."""
+    """{argument: type hint} of a trainer's settings (`amot_mj.train.settings`)."""
     import dataclasses
-    import importlib
     import typing
 
-    cls = importlib.import_module("amot_mj.commands." + script.removesuffix(".py")).Args
+    from amot_mj.train.settings import SETTINGS
+
+    cls = SETTINGS[script.removesuffix(".py")]
     hints = typing.get_type_hints(cls)
     return {f.name: hints[f.name] for f in dataclasses.fields(cls)}
 

@@ -30,8 +30,8 @@ from amot_mj.io import atomic_write_json
 from amot_mj.policies.io import export_sb3_policy
 from amot_mj.policies.structured import PairwiseCoordinatorPolicy
 from amot_mj.runtime.checkpoints import checkpoint_errors, save_checkpoint, start_run
+from amot_mj.runtime.progress import ProgressLog
 from amot_mj.train.advantages import gae
-from amot_mj.train.progress import ProgressLog
 
 
 class PerTargetCritic(nn.Module):

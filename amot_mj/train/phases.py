@@ -49,7 +49,7 @@ def train_executor(cfg: Config, k: int, run_dir: Path, total_steps: int, algo: s
     process step as one batch (`ExecutorVecEnv`; the same numbers as DummyVecEnv, its env steps
     about 2x faster, the run about 1.5x); False: one by one (DummyVecEnv). With ``workers`` >= 1 they step in worker
     processes instead."""
-    from amot_mj.train.vec_batched import ExecutorVecEnv
+    from amot_mj.train.sb3_envs import ExecutorVecEnv
 
     hyper = {"net_arch": [64, 64], "n_steps": 256, "batch_size": 256, **(hyper or {})}
     eval_env = ExecutorEnv(cfg, k)
@@ -94,7 +94,7 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
     """``total_steps`` counts coordinator decisions (each runs coordinator_period control steps).
     ``batch`` (default): the in-process copies' simulations step as one batch
     (`CoordinatorVecEnv`; the same numbers as DummyVecEnv); False: one by one."""
-    from amot_mj.train.vec_batched import CoordinatorVecEnv
+    from amot_mj.train.sb3_envs import CoordinatorVecEnv
 
     hyper = {"policy": "pairwise", "net_arch": [128, 128], "n_steps": 128, "batch_size": 128,
              "ent_coef": 0.0, **(hyper or {})}

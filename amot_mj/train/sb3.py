@@ -15,15 +15,15 @@ from stable_baselines3.common.callbacks import BaseCallback
 from amot_mj import seeds
 from amot_mj.io import atomic_write, atomic_write_json, read_json
 from amot_mj.policies.io import export_sb3_policy, safe_sb3_load
-from amot_mj.runtime.workers import make_vec_env
-from amot_mj.train.progress import ProgressLog
-from amot_mj.train.runs import (
+from amot_mj.runtime.progress import ProgressLog
+from amot_mj.runtime.run_folders import (
     RunMismatchError,
     check_total,
     commit_checkpoint,
     prepare_run,
     read_latest,
 )
+from amot_mj.runtime.workers import make_vec_env
 
 ALGOS = {"ppo": PPO, "dqn": DQN}
 

@@ -62,7 +62,7 @@ def read_latest(run_dir: Path) -> dict | None:
     return d
 
 
-OPEN_LOGS: dict = {}  # the open progress log (`amot_mj.train.progress.ProgressLog`) of each run
+OPEN_LOGS: dict = {}  # the open progress log (`amot_mj.runtime.progress.ProgressLog`) of each run
 
 
 def sync_progress(run_dir: Path) -> tuple[int, int] | None:

@@ -5,7 +5,7 @@ steps so far), ``wall_s`` (training wall time, carried over on resume), ``episod
 ``episode_vdm2c`` (the episode's mean VDM2C). `scripts/plot_curves.py` reads it.
 
 Every checkpoint flushes and fsyncs the log (`sync`, called by
-`amot_mj.train.runs.commit_checkpoint`) and records its size; a resumed run truncates the log
+`amot_mj.runtime.run_folders.commit_checkpoint`) and records its size; a resumed run truncates the log
 to that size, so the rows of steps after the checkpoint (which the run repeats) never appear
 twice, and no row before it is lost.
 """
@@ -20,8 +20,10 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from amot_mj.train.runs import OPEN_LOGS as _OPEN  # the open log of each run folder (resolved)
-from amot_mj.train.runs import sync_progress as sync  # noqa: F401  (flush and fsync a run's log)
+from amot_mj.runtime.run_folders import (
+    OPEN_LOGS as _OPEN,  # the open log of each run folder (resolved)
+)
+from amot_mj.runtime.run_folders import sync_progress as sync  # noqa: F401  (flush and fsync a run's log)
 
 COLUMNS = ("env_steps", "wall_s", "episode_reward", "episode_vdm2c")
 
@@ -29,7 +31,7 @@ COLUMNS = ("env_steps", "wall_s", "episode_reward", "episode_vdm2c")
 def _rewind(run_dir: Path, total: int) -> None:
     """Before a resumed run appends: keep the rows its checkpoint covers, refuse another
     total."""
-    from amot_mj.train.runs import check_total, read_latest
+    from amot_mj.runtime.run_folders import check_total, read_latest
 
     f = Path(run_dir) / "progress.csv"
     if not f.is_file():

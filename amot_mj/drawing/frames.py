@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from amot_mj.config import Config
-from amot_mj.render.offscreen import coarse_planes, make_renderer, scene_option
+from amot_mj.drawing.offscreen import coarse_planes, make_renderer, scene_option
 
 COUNT_RGBA = np.array([[0.90, 0.20, 0.20, 1.0],   # covered by 0 cameras
                        [1.00, 0.70, 0.10, 1.0],   # 1 camera

@@ -8,7 +8,7 @@ from amot_mj import seeds
 from amot_mj.config import Config
 from amot_mj.encoding import check_action_array, encode_rp
 from amot_mj.envs import MultiCameraEnv
-from amot_mj.envs.common import EpisodeTally
+from amot_mj.envs.common import EpisodeTally, refuse_layouts
 from amot_mj.sim.world import World
 
 
@@ -47,6 +47,7 @@ class VecMultiCamera:
 
     def __init__(self, cfg: Config, n_envs: int, seed: int, stream: str = "mappo",
                  batch: bool = True):
+        refuse_layouts(cfg, "VecMultiCamera (the MARL trainers' copies)")
         self.envs = [MultiCameraEnv(cfg) for _ in range(n_envs)]
         # batch: the copies step as one (`step_copies`); False: one by one (the same numbers)
         self.world = World.join([e.sim for e in self.envs]) if batch else None
@@ -139,6 +140,7 @@ class ShardedVecMultiCamera(VecMultiCamera):
 
         from amot_mj.runtime.workers import recv, shards
 
+        refuse_layouts(cfg, "ShardedVecMultiCamera (the MARL trainers' copies)")
         self.shards = shards(n_envs, workers)  # checks workers first
         self._worker_of = [w for w, shard in enumerate(self.shards) for _ in shard]
         probe = MultiCameraEnv(cfg)

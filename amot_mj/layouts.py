@@ -1,0 +1,140 @@
+"""Layouts as data: where the cameras are mounted and how many cameras and targets a world has.
+
+A layout is ``(n, m, mounts)``: n cameras on the boundary at ``mounts`` ((n, 2) ground points)
+and m targets. A preset has one fixed layout (its ``n_cameras``, ``n_targets`` and ``mounts``); a
+config's ``layout`` field gives a distribution instead (`LayoutSpec`)::
+
+    load_config("n4m5", layout={"n": [3, 8], "m": [3, 10], "mounts": "random"})
+
+and every reset draws its world's layout from the reset's own generator (`sample_layout`), so the
+same seed gives the same layout. ``mounts: perimeter`` places camera i at arc length
+(i + 0.5) x perimeter / n (`perimeter_mounts`, the presets' rule); ``random`` draws each mount
+uniformly on the boundary, at least ``spacing`` metres from every other.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from amot_mj.errors import ConfigError
+
+__all__ = ["MOUNT_RULES", "Layout", "LayoutSpec", "layout_spec", "perimeter_mounts",
+           "perimeter_point", "random_mounts", "sample_layout"]
+
+MOUNT_RULES = ("perimeter", "random")
+MAX_CAMERAS, MAX_TARGETS = 16, 16  # as the config's n_cameras and n_targets
+MOUNT_TRIES = 1000  # rejection draws of one random mount before the spacing is called impossible
+
+
+def perimeter_point(s: float, size: float) -> tuple[float, float]:
+    """The boundary point at arc length s, counter-clockwise from corner (0, 0)."""
+    side, t = divmod(s, size)
+    return [(t, 0.0), (size, t), (size - t, size), (0.0, size - t)][int(side) % 4]
+
+
+def perimeter_mounts(n: int, size: float) -> tuple[tuple[float, float], ...]:
+    """Mount i at arc length (i + 0.5) * perimeter / n, counter-clockwise from corner (0, 0)."""
+    points = (perimeter_point((i + 0.5) * 4.0 * size / n, size) for i in range(n))
+    # rounded to 9 decimals, then clipped so that rounding never pushes a mount off the arena
+    return tuple((min(max(round(x, 9), 0.0), size), min(max(round(y, 9), 0.0), size))
+                 for x, y in points)
+
+
+def random_mounts(rng: np.random.Generator, n: int, size: float,
+                  spacing: float) -> tuple[tuple[float, float], ...]:
+    """n mounts uniform on the boundary, each at least ``spacing`` metres from the others
+    (rejection sampling, in camera order); ConfigError where ``MOUNT_TRIES`` draws find no
+    place."""
+    out: list[tuple[float, float]] = []
+    for i in range(n):
+        for _ in range(MOUNT_TRIES):
+            p = perimeter_point(float(rng.uniform(0.0, 4.0 * size)), size)
+            if all(math.dist(p, q) >= spacing for q in out):
+                out.append(p)
+                break
+        else:
+            raise ConfigError(f"layout: no place for camera {i} at least spacing={spacing} m "
+                              f"from the other {i} in {MOUNT_TRIES} draws; lower layout.spacing "
+                              f"or layout.n")
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class LayoutSpec:
+    """A distribution of layouts: n in ``n[0]..n[1]``, m in ``m[0]..m[1]`` (uniform integers),
+    mounts by ``mounts`` (``"perimeter"`` or ``"random"``, at least ``spacing`` metres apart)."""
+
+    n: tuple[int, int]
+    m: tuple[int, int]
+    mounts: str = "perimeter"
+    spacing: float = 5.0
+
+    @property
+    def capacity(self) -> tuple[int, int]:
+        """(cameras, targets) of the largest layout: the size a World is built for."""
+        return self.n[1], self.m[1]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """One world's layout: ``n`` cameras at ``mounts`` ((n, 2) tuple) and ``m`` targets."""
+
+    n: int
+    m: int
+    mounts: tuple[tuple[float, float], ...]
+
+
+def _int_range(d: Mapping, key: str, lo: int, hi: int) -> tuple[int, int]:
+    value = d.get(key)
+    ok = (isinstance(value, (list, tuple)) and len(value) == 2
+          and all(isinstance(v, numbers.Integral) and not isinstance(v, bool) for v in value))
+    if not ok or not lo <= value[0] <= value[1] <= hi:
+        raise ConfigError(f"config field layout.{key}={value!r:.80} must be a pair [low, high] of "
+                          f"integers with {lo} <= low <= high <= {hi}")
+    return int(value[0]), int(value[1])
+
+
+def layout_spec(value, arena_size: float) -> LayoutSpec | None:
+    """The config's ``layout`` field normalised: None (the config's own fixed layout), or a
+    mapping ``{n: [lo, hi], m: [lo, hi], mounts: perimeter | random, spacing: metres}``
+    (``mounts`` and ``spacing`` optional); ConfigError naming the bad key."""
+    if value is None or isinstance(value, LayoutSpec):
+        return value
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"config field layout={value!r:.80} must be null or a mapping "
+                          "{n: [low, high], m: [low, high], mounts: perimeter|random, spacing}")
+    unknown = sorted(set(value) - {"n", "m", "mounts", "spacing"})
+    if unknown:
+        raise ConfigError(f"config field layout has unknown key(s) {unknown}; known: n, m, "
+                          "mounts, spacing")
+    n, m = _int_range(value, "n", 2, MAX_CAMERAS), _int_range(value, "m", 1, MAX_TARGETS)
+    mounts = value.get("mounts", "perimeter")
+    if mounts not in MOUNT_RULES:
+        raise ConfigError(f"config field layout.mounts={mounts!r:.80} is not one of {MOUNT_RULES}")
+    spacing = value.get("spacing", 5.0)
+    if isinstance(spacing, bool) or not isinstance(spacing, numbers.Real) \
+            or not 0.0 <= spacing <= arena_size:
+        raise ConfigError(f"config field layout.spacing={spacing!r:.80} must be a number of "
+                          f"metres in [0, arena_size={arena_size}]")
+    spec = LayoutSpec(n, m, mounts, float(spacing))
+    if mounts == "random" and n[1] * spacing > 4.0 * arena_size:
+        raise ConfigError(f"config field layout: {n[1]} cameras cannot sit {spacing} m apart on "
+                          f"a boundary of {4.0 * arena_size} m; lower layout.spacing")
+    return spec
+
+
+def sample_layout(spec: LayoutSpec, rng: np.random.Generator, arena_size: float) -> Layout:
+    """One layout of ``spec`` from ``rng``: n, then m, then the mounts (random mounts draw from
+    ``rng`` too)."""
+    n = int(rng.integers(spec.n[0], spec.n[1] + 1))
+    m = int(rng.integers(spec.m[0], spec.m[1] + 1))
+    if spec.mounts == "perimeter":
+        mounts = perimeter_mounts(n, arena_size)
+    else:
+        mounts = random_mounts(rng, n, arena_size, spec.spacing)
+    return Layout(n, m, mounts)

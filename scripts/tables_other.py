@@ -1,0 +1,186 @@
+"""The reconstruction, ablation, benchmark and time tables, for `scripts/docs_tables.py`."""
+
+from __future__ import annotations
+
+from tables_common import ROOT, TableError, _ci, _columns, _get, _read, _table
+from tables_sweep import Sweep
+
+from amot_mj.policies.names import NAMES
+
+# ---------------------------------------------------------------- reconstruction, ablations
+
+def reconstruction_table() -> str:
+    """The shipped policies of the open presets on every preset (occluder presets: a transfer):
+    VDM2C / RMSE / within 0.5 m over validation episodes (results/reconstruction/*.json)."""
+    cells, order = {}, []
+    for f in sorted((ROOT / "results" / "reconstruction").glob("*.json")):
+        d = _read(str(f.relative_to(ROOT)))
+        for r in _get(d, ("results",), f.name):
+            p = r["preset"]
+            order += [p] if p not in order else []
+            cells.setdefault(p, {})[r["method"]] = (
+                f"{r['vdm2c']['mean']:.2f} / {r['rmse']['mean']:.3f} / {r['within']['mean']:.1f}")
+    presets = sorted(order, key=lambda p: (p.replace("-occ", ""), p))
+    cols = _columns(cells)
+    rows = [[p] + [cells[p].get(m, "") for m in cols] for p in presets]
+    return _table(["preset: VDM2C / RMSE (m) / within 0.5 m (%)"]
+                  + [NAMES.get(m, m) for m in cols], rows)
+
+
+def centres_table() -> str:
+    d = _read("results/recipe_development/centres.json")
+    rows = []
+    for p, r in _get(d, ("presets",), "centres.json").items():
+        mean, mid = r["mean"], r["midrange"]
+        rows.append([p, f"{mean['vdm2c']:.2f} / {mid['vdm2c']:.2f}",
+                     f"{mean['executor_reward']:.3f} / {mid['executor_reward']:.3f}",
+                     f"{mean['assigned_covered']:.1f} / {mid['assigned_covered']:.1f}"])
+    return (f"{d.get('episodes', '?')} {d.get('split', '')} episodes per preset, the Oracle's "
+            "assignment.\n\n" + _table(
+                ["preset", "VDM2C mean / midrange", "eq. 3-5 reward mean / midrange",
+                 "assigned pairs covered (%) mean / midrange"], rows))
+
+
+def paired_table(files: dict[str, str]) -> str:
+    """Rows ``label: results/recipe_development/paired/<file>.json``: A minus B per preset."""
+    rows, presets, meta = [], None, None
+    for label, stem in files.items():
+        rel = f"results/recipe_development/paired/{stem}.json"
+        d = _read(rel)
+        res = _get(d, ("presets",), rel)
+        presets = presets or list(res)
+        meta = meta or d
+        rows.append([label] + [_ci(_get(res, (p, "diff"), rel)) for p in presets])
+    caption = (f"A minus `{meta['b']}`, paired on {meta['episodes']} {meta['split']} episodes "
+               f"(seeds from {meta['first_seed']:,}): mean [95% BCa bootstrap CI].")
+    return caption + "\n\n" + _table(["A"] + presets, rows)
+
+
+PAIRED_MIDRANGE = {
+    "`midrange-oracle-assign` (the midrange tracker itself)": "s5_midrange_tracker",
+    "executors: clone the midrange tracker + PPO 30k": "s5_exec_mid_cov0",
+    "the same with `--cover-bonus 10`": "s5_exec_mid_cov10",
+    "executors: clone the mean tracker + PPO 30k with `--cover-bonus 1`": "s5_exec_cov1"}
+PAIRED_CLONE = {
+    "clone the tracker (20k demos, 20 epochs) + PPO 130k, lr 3e-4": "exec_bc_lr3e-4_vs_scripted",
+    "the same, PPO lr 1e-4": "exec_bc_lr1e-4_vs_scripted",
+    "clone the tracker (20k demos, 100 epochs) + PPO 30k": "exec_bc100_vs_scripted",
+    "clone (100 epochs) + PPO 60k, `--alpha 0.8`": "s4_alpha08",
+    "clone (100 epochs) + PPO 30k, `--alpha 0.8`": "s4_alpha08_30k"}
+
+
+# ---------------------------------------------------------------- benchmarks
+
+COPIES = 8  # the copies of the batched rows (scripts/bench.py)
+
+
+def bench_table(rel: str) -> str:
+    """A markdown table of one ``scripts/bench.py --json`` result (env, threads or train)."""
+    res = {k: v for k, v in _read(rel).items() if not k.startswith("_")}  # "_threads": settings
+    first = next(iter(next(iter(res.values())).values()))
+    if "ratio" in first:
+        head = ["environment", "preset", "env steps/s", "floor steps/s",
+                "ratio (env time / floor time)"]
+        iqr = "ratio_iqr" in first
+        head += ["IQR of the pairs' ratios"] if iqr else []
+        rows = [[name, p, f"{r['steps_per_s']:.0f}", f"{r['floor_steps_per_s']:.0f}",
+                 f"{r['ratio']:.2f}"] + (["{:.2f}-{:.2f}".format(*r["ratio_iqr"])] if iqr else [])
+                for name, rs in res.items() for p, r in rs.items()]
+    elif "serial_us_per_step" in first:
+        head = [f"physics of {COPIES} copies", "preset", "serial (us per step)",
+                "helper thread + this one (us)", "speed-up"]
+        rows = [[name, p, f"{r['serial_us_per_step']:.0f}", f"{r['threads_us_per_step']:.0f}",
+                 f"{r['speedup']:.2f}"] for name, rs in res.items() for p, r in rs.items()]
+    else:
+        head = ["trainer", "copies stepped", "steps/s", "speed-up", "env stepping", "inference",
+                "updates", "same curve"]
+        rows = [[name, label, f"{r['steps_per_s']:.0f}", f"{r['speedup']:.2f}",
+                 f"{r['env_share']:.0%}", f"{r['inference_share']:.0%}",
+                 f"{r['updates_share']:.0%}", "yes" if r["same_curve"] else "NO"]
+                for name, rs in res.items() for label, r in rs.items()]
+    return _table(head, rows)
+
+
+def sensing_table(rel: str = "results/bench_sensing_n6m6.json") -> str:
+    res = _read(rel)
+    rows = [[name, f"{r['steps_per_s']:,.0f}", f"{r['ratio_to_floor']:.2f}",
+             f"{r['ratio_to_plain_env']:.2f}"] for name, r in res.items()]
+    return _table(["MultiCameraEnv", "steps/s", "/ its floor", "/ plain env"], rows)
+
+
+def time_table(sweep: str) -> str:
+    """A sweep's recorded time: every training's own wall seconds from ``manifest.json``,
+    grouped (the search with its trials' executors, the executors, each method's main runs),
+    and every evaluation's from the evaluation JSON of each split (cached ones included)."""
+    rel = f"results/{sweep}/manifest.json"
+    runs = _get(_read(rel), ("runs",), rel)
+    groups: dict[str, list[float]] = {}
+    presets = set(Sweep(sweep).load()["results"])
+    for r in runs:
+        key, wall = r["key"], r.get("wall_s")
+        if not isinstance(wall, (int, float)):
+            raise TableError(f"{rel}: {key} has no recorded wall_s (not finished): finish the "
+                             "sweep first")
+        if key.startswith("search/"):
+            group = "search on record (every trial, with the hierarchy's own executors)"
+        elif "/executors/" in key:
+            group = "executors (7 per training seed)"
+        else:
+            name = key.split("/", 1)[1].rsplit("_", 1)[0] if key.rsplit("_", 1)[-1] in presets \
+                else key.split("/", 1)[1]
+            group = {"coordinator": "Ours (HRL): coordinators",
+                     "coordinator_bc": "HRL + imitation: coordinators"}.get(
+                         name, NAMES.get(name, name))
+        groups.setdefault(group, []).append(float(wall))
+    rows = [[g, str(len(v)), f"{sum(v) / 3600:.2f}"] for g, v in groups.items()]
+    total = sum(sum(v) for v in groups.values())
+    rows.append(["**training, all**", str(sum(len(v) for v in groups.values())),
+                 f"**{total / 3600:.2f}**"])
+    for split, what in (("val", "validation"), ("eval", "development evaluation"),
+                        ("test", "test")):
+        files = sorted((ROOT / "results" / sweep / split).glob("*.json"))
+        walls = [_get(_read(f"results/{sweep}/{split}/{f.name}"), ("wall_s",),
+                      f"results/{sweep}/{split}/{f.name}") for f in files]
+        if files:
+            rows.append([f"evaluation: {what}", str(len(files)), f"{sum(walls) / 3600:.2f}"])
+    earlier = sorted(p.name for p in (ROOT / "results" / sweep).glob("search_round*")
+                     if p.is_dir())
+    untimed = (" The trainings of the earlier search "
+               + ("rounds" if len(earlier) > 1 else "round") + " in "
+               + ", ".join(f"`results/{sweep}/{e}/`" for e in earlier)
+               + " were not timed and are not in these figures.") if earlier else ""
+    return (f"Recorded time of `sweeps/{sweep}.yaml`: each task's own wall time (one core each), "
+            f"summed, from `manifest.json` and the evaluation files.{untimed}\n\n"
+            + _table(["what", "runs", "core-hours"], rows))
+
+
+def wall_table(rel: str) -> str:
+    """One sweep invocation's wall time from its ``timing.json`` (`amot_mj.sweep.timing`): each
+    phase's wall seconds, the recorded task time in it and the cores' utilisation."""
+    d = _read(rel)
+    wall, util = _get(d, ("wall_s",), rel), _get(d, ("utilisation",), rel)
+    if not (isinstance(wall, dict) and isinstance(util, dict)):
+        raise TableError(f"{rel}: wall_s and utilisation must be objects; rerun the sweep")
+    cores = _get(d, ("cores",), rel)
+    train_s, n_train, eval_s, n_eval, total = (_get(d, (k,), rel) for k in (
+        "recorded_training_s", "trainings", "recorded_evaluation_s", "evaluations",
+        "wall_total_s"))
+
+    def pct(v):
+        return "-" if v is None else f"{100 * v:.0f}%"
+
+    def hms(s):
+        return f"{int(s) // 3600}h {int(s) % 3600 // 60:02d}m {int(s) % 60:02d}s"
+
+    rows = [["trainings", hms(wall.get("trainings", 0.0)),
+             f"{train_s / 3600:.2f} ({n_train} runs)",
+             pct(util.get("trainings"))],
+            ["evaluation (Ray tasks)", hms(wall.get("evaluation", 0.0)),
+             f"{eval_s / 3600:.2f} ({n_eval} files)",
+             pct(util.get("evaluation"))],
+            ["tables and figures (driver)", hms(wall.get("tables", 0.0)), "-", "-"],
+            ["**all**", f"**{hms(total)}**", f"{(train_s + eval_s) / 3600:.2f}",
+             f"**{pct(util.get('trainings_and_evaluation'))}**"]]
+    return (f"Wall time of one uninterrupted invocation on {cores} cores (`{rel}`); utilisation "
+            "is the recorded task time divided by wall time x cores.\n\n"
+            + _table(["phase", "wall time", "recorded task time (core-h)", "utilisation"], rows))
