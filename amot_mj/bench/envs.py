@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import functools
 
+import numpy as np
+
 from amot_mj.bench.floors import floor_batch_fn, floor_fn, visited_batch_frames, visited_frames
 from amot_mj.bench.subjects import (
     COPIES,
@@ -16,6 +18,7 @@ from amot_mj.bench.subjects import (
     bench_vec_multi,
     best_times,
     paired_ratio,
+    paired_times,
     scripted_executor_arithmetic,
 )
 from amot_mj.config import load_config
@@ -72,12 +75,14 @@ def bench_sensing(a) -> dict:
         runs[name], steps[name] = run, n
         if name == a.sensing:
             floor = floor_fn(env.sim, frames, 1, cfg.detector == "projection")
-    per = {}
-    per[a.sensing], t_floor = best_times([runs[a.sensing], floor], a.steps, a.repeats)
-    for name in list(runs)[1:]:
-        per[name] = best_times([runs[name]], steps[name], a.repeats)[0]
-    return {name: {"steps_per_s": 1 / t, "ratio_to_floor": t / t_floor,
-                   "ratio_to_plain_env": t / per[a.sensing]} for name, t in per.items()}
+    names = list(runs)
+    times = paired_times([floor] + [runs[k] for k in names], [a.steps] + [steps[k] for k in names],
+                         a.repeats)
+    t_floor, per = times[0], dict(zip(names, times[1:], strict=True))
+    return {name: {"steps_per_s": 1 / float(np.median(t)),
+                   "ratio_to_floor": float(np.median(t / t_floor)),
+                   "ratio_to_plain_env": float(np.median(t / per[a.sensing]))}
+            for name, t in per.items()}
 
 
 def _serial_vs_threads(sims, pool, a) -> dict:

@@ -65,7 +65,7 @@ def visited_batch_frames(world, run, steps: int) -> list:
 
     def recording(rows=slice(None)):
         out = observe(rows)
-        frames.append(world.physics.frames(rows))
+        frames.append(tuple(a.copy() for a in world.physics.frames(rows)))
         return out
     world.observe = recording
     try:

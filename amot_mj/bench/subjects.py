@@ -28,15 +28,17 @@ def best_times(fns, steps: int, repeats: int) -> list[float]:
     return [b / steps for b in best]
 
 
-def paired_times(fns, steps: int, pairs: int) -> list[np.ndarray]:
+def paired_times(fns, steps, pairs: int) -> list[np.ndarray]:
     """Seconds per step of each fn in every one of ``pairs`` rounds; within a round the fns run
-    one after the other, so the k-th timings of all fns are taken side by side."""
+    one after the other, so the k-th timings of all fns are taken side by side. ``steps``: the
+    steps of every timing, or one count per fn."""
+    counts = list(steps) if isinstance(steps, (list, tuple)) else [steps] * len(fns)
     times = np.empty((len(fns), pairs))
     for p in range(pairs):
-        for k, fn in enumerate(fns):
+        for k, (fn, n) in enumerate(zip(fns, counts, strict=True)):
             t0 = time.perf_counter()
-            fn(steps)
-            times[k, p] = (time.perf_counter() - t0) / steps
+            fn(n)
+            times[k, p] = (time.perf_counter() - t0) / n
     return list(times)
 
 

@@ -76,7 +76,7 @@ def bench_world(a) -> dict:
         for E in a.world_sizes:
             actions = np.random.default_rng(0).integers(0, 9, size=(64, E, cfg.n_cameras))
             runs = [make(cfg, E, actions) for make in (_single_worlds, _single_envs, _one_world)]
-            steps = max(1, a.steps // E)
+            steps = max(4, a.steps // E)
             for run in runs:
                 run(steps)  # warm-up
             singles, envs, world = paired_times(runs, steps, a.repeats)

@@ -16,8 +16,8 @@ class Args:
     """Benchmark env steps/s against the bare mj_step + geometry floor."""
 
     presets: list[str] = arg(default_factory=lambda: list(TABLE1_PRESETS), help="presets to measure")
-    steps: int = arg(2000, "steps per timing (coordinator: steps // period)")
-    repeats: int = arg(7, "timings per measurement, env and floor alternating: the median of "
+    steps: int = arg(300, "steps per timing (coordinator: steps // period)")
+    repeats: int = arg(31, "timings per measurement, env and floor alternating: the median of "
                        "the pairs' ratios is reported, with its interquartile range")
     json: bool = arg(False, "print one JSON object instead of a table")
     detector: str | None = arg(None, "MultiCameraEnv's detector: projection, render or none "

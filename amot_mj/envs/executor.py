@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import functools
-
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
@@ -45,15 +43,16 @@ def executor_reward(yaw: np.ndarray, pitch: np.ndarray, moved: int, cfg: Config,
 def _mean_angle_rewards(yaw: np.ndarray, pitch: np.ndarray, cfg: Config) -> list[float]:
     """[mean_j r^h_j, mean_j r^v_j]: `geometry.angle_reward` of the (k,) yaws and pitches, in
     one call over the (2, k) pair (alpha_max = ``executor_alpha`` x the half FoVs)."""
-    alpha = _alpha_max(cfg.executor_alpha, cfg.half_fov)
-    return geometry.angle_reward(np.stack([yaw, pitch]), alpha).mean(axis=1).tolist()
+    key = (cfg.executor_alpha, cfg.fovx_deg, cfg.fovy_deg)
+    alpha = _ALPHA.get(key)
+    if alpha is None:
+        alpha = _ALPHA[key] = np.array([[cfg.executor_alpha * h] for h in cfg.half_fov])
+    both = np.empty((2, len(yaw)))
+    both[0], both[1] = yaw, pitch
+    return (geometry.angle_reward(both, alpha).sum(axis=1) / len(yaw)).tolist()
 
 
-@functools.lru_cache(maxsize=64)
-def _alpha_max(scale: float, half_fov: tuple[float, float]) -> np.ndarray:
-    out = np.array([[scale * half_fov[0]], [scale * half_fov[1]]])
-    out.flags.writeable = False
-    return out
+_ALPHA: dict[tuple, np.ndarray] = {}  # alpha_max of eq. 4-5, (2, 1), by (alpha, fovx, fovy)
 
 
 class ExecutorEnv(SimEnvMixin, gym.Env):

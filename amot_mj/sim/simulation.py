@@ -233,4 +233,4 @@ class Simulation:
     def observe(self) -> Geometry:
         """The `Geometry` of the current state: angles, distances, coverage, triangulation angles
         and metrics (with line of sight where there are occluders), `World.observe` of its row."""
-        return self.world.observe(self.row).world(0)
+        return self.world.observe_world(self._k)

@@ -37,6 +37,17 @@ __all__ = ["ALL", "HostPhysics", "World", "line_of_sight"]
 ALL = slice(None)
 
 
+def _as_slice(ids):
+    """``ids`` as a slice where they are consecutive (a view instead of a copy), else as they
+    are."""
+    if isinstance(ids, slice):
+        return ids
+    ids = np.asarray(ids)
+    if len(ids) and np.array_equal(ids, np.arange(ids[0], ids[0] + len(ids))):
+        return slice(int(ids[0]), int(ids[0]) + len(ids))
+    return ids
+
+
 class HostPhysics:
     """The physics of E worlds on the CPU: one ``MjModel`` / ``MjData`` pair a world (a world's
     mounts live in its model), stepped one by one. ``index`` is the arena's name lookup
@@ -45,10 +56,16 @@ class HostPhysics:
     def __init__(self, index, models: Sequence, datas: Sequence):
         self.index, self.models, self.datas = index, list(models), list(datas)
         self.E = len(self.datas)
-        # MjData's buffers never move: views of what every step touches
-        self._ctrl = [d.ctrl for d in self.datas]
-        self._mocap = [d.mocap_pos for d in self.datas]
+        cams, ctrl = _as_slice(index.cam_ids), _as_slice(index.ctrl_idx)
+        tgt = index.mocap_ids
+        # MjData's buffers never move: views (slices where the ids are consecutive, as in every
+        # arena we build) of what every step reads and writes
+        self._ctrl = [d.ctrl[ctrl] if isinstance(ctrl, slice) else d.ctrl for d in self.datas]
+        self._ctrl_sel = slice(None) if isinstance(ctrl, slice) else ctrl
+        self._xy = [d.mocap_pos[tgt, :2] for d in self.datas] if isinstance(tgt, slice) else None
+        self._cams = cams
         self._warnings = [d.warning.number for d in self.datas]
+        self._buffers: dict[int, tuple] = {}  # frame buffers by number of worlds read
 
     xp = np
 
@@ -61,33 +78,50 @@ class HostPhysics:
         """The world indices of ``rows``."""
         return range(self.E)[rows]
 
+    def _buffer(self, count: int) -> tuple:
+        buf = self._buffers.get(count)
+        if buf is None:
+            ix = self.index
+            buf = self._buffers[count] = (np.empty((count, ix.n, 3)), np.empty((count, ix.n, 9)),
+                                          np.empty((count, ix.m, 3)), np.empty((count, ix.m, 2)))
+        return buf
+
     def frames(self, rows: slice = ALL):
-        """(cam_xpos (E', n, 3), cam_xmat (E', n, 9), target_pos (E', m, 3)) of ``rows``."""
-        ix, worlds = self.index, self.worlds(rows)
-        xpos = np.empty((len(worlds), ix.n, 3))
-        xmat = np.empty((len(worlds), ix.n, 9))
-        pos = np.empty((len(worlds), ix.m, 3))
+        """(cam_xpos (E', n, 3), cam_xmat (E', n, 9), target_pos (E', m, 3)) of ``rows``, in
+        buffers that the next call overwrites (copy what must outlive it)."""
+        ix, worlds, cams = self.index, self.worlds(rows), self._cams
+        xpos, xmat, pos, _ = self._buffer(len(worlds))
         for k, w in enumerate(worlds):
             d = self.datas[w]
-            xpos[k] = d.cam_xpos[ix.cam_ids]
-            xmat[k] = d.cam_xmat[ix.cam_ids]
+            xpos[k] = d.cam_xpos[cams]
+            xmat[k] = d.cam_xmat[cams]
             pos[k] = d.mocap_pos[ix.mocap_ids]
         return xpos, xmat, pos
 
     def target_xy(self, rows: slice = ALL) -> np.ndarray:
-        """(E', m, 2) the targets' ground positions (a copy)."""
-        sel = self.index.mocap_ids
-        return np.stack([self._mocap[w][sel, :2] for w in self.worlds(rows)])
+        """(E', m, 2) the targets' ground positions, in a buffer that the next call overwrites."""
+        worlds = self.worlds(rows)
+        out = self._buffer(len(worlds))[3]
+        if self._xy is not None:
+            for k, w in enumerate(worlds):
+                out[k] = self._xy[w]
+        else:
+            for k, w in enumerate(worlds):
+                out[k] = self.datas[w].mocap_pos[self.index.mocap_ids, :2]
+        return out
 
     def set_target_xy(self, xy: np.ndarray, rows: slice = ALL) -> None:
         """Move the targets of ``rows`` to ground positions ``xy`` (E', m, 2)."""
-        sel = self.index.mocap_ids
+        if self._xy is not None:
+            for k, w in enumerate(self.worlds(rows)):
+                self._xy[w][...] = xy[k]
+            return
         for k, w in enumerate(self.worlds(rows)):
-            self._mocap[w][sel, :2] = xy[k]
+            self.datas[w].mocap_pos[self.index.mocap_ids, :2] = xy[k]
 
     def set_ctrl(self, ctrl: np.ndarray, rows: slice = ALL) -> None:
         """Servo targets ``ctrl`` (E', 2 n) radians, (pan, tilt) per camera."""
-        sel = self.index.ctrl_idx
+        sel = self._ctrl_sel
         for k, w in enumerate(self.worlds(rows)):
             self._ctrl[w][sel] = ctrl[k]
 
@@ -117,12 +151,13 @@ class HostPhysics:
         """``mj_step`` with the substeps in every world of ``rows``; returns the worlds where
         MuJoCo warned (their state is not to be trusted). The others get the kinematics of the
         final state (``mj_step`` leaves positions one substep stale)."""
-        worlds = self.worlds(rows)
+        worlds, warn = self.worlds(rows), self._warnings
         for w in worlds:
             mujoco.mj_step(self.models[w], self.datas[w], nstep=substeps)
-        unstable = [w for w in worlds if self._warnings[w].any()]
-        if unstable:
-            return unstable
+        # one check for all worlds (MuJoCo's warning counters stay 0 while it is stable)
+        if (warn[worlds[0]] if len(worlds) == 1
+                else np.concatenate([warn[w] for w in worlds])).any():
+            return [w for w in worlds if warn[w].any()]
         for w in worlds:
             mujoco.mj_kinematics(self.models[w], self.datas[w])
             mujoco.mj_camlight(self.models[w], self.datas[w])
@@ -367,6 +402,16 @@ class World:
         visible = self.physics.line_of_sight(rows, xpos, pos)
         present = None if self.full else (self.cams[rows], self.targets[rows])
         return observe_state(self.cfg, xpos, xmat, pos, visible, present)
+
+    def observe_world(self, w: int) -> Geometry:
+        """World ``w``'s `Geometry` without the world axis, its metrics floats: what `observe`
+        gives for it (the same sensing core on the same values), with less overhead for one."""
+        row = slice(w, w + 1)
+        xpos, xmat, pos = self.physics.frames(row)
+        visible = self.physics.line_of_sight(row, xpos, pos)
+        present = None if self.full else (self.cams[w], self.targets[w])
+        return observe_state(self.cfg, xpos[0], xmat[0], pos[0],
+                             None if visible is None else visible[0], present)
 
 
 _OCCLUDER_RAYS = np.zeros(mujoco.mjNGROUP, dtype=np.uint8)
