@@ -25,13 +25,16 @@ from tables_common import METRICS, ROOT, TableError  # noqa: E402
 from tables_other import (  # noqa: E402
     PAIRED_CLONE,
     PAIRED_MIDRANGE,
+    against_table,
     bench_table,
     centres_table,
     paired_table,
     reconstruction_table,
+    repeat_table,
     sensing_table,
     time_table,
     wall_table,
+    world_table,
 )
 from tables_sweep import Sweep, _sweep_tables, fixed_table, search_table  # noqa: E402
 
@@ -53,6 +56,9 @@ TABLES = {
     "bench:train": lambda: bench_table("results/bench_train.json"),
     "bench:train-n6m6": lambda: bench_table("results/bench_train_n6m6.json"),
     "bench:sensing": sensing_table,
+    "bench:repeat": lambda: repeat_table([f"results/bench_repeat{i}.json" for i in (1, 2, 3)]),
+    "bench:against-start": lambda: against_table("results/bench_against_start.json"),
+    "bench:world": lambda: world_table("results/bench_world.json"),
 }
 
 

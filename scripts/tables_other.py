@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from tables_common import ROOT, TableError, _ci, _columns, _get, _read, _table
+import tables_common as common
+from tables_common import TableError, _ci, _columns, _get, _read, _table
 from tables_sweep import Sweep
 
 from amot_mj.policies.names import NAMES
@@ -13,8 +14,8 @@ def reconstruction_table() -> str:
     """The shipped policies of the open presets on every preset (occluder presets: a transfer):
     VDM2C / RMSE / within 0.5 m over validation episodes (results/reconstruction/*.json)."""
     cells, order = {}, []
-    for f in sorted((ROOT / "results" / "reconstruction").glob("*.json")):
-        d = _read(str(f.relative_to(ROOT)))
+    for f in sorted((common.ROOT / "results" / "reconstruction").glob("*.json")):
+        d = _read(str(f.relative_to(common.ROOT)))
         for r in _get(d, ("results",), f.name):
             p = r["preset"]
             order += [p] if p not in order else []
@@ -138,12 +139,12 @@ def time_table(sweep: str) -> str:
                  f"**{total / 3600:.2f}**"])
     for split, what in (("val", "validation"), ("eval", "development evaluation"),
                         ("test", "test")):
-        files = sorted((ROOT / "results" / sweep / split).glob("*.json"))
+        files = sorted((common.ROOT / "results" / sweep / split).glob("*.json"))
         walls = [_get(_read(f"results/{sweep}/{split}/{f.name}"), ("wall_s",),
                       f"results/{sweep}/{split}/{f.name}") for f in files]
         if files:
             rows.append([f"evaluation: {what}", str(len(files)), f"{sum(walls) / 3600:.2f}"])
-    earlier = sorted(p.name for p in (ROOT / "results" / sweep).glob("search_round*")
+    earlier = sorted(p.name for p in (common.ROOT / "results" / sweep).glob("search_round*")
                      if p.is_dir())
     untimed = (" The trainings of the earlier search "
                + ("rounds" if len(earlier) > 1 else "round") + " in "
@@ -184,3 +185,42 @@ def wall_table(rel: str) -> str:
     return (f"Wall time of one uninterrupted invocation on {cores} cores (`{rel}`); utilisation "
             "is the recorded task time divided by wall time x cores.\n\n"
             + _table(["phase", "wall time", "recorded task time (core-h)", "utilisation"], rows))
+
+
+def repeat_table(rels: list[str]) -> str:
+    """The same ``amot-mj bench`` run several times in a row: each row's ratio per run, the
+    spread (largest / smallest - 1) and the largest distance from the runs' mean."""
+    runs = [{k: v for k, v in _read(rel).items() if not k.startswith("_")} for rel in rels]
+    rows = []
+    for name, per in runs[0].items():
+        for preset in per:
+            r = [run[name][preset]["ratio"] for run in runs]
+            mean = sum(r) / len(r)
+            rows.append([name, preset, *(f"{x:.3f}" for x in r), f"{max(r) / min(r) - 1:.1%}",
+                         f"±{max(abs(x / mean - 1) for x in r):.1%}"])
+    return _table(["environment", "preset", *(f"run {i + 1}" for i in range(len(runs))),
+                   "spread", "from the mean"], rows)
+
+
+def against_table(rel: str) -> str:
+    """``scripts/bench_commits.py --json``: each env's ratio to its floor in every round, for
+    this checkout and for the commit it was compared with, and the ratio of their medians."""
+    d = _read(rel)
+    other = _get(d, ("against",), rel)
+    rows = [[name, preset, " ".join(f"{x:.3f}" for x in r["rounds"]["this"]),
+             " ".join(f"{x:.3f}" for x in r["rounds"][other]), f"{r['this_over_against']:.3f}"]
+            for name, per in _get(d, ("results",), rel).items() for preset, r in per.items()]
+    return _table(["environment", "preset", "ratio to floor, World", f"at {other}",
+                   "World / before"], rows)
+
+
+def world_table(rel: str) -> str:
+    """``amot-mj bench --world --json``: one World against single worlds and single envs."""
+    rows = [[name, preset, f"{r['world_steps_per_s']:.0f}", f"{r['single_worlds_steps_per_s']:.0f}",
+             f"{r['single_envs_steps_per_s']:.0f}",
+             "{:.2f} [{:.2f}-{:.2f}]".format(r["speedup"], *r["speedup_iqr"]),
+             "{:.2f} [{:.2f}-{:.2f}]".format(r["speedup_over_envs"], *r["speedup_over_envs_iqr"])]
+            for name, per in _read(rel).items() if not name.startswith("_")
+            for preset, r in per.items()]
+    return _table(["batch", "preset", "World (world-steps/s)", "single worlds", "single envs",
+                   "World / single worlds", "World / single envs"], rows)

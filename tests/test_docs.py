@@ -106,7 +106,7 @@ def test_table1_reads_new_methods_and_sections_from_the_json(tmp_path, monkeypat
     (tmp_path / "results" / "s").mkdir(parents=True)
     (tmp_path / "results" / "s" / "table1.json").write_text(json.dumps(
         {"seeds": [0, 1, 2], "episodes": 50, "results": res}))
-    monkeypatch.setattr(docs_tables, "ROOT", tmp_path)
+    monkeypatch.setattr(docs_tables.common, "ROOT", tmp_path)
     out = docs_tables._sweep_tables("s")["s:vdm2c"]()
     assert "| preset | Greedy | Ours (HRL) | new_method |" in out
     assert "| n4m5 | 60.00 ± 0.00 | 71.00 ± 1.41 | 82.00 ± 2.00 |" in out
@@ -120,7 +120,7 @@ def test_the_benchmark_tables_come_from_their_json(tmp_path, monkeypatch):
     res = {"MultiCameraEnv": {"n4m5": {"steps_per_s": 10.0, "floor_steps_per_s": 20.0,
                                        "ratio": 2.0}}}
     (tmp_path / "results" / "bench.json").write_text(json.dumps(res))
-    monkeypatch.setattr(docs_tables, "ROOT", tmp_path)
+    monkeypatch.setattr(docs_tables.common, "ROOT", tmp_path)
     out = docs_tables.rewrite("a\n<!-- bench:env -->\nold\n<!-- /bench:env -->\nb")
     assert "| MultiCameraEnv | n4m5 | 10 | 20 | 2.00 |" in out and "old" not in out
 
@@ -136,7 +136,7 @@ def test_the_reading_of_table1_counts_leads_by_the_lower_confidence_bound(tmp_pa
     (tmp_path / "results" / "s").mkdir(parents=True)
     (tmp_path / "results" / "s" / "table1.json").write_text(json.dumps(
         {"split": "test", "results": res}))
-    monkeypatch.setattr(docs_tables, "ROOT", tmp_path)
+    monkeypatch.setattr(docs_tables.common, "ROOT", tmp_path)
     tables = docs_tables.parity_tables("s")
     # the episode-only paired table and the sections this JSON lacks are not offered
     assert {"s:paired", "s:shipped-executors", "s:rmse", "s:diagnostics"}.isdisjoint(tables)
@@ -160,7 +160,7 @@ def test_the_time_table_sums_recorded_seconds_by_group(tmp_path, monkeypatch):
         {"runs": [{"key": k, "wall_s": w} for k, w in rows]}))
     (res / "test" / "a.json").write_text(json.dumps({"wall_s": 1800}))
     (res / "test" / "b.json").write_text(json.dumps({"wall_s": 1800}))
-    monkeypatch.setattr(docs_tables, "ROOT", tmp_path)
+    monkeypatch.setattr(docs_tables.common, "ROOT", tmp_path)
     out = docs_tables.time_table("s")
     assert "| search on record (every trial, with the hierarchy's own executors) | 2 | 0.20 |" in out
     assert "| executors (7 per training seed) | 1 | 0.50 |" in out
@@ -187,7 +187,7 @@ def test_the_wall_time_table_comes_from_timing_json(tmp_path, monkeypatch):
            "utilisation": {"trainings": 0.95, "evaluation": 0.9, "trainings_and_evaluation": None}}
     (tmp_path / "results").mkdir()
     (tmp_path / "results" / "t.json").write_text(json.dumps(rec))
-    monkeypatch.setattr(docs_tables, "ROOT", tmp_path)
+    monkeypatch.setattr(docs_tables.common, "ROOT", tmp_path)
     out = docs_tables.wall_table("results/t.json")
     assert "| trainings | 1h 00m 00s | 1.90 (30 runs) | 95% |" in out
     assert "| evaluation (Ray tasks) | 0h 10m 00s | 0.30 (90 files) | 90% |" in out
@@ -218,7 +218,7 @@ def test_the_fixed_camera_table_says_who_is_below_and_who_is_level(tmp_path, mon
                "n6m6": {"fixed": 76.0, "episodes": 50, "methods": {
                    "greedy": cell(80.0, 4.0, 3.0, 5.0), "maddpg": cell(73.0, -3.0, -5.0, -1.0)}}}
     (res / "paired.json").write_text(json.dumps({"presets": presets}))
-    monkeypatch.setattr(docs_tables, "ROOT", tmp_path)
+    monkeypatch.setattr(docs_tables.common, "ROOT", tmp_path)
     out = docs_tables.fixed_table("s")
     assert "| preset | Fixed cameras | Greedy | MADDPG |" in out
     assert "| n6m6 | 76.00 | 80.00 (+4.00 [+3.00, +5.00]) | 73.00 (-3.00 [-5.00, -1.00]) |" in out

@@ -213,7 +213,7 @@ def test_every_module_is_on_a_floor_and_the_checks_can_fail(tmp_path, monkeypatc
             del mods[name]
 
 
-@pytest.mark.parametrize("module", ["sim/world.py", "envs/warp.py", "sim/warp.py",
+@pytest.mark.parametrize("module", ["sim/world.py", "sim/host.py", "envs/warp.py", "sim/warp.py",
                                     "marl/team_envs.py", "bench/floors.py"])
 def test_the_backends_use_only_what_the_simulation_makes_public(module):
     """The World, its backends, the Warp env, the MARL copies and the bench's floors run the core
@@ -232,7 +232,8 @@ SENSING_CALLS = {"arctan2", "atan2", "arccos", "acos", "einsum", "vector_norm", 
                  "maximum", "clip", "clamp"}
 
 
-@pytest.mark.parametrize("module", ["sim/simulation.py", "sim/world.py", "envs/warp.py",
+@pytest.mark.parametrize("module", ["sim/simulation.py", "sim/world.py", "sim/host.py",
+                                    "envs/warp.py",
                                     "sim/warp.py", "envs/multi_camera.py"])
 def test_no_copy_of_the_step_or_sensing_arithmetic(module):
     """The simulation, the World and the Warp backend call the core for the setpoint clip, the
@@ -243,7 +244,7 @@ def test_no_copy_of_the_step_or_sensing_arithmetic(module):
     calls = sorted({f"{n.func.attr}@{n.lineno}" for n in ast.walk(tree)
                     if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute)
                     and n.func.attr in SENSING_CALLS})
-    allowed = {"sim/world.py": {"norm"}, "sim/warp.py": {"clamp"}}.get(module, set())
+    allowed = {"sim/host.py": {"norm"}, "sim/warp.py": {"clamp"}}.get(module, set())
     assert [c for c in calls if c.split("@")[0] not in allowed] == [], calls
 
 

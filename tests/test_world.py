@@ -136,3 +136,22 @@ def test_what_models_one_fixed_layout_refuses_layouts_and_events(make, over):
              "VecMultiCamera": lambda: VecMultiCamera(cfg, 2, seed=0)}[make]
     with pytest.raises(ConfigError, match="MultiCameraEnv"):
         build()
+
+
+def test_joining_keeps_each_simulations_layout_events_and_episode():
+    cfg = load_config("n4m5", layout=RANDOM, episode_steps=50, **EVENTS)
+    sims = [Simulation(cfg) for _ in range(3)]
+    for k, s in enumerate(sims):  # layouts set and episodes begun before the World is made
+        s.set_layout(sample_layout(cfg.layout, np.random.default_rng(k), 100.0))
+        s.reset(np.random.default_rng(10 + k))
+        s.step(np.full(s.n, 4))
+    before = [(s.cams_present.copy(), s.targets_present.copy(), s.t, s.waypoints.copy())
+              for s in sims]
+    world = World.join(sims)
+    for s, (cams, targets, t, way) in zip(sims, before, strict=True):
+        assert (s.cams_present == cams).all() and (s.targets_present == targets).all()
+        assert s.t == t and (s.waypoints == way).all() and s.world is world
+    for s in sims:  # a reset restores the layout's cameras and targets, not every slot
+        s.reset(np.random.default_rng(0))
+    assert [int(s.targets_present.sum()) for s in sims] == [
+        sample_layout(cfg.layout, np.random.default_rng(k), 100.0).m for k in range(3)]

@@ -18,7 +18,7 @@ from amot_mj.config import from_json
 from amot_mj.errors import UsageError
 from amot_mj.render.recording import METRIC_KEYS, Recording, RecordingError, load_recording
 from amot_mj.sim.core import observe_state
-from amot_mj.sim.world import line_of_sight
+from amot_mj.sim.host import line_of_sight
 
 dm_mujoco = import_dm_control("mujoco")
 

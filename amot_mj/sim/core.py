@@ -85,7 +85,7 @@ def coverage(cfg: Config, cam_xpos, cam_xmat, target_pos, visible=None):
     """The one coverage rule: (yaw, pitch, dist, covered), each (..., n, m), batched over any
     leading dimensions. Camera i covers target j when |yaw| < hfov/2, |pitch| < vfov/2, the
     viewing distance (``range_metric``) is at most ``max_range`` and, given ``visible``
-    ((..., n, m) bool, `amot_mj.sim.world.line_of_sight`), nothing occludes the line
+    ((..., n, m) bool, `amot_mj.sim.host.line_of_sight`), nothing occludes the line
     between them."""
     yaw, pitch, dist = geometry.relative_angles(cam_xpos, cam_xmat, target_pos)
     reach = geometry.viewing_range(cam_xpos, target_pos, cfg.range_metric)

@@ -20,7 +20,8 @@ from amot_mj.encoding import N_ACTIONS, decode_actions
 from amot_mj.layouts import perimeter_mounts
 from amot_mj.sim.arena import build_arena, camera_name, home_pose, target_centre_height
 from amot_mj.sim.core import Geometry
-from amot_mj.sim.world import HostPhysics, World, line_of_sight
+from amot_mj.sim.host import HostPhysics, line_of_sight
+from amot_mj.sim.world import World
 
 __all__ = ["ArenaIndex", "Simulation"]
 

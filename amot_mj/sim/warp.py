@@ -1,6 +1,6 @@
 """The MuJoCo Warp backend: N copies of one arena's physics on a device, and their random draws.
 
-This module supplies only what the host backend (`amot_mj.sim.world.HostPhysics` and
+This module supplies only what the host backend (`amot_mj.sim.host.HostPhysics` and
 `HostDraws`) gets from MuJoCo and NumPy: the physics step (``mujoco_warp.step`` with the
 substeps, then the kinematics and the camera frames), the state it reads and writes (joints,
 servo targets, mocap targets, camera frames, as torch tensors sharing memory with Warp's arrays)
@@ -134,7 +134,7 @@ class DeviceDraws:
 
 class WarpPhysics:
     """``num_worlds`` copies of ``sim``'s model on MuJoCo Warp (``device``), at rest: the
-    physics of a `World` on the device (the interface of `amot_mj.sim.world.HostPhysics`,
+    physics of a `World` on the device (the interface of `amot_mj.sim.host.HostPhysics`,
     over torch tensors).
 
     State views (torch, sharing memory with Warp, no copies): `cam_xpos` (N, n, 3), `cam_xmat`

@@ -1,0 +1,225 @@
+"""The host backend of a `amot_mj.sim.world.World`: its physics on the CPU (`HostPhysics`, one
+``MjModel`` / ``MjData`` pair a world, stepped in a loop), each world's random draws from its
+own NumPy generator (`HostDraws`) and the occluders' line of sight (`line_of_sight`)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+
+from amot_mj.config import Config
+from amot_mj.sim.arena import OCCLUDER_GROUP
+from amot_mj.sim.core import redraw_waypoints
+
+__all__ = ["ALL", "HostDraws", "HostPhysics", "line_of_sight"]
+
+ALL = slice(None)
+
+
+def _as_slice(ids):
+    """``ids`` as a slice where they are consecutive (a view instead of a copy), else as they
+    are."""
+    if isinstance(ids, slice):
+        return ids
+    ids = np.asarray(ids)
+    if len(ids) and np.array_equal(ids, np.arange(ids[0], ids[0] + len(ids))):
+        return slice(int(ids[0]), int(ids[0]) + len(ids))
+    return ids
+
+
+class HostPhysics:
+    """The physics of E worlds on the CPU: one ``MjModel`` / ``MjData`` pair a world (a world's
+    mounts live in its model), stepped one by one. ``index`` is the arena's name lookup
+    (`amot_mj.sim.simulation.ArenaIndex`), shared by every world."""
+
+    def __init__(self, index, models: Sequence, datas: Sequence):
+        self.index, self.models, self.datas = index, list(models), list(datas)
+        self.E = len(self.datas)
+        cams, ctrl = _as_slice(index.cam_ids), _as_slice(index.ctrl_idx)
+        tgt = index.mocap_ids
+        # MjData's buffers never move: views (slices where the ids are consecutive, as in every
+        # arena we build) of what every step reads and writes
+        self._ctrl = [d.ctrl[ctrl] if isinstance(ctrl, slice) else d.ctrl for d in self.datas]
+        self._ctrl_sel = slice(None) if isinstance(ctrl, slice) else ctrl
+        self._xy = [d.mocap_pos[tgt, :2] for d in self.datas] if isinstance(tgt, slice) else None
+        self._cams = cams
+        self._warnings = [d.warning.number for d in self.datas]
+        self._buffers: dict[int, tuple] = {}  # frame buffers by number of worlds read
+
+    xp = np
+
+    @staticmethod
+    def array(a: np.ndarray) -> np.ndarray:
+        """``a`` as this backend's array (the host's: itself)."""
+        return a
+
+    def worlds(self, rows: slice) -> range:
+        """The world indices of ``rows``."""
+        return range(self.E)[rows]
+
+    def _buffer(self, count: int) -> tuple:
+        buf = self._buffers.get(count)
+        if buf is None:
+            ix = self.index
+            buf = self._buffers[count] = (np.empty((count, ix.n, 3)), np.empty((count, ix.n, 9)),
+                                          np.empty((count, ix.m, 3)), np.empty((count, ix.m, 2)))
+        return buf
+
+    def frames(self, rows: slice = ALL):
+        """(cam_xpos (E', n, 3), cam_xmat (E', n, 9), target_pos (E', m, 3)) of ``rows``, in
+        buffers that the next call overwrites (copy what must outlive it)."""
+        ix, worlds, cams = self.index, self.worlds(rows), self._cams
+        xpos, xmat, pos, _ = self._buffer(len(worlds))
+        for k, w in enumerate(worlds):
+            d = self.datas[w]
+            xpos[k] = d.cam_xpos[cams]
+            xmat[k] = d.cam_xmat[cams]
+            pos[k] = d.mocap_pos[ix.mocap_ids]
+        return xpos, xmat, pos
+
+    def target_xy(self, rows: slice = ALL) -> np.ndarray:
+        """(E', m, 2) the targets' ground positions, in a buffer that the next call overwrites."""
+        worlds = self.worlds(rows)
+        out = self._buffer(len(worlds))[3]
+        if self._xy is not None:
+            for k, w in enumerate(worlds):
+                out[k] = self._xy[w]
+        else:
+            for k, w in enumerate(worlds):
+                out[k] = self.datas[w].mocap_pos[self.index.mocap_ids, :2]
+        return out
+
+    def set_target_xy(self, xy: np.ndarray, rows: slice = ALL) -> None:
+        """Move the targets of ``rows`` to ground positions ``xy`` (E', m, 2)."""
+        if self._xy is not None:
+            for k, w in enumerate(self.worlds(rows)):
+                self._xy[w][...] = xy[k]
+            return
+        for k, w in enumerate(self.worlds(rows)):
+            self.datas[w].mocap_pos[self.index.mocap_ids, :2] = xy[k]
+
+    def set_ctrl(self, ctrl: np.ndarray, rows: slice = ALL) -> None:
+        """Servo targets ``ctrl`` (E', 2 n) radians, (pan, tilt) per camera."""
+        sel = self._ctrl_sel
+        for k, w in enumerate(self.worlds(rows)):
+            self._ctrl[w][sel] = ctrl[k]
+
+    def set_mount(self, w: int, i: int, pos, yaw: float) -> None:
+        """Move rig i of world ``w`` to ``pos`` (x, y, z), its home direction to ``yaw`` (a
+        model parameter: each world has its own model)."""
+        b = self.index.mount_body_ids[i]
+        self.models[w].body_pos[b] = pos
+        self.models[w].body_quat[b] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+
+    def place(self, worlds, setpoints: np.ndarray, xy: np.ndarray, z: float) -> None:
+        """Reset ``worlds``: the model's rest state, joints and servos at ``setpoints`` (W, n, 2)
+        radians, targets at ``xy`` (W, m, 2) and height ``z``, then their kinematics."""
+        ix = self.index
+        for k, w in enumerate(worlds):
+            model, d = self.models[w], self.datas[w]
+            mujoco.mj_resetData(model, d)
+            d.qpos[ix.pan_qadr] = setpoints[k, :, 0]
+            d.qpos[ix.tilt_qadr] = setpoints[k, :, 1]
+            d.ctrl[ix.pan_act] = setpoints[k, :, 0]
+            d.ctrl[ix.tilt_act] = setpoints[k, :, 1]
+            d.mocap_pos[ix.mocap_ids, :2] = xy[k]
+            d.mocap_pos[ix.mocap_ids, 2] = z
+            mujoco.mj_forward(model, d)
+
+    def step(self, substeps: int, rows: slice = ALL) -> list[int]:
+        """``mj_step`` with the substeps in every world of ``rows``; returns the worlds where
+        MuJoCo warned (their state is not to be trusted). The others get the kinematics of the
+        final state (``mj_step`` leaves positions one substep stale)."""
+        worlds, warn = self.worlds(rows), self._warnings
+        for w in worlds:
+            mujoco.mj_step(self.models[w], self.datas[w], nstep=substeps)
+        # one check for all worlds (MuJoCo's warning counters stay 0 while it is stable)
+        if (warn[worlds[0]] if len(worlds) == 1
+                else np.concatenate([warn[w] for w in worlds])).any():
+            return [w for w in worlds if warn[w].any()]
+        for w in worlds:
+            mujoco.mj_kinematics(self.models[w], self.datas[w])
+            mujoco.mj_camlight(self.models[w], self.datas[w])
+        return []
+
+    def warnings(self, w: int) -> list[str]:
+        """The names of MuJoCo's warnings raised in world ``w``."""
+        return [mujoco.mjtWarning(i).name for i in np.flatnonzero(self._warnings[w])]
+
+    def line_of_sight(self, rows: slice, cam_xpos, target_pos):
+        """(E', n, m) bool line of sight (`line_of_sight` in each world), None without
+        occluders."""
+        if not len(self.index.occluder_geom_ids):
+            return None
+        return np.stack([line_of_sight(self.models[w], self.datas[w], cam_xpos[k], target_pos[k])
+                         for k, w in enumerate(self.worlds(rows))])
+
+
+class HostDraws:
+    """Each world's random numbers from its own NumPy generator (``rngs[w]``, set at reset)."""
+
+    def __init__(self, cfg: Config, E: int):
+        self.lo, self.hi = cfg.waypoint_margin, cfg.arena_size - cfg.waypoint_margin
+        self.rngs = [np.random.default_rng(0) for _ in range(E)]
+
+    def points(self, worlds, k: int) -> np.ndarray:
+        """(W, k, 2) uniform ground points inside the margin, each world from its generator."""
+        return np.stack([self.rngs[w].uniform(self.lo, self.hi, size=(k, 2)) for w in worlds])
+
+    def grid_pose(self, worlds, lo, hi, n: int) -> np.ndarray:
+        """(W, n, 2) random grid setpoints: pan in lo[0]..hi[0], then tilt in lo[1]..hi[1]."""
+        out = np.empty((len(worlds), n, 2), dtype=np.int64)
+        for k, w in enumerate(worlds):
+            out[k, :, 0] = self.rngs[w].integers(lo[0], hi[0] + 1, size=n)
+            out[k, :, 1] = self.rngs[w].integers(lo[1], hi[1] + 1, size=n)
+        return out
+
+    def events(self, worlds, n: int, m: int, rates) -> tuple:
+        """Each world's event steps, drawn after its reset's other draws: the control step at
+        which each camera fails (W, n), each target leaves (W, m) and each free slot's target
+        enters (W, m) (geometric with the per-step ``rates``; 0: never), then the entering
+        targets' points and waypoints (W, m, 2)."""
+        never = np.iinfo(np.int64).max
+        out = [[] for _ in range(5)]
+        for w in worlds:
+            rng = self.rngs[w]
+            for k, (rate, size) in enumerate(zip(rates, (n, m, m), strict=True)):
+                out[k].append(rng.geometric(rate, size=size) if rate > 0
+                              else np.full(size, never))
+            out[3].append(rng.uniform(self.lo, self.hi, size=(m, 2)))
+            out[4].append(rng.uniform(self.lo, self.hi, size=(m, 2)))
+        return tuple(np.stack(x) for x in out)
+
+    def redraw(self, waypoints: np.ndarray, arrived: np.ndarray, first: int) -> None:
+        """Give every target that arrived its next waypoint, in place (`redraw_waypoints`);
+        ``waypoints`` and ``arrived`` hold the worlds from ``first`` on."""
+        rngs, lo, hi = self.rngs, self.lo, self.hi
+        redraw_waypoints(waypoints, arrived,
+                         lambda k, c: rngs[first + k].uniform(lo, hi, size=(c, 2)))
+
+
+_OCCLUDER_RAYS = np.zeros(mujoco.mjNGROUP, dtype=np.uint8)
+_OCCLUDER_RAYS[OCCLUDER_GROUP] = 1
+
+
+def line_of_sight(model, data, cam_xpos, target_pos) -> np.ndarray:
+    """(n, m) bool: the straight segment from each camera to each target centre meets no
+    geom of the occluders' group (`mujoco.mj_multiRay` from every camera; rigs, targets and the
+    floor are in other groups and never occlude). ``data`` must hold the current kinematics."""
+    cams = np.asarray(cam_xpos, dtype=np.float64).reshape(-1, 3)
+    pos = np.asarray(target_pos, dtype=np.float64).reshape(-1, 3)
+    m = len(pos)
+    ids, dist = np.zeros(m, dtype=np.int32), np.zeros(m, dtype=np.float64)
+    out = np.empty((len(cams), m), dtype=bool)
+    for i, c in enumerate(cams):
+        vec = pos - c
+        length = np.linalg.norm(vec, axis=-1)
+        unit = np.ascontiguousarray(vec / length[:, None]).ravel()
+        mujoco.mj_multiRay(model, data, np.ascontiguousarray(c), unit, _OCCLUDER_RAYS, 1, -1,
+                           ids, dist, None, m, mujoco.mjMAXVAL)
+        out[i] = (ids < 0) | (dist >= length)
+    return out
+
