@@ -30,8 +30,9 @@ __all__ = ["World"]
 
 
 class World:
-    """E worlds of one arena (see the module doc): ``reset(w, rng)``, ``step(actions)``,
-    ``observe()``. Build one with `World.join` from simulations, or through `Simulation`."""
+    """E worlds of one arena (see the module doc): ``reset(worlds, init, target_xy, rngs)``,
+    ``step(actions, rows)``, ``observe(rows)``, ``set_layout(w, layout)``. Build one with
+    `World.join` from simulations, or through `Simulation` (a World of one)."""
 
     # the per-world arrays (leading axis E): the state, and the drawn event steps
     STATE = ("grid", "waypoints", "t", "home_tilt", "cams", "targets", "layout_cams",
