@@ -21,7 +21,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the table modules beside this script
 
-from tables_common import METRICS, ROOT, TableError  # noqa: E402
+import tables_common as common  # noqa: E402  (common.ROOT: where every table reads)
+from tables_common import METRICS, TableError  # noqa: E402
 from tables_other import (  # noqa: E402
     PAIRED_CLONE,
     PAIRED_MIDRANGE,
@@ -86,9 +87,9 @@ def parity_tables(name: str) -> dict:
             f"{name}:development": lambda: s.development(s.load())}
 
 
-if (ROOT / "results" / "table1" / "table1.json").is_file():  # once the parity sweep's report ran
+if (common.ROOT / "results" / "table1" / "table1.json").is_file():  # once the parity sweep's report ran
     TABLES.update(parity_tables("table1"))
-if (ROOT / "results" / "occluders_timed" / "timing.json").is_file():  # the timed cluster run
+if (common.ROOT / "results" / "occluders_timed" / "timing.json").is_file():  # the timed cluster run
     TABLES["occluders_timed:wall"] = lambda: wall_table("results/occluders_timed/timing.json")
 
 _MARK = re.compile(r"<!-- ([a-z0-9_-]+:[a-z0-9_-]+) -->")
@@ -112,11 +113,12 @@ def rewrite(text: str, where: str = "page", tables: dict | None = None) -> str:
     return "".join(out) + text[pos:]
 
 
-def pages(root: Path = ROOT) -> list[Path]:
+def pages(root: Path | None = None) -> list[Path]:
+    root = common.ROOT if root is None else root
     return [p for pattern in PAGES for p in sorted(root.glob(pattern))]
 
 
-def used(root: Path = ROOT) -> set[str]:
+def used(root: Path | None = None) -> set[str]:
     """Table names marked on the pages."""
     return {m for p in pages(root) for m in _MARK.findall(p.read_text())}
 
@@ -134,9 +136,9 @@ def main(argv=None) -> int:
     try:
         for page in pages():
             text = page.read_text()
-            new = rewrite(text, str(page.relative_to(ROOT)))
+            new = rewrite(text, str(page.relative_to(common.ROOT)))
             if new != text:
-                stale.append(str(page.relative_to(ROOT)))
+                stale.append(str(page.relative_to(common.ROOT)))
                 if not check:
                     atomic_write_text(page, new)
     except TableError as err:
