@@ -92,6 +92,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         self.render_mode = render_mode
         self.sim = Simulation(self.cfg)
         self.possible_agents = [f"cam{i}" for i in range(self.sim.n)]
+        self._camera = {a: i for i, a in enumerate(self.possible_agents)}  # agent -> camera i
         self.agents: list[str] = []
         self._live = frozenset()
         low, high = rp_bounds(self.cfg)
@@ -229,7 +230,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         infos = {a: info.copy() for a in agents}
         if self.cfg.events:  # a camera that failed is a terminated agent; the team goes on
             present = self.sim.cams_present
-            failed = [a for a in agents if not present[int(a[3:])]]
+            failed = [a for a in agents if not present[self._camera[a]]]
             terms.update(dict.fromkeys(failed, True))
             self.agents = [a for a in agents if a not in failed]
             self._live = frozenset(self.agents)

@@ -136,11 +136,6 @@ class Simulation:
         self.world.t[self._k] = value
 
     @property
-    def rng(self) -> np.random.Generator:
-        """The generator of the current episode (waypoints draw from it)."""
-        return self.world.draws.rngs[self._k]
-
-    @property
     def cam_xpos(self) -> np.ndarray:
         """(n, 3) world positions of the rig cameras in metres (a copy)."""
         return self.data.cam_xpos[self.cam_ids]
