@@ -118,8 +118,15 @@ def coverage_share(covered: np.ndarray, tri: np.ndarray, count=None) -> np.ndarr
     return (covered.sum(axis=-2) >= 1).sum(axis=-1) / (covered.shape[-1] if count is None else count)
 
 
-def angle_reward(angle: np.ndarray, alpha_max: float) -> np.ndarray:
-    """Eq. 4 / 5: 1 - |a| / a_max inside the half field of view, -1 outside."""
+def angle_reward(angle, alpha_max):
+    """Eq. 4 / 5: 1 - |a| / a_max inside the half field of view, -1 outside.
+
+    ``angle``: an array (NumPy or torch; ``alpha_max`` a float or an array that broadcasts), or
+    one Python float (``alpha_max`` a float): the same IEEE operations on the scalar, so the
+    same bits, without an array's overhead (an executor's reward over its k targets)."""
+    if type(angle) is float:
+        a = abs(angle)
+        return 1.0 - a / alpha_max if a < alpha_max else -1.0
     xp = namespace(angle)
     a = xp.abs(angle)
     return xp.where(a < alpha_max, 1.0 - a / alpha_max, -1.0)

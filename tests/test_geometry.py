@@ -113,6 +113,28 @@ def test_angle_reward():
     assert r == pytest.approx([1.0, 0.5, 0.5, 1 - 29.99 / 30, -1.0, -1.0])
 
 
+def test_angle_reward_on_a_float_is_the_array_path_bit_for_bit():
+    """The scalar path (one Python float) is the same IEEE arithmetic as the array path, and the
+    executor's mean over k < 8 targets on floats equals the (2, k) array sum, for every k that
+    takes either path."""
+    from amot_mj.config import load_config
+    from amot_mj.envs.executor import _mean_angle_rewards
+
+    rng = np.random.default_rng(3)
+    angles = rng.uniform(-1.2, 1.2, size=4000)
+    angles[:4] = [0.0, -0.0, HX, -HX]  # the edges: exactly alpha_max is outside
+    arr = geometry.angle_reward(angles, HX)
+    assert [geometry.angle_reward(float(a), HX) for a in angles] == arr.tolist()
+    cfg = load_config("n4m5")
+    hx, hy = (cfg.executor_alpha * h for h in cfg.half_fov)
+    for k in range(1, 12):
+        for _ in range(200):
+            yaw, pitch = rng.uniform(-1.0, 1.0, size=(2, k))
+            got = _mean_angle_rewards(yaw, pitch, cfg)
+            both = np.stack([geometry.angle_reward(yaw, hx), geometry.angle_reward(pitch, hy)])
+            assert got == (both.sum(axis=1) / k).tolist()
+
+
 def test_the_sensing_core_is_batched_and_the_oracle_senses_through_it():
     """observe_state over a leading batch dimension equals one call per instant, with and
     without the visibility hook; the Oracle's per-pose coverage is the same rule."""

@@ -41,15 +41,27 @@ def executor_reward(yaw: np.ndarray, pitch: np.ndarray, moved: int, cfg: Config,
 
 
 def _mean_angle_rewards(yaw: np.ndarray, pitch: np.ndarray, cfg: Config) -> list[float]:
-    """[mean_j r^h_j, mean_j r^v_j]: `geometry.angle_reward` of the (k,) yaws and pitches, in
-    one call over the (2, k) pair (alpha_max = ``executor_alpha`` x the half FoVs)."""
+    """[mean_j r^h_j, mean_j r^v_j]: `geometry.angle_reward` of the (k,) yaws and pitches
+    (alpha_max = ``executor_alpha`` x the half FoVs). Below 8 targets on Python floats, summed
+    in order: NumPy sums fewer than 8 values in order too, so it is the same float as the array
+    path, which larger k take in one call over the (2, k) pair."""
     key = (cfg.executor_alpha, cfg.fovx_deg, cfg.fovy_deg)
     alpha = _ALPHA.get(key)
     if alpha is None:
         alpha = _ALPHA[key] = np.array([[cfg.executor_alpha * h] for h in cfg.half_fov])
-    both = np.empty((2, len(yaw)))
+    k = len(yaw)
+    if k < 8:
+        out = []
+        for angles, amax in ((yaw.tolist(), float(alpha[0, 0])), (pitch.tolist(),
+                                                                 float(alpha[1, 0]))):
+            total = 0.0
+            for a in angles:
+                total += geometry.angle_reward(a, amax)
+            out.append(total / k)
+        return out
+    both = np.empty((2, k))
     both[0], both[1] = yaw, pitch
-    return (geometry.angle_reward(both, alpha).sum(axis=1) / len(yaw)).tolist()
+    return (geometry.angle_reward(both, alpha).sum(axis=1) / k).tolist()
 
 
 _ALPHA: dict[tuple, np.ndarray] = {}  # alpha_max of eq. 4-5, (2, 1), by (alpha, fovx, fovy)

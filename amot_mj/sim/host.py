@@ -101,12 +101,6 @@ class HostPhysics:
         for k, w in enumerate(self.worlds(rows)):
             self.datas[w].mocap_pos[self.index.mocap_ids, :2] = xy[k]
 
-    def set_ctrl(self, ctrl: np.ndarray, rows: slice = ALL) -> None:
-        """Servo targets ``ctrl`` (E', 2 n) radians, (pan, tilt) per camera."""
-        sel = self._ctrl_sel
-        for k, w in enumerate(self.worlds(rows)):
-            self._ctrl[w][sel] = ctrl[k]
-
     def set_mount(self, w: int, i: int, pos, yaw: float) -> None:
         """Move rig i of world ``w`` to ``pos`` (x, y, z), its home direction to ``yaw`` (a
         model parameter: each world has its own model)."""
@@ -129,20 +123,30 @@ class HostPhysics:
             d.mocap_pos[ix.mocap_ids, 2] = z
             mujoco.mj_forward(model, d)
 
-    def step(self, substeps: int, rows: slice = ALL) -> list[int]:
-        """``mj_step`` with the substeps in every world of ``rows``; returns the worlds where
-        MuJoCo warned (their state is not to be trusted). The others get the kinematics of the
-        final state (``mj_step`` leaves positions one substep stale)."""
-        worlds, warn = self.worlds(rows), self._warnings
-        for w in worlds:
-            mujoco.mj_step(self.models[w], self.datas[w], nstep=substeps)
+    def step(self, substeps: int, rows: slice = ALL, ctrl=None, xy=None) -> list[int]:
+        """One control step of the worlds in ``rows``: servo targets ``ctrl`` (E', 2 n) radians
+        and target ground positions ``xy`` (E', m, 2) where given, then ``mj_step`` with the
+        substeps, world by world. Returns the worlds where MuJoCo warned (their state is not to
+        be trusted). The others get the kinematics of the final state (``mj_step`` leaves
+        positions one substep stale)."""
+        worlds, warn, models, datas = self.worlds(rows), self._warnings, self.models, self.datas
+        sel, xys = self._ctrl_sel, self._xy
+        for k, w in enumerate(worlds):
+            if ctrl is not None:
+                self._ctrl[w][sel] = ctrl[k]
+            if xy is not None:
+                if xys is not None:
+                    xys[w][...] = xy[k]
+                else:
+                    datas[w].mocap_pos[self.index.mocap_ids, :2] = xy[k]
+            mujoco.mj_step(models[w], datas[w], nstep=substeps)
         # one check for all worlds (MuJoCo's warning counters stay 0 while it is stable)
         if (warn[worlds[0]] if len(worlds) == 1
                 else np.concatenate([warn[w] for w in worlds])).any():
             return [w for w in worlds if warn[w].any()]
         for w in worlds:
-            mujoco.mj_kinematics(self.models[w], self.datas[w])
-            mujoco.mj_camlight(self.models[w], self.datas[w])
+            mujoco.mj_kinematics(models[w], datas[w])
+            mujoco.mj_camlight(models[w], datas[w])
         return []
 
     def warnings(self, w: int) -> list[str]:

@@ -215,10 +215,6 @@ class WarpPhysics:
         return self.cam_xpos[rows], self.cam_xmat[rows], self.target_pos[rows]
 
     # ---- writing the state ----
-    def set_ctrl(self, ctrl: torch.Tensor, rows: slice = slice(None)) -> None:
-        """Servo targets ``ctrl`` (N, 2 n) radians, (pan, tilt) per camera."""
-        self._ctrl[rows, self._ctrl_idx] = ctrl.to(self._ctrl.dtype)
-
     def set_target_xy(self, xy: torch.Tensor, rows: slice = slice(None)) -> None:
         """The targets' ground positions (N, m, 2), in place."""
         self._mocap[rows, self._mocap_sel, :2] = xy
@@ -249,12 +245,17 @@ class WarpPhysics:
             self._mjw.kinematics(self._model, self._data)
             self._mjw.camlight(self._model, self._data)
 
-    def step(self, substeps: int, rows: slice = slice(None)) -> list[int]:
-        """The substeps of one control step in every world, then the final state's kinematics
-        (``rows`` must be all worlds: the device steps them together). Returns [] (MuJoCo Warp
-        keeps no warning counters)."""
+    def step(self, substeps: int, rows: slice = slice(None), ctrl=None, xy=None) -> list[int]:
+        """One control step of every world: servo targets ``ctrl`` (N, 2 n) radians and target
+        ground positions ``xy`` (N, m, 2) where given, the substeps, then the final state's
+        kinematics (``rows`` must be all worlds: the device steps them together). Returns []
+        (MuJoCo Warp keeps no warning counters)."""
         if self.worlds(rows) != range(self.E):
             raise ValueError("WarpPhysics steps every world together; rows must be all of them")
+        if ctrl is not None:
+            self._ctrl[rows, self._ctrl_idx] = ctrl.to(self._ctrl.dtype)
+        if xy is not None:
+            self.set_target_xy(xy, rows)
         with self._wp.ScopedDevice(self.device):
             for _ in range(substeps):
                 self._mjw.step(self._model, self._data)

@@ -163,21 +163,19 @@ class World:
         ranges), the targets walk (arrivals draw their next waypoints), the servos run
         ``cfg.substeps`` physics steps. Returns the number of axes whose setpoint moved, (E', n).
         Raises PhysicsError where MuJoCo warned."""
-        ix, grid, xp = self.index, self.grid[rows], self.xp
+        grid, xp, physics = self.grid[rows], self.xp, self.physics
         if not self.full:  # absent and failed cameras hold still
             actions = xp.where(self.cams[rows], actions, STAY)
         new, moved = clip_setpoints(grid, self._steps[actions], self._lo, self._hi, xp=xp)
         grid[...] = new
-        self.physics.set_ctrl(new.reshape(len(new), -1) * ix.step_rad, rows)
         way = self.waypoints[rows]
-        xy, arrived = walk_targets(self.physics.target_xy(rows), way, self.cfg.target_speed,
-                                   xp=xp)
-        self.physics.set_target_xy(xy, rows)
+        xy, arrived = walk_targets(physics.target_xy(rows), way, self.cfg.target_speed, xp=xp)
         if not self.full:  # absent targets stand at their waypoint: they never draw
             arrived = arrived & self.targets[rows]
         if arrived.any():
-            self.draws.redraw(way, arrived, self.physics.worlds(rows)[0])
-        unstable = self.physics.step(self.cfg.substeps, rows)
+            self.draws.redraw(way, arrived, physics.worlds(rows)[0])
+        unstable = physics.step(self.cfg.substeps, rows,
+                                new.reshape(len(new), -1) * self.index.step_rad, xy)
         if unstable:
             self._raise_unstable(unstable[0])
         self.t[rows] += 1
