@@ -104,10 +104,13 @@ def test_vec_multi_camera_steps_exactly_like_the_copies_alone(preset):
     for e in alone:
         e.reset(seed=seeds.training_seed("mappo", 4, episode))
         episode += 1
-    obs, state = vec.reset()
+    obs, info = vec.reset()
     acts = np.random.default_rng(2).integers(0, 9, size=(20, 3, cfg.n_cameras))
     for t, act in enumerate(acts):
-        obs, state, rewards, dones, _, _ = vec.step(act)
+        obs, rew, term, trunc, info = vec.step(act)
+        rewards, dones = rew[:, 0], trunc[:, 0]
+        assert (rew == rewards[:, None]).all() and not term.any()  # one team reward, no deaths
+        assert (trunc == dones[:, None]).all()
         for i, e in enumerate(alone):
             e.step_array(act[i])
             assert rewards[i] == e.geometry.metrics["vdm2c"], t
@@ -120,7 +123,7 @@ def test_vec_multi_camera_steps_exactly_like_the_copies_alone(preset):
     assert vec.episodes == episode == 9
 
 
-def test_step_copies_names_bad_actions():
+def test_vec_multi_camera_names_bad_actions():
     from amot_mj.marl.team_envs import VecMultiCamera
 
     vec = VecMultiCamera(load_config("n4m5", episode_steps=3), 2, seed=0)

@@ -86,14 +86,18 @@ def test_batched_vec_keeps_tensors_on_the_device_and_mappo_is_deterministic(tmp_
 
     cfg = load_config("n4m5", episode_steps=30)
     vec = BatchedVec(cfg, 3, seed=0)
-    obs, state = vec.reset()
+    obs, info = vec.reset()
     out = vec.step(torch.zeros((3, vec.n), dtype=torch.long))
-    for x in (obs, state, *out[:4], *out[5]):
+    info1 = out[4]
+    for x in (obs, info["state"], *out[:4], info1["state"], info1["final_obs"],
+              info1["final_state"]):
         assert isinstance(x, torch.Tensor) and x.device == vec.device  # no host copies
     assert out[0].shape == (3, vec.n, 3 * vec.m) and out[3].dtype == torch.bool
+    assert out[1].shape == out[2].shape == out[3].shape == (3, vec.n)
     for _ in range(29):
-        *_, finished, _ = vec.step(torch.zeros((3, vec.n), dtype=torch.long))
-    assert len(finished) == 3 and vec.episodes == 6  # every world ended at step 30
+        *_, trunc, info1 = vec.step(torch.zeros((3, vec.n), dtype=torch.long))
+    assert len(info1["episodes"]) == 3 and vec.episodes == 6  # every world ended at step 30
+    assert trunc.all()
 
     hp = MAPPOConfig(total_steps=240, n_envs=3, rollout=40, hidden=8, seed=1)
     weights = []

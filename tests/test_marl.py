@@ -106,11 +106,13 @@ def test_train_marl_script_smoke_and_resume(algo, tmp_path):
 
 
 def test_vec_autoreset_and_final_observation():
+    from amot_mj.envs.team_vector import episode_ends
     from amot_mj.marl.team_envs import VecMultiCamera
 
     cfg = load_config("n4m5", episode_steps=5)
     vec = VecMultiCamera(cfg, n_envs=2, seed=0, stream="mappo")
-    obs, state = vec.reset()
+    obs, info = vec.reset()
+    assert vec.possible_agents == MultiCameraEnv(cfg).possible_agents
     rng = np.random.default_rng(0)
     acts = rng.integers(0, 9, size=(5, 2, 4))
     # the same episodes, stepped one by one in plain environments
@@ -121,7 +123,9 @@ def test_vec_autoreset_and_final_observation():
     assert np.array_equal(obs[1], np.stack([ref_obs[1][a] for a in ref[1].possible_agents]))
     returns = np.zeros(2)
     for t in range(5):
-        obs, state, rew, done, finished, (final_obs, final_state) = vec.step(acts[t])
+        obs, rewards, term, trunc, info = vec.step(acts[t])
+        rew, done, finished = rewards[:, 0], episode_ends(term, trunc), info["episodes"]
+        final_obs, final_state = info["final_obs"], info["final_state"]
         for k in range(2):
             o, r, *_ = ref[k].step({a: int(x) for a, x in zip(ref[k].possible_agents, acts[t, k],
                                                               strict=True)})
@@ -161,15 +165,17 @@ def test_sharded_copies_step_exactly_like_in_process_copies():
     cfg = load_config("n4m5", episode_steps=7)
     a, b = VecMultiCamera(cfg, 3, seed=2), ShardedVecMultiCamera(cfg, 3, seed=2, workers=2)
     try:
-        for x, y in zip(a.reset(), b.reset(), strict=True):
-            assert np.array_equal(x, y)
+        (oa, ia), (ob, ib) = a.reset(), b.reset()
+        assert np.array_equal(oa, ob) and np.array_equal(ia["state"], ib["state"])
         rng = np.random.default_rng(0)
         for _ in range(16):  # two episode ends: the resets draw the same seeds
             act = rng.integers(0, 9, size=(3, 4))
             ra, rb = a.step(act), b.step(act)
-            for x, y in zip(ra[:4] + ra[5], rb[:4] + rb[5], strict=True):
+            for x, y in zip(ra[:4], rb[:4], strict=True):
                 assert np.array_equal(x, y)
-            assert ra[4] == rb[4]
+            for key in ("state", "final_obs", "final_state"):
+                assert np.array_equal(ra[4][key], rb[4][key])
+            assert ra[4]["episodes"] == rb[4]["episodes"]
         assert a.episodes == b.episodes == 9
     finally:
         b.close()

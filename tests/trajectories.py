@@ -108,11 +108,13 @@ def vec_multi_camera(cfg) -> dict:
     from amot_mj.marl.team_envs import VecMultiCamera
 
     vec, rng, out = VecMultiCamera(cfg, 2, seed=5), np.random.default_rng(SEED + 200), {}
-    obs, state = vec.reset()
+    obs, _ = vec.reset()
     out["reset_obs"] = [obs]
     for _ in range(STEPS):
         a = rng.integers(0, 9, size=(vec.n_envs, vec.n))
-        obs, state, reward, done, finished, (final_obs, final_state) = vec.step(a)
+        obs, rewards, term, trunc, info = vec.step(a)  # the batched parallel API, as recorded:
+        reward, done, finished = rewards[:, 0], (term | trunc).all(-1), info["episodes"]
+        final_obs = info["final_obs"]
         for key, value in (("actions", a), ("obs", obs), ("reward", reward),
                            ("done", done), ("final_obs", final_obs),
                            ("finished", np.array(finished, dtype=np.float64).reshape(-1, 2))):

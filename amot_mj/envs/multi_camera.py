@@ -253,7 +253,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
 
     def take_step(self, g, rp: np.ndarray) -> None:
         """Take the geometry ``g`` and encoding ``rp`` (n, m, 3) of a step that a World over
-        many copies ran for this env (`amot_mj.marl.team_envs.step_copies`; what `step_array` computes
+        many copies ran for this env (`amot_mj.marl.team_envs.VecMultiCamera`; what `step_array` computes
         itself)."""
         self.geometry, self._rp = g, readonly(rp)
 

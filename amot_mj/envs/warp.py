@@ -32,6 +32,7 @@ import torch
 from amot_mj.config import Config, load_config
 from amot_mj.encoding import encode_rp
 from amot_mj.envs.common import EpisodeTally, refuse_layouts
+from amot_mj.envs.team_vector import TeamVecEnv, team_step
 from amot_mj.errors import ConfigError, UsageError
 from amot_mj.sim.simulation import Simulation
 from amot_mj.sim.warp import (
@@ -230,13 +231,14 @@ class BatchedMultiCameraEnv:
         return obs, {"coverage_matrix": g.covered, **g.metrics}
 
 
-class BatchedVec:
-    """`amot_mj.marl.team_envs.VecMultiCamera`'s interface over a `BatchedMultiCameraEnv`, kept on the
-    device: ``reset() -> obs (E, n, 3m), state (E, 3nm)``, ``step(actions (E, n)) -> obs, state,
-    reward (E,), done (E,), finished, (final_obs, final_state)``, every array a torch tensor on
-    the env's device (no host copy; ``finished``, the (return, mean VDM2C) of the episodes that
-    ended, is the one host list, built only on the steps where episodes end). MAPPO's resident
-    loop (`amot_mj.marl.mappo`) consumes these tensors directly. The worlds' targets draw from one
+class BatchedVec(TeamVecEnv):
+    """A `BatchedMultiCameraEnv` in the batched parallel API of the multi-agent trainers
+    (`amot_mj.envs.team_vector`, as `amot_mj.marl.team_envs.VecMultiCamera`), kept on the
+    device: ``reset() -> obs (E, n, 3m), {"state"}``, ``step(actions (E, n)) -> obs, rewards,
+    terminations, truncations, infos``, every array a torch tensor on the env's device (no host
+    copy; ``infos["episodes"]``, the (return, mean VDM2C) of the episodes that ended, is the one
+    host list, built only on the steps where episodes end). MAPPO's resident loop
+    (`amot_mj.marl.mappo`) consumes these tensors directly. The worlds' targets draw from one
     device stream seeded with the run's first training seed (`amot_mj.seeds`, stream and
     training seed as the native copies).
     """
@@ -255,24 +257,28 @@ class BatchedVec:
     def _state(self, obs: torch.Tensor) -> torch.Tensor:
         return obs.reshape(self.n_envs, -1)
 
-    def reset(self):
-        """Start the next episodes of all copies (seeds from the run's stream); returns ``(obs (E,
-        n, 3m), state (E, 3nm))``."""
+    def reset(self, seed: int | None = None):
+        """Start the next episodes of all copies (seeds from the run's stream; ``seed``: start
+        the stream of that training seed); returns ``(obs (E, n, 3m), {"state": (E, 3nm)})``."""
+        if seed is not None:
+            from amot_mj import seeds
+
+            self._first_seed, self.seed, self.episodes = (seeds.training_seed(self.stream, seed, 0),
+                                                          seed, 0)
+            self.tally = EpisodeTally(self.n_envs, torch, self.device)
         obs, _ = self.env.reset(seed=(self._first_seed + self.episodes) % 2 ** 63)
         self.episodes += self.n_envs
-        return obs, self._state(obs)
+        return obs, {"state": self._state(obs)}
 
     def step(self, actions: torch.Tensor):
-        """Step every copy with ``actions`` (E, n) in 0..8.
-
-        Returns ``(obs, state, reward (E,), done (E,), finished, (final_obs, final_state))``:
-        ``finished`` lists the (return, mean VDM2C) of the episodes that ended on this step, and
-        ``final_obs`` / ``final_state`` hold those copies' last observations (zeros elsewhere);
-        ended copies are already reset in ``obs`` and ``state``."""
+        """Step every copy with ``actions`` (E, n) in 0..8: ``(obs, rewards, terminations,
+        truncations, infos)`` as `amot_mj.envs.team_vector` describes; ended copies are already
+        reset in ``obs`` and ``infos["state"]``."""
         obs, reward, _, done, info = self.env.step(actions)
         finished = self.tally.add(reward.double(), done)
         final_obs = torch.zeros_like(obs)
         if finished:
             final_obs[done] = info["final_obs"][done]
             self.episodes += len(finished)
-        return obs, self._state(obs), reward, done, finished, (final_obs, self._state(final_obs))
+        return team_step(obs, self._state(obs), reward, done, finished, final_obs,
+                         self._state(final_obs))

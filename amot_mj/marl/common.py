@@ -110,7 +110,7 @@ def begin_training(algo: str, cfg, run_dir: Path, hp, resume: bool, required=(),
     ``"warp"`` (`amot_mj.envs.warp.BatchedVec`, all copies as MuJoCo Warp worlds on ``device``);
     native with ``workers`` >= 1: the copies in that many processes (`ShardedVecMultiCamera`,
     the same numbers); ``batch`` False steps the in-process copies one by one instead of as a
-    batch (`amot_mj.marl.team_envs.step_copies`; the same numbers, slower).
+    batch (one World; the same numbers, slower).
     Returns (run_dir, latest checkpoint dict or None, the vectorised env)."""
     from dataclasses import asdict
 

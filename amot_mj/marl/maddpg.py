@@ -17,6 +17,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from amot_mj.config import Config
+from amot_mj.envs.team_vector import episode_ends
 from amot_mj.marl.common import (
     Progress,
     begin_training,
@@ -140,7 +141,9 @@ def train_maddpg(cfg: Config, run_dir: Path, hp: MADDPGConfig, resume: bool = Fa
         act = (logits / hp.temperature + g).argmax(-1)
         explore = rng.random(act.shape) < hp.explore_eps
         act = np.where(explore, rng.integers(0, 9, act.shape), act)
-        nobs, _, rew, done, finished, (final_obs, _) = vec.step(act)
+        nobs, rewards, term, trunc, info = vec.step(act)
+        rew, done, finished = rewards[:, 0], episode_ends(term, trunc), info["episodes"]
+        final_obs = info["final_obs"]
         nxt = np.where(done[:, None, None], final_obs, nobs)
         idx = (ptr + np.arange(E)) % N
         buf["obs"][idx], buf["act"][idx], buf["rew"][idx], buf["next"][idx] = obs, act, rew, nxt

@@ -16,6 +16,7 @@ import torch
 from torch import nn
 
 from amot_mj.config import Config
+from amot_mj.envs.team_vector import episode_ends
 from amot_mj.io import atomic_write_json
 from amot_mj.marl.common import (
     Progress,
@@ -131,8 +132,10 @@ def _rollout_native(agent, vec, vnorm, rng, T, obs, state, prog, steps):
             b["logp"][t] = logp.numpy()
             b["val"][t] = agent.value(torch.as_tensor(state)).numpy() * vnorm.std + vnorm.mean
         b["obs"][t], b["state"][t], b["act"][t] = obs, state, act.numpy()
-        obs, state, rew, done, finished, (_, final_state) = vec.step(b["act"][t])
-        b["rew"][t], b["done"][t] = rew, done
+        obs, rew, term, trunc, info = vec.step(b["act"][t])
+        state, finished, final_state = info["state"], info["episodes"], info["final_state"]
+        done = episode_ends(term, trunc)
+        b["rew"][t], b["done"][t] = rew[:, 0], done
         if done.any():
             with torch.no_grad():
                 v = agent.value(torch.as_tensor(final_state)).numpy() * vnorm.std + vnorm.mean
@@ -156,8 +159,10 @@ def _rollout_resident(agent, vec, vnorm, rng, T, obs, state, prog, steps):
             act, b["logp"][t] = _sample(agent, obs, rng)
             b["val"][t] = agent.value(state) * vnorm.std + vnorm.mean
             b["obs"][t], b["state"][t], b["act"][t] = obs, state, act
-            obs, state, rew, done, finished, (_, final_state) = vec.step(act)
-            b["rew"][t], b["done"][t] = rew, done
+            obs, rew, term, trunc, info = vec.step(act)
+            state, finished, final_state = info["state"], info["episodes"], info["final_state"]
+            done = episode_ends(term, trunc)
+            b["rew"][t], b["done"][t] = rew[:, 0], done
             if finished:
                 v = agent.value(final_state) * vnorm.std + vnorm.mean
                 b["boot"][t] = torch.where(done, v, torch.zeros_like(v))
@@ -280,7 +285,8 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
     prog = Progress(run_dir, hp.total_steps, steps, wall0, progress)
     if ckpt is None and hp.bc_steps:
         validate(steps, prog)  # the cloned policy is a candidate, as for every imitation variant
-    obs, state = vec.reset()
+    obs, info = vec.reset()
+    state = info["state"]
     first = steps
     last_ckpt = steps
     limit = hp.total_steps if stop_after is None else min(hp.total_steps, steps + stop_after)

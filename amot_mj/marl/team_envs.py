@@ -1,4 +1,6 @@
-"""E in-process copies of MultiCameraEnv stepped as arrays (no per-agent dicts), autoreset."""
+"""E copies of MultiCameraEnv as the multi-agent trainers' batched parallel env
+(`amot_mj.envs.team_vector`): in this process, their simulations stepped as one World
+(`VecMultiCamera`), or in worker processes (`ShardedVecMultiCamera`)."""
 
 from __future__ import annotations
 
@@ -9,47 +11,28 @@ from amot_mj.config import Config
 from amot_mj.encoding import check_action_array, encode_rp
 from amot_mj.envs import MultiCameraEnv
 from amot_mj.envs.common import EpisodeTally, refuse_layouts
+from amot_mj.envs.team_vector import TeamVecEnv, team_step
 from amot_mj.sim.world import World
 
 
-def step_copies(envs: list[MultiCameraEnv], world: World, actions) -> tuple:
-    """``MultiCameraEnv.step_array`` of every copy, as one batch: (E, n) actions -> (rewards (E,),
-    dones (E,)); each copy is left as its own step_array would leave it (tested bit for bit)."""
-    cfg = envs[0].cfg
-    for e in envs:
-        if e.geometry is None or e.sim.episode_over:
-            raise RuntimeError("step called on a finished (or never reset) episode; call reset()")
-    acts = np.asarray(actions)
-    check_action_array(acts.reshape(-1), acts.size)
-    if acts.shape != (len(envs), envs[0].sim.n):
-        raise ValueError(f"actions must have shape {(len(envs), envs[0].sim.n)}, one per copy "
-                         f"and camera, got {acts.shape}")
-    world.step(acts.astype(np.int64, copy=False))
-    g = world.observe()
-    rp = encode_rp(cfg, g)
-    for i, e in enumerate(envs):
-        e.take_step(g.world(i), rp[i])
-    dones = np.array([e.sim.episode_over for e in envs])
-    return g.metrics["vdm2c"].astype(np.float64), dones
-
-
-class VecMultiCamera:
-    """``reset() -> obs (E, n, 3m), state (E, 3nm)``; ``step(actions (E, n)) -> obs, state,
-    reward (E,), done (E,), finished, final`` where done marks the last step of an episode
-    (truncation); the copy is then reset at once and ``obs``/``state`` are the new episode's
-    first, while ``final`` = (obs, state) of the step where the episode was cut (for
-    bootstrapping; zeros for copies that did not finish), and ``finished`` lists (return,
-    mean VDM2C) of the episodes that ended.
+class VecMultiCamera(TeamVecEnv):
+    """E copies of `MultiCameraEnv` in this process, in the batched parallel API of
+    `amot_mj.envs.team_vector` (``reset() -> obs (E, n, 3m), {"state"}``; ``step(actions (E, n))
+    -> obs, rewards, terminations, truncations, infos``, auto-reset). With ``batch`` (the
+    default) one `World` over the copies' simulations steps and senses them all at once; each
+    copy is left as its own ``step_array`` would leave it (tested bit for bit).
 
     Episode e of the run (counted over all copies) resets with
     ``amot_mj.seeds.training_seed(stream, seed, e)``: the run's own training block, disjoint
-    from validation, evaluation and every other run."""
+    from validation, evaluation and every other run; ``reset(seed)`` starts the block of
+    another training seed."""
 
     def __init__(self, cfg: Config, n_envs: int, seed: int, stream: str = "mappo",
                  batch: bool = True):
         refuse_layouts(cfg, "VecMultiCamera (the MARL trainers' copies)")
+        self.cfg = cfg
         self.envs = [MultiCameraEnv(cfg) for _ in range(n_envs)]
-        # batch: the copies step as one (`step_copies`); False: one by one (the same numbers)
+        # batch: the copies step as one World; False: one by one (the same numbers)
         self.world = World.join([e.sim for e in self.envs]) if batch else None
         self.n, self.m = self.envs[0].sim.n, self.envs[0].sim.m
         self.seed, self.stream, self.episodes = seed, stream, 0
@@ -66,32 +49,55 @@ class VecMultiCamera:
         rp = np.stack([e.rp for e in self.envs])  # (E, n, m, 3)
         return rp.reshape(self.n_envs, self.n, -1), rp.reshape(self.n_envs, -1)
 
-    def _step_copies(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Step every copy: (rewards (E,), dones (E,))."""
-        if self.world is not None:
-            return step_copies(self.envs, self.world, actions)
-        rewards, dones = np.empty(self.n_envs), np.zeros(self.n_envs, dtype=bool)
-        for k, e in enumerate(self.envs):
-            e.step_array(actions[k])
-            rewards[k] = e.geometry.metrics["vdm2c"]
-            dones[k] = e.sim.episode_over
-        return rewards, dones
+    def advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Step every copy, without the auto-reset (`step` does it): (rewards (E,), dones
+        (E,))."""
+        envs = self.envs
+        for e in envs:
+            if e.geometry is None or e.sim.episode_over:
+                raise RuntimeError("step called on a finished (or never reset) episode; call "
+                                   "reset()")
+        acts = np.asarray(actions)
+        check_action_array(acts.reshape(-1), acts.size)
+        if acts.shape != (self.n_envs, self.n):
+            raise ValueError(f"actions must have shape {(self.n_envs, self.n)}, one per copy "
+                             f"and camera, got {acts.shape}")
+        if self.world is None:  # one by one: each copy's own step
+            rewards, dones = np.empty(self.n_envs), np.zeros(self.n_envs, dtype=bool)
+            for k, e in enumerate(envs):
+                e.step_array(acts[k])
+                rewards[k] = e.geometry.metrics["vdm2c"]
+                dones[k] = e.sim.episode_over
+            return rewards, dones
+        self.world.step(acts.astype(np.int64, copy=False))
+        g = self.world.observe()
+        rp = encode_rp(self.cfg, g)
+        for i, e in enumerate(envs):
+            e.take_step(g.world(i), rp[i])
+        dones = np.array([e.sim.episode_over for e in envs])
+        return g.metrics["vdm2c"].astype(np.float64), dones
 
     def _reset_copies(self, copies) -> None:
         """Reset the given copies (ascending index) with the next seeds of the run."""
         for k in copies:
             self.envs[k].reset(seed=self._next_seed())
 
-    def reset(self):
-        """Reset every copy with its next training seed; returns ``(obs (E, n, 3m), state (E,
-        3nm))``."""
+    def reset(self, seed: int | None = None):
+        """Reset every copy with its next training seed (``seed``: start the block of that
+        training seed from its first episode); returns ``(obs (E, n, 3m), {"state": (E,
+        3nm)})``."""
+        if seed is not None:
+            seeds.training_block(self.stream, seed)  # a bad seed fails here
+            self.seed, self.episodes = seed, 0
+            self.tally = EpisodeTally(self.n_envs)
         self._reset_copies(range(self.n_envs))
-        return self._obs()
+        obs, state = self._obs()
+        return obs, {"state": state}
 
     def step(self, actions: np.ndarray):
-        """Step every copy with ``actions`` (E, n) in 0..8; returns ``(obs, state, reward (E,), done
-        (E,), finished, (final_obs, final_state))`` as the class doc describes."""
-        rewards, dones = self._step_copies(actions)
+        """Step every copy with ``actions`` (E, n) in 0..8: ``(obs, rewards, terminations,
+        truncations, infos)`` as `amot_mj.envs.team_vector` describes."""
+        rewards, dones = self.advance(actions)
         finished = self.tally.add(rewards, dones)
         final_obs, final_state = self._obs()
         final_obs[~dones] = 0.0
@@ -99,26 +105,25 @@ class VecMultiCamera:
         if dones.any():
             self._reset_copies(np.flatnonzero(dones))
         obs, state = self._obs()
-        return obs, state, rewards, dones, finished, (final_obs, final_state)
+        return team_step(obs, state, rewards, dones, finished, final_obs, final_state)
 
 
 def _shard_worker(remote, parent_remote, cfg: Config, count: int) -> None:
     from amot_mj.runtime.workers import serve_forever
 
-    def setup():
-        envs = [MultiCameraEnv(cfg) for _ in range(count)]
-        return envs, World.join([e.sim for e in envs])
+    def setup():  # the shard's copies as one World; the main process hands out the seeds
+        return VecMultiCamera(cfg, count, seed=0)
 
     serve_forever(remote, parent_remote, setup, _serve_shard,
-                  close=lambda copies: [e.close() for e in copies[0]], ready=True)
+                  close=lambda vec: [e.close() for e in vec.envs], ready=True)
 
 
 def _serve_shard(remote, copies, cmd: str, data) -> None:
     """Answer one command of `ShardedVecMultiCamera` (the worker protocol of
     `amot_mj.runtime.workers.serve_forever`, which handles ``close``)."""
-    envs, world = copies
+    envs = copies.envs
     if cmd == "step":
-        rewards, dones = step_copies(envs, world, data)
+        rewards, dones = copies.advance(data)
         remote.send((np.stack([e.rp for e in envs]), rewards, dones))
     elif cmd == "reset":  # [(local index, seed)]
         for i, s in data:
@@ -141,6 +146,7 @@ class ShardedVecMultiCamera(VecMultiCamera):
         from amot_mj.runtime.workers import recv, shards
 
         refuse_layouts(cfg, "ShardedVecMultiCamera (the MARL trainers' copies)")
+        self.cfg = cfg
         self.shards = shards(n_envs, workers)  # checks workers first
         self._worker_of = [w for w, shard in enumerate(self.shards) for _ in shard]
         probe = MultiCameraEnv(cfg)
@@ -181,7 +187,9 @@ class ShardedVecMultiCamera(VecMultiCamera):
         for w, items in jobs.items():
             self._rp[[k for k, _ in items]] = recv(self.remotes[w], w)
 
-    def _step_copies(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Step every shard's copies in its worker, without the auto-reset: (rewards (E,),
+        dones (E,))."""
         from amot_mj.runtime.workers import recv
 
         actions = np.asarray(actions)
