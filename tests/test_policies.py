@@ -129,3 +129,33 @@ def test_make_policy_errors():
     env = MultiCameraEnv(load_config("n4m5"))
     with pytest.raises(ValueError, match="unknown method"):
         make_policy("nope", env)
+
+
+def test_the_oracle_on_a_layout_is_the_oracle_of_that_fixed_arena():
+    """With a layout distribution the arena is built for the largest layout: the Oracle follows
+    each episode's mounts and counts only the cameras and targets present, so it solves exactly
+    what the fixed arena of that layout (its n mounts, its m targets) solves."""
+    from amot_mj.policies.oracle import OracleSolver
+    from amot_mj.sim import Simulation
+
+    cfg = load_config("n4m5", layout={"n": [2, 4], "m": [2, 5], "mounts": "random"})
+    env = MultiCameraEnv(cfg)
+    solver = OracleSolver(env.sim)
+    seen = set()
+    for seed in range(6):
+        env.reset(seed=seed)
+        lay = env.layout
+        seen.add((lay.n, lay.m))
+        fixed = Simulation(load_config("n4m5", n_cameras=lay.n, n_targets=lay.m,
+                                       mounts=[list(p) for p in lay.mounts]))
+        ref = OracleSolver(fixed)
+        for _ in range(3):
+            env.step({a: 4 for a in env.agents})
+            pos = env.sim.target_pos.copy()
+            got, poses = solver.solve(pos)
+            want, want_poses = ref.solve(pos[:lay.m])
+            assert got == want, (seed, lay)
+            assert np.array_equal(solver.last_assignment[:lay.n, :lay.m], ref.last_assignment)
+            assert not solver.last_assignment[lay.n:].any()
+            assert not solver.last_assignment[:, lay.m:].any()
+    assert len(seen) > 2  # the layouts did differ

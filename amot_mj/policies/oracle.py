@@ -28,26 +28,49 @@ class OracleSolver:
         self.sim, self.cfg, self.chunk = sim, sim.cfg, chunk
         pans = np.arange(sim.pan_lim[0], sim.pan_lim[1] + 1)
         tilts = np.arange(sim.tilt_lim[0], sim.tilt_lim[1] + 1)
-        grid = np.array(list(itertools.product(pans, tilts)))  # (P, 2) grid indices
+        self.grid = np.array(list(itertools.product(pans, tilts)))  # (P, 2) grid indices
+        self.bits = 1 << np.arange(sim.m)
+        self._mounts = None
+        self._read_frames()
+
+    def _mount_key(self) -> bytes:
+        model, ids = self.sim.model, self.sim.mount_body_ids
+        return model.body_pos[ids].tobytes() + model.body_quat[ids].tobytes()
+
+    def _read_frames(self) -> None:
+        """Every grid pose's camera frames for the cameras' current mounts (again whenever a
+        layout moves them)."""
+        sim = self.sim
         data = mujoco.MjData(sim.model)
         data.mocap_pos[:] = sim.data.mocap_pos
-        xmat = np.empty((len(grid), sim.n, 9))
-        for p, (a, b) in enumerate(grid):
+        xmat = np.empty((len(self.grid), sim.n, 9))
+        for p, (a, b) in enumerate(self.grid):
             data.qpos[sim.pan_qadr] = a * sim.step_rad
             data.qpos[sim.tilt_qadr] = b * sim.step_rad
             mujoco.mj_kinematics(sim.model, data)
             mujoco.mj_camlight(sim.model, data)
             xmat[p] = data.cam_xmat[sim.cam_ids]
-        self.grid, self.pose_xmat = grid, xmat
+        self.pose_xmat = xmat
         self.cam_xpos = data.cam_xpos[sim.cam_ids].copy()  # on both hinge axes: pose-independent
-        self.bits = 1 << np.arange(sim.m)
+        self._mounts = self._mount_key()
 
     def solve(self, target_pos: np.ndarray):
-        """-> (metrics dict of the best configuration, (n, 2) best grid pose per camera)."""
-        cfg, n = self.cfg, self.sim.n
+        """-> (metrics dict of the best configuration, (n, 2) best grid pose per camera).
+
+        With a layout, only the cameras and targets present count: an absent or failed camera
+        covers nothing, an absent target is covered by nobody, and the metrics average over the
+        targets present (as the environment's own)."""
+        cfg, n, sim = self.cfg, self.sim.n, self.sim
+        if self._mount_key() != self._mounts:  # a layout moved the cameras
+            self._read_frames()
         visible = self.sim.line_of_sight(target_pos, self.cam_xpos)  # pose-independent
         *_, cov = coverage(cfg, self.cam_xpos[None], self.pose_xmat, target_pos,
                            None if visible is None else visible[None])  # (P, n, m)
+        cams, targets = sim.cams_present, sim.targets_present
+        count = None
+        if not (cams.all() and targets.all()):
+            cov &= cams[None, :, None] & targets[None, None, :]
+            count = max(int(targets.sum()), 1)
         patterns = cov.astype(np.int64) @ self.bits  # (P, n)
         tri = geometry.triangulation_angles(self.cam_xpos, target_pos)
         maximal = []
@@ -60,7 +83,7 @@ class OracleSolver:
         for s in range(0, len(mesh), self.chunk):
             combos = mesh[s:s + self.chunk]
             covered = ((combos[..., None] & self.bits) != 0)  # (C, n, m)
-            met = metrics.compute(covered, tri[None])
+            met = metrics.compute(covered, tri[None], count)
             c = int(np.argmax(met["vdm2c"]))
             if met["vdm2c"][c] > best_val:
                 best_val, best_combo = float(met["vdm2c"][c]), combos[c]
