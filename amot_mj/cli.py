@@ -203,6 +203,10 @@ def run_main(main, argv=None) -> int:
     """Run a script's ``main``: a user error (an `amot_mj.errors.AmotError`, a missing or existing
     file, a folder where a file is needed, a path that may not be written) prints one line
     ``error: ...`` on stderr and returns 2; anything else is a bug and keeps its traceback."""
+    from amot_mj import threads
+
+    if not threads.configured():  # a script run directly: the commands' thread count
+        threads.for_commands()
     try:
         rc = main(argv)
     except (AmotError, *USER_OS_ERRORS) as err:

@@ -12,7 +12,8 @@ from amot_mj.commands import COMMANDS, main
 def test_help_lists_every_subcommand(capsys):
     assert main(["--help"]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("usage: amot-mj SUBCOMMAND")
+    assert out.startswith("usage: amot-mj [--threads N] SUBCOMMAND")
+    assert "--threads N" in out.split("options:")[1]
     for name in ("evaluate", "train-executor", "train-coordinator", "train-marl", "sweep",
                  "render", "record", "replay", "bench", "table"):
         assert f"\n  {name} " in out, name

@@ -19,7 +19,7 @@ PKG = ROOT / "amot_mj"
 # below it, never from one above. An entry names a module or a package (all of its modules);
 # the longest entry that matches a module decides its floor.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors", "paths", "stats", "assets", "_gl", "devices", "values"),  # the ground
+    ("errors", "paths", "stats", "assets", "_gl", "devices", "values", "threads"),  # the ground
     # the config and its parts (layouts, occluders); cli: argument dataclasses, checks, run_main
     ("layouts", "occluders", "config", "seeds", "io", "storage", "cli"),
     # run plumbing under every trainer: run folders, progress logs, checkpoints, worker pipes

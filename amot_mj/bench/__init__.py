@@ -16,8 +16,10 @@ stepped by one `amot_mj.sim.world.World`) are timed per copy-step against a batc
 
 Other modes: ``--train`` (each trainer's throughput, configurations side by side, with its
 learning curves), ``--threads`` (the copies' physics serially and over two threads),
-``--sensing`` (occluders and the render detector), ``--batched`` (MuJoCo Warp) and ``--world``
-(one World of E worlds against E single worlds and E single envs, `amot_mj.bench.world`). The
+``--sensing`` (occluders and the render detector), ``--batched`` (MuJoCo Warp), ``--world``
+(one World of E worlds against E single worlds and E single envs, `amot_mj.bench.world`) and
+``--eval`` (every method's evaluation under torch's default threads, the package's default and
+one thread, `amot_mj.bench.evaluation`). The
 benchmark tables of the README and the docs are written from the committed results/bench*.json
 by ``scripts/docs_tables.py``.
 
@@ -30,6 +32,7 @@ The modules: `amot_mj.bench.subjects` (the measured envs and the timing loop),
 from __future__ import annotations
 
 from amot_mj.bench.envs import bench_envs, bench_sensing, bench_threads
+from amot_mj.bench.evaluation import bench_eval, show_eval
 from amot_mj.bench.output import (
     print_result,
     show_batched,
@@ -46,7 +49,7 @@ from amot_mj.bench.world import bench_world
 # (argument that picks the mode, measurement, table), the first one set wins; none: the envs
 MODES = (("train", bench_train, show_train), ("threads", bench_threads, show_threads),
          ("sensing", bench_sensing, show_sensing), ("batched", bench_batched, show_batched),
-         ("world", bench_world, show_world))
+         ("world", bench_world, show_world), ("eval", bench_eval, show_eval))
 
 
 def run(a) -> dict:

@@ -28,10 +28,15 @@ COMMANDS = {
 def usage() -> str:
     """The top-level help: every subcommand with its line."""
     width = max(map(len, COMMANDS))
-    lines = ["usage: amot-mj SUBCOMMAND [ARGS]   (amot-mj SUBCOMMAND --help for its arguments)",
+    lines = ["usage: amot-mj [--threads N] SUBCOMMAND [ARGS]   (amot-mj SUBCOMMAND --help for "
+             "its arguments)",
              "", "Active multi-object tracking for 3D reconstruction, on MuJoCo.", "",
              "subcommands:"]
     lines += [f"  {name:<{width}}  {text}" for name, (_, text) in COMMANDS.items()]
+    lines += ["", "options:",
+              "  --threads N  torch threads (default: OMP_NUM_THREADS if set, else 1: the "
+              "networks are small,", "               and more threads only oversubscribe the "
+              "cores)"]
     return "\n".join(lines)
 
 
@@ -48,14 +53,42 @@ def main(argv: list[str] | None = None) -> int:
 
         print(f"amot-mj {amot_mj.__version__}")
         return 0
+    threads = None
+    if argv[0] == "--threads" or argv[0].startswith("--threads="):
+        value, argv = (argv[0].split("=", 1)[1], argv[1:]) if "=" in argv[0] else (
+            (argv[1], argv[2:]) if len(argv) > 1 else (None, []))
+        threads = _threads(value)
+        if threads is None:
+            return 2
+        if not argv:
+            print(usage())
+            return 0
     name, rest = argv[0], argv[1:]
     if name not in COMMANDS:
         print(f"error: unknown subcommand {name!r}; choose one of {', '.join(COMMANDS)} "
               "(amot-mj --help)", file=sys.stderr)
         return 2
+    from amot_mj import threads as torch_threads
+
+    torch_threads.for_commands(threads)  # before the subcommand imports torch
     module = importlib.import_module(f"amot_mj.commands.{COMMANDS[name][0]}")
     prog, sys.argv[0] = sys.argv[0], f"amot-mj {name}"  # argparse's usage line names the command
     try:
         return run_main(module.main, rest)
     finally:
         sys.argv[0] = prog
+
+
+def _threads(value: str | None) -> int | None:
+    """``--threads``' value as an int in 1..MAX_THREADS, or None after printing the error."""
+    from amot_mj.threads import MAX_THREADS
+
+    try:
+        n = int(value) if value is not None else None
+    except ValueError:
+        n = None
+    if n is None or not 1 <= n <= MAX_THREADS:
+        print(f"error: --threads {value!r} must be an integer in 1..{MAX_THREADS} (amot-mj "
+              "--help)", file=sys.stderr)
+        return None
+    return n

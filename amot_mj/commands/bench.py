@@ -48,6 +48,15 @@ class Args:
     world: bool = arg(False, "time one World of --world-sizes worlds against as many single "
                       "worlds and single envs, each stepping, sensing and encoding")
     world_sizes: list[int] = arg(default_factory=lambda: [256], help="world counts for --world")
+    eval: bool = arg(False, "time the evaluation of --eval-methods under torch's default "
+                     "threads (one per core), the package's default and one thread, alternating "
+                     "fresh processes")
+    eval_methods: list[str] = arg(default_factory=lambda: ["fixed", "greedy", "scripted", "oracle",
+                                                           "hrl", "mappo", "mappo_bc", "maddpg"],
+                                  help="methods for --eval")
+    eval_preset: str = arg("n4m5", "--eval's preset")
+    eval_episodes: int = arg(3, "--eval's episodes per method")
+    eval_rounds: int = arg(3, "--eval's rounds (each setting once per round)")
     mappo_steps: int = arg(0, "with --batched: also time this many MAPPO training steps on the "
                            "warp backend at each --num-worlds, beside native MAPPO (8 copies)")
 
@@ -68,6 +77,15 @@ def check_args(a) -> None:
     check_device("device", a.device)
     check_range("train_workers", a.train_workers, 1, 64)
     check_range("mappo_steps", a.mappo_steps, 0, 10 ** 8)
+    check_range("eval_episodes", a.eval_episodes, 1, 10_000)
+    check_range("eval_rounds", a.eval_rounds, 1, 100)
+    from amot_mj.policies.registry import METHODS
+
+    bad = [m for m in a.eval_methods if m not in METHODS]
+    if bad:
+        raise UsageError(f"--eval-methods {bad} are not methods; choose from {', '.join(METHODS)}")
+    if a.eval_preset not in ALL_PRESETS:
+        load_config(a.eval_preset)
     if a.train_episode_steps is not None:
         check_range("train_episode_steps", a.train_episode_steps, 1, 1_000_000)
     if not 0.0 < a.train_scale <= 1000.0:

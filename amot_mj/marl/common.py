@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from amot_mj import seeds
+from amot_mj import seeds, threads
 from amot_mj.io import atomic_torch_save, atomic_write_json
 from amot_mj.policies.networks import mlp
 from amot_mj.runtime.checkpoints import checkpoint_errors, save_checkpoint, start_run
@@ -127,7 +127,7 @@ def begin_training(algo: str, cfg, run_dir: Path, hp, resume: bool, required=(),
         meta["backend"] = {"kind": backend, "device": device}
     ckpt = start_run(run_dir, meta, resume, required)
     torch.manual_seed(hp.seed)
-    torch.set_num_threads(1)
+    threads.for_training()
     if backend == "warp":
         from amot_mj.envs.warp import BatchedVec
 

@@ -20,8 +20,13 @@ def make_policy(name: str, env, path=None, **kwargs):
     ``"hrl-oracle-assign"`` (``path``: an executors folder), ``"scripted-oracle-assign"``,
     ``"midrange-oracle-assign"`` and ``"scripted-pair-assign"`` are in
     `amot_mj.policies.diagnostic`. Options in ``kwargs`` go to the method's constructor.
+    The first call sets torch to one thread unless ``OMP_NUM_THREADS`` is set
+    (`amot_mj.threads`): the networks are small, and more threads only oversubscribe the cores.
     """
+    from amot_mj import threads
     from amot_mj.policies.fixed import Fixed
+
+    threads.for_small_networks()  # one torch thread unless the user chose (amot_mj.threads)
     from amot_mj.policies.greedy import Greedy
     from amot_mj.policies.oracle import Oracle
 

@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from amot_mj import seeds
+from amot_mj import seeds, threads
 from amot_mj.envs.common import EpisodeTally
 from amot_mj.io import atomic_write_json
 from amot_mj.policies.io import export_sb3_policy
@@ -73,7 +73,7 @@ def train_factored(*, make_env, eval_fn, run_dir: Path, meta: dict, cfg, total_s
     """
     seeds.check_train_seed(seed)
     torch.manual_seed(seed)
-    torch.set_num_threads(1)
+    threads.for_training()
     h = {"learning_rate": 3e-4, "gamma": 0.95, "gae_lambda": 0.95, "n_steps": 128,
          "batch_size": 128, "n_epochs": 10, "clip_range": 0.2, "ent_coef": 0.0,
          "max_grad_norm": 0.5, "hidden": 64, "row_context": False, "range_mask": None, **hyper}

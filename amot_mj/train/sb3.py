@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import os
 import time
 from pathlib import Path
 
@@ -12,7 +11,7 @@ import torch
 from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.callbacks import BaseCallback
 
-from amot_mj import seeds
+from amot_mj import seeds, threads
 from amot_mj.io import atomic_write, atomic_write_json, read_json
 from amot_mj.policies.io import export_sb3_policy, safe_sb3_load
 from amot_mj.runtime.progress import ProgressLog
@@ -208,7 +207,7 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
         raise ValueError(f"algo={algo!r} is not one of {sorted(ALGOS)}")
     seeds.check_train_seed(seed)
     # Small MLPs gain nothing from intra-op threads; one thread per run lets runs share cores.
-    torch.set_num_threads(int(os.environ.get("AMOT_MJ_TORCH_THREADS", "1")))
+    threads.for_training()
     run_dir = Path(run_dir)
     latest = prepare_run(run_dir, {**meta, "algo": algo, "hyper": hyper, "seed": seed,
                                    "n_envs": n_envs}, resume)
