@@ -14,9 +14,11 @@ from amot_mj.cli import (
     run_options,
 )
 from amot_mj.errors import UsageError
+from amot_mj.locks import keep_locked, lock_scope
 from amot_mj.train.settings import CoordinatorSettings
 
 
+@lock_scope
 def main(argv=None):
     """Run ``amot-mj train-coordinator`` with ``argv`` (default: the command line)."""
     a = parse(CoordinatorSettings, argv)
@@ -56,6 +58,7 @@ def main(argv=None):
         hyper["credit"] = a.credit
     if a.bc_decisions:
         hyper.update(bc_decisions=a.bc_decisions, bc_epochs=a.bc_epochs)
+    keep_locked(run_dir)  # until summary.json is written
     res = train_coordinator(cfg, Path(a.executors), run_dir, a.total_steps, n_envs=a.n_envs,
                             seed=a.seed, hyper=hyper, batch=a.batch, **run_options(a))
     write_summary(run_dir, res)

@@ -14,9 +14,11 @@ from amot_mj.cli import (
     run_options,
 )
 from amot_mj.errors import UsageError
+from amot_mj.locks import keep_locked, lock_scope
 from amot_mj.train.settings import ExecutorSettings
 
 
+@lock_scope
 def main(argv=None):
     """Run ``amot-mj train-executor`` with ``argv`` (default: the command line)."""
     a = parse(ExecutorSettings, argv)
@@ -55,6 +57,7 @@ def main(argv=None):
             hyper["bc_centre"] = a.bc_centre
     for k in a.k:
         run_dir = Path(a.runs_dir) / a.run_name / f"k{k}"
+        keep_locked(run_dir)  # until summary.json is written
         res = train_executor(cfg, k, run_dir, a.total_steps, algo=a.algo, n_envs=a.n_envs,
                              seed=a.seed, hyper=hyper, batch=a.batch, **run_options(a))
         write_summary(run_dir, res)

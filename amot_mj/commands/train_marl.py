@@ -13,9 +13,11 @@ from amot_mj.cli import (
     run_main,
 )
 from amot_mj.errors import UsageError
+from amot_mj.locks import keep_locked, lock_scope
 from amot_mj.train.settings import MARLSettings
 
 
+@lock_scope
 def main(argv=None):
     """Run ``amot-mj train-marl`` with ``argv`` (default: the command line)."""
     a = parse(MARLSettings, argv)
@@ -63,6 +65,7 @@ def main(argv=None):
         raise UsageError(f"--backend warp does not model occluders (preset {cfg.name}); use "
                          "--backend native")
     run_dir = Path(a.runs_dir) / (a.run_name or f"{a.algo}_{cfg.name}")
+    keep_locked(run_dir)  # until summary.json is written
     common = dict(total_steps=a.total_steps, n_envs=a.n_envs, hidden=a.hidden, seed=a.seed,
                   checkpoint_every=a.checkpoint_every, gamma=a.gamma, eval_every=a.eval_every,
                   eval_episodes=a.eval_episodes)

@@ -17,6 +17,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from amot_mj.config import Config
+from amot_mj.locks import holds_run
 from amot_mj.marl.common import (
     Progress,
     begin_training,
@@ -80,6 +81,7 @@ def polyak(target: nn.Module, source: nn.Module, tau: float) -> None:
             t.mul_(1 - tau).add_(s, alpha=tau)
 
 
+@holds_run
 def train_maddpg(cfg: Config, run_dir: Path, hp: MADDPGConfig, resume: bool = False,
                  progress: bool = True, stop_after: int | None = None, workers: int = 0,
                  batch: bool = True) -> dict:

@@ -17,6 +17,7 @@ from torch import nn
 
 from amot_mj.config import Config
 from amot_mj.io import atomic_write_json
+from amot_mj.locks import holds_run
 from amot_mj.marl.common import (
     Progress,
     begin_training,
@@ -241,6 +242,7 @@ def imitate(cfg: Config, agent: MAPPOAgent, vnorm: RunningNorm, hp: MAPPOConfig)
             "bc_value_mse_first": mses[0], "bc_value_mse_last": mses[-1]}
 
 
+@holds_run
 def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = False,
                 progress: bool = True, stop_after: int | None = None, backend: str = "native",
                 device: str = "cpu", workers: int = 0, batch: bool = True) -> dict:

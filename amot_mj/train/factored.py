@@ -27,6 +27,7 @@ from torch import nn
 from amot_mj import seeds
 from amot_mj.envs.common import EpisodeTally
 from amot_mj.io import atomic_write_json
+from amot_mj.locks import holds_run
 from amot_mj.policies.io import export_sb3_policy
 from amot_mj.policies.structured import PairwiseCoordinatorPolicy
 from amot_mj.runtime.checkpoints import checkpoint_errors, save_checkpoint, start_run
@@ -59,6 +60,7 @@ def _bit_log_probs(logits: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
     return -nn.functional.binary_cross_entropy_with_logits(logits, g, reduction="none")
 
 
+@holds_run
 def train_factored(*, make_env, eval_fn, run_dir: Path, meta: dict, cfg, total_steps: int,
                    n_envs: int, seed: int, hyper: dict, resume: bool = False,
                    progress: bool = True, checkpoint_every: int = 4000, eval_every: int = 4000,

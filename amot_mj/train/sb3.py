@@ -14,6 +14,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from amot_mj import seeds
 from amot_mj.io import atomic_write, atomic_write_json, read_json
+from amot_mj.locks import holds_run
 from amot_mj.policies.io import export_sb3_policy, safe_sb3_load
 from amot_mj.runtime.progress import ProgressLog
 from amot_mj.runtime.run_folders import (
@@ -189,6 +190,7 @@ def unchecked_distributions():
         torch.distributions.Distribution.set_default_validate_args(before)
 
 
+@holds_run
 def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: int, n_envs: int,
               seed: int, stream: str, hyper: dict, evaluate_fn, steps_per_call: int = 1,
               resume: bool = False, progress: bool = True, checkpoint_every: int = 20_000,
