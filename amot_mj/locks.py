@@ -32,7 +32,7 @@ from pathlib import Path
 from amot_mj.errors import AmotError
 
 __all__ = ["LOCK_FILE", "RunLockedError", "describe_holder", "holder_record", "hold_run",
-           "holds_run", "keep_locked", "lock_holder", "lock_scope", "pid_alive"]
+           "holds_run", "keep", "keep_locked", "lock_holder", "lock_scope", "pid_alive"]
 
 LOCK_FILE = ".lock"
 _UNSUPPORTED = (errno.ENOLCK, errno.EOPNOTSUPP, errno.ENOSYS, errno.EINVAL)
@@ -264,9 +264,15 @@ def lock_scope(fn):
     return wrapper
 
 
-def keep_locked(run_dir: Path) -> None:
-    """Take the lock of ``run_dir`` (`hold_run`) until the innermost `lock_scope` ends."""
+def keep(cm):
+    """Enter the context manager ``cm`` (a lock, a lease) until the innermost `lock_scope`
+    ends; returns what it yields."""
     scopes = getattr(_SCOPES, "stack", None)
     if not scopes:
-        raise RuntimeError("keep_locked runs inside a function decorated with lock_scope")
-    scopes[-1].enter_context(hold_run(run_dir))
+        raise RuntimeError("keep runs inside a function decorated with lock_scope")
+    return scopes[-1].enter_context(cm)
+
+
+def keep_locked(run_dir: Path) -> None:
+    """Take the lock of ``run_dir`` (`hold_run`) until the innermost `lock_scope` ends."""
+    keep(hold_run(run_dir))

@@ -3,6 +3,8 @@ written in place, or a storage URI that each task uploads to."""
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,12 +18,14 @@ class Runs:
 
     ``storage`` None: the local folder ``local`` (absolute), written in place. Otherwise the
     canonical storage URI; ``scratch`` is each node's scratch root (default: its temp folder),
-    ``upload_every`` the seconds between a training's uploads."""
+    ``upload_every`` the seconds between a training's uploads; ``driver`` the token of the
+    sweep driver's lease on the storage (`driver_lease`), which its trainings' leases name."""
 
     local: Path | None = None
     storage: str | None = None
     scratch: str | None = None
     upload_every: float = 30.0
+    driver: str = ""
 
     @classmethod
     def at(cls, runs=None, storage=None, scratch=None, upload_every: float = 30.0,
@@ -79,3 +83,21 @@ class Runs:
     def where(self, path) -> str:
         """A planned run folder as the user finds it (for messages)."""
         return str(path) if self.direct else self.store().url(self.rel(path))
+
+
+@contextlib.contextmanager
+def driver_lease(runs: Runs):
+    """Hold the lease of the one sweep driver of a storage (``.driver-lease.json`` at its
+    root, `amot_mj.storage.lease.Lease`) for the ``with`` block; yields ``runs`` with its token
+    as ``driver``. A second driver on the same storage is refused, naming the first. Run folders
+    written in place (no storage) are locked one by one by their trainings instead."""
+    if runs.direct:
+        yield runs
+        return
+    from amot_mj.storage.lease import DRIVER_LEASE, LEASE_TIMEOUT, Lease
+
+    store = runs.store()
+    lease = Lease(store, DRIVER_LEASE, f"storage {store.uri} (its sweep driver)",
+                  max(LEASE_TIMEOUT, 4 * runs.upload_every))
+    with lease.holding(every=min(runs.upload_every, lease.timeout / 4)):
+        yield dataclasses.replace(runs, driver=lease.token)

@@ -103,7 +103,9 @@ def train_task(job, runs: Runs, board=None, deps: tuple[str, ...] = (),
         log_rel = f"{parent}/logs/{Path(rel).name}.log"
         log = scratch / log_rel
         mirror = Mirror(store, scratch / rel, rel, executors, log, log_rel,
-                        owner_rel=f"{parent}/logs/{Path(rel).name}.owner", token=token)
+                        owner_rel=f"{parent}/logs/{Path(rel).name}.owner", token=token,
+                        lease_group=runs.driver or "sweep",  # the run's lease, renewed by tick
+                        lease_timeout=max(300.0, 4 * runs.upload_every))
         mirror.claim()  # an earlier attempt, on a node given up for dead, stops uploading
         run_dir = fetch(store, scratch, rel, list(deps), executors_rel=executors)
         log.parent.mkdir(parents=True, exist_ok=True)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from amot_mj.cli import arg, parse, run_main
+from amot_mj.locks import keep, lock_scope
 
 
 @dataclass
@@ -45,10 +46,12 @@ class Args:
                      "test split once; Table I) or evaluation (the development split only)")
 
 
+@lock_scope
 def main(argv=None) -> int:
     """Run ``amot-mj sweep`` with ``argv`` (default: the command line)."""
     a = parse(Args, argv)
     from amot_mj.cluster import Runs, check_address, set_defaults
+    from amot_mj.cluster.run_store import driver_lease
     from amot_mj.errors import UsageError
     from amot_mj.report import report
     from amot_mj.sweep import load_sweep, run_sweep, write_manifest
@@ -60,6 +63,7 @@ def main(argv=None) -> int:
                          "leave it out for one per core")
     spec = load_sweep(a.sweep)  # the whole file is checked before Ray starts
     runs = Runs.at(a.runs, a.storage, a.scratch, a.upload_every)  # absolute, for every task
+    runs = keep(driver_lease(runs))  # one driver per storage, until this command ends
     results = Path(a.results or f"results/{spec['name']}")
     results = results if results.is_absolute() else Path(os.getcwd()) / results
     check_address(a.address)

@@ -167,6 +167,13 @@ class RunStore:
         with self.fs.open_output_stream(path) as f:
             f.write(data)
 
+    def delete(self, rel: str) -> None:
+        """Remove the stored file ``rel`` (nothing where it is gone already)."""
+        try:
+            self.fs.delete_file(self.path(rel))
+        except FileNotFoundError:
+            pass
+
     def upload(self, local: Path, rel: str) -> None:
         """Copy the local file ``local`` to ``rel``."""
         self.write_bytes(rel, Path(local).read_bytes())

@@ -8,6 +8,7 @@ import json
 import shutil
 from pathlib import Path
 
+from amot_mj.storage.lease import LEASE, LEASE_TIMEOUT, Lease
 from amot_mj.storage.store import CHECKPOINTS, SKIP_FOR_EVALUATION, RunStore, relative
 
 
@@ -70,11 +71,17 @@ class Mirror:
 
     With ``owner_rel``, the mirror first claims the run (`claim`: its token in that file) and
     uploads only while the token is still its own, so an attempt on a node Ray gave up for dead
-    never overwrites the attempt that replaced it."""
+    never overwrites the attempt that replaced it.
+
+    With ``lease_group`` (a sweep driver's token), `claim` first takes the run's lease
+    (``<rel>/.lease.json``, `amot_mj.storage.lease.Lease`): a live lease of another holder
+    (not an earlier attempt under the same driver) refuses the training; every `tick` renews
+    it, `final` removes it after ``summary.json``."""
 
     def __init__(self, store: RunStore, local: Path, rel: str, executors_rel: str | None = None,
                  log: Path | None = None, log_rel: str | None = None,
-                 owner_rel: str | None = None, token: str = ""):
+                 owner_rel: str | None = None, token: str = "",
+                 lease_group: str | None = None, lease_timeout: float = LEASE_TIMEOUT):
         self.store, self.local, self.rel = store, Path(local), rel
         self.executors_rel = executors_rel
         self.log, self.log_rel = log, log_rel
@@ -83,14 +90,27 @@ class Mirror:
         self.stage = self.local.parent / f".{self.local.name}.stage"
         self.uploads = 0
         self.owner_rel, self.token = owner_rel, token.encode()
+        self.lease = None if lease_group is None else Lease(
+            store, f"{rel}/{LEASE}", f"run folder {store.url(rel)}", lease_timeout,
+            group=lease_group)
 
     def claim(self) -> None:
-        """Take the run over (before downloading it)."""
+        """Take the run over (before downloading it): its lease, where it has one, then its
+        owner record."""
+        if self.lease is not None:
+            self.lease.acquire()
         if self.owner_rel is not None:
             self.store.write_bytes(self.owner_rel, self.token)
 
     def check_owner(self) -> None:
-        """Superseded if another attempt claimed the run since."""
+        """Superseded if another attempt claimed the run since; renews the lease."""
+        if self.lease is not None:
+            from amot_mj.locks import RunLockedError
+
+            try:
+                self.lease.renew()
+            except RunLockedError as err:
+                raise Superseded(str(err)) from None
         if self.owner_rel is not None:
             try:
                 now = self.store.read_bytes(self.owner_rel)
@@ -209,3 +229,5 @@ class Mirror:
         if summary.is_file() and self._changed("summary.json", summary):
             self._send("summary.json", summary)
         shutil.rmtree(self.stage, ignore_errors=True)
+        if self.lease is not None:
+            self.lease.release()
