@@ -163,3 +163,127 @@ def test_lock_ends_with_the_training_so_resume_in_process_works(tmp_path):
     finally:
         p.send_signal(signal.SIGKILL)
         p.wait()
+
+
+# ---- a storage: leases ------------------------------------------------------------------------
+
+TASK = """
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+from amot_mj.cli import run_main
+from amot_mj.cluster.run_store import Runs
+from amot_mj.cluster.tasks import train_task
+
+store, scratch, driver, *args = sys.argv[1:]
+job = SimpleNamespace(key="x", run_dir=Path("x"), script="train_marl.py", per_step=1,
+                      args=[*args, "--runs-dir", ".", "--run-name", "x"])
+runs = Runs(storage=store, scratch=scratch, upload_every=0.5, driver=driver)
+def main(argv):
+    out = train_task(job, runs)
+    print(out["tail"])
+    return out["rc"]
+sys.exit(run_main(main))
+"""
+
+
+def store_of(path: Path):
+    from amot_mj.storage import RunStore
+
+    return RunStore(path)
+
+
+def test_lease_refuses_a_live_holder_and_takes_over_a_stale_one(tmp_path):
+    from amot_mj.storage.lease import Lease
+
+    store, notes = store_of(tmp_path / "store"), []
+    first = Lease(store, "x/.lease.json", "run folder x", timeout=60, group="a")
+    first.acquire()
+    assert store.read_json("x/.lease.json")["token"] == first.token
+    with pytest.raises(RunLockedError) as err:
+        Lease(store, "x/.lease.json", "run folder x", timeout=60, group="b").acquire()
+    assert f"pid {os.getpid()}" in str(err.value) and socket.gethostname() in str(err.value)
+    again = Lease(store, "x/.lease.json", "run folder x", group="a", log=notes.append)
+    again.acquire()  # a later attempt under the same driver supersedes the earlier one
+    assert "an earlier attempt of the same sweep" in notes[-1]
+    with pytest.raises(RunLockedError, match="taken over"):
+        first.renew()
+    rec = store.read_json("x/.lease.json")
+    store.write_bytes("x/.lease.json", json.dumps({**rec, "beat_unix": time.time() - 120,
+                                                   "timeout_s": 60}).encode())
+    late = Lease(store, "x/.lease.json", "run folder x", group="b", log=notes.append)
+    late.acquire()
+    assert "whose last beat was 120 s ago" in notes[-1] and f"pid {os.getpid()}" in notes[-1]
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    store.write_bytes("x/.lease.json", json.dumps({**rec, "pid": dead.pid,
+                                                   "beat_unix": time.time()}).encode())
+    Lease(store, "x/.lease.json", "run folder x", group="b", log=notes.append).acquire()
+    assert f"pid {dead.pid}" in notes[-1] and "which is no longer running" in notes[-1]
+
+
+def test_lease_is_renewed_by_the_mirror_and_removed_at_its_end(tmp_path):
+    from amot_mj.storage import Mirror, Superseded
+
+    store = store_of(tmp_path / "store")
+    local = tmp_path / "scratch" / "x"
+    local.mkdir(parents=True)
+    m = Mirror(store, local, "x", owner_rel="logs/x.owner", token="t1", lease_group="a")
+    m.claim()
+    beat = store.read_json("x/.lease.json")["beat_unix"]
+    time.sleep(0.05)
+    m.tick()
+    assert store.read_json("x/.lease.json")["beat_unix"] > beat
+    other = Mirror(store, local, "x", owner_rel="logs/x.owner", token="t2", lease_group="b")
+    with pytest.raises(RunLockedError, match="is in use"):
+        other.claim()
+    (local / "summary.json").write_text("{}")
+    m.final()
+    assert store.is_file("x/summary.json") and not store.is_file("x/.lease.json")
+    other.claim()  # free again
+    Mirror(store, local, "x", owner_rel="logs/x.owner", token="t3", lease_group="b").claim()
+    with pytest.raises(Superseded):  # a later attempt under the same driver took it over
+        other.tick()
+
+
+def test_a_second_sweep_driver_on_a_storage_is_refused(tmp_path):
+    from amot_mj.cluster.run_store import Runs, driver_lease
+
+    runs = Runs.at(storage=tmp_path / "store")
+    with driver_lease(runs) as held:
+        assert held.driver and store_of(tmp_path / "store").is_file(".driver-lease.json")
+        with pytest.raises(RunLockedError, match="its sweep driver") as err, \
+                driver_lease(runs):
+            pass
+        assert f"pid {os.getpid()}" in str(err.value)
+    assert not store_of(tmp_path / "store").is_file(".driver-lease.json")
+
+
+@pytest.mark.slow
+def test_second_training_of_a_stored_run_is_refused(tmp_path):
+    """The reproducer for a storage: a sweep's training of a run, and while it trains another
+    driver's training of the same run. The second exits 2 naming the first; the stored log and
+    summary are those of the same run undisturbed."""
+    store = f"file://{tmp_path / 'store'}"
+    alone = subprocess.Popen(amot(*TRAIN, "--runs-dir", tmp_path, "--run-name", "alone"),
+                             cwd=tmp_path, env=env(), stdout=subprocess.DEVNULL,
+                             stderr=subprocess.PIPE, text=True)
+
+    def task(driver):
+        return [sys.executable, "-c", TASK, store, str(tmp_path / f"scratch-{driver}"), driver,
+                *TRAIN[1:]]
+
+    first = subprocess.Popen(task("a"), cwd=tmp_path, env=env(), stdout=subprocess.PIPE,
+                             stderr=subprocess.STDOUT, text=True)
+    wait_for(tmp_path / "store" / "x" / "checkpoints" / "latest.json", first)
+    second = subprocess.run(task("b"), cwd=tmp_path, env=env(), capture_output=True, text=True,
+                            timeout=120)
+    assert first.poll() is None, "the first training ended before the second asked"
+    assert second.returncode == 2, second.stdout + second.stderr
+    msg = second.stderr
+    assert "is in use" in msg and f"pid {first.pid}" in msg and socket.gethostname() in msg, msg
+    assert first.wait(timeout=300) == 0, first.stdout.read()
+    assert alone.wait(timeout=300) == 0, alone.stderr.read()
+    assert rows(tmp_path / "store" / "x") == rows(tmp_path / "alone")
+    assert summary(tmp_path / "store" / "x") == summary(tmp_path / "alone")
+    assert not (tmp_path / "store" / "x" / ".lease.json").exists()
