@@ -9,6 +9,8 @@
                                         (`commit_checkpoint`, `resume_checkpoint`), resumable
     best/policy.pt, best/policy.json, best/metrics.json   the best policy by periodic evaluation
     final/policy.pt, final/policy.json    the policy at the end of training
+    .lock                the lock of the training writing the folder, with a record of its holder
+                         (`amot_mj.locks`; removed when that training ends)
 """
 
 from __future__ import annotations
