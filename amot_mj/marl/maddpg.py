@@ -18,6 +18,7 @@ from torch import nn
 
 from amot_mj.config import Config
 from amot_mj.envs.team_vector import episode_ends
+from amot_mj.locks import holds_run
 from amot_mj.marl.common import (
     Progress,
     begin_training,
@@ -81,6 +82,7 @@ def polyak(target: nn.Module, source: nn.Module, tau: float) -> None:
             t.mul_(1 - tau).add_(s, alpha=tau)
 
 
+@holds_run
 def train_maddpg(cfg: Config, run_dir: Path, hp: MADDPGConfig, resume: bool = False,
                  progress: bool = True, stop_after: int | None = None, workers: int = 0,
                  batch: bool = True) -> dict:
