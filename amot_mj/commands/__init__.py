@@ -72,11 +72,12 @@ def main(argv: list[str] | None = None) -> int:
 
     torch_threads.for_commands(threads)  # before the subcommand imports torch
     module = importlib.import_module(f"amot_mj.commands.{COMMANDS[name][0]}")
-    prog, sys.argv[0] = sys.argv[0], f"amot-mj {name}"  # argparse's usage line names the command
+    # argparse's usage line, and a run folder's lock record, name the command as it was given
+    saved, sys.argv = sys.argv, [f"amot-mj {name}", *rest]
     try:
         return run_main(module.main, rest)
     finally:
-        sys.argv[0] = prog
+        sys.argv = saved
 
 
 def _threads(value: str | None) -> int | None:
