@@ -159,3 +159,28 @@ def test_the_oracle_on_a_layout_is_the_oracle_of_that_fixed_arena():
             assert not solver.last_assignment[lay.n:].any()
             assert not solver.last_assignment[:, lay.m:].any()
     assert len(seen) > 2  # the layouts did differ
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda env: make_policy(["hrl"], env), "name must be a str.*got list"),
+    (lambda env: make_policy("greedy", None), "env must be an amot_mj.MultiCameraEnv.*NoneType"),
+    (lambda env: make_policy("greedy", "n4m5"), "env must be.*got str"),
+    (lambda env: make_policy("hrl", env, path=123), "path must be a str or os.PathLike.*int"),
+    (lambda env: make_policy("hrl", env, path=b"runs"), "path must be.*bytes"),
+    (lambda env: make_policy("mappo", env, bogus=1), "'mappo' takes no option.*bogus.*none"),
+    (lambda env: make_policy("scripted", env, bogus=1), "'scripted' takes no option"),
+    (lambda env: make_policy("greedy", env, bogus=1), "'greedy' takes no option.*bogus"),
+])
+def test_make_policy_names_a_wrong_argument(call, match):
+    from amot_mj.errors import UsageError
+
+    with pytest.raises(UsageError, match=match):
+        call(MultiCameraEnv("n4m5"))
+
+
+def test_make_policy_refuses_an_executor_env():
+    from amot_mj.envs import ExecutorEnv
+    from amot_mj.errors import UsageError
+
+    with pytest.raises(UsageError, match="got ExecutorEnv"):
+        make_policy("greedy", ExecutorEnv("n4m5"))

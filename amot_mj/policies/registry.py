@@ -23,14 +23,28 @@ def make_policy(name: str, env, path=None, **kwargs):
     The first call sets torch to one thread unless ``OMP_NUM_THREADS`` is set
     (`amot_mj.threads`): the networks are small, and more threads only oversubscribe the cores.
     """
-    from amot_mj import threads
-    from amot_mj.policies.fixed import Fixed
+    import os
 
-    threads.for_small_networks()  # one torch thread unless the user chose (amot_mj.threads)
+    from amot_mj import threads
+    from amot_mj.envs.multi_camera import MultiCameraEnv
+    from amot_mj.policies.fixed import Fixed
     from amot_mj.policies.greedy import Greedy
     from amot_mj.policies.oracle import Oracle
 
+    if not isinstance(name, str):
+        raise UsageError(f"make_policy: name must be a str (one of {', '.join(METHODS)}), got "
+                         f"{type(name).__name__} {name!r:.60}")
+    if not isinstance(env, MultiCameraEnv):
+        raise UsageError(f"make_policy: env must be an amot_mj.MultiCameraEnv (every method acts "
+                         f"for the whole camera team), got {type(env).__name__}")
+    if path is not None and not isinstance(path, (str, os.PathLike)):
+        raise UsageError(f"make_policy: path must be a str or os.PathLike (a run or policy "
+                         f"folder), got {type(path).__name__}")
+    threads.for_small_networks()  # one torch thread unless the user chose (amot_mj.threads)
     builders = {"fixed": Fixed, "greedy": Greedy, "oracle": Oracle}
+    if kwargs and name in METHODS and name not in builders:
+        raise UsageError(f"method {name!r} takes no option(s) {sorted(kwargs)}; its options: "
+                         "none")
     if name == "hrl":
         from amot_mj.policies.hierarchical import Hierarchical
 
