@@ -13,6 +13,7 @@ import dataclasses
 import json
 import math
 import numbers
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -20,7 +21,7 @@ from typing import Any
 
 import yaml
 
-from amot_mj.errors import ConfigError
+from amot_mj.errors import ConfigError, UsageError
 from amot_mj.layouts import LayoutSpec, layout_spec, perimeter_mounts
 from amot_mj.occluders import normalise as _occluders
 from amot_mj.occluders import occluder_dict
@@ -311,9 +312,24 @@ def from_json(text: str) -> Config:
 def load_config(preset: str | Path = "n4m5", **overrides: Any) -> Config:
     """Load a preset by name (`n4m5 n4m6 n4m7 n6m5 n6m6`, `n4m5-occ n6m6-occ`) or a YAML file,
     then apply overrides."""
+    if isinstance(preset, bool) or not isinstance(preset, (str, os.PathLike)):
+        raise UsageError(f"load_config: preset must be a str (a preset name or a YAML path) or "
+                         f"os.PathLike, got {type(preset).__name__}")
+    if len(str(preset)) > MAX_PATH_CHARS:
+        raise ConfigError(f"preset {str(preset)[:40]!r}... is {len(str(preset))} characters "
+                          f"long, more than the {MAX_PATH_CHARS} a path may have; use one of "
+                          f"{ALL_PRESETS} or a path to a YAML file")
     path = Path(preset)
     if str(preset) in ALL_PRESETS:
         path = PRESET_DIR / f"{preset}.yaml"
+    elif path.suffix.lower() in (".yaml", ".yml") or os.sep in str(preset):
+        if path.is_dir():
+            raise ConfigError(f"config {str(preset)!r} is a folder; give a YAML file in it, or "
+                              f"one of the presets {ALL_PRESETS}")
+        if not path.is_file():
+            raise ConfigError(f"config file {str(preset)!r} does not exist (looked in "
+                              f"{path.resolve().parent}); check the path, or use one of the "
+                              f"presets {ALL_PRESETS}")
     elif not path.is_file():
         raise ConfigError(f"unknown preset {str(preset)!r}: use one of "
                           f"{ALL_PRESETS} or a path to a YAML file")
@@ -324,6 +340,7 @@ def load_config(preset: str | Path = "n4m5", **overrides: Any) -> Config:
 
 
 MAX_YAML_BYTES = 1 << 20  # a config file (the presets are under 2 kB)
+MAX_PATH_CHARS = 4096  # a config path (Linux's PATH_MAX)
 
 
 def read_yaml(path: Path) -> dict:

@@ -77,3 +77,25 @@ def test_perimeter_mounts_stay_on_the_arena_after_rounding():
     for size in (10.920124584639467, 13.3333333333, 77.7777777777):
         cfg = load_config("n4m5", arena_size=size)
         assert all(0.0 <= v <= size for xy in cfg.mounts for v in xy), cfg.mounts
+
+
+@pytest.mark.parametrize("preset, error, match", [
+    ("missing.yaml", "ConfigError", "config file 'missing.yaml' does not exist"),
+    ("no/such/dir/x.yml", "ConfigError", "does not exist"),
+    ("x" * 100_000, "ConfigError", "100000 characters long"),
+    (5, "UsageError", "preset must be a str.*got int"),
+    (["n4m5"], "UsageError", "got list"),
+])
+def test_load_config_names_a_missing_file_or_a_wrong_type(preset, error, match):
+    from amot_mj import errors
+
+    with pytest.raises(getattr(errors, error), match=match) as info:
+        load_config(preset)
+    assert len(str(info.value)) < 400  # one readable line, never the whole input
+
+
+def test_load_config_refuses_a_folder(tmp_path):
+    from amot_mj.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="is a folder"):
+        load_config(str(tmp_path) + "/")
