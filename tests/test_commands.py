@@ -120,3 +120,46 @@ def test_evaluate_help_names_every_method():
 
     help_text = next(f for f in fields(Args) if f.name == "methods").metadata["help"]
     assert sorted(help_text.removeprefix("methods: ").split()) == sorted(METHODS)
+
+
+# ---- the trainers' settings and hyperparameters check their values ----
+@pytest.mark.parametrize("cls, bad, says", [
+    ("ExecutorSettings", {"bc_noise": 1.5}, "--bc-noise 1.5 must be in [0, 1)"),
+    ("ExecutorSettings", {"k": [9]}, "--k 9 is out of range"),
+    ("CoordinatorSettings", {"policy": "cnn"}, "--policy 'cnn' is not pairwise or mlp"),
+    ("CoordinatorSettings", {"n_envs": 2, "workers": 3}, "--workers 3 must be in 0..--n-envs (2)"),
+    ("MARLSettings", {"gamma": 1.5}, "--gamma 1.5 must be in (0, 1)"),
+    ("MARLSettings", {"algo": "mappo", "critic_lr": 0.1}, "--critic-lr is a MADDPG setting"),
+])
+def test_each_trainers_settings_refuse_a_bad_value(cls, bad, says):
+    from amot_mj.errors import UsageError
+    from amot_mj.train import settings
+
+    settings_cls = getattr(settings, cls)
+    assert settings_cls().check() == settings_cls()  # the defaults pass
+    with pytest.raises(UsageError) as err:
+        settings_cls(**bad).check()
+    assert says in str(err.value)
+
+
+@pytest.mark.parametrize("which, bad, says", [
+    ("mappo", {"lr": 0.0}, "MAPPOConfig.lr = 0.0 must be a number in (0, 1)"),
+    ("mappo", {"gamma": 1.2}, "MAPPOConfig.gamma = 1.2 must be a number in (0, 1]"),
+    ("mappo", {"total_steps": 0}, "MAPPOConfig.total_steps = 0 must be an integer >= 1"),
+    ("mappo", {"clip": -0.1}, "MAPPOConfig.clip"),
+    ("mappo", {"minibatches": 9, "rollout": 2, "n_envs": 4}, "exceeds the 8 samples"),
+    ("maddpg", {"tau": 0.0}, "MADDPGConfig.tau = 0.0 must be a number in (0, 1]"),
+    ("maddpg", {"explore_eps": 1.0}, "MADDPGConfig.explore_eps = 1.0 must be a number in [0, 1)"),
+    ("maddpg", {"batch_size": 0}, "MADDPGConfig.batch_size = 0 must be an integer >= 1"),
+])
+def test_the_marl_hyperparameters_refuse_a_bad_value(which, bad, says):
+    from amot_mj.errors import ConfigError
+    from amot_mj.marl.maddpg import MADDPGConfig
+    from amot_mj.marl.mappo import MAPPOConfig
+
+    cls = MAPPOConfig if which == "mappo" else MADDPGConfig
+    cls()  # the defaults pass
+    with pytest.raises(ConfigError) as err:
+        cls(**bad)
+    assert says in str(err.value) and ("the default is" in str(err.value) or "fewer" in says
+                                       or "exceeds" in says)

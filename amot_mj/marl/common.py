@@ -15,10 +15,38 @@ from amot_mj.runtime.checkpoints import checkpoint_errors, save_checkpoint, star
 from amot_mj.runtime.progress import ProgressLog
 from amot_mj.train.advantages import gae
 
-__all__ = ["Progress", "Validator", "begin_training", "checkpoint_errors", "finish_training", "gae",
-           "mlp", "save_checkpoint", "start_run", "validation_vdm2c"]
+__all__ = ["Progress", "Validator", "begin_training", "check_fields", "checkpoint_errors",
+           "finish_training", "gae", "mlp", "save_checkpoint", "start_run", "validation_vdm2c"]
 
 Progress = ProgressLog  # the one progress logger (progress.csv, TensorBoard, tqdm)
+
+# what each kind of hyperparameter allows: (test, the range in words)
+_RANGES = {"counts": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
+           "open_unit": (lambda v: 0.0 < v < 1.0, "a number in (0, 1)"),
+           "unit": (lambda v: 0.0 < v <= 1.0, "a number in (0, 1]"),
+           "fractions": (lambda v: 0.0 <= v < 1.0, "a number in [0, 1)"),
+           "nonnegative": (lambda v: v >= 0, "a number >= 0"),
+           "positive": (lambda v: v > 0, "a number > 0")}
+
+
+def check_fields(hp, **groups) -> None:
+    """The hyperparameters ``hp`` (a dataclass) in range: ``groups`` maps a kind of `_RANGES`
+    (counts, open_unit, unit, fractions, nonnegative, positive) to field names. ConfigError
+    naming the field, its value, the range and the field's default otherwise."""
+    import dataclasses
+    import math
+
+    from amot_mj.errors import ConfigError
+
+    defaults = {f.name: f.default for f in dataclasses.fields(hp)}
+    for kind, names in groups.items():
+        test, words = _RANGES[kind]
+        for name in names:
+            v = getattr(hp, name)
+            number = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            if not number or not test(v):
+                raise ConfigError(f"{type(hp).__name__}.{name} = {v!r} must be {words}; give "
+                                  f"such a value (the default is {defaults[name]!r})")
 
 
 def validation_vdm2c(cfg, act, episodes: int) -> dict:

@@ -20,6 +20,7 @@ from amot_mj.config import Config
 from amot_mj.marl.common import (
     Progress,
     begin_training,
+    check_fields,
     checkpoint_errors,
     finish_training,
     make_validator,
@@ -51,6 +52,14 @@ class MADDPGConfig:
     checkpoint_every: int = 50_000
     eval_every: int = 0  # control steps between best-checkpoint validations (0: none)
     eval_episodes: int = 10
+
+    def __post_init__(self):
+        check_fields(self, counts=("total_steps", "n_envs", "buffer_size", "batch_size",
+                                   "train_every", "gradient_steps", "hidden", "checkpoint_every",
+                                   "eval_episodes"),
+                     open_unit=("actor_lr", "critic_lr"), unit=("gamma", "tau"),
+                     fractions=("explore_eps",), nonnegative=("learning_starts", "eval_every"),
+                     positive=("temperature",))
 
 
 class Critic(nn.Module):

@@ -16,10 +16,12 @@ import torch
 from torch import nn
 
 from amot_mj.config import Config
+from amot_mj.errors import ConfigError
 from amot_mj.io import atomic_write_json
 from amot_mj.marl.common import (
     Progress,
     begin_training,
+    check_fields,
     checkpoint_errors,
     finish_training,
     gae,
@@ -56,6 +58,20 @@ class MAPPOConfig:
     bc_epochs: int = 20
     bc_lr: float = 1e-3
     bc_noise: float = 0.3  # chance that a camera executes a random action (label: the teacher's)
+
+    def __post_init__(self):
+        check_fields(self, counts=("total_steps", "n_envs", "rollout", "epochs", "minibatches",
+                                   "hidden", "checkpoint_every", "eval_episodes", "bc_epochs"),
+                     open_unit=("lr", "bc_lr", "clip"), unit=("gamma", "gae_lambda"),
+                     fractions=("ent_coef", "bc_noise"),
+                     nonnegative=("vf_coef", "max_grad_norm", "eval_every", "bc_steps"))
+        if self.minibatches > self.rollout * self.n_envs:
+            raise ConfigError(f"MAPPOConfig.minibatches = {self.minibatches} exceeds the "
+                              f"{self.rollout * self.n_envs} samples of a rollout (rollout x "
+                              "n_envs); give fewer minibatches or a longer rollout")
+        if self.bc_steps >= self.total_steps:
+            raise ConfigError(f"MAPPOConfig.bc_steps = {self.bc_steps} must be below total_steps "
+                              f"= {self.total_steps} (the demonstrations count in the budget)")
 
 
 class RunningNorm:

@@ -24,6 +24,7 @@ from amot_mj.runtime.run_folders import (
     read_latest,
 )
 from amot_mj.runtime.workers import make_vec_env
+from amot_mj.train.settings import SB3_N_STEPS
 
 ALGOS = {"ppo": PPO, "dqn": DQN}
 
@@ -151,7 +152,7 @@ def make_model(algo: str, vec_env, hyper: dict, seed: int, tb_dir: Path):
     common = dict(seed=seed, device="cpu", verbose=0, tensorboard_log=str(tb_dir),
                   learning_rate=hyper.get("learning_rate", 3e-4), gamma=hyper.get("gamma", 0.95))
     if algo == "ppo":
-        return PPO(policy_class(algo, hyper), vec_env, n_steps=hyper.get("n_steps", 256),
+        return PPO(policy_class(algo, hyper), vec_env, n_steps=hyper.get("n_steps", SB3_N_STEPS),
                    batch_size=hyper.get("batch_size", 256), n_epochs=hyper.get("n_epochs", 10),
                    ent_coef=hyper.get("ent_coef", 0.0), clip_range=hyper.get("clip_range", 0.2),
                    gae_lambda=hyper.get("gae_lambda", 0.95),

@@ -4,16 +4,22 @@
 `amot-mj train-coordinator`) and `MARLSettings` (MAPPO and MADDPG, `amot-mj train-marl`). The
 command line parses its arguments into them (each field is a ``--flag``, its help the field's),
 and a sweep file's ``args`` for a trainer are checked against the same fields
-(`amot_mj.sweep.schema`). ``SETTINGS`` maps each trainer's command module to its dataclass.
+(`amot_mj.sweep.schema`). Each has a ``check()`` that holds every rule of its values (a
+`UsageError` naming the flag and what is allowed): the command line, the sweep's jobs and the
+trainer (`amot_mj.trainers`) all call it. ``SETTINGS`` maps each trainer's command module to its
+dataclass.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from amot_mj.cli import arg, set_arg
+from amot_mj.cli import arg, check_range, check_training_args, set_arg
+from amot_mj.errors import UsageError
 
-__all__ = ["SETTINGS", "CoordinatorSettings", "ExecutorSettings", "MARLSettings"]
+__all__ = ["SB3_N_STEPS", "SETTINGS", "CoordinatorSettings", "ExecutorSettings", "MARLSettings"]
+
+SB3_N_STEPS = 256  # SB3 PPO's rollout per environment copy where a run does not set n_steps
 
 
 @dataclass
@@ -58,6 +64,33 @@ class ExecutorSettings:
     progress: bool = arg(True, "show a progress bar")
     stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)")
 
+    def check(self) -> ExecutorSettings:
+        """Every rule of these settings; UsageError naming the flag otherwise. Returns self."""
+        check_training_args(self)
+        if not self.k:
+            raise UsageError("--k needs at least one number of targets (for example --k 1 2 3)")
+        for k in self.k:
+            check_range("k", k, 1, 8)
+        if self.algo not in ("ppo", "dqn"):
+            raise UsageError(f"--algo {self.algo!r} is not ppo or dqn")
+        if self.bc_steps and self.algo != "ppo":
+            raise UsageError("--bc-steps needs --algo ppo (an actor-critic policy)")
+        check_range("bc_steps", self.bc_steps, 0, 10_000_000)
+        check_range("bc_epochs", self.bc_epochs, 1, 1000)
+        from amot_mj.control import CENTRES
+
+        if self.bc_centre not in CENTRES:
+            raise UsageError(f"--bc-centre {self.bc_centre!r} is not one of {', '.join(CENTRES)}")
+        if self.bc_centre != "mean" and not self.bc_steps:
+            raise UsageError(f"--bc-centre {self.bc_centre} chooses the cloned tracker; it needs "
+                             "--bc-steps N > 0 (cloning is off by default)")
+        if not 0.0 <= self.bc_noise < 1.0:
+            raise UsageError(f"--bc-noise {self.bc_noise} must be in [0, 1)")
+        _check_workers(self.workers, self.n_envs)
+        if not 0.0 < self.learning_rate < 1.0:
+            raise UsageError(f"--learning-rate {self.learning_rate} must be in (0, 1)")
+        return self
+
 
 @dataclass
 class CoordinatorSettings:
@@ -100,6 +133,34 @@ class CoordinatorSettings:
     progress: bool = arg(True, "show a progress bar")
     stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)")
 
+    def check(self) -> CoordinatorSettings:
+        """Every rule of these settings; UsageError naming the flag otherwise. Returns self."""
+        check_training_args(self)
+        if self.policy not in ("pairwise", "mlp"):
+            raise UsageError(f"--policy {self.policy!r} is not pairwise or mlp")
+        check_range("hidden", self.hidden, 1, 4096)
+        for w in self.net_arch:
+            check_range("net_arch", w, 1, 4096)
+        check_range("n_steps", self.n_steps, 1, 1_000_000)
+        if self.n_steps * self.n_envs < 2:  # SB3's PPO asserts it
+            raise UsageError(f"--n-steps {self.n_steps} x --n-envs {self.n_envs} must be at least "
+                             "2 (PPO needs two steps per rollout)")
+        check_range("batch_size", self.batch_size, 2, self.n_steps * self.n_envs)  # PPO: > 1
+        if not 0.0 < self.learning_rate < 1.0 or not 0.0 <= self.gamma <= 1.0 or \
+                not 0.0 <= self.ent_coef <= 1.0:
+            raise UsageError(f"--learning-rate {self.learning_rate} must be in (0, 1), --gamma "
+                             f"{self.gamma} and --ent-coef {self.ent_coef} in [0, 1]")
+        check_range("bc_decisions", self.bc_decisions, 0, 10_000_000)
+        check_range("bc_epochs", self.bc_epochs, 1, 1000)
+        _check_workers(self.workers, self.n_envs)
+        if self.credit not in ("joint", "per-target"):
+            raise UsageError(f"--credit {self.credit!r} is not joint or per-target")
+        if self.credit == "per-target" and (self.policy != "pairwise" or self.bc_decisions):
+            raise UsageError("--credit per-target needs --policy pairwise and no --bc-decisions")
+        if self.mask_range and self.policy != "pairwise":
+            raise UsageError("--mask-range needs --policy pairwise")
+        return self
+
 
 @dataclass
 class MARLSettings:
@@ -141,6 +202,55 @@ class MARLSettings:
     progress: bool = arg(True, "show a progress bar")
     stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)")
 
+    @property
+    def copies(self) -> int:
+        """The environment copies the run steps: ``num_worlds`` (warp), else ``n_envs``."""
+        return self.n_envs if self.num_worlds is None else self.num_worlds
+
+    def check(self) -> MARLSettings:
+        """Every rule of these settings that needs no config (the trainer checks the preset's
+        occluders against the backend); UsageError naming the flag otherwise. Returns self."""
+        if self.algo not in ("mappo", "maddpg"):
+            raise UsageError(f"--algo {self.algo!r} is not mappo or maddpg")
+        check_training_args(self)
+        check_range("hidden", self.hidden, 1, 4096)
+        for name in ("lr", "critic_lr"):
+            value = getattr(self, name)
+            if value is not None and not (isinstance(value, float) and 0.0 < value < 1.0):
+                raise UsageError(f"--{name.replace('_', '-')} {value!r} must be in (0, 1)")
+        if self.backend not in ("native", "warp"):
+            raise UsageError(f"--backend {self.backend!r} is not native or warp")
+        if self.backend == "warp" and self.algo != "mappo":
+            raise UsageError("--backend warp runs MAPPO only (MADDPG's replay loop stays native)")
+        if self.num_worlds is not None:
+            if self.backend != "warp":
+                raise UsageError("--num-worlds needs --backend warp")
+            check_range("num_worlds", self.num_worlds, 1, 1_000_000)
+        _check_workers(self.workers, self.copies)
+        if self.workers and self.backend != "native":
+            raise UsageError("--workers steps native copies; the warp backend batches its worlds")
+        if self.critic_lr is not None and self.algo != "maddpg":
+            raise UsageError("--critic-lr is a MADDPG setting (MAPPO's --lr covers its critic)")
+        if self.ent_coef is not None and (self.algo != "mappo" or not 0.0 <= self.ent_coef < 1.0):
+            raise UsageError(f"--ent-coef {self.ent_coef!r} is a MAPPO setting in [0, 1)")
+        if self.explore_eps is not None and (self.algo != "maddpg" or
+                                             not 0.0 <= self.explore_eps < 1.0):
+            raise UsageError(f"--explore-eps {self.explore_eps!r} is a MADDPG setting in [0, 1)")
+        if not (isinstance(self.gamma, float) and 0.0 < self.gamma < 1.0):
+            raise UsageError(f"--gamma {self.gamma!r} must be in (0, 1)")
+        check_range("eval_episodes", self.eval_episodes, 1, 1000)
+        check_range("bc_epochs", self.bc_epochs, 1, 10_000)
+        if self.bc_steps and (self.algo != "mappo" or self.backend != "native"):
+            raise UsageError("--bc-steps clones the scripted policy into MAPPO (native backend) "
+                             "only")
+        check_range("bc_steps", self.bc_steps, 0, max(self.total_steps - 1, 0))
+        return self
+
 
 SETTINGS = {"train_executor": ExecutorSettings, "train_coordinator": CoordinatorSettings,
             "train_marl": MARLSettings}
+
+
+def _check_workers(workers: int, n_envs: int) -> None:
+    if not 0 <= workers <= n_envs:
+        raise UsageError(f"--workers {workers} must be in 0..--n-envs ({n_envs})")
