@@ -34,6 +34,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("evaluate",),
     ("train",),  # the trainers: SB3 phases, imitation, factored coordinator
     ("marl",),  # the MARL trainers (MAPPO, MADDPG) and their vectorised copies
+    ("trainers",),  # every trainer as a function of its settings (the commands, a sweep's tasks)
     ("bench",),  # the benchmark: the envs, batches and trainers it measures are all below
     ("render",),  # recording a rollout, replay, video, Rerun (above evaluate and policies)
     ("cluster",),  # a sweep's Ray tasks: train, upload, evaluate

@@ -1,0 +1,122 @@
+"""The trainers as functions of their settings: `run_executor`, `run_coordinator`, `run_marl`.
+
+Each takes its settings dataclass (`amot_mj.train.settings`), checks it, builds the config,
+trains (resuming where ``resume`` is set), writes the run's ``summary.json`` and prints one
+summary line; it returns the summary (the executors: one per k). The command line
+(``amot-mj train-*``) parses its arguments into the settings and calls the function; a sweep's
+Ray task (`amot_mj.cluster.train_task`) calls it in its own process with the settings its job
+carries. ``TRAINERS`` maps each trainer's name to its settings class and function.
+
+Everything a training's numbers depend on is set by the training itself (the seeds of torch,
+NumPy and the environment copies, torch's thread count), so two trainings in one process give
+the numbers each gives alone.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from amot_mj.cli import config_overrides, run_options
+from amot_mj.errors import UsageError
+from amot_mj.train.settings import CoordinatorSettings, ExecutorSettings, MARLSettings
+
+__all__ = ["TRAINERS", "run", "run_coordinator", "run_executor", "run_marl"]
+
+
+def run_executor(s: ExecutorSettings) -> list[dict]:
+    """Train the executors of ``s`` (one run per k under ``<runs_dir>/<run_name>/k<k>``)."""
+    s.check()
+    from amot_mj.config import load_config
+    from amot_mj.train.phases import summary_line, train_executor, write_summary
+
+    cfg = load_config(s.preset, **config_overrides(s, {
+        "episode_steps": "episode_steps", "targets": "executor_targets", "beta": "beta",
+        "alpha": "executor_alpha", "cover_bonus": "executor_cover_bonus"}))
+    hyper = {"net_arch": s.net_arch, "learning_rate": s.learning_rate}
+    if s.bc_steps:
+        hyper.update(bc_steps=s.bc_steps, bc_epochs=s.bc_epochs, bc_noise=s.bc_noise)
+        if s.bc_centre != "mean":  # the default stays out of hyper: earlier runs resume unchanged
+            hyper["bc_centre"] = s.bc_centre
+    out = []
+    for k in s.k:
+        run_dir = Path(s.runs_dir) / s.run_name / f"k{k}"
+        res = train_executor(cfg, k, run_dir, s.total_steps, algo=s.algo, n_envs=s.n_envs,
+                             seed=s.seed, hyper=hyper, batch=s.batch, **run_options(s))
+        write_summary(run_dir, res)
+        print(summary_line(f"executor k={k} -> {run_dir}", res), flush=True)
+        out.append(res)
+    return out
+
+
+def run_coordinator(s: CoordinatorSettings) -> dict:
+    """Train the coordinator of ``s`` over its frozen executors (``s.executors``)."""
+    s.check()
+    from amot_mj.config import load_config
+    from amot_mj.train.phases import summary_line, train_coordinator, write_summary
+
+    cfg = load_config(s.preset, **config_overrides(s))
+    run_dir = Path(s.runs_dir) / (s.run_name or f"coordinator_{cfg.name}")
+    hyper = {k: getattr(s, k) for k in ("policy", "hidden", "row_context", "mask_range",
+                                        "net_arch", "ent_coef",
+                                        "learning_rate", "gamma", "n_steps", "batch_size")}
+    if s.credit != "joint":
+        hyper["credit"] = s.credit
+    if s.bc_decisions:
+        hyper.update(bc_decisions=s.bc_decisions, bc_epochs=s.bc_epochs)
+    res = train_coordinator(cfg, Path(s.executors), run_dir, s.total_steps, n_envs=s.n_envs,
+                            seed=s.seed, hyper=hyper, batch=s.batch, **run_options(s))
+    write_summary(run_dir, res)
+    print(summary_line(f"coordinator {cfg.name} -> {run_dir}", res), flush=True)
+    return res
+
+
+def run_marl(s: MARLSettings) -> dict:
+    """Train the MAPPO or MADDPG baseline of ``s``."""
+    s.check()
+    from amot_mj.config import load_config
+    from amot_mj.io import atomic_write_json
+    from amot_mj.marl.maddpg import MADDPGConfig, train_maddpg
+    from amot_mj.marl.mappo import MAPPOConfig, train_mappo
+
+    cfg = load_config(s.preset, **config_overrides(s))
+    if s.backend == "warp" and cfg.occluders:
+        raise UsageError(f"--backend warp does not model occluders (preset {cfg.name}); use "
+                         "--backend native")
+    run_dir = Path(s.runs_dir) / (s.run_name or f"{s.algo}_{cfg.name}")
+    common = dict(total_steps=s.total_steps, n_envs=s.copies, hidden=s.hidden, seed=s.seed,
+                  checkpoint_every=s.checkpoint_every, gamma=s.gamma, eval_every=s.eval_every,
+                  eval_episodes=s.eval_episodes)
+    if s.algo == "mappo":
+        lrs = {} if s.lr is None else {"lr": s.lr}
+        if s.ent_coef is not None:
+            lrs["ent_coef"] = s.ent_coef
+        if s.bc_steps:
+            lrs.update(bc_steps=s.bc_steps, bc_epochs=s.bc_epochs)
+        res = train_mappo(cfg, run_dir, MAPPOConfig(**common, **lrs), s.resume, s.progress,
+                          s.stop_after, backend=s.backend, device=s.device, workers=s.workers,
+                          batch=s.batch)
+    else:
+        lrs = {k: v for k, v in (("actor_lr", s.lr), ("critic_lr", s.critic_lr),
+                                 ("explore_eps", s.explore_eps)) if v is not None}
+        res = train_maddpg(cfg, run_dir, MADDPGConfig(**common, **lrs), s.resume, s.progress,
+                           s.stop_after, workers=s.workers, batch=s.batch)
+    atomic_write_json(run_dir / "summary.json", res)
+    recent = res["recent_vdm2c"]
+    print(f"{s.algo} {cfg.name} -> {run_dir}: {res['num_timesteps']} steps, {res['wall_s']:.0f} s, "
+          f"{res['steps_per_s']:.0f} steps/s, " + ("no training episode ended yet" if recent is None
+                                                    else f"recent training VDM2C {recent:.3f}"),
+          flush=True)
+    return res
+
+
+TRAINERS = {"executor": (ExecutorSettings, run_executor),
+            "coordinator": (CoordinatorSettings, run_coordinator),
+            "marl": (MARLSettings, run_marl)}
+
+
+def run(trainer: str, settings):
+    """Run the trainer named ``trainer`` (a key of ``TRAINERS``) with its ``settings``."""
+    cls, fn = TRAINERS[trainer]
+    if not isinstance(settings, cls):
+        raise UsageError(f"trainer {trainer} takes {cls.__name__}, not {type(settings).__name__}")
+    return fn(settings)
