@@ -31,18 +31,26 @@ def test_plan_matches_budgets_and_dependencies(tmp_path):
     ex = 2 * 256  # SB3 rounds each executor's 128 steps up to one rollout of 1 x 256
     assert jobs["seed0/mappo_n4m5"].total_steps == ex + 64 * 5
     assert jobs["seed0/mappo_bc_n4m5"].total_steps == ex + 64 * 5  # demonstrations inside it
-    assert "--seed" in jobs["seed1/mappo_n4m5"].args
+    # each job carries its trainer's settings, built and checked as the command line's are
+    from amot_mj.train.settings import CoordinatorSettings, MARLSettings
+
+    mappo = jobs["seed1/mappo_n4m5"]
+    assert (mappo.trainer, type(mappo.settings)) == ("marl", MARLSettings)
+    assert (mappo.settings.seed, mappo.settings.algo, mappo.settings.hidden) == (1, "mappo", 8)
+    assert mappo.settings.runs_dir == str(tmp_path / "smoke" / "seed1")
+    assert (coord.trainer, type(coord.settings)) == ("coordinator", CoordinatorSettings)
+    assert coord.executors == str(tmp_path / "smoke" / "seed1" / "executors")
     # the search's choice sets the searched arguments of every preset's main runs; the variant
     # takes its base method's choice
-    args = jobs["seed1/coordinator_n6m5"].args
-    assert args[args.index("--learning-rate") + 1] == "0.001"
+    assert coord.settings.learning_rate == 0.001
     for key in ("seed0/mappo_n6m5", "seed0/mappo_bc_n6m5"):
-        args = jobs[key].args
-        assert args[args.index("--lr") + 1] == "0.0005"
+        assert jobs[key].settings.lr == 0.0005
     # every learned method keeps its best checkpoint on the same cadence of control steps
-    assert jobs["seed0/mappo_n4m5"].args[jobs["seed0/mappo_n4m5"].args.index("--eval-every") + 1] \
-        == "200"
-    assert coord.args[coord.args.index("--eval-every") + 1] == "40"  # 200 / coordinator_period
+    assert jobs["seed0/mappo_n4m5"].settings.eval_every == 200
+    assert coord.settings.eval_every == 40  # 200 / coordinator_period
+    assert (jobs["seed0/mappo_n4m5"].kind, jobs["seed0/mappo_bc_n4m5"].kind, coord.kind,
+            jobs["seed0/executors/k1"].kind) == ("marl:mappo", "marl:mappo+bc", "coordinator",
+                                                 "executor:ppo")
 
 
 def test_demonstrations_count_in_the_matched_budget(tmp_path):
@@ -56,8 +64,7 @@ def test_demonstrations_count_in_the_matched_budget(tmp_path):
     spec = load_sweep(f)
     jobs = {j.key: j for j in plan(spec, tmp_path, CHOICE)}
     assert jobs["seed0/mappo_n4m5"].total_steps == 2 * (256 + 300) + 64 * 5
-    args = jobs["seed0/mappo_bc_n4m5"].args
-    assert args[args.index("--bc-steps") + 1] == "600"
+    assert jobs["seed0/mappo_bc_n4m5"].settings.bc_steps == 600
     trials = {j.key: j for j in search_jobs(spec, tmp_path)}
     # a trial at half the budget: executors at half (64 -> one rollout of 256, 150 demos each)
     # plus 32 decisions x 5
@@ -83,8 +90,7 @@ def test_search_gives_every_method_the_same_effort(tmp_path):
         assert h["gamma"] == pytest.approx(m["gamma"] ** 5, rel=1e-3)  # per decision of 5 steps
         assert h["hidden"] == m["hidden"] and 1e-4 <= m["lr"] <= 3e-3
     assert drawn == draw_trials(spec["search"])  # the same search every time
-    lr = trials["search/mappo_n4m5_t1"].args
-    assert lr[lr.index("--lr") + 1] == str(drawn["mappo"][1]["lr"])
+    assert trials["search/mappo_n4m5_t1"].settings.lr == drawn["mappo"][1]["lr"]
     assert read_choice(spec, tmp_path) is None
 
 
@@ -213,10 +219,10 @@ def test_smoke_sweep_resumes_and_skips(tmp_path):
     spec = load_sweep(SMOKE)
     jobs = {j.key: j for j in search_jobs(spec, runs)}
     # interrupt one training half way, as a killed run would leave it
+    from amot_mj.trainers import run
+
     j = jobs["search/mappo_n4m5_t0"]
-    out = subprocess.run([sys.executable, *j.command()[1:], "--stop-after", "600"], cwd=ROOT,
-                         capture_output=True, text=True, timeout=600)
-    assert out.returncode == 0, out.stderr
+    run(j.trainer, j.to_run(stop_after=600))
     assert j.state() == "partial"
     out = sweep("--runs", runs, "--results", res)
     assert out.returncode == 0, out.stdout + out.stderr
@@ -453,3 +459,112 @@ def test_a_report_refuses_unfinished_trainings(tmp_path):
               "--no-train"])
     assert not (tmp_path / "res" / "protocol.json").exists()
     assert not list((tmp_path / "res").glob("*/*.json"))  # nothing evaluated
+
+
+# ---- a training runs inside its Ray task's process (here: the task called directly) ----
+def _job(runs_dir, trainer="marl", steps=200, preset="n4m5", **args):
+    from amot_mj.sweep import Job, make_settings
+
+    sdir = Path(runs_dir) / "t" / "seed0"
+    if trainer == "marl":
+        fixed = {"algo": "mappo", "preset": preset, "runs_dir": str(sdir),
+                 "run_name": f"mappo_{preset}", "total_steps": steps, "seed": 0}
+        args = {"n_envs": 2, "hidden": 8, "eval_every": steps, "eval_episodes": 1,
+                "checkpoint_every": steps, "set": ["episode_steps=20"], **args}
+        run = f"mappo_{preset}"
+    else:
+        fixed = {"k": [1], "runs_dir": str(sdir), "run_name": "executors",
+                 "total_steps": steps, "seed": 0}
+        args = {"n_envs": 1, "net_arch": [8], "episode_steps": 20, "eval_episodes": 1,
+                "eval_every": steps, "checkpoint_every": steps, **args}
+        run = "executors/k1"
+    return Job(f"seed0/{run}", trainer, make_settings(trainer, fixed, args, "test"), sdir / run,
+               steps)
+
+
+def test_a_task_trains_in_its_own_process_and_logs_there(tmp_path, capfd):
+    from amot_mj.cluster import USER_ERROR, Runs, train_task
+    from amot_mj.runtime.stop import stop_requested
+
+    runs = Runs.coerce(tmp_path / "runs")
+    job = _job(runs.local)
+    res = train_task(job, runs)
+    print("after the training")
+    out = capfd.readouterr()
+    assert res["rc"] == 0 and res["steps"] == 200 and res["wall_s"] > 0, res
+    assert job.state() == "done" and "mappo n4m5 ->" in res["tail"]
+    log = (job.run_dir.parent / "logs" / "mappo_n4m5.log").read_text()
+    assert "mappo n4m5 ->" in log  # the training's output is in its log, not this process's
+    assert "mappo n4m5 ->" not in out.out + out.err and "after the training" in out.out
+    assert not stop_requested()
+    # a user error raised by the trainer: its one line in the log's tail, the user error status
+    bad = _job(runs.local, preset="n4m5-occ", backend="warp")
+    res = train_task(bad, runs)
+    assert res["rc"] == USER_ERROR, res
+    assert res["tail"].splitlines()[-1] == ("error: --backend warp does not model occluders "
+                                           "(preset n4m5-occ); use --backend native")
+
+
+def test_a_superseded_attempt_stops_its_training(tmp_path, monkeypatch):
+    """Another attempt claiming the run (`Superseded` on an upload) stops the training at its
+    next rollout: the task returns long before the budget, and its scratch folder is gone."""
+    import time
+
+    from amot_mj.cluster import SUPERSEDED, Runs, train_task
+    from amot_mj.runtime.stop import stop_requested
+    from amot_mj.storage import Superseded
+
+    def claimed(self):
+        raise Superseded("another attempt owns the run")
+
+    monkeypatch.setattr("amot_mj.storage.Mirror.tick", claimed)
+    runs = Runs.at(storage=tmp_path / "store", scratch=tmp_path / "scratch", upload_every=0.1)
+    job = _job(Path("."), steps=10_000_000)  # planned relative to the storage root
+    t0 = time.perf_counter()
+    res = train_task(job, runs)
+    assert res["rc"] == SUPERSEDED and time.perf_counter() - t0 < 120, res
+    assert list((tmp_path / "scratch").iterdir()) == [] and not stop_requested()
+    assert not (tmp_path / "store" / "t" / "seed0" / "mappo_n4m5" / "summary.json").exists()
+
+
+@pytest.mark.slow
+def test_two_trainings_in_one_process_give_what_each_gives_alone(tmp_path):
+    """A sweep's worker process runs one training after another: with the same seed, the second
+    gives the same progress log (less its wall times) and the same weights as the first, whatever
+    ran between them and whatever global state it left."""
+    import numpy as np
+    import torch
+
+    from amot_mj.cluster import Runs, train_task
+
+    def curve(run_dir):
+        rows = [r.split(",") for r in (run_dir / "progress.csv").read_text().splitlines()]
+        return [r[:1] + r[2:] for r in rows]  # every column but wall_s
+
+    for trainer, steps in (("marl", 400), ("executor", 256)):
+        got = []
+        for i in range(2):
+            runs = Runs.coerce(tmp_path / f"{trainer}{i}")
+            job = _job(runs.local, trainer, steps)
+            assert train_task(job, runs)["rc"] == 0
+            weights = torch.load(job.run_dir / "final" / "policy.pt", weights_only=False)
+            got.append((curve(job.run_dir), weights))
+            torch.manual_seed(123)  # what another training might leave behind
+            np.random.seed(7)
+            torch.set_num_threads(2)
+            torch.rand(5)
+        (c0, w0), (c1, w1) = got
+        assert len(c0) > 2 and c0 == c1, trainer
+        flat = lambda w: {k: v for k, v in _tensors(w)}  # noqa: E731
+        assert flat(w0).keys() == flat(w1).keys()
+        assert all(torch.equal(flat(w0)[k], flat(w1)[k]) for k in flat(w0)), trainer
+
+
+def _tensors(obj, prefix=""):
+    import torch
+
+    if isinstance(obj, torch.Tensor):
+        yield prefix, obj
+    elif isinstance(obj, dict):
+        for k, v in obj.items():
+            yield from _tensors(v, f"{prefix}/{k}")

@@ -195,20 +195,31 @@ def test_relative_runs_from_another_directory(tmp_path):
 
 
 def test_a_user_error_is_not_retried_and_its_log_tail_is_shown(tmp_path):
-    """A training that stops on a user error (exit 2) runs once; the sweep shows its log's tail
-    and stops with one line naming the training."""
-    (tmp_path / "m.yaml").write_text(
-        "name: bad\npresets: [n4m5]\nseeds: [0]\nmethods:\n  mappo: {total_steps: 64, args: "
-        "{n_envs: 1, workers: 3}}\n")
+    """A training that stops on a user error (an AmotError raised by its trainer in its task's
+    process) runs once; the sweep shows its log's tail and stops with one line naming the
+    training. A value its settings refuse is refused before Ray starts."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "egl"}
-    out = subprocess.run([sys.executable, "-m", "amot_mj.commands", "sweep",
-                          str(tmp_path / "m.yaml"), "--storage", tmp_path / "store",
-                          "--results", tmp_path / "res", "--no-report", "--max-parallel", "1"],
-                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+
+    def sweep(args: str):
+        (tmp_path / "m.yaml").write_text(
+            "name: bad\npresets: [n4m5-occ]\nseeds: [0]\nmethods:\n  mappo: {total_steps: 64, "
+            f"args: {{{args}}}}}\n")
+        return subprocess.run([sys.executable, "-m", "amot_mj.commands", "sweep",
+                               str(tmp_path / "m.yaml"), "--storage", tmp_path / "store",
+                               "--results", tmp_path / "res", "--no-report", "--max-parallel",
+                               "1"], cwd=tmp_path, env=env, capture_output=True, text=True,
+                              timeout=600)
+
+    out = sweep("n_envs: 1, workers: 3")  # the settings' own check: before anything runs
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert out.stderr.strip() == "error: sweep training seed0/mappo_n4m5: --workers 3 must be " \
+                                 "in 0..--n-envs (1)"
+    assert not (tmp_path / "store").exists()
+    out = sweep("n_envs: 1, backend: warp")  # the trainer's: it needs the preset's config
     assert out.returncode == 2, out.stdout + out.stderr
     err = [x for x in out.stderr.splitlines() if x.startswith("error:")]  # Ray may warn too
-    assert len(err) == 1 and "seed0/mappo_n4m5" in err[0] and "not retried" in err[0], err
-    assert "--workers 3" in err[0]
-    assert "| error: --workers 3" in out.stdout  # the tail of its log
-    log = (tmp_path / "store" / "bad" / "seed0" / "logs" / "mappo_n4m5.log").read_text()
+    assert len(err) == 1 and "seed0/mappo_n4m5-occ" in err[0] and "not retried" in err[0], err
+    assert "--backend warp does not model occluders" in err[0]
+    assert "| error: --backend warp does not model occluders" in out.stdout  # its log's tail
+    log = (tmp_path / "store" / "bad" / "seed0" / "logs" / "mappo_n4m5-occ.log").read_text()
     assert log.count("[sweep] attempt") == 1

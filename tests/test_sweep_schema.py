@@ -210,10 +210,12 @@ def test_mirror_uploads_consistent_pairs_and_summary_last(tmp_path):
 
 
 def test_status_line_counts_and_eta():
-    job = Job("seed0/mappo_n4m5", "train_marl.py", [], Path("x"), 1000)
-    queued = [Job("seed1/mappo_n4m5", "train_marl.py", [], Path("y"), 1000)]
+    from amot_mj.train.settings import MARLSettings
+
+    job = Job("seed0/mappo_n4m5", "marl", MARLSettings(), Path("x"), 1000)
+    queued = [Job("seed1/mappo_n4m5", "marl", MARLSettings(), Path("y"), 1000)]
     line = status_line(3, {job.key: (job, {"steps": 500, "rate": 50.0})}, queued,
-                       {"train_marl.py": 100.0}, 2)
+                       {"marl:mappo": 100.0}, 2)
     # 500 left at 50/s (10 s) + 1000 at the recorded 100/s (10 s), over 2 cores: 10 s
     assert line == ("trainings 3 done, 1 running, 1 queued | seed0/mappo_n4m5 500/1000 50/s "
                     "| ETA 0m10s")
@@ -225,24 +227,24 @@ def test_status_line_counts_and_eta():
 
 
 def test_jobs_are_submitted_longest_expected_first_by_their_kind():
-    """MADDPG and MAPPO share a script but not a speed: rates are per kind, and the ready jobs
+    """MADDPG and MAPPO share a trainer but not a speed: rates are per kind, and the ready jobs
     go to Ray longest expected first, a kind with no recorded rate before all, ties in plan
     order."""
     from amot_mj.sweep.runner import longest_first
+    from amot_mj.train.settings import CoordinatorSettings, MARLSettings
 
-    def job(key, script, args, steps):
-        return Job(key, script, args, Path(key), steps)
+    def job(key, trainer, settings, steps):
+        return Job(key, trainer, settings, Path(key), steps)
 
-    mappo = job("s0/mappo", "train_marl.py", ["--algo", "mappo"], 1000)
-    maddpg = job("s0/maddpg", "train_marl.py", ["--algo", "maddpg"], 1000)
-    coord = job("s0/coordinator", "train_coordinator.py", [], 100)
-    coord_bc = job("s0/coordinator_bc", "train_coordinator.py", ["--bc-decisions", "10"], 100)
-    mappo1 = job("s1/mappo", "train_marl.py", ["--algo", "mappo"], 1000)
+    mappo = job("s0/mappo", "marl", MARLSettings(algo="mappo"), 1000)
+    maddpg = job("s0/maddpg", "marl", MARLSettings(algo="maddpg"), 1000)
+    coord = job("s0/coordinator", "coordinator", CoordinatorSettings(), 100)
+    coord_bc = job("s0/coordinator_bc", "coordinator", CoordinatorSettings(bc_decisions=10), 100)
+    mappo1 = job("s1/mappo", "marl", MARLSettings(algo="mappo"), 1000)
     assert (mappo.kind, maddpg.kind, coord.kind, coord_bc.kind) == (
-        "train_marl.py:mappo", "train_marl.py:maddpg", "train_coordinator.py",
-        "train_coordinator.py+bc")
-    rates = {"train_marl.py:mappo": 10.0, "train_marl.py:maddpg": 2.0,
-             "train_coordinator.py": 5.0}  # 100 s, 500 s, 20 s; the bc variant has no rate
+        "marl:mappo", "marl:maddpg", "coordinator", "coordinator+bc")
+    rates = {"marl:mappo": 10.0, "marl:maddpg": 2.0,
+             "coordinator": 5.0}  # 100 s, 500 s, 20 s; the bc variant has no rate
     order = longest_first([coord, mappo, maddpg, mappo1, coord_bc], rates)
     assert [j.key for j in order] == ["s0/coordinator_bc", "s0/maddpg", "s0/mappo", "s1/mappo",
                                       "s0/coordinator"]

@@ -11,7 +11,9 @@ from pathlib import Path
 from amot_mj.cluster.run_store import Runs
 from amot_mj.errors import UsageError
 
-ROOT = Path(__file__).resolve().parents[2]
+# the folder that holds amot_mj/: a source checkout's root (with pyproject.toml), or the
+# site-packages of an installed package, which the tasks import as they are
+SOURCE = Path(__file__).resolve().parents[2]
 # what a source checkout's runtime_env leaves out (the code and the assets are what a node needs)
 EXCLUDES = [".git", "/results", "/runs", "/videos", "/docs", "/tests", "/scripts", "/sweeps",
             "*.egg-info", "__pycache__", ".pytest_cache", ".ruff_cache", ".venv", "/build",
@@ -36,16 +38,17 @@ def check_address(address: str | None) -> None:
 
 def runtime_env(runs: Runs) -> dict:
     """The tasks' runtime_env: for a storage URI, the code from this source checkout as the
-    working directory (an installed package needs nothing: every node imports its own)."""
+    working directory (an installed package needs nothing: every node imports its own, and the
+    tasks run its trainers in their own processes, `amot_mj.cluster.train_task`)."""
     env = {"env_vars": {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}}
     if runs.direct:
         return {}
-    if (ROOT / "pyproject.toml").is_file() and (ROOT / "amot_mj").is_dir():
+    if (SOURCE / "pyproject.toml").is_file() and (SOURCE / "amot_mj").is_dir():
         excludes = list(EXCLUDES)
         for p in (runs.store().local, runs.scratch and Path(runs.scratch)):
-            if p is not None and Path(p).resolve().is_relative_to(ROOT):
-                excludes.append("/" + Path(p).resolve().relative_to(ROOT).as_posix())
-        env.update(working_dir=str(ROOT), excludes=excludes)
+            if p is not None and Path(p).resolve().is_relative_to(SOURCE):
+                excludes.append("/" + Path(p).resolve().relative_to(SOURCE).as_posix())
+        env.update(working_dir=str(SOURCE), excludes=excludes)
     return env
 
 

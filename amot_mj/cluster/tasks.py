@@ -3,33 +3,26 @@ every evaluation of a batch (`evaluate_all`)."""
 
 from __future__ import annotations
 
-import ctypes
+import contextlib
 import os
 import shutil
-import signal
 import socket
-import subprocess
 import sys
 import tempfile
+import threading
 import time
+import traceback
 import uuid
 from pathlib import Path
 
 from amot_mj.cluster.progress import Status
 from amot_mj.cluster.run_store import Runs
-from amot_mj.cluster.session import ROOT, ray_session
+from amot_mj.cluster.session import ray_session
 
 MAX_RETRIES = 3  # a task whose node (or worker process) died runs again, resuming
-USER_ERROR = 2  # the exit status of a script's user error (`amot_mj.cli.run_main`): not retried
+USER_ERROR = 2  # the status of a training's user error (`amot_mj.cli.run_main`): not retried
+SUPERSEDED = -1  # the status of an attempt whose run another attempt has claimed
 TAIL_LINES = 15
-
-
-def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
-    """The training dies with its task's worker (a lost node leaves no orphan)."""
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass
 
 
 def _last_steps(progress: Path, per_step: int) -> int:
@@ -42,6 +35,20 @@ def _last_steps(progress: Path, per_step: int) -> int:
         return int(float(lines[-1].split(",")[0])) // max(1, per_step) if len(lines) > 1 else 0
     except (OSError, ValueError, IndexError):
         return 0
+
+
+def _steps(run_dir: Path, per_step: int) -> int:
+    """A training's newest steps: its progress log's last row, or its newest checkpoint where
+    the log is not flushed yet."""
+    import json
+
+    steps = _last_steps(run_dir / "progress.csv", per_step)
+    try:
+        steps = max(steps, int(json.loads((run_dir / "checkpoints" / "latest.json")
+                                          .read_text())["num_timesteps"]))
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    return steps
 
 
 def _tail(log: Path, start: int) -> str:
@@ -69,29 +76,140 @@ def _node() -> str:
         return socket.gethostname()
 
 
+class _Watch(threading.Thread):
+    """Beside a training in this process: every second its newest steps and rate to the board;
+    every ``upload_every`` seconds the run folder to the storage (`amot_mj.storage.Mirror`).
+    When another attempt has claimed the run (`Superseded`), or an upload fails, it stops
+    uploading and asks the training to stop (`amot_mj.runtime.stop`)."""
+
+    def __init__(self, job, run_dir: Path, board, mirror, every: float):
+        super().__init__(name=f"amot-mj watch {job.key}", daemon=True)
+        self.job, self.run_dir, self.board, self.mirror, self.every = \
+            job, run_dir, board, mirror, every
+        self.done = threading.Event()
+        self.superseded, self.error = False, None
+
+    def run(self) -> None:
+        from amot_mj.runtime.stop import request_stop
+        from amot_mj.storage import Superseded
+
+        first, t_first, last_up = None, time.time(), time.time()
+        while not self.done.wait(1.0):
+            steps = _steps(self.run_dir, self.job.per_step)
+            if first is None and steps:
+                first, t_first = steps, time.time()
+            if self.board is not None:
+                rate = (steps - first) / (time.time() - t_first) if first is not None and \
+                    time.time() > t_first + 1 and steps > first else None
+                self.board.report.remote(self.job.key, {"steps": steps, "rate": rate,
+                                                        "node": _node()})
+            if self.mirror is not None and time.time() - last_up >= self.every:
+                try:
+                    self.mirror.tick()
+                except Superseded:
+                    self.superseded = True
+                except Exception as err:  # noqa: BLE001 - raised again by the task
+                    self.error = err
+                if self.superseded or self.error is not None:
+                    request_stop()
+                    return
+                last_up = time.time()
+
+    def finish(self) -> None:
+        """Stop watching (after the training returned) and wait for the thread."""
+        self.done.set()
+        self.join()
+
+
+@contextlib.contextmanager
+def _output_to(log: Path):
+    """Everything this process writes while the block runs, Python's and the native libraries'
+    (file descriptors 1 and 2), appended to ``log``; then as before."""
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    f = open(log, "a", buffering=1)  # noqa: SIM115 - closed below
+    saved = []
+    try:
+        for fd in (1, 2):
+            with contextlib.suppress(OSError):  # a process without that descriptor
+                saved.append((fd, os.dup(fd)))
+                os.dup2(f.fileno(), fd)
+        with contextlib.redirect_stdout(f), contextlib.redirect_stderr(f):
+            yield f
+    finally:
+        f.flush()
+        for fd, copy in saved:
+            os.dup2(copy, fd)
+            os.close(copy)
+        f.close()
+
+
+@contextlib.contextmanager
+def _temp_in(folder: Path | None):
+    """Temporary files under ``folder`` while the block runs (None: unchanged)."""
+    if folder is None:
+        yield
+        return
+    before, env = tempfile.tempdir, os.environ.get("TMPDIR")
+    tempfile.tempdir, os.environ["TMPDIR"] = str(folder), str(folder)
+    try:
+        yield
+    finally:
+        tempfile.tempdir = before
+        if env is None:
+            os.environ.pop("TMPDIR", None)
+        else:
+            os.environ["TMPDIR"] = env
+
+
+def _train(job, settings) -> int:
+    """Run the job's trainer with ``settings`` in this process; its status: 0, `USER_ERROR`
+    (an `amot_mj.errors.AmotError` or a user's path error, one line ``error: ...``, as the
+    command line prints it) or 1 (anything else, with its traceback)."""
+    from amot_mj.cli import USER_OS_ERRORS, one_line
+    from amot_mj.errors import AmotError
+    from amot_mj.trainers import run
+
+    try:
+        run(job.trainer, settings)
+    except (AmotError, *USER_OS_ERRORS) as err:
+        print(f"error: {one_line(err)}", file=sys.stderr, flush=True)
+        return USER_ERROR
+    except Exception:  # noqa: BLE001 - a bug: its traceback goes to the log
+        traceback.print_exc()
+        return 1
+    return 0
+
+
 def train_task(job, runs: Runs, board=None, deps: tuple[str, ...] = (),
                executors: str | None = None) -> dict:
-    """Run one training (a `amot_mj.sweep.Job`) to its end; returns its exit status, the tail
-    of this attempt's log, and its summary's wall time and steps.
+    """Run one training (a `amot_mj.sweep.Job`) to its end, in this process (`amot_mj.trainers`
+    with the job's settings); returns its status (0, `USER_ERROR`, 1 for a bug, `SUPERSEDED`),
+    the tail of this attempt's log, and its summary's wall time and steps.
 
-    ``runs.direct``: the script writes its run folder in place. Otherwise the task downloads
-    the folders ``deps`` and the stored part of its own run into a fresh scratch folder,
-    resumes it if it holds a run, trains there as a subprocess, uploads the folder while it
-    trains (`amot_mj.storage.Mirror`), and removes the scratch folder at the end."""
+    The training's output goes to its log (``<run parent>/logs/<run>.log``), and a thread beside
+    it reports its steps to ``board``. ``runs.direct``: the run folder is written in place and
+    resumed when partial. Otherwise the task downloads the folders ``deps`` and the stored part
+    of its own run into a fresh scratch folder, resumes it if it holds a run, trains there,
+    uploads the folder while it trains (`amot_mj.storage.Mirror`; another attempt's claim stops
+    the training) and removes the scratch folder at the end."""
     import json
 
+    from amot_mj.runtime.stop import clear_stop
     from amot_mj.storage import Mirror, Superseded, fetch
 
     key = job.key
     start = time.time()
     if board is not None:
         board.report.remote(key, {"steps": 0, "rate": None, "node": _node()})
-    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    scratch = mirror = None
     if runs.direct:
         run_dir = Path(job.run_dir)
         log = run_dir.parent / "logs" / f"{run_dir.name}.log"
         log.parent.mkdir(parents=True, exist_ok=True)
-        cmd, cwd, scratch, mirror = job.command(), ROOT, None, None
+        settings = job.to_run()
     else:
         store = runs.store()
         rel = runs.rel(job.run_dir)
@@ -118,50 +236,37 @@ def train_task(job, runs: Runs, board=None, deps: tuple[str, ...] = (),
                        f"{json.loads(latest.read_text()).get('num_timesteps')}\n"
                        if latest.is_file() else "resuming (no checkpoint stored yet)\n"
                        if resume else "new run\n"))
-        module = "amot_mj.commands." + job.script.removesuffix(".py")
-        cmd = [sys.executable, "-m", module, *job.args, *(["--resume"] if resume else []),
-               "--no-progress"]
-        code = str(Path(__file__).resolve().parents[2])  # the folder that holds amot_mj/
-        env.update(PYTHONPATH=os.pathsep.join([code, *filter(None, [env.get("PYTHONPATH")])]),
-                   TMPDIR=str(scratch / "tmp"))
-        cwd = scratch
+        # the planned folders are relative to the storage root: here, under the scratch folder
+        moved = {"runs_dir": str(scratch / job.settings.runs_dir)}
+        if job.executors is not None:
+            moved["executors"] = str(scratch / job.executors)
+        settings = job.to_run(resume, **moved)
     offset = log.stat().st_size if log.is_file() else 0
-    with open(log, "a") as f:
-        proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, cwd=cwd, env=env,
-                                preexec_fn=_die_with_parent)
-        first, t_first, last_up = None, time.time(), time.time()
-        while proc.poll() is None:
-            time.sleep(1.0)
-            steps = _last_steps(run_dir / "progress.csv", job.per_step)
-            try:  # the newest checkpoint, where the progress log is not flushed yet
-                steps = max(steps, int(json.loads((run_dir / "checkpoints" / "latest.json")
-                                                  .read_text())["num_timesteps"]))
-            except (OSError, ValueError, KeyError, TypeError):
-                pass
-            if first is None and steps:
-                first, t_first = steps, time.time()
-            if board is not None:
-                rate = (steps - first) / (time.time() - t_first) if first is not None and \
-                    time.time() > t_first + 1 and steps > first else None
-                board.report.remote(key, {"steps": steps, "rate": rate, "node": _node()})
-            if mirror is not None and time.time() - last_up >= runs.upload_every:
-                try:
-                    mirror.tick()
-                except Superseded:
-                    proc.kill()
-                    proc.wait()
-                    shutil.rmtree(scratch, ignore_errors=True)
-                    return {"rc": -1, "tail": "superseded by another attempt", "node": _node(),
-                            "wall_s": None, "steps": None}
-                last_up = time.time()
-        rc = proc.wait()
+    watch = _Watch(job, run_dir, board, mirror, runs.upload_every)
+    clear_stop()
+    try:
+        with _output_to(log), _temp_in(None if scratch is None else scratch / "tmp"):
+            watch.start()
+            try:
+                rc = _train(job, settings)
+            finally:
+                watch.finish()
+    finally:
+        clear_stop()
+    if watch.superseded:
+        shutil.rmtree(scratch, ignore_errors=True)
+        return {"rc": SUPERSEDED, "tail": "superseded by another attempt", "node": _node(),
+                "wall_s": None, "steps": None}
+    if watch.error is not None:
+        shutil.rmtree(scratch, ignore_errors=True)
+        raise watch.error  # an upload failed: Ray retries the task, which resumes
     if mirror is not None:
         with open(log, "a") as f:
             f.write(f"[sweep] exit status {rc} after {time.time() - start:.0f} s\n")
         try:
             mirror.final()
         except Superseded:
-            rc = -1
+            rc = SUPERSEDED
     summary = run_dir / "summary.json"
     out = {"rc": rc, "tail": _tail(log, offset), "node": _node(), "wall_s": None, "steps": None}
     if summary.is_file():

@@ -27,6 +27,7 @@ from amot_mj.marl.common import (
     save_checkpoint,
 )
 from amot_mj.policies.networks import BatchedActors, MADDPGPolicy, mlp
+from amot_mj.runtime.stop import stop_requested
 
 __all__ = ["BatchedActors", "MADDPGConfig", "MADDPGPolicy", "train_maddpg"]
 
@@ -142,7 +143,7 @@ def train_maddpg(cfg: Config, run_dir: Path, hp: MADDPGConfig, resume: bool = Fa
                         steps, prog.wall_s())
 
     losses = {}
-    while steps < limit:
+    while steps < limit and not stop_requested():
         with torch.no_grad():
             logits = actors(torch.as_tensor(obs)).numpy()
         g = rng.gumbel(size=logits.shape)

@@ -29,6 +29,7 @@ from amot_mj.marl.common import (
     save_checkpoint,
 )
 from amot_mj.policies.networks import MAPPOActor, MAPPOPolicy, mlp
+from amot_mj.runtime.stop import stop_requested
 
 __all__ = ["MAPPOAgent", "MAPPOConfig", "MAPPOPolicy", "train_mappo"]
 
@@ -309,7 +310,7 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
 
     if ckpt is None and hp.bc_steps:
         checkpoint()  # a resume never repeats the imitation
-    while steps < limit:
+    while steps < limit and not stop_requested():
         before = steps
         b, obs, state, steps = rollout(agent, vec, vnorm, rng, hp.rollout, obs, state, prog, steps)
         prog.update(steps, _ppo_update(agent, opt, hp, vnorm, b, rng, dev))

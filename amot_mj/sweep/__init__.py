@@ -70,12 +70,11 @@ main trainings start once the choice is known.
 
 from amot_mj.sweep.choice import choose, read_choice
 from amot_mj.sweep.jobs import (
-    ROOT,
-    SCRIPTS,
     Job,
     demonstration_steps,
     executor_jobs,
     job_state,
+    make_settings,
     plan,
     search_jobs,
 )
@@ -91,20 +90,19 @@ from amot_mj.sweep.schema import (
     METHODS,
     RESERVED,
     RUN_CONTROL,
-    SCRIPT,
     SEARCH_KEYS,
     SWEEP_KEYS,
+    TRAINER,
     EvaluateSpec,
     ExecutorSpec,
     MethodSpec,
     SweepSpec,
     ValidationSpec,
-    check_script_args,
+    check_trainer_args,
 )
 
 __all__ = ["BASE", "COUNTS", "DISTRIBUTIONS", "MAX_EPISODES", "MAX_TRIALS", "METHODS", "RESERVED",
-           "ROOT", "RUN_CONTROL", "SCRIPT", "SCRIPTS", "SEARCH_KEYS", "SWEEP_KEYS", "EvaluateSpec",
-           "ExecutorSpec", "Job", "MethodSpec", "SweepSpec", "ValidationSpec",
-           "check_script_args", "choose", "demonstration_steps", "draw_trials", "executor_jobs",
-           "job_state", "load_sweep", "plan", "read_choice", "run_sweep", "search_jobs",
-           "write_manifest"]
+           "RUN_CONTROL", "SEARCH_KEYS", "SWEEP_KEYS", "TRAINER", "EvaluateSpec", "ExecutorSpec",
+           "Job", "MethodSpec", "SweepSpec", "ValidationSpec", "check_trainer_args", "choose",
+           "demonstration_steps", "draw_trials", "executor_jobs", "job_state", "load_sweep",
+           "make_settings", "plan", "read_choice", "run_sweep", "search_jobs", "write_manifest"]

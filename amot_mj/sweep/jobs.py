@@ -1,28 +1,27 @@
-"""A sweep's trainings as jobs: `Job`, the budgets, and the plans (`executor_jobs`,
-`search_jobs`, `plan`) with each job's state (`job_state`)."""
+"""A sweep's trainings as jobs: `Job` (a trainer and its settings), the budgets, and the plans
+(`executor_jobs`, `search_jobs`, `plan`) with each job's state (`job_state`)."""
 
 from __future__ import annotations
 
-import sys
+import dataclasses
+import types
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from amot_mj.errors import ConfigError
+from amot_mj.errors import ConfigError, UsageError
 from amot_mj.io import read_json
-from amot_mj.sweep.load import draw_trials
-from amot_mj.sweep.schema import BASE
-
-ROOT = Path(__file__).resolve().parents[2]
-SCRIPTS = ROOT / "scripts"
+from amot_mj.sweep.schema import BASE, draw_trials
 
 
 @dataclass
 class Job:
-    """One training: a script, its arguments, where it writes, and its budget."""
+    """One training: its trainer (executor, coordinator or marl, `amot_mj.trainers.TRAINERS`)
+    and the settings it runs with, where it writes, and its budget."""
 
     key: str  # e.g. "seed0/executors/k1", "seed0/mappo_n4m5"
-    script: str
-    args: list[str]
+    trainer: str
+    settings: typing.Any  # the trainer's settings dataclass (`amot_mj.train.settings`)
     run_dir: Path
     total_steps: int
     deps: list[str] = field(default_factory=list)
@@ -30,12 +29,18 @@ class Job:
 
     @property
     def kind(self) -> str:
-        """What runs at one speed: the script, its ``--algo`` and whether it imitates first
-        (``train_marl.py:maddpg``, ``train_coordinator.py+bc``); the sweep's recorded rates and
+        """What runs at one speed: the trainer, its algorithm and whether it imitates first
+        (``marl:maddpg``, ``coordinator+bc``, ``executor:ppo``); the sweep's recorded rates and
         its ETA are per kind."""
-        algo = f":{self.args[self.args.index('--algo') + 1]}" if "--algo" in self.args[:-1] else ""
-        bc = "+bc" if any(a in ("--bc-steps", "--bc-decisions") for a in self.args) else ""
-        return f"{self.script}{algo}{bc}"
+        s = self.settings
+        algo = f":{s.algo}" if getattr(s, "algo", None) else ""
+        bc = "+bc" if getattr(s, "bc_steps", 0) or getattr(s, "bc_decisions", 0) else ""
+        return f"{self.trainer}{algo}{bc}"
+
+    @property
+    def executors(self) -> str | None:
+        """The executors folder a coordinator trains over (None for the other trainers)."""
+        return self.settings.executors if self.trainer == "coordinator" else None
 
     def state(self) -> str:
         """'done', 'partial' (interrupted: resume it) or 'new'."""
@@ -43,31 +48,58 @@ class Job:
                       lambda: read_json(self.run_dir / "summary.json", "run summary",
                                         ("num_timesteps",)), self.total_steps)
 
-    def command(self) -> list[str]:
-        """The command line that runs the job (``--resume`` when it is partial, no progress bar)."""
-        resume = ["--resume"] if self.state() == "partial" else []
-        return [sys.executable, str(SCRIPTS / self.script), *self.args, *resume, "--no-progress"]
+    def to_run(self, resume: bool | None = None, **changes):
+        """The settings to train with: ``resume`` (default: whether the run is partial), no
+        progress bar, and ``changes`` (for example other folders)."""
+        resume = self.state() == "partial" if resume is None else resume
+        return dataclasses.replace(self.settings, resume=resume, progress=False, **changes)
 
 
-def _flag_args(args: dict) -> list[str]:
-    out = []
-    for k, v in (args or {}).items():
-        flag = "--" + k.replace("_", "-")
-        if isinstance(v, bool):
-            out.append(flag if v else "--no-" + k.replace("_", "-"))
-        elif isinstance(v, (list, tuple)):
-            out += [flag, *map(str, v)]
-        else:
-            out += [flag, str(v)]
-    return out
+def _coerce(hint, value):
+    """A sweep file's value as the command line would parse it: an integer for a float
+    setting becomes a float."""
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        hint = next(a for a in typing.get_args(hint) if a is not type(None))
+    if hint is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    return list(value) if isinstance(value, tuple) else value
+
+
+def make_settings(trainer: str, fixed: dict, args: dict | None, where: str,
+                  check: bool = True):
+    """A sweep training's settings: the values the sweep sets itself (``fixed``) and the sweep
+    file's ``args``, built through the trainer's settings dataclass and checked (``check()``,
+    the command line's rules). ConfigError naming ``where`` (the training) and what is wrong:
+    a setting the trainer lacks, one that the sweep sets itself, or a value out of range."""
+    from amot_mj.sweep.schema import describe
+    from amot_mj.trainers import TRAINERS
+
+    cls = TRAINERS[trainer][0]
+    args = dict(args or {})
+    hints = typing.get_type_hints(cls)
+    unknown = sorted(map(str, set(args) - set(hints)))
+    if unknown:
+        raise ConfigError(f"sweep training {where}: {unknown} are not settings of "
+                          f"{describe(trainer)}; known: {sorted(hints)}")
+    both = sorted(set(fixed) & set(args))
+    if both:
+        raise ConfigError(f"sweep training {where}: the sweep sets {both} itself; remove them "
+                          "from args")
+    settings = cls(**{k: _coerce(hints[k], v) for k, v in {**fixed, **args}.items()})
+    if not check:
+        return settings
+    try:
+        return settings.check()
+    except UsageError as err:
+        raise ConfigError(f"sweep training {where}: {err}") from None
 
 
 def _executor_steps(spec: dict, fraction: float = 1.0) -> int:
     """Environment control steps of one seed's executors, all k (demonstrations included), at
     ``fraction`` of their budget (a search trial's executors)."""
     ex = _executors_at(spec["executors"], fraction)
-    per = _sb3_rounded(ex["total_steps"], ex.get("args", {}), 8, 256)
-    return len(ex["k"]) * (per + int(ex.get("args", {}).get("bc_steps", 0)))
+    s = make_settings("executor", {}, ex.get("args"), "executors", check=False)
+    return len(ex["k"]) * (_sb3_rounded(ex["total_steps"], s) + s.bc_steps)
 
 
 def _executors_at(ex: dict, fraction: float) -> dict:
@@ -90,7 +122,7 @@ def demonstration_steps(spec: dict) -> int:
 
 
 def _validation_args(spec: dict, method: str, period: int) -> dict:
-    """The sweep's best-checkpoint cadence as the method's script arguments."""
+    """The sweep's best-checkpoint cadence as the method's settings."""
     v = spec.get("validation")
     if v is None:
         return {}
@@ -139,37 +171,39 @@ def search_jobs(spec: dict, runs_dir: str | Path) -> list[Job]:
     for preset in s.get("presets", spec["presets"]):
         cfg = load_config(preset)
         period = cfg.coordinator_period
-        h_args = {**(spec["methods"].get("hrl", {}).get("args") or {})}
+        h_set = make_settings("coordinator", {}, spec["methods"].get("hrl", {}).get("args"),
+                              "methods.hrl", check=False)
         if fraction is None:
             steps = int(s["env_steps"])
-            decisions = _sb3_rounded(steps // period, h_args, 4, 128)
+            decisions = _sb3_rounded(steps // period, h_set)
             if "hrl" in trials:  # the hierarchy's trial budget, as SB3 rounds it, sets everyone's
                 steps = decisions * period
             h_total = steps // period
         else:
             h_total = max(1, int(round(int(spec["methods"]["hrl"]["total_steps"]) * fraction))) \
                 if "hrl" in trials else 0
-            decisions = _sb3_rounded(h_total, h_args, 4, 128) if "hrl" in trials else 0
+            decisions = _sb3_rounded(h_total, h_set) if "hrl" in trials else 0
             steps = _executor_steps(spec, fraction) + decisions * period
         for method, options in trials.items():
             for t, over in enumerate(options):
                 args = {**(spec["methods"][method].get("args") or {}),
                         **_validation_args(spec, method, period), **over}
                 name = f"{method}_{preset}_t{t}"
+                key = f"search/{name}"
                 if method == "hrl":
-                    jobs.append(Job(f"search/{name}", "train_coordinator.py",
-                                    ["--preset", preset, "--executors", str(ex_dir),
-                                     "--runs-dir", str(sdir), "--run-name", name, "--total-steps",
-                                     str(h_total), "--seed", str(seed), *_flag_args(args)],
-                                    sdir / name, h_total, deps=ex_keys, per_step=period))
+                    fixed = {"preset": preset, "executors": str(ex_dir), "runs_dir": str(sdir),
+                             "run_name": name, "total_steps": h_total, "seed": seed}
+                    jobs.append(Job(key, "coordinator",
+                                    make_settings("coordinator", fixed, args, key), sdir / name,
+                                    h_total, deps=ex_keys, per_step=period))
                 else:
                     own = steps
                     if "hrl" not in trials and fraction is not None:
                         own = max(1, int(round(_main_steps(spec, method, preset) * fraction)))
-                    jobs.append(Job(f"search/{name}", "train_marl.py",
-                                    ["--algo", method, "--preset", preset, "--runs-dir", str(sdir),
-                                     "--run-name", name, "--total-steps", str(own), "--seed",
-                                     str(seed), *_flag_args(args)], sdir / name, own))
+                    fixed = {"algo": method, "preset": preset, "runs_dir": str(sdir),
+                             "run_name": name, "total_steps": own, "seed": seed}
+                    jobs.append(Job(key, "marl", make_settings("marl", fixed, args, key),
+                                    sdir / name, own))
     return jobs
 
 
@@ -183,12 +217,14 @@ def _main_steps(spec: dict, method: str, preset: str) -> int:
 
 def _executor_jobs_in(spec: dict, sdir: Path, seed: int, prefix: str, fraction: float = 1.0):
     ex = _executors_at(spec["executors"], fraction)
-    return [Job(f"{prefix}/executors/k{k}", "train_executor.py",
-                ["--k", str(k), "--runs-dir", str(sdir), "--run-name", "executors",
-                 "--total-steps", str(ex["total_steps"]), "--seed", str(seed),
-                 *_flag_args(ex.get("args"))],
-                sdir / "executors" / f"k{k}", int(ex["total_steps"]))
-            for k in ex["k"]]
+    jobs = []
+    for k in ex["k"]:
+        key = f"{prefix}/executors/k{k}"
+        fixed = {"k": [k], "runs_dir": str(sdir), "run_name": "executors",
+                 "total_steps": int(ex["total_steps"]), "seed": seed}
+        jobs.append(Job(key, "executor", make_settings("executor", fixed, ex.get("args"), key),
+                        sdir / "executors" / f"k{k}", int(ex["total_steps"])))
+    return jobs
 
 
 def executor_jobs(spec: dict, runs_dir: str | Path) -> list[Job]:
@@ -232,17 +268,17 @@ def plan(spec: dict, runs_dir: str | Path, choice: dict | None = None) -> list[J
                 h = methods[method]
                 h_args = {**_validation_args(spec, method, cfg.coordinator_period),
                           **_args_for(spec, method, preset, choice)}
-                decisions = _sb3_rounded(h["total_steps"], h_args, 4, 128)
-                decisions += int(h_args.get("bc_decisions", 0))
+                key = f"seed{seed}/{run_name}"
+                fixed = {"preset": preset, "executors": str(sdir / "executors"),
+                         "runs_dir": str(sdir), "run_name": run_name,
+                         "total_steps": int(h["total_steps"]), "seed": seed}
+                settings = make_settings("coordinator", fixed, h_args, key)
+                decisions = _sb3_rounded(h["total_steps"], settings) + settings.bc_decisions
                 steps = ex_steps + decisions * cfg.coordinator_period
                 if method == "hrl":
                     hrl_steps = steps
-                jobs.append(Job(f"seed{seed}/{run_name}", "train_coordinator.py",
-                                ["--preset", preset, "--executors", str(sdir / "executors"),
-                                 "--runs-dir", str(sdir), "--run-name", run_name,
-                                 "--total-steps", str(h["total_steps"]), "--seed", str(seed),
-                                 *_flag_args(h_args)],
-                                sdir / run_name, int(h["total_steps"]), deps=list(ex_keys),
+                jobs.append(Job(key, "coordinator", settings, sdir / run_name,
+                                int(h["total_steps"]), deps=list(ex_keys),
                                 per_step=cfg.coordinator_period))
             for method in ("mappo", "mappo_bc", "maddpg"):
                 if method not in methods:
@@ -255,22 +291,22 @@ def plan(spec: dict, runs_dir: str | Path, choice: dict | None = None) -> list[J
                     steps = hrl_steps
                 args = {**_validation_args(spec, method, 1),
                         **_args_for(spec, method, preset, choice)}
-                algo = BASE.get(method, method)
-                jobs.append(Job(f"seed{seed}/{method}_{preset}", "train_marl.py",
-                                ["--algo", algo, "--preset", preset, "--runs-dir", str(sdir),
-                                 "--run-name", f"{method}_{preset}",
-                                 "--total-steps", str(steps), "--seed", str(seed),
-                                 *_flag_args(args)],
+                key = f"seed{seed}/{method}_{preset}"
+                fixed = {"algo": BASE.get(method, method), "preset": preset,
+                         "runs_dir": str(sdir), "run_name": f"{method}_{preset}",
+                         "total_steps": int(steps), "seed": seed}
+                jobs.append(Job(key, "marl", make_settings("marl", fixed, args, key),
                                 sdir / f"{method}_{preset}", int(steps)))
     return jobs
 
 
-def _sb3_rounded(total: int, args: dict, n_envs: int, n_steps: int) -> int:
-    """SB3 PPO collects whole rollouts: the steps a run really takes for a budget. ``n_envs``
-    and ``n_steps`` are the script's defaults, overridden by ``args``."""
-    n_envs = int(args.get("n_envs", n_envs))
-    n_steps = int(args.get("n_steps", n_steps))
-    per = n_envs * n_steps
+def _sb3_rounded(total: int, settings) -> int:
+    """SB3 PPO collects whole rollouts: the steps a run with ``settings`` (an executor's or a
+    coordinator's) really takes for a budget of ``total``: its ``n_envs`` copies times its
+    ``n_steps`` (the executors: SB3's rollout, `amot_mj.train.settings.SB3_N_STEPS`)."""
+    from amot_mj.train.settings import SB3_N_STEPS
+
+    per = settings.n_envs * getattr(settings, "n_steps", SB3_N_STEPS)
     return -(-int(total) // per) * per
 
 

@@ -1,5 +1,5 @@
-"""Reading a sweep file: `load_sweep` (the whole file checked against the schema), the search
-section's checks and its trials (`draw_trials`)."""
+"""Reading a sweep file: `load_sweep` (the whole file checked against the schema, and every
+training's settings against its trainer's rules), and the search section's checks."""
 
 from __future__ import annotations
 
@@ -10,20 +10,22 @@ import yaml
 
 from amot_mj.errors import ConfigError
 from amot_mj.io import parse_yaml
-from amot_mj.sweep.schema import (
+from amot_mj.sweep.schema import (  # noqa: F401  (draw_trials: read from here too)
     BASE,
     DISTRIBUTIONS,
     MAX_EPISODES,
     MAX_TRIALS,
     RESERVED,
     RUN_CONTROL,
-    SCRIPT,
     SEARCH_KEYS,
+    TRAINER,
     SweepSpec,
     _int_in,
-    _script_fields,
     _unique_list,
-    check_script_args,
+    check_trainer_args,
+    describe,
+    draw_trials,
+    trainer_fields,
 )
 
 
@@ -54,7 +56,25 @@ def load_sweep(path: str | Path) -> dict:
     if "search" in spec:
         _check_search(spec, path)
     _check_set_pairs(spec, path)
+    _check_trainings(spec)
     return spec
+
+
+def _check_trainings(spec: dict) -> None:
+    """Every training the sweep can run has settings its trainer accepts (their ``check()``, the
+    command line's rules): the executors, the search's trials and the main trainings, these with
+    each trial's arguments in turn as the search's choice. ConfigError naming the training."""
+    from amot_mj.sweep.jobs import executor_jobs, plan, search_jobs
+
+    here = Path(".")
+    executor_jobs(spec, here)
+    if "search" not in spec:
+        plan(spec, here)
+        return
+    search_jobs(spec, here)
+    trials = draw_trials(spec["search"])
+    for t in range(min(len(v) for v in trials.values())):
+        plan(spec, here, {f"{m}/*": {"trial": t, "args": v[t]} for m, v in trials.items()})
 
 
 def _check_set_pairs(spec: dict, path) -> None:
@@ -120,9 +140,10 @@ def _check_search(spec: dict, path) -> None:
             for name, r in ranges.items():
                 _check_range(path, m, name, r, ranges)
             _check_space_names(f"{where}.space.{m}", m, ranges)
-        for m, trials in draw_trials(s).items():  # every draw is a valid argument of its script
+        for m, trials in draw_trials(s).items():  # every draw is a valid setting of its trainer
             for t, args in enumerate(trials):
-                check_script_args(f"{where}.space.{m} (trial {t} draws {args})", SCRIPT[m], args)
+                check_trainer_args(f"{where}.space.{m} (trial {t} draws {args})", TRAINER[m],
+                                   args)
         _check_bad_presets(spec, s, path)
         return
     if "env_steps" not in s:
@@ -142,9 +163,9 @@ def _check_search(spec: dict, path) -> None:
     for m, t in trials.items():
         if not all(isinstance(x, dict) for x in t):
             raise ConfigError(f"sweep file {path}: search trials of {m} must be mappings of "
-                              "script arguments")
+                              "trainer settings")
         for i, x in enumerate(t):
-            check_script_args(f"{where}.trials.{m}[{i}]", SCRIPT[m], x)
+            check_trainer_args(f"{where}.trials.{m}[{i}]", TRAINER[m], x)
     _check_bad_presets(spec, s, path)
 
 
@@ -155,13 +176,14 @@ def _check_bad_presets(spec: dict, s: dict, path) -> None:
 
 
 def _check_space_names(where: str, method: str, ranges: dict) -> None:
-    """A search range names an option of the method's script that the sweep does not set."""
-    script = SCRIPT[method]
-    fields = _script_fields(script)
+    """A search range names a setting of the method's trainer that the sweep does not set."""
+    trainer = TRAINER[method]
+    fields = trainer_fields(trainer)
     for name in ranges:
-        if name not in fields or name in RESERVED[script] | RUN_CONTROL:
-            raise ConfigError(f"{where}.{name}: {name!r} is not an option of {script} a search "
-                              f"may set; known: {sorted(set(fields) - RESERVED[script] - RUN_CONTROL)}")
+        if name not in fields or name in RESERVED[trainer] | RUN_CONTROL:
+            raise ConfigError(f"{where}.{name}: {name!r} is not a setting of {describe(trainer)} "
+                              "a search may set; known: "
+                              f"{sorted(set(fields) - RESERVED[trainer] - RUN_CONTROL)}")
 
 
 def _check_range(path, method: str, name: str, r, ranges: dict) -> None:
@@ -183,39 +205,3 @@ def _check_range(path, method: str, name: str, r, ranges: dict) -> None:
         raise ConfigError(f"{where} = {r!r} is not a valid {kind} range (log: [log, lo, hi] with "
                           "0 < lo < hi; horizon: [horizon, lo, hi, k] with 0 < lo < hi < 1; "
                           "times: [times, other, factor])")
-
-
-def draw_trials(search: dict) -> dict:
-    """{method: [args of trial 0, 1, ...]}: the listed trials, or the random search's draws
-    (trial t of every method maps the same uniforms through its own ranges)."""
-    import numpy as np
-
-    if isinstance(search["trials"], dict):
-        return search["trials"]
-    out = {}
-    for method, ranges in search["space"].items():
-        trials = []
-        for t in range(search["trials"]):
-            u = np.random.default_rng([int(search.get("sampler_seed", 0)), t]).random(16)
-            args, i = {}, 0
-            for name, (kind, *a) in ranges.items():
-                if kind == "times":
-                    continue
-                x = float(u[i])
-                i += 1
-                if kind == "log":
-                    v = float(np.exp(np.log(a[0]) + x * (np.log(a[1]) - np.log(a[0]))))
-                elif kind == "uniform":
-                    v = float(a[0] + x * (a[1] - a[0]))
-                elif kind == "horizon":  # log(1 - gamma) uniform, then the k-th power
-                    lo, hi = np.log(1 - a[1]), np.log(1 - a[0])
-                    v = float((1 - np.exp(lo + x * (hi - lo))) ** a[2])
-                else:
-                    v = a[min(int(x * len(a)), len(a) - 1)]
-                args[name] = float(f"{v:.4g}") if isinstance(v, float) else v
-            for name, (kind, *a) in ranges.items():
-                if kind == "times":
-                    args[name] = float(f"{args[a[0]] * a[1]:.4g}")
-            trials.append(args)
-        out[method] = trials
-    return out

@@ -109,8 +109,9 @@ def _recorded_rates(jobs: list[Job], results_dir: Path) -> dict:
 def _run_jobs(spec: dict, todo: list[Job], jobs: list[Job], log, runs=None,
               state: dict | None = None, prior: dict | None = None) -> None:
     """Run ``todo`` as Ray tasks, each once the jobs it depends on are done, with a live line of
-    progress. A training's user error (exit 2) is not retried: its log tail is shown and the
-    sweep stops; one whose node died is retried by Ray and resumes."""
+    progress. A training's user error (`amot_mj.errors.AmotError`) is not retried: its log tail
+    is shown and the sweep stops; one whose node (or worker process) died is retried by Ray and
+    resumes."""
     import ray
 
     from amot_mj import cluster
@@ -130,9 +131,8 @@ def _run_jobs(spec: dict, todo: list[Job], jobs: list[Job], log, runs=None,
             for j in longest_first(ready, rates):
                 pending.remove(j)
                 deps = tuple(runs.rel(by_key[d].run_dir) for d in j.deps)
-                ex = j.args[j.args.index("--executors") + 1] if "--executors" in j.args else None
                 refs[j.key] = task.remote(j, runs, board, deps,
-                                          None if ex is None else runs.rel(ex))
+                                          None if j.executors is None else runs.rel(j.executors))
                 status.say(f"  queued {j.key} ({state[j.key]})")
             if not refs:
                 blocked = [j.key for j in pending]
@@ -166,10 +166,11 @@ def _run_jobs(spec: dict, todo: list[Job], jobs: list[Job], log, runs=None,
                 for line in res["tail"].splitlines():
                     log(f"    | {line}")
                 if res["rc"] == cluster.USER_ERROR:
-                    raise FileFormatError(f"training {key} stopped on a user error (exit 2, not "
+                    raise FileFormatError(f"training {key} stopped on a user error (not "
                                           f"retried): {_last_error(res['tail'])}; fix the sweep "
                                           f"file, see {where}")
-                raise FileFormatError(f"training {key} failed (exit {res['rc']}); see {where}")
+                raise FileFormatError(f"training {key} failed ({_status(res['rc'])}); see "
+                                      f"{where}")
             state[key] = job_state(job, runs)
             if state[key] != "done":
                 raise FileFormatError(f"training {key} ended without its summary of "
@@ -181,6 +182,11 @@ def _run_jobs(spec: dict, todo: list[Job], jobs: list[Job], log, runs=None,
             status.say(f"  finished {key}")
     finally:
         status.close()
+
+
+def _status(rc: int) -> str:
+    return {-1: "superseded by another attempt", 1: "an error; its traceback is in the log"}.get(
+        rc, f"status {rc}")
 
 
 def _last_error(tail: str) -> str:

@@ -1,5 +1,5 @@
 """A sweep file's schema: the sections (`SweepSpec` and its parts) and the checks of every
-script argument a sweep file gives (`check_script_args`); what each key means is in
+trainer setting a sweep file gives (`check_trainer_args`); what each key means is in
 `amot_mj.sweep`."""
 
 from __future__ import annotations
@@ -19,15 +19,14 @@ DISTRIBUTIONS = ("log", "uniform", "choice", "horizon", "times")
 
 # ----------------------------------------------------------------------------- the schema
 
-SCRIPT = {"hrl": "train_coordinator.py", "hrl_bc": "train_coordinator.py",
-          "mappo": "train_marl.py", "mappo_bc": "train_marl.py", "maddpg": "train_marl.py",
-          "executors": "train_executor.py"}
-# the arguments a sweep sets itself: a sweep file's args never give them
-RESERVED = {"train_executor.py": {"k", "run_name", "runs_dir", "total_steps", "seed"},
-            "train_coordinator.py": {"preset", "executors", "run_name", "runs_dir",
-                                     "total_steps", "seed"},
-            "train_marl.py": {"algo", "preset", "run_name", "runs_dir", "total_steps", "seed"}}
-RUN_CONTROL = {"resume", "progress", "stop_after"}  # the sweep's own, for every script
+# the trainer (`amot_mj.trainers.TRAINERS`) of each section of a sweep file
+TRAINER = {"hrl": "coordinator", "hrl_bc": "coordinator", "mappo": "marl", "mappo_bc": "marl",
+           "maddpg": "marl", "executors": "executor"}
+# the settings a sweep sets itself: a sweep file's args never give them
+RESERVED = {"executor": {"k", "run_name", "runs_dir", "total_steps", "seed"},
+            "coordinator": {"preset", "executors", "run_name", "runs_dir", "total_steps", "seed"},
+            "marl": {"algo", "preset", "run_name", "runs_dir", "total_steps", "seed"}}
+RUN_CONTROL = {"resume", "progress", "stop_after"}  # the sweep's own, for every trainer
 COUNTS = {"n_envs", "n_steps", "batch_size", "checkpoint_every", "eval_every", "eval_episodes",
           "hidden", "bc_epochs", "episode_steps", "num_worlds"}  # integer arguments >= 1
 MAX_EPISODES = 100_000  # evaluation and validation episodes (the validation split's size)
@@ -38,14 +37,14 @@ def _is_int(v) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
-def _script_fields(script: str) -> dict:
-    """{argument: type hint} of a trainer's settings (`amot_mj.train.settings`)."""
+def trainer_fields(trainer: str) -> dict:
+    """{setting: type hint} of a trainer's settings dataclass (`amot_mj.train.settings`)."""
     import dataclasses
     import typing
 
-    from amot_mj.train.settings import SETTINGS
+    from amot_mj.trainers import TRAINERS
 
-    cls = SETTINGS[script.removesuffix(".py")]
+    cls = TRAINERS[trainer][0]
     hints = typing.get_type_hints(cls)
     return {f.name: hints[f.name] for f in dataclasses.fields(cls)}
 
@@ -57,9 +56,9 @@ FLOAT_RANGES = {"learning_rate": (0.0, 1.0), "lr": (0.0, 1.0), "critic_lr": (0.0
 POSITIVE = {"learning_rate", "lr", "critic_lr", "bc_lr", "clip_range"}  # > 0, not >= 0
 
 
-def check_script_args(where: str, script: str, args, allow_reserved: bool = False) -> dict:
-    """A sweep file's ``args`` for ``script``: a mapping of its known options (not those the
-    sweep sets itself), each of the option's type and range; ConfigError naming the field."""
+def check_trainer_args(where: str, trainer: str, args, allow_reserved: bool = False) -> dict:
+    """A sweep file's ``args`` for ``trainer``: a mapping of its known settings (not those the
+    sweep sets itself), each of the setting's type and range; ConfigError naming the field."""
     import math
     import types
     import typing
@@ -69,14 +68,15 @@ def check_script_args(where: str, script: str, args, allow_reserved: bool = Fals
     if args is None:
         return {}
     if not isinstance(args, dict):
-        raise ConfigError(f"{where} must be a mapping of {script} options, got {args!r}")
-    fields = _script_fields(script)
+        raise ConfigError(f"{where} must be a mapping of {describe(trainer)} settings, got "
+                          f"{args!r}")
+    fields = trainer_fields(trainer)
     for name, value in args.items():
         at = f"{where}.{name}"
         if not isinstance(name, str) or name not in fields:
-            raise ConfigError(f"{at}: {name!r} is not an option of {script}; known: "
-                              f"{sorted(set(fields) - RESERVED[script] - RUN_CONTROL)}")
-        if name in RUN_CONTROL or (name in RESERVED[script] and not allow_reserved):
+            raise ConfigError(f"{at}: {name!r} is not a setting of {describe(trainer)}; known: "
+                              f"{sorted(set(fields) - RESERVED[trainer] - RUN_CONTROL)}")
+        if name in RUN_CONTROL or (name in RESERVED[trainer] and not allow_reserved):
             raise ConfigError(f"{at}: the sweep sets --{name.replace('_', '-')} itself; remove "
                               "it from args")
         hint = fields[name]
@@ -104,7 +104,7 @@ def check_script_args(where: str, script: str, args, allow_reserved: bool = Fals
             ok = isinstance(value, list) and len(value) >= 1 and all(  # --set key=value pairs
                 isinstance(x, str) and "=" in x and not x.startswith("-") for x in value)
         elif typing.get_origin(hint) in (list, tuple):
-            top = 4096 if name == "net_arch" else 1_000_000  # widths: as the scripts allow
+            top = 4096 if name == "net_arch" else 1_000_000  # widths: as the settings allow
             ok = isinstance(value, list) and len(value) >= 1 and all(
                 _is_int(x) and 1 <= x <= top for x in value)
         else:
@@ -118,6 +118,11 @@ def check_script_args(where: str, script: str, args, allow_reserved: bool = Fals
                                  if listed and typing.get_args(hint)[:1] == (str,) else
                                  " (a non-empty list of integers >= 1)" if listed else ""))
     return args
+
+
+def describe(trainer: str) -> str:
+    """A trainer as a message names it: ``the marl trainer (amot-mj train-marl)``."""
+    return f"the {trainer} trainer (amot-mj train-{trainer})"
 
 
 def _keys(where: str, data, cls, required=()) -> dict:
@@ -169,7 +174,7 @@ class ExecutorSpec:
         _keys(where, data, cls, ("k", "total_steps"))
         _unique_list(f"{where}.k", data["k"], lambda w, x: _int_in(w, x, 1, 8))
         _int_in(f"{where}.total_steps", data["total_steps"], 1, MAX_TOTAL_STEPS)
-        check_script_args(f"{where}.args", "train_executor.py", data.get("args"))
+        check_trainer_args(f"{where}.args", "executor", data.get("args"))
         return cls(**data)
 
 
@@ -195,7 +200,7 @@ class MethodSpec:
                                   "hierarchy's steps; give the hierarchy its decisions")
         else:
             _int_in(f"{where}.total_steps", steps, 1, MAX_TOTAL_STEPS)
-        check_script_args(f"{where}.args", SCRIPT[method], data.get("args"))
+        check_trainer_args(f"{where}.args", TRAINER[method], data.get("args"))
         return cls(**data)
 
 
@@ -306,3 +311,39 @@ class SweepSpec:
             raise ConfigError(f"{where}: runs_dir must be a folder name")
         return cls(spec["name"], spec["presets"], spec["seeds"], ms, ex, ev, val,
                    spec.get("search"), spec.get("runs_dir"))
+
+
+def draw_trials(search: dict) -> dict:
+    """{method: [args of trial 0, 1, ...]}: the listed trials, or the random search's draws
+    (trial t of every method maps the same uniforms through its own ranges)."""
+    import numpy as np
+
+    if isinstance(search["trials"], dict):
+        return search["trials"]
+    out = {}
+    for method, ranges in search["space"].items():
+        trials = []
+        for t in range(search["trials"]):
+            u = np.random.default_rng([int(search.get("sampler_seed", 0)), t]).random(16)
+            args, i = {}, 0
+            for name, (kind, *a) in ranges.items():
+                if kind == "times":
+                    continue
+                x = float(u[i])
+                i += 1
+                if kind == "log":
+                    v = float(np.exp(np.log(a[0]) + x * (np.log(a[1]) - np.log(a[0]))))
+                elif kind == "uniform":
+                    v = float(a[0] + x * (a[1] - a[0]))
+                elif kind == "horizon":  # log(1 - gamma) uniform, then the k-th power
+                    lo, hi = np.log(1 - a[1]), np.log(1 - a[0])
+                    v = float((1 - np.exp(lo + x * (hi - lo))) ** a[2])
+                else:
+                    v = a[min(int(x * len(a)), len(a) - 1)]
+                args[name] = float(f"{v:.4g}") if isinstance(v, float) else v
+            for name, (kind, *a) in ranges.items():
+                if kind == "times":
+                    args[name] = float(f"{args[a[0]] * a[1]:.4g}")
+            trials.append(args)
+        out[method] = trials
+    return out

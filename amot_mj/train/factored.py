@@ -31,6 +31,7 @@ from amot_mj.policies.io import export_sb3_policy
 from amot_mj.policies.structured import PairwiseCoordinatorPolicy
 from amot_mj.runtime.checkpoints import checkpoint_errors, save_checkpoint, start_run
 from amot_mj.runtime.progress import ProgressLog
+from amot_mj.runtime.stop import stop_requested
 from amot_mj.train.advantages import gae
 
 
@@ -132,7 +133,7 @@ def train_factored(*, make_env, eval_fn, run_dir: Path, meta: dict, cfg, total_s
     last_eval = last_ckpt = steps
     T, new = h["n_steps"], 0
     t0 = time.perf_counter()
-    while steps < limit:
+    while steps < limit and not stop_requested():
         buf_o = np.zeros((T, n_envs, obs.shape[1]), np.float32)
         buf_g = np.zeros((T, n_envs, n * m), np.float32)
         buf_lp = np.zeros((T, n_envs, n * m), np.float32)

@@ -23,6 +23,7 @@ from amot_mj.runtime.run_folders import (
     prepare_run,
     read_latest,
 )
+from amot_mj.runtime.stop import stop_requested
 from amot_mj.runtime.workers import make_vec_env
 from amot_mj.train.settings import SB3_N_STEPS
 
@@ -96,7 +97,7 @@ class RunCallback(BaseCallback):
         self.log.update(self.num_timesteps)
         if self.num_timesteps - self._last_eval >= self.eval_every:
             self._evaluate()
-        return True
+        return not stop_requested()  # False ends learn() (`amot_mj.runtime.stop`)
 
     def _on_rollout_start(self) -> None:
         # here, not in _on_step: a step's callback runs before the update on the rollout it
@@ -120,7 +121,8 @@ class RunCallback(BaseCallback):
                           self.num_timesteps, self.wall_s())
 
     def _on_training_end(self) -> None:
-        self._evaluate()
+        if not stop_requested():  # a stopped run ends on its checkpoint, unevaluated
+            self._evaluate()
         self.checkpoint()
         self.log.close()
 
