@@ -212,8 +212,8 @@ def test_a_user_error_is_not_retried_and_its_log_tail_is_shown(tmp_path):
 
     out = sweep("n_envs: 1, workers: 3")  # the settings' own check: before anything runs
     assert out.returncode == 2, out.stdout + out.stderr
-    assert out.stderr.strip() == "error: sweep training seed0/mappo_n4m5: --workers 3 must be " \
-                                 "in 0..--n-envs (1)"
+    assert out.stderr.strip() == "error: sweep training seed0/mappo_n4m5-occ: --workers 3 must " \
+                                 "be in 0..--n-envs (1)"
     assert not (tmp_path / "store").exists()
     out = sweep("n_envs: 1, backend: warp")  # the trainer's: it needs the preset's config
     assert out.returncode == 2, out.stdout + out.stderr

@@ -68,12 +68,16 @@ def _scratch_root(runs: Runs) -> Path:
 
 
 def _node() -> str:
+    """This node's Ray id (its first 8 characters), or the host name outside Ray (asking Ray
+    there would start a local instance)."""
     try:
         import ray
 
-        return ray.get_runtime_context().get_node_id()[:8]
+        if ray.is_initialized():
+            return ray.get_runtime_context().get_node_id()[:8]
     except Exception:  # noqa: BLE001 - outside Ray
-        return socket.gethostname()
+        pass
+    return socket.gethostname()
 
 
 class _Watch(threading.Thread):
@@ -145,24 +149,6 @@ def _output_to(log: Path):
         f.close()
 
 
-@contextlib.contextmanager
-def _temp_in(folder: Path | None):
-    """Temporary files under ``folder`` while the block runs (None: unchanged)."""
-    if folder is None:
-        yield
-        return
-    before, env = tempfile.tempdir, os.environ.get("TMPDIR")
-    tempfile.tempdir, os.environ["TMPDIR"] = str(folder), str(folder)
-    try:
-        yield
-    finally:
-        tempfile.tempdir = before
-        if env is None:
-            os.environ.pop("TMPDIR", None)
-        else:
-            os.environ["TMPDIR"] = env
-
-
 def _train(job, settings) -> int:
     """Run the job's trainer with ``settings`` in this process; its status: 0, `USER_ERROR`
     (an `amot_mj.errors.AmotError` or a user's path error, one line ``error: ...``, as the
@@ -216,7 +202,7 @@ def train_task(job, runs: Runs, board=None, deps: tuple[str, ...] = (),
         token = uuid.uuid4().hex
         scratch = _scratch_root(runs) / f"{key.replace('/', '.')}-{token[:8]}"
         shutil.rmtree(scratch, ignore_errors=True)
-        (scratch / "tmp").mkdir(parents=True)
+        scratch.mkdir(parents=True)
         parent = Path(rel).parent.as_posix()
         log_rel = f"{parent}/logs/{Path(rel).name}.log"
         log = scratch / log_rel
@@ -245,7 +231,7 @@ def train_task(job, runs: Runs, board=None, deps: tuple[str, ...] = (),
     watch = _Watch(job, run_dir, board, mirror, runs.upload_every)
     clear_stop()
     try:
-        with _output_to(log), _temp_in(None if scratch is None else scratch / "tmp"):
+        with _output_to(log):
             watch.start()
             try:
                 rc = _train(job, settings)
