@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from amot_mj.cli import arg, parse, run_main
+from amot_mj.sweep.schema import SweepSpec
 
 
 @dataclass
@@ -30,7 +31,7 @@ class Args:
     progress: bool = arg(True, "show progress bars")
 
 
-def read_evals(spec: dict, results_dir) -> tuple[dict, dict]:
+def read_evals(spec: SweepSpec, results_dir) -> tuple[dict, dict]:
     """{preset: {method: {training seed or None: per-episode VDM2C %}}} for Table I's columns,
     and each preset's (first, last) episode seed, from the report's development evaluation files
     (`amot_mj.report.names.eval_file`)."""
@@ -40,11 +41,11 @@ def read_evals(spec: dict, results_dir) -> tuple[dict, dict]:
     from amot_mj.io import read_json
     from amot_mj.report.names import ORDER, UNTRAINED, _keys, eval_file
 
-    methods = [m for m in ORDER if m in (*spec["methods"], *UNTRAINED)]
+    methods = [m for m in ORDER if m in (*spec.methods, *UNTRAINED)]
     out, seeds = {}, {}
-    for p in spec["presets"]:
+    for p in spec.presets:
         for m in methods:
-            for _, _, s in _keys(m, p, spec["seeds"]):
+            for _, _, s in _keys(m, p, spec.seeds):
                 d = read_json(eval_file(results_dir, "evaluation", m, p, s), "evaluation file",
                               ("seeds", "per_episode"), "run the sweep's report first")
                 out.setdefault(p, {}).setdefault(m, {})[s] = (
@@ -57,7 +58,7 @@ def read_evals(spec: dict, results_dir) -> tuple[dict, dict]:
     return out, {p: next(iter(s)) for p, s in seeds.items()}
 
 
-def compare(spec: dict, results_dir, progress: bool = True) -> dict:
+def compare(spec: SweepSpec, results_dir, progress: bool = True) -> dict:
     """Evaluate fixed cameras on each preset's episodes and pair every method with them; writes
     ``<results_dir>/fixed/`` and returns the comparison."""
     import numpy as np
@@ -69,7 +70,7 @@ def compare(spec: dict, results_dir, progress: bool = True) -> dict:
 
     root = Path(results_dir)
     evals, seeds = read_evals(spec, root)
-    out = {"sweep": spec["name"], "split": "evaluation", "presets": {}}
+    out = {"sweep": spec.name, "split": "evaluation", "presets": {}}
     for preset in evals:
         first, last = seeds[preset]
         r = evaluate(load_config(preset), "fixed", last - first + 1, first, progress=progress)
@@ -95,7 +96,7 @@ def main(argv=None) -> dict:
     from amot_mj.sweep import load_sweep
 
     spec = load_sweep(a.sweep)
-    return compare(spec, Path(a.results) / spec["name"], a.progress)
+    return compare(spec, Path(a.results) / spec.name, a.progress)
 
 
 if __name__ == "__main__":

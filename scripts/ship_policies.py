@@ -35,6 +35,7 @@ from amot_mj.cli import arg, parse, run_main
 from amot_mj.config import TABLE1_PRESETS
 from amot_mj.errors import UsageError
 from amot_mj.io import atomic_write, atomic_write_json, read_json
+from amot_mj.sweep.schema import SweepSpec
 
 
 @dataclass
@@ -68,10 +69,10 @@ def ship_sweep(a) -> list[str]:
     from amot_mj.sweep import load_sweep
 
     spec = load_sweep(a.sweep)
-    results = Path(a.results or f"results/{spec['name']}")
+    results = Path(a.results or f"results/{spec.name}")
     chosen = read_json(results / "shipped_seeds.json", "shipped seeds", (),
                        "run the sweep's report first (scripts/sweep.py SWEEP --no-train)")
-    runs, dest = Path(a.runs_dir) / spec["name"], Path(a.dest)
+    runs, dest = Path(a.runs_dir) / spec.name, Path(a.dest)
     if a.storage:
         import tempfile
 
@@ -81,19 +82,19 @@ def ship_sweep(a) -> list[str]:
     return _ship(a, spec, chosen, runs, dest)
 
 
-def fetch_chosen(storage: str, spec: dict, chosen: dict, scratch: Path) -> Path:
+def fetch_chosen(storage: str, spec: SweepSpec, chosen: dict, scratch: Path) -> Path:
     """Download what shipping the ``chosen`` seeds reads (each run's ``config.json``, ``best/``
     and ``final/``; a hierarchy's executors) from ``storage`` into ``scratch``; returns the
     sweep's folder there."""
     from amot_mj.report import run_folder
     from amot_mj.storage import RunStore
 
-    store, name = RunStore(storage), spec["name"]
+    store, name = RunStore(storage), spec.name
     for key, seed in sorted(chosen.items()):
         method, preset = key.split("/")
         rels = [run_folder(Path(name), method, preset, seed).as_posix()]
         if method in ("hrl", "hrl_bc"):
-            rels += [f"{name}/seed{seed}/executors/k{k}" for k in spec["executors"]["k"]]
+            rels += [f"{name}/seed{seed}/executors/k{k}" for k in spec.executors.k]
         for rel in rels:
             if not store.is_dir(rel):
                 raise UsageError(f"--storage {store.uri} has no run folder {rel}; give the "
@@ -106,7 +107,7 @@ def fetch_chosen(storage: str, spec: dict, chosen: dict, scratch: Path) -> Path:
     return scratch / name
 
 
-def _plan(spec: dict, chosen: dict, runs: Path, dest: Path) -> list[tuple]:
+def _plan(spec: SweepSpec, chosen: dict, runs: Path, dest: Path) -> list[tuple]:
     """What shipping ``chosen`` copies: (kind, source, destination) rows, kind "pair" (a
     policy's .pt and .json) or "coordinator" (a coordinator's pair and its config)."""
     from amot_mj.report import run_folder
@@ -116,9 +117,9 @@ def _plan(spec: dict, chosen: dict, runs: Path, dest: Path) -> list[tuple]:
         method, preset = key.split("/")
         run = run_folder(runs, method, preset, seed)
         if method in ("hrl", "hrl_bc"):
-            ex_dir = f"executors_{spec['name']}/seed{seed}"
+            ex_dir = f"executors_{spec.name}/seed{seed}"
             plan += [("pair", runs / f"seed{seed}" / "executors" / f"k{k}" / "best" / "policy",
-                      dest / ex_dir / f"k{k}") for k in spec["executors"]["k"]]
+                      dest / ex_dir / f"k{k}") for k in spec.executors.k]
             plan.append(("coordinator", run, (dest / method / preset, f"../../{ex_dir}")))
         else:
             best = run / "best" / "policy"
@@ -141,7 +142,7 @@ def _missing(plan: list[tuple]) -> list[Path]:
     return [f for f in need if not f.is_file()]
 
 
-def _ship(a, spec: dict, chosen: dict, runs: Path, dest: Path) -> list[str]:
+def _ship(a, spec: SweepSpec, chosen: dict, runs: Path, dest: Path) -> list[str]:
     """Check that every file the chosen seeds need is there, then copy them: a run that is
     missing leaves ``dest`` as it was."""
     plan = _plan(spec, chosen, runs, dest)
@@ -159,17 +160,17 @@ def _ship(a, spec: dict, chosen: dict, runs: Path, dest: Path) -> list[str]:
         else:
             ship_coordinator(src, *dst)
     keep = {f"seed{seed}" for key, seed in chosen.items() if key.split("/")[0] in ("hrl", "hrl_bc")}
-    for old in sorted((dest / f"executors_{spec['name']}").glob("seed*")):
+    for old in sorted((dest / f"executors_{spec.name}").glob("seed*")):
         if old.name not in keep:  # executors this sweep shipped before, which no coordinator uses now
             shutil.rmtree(old)
     shipped = [f"{key.replace('/', ' ')} (seed {seed})" for key, seed in sorted(chosen.items())]
-    record = {"sweep": spec["name"], "sweep_file": str(a.sweep), "seeds": chosen}
+    record = {"sweep": spec.name, "sweep_file": str(a.sweep), "seeds": chosen}
     others = {}
     for name, rec in shipped_record(dest).items():  # what another sweep shipped and this replaced
         left = {k: v for k, v in rec.get("seeds", {}).items() if k not in chosen}
-        if left and name != spec["name"]:
+        if left and name != spec.name:
             others[name] = {**rec, "seeds": left}
-    atomic_write_json(dest / "SHIPPED.json", {"sweeps": {**others, spec["name"]: record}})
+    atomic_write_json(dest / "SHIPPED.json", {"sweeps": {**others, spec.name: record}})
     return shipped
 
 

@@ -244,8 +244,9 @@ def _write_eval(results, name, seeds, scores):
 def test_floor_script_reads_the_reports_files_and_refuses_unpaired_seeds(tmp_path):
     floor = _floor_module("floor")
     from amot_mj.errors import UsageError
+    from amot_mj.sweep import MethodSpec, SweepSpec
 
-    spec = {"name": "s", "presets": ["n4m5"], "methods": ["hrl", "hrl_bc"], "seeds": [0]}
+    spec = SweepSpec("s", ["n4m5"], [0], {m: MethodSpec(1) for m in ("hrl", "hrl_bc")})
     _write_eval(tmp_path, "hrl_n4m5_seed0.json", [10, 11], [0.5, 0.7])
     _write_eval(tmp_path, "hrl_bc_n4m5_seed0.json", [10, 11], [0.1, 0.3])
     for m in ("greedy", "scripted", "oracle"):
@@ -268,8 +269,9 @@ def test_floor_script_end_to_end_on_two_episodes(tmp_path):
     floor = _floor_module("floor_e2e")
     from amot_mj.config import load_config
     from amot_mj.evaluate import evaluate
+    from amot_mj.sweep import SweepSpec
 
-    spec = {"name": "s", "presets": ["n4m5"], "methods": [], "seeds": [0]}
+    spec = SweepSpec("s", ["n4m5"], [0], {})
     _write_eval(tmp_path, "greedy_n4m5.json", [1_000_000, 1_000_001], [0.9, 0.8])
     for m in ("scripted", "oracle"):
         _write_eval(tmp_path, f"{m}_n4m5.json", [1_000_000, 1_000_001], [0.5, 0.5])

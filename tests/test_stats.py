@@ -135,12 +135,14 @@ def test_marl_eval_export_loads_back_into_rliable(tmp_path):
 
 
 def test_best_seeds_read_validation_only(tmp_path):
-    spec = {"presets": ["n4m5"], "methods": ["hrl", "mappo"], "seeds": [0, 1, 2]}
+    from amot_mj.sweep import MethodSpec, SweepSpec
+
+    spec = SweepSpec("s", ["n4m5"], [0, 1, 2], {m: MethodSpec(1) for m in ("hrl", "mappo")})
     rng = np.random.default_rng(0)
     for split in ("val", "eval", "test"):
         (tmp_path / split).mkdir()
-        for m in spec["methods"]:
-            for s in spec["seeds"]:
+        for m in spec.methods:
+            for s in spec.seeds:
                 (tmp_path / split / f"{m}_n4m5_seed{s}.json").write_text(json.dumps(
                     {"vdm2c": {"mean": float(rng.uniform(50, 90))}}))
     chosen = best_seeds(spec, tmp_path)
@@ -149,7 +151,7 @@ def test_best_seeds_read_validation_only(tmp_path):
             f.write_text(json.dumps({"vdm2c": {"mean": float(rng.uniform(0, 100))}}))
     assert best_seeds(spec, tmp_path) == chosen
     val = {s: json.loads((tmp_path / "val" / f"hrl_n4m5_seed{s}.json").read_text())
-           for s in spec["seeds"]}
+           for s in spec.seeds}
     assert chosen[("hrl", "n4m5")] == max(val, key=lambda s: val[s]["vdm2c"]["mean"])
 
 
@@ -173,18 +175,19 @@ def test_a_test_report_takes_the_diagnostics_from_the_development_split(tmp_path
     from amot_mj.report import tables
 
     rng = np.random.default_rng(1)
-    spec = {"name": "s", "presets": ["n4m5", "n6m5"], "seeds": [0, 1, 2], "methods": {"hrl": {},
-                                                                                   "mappo": {}}}
+    from amot_mj.sweep import MethodSpec, SweepSpec
+
+    spec = SweepSpec("s", ["n4m5", "n6m5"], [0, 1, 2], {m: MethodSpec(1) for m in ("hrl", "mappo")})
     test, dev = evals_for(rng), evals_for(rng)
     for r in (*test.values(), *dev.values()):
         r["episodes"] = 4
-    for p in spec["presets"]:
-        for s in spec["seeds"]:
+    for p in spec.presets:
+        for s in spec.seeds:
             dev[("hrl-oracle-assign", p, s)] = {"per_episode": {"vdm2c": [0.9, 0.8, 0.7, 0.6]},
                                                 "vdm2c": {"mean": 75.0}, "episodes": 4}
         dev[("scripted-oracle-assign", p, None)] = {"per_episode": {"vdm2c": [0.7, 0.6, 0.5, 0.4]},
                                                     "vdm2c": {"mean": 55.0}, "episodes": 4}
-    shipped = {("hrl", p): 1 for p in spec["presets"]} | {("mappo", p): 0 for p in spec["presets"]}
+    shipped = {("hrl", p): 1 for p in spec.presets} | {("mappo", p): 0 for p in spec.presets}
     tables(spec, test, tmp_path, shipped=shipped, dev=dev, split="test")
     out = json.loads((tmp_path / "table1.json").read_text())
     assert out["split"] == "test"
@@ -192,9 +195,9 @@ def test_a_test_report_takes_the_diagnostics_from_the_development_split(tmp_path
     assert r["diagnostics"]["hrl-oracle-assign"]["mean"] == pytest.approx(75.0)
     assert r["shipped_executors_minus_scripted"] == pytest.approx([20.0, 20.0, 20.0])
     assert r["hrl"]["mean"] == pytest.approx(np.mean([test[("hrl", "n4m5", s)]["vdm2c"]["mean"]
-                                                      for s in spec["seeds"]]))
+                                                      for s in spec.seeds]))
     assert r["development"]["hrl"] == pytest.approx(np.mean(
-        [dev[("hrl", "n4m5", s)]["vdm2c"]["mean"] for s in spec["seeds"]]))
+        [dev[("hrl", "n4m5", s)]["vdm2c"]["mean"] for s in spec.seeds]))
     assert set(r["paired"]) == {"greedy", "mappo"}
 
 

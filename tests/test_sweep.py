@@ -83,13 +83,13 @@ def test_search_gives_every_method_the_same_effort(tmp_path):
     assert trials["search/hrl_n4m5_t0"].deps == ["search/executors/k1", "search/executors/k2"]
     assert trials["search/mappo_n4m5_t1"].total_steps == 2 * 256 + 32 * 5
     # random search: trial t of every method maps the same draws through its own ranges
-    drawn = draw_trials(spec["search"])
+    drawn = draw_trials(spec.search)
     assert len(drawn["hrl"]) == len(drawn["mappo"]) == 2
     for h, m in zip(drawn["hrl"], drawn["mappo"], strict=True):
         assert h["learning_rate"] == m["lr"]
         assert h["gamma"] == pytest.approx(m["gamma"] ** 5, rel=1e-3)  # per decision of 5 steps
         assert h["hidden"] == m["hidden"] and 1e-4 <= m["lr"] <= 3e-3
-    assert drawn == draw_trials(spec["search"])  # the same search every time
+    assert drawn == draw_trials(spec.search)  # the same search every time
     assert trials["search/mappo_n4m5_t1"].settings.lr == drawn["mappo"][1]["lr"]
     assert read_choice(spec, tmp_path) is None
 
@@ -102,7 +102,7 @@ def test_a_made_choice_puts_the_search_on_record(tmp_path):
     spec, runs, res = load_sweep(SMOKE), tmp_path / "runs", tmp_path / "res"
     trials = search_jobs(spec, runs)
     assert {j.key for j in trials} <= {j.key for j in first_stage(spec, runs, None)}
-    drawn = draw_trials(spec["search"])
+    drawn = draw_trials(spec.search)
     atomic_write_json(res / "search" / "choice.json", {"sweep": "smoke", "trials": drawn,
                                                        "choice": CHOICE})
     for i, j in enumerate(trials):  # the progress copies a report keeps in git

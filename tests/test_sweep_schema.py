@@ -100,12 +100,12 @@ def test_sweep_file_that_is_a_directory_or_empty(tmp_path):
 def test_a_sweep_passes_set_pairs_to_its_trainings(tmp_path):
     spec = load_sweep(edited(tmp_path, r"args: \{n_envs: 2, hidden: 8, checkpoint_every: 200\}",
                              "args: {n_envs: 2, set: [episode_steps=100, 'beta=1e-3']}"))
-    assert spec["methods"]["mappo"]["args"]["set"] == ["episode_steps=100", "beta=1e-3"]
+    assert spec.methods["mappo"].args["set"] == ["episode_steps=100", "beta=1e-3"]
 
 
 def test_the_shipped_sweep_files_pass_the_schema():
     for name in ("smoke", "table1", "occluders"):
-        assert load_sweep(ROOT / "sweeps" / f"{name}.yaml")["name"] == name
+        assert load_sweep(ROOT / "sweeps" / f"{name}.yaml").name == name
 
 
 def test_plain_names():

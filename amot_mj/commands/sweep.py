@@ -17,8 +17,12 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from amot_mj.cli import arg, parse, run_main
+
+if TYPE_CHECKING:
+    from amot_mj.sweep.schema import SweepSpec
 
 
 @dataclass
@@ -60,7 +64,7 @@ def main(argv=None) -> int:
                          "leave it out for one per core")
     spec = load_sweep(a.sweep)  # the whole file is checked before Ray starts
     runs = Runs.at(a.runs, a.storage, a.scratch, a.upload_every)  # absolute, for every task
-    results = Path(a.results or f"results/{spec['name']}")
+    results = Path(a.results or f"results/{spec.name}")
     results = results if results.is_absolute() else Path(os.getcwd()) / results
     check_address(a.address)
     set_defaults(a.address, a.max_parallel)  # the report's evaluation tasks run there too
@@ -95,7 +99,7 @@ def main(argv=None) -> int:
     return 0
 
 
-def _check_finished(spec: dict, results: Path) -> None:
+def _check_finished(spec: SweepSpec, results: Path) -> None:
     """The report evaluates finished trainings only: a partial run's best checkpoint is not the
     one its training would keep."""
     import json
@@ -104,14 +108,14 @@ def _check_finished(spec: dict, results: Path) -> None:
     from amot_mj.sweep import read_choice
 
     rows = json.loads((results / "manifest.json").read_text())["runs"]
-    chosen = "search" in spec and read_choice(spec, results) is not None
+    chosen = spec.search is not None and read_choice(spec, results) is not None
     # once the choice is on file, the search is its record: the trials need not be on hand
     left = [f"{r['key']} ({r['state']})" for r in rows if r["state"] != "done"
             and not (chosen and r["key"].startswith("search/"))]
-    if "search" in spec and not chosen:
+    if spec.search is not None and not chosen:
         left.append("the search's choice, hence every main training")
     if left:
-        raise UsageError(f"{len(left)} trainings of sweep {spec['name']} are not finished "
+        raise UsageError(f"{len(left)} trainings of sweep {spec.name} are not finished "
                          f"({', '.join(left[:3])}{', ...' if len(left) > 3 else ''}); run the "
                          "sweep without --no-train to finish them (it resumes), then report")
 

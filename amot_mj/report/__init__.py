@@ -35,13 +35,14 @@ from amot_mj.report.evaluation import (
 from amot_mj.report.figures import figure, figure_vdm2c_rmse
 from amot_mj.report.names import NAMES, ORDER, RUN_NAMES, SPLIT_DIRS, UNTRAINED, _keys, run_folder
 from amot_mj.report.tabulate import paired_ci, tables
+from amot_mj.sweep.schema import SweepSpec
 
 __all__ = ["NAMES", "ORDER", "RUN_NAMES", "SPLIT_DIRS", "UNTRAINED", "best_seeds", "copy_progress",
            "evaluate_runs", "figure", "figure_vdm2c_rmse", "freeze_protocol", "paired_ci",
            "report", "run_folder", "tables"]
 
 
-def report(spec: dict, runs_dir, results_dir, log=print, sweep_file=None,
+def report(spec: SweepSpec, runs_dir, results_dir, log=print, sweep_file=None,
            split: str = "test", timing: dict | None = None) -> str:
     """Evaluate, tabulate, plot and choose the seeds to ship, as the sweep's ``evaluate`` section
     says (``episodes``, default 50; ``val_episodes``, default 10; ``episode_steps``).
@@ -55,8 +56,10 @@ def report(spec: dict, runs_dir, results_dir, log=print, sweep_file=None,
     import time
 
     t0 = time.perf_counter()
-    ev = spec.get("evaluate", {})
-    n, n_val = int(ev.get("episodes", 50)), int(ev.get("val_episodes", 10))
+    from amot_mj.sweep.schema import EvaluateSpec
+
+    ev = spec.evaluate or EvaluateSpec()
+    n, n_val = ev.episodes, ev.val_episodes
     res = Path(results_dir)
     if split not in ("test", "evaluation"):
         raise ValueError(f"split={split!r} is not 'test' or 'evaluation'")
@@ -65,10 +68,10 @@ def report(spec: dict, runs_dir, results_dir, log=print, sweep_file=None,
             raise ValueError("a test-split report freezes the protocol: pass sweep_file")
         freeze_protocol(sweep_file, res)
     dev = evaluate_runs(spec, runs_dir, res, n, n_val, log=log,
-                        episode_steps=ev.get("episode_steps"), split="evaluation",
+                        episode_steps=ev.episode_steps, split="evaluation",
                         also=("test",) if split == "test" else ())  # one batch of tasks
     evals = dev if split == "evaluation" else evaluate_runs(
-        spec, runs_dir, res, n, n_val, log=log, episode_steps=ev.get("episode_steps"),
+        spec, runs_dir, res, n, n_val, log=log, episode_steps=ev.episode_steps,
         split="test")
     t_eval = time.perf_counter()
     copy_progress(spec, runs_dir, res)
@@ -89,13 +92,13 @@ def report(spec: dict, runs_dir, results_dir, log=print, sweep_file=None,
         if summ is not None and summ.is_file():
             steps[(m, p, s)] = _env_steps(summ)
     atomic_write_json(res / "marl_eval.json", marl_eval_json(main, steps=steps))
-    if "hrl" in spec["methods"] and len(spec["presets"]) > 1:
-        scores = {m: np.array([[main[k]["vdm2c"]["mean"] for k in _keys(m, p, spec["seeds"])]
-                                     for p in spec["presets"]]).T
-                  for m in ORDER if all(k in main for p in spec["presets"]
-                                        for k in _keys(m, p, spec["seeds"]))}
+    if "hrl" in spec.methods and len(spec.presets) > 1:
+        scores = {m: np.array([[main[k]["vdm2c"]["mean"] for k in _keys(m, p, spec.seeds)]
+                                     for p in spec.presets]).T
+                  for m in ORDER if all(k in main for p in spec.presets
+                                        for k in _keys(m, p, spec.seeds))}
         performance_profile_figure(scores, NAMES, res / "profile.png",
-                                   f"Performance profile over {len(spec['presets'])} presets "
+                                   f"Performance profile over {len(spec.presets)} presets "
                                    f"({split} split)")
     if timing is not None:
         timing.update(evaluation=t_eval - t0, tables=time.perf_counter() - t_eval)

@@ -10,9 +10,10 @@ from pathlib import Path
 from amot_mj.io import atomic_write_json, read_json
 from amot_mj.policies.diagnostic import DIAGNOSTICS
 from amot_mj.report.names import _keys, eval_file, run_folder
+from amot_mj.sweep.schema import SweepSpec
 
 
-def _item(runs, spec: dict, method: str, preset: str, seed, n: int, split: str,
+def _item(runs, spec: SweepSpec, method: str, preset: str, seed, n: int, split: str,
           episode_steps) -> dict:
     """What an evaluation task needs: the method, its settings, and where its run folder
     (and a coordinator's executors) live."""
@@ -21,16 +22,16 @@ def _item(runs, spec: dict, method: str, preset: str, seed, n: int, split: str,
     if seed is None:
         return item
     if runs.direct:
-        item["run"] = str(run_folder(runs.local / spec["name"], method, preset, seed))
+        item["run"] = str(run_folder(runs.local / spec.name, method, preset, seed))
         return item
-    rel = run_folder(Path(spec["name"]), method, preset, seed)
+    rel = run_folder(Path(spec.name), method, preset, seed)
     item["run"] = rel.as_posix()
     if method in ("hrl", "hrl_bc"):
         item["executors"] = (rel.parent / "executors").as_posix()
     return item
 
 
-def run_fingerprint(runs, spec: dict, method: str, preset: str, seed) -> str | None:
+def run_fingerprint(runs, spec: SweepSpec, method: str, preset: str, seed) -> str | None:
     """The sha256 over every ``summary.json`` in the run folders an evaluation loads (a
     hierarchy's: its coordinator's and its seed's executors'; an executors folder: each
     executor's), None for an untrained method or a missing run. A
@@ -40,7 +41,7 @@ def run_fingerprint(runs, spec: dict, method: str, preset: str, seed) -> str | N
 
     if seed is None:
         return None
-    root = Path(spec["name"])
+    root = Path(spec.name)
     rel = run_folder(root, method, preset, seed).as_posix()
     folders = [rel]
     if method in ("hrl", "hrl_bc"):  # a coordinator acts through its seed's executors
@@ -66,7 +67,7 @@ def on_file(f: Path, episodes: int, fingerprint: str | None) -> bool:
     return rec["episodes"] == episodes and rec.get("run_fingerprint") == fingerprint
 
 
-def evaluate_runs(spec: dict, runs_dir, results_dir, episodes: int, val_episodes: int = 10,
+def evaluate_runs(spec: SweepSpec, runs_dir, results_dir, episodes: int, val_episodes: int = 10,
                   progress: bool = False, log=print, episode_steps: int | None = None,
                   split: str = "evaluation", also: tuple[str, ...] = ()) -> dict:
     """Evaluation JSON per (method, preset, seed) on ``split`` ('test' or 'evaluation'), and the
@@ -79,10 +80,10 @@ def evaluate_runs(spec: dict, runs_dir, results_dir, episodes: int, val_episodes
 
     runs = Runs.coerce(runs_dir)
     res = Path(results_dir)
-    diagnostics = DIAGNOSTICS if "hrl" in spec["methods"] else ()
-    cells = [k for p in spec["presets"]
-             for m in (*spec["methods"], "greedy", "scripted", "oracle", *diagnostics)
-             for k in _keys(m, p, spec["seeds"])]
+    diagnostics = DIAGNOSTICS if "hrl" in spec.methods else ()
+    cells = [k for p in spec.presets
+             for m in (*spec.methods, "greedy", "scripted", "oracle", *diagnostics)
+             for k in _keys(m, p, spec.seeds)]
     wanted, todo, prints = [], [], {}
     for main in (split, *[a for a in also if a != split]):
         for method, preset, seed in cells:
@@ -148,7 +149,7 @@ def freeze_protocol(sweep_file, results_dir) -> dict:
     return rec
 
 
-def copy_progress(spec: dict, runs_dir, results_dir) -> int:
+def copy_progress(spec: SweepSpec, runs_dir, results_dir) -> int:
     """Each run's progress.csv, summary.json, config.json, init.json and validation.csv (search
     trials too) under ``<results>/progress/``, so the tables' and figure's inputs are kept in git
     and the figure is redrawn without runs/ (from a storage URI: downloaded). Returns the number
@@ -161,14 +162,14 @@ def copy_progress(spec: dict, runs_dir, results_dir) -> int:
     patterns = ("progress.csv", "summary.json", "config.json", "init.json", "validation.csv")
     n = 0
     if runs.direct:
-        runs_root = runs.local / spec["name"]
+        runs_root = runs.local / spec.name
         for pattern in patterns:
             for top in ("seed*", "search"):
                 for src in runs_root.glob(f"{top}/**/{pattern}"):
                     dst = Path(results_dir) / "progress" / src.relative_to(runs_root)
                     dst.parent.mkdir(parents=True, exist_ok=True)
                     if pattern == "config.json":
-                        dst.write_bytes(portable_config(src.read_bytes(), spec["name"]))
+                        dst.write_bytes(portable_config(src.read_bytes(), spec.name))
                     else:
                         shutil.copyfile(src, dst)
                     n += 1
@@ -176,13 +177,13 @@ def copy_progress(spec: dict, runs_dir, results_dir) -> int:
     from amot_mj.io import atomic_write_bytes
 
     store = runs.store()
-    for f in store.files(spec["name"]):
+    for f in store.files(spec.name):
         parts = f.split("/")[1:]
         if len(parts) >= 2 and parts[-1] in patterns and (
                 fnmatch.fnmatch(parts[0], "seed*") or parts[0] == "search"):
             data = store.read_bytes(f)
             atomic_write_bytes(Path(results_dir) / "progress" / "/".join(parts),
-                               portable_config(data, spec["name"])
+                               portable_config(data, spec.name)
                                if parts[-1] == "config.json" else data)
             n += 1
     return n
@@ -222,13 +223,13 @@ def _env_steps(summary: Path) -> int:
     return int(d.get("env_steps", d["num_timesteps"]))
 
 
-def best_seeds(spec: dict, results_dir) -> dict:
+def best_seeds(spec: SweepSpec, results_dir) -> dict:
     """{(method, preset): training seed with the best validation VDM2C} (never evaluation)."""
     res = Path(results_dir)
     out = {}
-    for p in spec["presets"]:
-        for m in spec["methods"]:
+    for p in spec.presets:
+        for m in spec.methods:
             scores = {s: read_json(eval_file(res, "validation", m, p, s), "validation",
-                                   ("vdm2c",))["vdm2c"]["mean"] for s in spec["seeds"]}
+                                   ("vdm2c",))["vdm2c"]["mean"] for s in spec.seeds}
             out[(m, p)] = max(scores, key=lambda s: (scores[s], -s))
     return out

@@ -11,6 +11,7 @@ import numpy as np
 from amot_mj.io import read_json
 from amot_mj.report.evaluation import _env_steps
 from amot_mj.report.names import NAMES, ORDER, RUN_NAMES, run_folder
+from amot_mj.sweep.schema import SweepSpec
 
 
 def _read_curve(path: Path):
@@ -20,7 +21,7 @@ def _read_curve(path: Path):
             np.array([float(r["episode_vdm2c"]) for r in rows]))
 
 
-def figure(spec: dict, results_dir, out=None, points: int = 60) -> Path:
+def figure(spec: SweepSpec, results_dir, out=None, points: int = 60) -> Path:
     """Training episode VDM2C vs environment control steps, a panel per preset, mean and band
     (min..max) over training seeds; the hierarchy's x starts after its executors' steps."""
     import matplotlib
@@ -30,12 +31,12 @@ def figure(spec: dict, results_dir, out=None, points: int = 60) -> Path:
     from matplotlib.ticker import FuncFormatter
 
     res = Path(results_dir)
-    presets = spec["presets"]
+    presets = spec.presets
     fig, axes = plt.subplots(1, len(presets), figsize=(4 * len(presets), 3.4), squeeze=False)
     for ax, p in zip(axes[0], presets, strict=True):
-        for m in [m for m in ORDER if m in spec["methods"]]:
+        for m in [m for m in ORDER if m in spec.methods]:
             curves = []
-            for s in spec["seeds"]:
+            for s in spec.seeds:
                 f = run_folder(res / "progress", m, p, s) / "progress.csv"
                 if not f.is_file():
                     continue

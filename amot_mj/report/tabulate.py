@@ -12,6 +12,7 @@ from amot_mj.io import atomic_write_json, atomic_write_text
 from amot_mj.metrics import REGISTRY, episode_metrics
 from amot_mj.policies.diagnostic import DIAGNOSTICS
 from amot_mj.report.names import NAMES, ORDER, UNTRAINED, _keys
+from amot_mj.sweep.schema import SweepSpec
 
 
 def paired_ci(diff: np.ndarray, confidence: float = 0.95) -> tuple[float, float, float]:
@@ -31,7 +32,7 @@ def _fmt(v: np.ndarray) -> str:
     return f"{v.mean():.2f} ± {v.std(ddof=1) if len(v) > 1 else 0.0:.2f}"
 
 
-def tables(spec: dict, evals: dict, results_dir, shipped: dict | None = None,
+def tables(spec: SweepSpec, evals: dict, results_dir, shipped: dict | None = None,
            dev: dict | None = None, split: str = "evaluation") -> str:
     """Markdown of the tables (Table I over training seeds on ``split``; rliable's aggregates;
     the hierarchical-bootstrap paired differences; per episode; the diagnostic rows; with
@@ -39,8 +40,8 @@ def tables(spec: dict, evals: dict, results_dir, shipped: dict | None = None,
     evaluation split's Table I beside it); also written to <results>/table1.md and .json."""
     from amot_mj.stats import aggregates, hierarchical_paired
 
-    presets, seeds = spec["presets"], spec["seeds"]
-    methods = [m for m in ORDER if m in spec["methods"] or m in UNTRAINED[:3]]
+    presets, seeds = spec.presets, spec.seeds
+    methods = [m for m in ORDER if m in spec.methods or m in UNTRAINED[:3]]
     methods = [m for m in methods if all(k in evals for p in presets for k in _keys(m, p, seeds))]
 
     def seed_means(m, p, ev=evals):
@@ -156,20 +157,20 @@ def tables(spec: dict, evals: dict, results_dir, shipped: dict | None = None,
     md = "\n".join(lines) + "\n"
     res = Path(results_dir)
     atomic_write_text(res / "table1.md", md)
-    atomic_write_json(res / "table1.json", {"sweep": spec["name"], "seeds": seeds,
+    atomic_write_json(res / "table1.json", {"sweep": spec.name, "seeds": seeds,
                                             "split": split, "episodes": n_ep, "results": summary,
                                             "mean_over_presets": means, "aggregates": agg})
     return md
 
 
-def _shipped_tables(spec, evals, shipped, methods, n_ep, summary, diag=None,
+def _shipped_tables(spec: SweepSpec, evals, shipped, methods, n_ep, summary, diag=None,
                     where: str = "evaluation", diag_where: str = "evaluation") -> list[str]:
     """The shipped policy of each trained (method, preset) is its best-validation training seed:
     their evaluation VDM2C, the shipped hierarchy minus each shipped method paired on the same
     episodes, and the shipped hierarchy's executors given the Oracle's assignment minus the
     scripted tracker given it (on ``diag``, the split the diagnostic rows were evaluated on)."""
     diag = evals if diag is None else diag
-    presets = spec["presets"]
+    presets = spec.presets
 
     def key(m, p):
         return (m, p, None) if m in UNTRAINED else (m, p, shipped[(m, p)])
@@ -187,7 +188,7 @@ def _shipped_tables(spec, evals, shipped, methods, n_ep, summary, diag=None,
         lines.append(f"| {p} | " + " | ".join(f"{ship[p][m]:.2f}" for m in methods) + " |")
     lines.append("| mean | " + " | ".join(f"{np.mean([ship[p][m] for p in presets]):.2f}"
                                           for m in methods) + " |")
-    if "hrl" not in spec["methods"]:
+    if "hrl" not in spec.methods:
         return lines
     others = [m for m in methods if m != "hrl"]
     lines += ["", f"Shipped Ours (HRL) minus each shipped method, paired on the same {where} "

@@ -12,19 +12,22 @@ of a seed) and the methods with their budgets and arguments::
       mappo: {total_steps: match, args: {n_envs: 2}}      # the hierarchy's control steps
     evaluate: {episodes: 2}
 
-Each training is one of the project's training scripts, run as a Ray task in a subprocess, in
-``<runs>/<name>/seed<s>/...``. A training whose ``summary.json`` records its full budget is
-skipped (nothing is retrained, no checkpoint rewritten); one whose folder exists without it was
-interrupted and continues with ``--resume``. ``total_steps: match`` gives a baseline exactly the
+Each training is a `Job`: a trainer (executor, coordinator or marl) and its settings dataclass
+(`amot_mj.train.settings`), built from the sweep file's ``args`` and checked as the command line
+checks them; a Ray task runs it in its own process (`amot_mj.trainers`,
+`amot_mj.cluster.train_task`), in ``<runs>/<name>/seed<s>/...``. A training whose
+``summary.json`` records its full budget is skipped (nothing is retrained, no checkpoint
+rewritten); one whose folder exists without it was interrupted and resumes. ``total_steps: match`` gives a baseline exactly the
 hierarchy's environment control steps (its executors' steps counted in full, demonstrations
 included, plus its coordinator's decisions times ``coordinator_period``). With a storage URI
 (`amot_mj.cluster.Runs`, ``--storage``) the same layout lives there, and each task trains in
 node-local scratch and uploads (`amot_mj.storage`).
 
-`load_sweep` checks the whole file against a schema (`SweepSpec`) before anything runs: names
-that become folders are plain names (`amot_mj.paths`), seeds, ``k`` and budgets are integers in
-range, and every ``args`` key is an option of its training script that the sweep does not set
-itself, with a value of that option's type (never a flag).
+`load_sweep` checks the whole file before anything runs and returns it typed (`SweepSpec`):
+names that become folders are plain names (`amot_mj.paths`), seeds, ``k`` and budgets are
+integers in range, every ``args`` key is a setting of its trainer that the sweep does not set
+itself, with a value of that setting's type (never a flag), and every training's settings pass
+their ``check()``.
 
 ``mappo_bc`` (MAPPO + imitation) clones the ``scripted`` policy first; its ``bc_steps`` default to
 the hierarchy's executors' demonstration steps (every k's ``bc_steps``), counted in its budget.

@@ -10,31 +10,32 @@ from amot_mj.errors import ConfigError
 from amot_mj.io import atomic_write_json, read_json
 from amot_mj.sweep.jobs import executor_jobs, search_jobs
 from amot_mj.sweep.load import draw_trials
+from amot_mj.sweep.schema import SweepSpec
 
 
-def read_choice(spec: dict, results_dir: str | Path) -> dict | None:
+def read_choice(spec: SweepSpec, results_dir: str | Path) -> dict | None:
     """The search's choice from ``<results>/search/choice.json``, or None if not made yet."""
     f = Path(results_dir) / "search" / "choice.json"
-    if "search" not in spec or not f.is_file():
+    if spec.search is None or not f.is_file():
         return None
     d = read_json(f, "search choice", ("sweep", "choice"),
                   "delete it; the next sweep run scores the trials again")
-    if d["sweep"] != spec["name"] or d.get("trials") != draw_trials(spec["search"]):
+    if d["sweep"] != spec.name or d.get("trials") != draw_trials(spec.search):
         raise ConfigError(f"{f} was made for other search trials (sweep {d['sweep']!r}); delete "
                           "it and the search runs, or restore the sweep file it was made with")
     return d["choice"]
 
 
-def choose(spec: dict, runs_dir, results_dir: str | Path, log=print) -> dict:
+def choose(spec: SweepSpec, runs_dir, results_dir: str | Path, log=print) -> dict:
     """Score every trial on validation seeds (cached per trial; the missing ones as Ray tasks,
     one CPU each), pick each method's best, and write ``<results>/search/scores.json`` and
     ``choice.json``. Returns the choice."""
     from amot_mj.cluster import Runs, evaluate_all
 
     runs = Runs.coerce(runs_dir)
-    s, out = spec["search"], Path(results_dir) / "search"
+    s, out = spec.search, Path(results_dir) / "search"
     n = int(s.get("val_episodes", 10))
-    presets = s.get("presets", spec["presets"])
+    presets = s.get("presets", spec.presets)
     scores, choice = {}, {}
     trials = draw_trials(s)
     jobs = search_jobs(spec, runs.plan_root())
@@ -65,9 +66,9 @@ def choose(spec: dict, runs_dir, results_dir: str | Path, log=print) -> dict:
         best = max(range(len(vals)), key=lambda i: (vals[i], -i))
         pick = {"trial": best, "args": trials[method][best], "val_vdm2c": vals[best]}
         choice[key if len(presets) > 1 else f"{method}/*"] = pick
-    atomic_write_json(out / "scores.json", {"sweep": spec["name"], "val_episodes": n,
+    atomic_write_json(out / "scores.json", {"sweep": spec.name, "val_episodes": n,
                                             "scores": scores})
-    atomic_write_json(out / "choice.json", {"sweep": spec["name"], "trials": trials,
+    atomic_write_json(out / "choice.json", {"sweep": spec.name, "trials": trials,
                                             "choice": choice})
     log(f"  search choice: {json.dumps(choice)}")
     return choice

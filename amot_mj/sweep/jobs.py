@@ -11,7 +11,7 @@ from pathlib import Path
 
 from amot_mj.errors import ConfigError, UsageError
 from amot_mj.io import read_json
-from amot_mj.sweep.schema import BASE, draw_trials
+from amot_mj.sweep.schema import BASE, ExecutorSpec, SweepSpec, draw_trials
 
 
 @dataclass
@@ -94,46 +94,46 @@ def make_settings(trainer: str, fixed: dict, args: dict | None, where: str,
         raise ConfigError(f"sweep training {where}: {err}") from None
 
 
-def _executor_steps(spec: dict, fraction: float = 1.0) -> int:
+def _executor_steps(spec: SweepSpec, fraction: float = 1.0) -> int:
     """Environment control steps of one seed's executors, all k (demonstrations included), at
     ``fraction`` of their budget (a search trial's executors)."""
-    ex = _executors_at(spec["executors"], fraction)
-    s = make_settings("executor", {}, ex.get("args"), "executors", check=False)
-    return len(ex["k"]) * (_sb3_rounded(ex["total_steps"], s) + s.bc_steps)
+    ex = _executors_at(spec.executors, fraction)
+    s = make_settings("executor", {}, ex.args, "executors", check=False)
+    return len(ex.k) * (_sb3_rounded(ex.total_steps, s) + s.bc_steps)
 
 
-def _executors_at(ex: dict, fraction: float) -> dict:
+def _executors_at(ex: ExecutorSpec, fraction: float) -> ExecutorSpec:
     """The executor section at ``fraction`` of its budget (PPO and demonstration steps, and the
     evaluation / checkpoint intervals with them)."""
     if fraction == 1.0:
         return ex
-    args = dict(ex.get("args") or {})
+    args = dict(ex.args)
     for k in ("bc_steps", "eval_every", "checkpoint_every"):
         if k in args:
             args[k] = max(1, int(round(args[k] * fraction)))
-    return {**ex, "total_steps": max(1, int(round(ex["total_steps"] * fraction))), "args": args}
+    return dataclasses.replace(ex, total_steps=max(1, int(round(ex.total_steps * fraction))),
+                               args=args)
 
 
-def demonstration_steps(spec: dict) -> int:
+def demonstration_steps(spec: SweepSpec) -> int:
     """The hierarchy's executors' demonstration control steps (every k), which ``mappo_bc``
     gets too unless its args set ``bc_steps``."""
-    ex = spec.get("executors") or {}
-    return len(ex.get("k", [])) * int((ex.get("args") or {}).get("bc_steps", 0))
+    ex = spec.executors
+    return 0 if ex is None else len(ex.k) * int(ex.args.get("bc_steps", 0))
 
 
-def _validation_args(spec: dict, method: str, period: int) -> dict:
+def _validation_args(spec: SweepSpec, method: str, period: int) -> dict:
     """The sweep's best-checkpoint cadence as the method's settings."""
-    v = spec.get("validation")
+    v = spec.validation
     if v is None:
         return {}
-    every = int(v.get("every", 50_000))
-    return {"eval_every": max(1, every // period) if method in ("hrl", "hrl_bc") else every,
-            "eval_episodes": int(v.get("episodes", 10))}
+    return {"eval_every": max(1, v.every // period) if method in ("hrl", "hrl_bc") else v.every,
+            "eval_episodes": v.episodes}
 
 
-def _args_for(spec: dict, method: str, preset: str, choice: dict | None) -> dict:
+def _args_for(spec: SweepSpec, method: str, preset: str, choice: dict | None) -> dict:
     """The method's arguments from the sweep file, overridden by the search's choice."""
-    args = dict(spec["methods"][method].get("args") or {})
+    args = dict(spec.methods[method].args)
     if choice is not None:
         key = BASE.get(method, method)
         pick = choice.get(f"{key}/{preset}", choice.get(f"{key}/*"))
@@ -147,14 +147,14 @@ def _args_for(spec: dict, method: str, preset: str, choice: dict | None) -> dict
     return args
 
 
-def search_jobs(spec: dict, runs_dir: str | Path) -> list[Job]:
+def search_jobs(spec: SweepSpec, runs_dir: str | Path) -> list[Job]:
     """The search's trials (empty without a ``search`` section), after the executors of the
     hierarchy's trials where they have their own (a random search's ``fraction``)."""
     from amot_mj.config import load_config
 
-    if "search" not in spec:
+    if spec.search is None:
         return []
-    s, root = spec["search"], Path(runs_dir) / spec["name"]
+    s, root = spec.search, Path(runs_dir) / spec.name
     seed = int(s.get("seed", 0))
     sdir = root / "search"
     trials = draw_trials(s)
@@ -162,17 +162,18 @@ def search_jobs(spec: dict, runs_dir: str | Path) -> list[Job]:
     jobs = []
     if fraction is None:
         ex_dir = root / f"seed{seed}" / "executors"
-        ex_keys = [f"seed{seed}/executors/k{k}" for k in spec.get("executors", {}).get("k", [])]
+        ex_keys = [f"seed{seed}/executors/k{k}" for k in (spec.executors.k if spec.executors
+                                                           else [])]
     else:
         ex_dir = sdir / "executors"
         ex_jobs = _executor_jobs_in(spec, sdir, seed, "search", fraction) if "hrl" in trials else []
         jobs += ex_jobs
         ex_keys = [j.key for j in ex_jobs]
-    for preset in s.get("presets", spec["presets"]):
+    for preset in s.get("presets", spec.presets):
         cfg = load_config(preset)
         period = cfg.coordinator_period
-        h_set = make_settings("coordinator", {}, spec["methods"].get("hrl", {}).get("args"),
-                              "methods.hrl", check=False)
+        h_set = make_settings("coordinator", {}, spec.methods["hrl"].args if "hrl" in spec.methods
+                              else {}, "methods.hrl", check=False)
         if fraction is None:
             steps = int(s["env_steps"])
             decisions = _sb3_rounded(steps // period, h_set)
@@ -180,13 +181,13 @@ def search_jobs(spec: dict, runs_dir: str | Path) -> list[Job]:
                 steps = decisions * period
             h_total = steps // period
         else:
-            h_total = max(1, int(round(int(spec["methods"]["hrl"]["total_steps"]) * fraction))) \
+            h_total = max(1, int(round(int(spec.methods["hrl"].total_steps) * fraction))) \
                 if "hrl" in trials else 0
             decisions = _sb3_rounded(h_total, h_set) if "hrl" in trials else 0
             steps = _executor_steps(spec, fraction) + decisions * period
         for method, options in trials.items():
             for t, over in enumerate(options):
-                args = {**(spec["methods"][method].get("args") or {}),
+                args = {**spec.methods[method].args,
                         **_validation_args(spec, method, period), **over}
                 name = f"{method}_{preset}_t{t}"
                 key = f"search/{name}"
@@ -207,33 +208,33 @@ def search_jobs(spec: dict, runs_dir: str | Path) -> list[Job]:
     return jobs
 
 
-def _main_steps(spec: dict, method: str, preset: str) -> int:
-    steps = spec["methods"][method]["total_steps"]
+def _main_steps(spec: SweepSpec, method: str, preset: str) -> int:
+    steps = spec.methods[method].total_steps
     if steps == "match":
         raise ConfigError(f"search: {method}'s budget is 'match', which needs the hierarchy's "
                           "trials in the search")
     return int(steps)
 
 
-def _executor_jobs_in(spec: dict, sdir: Path, seed: int, prefix: str, fraction: float = 1.0):
-    ex = _executors_at(spec["executors"], fraction)
+def _executor_jobs_in(spec: SweepSpec, sdir: Path, seed: int, prefix: str, fraction: float = 1.0):
+    ex = _executors_at(spec.executors, fraction)
     jobs = []
-    for k in ex["k"]:
+    for k in ex.k:
         key = f"{prefix}/executors/k{k}"
         fixed = {"k": [k], "runs_dir": str(sdir), "run_name": "executors",
-                 "total_steps": int(ex["total_steps"]), "seed": seed}
-        jobs.append(Job(key, "executor", make_settings("executor", fixed, ex.get("args"), key),
-                        sdir / "executors" / f"k{k}", int(ex["total_steps"])))
+                 "total_steps": int(ex.total_steps), "seed": seed}
+        jobs.append(Job(key, "executor", make_settings("executor", fixed, ex.args, key),
+                        sdir / "executors" / f"k{k}", int(ex.total_steps)))
     return jobs
 
 
-def executor_jobs(spec: dict, runs_dir: str | Path) -> list[Job]:
+def executor_jobs(spec: SweepSpec, runs_dir: str | Path) -> list[Job]:
     """Every seed's executors (empty without the hierarchy)."""
-    if not {"hrl", "hrl_bc"} & set(spec["methods"]):
+    if not {"hrl", "hrl_bc"} & set(spec.methods):
         return []
-    jobs, root = [], Path(runs_dir) / spec["name"]
-    seeds = list(spec["seeds"])
-    s = spec.get("search")
+    jobs, root = [], Path(runs_dir) / spec.name
+    seeds = list(spec.seeds)
+    s = spec.search
     if s is not None and "fraction" not in s and int(s.get("seed", 0)) not in seeds:
         seeds.append(int(s.get("seed", 0)))  # listed trials run over that seed's executors
     for seed in seeds:
@@ -241,24 +242,24 @@ def executor_jobs(spec: dict, runs_dir: str | Path) -> list[Job]:
     return jobs
 
 
-def plan(spec: dict, runs_dir: str | Path, choice: dict | None = None) -> list[Job]:
+def plan(spec: SweepSpec, runs_dir: str | Path, choice: dict | None = None) -> list[Job]:
     """Every main training of the sweep (executors first), in an order where each job follows
     its dependencies. With a ``search`` section, ``choice`` (what `choose` returned) must be
     given: it sets each method's searched arguments."""
     from amot_mj.config import load_config
 
-    if "search" in spec and choice is None:
-        raise ConfigError(f"sweep {spec['name']} has a search: plan its main trainings with the "
+    if spec.search is not None and choice is None:
+        raise ConfigError(f"sweep {spec.name} has a search: plan its main trainings with the "
                           "search's choice (run the sweep, or read <results>/search/choice.json)")
-    root = Path(runs_dir) / spec["name"]
-    methods = spec["methods"]
+    root = Path(runs_dir) / spec.name
+    methods = spec.methods
     jobs: list[Job] = [j for j in executor_jobs(spec, runs_dir)
-                       if int(j.key.split("/")[0][4:]) in spec["seeds"]]
-    for seed in spec["seeds"]:
+                       if int(j.key.split("/")[0][4:]) in spec.seeds]
+    for seed in spec.seeds:
         sdir = root / f"seed{seed}"
         ex_keys = [j.key for j in jobs if j.key.startswith(f"seed{seed}/executors/")]
         ex_steps = _executor_steps(spec) if ex_keys else 0
-        for preset in spec["presets"]:
+        for preset in spec.presets:
             cfg = load_config(preset)
             hrl_steps = None
             for method, run_name in (("hrl", f"coordinator_{preset}"),
@@ -271,20 +272,20 @@ def plan(spec: dict, runs_dir: str | Path, choice: dict | None = None) -> list[J
                 key = f"seed{seed}/{run_name}"
                 fixed = {"preset": preset, "executors": str(sdir / "executors"),
                          "runs_dir": str(sdir), "run_name": run_name,
-                         "total_steps": int(h["total_steps"]), "seed": seed}
+                         "total_steps": int(h.total_steps), "seed": seed}
                 settings = make_settings("coordinator", fixed, h_args, key)
-                decisions = _sb3_rounded(h["total_steps"], settings) + settings.bc_decisions
+                decisions = _sb3_rounded(h.total_steps, settings) + settings.bc_decisions
                 steps = ex_steps + decisions * cfg.coordinator_period
                 if method == "hrl":
                     hrl_steps = steps
                 jobs.append(Job(key, "coordinator", settings, sdir / run_name,
-                                int(h["total_steps"]), deps=list(ex_keys),
+                                int(h.total_steps), deps=list(ex_keys),
                                 per_step=cfg.coordinator_period))
             for method in ("mappo", "mappo_bc", "maddpg"):
                 if method not in methods:
                     continue
                 m = methods[method]
-                steps = m["total_steps"]
+                steps = m.total_steps
                 if steps == "match":
                     if hrl_steps is None:
                         raise ConfigError(f"{method}: total_steps 'match' needs method hrl")

@@ -29,9 +29,10 @@ from amot_mj.sweep.schema import (  # noqa: F401  (draw_trials: read from here t
 )
 
 
-def load_sweep(path: str | Path) -> dict:
-    """Read a sweep file and check it in full against the schema (`SweepSpec`, the presets,
-    the search) before anything runs; ConfigError naming what is wrong. Returns the mapping."""
+def load_sweep(path: str | Path) -> SweepSpec:
+    """Read a sweep file and check it in full before anything runs: the schema (`SweepSpec`),
+    the presets, the search, and every training's settings (their trainer's ``check()``);
+    ConfigError naming what is wrong. Returns the typed `SweepSpec`."""
     path = Path(path)
     if path.is_dir():
         raise ConfigError(f"sweep file {path} is a directory; give a sweep YAML file "
@@ -52,15 +53,15 @@ def load_sweep(path: str | Path) -> dict:
                           f"{' '.join(str(err).split())[:300]})") from None
     except RecursionError:
         raise ConfigError(f"sweep file {path} is nested too deeply") from None
-    SweepSpec.check(spec, path)
+    typed = SweepSpec.check(spec, path)
     if "search" in spec:
         _check_search(spec, path)
     _check_set_pairs(spec, path)
-    _check_trainings(spec)
-    return spec
+    _check_trainings(typed)
+    return typed
 
 
-def _check_trainings(spec: dict) -> None:
+def _check_trainings(spec: SweepSpec) -> None:
     """Every training the sweep can run has settings its trainer accepts (their ``check()``, the
     command line's rules): the executors, the search's trials and the main trainings, these with
     each trial's arguments in turn as the search's choice. ConfigError naming the training."""
@@ -68,11 +69,11 @@ def _check_trainings(spec: dict) -> None:
 
     here = Path(".")
     executor_jobs(spec, here)
-    if "search" not in spec:
+    if spec.search is None:
         plan(spec, here)
         return
     search_jobs(spec, here)
-    trials = draw_trials(spec["search"])
+    trials = draw_trials(spec.search)
     for t in range(min(len(v) for v in trials.values())):
         plan(spec, here, {f"{m}/*": {"trial": t, "args": v[t]} for m, v in trials.items()})
 

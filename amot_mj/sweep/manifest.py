@@ -8,17 +8,18 @@ from pathlib import Path
 from amot_mj.io import atomic_write_json
 from amot_mj.sweep.choice import read_choice
 from amot_mj.sweep.jobs import executor_jobs, job_state, plan, search_jobs, summary_done
+from amot_mj.sweep.schema import SweepSpec
 
 
-def write_manifest(spec: dict, runs_dir, out: str | Path,
+def write_manifest(spec: SweepSpec, runs_dir, out: str | Path,
                    results_dir: str | Path | None = None) -> Path:
     """What the sweep trained, with each run's budget and wall time (for the README)."""
-    return atomic_write_json(out, {"sweep": spec["name"],
+    return atomic_write_json(out, {"sweep": spec.name,
                                    "runs": manifest_rows(spec, runs_dir, results_dir or
                                                          Path(out).parent)})
 
 
-def manifest_rows(spec: dict, runs_dir, results_dir: str | Path) -> list[dict]:
+def manifest_rows(spec: SweepSpec, runs_dir, results_dir: str | Path) -> list[dict]:
     """One row per training of the sweep (as far as the search's choice is known): its key,
     run folder, budget, state and, once finished, its recorded ``wall_s`` and ``env_steps``."""
     from amot_mj.cluster import Runs
@@ -29,7 +30,7 @@ def manifest_rows(spec: dict, runs_dir, results_dir: str | Path) -> list[dict]:
     rows = []
     choice = read_choice(spec, results_dir)
     jobs = executor_jobs(spec, root) + search_jobs(spec, root)
-    if "search" not in spec or choice is not None:
+    if spec.search is None or choice is not None:
         jobs += [j for j in plan(spec, root, choice) if j.key not in {x.key for x in jobs}]
     for j in jobs:
         rel = f"{runs.rel(j.run_dir)}/summary.json"

@@ -9,9 +9,10 @@ from amot_mj.errors import FileFormatError
 from amot_mj.io import first_line, read_json
 from amot_mj.sweep.choice import choose, read_choice
 from amot_mj.sweep.jobs import Job, executor_jobs, job_state, plan, search_jobs
+from amot_mj.sweep.schema import SweepSpec
 
 
-def run_sweep(spec: dict, runs_dir, address: str | None = None,
+def run_sweep(spec: SweepSpec, runs_dir, address: str | None = None,
               max_parallel: int | None = None, log=print,
               results_dir: str | Path | None = None) -> dict:
     """Run every unfinished training of ``spec`` on Ray; returns {job key: state before}.
@@ -24,24 +25,24 @@ def run_sweep(spec: dict, runs_dir, address: str | None = None,
 
     runs = Runs.coerce(runs_dir)
     root = runs.plan_root()
-    results_dir = Path(results_dir or f"results/{spec['name']}")
+    results_dir = Path(results_dir or f"results/{spec.name}")
     choice = read_choice(spec, results_dir)
     on_record = choice is not None  # the search's trials ran before: their rates are on record
     stage1 = first_stage(spec, root, choice)
-    main = plan(spec, root, choice) if ("search" not in spec or choice) else []
+    main = plan(spec, root, choice) if (spec.search is None or choice) else []
     known = {j.key: j for j in stage1 + main}
     before = {k: job_state(j, runs) for k, j in known.items()}
     todo = [j for j in known.values() if before[j.key] != "done"]
-    log(f"sweep {spec['name']}: {len(known)} trainings"
-        f"{'' if main or 'search' not in spec else ' before the search choice'}, "
+    log(f"sweep {spec.name}: {len(known)} trainings"
+        f"{'' if main or spec.search is None else ' before the search choice'}, "
         f"{len(known) - len(todo)} done, {sum(before[j.key] == 'partial' for j in todo)} to "
         f"resume, {sum(before[j.key] == 'new' for j in todo)} new"
         + ("" if runs.direct else f" (storage {runs.storage})"))
-    if not todo and (main or "search" not in spec):
+    if not todo and (main or spec.search is None):
         return before
     with ray_session(runs, address, max_parallel):
         state = dict(before)
-        if "search" in spec and not main:
+        if spec.search is not None and not main:
             _run_jobs(spec, [j for j in stage1 if state[j.key] != "done"], stage1, log, runs,
                       state)
             choice = choose(spec, runs, results_dir, log)
@@ -51,13 +52,13 @@ def run_sweep(spec: dict, runs_dir, address: str | None = None,
                 state.setdefault(j.key, before[j.key])
         every = stage1 + [j for j in main if j.key not in {x.key for x in stage1}]
         prior = _recorded_rates(search_jobs(spec, root), results_dir) if (
-            "search" in spec and on_record) else {}
+            spec.search is not None and on_record) else {}
         _run_jobs(spec, [j for j in every if state[j.key] != "done"], every, log, runs, state,
                   prior)
     return before
 
 
-def first_stage(spec: dict, root, choice: dict | None) -> list[Job]:
+def first_stage(spec: SweepSpec, root, choice: dict | None) -> list[Job]:
     """The trainings before the main ones: the executors, and the search's trials until its
     choice is made. Once the choice is on file the search is on record (its trials' scores and
     progress copies under ``<results>``), so a sweep resumed from a storage that lacks the
@@ -106,7 +107,7 @@ def _recorded_rates(jobs: list[Job], results_dir: Path) -> dict:
         Path(results_dir) / "progress" / j.key / "summary.json", "run summary"))
 
 
-def _run_jobs(spec: dict, todo: list[Job], jobs: list[Job], log, runs=None,
+def _run_jobs(spec: SweepSpec, todo: list[Job], jobs: list[Job], log, runs=None,
               state: dict | None = None, prior: dict | None = None) -> None:
     """Run ``todo`` as Ray tasks, each once the jobs it depends on are done, with a live line of
     progress. A training's user error (`amot_mj.errors.AmotError`) is not retried: its log tail
@@ -136,7 +137,7 @@ def _run_jobs(spec: dict, todo: list[Job], jobs: list[Job], log, runs=None,
                 status.say(f"  queued {j.key} ({state[j.key]})")
             if not refs:
                 blocked = [j.key for j in pending]
-                raise FileFormatError(f"sweep {spec['name']}: jobs {blocked} wait on trainings "
+                raise FileFormatError(f"sweep {spec.name}: jobs {blocked} wait on trainings "
                                       "that failed; see their logs")
             done, _ = ray.wait(list(refs.values()), num_returns=1, timeout=2.0)
             try:

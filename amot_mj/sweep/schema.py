@@ -4,7 +4,7 @@ trainer setting a sweep file gives (`check_trainer_args`); what each key means i
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from amot_mj.errors import ConfigError
 
@@ -163,7 +163,7 @@ class ExecutorSpec:
 
     k: list
     total_steps: int
-    args: dict | None = None
+    args: dict = field(default_factory=dict)  # the executor trainer's settings
 
     @classmethod
     def check(cls, where: str, data) -> ExecutorSpec:
@@ -175,15 +175,15 @@ class ExecutorSpec:
         _unique_list(f"{where}.k", data["k"], lambda w, x: _int_in(w, x, 1, 8))
         _int_in(f"{where}.total_steps", data["total_steps"], 1, MAX_TOTAL_STEPS)
         check_trainer_args(f"{where}.args", "executor", data.get("args"))
-        return cls(**data)
+        return cls(data["k"], data["total_steps"], dict(data.get("args") or {}))
 
 
 @dataclass(frozen=True)
 class MethodSpec:
     """``methods.<m>:`` a learned method's budget and arguments."""
 
-    total_steps: int | str
-    args: dict | None = None
+    total_steps: int | str  # an integer, or "match" (a baseline: the hierarchy's steps)
+    args: dict = field(default_factory=dict)  # the method's trainer's settings
 
     @classmethod
     def check(cls, where: str, method: str, data) -> MethodSpec:
@@ -201,7 +201,7 @@ class MethodSpec:
         else:
             _int_in(f"{where}.total_steps", steps, 1, MAX_TOTAL_STEPS)
         check_trainer_args(f"{where}.args", TRAINER[method], data.get("args"))
-        return cls(**data)
+        return cls(steps, dict(data.get("args") or {}))
 
 
 @dataclass(frozen=True)
@@ -247,16 +247,17 @@ class ValidationSpec:
 
 @dataclass(frozen=True)
 class SweepSpec:
-    """A sweep file, as the schema checks it (see the module text for what each key means)."""
+    """A sweep file, as the schema checks it (see `amot_mj.sweep` for what each key means):
+    what `amot_mj.sweep.load_sweep` returns and every part of a sweep reads."""
 
     name: str
-    presets: list
-    seeds: list
-    methods: dict
+    presets: list[str]
+    seeds: list[int]
+    methods: dict[str, MethodSpec]
     executors: ExecutorSpec | None = None
     evaluate: EvaluateSpec | None = None
     validation: ValidationSpec | None = None
-    search: dict | None = None
+    search: dict | None = None  # the search section, checked (`amot_mj.sweep.load`)
     runs_dir: str | None = None  # accepted for older files; the command line's --runs decides
 
     @classmethod
