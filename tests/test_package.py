@@ -1,5 +1,5 @@
 """The package installs as a package: the wheel carries the MJCF and the shipped policies, and an
-evaluation of the shipped hierarchy runs from a directory outside the repository."""
+evaluation of the shipped hierarchy and a sweep run from a directory outside the repository."""
 
 import json
 import os
@@ -16,6 +16,15 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SOURCES = ("amot_mj", "assets", "pyproject.toml", "setup.py", "MANIFEST.in", "README.md",
            "CHANGELOG.md")
+# the smallest sweep: one MAPPO training of 64 steps, then its report
+TINY_SWEEP = """name: tiny
+presets: [n4m5]
+seeds: [0]
+methods:
+  mappo: {total_steps: 64, args: {n_envs: 1, hidden: 8, checkpoint_every: 64, eval_every: 64,
+                                  eval_episodes: 1, set: [episode_steps=20]}}
+evaluate: {episodes: 2, val_episodes: 1, episode_steps: 10}
+"""
 
 
 def test_version_comes_from_the_package_metadata():
@@ -53,7 +62,8 @@ def test_the_wheel_installs_and_evaluates_outside_the_repository(tmp_path):
     """Build an sdist and a wheel (python -m build, from a copy of the sources), install the wheel
     into a fresh virtual environment (its dependencies from this environment's site-packages
     through a .pth file, the package itself only from the wheel), then evaluate the shipped
-    hierarchy on n4m5 from a directory outside the repository with no AMOT_MJ_ASSETS."""
+    hierarchy on n4m5 from a directory outside the repository with no AMOT_MJ_ASSETS, and run
+    a sweep there (its training in a Ray task of the wheel's code, then its report)."""
     t0 = time.perf_counter()
     src = tmp_path / "src"
     for name in SOURCES:
@@ -101,5 +111,15 @@ def test_the_wheel_installs_and_evaluates_outside_the_repository(tmp_path):
     vdm2c = result["results"][0]["vdm2c"]["mean"]
     assert 60.0 < vdm2c <= 100.0  # the shipped hierarchy, not a stub
     t_eval = time.perf_counter() - t0 - t_build - t_install
+    (outside / "tiny.yaml").write_text(TINY_SWEEP)
+    out = _run([str(fresh / "bin" / "amot-mj"), "sweep", "tiny.yaml", "--max-parallel", "1"],
+               cwd=outside, env=env)
+    assert "sweep tiny: 1 trainings, 0 done, 0 to resume, 1 new" in out.stdout, out.stdout
+    run = outside / "runs" / "tiny" / "seed0" / "mappo_n4m5"
+    assert json.loads((run / "summary.json").read_text())["num_timesteps"] >= 64
+    log = (run.parent / "logs" / "mappo_n4m5.log").read_text()
+    assert "mappo n4m5 -> " in log and str(ROOT) not in log  # the training's own output
+    assert (outside / "results" / "tiny" / "table1.md").is_file()
+    t_sweep = time.perf_counter() - t0 - t_build - t_install - t_eval
     print(f"wheel test: build {t_build:.1f} s, install {t_install:.1f} s, "
-          f"evaluate {t_eval:.1f} s")
+          f"evaluate {t_eval:.1f} s, sweep {t_sweep:.1f} s")
