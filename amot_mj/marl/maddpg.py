@@ -22,12 +22,14 @@ from amot_mj.locks import holds_run
 from amot_mj.marl.common import (
     Progress,
     begin_training,
+    check_fields,
     checkpoint_errors,
     finish_training,
     make_validator,
     save_checkpoint,
 )
 from amot_mj.policies.networks import BatchedActors, MADDPGPolicy, mlp
+from amot_mj.runtime.stop import stop_requested
 
 __all__ = ["BatchedActors", "MADDPGConfig", "MADDPGPolicy", "train_maddpg"]
 
@@ -53,6 +55,14 @@ class MADDPGConfig:
     checkpoint_every: int = 50_000
     eval_every: int = 0  # control steps between best-checkpoint validations (0: none)
     eval_episodes: int = 10
+
+    def __post_init__(self):
+        check_fields(self, counts=("total_steps", "n_envs", "buffer_size", "batch_size",
+                                   "train_every", "gradient_steps", "hidden", "checkpoint_every",
+                                   "eval_episodes"),
+                     open_unit=("actor_lr", "critic_lr"), unit=("gamma", "tau"),
+                     fractions=("explore_eps",), nonnegative=("learning_starts", "eval_every"),
+                     positive=("temperature",))
 
 
 class Critic(nn.Module):
@@ -136,7 +146,7 @@ def train_maddpg(cfg: Config, run_dir: Path, hp: MADDPGConfig, resume: bool = Fa
                         steps, prog.wall_s())
 
     losses = {}
-    while steps < limit:
+    while steps < limit and not stop_requested():
         with torch.no_grad():
             logits = actors(torch.as_tensor(obs)).numpy()
         g = rng.gumbel(size=logits.shape)

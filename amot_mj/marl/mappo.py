@@ -17,11 +17,13 @@ from torch import nn
 
 from amot_mj.config import Config
 from amot_mj.envs.team_vector import episode_ends
+from amot_mj.errors import ConfigError
 from amot_mj.io import atomic_write_json
 from amot_mj.locks import holds_run
 from amot_mj.marl.common import (
     Progress,
     begin_training,
+    check_fields,
     checkpoint_errors,
     finish_training,
     gae,
@@ -29,6 +31,7 @@ from amot_mj.marl.common import (
     save_checkpoint,
 )
 from amot_mj.policies.networks import MAPPOActor, MAPPOPolicy, mlp
+from amot_mj.runtime.stop import stop_requested
 
 __all__ = ["MAPPOAgent", "MAPPOConfig", "MAPPOPolicy", "train_mappo"]
 
@@ -58,6 +61,20 @@ class MAPPOConfig:
     bc_epochs: int = 20
     bc_lr: float = 1e-3
     bc_noise: float = 0.3  # chance that a camera executes a random action (label: the teacher's)
+
+    def __post_init__(self):
+        check_fields(self, counts=("total_steps", "n_envs", "rollout", "epochs", "minibatches",
+                                   "hidden", "checkpoint_every", "eval_episodes", "bc_epochs"),
+                     open_unit=("lr", "bc_lr", "clip"), unit=("gamma", "gae_lambda"),
+                     fractions=("ent_coef", "bc_noise"),
+                     nonnegative=("vf_coef", "max_grad_norm", "eval_every", "bc_steps"))
+        if self.minibatches > self.rollout * self.n_envs:
+            raise ConfigError(f"MAPPOConfig.minibatches = {self.minibatches} exceeds the "
+                              f"{self.rollout * self.n_envs} samples of a rollout (rollout x "
+                              "n_envs); give fewer minibatches or a longer rollout")
+        if self.bc_steps >= self.total_steps:
+            raise ConfigError(f"MAPPOConfig.bc_steps = {self.bc_steps} must be below total_steps "
+                              f"= {self.total_steps} (the demonstrations count in the budget)")
 
 
 class RunningNorm:
@@ -301,7 +318,7 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
 
     if ckpt is None and hp.bc_steps:
         checkpoint()  # a resume never repeats the imitation
-    while steps < limit:
+    while steps < limit and not stop_requested():
         before = steps
         b, obs, state, steps = rollout(agent, vec, vnorm, rng, hp.rollout, obs, state, prog, steps)
         prog.update(steps, _ppo_update(agent, opt, hp, vnorm, b, rng, dev))
