@@ -127,7 +127,7 @@ def test_evaluate_help_names_every_method():
 @pytest.mark.parametrize("cls, bad, says", [
     ("ExecutorSettings", {"bc_noise": 1.5}, "--bc-noise 1.5 must be in [0, 1)"),
     ("ExecutorSettings", {"k": [9]}, "--k 9 is out of range"),
-    ("ExecutorSettings", {"k": [1, 1, 2]}, r"--k 1 1 2 names \[1\] more than once"),
+    ("ExecutorSettings", {"k": [1, 1, 2]}, "--k 1 1 2 names [1] more than once"),
     ("CoordinatorSettings", {"policy": "cnn"}, "--policy 'cnn' is not pairwise or mlp"),
     ("CoordinatorSettings", {"n_envs": 2, "workers": 3}, "--workers 3 must be in 0..--n-envs (2)"),
     ("MARLSettings", {"gamma": 1.5}, "--gamma 1.5 must be in (0, 1)"),
