@@ -48,6 +48,15 @@ class HostPhysics:
         self._cams = cams
         self._warnings = [d.warning.number for d in self.datas]
         self._buffers: dict[int, tuple] = {}  # frame buffers by number of worlds read
+        # one world's own: (1, m, 2) target positions, and its frames, as views where they can be
+        self._xy1 = None if self._xy is None else [x[None] for x in self._xy]
+        self._frames1 = [(d.cam_xpos[cams], d.cam_xmat[cams], d.mocap_pos[tgt])
+                         for d in self.datas] if isinstance(cams, slice) and \
+            isinstance(tgt, slice) else None
+        # what a step reads and writes, world by world
+        self._recs = [(m, d, c, None if self._xy is None else self._xy[w], self._warnings[w])
+                      for w, (m, d, c) in enumerate(zip(self.models, self.datas, self._ctrl,
+                                                        strict=True))]
 
     xp = np
 
@@ -80,9 +89,20 @@ class HostPhysics:
             pos[k] = d.mocap_pos[ix.mocap_ids]
         return xpos, xmat, pos
 
+    def world_frames(self, w: int):
+        """(cam_xpos (n, 3), cam_xmat (n, 9), target_pos (m, 3)) of world ``w`` alone: views of
+        its MjData where the ids are consecutive (read them before the next step)."""
+        if self._frames1 is not None:
+            return self._frames1[w]
+        d = self.datas[w]
+        return d.cam_xpos[self._cams], d.cam_xmat[self._cams], d.mocap_pos[self.index.mocap_ids]
+
     def target_xy(self, rows: slice = ALL) -> np.ndarray:
-        """(E', m, 2) the targets' ground positions, in a buffer that the next call overwrites."""
+        """(E', m, 2) the targets' ground positions, in a buffer that the next call overwrites
+        (for one world, a view of its MjData)."""
         worlds = self.worlds(rows)
+        if len(worlds) == 1 and self._xy1 is not None:
+            return self._xy1[worlds[0]]
         out = self._buffer(len(worlds))[3]
         if self._xy is not None:
             for k, w in enumerate(worlds):
@@ -123,30 +143,33 @@ class HostPhysics:
             d.mocap_pos[ix.mocap_ids, 2] = z
             mujoco.mj_forward(model, d)
 
-    def step(self, substeps: int, rows: slice = ALL, ctrl=None, xy=None) -> list[int]:
-        """One control step of the worlds in ``rows``: servo targets ``ctrl`` (E', 2 n) radians
-        and target ground positions ``xy`` (E', m, 2) where given, then ``mj_step`` with the
-        substeps, world by world. Returns the worlds where MuJoCo warned (their state is not to
-        be trusted). The others get the kinematics of the final state (``mj_step`` leaves
-        positions one substep stale)."""
-        worlds, warn, models, datas = self.worlds(rows), self._warnings, self.models, self.datas
-        sel, xys = self._ctrl_sel, self._xy
-        for k, w in enumerate(worlds):
-            if ctrl is not None:
-                self._ctrl[w][sel] = ctrl[k]
-            if xy is not None:
-                if xys is not None:
-                    xys[w][...] = xy[k]
+    def step(self, substeps: int, rows: slice = ALL, grid=None, xy=None) -> list[int]:
+        """One control step of the worlds in ``rows``: the servos toward the setpoints ``grid``
+        (E', n, 2) on the step grid (radians: ``grid x index.step_rad``) and the targets to the
+        ground positions ``xy`` (E', m, 2) where given, then ``mj_step`` with the substeps, world
+        by world. Returns the worlds where MuJoCo warned (their state is not to be trusted). The
+        others get the kinematics of the final state (``mj_step`` leaves positions one substep
+        stale)."""
+        recs, sel, rad = self._recs[rows], self._ctrl_sel, self.index.step_rad
+        for k, (model, data, c, p, _) in enumerate(recs):
+            if grid is not None:
+                if sel == ALL:  # the servos' block of ctrl: written in place
+                    np.multiply(grid[k].reshape(-1), rad, out=c)
                 else:
-                    datas[w].mocap_pos[self.index.mocap_ids, :2] = xy[k]
-            mujoco.mj_step(models[w], datas[w], nstep=substeps)
+                    c[sel] = grid[k].reshape(-1) * rad
+            if xy is not None:
+                if p is not None:
+                    p[...] = xy[k]
+                else:
+                    data.mocap_pos[self.index.mocap_ids, :2] = xy[k]
+            mujoco.mj_step(model, data, nstep=substeps)
         # one check for all worlds (MuJoCo's warning counters stay 0 while it is stable)
-        if (warn[worlds[0]] if len(worlds) == 1
-                else np.concatenate([warn[w] for w in worlds])).any():
-            return [w for w in worlds if warn[w].any()]
-        for w in worlds:
-            mujoco.mj_kinematics(models[w], datas[w])
-            mujoco.mj_camlight(models[w], datas[w])
+        if np.count_nonzero(recs[0][4] if len(recs) == 1
+                            else np.concatenate([r[4] for r in recs])):
+            return [w for w in self.worlds(rows) if self._warnings[w].any()]
+        for model, data, *_ in recs:
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_camlight(model, data)
         return []
 
     def warnings(self, w: int) -> list[str]:

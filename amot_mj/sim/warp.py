@@ -180,6 +180,7 @@ class WarpPhysics:
         self._pan_a, self._tilt_a = as_t(sim.pan_act).long(), as_t(sim.tilt_act).long()
         self._qpos0 = torch.as_tensor(sim.model.qpos0, dtype=torch.float32, device=dev)
         self._ctrl_idx = as_t(sim.index.ctrl_idx).long()
+        self._step_rad = sim.index.step_rad
 
     def array(self, a: np.ndarray) -> torch.Tensor:
         """``a`` on the device (floats as float32, MuJoCo Warp's precision)."""
@@ -209,6 +210,10 @@ class WarpPhysics:
     def target_xy(self, rows: slice = slice(None)) -> torch.Tensor:
         """(N, m, 2): the targets' ground positions (a copy)."""
         return self._mocap[rows][:, self._mocap_ids, :2]
+
+    def world_frames(self, w: int):
+        """(cam_xpos (n, 3), cam_xmat (n, 3, 3), target_pos (m, 3)) of world ``w`` (views)."""
+        return self.cam_xpos[w], self.cam_xmat[w], self.target_pos[w]
 
     def frames(self, rows: slice = slice(None)):
         """(cam_xpos (N, n, 3), cam_xmat (N, n, 3, 3), target_pos (N, m, 3)) views."""
@@ -245,14 +250,15 @@ class WarpPhysics:
             self._mjw.kinematics(self._model, self._data)
             self._mjw.camlight(self._model, self._data)
 
-    def step(self, substeps: int, rows: slice = slice(None), ctrl=None, xy=None) -> list[int]:
-        """One control step of every world: servo targets ``ctrl`` (N, 2 n) radians and target
-        ground positions ``xy`` (N, m, 2) where given, the substeps, then the final state's
-        kinematics (``rows`` must be all worlds: the device steps them together). Returns []
-        (MuJoCo Warp keeps no warning counters)."""
+    def step(self, substeps: int, rows: slice = slice(None), grid=None, xy=None) -> list[int]:
+        """One control step of every world: the servos toward the setpoints ``grid`` (N, n, 2)
+        on the step grid and the targets to the ground positions ``xy`` (N, m, 2) where given,
+        the substeps, then the final state's kinematics (``rows`` must be all worlds: the device
+        steps them together). Returns [] (MuJoCo Warp keeps no warning counters)."""
         if self.worlds(rows) != range(self.E):
             raise ValueError("WarpPhysics steps every world together; rows must be all of them")
-        if ctrl is not None:
+        if grid is not None:
+            ctrl = grid.reshape(len(grid), -1) * self._step_rad
             self._ctrl[rows, self._ctrl_idx] = ctrl.to(self._ctrl.dtype)
         if xy is not None:
             self.set_target_xy(xy, rows)

@@ -166,7 +166,8 @@ class World:
         grid, xp, physics = self.grid[rows], self.xp, self.physics
         if not self.full:  # absent and failed cameras hold still
             actions = xp.where(self.cams[rows], actions, STAY)
-        new, moved = clip_setpoints(grid, self._steps[actions], self._lo, self._hi, xp=xp)
+        steps = self._steps.take(actions, axis=0) if xp is np else self._steps[actions]
+        new, moved = clip_setpoints(grid, steps, self._lo, self._hi, xp=xp)
         grid[...] = new
         way = self.waypoints[rows]
         xy, arrived = walk_targets(physics.target_xy(rows), way, self.cfg.target_speed, xp=xp)
@@ -174,8 +175,7 @@ class World:
             arrived = arrived & self.targets[rows]
         if arrived.any():
             self.draws.redraw(way, arrived, physics.worlds(rows)[0])
-        unstable = physics.step(self.cfg.substeps, rows,
-                                new.reshape(len(new), -1) * self.index.step_rad, xy)
+        unstable = physics.step(self.cfg.substeps, rows, new, xy)
         if unstable:
             self._raise_unstable(unstable[0])
         self.t[rows] += 1
@@ -222,9 +222,8 @@ class World:
     def observe_world(self, w: int) -> Geometry:
         """World ``w``'s `Geometry` without the world axis, its metrics floats: what `observe`
         gives for it (the same sensing core on the same values), with less overhead for one."""
-        row = slice(w, w + 1)
-        xpos, xmat, pos = self.physics.frames(row)
-        visible = self.physics.line_of_sight(row, xpos, pos)
+        xpos, xmat, pos = self.physics.world_frames(w)
+        visible = self.physics.line_of_sight(slice(w, w + 1), xpos[None], pos[None])
         present = None if self.full else (self.cams[w], self.targets[w])
-        return observe_state(self.cfg, xpos[0], xmat[0], pos[0],
-                             None if visible is None else visible[0], present)
+        return observe_state(self.cfg, xpos, xmat, pos, None if visible is None else visible[0],
+                             present)
