@@ -16,12 +16,16 @@ MAX_TOTAL_STEPS = 10 ** 9  # per training run (environment steps or coordinator 
 MAX_ENVS = 1024  # environment copies per training run
 
 
-def arg(default=MISSING, help: str = "", positional: bool = False, extend: bool = False, **kw):
+def arg(default=MISSING, help: str = "", positional: bool = False, extend: bool = False,
+        choices: tuple | None = None, hidden: bool = False, **kw):
     """A dataclass field with a help line (``default_factory`` allowed through ``kw``).
 
     A field without a default, or with ``positional=True``, is a positional argument; a list
-    field with ``extend=True`` may be given more than once (the values add up)."""
-    meta = {"help": help, "positional": positional, "extend": extend}
+    field with ``extend=True`` may be given more than once (the values add up). ``choices``: the
+    fixed values it takes (each element's, for a list); ``hidden``: left out of ``--help`` (a
+    testing hook)."""
+    meta = {"help": help, "positional": positional, "extend": extend, "choices": choices,
+            "hidden": hidden}
     if default is MISSING:
         return field(metadata=meta, **kw)
     return field(default=default, metadata=meta, **kw)
@@ -36,10 +40,23 @@ class _Parser(argparse.ArgumentParser):
                      "arguments\n")
 
 
+class _Help(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Each option's default once: added where its help does not already say it, and not for
+    options without one; the examples at the end as they are written."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if "default" in text.lower() or action.default in (None, [], argparse.SUPPRESS):
+            return text
+        return super()._get_help_string(action)
+
+
 def parse(cls, argv=None, description: str | None = None):
-    """Parse argv into the dataclass ``cls``; bool fields become --flag / --no-flag."""
-    p = _Parser(description=description or cls.__doc__,
-                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    """Parse argv into the dataclass ``cls``; bool fields become --flag / --no-flag. The
+    class's ``EXAMPLES`` (command lines), where it has them, end its ``--help``."""
+    examples = getattr(cls, "EXAMPLES", ())
+    epilog = "examples:\n" + "\n".join(f"  {e}" for e in examples) if examples else None
+    p = _Parser(description=description or cls.__doc__, epilog=epilog, formatter_class=_Help)
     hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):
         t = hints[f.name]
@@ -49,13 +66,19 @@ def parse(cls, argv=None, description: str | None = None):
             t = next(a for a in args if a is not type(None))
             origin, args = typing.get_origin(t), typing.get_args(t)
         name = "--" + f.name.replace("_", "-")
-        kw = {"help": f.metadata.get("help", "")}
+        text = f.metadata.get("help", "")
+        kw = {"help": argparse.SUPPRESS if f.metadata.get("hidden") else text}
+        if f.metadata.get("choices"):
+            kw["choices"] = f.metadata["choices"]
         default = f.default if f.default is not MISSING else (
             f.default_factory() if f.default_factory is not MISSING else None)
         positional = (f.default is MISSING and f.default_factory is MISSING) or \
             f.metadata.get("positional", False)
         if t is bool:
-            p.add_argument(name, action=argparse.BooleanOptionalAction, default=default, **kw)
+            action = p.add_argument(name, action=argparse.BooleanOptionalAction, default=default,
+                                    **kw)
+            if "default" in text.lower():  # argparse appends the default; the help has it
+                action.help = text
             continue
         if origin in (list, tuple):
             kw.update(nargs="+", type=args[0])

@@ -309,7 +309,7 @@ def test_render_script_refuses_bad_recordings(bad_recordings, tmp_path, which, f
     ("evaluate.py", ["--episodes", "0", "--no-progress"], "episodes"),
     ("evaluate.py", ["--methods", "nope", "--no-progress"], "unknown method"),
     ("record.py", ["--method", "greedy", "--preset", "n4m5", "--out", "{tmp}"], "directory"),
-    ("train_marl.py", ["--algo", "ppo"], "mappo or maddpg"),
+    ("train_marl.py", ["--algo", "ppo"], "invalid choice: 'ppo' (choose from 'mappo', 'maddpg')"),
     ("train_executor.py", ["--seed", "900000", "--runs-dir", "{tmp}"], "--seed"),
     ("train_executor.py", ["--bc-centre", "median", "--runs-dir", "{tmp}"], "--bc-centre"),
     ("train_executor.py", ["--bc-centre", "midrange", "--runs-dir", "{tmp}"], "--bc-steps"),

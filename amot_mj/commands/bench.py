@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
+from typing import ClassVar
 
 from amot_mj.cli import arg, parse, run_main
 from amot_mj.config import ALL_PRESETS, TABLE1_PRESETS, load_config
@@ -15,18 +16,23 @@ from amot_mj.config import ALL_PRESETS, TABLE1_PRESETS, load_config
 class Args:
     """Benchmark env steps/s against the bare mj_step + geometry floor."""
 
+    EXAMPLES: ClassVar[tuple[str, ...]] = (
+        "amot-mj bench --presets n6m6 --json > results/bench.json",
+        "amot-mj bench --train --train-scale 4",
+        "amot-mj bench --eval --eval-methods greedy hrl mappo",)
+
     presets: list[str] = arg(default_factory=lambda: list(TABLE1_PRESETS), help="presets to measure")
     steps: int = arg(300, "steps per timing (coordinator: steps // period)")
     repeats: int = arg(31, "timings per measurement, env and floor alternating: the median of "
                        "the pairs' ratios is reported, with its interquartile range")
     json: bool = arg(False, "print one JSON object instead of a table")
-    detector: str | None = arg(None, "MultiCameraEnv's detector: projection, render or none "
-                               "(default: the preset's)")
+    detector: str | None = arg(None, "MultiCameraEnv's detector (default: the preset's)",
+                               choices=("projection", "render", "none"))
     batched: bool = arg(False, "measure BatchedMultiCameraEnv (MuJoCo Warp) env steps/s against "
                         "--num-worlds, beside the native MultiCameraEnv (needs the [gpu] extra)")
     num_worlds: list[int] = arg(default_factory=lambda: [1, 64, 1024],
                                 help="world counts for --batched")
-    device: str = arg("cpu", "device for --batched: cpu or cuda")
+    device: str = arg("cpu", "device for --batched", choices=("cpu", "cuda"))
     sensing: str | None = arg(None, "measure the sensing variants of this preset in one run: "
                               "MultiCameraEnv as it is, with its -occ occluders, and with "
                               "detector: render, each against the preset's own floor")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
+from typing import ClassVar
 
 from amot_mj.cli import arg, config_overrides, parse, run_main, set_arg
 from amot_mj.evaluate import evaluate, format_result, write_json
@@ -14,6 +15,11 @@ from amot_mj.evaluate import evaluate, format_result, write_json
 class Args:
     """Evaluate one or more methods on one preset."""
 
+    EXAMPLES: ClassVar[tuple[str, ...]] = (
+        "amot-mj evaluate --preset n4m5 --methods greedy hrl oracle --episodes 20",
+        "amot-mj evaluate --preset n6m6-occ --methods mappo --path runs/mappo_n6m6-occ",
+        "amot-mj evaluate --methods hrl --episodes 50 --out results/hrl_n4m5.json",)
+
     preset: str = arg("n4m5", "preset name (n4m5 n4m6 n4m7 n6m5 n6m6) or a YAML config path")
     methods: list[str] = arg(default_factory=lambda: ["greedy", "oracle"],
                              help="methods: fixed greedy scripted oracle hrl mappo mappo_bc "
@@ -22,7 +28,8 @@ class Args:
     episodes: int = arg(20, "evaluation episodes per method")
     split: str = arg("evaluation", "seed range: evaluation (development evaluation, from "
                      "1,000,000), validation (development choices, from 900,000) or test (the "
-                     "protocol's one final read, from 2,000,000); see amot_mj/seeds.py")
+                     "protocol's one final read, from 2,000,000); see amot_mj/seeds.py",
+                     choices=("evaluation", "validation", "test"))
     seed: int | None = arg(None, "first seed (default: the start of the split's range)")
     episode_steps: int | None = arg(None, "override the episode length (control steps)")
     set: list[str] = set_arg()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
+from typing import ClassVar
 
 from amot_mj.cli import arg, check_out, check_range, config_overrides, parse, run_main, set_arg
 
@@ -11,6 +12,10 @@ from amot_mj.cli import arg, check_out, check_range, config_overrides, parse, ru
 @dataclass
 class Args:
     """Record a rollout: qpos, mocap, ctrl, actions, assignment, coverage and metrics per step."""
+
+    EXAMPLES: ClassVar[tuple[str, ...]] = (
+        "amot-mj record --method hrl --preset n4m5 --out recordings/hrl.npz",
+        "amot-mj record --method greedy --preset n6m6 --seed 1000001",)
 
     out: str = arg("recordings/rollout.npz", "output .npz path")
     method: str = arg("greedy", "a method of make_policy (amot-mj evaluate --help lists them)")

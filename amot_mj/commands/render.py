@@ -6,6 +6,7 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 from amot_mj.cli import arg, check_out, check_range, config_overrides, parse, run_main, set_arg
 from amot_mj.errors import UsageError
@@ -14,6 +15,10 @@ from amot_mj.errors import UsageError
 @dataclass
 class Args:
     """Render RECORDING.npz to videos/<name>.mp4, or run --method/--preset/--seed and render it."""
+
+    EXAMPLES: ClassVar[tuple[str, ...]] = (
+        "amot-mj render recordings/hrl.npz",
+        "amot-mj render --method hrl --preset n4m5 --episode-steps 200",)
 
     recording: str | None = arg(None, "a .npz recording (omit to run --method on --preset)",
                                 positional=True)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
+from typing import ClassVar
 
 from amot_mj.cli import arg, check_out, check_range, parse, run_main
 from amot_mj.errors import UsageError
@@ -14,6 +15,11 @@ from amot_mj.errors import UsageError
 class Args:
     """Replay a recording: per-step summary; --check recomputes metrics; --step/--camera/--out
     renders one view."""
+
+    EXAMPLES: ClassVar[tuple[str, ...]] = (
+        "amot-mj replay recordings/hrl.npz",
+        "amot-mj replay recordings/hrl.npz --check",
+        "amot-mj replay recordings/hrl.npz --step 120 --camera 2 --out view.png")
 
     recording: str = arg(help="the .npz recording")
     check: bool = arg(False, "recompute coverage and metrics at every step and compare")

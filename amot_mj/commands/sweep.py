@@ -17,7 +17,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 from amot_mj.cli import arg, parse, run_main
 from amot_mj.locks import keep, lock_scope
@@ -29,6 +29,11 @@ if TYPE_CHECKING:
 @dataclass
 class Args:
     """Run the trainings of SWEEP.yaml on Ray, then write its tables and figure."""
+
+    EXAMPLES: ClassVar[tuple[str, ...]] = (
+        "amot-mj sweep sweeps/table1.yaml",
+        "amot-mj sweep sweeps/table1.yaml --address auto        # on a running Ray cluster",
+        "amot-mj sweep sweeps/table1.yaml --storage s3://bucket/runs",)
 
     sweep: str = arg(help="the sweep file (sweeps/*.yaml)")
     runs: str | None = arg(None, "where run folders live, a folder every node sees "
@@ -47,7 +52,8 @@ class Args:
     train: bool = arg(True, "run the trainings (--no-train: only evaluate and report)")
     report: bool = arg(True, "evaluate, tabulate and plot at the end")
     split: str = arg("test", "the report's split: test (freezes the protocol, then evaluates the "
-                     "test split once; Table I) or evaluation (the development split only)")
+                     "test split once; Table I) or evaluation (the development split only)",
+                     choices=("test", "evaluation"))
 
 
 @lock_scope

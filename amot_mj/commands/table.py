@@ -9,6 +9,7 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 from amot_mj.cli import arg, parse, run_main
 from amot_mj.policies.names import NAMES
@@ -27,6 +28,10 @@ ORDER = tuple(m for m in ALL_ORDER if m != "hrl_bc")  # the columns make_policy 
 @dataclass
 class Args:
     """Evaluate every available method on every preset and write the Table I analogue."""
+
+    EXAMPLES: ClassVar[tuple[str, ...]] = (
+        "amot-mj table --episodes 50",
+        "amot-mj table --presets n4m5 n6m6 --methods greedy hrl mappo oracle",)
 
     presets: list[str] = arg(default_factory=lambda: list(PAPER), help="presets (rows)")
     methods: list[str] = arg(default_factory=lambda: list(ORDER), help="methods (columns)")

@@ -13,6 +13,7 @@ dataclass.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 from amot_mj.cli import arg, check_range, check_training_args, set_arg
 from amot_mj.errors import UsageError
@@ -26,12 +27,17 @@ SB3_N_STEPS = 256  # SB3 PPO's rollout per environment copy where a run does not
 class ExecutorSettings:
     """Train executors for k = 1..K targets; each under runs/<run_name>/k<k>/."""
 
+    EXAMPLES: ClassVar[tuple[str, ...]] = (
+        "amot-mj train-executor --k 1 2 3 --total-steps 300000",
+        "amot-mj train-executor --k 2 --bc-steps 20000 --run-name executors_bc",
+        "amot-mj train-executor --k 1 2 3 --resume        # continue an interrupted run")
+
     k: list[int] = arg(default_factory=lambda: [1, 2, 3], help="numbers of targets to train for")
     preset: str = arg("n4m5", "config preset or YAML (executors use its optics and ranges only)")
     run_name: str = arg("executors", "run folder name under --runs-dir")
     runs_dir: str = arg("runs", "where run folders live")
     total_steps: int = arg(300_000, "environment steps per executor model")
-    algo: str = arg("ppo", "ppo or dqn")
+    algo: str = arg("ppo", "the algorithm", choices=("ppo", "dqn"))
     n_envs: int = arg(8, "parallel environment copies")
     workers: int = arg(0, "processes that step the copies (0: all in this process; 2 on a "
                           "2-core machine for one run; the same results either way)")
@@ -41,7 +47,8 @@ class ExecutorSettings:
     episode_steps: int = arg(200, "executor episode length (control steps)")
     set: list[str] = set_arg()
     targets: str = arg("anywhere", "initial targets: anywhere, coverable (a set one pose covers) "
-                       "or mixed (config field executor_targets)")
+                       "or mixed (config field executor_targets)",
+                       choices=("anywhere", "coverable", "mixed"))
     beta: float | None = arg(None, "movement cost weight of the executor reward (eq. 3; default: "
                              "the preset's, 0.01)")
     alpha: float | None = arg(None, "alpha_max of eq. 4-5 as a multiple of the half FoV "
@@ -53,7 +60,8 @@ class ExecutorSettings:
                         "demonstration steps (they count toward the budget), then PPO")
     bc_epochs: int = arg(20, "behaviour-cloning epochs over the demonstrations")
     bc_centre: str = arg("mean", "what the cloned tracker centres: the targets' mean (the "
-                         "scripted tracker) or their midrange (keeps the outermost in view)")
+                         "scripted tracker) or their midrange (keeps the outermost in view)",
+                         choices=("mean", "midrange"))
     bc_noise: float = arg(0.3, "share of demonstration steps that execute a random action "
                           "(labelled with the tracker's)")
     checkpoint_every: int = arg(20_000, "steps between atomic checkpoints")
@@ -62,7 +70,8 @@ class ExecutorSettings:
     net_arch: list[int] = arg(default_factory=lambda: [64, 64], help="hidden layer sizes")
     resume: bool = arg(False, "continue an interrupted run from its latest checkpoint")
     progress: bool = arg(True, "show a progress bar")
-    stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)")
+    stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)",
+                                 hidden=True)
 
     def check(self) -> ExecutorSettings:
         """Every rule of these settings; UsageError naming the flag otherwise. Returns self."""
@@ -100,6 +109,11 @@ class ExecutorSettings:
 class CoordinatorSettings:
     """Train the coordinator of one preset; saves under runs/<run_name>/."""
 
+    EXAMPLES: ClassVar[tuple[str, ...]] = (
+        "amot-mj train-coordinator --preset n4m5 --executors runs/executors",
+        "amot-mj train-coordinator --preset n6m6 --credit per-target --total-steps 80000",
+        "amot-mj train-coordinator --preset n4m5 --resume")
+
     preset: str = arg("n4m5", "config preset or YAML path")
     set: list[str] = set_arg()
     executors: str = arg("runs/executors", "folder of executor runs (k1/ k2/ ...) or shipped k*.pt")
@@ -116,12 +130,13 @@ class CoordinatorSettings:
     checkpoint_every: int = arg(4_000, "decisions between atomic checkpoints")
     eval_every: int = arg(4_000, "decisions between best-model evaluations")
     eval_episodes: int = arg(4, "validation episodes per evaluation")
-    policy: str = arg("pairwise", "pairwise (structured, shared per camera-target pair) or mlp")
+    policy: str = arg("pairwise", "pairwise (structured, shared per camera-target pair) or mlp",
+                      choices=("pairwise", "mlp"))
     hidden: int = arg(64, "hidden width of the pairwise policy")
     row_context: bool = arg(False, "pairwise policy also sees camera i's whole row rp_{i,:}")
     credit: str = arg("joint", "policy-gradient credit: joint (SB3 PPO, one advantage for every "
                       "bit) or per-target (each bit g_ij learns from target j's advantage; "
-                      "amot_mj/train/factored.py)")
+                      "amot_mj/train/factored.py)", choices=("joint", "per-target"))
     mask_range: bool = arg(False, "pairwise policy never assigns a target beyond a camera's range "
                            "(plus one period's walk)")
     net_arch: list[int] = arg(default_factory=lambda: [128, 128], help="hidden sizes (mlp policy)")
@@ -135,7 +150,8 @@ class CoordinatorSettings:
     bc_epochs: int = arg(20, "behaviour-cloning epochs over the demonstrations")
     resume: bool = arg(False, "continue an interrupted run from its latest checkpoint")
     progress: bool = arg(True, "show a progress bar")
-    stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)")
+    stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)",
+                                 hidden=True)
 
     def check(self) -> CoordinatorSettings:
         """Every rule of these settings; UsageError naming the flag otherwise. Returns self."""
@@ -170,7 +186,12 @@ class CoordinatorSettings:
 class MARLSettings:
     """Train a multi-agent baseline (every camera an agent, shared VDM2C reward)."""
 
-    algo: str = arg("mappo", "mappo or maddpg")
+    EXAMPLES: ClassVar[tuple[str, ...]] = (
+        "amot-mj train-marl --algo mappo --preset n4m5 --total-steps 500000",
+        "amot-mj train-marl --algo maddpg --preset n6m6 --seed 1",
+        "amot-mj train-marl --algo mappo --bc-steps 60000 --run-name mappo_bc_n4m5")
+
+    algo: str = arg("mappo", "the algorithm", choices=("mappo", "maddpg"))
     preset: str = arg("n4m5", "config preset or YAML path")
     set: list[str] = set_arg()
     run_name: str | None = arg(None, "run folder name (default: <algo>_<preset>)")
@@ -195,16 +216,17 @@ class MARLSettings:
     seed: int = arg(0, "training seed")
     checkpoint_every: int = arg(50_000, "steps between atomic checkpoints")
     backend: str = arg("native", "native (MultiCameraEnv copies) or warp (MuJoCo Warp worlds; "
-                       "MAPPO only; needs the [gpu] extra)")
+                       "MAPPO only; needs the [gpu] extra)", choices=("native", "warp"))
     num_worlds: int | None = arg(None, "worlds of the warp backend (default: --n-envs)")
-    device: str = arg("cpu", "warp backend device: cpu or cuda")
+    device: str = arg("cpu", "warp backend device", choices=("cpu", "cuda"))
     workers: int = arg(0, "processes that step the native copies (0: all in this process; 2 on "
                        "a 2-core machine for one run; the same results either way)")
     batch: bool = arg(True, "step the in-process native copies as one batch (the same numbers "
                       "as one by one, faster); --no-batch: one by one")
     resume: bool = arg(False, "continue an interrupted run from its latest checkpoint")
     progress: bool = arg(True, "show a progress bar")
-    stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)")
+    stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)",
+                                 hidden=True)
 
     @property
     def copies(self) -> int:

@@ -1,0 +1,67 @@
+"""Every subcommand's --help: each default once, fixed values as choices, examples at the end,
+no testing hooks."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from amot_mj.commands import COMMANDS, main
+
+
+def _help(name: str, capsys) -> str:
+    assert main([name, "--help"]) == 0
+    return capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name", list(COMMANDS))
+def test_help_states_each_default_once_and_ends_with_examples(name, capsys):
+    out = _help(name, capsys)
+    for entry in re.split(r"\n  (?=-)", out):
+        assert len(re.findall(r"\(default", entry, flags=re.IGNORECASE)) <= 1, entry
+    assert "(default: None)" not in out
+    tail = out.rstrip().split("\n")
+    start = next(i for i, line in enumerate(tail) if line.startswith("examples:"))
+    examples = [line.strip() for line in tail[start + 1:]]
+    assert 2 <= len(examples) <= 3 and all(e.startswith(f"amot-mj {name}") for e in examples)
+    assert "--stop-after" not in out
+
+
+@pytest.mark.parametrize("name, shown", [
+    ("train-executor", ["{ppo,dqn}", "{anywhere,coverable,mixed}", "{mean,midrange}"]),
+    ("train-coordinator", ["{pairwise,mlp}", "{joint,per-target}"]),
+    ("train-marl", ["{mappo,maddpg}", "{native,warp}", "{cpu,cuda}"]),
+    ("evaluate", ["{evaluation,validation,test}"]),
+    ("sweep", ["{test,evaluation}"]),
+    ("bench", ["{projection,render,none}"]),
+])
+def test_fixed_values_are_choices(name, shown, capsys):
+    out = _help(name, capsys)
+    for s in shown:
+        assert s in out, s
+
+
+def test_a_value_outside_the_choices_is_refused(capsys):
+    assert main(["train-marl", "--algo", "ppo"]) == 2
+    err = capsys.readouterr().err
+    assert "invalid choice: 'ppo'" in err and "mappo" in err
+
+
+def test_every_example_parses(capsys):
+    """The examples name options that exist, with values they take (each parses into its
+    command's dataclass, without running)."""
+    import importlib
+    import shlex
+
+    from amot_mj.cli import parse
+    from amot_mj.train.settings import CoordinatorSettings, ExecutorSettings, MARLSettings
+
+    settings = {"train-executor": ExecutorSettings, "train-coordinator": CoordinatorSettings,
+                "train-marl": MARLSettings}
+    for name, (module, _) in COMMANDS.items():
+        cls = settings.get(name) or importlib.import_module(f"amot_mj.commands.{module}").Args
+        out = _help(name, capsys)
+        for line in out.split("examples:")[1].strip().splitlines():
+            words = shlex.split(line.split("#")[0].split(">")[0])[2:]
+            parse(cls, words)  # SystemExit(2) on a bad option
