@@ -235,7 +235,20 @@ def run_main(main, argv=None) -> int:
     except (AmotError, *USER_OS_ERRORS) as err:
         print(f"error: {one_line(err)}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # stdout's reader went away (`| head`): one line, no traceback
+        _silence_stdout()
+        print("error: the output's reader closed the pipe before the command finished",
+              file=sys.stderr)
+        return 2
+    except OSError as err:
+        import errno
 
+        if err.errno not in (errno.ENOSPC, errno.EDQUOT):
+            raise
+        _silence_stdout()
+        print(f"error: no space left to write the output ({one_line(err)}); free some space or "
+              "write elsewhere", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("interrupted; a training run continues with --resume", file=sys.stderr)
         return 130
@@ -245,3 +258,15 @@ def run_main(main, argv=None) -> int:
         print(f"error: {one_line(ValueError(exit_.code))}", file=sys.stderr)  # sys.exit("...")
         return 1
     return rc if isinstance(rc, int) else 0
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's last flush does not fail again."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass

@@ -15,10 +15,10 @@ def test_help_lists_every_subcommand(capsys):
     assert out.startswith("usage: amot-mj [--threads N] SUBCOMMAND")
     assert "--threads N" in out.split("options:")[1]
     for name in ("evaluate", "train-executor", "train-coordinator", "train-marl", "sweep",
-                 "render", "record", "replay", "bench", "table"):
+                 "render", "record", "replay", "bench", "table", "list"):
         assert f"\n  {name} " in out, name
     assert set(COMMANDS) == {"evaluate", "train-executor", "train-coordinator", "train-marl",
-                             "sweep", "render", "record", "replay", "bench", "table"}
+                             "sweep", "render", "record", "replay", "bench", "table", "list"}
 
 
 def test_the_module_runs_as_the_console_script():

@@ -65,3 +65,44 @@ def test_every_example_parses(capsys):
         for line in out.split("examples:")[1].strip().splitlines():
             words = shlex.split(line.split("#")[0].split(">")[0])[2:]
             parse(cls, words)  # SystemExit(2) on a bad option
+
+
+@pytest.mark.parametrize("what, first", [("presets", "n4m5 "), ("methods", "fixed "),
+                                         ("fields", "name = "), ("layouts", "mounts: perimeter")])
+def test_list_prints_one_line_each(what, first, capsys):
+    assert main(["list", what]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith(first)
+    if what == "presets":
+        from amot_mj.config import ALL_PRESETS
+
+        assert [line.split()[0] for line in out] == list(ALL_PRESETS)
+    if what == "fields":
+        import dataclasses
+
+        from amot_mj.config import Config
+
+        assert [line.split(" = ")[0] for line in out] == [f.name for f in dataclasses.fields(Config)]
+        assert any("# n, cameras on the boundary" in line for line in out)
+    if what == "methods":
+        from amot_mj.policies.registry import METHODS
+
+        assert [line.split()[0] for line in out] == list(METHODS)
+        assert all(len(line.split()) > 2 for line in out)  # each with its line
+
+
+def test_a_full_disk_or_a_closed_pipe_ends_with_one_line():
+    import subprocess
+    import sys
+
+    res = subprocess.run(f"{sys.executable} -m amot_mj.commands list fields > /dev/full",
+                         shell=True, capture_output=True, text=True, check=False)
+    assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr
+    assert "no space left" in res.stderr
+    code = ("import sys; from amot_mj.commands import main; sys.stdout.close = None; "
+            "sys.exit(main(['list', 'fields']))")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    proc.stdout.close()  # the reader goes away before the output
+    err = proc.stderr.read()
+    assert proc.wait() == 2 and "closed the pipe" in err and "Traceback" not in err, err

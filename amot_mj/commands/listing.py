@@ -1,0 +1,95 @@
+"""`amot-mj list presets|methods|fields|layouts`: what exists, one line each."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from typing import ClassVar
+
+from amot_mj.cli import arg, parse, run_main
+
+WHAT = ("presets", "methods", "fields", "layouts")
+
+METHOD_LINES = {
+    "fixed": "every camera holds its initial pose (no training)",
+    "greedy": "each camera turns toward the most targets it can cover (no training)",
+    "scripted": "the best-angle pair rule with the midrange tracker (no training)",
+    "oracle": "the ceiling: the exact best VDM2C over every grid pose, per step",
+    "hrl": "the paper's hierarchy: a coordinator over frozen executors (shipped)",
+    "mappo": "MAPPO: every camera an agent, a centralised critic (shipped)",
+    "mappo_bc": "MAPPO first cloned from the scripted policy (shipped)",
+    "maddpg": "MADDPG: every camera an agent, Gumbel-softmax actors (shipped)",
+    "hrl-oracle-assign": "diagnostic: the Oracle's assignment, the trained executors track it",
+    "scripted-oracle-assign": "diagnostic: the Oracle's assignment, the mean tracker",
+    "midrange-oracle-assign": "diagnostic: the Oracle's assignment, the midrange tracker",
+    "scripted-pair-assign": "diagnostic: the pair rule's assignment, the mean tracker",
+}
+
+
+@dataclass
+class Args:
+    """List the presets, the methods, the config's fields or the layout rules, one line each."""
+
+    EXAMPLES: ClassVar[tuple[str, ...]] = ("amot-mj list presets", "amot-mj list fields")
+
+    what: str = arg(help="what to list", positional=True, choices=WHAT)
+
+
+def field_lines() -> list[str]:
+    """Every config field: its name, type and default, and the comment beside it in `Config`."""
+    import dataclasses
+    import inspect
+    import re
+
+    from amot_mj.config import Config
+
+    notes = {}
+    for line in inspect.getsource(Config).splitlines():
+        m = re.match(r"\s+(\w+): [^=]+=[^#]*#\s*(.+)$", line)
+        if m:
+            notes[m.group(1)] = m.group(2).strip()
+    out = []
+    for f in dataclasses.fields(Config):
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        note = notes.get(f.name, "")
+        out.append(f"{f.name} = {default!r}" + (f"  # {note}" if note else ""))
+    return out
+
+
+def lines(what: str) -> list[str]:
+    """The lines of ``what`` (one of `WHAT`)."""
+    if what == "presets":
+        from amot_mj.config import ALL_PRESETS, load_config
+
+        out = []
+        for name in ALL_PRESETS:
+            cfg = load_config(name)
+            occ = f"{len(cfg.occluders)} occluders" if cfg.occluders else "no occluders"
+            out.append(f"{name:9s} {cfg.n_cameras} cameras, {cfg.n_targets} targets, {occ}, "
+                       f"{cfg.arena_size:g} m arena")
+        return out
+    if what == "methods":
+        from amot_mj.policies.registry import METHODS
+
+        width = max(map(len, METHODS))
+        return [f"{m:{width}s}  {METHOD_LINES.get(m, '')}" for m in METHODS]
+    if what == "fields":
+        return field_lines()
+    from amot_mj.layouts import MOUNT_RULES
+
+    rules = {"perimeter": "camera i at arc length (i + 0.5) x perimeter / n (the presets' rule)",
+             "random": "each mount uniform on the boundary, at least `spacing` m (default 5) "
+                       "from the others"}
+    return [f"mounts: {r:9s} {rules[r]}" for r in MOUNT_RULES] + [
+        "a config's layout field draws n, m and the mounts at every reset, e.g. --set "
+        "'layout={n: [3, 8], m: [3, 10], mounts: random}'"]
+
+
+def main(argv=None):
+    """Run ``amot-mj list`` with ``argv`` (default: the command line)."""
+    a = parse(Args, argv)
+    print("\n".join(lines(a.what)))
+
+
+if __name__ == "__main__":
+    sys.exit(run_main(main))
