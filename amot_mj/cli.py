@@ -85,7 +85,9 @@ def parse(cls, argv=None, description: str | None = None):
             if f.metadata.get("extend"):  # given more than once, the values add up
                 kw["action"] = "extend"
         else:
-            kw["type"] = t
+            kw["type"] = _finite if t is float else t
+        if origin in (list, tuple) and args[0] is float:
+            kw["type"] = _finite
         if positional:
             if f.default is not MISSING:
                 kw.update(nargs="?", default=default)
@@ -94,6 +96,19 @@ def parse(cls, argv=None, description: str | None = None):
             p.add_argument(name, dest=f.name, default=default, **kw)
     ns = p.parse_args(argv)
     return cls(**vars(ns))
+
+
+def _finite(text: str) -> float:
+    """A float option's value: a finite number (argparse names the option when this raises)."""
+    import math
+
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(f"{text} is not a finite number")
+    return value
+
+
+_finite.__name__ = "finite number"  # argparse's message: "invalid finite number value: 'nan'"
 
 
 def set_arg():

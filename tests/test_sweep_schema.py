@@ -152,7 +152,8 @@ def test_relative_locations_resolve_against_the_callers_directory(tmp_path):
     store = Runs.at(storage="s", scratch="sc", cwd=tmp_path)
     assert store.storage == f"file://{tmp_path}/s" and store.scratch == str(tmp_path / "sc")
     assert canonical("s3://bucket/runs/") == "s3://bucket/runs"
-    assert canonical(f"file://{tmp_path}/x/../y") == f"file://{tmp_path}/y"
+    with pytest.raises(UsageError, match="'..'"):  # refused, not normalised without a word
+        canonical(f"file://{tmp_path}/x/../y")
     with pytest.raises(UsageError, match="absolute"):
         canonical("file://relative/x")
 

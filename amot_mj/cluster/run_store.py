@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,8 +41,10 @@ class Runs:
         if scratch is not None and storage is None:
             raise UsageError("--scratch is where trainings work before they upload to "
                              "--storage; give --storage too")
-        if upload_every <= 0:
-            raise UsageError(f"--upload-every {upload_every} must be > 0 seconds")
+        if not (isinstance(upload_every, (int, float)) and math.isfinite(upload_every)
+                and upload_every > 0):
+            raise UsageError(f"--upload-every {upload_every} must be a finite number of seconds "
+                             "> 0")
         base = Path(cwd or os.getcwd())
         if storage is not None:
             if scratch is not None:  # the same path on every node, as the driver means it

@@ -25,6 +25,9 @@ def _is_uri(text: str) -> bool:
     return "://" in text
 
 
+SCHEMES = ("file://", "s3://", "gs://")  # the storages a sweep's runs can live in
+
+
 def canonical(location: str | Path, cwd: str | Path | None = None) -> str:
     """A storage location as every node reads it: a URI kept as it is, a local path made
     absolute against ``cwd`` (default: this process's working directory) as ``file://``."""
@@ -32,6 +35,13 @@ def canonical(location: str | Path, cwd: str | Path | None = None) -> str:
     if not text:
         raise UsageError("--storage is empty; give a folder or a URI (file://, s3://, gs://)")
     if _is_uri(text):
+        scheme = text.split("://", 1)[0].lower()
+        if f"{scheme}://" not in SCHEMES:
+            raise UsageError(f"--storage {text}: {scheme}:// is not a storage the sweeps keep "
+                             f"runs in; give a folder or a {', '.join(SCHEMES)} URI")
+        if ".." in text.split("://", 1)[1].split("/"):
+            raise UsageError(f"--storage {text} has a '..' in its path; give the folder itself "
+                             "(a URI is read as written on every node)")
         if text.startswith("file://"):
             path = text[len("file://"):]
             if not path.startswith("/"):

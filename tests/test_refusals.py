@@ -1,0 +1,39 @@
+"""Refusals of values that look like numbers or storages and are not: NaN and inf in any float
+option, a storage of a scheme the sweeps do not keep runs in, a '..' in a storage URI."""
+
+from __future__ import annotations
+
+import pytest
+
+from amot_mj.commands import main
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["train-marl", "--lr", "nan"], "--lr: invalid finite number value: 'nan'"),
+    (["train-marl", "--gamma", "inf"], "--gamma: invalid finite number value: 'inf'"),
+    (["train-executor", "--learning-rate=-inf"], "--learning-rate: invalid finite number"),
+    (["sweep", "sweeps/smoke.yaml", "--storage", "/tmp/x", "--upload-every", "nan"],
+     "--upload-every: invalid finite number value: 'nan'"),
+    (["sweep", "sweeps/smoke.yaml", "--storage", "memory://amot/runs"],
+     "memory:// is not a storage the sweeps keep runs in"),
+    (["sweep", "sweeps/smoke.yaml", "--storage", "file:///tmp/a/../b"], "has a '..' in its path"),
+    (["sweep", "sweeps/smoke.yaml", "--storage", "s3://bucket/../other"], "has a '..'"),
+])
+def test_refused_with_one_line(argv, says, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert says in err and err.count("\n") == 1, err
+
+
+def test_the_library_refuses_them_too():
+    from amot_mj.cluster import Runs
+    from amot_mj.errors import UsageError
+    from amot_mj.storage import canonical
+
+    with pytest.raises(UsageError, match="finite"):
+        Runs.at(storage="/tmp/x", upload_every=float("nan"))
+    with pytest.raises(UsageError, match="finite"):
+        Runs.at(storage="/tmp/x", upload_every=float("inf"))
+    with pytest.raises(UsageError, match="ftp:// is not a storage"):
+        canonical("ftp://host/runs")
+    assert canonical("s3://bucket/runs/") == "s3://bucket/runs"
