@@ -37,3 +37,14 @@ def test_the_library_refuses_them_too():
     with pytest.raises(UsageError, match="ftp:// is not a storage"):
         canonical("ftp://host/runs")
     assert canonical("s3://bucket/runs/") == "s3://bucket/runs"
+
+
+@pytest.mark.parametrize("make", ["MultiCameraEnv", "ExecutorEnv", "CoordinatorEnv"])
+@pytest.mark.parametrize("bad", [5, None, b"n4m5", ["n4m5"]])
+def test_env_constructors_name_a_wrong_config_type(make, bad):
+    import amot_mj.envs
+    from amot_mj.errors import UsageError
+
+    with pytest.raises(UsageError, match=f"{make}\\(cfg=...\\): cfg must be an amot_mj.Config.*"
+                                         f"got {type(bad).__name__}"):
+        getattr(amot_mj.envs, make)(bad)

@@ -106,3 +106,19 @@ class SimEnvMixin:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+def env_config(cfg, env: str):
+    """An environment's ``cfg`` argument as a `Config`: a Config, or a preset name or YAML path
+    (str or os.PathLike) loaded; UsageError naming the argument and its type otherwise."""
+    import os
+
+    from amot_mj.config import Config, load_config
+    from amot_mj.errors import UsageError
+
+    if isinstance(cfg, Config):
+        return cfg
+    if isinstance(cfg, (str, os.PathLike)):
+        return load_config(cfg)
+    raise UsageError(f"{env}(cfg=...): cfg must be an amot_mj.Config, a preset name or a YAML "
+                     f"path (str or os.PathLike), got {type(cfg).__name__} {cfg!r:.40}")

@@ -6,10 +6,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from amot_mj.config import Config, load_config
+from amot_mj.config import Config
 from amot_mj.control import ScriptedExecutor
 from amot_mj.encoding import check_action_array, encode_rp, rp_bounds
-from amot_mj.envs.common import SimEnvMixin, refuse_layouts, step_info
+from amot_mj.envs.common import SimEnvMixin, env_config, refuse_layouts, step_info
 from amot_mj.geometry import target_scores
 from amot_mj.sim.simulation import Simulation
 
@@ -59,7 +59,7 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, cfg: Config | str = "n4m5", executor=None):
-        self.cfg = load_config(cfg) if isinstance(cfg, str) else cfg
+        self.cfg = env_config(cfg, "CoordinatorEnv")
         refuse_layouts(self.cfg, "CoordinatorEnv")
         if executor is None:
             executor = ScriptedExecutor(self.cfg)

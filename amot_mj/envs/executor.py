@@ -7,9 +7,9 @@ import numpy as np
 from gymnasium import spaces
 
 from amot_mj import geometry
-from amot_mj.config import Config, load_config
+from amot_mj.config import Config
 from amot_mj.encoding import N_ACTIONS, check_action, encode_rp, rp_bounds
-from amot_mj.envs.common import SimEnvMixin, refuse_layouts, step_info
+from amot_mj.envs.common import SimEnvMixin, env_config, refuse_layouts, step_info
 from amot_mj.layouts import perimeter_point
 from amot_mj.sim.core import observe_state
 from amot_mj.sim.simulation import Simulation
@@ -98,7 +98,7 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, cfg: Config | str = "n4m5", k: int = 1, render_mode: str | None = None):
-        self.cfg = load_config(cfg) if isinstance(cfg, str) else cfg
+        self.cfg = env_config(cfg, "ExecutorEnv")
         refuse_layouts(self.cfg, "ExecutorEnv")
         if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= k <= 16:
             raise ValueError(f"k={k!r} must be an integer number of targets in 1..16")

@@ -10,7 +10,7 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
 from amot_mj import reconstruction
-from amot_mj.config import Config, load_config
+from amot_mj.config import Config
 from amot_mj.encoding import (
     N_ACTIONS,
     STAY,
@@ -19,7 +19,7 @@ from amot_mj.encoding import (
     encode_rp,
     rp_bounds,
 )
-from amot_mj.envs.common import SimEnvMixin, readonly, step_info
+from amot_mj.envs.common import SimEnvMixin, env_config, readonly, step_info
 from amot_mj.layouts import sample_layout
 from amot_mj.sim.simulation import Simulation
 
@@ -86,7 +86,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
     metadata = {"name": "amot_mj_multi_camera_v0", "render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, cfg: Config | str = "n4m5", render_mode: str | None = None):
-        self.cfg = load_config(cfg) if isinstance(cfg, str) else cfg
+        self.cfg = env_config(cfg, "MultiCameraEnv")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode={render_mode!r} is not None or 'rgb_array'")
         self.render_mode = render_mode

@@ -29,9 +29,9 @@ import numbers
 import numpy as np
 import torch
 
-from amot_mj.config import Config, load_config
+from amot_mj.config import Config
 from amot_mj.encoding import encode_rp
-from amot_mj.envs.common import EpisodeTally, refuse_layouts
+from amot_mj.envs.common import EpisodeTally, env_config, refuse_layouts
 from amot_mj.envs.team_vector import TeamVecEnv, team_step
 from amot_mj.errors import ConfigError, UsageError
 from amot_mj.sim.simulation import Simulation
@@ -68,7 +68,7 @@ class BatchedMultiCameraEnv:
     """
 
     def __init__(self, cfg: Config | str, num_worlds: int, device: str = "cpu"):
-        self.cfg = load_config(cfg) if isinstance(cfg, str) else cfg
+        self.cfg = env_config(cfg, "BatchedMultiCameraEnv")
         refuse_layouts(self.cfg, "BatchedMultiCameraEnv")
         if self.cfg.occluders:
             raise ConfigError("BatchedMultiCameraEnv does not model occluders yet; use "
