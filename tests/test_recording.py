@@ -154,3 +154,29 @@ def test_env_render_rgb_array():
     assert ex.render().shape == (336, 960, 3)
     ex.close()
     assert MultiCameraEnv(load_config("n4m5")).render() is None
+
+
+def test_an_encrypted_member_or_a_wrong_path_type_is_named(rec_file, tmp_path):
+    """zipfile would raise RuntimeError (a password) for an encrypted member: the loader names
+    it first, from the zip's directory; a path of the wrong type is a UsageError."""
+    import zipfile
+
+    from amot_mj.errors import UsageError
+
+    raw = bytearray(Path(rec_file).read_bytes())
+    for sig, at in ((b"PK\x01\x02", 8), (b"PK\x03\x04", 6)):  # central and local headers
+        i = raw.find(sig)
+        while i >= 0:
+            raw[i + at] |= 0x1  # the "encrypted" bit, as an encrypting writer sets it
+            i = raw.find(sig, i + 4)
+    bad = tmp_path / "encrypted.npz"
+    bad.write_bytes(bytes(raw))
+    with zipfile.ZipFile(bad) as z:
+        assert all(info.flag_bits & 0x1 for info in z.infolist())
+        with pytest.raises(RuntimeError):  # what zipfile itself raises
+            z.read(z.namelist()[0])
+    with pytest.raises(RecordingError, match="is encrypted"):
+        load_recording(bad)
+    for wrong in (123, b"x.npz", None):
+        with pytest.raises(UsageError, match="path must be a str or os.PathLike"):
+            load_recording(wrong)

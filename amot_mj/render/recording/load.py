@@ -106,6 +106,13 @@ def load_recording(path: str | Path, max_bytes: int = MAX_BYTES) -> Recording:
     own config and compiled XML, and byte counts against what the header implies, so a file
     cannot make the loader allocate more than the recording it claims to be.
     """
+    import os
+
+    if isinstance(path, bool) or not isinstance(path, (str, os.PathLike)):
+        from amot_mj.errors import UsageError
+
+        raise UsageError(f"load_recording: path must be a str or os.PathLike (a .npz file), got "
+                         f"{type(path).__name__}")
     path = Path(path)
     if not path.is_file():
         raise RecordingError(f"recording {path} does not exist")
@@ -137,6 +144,9 @@ def _check_sizes(path: Path, infos, max_bytes: int) -> None:
     total = packed = 0
     biggest = max(infos, key=lambda i: i.file_size, default=None)
     for info in infos:
+        if info.flag_bits & 0x1:  # zipfile would ask for a password (RuntimeError)
+            raise RecordingError(f"recording {path}: member {info.filename!r} is encrypted; a "
+                                 "recording is never encrypted - record it again")
         if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
             raise RecordingError(f"recording {path}: member {info.filename!r} uses compression "
                                  f"method {info.compress_type}; numpy writes stored or deflated "
