@@ -48,3 +48,33 @@ def test_env_constructors_name_a_wrong_config_type(make, bad):
     with pytest.raises(UsageError, match=f"{make}\\(cfg=...\\): cfg must be an amot_mj.Config.*"
                                          f"got {type(bad).__name__}"):
         getattr(amot_mj.envs, make)(bad)
+
+
+@pytest.mark.parametrize("key, value", [("hidden", 40000), ("n_cameras", 17), ("hidden", True)])
+def test_a_marl_policy_description_over_the_limits_is_refused_before_building(key, value,
+                                                                             tmp_path):
+    """A policy.json claiming 40,000 hidden units is refused from its description, before the
+    weights are read or a network is allocated."""
+    import json
+    import shutil
+    import tracemalloc
+
+    from amot_mj.assets import assets_dir
+    from amot_mj.envs import MultiCameraEnv
+    from amot_mj.policies import make_policy
+    from amot_mj.policies.io import PolicyLoadError
+
+    src = assets_dir() / "policies" / "mappo" / "n4m5"
+    dst = tmp_path / "mappo"
+    shutil.copytree(src, dst)
+    desc = next(dst.glob("*.json"))
+    meta = json.loads(desc.read_text())
+    meta[key] = value
+    desc.write_text(json.dumps(meta))
+    env = MultiCameraEnv("n4m5")
+    tracemalloc.start()
+    with pytest.raises(PolicyLoadError, match=key):
+        make_policy("mappo", env, path=dst)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert peak < 50 * 2 ** 20  # nothing the size of the claimed network was allocated

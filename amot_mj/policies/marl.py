@@ -51,6 +51,7 @@ class MARLPolicy(Policy):
             if meta.get("algo") != algo:
                 raise PolicyLoadError(f"{stem}.json holds a {meta.get('algo')!r} policy, not "
                                       f"{algo!r}")
+            _check_shape(stem, meta, fix)  # before the weights are read or a network is built
             weights = load_weights(stem.with_suffix(".pt"), f"{algo} policy weights",
                                    ("actor",) if algo == "mappo" else ("actors",), fix)
         except FileFormatError as err:
@@ -63,9 +64,6 @@ class MARLPolicy(Policy):
             raise PolicyLoadError(f"{algo} policy {stem} was trained for other settings "
                                   f"(saved, environment): {diff}")
         n, m, h = meta["n_cameras"], meta["n_targets"], meta["hidden"]
-        if not all(isinstance(v, int) and v >= 1 for v in (n, m, h)):
-            raise PolicyLoadError(f"{stem}.json: n_cameras, n_targets and hidden must be positive "
-                                  f"integers, got {(n, m, h)}; {fix}")
         try:
             if algo == "mappo":
                 actor = MAPPOActor(n, m, h)
@@ -82,3 +80,18 @@ class MARLPolicy(Policy):
     def act_array(self, observations: dict) -> np.ndarray:
         """Greedy actions (n,) in 0..8 of the trained actor(s) on the stacked observations."""
         return self.impl.act(stack_observations(self.agents, observations))
+
+
+def _check_shape(stem, meta: dict, fix: str) -> None:
+    """A MARL policy description's sizes, within the limits of every policy file (1-16 cameras
+    and targets, 1-`MAX_WIDTH` hidden units), before anything is allocated for them."""
+    from amot_mj.policies.io import MAX_WIDTH
+
+    n, m, h = meta["n_cameras"], meta["n_targets"], meta["hidden"]
+    if not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in (n, m, h)):
+        raise PolicyLoadError(f"{stem}.json: n_cameras, n_targets and hidden must be positive "
+                              f"integers, got {(n, m, h)}; {fix}")
+    for key, value, hi in (("n_cameras", n, 16), ("n_targets", m, 16), ("hidden", h, MAX_WIDTH)):
+        if value > hi:
+            raise PolicyLoadError(f"{stem}.json: {key} {value} is over the limit of {hi}; the "
+                                  f"file is not one a trainer wrote - {fix}")
