@@ -32,6 +32,7 @@ def edited(tmp_path, old, new):
     (r"name: smoke", "name: ../ESCAPED", "name"),
     (r"name: smoke", "name: a/b", "name"),
     (r"name: smoke", "name: '..'", "name"),
+    (r"name: smoke", "name: smoke\nruns_dir: /", "runs_dir is not read"),
     (r"seeds: \[0, 1\]", "seeds: [0, -1]", r"seeds\[1\]"),
     (r"seeds: \[0, 1\]", "seeds: [0, 99999999999]", r"seeds\[1\]"),
     (r"seeds: \[0, 1\]", "seeds: [0, '1']", r"seeds\[1\]"),

@@ -258,7 +258,7 @@ class SweepSpec:
     evaluate: EvaluateSpec | None = None
     validation: ValidationSpec | None = None
     search: dict | None = None  # the search section, checked (`amot_mj.sweep.load`)
-    runs_dir: str | None = None  # accepted for older files; the command line's --runs decides
+    runs_dir: str | None = None  # always None: refused in a file (the command line's --runs)
 
     @classmethod
     def check(cls, spec, path) -> SweepSpec:
@@ -308,8 +308,10 @@ class SweepSpec:
             if "evaluate" in spec else None
         val = ValidationSpec.check(f"{where}: 'validation'", spec["validation"]) \
             if spec.get("validation") is not None else None
-        if spec.get("runs_dir") is not None and not isinstance(spec["runs_dir"], str):
-            raise ConfigError(f"{where}: runs_dir must be a folder name")
+        if "runs_dir" in spec:  # accepted once and never read: an error, not a silent no-op
+            raise ConfigError(f"{where}: runs_dir is not read from a sweep file; where the run "
+                              "folders live is the command line's --runs (or --storage): "
+                              "remove runs_dir")
         return cls(spec["name"], spec["presets"], spec["seeds"], ms, ex, ev, val,
                    spec.get("search"), spec.get("runs_dir"))
 
