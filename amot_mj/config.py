@@ -23,8 +23,8 @@ import yaml
 
 from amot_mj.errors import ConfigError, UsageError
 from amot_mj.layouts import LayoutSpec, layout_spec, perimeter_mounts
+from amot_mj.occluders import check_mounts, occluder_dict
 from amot_mj.occluders import normalise as _occluders
-from amot_mj.occluders import occluder_dict
 from amot_mj.paths import is_plain_name
 from amot_mj.values import real as _real
 
@@ -217,6 +217,7 @@ class Config:
                                      f"{mounts[a]}; give each camera its own place")
         object.__setattr__(self, "mounts", mounts)
         object.__setattr__(self, "occluders", _occluders(self.occluders, self.arena_size))
+        check_mounts(self.occluders, mounts)
         object.__setattr__(self, "layout", layout_spec(self.layout, self.arena_size))
         stiffness = self.servo_kp * self.timestep ** 2 / RIG_MIN_INERTIA
         if stiffness > STABILITY_LIMIT:

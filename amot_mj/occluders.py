@@ -10,7 +10,10 @@ import math
 from amot_mj.errors import ConfigError
 from amot_mj.values import real as _real
 
-__all__ = ["OCCLUDER_FIELDS", "normalise", "occluder_dict"]
+__all__ = ["MAX_OCCLUDERS", "OCCLUDER_FIELDS", "check_mounts", "normalise", "occluder_dict"]
+
+MAX_OCCLUDERS = 64  # a config's occluders (the presets have 5 and 8)
+MAX_HEIGHT = 10.0  # an occluder's height, at most this many arena sizes
 
 
 OCCLUDER_FIELDS = {"box": ("x", "y", "hx", "hy", "height"), "pillar": ("x", "y", "radius", "height")}
@@ -31,6 +34,9 @@ def normalise(value, size: float) -> tuple:
     if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)):
         raise ConfigError(f"config field occluders={value!r} must be a list of mappings "
                           "{kind: box|pillar, ...}")
+    if len(value) > MAX_OCCLUDERS:
+        raise ConfigError(f"config field occluders has {len(value)} entries, more than the "
+                          f"{MAX_OCCLUDERS} allowed; merge neighbouring ones")
     out = []
     for k, o in enumerate(value):
         if isinstance(o, tuple) and len(o) == 6 and o[0] in OCCLUDER_FIELDS:
@@ -53,8 +59,24 @@ def normalise(value, size: float) -> tuple:
         b = vals["hy"] if o["kind"] == "box" else vals["radius"]
         if min(a, b, vals["height"]) <= 0:
             raise ConfigError(f"config field occluders[{k}]: sizes and height must be > 0")
+        if vals["height"] > MAX_HEIGHT * size:
+            raise ConfigError(f"config field occluders[{k}]: height {vals['height']:g} is over "
+                              f"{MAX_HEIGHT:g} x arena_size = {MAX_HEIGHT * size:g} m")
         if not (a <= vals["x"] <= size - a and b <= vals["y"] <= size - b):
             raise ConfigError(f"config field occluders[{k}] at ({vals['x']}, {vals['y']}) does not "
                               f"fit inside the arena [0, {size}]^2")
         out.append((o["kind"], vals["x"], vals["y"], a, b, vals["height"]))
     return tuple(out)
+
+
+def check_mounts(occluders: tuple, mounts) -> None:
+    """ConfigError where an occluder's footprint covers a camera's mount (the camera would sit
+    inside it)."""
+    for k, (kind, x, y, a, b, _) in enumerate(occluders):
+        for i, (mx, my) in enumerate(mounts):
+            inside = (abs(mx - x) <= a and abs(my - y) <= b) if kind == "box" else \
+                math.hypot(mx - x, my - y) <= a
+            if inside:
+                raise ConfigError(f"config field occluders[{k}] ({kind} at ({x:g}, {y:g})) covers "
+                                  f"the mount of camera {i} at ({mx:g}, {my:g}); move or shrink "
+                                  "it, or move the camera")

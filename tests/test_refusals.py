@@ -78,3 +78,18 @@ def test_a_marl_policy_description_over_the_limits_is_refused_before_building(ke
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     assert peak < 50 * 2 ** 20  # nothing the size of the claimed network was allocated
+
+
+@pytest.mark.parametrize("occluders, says", [
+    ([{"kind": "box", "x": 20, "y": 20, "hx": 5, "hy": 5, "height": 1e300}], r"height 1e\+300 is over"),
+    ([{"kind": "box", "x": 20, "y": 20, "hx": 1, "hy": 1, "height": 3}] * 65, "65 entries"),
+    ([{"kind": "box", "x": 50, "y": 5, "hx": 5, "hy": 5, "height": 3}],
+     r"covers the mount of camera 0 at \(50, 0\)"),
+    ([{"kind": "pillar", "x": 3, "y": 50, "radius": 3, "height": 3}], "covers the mount of camera 3"),
+])
+def test_occluders_are_bounded_and_never_cover_a_mount(occluders, says):
+    from amot_mj.config import load_config
+    from amot_mj.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=says):
+        load_config("n4m5", occluders=occluders)
