@@ -234,7 +234,30 @@ def check_out(name: str, value, suffixes: tuple[str, ...] = ()) -> str:
                          + (f" ending in {' or '.join(suffixes)}" if suffixes else ""))
     if suffixes and p.suffix.lower() not in suffixes:
         raise UsageError(f"{flag} {value} must end in {' or '.join(suffixes)}")
+    check_writable(flag, p.parent)
     return value
+
+
+def check_writable(flag: str, folder) -> None:
+    """UsageError unless ``folder`` (or, where it does not exist yet, its nearest existing
+    parent) takes a new file: tried with a temporary file, before any work is done, so that an
+    unwritable output fails at once rather than after the work."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    where = Path(folder).expanduser().absolute()
+    while not where.exists() and where != where.parent:
+        where = where.parent
+    if not where.is_dir():
+        raise UsageError(f"{flag}: {where} is a file, not a folder; give another output place")
+    try:
+        fd, name = tempfile.mkstemp(dir=where, prefix=".amot-mj-write-test-")
+        os.close(fd)
+        os.unlink(name)
+    except OSError as err:
+        raise UsageError(f"{flag}: cannot write in {where} ({err.strerror or err}); give a "
+                         "folder you can write to") from None
 
 
 def run_main(main, argv=None) -> int:

@@ -93,3 +93,19 @@ def test_occluders_are_bounded_and_never_cover_a_mount(occluders, says):
 
     with pytest.raises(ConfigError, match=says):
         load_config("n4m5", occluders=occluders)
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["evaluate", "--methods", "greedy", "--episodes", "1", "--rerun", "/proc/nope"],
+     "--rerun: cannot write in /proc"),
+    (["render", "--method", "greedy", "--rerun", "/proc/x.rrd"], "--rerun: cannot write in /proc"),
+    (["evaluate", "--methods", "greedy", "--episodes", "1", "--out", "/proc/x.json"],
+     "--out: cannot write in /proc"),
+    (["evaluate", "--methods", "greedy", "--episodes", "1", "--out", "/etc/passwd/x.json"],
+     "is a file, not a folder"),
+])
+def test_an_unwritable_output_is_refused_before_the_work(argv, says, capsys):
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert says in captured.err and captured.err.count("\n") == 1, captured.err
+    assert "VDM2C" not in captured.out  # nothing was evaluated first

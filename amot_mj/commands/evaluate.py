@@ -61,6 +61,10 @@ def main(argv=None) -> list[dict]:
         raise UsageError(f"unknown method(s) {unknown}; available: {list(METHODS)}")
     if a.rerun is None and (a.images or a.serve):
         raise UsageError("--images and --serve go with --rerun DIR")
+    if a.out is not None:
+        from amot_mj.cli import check_out
+
+        check_out("out", a.out)  # a folder, or a place that cannot be written: before the work
     if a.rerun is not None:
         from pathlib import Path
 
@@ -69,6 +73,9 @@ def main(argv=None) -> list[dict]:
         check_cli(a.web_port, a.grpc_port)  # a missing extra fails before any work
         if Path(a.rerun).exists() and not Path(a.rerun).is_dir():
             raise UsageError(f"--rerun {a.rerun} is a file; give a folder for the .rrd files")
+        from amot_mj.cli import check_writable
+
+        check_writable("--rerun", a.rerun)
     results = []
     for m in a.methods:
         r = evaluate(cfg, m, a.episodes, seed, path=a.path, progress=a.progress, split=a.split)

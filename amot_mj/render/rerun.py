@@ -362,6 +362,9 @@ def check_rrd_path(path) -> Path:
                          "in .rrd")
     if path.is_dir():
         raise UsageError(f"--rerun {path} is a directory; give a file name ending in .rrd")
+    from amot_mj.cli import check_writable
+
+    check_writable("--rerun", path.parent)  # before the work, not after it
     return path
 
 
