@@ -24,6 +24,7 @@ class Args:
     episode_steps: int | None = arg(None, "override the episode length")
     set: list[str] = set_arg()
     path: str | None = arg(None, "run or policy folder for trained methods (default: shipped)")
+    progress: bool = arg(True, "show a progress bar over the episode's steps")
 
 
 def main(argv=None):
@@ -37,7 +38,7 @@ def main(argv=None):
     from amot_mj.render.recording import record_rollout
 
     cfg = load_config(a.preset, **config_overrides(a, {"episode_steps": "episode_steps"}))
-    rec = record_rollout(cfg, a.method, a.seed, path=a.path)
+    rec = record_rollout(cfg, a.method, a.seed, path=a.path, progress=a.progress)
     rec.save(a.out)
     print(f"recorded {rec.steps} steps of {a.method} on {cfg.name} (seed {a.seed}), mean VDM2C "
           f"{100 * rec.vdm2c[1:].mean():.2f} -> {a.out}")

@@ -59,8 +59,9 @@ class Recorder:
             **{k: np.array(v) for k, v in self.rows.items()})
 
 
-def record_rollout(cfg, method: str, seed: int, path=None) -> Recording:
-    """Run one episode of ``method`` (weights from ``path`` where it needs them) on ``cfg``."""
+def record_rollout(cfg, method: str, seed: int, path=None, progress: bool = False) -> Recording:
+    """Run one episode of ``method`` (weights from ``path`` where it needs them) on ``cfg``;
+    ``progress``: a progress bar over its control steps."""
     from amot_mj.envs import MultiCameraEnv
     from amot_mj.evaluate import run_episode
     from amot_mj.policies import make_policy
@@ -68,5 +69,15 @@ def record_rollout(cfg, method: str, seed: int, path=None) -> Recording:
     env = MultiCameraEnv(cfg)
     policy = make_policy(method, env, path=path)
     rec = Recorder(method, seed)
-    run_episode(env, policy, seed, on_step=rec.on_step)
+    if not progress:
+        run_episode(env, policy, seed, on_step=rec.on_step)
+        return rec.recording()
+    from tqdm.auto import tqdm
+
+    with tqdm(total=cfg.episode_steps + 1, desc=f"record {method} {cfg.name}", unit="step",
+              leave=False) as bar:
+        def on_step(*args, **kwargs):
+            rec.on_step(*args, **kwargs)
+            bar.update(1)
+        run_episode(env, policy, seed, on_step=on_step)
     return rec.recording()
