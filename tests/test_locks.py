@@ -170,14 +170,17 @@ def test_lock_ends_with_the_training_so_resume_in_process_works(tmp_path):
 TASK = """
 import sys
 from pathlib import Path
-from types import SimpleNamespace
 from amot_mj.cli import run_main
 from amot_mj.cluster.run_store import Runs
 from amot_mj.cluster.tasks import train_task
 
+from amot_mj.cli import parse
+from amot_mj.sweep.jobs import Job
+from amot_mj.train.settings import MARLSettings
+
 store, scratch, driver, *args = sys.argv[1:]
-job = SimpleNamespace(key="x", run_dir=Path("x"), script="train_marl.py", per_step=1,
-                      args=[*args, "--runs-dir", ".", "--run-name", "x"])
+settings = parse(MARLSettings, [*args, "--runs-dir", ".", "--run-name", "x"]).check()
+job = Job("x", "marl", settings, Path("x"), settings.total_steps)
 runs = Runs(storage=store, scratch=scratch, upload_every=0.5, driver=driver)
 def main(argv):
     out = train_task(job, runs)
