@@ -151,21 +151,20 @@ def _output_to(log: Path):
 
 def _train(job, settings) -> int:
     """Run the job's trainer with ``settings`` in this process; its status: 0, `USER_ERROR`
-    (an `amot_mj.errors.AmotError` or a user's path error, one line ``error: ...``, as the
-    command line prints it) or 1 (anything else, with its traceback)."""
-    from amot_mj.cli import USER_OS_ERRORS, one_line
-    from amot_mj.errors import AmotError
+    (a user error, one line ``error: ...``, mapped as the command line maps it:
+    `amot_mj.cli.run_main`) or 1 (anything else, with its traceback)."""
+    from amot_mj.cli import run_main
     from amot_mj.trainers import run
 
-    try:
+    def main(_argv) -> int:
         run(job.trainer, settings)
-    except (AmotError, *USER_OS_ERRORS) as err:
-        print(f"error: {one_line(err)}", file=sys.stderr, flush=True)
-        return USER_ERROR
+        return 0
+
+    try:
+        return run_main(main)
     except Exception:  # noqa: BLE001 - a bug: its traceback goes to the log
         traceback.print_exc()
         return 1
-    return 0
 
 
 def train_task(job, runs: Runs, board=None, deps: tuple[str, ...] = (),

@@ -22,7 +22,7 @@ builds the tuple for both.
 
 from __future__ import annotations
 
-import numpy as np
+from amot_mj.geometry import namespace
 
 __all__ = ["TeamVecEnv", "episode_ends", "team_step"]
 
@@ -52,19 +52,11 @@ class TeamVecEnv:
         """Release what the copies hold (worker processes, where there are any)."""
 
 
-def _namespace(a):
-    if type(a) is not np.ndarray and type(a).__module__.startswith("torch"):
-        import torch
-
-        return torch
-    return np
-
-
 def team_step(obs, state, reward, done, finished, final_obs, final_state) -> tuple:
     """The contract's ``step`` tuple from one step of the copies: ``reward`` (E,) and ``done``
     (E,) bool per copy, ``finished`` the ended episodes' (return, mean VDM2C), ``final_obs``
     and ``final_state`` (zeros for copies that did not end)."""
-    xp = _namespace(reward)
+    xp = namespace(reward)
     n = obs.shape[1]
     rewards = xp.broadcast_to(reward[:, None], (len(reward), n))
     truncations = xp.broadcast_to(done[:, None], (len(done), n))
