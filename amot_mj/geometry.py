@@ -16,6 +16,13 @@ from __future__ import annotations
 
 import numpy as np
 
+try:  # NumPy 2
+    from numpy._core import umath as _umath
+    from numpy._core.multiarray import c_einsum as _c_einsum
+except ImportError:  # NumPy 1.x
+    from numpy.core import umath as _umath
+    from numpy.core.multiarray import c_einsum as _c_einsum
+
 
 def namespace(*arrays):
     """The array module of ``arrays``: torch where any is a torch tensor, NumPy otherwise."""
@@ -27,6 +34,14 @@ def namespace(*arrays):
     return np
 
 
+def einsum(xp, spec: str, *operands):
+    """``xp.einsum(spec, *operands)``. For NumPy, the C core that ``np.einsum`` calls when it is
+    not asked to optimise: the very same computation, without the Python dispatch around it,
+    which costs about as much as the contraction itself on these small arrays (the sensing runs
+    five contractions a step)."""
+    return _c_einsum(spec, *operands) if xp is np else xp.einsum(spec, *operands)
+
+
 def camera_frame_offsets(cam_xpos: np.ndarray, cam_xmat: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """Targets in each camera's frame: (..., n, 3), (..., n, 9 | 3, 3), (..., m, 3) -> (..., n, m, 3)."""
     xp = namespace(cam_xpos, cam_xmat, targets)
@@ -35,7 +50,7 @@ def camera_frame_offsets(cam_xpos: np.ndarray, cam_xmat: np.ndarray, targets: np
     rot = cam_xmat.reshape(*cam_xmat.shape[:-1], 3, 3) if cam_xmat.shape[-1] == 9 else cam_xmat
     delta = targets[..., None, :, :] - cam_xpos[..., :, None, :]  # (..., n, m, 3) world
     # c[..., i, j, k] = sum_l R[..., i, l, k] * delta[..., i, j, l]  (R^T delta)
-    return xp.einsum("...ilk,...ijl->...ijk", rot, delta)
+    return einsum(xp, "...ilk,...ijl->...ijk", rot, delta)
 
 
 def relative_angles(cam_xpos: np.ndarray, cam_xmat: np.ndarray, targets: np.ndarray):
@@ -48,7 +63,7 @@ def relative_angles(cam_xpos: np.ndarray, cam_xmat: np.ndarray, targets: np.ndar
     c = camera_frame_offsets(cam_xpos, cam_xmat, targets)
     yaw = xp.arctan2(c[..., 0], -c[..., 2])
     pitch = xp.arctan2(c[..., 1], -c[..., 2])
-    dist = xp.sqrt(xp.einsum("...k,...k->...", c, c))
+    dist = xp.sqrt(einsum(xp, "...k,...k->...", c, c))
     return yaw, pitch, dist
 
 
@@ -60,7 +75,7 @@ def viewing_range(cam_xpos: np.ndarray, targets: np.ndarray, metric: str = "grou
     elif metric != "euclidean":
         raise ValueError(f"range metric {metric!r} is not 'ground' or 'euclidean'")
     xp = namespace(cam_xpos, targets)
-    return xp.sqrt(xp.einsum("...k,...k->...", delta, delta))
+    return xp.sqrt(einsum(xp, "...k,...k->...", delta, delta))
 
 
 def coverage_matrix(yaw, pitch, reach, half_fov_x: float, half_fov_y: float, max_range: float):
@@ -77,9 +92,10 @@ def triangulation_angles(cam_xpos: np.ndarray, targets: np.ndarray) -> np.ndarra
     """Angle at p_j between x_a - p_j and x_b - p_j, (..., n, n, m) radians (0 on the diagonal)."""
     xp = namespace(cam_xpos, targets)
     v = cam_xpos[..., :, None, :] - targets[..., None, :, :]  # (..., n, m, 3)
-    v = v / xp.sqrt(xp.einsum("...k,...k->...", v, v))[..., None]
-    cos = xp.einsum("...amk,...bmk->...abm", v, v)
-    return xp.arccos(xp.clip(cos, -1.0, 1.0))
+    v = v / xp.sqrt(einsum(xp, "...k,...k->...", v, v))[..., None]
+    cos = einsum(xp, "...amk,...bmk->...abm", v, v)
+    # np.clip's own ufunc (the same operation, without np.clip's Python layers)
+    return xp.arccos(_umath.clip(cos, -1.0, 1.0) if xp is np else xp.clip(cos, -1.0, 1.0))
 
 
 def best_triangulation(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
@@ -90,7 +106,8 @@ def best_triangulation(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:
     xp = namespace(tri)
     both = covered[..., :, None, :] & covered[..., None, :, :]
     best = xp.where(both, tri, 0.0)
-    return best.max(axis=(-3, -2)) if xp is np else best.amax(dim=(-3, -2))
+    # np.maximum.reduce: what ndarray.max calls, without its Python layer
+    return np.maximum.reduce(best, axis=(-3, -2)) if xp is np else best.amax(dim=(-3, -2))
 
 
 def target_scores(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:

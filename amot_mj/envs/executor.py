@@ -176,6 +176,6 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
         self.geometry = g
         terms = executor_reward(g.yaw[0], g.pitch[0], moved, self.cfg, g.covered[0])
         reward = terms.pop("reward")
-        info = {**terms, **step_info(g), "n_covered": int(g.covered.sum())}
+        info = {**terms, **step_info(g), "n_covered": int(np.count_nonzero(g.covered))}
         truncated = self.sim.episode_over
         return rp.reshape(-1), reward, False, truncated, info

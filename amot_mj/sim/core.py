@@ -19,7 +19,7 @@ import numpy as np
 from amot_mj import geometry, metrics
 from amot_mj.config import Config
 
-__all__ = ["Geometry", "clip_setpoints", "coverage", "observe_state", "redraw_waypoints",
+__all__ = ["Geometry", "any_true", "clip_setpoints", "coverage", "observe_state", "redraw_waypoints",
            "walk_targets"]
 
 
@@ -41,6 +41,12 @@ class Geometry:
                         {name: float(v[k]) for name, v in self.metrics.items()})
 
 
+def any_true(a, xp=np) -> bool:
+    """Whether any element of the bool array ``a`` is true (for NumPy without ``ndarray.any``'s
+    Python layer: this runs twice a control step)."""
+    return bool(np.logical_or.reduce(a, axis=None)) if xp is np else bool(a.any())
+
+
 # ---- control: the setpoint grid ------------------------------------------------------------
 
 def clip_setpoints(grid, steps, lo, hi, xp=np):
@@ -49,6 +55,8 @@ def clip_setpoints(grid, steps, lo, hi, xp=np):
     grid, steps (..., n, 2) integer grid indices (pan, tilt), lo / hi (2,) the joint limits on
     the grid. Returns the new grid and the number of axes whose setpoint moved, (..., n)."""
     new = xp.minimum(xp.maximum(grid + steps, lo), hi)
+    if xp is np:  # np.add.reduce: what ndarray.sum calls, without its Python layer
+        return new, np.add.reduce(new != grid, axis=-1)
     return new, (new != grid).sum(axis=-1)
 
 
@@ -61,9 +69,9 @@ def walk_targets(pos, waypoints, speed: float, xp=np):
     (..., m) bool: the targets that reached their waypoint this step (they need a new one,
     `redraw_waypoints`)."""
     delta = waypoints - pos
-    dist = xp.sqrt(xp.einsum("...k,...k->...", delta, delta))
+    dist = xp.sqrt(geometry.einsum(xp, "...k,...k->...", delta, delta))
     arrived = dist <= speed
-    if not arrived.any():  # the usual step: nobody arrives, every dist > speed > 0
+    if not any_true(arrived, xp):  # the usual step: nobody arrives, every dist > speed > 0
         return pos + delta * (speed / dist)[..., None], arrived
     step = delta * (speed / dist.clip(min=1e-12))[..., None]
     return xp.where(arrived[..., None], waypoints, pos + step), arrived

@@ -46,6 +46,7 @@ class HostPhysics:
         self._ctrl_sel = slice(None) if isinstance(ctrl, slice) else ctrl
         self._xy = [d.mocap_pos[tgt, :2] for d in self.datas] if isinstance(tgt, slice) else None
         self._cams = cams
+        self.occluded = bool(len(index.occluder_geom_ids))  # the arena has occluders
         self._warnings = [d.warning.number for d in self.datas]
         self._buffers: dict[int, tuple] = {}  # frame buffers by number of worlds read
         # one world's own: (1, m, 2) target positions, and its frames, as views where they can be
@@ -179,7 +180,7 @@ class HostPhysics:
     def line_of_sight(self, rows: slice, cam_xpos, target_pos):
         """(E', n, m) bool line of sight (`line_of_sight` in each world), None without
         occluders."""
-        if not len(self.index.occluder_geom_ids):
+        if not self.occluded:
             return None
         return np.stack([line_of_sight(self.models[w], self.datas[w], cam_xpos[k], target_pos[k])
                          for k, w in enumerate(self.worlds(rows))])

@@ -195,7 +195,7 @@ class Simulation:
     @property
     def episode_over(self) -> bool:
         """``episode_steps`` control steps have run since the last reset."""
-        return self.t >= self.cfg.episode_steps
+        return bool(self.world.t[self._k] >= self.cfg.episode_steps)
 
     def step(self, actions: np.ndarray) -> np.ndarray:
         """Apply one action per camera (ints in 0..8, validated by the caller), move the targets,

@@ -268,6 +268,8 @@ class WarpPhysics:
         self.kinematics()
         return []
 
+    occluded = False  # the device backend models no occluders (the env refuses them)
+
     @staticmethod
     def line_of_sight(rows, cam_xpos, target_pos) -> None:
         """None: the device backend models no occluders (the env refuses them)."""

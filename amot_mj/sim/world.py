@@ -23,7 +23,7 @@ from amot_mj.config import Config
 from amot_mj.encoding import STAY
 from amot_mj.errors import ConfigError, PhysicsError
 from amot_mj.sim.arena import home_pose
-from amot_mj.sim.core import Geometry, clip_setpoints, observe_state, walk_targets
+from amot_mj.sim.core import Geometry, any_true, clip_setpoints, observe_state, walk_targets
 from amot_mj.sim.host import ALL, HostDraws, HostPhysics
 
 __all__ = ["World"]
@@ -173,12 +173,13 @@ class World:
         xy, arrived = walk_targets(physics.target_xy(rows), way, self.cfg.target_speed, xp=xp)
         if not self.full:  # absent targets stand at their waypoint: they never draw
             arrived = arrived & self.targets[rows]
-        if arrived.any():
+        if any_true(arrived, xp):
             self.draws.redraw(way, arrived, physics.worlds(rows)[0])
         unstable = physics.step(self.cfg.substeps, rows, new, xy)
         if unstable:
             self._raise_unstable(unstable[0])
-        self.t[rows] += 1
+        t = self.t[rows]  # a view: rows is a slice
+        t += 1
         if self.events:
             self._events(rows)
         return moved
@@ -223,7 +224,8 @@ class World:
         """World ``w``'s `Geometry` without the world axis, its metrics floats: what `observe`
         gives for it (the same sensing core on the same values), with less overhead for one."""
         xpos, xmat, pos = self.physics.world_frames(w)
-        visible = self.physics.line_of_sight(slice(w, w + 1), xpos[None], pos[None])
+        visible = None
+        if self.physics.occluded:
+            visible = self.physics.line_of_sight(slice(w, w + 1), xpos[None], pos[None])[0]
         present = None if self.full else (self.cams[w], self.targets[w])
-        return observe_state(self.cfg, xpos, xmat, pos, None if visible is None else visible[0],
-                             present)
+        return observe_state(self.cfg, xpos, xmat, pos, visible, present)
