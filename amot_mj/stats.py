@@ -82,9 +82,23 @@ def aggregates(scores: dict[str, np.ndarray], reference: str | None = None,
     return out
 
 
-def performance_profile_figure(scores: dict[str, np.ndarray], names: dict, out, title: str):
-    """rliable's performance profile (the fraction of (seed, preset) runs with a score above
-    tau) with its stratified-bootstrap band, one curve per method."""
+def performance_profile_figure(scores: dict[str, np.ndarray], names: dict, out, title: str,
+                               label: str = r"VDM2C %"):
+    """Draw rliable's performance profile, one curve per method, with its bootstrap band.
+
+    The profile at tau is the fraction of (seed, preset) runs with a score above tau; the band
+    is rliable's stratified-bootstrap 95% interval.
+
+    Args:
+        scores: {method: (seeds, presets) array of scores}.
+        names: Display names by method (a method missing from it is shown as is).
+        out: The PNG to write.
+        title: The figure's title.
+        label: What a score is, for the axes' labels.
+
+    Returns:
+        ``out``, written.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -96,13 +110,14 @@ def performance_profile_figure(scores: dict[str, np.ndarray], names: dict, out, 
     warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
     lo = min(float(v.min()) for v in scores.values())
     hi = max(float(v.max()) for v in scores.values())
-    taus = np.linspace(lo - 1, hi + 1, 81)
+    margin = 0.05 * (hi - lo) or 1.0
+    taus = np.linspace(lo - margin, hi + margin, 81)
     prof, prof_ci = library.create_performance_profile(dict(scores), taus, reps=2000)
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     plot_utils.plot_performance_profiles(
         {names.get(m, m): v for m, v in prof.items()}, taus,
         performance_profile_cis={names.get(m, m): v for m, v in prof_ci.items()}, ax=ax,
-        xlabel=r"VDM2C % ($\tau$)", ylabel=r"fraction of runs with VDM2C > $\tau$")
+        xlabel=label + r" ($\tau$)", ylabel="fraction of runs with score > " + r"$\tau$")
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=7, loc="lower left")
     fig.tight_layout()

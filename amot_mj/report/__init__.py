@@ -13,15 +13,13 @@
   improves on each method (`amot_mj.stats`); the hierarchy minus each method per preset with a
   hierarchical bootstrap (seeds, then the shared episodes); the per-episode mean +- std (as the
   paper reports it).
-* `figure`: the Fig. 5 analogue, a panel per preset, mean and band over training seeds; and the
-  performance profile over the five presets.
+* `figure`: the Fig. 5 analogue, a grid of panels, one per preset, mean and band over training
+  seeds; and `profile`, the performance profile over the presets of Oracle-normalised scores.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-
-import numpy as np
 
 from amot_mj.io import atomic_write_json
 from amot_mj.policies.diagnostic import DIAGNOSTICS
@@ -32,14 +30,14 @@ from amot_mj.report.evaluation import (
     evaluate_runs,
     freeze_protocol,
 )
-from amot_mj.report.figures import figure, figure_vdm2c_rmse
-from amot_mj.report.names import NAMES, ORDER, RUN_NAMES, SPLIT_DIRS, UNTRAINED, _keys, run_folder
+from amot_mj.report.figures import figure, figure_vdm2c_rmse, profile
+from amot_mj.report.names import NAMES, ORDER, RUN_NAMES, SPLIT_DIRS, UNTRAINED, run_folder
 from amot_mj.report.tabulate import paired_ci, tables
 from amot_mj.sweep.schema import SweepSpec
 
 __all__ = ["NAMES", "ORDER", "RUN_NAMES", "SPLIT_DIRS", "UNTRAINED", "best_seeds", "copy_progress",
            "evaluate_runs", "figure", "figure_vdm2c_rmse", "freeze_protocol", "paired_ci",
-           "report", "run_folder", "tables"]
+           "profile", "report", "run_folder", "tables"]
 
 
 def report(spec: SweepSpec, runs_dir, results_dir, log=print, sweep_file=None,
@@ -84,7 +82,7 @@ def report(spec: SweepSpec, runs_dir, results_dir, log=print, sweep_file=None,
     main = {k: r for k, r in evals.items() if k[0] not in DIAGNOSTICS}
     if all("rmse" in r for r in main.values()):
         figure_vdm2c_rmse(list(main.values()), res / "vdm2c_vs_rmse.png")
-    from amot_mj.stats import marl_eval_json, performance_profile_figure
+    from amot_mj.stats import marl_eval_json
 
     steps = {}
     for (m, p, s) in main:
@@ -92,14 +90,7 @@ def report(spec: SweepSpec, runs_dir, results_dir, log=print, sweep_file=None,
         if summ is not None and summ.is_file():
             steps[(m, p, s)] = _env_steps(summ)
     atomic_write_json(res / "marl_eval.json", marl_eval_json(main, steps=steps))
-    if "hrl" in spec.methods and len(spec.presets) > 1:
-        scores = {m: np.array([[main[k]["vdm2c"]["mean"] for k in _keys(m, p, spec.seeds)]
-                                     for p in spec.presets]).T
-                  for m in ORDER if all(k in main for p in spec.presets
-                                        for k in _keys(m, p, spec.seeds))}
-        performance_profile_figure(scores, NAMES, res / "profile.png",
-                                   f"Performance profile over {len(spec.presets)} presets "
-                                   f"({split} split)")
+    profile(spec, main, res / "profile.png", split)
     if timing is not None:
         timing.update(evaluation=t_eval - t0, tables=time.perf_counter() - t_eval)
     return md

@@ -1,5 +1,6 @@
-"""The report's figures: the training curves (`figure`, the Fig. 5 analogue) and VDM2C
-against the reconstruction RMSE (`figure_vdm2c_rmse`)."""
+"""The report's figures: the training curves (`figure`, the Fig. 5 analogue), the performance
+profile over Oracle-normalised scores (`profile`) and VDM2C against the reconstruction RMSE
+(`figure_vdm2c_rmse`)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import numpy as np
 
 from amot_mj.io import read_json
 from amot_mj.report.evaluation import _env_steps
-from amot_mj.report.names import NAMES, ORDER, RUN_NAMES, run_folder
+from amot_mj.report.names import NAMES, ORDER, RUN_NAMES, _keys, run_folder
 from amot_mj.sweep.schema import SweepSpec
 
 
@@ -21,9 +22,24 @@ def _read_curve(path: Path):
             np.array([float(r["episode_vdm2c"]) for r in rows]))
 
 
-def figure(spec: SweepSpec, results_dir, out=None, points: int = 60) -> Path:
-    """Training episode VDM2C vs environment control steps, a panel per preset, mean and band
-    (min..max) over training seeds; the hierarchy's x starts after its executors' steps."""
+def figure(spec: SweepSpec, results_dir, out=None, points: int = 60, cols: int = 3) -> Path:
+    """Draw the training curves: a grid of panels, one per preset.
+
+    Each panel shows the training episode VDM2C against environment control steps, the mean
+    and band (min..max) over training seeds; the hierarchy's x starts after its executors'
+    steps. The panels fill ``cols`` columns, and the methods' legend takes the grid's first
+    free cell (below the grid where no cell is free).
+
+    Args:
+        spec: The sweep whose presets, methods and seeds are drawn.
+        results_dir: The sweep's results folder; the curves are read from its ``progress/``.
+        out: The PNG to write (default ``<results_dir>/fig5.png``).
+        points: Points of each curve after interpolation onto a common x.
+        cols: Panels per row.
+
+    Returns:
+        The path of the PNG written.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -32,8 +48,13 @@ def figure(spec: SweepSpec, results_dir, out=None, points: int = 60) -> Path:
 
     res = Path(results_dir)
     presets = spec.presets
-    fig, axes = plt.subplots(1, len(presets), figsize=(4 * len(presets), 3.4), squeeze=False)
-    for ax, p in zip(axes[0], presets, strict=True):
+    cols = max(1, min(cols, len(presets)))
+    rows = -(-len(presets) // cols)
+    full = len(presets) == rows * cols  # no free cell: the legend goes below the grid
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.3 * rows + 0.9 * full),
+                             squeeze=False)
+    cells = list(axes.flat)
+    for ax, p in zip(cells, presets, strict=False):
         for m in [m for m in ORDER if m in spec.methods]:
             curves = []
             for s in spec.seeds:
@@ -59,13 +80,64 @@ def figure(spec: SweepSpec, results_dir, out=None, points: int = 60) -> Path:
         ax.set(title=p, xlabel="environment control steps", ylabel="training episode VDM2C (%)")
         ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x / 1000:.0f}k"))
         ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=8)
-    fig.tight_layout()
+    free = cells[len(presets):]
+    for ax in free:
+        ax.axis("off")
+    legend = {}  # every method drawn in any panel, in the order first drawn
+    for ax in cells[:len(presets)]:
+        for h, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            legend.setdefault(label, h)
+    title = "method (mean, min..max over training seeds)"
+    if free:
+        free[0].legend(list(legend.values()), list(legend), loc="center", fontsize=11,
+                       frameon=False, title=title, title_fontsize=10)
+        fig.tight_layout()
+    else:
+        fig.legend(list(legend.values()), list(legend), loc="lower center", fontsize=10,
+                   frameon=False, title=title, title_fontsize=10, ncol=min(len(legend), 2 * cols))
+        fig.tight_layout(rect=(0, 0.9 / fig.get_figheight(), 1, 1))
     out = Path(out) if out else res / "fig5.png"
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def profile(spec: SweepSpec, evals: dict, out, split: str) -> Path | None:
+    """Draw the performance profile over Oracle-normalised scores.
+
+    A run's score on a preset is its mean VDM2C divided by the Oracle's on that preset (1 is
+    the ceiling), so that presets of different difficulty share one scale. The Oracle itself,
+    always 1, is not drawn.
+
+    Args:
+        spec: The sweep whose presets, seeds and methods are drawn.
+        evals: {(method, preset, training seed or None): evaluation result}, as
+            `evaluate_runs` returns them.
+        out: The PNG to write.
+        split: The split the evaluations are on, for the title.
+
+    Returns:
+        ``out``, or None where there is nothing to profile (one preset, no hierarchy, or no
+        Oracle evaluation on some preset).
+    """
+    from amot_mj.stats import performance_profile_figure
+
+    def mean(k):
+        return evals[k]["vdm2c"]["mean"]
+
+    if "hrl" not in spec.methods or len(spec.presets) < 2 or not all(
+            ("oracle", p, None) in evals for p in spec.presets):
+        return None
+    ceiling = np.array([mean(("oracle", p, None)) for p in spec.presets])
+    scores = {m: np.array([[mean(k) for k in _keys(m, p, spec.seeds)]
+                           for p in spec.presets]).T / ceiling
+              for m in ORDER if m != "oracle" and all(
+                  k in evals for p in spec.presets for k in _keys(m, p, spec.seeds))}
+    return performance_profile_figure(
+        scores, NAMES, out, f"Performance profile over {len(spec.presets)} presets ({split} "
+        "split)\nscore: VDM2C / the Oracle's VDM2C on the same preset",
+        label="Oracle-normalised VDM2C")
 
 
 def figure_vdm2c_rmse(results: list[dict], out) -> Path:
