@@ -2,6 +2,11 @@ site_name: amot_mj
 site_description: Active multi-object tracking for 3D reconstruction with hierarchical RL, on MuJoCo
 docs_dir: docs
 strict: true
+# the build's own helper (the hook below) is not a page of the site
+exclude_docs: |
+  hooks.py
+extra_css:
+  - stylesheets/extra.css
 theme:
   name: material
   features:
@@ -47,10 +52,16 @@ plugins:
           paths: [.]
           options:
             docstring_style: google
+            # a parameter without an annotation is documented by its Args line alone
+            docstring_options: {warn_missing_types: false}
             show_source: false
             show_root_heading: true
             show_root_full_path: true
             members_order: source
-            show_signature_annotations: false
+            show_signature_annotations: true
+            separate_signature: true
+            signature_crossrefs: true
+            line_length: 88
+            docstring_section_style: table
             merge_init_into_class: true
             filters: ["!^_"]

@@ -1,10 +1,12 @@
 """amot_mj: active multi-object tracking for 3D reconstruction, on MuJoCo.
 
-Public API::
+Public API:
 
-    cfg = amot_mj.load_config("n4m5", episode_steps=100)
-    env = amot_mj.MultiCameraEnv(cfg)
-    policy = amot_mj.make_policy("greedy", env)
+```python
+cfg = amot_mj.load_config("n4m5", episode_steps=100)
+env = amot_mj.MultiCameraEnv(cfg)
+policy = amot_mj.make_policy("greedy", env)
+```
 
 The environments and policies load on first use (PEP 562), so ``import amot_mj.config`` needs
 neither gymnasium, PettingZoo nor dm_control.

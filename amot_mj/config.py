@@ -1,10 +1,12 @@
 """Configuration: one frozen, validated dataclass, loaded from YAML presets with overrides.
 
 Every number of the design (docs/design.md) is a field here, never a constant in the code. A bad value
-raises `ConfigError` (a ``ValueError``) naming the field, the value and what is allowed::
+raises `ConfigError` (a ``ValueError``) naming the field, the value and what is allowed:
 
-    cfg = load_config("n4m5", episode_steps=100)   # a preset name or a YAML path, then overrides
-    cfg.to_dict()                                   # the resolved config (mounts filled in)
+```python
+cfg = load_config("n4m5", episode_steps=100)   # a preset name or a YAML path, then overrides
+cfg.to_dict()                                   # the resolved config (mounts filled in)
+```
 """
 
 from __future__ import annotations

@@ -2,9 +2,11 @@
 
 A layout is ``(n, m, mounts)``: n cameras on the boundary at ``mounts`` ((n, 2) ground points)
 and m targets. A preset has one fixed layout (its ``n_cameras``, ``n_targets`` and ``mounts``); a
-config's ``layout`` field gives a distribution instead (`LayoutSpec`)::
+config's ``layout`` field gives a distribution instead (`LayoutSpec`):
 
-    load_config("n4m5", layout={"n": [3, 8], "m": [3, 10], "mounts": "random"})
+```python
+load_config("n4m5", layout={"n": [3, 8], "m": [3, 10], "mounts": "random"})
+```
 
 and every reset draws its world's layout from the reset's own generator (`sample_layout`), so the
 same seed gives the same layout. ``mounts: perimeter`` places camera i at arc length

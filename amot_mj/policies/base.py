@@ -1,11 +1,13 @@
 """The policy interfaces every method implements.
 
-`Policy` acts on `MultiCameraEnv`::
+`Policy` acts on `MultiCameraEnv`:
 
-    policy = make_policy("greedy", env)
-    obs, infos = env.reset(seed=0); policy.reset(seed=0)
-    while env.agents:
-        obs, rewards, terms, truncs, infos = env.step(policy.act(obs))
+```python
+policy = make_policy("greedy", env)
+obs, infos = env.reset(seed=0); policy.reset(seed=0)
+while env.agents:
+    obs, rewards, terms, truncs, infos = env.step(policy.act(obs))
+```
 
 `ExecutorPolicy` is the low-level interface the `CoordinatorEnv` drives cameras through.
 """

@@ -1,16 +1,18 @@
 """Run folders shared by every training script.
 
-``runs/<run_name>/``::
+``runs/<run_name>/``:
 
-    config.json          resolved environment config + training arguments (written once)
-    tb/                  TensorBoard logs
-    progress.csv         env_steps, wall_s, episode reward and VDM2C (for the Fig. 5 plot)
-    checkpoints/latest.*, latest.json   the newest checkpoint and its record, one pair
-                                        (`commit_checkpoint`, `resume_checkpoint`), resumable
-    best/policy.pt, best/policy.json, best/metrics.json   the best policy by periodic evaluation
-    final/policy.pt, final/policy.json    the policy at the end of training
-    .lock                the lock of the training writing the folder, with a record of its holder
-                         (`amot_mj.locks`; removed when that training ends)
+```text
+config.json          resolved environment config + training arguments (written once)
+tb/                  TensorBoard logs
+progress.csv         env_steps, wall_s, episode reward and VDM2C (for the Fig. 5 plot)
+checkpoints/latest.*, latest.json   the newest checkpoint and its record, one pair
+                                    (`commit_checkpoint`, `resume_checkpoint`), resumable
+best/policy.pt, best/policy.json, best/metrics.json   the best policy by periodic evaluation
+final/policy.pt, final/policy.json    the policy at the end of training
+.lock                the lock of the training writing the folder, with a record of its holder
+                     (`amot_mj.locks`; removed when that training ends)
+```
 """
 
 from __future__ import annotations

@@ -1,16 +1,18 @@
 """Sweeps: every training of a comparison, from one YAML file, on Ray (local or a cluster).
 
 A sweep file names the presets, the training seeds, the executor phase (shared by every preset
-of a seed) and the methods with their budgets and arguments::
+of a seed) and the methods with their budgets and arguments:
 
-    name: smoke
-    presets: [n4m5, n6m5]
-    seeds: [0, 1]
-    executors: {k: [1, 2], total_steps: 256, args: {n_envs: 2, net_arch: [16]}}
-    methods:
-      hrl:   {total_steps: 64, args: {n_envs: 2}}        # coordinator decisions
-      mappo: {total_steps: match, args: {n_envs: 2}}      # the hierarchy's control steps
-    evaluate: {episodes: 2}
+```yaml
+name: smoke
+presets: [n4m5, n6m5]
+seeds: [0, 1]
+executors: {k: [1, 2], total_steps: 256, args: {n_envs: 2, net_arch: [16]}}
+methods:
+  hrl:   {total_steps: 64, args: {n_envs: 2}}        # coordinator decisions
+  mappo: {total_steps: match, args: {n_envs: 2}}      # the hierarchy's control steps
+evaluate: {episodes: 2}
+```
 
 Each training is a `Job`: a trainer (executor, coordinator or marl) and its settings dataclass
 (`amot_mj.train.settings`), built from the sweep file's ``args`` and checked as the command line
@@ -34,9 +36,11 @@ the hierarchy's executors' demonstration steps (every k's ``bc_steps``), counted
 
 An optional ``validation`` section sets how every learned method keeps its best checkpoint: an
 evaluation on the first ``episodes`` validation seeds every ``every`` environment control steps
-(the coordinators every ``every / coordinator_period`` decisions), the same for all::
+(the coordinators every ``every / coordinator_period`` decisions), the same for all:
 
-    validation: {every: 50000, episodes: 10}
+```yaml
+validation: {every: 50000, episodes: 10}
+```
 
 An optional ``search`` section gives every learned method the same hyperparameter search: the
 same number of trials, each with the same ``fraction`` of its method's main budget (counted as
@@ -45,19 +49,21 @@ hierarchy's trials, and counts their steps), trained on the search presets with 
 seed and scored on validation seeds only. Random search: trial t of every method maps the same
 uniform draws (``sampler_seed``, t) through that method's ranges, in the order the ranges are
 listed (so the i-th range of each method plays the same role: learning rate, discount,
-exploration, width)::
+exploration, width):
 
-    search:
-      presets: [n4m6]        # where the trials run (default: every preset of the sweep)
-      seed: 0                # their training seed
-      fraction: 0.25         # of each method's main budget
-      trials: 8
-      sampler_seed: 0
-      val_episodes: 10
-      space:                 # name: [log, lo, hi] | [uniform, lo, hi] | [choice, a, b, ...]
-        hrl:    {learning_rate: [log, 5.0e-5, 5.0e-3], gamma: [horizon, 0.9, 0.995, 5], ...}
-        mappo:  {lr: [log, 5.0e-5, 5.0e-3], gamma: [horizon, 0.9, 0.995, 1], ...}
-        maddpg: {lr: [log, ...], critic_lr: [times, lr, 2], ...}
+```yaml
+search:
+  presets: [n4m6]        # where the trials run (default: every preset of the sweep)
+  seed: 0                # their training seed
+  fraction: 0.25         # of each method's main budget
+  trials: 8
+  sampler_seed: 0
+  val_episodes: 10
+  space:                 # name: [log, lo, hi] | [uniform, lo, hi] | [choice, a, b, ...]
+    hrl:    {learning_rate: [log, 5.0e-5, 5.0e-3], gamma: [horizon, 0.9, 0.995, 5], ...}
+    mappo:  {lr: [log, 5.0e-5, 5.0e-3], gamma: [horizon, 0.9, 0.995, 1], ...}
+    maddpg: {lr: [log, ...], critic_lr: [times, lr, 2], ...}
+```
 
 ``[horizon, lo, hi, k]`` draws a per-control-step discount in [lo, hi] (uniform in log(1 - gamma))
 and gives its k-th power (k = coordinator_period for a per-decision discount); ``[times, name,
