@@ -3,10 +3,8 @@
 Every number of the design (docs/design.md) is a field here, never a constant in the code. A bad value
 raises `ConfigError` (a ``ValueError``) naming the field, the value and what is allowed:
 
-```python
-cfg = load_config("n4m5", episode_steps=100)   # a preset name or a YAML path, then overrides
-cfg.to_dict()                                   # the resolved config (mounts filled in)
-```
+    cfg = load_config("n4m5", episode_steps=100)   # a preset name or a YAML path, then overrides
+    cfg.to_dict()                                   # the resolved config (mounts filled in)
 """
 
 from __future__ import annotations
@@ -49,8 +47,7 @@ STABILITY_LIMIT = 10.0
 class Config:
     """All settings of the world, the sensors, the rewards and the hierarchy.
 
-    Angles are in degrees, lengths in metres (the paper's "units"). See docs/design.md for the
-    reading of each number.
+    Angles are in degrees, lengths in metres (the paper's "units"); docs/design.md reads each.
     """
 
     name: str = "custom"
@@ -274,8 +271,15 @@ class Config:
         return self.mounts == perimeter_mounts(self.n_cameras, self.arena_size)
 
     def replace(self, **overrides: Any) -> Config:
-        """A copy with some fields changed. Mounts that came from the perimeter rule are derived
-        again (for the new arena_size or n_cameras) unless ``mounts`` is given."""
+        """A copy with some fields changed.
+
+        Args:
+            **overrides: Fields to change, by name. Mounts that came from the perimeter rule are
+                derived again (for a new arena_size or n_cameras) unless ``mounts`` is given.
+
+        Returns:
+            The new, validated config.
+        """
         d = self.to_dict()
         if "mounts" not in overrides and self.mounts_from_rule:
             d["mounts"] = None
@@ -283,7 +287,14 @@ class Config:
 
 
 def from_dict(d: Mapping[str, Any]) -> Config:
-    """A `Config` from a mapping of field: value; ConfigError for unknown or bad fields."""
+    """Build a `Config` from a mapping of field: value.
+
+    Args:
+        d: The fields by name (lists where the config holds tuples are accepted).
+
+    Returns:
+        The validated config (ConfigError for a non-mapping, or an unknown or bad field).
+    """
     if not isinstance(d, Mapping):
         raise ConfigError(f"a config must be a mapping of field: value, not {type(d).__name__} "
                           f"{d!r:.80}")
@@ -301,7 +312,14 @@ def from_dict(d: Mapping[str, Any]) -> Config:
 
 
 def from_json(text: str) -> Config:
-    """A `Config` from JSON text (as `Config.to_json` writes it); ConfigError if it is bad."""
+    """Build a `Config` from JSON text, as `Config.to_json` writes it.
+
+    Args:
+        text: The JSON of a mapping of field: value.
+
+    Returns:
+        The validated config (ConfigError where the text is not JSON of a valid config).
+    """
     from amot_mj.errors import FileFormatError
     from amot_mj.io import parse_json
 
@@ -313,8 +331,20 @@ def from_json(text: str) -> Config:
 
 
 def load_config(preset: str | Path = "n4m5", **overrides: Any) -> Config:
-    """Load a preset by name (`n4m5 n4m6 n4m7 n6m5 n6m6`, `n4m5-occ n6m6-occ`) or a YAML file,
-    then apply overrides."""
+    """Load a preset by name or a YAML file, then apply overrides.
+
+    Args:
+        preset: A preset's name (`n4m5 n4m6 n4m7 n6m5 n6m6`, `n4m5-occ n6m6-occ`) or the path of
+            a YAML file of config fields (its ``name`` defaults to the file's stem).
+        **overrides: Fields to change, by name (the file alone must be a valid config).
+
+    Returns:
+        The validated, frozen config.
+
+    Raises:
+        ConfigError: An unknown preset, a missing, empty or unreadable file, or a bad field.
+        UsageError: ``preset`` is neither a str nor os.PathLike.
+    """
     if isinstance(preset, bool) or not isinstance(preset, (str, os.PathLike)):
         raise UsageError(f"load_config: preset must be a str (a preset name or a YAML path) or "
                          f"os.PathLike, got {type(preset).__name__}")

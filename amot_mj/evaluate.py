@@ -25,10 +25,18 @@ RECONSTRUCTION = episode_metrics()
 
 
 def run_episode(env: MultiCameraEnv, policy, seed: int, on_step=None) -> dict[str, float]:
-    """One episode; the per-episode mean of each metric (the Oracle reports its own metrics).
+    """Run one episode and average its metrics (the Oracle reports its own metrics).
 
-    ``on_step(env, policy, actions, infos, metrics)`` is called after reset (actions None) and
-    after every step.
+    Args:
+        env: The environment; it is reset with ``seed``.
+        policy: A policy of ``env`` (`make_policy`); it is reset with ``seed``.
+        seed: The episode's seed.
+        on_step: Called as ``on_step(env, policy, actions, infos, metrics)`` after the reset
+            (``actions`` and ``metrics`` None) and after every step; None: not called.
+
+    Returns:
+        {metric: the episode's mean of its per-step value}; with a detector, also the
+        reconstruction error's summaries over the episode (`amot_mj.reconstruction.summarise`).
     """
     obs, infos = env.reset(seed=seed)
     policy.reset(seed=seed)
@@ -63,11 +71,27 @@ def run_episode(env: MultiCameraEnv, policy, seed: int, on_step=None) -> dict[st
 
 def evaluate(cfg: Config | str, method: str, episodes: int = 20, seed: int | None = None,
              path=None, progress: bool = True, split: str = "evaluation") -> dict:
-    """Evaluate ``method`` for ``episodes`` episodes with seeds ``seed .. seed + episodes - 1``
-    (default: the start of the range), which must lie in the ``split``'s range:
-    ``"evaluation"`` (`amot_mj.seeds.EVALUATION`, the development evaluation split),
-    ``"validation"`` (`amot_mj.seeds.VALIDATION`, for every choice made while developing) or
-    ``"test"`` (`amot_mj.seeds.TEST`, read once per frozen protocol)."""
+    """Evaluate ``method`` for ``episodes`` episodes with seeds ``seed .. seed + episodes - 1``.
+
+    The seeds must lie in the ``split``'s range.
+
+    Args:
+        cfg: A `Config` or a preset name.
+        method: The method, as `make_policy` names it.
+        episodes: The number of episodes.
+        seed: The first episode's seed; None: the start of the split's range.
+        path: Where a trained method loads from (`make_policy`); None: the shipped policy.
+        progress: Show a progress bar over the episodes.
+        split: ``"evaluation"`` (`amot_mj.seeds.EVALUATION`, the development evaluation split),
+            ``"validation"`` (`amot_mj.seeds.VALIDATION`, for every choice made while
+            developing) or ``"test"`` (`amot_mj.seeds.TEST`, read once per frozen protocol).
+
+    Returns:
+        The result: ``method``, ``preset``, ``episodes``, ``split``, ``seeds`` (first, last),
+        ``episode_steps``, ``wall_s``, ``per_episode`` ({metric: one value per episode}) and,
+        for every reported metric, ``{"mean", "std"}`` over the episodes (in its display unit,
+        % for shares); with a detector, ``detector``.
+    """
     cfg = load_config(cfg) if isinstance(cfg, str) else cfg
     seed = seeds.split_seeds(split, seed, episodes).start
     env = MultiCameraEnv(cfg)

@@ -25,7 +25,14 @@ __all__ = ["TRAINERS", "run", "run_coordinator", "run_executor", "run_marl"]
 
 
 def run_executor(s: ExecutorSettings) -> list[dict]:
-    """Train the executors of ``s`` (one run per k under ``<runs_dir>/<run_name>/k<k>``)."""
+    """Train the executors of ``s``, one run per k under ``<runs_dir>/<run_name>/k<k>``.
+
+    Args:
+        s: The executors' settings (checked first).
+
+    Returns:
+        Each k's training result, as its run's ``summary.json`` holds it.
+    """
     s.check()
     from amot_mj.config import load_config
     from amot_mj.train.phases import summary_line, train_executor, write_summary
@@ -51,7 +58,14 @@ def run_executor(s: ExecutorSettings) -> list[dict]:
 
 
 def run_coordinator(s: CoordinatorSettings) -> dict:
-    """Train the coordinator of ``s`` over its frozen executors (``s.executors``)."""
+    """Train the coordinator of ``s`` over its frozen executors (``s.executors``).
+
+    Args:
+        s: The coordinator's settings (checked first).
+
+    Returns:
+        The training result, as the run's ``summary.json`` holds it.
+    """
     s.check()
     from amot_mj.config import load_config
     from amot_mj.train.phases import summary_line, train_coordinator, write_summary
@@ -75,7 +89,14 @@ def run_coordinator(s: CoordinatorSettings) -> dict:
 
 
 def run_marl(s: MARLSettings) -> dict:
-    """Train the MAPPO or MADDPG baseline of ``s``."""
+    """Train the MAPPO or MADDPG baseline of ``s``.
+
+    Args:
+        s: The baseline's settings (checked first).
+
+    Returns:
+        The training result, as the run's ``summary.json`` holds it.
+    """
     s.check()
     from amot_mj.config import load_config
     from amot_mj.io import atomic_write_json
@@ -126,7 +147,18 @@ TRAINERS = {"executor": (ExecutorSettings, run_executor),
 
 
 def run(trainer: str, settings):
-    """Run the trainer named ``trainer`` (a key of ``TRAINERS``) with its ``settings``."""
+    """Run the trainer named ``trainer`` with its ``settings``.
+
+    Args:
+        trainer: A key of `TRAINERS`: ``"executor"``, ``"coordinator"`` or ``"marl"``.
+        settings: That trainer's settings dataclass (`amot_mj.train.settings`).
+
+    Returns:
+        What the trainer returns (`run_executor`, `run_coordinator`, `run_marl`).
+
+    Raises:
+        UsageError: ``settings`` is not of the trainer's settings class.
+    """
     cls, fn = TRAINERS[trainer]
     if not isinstance(settings, cls):
         raise UsageError(f"trainer {trainer} takes {cls.__name__}, not {type(settings).__name__}")

@@ -53,7 +53,13 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
     **Episode end.** Truncated once ``episode_steps`` control steps have run (the last period may
     be shorter); never terminated.
 
-    **Arguments.** ``cfg`` (Config or preset name), ``executor`` (None: scripted tracker).
+    Args:
+        cfg: A `Config`, or a preset name or YAML path for `load_config`.
+        executor: An `amot_mj.policies.ExecutorPolicy`; None: the scripted tracker
+            (`amot_mj.policies.ScriptedExecutor`).
+
+    Raises:
+        TypeError: ``executor`` lacks a callable ``act`` or ``reset``.
     """
 
     metadata = {"render_modes": []}
@@ -84,8 +90,16 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
         return self._rp.reshape(-1)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """Start an episode: cameras at their initial poses (``camera_init``), targets drawn from
-        ``seed``, the executor reset. Returns ``(obs (3 n m,) float32, info)``."""
+        """Start an episode: cameras at their initial poses (``camera_init``), the executor reset.
+
+        Args:
+            seed: Reseeds the episode's generator (Gymnasium's rule: None goes on with it); the
+                executor is reset with the same seed.
+            options: Unused (Gymnasium's signature).
+
+        Returns:
+            ``(obs, info)``: the (3 n m,) float32 global state, and ``info`` with ``t`` = 0.
+        """
         super().reset(seed=seed)
         self.sim.reset(self.np_random, init=self.cfg.camera_init)
         self.executor.reset(seed=seed)
@@ -109,9 +123,22 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
         return a.reshape(n, m).astype(bool)
 
     def step(self, action):
-        """Assign targets with ``action`` and let the executor track them for one period
-        (``coordinator_period`` control steps, fewer at the episode's end). Returns ``(obs, reward,
-        terminated, truncated, info)`` (see the class doc)."""
+        """Assign targets and let the executor track them for one period.
+
+        A period is ``coordinator_period`` control steps, fewer at the episode's end.
+
+        Args:
+            action: The assignment: shape (n m,) or (n, m), entries 0 or 1.
+
+        Returns:
+            Gymnasium's ``(obs, reward, terminated, truncated, info)``; the reward and
+            ``info`` are described in the class docstring.
+
+        Raises:
+            ValueError: The assignment has a wrong shape or values.
+            TypeError: The assignment is not binary.
+            RuntimeError: The episode is over (or was never reset).
+        """
         assignment = self.begin_decision(action)
         for _ in range(self.period_steps()):
             self.sim.step(self.executor_actions(assignment))

@@ -91,8 +91,16 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
 
     **Episode end.** Truncated after ``episode_steps``; never terminated.
 
-    **Arguments.** ``cfg`` (Config or preset name), ``k`` (targets, >= 1).
     ``model`` and ``data`` expose MuJoCo's model and data for read-only use.
+
+    Args:
+        cfg: A `Config`, or a preset name or YAML path for `load_config`.
+        k: The number of targets assigned to the camera, 1..16.
+        render_mode: None or ``"rgb_array"``.
+
+    Raises:
+        ValueError: ``k`` is not an integer in 1..16, or ``render_mode`` is not None or
+            ``"rgb_array"``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -141,10 +149,19 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
         return encode_rp(self.cfg, self.geometry).reshape(-1)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """Start an episode: the camera on a sampled mount, targets drawn from ``seed`` (anywhere
-        in the arena, coverable by the camera, or either at random, by ``executor_targets``).
-        Returns ``(obs (3k,) float32, info)`` with ``n_covered`` the number of targets the camera
-        covers."""
+        """Start an episode: the camera on a sampled mount, targets drawn by ``executor_targets``.
+
+        The targets lie anywhere in the arena, or where the camera can cover them together, or
+        either at random.
+
+        Args:
+            seed: Reseeds the episode's generator (Gymnasium's rule: None goes on with it).
+            options: Unused (Gymnasium's signature).
+
+        Returns:
+            ``(obs, info)``: the (3k,) float32 observation, and ``info`` with ``n_covered``, the
+            number of targets the camera covers.
+        """
         super().reset(seed=seed)
         self.sim.set_mount(0, self._sample_mount())
         mode, xy = self.cfg.executor_targets, None
@@ -155,8 +172,15 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
         return obs, {**step_info(self.geometry), "n_covered": int(self.geometry.covered.sum())}
 
     def step(self, action):
-        """Move the camera by ``action`` in 0..8 for one control step. Returns ``(obs, reward,
-        terminated, truncated, info)`` with the reward terms of `executor_reward` in ``info``."""
+        """Move the camera by ``action`` for one control step.
+
+        Args:
+            action: An action in 0..8.
+
+        Returns:
+            Gymnasium's ``(obs, reward, terminated, truncated, info)``, with the reward terms of
+            `executor_reward` in ``info``.
+        """
         moved = self.sim.step(np.array([self.begin_step(action)]))
         g = self.sim.observe()
         return self.end_step(g, encode_rp(self.cfg, g), int(moved[0]))

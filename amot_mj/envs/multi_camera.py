@@ -77,10 +77,15 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
 
     **Episode end.** Truncated after ``episode_steps`` control steps; never terminated.
 
-    **Arguments.** ``cfg``: a `Config` or preset name (default ``"n4m5"``); ``render_mode``:
-    None or ``"rgb_array"`` (a tiled frame, see `amot_mj.render`).
-
     ``model`` and ``data`` are the MuJoCo model and data, for read-only inspection.
+
+    Args:
+        cfg: A `Config`, or a preset name or YAML path for `load_config`.
+        render_mode: None, or ``"rgb_array"`` (a tiled frame of every camera, see
+            `amot_mj.render`).
+
+    Raises:
+        ValueError: ``render_mode`` is neither None nor ``"rgb_array"``.
     """
 
     metadata = {"name": "amot_mj_multi_camera_v0", "render_modes": ["rgb_array"], "render_fps": 10}
@@ -141,8 +146,19 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
                                seen[..., None]], axis=-1).astype(np.float32)
 
     def reset(self, seed: int | None = None, options: dict | None = None):
-        """Start an episode (reseeded when ``seed`` is given): cameras at their initial poses,
-        targets uniform in the arena. Returns ``(observations, infos)``, one entry per agent."""
+        """Start an episode: cameras at their initial poses, targets uniform in the arena.
+
+        With a config's ``layout``, the episode's layout is drawn first, from the same
+        generator.
+
+        Args:
+            seed: Reseeds the episode's generator; None goes on with the current one (seeded
+                from the operating system on the first reset).
+            options: Unused (PettingZoo's signature).
+
+        Returns:
+            ``(observations, infos)``: one entry per agent of ``agents``.
+        """
         if seed is not None or self._np_random is None:
             self._np_random, _ = seeding.np_random(seed)
         if self.cfg.layout is not None:  # drawn first, from the reset's own generator
@@ -212,9 +228,18 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
     def step(self, actions: dict):
         """Move every camera by its action in 0..8 for one control step.
 
-        ``actions``: {agent: action} for the live agents. Returns PettingZoo's ``(observations,
-        rewards, terminations, truncations, infos)``; every agent's reward is the step's VDM2C.
-        After the last step ``agents`` is empty; stepping again raises RuntimeError."""
+        After the last step ``agents`` is empty.
+
+        Args:
+            actions: {agent: action in 0..8} for the live agents.
+
+        Returns:
+            PettingZoo's ``(observations, rewards, terminations, truncations, infos)``, each a
+            dict by agent; every agent's reward is the step's VDM2C.
+
+        Raises:
+            RuntimeError: The episode is over (or was never reset).
+        """
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
         self._step(self.actions_array(actions))
@@ -240,8 +265,17 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         return obs, rewards, terms, truncs, infos
 
     def step_array(self, actions: np.ndarray) -> np.ndarray:
-        """Fast path for vectorised trainers: (n,) integer actions in 0..8 (validated) -> moved
-        axes per camera. Raises once ``episode_steps`` have run: call reset()."""
+        """Step with an array of actions: the fast path for vectorised trainers.
+
+        Args:
+            actions: (n,) integer actions in 0..8, one per camera (validated).
+
+        Returns:
+            The (n,) number of axes each camera moved.
+
+        Raises:
+            RuntimeError: ``episode_steps`` have run (call reset()).
+        """
         return self._step(check_action_array(actions, self.sim.n))
 
     def _step(self, actions: np.ndarray) -> np.ndarray:

@@ -15,13 +15,28 @@ def make_policy(name: str, env, path=None, **kwargs):
     ``"fixed"`` (every camera holds its initial pose), ``"greedy"``, ``"scripted"`` (the
     best-angle pair rule with the midrange tracker) and ``"oracle"`` need no training.
     ``"mappo_bc"`` is MAPPO pre-trained by behaviour cloning of ``"scripted"`` (a MAPPO policy
-    file; shipped under its own name). Trained methods load from ``path`` (a run folder or policy
-    folder), or, with no path, from the policy shipped for the env's preset. The diagnostics
-    ``"hrl-oracle-assign"`` (``path``: an executors folder), ``"scripted-oracle-assign"``,
-    ``"midrange-oracle-assign"`` and ``"scripted-pair-assign"`` are in
-    `amot_mj.policies.diagnostic`. Options in ``kwargs`` go to the method's constructor.
-    The first call sets torch to one thread unless ``OMP_NUM_THREADS`` is set
-    (`amot_mj.threads`): the networks are small, and more threads only oversubscribe the cores.
+    file; shipped under its own name). The diagnostics ``"hrl-oracle-assign"``,
+    ``"scripted-oracle-assign"``, ``"midrange-oracle-assign"`` and ``"scripted-pair-assign"``
+    are in `amot_mj.policies.diagnostic`. The first call sets torch to one thread unless
+    ``OMP_NUM_THREADS`` is set (`amot_mj.threads`): the networks are small, and more threads
+    only oversubscribe the cores.
+
+    Args:
+        name: The method, one of `METHODS`.
+        env: The `MultiCameraEnv` the policy acts on.
+        path: Where a trained method loads from: a run folder or a policy folder (for
+            ``"hrl-oracle-assign"``, an executors folder); None: the policy shipped for the
+            env's preset. An untrained method takes no path.
+        **kwargs: Options for the method's constructor (``"fixed"``, ``"greedy"`` and
+            ``"oracle"`` take options; the others none).
+
+    Returns:
+        The policy, an `amot_mj.policies.Policy`: ``reset(seed)``, then ``act(obs)`` every
+        step.
+
+    Raises:
+        UsageError: A name, env or path of the wrong type, an unknown method, a path for an
+            untrained method, or an option the method does not take.
     """
     import os
 

@@ -1,10 +1,12 @@
 """Replay a recording in `dm_control.mujoco.Physics`, with no viewer and no code of the run.
 
-    replay = Replay.from_file("rollout.npz")
-    physics = replay.seek(120)                       # state after control step 120
-    physics.named.data.cam_xpos["rig0/cam0"]         # named access
-    replay.joint_angles(120)["rig0/cam0"]            # (pan, tilt) in radians
-    replay.check()                                   # recompute coverage and metrics, compare
+```python
+replay = Replay.from_file("rollout.npz")
+physics = replay.seek(120)                       # state after control step 120
+physics.named.data.cam_xpos["rig0/cam0"]         # named access
+replay.joint_angles(120)["rig0/cam0"]            # (pan, tilt) in radians
+replay.check()                                   # recompute coverage and metrics, compare
+```
 """
 
 from __future__ import annotations

@@ -45,12 +45,27 @@ def report(spec: SweepSpec, runs_dir, results_dir, log=print, sweep_file=None,
     """Evaluate, tabulate, plot and choose the seeds to ship, as the sweep's ``evaluate`` section
     says (``episodes``, default 50; ``val_episodes``, default 10; ``episode_steps``).
 
-    ``split="test"`` (the default): the protocol is frozen first (`freeze_protocol`, which
-    needs ``sweep_file``), the development evaluation split is evaluated (with the diagnostic
-    rows), then the test split once; Table I, the statistics, the marl-eval export and the
-    performance profile come from the test split. ``split="evaluation"``: the development split
-    only (no test evaluation). ``timing``, a dict, receives the wall seconds of the evaluation
-    (``"evaluation"``) and of the tables and figures (``"tables"``)."""
+    Args:
+        spec: The sweep.
+        runs_dir: Where its run folders live: a folder or a `amot_mj.cluster.Runs`.
+        results_dir: Where the evaluations, tables and figures go (``results/<sweep>``).
+        log: Called with each line of progress.
+        sweep_file: The sweep file, whose sha256 the frozen protocol records; needed for the
+            test split.
+        split: ``"test"``: the protocol is frozen first (`freeze_protocol`), the development
+            evaluation split is evaluated (with the diagnostic rows), then the test split
+            once; Table I, the statistics, the marl-eval export and the performance profile
+            come from the test split. ``"evaluation"``: the development split only.
+        timing: A dict that receives the wall seconds of the evaluation (``"evaluation"``) and
+            of the tables and figures (``"tables"``); None: not timed.
+
+    Returns:
+        The tables as Markdown (what ``table1.md`` holds).
+
+    Raises:
+        ValueError: ``split`` is neither ``"test"`` nor ``"evaluation"``, or a test split has
+            no ``sweep_file``.
+    """
     import time
 
     t0 = time.perf_counter()

@@ -32,7 +32,17 @@ __all__ = ["World"]
 class World:
     """E worlds of one arena (see the module doc): ``reset(worlds, init, target_xy, rngs)``,
     ``step(actions, rows)``, ``observe(rows)``, ``set_layout(w, layout)``. Build one with
-    `World.join` from simulations, or through `Simulation` (a World of one)."""
+    `World.join` from simulations, or through `Simulation` (a World of one).
+
+    Args:
+        cfg: The config every world shares.
+        index: The arena's `amot_mj.sim.simulation.ArenaIndex` (its n cameras, m targets,
+            action steps and joint ranges on the grid).
+        physics: The worlds' physics, `HostPhysics` or `WarpPhysics`; its ``E`` is the number
+            of worlds.
+        home_tilt: (E, n) each camera's home tilt on the grid.
+        draws: The worlds' random draws, `HostDraws` or `DeviceDraws`; None: `HostDraws`.
+    """
 
     # the per-world arrays (leading axis E): the state, and the drawn event steps
     STATE = ("grid", "waypoints", "t", "home_tilt", "cams", "targets", "layout_cams",
@@ -69,9 +79,21 @@ class World:
 
     @classmethod
     def join(cls, sims: Sequence) -> World:
-        """One World over the simulations ``sims`` (copies of one arena: same config, cameras
-        and targets), each re-pointed to its row: stepping the World steps them all, and each
-        stays usable alone."""
+        """One World over simulations of one arena, each re-pointed to its row.
+
+        Stepping the World steps them all, and each stays usable alone; each keeps its state
+        and generator as they are.
+
+        Args:
+            sims: `amot_mj.sim.simulation.Simulation` copies of one arena (the same config,
+                cameras and targets).
+
+        Returns:
+            The World, with ``sims[k]`` as its row k.
+
+        Raises:
+            ValueError: ``sims`` is empty, or its simulations are not copies of one arena.
+        """
         if not sims:
             raise ValueError("World.join needs at least one simulation")
         first = sims[0]
@@ -121,9 +143,19 @@ class World:
 
     # ---- episodes ----
     def reset(self, worlds, init: str = "home", target_xy=None, rngs=None) -> None:
-        """New episodes in ``worlds`` (indices): targets uniform in the arena (inside the
-        margin) or at ``target_xy`` (W, m, 2), their first waypoints, cameras at home or a
-        random grid pose (``init``). ``rngs``: the worlds' new generators (host draws)."""
+        """Start new episodes in some worlds: targets, their first waypoints, camera poses.
+
+        Args:
+            worlds: The indices of the worlds to reset.
+            init: ``"home"`` (cameras at their home poses) or ``"random"`` (a random grid pose).
+            target_xy: (W, m, 2) the targets' start points; None: uniform in the arena (inside
+                the margin).
+            rngs: The worlds' new generators, one per world (host draws); None: each goes on
+                with its own.
+
+        Raises:
+            ValueError: ``init`` is neither ``"home"`` nor ``"random"``.
+        """
         ix = self.index
         if init not in ("home", "random"):
             raise ValueError(f"init={init!r} is not 'home' or 'random'")
@@ -158,11 +190,22 @@ class World:
 
     # ---- the control step ----
     def step(self, actions, rows: slice = ALL):
-        """One control step of the worlds in ``rows``: ``actions`` (E', n) validated integers
-        in 0..8 move each camera's setpoint one grid step per axis (clipped to the joint
-        ranges), the targets walk (arrivals draw their next waypoints), the servos run
-        ``cfg.substeps`` physics steps. Returns the number of axes whose setpoint moved, (E', n).
-        Raises PhysicsError where MuJoCo warned."""
+        """One control step of the worlds in ``rows``.
+
+        Each camera's setpoint moves one grid step per axis (clipped to the joint ranges), the
+        targets walk (arrivals draw their next waypoints), the servos run ``cfg.substeps``
+        physics steps.
+
+        Args:
+            actions: (E', n) validated integer actions in 0..8.
+            rows: The worlds stepped (default: all).
+
+        Returns:
+            (E', n) the number of axes whose setpoint moved.
+
+        Raises:
+            PhysicsError: MuJoCo warned.
+        """
         grid, xp, physics = self.grid[rows], self.xp, self.physics
         if not self.full:  # absent and failed cameras hold still
             actions = xp.where(self.cams[rows], actions, STAY)
@@ -211,9 +254,15 @@ class World:
 
     # ---- sensing ----
     def observe(self, rows: slice = ALL) -> Geometry:
-        """The `Geometry` of the worlds in ``rows``: (E', n, m) angles, distances and coverage,
-        (E', n, n, m) triangulation angles and (E',) metrics (line of sight where there are
-        occluders)."""
+        """Sense the worlds in ``rows`` (line of sight where there are occluders).
+
+        Args:
+            rows: The worlds sensed (default: all).
+
+        Returns:
+            Their `Geometry`: (E', n, m) angles, distances and coverage, (E', n, n, m)
+            triangulation angles and (E',) metrics.
+        """
         xpos, xmat, pos = self.physics.frames(rows)
         visible = self.physics.line_of_sight(rows, xpos, pos)
         present = None if self.full else (self.cams[rows], self.targets[rows])

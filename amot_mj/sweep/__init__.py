@@ -8,7 +8,7 @@ name: smoke
 presets: [n4m5, n6m5]
 seeds: [0, 1]
 executors: {k: [1, 2], total_steps: 256, args: {n_envs: 2, net_arch: [16]}}
-methods:
+methods:                                            # the learned methods
   hrl:   {total_steps: 64, args: {n_envs: 2}}        # coordinator decisions
   mappo: {total_steps: match, args: {n_envs: 2}}      # the hierarchy's control steps
 evaluate: {episodes: 2}

@@ -30,9 +30,21 @@ from amot_mj.sweep.schema import (  # noqa: F401  (draw_trials: read from here t
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
-    """Read a sweep file and check it in full before anything runs: the schema (`SweepSpec`),
-    the presets, the search, and every training's settings (their trainer's ``check()``);
-    ConfigError naming what is wrong. Returns the typed `SweepSpec`."""
+    """Read a sweep file and check it in full before anything runs.
+
+    The checks: the schema (`SweepSpec`), the presets, the search, and every training's
+    settings (their trainer's ``check()``).
+
+    Args:
+        path: The sweep file (``sweeps/*.yaml``; the format is in `amot_mj.sweep`).
+
+    Returns:
+        The typed `SweepSpec`.
+
+    Raises:
+        ConfigError: Naming what is wrong: a missing, unreadable or oversized file, bad YAML,
+            or a bad field or training.
+    """
     path = Path(path)
     if path.is_dir():
         raise ConfigError(f"sweep file {path} is a directory; give a sweep YAML file "

@@ -105,6 +105,18 @@ def load_recording(path: str | Path, max_bytes: int = MAX_BYTES) -> Recording:
     checked: dtype and number of dimensions against the format, shapes against the recording's
     own config and compiled XML, and byte counts against what the header implies, so a file
     cannot make the loader allocate more than the recording it claims to be.
+
+    Args:
+        path: The recording, a ``.npz`` file written by the recorder (`amot-mj record`).
+        max_bytes: The most bytes all members together may hold, decompressed.
+
+    Returns:
+        The `Recording`: its config, compiled XML and every step's state and metrics.
+
+    Raises:
+        RecordingError: The file is missing, corrupt, truncated, too large, or not of the
+            recorder's format.
+        UsageError: ``path`` is neither a str nor os.PathLike.
     """
     import os
 
