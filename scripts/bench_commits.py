@@ -9,8 +9,10 @@ stretch of a shared machine hits both alike). Each measurement times MultiCamera
 ExecutorEnv(k=2) and CoordinatorEnv against their floors with the interleaved pairs of
 `amot_mj.bench` (``--pairs`` pairs of ``--steps`` steps; the median of the pairs' ratios), using
 each tree's own envs and floors (the floors are the same loop in both: ``mj_step`` with the
-substeps and the sensing core). It prints each env's ratio to its floor in every round and the
-median over rounds for both trees, and with ``--json`` the whole record.
+substeps and each tree's own sensing core, so a faster sensing core speeds up the floor too). It
+prints each env's ratio to its floor in every round and the median over rounds for both trees,
+the env's own steps per second (median of the pairs) this tree over the other's, and with
+``--json`` the whole record.
 """
 
 from __future__ import annotations
@@ -54,14 +56,17 @@ def measure(presets: list[str], steps: int, pairs: int) -> dict:
             executor = (subjects.scripted_executor_arithmetic(env) if name == "CoordinatorEnv"
                         else None)
             floor = floor_fn(env.sim, frames, per_step, recon, executor)
-            ratios = []
+            ratios, env_s = [], []
             for _ in range(pairs):
                 t0 = time.perf_counter()
                 run(n)
                 t1 = time.perf_counter()
                 floor(n)
                 ratios.append((t1 - t0) / (time.perf_counter() - t1))
-            out.setdefault(name, {})[preset] = float(np.median(ratios))
+                env_s.append(t1 - t0)
+            out.setdefault(name, {})[preset] = {
+                "ratio": float(np.median(ratios)),
+                "env_steps_per_s": float(n * per_step / np.median(env_s))}
     return out
 
 
@@ -107,21 +112,26 @@ def main(argv=None) -> int:
     table = {}
     for name in ENVS:
         for preset in a.presets:
-            row = {k: [r[name][preset] for r in v] for k, v in rounds.items()}
+            row = {k: [r[name][preset]["ratio"] for r in v] for k, v in rounds.items()}
+            speed = {k: [r[name][preset]["env_steps_per_s"] for r in v] for k, v in rounds.items()}
             med = {k: float(np.median(v)) for k, v in row.items()}
-            table.setdefault(name, {})[preset] = {"rounds": row, "median": med,
-                                                  "this_over_against": med["this"] / med[a.against]}
+            fast = {k: float(np.median(v)) for k, v in speed.items()}
+            table.setdefault(name, {})[preset] = {
+                "rounds": row, "median": med, "this_over_against": med["this"] / med[a.against],
+                "env_steps_per_s": speed,
+                "speed_this_over_against": fast["this"] / fast[a.against]}
     if a.json:
         print(json.dumps({"against": a.against, "steps": a.steps, "pairs": a.pairs,
                           "results": table}, indent=2))
         return 0
     print(f"{'environment':18s} {'preset':7s} {'ratio to floor, this checkout':>32s} "
-          f"{'at ' + a.against:>28s} {'this / that':>11s}")
+          f"{'at ' + a.against:>28s} {'this / that':>11s} {'steps/s, this / that':>21s}")
     for name, rows in table.items():
         for preset, r in rows.items():
             this = " ".join(f"{x:.3f}" for x in r["rounds"]["this"])
             that = " ".join(f"{x:.3f}" for x in r["rounds"][a.against])
-            print(f"{name:18s} {preset:7s} {this:>32s} {that:>28s} {r['this_over_against']:11.3f}")
+            print(f"{name:18s} {preset:7s} {this:>32s} {that:>28s} {r['this_over_against']:11.3f} "
+                  f"{r['speed_this_over_against']:21.3f}")
     return 0
 
 

@@ -208,10 +208,11 @@ def against_table(rel: str) -> str:
     d = _read(rel)
     other = _get(d, ("against",), rel)
     rows = [[name, preset, " ".join(f"{x:.3f}" for x in r["rounds"]["this"]),
-             " ".join(f"{x:.3f}" for x in r["rounds"][other]), f"{r['this_over_against']:.3f}"]
+             " ".join(f"{x:.3f}" for x in r["rounds"][other]), f"{r['this_over_against']:.3f}",
+             f"{r['speed_this_over_against']:.3f}" if "speed_this_over_against" in r else "-"]
             for name, per in _get(d, ("results",), rel).items() for preset, r in per.items()]
     return _table(["environment", "preset", "ratio to floor, World", f"at {other}",
-                   "World / before"], rows)
+                   "World / before (ratio)", "steps/s, World / before"], rows)
 
 
 def world_table(rel: str) -> str:
