@@ -28,9 +28,11 @@ try:
 except ModuleNotFoundError as _err:
     if _err.name != "mujoco":
         raise
+    from amot_mj.extras import install_hint
+
     raise ModuleNotFoundError("amot_mj needs the mujoco package, which is not installed in this "
                               f"Python ({sys.executable}); install the project with "
-                              "`pip install -e .` (or activate its virtual environment)",
+                              f"`{install_hint()}` (or activate its virtual environment)",
                               name="mujoco") from None
 except (ImportError, AttributeError, RuntimeError, OSError) as _err:
     from amot_mj._gl import GL_HELP, GLUnavailableError, started_as_command

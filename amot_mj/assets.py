@@ -24,7 +24,9 @@ def assets_dir() -> Path:
     for path in candidates:
         if (path / "arena.xml").is_file():
             return path
+    from amot_mj.extras import install_hint
+
     raise FileNotFoundError(
         f"amot_mj assets not found (looked in {', '.join(map(str, candidates))}): reinstall "
-        "the package (`pip install .` carries them), or point AMOT_MJ_ASSETS at a copy of the "
-        "repository's assets/ folder")
+        f"the package (`{install_hint()}` carries them), or point AMOT_MJ_ASSETS at a copy of "
+        "the repository's assets/ folder")

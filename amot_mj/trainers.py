@@ -18,6 +18,7 @@ from pathlib import Path
 
 from amot_mj.cli import config_overrides, run_options
 from amot_mj.errors import UsageError
+from amot_mj.extras import require
 from amot_mj.locks import hold_run
 from amot_mj.train.settings import CoordinatorSettings, ExecutorSettings, MARLSettings
 
@@ -27,6 +28,7 @@ __all__ = ["TRAINERS", "run", "run_coordinator", "run_executor", "run_marl"]
 def run_executor(s: ExecutorSettings) -> list[dict]:
     """Train the executors of ``s`` (one run per k under ``<runs_dir>/<run_name>/k<k>``)."""
     s.check()
+    require("train", "training")  # TensorBoard logs
     from amot_mj.config import load_config
     from amot_mj.train.phases import summary_line, train_executor, write_summary
 
@@ -53,6 +55,7 @@ def run_executor(s: ExecutorSettings) -> list[dict]:
 def run_coordinator(s: CoordinatorSettings) -> dict:
     """Train the coordinator of ``s`` over its frozen executors (``s.executors``)."""
     s.check()
+    require("train", "training")  # TensorBoard logs
     from amot_mj.config import load_config
     from amot_mj.train.phases import summary_line, train_coordinator, write_summary
 
@@ -77,6 +80,7 @@ def run_coordinator(s: CoordinatorSettings) -> dict:
 def run_marl(s: MARLSettings) -> dict:
     """Train the MAPPO or MADDPG baseline of ``s``."""
     s.check()
+    require("train", "training")  # TensorBoard logs
     from amot_mj.config import load_config
     from amot_mj.io import atomic_write_json
 

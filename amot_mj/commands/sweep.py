@@ -72,6 +72,10 @@ def main(argv=None) -> int:
         raise UsageError(f"--max-parallel {a.max_parallel} must be >= 1 (trainings at once); "
                          "leave it out for one per core")
     spec = load_sweep(a.sweep)  # the whole file is checked before Ray starts
+    from amot_mj.extras import require
+
+    require("cluster", "amot-mj sweep")  # Ray, the storage and the report's statistics
+    require("train", "amot-mj sweep (its trainings)")
     runs = Runs.at(a.runs, a.storage, a.scratch, a.upload_every)  # absolute, for every task
     runs = keep(driver_lease(runs))  # one driver per storage, until this command ends
     results = Path(a.results or f"results/{spec.name}")

@@ -48,11 +48,11 @@ from pathlib import Path
 import numpy as np
 
 from amot_mj.errors import AmotError, UsageError
+from amot_mj.extras import install_hint
 from amot_mj.render.episode_arrays import EpisodeArrays, episode_arrays
 from amot_mj.render.rerun_arena import log_static_arena
 
 RERUN_VERSION = "0.41.0"
-INSTALL_HINT = 'pip install -e ".[viz]"'
 APPLICATION_ID = "amot_mj"
 JPEG_QUALITY = 80
 ESTIMATE_RGB = (255, 255, 255)
@@ -83,13 +83,13 @@ def import_rerun():
     except ImportError as err:
         raise RerunUnavailableError(
             f"writing a Rerun recording (.rrd) needs rerun-sdk=={RERUN_VERSION}, which is not "
-            f"installed ({err}); install amot_mj's viz extra: {INSTALL_HINT}") from None
+            f"installed ({err}); install amot_mj's viz extra: {install_hint('viz')}") from None
     version = getattr(rr, "__version__", "unknown")
     if version != RERUN_VERSION:
         raise RerunUnavailableError(
             f"rerun-sdk {version} is installed, but amot_mj writes .rrd files with rerun-sdk=="
             f"{RERUN_VERSION} (a file opens only in the viewer of its version); install amot_mj's "
-            f"viz extra: {INSTALL_HINT}")
+            f"viz extra: {install_hint('viz')}")
     return rr
 
 

@@ -18,7 +18,9 @@ from amot_mj.sweep.schema import SweepSpec
 def paired_ci(diff: np.ndarray, confidence: float = 0.95) -> tuple[float, float, float]:
     """Mean of paired per-episode differences and its BCa bootstrap interval
     (``scipy.stats.bootstrap``, 10,000 resamples, fixed random state)."""
-    from scipy.stats import bootstrap
+    from amot_mj.extras import import_extra
+
+    bootstrap = import_extra("scipy.stats", "cluster", "the paired bootstrap interval").bootstrap
 
     diff = np.asarray(diff, dtype=float)
     if np.ptp(diff) == 0.0:  # no spread: the interval is the point (BCa is undefined)

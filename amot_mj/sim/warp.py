@@ -36,12 +36,10 @@ MEMORY_FACTOR = 4
 
 def import_warp():
     """``(warp, mujoco_warp)``; ImportError naming the extra to install where they are missing."""
-    try:
-        import mujoco_warp as mjw
-        import warp as wp
-    except ImportError as err:  # pragma: no cover - depends on the install
-        raise ImportError(f"BatchedMultiCameraEnv needs MuJoCo Warp ({err}); install the extra: "
-                          "pip install -e '.[gpu]'") from None
+    from amot_mj.extras import import_extra
+
+    wp = import_extra("warp", "gpu", "BatchedMultiCameraEnv (MuJoCo Warp)")
+    mjw = import_extra("mujoco_warp", "gpu", "BatchedMultiCameraEnv (MuJoCo Warp)")
     return wp, mjw
 
 
