@@ -16,6 +16,7 @@ from amot_mj.io import atomic_write_json
 from amot_mj.metrics import REGISTRY, episode_metrics, reported, step_metrics
 from amot_mj.policies import make_policy
 from amot_mj.reconstruction import as_reported, summarise
+from amot_mj.text import plural
 
 METRICS = step_metrics()  # per-step means (`amot_mj.metrics.REGISTRY`), reported x100 (%)
 # per-episode summaries of the reconstruction error over the episode's target-steps
@@ -105,7 +106,7 @@ def format_result(r: dict) -> str:
         unit = "" if m.unit == "%" else f" {m.unit}"
         parts.append(f"{m.label} {mean:6{m.fmt}} +- {std:5{m.fmt}}{unit}")
     return (f"{r['method']:>8} {r['preset']}: " + "  ".join(parts)
-            + f"  ({r['episodes']} episodes, {r['wall_s']:.1f} s)")
+            + f"  ({plural(r['episodes'], 'episode')}, {r['wall_s']:.1f} s)")
 
 
 def write_json(obj, path: str | Path) -> None:

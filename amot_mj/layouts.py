@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from amot_mj.errors import ConfigError
+from amot_mj.text import plural
 
 __all__ = ["MOUNT_RULES", "Layout", "LayoutSpec", "layout_spec", "perimeter_mounts",
            "perimeter_point", "random_mounts", "sample_layout"]
@@ -123,7 +124,7 @@ def layout_spec(value, arena_size: float) -> LayoutSpec | None:
                           f"metres in [0, arena_size={arena_size}]")
     spec = LayoutSpec(n, m, mounts, float(spacing))
     if mounts == "random" and n[1] * spacing > 4.0 * arena_size:
-        raise ConfigError(f"config field layout: {n[1]} cameras cannot sit {spacing} m apart on "
+        raise ConfigError(f"config field layout: {plural(n[1], 'camera')} cannot sit {spacing} m apart on "
                           f"a boundary of {4.0 * arena_size} m; lower layout.spacing")
     return spec
 

@@ -20,6 +20,7 @@ from amot_mj.cli import config_overrides, run_options
 from amot_mj.errors import UsageError
 from amot_mj.extras import require
 from amot_mj.locks import hold_run
+from amot_mj.text import plural
 from amot_mj.train.settings import CoordinatorSettings, ExecutorSettings, MARLSettings
 
 __all__ = ["TRAINERS", "run", "run_coordinator", "run_executor", "run_marl"]
@@ -96,7 +97,8 @@ def run_marl(s: MARLSettings) -> dict:
         res = _train_marl(s, cfg, run_dir, common)
         atomic_write_json(run_dir / "summary.json", res)
     recent = res["recent_vdm2c"]
-    print(f"{s.algo} {cfg.name} -> {run_dir}: {res['num_timesteps']} steps, {res['wall_s']:.0f} s, "
+    print(f"{s.algo} {cfg.name} -> {run_dir}: {plural(res['num_timesteps'], 'step')}, "
+          f"{res['wall_s']:.0f} s, "
           f"{res['steps_per_s']:.0f} steps/s, " + ("no training episode ended yet" if recent is None
                                                     else f"recent training VDM2C {recent:.3f}"),
           flush=True)

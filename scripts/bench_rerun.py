@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from amot_mj.cli import arg, check_range, parse, run_main
+from amot_mj.text import plural
 
 
 @dataclass
@@ -61,8 +62,8 @@ def main(argv=None) -> dict:
     if a.json:
         print(json.dumps(out))
     else:
-        print(f"{a.method} on {cfg.name}, {a.steps} steps, {cfg.n_cameras} cameras, "
-              f"{cfg.n_targets} targets (rerun-sdk {RERUN_VERSION}); recording "
+        print(f"{a.method} on {cfg.name}, {plural(a.steps, 'step')}, "
+              f"{plural(cfg.n_cameras, 'camera')}, {plural(cfg.n_targets, 'target')} (rerun-sdk {RERUN_VERSION}); recording "
               f"{out['npz_bytes'] / 2 ** 20:.2f} MiB")
         print(f"  without images: {out['convert_s_min']:.2f} s (median {out['convert_s_median']:.2f}"
               f" s of {a.repeats}), {out['bytes'] / 2 ** 20:.2f} MiB")

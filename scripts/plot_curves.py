@@ -18,6 +18,7 @@ import numpy as np
 from amot_mj.cli import arg, check_out, check_range, parse, run_main
 from amot_mj.errors import FileFormatError, UsageError
 from amot_mj.io import read_json
+from amot_mj.text import plural
 
 
 @dataclass
@@ -89,7 +90,7 @@ def main(argv=None):
                     offset += read_json(f, "run summary", ("num_timesteps",))["num_timesteps"]
             x = x + offset
             decisions = -(-cfg["episode_steps"] // cfg["coordinator_period"])
-            label += f" (after {offset:,} executor steps)"
+            label += f" (after {plural(offset, 'executor step', fmt=',')})"
         else:
             decisions = cfg["episode_steps"]
         axes[0].plot(x, rolling(rew / decisions, a.smooth), label=label)
@@ -112,7 +113,7 @@ def main(argv=None):
     fig.tight_layout()
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(a.out, dpi=120)
-    print(f"wrote {a.out} ({drawn} methods)")
+    print(f"wrote {a.out} ({plural(drawn, 'method')})")
 
 
 if __name__ == "__main__":

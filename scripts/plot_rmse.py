@@ -11,6 +11,7 @@ import sys
 from dataclasses import dataclass
 
 from amot_mj.cli import arg, check_out, parse, run_main
+from amot_mj.text import plural
 
 
 @dataclass
@@ -31,7 +32,7 @@ def main(argv=None) -> int:
     for f in a.inputs:
         d = read_json(f, "evaluation result")
         results += d["results"] if "results" in d else [d]
-    print(f"wrote {figure_vdm2c_rmse(results, a.out)} ({len(results)} results)")
+    print(f"wrote {figure_vdm2c_rmse(results, a.out)} ({plural(len(results), 'result')})")
     return 0
 
 

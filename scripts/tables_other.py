@@ -7,6 +7,7 @@ from tables_common import TableError, _ci, _columns, _get, _read, _table
 from tables_sweep import Sweep
 
 from amot_mj.policies.names import NAMES
+from amot_mj.text import plural
 
 # ---------------------------------------------------------------- reconstruction, ablations
 
@@ -36,7 +37,7 @@ def centres_table() -> str:
         rows.append([p, f"{mean['vdm2c']:.2f} / {mid['vdm2c']:.2f}",
                      f"{mean['executor_reward']:.3f} / {mid['executor_reward']:.3f}",
                      f"{mean['assigned_covered']:.1f} / {mid['assigned_covered']:.1f}"])
-    return (f"{d.get('episodes', '?')} {d.get('split', '')} episodes per preset, the Oracle's "
+    return (f"{plural(d.get('episodes', '?'), d.get('split', '') + ' episode')} per preset, the Oracle's "
             "assignment.\n\n" + _table(
                 ["preset", "VDM2C mean / midrange", "eq. 3-5 reward mean / midrange",
                  "assigned pairs covered (%) mean / midrange"], rows))
@@ -52,7 +53,7 @@ def paired_table(files: dict[str, str]) -> str:
         presets = presets or list(res)
         meta = meta or d
         rows.append([label] + [_ci(_get(res, (p, "diff"), rel)) for p in presets])
-    caption = (f"A minus `{meta['b']}`, paired on {meta['episodes']} {meta['split']} episodes "
+    caption = (f"A minus `{meta['b']}`, paired on {plural(meta['episodes'], meta['split'] + ' episode')} "
                f"(seeds from {meta['first_seed']:,}): mean [95% BCa bootstrap CI].")
     return caption + "\n\n" + _table(["A"] + presets, rows)
 
@@ -174,15 +175,15 @@ def wall_table(rel: str) -> str:
         return f"{int(s) // 3600}h {int(s) % 3600 // 60:02d}m {int(s) % 60:02d}s"
 
     rows = [["trainings", hms(wall.get("trainings", 0.0)),
-             f"{train_s / 3600:.2f} ({n_train} runs)",
+             f"{train_s / 3600:.2f} ({plural(n_train, 'run')})",
              pct(util.get("trainings"))],
             ["evaluation (Ray tasks)", hms(wall.get("evaluation", 0.0)),
-             f"{eval_s / 3600:.2f} ({n_eval} files)",
+             f"{eval_s / 3600:.2f} ({plural(n_eval, 'file')})",
              pct(util.get("evaluation"))],
             ["tables and figures (driver)", hms(wall.get("tables", 0.0)), "-", "-"],
             ["**all**", f"**{hms(total)}**", f"{(train_s + eval_s) / 3600:.2f}",
              f"**{pct(util.get('trainings_and_evaluation'))}**"]]
-    return (f"Wall time of one uninterrupted invocation on {cores} cores (`{rel}`); utilisation "
+    return (f"Wall time of one uninterrupted invocation on {plural(cores, 'core')} (`{rel}`); utilisation "
             "is the recorded task time divided by wall time x cores.\n\n"
             + _table(["phase", "wall time", "recorded task time (core-h)", "utilisation"], rows))
 

@@ -16,6 +16,7 @@ from tables_common import (
 )
 
 from amot_mj.policies.names import NAMES, ORDER
+from amot_mj.text import plural
 
 # ---------------------------------------------------------------- Table I (any sweep)
 
@@ -46,8 +47,8 @@ class Sweep:
 
     def caption(self, d: dict, what: str) -> str:
         seeds = len(d.get("seeds", []))
-        return (f"{what}: mean ± std over {seeds} training seeds of each seed's mean over "
-                f"{d.get('episodes', '?')} {self.split(d)} episodes (the untrained rows have no training "
+        return (f"{what}: mean ± std over {plural(seeds, 'training seed')} of each seed's mean "
+                f"over {plural(d.get('episodes', '?'), self.split(d) + ' episode')} (the untrained rows have no training "
                 "seed).")
 
     def aggregates(self, d: dict) -> str:
@@ -94,7 +95,7 @@ class Sweep:
                          ", ".join(f"{NAMES.get(m, m)} ({_ci(paired[m])})" for m in rest)
                          or "none"])
         return (f"Where Ours (HRL) leads every baseline on the {self.split(d)} "
-                f"split: {every} of {len(res)} presets. A lead is a hierarchical-bootstrap 95% "
+                f"split: {every} of {plural(len(res), 'preset')}. A lead is a hierarchical-bootstrap 95% "
                 "CI of Ours minus the baseline above 0 (training seeds and episodes resampled); "
                 "the variant HRL + imitation and the Oracle ceiling are not baselines.\n\n"
                 + _table(["preset", "leads every baseline", "leads (CI above 0)",
@@ -155,7 +156,7 @@ class Sweep:
                                 for m in cols])
         return (f"Shipped policies (each trained method's best-validation training seed, "
                 f"`results/{self.name}/shipped_seeds.json`): VDM2C % over "
-                f"{d.get('episodes', '?')} {self.split(d)} episodes.\n\n"
+                f"{plural(d.get('episodes', '?'), self.split(d) + ' episode')}.\n\n"
                 + _table(["preset"] + [NAMES.get(m, m) for m in cols], rows))
 
     def shipped_executors(self, d: dict) -> str:

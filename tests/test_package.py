@@ -114,7 +114,7 @@ def test_the_wheel_installs_and_evaluates_outside_the_repository(tmp_path):
     (outside / "tiny.yaml").write_text(TINY_SWEEP)
     out = _run([str(fresh / "bin" / "amot-mj"), "sweep", "tiny.yaml", "--max-parallel", "1"],
                cwd=outside, env=env)
-    assert "sweep tiny: 1 trainings, 0 done, 0 to resume, 1 new" in out.stdout, out.stdout
+    assert "sweep tiny: 1 training, 0 done, 0 to resume, 1 new" in out.stdout, out.stdout
     run = outside / "runs" / "tiny" / "seed0" / "mappo_n4m5"
     assert json.loads((run / "summary.json").read_text())["num_timesteps"] >= 64
     log = (run.parent / "logs" / "mappo_n4m5.log").read_text()

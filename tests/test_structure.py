@@ -19,7 +19,8 @@ PKG = ROOT / "amot_mj"
 # below it, never from one above. An entry names a module or a package (all of its modules);
 # the longest entry that matches a module decides its floor.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors", "paths", "stats", "assets", "_gl", "devices", "values", "threads"),  # the ground
+    ("errors", "extras", "text", "paths", "stats", "assets", "_gl", "devices", "values",
+     "threads"),  # the ground
     # the config and its parts (layouts, occluders); cli: argument dataclasses, checks, run_main
     ("layouts", "occluders", "config", "seeds", "io", "locks", "storage", "cli"),
     # run plumbing under every trainer: run folders, progress logs, checkpoints, worker pipes

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from amot_mj.text import plural
 from amot_mj.threads import ENV
 
 EVAL_METHODS = ("fixed", "greedy", "scripted", "oracle", "hrl", "mappo", "mappo_bc", "maddpg")
@@ -35,7 +36,7 @@ def cores() -> int:
 def settings() -> dict[str, tuple[list[str], dict]]:
     """label -> (options before the subcommand, environment changes; None: unset)."""
     c = cores()
-    return {f"torch default ({c} threads)": (["--threads", str(c)], {ENV: None}),
+    return {f"torch default ({plural(c, 'thread')})": (["--threads", str(c)], {ENV: None}),
             "amot-mj default": ([], {ENV: None}),
             "one thread": ([], {ENV: "1"})}
 
@@ -81,8 +82,9 @@ def show_eval(res: dict, a) -> None:
     the ratio of each to one thread."""
     labels = list(settings())
     width = max(len(x) for x in labels)
-    print(f"evaluation of {res['episodes']} episodes on {res['preset']}, median of "
-          f"{res['rounds']} alternating rounds ({res['cores']} cores); seconds (x one thread)")
+    print(f"evaluation of {plural(res['episodes'], 'episode')} on {res['preset']}, median of "
+          f"{plural(res['rounds'], 'alternating round')} ({plural(res['cores'], 'core')}); "
+          "seconds (x one thread)")
     print(f"{'method':<10} " + " ".join(f"{x:>{width}}" for x in labels))
     for method, rows in res["results"].items():
         cells = [f"{rows[x]['wall_s']:.2f} s (x{rows[x]['over_one_thread']:.2f})" for x in labels]

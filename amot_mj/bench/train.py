@@ -9,6 +9,7 @@ import time
 import numpy as np
 
 from amot_mj.config import load_config
+from amot_mj.text import plural
 
 
 class _Timers:
@@ -70,7 +71,7 @@ def bench_train(a) -> dict:
     w = a.train_workers
     # every trainer's configurations, the first the baseline
     configs = {"one by one": {"batch": False}, "batch": {"batch": True},
-               f"{w} workers": {"workers": w}}
+               plural(w, "worker"): {"workers": w}}
     trainers = {  # name: (run(dir, **config), control steps per trainer step, kind)
         "executor PPO (k=2)": (
             lambda d, **o: train_executor(cfg, 2, d, int(16384 * sc), n_envs=8, **o, **quiet),

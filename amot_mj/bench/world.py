@@ -19,6 +19,7 @@ from amot_mj.encoding import encode_rp
 from amot_mj.envs import MultiCameraEnv
 from amot_mj.sim.simulation import Simulation
 from amot_mj.sim.world import World
+from amot_mj.text import plural
 
 
 def _single_worlds(cfg, E: int, actions):
@@ -82,7 +83,7 @@ def bench_world(a) -> dict:
             singles, envs, world = paired_times(runs, steps, a.repeats)
             q1, med, q3 = np.percentile(singles / world, [25, 50, 75])
             q1e, mede, q3e = np.percentile(envs / world, [25, 50, 75])
-            out.setdefault(f"World({E} worlds)", {})[preset] = {
+            out.setdefault(f"World({plural(E, 'world')})", {})[preset] = {
                 "world_steps_per_s": E / float(np.median(world)),
                 "single_worlds_steps_per_s": E / float(np.median(singles)),
                 "single_envs_steps_per_s": E / float(np.median(envs)),

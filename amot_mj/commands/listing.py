@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from amot_mj.cli import arg, parse, run_main
+from amot_mj.text import plural
 
 WHAT = ("presets", "methods", "fields", "layouts")
 
@@ -64,8 +65,9 @@ def lines(what: str) -> list[str]:
         out = []
         for name in ALL_PRESETS:
             cfg = load_config(name)
-            occ = f"{len(cfg.occluders)} occluders" if cfg.occluders else "no occluders"
-            out.append(f"{name:9s} {cfg.n_cameras} cameras, {cfg.n_targets} targets, {occ}, "
+            occ = plural(len(cfg.occluders), "occluder") if cfg.occluders else "no occluders"
+            out.append(f"{name:9s} {plural(cfg.n_cameras, 'camera')}, "
+                       f"{plural(cfg.n_targets, 'target')}, {occ}, "
                        f"{cfg.arena_size:g} m arena")
         return out
     if what == "methods":

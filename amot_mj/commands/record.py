@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from amot_mj.cli import arg, check_out, check_range, config_overrides, parse, run_main, set_arg
+from amot_mj.text import plural
 
 
 @dataclass
@@ -40,7 +41,7 @@ def main(argv=None):
     cfg = load_config(a.preset, **config_overrides(a, {"episode_steps": "episode_steps"}))
     rec = record_rollout(cfg, a.method, a.seed, path=a.path, progress=a.progress)
     rec.save(a.out)
-    print(f"recorded {rec.steps} steps of {a.method} on {cfg.name} (seed {a.seed}), mean VDM2C "
+    print(f"recorded {plural(rec.steps, 'step')} of {a.method} on {cfg.name} (seed {a.seed}), mean VDM2C "
           f"{100 * rec.vdm2c[1:].mean():.2f} -> {a.out}")
 
 

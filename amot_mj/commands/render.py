@@ -10,6 +10,7 @@ from typing import ClassVar
 
 from amot_mj.cli import arg, check_out, check_range, config_overrides, parse, run_main, set_arg
 from amot_mj.errors import UsageError
+from amot_mj.text import plural
 
 
 @dataclass
@@ -92,7 +93,7 @@ def write_video(a, rec, name: str) -> None:
 
     out = a.out or f"videos/{name}.mp4"
     if a.still is not None and a.still > rec.steps:
-        raise UsageError(f"--still {a.still} is beyond the recording's {rec.steps} steps")
+        raise UsageError(f"--still {a.still} is beyond the recording's {plural(rec.steps, 'step')}")
     stats = render_recording(rec, out, fps=a.fps, progress=a.progress)
     if a.still is not None:
         from amot_mj.render.video import render_still
@@ -101,7 +102,7 @@ def write_video(a, rec, name: str) -> None:
         render_still(rec, a.still, png)
         print(f"wrote {png}")
     w, h = stats["size"]
-    print(f"wrote {stats['path']}: {stats['frames']} frames {w}x{h} in {stats['seconds']:.1f} s "
+    print(f"wrote {stats['path']}: {plural(stats['frames'], 'frame')} {w}x{h} in {stats['seconds']:.1f} s "
           f"({stats['ms_per_camera_view']:.1f} ms per camera view)")
 
 

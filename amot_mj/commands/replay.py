@@ -9,6 +9,7 @@ from typing import ClassVar
 
 from amot_mj.cli import arg, check_out, check_range, parse, run_main
 from amot_mj.errors import UsageError
+from amot_mj.text import plural
 
 
 @dataclass
@@ -59,12 +60,12 @@ def main(argv=None) -> int:
         bad = rp.check()
         for mm in bad[:50]:
             print(f"step {mm.step:4d} {mm.what}: recorded {mm.recorded} replayed {mm.replayed}")
-        print(f"check: {rp.steps + 1} steps, {len(bad)} mismatches"
+        print(f"check: {plural(rp.steps + 1, 'step')}, {plural(len(bad), 'mismatch')}"
               + (" - recording reproduces exactly" if not bad else ""))
         return 1 if bad else 0
     steps = [rp.check_step(a.step)] if a.step is not None else range(0, rp.steps + 1, a.every)
     rows = list(rp.summary_rows())
-    print(f"{rp.rec.method} on {rp.rec.preset}, seed {rp.rec.seed}, {rp.steps} steps; "
+    print(f"{rp.rec.method} on {rp.rec.preset}, seed {rp.rec.seed}, {plural(rp.steps, 'step')}; "
           f"cameras {rp.camera_names}")
     print(f"{'step':>5} {'VDM2C':>6}  coverage (target: cameras)")
     for t in steps:

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 from amot_mj.cli import arg, parse, run_main
 from amot_mj.locks import keep, lock_scope
+from amot_mj.text import plural
 
 if TYPE_CHECKING:
     from amot_mj.sweep.schema import SweepSpec
@@ -129,7 +130,8 @@ def _check_finished(spec: SweepSpec, results: Path) -> None:
     if spec.search is not None and not chosen:
         left.append("the search's choice, hence every main training")
     if left:
-        raise UsageError(f"{len(left)} trainings of sweep {spec.name} are not finished "
+        raise UsageError(f"{plural(len(left), 'training')} of sweep {spec.name} "
+                         f"{'is' if len(left) == 1 else 'are'} not finished "
                          f"({', '.join(left[:3])}{', ...' if len(left) > 3 else ''}); run the "
                          "sweep without --no-train to finish them (it resumes), then report")
 

@@ -14,6 +14,7 @@ from typing import ClassVar
 from amot_mj.cli import arg, parse, run_main
 from amot_mj.policies.names import NAMES
 from amot_mj.policies.names import ORDER as ALL_ORDER
+from amot_mj.text import plural
 
 PAPER = {  # the paper's Table I, VDM2C %, their simulator (docs/results.md)
     "n4m5": {"greedy": "34.74 ± 5.32", "maddpg": "50.65 ± 9.51", "mappo": "55.48 ± 8.03", "hrl": "67.37 ± 5.32"},
@@ -78,7 +79,7 @@ def main(argv=None):
         r.pop("per_episode")
         results.setdefault(preset, {})[method] = r
     methods = [m for m in a.methods if any(m in results.get(p, {}) for p in a.presets)]
-    lines = [f"VDM2C % (mean ± std over {a.episodes} episodes, seeds {a.seed}..{a.seed + a.episodes - 1}); "
+    lines = [f"VDM2C % (mean ± std over {plural(a.episodes, 'episode')}, seeds {a.seed}..{a.seed + a.episodes - 1}); "
              "paper's figures in brackets (their simulator).", "",
              "| n | m | " + " | ".join(NAMES[m] for m in methods) + " |",
              "|---|---|" + "---|" * len(methods)]

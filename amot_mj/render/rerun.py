@@ -51,6 +51,7 @@ from amot_mj.errors import AmotError, UsageError
 from amot_mj.extras import install_hint
 from amot_mj.render.episode_arrays import EpisodeArrays, episode_arrays
 from amot_mj.render.rerun_arena import log_static_arena
+from amot_mj.text import plural
 
 RERUN_VERSION = "0.41.0"
 APPLICATION_ID = "amot_mj"
@@ -127,9 +128,9 @@ def log_recording(rec, stream, images: bool = False, arrays: EpisodeArrays | Non
     W, H = cfg.render_width, cfg.render_height
     stream.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     stream.log("/", rr.TextDocument(
-        f"{rec.method} on {rec.preset}, seed {rec.seed}: {rec.steps} control steps of "
-        f"{cfg.timestep * cfg.substeps:g} s, {len(rec.camera_names)} cameras, "
-        f"{len(rec.target_names)} targets.\n\nTargets: red = seen by no camera, amber = one, "
+        f"{rec.method} on {rec.preset}, seed {rec.seed}: {plural(rec.steps, 'control step')} of "
+        f"{cfg.timestep * cfg.substeps:g} s, {plural(len(rec.camera_names), 'camera')}, "
+        f"{plural(len(rec.target_names), 'target')}.\n\nTargets: red = seen by no camera, amber = one, "
         "green = two or more (triangulated, white point and line to the truth). Lines from a "
         "camera: the coordinator's assignment."), static=True)
     log_static_arena(rr, stream, rec)
@@ -387,7 +388,7 @@ def export(items, images: bool = False, serve_after: bool = False, web_port: int
     out = []
     for rec, path in items:
         st = write_rrd(rec, path, images=images, progress=progress)
-        print(f"wrote {st['path']}: {st['rows'] - 1} steps{' with images' if images else ''}, "
+        print(f"wrote {st['path']}: {plural(st['rows'] - 1, 'step')}{' with images' if images else ''}, "
               f"{st['bytes'] / 2 ** 20:.2f} MiB in {st['seconds']:.2f} s", flush=True)
         out.append(st)
     if serve_after:

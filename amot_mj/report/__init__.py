@@ -36,6 +36,7 @@ from amot_mj.report.figures import figure, figure_vdm2c_rmse
 from amot_mj.report.names import NAMES, ORDER, RUN_NAMES, SPLIT_DIRS, UNTRAINED, _keys, run_folder
 from amot_mj.report.tabulate import paired_ci, tables
 from amot_mj.sweep.schema import SweepSpec
+from amot_mj.text import plural
 
 __all__ = ["NAMES", "ORDER", "RUN_NAMES", "SPLIT_DIRS", "UNTRAINED", "best_seeds", "copy_progress",
            "evaluate_runs", "figure", "figure_vdm2c_rmse", "freeze_protocol", "paired_ci",
@@ -98,7 +99,7 @@ def report(spec: SweepSpec, runs_dir, results_dir, log=print, sweep_file=None,
                   for m in ORDER if all(k in main for p in spec.presets
                                         for k in _keys(m, p, spec.seeds))}
         performance_profile_figure(scores, NAMES, res / "profile.png",
-                                   f"Performance profile over {len(spec.presets)} presets "
+                                   f"Performance profile over {plural(len(spec.presets), 'preset')} "
                                    f"({split} split)")
     if timing is not None:
         timing.update(evaluation=t_eval - t0, tables=time.perf_counter() - t_eval)

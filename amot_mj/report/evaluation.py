@@ -11,6 +11,7 @@ from amot_mj.io import atomic_write_json, read_json
 from amot_mj.policies.diagnostic import DIAGNOSTICS
 from amot_mj.report.names import _keys, eval_file, run_folder
 from amot_mj.sweep.schema import SweepSpec
+from amot_mj.text import plural
 
 
 def _item(runs, spec: SweepSpec, method: str, preset: str, seed, n: int, split: str,
@@ -101,7 +102,7 @@ def evaluate_runs(spec: SweepSpec, runs_dir, results_dir, episodes: int, val_epi
                 if any(t[0] == f for t in todo):
                     continue
                 if not on_file(f, n, fp):
-                    log(f"  evaluating {f.stem} on {n} {sp} episodes")
+                    log(f"  evaluating {f.stem} on {plural(n, f'{sp} episode')}")
                     todo.append((f, _item(runs, spec, method, preset, seed, n, sp,
                                           episode_steps), fp))
     evaluate_all([i for _, i, _ in todo], runs, log,  # each written as it arrives

@@ -13,6 +13,7 @@ from amot_mj.metrics import REGISTRY, episode_metrics
 from amot_mj.policies.diagnostic import DIAGNOSTICS
 from amot_mj.report.names import NAMES, ORDER, UNTRAINED, _keys
 from amot_mj.sweep.schema import SweepSpec
+from amot_mj.text import plural
 
 
 def paired_ci(diff: np.ndarray, confidence: float = 0.95) -> tuple[float, float, float]:
@@ -61,8 +62,8 @@ def tables(spec: SweepSpec, evals: dict, results_dir, shipped: dict | None = Non
     where = {"test": "test", "evaluation": "development evaluation"}.get(split, split)
     head = "| preset | " + " | ".join(NAMES[m] for m in methods) + " |\n|---|" + "---|" * len(
         methods)
-    lines = [f"VDM2C %: mean ± std over {len(seeds)} training seeds of each seed's mean over "
-             f"{n_ep} {where} episodes (the untrained rows have no training seed).", "", head]
+    lines = [f"VDM2C %: mean ± std over {plural(len(seeds), 'training seed')} of each "
+             f"seed's mean over {plural(n_ep, f'{where} episode')} (the untrained rows have no training seed).", "", head]
     summary = {}
     for p in presets:
         row = []
@@ -103,7 +104,7 @@ def tables(spec: SweepSpec, evals: dict, results_dir, shipped: dict | None = Non
                 summary[p].setdefault("paired", {})[m] = [mean, low, high]
                 row.append(f"{mean:+.2f} [{low:+.2f}, {high:+.2f}]")
             lines.append(f"| {p} | " + " | ".join(row) + " |")
-    lines += ["", f"VDM2C %: per-episode mean ± std ({n_ep} episodes; trained methods averaged "
+    lines += ["", f"VDM2C %: per-episode mean ± std ({plural(n_ep, 'episode')}; trained methods averaged "
               "over training seeds episode by episode), as the paper reports it.", "", head]
     for p in presets:
         lines.append(f"| {p} | " + " | ".join(_fmt(episodes(m, p)) for m in methods) + " |")
@@ -112,7 +113,7 @@ def tables(spec: SweepSpec, evals: dict, results_dir, shipped: dict | None = Non
                                               for k in _keys(m, p, seeds))]
         d_ep = dev[_keys(dmethods[0], presets[0], seeds)[0]]["episodes"]
         lines += ["", f"Development evaluation split (VDM2C %, mean ± std over training seeds, "
-                  f"{d_ep} episodes): the split that was looked at while the recipes were "
+                  f"{plural(d_ep, 'episode')}): the split that was looked at while the recipes were "
                   "developed; the test split above was evaluated once, after the sweep file was "
                   "frozen.", "",
                   "| preset | " + " | ".join(NAMES[m] for m in dmethods) + " |",
@@ -127,7 +128,7 @@ def tables(spec: SweepSpec, evals: dict, results_dir, shipped: dict | None = Non
     for k in recon:
         metric = REGISTRY[k]
         lines += ["", f"{metric.label} ({metric.unit}): mean ± std over training seeds of each "
-                  f"seed's mean over {n_ep} {where} episodes (detector "
+                  f"seed's mean over {plural(n_ep, f'{where} episode')} (detector "
                   f"{next(iter(evals.values())).get('detector', {})}).", "", head]
         for p in presets:
             row = []
@@ -181,7 +182,7 @@ def _shipped_tables(spec: SweepSpec, evals, shipped, methods, n_ep, summary, dia
         return 100 * np.asarray(ev[k]["per_episode"]["vdm2c"])
 
     lines = ["", f"Shipped policies (each trained method's best-validation training seed, "
-             f"`shipped_seeds.json`): VDM2C % over {n_ep} {where} episodes.", "",
+             f"`shipped_seeds.json`): VDM2C % over {plural(n_ep, f'{where} episode')}.", "",
              "| preset | " + " | ".join(NAMES[m] for m in methods) + " |",
              "|---|" + "---|" * len(methods)]
     ship = {}

@@ -23,6 +23,7 @@ import torch
 from amot_mj.devices import check_device as _check_device
 from amot_mj.errors import UsageError
 from amot_mj.sim.simulation import Simulation
+from amot_mj.text import plural
 
 __all__ = ["MAX_WORLDS", "MEMORY_FACTOR", "DeviceDraws", "WarpPhysics", "check_device",
            "free_memory"]
@@ -156,7 +157,7 @@ class WarpPhysics:
                 raise UsageError(f"num_worlds={num_worlds} needs about {need / 2 ** 30:.2f} GiB "
                                  f"on {device} ({MEMORY_FACTOR} x {per_world} bytes a world), "
                                  f"more than the {free / 2 ** 30:.2f} GiB free; use at most "
-                                 f"{max(free // (MEMORY_FACTOR * per_world), 1)} worlds")
+                                 f"{plural(max(free // (MEMORY_FACTOR * per_world), 1), 'world')}")
             self._data = mjw.put_data(sim.model, sim.data, nworld=num_worlds)
         d = self._data
         self._qpos, self._qvel = wp.to_torch(d.qpos), wp.to_torch(d.qvel)

@@ -25,6 +25,7 @@ from amot_mj.errors import ConfigError, PhysicsError
 from amot_mj.sim.arena import home_pose
 from amot_mj.sim.core import Geometry, clip_setpoints, observe_state, walk_targets
 from amot_mj.sim.host import ALL, HostDraws, HostPhysics
+from amot_mj.text import plural
 
 __all__ = ["World"]
 
@@ -104,8 +105,9 @@ class World:
         ix = self.index
         if not (1 <= layout.n <= ix.n and 1 <= layout.m <= ix.m
                 and len(layout.mounts) == layout.n):
-            raise ConfigError(f"layout n={layout.n}, m={layout.m} with {len(layout.mounts)} mounts "
-                              f"does not fit this World of {ix.n} cameras and {ix.m} targets")
+            raise ConfigError(f"layout n={layout.n}, m={layout.m} with "
+                              f"{plural(len(layout.mounts), 'mount')} does not fit this World of "
+                              f"{plural(ix.n, 'camera')} and {plural(ix.m, 'target')}")
         for i, xy in enumerate(layout.mounts):
             self.set_mount(w, i, xy)
         self.layout_cams[w] = False

@@ -11,6 +11,7 @@ from amot_mj.io import atomic_write_json, read_json
 from amot_mj.sweep.jobs import executor_jobs, search_jobs
 from amot_mj.sweep.load import draw_trials
 from amot_mj.sweep.schema import SweepSpec
+from amot_mj.text import plural
 
 
 def read_choice(spec: SweepSpec, results_dir: str | Path) -> dict | None:
@@ -55,7 +56,7 @@ def choose(spec: SweepSpec, runs_dir, results_dir: str | Path, log=print) -> dic
                              "run": str(job.run_dir) if runs.direct else runs.rel(job.run_dir),
                              "executors": None if ex is None else runs.rel(ex)}))
     for f, _ in todo:
-        log(f"  scoring {f.stem} on {n} validation episodes")
+        log(f"  scoring {f.stem} on {plural(n, 'validation episode')}")
     evaluate_all([i for _, i in todo], runs, log, "trial scores",  # each written as it arrives
                  on_result=lambda i, r: atomic_write_json(todo[i][0], r))
     for method, preset, f in cells:

@@ -10,6 +10,7 @@ from amot_mj.io import first_line, read_json
 from amot_mj.sweep.choice import choose, read_choice
 from amot_mj.sweep.jobs import Job, executor_jobs, job_state, plan, search_jobs
 from amot_mj.sweep.schema import SweepSpec
+from amot_mj.text import plural
 
 
 def run_sweep(spec: SweepSpec, runs_dir, address: str | None = None,
@@ -33,7 +34,7 @@ def run_sweep(spec: SweepSpec, runs_dir, address: str | None = None,
     known = {j.key: j for j in stage1 + main}
     before = {k: job_state(j, runs) for k, j in known.items()}
     todo = [j for j in known.values() if before[j.key] != "done"]
-    log(f"sweep {spec.name}: {len(known)} trainings"
+    log(f"sweep {spec.name}: {plural(len(known), 'training')}"
         f"{'' if main or spec.search is None else ' before the search choice'}, "
         f"{len(known) - len(todo)} done, {sum(before[j.key] == 'partial' for j in todo)} to "
         f"resume, {sum(before[j.key] == 'new' for j in todo)} new"
@@ -158,7 +159,7 @@ def _run_jobs(spec: SweepSpec, todo: list[Job], jobs: list[Job], log, runs=None,
                 res = cluster.get(refs.pop(key))
             except ray.exceptions.RayError as err:
                 raise FileFormatError(f"training {key} failed on Ray after "
-                                      f"{cluster.MAX_RETRIES} retries ({type(err).__name__}: "
+                                      f"{plural(cluster.MAX_RETRIES, 'retry')} ({type(err).__name__}: "
                                       f"{first_line(err)}); see {where}; a "
                                       "rerun resumes it") from None
             if res["rc"] != 0:
@@ -175,7 +176,7 @@ def _run_jobs(spec: SweepSpec, todo: list[Job], jobs: list[Job], log, runs=None,
             state[key] = job_state(job, runs)
             if state[key] != "done":
                 raise FileFormatError(f"training {key} ended without its summary of "
-                                      f"{job.total_steps} steps; see {where}")
+                                      f"{plural(job.total_steps, 'step')}; see {where}")
             if res.get("wall_s") and res.get("steps"):
                 r = rates.get(job.kind)
                 rates[job.kind] = res["steps"] / res["wall_s"] if r is None else \

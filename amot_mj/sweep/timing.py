@@ -8,6 +8,7 @@ import os
 from pathlib import Path
 
 from amot_mj.io import atomic_write_json
+from amot_mj.text import plural
 
 __all__ = ["timing_record", "write_timing"]
 
@@ -75,9 +76,10 @@ def write_timing(results_dir, wall: dict, cores: int | None, since: float,
     line = (f"wall {rec['wall_total_s']:.0f} s (trainings {rec['wall_s'].get('trainings', 0):.0f}"
             f", evaluation {rec['wall_s'].get('evaluation', 0):.0f}, tables "
             f"{rec['wall_s'].get('tables', 0):.0f}); recorded training "
-            f"{rec['recorded_training_s'] / 3600:.2f} core-h over {rec['trainings']} runs, "
+            f"{rec['recorded_training_s'] / 3600:.2f} core-h over {plural(rec['trainings'], 'run')}, "
             f"evaluation {rec['recorded_evaluation_s'] / 3600:.2f} core-h over "
-            f"{rec['evaluations']} files; utilisation of {cores} cores: trainings "
+            f"{plural(rec['evaluations'], 'file')}; utilisation of {plural(cores, 'core')}: "
+            "trainings "
             f"{pct(u['trainings'])}, evaluation {pct(u['evaluation'])}, both "
             f"{pct(u['trainings_and_evaluation'])}")
     return atomic_write_json(Path(results_dir) / "timing.json", rec), line

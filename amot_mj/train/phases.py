@@ -12,6 +12,7 @@ from amot_mj.envs import CoordinatorEnv, ExecutorEnv
 from amot_mj.io import atomic_write_json
 from amot_mj.policies.hierarchical import ExecutorBank
 from amot_mj.seeds import VAL_SEED_START
+from amot_mj.text import plural
 from amot_mj.train.sb3 import train_sb3
 
 
@@ -157,7 +158,8 @@ def loss_record(losses: dict) -> dict:
 
 
 def summary_line(kind: str, res: dict) -> str:
-    return (f"{kind}: {res['num_timesteps']} steps ({res['env_steps']} env control steps), "
+    return (f"{kind}: {plural(res['num_timesteps'], 'step')} "
+            f"({plural(res['env_steps'], 'env control step')}), "
             f"{res['wall_s']:.0f} s, {res['steps_per_s']:.0f} steps/s, best eval score "
             f"{res['best_score']:.4f}")
 

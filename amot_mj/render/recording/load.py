@@ -26,6 +26,7 @@ from amot_mj.render.recording.schema import (
     Recording,
     RecordingError,
 )
+from amot_mj.text import plural
 
 
 class _Reader:
@@ -178,7 +179,8 @@ def _cross_check(r: _Reader, cfg, model, cams, arrays: dict) -> None:
         raise r.fail(f"its XML has timestep {float(model.opt.timestep)}, its config_json "
                      f"{cfg.timestep}; XML and config disagree")
     if model.nmocap != cfg.n_targets:
-        raise r.fail(f"its XML has {model.nmocap} mocap bodies for {cfg.n_targets} targets")
+        raise r.fail(f"its XML has {plural(model.nmocap, 'mocap body')} for "
+                     f"{plural(cfg.n_targets, 'target')}")
     for k in METRIC_KEYS:
         v = arrays[k]
         if ((v < 0) | (v > 1 + 1e-9)).any():
