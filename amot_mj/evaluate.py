@@ -85,7 +85,8 @@ def evaluate(cfg: Config | str, method: str, episodes: int = 20, seed: int | Non
         bar.set_postfix(vdm2c=f"{100 * np.mean(per_episode['vdm2c']):.1f}")
     out = {"method": method, "preset": cfg.name, "episodes": episodes, "split": split,
            "seeds": [seed, seed + episodes - 1], "episode_steps": cfg.episode_steps,
-           "wall_s": time.perf_counter() - t0, "per_episode": per_episode}
+           "wall_s": time.perf_counter() - t0, "policy": dict(policy.source),
+           "per_episode": per_episode}
     for k in keys:
         v = np.array(per_episode[k]) * REGISTRY[k].scale
         ok = v[np.isfinite(v)]  # an episode with nothing reconstructed has no RMSE
@@ -107,6 +108,12 @@ def format_result(r: dict) -> str:
         parts.append(f"{m.label} {mean:6{m.fmt}} +- {std:5{m.fmt}}{unit}")
     return (f"{r['method']:>8} {r['preset']}: " + "  ".join(parts)
             + f"  ({plural(r['episodes'], 'episode')}, {r['wall_s']:.1f} s)")
+
+
+def format_policy(r: dict) -> str:
+    """One line naming what the method of result ``r`` acted with: the shipped file and its
+    training seed, the folder given, or a rule (`amot_mj.policies.source`)."""
+    return f"{r['method']:>8} policy: {r['policy']['text']}"
 
 
 def write_json(obj, path: str | Path) -> None:

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from amot_mj.cli import arg, config_overrides, parse, run_main, set_arg
-from amot_mj.evaluate import evaluate, format_result, write_json
+from amot_mj.evaluate import evaluate, format_policy, format_result, write_json
 
 
 @dataclass
@@ -80,6 +80,7 @@ def main(argv=None) -> list[dict]:
     for m in a.methods:
         r = evaluate(cfg, m, a.episodes, seed, path=a.path, progress=a.progress, split=a.split)
         print(format_result(r), flush=True)
+        print(format_policy(r), flush=True)
         results.append(r)
     if a.out:
         write_json({"preset": cfg.name, "config": cfg.to_dict(), "results": results}, a.out)

@@ -16,6 +16,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from amot_mj.policies.source import rule
+
 
 @runtime_checkable
 class ExecutorPolicy(Protocol):
@@ -44,6 +46,8 @@ class Policy:
     """
 
     name = "policy"
+    # what the policy acts with (`amot_mj.policies.source`): a rule unless trained weights load
+    source: dict = rule()
 
     def __init__(self, env):
         self.env = env

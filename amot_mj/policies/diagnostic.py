@@ -33,6 +33,7 @@ from gymnasium import spaces
 from amot_mj.assets import assets_dir
 from amot_mj.control import ScriptedExecutor
 from amot_mj.policies.oracle import OracleSolver
+from amot_mj.policies.source import executors_only, rule
 
 DIAGNOSTICS = ("hrl-oracle-assign", "scripted-oracle-assign", "midrange-oracle-assign",
                "scripted-pair-assign")
@@ -122,6 +123,7 @@ def make_scripted(env, path=None):
     executors = ScriptedExecutor(cfg.replace(max_executor_targets=cfg.n_targets), "midrange")
     policy = Hierarchical(env, PairAssigner(env), executors)
     policy.name = "scripted"
+    policy.source = rule("a rule (best-angled camera pairs, the midrange tracker)")
     return policy
 
 
@@ -145,4 +147,7 @@ def make_diagnostic(name: str, env, path=None):
     assigner = PairAssigner(env) if name == "scripted-pair-assign" else OracleAssigner(env)
     policy = Hierarchical(env, assigner, executors)
     policy.name = name
+    what = "best-angled camera pairs" if name == "scripted-pair-assign" else "the Oracle's assignment"
+    policy.source = (rule(f"a rule ({what}, the {SCRIPTED[name]} tracker)") if name in SCRIPTED
+                     else executors_only(folder, path, what))
     return policy

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from amot_mj.policies.base import Policy
+from amot_mj.policies.source import rule
 
 HOLD = 4  # the action that keeps a camera's pan and tilt setpoints
 
@@ -15,6 +16,7 @@ class Fixed(Policy):
     nothing."""
 
     name = "fixed"
+    source = rule("a rule (every camera holds its initial pose)")
 
     def act_array(self, observations: dict) -> np.ndarray:
         """The hold action for every camera, whatever it observes."""

@@ -7,6 +7,7 @@ import numpy as np
 from amot_mj.control import toward
 from amot_mj.encoding import encode_actions
 from amot_mj.policies.base import Policy
+from amot_mj.policies.source import rule
 
 
 class Greedy(Policy):
@@ -17,6 +18,7 @@ class Greedy(Policy):
     """
 
     name = "greedy"
+    source = rule("a rule (each camera turns toward the targets in its view)")
 
     def __init__(self, env):
         super().__init__(env)

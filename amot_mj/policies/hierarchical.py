@@ -199,6 +199,7 @@ class Hierarchical(Policy):
         """From a coordinator run folder (runs/<name>/) or a shipped policy folder; None: the
         shipped hierarchy trained for the env's settings (`amot_mj.policies.shipped`)."""
         from amot_mj.policies.shipped import find_shipped
+        from amot_mj.policies.source import learned
 
         cfg = env.cfg
         folder = Path(path) if path is not None else find_shipped("hrl", cfg)
@@ -231,7 +232,9 @@ class Hierarchical(Policy):
             raise PolicyLoadError(f"hierarchy description {meta_file} holds an invalid config "
                                   f"({err})") from None
         executors = ExecutorBank.load(ex_dir, ex_cfg)
-        return cls(env, load_policy(stem), executors)
+        policy = cls(env, load_policy(stem), executors)
+        policy.source = learned(stem.with_suffix(".pt"), path, ex_dir)
+        return policy
 
     def reset(self, seed: int | None = None) -> None:
         """Restart the coordinator's period count, so the first step assigns afresh."""

@@ -40,9 +40,11 @@ class MARLPolicy(Policy):
     def __init__(self, env, algo: str, path=None):
         super().__init__(env)
         from amot_mj.policies.networks import BatchedActors, MADDPGPolicy, MAPPOActor, MAPPOPolicy
+        from amot_mj.policies.source import learned
 
         self.name = algo
         stem = _policy_stem(algo, env, path)
+        self.source = learned(stem.with_suffix(".pt"), path)
         algo = "mappo" if algo == "mappo_bc" else algo  # MAPPO weights, cloned before PPO
         fix = "restore it, or retrain with scripts/train_marl.py"
         try:

@@ -10,6 +10,7 @@ import numpy as np
 from amot_mj import geometry, metrics
 from amot_mj.encoding import encode_actions
 from amot_mj.policies.base import Policy
+from amot_mj.policies.source import rule
 from amot_mj.sim.core import coverage
 
 
@@ -105,6 +106,7 @@ class Oracle(Policy):
     rollout of it can be watched. No policy can beat its metrics."""
 
     name = "oracle"
+    source = rule("an exact search (the best VDM2C over all grid poses)")
 
     def __init__(self, env):
         super().__init__(env)
