@@ -1,23 +1,21 @@
 #!/usr/bin/env python
 """Fig. 5 analogue: training reward and VDM2C vs environment control steps, one line per method.
 
-Reads runs/*/progress.csv. The hierarchy's curve is its coordinator phase, shifted right by the
+Reads runs/*/progress.csv (`amot_mj.runtime.curves`; `amot-mj plot RUN` draws one run). The hierarchy's curve is its coordinator phase, shifted right by the
 control steps its executors took (they are trained first), so every x is total environment steps.
 Greedy and the Oracle are drawn as horizontal lines from the table JSON where it exists.
 """
 
 from __future__ import annotations
 
-import csv
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from amot_mj.cli import arg, check_out, check_range, parse, run_main
-from amot_mj.errors import FileFormatError, UsageError
+from amot_mj.errors import UsageError
 from amot_mj.io import read_json
+from amot_mj.runtime.curves import read_progress, rolling
 from amot_mj.text import plural
 
 
@@ -30,30 +28,6 @@ class Args:
     table: str = arg("results/table1.json", "table JSON for the Greedy / Oracle reference lines")
     out: str = arg("results/fig5_n6m5.png", "output PNG")
     smooth: int = arg(20, "rolling mean over this many episodes")
-
-
-def read_progress(run: Path):
-    path = run / "progress.csv"
-    try:
-        with open(path, newline="") as f:
-            rows = list(csv.DictReader(f))
-        if not rows:
-            return None
-        x = np.array([float(r["env_steps"]) for r in rows])
-        rew = np.array([float(r["episode_reward"]) for r in rows])
-        vdm = np.array([float(r["episode_vdm2c"]) for r in rows])
-    except (KeyError, ValueError, TypeError, csv.Error, UnicodeDecodeError) as err:
-        raise FileFormatError(f"progress log {path} is malformed ({type(err).__name__}: {err}); "
-                              "it must have the columns env_steps, wall_s, episode_reward, "
-                              "episode_vdm2c") from None
-    return x, rew, vdm
-
-
-def rolling(v, k):
-    if len(v) < k:
-        return v
-    c = np.cumsum(np.insert(v, 0, 0.0))
-    return np.concatenate([c[1:k] / np.arange(1, k), (c[k:] - c[:-k]) / k])
 
 
 def main(argv=None):

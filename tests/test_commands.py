@@ -15,10 +15,11 @@ def test_help_lists_every_subcommand(capsys):
     assert out.startswith("usage: amot-mj [--threads N] SUBCOMMAND")
     assert "--threads N" in out.split("options:")[1]
     for name in ("evaluate", "train-executor", "train-coordinator", "train-marl", "sweep",
-                 "render", "record", "replay", "bench", "table", "list"):
+                 "render", "record", "replay", "bench", "table", "plot", "list"):
         assert f"\n  {name} " in out, name
     assert set(COMMANDS) == {"evaluate", "train-executor", "train-coordinator", "train-marl",
-                             "sweep", "render", "record", "replay", "bench", "table", "list"}
+                             "sweep", "render", "record", "replay", "bench", "table", "plot",
+                             "list"}
 
 
 def test_the_module_runs_as_the_console_script():
@@ -48,6 +49,7 @@ def test_every_subcommand_has_its_help(name, capsys):
     ("replay", ["{tmp}/no_such.npz"], "no_such.npz does not exist"),
     ("bench", ["--presets", "nope"], "unknown preset 'nope'"),
     ("table", ["--episodes", "0"], "number of evaluation episodes 0"),
+    ("plot", ["{tmp}/no_such_run"], "no_such_run does not exist"),
 ])
 def test_each_subcommand_refuses_a_bad_argument_in_one_line(name, args, says, tmp_path, capsys,
                                                             monkeypatch):

@@ -22,6 +22,7 @@ COMMANDS = {
     "replay": ("replay", "inspect a recording in dm_control: table, --check, one view"),
     "bench": ("bench", "environment steps per second against a floor; training throughput"),
     "table": ("table", "a Table I of every available method on every preset"),
+    "plot": ("plot", "draw a run folder's learning curves (progress, validation) to a PNG"),
     "list": ("listing", "list the presets, methods, config fields or layout rules"),
 }
 
