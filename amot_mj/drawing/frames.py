@@ -1,9 +1,12 @@
 """Tiled, labelled frames of a rollout: an overview of the arena beside every camera's view.
 
-The overview shows the camera frustums (to their ground footprint), the coordinator's
-assignment (lines camera -> target) where there is one, targets coloured by how many cameras
-cover them (red 0, amber 1, green 2+), and the step and VDM2C in a corner. The renderer owns a
-private copy of the model, so it never touches an environment's model or data.
+The overview, framed to fill its picture with the arena (`amot_mj.drawing.marks.fit_overview`),
+shows the camera frustums (to their ground footprint, in each camera's colour), the
+coordinator's assignment (white dashed lines camera -> target) where there is one, and a legend
+for both. In the overview and in every camera's view each target has a marker with its ID,
+coloured by how many cameras cover it (red 0, amber 1, green 2+; in a camera's view a ring where
+that camera does not cover it). The step and VDM2C are in a corner. The renderer owns a private
+copy of the model, so it never touches an environment's model or data.
 """
 
 from __future__ import annotations
@@ -11,18 +14,18 @@ from __future__ import annotations
 import math
 import time
 
-import cv2
 import mujoco
 import numpy as np
 
 from amot_mj.config import Config
+from amot_mj.drawing import marks
 from amot_mj.drawing.offscreen import coarse_planes, make_renderer, scene_option
 
 COUNT_RGBA = np.array([[0.90, 0.20, 0.20, 1.0],   # covered by 0 cameras
                        [1.00, 0.70, 0.10, 1.0],   # 1 camera
                        [0.20, 0.85, 0.30, 1.0]])  # 2+ cameras: can be triangulated
 CAM_RGB = [(0.3, 0.6, 1.0), (1.0, 0.4, 0.8), (0.5, 1.0, 1.0), (1.0, 1.0, 0.4), (0.7, 0.5, 1.0),
-           (1.0, 0.6, 0.3), (0.6, 1.0, 0.5), (0.9, 0.9, 0.9)]
+           (1.0, 0.6, 0.3), (0.6, 1.0, 0.5), (0.75, 0.5, 0.25)]  # no white: the assignment's
 
 
 def _add_geom(scene, kind, size, pos, mat, rgba):
@@ -62,8 +65,18 @@ class FrameRenderer:
         self.view = make_renderer(self.model, self.th, self.tw)
         self.over = make_renderer(self.model, 2 * self.th, 2 * self.tw)
         self.opt = scene_option()
+        self.over_cam = self._fit_overview()
+        self.labels = [f"t{j}" for j in range(len(self.mocap))]
         self.view_seconds = 0.0
         self.views = 0
+
+    def _fit_overview(self) -> mujoco.MjvCamera:
+        """The overview camera framing the arena and the cameras where they are mounted."""
+        mujoco.mj_forward(self.model, self.data)
+        feet = self.data.cam_xpos[self.cams].copy()
+        feet[:, 2] = 0.0  # the mounts on the ground (see `marks.fit_overview`)
+        return marks.fit_overview(self.cfg.arena_size, feet, 2 * self.tw, 2 * self.th,
+                                  float(self.model.vis.global_.fovy))
 
     @classmethod
     def for_sim(cls, sim) -> FrameRenderer:
@@ -80,8 +93,12 @@ class FrameRenderer:
         if model.nbody != self.model.nbody:
             raise ValueError(f"sync_mounts: the model has {model.nbody} bodies, the renderer's "
                              f"{self.model.nbody}; they come from different XML")
+        if np.array_equal(self.model.body_pos, model.body_pos) and \
+                np.array_equal(self.model.body_quat, model.body_quat):
+            return
         self.model.body_pos[:] = model.body_pos
         self.model.body_quat[:] = model.body_quat
+        self.over_cam = self._fit_overview()  # framed for the mounts where they are now
 
     @property
     def size(self) -> tuple[int, int]:
@@ -103,27 +120,31 @@ class FrameRenderer:
         m.geom_rgba[self.target_geoms] = COUNT_RGBA[counts]
         tiles = []
         t0 = time.perf_counter()
+        targets = d.mocap_pos[self.mocap]
+        colours = COUNT_RGBA[counts]
         for i, cam in enumerate(self.cams):
             self.view.update_scene(d, camera=cam, scene_option=self.opt)
             img = self.view.render().copy()
+            uv, front = marks.project(self.view.scene, targets, self.tw, self.th)
+            marks.markers(img, uv, front, colours, self.labels, filled=covered[i])
             label = f"{self.camera_names[i]}: " + (",".join(
                 f"t{j}" for j in np.flatnonzero(covered[i])) or "-")
-            _put(img, label, (6, 16), 0.45)
+            marks.text(img, label, (6, 16), 0.45)
             tiles.append(img)
         self.view_seconds += time.perf_counter() - t0
         self.views += len(self.cams)
-        over = self._overview(covered, assignment, counts)
-        _put(over, text, (8, 22), 0.6)
-        _legend(over)
+        over = self._overview(assignment, colours)
+        marks.text(over, text, (8, 22), 0.6)
+        marks.legend(over, COUNT_RGBA, assignment is not None, CAM_RGB[0])
         blank = np.zeros((self.th, self.tw, 3), np.uint8)
         tiles += [blank] * (2 * self.cols - self.n)
         grid = np.concatenate([np.concatenate(tiles[r::2][: self.cols], axis=1)
                                for r in range(2)], axis=0)
         return np.concatenate([over, grid], axis=1)
 
-    def _overview(self, covered, assignment, counts) -> np.ndarray:
+    def _overview(self, assignment, colours) -> np.ndarray:
         d, cfg = self.data, self.cfg
-        self.over.update_scene(d, camera="overview", scene_option=self.opt)
+        self.over.update_scene(d, camera=self.over_cam, scene_option=self.opt)
         scene = self.over.scene
         hx, hy = cfg.half_fov
         corners = np.array([[sx * math.tan(hx), sy * math.tan(hy), -1.0]
@@ -140,28 +161,14 @@ class FrameRenderer:
                 add_line(scene, pos, e, rgba, 1.5)
             for a, b in zip(ends, ends[1:] + ends[:1], strict=True):
                 add_line(scene, a, b, rgba, 2.5)
-            if assignment is not None:
-                for j in np.flatnonzero(assignment[i]):
-                    add_line(scene, pos, d.mocap_pos[self.mocap[j]], (*CAM_RGB[i % len(CAM_RGB)], 0.5), 4.0)
-        for j, mid in enumerate(self.mocap):
-            _add_geom(scene, mujoco.mjtGeom.mjGEOM_SPHERE, [1.6, 0, 0], d.mocap_pos[mid], np.eye(3),
-                      COUNT_RGBA[counts[j]])
-        return self.over.render().copy()
-
-
-def _put(img, text, org, scale) -> None:
-    if not text:
-        return
-    (w, h), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
-    x, y = org
-    cv2.rectangle(img, (x - 3, y - h - 3), (x + w + 3, y + base), (20, 20, 24), -1)
-    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
-
-
-def _legend(img) -> None:
-    h = img.shape[0]
-    for k, name in enumerate(("0 cams", "1 cam", "2+ cams")):
-        x = 8 + 90 * k
-        color = tuple(int(255 * c) for c in COUNT_RGBA[k, :3])
-        cv2.circle(img, (x + 6, h - 12), 6, color, -1, cv2.LINE_AA)
-        _put(img, name, (x + 16, h - 7), 0.45)
+        img = self.over.render().copy()
+        w, h = 2 * self.tw, 2 * self.th
+        targets, _ = marks.project(scene, d.mocap_pos[self.mocap], w, h)
+        cams, front = marks.project(scene, d.cam_xpos[self.cams], w, h)
+        if assignment is not None:
+            for i, j in zip(*np.nonzero(assignment), strict=True):
+                marks.dashed(img, cams[i], targets[j])
+        marks.camera_tags(img, cams, front, [f"cam{i}" for i in range(self.n)],
+                          [CAM_RGB[i % len(CAM_RGB)] for i in range(self.n)])
+        marks.markers(img, targets, np.ones(len(targets), bool), colours, self.labels)
+        return img
