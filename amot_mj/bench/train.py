@@ -55,6 +55,9 @@ def bench_train(a) -> dict:
     import tempfile
     from pathlib import Path
 
+    from amot_mj.extras import require
+
+    require("train", "amot-mj bench --train (it trains)")
     from stable_baselines3 import PPO
     from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
     from stable_baselines3.common.vec_env.base_vec_env import VecEnv
