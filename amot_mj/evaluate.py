@@ -16,6 +16,7 @@ from amot_mj.io import atomic_write_json
 from amot_mj.metrics import REGISTRY, episode_metrics, reported, step_metrics
 from amot_mj.policies import make_policy
 from amot_mj.reconstruction import as_reported, summarise
+from amot_mj.text import plural
 
 METRICS = step_metrics()  # per-step means (`amot_mj.metrics.REGISTRY`), reported x100 (%)
 # per-episode summaries of the reconstruction error over the episode's target-steps
@@ -108,7 +109,8 @@ def evaluate(cfg: Config | str, method: str, episodes: int = 20, seed: int | Non
         bar.set_postfix(vdm2c=f"{100 * np.mean(per_episode['vdm2c']):.1f}")
     out = {"method": method, "preset": cfg.name, "episodes": episodes, "split": split,
            "seeds": [seed, seed + episodes - 1], "episode_steps": cfg.episode_steps,
-           "wall_s": time.perf_counter() - t0, "per_episode": per_episode}
+           "wall_s": time.perf_counter() - t0, "policy": dict(policy.source),
+           "per_episode": per_episode}
     for k in keys:
         v = np.array(per_episode[k]) * REGISTRY[k].scale
         ok = v[np.isfinite(v)]  # an episode with nothing reconstructed has no RMSE
@@ -129,7 +131,13 @@ def format_result(r: dict) -> str:
         unit = "" if m.unit == "%" else f" {m.unit}"
         parts.append(f"{m.label} {mean:6{m.fmt}} +- {std:5{m.fmt}}{unit}")
     return (f"{r['method']:>8} {r['preset']}: " + "  ".join(parts)
-            + f"  ({r['episodes']} episodes, {r['wall_s']:.1f} s)")
+            + f"  ({plural(r['episodes'], 'episode')}, {r['wall_s']:.1f} s)")
+
+
+def format_policy(r: dict) -> str:
+    """One line naming what the method of result ``r`` acted with: the shipped file and its
+    training seed, the folder given, or a rule (`amot_mj.policies.source`)."""
+    return f"{r['method']:>8} policy: {r['policy']['text']}"
 
 
 def write_json(obj, path: str | Path) -> None:

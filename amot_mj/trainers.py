@@ -18,7 +18,9 @@ from pathlib import Path
 
 from amot_mj.cli import config_overrides, run_options
 from amot_mj.errors import UsageError
+from amot_mj.extras import require
 from amot_mj.locks import hold_run
+from amot_mj.text import plural
 from amot_mj.train.settings import CoordinatorSettings, ExecutorSettings, MARLSettings
 
 __all__ = ["TRAINERS", "run", "run_coordinator", "run_executor", "run_marl"]
@@ -34,6 +36,7 @@ def run_executor(s: ExecutorSettings) -> list[dict]:
         Each k's training result, as its run's ``summary.json`` holds it.
     """
     s.check()
+    require("train", "training")  # TensorBoard logs
     from amot_mj.config import load_config
     from amot_mj.train.phases import summary_line, train_executor, write_summary
 
@@ -67,6 +70,7 @@ def run_coordinator(s: CoordinatorSettings) -> dict:
         The training result, as the run's ``summary.json`` holds it.
     """
     s.check()
+    require("train", "training")  # TensorBoard logs
     from amot_mj.config import load_config
     from amot_mj.train.phases import summary_line, train_coordinator, write_summary
 
@@ -98,6 +102,7 @@ def run_marl(s: MARLSettings) -> dict:
         The training result, as the run's ``summary.json`` holds it.
     """
     s.check()
+    require("train", "training")  # TensorBoard logs
     from amot_mj.config import load_config
     from amot_mj.io import atomic_write_json
 
@@ -113,7 +118,8 @@ def run_marl(s: MARLSettings) -> dict:
         res = _train_marl(s, cfg, run_dir, common)
         atomic_write_json(run_dir / "summary.json", res)
     recent = res["recent_vdm2c"]
-    print(f"{s.algo} {cfg.name} -> {run_dir}: {res['num_timesteps']} steps, {res['wall_s']:.0f} s, "
+    print(f"{s.algo} {cfg.name} -> {run_dir}: {plural(res['num_timesteps'], 'step')}, "
+          f"{res['wall_s']:.0f} s, "
           f"{res['steps_per_s']:.0f} steps/s, " + ("no training episode ended yet" if recent is None
                                                     else f"recent training VDM2C {recent:.3f}"),
           flush=True)

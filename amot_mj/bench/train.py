@@ -9,6 +9,7 @@ import time
 import numpy as np
 
 from amot_mj.config import load_config
+from amot_mj.text import plural
 
 
 class _Timers:
@@ -54,6 +55,9 @@ def bench_train(a) -> dict:
     import tempfile
     from pathlib import Path
 
+    from amot_mj.extras import require
+
+    require("train", "amot-mj bench --train (it trains)")
     from stable_baselines3 import PPO
     from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
     from stable_baselines3.common.vec_env.base_vec_env import VecEnv
@@ -70,7 +74,7 @@ def bench_train(a) -> dict:
     w = a.train_workers
     # every trainer's configurations, the first the baseline
     configs = {"one by one": {"batch": False}, "batch": {"batch": True},
-               f"{w} workers": {"workers": w}}
+               plural(w, "worker"): {"workers": w}}
     trainers = {  # name: (run(dir, **config), control steps per trainer step, kind)
         "executor PPO (k=2)": (
             lambda d, **o: train_executor(cfg, 2, d, int(16384 * sc), n_envs=8, **o, **quiet),

@@ -48,11 +48,12 @@ from pathlib import Path
 import numpy as np
 
 from amot_mj.errors import AmotError, UsageError
+from amot_mj.extras import install_hint
 from amot_mj.render.episode_arrays import EpisodeArrays, episode_arrays
 from amot_mj.render.rerun_arena import log_static_arena
+from amot_mj.text import plural
 
 RERUN_VERSION = "0.41.0"
-INSTALL_HINT = 'pip install -e ".[viz]"'
 APPLICATION_ID = "amot_mj"
 JPEG_QUALITY = 80
 ESTIMATE_RGB = (255, 255, 255)
@@ -83,13 +84,13 @@ def import_rerun():
     except ImportError as err:
         raise RerunUnavailableError(
             f"writing a Rerun recording (.rrd) needs rerun-sdk=={RERUN_VERSION}, which is not "
-            f"installed ({err}); install amot_mj's viz extra: {INSTALL_HINT}") from None
+            f"installed ({err}); install amot_mj's viz extra: {install_hint('viz')}") from None
     version = getattr(rr, "__version__", "unknown")
     if version != RERUN_VERSION:
         raise RerunUnavailableError(
             f"rerun-sdk {version} is installed, but amot_mj writes .rrd files with rerun-sdk=="
             f"{RERUN_VERSION} (a file opens only in the viewer of its version); install amot_mj's "
-            f"viz extra: {INSTALL_HINT}")
+            f"viz extra: {install_hint('viz')}")
     return rr
 
 
@@ -127,9 +128,9 @@ def log_recording(rec, stream, images: bool = False, arrays: EpisodeArrays | Non
     W, H = cfg.render_width, cfg.render_height
     stream.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     stream.log("/", rr.TextDocument(
-        f"{rec.method} on {rec.preset}, seed {rec.seed}: {rec.steps} control steps of "
-        f"{cfg.timestep * cfg.substeps:g} s, {len(rec.camera_names)} cameras, "
-        f"{len(rec.target_names)} targets.\n\nTargets: red = seen by no camera, amber = one, "
+        f"{rec.method} on {rec.preset}, seed {rec.seed}: {plural(rec.steps, 'control step')} of "
+        f"{cfg.timestep * cfg.substeps:g} s, {plural(len(rec.camera_names), 'camera')}, "
+        f"{plural(len(rec.target_names), 'target')}.\n\nTargets: red = seen by no camera, amber = one, "
         "green = two or more (triangulated, white point and line to the truth). Lines from a "
         "camera: the coordinator's assignment."), static=True)
     log_static_arena(rr, stream, rec)
@@ -387,7 +388,7 @@ def export(items, images: bool = False, serve_after: bool = False, web_port: int
     out = []
     for rec, path in items:
         st = write_rrd(rec, path, images=images, progress=progress)
-        print(f"wrote {st['path']}: {st['rows'] - 1} steps{' with images' if images else ''}, "
+        print(f"wrote {st['path']}: {plural(st['rows'] - 1, 'step')}{' with images' if images else ''}, "
               f"{st['bytes'] / 2 ** 20:.2f} MiB in {st['seconds']:.2f} s", flush=True)
         out.append(st)
     if serve_after:

@@ -13,6 +13,7 @@ from amot_mj.io import read_json
 from amot_mj.report.evaluation import _env_steps
 from amot_mj.report.names import NAMES, ORDER, RUN_NAMES, _keys, run_folder
 from amot_mj.sweep.schema import SweepSpec
+from amot_mj.text import plural
 
 
 def _read_curve(path: Path):
@@ -135,7 +136,7 @@ def profile(spec: SweepSpec, evals: dict, out, split: str) -> Path | None:
               for m in ORDER if m != "oracle" and all(
                   k in evals for p in spec.presets for k in _keys(m, p, spec.seeds))}
     return performance_profile_figure(
-        scores, NAMES, out, f"Performance profile over {len(spec.presets)} presets ({split} "
+        scores, NAMES, out, f"Performance profile over {plural(len(spec.presets), 'preset')} ({split} "
         "split)\nscore: VDM2C / the Oracle's VDM2C on the same preset",
         label="Oracle-normalised VDM2C")
 
