@@ -12,7 +12,8 @@ configurations of ``amot-mj bench --train`` for the trainers):
 
 - ``multi``, ``executor``, ``coordinator``: a MultiCameraEnv, ExecutorEnv(k=2) and CoordinatorEnv
   step (the coordinator's per control step) with fixed random actions, resetting when an episode
-  ends;
+  ends; ``floor_*``: their floors (`amot_mj.bench.floors`: ``mj_step`` and the sensing core on
+  the states the env visits), as ``scripts/bench_commits.py`` times them;
 - ``train_executor``, ``train_coordinator``, ``train_mappo``: instructions per control step of
   executor PPO (8 copies as one batch), coordinator PPO (8 copies) and MAPPO.
 
@@ -32,8 +33,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 ENVS = ("multi", "executor", "coordinator")
+FLOORS = tuple(f"floor_{e}" for e in ENVS)  # their floors: mj_step and the sensing core
 TRAINERS = ("train_executor", "train_coordinator", "train_mappo")
-LENGTHS = {"env": (1000, 11000), "train": (0.125, 1.0)}  # steps, or the bench's train scale
+LENGTHS = {"env": (1000, 11000), "train": (0.125, 1.0)}
+STEPPED = ENVS + FLOORS  # workloads counted in env steps  # steps, or the bench's train scale
 
 
 def workload(name: str, length: float) -> None:
@@ -45,6 +48,21 @@ def workload(name: str, length: float) -> None:
 
     torch.set_num_threads(1)
     rng = np.random.default_rng(0)
+    if name in FLOORS:
+        from amot_mj.bench import subjects
+        from amot_mj.bench.floors import floor_fn, visited_frames
+
+        cfg, env_name = load_config("n6m6"), name.removeprefix("floor_")
+        make = {"multi": subjects.bench_multi, "executor": subjects.bench_executor,
+                "coordinator": subjects.bench_coordinator}[env_name]
+        per = cfg.coordinator_period if env_name == "coordinator" else 1
+        env, run = make(cfg, 500, 1)
+        frames = visited_frames(env, run, 500 // per)
+        executor = (subjects.scripted_executor_arithmetic(env) if env_name == "coordinator"
+                    else None)
+        floor_fn(env.sim, frames, per, env_name == "multi" and cfg.detector == "projection",
+                 executor)(int(length) // per)
+        return
     if name in ENVS:
         from amot_mj.envs.coordinator import CoordinatorEnv
         from amot_mj.envs.executor import ExecutorEnv
@@ -91,7 +109,7 @@ def workload(name: str, length: float) -> None:
 
 def steps_of(name: str, length: float) -> float:
     """Control steps a workload of ``length`` runs (env steps; the trainers' control steps)."""
-    if name in ENVS:
+    if name in STEPPED:
         return length
     if name == "train_coordinator":  # decisions of coordinator_period control steps each
         from amot_mj.config import load_config
@@ -116,7 +134,7 @@ def count(tree: Path, name: str, length: float) -> int:
 
 def per_step(tree: Path, name: str) -> float:
     """Instructions per control step of workload ``name`` in ``tree``, start-up subtracted."""
-    short, long = LENGTHS["env" if name in ENVS else "train"]
+    short, long = LENGTHS["env" if name in STEPPED else "train"]
     return (count(tree, name, long) - count(tree, name, short)) / (
         steps_of(name, long) - steps_of(name, short))
 
@@ -124,7 +142,8 @@ def per_step(tree: Path, name: str) -> float:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--against", help="also count this commit (a git revision)")
-    p.add_argument("--only", nargs="+", choices=ENVS + TRAINERS, default=list(ENVS + TRAINERS))
+    p.add_argument("--only", nargs="+", choices=STEPPED + TRAINERS,
+                   default=list(STEPPED + TRAINERS))
     p.add_argument("--json", action="store_true")
     p.add_argument("--workload", nargs=2, help=argparse.SUPPRESS)
     a = p.parse_args(argv)

@@ -29,6 +29,7 @@ from tables_other import (  # noqa: E402
     against_table,
     bench_table,
     centres_table,
+    instructions_table,
     paired_table,
     reconstruction_table,
     repeat_table,
@@ -60,6 +61,7 @@ TABLES = {
     "bench:repeat": lambda: repeat_table([f"results/bench_repeat{i}.json" for i in (1, 2, 3)]),
     "bench:against-start": lambda: against_table("results/bench_against_start.json"),
     "bench:world": lambda: world_table("results/bench_world.json"),
+    "bench:instructions": lambda: instructions_table("results/instructions_against_start.json"),
 }
 
 

@@ -216,6 +216,17 @@ def against_table(rel: str) -> str:
                    "World / before (ratio)", "steps/s, World / before"], rows)
 
 
+def instructions_table(rel: str) -> str:
+    """``scripts/count_instructions.py --json``: user-space instructions per control step of each
+    workload, this checkout against the commit it was compared with."""
+    d = _read(rel)
+    other = _get(d, ("against",), rel)
+    rows = [[name, f"{r['this']:,.0f}", f"{r[other]:,.0f}", f"{r['this_over_against']:.3f}"]
+            for name, r in _get(d, ("instructions_per_step",), rel).items()]
+    return _table(["workload", "instructions per step, this checkout", f"at {other}",
+                   "this / before"], rows)
+
+
 def world_table(rel: str) -> str:
     """``amot-mj bench --world --json``: one World against single worlds and single envs."""
     rows = [[name, preset, f"{r['world_steps_per_s']:.0f}", f"{r['single_worlds_steps_per_s']:.0f}",
