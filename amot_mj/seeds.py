@@ -3,9 +3,15 @@
 =================  =====================================  =========================================
 stream             seeds                                  used by
 =================  =====================================  =========================================
-test               2,000,000 .. 2,999,999                 the frozen protocol's one final evaluation
+test2              4,000,000 .. 4,999,999                 protocol 2: the frozen sweep's one final
+                                                          evaluation
+selection          3,000,000 .. 3,999,999                 protocol 2: choosing search trials and the
+                                                          training seed to ship
+test               2,000,000 .. 2,999,999                 protocol 1 (Table I v1): the frozen
+                                                          sweep's one final evaluation
 evaluation         1,000,000 .. 1,999,999                 development evaluation, ``scripts/table.py``
-validation         900,000 .. 999,999                     every choice: checkpoints, search, seeds
+validation         900,000 .. 999,999                     checkpoint choice (protocol 1: every
+                                                          choice: checkpoints, search, seeds)
 training           ``TRAIN_BASE`` + (stream, seed) block   every training episode (below)
 =================  =====================================  =========================================
 
@@ -15,9 +21,11 @@ It owns the block ``TRAIN_BASE + (stream_id * 2^16 + s) * 2^40`` of ``2^40`` see
 episode or environment-copy ``i`` uses seed ``block + i``. Blocks of different runs never
 overlap, and every block lies above 2^60, far above the validation, evaluation and test ranges,
 so no training seed and no budget the scripts accept (``MAX_TRAIN_INDEX`` episodes per run) can
-reach them. Nothing is ever chosen on evaluation or test seeds. The test split is read once per
-frozen sweep protocol (`amot_mj.report`, which writes the protocol's sha256 and commit first);
-the evaluation split is the one development looked at.
+reach them. Nothing is ever chosen on evaluation or test seeds. A test split is read once per
+frozen sweep protocol (`amot_mj.report`, which writes the sweep file's sha256, the code's tree
+hash and the commit first); the evaluation split is the one development looked at. `RANGES`
+lists every named range; `test_seeds.py` checks them and the training blocks pairwise
+disjoint.
 """
 
 from __future__ import annotations
@@ -55,7 +63,11 @@ class SeedRange:
 VALIDATION = SeedRange("validation", 900_000, 100_000)
 EVALUATION = SeedRange("evaluation", 1_000_000, 1_000_000)
 TEST = SeedRange("test", 2_000_000, 1_000_000)
-SPLITS = {"evaluation": EVALUATION, "validation": VALIDATION, "test": TEST}
+SELECTION = SeedRange("selection", 3_000_000, 1_000_000)
+TEST2 = SeedRange("test2", 4_000_000, 1_000_000)
+RANGES = (VALIDATION, EVALUATION, TEST, SELECTION, TEST2)  # every named range, by start
+SPLITS = {r.name: r for r in RANGES}
+TEST_SPLITS = ("test", "test2")  # read once each, after a freeze (`amot_mj.report`)
 VAL_SEED_START = VALIDATION.start
 EVAL_SEED_START = EVALUATION.start
 
@@ -66,8 +78,9 @@ TRAIN_BASE = 2 ** 60
 
 
 def split_seeds(split: str, first: int | None, count: int) -> range:
-    """The seeds of ``count`` episodes of ``split`` ('evaluation', 'validation' or 'test') from ``first``
-    (default: the start of its range); UsageError when they leave the range."""
+    """The seeds of ``count`` episodes of ``split`` (a name of `SPLITS`: 'evaluation',
+    'validation', 'selection', 'test' or 'test2') from ``first`` (default: the start of its
+    range); UsageError when they leave the range."""
     if split not in SPLITS:
         raise UsageError(f"split {split!r} is not one of {sorted(SPLITS)}")
     r = SPLITS[split]
@@ -104,9 +117,9 @@ def executor_stream(k: int) -> str:
 
 
 def stream_of(seed: int) -> str:
-    """Which named stream a seed belongs to ('evaluation', 'validation', 'test', a training stream, or
-    'other' for seeds no part of amot_mj hands out)."""
-    for r in (EVALUATION, VALIDATION, TEST):
+    """Which named stream a seed belongs to (a split of `SPLITS`, a training stream, or 'other'
+    for seeds no part of amot_mj hands out)."""
+    for r in RANGES:
         if r.start <= seed < r.stop:
             return r.name
     if seed >= TRAIN_BASE:

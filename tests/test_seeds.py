@@ -21,6 +21,37 @@ def test_named_ranges_do_not_overlap():
     assert MAX_TOTAL_STEPS * MAX_ENVS <= seeds.MAX_TRAIN_INDEX
 
 
+def _blocks() -> dict:
+    """Every named seed range and every training run's block, as integer ranges."""
+    out = {r.name: range(r.start, r.stop) for r in seeds.RANGES}
+    for stream in seeds.STREAMS:
+        for s in (0, 1, seeds.MAX_TRAIN_SEED):
+            b = seeds.training_block(stream, s)
+            out[f"{stream}/seed{s}"] = range(b, b + seeds.MAX_TRAIN_INDEX + 1)
+    return out
+
+
+def test_every_stream_and_split_is_pairwise_disjoint():
+    """Selection, validation, evaluation and both test splits, and the training blocks
+    (lowest, second and highest training seed of every stream), overlap nowhere."""
+    blocks = _blocks()
+    for name in ("selection", "validation", "evaluation", "test", "test2"):
+        assert name in blocks and blocks[name] == range(
+            seeds.SPLITS[name].start, seeds.SPLITS[name].stop)
+        assert len(blocks[name]) >= 100_000
+    items = sorted(blocks.items(), key=lambda kv: kv[1].start)
+    for (na, a), (nb, b) in zip(items, items[1:], strict=False):  # sorted: neighbours suffice
+        assert a.stop <= b.start, f"{na} {a} overlaps {nb} {b}"
+    for na, a in blocks.items():  # and every pair, the direct way
+        for nb, b in blocks.items():
+            if na < nb:
+                assert max(a.start, b.start) >= min(a.stop, b.stop), (na, nb)
+    for name in ("selection", "validation", "evaluation", "test", "test2"):
+        r = seeds.SPLITS[name]
+        assert {seeds.stream_of(r.start), seeds.stream_of(r.stop - 1)} == {name}
+        assert seeds.split_seeds(name, None, 30) == range(r.start, r.start + 30)
+
+
 run_ids = st.tuples(st.sampled_from(seeds.STREAMS), st.integers(0, seeds.MAX_TRAIN_SEED),
                     st.integers(0, seeds.MAX_TRAIN_INDEX))
 

@@ -27,9 +27,11 @@ class Args:
                                   "midrange-oracle-assign scripted-pair-assign")
     episodes: int = arg(20, "evaluation episodes per method")
     split: str = arg("evaluation", "seed range: evaluation (development evaluation, from "
-                     "1,000,000), validation (development choices, from 900,000) or test (the "
-                     "protocol's one final read, from 2,000,000); see amot_mj/seeds.py",
-                     choices=("evaluation", "validation", "test"))
+                     "1,000,000), validation (development choices, from 900,000), selection "
+                     "(protocol 2's choices of trials and seeds, from 3,000,000) or test (the "
+                     "first protocol's one final read, from 2,000,000); see amot_mj/seeds.py "
+                     "(test2 is read by a frozen sweep's report only)",
+                     choices=("evaluation", "validation", "selection", "test"))
     seed: int | None = arg(None, "first seed (default: the start of the split's range)")
     episode_steps: int | None = arg(None, "override the episode length (control steps)")
     set: list[str] = set_arg()
