@@ -31,3 +31,8 @@ class PhysicsError(AmotError, RuntimeError):
 
 class GLUnavailableError(AmotError, RuntimeError):
     """No OpenGL backend for offscreen rendering."""
+
+
+class ProtocolError(ConfigError):
+    """A frozen sweep protocol does not match this checkout (its sweep file, the code's tree,
+    the commit), or the checkout cannot be identified (not a git checkout, uncommitted code)."""

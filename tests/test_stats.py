@@ -1,6 +1,7 @@
 """Known answers for the statistics behind Table I: the paired BCa interval, the hierarchical
-bootstrap over seeds and episodes, rliable's aggregates, the marl-eval export, the frozen
-protocol, and seed choice from validation only."""
+bootstrap over seeds and episodes, rliable's aggregates, the marl-eval export (its steps the
+whole budgets, its steps the validation checks), and seed choice from validation only (the
+frozen protocol: test_protocol.py)."""
 
 import json
 from pathlib import Path
@@ -8,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from amot_mj.report import best_seeds, freeze_protocol, paired_ci
+from amot_mj.report import best_seeds, paired_ci
 from amot_mj.stats import aggregates, hierarchical_paired, marl_eval_json, scores_from_marl_eval
 
 
@@ -155,19 +156,6 @@ def test_best_seeds_read_validation_only(tmp_path):
     assert chosen[("hrl", "n4m5")] == max(val, key=lambda s: val[s]["vdm2c"]["mean"])
 
 
-def test_protocol_is_frozen_before_the_test_split(tmp_path):
-    from amot_mj.errors import ConfigError
-
-    sweep = tmp_path / "s.yaml"
-    sweep.write_text("name: x\n")
-    rec = freeze_protocol(sweep, tmp_path / "res")
-    assert len(rec["sweep_sha256"]) == 64 and rec["report_commit"] is not None
-    assert freeze_protocol(sweep, tmp_path / "res") == rec  # the same file: the same record
-    sweep.write_text("name: x\nseeds: [0]\n")
-    with pytest.raises(ConfigError, match="froze another sweep file"):
-        freeze_protocol(sweep, tmp_path / "res")
-
-
 def test_a_test_report_takes_the_diagnostics_from_the_development_split(tmp_path):
     """On a test-split report the diagnostic rows (evaluated on the development split only) and
     the shipped executors' comparison come from the development split; Table I, the paired
@@ -199,6 +187,80 @@ def test_a_test_report_takes_the_diagnostics_from_the_development_split(tmp_path
     assert r["development"]["hrl"] == pytest.approx(np.mean(
         [dev[("hrl", "n4m5", s)]["vdm2c"]["mean"] for s in spec.seeds]))
     assert set(r["paired"]) == {"greedy", "mappo"}
+
+
+def _synthetic_runs(progress: Path, spec, jobs, curve: bool = True) -> dict:
+    """Each job's files under ``progress`` as its training writes them: summary.json with its
+    control steps (demonstrations included) and, with ``curve``, validation.csv with a check
+    every 200 control steps of its own and one at its end. Returns {key: (before, own)}."""
+    from amot_mj.config import load_config
+    from amot_mj.sweep.jobs import _sb3_rounded
+
+    steps = {}
+    for j in jobs:
+        s = j.settings
+        if j.trainer == "executor":
+            own = _sb3_rounded(j.total_steps, s) + s.bc_steps
+        elif j.trainer == "coordinator":
+            own = (_sb3_rounded(j.total_steps, s) + s.bc_decisions) * \
+                load_config(s.preset).coordinator_period
+        else:
+            own = j.total_steps
+        folder = progress / j.key
+        folder.mkdir(parents=True)
+        (folder / "summary.json").write_text(json.dumps({"num_timesteps": j.total_steps,
+                                                         "env_steps": own}))
+        if curve and j.trainer != "executor":
+            first = getattr(s, "bc_steps", 0)  # a clone's first check: after its demonstrations
+            checks = sorted({*range(first, own, 200), own})
+            (folder / "validation.csv").write_text("env_steps,val_vdm2c\n" + "".join(
+                f"{n},{0.5 + n / (10 * own)!r}\n" for n in checks))
+        steps[j.key] = own
+    return steps
+
+
+def test_the_export_counts_whole_budgets_and_carries_every_validation_check(tmp_path):
+    """Every trained run's last step is its method's whole budget (a hierarchy's executors'
+    steps, demonstrations included, plus its coordinator's; MAPPO + imitation's cloned steps),
+    the sweep's planned budget; each validation check is a step, in order; where a run has no
+    validation file, its one step is its whole budget."""
+    from amot_mj.report import marl_eval_export
+    from amot_mj.sweep import load_sweep, plan
+
+    spec = load_sweep(Path(__file__).resolve().parents[1] / "sweeps" / "smoke.yaml")
+    choice = {f"{m}/*": {"trial": 0, "args": {}} for m in ("hrl", "mappo")}
+    jobs = plan(spec, tmp_path / "runs", choice)
+    progress = tmp_path / "res" / "progress"
+    own = _synthetic_runs(progress, spec, jobs)
+    per = [0.25, 0.5, 0.75]
+    evals = {(m, p, s): {"per_episode": {"vdm2c": per}} for p in spec.presets
+             for m in spec.methods for s in spec.seeds}
+    evals.update({("greedy", p, None): {"per_episode": {"vdm2c": per}} for p in spec.presets})
+    data = marl_eval_export(evals, progress)["amot_mj"]
+    budgets = {j.key: j.budget for j in jobs if j.budget is not None}
+    run_names = {"hrl": "coordinator_{p}", "mappo": "mappo_{p}", "mappo_bc": "mappo_bc_{p}"}
+    for p in spec.presets:
+        assert len({budgets[f"seed0/{n.format(p=p)}"] for n in run_names.values()}) == 1
+        for s in spec.seeds:
+            ex = sum(v for k, v in own.items() if k.startswith(f"seed{s}/executors/"))
+            for m, name in run_names.items():
+                key = f"seed{s}/{name.format(p=p)}"
+                run = data[p][m][f"run_{s}"]
+                counts = [run[f"step_{i}"]["step_count"] for i in range(len(run) - 1)]
+                assert counts[-1] == budgets[key], (key, counts[-1], budgets[key])
+                assert counts == sorted(set(counts)) and len(counts) >= 2, key
+                rows = (progress / key / "validation.csv").read_text().splitlines()[1:]
+                assert len(counts) == len(rows)  # every check is a step, no other step
+                if m == "hrl":  # its curve starts after its executors' whole budget
+                    assert ex > 0 and counts[0] == ex
+                assert run["absolute_metrics"]["vdm2c"] == pytest.approx([25, 50, 75])
+    assert data["n4m5"]["greedy"]["run_0"]["step_0"]["step_count"] == 0
+    for f in progress.rglob("validation.csv"):
+        f.unlink()
+    flat = marl_eval_export(evals, progress)["amot_mj"]
+    run = flat["n6m5"]["hrl"]["run_1"]
+    assert set(run) == {"step_0", "absolute_metrics"}
+    assert run["step_0"]["step_count"] == budgets["seed1/coordinator_n6m5"]
 
 
 def test_the_committed_marl_eval_export_matches_table_one():

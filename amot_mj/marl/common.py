@@ -12,7 +12,7 @@ from amot_mj import seeds, threads
 from amot_mj.io import atomic_torch_save, atomic_write_json
 from amot_mj.policies.networks import mlp
 from amot_mj.runtime.checkpoints import checkpoint_errors, save_checkpoint, start_run
-from amot_mj.runtime.progress import ProgressLog
+from amot_mj.runtime.progress import ProgressLog, append_validation
 from amot_mj.train.advantages import gae
 
 __all__ = ["Progress", "Validator", "begin_training", "check_fields", "checkpoint_errors",
@@ -105,11 +105,7 @@ class Validator:
             res = validation_vdm2c(self.cfg, self.act_fn(), self.episodes)
         if prog is not None:
             prog.update(steps, {"eval/vdm2c": res["vdm2c"]})
-        log = self.run_dir / "validation.csv"
-        with open(log, "a") as f:  # one row per evaluation: what chose best/
-            if f.tell() == 0:
-                f.write("env_steps,val_vdm2c\n")
-            f.write(f"{steps},{res['vdm2c']!r}\n")
+        append_validation(self.run_dir, steps, res["vdm2c"])  # one row per check: chose best/
         if res["score"] > self.best:
             self.best = res["score"]
             write_policy(self.run_dir, "best", self.weights_fn(),

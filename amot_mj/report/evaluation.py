@@ -1,6 +1,6 @@
 """The report's inputs: every run evaluated on a split's seeds (`evaluate_runs`, cached as
-JSON), the frozen protocol (`freeze_protocol`), the runs' progress files (`copy_progress`) and
-the seeds to ship (`best_seeds`)."""
+JSON), the runs' progress files (`copy_progress`) and the seeds to ship (`best_seeds`); the
+frozen protocol is `amot_mj.report.freeze`."""
 
 from __future__ import annotations
 
@@ -69,17 +69,24 @@ def on_file(f: Path, episodes: int, fingerprint: str | None) -> bool:
 
 def evaluate_runs(spec: SweepSpec, runs_dir, results_dir, episodes: int, val_episodes: int = 10,
                   progress: bool = False, log=print, episode_steps: int | None = None,
-                  split: str = "evaluation", also: tuple[str, ...] = ()) -> dict:
-    """Evaluation JSON per (method, preset, seed) on ``split`` ('test' or 'evaluation'), and the
-    validation scores of the trained runs; returns {(method, preset, seed): result on split}.
+                  split: str = "evaluation", also: tuple[str, ...] = (), guard=None) -> dict:
+    """Evaluation JSON per (method, preset, seed) on ``split`` ('test', 'test2' or
+    'evaluation'), and the trained runs' scores on the selection seeds (protocol 1: validation;
+    `amot_mj.sweep.protocol`); returns {(method, preset, seed): result on split}.
 
     Every evaluation not yet on file runs as a Ray task of one CPU (`amot_mj.cluster`), those
     of the splits ``also`` in the same batch; ``runs_dir`` is a local folder or a
-    `amot_mj.cluster.Runs` (a storage URI)."""
+    `amot_mj.cluster.Runs` (a storage URI). ``guard()`` is called before any test-split
+    evaluation runs (the report's check of the frozen protocol, `amot_mj.report.freeze`); a
+    test split with evaluations to run and no ``guard`` is refused."""
     from amot_mj.cluster import Runs, evaluate_all
+    from amot_mj.errors import ProtocolError
+    from amot_mj.seeds import TEST_SPLITS
+    from amot_mj.sweep.protocol import selection_split
 
     runs = Runs.coerce(runs_dir)
     res = Path(results_dir)
+    sel = selection_split(spec.protocol)
     diagnostics = DIAGNOSTICS if "hrl" in spec.methods else ()
     cells = [k for p in spec.presets
              for m in (*spec.methods, "greedy", "scripted", "oracle", *diagnostics)
@@ -90,10 +97,10 @@ def evaluate_runs(spec: SweepSpec, runs_dir, results_dir, episodes: int, val_epi
             if (method, preset, seed) not in prints:
                 prints[method, preset, seed] = run_fingerprint(runs, spec, method, preset, seed)
             fp = prints[method, preset, seed]
-            for sp, n in ((main, episodes), ("validation", val_episodes)):
-                if sp == "validation" and (seed is None or method in DIAGNOSTICS):
-                    continue  # validation scores choose what to ship: trained methods only
-                if sp == "test" and method in DIAGNOSTICS:
+            for sp, n in ((main, episodes), (sel, val_episodes)):
+                if sp == sel and (seed is None or method in DIAGNOSTICS):
+                    continue  # selection scores choose what to ship: trained methods only
+                if sp in TEST_SPLITS and method in DIAGNOSTICS:
                     continue  # the diagnostics explain the development evaluation
                 f = eval_file(res, sp, method, preset, seed)
                 if main == split:
@@ -104,6 +111,11 @@ def evaluate_runs(spec: SweepSpec, runs_dir, results_dir, episodes: int, val_epi
                     log(f"  evaluating {f.stem} on {n} {sp} episodes")
                     todo.append((f, _item(runs, spec, method, preset, seed, n, sp,
                                           episode_steps), fp))
+    if any(i["split"] in TEST_SPLITS for _, i, _ in todo):
+        if guard is None:
+            raise ProtocolError("a test split is evaluated only after the protocol is frozen: "
+                                "run the report (amot-mj sweep --split test), which checks it")
+        guard()
     evaluate_all([i for _, i, _ in todo], runs, log,  # each written as it arrives
                  on_result=lambda i, r: atomic_write_json(
                      todo[i][0], {**r, "run_fingerprint": todo[i][2]}))
@@ -112,41 +124,6 @@ def evaluate_runs(spec: SweepSpec, runs_dir, results_dir, episodes: int, val_epi
         if sp == split:
             out[key] = read_json(f, "evaluation", ("per_episode",))
     return out
-
-
-def freeze_protocol(sweep_file, results_dir) -> dict:
-    """Write (or check) ``<results>/protocol.json``: the sweep file's sha256 and the code's commit,
-    before the test split is first evaluated. A second report under another sweep file is
-    refused: the test split is evaluated once per frozen protocol."""
-    import datetime
-    import hashlib
-    import subprocess
-
-    digest = hashlib.sha256(Path(sweep_file).read_bytes()).hexdigest()
-    f = Path(results_dir) / "protocol.json"
-    if f.is_file():
-        rec = read_json(f, "frozen protocol", ("sweep_sha256",))
-        if rec["sweep_sha256"] != digest:
-            from amot_mj.errors import ConfigError
-
-            raise ConfigError(f"{f} froze another sweep file (sha256 {rec['sweep_sha256'][:12]}, "
-                              f"now {digest[:12]}): the test split was already evaluated under "
-                              "that protocol; restore the frozen sweep file, or report to a new "
-                              "--results folder with a new sweep name")
-        return rec
-
-    def git(*args):
-        try:
-            return subprocess.run(["git", *args], capture_output=True, text=True, timeout=30,
-                                  cwd=Path(__file__).resolve().parents[2]).stdout.strip()
-        except (OSError, subprocess.SubprocessError):
-            return ""
-
-    rec = {"sweep_file": str(sweep_file), "sweep_sha256": digest, "report_commit": git(
-        "rev-parse", "HEAD"), "uncommitted_changes": bool(git("status", "--porcelain", "amot_mj")),
-        "frozen_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
-    atomic_write_json(f, rec)
-    return rec
 
 
 def copy_progress(spec: SweepSpec, runs_dir, results_dir) -> int:
@@ -217,19 +194,17 @@ def portable_config(data: bytes, sweep: str) -> bytes:
     return data if new == old else (json.dumps(new, indent=2) + "\n").encode()
 
 
-def _env_steps(summary: Path) -> int:
-    """A run's environment control steps (demonstrations included) from its summary.json."""
-    d = read_json(summary, "run summary", ("num_timesteps",))
-    return int(d.get("env_steps", d["num_timesteps"]))
-
-
 def best_seeds(spec: SweepSpec, results_dir) -> dict:
-    """{(method, preset): training seed with the best validation VDM2C} (never evaluation)."""
+    """{(method, preset): training seed with the best VDM2C on the selection seeds (protocol 1:
+    validation seeds)} (never evaluation or test)."""
+    from amot_mj.sweep.protocol import selection_split
+
     res = Path(results_dir)
+    sel = selection_split(spec.protocol)
     out = {}
     for p in spec.presets:
         for m in spec.methods:
-            scores = {s: read_json(eval_file(res, "validation", m, p, s), "validation",
+            scores = {s: read_json(eval_file(res, sel, m, p, s), sel,
                                    ("vdm2c",))["vdm2c"]["mean"] for s in spec.seeds}
             out[(m, p)] = max(scores, key=lambda s: (scores[s], -s))
     return out

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from amot_mj.io import read_json
-from amot_mj.report.evaluation import _env_steps
+from amot_mj.report.export import _env_steps
 from amot_mj.report.names import NAMES, ORDER, RUN_NAMES, _keys, run_folder
 from amot_mj.sweep.schema import SweepSpec
 

@@ -130,3 +130,17 @@ class ProgressLog:
         if self.tb is not None:
             self.tb.close()
         self.bar.close()
+
+
+VALIDATION_COLUMNS = ("env_steps", "val_vdm2c")
+
+
+def append_validation(run_dir: Path, env_steps: int, vdm2c: float) -> None:
+    """Append one best-checkpoint check to ``<run_dir>/validation.csv`` (``env_steps``: the run's
+    environment control steps so far, demonstrations included; ``val_vdm2c``: the mean VDM2C on
+    the validation episodes). Every trainer writes it; the marl-eval export reads it as the
+    run's learning curve (`amot_mj.report.export`)."""
+    with open(Path(run_dir) / "validation.csv", "a") as f:
+        if f.tell() == 0:
+            f.write(",".join(VALIDATION_COLUMNS) + "\n")
+        f.write(f"{int(env_steps)},{float(vdm2c)!r}\n")

@@ -1,5 +1,5 @@
-"""The search's choice: each method's best trial by validation VDM2C (`choose`), and reading it
-back (`read_choice`)."""
+"""The search's choice: each method's best trial by VDM2C on the selection seeds (protocol 1:
+validation seeds; `amot_mj.sweep.protocol`) (`choose`), and reading it back (`read_choice`)."""
 
 from __future__ import annotations
 
@@ -27,14 +27,16 @@ def read_choice(spec: SweepSpec, results_dir: str | Path) -> dict | None:
 
 
 def choose(spec: SweepSpec, runs_dir, results_dir: str | Path, log=print) -> dict:
-    """Score every trial on validation seeds (cached per trial; the missing ones as Ray tasks,
+    """Score every trial on the selection seeds (protocol 1: validation; cached per trial; the missing ones as Ray tasks,
     one CPU each), pick each method's best, and write ``<results>/search/scores.json`` and
     ``choice.json``. Returns the choice."""
     from amot_mj.cluster import Runs, evaluate_all
+    from amot_mj.sweep.protocol import default_episodes, selection_split
 
     runs = Runs.coerce(runs_dir)
     s, out = spec.search, Path(results_dir) / "search"
-    n = int(s.get("val_episodes", 10))
+    n = int(s.get("val_episodes", default_episodes(spec.protocol)))
+    split = selection_split(spec.protocol)
     presets = s.get("presets", spec.presets)
     scores, choice = {}, {}
     trials = draw_trials(s)
@@ -48,14 +50,15 @@ def choose(spec: SweepSpec, runs_dir, results_dir: str | Path, log=print) -> dic
         method, preset, _ = name.rsplit("_", 2)  # <method>_<preset>_t<trial>
         f = out / f"{name}.json"
         cells.append((method, preset, f))
-        if not (f.is_file() and read_json(f, "trial score", ("episodes",))["episodes"] == n):
+        old = read_json(f, "trial score", ("episodes",)) if f.is_file() else None
+        if not (old and old["episodes"] == n and old.get("split", "validation") == split):
             ex = by_key[job.deps[0]].run_dir.parent if job.deps else None
             todo.append((f, {"method": method, "preset": preset, "episodes": n,
-                             "split": "validation", "episode_steps": None,
+                             "split": split, "episode_steps": None,
                              "run": str(job.run_dir) if runs.direct else runs.rel(job.run_dir),
                              "executors": None if ex is None else runs.rel(ex)}))
     for f, _ in todo:
-        log(f"  scoring {f.stem} on {n} validation episodes")
+        log(f"  scoring {f.stem} on {n} {split} episodes")
     evaluate_all([i for _, i in todo], runs, log, "trial scores",  # each written as it arrives
                  on_result=lambda i, r: atomic_write_json(todo[i][0], r))
     for method, preset, f in cells:
@@ -67,7 +70,7 @@ def choose(spec: SweepSpec, runs_dir, results_dir: str | Path, log=print) -> dic
         pick = {"trial": best, "args": trials[method][best], "val_vdm2c": vals[best]}
         choice[key if len(presets) > 1 else f"{method}/*"] = pick
     atomic_write_json(out / "scores.json", {"sweep": spec.name, "val_episodes": n,
-                                            "scores": scores})
+                                            "split": split, "scores": scores})
     atomic_write_json(out / "choice.json", {"sweep": spec.name, "trials": trials,
                                             "choice": choice})
     log(f"  search choice: {json.dumps(choice)}")

@@ -26,6 +26,8 @@ class Job:
     total_steps: int
     deps: list[str] = field(default_factory=list)
     per_step: int = 1  # environment control steps per counted step (a coordinator's period)
+    budget: int | None = None  # a main method's whole control steps (a hierarchy's executors'
+    # too, demonstrations included): what the marl-eval export counts (`plan` sets it)
 
     @property
     def kind(self) -> str:
@@ -218,12 +220,15 @@ def _main_steps(spec: SweepSpec, method: str, preset: str) -> int:
 
 def _executor_jobs_in(spec: SweepSpec, sdir: Path, seed: int, prefix: str, fraction: float = 1.0):
     ex = _executors_at(spec.executors, fraction)
+    args = dict(ex.args)
+    if spec.protocol >= 2:  # every checkpoint check of the sweep on the same validation episodes
+        args.setdefault("eval_episodes", spec.validation.episodes)
     jobs = []
     for k in ex.k:
         key = f"{prefix}/executors/k{k}"
         fixed = {"k": [k], "runs_dir": str(sdir), "run_name": "executors",
                  "total_steps": int(ex.total_steps), "seed": seed}
-        jobs.append(Job(key, "executor", make_settings("executor", fixed, ex.args, key),
+        jobs.append(Job(key, "executor", make_settings("executor", fixed, args, key),
                         sdir / "executors" / f"k{k}", int(ex.total_steps)))
     return jobs
 
@@ -280,7 +285,7 @@ def plan(spec: SweepSpec, runs_dir: str | Path, choice: dict | None = None) -> l
                     hrl_steps = steps
                 jobs.append(Job(key, "coordinator", settings, sdir / run_name,
                                 int(h.total_steps), deps=list(ex_keys),
-                                per_step=cfg.coordinator_period))
+                                per_step=cfg.coordinator_period, budget=steps))
             for method in ("mappo", "mappo_bc", "maddpg"):
                 if method not in methods:
                     continue
@@ -297,7 +302,7 @@ def plan(spec: SweepSpec, runs_dir: str | Path, choice: dict | None = None) -> l
                          "runs_dir": str(sdir), "run_name": f"{method}_{preset}",
                          "total_steps": int(steps), "seed": seed}
                 jobs.append(Job(key, "marl", make_settings("marl", fixed, args, key),
-                                sdir / f"{method}_{preset}", int(steps)))
+                                sdir / f"{method}_{preset}", int(steps), budget=int(steps)))
     return jobs
 
 

@@ -11,7 +11,7 @@ from amot_mj.errors import ConfigError
 METHODS = ("hrl", "hrl_bc", "mappo", "mappo_bc", "maddpg")  # *_bc: imitation, then RL
 BASE = {"hrl_bc": "hrl", "mappo_bc": "mappo"}  # a variant takes its base method's search choice
 SWEEP_KEYS = {"name", "presets", "seeds", "executors", "methods", "evaluate", "runs_dir", "search",
-              "validation"}
+              "validation", "protocol"}
 SEARCH_KEYS = {"presets", "seed", "env_steps", "val_episodes", "trials", "fraction", "space",
                "sampler_seed"}
 DISTRIBUTIONS = ("log", "uniform", "choice", "horizon", "times")
@@ -259,6 +259,7 @@ class SweepSpec:
     validation: ValidationSpec | None = None
     search: dict | None = None  # the search section, checked (`amot_mj.sweep.load`)
     runs_dir: str | None = None  # always None: refused in a file (the command line's --runs)
+    protocol: int = 1  # `amot_mj.sweep.protocol`: 1 (Table I v1's) or 2
 
     @classmethod
     def check(cls, spec, path) -> SweepSpec:
@@ -304,16 +305,31 @@ class SweepSpec:
                 "bc_steps" not in (methods["mappo_bc"].get("args") or {}):
             raise ConfigError(f"{where}: mappo_bc needs args.bc_steps, or an 'executors' "
                               "section whose demonstration steps it matches")
+        from amot_mj.sweep import protocol as pr
+
+        proto = pr.check_protocol(where, spec["protocol"]) if "protocol" in spec else 1
         ev = EvaluateSpec.check(f"{where}: evaluate", spec["evaluate"]) \
             if "evaluate" in spec else None
         val = ValidationSpec.check(f"{where}: 'validation'", spec["validation"]) \
             if spec.get("validation") is not None else None
+        if proto >= 2:  # separate selection seeds, >= 30 validation episodes per check
+            n = pr.default_episodes(proto)
+            if ev is None or "val_episodes" not in spec["evaluate"]:
+                ev = EvaluateSpec(**{**(spec.get("evaluate") or {}), "val_episodes": n})
+            if val is None or "episodes" not in spec["validation"]:
+                val = ValidationSpec(**{**(spec.get("validation") or {}), "episodes": n})
+            pr.check_validation_episodes(f"{where}: validation.episodes", proto, val.episodes)
+            for sec, d in [("executors", ex), *ms.items()]:
+                if d is not None:
+                    pr.check_validation_episodes(
+                        f"{where}: {'' if sec == 'executors' else 'methods.'}{sec}.args."
+                        "eval_episodes", proto, d.args.get("eval_episodes"))
         if "runs_dir" in spec:  # accepted once and never read: an error, not a silent no-op
             raise ConfigError(f"{where}: runs_dir is not read from a sweep file; where the run "
                               "folders live is the command line's --runs (or --storage): "
                               "remove runs_dir")
         return cls(spec["name"], spec["presets"], spec["seeds"], ms, ex, ev, val,
-                   spec.get("search"), spec.get("runs_dir"))
+                   spec.get("search"), spec.get("runs_dir"), proto)
 
 
 def draw_trials(search: dict) -> dict:

@@ -31,7 +31,7 @@ from amot_mj.locks import holds_run
 from amot_mj.policies.io import export_sb3_policy
 from amot_mj.policies.structured import PairwiseCoordinatorPolicy
 from amot_mj.runtime.checkpoints import checkpoint_errors, save_checkpoint, start_run
-from amot_mj.runtime.progress import ProgressLog
+from amot_mj.runtime.progress import ProgressLog, append_validation
 from amot_mj.runtime.stop import stop_requested
 from amot_mj.train.advantages import gae
 
@@ -117,6 +117,7 @@ def train_factored(*, make_env, eval_fn, run_dir: Path, meta: dict, cfg, total_s
         nonlocal best
         res = eval_fn(like)
         log.update(steps, {f"eval/{k}": v for k, v in res.items()})
+        append_validation(run_dir, steps * spc, res["vdm2c"])  # one row per check
         if res["score"] > best:
             best = res["score"]
             export_sb3_policy(like, run_dir / "best" / "policy",

@@ -15,7 +15,7 @@ from amot_mj import seeds, threads
 from amot_mj.io import atomic_write, atomic_write_json, read_json
 from amot_mj.locks import holds_run
 from amot_mj.policies.io import export_sb3_policy, safe_sb3_load
-from amot_mj.runtime.progress import ProgressLog
+from amot_mj.runtime.progress import ProgressLog, append_validation
 from amot_mj.runtime.run_folders import (
     RunMismatchError,
     check_total,
@@ -35,6 +35,11 @@ def atomic_save_model(model, path: Path) -> None:
     atomic_write(path, lambda tmp: model.save(str(tmp)))
 
 
+def _validation_row(run_dir: Path, env_steps: int, res: dict) -> None:
+    """One best-checkpoint check in ``validation.csv`` (its VDM2C, else its score)."""
+    append_validation(run_dir, env_steps, res.get("vdm2c", res["score"]))
+
+
 def save_best(export, model, run_dir: Path, res: dict, num_timesteps: int) -> None:
     """Export ``best/policy`` and write ``best/metrics.json`` for an evaluation result."""
     export(model, Path(run_dir) / "best" / "policy", {"eval": res, "num_timesteps": num_timesteps})
@@ -48,14 +53,16 @@ class RunCallback(BaseCallback):
     ``evaluate_fn(model) -> dict`` must return at least ``score`` (higher is better).
     ``steps_per_call`` converts SB3 timesteps to environment control steps for the CSV.
     ``wall_offset``: seconds already spent before learning (an imitation phase), counted in
-    the run's wall time when there is no checkpoint yet to carry it.
+    the run's wall time when there is no checkpoint yet to carry it. ``steps_offset``: control
+    steps spent before learning (demonstrations), counted in ``validation.csv``'s steps.
     """
 
     def __init__(self, run_dir: Path, total_steps: int, checkpoint_every: int, eval_every: int,
                  evaluate_fn, steps_per_call: int = 1, progress: bool = True, export=None,
-                 wall_offset: float = 0.0):
+                 wall_offset: float = 0.0, steps_offset: int = 0):
         super().__init__()
         self.run_dir = Path(run_dir)
+        self.steps_offset = int(steps_offset)  # control steps before RL (demonstrations)
         self.wall_offset = float(wall_offset)
         self.total, self.ckpt_every, self.eval_every = total_steps, checkpoint_every, eval_every
         self.evaluate_fn, self.spc, self.show = evaluate_fn, steps_per_call, progress
@@ -110,6 +117,7 @@ class RunCallback(BaseCallback):
         res = self.evaluate_fn(self.model)
         for k, v in res.items():
             self.logger.record(f"eval/{k}", v)
+        _validation_row(self.run_dir, self.num_timesteps * self.spc + self.steps_offset, res)
         if res["score"] > self.best:
             self.best = res["score"]
             save_best(self.export, self.model, self.run_dir, res, self.num_timesteps)
@@ -245,6 +253,7 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
             t_init = time.perf_counter()
             init = init_fn(model)
             res = evaluate_fn(model)  # before any RL: the initialised policy is a candidate too
+            _validation_row(run_dir, int(init.get("bc_env_steps", 0)), res)
             init["init_eval_score"] = res["score"]
             init["init_wall_s"] = time.perf_counter() - t_init  # counted in the run's wall time
             save_best(export, model, run_dir, res, 0)
@@ -260,7 +269,8 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
         remaining = min(remaining, stop_after)
     cb = RunCallback(run_dir, total_steps, checkpoint_every, eval_every, evaluate_fn,
                      steps_per_call, progress, export=export,
-                     wall_offset=float(init.get("init_wall_s", 0.0)))
+                     wall_offset=float(init.get("init_wall_s", 0.0)),
+                     steps_offset=int(init.get("bc_env_steps", 0)))
     t0 = time.perf_counter()
     if remaining > 0:
         model._last_obs = None  # reset the copies (with the seeds above) when learning starts
