@@ -18,6 +18,7 @@ the test split ``test2``. The seed ranges are in `amot_mj.seeds`.
 from __future__ import annotations
 
 from amot_mj.errors import ConfigError
+from amot_mj.text import plural
 
 PROTOCOLS = (1, 2)
 MIN_VALIDATION_EPISODES = 30  # protocol 2: episodes per best-checkpoint check, at least
@@ -52,5 +53,5 @@ def check_validation_episodes(where: str, protocol: int, episodes) -> None:
     """Protocol 2: a best-checkpoint check of fewer than 30 episodes is refused."""
     if protocol >= 2 and isinstance(episodes, int) and episodes < MIN_VALIDATION_EPISODES:
         raise ConfigError(f"{where} = {episodes}: protocol 2 checks each checkpoint on at least "
-                          f"{MIN_VALIDATION_EPISODES} validation episodes; raise it to "
+                          f"{plural(MIN_VALIDATION_EPISODES, 'validation episode')}; raise it to "
                           f"{MIN_VALIDATION_EPISODES} or more (or leave it out)")
