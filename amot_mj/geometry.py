@@ -42,6 +42,12 @@ def einsum(xp, spec: str, *operands):
     return _c_einsum(spec, *operands) if xp is np else xp.einsum(spec, *operands)
 
 
+def clip(xp, a, lo, hi):
+    """``xp.clip(a, lo, hi)``; for NumPy the ufunc that ``np.clip`` calls, without its Python
+    layers."""
+    return _umath.clip(a, lo, hi) if xp is np else xp.clip(a, lo, hi)
+
+
 def camera_frame_offsets(cam_xpos: np.ndarray, cam_xmat: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """Targets in each camera's frame: (..., n, 3), (..., n, 9 | 3, 3), (..., m, 3) -> (..., n, m, 3)."""
     xp = namespace(cam_xpos, cam_xmat, targets)
@@ -94,8 +100,7 @@ def triangulation_angles(cam_xpos: np.ndarray, targets: np.ndarray) -> np.ndarra
     v = cam_xpos[..., :, None, :] - targets[..., None, :, :]  # (..., n, m, 3)
     v = v / xp.sqrt(einsum(xp, "...k,...k->...", v, v))[..., None]
     cos = einsum(xp, "...amk,...bmk->...abm", v, v)
-    # np.clip's own ufunc (the same operation, without np.clip's Python layers)
-    return xp.arccos(_umath.clip(cos, -1.0, 1.0) if xp is np else xp.clip(cos, -1.0, 1.0))
+    return xp.arccos(clip(xp, cos, -1.0, 1.0))
 
 
 def best_triangulation(covered: np.ndarray, tri: np.ndarray) -> np.ndarray:

@@ -120,7 +120,9 @@ def steps_of(name: str, length: float) -> float:
 
 def count(tree: Path, name: str, length: float) -> int:
     """User-space instructions of one fresh process running the workload in ``tree``."""
-    env = {**os.environ, "PYTHONPATH": str(tree), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    # a fixed hash seed: string hashing otherwise moves the counts by a few thousand a step
+    env = {**os.environ, "PYTHONPATH": str(tree), "PYTHONHASHSEED": "0",
+           "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     cmd = ["perf", "stat", "-x,", "-e", "instructions:u", sys.executable,
            str(Path(__file__).resolve()), "--workload", name, str(length)]
     res = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True, check=False)

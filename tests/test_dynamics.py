@@ -177,6 +177,10 @@ def test_the_core_runs_over_numpy_and_torch_alike():
     for speed in (1.2, 0.01):  # with arrivals, and without (the fast path)
         a = core.walk_targets(pos, way, speed)
         b = core.walk_targets(torch.as_tensor(pos), torch.as_tensor(way), speed, xp=torch)
-        assert all(np.array_equal(x, y.numpy()) for x, y in zip(a, b, strict=True))
+        assert np.array_equal(a[0], b[0].numpy())
+        if a[1] is None:  # the fast path: nobody arrived, in both namespaces
+            assert b[1] is None
+            continue
+        assert np.array_equal(a[1], b[1].numpy())
         assert np.array_equal(a[0][a[1]], way[a[1]])  # arrivals stop on the waypoint
-    assert a[1].sum() == 0 and core.walk_targets(pos, way, 1.2)[1].sum() > 0
+    assert a[1] is None and core.walk_targets(pos, way, 1.2)[1].sum() > 0

@@ -54,9 +54,10 @@ def clip_setpoints(grid, steps, lo, hi, xp=np):
 
     grid, steps (..., n, 2) integer grid indices (pan, tilt), lo / hi (2,) the joint limits on
     the grid. Returns the new grid and the number of axes whose setpoint moved, (..., n)."""
-    new = xp.minimum(xp.maximum(grid + steps, lo), hi)
-    if xp is np:  # np.add.reduce: what ndarray.sum calls, without its Python layer
+    if xp is np:  # np.clip's ufunc and np.add.reduce (ndarray.sum's), without Python layers
+        new = geometry.clip(np, grid + steps, lo, hi)
         return new, np.add.reduce(new != grid, axis=-1)
+    new = xp.minimum(xp.maximum(grid + steps, lo), hi)
     return new, (new != grid).sum(axis=-1)
 
 
@@ -67,12 +68,16 @@ def walk_targets(pos, waypoints, speed: float, xp=np):
 
     pos, waypoints (..., m, 2) ground positions. Returns the new positions and ``arrived``
     (..., m) bool: the targets that reached their waypoint this step (they need a new one,
-    `redraw_waypoints`)."""
+    `redraw_waypoints`), or None where none did (the usual step)."""
     delta = waypoints - pos
     dist = xp.sqrt(geometry.einsum(xp, "...k,...k->...", delta, delta))
+    if xp is np:  # the nearest distance decides (fmin: a NaN distance never arrives)
+        none = not np.fmin.reduce(dist, axis=None, initial=np.inf) <= speed
+    else:
+        none = not bool((dist <= speed).any())
+    if none:  # the usual step: nobody arrives, every dist > speed > 0
+        return pos + delta * (speed / dist)[..., None], None
     arrived = dist <= speed
-    if not any_true(arrived, xp):  # the usual step: nobody arrives, every dist > speed > 0
-        return pos + delta * (speed / dist)[..., None], arrived
     step = delta * (speed / dist.clip(min=1e-12))[..., None]
     return xp.where(arrived[..., None], waypoints, pos + step), arrived
 

@@ -42,7 +42,9 @@ class HostPhysics:
         tgt = index.mocap_ids
         # MjData's buffers never move: views (slices where the ids are consecutive, as in every
         # arena we build) of what every step reads and writes
-        self._ctrl = [d.ctrl[ctrl] if isinstance(ctrl, slice) else d.ctrl for d in self.datas]
+        # the servos' block of ctrl as (n, 2): (pan, tilt) per camera, as the setpoint grid
+        self._ctrl = [d.ctrl[ctrl].reshape(index.n, 2) if isinstance(ctrl, slice) else d.ctrl
+                      for d in self.datas]
         self._ctrl_sel = slice(None) if isinstance(ctrl, slice) else ctrl
         self._xy = [d.mocap_pos[tgt, :2] for d in self.datas] if isinstance(tgt, slice) else None
         self._cams = cams
@@ -155,7 +157,7 @@ class HostPhysics:
         for k, (model, data, c, p, _) in enumerate(recs):
             if grid is not None:
                 if sel == ALL:  # the servos' block of ctrl: written in place
-                    np.multiply(grid[k].reshape(-1), rad, out=c)
+                    np.multiply(grid[k], rad, out=c)
                 else:
                     c[sel] = grid[k].reshape(-1) * rad
             if xy is not None:

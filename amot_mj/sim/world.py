@@ -216,10 +216,11 @@ class World:
         grid[...] = new
         way = self.waypoints[rows]
         xy, arrived = walk_targets(physics.target_xy(rows), way, self.cfg.target_speed, xp=xp)
-        if not self.full:  # absent targets stand at their waypoint: they never draw
-            arrived = arrived & self.targets[rows]
-        if any_true(arrived, xp):
-            self.draws.redraw(way, arrived, physics.worlds(rows)[0])
+        if arrived is not None:
+            if not self.full:  # absent targets stand at their waypoint: they never draw
+                arrived = arrived & self.targets[rows]
+            if any_true(arrived, xp):
+                self.draws.redraw(way, arrived, physics.worlds(rows)[0])
         unstable = physics.step(self.cfg.substeps, rows, new, xy)
         if unstable:
             self._raise_unstable(unstable[0])
