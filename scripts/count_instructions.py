@@ -35,7 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 ENVS = ("multi", "executor", "coordinator")
 FLOORS = tuple(f"floor_{e}" for e in ENVS)  # their floors: mj_step and the sensing core
 TRAINERS = ("train_executor", "train_coordinator", "train_mappo")
-LENGTHS = {"env": (1000, 11000), "train": (0.125, 1.0)}
+LENGTHS = {"env": (1000, 31000), "train": (0.125, 1.0)}
 STEPPED = ENVS + FLOORS  # workloads counted in env steps  # steps, or the bench's train scale
 
 
