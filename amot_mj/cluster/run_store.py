@@ -12,6 +12,8 @@ from pathlib import Path
 
 from amot_mj.errors import UsageError
 
+PROBE_TIMEOUT = 3.0  # seconds a remote storage has to open, answer and take a probe file
+
 
 @dataclass
 class Runs:
@@ -104,3 +106,65 @@ def driver_lease(runs: Runs):
                   max(LEASE_TIMEOUT, 4 * runs.upload_every))
     with lease.holding(every=min(runs.upload_every, lease.timeout / 4)):
         yield dataclasses.replace(runs, driver=lease.token)
+
+
+def check_runs_place(runs: Runs, timeout: float = PROBE_TIMEOUT) -> None:
+    """Before any work (and before Ray starts): the place of the run folders takes a new file.
+    A local folder (``--runs``, a path or a ``file://`` storage) is tried with a temporary file;
+    a remote storage must open, answer and take (then lose) a small probe file within
+    ``timeout`` seconds, since a store without network or credentials can otherwise wait for
+    minutes. UsageError naming the place and the fix."""
+    from amot_mj.cli import check_writable
+
+    if runs.direct:
+        check_writable("--runs", runs.local)
+        return
+    if runs.storage.startswith("file://"):
+        path = Path(runs.storage[len("file://"):])
+        if path.exists() and not path.is_dir():
+            raise UsageError(f"--storage {runs.storage} is a file; give a folder (or a URI) for "
+                             "the run folders")
+        check_writable("--storage", path)
+        return
+    _probe_remote(runs.storage, timeout)
+
+
+# The probe of a remote storage, run in a child process: a filesystem call that waits on a
+# network never returns to be stopped, and an object store's exit hooks wait for it too.
+_PROBE = """import sys, uuid
+try:
+    from amot_mj.storage import RunStore
+    store = RunStore(sys.argv[1])
+    rel = ".amot-mj-write-test-" + uuid.uuid4().hex
+    store.write_bytes(rel, b"")
+    store.delete(rel)
+except Exception as err:
+    from amot_mj.cli import one_line
+    print(("usage: " if type(err).__name__ == "UsageError" else "other: ") + one_line(err, 300))
+    sys.exit(3)
+"""
+
+
+def _probe_remote(uri: str, timeout: float) -> None:
+    """Open the storage ``uri``, write a probe file at its root and delete it, in a child process
+    stopped after ``timeout`` seconds; UsageError naming the URI and the fix where it fails."""
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p),
+           "AWS_EC2_METADATA_DISABLED": os.environ.get("AWS_EC2_METADATA_DISABLED", "true")}
+    try:
+        res = subprocess.run([sys.executable, "-c", _PROBE, uri], capture_output=True, text=True,
+                             timeout=timeout, env=env, stdin=subprocess.DEVNULL)
+    except subprocess.TimeoutExpired:
+        raise UsageError(f"--storage {uri}: no answer in {timeout:.1f} s; check the URI, the "
+                         "network and the credentials (nothing was started)") from None
+    if res.returncode == 0:
+        return
+    line = (res.stdout.strip().splitlines() or [""])[-1]
+    if line.startswith("usage: "):
+        raise UsageError(line[len("usage: "):])
+    why = line[len("other: "):] if line.startswith("other: ") else \
+        " ".join(res.stderr.split())[-300:] or f"exit status {res.returncode}"
+    raise UsageError(f"--storage {uri}: cannot write there ({why}); check the bucket, the "
+                     "credentials and the network")

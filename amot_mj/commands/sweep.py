@@ -60,11 +60,9 @@ class Args:
 def main(argv=None) -> int:
     """Run ``amot-mj sweep`` with ``argv`` (default: the command line)."""
     a = parse(Args, argv)
-    from amot_mj.cluster import Runs, check_address, set_defaults
-    from amot_mj.cluster.run_store import driver_lease
+    from amot_mj.cluster.run_store import Runs, check_runs_place, driver_lease
     from amot_mj.errors import UsageError
-    from amot_mj.report import report
-    from amot_mj.sweep import load_sweep, run_sweep, write_manifest
+    from amot_mj.sweep.load import load_sweep
 
     if a.split not in ("test", "evaluation"):
         raise UsageError(f"--split {a.split!r} is not test or evaluation")
@@ -73,7 +71,12 @@ def main(argv=None) -> int:
                          "leave it out for one per core")
     spec = load_sweep(a.sweep)  # the whole file is checked before Ray starts
     runs = Runs.at(a.runs, a.storage, a.scratch, a.upload_every)  # absolute, for every task
+    check_runs_place(runs)  # reachable and writable, before Ray starts (a remote one within 5 s)
     runs = keep(driver_lease(runs))  # one driver per storage, until this command ends
+    from amot_mj.cluster import check_address, set_defaults
+    from amot_mj.report import report
+    from amot_mj.sweep import run_sweep, write_manifest
+
     results = Path(a.results or f"results/{spec.name}")
     results = results if results.is_absolute() else Path(os.getcwd()) / results
     check_address(a.address)

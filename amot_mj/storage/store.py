@@ -111,7 +111,8 @@ class RunStore:
             raise UsageError(f"--storage {self.uri}: no answer in {timeout:.0f} s; check the URI, "
                              "the network and the credentials")
         if "error" in out:
-            raise UsageError(f"--storage {self.uri}: {' '.join(str(out['error']).split())[:200]}")
+            raise UsageError(f"--storage {self.uri}: {' '.join(str(out['error']).split())[:200]}"
+                             "; check the URI, the network and the credentials")
 
     def __repr__(self) -> str:
         return f"RunStore({self.uri!r})"
