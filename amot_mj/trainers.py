@@ -28,20 +28,22 @@ def run_executor(s: ExecutorSettings) -> list[dict]:
     """Train the executors of ``s`` (one run per k under ``<runs_dir>/<run_name>/k<k>``)."""
     s.check()
     from amot_mj.config import load_config
-    from amot_mj.train.phases import summary_line, train_executor, write_summary
 
     cfg = load_config(s.preset, **config_overrides(s, {
         "episode_steps": "episode_steps", "targets": "executor_targets", "beta": "beta",
         "alpha": "executor_alpha", "cover_bonus": "executor_cover_bonus"}))
+    run_dirs = [Path(s.runs_dir) / s.run_name / f"k{k}" for k in s.k]
+    _check_run_folders(s, *run_dirs)  # every k's, before the first one trains
     hyper = {"net_arch": s.net_arch, "learning_rate": s.learning_rate}
     if s.bc_steps:
         hyper.update(bc_steps=s.bc_steps, bc_epochs=s.bc_epochs, bc_noise=s.bc_noise)
         if s.bc_centre != "mean":  # the default stays out of hyper: earlier runs resume unchanged
             hyper["bc_centre"] = s.bc_centre
     out = []
-    for k in s.k:
-        run_dir = Path(s.runs_dir) / s.run_name / f"k{k}"
+    for k, run_dir in zip(s.k, run_dirs, strict=True):
         with hold_run(run_dir):  # one writer, until summary.json is written
+            from amot_mj.train.phases import summary_line, train_executor, write_summary
+
             res = train_executor(cfg, k, run_dir, s.total_steps, algo=s.algo, n_envs=s.n_envs,
                                  seed=s.seed, hyper=hyper, batch=s.batch, **run_options(s))
             write_summary(run_dir, res)
@@ -54,10 +56,15 @@ def run_coordinator(s: CoordinatorSettings) -> dict:
     """Train the coordinator of ``s`` over its frozen executors (``s.executors``)."""
     s.check()
     from amot_mj.config import load_config
-    from amot_mj.train.phases import summary_line, train_coordinator, write_summary
+    from amot_mj.runtime.run_folders import executor_stems
 
     cfg = load_config(s.preset, **config_overrides(s))
     run_dir = Path(s.runs_dir) / (s.run_name or f"coordinator_{cfg.name}")
+    if not executor_stems(Path(s.executors)):
+        raise UsageError(f"--executors {s.executors}: no executor models there (k1.pt ... or "
+                         "k1/best/policy.pt); give the run folder of `amot-mj train-executor` "
+                         "(runs/executors by default) or a folder of shipped k*.pt")
+    _check_run_folders(s, run_dir)
     hyper = {k: getattr(s, k) for k in ("policy", "hidden", "row_context", "mask_range",
                                         "net_arch", "ent_coef",
                                         "learning_rate", "gamma", "n_steps", "batch_size")}
@@ -66,6 +73,8 @@ def run_coordinator(s: CoordinatorSettings) -> dict:
     if s.bc_decisions:
         hyper.update(bc_decisions=s.bc_decisions, bc_epochs=s.bc_epochs)
     with hold_run(run_dir):  # one writer, until summary.json is written
+        from amot_mj.train.phases import summary_line, train_coordinator, write_summary
+
         res = train_coordinator(cfg, Path(s.executors), run_dir, s.total_steps,
                                 n_envs=s.n_envs, seed=s.seed, hyper=hyper, batch=s.batch,
                                 **run_options(s))
@@ -85,6 +94,7 @@ def run_marl(s: MARLSettings) -> dict:
         raise UsageError(f"--backend warp does not model occluders (preset {cfg.name}); use "
                          "--backend native")
     run_dir = Path(s.runs_dir) / (s.run_name or f"{s.algo}_{cfg.name}")
+    _check_run_folders(s, run_dir)
     common = dict(total_steps=s.total_steps, n_envs=s.copies, hidden=s.hidden, seed=s.seed,
                   checkpoint_every=s.checkpoint_every, gamma=s.gamma, eval_every=s.eval_every,
                   eval_episodes=s.eval_episodes)
@@ -97,6 +107,17 @@ def run_marl(s: MARLSettings) -> dict:
                                                     else f"recent training VDM2C {recent:.3f}"),
           flush=True)
     return res
+
+
+def _check_run_folders(s, *run_dirs: Path) -> None:
+    """Before torch is imported or anything is built: ``--runs-dir`` takes files, and each run
+    folder is new (or, with ``--resume``, holds a run); what `prepare_run` checks again."""
+    from amot_mj.cli import check_writable
+    from amot_mj.runtime.run_folders import check_run_start
+
+    check_writable("--runs-dir", Path(s.runs_dir))
+    for run_dir in run_dirs:
+        check_run_start(run_dir, s.resume)
 
 
 def _train_marl(s: MARLSettings, cfg, run_dir: Path, common: dict) -> dict:

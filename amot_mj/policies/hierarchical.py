@@ -129,17 +129,16 @@ class ExecutorBank:
     @classmethod
     def load(cls, folder: Path, cfg: Config, k_max: int | None = None) -> ExecutorBank:
         """From a folder with ``k1.pt/.json, k2...`` (shipped) or ``k1/best/policy.pt`` (a run)."""
+        from amot_mj.runtime.run_folders import executor_stems
+
         folder = Path(folder)
         models = {}
-        for k in range(1, 9):
-            for stem in (folder / f"k{k}", folder / f"k{k}" / "best" / "policy"):
-                if stem.with_suffix(".pt").is_file():
-                    models[k] = load_policy(stem)
-                    saved = models[k].meta.get("config", {})
-                    if not isinstance(saved, dict):
-                        raise PolicyLoadError(f"{stem}.json: 'config' must be a JSON object")
-                    check_config(saved, cfg, f"executor {stem}")
-                    break
+        for k, stem in executor_stems(folder).items():
+            models[k] = load_policy(stem)
+            saved = models[k].meta.get("config", {})
+            if not isinstance(saved, dict):
+                raise PolicyLoadError(f"{stem}.json: 'config' must be a JSON object")
+            check_config(saved, cfg, f"executor {stem}")
         if not models:
             raise FileNotFoundError(f"no executor models (k1.pt ... or k1/best/policy.pt) in {folder}")
         return cls(models, cfg, k_max)

@@ -33,7 +33,8 @@ from amot_mj.io import (
     write_staged,
 )
 
-__all__ = ["RunExistsError", "RunMismatchError", "atomic_write_text", "check_total",
+__all__ = ["RunExistsError", "RunMismatchError", "atomic_write_text", "check_run_start",
+           "check_total", "executor_stems",
            "commit_checkpoint", "prepare_run", "read_latest", "resume_checkpoint"]
 
 
@@ -150,14 +151,17 @@ def _checkpoint_steps(ck: Path) -> int | None:
 
     try:
         if ck.suffix == ".zip":
-
-
             with zipfile.ZipFile(ck) as z:
                 if z.getinfo("data").file_size > 2 ** 26:
                     return None
                 steps = parse_json(z.read("data").decode()).get("num_timesteps")
         else:
-            steps = load_weights(ck).get("steps")
+            from amot_mj.weights import read_state_arrays
+
+            try:  # read without torch where the file allows (a refusal needs no torch)
+                steps = read_state_arrays(ck).get("steps")
+            except FileFormatError:
+                steps = load_weights(ck).get("steps")
     except (FileFormatError, KeyError, OSError, ValueError, zipfile.BadZipFile, AttributeError,
             zlib.error, UnicodeDecodeError):
         return None
@@ -200,10 +204,8 @@ def prepare_run(run_dir: Path, meta: dict, resume: bool,
     """
     run_dir = Path(run_dir)
     cfg_file = run_dir / "config.json"
+    check_run_start(run_dir, resume)
     if resume:
-        if not cfg_file.is_file():
-            raise RunMismatchError(f"--resume: {run_dir} has no config.json; start it without "
-                                   "--resume")
         saved = read_json(cfg_file, "run config", (), "start a new run with another --run-name")
         meta = json.loads(json.dumps(meta))  # tuples -> lists, as saved
         meta = _without_new_defaults(saved, meta)
@@ -213,8 +215,30 @@ def prepare_run(run_dir: Path, meta: dict, resume: bool,
             raise RunMismatchError(f"--resume: {run_dir} was started with other settings "
                                    f"(saved, asked): {diff}; resume with the same arguments")
         return resume_checkpoint(run_dir, checkpoint)
-    if cfg_file.exists():
-        raise RunExistsError(f"run folder {run_dir} exists; pass --resume to continue it or pick "
-                             "another --run-name")
     atomic_write_json(cfg_file, meta, sort_keys=True)
     return None
+
+
+def check_run_start(run_dir: Path, resume: bool) -> None:
+    """What `prepare_run` refuses from the folder alone, so that a trainer says it before it
+    builds anything: a fresh run over an existing run (its ``config.json``), or ``--resume`` of a
+    folder that holds none."""
+    cfg_file = Path(run_dir) / "config.json"
+    if resume and not cfg_file.is_file():
+        raise RunMismatchError(f"--resume: {Path(run_dir)} has no config.json; start it without "
+                               "--resume")
+    if not resume and cfg_file.exists():
+        raise RunExistsError(f"run folder {Path(run_dir)} exists; pass --resume to continue it or "
+                             "pick another --run-name")
+
+
+def executor_stems(folder: Path) -> dict[int, Path]:
+    """The executor models of a folder, {k: stem}: ``k<k>.pt`` beside its ``.json`` (shipped or
+    exported) or ``k<k>/best/policy.pt`` (a training's run folder), for k = 1..8."""
+    folder, out = Path(folder), {}
+    for k in range(1, 9):
+        for stem in (folder / f"k{k}", folder / f"k{k}" / "best" / "policy"):
+            if stem.with_suffix(".pt").is_file():
+                out[k] = stem
+                break
+    return out
