@@ -14,8 +14,6 @@ import zlib
 from pathlib import Path
 
 import numpy as np
-import torch
-from gymnasium import spaces
 
 from amot_mj.errors import FileFormatError
 from amot_mj.io import (
@@ -28,7 +26,14 @@ from amot_mj.io import (
     read_json,
 )
 
-ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
+ACTIVATION_NAMES = ("relu", "tanh")
+
+
+def activations() -> dict:
+    """{name: torch activation class} of the activations a policy description may name."""
+    import torch
+
+    return {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
 POLICY_KEYS = ("algo", "observation_space", "action_space", "activation")
 
 
@@ -37,6 +42,8 @@ class PolicyLoadError(FileFormatError):
 
 
 def _space_to_json(space) -> dict:
+    from gymnasium import spaces
+
     if isinstance(space, spaces.Box):
         return {"type": "Box", "shape": list(space.shape), "low": space.low.ravel().tolist(),
                 "high": space.high.ravel().tolist()}
@@ -50,6 +57,8 @@ def _space_to_json(space) -> dict:
 def space_from_json(d: dict):
     """The Gymnasium space (Box float32, Discrete or MultiBinary) described by the JSON dict ``d``
     of a policy's metadata; PolicyLoadError for another type."""
+    from gymnasium import spaces
+
     if d["type"] == "Box":
         shape = tuple(d["shape"])
         return spaces.Box(np.array(d["low"], np.float32).reshape(shape),
@@ -62,7 +71,7 @@ def space_from_json(d: dict):
 
 
 def _activation_name(policy) -> str:
-    for name, cls in ACTIVATIONS.items():
+    for name, cls in activations().items():
         if policy.activation_fn is cls:
             return name
     raise TypeError(f"unsupported activation {policy.activation_fn}")
@@ -135,9 +144,9 @@ def check_network(meta: dict, where: str) -> None:
     algo = meta.get("algo")
     if algo not in ("ppo", "dqn"):
         raise PolicyLoadError(f"{where}: unknown algo {algo!r:.80}; amot_mj writes ppo or dqn")
-    if meta.get("activation") not in ACTIVATIONS:
+    if meta.get("activation") not in ACTIVATION_NAMES:
         raise PolicyLoadError(f"{where}: activation {meta.get('activation')!r:.80} is not one "
-                              f"of {sorted(ACTIVATIONS)}")
+                              f"of {sorted(ACTIVATION_NAMES)}")
     n_in = _space_size(meta["observation_space"], f"{where}: observation_space")
     n_out = _space_size(meta["action_space"], f"{where}: action_space")
     pol = meta.get("policy")
@@ -177,12 +186,12 @@ def build_sb3_policy(meta: dict):
                                          n_targets=p["n_targets"], hidden=p["hidden"],
                                          row_context=p.get("row_context", False),
                                          range_mask=p.get("range_mask"),
-                                         activation_fn=ACTIVATIONS[meta["activation"]])
+                                         activation_fn=activations()[meta["activation"]])
     cls = {"ppo": ActorCriticPolicy, "dqn": DQNPolicy}.get(meta.get("algo"))
     if cls is None:
         raise PolicyLoadError(f"unknown algo {meta.get('algo')!r}")
     return cls(obs, act, lambda _: 0.0, net_arch=meta["net_arch"],
-               activation_fn=ACTIVATIONS[meta["activation"]])
+               activation_fn=activations()[meta["activation"]])
 
 
 def load_policy(stem: Path):
@@ -196,12 +205,15 @@ def load_policy(stem: Path):
     try:
         meta = read_json(js, "policy description", POLICY_KEYS, fix)
         check_network(meta, f"policy description {js}")
+        check_state_file(pt, "policy weights", fix)  # before torch is imported
         policy = build_sb3_policy(meta)
     except FileFormatError as err:
         raise PolicyLoadError(str(err)) from None
     except (KeyError, TypeError, ValueError, IndexError) as err:
         raise PolicyLoadError(f"policy description {js} is malformed ({type(err).__name__}: "
                               f"{err}); {fix}") from None
+    import torch
+
     try:
         state = load_weights(pt, "policy weights")
     except FileFormatError as err:
@@ -222,6 +234,26 @@ def load_policy(stem: Path):
     policy.set_training_mode(False)
     policy.meta = meta
     return policy
+
+
+_TORCH_DTYPES = {"FloatStorage": "torch.float32", "DoubleStorage": "torch.float64",
+                 "HalfStorage": "torch.float16", "BFloat16Storage": "torch.bfloat16"}
+
+
+def check_state_file(pt: Path, what: str, fix: str) -> None:
+    """The weights file ``pt`` read without torch (`amot_mj.weights`): every entry a tensor, a
+    floating one float32 and finite; PolicyLoadError naming the entry otherwise."""
+    from amot_mj.weights import read_state_arrays
+
+    for key, v in read_state_arrays(pt, what, fix).items():
+        kind = getattr(v, "torch_type", None)
+        if kind is None or (kind in _TORCH_DTYPES and kind != "FloatStorage"):
+            got = _TORCH_DTYPES.get(kind) or type(v).__name__
+            raise PolicyLoadError(f"{what} {pt}: entry {key!r:.80} is {got}, not a float32 "
+                                  f"tensor; {fix}")
+        if kind == "FloatStorage" and not np.isfinite(v).all():
+            raise PolicyLoadError(f"{what} {pt}: tensor {key!r:.80} holds NaN or infinite "
+                                  f"values; {fix}")
 
 
 MAX_CHECKPOINT_BYTES = 2 ** 30  # an SB3 checkpoint's members, decompressed

@@ -39,8 +39,6 @@ class MARLPolicy(Policy):
 
     def __init__(self, env, algo: str, path=None):
         super().__init__(env)
-        from amot_mj.policies.networks import BatchedActors, MADDPGPolicy, MAPPOActor, MAPPOPolicy
-
         self.name = algo
         stem = _policy_stem(algo, env, path)
         algo = "mappo" if algo == "mappo_bc" else algo  # MAPPO weights, cloned before PPO
@@ -64,6 +62,8 @@ class MARLPolicy(Policy):
             raise PolicyLoadError(f"{algo} policy {stem} was trained for other settings "
                                   f"(saved, environment): {diff}")
         n, m, h = meta["n_cameras"], meta["n_targets"], meta["hidden"]
+        from amot_mj.policies.networks import BatchedActors, MADDPGPolicy, MAPPOActor, MAPPOPolicy
+
         try:
             if algo == "mappo":
                 actor = MAPPOActor(n, m, h)

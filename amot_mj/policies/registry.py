@@ -40,11 +40,13 @@ def make_policy(name: str, env, path=None, **kwargs):
     if path is not None and not isinstance(path, (str, os.PathLike)):
         raise UsageError(f"make_policy: path must be a str or os.PathLike (a run or policy "
                          f"folder), got {type(path).__name__}")
-    threads.for_small_networks()  # one torch thread unless the user chose (amot_mj.threads)
     builders = {"fixed": Fixed, "greedy": Greedy, "oracle": Oracle}
     if kwargs and name in METHODS and name not in builders:
         raise UsageError(f"method {name!r} takes no option(s) {sorted(kwargs)}; its options: "
                          "none")
+    if name not in METHODS:
+        raise UsageError(f"unknown method {name!r}; available: {sorted(METHODS)}")
+    threads.for_small_networks()  # one torch thread unless the user chose (amot_mj.threads)
     if name == "hrl":
         from amot_mj.policies.hierarchical import Hierarchical
 
@@ -61,8 +63,6 @@ def make_policy(name: str, env, path=None, **kwargs):
         from amot_mj.policies.diagnostic import make_diagnostic
 
         return make_diagnostic(name, env, path)
-    if name not in builders:
-        raise UsageError(f"unknown method {name!r}; available: {sorted(METHODS)}")
     if path is not None:
         raise UsageError(f"method {name!r} needs no trained weights; drop path={path!r}")
     import inspect
