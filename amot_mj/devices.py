@@ -5,7 +5,9 @@ from __future__ import annotations
 
 from amot_mj.errors import UsageError
 
-__all__ = ["check_device", "cuda_device_count"]
+__all__ = ["MAX_WORLDS", "check_device", "cuda_device_count"]
+
+MAX_WORLDS = 2 ** 20  # worlds of one batch, whatever the device's memory
 
 
 def cuda_device_count() -> int:

@@ -111,12 +111,42 @@ def _yaml_loader():
     return Loader
 
 
+MAX_YAML_VALUES = 10_000  # values of one YAML text (a preset: ~40; a sweep file: ~400)
+
+
+def _count_values(text: str) -> None:
+    """At most `MAX_YAML_VALUES` values and no alias, counted with libyaml's event parser
+    where PyYAML has it (about 20 times faster than building the values, which for a 1 MiB
+    file of numbers takes seconds); without libyaml the size limit alone holds."""
+    import yaml
+
+    if not getattr(yaml, "__with_libyaml__", False):
+        return
+    n, line = 0, None
+    try:
+        for event in yaml.parse(text, Loader=yaml.CSafeLoader):
+            if isinstance(event, yaml.AliasEvent):
+                return  # the loader names the alias and its line
+            if isinstance(event, yaml.ScalarEvent):
+                n += 1
+                if n > MAX_YAML_VALUES:
+                    line = event.start_mark.line + 1
+                    break
+    except Exception:  # noqa: BLE001 - a text libyaml refuses: the loader names what is wrong
+        return
+    if line is not None:
+        raise yaml.YAMLError(f"more than {MAX_YAML_VALUES} values (the {MAX_YAML_VALUES + 1}th "
+                             f"on line {line}); a config or sweep file holds a few hundred - "
+                             "is it one?")
+
+
 def parse_yaml(text: str):
     """YAML text with the project's loader (safe; no key twice; no aliases; YAML 1.2 floats).
     Raises ``yaml.YAMLError`` naming the line (also for a value PyYAML cannot build, such as the
     date 2024-13-45), or RecursionError for absurd nesting."""
     import yaml
 
+    _count_values(text)
     try:
         return yaml.load(text, Loader=_yaml_loader())  # noqa: S506 - a SafeLoader subclass
     except (ValueError, TypeError, OverflowError) as err:  # a scalar PyYAML cannot construct

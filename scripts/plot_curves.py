@@ -57,16 +57,18 @@ def rolling(v, k):
 
 def main(argv=None):
     a = parse(Args, argv)
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     runs = Path(a.runs_dir)
     if not runs.is_dir():
         raise UsageError(f"--runs-dir {runs} is not a folder; give the folder of the run folders")
     check_out("out", a.out, (".png", ".pdf", ".svg"))
     check_range("smooth", a.smooth, 1, 10 ** 6)
+    if Path(a.table).is_file():
+        read_json(a.table, "table", ("results",))  # a bad table fails before the drawing
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     drawn = 0
     for label, run in [("Ours (HRL)", runs / f"coordinator_{a.preset}"),

@@ -25,12 +25,13 @@ def main(argv=None) -> int:
     a = parse(Args, argv)
     check_out("out", a.out, (".png", ".pdf", ".svg"))
     from amot_mj.io import read_json
-    from amot_mj.report import figure_vdm2c_rmse
 
     results = []
     for f in a.inputs:
         d = read_json(f, "evaluation result")
         results += d["results"] if "results" in d else [d]
+    from amot_mj.report import figure_vdm2c_rmse  # after the inputs are read
+
     print(f"wrote {figure_vdm2c_rmse(results, a.out)} ({len(results)} results)")
     return 0
 

@@ -581,13 +581,17 @@ def test_batched_env_on_a_missing_gpu_is_a_project_error():
 
 
 def test_an_error_quoting_a_huge_value_stays_a_short_line(tmp_path, capsys):
-    """A config whose value is huge (here a 100,000-character string, or four mounts of 30,000
-    numbers each) is refused in one line of bounded length."""
+    """A config whose value is huge (here a 100,000-character string, or four mounts of 2,000
+    numbers each) is refused in one line of bounded length; one of 120,000 numbers is refused
+    from its count of values, before a value is built."""
     from amot_mj.cli import one_line, run_main
     from amot_mj.commands.evaluate import main
 
     bad = tmp_path / "huge.yaml"
-    row = "[" + ", ".join(["1.0"] * 30000) + "]"
+    bad.write_text("mounts: [" + ", ".join(["[" + ", ".join(["1.0"] * 30000) + "]"] * 4) + "]\n")
+    with pytest.raises(ConfigError, match="more than 10000 values"):
+        load_config(bad)
+    row = "[" + ", ".join(["1.0"] * 2000) + "]"
     for text in ("n_cameras: 4\nbeta: '" + "x" * 100000 + "'\n",
                  "n_cameras: 4\nmounts: [" + ", ".join([row] * 4) + "]\n"):
         bad.write_text(text)

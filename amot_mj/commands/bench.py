@@ -70,8 +70,7 @@ class Args:
 def check_args(a) -> None:
     """Every argument in range before anything is timed (one line, exit 2 otherwise)."""
     from amot_mj.cli import check_range
-    from amot_mj.devices import check_device
-    from amot_mj.envs.warp import MAX_WORLDS
+    from amot_mj.devices import MAX_WORLDS, check_device
     from amot_mj.errors import UsageError
 
     check_range("steps", a.steps, 1, 10 ** 8)

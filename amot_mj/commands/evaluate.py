@@ -8,7 +8,6 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from amot_mj.cli import arg, config_overrides, parse, run_main, set_arg
-from amot_mj.evaluate import evaluate, format_result, write_json
 
 
 @dataclass
@@ -68,20 +67,24 @@ def main(argv=None) -> list[dict]:
     if a.rerun is not None:
         from pathlib import Path
 
+        from amot_mj.cli import check_writable
+
+        if Path(a.rerun).exists() and not Path(a.rerun).is_dir():
+            raise UsageError(f"--rerun {a.rerun} is a file; give a folder for the .rrd files")
+        check_writable("--rerun", a.rerun)
         from amot_mj.render.rerun import check_cli
 
         check_cli(a.web_port, a.grpc_port)  # a missing extra fails before any work
-        if Path(a.rerun).exists() and not Path(a.rerun).is_dir():
-            raise UsageError(f"--rerun {a.rerun} is a file; give a folder for the .rrd files")
-        from amot_mj.cli import check_writable
+    from amot_mj.evaluate import evaluate, format_result
 
-        check_writable("--rerun", a.rerun)
     results = []
     for m in a.methods:
         r = evaluate(cfg, m, a.episodes, seed, path=a.path, progress=a.progress, split=a.split)
         print(format_result(r), flush=True)
         results.append(r)
     if a.out:
+        from amot_mj.evaluate import write_json
+
         write_json({"preset": cfg.name, "config": cfg.to_dict(), "results": results}, a.out)
         print(f"wrote {a.out}")
     if a.rerun is not None:

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from amot_mj.devices import MAX_WORLDS
 from amot_mj.devices import check_device as _check_device
 from amot_mj.errors import UsageError
 from amot_mj.sim.simulation import Simulation
@@ -27,7 +28,6 @@ from amot_mj.sim.simulation import Simulation
 __all__ = ["MAX_WORLDS", "MEMORY_FACTOR", "DeviceDraws", "WarpPhysics", "check_device",
            "free_memory"]
 
-MAX_WORLDS = 2 ** 20  # worlds of one batch, whatever the device's memory
 # Bytes a world takes beyond MuJoCo Warp's own data (its arrays, summed from a one-world probe):
 # the step's temporaries and the env's tensors (sensing's (n, n, m) angles among them); a batch
 # is refused unless MEMORY_FACTOR x its data fits in the device's free memory.
