@@ -13,12 +13,14 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PROG = """import json, resource, sys
+# the peak RSS from /proc (VmHWM: since exec; getrusage would count the forking parent's pages)
+PROG = """import json, sys
 from amot_mj.commands import main
 rc = main(sys.argv[1:])
 heavy = [m for m in ("torch", "stable_baselines3", "ray") if m in sys.modules]
-print(json.dumps({"rc": rc, "heavy": heavy,
-                  "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+hwm = [int(line.split()[1]) / 1024 for line in open("/proc/self/status")
+       if line.startswith("VmHWM:")]
+print(json.dumps({"rc": rc, "heavy": heavy, "rss_mb": hwm[0] if hwm else 0.0}))
 """
 
 
