@@ -1,0 +1,232 @@
+"""Hostile inputs that were once accepted, ran for minutes or ended in a third-party traceback,
+each refused now with one clear error: a second writer of a run folder, a policy file claiming
+a huge network, unwritable outputs, encrypted recording members, unknown or wrong-typed library
+arguments, repeated arguments, storages of other schemes or out of reach, OS errors, unbounded
+occluders and ignored sweep fields, and training refusals that waited for torch.
+
+Each test drives the public interface only (the command line or the library's entry points), so
+that it says what a user sees."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE = str(ROOT / "sweeps" / "smoke.yaml")
+
+
+def env() -> dict:
+    return {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "egl"}
+
+
+def amot(*args, timeout=120, cwd=None, **kw) -> subprocess.CompletedProcess:
+    """``amot-mj ARGS`` in a fresh interpreter."""
+    return subprocess.run([sys.executable, "-m", "amot_mj.commands", *map(str, args)],
+                          capture_output=True, text=True, timeout=timeout, env=env(), cwd=cwd,
+                          **kw)
+
+
+def one_line_refusal(res: subprocess.CompletedProcess, says: str) -> None:
+    err = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(err) == 1 and err[0].startswith("error: "), \
+        (res.returncode, res.stderr[-2000:])
+    assert says in err[0], err[0]
+
+
+def test_1_a_second_writer_of_a_run_folder_is_refused(tmp_path):
+    """The concurrent-resume reproducer: while one training writes a run folder, the same
+    command with --resume stops at once instead of training over it."""
+    train = ["train-marl", "--total-steps", "400000", "--n-envs", "2", "--hidden", "8",
+             "--checkpoint-every", "400", "--runs-dir", tmp_path, "--run-name", "x",
+             "--no-progress"]
+    first = subprocess.Popen([sys.executable, "-m", "amot_mj.commands", *map(str, train)],
+                             env=env(), cwd=tmp_path, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+    try:
+        t0 = time.time()
+        while not (tmp_path / "x" / "config.json").exists():
+            assert first.poll() is None and time.time() - t0 < 120, "the first run did not start"
+            time.sleep(0.1)
+        second = amot(*train, "--resume", timeout=60, cwd=tmp_path)
+        one_line_refusal(second, "is in use")
+        assert f"pid {first.pid}" in second.stderr
+        assert first.poll() is None, "the first run was disturbed"
+    finally:
+        first.kill()
+        first.wait()
+
+
+def test_2_a_marl_policy_file_claiming_40000_hidden_units_is_refused_at_once(tmp_path):
+    """Refused from its description, in a child limited to 4 GB of address space: building the
+    claimed network (6 GB) would fail there instead of being refused."""
+    dst = tmp_path / "mappo"
+    shutil.copytree(ROOT / "assets" / "policies" / "mappo" / "n4m5", dst)
+    desc = next(dst.glob("*.json"))
+    desc.write_text(json.dumps({**json.loads(desc.read_text()), "hidden": 40000}))
+    code = ("import resource, sys; resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30))\n"
+            "from amot_mj.envs import MultiCameraEnv\nfrom amot_mj.policies import make_policy\n"
+            "from amot_mj.policies.io import PolicyLoadError\n"
+            f"try:\n    make_policy('mappo', MultiCameraEnv('n4m5'), path={str(dst)!r})\n"
+            "except PolicyLoadError as e:\n    print('refused:', e)\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, env=env())
+    assert res.returncode == 0 and "refused:" in res.stdout and "hidden 40000" in res.stdout, \
+        res.stdout + res.stderr[-1500:]
+
+
+def test_3_a_rerun_file_in_an_unwritable_folder_is_refused_before_the_evaluation():
+    res = amot("evaluate", "--methods", "greedy", "--episodes", "1", "--no-progress",
+               "--rerun", "/proc/nope")
+    one_line_refusal(res, "--rerun: cannot write in /proc")
+    assert "VDM2C" not in res.stdout
+
+
+def test_4_an_encrypted_recording_member_is_named(tmp_path):
+    from amot_mj.config import load_config
+    from amot_mj.errors import AmotError
+    from amot_mj.render.recording import load_recording, record_rollout
+
+    rec = tmp_path / "r.npz"
+    record_rollout(load_config("n4m5", episode_steps=3), "greedy", 1_000_000).save(rec)
+    raw = bytearray(rec.read_bytes())
+    for sig, at in ((b"PK\x01\x02", 8), (b"PK\x03\x04", 6)):
+        i = raw.find(sig)
+        while i >= 0:
+            raw[i + at] |= 0x1  # the "encrypted" flag
+            i = raw.find(sig, i + 4)
+    bad = tmp_path / "encrypted.npz"
+    bad.write_bytes(bytes(raw))
+    with pytest.raises(AmotError, match="encrypted"):
+        load_recording(bad)
+    one_line_refusal(amot("replay", bad), "encrypted")
+
+
+@pytest.mark.parametrize("method", ["hrl", "mappo", "maddpg", "mappo_bc", "scripted"])
+def test_5_make_policy_refuses_an_unknown_option(method):
+    from amot_mj.envs import MultiCameraEnv
+    from amot_mj.errors import UsageError
+    from amot_mj.policies import make_policy
+
+    with pytest.raises(UsageError, match="bogus"):
+        make_policy(method, MultiCameraEnv("n4m5"), bogus=1)
+
+
+def test_6_a_repeated_k_is_refused_before_any_training(tmp_path):
+    res = amot("train-executor", "--k", "1", "1", "--total-steps", "256", "--n-envs", "1",
+               "--runs-dir", tmp_path / "runs", "--no-progress", timeout=300)
+    one_line_refusal(res, "more than once")
+    assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize("args, says", [
+    (["--storage", "memory://amot/runs"], "memory:// is not a storage"),
+    (["--storage", "{tmp}/st", "--upload-every", "nan"], "--upload-every"),
+    (["--storage", "{tmp}/st", "--upload-every", "inf"], "--upload-every"),
+])
+def test_7_a_storage_of_another_scheme_and_nan_intervals_are_refused(tmp_path, args, says):
+    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    res = amot("sweep", SMOKE, *args, "--no-train", "--no-report", "--results",
+               tmp_path / "res", cwd=tmp_path)
+    one_line_refusal(res, says)
+
+
+@pytest.mark.parametrize("storage, says, within", [
+    ("/sys/fs/runs", "cannot write in /sys/fs", 5), ("/proc/nope", "cannot write in /proc", 5),
+    ("gs://amot-mj-no-such-bucket/runs", "--storage gs://", 5),
+    ("s3://amot-mj-no-such-bucket/runs", "--storage s3://", 5)])
+def test_8_an_unwritable_or_unreachable_storage_is_refused_before_ray(tmp_path, storage, says,
+                                                                      within):
+    if storage.startswith("/sys") and not Path("/sys/fs").is_dir():
+        pytest.skip("no /sys/fs here")
+    code = ("import json, sys, time\nfrom amot_mj.commands import main\nt0 = time.time()\n"
+            "rc = main(sys.argv[1:])\n"
+            "print(json.dumps([rc, time.time() - t0, 'ray' in sys.modules]))")
+    res = subprocess.run([sys.executable, "-c", code, "sweep", SMOKE, "--storage", storage,
+                          "--results", str(tmp_path / "res")], capture_output=True, text=True,
+                         timeout=120, env={**env(), "HOME": str(tmp_path)}, cwd=tmp_path)
+    rc, took, ray = json.loads(res.stdout.strip().splitlines()[-1])
+    assert rc == 2 and says in res.stderr and res.stderr.count("\n") == 1, res.stderr[-1500:]
+    assert not ray and took < within, (took, ray)
+
+
+@pytest.mark.parametrize("call, says", [
+    ("make_policy('greedy', None)", "env must be"),
+    ("make_policy('greedy', 'n4m5')", "env must be"),
+    ("make_policy('greedy', ExecutorEnv('n4m5', 1))", "env must be"),
+    ("make_policy('hrl', MultiCameraEnv('n4m5'), path=123)", "path must be"),
+    ("make_policy('hrl', MultiCameraEnv('n4m5'), path=b'x')", "path must be"),
+    ("make_policy(['hrl'], MultiCameraEnv('n4m5'))", "name must be"),
+    ("MultiCameraEnv(5)", "cfg must be"),
+])
+def test_9_a_wrong_typed_library_argument_is_a_usage_error(call, says):
+    from amot_mj.envs import ExecutorEnv, MultiCameraEnv  # noqa: F401 - used by the call
+    from amot_mj.errors import UsageError
+    from amot_mj.policies import make_policy  # noqa: F401 - used by the call
+
+    with pytest.raises(UsageError, match=says):
+        eval(call)  # noqa: S307 - the calls above
+
+
+def test_10_os_errors_end_in_one_line():
+    res = amot("evaluate", "--methods", "greedy", "--episodes", "1", "--preset", "p" * 100_000)
+    one_line_refusal(res, "preset")
+    assert len(res.stderr) < 1400
+    with open("/dev/full", "w") as full:
+        res = subprocess.run([sys.executable, "-m", "amot_mj.commands", "list", "fields"],
+                             stdout=full, stderr=subprocess.PIPE, text=True, timeout=120,
+                             env=env())
+    assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr[-1500:]
+    assert res.stderr.startswith("error: no space left"), res.stderr
+
+
+@pytest.mark.parametrize("occluders, says", [
+    ([{"kind": "box", "x": 20, "y": 20, "hx": 5, "hy": 5, "height": 1e300}], "height"),
+    ([{"kind": "box", "x": 20, "y": 20, "hx": 1, "hy": 1, "height": 3}] * 10_000, "10000"),
+    ([{"kind": "box", "x": 50, "y": 5, "hx": 5, "hy": 5, "height": 3}], "mount"),
+])
+def test_smaller_unbounded_occluders_are_refused(occluders, says):
+    from amot_mj.config import load_config
+    from amot_mj.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=says):
+        load_config("n4m5", occluders=occluders)
+
+
+def test_smaller_an_ignored_runs_dir_in_a_sweep_file_is_refused(tmp_path):
+    from amot_mj.errors import ConfigError
+    from amot_mj.sweep import load_sweep
+
+    f = tmp_path / "s.yaml"
+    f.write_text(Path(SMOKE).read_text() + "runs_dir: /\n")
+    with pytest.raises(ConfigError, match="runs_dir"):
+        load_sweep(f)
+
+
+def test_smaller_a_dotdot_in_a_file_uri_is_refused(tmp_path):
+    res = amot("sweep", SMOKE, "--storage", "file:///tmp/a/../b", "--no-train", "--no-report",
+               "--results", tmp_path / "res", cwd=tmp_path)
+    one_line_refusal(res, "'..'")
+
+
+@pytest.mark.parametrize("args, says", [
+    (["train-coordinator", "--executors", "{tmp}/none"], "no executor models"),
+    (["train-marl", "--runs-dir", "{tmp}/runs", "--run-name", "done"], "exists"),
+])
+def test_refusal_time_a_training_refuses_before_importing_torch(tmp_path, args, says):
+    (tmp_path / "runs" / "done").mkdir(parents=True)
+    (tmp_path / "runs" / "done" / "config.json").write_text("{}")
+    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    code = ("import sys\nfrom amot_mj.commands import main\nrc = main(sys.argv[1:])\n"
+            "print(rc, 'torch' in sys.modules)")
+    res = subprocess.run([sys.executable, "-c", code, *args, "--total-steps", "64"],
+                         capture_output=True, text=True, timeout=300, env=env(), cwd=tmp_path)
+    assert says in res.stderr and res.stdout.split()[-2:] == ["2", "False"], \
+        res.stdout[-500:] + res.stderr[-1500:]
