@@ -323,21 +323,42 @@ def load_config(preset: str | Path = "n4m5", **overrides: Any) -> Config:
     path = Path(preset)
     if str(preset) in ALL_PRESETS:
         path = PRESET_DIR / f"{preset}.yaml"
-    elif path.suffix.lower() in (".yaml", ".yml") or os.sep in str(preset):
-        if path.is_dir():
-            raise ConfigError(f"config {str(preset)!r} is a folder; give a YAML file in it, or "
-                              f"one of the presets {ALL_PRESETS}")
-        if not path.is_file():
-            raise ConfigError(f"config file {str(preset)!r} does not exist (looked in "
-                              f"{path.resolve().parent}); check the path, or use one of the "
-                              f"presets {ALL_PRESETS}")
-    elif not path.is_file():
-        raise ConfigError(f"unknown preset {str(preset)!r}: use one of "
-                          f"{ALL_PRESETS} or a path to a YAML file")
+    else:
+        _check_config_path(path)
+        if path.suffix.lower() in (".yaml", ".yml") or os.sep in str(preset):
+            if path.is_dir():
+                raise ConfigError(f"config {str(preset)!r} is a folder; give a YAML file in it, or "
+                                  f"one of the presets {ALL_PRESETS}")
+            if not path.is_file():
+                raise ConfigError(f"config file {str(preset)!r} does not exist (looked in "
+                                  f"{path.resolve().parent}); check the path, or use one of the "
+                                  f"presets {ALL_PRESETS}")
+        elif not path.is_file():
+            raise ConfigError(f"unknown preset {str(preset)!r}: use one of "
+                              f"{ALL_PRESETS} or a path to a YAML file")
     data = read_yaml(path)
     data.setdefault("name", path.stem)
     base = from_dict(data)  # the file alone must be a valid config: an override never hides a bad
     return base if not overrides else from_dict({**data, **overrides})  # value in it
+
+
+def _check_config_path(path: Path) -> None:
+    """ConfigError where the filesystem cannot even look ``path`` up (a NUL in it, a name
+    longer than the filesystem allows, a loop of links); a missing file is named by the
+    caller."""
+    import errno
+
+    if "\0" in str(path):
+        raise ConfigError(f"config {str(path)[:80]!r} holds a NUL character, which no path "
+                          f"may; use one of the presets {ALL_PRESETS} or a path to a YAML file")
+    try:
+        path.stat()
+    except OSError as err:
+        if err.errno not in (errno.ENOENT, errno.ENOTDIR):
+            text = str(path)
+            raise ConfigError(f"config {text[:80]!r}{'...' if len(text) > 80 else ''} cannot be "
+                              f"looked up ({err.strerror}); use one of the presets "
+                              f"{ALL_PRESETS} or a path to a YAML file") from None
 
 
 MAX_YAML_BYTES = 1 << 20  # a config file (the presets are under 2 kB)

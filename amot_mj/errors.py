@@ -25,6 +25,11 @@ class FileFormatError(AmotError, ValueError):
     """A file amot_mj reads (JSON metadata, weights, a checkpoint) is missing pieces or corrupt."""
 
 
+class MissingFileError(AmotError, FileNotFoundError):
+    """A file or folder amot_mj was asked to read (a policy, a run, its executors) is not there;
+    the message names it and what to give instead."""
+
+
 class PhysicsError(AmotError, RuntimeError):
     """MuJoCo reported an unstable simulation; the message names the settings to change."""
 

@@ -10,6 +10,7 @@ from amot_mj import geometry
 from amot_mj.config import Config
 from amot_mj.encoding import N_ACTIONS, check_action, encode_rp, rp_bounds
 from amot_mj.envs.common import SimEnvMixin, env_config, refuse_layouts, step_info
+from amot_mj.errors import UsageError
 from amot_mj.layouts import perimeter_point
 from amot_mj.sim.core import observe_state
 from amot_mj.sim.simulation import Simulation
@@ -101,9 +102,11 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
         self.cfg = env_config(cfg, "ExecutorEnv")
         refuse_layouts(self.cfg, "ExecutorEnv")
         if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= k <= 16:
-            raise ValueError(f"k={k!r} must be an integer number of targets in 1..16")
+            raise UsageError(f"ExecutorEnv(k=...): k={k!r:.80} must be an integer number of "
+                             "targets in 1..16")
         if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode={render_mode!r} is not None or 'rgb_array'")
+            raise UsageError(f"ExecutorEnv: render_mode={render_mode!r:.80} is not None or "
+                             "'rgb_array'")
         self.render_mode = render_mode
         self.k = int(k)
         self.sim = Simulation(self.cfg, mounts=[self.cfg.mounts[0]], n_targets=self.k)

@@ -88,7 +88,10 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
     def __init__(self, cfg: Config | str = "n4m5", render_mode: str | None = None):
         self.cfg = env_config(cfg, "MultiCameraEnv")
         if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode={render_mode!r} is not None or 'rgb_array'")
+            from amot_mj.errors import UsageError
+
+            raise UsageError(f"MultiCameraEnv: render_mode={render_mode!r:.80} is not None or "
+                             "'rgb_array'")
         self.render_mode = render_mode
         self.sim = Simulation(self.cfg)
         self.possible_agents = [f"cam{i}" for i in range(self.sim.n)]

@@ -11,7 +11,7 @@ from gymnasium import spaces
 from amot_mj.config import Config, from_dict
 from amot_mj.control import select_assigned
 from amot_mj.encoding import rp_bounds
-from amot_mj.errors import FileFormatError
+from amot_mj.errors import FileFormatError, MissingFileError
 from amot_mj.io import read_json
 from amot_mj.policies.base import Policy, stack_observations
 from amot_mj.policies.io import PolicyLoadError, load_policy
@@ -140,7 +140,7 @@ class ExecutorBank:
                 raise PolicyLoadError(f"{stem}.json: 'config' must be a JSON object")
             check_config(saved, cfg, f"executor {stem}")
         if not models:
-            raise FileNotFoundError(f"no executor models (k1.pt ... or k1/best/policy.pt) in {folder}")
+            raise MissingFileError(f"no executor models (k1.pt ... or k1/best/policy.pt) in {folder}")
         return cls(models, cfg, k_max)
 
     def reset(self, seed: int | None = None) -> None:
@@ -204,7 +204,7 @@ class Hierarchical(Policy):
         meta_file = folder / "config.json"
         if not meta_file.is_file():
             hint = "train one with scripts/train_coordinator.py" if path is None else ""
-            raise FileNotFoundError(f"no hierarchical policy at {folder} (config.json missing) {hint}")
+            raise MissingFileError(f"no hierarchical policy at {folder} (config.json missing) {hint}")
         try:
             meta = read_json(meta_file, "hierarchy description", ("config",),
                              "restore the policy folder or ship it again")
@@ -220,7 +220,7 @@ class Hierarchical(Policy):
         stem = next((f for f in (folder / "coordinator", folder / "best" / "policy")
                      if f.with_suffix(".pt").is_file()), None)
         if stem is None:
-            raise FileNotFoundError(f"no coordinator model (coordinator.pt or best/policy.pt) in {folder}")
+            raise MissingFileError(f"no coordinator model (coordinator.pt or best/policy.pt) in {folder}")
         ex_dir = Path(meta.get("executors", "executors"))
         if not ex_dir.is_absolute():
             ex_dir = folder / ex_dir  # relative to the policy folder

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from amot_mj.errors import FileFormatError
+from amot_mj.errors import FileFormatError, MissingFileError
 from amot_mj.io import (
     MAX_JSON_BYTES,
     atomic_torch_save,
@@ -200,7 +200,7 @@ def load_policy(stem: Path):
     pt, js = stem.with_suffix(".pt"), stem.with_suffix(".json")
     for f in (pt, js):
         if not f.is_file():
-            raise FileNotFoundError(f"policy file {f} is missing")
+            raise MissingFileError(f"policy file {f} is missing")
     fix = "re-export the policy (scripts/ship_policies.py) or retrain it"
     try:
         meta = read_json(js, "policy description", POLICY_KEYS, fix)

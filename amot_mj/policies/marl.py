@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from amot_mj.errors import FileFormatError
+from amot_mj.errors import FileFormatError, MissingFileError
 from amot_mj.io import load_weights, read_json
 from amot_mj.policies.base import Policy, stack_observations
 from amot_mj.policies.io import PolicyLoadError
@@ -30,7 +30,7 @@ def _policy_stem(method: str, env, path) -> Path:
     algo = "mappo" if method == "mappo_bc" else method
     extra = " --bc-steps 140000" if method == "mappo_bc" else ""
     hint = f"train one with scripts/train_marl.py --algo {algo} --preset {env.cfg.name}{extra}"
-    raise FileNotFoundError(f"no {method} policy (policy.pt, best/policy.pt or final/policy.pt) "
+    raise MissingFileError(f"no {method} policy (policy.pt, best/policy.pt or final/policy.pt) "
                             f"in {folder}; {hint}")
 
 

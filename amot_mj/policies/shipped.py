@@ -17,6 +17,7 @@ from pathlib import Path
 
 from amot_mj.assets import assets_dir
 from amot_mj.config import Config
+from amot_mj.errors import MissingFileError, UsageError
 from amot_mj.policies.io import PolicyLoadError
 
 # What a policy was trained for: cameras and targets, where the cameras stand, their optics and
@@ -64,11 +65,11 @@ def differences(saved: dict, cfg: Config, fields=TRAINED_FOR) -> dict[str, tuple
 def find_shipped(method: str, cfg: Config) -> Path:
     """The folder of the ``method`` policy shipped for ``cfg``'s settings (see module doc).
 
-    Raises FileNotFoundError when nothing is shipped for ``method``, and PolicyLoadError naming
+    Raises MissingFileError (a FileNotFoundError) when nothing is shipped for ``method``, and PolicyLoadError naming
     the closest shipped policy and the fields that differ when none was trained for ``cfg``.
     """
     if method not in DESCRIPTION:
-        raise ValueError(f"no shipped policies for method {method!r}; "
+        raise UsageError(f"no shipped policies for method {method!r}; "
                          f"shipped: {sorted(DESCRIPTION)}")
     root = assets_dir() / "policies" / method
     folders = sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
@@ -90,7 +91,7 @@ def find_shipped(method: str, cfg: Config) -> Path:
             closest = (folder.name, diff)
     hint = f"train one with {TRAIN_HINT[method]}, or pass path= (--path) to a run of your own"
     if closest is None:
-        raise FileNotFoundError(f"no {method} policy is shipped in {root}; {hint}")
+        raise MissingFileError(f"no {method} policy is shipped in {root}; {hint}")
     what = "; ".join(f"{f} (saved {a}, yours {b})" for f, (a, b) in closest[1].items())
     raise PolicyLoadError(f"no shipped {method} policy was trained for the settings of "
                           f"{cfg.name!r}; the closest, {closest[0]}, differs in {what}; {hint}")

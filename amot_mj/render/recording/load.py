@@ -4,6 +4,7 @@ checked against the format and the recording's own config and XML before its byt
 from __future__ import annotations
 
 import math
+import tokenize
 import zipfile
 import zlib
 from pathlib import Path
@@ -54,7 +55,9 @@ class _Reader:
                 shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
             else:
                 raise self.fail(f"member {key!r} has .npy version {version}")
-        except (ValueError, EOFError, OSError, zipfile.BadZipFile, zlib.error) as err:
+        except (ValueError, SyntaxError, TypeError, tokenize.TokenError, EOFError, OSError,
+                zipfile.BadZipFile, zlib.error) as err:  # numpy tokenizes and evaluates the
+            # header's dict as a Python literal
             f.close()
             raise self.fail(f"member {key!r} has no valid .npy header ({err})") from None
         if dtype.hasobject or dtype.kind != kind or len(shape) != ndim:
