@@ -1,7 +1,8 @@
 """Property-based tests: every outcome is a valid result or the project's error, never another
 exception. The config loader on random YAML; the action checks of the four environments on
 random actions; the policy and recording loaders on mutated files (byte flips, truncations,
-enlarged headers)."""
+enlarged headers). The loaders get 2,000 examples each; the other loaders and the library's
+entry points are in ``tests/test_loader_fuzz.py``."""
 
 import io
 import json
@@ -22,6 +23,20 @@ ROOT = Path(__file__).resolve().parents[1]
 FIELDS = [f for f in Config.__dataclass_fields__]
 FAST = settings(max_examples=60, deadline=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+# the loaders: 2,000 examples each (a loader fuzzed by two tests: 1,000 each), derived from a
+# fixed seed so that every run tries the same files
+LOADER = settings(max_examples=2000, deadline=None, derandomize=True, database=None,
+                  suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
+                                         HealthCheck.data_too_large])
+HALF = settings(LOADER, max_examples=1000)
+_SPOTS: dict = {}
+
+
+def spot(factory, name: str) -> Path:
+    """One folder per test for all its examples (a folder each would leave thousands)."""
+    if name not in _SPOTS:
+        _SPOTS[name] = factory.mktemp(name)
+    return _SPOTS[name]
 
 scalars = st.one_of(st.none(), st.booleans(), st.integers(-10 ** 12, 10 ** 12),
                     st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=12))
@@ -31,10 +46,10 @@ values = st.recursive(scalars, lambda inner: st.one_of(st.lists(inner, max_size=
                       max_leaves=12)
 
 
-@FAST
+@HALF
 @given(st.dictionaries(st.sampled_from(FIELDS + ["bogus"]), values, max_size=4))
 def test_config_loader_on_random_yaml(tmp_path_factory, data):
-    f = tmp_path_factory.mktemp("cfg") / "c.yaml"
+    f = spot(tmp_path_factory, "cfg") / "c.yaml"
     f.write_text(yaml.safe_dump(data))
     try:
         cfg = load_config(f)
@@ -43,10 +58,10 @@ def test_config_loader_on_random_yaml(tmp_path_factory, data):
     assert isinstance(cfg, Config) and cfg == Config(**{**cfg.__dict__})
 
 
-@FAST
+@HALF
 @given(st.binary(max_size=300))
 def test_config_loader_on_random_bytes(tmp_path_factory, text):
-    f = tmp_path_factory.mktemp("cfg") / "c.yaml"
+    f = spot(tmp_path_factory, "cfg") / "c.yaml"
     f.write_bytes(text)
     try:
         load_config(f)
@@ -141,12 +156,12 @@ def policy_files(tmp_path_factory):
     return d / "k1"
 
 
-@FAST
+@LOADER
 @given(st.data())
 def test_policy_loader_on_mutated_files(policy_files, tmp_path_factory, data):
     from amot_mj.policies.io import PolicyLoadError, load_policy
 
-    d = tmp_path_factory.mktemp("mut")
+    d = spot(tmp_path_factory, "mut")
     stem = d / "k1"
     which = data.draw(st.sampled_from([".pt", ".json", "header"]))
     pt, js = policy_files.with_suffix(".pt").read_bytes(), policy_files.with_suffix(".json").read_text()
@@ -201,7 +216,7 @@ def enlarge_header(data: bytes, draw) -> bytes:
     return out.getvalue()
 
 
-@FAST
+@LOADER
 @given(st.data())
 def test_recording_loader_on_mutated_files(recording_bytes, tmp_path_factory, data):
     from amot_mj.render.recording import RecordingError, load_recording
@@ -209,7 +224,7 @@ def test_recording_loader_on_mutated_files(recording_bytes, tmp_path_factory, da
     which = data.draw(st.sampled_from(["bytes", "header"]))
     blob = mutate(recording_bytes, data.draw) if which == "bytes" else \
         enlarge_header(recording_bytes, data.draw)
-    path = tmp_path_factory.mktemp("mut") / "r.npz"
+    path = spot(tmp_path_factory, "mutrec") / "r.npz"
     path.write_bytes(blob)
     try:
         rec = load_recording(path)
