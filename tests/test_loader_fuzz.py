@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from amot_mj.errors import AmotError
@@ -236,6 +236,8 @@ anything = st.one_of(values, st.binary(max_size=8), st.sampled_from(
 @LOADER
 @given(anything, st.dictionaries(st.sampled_from(["bogus", "k", "path", "k_max"]),
                                  anything, max_size=2))
+@example("hrl", {"path": "x" * 300})  # found by this test: a path too long to look up
+@example("mappo", {"path": "a\0b"})
 def test_make_policy_with_any_arguments(team_env, name, options):
     from amot_mj.policies import make_policy
 
@@ -245,6 +247,8 @@ def test_make_policy_with_any_arguments(team_env, name, options):
 
 @LOADER
 @given(anything, anything)
+@example("x" * 300, b"")  # found by this test: a name too long to look up, a NUL, k=b''
+@example("\0", 1)
 def test_env_constructors_and_load_config_with_any_arguments(cfg, other):
     from amot_mj.config import load_config
     from amot_mj.envs import CoordinatorEnv, ExecutorEnv, MultiCameraEnv

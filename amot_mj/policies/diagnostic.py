@@ -32,10 +32,9 @@ from gymnasium import spaces
 
 from amot_mj.assets import assets_dir
 from amot_mj.control import ScriptedExecutor
+from amot_mj.policies.names import DIAGNOSTICS  # noqa: F401 - the report reads them here too
 from amot_mj.policies.oracle import OracleSolver
 
-DIAGNOSTICS = ("hrl-oracle-assign", "scripted-oracle-assign", "midrange-oracle-assign",
-               "scripted-pair-assign")
 SCRIPTED = {"scripted-oracle-assign": "mean", "midrange-oracle-assign": "midrange",
             "scripted-pair-assign": "mean"}  # diagnostic -> the scripted tracker's centre
 

@@ -11,3 +11,6 @@ NAMES = {"fixed": "Fixed cameras", "greedy": "Greedy",
          "midrange-oracle-assign": "Oracle assignment + midrange tracker",
          "scripted-pair-assign": "best-angle pair rule + scripted tracker"}
 ORDER = ("greedy", "scripted", "maddpg", "mappo", "mappo_bc", "hrl", "hrl_bc", "oracle")
+# the diagnostic methods (`amot_mj.policies.diagnostic`): where a remaining gap of the hierarchy lies
+DIAGNOSTICS = ("hrl-oracle-assign", "scripted-oracle-assign", "midrange-oracle-assign",
+               "scripted-pair-assign")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from amot_mj.errors import UsageError
-from amot_mj.policies.diagnostic import DIAGNOSTICS
+from amot_mj.policies.names import DIAGNOSTICS
 
 METHODS = ("fixed", "greedy", "scripted", "oracle", "hrl", "mappo", "mappo_bc", "maddpg",
            *DIAGNOSTICS)
@@ -24,24 +24,23 @@ def make_policy(name: str, env, path=None, **kwargs):
     (`amot_mj.threads`): the networks are small, and more threads only oversubscribe the cores.
     """
     import os
+    import sys
 
     from amot_mj import threads
-    from amot_mj.envs.multi_camera import MultiCameraEnv
-    from amot_mj.policies.fixed import Fixed
-    from amot_mj.policies.greedy import Greedy
-    from amot_mj.policies.oracle import Oracle
 
     if not isinstance(name, str):
         raise UsageError(f"make_policy: name must be a str (one of {', '.join(METHODS)}), got "
                          f"{type(name).__name__} {name!r:.60}")
-    if not isinstance(env, MultiCameraEnv):
+    envs = sys.modules.get("amot_mj.envs.multi_camera")  # not loaded: env cannot be one
+    if envs is None or not isinstance(env, envs.MultiCameraEnv):
         raise UsageError(f"make_policy: env must be an amot_mj.MultiCameraEnv (every method acts "
                          f"for the whole camera team), got {type(env).__name__}")
     if path is not None and not isinstance(path, (str, os.PathLike)):
         raise UsageError(f"make_policy: path must be a str or os.PathLike (a run or policy "
                          f"folder), got {type(path).__name__}")
-    builders = {"fixed": Fixed, "greedy": Greedy, "oracle": Oracle}
-    if kwargs and name in METHODS and name not in builders:
+    if path is not None:
+        _check_lookup(path)
+    if kwargs and name in METHODS and name not in ("fixed", "greedy", "oracle"):
         raise UsageError(f"method {name!r} takes no option(s) {sorted(kwargs)}; its options: "
                          "none")
     if name not in METHODS:
@@ -65,6 +64,11 @@ def make_policy(name: str, env, path=None, **kwargs):
         return make_diagnostic(name, env, path)
     if path is not None:
         raise UsageError(f"method {name!r} needs no trained weights; drop path={path!r}")
+    from amot_mj.policies.fixed import Fixed
+    from amot_mj.policies.greedy import Greedy
+    from amot_mj.policies.oracle import Oracle
+
+    builders = {"fixed": Fixed, "greedy": Greedy, "oracle": Oracle}
     import inspect
 
     params = inspect.signature(builders[name]).parameters
@@ -73,3 +77,22 @@ def make_policy(name: str, env, path=None, **kwargs):
         raise UsageError(f"method {name!r} takes no option(s) {unknown}; its options: "
                          f"{[k for k in params if k != 'env'] or 'none'}")
     return builders[name](env, **kwargs)
+
+
+def _check_lookup(path) -> None:
+    """UsageError where ``path`` cannot even be looked up (a NUL in it, a name longer than the
+    filesystem allows); a path that is simply missing is named by the method's loader."""
+    import errno
+    import os
+
+    text = os.fsdecode(path)
+    if "\0" in text:
+        raise UsageError(f"make_policy: path {text[:80]!r} holds a NUL character, which no path "
+                         "may; give a run or policy folder")
+    try:
+        os.stat(text)
+    except OSError as err:
+        if err.errno not in (errno.ENOENT, errno.ENOTDIR):
+            raise UsageError(f"make_policy: path {text[:80]!r}{'...' if len(text) > 80 else ''} "
+                             f"cannot be looked up ({err.strerror}); give a run or policy "
+                             "folder") from None
