@@ -11,7 +11,7 @@ from gymnasium import spaces
 from amot_mj.config import Config, from_dict
 from amot_mj.control import select_assigned
 from amot_mj.encoding import rp_bounds
-from amot_mj.errors import FileFormatError
+from amot_mj.errors import FileFormatError, MissingFileError
 from amot_mj.io import read_json
 from amot_mj.policies.base import Policy, stack_observations
 from amot_mj.policies.io import PolicyLoadError, load_policy
@@ -129,19 +129,18 @@ class ExecutorBank:
     @classmethod
     def load(cls, folder: Path, cfg: Config, k_max: int | None = None) -> ExecutorBank:
         """From a folder with ``k1.pt/.json, k2...`` (shipped) or ``k1/best/policy.pt`` (a run)."""
+        from amot_mj.runtime.run_folders import executor_stems
+
         folder = Path(folder)
         models = {}
-        for k in range(1, 9):
-            for stem in (folder / f"k{k}", folder / f"k{k}" / "best" / "policy"):
-                if stem.with_suffix(".pt").is_file():
-                    models[k] = load_policy(stem)
-                    saved = models[k].meta.get("config", {})
-                    if not isinstance(saved, dict):
-                        raise PolicyLoadError(f"{stem}.json: 'config' must be a JSON object")
-                    check_config(saved, cfg, f"executor {stem}")
-                    break
+        for k, stem in executor_stems(folder).items():
+            models[k] = load_policy(stem)
+            saved = models[k].meta.get("config", {})
+            if not isinstance(saved, dict):
+                raise PolicyLoadError(f"{stem}.json: 'config' must be a JSON object")
+            check_config(saved, cfg, f"executor {stem}")
         if not models:
-            raise FileNotFoundError(f"no executor models (k1.pt ... or k1/best/policy.pt) in {folder}")
+            raise MissingFileError(f"no executor models (k1.pt ... or k1/best/policy.pt) in {folder}")
         return cls(models, cfg, k_max)
 
     def reset(self, seed: int | None = None) -> None:
@@ -206,7 +205,7 @@ class Hierarchical(Policy):
         meta_file = folder / "config.json"
         if not meta_file.is_file():
             hint = "train one with scripts/train_coordinator.py" if path is None else ""
-            raise FileNotFoundError(f"no hierarchical policy at {folder} (config.json missing) {hint}")
+            raise MissingFileError(f"no hierarchical policy at {folder} (config.json missing) {hint}")
         try:
             meta = read_json(meta_file, "hierarchy description", ("config",),
                              "restore the policy folder or ship it again")
@@ -222,7 +221,7 @@ class Hierarchical(Policy):
         stem = next((f for f in (folder / "coordinator", folder / "best" / "policy")
                      if f.with_suffix(".pt").is_file()), None)
         if stem is None:
-            raise FileNotFoundError(f"no coordinator model (coordinator.pt or best/policy.pt) in {folder}")
+            raise MissingFileError(f"no coordinator model (coordinator.pt or best/policy.pt) in {folder}")
         ex_dir = Path(meta.get("executors", "executors"))
         if not ex_dir.is_absolute():
             ex_dir = folder / ex_dir  # relative to the policy folder

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from amot_mj.errors import FileFormatError
+from amot_mj.errors import FileFormatError, MissingFileError
 from amot_mj.io import load_weights, read_json
 from amot_mj.policies.base import Policy, stack_observations
 from amot_mj.policies.io import PolicyLoadError
@@ -30,7 +30,7 @@ def _policy_stem(method: str, env, path) -> Path:
     algo = "mappo" if method == "mappo_bc" else method
     extra = " --bc-steps 140000" if method == "mappo_bc" else ""
     hint = f"train one with scripts/train_marl.py --algo {algo} --preset {env.cfg.name}{extra}"
-    raise FileNotFoundError(f"no {method} policy (policy.pt, best/policy.pt or final/policy.pt) "
+    raise MissingFileError(f"no {method} policy (policy.pt, best/policy.pt or final/policy.pt) "
                             f"in {folder}; {hint}")
 
 
@@ -39,8 +39,7 @@ class MARLPolicy(Policy):
 
     def __init__(self, env, algo: str, path=None):
         super().__init__(env)
-        from amot_mj.policies.networks import BatchedActors, MADDPGPolicy, MAPPOActor, MAPPOPolicy
-        from amot_mj.policies.source import learned
+        from amot_mj.policies.source import learned  # torch-free
 
         self.name = algo
         stem = _policy_stem(algo, env, path)
@@ -66,6 +65,8 @@ class MARLPolicy(Policy):
             raise PolicyLoadError(f"{algo} policy {stem} was trained for other settings "
                                   f"(saved, environment): {diff}")
         n, m, h = meta["n_cameras"], meta["n_targets"], meta["hidden"]
+        from amot_mj.policies.networks import BatchedActors, MADDPGPolicy, MAPPOActor, MAPPOPolicy
+
         try:
             if algo == "mappo":
                 actor = MAPPOActor(n, m, h)
