@@ -19,8 +19,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from amot_mj.config_files import MAX_PATH_CHARS, check_config_path, read_yaml
 from amot_mj.errors import ConfigError, UsageError
 from amot_mj.layouts import LayoutSpec, layout_spec, perimeter_mounts
 from amot_mj.occluders import check_mounts, occluder_dict
@@ -356,7 +355,7 @@ def load_config(preset: str | Path = "n4m5", **overrides: Any) -> Config:
     if str(preset) in ALL_PRESETS:
         path = PRESET_DIR / f"{preset}.yaml"
     else:
-        _check_config_path(path)
+        check_config_path(path, ALL_PRESETS)
         if path.suffix.lower() in (".yaml", ".yml") or os.sep in str(preset):
             if path.is_dir():
                 raise ConfigError(f"config {str(preset)!r} is a folder; give a YAML file in it, or "
@@ -372,50 +371,3 @@ def load_config(preset: str | Path = "n4m5", **overrides: Any) -> Config:
     data.setdefault("name", path.stem)
     base = from_dict(data)  # the file alone must be a valid config: an override never hides a bad
     return base if not overrides else from_dict({**data, **overrides})  # value in it
-
-
-def _check_config_path(path: Path) -> None:
-    """ConfigError where the filesystem cannot even look ``path`` up (a NUL in it, a name
-    longer than the filesystem allows, a loop of links); a missing file is named by the
-    caller."""
-    import errno
-
-    if "\0" in str(path):
-        raise ConfigError(f"config {str(path)[:80]!r} holds a NUL character, which no path "
-                          f"may; use one of the presets {ALL_PRESETS} or a path to a YAML file")
-    try:
-        path.stat()
-    except OSError as err:
-        if err.errno not in (errno.ENOENT, errno.ENOTDIR):
-            text = str(path)
-            raise ConfigError(f"config {text[:80]!r}{'...' if len(text) > 80 else ''} cannot be "
-                              f"looked up ({err.strerror}); use one of the presets "
-                              f"{ALL_PRESETS} or a path to a YAML file") from None
-
-
-MAX_YAML_BYTES = 1 << 20  # a config file (the presets are under 2 kB)
-MAX_PATH_CHARS = 4096  # a config path (Linux's PATH_MAX)
-
-
-def read_yaml(path: Path) -> dict:
-    """A YAML file's mapping: at most `MAX_YAML_BYTES`, not empty, no key twice, no alias
-    (`amot_mj.io.parse_yaml`); ConfigError."""
-    from amot_mj.io import parse_yaml
-
-    try:
-        size = path.stat().st_size
-        if size > MAX_YAML_BYTES:
-            raise ConfigError(f"config file {path} has {size} bytes, more than the "
-                              f"{MAX_YAML_BYTES} allowed; is it a config?")
-        data = parse_yaml(path.read_text())
-    except ConfigError as err:
-        raise ConfigError(f"config file {path}: {err}") from None
-    except (yaml.YAMLError, OSError, UnicodeDecodeError, RecursionError) as e:
-        raise ConfigError(f"cannot parse config file {path}: {' '.join(str(e).split())[:300]}") \
-            from None
-    if data is None:
-        raise ConfigError(f"config file {path} is empty; give at least one field (e.g. name: "
-                          f"{path.stem}), or use a preset")
-    if not isinstance(data, dict):
-        raise ConfigError(f"config file {path} must hold a mapping of field: value")
-    return data

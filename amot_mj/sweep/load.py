@@ -50,7 +50,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
         raise ConfigError(f"sweep file {path} is a directory; give a sweep YAML file "
                           "(sweeps/*.yaml)")
     try:
-        from amot_mj.config import MAX_YAML_BYTES
+        from amot_mj.config_files import MAX_YAML_BYTES
 
         if path.stat().st_size > MAX_YAML_BYTES:
             raise ConfigError(f"sweep file {path} has {path.stat().st_size} bytes, more than the "
