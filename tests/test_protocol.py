@@ -13,6 +13,7 @@ import pytest
 
 from amot_mj.errors import ConfigError, ProtocolError
 from amot_mj.report import check_frozen, freeze_protocol
+from amot_mj.report.freeze import checkout_identity, code_digest
 from amot_mj.sweep import MethodSpec, SweepSpec, load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -94,14 +95,30 @@ def test_no_freeze_over_uncommitted_code_or_outside_a_checkout(repo, tmp_path):
     with pytest.raises(ProtocolError, match=r"uncommitted changes \(amot_mj/new.py\).*commit"):
         freeze_protocol(sweep, tmp_path / "res", root=repo)
     assert not (tmp_path / "res" / "protocol.json").exists()
-    wheel = tmp_path / "site-packages"  # an installed package: no git checkout around it
-    shutil.copytree(repo / "amot_mj", wheel / "amot_mj")
-    with pytest.raises(ProtocolError, match="not in a git checkout"):
-        freeze_protocol(sweep, tmp_path / "res2", root=wheel)
-    inner = repo / "sub"  # a folder inside a checkout is not the checkout's root either
+
+    inner = repo / "sub"  # a folder inside a checkout is not the checkout's root: no git identity
     (inner / "amot_mj").mkdir(parents=True)
-    with pytest.raises(ProtocolError, match="not in a git checkout"):
-        freeze_protocol(sweep, tmp_path / "res3", root=inner)
+    (inner / "amot_mj" / "x.py").write_text("X = 1\n")
+    assert checkout_identity(inner)["code_tree"] is None
+
+
+def test_an_installed_package_is_frozen_and_checked_by_its_files(repo, tmp_path):
+    """Outside a git checkout (an installed wheel) the package's files identify the code: a
+    freeze there records them, and a changed file is refused; a checkout's freeze is never
+    checked from outside one."""
+    sweep = repo / "sweeps" / "s.yaml"
+    wheel = tmp_path / "site-packages"
+    shutil.copytree(repo / "amot_mj", wheel / "amot_mj")
+    rec = freeze_protocol(sweep, tmp_path / "res", root=wheel)
+    assert rec["code_tree"] is None and rec["commit"] is None
+    assert rec["code_sha256"] == code_digest(wheel)
+    check_frozen(rec, sweep, root=wheel)  # the same files: admitted
+    (wheel / "amot_mj" / "x.py").write_text("X = 2\n")
+    with pytest.raises(ProtocolError, match="installed package's files"):
+        check_frozen(rec, sweep, root=wheel)
+    in_repo = freeze_protocol(sweep, tmp_path / "res2", root=repo)
+    with pytest.raises(ProtocolError, match="frozen in a git checkout"):
+        check_frozen(in_repo, sweep, root=wheel)
 
 
 def test_table_one_v1s_record_is_read_but_admits_no_new_test_evaluation(tmp_path):

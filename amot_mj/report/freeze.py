@@ -2,10 +2,13 @@
 first evaluated, and checked before any evaluation of it.
 
 A freeze records the sweep file's sha256, the git tree hash of ``amot_mj/`` at ``HEAD``
-(``git rev-parse HEAD:amot_mj``) and the commit. It is refused from a checkout with uncommitted
-changes under ``amot_mj/``, and from anywhere that is not a git checkout of the project (an
-installed wheel): there the code cannot be identified, and there is no override. A test split
-is evaluated only while all three match the checkout (`check_frozen`).
+(``git rev-parse HEAD:amot_mj``), the commit, and ``code_sha256``, a hash of every file of the
+``amot_mj`` package. It is refused from a checkout with uncommitted changes under ``amot_mj/``.
+Where the package is not in a git checkout of the project (an installed wheel), the tree hash and
+the commit are null and the package's files identify the code. A test split is evaluated only
+while the record matches (`check_frozen`): the sweep file's sha256 always; the tree hash and the
+commit where the record has them (a freeze in a checkout is checked only from a checkout), the
+package's files otherwise.
 
 A record of the first protocol (Table I v1's) holds the sweep file's sha256 and the commit
 only: it is still read (a report under the same sweep file tabulates its evaluations on file),
@@ -20,7 +23,7 @@ from pathlib import Path
 
 from amot_mj.errors import ProtocolError
 
-FIELDS = ("sweep_sha256", "code_tree", "commit")  # what a freeze records and a check compares
+FIELDS = ("sweep_sha256", "code_tree", "commit")  # what a check compares in a checkout
 
 
 def package_root() -> Path:
@@ -38,27 +41,36 @@ def _git(root: Path, *args: str) -> str | None:
     return r.stdout.strip() if r.returncode == 0 else None
 
 
+def code_digest(root: Path) -> str:
+    """The sha256 over every file of ``root``/amot_mj (relative path and bytes, in path order;
+    caches left out): the code's identity where git cannot give one."""
+    pkg, h = Path(root) / "amot_mj", hashlib.sha256()
+    for f in sorted(p for p in pkg.rglob("*") if p.is_file() and "__pycache__" not in p.parts
+                    and p.suffix not in (".pyc", ".pyo")):
+        h.update(f.relative_to(pkg).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
 def checkout_identity(root: Path | None = None) -> dict:
-    """{"code_tree", "commit"} of the git checkout at ``root`` (default: `package_root`).
+    """{"code_tree", "commit", "code_sha256"} of the code at ``root`` (default: `package_root`):
+    the git tree hash and commit of a checkout (both None where ``root`` is not the top of a git
+    checkout holding ``amot_mj/``, such as an installed wheel), and `code_digest`.
 
     Raises:
-        ProtocolError: ``root`` is not the top of a git checkout holding ``amot_mj/`` (an
-            installed wheel), or ``amot_mj/`` has uncommitted changes.
+        ProtocolError: ``amot_mj/`` of a checkout has uncommitted changes.
     """
     root = Path(root or package_root()).resolve()
     top = _git(root, "rev-parse", "--show-toplevel")
     tree = _git(root, "rev-parse", "HEAD:amot_mj")
-    if top is None or Path(top).resolve() != root or not tree:
-        raise ProtocolError(f"amot_mj at {root / 'amot_mj'} is not in a git checkout of the "
-                            "project (an installed wheel?): a frozen protocol records the code's "
-                            "git tree hash, so a test split is frozen and evaluated only from a "
-                            "git checkout; clone the repository and run the report there")
+    if top is None or Path(top).resolve() != root or not tree:  # an installed package
+        return {"code_tree": None, "commit": None, "code_sha256": code_digest(root)}
     dirty = _git(root, "status", "--porcelain", "--", "amot_mj")
     if dirty is None or dirty:
         files = ", ".join(line[3:] for line in (dirty or "?").splitlines()[:5])
         raise ProtocolError(f"amot_mj/ has uncommitted changes ({files}): the frozen protocol "
                             "hashes the committed code; commit (or stash) them, then report")
-    return {"code_tree": tree, "commit": _git(root, "rev-parse", "HEAD")}
+    return {"code_tree": tree, "commit": _git(root, "rev-parse", "HEAD"),
+            "code_sha256": code_digest(root)}
 
 
 def sweep_digest(sweep_file) -> str:
@@ -87,9 +99,16 @@ def check_frozen(rec: dict, sweep_file, root: Path | None = None, where="protoco
     now = {"sweep_sha256": sweep_digest(sweep_file), **checkout_identity(root)}
     what = {"sweep_sha256": ("the sweep file's sha256", f"restore the sweep file it froze "
                              f"({rec.get('sweep_file')})"),
-            "code_tree": ("the git tree of amot_mj/", f"check out commit {rec['commit']}"),
-            "commit": ("the commit", f"check out commit {rec['commit']}")}
-    for k in FIELDS:
+            "code_tree": ("the git tree of amot_mj/", f"check out commit {rec.get('commit')}"),
+            "commit": ("the commit", f"check out commit {rec.get('commit')}"),
+            "code_sha256": ("the installed package's files (no git checkout)",
+                            "install the package it froze")}
+    if rec.get("code_tree") is not None and now["code_tree"] is None:
+        raise ProtocolError(f"{where} was frozen in a git checkout (commit {rec.get('commit')}); "
+                            "this amot_mj is not in one, so its code cannot be compared: clone "
+                            "the repository, check out that commit and report there")
+    keys = FIELDS if rec.get("code_tree") is not None else ("sweep_sha256", "code_sha256")
+    for k in keys:
         if rec.get(k) != now[k]:
             label, fix = what[k]
             raise ProtocolError(f"{where} froze {label} {str(rec.get(k))[:12]}, this checkout "
