@@ -10,7 +10,7 @@ from mkdocs.structure.files import File
 
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ("videos/*.png", "videos/*.mp4", "results/table1/*.png", "results/table1_earlier/*.png", "results/occluders/*.png",
-           "results/reconstruction/*.png", "results/bench_train/*.png")
+           "results/reconstruction/*.png", "results/bench_train/*.png", "results/maddpg_diagnosis/*.png")
 
 
 def on_files(files, config):

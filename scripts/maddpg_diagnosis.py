@@ -17,8 +17,9 @@ its final checkpoints are evaluated on 30 episodes of the development evaluation
 
 Resumable: a run folder with ``summary.json`` is done; one with a checkpoint resumes from it (its
 replay buffer refills). Run folders live under ``runs/maddpg_diagnosis/`` (not committed);
-``results/maddpg_diagnosis/`` gets ``summary.json``, each run's ``validation.csv`` and
-``config.json``, every evaluation's per-episode JSON, ``curves.png`` and ``bars.png``.
+``results/maddpg_diagnosis/`` gets ``summary.json``, each run's ``validation.csv``,
+``summary.json`` and ``config.json`` (``trainings/<run>/``), every evaluation's per-episode JSON
+(``eval/``), ``curves.png`` and ``bars.png``.
 """
 
 from __future__ import annotations
@@ -122,8 +123,15 @@ def evaluate(method: str, out: Path, split: str, episodes: int, path: Path | Non
 
 
 def vdm2c(res: dict) -> dict:
-    """The mean and std over episodes of a result's VDM2C (percent), and its seeds."""
-    return {"mean": res["vdm2c"]["mean"], "std": res["vdm2c"]["std"], "seeds": res["seeds"]}
+    """The mean and std over episodes of a result's VDM2C (percent), its seeds and episodes."""
+    return {"mean": res["vdm2c"]["mean"], "std": res["vdm2c"]["std"], "seeds": res["seeds"],
+            "episodes": [100 * v for v in res["per_episode"]["vdm2c"]]}
+
+
+def paired(a: dict, b: dict) -> dict:
+    """``a`` minus ``b`` over the same episodes: the mean and its standard error."""
+    d = np.array(a["episodes"]) - np.array(b["episodes"])
+    return {"mean": float(d.mean()), "se": float(d.std(ddof=1) / np.sqrt(len(d)))}
 
 
 def curve(run_dir: Path) -> tuple[list[int], list[float]]:
@@ -145,7 +153,7 @@ def report(names: list[str], runs: Path, out: Path) -> dict:
             continue
         steps, val = curve(run_dir)
         half = [v for s, v in zip(steps, val, strict=True) if s > TOTAL_STEPS / 2]
-        keep = out / "runs" / name
+        keep = out / "trainings" / name
         keep.mkdir(parents=True, exist_ok=True)
         for f in ("validation.csv", "config.json", "summary.json"):
             shutil.copy(run_dir / f, keep / f)
@@ -160,6 +168,11 @@ def report(names: list[str], runs: Path, out: Path) -> dict:
             "val_best": max(val), "val_final": val[-1],
             "val_second_half_std": float(np.std(half)), "val_steps": steps, "val_vdm2c": val,
             "wall_s": summary["wall_s"]}
+    for r in rows.values():  # the same development episodes: paired against the baseline
+        for key in ("best", "final"):
+            if "base" in rows:
+                r[key]["minus_base"] = paired(r[key], rows["base"]["best"])
+            r[key]["minus_greedy"] = paired(r[key], greedy_dev)
     res = {"preset": PRESET, "total_steps": TOTAL_STEPS, "seed": 0, "eval_every": EVAL_EVERY,
            "val_episodes": VAL_EPISODES, "dev_split": DEV_SPLIT, "dev_episodes": DEV_EPISODES,
            "baseline": BASE, "critic_lr": "2 x actor_lr",
@@ -196,8 +209,8 @@ def figures(res: dict, out: Path) -> None:
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel(f"validation VDM2C ({res['val_episodes']} episodes)")
-    lo = min(min(r["val_vdm2c"][1:] or r["val_vdm2c"]) for r in rows.values()) if rows else 0
-    axes[0].set_ylim(max(0, lo - 2), None)
+    top = max([max(r["val_vdm2c"]) for r in rows.values()] + [res["greedy"]["validation"]["mean"]])
+    axes[0].set_ylim(top - 35, top + 2)  # points further down run off the panel (the table has them)
     fig.tight_layout()
     fig.savefig(out / "curves.png", dpi=120)
     plt.close(fig)

@@ -58,6 +58,43 @@ def paired_table(files: dict[str, str]) -> str:
     return caption + "\n\n" + _table(["A"] + presets, rows)
 
 
+def maddpg_diagnosis_table() -> str:
+    """MADDPG's factors one at a time (results/maddpg_diagnosis/summary.json, written by
+    scripts/maddpg_diagnosis.py): each run's best and final checkpoint on the development split,
+    the step of its best validation and its validation curve's spread over the second half."""
+    rel = "results/maddpg_diagnosis/summary.json"
+    d = _read(rel)
+    runs, g = _get(d, ("runs",), rel), _get(d, ("greedy", "dev"), rel)
+    rows, seen = [], set()
+    for factor, f in _get(d, ("factors",), rel).items():
+        for v, name in zip(f["values"], f["runs"], strict=True):
+            if name not in runs or (name == "base" and name in seen):
+                continue
+            seen.add(name)
+            r = runs[name]
+            label = (f"{factor}: {f['setting']} = {v:g}" if name != "base" else "**baseline**: "
+                     + ", ".join(f"{g['setting']} {d['baseline'][g['setting']]:g}"
+                                 for g in d["factors"].values()))
+            rows.append([label] + [f"{r[k]['mean']:.2f} ± {r[k]['std']:.2f}" for k in ("best", "final")]
+                        + [_pm(r[k][c]) for c in ("minus_greedy", "minus_base") for k in ("best", "final")]
+                        + [f"{r['best_step']:,}", f"{r['val_second_half_std']:.2f}"])
+    missing = d.get("missing") or []
+    note = (f" Not yet run: {', '.join(f'`{m}`' for m in missing)}." if missing else "")
+    return (f"VDM2C mean ± std over {plural(d['dev_episodes'], d['dev_split'] + ' episode')} "
+            f"(seeds from {g['seeds'][0]:,}; Greedy {g['mean']:.2f} ± {g['std']:.2f}), and each "
+            "checkpoint minus Greedy and minus the baseline's best checkpoint, paired on the same "
+            f"episodes (mean ± standard error); {d['preset']}, {d['total_steps']:,} control "
+            f"steps, training seed {d['seed']}, validation every {d['eval_every']:,} steps on "
+            f"{plural(d['val_episodes'], 'validation episode')}." + note + "\n\n" + _table(
+                ["run", "best checkpoint", "final checkpoint", "best − Greedy", "final − Greedy",
+                 "best − baseline", "final − baseline", "best at step",
+                 "validation std, 2nd half"], rows))
+
+
+def _pm(cell: dict) -> str:
+    return f"{cell['mean']:+.2f} ± {cell['se']:.2f}"
+
+
 PAIRED_MIDRANGE = {
     "`midrange-oracle-assign` (the midrange tracker itself)": "s5_midrange_tracker",
     "executors: clone the midrange tracker + PPO 30k": "s5_exec_mid_cov0",
