@@ -311,6 +311,8 @@ def serve(paths, web_port: int = 9090, grpc_port: int = 9876, block: bool = True
     for p in paths:
         if not Path(p).is_file():
             raise UsageError(f"cannot serve {p}: no such file")
+    for flag, port in (("--web-port", web_port), ("--grpc-port", grpc_port)):
+        _check_port_free(flag, port)  # the viewer itself may wait on a taken port for ever
     cmd = [sys.executable, "-m", "rerun", "--serve-web", "--bind", "127.0.0.1",
            "--web-viewer-port", str(web_port), "--port", str(grpc_port),
            *[str(p) for p in paths]]
@@ -337,6 +339,18 @@ def serve(paths, web_port: int = 9090, grpc_port: int = 9876, block: bool = True
                          f"above); if port {web_port} or {grpc_port} is taken, pick others with "
                          "--web-port and --grpc-port")
     return rc
+
+
+def _check_port_free(flag: str, port: int) -> None:
+    """UsageError naming ``flag`` where ``port`` on 127.0.0.1 is taken (tried with a bind)."""
+    import socket
+
+    with socket.socket() as s:
+        try:
+            s.bind(("127.0.0.1", int(port)))
+        except OSError as err:
+            raise UsageError(f"port {port} is taken ({err.strerror or err}); pick another with "
+                             f"{flag}") from None
 
 
 def stop_server(proc) -> None:
