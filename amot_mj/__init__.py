@@ -37,12 +37,15 @@ except ModuleNotFoundError as _err:
                               f"`{install_hint()}` (or activate its virtual environment)",
                               name="mujoco") from None
 except (ImportError, AttributeError, RuntimeError, OSError) as _err:
-    from amot_mj._gl import GL_HELP, GLUnavailableError, started_as_command
+    from amot_mj._gl import GL_HELP, GLUnavailableError, cwd_gone, started_as_command
 
-    _msg = GL_HELP.format(gl=os.environ.get("MUJOCO_GL"), err=repr(_err))
+    _gone = cwd_gone()  # imports then fail with a bare ENOENT, which is no GL problem
+    _msg = _gone or GL_HELP.format(gl=os.environ.get("MUJOCO_GL"), err=repr(_err))
     if started_as_command():  # `amot-mj ...` or scripts/*.py: one line, as every user error
         print(f"error: {_msg}", file=sys.stderr)
         raise SystemExit(2) from None
+    if _gone:
+        raise FileNotFoundError(_gone) from _err
     raise GLUnavailableError(_msg) from _err
 
 from importlib.metadata import PackageNotFoundError, version  # noqa: E402

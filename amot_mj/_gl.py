@@ -17,6 +17,17 @@ GL_HELP = ("MuJoCo could not set up offscreen OpenGL (MUJOCO_GL={gl!r}): {err}. 
 __all__ = ["GL_HELP", "GLUnavailableError", "import_dm_control", "started_as_command"]
 
 
+def cwd_gone() -> str | None:
+    """A message where this process's working directory was removed (Python's imports then fail
+    with a bare "No such file or directory"), else None."""
+    try:
+        os.getcwd()
+    except FileNotFoundError:
+        return ("the current working directory was removed while this process ran, so Python "
+                "cannot import from it; change to an existing folder (cd) and run again")
+    return None
+
+
 def started_as_command() -> bool:
     """Whether this Python runs one of the project's commands (``amot-mj``, ``python -m
     amot_mj.commands`` or a ``scripts/*.py`` of this source tree), not a user's own program."""

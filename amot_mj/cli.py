@@ -271,7 +271,10 @@ def run_main(main, argv=None) -> int:
     try:
         rc = main(argv)
     except (AmotError, *USER_OS_ERRORS) as err:
-        print(f"error: {one_line(err)}", file=sys.stderr)
+        from amot_mj._gl import cwd_gone
+
+        bare = isinstance(err, FileNotFoundError) and err.filename is None  # no path: the cwd?
+        print(f"error: {(bare and cwd_gone()) or one_line(err)}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # stdout's reader went away (`| head`): one line, no traceback
         _silence_stdout()

@@ -34,6 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from amot_mj.text import plural
+
 ROOT = Path(__file__).resolve().parent.parent
 PRESET = "n4m6"
 TOTAL_STEPS = 657_120 // 4  # a quarter of Table I's budget per preset
@@ -86,7 +88,7 @@ def train(name: str, runs: Path) -> None:
     with hold_run(run_dir):
         res = train_maddpg(load_config(PRESET), run_dir, hp, resume=resume, progress=False)
         atomic_write_json(run_dir / "summary.json", res)
-    print(f"{name}: {res['num_timesteps']} steps, {res['wall_s']:.0f} s", flush=True)
+    print(f"{name}: {plural(res['num_timesteps'], 'step')}, {res['wall_s']:.0f} s", flush=True)
 
 
 def train_all(names: list[str], runs: Path, jobs: int) -> None:
@@ -116,7 +118,9 @@ def evaluate(method: str, out: Path, split: str, episodes: int, path: Path | Non
         out.parent.mkdir(parents=True, exist_ok=True)
         cmd = [sys.executable, "-m", "amot_mj.commands", "evaluate", "--preset", PRESET,
                "--methods", method, "--split", split, "--episodes", str(episodes),
-               "--out", str(out), "--no-progress"] + ([] if path is None else ["--path", str(path)])
+               "--out", str(out), "--no-progress"]
+        if path is not None:  # relative to the repository: the results name no machine's path
+            cmd += ["--path", str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path)]
         subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
     (res,) = json.loads(out.read_text())["results"]  # one method
     return res
@@ -208,7 +212,7 @@ def figures(res: dict, out: Path) -> None:
         ax.set_xlabel("control steps (thousands)")
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel(f"validation VDM2C ({res['val_episodes']} episodes)")
+    axes[0].set_ylabel(f"validation VDM2C ({plural(res['val_episodes'], 'episode')})")
     top = max([max(r["val_vdm2c"]) for r in rows.values()] + [res["greedy"]["validation"]["mean"]])
     axes[0].set_ylim(top - 35, top + 2)  # points further down run off the panel (the table has them)
     fig.tight_layout()
@@ -224,7 +228,7 @@ def figures(res: dict, out: Path) -> None:
                capsize=2)
     ax.axhline(res["greedy"]["dev"]["mean"], color="k", ls="--", lw=1, label="Greedy")
     ax.set_xticks(x, names, rotation=45, ha="right", fontsize=8)
-    ax.set_ylabel(f"VDM2C, {res['dev_episodes']} development episodes")
+    ax.set_ylabel(f"VDM2C, {plural(res['dev_episodes'], 'development episode')}")
     means = [rows[n][k]["mean"] for n in names for k in ("best", "final")]
     if means:
         ax.set_ylim(max(0, min(means + [res["greedy"]["dev"]["mean"]]) - 5), None)
@@ -263,7 +267,7 @@ def main(argv=None) -> int:
     if not a.report:
         train_all(names, runs, a.jobs)
     res = report(list(configs()), runs, out)
-    print(f"{len(res['runs'])} runs reported, {len(res['missing'])} missing "
+    print(f"{plural(len(res['runs']), 'run')} reported, {len(res['missing'])} missing "
           f"({time.perf_counter() - t0:.0f} s)", flush=True)
     return 0
 

@@ -84,7 +84,7 @@ def maddpg_diagnosis_table() -> str:
             f"(seeds from {g['seeds'][0]:,}; Greedy {g['mean']:.2f} ± {g['std']:.2f}), and each "
             "checkpoint minus Greedy and minus the baseline's best checkpoint, paired on the same "
             f"episodes (mean ± standard error); {d['preset']}, {d['total_steps']:,} control "
-            f"steps, training seed {d['seed']}, validation every {d['eval_every']:,} steps on "
+            f"steps, training seed {d['seed']}, validation every {plural(d['eval_every'], 'step', fmt=',')} on "
             f"{plural(d['val_episodes'], 'validation episode')}." + note + "\n\n" + _table(
                 ["run", "best checkpoint", "final checkpoint", "best − Greedy", "final − Greedy",
                  "best − baseline", "final − baseline", "best at step",

@@ -13,6 +13,7 @@ from amot_mj.cli import run_main
 from amot_mj.config import load_config
 from amot_mj.errors import UsageError
 from amot_mj.render import rerun as rrd
+from amot_mj.render import rerun_cli
 from amot_mj.render.recording import Recorder, RecordingError, record_rollout
 
 rr = pytest.importorskip("rerun", reason="the viz extra (rerun-sdk) is not installed")
@@ -365,7 +366,7 @@ def test_serve_hosts_the_web_viewer_on_localhost_and_stops(tmp_path):
     rec = record_rollout(load_config("n4m5", episode_steps=2), "greedy", 1)
     path = rrd.write_rrd(rec, tmp_path / "s.rrd")["path"]
     web, grpc = free_port(), free_port()
-    proc = rrd.serve([path], web_port=web, grpc_port=grpc, block=False)
+    proc = rerun_cli.serve([path], web_port=web, grpc_port=grpc, block=False)
     try:
         page = None
         for _ in range(120):
@@ -376,9 +377,9 @@ def test_serve_hosts_the_web_viewer_on_localhost_and_stops(tmp_path):
                 assert proc.poll() is None, "the server stopped"
                 time.sleep(0.25)
         assert page is not None and b"Rerun" in page
-        assert f"127.0.0.1%3A{grpc}" in rrd.viewer_url(web, grpc)
+        assert f"127.0.0.1%3A{grpc}" in rerun_cli.viewer_url(web, grpc)
     finally:
-        rrd.stop_server(proc)
+        rerun_cli.stop_server(proc)
     assert proc.poll() is not None
 
 
@@ -391,6 +392,6 @@ def test_serve_on_a_taken_port_says_so(tmp_path):
         s.bind(("127.0.0.1", 0))
         s.listen()
         with pytest.raises(UsageError, match="--web-port"):
-            rrd.serve([path], web_port=s.getsockname()[1], grpc_port=free_port())
+            rerun_cli.serve([path], web_port=s.getsockname()[1], grpc_port=free_port())
     with pytest.raises(UsageError, match="no such file"):
-        rrd.serve([tmp_path / "none.rrd"])
+        rerun_cli.serve([tmp_path / "none.rrd"])

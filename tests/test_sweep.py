@@ -568,3 +568,40 @@ def _tensors(obj, prefix=""):
     elif isinstance(obj, dict):
         for k, v in obj.items():
             yield from _tensors(v, f"{prefix}/{k}")
+
+
+def test_a_task_whose_working_directory_was_removed_enters_it_again(tmp_path):
+    """Ray nodes on one machine share the unpacked code folder, and a node that stops or starts
+    may replace it under a running worker: the task enters the folder again (by its name) before
+    it imports, so a lazy import does not fail with a bare ENOENT; a command line run in a removed
+    folder says so."""
+    code = f"""
+import os, shutil, sys
+sys.path.insert(0, {str(ROOT)!r})
+from amot_mj.cluster import tasks
+gone = {str(tmp_path / 'gone')!r}
+os.makedirs(gone)
+os.chdir(gone)
+shutil.rmtree(gone)
+import pkgutil
+def importer():  # what pkgutil.extend_path (mujoco's __init__) asks for the relative entry
+    sys.path_importer_cache.pop('', None)
+    return pkgutil.get_importer('')
+try:
+    importer()
+    raise SystemExit('a removed working directory did not fail the import')
+except FileNotFoundError as err:
+    assert err.filename is None
+from amot_mj.cli import run_main
+def main(argv):
+    raise FileNotFoundError(2, 'No such file or directory')
+assert run_main(main) == 2
+tasks._usable_cwd()
+assert os.getcwd() == str(tasks.SOURCE), os.getcwd()
+assert importer() is not None
+print('ok')
+"""
+    out = subprocess.run([sys.executable, "-c", code],
+                         capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+    assert "working directory was removed" in out.stderr and "cd" in out.stderr

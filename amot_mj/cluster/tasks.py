@@ -17,7 +17,7 @@ from pathlib import Path
 
 from amot_mj.cluster.progress import Status
 from amot_mj.cluster.run_store import Runs
-from amot_mj.cluster.session import ray_session
+from amot_mj.cluster.session import SOURCE, ray_session
 
 MAX_RETRIES = 3  # a task whose node (or worker process) died runs again, resuming
 USER_ERROR = 2  # the status of a training's user error (`amot_mj.cli.run_main`): not retried
@@ -78,6 +78,19 @@ def _node() -> str:
     except Exception:  # noqa: BLE001 - outside Ray
         pass
     return socket.gethostname()
+
+
+def _usable_cwd() -> None:
+    """Enter this worker's working directory again where it was removed under it. Several Ray
+    nodes on one machine share the runtime_env's unpacked code folder, and a node that stops or
+    starts may replace it: the process's working directory is then gone, and every import that
+    searches the relative entry of ``sys.path`` fails with a bare "[Errno 2] No such file or
+    directory". The folder of the same name (the code this worker imports), else the temporary
+    folder, is entered instead."""
+    try:
+        os.getcwd()
+    except FileNotFoundError:
+        os.chdir(SOURCE if SOURCE.is_dir() else tempfile.gettempdir())
 
 
 class _Watch(threading.Thread):
@@ -179,6 +192,7 @@ def train_task(job, runs: Runs, board=None, deps: tuple[str, ...] = (),
     of its own run into a fresh scratch folder, resumes it if it holds a run, trains there,
     uploads the folder while it trains (`amot_mj.storage.Mirror`; another attempt's claim stops
     the training) and removes the scratch folder at the end."""
+    _usable_cwd()  # before anything imports
     import json
 
     from amot_mj.runtime.stop import clear_stop
@@ -270,6 +284,7 @@ def evaluate_task(item: dict, runs: Runs) -> dict:
     """One evaluation (`amot_mj.evaluate.evaluate`) of ``item``: method, preset,
     episode_steps, episodes, split, and the run folder ``run`` (None for an untrained method)
     with its ``executors``. From storage, the run is first downloaded (less its checkpoints)."""
+    _usable_cwd()
     from amot_mj.config import load_config
     from amot_mj.evaluate import evaluate
     from amot_mj.storage import SKIP_FOR_EVALUATION, fetch

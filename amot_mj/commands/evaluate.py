@@ -74,7 +74,7 @@ def main(argv=None) -> list[dict]:
         if Path(a.rerun).exists() and not Path(a.rerun).is_dir():
             raise UsageError(f"--rerun {a.rerun} is a file; give a folder for the .rrd files")
         check_writable("--rerun", a.rerun)
-        from amot_mj.render.rerun import check_cli
+        from amot_mj.render.rerun_cli import check_cli
 
         check_cli(a.web_port, a.grpc_port)  # a missing extra fails before any work
     from amot_mj.evaluate import evaluate, format_policy, format_result
@@ -100,7 +100,7 @@ def write_rerun(a, cfg, seed: int) -> None:
     from pathlib import Path
 
     from amot_mj.render.recording import record_rollout
-    from amot_mj.render.rerun import export, serve
+    from amot_mj.render.rerun_cli import export, serve
 
     paths = []
     for m in a.methods:

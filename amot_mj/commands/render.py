@@ -65,7 +65,7 @@ def main(argv=None) -> int:
     if a.rerun is None and (a.images or a.serve or not a.video):
         raise UsageError("--images, --serve and --no-video go with --rerun OUT.rrd")
     if a.rerun is not None:
-        from amot_mj.render.rerun import check_cli
+        from amot_mj.render.rerun_cli import check_cli
 
         check_cli(a.web_port, a.grpc_port, a.rerun)  # a missing extra fails before any work
     if a.recording:
@@ -80,7 +80,7 @@ def main(argv=None) -> int:
     if a.video:
         write_video(a, rec, name)
     if a.rerun is not None:
-        from amot_mj.render.rerun import export
+        from amot_mj.render.rerun_cli import export
 
         export([(rec, a.rerun)], images=a.images, serve_after=a.serve, web_port=a.web_port,
                grpc_port=a.grpc_port, progress=a.progress)

@@ -80,7 +80,7 @@ def to_rerun(a) -> int:
     """Convert ``a.recording`` to the Rerun file ``a.rerun`` (optionally with camera images and
     serving it in the web viewer); returns 0."""
     from amot_mj.render.recording import load_recording
-    from amot_mj.render.rerun import check_cli, export
+    from amot_mj.render.rerun_cli import check_cli, export
 
     check_cli(a.web_port, a.grpc_port, a.rerun)  # a missing extra fails before any work
     export([(load_recording(a.recording), a.rerun)], images=a.images, serve_after=a.serve,
