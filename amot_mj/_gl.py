@@ -48,7 +48,18 @@ def started_as_command() -> bool:
 
 def import_dm_control(module: str = "mjcf"):
     """Import ``dm_control.<module>``; dm_control loads the MUJOCO_GL backend on import, so a
-    backend that is named but missing fails here: say so, with the fix."""
+    backend that is named but missing fails here: say so, with the fix.
+
+    Args:
+        module: The dm_control submodule to import (``"mjcf"``, ``"mujoco"``).
+
+    Returns:
+        The imported module.
+
+    Raises:
+        GLUnavailableError: The import failed (typically a missing or broken MUJOCO_GL
+            backend); the message names the backend, the error and the fix.
+    """
     try:
         return importlib.import_module(f"dm_control.{module}")
     except (ImportError, AttributeError, RuntimeError, OSError) as err:

@@ -5,9 +5,122 @@ from __future__ import annotations
 
 from amot_mj.errors import UsageError
 
-__all__ = ["MAX_WORLDS", "check_device", "cuda_device_count"]
+__all__ = ["MAX_WORLDS", "MEMORY_FACTOR", "check_device", "check_world_memory",
+           "cuda_device_count", "free_memory", "import_warp", "world_bytes_at_least"]
 
 MAX_WORLDS = 2 ** 20  # worlds of one batch, whatever the device's memory
+# Bytes a world takes beyond MuJoCo Warp's own data (its arrays, summed from a one-world probe):
+# the step's temporaries and the env's tensors (sensing's (n, n, m) angles among them); a batch
+# is refused unless MEMORY_FACTOR x its data fits in the device's free memory.
+MEMORY_FACTOR = 4
+# Arrays MuJoCo Warp's Data holds for every world, float32 (4 bytes), as (field, size of the
+# model it scales with, floats per unit): a lower bound of a world's bytes that needs no Warp
+# (tests/test_batched.py checks each field against a one-world probe).
+WORLD_ARRAYS = (
+    *((f, "nbody", k) for f, k in (("xpos", 3), ("xquat", 4), ("xipos", 3), ("xiquat", 4),
+                                   ("subtree_com", 3), ("subtree_linvel", 3),
+                                   ("subtree_angmom", 3), ("cinert", 10), ("crb", 10),
+                                   ("cvel", 6), ("cacc", 6), ("cfrc_int", 6), ("cfrc_ext", 6),
+                                   ("xfrc_applied", 6))),
+    ("xanchor", "njnt", 3), ("xaxis", "njnt", 3),
+    ("geom_xpos", "ngeom", 3), ("geom_xquat", "ngeom", 4),
+    ("cam_xpos", "ncam", 3), ("cam_xmat", "ncam", 9),
+    ("site_xpos", "nsite", 3), ("site_xquat", "nsite", 4),
+    ("mocap_pos", "nmocap", 3), ("mocap_quat", "nmocap", 4),
+    ("qpos", "nq", 1), ("cdof", "nv", 6), ("cdof_dot", "nv", 6),
+    *((f, "nv", 1) for f in ("qvel", "qacc", "qacc_warmstart", "qacc_smooth", "qfrc_applied",
+                             "qfrc_bias", "qfrc_spring", "qfrc_damper", "qfrc_passive",
+                             "qfrc_actuator", "qfrc_smooth", "qfrc_constraint", "qfrc_inverse")),
+    *((f, "nu", 1) for f in ("ctrl", "actuator_force", "actuator_length", "actuator_velocity",
+                             "actuator_moment")),
+)
+
+
+def import_warp():
+    """Import MuJoCo Warp.
+
+    Returns:
+        ``(warp, mujoco_warp)``.
+
+    Raises:
+        ImportError: They are not installed; the message names the extra to install.
+    """
+    from amot_mj.extras import import_extra
+
+    wp = import_extra("warp", "gpu", "BatchedMultiCameraEnv (MuJoCo Warp)")
+    mjw = import_extra("mujoco_warp", "gpu", "BatchedMultiCameraEnv (MuJoCo Warp)")
+    return wp, mjw
+
+
+def free_memory(device: str) -> int:
+    """The memory free on a device.
+
+    Args:
+        device: ``cpu`` (this host: MemAvailable of /proc/meminfo, without importing Warp where
+            that file exists) or a CUDA device (Warp's count).
+
+    Returns:
+        Free bytes.
+    """
+    if device == "cpu":
+        try:
+            with open("/proc/meminfo") as f:
+                for line in f:
+                    if line.startswith("MemAvailable:"):
+                        return int(line.split()[1]) * 1024
+        except OSError:
+            pass
+    wp, _ = import_warp()
+    return int(wp.get_device(device).free_memory)
+
+
+def world_bytes_at_least(model) -> int:
+    """A lower bound of the bytes MuJoCo Warp's data takes for one world of ``model``.
+
+    Args:
+        model: The compiled ``mujoco.MjModel``.
+
+    Returns:
+        4 bytes for every float of `WORLD_ARRAYS` (MuJoCo Warp holds more: contacts,
+        constraints, temporaries).
+    """
+    return 4 * sum(getattr(model, size) * k for _, size, k in WORLD_ARRAYS)
+
+
+def check_world_memory(model, num_worlds: int, device: str, per_world: int | None = None,
+                       free: int | None = None) -> None:
+    """Refuse a batch whose worlds cannot fit in the device's free memory.
+
+    Args:
+        model: The compiled ``mujoco.MjModel`` every world copies.
+        num_worlds: The batch's worlds.
+        device: ``cpu`` or a CUDA device.
+        per_world: A world's bytes in MuJoCo Warp's data, summed from a probe; None: the lower
+            bound `world_bytes_at_least`, checked before Warp is imported (on ``cpu`` only, where
+            the free memory needs no Warp; elsewhere nothing is checked).
+        free: Free bytes on ``device``; None: `free_memory`.
+
+    Raises:
+        UsageError: ``MEMORY_FACTOR`` x the worlds' bytes exceed the free memory.
+    """
+    from amot_mj.text import plural
+
+    if per_world is None and device != "cpu" and free is None:
+        return
+    exact = per_world is not None
+    per_world = per_world if exact else world_bytes_at_least(model)
+    need, free = MEMORY_FACTOR * per_world * num_worlds, free_memory(device) if free is None \
+        else free
+    if need > free:
+        fit = max(free // (MEMORY_FACTOR * per_world), 1)
+        raise UsageError(
+            f"num_worlds={num_worlds} needs {'about' if exact else 'at least'} "
+            f"{need / 2 ** 30:.2f} GiB on {device} ({MEMORY_FACTOR} x "
+            f"{'' if exact else 'at least '}{per_world} bytes a world), more than the "
+            f"{free / 2 ** 30:.2f} GiB free; " + (f"use at most {plural(fit, 'world')}" if exact
+                                                  else f"at most {plural(fit, 'world')} could "
+                                                  "fit (fewer by the exact count, from MuJoCo "
+                                                  "Warp); use fewer"))
 
 
 def cuda_device_count() -> int:

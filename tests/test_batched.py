@@ -143,3 +143,54 @@ def test_train_marl_script_on_the_warp_backend(tmp_path):
     bad = subprocess.run([sys.executable, script, "--algo", "maddpg", "--backend", "warp"],
                          capture_output=True, text=True, cwd=root, timeout=120)
     assert bad.returncode == 2 and "MAPPO only" in bad.stderr + bad.stdout
+
+
+@pytest.mark.parametrize("preset", ["n4m5", "n6m6", "n4m7"])
+def test_the_world_bytes_bound_is_below_a_probe_of_mujoco_warp(preset):
+    """Every array the lower bound counts is in MuJoCo Warp's data with at least that many
+    bytes, so the bound that refuses a batch before Warp is imported never exceeds the exact
+    count; the exact check then refuses what the bound let through."""
+    import mujoco_warp as mjw
+    import warp as wp
+
+    from amot_mj.devices import (
+        WORLD_ARRAYS,
+        check_world_memory,
+        world_bytes_at_least,
+    )
+    from amot_mj.errors import UsageError
+    from amot_mj.sim.simulation import Simulation
+
+    sim = Simulation(load_config(preset))
+    sim.reset(np.random.default_rng(0))
+    with wp.ScopedDevice("cpu"):
+        probe = mjw.put_data(sim.model, sim.data, nworld=1)
+    arrays = {k: v for k, v in vars(probe).items() if isinstance(v, wp.array)}
+    for field, size, k in WORLD_ARRAYS:
+        assert field in arrays, field
+        assert arrays[field].capacity >= 4 * k * getattr(sim.model, size), field
+    exact = sum(v.capacity for v in arrays.values())
+    bound = world_bytes_at_least(sim.model)
+    assert 0 < bound <= exact
+    with pytest.raises(UsageError, match="at least"):  # the bound alone refuses
+        check_world_memory(sim.model, 10, "cpu", free=4 * 10 * bound - 1)
+    check_world_memory(sim.model, 10, "cpu", free=4 * 10 * bound)  # the bound lets it through
+    with pytest.raises(UsageError, match="about"):  # and the exact count refuses it
+        check_world_memory(sim.model, 10, "cpu", exact, free=4 * 10 * bound)
+
+
+def test_a_refused_batch_imports_neither_torch_nor_warp():
+    """The batch's checks (worlds, memory by the bound, device, occluders) come before the
+    imports that take seconds."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom amot_mj.envs.warp import BatchedMultiCameraEnv as B\n"
+            "for args in (('n4m5', 10 ** 9), ('n4m5', 2, 'cuda:7'), ('n4m5-occ', 2)):\n"
+            "    try:\n        B(*args)\n    except Exception as e:\n"
+            "        print(type(e).__name__)\n"
+            "print('torch' in sys.modules, 'warp' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.stdout.split() == ["UsageError", "UsageError", "ConfigError", "False", "False"], \
+        out.stderr

@@ -25,28 +25,43 @@ Requires the optional extra ``[gpu]`` (``mujoco-warp``, ``warp-lang``); runs on 
 from __future__ import annotations
 
 import numbers
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 
 from amot_mj.config import Config
+from amot_mj.devices import MAX_WORLDS, MEMORY_FACTOR, check_world_memory, free_memory
+from amot_mj.devices import check_device as _check_device
 from amot_mj.encoding import encode_rp
 from amot_mj.envs.common import EpisodeTally, env_config, refuse_layouts
 from amot_mj.envs.team_vector import TeamVecEnv, team_step
 from amot_mj.errors import ConfigError, UsageError
 from amot_mj.sim.simulation import Simulation
-from amot_mj.sim.warp import (
-    MAX_WORLDS,
-    MEMORY_FACTOR,
-    DeviceDraws,
-    WarpPhysics,
-    check_device,
-    free_memory,
-)
-from amot_mj.sim.world import World
+
+if TYPE_CHECKING:
+    import torch
+
+# torch, MuJoCo Warp and the World are imported once a batch has passed its checks: importing
+# them takes seconds, and a refused batch (too many worlds, no such device, occluders) needs none
 
 __all__ = ["MAX_WORLDS", "MEMORY_FACTOR", "BatchedMultiCameraEnv", "BatchedVec", "check_device",
            "free_memory"]
+
+
+def check_device(device) -> str:
+    """Check a batch's ``device``.
+
+    Args:
+        device: ``cpu``, ``cuda`` or ``cuda:k`` (`amot_mj.devices.check_device`, worded for the
+            library call).
+
+    Returns:
+        ``device``.
+
+    Raises:
+        UsageError: Not one of those, or no such CUDA device here.
+    """
+    return _check_device("device", device, flag="device=")
 
 
 def _check_seed(seed) -> int | None:
@@ -84,6 +99,12 @@ class BatchedMultiCameraEnv:
         sim = self.sim
         sim.reset(np.random.default_rng(0))
         self.n, self.m = sim.n, sim.m
+        check_world_memory(sim.model, num_worlds, device)  # a lower bound, before Warp loads
+        import torch
+
+        from amot_mj.sim.warp import DeviceDraws, WarpPhysics
+        from amot_mj.sim.world import World
+
         self.physics = WarpPhysics(sim, num_worlds, device)
         dev = self.torch_device = self.physics.torch_device
         self.draws = DeviceDraws(self.cfg, num_worlds, dev)
@@ -137,6 +158,8 @@ class BatchedMultiCameraEnv:
         stream and zeroes its draw counters. Returns ``(obs, info)``: obs (N, n, 3m) float32 encoded
         relative positions, info the coverage matrix (N, n, m) and the metrics ``vdm2c``, ``m2c``,
         ``coverage`` (N,)."""
+        import torch
+
         seed = _check_seed(seed)
         if seed is not None:
             self.draws.seed(seed)
@@ -163,6 +186,8 @@ class BatchedMultiCameraEnv:
 
     def set_waypoints(self, world: int, waypoints) -> None:
         """Set world ``world``'s current waypoints (m, 2) (for tests against MultiCameraEnv)."""
+        import torch
+
         world = self._world_index(world)
         self.waypoints[world] = torch.as_tensor(self._points(waypoints, "waypoints"),
                                                 dtype=torch.float32, device=self.torch_device)
@@ -170,6 +195,8 @@ class BatchedMultiCameraEnv:
     def set_state(self, world: int, grid_idx, target_xy, waypoints) -> None:
         """Put world ``world`` in the state of a native env: grid setpoints (n, 2), targets
         (m, 2) and waypoints (m, 2); joints at the setpoints, at rest."""
+        import torch
+
         dev = self.torch_device
         world = self._world_index(world)
         grid = np.asarray(grid_idx)
@@ -197,6 +224,8 @@ class BatchedMultiCameraEnv:
         (N,), the flags (N,) bool; worlds whose episode ends are reset at once, their last
         observation in ``info["final_obs"]``. Raises RuntimeError before `reset`, TypeError /
         ValueError for bad actions."""
+        import torch
+
         if not self._was_reset:
             raise RuntimeError("step() called before reset(); call reset() first")
         try:
@@ -245,6 +274,8 @@ class BatchedVec(TeamVecEnv):
 
     def __init__(self, cfg: Config, n_envs: int, seed: int, stream: str = "mappo",
                  device: str = "cpu"):
+        import torch
+
         from amot_mj import seeds
 
         self.env = BatchedMultiCameraEnv(cfg, n_envs, device)
@@ -260,6 +291,8 @@ class BatchedVec(TeamVecEnv):
     def reset(self, seed: int | None = None):
         """Start the next episodes of all copies (seeds from the run's stream; ``seed``: start
         the stream of that training seed); returns ``(obs (E, n, 3m), {"state": (E, 3nm)})``."""
+        import torch
+
         if seed is not None:
             from amot_mj import seeds
 
@@ -274,6 +307,8 @@ class BatchedVec(TeamVecEnv):
         """Step every copy with ``actions`` (E, n) in 0..8: ``(obs, rewards, terminations,
         truncations, infos)`` as `amot_mj.envs.team_vector` describes; ended copies are already
         reset in ``obs`` and ``infos["state"]``."""
+        import torch
+
         obs, reward, _, done, info = self.env.step(actions)
         finished = self.tally.add(reward.double(), done)
         final_obs = torch.zeros_like(obs)

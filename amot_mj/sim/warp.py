@@ -20,48 +20,16 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from amot_mj.devices import MAX_WORLDS
-from amot_mj.devices import check_device as _check_device
-from amot_mj.errors import UsageError
+from amot_mj.devices import (
+    MAX_WORLDS,
+    MEMORY_FACTOR,
+    check_world_memory,
+    free_memory,
+    import_warp,
+)
 from amot_mj.sim.simulation import Simulation
-from amot_mj.text import plural
 
-__all__ = ["MAX_WORLDS", "MEMORY_FACTOR", "DeviceDraws", "WarpPhysics", "check_device",
-           "free_memory"]
-
-# Bytes a world takes beyond MuJoCo Warp's own data (its arrays, summed from a one-world probe):
-# the step's temporaries and the env's tensors (sensing's (n, n, m) angles among them); a batch
-# is refused unless MEMORY_FACTOR x its data fits in the device's free memory.
-MEMORY_FACTOR = 4
-
-
-def import_warp():
-    """``(warp, mujoco_warp)``; ImportError naming the extra to install where they are missing."""
-    from amot_mj.extras import import_extra
-
-    wp = import_extra("warp", "gpu", "BatchedMultiCameraEnv (MuJoCo Warp)")
-    mjw = import_extra("mujoco_warp", "gpu", "BatchedMultiCameraEnv (MuJoCo Warp)")
-    return wp, mjw
-
-
-def free_memory(device: str) -> int:
-    """Bytes free on ``device`` (host: MemAvailable of /proc/meminfo; a GPU: Warp's count)."""
-    wp, _ = import_warp()
-    if device == "cpu":
-        try:
-            with open("/proc/meminfo") as f:
-                for line in f:
-                    if line.startswith("MemAvailable:"):
-                        return int(line.split()[1]) * 1024
-        except OSError:
-            pass
-    return int(wp.get_device(device).free_memory)
-
-
-def check_device(device) -> str:
-    """``device`` is ``cpu``, ``cuda`` or ``cuda:k`` and exists here (`amot_mj.devices.check_device`,
-    worded for the library call); UsageError otherwise."""
-    return _check_device("device", device, flag="device=")
+__all__ = ["MAX_WORLDS", "MEMORY_FACTOR", "DeviceDraws", "WarpPhysics", "free_memory"]
 
 
 # ---- the random draws: splitmix64 over (seed, world, counter) -----------------------------
@@ -152,12 +120,7 @@ class WarpPhysics:
             probe = mjw.put_data(sim.model, sim.data, nworld=1)
             per_world = sum(v.capacity for v in vars(probe).values() if isinstance(v, wp.array))
             del probe
-            need, free = MEMORY_FACTOR * per_world * num_worlds, free_memory(device)
-            if need > free:
-                raise UsageError(f"num_worlds={num_worlds} needs about {need / 2 ** 30:.2f} GiB "
-                                 f"on {device} ({MEMORY_FACTOR} x {per_world} bytes a world), "
-                                 f"more than the {free / 2 ** 30:.2f} GiB free; use at most "
-                                 f"{plural(max(free // (MEMORY_FACTOR * per_world), 1), 'world')}")
+            check_world_memory(sim.model, num_worlds, device, per_world)
             self._data = mjw.put_data(sim.model, sim.data, nworld=num_worlds)
         d = self._data
         self._qpos, self._qvel = wp.to_torch(d.qpos), wp.to_torch(d.qvel)
