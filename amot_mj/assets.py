@@ -16,7 +16,16 @@ _REPOSITORY = Path(__file__).resolve().parents[1] / "assets"
 
 def assets_dir() -> Path:
     """The assets folder: ``AMOT_MJ_ASSETS``, else the installed package data, else the
-    repository's ``assets/``; FileNotFoundError naming the places looked at and the fix."""
+    repository's ``assets/``.
+
+    Returns:
+        The first of those folders that holds ``arena.xml`` (with ``AMOT_MJ_ASSETS`` set, only
+            that one is looked at).
+
+    Raises:
+        FileNotFoundError: None holds ``arena.xml``; the message names the places looked at and
+            the fix.
+    """
     if "AMOT_MJ_ASSETS" in os.environ:
         candidates = [Path(os.environ["AMOT_MJ_ASSETS"])]
     else:

@@ -20,10 +20,19 @@ def arg(default=MISSING, help: str = "", positional: bool = False, extend: bool 
         choices: tuple | None = None, hidden: bool = False, **kw):
     """A dataclass field with a help line (``default_factory`` allowed through ``kw``).
 
-    A field without a default, or with ``positional=True``, is a positional argument; a list
-    field with ``extend=True`` may be given more than once (the values add up). ``choices``: the
-    fixed values it takes (each element's, for a list); ``hidden``: left out of ``--help`` (a
-    testing hook)."""
+    Args:
+        default: The argument's default; left out (and no ``default_factory``): a positional
+            argument the command line must give.
+        help: The argument's line in ``--help``.
+        positional: Make the field a positional argument even with a default (then optional).
+        extend: For a list field: the option may be given more than once, and the values add up.
+        choices: The fixed values it takes (each element's, for a list); None: any.
+        hidden: Leave the argument out of ``--help`` (a testing hook).
+        **kw: Further keywords of `dataclasses.field`, such as ``default_factory``.
+
+    Returns:
+        The `dataclasses.Field`, its options in its metadata for `parse`.
+    """
     meta = {"help": help, "positional": positional, "extend": extend, "choices": choices,
             "hidden": hidden}
     if default is MISSING:
@@ -53,7 +62,22 @@ class _Help(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpF
 
 def parse(cls, argv=None, description: str | None = None):
     """Parse argv into the dataclass ``cls``; bool fields become --flag / --no-flag. The
-    class's ``EXAMPLES`` (command lines), where it has them, end its ``--help``."""
+    class's ``EXAMPLES`` (command lines), where it has them, end its ``--help``.
+
+    Args:
+        cls: A dataclass of arguments, its fields made by `arg`; a field's type sets its
+            option's (bool: a flag; list or tuple: one value or more; float: a finite number;
+            ``X | None``: as X).
+        argv: The arguments; None: ``sys.argv[1:]``.
+        description: The text of ``--help`` above the arguments; None: the class's docstring.
+
+    Returns:
+        An instance of ``cls`` holding the parsed values.
+
+    Raises:
+        SystemExit: After ``--help`` (status 0), or for a bad argument (status 2, one line on
+            stderr).
+    """
     examples = getattr(cls, "EXAMPLES", ())
     epilog = "examples:\n" + "\n".join(f"  {e}" for e in examples) if examples else None
     p = _Parser(description=description or cls.__doc__, epilog=epilog, formatter_class=_Help)
@@ -112,7 +136,12 @@ _finite.__name__ = "finite number"  # argparse's message: "invalid finite number
 
 
 def set_arg():
-    """The ``--set key=value ...`` field every command that builds a config has."""
+    """The ``--set key=value ...`` field every command that builds a config has.
+
+    Returns:
+        A field (`arg`) of a list of ``key=value`` strings, empty by default, that may be given
+            more than once.
+    """
     return arg(default_factory=list, extend=True,
                help="config overrides key=value, each value in YAML (e.g. --set "
                     "detector_noise_px=2.0 episode_steps=100 'mounts=[[0, 50], [50, 0]]'); "
@@ -121,10 +150,22 @@ def set_arg():
 
 def config_overrides(a, flags: dict[str, str] | None = None) -> dict:
     """The config overrides of a command's arguments ``a``: each shorthand flag of ``flags``
-    ({argument: config field}) that is not None, then every ``--set key=value`` (a YAML value).
-    A ``--set`` wins over a shorthand left at its default; UsageError for a pair without '=', a
-    field set twice, or one set both by ``--set`` and by a shorthand given another value. The
-    values are checked by `Config` when the config is built (`amot_mj.config.load_config`)."""
+    that is not None, then every ``--set key=value`` (a YAML value).
+
+    A ``--set`` wins over a shorthand left at its default. The values are checked by `Config`
+    when the config is built (`amot_mj.config.load_config`).
+
+    Args:
+        a: The parsed arguments (a dataclass of `parse`), with a ``set`` field or without one.
+        flags: {argument: config field} of the command's shorthand flags; None: none.
+
+    Returns:
+        {config field: value}.
+
+    Raises:
+        UsageError: A pair without '=', a field set twice, or one set both by ``--set`` and by a
+            shorthand given another value than its default.
+    """
     defaults = {f.name: f.default for f in dataclasses.fields(a)}
     out = {field: getattr(a, name) for name, field in (flags or {}).items()
            if getattr(a, name) is not None}
@@ -134,9 +175,19 @@ def config_overrides(a, flags: dict[str, str] | None = None) -> dict:
 
 
 def parse_set_pairs(items, given: dict | None = None) -> dict:
-    """``key=value`` strings (``--set``, or a sweep file's ``set:``) as {key: YAML value};
-    UsageError for a pair without '=' or a key set twice (or already in ``given``, {key: the
-    flag that set it})."""
+    """``key=value`` strings (``--set``, or a sweep file's ``set:``) as {key: YAML value}.
+
+    Args:
+        items: The ``key=value`` strings; a value is read as YAML, an empty one as None.
+        given: {key: the flag that set it} of keys already set elsewhere; None: none.
+
+    Returns:
+        {key: the parsed value}, in the order of ``items``.
+
+    Raises:
+        UsageError: A pair without '=' or without a key, a key set twice (or already in
+            ``given``), or a value that is not YAML.
+    """
     import yaml
 
     from amot_mj.io import parse_yaml
@@ -160,7 +211,20 @@ def parse_set_pairs(items, given: dict | None = None) -> dict:
 
 
 def check_range(name: str, value, lo, hi):
-    """A script argument must lie in [lo, hi]; UsageError names it otherwise."""
+    """A script argument must lie in [lo, hi]; UsageError names it otherwise.
+
+    Args:
+        name: The argument's field name (``n_envs``, named ``--n-envs`` in the error).
+        value: The value: an int or a float (a bool is refused).
+        lo: The smallest value allowed.
+        hi: The largest value allowed.
+
+    Returns:
+        ``value``, unchanged.
+
+    Raises:
+        UsageError: ``value`` is not a number in [lo, hi].
+    """
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not lo <= value <= hi:
         raise UsageError(f"--{name.replace('_', '-')} {value!r} is out of range; allowed "
                          f"{lo}..{hi}")
@@ -168,7 +232,14 @@ def check_range(name: str, value, lo, hi):
 
 
 def check_paths(a) -> None:
-    """``--run-name`` (and ``--k`` sub-runs) become folder names: each a plain name."""
+    """``--run-name`` (and ``--k`` sub-runs) become folder names: each a plain name.
+
+    Args:
+        a: The parsed arguments; a ``run_name`` that is given (not None) is checked.
+
+    Raises:
+        PathError: ``run_name`` is not a plain name (`amot_mj.paths.check_name`).
+    """
     from amot_mj.paths import check_name
 
     if getattr(a, "run_name", None) is not None:
@@ -177,7 +248,17 @@ def check_paths(a) -> None:
 
 def check_training_args(a) -> None:
     """The budget and seed arguments every training script shares (`amot_mj.seeds` sizes the
-    seed blocks for these bounds), the run name (a plain name) and the device."""
+    seed blocks for these bounds), the run name (a plain name) and the device.
+
+    Args:
+        a: The parsed arguments of a training script: ``total_steps``, ``n_envs`` and ``seed``,
+            and where it has them ``device``, ``run_name``, ``checkpoint_every``, ``eval_every``,
+            ``eval_episodes`` and ``stop_after``.
+
+    Raises:
+        UsageError: The first argument out of range, an unknown device or a run name that is not
+            a plain name.
+    """
     from amot_mj import seeds
 
     check_paths(a)
@@ -194,7 +275,15 @@ def check_training_args(a) -> None:
 
 
 def run_options(a) -> dict:
-    """The run-control arguments the SB3 phases share, as keyword arguments."""
+    """The run-control arguments the SB3 phases share, as keyword arguments.
+
+    Args:
+        a: The parsed arguments, with ``eval_episodes``, ``resume``, ``progress``,
+            ``checkpoint_every``, ``eval_every`` and ``stop_after`` (and perhaps ``workers``).
+
+    Returns:
+        {name: value} of those six, and ``workers`` where it is given and not 0.
+    """
     out = {k: getattr(a, k) for k in ("eval_episodes", "resume", "progress", "checkpoint_every",
                                       "eval_every", "stop_after")}
     if getattr(a, "workers", 0):
@@ -205,7 +294,16 @@ def run_options(a) -> dict:
 def one_line(err: BaseException, limit: int = 1200) -> str:
     """An exception's message on one line (whitespace collapsed; a KeyError's key unquoted; the
     exception's type name when the message is empty), at most about ``limit`` characters: a
-    longer one (a huge value quoted back) keeps its start and its end, where the fix is."""
+    longer one (a huge value quoted back) keeps its start and its end, where the fix is.
+
+    Args:
+        err: The exception.
+        limit: About the most characters kept (at least 30): two thirds from the start, one
+            third from the end, and a note of how many were left out between.
+
+    Returns:
+        The message as one line.
+    """
     msg = err.args[0] if isinstance(err, KeyError) and err.args else str(err)
     line = " ".join(str(msg).split()) or type(err).__name__
     if len(line) <= max(limit, 30):
@@ -222,7 +320,19 @@ USER_OS_ERRORS = (FileNotFoundError, FileExistsError, IsADirectoryError, NotADir
 
 
 def check_out(name: str, value, suffixes: tuple[str, ...] = ()) -> str:
-    """An output file argument: not a folder, and (where given) one of ``suffixes``."""
+    """An output file argument: not a folder, and (where given) one of ``suffixes``.
+
+    Args:
+        name: The argument's field name (named ``--<name>``, ``_`` as ``-``, in errors).
+        value: The output path; None is returned unchecked.
+        suffixes: The suffixes allowed, lower case with their dot (``(".mp4",)``); (): any.
+
+    Returns:
+        ``value``, unchanged.
+
+    Raises:
+        UsageError: ``value`` is a folder, has another suffix, or its folder cannot be written.
+    """
     from pathlib import Path
 
     flag = f"--{name.replace('_', '-')}"
@@ -241,7 +351,15 @@ def check_out(name: str, value, suffixes: tuple[str, ...] = ()) -> str:
 def check_writable(flag: str, folder) -> None:
     """UsageError unless ``folder`` (or, where it does not exist yet, its nearest existing
     parent) takes a new file: tried with a temporary file, before any work is done, so that an
-    unwritable output fails at once rather than after the work."""
+    unwritable output fails at once rather than after the work.
+
+    Args:
+        flag: The argument named in errors (``--out``).
+        folder: The folder the output goes to; it need not exist yet.
+
+    Raises:
+        UsageError: The nearest existing path is a file, or no file can be made there.
+    """
     import os
     import tempfile
     from pathlib import Path
@@ -263,7 +381,17 @@ def check_writable(flag: str, folder) -> None:
 def run_main(main, argv=None) -> int:
     """Run a script's ``main``: a user error (an `amot_mj.errors.AmotError`, a missing or existing
     file, a folder where a file is needed, a path that may not be written) prints one line
-    ``error: ...`` on stderr and returns 2; anything else is a bug and keeps its traceback."""
+    ``error: ...`` on stderr and returns 2; anything else is a bug and keeps its traceback.
+
+    Args:
+        main: The script's ``main``, called as ``main(argv)``.
+        argv: Its arguments; None: the command line.
+
+    Returns:
+        The exit status: ``main``'s result where it is an int, else 0; 2 after a user error, a
+            closed output pipe or a full disk; argparse's status (0 after ``--help``, 2 for a bad
+            argument); 1 for ``sys.exit("message")``; 130 after Ctrl-C.
+    """
     from amot_mj import threads
 
     if not threads.configured():  # a script run directly: the commands' thread count

@@ -250,7 +250,11 @@ class Config:
         return self.timestep * self.substeps
 
     def to_dict(self) -> dict[str, Any]:
-        """The config as a JSON-ready dict (tuples as lists, occluders as dicts)."""
+        """The config as a JSON-ready dict (tuples as lists, occluders as dicts).
+
+        Returns:
+            {field: value} of every field, mounts filled in, that `from_dict` reads back.
+        """
         d = dataclasses.asdict(self)
         d["mounts"] = [list(m) for m in self.mounts]
         d["occluders"] = [occluder_dict(o) for o in self.occluders]
@@ -261,7 +265,11 @@ class Config:
         return d
 
     def to_json(self) -> str:
-        """The config as JSON with sorted keys (the form written into runs and recordings)."""
+        """The config as JSON with sorted keys (the form written into runs and recordings).
+
+        Returns:
+            The JSON text of `Config.to_dict`, on one line; `from_json` reads it back.
+        """
         return json.dumps(self.to_dict(), sort_keys=True)
 
     @property

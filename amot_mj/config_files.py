@@ -18,7 +18,16 @@ MAX_PATH_CHARS = 4096  # a config path (Linux's PATH_MAX)
 def check_config_path(path: Path, presets) -> None:
     """ConfigError where the filesystem cannot even look ``path`` up (a NUL in it, a name
     longer than the filesystem allows, a loop of links); a missing file is named by the
-    caller. ``presets`` are named in the message as the alternative."""
+    caller.
+
+    Args:
+        path: The config file's path.
+        presets: The preset names, named in the message as the alternative.
+
+    Raises:
+        ConfigError: ``path`` holds a NUL, or looking it up fails otherwise than for a missing
+            file or folder.
+    """
     import errno
 
     if "\0" in str(path):
@@ -36,7 +45,17 @@ def check_config_path(path: Path, presets) -> None:
 
 def read_yaml(path: Path) -> dict:
     """A YAML file's mapping: at most `MAX_YAML_BYTES`, not empty, no key twice, no alias
-    (`amot_mj.io.parse_yaml`); ConfigError."""
+    (`amot_mj.io.parse_yaml`).
+
+    Args:
+        path: The YAML file.
+
+    Returns:
+        The file's mapping of field: value.
+
+    Raises:
+        ConfigError: The file is too large, unreadable, not YAML, empty, or not a mapping.
+    """
     from amot_mj.io import parse_yaml
 
     try:

@@ -12,7 +12,11 @@ MAX_WORLDS = 2 ** 20  # worlds of one batch, whatever the device's memory
 
 def cuda_device_count() -> int:
     """The CUDA devices torch or Warp can use here; 0 without asking Warp (which prints a warning
-    on every start without a driver) where no CUDA driver library loads."""
+    on every start without a driver) where no CUDA driver library loads.
+
+    Returns:
+        torch's device count where torch sees CUDA, else Warp's; 0 where neither can use one.
+    """
     import ctypes
 
     try:
@@ -37,8 +41,21 @@ def cuda_device_count() -> int:
 
 def check_device(name: str, value, flag: str | None = None) -> str:
     """A ``--device``: ``cpu``, ``cuda`` or ``cuda:k``, and a CUDA device must exist here (torch
-    or Warp sees it); UsageError naming the argument (``flag``, default ``--<name>``)
-    otherwise."""
+    or Warp sees it); UsageError naming the argument otherwise.
+
+    Args:
+        name: The argument's name (``device``); the flag named is ``--<name>``, with ``_`` as
+            ``-``.
+        value: The device to check.
+        flag: The flag named in errors; None: ``--<name>``.
+
+    Returns:
+        ``value``, unchanged.
+
+    Raises:
+        UsageError: ``value`` is not ``cpu``, ``cuda`` or ``cuda:k``, or names a CUDA device this
+            machine lacks.
+    """
     flag = flag or f"--{name.replace('_', '-')}"
     if not isinstance(value, str) or not (value in ("cpu", "cuda") or (
             value.startswith("cuda:") and value[5:].isdigit())):

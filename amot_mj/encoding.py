@@ -29,26 +29,58 @@ RP_FEATURES = ("yaw", "pitch", "distance")
 
 
 def decode_actions(actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Action a in 0..8 -> (pan direction, tilt direction), each in {-1, 0, +1}."""
+    """Action a in 0..8 -> (pan direction, tilt direction), each in {-1, 0, +1}.
+
+    Args:
+        actions: Integer actions in 0..8, any shape (an array, or a scalar).
+
+    Returns:
+        The pan and the tilt directions, integer arrays of the shape of ``actions``, each in
+            {-1, 0, +1}.
+    """
     a = np.asarray(actions)
     return a // 3 - 1, a % 3 - 1
 
 
 def encode_actions(pan, tilt) -> np.ndarray:
-    """(pan, tilt) directions in {-1, 0, 1} (arrays) -> actions in 0..8."""
+    """(pan, tilt) directions in {-1, 0, 1} (arrays) -> actions in 0..8.
+
+    Args:
+        pan: Pan directions in {-1, 0, 1} (+1: counter-clockwise seen from above).
+        tilt: Tilt directions in {-1, 0, 1} (+1: up), of a shape that broadcasts with ``pan``.
+
+    Returns:
+        Integer actions ``3 (pan + 1) + (tilt + 1)`` in 0..8.
+    """
     return 3 * (np.asarray(pan) + 1) + (np.asarray(tilt) + 1)
 
 
 def rp_scales(cfg: Config) -> np.ndarray:
     """Divisors of (yaw, pitch, distance): the half FoVs (rad) and max_range. A target inside the
     frustum has |yaw|, |pitch| features < 1; the distance feature is 3D distance / max_range
-    (up to `max_covered_distance_feature` for a covered target)."""
+    (up to `max_covered_distance_feature` for a covered target).
+
+    Args:
+        cfg: The config; its ``fovx_deg``, ``fovy_deg`` and ``max_range``.
+
+    Returns:
+        (3,) float64: hfov / 2 and vfov / 2 in radians, max_range in metres.
+    """
     hx, hy = cfg.half_fov
     return np.array([hx, hy, cfg.max_range])
 
 
 def max_covered_distance_feature(cfg: Config) -> float:
-    """The largest distance feature a covered target can have."""
+    """The largest distance feature a covered target can have.
+
+    Args:
+        cfg: The config; its ``range_metric``, ``max_range``, ``camera_height`` and
+            ``target_height``.
+
+    Returns:
+        1.0 for ``range_metric: euclidean``; else ``sqrt(max_range^2 + dh^2) / max_range``, dh
+            the camera height above the target centre.
+    """
     if cfg.range_metric == "euclidean":
         return 1.0
     dh = cfg.camera_height - cfg.target_height / 2
@@ -56,7 +88,16 @@ def max_covered_distance_feature(cfg: Config) -> float:
 
 
 def rp_bounds(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
-    """Bounds of one encoded rp triple (float32)."""
+    """Bounds of one encoded rp triple (float32).
+
+    Args:
+        cfg: The config; its field of view, ``max_range``, ``arena_size`` and ``camera_height``.
+
+    Returns:
+        Two (3,) float32 arrays, low and high: the angle features within +-pi over the half
+            FoVs, the distance feature in [0, d] with
+            d = sqrt(2 arena_size^2 + camera_height^2) / max_range + 1.
+    """
     sx, sy, sd = rp_scales(cfg)
     s = cfg.arena_size
     max_dist = math.sqrt(2 * s * s + cfg.camera_height ** 2) / sd + 1.0
@@ -71,8 +112,17 @@ def _scales(cfg: Config) -> tuple[float, float, float]:
 
 
 def encode_rp(cfg: Config, obs) -> np.ndarray:
-    """(..., n, m, 3) float32 from a geometry with ``yaw``, ``pitch`` (rad) and ``dist`` (NumPy
-    arrays, or torch tensors: then a float32 tensor on their device)."""
+    """(..., n, m, 3) float32 features of a geometry's relative positions.
+
+    Args:
+        cfg: The config; its `rp_scales` divide the values (cached per config).
+        obs: A geometry with ``yaw``, ``pitch`` (radians) and ``dist`` (metres), (..., n, m) each:
+            NumPy arrays, or torch tensors.
+
+    Returns:
+        Float32 features (..., n, m, 3), yaw / (hfov / 2), pitch / (vfov / 2) and
+            dist / max_range: a NumPy array, or for tensors a float32 tensor on their device.
+    """
     sx, sy, sd = _scales(cfg)
     if type(obs.yaw) is not np.ndarray and type(obs.yaw).__module__.startswith("torch"):
         import torch
@@ -86,7 +136,19 @@ def encode_rp(cfg: Config, obs) -> np.ndarray:
 
 
 def check_action(action, where: str = "action") -> int:
-    """An action must be an integer in 0..8 (Python or NumPy int, or a 0-d integer array)."""
+    """An action must be an integer in 0..8 (Python or NumPy int, or a 0-d integer array).
+
+    Args:
+        action: The action to check.
+        where: What the action is, named in errors (e.g. ``"action of cam0"``).
+
+    Returns:
+        The action as a Python int.
+
+    Raises:
+        TypeError: ``action`` is not an integer (a bool counts as none).
+        ValueError: ``action`` lies outside 0..8.
+    """
     if type(action) is int and 0 <= action < N_ACTIONS:  # fast path
         return action
     if isinstance(action, np.ndarray) and action.ndim == 0:
@@ -105,6 +167,18 @@ def check_action_array(actions, n: int, where: str = "actions") -> np.ndarray:
     """(n,) integer actions in 0..8 as an int64 array; TypeError / ValueError naming ``where``.
 
     A handful of array operations, cheap enough for every step of a vectorised trainer.
+
+    Args:
+        actions: One action per camera (an array or a sequence).
+        n: The number of cameras: ``actions`` must have shape (n,).
+        where: What the actions are, named in errors.
+
+    Returns:
+        (n,) int64 array of the actions (``actions`` itself where it already is one).
+
+    Raises:
+        ValueError: Another shape, or an action outside 0..8.
+        TypeError: A dtype that is not an integer one.
     """
     a = np.asarray(actions)
     if a.shape != (n,):

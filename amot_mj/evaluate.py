@@ -37,7 +37,7 @@ def run_episode(env: MultiCameraEnv, policy, seed: int, on_step=None) -> dict[st
 
     Returns:
         {metric: the episode's mean of its per-step value}; with a detector, also the
-        reconstruction error's summaries over the episode (`amot_mj.reconstruction.summarise`).
+            reconstruction error's summaries over the episode (`amot_mj.reconstruction.summarise`).
     """
     obs, infos = env.reset(seed=seed)
     policy.reset(seed=seed)
@@ -89,9 +89,9 @@ def evaluate(cfg: Config | str, method: str, episodes: int = 20, seed: int | Non
 
     Returns:
         The result: ``method``, ``preset``, ``episodes``, ``split``, ``seeds`` (first, last),
-        ``episode_steps``, ``wall_s``, ``per_episode`` ({metric: one value per episode}) and,
-        for every reported metric, ``{"mean", "std"}`` over the episodes (in its display unit,
-        % for shares); with a detector, ``detector``.
+            ``episode_steps``, ``wall_s``, ``per_episode`` ({metric: one value per episode}) and,
+            for every reported metric, ``{"mean", "std"}`` over the episodes (in its display unit,
+            % for shares); with a detector, ``detector``.
     """
     cfg = load_config(cfg) if isinstance(cfg, str) else cfg
     seed = seeds.split_seeds(split, seed, episodes).start
@@ -122,7 +122,15 @@ def evaluate(cfg: Config | str, method: str, episodes: int = 20, seed: int | Non
 
 
 def format_result(r: dict) -> str:
-    """One line per result: every registered metric it has, mean +- std over episodes."""
+    """One line per result: every registered metric it has, mean +- std over episodes.
+
+    Args:
+        r: A result of `evaluate`.
+
+    Returns:
+        The line, without a newline: the method, the preset, each metric in its display unit,
+            the number of episodes and the wall time.
+    """
     parts = []
     for k, m in REGISTRY.items():
         if k not in r:
@@ -136,10 +144,22 @@ def format_result(r: dict) -> str:
 
 def format_policy(r: dict) -> str:
     """One line naming what the method of result ``r`` acted with: the shipped file and its
-    training seed, the folder given, or a rule (`amot_mj.policies.source`)."""
+    training seed, the folder given, or a rule (`amot_mj.policies.source`).
+
+    Args:
+        r: A result of `evaluate` (its ``method`` and ``policy``).
+
+    Returns:
+        The line, without a newline.
+    """
     return f"{r['method']:>8} policy: {r['policy']['text']}"
 
 
 def write_json(obj, path: str | Path) -> None:
-    """Atomic JSON write."""
+    """Atomic JSON write.
+
+    Args:
+        obj: A JSON-serialisable value (a result of `evaluate`).
+        path: The file to write, indented by 2 (`amot_mj.io.atomic_write_json`).
+    """
     atomic_write_json(path, obj)

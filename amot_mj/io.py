@@ -26,12 +26,27 @@ MAX_JSON_DEPTH = 64  # nesting of arrays and objects (amot_mj writes at most 6)
 
 
 def first_line(err: BaseException) -> str:
-    """The first line of an exception's message ('' for an empty one), for one-line errors."""
+    """The first line of an exception's message ('' for an empty one), for one-line errors.
+
+    Args:
+        err: The exception; its message is stripped before it is split into lines.
+
+    Returns:
+        The message's first line, or '' where the message is empty.
+    """
     lines = str(err).strip().splitlines()
     return lines[0] if lines else ""
 
 def json_depth(text: str) -> int:
-    """The deepest nesting of ``[``/``{`` in JSON text, strings skipped (linear, no recursion)."""
+    """The deepest nesting of ``[``/``{`` in JSON text, strings skipped (linear, no recursion).
+
+    Args:
+        text: JSON text, valid or not; brackets inside quoted strings (escapes included) are not
+            counted.
+
+    Returns:
+        The largest number of arrays and objects open at once; 0 for text without a bracket.
+    """
     import re
 
     if "[" not in text and "{" not in text:
@@ -49,7 +64,21 @@ def json_depth(text: str) -> int:
 
 
 def parse_json(text: str, where: str = "JSON text", fix: str = "write it again"):
-    """``json.loads(text)`` within the budgets; FileFormatError naming ``where`` otherwise."""
+    """``json.loads(text)`` within the budgets; FileFormatError naming ``where`` otherwise.
+
+    Args:
+        text: The JSON text: at most `MAX_JSON_BYTES` characters, nested at most `MAX_JSON_DEPTH`
+            deep.
+        where: What the text is, named in every error (e.g. ``"run record /x/run.json"``).
+        fix: What the user should do, appended to every error.
+
+    Returns:
+        The parsed value (any JSON type).
+
+    Raises:
+        FileFormatError: ``text`` is not a str, is too long or too deeply nested, or is not valid
+            JSON.
+    """
     if not isinstance(text, str):
         raise FileFormatError(f"{where} must be JSON text, not {type(text).__name__}; {fix}")
     if len(text) > MAX_JSON_BYTES:
@@ -142,8 +171,19 @@ def _count_values(text: str) -> None:
 
 def parse_yaml(text: str):
     """YAML text with the project's loader (safe; no key twice; no aliases; YAML 1.2 floats).
-    Raises ``yaml.YAMLError`` naming the line (also for a value PyYAML cannot build, such as the
-    date 2024-13-45), or RecursionError for absurd nesting."""
+
+    Args:
+        text: The YAML text; at most `MAX_YAML_VALUES` scalar values (counted where PyYAML has
+            libyaml).
+
+    Returns:
+        The loaded value (a dict for a config or a sweep file; None for an empty text).
+
+    Raises:
+        yaml.YAMLError: A malformed text, a key given twice, an alias, too many values, or a value
+            PyYAML cannot build (such as the date 2024-13-45); the message names what is wrong.
+        RecursionError: Absurd nesting.
+    """
     import yaml
 
     _count_values(text)
@@ -157,6 +197,17 @@ def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> Path:
     """Call ``write(tmp)`` to fill a temporary file beside ``path``, then rename it over ``path``.
 
     The temporary file is removed if ``write`` or the rename fails. Refuses a directory.
+
+    Args:
+        path: The file to write; missing parent folders are made.
+        write: Called once with the temporary file's path (in ``path``'s folder, with its suffix);
+            it writes the whole content there.
+
+    Returns:
+        ``path`` as a `pathlib.Path`.
+
+    Raises:
+        FileFormatError: ``path`` is a directory.
     """
     path = Path(path)
     if path.is_dir():
@@ -173,24 +224,62 @@ def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> Path:
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically (see `atomic_write`); returns the path."""
+    """Write ``text`` to ``path`` atomically (see `atomic_write`); returns the path.
+
+    Args:
+        path: The file to write.
+        text: The whole content, encoded with the locale's default encoding.
+
+    Returns:
+        ``path`` as a `pathlib.Path`.
+    """
     return atomic_write(path, lambda tmp: tmp.write_text(text))
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically (see `atomic_write`); returns the path."""
+    """Write ``data`` to ``path`` atomically (see `atomic_write`); returns the path.
+
+    Args:
+        path: The file to write.
+        data: The whole content.
+
+    Returns:
+        ``path`` as a `pathlib.Path`.
+    """
     return atomic_write(path, lambda tmp: tmp.write_bytes(data))
 
 
 def atomic_write_json(path: str | Path, obj, **kw) -> Path:
-    """Write ``obj`` as JSON (indent 2 unless ``indent`` is given; other keywords go to
-    ``json.dumps``) to ``path`` atomically; returns the path."""
+    """Write ``obj`` as JSON to ``path`` atomically; returns the path.
+
+    Args:
+        path: The file to write.
+        obj: A JSON-serialisable value.
+        **kw: Keywords of ``json.dumps``; ``indent`` defaults to 2.
+
+    Returns:
+        ``path`` as a `pathlib.Path`.
+    """
     return atomic_write_text(path, json.dumps(obj, indent=kw.pop("indent", 2), **kw))
 
 
 def read_json(path: str | Path, what: str = "file", required: Iterable[str] = (),
               fix: str = "restore it or write it again") -> dict:
-    """A JSON object from ``path`` with the keys ``required``; FileFormatError otherwise."""
+    """A JSON object from ``path`` with the keys ``required``; FileFormatError otherwise.
+
+    Args:
+        path: The JSON file, at most `MAX_JSON_BYTES` bytes.
+        what: What the file is, named before its path in every error (e.g. ``"run record"``).
+        required: Keys the object must hold.
+        fix: What the user should do, appended to every error.
+
+    Returns:
+        The parsed JSON object.
+
+    Raises:
+        FileFormatError: The file is missing, a directory, too large, unreadable, not JSON, not an
+            object, or lacks a required key.
+    """
     path = Path(path)
     try:
         if path.is_dir():
@@ -216,7 +305,22 @@ def read_json(path: str | Path, what: str = "file", required: Iterable[str] = ()
 
 def load_weights(path: str | Path, what: str = "weights", required: Iterable[str] = (),
                  fix: str = "retrain or restore it"):
-    """``torch.load(path, weights_only=True)`` (a dict), naming the file when it is corrupt."""
+    """``torch.load(path, weights_only=True)`` (a dict), naming the file when it is corrupt.
+
+    Args:
+        path: A file written by ``torch.save`` (e.g. by `atomic_torch_save`).
+        what: What the file is, named before its path in every error (e.g. ``"executor weights"``).
+        required: Keys the loaded dict must hold.
+        fix: What the user should do, appended to every error.
+
+    Returns:
+        The loaded dict, its tensors on the CPU, every floating tensor float32 or float64 and
+            finite (`check_tensors`).
+
+    Raises:
+        FileFormatError: The file is missing, cannot be loaded, holds no dict, holds a bad tensor,
+            or lacks a required key.
+    """
     import torch
 
     path = Path(path)
@@ -238,7 +342,15 @@ def load_weights(path: str | Path, what: str = "weights", required: Iterable[str
 
 
 def atomic_torch_save(obj, path: str | Path) -> Path:
-    """``torch.save(obj)`` to ``path`` atomically (see `atomic_write`); returns the path."""
+    """``torch.save(obj)`` to ``path`` atomically (see `atomic_write`); returns the path.
+
+    Args:
+        obj: What to save: a state dict, or a dict of tensors and plain values.
+        path: The file to write.
+
+    Returns:
+        ``path`` as a `pathlib.Path`.
+    """
     import torch
 
     return atomic_write(path, lambda tmp: torch.save(obj, tmp))
@@ -247,7 +359,19 @@ def atomic_torch_save(obj, path: str | Path) -> Path:
 def check_tensors(obj, where: str, fix: str, _depth: int = 0) -> None:
     """Every floating tensor in ``obj`` (nested dicts, lists, tuples) is float32 or float64 and
     finite; FileFormatError naming the entry otherwise (a half-precision or diverged file would
-    load into float32 networks silently, or act as NaN)."""
+    load into float32 networks silently, or act as NaN).
+
+    Args:
+        obj: A loaded object: tensors, numbers, and dicts, lists or tuples of them; a float that is
+            NaN or infinite is refused too, and so is a complex tensor.
+        where: What ``obj`` came from, named in every error (e.g. ``"weights /x/model.pt"``).
+        fix: What the user should do, appended to every error.
+        _depth: Unused: the walk keeps a stack of its own instead of recursing.
+
+    Raises:
+        FileFormatError: A tensor of another floating or complex dtype, or a NaN or infinite value;
+            the entry is named by its path of keys and indices.
+    """
     import torch
 
     stack = [("", obj)]
@@ -270,14 +394,29 @@ def check_tensors(obj, where: str, fix: str, _depth: int = 0) -> None:
 
 
 def staged_path(path: str | Path) -> Path:
-    """Where `write_staged` puts the new content of ``path`` before `commit_staged`."""
+    """Where `write_staged` puts the new content of ``path`` before `commit_staged`.
+
+    Args:
+        path: The file a two-file commit replaces.
+
+    Returns:
+        ``.<stem>.staged<suffix>`` in ``path``'s folder.
+    """
     path = Path(path)
     return path.with_name(f".{path.stem}.staged{path.suffix}")
 
 
 def write_staged(path: str | Path, write: Callable[[Path], Any]) -> Path:
     """Fill ``staged_path(path)`` (atomically, flushed to disk) without touching ``path``: the
-    first half of a two-file commit (a checkpoint, then its record, then `commit_staged`)."""
+    first half of a two-file commit (a checkpoint, then its record, then `commit_staged`).
+
+    Args:
+        path: The file the staged content replaces later; left as it is.
+        write: Called once with a temporary file to fill, as in `atomic_write`.
+
+    Returns:
+        The staged file's path, ``staged_path(path)``.
+    """
     staged = staged_path(path)
 
     def fill(tmp: Path) -> None:
@@ -291,13 +430,30 @@ def write_staged(path: str | Path, write: Callable[[Path], Any]) -> Path:
 
 
 def commit_staged(path: str | Path) -> Path:
-    """Rename ``staged_path(path)`` over ``path`` (the second half of the two-file commit)."""
+    """Rename ``staged_path(path)`` over ``path`` (the second half of the two-file commit).
+
+    Args:
+        path: The file to replace with the content `write_staged` staged for it.
+
+    Returns:
+        ``path`` as a `pathlib.Path`.
+
+    Raises:
+        FileNotFoundError: Nothing is staged for ``path``.
+    """
     os.replace(staged_path(path), path)
     return Path(path)
 
 
 def sha256_file(path: str | Path) -> str:
-    """The SHA-256 hex digest of the file at ``path`` (read in 1 MiB blocks)."""
+    """The SHA-256 hex digest of the file at ``path`` (read in 1 MiB blocks).
+
+    Args:
+        path: The file to hash.
+
+    Returns:
+        The digest as 64 lower-case hex characters.
+    """
     import hashlib
 
     h = hashlib.sha256()

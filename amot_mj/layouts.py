@@ -35,13 +35,29 @@ MOUNT_TRIES = 1000  # rejection draws of one random mount before the spacing is 
 
 
 def perimeter_point(s: float, size: float) -> tuple[float, float]:
-    """The boundary point at arc length s, counter-clockwise from corner (0, 0)."""
+    """The boundary point at arc length s, counter-clockwise from corner (0, 0).
+
+    Args:
+        s: The arc length in metres along the boundary; it wraps around every ``4 * size``.
+        size: The arena's side in metres; the boundary is that of [0, size]^2.
+
+    Returns:
+        (x, y) on the boundary, in metres.
+    """
     side, t = divmod(s, size)
     return [(t, 0.0), (size, t), (size - t, size), (0.0, size - t)][int(side) % 4]
 
 
 def perimeter_mounts(n: int, size: float) -> tuple[tuple[float, float], ...]:
-    """Mount i at arc length (i + 0.5) * perimeter / n, counter-clockwise from corner (0, 0)."""
+    """Mount i at arc length (i + 0.5) * perimeter / n, counter-clockwise from corner (0, 0).
+
+    Args:
+        n: The number of cameras.
+        size: The arena's side in metres.
+
+    Returns:
+        n (x, y) mounts in metres, rounded to 9 decimals and kept within [0, size].
+    """
     points = (perimeter_point((i + 0.5) * 4.0 * size / n, size) for i in range(n))
     # rounded to 9 decimals, then clipped so that rounding never pushes a mount off the arena
     return tuple((min(max(round(x, 9), 0.0), size), min(max(round(y, 9), 0.0), size))
@@ -51,8 +67,20 @@ def perimeter_mounts(n: int, size: float) -> tuple[tuple[float, float], ...]:
 def random_mounts(rng: np.random.Generator, n: int, size: float,
                   spacing: float) -> tuple[tuple[float, float], ...]:
     """n mounts uniform on the boundary, each at least ``spacing`` metres from the others
-    (rejection sampling, in camera order); ConfigError where ``MOUNT_TRIES`` draws find no
-    place."""
+    (rejection sampling, in camera order).
+
+    Args:
+        rng: The generator the arc lengths are drawn from, one uniform number per try.
+        n: The number of cameras.
+        size: The arena's side in metres.
+        spacing: The smallest straight-line distance in metres between two mounts.
+
+    Returns:
+        n (x, y) mounts in metres.
+
+    Raises:
+        ConfigError: `MOUNT_TRIES` draws find no place for a camera.
+    """
     out: list[tuple[float, float]] = []
     for i in range(n):
         for _ in range(MOUNT_TRIES):
@@ -103,9 +131,22 @@ def _int_range(d: Mapping, key: str, lo: int, hi: int) -> tuple[int, int]:
 
 
 def layout_spec(value, arena_size: float) -> LayoutSpec | None:
-    """The config's ``layout`` field normalised: None (the config's own fixed layout), or a
-    mapping ``{n: [lo, hi], m: [lo, hi], mounts: perimeter | random, spacing: metres}``
-    (``mounts`` and ``spacing`` optional); ConfigError naming the bad key."""
+    """The config's ``layout`` field normalised.
+
+    Args:
+        value: None (the config's own fixed layout), a `LayoutSpec` (kept as it is), or a
+            mapping ``{n: [lo, hi], m: [lo, hi], mounts: perimeter | random, spacing: metres}``
+            (``mounts`` and ``spacing`` optional: ``perimeter`` and 5.0); n within 2..16, m within
+            1..16.
+        arena_size: The arena's side in metres: ``spacing`` must lie in [0, arena_size], and for
+            ``random`` mounts the largest n, ``spacing`` apart, must fit on the boundary.
+
+    Returns:
+        None, or the `LayoutSpec`.
+
+    Raises:
+        ConfigError: A bad or unknown key, named.
+    """
     if value is None or isinstance(value, LayoutSpec):
         return value
     if not isinstance(value, Mapping):
@@ -133,7 +174,19 @@ def layout_spec(value, arena_size: float) -> LayoutSpec | None:
 
 def sample_layout(spec: LayoutSpec, rng: np.random.Generator, arena_size: float) -> Layout:
     """One layout of ``spec`` from ``rng``: n, then m, then the mounts (random mounts draw from
-    ``rng`` too)."""
+    ``rng`` too).
+
+    Args:
+        spec: The distribution of layouts.
+        rng: The reset's generator.
+        arena_size: The arena's side in metres.
+
+    Returns:
+        The drawn `Layout`.
+
+    Raises:
+        ConfigError: Random mounts find no place for a camera (`random_mounts`).
+    """
     n = int(rng.integers(spec.n[0], spec.n[1] + 1))
     m = int(rng.integers(spec.m[0], spec.m[1] + 1))
     if spec.mounts == "perimeter":

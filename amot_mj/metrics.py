@@ -48,23 +48,49 @@ STEP = {k: m for k, m in REGISTRY.items() if m.kind == "step"}
 
 
 def compute(covered, tri, count=None) -> dict:
-    """Every step metric of the registry (VDM2C, M2C, coverage) from a coverage matrix
-    (..., n, m) and the triangulation angles (..., n, n, m): arrays (...,). ``count`` (...,): the
-    targets present, where a world has fewer than m (default: m)."""
+    """Every step metric of the registry (VDM2C, M2C, coverage) from a coverage matrix and the
+    triangulation angles.
+
+    Args:
+        covered: (..., n, m) bool coverage matrix (`amot_mj.geometry.coverage_matrix`).
+        tri: (..., n, n, m) triangulation angles in radians
+            (`amot_mj.geometry.triangulation_angles`).
+        count: (...,) the targets present, where a world has fewer than m; None: m.
+
+    Returns:
+        {metric name: (...,) array} for every step metric of `REGISTRY`, as stored: fractions in
+            [0, 1].
+    """
     return {k: m.compute(covered, tri, count) for k, m in STEP.items()}
 
 
 def step_metrics() -> tuple[str, ...]:
-    """The names of the step metrics, in registry order."""
+    """The names of the step metrics, in registry order.
+
+    Returns:
+        The keys of `REGISTRY` whose kind is ``"step"``.
+    """
     return tuple(k for k, m in REGISTRY.items() if m.kind == "step")
 
 
 def episode_metrics() -> tuple[str, ...]:
-    """The names of the episode metrics, in registry order."""
+    """The names of the episode metrics, in registry order.
+
+    Returns:
+        The keys of `REGISTRY` whose kind is ``"episode"``.
+    """
     return tuple(k for k, m in REGISTRY.items() if m.kind == "episode")
 
 
 def reported(cfg) -> tuple[str, ...]:
-    """The metrics an evaluation under ``cfg`` reports (reconstruction needs a detector)."""
+    """The metrics an evaluation under ``cfg`` reports (reconstruction needs a detector).
+
+    Args:
+        cfg: The evaluated `amot_mj.config.Config`; its ``detector`` decides.
+
+    Returns:
+        The keys of `REGISTRY` in order, without those that need a detector where
+            ``cfg.detector`` is ``"none"``.
+    """
     return tuple(k for k, m in REGISTRY.items()
                  if not m.needs_detector or cfg.detector != "none")

@@ -20,7 +20,15 @@ OCCLUDER_FIELDS = {"box": ("x", "y", "hx", "hy", "height"), "pillar": ("x", "y",
 
 
 def occluder_dict(o: tuple) -> dict:
-    """The YAML / JSON form of a normalised occluder tuple."""
+    """The YAML / JSON form of a normalised occluder tuple.
+
+    Args:
+        o: A tuple (kind, x, y, half_x, half_y, height) as `normalise` makes it.
+
+    Returns:
+        ``{kind: box, x, y, hx, hy, height}``, or ``{kind: pillar, x, y, radius, height}`` with
+            half_x as the radius.
+    """
     kind, x, y, a, b, h = o
     if kind == "box":
         return {"kind": kind, "x": x, "y": y, "hx": a, "hy": b, "height": h}
@@ -28,7 +36,22 @@ def occluder_dict(o: tuple) -> dict:
 
 
 def normalise(value, size: float) -> tuple:
-    """Normalise ``occluders`` to ((kind, x, y, half_x, half_y, height), ...); ConfigError."""
+    """Normalise ``occluders`` to ((kind, x, y, half_x, half_y, height), ...); ConfigError.
+
+    Args:
+        value: The config's ``occluders``: None, or a list or tuple of at most `MAX_OCCLUDERS`
+            mappings (or tuples already normalised), each with exactly the keys of its kind in
+            `OCCLUDER_FIELDS`; lengths in metres.
+        size: The arena's side in metres: each footprint must lie inside [0, size]^2 and each
+            height be at most ``MAX_HEIGHT * size``.
+
+    Returns:
+        A tuple of (kind, x, y, half_x, half_y, height) tuples, kind a str and the rest floats
+            (a pillar's radius as both halves); () for None.
+
+    Raises:
+        ConfigError: A bad entry, named by its index.
+    """
     if value is None:
         return ()
     if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)):
@@ -71,7 +94,15 @@ def normalise(value, size: float) -> tuple:
 
 def check_mounts(occluders: tuple, mounts) -> None:
     """ConfigError where an occluder's footprint covers a camera's mount (the camera would sit
-    inside it)."""
+    inside it).
+
+    Args:
+        occluders: Normalised occluders (`normalise`).
+        mounts: (x, y) of every camera's mount, in metres.
+
+    Raises:
+        ConfigError: An occluder's footprint holds a mount (its edge included).
+    """
     for k, (kind, x, y, a, b, _) in enumerate(occluders):
         for i, (mx, my) in enumerate(mounts):
             inside = (abs(mx - x) <= a and abs(my - y) <= b) if kind == "box" else \

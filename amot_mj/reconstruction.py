@@ -37,17 +37,41 @@ SUCCESS_RADIUS = 0.5  # metres: a target-step "reconstructed within 0.5 m"
 
 
 def focal_px(cfg: Config) -> float:
-    """The focal length in pixels of every camera at the render resolution."""
+    """The focal length in pixels of every camera at the render resolution.
+
+    Args:
+        cfg: The config; its ``render_height`` and ``fovy_deg`` set the focal length.
+
+    Returns:
+        ``(render_height / 2) / tan(fovy / 2)`` in pixels.
+    """
     return float(intrinsics(cfg)[0, 0])
 
 
 def intrinsics(cfg: Config) -> np.ndarray:
-    """K (3, 3) of every camera at the render resolution (read-only, cached)."""
+    """K (3, 3) of every camera at the render resolution (read-only, cached).
+
+    Args:
+        cfg: The config; its ``render_width``, ``render_height`` and ``fovy_deg`` set K.
+
+    Returns:
+        (3, 3) float64 K, read-only and shared between calls: the focal length (`focal_px`) on
+            both axes and the principal point at the image centre.
+    """
     return _intrinsics(cfg.render_width, cfg.render_height, cfg.fovy_deg)
 
 
 def projection_matrices(cfg: Config, cam_xpos, cam_xmat) -> np.ndarray:
-    """P = K [R | t] (n, 3, 4) from MuJoCo's camera frames (cam_xpos (n, 3), cam_xmat (n, 9))."""
+    """P = K [R | t] (n, 3, 4) from MuJoCo's camera frames.
+
+    Args:
+        cfg: The config; its render resolution and ``fovy_deg`` give K (`intrinsics`).
+        cam_xpos: (n, 3) camera positions in metres (MuJoCo's ``cam_xpos``).
+        cam_xmat: (n, 9) camera rotations, local to world (MuJoCo's ``cam_xmat``).
+
+    Returns:
+        (n, 3, 4) float64 projection matrices from world points to OpenCV pixel coordinates.
+    """
     c = np.asarray(cam_xpos, dtype=np.float64).reshape(-1, 3)
     rt = np.empty((len(c), 3, 4))
     rt[:, :, :3] = np.asarray(cam_xmat, dtype=np.float64).reshape(-1, 3, 3).transpose(0, 2, 1)
@@ -65,7 +89,15 @@ def _intrinsics(width: int, height: int, fovy_deg: float) -> np.ndarray:
 
 
 def project(P: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Pixel coordinates (n, m, 2) of points (m, 3) in every camera (P (n, 3, 4))."""
+    """Pixel coordinates (n, m, 2) of points (m, 3) in every camera.
+
+    Args:
+        P: (n, 3, 4) projection matrices (`projection_matrices`).
+        points: (m, 3) world points in metres.
+
+    Returns:
+        (n, m, 2) pixel coordinates (u right, v down).
+    """
     hom = np.concatenate([points, np.ones((len(points), 1))], axis=-1)
     x = np.einsum("nij,mj->nmi", P, hom)
     return x[..., :2] / x[..., 2:3]
@@ -75,7 +107,22 @@ def detect_projection(P: np.ndarray, target_pos: np.ndarray, covered: np.ndarray
                       noise_px: float, rng: np.random.Generator | None) -> np.ndarray:
     """(n, m, 2) detections: the projected centres plus N(0, noise_px^2) per axis where
     ``covered``; NaN elsewhere. The noise is drawn for every (camera, target) pair, covered or
-    not, so how many numbers the generator gives never depends on the coverage."""
+    not, so how many numbers the generator gives never depends on the coverage.
+
+    Args:
+        P: (n, 3, 4) projection matrices (`projection_matrices`).
+        target_pos: (m, 3) target centres in metres.
+        covered: (n, m) bool: which camera detects which target.
+        noise_px: The noise's standard deviation in pixels on each axis; 0 (or less): no noise,
+            and nothing is drawn.
+        rng: The detector's generator (`detector_rng`); None only where ``noise_px`` is 0.
+
+    Returns:
+        (n, m, 2) detections (u, v) in pixels; NaN where the camera does not cover the target.
+
+    Raises:
+        ValueError: ``noise_px`` is above 0 and ``rng`` is None.
+    """
     uv = project(P, np.asarray(target_pos, dtype=np.float64))
     if noise_px > 0:
         if rng is None:
@@ -87,8 +134,25 @@ def detect_projection(P: np.ndarray, target_pos: np.ndarray, covered: np.ndarray
 def detect_render(renderer, data, cameras, geom_ids, covered: np.ndarray,
                   scene_option) -> np.ndarray:
     """(n, m, 2) centroids of each target's pixels in each camera's segmentation render, NaN
-    where the camera does not cover the target or sees none of its pixels. ``scene_option``:
-    the `mujoco.MjvOption` that draws the arena (`amot_mj.drawing.offscreen.scene_option`)."""
+    where the camera does not cover the target or sees none of its pixels.
+
+    Args:
+        renderer: A `mujoco.Renderer` of the arena's model at the render resolution
+            (`amot_mj.drawing.offscreen.make_renderer`); its segmentation mode is switched on for
+            the call and off again.
+        data: The `mujoco.MjData` to draw, its kinematics and cameras up to date.
+        cameras: The n cameras to render from, as ``Renderer.update_scene`` takes them (ids or
+            names).
+        geom_ids: (m,) the geom id of each target.
+        covered: (n, m) bool: which camera detects which target; a camera that covers none is
+            not rendered.
+        scene_option: The `mujoco.MjvOption` that draws the arena
+            (`amot_mj.drawing.offscreen.scene_option`).
+
+    Returns:
+        (n, m, 2) centroids (u, v) in pixels, measured from the top-left corner of the top-left
+            pixel; NaN where not covered or not seen.
+    """
     import mujoco
 
     covered = np.asarray(covered, dtype=bool)
@@ -111,10 +175,20 @@ def detect_render(renderer, data, cameras, geom_ids, covered: np.ndarray,
 
 
 def triangulate(P: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """One point (3,) from v >= 2 views (P (v, 3, 4), uv (v, 2)): cv2.triangulatePoints for two
-    views, the linear least-squares DLT solution for more (rows ``u p3 - p1``, ``v p3 - p2``,
-    solved for X with its fourth coordinate 1, then once more with each view's rows divided by
-    its depth)."""
+    """One point (3,) from v >= 2 views: cv2.triangulatePoints for two views, the linear
+    least-squares DLT solution for more (rows ``u p3 - p1``, ``v p3 - p2``, solved for X with
+    its fourth coordinate 1, then once more with each view's rows divided by its depth).
+
+    Args:
+        P: (v, 3, 4) projection matrices of the views.
+        uv: (v, 2) the point's pixel coordinates in each view.
+
+    Returns:
+        (3,) the point in world coordinates, metres.
+
+    Raises:
+        ValueError: Fewer than two views.
+    """
     if len(P) < 2:
         raise ValueError(f"triangulation needs at least two views, got {len(P)}")
     if len(P) == 2:
@@ -126,11 +200,20 @@ def triangulate(P: np.ndarray, uv: np.ndarray) -> np.ndarray:
 
 
 def reconstruct(P: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """(m, 3) positions from detections uv (n, m, 2) (NaN = no detection); NaN rows for targets
-    with fewer than two detections. Batched: one ``cv2.triangulatePoints`` call per camera pair
-    that is the only pair seeing some targets, one stacked SVD for every target seen three or
-    more times (rows of cameras that do not see a target are zero, which leaves its DLT
-    solution unchanged)."""
+    """(m, 3) positions from detections; NaN rows for targets with fewer than two detections.
+
+    Batched: one ``cv2.triangulatePoints`` call per camera pair that is the only pair seeing
+    some targets, one batched least-squares solve for every target seen three or more times
+    (rows of cameras that do not see a target are zero, which leaves its DLT solution
+    unchanged).
+
+    Args:
+        P: (n, 3, 4) projection matrices (`projection_matrices`).
+        uv: (n, m, 2) detections in pixels; NaN where camera i has no detection of target j.
+
+    Returns:
+        (m, 3) positions in metres; NaN rows for targets detected fewer than twice.
+    """
     n, m = uv.shape[:2]
     out = np.full((m, 3), np.nan)
     seen = ~np.isnan(uv[..., 0])  # (n, m)
@@ -181,17 +264,40 @@ def _normal_solve(A: np.ndarray) -> np.ndarray:
 
 
 def errors(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """(m,) Euclidean errors in metres, NaN where the target was not reconstructed."""
+    """(m,) Euclidean errors in metres, NaN where the target was not reconstructed.
+
+    Args:
+        estimate: (m, 3) reconstructed positions in metres (`reconstruct`; NaN rows: not
+            reconstructed).
+        truth: (m, 3) true positions in metres.
+
+    Returns:
+        (m,) distances between estimate and truth in metres; NaN where not reconstructed.
+    """
     return np.linalg.norm(np.asarray(estimate) - np.asarray(truth), axis=-1)
 
 
 def summarise(errs: np.ndarray, reconstructed: np.ndarray | None = None,
               radius: float = SUCCESS_RADIUS) -> dict[str, float]:
-    """Over target-steps (any shape): ``rmse`` and ``median_error`` over reconstructed ones (NaN
-    if none), ``within`` = share of all target-steps reconstructed within ``radius`` (a target
-    that is not reconstructed counts as a failure) and ``reconstructed`` = share reconstructed
-    at all. ``reconstructed``: the boolean mask beside finite errors (as the environment's info
-    reports them, `as_reported`); None: NaN in ``errs`` marks what was not reconstructed."""
+    """Over target-steps (any shape): ``rmse``, ``median_error``, ``within`` and
+    ``reconstructed``.
+
+    Args:
+        errs: Errors in metres, one per target-step, any shape.
+        reconstructed: The boolean mask beside finite errors, of the same size (as the
+            environment's info reports them, `as_reported`); None: NaN in ``errs`` marks what was
+            not reconstructed.
+        radius: Metres within which a reconstruction counts as a success (`SUCCESS_RADIUS`).
+
+    Returns:
+        {``rmse``, ``median_error``: over the reconstructed target-steps, metres (NaN if none);
+            ``within``: the share of all target-steps reconstructed within ``radius`` (one that is
+            not reconstructed counts as a failure); ``reconstructed``: the share reconstructed at
+            all}; the two shares are NaN where ``errs`` is empty.
+
+    Raises:
+        ValueError: ``reconstructed`` and ``errs`` differ in size.
+    """
     e = np.asarray(errs, dtype=np.float64).ravel()
     ok = np.isfinite(e) if reconstructed is None else np.asarray(reconstructed, bool).ravel()
     if ok.shape != e.shape:
@@ -204,24 +310,60 @@ def summarise(errs: np.ndarray, reconstructed: np.ndarray | None = None,
 
 
 def as_reported(errs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(errors, reconstructed) from NaN-coded errors (`measure`): the errors with 0.0 where the
-    target was not reconstructed (every entry finite, so equal seeds give equal infos) and the
-    (m,) bool mask of the targets that were."""
+    """(errors, reconstructed) from NaN-coded errors (`measure`).
+
+    Args:
+        errs: (m,) errors in metres, NaN where the target was not reconstructed.
+
+    Returns:
+        Two arrays: the errors with 0.0 where the target was not reconstructed (every entry
+            finite, so equal seeds give equal infos), and the (m,) bool mask of the targets that
+            were.
+    """
     e = np.asarray(errs, dtype=np.float64)
     ok = np.isfinite(e)
     return np.where(ok, e, 0.0), ok
 
 
 def detector_rng(seed: int | None, episode: int) -> np.random.Generator:
-    """The detector's own generator for episode ``episode`` after a reset with ``seed``."""
+    """The detector's own generator for episode ``episode`` after a reset with ``seed``.
+
+    Args:
+        seed: The seed of the last seeded reset; None: left out of the generator's entropy.
+        episode: The episode's index after that reset (0 for the reset's own episode).
+
+    Returns:
+        A new `numpy.random.Generator` seeded from (`DETECTOR_STREAM`, ``episode``, ``seed``).
+    """
     entropy = [DETECTOR_STREAM, episode] + ([] if seed is None else [int(seed)])
     return np.random.default_rng(entropy)
 
 
 def measure(cfg: Config, cam_xpos, cam_xmat, target_pos, covered, rng, noise_px=None,
             detector: str = "projection", render=None) -> np.ndarray:
-    """(m,) reconstruction errors of one instant. ``render``: (renderer, data, cameras,
-    geom_ids, scene_option) for ``detector="render"`` (`detect_render`)."""
+    """(m,) reconstruction errors of one instant: detect, triangulate, compare with the truth.
+
+    Args:
+        cfg: The config: the cameras' intrinsics, and ``detector_noise_px`` as the default
+            noise.
+        cam_xpos: (n, 3) camera positions in metres.
+        cam_xmat: (n, 9) camera rotations, local to world.
+        target_pos: (m, 3) true target centres in metres.
+        covered: (n, m) bool coverage matrix: which camera detects which target.
+        rng: The detector's generator (`detector_rng`), which the projection detector's noise is
+            drawn from.
+        noise_px: The projection detector's noise in pixels per axis; None:
+            ``cfg.detector_noise_px``.
+        detector: ``"projection"`` (`detect_projection`) or ``"render"`` (`detect_render`).
+        render: (renderer, data, cameras, geom_ids, scene_option) for ``detector="render"``
+            (`detect_render`); unused otherwise.
+
+    Returns:
+        (m,) errors in metres; NaN for targets detected by fewer than two cameras.
+
+    Raises:
+        ValueError: An unknown ``detector``, or ``"render"`` without ``render``.
+    """
     P = projection_matrices(cfg, cam_xpos, cam_xmat)
     if detector == "projection":
         noise = cfg.detector_noise_px if noise_px is None else noise_px

@@ -48,7 +48,19 @@ class SeedRange:
         return self.start + self.size
 
     def check(self, first: int, count: int = 1) -> range:
-        """The seeds ``first .. first + count - 1``, or UsageError if they leave this range."""
+        """The seeds ``first .. first + count - 1``, or UsageError if they leave this range.
+
+        Args:
+            first: The first seed, an int.
+            count: The number of seeds, an int of at least 1.
+
+        Returns:
+            ``range(first, first + count)``.
+
+        Raises:
+            UsageError: ``first`` or ``count`` is not an int (or ``count`` is below 1), or the seeds
+                leave this range.
+        """
         if isinstance(first, bool) or not isinstance(first, int):
             raise UsageError(f"{self.name} seed {first!r} must be an integer")
         if isinstance(count, bool) or not isinstance(count, int) or count < 1:
@@ -78,9 +90,20 @@ TRAIN_BASE = 2 ** 60
 
 
 def split_seeds(split: str, first: int | None, count: int) -> range:
-    """The seeds of ``count`` episodes of ``split`` (a name of `SPLITS`: 'evaluation',
-    'validation', 'selection', 'test' or 'test2') from ``first`` (default: the start of its
-    range); UsageError when they leave the range."""
+    """The seeds of ``count`` episodes of ``split`` from ``first``; UsageError when they leave the
+    range.
+
+    Args:
+        split: A name of `SPLITS`: 'evaluation', 'validation', 'selection', 'test' or 'test2'.
+        first: The first episode's seed; None: the start of the split's range.
+        count: The number of episodes, at least 1.
+
+    Returns:
+        The seeds, as `SeedRange.check` returns them.
+
+    Raises:
+        UsageError: An unknown split, or seeds outside its range.
+    """
     if split not in SPLITS:
         raise UsageError(f"split {split!r} is not one of {sorted(SPLITS)}")
     r = SPLITS[split]
@@ -89,14 +112,37 @@ def split_seeds(split: str, first: int | None, count: int) -> range:
 
 def check_train_seed(seed) -> int:
     """``seed`` when it is a valid training seed (an int in 0..`MAX_TRAIN_SEED`); UsageError
-    otherwise."""
+    otherwise.
+
+    Args:
+        seed: The training seed to check (a bool is refused).
+
+    Returns:
+        ``seed``, unchanged.
+
+    Raises:
+        UsageError: ``seed`` is not an int in 0..`MAX_TRAIN_SEED`.
+    """
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_TRAIN_SEED:
         raise UsageError(f"training seed {seed!r} must be an integer in 0..{MAX_TRAIN_SEED}")
     return seed
 
 
 def training_block(stream: str, seed: int) -> int:
-    """The first seed of the block of training run (stream, seed)."""
+    """The first seed of the block of training run (stream, seed).
+
+    Args:
+        stream: A name of `STREAMS` (``executor_k1`` .. ``executor_k8``, ``coordinator``,
+            ``mappo``, ``maddpg``).
+        seed: The run's training seed, 0..`MAX_TRAIN_SEED`.
+
+    Returns:
+        ``TRAIN_BASE + (stream_id * 2^16 + seed) * 2^40``, stream_id the index of ``stream`` in
+            `STREAMS`.
+
+    Raises:
+        UsageError: An unknown stream or a bad training seed.
+    """
     if stream not in STREAMS:
         raise UsageError(f"unknown seed stream {stream!r}; known: {STREAMS}")
     check_train_seed(seed)
@@ -104,7 +150,19 @@ def training_block(stream: str, seed: int) -> int:
 
 
 def training_seed(stream: str, seed: int, index: int) -> int:
-    """Seed of episode (or environment copy) ``index`` of training run (stream, seed)."""
+    """Seed of episode (or environment copy) ``index`` of training run (stream, seed).
+
+    Args:
+        stream: A name of `STREAMS`.
+        seed: The run's training seed, 0..`MAX_TRAIN_SEED`.
+        index: The episode or environment copy, 0..`MAX_TRAIN_INDEX`.
+
+    Returns:
+        ``training_block(stream, seed) + index``.
+
+    Raises:
+        UsageError: An unknown stream, a bad training seed, or ``index`` out of range.
+    """
     if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index <= MAX_TRAIN_INDEX:
         raise UsageError(f"training episode index {index!r} is outside 0..{MAX_TRAIN_INDEX}: the "
                          "run's budget is too large for its seed block")
@@ -112,13 +170,28 @@ def training_seed(stream: str, seed: int, index: int) -> int:
 
 
 def executor_stream(k: int) -> str:
-    """The seed stream name of the executor trained for ``k`` targets (``"executor_k<k>"``)."""
+    """The seed stream name of the executor trained for ``k`` targets (``"executor_k<k>"``).
+
+    Args:
+        k: The number of targets the executor is trained for (1..8 names a stream of
+            `STREAMS`; not checked).
+
+    Returns:
+        ``"executor_k<k>"``.
+    """
     return f"executor_k{k}"
 
 
 def stream_of(seed: int) -> str:
-    """Which named stream a seed belongs to (a split of `SPLITS`, a training stream, or 'other'
-    for seeds no part of amot_mj hands out)."""
+    """Which named stream a seed belongs to.
+
+    Args:
+        seed: An episode seed, an int.
+
+    Returns:
+        The name of its range in `RANGES` (a split of `SPLITS`), its training stream of
+            `STREAMS`, or 'other' for seeds no part of amot_mj hands out.
+    """
     for r in RANGES:
         if r.start <= seed < r.stop:
             return r.name

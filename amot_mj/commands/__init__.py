@@ -28,7 +28,11 @@ COMMANDS = {
 
 
 def usage() -> str:
-    """The top-level help: every subcommand with its line."""
+    """The top-level help: every subcommand with its line.
+
+    Returns:
+        The help text, lines joined by newlines (no final newline).
+    """
     width = max(map(len, COMMANDS))
     lines = ["usage: amot-mj [--threads N] SUBCOMMAND [ARGS]   (amot-mj SUBCOMMAND --help for "
              "its arguments)",
@@ -43,7 +47,16 @@ def usage() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run ``amot-mj`` with ``argv`` (default: the command line); returns the exit status."""
+    """Run ``amot-mj`` with ``argv``; returns the exit status.
+
+    Args:
+        argv: The arguments after ``amot-mj``: ``[--threads N] SUBCOMMAND [ARGS]``, or ``--help``
+            or ``--version``; None: the command line (``sys.argv[1:]``).
+
+    Returns:
+        0 after the help or the version; 2 for an unknown subcommand or a bad ``--threads``
+            (one line on stderr); else the subcommand's status (`amot_mj.cli.run_main`).
+    """
     from amot_mj.cli import run_main
 
     argv = sys.argv[1:] if argv is None else list(argv)
