@@ -53,8 +53,18 @@ MODES = (("train", bench_train, show_train), ("threads", bench_threads, show_thr
 
 
 def run(a) -> dict:
-    """Measure the mode that the checked arguments ``a`` (`amot_mj.commands.bench.Args`) pick,
-    print the result (a table, or one JSON object with ``a.json``) and return it."""
+    """Measure the mode that the checked arguments pick, print the result (a table, or one JSON
+    object with ``a.json``) and return it.
+
+    Args:
+        a: The checked arguments (`amot_mj.commands.bench.Args`); the first of ``train``,
+            ``threads``, ``sensing``, ``batched``, ``world`` and ``eval`` that is set picks the
+            mode, none the environments.
+
+    Returns:
+        The mode's result, with ``_threads`` (torch's 1 and the OpenMP and BLAS thread
+        variables) added.
+    """
     import os
 
     import torch

@@ -15,7 +15,17 @@ from amot_mj.sim.core import observe_state
 def visited_frames(env, run, steps: int) -> list:
     """(cam_xpos, cam_xmat, target_pos) after every physics step of ``steps`` env steps: the
     states the env visits, for its floor to sense (so the floor's sensing, whose cost depends on
-    what is covered, works on the env's own states rather than on one frozen pose)."""
+    what is covered, works on the env's own states rather than on one frozen pose).
+
+    Args:
+        env: The measured environment; its ``sim.step`` is wrapped for the pass.
+        run: The env's ``run(n)`` (`amot_mj.bench.subjects`).
+        steps: The env steps of the pass (also the warm-up).
+
+    Returns:
+        One (cam_xpos (n, 3), cam_xmat (n, 9), target_pos (m, 3)) copy per call of the
+        simulation's ``step``, in order.
+    """
     sim, frames = env.sim, []
     step = sim.step
 
@@ -33,8 +43,22 @@ def visited_frames(env, run, steps: int) -> list:
 
 def floor_fn(sim, frames, per_step: int = 1, reconstruct: bool = False, executor=None):
     """The bare loop: ``mj_step`` with the env's substeps, then the sensing core (and the
-    reconstruction) on the next of the env's visited ``frames``; ``executor(observation)``, where
-    given, is the executor's own arithmetic (CoordinatorEnv's floor counts it)."""
+    reconstruction) on the next of the env's visited frames.
+
+    Args:
+        sim: The env's `amot_mj.sim.simulation.Simulation` (its model, data and config).
+        frames: The env's visited states (`visited_frames`), sensed in turn (cycled).
+        per_step: Physics-and-sensing steps per timed step (CoordinatorEnv:
+            ``coordinator_period``).
+        reconstruct: Also reconstruct every target from its detections
+            (`amot_mj.reconstruction.measure`).
+        executor: ``executor(observation)``, the executor's own arithmetic, run on each
+            `amot_mj.sim.core.Geometry` (CoordinatorEnv's floor counts it); None: none.
+
+    Returns:
+        ``run(steps)``, the floor of ``steps`` timed steps; it goes on through ``frames``
+        from call to call.
+    """
     import mujoco  # after amot_mj, which picks the headless GL backend
 
     from amot_mj import reconstruction
@@ -60,7 +84,18 @@ def floor_fn(sim, frames, per_step: int = 1, reconstruct: bool = False, executor
 
 
 def visited_batch_frames(world, run, steps: int) -> list:
-    """`visited_frames` for a `World`: the stacked frames every batched step senses."""
+    """`visited_frames` for a `World`: the stacked frames every batched step senses.
+
+    Args:
+        world: The vector env's `amot_mj.sim.world.World`; its ``observe`` is wrapped for the
+            pass.
+        run: The vector env's ``run(n)``.
+        steps: The batched steps of the pass (also the warm-up).
+
+    Returns:
+        One (cam_xpos (E, n, 3), cam_xmat (E, n, 9), target_pos (E, m, 3)) copy per call of
+        ``observe``, in order.
+    """
     frames, observe = [], world.observe
 
     def recording(rows=slice(None)):
@@ -77,8 +112,17 @@ def visited_batch_frames(world, run, steps: int) -> list:
 
 def floor_batch_fn(world, frames):
     """The batched rows' floor: ``mj_step`` with the substeps for every world, then one batched
-    call of the sensing core on the next of the visited ``frames`` (occluders: each world's
-    rays)."""
+    call of the sensing core on the next of the visited frames (occluders: each world's
+    rays).
+
+    Args:
+        world: The vector env's `amot_mj.sim.world.World` (host physics).
+        frames: Its visited states (`visited_batch_frames`), sensed in turn (cycled).
+
+    Returns:
+        ``run(steps)``, the floor of ``steps`` batched steps; it goes on through ``frames``
+        from call to call.
+    """
     import mujoco
 
     physics, cfg = world.physics, world.cfg

@@ -18,7 +18,16 @@ COPIES = 8  # environment copies of the batched rows (the trainers' default)
 
 def best_times(fns, steps: int, repeats: int) -> list[float]:
     """Seconds per step of each fn: the fastest of ``repeats`` timings, taken in alternation so
-    that a noisy moment on a shared machine hits them alike."""
+    that a noisy moment on a shared machine hits them alike.
+
+    Args:
+        fns: The timed callables, each ``fn(steps)``.
+        steps: The steps of every timing.
+        repeats: The timings of each fn.
+
+    Returns:
+        One float per fn: its fastest timing's seconds per step.
+    """
     best = [np.inf] * len(fns)
     for _ in range(repeats):
         for k, fn in enumerate(fns):
@@ -30,8 +39,16 @@ def best_times(fns, steps: int, repeats: int) -> list[float]:
 
 def paired_times(fns, steps, pairs: int) -> list[np.ndarray]:
     """Seconds per step of each fn in every one of ``pairs`` rounds; within a round the fns run
-    one after the other, so the k-th timings of all fns are taken side by side. ``steps``: the
-    steps of every timing, or one count per fn."""
+    one after the other, so the k-th timings of all fns are taken side by side.
+
+    Args:
+        fns: The timed callables, each ``fn(n)`` taking ``n`` steps.
+        steps: The steps of every timing, or one count per fn (a list or tuple).
+        pairs: The rounds.
+
+    Returns:
+        One (pairs,) array per fn: seconds per step in each round.
+    """
     counts = list(steps) if isinstance(steps, (list, tuple)) else [steps] * len(fns)
     times = np.empty((len(fns), pairs))
     for p in range(pairs):
@@ -44,7 +61,17 @@ def paired_times(fns, steps, pairs: int) -> list[np.ndarray]:
 
 def ratio_stats(t_env: np.ndarray, t_floor: np.ndarray, per_step: float = 1.0) -> dict:
     """The row of one subject: the median and interquartile range of the per-pair ratios env /
-    floor, and the median steps per second of each (``per_step`` steps a timed step)."""
+    floor, and the median steps per second of each.
+
+    Args:
+        t_env: (pairs,) the env's seconds per timed step, round by round.
+        t_floor: (pairs,) the floor's, taken side by side with them.
+        per_step: Steps a timed step counts for (the copies of a batch, say).
+
+    Returns:
+        ``steps_per_s`` and ``floor_steps_per_s`` (medians), ``ratio`` (the median ratio),
+        ``ratio_iqr`` ([25th, 75th] percentiles) and ``pairs``.
+    """
     q1, med, q3 = np.percentile(t_env / t_floor, [25, 50, 75])
     return {"steps_per_s": per_step / float(np.median(t_env)),
             "floor_steps_per_s": per_step / float(np.median(t_floor)),
@@ -52,14 +79,33 @@ def ratio_stats(t_env: np.ndarray, t_floor: np.ndarray, per_step: float = 1.0) -
 
 
 def paired_ratio(env_fn, floor_fn, steps: int, pairs: int, per_step: float = 1.0) -> dict:
-    """`ratio_stats` of ``pairs`` interleaved timings of ``env_fn`` and ``floor_fn``."""
+    """`ratio_stats` of ``pairs`` interleaved timings of ``env_fn`` and ``floor_fn``.
+
+    Args:
+        env_fn: The env's ``run(n)``.
+        floor_fn: The floor's ``run(n)``.
+        steps: Steps of every timing.
+        pairs: Interleaved env / floor rounds.
+        per_step: Steps a timed step counts for (the copies of a batch, say).
+
+    Returns:
+        The subject's row, as `ratio_stats` gives it.
+    """
     return ratio_stats(*paired_times([env_fn, floor_fn], steps, pairs), per_step)
 
 
 def bench_multi(cfg, steps, repeats):
-    """Benchmark `MultiCameraEnv` on ``cfg``: returns ``(env, run)``, ``run(n)`` taking ``n`` steps
-    of fixed random joint actions (reset when the episode ends). ``repeats`` is unused here (the
-    caller times the runs)."""
+    """Benchmark `MultiCameraEnv` on ``cfg``, reset with seed 0.
+
+    Args:
+        cfg: The config.
+        steps: The number of fixed random joint actions drawn (seed 0).
+        repeats: Unused here (the caller times the runs).
+
+    Returns:
+        ``(env, run)``: the environment, and ``run(n)`` taking ``n`` steps of the fixed random
+        actions (cycled), reset when the episode ends.
+    """
     env = MultiCameraEnv(cfg)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
@@ -75,8 +121,18 @@ def bench_multi(cfg, steps, repeats):
 
 
 def bench_executor(cfg, steps, repeats, k=2):
-    """Benchmark `ExecutorEnv` with ``k`` targets: returns ``(env, run)``, ``run(n)`` taking ``n``
-    steps of fixed random actions (reset on truncation). ``repeats`` is unused here."""
+    """Benchmark `ExecutorEnv` with ``k`` targets, reset with seed 0.
+
+    Args:
+        cfg: The config.
+        steps: The number of fixed random actions drawn (seed 0).
+        repeats: Unused here (the caller times the runs).
+        k: The number of targets, all assigned to the executor's camera.
+
+    Returns:
+        ``(env, run)``: the environment, and ``run(n)`` taking ``n`` steps of the fixed random
+        actions (cycled), reset on truncation.
+    """
     env = ExecutorEnv(cfg, k)
     env.reset(seed=0)
     acts = np.random.default_rng(0).integers(0, 9, size=steps).tolist()
@@ -90,8 +146,17 @@ def bench_executor(cfg, steps, repeats, k=2):
 
 
 def bench_coordinator(cfg, steps, repeats):
-    """Benchmark `CoordinatorEnv`: returns ``(env, run)``, ``run(n)`` taking ``n`` steps of the 64
-    fixed assignments of `coordinator_actions` (reset on truncation). ``repeats`` is unused here."""
+    """Benchmark `CoordinatorEnv`, reset with seed 0.
+
+    Args:
+        cfg: The config.
+        steps: Unused (the actions are the 64 of `coordinator_actions`).
+        repeats: Unused here (the caller times the runs).
+
+    Returns:
+        ``(env, run)``: the environment, and ``run(n)`` taking ``n`` steps of the 64 fixed
+        assignments of `coordinator_actions` (cycled), reset on truncation.
+    """
     env = CoordinatorEnv(cfg)
     env.reset(seed=0)
     acts = coordinator_actions(env)
@@ -105,14 +170,28 @@ def bench_coordinator(cfg, steps, repeats):
 
 
 def coordinator_actions(env) -> np.ndarray:  # one definition for the env and its floor
-    """64 fixed random assignment actions (64, n m) int8 in {0, 1} for ``env``'s coordinator action
-    space (seed 0), shared by the env's benchmark and its floor."""
+    """64 fixed random assignment actions for the coordinator (seed 0), shared by the env's
+    benchmark and its floor.
+
+    Args:
+        env: The `CoordinatorEnv`; its action space's ``n`` (n m) sets the width.
+
+    Returns:
+        (64, n m) int8 in {0, 1}.
+    """
     return np.random.default_rng(0).integers(0, 2, size=(64, env.action_space.n)).astype(np.int8)
 
 
 def scripted_executor_arithmetic(env):
     """The scripted executor's work per control step (encode the observation, act on the
-    assignment the benchmark's first coordinator action makes), for CoordinatorEnv's floor."""
+    assignment the benchmark's first coordinator action makes), for CoordinatorEnv's floor.
+
+    Args:
+        env: The `CoordinatorEnv` whose executor and config it uses.
+
+    Returns:
+        ``fn(g)``: the executor's actions for the `amot_mj.sim.core.Geometry` ``g``.
+    """
     from amot_mj.encoding import encode_rp
 
     asg = env.assignment_from_action(coordinator_actions(env)[0])
@@ -120,7 +199,18 @@ def scripted_executor_arithmetic(env):
 
 
 def bench_vec_executor(cfg, steps, repeats, k=2):
-    """`ExecutorVecEnv` over COPIES ExecutorEnv copies (the executor trainer's env)."""
+    """`ExecutorVecEnv` over COPIES ExecutorEnv copies (the executor trainer's env), seeded 0.
+
+    Args:
+        cfg: The config.
+        steps: The number of fixed random action rows drawn (seed 0), (steps, COPIES).
+        repeats: Unused here (the caller times the runs).
+        k: Each copy's number of targets, all assigned to its camera.
+
+    Returns:
+        ``(vec, run)``: the vector env, and ``run(n)`` taking ``n`` batched steps of the fixed
+        random actions (cycled).
+    """
     from amot_mj.train.sb3_envs import ExecutorVecEnv
 
     vec = ExecutorVecEnv([lambda: ExecutorEnv(cfg, k)] * COPIES)
@@ -135,7 +225,17 @@ def bench_vec_executor(cfg, steps, repeats, k=2):
 
 
 def bench_vec_multi(cfg, steps, repeats):
-    """`VecMultiCamera` with COPIES copies (the MAPPO and MADDPG trainers' env)."""
+    """`VecMultiCamera` with COPIES copies (the MAPPO and MADDPG trainers' env), seed 0.
+
+    Args:
+        cfg: The config.
+        steps: The number of fixed random action rows drawn (seed 0), (steps, COPIES, n).
+        repeats: Unused here (the caller times the runs).
+
+    Returns:
+        ``(vec, run)``: the vector env, and ``run(n)`` taking ``n`` batched steps of the fixed
+        random actions (cycled).
+    """
     from amot_mj.marl.team_envs import VecMultiCamera
 
     vec = VecMultiCamera(cfg, COPIES, seed=0)

@@ -70,7 +70,17 @@ def _single_envs(cfg, E: int, actions):
 
 def bench_world(a) -> dict:
     """World-steps per second of E single worlds, E single envs and one World of E, for every
-    preset and every E of ``a.world_sizes``."""
+    preset and every E of ``a.world_sizes``.
+
+    Args:
+        a: The checked ``bench`` arguments: ``presets``, ``world_sizes``, ``steps`` (world-steps
+            of a timing, divided among the E worlds) and ``repeats`` (interleaved rounds).
+
+    Returns:
+        {``"World(E worlds)"``: {preset: row}}; a row holds the three steps per second, the
+        World's median speed-up over the single worlds and over the single envs with their
+        interquartile ranges, and ``pairs``.
+    """
     out = {}
     for preset in a.presets:
         cfg = load_config(preset, detector="none")

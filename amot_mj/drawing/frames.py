@@ -39,8 +39,15 @@ def _add_geom(scene, kind, size, pos, mat, rgba):
 
 
 def add_line(scene, a, b, rgba, width: float = 2.0) -> None:
-    """Append a line segment from ``a`` to ``b`` (world coordinates, metres) of colour ``rgba`` and
-    width ``width`` (pixels) to the MuJoCo ``scene``; nothing when the scene is full."""
+    """Append a line segment to the MuJoCo ``scene``; nothing when the scene is full.
+
+    Args:
+        scene: The ``MjvScene`` drawn next (its ``ngeom`` grows by one).
+        a: (3,) the segment's start, world coordinates in metres.
+        b: (3,) its end, world coordinates in metres.
+        rgba: The colour, four floats in 0..1.
+        width: The line's width in pixels.
+    """
     g = _add_geom(scene, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3), np.eye(3), rgba)
     if g is not None:
         mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, width, np.asarray(a, float),
@@ -48,7 +55,15 @@ def add_line(scene, a, b, rgba, width: float = 2.0) -> None:
 
 
 class FrameRenderer:
-    """Renders frames from (qpos, mocap_pos, coverage, assignment) of a model given as XML."""
+    """Renders frames from (qpos, mocap_pos, coverage, assignment) of a model given as XML.
+
+    Args:
+        xml: The arena's MJCF, compiled into the renderer's private model.
+        cfg: The config: render size (each tile is half ``render_width`` x ``render_height``),
+            arena size, field of view and ``max_range``.
+        camera_names: The model's names of the cameras to tile, in order.
+        target_names: The names of the target bodies (and their geoms), in order.
+    """
 
     def __init__(self, xml: str, cfg: Config, camera_names, target_names):
         self.cfg = cfg
@@ -80,16 +95,30 @@ class FrameRenderer:
 
     @classmethod
     def for_sim(cls, sim) -> FrameRenderer:
-        """A renderer for the cameras and targets of the `Simulation` ``sim`` (from its XML and
-        config)."""
+        """A renderer for the cameras and targets of a simulation (from its XML and config).
+
+        Args:
+            sim: The `amot_mj.sim.simulation.Simulation`.
+
+        Returns:
+            The renderer, for its n cameras and m targets.
+        """
         from amot_mj.sim.arena import camera_name
 
         return cls(sim.xml, sim.cfg, [camera_name(i) for i in range(sim.n)],
                    [f"target{j}" for j in range(sim.m)])
 
     def sync_mounts(self, model: mujoco.MjModel) -> None:
-        """Copy body placements from ``model`` (same XML) into the renderer's private copy, so
-        mounts moved after compilation (`Simulation.set_mount`) are drawn where they are."""
+        """Copy body placements from ``model`` into the renderer's private copy, so mounts moved
+        after compilation (`Simulation.set_mount`) are drawn where they are.
+
+        Args:
+            model: A model compiled from the same XML (the overview is framed again where its
+                bodies moved).
+
+        Raises:
+            ValueError: ``model`` has another number of bodies (it comes from different XML).
+        """
         if model.nbody != self.model.nbody:
             raise ValueError(f"sync_mounts: the model has {model.nbody} bodies, the renderer's "
                              f"{self.model.nbody}; they come from different XML")
@@ -111,7 +140,20 @@ class FrameRenderer:
         self.over.close()
 
     def frame(self, qpos, mocap_pos, covered, assignment=None, text: str = "") -> np.ndarray:
-        """One tiled RGB frame (height, width, 3) uint8."""
+        """One tiled RGB frame: the overview beside every camera's view.
+
+        Args:
+            qpos: (nq,) the model's joint positions (radians for the hinges).
+            mocap_pos: (nmocap, 3) the mocap bodies' positions in metres (the targets).
+            covered: (n, m) bool, camera i covers target j (colours the markers).
+            assignment: (n, m) bool, the coordinator's camera -> target assignment, drawn as
+                dashed lines with its legend; None: none drawn.
+            text: The caption in the overview's corner (videos write the step and VDM2C,
+                `amot_mj.render.video.frame_text`).
+
+        Returns:
+            (height, width, 3) uint8, where (width, height) is `size`.
+        """
         m, d = self.model, self.data
         d.qpos[:] = qpos
         d.mocap_pos[:] = mocap_pos

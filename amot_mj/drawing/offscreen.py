@@ -13,7 +13,21 @@ __all__ = ["GL_HELP", "GLUnavailableError", "import_dm_control", "make_renderer"
 
 
 def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
-    """A `mujoco.Renderer`, or GLUnavailableError naming the problem and the fix."""
+    """A `mujoco.Renderer`, or GLUnavailableError naming the problem and the fix.
+
+    Args:
+        model: The model to render; its offscreen buffer bounds the size.
+        height: The picture's height in pixels.
+        width: The picture's width in pixels.
+
+    Returns:
+        The renderer (the caller closes it).
+
+    Raises:
+        UsageError: The size exceeds the model's offscreen buffer (``offwidth`` x
+            ``offheight``).
+        GLUnavailableError: No GL context could be made with the ``MUJOCO_GL`` backend.
+    """
     if width > model.vis.global_.offwidth or height > model.vis.global_.offheight:
         from amot_mj.errors import UsageError
 

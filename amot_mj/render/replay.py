@@ -48,9 +48,15 @@ class Mismatch:
 class Replay:
     """A `Recording` replayed in `dm_control.mujoco.Physics` (see the module doc): seek to a step,
     read joint angles and target positions, check that the replay reproduces the recorded coverage
-    and metrics."""
+    and metrics.
+
+    Args:
+        rec: The recording, from `load_recording` (which validates a file) or built in memory.
+
+    Raises:
+        RecordingError: Its XML does not compile, or its arrays do not fit its model.
+    """
     def __init__(self, rec: Recording):
-        """``rec`` from `load_recording` (which validates a file), or built in memory."""
         self.rec = rec
         try:
             self.physics = dm_mujoco.Physics.from_xml_string(rec.xml)
@@ -67,7 +73,17 @@ class Replay:
 
     @classmethod
     def from_file(cls, path) -> Replay:
-        """The replay of the recording file at ``path`` (validated by `load_recording`)."""
+        """The replay of a recording file.
+
+        Args:
+            path: The recording's ``.npz`` file (validated by `load_recording`).
+
+        Returns:
+            Its `Replay`.
+
+        Raises:
+            RecordingError: The file is missing, corrupt or inconsistent.
+        """
         return cls(load_recording(path))
 
     @property
@@ -76,19 +92,49 @@ class Replay:
         return self.rec.steps
 
     def check_step(self, t: int) -> int:
-        """``t`` as an int when it is a step of the recording (0..T); StepOutOfRange otherwise."""
+        """``t`` as an int when it is a step of the recording (0..T).
+
+        Args:
+            t: The step, an int (not a bool) or NumPy integer.
+
+        Returns:
+            ``t`` as an int.
+
+        Raises:
+            StepOutOfRange: ``t`` is not an integer in 0..T.
+        """
         if isinstance(t, bool) or not isinstance(t, (int, np.integer)) or not 0 <= t <= self.steps:
             raise StepOutOfRange(f"step {t!r} is out of range: this recording has steps 0..{self.steps}")
         return int(t)
 
     def check_camera(self, name: str) -> str:
-        """``name`` when the recording's model has that camera; UnknownCamera otherwise."""
+        """``name`` when the recording's model has that camera.
+
+        Args:
+            name: A camera's MuJoCo name (``rig{i}/cam{i}`` or ``overview``).
+
+        Returns:
+            ``name``, unchanged.
+
+        Raises:
+            UnknownCamera: The model has no camera of that name.
+        """
         if name not in self.all_cameras:
             raise UnknownCamera(f"unknown camera {name!r}; this recording has {self.all_cameras}")
         return name
 
     def seek(self, t: int):
-        """Set qpos, mocap and ctrl of step t and run forward; returns the Physics."""
+        """Set qpos, mocap and ctrl of step t and run forward.
+
+        Args:
+            t: The step, 0..T (0: after the reset).
+
+        Returns:
+            The replay's `dm_control.mujoco.Physics`, in the state after step t.
+
+        Raises:
+            StepOutOfRange: ``t`` is not a step of the recording.
+        """
         t = self.check_step(t)
         p = self.physics
         p.data.qpos[:] = self.rec.qpos[t]
@@ -98,19 +144,41 @@ class Replay:
         return p
 
     def joint_angles(self, t: int) -> dict[str, tuple[float, float]]:
-        """{camera: (pan, tilt)} joint angles in radians at step ``t``."""
+        """The rig cameras' joint angles at step ``t``.
+
+        Args:
+            t: The step, 0..T.
+
+        Returns:
+            {camera name: (pan, tilt)} in radians.
+        """
         p = self.seek(t)
         q = p.named.data.qpos
         return {c: (float(q[c.split("/")[0] + "/pan"][0]), float(q[c.split("/")[0] + "/tilt"][0]))
                 for c in self.camera_names}
 
     def target_positions(self, t: int) -> dict[str, np.ndarray]:
-        """{target: (3,) position in metres} at step ``t``."""
+        """The targets' positions at step ``t``.
+
+        Args:
+            t: The step, 0..T.
+
+        Returns:
+            {target name: (3,) position in metres}.
+        """
         p = self.seek(t)
         return {n: p.named.data.xpos[n].copy() for n in self.rec.target_names}
 
     def recompute(self, t: int):
-        """The geometry (coverage, metrics) of step t from the replayed physics."""
+        """The geometry (coverage, metrics) of step t from the replayed physics.
+
+        Args:
+            t: The step, 0..T.
+
+        Returns:
+            The `amot_mj.sim.core.Geometry` of step t (line of sight where the config has
+            occluders).
+        """
         p = self.seek(t)
         d = p.named.data
         cam_xpos = np.array([d.cam_xpos[c] for c in self.camera_names])
@@ -123,7 +191,11 @@ class Replay:
 
     def check(self) -> list[Mismatch]:
         """Recompute every step and compare with the recording; [] when all match: the coverage
-        exactly, the metrics to 1e-12 (numpy builds differ in the last bits of their trig)."""
+        exactly, the metrics to 1e-12 (numpy builds differ in the last bits of their trig).
+
+        Returns:
+            A `Mismatch` for every coverage matrix and metric that differs, in step order.
+        """
         out = []
         for t in range(self.steps + 1):
             obs = self.recompute(t)
@@ -136,7 +208,11 @@ class Replay:
         return out
 
     def summary_rows(self):
-        """(step, vdm2c, {target: [cameras covering it]}) for every step."""
+        """One row per recorded step, 0..T.
+
+        Yields:
+            (step, vdm2c, {target name: [names of the cameras covering it]}).
+        """
         for t in range(self.steps + 1):
             cov = self.rec.coverage_matrix[t]
             yield t, float(self.rec.vdm2c[t]), {

@@ -16,14 +16,32 @@ from amot_mj.render.recording import Recording
 
 def frame_text(rec: Recording, t: int) -> str:
     """The caption of frame ``t``: preset, method, seed, step, the step's VDM2C and (after step 0)
-    its mean over steps 1..t, in percent."""
+    its mean over steps 1..t, in percent.
+
+    Args:
+        rec: The recording.
+        t: The row, 0..T (0: after the reset).
+
+    Returns:
+        The one-line caption.
+    """
     mean = float(rec.vdm2c[1:t + 1].mean()) if t else float("nan")
     return (f"{rec.preset} {rec.method} seed {rec.seed}  t={t:3d}  VDM2C {100 * rec.vdm2c[t]:5.1f}"
             + (f"  mean {100 * mean:5.1f}" if t else ""))
 
 
 def render_still(rec: Recording, t: int, out: str | Path) -> None:
-    """The tiled frame of step t as a PNG."""
+    """The tiled frame of step t as a PNG.
+
+    Args:
+        rec: The recording.
+        t: The row, 0..T (0: after the reset).
+        out: The PNG's path, written atomically.
+
+    Raises:
+        StepOutOfRange: ``t`` is not an int in 0..T.
+        GLUnavailableError: No GL context could be made.
+    """
     if isinstance(t, bool) or not isinstance(t, int) or not 0 <= t <= rec.steps:
         from amot_mj.render.replay import StepOutOfRange
 
@@ -38,7 +56,22 @@ def render_still(rec: Recording, t: int, out: str | Path) -> None:
 
 def render_recording(rec: Recording, out: str | Path, fps: int = 10, progress: bool = True,
                      max_steps: int | None = None) -> dict:
-    """Render every step of ``rec`` to ``out`` (MP4, H.264). Returns timing figures."""
+    """Render every step of ``rec`` to ``out`` (MP4, H.264).
+
+    Args:
+        rec: The recording.
+        out: The MP4's path, written atomically.
+        fps: Frames per second of the video (one frame per control step).
+        progress: Show a progress bar over the frames.
+        max_steps: Render rows 0..max_steps only; None: every row.
+
+    Returns:
+        Timing figures: ``frames`` (rows rendered), ``size`` ((width, height) pixels),
+        ``seconds`` (wall time), ``ms_per_camera_view`` and ``path`` (``out`` as a str).
+
+    Raises:
+        GLUnavailableError: No GL context could be made.
+    """
     out = Path(out)
     cfg = from_json(rec.config_json)
     t0 = time.perf_counter()

@@ -31,12 +31,26 @@ OCCLUDER_GROUP = 3  # the only geom group the line-of-sight rays test
 
 
 def camera_name(i: int) -> str:
-    """The MuJoCo name of camera ``i``: ``"rig<i>/cam<i>"``."""
+    """The MuJoCo name of camera ``i``: ``"rig<i>/cam<i>"``.
+
+    Args:
+        i: The camera's index, 0 to n - 1.
+
+    Returns:
+        The camera's name in the compiled model.
+    """
     return f"rig{i}/cam{i}"
 
 
 def target_centre_height(cfg: Config) -> float:
-    """Height in metres of a target's centre above the floor (half its height)."""
+    """Height in metres of a target's centre above the floor (half its height).
+
+    Args:
+        cfg: The config whose ``target_height`` (m) sets it.
+
+    Returns:
+        The centre's height in metres.
+    """
     return cfg.target_height / 2
 
 
@@ -44,6 +58,14 @@ def home_pose(cfg: Config, mount_xy) -> tuple[float, int]:
     """(home yaw in radians, home tilt as an index on the step grid) for a mount.
 
     Home looks at the arena centre: the yaw exactly, the tilt rounded to the grid and clipped.
+
+    Args:
+        cfg: The config: arena size, camera and target heights, step and tilt range.
+        mount_xy: The mount's (x, y) ground position in metres.
+
+    Returns:
+        The home yaw in radians (world frame) and the home tilt as an integer index on the
+        ``step_deg`` grid, clipped to ``tilt_range_deg``.
     """
     x, y = mount_xy
     c = cfg.arena_size / 2
@@ -55,12 +77,28 @@ def home_pose(cfg: Config, mount_xy) -> tuple[float, int]:
 
 
 def floor_grid_spacing(arena_size: float) -> float:
-    """Render-grid spacing of the floor plane: 20 x 20 quads whatever the arena's size."""
+    """Render-grid spacing of the floor plane: 20 x 20 quads whatever the arena's size.
+
+    Args:
+        arena_size: The arena's side in metres.
+
+    Returns:
+        The spacing in metres (``arena_size / 20``).
+    """
     return arena_size / 20
 
 
 def build_arena(cfg: Config, mounts=None, n_targets: int | None = None) -> mjcf.RootElement:
-    """The arena MJCF for `cfg` (or for the given mounts / number of targets)."""
+    """The arena MJCF for `cfg` (or for the given mounts / number of targets).
+
+    Args:
+        cfg: The config: arena, cameras, servos, occluders and targets.
+        mounts: (x, y) ground positions in metres, one per camera; None: ``cfg.mounts``.
+        n_targets: The number of target bodies to add; None: ``cfg.n_targets``.
+
+    Returns:
+        The uncompiled MJCF root, named as in the module's table.
+    """
     mounts = cfg.mounts if mounts is None else mounts
     n_targets = cfg.n_targets if n_targets is None else n_targets
     root_dir = assets_dir()

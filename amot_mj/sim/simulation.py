@@ -29,7 +29,14 @@ __all__ = ["ArenaIndex", "Simulation"]
 class ArenaIndex:
     """The names of a compiled arena, looked up once: camera, joint, actuator, mocap and geom
     ids, the joint limits on the step grid and the action table. Every world of a World shares
-    it (they are copies of one arena)."""
+    it (they are copies of one arena).
+
+    Args:
+        cfg: The config the arena was built from (step, joint ranges, occluders, targets).
+        model: The compiled arena (`amot_mj.sim.arena.build_arena`).
+        n: The number of camera rigs in the model.
+        m: The number of targets in the model.
+    """
 
     def __init__(self, cfg: Config, model: mujoco.MjModel, n: int, m: int):
         self.n, self.m = n, m
@@ -59,7 +66,15 @@ class ArenaIndex:
 
 
 class Simulation:
-    """One arena: `reset(rng)`, `step(actions)`, `observe()`; exposes `model` and `data`."""
+    """One arena: `reset(rng)`, `step(actions)`, `observe()`; exposes `model` and `data`.
+
+    Args:
+        cfg: The config. With a ``layout`` and no ``mounts`` the arena is built for the
+            layout's largest capacity, on perimeter mounts.
+        mounts: (x, y) ground positions in metres, one per camera; None: ``cfg.mounts``.
+        n_targets: The number of targets to build; None: ``cfg.n_targets`` (or the layout's
+            largest m).
+    """
 
     def __init__(self, cfg: Config, mounts=None, n_targets: int | None = None):
         self.cfg = cfg
@@ -85,7 +100,12 @@ class Simulation:
         self.attach(World(cfg, ix, HostPhysics(ix, [self.model], [self.data]), home_tilt), 0)
 
     def attach(self, world: World, k: int) -> None:
-        """Make this simulation the view of world ``k`` of ``world`` (`World.join` calls it)."""
+        """Make this simulation the view of world ``k`` of ``world`` (`World.join` calls it).
+
+        Args:
+            world: The `World` whose row it becomes.
+            k: The row's index in ``world``.
+        """
         self.world, self.row, self._k = world, slice(k, k + 1), k
 
     # ---- state: views of the World's row ----
@@ -163,7 +183,12 @@ class Simulation:
 
     # ---- episode ----
     def set_mount(self, i: int, xy) -> None:
-        """Move rig i to a new boundary mount (its home yaw follows). Model parameter change."""
+        """Move rig i to a new boundary mount (its home yaw follows). Model parameter change.
+
+        Args:
+            i: The camera's index.
+            xy: The mount's (x, y) ground position in metres, on the arena's boundary.
+        """
         x, y = xy
         self.world.set_mount(self._k, i, (x, y))
         mounts = list(self.mounts)
@@ -171,7 +196,12 @@ class Simulation:
         self.mounts = tuple(mounts)
 
     def set_layout(self, layout) -> None:
-        """Take ``layout`` (`amot_mj.layouts.Layout`) at the next reset (`World.set_layout`)."""
+        """Take ``layout`` at the next reset (`World.set_layout`).
+
+        Args:
+            layout: The `amot_mj.layouts.Layout`: its n mounts and m targets, at most the
+                simulation's own.
+        """
         self.world.set_layout(self._k, layout)
         self.mounts = tuple(layout.mounts) + self.mounts[layout.n:]
 
@@ -186,8 +216,14 @@ class Simulation:
         return self.world.targets[self._k]
 
     def reset(self, rng: np.random.Generator, init: str = "home", target_xy=None) -> None:
-        """Targets uniform in the arena (inside the margin) or at ``target_xy`` (m, 2), cameras at
-        home or a random grid pose (`World.reset`)."""
+        """Start a new episode (`World.reset`): targets and their first waypoints, camera poses.
+
+        Args:
+            rng: The generator of every draw of the episode (this simulation keeps it).
+            init: ``"home"`` (cameras at their home poses) or ``"random"`` (a random grid pose).
+            target_xy: (m, 2) the targets' start points in metres; None: uniform in the arena
+                (inside the margin).
+        """
         if target_xy is not None:
             target_xy = np.asarray(target_xy, dtype=np.float64).reshape(1, self.m, 2)
         self.world.reset([self._k], init, target_xy, rngs=[rng])
@@ -198,13 +234,33 @@ class Simulation:
         return bool(self.world.t[self._k] >= self.cfg.episode_steps)
 
     def step(self, actions: np.ndarray) -> np.ndarray:
-        """Apply one action per camera (ints in 0..8, validated by the caller), move the targets,
-        run the substeps (`World.step`). Returns the number of axes whose setpoint moved, per
-        camera (0, 1, 2)."""
+        """Apply one action per camera, move the targets, run the substeps (`World.step`).
+
+        Args:
+            actions: (n,) integer actions in 0..8, validated by the caller.
+
+        Returns:
+            (n,) the number of axes whose setpoint moved, per camera (0, 1, 2).
+
+        Raises:
+            PhysicsError: MuJoCo warned (the simulation is unstable).
+        """
         return self.world.step(actions[None], self.row)[0]
 
     def pose_frame(self, i: int, pan_idx: int, tilt_idx: int, data=None):
-        """(cam_xpos, cam_xmat) of camera i at a grid pose, computed in a scratch MjData."""
+        """(cam_xpos, cam_xmat) of camera i at a grid pose, computed in a scratch MjData.
+
+        Args:
+            i: The camera's index.
+            pan_idx: The pan setpoint as an index on the step grid.
+            tilt_idx: The tilt setpoint as an index on the step grid.
+            data: The ``MjData`` to pose and compute in (its other joints as they are); None:
+                the simulation's own scratch copy, made on first use.
+
+        Returns:
+            Copies of the camera's position (1, 3) in metres and orientation (1, 9), row-major
+            as MuJoCo's ``cam_xmat``.
+        """
         if data is None:
             if self._scratch is None:
                 self._scratch = mujoco.MjData(self.model)
@@ -218,8 +274,18 @@ class Simulation:
 
     def line_of_sight(self, target_pos: np.ndarray | None = None,
                       cam_xpos: np.ndarray | None = None) -> np.ndarray | None:
-        """(n, m) bool: the segment from camera i to target j's centre meets no occluder; None
-        without occluders (everything visible). See `line_of_sight`."""
+        """Whether the segment from camera i to target j's centre meets no occluder.
+
+        See `line_of_sight`; the rays are cast in the simulation's current MjData.
+
+        Args:
+            target_pos: (m, 3) target centres in metres; None: the current ones.
+            cam_xpos: (n, 3) camera positions in metres; None: the current ones.
+
+        Returns:
+            (n, m) bool, True where nothing occludes; None without occluders (everything
+            visible).
+        """
         if not len(self.occluder_geom_ids):
             return None
         pos = self.target_pos if target_pos is None else target_pos
@@ -227,6 +293,11 @@ class Simulation:
                              pos)
 
     def observe(self) -> Geometry:
-        """The `Geometry` of the current state: angles, distances, coverage, triangulation angles
-        and metrics (with line of sight where there are occluders), `World.observe` of its row."""
+        """The `Geometry` of the current state, `World.observe` of its row.
+
+        Returns:
+            The `Geometry`: (n, m) angles, distances and coverage, (n, n, m) triangulation
+            angles and the step metrics as floats (with line of sight where there are
+            occluders).
+        """
         return self.world.observe_world(self._k)

@@ -115,7 +115,14 @@ class World:
 
     # ---- layouts ----
     def set_mount(self, w: int, i: int, xy) -> None:
-        """Mount camera i of world ``w`` at the boundary point ``xy``; its home pose follows."""
+        """Mount camera i of world ``w`` at the boundary point ``xy``; its home pose follows.
+
+        Args:
+            w: The world's index.
+            i: The camera's index.
+            xy: The mount's (x, y) ground position in metres; the rig stands at
+                ``camera_height``.
+        """
         yaw, tilt = home_pose(self.cfg, xy)
         self.physics.set_mount(w, i, (xy[0], xy[1], self.cfg.camera_height), yaw)
         self.home_tilt[w, i] = tilt
@@ -123,7 +130,17 @@ class World:
     def set_layout(self, w: int, layout) -> None:
         """World ``w`` takes ``layout`` (`amot_mj.layouts.Layout`): its first n cameras at the
         layout's mounts, its first m targets present, the rest parked and masked (every
-        sensing, walk and metric then skips them). Takes effect at the next `reset`."""
+        sensing, walk and metric then skips them). Takes effect at the next `reset`.
+
+        Args:
+            w: The world's index.
+            layout: The `amot_mj.layouts.Layout`: n mounts and m targets, each at most the
+                World's.
+
+        Raises:
+            ConfigError: The layout does not fit the World's cameras and targets, or its number
+                of mounts is not its n.
+        """
         ix = self.index
         if not (1 <= layout.n <= ix.n and 1 <= layout.m <= ix.m
                 and len(layout.mounts) == layout.n):
@@ -140,7 +157,11 @@ class World:
         self.full = False
 
     def park(self) -> float:
-        """Where absent targets wait, on both ground axes: one arena size outside the arena."""
+        """Where absent targets wait, on both ground axes: one arena size outside the arena.
+
+        Returns:
+            The coordinate in metres (``-arena_size``) for x and y alike.
+        """
         return -self.cfg.arena_size
 
     # ---- episodes ----
@@ -274,7 +295,15 @@ class World:
 
     def observe_world(self, w: int) -> Geometry:
         """World ``w``'s `Geometry` without the world axis, its metrics floats: what `observe`
-        gives for it (the same sensing core on the same values), with less overhead for one."""
+        gives for it (the same sensing core on the same values), with less overhead for one.
+
+        Args:
+            w: The world's index.
+
+        Returns:
+            Its `Geometry`: (n, m) angles, distances and coverage, (n, n, m) triangulation
+            angles and the step metrics as floats.
+        """
         xpos, xmat, pos = self.physics.world_frames(w)
         visible = None
         if self.physics.occluded:

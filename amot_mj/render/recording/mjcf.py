@@ -23,7 +23,16 @@ def check_mjcf(xml: str, where: str = "MJCF") -> None:
     """Bound what the XML makes MuJoCo allocate, before it compiles it: no DTD or entity, no
     file, include or generator element (`MJCF_REFUSED`), and the counts and sizes of
     `MJCF_LIMITS` (elements, bodies, heightfield cells, texture pixels, mesh numbers, the
-    ``<size>`` arena and the offscreen buffer). ValueError naming the element otherwise."""
+    ``<size>`` arena and the offscreen buffer).
+
+    Args:
+        xml: The MJCF text.
+        where: What the XML is, to name it in errors (e.g. ``"its XML"``).
+
+    Raises:
+        ValueError: The XML is not well-formed, or has a refused element or a count or size
+            beyond the limits (the message names it).
+    """
     import xml.etree.ElementTree as ET
 
     L = MJCF_LIMITS

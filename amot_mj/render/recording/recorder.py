@@ -9,7 +9,12 @@ from amot_mj.render.recording.schema import METRIC_KEYS, PER_STEP, Recording
 
 class Recorder:
     """Collects a `MultiCameraEnv` rollout: pass ``recorder.on_step`` to
-    `amot_mj.evaluate.run_episode`, which calls it after reset (actions None) and every step."""
+    `amot_mj.evaluate.run_episode`, which calls it after reset (actions None) and every step.
+
+    Args:
+        method: The name of the method that acts, stored in the recording.
+        seed: The episode's reset seed, stored in the recording.
+    """
 
     def __init__(self, method: str, seed: int):
         self.method, self.seed = method, seed
@@ -18,9 +23,17 @@ class Recorder:
         self.env = None
 
     def on_step(self, env, policy, actions, infos, met) -> None:
-        """Record the state after a reset (``actions`` None) or a step: joints, targets, setpoints,
-        the agents' ``actions`` ({agent: action}), ``policy``'s assignment (if it has one), coverage
-        and metrics of ``env``. ``infos`` and ``met`` are not read."""
+        """Record the state after a reset or a step: joints, targets, setpoints, the agents'
+        actions, the policy's assignment (if it has one), coverage and metrics.
+
+        Args:
+            env: The `MultiCameraEnv` after the reset or step.
+            policy: The policy that acts; its ``assignment()`` is read after a step (None: it
+                has none).
+            actions: {agent: action} of the step; None after the reset (stored as -1).
+            infos: The step's infos (not read).
+            met: The step's metrics (not read; they come from ``env.geometry``).
+        """
         self.env = env
         n, m = env.sim.n, env.sim.m
         assignment = policy.assignment() if actions is not None else None
@@ -43,8 +56,14 @@ class Recorder:
             r[k].append(g.metrics[k])
 
     def recording(self) -> Recording:
-        """The `Recording` of what was collected so far; RuntimeError before the first call of
-        `on_step`."""
+        """The `Recording` of what was collected so far.
+
+        Returns:
+            The recording, one row per call of `on_step`.
+
+        Raises:
+            RuntimeError: `on_step` was not called yet.
+        """
         from amot_mj.sim.arena import camera_name
 
         env = self.env
@@ -60,8 +79,19 @@ class Recorder:
 
 
 def record_rollout(cfg, method: str, seed: int, path=None, progress: bool = False) -> Recording:
-    """Run one episode of ``method`` (weights from ``path`` where it needs them) on ``cfg``;
-    ``progress``: a progress bar over its control steps."""
+    """Run one episode of ``method`` on ``cfg`` in a `MultiCameraEnv` and record it.
+
+    Args:
+        cfg: The config of the environment.
+        method: The method's name (`amot_mj.policies.make_policy`).
+        seed: The episode's seed.
+        path: Where a trained method loads its weights from (a run or policy folder); None:
+            the policy shipped for the preset. An untrained method takes none.
+        progress: Show a progress bar over its control steps.
+
+    Returns:
+        The episode's `Recording` (T + 1 rows).
+    """
     from amot_mj.envs import MultiCameraEnv
     from amot_mj.evaluate import run_episode
     from amot_mj.policies import make_policy

@@ -79,7 +79,17 @@ class Recording:
         return len(self.qpos) - 1
 
     def save(self, path: str | Path) -> Path:
-        """Write the recording atomically (no stray temporary file, even on failure)."""
+        """Write the recording atomically (no stray temporary file, even on failure).
+
+        Args:
+            path: The ``.npz`` file to write (its folders are made where missing).
+
+        Returns:
+            The path written.
+
+        Raises:
+            RecordingError: ``path`` is a directory.
+        """
         arrays = {k: np.asarray(getattr(self, k)) for k in KEYS}
         buf = io.BytesIO()
         np.savez_compressed(buf, **arrays)
