@@ -71,15 +71,40 @@ def on_file(f: Path, episodes: int, fingerprint: str | None) -> bool:
 def evaluate_runs(spec: SweepSpec, runs_dir, results_dir, episodes: int, val_episodes: int = 10,
                   progress: bool = False, log=print, episode_steps: int | None = None,
                   split: str = "evaluation", also: tuple[str, ...] = (), guard=None) -> dict:
-    """Evaluation JSON per (method, preset, seed) on ``split`` ('test', 'test2' or
-    'evaluation'), and the trained runs' scores on the selection seeds (protocol 1: validation;
-    `amot_mj.sweep.protocol`); returns {(method, preset, seed): result on split}.
+    """Evaluation JSON per (method, preset, seed) on ``split``, and the trained runs' scores on
+    the selection seeds (protocol 1: validation; `amot_mj.sweep.protocol`).
 
-    Every evaluation not yet on file runs as a Ray task of one CPU (`amot_mj.cluster`), those
-    of the splits ``also`` in the same batch; ``runs_dir`` is a local folder or a
-    `amot_mj.cluster.Runs` (a storage URI). ``guard()`` is called before any test-split
-    evaluation runs (the report's check of the frozen protocol, `amot_mj.report.freeze`); a
-    test split with evaluations to run and no ``guard`` is refused."""
+    Every evaluation not yet on file (or on file for another training of its run) runs as a
+    Ray task of one CPU (`amot_mj.cluster`), each written as it arrives. The untrained rows
+    (Greedy, the scripted pair rule, the Oracle) are evaluated once per preset; with the
+    hierarchy, the diagnostic rows are added on the development split only.
+
+    Args:
+        spec: The sweep.
+        runs_dir: Where the run folders live: a local folder or a `amot_mj.cluster.Runs` (a
+            storage URI).
+        results_dir: The sweep's results folder; the evaluations go under its split folders
+            (`amot_mj.report.SPLIT_DIRS`: ``test/``, ``test2/``, ``eval/``, ``val/``, ``sel/``).
+        episodes: Episodes per evaluation on ``split`` (and on the splits ``also``).
+        val_episodes: Episodes per evaluation on the selection split.
+        progress: Not read: the evaluations run as Ray tasks, which ``log`` reports.
+        log: Called with each line of progress.
+        episode_steps: Control steps per episode; None: each preset's configured length.
+        split: ``"test"``, ``"test2"`` or ``"evaluation"``.
+        also: Further splits whose missing evaluations run in the same batch (their results
+            are written, not returned).
+        guard: Called with no arguments before any test-split evaluation runs (the report's
+            check of the frozen protocol, `amot_mj.report.freeze`); None refuses a test split
+            with evaluations to run.
+
+    Returns:
+        {(method, preset, training seed or None for an untrained row): the evaluation result
+        on ``split``, as its JSON holds it}.
+
+    Raises:
+        ProtocolError: Test-split evaluations are to run and no ``guard`` is given (or the
+            ``guard`` raises it).
+    """
     from amot_mj.cluster import Runs, evaluate_all
     from amot_mj.errors import ProtocolError
     from amot_mj.seeds import TEST_SPLITS
@@ -130,8 +155,17 @@ def evaluate_runs(spec: SweepSpec, runs_dir, results_dir, episodes: int, val_epi
 def copy_progress(spec: SweepSpec, runs_dir, results_dir) -> int:
     """Each run's progress.csv, summary.json, config.json, init.json and validation.csv (search
     trials too) under ``<results>/progress/``, so the tables' and figure's inputs are kept in git
-    and the figure is redrawn without runs/ (from a storage URI: downloaded). Returns the number
-    of files copied."""
+    and the figure is redrawn without runs/ (from a storage URI: downloaded).
+
+    Args:
+        spec: The sweep; its ``<runs>/<name>/seed*/`` and ``search/`` folders are copied.
+        runs_dir: Where the run folders live: a local folder or a `amot_mj.cluster.Runs`.
+        results_dir: The sweep's results folder.
+
+    Returns:
+        The number of files copied; each ``config.json`` is written with its run-folder paths
+        as ``<runs>/...`` (`portable_config`).
+    """
     import fnmatch
 
     from amot_mj.cluster import Runs
@@ -196,8 +230,20 @@ def portable_config(data: bytes, sweep: str) -> bytes:
 
 
 def best_seeds(spec: SweepSpec, results_dir) -> dict:
-    """{(method, preset): training seed with the best VDM2C on the selection seeds (protocol 1:
-    validation seeds)} (never evaluation or test)."""
+    """The training seed to ship of each trained (method, preset): its best VDM2C on the
+    selection seeds (protocol 1: validation seeds), never on evaluation or test.
+
+    Args:
+        spec: The sweep.
+        results_dir: The sweep's results folder, whose selection-split evaluations
+            (`evaluate_runs`) are read.
+
+    Returns:
+        {(method, preset): training seed}; ties go to the lower seed.
+
+    Raises:
+        FileFormatError: A selection-split evaluation is missing or malformed.
+    """
     from amot_mj.sweep.protocol import selection_split
 
     res = Path(results_dir)

@@ -68,10 +68,25 @@ def validation_curve(run_dir: Path) -> list[tuple[int, float]]:
 
 def marl_eval_export(evals: dict, progress_dir, env_name: str = "amot_mj",
                      metric: str = "vdm2c") -> dict:
-    """{env: {preset: {method: {"run_<seed>": {"step_<i>": {"step_count": n, metric: [...]},
-    ..., "absolute_metrics": {metric: [per episode]}}}}}} (scores x100) from ``evals`` =
-    {(method, preset, seed): evaluation result} and the runs' files under ``progress_dir``
-    (``<results>/progress``), as the module says."""
+    """The marl-eval export of ``evals``, its steps counted as the module says.
+
+    Args:
+        evals: {(method, preset, training seed or None): evaluation result}, as
+            `amot_mj.report.evaluate_runs` returns them.
+        progress_dir: The copied run files (``<results>/progress``): the summaries that give
+            each run's budget and the ``validation.csv`` that gives its curve.
+        env_name: The export's top-level environment name.
+        metric: The per-episode metric of the evaluation results to export.
+
+    Returns:
+        {env: {preset: {method: {"run_<seed>": {"step_<i>": {"step_count": n, metric: [...]},
+        ..., "absolute_metrics": {metric: [per episode]}}}}}} with the scores x100; an
+        untrained row is ``run_0``.
+
+    Raises:
+        FileFormatError: A hierarchy's executors have no summary, or a ``validation.csv`` row
+            is not numbers.
+    """
     out: dict = {env_name: {}}
     for (method, preset, seed), r in sorted(evals.items(), key=lambda kv: str(kv[0])):
         per = [100.0 * float(v) for v in r["per_episode"][metric]]

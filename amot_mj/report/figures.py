@@ -143,7 +143,19 @@ def profile(spec: SweepSpec, evals: dict, out, split: str) -> Path | None:
 
 def figure_vdm2c_rmse(results: list[dict], out) -> Path:
     """VDM2C (x) against the reconstruction RMSE (y), one point per (method, preset): the mean
-    over the given evaluation results (training seeds averaged), coloured by method."""
+    over the given evaluation results (training seeds averaged), coloured by method.
+
+    Args:
+        results: Evaluation results (each with ``method``, ``preset``, ``vdm2c`` and, to be
+            drawn, ``rmse``); those without ``rmse`` are left out.
+        out: The PNG to write.
+
+    Returns:
+        The path of the PNG written.
+
+    Raises:
+        ValueError: No result has a reconstruction RMSE.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

@@ -87,6 +87,14 @@ def check_frozen(rec: dict, sweep_file, root: Path | None = None, where="protoco
     """Refuse unless the sweep file's sha256, the code's tree hash and the commit all match the
     record ``rec`` (what `freeze_protocol` wrote).
 
+    Args:
+        rec: The frozen record, as ``protocol.json`` holds it. Where it has no tree hash (a
+            freeze outside a checkout), the package's files (``code_sha256``) are compared
+            instead of the tree hash and the commit.
+        sweep_file: The sweep file now given; its sha256 is compared.
+        root: The checkout whose ``amot_mj/`` is compared (default: `package_root`).
+        where: The record's file, as messages name it.
+
     Raises:
         ProtocolError: Naming what differs and what to do; a first-protocol record (no code
             hash) never admits a new evaluation of its test split.

@@ -22,8 +22,20 @@ RUN_NAMES = {"hrl": "coordinator_{p}", "hrl_bc": "coordinator_bc_{p}",
 
 
 def run_folder(runs_root: Path, method: str, preset: str, seed: int) -> Path:
-    """The run folder of ``method`` on ``preset`` for training seed ``seed`` under ``runs_root``:
-    ``seed<seed>/<run name>``."""
+    """The run folder of ``method`` on ``preset`` for training seed ``seed`` under ``runs_root``.
+
+    Args:
+        runs_root: A sweep's run folders (``<runs>/<sweep>``) or their copies
+            (``<results>/progress``).
+        method: A method of the report (`ORDER`); ``"hrl-oracle-assign"`` names the seed's
+            executors folder.
+        preset: The preset.
+        seed: The training seed.
+
+    Returns:
+        ``<runs_root>/seed<seed>/<run name>``: ``coordinator_<preset>``,
+        ``coordinator_bc_<preset>``, ``executors``, or ``<method>_<preset>``.
+    """
     name = RUN_NAMES.get(method, method + "_{p}").format(p=preset)
     return Path(runs_root) / f"seed{seed}" / name
 

@@ -18,7 +18,19 @@ from amot_mj.text import plural
 
 def paired_ci(diff: np.ndarray, confidence: float = 0.95) -> tuple[float, float, float]:
     """Mean of paired per-episode differences and its BCa bootstrap interval
-    (``scipy.stats.bootstrap``, 10,000 resamples, fixed random state)."""
+    (``scipy.stats.bootstrap``, 10,000 resamples, fixed random state).
+
+    Args:
+        diff: (episodes,) differences, one per shared episode.
+        confidence: The interval's confidence level.
+
+    Returns:
+        (mean, low, high); all three the mean where the differences have no spread (BCa is
+        undefined there).
+
+    Raises:
+        MissingExtraError: scipy (the ``cluster`` extra) is not installed.
+    """
     from amot_mj.extras import import_extra
 
     bootstrap = import_extra("scipy.stats", "cluster", "the paired bootstrap interval").bootstrap
@@ -38,9 +50,26 @@ def _fmt(v: np.ndarray) -> str:
 def tables(spec: SweepSpec, evals: dict, results_dir, shipped: dict | None = None,
            dev: dict | None = None, split: str = "evaluation") -> str:
     """Markdown of the tables (Table I over training seeds on ``split``; rliable's aggregates;
-    the hierarchical-bootstrap paired differences; per episode; the diagnostic rows; with
-    ``shipped`` = {(method, preset): seed}, the shipped policies; with ``dev``, the development
-    evaluation split's Table I beside it); also written to <results>/table1.md and .json."""
+    the hierarchical-bootstrap paired differences; per episode; the diagnostic rows; the
+    shipped policies; the development evaluation split's Table I beside it); also written to
+    <results>/table1.md and .json.
+
+    Args:
+        spec: The sweep.
+        evals: {(method, preset, training seed or None): evaluation result} on ``split``, as
+            `amot_mj.report.evaluate_runs` returns them; a method lacking a cell is left out.
+        results_dir: The sweep's results folder, where ``table1.md`` and ``table1.json`` go.
+        shipped: {(method, preset): training seed} (what `amot_mj.report.best_seeds`
+            returns): adds the shipped policies' tables; None: none.
+        dev: The development evaluation split's results, in the form of ``evals``: adds its
+            Table I, and the diagnostic rows are read from it; None: both come from
+            ``evals``.
+        split: The split ``evals`` are on, as the text names it (``"test"``,
+            ``"evaluation"``).
+
+    Returns:
+        The tables as Markdown (what ``table1.md`` holds).
+    """
     from amot_mj.stats import aggregates, hierarchical_paired
 
     presets, seeds = spec.presets, spec.seeds

@@ -17,14 +17,40 @@ __all__ = ["checkpoint_errors", "save_checkpoint", "start_run"]
 
 def save_checkpoint(run_dir: Path, state: dict, steps: int, wall_s: float) -> None:
     """``checkpoints/latest.pt`` (all training state) and ``latest.json``, one pair, with the
-    progress log flushed and fsynced (`amot_mj.runtime.run_folders.commit_checkpoint`)."""
+    progress log flushed and fsynced (`amot_mj.runtime.run_folders.commit_checkpoint`).
+
+    Args:
+        run_dir: The run folder.
+        state: The training state to save (networks, optimisers, counters), as ``torch.save``
+            takes it; ``steps`` and ``wall_s`` are added to it.
+        steps: The training's steps so far.
+        wall_s: The training's wall seconds so far, earlier sessions included.
+    """
     commit_checkpoint(run_dir, "latest.pt",
                       lambda tmp: torch.save({**state, "steps": steps, "wall_s": wall_s}, tmp),
                       steps, wall_s)
 
 
 def start_run(run_dir: Path, meta: dict, resume: bool, required=()) -> dict | None:
-    """Create (or check, for --resume) the run folder; returns the latest checkpoint or None."""
+    """Create (or check, for --resume) the run folder (`amot_mj.runtime.run_folders.prepare_run`)
+    and load the checkpoint to resume.
+
+    Args:
+        run_dir: The run folder.
+        meta: What defines the run: its config and training arguments.
+        resume: Whether to resume the run (``--resume``).
+        required: Keys the checkpoint must hold besides ``steps``, ``wall_s`` and
+            ``episodes``.
+
+    Returns:
+        The state saved by `save_checkpoint`, or None for a fresh run or a resumed one with no
+        checkpoint yet.
+
+    Raises:
+        RunExistsError: A fresh run over an existing one.
+        RunMismatchError: A resumed run that does not match its folder.
+        FileFormatError: The checkpoint cannot be loaded or lacks a key.
+    """
     latest = prepare_run(run_dir, meta, resume, checkpoint="latest.pt")
     if latest is None:
         return None
@@ -34,7 +60,15 @@ def start_run(run_dir: Path, meta: dict, resume: bool, required=()) -> dict | No
 
 @contextlib.contextmanager
 def checkpoint_errors(run_dir: Path):
-    """Turn a checkpoint that does not fit the networks into one FileFormatError."""
+    """Turn a checkpoint that does not fit the networks into one FileFormatError.
+
+    Args:
+        run_dir: The run folder, whose ``checkpoints/latest.pt`` the message names.
+
+    Yields:
+        Nothing: the body loads the checkpoint into the networks; a ``KeyError``,
+        ``RuntimeError``, ``ValueError`` or ``TypeError`` it raises becomes a FileFormatError.
+    """
     try:
         yield
     except (KeyError, RuntimeError, ValueError, TypeError) as err:

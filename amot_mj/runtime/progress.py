@@ -63,8 +63,25 @@ def _last_rows(f: Path, window: int) -> tuple[list[float], list[float]]:
 
 
 class ProgressLog:
-    """Append-only progress of one run. ``tensorboard=False`` where the trainer logs TensorBoard
-    itself (SB3); otherwise episode and update scalars go to ``<run_dir>/tb``."""
+    """Append-only progress of one run.
+
+    A resumed run's ``progress.csv`` is first cut back to the size its checkpoint recorded.
+
+    Args:
+        run_dir: The run folder; ``progress.csv`` (and ``tb/``) go there.
+        total: The run's budget in control steps: the bar's total, and on resume the
+            ``--total-steps`` its checkpoint record must hold.
+        start: Steps already done (a resumed run's): where the bar starts.
+        wall_offset: Wall seconds of the earlier sessions of a resumed run, added to
+            `wall_s`.
+        show: Whether to show the tqdm bar.
+        tensorboard: Whether episode and update scalars go to ``<run_dir>/tb``; False where
+            the trainer logs TensorBoard itself (SB3).
+        window: The last episodes averaged in the bar's reward and VDM2C.
+
+    Raises:
+        RunMismatchError: A resumed run's checkpoint record holds another total.
+    """
 
     def __init__(self, run_dir: Path, total: int, start: int = 0, wall_offset: float = 0.0,
                  show: bool = True, tensorboard: bool = True, window: int = 20):
@@ -88,12 +105,22 @@ class ProgressLog:
         self.recent_reward, self.recent = _last_rows(self.run_dir / "progress.csv", window)
 
     def wall_s(self) -> float:
-        """Training wall time in seconds, including what earlier sessions of a resumed run took."""
+        """Training wall time in seconds, including what earlier sessions of a resumed run took.
+
+        Returns:
+            ``wall_offset`` plus the seconds since this log was opened.
+        """
         return self.offset + time.perf_counter() - self.t0
 
     def episode(self, env_steps: int, reward: float, vdm2c: float) -> None:
-        """Log a finished episode: a ``progress.csv`` row at ``env_steps`` control steps with its
-        ``reward`` (return) and mean ``vdm2c``, and the TensorBoard scalars where enabled."""
+        """Log a finished episode: a ``progress.csv`` row, and the TensorBoard scalars where
+        enabled.
+
+        Args:
+            env_steps: The run's environment control steps when it ended.
+            reward: The episode's return.
+            vdm2c: The episode's mean VDM2C (0..1).
+        """
         self.csv.writerow([env_steps, f"{self.wall_s():.2f}", f"{reward:.5f}", f"{vdm2c:.5f}"])
         self.recent = (self.recent + [float(vdm2c)])[-self.window:]
         self.recent_reward = (self.recent_reward + [float(reward)])[-self.window:]
@@ -102,13 +129,22 @@ class ProgressLog:
             self.tb.add_scalar("rollout/episode_reward", reward, env_steps)
 
     def episodes(self, env_steps: int, finished) -> None:
-        """``finished``: (return, mean VDM2C) of each episode that ended at ``env_steps``."""
+        """Log several finished episodes with `episode`.
+
+        Args:
+            env_steps: The run's environment control steps when they ended.
+            finished: (return, mean VDM2C) of each episode that ended at ``env_steps``.
+        """
         for ret, vdm in finished:
             self.episode(env_steps, ret, vdm)
 
     def update(self, steps: int, scalars: dict | None = None) -> None:
-        """Advance the bar to ``steps`` control steps and log ``scalars`` ({tag: value}) to
-        TensorBoard where enabled."""
+        """Advance the bar and log scalars to TensorBoard where enabled.
+
+        Args:
+            steps: The run's control steps so far; the bar moves to it.
+            scalars: {TensorBoard tag: value} to log at ``steps``; None: none.
+        """
         if self.tb is not None:
             for k, v in (scalars or {}).items():
                 self.tb.add_scalar(k, v, steps)
@@ -136,10 +172,15 @@ VALIDATION_COLUMNS = ("env_steps", "val_vdm2c")
 
 
 def append_validation(run_dir: Path, env_steps: int, vdm2c: float) -> None:
-    """Append one best-checkpoint check to ``<run_dir>/validation.csv`` (``env_steps``: the run's
-    environment control steps so far, demonstrations included; ``val_vdm2c``: the mean VDM2C on
-    the validation episodes). Every trainer writes it; the marl-eval export reads it as the
-    run's learning curve (`amot_mj.report.export`)."""
+    """Append one best-checkpoint check to ``<run_dir>/validation.csv`` (columns ``env_steps``,
+    ``val_vdm2c``; the header on a new file). Every trainer writes it; the marl-eval export
+    reads it as the run's learning curve (`amot_mj.report.export`).
+
+    Args:
+        run_dir: The run folder.
+        env_steps: The run's environment control steps so far, demonstrations included.
+        vdm2c: The mean VDM2C on the validation episodes (the ``val_vdm2c`` column).
+    """
     with open(Path(run_dir) / "validation.csv", "a") as f:
         if f.tell() == 0:
             f.write(",".join(VALIDATION_COLUMNS) + "\n")

@@ -49,7 +49,20 @@ class RunExistsError(AmotError, FileExistsError):
 
 
 def read_latest(run_dir: Path) -> dict | None:
-    """``checkpoints/latest.json`` (num_timesteps, wall_s), or None when there is none."""
+    """The run's checkpoint record, ``checkpoints/latest.json``.
+
+    Args:
+        run_dir: The run folder.
+
+    Returns:
+        The record: ``num_timesteps`` and ``wall_s`` (non-negative numbers), and where written
+        ``checkpoint`` (its file name), ``sha256``, ``progress_bytes`` and ``total_steps``; None
+        when the folder has no record.
+
+    Raises:
+        FileFormatError: The record cannot be read or lacks a key.
+        RunMismatchError: A field holds a negative or non-numeric value.
+    """
     f = Path(run_dir) / "checkpoints" / "latest.json"
     if not f.is_file():
         return None
@@ -82,12 +95,25 @@ def sync_progress(run_dir: Path) -> tuple[int, int] | None:
 
 def commit_checkpoint(run_dir: Path, name: str, write: Callable[[Path], object], steps: int,
                       wall_s: float) -> Path:
-    """Save ``checkpoints/<name>`` (``write(tmp)`` fills it) and ``checkpoints/latest.json`` as one
-    pair. The progress log is flushed and fsynced first (its size goes in the record, so a
-    resumed run drops the rows written after the checkpoint); the checkpoint is staged, the
-    record written with its SHA-256, then the staged file renamed into place. A kill at any
-    moment leaves the old pair, or a record whose staged checkpoint `resume_checkpoint` renames
-    into place (its digest proves it is the one the record describes)."""
+    """Save ``checkpoints/<name>`` and ``checkpoints/latest.json`` as one pair.
+
+    The progress log is flushed and fsynced first (its size goes in the record, so a resumed
+    run drops the rows written after the checkpoint); the checkpoint is staged, the record
+    written with its SHA-256, then the staged file renamed into place. A kill at any moment
+    leaves the old pair, or a record whose staged checkpoint `resume_checkpoint` renames into
+    place (its digest proves it is the one the record describes).
+
+    Args:
+        run_dir: The run folder.
+        name: The checkpoint's file name under ``checkpoints/`` (``latest.zip``,
+            ``latest.pt``).
+        write: Called with a temporary path, which it fills with the checkpoint.
+        steps: The training's counted steps so far (the record's ``num_timesteps``).
+        wall_s: The training's wall seconds so far, earlier sessions included.
+
+    Returns:
+        The path of the committed checkpoint, ``<run_dir>/checkpoints/<name>``.
+    """
     ck = Path(run_dir) / "checkpoints" / name
     log = sync_progress(run_dir)
     staged = write_staged(ck, write)
@@ -108,9 +134,24 @@ def _pair_error(run_dir: Path, ck: Path, rec: Path, what: str) -> RunMismatchErr
 
 def resume_checkpoint(run_dir: Path, name: str) -> Path | None:
     """The checkpoint to resume, read with its record as one pair: both present and agreeing
-    (the record's SHA-256 is the checkpoint's), or neither (nothing was checkpointed: None, and a
-    note says the run starts from step 0). One without the other, or a digest that differs,
-    is a `RunMismatchError` naming both files and the fix."""
+    (the record's SHA-256 is the checkpoint's), or neither (nothing was checkpointed).
+
+    A staged checkpoint that the record describes is renamed into place (a commit killed
+    before its rename), and one that it does not describe is deleted.
+
+    Args:
+        run_dir: The run folder.
+        name: The checkpoint's file name under ``checkpoints/`` (``latest.zip``,
+            ``latest.pt``).
+
+    Returns:
+        The checkpoint's path, or None where nothing was checkpointed (a note on stderr says
+        the run starts from step 0).
+
+    Raises:
+        RunMismatchError: One of the pair without the other, or a checkpoint that holds
+            another step than its record; the message names both files and the fix.
+    """
     run_dir = Path(run_dir)
     ck = run_dir / "checkpoints" / name
     rec_file = ck.parent / "latest.json"
@@ -171,7 +212,15 @@ def _checkpoint_steps(ck: Path) -> int | None:
 
 
 def check_total(run_dir: Path, total_steps: int) -> None:
-    """A resumed run keeps the ``--total-steps`` of its checkpoint record (where it holds one)."""
+    """A resumed run keeps the ``--total-steps`` of its checkpoint record (where it holds one).
+
+    Args:
+        run_dir: The run folder being resumed.
+        total_steps: The budget asked for now.
+
+    Raises:
+        RunMismatchError: The checkpoint record holds another ``total_steps``.
+    """
     f = Path(run_dir) / "checkpoints" / "latest.json"
     if not f.is_file():
         return
@@ -199,10 +248,26 @@ def _without_new_defaults(saved: dict, meta: dict) -> dict:
 
 def prepare_run(run_dir: Path, meta: dict, resume: bool,
                 checkpoint: str = "latest.zip") -> Path | None:
-    """Create the run folder or check it for resuming. Returns the checkpoint to resume or None.
+    """Create the run folder or check it for resuming.
 
-    ``meta`` is what defines the run (config and training arguments except step budgets); a
-    resumed run must match it, and a fresh run refuses to overwrite an existing one.
+    A fresh run writes ``meta`` to ``config.json`` and refuses to overwrite an existing one; a
+    resumed run must match the saved ``config.json`` (its ``total_steps`` aside; config fields
+    newer than the run, at their defaults, aside too).
+
+    Args:
+        run_dir: The run folder.
+        meta: What defines the run: its config and training arguments (JSON-serialisable).
+        resume: Whether to resume the run (``--resume``).
+        checkpoint: The checkpoint's file name under ``checkpoints/``.
+
+    Returns:
+        The checkpoint to resume (`resume_checkpoint`), or None for a fresh run or a resumed
+        one with no checkpoint yet.
+
+    Raises:
+        RunExistsError: A fresh run over an existing ``config.json``.
+        RunMismatchError: A resumed run without ``config.json``, with other settings, or with
+            a checkpoint pair that disagrees.
     """
     run_dir = Path(run_dir)
     cfg_file = run_dir / "config.json"
@@ -223,8 +288,16 @@ def prepare_run(run_dir: Path, meta: dict, resume: bool,
 
 def check_run_start(run_dir: Path, resume: bool) -> None:
     """What `prepare_run` refuses from the folder alone, so that a trainer says it before it
-    builds anything: a fresh run over an existing run (its ``config.json``), or ``--resume`` of a
-    folder that holds none."""
+    builds anything.
+
+    Args:
+        run_dir: The run folder.
+        resume: Whether the run is to be resumed (``--resume``).
+
+    Raises:
+        RunExistsError: A fresh run over an existing run (its ``config.json``).
+        RunMismatchError: ``--resume`` of a folder that holds no ``config.json``.
+    """
     cfg_file = Path(run_dir) / "config.json"
     if resume and not cfg_file.is_file():
         raise RunMismatchError(f"--resume: {Path(run_dir)} has no config.json; start it without "
@@ -235,8 +308,16 @@ def check_run_start(run_dir: Path, resume: bool) -> None:
 
 
 def executor_stems(folder: Path) -> dict[int, Path]:
-    """The executor models of a folder, {k: stem}: ``k<k>.pt`` beside its ``.json`` (shipped or
-    exported) or ``k<k>/best/policy.pt`` (a training's run folder), for k = 1..8."""
+    """The executor models of a folder: ``k<k>.pt`` beside its ``.json`` (shipped or
+    exported) or ``k<k>/best/policy.pt`` (a training's run folder), for k = 1..8.
+
+    Args:
+        folder: An executors folder.
+
+    Returns:
+        {k: the model's path without its suffix} for each k whose ``.pt`` exists, the flat
+        ``k<k>`` before ``k<k>/best/policy``.
+    """
     folder, out = Path(folder), {}
     for k in range(1, 9):
         for stem in (folder / f"k{k}", folder / f"k{k}" / "best" / "policy"):

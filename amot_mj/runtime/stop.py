@@ -23,7 +23,11 @@ def request_stop() -> None:
 
 
 def stop_requested() -> bool:
-    """Whether a stop was asked for (and not cleared since)."""
+    """Whether a stop was asked for (and not cleared since).
+
+    Returns:
+        True after `request_stop` until `clear_stop`.
+    """
     return _STOP.is_set()
 
 

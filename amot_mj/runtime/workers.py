@@ -39,7 +39,20 @@ class _Failure:
 
 
 def recv(remote, worker: int):
-    """The next reply of ``worker``; a failure there becomes a WorkerError here."""
+    """The next reply of ``worker``; a failure there becomes a WorkerError here.
+
+    Args:
+        remote: The trainer's end of the pipe to the worker (a ``multiprocessing``
+            connection).
+        worker: The worker's index, as messages name it.
+
+    Returns:
+        What the worker sent.
+
+    Raises:
+        WorkerError: The worker sent a failure (its traceback is in the message), or exited
+            without replying.
+    """
     try:
         reply = remote.recv()
     except (EOFError, ConnectionResetError) as err:
@@ -52,8 +65,18 @@ def recv(remote, worker: int):
 
 
 def shards(n: int, workers: int) -> list[list[int]]:
-    """Copies 0..n-1 in ``workers`` contiguous shards, as even as can be (ValueError unless
-    1 <= workers <= n)."""
+    """Copies 0..n-1 in ``workers`` contiguous shards, as even as can be.
+
+    Args:
+        n: The number of environment copies.
+        workers: The number of shards, an integer in 1..n.
+
+    Returns:
+        ``workers`` lists of copy indices, in order, whose sizes differ by at most one.
+
+    Raises:
+        ValueError: ``workers`` is not an integer in 1..n.
+    """
     if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= n:
         raise ValueError(f"workers={workers!r} must be an integer in 1..{n} (the copies)")
     bounds = np.linspace(0, n, workers + 1).round().astype(int)
@@ -61,19 +84,33 @@ def shards(n: int, workers: int) -> list[list[int]]:
 
 
 def send_failure(remote) -> None:
-    """In a worker: report the exception being handled to the trainer's process."""
+    """In a worker: report the exception being handled to the trainer's process.
+
+    Args:
+        remote: The worker's end of the pipe; the traceback goes through it, and the trainer's
+            `recv` raises it as a WorkerError.
+    """
     remote.send(_Failure(traceback.format_exc()))
 
 
 def serve_forever(remote, parent_remote, setup: Callable[[], Any],
                   answer: Callable[[Any, Any, str, Any], None],
                   close: Callable[[Any], None] = lambda copies: None, ready: bool = False) -> None:
-    """The one worker protocol: a worker builds its copies with ``setup()`` (``ready``: then
-    sends ``"ready"``), and answers every ``(cmd, data)`` the trainer sends with
-    ``answer(remote, copies, cmd, data)`` (which sends its reply) until ``"close"`` (then
-    ``close(copies)`` and the pipe closes) or until the pipe closes. Whatever raises, in the
-    setup or in a command, goes to the trainer as its traceback (`send_failure`), where `recv`
-    raises it as a WorkerError; a failed setup ends the worker, a failed command does not."""
+    """The one worker protocol: a worker builds its copies, then answers every ``(cmd, data)``
+    the trainer sends until ``"close"`` or until the pipe closes.
+
+    Whatever raises, in the setup or in a command, goes to the trainer as its traceback
+    (`send_failure`), where `recv` raises it as a WorkerError; a failed setup ends the worker,
+    a failed command does not.
+
+    Args:
+        remote: The worker's end of the pipe.
+        parent_remote: The trainer's end, closed in the worker first.
+        setup: Builds the worker's copies (called once, with no arguments).
+        answer: ``answer(remote, copies, cmd, data)`` handles one command and sends its reply.
+        close: Called with the copies on ``"close"``, before the pipe closes.
+        ready: Whether to send ``"ready"`` once the setup succeeded.
+    """
     parent_remote.close()
     try:
         copies = setup()
@@ -154,7 +191,19 @@ def _serve(remote, envs, cmd: str, data) -> None:
 
 
 class ShardedVecEnv(VecEnv):
-    """``len(env_fns)`` copies in ``workers`` processes (contiguous shards, as even as can be)."""
+    """``len(env_fns)`` copies in ``workers`` processes (contiguous shards, as even as can be).
+
+    Args:
+        env_fns: One function per copy that builds its environment (in the worker process).
+        workers: The number of worker processes, in 1..``len(env_fns)``.
+        start_method: The ``multiprocessing`` start method; None: ``"forkserver"`` where
+            available, else ``"spawn"``.
+
+    Raises:
+        ValueError: ``workers`` is out of range.
+        WorkerError: Worker 0 failed to build its copies (another worker's failure surfaces
+            at its first reply).
+    """
 
     def __init__(self, env_fns: list[Callable[[], gym.Env]], workers: int = 2,
                  start_method: str | None = None):
@@ -178,15 +227,23 @@ class ShardedVecEnv(VecEnv):
         super().__init__(n, observation_space, action_space)
 
     def step_async(self, actions: np.ndarray) -> None:
-        """Send every worker its copies' actions (``actions`` indexed by copy); collect the results
-        with `step_wait`."""
+        """Send every worker its copies' actions; collect the results with `step_wait`.
+
+        Args:
+            actions: One action per copy, indexed by copy (shape ``(N, ...)``).
+        """
         for remote, shard in zip(self.remotes, self.shards, strict=True):
             remote.send(("step", [actions[i] for i in shard]))
         self.waiting = True
 
     def step_wait(self):
-        """The results of `step_async`: ``(obs, rewards (N,) float32, dones (N,) bool, infos)`` in
-        copy order, as `DummyVecEnv` returns them."""
+        """The results of `step_async`.
+
+        Returns:
+            ``(obs, rewards (N,) float32, dones (N,) bool, infos)`` in copy order, as
+            `DummyVecEnv` returns them; a finished copy is reset, its ``infos`` entry holding
+            ``terminal_observation``.
+        """
         self.waiting = False
         results = [r for w, remote in enumerate(self.remotes) for r in recv(remote, w)]
         obs, rews, dones, infos, self.reset_infos = zip(*results, strict=True)
@@ -198,8 +255,12 @@ class ShardedVecEnv(VecEnv):
         return np.stack(obs).astype(self.observation_space.dtype, copy=False)
 
     def reset(self):
-        """Reset every copy with its pending seed and options; returns the stacked first
-        observations."""
+        """Reset every copy with its pending seed and options.
+
+        Returns:
+            The first observations, stacked in copy order (shape ``(N, ...)``, the observation
+            space's dtype).
+        """
         for remote, shard in zip(self.remotes, self.shards, strict=True):
             remote.send(("reset", [(self._seeds[i], self._options[i]) for i in shard]))
         results = [r for w, remote in enumerate(self.remotes) for r in recv(remote, w)]
@@ -239,12 +300,25 @@ class ShardedVecEnv(VecEnv):
         return [x for w in groups for x in recv(self.remotes[w], w)]
 
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-        """The attribute ``attr_name`` of the copies at ``indices`` (all when None)."""
+        """The attribute ``attr_name`` of the copies at ``indices``.
+
+        Args:
+            attr_name: The attribute's name (looked up through the copies' wrappers).
+            indices: A copy index, a list of them, or None for all copies.
+
+        Returns:
+            One value per copy, grouped by worker (copy order for ascending ``indices``).
+        """
         return self._ask("get_attr", indices, attr_name)
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        """Set the attribute ``attr_name`` to ``value`` in the copies at ``indices`` (all when
-        None)."""
+        """Set the attribute ``attr_name`` to ``value`` in the copies at ``indices``.
+
+        Args:
+            attr_name: The attribute's name, set on each copy's outermost wrapper.
+            value: The value to set (pickled to the workers).
+            indices: A copy index, a list of them, or None for all copies.
+        """
         groups = self._by_worker(indices)
         for w, local in groups.items():
             self.remotes[w].send(("set_attr", (local, attr_name, value)))
@@ -252,30 +326,69 @@ class ShardedVecEnv(VecEnv):
             recv(self.remotes[w], w)
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
-        """Call ``method_name(*method_args, **method_kwargs)`` on the copies at ``indices`` (all
-        when None); returns their results."""
+        """Call ``method_name(*method_args, **method_kwargs)`` on the copies at ``indices``.
+
+        Args:
+            method_name: The method's name (looked up through the copies' wrappers).
+            *method_args: Its positional arguments.
+            indices: A copy index, a list of them, or None for all copies.
+            **method_kwargs: Its keyword arguments.
+
+        Returns:
+            One result per copy, grouped by worker (copy order for ascending ``indices``).
+        """
         return self._ask("env_method", indices, method_name, method_args, method_kwargs)
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
-        """Whether each copy at ``indices`` (all when None) is wrapped in ``wrapper_class``."""
+        """Whether each copy at ``indices`` is wrapped in ``wrapper_class``.
+
+        Args:
+            wrapper_class: A ``gymnasium.Wrapper`` subclass.
+            indices: A copy index, a list of them, or None for all copies.
+
+        Returns:
+            One bool per copy, grouped by worker (copy order for ascending ``indices``).
+        """
         return self._ask("is_wrapped", indices, wrapper_class)
 
     def has_attr(self, attr_name: str) -> bool:
-        """Whether every copy has the attribute ``attr_name``."""
+        """Whether every copy has the attribute ``attr_name``.
+
+        Args:
+            attr_name: The attribute's name (looked up through the copies' wrappers).
+
+        Returns:
+            True where every copy of every worker has it.
+        """
         for remote in self.remotes:
             remote.send(("has_attr", attr_name))
         return all(recv(remote, w) for w, remote in enumerate(self.remotes))
 
     def get_images(self) -> Sequence[np.ndarray | None]:  # pragma: no cover - not rendered
-        """No images: the copies are not rendered (one None per copy)."""
+        """No images: the copies are not rendered.
+
+        Returns:
+            One None per copy.
+        """
         return [None] * self.num_envs
 
 
 def make_vec_env(env_fns: list[Callable[[], gym.Env]], workers: int = 0,
                  batched: type[DummyVecEnv] | None = None) -> VecEnv:
-    """``workers`` 0: `DummyVecEnv` (every copy in this process), or ``batched`` (a DummyVecEnv
-    subclass that steps the copies as one batch, e.g. `amot_mj.train.sb3_envs.ExecutorVecEnv`)
-    where given; k >= 1: `ShardedVecEnv` with k worker processes."""
+    """The vectorised environment of a trainer's copies.
+
+    Args:
+        env_fns: One function per copy that builds its environment.
+        workers: 0: every copy in this process; k >= 1: `ShardedVecEnv` with k worker
+            processes.
+        batched: With ``workers`` 0, a DummyVecEnv subclass that steps the copies as one batch
+            (e.g. `amot_mj.train.sb3_envs.ExecutorVecEnv`); None: `DummyVecEnv`. Ignored
+            when ``workers`` >= 1.
+
+    Returns:
+        The ``batched`` class or `DummyVecEnv` over ``env_fns`` (``workers`` 0), else a
+        `ShardedVecEnv`.
+    """
     if workers == 0:
         return (batched or DummyVecEnv)(env_fns)
     return ShardedVecEnv(env_fns, workers)

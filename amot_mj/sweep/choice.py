@@ -15,7 +15,19 @@ from amot_mj.text import plural
 
 
 def read_choice(spec: SweepSpec, results_dir: str | Path) -> dict | None:
-    """The search's choice from ``<results>/search/choice.json``, or None if not made yet."""
+    """The search's choice from ``<results>/search/choice.json``.
+
+    Args:
+        spec: The sweep; its name and drawn trials must be those the choice was made for.
+        results_dir: The sweep's results folder (``results/<sweep>``).
+
+    Returns:
+        The choice as `choose` returned it, or None where the sweep has no search or the
+        choice is not made yet.
+
+    Raises:
+        ConfigError: The file was made for another sweep or other trials.
+    """
     f = Path(results_dir) / "search" / "choice.json"
     if spec.search is None or not f.is_file():
         return None
@@ -28,9 +40,22 @@ def read_choice(spec: SweepSpec, results_dir: str | Path) -> dict | None:
 
 
 def choose(spec: SweepSpec, runs_dir, results_dir: str | Path, log=print) -> dict:
-    """Score every trial on the selection seeds (protocol 1: validation; cached per trial; the missing ones as Ray tasks,
-    one CPU each), pick each method's best, and write ``<results>/search/scores.json`` and
-    ``choice.json``. Returns the choice."""
+    """Score every trial on the selection seeds (protocol 1: validation; cached per trial; the
+    missing ones as Ray tasks, one CPU each), pick each method's best, and write
+    ``<results>/search/scores.json`` and ``choice.json``.
+
+    Args:
+        spec: The sweep, with a ``search`` section; its trials have trained.
+        runs_dir: Where the run folders live: a local folder or a `amot_mj.cluster.Runs`.
+        results_dir: The sweep's results folder; each trial's score is cached as
+            ``search/<method>_<preset>_t<trial>.json`` there.
+        log: Called with each line of progress.
+
+    Returns:
+        {``"<method>/<preset>"`` (``"<method>/*"`` with one search preset): {``"trial"``: the
+        best trial's index, ``"args"``: its arguments, ``"val_vdm2c"``: its mean score}};
+        ties go to the earlier trial.
+    """
     from amot_mj.cluster import Runs, evaluate_all
     from amot_mj.sweep.protocol import default_episodes, selection_split
 

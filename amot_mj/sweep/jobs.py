@@ -45,14 +45,29 @@ class Job:
         return self.settings.executors if self.trainer == "coordinator" else None
 
     def state(self) -> str:
-        """'done', 'partial' (interrupted: resume it) or 'new'."""
+        """The job's state from its local run folder.
+
+        Returns:
+            ``"done"`` (its ``summary.json`` records the whole budget), ``"partial"``
+            (interrupted: it has a ``config.json``; resume it) or ``"new"``.
+        """
         return _state(lambda name: (self.run_dir / name).is_file(),
                       lambda: read_json(self.run_dir / "summary.json", "run summary",
                                         ("num_timesteps",)), self.total_steps)
 
     def to_run(self, resume: bool | None = None, **changes):
-        """The settings to train with: ``resume`` (default: whether the run is partial), no
-        progress bar, and ``changes`` (for example other folders)."""
+        """The settings to train with.
+
+        Args:
+            resume: Whether to resume the run folder; None: whether `state` is
+                ``"partial"``.
+            **changes: Further settings to replace (for example other folders, as a task
+                training in scratch gives them).
+
+        Returns:
+            A copy of the job's settings dataclass with ``resume``, ``progress=False`` (no
+            progress bar) and ``changes``.
+        """
         resume = self.state() == "partial" if resume is None else resume
         return dataclasses.replace(self.settings, resume=resume, progress=False, **changes)
 
@@ -69,10 +84,24 @@ def _coerce(hint, value):
 
 def make_settings(trainer: str, fixed: dict, args: dict | None, where: str,
                   check: bool = True):
-    """A sweep training's settings: the values the sweep sets itself (``fixed``) and the sweep
-    file's ``args``, built through the trainer's settings dataclass and checked (``check()``,
-    the command line's rules). ConfigError naming ``where`` (the training) and what is wrong:
-    a setting the trainer lacks, one that the sweep sets itself, or a value out of range."""
+    """A sweep training's settings, built through the trainer's settings dataclass and checked
+    (``check()``, the command line's rules).
+
+    Args:
+        trainer: ``"executor"``, ``"coordinator"`` or ``"marl"`` (`amot_mj.trainers.TRAINERS`).
+        fixed: The values the sweep sets itself ({setting: value}: folders, budget, seed).
+        args: The sweep file's ``args`` for the training (None: none); an integer given for a
+            float setting becomes a float.
+        where: The training, as messages name it (a job key such as ``"seed0/mappo_n4m5"``).
+        check: Whether to run the settings' ``check()``; False builds them unchecked.
+
+    Returns:
+        The trainer's settings dataclass (what its ``check()`` returns where checked).
+
+    Raises:
+        ConfigError: Naming ``where`` and what is wrong: a setting the trainer lacks, one that
+            the sweep sets itself, or a value the settings' ``check()`` refuses.
+    """
     from amot_mj.sweep.schema import describe
     from amot_mj.trainers import TRAINERS
 
@@ -119,7 +148,15 @@ def _executors_at(ex: ExecutorSpec, fraction: float) -> ExecutorSpec:
 
 def demonstration_steps(spec: SweepSpec) -> int:
     """The hierarchy's executors' demonstration control steps (every k), which ``mappo_bc``
-    gets too unless its args set ``bc_steps``."""
+    gets too unless its args set ``bc_steps``.
+
+    Args:
+        spec: The sweep.
+
+    Returns:
+        The number of k times the executors' ``args.bc_steps`` (0 without an ``executors``
+        section or without ``bc_steps``).
+    """
     ex = spec.executors
     return 0 if ex is None else len(ex.k) * int(ex.args.get("bc_steps", 0))
 
@@ -151,7 +188,22 @@ def _args_for(spec: SweepSpec, method: str, preset: str, choice: dict | None) ->
 
 def search_jobs(spec: SweepSpec, runs_dir: str | Path) -> list[Job]:
     """The search's trials (empty without a ``search`` section), after the executors of the
-    hierarchy's trials where they have their own (a random search's ``fraction``)."""
+    hierarchy's trials where they have their own (a random search's ``fraction``).
+
+    Args:
+        spec: The sweep.
+        runs_dir: The local root of the run folders; the trials train in
+            ``<runs_dir>/<sweep>/search/``.
+
+    Returns:
+        The search's jobs: a random search's own executors first (keys
+        ``search/executors/k<k>``), then one job per (preset, method, trial), keyed
+        ``search/<method>_<preset>_t<trial>``.
+
+    Raises:
+        ConfigError: A trial's settings are refused (`make_settings`), or a budget of
+            ``"match"`` without the hierarchy's trials.
+    """
     from amot_mj.config import load_config
 
     if spec.search is None:
@@ -234,7 +286,17 @@ def _executor_jobs_in(spec: SweepSpec, sdir: Path, seed: int, prefix: str, fract
 
 
 def executor_jobs(spec: SweepSpec, runs_dir: str | Path) -> list[Job]:
-    """Every seed's executors (empty without the hierarchy)."""
+    """Every seed's executors (empty without the hierarchy).
+
+    Args:
+        spec: The sweep.
+        runs_dir: The local root of the run folders; seed s's executors train in
+            ``<runs_dir>/<sweep>/seed<s>/executors/k<k>``.
+
+    Returns:
+        One job per (seed, k), keyed ``seed<s>/executors/k<k>``; with listed search trials, the
+        search's seed too where it is not one of the sweep's seeds.
+    """
     if not {"hrl", "hrl_bc"} & set(spec.methods):
         return []
     jobs, root = [], Path(runs_dir) / spec.name
@@ -249,8 +311,23 @@ def executor_jobs(spec: SweepSpec, runs_dir: str | Path) -> list[Job]:
 
 def plan(spec: SweepSpec, runs_dir: str | Path, choice: dict | None = None) -> list[Job]:
     """Every main training of the sweep (executors first), in an order where each job follows
-    its dependencies. With a ``search`` section, ``choice`` (what `choose` returned) must be
-    given: it sets each method's searched arguments."""
+    its dependencies.
+
+    Args:
+        spec: The sweep.
+        runs_dir: The local root of the run folders (``<runs_dir>/<sweep>/seed<s>/...``).
+        choice: The search's choice (what `choose` returned: {``"<method>/<preset>"`` or
+            ``"<method>/*"``: {``"args"``: ...}}), which overrides each method's arguments;
+            required with a ``search`` section, None without one.
+
+    Returns:
+        The jobs: every seed's executors, then per seed and preset the coordinators (``hrl``,
+        ``hrl_bc``) and the MARL runs, each with its ``budget`` in control steps.
+
+    Raises:
+        ConfigError: A search without ``choice``, a choice lacking a method or preset, a
+            ``"match"`` budget without ``hrl``, or settings `make_settings` refuses.
+    """
     from amot_mj.config import load_config
 
     if spec.search is not None and choice is None:
@@ -323,8 +400,17 @@ def summary_done(summary: dict, total_steps: int) -> bool:
 
 
 def job_state(job: Job, runs) -> str:
-    """'done', 'partial' or 'new', from where the run folders live (``runs``: a `Runs`, or a
-    local folder): the stored ``summary.json`` with the full budget, else ``config.json``."""
+    """A job's state, from where the run folders live.
+
+    Args:
+        job: The training.
+        runs: Where the run folders live: a `amot_mj.cluster.Runs` (a storage URI), or a
+            local folder.
+
+    Returns:
+        ``"done"`` (the stored ``summary.json`` records the full budget), ``"partial"`` (the
+        folder holds a ``config.json``) or ``"new"``.
+    """
     from amot_mj.cluster import Runs
 
     runs = Runs.coerce(runs)

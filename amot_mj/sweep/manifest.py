@@ -13,7 +13,19 @@ from amot_mj.sweep.schema import SweepSpec
 
 def write_manifest(spec: SweepSpec, runs_dir, out: str | Path,
                    results_dir: str | Path | None = None) -> Path:
-    """What the sweep trained, with each run's budget and wall time (for the README)."""
+    """What the sweep trained, with each run's budget and wall time (for the README).
+
+    Args:
+        spec: The sweep.
+        runs_dir: Where the run folders live: a local folder or a `amot_mj.cluster.Runs`.
+        out: The JSON file to write (``<results>/manifest.json``).
+        results_dir: Where the search's choice and the copied progress files are read
+            (default: the folder of ``out``).
+
+    Returns:
+        The path written: {``"sweep"``: its name, ``"runs"``: one row per training, as
+        `manifest_rows` gives them}.
+    """
     return atomic_write_json(out, {"sweep": spec.name,
                                    "runs": manifest_rows(spec, runs_dir, results_dir or
                                                          Path(out).parent)})

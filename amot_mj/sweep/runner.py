@@ -16,11 +16,31 @@ from amot_mj.text import plural
 def run_sweep(spec: SweepSpec, runs_dir, address: str | None = None,
               max_parallel: int | None = None, log=print,
               results_dir: str | Path | None = None) -> dict:
-    """Run every unfinished training of ``spec`` on Ray; returns {job key: state before}.
+    """Run every unfinished training of ``spec`` on Ray.
 
-    ``runs_dir``: a local folder, or a `amot_mj.cluster.Runs` (a ``--storage`` URI). With a
-    search: the executors and the trials first, then the trials' validation scores and the
-    choice (`choose`, written under ``<results_dir>/search/``), then the main trainings.
+    With a search: the executors and the trials first, then the trials' validation scores and
+    the choice (`choose`, written under ``<results_dir>/search/``), then the main trainings.
+    Each training is a task once its dependencies are done, the longest expected first.
+
+    Args:
+        spec: The sweep.
+        runs_dir: Where the run folders live: a local folder, or a `amot_mj.cluster.Runs`
+            (a ``--storage`` URI).
+        address: The Ray cluster to join (``--address``); None: the one
+            `amot_mj.cluster.set_defaults` gave, else a new local instance. A Ray session
+            already running in this process is used as it is (`amot_mj.cluster.ray_session`).
+        max_parallel: Trainings at once on a new local instance (``--max-parallel``); None:
+            the default `amot_mj.cluster.set_defaults` gave, else this machine's cores.
+        log: Called with each line of progress.
+        results_dir: The sweep's results folder, where the search's choice is read and
+            written (default ``results/<sweep name>``).
+
+    Returns:
+        {job key: its state before this run, ``"done"``, ``"partial"`` or ``"new"``}.
+
+    Raises:
+        FileFormatError: A training failed (on a user error, or after Ray's retries), ended
+            without its full summary, or waits on a failed one.
     """
     from amot_mj.cluster import Runs, ray_session
 

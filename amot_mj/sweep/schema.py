@@ -58,7 +58,23 @@ POSITIVE = {"learning_rate", "lr", "critic_lr", "bc_lr", "clip_range"}  # > 0, n
 
 def check_trainer_args(where: str, trainer: str, args, allow_reserved: bool = False) -> dict:
     """A sweep file's ``args`` for ``trainer``: a mapping of its known settings (not those the
-    sweep sets itself), each of the setting's type and range; ConfigError naming the field."""
+    sweep sets itself), each of the setting's type and range.
+
+    Args:
+        where: Where ``args`` sits in the sweep file (``"sweep file x.yaml: executors.args"``),
+            the prefix of every message.
+        trainer: ``"executor"``, ``"coordinator"`` or ``"marl"`` (`amot_mj.trainers.TRAINERS`).
+        args: The section's ``args`` as read from YAML; None stands for no arguments.
+        allow_reserved: Accept the settings the sweep sets itself (`RESERVED`); the run-control
+            settings (`RUN_CONTROL`) are refused either way.
+
+    Returns:
+        ``args`` itself, unchanged ({} for None).
+
+    Raises:
+        ConfigError: Naming the field: not a mapping, an unknown or reserved setting, or a
+            value of the wrong type or out of range.
+    """
     import math
     import types
     import typing
@@ -167,8 +183,20 @@ class ExecutorSpec:
 
     @classmethod
     def check(cls, where: str, data) -> ExecutorSpec:
-        """The `ExecutorSpec` of the sweep file's mapping ``data`` at ``where``; ConfigError naming
-        the bad key or value."""
+        """The `ExecutorSpec` of the sweep file's ``executors`` section.
+
+        Args:
+            where: Where the section sits (``"sweep file x.yaml: executors"``), the prefix of
+                every message.
+            data: The section's mapping: ``k`` (a list of distinct integers in 1..8),
+                ``total_steps`` and optional ``args`` (executor trainer settings).
+
+        Returns:
+            The checked section, its ``args`` copied ({} when absent).
+
+        Raises:
+            ConfigError: Naming the bad key or value.
+        """
         from amot_mj.cli import MAX_TOTAL_STEPS
 
         _keys(where, data, cls, ("k", "total_steps"))
@@ -187,9 +215,22 @@ class MethodSpec:
 
     @classmethod
     def check(cls, where: str, method: str, data) -> MethodSpec:
-        """The `MethodSpec` of ``method`` from the sweep file's mapping ``data`` at ``where``
-        (``total_steps`` an int or ``"match"``, the latter not for the hierarchy); ConfigError
-        naming the bad key or value."""
+        """The `MethodSpec` of ``method`` from the sweep file's ``methods.<method>`` section.
+
+        Args:
+            where: Where the section sits (``"sweep file x.yaml: methods.mappo"``), the prefix
+                of every message.
+            method: The method's name, one of `METHODS`; sets the trainer whose settings
+                ``args`` may give, and whether ``"match"`` is allowed.
+            data: The section's mapping: ``total_steps`` (an integer, or ``"match"``, the
+                latter not for ``hrl`` and ``hrl_bc``) and optional ``args``.
+
+        Returns:
+            The checked section, its ``args`` copied ({} when absent).
+
+        Raises:
+            ConfigError: Naming the bad key or value.
+        """
         from amot_mj.cli import MAX_TOTAL_STEPS
 
         _keys(where, data, cls, ("total_steps",))
@@ -214,8 +255,21 @@ class EvaluateSpec:
 
     @classmethod
     def check(cls, where: str, data) -> EvaluateSpec:
-        """The `EvaluateSpec` of the sweep file's mapping ``data`` at ``where``; ConfigError naming
-        the bad key or value."""
+        """The `EvaluateSpec` of the sweep file's ``evaluate`` section.
+
+        Args:
+            where: Where the section sits (``"sweep file x.yaml: evaluate"``), the prefix of
+                every message.
+            data: The section's mapping: any of ``episodes``, ``val_episodes`` and
+                ``episode_steps``, integers in 1..`MAX_EPISODES`; the missing ones take their
+                defaults.
+
+        Returns:
+            The checked section.
+
+        Raises:
+            ConfigError: Naming the bad key or value.
+        """
         _keys(where, data, cls)
         for k in ("episodes", "val_episodes", "episode_steps"):
             if k in data:
@@ -232,8 +286,20 @@ class ValidationSpec:
 
     @classmethod
     def check(cls, where: str, data) -> ValidationSpec:
-        """The `ValidationSpec` of the sweep file's mapping ``data`` at ``where`` (``every`` in
-        control steps, ``episodes``, integers >= 1); ConfigError otherwise."""
+        """The `ValidationSpec` of the sweep file's ``validation`` section.
+
+        Args:
+            where: Where the section sits, the prefix of every message.
+            data: The section's mapping: ``every`` (environment control steps between checks)
+                and ``episodes`` (validation episodes per check), integers >= 1; the missing
+                ones take their defaults.
+
+        Returns:
+            The checked section.
+
+        Raises:
+            ConfigError: ``data`` is not such a mapping, or a value is out of range.
+        """
         from amot_mj.cli import MAX_TOTAL_STEPS
 
         if not isinstance(data, dict) or set(data) - {"every", "episodes"} or not all(
@@ -263,7 +329,23 @@ class SweepSpec:
 
     @classmethod
     def check(cls, spec, path) -> SweepSpec:
-        """Every field of a sweep file, before anything runs: ConfigError naming the field."""
+        """Every field of a sweep file, before anything runs.
+
+        Args:
+            spec: The sweep file's content as parsed from YAML (a mapping with ``name``,
+                ``presets``, ``seeds``, ``methods`` and the optional sections).
+            path: The sweep file, named in every message.
+
+        Returns:
+            The typed sweep; under protocol 2 its ``evaluate.val_episodes`` and
+            ``validation.episodes`` default to the protocol's 30. The ``search`` section is
+            kept as the mapping it is (`amot_mj.sweep.load` checks it).
+
+        Raises:
+            ConfigError: Naming the field: an unknown or missing key, a bad name, preset,
+                method, seed, budget or section, or a protocol 2 check of too few validation
+                episodes.
+        """
         from amot_mj.paths import check_plain_name
         from amot_mj.seeds import MAX_TRAIN_SEED
 
@@ -334,7 +416,16 @@ class SweepSpec:
 
 def draw_trials(search: dict) -> dict:
     """{method: [args of trial 0, 1, ...]}: the listed trials, or the random search's draws
-    (trial t of every method maps the same uniforms through its own ranges)."""
+    (trial t of every method maps the same uniforms through its own ranges).
+
+    Args:
+        search: The sweep file's ``search`` section, checked: ``trials`` a mapping of listed
+            trials, or a count with ``space`` (and optional ``sampler_seed``, default 0).
+
+    Returns:
+        {method: [{setting: value} of each trial]}; drawn floats are rounded to 4 significant
+        digits.
+    """
     import numpy as np
 
     if isinstance(search["trials"], dict):
