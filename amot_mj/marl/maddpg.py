@@ -102,7 +102,23 @@ def train_maddpg(cfg: Config, run_dir: Path, hp: MADDPGConfig, resume: bool = Fa
     when >= 1; ``batch`` steps in-process copies as one batch), with checkpoints, optional
     validation of the best model and a progress log; ``stop_after`` ends the call after that many
     new steps (the run can be resumed). Exports ``final/policy.{pt,json}`` and returns the run's
-    summary."""
+    summary.
+
+    Args:
+        cfg: The preset's config.
+        run_dir: The run folder (locked while it trains).
+        hp: The hyperparameters; a resumed run must keep them (``total_steps`` aside).
+        resume: Continue the run from its latest checkpoint (the replay buffer refills).
+        progress: Show a progress bar.
+        stop_after: Stop after that many new control steps; None: run to ``hp.total_steps``.
+        workers: Processes that step the copies (the same numbers); 0: all in this process.
+        batch: Step the in-process copies as one batch (the same numbers as one by one,
+            faster); False: one by one.
+
+    Returns:
+        The summary: ``num_timesteps``, ``env_steps``, ``new_steps``, ``wall_s``,
+        ``steps_per_s``, ``recent_vdm2c``, ``best_score`` (the best validation VDM2C).
+    """
     run_dir, ckpt, vec = begin_training("maddpg", cfg, run_dir, hp, resume,
                                         ("actors", "critic", "actors_t", "critic_t", "opt_a",
                                          "opt_c"), workers=workers, batch=batch)

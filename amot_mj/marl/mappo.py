@@ -103,7 +103,13 @@ class RunningNorm:
 
 class MAPPOAgent(nn.Module):
     """MAPPO's networks: the shared actor (local observation plus the camera's one-hot) and the
-    centralised critic on the global state (3 n m)."""
+    centralised critic on the global state (3 n m).
+
+    Args:
+        n: Cameras.
+        m: Targets.
+        hidden: Width of the actor's and the critic's two hidden tanh layers.
+    """
     def __init__(self, n: int, m: int, hidden: int = 64):
         super().__init__()
         self.n, self.m, self.hidden = n, m, hidden
@@ -112,12 +118,26 @@ class MAPPOAgent(nn.Module):
         self.register_buffer("ids", torch.eye(n))
 
     def logits(self, obs: torch.Tensor) -> torch.Tensor:
-        """obs (..., n, 3m) -> logits (..., n, 9)."""
+        """The shared actor's logits for every camera, its one-hot appended.
+
+        Args:
+            obs: (..., n, 3m) float32 local observations, camera i's in row i.
+
+        Returns:
+            (..., n, 9) logits.
+        """
         ids = self.ids.expand(*obs.shape[:-2], self.n, self.n)
         return self.actor(torch.cat([obs, ids], dim=-1))
 
     def value(self, state: torch.Tensor) -> torch.Tensor:
-        """The critic's value of the global state: state (..., 3 n m) -> (...,)."""
+        """The critic's value of the global state.
+
+        Args:
+            state: (..., 3 n m) float32 global states S.
+
+        Returns:
+            (...,) values, in the units of the normalised returns.
+        """
         return self.critic(state).squeeze(-1)
 
 
@@ -268,9 +288,31 @@ def imitate(cfg: Config, agent: MAPPOAgent, vnorm: RunningNorm, hp: MAPPOConfig)
 def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = False,
                 progress: bool = True, stop_after: int | None = None, backend: str = "native",
                 device: str = "cpu", workers: int = 0, batch: bool = True) -> dict:
-    """``backend="warp"``: the ``hp.n_envs`` copies are MuJoCo Warp worlds on ``device``
-    (`amot_mj.envs.warp`), and the whole loop (rollout buffers, GAE, networks, updates) stays on
-    that device; ``"native"``: MultiCameraEnv copies in this process, NumPy buffers."""
+    """Train (or resume) MAPPO; exports ``best/policy`` (by validation VDM2C) and
+    ``final/policy``.
+
+    Args:
+        cfg: The preset's config.
+        run_dir: The run folder (locked while it trains).
+        hp: The hyperparameters; a resumed run must keep them (``total_steps`` aside).
+        resume: Continue the run from its latest checkpoint.
+        progress: Show a progress bar.
+        stop_after: Stop after that many new control steps (for tests of interruption and
+            resume); None: run to ``hp.total_steps``.
+        backend: ``"warp"``: the ``hp.n_envs`` copies are MuJoCo Warp worlds on ``device``
+            (`amot_mj.envs.warp`), and the whole loop (rollout buffers, GAE, networks,
+            updates) stays on that device; ``"native"``: MultiCameraEnv copies, NumPy buffers.
+        device: The warp backend's device (``"cpu"`` or ``"cuda"``).
+        workers: Processes that step the native copies (`ShardedVecMultiCamera`, the same
+            numbers); 0: all in this process.
+        batch: Step the in-process native copies as one batch (the same numbers as one by
+            one, faster); False: one by one.
+
+    Returns:
+        The summary: ``num_timesteps``, ``env_steps``, ``new_steps``, ``wall_s``,
+        ``steps_per_s``, ``recent_vdm2c``, ``best_score`` (the best validation VDM2C), and
+        ``bc_env_steps`` with imitation.
+    """
     run_dir, ckpt, vec = begin_training("mappo", cfg, run_dir, hp, resume,
                                         ("agent", "optimizer", "value_norm", "rng"),
                                         backend=backend, device=device, workers=workers,

@@ -25,7 +25,16 @@ class VecMultiCamera(TeamVecEnv):
     Episode e of the run (counted over all copies) resets with
     ``amot_mj.seeds.training_seed(stream, seed, e)``: the run's own training block, disjoint
     from validation, evaluation and every other run; ``reset(seed)`` starts the block of
-    another training seed."""
+    another training seed.
+
+    Args:
+        cfg: The config of every copy (no layouts: they are refused).
+        n_envs: E, the copies.
+        seed: The run's training seed, whose block the episodes draw from.
+        stream: The seed stream (the trainer's name, e.g. ``"mappo"``, ``"maddpg"``).
+        batch: Step the copies as one `World`; False: one by one, each its own ``step_array``
+            (the same numbers).
+    """
 
     def __init__(self, cfg: Config, n_envs: int, seed: int, stream: str = "mappo",
                  batch: bool = True):
@@ -50,8 +59,18 @@ class VecMultiCamera(TeamVecEnv):
         return rp.reshape(self.n_envs, self.n, -1), rp.reshape(self.n_envs, -1)
 
     def advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Step every copy, without the auto-reset (`step` does it): (rewards (E,), dones
-        (E,))."""
+        """Step every copy, without the auto-reset (`step` does it).
+
+        Args:
+            actions: (E, n) integer actions in 0..8, one per copy and camera.
+
+        Returns:
+            (rewards (E,) float64, each copy's step VDM2C; dones (E,) bool, the copies whose
+            episode ended).
+
+        Raises:
+            RuntimeError: A copy's episode is finished or was never reset.
+        """
         envs = self.envs
         for e in envs:
             if e.geometry is None or e.sim.episode_over:
@@ -83,9 +102,15 @@ class VecMultiCamera(TeamVecEnv):
             self.envs[k].reset(seed=self._next_seed())
 
     def reset(self, seed: int | None = None):
-        """Reset every copy with its next training seed (``seed``: start the block of that
-        training seed from its first episode); returns ``(obs (E, n, 3m), {"state": (E,
-        3nm)})``."""
+        """Reset every copy with its next training seed.
+
+        Args:
+            seed: Start the block of that training seed from its first episode; None: go on
+                with the run's episode counter.
+
+        Returns:
+            ``(obs (E, n, 3m) float32, {"state": (E, 3nm) float32})``.
+        """
         if seed is not None:
             seeds.training_block(self.stream, seed)  # a bad seed fails here
             self.seed, self.episodes = seed, 0
@@ -95,8 +120,16 @@ class VecMultiCamera(TeamVecEnv):
         return obs, {"state": state}
 
     def step(self, actions: np.ndarray):
-        """Step every copy with ``actions`` (E, n) in 0..8: ``(obs, rewards, terminations,
-        truncations, infos)`` as `amot_mj.envs.team_vector` describes."""
+        """Step every copy, resetting those whose episode ended.
+
+        Args:
+            actions: (E, n) integer actions in 0..8, one per copy and camera.
+
+        Returns:
+            ``(obs, rewards, terminations, truncations, infos)`` as `amot_mj.envs.team_vector`
+            describes: obs (E, n, 3m); rewards, terminations and truncations (E, n); infos
+            with ``state``, ``final_obs``, ``final_state`` and ``episodes``.
+        """
         rewards, dones = self.advance(actions)
         finished = self.tally.add(rewards, dones)
         final_obs, final_state = self._obs()
@@ -137,7 +170,15 @@ class ShardedVecMultiCamera(VecMultiCamera):
     """`VecMultiCamera` with its copies stepped in ``workers`` processes (contiguous shards).
     The main process hands out the episode seeds in the same order as `VecMultiCamera` (copy
     index order, one counter for the run), so both give the same observations, rewards and
-    seeds, step for step (tested)."""
+    seeds, step for step (tested).
+
+    Args:
+        cfg: The config of every copy (no layouts: they are refused).
+        n_envs: E, the copies.
+        seed: The run's training seed, whose block the episodes draw from.
+        stream: The seed stream (the trainer's name).
+        workers: Processes, each stepping a contiguous shard of the copies as one `World`.
+    """
 
     def __init__(self, cfg: Config, n_envs: int, seed: int, stream: str = "mappo",
                  workers: int = 2):
@@ -188,8 +229,15 @@ class ShardedVecMultiCamera(VecMultiCamera):
             self._rp[[k for k, _ in items]] = recv(self.remotes[w], w)
 
     def advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Step every shard's copies in its worker, without the auto-reset: (rewards (E,),
-        dones (E,))."""
+        """Step every shard's copies in its worker, without the auto-reset.
+
+        Args:
+            actions: (E, n) integer actions in 0..8, one per copy and camera.
+
+        Returns:
+            (rewards (E,), each copy's step VDM2C; dones (E,) bool, the copies whose episode
+            ended).
+        """
         from amot_mj.runtime.workers import recv
 
         actions = np.asarray(actions)

@@ -28,15 +28,31 @@ class ExecutorPolicy(Protocol):
     ``act(rp, assignment)``: rp (n, m, 3) float32 encoded relative positions (see
     `MultiCameraEnv`), assignment (n, m) bool -> (n,) int actions in 0..8. A camera with no
     assigned target holds still (action 4).
+
+    Args:
+        *args: None taken: a protocol is a type to check against (``isinstance``), not a class
+            to instantiate; an implementation's constructor has its own.
+        **kwargs: None taken, as ``args``.
     """
 
     def reset(self, seed: int | None = None) -> None:
-        """Clear internal state at the start of an episode (``seed``: the episode's seed, if
-        any)."""
+        """Clear internal state at the start of an episode.
+
+        Args:
+            seed: The episode's seed, or None for none.
+        """
 
     def act(self, rp: np.ndarray, assignment: np.ndarray) -> np.ndarray:
-        """Actions (n,) in 0..8 for rp (n, m, 3) encoded relative positions and assignment (n, m)
-        bool."""
+        """The cameras' actions toward their assigned targets.
+
+        Args:
+            rp: (n, m, 3) float32 encoded relative positions of every target to every camera (see
+                `MultiCameraEnv`).
+            assignment: (n, m) bool: camera i should cover target j.
+
+        Returns:
+            (n,) int actions in 0..8; a camera with no assigned target holds still (action 4).
+        """
 
 
 class Policy:
@@ -45,6 +61,10 @@ class Policy:
     Subclasses implement `act_array` (or `act`). Optional hooks: `assignment` (the target
     assignment behind the last action, for methods that have one) and `step_metrics` (metrics
     that replace the environment's, used by the Oracle ceiling).
+
+    Args:
+        env: The `MultiCameraEnv` the policy acts on; its ``possible_agents`` fix the cameras'
+            order (``agents``).
     """
 
     name = "policy"
@@ -56,34 +76,71 @@ class Policy:
         self.agents = list(env.possible_agents)
 
     def reset(self, seed: int | None = None) -> None:
-        """Clear internal state at the start of an episode."""
+        """Clear internal state at the start of an episode.
+
+        Args:
+            seed: The episode's seed, or None for none; unused by policies without randomness.
+        """
 
     def act_array(self, observations: dict) -> np.ndarray:
-        """Actions (n,) in 0..8, one per camera in agent order, for the live agents'
-        ``observations`` ({agent: (3m,) float32}); subclasses implement it."""
+        """The actions of every camera for the live agents' observations; subclasses implement it.
+
+        Args:
+            observations: {agent: (3m,) float32 observation} of the live agents.
+
+        Returns:
+            (n,) int actions in 0..8, one per camera in agent order.
+        """
         raise NotImplementedError
 
     def act(self, observations: dict) -> dict:
-        """Observations of the live agents -> {agent: action in 0..8}."""
+        """The live agents' actions, from `act_array`.
+
+        Args:
+            observations: {agent: (3m,) float32 observation} of the live agents.
+
+        Returns:
+            {agent: int action in 0..8} for the agents in ``observations``.
+        """
         arr = self.act_array(observations)
         return {a: int(arr[i]) for i, a in enumerate(self.agents) if a in observations}
 
     def assignment(self) -> np.ndarray | None:
-        """The (n, m) bool target assignment behind the last action, or None for methods without
-        one."""
+        """The target assignment behind the last action.
+
+        Returns:
+            (n, m) bool (camera i should cover target j), or None for methods without one (this
+            default).
+        """
         return None
 
     def step_metrics(self) -> dict | None:
-        """Metrics that replace the environment's for the last step (the Oracle ceiling's), or None
-        to use the environment's."""
+        """Metrics that replace the environment's for the last step (the Oracle ceiling's).
+
+        Returns:
+            {metric name: float}, or None (this default) to use the environment's.
+        """
         return None
 
     def step_sensing(self):
-        """None, or (cam_xpos (n, 3), cam_xmat (n, 9), covered (n, m)) the policy senses from
-        when that is not the environment's cameras (the Oracle's best poses)."""
+        """The cameras the policy senses from, when they are not the environment's (the Oracle's
+        best poses).
+
+        Returns:
+            None (this default: the environment's cameras), or (cam_xpos (n, 3) world positions,
+            cam_xmat (n, 9) flattened rotation matrices, covered (n, m) bool).
+        """
         return None
 
 
 def stack_observations(agents, observations: dict) -> np.ndarray:
-    """{agent: (3 m,)} -> (n, 3 m) float32 in agent order."""
+    """Stack per-agent observations into one array.
+
+    Args:
+        agents: The agents' names, in the order of the rows.
+        observations: {agent: (3 m,) observation}; it must hold every agent in ``agents``.
+
+    Returns:
+        (n, 3 m) float32, one row per agent in ``agents``' order.
+    """
     return np.stack([observations[a] for a in agents]).astype(np.float32)

@@ -42,7 +42,12 @@ SCRIPTED = {"scripted-oracle-assign": "mean", "midrange-oracle-assign": "midrang
 
 class OracleAssigner:
     """A coordinator with the interface of an SB3 policy (``predict``, spaces) whose assignment is
-    the Oracle's best coverage pattern for the current target positions."""
+    the Oracle's best coverage pattern for the current target positions.
+
+    Args:
+        env: The `MultiCameraEnv` whose simulation the Oracle searches (the targets' current
+            positions are read from it, not from observations).
+    """
 
     def __init__(self, env):
         self.env = env
@@ -51,15 +56,27 @@ class OracleAssigner:
         self.action_space = spaces.MultiBinary(env.sim.n * env.sim.m)
 
     def predict(self, obs, deterministic: bool = True):
-        """The Oracle's best coverage assignment for the current target positions, as SB3's
-        ``predict`` returns it: ``(assignment (n m,) int8, None)``; ``obs`` is not read."""
+        """The Oracle's best coverage assignment for the current target positions.
+
+        Args:
+            obs: The global state (not read).
+            deterministic: Unused: the assignment is exact.
+
+        Returns:
+            As SB3's ``predict``: ``(assignment (n m,) int8, None)``.
+        """
         self.solver.solve(self.env.sim.target_pos.copy())
         return self.solver.last_assignment.reshape(-1).astype(np.int8), None
 
 
 class PairAssigner:
     """A coordinator (the interface of an SB3 policy) that assigns each target to its best-angled
-    pair of cameras in range (see the module doc)."""
+    pair of cameras in range (see the module doc).
+
+    Args:
+        env: The `MultiCameraEnv` whose cameras and targets are read (ground-truth positions,
+            not observations).
+    """
 
     def __init__(self, env):
         self.env = env
@@ -68,7 +85,12 @@ class PairAssigner:
 
     def assignment(self) -> np.ndarray:
         """Each target's best-angled pair of cameras in range (triangulation angle capped at 90
-        degrees), or its one camera in range; (n, m) bool."""
+        degrees), or its one camera in range.
+
+        Returns:
+            (n, m) bool: camera i should cover target j; a target no camera has in range is
+            assigned to none.
+        """
         from amot_mj import geometry
 
         sim, cfg = self.env.sim, self.env.cfg
@@ -89,14 +111,28 @@ class PairAssigner:
         return out
 
     def predict(self, obs, deterministic: bool = True):
-        """`assignment` as SB3's ``predict`` returns it: ``((n m,) int8, None)``; ``obs`` is not
-        read."""
+        """`assignment`, as SB3's ``predict`` returns it.
+
+        Args:
+            obs: The global state (not read).
+            deterministic: Unused: the rule is deterministic.
+
+        Returns:
+            ``((n m,) int8 assignment, None)``.
+        """
         return self.assignment().reshape(-1).astype(np.int8), None
 
 
 def shipped_executors(preset: str) -> Path:
-    """The executors of the hierarchy shipped for ``preset`` (its config.json names them), or
-    ``assets/policies/executors`` where no hierarchy is shipped for it."""
+    """The executors of the hierarchy shipped for a preset.
+
+    Args:
+        preset: The preset's name (a folder under ``assets/policies/hrl``).
+
+    Returns:
+        The executors folder its ``config.json`` names (relative ones resolved from the policy
+        folder), or ``assets/policies/executors`` where no hierarchy is shipped for it.
+    """
     import json
 
     folder = assets_dir() / "policies" / "hrl" / preset
@@ -111,7 +147,18 @@ def shipped_executors(preset: str) -> Path:
 def make_scripted(env, path=None):
     """The ``scripted`` baseline: every ``coordinator_period`` steps each target goes to its
     best-angled pair of cameras in range (`PairAssigner`), and the midrange tracker
-    (``ScriptedExecutor(centre="midrange")``, K = m) follows the assignment."""
+    (``ScriptedExecutor(centre="midrange")``, K = m) follows the assignment.
+
+    Args:
+        env: The `MultiCameraEnv` it acts on.
+        path: Must be None: the baseline loads no weights.
+
+    Returns:
+        The `Hierarchical` policy, named ``"scripted"``.
+
+    Raises:
+        UsageError: A ``path`` was given.
+    """
     from amot_mj.policies.hierarchical import Hierarchical
 
     if path is not None:
@@ -127,10 +174,20 @@ def make_scripted(env, path=None):
 
 
 def make_diagnostic(name: str, env, path=None):
-    """The diagnostic hierarchy ``name`` (one of `DIAGNOSTICS`, see the module doc) on ``env``.
+    """The diagnostic hierarchy ``name`` (see the module doc) on ``env``.
 
-    Scripted-tracker diagnostics take no ``path`` (UsageError otherwise); ``hrl-oracle-assign``
-    loads its executors from ``path``, or those shipped for the preset when None."""
+    Args:
+        name: One of `DIAGNOSTICS`.
+        env: The `MultiCameraEnv` it acts on.
+        path: For ``hrl-oracle-assign``, the executors folder (None: those shipped for the
+            preset, `shipped_executors`); the scripted-tracker diagnostics take none.
+
+    Returns:
+        The `Hierarchical` policy, named ``name``.
+
+    Raises:
+        UsageError: A scripted-tracker diagnostic was given a ``path``.
+    """
     from amot_mj.policies.hierarchical import ExecutorBank, Hierarchical
 
     cfg = env.cfg

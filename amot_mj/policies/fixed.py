@@ -19,5 +19,12 @@ class Fixed(Policy):
     source = rule("a rule (every camera holds its initial pose)")
 
     def act_array(self, observations: dict) -> np.ndarray:
-        """The hold action for every camera, whatever it observes."""
+        """The hold action for every camera, whatever it observes.
+
+        Args:
+            observations: {agent: (3m,) float32 observation} of the live agents (not read).
+
+        Returns:
+            (n,) int64, action 4 (hold) for every camera.
+        """
         return np.full(len(self.agents), HOLD, dtype=np.int64)

@@ -15,6 +15,10 @@ class Greedy(Policy):
     with none in view sweeps its pan range (reversing at the limits) and returns its tilt home.
 
     Reads the environment's ground-truth geometry (`env.geometry`) for "in view".
+
+    Args:
+        env: The `MultiCameraEnv` it acts on; its ``step_deg`` sets the deadband (half a step)
+            within which a camera counts as facing the centre.
     """
 
     name = "greedy"
@@ -27,14 +31,24 @@ class Greedy(Policy):
         self.sweep = np.ones(self.sim.n, dtype=np.int64)
 
     def reset(self, seed: int | None = None) -> None:
-        """Start the idle sweeps afresh: even cameras sweep their pan up, odd ones down."""
+        """Start the idle sweeps afresh: even cameras sweep their pan up, odd ones down.
+
+        Args:
+            seed: The episode's seed (unused: the policy has no randomness).
+        """
         # Alternate initial sweep directions so neighbours do not sweep in lockstep.
         self.sweep = np.where(np.arange(self.sim.n) % 2 == 0, 1, -1)
 
     def act_array(self, observations: dict) -> np.ndarray:
-        """Actions (n,) in 0..8 from the environment's ground-truth geometry (``observations`` are
-        not read): toward the centre of the targets in view, else the pan sweep with the tilt
-        returning home."""
+        """Actions from the environment's ground-truth geometry: toward the centre of the targets
+        in view, else the pan sweep with the tilt returning home.
+
+        Args:
+            observations: {agent: (3m,) float32 observation} of the live agents (not read).
+
+        Returns:
+            (n,) int actions in 0..8, one per camera in agent order.
+        """
         g, sim = self.env.geometry, self.sim
         pan, tilt = toward(g.yaw, g.pitch, g.covered, self.deadband)
         idle = ~g.covered.any(axis=-1)

@@ -22,8 +22,18 @@ SEMANTIC_FIELDS = ("fovx_deg", "fovy_deg", "max_range", "range_metric", "step_de
 
 
 def check_spaces(model, obs_space, act_space, what: str) -> None:
-    """PolicyLoadError unless ``model``'s observation shape and action space match ``obs_space`` and
-    ``act_space``; ``what`` names the model in the message."""
+    """Check that a loaded model fits the environment's spaces.
+
+    Args:
+        model: The model (an SB3 model or policy), read for its ``observation_space`` and
+            ``action_space``.
+        obs_space: The environment's observation space; only its shape must match.
+        act_space: The environment's action space; its type and ``n`` must match.
+        what: Names the model in the error message (e.g. ``"coordinator"``).
+
+    Raises:
+        PolicyLoadError: The observation shape or the action space differs.
+    """
     got_o, got_a = model.observation_space, model.action_space
     problems = []
     if getattr(got_o, "shape", None) != obs_space.shape:
@@ -35,8 +45,19 @@ def check_spaces(model, obs_space, act_space, what: str) -> None:
 
 
 def check_config(saved: dict, cfg: Config, what: str, fields=SEMANTIC_FIELDS) -> None:
-    """PolicyLoadError when the ``saved`` config of a trained model differs from ``cfg`` in any of
-    ``fields`` (those that change what the model sees or does); ``what`` names the model."""
+    """Check that a trained model's saved config agrees with the environment's.
+
+    Args:
+        saved: The config the model was trained with, as a dict of fields; a field it lacks is
+            not compared.
+        cfg: The environment's config.
+        what: Names the model in the error message.
+        fields: The fields compared: those that change what the model sees or does (default
+            `SEMANTIC_FIELDS`).
+
+    Raises:
+        PolicyLoadError: Any of ``fields`` differs, with the (saved, environment) values.
+    """
     diff = {f: (saved.get(f), cfg.to_dict().get(f)) for f in fields
             if f in saved and saved.get(f) != cfg.to_dict().get(f)}
     if diff:
@@ -46,7 +67,16 @@ def check_config(saved: dict, cfg: Config, what: str, fields=SEMANTIC_FIELDS) ->
 @torch.no_grad()
 def greedy_actions(policy, obs: np.ndarray) -> np.ndarray:
     """The deterministic (argmax) discrete action of an SB3 PPO or DQN policy for a batch: one
-    forward pass, without SB3's per-call checks. Equals ``policy.predict(obs, True)[0]``."""
+    forward pass, without SB3's per-call checks. Equals ``policy.predict(obs, True)[0]``.
+
+    Args:
+        policy: The SB3 policy (``model.policy``): a DQN policy (``q_net``) or a PPO
+            actor-critic policy.
+        obs: (B, n_in) float observations.
+
+    Returns:
+        (B,) int64 argmax actions.
+    """
     x = torch.as_tensor(obs, dtype=torch.float32)
     if hasattr(policy, "q_net"):
         return policy.q_net(x).argmax(dim=-1).numpy()
@@ -61,6 +91,11 @@ class FrozenMLP:
     time of a forward pass; a numpy copy of the same float32 weights computes the same logits in
     a few microseconds. ``act`` equals `greedy_actions` except where two logits are within
     float32 rounding of each other (tests check agreement on random and real observations).
+
+    Args:
+        policy: The SB3 policy (``model.policy``): a DQN policy, or a PPO policy with a Flatten
+            features extractor. Its float32 Linear, Tanh and ReLU layers are read as numpy views,
+            so later weight updates are seen; any other layer is a TypeError.
     """
 
     def __init__(self, policy):
@@ -87,7 +122,14 @@ class FrozenMLP:
                 raise TypeError(f"FrozenMLP cannot run layer {type(mod).__name__}")
 
     def logits(self, obs: np.ndarray) -> np.ndarray:
-        """Logits (B, n_out) float32 of a batch of observations (B, n_in)."""
+        """The network's outputs for a batch.
+
+        Args:
+            obs: (B, n_in) observations (cast to float32).
+
+        Returns:
+            (B, n_out) float32 logits (PPO) or Q-values (DQN).
+        """
         x = np.asarray(obs, dtype=np.float32)
         for w, b, act in self.layers:
             x = x @ w + b
@@ -96,7 +138,14 @@ class FrozenMLP:
         return x
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """The argmax actions (B,) of a batch of observations (B, n_in)."""
+        """The argmax actions of a batch.
+
+        Args:
+            obs: (B, n_in) observations (cast to float32).
+
+        Returns:
+            (B,) int argmax actions of `logits`.
+        """
         return self.logits(obs).argmax(axis=-1)
 
 
@@ -109,6 +158,17 @@ class ExecutorBank:
 
     Inference is batched: per call, one forward pass per model size over every camera that has
     that many assigned targets (at most K forward passes), never one per camera.
+
+    Args:
+        models: {k: SB3 model for k assigned targets}; every k from 1 to the largest must be
+            there, each with a (3k,) observation and 9 actions.
+        cfg: The config the executors run with (their encoding's bounds and the default K).
+        k_max: K, the most assigned targets a camera tracks (those beyond it, farthest from its
+            optical axis, are dropped); None: ``cfg.max_executor_targets``. Capped at the
+            largest k of ``models``.
+
+    Raises:
+        PolicyLoadError: A model does not fit its k, or some k below the largest is missing.
     """
 
     def __init__(self, models: dict[int, object], cfg: Config, k_max: int | None = None):
@@ -128,7 +188,22 @@ class ExecutorBank:
 
     @classmethod
     def load(cls, folder: Path, cfg: Config, k_max: int | None = None) -> ExecutorBank:
-        """From a folder with ``k1.pt/.json, k2...`` (shipped) or ``k1/best/policy.pt`` (a run)."""
+        """Load the executors of a folder.
+
+        Args:
+            folder: A folder with ``k1.pt/.json, k2...`` (shipped) or ``k1/best/policy.pt`` (a
+                run).
+            cfg: The config the executors run with; each model's saved config must agree with
+                it in `SEMANTIC_FIELDS`.
+            k_max: K, as in the class; None: ``cfg.max_executor_targets``.
+
+        Returns:
+            The bank of the folder's models.
+
+        Raises:
+            MissingFileError: The folder holds no executor model.
+            PolicyLoadError: A model's config or spaces do not fit ``cfg``.
+        """
         from amot_mj.runtime.run_folders import executor_stems
 
         folder = Path(folder)
@@ -144,15 +219,25 @@ class ExecutorBank:
         return cls(models, cfg, k_max)
 
     def reset(self, seed: int | None = None) -> None:
-        """Nothing to clear: the frozen executors have no state."""
+        """Nothing to clear: the frozen executors have no state.
+
+        Args:
+            seed: The episode's seed (unused).
+        """
         pass
 
     def act(self, rp: np.ndarray, assignment: np.ndarray) -> np.ndarray:
-        """Actions (n,) in 0..8: each camera's executor model for its number k of assigned targets
-        (at most ``k_max``, those nearest its optical axis, in index order) acts on their encoded
-        positions; a camera with none holds still (4).
+        """Each camera's executor model for its number k of assigned targets (at most ``k_max``,
+        those nearest its optical axis, in index order) acts on their encoded positions; a camera
+        with none holds still (4).
 
-        rp (n, m, 3) encoded relative positions, assignment (n, m) bool."""
+        Args:
+            rp: (n, m, 3) float32 encoded relative positions of every target to every camera.
+            assignment: (n, m) bool: camera i should cover target j.
+
+        Returns:
+            (n,) int64 actions in 0..8.
+        """
         rp = np.asarray(rp, dtype=np.float32)
         mask = select_assigned(rp, assignment, self.k_max)
         counts = mask.sum(axis=-1)
@@ -168,7 +253,16 @@ class ExecutorBank:
         return actions
 
     def act_one(self, rp_cam: np.ndarray, targets: np.ndarray) -> int:
-        """One camera, explicit target indices (reference for the batched path)."""
+        """One camera, explicit target indices, through SB3's own ``predict`` (reference for the
+        batched path; ``k_max`` is not applied).
+
+        Args:
+            rp_cam: (m, 3) encoded relative positions of every target to the camera.
+            targets: Indices of its assigned targets (taken in sorted order).
+
+        Returns:
+            The action in 0..8; 4 (hold) for no targets.
+        """
         k = len(targets)
         if k == 0:
             return 4
@@ -179,7 +273,17 @@ class ExecutorBank:
 
 class Hierarchical(Policy):
     """Coordinator + executors on `MultiCameraEnv`: every ``coordinator_period`` steps the
-    coordinator assigns targets from the global state S; each step the executors act."""
+    coordinator assigns targets from the global state S; each step the executors act.
+
+    Args:
+        env: The `MultiCameraEnv` it acts on.
+        coordinator: The coordinator model (SB3, with ``predict``): the (n * 3m,) global state
+            in, an n * m MultiBinary assignment out.
+        executors: The frozen executors that track the assignment.
+
+    Raises:
+        PolicyLoadError: The coordinator's spaces do not fit ``env``.
+    """
 
     name = "hrl"
 
@@ -195,8 +299,21 @@ class Hierarchical(Policy):
 
     @classmethod
     def load(cls, env, path=None) -> Hierarchical:
-        """From a coordinator run folder (runs/<name>/) or a shipped policy folder; None: the
-        shipped hierarchy trained for the env's settings (`amot_mj.policies.shipped`)."""
+        """Load a hierarchy: its ``config.json``, coordinator and executors folder.
+
+        Args:
+            env: The `MultiCameraEnv` it acts on; the saved config must agree with its own.
+            path: A coordinator run folder (runs/<name>/) or a shipped policy folder; None: the
+                shipped hierarchy trained for the env's settings (`amot_mj.policies.shipped`).
+
+        Returns:
+            The policy, its ``source`` naming the files it loaded.
+
+        Raises:
+            MissingFileError: No ``config.json`` or no coordinator model in the folder.
+            PolicyLoadError: The description is malformed, or its config or models do not fit
+                ``env``.
+        """
         from amot_mj.policies.shipped import find_shipped
         from amot_mj.policies.source import learned
 
@@ -236,16 +353,32 @@ class Hierarchical(Policy):
         return policy
 
     def reset(self, seed: int | None = None) -> None:
-        """Restart the coordinator's period count, so the first step assigns afresh."""
+        """Restart the coordinator's period count, so the first step assigns afresh.
+
+        Args:
+            seed: The episode's seed (unused: the models act deterministically).
+        """
         self.t = 0
 
     def assignment(self) -> np.ndarray:
-        """The (n, m) bool assignment of the current coordinator period."""
+        """The assignment of the current coordinator period.
+
+        Returns:
+            (n, m) bool: camera i should cover target j (all False before the first step).
+        """
         return self._assignment
 
     def act_array(self, observations: dict) -> np.ndarray:
-        """Actions (n,) in 0..8: at the start of each period the coordinator assigns targets from
-        the global state; every step the executors track the assignment."""
+        """At the start of each period the coordinator assigns targets from the global state;
+        every step the executors track the assignment.
+
+        Args:
+            observations: {agent: (3m,) float32 observation}; every agent's is needed (their
+                stack is the global state).
+
+        Returns:
+            (n,) int actions in 0..8, one per camera in agent order.
+        """
         rp = stack_observations(self.agents, observations).reshape(self.n, self.m, 3)
         if self.t % self.period == 0:
             g, _ = self.coordinator.predict(rp.reshape(-1), deterministic=True)

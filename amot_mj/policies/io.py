@@ -30,7 +30,11 @@ ACTIVATION_NAMES = ("relu", "tanh")
 
 
 def activations() -> dict:
-    """{name: torch activation class} of the activations a policy description may name."""
+    """The activations a policy description may name.
+
+    Returns:
+        {name: torch activation class}: ``"tanh"`` and ``"relu"``.
+    """
     import torch
 
     return {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
@@ -55,8 +59,18 @@ def _space_to_json(space) -> dict:
 
 
 def space_from_json(d: dict):
-    """The Gymnasium space (Box float32, Discrete or MultiBinary) described by the JSON dict ``d``
-    of a policy's metadata; PolicyLoadError for another type."""
+    """The Gymnasium space a policy's metadata describes.
+
+    Args:
+        d: The space's JSON dict: ``type`` (``"Box"``, ``"Discrete"`` or ``"MultiBinary"``),
+            and ``shape``, ``low``, ``high`` (a Box) or ``n``.
+
+    Returns:
+        The space (a Box is float32).
+
+    Raises:
+        PolicyLoadError: Another type.
+    """
     from gymnasium import spaces
 
     if d["type"] == "Box":
@@ -78,7 +92,15 @@ def _activation_name(policy) -> str:
 
 
 def export_sb3_policy(model, stem: Path, extra: dict | None = None) -> None:
-    """Write ``stem.pt`` + ``stem.json`` for an SB3 PPO or DQN model (atomically)."""
+    """Write ``stem.pt`` + ``stem.json`` for an SB3 PPO or DQN model (atomically).
+
+    Args:
+        model: The SB3 PPO or DQN model; its policy's state_dict goes to ``stem.pt``, its
+            algorithm, spaces, architecture and activation to ``stem.json``.
+        stem: The files' path without suffix; its folder is made.
+        extra: More entries for ``stem.json`` (e.g. ``config``, ``num_timesteps``); they may
+            override the written ones.
+    """
     from stable_baselines3 import DQN
 
     stem = Path(stem)
@@ -140,7 +162,16 @@ def _widths(arch, what: str) -> list[list[int]]:
 def check_network(meta: dict, where: str) -> None:
     """The network a policy description builds is within `MAX_WIDTH`, `MAX_DEPTH` and
     `MAX_PARAMS`, checked from the JSON alone (torch builds nothing before this passes), and its
-    algorithm and class are ones amot_mj writes."""
+    algorithm and class are ones amot_mj writes.
+
+    Args:
+        meta: The policy description (``<stem>.json``, parsed).
+        where: Names the description in the error messages.
+
+    Raises:
+        PolicyLoadError: An unknown algorithm, activation, space or policy class, or a network
+            beyond the limits.
+    """
     algo = meta.get("algo")
     if algo not in ("ppo", "dqn"):
         raise PolicyLoadError(f"{where}: unknown algo {algo!r:.80}; amot_mj writes ppo or dqn")
@@ -171,9 +202,19 @@ def check_network(meta: dict, where: str) -> None:
 
 
 def build_sb3_policy(meta: dict):
-    """A fresh SB3 policy (PPO actor-critic, DQN, or the pairwise coordinator) built from a saved
-    policy's metadata ``meta`` (spaces, algorithm, architecture, activation), ready for its weights;
-    PolicyLoadError for an unknown algorithm."""
+    """A fresh SB3 policy built from a saved policy's metadata, ready for its weights.
+
+    Args:
+        meta: The policy description (spaces, algorithm, architecture, activation), as
+            `export_sb3_policy` writes it; check it with `check_network` first.
+
+    Returns:
+        The untrained policy: a PPO ``ActorCriticPolicy``, a ``DQNPolicy``, or the
+        `PairwiseCoordinatorPolicy`.
+
+    Raises:
+        PolicyLoadError: An unknown algorithm or space type.
+    """
     from stable_baselines3.common.policies import ActorCriticPolicy
     from stable_baselines3.dqn.policies import DQNPolicy
 
@@ -195,7 +236,19 @@ def build_sb3_policy(meta: dict):
 
 
 def load_policy(stem: Path):
-    """Load ``stem.pt`` + ``stem.json`` into an SB3 policy (eval mode, CPU)."""
+    """Load ``stem.pt`` + ``stem.json`` into an SB3 policy (eval mode, CPU).
+
+    Args:
+        stem: The files' path without suffix.
+
+    Returns:
+        The SB3 policy with its weights, its description as ``meta``.
+
+    Raises:
+        MissingFileError: Either file is missing.
+        PolicyLoadError: The description or the weights are malformed, beyond the limits, or do
+            not fit each other.
+    """
     stem = Path(stem)
     pt, js = stem.with_suffix(".pt"), stem.with_suffix(".json")
     for f in (pt, js):
@@ -241,8 +294,18 @@ _TORCH_DTYPES = {"FloatStorage": "torch.float32", "DoubleStorage": "torch.float6
 
 
 def check_state_file(pt: Path, what: str, fix: str) -> None:
-    """The weights file ``pt`` read without torch (`amot_mj.weights`): every entry a tensor, a
-    floating one float32 and finite; PolicyLoadError naming the entry otherwise."""
+    """Check a weights file without torch (`amot_mj.weights`): every entry a tensor, a floating
+    one float32 and finite.
+
+    Args:
+        pt: The ``.pt`` weights file.
+        what: Names the file in the error messages (e.g. ``"policy weights"``).
+        fix: What to do about a bad file, appended to the messages.
+
+    Raises:
+        PolicyLoadError: An entry that is no tensor, another float dtype, or holds NaN or
+            infinite values; it names the entry.
+    """
     from amot_mj.weights import read_state_arrays
 
     for key, v in read_state_arrays(pt, what, fix).items():
@@ -296,9 +359,22 @@ def _sb3_data_keys(path: Path) -> dict:
 def safe_sb3_load(cls, path: Path, env, schedules: dict, objects: dict | None = None):
     """Load an SB3 checkpoint replacing every pickled entry with our own objects.
 
-    ``schedules``: name -> float for the schedule entries (lr_schedule, clip_range, ...);
-    ``objects``: other entries we rebuild (policy_kwargs). Raises PolicyLoadError when the zip
-    holds a pickled entry we do not know how to rebuild.
+    Args:
+        cls: The SB3 algorithm class (``PPO``, ``DQN``), whose ``MlpPolicy`` the checkpoint's
+            policy class becomes.
+        path: The checkpoint zip.
+        env: The vectorised environment it resumes on; its spaces replace the saved ones and its
+            ``num_envs`` must equal the saved ``n_envs``.
+        schedules: {name: float} for the schedule entries (lr_schedule, clip_range, ...), each
+            rebuilt as a constant schedule.
+        objects: Other entries we rebuild (policy_kwargs), by name.
+
+    Returns:
+        The loaded model, on the CPU.
+
+    Raises:
+        PolicyLoadError: The zip is corrupt or too large, its ``n_envs`` differs from ``env``'s,
+            or it holds a pickled entry we do not know how to rebuild.
     """
     from stable_baselines3.common.buffers import DictRolloutBuffer, ReplayBuffer, RolloutBuffer
     from stable_baselines3.common.utils import ConstantSchedule

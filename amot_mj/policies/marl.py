@@ -35,7 +35,21 @@ def _policy_stem(method: str, env, path) -> Path:
 
 
 class MARLPolicy(Policy):
-    """Greedy (argmax) actions of a trained MAPPO shared actor or MADDPG per-camera actors."""
+    """Greedy (argmax) actions of a trained MAPPO shared actor or MADDPG per-camera actors.
+
+    Args:
+        env: The `MultiCameraEnv` it acts on; the policy's saved config must agree with its own
+            in `SHAPE_FIELDS`.
+        algo: ``"mappo"``, ``"mappo_bc"`` (MAPPO weights, cloned before PPO) or ``"maddpg"``;
+            also the policy's ``name``.
+        path: A shipped policy folder (``policy.pt``) or a run folder (``best/policy.pt``, else
+            ``final/policy.pt``); None: the policy shipped for the env's settings.
+
+    Raises:
+        MissingFileError: No policy file in the folder.
+        PolicyLoadError: The description or weights are malformed, of another algorithm, or
+            trained for other settings.
+    """
 
     def __init__(self, env, algo: str, path=None):
         super().__init__(env)
@@ -81,7 +95,14 @@ class MARLPolicy(Policy):
                                   "is corrupt or mixed up - retrain or restore it") from None
 
     def act_array(self, observations: dict) -> np.ndarray:
-        """Greedy actions (n,) in 0..8 of the trained actor(s) on the stacked observations."""
+        """Greedy actions of the trained actor(s) on the stacked observations.
+
+        Args:
+            observations: {agent: (3m,) float32 observation}; every agent's is needed.
+
+        Returns:
+            (n,) int actions in 0..8, one per camera in agent order.
+        """
         return self.impl.act(stack_observations(self.agents, observations))
 
 

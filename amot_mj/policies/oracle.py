@@ -23,6 +23,12 @@ class OracleSolver:
     call; a pattern that is a strict subset of another pattern of the same camera can never do
     better (covering more never lowers VDM2C), so only each camera's maximal patterns are
     combined, and all their combinations are scored exactly.
+
+    Args:
+        sim: The simulation whose cameras, grid limits and targets are searched (an env's
+            ``sim``); its cameras' frames are read for every grid pose at once.
+        chunk: Combinations of maximal patterns scored per vectorised call (bounds the memory
+            of one call, not the result).
     """
 
     def __init__(self, sim, chunk: int = 8192):
@@ -56,11 +62,21 @@ class OracleSolver:
         self._mounts = self._mount_key()
 
     def solve(self, target_pos: np.ndarray):
-        """-> (metrics dict of the best configuration, (n, 2) best grid pose per camera).
+        """The best configuration of every camera's grid pose for the targets' positions.
 
         With a layout, only the cameras and targets present count: an absent or failed camera
         covers nothing, an absent target is covered by nobody, and the metrics average over the
-        targets present (as the environment's own)."""
+        targets present (as the environment's own). Also sets ``last_pose_index`` (n,) and
+        ``last_assignment`` (n, m) bool, the best coverage pattern.
+
+        Args:
+            target_pos: (m, 3) world positions of the targets, in metres.
+
+        Returns:
+            (metrics, poses): {metric name: float} of the best configuration, and (n, 2) int
+            grid indices (pan, tilt) per camera: among the poses covering its best pattern, the
+            nearest its current setpoint.
+        """
         cfg, n, sim = self.cfg, self.sim.n, self.sim
         if self._mount_key() != self._mounts:  # a layout moved the cameras
             self._read_frames()
@@ -103,7 +119,11 @@ class OracleSolver:
 class Oracle(Policy):
     """The ceiling row: reports, as its per-step metrics, the exact best VDM2C over all grid poses
     (ignoring how fast cameras turn), and moves each camera one step toward its best pose so a
-    rollout of it can be watched. No policy can beat its metrics."""
+    rollout of it can be watched. No policy can beat its metrics.
+
+    Args:
+        env: The `MultiCameraEnv` it acts on; an `OracleSolver` is built on its ``sim``.
+    """
 
     name = "oracle"
     source = rule("an exact search (the best VDM2C over all grid poses)")
@@ -121,12 +141,22 @@ class Oracle(Policy):
         return self._cache
 
     def reset(self, seed: int | None = None) -> None:
-        """Forget the cached solution."""
+        """Forget the cached solution.
+
+        Args:
+            seed: The episode's seed (unused: the search is exact).
+        """
         self._cache_t, self._cache = -1, None
 
     def act_array(self, observations: dict) -> np.ndarray:
-        """Actions (n,) in 0..8 that move each camera one grid step per axis toward its best pose
-        (``observations`` are not read)."""
+        """Actions that move each camera one grid step per axis toward its best pose.
+
+        Args:
+            observations: {agent: (3m,) float32 observation} of the live agents (not read).
+
+        Returns:
+            (n,) int actions in 0..8, one per camera in agent order.
+        """
         _, poses = self._solution()
         sim = self.env.sim
         pan = np.sign(poses[:, 0] - sim.pan_idx)
@@ -134,12 +164,21 @@ class Oracle(Policy):
         return encode_actions(pan, tilt)
 
     def step_metrics(self) -> dict:
-        """The exact best metrics over all grid poses for the current target positions."""
+        """The exact best metrics over all grid poses for the current target positions.
+
+        Returns:
+            {metric name: float} of the best configuration (`OracleSolver.solve`).
+        """
         met, _ = self._solution()
         return met
 
     def step_sensing(self):
-        """The cameras at the best configuration's poses, covering its pattern."""
+        """The cameras at the best configuration's poses, covering its pattern.
+
+        Returns:
+            (cam_xpos (n, 3) world positions, cam_xmat (n, 9) flattened rotation matrices at the
+            best poses, covered (n, m) bool: the best coverage pattern).
+        """
         self._solution()
         s = self.solver
         xmat = s.pose_xmat[s.last_pose_index, np.arange(self.env.sim.n)]

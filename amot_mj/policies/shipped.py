@@ -56,7 +56,18 @@ def _saved_config(folder: Path, method: str) -> dict | None:
 
 
 def differences(saved: dict, cfg: Config, fields=TRAINED_FOR) -> dict[str, tuple]:
-    """``{field: (saved value, config value)}`` for the fields where they differ."""
+    """Where a saved training config and a config differ.
+
+    Args:
+        saved: The config a policy was trained with, as saved (JSON values); a field it lacks
+            counts as the config's default (it was saved before the field existed).
+        cfg: The config to compare with.
+        fields: The fields compared (default `TRAINED_FOR`).
+
+    Returns:
+        ``{field: (saved value, config value)}`` for the fields where they differ; empty when
+        they agree.
+    """
     mine, defaults = json.loads(json.dumps(cfg.to_dict())), _defaults()
     return {f: (saved.get(f, defaults.get(f)), mine.get(f)) for f in fields
             if saved.get(f, defaults.get(f)) != mine.get(f)}
@@ -65,8 +76,20 @@ def differences(saved: dict, cfg: Config, fields=TRAINED_FOR) -> dict[str, tuple
 def find_shipped(method: str, cfg: Config) -> Path:
     """The folder of the ``method`` policy shipped for ``cfg``'s settings (see module doc).
 
-    Raises MissingFileError (a FileNotFoundError) when nothing is shipped for ``method``, and PolicyLoadError naming
-    the closest shipped policy and the fields that differ when none was trained for ``cfg``.
+    Args:
+        method: The method: ``"hrl"``, ``"mappo"``, ``"mappo_bc"`` or ``"maddpg"``.
+        cfg: The config whose `TRAINED_FOR` fields (and, for ``"hrl"``, ``coordinator_period``)
+            the policy must have been trained with; the folder named like it is tried first.
+
+    Returns:
+        The shipped policy folder (``assets/policies/<method>/<preset>/``). One named otherwise
+        than ``cfg`` is announced on stderr.
+
+    Raises:
+        UsageError: ``method`` is not one policies are shipped for (`DESCRIPTION`).
+        MissingFileError: No policy of ``method`` is shipped (a FileNotFoundError).
+        PolicyLoadError: None was trained for ``cfg``; it names the closest shipped policy and
+            the fields that differ.
     """
     if method not in DESCRIPTION:
         raise UsageError(f"no shipped policies for method {method!r}; "

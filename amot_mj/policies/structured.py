@@ -25,7 +25,17 @@ MASKED_LOGIT = -20.0
 class PairwiseExtractor(nn.Module):
     """SB3 features-to-latent module of the pairwise coordinator (see the module doc): the actor's
     latent is one logit per (camera, target) pair, the critic's a mean-pooled per-target embedding
-    of width ``hidden``."""
+    of width ``hidden``.
+
+    Args:
+        n_cameras: n, the cameras.
+        n_targets: m, the targets.
+        hidden: Width of the shared pair MLP's two hidden layers and of the critic's embedding.
+        row_context: Also feed each pair the row rp_{i, :} (where camera i sees every target:
+            what fits in its view), 3m more inputs.
+        range_mask: A distance feature: pairs whose rp_ij[2] exceeds it get `MASKED_LOGIT`
+            (never assigned); None: no mask.
+    """
     def __init__(self, n_cameras: int, n_targets: int, hidden: int = 64, row_context: bool = False,
                  range_mask: float | None = None):
         super().__init__()
@@ -53,8 +63,15 @@ class PairwiseExtractor(nn.Module):
         return torch.cat(parts, dim=-1), column[:, 0]
 
     def forward_actor(self, obs: torch.Tensor) -> torch.Tensor:
-        """Logits (B, n m) of the assignment bits for observations obs (B, 3 n m); pairs beyond
-        ``range_mask`` get `MASKED_LOGIT`."""
+        """The actor's latent: the assignment bits' logits.
+
+        Args:
+            obs: (B, 3 n m) float32 global states S (encoded relative positions, camera-major).
+
+        Returns:
+            (B, n m) logits, one per assignment bit g_ij; pairs beyond ``range_mask`` get
+            `MASKED_LOGIT`.
+        """
         pairs, _ = self._pairs(obs)
         logits = self.actor(pairs).reshape(obs.shape[0], self.n * self.m)
         if self.range_mask is not None:
@@ -63,18 +80,45 @@ class PairwiseExtractor(nn.Module):
         return logits
 
     def forward_critic(self, obs: torch.Tensor) -> torch.Tensor:
-        """The critic's latent (B, hidden): the mean over targets of each target's column
-        embedding."""
+        """The critic's latent: the mean over targets of each target's column embedding.
+
+        Args:
+            obs: (B, 3 n m) float32 global states S.
+
+        Returns:
+            (B, hidden) latent.
+        """
         _, column = self._pairs(obs)
         return self.critic(column).mean(dim=1)
 
     def forward(self, obs: torch.Tensor):
-        """``(forward_actor(obs), forward_critic(obs))``, as SB3's mlp extractor returns."""
+        """Both latents, as SB3's mlp extractor returns them.
+
+        Args:
+            obs: (B, 3 n m) float32 global states S.
+
+        Returns:
+            ``(forward_actor(obs), forward_critic(obs))``: (B, n m) logits and (B, hidden)
+            critic latent.
+        """
         return self.forward_actor(obs), self.forward_critic(obs)
 
 
 class PairwiseCoordinatorPolicy(ActorCriticPolicy):
-    """ActorCriticPolicy whose logits come straight from `PairwiseExtractor` (no dense head)."""
+    """ActorCriticPolicy whose logits come straight from `PairwiseExtractor` (no dense head).
+
+    Args:
+        observation_space: The coordinator's observation space, (3 n m,) global states S.
+        action_space: MultiBinary(n m), the assignment bits.
+        lr_schedule: SB3's learning-rate schedule (remaining progress in [0, 1] -> rate).
+        n_cameras: n, the cameras.
+        n_targets: m, the targets.
+        hidden: As `PairwiseExtractor`.
+        row_context: As `PairwiseExtractor`.
+        range_mask: As `PairwiseExtractor`; None: no mask.
+        **kwargs: Further ``ActorCriticPolicy`` options; ``ortho_init`` defaults to False and
+            ``net_arch`` is dropped (the extractor is the network).
+    """
 
     def __init__(self, observation_space, action_space, lr_schedule, n_cameras: int = 4,
                  n_targets: int = 5, hidden: int = 64, row_context: bool = False,

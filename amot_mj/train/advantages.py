@@ -11,11 +11,20 @@ __all__ = ["gae"]
 def gae(rewards, values, dones, boot, gamma: float, lam: float):
     """Generalised advantage estimates for episodes that end only by truncation.
 
-    rewards, dones, boot: (T, E); values: (T + 1, E), values[T] the value after the last step.
     Where ``dones[t]``, the episode was cut after step t: its next value is ``boot[t]`` (the value
     of the state it was cut at), not ``values[t + 1]`` (the next episode's first state), and the
-    recursion does not run across the cut. NumPy arrays (float32 result) or torch tensors (on
-    their device).
+    recursion does not run across the cut. The arrays are all NumPy arrays or all torch tensors.
+
+    Args:
+        rewards: (T, E) rewards of T steps of E environment copies.
+        values: (T + 1, E) value estimates; values[T] the value after the last step.
+        dones: (T, E), 1 (or True) where the episode was cut after step t.
+        boot: (T, E) value of the state each step's episode was cut at (read where ``dones``).
+        gamma: Discount per step.
+        lam: GAE's lambda.
+
+    Returns:
+        (T, E) advantages: float32 for NumPy input, a tensor on the inputs' device for torch.
     """
     if isinstance(rewards, torch.Tensor):  # the device-resident loop: the same recursion
         adv, last = torch.zeros_like(rewards), torch.zeros_like(rewards[0])

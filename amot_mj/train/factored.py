@@ -38,7 +38,13 @@ from amot_mj.train.advantages import gae
 
 class PerTargetCritic(nn.Module):
     """V_j(S) for every target j: an embedding of column j (where every camera sees target j),
-    with the mean embedding over targets as context. Equivariant to permutations of targets."""
+    with the mean embedding over targets as context. Equivariant to permutations of targets.
+
+    Args:
+        n: Cameras (a column is 3n wide).
+        m: Targets.
+        hidden: Width of the embedding and of the head's hidden layer.
+    """
 
     def __init__(self, n: int, m: int, hidden: int = 64):
         super().__init__()
@@ -48,7 +54,14 @@ class PerTargetCritic(nn.Module):
         self.head = nn.Sequential(nn.Linear(2 * hidden, hidden), nn.Tanh(), nn.Linear(hidden, 1))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        """Per-target values (B, m) for global states obs (B, 3 n m)."""
+        """The per-target values V_j(S).
+
+        Args:
+            obs: (B, 3 n m) float32 global states S.
+
+        Returns:
+            (B, m) values, one per target.
+        """
         b = obs.shape[0]
         column = obs.reshape(b, self.n, self.m, 3).permute(0, 2, 1, 3).reshape(b, self.m, -1)
         h = self.embed(column)
@@ -68,11 +81,32 @@ def train_factored(*, make_env, eval_fn, run_dir: Path, meta: dict, cfg, total_s
                    stop_after: int | None = None) -> dict:
     """Train (or resume) a pairwise coordinator with per-target advantages.
 
-    ``total_steps`` counts decisions (each runs ``coordinator_period`` control steps).
-    ``eval_fn(policy_like) -> dict`` with ``score`` picks ``best/``. Hyperparameters (``hyper``)
-    and their defaults are those of the joint PPO recipe: learning_rate, gamma, gae_lambda,
-    n_steps, batch_size, n_epochs, clip_range, ent_coef, max_grad_norm, hidden, row_context,
-    range_mask. Returns the same summary as `train_sb3`.
+    Args:
+        make_env: Builds one `CoordinatorEnv` copy (no arguments); its ``info`` must hold
+            ``target_reward`` (r_j) and ``reward_vdm2c``.
+        eval_fn: ``eval_fn(policy_like) -> dict`` with ``score`` (picks ``best/``) and
+            ``vdm2c`` (``validation.csv``); ``policy_like`` has SB3's ``policy``, spaces and
+            ``predict``.
+        run_dir: The run folder (locked while it trains).
+        meta: What defines the run (``config`` and the kind of run); a resumed run must match
+            it, and its ``config`` goes into the exported policies.
+        cfg: The preset's config (cameras, targets, ``coordinator_period``).
+        total_steps: Coordinator decisions (each runs ``coordinator_period`` control steps).
+        n_envs: Environment copies, stepped one by one in this process.
+        seed: The training seed (torch, the bits' sampling, the copies' episodes).
+        hyper: Hyperparameters over those of the joint PPO recipe: learning_rate, gamma,
+            gae_lambda, n_steps, batch_size, n_epochs, clip_range, ent_coef, max_grad_norm,
+            hidden, row_context, range_mask.
+        resume: Continue the run from its latest checkpoint.
+        progress: Show a progress bar.
+        checkpoint_every: Decisions between checkpoints (and one at the end).
+        eval_every: Decisions between evaluations (and one at the end).
+        stop_after: Stop after that many new decisions (for tests of interruption and resume);
+            None: run to ``total_steps``.
+
+    Returns:
+        The same summary as `train_sb3`: ``num_timesteps``, ``new_steps``, ``wall_s``,
+        ``steps_per_s``, ``env_steps``, ``best_score``.
     """
     seeds.check_train_seed(seed)
     torch.manual_seed(seed)
@@ -192,7 +226,17 @@ def train_factored(*, make_env, eval_fn, run_dir: Path, meta: dict, cfg, total_s
 def per_target_surrogate(logits, g, old_lp, adv_bits, clip: float):
     """PPO's clipped surrogate with one ratio and one advantage per assignment bit: bit g_ij's
     ratio pi(g_ij) / pi_old(g_ij) weighs ``adv_bits[:, i m + j]`` (target j's advantage).
-    Returns (loss, ratios)."""
+
+    Args:
+        logits: (B, n m) the current policy's logits of the bits.
+        g: (B, n m) float 0/1, the sampled bits.
+        old_lp: (B, n m) the bits' log probabilities when they were sampled.
+        adv_bits: (B, n m) advantage of each bit (its target's).
+        clip: PPO's clip range epsilon (ratios clipped to [1 - clip, 1 + clip]).
+
+    Returns:
+        (loss, ratios): the scalar surrogate loss (to minimise) and the (B, n m) ratios.
+    """
     ratio = torch.exp(_bit_log_probs(logits, g) - old_lp)
     clipped = torch.clamp(ratio, 1 - clip, 1 + clip)
     return -torch.min(ratio * adv_bits, clipped * adv_bits).mean(), ratio

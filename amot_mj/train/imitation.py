@@ -35,8 +35,21 @@ BC_INDEX = 2 ** 39  # seed-block offset of the demonstration episodes
 
 
 def collect_oracle_decisions(cfg, executors, n_decisions: int, seed: int, gamma: float = 0.95):
-    """(obs (N, 3nm) float32, assignment (N, nm) int8, discounted return (N,)) from
-    CoordinatorEnv episodes driven by the Oracle's best coverage pattern at every decision."""
+    """Demonstrations of CoordinatorEnv episodes driven by the Oracle's best coverage pattern at
+    every decision.
+
+    Args:
+        cfg: The preset's config.
+        executors: The frozen executors (`ExecutorBank`) that track the assignments.
+        n_decisions: N, the coordinator decisions to record.
+        seed: The run's training seed; episodes come from its ``"coordinator"`` block from
+            `BC_INDEX` up.
+        gamma: Discount per decision, for the returns.
+
+    Returns:
+        (obs (N, 3nm) float32 global states, assignment (N, nm) int8, discounted return (N,)
+        float32); the last decision ends an episode for the returns.
+    """
     from amot_mj.envs import CoordinatorEnv
 
     env = CoordinatorEnv(cfg, executors)
@@ -61,9 +74,24 @@ def collect_oracle_decisions(cfg, executors, n_decisions: int, seed: int, gamma:
 
 def collect_scripted_executor_steps(cfg, k: int, n_steps: int, seed: int, gamma: float,
                                     noise: float = 0.3, centre: str = "mean"):
-    """(obs (N, 3k) float32, teacher action (N,) int64, discounted return (N,)) from ExecutorEnv
-    episodes where the scripted tracker (centring ``centre``) acts, or with probability
-    ``noise`` a random action."""
+    """Demonstrations of ExecutorEnv episodes where the scripted tracker acts, or with
+    probability ``noise`` a random action (labelled with the tracker's).
+
+    Args:
+        cfg: The config whose optics and ranges the executor trains with.
+        k: The executor's number of targets.
+        n_steps: N, the control steps to record.
+        seed: The run's training seed; episodes come from its k's block from `BC_INDEX` up.
+        gamma: Discount per control step, for the returns.
+        noise: Probability in [0, 1) that a step executes a uniform random action.
+        centre: What the tracker centres: ``"mean"`` or ``"midrange"`` of its targets.
+
+    Returns:
+        (obs (N, 3k) float32, teacher action (N,) int64, discounted return (N,) float32).
+
+    Raises:
+        ValueError: ``noise`` outside [0, 1).
+    """
     from amot_mj.control import ScriptedExecutor
     from amot_mj.envs import ExecutorEnv
 
@@ -93,9 +121,25 @@ def collect_scripted_executor_steps(cfg, k: int, n_steps: int, seed: int, gamma:
 
 
 def collect_scripted_team_steps(cfg, n_steps: int, seed: int, gamma: float, noise: float = 0.3):
-    """(obs (N, n, 3m), state (N, 3nm), teacher actions (N, n) int64, discounted team return
-    (N,)) float32 from MultiCameraEnv episodes where the ``scripted`` policy acts, each camera
-    executing a uniform random action instead with probability ``noise``."""
+    """Demonstrations of MultiCameraEnv episodes (no detector noise) where the ``scripted``
+    policy acts, each camera executing a uniform random action instead with probability
+    ``noise``.
+
+    Args:
+        cfg: The preset's config (its detector is switched off).
+        n_steps: N, the control steps to record.
+        seed: The run's training seed; episodes come from its ``"mappo"`` block from
+            `BC_INDEX` up.
+        gamma: Discount per control step, for the returns.
+        noise: Probability in [0, 1) that a camera executes a uniform random action.
+
+    Returns:
+        (obs (N, n, 3m) float32 local observations, state (N, 3nm) float32, teacher actions
+        (N, n) int64, discounted team return (N,) float32).
+
+    Raises:
+        ValueError: ``noise`` outside [0, 1).
+    """
     from amot_mj.envs import MultiCameraEnv
     from amot_mj.policies.diagnostic import make_scripted
 
@@ -135,8 +179,16 @@ def collect_scripted_team_steps(cfg, n_steps: int, seed: int, gamma: float, nois
 
 
 def discounted_returns(rewards: np.ndarray, ends: np.ndarray, gamma: float) -> np.ndarray:
-    """sum_t' gamma^(t'-t) r_t' within each episode (``ends`` marks each episode's last step);
-    float32."""
+    """sum_t' gamma^(t'-t) r_t' within each episode.
+
+    Args:
+        rewards: (N,) rewards in order, episodes one after another.
+        ends: (N,) bool, True at each episode's last step.
+        gamma: Discount per step.
+
+    Returns:
+        (N,) float32 discounted returns.
+    """
     out = np.zeros(len(rewards), dtype=np.float64)
     acc = 0.0
     for t in range(len(rewards) - 1, -1, -1):
@@ -150,8 +202,24 @@ def behaviour_clone(policy, obs: np.ndarray, actions: np.ndarray, returns: np.nd
                     value_coef: float = 0.5) -> dict:
     """Maximise the log-likelihood of ``actions`` under an SB3 ActorCriticPolicy (Discrete or
     MultiBinary actions) and, given ``returns``, fit its value head to them (MSE x
-    ``value_coef``). Returns the mean per-epoch losses: ``{"policy": [NLL...], "value": [MSE...]}``
-    (``value`` empty without returns)."""
+    ``value_coef``), with Adam; the policy is left in eval mode.
+
+    Args:
+        policy: The SB3 ActorCriticPolicy (``model.policy``), trained in place.
+        obs: (N, d) float32 observations.
+        actions: The teacher's labels: (N,) int for Discrete, (N, nm) 0/1 for MultiBinary.
+        returns: (N,) discounted returns for the value head; None: the value head is not
+            fitted.
+        epochs: Passes over the demonstrations.
+        batch_size: Minibatch size.
+        lr: Adam's learning rate.
+        seed: Seeds the minibatch shuffling.
+        value_coef: Weight of the value MSE in the loss.
+
+    Returns:
+        The mean per-epoch losses: ``{"policy": [NLL...], "value": [MSE...]}`` (``value``
+        empty without returns).
+    """
     gen = torch.Generator().manual_seed(seed)
     opt = torch.optim.Adam(policy.parameters(), lr=lr)
     x = torch.as_tensor(obs)

@@ -46,10 +46,30 @@ def _by_vdm2c(res: dict) -> dict:
 def train_executor(cfg: Config, k: int, run_dir: Path, total_steps: int, algo: str = "ppo",
                    n_envs: int = 8, seed: int = 0, hyper: dict | None = None,
                    eval_episodes: int = 5, batch: bool = True, **kw) -> dict:
-    """Phase 1 for k targets (`train_sb3` does the run). ``batch`` (default): the copies in this
-    process step as one batch (`ExecutorVecEnv`; the same numbers as DummyVecEnv, its env steps
-    about 2x faster, the run about 1.5x); False: one by one (DummyVecEnv). With ``workers`` >= 1 they step in worker
-    processes instead."""
+    """Phase 1 for k targets (`train_sb3` does the run).
+
+    Args:
+        cfg: The config whose optics and ranges the executor trains with.
+        k: The executor's number of targets.
+        run_dir: The run folder (``runs/<run_name>/k<k>``).
+        total_steps: Environment control steps (demonstrations included).
+        algo: ``"ppo"`` or ``"dqn"``.
+        n_envs: Environment copies.
+        seed: The training seed.
+        hyper: Hyperparameters over the defaults (net_arch [64, 64], n_steps and batch_size
+            256): SB3's, and ``bc_steps``, ``bc_epochs``, ``bc_lr``, ``bc_noise``,
+            ``bc_centre`` for a warm start cloning the scripted tracker (PPO only).
+        eval_episodes: Validation episodes per best-model evaluation.
+        batch: The copies in this process step as one batch (`ExecutorVecEnv`; the same
+            numbers as DummyVecEnv, its env steps about 2x faster, the run about 1.5x); False:
+            one by one (DummyVecEnv). With ``workers`` >= 1 they step in worker processes
+            instead.
+        **kw: More `train_sb3` arguments (``resume``, ``progress``, ``workers``,
+            ``checkpoint_every``, ...).
+
+    Returns:
+        `train_sb3`'s summary.
+    """
     from amot_mj.train.sb3_envs import ExecutorVecEnv
 
     hyper = {"net_arch": [64, 64], "n_steps": 256, "batch_size": 256, **(hyper or {})}
@@ -92,9 +112,29 @@ def range_mask_threshold(cfg: Config) -> float:
 def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_steps: int,
                       n_envs: int = 4, seed: int = 0, hyper: dict | None = None,
                       eval_episodes: int = 4, batch: bool = True, **kw) -> dict:
-    """``total_steps`` counts coordinator decisions (each runs coordinator_period control steps).
-    ``batch`` (default): the in-process copies' simulations step as one batch
-    (`CoordinatorVecEnv`; the same numbers as DummyVecEnv); False: one by one."""
+    """Phase 2: the coordinator over frozen executors, by SB3 PPO (`train_sb3`) or, with
+    per-target credit, `train_factored`.
+
+    Args:
+        cfg: The preset's config.
+        executors_dir: The executors: a folder of runs (k1/ k2/ ...) or shipped k*.pt.
+        run_dir: The run folder.
+        total_steps: Coordinator decisions (each runs ``coordinator_period`` control steps).
+        n_envs: Environment copies.
+        seed: The training seed.
+        hyper: Hyperparameters over the defaults (the pairwise policy, n_steps and batch_size
+            128, no entropy bonus): SB3's, and ``policy`` (``"pairwise"`` or ``"mlp"``),
+            ``mask_range``, ``credit`` (``"joint"`` or ``"per-target"``), ``bc_decisions`` and
+            ``bc_epochs`` for a warm start cloning the Oracle's assignment.
+        eval_episodes: Validation episodes per best-model evaluation (scored by VDM2C).
+        batch: The in-process copies' simulations step as one batch (`CoordinatorVecEnv`; the
+            same numbers as DummyVecEnv); False: one by one.
+        **kw: More `train_sb3` (or `train_factored`) arguments (``resume``, ``progress``,
+            ``workers``, ...).
+
+    Returns:
+        The trainer's summary.
+    """
     from amot_mj.train.sb3_envs import CoordinatorVecEnv
 
     hyper = {"policy": "pairwise", "net_arch": [128, 128], "n_steps": 128, "batch_size": 128,

@@ -31,7 +31,12 @@ ALGOS = {"ppo": PPO, "dqn": DQN}
 
 
 def atomic_save_model(model, path: Path) -> None:
-    """model.save to a temporary file in the same folder, then rename: never a torn zip."""
+    """model.save to a temporary file in the same folder, then rename: never a torn zip.
+
+    Args:
+        model: The SB3 model.
+        path: The zip to write (replaced whole, or left as it was).
+    """
     atomic_write(path, lambda tmp: model.save(str(tmp)))
 
 
@@ -41,7 +46,16 @@ def _validation_row(run_dir: Path, env_steps: int, res: dict) -> None:
 
 
 def save_best(export, model, run_dir: Path, res: dict, num_timesteps: int) -> None:
-    """Export ``best/policy`` and write ``best/metrics.json`` for an evaluation result."""
+    """Export ``best/policy`` and write ``best/metrics.json`` for an evaluation result.
+
+    Args:
+        export: Writes a policy: ``export(model, stem, extra_meta)`` (e.g. `export_sb3_policy`
+            with the run's config added).
+        model: The model to export.
+        run_dir: The run folder; ``best/`` goes under it.
+        res: The evaluation result (``score``, and ``vdm2c`` etc.), kept in both files.
+        num_timesteps: The model's SB3 timesteps at the evaluation, kept in both files.
+    """
     export(model, Path(run_dir) / "best" / "policy", {"eval": res, "num_timesteps": num_timesteps})
     atomic_write_json(Path(run_dir) / "best" / "metrics.json",
                       {**res, "num_timesteps": num_timesteps})
@@ -50,11 +64,23 @@ def save_best(export, model, run_dir: Path, res: dict, num_timesteps: int) -> No
 class RunCallback(BaseCallback):
     """Progress (`ProgressLog`), periodic atomic checkpoints and best-model evaluation.
 
-    ``evaluate_fn(model) -> dict`` must return at least ``score`` (higher is better).
-    ``steps_per_call`` converts SB3 timesteps to environment control steps for the CSV.
-    ``wall_offset``: seconds already spent before learning (an imitation phase), counted in
-    the run's wall time when there is no checkpoint yet to carry it. ``steps_offset``: control
-    steps spent before learning (demonstrations), counted in ``validation.csv``'s steps.
+    Args:
+        run_dir: The run folder: checkpoints, ``best/``, progress and ``validation.csv`` go
+            there; an existing ``best/metrics.json`` sets the score to beat.
+        total_steps: The run's SB3 timestep budget, for the progress log.
+        checkpoint_every: SB3 timesteps between checkpoints (taken at a rollout's start).
+        eval_every: SB3 timesteps between evaluations (and one at the end of training).
+        evaluate_fn: ``evaluate_fn(model) -> dict``; the dict holds at least ``score`` (higher
+            is better), and ``vdm2c`` where there is one.
+        steps_per_call: Environment control steps per SB3 timestep (a coordinator decision's
+            ``coordinator_period``), for the CSV.
+        progress: Show a progress bar.
+        export: ``export(model, stem, extra_meta)``, which writes ``stem.pt`` / ``stem.json``
+            for a new best model.
+        wall_offset: Seconds already spent before learning (an imitation phase), counted in the
+            run's wall time when there is no checkpoint yet to carry it.
+        steps_offset: Control steps spent before learning (demonstrations), counted in
+            ``validation.csv``'s steps.
     """
 
     def __init__(self, run_dir: Path, total_steps: int, checkpoint_every: int, eval_every: int,
@@ -89,7 +115,11 @@ class RunCallback(BaseCallback):
                                tensorboard=False)
 
     def wall_s(self) -> float:
-        """Training wall time in seconds, carried over on resume."""
+        """Training wall time, carried over on resume.
+
+        Returns:
+            Seconds of training so far, the time before a resume included.
+        """
         return self.log.wall_s()
 
     def _on_step(self) -> bool:
@@ -136,8 +166,17 @@ class RunCallback(BaseCallback):
 
 
 def policy_kwargs(hyper: dict) -> dict:
-    """SB3 ``policy_kwargs`` from the run's hyperparameters: the activation (``tanh`` or ``relu``)
-    and either the pairwise coordinator's settings or the MLP's ``net_arch``."""
+    """SB3 ``policy_kwargs`` from the run's hyperparameters.
+
+    Args:
+        hyper: The run's hyperparameters: ``activation`` (``"tanh"``, the default, or
+            ``"relu"``), and ``policy`` ``"pairwise"`` with ``n_cameras``, ``n_targets``,
+            ``hidden``, ``row_context``, ``range_mask``, else ``net_arch`` (default [64, 64]).
+
+    Returns:
+        ``activation_fn`` and either the pairwise coordinator's settings or the MLP's
+        ``net_arch``.
+    """
     act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[hyper.get("activation", "tanh")]
     if hyper.get("policy") == "pairwise":
         return dict(activation_fn=act, n_cameras=hyper["n_cameras"], n_targets=hyper["n_targets"],
@@ -147,8 +186,16 @@ def policy_kwargs(hyper: dict) -> dict:
 
 
 def policy_class(algo: str, hyper: dict):
-    """The SB3 policy class for ``algo`` and ``hyper``: the pairwise coordinator, or the algorithm's
-    MLP policy."""
+    """The SB3 policy class of a run.
+
+    Args:
+        algo: ``"ppo"`` or ``"dqn"``.
+        hyper: The run's hyperparameters; ``policy`` ``"pairwise"`` selects the pairwise
+            coordinator.
+
+    Returns:
+        `PairwiseCoordinatorPolicy`, or the algorithm's ``MlpPolicy`` class.
+    """
     if hyper.get("policy") == "pairwise":
         from amot_mj.policies.structured import PairwiseCoordinatorPolicy
 
@@ -157,8 +204,19 @@ def policy_class(algo: str, hyper: dict):
 
 
 def make_model(algo: str, vec_env, hyper: dict, seed: int, tb_dir: Path):
-    """A new SB3 model (PPO, else DQN) on ``vec_env`` with the run's hyperparameters (defaults where
-    absent), ``seed``, on the CPU, logging TensorBoard to ``tb_dir``."""
+    """A new SB3 model on the CPU.
+
+    Args:
+        algo: ``"ppo"``, else DQN.
+        vec_env: The vectorised environment it trains on.
+        hyper: The run's hyperparameters (SB3's argument names: ``learning_rate``, ``gamma``,
+            ``n_steps``, ``batch_size``, ...; defaults where absent).
+        seed: SB3's seed (torch, the action sampling).
+        tb_dir: Where it logs TensorBoard.
+
+    Returns:
+        The fresh PPO or DQN model.
+    """
     common = dict(seed=seed, device="cpu", verbose=0, tensorboard_log=str(tb_dir),
                   learning_rate=hyper.get("learning_rate", 3e-4), gamma=hyper.get("gamma", 0.95))
     if algo == "ppo":
@@ -177,8 +235,17 @@ def make_model(algo: str, vec_env, hyper: dict, seed: int, tb_dir: Path):
 
 
 def schedules_for(algo: str, hyper: dict) -> dict:
-    """The schedules to override when a checkpoint of ``algo`` is loaded (constant learning rate,
-    and PPO's clip range or DQN's final exploration rate)."""
+    """The schedules to override when a checkpoint is loaded.
+
+    Args:
+        algo: ``"ppo"``, else DQN.
+        hyper: The run's hyperparameters (``learning_rate``, ``clip_range``,
+            ``exploration_final_eps``; defaults where absent).
+
+    Returns:
+        {schedule entry: constant value}, as `safe_sb3_load` takes: the learning rate, and
+        PPO's clip range or DQN's final exploration rate.
+    """
     lr = hyper.get("learning_rate", 3e-4)
     if algo == "ppo":
         return {"lr_schedule": lr, "clip_range": hyper.get("clip_range", 0.2)}
@@ -191,7 +258,11 @@ def unchecked_distributions():
 
     SB3 builds a distribution object per forward pass; checking its logits and actions costs
     10-20% of an executor PPO run here and changes no number (same seed: the same weights,
-    checked). A diverged run still fails: sampling from NaN probabilities raises in torch."""
+    checked). A diverged run still fails: sampling from NaN probabilities raises in torch.
+
+    Yields:
+        None, once, with the checks off.
+    """
     before = torch.distributions.Distribution._validate_args
     torch.distributions.Distribution.set_default_validate_args(False)
     try:
@@ -214,7 +285,41 @@ def train_sb3(*, make_env, run_dir: Path, meta: dict, algo: str, total_steps: in
     and resume). ``init_fn(model) -> dict`` runs once on a fresh model before RL (imitation);
     what it returns is kept in ``init.json`` and the summary. ``workers``: 0 steps the copies in
     this process (`DummyVecEnv`, or ``batched``, a subclass that steps them as one batch, where
-    given); k >= 1 in k worker processes (`amot_mj.runtime.workers`), with the same results. Returns a summary with num_timesteps, wall_s and steps_per_s.
+    given); k >= 1 in k worker processes (`amot_mj.runtime.workers`), with the same results.
+
+    Args:
+        make_env: Builds one environment copy (no arguments).
+        run_dir: The run folder (locked while it trains).
+        meta: What defines the run (``config`` and the kind of run); a resumed run must match
+            it, and its ``config`` goes into the exported policies.
+        algo: ``"ppo"`` or ``"dqn"``.
+        total_steps: The SB3 timestep budget of the whole run (a resumed one must keep it).
+        n_envs: Environment copies.
+        seed: SB3's seed, and the training seed of the copies' block.
+        stream: The seed stream of the copies' episodes.
+        hyper: The run's hyperparameters (`make_model`, `policy_kwargs`).
+        evaluate_fn: ``evaluate_fn(model) -> dict`` with at least ``score`` (`RunCallback`).
+        steps_per_call: Environment control steps per SB3 timestep.
+        resume: Continue the run from its latest checkpoint.
+        progress: Show a progress bar.
+        checkpoint_every: SB3 timesteps between checkpoints.
+        eval_every: SB3 timesteps between evaluations.
+        stop_after: Stop after that many new steps (for tests of interruption and resume);
+            None: run to ``total_steps``.
+        init_fn: ``init_fn(model) -> dict``, run once on a fresh model before RL (imitation);
+            what it returns is kept in ``init.json`` and the summary. None: no such phase.
+        workers: Worker processes stepping the copies; 0: this process.
+        batched: A DummyVecEnv subclass that steps the in-process copies as one batch; None:
+            DummyVecEnv.
+
+    Returns:
+        The summary: ``num_timesteps``, ``new_steps``, ``wall_s``, ``steps_per_s``,
+        ``env_steps`` (control steps, demonstrations included), ``best_score``, and the
+        ``init_fn`` record.
+
+    Raises:
+        RunExistsError: A fresh run's folder exists already.
+        RunMismatchError: A resumed run's checkpoint, record or settings disagree.
     """
     if algo not in ALGOS:
         raise ValueError(f"algo={algo!r} is not one of {sorted(ALGOS)}")

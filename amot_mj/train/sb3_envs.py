@@ -75,8 +75,12 @@ class ExecutorVecEnv(_BatchedVecEnv):
     shared = {"config": "cfg", "k": "k"}
 
     def step_wait(self):
-        """Step every copy's camera with its pending action in one batched physics step; SB3's
-        ``(obs, rewards, dones, infos)`` with auto-reset."""
+        """Step every copy's camera with its pending action in one batched physics step.
+
+        Returns:
+            SB3's ``(obs (E, 3k), rewards (E,), dones (E,), infos)``, a finished copy reset
+            (its last observation in ``info["terminal_observation"]``).
+        """
         envs = self.envs
         acts = np.array([[e.begin_step(a)] for e, a in zip(envs, self.actions, strict=True)])
         moved = self.world.step(acts)[:, 0]
@@ -95,8 +99,12 @@ class CoordinatorVecEnv(_BatchedVecEnv):
 
     def step_wait(self):
         """One coordinator decision in every copy: the assignments, then the period's control steps
-        batched over copies (copies out of step are stepped one by one); SB3's ``(obs, rewards,
-        dones, infos)`` with auto-reset."""
+        batched over copies (copies out of step are stepped one by one).
+
+        Returns:
+            SB3's ``(obs (E, 3nm), rewards (E,), dones (E,), infos)``, a finished copy reset (its
+            last observation in ``info["terminal_observation"]``).
+        """
         envs = self.envs
         if len({e.sim.t for e in envs}) > 1:  # out of step: one by one, as DummyVecEnv
             return super().step_wait()

@@ -74,7 +74,14 @@ class ExecutorSettings:
                                  hidden=True)
 
     def check(self) -> ExecutorSettings:
-        """Every rule of these settings; UsageError naming the flag otherwise. Returns self."""
+        """Check every rule of these settings.
+
+        Returns:
+            The settings themselves, unchanged.
+
+        Raises:
+            UsageError: A value breaks a rule; it names the flag and what is allowed.
+        """
         check_training_args(self)
         if not self.k:
             raise UsageError("--k needs at least one number of targets (for example --k 1 2 3)")
@@ -154,7 +161,14 @@ class CoordinatorSettings:
                                  hidden=True)
 
     def check(self) -> CoordinatorSettings:
-        """Every rule of these settings; UsageError naming the flag otherwise. Returns self."""
+        """Check every rule of these settings.
+
+        Returns:
+            The settings themselves, unchanged.
+
+        Raises:
+            UsageError: A value breaks a rule; it names the flag and what is allowed.
+        """
         check_training_args(self)
         if self.policy not in ("pairwise", "mlp"):
             raise UsageError(f"--policy {self.policy!r} is not pairwise or mlp")
@@ -234,8 +248,15 @@ class MARLSettings:
         return self.n_envs if self.num_worlds is None else self.num_worlds
 
     def check(self) -> MARLSettings:
-        """Every rule of these settings that needs no config (the trainer checks the preset's
-        occluders against the backend); UsageError naming the flag otherwise. Returns self."""
+        """Check every rule of these settings that needs no config (the trainer checks the
+        preset's occluders against the backend).
+
+        Returns:
+            The settings themselves, unchanged.
+
+        Raises:
+            UsageError: A value breaks a rule; it names the flag and what is allowed.
+        """
         if self.algo not in ("mappo", "maddpg"):
             raise UsageError(f"--algo {self.algo!r} is not mappo or maddpg")
         check_training_args(self)
