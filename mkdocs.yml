@@ -52,8 +52,9 @@ plugins:
           paths: [.]
           options:
             docstring_style: google
-            # a parameter without an annotation is documented by its Args line alone
-            docstring_options: {warn_missing_types: false}
+            # a parameter without an annotation is documented by its Args line alone; a Returns
+            # section is one item, however its lines wrap
+            docstring_options: {warn_missing_types: false, returns_multiple_items: false}
             show_source: false
             show_root_heading: true
             show_root_full_path: true

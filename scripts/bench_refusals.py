@@ -13,7 +13,9 @@ of ``python -c pass`` is taken away. A case passes when it is refused as it shou
 status 2 and one ``error:`` line, or the project's error for a library call, naming what it
 ``says``) within `LIMIT_S` (or the case's own limit: 5 s for a remote storage's probe) and
 `LIMIT_MB`. The files the cases read are made first (``make_files``). Run it on an idle
-machine: the times include a whole interpreter start. Exit status 1 when a case is not refused
+machine: the times include a whole interpreter start. A library case given as ``[setup, call]``
+(a call whose argument must be built first, such as an env for ``make_policy``) is timed without
+its setup, whose seconds the child prints and the record keeps (``setup_s``). Exit status 1 when a case is not refused
 or is over a limit.
 """
 
@@ -34,10 +36,16 @@ from amot_mj.cli import arg, parse, run_main
 LIMIT_S = 1.0  # wall seconds of one refusal, interpreter start included
 LIMIT_MB = 200.0  # peak memory above a bare interpreter's
 
-# a library call in a child: exit 2 with one line for the project's error, 1 for any other
-LIB = """import sys
-try:
+# a library call in a child: exit 2 with one line for the project's error, 1 for any other.
+# A case given as [setup, call] first runs its setup (building the call's arguments, such as
+# an env) and prints the seconds it took: they are not the refusal's.
+LIB = """import sys, time
+if len(sys.argv) > 2:
+    t = time.perf_counter()
     exec(sys.argv[1])
+    print(f"setup_s {time.perf_counter() - t:.6f}", flush=True)
+try:
+    exec(sys.argv[-1])
 except BaseException as err:
     from amot_mj.errors import AmotError
     print(type(err).__name__ + ": " + " ".join(str(err).split())[:2000], file=sys.stderr)
@@ -93,19 +101,24 @@ def run_case(case, d: Path, base: dict) -> dict:
         (lambda x: [a.replace("{d}", str(d)) for a in x])
     payload = fill(payload)
     if kind == "lib":
-        argv = [sys.executable, "-c", LIB, payload]
+        argv = [sys.executable, "-c", LIB, *([payload] if isinstance(payload, str) else payload)]
     elif kind == "script":
         argv = [sys.executable, str(ROOT / "scripts" / f"{payload[0]}.py"), *payload[1:]]
     else:
         argv = [sys.executable, "-m", "amot_mj.commands", *payload]
-    rc, wall, rss, cpu, err = _run(argv, d, "/dev/full" if kind == "cmd>full" else "-")
+    with tempfile.NamedTemporaryFile("r", suffix=".out") as out:
+        rc, wall, rss, cpu, err = _run(argv, d, "/dev/full" if kind == "cmd>full" else
+                                       out.name if kind == "lib" else "-")
+        said = Path(out.name).read_text().split() if kind == "lib" else []
+    setup = float(said[said.index("setup_s") + 1]) if "setup_s" in said else 0.0
     lines = err.strip().splitlines()
     refused = rc == 2 and len(lines) == 1 and says in lines[0] and (
         kind == "lib" or lines[0].startswith("error: "))
     extra = max(0.0, rss - base["rss_mb"])
     return {"case": cid, "kind": kind, "refused": refused, "exit": rc, "wall_s": round(wall, 3),
-            "cpu_s": round(cpu, 3), "rss_mb": round(rss, 1), "above_start_mb": round(extra, 1),
-            "limit_s": limit_s, "ok": refused and wall < limit_s and extra < LIMIT_MB,
+            "setup_s": round(setup, 3), "cpu_s": round(cpu, 3), "rss_mb": round(rss, 1),
+            "above_start_mb": round(extra, 1), "limit_s": limit_s,
+            "ok": refused and wall - setup < limit_s and extra < LIMIT_MB,
             "message": (lines[-1] if lines else "")[:300]}
 
 
@@ -123,7 +136,7 @@ def run_all(only: str | None = None) -> dict:
                 if only is None or only in case[0]:
                     rows.append(run_case(case, d, base))
                     r = rows[-1]
-                    print(f"{'ok  ' if r['ok'] else 'FAIL'} {r['wall_s']:6.2f} s "
+                    print(f"{'ok  ' if r['ok'] else 'FAIL'} {r['wall_s'] - r['setup_s']:6.2f} s "
                           f"{r['above_start_mb']:6.1f} MB  {r['case']}", file=sys.stderr,
                           flush=True)
     return {"limits": {"wall_s": LIMIT_S, "above_start_mb": LIMIT_MB}, "baseline": base,
@@ -133,22 +146,25 @@ def run_all(only: str | None = None) -> dict:
 
 def summary(rows: list[dict]) -> dict:
     """How many cases passed, which did not, and the extremes."""
-    walls = [r["wall_s"] for r in rows]
+    walls = [r["wall_s"] - r.get("setup_s", 0.0) for r in rows]  # the refusals' own
     mems = [r["above_start_mb"] for r in rows]
     return {"cases": len(rows), "ok": sum(r["ok"] for r in rows),
             "not_refused": [r["case"] for r in rows if not r["refused"]],
             "over_limits": [r["case"] for r in rows if r["refused"] and not r["ok"]],
             "wall_s_median": round(statistics.median(walls), 3) if walls else None,
-            "wall_s_max": max(walls, default=None), "above_start_mb_max": max(mems, default=None),
+            "wall_s_max": round(max(walls), 3) if walls else None, "above_start_mb_max": max(mems, default=None),
             "cpu_s_max": max((r["cpu_s"] for r in rows), default=None)}
 
 
 def table(doc: dict) -> str:
     """The results as a Markdown table, slowest first, with the summary line."""
-    rows = sorted(doc["cases"], key=lambda r: -r["wall_s"])
-    out = ["| case | refused | wall s | CPU s | MB above start |", "|---|---|---|---|---|"]
+    own = lambda r: r["wall_s"] - r.get("setup_s", 0.0)  # noqa: E731 - the refusal's seconds
+    rows = sorted(doc["cases"], key=lambda r: -own(r))
+    out = ["| case | refused | wall s | setup s | CPU s | MB above start |",
+           "|---|---|---|---|---|---|"]
     out += [f"| {r['case'].replace('|', '/')} | {'yes' if r['refused'] else 'NO'} | "
-            f"{r['wall_s']:.2f} | {r['cpu_s']:.2f} | {r['above_start_mb']:.0f} |" for r in rows]
+            f"{own(r):.2f} | {r.get('setup_s', 0.0):.2f} | {r['cpu_s']:.2f} | "
+            f"{r['above_start_mb']:.0f} |" for r in rows]
     s = doc["summary"]
     out.append(f"\n{s['ok']}/{s['cases']} within {doc['limits']['wall_s']} s and "
                f"{doc['limits']['above_start_mb']:.0f} MB (median {s['wall_s_median']} s, "

@@ -325,7 +325,7 @@ def _finding_cases() -> list:
         ("4. replay: encrypted member", "cmd", ["replay", "{d}/encrypted.npz"], "is encrypted"),
         ("4. render: encrypted member", "cmd", ["render", "{d}/encrypted.npz", "--out",
                                                 "{d}/x.mp4"], "is encrypted"),
-        *[(f"5. make_policy({m!r}, env, bogus=1)", "lib", ENV + MP + f"mp({m!r}, env, bogus=1)",
+        *[(f"5. make_policy({m!r}, env, bogus=1)", "lib", [ENV, MP + f"mp({m!r}, env, bogus=1)"],
            "bogus") for m in ("hrl", "mappo", "maddpg", "mappo_bc", "scripted", "greedy")],
         ("6. train-executor --k 1 1", "cmd", ["train-executor", "--k", "1", "1"],
          "more than once"),
@@ -349,9 +349,10 @@ def _finding_cases() -> list:
         ("9. make_policy('greedy', 'n4m5')", "lib", MP + "mp('greedy', 'n4m5')", "env must be"),
         ("9. make_policy('greedy', ExecutorEnv)", "lib", MP + "from amot_mj.envs import "
          "ExecutorEnv; mp('greedy', ExecutorEnv('n4m5', 1))", "env must be"),
-        ("9. make_policy path=123", "lib", ENV + MP + "mp('hrl', env, path=123)", "path must"),
-        ("9. make_policy path=bytes", "lib", ENV + MP + "mp('hrl', env, path=b'x')", "path must"),
-        ("9. make_policy name=['hrl']", "lib", ENV + MP + "mp(['hrl'], env)", "name must"),
+        ("9. make_policy path=123", "lib", [ENV, MP + "mp('hrl', env, path=123)"], "path must"),
+        ("9. make_policy path=bytes", "lib", [ENV, MP + "mp('hrl', env, path=b'x')"],
+         "path must"),
+        ("9. make_policy name=['hrl']", "lib", [ENV, MP + "mp(['hrl'], env)"], "name must"),
         ("9. MultiCameraEnv(5)", "lib", "from amot_mj.envs import MultiCameraEnv; "
          "MultiCameraEnv(5)", "cfg must be"),
         ("10. stdout to a full disk", "cmd>full", ["list", "fields"], "no space left"),
