@@ -80,6 +80,19 @@ class BatchedMultiCameraEnv:
     ``info["vdm2c"]`` (N,). A world whose episode ends is reset at once (its next observation is
     the new episode's first; ``info["final_obs"]`` holds the last one). Attributes ``cam_xpos``
     (N, n, 3), ``cam_xmat`` (N, n, 9) and ``target_pos`` (N, m, 3) are device tensors.
+
+    Args:
+        cfg: A `amot_mj.config.Config`, a preset name or a YAML path (no layout distribution,
+            events or occluders).
+        num_worlds: N, the worlds: an integer in 1..``MAX_WORLDS``.
+        device: ``"cpu"`` (Warp's CPU backend), ``"cuda"`` or ``"cuda:k"``.
+
+    Raises:
+        ConfigError: The config has a layout distribution, events or occluders.
+        UsageError: ``cfg`` is not a config, preset or path; ``num_worlds`` is not an integer in
+            1..``MAX_WORLDS``; ``device`` is not a device here; or the worlds do not fit its
+            free memory.
+        ImportError: MuJoCo Warp or Warp is not installed (the extra ``[gpu]``).
     """
 
     def __init__(self, cfg: Config | str, num_worlds: int, device: str = "cpu"):
@@ -154,10 +167,18 @@ class BatchedMultiCameraEnv:
     def reset(self, seed: int | None = None):
         """Start a new episode in every world and return its first observation.
 
-        ``seed`` (an int, or None to continue the current streams) reseeds every world's device
-        stream and zeroes its draw counters. Returns ``(obs, info)``: obs (N, n, 3m) float32 encoded
-        relative positions, info the coverage matrix (N, n, m) and the metrics ``vdm2c``, ``m2c``,
-        ``coverage`` (N,)."""
+        Args:
+            seed: A non-negative integer: reseeds every world's device stream and zeroes its
+                draw counters; None: the current streams go on (seed 0 before any seed).
+
+        Returns:
+            A tuple ``(obs, info)`` of torch tensors on the device: obs (N, n, 3m) float32
+                encoded relative positions; info ``coverage_matrix`` (N, n, m) bool and the
+                metrics ``vdm2c``, ``m2c``, ``coverage`` (N,).
+
+        Raises:
+            UsageError: ``seed`` is neither a non-negative integer nor None.
+        """
         import torch
 
         seed = _check_seed(seed)
@@ -185,7 +206,17 @@ class BatchedMultiCameraEnv:
         return a
 
     def set_waypoints(self, world: int, waypoints) -> None:
-        """Set world ``world``'s current waypoints (m, 2) (for tests against MultiCameraEnv)."""
+        """Set world ``world``'s current waypoints (for tests against MultiCameraEnv).
+
+        Args:
+            world: The world's index, in 0..N-1.
+            waypoints: (m, 2) numbers, ground points in metres inside the arena
+                [0, ``arena_size``]^2.
+
+        Raises:
+            UsageError: ``world`` is out of range, or ``waypoints`` has the wrong shape or type,
+                or is not finite and inside the arena.
+        """
         import torch
 
         world = self._world_index(world)
@@ -193,8 +224,21 @@ class BatchedMultiCameraEnv:
                                                 dtype=torch.float32, device=self.torch_device)
 
     def set_state(self, world: int, grid_idx, target_xy, waypoints) -> None:
-        """Put world ``world`` in the state of a native env: grid setpoints (n, 2), targets
-        (m, 2) and waypoints (m, 2); joints at the setpoints, at rest."""
+        """Put world ``world`` in the state of a native env: its joints and servos at the grid
+        setpoints, at rest, its targets and waypoints placed; `step` may follow (as after
+        `reset`).
+
+        Args:
+            world: The world's index, in 0..N-1.
+            grid_idx: (n, 2) integer (pan, tilt) setpoints on the step grid (setpoint /
+                ``step_deg``), within the joint ranges.
+            target_xy: (m, 2) the targets' ground positions in metres, inside the arena.
+            waypoints: (m, 2) the targets' waypoints in metres, inside the arena.
+
+        Raises:
+            UsageError: ``world`` is out of range, or an array has the wrong shape or type or
+                lies outside its range (nothing is changed then).
+        """
         import torch
 
         dev = self.torch_device
@@ -218,12 +262,27 @@ class BatchedMultiCameraEnv:
     def step(self, actions):
         """Advance every world by one control step.
 
-        ``actions`` (N, n) integers in 0..8, ``a = 3 (pan + 1) + (tilt + 1)``: each camera's grid
-        setpoint moves one step per axis, the servos run ``cfg.substeps`` physics steps and the
-        targets walk. Returns ``(obs, reward, terminated, truncated, info)`` with reward the VDM2C
-        (N,), the flags (N,) bool; worlds whose episode ends are reset at once, their last
-        observation in ``info["final_obs"]``. Raises RuntimeError before `reset`, TypeError /
-        ValueError for bad actions."""
+        Each camera's grid setpoint moves one step per axis, the servos run ``cfg.substeps``
+        physics steps and the targets walk. Worlds whose episode reaches ``episode_steps`` are
+        reset at once.
+
+        Args:
+            actions: (N, n) integer tensor or array, each in 0..8:
+                ``a = 3 (pan + 1) + (tilt + 1)``.
+
+        Returns:
+            A tuple ``(obs, reward, terminated, truncated, info)`` of torch tensors on the
+                device: obs (N, n, 3m) float32 (the new episode's first where a world was
+                reset); reward (N,) the step's VDM2C; terminated (N,) bool, all False;
+                truncated (N,) bool, the worlds whose episode ended; info as `reset`'s, of the
+                step, plus ``final_obs`` (N, n, 3m), every world's observation before the
+                resets, on the steps where an episode ended.
+
+        Raises:
+            RuntimeError: Neither `reset` nor `set_state` has run.
+            TypeError: ``actions`` does not convert to a tensor.
+            ValueError: ``actions`` has the wrong shape, is not integer, or lies outside 0..8.
+        """
         import torch
 
         if not self._was_reset:
@@ -270,6 +329,19 @@ class BatchedVec(TeamVecEnv):
     (`amot_mj.marl.mappo`) consumes these tensors directly. The worlds' targets draw from one
     device stream seeded with the run's first training seed (`amot_mj.seeds`, stream and
     training seed as the native copies).
+
+    Args:
+        cfg: The config of every copy (as `BatchedMultiCameraEnv` takes it).
+        n_envs: E, the copies (the batch's worlds).
+        seed: The run's training seed; the streams start at
+            ``amot_mj.seeds.training_seed(stream, seed, 0)``.
+        stream: The seed stream (the trainer's name, e.g. ``"mappo"``).
+        device: ``"cpu"`` (Warp's CPU backend), ``"cuda"`` or ``"cuda:k"``.
+
+    Raises:
+        ConfigError: As `BatchedMultiCameraEnv`.
+        UsageError: As `BatchedMultiCameraEnv`; or an unknown stream or a bad training seed.
+        ImportError: As `BatchedMultiCameraEnv`.
     """
 
     def __init__(self, cfg: Config, n_envs: int, seed: int, stream: str = "mappo",
@@ -289,8 +361,20 @@ class BatchedVec(TeamVecEnv):
         return obs.reshape(self.n_envs, -1)
 
     def reset(self, seed: int | None = None):
-        """Start the next episodes of all copies (seeds from the run's stream; ``seed``: start
-        the stream of that training seed); returns ``(obs (E, n, 3m), {"state": (E, 3nm)})``."""
+        """Start the next episodes of all copies, the batch reseeded from the run's stream (its
+        first seed plus the episodes begun so far).
+
+        Args:
+            seed: None: the run's stream goes on; a training seed: start that seed's stream
+                (and count its episodes afresh).
+
+        Returns:
+            A tuple ``(obs, infos)`` of torch tensors on the device: obs (E, n, 3m) float32;
+                infos ``{"state": (E, 3nm)}``, each copy's observation flattened.
+
+        Raises:
+            UsageError: ``seed`` is not a valid training seed.
+        """
         import torch
 
         if seed is not None:
@@ -304,9 +388,23 @@ class BatchedVec(TeamVecEnv):
         return obs, {"state": self._state(obs)}
 
     def step(self, actions: torch.Tensor):
-        """Step every copy with ``actions`` (E, n) in 0..8: ``(obs, rewards, terminations,
-        truncations, infos)`` as `amot_mj.envs.team_vector` describes; ended copies are already
-        reset in ``obs`` and ``infos["state"]``."""
+        """Step every copy; ended copies are already reset in ``obs`` and ``infos["state"]``.
+
+        Args:
+            actions: (E, n) integer tensor, each in 0..8, one per copy and camera.
+
+        Returns:
+            A tuple ``(obs, rewards, terminations, truncations, infos)`` as
+                `amot_mj.envs.team_vector` describes, torch tensors on the device: rewards
+                (E, n) the step's VDM2C, terminations (E, n) all False, truncations (E, n)
+                bool; ``infos["episodes"]`` is the host list of the ended episodes'
+                (return, mean VDM2C).
+
+        Raises:
+            RuntimeError: `reset` has not run.
+            TypeError: ``actions`` does not convert to a tensor.
+            ValueError: ``actions`` has the wrong shape, is not integer, or lies outside 0..8.
+        """
         import torch
 
         obs, reward, _, done, info = self.env.step(actions)

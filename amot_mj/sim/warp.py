@@ -61,7 +61,14 @@ def splitmix_uniform(seed: int, world: torch.Tensor, index: torch.Tensor) -> tor
 
 class DeviceDraws:
     """Each world's random numbers from its device stream (`splitmix_uniform` over (seed,
-    world, draw counter)): the random source of a `World` on `WarpPhysics`."""
+    world, draw counter)): the random source of a `World` on `WarpPhysics`.
+
+    Args:
+        cfg: The config: the arena size and ``waypoint_margin`` bound every point drawn.
+        num_worlds: N, the worlds (each with its own draw counter, from 0; the seed is 0 until
+            `seed` sets it).
+        device: The torch device of the counters and of every draw.
+    """
 
     def __init__(self, cfg, num_worlds: int, device: torch.device):
         self.lo, self.hi = cfg.waypoint_margin, cfg.arena_size - cfg.waypoint_margin
@@ -70,12 +77,25 @@ class DeviceDraws:
         self._world = torch.arange(num_worlds, dtype=torch.long, device=device)
 
     def seed(self, seed: int) -> None:
-        """Reseed every world's stream and zero its draw counter."""
+        """Reseed every world's stream and zero its draw counter.
+
+        Args:
+            seed: The reset seed, taken modulo 2^63.
+        """
         self._seed = seed % 2 ** 63
         self._draws.zero_()
 
     def uniform(self, worlds: torch.Tensor, *shape) -> torch.Tensor:
-        """float32 uniforms in [0, 1), (len(worlds), *shape), each world from its own stream."""
+        """Uniforms in [0, 1), each world from its own stream (its counter advances by the
+        number drawn).
+
+        Args:
+            worlds: (W,) int64 tensor on the device, the indices of the worlds that draw.
+            *shape: The shape drawn per world; none: one number.
+
+        Returns:
+            (W, *shape) float32 tensor on the device.
+        """
         k = int(np.prod(shape)) if shape else 1
         idx = self._draws[worlds, None] + torch.arange(k, device=self.device)
         self._draws[worlds] += k
@@ -83,17 +103,42 @@ class DeviceDraws:
         return u.reshape(len(worlds), *shape).to(torch.float32)
 
     def points(self, worlds: torch.Tensor, k: int) -> torch.Tensor:
-        """(W, k, 2) uniform ground points inside the margin."""
+        """Uniform ground points inside the margin, each world from its own stream.
+
+        Args:
+            worlds: (W,) int64 tensor on the device, the indices of the worlds that draw.
+            k: Points per world.
+
+        Returns:
+            (W, k, 2) float32 ground points in metres, at least ``waypoint_margin`` from the
+                arena's sides.
+        """
         return self.lo + (self.hi - self.lo) * self.uniform(worlds, k, 2)
 
     def grid_pose(self, worlds: torch.Tensor, lo, hi, n: int) -> torch.Tensor:
-        """(W, n, 2) random grid setpoints in lo..hi per axis."""
+        """Random grid setpoints, uniform in lo..hi per axis.
+
+        Args:
+            worlds: (W,) int64 tensor on the device, the indices of the worlds that draw.
+            lo: (2,) int64 tensor, the lowest (pan, tilt) grid index.
+            hi: (2,) int64 tensor, the highest (pan, tilt) grid index (inclusive).
+            n: Cameras per world.
+
+        Returns:
+            (W, n, 2) int64 setpoints on the step grid.
+        """
         r = self.uniform(worlds, n, 2)
         return (lo + (r * (hi - lo + 1).float()).long()).clamp(lo, hi)
 
     def redraw(self, waypoints: torch.Tensor, arrived: torch.Tensor, first: int) -> None:
-        """Fresh waypoints, in place, for the targets that arrived (only the worlds where one
-        did draw; ``first`` is 0: a device World steps all its worlds)."""
+        """Fresh waypoints, in place, for the targets that arrived: only the worlds where one
+        did draw, each m points, of which its arrived targets take theirs.
+
+        Args:
+            waypoints: (N, m, 2) float32 waypoints of every world, changed in place.
+            arrived: (N, m) bool, the targets that reached their waypoint.
+            first: The world index of the first row: 0 (a device World steps all its worlds).
+        """
         worlds = torch.nonzero(arrived.any(dim=1)).flatten()
         fresh = self.points(worlds, waypoints.shape[1])
         waypoints[worlds] = torch.where(arrived[worlds, :, None], fresh, waypoints[worlds])
@@ -105,7 +150,17 @@ class WarpPhysics:
     over torch tensors).
 
     State views (torch, sharing memory with Warp, no copies): `cam_xpos` (N, n, 3), `cam_xmat`
-    (N, n, 3, 3), `target_pos` (N, m, 3). ``sim`` is the host reference for the indices.
+    (N, n, 3, 3), `target_pos` (N, m, 3).
+
+    Args:
+        sim: The host `amot_mj.sim.simulation.Simulation`: its model is copied to the device,
+            its state starts every world, and it is the reference for the indices.
+        num_worlds: N, the worlds.
+        device: The Warp device: ``"cpu"``, ``"cuda"`` or ``"cuda:k"``.
+
+    Raises:
+        ImportError: MuJoCo Warp or Warp is not installed (the extra ``[gpu]``).
+        UsageError: The worlds do not fit the device's free memory.
     """
 
     xp = torch
@@ -145,12 +200,27 @@ class WarpPhysics:
         self._step_rad = sim.index.step_rad
 
     def array(self, a: np.ndarray) -> torch.Tensor:
-        """``a`` on the device (floats as float32, MuJoCo Warp's precision)."""
+        """``a`` on the device.
+
+        Args:
+            a: A NumPy array.
+
+        Returns:
+            A torch tensor on the device: floats as float32 (MuJoCo Warp's precision), other
+                dtypes as they are.
+        """
         t = torch.as_tensor(a, device=self.torch_device)
         return t.float() if t.is_floating_point() else t
 
     def worlds(self, rows: slice) -> range:
-        """The world indices of ``rows``."""
+        """The world indices of ``rows``.
+
+        Args:
+            rows: A slice of the worlds.
+
+        Returns:
+            The indices it selects, as a range over 0..N-1.
+        """
         return range(self.E)[rows]
 
     # ---- state views ----
@@ -170,27 +240,62 @@ class WarpPhysics:
         return self._mocap[:, self._mocap_sel]
 
     def target_xy(self, rows: slice = slice(None)) -> torch.Tensor:
-        """(N, m, 2): the targets' ground positions (a copy)."""
+        """The targets' ground positions.
+
+        Args:
+            rows: The worlds read (default: all).
+
+        Returns:
+            (N', m, 2) float32 ground positions in metres, a copy.
+        """
         return self._mocap[rows][:, self._mocap_ids, :2]
 
     def world_frames(self, w: int):
-        """(cam_xpos (n, 3), cam_xmat (n, 3, 3), target_pos (m, 3)) of world ``w`` (views)."""
+        """The camera frames and target positions of world ``w`` alone.
+
+        Args:
+            w: The world's index.
+
+        Returns:
+            A tuple ``(cam_xpos, cam_xmat, target_pos)``: (n, 3), (n, 3, 3) and (m, 3) float32,
+                metres and rotation matrices, views of Warp's state (as `cam_xpos`).
+        """
         return self.cam_xpos[w], self.cam_xmat[w], self.target_pos[w]
 
     def frames(self, rows: slice = slice(None)):
-        """(cam_xpos (N, n, 3), cam_xmat (N, n, 3, 3), target_pos (N, m, 3)) views."""
+        """The camera frames and target positions of ``rows``.
+
+        Args:
+            rows: The worlds read (default: all).
+
+        Returns:
+            A tuple ``(cam_xpos, cam_xmat, target_pos)``: (N', n, 3), (N', n, 3, 3) and
+                (N', m, 3) float32, metres and rotation matrices, views of Warp's state (as
+                `cam_xpos`).
+        """
         return self.cam_xpos[rows], self.cam_xmat[rows], self.target_pos[rows]
 
     # ---- writing the state ----
     def set_target_xy(self, xy: torch.Tensor, rows: slice = slice(None)) -> None:
-        """The targets' ground positions (N, m, 2), in place."""
+        """Move the targets of ``rows`` to new ground positions, in place (their height stays).
+
+        Args:
+            xy: (N', m, 2) ground positions in metres, one row per world of ``rows``.
+            rows: The worlds changed (default: all).
+        """
         self._mocap[rows, self._mocap_sel, :2] = xy
 
     def place(self, worlds: torch.Tensor, setpoints: torch.Tensor, xy: torch.Tensor,
               z: float) -> None:
-        """Reset ``worlds``: joints at rest and still, time 0, joints and servos at
-        ``setpoints`` (W, n, 2) radians, targets at ``xy`` (W, m, 2) and height ``z``, then the
-        kinematics."""
+        """Reset ``worlds``: joints at rest and still, time 0, joints and servos at the
+        setpoints, the targets placed, then the kinematics (of every world).
+
+        Args:
+            worlds: (W,) int64 tensor on the device, the indices of the worlds reset.
+            setpoints: (W, n, 2) pan and tilt in radians, for the joints and their servos.
+            xy: (W, m, 2) the targets' ground positions in metres.
+            z: The targets' centre height in metres.
+        """
         sp = setpoints.float()
         q, c = self._qpos[worlds], self._ctrl[worlds]
         q[:] = self._qpos0
@@ -213,10 +318,23 @@ class WarpPhysics:
             self._mjw.camlight(self._model, self._data)
 
     def step(self, substeps: int, rows: slice = slice(None), grid=None, xy=None) -> list[int]:
-        """One control step of every world: the servos toward the setpoints ``grid`` (N, n, 2)
-        on the step grid and the targets to the ground positions ``xy`` (N, m, 2) where given,
-        the substeps, then the final state's kinematics (``rows`` must be all worlds: the device
-        steps them together). Returns [] (MuJoCo Warp keeps no warning counters)."""
+        """One control step of every world: the servos toward the setpoints and the targets
+        moved where given, the substeps (``mujoco_warp.step``), then the final state's
+        kinematics.
+
+        Args:
+            substeps: Physics steps per control step.
+            rows: The worlds stepped: all of them (the device steps them together).
+            grid: (N, n, 2) integer setpoints on the step grid (radians:
+                ``grid x index.step_rad``); None: the servos keep theirs.
+            xy: (N, m, 2) the targets' new ground positions in metres; None: they stay.
+
+        Returns:
+            An empty list: MuJoCo Warp keeps no warning counters, so no world is reported.
+
+        Raises:
+            ValueError: ``rows`` does not select every world.
+        """
         if self.worlds(rows) != range(self.E):
             raise ValueError("WarpPhysics steps every world together; rows must be all of them")
         if grid is not None:
@@ -234,5 +352,11 @@ class WarpPhysics:
 
     @staticmethod
     def line_of_sight(rows, cam_xpos, target_pos) -> None:
-        """None: the device backend models no occluders (the env refuses them)."""
+        """None: the device backend models no occluders (the env refuses them).
+
+        Args:
+            rows: The worlds tested (unused).
+            cam_xpos: (N', n, 3) camera positions in metres (unused).
+            target_pos: (N', m, 3) target centres in metres (unused).
+        """
         return None
