@@ -90,7 +90,8 @@ def shortfalls() -> list[str]:
                 out += problems(qual, obj, obj.__doc__)
                 continue
             init = obj.__dict__.get("__init__")
-            if inspect.isfunction(init) and not dataclasses.is_dataclass(obj):
+            protocol = getattr(obj, "_is_protocol", False)  # typing's __init__, not ours
+            if inspect.isfunction(init) and not dataclasses.is_dataclass(obj) and not protocol:
                 # merged into the class's entry: its Args may sit in either docstring
                 doc = (obj.__doc__ or "") + "\n\n" + inspect.cleandoc(init.__doc__ or "")
                 out += [p for p in problems(f"{qual}.__init__", init, doc) if "Returns" not in p]

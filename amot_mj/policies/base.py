@@ -27,12 +27,9 @@ class ExecutorPolicy(Protocol):
 
     ``act(rp, assignment)``: rp (n, m, 3) float32 encoded relative positions (see
     `MultiCameraEnv`), assignment (n, m) bool -> (n,) int actions in 0..8. A camera with no
-    assigned target holds still (action 4).
-
-    Args:
-        *args: None taken: a protocol is a type to check against (``isinstance``), not a class
-            to instantiate; an implementation's constructor has its own.
-        **kwargs: None taken, as ``args``.
+    assigned target holds still (action 4). A protocol is a type to check against
+    (``isinstance``), not a class to instantiate: an implementation's constructor has its own
+    arguments.
     """
 
     def reset(self, seed: int | None = None) -> None:
