@@ -129,6 +129,7 @@ def run_all(only: str | None = None) -> dict:
     with tempfile.TemporaryDirectory(prefix="amot-mj-refusals-") as tmp:
         d = Path(tmp)
         make_files(d)
+        load = [round(x, 2) for x in os.getloadavg()]  # before the cases: the machine's own
         base = baseline(d)
         rows = []
         with hold_run(d / "runs" / "held"):  # a training that writes there, for case 1
@@ -139,7 +140,10 @@ def run_all(only: str | None = None) -> dict:
                     print(f"{'ok  ' if r['ok'] else 'FAIL'} {r['wall_s'] - r['setup_s']:6.2f} s "
                           f"{r['above_start_mb']:6.1f} MB  {r['case']}", file=sys.stderr,
                           flush=True)
+    import datetime
+
     return {"limits": {"wall_s": LIMIT_S, "above_start_mb": LIMIT_MB}, "baseline": base,
+            "date": datetime.date.today().isoformat(), "load": load,
             "python": sys.version.split()[0], "cpus": os.cpu_count(), "cases": rows,
             "summary": summary(rows)}
 

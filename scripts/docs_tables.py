@@ -33,6 +33,7 @@ from tables_other import (  # noqa: E402
     maddpg_diagnosis_table,
     paired_table,
     reconstruction_table,
+    refusals_summary,
     repeat_table,
     sensing_table,
     time_table,
@@ -64,6 +65,7 @@ TABLES = {
     "bench:against-start": lambda: against_table("results/bench_against_start.json"),
     "bench:world": lambda: world_table("results/bench_world.json"),
     "bench:instructions": lambda: instructions_table("results/instructions_against_start.json"),
+    "refusals:summary": refusals_summary,
 }
 
 

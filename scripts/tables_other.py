@@ -274,3 +274,20 @@ def world_table(rel: str) -> str:
             for preset, r in per.items()]
     return _table(["batch", "preset", "World (world-steps/s)", "single worlds", "single envs",
                    "World / single worlds", "World / single envs"], rows)
+
+
+def refusals_summary(rel: str = "results/bench_refusals.json") -> str:
+    """One sentence on the timed refusals (`scripts/bench_refusals.py`): how many were within
+    the limits, the extremes, which were not, and when and how it was measured."""
+    d = _read(rel)
+    s, lim = d["summary"], d["limits"]
+    missed = s["not_refused"] + s["over_limits"]
+    when = d.get("date", "date not recorded")
+    load = f", load average {d['load'][0]:.2f}" if d.get("load") else ""
+    return (f"{s['ok']} of {plural(s['cases'], 'case')} were refused in one line within "
+            f"{lim['wall_s']:g} s and {lim['above_start_mb']:.0f} MB above a bare interpreter "
+            f"(median {s['wall_s_median']} s, slowest {s['wall_s_max']} s, most "
+            f"{s['above_start_mb_max']} MB; a remote storage's probe within 5 s)"
+            + (f"; not within them: {', '.join(f'`{m}`' for m in missed)}" if missed else "")
+            + f" ({when}, `python scripts/bench_refusals.py --json {rel}`, "
+            f"{plural(d['cpus'], 'core')}{load}).")
