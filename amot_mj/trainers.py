@@ -162,7 +162,9 @@ def _train_marl(s: MARLSettings, cfg, run_dir: Path, common: dict) -> dict:
                           batch=s.batch)
     else:
         lrs = {k: v for k, v in (("actor_lr", s.lr), ("critic_lr", s.critic_lr),
-                                 ("explore_eps", s.explore_eps)) if v is not None}
+                                 ("explore_eps", s.explore_eps), ("tau", s.tau),
+                                 ("train_every", s.train_every),
+                                 ("temperature", s.temperature)) if v is not None}
         res = train_maddpg(cfg, run_dir, MADDPGConfig(**common, **lrs), s.resume, s.progress,
                            s.stop_after, workers=s.workers, batch=s.batch)
     return res

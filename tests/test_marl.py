@@ -256,3 +256,63 @@ def test_maddpg_update_gives_the_critic_its_own_loss_gradient_only():
     torch.optim.Adam(a0.parameters()).step()
     for p, q in zip(actors.parameters(), a0.parameters(), strict=True):
         assert torch.equal(p.grad, q.grad) and torch.equal(p, q)
+
+
+@pytest.mark.parametrize("bad, says", [
+    ({"tau": float("nan")}, "--tau nan must be a number in (0, 1]"),
+    ({"tau": float("inf")}, "--tau inf must be a number in (0, 1]"),
+    ({"tau": 0.0}, "--tau 0.0 must be a number in (0, 1]"),
+    ({"tau": -0.01}, "--tau -0.01 must be a number in (0, 1]"),
+    ({"tau": 1.5}, "--tau 1.5 must be a number in (0, 1]"),
+    ({"temperature": float("nan")}, "--temperature nan must be a number in (0, 100]"),
+    ({"temperature": float("-inf")}, "--temperature -inf must be a number in (0, 100]"),
+    ({"temperature": 0.0}, "--temperature 0.0 must be a number in (0, 100]"),
+    ({"train_every": 0}, "--train-every 0 must be an integer in 1..100000"),
+    ({"train_every": -4}, "--train-every -4 must be an integer in 1..100000"),
+    ({"train_every": 2.5}, "--train-every 2.5 must be an integer"),
+    ({"train_every": True}, "--train-every True must be an integer"),
+    ({"algo": "mappo", "tau": 0.01}, "--tau is a MADDPG setting (MAPPO has no target network)"),
+    ({"algo": "mappo", "train_every": 2}, "--train-every is a MADDPG setting"),
+    ({"algo": "mappo", "temperature": 2.0}, "--temperature is a MADDPG setting"),
+])
+def test_maddpg_knobs_refuse_values_out_of_range(bad, says):
+    from amot_mj.errors import UsageError
+    from amot_mj.train.settings import MARLSettings
+
+    good = MARLSettings(algo="maddpg", tau=0.05, train_every=8, temperature=2.0)
+    assert good.check() is good
+    with pytest.raises(UsageError) as err:
+        MARLSettings(**{"algo": "maddpg", **bad}).check()
+    assert says in str(err.value), err.value
+
+
+def test_maddpg_knobs_on_the_command_line(tmp_path, capsys):
+    import re
+
+    from amot_mj.commands import main
+
+    assert main(["train-marl", "--help"]) == 0
+    out = capsys.readouterr().out
+    for flag, default in (("--tau", "0.01"), ("--train-every", "4"), ("--temperature", "1")):
+        entries = re.findall(rf"^  {flag} [A-Z_]+\s.*?(?=^  -)", out, re.M | re.S)
+        assert len(entries) == 1, (flag, out)
+        text = " ".join(entries[0].split())
+        assert len(re.findall(r"\(default", text)) == 1 and f"(default {default}" in text, text
+    for args in (["--tau", "nan"], ["--tau", "0"], ["--train-every", "0"],
+                 ["--temperature", "inf"], ["--algo", "mappo", "--tau", "0.01"]):
+        assert main(["train-marl", "--algo", "maddpg", *args, "--runs-dir", str(tmp_path)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error: "), err
+    assert not any(tmp_path.iterdir())  # refused before anything was written
+
+
+def test_maddpg_knobs_reach_the_trainer(tmp_path):
+    from amot_mj.train.settings import MARLSettings
+    from amot_mj.trainers import run_marl
+
+    run_marl(MARLSettings(algo="maddpg", preset="n4m5", runs_dir=str(tmp_path), n_envs=2,
+                          hidden=8, total_steps=40, checkpoint_every=40, eval_every=40,
+                          eval_episodes=1, progress=False, set=["episode_steps=20"], tau=0.05,
+                          train_every=2, temperature=0.5))
+    hp = json.loads((tmp_path / "maddpg_n4m5" / "config.json").read_text())["hp"]
+    assert (hp["tau"], hp["train_every"], hp["temperature"]) == (0.05, 2, 0.5)

@@ -28,7 +28,7 @@ RESERVED = {"executor": {"k", "run_name", "runs_dir", "total_steps", "seed"},
             "marl": {"algo", "preset", "run_name", "runs_dir", "total_steps", "seed"}}
 RUN_CONTROL = {"resume", "progress", "stop_after"}  # the sweep's own, for every trainer
 COUNTS = {"n_envs", "n_steps", "batch_size", "checkpoint_every", "eval_every", "eval_episodes",
-          "hidden", "bc_epochs", "episode_steps", "num_worlds"}  # integer arguments >= 1
+          "hidden", "bc_epochs", "episode_steps", "num_worlds", "train_every"}  # integers >= 1
 MAX_EPISODES = 100_000  # evaluation and validation episodes (the validation split's size)
 MAX_TRIALS = 1000
 
@@ -52,8 +52,10 @@ def trainer_fields(trainer: str) -> dict:
 # Float options with a meaning outside which a training would stop: checked in the sweep file
 FLOAT_RANGES = {"learning_rate": (0.0, 1.0), "lr": (0.0, 1.0), "critic_lr": (0.0, 1.0),
                 "bc_lr": (0.0, 1.0), "gamma": (0.0, 1.0), "gae_lambda": (0.0, 1.0),
-                "ent_coef": (0.0, 1.0), "explore_eps": (0.0, 1.0), "clip_range": (0.0, 1.0)}
-POSITIVE = {"learning_rate", "lr", "critic_lr", "bc_lr", "clip_range"}  # > 0, not >= 0
+                "ent_coef": (0.0, 1.0), "explore_eps": (0.0, 1.0), "clip_range": (0.0, 1.0),
+                "tau": (0.0, 1.0), "temperature": (0.0, 100.0)}
+POSITIVE = {"learning_rate", "lr", "critic_lr", "bc_lr", "clip_range", "tau",
+            "temperature"}  # > 0, not >= 0
 
 
 def check_trainer_args(where: str, trainer: str, args, allow_reserved: bool = False) -> dict:

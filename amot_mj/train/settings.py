@@ -220,6 +220,14 @@ class MARLSettings:
     ent_coef: float | None = arg(None, "MAPPO entropy bonus (default 0.01)")
     explore_eps: float | None = arg(None, "MADDPG chance of a uniform random action while "
                                     "collecting (default 0.1)")
+    tau: float | None = arg(None, "MADDPG target-network rate: the Polyak step of its target "
+                            "actors and critic after each update, in (0, 1] (default 0.01; MAPPO "
+                            "has no target network)")
+    train_every: int | None = arg(None, "MADDPG update-to-data ratio: vector steps of all the "
+                                  "copies between gradient updates (default 4; MAPPO updates "
+                                  "once per rollout)")
+    temperature: float | None = arg(None, "MADDPG Gumbel-softmax temperature of the actors' "
+                                    "actions, in (0, 100] (default 1)")
     eval_every: int = arg(50_000, "control steps between best-checkpoint validations (and one "
                           "at the end): best/policy.* holds the best validation VDM2C")
     eval_episodes: int = arg(10, "validation episodes per best-checkpoint validation")
@@ -283,6 +291,7 @@ class MARLSettings:
         if self.explore_eps is not None and (self.algo != "maddpg" or
                                              not 0.0 <= self.explore_eps < 1.0):
             raise UsageError(f"--explore-eps {self.explore_eps!r} is a MADDPG setting in [0, 1)")
+        _check_maddpg_knobs(self)
         if not (isinstance(self.gamma, float) and 0.0 < self.gamma < 1.0):
             raise UsageError(f"--gamma {self.gamma!r} must be in (0, 1)")
         check_range("eval_episodes", self.eval_episodes, 1, 1000)
@@ -296,6 +305,33 @@ class MARLSettings:
 
 SETTINGS = {"train_executor": ExecutorSettings, "train_coordinator": CoordinatorSettings,
             "train_marl": MARLSettings}
+
+
+# MADDPG's own knobs: (lowest excluded, highest included, what MAPPO has instead)
+MADDPG_KNOBS = {"tau": (0.0, 1.0, "MAPPO has no target network"),
+                "temperature": (0.0, 100.0, "MAPPO samples its actions from a softmax"),
+                "train_every": (0, 100_000, "MAPPO updates once per rollout")}
+
+
+def _check_maddpg_knobs(s: MARLSettings) -> None:
+    """``--tau``, ``--train-every`` and ``--temperature``: MADDPG settings, each finite and in
+    its range (an integer for ``--train-every``)."""
+    import math
+
+    for name, (lo, hi, instead) in MADDPG_KNOBS.items():
+        value = getattr(s, name)
+        if value is None:
+            continue
+        flag = f"--{name.replace('_', '-')}"
+        if s.algo != "maddpg":
+            raise UsageError(f"{flag} is a MADDPG setting ({instead}); leave it out for "
+                             f"--algo {s.algo}")
+        whole = name == "train_every"
+        ok = not isinstance(value, bool) and isinstance(value, int if whole else (int, float)) \
+            and math.isfinite(value) and lo < value <= hi
+        if not ok:
+            raise UsageError(f"{flag} {value!r} must be "
+                             + (f"an integer in 1..{hi}" if whole else f"a number in ({lo:g}, {hi:g}]"))
 
 
 def _check_workers(workers: int, n_envs: int) -> None:
