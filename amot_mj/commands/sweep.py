@@ -91,8 +91,9 @@ def main(argv=None) -> int:
     done_before = frozenset(r["key"] for r in manifest_rows(spec, runs, results)
                             if r["state"] == "done")
     t0, started = time.perf_counter(), time.time()
+    phases: dict = {}  # the wall seconds of the search, its confirmation and the main runs
     if a.train:
-        run_sweep(spec, runs, a.address, a.max_parallel, results_dir=results)
+        run_sweep(spec, runs, a.address, a.max_parallel, results_dir=results, phases=phases)
     write_manifest(spec, runs, results / "manifest.json", results)
     t_train = time.perf_counter() - t0
     if a.report:
@@ -112,7 +113,7 @@ def main(argv=None) -> int:
     from amot_mj.sweep.timing import write_timing
 
     path, line = write_timing(results, wall, cluster_cpus(a.address, a.max_parallel), started,
-                              a.train, done_before)
+                              a.train, done_before, phases)
     print(f"timing ({path}): {line}")
     return 0
 

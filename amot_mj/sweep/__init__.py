@@ -82,7 +82,7 @@ The variants take their base method's choice: ``hrl_bc`` that of ``hrl``, ``mapp
 main trainings start once the choice is known.
 """
 
-from amot_mj.sweep.choice import choose, read_choice
+from amot_mj.sweep.choice import choose, rank, read_choice, read_ranking
 from amot_mj.sweep.jobs import (
     Job,
     demonstration_steps,
@@ -90,9 +90,8 @@ from amot_mj.sweep.jobs import (
     job_state,
     make_settings,
     plan,
-    search_jobs,
 )
-from amot_mj.sweep.load import draw_trials, load_sweep
+from amot_mj.sweep.load import load_sweep
 from amot_mj.sweep.manifest import write_manifest
 from amot_mj.sweep.runner import run_sweep
 from amot_mj.sweep.schema import (
@@ -114,9 +113,13 @@ from amot_mj.sweep.schema import (
     ValidationSpec,
     check_trainer_args,
 )
+from amot_mj.sweep.search_spec import confirm_of, draw_trials, search_seeds
+from amot_mj.sweep.trials import check_reuse, confirm_jobs, search_jobs
 
 __all__ = ["BASE", "COUNTS", "DISTRIBUTIONS", "MAX_EPISODES", "MAX_TRIALS", "METHODS", "RESERVED",
            "RUN_CONTROL", "SEARCH_KEYS", "SWEEP_KEYS", "TRAINER", "EvaluateSpec", "ExecutorSpec",
-           "Job", "MethodSpec", "SweepSpec", "ValidationSpec", "check_trainer_args", "choose",
-           "demonstration_steps", "draw_trials", "executor_jobs", "job_state", "load_sweep",
-           "make_settings", "plan", "read_choice", "run_sweep", "search_jobs", "write_manifest"]
+           "Job", "MethodSpec", "SweepSpec", "ValidationSpec", "check_reuse", "check_trainer_args",
+           "choose", "confirm_jobs", "confirm_of", "demonstration_steps", "draw_trials",
+           "executor_jobs", "job_state", "load_sweep", "make_settings", "plan", "rank",
+           "read_choice", "read_ranking", "run_sweep", "search_jobs", "search_seeds",
+           "write_manifest"]

@@ -1,5 +1,6 @@
 """A sweep's trainings as jobs: `Job` (a trainer and its settings), the budgets, and the plans
-(`executor_jobs`, `search_jobs`, `plan`) with each job's state (`job_state`)."""
+(`executor_jobs`, `plan`; the search's in `amot_mj.sweep.trials`) with each job's state
+(`job_state`)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from pathlib import Path
 
 from amot_mj.errors import ConfigError, UsageError
 from amot_mj.io import read_json
-from amot_mj.sweep.schema import BASE, ExecutorSpec, SweepSpec, draw_trials
+from amot_mj.sweep.schema import BASE, ExecutorSpec, SweepSpec
 
 
 @dataclass
@@ -28,6 +29,9 @@ class Job:
     per_step: int = 1  # environment control steps per counted step (a coordinator's period)
     budget: int | None = None  # a main method's whole control steps (a hierarchy's executors'
     # too, demonstrations included): what the marl-eval export counts (`plan` sets it)
+    method: str | None = None  # the sweep's method a main run or a trial trains (`plan` sets it)
+    trial: dict | None = None  # a search trial's or a confirmation's own record
+    # (`amot_mj.sweep.trials`): its phase, method, preset, seed, trial index and arguments
 
     @property
     def kind(self) -> str:
@@ -186,82 +190,6 @@ def _args_for(spec: SweepSpec, method: str, preset: str, choice: dict | None) ->
     return args
 
 
-def search_jobs(spec: SweepSpec, runs_dir: str | Path) -> list[Job]:
-    """The search's trials (empty without a ``search`` section), after the executors of the
-    hierarchy's trials where they have their own (a random search's ``fraction``).
-
-    Args:
-        spec: The sweep.
-        runs_dir: The local root of the run folders; the trials train in
-            ``<runs_dir>/<sweep>/search/``.
-
-    Returns:
-        The search's jobs: a random search's own executors first (keys
-        ``search/executors/k<k>``), then one job per (preset, method, trial), keyed
-        ``search/<method>_<preset>_t<trial>``.
-
-    Raises:
-        ConfigError: A trial's settings are refused (`make_settings`), or a budget of
-            ``"match"`` without the hierarchy's trials.
-    """
-    from amot_mj.config import load_config
-
-    if spec.search is None:
-        return []
-    s, root = spec.search, Path(runs_dir) / spec.name
-    seed = int(s.get("seed", 0))
-    sdir = root / "search"
-    trials = draw_trials(s)
-    fraction = float(s["fraction"]) if "fraction" in s else None
-    jobs = []
-    if fraction is None:
-        ex_dir = root / f"seed{seed}" / "executors"
-        ex_keys = [f"seed{seed}/executors/k{k}" for k in (spec.executors.k if spec.executors
-                                                           else [])]
-    else:
-        ex_dir = sdir / "executors"
-        ex_jobs = _executor_jobs_in(spec, sdir, seed, "search", fraction) if "hrl" in trials else []
-        jobs += ex_jobs
-        ex_keys = [j.key for j in ex_jobs]
-    for preset in s.get("presets", spec.presets):
-        cfg = load_config(preset)
-        period = cfg.coordinator_period
-        h_set = make_settings("coordinator", {}, spec.methods["hrl"].args if "hrl" in spec.methods
-                              else {}, "methods.hrl", check=False)
-        if fraction is None:
-            steps = int(s["env_steps"])
-            decisions = _sb3_rounded(steps // period, h_set)
-            if "hrl" in trials:  # the hierarchy's trial budget, as SB3 rounds it, sets everyone's
-                steps = decisions * period
-            h_total = steps // period
-        else:
-            h_total = max(1, int(round(int(spec.methods["hrl"].total_steps) * fraction))) \
-                if "hrl" in trials else 0
-            decisions = _sb3_rounded(h_total, h_set) if "hrl" in trials else 0
-            steps = _executor_steps(spec, fraction) + decisions * period
-        for method, options in trials.items():
-            for t, over in enumerate(options):
-                args = {**spec.methods[method].args,
-                        **_validation_args(spec, method, period), **over}
-                name = f"{method}_{preset}_t{t}"
-                key = f"search/{name}"
-                if method == "hrl":
-                    fixed = {"preset": preset, "executors": str(ex_dir), "runs_dir": str(sdir),
-                             "run_name": name, "total_steps": h_total, "seed": seed}
-                    jobs.append(Job(key, "coordinator",
-                                    make_settings("coordinator", fixed, args, key), sdir / name,
-                                    h_total, deps=ex_keys, per_step=period))
-                else:
-                    own = steps
-                    if "hrl" not in trials and fraction is not None:
-                        own = max(1, int(round(_main_steps(spec, method, preset) * fraction)))
-                    fixed = {"algo": method, "preset": preset, "runs_dir": str(sdir),
-                             "run_name": name, "total_steps": own, "seed": seed}
-                    jobs.append(Job(key, "marl", make_settings("marl", fixed, args, key),
-                                    sdir / name, own))
-    return jobs
-
-
 def _main_steps(spec: SweepSpec, method: str, preset: str) -> int:
     steps = spec.methods[method].total_steps
     if steps == "match":
@@ -270,18 +198,19 @@ def _main_steps(spec: SweepSpec, method: str, preset: str) -> int:
     return int(steps)
 
 
-def _executor_jobs_in(spec: SweepSpec, sdir: Path, seed: int, prefix: str, fraction: float = 1.0):
+def _executor_jobs_in(spec: SweepSpec, sdir: Path, seed: int, prefix: str, fraction: float = 1.0,
+                      name: str = "executors"):
     ex = _executors_at(spec.executors, fraction)
     args = dict(ex.args)
     if spec.protocol >= 2:  # every checkpoint check of the sweep on the same validation episodes
         args.setdefault("eval_episodes", spec.validation.episodes)
     jobs = []
     for k in ex.k:
-        key = f"{prefix}/executors/k{k}"
-        fixed = {"k": [k], "runs_dir": str(sdir), "run_name": "executors",
+        key = f"{prefix}/{name}/k{k}"
+        fixed = {"k": [k], "runs_dir": str(sdir), "run_name": name,
                  "total_steps": int(ex.total_steps), "seed": seed}
         jobs.append(Job(key, "executor", make_settings("executor", fixed, args, key),
-                        sdir / "executors" / f"k{k}", int(ex.total_steps)))
+                        sdir / name / f"k{k}", int(ex.total_steps)))
     return jobs
 
 
@@ -294,16 +223,20 @@ def executor_jobs(spec: SweepSpec, runs_dir: str | Path) -> list[Job]:
             ``<runs_dir>/<sweep>/seed<s>/executors/k<k>``.
 
     Returns:
-        One job per (seed, k), keyed ``seed<s>/executors/k<k>``; with listed search trials, the
-        search's seed too where it is not one of the sweep's seeds.
+        One job per (seed, k), keyed ``seed<s>/executors/k<k>``; also for the seeds of listed
+        search trials and of the confirmation (which train over full-budget executors) where
+        they are not seeds of the sweep.
     """
+    from amot_mj.sweep.search_spec import confirm_of, search_seeds
+
     if not {"hrl", "hrl_bc"} & set(spec.methods):
         return []
     jobs, root = [], Path(runs_dir) / spec.name
     seeds = list(spec.seeds)
     s = spec.search
-    if s is not None and "fraction" not in s and int(s.get("seed", 0)) not in seeds:
-        seeds.append(int(s.get("seed", 0)))  # listed trials run over that seed's executors
+    extra = [] if s is None else (search_seeds(s) if "fraction" not in s else []) + (
+        [confirm_of(spec)["seed"]] if "confirm" in s and "hrl" in spec.methods else [])
+    seeds += [x for i, x in enumerate(extra) if x not in seeds and x not in extra[:i]]
     for seed in seeds:
         jobs += _executor_jobs_in(spec, root / f"seed{seed}", seed, f"seed{seed}")
     return jobs
@@ -362,7 +295,7 @@ def plan(spec: SweepSpec, runs_dir: str | Path, choice: dict | None = None) -> l
                     hrl_steps = steps
                 jobs.append(Job(key, "coordinator", settings, sdir / run_name,
                                 int(h.total_steps), deps=list(ex_keys),
-                                per_step=cfg.coordinator_period, budget=steps))
+                                per_step=cfg.coordinator_period, budget=steps, method=method))
             for method in ("mappo", "mappo_bc", "maddpg"):
                 if method not in methods:
                     continue
@@ -379,7 +312,8 @@ def plan(spec: SweepSpec, runs_dir: str | Path, choice: dict | None = None) -> l
                          "runs_dir": str(sdir), "run_name": f"{method}_{preset}",
                          "total_steps": int(steps), "seed": seed}
                 jobs.append(Job(key, "marl", make_settings("marl", fixed, args, key),
-                                sdir / f"{method}_{preset}", int(steps), budget=int(steps)))
+                                sdir / f"{method}_{preset}", int(steps), budget=int(steps),
+                                method=method))
     return jobs
 
 

@@ -6,9 +6,11 @@ import json
 from pathlib import Path
 
 from amot_mj.io import atomic_write_json
-from amot_mj.sweep.choice import read_choice
-from amot_mj.sweep.jobs import executor_jobs, job_state, plan, search_jobs, summary_done
+from amot_mj.sweep.choice import read_choice, read_ranking
+from amot_mj.sweep.jobs import executor_jobs, job_state, plan, summary_done
 from amot_mj.sweep.schema import SweepSpec
+from amot_mj.sweep.timing import phase_of
+from amot_mj.sweep.trials import confirm_jobs, search_jobs
 
 
 def write_manifest(spec: SweepSpec, runs_dir, out: str | Path,
@@ -32,8 +34,9 @@ def write_manifest(spec: SweepSpec, runs_dir, out: str | Path,
 
 
 def manifest_rows(spec: SweepSpec, runs_dir, results_dir: str | Path) -> list[dict]:
-    """One row per training of the sweep (as far as the search's choice is known): its key,
-    run folder, budget, state and, once finished, its recorded ``wall_s`` and ``env_steps``."""
+    """One row per training of the sweep (as far as the search's ranking and choice are known):
+    its key, run folder, budget, phase (``"search"``, ``"confirmation"`` or ``"main"``), state
+    and, once finished, its recorded ``wall_s`` and ``env_steps``."""
     from amot_mj.cluster import Runs
 
     runs = Runs.coerce(runs_dir)
@@ -41,17 +44,23 @@ def manifest_rows(spec: SweepSpec, runs_dir, results_dir: str | Path) -> list[di
     store = runs.store()
     rows = []
     choice = read_choice(spec, results_dir)
+    ranking = read_ranking(spec, results_dir)
     jobs = executor_jobs(spec, root) + search_jobs(spec, root)
+    if ranking is not None:
+        jobs += confirm_jobs(spec, root, ranking["ranking"])
     if spec.search is None or choice is not None:
         jobs += [j for j in plan(spec, root, choice) if j.key not in {x.key for x in jobs}]
     for j in jobs:
         rel = f"{runs.rel(j.run_dir)}/summary.json"
         summary = json.loads(store.read_bytes(rel)) if store.is_file(rel) else {}
         state = job_state(j, runs)
-        if state != "done" and choice is not None and j.key.startswith("search/"):
+        # on record: the search once it is scored (its ranking), the confirmations once chosen
+        recorded = choice is not None or (ranking is not None and
+                                          not j.key.startswith("search/confirm/"))
+        if state != "done" and recorded and j.key.startswith("search/"):
             summary, state = _on_record(Path(results_dir), rel, j.total_steps)
         rows.append({"key": j.key, "run_dir": f"<runs>/{runs.rel(j.run_dir)}",  # no machine's path
-                     "total_steps": j.total_steps,
+                     "total_steps": j.total_steps, "phase": phase_of(j.key),
                      "state": state, "wall_s": summary.get("wall_s"),
                      "env_steps": summary.get("env_steps")})
     return rows

@@ -1,5 +1,5 @@
-"""Running a sweep on Ray: `run_sweep` (the search first, then the main trainings), each
-training a task once its dependencies are done, with a live line of progress."""
+"""Running a sweep on Ray: `run_sweep` (the search first, its confirmation, then the main
+trainings), each training a task once its dependencies are done, with a live line of progress."""
 
 from __future__ import annotations
 
@@ -7,20 +7,24 @@ from pathlib import Path
 
 from amot_mj.errors import FileFormatError
 from amot_mj.io import first_line, read_json
-from amot_mj.sweep.choice import choose, read_choice
-from amot_mj.sweep.jobs import Job, executor_jobs, job_state, plan, search_jobs
+from amot_mj.sweep.choice import choose, rank, read_choice, read_ranking
+from amot_mj.sweep.jobs import Job, executor_jobs, job_state, plan
 from amot_mj.sweep.schema import SweepSpec
+from amot_mj.sweep.search_spec import confirm_of
+from amot_mj.sweep.trials import check_reuse, confirm_jobs, search_jobs
 from amot_mj.text import plural
 
 
 def run_sweep(spec: SweepSpec, runs_dir, address: str | None = None,
               max_parallel: int | None = None, log=print,
-              results_dir: str | Path | None = None) -> dict:
+              results_dir: str | Path | None = None, phases: dict | None = None) -> dict:
     """Run every unfinished training of ``spec`` on Ray.
 
-    With a search: the executors and the trials first, then the trials' validation scores and
-    the choice (`choose`, written under ``<results_dir>/search/``), then the main trainings.
-    Each training is a task once its dependencies are done, the longest expected first.
+    With a search: the executors and the trials first, then the trials' scores on the
+    selection stream; with a confirmation, the ranking (`rank`), then each method's best trials
+    at the full budget and their scores; then the choice (`choose`, written under
+    ``<results_dir>/search/``), then the main trainings. Each training is a task once its
+    dependencies are done, the longest expected first.
 
     Args:
         spec: The sweep.
@@ -34,6 +38,10 @@ def run_sweep(spec: SweepSpec, runs_dir, address: str | None = None,
         log: Called with each line of progress.
         results_dir: The sweep's results folder, where the search's choice is read and
             written (default ``results/<sweep name>``).
+        phases: A dict that receives the wall seconds of this invocation's phases:
+            ``"search"`` (the trials, the executors beside them, and their scoring),
+            ``"confirmation"`` (the confirmations and their scoring, and the choice) and
+            ``"main"`` (the main trainings); a phase with nothing to run is left out.
 
     Returns:
         {job key: its state before this run, ``"done"``, ``"partial"`` or ``"new"``}.
@@ -42,16 +50,21 @@ def run_sweep(spec: SweepSpec, runs_dir, address: str | None = None,
         FileFormatError: A training failed (on a user error, or after Ray's retries), ended
             without its full summary, or waits on a failed one.
     """
+    import time
+
     from amot_mj.cluster import Runs, ray_session
 
     runs = Runs.coerce(runs_dir)
     root = runs.plan_root()
     results_dir = Path(results_dir or f"results/{spec.name}")
+    phases = {} if phases is None else phases
     choice = read_choice(spec, results_dir)
+    ranking = None if choice else read_ranking(spec, results_dir)
     on_record = choice is not None  # the search's trials ran before: their rates are on record
-    stage1 = first_stage(spec, root, choice)
+    stage1 = first_stage(spec, root, choice, ranking)
     main = plan(spec, root, choice) if (spec.search is None or choice) else []
     known = {j.key: j for j in stage1 + main}
+    check_reuse(list(known.values()), runs)  # a trial's folder from other rules: refused first
     before = {k: job_state(j, runs) for k, j in known.items()}
     todo = [j for j in known.values() if before[j.key] != "done"]
     log(f"sweep {spec.name}: {plural(len(known), 'training')}"
@@ -61,30 +74,57 @@ def run_sweep(spec: SweepSpec, runs_dir, address: str | None = None,
         + ("" if runs.direct else f" (storage {runs.storage})"))
     if not todo and (main or spec.search is None):
         return before
+    def add(jobs):  # jobs known once the search is scored or the choice made
+        for j in jobs:
+            before.setdefault(j.key, job_state(j, runs))
+            state.setdefault(j.key, before[j.key])
+
     with ray_session(runs, address, max_parallel):
         state = dict(before)
         if spec.search is not None and not main:
-            _run_jobs(spec, [j for j in stage1 if state[j.key] != "done"], stage1, log, runs,
-                      state)
+            t0 = time.perf_counter()
+            if confirm_of(spec) is None or ranking is None:
+                _run_jobs(spec, [j for j in stage1 if state[j.key] != "done"], stage1, log, runs,
+                          state)
+                if confirm_of(spec) is not None:
+                    ranking = rank(spec, runs, results_dir, log)
+                    phases["search"] = time.perf_counter() - t0
+                    t0 = time.perf_counter()
+            if confirm_of(spec) is not None:
+                conf = confirm_jobs(spec, root, ranking["ranking"])
+                check_reuse(conf, runs)
+                add(conf)
+                stage1 += [j for j in conf if j.key not in {x.key for x in stage1}]
+                _run_jobs(spec, [j for j in stage1 if state[j.key] != "done"], stage1, log, runs,
+                          state)
             choice = choose(spec, runs, results_dir, log)
+            phases["confirmation" if confirm_of(spec) is not None else "search"] = \
+                time.perf_counter() - t0
             main = plan(spec, root, choice)
-            for j in main:
-                before.setdefault(j.key, job_state(j, runs))
-                state.setdefault(j.key, before[j.key])
+            add(main)
         every = stage1 + [j for j in main if j.key not in {x.key for x in stage1}]
         prior = _recorded_rates(search_jobs(spec, root), results_dir) if (
             spec.search is not None and on_record) else {}
-        _run_jobs(spec, [j for j in every if state[j.key] != "done"], every, log, runs, state,
-                  prior)
+        todo = [j for j in every if state[j.key] != "done"]
+        t0 = time.perf_counter()
+        _run_jobs(spec, todo, every, log, runs, state, prior)
+        if todo:
+            phases["main"] = time.perf_counter() - t0
     return before
 
 
-def first_stage(spec: SweepSpec, root, choice: dict | None) -> list[Job]:
-    """The trainings before the main ones: the executors, and the search's trials until its
+def first_stage(spec: SweepSpec, root, choice: dict | None,
+                ranking: dict | None = None) -> list[Job]:
+    """The trainings before the main ones: the executors, and the search's trials until they
+    are scored (with a confirmation: its ``ranking`` on file), then the confirmations until the
     choice is made. Once the choice is on file the search is on record (its trials' scores and
     progress copies under ``<results>``), so a sweep resumed from a storage that lacks the
     trials' folders trains the main runs only."""
-    return executor_jobs(spec, root) + ([] if choice else search_jobs(spec, root))
+    if choice:
+        return executor_jobs(spec, root)
+    if ranking is not None:
+        return executor_jobs(spec, root) + confirm_jobs(spec, root, ranking["ranking"])
+    return executor_jobs(spec, root) + search_jobs(spec, root)
 
 
 def longest_first(jobs: list[Job], rates: dict) -> list[Job]:

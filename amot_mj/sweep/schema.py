@@ -1,5 +1,5 @@
-"""A sweep file's schema: the sections (`SweepSpec` and its parts) and the checks of every
-trainer setting a sweep file gives (`check_trainer_args`); what each key means is in
+"""A sweep file's schema: the sections (`SweepSpec` and its parts), with the checks of every
+trainer setting a sweep file gives from `amot_mj.sweep.trainer_args`; what each key means is in
 `amot_mj.sweep`."""
 
 from __future__ import annotations
@@ -7,140 +7,31 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from amot_mj.errors import ConfigError
+from amot_mj.sweep.trainer_args import (  # noqa: F401  (read from here too)
+    COUNTS,
+    FLOAT_RANGES,
+    POSITIVE,
+    RESERVED,
+    RUN_CONTROL,
+    TRAINER,
+    _is_int,
+    check_trainer_args,
+    describe,
+    trainer_fields,
+)
 
 METHODS = ("hrl", "hrl_bc", "mappo", "mappo_bc", "maddpg")  # *_bc: imitation, then RL
 BASE = {"hrl_bc": "hrl", "mappo_bc": "mappo"}  # a variant takes its base method's search choice
 SWEEP_KEYS = {"name", "presets", "seeds", "executors", "methods", "evaluate", "runs_dir", "search",
               "validation", "protocol"}
-SEARCH_KEYS = {"presets", "seed", "env_steps", "val_episodes", "trials", "fraction", "space",
-               "sampler_seed"}
+SEARCH_KEYS = {"presets", "seed", "seeds", "env_steps", "val_episodes", "trials", "fraction",
+               "space", "sampler_seed", "confirm"}
 DISTRIBUTIONS = ("log", "uniform", "choice", "horizon", "times")
-
-
-# ----------------------------------------------------------------------------- the schema
-
-# the trainer (`amot_mj.trainers.TRAINERS`) of each section of a sweep file
-TRAINER = {"hrl": "coordinator", "hrl_bc": "coordinator", "mappo": "marl", "mappo_bc": "marl",
-           "maddpg": "marl", "executors": "executor"}
-# the settings a sweep sets itself: a sweep file's args never give them
-RESERVED = {"executor": {"k", "run_name", "runs_dir", "total_steps", "seed"},
-            "coordinator": {"preset", "executors", "run_name", "runs_dir", "total_steps", "seed"},
-            "marl": {"algo", "preset", "run_name", "runs_dir", "total_steps", "seed"}}
-RUN_CONTROL = {"resume", "progress", "stop_after"}  # the sweep's own, for every trainer
-COUNTS = {"n_envs", "n_steps", "batch_size", "checkpoint_every", "eval_every", "eval_episodes",
-          "hidden", "bc_epochs", "episode_steps", "num_worlds", "train_every"}  # integers >= 1
 MAX_EPISODES = 100_000  # evaluation and validation episodes (the validation split's size)
 MAX_TRIALS = 1000
 
 
-def _is_int(v) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
-def trainer_fields(trainer: str) -> dict:
-    """{setting: type hint} of a trainer's settings dataclass (`amot_mj.train.settings`)."""
-    import dataclasses
-    import typing
-
-    from amot_mj.trainers import TRAINERS
-
-    cls = TRAINERS[trainer][0]
-    hints = typing.get_type_hints(cls)
-    return {f.name: hints[f.name] for f in dataclasses.fields(cls)}
-
-
-# Float options with a meaning outside which a training would stop: checked in the sweep file
-FLOAT_RANGES = {"learning_rate": (0.0, 1.0), "lr": (0.0, 1.0), "critic_lr": (0.0, 1.0),
-                "bc_lr": (0.0, 1.0), "gamma": (0.0, 1.0), "gae_lambda": (0.0, 1.0),
-                "ent_coef": (0.0, 1.0), "explore_eps": (0.0, 1.0), "clip_range": (0.0, 1.0),
-                "tau": (0.0, 1.0), "temperature": (0.0, 100.0)}
-POSITIVE = {"learning_rate", "lr", "critic_lr", "bc_lr", "clip_range", "tau",
-            "temperature"}  # > 0, not >= 0
-
-
-def check_trainer_args(where: str, trainer: str, args, allow_reserved: bool = False) -> dict:
-    """A sweep file's ``args`` for ``trainer``: a mapping of its known settings (not those the
-    sweep sets itself), each of the setting's type and range.
-
-    Args:
-        where: Where ``args`` sits in the sweep file (``"sweep file x.yaml: executors.args"``),
-            the prefix of every message.
-        trainer: ``"executor"``, ``"coordinator"`` or ``"marl"`` (`amot_mj.trainers.TRAINERS`).
-        args: The section's ``args`` as read from YAML; None stands for no arguments.
-        allow_reserved: Accept the settings the sweep sets itself (`RESERVED`); the run-control
-            settings (`RUN_CONTROL`) are refused either way.
-
-    Returns:
-        ``args`` itself, unchanged ({} for None).
-
-    Raises:
-        ConfigError: Naming the field: not a mapping, an unknown or reserved setting, or a
-            value of the wrong type or out of range.
-    """
-    import math
-    import types
-    import typing
-
-    from amot_mj.cli import MAX_ENVS, MAX_TOTAL_STEPS
-
-    if args is None:
-        return {}
-    if not isinstance(args, dict):
-        raise ConfigError(f"{where} must be a mapping of {describe(trainer)} settings, got "
-                          f"{args!r}")
-    fields = trainer_fields(trainer)
-    for name, value in args.items():
-        at = f"{where}.{name}"
-        if not isinstance(name, str) or name not in fields:
-            raise ConfigError(f"{at}: {name!r} is not a setting of {describe(trainer)}; known: "
-                              f"{sorted(set(fields) - RESERVED[trainer] - RUN_CONTROL)}")
-        if name in RUN_CONTROL or (name in RESERVED[trainer] and not allow_reserved):
-            raise ConfigError(f"{at}: the sweep sets --{name.replace('_', '-')} itself; remove "
-                              "it from args")
-        hint = fields[name]
-        if typing.get_origin(hint) in (typing.Union, types.UnionType):
-            hint = next(a for a in typing.get_args(hint) if a is not type(None))
-        if hint is bool:
-            ok = isinstance(value, bool)
-        elif hint is int:
-            lo = 1 if name in COUNTS else 0
-            hi = MAX_ENVS if name in ("n_envs", "num_worlds") else 4096 if name == "hidden" \
-                else MAX_TOTAL_STEPS
-            ok = _is_int(value) and lo <= value <= hi
-            if not ok:
-                raise ConfigError(f"{at} = {value!r} must be an integer in {lo}..{hi}")
-        elif hint is float:
-            lo, hi = FLOAT_RANGES.get(name, (-math.inf, math.inf))
-            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and \
-                math.isfinite(value) and lo <= value <= hi and (value > 0 or name not in POSITIVE)
-            if not ok and name in FLOAT_RANGES:
-                raise ConfigError(f"{at} = {value!r} must be a number in "
-                                  f"{'(' if name in POSITIVE else '['}{lo}, {hi}]")
-        elif hint is str:
-            ok = isinstance(value, str) and value.strip() != "" and not value.startswith("-")
-        elif typing.get_origin(hint) in (list, tuple) and typing.get_args(hint)[:1] == (str,):
-            ok = isinstance(value, list) and len(value) >= 1 and all(  # --set key=value pairs
-                isinstance(x, str) and "=" in x and not x.startswith("-") for x in value)
-        elif typing.get_origin(hint) in (list, tuple):
-            top = 4096 if name == "net_arch" else 1_000_000  # widths: as the settings allow
-            ok = isinstance(value, list) and len(value) >= 1 and all(
-                _is_int(x) and 1 <= x <= top for x in value)
-        else:
-            ok = False
-        if not ok:
-            kind = getattr(hint, "__name__", str(hint))
-            listed = typing.get_origin(hint) in (list, tuple)
-            raise ConfigError(f"{at} = {value!r} is not a valid {kind}"
-                              + (" (a value never starts with '-')" if hint is str else
-                                 " (a non-empty list of key=value strings)"
-                                 if listed and typing.get_args(hint)[:1] == (str,) else
-                                 " (a non-empty list of integers >= 1)" if listed else ""))
-    return args
-
-
-def describe(trainer: str) -> str:
-    """A trainer as a message names it: ``the marl trainer (amot-mj train-marl)``."""
-    return f"the {trainer} trainer (amot-mj train-{trainer})"
+# ----------------------------------------------------------------------------- the schema
 
 
 def _keys(where: str, data, cls, required=()) -> dict:
@@ -414,48 +305,3 @@ class SweepSpec:
                               "remove runs_dir")
         return cls(spec["name"], spec["presets"], spec["seeds"], ms, ex, ev, val,
                    spec.get("search"), spec.get("runs_dir"), proto)
-
-
-def draw_trials(search: dict) -> dict:
-    """{method: [args of trial 0, 1, ...]}: the listed trials, or the random search's draws
-    (trial t of every method maps the same uniforms through its own ranges).
-
-    Args:
-        search: The sweep file's ``search`` section, checked: ``trials`` a mapping of listed
-            trials, or a count with ``space`` (and optional ``sampler_seed``, default 0).
-
-    Returns:
-        {method: [{setting: value} of each trial]}; drawn floats are rounded to 4 significant
-        digits.
-    """
-    import numpy as np
-
-    if isinstance(search["trials"], dict):
-        return search["trials"]
-    out = {}
-    for method, ranges in search["space"].items():
-        trials = []
-        for t in range(search["trials"]):
-            u = np.random.default_rng([int(search.get("sampler_seed", 0)), t]).random(16)
-            args, i = {}, 0
-            for name, (kind, *a) in ranges.items():
-                if kind == "times":
-                    continue
-                x = float(u[i])
-                i += 1
-                if kind == "log":
-                    v = float(np.exp(np.log(a[0]) + x * (np.log(a[1]) - np.log(a[0]))))
-                elif kind == "uniform":
-                    v = float(a[0] + x * (a[1] - a[0]))
-                elif kind == "horizon":  # log(1 - gamma) uniform, then the k-th power
-                    lo, hi = np.log(1 - a[1]), np.log(1 - a[0])
-                    v = float((1 - np.exp(lo + x * (hi - lo))) ** a[2])
-                else:
-                    v = a[min(int(x * len(a)), len(a) - 1)]
-                args[name] = float(f"{v:.4g}") if isinstance(v, float) else v
-            for name, (kind, *a) in ranges.items():
-                if kind == "times":
-                    args[name] = float(f"{args[a[0]] * a[1]:.4g}")
-            trials.append(args)
-        out[method] = trials
-    return out
