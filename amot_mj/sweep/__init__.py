@@ -49,25 +49,26 @@ validation: {every: 50000, episodes: 10}
 
 An optional ``search`` section gives every learned method the same hyperparameter search: the
 same number of trials, each with the same ``fraction`` of its method's main budget (counted as
-the main run is: a hierarchy trial trains its own executors at that fraction, shared by the
-hierarchy's trials, and counts their steps), trained on the search presets with one training
-seed and scored on validation seeds only. Random search: trial t of every method maps the same
-uniform draws (``sampler_seed``, t) through that method's ranges, in the order the ranges are
-listed (so the i-th range of each method plays the same role: learning rate, discount,
-exploration, width):
+the main run is: a hierarchy trial trains its own executors at that fraction, one set per search
+seed, shared by the hierarchy's trials, and counts their steps), trained on every search preset
+with every search seed and scored on the selection stream only (protocol 1: validation seeds;
+`amot_mj.sweep.protocol`). Random search: trial t of every method maps the same uniform draws
+(``sampler_seed``, t) through that method's ranges, in the order the ranges are listed (so the
+i-th range of each method plays the same role: learning rate, discount, exploration, width):
 
 ```yaml
 search:
-  presets: [n4m6]        # where the trials run (default: every preset of the sweep)
-  seed: 0                # their training seed
+  presets: [n4m6, n6m6]  # where the trials run (default: every preset of the sweep)
+  seeds: [0, 1]          # their training seeds (or `seed: 0`, one; default 0)
   fraction: 0.25         # of each method's main budget
   trials: 8
   sampler_seed: 0
-  val_episodes: 10
+  val_episodes: 30       # scoring episodes per run (default: the protocol's, 10 or 30)
+  confirm: {top: 3, preset: n4m6, seed: 0}   # optional: the best trials at the full budget
   space:                 # name: [log, lo, hi] | [uniform, lo, hi] | [choice, a, b, ...]
     hrl:    {learning_rate: [log, 5.0e-5, 5.0e-3], gamma: [horizon, 0.9, 0.995, 5], ...}
     mappo:  {lr: [log, 5.0e-5, 5.0e-3], gamma: [horizon, 0.9, 0.995, 1], ...}
-    maddpg: {lr: [log, ...], critic_lr: [times, lr, 2], ...}
+    maddpg: {lr: [log, ...], critic_lr: [times, lr, 2], tau: [log, 0.002, 0.05], ...}
 ```
 
 ``[horizon, lo, hi, k]`` draws a per-control-step discount in [lo, hi] (uniform in log(1 - gamma))
@@ -75,11 +76,28 @@ and gives its k-th power (k = coordinator_period for a per-decision discount); `
 f]`` is f times another drawn value and draws nothing. An older form lists the trials by hand
 (``env_steps`` and ``trials: {method: [args, ...]}``).
 
-The best trial of each method (by validation VDM2C; ties to the earlier trial) on each search
-preset sets that method's arguments for that preset; with one search preset, for every preset.
-The variants take their base method's choice: ``hrl_bc`` that of ``hrl``, ``mappo_bc`` that of
-``mappo``. The trials, their scores and the choice are written to ``<results>/search/``; the
-main trainings start once the choice is known.
+A trial's score is the mean VDM2C of its (preset, seed) runs on ``val_episodes`` episodes each.
+Without ``confirm``, the best trial of each method (ties to the earlier trial) on each search
+preset (its mean over the seeds there) sets that method's arguments for that preset; with one
+search preset, for every preset. With ``confirm: {top, preset, seed}`` (``preset`` defaults to
+the first search preset, ``seed`` to the first search seed), each method's ``top`` best trials
+train again at the method's full budget on that preset and seed, exactly as its main run there
+would (`amot_mj.sweep.trials.confirm_jobs`, after the search is scored), and the best of them on
+the same episodes (ties to the better-ranked) sets the method's arguments for every preset. The
+variants take their base method's choice: ``hrl_bc`` that of ``hrl``, ``mappo_bc`` that of
+``mappo``. Every run's score, the ranking (``ranking.json``, written before the confirmation
+trains), the confirmed trials' full-budget scores and the choice are written to
+``<results>/search/``; the main trainings start once the choice is known.
+
+A search that gives ``seeds`` or ``confirm`` keys each trial's run folder and score by its
+training seed and budget (``search/<method>_<preset>_s<seed>_f<fraction>_t<trial>``, the
+confirmations ``search/confirm/<method>_<preset>_s<seed>_t<trial>``), so a trial run under
+another preset, seed or fraction never matches; the earlier form (one ``seed``, no ``confirm``)
+keeps its folders (``search/<method>_<preset>_t<trial>``). A trial folder on hand whose
+``config.json`` records another preset, seed or trial argument than its job gives is refused
+before anything trains (`check_reuse`), and a record under ``<results>/search/`` made for other
+trials or rules (presets, seeds, budget, scoring episodes and split, confirmation) is refused
+when it is read.
 """
 
 from amot_mj.sweep.choice import choose, rank, read_choice, read_ranking

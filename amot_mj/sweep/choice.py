@@ -102,8 +102,9 @@ def _score_runs(spec: SweepSpec, jobs: list, runs, out: Path, log, what: str) ->
     ``<out>/<run>.json`` with the rules it holds for (key, budget, seed, arguments); the missing
     ones are evaluated as Ray tasks (one CPU each). A cached score under other rules (the
     earlier form's files: without rules, reused) is scored again."""
-    from amot_mj.cluster import evaluate_all
+    from amot_mj.cluster import Runs, evaluate_all
 
+    runs = Runs.coerce(runs)
     n, split = _episodes_split(spec)
     check_reuse(jobs, runs)
     strict = keyed(spec.search)
