@@ -105,7 +105,7 @@ def test_a_sweep_passes_set_pairs_to_its_trainings(tmp_path):
 
 
 def test_the_shipped_sweep_files_pass_the_schema():
-    for name in ("smoke", "table1", "occluders"):
+    for name in ("smoke", "smoke_confirm", "table1", "table1_v2", "occluders"):
         assert load_sweep(ROOT / "sweeps" / f"{name}.yaml").name == name
 
 

@@ -38,7 +38,14 @@ def search_presets(spec) -> list[str]:
 
 
 def search_seeds(search: dict) -> list[int]:
-    """The training seeds of the search's trials: ``seeds``, else ``[seed]`` (default 0)."""
+    """The training seeds of the search's trials.
+
+    Args:
+        search: The sweep file's ``search`` section, checked.
+
+    Returns:
+        Its ``seeds``, else ``[seed]`` (default ``[0]``).
+    """
     return [int(x) for x in search["seeds"]] if "seeds" in search else [int(search.get("seed", 0))]
 
 
@@ -51,9 +58,16 @@ def keyed(search: dict) -> bool:
 
 
 def confirm_of(spec) -> dict | None:
-    """The search's confirmation (None without ``confirm``): {``"top"``: trials per method,
-    ``"preset"``: where they train (default the first search preset), ``"seed"``: their
-    training seed (default the first search seed)}."""
+    """The search's confirmation of its best trials at the full budget.
+
+    Args:
+        spec: The sweep (`amot_mj.sweep.SweepSpec`).
+
+    Returns:
+        None without ``search.confirm``; else {``"top"``: trials per method, ``"preset"``:
+        where they train (default the first search preset), ``"seed"``: their training seed
+        (default the first search seed)}.
+    """
     s = spec.search
     if s is None or "confirm" not in s:
         return None

@@ -27,6 +27,7 @@ from amot_mj.sweep.search_spec import (
     search_presets,
     search_seeds,
 )
+from amot_mj.text import plural
 
 
 def trial_tag(search: dict, seed: int) -> str:
@@ -161,7 +162,7 @@ def confirm_jobs(spec: SweepSpec, runs_dir: str | Path, ranking: dict | None) ->
     short = sorted(m for m in trials if len(ranking.get(m) or []) < c["top"])
     if short:
         raise ConfigError(f"sweep {spec.name}: the search's ranking lacks methods {short} or "
-                          f"ranks fewer than the {c['top']} trials to confirm")
+                          f"ranks fewer than the {plural(c['top'], 'trial')} to confirm")
     sub = dataclasses.replace(spec, presets=[c["preset"]], seeds=[c["seed"]],
                               methods={m: spec.methods[m] for m in trials})
     root = Path(runs_dir) / spec.name / "search" / "confirm"
