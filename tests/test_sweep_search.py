@@ -250,6 +250,61 @@ def test_without_confirm_each_search_preset_chooses_over_its_seeds(tmp_path):
     assert not (res / "search" / "ranking.json").exists()
 
 
+def test_the_runner_scores_the_search_before_it_confirms_and_resumes_between(tmp_path,
+                                                                            monkeypatch):
+    """The sweep's order, its trainings and scorings stood in for: the executors and the trials,
+    their scores, only then the confirmations and theirs, then the main runs; interrupted after
+    the ranking, it resumes with the confirmations alone."""
+    import contextlib
+
+    import amot_mj.cluster as cluster
+    from amot_mj.sweep import runner
+
+    spec, runs, res = load_sweep(SMOKE), tmp_path / "runs", tmp_path / "res"
+    events = []
+
+    def trained(spec, todo, jobs, log, runs=None, state=None, prior=None):
+        if todo:
+            events.append(("train", sorted(j.key for j in todo)))
+        for j in todo:
+            atomic_write_json(j.run_dir / "summary.json", {"num_timesteps": j.total_steps,
+                                                           "wall_s": 1.0})
+            state[j.key] = "done"
+
+    def scored(items, runs, log=print, what="", on_result=None):
+        events.append(("score", what, len(items)))
+        for i, item in enumerate(items):
+            on_result(i, {"episodes": item["episodes"], "split": item["split"], "wall_s": 0.5,
+                          "vdm2c": {"mean": float(sum(map(ord, item["run"])) % 97)}})
+        return []
+
+    monkeypatch.setattr(runner, "_run_jobs", trained)
+    monkeypatch.setattr(cluster, "evaluate_all", scored)
+    monkeypatch.setattr(cluster, "ray_session", lambda *a, **k: contextlib.nullcontext())
+    phases = {}
+    runner.run_sweep(spec, runs, results_dir=res, log=lambda *_: None, phases=phases)
+    assert [e[0] for e in events] == ["train", "score", "train", "score", "train"]
+    first, conf, main = events[0][1], events[2][1], events[4][1]
+    assert len([k for k in first if k.startswith("search/") and "executors" not in k]) == 24
+    assert not any(k.startswith("search/confirm/") for k in first)
+    assert events[1][1:] == ("trial scores", 24) and events[3][1:] == ("confirmation scores", 4)
+    assert conf == sorted(j.key for j in confirm_jobs(spec, runs, read_ranking(spec, res)
+                                                      ["ranking"]))
+    assert main == ["seed0/coordinator_n4m5", "seed0/coordinator_n6m5", "seed0/maddpg_n4m5",
+                    "seed0/maddpg_n6m5"]
+    assert set(phases) == {"search", "confirmation", "main"}
+    choice = read_choice(spec, res)
+    # interrupted once the search was scored: the confirmations train again, the trials do not
+    (res / "search" / "choice.json").unlink()
+    for j in confirm_jobs(spec, runs, read_ranking(spec, res)["ranking"]):
+        (j.run_dir / "summary.json").unlink()
+        (res / "search" / "confirm" / f"{j.run_dir.name}.json").unlink()
+    events.clear()
+    runner.run_sweep(spec, runs, results_dir=res, log=lambda *_: None, phases={})
+    assert [e[0] for e in events] == ["train", "score"] and events[0][1] == conf
+    assert events[1][1:] == ("confirmation scores", 4) and read_choice(spec, res) == choice
+
+
 # ---- reuse ----------------------------------------------------------------------------------
 def test_a_trial_run_under_other_rules_is_refused(tmp_path):
     spec, runs, res = load_sweep(SMOKE), tmp_path / "runs", tmp_path / "res"
