@@ -34,25 +34,25 @@
 #     MARL checks x 20 x 0.35 s, 325 coordinator checks x 20 x 0.41 s, 140 executor checks x 10
 #     x 0.2 s)                                                                  = 17.0
 #   search: 4 x Table I's trials (0.90) + 2 x its trial executors (0.16) = 3.92; + 0.38 for
-#     n6m6 (MADDPG 1.4x, coordinators 1.15x slower than n4m6, on half the runs); + 0.79 for
+#     n6m6 (MADDPG 1.4x, coordinators 1.15x slower than n4m6, on half the runs); + 0.78 for
 #     train_every over {1, 2, 4, 8} (MADDPG's gradient steps are 62% of its time at 4, and 4x
-#     as many at 1: 1.55x on average; results/maddpg_diagnosis); + 0.67 for 30-episode checks
+#     as many at 1: 1.54x on average; results/maddpg_diagnosis); + 0.67 for 30-episode checks
 #                                                                               =  5.8
 #   confirmation: 3 x (168 + 255 + 860 s), Table I's n4m6 runs = 1.07; + 0.39 for train_every;
 #     + 0.21 for 30-episode checks                                              =  1.7
-#   training: 24.5 core-hours, about 4.5 over the 20 core-hour cap. Besides: the evaluation,
+#   training: 24.4 core-hours, about 4.4 over the 20 core-hour cap. Besides: the evaluation,
 #   about 0.3 for the trials' scores and 2.3 for the report. The main MADDPG runs (7.0 of the
 #   main 17.0 at Table I's width 128 and train_every 4) cost 2.9x as much if the choice has
 #   train_every 1, 1.6x with 2: up to 13 more.
 # As written it does not fit. Proposed reduction, to about 19 core-hours:
 #   - validation every 100,000 control steps rather than 50,000 (checks of a MARL run 14 -> 7,
 #     of a coordinator 7 -> 4; still 30 episodes each): -2.6
-#   - 6 trials per method rather than 8: -1.45
+#   - 6 trials per method rather than 8: -1.4
 #   - train_every from {2, 4, 8}: 1 scored 72.12 against the baseline's 72.84 in the diagnosis,
 #     at 2.9x its time (945 s against 331 s); -1.0 in the search and the confirmation, and the
 #     main MADDPG runs at most 1.6x Table I's
 #   - each method's chosen confirmation taken as its main run on n4m6 with seed 0 (the same
-#     settings, budget and seed; the sweep does not do this yet): -0.45
+#     settings, budget and seed; the sweep does not do this yet): -0.5
 # Run it through resume across sittings: `amot-mj sweep sweeps/table1_v2.yaml --storage
 # results/runs --scratch /tmp/amot-scratch`; results/table1_v2/timing.json states each phase.
 name: table1_v2
