@@ -11,6 +11,7 @@ from dataclasses import MISSING, field
 
 from amot_mj.devices import check_device
 from amot_mj.errors import AmotError, UsageError
+from amot_mj.paths import check_out, check_writable  # noqa: F401 - the commands' checks
 
 MAX_TOTAL_STEPS = 10 ** 9  # per training run (environment steps or coordinator decisions)
 MAX_ENVS = 1024  # environment copies per training run
@@ -190,7 +191,7 @@ def parse_set_pairs(items, given: dict | None = None) -> dict:
     """
     import yaml
 
-    from amot_mj.io import parse_yaml
+    from amot_mj.yaml_text import parse_yaml
 
     out, given = {}, dict(given or {})
     for item in items:
@@ -317,65 +318,6 @@ def one_line(err: BaseException, limit: int = 1200) -> str:
 # exists, is (or is not) a folder, or may not be written.
 USER_OS_ERRORS = (FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError,
                   PermissionError)
-
-
-def check_out(name: str, value, suffixes: tuple[str, ...] = ()) -> str:
-    """An output file argument: not a folder, and (where given) one of ``suffixes``.
-
-    Args:
-        name: The argument's field name (named ``--<name>``, ``_`` as ``-``, in errors).
-        value: The output path; None is returned unchecked.
-        suffixes: The suffixes allowed, lower case with their dot (``(".mp4",)``); (): any.
-
-    Returns:
-        ``value``, unchanged.
-
-    Raises:
-        UsageError: ``value`` is a folder, has another suffix, or its folder cannot be written.
-    """
-    from pathlib import Path
-
-    flag = f"--{name.replace('_', '-')}"
-    if value is None:
-        return value
-    p = Path(value)
-    if p.is_dir():
-        raise UsageError(f"{flag} {value} is a directory; give a file name"
-                         + (f" ending in {' or '.join(suffixes)}" if suffixes else ""))
-    if suffixes and p.suffix.lower() not in suffixes:
-        raise UsageError(f"{flag} {value} must end in {' or '.join(suffixes)}")
-    check_writable(flag, p.parent)
-    return value
-
-
-def check_writable(flag: str, folder) -> None:
-    """UsageError unless ``folder`` (or, where it does not exist yet, its nearest existing
-    parent) takes a new file: tried with a temporary file, before any work is done, so that an
-    unwritable output fails at once rather than after the work.
-
-    Args:
-        flag: The argument named in errors (``--out``).
-        folder: The folder the output goes to; it need not exist yet.
-
-    Raises:
-        UsageError: The nearest existing path is a file, or no file can be made there.
-    """
-    import os
-    import tempfile
-    from pathlib import Path
-
-    where = Path(folder).expanduser().absolute()
-    while not where.exists() and where != where.parent:
-        where = where.parent
-    if not where.is_dir():
-        raise UsageError(f"{flag}: {where} is a file, not a folder; give another output place")
-    try:
-        fd, name = tempfile.mkstemp(dir=where, prefix=".amot-mj-write-test-")
-        os.close(fd)
-        os.unlink(name)
-    except OSError as err:
-        raise UsageError(f"{flag}: cannot write in {where} ({err.strerror or err}); give a "
-                         "folder you can write to") from None
 
 
 def run_main(main, argv=None) -> int:

@@ -45,7 +45,7 @@ def check_config_path(path: Path, presets) -> None:
 
 def read_yaml(path: Path) -> dict:
     """A YAML file's mapping: at most `MAX_YAML_BYTES`, not empty, no key twice, no alias
-    (`amot_mj.io.parse_yaml`).
+    (`amot_mj.yaml_text.parse_yaml`).
 
     Args:
         path: The YAML file.
@@ -56,7 +56,7 @@ def read_yaml(path: Path) -> dict:
     Raises:
         ConfigError: The file is too large, unreadable, not YAML, empty, or not a mapping.
     """
-    from amot_mj.io import parse_yaml
+    from amot_mj.yaml_text import parse_yaml
 
     try:
         size = path.stat().st_size

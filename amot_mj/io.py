@@ -5,13 +5,12 @@
 * `read_json(path, what, required)` reads a JSON object and names the file and what is wrong.
 * `load_weights(path, what, required)` reads torch tensors with ``weights_only=True``; every
   floating tensor must be float32 or float64 and finite.
-* `parse_json(text, where)` is the one JSON parser: at most `MAX_JSON_BYTES` and nested at most
+* `parse_json(text, where)` is the one JSON parser (YAML's is `amot_mj.yaml_text.parse_yaml`): at most `MAX_JSON_BYTES` and nested at most
   `MAX_JSON_DEPTH` deep, checked before the parse (no RecursionError, no gigabyte string).
 """
 
 from __future__ import annotations
 
-import functools
 import json
 import os
 from collections.abc import Callable, Iterable
@@ -22,7 +21,6 @@ from amot_mj.errors import FileFormatError
 
 MAX_JSON_BYTES = 64 * 2 ** 20  # a JSON file amot_mj reads (the largest written is ~100 kB)
 MAX_JSON_DEPTH = 64  # nesting of arrays and objects (amot_mj writes at most 6)
-
 
 
 def first_line(err: BaseException) -> str:
@@ -36,6 +34,7 @@ def first_line(err: BaseException) -> str:
     """
     lines = str(err).strip().splitlines()
     return lines[0] if lines else ""
+
 
 def json_depth(text: str) -> int:
     """The deepest nesting of ``[``/``{`` in JSON text, strings skipped (linear, no recursion).
@@ -95,102 +94,6 @@ def parse_json(text: str, where: str = "JSON text", fix: str = "write it again")
     except (RecursionError, ValueError) as err:  # a depth the scan above missed, huge numbers
         raise FileFormatError(f"{where} cannot be parsed ({type(err).__name__}: "
                               f"{str(err)[:200]}); {fix}") from None
-
-
-@functools.cache
-def _yaml_loader():
-    import re
-
-    import yaml
-
-    class Loader(yaml.SafeLoader):
-        """PyYAML's safe loader, refusing a key given twice in one mapping (YAML would keep the
-        last) and every alias (``*name``: a few hundred bytes of nested aliases expand to
-        billions of values); ``1e-3`` is a float, as in YAML 1.2 (YAML 1.1 reads a string)."""
-
-        def compose_node(self, parent, index):
-            if self.check_event(yaml.AliasEvent):
-                event = self.peek_event()
-                raise yaml.composer.ComposerError(
-                    None, None, f"the alias *{event.anchor} (line {event.start_mark.line + 1}) "
-                    "is not allowed; write the value out", event.start_mark)
-            return super().compose_node(parent, index)
-
-        def construct_mapping(self, node, deep=False):
-            seen = set()
-            for key_node, _ in node.value:
-                if key_node.tag == "tag:yaml.org,2002:merge":  # "<<:", flattened by the base
-                    continue
-                key = self.construct_object(key_node, deep=True)
-                try:
-                    dup = key in seen
-                except TypeError:  # an unhashable key: the base class names it
-                    break
-                if dup:
-                    raise yaml.constructor.ConstructorError(
-                        None, None, f"key {key!r} is given twice (line "
-                        f"{key_node.start_mark.line + 1}); keep one", key_node.start_mark)
-                seen.add(key)
-            return super().construct_mapping(node, deep)
-
-    Loader.add_implicit_resolver(  # YAML 1.2 floats: 1e-3, 3E+4, .5 (the 1.1 forms stay)
-        "tag:yaml.org,2002:float",
-        re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
-        list("-+0123456789."))
-    return Loader
-
-
-MAX_YAML_VALUES = 10_000  # values of one YAML text (a preset: ~40; a sweep file: ~400)
-
-
-def _count_values(text: str) -> None:
-    """At most `MAX_YAML_VALUES` values and no alias, counted with libyaml's event parser
-    where PyYAML has it (about 20 times faster than building the values, which for a 1 MiB
-    file of numbers takes seconds); without libyaml the size limit alone holds."""
-    import yaml
-
-    if not getattr(yaml, "__with_libyaml__", False):
-        return
-    n, line = 0, None
-    try:
-        for event in yaml.parse(text, Loader=yaml.CSafeLoader):
-            if isinstance(event, yaml.AliasEvent):
-                return  # the loader names the alias and its line
-            if isinstance(event, yaml.ScalarEvent):
-                n += 1
-                if n > MAX_YAML_VALUES:
-                    line = event.start_mark.line + 1
-                    break
-    except Exception:  # noqa: BLE001 - a text libyaml refuses: the loader names what is wrong
-        return
-    if line is not None:
-        raise yaml.YAMLError(f"more than {MAX_YAML_VALUES} values (the {MAX_YAML_VALUES + 1}th "
-                             f"on line {line}); a config or sweep file holds a few hundred - "
-                             "is it one?")
-
-
-def parse_yaml(text: str):
-    """YAML text with the project's loader (safe; no key twice; no aliases; YAML 1.2 floats).
-
-    Args:
-        text: The YAML text; at most `MAX_YAML_VALUES` scalar values (counted where PyYAML has
-            libyaml).
-
-    Returns:
-        The loaded value (a dict for a config or a sweep file; None for an empty text).
-
-    Raises:
-        yaml.YAMLError: A malformed text, a key given twice, an alias, too many values, or a value
-            PyYAML cannot build (such as the date 2024-13-45); the message names what is wrong.
-        RecursionError: Absurd nesting.
-    """
-    import yaml
-
-    _count_values(text)
-    try:
-        return yaml.load(text, Loader=_yaml_loader())  # noqa: S506 - a SafeLoader subclass
-    except (ValueError, TypeError, OverflowError) as err:  # a scalar PyYAML cannot construct
-        raise yaml.YAMLError(f"a value cannot be read ({first_line(err)})") from None
 
 
 def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> Path:

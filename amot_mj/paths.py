@@ -4,6 +4,8 @@ beyond the standard library and `amot_mj.errors`.
 
 * `check_name(name, what)`: ``[A-Za-z0-9._-]+``, not ``.`` or ``..``, at most `MAX_NAME` characters
   (a config's ``name``, a run's ``--run-name``, a sweep's or a method's name).
+* `check_out(name, value, suffixes)` and `check_writable(flag, folder)`: an output file
+  argument, and a folder that takes a new file, checked before any work.
 * `under(root, *parts, what)`: ``root / parts`` resolved, refused unless it lies under ``root``
   resolved (symbolic links followed), so ``..`` or a link cannot lead a write elsewhere.
 """
@@ -55,3 +57,62 @@ def under(root: str | Path, *parts: str | Path, what: str = "path", error=None) 
         raise (error or PathError)(f"{what} {Path(root).joinpath(*parts)} resolves to {path}, "
                                    f"outside {base}; give a plain name that stays under it")
     return path
+
+
+def check_out(name: str, value, suffixes: tuple[str, ...] = ()) -> str:
+    """An output file argument: not a folder, and (where given) one of ``suffixes``.
+
+    Args:
+        name: The argument's field name (named ``--<name>``, ``_`` as ``-``, in errors).
+        value: The output path; None is returned unchecked.
+        suffixes: The suffixes allowed, lower case with their dot (``(".mp4",)``); (): any.
+
+    Returns:
+        ``value``, unchanged.
+
+    Raises:
+        UsageError: ``value`` is a folder, has another suffix, or its folder cannot be written.
+    """
+    from pathlib import Path
+
+    flag = f"--{name.replace('_', '-')}"
+    if value is None:
+        return value
+    p = Path(value)
+    if p.is_dir():
+        raise UsageError(f"{flag} {value} is a directory; give a file name"
+                         + (f" ending in {' or '.join(suffixes)}" if suffixes else ""))
+    if suffixes and p.suffix.lower() not in suffixes:
+        raise UsageError(f"{flag} {value} must end in {' or '.join(suffixes)}")
+    check_writable(flag, p.parent)
+    return value
+
+
+def check_writable(flag: str, folder) -> None:
+    """UsageError unless ``folder`` (or, where it does not exist yet, its nearest existing
+    parent) takes a new file: tried with a temporary file, before any work is done, so that an
+    unwritable output fails at once rather than after the work.
+
+    Args:
+        flag: The argument named in errors (``--out``).
+        folder: The folder the output goes to; it need not exist yet.
+
+    Raises:
+        UsageError: The nearest existing path is a file, or no file can be made there.
+    """
+    import os
+    import tempfile
+    from pathlib import Path
+
+    where = Path(folder).expanduser().absolute()
+    while not where.exists() and where != where.parent:
+        where = where.parent
+    if not where.is_dir():
+        raise UsageError(f"{flag}: {where} is a file, not a folder; give another output place")
+    try:
+        fd, name = tempfile.mkstemp(dir=where, prefix=".amot-mj-write-test-")
+        os.close(fd)
+        os.unlink(name)
+    except OSError as err:
+        raise UsageError(f"{flag}: cannot write in {where} ({err.strerror or err}); give a "
+                         "folder you can write to") from None

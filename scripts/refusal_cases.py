@@ -205,7 +205,7 @@ def cases() -> list[tuple[str, str, object, str]]:
         out.append((f"policy weights: {how}", "lib", LP + f"lp('{{d}}/w_{how}')", says))
     for key, value in (("num_timesteps", -5), ("n_envs", 0), ("n_envs", "2")):
         out.append((f"sb3 checkpoint: {key}={value!r}", "lib",
-                    "from amot_mj.policies.io import _sb3_data_keys as k; "
+                    "from amot_mj.policies.sb3_checkpoints import _sb3_data_keys as k; "
                     f"k('{{d}}/sb3_{key}_{value}.zip')", key))
     out += [
         ("json nested 100001 deep", "lib", "from amot_mj.io import read_json; "

@@ -81,7 +81,7 @@ def test_shapes_seeds_and_autoreset():
 
 
 def test_batched_vec_keeps_tensors_on_the_device_and_mappo_is_deterministic(tmp_path):
-    from amot_mj.envs.warp import BatchedVec
+    from amot_mj.envs.warp_vec import BatchedVec
     from amot_mj.marl.mappo import MAPPOConfig, train_mappo
 
     cfg = load_config("n4m5", episode_steps=30)

@@ -18,7 +18,8 @@ from amot_mj.envs import ExecutorEnv, MultiCameraEnv
 from amot_mj.errors import FileFormatError
 from amot_mj.io import atomic_write, atomic_write_text, read_json
 from amot_mj.policies import make_policy
-from amot_mj.policies.io import PolicyLoadError, export_sb3_policy, load_policy, safe_sb3_load
+from amot_mj.policies.io import PolicyLoadError, export_sb3_policy, load_policy
+from amot_mj.policies.sb3_checkpoints import safe_sb3_load
 from amot_mj.render.recording import KEYS, RecordingError, load_recording, record_rollout
 
 ROOT = Path(__file__).resolve().parents[1]

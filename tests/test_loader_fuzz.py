@@ -187,7 +187,7 @@ def rezip(blob: bytes, draw) -> bytes:
 def test_sb3_checkpoint_loader(place, sb3_checkpoint, data):
     from stable_baselines3 import PPO
 
-    from amot_mj.policies.io import safe_sb3_load
+    from amot_mj.policies.sb3_checkpoints import safe_sb3_load
 
     blob, env = sb3_checkpoint
     f = place / "ckpt.zip"

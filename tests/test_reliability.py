@@ -250,7 +250,8 @@ def test_weights_nan_inf_or_other_precision_are_refused(executor_policy, tmp_pat
 
 @pytest.mark.parametrize("key,value", [("num_timesteps", -5), ("n_envs", 0), ("n_envs", "2")])
 def test_sb3_data_with_bad_counts_is_refused(tmp_path, key, value):
-    from amot_mj.policies.io import PolicyLoadError, _sb3_data_keys
+    from amot_mj.policies.io import PolicyLoadError
+    from amot_mj.policies.sb3_checkpoints import _sb3_data_keys
 
     path = tmp_path / "latest.zip"
     with zipfile.ZipFile(path, "w") as z:

@@ -13,7 +13,8 @@ from amot_mj.config import load_config
 from amot_mj.envs import ExecutorEnv, MultiCameraEnv
 from amot_mj.policies import make_policy
 from amot_mj.policies.hierarchical import ExecutorBank
-from amot_mj.policies.io import PolicyLoadError, export_sb3_policy, load_policy, safe_sb3_load
+from amot_mj.policies.io import PolicyLoadError, export_sb3_policy, load_policy
+from amot_mj.policies.sb3_checkpoints import safe_sb3_load
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.slow  # training runs through the scripts

@@ -16,7 +16,7 @@ truncations, infos)``, as `pettingzoo.ParallelEnv`, with arrays in place of per-
 
 A copy whose episode ends is reset at once (auto-reset): the ``obs`` and ``state`` it returns
 are its new episode's first. Arrays are NumPy's on the host (`amot_mj.marl.team_envs`) and
-torch tensors on the device for MuJoCo Warp (`amot_mj.envs.warp.BatchedVec`); `team_step`
+torch tensors on the device for MuJoCo Warp (`amot_mj.envs.warp_vec.BatchedVec`); `team_step`
 builds the tuple for both.
 """
 

@@ -131,7 +131,7 @@ def begin_training(algo: str, cfg, run_dir: Path, hp, resume: bool, required=(),
                    batch: bool = True):
     """Run folder (or resume check), seeding, one torch thread, the vectorised env copies:
     ``backend="native"`` (`VecMultiCamera`, MultiCameraEnv copies in this process) or
-    ``"warp"`` (`amot_mj.envs.warp.BatchedVec`, all copies as MuJoCo Warp worlds on ``device``);
+    ``"warp"`` (`amot_mj.envs.warp_vec.BatchedVec`, all copies as MuJoCo Warp worlds on ``device``);
     native with ``workers`` >= 1: the copies in that many processes (`ShardedVecMultiCamera`,
     the same numbers); ``batch`` False steps the in-process copies one by one instead of as a
     batch (one World; the same numbers, slower).
@@ -153,7 +153,7 @@ def begin_training(algo: str, cfg, run_dir: Path, hp, resume: bool, required=(),
     torch.manual_seed(hp.seed)
     threads.for_training()
     if backend == "warp":
-        from amot_mj.envs.warp import BatchedVec
+        from amot_mj.envs.warp_vec import BatchedVec
 
         return run_dir, ckpt, BatchedVec(cfg, hp.n_envs, hp.seed, stream=algo, device=device)
     if workers:

@@ -186,7 +186,7 @@ def _rollout_native(agent, vec, vnorm, rng, T, obs, state, prog, steps):
 
 
 def _rollout_resident(agent, vec, vnorm, rng, T, obs, state, prog, steps):
-    """T steps of the batched worlds (`amot_mj.envs.warp.BatchedVec`) into torch buffers on their
+    """T steps of the batched worlds (`amot_mj.envs.warp_vec.BatchedVec`) into torch buffers on their
     device: observations, actions and rewards never leave it."""
     n, m, E, dev = vec.n, vec.m, vec.n_envs, vec.device
     z = lambda *shape, dtype=torch.float32: torch.zeros(shape, dtype=dtype, device=dev)  # noqa: E731

@@ -9,9 +9,9 @@ from pathlib import Path
 import yaml
 
 from amot_mj.errors import ConfigError
-from amot_mj.io import parse_yaml
 from amot_mj.sweep.schema import SweepSpec
 from amot_mj.sweep.search_spec import check_search, draw_trials  # noqa: F401  (read from here too)
+from amot_mj.yaml_text import parse_yaml
 
 
 def load_sweep(path: str | Path) -> SweepSpec:

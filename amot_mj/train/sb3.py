@@ -14,7 +14,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from amot_mj import seeds, threads
 from amot_mj.io import atomic_write, atomic_write_json, read_json
 from amot_mj.locks import holds_run
-from amot_mj.policies.io import export_sb3_policy, safe_sb3_load
+from amot_mj.policies.io import export_sb3_policy
+from amot_mj.policies.sb3_checkpoints import safe_sb3_load
 from amot_mj.runtime.progress import ProgressLog, append_validation
 from amot_mj.runtime.run_folders import (
     RunMismatchError,
