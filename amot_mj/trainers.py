@@ -46,7 +46,8 @@ def run_executor(s: ExecutorSettings) -> list[dict]:
     _check_run_folders(s, *run_dirs)  # every k's, before the first one trains
     hyper = {"net_arch": s.net_arch, "learning_rate": s.learning_rate}
     if s.bc_steps:
-        hyper.update(bc_steps=s.bc_steps, bc_epochs=s.bc_epochs, bc_noise=s.bc_noise)
+        hyper.update(bc_steps=s.bc_steps, bc_epochs=s.bc_epochs, bc_noise=s.bc_noise,
+                     **_cloning(s))
         if s.bc_centre != "mean":  # the default stays out of hyper: earlier runs resume unchanged
             hyper["bc_centre"] = s.bc_centre
     out = []
@@ -89,7 +90,7 @@ def run_coordinator(s: CoordinatorSettings) -> dict:
     if s.credit != "joint":
         hyper["credit"] = s.credit
     if s.bc_decisions:
-        hyper.update(bc_decisions=s.bc_decisions, bc_epochs=s.bc_epochs)
+        hyper.update(bc_decisions=s.bc_decisions, bc_epochs=s.bc_epochs, **_cloning(s))
     with hold_run(run_dir):  # one writer, until summary.json is written
         from amot_mj.train.phases import summary_line, train_coordinator, write_summary
 
@@ -136,6 +137,12 @@ def run_marl(s: MARLSettings) -> dict:
     return res
 
 
+def _cloning(s) -> dict:
+    """The stopping rule's and the before-RL report's settings, passed the same way to every
+    cloner (`amot_mj.train.cloning`)."""
+    return {"bc_patience": s.bc_patience, "bc_eval_episodes": s.bc_eval_episodes}
+
+
 def _check_run_folders(s, *run_dirs: Path) -> None:
     """Before torch is imported or anything is built: ``--runs-dir`` takes files, and each run
     folder is new (or, with ``--resume``, holds a run); what `prepare_run` checks again."""
@@ -156,7 +163,7 @@ def _train_marl(s: MARLSettings, cfg, run_dir: Path, common: dict) -> dict:
         if s.ent_coef is not None:
             lrs["ent_coef"] = s.ent_coef
         if s.bc_steps:
-            lrs.update(bc_steps=s.bc_steps, bc_epochs=s.bc_epochs)
+            lrs.update(bc_steps=s.bc_steps, bc_epochs=s.bc_epochs, **_cloning(s))
         res = train_mappo(cfg, run_dir, MAPPOConfig(**common, **lrs), s.resume, s.progress,
                           s.stop_after, backend=s.backend, device=s.device, workers=s.workers,
                           batch=s.batch)

@@ -85,7 +85,7 @@ def test_behaviour_cloning_learns_the_oracle_assignment():
     before = (model.policy.predict(obs, deterministic=True)[0] == act).mean()
     v0 = float(((model.policy.predict_values(torch.as_tensor(obs)).flatten().detach().numpy()
                   - ret) ** 2).mean())
-    losses = behaviour_clone(model.policy, obs, act, ret, epochs=30, lr=3e-3)["policy"]
+    losses = behaviour_clone(model.policy, obs, act, ret, epochs=30, lr=3e-3, patience=30)["policy"]
     after = (model.policy.predict(obs, deterministic=True)[0] == act).mean()
     v1 = float(((model.policy.predict_values(torch.as_tensor(obs)).flatten().detach().numpy()
                   - ret) ** 2).mean())

@@ -32,6 +32,7 @@ from amot_mj.marl.common import (
 )
 from amot_mj.policies.networks import MAPPOActor, MAPPOPolicy, mlp
 from amot_mj.runtime.stop import stop_requested
+from amot_mj.train.cloning import BC_EVAL_EPISODES, BC_MAX_EPOCHS, BC_PATIENCE
 
 __all__ = ["MAPPOAgent", "MAPPOConfig", "MAPPOPolicy", "train_mappo"]
 
@@ -58,16 +59,20 @@ class MAPPOConfig:
     eval_every: int = 0  # control steps between best-checkpoint validations (0: none)
     eval_episodes: int = 10
     bc_steps: int = 0  # demonstration control steps of the scripted policy (counted)
-    bc_epochs: int = 20
+    bc_epochs: int = BC_MAX_EPOCHS  # the most; cloning stops when the held-out loss stops falling
+    bc_patience: int = BC_PATIENCE  # epochs without a fall of the held-out loss
+    bc_eval_episodes: int = BC_EVAL_EPISODES  # before-RL report of clone and teacher (0: none)
     bc_lr: float = 1e-3
     bc_noise: float = 0.3  # chance that a camera executes a random action (label: the teacher's)
 
     def __post_init__(self):
         check_fields(self, counts=("total_steps", "n_envs", "rollout", "epochs", "minibatches",
-                                   "hidden", "checkpoint_every", "eval_episodes", "bc_epochs"),
+                                   "hidden", "checkpoint_every", "eval_episodes", "bc_epochs",
+                                   "bc_patience"),
                      open_unit=("lr", "bc_lr", "clip"), unit=("gamma", "gae_lambda"),
                      fractions=("ent_coef", "bc_noise"),
-                     nonnegative=("vf_coef", "max_grad_norm", "eval_every", "bc_steps"))
+                     nonnegative=("vf_coef", "max_grad_norm", "eval_every", "bc_steps",
+                                  "bc_eval_episodes"))
         if self.minibatches > self.rollout * self.n_envs:
             raise ConfigError(f"MAPPOConfig.minibatches = {self.minibatches} exceeds the "
                               f"{self.rollout * self.n_envs} samples of a rollout (rollout x "
@@ -248,42 +253,6 @@ def _ppo_update(agent, opt, hp: MAPPOConfig, vnorm: RunningNorm, b: dict, rng, d
             "train/entropy": ent.item()}
 
 
-def imitate(cfg: Config, agent: MAPPOAgent, vnorm: RunningNorm, hp: MAPPOConfig) -> dict:
-    """Behaviour cloning of the ``scripted`` policy before PPO (``mappo_bc``): the shared actor
-    learns the teacher's actions on ``hp.bc_steps`` demonstration control steps, and the critic
-    is warmed up on the demonstrations' discounted team returns (the value normalisation starts
-    from their statistics), as the hierarchy's imitation variant fits its value head."""
-    from amot_mj.train.imitation import collect_scripted_team_steps
-
-    obs, state, act, ret = collect_scripted_team_steps(cfg, hp.bc_steps, hp.seed, hp.gamma,
-                                                       hp.bc_noise)
-    vnorm.update(ret)
-    target = (ret - vnorm.mean) / vnorm.std
-    gen = torch.Generator().manual_seed(hp.seed)
-    opt = torch.optim.Adam(agent.parameters(), lr=hp.bc_lr)
-    x, s = torch.as_tensor(obs), torch.as_tensor(state)
-    y, v = torch.as_tensor(act), torch.as_tensor(target, dtype=torch.float32)
-    losses, mses = [], []
-    for _ in range(hp.bc_epochs):
-        perm = torch.randperm(len(x), generator=gen)
-        nll_sum = mse_sum = 0.0
-        for i in range(0, len(x), 256):
-            idx = perm[i:i + 256]
-            nll = -_log_prob(agent.logits(x[idx]), y[idx]).mean()
-            mse = ((agent.value(s[idx]) - v[idx]) ** 2).mean()
-            loss = nll + 0.5 * mse
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            nll_sum += nll.item() * len(idx)
-            mse_sum += mse.item() * len(idx)
-        losses.append(nll_sum / len(x))
-        mses.append(mse_sum / len(x))
-    return {"bc_steps": hp.bc_steps, "bc_env_steps": hp.bc_steps, "teacher": "scripted",
-            "bc_loss_first": losses[0], "bc_loss_last": losses[-1],
-            "bc_value_mse_first": mses[0], "bc_value_mse_last": mses[-1]}
-
-
 @holds_run
 def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = False,
                 progress: bool = True, stop_after: int | None = None, backend: str = "native",
@@ -311,7 +280,7 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
     Returns:
         The summary: ``num_timesteps``, ``env_steps``, ``new_steps``, ``wall_s``,
         ``steps_per_s``, ``recent_vdm2c``, ``best_score`` (the best validation VDM2C), and
-        ``bc_env_steps`` with imitation.
+        ``bc_env_steps`` and ``bc`` (the cloning record, ``bc.json``) with imitation.
     """
     run_dir, ckpt, vec = begin_training("mappo", cfg, run_dir, hp, resume,
                                         ("agent", "optimizer", "value_norm", "rng"),
@@ -339,7 +308,9 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
                                                  for k, v in agent.actor.state_dict().items()}})
     if ckpt is None and hp.bc_steps:
         t_init = time.perf_counter()
-        init = imitate(cfg, agent, vnorm, hp)
+        from amot_mj.marl.mappo_imitation import imitate
+
+        init = imitate(cfg, agent, vnorm, hp, run_dir)
         steps = hp.bc_steps  # the demonstrations count toward the budget
         wall0 = init["init_wall_s"] = time.perf_counter() - t_init  # counted in the wall time
         atomic_write_json(run_dir / "init.json", init)
@@ -378,5 +349,9 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
     res = finish_training("mappo", cfg, run_dir, hp, prog, vec, {"actor": actor}, steps, new)
     if hp.bc_steps:
         res["bc_env_steps"] = hp.bc_steps
+        if (run_dir / "bc.json").is_file():  # the cloning record, resumed runs' too
+            from amot_mj.io import read_json
+
+            res["bc"] = read_json(run_dir / "bc.json", "cloning record")
     res["best_score"] = validate.best
     return res

@@ -246,13 +246,30 @@ def _without_new_defaults(saved: dict, meta: dict) -> dict:
     return {**meta, "config": {k: v for k, v in cfg.items() if k not in new}} if new else meta
 
 
+CLONING_ONLY = ("bc_epochs", "bc_patience", "bc_eval_episodes")  # the cloning phase's alone
+
+
+def _without_cloning_settings(saved: dict, meta: dict) -> dict:
+    """``meta`` with the settings of the cloning phase alone (`CLONING_ONLY`, in ``hyper`` or
+    ``hp``) as ``saved`` holds them: a resume never repeats the cloning, so they cannot change
+    the rest of the run and do not block resuming it."""
+    out = dict(meta)
+    for section in ("hyper", "hp"):
+        old, new = saved.get(section), meta.get(section)
+        if isinstance(old, dict) and isinstance(new, dict):
+            kept = {k: v for k, v in new.items() if k not in CLONING_ONLY}
+            out[section] = {**kept, **{k: old[k] for k in CLONING_ONLY if k in old}}
+    return out
+
+
 def prepare_run(run_dir: Path, meta: dict, resume: bool,
                 checkpoint: str = "latest.zip") -> Path | None:
     """Create the run folder or check it for resuming.
 
     A fresh run writes ``meta`` to ``config.json`` and refuses to overwrite an existing one; a
     resumed run must match the saved ``config.json`` (its ``total_steps`` aside; config fields
-    newer than the run, at their defaults, aside too).
+    newer than the run, at their defaults, aside too; and the settings of the cloning phase
+    alone, `CLONING_ONLY`, which a resume never repeats).
 
     Args:
         run_dir: The run folder.
@@ -275,7 +292,7 @@ def prepare_run(run_dir: Path, meta: dict, resume: bool,
     if resume:
         saved = read_json(cfg_file, "run config", (), "start a new run with another --run-name")
         meta = json.loads(json.dumps(meta))  # tuples -> lists, as saved
-        meta = _without_new_defaults(saved, meta)
+        meta = _without_cloning_settings(saved, _without_new_defaults(saved, meta))
         diff = {k: (saved.get(k), meta.get(k)) for k in set(saved) | set(meta)
                 if k not in ("total_steps",) and saved.get(k) != meta.get(k)}
         if diff:

@@ -17,6 +17,10 @@ PPO trains it as usual (a warm start; the cloned policy is a best-model candidat
   teacher's (noise injection, as in DART), so the clone sees the states its own errors lead to.
   Every demonstration step counts toward the executor's budget.
 
+Every cloner stops by the same rule (`amot_mj.train.cloning`): the last 10% of the
+demonstrations are held out, cloning stops when their loss stops falling, the best held-out
+epoch's weights are kept, and the clone is scored beside its teacher before RL (``bc.json``).
+
 Demonstrations are drawn on training episodes of the run's own seed block (`amot_mj.seeds`,
 indices from ``BC_INDEX`` up, disjoint from the PPO copies' resets). Besides the actions, the
 value head is fitted to the demonstrations' discounted returns, so PPO starts with a critic
@@ -30,6 +34,7 @@ import torch
 
 from amot_mj import seeds
 from amot_mj.policies.oracle import OracleSolver
+from amot_mj.train.cloning import BC_MAX_EPOCHS, BC_PATIENCE
 
 BC_INDEX = 2 ** 39  # seed-block offset of the demonstration episodes
 
@@ -198,52 +203,69 @@ def discounted_returns(rewards: np.ndarray, ends: np.ndarray, gamma: float) -> n
 
 
 def behaviour_clone(policy, obs: np.ndarray, actions: np.ndarray, returns: np.ndarray | None = None,
-                    epochs: int = 20, batch_size: int = 256, lr: float = 1e-3, seed: int = 0,
-                    value_coef: float = 0.5) -> dict:
+                    epochs: int = BC_MAX_EPOCHS, batch_size: int = 256, lr: float = 1e-3,
+                    seed: int = 0, value_coef: float = 0.5, patience: int = BC_PATIENCE) -> dict:
     """Maximise the log-likelihood of ``actions`` under an SB3 ActorCriticPolicy (Discrete or
     MultiBinary actions) and, given ``returns``, fit its value head to them (MSE x
-    ``value_coef``), with Adam; the policy is left in eval mode.
+    ``value_coef``), with Adam, under the stopping rule of every cloner
+    (`amot_mj.train.cloning.clone_until_converged`: the last 10% of the demonstrations held
+    out, the best held-out epoch's weights kept); the policy is left in eval mode.
 
     Args:
         policy: The SB3 ActorCriticPolicy (``model.policy``), trained in place.
-        obs: (N, d) float32 observations.
+        obs: (N, d) float32 observations, in the order they were recorded.
         actions: The teacher's labels: (N,) int for Discrete, (N, nm) 0/1 for MultiBinary.
         returns: (N,) discounted returns for the value head; None: the value head is not
             fitted.
-        epochs: Passes over the demonstrations.
+        epochs: The most passes over the training part.
         batch_size: Minibatch size.
         lr: Adam's learning rate.
         seed: Seeds the minibatch shuffling.
         value_coef: Weight of the value MSE in the loss.
+        patience: Epochs without a fall of the held-out loss before cloning stops.
 
     Returns:
-        The mean per-epoch losses: ``{"policy": [NLL...], "value": [MSE...]}`` (``value``
-        empty without returns).
+        The cloning record (`clone_until_converged`'s, with ``demonstrations``,
+        ``train_samples`` and ``heldout_samples``), and the per-epoch training losses as
+        ``policy`` (NLL) and ``value`` (MSE; empty without returns).
     """
+    from amot_mj.train import cloning
+
     gen = torch.Generator().manual_seed(seed)
     opt = torch.optim.Adam(policy.parameters(), lr=lr)
+    cut = cloning.holdout_split(len(obs))
     x = torch.as_tensor(obs)
     y = torch.as_tensor(actions, dtype=torch.int64 if actions.ndim == 1 else torch.float32)
     ret = None if returns is None else torch.as_tensor(returns, dtype=torch.float32)
-    out = {"policy": [], "value": []}
-    policy.set_training_mode(True)
-    for _ in range(epochs):
-        perm = torch.randperm(len(x), generator=gen)
-        nll = mse = 0.0
-        for s in range(0, len(x), batch_size):
+
+    def losses(idx):
+        values, log_prob, _ = policy.evaluate_actions(x[idx], y[idx])
+        nll = -log_prob.mean()
+        mse = None if ret is None else torch.nn.functional.mse_loss(values.flatten(), ret[idx])
+        return nll, mse
+
+    def train_epoch():
+        policy.set_training_mode(True)
+        perm = torch.randperm(cut, generator=gen)
+        nll_sum = mse_sum = 0.0
+        for s in range(0, cut, batch_size):
             idx = perm[s:s + batch_size]
-            values, log_prob, _ = policy.evaluate_actions(x[idx], y[idx])
-            loss = -log_prob.mean()
-            nll += loss.item() * len(idx)
-            if ret is not None:
-                v_loss = torch.nn.functional.mse_loss(values.flatten(), ret[idx])
-                mse += v_loss.item() * len(idx)
-                loss = loss + value_coef * v_loss
+            nll, mse = losses(idx)
+            loss = nll if mse is None else nll + value_coef * mse
+            nll_sum += nll.item() * len(idx)
+            mse_sum += 0.0 if mse is None else mse.item() * len(idx)
             opt.zero_grad()
             loss.backward()
             opt.step()
-        out["policy"].append(nll / len(x))
-        if ret is not None:
-            out["value"].append(mse / len(x))
+        return nll_sum / cut, None if ret is None else mse_sum / cut
+
+    def heldout_loss():
+        policy.set_training_mode(False)
+        nll, mse = losses(torch.arange(cut, len(x)))
+        return nll.item(), None if mse is None else mse.item()
+
+    rec = cloning.clone_until_converged(policy, train_epoch, heldout_loss, epochs, patience)
     policy.set_training_mode(False)
-    return out
+    return {**rec, "demonstrations": len(x), "train_samples": cut,
+            "heldout_samples": len(x) - cut, "policy": rec["train_loss"],
+            "value": rec["train_value_mse"]}

@@ -57,8 +57,9 @@ def train_executor(cfg: Config, k: int, run_dir: Path, total_steps: int, algo: s
         n_envs: Environment copies.
         seed: The training seed.
         hyper: Hyperparameters over the defaults (net_arch [64, 64], n_steps and batch_size
-            256): SB3's, and ``bc_steps``, ``bc_epochs``, ``bc_lr``, ``bc_noise``,
-            ``bc_centre`` for a warm start cloning the scripted tracker (PPO only).
+            256): SB3's, and ``bc_steps``, ``bc_epochs`` (the most), ``bc_patience``,
+            ``bc_eval_episodes``, ``bc_lr``, ``bc_noise``, ``bc_centre`` for a warm start
+            cloning the scripted tracker (PPO only; `clone_sb3`).
         eval_episodes: Validation episodes per best-model evaluation.
         batch: The copies in this process step as one batch (`ExecutorVecEnv`; the same
             numbers as DummyVecEnv, its env steps about 2x faster, the run about 1.5x); False:
@@ -82,15 +83,19 @@ def train_executor(cfg: Config, k: int, run_dir: Path, total_steps: int, algo: s
 
     def imitate(model) -> dict:
         """Behaviour cloning of the scripted tracker before PPO (fresh runs only)."""
-        from amot_mj.train.imitation import behaviour_clone, collect_scripted_executor_steps
+        from amot_mj.control import ScriptedExecutor
+        from amot_mj.train.imitation import collect_scripted_executor_steps
 
-        obs, act, ret = collect_scripted_executor_steps(
+        centre = hyper.get("bc_centre", "mean")
+        demos = collect_scripted_executor_steps(
             cfg, k, bc, seed, gamma=float(hyper.get("gamma", 0.95)),
-            noise=float(hyper.get("bc_noise", 0.3)), centre=hyper.get("bc_centre", "mean"))
-        losses = behaviour_clone(model.policy, obs, act, ret,
-                                 epochs=int(hyper.get("bc_epochs", 20)),
-                                 lr=float(hyper.get("bc_lr", 1e-3)), seed=seed)
-        return {"bc_steps": bc, "bc_env_steps": bc, **loss_record(losses)}
+            noise=float(hyper.get("bc_noise", 0.3)), centre=centre)
+        tracker, everything = ScriptedExecutor(cfg, centre), np.ones((1, k), dtype=bool)
+        teacher = (f"the scripted tracker (centre {centre})", lambda env: (
+            lambda obs: int(tracker.act(obs.reshape(1, k, 3), everything)[0])))
+        rec = clone_sb3(model, demos, hyper, seed, float(hyper.get("bc_lr", 1e-3)), run_dir,
+                        lambda: ExecutorEnv(cfg, k), teacher)
+        return {"bc_steps": bc, "bc_env_steps": bc, **rec}
 
     return train_sb3(make_env=lambda: ExecutorEnv(cfg, k), run_dir=run_dir, meta=meta, algo=algo,
                      total_steps=total_steps, n_envs=n_envs, seed=seed,
@@ -124,8 +129,9 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
         seed: The training seed.
         hyper: Hyperparameters over the defaults (the pairwise policy, n_steps and batch_size
             128, no entropy bonus): SB3's, and ``policy`` (``"pairwise"`` or ``"mlp"``),
-            ``mask_range``, ``credit`` (``"joint"`` or ``"per-target"``), ``bc_decisions`` and
-            ``bc_epochs`` for a warm start cloning the Oracle's assignment.
+            ``mask_range``, ``credit`` (``"joint"`` or ``"per-target"``), ``bc_decisions``,
+            ``bc_epochs`` (the most), ``bc_patience`` and ``bc_eval_episodes`` for a warm start
+            cloning the Oracle's assignment (`clone_sb3`).
         eval_episodes: Validation episodes per best-model evaluation (scored by VDM2C).
         batch: The in-process copies' simulations step as one batch (`CoordinatorVecEnv`; the
             same numbers as DummyVecEnv); False: one by one.
@@ -154,15 +160,22 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
 
     def imitate(model) -> dict:
         """Behaviour cloning of the Oracle's assignment before PPO (fresh runs only)."""
-        from amot_mj.train.imitation import behaviour_clone, collect_oracle_decisions
+        from amot_mj.policies.oracle import OracleSolver
+        from amot_mj.train.imitation import collect_oracle_decisions
 
-        obs, act, ret = collect_oracle_decisions(cfg, bank, bc, seed,
-                                                 gamma=float(hyper.get("gamma", 0.95)))
-        losses = behaviour_clone(model.policy, obs, act, ret,
-                                 epochs=int(hyper.get("bc_epochs", 20)),
-                                 lr=float(hyper.get("learning_rate", 3e-4)), seed=seed)
-        return {"bc_decisions": bc, "bc_env_steps": bc * cfg.coordinator_period,
-                **loss_record(losses)}
+        def oracle(env):
+            solver = OracleSolver(env.sim)
+
+            def act(obs):
+                solver.solve(env.sim.target_pos.copy())
+                return solver.last_assignment.reshape(-1).astype(np.int8)
+            return act
+
+        demos = collect_oracle_decisions(cfg, bank, bc, seed, gamma=float(hyper.get("gamma", 0.95)))
+        rec = clone_sb3(model, demos, hyper, seed, float(hyper.get("learning_rate", 3e-4)),
+                        run_dir, lambda: CoordinatorEnv(cfg, bank),
+                        ("the Oracle's assignment (the frozen executors tracking it)", oracle))
+        return {"bc_decisions": bc, "bc_env_steps": bc * cfg.coordinator_period, **rec}
 
     credit = hyper.pop("credit", "joint")
     if credit == "per-target":
@@ -191,8 +204,56 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
     return res
 
 
+def clone_sb3(model, demos, hyper: dict, seed: int, lr: float, run_dir: Path, make_env,
+              teacher) -> dict:
+    """Clone a teacher into an SB3 model under the stopping rule of every cloner
+    (`amot_mj.train.imitation.behaviour_clone`), score the clone and the teacher before RL on
+    the same validation episodes, and write the record to ``<run_dir>/bc.json``.
+
+    Args:
+        model: The fresh SB3 PPO model.
+        demos: (observations, teacher actions, discounted returns).
+        hyper: The run's hyperparameters: ``bc_epochs`` (the most), ``bc_patience`` and
+            ``bc_eval_episodes`` (0: no before-RL report) where given.
+        seed: Seeds the minibatch shuffling.
+        lr: Adam's learning rate.
+        run_dir: The run folder.
+        make_env: Builds the env the clone and the teacher are scored on.
+        teacher: (what the teacher is, in words; ``act_on(env) -> act(obs) -> action``).
+
+    Returns:
+        For ``init.json`` and the summary: `loss_record`'s first and last losses,
+        ``bc_epochs_run``, ``bc_epoch_kept`` and ``bc``, the whole record.
+    """
+    from amot_mj.train import cloning
+    from amot_mj.train.imitation import behaviour_clone
+
+    obs, act, ret = demos
+    rec = behaviour_clone(model.policy, obs, act, ret,
+                          epochs=int(hyper.get("bc_epochs", cloning.BC_MAX_EPOCHS)), lr=lr,
+                          seed=seed, patience=int(hyper.get("bc_patience", cloning.BC_PATIENCE)))
+    episodes = int(hyper.get("bc_eval_episodes", cloning.BC_EVAL_EPISODES))
+    report = None
+    if episodes:
+        ep, env = cloning.validation_seeds(episodes), make_env()
+        clone = cloning.episode_vdm2c(env, lambda o: model.predict(o, deterministic=True)[0], ep)
+        taught = cloning.episode_vdm2c(env, teacher[1](env), ep)
+        report = cloning.before_rl(clone, taught, teacher[0], ep)
+    record = {**{k: rec[k] for k in cloning.RECORD_FIELDS if k in rec}, "before_rl": report}
+    cloning.write_record(run_dir, record)
+    return {**loss_record(rec), "bc_epochs_run": rec["epochs_run"],
+            "bc_epoch_kept": rec["epoch_kept"], "bc": record}
+
+
 def loss_record(losses: dict) -> dict:
-    """First and last epoch of behaviour cloning's policy NLL and value MSE (for init.json)."""
+    """First and last epoch of behaviour cloning's policy NLL and value MSE (for init.json).
+
+    Args:
+        losses: The per-epoch training losses, ``policy`` and ``value``.
+
+    Returns:
+        ``bc_loss_first``, ``bc_loss_last``, ``bc_value_mse_first``, ``bc_value_mse_last``.
+    """
     return {"bc_loss_first": losses["policy"][0], "bc_loss_last": losses["policy"][-1],
             "bc_value_mse_first": losses["value"][0], "bc_value_mse_last": losses["value"][-1]}
 

@@ -58,7 +58,14 @@ class ExecutorSettings:
     learning_rate: float = arg(3e-4, "Adam learning rate of PPO (or DQN)")
     bc_steps: int = arg(0, "warm start: first imitate the scripted tracker on this many "
                         "demonstration steps (they count toward the budget), then PPO")
-    bc_epochs: int = arg(20, "behaviour-cloning epochs over the demonstrations")
+    bc_epochs: int = arg(200, "the most behaviour-cloning epochs over the demonstrations; "
+                         "cloning stops earlier once the held-out loss stops falling "
+                         "(--bc-patience)")
+    bc_patience: int = arg(5, "stop cloning after this many epochs in a row in which the cloning "
+                           "loss on the held-out demonstrations (the last tenth) fell by less "
+                           "than a relative 1e-3; the best epoch's weights are kept")
+    bc_eval_episodes: int = arg(10, "validation episodes that score the clone beside its teacher "
+                                "before RL (bc.json); 0: none")
     bc_centre: str = arg("mean", "what the cloned tracker centres: the targets' mean (the "
                          "scripted tracker) or their midrange (keeps the outermost in view)",
                          choices=("mean", "midrange"))
@@ -97,6 +104,7 @@ class ExecutorSettings:
             raise UsageError("--bc-steps needs --algo ppo (an actor-critic policy)")
         check_range("bc_steps", self.bc_steps, 0, 10_000_000)
         check_range("bc_epochs", self.bc_epochs, 1, 1000)
+        _check_cloning(self)
         from amot_mj.control import CENTRES
 
         if self.bc_centre not in CENTRES:
@@ -154,7 +162,14 @@ class CoordinatorSettings:
     ent_coef: float = arg(0.0, "PPO entropy bonus")
     bc_decisions: int = arg(0, "variant: first imitate the Oracle's assignment on this many "
                             "decisions (behaviour cloning), then PPO; 0 = the paper's recipe")
-    bc_epochs: int = arg(20, "behaviour-cloning epochs over the demonstrations")
+    bc_epochs: int = arg(200, "the most behaviour-cloning epochs over the demonstrations; "
+                         "cloning stops earlier once the held-out loss stops falling "
+                         "(--bc-patience)")
+    bc_patience: int = arg(5, "stop cloning after this many epochs in a row in which the cloning "
+                           "loss on the held-out demonstrations (the last tenth) fell by less "
+                           "than a relative 1e-3; the best epoch's weights are kept")
+    bc_eval_episodes: int = arg(10, "validation episodes that score the clone beside its teacher "
+                                "before RL (bc.json); 0: none")
     resume: bool = arg(False, "continue an interrupted run from its latest checkpoint")
     progress: bool = arg(True, "show a progress bar")
     stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)",
@@ -186,6 +201,7 @@ class CoordinatorSettings:
                              f"{self.gamma} and --ent-coef {self.ent_coef} in [0, 1]")
         check_range("bc_decisions", self.bc_decisions, 0, 10_000_000)
         check_range("bc_epochs", self.bc_epochs, 1, 1000)
+        _check_cloning(self)
         _check_workers(self.workers, self.n_envs)
         if self.credit not in ("joint", "per-target"):
             raise UsageError(f"--credit {self.credit!r} is not joint or per-target")
@@ -226,7 +242,14 @@ class MARLSettings:
     bc_steps: int = arg(0, "MAPPO + imitation: first clone the scripted policy (pair rule + "
                         "midrange tracker) on this many demonstration control steps, counted in "
                         "--total-steps; 0 = plain MAPPO")
-    bc_epochs: int = arg(20, "behaviour-cloning epochs over the demonstrations")
+    bc_epochs: int = arg(200, "the most behaviour-cloning epochs over the demonstrations; "
+                         "cloning stops earlier once the held-out loss stops falling "
+                         "(--bc-patience)")
+    bc_patience: int = arg(5, "stop cloning after this many epochs in a row in which the cloning "
+                           "loss on the held-out demonstrations (the last tenth) fell by less "
+                           "than a relative 1e-3; the best epoch's weights are kept")
+    bc_eval_episodes: int = arg(10, "validation episodes that score the clone beside its teacher "
+                                "before RL (bc.json); 0: none")
     seed: int = arg(0, "training seed")
     checkpoint_every: int = arg(50_000, "steps between atomic checkpoints")
     backend: str = arg("native", "native (MultiCameraEnv copies) or warp (MuJoCo Warp worlds; "
@@ -287,6 +310,7 @@ class MARLSettings:
             raise UsageError(f"--gamma {self.gamma!r} must be in (0, 1)")
         check_range("eval_episodes", self.eval_episodes, 1, 1000)
         check_range("bc_epochs", self.bc_epochs, 1, 10_000)
+        _check_cloning(self)
         if self.bc_steps and (self.algo != "mappo" or self.backend != "native"):
             raise UsageError("--bc-steps clones the scripted policy into MAPPO (native backend) "
                              "only")
@@ -296,6 +320,12 @@ class MARLSettings:
 
 SETTINGS = {"train_executor": ExecutorSettings, "train_coordinator": CoordinatorSettings,
             "train_marl": MARLSettings}
+
+
+def _check_cloning(s) -> None:
+    """The stopping rule's and the before-RL report's settings, the same for every cloner."""
+    check_range("bc_patience", s.bc_patience, 1, 1000)
+    check_range("bc_eval_episodes", s.bc_eval_episodes, 0, 1000)
 
 
 def _check_workers(workers: int, n_envs: int) -> None:
