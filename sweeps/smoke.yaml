@@ -18,7 +18,8 @@ methods:
     args: {n_envs: 2, hidden: 8, checkpoint_every: 200}
   mappo_bc:
     total_steps: match   # the same, its demonstrations counted
-    args: {n_envs: 2, hidden: 8, checkpoint_every: 200, bc_steps: 100, bc_epochs: 2}
+    args: {n_envs: 2, hidden: 8, checkpoint_every: 200, bc_steps: 100, bc_epochs: 2,
+           bc_eval_episodes: 1}
 validation: {every: 200, episodes: 1}   # every method's best checkpoint, the same cadence
 search:
   presets: [n4m5]

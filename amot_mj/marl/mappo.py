@@ -352,6 +352,7 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
         if (run_dir / "bc.json").is_file():  # the cloning record, resumed runs' too
             from amot_mj.io import read_json
 
-            res["bc"] = read_json(run_dir / "bc.json", "cloning record")
+            bc = res["bc"] = read_json(run_dir / "bc.json", "cloning record")
+            res.update(bc_epochs_run=bc.get("epochs_run"), bc_epoch_kept=bc.get("epoch_kept"))
     res["best_score"] = validate.best
     return res

@@ -153,7 +153,8 @@ def evaluate_runs(spec: SweepSpec, runs_dir, results_dir, episodes: int, val_epi
 
 
 def copy_progress(spec: SweepSpec, runs_dir, results_dir) -> int:
-    """Each run's progress.csv, summary.json, config.json, init.json and validation.csv (search
+    """Each run's progress.csv, summary.json, config.json, init.json, bc.json (its cloning record
+    and before-RL report, `amot_mj.train.cloning`) and validation.csv (search
     trials too) under ``<results>/progress/``, so the tables' and figure's inputs are kept in git
     and the figure is redrawn without runs/ (from a storage URI: downloaded).
 
@@ -171,7 +172,8 @@ def copy_progress(spec: SweepSpec, runs_dir, results_dir) -> int:
     from amot_mj.cluster import Runs
 
     runs = Runs.coerce(runs_dir)
-    patterns = ("progress.csv", "summary.json", "config.json", "init.json", "validation.csv")
+    patterns = ("progress.csv", "summary.json", "config.json", "init.json", "bc.json",
+                "validation.csv")
     n = 0
     if runs.direct:
         runs_root = runs.local / spec.name

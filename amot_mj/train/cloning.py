@@ -32,14 +32,16 @@ from amot_mj import seeds
 from amot_mj.io import atomic_write_json
 
 __all__ = ["BC_EVAL_EPISODES", "BC_MAX_EPOCHS", "BC_PATIENCE", "HOLDOUT", "MIN_REL_IMPROVEMENT",
-           "RECORD_FIELDS", "Stopper", "before_rl", "clone_until_converged", "episode_vdm2c",
-           "holdout_split", "stopping_epochs", "validation_seeds", "write_record"]
+           "RECORD_FIELDS", "TOLERANCE_POINTS", "Stopper", "before_rl", "clone_until_converged",
+           "episode_vdm2c", "holdout_split", "read_records", "report_table", "stopping_epochs",
+           "validation_seeds", "write_record"]
 
 HOLDOUT = 0.1  # share of the demonstrations held out (the last ones)
 MIN_REL_IMPROVEMENT = 1e-3  # a held-out loss this much below the best (relative) is progress
 BC_MAX_EPOCHS = 200  # the most epochs of every cloner
 BC_PATIENCE = 5  # epochs without progress before cloning stops
 BC_EVAL_EPISODES = 10  # validation episodes of the before-RL report (0: none)
+TOLERANCE_POINTS = 1.0  # a clone this close to its teacher (VDM2C percent points) matches it
 # what every cloner's record holds (bc.json, summary.json's ``bc``)
 RECORD_FIELDS = ("rule", "demonstrations", "train_samples", "heldout_samples", "epochs_run",
                  "epoch_kept", "stopped", "train_loss", "heldout_loss", "train_value_mse",
@@ -249,3 +251,62 @@ def write_record(run_dir: Path, record: dict) -> dict:
         raise ValueError(f"cloning record lacks {missing}")
     atomic_write_json(Path(run_dir) / "bc.json", record)
     return record
+
+
+def read_records(root: Path) -> dict[str, dict]:
+    """Every cloning record (``bc.json``) under a folder of runs.
+
+    Args:
+        root: A run folder or a folder of them (searched at any depth).
+
+    Returns:
+        {run folder relative to ``root`` ("." for ``root`` itself): its record}, sorted.
+
+    Raises:
+        FileFormatError: A ``bc.json`` that is not a JSON object.
+    """
+    from amot_mj.io import read_json
+
+    root = Path(root)
+    return {str(f.parent.relative_to(root)): read_json(f, "cloning record")
+            for f in sorted(root.rglob("bc.json"))}
+
+
+def report_table(records: dict[str, dict]) -> str:
+    """The before-RL report: each clone's score beside its teacher's, as a markdown table.
+
+    Args:
+        records: {run name: cloning record}, as `read_records` gives them.
+
+    Returns:
+        The table (run, teacher, epochs kept of run and why cloning stopped, held-out loss at
+        the first and the kept epoch, the clone's and the teacher's mean validation VDM2C in
+        percent, the gap in points and whether it is within `TOLERANCE_POINTS`), then one line
+        counting the clones within it.
+    """
+    from amot_mj.text import plural
+
+    rows = ["| run | teacher | epoch kept / run | held-out loss (epoch 1 -> kept) | clone VDM2C "
+            "| teacher VDM2C | teacher - clone (points) | at most 1 point below |",
+            "|---|---|---|---|---|---|---|---|"]
+    within = scored = 0
+    for name, r in records.items():
+        h, b = r.get("heldout_loss") or [float("nan")], r.get("before_rl")
+        kept = int(r.get("epoch_kept", 0))
+        first, at_kept = h[0], h[kept - 1] if 1 <= kept <= len(h) else float("nan")
+        cells = [name, "-" if b is None else b["teacher"],
+                 f"{kept} / {r.get('epochs_run', '?')} ({r.get('stopped', '?')})",
+                 f"{first:.4f} -> {at_kept:.4f}"]
+        if b is None:
+            cells += ["-", "-", "-", "not scored"]
+        else:
+            ok = b["gap_points"] <= TOLERANCE_POINTS
+            within, scored = within + ok, scored + 1
+            cells += [f"{100 * b['clone_vdm2c']:.2f}", f"{100 * b['teacher_vdm2c']:.2f}",
+                      f"{b['gap_points']:+.2f}", "yes" if ok else "no"]
+        rows.append("| " + " | ".join(cells) + " |")
+    rows.append("")
+    rows.append(f"{within} of {plural(scored, 'scored clone')} within "
+                f"{TOLERANCE_POINTS:g} point of the teacher before RL "
+                f"({plural(len(records), 'cloning record')}).")
+    return "\n".join(rows)
