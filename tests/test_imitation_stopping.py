@@ -65,9 +65,11 @@ def _executor_demos(n=400):
 def test_a_real_cloning_stops_keeps_its_best_epoch_and_repeats_exactly():
     from stable_baselines3 import PPO
 
+    from amot_mj import threads
     from amot_mj.envs import ExecutorEnv
     from amot_mj.train.imitation import behaviour_clone
 
+    threads.for_training()  # one thread, as every trainer clones
     cfg, (obs, act, ret) = _executor_demos()
     records = []
     for _ in range(2):
@@ -112,11 +114,15 @@ def _check_record(run, res, episodes):
     assert b["episodes"] == episodes and b["split"] == "validation"
     assert len(b["clone_per_episode"]) == len(b["teacher_per_episode"]) == episodes
     assert b["seeds"] == [900_000, 900_000 + episodes - 1]
-    assert 0 <= b["clone_vdm2c"] <= 1 and 0 <= b["teacher_vdm2c"] <= 1
-    assert math.isclose(b["gap_points"], 100 * (b["teacher_vdm2c"] - b["clone_vdm2c"]))
-    # the clone scored is the policy the first validation check scores, on the same episodes
-    rows = list(csv.reader((run / "validation.csv").read_text().splitlines()))[1:]
-    assert math.isclose(float(rows[0][1]), b["clone_vdm2c"], rel_tol=1e-6), (run, rows[0], b)
+    assert math.isclose(b["gap_points"], 100 * (b["teacher_score"] - b["clone_score"]))
+    # the clone scored is the policy the first validation check scores, on the same episodes:
+    # an executor by its reward (one camera has no VDM2C), the others by VDM2C
+    if b["metric"] == "reward":
+        first = json.loads((run / "init.json").read_text())["init_eval_score"]
+    else:
+        assert b["metric"] == "vdm2c" and 0 <= b["teacher_score"] <= 1
+        first = float(list(csv.reader((run / "validation.csv").read_text().splitlines()))[1][1])
+    assert math.isclose(first, b["clone_score"], rel_tol=1e-6), (run, first, b)
     return rec
 
 
@@ -161,6 +167,32 @@ def test_every_cloner_stops_by_the_rule_and_reports_clone_beside_teacher(tmp_pat
 
     table = report_table(read_records(tmp_path))
     assert table.count("\n| ") == 3 and "of 3 scored clones within 1 point" in table
+    assert "| ex | the scripted tracker" in table and "reward x 100" in table
+    out = tmp_path / "before_rl.md"
+    assert _script("clone_report").main(["--runs-dir", str(tmp_path), "--out", str(out)]) == table
+    assert out.read_text() == table + "\n"
+
+
+def _script(name):
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"script_{name}", path)
+    mod = sys.modules[spec.name] = importlib.util.module_from_spec(spec)  # for its dataclass
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_limits_of_the_team_clone_are_measured_by_one_script(capsys):
+    """scripts/clone_limits.py: the scripted team policy cloned from three inputs, each under
+    the stopping rule (tiny here; the docs give its numbers at 20,000 steps)."""
+    out = _script("clone_limits").main(["--steps", "60", "--hidden", "4"])
+    assert list(out["clones"]) == ["local", "local+assignment", "global"]
+    for r in out["clones"].values():
+        assert 1 <= r["epoch_kept"] <= r["epochs_run"] and 0 <= r["heldout_agreement"] <= 1
+    assert "held-out NLL" in capsys.readouterr().out
 
 
 def test_the_settings_carry_the_same_rule_to_every_cloner():

@@ -62,7 +62,7 @@ def _before_rl(cfg, agent, episodes: int) -> dict:
     taught = team_vdm2c(env, teacher.act, ep, on_reset=lambda s: teacher.reset(seed=s))
     env.close()
     agent.train()
-    return cloning.before_rl(scores, taught, TEACHER, ep)
+    return cloning.before_rl(scores, taught, TEACHER, ep, "vdm2c")
 
 
 def imitate(cfg, agent, vnorm, hp, run_dir: Path) -> dict:

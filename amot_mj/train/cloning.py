@@ -33,8 +33,8 @@ from amot_mj.io import atomic_write_json
 
 __all__ = ["BC_EVAL_EPISODES", "BC_MAX_EPOCHS", "BC_PATIENCE", "HOLDOUT", "MIN_REL_IMPROVEMENT",
            "RECORD_FIELDS", "TOLERANCE_POINTS", "Stopper", "before_rl", "clone_until_converged",
-           "episode_vdm2c", "holdout_split", "read_records", "report_table", "stopping_epochs",
-           "validation_seeds", "write_record"]
+           "episode_means", "holdout_split", "read_records", "report_table", "stopping_epochs",
+           "reward_of", "validation_seeds", "vdm2c_of", "write_record"]
 
 HOLDOUT = 0.1  # share of the demonstrations held out (the last ones)
 MIN_REL_IMPROVEMENT = 1e-3  # a held-out loss this much below the best (relative) is progress
@@ -42,6 +42,7 @@ BC_MAX_EPOCHS = 200  # the most epochs of every cloner
 BC_PATIENCE = 5  # epochs without progress before cloning stops
 BC_EVAL_EPISODES = 10  # validation episodes of the before-RL report (0: none)
 TOLERANCE_POINTS = 1.0  # a clone this close to its teacher (VDM2C percent points) matches it
+SCORES = {"vdm2c": "VDM2C (%)", "reward": "reward x 100 (eq. 3-5)"}  # the report's columns
 # what every cloner's record holds (bc.json, summary.json's ``bc``)
 RECORD_FIELDS = ("rule", "demonstrations", "train_samples", "heldout_samples", "epochs_run",
                  "epoch_kept", "stopped", "train_loss", "heldout_loss", "train_value_mse",
@@ -181,19 +182,47 @@ def validation_seeds(episodes: int) -> list[int]:
     return list(seeds.VALIDATION.check(seeds.VAL_SEED_START, episodes))
 
 
-def episode_vdm2c(env, act, episode_seeds, on_reset=None) -> list[float]:
-    """Mean VDM2C per step of each episode of a gymnasium env (`ExecutorEnv`,
-    `CoordinatorEnv`: ``info["reward_vdm2c"]``, the period's mean, where it is given, else
-    ``info["vdm2c"]``), as the trainers' validation rollouts score them.
+def vdm2c_of(reward: float, info: dict) -> float:
+    """A step's VDM2C from a gymnasium env's ``info`` (`CoordinatorEnv`: ``reward_vdm2c``, the
+    period's mean), as the coordinator's validation rollouts score it.
+
+    Args:
+        reward: The step's reward (unused).
+        info: The step's info.
+
+    Returns:
+        The step's VDM2C, a fraction.
+    """
+    return float(info.get("reward_vdm2c", info["vdm2c"]))
+
+
+def reward_of(reward: float, info: dict) -> float:
+    """A step's reward: an executor's score (eq. 3-5, at most 2 per step; a single camera has no
+    VDM2C, which needs two views), as the executors' validation rollouts score them.
+
+    Args:
+        reward: The step's reward.
+        info: The step's info (unused).
+
+    Returns:
+        ``reward``, a float.
+    """
+    return float(reward)
+
+
+def episode_means(env, act, episode_seeds, on_reset=None, value=vdm2c_of) -> list[float]:
+    """Mean per step of ``value`` over each episode of a gymnasium env (`ExecutorEnv`,
+    `CoordinatorEnv`).
 
     Args:
         env: The env.
         act: ``act(obs) -> action``.
         episode_seeds: The episodes' seeds.
         on_reset: ``on_reset(seed)`` after each reset (a teacher's reset); None: none.
+        value: ``value(reward, info) -> float`` of a step: `vdm2c_of` or `reward_of`.
 
     Returns:
-        One mean VDM2C per episode.
+        One mean per episode.
     """
     out = []
     for s in episode_seeds:
@@ -202,32 +231,37 @@ def episode_vdm2c(env, act, episode_seeds, on_reset=None) -> list[float]:
             on_reset(int(s))
         done, total, steps = False, 0.0, 0
         while not done:
-            obs, _, term, trunc, info = env.step(act(obs))
-            total += float(info.get("reward_vdm2c", info["vdm2c"]))
+            obs, r, term, trunc, info = env.step(act(obs))
+            total += value(r, info)
             steps += 1
             done = term or trunc
         out.append(total / steps)
     return out
 
 
-def before_rl(clone_scores, teacher_scores, teacher: str, episode_seeds) -> dict:
+def before_rl(clone_scores, teacher_scores, teacher: str, episode_seeds,
+              metric: str = "vdm2c") -> dict:
     """The clone's score before RL beside its teacher's, on the same episodes.
 
     Args:
-        clone_scores: The clone's mean VDM2C per episode.
+        clone_scores: The clone's mean score per episode.
         teacher_scores: The teacher's, on the same episodes.
         teacher: What the teacher is, in words.
         episode_seeds: The episodes' seeds.
+        metric: What the scores are: ``"vdm2c"`` (a fraction; the coordinator's and the team's)
+            or ``"reward"`` (an executor's reward per step, eq. 3-5, at most 2).
 
     Returns:
         ``split`` (``"validation"``), ``seeds`` (first, last), ``episodes``, ``teacher``,
-        ``clone_vdm2c`` and ``teacher_vdm2c`` (means, fractions), ``gap_points`` (teacher
-        minus clone, in VDM2C percent points), and both per-episode lists.
+        ``metric``, ``clone_score`` and ``teacher_score`` (means), ``gap_points`` (teacher minus
+        clone, x 100: VDM2C percent points, or hundredths of a reward), and both per-episode
+        lists.
     """
     c, t = np.asarray(clone_scores, float), np.asarray(teacher_scores, float)
     return {"split": "validation", "seeds": [int(episode_seeds[0]), int(episode_seeds[-1])],
-            "episodes": len(c), "teacher": teacher, "clone_vdm2c": float(c.mean()),
-            "teacher_vdm2c": float(t.mean()), "gap_points": float(100 * (t.mean() - c.mean())),
+            "episodes": len(c), "teacher": teacher, "metric": metric,
+            "clone_score": float(c.mean()), "teacher_score": float(t.mean()),
+            "gap_points": float(100 * (t.mean() - c.mean())),
             "clone_per_episode": c.tolist(), "teacher_per_episode": t.tolist()}
 
 
@@ -280,15 +314,16 @@ def report_table(records: dict[str, dict]) -> str:
 
     Returns:
         The table (run, teacher, epochs kept of run and why cloning stopped, held-out loss at
-        the first and the kept epoch, the clone's and the teacher's mean validation VDM2C in
-        percent, the gap in points and whether it is within `TOLERANCE_POINTS`), then one line
-        counting the clones within it.
+        the first and the kept epoch, the score, the clone's and the teacher's mean on the
+        validation episodes x 100 (VDM2C in percent; an executor's reward per step, which has
+        no VDM2C alone), the gap in points and whether the clone is at most
+        `TOLERANCE_POINTS` below), then one line counting the clones within it.
     """
     from amot_mj.text import plural
 
-    rows = ["| run | teacher | epoch kept / run | held-out loss (epoch 1 -> kept) | clone VDM2C "
-            "| teacher VDM2C | teacher - clone (points) | at most 1 point below |",
-            "|---|---|---|---|---|---|---|---|"]
+    rows = ["| run | teacher | epoch kept / run | held-out loss (epoch 1 -> kept) | score | clone "
+            "| teacher | teacher - clone (points) | at most 1 point below |",
+            "|---|---|---|---|---|---|---|---|---|"]
     within = scored = 0
     for name, r in records.items():
         h, b = r.get("heldout_loss") or [float("nan")], r.get("before_rl")
@@ -298,12 +333,13 @@ def report_table(records: dict[str, dict]) -> str:
                  f"{kept} / {r.get('epochs_run', '?')} ({r.get('stopped', '?')})",
                  f"{first:.4f} -> {at_kept:.4f}"]
         if b is None:
-            cells += ["-", "-", "-", "not scored"]
+            cells += ["-", "-", "-", "-", "not scored"]
         else:
             ok = b["gap_points"] <= TOLERANCE_POINTS
             within, scored = within + ok, scored + 1
-            cells += [f"{100 * b['clone_vdm2c']:.2f}", f"{100 * b['teacher_vdm2c']:.2f}",
-                      f"{b['gap_points']:+.2f}", "yes" if ok else "no"]
+            cells += [SCORES.get(b["metric"], b["metric"]), f"{100 * b['clone_score']:.2f}",
+                      f"{100 * b['teacher_score']:.2f}", f"{b['gap_points']:+.2f}",
+                      "yes" if ok else "no"]
         rows.append("| " + " | ".join(cells) + " |")
     rows.append("")
     rows.append(f"{within} of {plural(scored, 'scored clone')} within "

@@ -125,7 +125,8 @@ def collect_scripted_executor_steps(cfg, k: int, n_steps: int, seed: int, gamma:
             discounted_returns(np.array(rew_buf), np.array(end_buf), gamma))
 
 
-def collect_scripted_team_steps(cfg, n_steps: int, seed: int, gamma: float, noise: float = 0.3):
+def collect_scripted_team_steps(cfg, n_steps: int, seed: int, gamma: float, noise: float = 0.3,
+                                assignments: list | None = None):
     """Demonstrations of MultiCameraEnv episodes (no detector noise) where the ``scripted``
     policy acts, each camera executing a uniform random action instead with probability
     ``noise``.
@@ -137,6 +138,8 @@ def collect_scripted_team_steps(cfg, n_steps: int, seed: int, gamma: float, nois
             `BC_INDEX` up.
         gamma: Discount per control step, for the returns.
         noise: Probability in [0, 1) that a camera executes a uniform random action.
+        assignments: A list that receives the teacher's (n, m) bool assignment of every
+            recorded step (what its tracker followed); None: not recorded.
 
     Returns:
         (obs (N, n, 3m) float32 local observations, state (N, 3nm) float32, teacher actions
@@ -165,6 +168,8 @@ def collect_scripted_team_steps(cfg, n_steps: int, seed: int, gamma: float, nois
     obs = reset()
     while len(obs_buf) < n_steps:
         label = teacher.act(obs)
+        if assignments is not None:
+            assignments.append(teacher.assignment().copy())
         a = np.array([int(label[x]) for x in agents], dtype=np.int64)
         obs_buf.append(env.rp.reshape(n, -1).copy())
         state_buf.append(env.rp.reshape(-1).copy())

@@ -94,7 +94,7 @@ def train_executor(cfg: Config, k: int, run_dir: Path, total_steps: int, algo: s
         teacher = (f"the scripted tracker (centre {centre})", lambda env: (
             lambda obs: int(tracker.act(obs.reshape(1, k, 3), everything)[0])))
         rec = clone_sb3(model, demos, hyper, seed, float(hyper.get("bc_lr", 1e-3)), run_dir,
-                        lambda: ExecutorEnv(cfg, k), teacher)
+                        lambda: ExecutorEnv(cfg, k), teacher, metric="reward")
         return {"bc_steps": bc, "bc_env_steps": bc, **rec}
 
     return train_sb3(make_env=lambda: ExecutorEnv(cfg, k), run_dir=run_dir, meta=meta, algo=algo,
@@ -205,7 +205,7 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
 
 
 def clone_sb3(model, demos, hyper: dict, seed: int, lr: float, run_dir: Path, make_env,
-              teacher) -> dict:
+              teacher, metric: str = "vdm2c") -> dict:
     """Clone a teacher into an SB3 model under the stopping rule of every cloner
     (`amot_mj.train.imitation.behaviour_clone`), score the clone and the teacher before RL on
     the same validation episodes, and write the record to ``<run_dir>/bc.json``.
@@ -220,6 +220,8 @@ def clone_sb3(model, demos, hyper: dict, seed: int, lr: float, run_dir: Path, ma
         run_dir: The run folder.
         make_env: Builds the env the clone and the teacher are scored on.
         teacher: (what the teacher is, in words; ``act_on(env) -> act(obs) -> action``).
+        metric: The score of the report: ``"vdm2c"`` (the coordinator's) or ``"reward"`` (an
+            executor's, eq. 3-5: one camera has no VDM2C), as the run's validation scores it.
 
     Returns:
         For ``init.json`` and the summary: `loss_record`'s first and last losses,
@@ -236,9 +238,11 @@ def clone_sb3(model, demos, hyper: dict, seed: int, lr: float, run_dir: Path, ma
     report = None
     if episodes:
         ep, env = cloning.validation_seeds(episodes), make_env()
-        clone = cloning.episode_vdm2c(env, lambda o: model.predict(o, deterministic=True)[0], ep)
-        taught = cloning.episode_vdm2c(env, teacher[1](env), ep)
-        report = cloning.before_rl(clone, taught, teacher[0], ep)
+        value = cloning.reward_of if metric == "reward" else cloning.vdm2c_of
+        clone = cloning.episode_means(env, lambda o: model.predict(o, deterministic=True)[0], ep,
+                                      value=value)
+        taught = cloning.episode_means(env, teacher[1](env), ep, value=value)
+        report = cloning.before_rl(clone, taught, teacher[0], ep, metric)
     record = {**{k: rec[k] for k in cloning.RECORD_FIELDS if k in rec}, "before_rl": report}
     cloning.write_record(run_dir, record)
     return {**loss_record(rec), "bc_epochs_run": rec["epochs_run"],
