@@ -222,3 +222,16 @@ def test_a_resume_ignores_the_cloning_phase_settings_alone(tmp_path):
     prepare_run(tmp_path / "r", new, resume=True)  # the cloning is never repeated
     with pytest.raises(RunMismatchError, match="bc_steps"):
         prepare_run(tmp_path / "r", {**new, "hp": {**new["hp"], "bc_steps": 80}}, resume=True)
+
+
+def test_the_team_clone_repeats_exactly_with_its_seed(tmp_path):
+    from amot_mj.marl.mappo import MAPPOConfig, train_mappo
+
+    cfg = load_config("n4m5", episode_steps=20)
+    hp = MAPPOConfig(total_steps=60, n_envs=2, rollout=10, hidden=8, bc_steps=40, bc_epochs=30,
+                     bc_patience=2, bc_eval_episodes=1, eval_every=0, checkpoint_every=40)
+    runs = [train_mappo(cfg, tmp_path / f"r{i}", hp, progress=False) for i in range(2)]
+    first, second = ((tmp_path / f"r{i}" / "bc.json").read_text() for i in range(2))
+    assert first == second and runs[0]["bc"] == runs[1]["bc"]
+    assert (tmp_path / "r0" / "final" / "policy.pt").read_bytes() == \
+        (tmp_path / "r1" / "final" / "policy.pt").read_bytes()
