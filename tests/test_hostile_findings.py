@@ -80,6 +80,20 @@ def test_2_a_marl_policy_file_claiming_40000_hidden_units_is_refused_at_once(tmp
                          timeout=120, env=env())
     assert res.returncode == 0 and "refused:" in res.stdout and "hidden 40000" in res.stdout, \
         res.stdout + res.stderr[-1500:]
+    # the command checks the folder's description before it builds an env or imports torch
+    code = ("import sys\nfrom amot_mj.policies.marl import check_policy_folder\n"
+            "from amot_mj.policies.io import PolicyLoadError\n"
+            f"try:\n    check_policy_folder('mappo', {str(dst)!r}, 'n4m5')\n"
+            "except PolicyLoadError as e:\n    print('refused:', e)\n"
+            "print('torch' in sys.modules, 'amot_mj.envs.multi_camera' in sys.modules)\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, env=env())
+    assert "hidden 40000" in res.stdout and res.stdout.split()[-2:] == ["False", "False"], \
+        res.stdout + res.stderr[-1500:]
+    res = amot("evaluate", "--methods", "greedy", "mappo", "--path", str(dst), "--episodes", "1",
+               "--no-progress")
+    one_line_refusal(res, "hidden 40000")
+    assert "VDM2C" not in res.stdout  # refused before Greedy's evaluation ran
 
 
 def test_3_a_rerun_file_in_an_unwritable_folder_is_refused_before_the_evaluation():

@@ -60,6 +60,12 @@ def main(argv=None) -> list[dict]:
     unknown = sorted(set(a.methods) - set(METHODS))
     if unknown:
         raise UsageError(f"unknown method(s) {unknown}; available: {list(METHODS)}")
+    if a.path is not None:  # a MARL policy folder's description, before any env is built
+        from amot_mj.policies.marl import check_policy_folder
+
+        for m in a.methods:
+            if m in ("mappo", "mappo_bc", "maddpg"):
+                check_policy_folder(m, a.path, cfg.name)
     if a.rerun is None and (a.images or a.serve):
         raise UsageError("--images and --serve go with --rerun DIR")
     if a.out is not None:

@@ -23,15 +23,51 @@ def _policy_stem(method: str, env, path) -> Path:
         from amot_mj.policies.shipped import find_shipped
 
         path = find_shipped(method, env.cfg)  # the shipped policy trained for these settings
-    folder = Path(path)
+    return _stem_in(method, Path(path), env.cfg.name)
+
+
+def _stem_in(method: str, folder: Path, preset: str) -> Path:
     for stem in (folder / "policy", folder / "best" / "policy", folder / "final" / "policy"):
         if stem.with_suffix(".pt").is_file():
             return stem
     algo = "mappo" if method == "mappo_bc" else method
     extra = " --bc-steps 140000" if method == "mappo_bc" else ""
-    hint = f"train one with scripts/train_marl.py --algo {algo} --preset {env.cfg.name}{extra}"
+    hint = f"train one with scripts/train_marl.py --algo {algo} --preset {preset}{extra}"
     raise MissingFileError(f"no {method} policy (policy.pt, best/policy.pt or final/policy.pt) "
                             f"in {folder}; {hint}")
+
+
+FIX = "restore it, or retrain with scripts/train_marl.py"
+
+
+def _description(algo: str, stem: Path) -> dict:
+    """The policy description ``<stem>.json`` of ``algo``, its sizes checked (`_check_shape`)."""
+    meta = read_json(stem.with_suffix(".json"), f"{algo} policy description",
+                     ("algo", "n_cameras", "n_targets", "hidden", "config"), FIX)
+    if meta.get("algo") != algo:
+        raise PolicyLoadError(f"{stem}.json holds a {meta.get('algo')!r} policy, not {algo!r}")
+    _check_shape(stem, meta, FIX)  # before the weights are read or a network is built
+    return meta
+
+
+def check_policy_folder(method: str, path, preset: str) -> None:
+    """Check a MARL policy folder's description before any env is built or weights are read,
+    so that a folder a trainer did not write is refused at once.
+
+    Args:
+        method: ``"mappo"``, ``"mappo_bc"`` or ``"maddpg"``.
+        path: The policy or run folder given (``--path``).
+        preset: The config's name, for the hint where no policy file is found.
+
+    Raises:
+        MissingFileError: No policy file in the folder.
+        PolicyLoadError: The description is malformed, of another algorithm, or over the limits.
+    """
+    stem = _stem_in(method, Path(path), preset)
+    try:
+        _description("mappo" if method == "mappo_bc" else method, stem)
+    except FileFormatError as err:
+        raise PolicyLoadError(str(err)) from None
 
 
 class MARLPolicy(Policy):
@@ -59,14 +95,9 @@ class MARLPolicy(Policy):
         stem = _policy_stem(algo, env, path)
         self.source = learned(stem.with_suffix(".pt"), path)
         algo = "mappo" if algo == "mappo_bc" else algo  # MAPPO weights, cloned before PPO
-        fix = "restore it, or retrain with scripts/train_marl.py"
+        fix = FIX
         try:
-            meta = read_json(stem.with_suffix(".json"), f"{algo} policy description",
-                             ("algo", "n_cameras", "n_targets", "hidden", "config"), fix)
-            if meta.get("algo") != algo:
-                raise PolicyLoadError(f"{stem}.json holds a {meta.get('algo')!r} policy, not "
-                                      f"{algo!r}")
-            _check_shape(stem, meta, fix)  # before the weights are read or a network is built
+            meta = _description(algo, stem)
             weights = load_weights(stem.with_suffix(".pt"), f"{algo} policy weights",
                                    ("actor",) if algo == "mappo" else ("actors",), fix)
         except FileFormatError as err:
