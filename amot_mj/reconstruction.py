@@ -246,8 +246,8 @@ def _dlt_solve(A: np.ndarray, P: np.ndarray | None = None) -> np.ndarray:
 
     The plain algebraic least squares weighs each view by its depth; given the views' P (v, 3, 4)
     the rows are then divided by each view's depth at the first solution and solved again, which
-    approximates the reprojection error (measured on n6m6 at 1 px: RMSE 0.130 m against 0.132 m
-    for the plain DLT and 0.191 m with unit-length rows)."""
+    approximates the reprojection error (docs/reconstruction.md gives its RMSE against the plain
+    DLT's and unit-length rows')."""
     X = _normal_solve(A)
     if P is not None:
         depth = np.einsum("vj,kj->kv", P[:, 2, :3], X) + P[:, 2, 3]  # (k, v)

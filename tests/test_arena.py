@@ -56,6 +56,7 @@ def test_servo_tracks_setpoint():
     for _ in range(400):
         sim.step(rng.integers(0, 9, size=sim.n))
         worst = max(worst, float(np.abs(sim.joint_angles - sim.setpoints).max()))
+    print(f"\nworst servo error after one control step: {math.degrees(worst):.3f} deg")
     assert math.degrees(worst) < 0.5
 
 
