@@ -4,15 +4,17 @@
 # too); trials, the confirmed trials and the seed to ship on 30 episodes of the selection stream;
 # the frozen sweep reads the test split test2 once.
 #
-# Search: 8 random trials per searched method (Ours (HRL), MAPPO, MADDPG; the variants take their
+# Search: 6 random trials per searched method (Ours (HRL), MAPPO, MADDPG; the variants take their
 # base's choice), each at a quarter of its method's budget on n4m6 and n6m6 with training seeds 0
 # and 1; a trial's score is the mean of its 4 runs' selection scores. Each method's 3 best trials
 # then train at the full budget on n4m6 with seed 0, and the best of those on the selection stream
 # is the choice. MADDPG's space adds the target-network rate (tau) and the update-to-data ratio
-# (train_every, vector steps of the 8 copies between gradient updates), the two factors besides
-# the learning rate that moved it on the development split (docs/ablations.md, "MADDPG: what holds
-# it back"). Ours and MAPPO have no target network and no replay ratio (on-policy PPO: a fixed
-# number of epochs over each rollout), so their spaces are Table I's.
+# (train_every in {2, 4, 8}, vector steps of the 8 copies between gradient updates), the two
+# factors besides the learning rate that moved it on the development split (docs/ablations.md,
+# "MADDPG: what holds it back"; train_every 1 scored 72.12 there against the baseline's 72.84 at
+# 2.9x its time). Ours and MAPPO have no target network and no replay ratio (on-policy PPO: a
+# fixed number of epochs over each rollout), so their spaces are Table I's. Every cloner runs the
+# stopping rule to convergence (bc_epochs left at its default maximum, docs/training.md).
 #
 # Cost in environment control steps as trained (each seed's executors once, demonstrations in):
 #   main (as Table I)  executors 5 seeds x 7 x (20,000 + 30,720)                  1,775,200
@@ -20,39 +22,30 @@
 #                      mappo, mappo_bc, maddpg 3 x 25 x 657,120                  49,284,000
 #                                                                       main     66,133,200
 #   search (x 0.25)    executors 2 seeds x 7 x (5,000 + 8,192)                      184,688
-#                      hrl 32 trials (8 x 2 presets x 2 seeds) x 15,360 x 5       2,457,600
-#                      mappo, maddpg 2 x 32 x 169,144                            10,825,216
-#                                                                       search   13,467,504
+#                      hrl 24 trials (6 x 2 presets x 2 seeds) x 15,360 x 5       1,843,200
+#                      mappo, maddpg 2 x 24 x 169,144                             8,118,912
+#                                                                       search   10,146,800
 #   confirmation       hrl 3 x 302,080 (over seed 0's main executors)               906,240
 #                      mappo, maddpg 2 x 3 x 657,120                              3,942,720
 #                                                                 confirmation    4,848,960
-#   all: 84,449,664, 1.21 x Table I's 69,546,248 (its search: 3,413,048)
+#   all: 81,128,960, 1.17 x Table I's 69,546,248 (its search: 3,413,048)
 #
-# In core-hours, at the times Table I recorded (results/table1/manifest.json, two trainings at a
-# time on two cores):
-#   main: 14.15 as recorded, + 2.86 for 30 validation episodes per check rather than 10 (1,050
-#     MARL checks x 20 x 0.35 s, 325 coordinator checks x 20 x 0.41 s, 140 executor checks x 10
-#     x 0.2 s)                                                                  = 17.0
-#   search: 4 x Table I's trials (0.90) + 2 x its trial executors (0.16) = 3.92; + 0.38 for
-#     n6m6 (MADDPG 1.4x, coordinators 1.15x slower than n4m6, on half the runs); + 0.78 for
-#     train_every over {1, 2, 4, 8} (MADDPG's gradient steps are 62% of its time at 4, and 4x
-#     as many at 1: 1.54x on average; results/maddpg_diagnosis); + 0.67 for 30-episode checks
-#                                                                               =  5.8
-#   confirmation: 3 x (168 + 255 + 860 s), Table I's n4m6 runs = 1.07; + 0.39 for train_every;
-#     + 0.21 for 30-episode checks                                              =  1.7
-#   training: 24.4 core-hours, about 4.4 over the 20 core-hour cap. Besides: the evaluation,
-#   about 0.3 for the trials' scores and 2.3 for the report. The main MADDPG runs (7.0 of the
-#   main 17.0 at Table I's width 128 and train_every 4) cost 2.9x as much if the choice has
-#   train_every 1, 1.6x with 2: up to 13 more.
-# As written it does not fit. Proposed reduction, to about 19 core-hours:
-#   - validation every 100,000 control steps rather than 50,000 (checks of a MARL run 14 -> 7,
-#     of a coordinator 7 -> 4; still 30 episodes each): -2.6
-#   - 6 trials per method rather than 8: -1.4
-#   - train_every from {2, 4, 8}: 1 scored 72.12 against the baseline's 72.84 in the diagnosis,
-#     at 2.9x its time (945 s against 331 s); -1.0 in the search and the confirmation, and the
-#     main MADDPG runs at most 1.6x Table I's
-#   - each method's chosen confirmation taken as its main run on n4m6 with seed 0 (the same
-#     settings, budget and seed; the sweep does not do this yet): -0.5
+# In core-hours, estimated from the times Table I recorded (results/table1/manifest.json, two
+# trainings at a time on two cores), good to perhaps 30%:
+#   main: 14.15 as recorded; + 2.86 for 30 validation episodes per check rather than 10, - 2.6
+#     for a check every 100,000 steps rather than 50,000 (checks of a MARL run 14 -> 7, of a
+#     coordinator 7 -> 4); + about 2.0 for cloning to convergence (n4m5, 2026-12-21: MAPPO +
+#     imitation's cloning 282 s against 107 s, the coordinator's 168 s against 57 s, over 25 runs
+#     each)                                                                     = 16.4
+#   search: 6 trials rather than 8 on 4 (preset, seed) runs each, n6m6's slower runs and
+#     MADDPG's train_every over {2, 4, 8}                                       =  3.8
+#   confirmation: 3 x (168 + 255 + 860 s), Table I's n4m6 runs, with train_every and 30-episode
+#     checks                                                                    =  1.3
+#   training: about 21.5 core-hours, about 1.5 over the 20 core-hour cap at Table I's trainer
+#   speed; the evaluation adds about 0.3 for the trials' scores and 2.3 for the report. The main
+#   MADDPG runs cost up to 1.6x Table I's if its choice has train_every 2. Within the cap it needs
+#   faster trainers, or each method's chosen confirmation taken as its main run on n4m6 with seed
+#   0 (the same settings, budget and seed; the sweep does not do this yet: -0.5).
 # Run it through resume across sittings: `amot-mj sweep sweeps/table1_v2.yaml --storage
 # results/runs --scratch /tmp/amot-scratch`; results/table1_v2/timing.json states each phase.
 name: table1_v2
@@ -62,7 +55,7 @@ seeds: [0, 1, 2, 3, 4]
 executors:
   k: [1, 2, 3, 4, 5, 6, 7]
   total_steps: 30000          # PPO steps per k; SB3 rounds to 30,720 (15 rollouts of 8 x 256)
-  args: {targets: coverable, bc_steps: 20000, bc_epochs: 100, bc_centre: midrange, n_envs: 8,
+  args: {targets: coverable, bc_steps: 20000, bc_centre: midrange, n_envs: 8,
          eval_every: 10000, checkpoint_every: 10000}   # 30 validation episodes per check
 methods:
   hrl:                          # Ours (HRL): executors, then a coordinator trained by PPO
@@ -70,24 +63,24 @@ methods:
     args: {n_envs: 8, batch_size: 256, row_context: true, checkpoint_every: 5000}
   hrl_bc:                       # variant: imitate the Oracle's assignment, then PPO; same budget
     total_steps: 50000          # 10,000 demonstration + 50,176 PPO decisions
-    args: {bc_decisions: 10000, bc_epochs: 30, n_envs: 8, batch_size: 256, row_context: true,
+    args: {bc_decisions: 10000, n_envs: 8, batch_size: 256, row_context: true,
            checkpoint_every: 5000}
   mappo:
     total_steps: match
     args: {n_envs: 8}
   mappo_bc:                     # variant: clone the scripted policy (140,000 steps), then PPO
     total_steps: match
-    args: {n_envs: 8, bc_epochs: 20}
+    args: {n_envs: 8}
   maddpg:
     total_steps: match
     args: {n_envs: 8}
-validation: {every: 50000, episodes: 30}  # best checkpoint: every 50,000 control steps
+validation: {every: 100000, episodes: 30}  # best checkpoint: every 100,000 control steps
 search:
   presets: [n4m6, n6m6]         # one n4 and one n6 preset
   seeds: [0, 1]                 # two training seeds: 4 runs per trial
   fraction: 0.25                # of each method's budget (the hierarchy's trials over their own
                                 # quarter-budget executors, one set per seed)
-  trials: 8
+  trials: 6
   sampler_seed: 0
   val_episodes: 30              # selection episodes per run
   confirm: {top: 3, preset: n4m6, seed: 0}   # the 3 best, at the full budget
@@ -99,5 +92,5 @@ search:
             ent_coef: [log, 1.0e-4, 1.0e-1], hidden: [choice, 16, 32, 64, 128]}
     maddpg: {lr: [log, 5.0e-6, 5.0e-3], critic_lr: [times, lr, 2], gamma: [horizon, 0.9, 0.995, 1],
              explore_eps: [log, 0.01, 0.5], hidden: [choice, 16, 32, 64, 128],
-             tau: [log, 0.002, 0.05], train_every: [choice, 1, 2, 4, 8]}
+             tau: [log, 0.002, 0.05], train_every: [choice, 2, 4, 8]}
 evaluate: {episodes: 50, val_episodes: 30}

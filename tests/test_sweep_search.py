@@ -405,8 +405,8 @@ def test_table1_v2_plans_the_wider_search_and_states_its_cost():
     assert (spec.presets, spec.seeds) == (["n4m5", "n4m6", "n4m7", "n6m5", "n6m6"],
                                           [0, 1, 2, 3, 4])
     trials = draw_trials(spec.search)
-    assert {m: len(v) for m, v in trials.items()} == {"hrl": 8, "mappo": 8, "maddpg": 8}
-    assert all(0.002 <= t["tau"] <= 0.05 and t["train_every"] in (1, 2, 4, 8)
+    assert {m: len(v) for m, v in trials.items()} == {"hrl": 6, "mappo": 6, "maddpg": 6}
+    assert all(0.002 <= t["tau"] <= 0.05 and t["train_every"] in (2, 4, 8)
                for t in trials["maddpg"])
     # every method's space but MADDPG's own two dimensions is Table I's
     v1 = load_sweep(ROOT / "sweeps" / "table1.yaml").search["space"]
@@ -424,8 +424,8 @@ def test_table1_v2_plans_the_wider_search_and_states_its_cost():
         return j.total_steps
 
     search = search_jobs(spec, "/r")
-    assert len([j for j in search if j.trial]) == 3 * 8 * 2 * 2
-    conf = confirm_jobs(spec, "/r", {m: list(range(8)) for m in trials})
+    assert len([j for j in search if j.trial]) == 3 * 6 * 2 * 2
+    conf = confirm_jobs(spec, "/r", {m: list(range(6)) for m in trials})
     assert len(conf) == 9 and {j.trial["preset"] for j in conf} == {"n4m6"}
     main = plan(spec, "/r", {f"{m}/*": {"trial": 0, "args": v[0]} for m, v in trials.items()})
     assert len(main) == 5 * 7 + 5 * 5 * 5
