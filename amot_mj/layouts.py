@@ -12,6 +12,12 @@ and every reset draws its world's layout from the reset's own generator (`sample
 same seed gives the same layout. ``mounts: perimeter`` places camera i at arc length
 (i + 0.5) x perimeter / n (`perimeter_mounts`, the presets' rule); ``random`` draws each mount
 uniformly on the boundary, at least ``spacing`` metres from every other.
+
+The layout split: the (n, m) of `HELD_OUT_LAYOUTS` (n5m6, n8m10, n3m4) are evaluated zero-shot
+and never trained on. `sample_layout` never draws one (every distribution excludes them), and
+the trainers refuse a config whose fixed layout is one (`check_training_layout`).
+`TRAINING_LAYOUTS` is the training distribution (n in 3..8, m in 3..10); the five Table I
+presets lie in it.
 """
 
 from __future__ import annotations
@@ -26,12 +32,47 @@ import numpy as np
 from amot_mj.errors import ConfigError
 from amot_mj.text import plural
 
-__all__ = ["MOUNT_RULES", "Layout", "LayoutSpec", "layout_spec", "perimeter_mounts",
+__all__ = ["HELD_OUT_LAYOUTS", "MOUNT_RULES", "TRAINING_LAYOUTS", "Layout", "LayoutSpec",
+           "check_training_layout", "held_out", "layout_spec", "perimeter_mounts",
            "perimeter_point", "random_mounts", "sample_layout"]
 
 MOUNT_RULES = ("perimeter", "random")
 MAX_CAMERAS, MAX_TARGETS = 16, 16  # as the config's n_cameras and n_targets
 MOUNT_TRIES = 1000  # rejection draws of one random mount before the spacing is called impossible
+HELD_OUT_LAYOUTS = ((5, 6), (8, 10), (3, 4))  # (n, m): zero-shot only, never trained on
+TRAINING_LAYOUTS = {"n": [3, 8], "m": [3, 10]}  # the training distribution's ranges
+
+
+def held_out(n: int, m: int) -> bool:
+    """Whether a layout of n cameras and m targets is held out (`HELD_OUT_LAYOUTS`).
+
+    Args:
+        n: The number of cameras.
+        m: The number of targets.
+
+    Returns:
+        True for a held-out (n, m).
+    """
+    return (int(n), int(m)) in HELD_OUT_LAYOUTS
+
+
+def check_training_layout(cfg, what: str = "a training") -> None:
+    """Refuse to train on a held-out layout.
+
+    Args:
+        cfg: The `amot_mj.config.Config` a trainer would train on: its fixed layout
+            (``n_cameras``, ``n_targets``), or its layout distribution (which never draws a
+            held-out layout).
+        what: What is refused, for the message.
+
+    Raises:
+        ConfigError: The fixed layout is held out.
+    """
+    if cfg.layout is None and held_out(cfg.n_cameras, cfg.n_targets):
+        raise ConfigError(f"{what} on n{cfg.n_cameras}m{cfg.n_targets} is refused: it is a "
+                          f"held-out layout (amot_mj.layouts.HELD_OUT_LAYOUTS), evaluated "
+                          "zero-shot and never trained on; train on another layout or a layout "
+                          "distribution")
 
 
 def perimeter_point(s: float, size: float) -> tuple[float, float]:
@@ -166,15 +207,24 @@ def layout_spec(value, arena_size: float) -> LayoutSpec | None:
         raise ConfigError(f"config field layout.spacing={spacing!r:.80} must be a number of "
                           f"metres in [0, arena_size={arena_size}]")
     spec = LayoutSpec(n, m, mounts, float(spacing))
+    if not _pairs(spec):
+        raise ConfigError(f"config field layout: every (n, m) of n {list(n)} and m {list(m)} is a "
+                          "held-out layout (amot_mj.layouts.HELD_OUT_LAYOUTS), which no "
+                          "distribution draws; widen the ranges")
     if mounts == "random" and n[1] * spacing > 4.0 * arena_size:
         raise ConfigError(f"config field layout: {plural(n[1], 'camera')} cannot sit {spacing} m apart on "
                           f"a boundary of {4.0 * arena_size} m; lower layout.spacing")
     return spec
 
 
+def _pairs(spec: LayoutSpec) -> list[tuple[int, int]]:
+    return [(n, m) for n in range(spec.n[0], spec.n[1] + 1) for m in range(spec.m[0], spec.m[1] + 1)
+            if not held_out(n, m)]
+
+
 def sample_layout(spec: LayoutSpec, rng: np.random.Generator, arena_size: float) -> Layout:
-    """One layout of ``spec`` from ``rng``: n, then m, then the mounts (random mounts draw from
-    ``rng`` too).
+    """One layout of ``spec`` from ``rng``: (n, m) uniform over the spec's pairs that are not
+    held out (`HELD_OUT_LAYOUTS`), then the mounts (random mounts draw from ``rng`` too).
 
     Args:
         spec: The distribution of layouts.
@@ -187,8 +237,8 @@ def sample_layout(spec: LayoutSpec, rng: np.random.Generator, arena_size: float)
     Raises:
         ConfigError: Random mounts find no place for a camera (`random_mounts`).
     """
-    n = int(rng.integers(spec.n[0], spec.n[1] + 1))
-    m = int(rng.integers(spec.m[0], spec.m[1] + 1))
+    pairs = _pairs(spec)
+    n, m = pairs[int(rng.integers(len(pairs)))]  # uniform over the (n, m) that are not held out
     if spec.mounts == "perimeter":
         mounts = perimeter_mounts(n, arena_size)
     else:

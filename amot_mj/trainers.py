@@ -19,6 +19,7 @@ from pathlib import Path
 from amot_mj.cli import config_overrides, run_options
 from amot_mj.errors import UsageError
 from amot_mj.extras import require
+from amot_mj.layouts import check_training_layout
 from amot_mj.locks import hold_run
 from amot_mj.text import plural
 from amot_mj.train.settings import CoordinatorSettings, ExecutorSettings, MARLSettings
@@ -42,6 +43,7 @@ def run_executor(s: ExecutorSettings) -> list[dict]:
     cfg = load_config(s.preset, **config_overrides(s, {
         "episode_steps": "episode_steps", "targets": "executor_targets", "beta": "beta",
         "alpha": "executor_alpha", "cover_bonus": "executor_cover_bonus"}))
+    check_training_layout(cfg, "training executors")
     run_dirs = [Path(s.runs_dir) / s.run_name / f"k{k}" for k in s.k]
     _check_run_folders(s, *run_dirs)  # every k's, before the first one trains
     hyper = {"net_arch": s.net_arch, "learning_rate": s.learning_rate}
@@ -78,6 +80,7 @@ def run_coordinator(s: CoordinatorSettings) -> dict:
     from amot_mj.runtime.run_folders import executor_stems
 
     cfg = load_config(s.preset, **config_overrides(s))
+    check_training_layout(cfg, "training a coordinator")
     run_dir = Path(s.runs_dir) / (s.run_name or f"coordinator_{cfg.name}")
     if not executor_stems(Path(s.executors)):
         raise UsageError(f"--executors {s.executors}: no executor models there (k1.pt ... or "
@@ -117,6 +120,7 @@ def run_marl(s: MARLSettings) -> dict:
     from amot_mj.io import atomic_write_json
 
     cfg = load_config(s.preset, **config_overrides(s))
+    check_training_layout(cfg, f"training {s.algo}")
     if s.backend == "warp" and cfg.occluders:
         raise UsageError(f"--backend warp does not model occluders (preset {cfg.name}); use "
                          "--backend native")

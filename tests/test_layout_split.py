@@ -1,0 +1,57 @@
+"""The layout split: the held-out layouts (n5m6, n8m10, n3m4) are never drawn by a layout
+distribution and never trained on; every other layout of the training distribution is drawn."""
+
+import numpy as np
+import pytest
+
+from amot_mj.config import TABLE1_PRESETS, load_config
+from amot_mj.errors import ConfigError
+from amot_mj.layouts import (
+    HELD_OUT_LAYOUTS,
+    TRAINING_LAYOUTS,
+    check_training_layout,
+    held_out,
+    layout_spec,
+    sample_layout,
+)
+
+
+def test_no_distribution_draws_a_held_out_layout_and_every_other_one_is_drawn():
+    for mounts in ("perimeter", "random"):
+        spec = layout_spec({**TRAINING_LAYOUTS, "mounts": mounts}, 100.0)
+        rng = np.random.default_rng(0)
+        drawn = {(lay.n, lay.m) for lay in (sample_layout(spec, rng, 100.0) for _ in range(3000))}
+        assert not drawn & set(HELD_OUT_LAYOUTS)
+        assert drawn == {(n, m) for n in range(3, 9) for m in range(3, 11)} - set(HELD_OUT_LAYOUTS)
+    with pytest.raises(ConfigError, match="held-out"):  # a distribution of held-out layouts only
+        layout_spec({"n": [5, 5], "m": [6, 6]}, 100.0)
+
+
+def test_the_table1_presets_are_training_layouts_and_the_held_out_ones_are_not():
+    for name in TABLE1_PRESETS:
+        cfg = load_config(name)
+        assert not held_out(cfg.n_cameras, cfg.n_targets)
+        assert TRAINING_LAYOUTS["n"][0] <= cfg.n_cameras <= TRAINING_LAYOUTS["n"][1]
+        assert TRAINING_LAYOUTS["m"][0] <= cfg.n_targets <= TRAINING_LAYOUTS["m"][1]
+        check_training_layout(cfg)
+    assert set(HELD_OUT_LAYOUTS) == {(5, 6), (8, 10), (3, 4)}
+
+
+@pytest.mark.parametrize("n,m", HELD_OUT_LAYOUTS)
+def test_every_trainer_refuses_a_held_out_layout(n, m, tmp_path):
+    """The trainers' one entry (`amot_mj.trainers.run`, which the commands and the sweeps call)
+    refuses before anything trains or a run folder is made."""
+    from amot_mj.train.settings import SETTINGS
+    from amot_mj.trainers import run
+
+    sets = [f"n_cameras={n}", f"n_targets={m}"]
+    for trainer, extra in (("train_executor", {"k": [1]}),
+                           ("train_coordinator",
+                            {"executors": "assets/policies/executors_table1/seed0"}),
+                           ("train_marl", {})):
+        fields = {f for f in SETTINGS[trainer].__dataclass_fields__}
+        kw = {"runs_dir": str(tmp_path), "set": sets, **extra}
+        settings = SETTINGS[trainer](**{k: v for k, v in kw.items() if k in fields})
+        with pytest.raises(ConfigError, match="held-out layout"):
+            run(trainer.removeprefix("train_"), settings)
+    assert not any(tmp_path.iterdir())  # no run folder was made
