@@ -33,7 +33,8 @@ from amot_mj.errors import ConfigError
 from amot_mj.text import plural
 
 __all__ = ["HELD_OUT_LAYOUTS", "MOUNT_RULES", "TRAINING_LAYOUTS", "Layout", "LayoutSpec",
-           "check_training_layout", "held_out", "layout_spec", "perimeter_mounts",
+           "check_training_layout", "held_out", "held_out_layouts", "layout_spec",
+           "perimeter_mounts",
            "perimeter_point", "random_mounts", "sample_layout"]
 
 MOUNT_RULES = ("perimeter", "random")
@@ -244,3 +245,25 @@ def sample_layout(spec: LayoutSpec, rng: np.random.Generator, arena_size: float)
     else:
         mounts = random_mounts(rng, n, arena_size, spec.spacing)
     return Layout(n, m, mounts)
+
+
+def held_out_layouts(arena_size: float = 100.0, spacing: float = 5.0) -> dict[str, Layout]:
+    """The six held-out layouts of the zero-shot evaluation: each (n, m) of `HELD_OUT_LAYOUTS`
+    with perimeter mounts (``n5m6``) and with random mounts (``n5m6-random``), drawn from the
+    held-out mount stream (`amot_mj.seeds.LAYOUT_MOUNTS`, which nothing else reads).
+
+    Args:
+        arena_size: The arena's side in metres.
+        spacing: The random mounts' least distance in metres.
+
+    Returns:
+        {name: `Layout`}, the same on every call.
+    """
+    from amot_mj.seeds import LAYOUT_MOUNTS
+
+    out = {}
+    for i, (n, m) in enumerate(HELD_OUT_LAYOUTS):
+        out[f"n{n}m{m}"] = Layout(n, m, perimeter_mounts(n, arena_size))
+        rng = np.random.default_rng(LAYOUT_MOUNTS.start + i)
+        out[f"n{n}m{m}-random"] = Layout(n, m, random_mounts(rng, n, arena_size, spacing))
+    return out

@@ -77,8 +77,10 @@ EVALUATION = SeedRange("evaluation", 1_000_000, 1_000_000)
 TEST = SeedRange("test", 2_000_000, 1_000_000)
 SELECTION = SeedRange("selection", 3_000_000, 1_000_000)
 TEST2 = SeedRange("test2", 4_000_000, 1_000_000)
-RANGES = (VALIDATION, EVALUATION, TEST, SELECTION, TEST2)  # every named range, by start
-SPLITS = {r.name: r for r in RANGES}
+# the random mounts of the held-out layouts (`amot_mj.layouts.held_out_layouts`); no episode seed
+LAYOUT_MOUNTS = SeedRange("layout_mounts", 5_000_000, 1_000)
+RANGES = (VALIDATION, EVALUATION, TEST, SELECTION, TEST2, LAYOUT_MOUNTS)  # every named range
+SPLITS = {r.name: r for r in RANGES if r is not LAYOUT_MOUNTS}  # the episodes' splits
 TEST_SPLITS = ("test", "test2")  # read once each, after a freeze (`amot_mj.report`)
 VAL_SEED_START = VALIDATION.start
 EVAL_SEED_START = EVALUATION.start

@@ -11,6 +11,7 @@ from amot_mj.layouts import (
     TRAINING_LAYOUTS,
     check_training_layout,
     held_out,
+    held_out_layouts,
     layout_spec,
     sample_layout,
 )
@@ -55,3 +56,20 @@ def test_every_trainer_refuses_a_held_out_layout(n, m, tmp_path):
         with pytest.raises(ConfigError, match="held-out layout"):
             run(trainer.removeprefix("train_"), settings)
     assert not any(tmp_path.iterdir())  # no run folder was made
+
+
+def test_the_six_held_out_layouts_are_fixed_and_their_mounts_come_from_their_own_stream():
+    from amot_mj import seeds
+
+    a, b = held_out_layouts(), held_out_layouts()
+    assert a == b and len(a) == 6
+    assert {(lay.n, lay.m) for lay in a.values()} == set(HELD_OUT_LAYOUTS)
+    for name, lay in a.items():
+        assert len(lay.mounts) == lay.n
+        if name.endswith("-random"):
+            assert lay.mounts != a[name.removesuffix("-random")].mounts
+    assert "layout_mounts" not in seeds.SPLITS  # no episode reads the mount stream
+    r = seeds.LAYOUT_MOUNTS
+    for other in seeds.RANGES:
+        if other is not r:
+            assert r.stop <= other.start or other.stop <= r.start, other.name
