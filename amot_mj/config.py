@@ -21,7 +21,7 @@ from typing import Any
 
 from amot_mj.config_files import MAX_PATH_CHARS, check_config_path, read_yaml
 from amot_mj.errors import ConfigError, UsageError
-from amot_mj.layouts import LayoutSpec, layout_spec, perimeter_mounts
+from amot_mj.layouts import LayoutSpec, layout_config, layout_spec, perimeter_mounts
 from amot_mj.occluders import check_mounts, occluder_dict
 from amot_mj.occluders import normalise as _occluders
 from amot_mj.paths import is_plain_name
@@ -125,7 +125,7 @@ class Config:
         "target_radius": (0.01, 5.0),
         "episode_steps": (1, 1_000_000),
         "coordinator_period": (1, 1000),
-        "max_executor_targets": (1, 8),
+        "max_executor_targets": (1, 16),  # as n_targets: a camera may be given every target
         "beta": (0.0, 10.0),
         "executor_alpha": (0.1, 3.0),
         "executor_cover_bonus": (0.0, 100.0),
@@ -341,8 +341,11 @@ def load_config(preset: str | Path = "n4m5", **overrides: Any) -> Config:
     """Load a preset by name or a YAML file, then apply overrides.
 
     Args:
-        preset: A preset's name (`n4m5 n4m6 n4m7 n6m5 n6m6`, `n4m5-occ n6m6-occ`) or the path of
-            a YAML file of config fields (its ``name`` defaults to the file's stem).
+        preset: A preset's name (`n4m5 n4m6 n4m7 n6m5 n6m6`, `n4m5-occ n6m6-occ`), a layout's
+            name (``n8m10``: the defaults with 8 cameras on the perimeter and 10 targets;
+            ``n8m10-random``: a held-out layout's random mounts,
+            `amot_mj.layouts.layout_config`) or the path
+            of a YAML file of config fields (its ``name`` defaults to the file's stem).
         **overrides: Fields to change, by name (the file alone must be a valid config).
 
     Returns:
@@ -359,6 +362,10 @@ def load_config(preset: str | Path = "n4m5", **overrides: Any) -> Config:
         raise ConfigError(f"preset {str(preset)[:40]!r}... is {len(str(preset))} characters "
                           f"long, more than the {MAX_PATH_CHARS} a path may have; use one of "
                           f"{ALL_PRESETS} or a path to a YAML file")
+    named = None if str(preset) in ALL_PRESETS else layout_config(str(preset))
+    if named is not None:  # a layout by name: the defaults with its cameras, targets and mounts
+        base = from_dict(named)
+        return base if not overrides else from_dict({**named, **overrides})
     path = Path(preset)
     if str(preset) in ALL_PRESETS:
         path = PRESET_DIR / f"{preset}.yaml"
@@ -374,7 +381,8 @@ def load_config(preset: str | Path = "n4m5", **overrides: Any) -> Config:
                                   f"presets {ALL_PRESETS}")
         elif not path.is_file():
             raise ConfigError(f"unknown preset {str(preset)!r}: use one of "
-                              f"{ALL_PRESETS} or a path to a YAML file")
+                              f"{ALL_PRESETS}, a layout name (n8m10: 8 cameras, 10 targets) or "
+                              "a path to a YAML file")
     data = read_yaml(path)
     data.setdefault("name", path.stem)
     base = from_dict(data)  # the file alone must be a valid config: an override never hides a bad

@@ -11,6 +11,11 @@ angle features lie in (-1, 1). The distance is the 3D distance while the range l
 default, on the ground (``range_metric: ground``), so a covered target's distance feature
 reaches up to ``sqrt(max_range^2 + dh^2) / max_range`` (dh: camera height above the target
 centre; 1.22 for the presets), see `max_covered_distance_feature`.
+
+Entity features (`entity_features`, the layout-free coordinator's input): per (camera, target)
+pair, ``rp_ij``, then the unit vector from target j to camera i in the world frame (the angle
+between two cameras' vectors on one target is their triangulation angle), then 1 where both
+are present; all seven are 0 for a pair with an absent camera or target.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ from amot_mj.config import Config
 N_ACTIONS = 9
 STAY = 4
 RP_FEATURES = ("yaw", "pitch", "distance")
+ENTITY_FEATURES = RP_FEATURES + ("to_camera_x", "to_camera_y", "to_camera_z", "present")
 
 
 def decode_actions(actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -133,6 +139,45 @@ def encode_rp(cfg: Config, obs) -> np.ndarray:
     rp[..., 1] = obs.pitch / sy
     rp[..., 2] = obs.dist / sd
     return rp
+
+
+def entity_features(rp: np.ndarray, cam_pos: np.ndarray, target_pos: np.ndarray,
+                    seen: np.ndarray) -> np.ndarray:
+    """(n, m, 7) float32 features of every (camera, target) pair (`ENTITY_FEATURES`): ``rp``,
+    the unit vector from the target to the camera in the world frame, and the pair's presence;
+    zeros where ``seen`` is False.
+
+    Args:
+        rp: (n, m, 3) encoded relative positions (`encode_rp`).
+        cam_pos: (n, 3) camera positions in metres (world frame).
+        target_pos: (m, 3) target positions in metres.
+        seen: (n, m) bool: the camera and the target are both present.
+
+    Returns:
+        (n, m, 7) float32 features.
+    """
+    d = np.asarray(cam_pos, dtype=np.float64)[:, None, :] - np.asarray(target_pos)[None, :, :]
+    norm = np.linalg.norm(d, axis=-1, keepdims=True)
+    u = np.divide(d, norm, out=np.zeros_like(d), where=norm > 0)
+    out = np.concatenate([rp, u.astype(np.float32), np.ones(rp.shape[:-1] + (1,), np.float32)],
+                         axis=-1)
+    out[~np.asarray(seen, dtype=bool)] = 0.0
+    return out
+
+
+def entity_bounds(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of one pair's `entity_features` (float32): `rp_bounds`, then [-1, 1] for the unit
+    vector and [0, 1] for the presence.
+
+    Args:
+        cfg: The config.
+
+    Returns:
+        Two (7,) float32 arrays, low and high.
+    """
+    low, high = rp_bounds(cfg)
+    return (np.concatenate([low, [-1.0, -1.0, -1.0, 0.0]]).astype(np.float32),
+            np.concatenate([high, [1.0, 1.0, 1.0, 1.0]]).astype(np.float32))
 
 
 def check_action(action, where: str = "action") -> int:

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -32,10 +33,9 @@ import numpy as np
 from amot_mj.errors import ConfigError
 from amot_mj.text import plural
 
-__all__ = ["HELD_OUT_LAYOUTS", "MOUNT_RULES", "TRAINING_LAYOUTS", "Layout", "LayoutSpec",
-           "check_training_layout", "held_out", "held_out_layouts", "layout_spec",
-           "perimeter_mounts",
-           "perimeter_point", "random_mounts", "sample_layout"]
+__all__ = ["HELD_OUT_LAYOUTS", "LAYOUT_NAME", "MOUNT_RULES", "TRAINING_LAYOUTS", "Layout",
+           "LayoutSpec", "check_training_layout", "held_out", "held_out_layouts", "layout_config",
+           "layout_spec", "perimeter_mounts", "perimeter_point", "random_mounts", "sample_layout"]
 
 MOUNT_RULES = ("perimeter", "random")
 MAX_CAMERAS, MAX_TARGETS = 16, 16  # as the config's n_cameras and n_targets
@@ -267,3 +267,39 @@ def held_out_layouts(arena_size: float = 100.0, spacing: float = 5.0) -> dict[st
         rng = np.random.default_rng(LAYOUT_MOUNTS.start + i)
         out[f"n{n}m{m}-random"] = Layout(n, m, random_mounts(rng, n, arena_size, spacing))
     return out
+
+
+LAYOUT_NAME = re.compile(r"n([1-9][0-9]?)m([1-9][0-9]?)(-random)?")  # n8m10, n5m6-random
+
+
+def layout_config(name: str) -> dict | None:
+    """The config fields of a layout given by name: ``n<N>m<M>`` is the defaults with N cameras
+    (perimeter mounts) and M targets, as the presets are; ``n<N>m<M>-random`` is a held-out
+    layout with its random mounts (`held_out_layouts`). `amot_mj.config.load_config` reads a
+    shipped preset's name from its file first.
+
+    Args:
+        name: The name.
+
+    Returns:
+        {field: value} with ``name``, ``n_cameras``, ``n_targets`` and ``mounts``; None where
+        ``name`` is not a layout name.
+
+    Raises:
+        ConfigError: ``n<N>m<M>-random`` for a layout that is not held out (random mounts are
+            drawn for the held-out layouts only).
+    """
+    match = LAYOUT_NAME.fullmatch(name)
+    if match is None:
+        return None
+    n, m = int(match.group(1)), int(match.group(2))
+    mounts = None
+    if match.group(3):
+        layouts = held_out_layouts()
+        if name not in layouts:
+            known = ", ".join(f"n{a}m{b}-random" for a, b in HELD_OUT_LAYOUTS)
+            raise ConfigError(f"layout {name!r} has no random mounts: those are drawn for the "
+                              f"held-out layouts only ({known}); use n{n}m{m} (perimeter mounts) "
+                              "or give mounts with --set mounts=...")
+        mounts = [list(p) for p in layouts[name].mounts]
+    return {"name": name, "n_cameras": n, "n_targets": m, "mounts": mounts}

@@ -88,7 +88,7 @@ def run_coordinator(s: CoordinatorSettings) -> dict:
                          "(runs/executors by default) or a folder of shipped k*.pt")
     _check_run_folders(s, run_dir)
     hyper = {k: getattr(s, k) for k in ("policy", "hidden", "row_context", "mask_range",
-                                        "net_arch", "ent_coef",
+                                        "net_arch", "ent_coef", "blocks", "heads",
                                         "learning_rate", "gamma", "n_steps", "batch_size")}
     if s.credit != "joint":
         hyper["credit"] = s.credit

@@ -56,7 +56,7 @@ def test_unknown_field_and_preset():
     with pytest.raises(ValueError, match="unknown config field"):
         load_config("n4m5", n_camera=3)
     with pytest.raises(ValueError, match="unknown preset") as err:
-        load_config("n9m9")
+        load_config("n9q9")
     assert all(p in str(err.value) for p in amot_mj.ALL_PRESETS)  # the error names every preset
 
 

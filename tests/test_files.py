@@ -306,7 +306,7 @@ def test_render_script_refuses_bad_recordings(bad_recordings, tmp_path, which, f
 
 
 @pytest.mark.parametrize("name,args,fragment", [
-    ("evaluate.py", ["--preset", "n9m9"], "unknown preset"),
+    ("evaluate.py", ["--preset", "n9q9"], "unknown preset"),
     ("evaluate.py", ["--episodes", "0", "--no-progress"], "episodes"),
     ("evaluate.py", ["--methods", "nope", "--no-progress"], "unknown method"),
     ("record.py", ["--method", "greedy", "--preset", "n4m5", "--out", "{tmp}"], "directory"),

@@ -30,7 +30,7 @@ def test_help_states_each_default_once_and_ends_with_examples(name, capsys):
 
 @pytest.mark.parametrize("name, shown", [
     ("train-executor", ["{ppo,dqn}", "{anywhere,coverable,mixed}", "{mean,midrange}"]),
-    ("train-coordinator", ["{pairwise,mlp}", "{joint,per-target}"]),
+    ("train-coordinator", ["{pairwise,entity,mlp}", "{joint,per-target}"]),
     ("train-marl", ["{mappo,maddpg}", "{native,warp}", "{cpu,cuda}"]),
     ("evaluate", ["{evaluation,validation,selection,test}"]),
     ("sweep", ["{test,evaluation}"]),

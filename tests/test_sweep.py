@@ -196,8 +196,10 @@ def test_bad_search_sections(tmp_path, search, fragment):
 
 @pytest.mark.parametrize("text,fragment", [("name: x\npresets: [n4m5]\nseeds: [0]\n"
                                             "methods: {ppo: {}}\n", "unknown method"),
-                                           ("name: x\npresets: [n9m9]\nseeds: [0]\n"
+                                           ("name: x\npresets: [n9q9]\nseeds: [0]\n"
                                             "methods: {}\n", "unknown preset"),
+                                           ("name: x\npresets: [n4m5, n8m10]\nseeds: [0]\n"
+                                            "methods: {}\n", "n8m10 is refused: it is a held-out"),
                                            ("name: x\nseeds: [0]\nmethods: {}\n", "missing"),
                                            ("name: x\npresets: [n4m5]\nseeds: [0]\n"
                                             "methods: {hrl: {}}\n", "executors")])

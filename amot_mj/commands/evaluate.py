@@ -17,9 +17,13 @@ class Args:
     EXAMPLES: ClassVar[tuple[str, ...]] = (
         "amot-mj evaluate --preset n4m5 --methods greedy hrl oracle --episodes 20",
         "amot-mj evaluate --preset n6m6-occ --methods mappo --path runs/mappo_n6m6-occ",
-        "amot-mj evaluate --methods hrl --episodes 50 --out results/hrl_n4m5.json",)
+        "amot-mj evaluate --layout n8m10 --methods greedy scripted --episodes 10",)
 
-    preset: str = arg("n4m5", "preset name (n4m5 n4m6 n4m7 n6m5 n6m6) or a YAML config path")
+    preset: str = arg("n4m5", "preset name (n4m5 n4m6 n4m7 n6m5 n6m6), layout name (n8m10) or a "
+                      "YAML config path")
+    layout: str | None = arg(None, "a layout instead of --preset: n<N>m<M> (N cameras on the "
+                             "perimeter, M targets, every other field its default) or a held-out "
+                             "layout's n<N>m<M>-random (n5m6-random n8m10-random n3m4-random)")
     methods: list[str] = arg(default_factory=lambda: ["greedy", "oracle"],
                              help="methods: fixed greedy scripted oracle hrl mappo mappo_bc "
                                   "maddpg hrl-oracle-assign scripted-oracle-assign "
@@ -55,7 +59,18 @@ def main(argv=None) -> list[dict]:
     from amot_mj.errors import UsageError
     from amot_mj.policies import METHODS
 
-    cfg = load_config(a.preset, **config_overrides(a, {"episode_steps": "episode_steps"}))
+    if a.layout is not None:
+        from amot_mj.layouts import LAYOUT_NAME
+
+        if a.preset != Args.preset:
+            raise UsageError(f"give --preset or --layout, not both (got --preset {a.preset} and "
+                             f"--layout {a.layout})")
+        if LAYOUT_NAME.fullmatch(a.layout) is None:
+            raise UsageError(f"--layout {a.layout!r} is not a layout name: give n<N>m<M> "
+                             "(n8m10) or a held-out layout's n<N>m<M>-random; a preset or a "
+                             "YAML file goes to --preset")
+    cfg = load_config(a.layout or a.preset,
+                      **config_overrides(a, {"episode_steps": "episode_steps"}))
     seed = seeds.split_seeds(a.split, a.seed, a.episodes).start  # fails before any work
     unknown = sorted(set(a.methods) - set(METHODS))
     if unknown:

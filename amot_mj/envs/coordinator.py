@@ -8,9 +8,17 @@ from gymnasium import spaces
 
 from amot_mj.config import Config
 from amot_mj.control import ScriptedExecutor
-from amot_mj.encoding import check_action_array, encode_rp, rp_bounds
-from amot_mj.envs.common import SimEnvMixin, env_config, refuse_layouts, step_info
+from amot_mj.encoding import (
+    check_action_array,
+    encode_rp,
+    entity_bounds,
+    entity_features,
+    rp_bounds,
+)
+from amot_mj.envs.common import SimEnvMixin, env_config, step_info
+from amot_mj.errors import ConfigError
 from amot_mj.geometry import target_scores
+from amot_mj.layouts import sample_layout
 from amot_mj.sim.simulation import Simulation
 
 
@@ -36,6 +44,14 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
 
     **Observation space.** ``Box(3 n m)`` float32, the global state S of `MultiCameraEnv`:
     index ``3 (i m + j) + 0/1/2`` = yaw / (hfov/2), pitch / (vfov/2), distance / max_range.
+    With ``features="entity"``: ``Box(7 n m)``, every pair's `amot_mj.encoding.entity_features`
+    (index ``7 (i m + j) + f``), the input of the layout-free coordinator.
+
+    **Layouts and events** (``features="entity"`` only). With a config's ``layout`` the arena is
+    built for the largest layout (n and m above are its capacity) and every reset draws the
+    episode's layout first, from the reset's generator; with events, cameras fail and targets
+    leave and enter as in `MultiCameraEnv`. Pairs of an absent camera or target have all-zero
+    features, their assignment bits are ignored, and the metrics count the targets present.
 
     **Rewards** (eq. 1): the mean VDM2C over the period's control steps, or ``no_cover_reward``
     (-0.1) if no target was covered at all during the period. ``info`` has ``reward_vdm2c`` (the
@@ -57,16 +73,27 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
         cfg: A `Config`, or a preset name or YAML path for `load_config`.
         executor: An `amot_mj.policies.ExecutorPolicy`; None: the scripted tracker
             (`amot_mj.policies.ScriptedExecutor`).
+        features: ``"state"`` (the paper's global state S) or ``"entity"`` (per-pair entity
+            features; needed for a layout distribution or events).
 
     Raises:
         TypeError: ``executor`` lacks a callable ``act`` or ``reset``.
+        ConfigError: Unknown ``features``, or a layout distribution or events with
+            ``features="state"``.
     """
 
     metadata = {"render_modes": []}
 
-    def __init__(self, cfg: Config | str = "n4m5", executor=None):
+    def __init__(self, cfg: Config | str = "n4m5", executor=None, features: str = "state"):
         self.cfg = env_config(cfg, "CoordinatorEnv")
-        refuse_layouts(self.cfg, "CoordinatorEnv")
+        if features not in ("state", "entity"):
+            raise ConfigError(f"CoordinatorEnv: features={features!r:.40} is not 'state' or "
+                              "'entity'")
+        if features == "state" and (self.cfg.layout is not None or self.cfg.events):
+            raise ConfigError("CoordinatorEnv: a layout distribution (config field layout) or "
+                              "events need features='entity', the layout-free coordinator's "
+                              "input; the paper's global state S holds one fixed layout")
+        self.features = features
         if executor is None:
             executor = ScriptedExecutor(self.cfg)
         for attr in ("act", "reset"):
@@ -77,9 +104,10 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
         self._executor_where = f"the actions of executor {type(executor).__name__}.act()"
         self.sim = Simulation(self.cfg)
         n, m = self.sim.n, self.sim.m
-        low, high = rp_bounds(self.cfg)
+        low, high = rp_bounds(self.cfg) if features == "state" else entity_bounds(self.cfg)
         self.observation_space = spaces.Box(np.tile(low, n * m), np.tile(high, n * m),
                                             dtype=np.float32)
+        self.layout = None  # the episode's layout (amot_mj.layouts.Layout) with cfg.layout
         self.action_space = spaces.MultiBinary(n * m)
         self.geometry = None
         self._rp = None
@@ -87,7 +115,18 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
     def _obs(self):
         self.geometry = self.sim.observe()
         self._rp = encode_rp(self.cfg, self.geometry)
-        return self._rp.reshape(-1)
+        return self.observation()
+
+    def seen(self) -> np.ndarray:
+        """(n, m) bool: the pairs whose camera and target are both present now."""
+        return self.sim.cams_present[:, None] & self.sim.targets_present[None, :]
+
+    def observation(self) -> np.ndarray:
+        """The current observation (a new flat float32 array; see the class doc)."""
+        if self.features == "state":
+            return self._rp.reshape(-1).copy()
+        sim = self.sim
+        return entity_features(self._rp, sim.cam_xpos, sim.target_pos, self.seen()).reshape(-1)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode: cameras at their initial poses (``camera_init``), the executor reset.
@@ -101,10 +140,13 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
             ``(obs, info)``: the (3 n m,) float32 global state, and ``info`` with ``t`` = 0.
         """
         super().reset(seed=seed)
+        if self.cfg.layout is not None:  # drawn first, from the reset's own generator
+            self.layout = sample_layout(self.cfg.layout, self.np_random, self.cfg.arena_size)
+            self.sim.set_layout(self.layout)
         self.sim.reset(self.np_random, init=self.cfg.camera_init)
         self.executor.reset(seed=seed)
         obs = self._obs()
-        return obs.copy(), {**step_info(self.geometry), "t": 0}
+        return obs, {**step_info(self.geometry), "t": 0}
 
     def assignment_from_action(self, action) -> np.ndarray:
         """The (n, m) bool assignment of an action of shape (n m,) or (n, m) with entries 0 / 1;
@@ -120,7 +162,8 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
                 raise TypeError(f"assignment must be binary integers (0/1), got dtype {a.dtype}")
         if np.any((a != 0) & (a != 1)):
             raise ValueError("assignment entries must be 0 or 1")
-        return a.reshape(n, m).astype(bool)
+        g = a.reshape(n, m).astype(bool)
+        return g if self.features == "state" else g & self.seen()  # absent pairs: ignored
 
     def step(self, action):
         """Assign targets and let the executor track them for one period.
@@ -182,4 +225,4 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
                 "no_cover": max(cov) == 0.0, "period_vdm2c": np.array(vd),
                 "target_reward": per_target}
         truncated = self.sim.episode_over
-        return self._rp.reshape(-1).copy(), reward, False, truncated, info
+        return self.observation(), reward, False, truncated, info

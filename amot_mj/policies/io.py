@@ -101,6 +101,7 @@ def export_sb3_policy(model, stem: Path, extra: dict | None = None) -> None:
 
     stem = Path(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
+    from amot_mj.policies.entity import EntityCoordinatorPolicy
     from amot_mj.policies.structured import PairwiseCoordinatorPolicy
 
     algo = "dqn" if isinstance(model, DQN) else "ppo"
@@ -109,6 +110,10 @@ def export_sb3_policy(model, stem: Path, extra: dict | None = None) -> None:
             "observation_space": _space_to_json(model.observation_space),
             "action_space": _space_to_json(model.action_space),
             "net_arch": pol.net_arch, "activation": _activation_name(pol), **(extra or {})}
+    if isinstance(pol, EntityCoordinatorPolicy):
+        meta["policy"] = {"class": "entity", "n_cameras": pol.n_cameras,
+                          "n_targets": pol.n_targets, "hidden": pol.hidden,
+                          "blocks": pol.blocks, "heads": pol.heads}
     if isinstance(pol, PairwiseCoordinatorPolicy):
         meta["policy"] = {"class": "pairwise", "n_cameras": pol.n_cameras,
                           "n_targets": pol.n_targets, "hidden": pol.hidden,
@@ -178,15 +183,23 @@ def check_network(meta: dict, where: str) -> None:
     n_out = _space_size(meta["action_space"], f"{where}: action_space")
     pol = meta.get("policy")
     if pol is not None:
-        if not isinstance(pol, dict) or pol.get("class") != "pairwise":
-            raise PolicyLoadError(f"{where}: policy {pol!r:.80} is not a pairwise description")
+        kind = pol.get("class") if isinstance(pol, dict) else None
+        if kind not in ("pairwise", "entity"):
+            raise PolicyLoadError(f"{where}: policy {pol!r:.80} is not a pairwise or entity "
+                                  "description")
         if algo != "ppo":
-            raise PolicyLoadError(f"{where}: the pairwise policy is a PPO policy, not {algo!r}")
-        for key, hi in (("n_cameras", 16), ("n_targets", 16), ("hidden", MAX_WIDTH)):
+            raise PolicyLoadError(f"{where}: the {kind} policy is a PPO policy, not {algo!r}")
+        limits = [("n_cameras", 16), ("n_targets", 16), ("hidden", MAX_WIDTH)]
+        if kind == "entity":
+            limits += [("blocks", MAX_DEPTH), ("heads", 64)]
+        for key, hi in limits:
             v = pol.get(key)
             if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= hi:
                 raise PolicyLoadError(f"{where}: policy.{key}={v!r:.80} must be an integer in "
                                       f"1..{hi}")
+        if kind == "entity" and pol["hidden"] % pol["heads"]:
+            raise PolicyLoadError(f"{where}: policy.hidden={pol['hidden']} is not a multiple "
+                                  f"of policy.heads={pol['heads']}")
         return
     params = 0
     for net in _widths(meta.get("net_arch", [64, 64]), f"{where}: net_arch"):
@@ -205,8 +218,8 @@ def build_sb3_policy(meta: dict):
             `export_sb3_policy` writes it; check it with `check_network` first.
 
     Returns:
-        The untrained policy: a PPO ``ActorCriticPolicy``, a ``DQNPolicy``, or the
-        `PairwiseCoordinatorPolicy`.
+        The untrained policy: a PPO ``ActorCriticPolicy``, a ``DQNPolicy``, the
+        `PairwiseCoordinatorPolicy` or the `EntityCoordinatorPolicy`.
 
     Raises:
         PolicyLoadError: An unknown algorithm or space type.
@@ -217,6 +230,14 @@ def build_sb3_policy(meta: dict):
     from amot_mj.policies.structured import PairwiseCoordinatorPolicy
 
     obs, act = space_from_json(meta["observation_space"]), space_from_json(meta["action_space"])
+    if meta.get("policy", {}).get("class") == "entity":
+        from amot_mj.policies.entity import EntityCoordinatorPolicy
+
+        p = meta["policy"]
+        return EntityCoordinatorPolicy(obs, act, lambda _: 0.0, n_cameras=p["n_cameras"],
+                                       n_targets=p["n_targets"], hidden=p["hidden"],
+                                       blocks=p["blocks"], heads=p["heads"],
+                                       activation_fn=activations()[meta["activation"]])
     if meta.get("policy", {}).get("class") == "pairwise":
         p = meta["policy"]
         return PairwiseCoordinatorPolicy(obs, act, lambda _: 0.0, n_cameras=p["n_cameras"],

@@ -254,9 +254,10 @@ class SweepSpec:
         _unique_list(f"{where}: presets", spec["presets"],
                      lambda w, x: check_plain_name(x, f"{w}: preset"))
         from amot_mj.config import load_config
+        from amot_mj.layouts import check_training_layout
 
-        for p in spec["presets"]:
-            load_config(p)
+        for p in spec["presets"]:  # a preset, a layout name or a YAML file; never held out
+            check_training_layout(load_config(p), f"{where}: training")
         methods = spec["methods"]
         if not isinstance(methods, dict):
             raise ConfigError(f"{where}: methods must be a mapping of {METHODS}, got "

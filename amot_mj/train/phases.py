@@ -145,14 +145,19 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
 
     hyper = {"policy": "pairwise", "net_arch": [128, 128], "n_steps": 128, "batch_size": 128,
              "ent_coef": 0.0, **(hyper or {})}
-    if hyper["policy"] == "pairwise":
-        hyper.update(n_cameras=cfg.n_cameras, n_targets=cfg.n_targets)
+    features = "entity" if hyper["policy"] == "entity" else "state"
+    bank = ExecutorBank.load(Path(executors_dir), cfg)
+    eval_env = CoordinatorEnv(cfg, bank, features)
+    if hyper["policy"] in ("pairwise", "entity"):  # the env's capacity (a layout's largest)
+        hyper.update(n_cameras=eval_env.sim.n, n_targets=eval_env.sim.m)
         if hyper.pop("mask_range", False):
+            if features == "entity":
+                raise ValueError("mask_range is for the pairwise policy (the entity policy "
+                                 "sees every pair's distance)")
             hyper["range_mask"] = range_mask_threshold(cfg)
     elif hyper["policy"] != "mlp":
-        raise ValueError(f"coordinator policy {hyper['policy']!r} is not 'pairwise' or 'mlp'")
-    bank = ExecutorBank.load(Path(executors_dir), cfg)
-    eval_env = CoordinatorEnv(cfg, bank)
+        raise ValueError(f"coordinator policy {hyper['policy']!r} is not 'pairwise', 'entity' "
+                         "or 'mlp'")
     val = seeds.VALIDATION.check(VAL_SEED_START, eval_episodes)
     meta = {"kind": "coordinator", "config": cfg.to_dict(),
             "executors": str(Path(executors_dir).resolve())}
@@ -173,7 +178,7 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
 
         demos = collect_oracle_decisions(cfg, bank, bc, seed, gamma=float(hyper.get("gamma", 0.95)))
         rec = clone_sb3(model, demos, hyper, seed, float(hyper.get("learning_rate", 3e-4)),
-                        run_dir, lambda: CoordinatorEnv(cfg, bank),
+                        run_dir, lambda: CoordinatorEnv(cfg, bank, features),
                         ("the Oracle's assignment (the frozen executors tracking it)", oracle))
         return {"bc_decisions": bc, "bc_env_steps": bc * cfg.coordinator_period, **rec}
 
@@ -188,14 +193,15 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
 
         keep = ("learning_rate", "gamma", "gae_lambda", "n_steps", "batch_size", "n_epochs",
                 "clip_range", "ent_coef", "hidden", "row_context", "range_mask")
-        return train_factored(make_env=lambda: CoordinatorEnv(cfg, bank),
+        return train_factored(make_env=lambda: CoordinatorEnv(cfg, bank, features),
                               eval_fn=lambda model: _by_vdm2c(_rollout_gym(eval_env, model, val)),
                               run_dir=run_dir, meta=meta, cfg=cfg, total_steps=total_steps,
                               n_envs=n_envs, seed=seed,
                               hyper={k: hyper[k] for k in keep if k in hyper}, **kw)
     if credit != "joint":
         raise ValueError(f"credit={credit!r} is not 'joint' or 'per-target'")
-    res = train_sb3(make_env=lambda: CoordinatorEnv(cfg, bank), run_dir=run_dir, meta=meta,
+    res = train_sb3(make_env=lambda: CoordinatorEnv(cfg, bank, features), run_dir=run_dir,
+                    meta=meta,
                     algo="ppo", total_steps=total_steps, n_envs=n_envs, seed=seed,
                     stream="coordinator", hyper=hyper,
                     evaluate_fn=lambda model: _by_vdm2c(_rollout_gym(eval_env, model, val)),

@@ -26,9 +26,8 @@ from amot_mj.runtime.run_folders import (
 )
 from amot_mj.runtime.stop import stop_requested
 from amot_mj.runtime.workers import make_vec_env
+from amot_mj.train.sb3_policies import ALGOS, policy_class, policy_kwargs
 from amot_mj.train.settings import SB3_N_STEPS
-
-ALGOS = {"ppo": PPO, "dqn": DQN}
 
 
 def atomic_save_model(model, path: Path) -> None:
@@ -164,44 +163,6 @@ class RunCallback(BaseCallback):
             self._evaluate()
         self.checkpoint()
         self.log.close()
-
-
-def policy_kwargs(hyper: dict) -> dict:
-    """SB3 ``policy_kwargs`` from the run's hyperparameters.
-
-    Args:
-        hyper: The run's hyperparameters: ``activation`` (``"tanh"``, the default, or
-            ``"relu"``), and ``policy`` ``"pairwise"`` with ``n_cameras``, ``n_targets``,
-            ``hidden``, ``row_context``, ``range_mask``, else ``net_arch`` (default [64, 64]).
-
-    Returns:
-        ``activation_fn`` and either the pairwise coordinator's settings or the MLP's
-        ``net_arch``.
-    """
-    act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[hyper.get("activation", "tanh")]
-    if hyper.get("policy") == "pairwise":
-        return dict(activation_fn=act, n_cameras=hyper["n_cameras"], n_targets=hyper["n_targets"],
-                    hidden=hyper.get("hidden", 64), row_context=hyper.get("row_context", False),
-                    range_mask=hyper.get("range_mask"))
-    return dict(net_arch=list(hyper.get("net_arch", [64, 64])), activation_fn=act)
-
-
-def policy_class(algo: str, hyper: dict):
-    """The SB3 policy class of a run.
-
-    Args:
-        algo: ``"ppo"`` or ``"dqn"``.
-        hyper: The run's hyperparameters; ``policy`` ``"pairwise"`` selects the pairwise
-            coordinator.
-
-    Returns:
-        `PairwiseCoordinatorPolicy`, or the algorithm's ``MlpPolicy`` class.
-    """
-    if hyper.get("policy") == "pairwise":
-        from amot_mj.policies.structured import PairwiseCoordinatorPolicy
-
-        return PairwiseCoordinatorPolicy
-    return ALGOS[algo].policy_aliases["MlpPolicy"]
 
 
 def make_model(algo: str, vec_env, hyper: dict, seed: int, tb_dir: Path):

@@ -145,9 +145,12 @@ class CoordinatorSettings:
     checkpoint_every: int = arg(4_000, "decisions between atomic checkpoints")
     eval_every: int = arg(4_000, "decisions between best-model evaluations")
     eval_episodes: int = arg(4, "validation episodes per evaluation")
-    policy: str = arg("pairwise", "pairwise (structured, shared per camera-target pair) or mlp",
-                      choices=("pairwise", "mlp"))
-    hidden: int = arg(64, "hidden width of the pairwise policy")
+    policy: str = arg("pairwise", "pairwise (structured, shared per camera-target pair), entity "
+                      "(attention over the pairs: one set of weights for any layout; needed for "
+                      "a layout distribution) or mlp", choices=("pairwise", "entity", "mlp"))
+    hidden: int = arg(64, "hidden width of the pairwise or entity policy")
+    blocks: int = arg(2, "entity policy: attention blocks (each over rows, then columns)")
+    heads: int = arg(4, "entity policy: attention heads (a divisor of --hidden)")
     row_context: bool = arg(False, "pairwise policy also sees camera i's whole row rp_{i,:}")
     credit: str = arg("joint", "policy-gradient credit: joint (SB3 PPO, one advantage for every "
                       "bit) or per-target (each bit g_ij learns from target j's advantage; "
@@ -185,9 +188,17 @@ class CoordinatorSettings:
             UsageError: A value breaks a rule; it names the flag and what is allowed.
         """
         check_training_args(self)
-        if self.policy not in ("pairwise", "mlp"):
-            raise UsageError(f"--policy {self.policy!r} is not pairwise or mlp")
+        if self.policy not in ("pairwise", "entity", "mlp"):
+            raise UsageError(f"--policy {self.policy!r} is not pairwise, entity or mlp")
         check_range("hidden", self.hidden, 1, 4096)
+        check_range("blocks", self.blocks, 1, 16)
+        check_range("heads", self.heads, 1, 64)
+        if self.policy == "entity" and self.hidden % self.heads:
+            raise UsageError(f"--hidden {self.hidden} must be a multiple of --heads {self.heads} "
+                             "(each attention head takes hidden / heads of the width)")
+        if self.policy == "entity" and self.bc_decisions:
+            raise UsageError("--bc-decisions clones the Oracle on one fixed layout; the entity "
+                             "policy trains without it for now (drop --bc-decisions)")
         for w in self.net_arch:
             check_range("net_arch", w, 1, 4096)
         check_range("n_steps", self.n_steps, 1, 1_000_000)

@@ -1,0 +1,208 @@
+"""The layout-free coordinator: one set of weights for any number of cameras and targets.
+
+Every (camera, target) pair is an entity with its `amot_mj.encoding.entity_features` (its
+relative position, the unit vector from the target to the camera, its presence). One shared
+MLP embeds every pair; then each block of `PairAttentionEncoder` lets every pair attend to the
+other targets of its camera (its row: what else the camera could look at) and to the other
+cameras of its target (its column: who else sees the target, and from which direction, which
+is what the triangulation angle depends on), each a masked multi-head self-attention with a
+residual and a pre-norm, then a shared feed-forward layer. Absent cameras and targets (a
+smaller layout padded to the capacity, a camera that failed) are masked out of every attention
+and their embeddings are zero, so the output on the present pairs is the same at any capacity.
+
+The actor gives every pair its assignment logit (absent pairs `MASKED_LOGIT`); the critic pools
+the present pairs (mean and max) into a value. The whole network is equivariant to permuting
+the cameras and to permuting the targets, as HiT-MAC's coordinator is by design.
+"""
+
+from __future__ import annotations
+
+import torch
+from stable_baselines3.common.policies import ActorCriticPolicy
+from torch import nn
+
+from amot_mj.policies.structured import MASKED_LOGIT
+
+__all__ = ["ENTITY_DIM", "EntityCoordinatorPolicy", "EntityExtractor", "PairAttentionEncoder"]
+
+ENTITY_DIM = 7  # len(amot_mj.encoding.ENTITY_FEATURES)
+
+
+class _AxialBlock(nn.Module):
+    """Row attention, column attention and a feed-forward layer, each pre-norm and residual."""
+
+    def __init__(self, hidden: int, heads: int):
+        super().__init__()
+        self.row = nn.MultiheadAttention(hidden, heads, batch_first=True)
+        self.col = nn.MultiheadAttention(hidden, heads, batch_first=True)
+        self.norms = nn.ModuleList(nn.LayerNorm(hidden) for _ in range(3))
+        self.ff = nn.Sequential(nn.Linear(hidden, 2 * hidden), nn.Tanh(),
+                                nn.Linear(2 * hidden, hidden))
+
+    @staticmethod
+    def _attend(att: nn.MultiheadAttention, x: torch.Tensor, absent: torch.Tensor):
+        """Self-attention over the middle axis of x (L, S, H), absent (L, S) keys masked; a line
+        with no key present attends to all of them (its output is zeroed by the caller)."""
+        empty = absent.all(dim=-1, keepdim=True)
+        out, _ = att(x, x, x, key_padding_mask=absent & ~empty, need_weights=False)
+        return out
+
+    def forward(self, h: torch.Tensor, seen: torch.Tensor) -> torch.Tensor:
+        b, n, m, d = h.shape
+        x = self.norms[0](h).reshape(b * n, m, d)
+        h = h + self._attend(self.row, x, ~seen.reshape(b * n, m)).reshape(b, n, m, d)
+        x = self.norms[1](h).transpose(1, 2).reshape(b * m, n, d)
+        a = self._attend(self.col, x, ~seen.transpose(1, 2).reshape(b * m, n))
+        h = h + a.reshape(b, m, n, d).transpose(1, 2)
+        h = h + self.ff(self.norms[2](h))
+        return h * seen[..., None]
+
+
+class PairAttentionEncoder(nn.Module):
+    """Per-pair embeddings of an (n, m) grid of entity features, for any n and m.
+
+    Args:
+        hidden: The embedding width (a multiple of ``heads``).
+        blocks: Axial attention blocks (row, then column, then feed-forward).
+        heads: Attention heads.
+    """
+
+    def __init__(self, hidden: int = 64, blocks: int = 2, heads: int = 4):
+        super().__init__()
+        if hidden % heads:
+            raise ValueError(f"hidden={hidden} must be a multiple of heads={heads}")
+        self.hidden = hidden
+        self.embed = nn.Sequential(nn.Linear(ENTITY_DIM, hidden), nn.Tanh(),
+                                   nn.Linear(hidden, hidden))
+        self.blocks = nn.ModuleList(_AxialBlock(hidden, heads) for _ in range(blocks))
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Embed every pair.
+
+        Args:
+            x: (B, n, m, 7) entity features; a pair is present where its last feature is 1.
+
+        Returns:
+            ``(h, seen)``: (B, n, m, hidden) embeddings (zero for absent pairs) and the (B, n, m)
+            bool presence.
+        """
+        seen = x[..., ENTITY_DIM - 1] > 0.5
+        h = self.embed(x) * seen[..., None]
+        for block in self.blocks:
+            h = block(h, seen)
+        return h, seen
+
+
+class EntityExtractor(nn.Module):
+    """SB3 features-to-latent module of the layout-free coordinator: the actor's latent is one
+    logit per pair, the critic's the present pairs' mean and max embedding.
+
+    Args:
+        n_cameras: n of the observation (the env's capacity; the weights do not depend on it).
+        n_targets: m of the observation.
+        hidden: As `PairAttentionEncoder`.
+        blocks: As `PairAttentionEncoder`.
+        heads: As `PairAttentionEncoder`.
+    """
+
+    def __init__(self, n_cameras: int, n_targets: int, hidden: int = 64, blocks: int = 2,
+                 heads: int = 4):
+        super().__init__()
+        self.n, self.m = n_cameras, n_targets
+        self.encoder = PairAttentionEncoder(hidden, blocks, heads)
+        self.logit = nn.Linear(hidden, 1)
+        nn.init.uniform_(self.logit.weight, -1e-3, 1e-3)
+        nn.init.zeros_(self.logit.bias)
+        self.latent_dim_pi = n_cameras * n_targets
+        self.latent_dim_vf = 2 * hidden
+
+    def _encode(self, obs: torch.Tensor):
+        return self.encoder(obs.reshape(obs.shape[0], self.n, self.m, ENTITY_DIM))
+
+    def _actor(self, h, seen) -> torch.Tensor:
+        logits = self.logit(h).squeeze(-1)
+        return torch.where(seen, logits, torch.full_like(logits, MASKED_LOGIT)).flatten(1)
+
+    @staticmethod
+    def _critic(h, seen) -> torch.Tensor:
+        count = seen.flatten(1).sum(-1, keepdim=True).clamp(min=1)
+        mean = h.flatten(1, 2).sum(1) / count
+        top = torch.where(seen[..., None], h, torch.full_like(h, -1e4)).flatten(1, 2).amax(1)
+        return torch.cat([mean, torch.where(count > 0, top, torch.zeros_like(top))], dim=-1)
+
+    def forward_actor(self, obs: torch.Tensor) -> torch.Tensor:
+        """The assignment bits' logits.
+
+        Args:
+            obs: (B, 7 n m) flat entity features.
+
+        Returns:
+            (B, n m) logits; absent pairs get `MASKED_LOGIT`.
+        """
+        return self._actor(*self._encode(obs))
+
+    def forward_critic(self, obs: torch.Tensor) -> torch.Tensor:
+        """The critic's latent.
+
+        Args:
+            obs: (B, 7 n m) flat entity features.
+
+        Returns:
+            (B, 2 hidden): the mean and the max of the present pairs' embeddings.
+        """
+        return self._critic(*self._encode(obs))
+
+    def forward(self, obs: torch.Tensor):
+        """Both latents from one encoding, as SB3's mlp extractor returns them.
+
+        Args:
+            obs: (B, 7 n m) flat entity features.
+
+        Returns:
+            ``(logits (B, n m), critic latent (B, 2 hidden))``.
+        """
+        h, seen = self._encode(obs)
+        return self._actor(h, seen), self._critic(h, seen)
+
+
+class EntityCoordinatorPolicy(ActorCriticPolicy):
+    """ActorCriticPolicy whose logits come straight from `EntityExtractor` (no dense head).
+
+    Args:
+        observation_space: ``Box(7 n m)``, `amot_mj.envs.CoordinatorEnv` with
+            ``features="entity"``.
+        action_space: MultiBinary(n m), the assignment bits.
+        lr_schedule: SB3's learning-rate schedule.
+        n_cameras: n of the spaces.
+        n_targets: m of the spaces.
+        hidden: As `PairAttentionEncoder`.
+        blocks: As `PairAttentionEncoder`.
+        heads: As `PairAttentionEncoder`.
+        **kwargs: Further ``ActorCriticPolicy`` options; ``ortho_init`` defaults to False and
+            ``net_arch`` is dropped (the extractor is the network).
+    """
+
+    def __init__(self, observation_space, action_space, lr_schedule, n_cameras: int = 4,
+                 n_targets: int = 5, hidden: int = 64, blocks: int = 2, heads: int = 4,
+                 **kwargs):
+        self.n_cameras, self.n_targets = n_cameras, n_targets
+        self.hidden, self.blocks, self.heads = hidden, blocks, heads
+        kwargs.setdefault("ortho_init", False)
+        kwargs.pop("net_arch", None)
+        super().__init__(observation_space, action_space, lr_schedule, **kwargs)
+
+    def _build_mlp_extractor(self) -> None:
+        self.mlp_extractor = EntityExtractor(self.n_cameras, self.n_targets, self.hidden,
+                                             self.blocks, self.heads)
+
+    def _build(self, lr_schedule) -> None:
+        super()._build(lr_schedule)
+        self.action_net = nn.Identity()
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1),
+                                              **self.optimizer_kwargs)
+
+    def _get_constructor_parameters(self) -> dict:
+        data = super()._get_constructor_parameters()
+        data.update(n_cameras=self.n_cameras, n_targets=self.n_targets, hidden=self.hidden,
+                    blocks=self.blocks, heads=self.heads)
+        return data

@@ -1,0 +1,158 @@
+"""The layout-free coordinator: entity features, the pair-attention network (the same output at
+any capacity, equivariant to permuting cameras and targets) and CoordinatorEnv over a layout
+distribution."""
+
+import numpy as np
+import pytest
+import torch
+
+from amot_mj.config import load_config
+from amot_mj.encoding import ENTITY_FEATURES
+from amot_mj.envs.coordinator import CoordinatorEnv
+from amot_mj.errors import ConfigError
+from amot_mj.policies.entity import ENTITY_DIM, EntityExtractor
+from amot_mj.policies.structured import MASKED_LOGIT
+
+LAYOUTS = {"n": [3, 8], "m": [3, 10], "mounts": "random"}
+
+
+def _random_grid(rng, n, m):
+    x = rng.normal(size=(n, m, ENTITY_DIM)).astype(np.float32)
+    x[..., -1] = 1.0
+    return x
+
+
+def _pad(x, n_cap, m_cap):
+    out = np.zeros((n_cap, m_cap, ENTITY_DIM), np.float32)
+    out[:x.shape[0], :x.shape[1]] = x
+    return out
+
+
+def test_entity_dim_matches_the_features():
+    assert ENTITY_DIM == len(ENTITY_FEATURES)
+
+
+def test_the_network_gives_the_same_output_at_any_capacity():
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    small, big = EntityExtractor(3, 4), EntityExtractor(8, 10)
+    big.load_state_dict(small.state_dict())  # one set of weights for every shape
+    x = _random_grid(rng, 3, 4)
+    with torch.no_grad():
+        lo, vo = small(torch.as_tensor(x.reshape(1, -1)))
+        lb, vb = big(torch.as_tensor(_pad(x, 8, 10).reshape(1, -1)))
+    lb = lb.reshape(8, 10)
+    np.testing.assert_allclose(lb[:3, :4].numpy(), lo.reshape(3, 4).numpy(), atol=1e-5)
+    assert torch.all(lb[3:] == MASKED_LOGIT) and torch.all(lb[:, 4:] == MASKED_LOGIT)
+    np.testing.assert_allclose(vb.numpy(), vo.numpy(), atol=1e-5)
+
+
+def test_the_network_is_equivariant_to_permuting_cameras_and_targets():
+    torch.manual_seed(1)
+    net = EntityExtractor(5, 6)
+    x = _random_grid(np.random.default_rng(1), 5, 6)
+    pc, pt = np.array([3, 0, 4, 1, 2]), np.array([5, 2, 0, 1, 4, 3])
+    with torch.no_grad():
+        l0, v0 = net(torch.as_tensor(x.reshape(1, -1)))
+        l1, v1 = net(torch.as_tensor(x[pc][:, pt].reshape(1, -1)))
+    np.testing.assert_allclose(l1.reshape(5, 6).numpy(), l0.reshape(5, 6).numpy()[pc][:, pt],
+                               atol=1e-5)
+    np.testing.assert_allclose(v1.numpy(), v0.numpy(), atol=1e-5)
+
+
+def test_an_absent_camera_or_target_is_masked_and_never_nan():
+    net = EntityExtractor(4, 5)
+    x = _random_grid(np.random.default_rng(2), 4, 5)
+    x[1] = 0.0  # camera 1 failed
+    x[:, 3] = 0.0  # target 3 left
+    with torch.no_grad():
+        logits, value = net(torch.as_tensor(x.reshape(1, -1)))
+        empty, v_empty = net(torch.zeros(1, 4 * 5 * ENTITY_DIM))  # nothing present at all
+    logits = logits.reshape(4, 5)
+    assert torch.all(logits[1] == MASKED_LOGIT) and torch.all(logits[:, 3] == MASKED_LOGIT)
+    assert torch.isfinite(logits).all() and torch.isfinite(value).all()
+    assert torch.all(empty == MASKED_LOGIT) and torch.isfinite(v_empty).all()
+    # what an absent pair holds does not reach the present ones
+    y = x.copy()
+    y[1, :, :-1] = 9.0
+    with torch.no_grad():
+        other, _ = net(torch.as_tensor(y.reshape(1, -1)))
+    assert torch.equal(other.reshape(4, 5), logits)
+
+
+def test_the_coordinator_env_draws_a_layout_and_gives_its_entity_features():
+    cfg = load_config("n4m5", layout=LAYOUTS, episode_steps=12)
+    env = CoordinatorEnv(cfg, features="entity")
+    n, m = env.sim.n, env.sim.m
+    assert (n, m) == (8, 10) and env.observation_space.shape == (n * m * ENTITY_DIM,)
+    drawn = set()
+    for seed in range(6):
+        obs, _ = env.reset(seed=seed)
+        x = obs.reshape(n, m, ENTITY_DIM)
+        seen = env.seen()
+        drawn.add((env.layout.n, env.layout.m))
+        assert seen.sum() == env.layout.n * env.layout.m
+        np.testing.assert_array_equal(x[..., -1], seen.astype(np.float32))
+        assert not x[~seen].any()
+        # the unit vectors' angle on a target is the two cameras' triangulation angle
+        u, tri = x[..., 3:6], env.geometry.tri
+        i, k = np.flatnonzero(env.sim.cams_present)[:2]
+        j = np.flatnonzero(env.sim.targets_present)[0]
+        assert np.arccos(np.clip(u[i, j] @ u[k, j], -1, 1)) == pytest.approx(tri[i, k, j],
+                                                                             abs=1e-3)
+        obs2, _, _, _, _ = env.step(np.ones(n * m, dtype=np.int8))  # absent bits are ignored
+        assert obs2.shape == obs.shape
+    assert len(drawn) > 1
+
+
+def test_the_coordinator_env_over_layouts_is_deterministic():
+    cfg = load_config("n4m5", layout=LAYOUTS, episode_steps=20)
+
+    def run():
+        env = CoordinatorEnv(cfg, features="entity")
+        out = [env.reset(seed=11)[0]]
+        rng = np.random.default_rng(0)
+        for _ in range(3):
+            out.append(env.step(rng.integers(0, 2, env.action_space.n))[0])
+        return np.stack(out)
+
+    np.testing.assert_array_equal(run(), run())
+
+
+def test_a_layout_distribution_needs_the_entity_features():
+    cfg = load_config("n4m5", layout=LAYOUTS)
+    with pytest.raises(ConfigError, match="need features='entity'"):
+        CoordinatorEnv(cfg)
+    with pytest.raises(ConfigError, match="features='pairs' is not"):
+        CoordinatorEnv("n4m5", features="pairs")
+
+
+def test_ppo_trains_the_entity_policy_over_layouts_and_its_weights_run_on_a_preset(tmp_path):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from amot_mj.policies.entity import EntityCoordinatorPolicy
+    from amot_mj.policies.io import export_sb3_policy, load_policy
+
+    cfg = load_config("n4m5", layout=LAYOUTS, episode_steps=20)
+    vec = DummyVecEnv([lambda: CoordinatorEnv(cfg, features="entity")] * 2)
+    kw = {"n_cameras": 8, "n_targets": 10, "hidden": 16, "blocks": 1, "heads": 2}
+    model = PPO(EntityCoordinatorPolicy, vec, n_steps=8, batch_size=8, n_epochs=1, seed=0,
+                policy_kwargs=kw, device="cpu")
+    before = {k: v.clone() for k, v in model.policy.state_dict().items()}
+    model.learn(16)
+    after = model.policy.state_dict()
+    assert any(not torch.equal(before[k], after[k]) for k in before)  # it learned something
+    export_sb3_policy(model, tmp_path / "coordinator")
+    loaded = load_policy(tmp_path / "coordinator")
+    assert isinstance(loaded, EntityCoordinatorPolicy) and loaded.hidden == 16
+    for k, v in loaded.state_dict().items():
+        assert torch.equal(v, after[k])
+    env = CoordinatorEnv("n4m5", features="entity")  # 4 cameras, 5 targets: another capacity
+    small = EntityCoordinatorPolicy(env.observation_space, env.action_space, lambda _: 0.0,
+                                    **{**kw, "n_cameras": 4, "n_targets": 5})
+    small.load_state_dict(loaded.state_dict())  # strict: no weight depends on n or m
+    obs, _ = env.reset(seed=0)
+    action, _ = small.predict(obs, deterministic=True)
+    assert action.shape == (20,) and set(np.unique(action)) <= {0, 1}
+    env.step(action)
