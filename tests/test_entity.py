@@ -156,3 +156,57 @@ def test_ppo_trains_the_entity_policy_over_layouts_and_its_weights_run_on_a_pres
     action, _ = small.predict(obs, deterministic=True)
     assert action.shape == (20,) and set(np.unique(action)) <= {0, 1}
     env.step(action)
+
+
+@pytest.fixture(scope="module")
+def generalist(tmp_path_factory):
+    """A tiny generalist coordinator trained over the training layouts (the shipped executors)."""
+    from amot_mj.assets import assets_dir
+    from amot_mj.train.phases import train_coordinator
+
+    run = tmp_path_factory.mktemp("gen") / "coordinator"
+    cfg = load_config("n4m5", layout={**LAYOUTS, "mounts": "perimeter"}, episode_steps=20)
+    train_coordinator(cfg, assets_dir() / "policies" / "executors_table1" / "seed0", run, 64, n_envs=2,
+                      seed=0, hyper={"policy": "entity", "hidden": 16, "blocks": 1, "heads": 2,
+                                     "n_steps": 16, "batch_size": 16},
+                      eval_episodes=1, eval_every=32, checkpoint_every=32, progress=False)
+    return run
+
+
+@pytest.mark.parametrize("layout", ["n8m10", "n3m4-random", "n6m6"])
+def test_the_generalist_runs_on_any_layout_and_says_so(generalist, layout):
+    from amot_mj.envs import MultiCameraEnv
+    from amot_mj.evaluate import evaluate
+    from amot_mj.policies import make_policy
+    from amot_mj.policies.generalist import EntityHierarchical
+
+    cfg = load_config(layout, episode_steps=12)
+    env = MultiCameraEnv(cfg)
+    policy = make_policy("hrl", env, path=generalist)
+    assert isinstance(policy, EntityHierarchical)
+    assert "generalist" in repr(policy) and f"n{cfg.n_cameras}m{cfg.n_targets}" in repr(policy)
+    a = evaluate(cfg, "hrl", episodes=1, path=generalist, progress=False)
+    b = evaluate(cfg, "hrl", episodes=1, path=generalist, progress=False)
+    assert a["per_episode"] == b["per_episode"]  # deterministic
+    assert a["policy"]["generalist"] and "generalist" in a["policy"]["text"]
+
+
+def test_the_generalist_never_assigns_a_failed_camera(generalist):
+    from amot_mj.envs import MultiCameraEnv
+    from amot_mj.policies import make_policy
+
+    cfg = load_config("n6m6", camera_failure_rate=0.2, episode_steps=30)
+    env = MultiCameraEnv(cfg)
+    policy = make_policy("hrl", env, path=generalist)
+    obs, _ = env.reset(seed=3)
+    policy.reset(3)
+    failed = False
+    while env.agents:
+        actions = policy.act({a: obs[a] for a in env.agents})  # a failed camera's agent is gone
+        gone = ~env.sim.cams_present
+        failed |= bool(gone.any())
+        assert not policy.assignment()[gone].any()
+        obs, _, terms, truncs, _ = env.step(actions)
+        if any(truncs.values()):
+            break
+    assert failed  # the rate makes a failure all but certain in 30 steps

@@ -62,7 +62,11 @@ def make_policy(name: str, env, path=None, **kwargs):
         raise UsageError(f"unknown method {name!r}; available: {sorted(METHODS)}")
     threads.for_small_networks()  # one torch thread unless the user chose (amot_mj.threads)
     if name == "hrl":
+        from amot_mj.policies.generalist import EntityHierarchical, is_generalist
         from amot_mj.policies.hierarchical import Hierarchical
+
+        if path is not None and is_generalist(path):  # the layout-free coordinator's folder
+            return EntityHierarchical.load(env, path)
 
         return Hierarchical.load(env, path)
     if name in ("mappo", "maddpg", "mappo_bc"):
