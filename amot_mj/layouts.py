@@ -37,7 +37,7 @@ __all__ = ["HELD_OUT_LAYOUTS", "LAYOUT_NAME", "MOUNT_RULES", "TRAINING_LAYOUTS",
            "LayoutSpec", "check_training_layout", "held_out", "held_out_layouts", "layout_config",
            "layout_spec", "perimeter_mounts", "perimeter_point", "random_mounts", "sample_layout"]
 
-MOUNT_RULES = ("perimeter", "random")
+MOUNT_RULES = ("perimeter", "random", "either")  # either: each draw one of the two, evenly
 MAX_CAMERAS, MAX_TARGETS = 16, 16  # as the config's n_cameras and n_targets
 MOUNT_TRIES = 1000  # rejection draws of one random mount before the spacing is called impossible
 HELD_OUT_LAYOUTS = ((5, 6), (8, 10), (3, 4))  # (n, m): zero-shot only, never trained on
@@ -140,7 +140,8 @@ def random_mounts(rng: np.random.Generator, n: int, size: float,
 @dataclass(frozen=True)
 class LayoutSpec:
     """A distribution of layouts: n in ``n[0]..n[1]``, m in ``m[0]..m[1]`` (uniform integers),
-    mounts by ``mounts`` (``"perimeter"`` or ``"random"``, at least ``spacing`` metres apart)."""
+    mounts by ``mounts`` (``"perimeter"``, ``"random"``, at least ``spacing`` metres apart, or
+    ``"either"``: each draw takes one of the two rules with probability 1/2)."""
 
     n: tuple[int, int]
     m: tuple[int, int]
@@ -177,7 +178,8 @@ def layout_spec(value, arena_size: float) -> LayoutSpec | None:
 
     Args:
         value: None (the config's own fixed layout), a `LayoutSpec` (kept as it is), or a
-            mapping ``{n: [lo, hi], m: [lo, hi], mounts: perimeter | random, spacing: metres}``
+            mapping ``{n: [lo, hi], m: [lo, hi], mounts: perimeter | random | either, spacing:
+            metres}``
             (``mounts`` and ``spacing`` optional: ``perimeter`` and 5.0); n within 2..16, m within
             1..16.
         arena_size: The arena's side in metres: ``spacing`` must lie in [0, arena_size], and for
@@ -212,7 +214,7 @@ def layout_spec(value, arena_size: float) -> LayoutSpec | None:
         raise ConfigError(f"config field layout: every (n, m) of n {list(n)} and m {list(m)} is a "
                           "held-out layout (amot_mj.layouts.HELD_OUT_LAYOUTS), which no "
                           "distribution draws; widen the ranges")
-    if mounts == "random" and n[1] * spacing > 4.0 * arena_size:
+    if mounts != "perimeter" and n[1] * spacing > 4.0 * arena_size:
         raise ConfigError(f"config field layout: {plural(n[1], 'camera')} cannot sit {spacing} m apart on "
                           f"a boundary of {4.0 * arena_size} m; lower layout.spacing")
     return spec
@@ -225,7 +227,8 @@ def _pairs(spec: LayoutSpec) -> list[tuple[int, int]]:
 
 def sample_layout(spec: LayoutSpec, rng: np.random.Generator, arena_size: float) -> Layout:
     """One layout of ``spec`` from ``rng``: (n, m) uniform over the spec's pairs that are not
-    held out (`HELD_OUT_LAYOUTS`), then the mounts (random mounts draw from ``rng`` too).
+    held out (`HELD_OUT_LAYOUTS`), then the mounts (``either`` draws its rule, and random mounts
+    their places, from ``rng`` too).
 
     Args:
         spec: The distribution of layouts.
@@ -240,7 +243,10 @@ def sample_layout(spec: LayoutSpec, rng: np.random.Generator, arena_size: float)
     """
     pairs = _pairs(spec)
     n, m = pairs[int(rng.integers(len(pairs)))]  # uniform over the (n, m) that are not held out
-    if spec.mounts == "perimeter":
+    rule = spec.mounts
+    if rule == "either":
+        rule = "random" if rng.random() < 0.5 else "perimeter"
+    if rule == "perimeter":
         mounts = perimeter_mounts(n, arena_size)
     else:
         mounts = random_mounts(rng, n, arena_size, spec.spacing)

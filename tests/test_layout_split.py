@@ -73,3 +73,14 @@ def test_the_six_held_out_layouts_are_fixed_and_their_mounts_come_from_their_own
     for other in seeds.RANGES:
         if other is not r:
             assert r.stop <= other.start or other.stop <= r.start, other.name
+
+
+def test_either_mounts_draw_both_rules_and_never_a_held_out_layout():
+    spec = layout_spec({**TRAINING_LAYOUTS, "mounts": "either"}, 100.0)
+    rng = np.random.default_rng(5)
+    from amot_mj.layouts import perimeter_mounts
+
+    draws = [sample_layout(spec, rng, 100.0) for _ in range(400)]
+    on_rule = [lay.mounts == perimeter_mounts(lay.n, 100.0) for lay in draws]
+    assert 0.4 < np.mean(on_rule) < 0.6  # about half by the perimeter rule
+    assert not {(lay.n, lay.m) for lay in draws} & set(HELD_OUT_LAYOUTS)

@@ -81,7 +81,8 @@ def lines(what: str) -> list[str]:
 
     rules = {"perimeter": "camera i at arc length (i + 0.5) x perimeter / n (the presets' rule)",
              "random": "each mount uniform on the boundary, at least `spacing` m (default 5) "
-                       "from the others"}
+                       "from the others",
+             "either": "each draw takes perimeter or random, with probability 1/2 each"}
     return [f"mounts: {r:9s} {rules[r]}" for r in MOUNT_RULES] + [
         "a config's layout field draws n, m and the mounts at every reset, e.g. --set "
         "'layout={n: [3, 8], m: [3, 10], mounts: random}'"]
