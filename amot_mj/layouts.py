@@ -17,7 +17,8 @@ The layout split: the (n, m) of `HELD_OUT_LAYOUTS` (n5m6, n8m10, n3m4) are evalu
 and never trained on. `sample_layout` never draws one (every distribution excludes them), and
 the trainers refuse a config whose fixed layout is one (`check_training_layout`).
 `TRAINING_LAYOUTS` is the training distribution (n in 3..8, m in 3..10); the five Table I
-presets lie in it.
+presets lie in it, and so do the `DEVELOPMENT_LAYOUTS` (n3m6, n7m9, n8m5) that a generalist is
+developed on beside the presets, so that no development choice reads a held-out layout.
 """
 
 from __future__ import annotations
@@ -33,8 +34,8 @@ import numpy as np
 from amot_mj.errors import ConfigError
 from amot_mj.text import plural
 
-__all__ = ["HELD_OUT_LAYOUTS", "LAYOUT_NAME", "MOUNT_RULES", "TRAINING_LAYOUTS", "Layout",
-           "LayoutSpec", "check_training_layout", "held_out", "held_out_layouts", "layout_config",
+__all__ = ["DEVELOPMENT_LAYOUTS", "HELD_OUT_LAYOUTS", "LAYOUT_NAME", "MOUNT_RULES",
+           "TRAINING_LAYOUTS", "Layout", "LayoutSpec", "check_training_layout", "held_out", "held_out_layouts", "layout_config",
            "layout_spec", "perimeter_mounts", "perimeter_point", "random_mounts", "sample_layout"]
 
 MOUNT_RULES = ("perimeter", "random", "either")  # either: each draw one of the two, evenly
@@ -42,6 +43,8 @@ MAX_CAMERAS, MAX_TARGETS = 16, 16  # as the config's n_cameras and n_targets
 MOUNT_TRIES = 1000  # rejection draws of one random mount before the spacing is called impossible
 HELD_OUT_LAYOUTS = ((5, 6), (8, 10), (3, 4))  # (n, m): zero-shot only, never trained on
 TRAINING_LAYOUTS = {"n": [3, 8], "m": [3, 10]}  # the training distribution's ranges
+# (n, m) of the training distribution, besides the presets, that development choices are made on
+DEVELOPMENT_LAYOUTS = ((3, 6), (7, 9), (8, 5))
 
 
 def held_out(n: int, m: int) -> bool:

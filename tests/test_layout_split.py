@@ -84,3 +84,15 @@ def test_either_mounts_draw_both_rules_and_never_a_held_out_layout():
     on_rule = [lay.mounts == perimeter_mounts(lay.n, 100.0) for lay in draws]
     assert 0.4 < np.mean(on_rule) < 0.6  # about half by the perimeter rule
     assert not {(lay.n, lay.m) for lay in draws} & set(HELD_OUT_LAYOUTS)
+
+
+def test_the_development_layouts_are_training_layouts_and_none_is_held_out():
+    from amot_mj.layouts import DEVELOPMENT_LAYOUTS
+
+    for n, m in DEVELOPMENT_LAYOUTS:
+        assert not held_out(n, m)
+        assert TRAINING_LAYOUTS["n"][0] <= n <= TRAINING_LAYOUTS["n"][1]
+        assert TRAINING_LAYOUTS["m"][0] <= m <= TRAINING_LAYOUTS["m"][1]
+        check_training_layout(load_config(f"n{n}m{m}"))
+    assert not set(DEVELOPMENT_LAYOUTS) & {(load_config(p).n_cameras, load_config(p).n_targets)
+                                           for p in TABLE1_PRESETS}
