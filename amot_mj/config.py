@@ -32,7 +32,8 @@ TABLE1_PRESETS = ("n4m5", "n4m6", "n4m7", "n6m5", "n6m6")  # the paper's Table I
 OCCLUDER_PRESETS = ("n4m5-occ", "n6m6-occ")  # the same worlds with static occluders (ours)
 ALL_PRESETS = TABLE1_PRESETS + OCCLUDER_PRESETS  # every shipped preset
 _INT_FIELDS = frozenset({"n_cameras", "n_targets", "render_width", "render_height", "substeps",
-                         "episode_steps", "coordinator_period", "max_executor_targets"})
+                         "episode_steps", "coordinator_period", "max_executor_targets",
+                         "camera_failures"})
 
 
 # Smallest moment of inertia of a rig joint (kg m^2, the tilt axis of assets/rig.xml; tested). A
@@ -88,6 +89,9 @@ class Config:
     camera_failure_rate: float = 0.0
     target_leave_rate: float = 0.0
     target_enter_rate: float = 0.0
+    # cameras that fail in every episode (distinct, present ones), each at a step uniform in
+    # 1..episode_steps - 1: n6m6 with one camera failing is `camera_failures: 1`
+    camera_failures: int = 0
     # --- hierarchy and rewards ---
     coordinator_period: int = 5  # control steps per coordinator decision
     max_executor_targets: int = 7  # K: executor models for k = 1..K (docs/design.md: the largest m)
@@ -132,6 +136,7 @@ class Config:
         "no_cover_reward": (-10.0, 0.0),
         "detector_noise_px": (0.0, 100.0),
         "camera_failure_rate": (0.0, 1.0), "target_leave_rate": (0.0, 1.0),
+        "camera_failures": (0, 16),
         "target_enter_rate": (0.0, 1.0),
     }
     _CHOICES = {
@@ -242,7 +247,8 @@ class Config:
     @property
     def events(self) -> bool:
         """Whether cameras can fail or targets leave and enter during an episode."""
-        return bool(self.camera_failure_rate or self.target_leave_rate or self.target_enter_rate)
+        return bool(self.camera_failure_rate or self.target_leave_rate or self.target_enter_rate
+                    or self.camera_failures)
 
     @property
     def control_dt(self) -> float:

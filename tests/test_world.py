@@ -134,7 +134,9 @@ def test_what_models_one_fixed_layout_refuses_layouts_and_events(make, over):
     cfg = load_config("n4m5", **over)
     build = {"ExecutorEnv": lambda: ExecutorEnv(cfg, 2), "CoordinatorEnv": lambda: CoordinatorEnv(cfg),
              "VecMultiCamera": lambda: VecMultiCamera(cfg, 2, seed=0)}[make]
-    with pytest.raises(ConfigError, match="MultiCameraEnv"):
+    # CoordinatorEnv takes them with its entity features (tests/test_entity.py)
+    with pytest.raises(ConfigError, match="features='entity'" if make == "CoordinatorEnv"
+                       else "MultiCameraEnv"):
         build()
 
 
@@ -155,3 +157,39 @@ def test_joining_keeps_each_simulations_layout_events_and_episode():
         s.reset(np.random.default_rng(0))
     assert [int(s.targets_present.sum()) for s in sims] == [
         sample_layout(cfg.layout, np.random.default_rng(k), 100.0).m for k in range(3)]
+
+
+def _failures(cfg, seeds):
+    from amot_mj.envs import MultiCameraEnv
+
+    env = MultiCameraEnv(cfg)
+    out = []
+    for seed in seeds:
+        env.reset(seed=seed)
+        layout = env.sim.cams_present.copy()
+        fail = None
+        while env.agents:
+            _, _, _, truncs, _ = env.step({a: 4 for a in env.agents})
+            gone = np.flatnonzero(layout & ~env.sim.cams_present)
+            if fail is None and len(gone):
+                fail = (env.sim.t, tuple(gone.tolist()))
+            if any(truncs.values()):
+                break
+        out.append((fail, int((layout & ~env.sim.cams_present).sum()), tuple(layout.tolist())))
+    return out
+
+
+def test_camera_failures_fail_that_many_present_cameras_at_a_uniform_step():
+    cfg = load_config("n6m6", camera_failures=1, episode_steps=40)
+    runs = _failures(cfg, range(12))
+    assert all(count == 1 and fail is not None for fail, count, _ in runs)
+    steps = [fail[0] for fail, _, _ in runs]
+    assert all(1 <= s <= 39 for s in steps) and len(set(steps)) > 3
+    assert len({fail[1] for fail, _, _ in runs}) > 2  # the failing camera varies
+    assert runs == _failures(cfg, range(12))  # same seeds, same failures
+    two = _failures(load_config("n6m6", camera_failures=2, episode_steps=40), range(4))
+    assert all(count == 2 for _, count, _ in two)
+    lay = load_config("n4m5", camera_failures=1, episode_steps=30,
+                      layout={"n": [3, 8], "m": [3, 10]})
+    for fail, count, layout in _failures(lay, range(6)):  # a present camera, never a padded one
+        assert count == 1 and all(layout[c] for c in fail[1])

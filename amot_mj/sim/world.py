@@ -30,6 +30,32 @@ from amot_mj.text import plural
 __all__ = ["World"]
 
 
+def draw_failures(rngs, worlds, present: np.ndarray, steps: np.ndarray, count: int,
+                  episode_steps: int) -> np.ndarray:
+    """``count`` distinct cameras of each world fail, each at a control step uniform in
+    1..episode_steps - 1 (or at its ``camera_failure_rate`` step, if that comes first).
+
+    Args:
+        rngs: The worlds' generators (`HostDraws.rngs`), drawn from after the reset's others.
+        worlds: The indices of the W worlds that draw.
+        present: (W, n) bool, the cameras of each world's layout.
+        steps: (W, n) the failure steps already drawn from ``camera_failure_rate``.
+        count: Cameras that fail per episode (fewer where fewer are present).
+        episode_steps: The episode's length in control steps.
+
+    Returns:
+        (W, n) int64 failure steps.
+    """
+    out = np.array(steps, dtype=np.int64, copy=True)
+    for k, w in enumerate(worlds):
+        rng = rngs[int(w)]
+        cams = np.flatnonzero(present[k])
+        chosen = rng.choice(cams, size=min(count, len(cams)), replace=False)
+        at = rng.integers(1, max(episode_steps, 2), size=len(chosen))
+        out[k, chosen] = np.minimum(out[k, chosen], at)
+    return out
+
+
 class World:
     """E worlds of one arena (see the module doc): ``reset(worlds, init, target_xy, rngs)``,
     ``step(actions, rows)``, ``observe(rows)``, ``set_layout(w, layout)``. Build one with
@@ -210,6 +236,10 @@ class World:
              self.enter_xy[worlds], self.enter_way[worlds]) = self.draws.events(
                 worlds, ix.n, ix.m, (cfg.camera_failure_rate, cfg.target_leave_rate,
                                      cfg.target_enter_rate))
+            if cfg.camera_failures:  # drawn after the rest: the other draws stay as they were
+                self.fail_step[worlds] = draw_failures(
+                    self.draws.rngs, worlds, self.cams[worlds], self.fail_step[worlds],
+                    cfg.camera_failures, cfg.episode_steps)
 
     # ---- the control step ----
     def step(self, actions, rows: slice = ALL):
