@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 import trajectories
 
-
 RTOL, ATOL = 1e-9, 1e-12  # float64 results: their last bits depend on the CPU's SIMD width
 
 
