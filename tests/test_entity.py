@@ -210,3 +210,33 @@ def test_the_generalist_never_assigns_a_failed_camera(generalist):
         if any(truncs.values()):
             break
     assert failed  # the rate makes a failure all but certain in 30 steps
+
+
+def test_make_policy_takes_the_specialist_where_one_was_trained_and_the_generalist_elsewhere(
+        generalist, tmp_path, monkeypatch):
+    import shutil
+
+    from amot_mj.assets import assets_dir
+    from amot_mj.envs import MultiCameraEnv
+    from amot_mj.policies import make_policy
+    from amot_mj.policies.generalist import EntityHierarchical
+    from amot_mj.policies.hierarchical import Hierarchical
+    from amot_mj.policies.io import PolicyLoadError
+
+    real = assets_dir()
+    (tmp_path / "policies").mkdir()
+    for name in ("arena.xml", "rig.xml"):
+        (tmp_path / name).symlink_to(real / name)
+    for name in ("hrl", "executors_table1", "SHIPPED.json"):
+        (tmp_path / "policies" / name).symlink_to(real / "policies" / name)
+    monkeypatch.setenv("AMOT_MJ_ASSETS", str(tmp_path))
+    n8m10 = MultiCameraEnv(load_config("n8m10", episode_steps=5))
+    with pytest.raises(PolicyLoadError, match="no generalist is shipped"):
+        make_policy("hrl", n8m10)
+    shutil.copytree(generalist, tmp_path / "policies" / "hrl_generalist" / "g")
+    policy = make_policy("hrl", n8m10)
+    assert isinstance(policy, EntityHierarchical) and policy.source["kind"] == "shipped"
+    assert policy.source["text"].startswith("the generalist (layout-free coordinator) shipped")
+    assert isinstance(make_policy("hrl", MultiCameraEnv(load_config("n4m5"))), Hierarchical)
+    layouts = MultiCameraEnv(load_config("n4m5", layout=LAYOUTS))
+    assert isinstance(make_policy("hrl", layouts), EntityHierarchical)

@@ -23,7 +23,36 @@ from amot_mj.policies.base import Policy
 from amot_mj.policies.hierarchical import SEMANTIC_FIELDS, ExecutorBank, check_config
 from amot_mj.policies.io import PolicyLoadError, load_policy
 
-__all__ = ["EntityHierarchical", "is_generalist"]
+__all__ = ["SHIPPED_FOLDER", "EntityHierarchical", "find_generalist", "is_generalist"]
+
+SHIPPED_FOLDER = "hrl_generalist"  # assets/policies/<this>/<name>/: the shipped generalists
+
+
+def find_generalist(cfg) -> Path | None:
+    """The shipped generalist whose optics and coordinator period are ``cfg``'s, if any: the
+    policy `amot_mj.policies.make_policy` takes for ``"hrl"`` where no specialist was trained for
+    the env's layout.
+
+    Args:
+        cfg: The env's config (any layout).
+
+    Returns:
+        Its folder (``assets/policies/hrl_generalist/<name>/``, the first by name that fits), or
+        None where none is shipped or none fits.
+    """
+    from amot_mj.assets import assets_dir
+
+    root = assets_dir() / "policies" / SHIPPED_FOLDER
+    for folder in sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []:
+        try:
+            saved = read_json(folder / "config.json", "hierarchy description", ("config",))
+            check_config(saved["config"], cfg, str(folder), SEMANTIC_FIELDS +
+                         ("coordinator_period",))
+        except (FileFormatError, OSError, PolicyLoadError, AttributeError, TypeError):
+            continue
+        if is_generalist(folder):
+            return folder
+    return None
 
 
 def is_generalist(folder) -> bool:
@@ -85,7 +114,7 @@ class EntityHierarchical(Policy):
         self._assignment = np.zeros((self.n, self.m), dtype=bool)
 
     @classmethod
-    def load(cls, env, path) -> EntityHierarchical:
+    def load(cls, env, path, shipped: bool = False) -> EntityHierarchical:
         """Load a generalist hierarchy from a coordinator run folder or a policy folder.
 
         Args:
@@ -93,6 +122,7 @@ class EntityHierarchical(Policy):
                 (its layout need not).
             path: The folder: ``config.json`` (``config``, ``executors``) and the coordinator
                 (``coordinator.pt`` or ``best/policy.pt``).
+            shipped: The folder is a shipped one (`find_generalist`), not one the user gave.
 
         Returns:
             The policy, its ``source`` naming the files it loaded.
@@ -128,7 +158,7 @@ class EntityHierarchical(Policy):
         if not ex_dir.is_absolute():
             ex_dir = folder / ex_dir
         policy = cls(env, load_policy(stem), ExecutorBank.load(ex_dir, env.cfg))
-        source = learned(stem.with_suffix(".pt"), path, ex_dir)
+        source = learned(stem.with_suffix(".pt"), None if shipped else path, ex_dir)
         source["generalist"] = True  # one coordinator for any layout, not this layout's own
         source["text"] = "the generalist (layout-free coordinator) " + source["text"].removeprefix(
             "the policy ")

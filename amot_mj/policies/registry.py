@@ -67,6 +67,8 @@ def make_policy(name: str, env, path=None, **kwargs):
 
         if path is not None and is_generalist(path):  # the layout-free coordinator's folder
             return EntityHierarchical.load(env, path)
+        if path is None:  # the specialist trained for this layout, else the shipped generalist
+            return _specialist_or_generalist(env)
 
         return Hierarchical.load(env, path)
     if name in ("mappo", "maddpg", "mappo_bc"):
@@ -115,3 +117,30 @@ def _check_lookup(path) -> None:
             raise UsageError(f"make_policy: path {text[:80]!r}{'...' if len(text) > 80 else ''} "
                              f"cannot be looked up ({err.strerror}); give a run or policy "
                              "folder") from None
+
+
+def _specialist_or_generalist(env):
+    """The shipped hierarchy for ``env``: the specialist trained for its layout where one is,
+    else the shipped generalist (`amot_mj.policies.generalist.find_generalist`)."""
+    from amot_mj.policies.generalist import EntityHierarchical, find_generalist
+    from amot_mj.policies.hierarchical import Hierarchical
+    from amot_mj.policies.io import PolicyLoadError
+    from amot_mj.policies.shipped import find_shipped
+
+    if env.cfg.layout is None:
+        try:
+            find_shipped("hrl", env.cfg)
+        except PolicyLoadError as err:  # none trained for this layout
+            folder = find_generalist(env.cfg)
+            if folder is None:
+                raise PolicyLoadError(f"{err}; no generalist is shipped for these optics either "
+                                      "(amot-mj train-coordinator --policy entity trains one "
+                                      "for any layout)") from None
+            return EntityHierarchical.load(env, folder, shipped=True)
+        return Hierarchical.load(env, None)
+    folder = find_generalist(env.cfg)
+    if folder is None:
+        raise PolicyLoadError("a layout distribution needs the generalist hierarchy, and none is "
+                              "shipped for these optics; train one with amot-mj "
+                              "train-coordinator --policy entity and pass path= (--path)")
+    return EntityHierarchical.load(env, folder, shipped=True)
