@@ -46,15 +46,15 @@ def run_episode(env: MultiCameraEnv, policy, seed: int, on_step=None) -> dict[st
     sums = dict.fromkeys(METRICS, 0.0)
     steps, errs, done = 0, [], []
     while env.agents:
-        actions = policy.act(obs)
+        actions = policy.act({a: obs[a] for a in env.agents})  # a camera that failed is gone
         obs, _, _, _, infos = env.step(actions)
-        met = policy.step_metrics() or infos[env.possible_agents[0]]
+        info = next(iter(infos.values()))  # the team's metrics, in every agent's info
+        met = policy.step_metrics() or info
         for k in METRICS:
             sums[k] += met[k]
         if env.cfg.detector != "none":
             sensing = policy.step_sensing()  # the Oracle senses from its own (best) poses
             if sensing is None:
-                info = infos[env.possible_agents[0]]
                 err, ok = info["reconstruction_error"], info["reconstructed"]
             else:
                 err, ok = as_reported(env.reconstruction_errors(*sensing))

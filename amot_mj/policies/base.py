@@ -130,14 +130,25 @@ class Policy:
         return None
 
 
-def stack_observations(agents, observations: dict) -> np.ndarray:
+def stack_observations(agents, observations: dict, m: int | None = None) -> np.ndarray:
     """Stack per-agent observations into one array.
 
     Args:
         agents: The agents' names, in the order of the rows.
-        observations: {agent: (3 m,) observation}; it must hold every agent in ``agents``.
+        observations: {agent: (3 m,) observation}; without ``m`` it must hold every agent in
+            ``agents``.
+        m: The targets: each row is then the agent's rp features of every target (an
+            observation with a fourth, presence, feature per target, as under layouts and
+            events, loses it), and an agent missing from ``observations`` (a camera that
+            failed) gets a row of zeros, as an absent camera's features are.
 
     Returns:
         (n, 3 m) float32, one row per agent in ``agents``' order.
     """
-    return np.stack([observations[a] for a in agents]).astype(np.float32)
+    if m is None:
+        return np.stack([observations[a] for a in agents]).astype(np.float32)
+    out = np.zeros((len(agents), 3 * m), dtype=np.float32)
+    for i, a in enumerate(agents):
+        if a in observations:
+            out[i] = np.asarray(observations[a], dtype=np.float32).reshape(m, -1)[:, :3].ravel()
+    return out

@@ -52,8 +52,9 @@ class OracleAssigner:
     def __init__(self, env):
         self.env = env
         self.solver = OracleSolver(env.sim)
-        self.observation_space = env.state_space
-        self.action_space = spaces.MultiBinary(env.sim.n * env.sim.m)
+        n, m = env.sim.n, env.sim.m  # the hierarchy hands it the rp part of the state S
+        self.observation_space = spaces.Box(-np.inf, np.inf, (3 * n * m,), dtype=np.float32)
+        self.action_space = spaces.MultiBinary(n * m)
 
     def predict(self, obs, deterministic: bool = True):
         """The Oracle's best coverage assignment for the current target positions.
@@ -80,8 +81,9 @@ class PairAssigner:
 
     def __init__(self, env):
         self.env = env
-        self.observation_space = env.state_space
-        self.action_space = spaces.MultiBinary(env.sim.n * env.sim.m)
+        n, m = env.sim.n, env.sim.m  # the hierarchy hands it the rp part of the state S
+        self.observation_space = spaces.Box(-np.inf, np.inf, (3 * n * m,), dtype=np.float32)
+        self.action_space = spaces.MultiBinary(n * m)
 
     def assignment(self) -> np.ndarray:
         """Each target's best-angled pair of cameras in range (triangulation angle capped at 90

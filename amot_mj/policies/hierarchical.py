@@ -291,7 +291,8 @@ class Hierarchical(Policy):
         super().__init__(env)
         cfg = env.cfg
         n, m = len(env.possible_agents), cfg.n_targets
-        check_spaces(coordinator, env.state_space, spaces.MultiBinary(n * m), "coordinator")
+        state = spaces.Box(-np.inf, np.inf, (3 * n * m,), dtype=np.float32)  # S without the
+        check_spaces(coordinator, state, spaces.MultiBinary(n * m), "coordinator")  # presence bit
         self.coordinator, self.executors = coordinator, executors
         self.period, self.n, self.m = cfg.coordinator_period, n, m
         self.t = 0
@@ -379,7 +380,7 @@ class Hierarchical(Policy):
         Returns:
             (n,) int actions in 0..8, one per camera in agent order.
         """
-        rp = stack_observations(self.agents, observations).reshape(self.n, self.m, 3)
+        rp = stack_observations(self.agents, observations, self.m).reshape(self.n, self.m, 3)
         if self.t % self.period == 0:
             g, _ = self.coordinator.predict(rp.reshape(-1), deterministic=True)
             self._assignment = np.asarray(g).reshape(self.n, self.m).astype(bool)

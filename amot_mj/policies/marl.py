@@ -134,7 +134,7 @@ class MARLPolicy(Policy):
         Returns:
             (n,) int actions in 0..8, one per camera in agent order.
         """
-        return self.impl.act(stack_observations(self.agents, observations))
+        return self.impl.act(stack_observations(self.agents, observations, self.impl.m))
 
 
 def _check_shape(stem, meta: dict, fix: str) -> None:
