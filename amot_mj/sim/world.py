@@ -33,7 +33,7 @@ __all__ = ["World"]
 def draw_failures(rngs, worlds, present: np.ndarray, steps: np.ndarray, count: int,
                   episode_steps: int) -> np.ndarray:
     """``count`` distinct cameras of each world fail, each at a control step uniform in
-    1..episode_steps - 1 (or at its ``camera_failure_rate`` step, if that comes first).
+    1..episode_steps - 1 (that step replaces the one ``camera_failure_rate`` drew for it).
 
     Args:
         rngs: The worlds' generators (`HostDraws.rngs`), drawn from after the reset's others.
@@ -52,7 +52,7 @@ def draw_failures(rngs, worlds, present: np.ndarray, steps: np.ndarray, count: i
         cams = np.flatnonzero(present[k])
         chosen = rng.choice(cams, size=min(count, len(cams)), replace=False)
         at = rng.integers(1, max(episode_steps, 2), size=len(chosen))
-        out[k, chosen] = np.minimum(out[k, chosen], at)
+        out[k, chosen] = at
     return out
 
 
