@@ -18,10 +18,9 @@ the cameras and to permuting the targets, as HiT-MAC's coordinator is by design.
 from __future__ import annotations
 
 import torch
-from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
-from amot_mj.policies.structured import MASKED_LOGIT
+from amot_mj.policies.structured import MASKED_LOGIT, DirectLogitsPolicy
 
 __all__ = ["ENTITY_DIM", "EntityCoordinatorPolicy", "EntityExtractor", "PairAttentionEncoder"]
 
@@ -165,7 +164,7 @@ class EntityExtractor(nn.Module):
         return self._actor(h, seen), self._critic(h, seen)
 
 
-class EntityCoordinatorPolicy(ActorCriticPolicy):
+class EntityCoordinatorPolicy(DirectLogitsPolicy):
     """ActorCriticPolicy whose logits come straight from `EntityExtractor` (no dense head).
 
     Args:
@@ -187,19 +186,11 @@ class EntityCoordinatorPolicy(ActorCriticPolicy):
                  **kwargs):
         self.n_cameras, self.n_targets = n_cameras, n_targets
         self.hidden, self.blocks, self.heads = hidden, blocks, heads
-        kwargs.setdefault("ortho_init", False)
-        kwargs.pop("net_arch", None)
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
 
     def _build_mlp_extractor(self) -> None:
         self.mlp_extractor = EntityExtractor(self.n_cameras, self.n_targets, self.hidden,
                                              self.blocks, self.heads)
-
-    def _build(self, lr_schedule) -> None:
-        super()._build(lr_schedule)
-        self.action_net = nn.Identity()
-        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1),
-                                              **self.optimizer_kwargs)
 
     def _get_constructor_parameters(self) -> dict:
         data = super()._get_constructor_parameters()

@@ -19,8 +19,12 @@ import torch
 from amot_mj.encoding import encode_rp, entity_bounds, entity_features
 from amot_mj.errors import FileFormatError, MissingFileError
 from amot_mj.io import read_json
-from amot_mj.policies.base import Policy
-from amot_mj.policies.hierarchical import SEMANTIC_FIELDS, ExecutorBank, check_config
+from amot_mj.policies.hierarchical import (
+    SEMANTIC_FIELDS,
+    ExecutorBank,
+    PeriodicAssigner,
+    check_config,
+)
 from amot_mj.policies.io import PolicyLoadError, load_policy
 
 __all__ = ["SHIPPED_FOLDER", "EntityHierarchical", "find_generalist", "is_generalist"]
@@ -78,7 +82,7 @@ def is_generalist(folder) -> bool:
     return False
 
 
-class EntityHierarchical(Policy):
+class EntityHierarchical(PeriodicAssigner):
     """The layout-free coordinator + executors on a `MultiCameraEnv` of any layout.
 
     Args:
@@ -168,22 +172,6 @@ class EntityHierarchical(Policy):
     def __repr__(self) -> str:
         return (f"EntityHierarchical(generalist coordinator on n{self.n}m{self.m}, "
                 f"{self.source.get('file', 'weights in memory')})")
-
-    def reset(self, seed: int | None = None) -> None:
-        """Restart the period count, so the first step assigns afresh.
-
-        Args:
-            seed: The episode's seed (unused: the models act deterministically).
-        """
-        self.t = 0
-
-    def assignment(self) -> np.ndarray:
-        """The assignment of the current coordinator period.
-
-        Returns:
-            (n, m) bool: camera i should cover target j.
-        """
-        return self._assignment
 
     @torch.no_grad()
     def act_array(self, observations: dict) -> np.ndarray:

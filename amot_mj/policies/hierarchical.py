@@ -271,7 +271,28 @@ class ExecutorBank:
         return int(a[0])
 
 
-class Hierarchical(Policy):
+class PeriodicAssigner(Policy):
+    """A hierarchy's bookkeeping: the assignment it re-plans every coordinator period
+    (``self._assignment``, (n, m) bool) and the step count that times it (``self.t``)."""
+
+    def reset(self, seed: int | None = None) -> None:
+        """Restart the coordinator's period count, so the first step assigns afresh.
+
+        Args:
+            seed: The episode's seed (unused: the models act deterministically).
+        """
+        self.t = 0
+
+    def assignment(self) -> np.ndarray:
+        """The assignment of the current coordinator period.
+
+        Returns:
+            (n, m) bool: camera i should cover target j (all False before the first step).
+        """
+        return self._assignment
+
+
+class Hierarchical(PeriodicAssigner):
     """Coordinator + executors on `MultiCameraEnv`: every ``coordinator_period`` steps the
     coordinator assigns targets from the global state S; each step the executors act.
 
@@ -353,21 +374,6 @@ class Hierarchical(Policy):
         policy.source = learned(stem.with_suffix(".pt"), path, ex_dir)
         return policy
 
-    def reset(self, seed: int | None = None) -> None:
-        """Restart the coordinator's period count, so the first step assigns afresh.
-
-        Args:
-            seed: The episode's seed (unused: the models act deterministically).
-        """
-        self.t = 0
-
-    def assignment(self) -> np.ndarray:
-        """The assignment of the current coordinator period.
-
-        Returns:
-            (n, m) bool: camera i should cover target j (all False before the first step).
-        """
-        return self._assignment
 
     def act_array(self, observations: dict) -> np.ndarray:
         """At the start of each period the coordinator assigns targets from the global state;

@@ -104,7 +104,32 @@ class PairwiseExtractor(nn.Module):
         return self.forward_actor(obs), self.forward_critic(obs)
 
 
-class PairwiseCoordinatorPolicy(ActorCriticPolicy):
+class DirectLogitsPolicy(ActorCriticPolicy):
+    """An ActorCriticPolicy whose extractor's actor latent is the action logits themselves (no
+    dense head): the base of the structured coordinators. A subclass builds its extractor in
+    ``_build_mlp_extractor``.
+
+    Args:
+        observation_space: The coordinator's observation space.
+        action_space: MultiBinary(n m), the assignment bits.
+        lr_schedule: SB3's learning-rate schedule.
+        **kwargs: Further ``ActorCriticPolicy`` options; ``ortho_init`` defaults to False and
+            ``net_arch`` is dropped (the extractor is the network).
+    """
+
+    def __init__(self, observation_space, action_space, lr_schedule, **kwargs):
+        kwargs.setdefault("ortho_init", False)
+        kwargs.pop("net_arch", None)
+        super().__init__(observation_space, action_space, lr_schedule, **kwargs)
+
+    def _build(self, lr_schedule) -> None:
+        super()._build(lr_schedule)
+        self.action_net = nn.Identity()
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1),
+                                              **self.optimizer_kwargs)
+
+
+class PairwiseCoordinatorPolicy(DirectLogitsPolicy):
     """ActorCriticPolicy whose logits come straight from `PairwiseExtractor` (no dense head).
 
     Args:
@@ -125,19 +150,11 @@ class PairwiseCoordinatorPolicy(ActorCriticPolicy):
                  range_mask: float | None = None, **kwargs):
         self.n_cameras, self.n_targets, self.hidden = n_cameras, n_targets, hidden
         self.row_context, self.range_mask = row_context, range_mask
-        kwargs.setdefault("ortho_init", False)
-        kwargs.pop("net_arch", None)
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
 
     def _build_mlp_extractor(self) -> None:
         self.mlp_extractor = PairwiseExtractor(self.n_cameras, self.n_targets, self.hidden,
                                                self.row_context, self.range_mask)
-
-    def _build(self, lr_schedule) -> None:
-        super()._build(lr_schedule)
-        self.action_net = nn.Identity()
-        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1),
-                                              **self.optimizer_kwargs)
 
     def _get_constructor_parameters(self) -> dict:
         data = super()._get_constructor_parameters()
