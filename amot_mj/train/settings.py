@@ -23,6 +23,25 @@ __all__ = ["SB3_N_STEPS", "SETTINGS", "CoordinatorSettings", "ExecutorSettings",
 SB3_N_STEPS = 256  # SB3 PPO's rollout per environment copy where a run does not set n_steps
 
 
+def _bc_epochs_arg():
+    """The cloning's epoch limit, the same flag in every trainer that clones."""
+    return arg(200, "the most behaviour-cloning epochs over the demonstrations; cloning stops "
+               "earlier once the held-out loss stops falling (--bc-patience)")
+
+
+def _bc_patience_arg():
+    """The cloning's stopping rule, the same flag in every trainer that clones."""
+    return arg(5, "stop cloning after this many epochs in a row in which the cloning loss on "
+               "the held-out demonstrations (the last tenth) fell by less than a relative "
+               "1e-3; the best epoch's weights are kept")
+
+
+def _bc_eval_episodes_arg():
+    """The before-RL report's episodes, the same flag in every trainer that clones."""
+    return arg(10, "validation episodes that score the clone beside its teacher before RL "
+               "(bc.json); 0: none")
+
+
 @dataclass
 class ExecutorSettings:
     """Train executors for k = 1..K targets; each under runs/<run_name>/k<k>/."""
@@ -58,14 +77,9 @@ class ExecutorSettings:
     learning_rate: float = arg(3e-4, "Adam learning rate of PPO (or DQN)")
     bc_steps: int = arg(0, "warm start: first imitate the scripted tracker on this many "
                         "demonstration steps (they count toward the budget), then PPO")
-    bc_epochs: int = arg(200, "the most behaviour-cloning epochs over the demonstrations; "
-                         "cloning stops earlier once the held-out loss stops falling "
-                         "(--bc-patience)")
-    bc_patience: int = arg(5, "stop cloning after this many epochs in a row in which the cloning "
-                           "loss on the held-out demonstrations (the last tenth) fell by less "
-                           "than a relative 1e-3; the best epoch's weights are kept")
-    bc_eval_episodes: int = arg(10, "validation episodes that score the clone beside its teacher "
-                                "before RL (bc.json); 0: none")
+    bc_epochs: int = _bc_epochs_arg()
+    bc_patience: int = _bc_patience_arg()
+    bc_eval_episodes: int = _bc_eval_episodes_arg()
     bc_centre: str = arg("mean", "what the cloned tracker centres: the targets' mean (the "
                          "scripted tracker) or their midrange (keeps the outermost in view)",
                          choices=("mean", "midrange"))
@@ -165,14 +179,9 @@ class CoordinatorSettings:
     ent_coef: float = arg(0.0, "PPO entropy bonus")
     bc_decisions: int = arg(0, "variant: first imitate the Oracle's assignment on this many "
                             "decisions (behaviour cloning), then PPO; 0 = the paper's recipe")
-    bc_epochs: int = arg(200, "the most behaviour-cloning epochs over the demonstrations; "
-                         "cloning stops earlier once the held-out loss stops falling "
-                         "(--bc-patience)")
-    bc_patience: int = arg(5, "stop cloning after this many epochs in a row in which the cloning "
-                           "loss on the held-out demonstrations (the last tenth) fell by less "
-                           "than a relative 1e-3; the best epoch's weights are kept")
-    bc_eval_episodes: int = arg(10, "validation episodes that score the clone beside its teacher "
-                                "before RL (bc.json); 0: none")
+    bc_epochs: int = _bc_epochs_arg()
+    bc_patience: int = _bc_patience_arg()
+    bc_eval_episodes: int = _bc_eval_episodes_arg()
     resume: bool = arg(False, "continue an interrupted run from its latest checkpoint")
     progress: bool = arg(True, "show a progress bar")
     stop_after: int | None = arg(None, "stop after this many new steps (testing interruption)",
@@ -261,14 +270,9 @@ class MARLSettings:
     bc_steps: int = arg(0, "MAPPO + imitation: first clone the scripted policy (pair rule + "
                         "midrange tracker) on this many demonstration control steps, counted in "
                         "--total-steps; 0 = plain MAPPO")
-    bc_epochs: int = arg(200, "the most behaviour-cloning epochs over the demonstrations; "
-                         "cloning stops earlier once the held-out loss stops falling "
-                         "(--bc-patience)")
-    bc_patience: int = arg(5, "stop cloning after this many epochs in a row in which the cloning "
-                           "loss on the held-out demonstrations (the last tenth) fell by less "
-                           "than a relative 1e-3; the best epoch's weights are kept")
-    bc_eval_episodes: int = arg(10, "validation episodes that score the clone beside its teacher "
-                                "before RL (bc.json); 0: none")
+    bc_epochs: int = _bc_epochs_arg()
+    bc_patience: int = _bc_patience_arg()
+    bc_eval_episodes: int = _bc_eval_episodes_arg()
     seed: int = arg(0, "training seed")
     checkpoint_every: int = arg(50_000, "steps between atomic checkpoints")
     backend: str = arg("native", "native (MultiCameraEnv copies) or warp (MuJoCo Warp worlds; "
