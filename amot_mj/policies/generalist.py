@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from amot_mj.encoding import encode_rp, entity_bounds, entity_features
+from amot_mj.encoding import entity_bounds, entity_features
 from amot_mj.errors import FileFormatError, MissingFileError
 from amot_mj.io import read_json
 from amot_mj.policies.hierarchical import (
@@ -186,7 +186,7 @@ class EntityHierarchical(PeriodicAssigner):
             (n,) int actions in 0..8, one per camera in agent order.
         """
         sim = self.env.sim
-        rp = encode_rp(self.env.cfg, self.env.geometry)
+        rp = np.asarray(self.env.rp)[..., :3]  # the env's encoding (absent pairs: zeros)
         seen = sim.cams_present[:, None] & sim.targets_present[None, :]
         if self.t % self.period == 0:
             x = entity_features(rp, sim.cam_xpos, sim.target_pos, seen)
