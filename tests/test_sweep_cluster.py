@@ -27,10 +27,18 @@ def cluster(monkeypatch):
     monkeypatch.delenv("PYTHONPATH", raising=False)
     monkeypatch.setenv("MUJOCO_GL", "egl")
     c = Cluster(initialize_head=True, head_node_args={"num_cpus": 0})
-    workers = [c.add_node(num_cpus=1) for _ in range(2)]
+    workers = [add_node(c) for _ in range(2)]
     c.wait_for_nodes()
     yield c, workers
     c.shutdown()
+
+
+def add_node(c):
+    """A one-CPU worker node with its own runtime_env folder, as a separate machine has: the
+    simulated nodes share one session folder, and a node killed while it unpacks or drops the
+    code package must not take the package from under another node's training."""
+    add_node.count = getattr(add_node, "count", 0) + 1
+    return c.add_node(num_cpus=1, runtime_env_dir_name=f"runtime_resources_{add_node.count}")
 
 
 def driver(address, *args, cwd, timeout=1500):
@@ -152,7 +160,7 @@ def test_a_killed_node_costs_only_the_steps_since_the_uploaded_checkpoint(cluste
     node = re.search(r"attempt on node (\w+)", log.read_text()).group(1)
     victim = next(w for w in workers if w.node_id.startswith(node))
     c.remove_node(victim, allow_graceful=False)  # the node dies mid-training
-    c.add_node(num_cpus=1)
+    add_node(c)
     rc, out = finish(proc)
     assert rc == 0, out
     text = log.read_text()
