@@ -89,7 +89,8 @@ def run_coordinator(s: CoordinatorSettings) -> dict:
     _check_run_folders(s, run_dir)
     hyper = {k: getattr(s, k) for k in ("policy", "hidden", "row_context", "mask_range",
                                         "net_arch", "ent_coef", "blocks", "heads",
-                                        "learning_rate", "gamma", "n_steps", "batch_size")}
+                                        "pooling", "learning_rate", "gamma", "n_steps",
+                                        "batch_size", "n_epochs")}
     if s.credit != "joint":
         hyper["credit"] = s.credit
     if s.bc_decisions:

@@ -1,7 +1,8 @@
 #!/usr/bin/env python
 """A generalist hierarchy beside the rules on the development layouts: the five presets and
 `amot_mj.layouts.DEVELOPMENT_LAYOUTS` (never a held-out layout), on the development
-(evaluation) split, as one markdown table of VDM2C (x100, mean over episodes).
+(evaluation) split, as one markdown table of VDM2C (x100, mean over episodes). On the presets
+the shipped specialist hierarchy (``hrl`` without a path) runs beside it, on the same episodes.
 
     python scripts/generalist_dev.py --path runs/generalist --episodes 10 --out dev.json
 """
@@ -24,6 +25,7 @@ class Args:
                              help="the rules to score beside it")
     episodes: int = arg(10, "episodes per layout and method (the evaluation split)")
     out: str | None = arg(None, "also write every result here (.json)")
+    specialist: bool = arg(True, "also score the shipped specialist hierarchy on the presets")
     progress: bool = arg(False, "show progress bars")
 
 
@@ -39,7 +41,7 @@ def main(argv=None) -> dict:
     a = parse(Args, argv)
     from pathlib import Path
 
-    from amot_mj.config import load_config
+    from amot_mj.config import TABLE1_PRESETS, load_config
     from amot_mj.evaluate import evaluate, write_json
     from amot_mj.policies.generalist import is_generalist
 
@@ -52,16 +54,20 @@ def main(argv=None) -> dict:
     rows, results = {}, {}
     for name in layouts():
         cfg = load_config(name)
-        for method in ["hrl", *a.methods]:
-            r = evaluate(cfg, method, a.episodes, path=a.path if method == "hrl" else None,
-                         progress=a.progress)
-            results[f"{method}/{name}"] = r
-            rows.setdefault(method, {})[name] = r["vdm2c"]["mean"]
+        runs = [("hrl", "hrl", a.path)]
+        if a.specialist and name in TABLE1_PRESETS:
+            runs.append(("specialist", "hrl", None))
+        runs += [(m, m, None) for m in a.methods]
+        for label, method, path in runs:
+            r = evaluate(cfg, method, a.episodes, path=path, progress=a.progress)
+            results[f"{label}/{name}"] = r
+            rows.setdefault(label, {})[name] = r["vdm2c"]["mean"]
     head = "| method | " + " | ".join(layouts()) + " |"
     lines = [head, "|" + "---|" * (len(layouts()) + 1)]
     for method, row in rows.items():
         label = "generalist (hrl)" if method == "hrl" else method
-        lines.append(f"| {label} | " + " | ".join(f"{row[x]:.2f}" for x in layouts()) + " |")
+        lines.append(f"| {label} | " + " | ".join(f"{row[x]:.2f}" if x in row else "-"
+                                                  for x in layouts()) + " |")
     print("\n".join(lines))
     if a.out is not None:
         write_json({"path": str(Path(a.path)), "episodes": a.episodes, "results": results}, a.out)

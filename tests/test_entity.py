@@ -158,6 +158,37 @@ def test_ppo_trains_the_entity_policy_over_layouts_and_its_weights_run_on_a_pres
     env.step(action)
 
 
+def test_mean_pooling_round_trips_and_a_bad_pooling_is_refused(tmp_path):
+    import json
+
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from amot_mj.policies.entity import EntityCoordinatorPolicy
+    from amot_mj.policies.io import PolicyLoadError, export_sb3_policy, load_policy
+
+    vec = DummyVecEnv([lambda: CoordinatorEnv("n4m5", features="entity")])
+    kw = {"n_cameras": 4, "n_targets": 5, "hidden": 8, "blocks": 1, "heads": 2, "pooling": "mean"}
+    model = PPO(EntityCoordinatorPolicy, vec, n_steps=8, batch_size=8, seed=0, policy_kwargs=kw,
+                device="cpu")
+    assert model.policy.mlp_extractor.latent_dim_vf == 8  # the mean alone: one hidden width
+    obs = torch.zeros(3, 7 * 20)
+    assert model.policy.mlp_extractor.forward_critic(obs).shape == (3, 8)
+    export_sb3_policy(model, tmp_path / "c")
+    loaded = load_policy(tmp_path / "c")
+    assert loaded.pooling == "mean"
+    for k, v in loaded.state_dict().items():
+        assert torch.equal(v, model.policy.state_dict()[k])
+    meta = json.loads((tmp_path / "c.json").read_text())
+    meta["policy"]["pooling"] = "median"
+    (tmp_path / "c.json").write_text(json.dumps(meta))
+    with pytest.raises(PolicyLoadError, match="policy.pooling='median' is not meanmax or mean"):
+        load_policy(tmp_path / "c")
+    with pytest.raises(ValueError, match="pooling='sum' is not one of meanmax, mean"):
+        EntityCoordinatorPolicy(vec.observation_space, vec.action_space, lambda _: 0.0,
+                                **{**kw, "pooling": "sum"})
+
+
 @pytest.fixture(scope="module")
 def generalist(tmp_path_factory):
     """A tiny generalist coordinator trained over the training layouts (the shipped executors)."""

@@ -11,7 +11,7 @@ smaller layout padded to the capacity, a camera that failed) are masked out of e
 and their embeddings are zero, so the output on the present pairs is the same at any capacity.
 
 The actor gives every pair its assignment logit (absent pairs `MASKED_LOGIT`); the critic pools
-the present pairs (mean and max) into a value. The whole network is equivariant to permuting
+the present pairs (their mean and max, or their mean alone) into a value. The whole network is equivariant to permuting
 the cameras and to permuting the targets, as HiT-MAC's coordinator is by design.
 """
 
@@ -22,9 +22,11 @@ from torch import nn
 
 from amot_mj.policies.structured import MASKED_LOGIT, DirectLogitsPolicy
 
-__all__ = ["ENTITY_DIM", "EntityCoordinatorPolicy", "EntityExtractor", "PairAttentionEncoder"]
+__all__ = ["ENTITY_DIM", "POOLINGS", "EntityCoordinatorPolicy", "EntityExtractor",
+           "PairAttentionEncoder"]
 
 ENTITY_DIM = 7  # len(amot_mj.encoding.ENTITY_FEATURES)
+POOLINGS = ("meanmax", "mean")  # the critic's pooling of the present pairs
 
 
 class _AxialBlock(nn.Module):
@@ -94,7 +96,7 @@ class PairAttentionEncoder(nn.Module):
 
 class EntityExtractor(nn.Module):
     """SB3 features-to-latent module of the layout-free coordinator: the actor's latent is one
-    logit per pair, the critic's the present pairs' mean and max embedding.
+    logit per pair, the critic's the present pairs' pooled embedding.
 
     Args:
         n_cameras: n of the observation (the env's capacity; the weights do not depend on it).
@@ -102,18 +104,22 @@ class EntityExtractor(nn.Module):
         hidden: As `PairAttentionEncoder`.
         blocks: As `PairAttentionEncoder`.
         heads: As `PairAttentionEncoder`.
+        pooling: The critic's pooling of the present pairs: ``"meanmax"`` (their mean and their
+            max, concatenated) or ``"mean"``.
     """
 
     def __init__(self, n_cameras: int, n_targets: int, hidden: int = 64, blocks: int = 2,
-                 heads: int = 4):
+                 heads: int = 4, pooling: str = "meanmax"):
         super().__init__()
-        self.n, self.m = n_cameras, n_targets
+        if pooling not in POOLINGS:
+            raise ValueError(f"pooling={pooling!r} is not one of {', '.join(POOLINGS)}")
+        self.n, self.m, self.pooling = n_cameras, n_targets, pooling
         self.encoder = PairAttentionEncoder(hidden, blocks, heads)
         self.logit = nn.Linear(hidden, 1)
         nn.init.uniform_(self.logit.weight, -1e-3, 1e-3)
         nn.init.zeros_(self.logit.bias)
         self.latent_dim_pi = n_cameras * n_targets
-        self.latent_dim_vf = 2 * hidden
+        self.latent_dim_vf = 2 * hidden if pooling == "meanmax" else hidden
 
     def _encode(self, obs: torch.Tensor):
         return self.encoder(obs.reshape(obs.shape[0], self.n, self.m, ENTITY_DIM))
@@ -122,10 +128,11 @@ class EntityExtractor(nn.Module):
         logits = self.logit(h).squeeze(-1)
         return torch.where(seen, logits, torch.full_like(logits, MASKED_LOGIT)).flatten(1)
 
-    @staticmethod
-    def _critic(h, seen) -> torch.Tensor:
+    def _critic(self, h, seen) -> torch.Tensor:
         count = seen.flatten(1).sum(-1, keepdim=True).clamp(min=1)
         mean = h.flatten(1, 2).sum(1) / count
+        if self.pooling == "mean":
+            return mean
         top = torch.where(seen[..., None], h, torch.full_like(h, -1e4)).flatten(1, 2).amax(1)
         return torch.cat([mean, torch.where(count > 0, top, torch.zeros_like(top))], dim=-1)
 
@@ -147,7 +154,8 @@ class EntityExtractor(nn.Module):
             obs: (B, 7 n m) flat entity features.
 
         Returns:
-            (B, 2 hidden): the mean and the max of the present pairs' embeddings.
+            (B, 2 hidden): the mean and the max of the present pairs' embeddings (``"mean"``
+            pooling: (B, hidden), the mean).
         """
         return self._critic(*self._encode(obs))
 
@@ -158,7 +166,7 @@ class EntityExtractor(nn.Module):
             obs: (B, 7 n m) flat entity features.
 
         Returns:
-            ``(logits (B, n m), critic latent (B, 2 hidden))``.
+            ``(logits (B, n m), critic latent (B, 2 hidden) or (B, hidden))``.
         """
         h, seen = self._encode(obs)
         return self._actor(h, seen), self._critic(h, seen)
@@ -177,23 +185,24 @@ class EntityCoordinatorPolicy(DirectLogitsPolicy):
         hidden: As `PairAttentionEncoder`.
         blocks: As `PairAttentionEncoder`.
         heads: As `PairAttentionEncoder`.
+        pooling: As `EntityExtractor`.
         **kwargs: Further ``ActorCriticPolicy`` options; ``ortho_init`` defaults to False and
             ``net_arch`` is dropped (the extractor is the network).
     """
 
     def __init__(self, observation_space, action_space, lr_schedule, n_cameras: int = 4,
                  n_targets: int = 5, hidden: int = 64, blocks: int = 2, heads: int = 4,
-                 **kwargs):
+                 pooling: str = "meanmax", **kwargs):
         self.n_cameras, self.n_targets = n_cameras, n_targets
-        self.hidden, self.blocks, self.heads = hidden, blocks, heads
+        self.hidden, self.blocks, self.heads, self.pooling = hidden, blocks, heads, pooling
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
 
     def _build_mlp_extractor(self) -> None:
         self.mlp_extractor = EntityExtractor(self.n_cameras, self.n_targets, self.hidden,
-                                             self.blocks, self.heads)
+                                             self.blocks, self.heads, self.pooling)
 
     def _get_constructor_parameters(self) -> dict:
         data = super()._get_constructor_parameters()
         data.update(n_cameras=self.n_cameras, n_targets=self.n_targets, hidden=self.hidden,
-                    blocks=self.blocks, heads=self.heads)
+                    blocks=self.blocks, heads=self.heads, pooling=self.pooling)
         return data

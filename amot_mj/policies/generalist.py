@@ -110,7 +110,7 @@ class EntityHierarchical(PeriodicAssigner):
         net = EntityCoordinatorPolicy(obs, spaces.MultiBinary(self.n * self.m), lambda _: 0.0,
                                       n_cameras=self.n, n_targets=self.m,
                                       hidden=coordinator.hidden, blocks=coordinator.blocks,
-                                      heads=coordinator.heads)
+                                      heads=coordinator.heads, pooling=coordinator.pooling)
         net.load_state_dict(coordinator.state_dict())
         self.coordinator, self.executors = net.eval(), executors
         self.period = env.cfg.coordinator_period

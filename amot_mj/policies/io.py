@@ -113,7 +113,7 @@ def export_sb3_policy(model, stem: Path, extra: dict | None = None) -> None:
     if isinstance(pol, EntityCoordinatorPolicy):
         meta["policy"] = {"class": "entity", "n_cameras": pol.n_cameras,
                           "n_targets": pol.n_targets, "hidden": pol.hidden,
-                          "blocks": pol.blocks, "heads": pol.heads}
+                          "blocks": pol.blocks, "heads": pol.heads, "pooling": pol.pooling}
     if isinstance(pol, PairwiseCoordinatorPolicy):
         meta["policy"] = {"class": "pairwise", "n_cameras": pol.n_cameras,
                           "n_targets": pol.n_targets, "hidden": pol.hidden,
@@ -200,6 +200,9 @@ def check_network(meta: dict, where: str) -> None:
         if kind == "entity" and pol["hidden"] % pol["heads"]:
             raise PolicyLoadError(f"{where}: policy.hidden={pol['hidden']} is not a multiple "
                                   f"of policy.heads={pol['heads']}")
+        if kind == "entity" and pol.get("pooling", "meanmax") not in ("meanmax", "mean"):
+            raise PolicyLoadError(f"{where}: policy.pooling={pol.get('pooling')!r:.80} is not "
+                                  "meanmax or mean")
         return
     params = 0
     for net in _widths(meta.get("net_arch", [64, 64]), f"{where}: net_arch"):
@@ -237,6 +240,7 @@ def build_sb3_policy(meta: dict):
         return EntityCoordinatorPolicy(obs, act, lambda _: 0.0, n_cameras=p["n_cameras"],
                                        n_targets=p["n_targets"], hidden=p["hidden"],
                                        blocks=p["blocks"], heads=p["heads"],
+                                       pooling=p.get("pooling", "meanmax"),
                                        activation_fn=activations()[meta["activation"]])
     if meta.get("policy", {}).get("class") == "pairwise":
         p = meta["policy"]

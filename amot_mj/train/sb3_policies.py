@@ -18,7 +18,7 @@ def policy_kwargs(hyper: dict) -> dict:
         hyper: The run's hyperparameters: ``activation`` (``"tanh"``, the default, or
             ``"relu"``), and ``policy`` ``"pairwise"`` with ``n_cameras``, ``n_targets``,
             ``hidden``, ``row_context``, ``range_mask``, or ``"entity"`` (the layout-free
-            coordinator) with ``n_cameras``, ``n_targets``, ``hidden``, ``blocks``, ``heads``,
+            coordinator) with ``n_cameras``, ``n_targets``, ``hidden``, ``blocks``, ``heads``, ``pooling``,
             else ``net_arch`` (default [64, 64]).
 
     Returns:
@@ -29,7 +29,7 @@ def policy_kwargs(hyper: dict) -> dict:
     if hyper.get("policy") == "entity":
         return dict(activation_fn=act, n_cameras=hyper["n_cameras"], n_targets=hyper["n_targets"],
                     hidden=hyper.get("hidden", 64), blocks=hyper.get("blocks", 2),
-                    heads=hyper.get("heads", 4))
+                    heads=hyper.get("heads", 4), pooling=hyper.get("pooling", "meanmax"))
     if hyper.get("policy") == "pairwise":
         return dict(activation_fn=act, n_cameras=hyper["n_cameras"], n_targets=hyper["n_targets"],
                     hidden=hyper.get("hidden", 64), row_context=hyper.get("row_context", False),

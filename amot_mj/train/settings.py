@@ -165,6 +165,8 @@ class CoordinatorSettings:
     hidden: int = arg(64, "hidden width of the pairwise or entity policy")
     blocks: int = arg(2, "entity policy: attention blocks (each over rows, then columns)")
     heads: int = arg(4, "entity policy: attention heads (a divisor of --hidden)")
+    pooling: str = arg("meanmax", "entity policy: the critic's pooling of the pairs, meanmax "
+                       "(their mean and max) or mean", choices=("meanmax", "mean"))
     row_context: bool = arg(False, "pairwise policy also sees camera i's whole row rp_{i,:}")
     credit: str = arg("joint", "policy-gradient credit: joint (SB3 PPO, one advantage for every "
                       "bit) or per-target (each bit g_ij learns from target j's advantage; "
@@ -176,6 +178,7 @@ class CoordinatorSettings:
     gamma: float = arg(0.95, "discount per coordinator decision")
     n_steps: int = arg(128, "PPO rollout length per environment copy")
     batch_size: int = arg(128, "PPO minibatch size")
+    n_epochs: int = arg(10, "PPO epochs over each rollout")
     ent_coef: float = arg(0.0, "PPO entropy bonus")
     bc_decisions: int = arg(0, "variant: first imitate the Oracle's assignment on this many "
                             "decisions (behaviour cloning), then PPO; 0 = the paper's recipe")
@@ -202,6 +205,9 @@ class CoordinatorSettings:
         check_range("hidden", self.hidden, 1, 4096)
         check_range("blocks", self.blocks, 1, 16)
         check_range("heads", self.heads, 1, 64)
+        check_range("n_epochs", self.n_epochs, 1, 100)
+        if self.pooling not in ("meanmax", "mean"):
+            raise UsageError(f"--pooling {self.pooling!r} is not meanmax or mean")
         if self.policy == "entity" and self.hidden % self.heads:
             raise UsageError(f"--hidden {self.hidden} must be a multiple of --heads {self.heads} "
                              "(each attention head takes hidden / heads of the width)")
