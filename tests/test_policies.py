@@ -45,6 +45,40 @@ def test_oracle_exact_against_brute_force():
         assert geometry.vdm2c(cov[idx, [0, 1, 2]], tri) == pytest.approx(best, abs=1e-12)
 
 
+def test_oracle_margin_is_the_gap_to_the_best_other_combination_of_maximal_patterns():
+    cfg = load_config("n4m5", n_cameras=3, n_targets=4, mounts=None, step_deg=15.0,
+                      pan_range_deg=(-90, 90), tilt_range_deg=(-75, -15))
+    env = MultiCameraEnv(cfg)
+    rng = np.random.default_rng(1)
+    hx, hy = cfg.half_fov
+    bits = 1 << np.arange(4)
+    seen_finite = False
+    for _trial in range(6):
+        targets = np.column_stack([rng.uniform(5, 95, (4, 2)), np.full(4, env.sim.z_target)])
+        for chunk in (1, 2, 8192):  # the top two merged across chunks, or found in one
+            solver = OracleSolver(env.sim, chunk=chunk)
+            met, _ = solver.solve(targets)
+            yaw, pitch, _ = geometry.relative_angles(solver.cam_xpos[None], solver.pose_xmat,
+                                                     targets)
+            cov = geometry.coverage_matrix(yaw, pitch, geometry.viewing_range(
+                solver.cam_xpos, targets)[None], hx, hy, cfg.max_range)
+            patterns = cov.astype(np.int64) @ bits  # (P, 3)
+            maximal = []
+            for i in range(3):
+                u = set(patterns[:, i].tolist())
+                maximal.append([p for p in u if not any(q != p and p | q == q for q in u)])
+            tri = geometry.triangulation_angles(solver.cam_xpos, targets)
+            vals = sorted((geometry.vdm2c((np.array(c)[:, None] & bits) != 0, tri)
+                           for c in itertools.product(*maximal)), reverse=True)
+            assert met["vdm2c"] == pytest.approx(vals[0], abs=1e-12)
+            if len(vals) == 1:
+                assert solver.last_margin == np.inf
+            else:
+                assert solver.last_margin == pytest.approx(vals[0] - vals[1], abs=1e-12)
+                seen_finite = True
+    assert seen_finite
+
+
 def test_oracle_is_ceiling_of_greedy():
     env = MultiCameraEnv(load_config("n4m5", episode_steps=60))
     greedy, oracle = make_policy("greedy", env), make_policy("oracle", env)

@@ -66,8 +66,10 @@ class OracleSolver:
 
         With a layout, only the cameras and targets present count: an absent or failed camera
         covers nothing, an absent target is covered by nobody, and the metrics average over the
-        targets present (as the environment's own). Also sets ``last_pose_index`` (n,) and
-        ``last_assignment`` (n, m) bool, the best coverage pattern.
+        targets present (as the environment's own). Also sets ``last_pose_index`` (n,),
+        ``last_assignment`` (n, m) bool, the best coverage pattern, and ``last_margin``, its
+        VDM2C (a fraction) above the best other combination of maximal patterns (inf where
+        there is none): how near the choice is to a tie.
 
         Args:
             target_pos: (m, 3) world positions of the targets, in metres.
@@ -96,15 +98,21 @@ class OracleSolver:
             sup = ((u[:, None] | u[None, :]) == u[None, :]) & (u[:, None] != u[None, :])
             maximal.append(u[~sup.any(axis=1)])
         mesh = np.stack(np.meshgrid(*maximal, indexing="ij"), axis=-1).reshape(-1, n)
-        best_val, best_combo, best_met = -1.0, None, None
+        best_val, second, best_combo, best_met = -1.0, -np.inf, None, None
         for s in range(0, len(mesh), self.chunk):
             combos = mesh[s:s + self.chunk]
             covered = ((combos[..., None] & self.bits) != 0)  # (C, n, m)
             met = metrics.compute(covered, tri[None], count)
-            c = int(np.argmax(met["vdm2c"]))
-            if met["vdm2c"][c] > best_val:
-                best_val, best_combo = float(met["vdm2c"][c]), combos[c]
+            vals = met["vdm2c"]
+            c = int(np.argmax(vals))
+            runner = float(np.partition(vals, -2)[-2]) if len(vals) > 1 else -np.inf
+            if vals[c] > best_val:
+                second = max(best_val if best_combo is not None else -np.inf, runner)
+                best_val, best_combo = float(vals[c]), combos[c]
                 best_met = {k: float(v[c]) for k, v in met.items()}
+            else:
+                second = max(second, float(vals[c]))
+        self.last_margin = best_val - second
         # For each camera: the pose nearest its current setpoint among those covering its pattern.
         current = np.stack([self.sim.pan_idx, self.sim.tilt_idx], axis=-1)  # (n, 2)
         ok = (patterns & best_combo[None]) == best_combo[None]  # (P, n)

@@ -39,17 +39,23 @@ from amot_mj.train.cloning import BC_MAX_EPOCHS, BC_PATIENCE
 BC_INDEX = 2 ** 39  # seed-block offset of the demonstration episodes
 
 
-def collect_oracle_decisions(cfg, executors, n_decisions: int, seed: int, gamma: float = 0.95):
-    """Demonstrations of CoordinatorEnv episodes driven by the Oracle's best coverage pattern at
-    every decision.
+def collect_oracle_decisions(cfg, executors, n_decisions: int, seed: int, gamma: float = 0.95,
+                             driver=None, first_episode: int = 0, margins: list | None = None):
+    """Demonstrations of CoordinatorEnv episodes labelled with the Oracle's best coverage
+    pattern at every decision, and by default driven by it.
 
     Args:
         cfg: The preset's config.
         executors: The frozen executors (`ExecutorBank`) that track the assignments.
         n_decisions: N, the coordinator decisions to record.
         seed: The run's training seed; episodes come from its ``"coordinator"`` block from
-            `BC_INDEX` up.
+            `BC_INDEX` + ``first_episode`` up.
         gamma: Discount per decision, for the returns.
+        driver: ``act(obs) -> assignment (nm,)`` that steps the episodes instead of the Oracle
+            (the labels stay the Oracle's: DAgger's on-policy states); None: the Oracle.
+        first_episode: The first episode's index within the demonstration block.
+        margins: A list that gets each decision's `OracleSolver` ``last_margin`` (how near the
+            Oracle's choice is to a tie); None: not recorded.
 
     Returns:
         (obs (N, 3nm) float32 global states, assignment (N, nm) int8, discounted return (N,)
@@ -59,14 +65,16 @@ def collect_oracle_decisions(cfg, executors, n_decisions: int, seed: int, gamma:
 
     env = CoordinatorEnv(cfg, executors)
     solver = OracleSolver(env.sim)
-    obs_buf, act_buf, rew_buf, end_buf, episode = [], [], [], [], 0
+    obs_buf, act_buf, rew_buf, end_buf, episode = [], [], [], [], first_episode
     obs, _ = env.reset(seed=seeds.training_seed("coordinator", seed, BC_INDEX + episode))
     while len(obs_buf) < n_decisions:
         solver.solve(env.sim.target_pos.copy())
         g = solver.last_assignment.reshape(-1).astype(np.int8)
+        if margins is not None:
+            margins.append(solver.last_margin)
         obs_buf.append(obs)
         act_buf.append(g)
-        obs, r, _, trunc, _ = env.step(g)
+        obs, r, _, trunc, _ = env.step(g if driver is None else driver(obs))
         rew_buf.append(r)
         end_buf.append(trunc)
         if trunc:
