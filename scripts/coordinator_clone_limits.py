@@ -25,6 +25,9 @@ import sys
 from dataclasses import dataclass
 
 from amot_mj.cli import arg, check_out, check_range, parse, run_main
+from amot_mj.errors import UsageError
+
+VARIANTS = ("bc", "wide", "dagger")
 
 
 @dataclass
@@ -40,6 +43,8 @@ class Args:
                                "the trainer clones)")
     seed: int = arg(0, "training seed of the demonstrations and the clones")
     episodes: int = arg(10, "validation episodes of every score")
+    variants: list[str] = arg(default_factory=lambda: list(VARIANTS),
+                              help="the clones to train: bc, wide (twice the width), dagger")
     near: float = arg(0.5, "a margin below this many VDM2C points is a near tie")
     out: str | None = arg(None, "write the results as JSON here")
 
@@ -84,6 +89,9 @@ def main(argv=None) -> dict:
     check_range("decisions", a.decisions, 20, 10_000_000)
     check_range("hidden", a.hidden, 1, 2048)
     check_range("episodes", a.episodes, 1, 10_000)
+    bad = sorted(set(a.variants) - set(VARIANTS))
+    if bad or not a.variants:
+        raise UsageError(f"--variants {a.variants}: choose one or more of {', '.join(VARIANTS)}")
     if a.out is not None:
         check_out("out", a.out, (".json",))
     import tempfile
@@ -131,6 +139,17 @@ def main(argv=None) -> dict:
     def greedy(model):
         return lambda o: model.predict(o, deterministic=True)[0]
 
+    def dagger(first) -> dict:
+        """Half the demonstrations on the Oracle's episodes, half on the first clone's."""
+        half = a.decisions // 2
+        own = collect_oracle_decisions(cfg, bank, half, a.seed)
+        visited = collect_oracle_decisions(cfg, bank, a.decisions - half, a.seed,
+                                           driver=greedy(first), first_episode=10_000)
+        mixed = tuple(np.concatenate([x, y]) for x, y in zip(own, visited, strict=True))
+        model, rec = clone(mixed, a.hidden)
+        return {"dagger (half on the clone's states)": {
+            **rec, **held_out_stats(model, *held), "score": score(greedy(model))}}
+
     out = {"preset": cfg.name, "executors": a.executors, "decisions": a.decisions,
            "hidden": a.hidden, "learning_rate": a.learning_rate, "seed": a.seed,
            "episodes": a.episodes, "teacher": score(oracle_act), "clones": {}}
@@ -145,20 +164,17 @@ def main(argv=None) -> dict:
                               else None,
                               "near_share": float((100 * margin < a.near).mean()),
                               "near_points": a.near}
-    for name, hidden in (("bc", a.hidden), ("bc, twice the width", 2 * a.hidden)):
+    first = None
+    for key, name, hidden in (("bc", "bc", a.hidden), ("wide", "bc, twice the width",
+                                                       2 * a.hidden)):
+        if key not in a.variants and not (key == "bc" and "dagger" in a.variants):
+            continue
         model, rec = clone(demos, hidden)
         out["clones"][name] = {**rec, **held_out_stats(model, *held),
                                "score": score(greedy(model))}
-        if name == "bc":
-            first = model
-    half = a.decisions // 2
-    own = collect_oracle_decisions(cfg, bank, half, a.seed)
-    visited = collect_oracle_decisions(cfg, bank, a.decisions - half, a.seed,
-                                       driver=greedy(first), first_episode=10_000)
-    mixed = tuple(np.concatenate([x, y]) for x, y in zip(own, visited, strict=True))
-    model, rec = clone(mixed, a.hidden)
-    out["clones"]["dagger (half on the clone's states)"] = {
-        **rec, **held_out_stats(model, *held), "score": score(greedy(model))}
+        first = model if key == "bc" else first
+    if "dagger" in a.variants:
+        out["clones"].update(dagger(first))
     print(f"teacher (the Oracle's assignment): {out['teacher']:.2f}; held-out decisions within "
           f"{a.near} points of a tie: {100 * out['held_out_margin']['near_share']:.1f}%; with one "
           f"combination only: {100 * out['held_out_margin']['single_share']:.1f}%; median margin "
