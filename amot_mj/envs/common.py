@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from amot_mj.encoding import entity_features
 from amot_mj.sim.core import Geometry
 
-__all__ = ["EpisodeTally", "SimEnvMixin", "readonly", "refuse_layouts", "step_info"]
+__all__ = ["EpisodeTally", "SimEnvMixin", "entity_observation", "pair_presence", "readonly",
+           "refuse_layouts", "step_info"]
 
 
 def readonly(a: np.ndarray) -> np.ndarray:
@@ -30,6 +32,30 @@ def refuse_layouts(cfg, env: str) -> None:
         raise ConfigError(f"{env} does not model events; set camera_failure_rate, "
                           "target_leave_rate and target_enter_rate to 0 (MultiCameraEnv models "
                           "them)")
+
+
+def pair_presence(sim) -> np.ndarray:
+    """(n, m) bool: the pairs of a `amot_mj.sim.simulation.Simulation` whose camera and target
+    are both present now (every pair on a fixed layout without events)."""
+    return sim.cams_present[:, None] & sim.targets_present[None, :]
+
+
+def entity_observation(sim, rp: np.ndarray) -> np.ndarray:
+    """(n, m, 7) float32 `amot_mj.encoding.entity_features` of a simulation's pairs now: what
+    the layout-free networks see (`CoordinatorEnv` with ``features="entity"``,
+    `MultiCameraEnv.entities`).
+
+    Args:
+        sim: The `amot_mj.sim.simulation.Simulation` (its camera and target positions and
+            presence).
+        rp: (n, m, 3) encoded relative positions of the current step, or (n, m, 4) with the
+            presence feature (`MultiCameraEnv` under layouts and events; the first three are
+            read).
+
+    Returns:
+        (n, m, 7) float32 features, zeros for the pairs of an absent camera or target.
+    """
+    return entity_features(rp[..., :3], sim.cam_xpos, sim.target_pos, pair_presence(sim))
 
 
 def step_info(obs: Geometry) -> dict:

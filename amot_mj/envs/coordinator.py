@@ -12,10 +12,15 @@ from amot_mj.encoding import (
     check_action_array,
     encode_rp,
     entity_bounds,
-    entity_features,
     rp_bounds,
 )
-from amot_mj.envs.common import SimEnvMixin, env_config, step_info
+from amot_mj.envs.common import (
+    SimEnvMixin,
+    entity_observation,
+    env_config,
+    pair_presence,
+    step_info,
+)
 from amot_mj.errors import ConfigError
 from amot_mj.geometry import target_scores
 from amot_mj.layouts import sample_layout
@@ -119,14 +124,13 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
 
     def seen(self) -> np.ndarray:
         """(n, m) bool: the pairs whose camera and target are both present now."""
-        return self.sim.cams_present[:, None] & self.sim.targets_present[None, :]
+        return pair_presence(self.sim)
 
     def observation(self) -> np.ndarray:
         """The current observation (a new flat float32 array; see the class doc)."""
         if self.features == "state":
             return self._rp.reshape(-1).copy()
-        sim = self.sim
-        return entity_features(self._rp, sim.cam_xpos, sim.target_pos, self.seen()).reshape(-1)
+        return entity_observation(self.sim, self._rp).reshape(-1)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode: cameras at their initial poses (``camera_init``), the executor reset.

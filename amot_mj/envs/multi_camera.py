@@ -19,7 +19,14 @@ from amot_mj.encoding import (
     encode_rp,
     rp_bounds,
 )
-from amot_mj.envs.common import SimEnvMixin, env_config, readonly, step_info
+from amot_mj.envs.common import (
+    SimEnvMixin,
+    entity_observation,
+    env_config,
+    pair_presence,
+    readonly,
+    step_info,
+)
 from amot_mj.layouts import sample_layout
 from amot_mj.sim.simulation import Simulation
 
@@ -143,8 +150,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         rp = encode_rp(self.cfg, g)
         if not self._masked:
             return rp
-        sim = self.sim
-        seen = sim.cams_present[:, None] & sim.targets_present[None, :]
+        seen = pair_presence(self.sim)
         return np.concatenate([np.where(seen[..., None], rp, 0.0),
                                seen[..., None]], axis=-1).astype(np.float32)
 
@@ -288,16 +294,23 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
         self._last_obs = self._observe()
         return moved
 
-    def take_step(self, g, rp: np.ndarray) -> None:
+    def take_step(self, g, rp: np.ndarray | None = None) -> None:
         """Take the geometry ``g`` and encoding ``rp`` (n, m, 3) of a step that a World over
         many copies ran for this env (`amot_mj.marl.team_envs.VecMultiCamera`; what `step_array` computes
-        itself)."""
-        self.geometry, self._rp = g, readonly(rp)
+        itself); ``rp`` None: this env encodes ``g`` itself (as it does under layouts and
+        events, with the presence feature)."""
+        self.geometry, self._rp = g, readonly(self._encode(g) if rp is None else rp)
 
     @property
     def rp(self) -> np.ndarray:
         """(n, m, 3) encoded relative positions (the state S before flattening)."""
         return self._rp
+
+    def entities(self) -> np.ndarray:
+        """The current (n, m, 7) float32 `amot_mj.encoding.entity_features` of every (camera,
+        target) pair, zeros for absent ones: the layout-free networks' view of the step (a new
+        array; `amot_mj.envs.common.entity_observation`)."""
+        return entity_observation(self.sim, self._rp)
 
     def state(self) -> np.ndarray:
         """The global state S (3 n m,) float32: every agent's observation in agent order (a

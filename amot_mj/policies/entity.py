@@ -20,78 +20,13 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from amot_mj.policies.pair_attention import ENTITY_DIM, PairAttentionEncoder
 from amot_mj.policies.structured import MASKED_LOGIT, DirectLogitsPolicy
 
 __all__ = ["ENTITY_DIM", "POOLINGS", "EntityCoordinatorPolicy", "EntityExtractor",
            "PairAttentionEncoder"]
 
-ENTITY_DIM = 7  # len(amot_mj.encoding.ENTITY_FEATURES)
 POOLINGS = ("meanmax", "mean")  # the critic's pooling of the present pairs
-
-
-class _AxialBlock(nn.Module):
-    """Row attention, column attention and a feed-forward layer, each pre-norm and residual."""
-
-    def __init__(self, hidden: int, heads: int):
-        super().__init__()
-        self.row = nn.MultiheadAttention(hidden, heads, batch_first=True)
-        self.col = nn.MultiheadAttention(hidden, heads, batch_first=True)
-        self.norms = nn.ModuleList(nn.LayerNorm(hidden) for _ in range(3))
-        self.ff = nn.Sequential(nn.Linear(hidden, 2 * hidden), nn.Tanh(),
-                                nn.Linear(2 * hidden, hidden))
-
-    @staticmethod
-    def _attend(att: nn.MultiheadAttention, x: torch.Tensor, absent: torch.Tensor):
-        """Self-attention over the middle axis of x (L, S, H), absent (L, S) keys masked; a line
-        with no key present attends to all of them (its output is zeroed by the caller)."""
-        empty = absent.all(dim=-1, keepdim=True)
-        out, _ = att(x, x, x, key_padding_mask=absent & ~empty, need_weights=False)
-        return out
-
-    def forward(self, h: torch.Tensor, seen: torch.Tensor) -> torch.Tensor:
-        b, n, m, d = h.shape
-        x = self.norms[0](h).reshape(b * n, m, d)
-        h = h + self._attend(self.row, x, ~seen.reshape(b * n, m)).reshape(b, n, m, d)
-        x = self.norms[1](h).transpose(1, 2).reshape(b * m, n, d)
-        a = self._attend(self.col, x, ~seen.transpose(1, 2).reshape(b * m, n))
-        h = h + a.reshape(b, m, n, d).transpose(1, 2)
-        h = h + self.ff(self.norms[2](h))
-        return h * seen[..., None]
-
-
-class PairAttentionEncoder(nn.Module):
-    """Per-pair embeddings of an (n, m) grid of entity features, for any n and m.
-
-    Args:
-        hidden: The embedding width (a multiple of ``heads``).
-        blocks: Axial attention blocks (row, then column, then feed-forward).
-        heads: Attention heads.
-    """
-
-    def __init__(self, hidden: int = 64, blocks: int = 2, heads: int = 4):
-        super().__init__()
-        if hidden % heads:
-            raise ValueError(f"hidden={hidden} must be a multiple of heads={heads}")
-        self.hidden = hidden
-        self.embed = nn.Sequential(nn.Linear(ENTITY_DIM, hidden), nn.Tanh(),
-                                   nn.Linear(hidden, hidden))
-        self.blocks = nn.ModuleList(_AxialBlock(hidden, heads) for _ in range(blocks))
-
-    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Embed every pair.
-
-        Args:
-            x: (B, n, m, 7) entity features; a pair is present where its last feature is 1.
-
-        Returns:
-            ``(h, seen)``: (B, n, m, hidden) embeddings (zero for absent pairs) and the (B, n, m)
-            bool presence.
-        """
-        seen = x[..., ENTITY_DIM - 1] > 0.5
-        h = self.embed(x) * seen[..., None]
-        for block in self.blocks:
-            h = block(h, seen)
-        return h, seen
 
 
 class EntityExtractor(nn.Module):

@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from amot_mj.encoding import entity_bounds, entity_features
+from amot_mj.encoding import entity_bounds
+from amot_mj.envs.common import entity_observation, pair_presence
 from amot_mj.errors import FileFormatError, MissingFileError
 from amot_mj.io import read_json
 from amot_mj.policies.hierarchical import (
@@ -187,9 +188,9 @@ class EntityHierarchical(PeriodicAssigner):
         """
         sim = self.env.sim
         rp = np.asarray(self.env.rp)[..., :3]  # the env's encoding (absent pairs: zeros)
-        seen = sim.cams_present[:, None] & sim.targets_present[None, :]
+        seen = pair_presence(sim)
         if self.t % self.period == 0:
-            x = entity_features(rp, sim.cam_xpos, sim.target_pos, seen)
+            x = entity_observation(sim, rp)
             logits = self.coordinator.mlp_extractor.forward_actor(
                 torch.as_tensor(x.reshape(1, -1)))
             self._assignment = (logits.reshape(self.n, self.m) > 0).numpy()
