@@ -125,8 +125,12 @@ def test_events_fail_cameras_and_move_targets_in_and_out():
     assert sim.cams_present.all() and sim.targets_present.tolist() == [True] * 3 + [False] * 7
 
 
-@pytest.mark.parametrize("make", ["ExecutorEnv", "CoordinatorEnv", "VecMultiCamera"])
-@pytest.mark.parametrize("over", [{"layout": RANDOM}, {"camera_failure_rate": 0.1}])
+# VecMultiCamera takes a layout distribution (tests/test_mappo_entity.py), not events
+@pytest.mark.parametrize("make,over", [(make, over) for make in ("ExecutorEnv", "CoordinatorEnv",
+                                                                 "VecMultiCamera")
+                                       for over in ({"layout": RANDOM},
+                                                    {"camera_failure_rate": 0.1})
+                                       if not (make == "VecMultiCamera" and "layout" in over)])
 def test_what_models_one_fixed_layout_refuses_layouts_and_events(make, over):
     from amot_mj.envs import CoordinatorEnv, ExecutorEnv
     from amot_mj.marl.team_envs import VecMultiCamera

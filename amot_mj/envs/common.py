@@ -20,12 +20,12 @@ def readonly(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def refuse_layouts(cfg, env: str) -> None:
+def refuse_layouts(cfg, env: str, layouts: bool = True) -> None:
     """ConfigError where ``cfg`` has a layout distribution or events, which the environment
-    ``env`` does not model yet (MultiCameraEnv does)."""
+    ``env`` does not model yet (MultiCameraEnv does); ``layouts`` False: events alone."""
     from amot_mj.errors import ConfigError
 
-    if cfg.layout is not None:
+    if layouts and cfg.layout is not None:
         raise ConfigError(f"{env} takes one fixed layout; config field layout (a new layout at "
                           "every reset) is for MultiCameraEnv; set layout: null")
     if cfg.events:

@@ -27,19 +27,42 @@ class VecMultiCamera(TeamVecEnv):
     from validation, evaluation and every other run; ``reset(seed)`` starts the block of
     another training seed.
 
+    **Layouts.** With a config's ``layout`` every copy is a MultiCameraEnv built for the
+    largest layout (n and m are that capacity), and each reset draws the episode's layout from
+    the reset's seeded generator (so the same episode seed gives the same layout); the actions
+    of absent cameras are ignored. Observations and states then carry the presence feature
+    (``obs`` (E, n, 4m), ``state`` (E, 4nm), as `MultiCameraEnv` observes them). Events stay
+    refused.
+
+    **Entities** (``entities``; on by default with a layout distribution): ``reset`` and
+    ``step`` also give, in their infos, ``entities`` (E, n, m, 7) float32, every pair's
+    `amot_mj.encoding.entity_features` as `MultiCameraEnv.entities` builds them, and
+    ``present`` (E, n) bool, the cameras of each copy's layout; after a step also
+    ``final_entities`` and ``final_present`` of the copies whose episode ended (zeros and
+    False elsewhere).
+
     Args:
-        cfg: The config of every copy (no layouts: they are refused).
+        cfg: The config of every copy (a layout distribution allowed; events refused).
         n_envs: E, the copies.
         seed: The run's training seed, whose block the episodes draw from.
         stream: The seed stream (the trainer's name, e.g. ``"mappo"``, ``"maddpg"``).
         batch: Step the copies as one `World`; False: one by one, each its own ``step_array``
             (the same numbers).
+        entities: Give the entity grid and the present cameras; None: with a layout
+            distribution only.
+
+    Raises:
+        ConfigError: The config has events.
     """
 
+    with_entities = False  # the infos carry entities and present cameras
+
     def __init__(self, cfg: Config, n_envs: int, seed: int, stream: str = "mappo",
-                 batch: bool = True):
-        refuse_layouts(cfg, "VecMultiCamera (the MARL trainers' copies)")
+                 batch: bool = True, entities: bool | None = None):
+        refuse_layouts(cfg, "VecMultiCamera (the MARL trainers' copies)", layouts=False)
         self.cfg = cfg
+        self._masked = cfg.layout is not None  # the copies encode their presence feature
+        self.with_entities = self._masked if entities is None else bool(entities)
         self.envs = [MultiCameraEnv(cfg) for _ in range(n_envs)]
         # batch: the copies step as one World; False: one by one (the same numbers)
         self.world = World.join([e.sim for e in self.envs]) if batch else None
@@ -57,6 +80,11 @@ class VecMultiCamera(TeamVecEnv):
     def _obs(self):
         rp = np.stack([e.rp for e in self.envs])  # (E, n, m, 3)
         return rp.reshape(self.n_envs, self.n, -1), rp.reshape(self.n_envs, -1)
+
+    def _entities(self) -> tuple[np.ndarray, np.ndarray]:
+        """(entities (E, n, m, 7) float32, present cameras (E, n) bool) of every copy now."""
+        return (np.stack([e.entities() for e in self.envs]),
+                np.stack([e.sim.cams_present for e in self.envs]))
 
     def advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Step every copy, without the auto-reset (`step` does it).
@@ -90,9 +118,13 @@ class VecMultiCamera(TeamVecEnv):
             return rewards, dones
         self.world.step(acts.astype(np.int64, copy=False))
         g = self.world.observe()
-        rp = encode_rp(self.cfg, g)
-        for i, e in enumerate(envs):
-            e.take_step(g.world(i), rp[i])
+        if self._masked:  # each copy encodes its own presence feature
+            for i, e in enumerate(envs):
+                e.take_step(g.world(i))
+        else:
+            rp = encode_rp(self.cfg, g)
+            for i, e in enumerate(envs):
+                e.take_step(g.world(i), rp[i])
         dones = np.array([e.sim.episode_over for e in envs])
         return g.metrics["vdm2c"].astype(np.float64), dones
 
@@ -109,7 +141,8 @@ class VecMultiCamera(TeamVecEnv):
                 with the run's episode counter.
 
         Returns:
-            ``(obs (E, n, 3m) float32, {"state": (E, 3nm) float32})``.
+            ``(obs (E, n, 3m) float32, {"state": (E, 3nm) float32})``; with entities the info
+            also holds ``entities`` and ``present`` (see the class doc).
         """
         if seed is not None:
             seeds.training_block(self.stream, seed)  # a bad seed fails here
@@ -117,7 +150,10 @@ class VecMultiCamera(TeamVecEnv):
             self.tally = EpisodeTally(self.n_envs)
         self._reset_copies(range(self.n_envs))
         obs, state = self._obs()
-        return obs, {"state": state}
+        info = {"state": state}
+        if self.with_entities:
+            info["entities"], info["present"] = self._entities()
+        return obs, info
 
     def step(self, actions: np.ndarray):
         """Step every copy, resetting those whose episode ended.
@@ -128,17 +164,25 @@ class VecMultiCamera(TeamVecEnv):
         Returns:
             ``(obs, rewards, terminations, truncations, infos)`` as `amot_mj.envs.team_vector`
             describes: obs (E, n, 3m); rewards, terminations and truncations (E, n); infos
-            with ``state``, ``final_obs``, ``final_state`` and ``episodes``.
+            with ``state``, ``final_obs``, ``final_state`` and ``episodes`` (and with entities
+            ``entities``, ``present``, ``final_entities`` and ``final_present``).
         """
         rewards, dones = self.advance(actions)
         finished = self.tally.add(rewards, dones)
         final_obs, final_state = self._obs()
         final_obs[~dones] = 0.0
         final_state[~dones] = 0.0
+        if self.with_entities:
+            final_entities, final_present = self._entities()
+            final_entities[~dones], final_present[~dones] = 0.0, False
         if dones.any():
             self._reset_copies(np.flatnonzero(dones))
         obs, state = self._obs()
-        return team_step(obs, state, rewards, dones, finished, final_obs, final_state)
+        out = team_step(obs, state, rewards, dones, finished, final_obs, final_state)
+        if self.with_entities:
+            out[4]["entities"], out[4]["present"] = self._entities()
+            out[4].update(final_entities=final_entities, final_present=final_present)
+        return out
 
 
 def _shard_worker(remote, parent_remote, cfg: Config, count: int) -> None:
@@ -186,7 +230,8 @@ class ShardedVecMultiCamera(VecMultiCamera):
 
         from amot_mj.runtime.workers import recv, shards
 
-        refuse_layouts(cfg, "ShardedVecMultiCamera (the MARL trainers' copies)")
+        refuse_layouts(cfg, "ShardedVecMultiCamera (the MARL trainers' copies in worker "
+                       "processes; a layout distribution trains with workers=0)")
         self.cfg = cfg
         self.shards = shards(n_envs, workers)  # checks workers first
         self._worker_of = [w for w, shard in enumerate(self.shards) for _ in shard]
