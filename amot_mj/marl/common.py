@@ -15,8 +15,9 @@ from amot_mj.runtime.checkpoints import checkpoint_errors, save_checkpoint, star
 from amot_mj.runtime.progress import ProgressLog, append_validation
 from amot_mj.train.advantages import gae
 
-__all__ = ["Progress", "Validator", "begin_training", "check_fields", "checkpoint_errors",
-           "finish_training", "gae", "mlp", "save_checkpoint", "start_run", "validation_vdm2c"]
+__all__ = ["Progress", "RunningNorm", "Validator", "begin_training", "check_fields",
+           "checkpoint_errors", "finish_training", "gae", "log_prob", "mlp", "sample_actions",
+           "save_checkpoint", "start_run", "validation_vdm2c"]
 
 Progress = ProgressLog  # the one progress logger (progress.csv, TensorBoard, tqdm)
 
@@ -27,6 +28,34 @@ _RANGES = {"counts": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"
            "fractions": (lambda v: 0.0 <= v < 1.0, "a number in [0, 1)"),
            "nonnegative": (lambda v: v >= 0, "a number >= 0"),
            "positive": (lambda v: v > 0, "a number > 0")}
+
+
+class RunningNorm:
+    """Running mean / variance of a scalar stream (value normalisation)."""
+
+    def __init__(self):
+        self.mean, self.var, self.count = 0.0, 1.0, 1e-4
+
+    def update(self, x: np.ndarray) -> None:
+        """Take a batch of returns ``x`` (any shape) into the running mean and variance."""
+        m, v, c = float(x.mean()), float(x.var()), x.size
+        delta, tot = m - self.mean, self.count + c
+        self.mean += delta * c / tot
+        self.var = (self.var * self.count + v * c + delta ** 2 * self.count * c / tot) / tot
+        self.count = tot
+
+    @property
+    def std(self) -> float:
+        """The running standard deviation (plus 1e-8)."""
+        return float(np.sqrt(self.var) + 1e-8)
+
+    def state(self) -> dict:
+        """The statistics, for a checkpoint."""
+        return {"mean": self.mean, "var": self.var, "count": self.count}
+
+    def load(self, d: dict) -> None:
+        """Restore the statistics that `state` gave."""
+        self.mean, self.var, self.count = d["mean"], d["var"], d["count"]
 
 
 def check_fields(hp, **groups) -> None:
@@ -49,10 +78,27 @@ def check_fields(hp, **groups) -> None:
                                   f"such a value (the default is {defaults[name]!r})")
 
 
-def validation_vdm2c(cfg, act, episodes: int) -> dict:
+def log_prob(lg: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+    """``Categorical(logits=lg).log_prob(act)``: the same operations without its argument
+    checks."""
+    return (lg - lg.logsumexp(-1, keepdim=True)).gather(-1, act.unsqueeze(-1)).squeeze(-1)
+
+
+def sample_actions(agent, obs: torch.Tensor, rng: torch.Generator):
+    """Actions (E, n) of ``agent.logits(obs)`` by inverse-CDF sampling from the generator, and
+    their log-probabilities."""
+    lg = agent.logits(obs)
+    u = torch.rand(lg.shape[:-1], generator=rng, device=lg.device)
+    act = (torch.softmax(lg, -1).cumsum(-1) < u[..., None]).sum(-1).clamp(max=8)
+    return act, log_prob(lg, act)
+
+
+def validation_vdm2c(cfg, act, episodes: int, observe=None) -> dict:
     """Mean VDM2C of the greedy policy ``act`` ((n, 3m) observations -> (n,) actions) over the
     first ``episodes`` validation seeds: the score that picks every learned method's best
-    checkpoint (the coordinator's `amot_mj.train.phases` rollouts score the same seeds)."""
+    checkpoint (the coordinator's `amot_mj.train.phases` rollouts score the same seeds).
+    ``observe(env)`` gives what ``act`` takes instead (the entity policy's grid); with a
+    config's layout distribution each validation episode draws its layout from its seed."""
     from amot_mj.envs import MultiCameraEnv
 
     env = MultiCameraEnv(cfg.replace(detector="none"))  # VDM2C needs no detector
@@ -61,7 +107,8 @@ def validation_vdm2c(cfg, act, episodes: int) -> dict:
         env.reset(seed=int(s))
         total, steps = 0.0, 0
         while not env.sim.episode_over:
-            env.step_array(act(np.array(env.rp).reshape(env.sim.n, -1)))
+            env.step_array(act(np.array(env.rp).reshape(env.sim.n, -1) if observe is None
+                               else observe(env)))
             total += float(env.geometry.metrics["vdm2c"])
             steps += 1
         per.append(total / steps)
@@ -77,9 +124,9 @@ class Validator:
     episodes never count toward the run's budget; the best score survives a resume."""
 
     def __init__(self, cfg, run_dir: Path, every: int, episodes: int, act_fn, weights_fn,
-                 meta: dict):
+                 meta: dict, observe=None):
         self.cfg, self.run_dir, self.every, self.episodes = cfg, Path(run_dir), every, episodes
-        self.act_fn, self.weights_fn, self.meta = act_fn, weights_fn, meta
+        self.act_fn, self.weights_fn, self.meta, self.observe = act_fn, weights_fn, meta, observe
         self.best = -np.inf
         f = self.run_dir / "best" / "metrics.json"
         if f.is_file():
@@ -102,7 +149,7 @@ class Validator:
         if self.every <= 0:
             return None
         with torch.no_grad():
-            res = validation_vdm2c(self.cfg, self.act_fn(), self.episodes)
+            res = validation_vdm2c(self.cfg, self.act_fn(), self.episodes, self.observe)
         if prog is not None:
             prog.update(steps, {"eval/vdm2c": res["vdm2c"]})
         append_validation(self.run_dir, steps, res["vdm2c"])  # one row per check: chose best/
@@ -121,20 +168,24 @@ def write_policy(run_dir: Path, which: str, weights: dict, meta: dict) -> None:
     atomic_write_json(Path(run_dir) / which / "policy.json", meta)
 
 
-def policy_meta(algo: str, n: int, m: int, hidden: int, cfg) -> dict:
+def policy_meta(algo: str, n: int, m: int, hidden: int, cfg, extra: dict | None = None) -> dict:
+    """A policy description (``policy.json``): the algorithm, the sizes, the config, and
+    ``extra`` (the entity policy's ``policy`` entry: its class and sizes)."""
     return {"format": f"amot_mj.{algo}/1", "algo": algo, "n_cameras": n, "n_targets": m,
-            "hidden": hidden, "config": cfg.to_dict()}
+            "hidden": hidden, "config": cfg.to_dict(), **(extra or {})}
 
 
 def begin_training(algo: str, cfg, run_dir: Path, hp, resume: bool, required=(),
                    backend: str = "native", device: str = "cpu", workers: int = 0,
-                   batch: bool = True):
+                   batch: bool = True, record: dict | None = None, entities: bool = False):
     """Run folder (or resume check), seeding, one torch thread, the vectorised env copies:
     ``backend="native"`` (`VecMultiCamera`, MultiCameraEnv copies in this process) or
     ``"warp"`` (`amot_mj.envs.warp_vec.BatchedVec`, all copies as MuJoCo Warp worlds on ``device``);
     native with ``workers`` >= 1: the copies in that many processes (`ShardedVecMultiCamera`,
     the same numbers); ``batch`` False steps the in-process copies one by one instead of as a
-    batch (one World; the same numbers, slower).
+    batch (one World; the same numbers, slower). ``record``: what ``config.json`` records of
+    ``hp`` (None: all its fields); ``entities``: the in-process copies give the entity grid
+    (the entity policy; `VecMultiCamera` does with a layout distribution anyway).
     Returns (run_dir, latest checkpoint dict or None, the vectorised env)."""
     from dataclasses import asdict
 
@@ -146,7 +197,8 @@ def begin_training(algo: str, cfg, run_dir: Path, hp, resume: bool, required=(),
         raise ValueError("workers step native copies; the warp backend batches its worlds")
     seeds.check_train_seed(hp.seed)
     run_dir = Path(run_dir)
-    meta = {"kind": algo, "config": cfg.to_dict(), "hp": {**asdict(hp), "total_steps": None}}
+    meta = {"kind": algo, "config": cfg.to_dict(),
+            "hp": {**(asdict(hp) if record is None else record), "total_steps": None}}
     if backend != "native":  # native runs keep the meta they always had (resume compares it)
         meta["backend"] = {"kind": backend, "device": device}
     ckpt = start_run(run_dir, meta, resume, required)
@@ -161,14 +213,16 @@ def begin_training(algo: str, cfg, run_dir: Path, hp, resume: bool, required=(),
 
         return run_dir, ckpt, ShardedVecMultiCamera(cfg, hp.n_envs, hp.seed, stream=algo,
                                                     workers=workers)
-    return run_dir, ckpt, VecMultiCamera(cfg, hp.n_envs, hp.seed, stream=algo, batch=batch)
+    return run_dir, ckpt, VecMultiCamera(cfg, hp.n_envs, hp.seed, stream=algo, batch=batch,
+                                         entities=True if entities else None)
 
 
 def finish_training(algo: str, cfg, run_dir: Path, hp, prog: ProgressLog, vec, weights: dict,
-                    steps: int, new: int) -> dict:
-    """Export ``final/policy.{pt,json}``, close the logs, and summarise the run."""
+                    steps: int, new: int, extra: dict | None = None) -> dict:
+    """Export ``final/policy.{pt,json}`` (``extra``: more of its description, `policy_meta`),
+    close the logs, and summarise the run."""
     write_policy(run_dir, "final", weights,
-                 {**policy_meta(algo, vec.n, vec.m, hp.hidden, cfg), "num_timesteps": steps})
+                 {**policy_meta(algo, vec.n, vec.m, hp.hidden, cfg, extra), "num_timesteps": steps})
     wall = prog.wall_s()
     recent = float(np.mean(prog.recent)) if prog.recent else None  # no episode ended yet
     prog.close()
@@ -178,9 +232,12 @@ def finish_training(algo: str, cfg, run_dir: Path, hp, prog: ProgressLog, vec, w
             "steps_per_s": steps / wall if wall else 0.0, "recent_vdm2c": recent}
 
 
-def make_validator(algo: str, cfg, run_dir: Path, hp, n: int, m: int, policy_fn, weights_fn):
+def make_validator(algo: str, cfg, run_dir: Path, hp, n: int, m: int, policy_fn, weights_fn,
+                   extra: dict | None = None, act_fn=None, observe=None):
     """The run's `Validator` (``hp.eval_every``, ``hp.eval_episodes``), exporting what
-    ``weights_fn()`` returns, acting with ``policy_fn()`` (a greedy MAPPO / MADDPG policy)."""
-    meta = policy_meta(algo, n, m, hp.hidden, cfg)
+    ``weights_fn()`` returns, acting with ``policy_fn()`` (a greedy MAPPO / MADDPG policy), or
+    with ``act_fn()`` on what ``observe(env)`` gives (the entity policy); ``extra``: more of
+    the exported description (`policy_meta`)."""
+    meta = policy_meta(algo, n, m, hp.hidden, cfg, extra)
     return Validator(cfg, run_dir, hp.eval_every, hp.eval_episodes,
-                     lambda: policy_fn().act, weights_fn, meta)
+                     act_fn or (lambda: policy_fn().act), weights_fn, meta, observe)

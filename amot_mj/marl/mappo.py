@@ -2,7 +2,9 @@
 
 One actor shared by every camera, fed its local observation and a one-hot of its index; one
 centralised critic on the global state S; GAE; the clipped PPO objective; value normalisation
-(running mean / std of the returns); E environment copies in process.
+(running mean / std of the returns); E environment copies in process. ``policy="entity"`` (and
+every layout distribution) trains the generalist instead, whose weights fit any number of
+cameras and targets (`amot_mj.marl.mappo_entity`).
 """
 
 from __future__ import annotations
@@ -22,25 +24,38 @@ from amot_mj.io import atomic_write_json
 from amot_mj.locks import holds_run
 from amot_mj.marl.common import (
     Progress,
+    RunningNorm,
     begin_training,
     check_fields,
     checkpoint_errors,
     finish_training,
     gae,
     make_validator,
+    sample_actions,
     save_checkpoint,
+)
+from amot_mj.marl.mappo_entity import (
+    EntityMAPPOAgent,
+    policy_record,
+    resolve_policy,
+    rollout_entities,
 )
 from amot_mj.policies.networks import MAPPOActor, MAPPOPolicy, mlp
 from amot_mj.runtime.stop import stop_requested
 from amot_mj.train.cloning import BC_EVAL_EPISODES, BC_MAX_EPOCHS, BC_PATIENCE
 
-__all__ = ["MAPPOAgent", "MAPPOConfig", "MAPPOPolicy", "train_mappo"]
+__all__ = ["POLICIES", "MAPPOAgent", "MAPPOConfig", "MAPPOPolicy", "RunningNorm", "train_mappo"]
+
+POLICIES = ("mlp", "entity")  # MAPPOConfig.policy
 
 
 @dataclass
 class MAPPOConfig:
     """MAPPO's hyperparameters; steps count environment control steps of all copies together,
-    ``bc_*`` the optional imitation warm start from the scripted policy."""
+    ``bc_*`` the optional imitation warm start from the scripted policy. ``policy``: ``"mlp"``
+    (the paper's networks, one fixed layout) or ``"entity"`` (the generalist of
+    `amot_mj.marl.mappo_entity`, taken for every layout distribution), whose attention has
+    ``blocks`` blocks of ``heads`` heads (``hidden`` a multiple of ``heads``)."""
     total_steps: int = 500_000  # environment control steps (all copies together)
     n_envs: int = 8
     rollout: int = 100  # steps per copy per update
@@ -64,11 +79,18 @@ class MAPPOConfig:
     bc_eval_episodes: int = BC_EVAL_EPISODES  # before-RL report of clone and teacher (0: none)
     bc_lr: float = 1e-3
     bc_noise: float = 0.3  # chance that a camera executes a random action (label: the teacher's)
+    policy: str = "mlp"  # "mlp" (one layout) or "entity" (any layout: the generalist)
+    blocks: int = 1  # the entity policy's attention blocks
+    heads: int = 4  # the entity policy's attention heads
 
     def __post_init__(self):
+        if self.policy not in POLICIES:
+            raise ConfigError(f"MAPPOConfig.policy = {self.policy!r:.40} is not one of "
+                              f"{', '.join(POLICIES)}; give 'mlp' (one fixed layout) or "
+                              "'entity' (any layout)")
         check_fields(self, counts=("total_steps", "n_envs", "rollout", "epochs", "minibatches",
                                    "hidden", "checkpoint_every", "eval_episodes", "bc_epochs",
-                                   "bc_patience"),
+                                   "bc_patience", "blocks", "heads"),
                      open_unit=("lr", "bc_lr", "clip"), unit=("gamma", "gae_lambda"),
                      fractions=("ent_coef", "bc_noise"),
                      nonnegative=("vf_coef", "max_grad_norm", "eval_every", "bc_steps",
@@ -77,33 +99,24 @@ class MAPPOConfig:
             raise ConfigError(f"MAPPOConfig.minibatches = {self.minibatches} exceeds the "
                               f"{self.rollout * self.n_envs} samples of a rollout (rollout x "
                               "n_envs); give fewer minibatches or a longer rollout")
+        if self.policy == "entity" and self.hidden % self.heads:
+            raise ConfigError(f"MAPPOConfig.hidden = {self.hidden} must be a multiple of heads = "
+                              f"{self.heads} (each attention head takes hidden / heads of the "
+                              "width); change either")
         if self.bc_steps >= self.total_steps:
             raise ConfigError(f"MAPPOConfig.bc_steps = {self.bc_steps} must be below total_steps "
                               f"= {self.total_steps} (the demonstrations count in the budget)")
 
+    def recorded(self) -> dict:
+        """The fields a run records (``config.json``'s ``hp``): the MLP policy's runs leave the
+        entity policy's fields out, as they were recorded before it existed (they resume)."""
+        from dataclasses import asdict
 
-class RunningNorm:
-    """Running mean / variance of a scalar stream (value normalisation)."""
+        from amot_mj.marl.mappo_entity import ENTITY_FIELDS
 
-    def __init__(self):
-        self.mean, self.var, self.count = 0.0, 1.0, 1e-4
-
-    def update(self, x: np.ndarray) -> None:
-        m, v, c = float(x.mean()), float(x.var()), x.size
-        delta, tot = m - self.mean, self.count + c
-        self.mean += delta * c / tot
-        self.var = (self.var * self.count + v * c + delta ** 2 * self.count * c / tot) / tot
-        self.count = tot
-
-    @property
-    def std(self) -> float:
-        return float(np.sqrt(self.var) + 1e-8)
-
-    def state(self) -> dict:
-        return {"mean": self.mean, "var": self.var, "count": self.count}
-
-    def load(self, d: dict) -> None:
-        self.mean, self.var, self.count = d["mean"], d["var"], d["count"]
+        d = asdict(self)
+        return d if self.policy == "entity" else {k: v for k, v in d.items()
+                                                  if k not in ENTITY_FIELDS}
 
 
 class MAPPOAgent(nn.Module):
@@ -146,20 +159,6 @@ class MAPPOAgent(nn.Module):
         return self.critic(state).squeeze(-1)
 
 
-def _log_prob(lg: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
-    """``Categorical(logits=lg).log_prob(act)``: the same operations without its argument
-    checks."""
-    return (lg - lg.logsumexp(-1, keepdim=True)).gather(-1, act.unsqueeze(-1)).squeeze(-1)
-
-
-def _sample(agent: MAPPOAgent, obs: torch.Tensor, rng: torch.Generator):
-    """Actions (E, n) by inverse-CDF sampling from the generator, and their log-probabilities."""
-    lg = agent.logits(obs)
-    u = torch.rand(lg.shape[:-1], generator=rng, device=lg.device)
-    act = (torch.softmax(lg, -1).cumsum(-1) < u[..., None]).sum(-1).clamp(max=8)
-    return act, _log_prob(lg, act)
-
-
 def _rollout_native(agent, vec, vnorm, rng, T, obs, state, prog, steps):
     """T steps of the NumPy copies (`VecMultiCamera`) into NumPy buffers."""
     n, m, E = vec.n, vec.m, vec.n_envs
@@ -171,7 +170,7 @@ def _rollout_native(agent, vec, vnorm, rng, T, obs, state, prog, steps):
          "boot": np.zeros((T, E), np.float32)}  # V(state the episode was cut at), where done
     for t in range(T):
         with torch.no_grad():
-            act, logp = _sample(agent, torch.as_tensor(obs), rng)
+            act, logp = sample_actions(agent, torch.as_tensor(obs), rng)
             b["logp"][t] = logp.numpy()
             b["val"][t] = agent.value(torch.as_tensor(state)).numpy() * vnorm.std + vnorm.mean
         b["obs"][t], b["state"][t], b["act"][t] = obs, state, act.numpy()
@@ -199,7 +198,7 @@ def _rollout_resident(agent, vec, vnorm, rng, T, obs, state, prog, steps):
          "logp": z(T, E, n), "rew": z(T, E), "done": z(T, E), "val": z(T + 1, E), "boot": z(T, E)}
     with torch.no_grad():
         for t in range(T):
-            act, b["logp"][t] = _sample(agent, obs, rng)
+            act, b["logp"][t] = sample_actions(agent, obs, rng)
             b["val"][t] = agent.value(state) * vnorm.std + vnorm.mean
             b["obs"][t], b["state"][t], b["act"][t] = obs, state, act
             obs, rew, term, trunc, info = vec.step(act)
@@ -215,16 +214,23 @@ def _rollout_resident(agent, vec, vnorm, rng, T, obs, state, prog, steps):
     return b, obs, state, steps
 
 
+def _camera_mean(x: torch.Tensor, w: torch.Tensor | None) -> torch.Tensor:
+    """The mean of x (B, n) over every camera, or over the present ones (weights w, 0 / 1)."""
+    return x.mean() if w is None else (x * w).sum() / w.sum().clamp(min=1.0)
+
+
 def _ppo_update(agent, opt, hp: MAPPOConfig, vnorm: RunningNorm, b: dict, rng, dev):
     """GAE, value-normalisation update and the clipped-PPO epochs on one rollout ``b`` (NumPy
     buffers, or torch buffers on ``dev``)."""
-    T, E, n, d = b["obs"].shape
+    T, E, n = b["act"].shape
     # Episodes end only by truncation: bootstrap from the value of the state they were cut at.
     adv = gae(b["rew"], b["val"], b["done"], b["boot"], hp.gamma, hp.gae_lambda)
     ret = adv + b["val"][:T]
     vnorm.update(ret if isinstance(ret, np.ndarray) else ret.cpu().numpy())
     t = lambda x, *shape: torch.as_tensor(x, device=dev).reshape(*shape)  # noqa: E731
-    f_obs, f_state = t(b["obs"], T * E, n, d), t(b["state"], T * E, -1)
+    f_obs, f_state = (t(b[k], T * E, *b[k].shape[2:]) for k in ("obs", "state"))
+    # the entity policy's present cameras: absent ones are out of the policy loss and entropy
+    f_w = t(b["present"], T * E, n).float() if "present" in b else None
     f_act, f_logp = t(b["act"], T * E, n), t(b["logp"], T * E, n)
     f_adv = t(adv, T * E)
     f_ret = t((ret.reshape(T * E) - vnorm.mean) / vnorm.std, T * E)  # NumPy's arithmetic, natively
@@ -241,9 +247,10 @@ def _ppo_update(agent, opt, hp: MAPPOConfig, vnorm: RunningNorm, b: dict, rng, d
             a = f_adv[mb_t]
             a = ((a - a.mean()) / (a.std() + 1e-8))[:, None]
             ratio = torch.exp(logp - f_logp[mb_t])
-            pg = -torch.min(ratio * a, ratio.clamp(1 - hp.clip, 1 + hp.clip) * a).mean()
+            w = None if f_w is None else f_w[mb_t]
+            pg = -_camera_mean(torch.min(ratio * a, ratio.clamp(1 - hp.clip, 1 + hp.clip) * a), w)
             v_loss = ((agent.value(f_state[mb_t]) - f_ret[mb_t]) ** 2).mean()
-            ent = dist.entropy().mean()
+            ent = _camera_mean(dist.entropy(), w)
             loss = pg + hp.vf_coef * v_loss - hp.ent_coef * ent
             opt.zero_grad()
             loss.backward()
@@ -282,14 +289,21 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
         ``steps_per_s``, ``recent_vdm2c``, ``best_score`` (the best validation VDM2C), and
         ``bc_env_steps`` and ``bc`` (the cloning record, ``bc.json``) with imitation.
     """
+    hp = resolve_policy(cfg, hp)  # a layout distribution takes the entity policy
+    entity = hp.policy == "entity"
+    if entity and (backend != "native" or workers):
+        raise ConfigError("the entity policy (MAPPOConfig.policy='entity', which every layout "
+                          "distribution takes) trains on in-process native copies; give "
+                          "backend='native' and workers=0")
     run_dir, ckpt, vec = begin_training("mappo", cfg, run_dir, hp, resume,
                                         ("agent", "optimizer", "value_norm", "rng"),
                                         backend=backend, device=device, workers=workers,
-                                        batch=batch)
+                                        batch=batch, record=hp.recorded(), entities=entity)
     n, m = vec.n, vec.m
     resident = backend != "native"
     dev = vec.device if resident else torch.device("cpu")
-    agent = MAPPOAgent(n, m, hp.hidden).to(dev)
+    agent = (EntityMAPPOAgent(n, m, hp.hidden, hp.blocks, hp.heads) if entity
+             else MAPPOAgent(n, m, hp.hidden)).to(dev)
     opt = torch.optim.Adam(agent.parameters(), lr=hp.lr, eps=1e-5)
     vnorm = RunningNorm()
     steps, wall0 = 0, 0.0
@@ -302,10 +316,14 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
             steps, wall0 = int(ckpt["steps"]), float(ckpt["wall_s"])
             rng.set_state(ckpt["rng"])
             vec.episodes = int(ckpt["episodes"])
+    extra = policy_record(hp) if entity else None  # the policy description's class and sizes
     validate = make_validator("mappo", cfg, run_dir, hp, n, m,
                               lambda: MAPPOPolicy(agent.actor, n, m),
                               lambda: {"actor": {k: v.detach().cpu().clone()
-                                                 for k, v in agent.actor.state_dict().items()}})
+                                                 for k, v in agent.actor.state_dict().items()}},
+                              extra, agent.greedy if entity else None,
+                              (lambda env: (env.entities(), env.sim.cams_present)) if entity
+                              else None)
     if ckpt is None and hp.bc_steps:
         t_init = time.perf_counter()
         from amot_mj.marl.mappo_imitation import imitate
@@ -319,10 +337,12 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
         validate(steps, prog)  # the cloned policy is a candidate, as for every imitation variant
     obs, info = vec.reset()
     state = info["state"]
+    if entity:  # the entity rollout carries the copies' grids and present cameras instead
+        obs, state = info["entities"], info["present"]
     first = steps
     last_ckpt = steps
     limit = hp.total_steps if stop_after is None else min(hp.total_steps, steps + stop_after)
-    rollout = _rollout_resident if resident else _rollout_native
+    rollout = rollout_entities if entity else _rollout_resident if resident else _rollout_native
 
     def checkpoint():
         save_checkpoint(run_dir, {"agent": agent.state_dict(), "optimizer": opt.state_dict(),
@@ -346,7 +366,8 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
         validate(steps, prog)  # the last weights are a candidate too
     checkpoint()
     actor = {k: v.cpu() for k, v in agent.actor.state_dict().items()}
-    res = finish_training("mappo", cfg, run_dir, hp, prog, vec, {"actor": actor}, steps, new)
+    res = finish_training("mappo", cfg, run_dir, hp, prog, vec, {"actor": actor}, steps, new,
+                          extra)
     if hp.bc_steps:
         res["bc_env_steps"] = hp.bc_steps
         if (run_dir / "bc.json").is_file():  # the cloning record, resumed runs' too

@@ -1,4 +1,7 @@
-"""MAPPO and MADDPG policies behind the `Policy` interface (weights-only loading)."""
+"""MAPPO and MADDPG policies behind the `Policy` interface (weights-only loading): `marl_policy`
+loads a run's or a policy folder's MLP policy (`MARLPolicy`, one fixed layout) or the MAPPO
+generalist (`amot_mj.policies.mappo_entity.EntityMAPPOPolicy`, any layout), as its
+``policy.json`` describes."""
 
 from __future__ import annotations
 
@@ -14,6 +17,9 @@ from amot_mj.policies.io import PolicyLoadError
 SHAPE_FIELDS = ("n_cameras", "n_targets", "fovx_deg", "fovy_deg", "max_range", "range_metric",
                 "step_deg", "arena_size", "camera_height", "pan_range_deg", "tilt_range_deg",
                 "mounts")
+# what the generalist's saved config must share with the env: the optics, not the layout
+OPTICS_FIELDS = tuple(f for f in SHAPE_FIELDS if f not in ("n_cameras", "n_targets", "mounts"))
+ENTITY_LIMITS = {"blocks": 16, "heads": 64}  # besides hidden's MAX_WIDTH
 
 
 def _policy_stem(method: str, env, path) -> Path:
@@ -47,6 +53,8 @@ def _description(algo: str, stem: Path) -> dict:
     if meta.get("algo") != algo:
         raise PolicyLoadError(f"{stem}.json holds a {meta.get('algo')!r} policy, not {algo!r}")
     _check_shape(stem, meta, FIX)  # before the weights are read or a network is built
+    if "policy" in meta:
+        _check_entity(stem, meta["policy"])
     return meta
 
 
@@ -68,6 +76,70 @@ def check_policy_folder(method: str, path, preset: str) -> None:
         _description("mappo" if method == "mappo_bc" else method, stem)
     except FileFormatError as err:
         raise PolicyLoadError(str(err)) from None
+
+
+def marl_policy(env, algo: str, path=None) -> Policy:
+    """The trained MAPPO or MADDPG policy of a folder, as its description says: the MAPPO
+    generalist (``policy.class`` ``"entity"``) on any layout, else `MARLPolicy`.
+
+    Args:
+        env: The `MultiCameraEnv` it acts on.
+        algo: ``"mappo"``, ``"mappo_bc"`` or ``"maddpg"``.
+        path: A shipped policy folder or a run folder; None: the policy shipped for the env's
+            settings.
+
+    Returns:
+        The policy: an `amot_mj.policies.mappo_entity.EntityMAPPOPolicy` or a `MARLPolicy`.
+
+    Raises:
+        MissingFileError: No policy file in the folder.
+        PolicyLoadError: The description or weights are malformed, of another algorithm, or
+            trained for other settings (the generalist: other optics).
+    """
+    stem = _policy_stem(algo, env, path)
+    try:
+        meta = _description("mappo" if algo == "mappo_bc" else algo, stem)
+    except FileFormatError as err:
+        raise PolicyLoadError(str(err)) from None
+    if "policy" not in meta:
+        return MARLPolicy(env, algo, path)
+    return _generalist(env, algo, path, stem, meta)
+
+
+def _generalist(env, algo: str, path, stem: Path, meta: dict) -> Policy:
+    """The MAPPO generalist of a checked description ``meta``: its actor built from the sizes
+    it records, the weights loaded into it, on any layout of the env's optics."""
+    from amot_mj.policies.source import learned  # torch-free
+
+    saved = meta["config"]
+    if not isinstance(saved, dict):
+        raise PolicyLoadError(f"{stem}.json: 'config' must be a JSON object; {FIX}")
+    mine = env.cfg.to_dict()
+    diff = {f: (saved.get(f), mine.get(f)) for f in OPTICS_FIELDS if saved.get(f) != mine.get(f)}
+    if diff:
+        raise PolicyLoadError(f"mappo generalist {stem} was trained with other optics (saved, "
+                              f"environment): {diff}; evaluate it on an env of its optics (any "
+                              "layout), or train one for these")
+    try:
+        weights = load_weights(stem.with_suffix(".pt"), "mappo policy weights", ("actor",), FIX)
+    except FileFormatError as err:
+        raise PolicyLoadError(str(err)) from None
+    from amot_mj.policies.mappo_entity import EntityMAPPOActor, EntityMAPPOPolicy
+
+    pol = meta["policy"]
+    actor = EntityMAPPOActor(pol["hidden"], pol["blocks"], pol["heads"])
+    try:
+        actor.load_state_dict(weights["actor"])
+    except (KeyError, RuntimeError, TypeError, AttributeError) as err:
+        raise PolicyLoadError(f"{stem}.pt does not fit its own policy.json (an entity actor of "
+                              f"hidden {pol['hidden']}, {pol['blocks']} block(s), {pol['heads']} "
+                              f"head(s): {str(err)[:200]}); the file is corrupt or mixed up - "
+                              "retrain or restore it") from None
+    source = learned(stem.with_suffix(".pt"), path)
+    source["generalist"] = True  # one actor for any layout, not this layout's own
+    source["text"] = "the MAPPO generalist (layout-free actor) " + source["text"].removeprefix(
+        "the policy ")
+    return EntityMAPPOPolicy(env, actor, algo, source)
 
 
 class MARLPolicy(Policy):
@@ -135,6 +207,26 @@ class MARLPolicy(Policy):
             (n,) int actions in 0..8, one per camera in agent order.
         """
         return self.impl.act(stack_observations(self.agents, observations, self.impl.m))
+
+
+def _check_entity(stem, pol) -> None:
+    """A description's ``policy`` entry: the generalist's class and sizes, within the limits,
+    before anything is allocated for them."""
+    from amot_mj.policies.io import MAX_WIDTH
+
+    if not isinstance(pol, dict) or pol.get("class") != "entity":
+        raise PolicyLoadError(f"{stem}.json: 'policy' must be {{'class': 'entity', 'hidden', "
+                              f"'blocks', 'heads'}} (the MAPPO generalist), got {pol!r:.80}; {FIX}")
+    sizes = {k: pol.get(k) for k in ("hidden", "blocks", "heads")}
+    limits = {"hidden": MAX_WIDTH, **ENTITY_LIMITS}
+    for key, value in sizes.items():
+        if not (isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= limits[key]):
+            raise PolicyLoadError(f"{stem}.json: policy.{key} = {value!r:.40} must be an integer "
+                                  f"in 1..{limits[key]}; the file is not one a trainer wrote - "
+                                  f"{FIX}")
+    if sizes["hidden"] % sizes["heads"]:
+        raise PolicyLoadError(f"{stem}.json: policy.hidden {sizes['hidden']} is not a multiple "
+                              f"of policy.heads {sizes['heads']}; {FIX}")
 
 
 def _check_shape(stem, meta: dict, fix: str) -> None:

@@ -72,9 +72,9 @@ def make_policy(name: str, env, path=None, **kwargs):
 
         return Hierarchical.load(env, path)
     if name in ("mappo", "maddpg", "mappo_bc"):
-        from amot_mj.policies.marl import MARLPolicy
+        from amot_mj.policies.marl import marl_policy
 
-        return MARLPolicy(env, name, path)
+        return marl_policy(env, name, path)  # the MAPPO generalist where the folder holds it
     if name == "scripted":
         from amot_mj.policies.diagnostic import make_scripted
 
