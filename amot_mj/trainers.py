@@ -22,6 +22,7 @@ from amot_mj.extras import require
 from amot_mj.layouts import check_training_layout
 from amot_mj.locks import hold_run
 from amot_mj.text import plural
+from amot_mj.train.marl_rules import check_entity
 from amot_mj.train.settings import CoordinatorSettings, ExecutorSettings, MARLSettings
 
 __all__ = ["TRAINERS", "run", "run_coordinator", "run_executor", "run_marl"]
@@ -122,6 +123,7 @@ def run_marl(s: MARLSettings) -> dict:
 
     cfg = load_config(s.preset, **config_overrides(s))
     check_training_layout(cfg, f"training {s.algo}")
+    entity = _marl_entity(s, cfg)
     if s.backend == "warp" and cfg.occluders:
         raise UsageError(f"--backend warp does not model occluders (preset {cfg.name}); use "
                          "--backend native")
@@ -131,7 +133,7 @@ def run_marl(s: MARLSettings) -> dict:
                   checkpoint_every=s.checkpoint_every, gamma=s.gamma, eval_every=s.eval_every,
                   eval_episodes=s.eval_episodes)
     with hold_run(run_dir):  # one writer, until summary.json is written
-        res = _train_marl(s, cfg, run_dir, common)
+        res = _train_marl(s, cfg, run_dir, common, entity)
         atomic_write_json(run_dir / "summary.json", res)
     recent = res["recent_vdm2c"]
     print(f"{s.algo} {cfg.name} -> {run_dir}: {plural(res['num_timesteps'], 'step')}, "
@@ -159,7 +161,23 @@ def _check_run_folders(s, *run_dirs: Path) -> None:
         check_run_start(run_dir, s.resume)
 
 
-def _train_marl(s: MARLSettings, cfg, run_dir: Path, common: dict) -> dict:
+def _marl_entity(s: MARLSettings, cfg) -> bool:
+    """Whether the run trains the MAPPO generalist (``--policy entity``, or a layout
+    distribution, which takes it); UsageError for what it refuses with the config."""
+    if cfg.layout is not None and s.algo != "mappo":
+        raise UsageError(f"a layout distribution (config field layout) trains the MAPPO "
+                         f"generalist (--algo mappo); --algo {s.algo} takes one fixed layout")
+    entity = s.algo == "mappo" and (s.policy == "entity" or cfg.layout is not None)
+    if not entity and (s.blocks is not None or s.heads is not None):
+        raise UsageError("--blocks and --heads set the entity policy's attention; add --policy "
+                         "entity (or a layout distribution, --set 'layout={n: [3, 8], m: [3, "
+                         "10]}'), or drop them")
+    if entity:
+        check_entity(s)
+    return entity
+
+
+def _train_marl(s: MARLSettings, cfg, run_dir: Path, common: dict, entity: bool = False) -> dict:
     from amot_mj.marl.maddpg import MADDPGConfig, train_maddpg
     from amot_mj.marl.mappo import MAPPOConfig, train_mappo
 
@@ -169,6 +187,9 @@ def _train_marl(s: MARLSettings, cfg, run_dir: Path, common: dict) -> dict:
             lrs["ent_coef"] = s.ent_coef
         if s.bc_steps:
             lrs.update(bc_steps=s.bc_steps, bc_epochs=s.bc_epochs, **_cloning(s))
+        if entity:
+            lrs.update(policy="entity", **{k: getattr(s, k) for k in ("blocks", "heads")
+                                           if getattr(s, k) is not None})
         res = train_mappo(cfg, run_dir, MAPPOConfig(**common, **lrs), s.resume, s.progress,
                           s.stop_after, backend=s.backend, device=s.device, workers=s.workers,
                           batch=s.batch)

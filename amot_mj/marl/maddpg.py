@@ -18,6 +18,7 @@ from torch import nn
 
 from amot_mj.config import Config
 from amot_mj.envs.team_vector import episode_ends
+from amot_mj.errors import ConfigError
 from amot_mj.locks import holds_run
 from amot_mj.marl.common import (
     Progress,
@@ -119,6 +120,10 @@ def train_maddpg(cfg: Config, run_dir: Path, hp: MADDPGConfig, resume: bool = Fa
         The summary: ``num_timesteps``, ``env_steps``, ``new_steps``, ``wall_s``,
         ``steps_per_s``, ``recent_vdm2c``, ``best_score`` (the best validation VDM2C).
     """
+    if cfg.layout is not None:  # the copies take one, but MADDPG's actors are per camera
+        raise ConfigError("MADDPG trains one actor per camera of one fixed layout; a layout "
+                          "distribution (config field layout) trains the MAPPO generalist "
+                          "(train_mappo); set layout: null")
     run_dir, ckpt, vec = begin_training("maddpg", cfg, run_dir, hp, resume,
                                         ("actors", "critic", "actors_t", "critic_t", "opt_a",
                                          "opt_c"), workers=workers, batch=batch)

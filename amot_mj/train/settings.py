@@ -17,6 +17,7 @@ from typing import ClassVar
 
 from amot_mj.cli import arg, check_range, check_training_args, set_arg
 from amot_mj.errors import UsageError
+from amot_mj.train.marl_rules import check_entity, check_maddpg_knobs
 
 __all__ = ["SB3_N_STEPS", "SETTINGS", "CoordinatorSettings", "ExecutorSettings", "MARLSettings"]
 
@@ -243,9 +244,10 @@ class MARLSettings:
     """Train a multi-agent baseline (every camera an agent, shared VDM2C reward)."""
 
     EXAMPLES: ClassVar[tuple[str, ...]] = (
-        "amot-mj train-marl --algo mappo --preset n4m5 --total-steps 500000",
         "amot-mj train-marl --algo maddpg --preset n6m6 --seed 1",
-        "amot-mj train-marl --algo mappo --bc-steps 60000 --run-name mappo_bc_n4m5")
+        "amot-mj train-marl --algo mappo --bc-steps 60000 --run-name mappo_bc_n4m5",
+        "amot-mj train-marl --algo mappo --set 'layout={n: [3, 8], m: [3, 10], mounts: either}' "
+        "--run-name mappo_generalist")
 
     algo: str = arg("mappo", "the algorithm", choices=("mappo", "maddpg"))
     preset: str = arg("n4m5", "config preset or YAML path")
@@ -255,6 +257,14 @@ class MARLSettings:
     total_steps: int = arg(500_000, "environment control steps (all copies together)")
     n_envs: int = arg(8, "environment copies (in process)")
     hidden: int = arg(64, "hidden layer width")
+    policy: str = arg("mlp", "MAPPO's networks: mlp (the paper's, one fixed layout) or entity "
+                      "(the generalist: each camera attends over its own targets, a "
+                      "pair-attention critic; one set of weights for any layout; every layout "
+                      "distribution takes it)", choices=("mlp", "entity"))
+    blocks: int | None = arg(None, "entity policy: attention blocks of the actor and the critic "
+                             "(default 1)")
+    heads: int | None = arg(None, "entity policy: attention heads, a divisor of --hidden "
+                            "(default 4)")
     lr: float | None = arg(None, "Adam learning rate (MAPPO: actor and critic, default 5e-4; "
                            "MADDPG: actors, default 5e-4)")
     critic_lr: float | None = arg(None, "MADDPG critic learning rate (default 1e-3)")
@@ -335,7 +345,7 @@ class MARLSettings:
         if self.explore_eps is not None and (self.algo != "maddpg" or
                                              not 0.0 <= self.explore_eps < 1.0):
             raise UsageError(f"--explore-eps {self.explore_eps!r} is a MADDPG setting in [0, 1)")
-        _check_maddpg_knobs(self)
+        check_maddpg_knobs(self)
         if not (isinstance(self.gamma, float) and 0.0 < self.gamma < 1.0):
             raise UsageError(f"--gamma {self.gamma!r} must be in (0, 1)")
         check_range("eval_episodes", self.eval_episodes, 1, 1000)
@@ -345,38 +355,23 @@ class MARLSettings:
             raise UsageError("--bc-steps clones the scripted policy into MAPPO (native backend) "
                              "only")
         check_range("bc_steps", self.bc_steps, 0, max(self.total_steps - 1, 0))
+        if self.policy not in ("mlp", "entity"):
+            raise UsageError(f"--policy {self.policy!r} is not mlp or entity")
+        if self.algo != "mappo" and (self.policy != "mlp" or self.blocks is not None
+                                     or self.heads is not None):
+            raise UsageError("--policy, --blocks and --heads choose MAPPO's networks; leave them "
+                             f"out for --algo {self.algo}")
+        if self.blocks is not None:
+            check_range("blocks", self.blocks, 1, 16)
+        if self.heads is not None:
+            check_range("heads", self.heads, 1, 64)
+        if self.policy == "entity":
+            check_entity(self)
         return self
 
 
 SETTINGS = {"train_executor": ExecutorSettings, "train_coordinator": CoordinatorSettings,
             "train_marl": MARLSettings}
-
-
-# MADDPG's own knobs: (lowest excluded, highest included, what MAPPO has instead)
-MADDPG_KNOBS = {"tau": (0.0, 1.0, "MAPPO has no target network"),
-                "temperature": (0.0, 100.0, "MAPPO samples its actions from a softmax"),
-                "train_every": (0, 100_000, "MAPPO updates once per rollout")}
-
-
-def _check_maddpg_knobs(s: MARLSettings) -> None:
-    """``--tau``, ``--train-every`` and ``--temperature``: MADDPG settings, each finite and in
-    its range (an integer for ``--train-every``)."""
-    import math
-
-    for name, (lo, hi, instead) in MADDPG_KNOBS.items():
-        value = getattr(s, name)
-        if value is None:
-            continue
-        flag = f"--{name.replace('_', '-')}"
-        if s.algo != "maddpg":
-            raise UsageError(f"{flag} is a MADDPG setting ({instead}); leave it out for "
-                             f"--algo {s.algo}")
-        whole = name == "train_every"
-        ok = not isinstance(value, bool) and isinstance(value, int if whole else (int, float)) \
-            and math.isfinite(value) and lo < value <= hi
-        if not ok:
-            raise UsageError(f"{flag} {value!r} must be "
-                             + (f"an integer in 1..{hi}" if whole else f"a number in ({lo:g}, {hi:g}]"))
 
 
 def _check_cloning(s) -> None:
