@@ -36,6 +36,7 @@ from amot_mj.marl.common import (
 )
 from amot_mj.marl.mappo_entity import (
     EntityMAPPOAgent,
+    checkpoint_episodes,
     policy_record,
     resolve_policy,
     rollout_entities,
@@ -347,7 +348,8 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
     def checkpoint():
         save_checkpoint(run_dir, {"agent": agent.state_dict(), "optimizer": opt.state_dict(),
                                   "value_norm": vnorm.state(), "rng": rng.get_state(),
-                                  "episodes": vec.episodes}, steps, prog.wall_s())
+                                  "episodes": checkpoint_episodes(vec) if entity
+                                  else vec.episodes}, steps, prog.wall_s())
 
     if ckpt is None and hp.bc_steps:
         checkpoint()  # a resume never repeats the imitation

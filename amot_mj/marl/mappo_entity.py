@@ -21,8 +21,8 @@ from amot_mj.policies.mappo_entity import POLICY_CLASS, EntityMAPPOActor, entity
 from amot_mj.policies.networks import mlp
 from amot_mj.policies.pair_attention import PairAttentionEncoder, pool_present
 
-__all__ = ["ENTITY_FIELDS", "EntityMAPPOAgent", "EntityMAPPOCritic", "policy_record",
-           "resolve_policy", "rollout_entities"]
+__all__ = ["ENTITY_FIELDS", "EntityMAPPOAgent", "EntityMAPPOCritic", "checkpoint_episodes",
+           "policy_record", "resolve_policy", "rollout_entities"]
 
 ENTITY_FIELDS = ("policy", "blocks", "heads")  # MAPPOConfig's fields of the entity policy
 
@@ -144,6 +144,23 @@ def policy_record(hp) -> dict:
     """The policy description's ``policy`` entry of an entity run: its class and sizes."""
     return {"policy": {"class": POLICY_CLASS, "hidden": hp.hidden, "blocks": hp.blocks,
                        "heads": hp.heads}}
+
+
+def checkpoint_episodes(vec) -> int:
+    """The episode counter an entity run's checkpoint saves. Where every copy's episode has just
+    begun (a rollout that ended on an episode boundary: ``rollout`` a multiple of
+    ``episode_steps``), the counter before those episodes, so that the resume's reset draws
+    them again and the resumed run goes on exactly as the uninterrupted one; elsewhere the
+    counter itself (the resume starts every copy afresh, as the MLP policy's always does).
+
+    Args:
+        vec: The copies (`amot_mj.marl.team_envs.VecMultiCamera`).
+
+    Returns:
+        The counter to save.
+    """
+    fresh = all(e.sim.t == 0 for e in vec.envs)  # the copies step together: all or none
+    return vec.episodes - vec.n_envs if fresh and vec.episodes >= vec.n_envs else vec.episodes
 
 
 def rollout_entities(agent, vec, vnorm, rng, T, entities, present, prog, steps):
