@@ -37,7 +37,11 @@ class RunningNorm:
         self.mean, self.var, self.count = 0.0, 1.0, 1e-4
 
     def update(self, x: np.ndarray) -> None:
-        """Take a batch of returns ``x`` (any shape) into the running mean and variance."""
+        """Take a batch of returns into the running mean and variance.
+
+        Args:
+            x: The returns (an array of any shape).
+        """
         m, v, c = float(x.mean()), float(x.var()), x.size
         delta, tot = m - self.mean, self.count + c
         self.mean += delta * c / tot
@@ -50,11 +54,19 @@ class RunningNorm:
         return float(np.sqrt(self.var) + 1e-8)
 
     def state(self) -> dict:
-        """The statistics, for a checkpoint."""
+        """The statistics, for a checkpoint.
+
+        Returns:
+            ``{"mean", "var", "count"}``, floats.
+        """
         return {"mean": self.mean, "var": self.var, "count": self.count}
 
     def load(self, d: dict) -> None:
-        """Restore the statistics that `state` gave."""
+        """Restore the statistics that `state` gave.
+
+        Args:
+            d: The dict `state` returned.
+        """
         self.mean, self.var, self.count = d["mean"], d["var"], d["count"]
 
 

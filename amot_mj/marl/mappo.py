@@ -109,8 +109,12 @@ class MAPPOConfig:
                               f"= {self.total_steps} (the demonstrations count in the budget)")
 
     def recorded(self) -> dict:
-        """The fields a run records (``config.json``'s ``hp``): the MLP policy's runs leave the
-        entity policy's fields out, as they were recorded before it existed (they resume)."""
+        """The fields a run records (``config.json``'s ``hp``).
+
+        Returns:
+            {field: value}; the MLP policy's runs leave the entity policy's fields out, as
+            they were recorded before it existed (so that those runs resume).
+        """
         from dataclasses import asdict
 
         from amot_mj.marl.mappo_entity import ENTITY_FIELDS
