@@ -22,6 +22,13 @@ seeds; `amot_mj.report.best_seeds`)::
                                             checkpoint, as for every learned method)
     assets/policies/SHIPPED.json         which sweep and seed each shipped file came from
                                          ({"sweeps": {name: record}}, one record per sweep)
+
+With --generalist RUN --name NAME: a layout-free (entity) coordinator run and its executors,
+which must already be shipped under the destination (the generalist's config.json names them
+by a path relative to its folder)::
+
+    assets/policies/hrl_generalist/<name>/coordinator.pt|json, config.json  <- RUN/best/policy.*
+    assets/policies/SHIPPED.json         {"generalists": {name: {"run": RUN}}} beside "sweeps"
 """
 
 from __future__ import annotations
@@ -49,6 +56,9 @@ class Args:
     storage: str | None = arg(None, "with --sweep: read the run folders from this storage (a "
                               "folder or a URI pyarrow or fsspec opens, as the sweep's "
                               "--storage) instead of --runs-dir")
+    generalist: str | None = arg(None, "ship this generalist coordinator run folder (amot-mj "
+                                 "train-coordinator --policy entity) as hrl_generalist/<--name>")
+    name: str = arg("default", "with --generalist: the shipped generalist's folder name")
 
 
 def copy_pair(src_stem: Path, dst_stem: Path) -> None:
@@ -63,6 +73,37 @@ def ship_coordinator(run: Path, out: Path, executors_rel: str) -> None:
     meta = read_json(run / "config.json", "run config", ("config",))
     meta["executors"] = executors_rel  # relative to the shipped folder
     atomic_write_json(out / "config.json", meta)
+
+
+def ship_generalist(a) -> str:
+    """Ship the generalist run ``a.generalist`` as ``<dest>/hrl_generalist/<a.name>/``; its
+    executors must lie under ``dest`` already (shipped), so that the folder stands alone."""
+    import os
+    import re
+
+    from amot_mj.policies.generalist import SHIPPED_FOLDER, is_generalist
+
+    run, dest = Path(a.generalist), Path(a.dest)
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}", a.name):
+        raise UsageError(f"--name {a.name!r:.80}: give a plain folder name (letters, digits, "
+                         "'_', '.', '-')")
+    if not (run / "best" / "policy.pt").is_file() or not is_generalist(run):
+        raise UsageError(f"--generalist {run}: no trained generalist coordinator there "
+                         "(best/policy.pt of an entity policy); train one with amot-mj "
+                         "train-coordinator --policy entity")
+    meta = read_json(run / "config.json", "run config", ("config", "executors"))
+    executors = (run / meta["executors"]).resolve()
+    if not executors.is_relative_to(dest.resolve()):
+        raise UsageError(f"--generalist {run}: its executors {executors} are not under --dest "
+                         f"{dest}; train it over shipped executors (assets/policies/"
+                         "executors_table1/seed0) so that the shipped folder stands alone")
+    out = dest / SHIPPED_FOLDER / a.name
+    ship_coordinator(run, out, Path(os.path.relpath(executors, out.resolve())).as_posix())
+    record = read_json(dest / "SHIPPED.json", "shipped-policies record") \
+        if (dest / "SHIPPED.json").is_file() else {}
+    record.setdefault("generalists", {})[a.name] = {"run": run.as_posix()}
+    atomic_write_json(dest / "SHIPPED.json", record)
+    return f"{SHIPPED_FOLDER} {a.name} (from {run})"
 
 
 def ship_sweep(a) -> list[str]:
@@ -170,7 +211,10 @@ def _ship(a, spec: SweepSpec, chosen: dict, runs: Path, dest: Path) -> list[str]
         left = {k: v for k, v in rec.get("seeds", {}).items() if k not in chosen}
         if left and name != spec.name:
             others[name] = {**rec, "seeds": left}
-    atomic_write_json(dest / "SHIPPED.json", {"sweeps": {**others, spec.name: record}})
+    kept = {k: v for k, v in (read_json(dest / "SHIPPED.json", "shipped-policies record")
+                              if (dest / "SHIPPED.json").is_file() else {}).items()
+            if k not in ("sweeps", "sweep", "seeds", "sweep_file")}  # e.g. "generalists"
+    atomic_write_json(dest / "SHIPPED.json", {**kept, "sweeps": {**others, spec.name: record}})
     return shipped
 
 
@@ -193,6 +237,11 @@ def main(argv=None):
     if a.storage and not a.sweep:
         raise UsageError("--storage ships a sweep's chosen seeds: give --sweep SWEEP.yaml too "
                          "(without a sweep, --runs-dir names the local run folders)")
+    if a.generalist is not None:
+        if a.sweep or a.storage:
+            raise UsageError("--generalist ships one run folder; drop --sweep and --storage")
+        print("shipped: " + ship_generalist(a))
+        return
     if a.sweep:
         shipped = ship_sweep(a)
         print("shipped: " + ", ".join(shipped))

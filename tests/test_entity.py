@@ -271,3 +271,67 @@ def test_make_policy_takes_the_specialist_where_one_was_trained_and_the_generali
     assert isinstance(make_policy("hrl", MultiCameraEnv(load_config("n4m5"))), Hierarchical)
     layouts = MultiCameraEnv(load_config("n4m5", layout=LAYOUTS))
     assert isinstance(make_policy("hrl", layouts), EntityHierarchical)
+
+
+def test_the_hrl_generalist_method_always_takes_the_generalist(generalist, tmp_path,
+                                                                monkeypatch):
+    from amot_mj.assets import assets_dir
+    from amot_mj.envs import MultiCameraEnv
+    from amot_mj.policies import make_policy
+    from amot_mj.policies.generalist import EntityHierarchical
+    from amot_mj.policies.io import PolicyLoadError
+
+    env = MultiCameraEnv(load_config("n4m5", episode_steps=5))
+    specialist = make_policy("hrl", env)
+    assert "specialist coordinator for n4m5" in repr(specialist)
+    policy = make_policy("hrl_generalist", env, path=generalist)  # on a preset too
+    assert isinstance(policy, EntityHierarchical) and "generalist" in repr(policy)
+    with pytest.raises(PolicyLoadError, match="holds no layout-free coordinator"):
+        make_policy("hrl_generalist", env, path=assets_dir() / "policies" / "hrl" / "n4m5")
+    real = assets_dir()
+    (tmp_path / "policies").mkdir()
+    for name in ("arena.xml", "rig.xml"):
+        (tmp_path / name).symlink_to(real / name)
+    for name in ("hrl", "executors_table1", "SHIPPED.json"):
+        (tmp_path / "policies" / name).symlink_to(real / "policies" / name)
+    monkeypatch.setenv("AMOT_MJ_ASSETS", str(tmp_path))
+    with pytest.raises(PolicyLoadError, match="hrl_generalist: no generalist is shipped"):
+        make_policy("hrl_generalist", env)
+
+
+def test_shipping_a_generalist_keeps_its_executors_inside_the_destination(generalist, tmp_path):
+    import json
+    import shutil
+    import sys
+    from pathlib import Path
+
+    from amot_mj.assets import assets_dir
+    from amot_mj.envs import MultiCameraEnv
+    from amot_mj.errors import UsageError
+    from amot_mj.policies.generalist import EntityHierarchical
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+    import ship_policies
+
+    dest = tmp_path / "dest"
+    with pytest.raises(UsageError, match="are not under --dest"):
+        ship_policies.main(["--generalist", str(generalist), "--dest", str(dest)])
+    shutil.copytree(assets_dir() / "policies" / "executors_table1" / "seed0",
+                    dest / "executors_x" / "seed0")
+    run = tmp_path / "run"
+    shutil.copytree(generalist, run)
+    meta = json.loads((run / "config.json").read_text())
+    meta["executors"] = str(dest / "executors_x" / "seed0")
+    (run / "config.json").write_text(json.dumps(meta))
+    with pytest.raises(UsageError, match="give a plain folder name"):
+        ship_policies.main(["--generalist", str(run), "--dest", str(dest), "--name", "../x"])
+    ship_policies.main(["--generalist", str(run), "--dest", str(dest), "--name", "g1"])
+    shipped = dest / "hrl_generalist" / "g1"
+    assert json.loads((shipped / "config.json").read_text())["executors"] == \
+        "../../executors_x/seed0"  # relative: the folder moves with the assets
+    assert json.loads((dest / "SHIPPED.json").read_text())["generalists"]["g1"]["run"] == \
+        run.as_posix()
+    policy = EntityHierarchical.load(MultiCameraEnv(load_config("n3m4", episode_steps=5)),
+                                     shipped)
+    assert (shipped / "coordinator.pt").read_bytes() == (run / "best" / "policy.pt").read_bytes()
+    assert "generalist" in repr(policy)

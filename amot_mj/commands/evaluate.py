@@ -25,8 +25,8 @@ class Args:
                              "perimeter, M targets, every other field its default) or a held-out "
                              "layout's n<N>m<M>-random (n5m6-random n8m10-random n3m4-random)")
     methods: list[str] = arg(default_factory=lambda: ["greedy", "oracle"],
-                             help="methods: fixed greedy scripted oracle hrl mappo mappo_bc "
-                                  "maddpg hrl-oracle-assign scripted-oracle-assign "
+                             help="methods: fixed greedy scripted oracle hrl hrl_generalist mappo "
+                                  "mappo_bc maddpg hrl-oracle-assign scripted-oracle-assign "
                                   "midrange-oracle-assign scripted-pair-assign")
     episodes: int = arg(20, "evaluation episodes per method")
     split: str = arg("evaluation", "seed range: evaluation (development evaluation, from "

@@ -17,6 +17,7 @@ METHOD_LINES = {
     "scripted": "the best-angle pair rule with the midrange tracker (no training)",
     "oracle": "the ceiling: the exact best VDM2C over every grid pose, per step",
     "hrl": "the paper's hierarchy: a coordinator over frozen executors (shipped)",
+    "hrl_generalist": "the hierarchy with the layout-free coordinator: any layout (shipped)",
     "mappo": "MAPPO: every camera an agent, a centralised critic (shipped)",
     "mappo_bc": "MAPPO first cloned from the scripted policy (shipped)",
     "maddpg": "MADDPG: every camera an agent, Gumbel-softmax actors (shipped)",

@@ -374,6 +374,10 @@ class Hierarchical(PeriodicAssigner):
         policy.source = learned(stem.with_suffix(".pt"), path, ex_dir)
         return policy
 
+    def __repr__(self) -> str:
+        source = getattr(self, "source", None) or {}
+        return (f"Hierarchical(specialist coordinator for n{self.n}m{self.m}, "
+                f"{source.get('file', 'weights in memory')})")
 
     def act_array(self, observations: dict) -> np.ndarray:
         """At the start of each period the coordinator assigns targets from the global state;

@@ -4,6 +4,7 @@
 NAMES = {"fixed": "Fixed cameras", "greedy": "Greedy",
          "scripted": "Scripted (pair rule + midrange)", "maddpg": "MADDPG", "mappo": "MAPPO",
          "mappo_bc": "MAPPO + imitation", "hrl": "Ours (HRL)",
+         "hrl_generalist": "Ours (HRL), generalist",
          "hrl_bc": "HRL + imitation (variant)", "oracle": "Oracle (ceiling)",
          # diagnostics: where a remaining gap of the hierarchy lies
          "hrl-oracle-assign": "Oracle assignment + trained executors",

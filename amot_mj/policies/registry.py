@@ -5,8 +5,8 @@ from __future__ import annotations
 from amot_mj.errors import UsageError
 from amot_mj.policies.names import DIAGNOSTICS
 
-METHODS = ("fixed", "greedy", "scripted", "oracle", "hrl", "mappo", "mappo_bc", "maddpg",
-           *DIAGNOSTICS)
+METHODS = ("fixed", "greedy", "scripted", "oracle", "hrl", "hrl_generalist", "mappo", "mappo_bc",
+           "maddpg", *DIAGNOSTICS)
 
 
 def make_policy(name: str, env, path=None, **kwargs):
@@ -14,6 +14,9 @@ def make_policy(name: str, env, path=None, **kwargs):
 
     ``"fixed"`` (every camera holds its initial pose), ``"greedy"``, ``"scripted"`` (the
     best-angle pair rule with the midrange tracker) and ``"oracle"`` need no training.
+    ``"hrl"`` takes the specialist trained for the env's layout where one is shipped, else the
+    shipped generalist; ``"hrl_generalist"`` always takes the generalist (the layout-free
+    coordinator, `amot_mj.policies.generalist`), on any layout the presets included.
     ``"mappo_bc"`` is MAPPO pre-trained by behaviour cloning of ``"scripted"`` (a MAPPO policy
     file; shipped under its own name). The diagnostics ``"hrl-oracle-assign"``,
     ``"scripted-oracle-assign"``, ``"midrange-oracle-assign"`` and ``"scripted-pair-assign"``
@@ -71,6 +74,8 @@ def make_policy(name: str, env, path=None, **kwargs):
             return _specialist_or_generalist(env)
 
         return Hierarchical.load(env, path)
+    if name == "hrl_generalist":
+        return _generalist(env, path)
     if name in ("mappo", "maddpg", "mappo_bc"):
         from amot_mj.policies.marl import marl_policy
 
@@ -117,6 +122,27 @@ def _check_lookup(path) -> None:
             raise UsageError(f"make_policy: path {text[:80]!r}{'...' if len(text) > 80 else ''} "
                              f"cannot be looked up ({err.strerror}); give a run or policy "
                              "folder") from None
+
+
+def _generalist(env, path):
+    """The generalist hierarchy: from ``path`` (an entity coordinator's folder), else the
+    shipped one for the env's optics."""
+    from amot_mj.policies.generalist import EntityHierarchical, find_generalist, is_generalist
+    from amot_mj.policies.io import PolicyLoadError
+
+    if path is not None:
+        if not is_generalist(path):
+            raise PolicyLoadError(f"hrl_generalist: {path} holds no layout-free coordinator (its "
+                                  "coordinator.json or best/policy.json describes no entity "
+                                  "policy); give a folder of amot-mj train-coordinator --policy "
+                                  "entity, or use method hrl for a specialist")
+        return EntityHierarchical.load(env, path)
+    folder = find_generalist(env.cfg)
+    if folder is None:
+        raise PolicyLoadError("hrl_generalist: no generalist is shipped for these optics; train "
+                              "one with amot-mj train-coordinator --policy entity and pass path= "
+                              "(--path)")
+    return EntityHierarchical.load(env, folder, shipped=True)
 
 
 def _specialist_or_generalist(env):
