@@ -335,3 +335,19 @@ def test_shipping_a_generalist_keeps_its_executors_inside_the_destination(genera
                                      shipped)
     assert (shipped / "coordinator.pt").read_bytes() == (run / "best" / "policy.pt").read_bytes()
     assert "generalist" in repr(policy)
+
+
+@pytest.mark.parametrize("over", [{"layout": {"n": [3, 8], "m": [3, 10], "mounts": "random"}},
+                                  {"layout": {"n": [3, 8], "m": [3, 10]},
+                                   "camera_failure_rate": 0.05}])
+def test_the_generalist_passes_the_parallel_api_test_on_random_layouts(generalist, over):
+    from pettingzoo.test import parallel_api_test
+    from policy_driven import PolicyDriven
+
+    from amot_mj.envs import MultiCameraEnv
+    from amot_mj.policies import make_policy
+
+    env = MultiCameraEnv(load_config("n4m5", episode_steps=40, **over))
+    driven = PolicyDriven(env, make_policy("hrl_generalist", env, path=generalist))
+    parallel_api_test(driven, num_cycles=120)
+    assert len(driven.chosen) >= 40  # the policy chose every action of at least one episode

@@ -372,3 +372,17 @@ def test_a_corrupt_or_mismatched_policy_file_is_refused(trained, tmp_path):
     other = MultiCameraEnv(load_config("n8m10", fovx_deg=75.0, episode_steps=5))
     with pytest.raises(PolicyLoadError, match="other optics.*fovx_deg"):
         make_policy("mappo", other, path=folder)
+
+
+@pytest.mark.parametrize("over", [{"layout": {"n": [3, 8], "m": [3, 10], "mounts": "random"}},
+                                  {"layout": {"n": [3, 8], "m": [3, 10]},
+                                   "camera_failure_rate": 0.05}])
+def test_the_generalist_passes_the_parallel_api_test_on_random_layouts(trained, over):
+    from pettingzoo.test import parallel_api_test
+    from policy_driven import PolicyDriven
+
+    run, _, _ = trained
+    env = MultiCameraEnv(load_config("n4m5", episode_steps=40, **over))
+    driven = PolicyDriven(env, make_policy("mappo", env, path=run))
+    parallel_api_test(driven, num_cycles=120)
+    assert len(driven.chosen) >= 40  # the policy chose every action of at least one episode
