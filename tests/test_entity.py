@@ -351,3 +351,31 @@ def test_the_generalist_passes_the_parallel_api_test_on_random_layouts(generalis
     driven = PolicyDriven(env, make_policy("hrl_generalist", env, path=generalist))
     parallel_api_test(driven, num_cycles=120)
     assert len(driven.chosen) >= 40  # the policy chose every action of at least one episode
+
+
+def test_the_scripted_rule_runs_on_a_layout_distribution_and_assigns_only_present_pairs():
+    from amot_mj.envs import MultiCameraEnv
+    from amot_mj.envs.common import pair_presence
+    from amot_mj.evaluate import run_episode
+    from amot_mj.policies import make_policy
+
+    cfg = load_config("n4m5", layout={"n": [3, 8], "m": [3, 10]}, camera_failure_rate=0.02,
+                      episode_steps=40)
+    env = MultiCameraEnv(cfg)
+    policy = make_policy("scripted", env)
+    sizes = set()
+    for seed in range(3):
+        obs, _ = env.reset(seed=seed)
+        policy.reset(seed=seed)
+        sizes.add((env.layout.n, env.layout.m))
+        while env.agents:
+            acts = policy.act({a: obs[a] for a in env.agents})
+            assert set(acts) == set(env.agents)
+            assert not (policy.assignment() & ~pair_presence(env.sim)).any()
+            assert not (policy.assigner.assignment() & ~pair_presence(env.sim)).any()
+            obs, *_ = env.step(acts)
+    assert len(sizes) > 1
+    scripted = [run_episode(env, policy, s)["vdm2c"] for s in range(3)]
+    fixed = [run_episode(env, make_policy("fixed", env), s)["vdm2c"] for s in range(3)]
+    assert scripted == [run_episode(env, policy, s)["vdm2c"] for s in range(3)]
+    assert np.mean(scripted) > np.mean(fixed)

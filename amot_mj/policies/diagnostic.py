@@ -32,6 +32,7 @@ from gymnasium import spaces
 
 from amot_mj.assets import assets_dir
 from amot_mj.control import ScriptedExecutor
+from amot_mj.policies.hierarchical import PeriodicAssigner
 from amot_mj.policies.names import DIAGNOSTICS  # noqa: F401 - the report reads them here too
 from amot_mj.policies.oracle import OracleSolver
 from amot_mj.policies.source import executors_only, rule
@@ -99,6 +100,8 @@ class PairAssigner:
         xpos, pos = sim.cam_xpos, sim.target_pos
         n, m = sim.n, sim.m
         in_range = geometry.viewing_range(xpos, pos, cfg.range_metric) <= cfg.max_range  # (n, m)
+        if cfg.layout is not None:  # only the present cameras and targets (a layout's, or live)
+            in_range &= sim.cams_present[:, None] & sim.targets_present[None, :]
         angle = np.minimum(geometry.triangulation_angles(xpos, pos), np.pi / 2)  # (n, n, m)
         ok = in_range[:, None, :] & in_range[None, :, :] & ~np.eye(n, dtype=bool)[..., None]
         score = np.where(ok, angle, -1.0).reshape(n * n, m)
@@ -146,6 +149,46 @@ def shipped_executors(preset: str) -> Path:
     return assets_dir() / "policies" / "executors"
 
 
+class LayoutScripted(PeriodicAssigner):
+    """The ``scripted`` rule on a `MultiCameraEnv` with a layout distribution: the pair rule
+    over the present cameras and targets every ``coordinator_period`` steps, the midrange
+    tracker on the env's encoding (absent pairs are zeros and never assigned).
+
+    Args:
+        env: The `MultiCameraEnv` it acts on (any layout of its distribution).
+        assigner: The `PairAssigner` of ``env``.
+        executors: The midrange `ScriptedExecutor` for up to the world's m targets.
+    """
+
+    name = "scripted"
+
+    def __init__(self, env, assigner: PairAssigner, executors):
+        super().__init__(env)
+        self.assigner, self.executors = assigner, executors
+        self.period, self.n, self.m = env.cfg.coordinator_period, env.sim.n, env.sim.m
+        self.t = 0
+        self._assignment = np.zeros((self.n, self.m), dtype=bool)
+
+    def act_array(self, observations: dict) -> np.ndarray:
+        """Assign at the start of each period, then track.
+
+        Args:
+            observations: The live agents' observations (the rule reads the env's simulation
+                and encoding, which they come from).
+
+        Returns:
+            (n,) int actions in 0..8, one per camera of the world in agent order.
+        """
+        from amot_mj.envs.common import pair_presence
+
+        seen = pair_presence(self.env.sim)
+        if self.t % self.period == 0:
+            self._assignment = self.assigner.assignment()
+        self._assignment &= seen  # a camera that failed mid-period is given nothing
+        self.t += 1
+        return self.executors.act(np.asarray(self.env.rp)[..., :3], self._assignment)
+
+
 def make_scripted(env, path=None):
     """The ``scripted`` baseline: every ``coordinator_period`` steps each target goes to its
     best-angled pair of cameras in range (`PairAssigner`), and the midrange tracker
@@ -168,8 +211,12 @@ def make_scripted(env, path=None):
 
         raise UsageError(f"method 'scripted' needs no trained weights; drop path={path!r}")
     cfg = env.cfg
-    executors = ScriptedExecutor(cfg.replace(max_executor_targets=cfg.n_targets), "midrange")
-    policy = Hierarchical(env, PairAssigner(env), executors)
+    if cfg.layout is not None:  # a new layout at every reset: the world's capacity, masked
+        executors = ScriptedExecutor(cfg.replace(max_executor_targets=env.sim.m), "midrange")
+        policy = LayoutScripted(env, PairAssigner(env), executors)
+    else:
+        executors = ScriptedExecutor(cfg.replace(max_executor_targets=cfg.n_targets), "midrange")
+        policy = Hierarchical(env, PairAssigner(env), executors)
     policy.name = "scripted"
     policy.source = rule("a rule (best-angled camera pairs, the midrange tracker)")
     return policy
