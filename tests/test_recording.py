@@ -180,3 +180,28 @@ def test_an_encrypted_member_or_a_wrong_path_type_is_named(rec_file, tmp_path):
     for wrong in (123, b"x.npz", None):
         with pytest.raises(UsageError, match="path must be a str or os.PathLike"):
             load_recording(wrong)
+
+
+def test_a_camera_that_fails_is_recorded_with_no_action_and_replays_exactly(tmp_path):
+    cfg = load_config("n6m6", episode_steps=40, camera_failures=1)
+    rec = record_rollout(cfg, "scripted", 5)
+    failed = (rec.actions[1:] == -1).any(axis=0)
+    assert failed.sum() == 1  # one camera stops acting once it fails, and stays stopped
+    i = int(np.flatnonzero(failed)[0])
+    first = int(np.flatnonzero(rec.actions[1:, i] == -1)[0])
+    assert (rec.actions[1 + first:, i] == -1).all()
+    path = rec.save(tmp_path / "f.npz")
+    assert Replay.from_file(path).check() == []
+    assert not load_recording(path).cams_present[-1, i]
+    from amot_mj.drawing.frames import FrameRenderer
+
+    fr = FrameRenderer(rec.xml, cfg, rec.camera_names, rec.target_names)
+    args = (rec.qpos[-1], rec.mocap_pos[-1], rec.coverage_matrix[-1])
+    seen, shown = fr.frame(*args), fr.frame(*args, present=rec.cams_present[-1])
+    fr.close()
+    assert shown.shape == seen.shape and shown.mean() < seen.mean()  # the failed view dimmed
+    # on a config without events, -1 after the reset row is refused as before
+    plain = record_rollout(load_config("n6m6", episode_steps=10), "scripted", 5)
+    plain.actions[3, 0] = -1
+    with pytest.raises(RecordingError, match="not -1 in row 0 and 0..8 after"):
+        load_recording(plain.save(tmp_path / "p.npz"))

@@ -139,7 +139,8 @@ class FrameRenderer:
         self.view.close()
         self.over.close()
 
-    def frame(self, qpos, mocap_pos, covered, assignment=None, text: str = "") -> np.ndarray:
+    def frame(self, qpos, mocap_pos, covered, assignment=None, text: str = "",
+              present=None) -> np.ndarray:
         """One tiled RGB frame: the overview beside every camera's view.
 
         Args:
@@ -150,6 +151,8 @@ class FrameRenderer:
                 dashed lines with its legend; None: none drawn.
             text: The caption in the overview's corner (videos write the step and VDM2C,
                 `amot_mj.render.video.frame_text`).
+            present: (n,) bool, the cameras there (a failed one's view is dimmed and labelled
+                "failed"); None: every camera.
 
         Returns:
             (height, width, 3) uint8, where (width, height) is `size`.
@@ -171,6 +174,9 @@ class FrameRenderer:
             marks.markers(img, uv, front, colours, self.labels, filled=covered[i])
             label = f"{self.camera_names[i]}: " + (",".join(
                 f"t{j}" for j in np.flatnonzero(covered[i])) or "-")
+            if present is not None and not present[i]:
+                img //= 3
+                label = f"{self.camera_names[i]}: failed"
             marks.text(img, label, (6, 16), 0.45)
             tiles.append(img)
         self.view_seconds += time.perf_counter() - t0

@@ -187,7 +187,10 @@ class Replay:
         pos = p.data.mocap_pos[mids]
         visible = (line_of_sight(p.model.ptr, p.data.ptr, cam_xpos, pos)
                    if self.cfg.occluders else None)
-        return observe_state(self.cfg, cam_xpos, cam_xmat, pos, visible)
+        rec, present = self.rec, None
+        if rec.cams_present is not None and rec.targets_present is not None:
+            present = (np.asarray(rec.cams_present[t]), np.asarray(rec.targets_present[t]))
+        return observe_state(self.cfg, cam_xpos, cam_xmat, pos, visible, present)
 
     def check(self) -> list[Mismatch]:
         """Recompute every step and compare with the recording; [] when all match: the coverage

@@ -30,6 +30,11 @@ def frame_text(rec: Recording, t: int) -> str:
             + (f"  mean {100 * mean:5.1f}" if t else ""))
 
 
+def _present(rec: Recording, t: int):
+    """Row t's cameras present, where the recording has them (None: every camera)."""
+    return None if rec.cams_present is None else rec.cams_present[t]
+
+
 def render_still(rec: Recording, t: int, out: str | Path) -> None:
     """The tiled frame of step t as a PNG.
 
@@ -49,7 +54,7 @@ def render_still(rec: Recording, t: int, out: str | Path) -> None:
     fr = FrameRenderer(rec.xml, from_json(rec.config_json), rec.camera_names, rec.target_names)
     assignment = rec.assignment[t] if rec.has_assignment else None
     img = fr.frame(rec.qpos[t], rec.mocap_pos[t], rec.coverage_matrix[t], assignment,
-                   frame_text(rec, t))
+                   frame_text(rec, t), _present(rec, t))
     fr.close()
     atomic_write(out, lambda tmp: imageio.imwrite(tmp, img))
 
@@ -87,7 +92,7 @@ def render_recording(rec: Recording, out: str | Path, fps: int = 10, progress: b
                 assignment = rec.assignment[t] if rec.has_assignment else None
                 writer.append_data(fr.frame(rec.qpos[t], rec.mocap_pos[t],
                                             rec.coverage_matrix[t], assignment,
-                                            frame_text(rec, t)))
+                                            frame_text(rec, t), _present(rec, t)))
         finally:
             writer.close()
 

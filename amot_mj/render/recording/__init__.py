@@ -16,11 +16,15 @@ target_names         (m,) str            mocap body names (``target{j}``)
 qpos                 (T+1, nq) float64   joint positions
 mocap_pos            (T+1, nmocap, 3)    target positions
 ctrl                 (T+1, nu) float64   servo setpoints
-actions              (T+1, n) int64      action that led to row t (-1 in row 0)
+actions              (T+1, n) int64      action that led to row t (-1 in row 0, and for a
+                                         camera absent or failed by then)
 assignment           (T+1, n, m) bool    coordinator assignment behind row t's action
 has_assignment       () bool             False for methods without one (all False then)
 coverage_matrix      (T+1, n, m) bool    camera i covers target j
 vdm2c, m2c, coverage (T+1,) float64      the environment's metrics
+cams_present         (T+1, n) bool       optional: the cameras there at row t (a failed one
+                                         covers nothing); without it, every camera always
+targets_present      (T+1, m) bool       optional: the targets there at row t
 ===================  ==================  ===============================================
 """
 

@@ -251,12 +251,18 @@ def _load(path: Path, r: _Reader) -> Recording:
             **{k: (rows,) for k in METRIC_KEYS}}
     for k, shape in want.items():
         arrays[k] = r.read(k, lambda s, shape=shape: s == shape)
+    members = set(r.z.namelist())
+    for k, shape in (("cams_present", (rows, n)), ("targets_present", (rows, m))):
+        if f"{k}.npy" in members:  # optional: recordings of worlds where who is there changes
+            arrays[k] = r.read(k, lambda s, shape=shape: s == shape)
     for k in ("qpos", "mocap_pos", "ctrl") + METRIC_KEYS:
         if not np.isfinite(arrays[k]).all():
             raise r.fail(f"member {k!r} holds NaN or infinite values")
     a = arrays["actions"]
-    if (a[0] != -1).any() or (a[1:] < 0).any() or (a[1:] > 8).any():
-        raise r.fail("its actions are not -1 in row 0 and 0..8 after")
+    low = -1 if cfg.layout is not None or cfg.events else 0  # -1: a camera absent or failed
+    if (a[0] != -1).any() or (a[1:] < low).any() or (a[1:] > 8).any():
+        raise r.fail("its actions are not -1 in row 0 and 0..8 after" + (
+            " (or -1 for a camera absent or failed)" if low < 0 else ""))
     _cross_check(r, cfg, model, cams, arrays)
     return Recording(
         xml=str(scalar["xml"]), config_json=str(scalar["config_json"]),

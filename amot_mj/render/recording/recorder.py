@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from amot_mj.render.recording.schema import METRIC_KEYS, PER_STEP, Recording
+from amot_mj.render.recording.schema import METRIC_KEYS, PER_STEP, PRESENCE, Recording
 
 
 class Recorder:
@@ -18,7 +18,7 @@ class Recorder:
 
     def __init__(self, method: str, seed: int):
         self.method, self.seed = method, seed
-        self.rows: dict[str, list] = {k: [] for k in PER_STEP}
+        self.rows: dict[str, list] = {k: [] for k in PER_STEP + PRESENCE}
         self.has_assignment = False
         self.env = None
 
@@ -30,7 +30,8 @@ class Recorder:
             env: The `MultiCameraEnv` after the reset or step.
             policy: The policy that acts; its ``assignment()`` is read after a step (None: it
                 has none).
-            actions: {agent: action} of the step; None after the reset (stored as -1).
+            actions: {agent: action} of the step's live agents; None after the reset (stored
+                as -1, as is the action of a camera that is absent or has failed).
             infos: The step's infos (not read).
             met: The step's metrics (not read; they come from ``env.geometry``).
         """
@@ -44,7 +45,7 @@ class Recorder:
         if actions is None:
             arr = np.full(n, -1, dtype=np.int64)
         else:
-            arr = np.array([actions[a] for a in env.possible_agents], dtype=np.int64)
+            arr = np.array([actions.get(a, -1) for a in env.possible_agents], dtype=np.int64)
         d, g, r = env.data, env.geometry, self.rows
         r["qpos"].append(d.qpos.copy())
         r["mocap_pos"].append(d.mocap_pos.copy())
@@ -52,6 +53,8 @@ class Recorder:
         r["actions"].append(arr)
         r["assignment"].append(np.asarray(assignment, dtype=bool).copy())
         r["coverage_matrix"].append(g.covered.copy())
+        r["cams_present"].append(env.sim.cams_present.copy())
+        r["targets_present"].append(env.sim.targets_present.copy())
         for k in METRIC_KEYS:
             r[k].append(g.metrics[k])
 

@@ -19,6 +19,9 @@ NAMES = ("camera_names", "target_names")
 METRIC_KEYS = step_metrics()  # every step metric of the registry (amot_mj.metrics), per step
 PER_STEP = ("qpos", "mocap_pos", "ctrl", "actions", "assignment", "coverage_matrix") + METRIC_KEYS
 KEYS = SCALARS + NAMES + PER_STEP
+# optional per-step members (recordings of worlds where cameras fail or targets come and go;
+# without them every camera and target is present at every step)
+PRESENCE = ("cams_present", "targets_present")
 
 # What every member must be: dtype kinds and number of dimensions ("U": str, "i": int,
 # "f": float, "b": bool). Shapes are then checked against the config and the compiled XML.
@@ -27,6 +30,7 @@ SPEC = {"format_version": ("i", 0), "xml": ("U", 0), "config_json": ("U", 0), "m
         "camera_names": ("U", 1), "target_names": ("U", 1),
         "qpos": ("f", 2), "mocap_pos": ("f", 3), "ctrl": ("f", 2), "actions": ("i", 2),
         "assignment": ("b", 3), "coverage_matrix": ("b", 3),
+        "cams_present": ("b", 2), "targets_present": ("b", 2),
         **{k: ("f", 1) for k in METRIC_KEYS}}
 MAX_TEXT_BYTES = 4 * 2 ** 20  # the XML and config members (str, 4 bytes per character; the
 # XML of the largest preset is about 30 kB, 120 kB stored)
@@ -53,7 +57,9 @@ class Recording:
     nu) joint setpoints in radians, ``actions`` (T+1, n) in 0..8 (-1 in row 0), ``assignment`` and
     ``coverage_matrix`` (T+1, n, m) bool, the metrics ``vdm2c``, ``m2c``, ``coverage`` (T+1,).
     ``xml`` and ``config_json`` are the model and config of the run, the names those of its cameras
-    and targets; ``has_assignment`` tells whether the method assigned targets."""
+    and targets; ``has_assignment`` tells whether the method assigned targets. ``cams_present``
+    (T+1, n) and ``targets_present`` (T+1, m) bool, where recorded, say who was there at each
+    step (a failed camera covers nothing and has action -1); None: everyone, always."""
     xml: str
     config_json: str
     method: str
@@ -72,6 +78,8 @@ class Recording:
     m2c: np.ndarray
     coverage: np.ndarray
     format_version: int = FORMAT_VERSION
+    cams_present: np.ndarray | None = None
+    targets_present: np.ndarray | None = None
 
     @property
     def steps(self) -> int:
@@ -91,6 +99,8 @@ class Recording:
             RecordingError: ``path`` is a directory.
         """
         arrays = {k: np.asarray(getattr(self, k)) for k in KEYS}
+        arrays.update({k: np.asarray(getattr(self, k), dtype=bool) for k in PRESENCE
+                       if getattr(self, k) is not None})
         buf = io.BytesIO()
         np.savez_compressed(buf, **arrays)
         try:
