@@ -297,8 +297,6 @@ def test_what_the_entity_policy_refuses_is_named(tmp_path):
     with pytest.raises(ConfigError, match="MAPPOConfig.blocks = 2 sets the entity policy"):
         resolve_policy(fixed, MAPPOConfig(blocks=2))
     assert resolve_policy(layout_cfg(), MAPPOConfig(blocks=2)).policy == "entity"
-    with pytest.raises(ConfigError, match="bc_steps clones the scripted policy"):
-        resolve_policy(layout_cfg(), MAPPOConfig(total_steps=100, bc_steps=10))
     with pytest.raises(ConfigError, match="workers=0"):
         train_mappo(layout_cfg(), tmp_path / "w", hp(), progress=False, workers=1)
     from amot_mj.marl.maddpg import MADDPGConfig, train_maddpg
@@ -308,8 +306,7 @@ def test_what_the_entity_policy_refuses_is_named(tmp_path):
     assert not any(tmp_path.iterdir())  # refused before a run folder was made
     from amot_mj.train.settings import MARLSettings
 
-    for kw, says in (({"policy": "entity", "bc_steps": 10}, "--bc-steps clones"),
-                     ({"policy": "entity", "workers": 1}, "drop --backend warp and --workers"),
+    for kw, says in (({"policy": "entity", "workers": 1}, "drop --backend warp and --workers"),
                      ({"policy": "entity", "hidden": 6, "heads": 4}, "--hidden 6 must be a"),
                      ({"algo": "maddpg", "policy": "entity"}, "leave them out for --algo maddpg"),
                      ({"blocks": 0}, "--blocks")):
@@ -386,3 +383,23 @@ def test_the_generalist_passes_the_parallel_api_test_on_random_layouts(trained, 
     driven = PolicyDriven(env, make_policy("mappo", env, path=run))
     parallel_api_test(driven, num_cycles=120)
     assert len(driven.chosen) >= 40  # the policy chose every action of at least one episode
+
+
+def test_the_generalist_clones_the_scripted_rule_over_layouts(tmp_path):
+    from amot_mj.train.imitation import collect_scripted_team_steps
+
+    grids: list = []
+    obs, _, act, _ = collect_scripted_team_steps(layout_cfg(), 60, 0, 0.95, entities=grids)
+    present = np.stack([p for _, p in grids])
+    assert len(grids) == 60 and grids[0][0].shape == (5, 6, 7)
+    assert (~present).any() and (act[~present] == 4).all()  # absent cameras: STAY, unlearned
+    run = tmp_path / "bc"
+    res = train_mappo(layout_cfg(), run, hp(total_steps=160, bc_steps=80, bc_epochs=30,
+                                            bc_eval_episodes=2), progress=False)
+    rec = json.loads((run / "bc.json").read_text())
+    assert rec["demonstrations"] == 80 and rec["epochs_run"] >= 2
+    assert min(rec["heldout_loss"]) < rec["heldout_loss"][0]  # it learned the teacher
+    before = rec["before_rl"]
+    assert before["episodes"] == 2 and len(before["clone_per_episode"]) == 2
+    assert 0.0 <= before["clone_score"] <= 1.0 and 0.0 < before["teacher_score"] <= 1.0
+    assert res["bc_env_steps"] == 80 and res["num_timesteps"] >= 160

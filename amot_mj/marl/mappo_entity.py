@@ -120,8 +120,7 @@ def resolve_policy(cfg, hp):
         ``hp``, or a copy of it with ``policy="entity"``.
 
     Raises:
-        ConfigError: ``blocks`` or ``heads`` set for the MLP policy on one fixed layout, or
-            ``bc_steps`` with the entity policy (its teacher acts on one fixed layout).
+        ConfigError: ``blocks`` or ``heads`` set for the MLP policy on one fixed layout.
     """
     if hp.policy == "mlp" and cfg.layout is not None:
         hp = dataclasses.replace(hp, policy=POLICY_CLASS)
@@ -133,10 +132,6 @@ def resolve_policy(cfg, hp):
                                   "policy's attention; give policy='entity' (or a layout "
                                   f"distribution), or leave {name} at {defaults[name]!r}")
         return hp
-    if hp.bc_steps:
-        raise ConfigError("MAPPOConfig.bc_steps clones the scripted policy, which acts on one "
-                          "fixed layout; the entity policy (the generalist) trains without "
-                          "imitation: set bc_steps=0")
     return hp
 
 

@@ -43,20 +43,30 @@ def team_vdm2c(env, act, episode_seeds, on_reset=None) -> list[float]:
     return out
 
 
-def _before_rl(cfg, agent, episodes: int) -> dict:
+def _before_rl(cfg, agent, episodes: int, entity: bool = False) -> dict:
     """The clone (the greedy shared actor) and the scripted policy on the same validation
-    episodes of one env without detector."""
+    episodes of one env without detector (with a layout distribution, each episode's layout
+    drawn by its seed, the same for both)."""
     from amot_mj.envs import MultiCameraEnv
     from amot_mj.policies.diagnostic import make_scripted
     from amot_mj.policies.networks import MAPPOPolicy
 
     ep = cloning.validation_seeds(episodes)
     env = MultiCameraEnv(cfg.replace(detector="none"))
-    clone, teacher = MAPPOPolicy(agent.actor, agent.n, agent.m), make_scripted(env)
+    teacher = make_scripted(env)
 
-    def clone_act(obs):
-        a = clone.act(np.array(env.rp).reshape(env.sim.n, -1))
-        return {x: int(a[i]) for i, x in enumerate(env.possible_agents)}
+    if entity:
+        from amot_mj.policies.mappo_entity import entity_actions
+
+        def clone_act(obs):
+            a = entity_actions(agent.actor, env.entities(), env.sim.cams_present)
+            return {x: int(a[i]) for i, x in enumerate(env.possible_agents) if x in obs}
+    else:
+        clone = MAPPOPolicy(agent.actor, agent.n, agent.m)
+
+        def clone_act(obs):
+            a = clone.act(np.array(env.rp).reshape(env.sim.n, -1))
+            return {x: int(a[i]) for i, x in enumerate(env.possible_agents)}
 
     scores = team_vdm2c(env, clone_act, ep)
     taught = team_vdm2c(env, teacher.act, ep, on_reset=lambda s: teacher.reset(seed=s))
@@ -73,10 +83,13 @@ def imitate(cfg, agent, vnorm, hp, run_dir: Path) -> dict:
     demonstrations are held out, cloning stops when their loss stops falling (at most
     ``hp.bc_epochs`` epochs, ``hp.bc_patience``) and the best held-out epoch's weights are kept;
     the clone and the teacher are then scored on ``hp.bc_eval_episodes`` validation episodes.
+    With the entity policy (the MAPPO generalist) the demonstrations are the entity grids of a
+    layout distribution, and the absent cameras are left out of the cloning loss.
 
     Args:
         cfg: The preset's config.
-        agent: The `MAPPOAgent`, trained in place.
+        agent: The `MAPPOAgent` (or `amot_mj.marl.mappo_entity.EntityMAPPOAgent`), trained in
+            place.
         vnorm: Its value normalisation (`RunningNorm`), updated with the training part's returns.
         hp: The `MAPPOConfig`.
         run_dir: The run folder, where ``bc.json`` is written.
@@ -88,19 +101,30 @@ def imitate(cfg, agent, vnorm, hp, run_dir: Path) -> dict:
     """
     from amot_mj.train.imitation import collect_scripted_team_steps
 
+    entity = getattr(hp, "policy", "mlp") == "entity"
+    grids: list | None = [] if entity else None
     obs, state, act, ret = collect_scripted_team_steps(cfg, hp.bc_steps, hp.seed, hp.gamma,
-                                                       hp.bc_noise)
+                                                       hp.bc_noise, entities=grids)
     cut = cloning.holdout_split(len(obs))
     vnorm.update(ret[:cut])
     target = (ret - vnorm.mean) / vnorm.std
     gen = torch.Generator().manual_seed(hp.seed)
     opt = torch.optim.Adam(agent.parameters(), lr=hp.bc_lr)
-    x, s = torch.as_tensor(obs), torch.as_tensor(state)
+    if entity:  # the actor and the critic both read the entity grid
+        x = s = torch.as_tensor(np.stack([g for g, _ in grids]))
+        live = torch.as_tensor(np.stack([p for _, p in grids]), dtype=torch.float32)
+    else:
+        x, s, live = torch.as_tensor(obs), torch.as_tensor(state), None
     y, v = torch.as_tensor(act), torch.as_tensor(target, dtype=torch.float32)
 
     def losses(idx):
         lg = agent.logits(x[idx])
-        nll = -(lg - lg.logsumexp(-1, keepdim=True)).gather(-1, y[idx].unsqueeze(-1)).mean()
+        ll = (lg - lg.logsumexp(-1, keepdim=True)).gather(-1, y[idx].unsqueeze(-1)).squeeze(-1)
+        if entity:  # the present cameras' labels only
+            w = live[idx]
+            nll = -(ll * w).sum() / w.sum().clamp(min=1.0)
+        else:
+            nll = -ll.mean()
         return nll, ((agent.value(s[idx]) - v[idx]) ** 2).mean()
 
     def train_epoch():
@@ -124,7 +148,7 @@ def imitate(cfg, agent, vnorm, hp, run_dir: Path) -> dict:
     rec = cloning.clone_until_converged(agent, train_epoch, heldout_loss, hp.bc_epochs,
                                         hp.bc_patience)
     rec.update(demonstrations=len(x), train_samples=cut, heldout_samples=len(x) - cut,
-               before_rl=_before_rl(cfg, agent, hp.bc_eval_episodes)
+               before_rl=_before_rl(cfg, agent, hp.bc_eval_episodes, entity)
                if hp.bc_eval_episodes else None)
     cloning.write_record(run_dir, rec)
     return {"bc_steps": hp.bc_steps, "bc_env_steps": hp.bc_steps, "teacher": "scripted",

@@ -33,6 +33,7 @@ import numpy as np
 import torch
 
 from amot_mj import seeds
+from amot_mj.encoding import STAY
 from amot_mj.policies.oracle import OracleSolver
 from amot_mj.train.cloning import BC_MAX_EPOCHS, BC_PATIENCE
 
@@ -134,7 +135,7 @@ def collect_scripted_executor_steps(cfg, k: int, n_steps: int, seed: int, gamma:
 
 
 def collect_scripted_team_steps(cfg, n_steps: int, seed: int, gamma: float, noise: float = 0.3,
-                                assignments: list | None = None):
+                                assignments: list | None = None, entities: list | None = None):
     """Demonstrations of MultiCameraEnv episodes (no detector noise) where the ``scripted``
     policy acts, each camera executing a uniform random action instead with probability
     ``noise``.
@@ -148,6 +149,11 @@ def collect_scripted_team_steps(cfg, n_steps: int, seed: int, gamma: float, nois
         noise: Probability in [0, 1) that a camera executes a uniform random action.
         assignments: A list that receives the teacher's (n, m) bool assignment of every
             recorded step (what its tracker followed); None: not recorded.
+        entities: A list that receives every recorded step's ``(grid (n, m, 7) float32,
+            present (n,) bool)``: the entity features and the cameras present, what the MAPPO
+            generalist sees (`MultiCameraEnv.entities`); None: not recorded. With a layout
+            distribution the arrays are at the world's capacity, an absent camera's label
+            `STAY`.
 
     Returns:
         (obs (N, n, 3m) float32 local observations, state (N, 3nm) float32, teacher actions
@@ -178,16 +184,21 @@ def collect_scripted_team_steps(cfg, n_steps: int, seed: int, gamma: float, nois
         label = teacher.act(obs)
         if assignments is not None:
             assignments.append(teacher.assignment().copy())
-        a = np.array([int(label[x]) for x in agents], dtype=np.int64)
+        if entities is not None:
+            entities.append((env.entities(), env.sim.cams_present.copy()))
+        a = np.array([int(label.get(x, STAY)) for x in agents], dtype=np.int64)
         obs_buf.append(env.rp.reshape(n, -1).copy())
         state_buf.append(env.rp.reshape(-1).copy())
         act_buf.append(a)
         explore = rng.random(n) < noise
         executed = np.where(explore, rng.integers(0, 9, n), a)
-        obs, rew, _, trunc, _ = env.step({x: int(executed[i]) for i, x in enumerate(agents)})
-        rew_buf.append(rew[agents[0]])
-        end_buf.append(trunc[agents[0]])
-        if trunc[agents[0]]:
+        live = set(env.agents)  # every camera on a fixed layout without events
+        obs, rew, _, trunc, _ = env.step({x: int(executed[i]) for i, x in enumerate(agents)
+                                          if x in live})
+        first = next(x for x in agents if x in rew)  # the team reward: every agent's is one
+        rew_buf.append(rew[first])
+        end_buf.append(trunc[first])
+        if trunc[first]:
             episode += 1
             obs = reset()
     end_buf[-1] = True

@@ -49,17 +49,13 @@ def check_entity(s) -> None:
         s: The `amot_mj.train.settings.MARLSettings`.
 
     Raises:
-        UsageError: ``--hidden`` is not a multiple of ``--heads``, or imitation, the warp
-            backend or worker processes are asked for.
+        UsageError: ``--hidden`` is not a multiple of ``--heads``, or the warp backend or
+            worker processes are asked for.
     """
     heads = 4 if s.heads is None else s.heads
     if s.hidden % heads:
         raise UsageError(f"--hidden {s.hidden} must be a multiple of --heads {heads} (each "
                          "attention head takes hidden / heads of the width)")
-    if s.bc_steps:
-        raise UsageError("--bc-steps clones the scripted policy, which acts on one fixed layout; "
-                         "the entity policy (the MAPPO generalist) trains without it (drop "
-                         "--bc-steps)")
     if s.backend != "native" or s.workers:
         raise UsageError("the entity policy (the MAPPO generalist) trains on in-process native "
                          "copies; drop --backend warp and --workers")
