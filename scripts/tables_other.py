@@ -291,3 +291,47 @@ def refusals_summary(rel: str = "results/bench_refusals.json") -> str:
             + (f"; not within them: {', '.join(f'`{m}`' for m in missed)}" if missed else "")
             + f" ({when}, `python scripts/bench_refusals.py --json {rel}`, "
             f"{plural(d['cpus'], 'core')}{load}).")
+
+
+# the generalist's development variants: (run name under results/runs/generalist_dev, what it is)
+GENERALIST_VARIANTS = (
+    ("gen_a", "attention, width 64, 2 blocks, 10 PPO epochs, pooling mean+max, n 3-8, m 3-10"),
+    ("gen_b", "encoder: width 32, 1 block"),
+    ("gen_e", "epochs: width 32, 1 block, 4 PPO epochs"),
+    ("gen_c", "pooling: width 32, 1 block, the critic pools the mean alone"),
+    ("gen_d", "distribution: width 32, 1 block, n 4-6, m 5-7, perimeter mounts"),
+)
+
+
+def generalist_dev_table() -> str:
+    """The generalist's development variants (results/generalist/dev_<run>.json, written by
+    scripts/generalist_dev.py) beside the shipped specialist and the rules, on the presets and
+    the development layouts; each variant's training time from its run's summary.json."""
+    rows, first = [], None
+    for name, what in GENERALIST_VARIANTS:
+        rel = f"results/generalist/dev_{name}.json"
+        if not (common.ROOT / rel).is_file():
+            continue
+        d = _read(rel)
+        res = _get(d, ("results",), rel)
+        layouts = [k.split("/", 1)[1] for k in res if k.startswith("hrl/")]
+        first = first or (d, layouts, rel)
+        s = _read(f"results/runs/generalist_dev/{name}/summary.json")
+        rows.append([f"`{name}` {what}"] + [f"{res[f'hrl/{x}']['vdm2c']['mean']:.2f}"
+                                            for x in layouts]
+                    + [f"{s['wall_s']:,.0f}", f"{100 * s['best_score']:.1f}"])
+    if first is None:
+        raise TableError("no results/generalist/dev_*.json: run scripts/generalist_dev.py")
+    d, layouts, rel = first
+    res = d["results"]
+    for method in ("specialist", "scripted", "greedy"):
+        if any(f"{method}/{x}" in res for x in layouts):
+            rows.append([f"*{method}*"] + [f"{res[f'{method}/{x}']['vdm2c']['mean']:.2f}"
+                                           if f"{method}/{x}" in res else "-" for x in layouts]
+                        + ["", ""])
+    return (f"VDM2C (%), mean over {plural(d['episodes'], 'episode')} of the development split "
+            "per layout (the same episodes for every row); training seed 0, the shipped "
+            "executors of seed 0, 60,416 decisions (302,080 control steps) each; training "
+            "seconds on one core shared with a sweep; best validation VDM2C (%) on the training "
+            "distribution.\n\n"
+            + _table(["run"] + layouts + ["training s", "best validation"], rows))
