@@ -189,6 +189,20 @@ def test_mean_pooling_round_trips_and_a_bad_pooling_is_refused(tmp_path):
                                 **{**kw, "pooling": "sum"})
 
 
+def assets_without_generalists(tmp_path, monkeypatch) -> None:
+    """Point the package at an assets folder under ``tmp_path`` holding the arena, the shipped
+    specialists and their executors, and no generalist."""
+    from amot_mj.assets import assets_dir
+
+    real = assets_dir()
+    (tmp_path / "policies").mkdir()
+    for name in ("arena.xml", "rig.xml"):
+        (tmp_path / name).symlink_to(real / name)
+    for name in ("hrl", "executors_table1", "SHIPPED.json"):
+        (tmp_path / "policies" / name).symlink_to(real / "policies" / name)
+    monkeypatch.setenv("AMOT_MJ_ASSETS", str(tmp_path))
+
+
 @pytest.fixture(scope="module")
 def generalist(tmp_path_factory):
     """A tiny generalist coordinator trained over the training layouts (the shipped executors)."""
@@ -247,20 +261,13 @@ def test_make_policy_takes_the_specialist_where_one_was_trained_and_the_generali
         generalist, tmp_path, monkeypatch):
     import shutil
 
-    from amot_mj.assets import assets_dir
     from amot_mj.envs import MultiCameraEnv
     from amot_mj.policies import make_policy
     from amot_mj.policies.generalist import EntityHierarchical
     from amot_mj.policies.hierarchical import Hierarchical
     from amot_mj.policies.io import PolicyLoadError
 
-    real = assets_dir()
-    (tmp_path / "policies").mkdir()
-    for name in ("arena.xml", "rig.xml"):
-        (tmp_path / name).symlink_to(real / name)
-    for name in ("hrl", "executors_table1", "SHIPPED.json"):
-        (tmp_path / "policies" / name).symlink_to(real / "policies" / name)
-    monkeypatch.setenv("AMOT_MJ_ASSETS", str(tmp_path))
+    assets_without_generalists(tmp_path, monkeypatch)
     n8m10 = MultiCameraEnv(load_config("n8m10", episode_steps=5))
     with pytest.raises(PolicyLoadError, match="no generalist is shipped"):
         make_policy("hrl", n8m10)
@@ -288,13 +295,7 @@ def test_the_hrl_generalist_method_always_takes_the_generalist(generalist, tmp_p
     assert isinstance(policy, EntityHierarchical) and "generalist" in repr(policy)
     with pytest.raises(PolicyLoadError, match="holds no layout-free coordinator"):
         make_policy("hrl_generalist", env, path=assets_dir() / "policies" / "hrl" / "n4m5")
-    real = assets_dir()
-    (tmp_path / "policies").mkdir()
-    for name in ("arena.xml", "rig.xml"):
-        (tmp_path / name).symlink_to(real / name)
-    for name in ("hrl", "executors_table1", "SHIPPED.json"):
-        (tmp_path / "policies" / name).symlink_to(real / "policies" / name)
-    monkeypatch.setenv("AMOT_MJ_ASSETS", str(tmp_path))
+    assets_without_generalists(tmp_path, monkeypatch)
     with pytest.raises(PolicyLoadError, match="hrl_generalist: no generalist is shipped"):
         make_policy("hrl_generalist", env)
 

@@ -127,7 +127,7 @@ def _check_lookup(path) -> None:
 def _generalist(env, path):
     """The generalist hierarchy: from ``path`` (an entity coordinator's folder), else the
     shipped one for the env's optics."""
-    from amot_mj.policies.generalist import EntityHierarchical, find_generalist, is_generalist
+    from amot_mj.policies.generalist import EntityHierarchical, is_generalist
     from amot_mj.policies.io import PolicyLoadError
 
     if path is not None:
@@ -137,11 +137,19 @@ def _generalist(env, path):
                                   "policy); give a folder of amot-mj train-coordinator --policy "
                                   "entity, or use method hrl for a specialist")
         return EntityHierarchical.load(env, path)
+    return _shipped_generalist(env, "hrl_generalist: no generalist is shipped for these optics")
+
+
+def _shipped_generalist(env, missing: str):
+    """The generalist shipped for ``env``'s optics; PolicyLoadError saying ``missing`` (and how
+    to train one) where none is."""
+    from amot_mj.policies.generalist import EntityHierarchical, find_generalist
+    from amot_mj.policies.io import PolicyLoadError
+
     folder = find_generalist(env.cfg)
     if folder is None:
-        raise PolicyLoadError("hrl_generalist: no generalist is shipped for these optics; train "
-                              "one with amot-mj train-coordinator --policy entity and pass path= "
-                              "(--path)")
+        raise PolicyLoadError(f"{missing}; train one with amot-mj train-coordinator --policy "
+                              "entity and pass path= (--path)")
     return EntityHierarchical.load(env, folder, shipped=True)
 
 
@@ -164,9 +172,5 @@ def _specialist_or_generalist(env):
                                       "for any layout)") from None
             return EntityHierarchical.load(env, folder, shipped=True)
         return Hierarchical.load(env, None)
-    folder = find_generalist(env.cfg)
-    if folder is None:
-        raise PolicyLoadError("a layout distribution needs the generalist hierarchy, and none is "
-                              "shipped for these optics; train one with amot-mj "
-                              "train-coordinator --policy entity and pass path= (--path)")
-    return EntityHierarchical.load(env, folder, shipped=True)
+    return _shipped_generalist(env, "a layout distribution needs the generalist hierarchy, and "
+                                    "none is shipped for these optics")
