@@ -159,7 +159,7 @@ def main(argv=None) -> dict:
     margin = np.array(margins[cut:])
     held = (demos[0][cut:], demos[1][cut:], margin, a.near)
     finite = margin[np.isfinite(margin)]
-    out["held_out_margin"] = {"single_share": float(1 - len(finite) / len(margin)),
+    out["held_out_margin"] = {"single_share": float((~np.isfinite(margin)).mean()),
                               "median_points": float(100 * np.median(finite)) if len(finite)
                               else None,
                               "near_share": float((100 * margin < a.near).mean()),

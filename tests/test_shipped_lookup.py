@@ -64,12 +64,17 @@ def test_the_preset_itself_finds_its_namesake_silently(capsys):
     ("n_cameras: 4\nn_targets: 5\npan_range_deg: [-60.0, 60.0]\n", "pan_range_deg"),
 ])
 def test_a_config_no_shipped_policy_fits_is_refused_naming_the_field(tmp_path, text, field):
+    from amot_mj.policies.generalist import EntityHierarchical
+
     cfg = load_config(_yaml(tmp_path, "mine", text))
     for method in ("hrl", "mappo", "maddpg"):
         with pytest.raises(PolicyLoadError, match=rf"differs in .*{field} \(saved"):
             find_shipped(method, cfg)
-    with pytest.raises(PolicyLoadError, match=field):
-        make_policy("hrl", MultiCameraEnv(cfg))
+    if field in ("n_cameras", "mounts"):  # another layout, the same optics: the generalist
+        assert isinstance(make_policy("hrl", MultiCameraEnv(cfg)), EntityHierarchical)
+    else:  # other optics: no specialist and no generalist fits
+        with pytest.raises(PolicyLoadError, match=field):
+            make_policy("hrl", MultiCameraEnv(cfg))
 
 
 def test_differences_ignore_what_does_not_change_a_policy():
@@ -82,10 +87,10 @@ def test_differences_ignore_what_does_not_change_a_policy():
 
 
 def test_the_evaluate_script_refuses_in_one_line_naming_the_field(tmp_path):
-    path = _yaml(tmp_path, "my_n5", "n_cameras: 5\nn_targets: 5\n")
+    path = _yaml(tmp_path, "my_fov", "n_cameras: 4\nn_targets: 5\nfovx_deg: 50.0\n")
     out = subprocess.run([sys.executable, str(ROOT / "scripts" / "evaluate.py"), "--preset",
                           str(path), "--methods", "hrl", "--episodes", "1", "--no-progress"],
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: ") and "n_cameras" in lines[0]
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "fovx_deg" in lines[0]
