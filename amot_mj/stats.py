@@ -113,13 +113,14 @@ def performance_profile_figure(scores: dict[str, np.ndarray], names: dict, out, 
     margin = 0.05 * (hi - lo) or 1.0
     taus = np.linspace(lo - margin, hi + margin, 81)
     prof, prof_ci = library.create_performance_profile(dict(scores), taus, reps=2000)
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, ax = plt.subplots(figsize=(8.4, 4.2))
     plot_utils.plot_performance_profiles(
         {names.get(m, m): v for m, v in prof.items()}, taus,
         performance_profile_cis={names.get(m, m): v for m, v in prof_ci.items()}, ax=ax,
         xlabel=label + r" ($\tau$)", ylabel="fraction of runs with score > " + r"$\tau$")
-    ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=7, loc="lower left")
+    ax.set_title(title, fontsize=10)
+    # beside the axes, where it hides no curve
+    ax.legend(fontsize=9, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)

@@ -23,13 +23,14 @@ def _read_curve(path: Path):
             np.array([float(r["episode_vdm2c"]) for r in rows]))
 
 
-def figure(spec: SweepSpec, results_dir, out=None, points: int = 60, cols: int = 3) -> Path:
+def figure(spec: SweepSpec, results_dir, out=None, points: int = 60, cols: int = 2) -> Path:
     """Draw the training curves: a grid of panels, one per preset.
 
     Each panel shows the training episode VDM2C against environment control steps, the mean
     and band (min..max) over training seeds; the hierarchy's x starts after its executors'
     steps. The panels fill ``cols`` columns, and the methods' legend takes the grid's first
-    free cell (below the grid where no cell is free).
+    free cell (below the grid where no cell is free). Two columns at 110 dpi are about 1,000 px
+    wide, so the docs' page (about 870 px of text) shows the ticks and labels near full size.
 
     Args:
         spec: The sweep whose presets, methods and seeds are drawn.
@@ -52,7 +53,7 @@ def figure(spec: SweepSpec, results_dir, out=None, points: int = 60, cols: int =
     cols = max(1, min(cols, len(presets)))
     rows = -(-len(presets) // cols)
     full = len(presets) == rows * cols  # no free cell: the legend goes below the grid
-    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.3 * rows + 0.9 * full),
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.4 * rows + 0.9 * full),
                              squeeze=False)
     cells = list(axes.flat)
     for ax, p in zip(cells, presets, strict=False):
@@ -78,7 +79,10 @@ def figure(spec: SweepSpec, results_dir, out=None, points: int = 60, cols: int =
             ys = np.array([np.interp(grid, x, _smooth(y)) for x, y in curves])
             ax.plot(grid, 100 * ys.mean(0), label=NAMES[m])
             ax.fill_between(grid, 100 * ys.min(0), 100 * ys.max(0), alpha=0.2)
-        ax.set(title=p, xlabel="environment control steps", ylabel="training episode VDM2C (%)")
+        ax.set_title(p, fontsize=12)
+        ax.set_xlabel("environment control steps", fontsize=10)
+        ax.set_ylabel("training episode VDM2C (%)", fontsize=10)
+        ax.tick_params(labelsize=9)
         ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x / 1000:.0f}k"))
         ax.grid(alpha=0.3)
     free = cells[len(presets):]
