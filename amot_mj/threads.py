@@ -2,8 +2,9 @@
 
 The policies and trainers run networks of a few thousand weights on a handful of observations
 per call. torch's intra-op thread pool (one thread per core by default) only oversubscribes the
-cores for such work: an evaluation of the hierarchy ran about 4x slower with the default pool
-than with one thread (`amot-mj bench --eval` measures it). So every command and every policy
+cores for such work: on a loaded 2-core machine the default pool made the networks'
+evaluations 1.9x (the hierarchy) to 5.2x (MADDPG) slower than one thread, while on an idle one
+the two are within the noise (`amot-mj bench --eval` measures it). So every command and every policy
 of `amot_mj.policies.make_policy` runs torch with one thread, unless the user has chosen:
 ``OMP_NUM_THREADS`` in the environment, or ``amot-mj --threads N SUBCOMMAND``.
 """
