@@ -416,6 +416,11 @@ def test_copied_run_configs_hold_no_machine_path():
     assert out["executors"] == "<runs>/table1/seed0/executors"
     assert out["paths"] == ["<runs>/table1/search/t0"] and out["config"]["seed"] == 3
     assert out["config"]["note"] == "/etc/table1/x"  # not a run folder of the sweep
+    text = {"text": "the policy from --path /tmp/s/eval-1/table1/search/t0: /tmp/s/eval-1/table1/"
+                    "search/t0/best/policy.pt, training seed 0; executors /etc/table1/x"}
+    assert json.loads(portable_config(json.dumps(text).encode(), "table1"))["text"] == (
+        "the policy from --path <runs>/table1/search/t0: <runs>/table1/search/t0/best/policy.pt, "
+        "training seed 0; executors /etc/table1/x")  # inside a sentence too
     same = json.dumps({"run_dir": "runs/table1/seed0"}).encode()
     assert portable_config(same, "table1") == same and portable_config(b"{not", "t") == b"{not"
     homes = ('"/work/', '"/home/', '"/tmp/', '"/Users/', '"/root/')

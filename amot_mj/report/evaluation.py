@@ -10,6 +10,7 @@ from pathlib import Path
 from amot_mj.io import atomic_write_json, read_json
 from amot_mj.policies.diagnostic import DIAGNOSTICS
 from amot_mj.report.names import _keys, eval_file, run_folder
+from amot_mj.sweep.portable import portable_paths
 from amot_mj.sweep.schema import SweepSpec
 from amot_mj.text import plural
 
@@ -204,30 +205,24 @@ def copy_progress(spec: SweepSpec, runs_dir, results_dir) -> int:
 
 
 def portable_config(data: bytes, sweep: str) -> bytes:
-    """A run's ``config.json`` with every absolute path into the sweep's run folders (its
-    ``run_dir``, a coordinator's ``executors``; on this machine's runs folder or a node's
-    scratch folder: ``.../<sweep>/seed<s>/...`` or ``.../<sweep>/search/...``) written as
-    ``<runs>/<sweep>/...``: the results hold no machine's paths. Other paths stay."""
+    """A run's ``config.json`` (or any JSON file of the sweep) with every absolute path into
+    the sweep's run folders (its ``run_dir``, a coordinator's ``executors``) written as
+    ``<runs>/<sweep>/...`` (`portable_paths`): the results hold no machine's paths.
+
+    Args:
+        data: The file's bytes.
+        sweep: The sweep's name.
+
+    Returns:
+        The rewritten bytes; ``data`` itself where nothing changes or it is not JSON.
+    """
     import json
-    import re
-
-    mark = re.compile(rf"/{re.escape(sweep)}/(?:seed\d+|search)(?:/|$)")
-
-    def fix(v):
-        if isinstance(v, dict):
-            return {k: fix(x) for k, x in v.items()}
-        if isinstance(v, list):
-            return [fix(x) for x in v]
-        if isinstance(v, str) and v.startswith("/"):
-            found = list(mark.finditer(v))  # the last: a runs root may hold the sweep's name
-            return "<runs>/" + v[found[-1].start() + 1:] if found else v
-        return v
 
     try:
         old = json.loads(data)
-    except (ValueError, UnicodeDecodeError):
+    except (ValueError, UnicodeDecodeError, RecursionError):
         return data  # not JSON: copied as it is (the report reads only its own fields)
-    new = fix(old)
+    new = portable_paths(old, sweep)
     return data if new == old else (json.dumps(new, indent=2) + "\n").encode()
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from amot_mj.errors import ConfigError
 from amot_mj.io import atomic_write_json, read_json
+from amot_mj.sweep.portable import portable_paths
 from amot_mj.sweep.schema import SweepSpec
 from amot_mj.sweep.search_spec import (
     confirm_of,
@@ -125,7 +126,8 @@ def _score_runs(spec: SweepSpec, jobs: list, runs, out: Path, log, what: str) ->
     for f, _, _ in todo:
         log(f"  scoring {f.stem} on {plural(n, split + ' episode')}")
     evaluate_all([i for _, _, i in todo], runs, log, what,  # each written as it arrives
-                 on_result=lambda i, r: atomic_write_json(todo[i][0], {**r, "rules": todo[i][1]}))
+                 on_result=lambda i, r: atomic_write_json(  # no machine's paths in the results
+                     todo[i][0], portable_paths({**r, "rules": todo[i][1]}, spec.name)))
     return {j.key: float(read_json(out / f"{j.run_dir.name}.json", "trial score",
                                    ("vdm2c",))["vdm2c"]["mean"]) for j in jobs}
 
