@@ -50,15 +50,46 @@ class _Parser(argparse.ArgumentParser):
                      "arguments\n")
 
 
-class _Help(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
-    """Each option's default once: added where its help does not already say it, and not for
-    options without one; the examples at the end as they are written."""
+class _Help(argparse.RawDescriptionHelpFormatter):
+    """Each option's default once and in one form, ``(default: X)``: appended to its help unless
+    the help already says it so (an option whose default None stands for something, such as
+    "the preset's"), and left out where the default is None or empty. A flag's default reads
+    ``on`` or ``off``, a list's as it is typed (``greedy oracle``). The fixed values of a list
+    option shown once; the examples at the end as they are written."""
 
     def _get_help_string(self, action):
         text = action.help or ""
-        if "default" in text.lower() or action.default in (None, [], argparse.SUPPRESS):
+        if DEFAULT_MARK in text or action.default in (None, [], (), argparse.SUPPRESS):
             return text
-        return super()._get_help_string(action)
+        return f"{text} {DEFAULT_MARK}{shown_default(action.default)})".lstrip()
+
+    def _format_args(self, action, default_metavar):
+        """One or more of fixed values: their set once, ``{a,b,c} [...]``, not twice."""
+        if action.choices is not None and action.nargs == "+":
+            return f"{self._metavar_formatter(action, default_metavar)(1)[0]} [...]"
+        return super()._format_args(action, default_metavar)
+
+
+DEFAULT_MARK = "(default: "  # the one form of a default in --help
+
+
+def shown_default(value) -> str:
+    """An option's default as ``--help`` shows it: ``on``/``off`` for a flag, a list's values as
+    they are typed, anything else as `str` (a ``%`` doubled for argparse's formatting).
+
+    Args:
+        value: The default.
+
+    Returns:
+        Its text.
+    """
+    if isinstance(value, bool):
+        text = "on" if value else "off"
+    elif isinstance(value, (list, tuple)):
+        text = " ".join(map(str, value))
+    else:
+        text = str(value)
+    return text.replace("%", "%%")
 
 
 def parse(cls, argv=None, description: str | None = None):
@@ -78,6 +109,20 @@ def parse(cls, argv=None, description: str | None = None):
     Raises:
         SystemExit: After ``--help`` (status 0), or for a bad argument (status 2, one line on
             stderr).
+    """
+    ns = build_parser(cls, description).parse_args(argv)
+    return cls(**vars(ns))
+
+
+def build_parser(cls, description: str | None = None) -> argparse.ArgumentParser:
+    """The parser `parse` reads ``cls``'s arguments with (its ``--help`` included), unused.
+
+    Args:
+        cls: A dataclass of arguments, its fields made by `arg`.
+        description: The text of ``--help`` above the arguments; None: the class's docstring.
+
+    Returns:
+        The `argparse.ArgumentParser`, one action per field.
     """
     examples = getattr(cls, "EXAMPLES", ())
     epilog = "examples:\n" + "\n".join(f"  {e}" for e in examples) if examples else None
@@ -102,8 +147,7 @@ def parse(cls, argv=None, description: str | None = None):
         if t is bool:
             action = p.add_argument(name, action=argparse.BooleanOptionalAction, default=default,
                                     **kw)
-            if "default" in text.lower():  # argparse appends the default; the help has it
-                action.help = text
+            action.help = kw["help"]  # Python < 3.11's own "(default: ...)": `_Help` adds it
             continue
         if origin in (list, tuple):
             kw.update(nargs="+", type=args[0])
@@ -119,8 +163,7 @@ def parse(cls, argv=None, description: str | None = None):
             p.add_argument(f.name, **kw)
         else:
             p.add_argument(name, dest=f.name, default=default, **kw)
-    ns = p.parse_args(argv)
-    return cls(**vars(ns))
+    return p
 
 
 def _finite(text: str) -> float:

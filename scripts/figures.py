@@ -25,7 +25,7 @@ class Args:
     """Redraw fig5.png and profile.png of a sweep from its committed results."""
 
     sweep: str = arg(help="the sweep file (sweeps/*.yaml)")
-    results: str | None = arg(None, "the sweep's results folder (default results/<sweep name>)")
+    results: str | None = arg(None, "the sweep's results folder (default: results/<sweep name>)")
 
 
 def main(argv=None) -> int:

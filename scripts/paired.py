@@ -20,8 +20,8 @@ class Args:
 
     a: str = arg(help="method A (a name of amot_mj.policies.METHODS)")
     b: str = arg(help="method B")
-    a_path: str | None = arg(None, "run or policy folder of A (default: shipped)")
-    b_path: str | None = arg(None, "run or policy folder of B (default: shipped)")
+    a_path: str | None = arg(None, "run or policy folder of A (default: the shipped policy)")
+    b_path: str | None = arg(None, "run or policy folder of B (default: the shipped policy)")
     presets: list[str] = arg(default_factory=lambda: ["n4m5", "n4m6", "n4m7", "n6m5", "n6m6"],
                              help="presets")
     episodes: int = arg(50, "paired episodes per preset")

@@ -52,7 +52,7 @@ class Args:
     runs_dir: str = arg("runs", "where the run folders are")
     dest: str = arg("assets/policies", "destination folder")
     sweep: str | None = arg(None, "ship the best-validation seeds of this sweep file")
-    results: str | None = arg(None, "the sweep's results folder (default results/<sweep name>)")
+    results: str | None = arg(None, "the sweep's results folder (default: results/<sweep name>)")
     storage: str | None = arg(None, "with --sweep: read the run folders from this storage (a "
                               "folder or a URI pyarrow or fsspec opens, as the sweep's "
                               "--storage) instead of --runs-dir")

@@ -45,7 +45,7 @@ def test_every_subcommand_has_its_help(name, capsys):
     ("train-marl", ["--algo", "mappo", "--n-envs", "0"], "--n-envs 0 is out of range"),
     ("sweep", ["{tmp}/no_such_sweep.yaml"], "no_such_sweep.yaml does not exist"),
     ("render", ["{tmp}/no_such.npz"], "no_such.npz does not exist"),
-    ("record", ["--method", "nope", "--out", "{tmp}/x.npz"], "unknown method 'nope'"),
+    ("record", ["--method", "nope", "--out", "{tmp}/x.npz"], "invalid choice: 'nope'"),
     ("replay", ["{tmp}/no_such.npz"], "no_such.npz does not exist"),
     ("bench", ["--presets", "nope"], "unknown preset 'nope'"),
     ("table", ["--episodes", "0"], "number of evaluation episodes 0"),

@@ -308,7 +308,7 @@ def test_render_script_refuses_bad_recordings(bad_recordings, tmp_path, which, f
 @pytest.mark.parametrize("name,args,fragment", [
     ("evaluate.py", ["--preset", "n9q9"], "unknown preset"),
     ("evaluate.py", ["--episodes", "0", "--no-progress"], "episodes"),
-    ("evaluate.py", ["--methods", "nope", "--no-progress"], "unknown method"),
+    ("evaluate.py", ["--methods", "nope", "--no-progress"], "invalid choice: 'nope'"),
     ("record.py", ["--method", "greedy", "--preset", "n4m5", "--out", "{tmp}"], "directory"),
     ("train_marl.py", ["--algo", "ppo"], "invalid choice: 'ppo' (choose from 'mappo', 'maddpg')"),
     ("train_executor.py", ["--seed", "900000", "--runs-dir", "{tmp}"], "--seed"),

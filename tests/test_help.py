@@ -48,6 +48,106 @@ def test_a_value_outside_the_choices_is_refused(capsys):
     assert "invalid choice: 'ppo'" in err and "mappo" in err
 
 
+def _parsers():
+    """(subcommand, parser) of every subcommand, built from its dataclass without running it."""
+    import importlib
+
+    from amot_mj.cli import build_parser
+    from amot_mj.train.settings import SETTINGS
+
+    for name, (module, _) in COMMANDS.items():
+        cls = SETTINGS.get(module) or importlib.import_module(f"amot_mj.commands.{module}").Args
+        yield name, build_parser(cls)
+
+
+def _options():
+    """(subcommand, action, its help as --help shows it) of every shown argument but --help."""
+    import argparse
+
+    for name, parser in _parsers():
+        formatter = parser._get_formatter()
+        for action in parser._actions:
+            if action.help is argparse.SUPPRESS or isinstance(action, argparse._HelpAction):
+                continue
+            yield name, action, formatter._expand_help(action)
+
+
+# The text options that take any value (a path, a preset or YAML file, a name, an address): the
+# metavars that stand for no fixed set. Any other text option must have choices.
+FREE_FORM = {"preset", "presets", "layout", "set", "path", "out", "rerun", "run_name", "runs_dir",
+             "executors", "sweep", "runs", "storage", "scratch", "results", "address",
+             "recording", "still_out", "camera", "sensing", "train_preset", "eval_preset",
+             "curves", "run"}
+
+
+def test_every_fixed_set_is_choices():
+    """A text option is free-form (`FREE_FORM`) or lists its values; the methods are the
+    registry's, in every subcommand that takes one."""
+    from amot_mj.policies.registry import METHODS
+
+    methods = {"method", "methods", "eval_methods"}
+    seen = set()
+    for name, action, _ in _options():
+        if action.nargs == 0:  # a flag
+            continue
+        if action.dest in methods:
+            assert tuple(action.choices) == METHODS, (name, action.dest)
+            seen.add((name, action.dest))
+        if action.choices is None:
+            assert action.type is not str or action.dest in FREE_FORM, (
+                f"{name} --{action.dest}: a text option with a CAPS metavar "
+                f"({action.dest.upper()}); give its fixed values as choices, or add it to "
+                "FREE_FORM if it takes any value")
+        else:
+            assert all(isinstance(c, str) for c in action.choices), (name, action.dest)
+    assert seen >= {("evaluate", "methods"), ("table", "methods"), ("render", "method"),
+                    ("record", "method"), ("bench", "eval_methods")}, seen
+
+
+def test_every_default_once_in_one_form():
+    """An option with a default says it once, as "(default: X)"; one whose default is None says
+    at most what None stands for, in the same form; "default" appears in no other phrasing, and
+    no default reads as Python (None, True, a list's brackets)."""
+    import argparse
+
+    for name, action, text in _options():
+        where = f"{name} {'/'.join(action.option_strings) or action.dest}: {text!r}"
+        marks = text.count("(default: ")
+        if action.default in (None, [], (), argparse.SUPPRESS):
+            assert marks <= 1, where
+        else:
+            assert marks == 1, where
+        assert len(re.findall("default", text, flags=re.IGNORECASE)) == marks, where
+        assert not re.search(r"\(default: (None|True|False|\[)", text), where
+        if action.nargs == 0:  # a flag: on or off
+            assert re.search(r"\(default: (on|off)\)$", text), where
+
+
+def test_the_formatter_adds_a_default_only_where_the_help_lacks_it():
+    from dataclasses import dataclass
+
+    from amot_mj.cli import arg, build_parser
+
+    @dataclass
+    class Args:
+        """A test command."""
+
+        a: int = arg(3, "plain")
+        b: str | None = arg(None, "given (default: the preset's)")
+        c: str = arg("x", "said (default: x)")
+        d: bool = arg(False, "a flag")
+        e: list[str] = arg(default_factory=lambda: ["p", "q"], help="a list", choices=("p", "q"))
+        f: str = arg("50%", "a percent")
+
+    out = build_parser(Args).format_help()
+    flat = " ".join(out.split())
+    assert "plain (default: 3)" in flat and "given (default: the preset's)" in flat
+    assert "said (default: x)" in flat and flat.count("(default: x)") == 1
+    assert "a flag (default: off)" in flat and "a list (default: p q)" in flat
+    assert "a percent (default: 50%)" in flat
+    assert "--e {p,q} [...]" in flat and "[{p,q} ...]" not in flat
+
+
 def test_every_example_parses(capsys):
     """The examples name options that exist, with values they take (each parses into its
     command's dataclass, without running)."""
@@ -55,12 +155,10 @@ def test_every_example_parses(capsys):
     import shlex
 
     from amot_mj.cli import parse
-    from amot_mj.train.settings import CoordinatorSettings, ExecutorSettings, MARLSettings
+    from amot_mj.train.settings import SETTINGS
 
-    settings = {"train-executor": ExecutorSettings, "train-coordinator": CoordinatorSettings,
-                "train-marl": MARLSettings}
     for name, (module, _) in COMMANDS.items():
-        cls = settings.get(name) or importlib.import_module(f"amot_mj.commands.{module}").Args
+        cls = SETTINGS.get(module) or importlib.import_module(f"amot_mj.commands.{module}").Args
         out = _help(name, capsys)
         for line in out.split("examples:")[1].strip().splitlines():
             words = shlex.split(line.split("#")[0].split(">")[0])[2:]

@@ -10,6 +10,7 @@ from typing import ClassVar
 
 from amot_mj.cli import arg, parse, run_main
 from amot_mj.config import ALL_PRESETS, TABLE1_PRESETS, load_config
+from amot_mj.policies.registry import METHODS
 
 
 @dataclass
@@ -54,12 +55,12 @@ class Args:
     world: bool = arg(False, "time one World of --world-sizes worlds against as many single "
                       "worlds and single envs, each stepping, sensing and encoding")
     world_sizes: list[int] = arg(default_factory=lambda: [256], help="world counts for --world")
-    eval: bool = arg(False, "time the evaluation of --eval-methods under torch's default "
-                     "threads (one per core), the package's default and one thread, alternating "
-                     "fresh processes")
+    eval: bool = arg(False, "time the evaluation of --eval-methods under torch's own thread "
+                     "count (one per core), the package's (amot_mj.threads) and one thread, "
+                     "alternating fresh processes")
     eval_methods: list[str] = arg(default_factory=lambda: ["fixed", "greedy", "scripted", "oracle",
                                                            "hrl", "mappo", "mappo_bc", "maddpg"],
-                                  help="methods for --eval")
+                                  help="methods for --eval", choices=METHODS)
     eval_preset: str = arg("n4m5", "--eval's preset")
     eval_episodes: int = arg(3, "--eval's episodes per method")
     eval_rounds: int = arg(3, "--eval's rounds (each setting once per round)")
@@ -84,8 +85,6 @@ def check_args(a) -> None:
     check_range("mappo_steps", a.mappo_steps, 0, 10 ** 8)
     check_range("eval_episodes", a.eval_episodes, 1, 10_000)
     check_range("eval_rounds", a.eval_rounds, 1, 100)
-    from amot_mj.policies.registry import METHODS
-
     bad = [m for m in a.eval_methods if m not in METHODS]
     if bad:
         raise UsageError(f"--eval-methods {bad} are not methods; choose from {', '.join(METHODS)}")

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from amot_mj.cli import arg, config_overrides, parse, run_main, set_arg
+from amot_mj.policies.registry import METHODS
 
 
 @dataclass
@@ -22,12 +23,12 @@ class Args:
     preset: str = arg("n4m5", "preset name (n4m5 n4m6 n4m7 n6m5 n6m6), layout name (n8m10) or a "
                       "YAML config path")
     layout: str | None = arg(None, "a layout instead of --preset: n<N>m<M> (N cameras on the "
-                             "perimeter, M targets, every other field its default) or a held-out "
+                             "perimeter, M targets, every other field as the config's) or a "
+                             "held-out "
                              "layout's n<N>m<M>-random (n5m6-random n8m10-random n3m4-random)")
     methods: list[str] = arg(default_factory=lambda: ["greedy", "oracle"],
-                             help="methods: fixed greedy scripted oracle hrl hrl_generalist mappo "
-                                  "mappo_bc maddpg hrl-oracle-assign scripted-oracle-assign "
-                                  "midrange-oracle-assign scripted-pair-assign")
+                             help="the methods to evaluate (amot-mj list methods says what each "
+                                  "is)", choices=METHODS)
     episodes: int = arg(20, "evaluation episodes per method")
     split: str = arg("evaluation", "seed range: evaluation (development evaluation, from "
                      "1,000,000), validation (development choices, from 900,000), selection "
@@ -38,7 +39,7 @@ class Args:
     seed: int | None = arg(None, "first seed (default: the start of the split's range)")
     episode_steps: int | None = arg(None, "override the episode length (control steps)")
     set: list[str] = set_arg()
-    path: str | None = arg(None, "run or policy folder for a trained method (default: shipped)")
+    path: str | None = arg(None, "run or policy folder for a trained method (default: the shipped policy)")
     out: str | None = arg(None, "write the results as JSON here")
     progress: bool = arg(True, "show progress bars")
     rerun: str | None = arg(None, "also write every episode as a Rerun .rrd into this folder, "

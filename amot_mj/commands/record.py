@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from amot_mj.cli import arg, check_out, check_range, config_overrides, parse, run_main, set_arg
+from amot_mj.policies.registry import METHODS
 from amot_mj.text import plural
 
 
@@ -19,12 +20,13 @@ class Args:
         "amot-mj record --method greedy --preset n6m6 --seed 1000001",)
 
     out: str = arg("recordings/rollout.npz", "output .npz path")
-    method: str = arg("greedy", "a method of make_policy (amot-mj evaluate --help lists them)")
+    method: str = arg("greedy", "the method to run (amot-mj list methods says what each is)",
+                      choices=METHODS)
     preset: str = arg("n4m5", "preset name or YAML path")
     seed: int = arg(1_000_000, "episode seed")
     episode_steps: int | None = arg(None, "override the episode length")
     set: list[str] = set_arg()
-    path: str | None = arg(None, "run or policy folder for trained methods (default: shipped)")
+    path: str | None = arg(None, "run or policy folder for trained methods (default: the shipped policy)")
     progress: bool = arg(True, "show a progress bar over the episode's steps")
 
 

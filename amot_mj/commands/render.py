@@ -10,6 +10,7 @@ from typing import ClassVar
 
 from amot_mj.cli import arg, check_out, check_range, config_overrides, parse, run_main, set_arg
 from amot_mj.errors import UsageError
+from amot_mj.policies.registry import METHODS
 from amot_mj.text import plural
 
 
@@ -23,8 +24,9 @@ class Args:
 
     recording: str | None = arg(None, "a .npz recording (omit to run --method on --preset)",
                                 positional=True)
-    out: str | None = arg(None, "output MP4 (default videos/<name>.mp4)")
-    method: str = arg("greedy", "method to run when no recording is given")
+    out: str | None = arg(None, "output MP4 (default: videos/<name>.mp4)")
+    method: str = arg("greedy", "method to run when no recording is given",
+                      choices=METHODS)
     preset: str = arg("n4m5", "preset to run when no recording is given")
     seed: int = arg(1_000_000, "episode seed when no recording is given")
     episode_steps: int | None = arg(None, "episode length when no recording is given")

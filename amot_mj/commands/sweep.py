@@ -38,7 +38,7 @@ class Args:
 
     sweep: str = arg(help="the sweep file (sweeps/*.yaml)")
     runs: str | None = arg(None, "where run folders live, a folder every node sees "
-                                 "(<runs>/<sweep name>/seed<s>/...; default runs)")
+                                 "(<runs>/<sweep name>/seed<s>/...) (default: runs)")
     storage: str | None = arg(None, "where run folders live for a cluster without a shared "
                                     "folder: a folder or a URI (file://, s3://, gs://); each "
                                     "training works in node-local scratch and uploads there")
@@ -47,7 +47,7 @@ class Args:
     upload_every: float = arg(30.0, "with --storage: seconds between a training's uploads of "
                                     "its newest checkpoint")
     results: str | None = arg(None, "where tables, figure and evaluation JSON go "
-                                    "(default results/<sweep name>)")
+                                    "(default: results/<sweep name>)")
     address: str | None = arg(None, "Ray cluster address (default: start Ray on this machine)")
     max_parallel: int | None = arg(None, "trainings at once on this machine (default: its cores)")
     train: bool = arg(True, "run the trainings (--no-train: only evaluate and report)")

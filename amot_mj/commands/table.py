@@ -14,6 +14,7 @@ from typing import ClassVar
 from amot_mj.cli import arg, parse, run_main
 from amot_mj.policies.names import NAMES
 from amot_mj.policies.names import ORDER as ALL_ORDER
+from amot_mj.policies.registry import METHODS
 from amot_mj.text import plural
 
 PAPER = {  # the paper's Table I, VDM2C %, their simulator (docs/results.md)
@@ -35,7 +36,8 @@ class Args:
         "amot-mj table --presets n4m5 n6m6 --methods greedy hrl mappo oracle",)
 
     presets: list[str] = arg(default_factory=lambda: list(PAPER), help="presets (rows)")
-    methods: list[str] = arg(default_factory=lambda: list(ORDER), help="methods (columns)")
+    methods: list[str] = arg(default_factory=lambda: list(ORDER), help="methods (columns)",
+                             choices=METHODS)
     episodes: int = arg(50, "evaluation episodes per cell")
     seed: int = arg(1_000_000, "first evaluation seed (disjoint from training seeds < 900,000)")
     out: str = arg("results/table1", "output stem: writes <out>.md and <out>.json")

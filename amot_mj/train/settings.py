@@ -69,12 +69,13 @@ class ExecutorSettings:
     targets: str = arg("anywhere", "initial targets: anywhere, coverable (a set one pose covers) "
                        "or mixed (config field executor_targets)",
                        choices=("anywhere", "coverable", "mixed"))
-    beta: float | None = arg(None, "movement cost weight of the executor reward (eq. 3; default: "
-                             "the preset's, 0.01)")
+    beta: float | None = arg(None, "movement cost weight of the executor reward, eq. 3 "
+                             "(default: the preset's, 0.01)")
     alpha: float | None = arg(None, "alpha_max of eq. 4-5 as a multiple of the half FoV "
-                              "(default 1)")
+                              "(default: 1)")
     cover_bonus: float | None = arg(None, "beyond the paper: weight lambda of the share of the k "
-                                    "targets covered, added to eq. 3-5 (default 0: eq. 3-5 alone)")
+                                    "targets covered, added to eq. 3-5; 0: eq. 3-5 alone "
+                                    "(default: 0)")
     learning_rate: float = arg(3e-4, "Adam learning rate of PPO (or DQN)")
     bc_steps: int = arg(0, "warm start: first imitate the scripted tracker on this many "
                         "demonstration steps (they count toward the budget), then PPO")
@@ -262,24 +263,24 @@ class MARLSettings:
                       "pair-attention critic; one set of weights for any layout; every layout "
                       "distribution takes it)", choices=("mlp", "entity"))
     blocks: int | None = arg(None, "entity policy: attention blocks of the actor and the critic "
-                             "(default 1)")
+                             "(default: 1)")
     heads: int | None = arg(None, "entity policy: attention heads, a divisor of --hidden "
-                            "(default 4)")
-    lr: float | None = arg(None, "Adam learning rate (MAPPO: actor and critic, default 5e-4; "
-                           "MADDPG: actors, default 5e-4)")
-    critic_lr: float | None = arg(None, "MADDPG critic learning rate (default 1e-3)")
+                            "(default: 4)")
+    lr: float | None = arg(None, "Adam learning rate of MAPPO's actor and critic, or of "
+                           "MADDPG's actors (default: 5e-4)")
+    critic_lr: float | None = arg(None, "MADDPG critic learning rate (default: 1e-3)")
     gamma: float = arg(0.95, "discount per control step")
-    ent_coef: float | None = arg(None, "MAPPO entropy bonus (default 0.01)")
+    ent_coef: float | None = arg(None, "MAPPO entropy bonus (default: 0.01)")
     explore_eps: float | None = arg(None, "MADDPG chance of a uniform random action while "
-                                    "collecting (default 0.1)")
+                                    "collecting (default: 0.1)")
     tau: float | None = arg(None, "MADDPG target-network rate: the Polyak step of its target "
-                            "actors and critic after each update, in (0, 1] (default 0.01; MAPPO "
-                            "has no target network)")
+                            "actors and critic after each update, in (0, 1]; MAPPO has no "
+                            "target network (default: 0.01)")
     train_every: int | None = arg(None, "MADDPG update-to-data ratio: vector steps of all the "
-                                  "copies between gradient updates (default 4; MAPPO updates "
-                                  "once per rollout)")
+                                  "copies between gradient updates; MAPPO updates once per "
+                                  "rollout (default: 4)")
     temperature: float | None = arg(None, "MADDPG Gumbel-softmax temperature of the actors' "
-                                    "actions, in (0, 100] (default 1)")
+                                    "actions, in (0, 100] (default: 1)")
     eval_every: int = arg(50_000, "control steps between best-checkpoint validations (and one "
                           "at the end): best/policy.* holds the best validation VDM2C")
     eval_episodes: int = arg(10, "validation episodes per best-checkpoint validation")
