@@ -9,6 +9,7 @@ import types
 import typing
 from dataclasses import MISSING, field
 
+from amot_mj.cli_help import Help as _Help
 from amot_mj.devices import check_device
 from amot_mj.errors import AmotError, UsageError
 from amot_mj.paths import check_out, check_writable  # noqa: F401 - the commands' checks
@@ -48,48 +49,6 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str):
         self.exit(2, f"error: {one_line(ValueError(message))}; `{self.prog} --help` lists the "
                      "arguments\n")
-
-
-class _Help(argparse.RawDescriptionHelpFormatter):
-    """Each option's default once and in one form, ``(default: X)``: appended to its help unless
-    the help already says it so (an option whose default None stands for something, such as
-    "the preset's"), and left out where the default is None or empty. A flag's default reads
-    ``on`` or ``off``, a list's as it is typed (``greedy oracle``). The fixed values of a list
-    option shown once; the examples at the end as they are written."""
-
-    def _get_help_string(self, action):
-        text = action.help or ""
-        if DEFAULT_MARK in text or action.default in (None, [], (), argparse.SUPPRESS):
-            return text
-        return f"{text} {DEFAULT_MARK}{shown_default(action.default)})".lstrip()
-
-    def _format_args(self, action, default_metavar):
-        """One or more of fixed values: their set once, ``{a,b,c} [...]``, not twice."""
-        if action.choices is not None and action.nargs == "+":
-            return f"{self._metavar_formatter(action, default_metavar)(1)[0]} [...]"
-        return super()._format_args(action, default_metavar)
-
-
-DEFAULT_MARK = "(default: "  # the one form of a default in --help
-
-
-def shown_default(value) -> str:
-    """An option's default as ``--help`` shows it: ``on``/``off`` for a flag, a list's values as
-    they are typed, anything else as `str` (a ``%`` doubled for argparse's formatting).
-
-    Args:
-        value: The default.
-
-    Returns:
-        Its text.
-    """
-    if isinstance(value, bool):
-        text = "on" if value else "off"
-    elif isinstance(value, (list, tuple)):
-        text = " ".join(map(str, value))
-    else:
-        text = str(value)
-    return text.replace("%", "%%")
 
 
 def parse(cls, argv=None, description: str | None = None):
@@ -147,7 +106,7 @@ def build_parser(cls, description: str | None = None) -> argparse.ArgumentParser
         if t is bool:
             action = p.add_argument(name, action=argparse.BooleanOptionalAction, default=default,
                                     **kw)
-            action.help = kw["help"]  # Python < 3.11's own "(default: ...)": `_Help` adds it
+            action.help = kw["help"]  # no argparse "(default: ...)" of its own: `Help` adds it
             continue
         if origin in (list, tuple):
             kw.update(nargs="+", type=args[0])

@@ -22,7 +22,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors", "extras", "text", "paths", "stats", "assets", "_gl", "devices", "values",
      "threads"),  # the ground
     # the config and its parts (layouts, occluders); cli: argument dataclasses, checks, run_main
-    ("layouts", "occluders", "config", "config_files", "seeds", "io", "yaml_text", "weights", "locks", "storage", "cli"),
+    ("layouts", "occluders", "config", "config_files", "seeds", "io", "yaml_text", "weights", "locks", "storage", "cli", "cli_help"),
     # run plumbing under every trainer: run folders, progress logs, checkpoints, worker pipes
     ("runtime",),
     ("geometry",),  # pure array geometry
