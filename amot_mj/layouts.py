@@ -36,7 +36,7 @@ from amot_mj.text import plural
 
 __all__ = ["DEVELOPMENT_LAYOUTS", "HELD_OUT_LAYOUTS", "LAYOUT_NAME", "MOUNT_RULES",
            "TRAINING_LAYOUTS", "Layout", "LayoutSpec", "check_training_layout", "held_out", "held_out_layouts", "layout_config",
-           "layout_spec", "perimeter_mounts", "perimeter_point", "random_mounts", "sample_layout"]
+           "layout_spec", "layout_split", "named_layouts", "perimeter_mounts", "perimeter_point", "random_mounts", "sample_layout"]
 
 MOUNT_RULES = ("perimeter", "random", "either")  # either: each draw one of the two, evenly
 MAX_CAMERAS, MAX_TARGETS = 16, 16  # as the config's n_cameras and n_targets
@@ -275,6 +275,43 @@ def held_out_layouts(arena_size: float = 100.0, spacing: float = 5.0) -> dict[st
         out[f"n{n}m{m}"] = Layout(n, m, perimeter_mounts(n, arena_size))
         rng = np.random.default_rng(LAYOUT_MOUNTS.start + i)
         out[f"n{n}m{m}-random"] = Layout(n, m, random_mounts(rng, n, arena_size, spacing))
+    return out
+
+
+def layout_split(n: int, m: int) -> str:
+    """Which part of the layout split a layout of n cameras and m targets lies in.
+
+    Args:
+        n: The cameras.
+        m: The targets.
+
+    Returns:
+        ``"held-out"`` (`HELD_OUT_LAYOUTS`), ``"development"`` (`DEVELOPMENT_LAYOUTS`),
+        ``"training"`` (inside `TRAINING_LAYOUTS`' ranges) or ``"outside"`` (none of them).
+    """
+    if held_out(n, m):
+        return "held-out"
+    if (n, m) in DEVELOPMENT_LAYOUTS:
+        return "development"
+    (n_lo, n_hi), (m_lo, m_hi) = TRAINING_LAYOUTS["n"], TRAINING_LAYOUTS["m"]
+    return "training" if n_lo <= n <= n_hi and m_lo <= m <= m_hi else "outside"
+
+
+def named_layouts(presets: tuple[str, ...] = ()) -> list[tuple[str, int, int, str, str]]:
+    """Every layout with a name of its own: the presets given, the development layouts and the
+    held-out layouts, with perimeter and with random mounts (any other ``n<N>m<M>`` is a layout
+    too, with perimeter mounts: `layout_config`).
+
+    Args:
+        presets: Preset names that are layout names (``amot_mj.config.TABLE1_PRESETS``), first.
+
+    Returns:
+        (name, n, m, mount rule, split (`layout_split`)) of each, in that order.
+    """
+    pairs = [tuple(map(int, LAYOUT_NAME.fullmatch(p).group(1, 2))) for p in presets]
+    pairs += [*DEVELOPMENT_LAYOUTS, *HELD_OUT_LAYOUTS]
+    out = [(f"n{n}m{m}", n, m, "perimeter", layout_split(n, m)) for n, m in pairs]
+    out += [(f"n{n}m{m}-random", n, m, "random", "held-out") for n, m in HELD_OUT_LAYOUTS]
     return out
 
 

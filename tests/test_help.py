@@ -166,7 +166,7 @@ def test_every_example_parses(capsys):
 
 
 @pytest.mark.parametrize("what, first", [("presets", "n4m5 "), ("methods", "fixed "),
-                                         ("fields", "name = "), ("layouts", "mounts: perimeter")])
+                                         ("fields", "name = "), ("layouts", "n4m5 ")])
 def test_list_prints_one_line_each(what, first, capsys):
     assert main(["list", what]) == 0
     out = capsys.readouterr().out.splitlines()
@@ -187,6 +187,19 @@ def test_list_prints_one_line_each(what, first, capsys):
 
         assert [line.split()[0] for line in out] == list(METHODS)
         assert all(len(line.split()) > 2 for line in out)  # each with its line
+    if what == "layouts":  # every named layout --layout takes, with its n, m, mounts and split
+        from amot_mj.config import load_config
+
+        names = [line.split()[0] for line in out]
+        assert names == ["n4m5", "n4m6", "n4m7", "n6m5", "n6m6", "n3m6", "n7m9", "n8m5", "n5m6",
+                         "n8m10", "n3m4", "n5m6-random", "n8m10-random", "n3m4-random"]
+        for name, line in zip(names, out, strict=True):
+            cfg = load_config(name)
+            assert f" {cfg.n_cameras} cameras, {cfg.n_targets} targets, " in line, line
+            split = ("held-out" if name.startswith(("n5m6", "n8m10", "n3m4")) else
+                     "development" if name in ("n3m6", "n7m9", "n8m5") else "training")
+            mounts = "random" if name.endswith("-random") else "perimeter"
+            assert f"{mounts} mounts, {split}" in line, line
 
 
 def test_a_full_disk_or_a_closed_pipe_ends_with_one_line():

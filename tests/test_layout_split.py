@@ -96,3 +96,16 @@ def test_the_development_layouts_are_training_layouts_and_none_is_held_out():
         check_training_layout(load_config(f"n{n}m{m}"))
     assert not set(DEVELOPMENT_LAYOUTS) & {(load_config(p).n_cameras, load_config(p).n_targets)
                                            for p in TABLE1_PRESETS}
+
+
+def test_each_layout_lies_in_one_part_of_the_split():
+    from amot_mj.layouts import DEVELOPMENT_LAYOUTS, layout_split, named_layouts
+
+    assert {layout_split(n, m) for n, m in HELD_OUT_LAYOUTS} == {"held-out"}
+    assert {layout_split(n, m) for n, m in DEVELOPMENT_LAYOUTS} == {"development"}
+    assert layout_split(4, 5) == "training" and layout_split(2, 5) == layout_split(9, 3) == "outside"
+    rows = named_layouts(TABLE1_PRESETS)
+    assert [r[0] for r in rows[:len(TABLE1_PRESETS)]] == list(TABLE1_PRESETS)
+    assert {r[4] for r in rows[:len(TABLE1_PRESETS)]} == {"training"}
+    assert sum(r[3] == "random" for r in rows) == len(HELD_OUT_LAYOUTS)
+    assert set(held_out_layouts()) <= {r[0] for r in rows}

@@ -23,7 +23,7 @@ COMMANDS = {
     "bench": ("bench", "environment steps per second against a floor; training throughput"),
     "table": ("table", "a Table I of every available method on every preset"),
     "plot": ("plot", "draw a run folder's learning curves (progress, validation) to a PNG"),
-    "list": ("listing", "list the presets, methods, config fields or layout rules"),
+    "list": ("listing", "list the presets, methods, config fields or named layouts"),
 }
 
 

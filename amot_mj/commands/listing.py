@@ -1,4 +1,5 @@
-"""`amot-mj list presets|methods|fields|layouts`: what exists, one line each."""
+"""`amot-mj list presets|methods|fields|layouts`: what exists, one line each (the layouts: each
+named one that ``--layout`` and ``--preset`` take, with its split)."""
 
 from __future__ import annotations
 
@@ -30,9 +31,10 @@ METHOD_LINES = {
 
 @dataclass
 class Args:
-    """List the presets, the methods, the config's fields or the layout rules, one line each."""
+    """List the presets, the methods, the config's fields or the named layouts, one line each."""
 
-    EXAMPLES: ClassVar[tuple[str, ...]] = ("amot-mj list presets", "amot-mj list fields")
+    EXAMPLES: ClassVar[tuple[str, ...]] = ("amot-mj list presets", "amot-mj list fields",
+                                          "amot-mj list layouts")
 
     what: str = arg(help="what to list", positional=True, choices=WHAT)
 
@@ -78,15 +80,14 @@ def lines(what: str) -> list[str]:
         return [f"{m:{width}s}  {METHOD_LINES.get(m, '')}" for m in METHODS]
     if what == "fields":
         return field_lines()
-    from amot_mj.layouts import MOUNT_RULES
+    from amot_mj.config import TABLE1_PRESETS
+    from amot_mj.layouts import named_layouts
 
-    rules = {"perimeter": "camera i at arc length (i + 0.5) x perimeter / n (the presets' rule)",
-             "random": "each mount uniform on the boundary, at least `spacing` m (default 5) "
-                       "from the others",
-             "either": "each draw takes perimeter or random, with probability 1/2 each"}
-    return [f"mounts: {r:9s} {rules[r]}" for r in MOUNT_RULES] + [
-        "a config's layout field draws n, m and the mounts at every reset, e.g. --set "
-        "'layout={n: [3, 8], m: [3, 10], mounts: random}'"]
+    rows = named_layouts(TABLE1_PRESETS)
+    width = max(len(name) for name, *_ in rows)
+    return [f"{name:{width}s}  {plural(n, 'camera')}, {plural(m, 'target')}, {mounts} mounts, "
+            f"{split}" + (" (a Table I preset)" if name in TABLE1_PRESETS else "")
+            for name, n, m, mounts, split in rows]
 
 
 def main(argv=None):
