@@ -314,7 +314,10 @@ def from_dict(d: Mapping[str, Any]) -> Config:
     known = {f.name for f in fields(Config)}
     unknown = sorted(set(d) - known)
     if unknown:
-        raise ConfigError(f"unknown config field(s) {unknown}; known fields: {sorted(known)}")
+        from amot_mj.text import noun_for
+
+        raise ConfigError(f"unknown config {noun_for(len(unknown), 'field')} {unknown}; known "
+                          f"fields: {sorted(known)}")
     d = dict(d)
     for key in ("pan_range_deg", "tilt_range_deg"):
         if key in d and isinstance(d[key], list):

@@ -176,6 +176,8 @@ def check_device(name: str, value, flag: str | None = None) -> str:
     if value != "cpu":
         count = cuda_device_count()
         if (int(value[5:]) if ":" in value else 0) >= count:
-            raise UsageError(f"{flag} {value}: this machine has {count} CUDA device(s); use "
+            from amot_mj.text import plural
+
+            raise UsageError(f"{flag} {value}: this machine has {plural(count, 'CUDA device')}; use "
                              f"{flag} cpu")
     return value

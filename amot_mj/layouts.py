@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from amot_mj.errors import ConfigError
-from amot_mj.text import plural
+from amot_mj.text import noun_for, plural
 
 __all__ = ["DEVELOPMENT_LAYOUTS", "HELD_OUT_LAYOUTS", "LAYOUT_NAME", "MOUNT_RULES",
            "TRAINING_LAYOUTS", "Layout", "LayoutSpec", "check_training_layout", "held_out", "held_out_layouts", "layout_config",
@@ -201,7 +201,8 @@ def layout_spec(value, arena_size: float) -> LayoutSpec | None:
                           "{n: [low, high], m: [low, high], mounts: perimeter|random, spacing}")
     unknown = sorted(set(value) - {"n", "m", "mounts", "spacing"})
     if unknown:
-        raise ConfigError(f"config field layout has unknown key(s) {unknown}; known: n, m, "
+        raise ConfigError(f"config field layout has unknown {noun_for(len(unknown), 'key')} "
+                          f"{unknown}; known: n, m, "
                           "mounts, spacing")
     n, m = _int_range(value, "n", 2, MAX_CAMERAS), _int_range(value, "m", 1, MAX_TARGETS)
     mounts = value.get("mounts", "perimeter")

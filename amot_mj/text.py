@@ -1,8 +1,9 @@
-"""Words for counts in messages: `plural` gives ``"1 episode"`` and ``"2 episodes"``."""
+"""Words for counts in messages: `plural` gives ``"1 episode"`` and ``"2 episodes"``, `noun_for`
+the word alone (``"unknown key ['a']"``, ``"unknown keys ['a', 'b']"``)."""
 
 from __future__ import annotations
 
-__all__ = ["plural"]
+__all__ = ["noun_for", "plural"]
 
 
 def plural_of(noun: str) -> str:
@@ -18,5 +19,19 @@ def plural_of(noun: str) -> str:
 def plural(n, noun: str, many: str | None = None, fmt: str = "") -> str:
     """``n`` (formatted with ``fmt``, e.g. ``","``) and ``noun`` in the number ``n`` takes:
     singular for exactly one, else ``many`` (default: `plural_of` ``noun``)."""
-    word = noun if n == 1 else (many if many is not None else plural_of(noun))
-    return f"{n:{fmt}} {word}"
+    return f"{n:{fmt}} {noun_for(n, noun, many)}"
+
+
+def noun_for(n, word: str, many: str | None = None) -> str:
+    """``word`` in the number ``n`` takes, without ``n``: singular for exactly one, else ``many``
+    (default: `plural_of` ``word``); for a count the message shows another way (a list).
+
+    Args:
+        n: The count.
+        word: The singular.
+        many: The plural; None: `plural_of` ``word``.
+
+    Returns:
+        The word.
+    """
+    return word if n == 1 else (many if many is not None else plural_of(word))

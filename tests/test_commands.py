@@ -101,7 +101,7 @@ def test_set_overrides_any_config_field_through_every_config_building_command(tm
 @pytest.mark.parametrize("args,says", [
     (["--set", "episode_steps"], "is not key=value"),
     (["--set", "=3"], "is not key=value"),
-    (["--set", "no_such_field=1"], "unknown config field(s) ['no_such_field']"),
+    (["--set", "no_such_field=1"], "unknown config field ['no_such_field']"),
     (["--set", "episode_steps=-5"], "episode_steps=-5 is out of range"),
     (["--set", "episode_steps=[1"], "not a YAML value"),
     (["--set", "beta=2024-13-45"], "a value cannot be read"),

@@ -113,7 +113,7 @@ def test_fixed_cameras_keep_their_initial_pose_all_episode():
         np.testing.assert_allclose(pose, start, atol=1e-3)
     with pytest.raises(amot_mj.errors.UsageError, match="needs no trained weights"):
         make_policy("fixed", env, path="somewhere")
-    with pytest.raises(amot_mj.errors.UsageError, match=r"takes no option\(s\) \['foo'\]"):
+    with pytest.raises(amot_mj.errors.UsageError, match=r"takes no option \['foo'\]"):
         make_policy("fixed", env, foo=1)
 
 

@@ -75,7 +75,10 @@ def main(argv=None) -> list[dict]:
     seed = seeds.split_seeds(a.split, a.seed, a.episodes).start  # fails before any work
     unknown = sorted(set(a.methods) - set(METHODS))
     if unknown:
-        raise UsageError(f"unknown method(s) {unknown}; available: {list(METHODS)}")
+        from amot_mj.text import noun_for
+
+        raise UsageError(f"unknown {noun_for(len(unknown), 'method')} {unknown}; available: "
+                         f"{list(METHODS)}")
     if a.path is not None:  # a MARL policy folder's description, before any env is built
         from amot_mj.policies.marl import check_policy_folder
 

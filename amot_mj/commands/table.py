@@ -68,7 +68,10 @@ def main(argv=None):
 
     unknown = sorted(set(a.methods) - set(METHODS))
     if unknown:
-        raise UsageError(f"unknown method(s) {unknown}; available: {list(METHODS)}")
+        from amot_mj.text import noun_for
+
+        raise UsageError(f"unknown {noun_for(len(unknown), 'method')} {unknown}; available: "
+                         f"{list(METHODS)}")
 
     results, missing = {}, {}
     jobs = [(p, m) for p in a.presets for m in a.methods]

@@ -13,6 +13,7 @@ from amot_mj.errors import FileFormatError, MissingFileError
 from amot_mj.io import load_weights, read_json
 from amot_mj.policies.base import Policy, stack_observations
 from amot_mj.policies.io import PolicyLoadError
+from amot_mj.text import plural
 
 SHAPE_FIELDS = ("n_cameras", "n_targets", "fovx_deg", "fovy_deg", "max_range", "range_metric",
                 "step_deg", "arena_size", "camera_height", "pan_range_deg", "tilt_range_deg",
@@ -132,8 +133,9 @@ def _generalist(env, algo: str, path, stem: Path, meta: dict) -> Policy:
         actor.load_state_dict(weights["actor"])
     except (KeyError, RuntimeError, TypeError, AttributeError) as err:
         raise PolicyLoadError(f"{stem}.pt does not fit its own policy.json (an entity actor of "
-                              f"hidden {pol['hidden']}, {pol['blocks']} block(s), {pol['heads']} "
-                              f"head(s): {str(err)[:200]}); the file is corrupt or mixed up - "
+                              f"hidden {pol['hidden']}, {plural(pol['blocks'], 'block')}, "
+                              f"{plural(pol['heads'], 'head')}: {str(err)[:200]}); the file is "
+                              "corrupt or mixed up - "
                               "retrain or restore it") from None
     source = learned(stem.with_suffix(".pt"), path)
     source["generalist"] = True  # one actor for any layout, not this layout's own

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from amot_mj.errors import UsageError
 from amot_mj.policies.names import DIAGNOSTICS
+from amot_mj.text import noun_for
 
 METHODS = ("fixed", "greedy", "scripted", "oracle", "hrl", "hrl_generalist", "mappo", "mappo_bc",
            "maddpg", *DIAGNOSTICS)
@@ -59,8 +60,8 @@ def make_policy(name: str, env, path=None, **kwargs):
     if path is not None:
         _check_lookup(path)
     if kwargs and name in METHODS and name not in ("fixed", "greedy", "oracle"):
-        raise UsageError(f"method {name!r} takes no option(s) {sorted(kwargs)}; its options: "
-                         "none")
+        raise UsageError(f"method {name!r} takes no {noun_for(len(kwargs), 'option')} "
+                         f"{sorted(kwargs)}; its options: none")
     if name not in METHODS:
         raise UsageError(f"unknown method {name!r}; available: {sorted(METHODS)}")
     threads.for_small_networks()  # one torch thread unless the user chose (amot_mj.threads)
@@ -100,7 +101,8 @@ def make_policy(name: str, env, path=None, **kwargs):
     params = inspect.signature(builders[name]).parameters
     unknown = sorted(set(kwargs) - {k for k in params if k != "env"})
     if unknown:
-        raise UsageError(f"method {name!r} takes no option(s) {unknown}; its options: "
+        raise UsageError(f"method {name!r} takes no {noun_for(len(unknown), 'option')} "
+                         f"{unknown}; its options: "
                          f"{[k for k in params if k != 'env'] or 'none'}")
     return builders[name](env, **kwargs)
 

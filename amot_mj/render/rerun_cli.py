@@ -35,7 +35,7 @@ def serve(paths, web_port: int = 9090, grpc_port: int = 9876, block: bool = True
            "--web-viewer-port", str(web_port), "--port", str(grpc_port),
            *[str(p) for p in paths]]
     proc = subprocess.Popen(cmd, start_new_session=True)  # its own group: stopped as one
-    print(f"serving {len(paths)} recording(s): open {viewer_url(web_port, grpc_port)} "
+    print(f"serving {plural(len(paths), 'recording')}: open {viewer_url(web_port, grpc_port)} "
           "(Ctrl-C stops)", flush=True)
     if not block:
         return proc

@@ -19,6 +19,7 @@ from amot_mj.sweep.trainer_args import (  # noqa: F401  (read from here too)
     describe,
     trainer_fields,
 )
+from amot_mj.text import noun_for
 
 METHODS = ("hrl", "hrl_bc", "mappo", "mappo_bc", "maddpg")  # *_bc: imitation, then RL
 BASE = {"hrl_bc": "hrl", "mappo_bc": "mappo"}  # a variant takes its base method's search choice
@@ -264,7 +265,8 @@ class SweepSpec:
                               f"{methods!r}")
         bad = sorted(map(str, set(methods) - set(METHODS)))
         if bad:
-            raise ConfigError(f"{where}: unknown method(s) {bad}; use {METHODS}")
+            raise ConfigError(f"{where}: unknown {noun_for(len(bad), 'method')} {bad}; use "
+                              f"{METHODS}")
         if not methods:
             raise ConfigError(f"{where}: methods is empty; name at least one of {METHODS}")
         _unique_list(f"{where}: seeds", spec["seeds"],

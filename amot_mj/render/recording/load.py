@@ -27,7 +27,7 @@ from amot_mj.render.recording.schema import (
     Recording,
     RecordingError,
 )
-from amot_mj.text import plural
+from amot_mj.text import noun_for, plural
 
 
 class _Reader:
@@ -64,7 +64,7 @@ class _Reader:
         if dtype.hasobject or dtype.kind != kind or len(shape) != ndim:
             f.close()
             raise self.fail(f"member {key!r} is {dtype} with shape {shape}; the format needs "
-                            f"{ndim} dimension(s) of kind {kind!r}")
+                            f"{plural(ndim, 'dimension')} of kind {kind!r}")
         return info, f, shape, fortran, dtype
 
     def read(self, key: str, shape_ok=None, limit: int | None = None) -> np.ndarray:
@@ -141,7 +141,8 @@ def load_recording(path: str | Path, max_bytes: int = MAX_BYTES) -> Recording:
             names = {n[:-4] for n in z.namelist() if n.endswith(".npy")}
             missing = [k for k in KEYS if k not in names]
             if missing:
-                raise RecordingError(f"recording {path} lacks key(s) {missing}; it was not "
+                raise RecordingError(f"recording {path} lacks {noun_for(len(missing), 'key')} "
+                                     f"{missing}; it was not "
                                      "written by amot_mj's recorder (format version 1) - record "
                                      "it again")
             return _load(path, _Reader(path, z, max_bytes))
