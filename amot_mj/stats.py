@@ -58,7 +58,10 @@ def aggregates(scores: dict[str, np.ndarray], reference: str | None = None,
     """
     import warnings
 
-    from rliable import library, metrics
+    from amot_mj.extras import import_extra
+
+    library = import_extra("rliable.library", "cluster", "the interval estimates (rliable)")
+    metrics = import_extra("rliable.metrics", "cluster", "the interval estimates (rliable)")
 
     warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
 
@@ -105,7 +108,11 @@ def performance_profile_figure(scores: dict[str, np.ndarray], names: dict, out, 
     import warnings
 
     import matplotlib.pyplot as plt
-    from rliable import library, plot_utils
+
+    from amot_mj.extras import import_extra
+
+    library = import_extra("rliable.library", "cluster", "the performance profile (rliable)")
+    plot_utils = import_extra("rliable.plot_utils", "cluster", "the performance profile (rliable)")
 
     warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
     lo = min(float(v.min()) for v in scores.values())

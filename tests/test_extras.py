@@ -115,3 +115,75 @@ def test_every_install_hint_in_the_package_goes_through_the_helper():
             code = line.split("#")[0]
             if "pip install" in code and ('"' in code or "'" in code) and "``" not in code:
                 raise AssertionError(f"{path.relative_to(ROOT)}:{i}: {line.strip()}")
+
+
+def _blocked(monkeypatch, *names: str) -> None:
+    """Make ``import name`` (and of its submodules already loaded) fail, as without the package."""
+    for name in names:
+        for loaded in [m for m in sys.modules if m == name or m.startswith(name + ".")]:
+            monkeypatch.setitem(sys.modules, loaded, None)
+        monkeypatch.setitem(sys.modules, name, None)
+
+
+def _stats_aggregates():
+    import numpy as np
+
+    from amot_mj import stats
+
+    stats.aggregates({"a": np.ones((2, 2))})
+
+
+def _stats_profile(tmp_path):
+    import numpy as np
+
+    from amot_mj import stats
+
+    stats.performance_profile_figure({"a": np.ones((2, 2))}, {"a": "A"}, tmp_path / "p.png", "t")
+
+
+def _fsspec_store():
+    """A URI that pyarrow does not open itself goes to fsspec."""
+    import types
+
+    from amot_mj.storage import store
+
+    def from_uri(uri):
+        raise ValueError(f"pyarrow opens no {uri}")
+
+    real = store._pafs
+    store._pafs = lambda: types.SimpleNamespace(FileSystem=types.SimpleNamespace(
+        from_uri=from_uri))
+    try:
+        store.RunStore("gs://bucket/runs")
+    finally:
+        store._pafs = real
+
+
+@pytest.mark.parametrize("blocked, extra, call", [
+    (("pyarrow",), "cluster", lambda tmp: __import__("amot_mj.storage.store").storage.store
+     .RunStore(tmp)),
+    (("fsspec",), "cluster", lambda tmp: _fsspec_store()),
+    (("rliable",), "cluster", lambda tmp: _stats_aggregates()),
+    (("rliable",), "cluster", _stats_profile),
+    (("tensorboard", "torch.utils.tensorboard"), "train",
+     lambda tmp: __import__("amot_mj.runtime.progress").runtime.progress.ProgressLog(tmp, 10)),
+    (("ray",), "cluster", lambda tmp: __import__("amot_mj.sweep.runner").sweep.runner
+     ._run_jobs(None, [], [], print)),
+    (("ray",), "cluster", lambda tmp: __import__("amot_mj.cluster.session").cluster.session
+     .slots()),
+    (("ray",), "cluster", lambda tmp: __import__("amot_mj.cluster.progress").cluster.progress
+     .make_board()),
+    (("ray",), "cluster", lambda tmp: __import__("amot_mj.cluster.tasks").cluster.tasks.get(None)),
+], ids=["pyarrow", "fsspec", "rliable-aggregates", "rliable-profile", "tensorboard",
+        "ray-runner", "ray-session", "ray-board", "ray-tasks"])
+def test_a_library_path_without_its_package_names_the_extra(monkeypatch, tmp_path, blocked,
+                                                            extra, call):
+    import importlib
+
+    for module in ("amot_mj.storage.store", "amot_mj.stats", "amot_mj.runtime.progress",
+                   "amot_mj.sweep.runner", "amot_mj.cluster"):
+        importlib.import_module(module)  # loaded first: the package is missing only for the call
+    _blocked(monkeypatch, *blocked)
+    with pytest.raises(extras.MissingExtraError, match=rf"amot_mj's {extra} extra") as err:
+        call(tmp_path)
+    assert "install it: pip install" in str(err.value)

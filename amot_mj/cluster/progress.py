@@ -29,7 +29,9 @@ class Board:
 
 def make_board():
     """The progress board, on the driver's node (it lives as long as the driver)."""
-    import ray
+    from amot_mj.extras import import_extra
+
+    ray = import_extra("ray", "cluster", "a sweep's progress board")
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
     here = ray.get_runtime_context().get_node_id()

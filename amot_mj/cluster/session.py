@@ -66,7 +66,9 @@ def ray_session(runs: Runs, address: str | None = None, max_parallel: int | None
     """Ray for a sweep: the running session if there is one, else a new local one (one CPU
     per training, ``max_parallel`` or this machine's cores) or the cluster at ``address``
     (defaults: `set_defaults`), shut down at the end."""
-    import ray
+    from amot_mj.extras import import_extra
+
+    ray = import_extra("ray", "cluster", "a sweep's Ray session")
 
     address = address if address is not None else _DEFAULTS["address"]
     max_parallel = max_parallel if max_parallel is not None else _DEFAULTS["max_parallel"]
@@ -98,7 +100,9 @@ def cluster_cpus(address: str | None = None, max_parallel: int | None = None) ->
     local = max_parallel or os.cpu_count() or 1
     if address in (None, "local"):
         return local
-    import ray
+    from amot_mj.extras import import_extra
+
+    ray = import_extra("ray", "cluster", "a sweep on a Ray cluster")
 
     try:
         ray.init(address=address, include_dashboard=False, log_to_driver=False,
@@ -113,6 +117,8 @@ def cluster_cpus(address: str | None = None, max_parallel: int | None = None) ->
 
 def slots() -> int:
     """The trainings the cluster runs at once (its CPUs)."""
-    import ray
+    from amot_mj.extras import import_extra
+
+    ray = import_extra("ray", "cluster", "a sweep's Ray session")
 
     return max(1, int(ray.cluster_resources().get("CPU", 1)))

@@ -307,7 +307,9 @@ def evaluate_task(item: dict, runs: Runs) -> dict:
 
 def get(ref):
     """``ray.get``, with a user error raised in a task raised again as itself (one line)."""
-    import ray
+    from amot_mj.extras import import_extra
+
+    ray = import_extra("ray", "cluster", "a sweep's Ray tasks")
 
     from amot_mj.errors import AmotError
 
@@ -328,7 +330,9 @@ def evaluate_all(items: list[dict], runs: Runs, log=print, what: str = "evaluati
     failure stops the rest and raises."""
     if not items:
         return []
-    import ray
+    from amot_mj.extras import import_extra
+
+    ray = import_extra("ray", "cluster", "a sweep's evaluations (Ray tasks)")
 
     with ray_session(runs):
         task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES)(evaluate_task)

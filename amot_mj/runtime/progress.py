@@ -96,9 +96,10 @@ class ProgressLog:
             self.csv.writerow(COLUMNS)
         self.tb = None
         if tensorboard:
-            from torch.utils.tensorboard import SummaryWriter
+            from amot_mj.extras import import_extra
 
-            self.tb = SummaryWriter(str(self.run_dir / "tb"))
+            tb = import_extra("torch.utils.tensorboard", "train", "TensorBoard logging")
+            self.tb = tb.SummaryWriter(str(self.run_dir / "tb"))
         self.bar = tqdm(total=total, initial=start, disable=not show, desc=self.run_dir.name,
                         unit="step", smoothing=0.05)
         self.window = window

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 from amot_mj.errors import FileFormatError, UsageError
+from amot_mj.extras import import_extra
 
 SKIP_FOR_EVALUATION = ("checkpoints", "tb")  # what an evaluation of a run never reads
 CHECKPOINTS = "checkpoints"
@@ -58,12 +59,17 @@ def canonical(location: str | Path, cwd: str | Path | None = None) -> str:
     return "file://" + os.path.normpath(str(path))
 
 
+def _pafs():
+    """``pyarrow.fs``; `amot_mj.extras.MissingExtraError` naming the cluster extra without it."""
+    return import_extra("pyarrow.fs", "cluster", "the run storage (--storage)")
+
+
 class RunStore:
     """A storage root (see the module text). ``local`` is its folder when it is on this
     machine's filesystem (``file://`` or a path), else None."""
 
     def __init__(self, location: str | Path):
-        import pyarrow.fs as pafs
+        pafs = _pafs()
 
         self.uri = canonical(location)
         self.local: Path | None = None
@@ -77,12 +83,10 @@ class RunStore:
         try:
             self.fs, self.root = pafs.FileSystem.from_uri(self.uri)
         except (ValueError, OSError) as arrow_err:  # pyarrow's ArrowInvalid is a ValueError
-            try:
-                import fsspec
-                from pyarrow.fs import FSSpecHandler, PyFileSystem
-
+            fsspec = import_extra("fsspec", "cluster", f"--storage {self.uri}")
+            try:  # an ImportError here: fsspec's own backend for the scheme (s3fs, gcsfs)
                 fs, self.root = fsspec.core.url_to_fs(self.uri)
-                self.fs = PyFileSystem(FSSpecHandler(fs))
+                self.fs = pafs.PyFileSystem(pafs.FSSpecHandler(fs))
             except (ImportError, ValueError, OSError) as err:
                 raise UsageError(f"--storage {self.uri}: no filesystem opens it (pyarrow: "
                                  f"{arrow_err}; fsspec: {err}); give a local folder, file://, "
@@ -133,13 +137,13 @@ class RunStore:
 
     def is_file(self, rel: str) -> bool:
         """``rel`` is a stored file."""
-        import pyarrow.fs as pafs
+        pafs = _pafs()
 
         return self._info(rel).type == pafs.FileType.File
 
     def is_dir(self, rel: str) -> bool:
         """``rel`` is a stored folder."""
-        import pyarrow.fs as pafs
+        pafs = _pafs()
 
         return self._info(rel).type == pafs.FileType.Directory
 
@@ -191,7 +195,7 @@ class RunStore:
 
     def files(self, rel: str = ".") -> list[str]:
         """Every file under ``rel`` (recursively), as paths relative to the storage root."""
-        import pyarrow.fs as pafs
+        pafs = _pafs()
 
         base = self.path(rel)
         sel = pafs.FileSelector(base, recursive=True, allow_not_found=True)

@@ -174,7 +174,9 @@ def _run_jobs(spec: SweepSpec, todo: list[Job], jobs: list[Job], log, runs=None,
     progress. A training's user error (`amot_mj.errors.AmotError`) is not retried: its log tail
     is shown and the sweep stops; one whose node (or worker process) died is retried by Ray and
     resumes."""
-    import ray
+    from amot_mj.extras import import_extra
+
+    ray = import_extra("ray", "cluster", "a sweep's Ray tasks")
 
     from amot_mj import cluster
 
