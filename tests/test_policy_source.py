@@ -63,3 +63,24 @@ def test_another_config_of_the_same_setup_names_the_policy_it_took(tmp_path, cap
     evaluate_main(["--preset", str(cfg), "--methods", "hrl", *SHORT])
     assert "hrl policy: the policy shipped for n4m5: policies/hrl/n4m5/coordinator.pt" \
         in capsys.readouterr().out
+
+
+def test_the_oracle_assignment_with_trained_executors_names_their_training_seed(tmp_path,
+                                                                                capsys):
+    out = tmp_path / "r.json"
+    evaluate_main(["--methods", "hrl", "hrl-oracle-assign", "--out", str(out), *SHORT])
+    results = {r["method"]: r["policy"] for r in json.loads(out.read_text())["results"]}
+    diag, hrl = results["hrl-oracle-assign"], results["hrl"]
+    assert diag["executors"] == hrl["executors"]  # the shipped hierarchy's own executors
+    assert diag["training_seed"] == hrl["training_seed"] == _shipped_seed("hrl/n4m5")
+    assert diag["sweep"] == "table1"
+    assert f"trained executors shipped in {diag['executors']}, training seed " \
+           f"{diag['training_seed']} (sweep table1)" in capsys.readouterr().out
+    mine = tmp_path / "my_executors"  # a folder given: the seed it records
+    shutil.copytree(assets_dir() / "policies" / diag["executors"].split("/", 1)[1], mine)
+    (mine / "config.json").write_text(json.dumps({"seed": 7}))
+    evaluate_main(["--methods", "hrl-oracle-assign", "--path", str(mine), "--out", str(out),
+                   *SHORT])
+    policy = json.loads(out.read_text())["results"][0]["policy"]
+    assert policy["kind"] == "path" and policy["training_seed"] == 7 and "sweep" not in policy
+    assert policy["text"].endswith(", training seed 7")

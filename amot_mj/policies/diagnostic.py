@@ -254,5 +254,37 @@ def make_diagnostic(name: str, env, path=None):
     policy.name = name
     what = "best-angled camera pairs" if name == "scripted-pair-assign" else "the Oracle's assignment"
     policy.source = (rule(f"a rule ({what}, the {SCRIPTED[name]} tracker)") if name in SCRIPTED
-                     else executors_only(folder, path, what))
+                     else _with_seed(executors_only(folder, path, what), folder, path, cfg.name))
     return policy
+
+
+def _with_seed(source: dict, folder: Path, given, preset: str) -> dict:
+    """``source`` of trained executors with the training seed they came from, as a learned
+    policy's source has it: shipped ones that a shipped hierarchy of ``preset`` runs, that
+    hierarchy's seed and sweep (``SHIPPED.json``); a folder given, the seed every ``k*/``
+    run's ``config.json`` records; None where neither says."""
+    import json
+
+    from amot_mj.policies.source import shipped_record
+
+    seed, sweep = None, None
+    if given is None:
+        hierarchy = assets_dir() / "policies" / "hrl" / preset
+        record = shipped_record(hierarchy) if (hierarchy / "config.json").is_file() else None
+        if record and Path(folder).resolve() == shipped_executors(preset).resolve():
+            seed, sweep = record["training_seed"], record["sweep"]
+    else:
+        found = set()
+        for f in [Path(folder) / "config.json", *sorted(Path(folder).glob("k*/config.json"))]:
+            try:
+                found.add(json.loads(f.read_text()).get("seed"))
+            except (OSError, ValueError, AttributeError):
+                continue
+        if len(found) == 1 and isinstance(next(iter(found)), int):
+            seed = next(iter(found))
+    out = {**source, "training_seed": seed}
+    if sweep is not None:
+        out["sweep"] = sweep
+    out["text"] = (f"{source['text']}, training seed {'unknown' if seed is None else seed}"
+                   + (f" (sweep {sweep})" if sweep is not None else ""))
+    return out
