@@ -124,3 +124,30 @@ def test_world_bench_times_one_world_against_single_worlds_and_envs(capsys):
     assert min(r["world_steps_per_s"], r["single_worlds_steps_per_s"],
                r["single_envs_steps_per_s"]) > 0
     assert "World(3 worlds)" in capsys.readouterr().out  # the table, without the settings
+
+
+def test_the_cases_bar_shows_at_a_terminal_only_and_not_with_no_progress(monkeypatch, capsys):
+    import io
+    import sys
+    import types
+
+    from amot_mj.bench.subjects import cases
+    from amot_mj.cli import parse
+    from amot_mj.commands.bench import Args
+
+    assert parse(Args, []).progress and not parse(Args, ["--no-progress"]).progress
+    on, off = types.SimpleNamespace(progress=True), types.SimpleNamespace(progress=False)
+    bar = cases(["n4m5", "n6m6"], off, "envs")
+    assert bar.disable and list(bar) == ["n4m5", "n6m6"]
+    assert cases(["n4m5"], on, "envs").disable  # stderr is no terminal under pytest
+    assert capsys.readouterr().err == ""
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    term = Terminal()
+    monkeypatch.setattr(sys, "stderr", term)
+    bar = cases(["n4m5", "n6m6"], on, "envs")
+    assert not bar.disable and list(bar) == ["n4m5", "n6m6"]
+    assert "bench envs" in term.getvalue()

@@ -17,6 +17,7 @@ from amot_mj.bench.subjects import (
     bench_vec_executor,
     bench_vec_multi,
     best_times,
+    cases,
     paired_ratio,
     paired_times,
     scripted_executor_arithmetic,
@@ -28,7 +29,7 @@ from amot_mj.envs import ExecutorEnv, MultiCameraEnv
 def bench_envs(a) -> dict:
     """Every environment (and the batched paths) on every preset against its floor."""
     results = {"MultiCameraEnv": {}, "ExecutorEnv(k=2)": {}, "CoordinatorEnv": {}}
-    for preset in a.presets:
+    for preset in cases(a.presets, a, "envs"):
         cfg = load_config(preset)
         if a.detector is not None:
             cfg = cfg.replace(detector=a.detector)
@@ -69,7 +70,7 @@ def bench_sensing(a) -> dict:
     variants[f"{a.sensing} detector=render"] = (base.replace(detector="render"),
                                                 max(a.steps // 50, 5))
     runs, steps = {}, {}
-    for name, (cfg, n) in variants.items():
+    for name, (cfg, n) in cases(variants.items(), a, "sensing"):
         env, run = bench_multi(cfg, n, a.repeats)
         frames = visited_frames(env, run, n)
         runs[name], steps[name] = run, n
@@ -115,7 +116,7 @@ def bench_threads(a) -> dict:
 
     out = {}
     with ThreadPoolExecutor(1) as pool:
-        for preset in a.presets:
+        for preset in cases(a.presets, a, "threads"):
             cfg = load_config(preset)
             for name, make in (("ExecutorEnv(k=2)", functools.partial(ExecutorEnv, cfg, 2)),
                                ("MultiCameraEnv", functools.partial(MultiCameraEnv, cfg))):

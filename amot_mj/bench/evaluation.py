@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from amot_mj.bench.subjects import cases
 from amot_mj.text import plural
 from amot_mj.threads import ENV
 
@@ -62,11 +63,11 @@ def bench_eval(a) -> dict:
     (see the module doc)."""
     runs: dict[str, dict[str, list[float]]] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for r in range(a.eval_rounds):
-            for label, (options, env_changes) in settings().items():
-                walls = _evaluate(options, env_changes, a, Path(tmp) / f"r{r}.json")
-                for method, wall in walls.items():
-                    runs.setdefault(method, {}).setdefault(label, []).append(wall)
+        rounds = [(r, label, how) for r in range(a.eval_rounds) for label, how in settings().items()]
+        for r, label, (options, env_changes) in cases(rounds, a, "eval"):
+            walls = _evaluate(options, env_changes, a, Path(tmp) / f"r{r}.json")
+            for method, wall in walls.items():
+                runs.setdefault(method, {}).setdefault(label, []).append(wall)
     out = {}
     for method, by_setting in runs.items():
         med = {label: float(np.median(v)) for label, v in by_setting.items()}

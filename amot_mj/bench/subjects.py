@@ -13,6 +13,26 @@ import numpy as np
 
 from amot_mj.envs import CoordinatorEnv, ExecutorEnv, MultiCameraEnv
 
+
+def cases(items, a, what: str):
+    """``items`` with a progress bar over them on stderr, one step per case measured: off with
+    ``--no-progress`` (``a.progress`` False) and where stderr is not a terminal (tqdm's
+    ``disable=None``), so a JSON on stdout or a log keeps no bar.
+
+    Args:
+        items: The cases, in order.
+        a: The bench's arguments; one without ``progress`` shows the bar.
+        what: The mode, in the bar's label (``bench envs``).
+
+    Returns:
+        An iterator over ``items``.
+    """
+    from tqdm.auto import tqdm
+
+    items = list(items)
+    return tqdm(items, desc=f"bench {what}", unit="case", leave=False,
+                disable=None if getattr(a, "progress", True) else True)
+
 COPIES = 8  # environment copies of the batched rows (the trainers' default)
 
 

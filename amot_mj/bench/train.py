@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 
+from amot_mj.bench.subjects import cases
 from amot_mj.config import load_config
 from amot_mj.text import plural
 
@@ -96,7 +97,7 @@ def bench_train(a) -> dict:
     keep = Path(a.curves) if a.curves else None
     with tempfile.TemporaryDirectory() as tmp:
         root = keep or Path(tmp)
-        for name, (train, per_step, kind) in trainers.items():
+        for name, (train, per_step, kind) in cases(trainers.items(), a, "train"):
             rows, curves = {}, {}
             for label, opts in configs.items():
                 tm = _Timers()

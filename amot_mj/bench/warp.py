@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from amot_mj.bench.subjects import bench_multi, best_times
+from amot_mj.bench.subjects import bench_multi, best_times, cases
 from amot_mj.config import load_config
 
 
@@ -14,7 +14,7 @@ def bench_batched(a) -> dict:
     from amot_mj.envs.warp import BatchedMultiCameraEnv
 
     out = {}
-    for preset in a.presets:
+    for preset in cases(a.presets, a, "batched"):
         cfg = load_config(preset, detector="none")
         env, run = bench_multi(cfg, a.steps, a.repeats)
         run(min(a.steps, 50))

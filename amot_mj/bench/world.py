@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from amot_mj.bench.subjects import paired_times
+from amot_mj.bench.subjects import cases, paired_times
 from amot_mj.config import load_config
 from amot_mj.encoding import encode_rp
 from amot_mj.envs import MultiCameraEnv
@@ -82,22 +82,21 @@ def bench_world(a) -> dict:
         interquartile ranges, and ``pairs``.
     """
     out = {}
-    for preset in a.presets:
+    for preset, E in cases([(p, E) for p in a.presets for E in a.world_sizes], a, "world"):
         cfg = load_config(preset, detector="none")
-        for E in a.world_sizes:
-            actions = np.random.default_rng(0).integers(0, 9, size=(64, E, cfg.n_cameras))
-            runs = [make(cfg, E, actions) for make in (_single_worlds, _single_envs, _one_world)]
-            steps = max(4, a.steps // E)
-            for run in runs:
-                run(steps)  # warm-up
-            singles, envs, world = paired_times(runs, steps, a.repeats)
-            q1, med, q3 = np.percentile(singles / world, [25, 50, 75])
-            q1e, mede, q3e = np.percentile(envs / world, [25, 50, 75])
-            out.setdefault(f"World({plural(E, 'world')})", {})[preset] = {
-                "world_steps_per_s": E / float(np.median(world)),
-                "single_worlds_steps_per_s": E / float(np.median(singles)),
-                "single_envs_steps_per_s": E / float(np.median(envs)),
-                "speedup": float(med), "speedup_iqr": [float(q1), float(q3)],
-                "speedup_over_envs": float(mede), "speedup_over_envs_iqr": [float(q1e), float(q3e)],
-                "pairs": a.repeats}
+        actions = np.random.default_rng(0).integers(0, 9, size=(64, E, cfg.n_cameras))
+        runs = [make(cfg, E, actions) for make in (_single_worlds, _single_envs, _one_world)]
+        steps = max(4, a.steps // E)
+        for run in runs:
+            run(steps)  # warm-up
+        singles, envs, world = paired_times(runs, steps, a.repeats)
+        q1, med, q3 = np.percentile(singles / world, [25, 50, 75])
+        q1e, mede, q3e = np.percentile(envs / world, [25, 50, 75])
+        out.setdefault(f"World({plural(E, 'world')})", {})[preset] = {
+            "world_steps_per_s": E / float(np.median(world)),
+            "single_worlds_steps_per_s": E / float(np.median(singles)),
+            "single_envs_steps_per_s": E / float(np.median(envs)),
+            "speedup": float(med), "speedup_iqr": [float(q1), float(q3)],
+            "speedup_over_envs": float(mede), "speedup_over_envs_iqr": [float(q1e), float(q3e)],
+            "pairs": a.repeats}
     return out

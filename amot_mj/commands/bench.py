@@ -66,6 +66,8 @@ class Args:
     eval_rounds: int = arg(3, "--eval's rounds (each setting once per round)")
     mappo_steps: int = arg(0, "with --batched: also time this many MAPPO training steps on the "
                            "warp backend at each --num-worlds, beside native MAPPO (8 copies)")
+    progress: bool = arg(True, "show a progress bar over the cases measured (presets, variants, "
+                         "trainers, --eval's rounds) on stderr, where it is a terminal")
 
 
 def check_args(a) -> None:
