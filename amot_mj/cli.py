@@ -9,6 +9,7 @@ import types
 import typing
 from dataclasses import MISSING, field
 
+from amot_mj.cli_help import Help as _Help
 from amot_mj.devices import check_device
 from amot_mj.errors import AmotError, UsageError
 from amot_mj.paths import check_out, check_writable  # noqa: F401 - the commands' checks
@@ -50,17 +51,6 @@ class _Parser(argparse.ArgumentParser):
                      "arguments\n")
 
 
-class _Help(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
-    """Each option's default once: added where its help does not already say it, and not for
-    options without one; the examples at the end as they are written."""
-
-    def _get_help_string(self, action):
-        text = action.help or ""
-        if "default" in text.lower() or action.default in (None, [], argparse.SUPPRESS):
-            return text
-        return super()._get_help_string(action)
-
-
 def parse(cls, argv=None, description: str | None = None):
     """Parse argv into the dataclass ``cls``; bool fields become --flag / --no-flag. The
     class's ``EXAMPLES`` (command lines), where it has them, end its ``--help``.
@@ -78,6 +68,20 @@ def parse(cls, argv=None, description: str | None = None):
     Raises:
         SystemExit: After ``--help`` (status 0), or for a bad argument (status 2, one line on
             stderr).
+    """
+    ns = build_parser(cls, description).parse_args(argv)
+    return cls(**vars(ns))
+
+
+def build_parser(cls, description: str | None = None) -> argparse.ArgumentParser:
+    """The parser `parse` reads ``cls``'s arguments with (its ``--help`` included), unused.
+
+    Args:
+        cls: A dataclass of arguments, its fields made by `arg`.
+        description: The text of ``--help`` above the arguments; None: the class's docstring.
+
+    Returns:
+        The `argparse.ArgumentParser`, one action per field.
     """
     examples = getattr(cls, "EXAMPLES", ())
     epilog = "examples:\n" + "\n".join(f"  {e}" for e in examples) if examples else None
@@ -102,8 +106,7 @@ def parse(cls, argv=None, description: str | None = None):
         if t is bool:
             action = p.add_argument(name, action=argparse.BooleanOptionalAction, default=default,
                                     **kw)
-            if "default" in text.lower():  # argparse appends the default; the help has it
-                action.help = text
+            action.help = kw["help"]  # no argparse "(default: ...)" of its own: `Help` adds it
             continue
         if origin in (list, tuple):
             kw.update(nargs="+", type=args[0])
@@ -119,8 +122,7 @@ def parse(cls, argv=None, description: str | None = None):
             p.add_argument(f.name, **kw)
         else:
             p.add_argument(name, dest=f.name, default=default, **kw)
-    ns = p.parse_args(argv)
-    return cls(**vars(ns))
+    return p
 
 
 def _finite(text: str) -> float:
