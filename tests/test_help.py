@@ -217,3 +217,13 @@ def test_a_full_disk_or_a_closed_pipe_ends_with_one_line():
     proc.stdout.close()  # the reader goes away before the output
     err = proc.stderr.read()
     assert proc.wait() == 2 and "closed the pipe" in err and "Traceback" not in err, err
+
+
+def test_evaluate_names_every_shipped_preset(capsys):
+    """evaluate --preset lists the occluder presets beside the Table I ones."""
+    from amot_mj.config import ALL_PRESETS
+
+    main(["evaluate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    block = text[text.index("--preset PRESET preset"):text.index("--layout LAYOUT a layout")]
+    assert all(p in block for p in ALL_PRESETS), block

@@ -20,8 +20,8 @@ class Args:
         "amot-mj evaluate --preset n6m6-occ --methods mappo --path runs/mappo_n6m6-occ",
         "amot-mj evaluate --layout n8m10 --methods greedy scripted --episodes 10",)
 
-    preset: str = arg("n4m5", "preset name (n4m5 n4m6 n4m7 n6m5 n6m6), layout name (n8m10) or a "
-                      "YAML config path")
+    preset: str = arg("n4m5", "preset name (n4m5 n4m6 n4m7 n6m5 n6m6, with occluders n4m5-occ "
+                      "n6m6-occ), layout name (amot-mj list layouts) or a YAML config path")
     layout: str | None = arg(None, "a layout instead of --preset: n<N>m<M> (N cameras on the "
                              "perimeter, M targets, every other field as the config's) or a "
                              "held-out "
