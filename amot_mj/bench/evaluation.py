@@ -23,8 +23,6 @@ from amot_mj.bench.subjects import cases
 from amot_mj.text import plural
 from amot_mj.threads import ENV
 
-EVAL_METHODS = ("fixed", "greedy", "scripted", "oracle", "hrl", "mappo", "mappo_bc", "maddpg")
-
 
 def cores() -> int:
     """The cores this process may run on (torch's default thread count)."""

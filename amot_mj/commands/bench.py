@@ -58,8 +58,7 @@ class Args:
     eval: bool = arg(False, "time the evaluation of --eval-methods under torch's own thread "
                      "count (one per core), the package's (amot_mj.threads) and one thread, "
                      "alternating fresh processes")
-    eval_methods: list[str] = arg(default_factory=lambda: ["fixed", "greedy", "scripted", "oracle",
-                                                           "hrl", "mappo", "mappo_bc", "maddpg"],
+    eval_methods: list[str] = arg(default_factory=lambda: list(METHODS),
                                   help="methods for --eval", choices=METHODS)
     eval_preset: str = arg("n4m5", "--eval's preset")
     eval_episodes: int = arg(3, "--eval's episodes per method")
