@@ -18,7 +18,7 @@ MAX_ENVS = 1024  # environment copies per training run
 
 
 def arg(default=MISSING, help: str = "", positional: bool = False, extend: bool = False,
-        choices: tuple | None = None, hidden: bool = False, **kw):
+        choices: tuple | None = None, hidden: bool = False, path: bool = False, **kw):
     """A dataclass field with a help line (``default_factory`` allowed through ``kw``).
 
     Args:
@@ -29,13 +29,15 @@ def arg(default=MISSING, help: str = "", positional: bool = False, extend: bool 
         extend: For a list field: the option may be given more than once, and the values add up.
         choices: The fixed values it takes (each element's, for a list); None: any.
         hidden: Leave the argument out of ``--help`` (a testing hook).
+        path: The value is a file or folder (or a ``file://`` URI): `parse` refuses one too long
+            for the file system (`amot_mj.paths.check_length`) before the command runs.
         **kw: Further keywords of `dataclasses.field`, such as ``default_factory``.
 
     Returns:
         The `dataclasses.Field`, its options in its metadata for `parse`.
     """
     meta = {"help": help, "positional": positional, "extend": extend, "choices": choices,
-            "hidden": hidden}
+            "hidden": hidden, "path": path}
     if default is MISSING:
         return field(metadata=meta, **kw)
     return field(default=default, metadata=meta, **kw)
@@ -78,6 +80,8 @@ def parse(cls, argv=None, description: str | None = None):
     Raises:
         SystemExit: After ``--help`` (status 0), or for a bad argument (status 2, one line on
             stderr).
+        PathError: A path argument (``arg(path=True)``) is too long for the file system
+            (`amot_mj.paths.check_path_fields`).
     """
     examples = getattr(cls, "EXAMPLES", ())
     epilog = "examples:\n" + "\n".join(f"  {e}" for e in examples) if examples else None
@@ -120,6 +124,9 @@ def parse(cls, argv=None, description: str | None = None):
         else:
             p.add_argument(name, dest=f.name, default=default, **kw)
     ns = p.parse_args(argv)
+    from amot_mj.paths import check_path_fields
+
+    check_path_fields(cls, ns)
     return cls(**vars(ns))
 
 
@@ -322,8 +329,9 @@ USER_OS_ERRORS = (FileNotFoundError, FileExistsError, IsADirectoryError, NotADir
 
 def run_main(main, argv=None) -> int:
     """Run a script's ``main``: a user error (an `amot_mj.errors.AmotError`, a missing or existing
-    file, a folder where a file is needed, a path that may not be written) prints one line
-    ``error: ...`` on stderr and returns 2; anything else is a bug and keeps its traceback.
+    file, a folder where a file is needed, a path that may not be written, is too long, lies on
+    a read-only file system or loops) prints one line ``error: ...`` on stderr, a long path cut
+    short, and returns 2; anything else is a bug and keeps its traceback.
 
     Args:
         main: The script's ``main``, called as ``main(argv)``.
@@ -342,9 +350,12 @@ def run_main(main, argv=None) -> int:
         rc = main(argv)
     except (AmotError, *USER_OS_ERRORS) as err:
         from amot_mj._gl import cwd_gone
+        from amot_mj.paths import os_error_line
 
         bare = isinstance(err, FileNotFoundError) and err.filename is None  # no path: the cwd?
-        print(f"error: {(bare and cwd_gone()) or one_line(err)}", file=sys.stderr)
+        path_error = not isinstance(err, AmotError) and err.filename is not None
+        line = (bare and cwd_gone()) or (path_error and os_error_line(err)) or one_line(err)
+        print(f"error: {line}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # stdout's reader went away (`| head`): one line, no traceback
         _silence_stdout()
@@ -354,6 +365,11 @@ def run_main(main, argv=None) -> int:
     except OSError as err:
         import errno
 
+        from amot_mj.paths import USER_PATH_ERRNOS, os_error_line
+
+        if err.errno in USER_PATH_ERRNOS:
+            print(f"error: {os_error_line(err)}", file=sys.stderr)
+            return 2
         if err.errno not in (errno.ENOSPC, errno.EDQUOT):
             raise
         _silence_stdout()

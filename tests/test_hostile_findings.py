@@ -244,3 +244,51 @@ def test_refusal_time_a_training_refuses_before_importing_torch(tmp_path, args, 
                          capture_output=True, text=True, timeout=300, env=env(), cwd=tmp_path)
     assert says in res.stderr and res.stdout.split()[-2:] == ["2", "False"], \
         res.stdout[-500:] + res.stderr[-1500:]
+
+
+LONG = "a" * 300
+
+
+@pytest.mark.parametrize("args, says", [
+    (["evaluate", "--methods", "greedy", "--out", f"{{tmp}}/{LONG}/x.json"], "--out"),
+    (["evaluate", "--methods", "greedy", "--rerun", f"{LONG}.rrd"], "--rerun"),
+    (["evaluate", "--methods", "mappo", "--episodes", "1", "--path", f"{{tmp}}/{LONG}"],
+     "--path"),
+    (["record", "--out", f"{{tmp}}/{LONG}.npz"], "--out"),
+    (["replay", f"{{tmp}}/{LONG}.npz"], "recording"),
+    (["train-marl", "--runs-dir", f"{{tmp}}/{LONG}"], "--runs-dir"),
+    (["sweep", SMOKE, "--no-train", "--no-report", "--results", f"{{tmp}}/{LONG}"],
+     "--results"),
+    (["sweep", SMOKE, "--no-train", "--no-report", "--storage", f"{{tmp}}/{LONG}"],
+     "--storage"),
+    (["evaluate", "--methods", "greedy", "--out", "b" * 100_000], "--out"),
+])
+def test_enametoolong_a_path_with_an_overlong_name_is_refused_in_one_line(tmp_path, args, says):
+    """A name over 255 bytes (or a path over 4096) is refused before it is used, naming the
+    argument and the limit, and without echoing the whole name."""
+    res = amot(*[a.replace("{tmp}", str(tmp_path)) for a in args], cwd=tmp_path)
+    one_line_refusal(res, says)
+    assert "Traceback" not in res.stderr and "more than the" in res.stderr
+    assert len(res.stderr) < 600, len(res.stderr)
+
+
+@pytest.mark.parametrize("name, says", [
+    ("ENAMETOOLONG", "shorter path"), ("EROFS", "Read-only"), ("ELOOP", "symbolic links"),
+    ("EACCES", "Permission denied"), ("ENOTDIR", "Not a directory"),
+])
+def test_enametoolong_run_main_turns_os_errors_on_a_path_into_one_short_line(capsys, name, says):
+    """The last resort: an OS error about a path that no check caught ends in one line naming
+    the path cut short, and exit status 2."""
+    import errno
+
+    from amot_mj.cli import run_main
+
+    code = getattr(errno, name)
+
+    def main(argv):
+        raise OSError(code, os.strerror(code), "/tmp/" + "a" * 100_000)
+
+    assert run_main(main, []) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1 and says in err, err[:500]
+    assert len(err) < 400, len(err)

@@ -49,7 +49,8 @@ class Args:
     train_episode_steps: int | None = arg(None, "--train's episode length (default: the "
                                           "preset's)")
     curves: str | None = arg(None, "with --train: keep the runs under this folder and draw "
-                             "their learning curves over each other in <folder>/curves.png")
+                             "their learning curves over each other in <folder>/curves.png",
+                             path=True)
     train_scale: float = arg(1.0, "--train's run lengths x this (1: about 10-30 s per run)")
     world: bool = arg(False, "time one World of --world-sizes worlds against as many single "
                       "worlds and single envs, each stepping, sensing and encoding")

@@ -38,12 +38,13 @@ class Args:
     seed: int | None = arg(None, "first seed (default: the start of the split's range)")
     episode_steps: int | None = arg(None, "override the episode length (control steps)")
     set: list[str] = set_arg()
-    path: str | None = arg(None, "run or policy folder for a trained method (default: shipped)")
-    out: str | None = arg(None, "write the results as JSON here")
+    path: str | None = arg(None, "run or policy folder for a trained method (default: shipped)",
+                           path=True)
+    out: str | None = arg(None, "write the results as JSON here", path=True)
     progress: bool = arg(True, "show progress bars")
     rerun: str | None = arg(None, "also write every episode as a Rerun .rrd into this folder, "
                             "<method>_<preset>_seed<seed>.rrd (the episodes are run once more "
-                            "with their seeds and recorded; needs the viz extra)")
+                            "with their seeds and recorded; needs the viz extra)", path=True)
     images: bool = arg(False, "with --rerun: also log every camera's view (JPEG) at every step")
     serve: bool = arg(False, "with --rerun: serve the .rrd files in Rerun's web viewer on "
                       "localhost")

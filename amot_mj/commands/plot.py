@@ -24,8 +24,8 @@ class Args:
         "amot-mj plot runs/executors_n4m5",)
 
     run: str = arg(help="a run folder (it holds progress.csv), or a folder of runs such as "
-                   "the executors' k1/ k2/ ...", positional=True)
-    out: str | None = arg(None, "output PNG (default: <run>/curves.png)")
+                   "the executors' k1/ k2/ ...", positional=True, path=True)
+    out: str | None = arg(None, "output PNG (default: <run>/curves.png)", path=True)
     smooth: int = arg(20, "rolling mean over this many training episodes")
 
 

@@ -18,13 +18,14 @@ class Args:
         "amot-mj record --method hrl --preset n4m5 --out recordings/hrl.npz",
         "amot-mj record --method greedy --preset n6m6 --seed 1000001",)
 
-    out: str = arg("recordings/rollout.npz", "output .npz path")
+    out: str = arg("recordings/rollout.npz", "output .npz path", path=True)
     method: str = arg("greedy", "a method of make_policy (amot-mj evaluate --help lists them)")
     preset: str = arg("n4m5", "preset name or YAML path")
     seed: int = arg(1_000_000, "episode seed")
     episode_steps: int | None = arg(None, "override the episode length")
     set: list[str] = set_arg()
-    path: str | None = arg(None, "run or policy folder for trained methods (default: shipped)")
+    path: str | None = arg(None, "run or policy folder for trained methods (default: shipped)",
+                           path=True)
     progress: bool = arg(True, "show a progress bar over the episode's steps")
 
 

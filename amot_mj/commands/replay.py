@@ -22,13 +22,15 @@ class Args:
         "amot-mj replay recordings/hrl.npz --check",
         "amot-mj replay recordings/hrl.npz --step 120 --camera 2 --out view.png")
 
-    recording: str = arg(help="the .npz recording")
+    recording: str = arg(help="the .npz recording", path=True)
     check: bool = arg(False, "recompute coverage and metrics at every step and compare")
     step: int | None = arg(None, "step to show or render (0 = after reset)")
     camera: str | None = arg(None, "camera to render (e.g. rig0/cam0, or overview)")
-    out: str | None = arg(None, "PNG path for the rendered view (needs --step and --camera)")
+    out: str | None = arg(None, "PNG path for the rendered view (needs --step and --camera)",
+                          path=True)
     every: int = arg(1, "print every N-th step in the summary table")
-    rerun: str | None = arg(None, "write the recording as a Rerun .rrd here (needs the viz extra)")
+    rerun: str | None = arg(None, "write the recording as a Rerun .rrd here (needs the viz extra)",
+                            path=True)
     images: bool = arg(False, "with --rerun: also log every camera's view (JPEG) at every step")
     serve: bool = arg(False, "with --rerun: serve the .rrd in Rerun's web viewer on localhost")
     web_port: int = arg(9090, "with --serve: the web viewer's port")

@@ -36,18 +36,19 @@ class Args:
         "amot-mj sweep sweeps/table1.yaml --address auto        # on a running Ray cluster",
         "amot-mj sweep sweeps/table1.yaml --storage s3://bucket/runs",)
 
-    sweep: str = arg(help="the sweep file (sweeps/*.yaml)")
+    sweep: str = arg(help="the sweep file (sweeps/*.yaml)", path=True)
     runs: str | None = arg(None, "where run folders live, a folder every node sees "
-                                 "(<runs>/<sweep name>/seed<s>/...; default runs)")
+                                 "(<runs>/<sweep name>/seed<s>/...; default runs)", path=True)
     storage: str | None = arg(None, "where run folders live for a cluster without a shared "
                                     "folder: a folder or a URI (file://, s3://, gs://); each "
-                                    "training works in node-local scratch and uploads there")
+                                    "training works in node-local scratch and uploads there",
+                            path=True)
     scratch: str | None = arg(None, "with --storage: each node's scratch folder (default: its "
-                                    "temporary folder, or $AMOT_MJ_SCRATCH)")
+                                    "temporary folder, or $AMOT_MJ_SCRATCH)", path=True)
     upload_every: float = arg(30.0, "with --storage: seconds between a training's uploads of "
                                     "its newest checkpoint")
     results: str | None = arg(None, "where tables, figure and evaluation JSON go "
-                                    "(default results/<sweep name>)")
+                                    "(default results/<sweep name>)", path=True)
     address: str | None = arg(None, "Ray cluster address (default: start Ray on this machine)")
     max_parallel: int | None = arg(None, "trainings at once on this machine (default: its cores)")
     train: bool = arg(True, "run the trainings (--no-train: only evaluate and report)")

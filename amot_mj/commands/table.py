@@ -38,7 +38,7 @@ class Args:
     methods: list[str] = arg(default_factory=lambda: list(ORDER), help="methods (columns)")
     episodes: int = arg(50, "evaluation episodes per cell")
     seed: int = arg(1_000_000, "first evaluation seed (disjoint from training seeds < 900,000)")
-    out: str = arg("results/table1", "output stem: writes <out>.md and <out>.json")
+    out: str = arg("results/table1", "output stem: writes <out>.md and <out>.json", path=True)
     progress: bool = arg(True, "show progress bars")
 
 

@@ -55,7 +55,7 @@ class ExecutorSettings:
     k: list[int] = arg(default_factory=lambda: [1, 2, 3], help="numbers of targets to train for")
     preset: str = arg("n4m5", "config preset or YAML (executors use its optics and ranges only)")
     run_name: str = arg("executors", "run folder name under --runs-dir")
-    runs_dir: str = arg("runs", "where run folders live")
+    runs_dir: str = arg("runs", "where run folders live", path=True)
     total_steps: int = arg(300_000, "environment steps per executor model")
     algo: str = arg("ppo", "the algorithm", choices=("ppo", "dqn"))
     n_envs: int = arg(8, "parallel environment copies")
@@ -146,9 +146,10 @@ class CoordinatorSettings:
 
     preset: str = arg("n4m5", "config preset or YAML path")
     set: list[str] = set_arg()
-    executors: str = arg("runs/executors", "folder of executor runs (k1/ k2/ ...) or shipped k*.pt")
+    executors: str = arg("runs/executors", "folder of executor runs (k1/ k2/ ...) or shipped k*.pt",
+                         path=True)
     run_name: str | None = arg(None, "run folder name (default: coordinator_<preset>)")
-    runs_dir: str = arg("runs", "where run folders live")
+    runs_dir: str = arg("runs", "where run folders live", path=True)
     total_steps: int = arg(40_000, "coordinator decisions (each = coordinator_period control steps)")
     n_envs: int = arg(4, "parallel environment copies")
     workers: int = arg(0, "processes that step the copies (0: all in this process; 2 on a "
@@ -253,7 +254,7 @@ class MARLSettings:
     preset: str = arg("n4m5", "config preset or YAML path")
     set: list[str] = set_arg()
     run_name: str | None = arg(None, "run folder name (default: <algo>_<preset>)")
-    runs_dir: str = arg("runs", "where run folders live")
+    runs_dir: str = arg("runs", "where run folders live", path=True)
     total_steps: int = arg(500_000, "environment control steps (all copies together)")
     n_envs: int = arg(8, "environment copies (in process)")
     hidden: int = arg(64, "hidden layer width")
