@@ -50,8 +50,10 @@ def _direct_url() -> dict:
     """The installed distribution's ``direct_url.json`` (PEP 610), or {}."""
     try:
         text = importlib.metadata.distribution(PACKAGE).read_text("direct_url.json")
+        # pip's record, not a user's file; the ground floor has no amot_mj.io: a deep one is
+        # caught as the RecursionError it raises
         return json.loads(text) if text else {}
-    except (importlib.metadata.PackageNotFoundError, ValueError, OSError):
+    except (importlib.metadata.PackageNotFoundError, ValueError, OSError, RecursionError):
         return {}
 
 

@@ -6,7 +6,9 @@
 * `load_weights(path, what, required)` reads torch tensors with ``weights_only=True``; every
   floating tensor must be float32 or float64 and finite.
 * `parse_json(text, where)` is the one JSON parser (YAML's is `amot_mj.yaml_text.parse_yaml`): at most `MAX_JSON_BYTES` and nested at most
-  `MAX_JSON_DEPTH` deep, checked before the parse (no RecursionError, no gigabyte string).
+  `MAX_JSON_DEPTH` deep, checked before the parse (no RecursionError, no gigabyte string). It
+  takes text or bytes (a lock record, a stored object); every JSON file or stored object the
+  package reads goes through it (`read_json`, `amot_mj.storage.RunStore.read_json`).
 """
 
 from __future__ import annotations
@@ -66,8 +68,8 @@ def parse_json(text: str, where: str = "JSON text", fix: str = "write it again")
     """``json.loads(text)`` within the budgets; FileFormatError naming ``where`` otherwise.
 
     Args:
-        text: The JSON text: at most `MAX_JSON_BYTES` characters, nested at most `MAX_JSON_DEPTH`
-            deep.
+        text: The JSON text, or its UTF-8 bytes: at most `MAX_JSON_BYTES` characters (bytes),
+            nested at most `MAX_JSON_DEPTH` deep.
         where: What the text is, named in every error (e.g. ``"run record /x/run.json"``).
         fix: What the user should do, appended to every error.
 
@@ -75,9 +77,17 @@ def parse_json(text: str, where: str = "JSON text", fix: str = "write it again")
         The parsed value (any JSON type).
 
     Raises:
-        FileFormatError: ``text`` is not a str, is too long or too deeply nested, or is not valid
-            JSON.
+        FileFormatError: ``text`` is neither a str nor bytes, is too long, is bytes that are not
+            UTF-8, is too deeply nested, or is not valid JSON.
     """
+    if isinstance(text, (bytes, bytearray, memoryview)):
+        if len(text) > MAX_JSON_BYTES:
+            raise FileFormatError(f"{where} holds {len(text)} bytes, more than the "
+                                  f"{MAX_JSON_BYTES} allowed; {fix}")
+        try:
+            text = bytes(text).decode("utf-8")
+        except UnicodeDecodeError as err:
+            raise FileFormatError(f"{where} is not UTF-8 text ({err}); {fix}") from None
     if not isinstance(text, str):
         raise FileFormatError(f"{where} must be JSON text, not {type(text).__name__}; {fix}")
     if len(text) > MAX_JSON_BYTES:

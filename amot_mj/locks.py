@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 
 from amot_mj.errors import AmotError
+from amot_mj.io import parse_json
 
 __all__ = ["LOCK_FILE", "RunLockedError", "describe_holder", "holder_record", "hold_run",
            "holds_run", "keep", "keep_locked", "lock_holder", "lock_scope", "pid_alive"]
@@ -82,12 +83,25 @@ def pid_alive(pid) -> bool:
 
 
 def _read(fd: int) -> dict | None:
+    return _record(fd)[0]
+
+
+def _record(fd: int) -> tuple[dict | None, str | None]:
+    """The holder record in the lock file open at ``fd`` (None: empty or unreadable), and why
+    it cannot be read (None: it was read, or the file is empty)."""
     try:
         data = os.pread(fd, 1 << 16, 0)
-        rec = json.loads(data) if data.strip() else None
-    except (OSError, ValueError):
-        return None
-    return rec if isinstance(rec, dict) else None
+    except OSError as err:
+        return None, f"its holder record cannot be read ({err.strerror or err})"
+    if not data.strip():
+        return None, None
+    try:  # the one checked parser: a corrupt record is refused, never a RecursionError
+        rec = parse_json(data, "its holder record", "")
+    except ValueError as err:
+        return None, str(err).rsplit(";", 1)[0]
+    if not isinstance(rec, dict):
+        return None, f"its holder record is a JSON {type(rec).__name__}, not an object"
+    return rec, None
 
 
 def _write(fd: int, rec: dict) -> None:
@@ -110,13 +124,13 @@ def lock_holder(run_dir: Path) -> dict | None:
 
 
 def _refusal(run_dir: Path, rec: dict | None) -> RunLockedError:
-    pid = (rec or {}).get("pid", "<pid>")
-    host = (rec or {}).get("host", "its host")
+    lock = Path(run_dir) / LOCK_FILE
+    stop = (f"kill {rec.get('pid', '<pid>')} on {rec.get('host', 'its host')}" if rec else
+            f"the process that `fuser {lock}` names")
     return RunLockedError(
-        f"run folder {run_dir} is in use: its lock {Path(run_dir) / LOCK_FILE} is held by "
-        f"{describe_holder(rec)}. Wait for that training to end, or stop it (kill {pid} on "
-        f"{host}), then continue the run with --resume; a lock whose holder died is taken over "
-        "by the next run")
+        f"run folder {run_dir} is in use: its lock {lock} is held by "
+        f"{describe_holder(rec)}. Wait for that training to end, or stop it ({stop}), then "
+        "continue the run with --resume; a lock whose holder died is taken over by the next run")
 
 
 def _same_file(fd: int, path: Path) -> bool:
@@ -152,7 +166,10 @@ def _take(run_dir: Path, key: Path, command: str | None, log) -> int:
             if locked and not _same_file(fd, path):
                 os.close(fd)  # its holder removed it as it ended: lock the file there now
                 continue
-            rec = _read(fd)
+            rec, unreadable = _record(fd)
+            if locked and unreadable:  # no process holds it: a dead holder's torn record
+                log(f"note: {run_dir}: taking over the lock {path}, which no process holds; "
+                    f"{unreadable}")
             if rec and (rec.get("host"), rec.get("pid")) != me:
                 here = rec.get("host") == me[0]
                 if not locked and (not here or pid_alive(rec.get("pid"))):

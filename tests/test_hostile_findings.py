@@ -292,3 +292,89 @@ def test_enametoolong_run_main_turns_os_errors_on_a_path_into_one_short_line(cap
     err = capsys.readouterr().err
     assert err.startswith("error: ") and err.count("\n") == 1 and says in err, err[:500]
     assert len(err) < 400, len(err)
+
+
+def test_json_depth_a_deep_config_json_beside_an_hrl_policy_is_no_traceback(tmp_path):
+    """The reproducer: a policy folder whose own record names no seed, under a folder whose
+    ``config.json`` is nested 100,000 deep. The record is read with the JSON limits: it names no
+    training seed, and the evaluation runs (it was a RecursionError traceback)."""
+    policy = tmp_path / "x"
+    shutil.copytree(ROOT / "assets" / "policies" / "hrl" / "n4m5", policy)
+    meta = json.loads((policy / "config.json").read_text())
+    meta.pop("seed", None)
+    meta["executors"] = str((ROOT / "assets" / "policies" / "hrl" / "n4m5" / meta["executors"])
+                            .resolve())
+    (policy / "config.json").write_text(json.dumps(meta))
+    (tmp_path / "config.json").write_text("[" * 100_000)
+    res = amot("evaluate", "--methods", "hrl", "--episodes", "1", "--no-progress", "--path",
+               policy, timeout=300, cwd=tmp_path)
+    assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr[-2000:]
+    assert "hrl n4m5: VDM2C" in res.stdout and str(policy) in res.stdout, res.stdout[-1000:]
+
+
+def test_json_depth_every_json_reader_applies_the_limits(tmp_path):
+    """A store object and a lock record nested 60,000 deep are refused by the checked parser
+    (a RecursionError before), and no module parses JSON around it."""
+    import re
+
+    from amot_mj.errors import FileFormatError
+    from amot_mj.storage import RunStore
+
+    store = RunStore(tmp_path / "store")
+    store.write_bytes("x/summary.json", b"[" * 60_000)
+    with pytest.raises(FileFormatError, match="nested 60000 deep"):
+        store.read_json("x/summary.json", "run summary")
+    bypass = [f"{p.relative_to(ROOT)}:{i}" for p in sorted((ROOT / "amot_mj").rglob("*.py"))
+              if p.name != "io.py" for i, line in enumerate(p.read_text().splitlines(), 1)
+              if re.search(r"json\.loads?\((?!json\.dumps)", line)
+              and p.name != "extras.py"]  # pip's direct_url.json, below amot_mj.io's floor
+    assert not bypass, bypass
+
+
+def test_json_depth_a_corrupt_lock_is_taken_over_when_free_and_named_when_held(tmp_path,
+                                                                               capfd):
+    """A ``.lock`` whose record is torn ('[' * 60000): free (no process holds its flock), the
+    next run takes it over and says so; held, a training is refused naming the file."""
+    import fcntl
+
+    from amot_mj.locks import hold_run, lock_holder
+
+    run = tmp_path / "runs" / "x"
+    run.mkdir(parents=True)
+    (run / ".lock").write_text("[" * 60_000)
+    with hold_run(run):
+        assert lock_holder(run)["pid"] == os.getpid()
+    err = capfd.readouterr().err
+    assert "taking over the lock" in err and "nested 60000 deep" in err, err
+    (run / ".lock").write_text("[" * 60_000)
+    fd = os.open(run / ".lock", os.O_RDWR)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        res = amot("train-marl", "--runs-dir", tmp_path / "runs", "--run-name", "x",
+                   "--total-steps", "64", "--n-envs", "1", "--no-progress", timeout=300,
+                   cwd=tmp_path)
+    finally:
+        os.close(fd)
+    one_line_refusal(res, f"its lock {run / '.lock'} is held by an unknown holder")
+    assert "Traceback" not in res.stderr and "fuser" in res.stderr
+
+
+def test_json_depth_a_corrupt_lease_is_taken_over_and_said(tmp_path):
+    """A storage's lease whose record is torn is no live holder's (a storage writes an object
+    whole): it is taken over with one line naming it, as a stale lease is."""
+    from amot_mj.storage import RunStore
+    from amot_mj.storage.lease import Lease
+
+    store, notes = RunStore(tmp_path / "store"), []
+    store.write_bytes("x/.lease.json", b"[" * 60_000)
+    lease = Lease(store, "x/.lease.json", "run folder x", log=notes.append)
+    lease.acquire()
+    assert store.read_json("x/.lease.json", "lease")["token"] == lease.token
+    assert len(notes) == 1 and "taking over the lease" in notes[0] and "60000 deep" in notes[0]
+    (tmp_path / "st").mkdir()
+    (tmp_path / "st" / ".driver-lease.json").write_text("[" * 60_000)  # a sweep driver's
+    res = amot("sweep", SMOKE, "--storage", tmp_path / "st", "--no-train", "--no-report",
+               "--results", tmp_path / "res", cwd=tmp_path)
+    assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr[-2000:]
+    assert "taking over the lease" in res.stderr and "60000 deep" in res.stderr, res.stderr
+

@@ -10,7 +10,6 @@ evaluation wall time (``wall_s`` of the evaluation's JSON: the episodes, not the
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -19,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from amot_mj.io import read_json
 from amot_mj.text import plural
 from amot_mj.threads import ENV
 
@@ -54,7 +54,8 @@ def _evaluate(options: list[str], env_changes: dict, a, out: Path) -> dict[str, 
     res = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
     if res.returncode:
         raise RuntimeError(f"evaluation failed ({' '.join(cmd)}):\n{res.stderr[-2000:]}")
-    return {r["method"]: float(r["wall_s"]) for r in json.loads(out.read_text())["results"]}
+    rows = read_json(out, "evaluation output", ("results",))["results"]
+    return {r["method"]: float(r["wall_s"]) for r in rows}
 
 
 def bench_eval(a) -> dict:

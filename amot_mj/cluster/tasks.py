@@ -40,13 +40,13 @@ def _last_steps(progress: Path, per_step: int) -> int:
 def _steps(run_dir: Path, per_step: int) -> int:
     """A training's newest steps: its progress log's last row, or its newest checkpoint where
     the log is not flushed yet."""
-    import json
+    from amot_mj.io import read_json
 
     steps = _last_steps(run_dir / "progress.csv", per_step)
     try:
-        steps = max(steps, int(json.loads((run_dir / "checkpoints" / "latest.json")
-                                          .read_text())["num_timesteps"]))
-    except (OSError, ValueError, KeyError, TypeError):
+        steps = max(steps, int(read_json(run_dir / "checkpoints" / "latest.json",
+                                         "checkpoint record")["num_timesteps"]))
+    except (ValueError, KeyError, TypeError):
         pass
     return steps
 
@@ -193,8 +193,7 @@ def train_task(job, runs: Runs, board=None, deps: tuple[str, ...] = (),
     uploads the folder while it trains (`amot_mj.storage.Mirror`; another attempt's claim stops
     the training) and removes the scratch folder at the end."""
     _usable_cwd()  # before anything imports
-    import json
-
+    from amot_mj.io import read_json
     from amot_mj.runtime.stop import clear_stop
     from amot_mj.storage import Mirror, Superseded, fetch
 
@@ -234,7 +233,7 @@ def train_task(job, runs: Runs, board=None, deps: tuple[str, ...] = (),
         with open(log, "a") as f:
             f.write(f"[sweep] attempt on node {_node()}: "
                     + (f"resuming from the stored checkpoint "
-                       f"{json.loads(latest.read_text()).get('num_timesteps')}\n"
+                       f"{read_json(latest, 'checkpoint record').get('num_timesteps')}\n"
                        if latest.is_file() else "resuming (no checkpoint stored yet)\n"
                        if resume else "new run\n"))
         # the planned folders are relative to the storage root: here, under the scratch folder
@@ -271,7 +270,7 @@ def train_task(job, runs: Runs, board=None, deps: tuple[str, ...] = (),
     summary = run_dir / "summary.json"
     out = {"rc": rc, "tail": _tail(log, offset), "node": _node(), "wall_s": None, "steps": None}
     if summary.is_file():
-        s = json.loads(summary.read_text())
+        s = read_json(summary, "run summary")
         out.update(wall_s=s.get("wall_s"), steps=s.get("num_timesteps"))
     if board is not None:
         board.drop.remote(key)

@@ -122,12 +122,11 @@ def main(argv=None) -> int:
 def _check_finished(spec: SweepSpec, results: Path) -> None:
     """The report evaluates finished trainings only: a partial run's best checkpoint is not the
     one its training would keep."""
-    import json
-
     from amot_mj.errors import UsageError
+    from amot_mj.io import read_json
     from amot_mj.sweep import read_choice
 
-    rows = json.loads((results / "manifest.json").read_text())["runs"]
+    rows = read_json(results / "manifest.json", "sweep manifest", ("runs",))["runs"]
     chosen = spec.search is not None and read_choice(spec, results) is not None
     # once the choice is on file, the search is its record: the trials need not be on hand
     left = [f"{r['key']} ({r['state']})" for r in rows if r["state"] != "done"

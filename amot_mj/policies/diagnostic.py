@@ -138,12 +138,13 @@ def shipped_executors(preset: str) -> Path:
         The executors folder its ``config.json`` names (relative ones resolved from the policy
         folder), or ``assets/policies/executors`` where no hierarchy is shipped for it.
     """
-    import json
+    from amot_mj.io import read_json
 
     folder = assets_dir() / "policies" / "hrl" / preset
     meta = folder / "config.json"
     if meta.is_file():
-        rel = json.loads(meta.read_text()).get("executors")
+        rel = read_json(meta, "hierarchy description", fix="restore the shipped policies (git "
+                        "checkout assets/policies)").get("executors")
         if isinstance(rel, str):
             return Path(rel) if Path(rel).is_absolute() else (folder / rel).resolve()
     return assets_dir() / "policies" / "executors"

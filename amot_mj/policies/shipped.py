@@ -48,9 +48,11 @@ def _defaults() -> dict:
 
 def _saved_config(folder: Path, method: str) -> dict | None:
     name, key = DESCRIPTION[method]
+    from amot_mj.io import read_json
+
     try:
-        saved = json.loads((folder / name).read_text()).get(key)
-    except (OSError, ValueError, AttributeError):
+        saved = read_json(folder / name, "policy description").get(key)
+    except ValueError:
         return None  # not a policy folder (or a broken one: loading it names the problem)
     return saved if isinstance(saved, dict) else None
 

@@ -4,11 +4,11 @@ rule with no learned policy."""
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
 from amot_mj.assets import assets_dir
+from amot_mj.io import read_json
 
 
 def rule(what: str = "a rule") -> dict:
@@ -34,7 +34,7 @@ def shipped_record(folder: Path) -> dict | None:
     ``SHIPPED.json``, or None where it is not recorded there."""
     try:
         rel = Path(folder).resolve().relative_to(_policies_root())
-        data = json.loads((_policies_root() / "SHIPPED.json").read_text())
+        data = read_json(_policies_root() / "SHIPPED.json", "shipped policies' record")
     except (ValueError, OSError):
         return None
     key = "/".join(rel.parts[:2])
@@ -49,8 +49,8 @@ def _saved_seed(folder: Path) -> int | None:
     """The training seed a run or policy folder records (``config.json``'s ``seed``)."""
     for f in (folder / "config.json", folder.parent / "config.json"):
         try:
-            seed = json.loads(f.read_text()).get("seed")
-        except (OSError, ValueError, AttributeError):
+            seed = read_json(f, "run record").get("seed")
+        except ValueError:  # missing, unreadable, not JSON, too large or deep: it names no seed
             continue
         if isinstance(seed, int):
             return seed

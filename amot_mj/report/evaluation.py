@@ -223,9 +223,11 @@ def portable_config(data: bytes, sweep: str) -> bytes:
             return "<runs>/" + v[found[-1].start() + 1:] if found else v
         return v
 
+    from amot_mj.io import parse_json
+
     try:
-        old = json.loads(data)
-    except (ValueError, UnicodeDecodeError):
+        old = parse_json(data, "evaluation file")
+    except ValueError:
         return data  # not JSON: copied as it is (the report reads only its own fields)
     new = fix(old)
     return data if new == old else (json.dumps(new, indent=2) + "\n").encode()

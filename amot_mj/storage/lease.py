@@ -22,6 +22,7 @@ import threading
 import time
 import uuid
 
+from amot_mj.io import MAX_JSON_BYTES, parse_json
 from amot_mj.locks import RunLockedError, describe_holder, holder_record, pid_alive
 
 __all__ = ["DRIVER_LEASE", "LEASE", "LEASE_TIMEOUT", "Lease"]
@@ -52,11 +53,22 @@ class Lease:
 
     def read(self) -> dict | None:
         """The stored lease (None: none, or unreadable)."""
+        return self._read()[0]
+
+    def _read(self) -> tuple[dict | None, str | None]:
+        """The stored lease (None: none, or unreadable) and why it cannot be read (None: it was
+        read, or there is none)."""
         try:
-            rec = json.loads(self.store.read_bytes(self.rel))
-        except (FileNotFoundError, ValueError):
-            return None
-        return rec if isinstance(rec, dict) else None
+            data = self.store.read_bytes(self.rel, MAX_JSON_BYTES)
+        except FileNotFoundError:
+            return None, None
+        try:  # the one checked parser: a corrupt lease is told, never a RecursionError
+            rec = parse_json(data, "its record", "")
+        except ValueError as err:
+            return None, str(err).rsplit(";", 1)[0]
+        if not isinstance(rec, dict):
+            return None, f"its record is a JSON {type(rec).__name__}, not an object"
+        return rec, None
 
     def _stale(self, rec: dict) -> str | None:
         """Why ``rec`` no longer holds (None: it is live)."""
@@ -87,8 +99,13 @@ class Lease:
         self.store.write_bytes(self.rel, json.dumps(self.record, sort_keys=True).encode())
 
     def acquire(self) -> None:
-        """Take the lease, or raise `RunLockedError` naming its live holder."""
-        rec = self.read()
+        """Take the lease, or raise `RunLockedError` naming its live holder. A lease whose record
+        cannot be read (a storage writes each object whole, so no live holder left it so) is
+        taken over, with one line that says so."""
+        rec, unreadable = self._read()
+        if unreadable:
+            self.log(f"note: {self.what}: taking over the lease {self.store.url(self.rel)}, "
+                     f"whose holder is unknown: {unreadable}")
         if rec and rec.get("token") != self.token:
             why = self._stale(rec)
             if why is None and not (self.group and rec.get("group") == self.group):

@@ -3,7 +3,6 @@ opens) and the POSIX paths inside it; `canonical` and `relative` for its locatio
 
 from __future__ import annotations
 
-import json
 import os
 import posixpath
 import time
@@ -143,24 +142,25 @@ class RunStore:
 
         return self._info(rel).type == pafs.FileType.Directory
 
-    def read_bytes(self, rel: str) -> bytes:
-        """The stored file ``rel``; FileNotFoundError naming it."""
+    def read_bytes(self, rel: str, limit: int | None = None) -> bytes:
+        """The stored file ``rel`` (with ``limit``: at most its first ``limit`` + 1 bytes, enough
+        to tell that it is longer); FileNotFoundError naming it."""
         try:
             with self.fs.open_input_stream(self.path(rel)) as f:
-                return f.read()
+                return f.read() if limit is None else f.read(limit + 1)
         except FileNotFoundError:
             raise FileNotFoundError(f"{self.url(rel)} does not exist") from None
 
     def read_json(self, rel: str, what: str = "file", required=(),
                   fix: str = "restore it or delete the run folder to train it again") -> dict:
         """A JSON object from ``rel`` with the keys ``required``; FileFormatError otherwise."""
+        from amot_mj.io import MAX_JSON_BYTES, parse_json
+
         try:
-            obj = json.loads(self.read_bytes(rel))
+            data = self.read_bytes(rel, MAX_JSON_BYTES)  # a longer one is refused unread
         except FileNotFoundError:
             raise FileFormatError(f"{what} {self.url(rel)} is missing; {fix}") from None
-        except (ValueError, RecursionError) as err:
-            raise FileFormatError(f"{what} {self.url(rel)} is not valid JSON ({err}); "
-                                  f"{fix}") from None
+        obj = parse_json(data, f"{what} {self.url(rel)}", fix)  # its size and depth checked
         if not isinstance(obj, dict) or not all(k in obj for k in required):
             raise FileFormatError(f"{what} {self.url(rel)} lacks {sorted(required)}; {fix}")
         return obj

@@ -8,6 +8,7 @@ import json
 import shutil
 from pathlib import Path
 
+from amot_mj.io import parse_json, read_json
 from amot_mj.storage.lease import LEASE, LEASE_TIMEOUT, Lease
 from amot_mj.storage.store import CHECKPOINTS, SKIP_FOR_EVALUATION, RunStore, relative
 
@@ -19,7 +20,7 @@ def localise_executors(run_dir: Path, executors: Path) -> None:
     f = Path(run_dir) / "config.json"
     if not f.is_file():
         return
-    meta = json.loads(f.read_text())
+    meta = read_json(f, "run record")
     if meta.get("kind") != "coordinator" or "executors" not in meta:
         return
     meta["executors"] = str(Path(executors).resolve())
@@ -34,8 +35,8 @@ def portable_config(local_file: Path, run_rel: str, executors_rel: str | None) -
     data = Path(local_file).read_bytes()
     if executors_rel is None:
         return data
-    meta = json.loads(data)
-    if meta.get("kind") != "coordinator" or "executors" not in meta:
+    meta = parse_json(data, f"run record {local_file}")
+    if not isinstance(meta, dict) or meta.get("kind") != "coordinator" or "executors" not in meta:
         return data
     meta["executors"] = relative(executors_rel, run_rel)
     return json.dumps(meta, indent=2, sort_keys=True).encode()

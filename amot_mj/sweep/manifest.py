@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-from amot_mj.io import atomic_write_json
+from amot_mj.io import atomic_write_json, read_json
 from amot_mj.sweep.choice import read_choice, read_ranking
 from amot_mj.sweep.jobs import executor_jobs, job_state, plan, summary_done
 from amot_mj.sweep.schema import SweepSpec
@@ -52,7 +51,7 @@ def manifest_rows(spec: SweepSpec, runs_dir, results_dir: str | Path) -> list[di
         jobs += [j for j in plan(spec, root, choice) if j.key not in {x.key for x in jobs}]
     for j in jobs:
         rel = f"{runs.rel(j.run_dir)}/summary.json"
-        summary = json.loads(store.read_bytes(rel)) if store.is_file(rel) else {}
+        summary = store.read_json(rel, "run summary") if store.is_file(rel) else {}
         state = job_state(j, runs)
         # on record: the search once it is scored (its ranking), the confirmations once chosen
         recorded = choice is not None or (ranking is not None and
@@ -71,7 +70,7 @@ def _on_record(results_dir: Path, rel: str, total_steps: int) -> tuple[dict, str
     ``<results>/progress/`` ('done' with the full budget), else ('new')."""
     f = results_dir / "progress" / rel.split("/", 1)[1]
     try:
-        summary = json.loads(f.read_text())
-    except (OSError, ValueError):
+        summary = read_json(f, "run summary")
+    except ValueError:  # missing or unreadable: the trial is not on record
         return {}, "new"
     return (summary, "done") if summary_done(summary, total_steps) else ({}, "new")

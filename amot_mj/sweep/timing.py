@@ -3,11 +3,10 @@ cores were (recorded task time divided by wall time x cores)."""
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
-from amot_mj.io import atomic_write_json
+from amot_mj.io import atomic_write_json, read_json
 from amot_mj.text import plural
 
 __all__ = ["PHASES", "phase_of", "phases_record", "timing_record", "write_timing"]
@@ -22,8 +21,8 @@ def _recorded_evaluation_s(results_dir: Path, since: float) -> tuple[float, int]
             if f.stat().st_mtime < since:
                 continue  # an earlier invocation's (a cached evaluation is not recomputed)
             try:
-                wall = json.loads(f.read_text()).get("wall_s")
-            except (OSError, ValueError):
+                wall = read_json(f, "evaluation file").get("wall_s")
+            except ValueError:
                 continue
             if isinstance(wall, (int, float)):
                 total, n = total + float(wall), n + 1
@@ -50,8 +49,8 @@ def _scoring_s(folder: Path, since: float | None) -> float:
                 since is not None and f.stat().st_mtime < since):
             continue
         try:
-            wall = json.loads(f.read_text()).get("wall_s")
-        except (OSError, ValueError, AttributeError):
+            wall = read_json(f, "trial score").get("wall_s")
+        except ValueError:
             continue
         if isinstance(wall, (int, float)):
             total += float(wall)
@@ -96,7 +95,7 @@ def timing_record(results_dir, wall: dict, cores: int, since: float,
     phase's time (`phases_record`, ``phases`` its wall seconds as `run_sweep` measured them)
     is under ``"phases"``."""
     res = Path(results_dir)
-    manifest = json.loads((res / "manifest.json").read_text()) if (
+    manifest = read_json(res / "manifest.json", "sweep manifest") if (
         res / "manifest.json").is_file() else {"runs": []}
     timed = [r for r in manifest.get("runs", []) if isinstance(r.get("wall_s"), (int, float))]
     runs = [r for r in timed if r.get("key") not in done_before]
