@@ -378,3 +378,25 @@ def test_json_depth_a_corrupt_lease_is_taken_over_and_said(tmp_path):
     assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr[-2000:]
     assert "taking over the lease" in res.stderr and "60000 deep" in res.stderr, res.stderr
 
+
+@pytest.mark.parametrize("args, says", [
+    ("eval_every: 7, eval_episodes: 3",
+     r"methods\.mappo\.args\.eval_every = 7 and validation\.every = 200 .* keep validation\.every"),
+    ("eval_episodes: 3",
+     r"methods\.mappo\.args\.eval_episodes = 3 and validation\.episodes = 1 .* keep "
+     r"validation\.episodes"),
+])
+def test_validation_override_a_methods_eval_args_beside_a_validation_block_are_refused(
+        tmp_path, args, says):
+    """With ``validation: {every: 200, episodes: 1}``, mappo's ``args: {eval_every: 7,
+    eval_episodes: 3}`` were accepted and the plan used 7 and 3: now refused, naming both."""
+    from amot_mj.errors import ConfigError
+    from amot_mj.sweep import load_sweep
+
+    old = "args: {n_envs: 2, hidden: 8, checkpoint_every: 200}\n"
+    text = Path(SMOKE).read_text()
+    assert text.count(old) == 1 and "validation: {every: 200, episodes: 1}" in text
+    f = tmp_path / "s.yaml"
+    f.write_text(text.replace(old, old.replace("200}", f"200, {args}}}")))
+    with pytest.raises(ConfigError, match=says):
+        load_sweep(f)

@@ -300,9 +300,27 @@ class SweepSpec:
                     pr.check_validation_episodes(
                         f"{where}: {'' if sec == 'executors' else 'methods.'}{sec}.args."
                         "eval_episodes", proto, d.args.get("eval_episodes"))
+        if val is not None:
+            _check_validation_args(where, ms, val, "validation" in spec)
         if "runs_dir" in spec:  # accepted once and never read: an error, not a silent no-op
             raise ConfigError(f"{where}: runs_dir is not read from a sweep file; where the run "
                               "folders live is the command line's --runs (or --storage): "
                               "remove runs_dir")
         return cls(spec["name"], spec["presets"], spec["seeds"], ms, ex, ev, val,
                    spec.get("search"), spec.get("runs_dir"), proto)
+
+
+def _check_validation_args(where: str, methods: dict, val: ValidationSpec, given: bool) -> None:
+    """The sweep sets every learned method's ``eval_every`` and ``eval_episodes`` itself from
+    its validation (``val``): a method's args that set them too would override it in some
+    trainings and not in others, so they are refused, naming both places."""
+    source = "validation" if given else "protocol 2's validation (no validation block given)"
+    for m, d in methods.items():
+        for arg, key in (("eval_every", "every"), ("eval_episodes", "episodes")):
+            if arg in d.args:
+                raise ConfigError(
+                    f"{where}: methods.{m}.args.{arg} = {d.args[arg]!r} and {source}.{key} = "
+                    f"{getattr(val, key)} both set {m}'s {arg}; the sweep sets --"
+                    f"{arg.replace('_', '-')} itself from its validation, the same for every "
+                    f"learned method: keep validation.{key} and remove {arg} from "
+                    f"methods.{m}.args")
