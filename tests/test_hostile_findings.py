@@ -244,3 +244,159 @@ def test_refusal_time_a_training_refuses_before_importing_torch(tmp_path, args, 
                          capture_output=True, text=True, timeout=300, env=env(), cwd=tmp_path)
     assert says in res.stderr and res.stdout.split()[-2:] == ["2", "False"], \
         res.stdout[-500:] + res.stderr[-1500:]
+
+
+LONG = "a" * 300
+
+
+@pytest.mark.parametrize("args, says", [
+    (["evaluate", "--methods", "greedy", "--out", f"{{tmp}}/{LONG}/x.json"], "--out"),
+    (["evaluate", "--methods", "greedy", "--rerun", f"{LONG}.rrd"], "--rerun"),
+    (["evaluate", "--methods", "mappo", "--episodes", "1", "--path", f"{{tmp}}/{LONG}"],
+     "--path"),
+    (["record", "--out", f"{{tmp}}/{LONG}.npz"], "--out"),
+    (["replay", f"{{tmp}}/{LONG}.npz"], "recording"),
+    (["train-marl", "--runs-dir", f"{{tmp}}/{LONG}"], "--runs-dir"),
+    (["sweep", SMOKE, "--no-train", "--no-report", "--results", f"{{tmp}}/{LONG}"],
+     "--results"),
+    (["sweep", SMOKE, "--no-train", "--no-report", "--storage", f"{{tmp}}/{LONG}"],
+     "--storage"),
+    (["evaluate", "--methods", "greedy", "--out", "b" * 100_000], "--out"),
+])
+def test_enametoolong_a_path_with_an_overlong_name_is_refused_in_one_line(tmp_path, args, says):
+    """A name over 255 bytes (or a path over 4096) is refused before it is used, naming the
+    argument and the limit, and without echoing the whole name."""
+    res = amot(*[a.replace("{tmp}", str(tmp_path)) for a in args], cwd=tmp_path)
+    one_line_refusal(res, says)
+    assert "Traceback" not in res.stderr and "more than the" in res.stderr
+    assert len(res.stderr) < 600, len(res.stderr)
+
+
+@pytest.mark.parametrize("name, says", [
+    ("ENAMETOOLONG", "shorter path"), ("EROFS", "Read-only"), ("ELOOP", "symbolic links"),
+    ("EACCES", "Permission denied"), ("ENOTDIR", "Not a directory"),
+])
+def test_enametoolong_run_main_turns_os_errors_on_a_path_into_one_short_line(capsys, name, says):
+    """The last resort: an OS error about a path that no check caught ends in one line naming
+    the path cut short, and exit status 2."""
+    import errno
+
+    from amot_mj.cli import run_main
+
+    code = getattr(errno, name)
+
+    def main(argv):
+        raise OSError(code, os.strerror(code), "/tmp/" + "a" * 100_000)
+
+    assert run_main(main, []) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1 and says in err, err[:500]
+    assert len(err) < 400, len(err)
+
+
+def test_json_depth_a_deep_config_json_beside_an_hrl_policy_is_no_traceback(tmp_path):
+    """The reproducer: a policy folder whose own record names no seed, under a folder whose
+    ``config.json`` is nested 100,000 deep. The record is read with the JSON limits: it names no
+    training seed, and the evaluation runs (it was a RecursionError traceback)."""
+    policy = tmp_path / "x"
+    shutil.copytree(ROOT / "assets" / "policies" / "hrl" / "n4m5", policy)
+    meta = json.loads((policy / "config.json").read_text())
+    meta.pop("seed", None)
+    meta["executors"] = str((ROOT / "assets" / "policies" / "hrl" / "n4m5" / meta["executors"])
+                            .resolve())
+    (policy / "config.json").write_text(json.dumps(meta))
+    (tmp_path / "config.json").write_text("[" * 100_000)
+    res = amot("evaluate", "--methods", "hrl", "--episodes", "1", "--no-progress", "--path",
+               policy, timeout=300, cwd=tmp_path)
+    assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr[-2000:]
+    assert "hrl n4m5: VDM2C" in res.stdout and str(policy) in res.stdout, res.stdout[-1000:]
+
+
+def test_json_depth_every_json_reader_applies_the_limits(tmp_path):
+    """A store object and a lock record nested 60,000 deep are refused by the checked parser
+    (a RecursionError before), and no module parses JSON around it."""
+    import re
+
+    from amot_mj.errors import FileFormatError
+    from amot_mj.storage import RunStore
+
+    store = RunStore(tmp_path / "store")
+    store.write_bytes("x/summary.json", b"[" * 60_000)
+    with pytest.raises(FileFormatError, match="nested 60000 deep"):
+        store.read_json("x/summary.json", "run summary")
+    bypass = [f"{p.relative_to(ROOT)}:{i}" for p in sorted((ROOT / "amot_mj").rglob("*.py"))
+              if p.name != "io.py" for i, line in enumerate(p.read_text().splitlines(), 1)
+              if re.search(r"json\.loads?\((?!json\.dumps)", line)
+              and p.name != "extras.py"]  # pip's direct_url.json, below amot_mj.io's floor
+    assert not bypass, bypass
+
+
+def test_json_depth_a_corrupt_lock_is_taken_over_when_free_and_named_when_held(tmp_path,
+                                                                               capfd):
+    """A ``.lock`` whose record is torn ('[' * 60000): free (no process holds its flock), the
+    next run takes it over and says so; held, a training is refused naming the file."""
+    import fcntl
+
+    from amot_mj.locks import hold_run, lock_holder
+
+    run = tmp_path / "runs" / "x"
+    run.mkdir(parents=True)
+    (run / ".lock").write_text("[" * 60_000)
+    with hold_run(run):
+        assert lock_holder(run)["pid"] == os.getpid()
+    err = capfd.readouterr().err
+    assert "taking over the lock" in err and "nested 60000 deep" in err, err
+    (run / ".lock").write_text("[" * 60_000)
+    fd = os.open(run / ".lock", os.O_RDWR)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        res = amot("train-marl", "--runs-dir", tmp_path / "runs", "--run-name", "x",
+                   "--total-steps", "64", "--n-envs", "1", "--no-progress", timeout=300,
+                   cwd=tmp_path)
+    finally:
+        os.close(fd)
+    one_line_refusal(res, f"its lock {run / '.lock'} is held by an unknown holder")
+    assert "Traceback" not in res.stderr and "fuser" in res.stderr
+
+
+def test_json_depth_a_corrupt_lease_is_taken_over_and_said(tmp_path):
+    """A storage's lease whose record is torn is no live holder's (a storage writes an object
+    whole): it is taken over with one line naming it, as a stale lease is."""
+    from amot_mj.storage import RunStore
+    from amot_mj.storage.lease import Lease
+
+    store, notes = RunStore(tmp_path / "store"), []
+    store.write_bytes("x/.lease.json", b"[" * 60_000)
+    lease = Lease(store, "x/.lease.json", "run folder x", log=notes.append)
+    lease.acquire()
+    assert store.read_json("x/.lease.json", "lease")["token"] == lease.token
+    assert len(notes) == 1 and "taking over the lease" in notes[0] and "60000 deep" in notes[0]
+    (tmp_path / "st").mkdir()
+    (tmp_path / "st" / ".driver-lease.json").write_text("[" * 60_000)  # a sweep driver's
+    res = amot("sweep", SMOKE, "--storage", tmp_path / "st", "--no-train", "--no-report",
+               "--results", tmp_path / "res", cwd=tmp_path)
+    assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr[-2000:]
+    assert "taking over the lease" in res.stderr and "60000 deep" in res.stderr, res.stderr
+
+
+@pytest.mark.parametrize("args, says", [
+    ("eval_every: 7, eval_episodes: 3",
+     r"methods\.mappo\.args\.eval_every = 7 and validation\.every = 200 .* keep validation\.every"),
+    ("eval_episodes: 3",
+     r"methods\.mappo\.args\.eval_episodes = 3 and validation\.episodes = 1 .* keep "
+     r"validation\.episodes"),
+])
+def test_validation_override_a_methods_eval_args_beside_a_validation_block_are_refused(
+        tmp_path, args, says):
+    """With ``validation: {every: 200, episodes: 1}``, mappo's ``args: {eval_every: 7,
+    eval_episodes: 3}`` were accepted and the plan used 7 and 3: now refused, naming both."""
+    from amot_mj.errors import ConfigError
+    from amot_mj.sweep import load_sweep
+
+    old = "args: {n_envs: 2, hidden: 8, checkpoint_every: 200}\n"
+    text = Path(SMOKE).read_text()
+    assert text.count(old) == 1 and "validation: {every: 200, episodes: 1}" in text
+    f = tmp_path / "s.yaml"
+    f.write_text(text.replace(old, old.replace("200}", f"200, {args}}}")))
+    with pytest.raises(ConfigError, match=says):
+        load_sweep(f)

@@ -36,18 +36,19 @@ class Args:
         "amot-mj sweep sweeps/table1.yaml --address auto        # on a running Ray cluster",
         "amot-mj sweep sweeps/table1.yaml --storage s3://bucket/runs",)
 
-    sweep: str = arg(help="the sweep file (sweeps/*.yaml)")
+    sweep: str = arg(help="the sweep file (sweeps/*.yaml)", path=True)
     runs: str | None = arg(None, "where run folders live, a folder every node sees "
-                                 "(<runs>/<sweep name>/seed<s>/...) (default: runs)")
+                                 "(<runs>/<sweep name>/seed<s>/...) (default: runs)", path=True)
     storage: str | None = arg(None, "where run folders live for a cluster without a shared "
                                     "folder: a folder or a URI (file://, s3://, gs://); each "
-                                    "training works in node-local scratch and uploads there")
+                                    "training works in node-local scratch and uploads there",
+                            path=True)
     scratch: str | None = arg(None, "with --storage: each node's scratch folder (default: its "
-                                    "temporary folder, or $AMOT_MJ_SCRATCH)")
+                                    "temporary folder, or $AMOT_MJ_SCRATCH)", path=True)
     upload_every: float = arg(30.0, "with --storage: seconds between a training's uploads of "
                                     "its newest checkpoint")
     results: str | None = arg(None, "where tables, figure and evaluation JSON go "
-                                    "(default: results/<sweep name>)")
+                                    "(default: results/<sweep name>)", path=True)
     address: str | None = arg(None, "Ray cluster address (default: start Ray on this machine)")
     max_parallel: int | None = arg(None, "trainings at once on this machine (default: its cores)")
     train: bool = arg(True, "run the trainings (--no-train: only evaluate and report)")
@@ -121,12 +122,11 @@ def main(argv=None) -> int:
 def _check_finished(spec: SweepSpec, results: Path) -> None:
     """The report evaluates finished trainings only: a partial run's best checkpoint is not the
     one its training would keep."""
-    import json
-
     from amot_mj.errors import UsageError
+    from amot_mj.io import read_json
     from amot_mj.sweep import read_choice
 
-    rows = json.loads((results / "manifest.json").read_text())["runs"]
+    rows = read_json(results / "manifest.json", "sweep manifest", ("runs",))["runs"]
     chosen = spec.search is not None and read_choice(spec, results) is not None
     # once the choice is on file, the search is its record: the trials need not be on hand
     left = [f"{r['key']} ({r['state']})" for r in rows if r["state"] != "done"

@@ -218,9 +218,11 @@ def portable_config(data: bytes, sweep: str) -> bytes:
     """
     import json
 
+    from amot_mj.io import parse_json
+
     try:
-        old = json.loads(data)
-    except (ValueError, UnicodeDecodeError, RecursionError):
+        old = parse_json(data, "evaluation file")
+    except ValueError:
         return data  # not JSON: copied as it is (the report reads only its own fields)
     new = portable_paths(old, sweep)
     return data if new == old else (json.dumps(new, indent=2) + "\n").encode()
