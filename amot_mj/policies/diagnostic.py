@@ -264,8 +264,7 @@ def _with_seed(source: dict, folder: Path, given, preset: str) -> dict:
     policy's source has it: shipped ones that a shipped hierarchy of ``preset`` runs, that
     hierarchy's seed and sweep (``SHIPPED.json``); a folder given, the seed every ``k*/``
     run's ``config.json`` records; None where neither says."""
-    import json
-
+    from amot_mj.io import read_json
     from amot_mj.policies.source import shipped_record
 
     seed, sweep = None, None
@@ -278,8 +277,8 @@ def _with_seed(source: dict, folder: Path, given, preset: str) -> dict:
         found = set()
         for f in [Path(folder) / "config.json", *sorted(Path(folder).glob("k*/config.json"))]:
             try:
-                found.add(json.loads(f.read_text()).get("seed"))
-            except (OSError, ValueError, AttributeError):
+                found.add(read_json(f, "run record").get("seed"))
+            except (ValueError, AttributeError):  # missing, unreadable, too large or deep
                 continue
         if len(found) == 1 and isinstance(next(iter(found)), int):
             seed = next(iter(found))
