@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from amot_mj.errors import FileFormatError
+from amot_mj.text import noun_for
 
 MAX_JSON_BYTES = 64 * 2 ** 20  # a JSON file amot_mj reads (the largest written is ~100 kB)
 MAX_JSON_DEPTH = 64  # nesting of arrays and objects (amot_mj writes at most 6)
@@ -212,7 +213,7 @@ def read_json(path: str | Path, what: str = "file", required: Iterable[str] = ()
                               f"{fix}")
     missing = [k for k in required if k not in obj]
     if missing:
-        raise FileFormatError(f"{what} {path} lacks key(s) {missing}; {fix}")
+        raise FileFormatError(f"{what} {path} lacks {noun_for(len(missing), 'key')} {missing}; {fix}")
     return obj
 
 
@@ -250,7 +251,7 @@ def load_weights(path: str | Path, what: str = "weights", required: Iterable[str
     check_tensors(obj, f"{what} {path}", fix)
     missing = [k for k in required if k not in obj]
     if missing:
-        raise FileFormatError(f"{what} {path} lacks key(s) {missing}; {fix}")
+        raise FileFormatError(f"{what} {path} lacks {noun_for(len(missing), 'key')} {missing}; {fix}")
     return obj
 
 

@@ -199,7 +199,7 @@ def test_malformed_hierarchy_config(tmp_path):
     with pytest.raises(PolicyLoadError, match="config.json.*not valid JSON"):
         make_policy("hrl", env, path=tmp_path)
     (tmp_path / "config.json").write_text(json.dumps({"executors": "x"}))
-    with pytest.raises(PolicyLoadError, match=r"config.json lacks key\(s\) \['config'\]"):
+    with pytest.raises(PolicyLoadError, match=r"config.json lacks keys? \['config'\]"):
         make_policy("hrl", env, path=tmp_path)
     (tmp_path / "config.json").write_text(json.dumps({**meta, "config": {"n_cameras": "four"}}))
     with pytest.raises(PolicyLoadError):
@@ -215,13 +215,13 @@ def test_malformed_marl_policy_files(tmp_path):
     meta = json.loads((src / "policy.json").read_text())
     (tmp_path / "policy.json").write_text(json.dumps({k: v for k, v in meta.items()
                                                       if k != "hidden"}))
-    with pytest.raises(PolicyLoadError, match=r"policy.json lacks key\(s\) \['hidden'\]"):
+    with pytest.raises(PolicyLoadError, match=r"policy.json lacks keys? \['hidden'\]"):
         make_policy("mappo", env, path=tmp_path)
     (tmp_path / "policy.json").write_text(json.dumps(meta))
     import torch
 
     torch.save({"critic": {}}, tmp_path / "policy.pt")
-    with pytest.raises(PolicyLoadError, match=r"policy.pt lacks key\(s\) \['actor'\]"):
+    with pytest.raises(PolicyLoadError, match=r"policy.pt lacks keys? \['actor'\]"):
         make_policy("mappo", env, path=tmp_path)
 
 
@@ -236,7 +236,7 @@ def test_resume_with_broken_run_files(tmp_path):
     with pytest.raises(FileFormatError, match="latest.json.*not valid JSON"):
         prepare_run(run, meta, resume=True)
     (run / "checkpoints" / "latest.json").write_text('{"wall_s": 1.0}')
-    with pytest.raises(FileFormatError, match=r"latest.json lacks key\(s\) \['num_timesteps'\]"):
+    with pytest.raises(FileFormatError, match=r"latest.json lacks keys? \['num_timesteps'\]"):
         prepare_run(run, meta, resume=True)
     (run / "config.json").write_text("nope")
     with pytest.raises(FileFormatError, match="config.json.*not valid JSON"):
@@ -248,7 +248,7 @@ def test_broken_best_metrics(tmp_path):
 
     (tmp_path / "best").mkdir()
     (tmp_path / "best" / "metrics.json").write_text('{"vdm2c": 0.5}')
-    with pytest.raises(FileFormatError, match=r"metrics.json lacks key\(s\) \['score'\]"):
+    with pytest.raises(FileFormatError, match=r"metrics.json lacks keys? \['score'\]"):
         RunCallback(tmp_path, 10, 5, 5, lambda m: {"score": 0.0})
 
 
@@ -264,7 +264,7 @@ def test_marl_checkpoint_missing_a_key(tmp_path):
     state = torch.load(ckpt, weights_only=True)
     del state["optimizer"]
     torch.save(state, ckpt)
-    with pytest.raises(FileFormatError, match=r"latest.pt lacks key\(s\) \['optimizer'\]"):
+    with pytest.raises(FileFormatError, match=r"latest.pt lacks keys? \['optimizer'\]"):
         train_mappo(cfg, tmp_path / "r", hp, resume=True, progress=False)
     state["optimizer"] = {"bogus": 1}
     torch.save(state, ckpt)

@@ -7,8 +7,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 HEDGE = re.compile(r"\w\(s\)")
-# Modules whose remaining hedges are cleaned where they are maintained; this set only shrinks.
-PENDING = {"amot_mj/io.py"}
 
 
 def _hedges() -> dict[str, list[int]]:
@@ -26,12 +24,8 @@ def _hedges() -> dict[str, list[int]]:
 
 
 def test_no_message_hedges_a_plural():
-    hits = {k: v for k, v in _hedges().items() if k not in PENDING}
+    hits = _hedges()
     assert not hits, f"noun(s) in an f-string (use amot_mj.text.plural or noun_for): {hits}"
-
-
-def test_the_pending_modules_still_hedge():
-    assert set(_hedges()) >= PENDING, "a pending module is clean: take it out of PENDING"
 
 
 def test_the_words_follow_the_count():

@@ -77,7 +77,7 @@ def test_corrupt_truncated_and_missing_keys(rec_file, tmp_path):
         arrays = {k: z[k] for k in KEYS if k != "mocap_pos"}
     missing = tmp_path / "missing.npz"
     np.savez(missing, **arrays)
-    with pytest.raises(RecordingError, match=r"lacks key\(s\) \['mocap_pos'\]"):
+    with pytest.raises(RecordingError, match=r"lacks keys? \['mocap_pos'\]"):
         load_recording(missing)
     pickled = tmp_path / "pickled.npz"
     np.savez(pickled, **{**arrays, "mocap_pos": np.array([{"a": 1}], dtype=object)})
