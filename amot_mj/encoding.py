@@ -27,6 +27,7 @@ import numbers
 import numpy as np
 
 from amot_mj.config import Config
+from amot_mj.errors import UsageError, wrong_type
 
 N_ACTIONS = 9
 STAY = 4
@@ -191,19 +192,20 @@ def check_action(action, where: str = "action") -> int:
         The action as a Python int.
 
     Raises:
-        TypeError: ``action`` is not an integer (a bool counts as none).
-        ValueError: ``action`` lies outside 0..8.
+        ArgumentTypeError: ``action`` is not an integer (a bool counts as none); a UsageError
+            and a TypeError.
+        UsageError: ``action`` lies outside 0..8 (a ValueError).
     """
     if type(action) is int and 0 <= action < N_ACTIONS:  # fast path
         return action
     if isinstance(action, np.ndarray) and action.ndim == 0:
         action = action[()]
     if isinstance(action, (bool, np.bool_)) or not isinstance(action, numbers.Integral):
-        raise TypeError(f"{where} must be an integer in 0..{N_ACTIONS - 1}, got {action!r} "
-                        f"of type {type(action).__name__}")
+        raise wrong_type("step", where, action, f"an integer in 0..{N_ACTIONS - 1} (the action "
+                         f"space Discrete({N_ACTIONS}))")
     a = int(action)
     if not 0 <= a < N_ACTIONS:
-        raise ValueError(f"{where}={a} is outside 0..{N_ACTIONS - 1} "
+        raise UsageError(f"{where}={a} is outside 0..{N_ACTIONS - 1} "
                          "(a = 3 * (pan + 1) + (tilt + 1), pan/tilt in {-1, 0, 1})")
     return a
 
@@ -222,16 +224,21 @@ def check_action_array(actions, n: int, where: str = "actions") -> np.ndarray:
         (n,) int64 array of the actions (``actions`` itself where it already is one).
 
     Raises:
-        ValueError: Another shape, or an action outside 0..8.
-        TypeError: A dtype that is not an integer one.
+        UsageError: Another shape, or an action outside 0..8 (a ValueError).
+        ArgumentTypeError: A dtype that is not an integer one (a UsageError and a TypeError).
     """
     a = np.asarray(actions)
     if a.shape != (n,):
-        raise ValueError(f"{where} must have shape ({n},), one action per camera, got {a.shape}")
+        if a.dtype.kind in "OUSV":  # None, a dict, a string: not numbers at all
+            raise wrong_type("step", where, actions, f"an array of shape ({n},) of integers in "
+                             f"0..{N_ACTIONS - 1} (the action space MultiDiscrete([9] * {n}))")
+        raise UsageError(f"{where} must have shape ({n},), one action per camera, got "
+                         f"{a.shape} ({type(actions).__name__})")
     if a.dtype.kind not in "iu":
-        raise TypeError(f"{where} must be integers in 0..{N_ACTIONS - 1}, got dtype {a.dtype}")
+        raise wrong_type("step", where, actions, f"integers in 0..{N_ACTIONS - 1}, not dtype "
+                         f"{a.dtype}")
     if n and (a.min() < 0 or a.max() >= N_ACTIONS):
         bad = a[(a < 0) | (a >= N_ACTIONS)]
-        raise ValueError(f"{where} hold {bad.tolist()}, outside 0..{N_ACTIONS - 1} "
+        raise UsageError(f"{where} hold {bad.tolist()}, outside 0..{N_ACTIONS - 1} "
                          "(a = 3 * (pan + 1) + (tilt + 1), pan/tilt in {-1, 0, 1})")
     return a.astype(np.int64, copy=False)

@@ -244,3 +244,84 @@ def test_refusal_time_a_training_refuses_before_importing_torch(tmp_path, args, 
                          capture_output=True, text=True, timeout=300, env=env(), cwd=tmp_path)
     assert says in res.stderr and res.stdout.split()[-2:] == ["2", "False"], \
         res.stdout[-500:] + res.stderr[-1500:]
+
+
+@pytest.mark.parametrize("call, names", [
+    ("CoordinatorEnv('n4m5', executor=5)", ["executor", "int", "ExecutorPolicy"]),
+    ("CoordinatorEnv('n4m5', executor=object())", ["executor", "object", ".act() and .reset()"]),
+    ("CoordinatorEnv('n4m5', features=5)", ["features", "int", "'state' or 'entity'"]),
+    ("ExecutorEnv('n4m5', k='x')", ["k", "str", "1..16"]),
+    ("ExecutorEnv('n4m5', k=2.0)", ["k", "float", "1..16"]),
+    ("MultiCameraEnv('n4m5', render_mode=3)", ["render_mode", "int", "'rgb_array'"]),
+])
+def test_11_a_wrong_typed_env_argument_names_its_type(call, names):
+    """An env constructor given the wrong type names the argument, the type given and the type
+    taken (a UsageError, and a TypeError as Python's own would be)."""
+    from amot_mj.envs import CoordinatorEnv, ExecutorEnv, MultiCameraEnv  # noqa: F401 - the call
+    from amot_mj.errors import UsageError
+
+    with pytest.raises(UsageError) as err:
+        eval(call)  # noqa: S307 - the calls above
+    assert isinstance(err.value, TypeError)
+    for word in names:
+        assert word in str(err.value), (word, str(err.value))
+
+
+def test_11_an_unknown_env_keyword_is_pythons_own_type_error():
+    """The env constructors take no ``**kwargs``: an unknown keyword is Python's TypeError
+    naming it, which says all there is to say."""
+    from amot_mj.envs import CoordinatorEnv, ExecutorEnv, MultiCameraEnv
+
+    for cls in (ExecutorEnv, CoordinatorEnv, MultiCameraEnv):
+        with pytest.raises(TypeError, match="bogus"):
+            cls("n4m5", bogus=1)
+
+
+def _envs():
+    from amot_mj.envs import CoordinatorEnv, ExecutorEnv, MultiCameraEnv
+
+    return {"ExecutorEnv": ExecutorEnv("n4m5"), "CoordinatorEnv": CoordinatorEnv("n4m5"),
+            "MultiCameraEnv": MultiCameraEnv("n4m5")}
+
+
+@pytest.mark.parametrize("seed, says", [("x", "got str 'x'"), (1.5, "got float"),
+                                        (True, "got bool"), ([1], "got list"),
+                                        (-1, "negative")])
+def test_12_a_wrong_seed_to_reset_is_a_usage_error(seed, says):
+    """``reset(seed=...)`` of every env (Gymnasium's two and the PettingZoo one) names the
+    seed, the type given and "int or None", instead of Gymnasium's own error."""
+    import numpy as np
+
+    from amot_mj.errors import UsageError
+
+    for name, e in _envs().items():
+        with pytest.raises(UsageError, match="seed") as err:
+            e.reset(seed=seed)
+        assert says in str(err.value) and name in str(err.value), str(err.value)
+        if seed != -1:
+            assert "int or None" in str(err.value)
+        e.reset(seed=np.int64(3))  # NumPy's integers are seeds too
+
+
+@pytest.mark.parametrize("action", [None, "4", {"a": 1}, object()])
+def test_12_a_wrong_typed_action_to_step_is_a_usage_error(action):
+    """``step`` of every env given something that is no action at all names the action, the
+    type given and the action space, and moves nothing."""
+    from amot_mj.errors import UsageError
+
+    spaces = {"ExecutorEnv": "Discrete(9)", "CoordinatorEnv": "MultiBinary(20)",
+              "MultiCameraEnv": "Discrete(9)"}
+    for name, e in _envs().items():
+        e.reset(seed=0)
+        given, bad = action, action
+        if name == "MultiCameraEnv" and isinstance(action, dict):  # a dict whose action is None
+            given, bad = {"cam0": None, "cam1": 4, "cam2": 4, "cam3": 4}, None
+        t = e.sim.t
+        with pytest.raises(UsageError, match="action") as err:
+            e.step(given)
+        assert isinstance(err.value, TypeError)
+        msg = str(err.value)
+        assert f"got {type(bad).__name__}" in msg and spaces[name] in msg, msg
+        assert e.sim.t == t
+    with pytest.raises(UsageError, match=r"MultiDiscrete\(\[9\] \* 4\)"):
+        e.step_array(None)

@@ -10,8 +10,8 @@ import numpy as np
 from amot_mj.encoding import entity_features
 from amot_mj.sim.core import Geometry
 
-__all__ = ["EpisodeTally", "SimEnvMixin", "entity_observation", "pair_presence", "readonly",
-           "refuse_layouts", "step_info"]
+__all__ = ["EpisodeTally", "SimEnvMixin", "check_render_mode", "check_seed",
+           "entity_observation", "pair_presence", "readonly", "refuse_layouts", "step_info"]
 
 
 def readonly(a: np.ndarray) -> np.ndarray:
@@ -32,6 +32,46 @@ def refuse_layouts(cfg, env: str, layouts: bool = True) -> None:
         raise ConfigError(f"{env} does not model events; set camera_failure_rate, "
                           "target_leave_rate and target_enter_rate to 0 (MultiCameraEnv models "
                           "them)")
+
+
+def check_seed(seed, where: str) -> int | None:
+    """A reset's ``seed`` as a Python int (NumPy's integers too) or None.
+
+    Args:
+        seed: The seed given to ``reset``.
+        where: The call, named in errors (``"ExecutorEnv.reset"``).
+
+    Returns:
+        ``seed`` as an int, or None.
+
+    Raises:
+        ArgumentTypeError: ``seed`` is not an int or None (a bool counts as none).
+        UsageError: ``seed`` is negative.
+    """
+    if seed is None or (type(seed) is int and seed >= 0):  # the common case: one type test
+        return seed
+    import numbers
+
+    from amot_mj.errors import UsageError, wrong_type
+
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
+        raise wrong_type(where, "seed", seed, "int or None (a non-negative integer)")
+    if seed < 0:
+        raise UsageError(f"{where}: seed={int(seed)} is negative; give an int >= 0 or None")
+    return int(seed)
+
+
+def check_render_mode(render_mode, env: str) -> str | None:
+    """An environment's ``render_mode``: None or ``"rgb_array"``; UsageError otherwise (naming
+    the type given where it is not a str)."""
+    if render_mode is None or render_mode == "rgb_array":
+        return render_mode
+    from amot_mj.errors import UsageError, wrong_type
+
+    if not isinstance(render_mode, str):
+        raise wrong_type(f"{env}(render_mode=...)", "render_mode", render_mode,
+                         "None or 'rgb_array'")
+    raise UsageError(f"{env}: render_mode={render_mode!r:.80} is not None or 'rgb_array'")
 
 
 def pair_presence(sim) -> np.ndarray:
@@ -140,11 +180,11 @@ def env_config(cfg, env: str):
     import os
 
     from amot_mj.config import Config, load_config
-    from amot_mj.errors import UsageError
+    from amot_mj.errors import wrong_type
 
     if isinstance(cfg, Config):
         return cfg
     if isinstance(cfg, (str, os.PathLike)):
         return load_config(cfg)
-    raise UsageError(f"{env}(cfg=...): cfg must be an amot_mj.Config, a preset name or a YAML "
-                     f"path (str or os.PathLike), got {type(cfg).__name__} {cfg!r:.40}")
+    raise wrong_type(f"{env}(cfg=...)", "cfg", cfg, "an amot_mj.Config, a preset name or a "
+                     "YAML path (str or os.PathLike)")

@@ -16,12 +16,13 @@ from amot_mj.encoding import (
 )
 from amot_mj.envs.common import (
     SimEnvMixin,
+    check_seed,
     entity_observation,
     env_config,
     pair_presence,
     step_info,
 )
-from amot_mj.errors import ConfigError
+from amot_mj.errors import ConfigError, UsageError, wrong_type
 from amot_mj.geometry import target_scores
 from amot_mj.layouts import sample_layout
 from amot_mj.sim.simulation import Simulation
@@ -82,7 +83,8 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
             features; needed for a layout distribution or events).
 
     Raises:
-        TypeError: ``executor`` lacks a callable ``act`` or ``reset``.
+        ArgumentTypeError: ``executor`` lacks a callable ``act`` or ``reset``, or ``features``
+            is not a str (a UsageError and a TypeError).
         ConfigError: Unknown ``features``, or a layout distribution or events with
             ``features="state"``.
     """
@@ -91,6 +93,9 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
 
     def __init__(self, cfg: Config | str = "n4m5", executor=None, features: str = "state"):
         self.cfg = env_config(cfg, "CoordinatorEnv")
+        if not isinstance(features, str):
+            raise wrong_type("CoordinatorEnv(features=...)", "features", features,
+                             "a str, 'state' or 'entity'")
         if features not in ("state", "entity"):
             raise ConfigError(f"CoordinatorEnv: features={features!r:.40} is not 'state' or "
                               "'entity'")
@@ -101,10 +106,11 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
         self.features = features
         if executor is None:
             executor = ScriptedExecutor(self.cfg)
-        for attr in ("act", "reset"):
-            if not callable(getattr(executor, attr, None)):
-                raise TypeError(f"executor {executor!r} lacks a callable .{attr}(); it must implement "
-                                "amot_mj.policies.ExecutorPolicy")
+        lacks = [attr for attr in ("act", "reset") if not callable(getattr(executor, attr, None))]
+        if lacks:
+            raise wrong_type("CoordinatorEnv(executor=...)", "executor", executor,
+                             "None or an amot_mj.policies.ExecutorPolicy (callable .act() and "
+                             f".reset(); this one lacks {' and '.join(f'.{a}()' for a in lacks)})")
         self.executor = executor
         self._executor_where = f"the actions of executor {type(executor).__name__}.act()"
         self.sim = Simulation(self.cfg)
@@ -142,7 +148,11 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
 
         Returns:
             ``(obs, info)``: the (3 n m,) float32 global state, and ``info`` with ``t`` = 0.
+
+        Raises:
+            UsageError: ``seed`` is not a non-negative int or None.
         """
+        seed = check_seed(seed, "CoordinatorEnv.reset")
         super().reset(seed=seed)
         if self.cfg.layout is not None:  # drawn first, from the reset's own generator
             self.layout = sample_layout(self.cfg.layout, self.np_random, self.cfg.arena_size)
@@ -154,18 +164,25 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
 
     def assignment_from_action(self, action) -> np.ndarray:
         """The (n, m) bool assignment of an action of shape (n m,) or (n, m) with entries 0 / 1;
-        ValueError for a wrong shape or values, TypeError for a non-binary dtype."""
+        UsageError (a ValueError) for a wrong shape or values, `amot_mj.errors.ArgumentTypeError`
+        (a UsageError and a TypeError) for a non-binary dtype or no array at all."""
         a = np.asarray(action)
         n, m = self.sim.n, self.sim.m
         if a.shape not in ((n * m,), (n, m)):
-            raise ValueError(f"assignment must have shape ({n * m},) or ({n}, {m}), got {a.shape}")
+            space = f"the action space MultiBinary({n * m})"
+            if a.dtype.kind in "OUSV":  # None, a dict, a string: not numbers at all
+                raise wrong_type("CoordinatorEnv.step", "action", action,
+                                 f"an array of 0/1 of shape ({n * m},) or ({n}, {m}) ({space})")
+            raise UsageError(f"assignment must have shape ({n * m},) or ({n}, {m}) ({space}), "
+                             f"got {a.shape} ({type(action).__name__})")
         if a.dtype.kind not in "biu":
             if a.dtype.kind == "f" and np.all(np.isfinite(a)) and np.all((a == 0) | (a == 1)):
                 pass
             else:
-                raise TypeError(f"assignment must be binary integers (0/1), got dtype {a.dtype}")
+                raise wrong_type("CoordinatorEnv.step", "action", action, "binary integers "
+                                 f"(0/1) of MultiBinary({n * m}), not dtype {a.dtype}")
         if np.any((a != 0) & (a != 1)):
-            raise ValueError("assignment entries must be 0 or 1")
+            raise UsageError("assignment entries must be 0 or 1")
         g = a.reshape(n, m).astype(bool)
         return g if self.features == "state" else g & self.seen()  # absent pairs: ignored
 
@@ -182,8 +199,8 @@ class CoordinatorEnv(SimEnvMixin, gym.Env):
             ``info`` are described in the class docstring.
 
         Raises:
-            ValueError: The assignment has a wrong shape or values.
-            TypeError: The assignment is not binary.
+            UsageError: The assignment has a wrong shape or values (a ValueError), or is not
+                binary (an `amot_mj.errors.ArgumentTypeError`, also a TypeError).
             RuntimeError: The episode is over (or was never reset).
         """
         assignment = self.begin_decision(action)

@@ -9,8 +9,15 @@ from gymnasium import spaces
 from amot_mj import geometry
 from amot_mj.config import Config
 from amot_mj.encoding import N_ACTIONS, check_action, encode_rp, rp_bounds
-from amot_mj.envs.common import SimEnvMixin, env_config, refuse_layouts, step_info
-from amot_mj.errors import UsageError
+from amot_mj.envs.common import (
+    SimEnvMixin,
+    check_render_mode,
+    check_seed,
+    env_config,
+    refuse_layouts,
+    step_info,
+)
+from amot_mj.errors import UsageError, wrong_type
 from amot_mj.layouts import perimeter_point
 from amot_mj.sim.core import observe_state
 from amot_mj.sim.simulation import Simulation
@@ -100,8 +107,9 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
         render_mode: None or ``"rgb_array"``.
 
     Raises:
-        ValueError: ``k`` is not an integer in 1..16, or ``render_mode`` is not None or
-            ``"rgb_array"``.
+        UsageError: ``k`` is not an integer in 1..16, or ``render_mode`` is not None or
+            ``"rgb_array"`` (an `amot_mj.errors.ArgumentTypeError`, also a TypeError, where
+            the type is wrong).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -109,13 +117,13 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
     def __init__(self, cfg: Config | str = "n4m5", k: int = 1, render_mode: str | None = None):
         self.cfg = env_config(cfg, "ExecutorEnv")
         refuse_layouts(self.cfg, "ExecutorEnv")
-        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= k <= 16:
-            raise UsageError(f"ExecutorEnv(k=...): k={k!r:.80} must be an integer number of "
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
+            raise wrong_type("ExecutorEnv(k=...)", "k", k, "an int, the number of targets in "
+                             "1..16")
+        if not 1 <= k <= 16:
+            raise UsageError(f"ExecutorEnv(k=...): k={int(k)} must be an integer number of "
                              "targets in 1..16")
-        if render_mode not in (None, "rgb_array"):
-            raise UsageError(f"ExecutorEnv: render_mode={render_mode!r:.80} is not None or "
-                             "'rgb_array'")
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(render_mode, "ExecutorEnv")
         self.k = int(k)
         self.sim = Simulation(self.cfg, mounts=[self.cfg.mounts[0]], n_targets=self.k)
         low, high = rp_bounds(self.cfg)
@@ -164,8 +172,11 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
         Returns:
             ``(obs, info)``: the (3k,) float32 observation, and ``info`` with ``n_covered``, the
             number of targets the camera covers.
+
+        Raises:
+            UsageError: ``seed`` is not a non-negative int or None.
         """
-        super().reset(seed=seed)
+        super().reset(seed=check_seed(seed, "ExecutorEnv.reset"))
         self.sim.set_mount(0, self._sample_mount())
         mode, xy = self.cfg.executor_targets, None
         if mode == "coverable" or (mode == "mixed" and self.np_random.random() < 0.5):
@@ -183,6 +194,11 @@ class ExecutorEnv(SimEnvMixin, gym.Env):
         Returns:
             Gymnasium's ``(obs, reward, terminated, truncated, info)``, with the reward terms of
             `executor_reward` in ``info``.
+
+        Raises:
+            UsageError: ``action`` is not an integer in 0..8 (an
+                `amot_mj.errors.ArgumentTypeError`, also a TypeError, for a wrong type).
+            RuntimeError: The episode is over (or was never reset).
         """
         moved = self.sim.step(np.array([self.begin_step(action)]))
         g = self.sim.observe()

@@ -21,12 +21,15 @@ from amot_mj.encoding import (
 )
 from amot_mj.envs.common import (
     SimEnvMixin,
+    check_render_mode,
+    check_seed,
     entity_observation,
     env_config,
     pair_presence,
     readonly,
     step_info,
 )
+from amot_mj.errors import UsageError, wrong_type
 from amot_mj.layouts import sample_layout
 from amot_mj.sim.simulation import Simulation
 
@@ -92,19 +95,15 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
             `amot_mj.render`).
 
     Raises:
-        ValueError: ``render_mode`` is neither None nor ``"rgb_array"``.
+        UsageError: ``cfg`` is not a config, preset or path, or ``render_mode`` is neither None
+            nor ``"rgb_array"``.
     """
 
     metadata = {"name": "amot_mj_multi_camera_v0", "render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, cfg: Config | str = "n4m5", render_mode: str | None = None):
         self.cfg = env_config(cfg, "MultiCameraEnv")
-        if render_mode not in (None, "rgb_array"):
-            from amot_mj.errors import UsageError
-
-            raise UsageError(f"MultiCameraEnv: render_mode={render_mode!r:.80} is not None or "
-                             "'rgb_array'")
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(render_mode, "MultiCameraEnv")
         self.sim = Simulation(self.cfg)
         self.possible_agents = [f"cam{i}" for i in range(self.sim.n)]
         self._camera = {a: i for i, a in enumerate(self.possible_agents)}  # agent -> camera i
@@ -167,7 +166,11 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
 
         Returns:
             ``(observations, infos)``: one entry per agent of ``agents``.
+
+        Raises:
+            UsageError: ``seed`` is not a non-negative int or None.
         """
+        seed = check_seed(seed, "MultiCameraEnv.reset")
         if seed is not None or self._np_random is None:
             self._np_random, _ = seeding.np_random(seed)
         if self.cfg.layout is not None:  # drawn first, from the reset's own generator
@@ -225,11 +228,13 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
     def actions_array(self, actions: dict) -> np.ndarray:
         """Validate a dict of actions (one per live agent) into an (n,) int array."""
         if not isinstance(actions, dict):
-            raise TypeError(f"actions must be a dict agent -> int, got {type(actions).__name__}")
+            raise wrong_type("MultiCameraEnv.step", "actions", actions, "a dict agent -> int in "
+                             f"0..{N_ACTIONS - 1} (every agent's action space "
+                             f"Discrete({N_ACTIONS}))")
         if actions.keys() != self._live:
-            missing = sorted(set(self.agents) - set(actions))
-            unknown = sorted(set(actions) - set(self.agents))
-            raise ValueError(f"actions must name every live agent exactly once; missing {missing}, "
+            missing = sorted(set(self.agents) - set(actions), key=str)
+            unknown = sorted(set(actions) - set(self.agents), key=str)
+            raise UsageError(f"actions must name every live agent exactly once; missing {missing}, "
                              f"unknown {unknown} (live agents: {self.agents})")
         return np.array([check_action(actions[a], f"action of {a}") if a in self._live else STAY
                          for a in self.possible_agents])
@@ -247,6 +252,8 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
             dict by agent; every agent's reward is the step's VDM2C.
 
         Raises:
+            UsageError: ``actions`` is not such a dict, or an action is not an integer in 0..8
+                (an `amot_mj.errors.ArgumentTypeError`, also a TypeError, for a wrong type).
             RuntimeError: The episode is over (or was never reset).
         """
         if not self.agents:
@@ -283,6 +290,7 @@ class MultiCameraEnv(SimEnvMixin, ParallelEnv):
             The (n,) number of axes each camera moved.
 
         Raises:
+            UsageError: ``actions`` has another shape, type or values.
             RuntimeError: ``episode_steps`` have run (call reset()).
         """
         return self._step(check_action_array(actions, self.sim.n))

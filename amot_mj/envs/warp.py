@@ -33,7 +33,7 @@ from amot_mj.config import Config
 from amot_mj.devices import MAX_WORLDS, MEMORY_FACTOR, check_world_memory, free_memory
 from amot_mj.devices import check_device as _check_device
 from amot_mj.encoding import encode_rp
-from amot_mj.envs.common import env_config, refuse_layouts
+from amot_mj.envs.common import check_seed, env_config, refuse_layouts
 from amot_mj.errors import ConfigError, UsageError
 from amot_mj.sim.simulation import Simulation
 
@@ -61,14 +61,6 @@ def check_device(device) -> str:
         UsageError: Not one of those, or no such CUDA device here.
     """
     return _check_device("device", device, flag="device=")
-
-
-def _check_seed(seed) -> int | None:
-    if seed is None:
-        return None
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-        raise UsageError(f"seed={seed!r:.80} must be a non-negative integer or None")
-    return int(seed)
 
 
 class BatchedMultiCameraEnv:
@@ -180,7 +172,7 @@ class BatchedMultiCameraEnv:
         """
         import torch
 
-        seed = _check_seed(seed)
+        seed = check_seed(seed, "BatchedMultiCameraEnv.reset")
         if seed is not None:
             self.draws.seed(seed)
         self._reset_worlds(torch.arange(self.num_worlds, device=self.torch_device))

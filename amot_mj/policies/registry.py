@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from amot_mj.errors import UsageError
+from amot_mj.errors import UsageError, wrong_type
 from amot_mj.policies.names import DIAGNOSTICS
 
 METHODS = ("fixed", "greedy", "scripted", "oracle", "hrl", "hrl_generalist", "mappo", "mappo_bc",
@@ -47,15 +47,14 @@ def make_policy(name: str, env, path=None, **kwargs):
     from amot_mj import threads
 
     if not isinstance(name, str):
-        raise UsageError(f"make_policy: name must be a str (one of {', '.join(METHODS)}), got "
-                         f"{type(name).__name__} {name!r:.60}")
+        raise wrong_type("make_policy", "name", name, f"a str (one of {', '.join(METHODS)})")
     envs = sys.modules.get("amot_mj.envs.multi_camera")  # not loaded: env cannot be one
     if envs is None or not isinstance(env, envs.MultiCameraEnv):
-        raise UsageError(f"make_policy: env must be an amot_mj.MultiCameraEnv (every method acts "
-                         f"for the whole camera team), got {type(env).__name__}")
+        raise wrong_type("make_policy", "env", env, "an amot_mj.MultiCameraEnv (every method "
+                         "acts for the whole camera team)")
     if path is not None and not isinstance(path, (str, os.PathLike)):
-        raise UsageError(f"make_policy: path must be a str or os.PathLike (a run or policy "
-                         f"folder), got {type(path).__name__}")
+        raise wrong_type("make_policy", "path", path, "a str or os.PathLike (a run or policy "
+                         "folder)")
     if path is not None:
         _check_lookup(path)
     if kwargs and name in METHODS and name not in ("fixed", "greedy", "oracle"):
