@@ -130,6 +130,8 @@ class ExecutorSettings:
         if not 0.0 <= self.bc_noise < 1.0:
             raise UsageError(f"--bc-noise {self.bc_noise} must be in [0, 1)")
         _check_workers(self.workers, self.n_envs)
+        for w in self.net_arch:  # as the coordinator's: a width the policy files can hold
+            check_range("net_arch", w, 1, 4096)
         if not 0.0 < self.learning_rate < 1.0:
             raise UsageError(f"--learning-rate {self.learning_rate} must be in (0, 1)")
         return self
