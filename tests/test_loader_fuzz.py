@@ -6,8 +6,12 @@ run is the same everywhere; the files are small, so each example takes milliseco
 Covered here: sweep files (`load_sweep`), configs as JSON (`from_json`), JSON files
 (`read_json`), checkpoint records (`read_latest`), torch weights (`load_weights`, and the
 torch-free `amot_mj.weights.read_state_arrays`), SB3 checkpoints (`safe_sb3_load`), MARL policy
-folders (`make_policy` with a path), and `make_policy`, the env constructors and `load_config`
-with arguments of any type. Config files, SB3 policy files and recordings are fuzzed in
+folders (`make_policy` with a path), the hierarchy's policy folders (a specialist's and the
+generalist's ``coordinator.json``, ``config.json`` and ``coordinator.pt``; 800 examples, each
+loading eight networks), run-folder lock and storage lease records (`amot_mj.locks`,
+`amot_mj.storage.lease`), ``--set key=value`` pairs (`amot_mj.cli.parse_set_pairs`, then
+`load_config`), and `make_policy`, the env constructors and `load_config` with arguments of any
+type. Config files, SB3 policy files and recordings are fuzzed in
 ``tests/test_reliability_fuzz.py`` with the same settings."""
 
 from __future__ import annotations
@@ -259,3 +263,163 @@ def test_env_constructors_and_load_config_with_any_arguments(cfg, other):
         only_amot_errors(lambda: MultiCameraEnv(cfg))
         only_amot_errors(lambda: ExecutorEnv(cfg, other))
         only_amot_errors(lambda: CoordinatorEnv(cfg))
+
+
+# ---- lock and lease records ----
+# The records are shallow by construction (`values` nests a few levels): a JSON record nested
+# beyond 64 levels is left to `amot_mj.io.read_json`'s depth limit, which the lock and lease
+# readers are moving to.
+def _holder_records():
+    import os
+    import socket
+    import time
+
+    now = time.time()  # once: a beat this recent with a timeout of 10^9 s stays live all run
+    fields = st.sampled_from(["host", "pid", "started", "started_unix", "command", "token",
+                              "group", "timeout_s", "beat_unix", "beat", "bogus"])
+    special = st.sampled_from([socket.gethostname(), "elsewhere", os.getpid(), 1, 0, -1,
+                               2 ** 31, 10 ** 12, now, now - 10 ** 6, float("nan"),
+                               float("inf"), 1e9, ""])
+    return st.dictionaries(fields, st.one_of(special, values), max_size=8)
+
+
+HOLDER_RECORDS = _holder_records()
+
+
+def record_bytes(draw) -> bytes:
+    how = draw(st.sampled_from(["record", "mutated", "bytes", "json"]))
+    if how == "bytes":
+        return draw(st.binary(max_size=200))
+    if how == "json":
+        return json.dumps(draw(values)).encode()
+    rec = json.dumps(draw(HOLDER_RECORDS)).encode()
+    return mutate(rec, draw) if how == "mutated" else rec
+
+
+@LOADER
+@given(st.data())
+def test_lock_records(place, data):
+    from amot_mj import locks
+
+    run = place / "locked"
+    run.mkdir(exist_ok=True)
+    (run / locks.LOCK_FILE).write_bytes(record_bytes(data.draw))
+    rec = only_amot_errors(lambda: locks.lock_holder(run))
+    assert rec is None or isinstance(rec, dict)
+    assert isinstance(locks.describe_holder(rec), str)
+    try:
+        only_amot_errors(lambda: locks.acquire(run, "fuzz", log=lambda line: None))
+    finally:
+        locks.release(run)
+
+
+@LOADER
+@given(st.data())
+def test_lease_records(place, data):
+    from amot_mj.storage import RunStore
+    from amot_mj.storage.lease import Lease
+
+    store = RunStore(place / "store")
+    lease = Lease(store, "run/.lease.json", "run folder run", log=lambda line: None)
+    store.write_bytes("run/.lease.json", record_bytes(data.draw))
+    rec = only_amot_errors(lease.read)
+    assert rec is None or isinstance(rec, dict)
+    try:
+        only_amot_errors(lease.acquire)
+        if lease.held:
+            only_amot_errors(lease.renew)
+    finally:
+        only_amot_errors(lease.release)
+
+
+@pytest.mark.xfail(raises=OverflowError, strict=False,
+                   reason="locks.pid_alive passes a pid beyond the C int range to os.kill, "
+                          "which raises OverflowError (to be fixed where the records are read)")
+@pytest.mark.parametrize("reader", ["lock", "lease"])
+def test_a_record_of_this_host_with_a_huge_pid(place, reader):
+    """Found while writing the fuzz tests above (which did not reach it in 2000 examples): a
+    record naming this host and a pid beyond 2^31 ends in Python's OverflowError."""
+    import socket
+
+    from amot_mj import locks
+    from amot_mj.storage import RunStore
+    from amot_mj.storage.lease import Lease
+
+    rec = json.dumps({"host": socket.gethostname(), "pid": 10 ** 12, "beat_unix": 1.0,
+                      "timeout_s": 5}).encode()
+    if reader == "lock":
+        run = place / "huge_pid"
+        run.mkdir(exist_ok=True)
+        (run / locks.LOCK_FILE).write_bytes(rec)
+        try:
+            only_amot_errors(lambda: locks.acquire(run, "fuzz", log=lambda line: None))
+        finally:
+            locks.release(run)
+    else:
+        store = RunStore(place / "store_huge_pid")
+        store.write_bytes("run/.lease.json", rec)
+        lease = Lease(store, "run/.lease.json", "run folder run", log=lambda line: None)
+        try:
+            only_amot_errors(lease.acquire)
+        finally:
+            only_amot_errors(lease.release)
+
+
+# ---- hierarchy policy folders: a specialist's and the generalist's ----
+@pytest.fixture(scope="module")
+def hrl_root(tmp_path_factory):
+    """Copies of a shipped specialist and the generalist, beside the executors their
+    ``config.json`` names (``../../executors_table1/seed0``)."""
+    root = tmp_path_factory.mktemp("hrl")
+    src = ROOT / "assets" / "policies"
+    shutil.copytree(src / "executors_table1" / "seed0", root / "executors_table1" / "seed0")
+    return root
+
+
+# 800 examples: each loads a coordinator and seven executors, about 0.1 s under a loaded CI
+# machine (2000 took 216 s there)
+@settings(LOADER, max_examples=800)
+@given(st.data())
+def test_hrl_policy_folder(hrl_root, team_env, data):
+    from amot_mj.policies import make_policy
+
+    kind = data.draw(st.sampled_from(["hrl/n4m5", "hrl_generalist/dev"]))
+    d = hrl_root / "fuzzed" / "policy"
+    if d.exists():
+        shutil.rmtree(d)
+    shutil.copytree(ROOT / "assets" / "policies" / kind, d)
+    victim = d / data.draw(st.sampled_from(["coordinator.json", "config.json", "coordinator.pt"]))
+    how = data.draw(st.sampled_from(["mutate", "edit", "delete"]))
+    if how == "delete":
+        victim.unlink()
+    elif how == "edit" and victim.suffix == ".json":
+        meta = json.loads(victim.read_text())
+        meta[data.draw(st.sampled_from(sorted(meta) + ["bogus"]))] = data.draw(values)
+        victim.write_text(json.dumps(meta))
+    else:
+        victim.write_bytes(mutate(victim.read_bytes(), data.draw))
+    name = data.draw(st.sampled_from(["hrl", "hrl_generalist"]))
+    only_amot_errors(lambda: make_policy(name, team_env, path=d))
+
+
+# ---- --set key=value ----
+SET_KEYS = ["episode_steps", "mounts", "occluders", "layout", "n_targets", "fovx_deg",
+            "detector", "camera_failures", "name", "bogus", ""]
+
+
+@LOADER
+@given(st.lists(st.one_of(
+    st.text(max_size=30),
+    st.tuples(st.sampled_from(SET_KEYS), st.one_of(
+        st.text(max_size=30), values.map(lambda v: yaml.safe_dump(v, default_flow_style=True)
+                                         .strip()))).map("=".join)), max_size=3))
+@example(["mounts=*a"])
+@example(["episode_steps=1e999"])
+def test_set_values(items):
+    from amot_mj.cli import parse_set_pairs
+    from amot_mj.config import load_config
+
+    pairs = only_amot_errors(lambda: parse_set_pairs(items))
+    assert pairs is None or isinstance(pairs, dict)
+    if pairs:
+        only_amot_errors(lambda: load_config("n4m5", **pairs))
