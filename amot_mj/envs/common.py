@@ -62,8 +62,19 @@ def check_seed(seed, where: str) -> int | None:
 
 
 def check_render_mode(render_mode, env: str) -> str | None:
-    """An environment's ``render_mode``: None or ``"rgb_array"``; UsageError otherwise (naming
-    the type given where it is not a str)."""
+    """An environment's ``render_mode``: None or ``"rgb_array"``.
+
+    Args:
+        render_mode: The constructor's argument.
+        env: The environment's class name, named in errors.
+
+    Returns:
+        ``render_mode``, unchanged.
+
+    Raises:
+        ArgumentTypeError: ``render_mode`` is neither None nor a str.
+        UsageError: Another string.
+    """
     if render_mode is None or render_mode == "rgb_array":
         return render_mode
     from amot_mj.errors import UsageError, wrong_type
