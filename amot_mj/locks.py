@@ -71,8 +71,8 @@ def describe_holder(rec: dict | None) -> str:
 
 def pid_alive(pid) -> bool:
     """Whether process ``pid`` runs on this host (True where that cannot be told)."""
-    if not isinstance(pid, int) or isinstance(pid, bool) or pid <= 0:
-        return False
+    if not isinstance(pid, int) or isinstance(pid, bool) or not 0 < pid < 2 ** 31:
+        return False  # no process has such a pid (os.kill takes a C int)
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
