@@ -12,7 +12,7 @@ from dataclasses import MISSING, field
 from amot_mj.cli_help import Help as _Help
 from amot_mj.devices import check_device
 from amot_mj.errors import AmotError, UsageError
-from amot_mj.paths import check_out, check_writable  # noqa: F401 - the commands' checks
+from amot_mj.paths import check_out, check_path_fields, check_writable  # noqa: F401
 
 MAX_TOTAL_STEPS = 10 ** 9  # per training run (environment steps or coordinator decisions)
 MAX_ENVS = 1024  # environment copies per training run
@@ -74,8 +74,6 @@ def parse(cls, argv=None, description: str | None = None):
             (`amot_mj.paths.check_path_fields`).
     """
     ns = build_parser(cls, description).parse_args(argv)
-    from amot_mj.paths import check_path_fields
-
     check_path_fields(cls, ns)
     return cls(**vars(ns))
 

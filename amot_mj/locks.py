@@ -152,12 +152,12 @@ def _take(run_dir: Path, key: Path, command: str | None, log) -> int:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
                 locked = True
             except BlockingIOError:
-                rec = _read(fd)
+                rec, torn = _record(fd)
                 for _ in range(20):  # the holder is between its lock and its record
-                    if rec:
+                    if rec or torn:  # a torn record stays torn: no wait for it
                         break
                     time.sleep(0.01)
-                    rec = _read(fd)
+                    rec, torn = _record(fd)
                 raise _refusal(run_dir, rec) from None
             except OSError as err:
                 if err.errno not in _UNSUPPORTED:

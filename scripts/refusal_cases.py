@@ -160,8 +160,7 @@ def make_files(d: Path) -> None:
     (d / "root").mkdir()
     (d / "root" / "link").symlink_to(d)
     shutil.copy(ROOT / "sweeps" / "smoke.yaml", d / "smoke.yaml")
-    (d / "torn").mkdir()
-    (d / "torn" / ".lock").write_text("[" * 60000)
+    (d / "torn").mkdir() or (d / "torn" / ".lock").write_text("[" * 60000)  # a torn record
     (d / "sweep_override.yaml").write_text(
         "name: s\npresets: [n4m5]\nseeds: [0]\nvalidation: {every: 200, episodes: 1}\n"
         "methods: {mappo: {total_steps: 640, args: {eval_every: 7}}}\n")
@@ -382,24 +381,20 @@ def _finding_cases() -> list:
          ["train-executor", "--runs-dir", "{d}/runs", "--run-name", "new", "--resume"],
          "no config.json"),
     ]
-    long = "a" * 300  # a name longer than the file system's 255 bytes
-    out += [(f"a {len(long)}-character name: {' '.join(c[:2])}", "cmd", c, "255")
-            for c in (["evaluate", "--methods", "greedy", "--out", f"{{d}}/{long}/x.json"],
-                      ["evaluate", "--methods", "greedy", "--rerun", f"{{d}}/{long}.rrd"],
-                      ["record", "--out", f"{{d}}/{long}.npz"],
-                      ["replay", f"{{d}}/{long}.npz"],
-                      ["train-marl", "--runs-dir", f"{{d}}/{long}"],
-                      ["sweep", "{d}/smoke.yaml", "--results", f"{{d}}/{long}"],
-                      ["sweep", "{d}/smoke.yaml", "--storage", f"{{d}}/{long}"])]
+    long = "{d}/" + "a" * 300  # a name longer than the file system's 255 bytes
+    for c in (["evaluate", "--out", long + "/x.json"], ["evaluate", "--rerun", long + ".rrd"],
+              ["record", "--out", long + ".npz"], ["replay", long + ".npz"],
+              ["train-marl", "--runs-dir", long], ["sweep", "{d}/smoke.yaml", "--results", long],
+              ["sweep", "{d}/smoke.yaml", "--storage", long]):
+        out.append((f"a 300-character name: {c[0]} {c[-2] if len(c) > 2 else 'FILE'}", "cmd",
+                    c, "255"))
     out += [("a torn lock record, the lock held", "lib",
              ["import fcntl; f = open('{d}/torn/.lock', 'a'); fcntl.flock(f, fcntl.LOCK_EX)",
               "from amot_mj.locks import acquire; acquire('{d}/torn')"], "lock"),
-            ("a method's eval_every beside the validation", "lib",
-             "from amot_mj.sweep import load_sweep; load_sweep('{d}/sweep_override.yaml')",
-             "validation"),
-            ("CoordinatorEnv(executor=5)", "lib",
-             "from amot_mj.envs import CoordinatorEnv; CoordinatorEnv('n4m5', executor=5)",
-             "executor"),
+            ("a method's eval_every beside the validation", "lib", "from amot_mj.sweep import "
+             "load_sweep; load_sweep('{d}/sweep_override.yaml')", "validation"),
+            ("CoordinatorEnv(executor=5)", "lib", ["from amot_mj.envs import CoordinatorEnv as C",
+                                                   "C('n4m5', executor=5)"], "executor"),
             ("env.reset(seed='x')", "lib", [ENV, "env.reset(seed='x')"], "seed"),
             ("env.step(None)", "lib", [ENV + "env.reset(seed=0)", "env.step(None)"], "action")]
     return out
