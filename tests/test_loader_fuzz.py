@@ -7,7 +7,7 @@ Covered here: sweep files (`load_sweep`), configs as JSON (`from_json`), JSON fi
 (`read_json`), checkpoint records (`read_latest`), torch weights (`load_weights`, and the
 torch-free `amot_mj.weights.read_state_arrays`), SB3 checkpoints (`safe_sb3_load`), MARL policy
 folders (`make_policy` with a path), the hierarchy's policy folders (a specialist's and the
-generalist's ``coordinator.json``, ``config.json`` and ``coordinator.pt``; 800 examples, each
+generalist's ``coordinator.json``, ``config.json`` and ``coordinator.pt``, each example
 loading eight networks), run-folder lock and storage lease records (`amot_mj.locks`,
 `amot_mj.storage.lease`), ``--set key=value`` pairs (`amot_mj.cli.parse_set_pairs`, then
 `load_config`), and `make_policy`, the env constructors and `load_config` with arguments of any
@@ -374,9 +374,8 @@ def hrl_root(tmp_path_factory):
     return root
 
 
-# 800 examples: each loads a coordinator and seven executors, about 0.1 s under a loaded CI
-# machine (2000 took 216 s there)
-@settings(LOADER, max_examples=800)
+# each example loads a coordinator and seven executors: 2000 took 216 s on a loaded 2-core machine
+@settings(LOADER)
 @given(st.data())
 def test_hrl_policy_folder(hrl_root, team_env, data):
     from amot_mj.policies import make_policy
