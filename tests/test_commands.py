@@ -121,8 +121,8 @@ def test_evaluate_help_names_every_method():
     from amot_mj.commands.evaluate import Args
     from amot_mj.policies import METHODS
 
-    help_text = next(f for f in fields(Args) if f.name == "methods").metadata["help"]
-    assert sorted(help_text.removeprefix("methods: ").split()) == sorted(METHODS)
+    field = next(f for f in fields(Args) if f.name == "methods")
+    assert sorted(field.metadata["choices"]) == sorted(METHODS)  # --help lists the choices
 
 
 # ---- the trainers' settings and hyperparameters check their values ----

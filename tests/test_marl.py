@@ -297,7 +297,7 @@ def test_maddpg_knobs_on_the_command_line(tmp_path, capsys):
         entries = re.findall(rf"^  {flag} [A-Z_]+\s.*?(?=^  -)", out, re.M | re.S)
         assert len(entries) == 1, (flag, out)
         text = " ".join(entries[0].split())
-        assert len(re.findall(r"\(default", text)) == 1 and f"(default {default}" in text, text
+        assert len(re.findall(r"\(default", text)) == 1 and f"(default: {default}" in text, text
     for args in (["--tau", "nan"], ["--tau", "0"], ["--train-every", "0"],
                  ["--temperature", "inf"], ["--algo", "mappo", "--tau", "0.01"]):
         assert main(["train-marl", "--algo", "maddpg", *args, "--runs-dir", str(tmp_path)]) == 2
