@@ -34,6 +34,7 @@ def main(argv=None) -> int:
     from amot_mj.errors import UsageError
     from amot_mj.seeds import split_seeds
     from amot_mj.sim.simulation import Simulation
+    from amot_mj.text import plural
 
     for name in a.presets:
         cfg = load_config(name)
@@ -50,7 +51,7 @@ def main(argv=None) -> int:
                 blocked += int((~los).sum())
                 total += los.size
         print(f"{name}: {100 * blocked / total:.1f}% of {total:,} lines of sight blocked "
-              f"({a.episodes} episodes of {cfg.episode_steps} steps)")
+              f"({plural(a.episodes, 'episode')} of {plural(cfg.episode_steps, 'step')})")
     return 0
 
 
