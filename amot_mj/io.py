@@ -107,6 +107,27 @@ def parse_json(text: str, where: str = "JSON text", fix: str = "write it again")
                               f"{str(err)[:200]}); {fix}") from None
 
 
+
+def parse_record(data: bytes | str, what: str) -> tuple[dict | None, str | None]:
+    """A small JSON object another process wrote (a lock's holder, a lease), read without
+    raising: the object, or None and why it cannot be read.
+
+    Args:
+        data: The record's bytes or text.
+        what: What it is, for the reason (``"its holder record"``).
+
+    Returns:
+        ``(record, None)``, or ``(None, reason)`` where it is not JSON within the budgets (too
+        large or deep) or not an object.
+    """
+    try:  # the one checked parser: a torn record is told, never a RecursionError
+        rec = parse_json(data, what, "")
+    except ValueError as err:
+        return None, str(err).rsplit(";", 1)[0]
+    if not isinstance(rec, dict):
+        return None, f"{what} is a JSON {type(rec).__name__}, not an object"
+    return rec, None
+
 def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> Path:
     """Call ``write(tmp)`` to fill a temporary file beside ``path``, then rename it over ``path``.
 

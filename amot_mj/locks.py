@@ -30,7 +30,7 @@ import time
 from pathlib import Path
 
 from amot_mj.errors import AmotError
-from amot_mj.io import parse_json
+from amot_mj.io import parse_record
 
 __all__ = ["LOCK_FILE", "RunLockedError", "describe_holder", "holder_record", "hold_run",
            "holds_run", "keep", "keep_locked", "lock_holder", "lock_scope", "pid_alive"]
@@ -95,13 +95,7 @@ def _record(fd: int) -> tuple[dict | None, str | None]:
         return None, f"its holder record cannot be read ({err.strerror or err})"
     if not data.strip():
         return None, None
-    try:  # the one checked parser: a corrupt record is refused, never a RecursionError
-        rec = parse_json(data, "its holder record", "")
-    except ValueError as err:
-        return None, str(err).rsplit(";", 1)[0]
-    if not isinstance(rec, dict):
-        return None, f"its holder record is a JSON {type(rec).__name__}, not an object"
-    return rec, None
+    return parse_record(data, "its holder record")
 
 
 def _write(fd: int, rec: dict) -> None:

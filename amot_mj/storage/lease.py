@@ -22,7 +22,7 @@ import threading
 import time
 import uuid
 
-from amot_mj.io import MAX_JSON_BYTES, parse_json
+from amot_mj.io import MAX_JSON_BYTES, parse_record
 from amot_mj.locks import RunLockedError, describe_holder, holder_record, pid_alive
 
 __all__ = ["DRIVER_LEASE", "LEASE", "LEASE_TIMEOUT", "Lease"]
@@ -62,13 +62,7 @@ class Lease:
             data = self.store.read_bytes(self.rel, MAX_JSON_BYTES)
         except FileNotFoundError:
             return None, None
-        try:  # the one checked parser: a corrupt lease is told, never a RecursionError
-            rec = parse_json(data, "its record", "")
-        except ValueError as err:
-            return None, str(err).rsplit(";", 1)[0]
-        if not isinstance(rec, dict):
-            return None, f"its record is a JSON {type(rec).__name__}, not an object"
-        return rec, None
+        return parse_record(data, "its record")
 
     def _stale(self, rec: dict) -> str | None:
         """Why ``rec`` no longer holds (None: it is live)."""
