@@ -178,6 +178,6 @@ def check_device(name: str, value, flag: str | None = None) -> str:
         if (int(value[5:]) if ":" in value else 0) >= count:
             from amot_mj.text import plural
 
-            raise UsageError(f"{flag} {value}: this machine has {plural(count, 'CUDA device')}; use "
-                             f"{flag} cpu")
+            raise UsageError(f"{flag} {value}: this machine has "
+                             f"{plural(count, 'CUDA device')}; use {flag} cpu")
     return value

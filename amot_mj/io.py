@@ -234,7 +234,8 @@ def read_json(path: str | Path, what: str = "file", required: Iterable[str] = ()
                               f"{fix}")
     missing = [k for k in required if k not in obj]
     if missing:
-        raise FileFormatError(f"{what} {path} lacks {noun_for(len(missing), 'key')} {missing}; {fix}")
+        raise FileFormatError(f"{what} {path} lacks {noun_for(len(missing), 'key')} {missing}; "
+                              f"{fix}")
     return obj
 
 
@@ -272,7 +273,8 @@ def load_weights(path: str | Path, what: str = "weights", required: Iterable[str
     check_tensors(obj, f"{what} {path}", fix)
     missing = [k for k in required if k not in obj]
     if missing:
-        raise FileFormatError(f"{what} {path} lacks {noun_for(len(missing), 'key')} {missing}; {fix}")
+        raise FileFormatError(f"{what} {path} lacks {noun_for(len(missing), 'key')} {missing}; "
+                              f"{fix}")
     return obj
 
 

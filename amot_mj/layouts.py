@@ -35,8 +35,9 @@ from amot_mj.errors import ConfigError
 from amot_mj.text import noun_for, plural
 
 __all__ = ["DEVELOPMENT_LAYOUTS", "HELD_OUT_LAYOUTS", "LAYOUT_NAME", "MOUNT_RULES",
-           "TRAINING_LAYOUTS", "Layout", "LayoutSpec", "check_training_layout", "held_out", "held_out_layouts", "layout_config",
-           "layout_spec", "layout_split", "named_layouts", "perimeter_mounts", "perimeter_point", "random_mounts", "sample_layout"]
+           "TRAINING_LAYOUTS", "Layout", "LayoutSpec", "check_training_layout", "held_out",
+           "held_out_layouts", "layout_config", "layout_spec", "layout_split", "named_layouts",
+           "perimeter_mounts", "perimeter_point", "random_mounts", "sample_layout"]
 
 MOUNT_RULES = ("perimeter", "random", "either")  # either: each draw one of the two, evenly
 MAX_CAMERAS, MAX_TARGETS = 16, 16  # as the config's n_cameras and n_targets
@@ -219,8 +220,8 @@ def layout_spec(value, arena_size: float) -> LayoutSpec | None:
                           "held-out layout (amot_mj.layouts.HELD_OUT_LAYOUTS), which no "
                           "distribution draws; widen the ranges")
     if mounts != "perimeter" and n[1] * spacing > 4.0 * arena_size:
-        raise ConfigError(f"config field layout: {plural(n[1], 'camera')} cannot sit {spacing} m apart on "
-                          f"a boundary of {4.0 * arena_size} m; lower layout.spacing")
+        raise ConfigError(f"config field layout: {plural(n[1], 'camera')} cannot sit {spacing} m "
+                          f"apart on a boundary of {4.0 * arena_size} m; lower layout.spacing")
     return spec
 
 

@@ -153,7 +153,8 @@ def main(argv=None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     verb = "differ from the JSON" if check else "rewritten"
-    print(f"{len(stale)} page{'' if len(stale) == 1 else 's'} {verb}" + (f": {', '.join(stale)}" if stale else ""))
+    print(f"{len(stale)} page{'' if len(stale) == 1 else 's'} {verb}"
+          + (f": {', '.join(stale)}" if stale else ""))
     return 1 if check and stale else 0
 
 

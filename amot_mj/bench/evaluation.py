@@ -62,7 +62,8 @@ def bench_eval(a) -> dict:
     (see the module doc)."""
     runs: dict[str, dict[str, list[float]]] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        rounds = [(r, label, how) for r in range(a.eval_rounds) for label, how in settings().items()]
+        rounds = [(r, label, how) for r in range(a.eval_rounds)
+                  for label, how in settings().items()]
         for r, label, (options, env_changes) in cases(rounds, a, "eval"):
             walls = _evaluate(options, env_changes, a, Path(tmp) / f"r{r}.json")
             for method, wall in walls.items():

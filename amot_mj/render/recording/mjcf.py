@@ -60,12 +60,12 @@ def check_mjcf(xml: str, where: str = "MJCF") -> None:
         tag = el.tag
         if tag in MJCF_REFUSED:
             raise FileFormatError(f"{where} has a <{tag}> element; a recording's MJCF is compiled "
-                             "and self-contained")
+                                  "and self-contained")
         for attr in ("file", "meshdir", "texturedir", "assetdir", "fileright", "fileleft",
                      "fileup", "filedown", "filefront", "fileback"):
             if attr in el.attrib:
-                raise FileFormatError(f"{where}: <{tag} {attr}=...> reads a file; a recording's MJCF "
-                                 "is self-contained")
+                raise FileFormatError(f"{where}: <{tag} {attr}=...> reads a file; a recording's "
+                                      "MJCF is self-contained")
         if tag == "body":
             bodies += 1
             if bodies > L["bodies"]:
@@ -74,7 +74,7 @@ def check_mjcf(xml: str, where: str = "MJCF") -> None:
             cells = num(el, "nrow") * num(el, "ncol")
             if cells > L["hfield_cells"]:
                 raise FileFormatError(f"{where}: hfield {el.get('name')!r} has {cells:.0f} cells, "
-                                 f"more than {L['hfield_cells']}")
+                                      f"more than {L['hfield_cells']}")
         elif tag == "texture":
             faces = 6 if el.get("type") in ("cube", "skybox") else 1
             px = num(el, "width") * max(num(el, "height"), 1.0) * faces
@@ -91,12 +91,12 @@ def check_mjcf(xml: str, where: str = "MJCF") -> None:
         elif tag == "mesh":
             if "builtin" in el.attrib:
                 raise FileFormatError(f"{where}: mesh {el.get('name')!r} is generated (builtin); a "
-                                 "recording's meshes are explicit")
+                                      "recording's meshes are explicit")
             numbers = sum(len(el.get(a, "").split()) for a in ("vertex", "face", "normal",
                                                                "texcoord"))
             if numbers > L["mesh_numbers"]:
-                raise FileFormatError(f"{where}: mesh {el.get('name')!r} has {numbers} numbers, more "
-                                 f"than {L['mesh_numbers']}")
+                raise FileFormatError(f"{where}: mesh {el.get('name')!r} has {numbers} numbers, "
+                                      f"more than {L['mesh_numbers']}")
         elif tag == "size":
             for attr, value in el.attrib.items():
                 if attr == "memory":
@@ -107,16 +107,16 @@ def check_mjcf(xml: str, where: str = "MJCF") -> None:
                             from None
                     if big:
                         raise FileFormatError(f"{where}: <size memory={value!r}> is more than "
-                                         f"{L['size_memory']} bytes")
+                                              f"{L['size_memory']} bytes")
                 elif num(el, attr) > L["size_int"]:
                     raise FileFormatError(f"{where}: <size {attr}={value!r}> is more than "
-                                     f"{L['size_int']}")
+                                          f"{L['size_int']}")
         elif tag == "global":
             w, h = L["offscreen"]
             if num(el, "offwidth") > w or num(el, "offheight") > h:
                 raise FileFormatError(f"{where}: offscreen buffer {el.get('offwidth')} x "
-                                 f"{el.get('offheight')} is beyond {w} x {h}")
+                                      f"{el.get('offheight')} is beyond {w} x {h}")
         elif tag == "quality":
             if num(el, "shadowsize") > L["shadowsize"] or num(el, "offsamples") > L["offsamples"]:
                 raise FileFormatError(f"{where}: <quality> shadowsize or offsamples beyond "
-                                 f"{L['shadowsize']} / {L['offsamples']}")
+                                      f"{L['shadowsize']} / {L['offsamples']}")
