@@ -1,5 +1,5 @@
 """Fuzzing with hypothesis: every generated config or action either works or raises a
-ValueError / TypeError that names what is wrong."""
+amot_mj.errors.AmotError (a ValueError or TypeError too) that names what is wrong."""
 
 import dataclasses
 
@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from amot_mj.config import Config, load_config
 from amot_mj.envs import MultiCameraEnv
+from amot_mj.errors import AmotError
 
 FIELDS = [f.name for f in dataclasses.fields(Config)]
 _ENV = {}
@@ -60,7 +61,7 @@ overrides = st.lists(field_value, min_size=1, max_size=3).map(dict)
 def test_config_fuzz_works_or_names_the_field(over):
     try:
         cfg = load_config("n4m5", **over)
-    except (ValueError, TypeError) as err:
+    except AmotError as err:  # the project's error, never Python's or a library's
         msg = str(err)
         assert any(name in msg for name in over), (over, msg)
         return
@@ -84,7 +85,7 @@ def test_action_fuzz_works_or_names_the_action(acts):
     env = short_env()
     try:
         env.step({f"cam{i}": a for i, a in enumerate(acts)})
-    except (ValueError, TypeError) as err:
+    except AmotError as err:  # the project's error, never Python's or a library's
         assert "action" in str(err), str(err)
         assert env.sim.t == 0
         return
@@ -100,7 +101,7 @@ def test_step_array_fuzz(acts):
     ok = arr.shape == (4,) and arr.dtype.kind == "i" and ((arr >= 0) & (arr <= 8)).all()
     try:
         env.step_array(arr)
-    except (ValueError, TypeError) as err:
+    except AmotError as err:  # the project's error, never Python's or a library's
         assert not ok and "actions" in str(err)
         return
     assert ok and env.sim.t == 1

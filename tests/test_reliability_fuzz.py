@@ -69,7 +69,8 @@ def test_config_loader_on_random_bytes(tmp_path_factory, text):
         pass
 
 
-# ---- actions: accepted, or TypeError / ValueError (the documented action errors) ----
+# ---- actions: accepted, or the project's error (an ArgumentTypeError or UsageError, which are
+# also the TypeError / ValueError the action errors document) ----
 action_values = st.one_of(
     st.integers(-3, 12), st.floats(allow_nan=True), st.booleans(), st.none(), st.text(max_size=3),
     st.sampled_from([np.int8(3), np.int64(4), np.uint8(2), np.float32(1.0), np.bool_(True)]),
@@ -82,9 +83,11 @@ def arrays(shape_options, dtypes=("int64", "int32", "int8", "uint8", "float64", 
 
 
 def check_step(step, action):
+    from amot_mj.errors import AmotError
+
     try:
         step(action)
-    except (TypeError, ValueError):
+    except AmotError:
         pass
 
 

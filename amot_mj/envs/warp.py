@@ -34,7 +34,7 @@ from amot_mj.devices import MAX_WORLDS, MEMORY_FACTOR, check_world_memory, free_
 from amot_mj.devices import check_device as _check_device
 from amot_mj.encoding import encode_rp
 from amot_mj.envs.common import check_seed, env_config, refuse_layouts
-from amot_mj.errors import ConfigError, UsageError
+from amot_mj.errors import ConfigError, UsageError, wrong_type
 from amot_mj.sim.simulation import Simulation
 
 if TYPE_CHECKING:
@@ -271,8 +271,9 @@ class BatchedMultiCameraEnv:
 
         Raises:
             RuntimeError: Neither `reset` nor `set_state` has run.
-            TypeError: ``actions`` does not convert to a tensor.
-            ValueError: ``actions`` has the wrong shape, is not integer, or lies outside 0..8.
+            ArgumentTypeError: ``actions`` does not convert to a tensor (also a TypeError).
+            UsageError: ``actions`` has the wrong shape, is not integer, or lies outside 0..8
+                (also a ValueError).
         """
         import torch
 
@@ -281,15 +282,16 @@ class BatchedMultiCameraEnv:
         try:
             a = torch.as_tensor(actions, device=self.torch_device)
         except (TypeError, ValueError, RuntimeError) as err:
-            raise TypeError(f"actions must be an integer tensor or array of shape "
-                            f"({self.num_worlds}, {self.n}) ({err})") from None
+            raise wrong_type("BatchedMultiCameraEnv.step", "actions", actions,
+                             f"an integer tensor or array of shape ({self.num_worlds}, "
+                             f"{self.n}) ({err})") from None
         if a.shape != (self.num_worlds, self.n) or a.dtype not in (torch.int64, torch.int32,
                                                                   torch.int16, torch.int8,
                                                                   torch.uint8):
-            raise ValueError(f"actions must be an integer tensor of shape ({self.num_worlds}, "
+            raise UsageError(f"actions must be an integer tensor of shape ({self.num_worlds}, "
                              f"{self.n}), got {tuple(a.shape)} {a.dtype}")
         if bool(((a < 0) | (a > 8)).any()):
-            raise ValueError("actions must lie in 0..8 (a = 3 (pan + 1) + (tilt + 1))")
+            raise UsageError("actions must lie in 0..8 (a = 3 (pan + 1) + (tilt + 1))")
         self.world.step(a.long())
         obs, info = self._observe()
         reward = info["vdm2c"].clone()
