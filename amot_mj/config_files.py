@@ -8,10 +8,10 @@ from pathlib import Path
 import yaml
 
 from amot_mj.errors import ConfigError
+from amot_mj.yaml_text import MAX_YAML_BYTES  # a config file (the presets: under 2 kB)
 
 __all__ = ["MAX_PATH_CHARS", "MAX_YAML_BYTES", "check_config_path", "read_yaml"]
 
-MAX_YAML_BYTES = 1 << 20  # a config file (the presets are under 2 kB)
 MAX_PATH_CHARS = 4096  # a config path (Linux's PATH_MAX)
 
 

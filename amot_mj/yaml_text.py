@@ -7,7 +7,7 @@ import functools
 
 from amot_mj.io import first_line
 
-__all__ = ["MAX_YAML_VALUES", "parse_yaml"]
+__all__ = ["MAX_YAML_BYTES", "MAX_YAML_VALUES", "parse_yaml"]
 
 
 @functools.cache
@@ -53,6 +53,7 @@ def _yaml_loader():
     return Loader
 
 
+MAX_YAML_BYTES = 1 << 20  # one YAML text: a config or sweep file, a --set value
 MAX_YAML_VALUES = 10_000  # values of one YAML text (a preset: ~40; a sweep file: ~400)
 
 
@@ -86,19 +87,21 @@ def parse_yaml(text: str):
     """YAML text with the project's loader (safe; no key twice; no aliases; YAML 1.2 floats).
 
     Args:
-        text: The YAML text; at most `MAX_YAML_VALUES` scalar values (counted where PyYAML has
-            libyaml).
+        text: The YAML text; at most `MAX_YAML_BYTES` bytes and `MAX_YAML_VALUES` scalar values
+            (counted where PyYAML has libyaml).
 
     Returns:
         The loaded value (a dict for a config or a sweep file; None for an empty text).
 
     Raises:
-        yaml.YAMLError: A malformed text, a key given twice, an alias, too many values, or a value
+        yaml.YAMLError: A malformed text, a key given twice, an alias, too many bytes or values, or a value
             PyYAML cannot build (such as the date 2024-13-45); the message names what is wrong.
         RecursionError: Absurd nesting.
     """
     import yaml
 
+    if len(text) > MAX_YAML_BYTES or len(text.encode("utf-8", "surrogatepass")) > MAX_YAML_BYTES:
+        raise yaml.YAMLError(f"more than {MAX_YAML_BYTES} bytes")
     _count_values(text)
     try:
         return yaml.load(text, Loader=_yaml_loader())  # noqa: S506 - a SafeLoader subclass

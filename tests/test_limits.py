@@ -269,3 +269,12 @@ def test_the_training_commands_refuse_n_envs_and_widths_beyond_their_limits(tmp_
         assert flag in lines[0] and allowed in lines[0], (argv, lines[0])
     assert not torch
     assert not (tmp_path / "runs").exists()
+
+
+def test_a_set_value_over_a_mib_is_refused_before_it_is_parsed():
+    """--set values (and every YAML text) hold at most 1 MiB, as the README's limits say."""
+    from amot_mj.cli import parse_set_pairs
+    from amot_mj.errors import UsageError
+
+    with pytest.raises(UsageError, match="1048576 bytes"):
+        parse_set_pairs(["beta=" + "1" * ((1 << 20) + 1)])
