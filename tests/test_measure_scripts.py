@@ -1,0 +1,72 @@
+"""The scripts behind the docs' profile shares and servo-divergence figures."""
+
+import cProfile
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+from amot_mj.config import RIG_MIN_INERTIA, STABILITY_LIMIT
+from amot_mj.errors import UsageError
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _script(name):
+    spec = importlib.util.spec_from_file_location(f"script_{name}", ROOT / "scripts" / f"{name}.py")
+    mod = sys.modules[spec.name] = importlib.util.module_from_spec(spec)  # for its dataclass
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _inner_work():
+    return sum(i * i for i in range(20000))
+
+
+def _outer_work():
+    return [_inner_work() for _ in range(5)]
+
+
+def test_profile_share_gives_each_named_functions_share(tmp_path, capsys):
+    prof = tmp_path / "p.prof"
+    cProfile.runctx("_outer_work()", globals(), {}, str(prof))
+    share = _script("profile_share")
+    rows = share.main([str(prof), "(_outer_work)", "(_inner_work)"])
+    (outer, outer_s, outer_share), (inner, inner_s, inner_share) = rows
+    assert outer.endswith("(_outer_work)") and inner.endswith("(_inner_work)")
+    assert 0 < inner_s <= outer_s and 0 < inner_share <= outer_share <= 1
+    # relative to an entry, that entry is 100%
+    (_, _, own), = share.main([str(prof), "(_outer_work)", "--of", "(_outer_work)"])
+    assert own == pytest.approx(1.0)
+    assert "(_inner_work)" in capsys.readouterr().out
+
+
+def test_profile_share_refuses_an_ambiguous_pattern_and_a_file_that_is_no_profile(tmp_path):
+    prof = tmp_path / "p.prof"
+    cProfile.runctx("_outer_work()", globals(), {}, str(prof))
+    share = _script("profile_share")
+    with pytest.raises(UsageError, match="matches 2 entries.*make it longer"):
+        share.main([str(prof), "_work)"])
+    with pytest.raises(UsageError, match="matches 0 entries"):
+        share.main([str(prof), "no_such_function"])
+    junk = tmp_path / "junk.prof"
+    junk.write_text("not a profile")
+    with pytest.raises(UsageError, match="not a profile"):
+        share.main([str(junk), "x"])
+
+
+def test_servos_diverge_above_the_configs_limit_and_not_below_it(tmp_path):
+    """The config's stiffness limit leaves a margin: at the stiffest servo it accepts the arena
+    runs clean, and the first stiffness that diverges lies well above the limit."""
+    servo = _script("servo_divergence")
+    dt = 0.01
+    accepted = STABILITY_LIMIT * RIG_MIN_INERTIA / dt ** 2
+    (row,) = servo.main(["--timesteps", str(dt), "--kps", str(accepted), str(4 * accepted),
+                         "--steps", "150", "--json", str(tmp_path / "s.json")])
+    assert row["last_clean_kp"] == pytest.approx(accepted)
+    assert row["first_diverging_kp"] == pytest.approx(4 * accepted)
+    assert row["ratio"] > 2 * STABILITY_LIMIT
+    assert (tmp_path / "s.json").stat().st_size > 0
+    with pytest.raises(UsageError, match="increasing"):
+        servo.main(["--kps", "500", "100"])
