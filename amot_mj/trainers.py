@@ -168,8 +168,10 @@ def _marl_entity(s: MARLSettings, cfg) -> bool:
         raise UsageError(f"a layout distribution (config field layout) trains the MAPPO "
                          f"generalist (--algo mappo); --algo {s.algo} takes one fixed layout")
     entity = s.algo == "mappo" and (s.policy == "entity" or cfg.layout is not None)
-    if not entity and (s.blocks is not None or s.heads is not None):
-        raise UsageError("--blocks and --heads set the entity policy's attention; add --policy "
+    if not entity and (s.blocks is not None or s.heads is not None
+                       or s.critic_blocks is not None):
+        raise UsageError("--blocks, --heads and --critic-blocks set the entity policy's "
+                         "attention; add --policy "
                          "entity (or a layout distribution, --set 'layout={n: [3, 8], m: [3, "
                          "10]}'), or drop them")
     if entity:
@@ -187,8 +189,11 @@ def _train_marl(s: MARLSettings, cfg, run_dir: Path, common: dict, entity: bool 
             lrs["ent_coef"] = s.ent_coef
         if s.bc_steps:
             lrs.update(bc_steps=s.bc_steps, bc_epochs=s.bc_epochs, **_cloning(s))
+        lrs.update({k: getattr(s, k) for k in ("rollout", "epochs", "minibatches")
+                    if getattr(s, k) is not None})
         if entity:
-            lrs.update(policy="entity", **{k: getattr(s, k) for k in ("blocks", "heads")
+            lrs.update(policy="entity", **{k: getattr(s, k) for k in ("blocks", "heads",
+                                                                      "critic_blocks")
                                            if getattr(s, k) is not None})
         res = train_mappo(cfg, run_dir, MAPPOConfig(**common, **lrs), s.resume, s.progress,
                           s.stop_after, backend=s.backend, device=s.device, workers=s.workers,

@@ -403,3 +403,41 @@ def test_the_generalist_clones_the_scripted_rule_over_layouts(tmp_path):
     assert before["episodes"] == 2 and len(before["clone_per_episode"]) == 2
     assert 0.0 <= before["clone_score"] <= 1.0 and 0.0 < before["teacher_score"] <= 1.0
     assert res["bc_env_steps"] == 80 and res["num_timesteps"] >= 160
+
+
+def test_the_ppo_knobs_and_a_critic_without_attention_reach_the_run(tmp_path):
+    """--rollout, --epochs, --minibatches and --critic-blocks 0 (a Deep Sets critic): recorded
+    in the run's hyperparameters and built into its networks."""
+    from amot_mj.commands import main
+
+    args = ["train-marl", "--set", "layout={n: [3, 5], m: [3, 6], mounts: either}", "--set",
+            "episode_steps=20", "--hidden", "8", "--heads", "2", "--critic-blocks", "0",
+            "--rollout", "10", "--epochs", "2", "--minibatches", "1", "--n-envs", "2",
+            "--total-steps", "40", "--eval-every", "40", "--eval-episodes", "1",
+            "--checkpoint-every", "40",
+            "--runs-dir", str(tmp_path), "--run-name", "knobs", "--no-progress"]
+    assert main(args) == 0
+    rec = json.loads((tmp_path / "knobs" / "config.json").read_text())["hp"]
+    assert [rec[k] for k in ("rollout", "epochs", "minibatches", "critic_blocks")] == [10, 2, 1, 0]
+    agent = EntityMAPPOAgent(5, 6, 8, 1, 2, critic_blocks=0)
+    assert len(agent.critic.encoder.blocks) == 0 and len(agent.actor.encoder.blocks) == 1
+    x = torch.as_tensor(grid(np.random.default_rng(0), 4, 5, 5, 6))
+    assert torch.isfinite(agent.value(x)).all()
+    # left at None, the field is not recorded: entity runs recorded before it still resume
+    assert "critic_blocks" not in MAPPOConfig(policy="entity").recorded()
+    assert MAPPOConfig(policy="entity", critic_blocks=0).recorded()["critic_blocks"] == 0
+
+
+def test_the_ppo_knobs_are_refused_where_they_mean_nothing():
+    from amot_mj.train.settings import MARLSettings
+
+    for kw, says in (({"algo": "maddpg", "epochs": 2}, "--epochs is a MAPPO setting"),
+                     ({"algo": "maddpg", "critic_blocks": 0}, "leave them out for --algo maddpg"),
+                     ({"critic_blocks": 17, "policy": "entity"}, "--critic-blocks"),
+                     ({"minibatches": 0}, "--minibatches")):
+        with pytest.raises(UsageError, match=says):
+            MARLSettings(**kw).check()
+    with pytest.raises(ConfigError, match="critic_blocks = -1 must be an integer in"):
+        MAPPOConfig(policy="entity", critic_blocks=-1)
+    with pytest.raises(ConfigError, match="MAPPOConfig.critic_blocks = 0 sets the entity policy"):
+        resolve_policy(load_config("n4m5", episode_steps=10), MAPPOConfig(critic_blocks=0))

@@ -70,3 +70,20 @@ def test_servos_diverge_above_the_configs_limit_and_not_below_it(tmp_path):
     assert (tmp_path / "s.json").stat().st_size > 0
     with pytest.raises(UsageError, match="increasing"):
         servo.main(["--kps", "500", "100"])
+
+
+def test_bench_generalists_times_each_variant_against_the_first(tmp_path, capsys):
+    bench = _script("bench_generalists")
+    out = tmp_path / "g.json"
+    record = bench.main(["--base", "hidden=8,heads=2,n_envs=2,rollout=10,minibatches=1",
+                         "--variants", "base:", "one epoch:epochs=1", "--steps", "20",
+                         "--rounds", "1", "--layouts", "{n: [3, 4], m: [3, 5], mounts: either}",
+                         "--json", str(out)])
+    base, fast = record["rows"]
+    assert base["speedup"] == 1.0 and fast["fields"]["epochs"] == 1
+    assert fast["steps_per_s"] > 0 and fast["budget_core_hours"] > 0
+    assert "one epoch" in capsys.readouterr().out and out.stat().st_size > 0
+    with pytest.raises(UsageError, match="not MAPPOConfig fields"):
+        bench.main(["--variants", "x:no_such_field=1", "--steps", "1"])
+    with pytest.raises(UsageError, match="variant 'x'.*epochs = 0"):
+        bench.main(["--variants", "x:epochs=0", "--steps", "1"])

@@ -83,6 +83,7 @@ class MAPPOConfig:
     policy: str = "mlp"  # "mlp" (one layout) or "entity" (any layout: the generalist)
     blocks: int = 1  # the entity policy's attention blocks
     heads: int = 4  # the entity policy's attention heads
+    critic_blocks: int | None = None  # the entity critic's blocks (None: blocks; 0: no attention)
 
     def __post_init__(self):
         if self.policy not in POLICIES:
@@ -100,6 +101,12 @@ class MAPPOConfig:
             raise ConfigError(f"MAPPOConfig.minibatches = {self.minibatches} exceeds the "
                               f"{self.rollout * self.n_envs} samples of a rollout (rollout x "
                               "n_envs); give fewer minibatches or a longer rollout")
+        if self.critic_blocks is not None:
+            if (isinstance(self.critic_blocks, bool) or not isinstance(self.critic_blocks, int)
+                    or not 0 <= self.critic_blocks <= 16):
+                raise ConfigError(f"MAPPOConfig.critic_blocks = {self.critic_blocks!r} must be an "
+                                  "integer in [0, 16] (0: the critic pools the pair embeddings "
+                                  "without attention), or None for blocks")
         if self.policy == "entity" and self.hidden % self.heads:
             raise ConfigError(f"MAPPOConfig.hidden = {self.hidden} must be a multiple of heads = "
                               f"{self.heads} (each attention head takes hidden / heads of the "
@@ -113,13 +120,17 @@ class MAPPOConfig:
 
         Returns:
             {field: value}; the MLP policy's runs leave the entity policy's fields out, as
-            they were recorded before it existed (so that those runs resume).
+            they were recorded before it existed (so that those runs resume), and
+            ``critic_blocks`` is left out where it is None (the critic has ``blocks``), as
+            the entity runs before it recorded.
         """
         from dataclasses import asdict
 
         from amot_mj.marl.mappo_entity import ENTITY_FIELDS
 
         d = asdict(self)
+        if self.critic_blocks is None:
+            del d["critic_blocks"]
         return d if self.policy == "entity" else {k: v for k, v in d.items()
                                                   if k not in ENTITY_FIELDS}
 
@@ -307,7 +318,7 @@ def train_mappo(cfg: Config, run_dir: Path, hp: MAPPOConfig, resume: bool = Fals
     n, m = vec.n, vec.m
     resident = backend != "native"
     dev = vec.device if resident else torch.device("cpu")
-    agent = (EntityMAPPOAgent(n, m, hp.hidden, hp.blocks, hp.heads) if entity
+    agent = (EntityMAPPOAgent(n, m, hp.hidden, hp.blocks, hp.heads, hp.critic_blocks) if entity
              else MAPPOAgent(n, m, hp.hidden)).to(dev)
     opt = torch.optim.Adam(agent.parameters(), lr=hp.lr, eps=1e-5)
     vnorm = RunningNorm()

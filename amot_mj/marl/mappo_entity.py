@@ -24,7 +24,7 @@ from amot_mj.policies.pair_attention import PairAttentionEncoder, pool_present
 __all__ = ["ENTITY_FIELDS", "EntityMAPPOAgent", "EntityMAPPOCritic", "checkpoint_episodes",
            "policy_record", "resolve_policy", "rollout_entities"]
 
-ENTITY_FIELDS = ("policy", "blocks", "heads")  # MAPPOConfig's fields of the entity policy
+ENTITY_FIELDS = ("policy", "blocks", "heads", "critic_blocks")  # MAPPOConfig's entity fields
 
 
 class EntityMAPPOCritic(nn.Module):
@@ -33,7 +33,8 @@ class EntityMAPPOCritic(nn.Module):
 
     Args:
         hidden: The encoder's width (a multiple of ``heads``) and the head's hidden width.
-        blocks: Axial attention blocks (rows, then columns).
+        blocks: Axial attention blocks (rows, then columns); 0: none, so the value pools the
+            pairs' own embeddings (a Deep Sets critic, the cheapest).
         heads: Attention heads.
     """
 
@@ -65,15 +66,18 @@ class EntityMAPPOAgent(nn.Module):
         n: Cameras of the copies (the capacity of their layouts).
         m: Targets of the copies.
         hidden: The networks' width (a multiple of ``heads``).
-        blocks: Attention blocks of the actor and of the critic.
+        blocks: Attention blocks of the actor, and of the critic unless ``critic_blocks``.
         heads: Attention heads.
+        critic_blocks: The critic's attention blocks (0: none); None: ``blocks``.
     """
 
-    def __init__(self, n: int, m: int, hidden: int = 64, blocks: int = 1, heads: int = 4):
+    def __init__(self, n: int, m: int, hidden: int = 64, blocks: int = 1, heads: int = 4,
+                 critic_blocks: int | None = None):
         super().__init__()
         self.n, self.m, self.hidden, self.blocks, self.heads = n, m, hidden, blocks, heads
         self.actor = EntityMAPPOActor(hidden, blocks, heads)
-        self.critic = EntityMAPPOCritic(hidden, blocks, heads)
+        self.critic = EntityMAPPOCritic(hidden, blocks if critic_blocks is None else critic_blocks,
+                                        heads)
 
     def logits(self, entities: torch.Tensor) -> torch.Tensor:
         """Every camera's logits, each from its own row.
@@ -120,13 +124,14 @@ def resolve_policy(cfg, hp):
         ``hp``, or a copy of it with ``policy="entity"``.
 
     Raises:
-        ConfigError: ``blocks`` or ``heads`` set for the MLP policy on one fixed layout.
+        ConfigError: ``blocks``, ``heads`` or ``critic_blocks`` set for the MLP policy on one
+            fixed layout.
     """
     if hp.policy == "mlp" and cfg.layout is not None:
         hp = dataclasses.replace(hp, policy=POLICY_CLASS)
     if hp.policy == "mlp":
         defaults = {f.name: f.default for f in dataclasses.fields(hp)}
-        for name in ("blocks", "heads"):
+        for name in ("blocks", "heads", "critic_blocks"):
             if getattr(hp, name) != defaults[name]:
                 raise ConfigError(f"MAPPOConfig.{name} = {getattr(hp, name)!r} sets the entity "
                                   "policy's attention; give policy='entity' (or a layout "

@@ -16,7 +16,7 @@ RESERVED = {"executor": {"k", "run_name", "runs_dir", "total_steps", "seed"},
 RUN_CONTROL = {"resume", "progress", "stop_after"}  # the sweep's own, for every trainer
 COUNTS = {"n_envs", "n_steps", "batch_size", "checkpoint_every", "eval_every", "eval_episodes",
           "hidden", "bc_epochs", "bc_patience", "episode_steps", "num_worlds",
-          "train_every"}  # integers >= 1
+          "train_every", "rollout", "epochs", "minibatches"}  # integers >= 1
 
 
 def _is_int(v) -> bool:

@@ -7,12 +7,44 @@ import math
 
 from amot_mj.errors import UsageError
 
-__all__ = ["MADDPG_KNOBS", "check_entity", "check_maddpg_knobs"]
+__all__ = ["MADDPG_KNOBS", "MAPPO_KNOBS", "check_entity", "check_maddpg_knobs",
+           "check_mappo_knobs"]
 
 # MADDPG's own knobs: (lowest excluded, highest included, what MAPPO has instead)
 MADDPG_KNOBS = {"tau": (0.0, 1.0, "MAPPO has no target network"),
                 "temperature": (0.0, 100.0, "MAPPO samples its actions from a softmax"),
                 "train_every": (0, 100_000, "MAPPO updates once per rollout")}
+# MAPPO's PPO knobs (the largest allowed), and the networks' sizes: (lowest, highest)
+MAPPO_KNOBS = {"rollout": 100_000, "epochs": 1000, "minibatches": 100_000}
+NETWORK_SIZES = {"blocks": (1, 16), "heads": (1, 64), "critic_blocks": (0, 16)}
+
+
+def check_mappo_knobs(s) -> None:
+    """``--policy``, ``--blocks``, ``--heads`` and ``--critic-blocks`` (MAPPO's networks) and
+    ``--rollout``, ``--epochs`` and ``--minibatches`` (its PPO): MAPPO settings, each in range.
+
+    Args:
+        s: The `amot_mj.train.settings.MARLSettings`.
+
+    Raises:
+        UsageError: A knob given for MADDPG, or out of its range.
+    """
+    from amot_mj.cli import check_range
+
+    if s.algo != "mappo" and (s.policy != "mlp" or any(getattr(s, k) is not None
+                                                       for k in NETWORK_SIZES)):
+        raise UsageError("--policy, --blocks, --heads and --critic-blocks choose MAPPO's "
+                         f"networks; leave them out for --algo {s.algo}")
+    for name, (lo, hi) in NETWORK_SIZES.items():
+        if getattr(s, name) is not None:
+            check_range(name, getattr(s, name), lo, hi)
+    for name, top in MAPPO_KNOBS.items():
+        value = getattr(s, name)
+        if value is not None:
+            if s.algo != "mappo":
+                raise UsageError(f"--{name} is a MAPPO setting (PPO's rollouts and epochs); "
+                                 f"leave it out for --algo {s.algo}")
+            check_range(name, value, 1, top)
 
 
 def check_maddpg_knobs(s) -> None:

@@ -17,7 +17,7 @@ from typing import ClassVar
 
 from amot_mj.cli import arg, check_range, check_training_args, set_arg
 from amot_mj.errors import UsageError
-from amot_mj.train.marl_rules import check_entity, check_maddpg_knobs
+from amot_mj.train.marl_rules import check_entity, check_maddpg_knobs, check_mappo_knobs
 
 __all__ = ["SB3_N_STEPS", "SETTINGS", "CoordinatorSettings", "ExecutorSettings", "MARLSettings"]
 
@@ -269,6 +269,13 @@ class MARLSettings:
                              "(default: 1)")
     heads: int | None = arg(None, "entity policy: attention heads, a divisor of --hidden "
                             "(default: 4)")
+    critic_blocks: int | None = arg(None, "entity policy: the critic's attention blocks; 0: it "
+                                    "pools the pairs' embeddings without attention (default: "
+                                    "--blocks)")
+    rollout: int | None = arg(None, "MAPPO rollout: control steps per copy between updates "
+                              "(default: 100)")
+    epochs: int | None = arg(None, "MAPPO PPO epochs over each rollout (default: 5)")
+    minibatches: int | None = arg(None, "MAPPO minibatches per epoch (default: 4)")
     lr: float | None = arg(None, "Adam learning rate of MAPPO's actor and critic, or of "
                            "MADDPG's actors (default: 5e-4)")
     critic_lr: float | None = arg(None, "MADDPG critic learning rate (default: 1e-3)")
@@ -361,14 +368,7 @@ class MARLSettings:
         check_range("bc_steps", self.bc_steps, 0, max(self.total_steps - 1, 0))
         if self.policy not in ("mlp", "entity"):
             raise UsageError(f"--policy {self.policy!r} is not mlp or entity")
-        if self.algo != "mappo" and (self.policy != "mlp" or self.blocks is not None
-                                     or self.heads is not None):
-            raise UsageError("--policy, --blocks and --heads choose MAPPO's networks; leave them "
-                             f"out for --algo {self.algo}")
-        if self.blocks is not None:
-            check_range("blocks", self.blocks, 1, 16)
-        if self.heads is not None:
-            check_range("heads", self.heads, 1, 64)
+        check_mappo_knobs(self)
         if self.policy == "entity":
             check_entity(self)
         return self
