@@ -15,7 +15,7 @@ validation         900,000 .. 999,999                     checkpoint choice (pro
 training           ``TRAIN_BASE`` + (stream, seed) block   every training episode (below)
 =================  =====================================  =========================================
 
-A training run is identified by its stream (``executor_k1`` .. ``executor_k8``,
+A training run is identified by its stream (``executor_k1`` .. ``executor_k10``,
 ``coordinator``, ``mappo``, ``maddpg``) and its training seed ``s`` in ``0 .. MAX_TRAIN_SEED``.
 It owns the block ``TRAIN_BASE + (stream_id * 2^16 + s) * 2^40`` of ``2^40`` seeds, and its
 episode or environment-copy ``i`` uses seed ``block + i``. Blocks of different runs never
@@ -85,7 +85,11 @@ TEST_SPLITS = ("test", "test2")  # read once each, after a freeze (`amot_mj.repo
 VAL_SEED_START = VALIDATION.start
 EVAL_SEED_START = EVALUATION.start
 
-STREAMS = tuple(f"executor_k{k}" for k in range(1, 9)) + ("coordinator", "mappo", "maddpg")
+MAX_EXECUTOR_K = 10  # executors train for k = 1..MAX_EXECUTOR_K targets (m <= 10 in training)
+# every training run's stream; a stream's index fixes its seed block, so new streams go at the
+# end (executor_k9 and executor_k10 came after the others) and no existing block ever moves
+STREAMS = (tuple(f"executor_k{k}" for k in range(1, 9)) + ("coordinator", "mappo", "maddpg")
+           + tuple(f"executor_k{k}" for k in range(9, MAX_EXECUTOR_K + 1)))
 MAX_TRAIN_SEED = 2 ** 16 - 1
 MAX_TRAIN_INDEX = 2 ** 40 - 1
 TRAIN_BASE = 2 ** 60
@@ -134,7 +138,7 @@ def training_block(stream: str, seed: int) -> int:
     """The first seed of the block of training run (stream, seed).
 
     Args:
-        stream: A name of `STREAMS` (``executor_k1`` .. ``executor_k8``, ``coordinator``,
+        stream: A name of `STREAMS` (``executor_k1`` .. ``executor_k10``, ``coordinator``,
             ``mappo``, ``maddpg``).
         seed: The run's training seed, 0..`MAX_TRAIN_SEED`.
 
@@ -175,8 +179,8 @@ def executor_stream(k: int) -> str:
     """The seed stream name of the executor trained for ``k`` targets (``"executor_k<k>"``).
 
     Args:
-        k: The number of targets the executor is trained for (1..8 names a stream of
-            `STREAMS`; not checked).
+        k: The number of targets the executor is trained for (1..`MAX_EXECUTOR_K` names a
+            stream of `STREAMS`; not checked).
 
     Returns:
         ``"executor_k<k>"``.

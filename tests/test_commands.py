@@ -128,7 +128,7 @@ def test_evaluate_help_names_every_method():
 # ---- the trainers' settings and hyperparameters check their values ----
 @pytest.mark.parametrize("cls, bad, says", [
     ("ExecutorSettings", {"bc_noise": 1.5}, "--bc-noise 1.5 must be in [0, 1)"),
-    ("ExecutorSettings", {"k": [9]}, "--k 9 is out of range"),
+    ("ExecutorSettings", {"k": [11]}, "--k 11 is out of range"),
     ("ExecutorSettings", {"k": [1, 1, 2]}, "--k 1 1 2 names [1] more than once"),
     ("CoordinatorSettings", {"policy": "cnn"}, "--policy 'cnn' is not pairwise, entity or mlp"),
     ("CoordinatorSettings", {"policy": "entity", "hidden": 30},

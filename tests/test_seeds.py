@@ -127,3 +127,29 @@ def test_sb3_training_copies_reset_from_their_stream(tmp_path, monkeypatch):
     names = {seeds.stream_of(s) for s in explicit}
     # training copies come from executor_k2's block; validation episodes from validation
     assert names <= {"executor_k2", "validation"} and "executor_k2" in names, names
+
+
+def test_new_streams_came_at_the_end_so_no_earlier_run_changes_its_seeds():
+    """A stream's index fixes its seed block: the executors for 9 and 10 targets were added
+    after the eleven streams every earlier run used, whose blocks stay where they were."""
+    before = tuple(f"executor_k{k}" for k in range(1, 9)) + ("coordinator", "mappo", "maddpg")
+    assert seeds.STREAMS[:len(before)] == before
+    assert seeds.STREAMS[len(before):] == ("executor_k9", "executor_k10")
+    assert seeds.training_block("coordinator", 0) == seeds.TRAIN_BASE + (8 << 16) * 2 ** 40
+    assert seeds.training_block("executor_k10", 3) == \
+        seeds.TRAIN_BASE + ((12 << 16) + 3) * 2 ** 40
+    assert seeds.executor_stream(seeds.MAX_EXECUTOR_K) in seeds.STREAMS
+
+
+def test_executors_train_and_load_for_up_to_ten_targets(tmp_path):
+    from amot_mj.commands import main
+    from amot_mj.runtime.run_folders import executor_stems
+    from amot_mj.train.settings import ExecutorSettings
+
+    ExecutorSettings(k=[seeds.MAX_EXECUTOR_K]).check()
+    with pytest.raises(UsageError, match="--k 11 is out of range"):
+        ExecutorSettings(k=[seeds.MAX_EXECUTOR_K + 1]).check()
+    assert main(["train-executor", "--k", "10", "--targets", "coverable", "--total-steps", "64",
+                 "--n-envs", "2", "--eval-episodes", "1", "--eval-every", "64",
+                 "--checkpoint-every", "64", "--runs-dir", str(tmp_path), "--no-progress"]) == 0
+    assert list(executor_stems(tmp_path / "executors")) == [10]

@@ -326,7 +326,8 @@ def check_run_start(run_dir: Path, resume: bool) -> None:
 
 def executor_stems(folder: Path) -> dict[int, Path]:
     """The executor models of a folder: ``k<k>.pt`` beside its ``.json`` (shipped or
-    exported) or ``k<k>/best/policy.pt`` (a training's run folder), for k = 1..8.
+    exported) or ``k<k>/best/policy.pt`` (a training's run folder), for k = 1..10
+    (`amot_mj.seeds.MAX_EXECUTOR_K`).
 
     Args:
         folder: An executors folder.
@@ -335,8 +336,10 @@ def executor_stems(folder: Path) -> dict[int, Path]:
         {k: the model's path without its suffix} for each k whose ``.pt`` exists, the flat
         ``k<k>`` before ``k<k>/best/policy``.
     """
+    from amot_mj.seeds import MAX_EXECUTOR_K
+
     folder, out = Path(folder), {}
-    for k in range(1, 9):
+    for k in range(1, MAX_EXECUTOR_K + 1):
         for stem in (folder / f"k{k}", folder / f"k{k}" / "best" / "policy"):
             if stem.with_suffix(".pt").is_file():
                 out[k] = stem

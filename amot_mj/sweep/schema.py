@@ -82,7 +82,7 @@ class ExecutorSpec:
         Args:
             where: Where the section sits (``"sweep file x.yaml: executors"``), the prefix of
                 every message.
-            data: The section's mapping: ``k`` (a list of distinct integers in 1..8),
+            data: The section's mapping: ``k`` (a list of distinct integers in 1..10),
                 ``total_steps`` and optional ``args`` (executor trainer settings).
 
         Returns:
@@ -92,9 +92,10 @@ class ExecutorSpec:
             ConfigError: Naming the bad key or value.
         """
         from amot_mj.cli import MAX_TOTAL_STEPS
+        from amot_mj.seeds import MAX_EXECUTOR_K
 
         _keys(where, data, cls, ("k", "total_steps"))
-        _unique_list(f"{where}.k", data["k"], lambda w, x: _int_in(w, x, 1, 8))
+        _unique_list(f"{where}.k", data["k"], lambda w, x: _int_in(w, x, 1, MAX_EXECUTOR_K))
         _int_in(f"{where}.total_steps", data["total_steps"], 1, MAX_TOTAL_STEPS)
         check_trainer_args(f"{where}.args", "executor", data.get("args"))
         return cls(data["k"], data["total_steps"], dict(data.get("args") or {}))

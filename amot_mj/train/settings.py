@@ -108,8 +108,10 @@ class ExecutorSettings:
         check_training_args(self)
         if not self.k:
             raise UsageError("--k needs at least one number of targets (for example --k 1 2 3)")
+        from amot_mj.seeds import MAX_EXECUTOR_K
+
         for k in self.k:
-            check_range("k", k, 1, 8)
+            check_range("k", k, 1, MAX_EXECUTOR_K)
         twice = sorted({k for k in self.k if self.k.count(k) > 1})
         if twice:  # the second run of a k would stop on the first one's folder, after training
             raise UsageError(f"--k {' '.join(map(str, self.k))} names {twice} more than once; "
