@@ -35,7 +35,7 @@ from amot_mj.errors import ConfigError
 from amot_mj.text import noun_for, plural
 
 __all__ = ["DEVELOPMENT_LAYOUTS", "HELD_OUT_LAYOUTS", "LAYOUT_NAME", "MOUNT_RULES",
-           "TRAINING_LAYOUTS", "Layout", "LayoutSpec", "check_training_layout", "held_out",
+           "TRAINING_LAYOUTS", "TRAINING_NAME", "Layout", "LayoutSpec", "check_training_layout", "held_out",
            "held_out_layouts", "layout_config", "layout_spec", "layout_split", "named_layouts",
            "perimeter_mounts", "perimeter_point", "random_mounts", "sample_layout"]
 
@@ -44,6 +44,7 @@ MAX_CAMERAS, MAX_TARGETS = 16, 16  # as the config's n_cameras and n_targets
 MOUNT_TRIES = 1000  # rejection draws of one random mount before the spacing is called impossible
 HELD_OUT_LAYOUTS = ((5, 6), (8, 10), (3, 4))  # (n, m): zero-shot only, never trained on
 TRAINING_LAYOUTS = {"n": [3, 8], "m": [3, 10]}  # the training distribution's ranges
+TRAINING_NAME = "train-layouts"  # the config name of the training distribution, either mounts
 # (n, m) of the training distribution, besides the presets, that development choices are made on
 DEVELOPMENT_LAYOUTS = ((3, 6), (7, 9), (8, 5))
 
@@ -323,20 +324,23 @@ LAYOUT_NAME = re.compile(r"n([1-9][0-9]?)m([1-9][0-9]?)(-random)?")  # n8m10, n5
 def layout_config(name: str) -> dict | None:
     """The config fields of a layout given by name: ``n<N>m<M>`` is the defaults with N cameras
     (perimeter mounts) and M targets, as the presets are; ``n<N>m<M>-random`` is a held-out
-    layout with its random mounts (`held_out_layouts`). `amot_mj.config.load_config` reads a
-    shipped preset's name from its file first.
+    layout with its random mounts (`held_out_layouts`); `TRAINING_NAME` (``train-layouts``) is
+    the training distribution, `TRAINING_LAYOUTS` with either mount rule, a new layout at every
+    reset. `amot_mj.config.load_config` reads a shipped preset's name from its file first.
 
     Args:
         name: The name.
 
     Returns:
-        {field: value} with ``name``, ``n_cameras``, ``n_targets`` and ``mounts``; None where
-        ``name`` is not a layout name.
+        {field: value} with ``name``, ``n_cameras``, ``n_targets`` and ``mounts`` (the training
+        distribution: ``name`` and ``layout``); None where ``name`` is not a layout name.
 
     Raises:
         ConfigError: ``n<N>m<M>-random`` for a layout that is not held out (random mounts are
             drawn for the held-out layouts only).
     """
+    if name == TRAINING_NAME:
+        return {"name": name, "layout": {**TRAINING_LAYOUTS, "mounts": "either"}}
     match = LAYOUT_NAME.fullmatch(name)
     if match is None:
         return None

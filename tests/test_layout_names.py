@@ -65,3 +65,21 @@ def test_evaluate_takes_a_layout_and_refuses_it_beside_a_preset(tmp_path, capsys
         evaluate_cmd.main(["--preset", "n6m6", "--layout", "n8m10"])
     with pytest.raises(UsageError, match="not a layout name.*goes to --preset"):
         evaluate_cmd.main(["--layout", "n6m6-occ"])
+
+
+def test_the_training_distribution_has_a_name_of_its_own():
+    """``train-layouts``: the training layouts (n 3-8, m 3-10, either mount rule), a new layout at
+    every reset, none of them held out."""
+    from amot_mj.envs import MultiCameraEnv
+    from amot_mj.layouts import TRAINING_LAYOUTS, TRAINING_NAME, held_out
+
+    cfg = load_config(TRAINING_NAME, episode_steps=5)
+    assert cfg.name == "train-layouts" and cfg.layout.mounts == "either"
+    assert [list(cfg.layout.n), list(cfg.layout.m)] == [TRAINING_LAYOUTS["n"],
+                                                        TRAINING_LAYOUTS["m"]]
+    env = MultiCameraEnv(cfg)
+    seen = set()
+    for seed in range(40):
+        env.reset(seed=seed)
+        seen.add((int(env.sim.cams_present.sum()), int(env.sim.targets_present.sum())))
+    assert len(seen) > 10 and not any(held_out(n, m) for n, m in seen)

@@ -612,3 +612,38 @@ print('ok')
                          capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
     assert "working directory was removed" in out.stderr and "cd" in out.stderr
+
+
+def test_a_sweep_trains_generalists_over_the_training_layouts(tmp_path):
+    """``train-layouts`` (the training distribution) as a sweep's preset: the coordinator with
+    the entity policy and MAPPO (which a layout distribution takes to its generalist) train
+    over it, over executors for up to 10 targets; a held-out layout is still refused."""
+    text = """name: generalists
+presets: [train-layouts]
+seeds: [0]
+executors:
+  k: [1, 9, 10]
+  total_steps: 128
+  args: {n_envs: 1, net_arch: [8], episode_steps: 40, eval_episodes: 1, eval_every: 128,
+         checkpoint_every: 64, targets: coverable}
+methods:
+  hrl:
+    total_steps: 64
+    args: {n_envs: 1, n_steps: 32, batch_size: 32, checkpoint_every: 32, policy: entity,
+           hidden: 8, heads: 2}
+  mappo:
+    total_steps: match
+    args: {n_envs: 2, hidden: 8, heads: 2, checkpoint_every: 200, critic_blocks: 0, epochs: 2}
+validation: {every: 200, episodes: 1}
+evaluate: {episodes: 2, val_episodes: 1, episode_steps: 20}
+"""
+    f = tmp_path / "g.yaml"
+    f.write_text(text)
+    jobs = {j.key: j for j in plan(load_sweep(f), tmp_path)}
+    coord, mappo = jobs["seed0/coordinator_train-layouts"], jobs["seed0/mappo_train-layouts"]
+    assert coord.settings.policy == "entity" and coord.settings.preset == "train-layouts"
+    assert coord.deps == [f"seed0/executors/k{k}" for k in (1, 9, 10)]
+    assert (mappo.settings.critic_blocks, mappo.settings.epochs) == (0, 2)
+    f.write_text(text.replace("presets: [train-layouts]", "presets: [n8m10]"))
+    with pytest.raises(ConfigError, match="n8m10 is refused: it is a held-out layout"):
+        load_sweep(f)
