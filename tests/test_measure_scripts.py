@@ -87,3 +87,20 @@ def test_bench_generalists_times_each_variant_against_the_first(tmp_path, capsys
         bench.main(["--variants", "x:no_such_field=1", "--steps", "1"])
     with pytest.raises(UsageError, match="variant 'x'.*epochs = 0"):
         bench.main(["--variants", "x:epochs=0", "--steps", "1"])
+
+
+def test_generalist_dev_scores_a_mappo_generalist_beside_the_rules(tmp_path, capsys):
+    from amot_mj.config import load_config
+    from amot_mj.marl.mappo import MAPPOConfig, train_mappo
+
+    cfg = load_config("train-layouts", episode_steps=10)
+    hp = MAPPOConfig(total_steps=40, n_envs=2, rollout=10, minibatches=1, hidden=8, heads=2,
+                     policy="entity", critic_blocks=0, eval_every=0, checkpoint_every=10 ** 6)
+    train_mappo(cfg, tmp_path / "gen", hp, progress=False)
+    dev = _script("generalist_dev")
+    rows = dev.main(["--method", "mappo", "--path", str(tmp_path / "gen"), "--episodes", "1",
+                     "--methods", "greedy", "--no-specialist"])
+    assert set(rows) == {"mappo", "greedy"} and set(rows["mappo"]) == set(dev.layouts())
+    assert "| generalist (mappo) |" in capsys.readouterr().out
+    with pytest.raises(UsageError, match="no generalist coordinator"):
+        dev.main(["--path", str(tmp_path / "gen"), "--episodes", "1"])
