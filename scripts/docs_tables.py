@@ -30,6 +30,7 @@ from tables_other import (  # noqa: E402
     bench_table,
     centres_table,
     generalist_dev_table,
+    generalist_rates_table,
     instructions_table,
     maddpg_diagnosis_table,
     paired_table,
@@ -66,6 +67,9 @@ TABLES = {
     "bench:repeat": lambda: repeat_table([f"results/bench_repeat{i}.json" for i in (1, 2, 3)]),
     "bench:against-start": lambda: against_table("results/bench_against_start.json"),
     "bench:world": lambda: world_table("results/bench_world.json"),
+    "bench:generalists": lambda: generalist_rates_table("results/bench_generalists.json"),
+    "bench:generalists-combined": lambda: generalist_rates_table(
+        "results/bench_generalists_combined.json"),
     "bench:instructions": lambda: instructions_table("results/instructions_against_start.json"),
     "refusals:summary": refusals_summary,
 }

@@ -276,6 +276,21 @@ def world_table(rel: str) -> str:
                    "World / single worlds", "World / single envs"], rows)
 
 
+def generalist_rates_table(rel: str) -> str:
+    """``scripts/bench_generalists.py --json``: each MAPPO generalist variant's speed, over the
+    first variant's, and the core-hours of one seed's budget at that speed."""
+    d = _read(rel)
+    rows = [[r["variant"], ", ".join(f"{k} {v}" for k, v in r["fields"].items()),
+             f"{r['steps_per_s']:.0f}", f"{r['speedup']:.2f}", f"{r['budget_core_hours']:.1f}"]
+            for r in _get(d, ("rows",), rel)]
+    steps = plural(d["steps"], "control step", fmt=",")
+    return (f"Control steps per second over {d['layouts']}, {steps} a run, the median of "
+            f"{plural(d['rounds'], 'round')}; the budget is "
+            f"{plural(d['budget'], 'control step', fmt=',')}.\n\n"
+            + _table(["variant", "settings", "control steps / s", "speed-up",
+                      "one seed's budget (core-hours)"], rows))
+
+
 def refusals_summary(rel: str = "results/bench_refusals.json") -> str:
     """One sentence on the timed refusals (`scripts/bench_refusals.py`): how many were within
     the limits, the extremes, which were not, and when and how it was measured."""
