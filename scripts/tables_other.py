@@ -318,35 +318,56 @@ GENERALIST_VARIANTS = (
 )
 
 
+# the MAPPO generalist's development runs: (run name under results/runs/generalist_dev, what)
+MAPPO_GENERALIST_VARIANTS = (
+    ("mappo_fast", "width 32, 1 block, 2 PPO epochs, 4 minibatches, 16 copies, critic without "
+                   "attention, n 3-8, m 3-10"),
+)
+
+
 def generalist_dev_table() -> str:
     """The generalist's development variants (results/generalist/dev_<run>.json, written by
     scripts/generalist_dev.py) beside the shipped specialist and the rules, on the presets and
     the development layouts; each variant's training time from its run's summary.json."""
+    return _generalist_table("hrl", GENERALIST_VARIANTS,
+                             "training seed 0, the shipped executors of seed 0, 60,416 decisions "
+                             "(302,080 control steps) each")
+
+
+def mappo_generalist_dev_table() -> str:
+    """The MAPPO generalist's development runs (``scripts/generalist_dev.py --method mappo``)
+    beside the shipped MAPPO specialist and the rules, as `generalist_dev_table`."""
+    return _generalist_table("mappo", MAPPO_GENERALIST_VARIANTS,
+                             "training seed 0, 329,600 control steps (a tenth of the "
+                             "generalist's budget)")
+
+
+def _generalist_table(method: str, variants, what: str) -> str:
     rows, first = [], None
-    for name, what in GENERALIST_VARIANTS:
+    for name, label in variants:
         rel = f"results/generalist/dev_{name}.json"
         if not (common.ROOT / rel).is_file():
             continue
         d = _read(rel)
         res = _get(d, ("results",), rel)
-        layouts = [k.split("/", 1)[1] for k in res if k.startswith("hrl/")]
+        layouts = [k.split("/", 1)[1] for k in res if k.startswith(f"{method}/")]
         first = first or (d, layouts, rel)
         s = _read(f"results/runs/generalist_dev/{name}/summary.json")
-        rows.append([f"`{name}` {what}"] + [f"{res[f'hrl/{x}']['vdm2c']['mean']:.2f}"
-                                            for x in layouts]
+        rows.append([f"`{name}` {label}"] + [f"{res[f'{method}/{x}']['vdm2c']['mean']:.2f}"
+                                             for x in layouts]
                     + [f"{s['wall_s']:,.0f}", f"{100 * s['best_score']:.1f}"])
     if first is None:
-        raise TableError("no results/generalist/dev_*.json: run scripts/generalist_dev.py")
+        raise TableError(f"no results/generalist/dev_*.json of {method}: run "
+                         "scripts/generalist_dev.py")
     d, layouts, rel = first
     res = d["results"]
-    for method in ("specialist", "scripted", "greedy"):
-        if any(f"{method}/{x}" in res for x in layouts):
-            rows.append([f"*{method}*"] + [f"{res[f'{method}/{x}']['vdm2c']['mean']:.2f}"
-                                           if f"{method}/{x}" in res else "-" for x in layouts]
+    for other in ("specialist", "scripted", "greedy"):
+        if any(f"{other}/{x}" in res for x in layouts):
+            rows.append([f"*{other}*"] + [f"{res[f'{other}/{x}']['vdm2c']['mean']:.2f}"
+                                          if f"{other}/{x}" in res else "-" for x in layouts]
                         + ["", ""])
     return (f"VDM2C (%), mean over {plural(d['episodes'], 'episode')} of the development split "
-            "per layout (the same episodes for every row); training seed 0, the shipped "
-            "executors of seed 0, 60,416 decisions (302,080 control steps) each; training "
-            "seconds on one core shared with a sweep; best validation VDM2C (%) on the training "
+            f"per layout (the same episodes for every row); {what}; training seconds on one "
+            "core shared with a sweep; best validation VDM2C (%) on the training "
             "distribution.\n\n"
             + _table(["run"] + layouts + ["training s", "best validation"], rows))
