@@ -25,10 +25,14 @@ seeds; `amot_mj.report.best_seeds`)::
 
 With --generalist RUN --name NAME: a layout-free (entity) coordinator run and its executors,
 which must already be shipped under the destination (the generalist's config.json names them
-by a path relative to its folder)::
+by a path relative to its folder), or a MAPPO generalist run (``train-marl`` over a layout
+distribution; with ``--bc-steps``, MAPPO + imitation)::
 
     assets/policies/hrl_generalist/<name>/coordinator.pt|json, config.json  <- RUN/best/policy.*
-    assets/policies/SHIPPED.json         {"generalists": {name: {"run": RUN}}} beside "sweeps"
+    assets/policies/mappo_generalist/<name>/policy.pt|json, config.json     <- RUN/best/policy.*
+    assets/policies/mappo_bc_generalist/<name>/...                          (the same)
+    assets/policies/SHIPPED.json         {"generalists": {"<folder>/<name>": {"run": RUN}}}
+                                         beside "sweeps"
 """
 
 from __future__ import annotations
@@ -56,8 +60,11 @@ class Args:
     storage: str | None = arg(None, "with --sweep: read the run folders from this storage (a "
                               "folder or a URI pyarrow or fsspec opens, as the sweep's "
                               "--storage) instead of --runs-dir")
-    generalist: str | None = arg(None, "ship this generalist coordinator run folder (amot-mj "
-                                 "train-coordinator --policy entity) as hrl_generalist/<--name>")
+    generalist: str | None = arg(None, "ship this generalist run folder: a coordinator's "
+                                 "(amot-mj train-coordinator --policy entity) as "
+                                 "hrl_generalist/<--name>, a MAPPO generalist's as "
+                                 "mappo_generalist/<--name> (mappo_bc_generalist with "
+                                 "imitation)")
     name: str = arg("default", "with --generalist: the shipped generalist's folder name")
 
 
@@ -87,6 +94,14 @@ def ship_generalist(a) -> str:
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}", a.name):
         raise UsageError(f"--name {a.name!r:.80}: give a plain folder name (letters, digits, "
                          "'_', '.', '-')")
+    mappo = _mappo_generalist(run)
+    if mappo is not None:
+        out = dest / mappo / a.name
+        copy_pair(run / "best" / "policy", out / "policy")
+        atomic_write_json(out / "config.json", read_json(run / "config.json", "run config",
+                                                         ("config",)))
+        _record_generalist(dest, f"{mappo}/{a.name}", run)
+        return f"{mappo} {a.name} (from {run})"
     if not (run / "best" / "policy.pt").is_file() or not is_generalist(run):
         raise UsageError(f"--generalist {run}: no trained generalist coordinator there "
                          "(best/policy.pt of an entity policy); train one with amot-mj "
@@ -99,11 +114,34 @@ def ship_generalist(a) -> str:
                          "executors_table1/seed0) so that the shipped folder stands alone")
     out = dest / SHIPPED_FOLDER / a.name
     ship_coordinator(run, out, Path(os.path.relpath(executors, out.resolve())).as_posix())
+    _record_generalist(dest, f"{SHIPPED_FOLDER}/{a.name}", run)
+    return f"{SHIPPED_FOLDER} {a.name} (from {run})"
+
+
+def _mappo_generalist(run: Path) -> str | None:
+    """The shipped folder a MAPPO generalist run goes to (``mappo_generalist``, or
+    ``mappo_bc_generalist`` where it cloned first); None where ``run`` is no such run."""
+    from amot_mj.policies.marl import GENERALIST_FOLDERS
+
+    try:
+        meta = read_json(run / "best" / "policy.json", "policy description")
+        hp = read_json(run / "config.json", "run config", ("hp",))["hp"]
+    except (ValueError, OSError):
+        return None
+    if meta.get("algo") != "mappo" or (meta.get("policy") or {}).get("class") != "entity":
+        return None
+    return GENERALIST_FOLDERS["mappo_bc" if hp.get("bc_steps") else "mappo"]
+
+
+def _record_generalist(dest: Path, key: str, run: Path) -> None:
+    """SHIPPED.json's ``generalists`` entry ``<folder>/<name>`` for ``run``."""
     record = read_json(dest / "SHIPPED.json", "shipped-policies record") \
         if (dest / "SHIPPED.json").is_file() else {}
-    record.setdefault("generalists", {})[a.name] = {"run": run.as_posix()}
+    gens = record.setdefault("generalists", {})
+    for old in [k for k in gens if "/" not in k]:  # a coordinator's, recorded by name alone
+        gens[f"hrl_generalist/{old}"] = gens.pop(old)
+    gens[key] = {"run": run.as_posix()}
     atomic_write_json(dest / "SHIPPED.json", record)
-    return f"{SHIPPED_FOLDER} {a.name} (from {run})"
 
 
 def ship_sweep(a) -> list[str]:

@@ -330,8 +330,8 @@ def test_shipping_a_generalist_keeps_its_executors_inside_the_destination(genera
     shipped = dest / "hrl_generalist" / "g1"
     assert json.loads((shipped / "config.json").read_text())["executors"] == \
         "../../executors_x/seed0"  # relative: the folder moves with the assets
-    assert json.loads((dest / "SHIPPED.json").read_text())["generalists"]["g1"]["run"] == \
-        run.as_posix()
+    assert json.loads((dest / "SHIPPED.json").read_text())["generalists"][
+        "hrl_generalist/g1"]["run"] == run.as_posix()
     policy = EntityHierarchical.load(MultiCameraEnv(load_config("n3m4", episode_steps=5)),
                                      shipped)
     assert (shipped / "coordinator.pt").read_bytes() == (run / "best" / "policy.pt").read_bytes()

@@ -441,3 +441,42 @@ def test_the_ppo_knobs_are_refused_where_they_mean_nothing():
         MAPPOConfig(policy="entity", critic_blocks=-1)
     with pytest.raises(ConfigError, match="MAPPOConfig.critic_blocks = 0 sets the entity policy"):
         resolve_policy(load_config("n4m5", episode_steps=10), MAPPOConfig(critic_blocks=0))
+
+
+def test_mappo_takes_the_shipped_generalist_where_no_specialist_was_trained():
+    from amot_mj.policies.mappo_entity import EntityMAPPOPolicy
+    from amot_mj.policies.marl import MARLPolicy, find_marl_generalist
+
+    env = MultiCameraEnv(load_config("n8m10", episode_steps=5))
+    policy = make_policy("mappo", env)
+    assert isinstance(policy, EntityMAPPOPolicy)
+    assert policy.source["kind"] == "shipped" and "mappo_generalist" in policy.source["file"]
+    assert policy.source["training_seed"] == 0 and "generalist" in policy.source["text"]
+    assert run_episode(env, policy, seeds.EVAL_SEED_START)["vdm2c"] >= 0.0
+    # a preset with its own specialist keeps it; a layout distribution takes the generalist
+    assert isinstance(make_policy("mappo", MultiCameraEnv(load_config("n4m5"))), MARLPolicy)
+    assert isinstance(make_policy("mappo", MultiCameraEnv(layout_cfg())), EntityMAPPOPolicy)
+    # other optics: no shipped generalist fits, and the refusal says how to train one
+    other = load_config("n8m10", fovx_deg=70.0)
+    assert find_marl_generalist("mappo", other) is None
+    with pytest.raises(PolicyLoadError, match="no mappo generalist is shipped for these optics"
+                                              ".*--preset train-layouts"):
+        make_policy("mappo", MultiCameraEnv(other))
+
+
+def test_shipping_a_mappo_generalist(trained, tmp_path):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+    import ship_policies
+
+    run = trained[0]
+    ship_policies.main(["--generalist", str(run), "--dest", str(tmp_path), "--name", "g1"])
+    shipped = tmp_path / "mappo_generalist" / "g1"
+    assert (shipped / "policy.pt").read_bytes() == (run / "best" / "policy.pt").read_bytes()
+    assert json.loads((shipped / "config.json").read_text())["hp"]["seed"] == 0
+    record = json.loads((tmp_path / "SHIPPED.json").read_text())["generalists"]
+    assert record == {"mappo_generalist/g1": {"run": run.as_posix()}}
+    env = MultiCameraEnv(load_config("n3m4", episode_steps=5))
+    assert make_policy("mappo", env, path=shipped).source["kind"] == "path"

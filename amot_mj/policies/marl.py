@@ -21,6 +21,37 @@ SHAPE_FIELDS = ("n_cameras", "n_targets", "fovx_deg", "fovy_deg", "max_range", "
 # what the generalist's saved config must share with the env: the optics, not the layout
 OPTICS_FIELDS = tuple(f for f in SHAPE_FIELDS if f not in ("n_cameras", "n_targets", "mounts"))
 ENTITY_LIMITS = {"blocks": 16, "heads": 64}  # besides hidden's MAX_WIDTH
+# assets/policies/<this>/<name>/policy.pt|json: the shipped MAPPO generalists of each method
+GENERALIST_FOLDERS = {"mappo": "mappo_generalist", "mappo_bc": "mappo_bc_generalist"}
+
+
+def find_marl_generalist(method: str, cfg) -> Path | None:
+    """The shipped MAPPO generalist of ``method`` whose optics are ``cfg``'s, if any: what
+    `marl_policy` takes where no specialist was trained for the env's layout.
+
+    Args:
+        method: ``"mappo"`` or ``"mappo_bc"``.
+        cfg: The env's config (any layout).
+
+    Returns:
+        Its folder (``assets/policies/<GENERALIST_FOLDERS[method]>/<name>/``, the first by name
+        that fits), or None where none is shipped or none fits.
+    """
+    from amot_mj.assets import assets_dir
+
+    root = assets_dir() / "policies" / GENERALIST_FOLDERS[method]
+    mine = cfg.to_dict()
+    for folder in sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []:
+        try:
+            meta = read_json(folder / "policy.json", "policy description", ("config",))
+        except (FileFormatError, OSError):
+            continue
+        saved = meta.get("config")
+        if (isinstance(meta.get("policy"), dict) and meta["policy"].get("class") == "entity"
+                and isinstance(saved, dict)
+                and all(saved.get(f) == mine.get(f) for f in OPTICS_FIELDS)):
+            return folder
+    return None
 
 
 def _policy_stem(method: str, env, path) -> Path:
@@ -97,7 +128,10 @@ def marl_policy(env, algo: str, path=None) -> Policy:
         PolicyLoadError: The description or weights are malformed, of another algorithm, or
             trained for other settings (the generalist: other optics).
     """
-    stem = _policy_stem(algo, env, path)
+    if path is None and algo in GENERALIST_FOLDERS:
+        stem = _stem_in(algo, _specialist_or_generalist(env, algo), env.cfg.name)
+    else:
+        stem = _policy_stem(algo, env, path)
     try:
         meta = _description("mappo" if algo == "mappo_bc" else algo, stem)
     except FileFormatError as err:
@@ -105,6 +139,28 @@ def marl_policy(env, algo: str, path=None) -> Policy:
     if "policy" not in meta:
         return MARLPolicy(env, algo, path)
     return _generalist(env, algo, path, stem, meta)
+
+
+def _specialist_or_generalist(env, algo: str) -> Path:
+    """The shipped MAPPO policy folder for ``env``: the specialist trained for its layout where
+    one is, else the shipped generalist of ``algo``; PolicyLoadError naming both where neither
+    is."""
+    from amot_mj.policies.shipped import find_shipped
+
+    if env.cfg.layout is None:
+        try:
+            return find_shipped(algo, env.cfg)
+        except (PolicyLoadError, MissingFileError) as err:
+            missing = str(err)
+    else:
+        missing = "a layout distribution needs the MAPPO generalist"
+    folder = find_marl_generalist(algo, env.cfg)
+    if folder is None:
+        raise PolicyLoadError(f"{missing}; no {algo} generalist is shipped for these optics "
+                              f"either (amot-mj train-marl --algo mappo --preset train-layouts"
+                              f"{' --bc-steps 70000' if algo == 'mappo_bc' else ''} trains one "
+                              "for any layout; pass its run folder as path= (--path))")
+    return folder
 
 
 def _generalist(env, algo: str, path, stem: Path, meta: dict) -> Policy:

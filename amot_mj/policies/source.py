@@ -46,13 +46,16 @@ def shipped_record(folder: Path) -> dict | None:
 
 
 def _saved_seed(folder: Path) -> int | None:
-    """The training seed a run or policy folder records (``config.json``'s ``seed``)."""
+    """The training seed a run or policy folder records (``config.json``'s ``seed``, or its
+    ``hp.seed`` as a MAPPO or MADDPG run records it)."""
     for f in (folder / "config.json", folder.parent / "config.json"):
         try:
-            seed = read_json(f, "run record").get("seed")
+            record = read_json(f, "run record")
         except ValueError:  # missing, unreadable, not JSON, too large or deep: it names no seed
             continue
-        if isinstance(seed, int):
+        hp = record.get("hp")
+        seed = record.get("seed", hp.get("seed") if isinstance(hp, dict) else None)
+        if isinstance(seed, int) and not isinstance(seed, bool):
             return seed
     return None
 
