@@ -318,10 +318,13 @@ GENERALIST_VARIANTS = (
 )
 
 
-# the MAPPO generalist's development runs: (run name under results/runs/generalist_dev, what)
+# the MAPPO generalists' development runs: (run name under results/runs/generalist_dev, its
+# method, what it is)
 MAPPO_GENERALIST_VARIANTS = (
-    ("mappo_fast", "width 32, 1 block, 2 PPO epochs, 4 minibatches, 16 copies, critic without "
-                   "attention, n 3-8, m 3-10"),
+    ("mappo_fast", "mappo", "MAPPO: width 32, 1 block, 2 PPO epochs, 4 minibatches, 16 copies, "
+                            "critic without attention, n 3-8, m 3-10"),
+    ("mappo_bc_fast", "mappo_bc", "MAPPO + imitation: the same, after cloning the scripted "
+                                  "rule on 70,000 demonstration steps"),
 )
 
 
@@ -329,7 +332,7 @@ def generalist_dev_table() -> str:
     """The generalist's development variants (results/generalist/dev_<run>.json, written by
     scripts/generalist_dev.py) beside the shipped specialist and the rules, on the presets and
     the development layouts; each variant's training time from its run's summary.json."""
-    return _generalist_table("hrl", GENERALIST_VARIANTS,
+    return _generalist_table([(name, "hrl", what) for name, what in GENERALIST_VARIANTS],
                              "training seed 0, the shipped executors of seed 0, 60,416 decisions "
                              "(302,080 control steps) each")
 
@@ -337,14 +340,16 @@ def generalist_dev_table() -> str:
 def mappo_generalist_dev_table() -> str:
     """The MAPPO generalist's development runs (``scripts/generalist_dev.py --method mappo``)
     beside the shipped MAPPO specialist and the rules, as `generalist_dev_table`."""
-    return _generalist_table("mappo", MAPPO_GENERALIST_VARIANTS,
+    return _generalist_table(MAPPO_GENERALIST_VARIANTS,
                              "training seed 0, 329,600 control steps (a tenth of the "
-                             "generalist's budget)")
+                             "generalist's budget, demonstrations included)")
 
 
-def _generalist_table(method: str, variants, what: str) -> str:
-    rows, first = [], None
-    for name, label in variants:
+def _generalist_table(variants, what: str) -> str:
+    """The rows of ``variants`` ((run, method, what)) that have results, then each method's
+    specialist and the rules of the first one's file."""
+    rows, first, specialists = [], None, {}
+    for name, method, label in variants:
         rel = f"results/generalist/dev_{name}.json"
         if not (common.ROOT / rel).is_file():
             continue
@@ -352,19 +357,21 @@ def _generalist_table(method: str, variants, what: str) -> str:
         res = _get(d, ("results",), rel)
         layouts = [k.split("/", 1)[1] for k in res if k.startswith(f"{method}/")]
         first = first or (d, layouts, rel)
+        specialists.setdefault(method, res)
         s = _read(f"results/runs/generalist_dev/{name}/summary.json")
         rows.append([f"`{name}` {label}"] + [f"{res[f'{method}/{x}']['vdm2c']['mean']:.2f}"
                                              for x in layouts]
                     + [f"{s['wall_s']:,.0f}", f"{100 * s['best_score']:.1f}"])
     if first is None:
-        raise TableError(f"no results/generalist/dev_*.json of {method}: run "
+        raise TableError("no results/generalist/dev_*.json of these runs: run "
                          "scripts/generalist_dev.py")
     d, layouts, rel = first
-    res = d["results"]
-    for other in ("specialist", "scripted", "greedy"):
-        if any(f"{other}/{x}" in res for x in layouts):
-            rows.append([f"*{other}*"] + [f"{res[f'{other}/{x}']['vdm2c']['mean']:.2f}"
-                                          if f"{other}/{x}" in res else "-" for x in layouts]
+    others = [(f"specialist ({method})", "specialist", res) for method, res in specialists.items()]
+    others += [(rule, rule, d["results"]) for rule in ("scripted", "greedy")]
+    for label, key, res in others:
+        if any(f"{key}/{x}" in res for x in layouts):
+            rows.append([f"*{label}*"] + [f"{res[f'{key}/{x}']['vdm2c']['mean']:.2f}"
+                                          if f"{key}/{x}" in res else "-" for x in layouts]
                         + ["", ""])
     return (f"VDM2C (%), mean over {plural(d['episodes'], 'episode')} of the development split "
             f"per layout (the same episodes for every row); {what}; training seconds on one "
