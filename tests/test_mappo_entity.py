@@ -453,6 +453,8 @@ def test_mappo_takes_the_shipped_generalist_where_no_specialist_was_trained():
     assert policy.source["kind"] == "shipped" and "mappo_generalist" in policy.source["file"]
     assert policy.source["training_seed"] == 0 and "generalist" in policy.source["text"]
     assert run_episode(env, policy, seeds.EVAL_SEED_START)["vdm2c"] >= 0.0
+    bc = make_policy("mappo_bc", env)  # MAPPO + imitation has its own shipped generalist
+    assert isinstance(bc, EntityMAPPOPolicy) and "mappo_bc_generalist" in bc.source["file"]
     # a preset with its own specialist keeps it; a layout distribution takes the generalist
     assert isinstance(make_policy("mappo", MultiCameraEnv(load_config("n4m5"))), MARLPolicy)
     assert isinstance(make_policy("mappo", MultiCameraEnv(layout_cfg())), EntityMAPPOPolicy)
