@@ -102,7 +102,9 @@ def test_unshipped_settings_say_how_to_train():
 
     env = MultiCameraEnv(load_config("n4m5", name="custom", n_cameras=5))
     with pytest.raises(PolicyLoadError, match="n_cameras.*train one with"):
-        make_policy("mappo", env)
+        make_policy("maddpg", env)
+    # MAPPO takes its shipped generalist where no specialist was trained for the settings
+    assert make_policy("mappo", env).source["generalist"] is True
     assert np.isfinite(env.reset(seed=0)[0]["cam0"]).all()
     # a config of another name with a shipped policy's settings takes that policy
     assert make_policy("mappo", MultiCameraEnv(load_config("n4m5", name="custom"))).name == "mappo"
