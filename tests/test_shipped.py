@@ -110,6 +110,27 @@ def test_unshipped_settings_say_how_to_train():
     assert make_policy("mappo", MultiCameraEnv(load_config("n4m5", name="custom"))).name == "mappo"
 
 
+@pytest.mark.parametrize("key,algo", [("mappo_generalist", "mappo"),
+                                       ("mappo_bc_generalist", "mappo_bc")])
+def test_the_mappo_generalist_keys_take_the_generalist_even_on_a_preset(key, algo):
+    """``mappo_generalist`` and ``mappo_bc_generalist`` take the shipped generalist where
+    ``mappo`` (``mappo_bc``) takes the specialist, and refuse a specialist's folder."""
+    from amot_mj.assets import assets_dir
+    from amot_mj.policies.io import PolicyLoadError
+
+    env = MultiCameraEnv(load_config("n4m5", episode_steps=6))
+    specialist, generalist = make_policy(algo, env), make_policy(key, env)
+    assert not specialist.source.get("generalist")
+    assert generalist.source["generalist"] is True and generalist.name == algo
+    assert "generalist" in repr(generalist) or "generalist" in generalist.source["text"]
+    obs, _ = env.reset(seed=3)
+    generalist.reset(3)
+    a = generalist.act(obs)
+    assert set(a) == set(env.agents)
+    with pytest.raises(PolicyLoadError, match=f"{key}: .*specialist.*use method {algo}"):
+        make_policy(key, env, path=assets_dir() / "policies" / algo / "n4m5")
+
+
 def test_the_shipped_record_is_each_sweeps_own_choice():
     """SHIPPED.json names, for every shipped (method, preset), the sweep and the training seed
     it came from: the seed its sweep's report chose (``results/<sweep>/shipped_seeds.json``),

@@ -83,9 +83,11 @@ def main(argv=None) -> list[dict]:
     if a.path is not None:  # a MARL policy folder's description, before any env is built
         from amot_mj.policies.marl import check_policy_folder
 
+        from amot_mj.policies.registry import MARL_GENERALISTS
+
         for m in a.methods:
-            if m in ("mappo", "mappo_bc", "maddpg"):
-                check_policy_folder(m, a.path, cfg.name)
+            if m in ("mappo", "mappo_bc", "maddpg", *MARL_GENERALISTS):
+                check_policy_folder(MARL_GENERALISTS.get(m, m), a.path, cfg.name)
     if a.rerun is None and (a.images or a.serve):
         raise UsageError("--images and --serve go with --rerun DIR")
     if a.out is not None:

@@ -21,6 +21,8 @@ METHOD_LINES = {
     "hrl_generalist": "the hierarchy with the layout-free coordinator: any layout (shipped)",
     "mappo": "MAPPO: every camera an agent, a centralised critic (shipped)",
     "mappo_bc": "MAPPO first cloned from the scripted policy (shipped)",
+    "mappo_generalist": "MAPPO with the layout-free actor and critic: any layout (shipped)",
+    "mappo_bc_generalist": "the MAPPO generalist first cloned from the scripted policy (shipped)",
     "maddpg": "MADDPG: every camera an agent, Gumbel-softmax actors (shipped)",
     "hrl-oracle-assign": "diagnostic: the Oracle's assignment, the trained executors track it",
     "scripted-oracle-assign": "diagnostic: the Oracle's assignment, the mean tracker",

@@ -141,6 +141,48 @@ def marl_policy(env, algo: str, path=None) -> Policy:
     return _generalist(env, algo, path, stem, meta)
 
 
+def marl_generalist(env, algo: str, path=None) -> Policy:
+    """The MAPPO generalist of ``algo`` (method keys ``mappo_generalist`` and
+    ``mappo_bc_generalist``): from ``path`` where given (a generalist's run or policy folder),
+    else the one shipped for the env's optics; never a specialist, on any layout the presets
+    included.
+
+    Args:
+        env: The `MultiCameraEnv` it acts on.
+        algo: ``"mappo"`` or ``"mappo_bc"``.
+        path: A generalist's run or policy folder; None: the shipped generalist.
+
+    Returns:
+        An `amot_mj.policies.mappo_entity.EntityMAPPOPolicy`.
+
+    Raises:
+        MissingFileError: No policy file in the folder.
+        PolicyLoadError: The folder holds a specialist (one layout's MAPPO), or none is shipped
+            for these optics, or the description or weights are malformed.
+    """
+    key = f"{algo}_generalist"
+    if path is None:
+        folder = find_marl_generalist(algo, env.cfg)
+        if folder is None:
+            raise PolicyLoadError(f"{key}: no {algo} generalist is shipped for these optics; "
+                                  "train one with amot-mj train-marl --algo mappo --preset "
+                                  f"train-layouts{' --bc-steps 70000' if algo == 'mappo_bc' else ''}"
+                                  " and pass its run folder as path= (--path)")
+        stem = _stem_in(algo, folder, env.cfg.name)
+    else:
+        stem = _stem_in(algo, Path(path), env.cfg.name)
+    try:
+        meta = _description("mappo", stem)
+    except FileFormatError as err:
+        raise PolicyLoadError(str(err)) from None
+    if "policy" not in meta:
+        raise PolicyLoadError(f"{key}: {stem}.json holds a MAPPO specialist (one layout's "
+                              f"policy), not the layout-free generalist; use method {algo} for "
+                              "it, or give a folder of amot-mj train-marl --algo mappo --preset "
+                              "train-layouts")
+    return _generalist(env, algo, path, stem, meta)
+
+
 def _specialist_or_generalist(env, algo: str) -> Path:
     """The shipped MAPPO policy folder for ``env``: the specialist trained for its layout where
     one is, else the shipped generalist of ``algo``; PolicyLoadError naming both where neither

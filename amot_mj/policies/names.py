@@ -4,6 +4,8 @@
 NAMES = {"fixed": "Fixed cameras", "greedy": "Greedy",
          "scripted": "Scripted (pair rule + midrange)", "maddpg": "MADDPG", "mappo": "MAPPO",
          "mappo_bc": "MAPPO + imitation", "hrl": "Ours (HRL)",
+         "mappo_generalist": "MAPPO, generalist",
+         "mappo_bc_generalist": "MAPPO + imitation, generalist",
          "hrl_generalist": "Ours (HRL), generalist",
          "hrl_bc": "HRL + imitation (variant)", "oracle": "Oracle (ceiling)",
          # diagnostics: where a remaining gap of the hierarchy lies

@@ -7,7 +7,8 @@ from amot_mj.policies.names import DIAGNOSTICS
 from amot_mj.text import noun_for
 
 METHODS = ("fixed", "greedy", "scripted", "oracle", "hrl", "hrl_generalist", "mappo", "mappo_bc",
-           "maddpg", *DIAGNOSTICS)
+           "mappo_generalist", "mappo_bc_generalist", "maddpg", *DIAGNOSTICS)
+MARL_GENERALISTS = {"mappo_generalist": "mappo", "mappo_bc_generalist": "mappo_bc"}
 
 
 def make_policy(name: str, env, path=None, **kwargs):
@@ -18,6 +19,9 @@ def make_policy(name: str, env, path=None, **kwargs):
     ``"hrl"`` takes the specialist trained for the env's layout where one is shipped, else the
     shipped generalist; ``"hrl_generalist"`` always takes the generalist (the layout-free
     coordinator, `amot_mj.policies.generalist`), on any layout the presets included.
+    ``"mappo"`` and ``"mappo_bc"`` likewise take the specialist where one is shipped, else
+    their generalist; ``"mappo_generalist"`` and ``"mappo_bc_generalist"`` always take the
+    generalist (`amot_mj.policies.marl.marl_generalist`).
     ``"mappo_bc"`` is MAPPO pre-trained by behaviour cloning of ``"scripted"`` (a MAPPO policy
     file; shipped under its own name). The diagnostics ``"hrl-oracle-assign"``,
     ``"scripted-oracle-assign"``, ``"midrange-oracle-assign"`` and ``"scripted-pair-assign"``
@@ -80,6 +84,10 @@ def make_policy(name: str, env, path=None, **kwargs):
         from amot_mj.policies.marl import marl_policy
 
         return marl_policy(env, name, path)  # the MAPPO generalist where the folder holds it
+    if name in MARL_GENERALISTS:
+        from amot_mj.policies.marl import marl_generalist
+
+        return marl_generalist(env, MARL_GENERALISTS[name], path)
     if name == "scripted":
         from amot_mj.policies.diagnostic import make_scripted
 
