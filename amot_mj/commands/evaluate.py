@@ -82,7 +82,6 @@ def main(argv=None) -> list[dict]:
                          f"{list(METHODS)}")
     if a.path is not None:  # a MARL policy folder's description, before any env is built
         from amot_mj.policies.marl import check_policy_folder
-
         from amot_mj.policies.registry import MARL_GENERALISTS
 
         for m in a.methods:
