@@ -3,6 +3,10 @@
 =================  =====================================  =========================================
 stream             seeds                                  used by
 =================  =====================================  =========================================
+test3              6,000,000 .. 6,999,999                 protocol 3: the generalists' frozen sweep's
+                                                          one final evaluation (every layout)
+layout_mounts      5,000,000 .. 5,000,999                 the held-out layouts' random mounts (no
+                                                          episode seed)
 test2              4,000,000 .. 4,999,999                 protocol 2: the frozen sweep's one final
                                                           evaluation
 selection          3,000,000 .. 3,999,999                 protocol 2: choosing search trials and the
@@ -79,9 +83,10 @@ SELECTION = SeedRange("selection", 3_000_000, 1_000_000)
 TEST2 = SeedRange("test2", 4_000_000, 1_000_000)
 # the random mounts of the held-out layouts (`amot_mj.layouts.held_out_layouts`); no episode seed
 LAYOUT_MOUNTS = SeedRange("layout_mounts", 5_000_000, 1_000)
-RANGES = (VALIDATION, EVALUATION, TEST, SELECTION, TEST2, LAYOUT_MOUNTS)  # every named range
+TEST3 = SeedRange("test3", 6_000_000, 1_000_000)  # protocol 3: presets and held-out layouts alike
+RANGES = (VALIDATION, EVALUATION, TEST, SELECTION, TEST2, LAYOUT_MOUNTS, TEST3)  # every range
 SPLITS = {r.name: r for r in RANGES if r is not LAYOUT_MOUNTS}  # the episodes' splits
-TEST_SPLITS = ("test", "test2")  # read once each, after a freeze (`amot_mj.report`)
+TEST_SPLITS = ("test", "test2", "test3")  # read once each, after a freeze (`amot_mj.report`)
 VAL_SEED_START = VALIDATION.start
 EVAL_SEED_START = EVALUATION.start
 
@@ -100,7 +105,8 @@ def split_seeds(split: str, first: int | None, count: int) -> range:
     range.
 
     Args:
-        split: A name of `SPLITS`: 'evaluation', 'validation', 'selection', 'test' or 'test2'.
+        split: A name of `SPLITS`: 'evaluation', 'validation', 'selection', 'test', 'test2' or
+            'test3'.
         first: The first episode's seed; None: the start of the split's range.
         count: The number of episodes, at least 1.
 

@@ -201,5 +201,5 @@ def test_protocol_two_validates_on_at_least_30_episodes(tmp_path):
                         {r"validation: \{every: 200, episodes: 1\}": "validation: {every: 200}"})):
         with pytest.raises(ConfigError, match=field + r" = (1|29): protocol 2 .* at least 30"):
             load_sweep(protocol_two(tmp_path, **sub))
-    with pytest.raises(ConfigError, match=r"protocol = 3 must be one of \(1, 2\)"):
-        load_sweep(protocol_two(tmp_path, **{"protocol: 2": "protocol: 3"}))
+    with pytest.raises(ConfigError, match=r"protocol = 4 must be one of \(1, 2, 3\)"):
+        load_sweep(protocol_two(tmp_path, **{"protocol: 2": "protocol: 4"}))

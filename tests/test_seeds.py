@@ -32,10 +32,10 @@ def _blocks() -> dict:
 
 
 def test_every_stream_and_split_is_pairwise_disjoint():
-    """Selection, validation, evaluation and both test splits, and the training blocks
+    """Selection, validation, evaluation and the three test splits, and the training blocks
     (lowest, second and highest training seed of every stream), overlap nowhere."""
     blocks = _blocks()
-    for name in ("selection", "validation", "evaluation", "test", "test2"):
+    for name in ("selection", "validation", "evaluation", "test", "test2", "test3"):
         assert name in blocks and blocks[name] == range(
             seeds.SPLITS[name].start, seeds.SPLITS[name].stop)
         assert len(blocks[name]) >= 100_000
@@ -46,7 +46,7 @@ def test_every_stream_and_split_is_pairwise_disjoint():
         for nb, b in blocks.items():
             if na < nb:
                 assert max(a.start, b.start) >= min(a.stop, b.stop), (na, nb)
-    for name in ("selection", "validation", "evaluation", "test", "test2"):
+    for name in ("selection", "validation", "evaluation", "test", "test2", "test3"):
         r = seeds.SPLITS[name]
         assert {seeds.stream_of(r.start), seeds.stream_of(r.stop - 1)} == {name}
         assert seeds.split_seeds(name, None, 30) == range(r.start, r.start + 30)

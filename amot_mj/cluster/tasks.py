@@ -281,8 +281,9 @@ def train_task(job, runs: Runs, board=None, deps: tuple[str, ...] = (),
 
 def evaluate_task(item: dict, runs: Runs) -> dict:
     """One evaluation (`amot_mj.evaluate.evaluate`) of ``item``: method, preset,
-    episode_steps, episodes, split, and the run folder ``run`` (None for an untrained method)
-    with its ``executors``. From storage, the run is first downloaded (less its checkpoints)."""
+    episode_steps, episodes, split, the run folder ``run`` (None for an untrained method) with
+    its ``executors``, and optional config overrides ``set`` (a column's events). From storage,
+    the run is first downloaded (less its checkpoints)."""
     _usable_cwd()
     from amot_mj.config import load_config
     from amot_mj.evaluate import evaluate
@@ -295,8 +296,9 @@ def evaluate_task(item: dict, runs: Runs) -> dict:
         path = fetch(runs.store(), scratch, item["run"], deps, skip=SKIP_FOR_EVALUATION,
                      executors_rel=item.get("executors"))
     try:
-        over = {} if item.get("episode_steps") is None else \
-            {"episode_steps": item["episode_steps"]}
+        over = dict(item.get("set") or {})
+        if item.get("episode_steps") is not None:
+            over["episode_steps"] = item["episode_steps"]
         return evaluate(load_config(item["preset"], **over), item["method"], item["episodes"],
                         path=path, progress=False, split=item["split"])
     finally:

@@ -71,6 +71,11 @@ def report(spec: SweepSpec, runs_dir, results_dir, log=print, sweep_file=None,
     """
     import time
 
+    if spec.table is not None:  # the generalists' table over layouts
+        from amot_mj.report import over_layouts
+
+        return over_layouts.report(spec, runs_dir, results_dir, log=log, sweep_file=sweep_file,
+                                   split=split, timing=timing)
     t0 = time.perf_counter()
     from amot_mj.sweep.schema import EvaluateSpec
 

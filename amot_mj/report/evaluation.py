@@ -33,17 +33,19 @@ def _item(runs, spec: SweepSpec, method: str, preset: str, seed, n: int, split: 
     return item
 
 
-def run_fingerprint(runs, spec: SweepSpec, method: str, preset: str, seed) -> str | None:
+def run_fingerprint(runs, spec: SweepSpec, method: str, preset: str, seed,
+                    sweep: str | None = None) -> str | None:
     """The sha256 over every ``summary.json`` in the run folders an evaluation loads (a
     hierarchy's: its coordinator's and its seed's executors'; an executors folder: each
     executor's), None for an untrained method or a missing run. A
     retrained run has another one (its recorded wall time, at least), so an evaluation on file
-    is reused only for the training it evaluated."""
+    is reused only for the training it evaluated. ``sweep`` names the sweep whose run folders
+    hold it (default: ``spec``'s own)."""
     import hashlib
 
     if seed is None:
         return None
-    root = Path(spec.name)
+    root = Path(sweep or spec.name)
     rel = run_folder(root, method, preset, seed).as_posix()
     folders = [rel]
     if method in ("hrl", "hrl_bc"):  # a coordinator acts through its seed's executors

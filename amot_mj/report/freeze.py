@@ -38,7 +38,7 @@ def _git(root: Path, *args: str) -> str | None:
                            timeout=60)
     except (OSError, subprocess.SubprocessError):
         return None
-    return r.stdout.strip() if r.returncode == 0 else None
+    return r.stdout.rstrip() if r.returncode == 0 else None  # porcelain lines start with a space
 
 
 def code_digest(root: Path) -> str:

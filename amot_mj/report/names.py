@@ -15,7 +15,7 @@ __all__ = ["NAMES", "ORDER", "RUN_NAMES", "SPLIT_DIRS", "UNTRAINED", "eval_file"
 # hierarchy lies. hrl-oracle-assign runs each training seed's executors; the scripted ones need
 # no training.
 UNTRAINED = ("greedy", "scripted", "oracle", *SCRIPTED)
-SPLIT_DIRS = {"test": "test", "test2": "test2", "evaluation": "eval", "validation": "val",
+SPLIT_DIRS = {"test": "test", "test2": "test2", "test3": "test3", "evaluation": "eval", "validation": "val",
               "selection": "sel"}
 RUN_NAMES = {"hrl": "coordinator_{p}", "hrl_bc": "coordinator_bc_{p}",
              "hrl-oracle-assign": "executors"}

@@ -34,10 +34,10 @@ their ``check()``.
 ``mappo_bc`` (MAPPO + imitation) clones the ``scripted`` policy first; its ``bc_steps`` default to
 the hierarchy's executors' demonstration steps (every k's ``bc_steps``), counted in its budget.
 
-An optional ``protocol`` (1 or 2, default 1: `amot_mj.sweep.protocol`) sets which seed stream
-makes each choice and which test split the frozen sweep reads: 2 chooses checkpoints on at least
-30 validation episodes per check, trials and the seed to ship on the selection seeds, and reads
-``test2``.
+An optional ``protocol`` (1, 2 or 3, default 1: `amot_mj.sweep.protocol`) sets which seed
+stream makes each choice and which test split the frozen sweep reads: 2 chooses checkpoints on at
+least 30 validation episodes per check, trials and the seed to ship on the selection seeds, and
+reads ``test2``; 3 does the same and reads ``test3`` (the generalists' table over layouts).
 
 An optional ``validation`` section sets how every learned method keeps its best checkpoint: an
 evaluation on the first ``episodes`` validation seeds every ``every`` environment control steps

@@ -24,7 +24,7 @@ from amot_mj.text import noun_for
 METHODS = ("hrl", "hrl_bc", "mappo", "mappo_bc", "maddpg")  # *_bc: imitation, then RL
 BASE = {"hrl_bc": "hrl", "mappo_bc": "mappo"}  # a variant takes its base method's search choice
 SWEEP_KEYS = {"name", "presets", "seeds", "executors", "methods", "evaluate", "runs_dir", "search",
-              "validation", "protocol"}
+              "validation", "protocol", "table"}
 SEARCH_KEYS = {"presets", "seed", "seeds", "env_steps", "val_episodes", "trials", "fraction",
                "space", "sampler_seed", "confirm"}
 DISTRIBUTIONS = ("log", "uniform", "choice", "horizon", "times")
@@ -220,7 +220,8 @@ class SweepSpec:
     validation: ValidationSpec | None = None
     search: dict | None = None  # the search section, checked (`amot_mj.sweep.load`)
     runs_dir: str | None = None  # always None: refused in a file (the command line's --runs)
-    protocol: int = 1  # `amot_mj.sweep.protocol`: 1 (Table I v1's) or 2
+    protocol: int = 1  # `amot_mj.sweep.protocol`: 1 (Table I v1's), 2 or 3
+    table: object = None  # `amot_mj.sweep.table_spec.TableSpec`: the generalists' table; or None
 
     @classmethod
     def check(cls, spec, path) -> SweepSpec:
@@ -309,8 +310,14 @@ class SweepSpec:
             raise ConfigError(f"{where}: runs_dir is not read from a sweep file; where the run "
                               "folders live is the command line's --runs (or --storage): "
                               "remove runs_dir")
+        table = None
+        if "table" in spec:
+            from amot_mj.sweep.table_spec import TableSpec
+
+            table = TableSpec.check(f"{where}: table", spec["table"], proto, spec["presets"],
+                                    methods)
         return cls(spec["name"], spec["presets"], spec["seeds"], ms, ex, ev, val,
-                   spec.get("search"), spec.get("runs_dir"), proto)
+                   spec.get("search"), spec.get("runs_dir"), proto, table)
 
 
 def _check_validation_args(where: str, methods: dict, val: ValidationSpec, given: bool) -> None:

@@ -16,7 +16,7 @@ def _recorded_evaluation_s(results_dir: Path, since: float) -> tuple[float, int]
     """The evaluation tasks' own wall seconds (each evaluation JSON's ``wall_s``) of the files
     written at or after ``since`` (a ``time.time()``), and their number."""
     total, n = 0.0, 0
-    for split in ("test", "test2", "eval", "val", "sel"):
+    for split in ("test", "test2", "test3", "eval", "val", "sel"):
         for f in sorted((results_dir / split).glob("*.json")):
             if f.stat().st_mtime < since:
                 continue  # an earlier invocation's (a cached evaluation is not recomputed)

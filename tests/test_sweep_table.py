@@ -1,0 +1,148 @@
+"""A sweep with a ``table`` section: generalists trained over the training layouts, then one
+table over layouts (presets, a held-out layout zero-shot, a preset with a camera failing) on the
+protocol-3 test split, with a specialists' sweep's runs as paired rows."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from amot_mj.errors import ConfigError
+from amot_mj.sweep import load_sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+
+EXECUTORS = """executors:
+  k: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]
+  total_steps: 64
+  args: {n_envs: 1, net_arch: [8], episode_steps: 10, eval_every: 64, checkpoint_every: 64,
+         targets: coverable}
+"""
+SPECIALISTS = f"""name: spec
+protocol: 2
+presets: [n4m5]
+seeds: [0, 1]
+{EXECUTORS}methods:
+  hrl:
+    total_steps: 32
+    args: {{n_envs: 1, n_steps: 16, batch_size: 16, checkpoint_every: 16, set: [episode_steps=10]}}
+  mappo:
+    total_steps: match
+    args: {{n_envs: 2, hidden: 8, checkpoint_every: 200, set: [episode_steps=10]}}
+validation: {{every: 100}}
+evaluate: {{episodes: 2, episode_steps: 10}}
+"""
+GENERALISTS = f"""name: gen
+protocol: 3
+presets: [train-layouts]
+seeds: [0, 1]
+{EXECUTORS}methods:
+  hrl:
+    total_steps: 32
+    args: {{n_envs: 1, n_steps: 16, batch_size: 16, checkpoint_every: 16, policy: entity,
+           hidden: 8, heads: 2, set: [episode_steps=10]}}
+  mappo:
+    total_steps: match
+    args: {{n_envs: 2, hidden: 8, heads: 2, checkpoint_every: 200, critic_blocks: 0, epochs: 2,
+           set: [episode_steps=10]}}
+validation: {{every: 100}}
+evaluate: {{episodes: 2, val_episodes: 2, episode_steps: 10}}
+table:
+  columns:
+    - n4m5
+    - n3m4-random
+    - {{name: n4m5-failure, layout: n4m5, set: {{camera_failures: 1}}}}
+  specialists: {{sweep: spec, presets: [n4m5], methods: [hrl, mappo]}}
+"""
+
+
+def write(tmp_path, name, text):
+    f = tmp_path / f"{name}.yaml"
+    f.write_text(text)
+    return f
+
+
+def sweep(f, *args):
+    return subprocess.run([sys.executable, str(ROOT / "scripts" / "sweep.py"), str(f),
+                           *map(str, args)], capture_output=True, text=True, cwd=ROOT,
+                          timeout=1500)
+
+
+@pytest.mark.parametrize("old,new,says", [
+    ("protocol: 3", "protocol: 2", "set protocol: 3"),
+    ("presets: [train-layouts]", "presets: [n4m5]", r"set presets: \[train-layouts\]"),
+    ("    - n3m4-random", "    - n3m4-random\n    - n4m5", r"columns name \['n4m5'\] more than"),
+    ("    - n3m4-random", "    - nowhere", r"columns\[1\]"),
+    ("methods: [hrl, mappo]}", "methods: [hrl, ppo]}", r"methods \['ppo'\] are not sweep"),
+    ("camera_failures: 1", "camera_failures: 99", r"columns\[2\].*camera_failures"),
+])
+def test_bad_table_sections_are_refused(tmp_path, old, new, says):
+    assert old in GENERALISTS
+    with pytest.raises(ConfigError, match=says):
+        load_sweep(write(tmp_path, "g", GENERALISTS.replace(old, new, 1)))
+
+
+def test_a_table_refuses_a_method_without_a_generalist(tmp_path):
+    text = GENERALISTS.replace("methods:\n", "methods:\n  maddpg:\n    total_steps: match\n"
+                               "    args: {n_envs: 2, hidden: 8}\n", 1)
+    with pytest.raises(ConfigError, match=r"methods \['maddpg'\] have no layout-free policy"):
+        load_sweep(write(tmp_path, "g", text))
+
+
+def test_the_cells_pair_every_row_on_every_column(tmp_path):
+    from amot_mj.report.over_layouts import cells, group_of
+
+    spec = load_sweep(write(tmp_path, "g", GENERALISTS))
+    assert spec.protocol == 3 and spec.validation.episodes == 30
+    cs = cells(spec)
+    by = {}
+    for c in cs:
+        by.setdefault(c.column.name, set()).add((c.row, c.seed))
+    gen = {(r, s) for r in ("hrl_generalist", "mappo_generalist") for s in (0, 1)}
+    untrained = {(r, None) for r in ("scripted", "greedy", "oracle", "fixed")}
+    spec_rows = {(r, s) for r in ("hrl", "mappo") for s in (0, 1)}
+    assert by["n3m4-random"] == gen | untrained  # no specialist was trained for it
+    assert by["n4m5"] == by["n4m5-failure"] == gen | untrained | spec_rows
+    assert [group_of(c) for c in spec.table.columns] == ["presets", "held-out", "events"]
+    hrl = next(c for c in cs if c.row == "hrl" and c.seed == 1)
+    assert (hrl.sweep, hrl.run_method, hrl.preset, hrl.method) == ("spec", "hrl", "n4m5", "hrl")
+
+
+@pytest.mark.slow
+def test_a_generalists_sweep_reports_one_table_over_layouts_on_test3(tmp_path):
+    runs, res = tmp_path / "runs", tmp_path / "res"
+    out = sweep(write(tmp_path, "spec", SPECIALISTS), "--runs", runs, "--results",
+                tmp_path / "spec_res", "--no-report")
+    assert out.returncode == 0, out.stdout + out.stderr
+    g = write(tmp_path, "gen", GENERALISTS)
+    out = sweep(g, "--runs", runs, "--results", res)
+    assert out.returncode == 0, out.stdout + out.stderr
+    table = json.loads((res / "table.json").read_text())
+    assert table["split"] == "test3" and table["paired_vs"] == "hrl_generalist"
+    assert (res / "protocol.json").is_file() and (res / "test3").is_dir()
+    assert not (res / "test2").exists() and not (res / "test").exists()
+    cols = ["n4m5", "n3m4-random", "n4m5-failure"]
+    assert set(table["results"]["hrl_generalist"]) == set(cols)
+    assert set(table["results"]["hrl"]) == {"n4m5", "n4m5-failure"}  # the specialist's own
+    assert set(table["paired"]["mappo_generalist"]) == set(cols)
+    assert set(table["oracle_normalised"]["scripted"]) == {"presets", "held-out", "events"}
+    assert "held-out" not in table["oracle_normalised"]["hrl"]
+    assert set(table["shipped_seeds"]) == {"hrl_generalist", "mappo_generalist"}
+    # every row of a column read the same episodes, and the failure column failed a camera
+    a = json.loads((res / "test3" / "greedy_n4m5-failure.json").read_text())
+    b = json.loads((res / "test3" / "hrl_n4m5-failure_seed1.json").read_text())
+    assert a["seeds"] == b["seeds"] and a["seeds"][0] == 6_000_000
+    assert a["column"] == {"preset": "n4m5", "set": {"camera_failures": 1}}
+    fails = json.loads((res / "test3" / "fixed_n4m5-failure.json").read_text())["per_episode"]
+    whole = json.loads((res / "test3" / "fixed_n4m5.json").read_text())["per_episode"]
+    assert all(f <= w for f, w in zip(fails["vdm2c"], whole["vdm2c"], strict=True))
+    assert sum(fails["vdm2c"]) < sum(whole["vdm2c"])  # a camera failed: fewer pairs cover
+    sel = json.loads((res / "sel" / "mappo_generalist_train-layouts_seed0.json").read_text())
+    assert sel["seeds"][0] == 3_000_000
+    md = (res / "table.md").read_text()
+    assert "Ours (HRL), generalist minus each method" in md and "Oracle-normalised" in md
+    # a second report evaluates nothing again
+    out = sweep(g, "--runs", runs, "--results", res, "--no-train")
+    assert out.returncode == 0 and "evaluating" not in out.stdout, out.stdout + out.stderr
