@@ -48,7 +48,7 @@ seeds: [0, 1]
     args: {{n_envs: 2, hidden: 8, heads: 2, checkpoint_every: 200, critic_blocks: 0, epochs: 2,
            set: [episode_steps=10]}}
 validation: {{every: 100}}
-evaluate: {{episodes: 2, val_episodes: 2, episode_steps: 10}}
+evaluate: {{episodes: 2, val_episodes: 2, episode_steps: 30}}
 table:
   columns:
     - n4m5
