@@ -146,3 +146,31 @@ def test_a_generalists_sweep_reports_one_table_over_layouts_on_test3(tmp_path):
     # a second report evaluates nothing again
     out = sweep(g, "--runs", runs, "--results", res, "--no-train")
     assert out.returncode == 0 and "evaluating" not in out.stdout, out.stdout + out.stderr
+
+
+def test_the_generalists_sweep_gives_each_generalist_the_five_specialists_budget(tmp_path):
+    """sweeps/generalists.yaml: every generalist's control steps, demonstrations counted, are
+    the five presets' 5 x 657,120 to within one rollout; its table has the five presets, the
+    six held-out layouts and n6m6 with a camera failing, and Table I v2's specialists."""
+    from amot_mj.layouts import HELD_OUT_LAYOUTS
+    from amot_mj.report.over_layouts import group_of
+    from amot_mj.sweep import plan, search_jobs
+
+    spec = load_sweep(ROOT / "sweeps" / "generalists.yaml")
+    choice = {f"{m}/*": {"trial": 0, "args": {}} for m in ("hrl", "mappo")}
+    jobs = {j.key: j for j in plan(spec, tmp_path, choice)}
+    budgets = {m: jobs[f"seed3/{r}_train-layouts"].budget
+               for m, r in (("hrl", "coordinator"), ("mappo", "mappo"), ("mappo_bc", "mappo_bc"))}
+    assert budgets == {"hrl": 3_282_240, "mappo": 3_282_240, "mappo_bc": 3_282_240}
+    assert abs(budgets["hrl"] - 5 * 657_120) <= 8 * 128 * 5  # one coordinator rollout
+    assert sorted(k for j in jobs.values() if j.trainer == "executor"
+                  and j.key.startswith("seed0/") for k in j.settings.k) == list(range(1, 11))
+    assert jobs["seed0/mappo_bc_train-layouts"].settings.bc_steps == 70_000
+    cols = spec.table.columns
+    assert [group_of(c) for c in cols].count("held-out") == 2 * len(HELD_OUT_LAYOUTS)
+    assert [c.name for c in cols if group_of(c) == "presets"] == spec.table.specialists.presets
+    assert [(c.layout, c.set) for c in cols if group_of(c) == "events"] == [
+        ("n6m6", {"camera_failures": 1})]
+    assert spec.table.specialists.sweep == "table1_v2" and spec.protocol == 3
+    assert {j.settings.preset for j in search_jobs(spec, tmp_path)
+            if j.trainer != "executor"} == {"train-layouts"}
