@@ -46,30 +46,16 @@ class Args:
     json: str | None = arg(None, "also write the record as JSON here")
 
 
-def _yaml(text: str, where: str):
-    """A YAML value; UsageError naming ``where`` if it does not parse."""
-    import yaml
-
+def _fields(text: str, where: str) -> dict:
+    """``field=value,...`` as keyword arguments, each value in YAML (`amot_mj.cli.parse_set_pairs`);
+    UsageError naming ``where``."""
+    from amot_mj.cli import parse_set_pairs
     from amot_mj.errors import UsageError
-    from amot_mj.yaml_text import parse_yaml
 
     try:
-        return parse_yaml(text)
-    except yaml.YAMLError as err:
-        raise UsageError(f"{where}: {text!r:.60} is not a YAML value ({err})") from None
-
-
-def _fields(text: str, where: str) -> dict:
-    """``field=value,...`` as MAPPOConfig keyword arguments (values in YAML)."""
-    from amot_mj.errors import UsageError
-
-    out = {}
-    for item in filter(None, (s.strip() for s in text.split(","))):
-        key, eq, value = item.partition("=")
-        if not eq or not key.strip():
-            raise UsageError(f"{where}: {item!r} is not field=value")
-        out[key.strip()] = _yaml(value, f"{where} {key.strip()}")
-    return out
+        return parse_set_pairs(s.strip() for s in text.split(",") if s.strip())
+    except UsageError as err:
+        raise UsageError(f"{where}: {err}") from None
 
 
 def main(argv=None) -> dict:
@@ -100,7 +86,9 @@ def main(argv=None) -> dict:
             raise UsageError(f"variant {name!r}: {unknown} are not MAPPOConfig fields "
                              f"({', '.join(sorted(names))})")
     try:
-        cfg = load_config("n4m5", layout=_yaml(a.layouts, "--layouts"))
+        from amot_mj.cli import parse_set_pairs
+
+        cfg = load_config("n4m5", layout=parse_set_pairs([f"layout={a.layouts}"])["layout"])
     except ConfigError as err:
         raise UsageError(f"--layouts: {err}") from None
     torch.set_num_threads(1)

@@ -102,11 +102,14 @@ class MAPPOConfig:
                               f"{self.rollout * self.n_envs} samples of a rollout (rollout x "
                               "n_envs); give fewer minibatches or a longer rollout")
         if self.critic_blocks is not None:
+            from amot_mj.train.marl_rules import NETWORK_SIZES
+
+            lo, hi = NETWORK_SIZES["critic_blocks"]
             if (isinstance(self.critic_blocks, bool) or not isinstance(self.critic_blocks, int)
-                    or not 0 <= self.critic_blocks <= 16):
+                    or not lo <= self.critic_blocks <= hi):
                 raise ConfigError(f"MAPPOConfig.critic_blocks = {self.critic_blocks!r} must be an "
-                                  "integer in [0, 16] (0: the critic pools the pair embeddings "
-                                  "without attention), or None for blocks")
+                                  f"integer in [{lo}, {hi}] (0: the critic pools the pair "
+                                  "embeddings without attention), or None for blocks")
         if self.policy == "entity" and self.hidden % self.heads:
             raise ConfigError(f"MAPPOConfig.hidden = {self.hidden} must be a multiple of heads = "
                               f"{self.heads} (each attention head takes hidden / heads of the "

@@ -14,13 +14,14 @@ from amot_mj.io import load_weights, read_json
 from amot_mj.policies.base import Policy, stack_observations
 from amot_mj.policies.io import PolicyLoadError
 from amot_mj.text import plural
+from amot_mj.train.marl_rules import NETWORK_SIZES  # the sizes MAPPO trains with: one source
 
 SHAPE_FIELDS = ("n_cameras", "n_targets", "fovx_deg", "fovy_deg", "max_range", "range_metric",
                 "step_deg", "arena_size", "camera_height", "pan_range_deg", "tilt_range_deg",
                 "mounts")
 # what the generalist's saved config must share with the env: the optics, not the layout
 OPTICS_FIELDS = tuple(f for f in SHAPE_FIELDS if f not in ("n_cameras", "n_targets", "mounts"))
-ENTITY_LIMITS = {"blocks": 16, "heads": 64}  # besides hidden's MAX_WIDTH
+ENTITY_LIMITS = {k: NETWORK_SIZES[k][1] for k in ("blocks", "heads")}  # and hidden's MAX_WIDTH
 # assets/policies/<this>/<name>/policy.pt|json: the shipped MAPPO generalists of each method
 GENERALIST_FOLDERS = {"mappo": "mappo_generalist", "mappo_bc": "mappo_bc_generalist"}
 
