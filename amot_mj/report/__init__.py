@@ -82,18 +82,10 @@ def report(spec: SweepSpec, runs_dir, results_dir, log=print, sweep_file=None,
     ev = spec.evaluate or EvaluateSpec()
     n, n_val = ev.episodes, ev.val_episodes
     res = Path(results_dir)
-    if split not in ("test", "evaluation"):
-        raise ValueError(f"split={split!r} is not 'test' or 'evaluation'")
+    from amot_mj.report.freeze import report_guard
     from amot_mj.sweep.protocol import test_split
 
-    test, guard = test_split(spec.protocol), None
-    if split == "test":
-        if sweep_file is None:
-            raise ValueError("a test-split report freezes the protocol: pass sweep_file")
-        frozen = freeze_protocol(sweep_file, res)
-
-        def guard():
-            check_frozen(frozen, sweep_file, where=str(res / "protocol.json"))
+    test, guard = test_split(spec.protocol), report_guard(split, sweep_file, res)
     dev = evaluate_runs(spec, runs_dir, res, n, n_val, log=log,
                         episode_steps=ev.episode_steps, split="evaluation",
                         also=(test,) if split == "test" else (), guard=guard)  # one batch

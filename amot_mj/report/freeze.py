@@ -164,3 +164,27 @@ def freeze_protocol(sweep_file, results_dir, root: Path | None = None) -> dict:
            "frozen_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
     atomic_write_json(f, rec)
     return rec
+
+
+def report_guard(split: str, sweep_file, results_dir):
+    """What a report on ``split`` checks before it reads a test split: None for the development
+    split (``"evaluation"``); for ``"test"``, the protocol frozen first (`freeze_protocol`) and a
+    function that checks the checkout against it (`check_frozen`).
+
+    Raises:
+        ValueError: ``split`` is neither ``"test"`` nor ``"evaluation"``, or a test split has no
+            ``sweep_file``.
+        ProtocolError: As `freeze_protocol` raises it.
+    """
+    if split not in ("test", "evaluation"):
+        raise ValueError(f"split={split!r} is not 'test' or 'evaluation'")
+    if split != "test":
+        return None
+    if sweep_file is None:
+        raise ValueError("a test-split report freezes the protocol: pass sweep_file")
+    res = Path(results_dir)
+    frozen = freeze_protocol(sweep_file, res)
+
+    def guard():
+        check_frozen(frozen, sweep_file, where=str(res / "protocol.json"))
+    return guard

@@ -325,21 +325,15 @@ def report(spec, runs_dir, results_dir, log=print, sweep_file=None, split: str =
     """
     import time
 
-    from amot_mj.report.freeze import check_frozen, freeze_protocol
+    from amot_mj.report.freeze import report_guard
     from amot_mj.sweep.protocol import test_split
 
     t0 = time.perf_counter()
-    if split not in ("test", "evaluation"):
-        raise ValueError(f"split={split!r} is not 'test' or 'evaluation'")
-    res, guard, where = Path(results_dir), None, "development evaluation"
+    res = Path(results_dir)
+    guard = report_guard(split, sweep_file, res)
+    where = "development evaluation"
     if split == "test":
-        if sweep_file is None:
-            raise ValueError("a test-split report freezes the protocol: pass sweep_file")
-        frozen = freeze_protocol(sweep_file, res)
-
-        def guard():
-            check_frozen(frozen, sweep_file, where=str(res / "protocol.json"))
-        split, where = test_split(spec.protocol), test_split(spec.protocol)
+        split = where = test_split(spec.protocol)
     evals = evaluate_cells(spec, runs_dir, res, split, log=log, guard=guard)
     t_eval = time.perf_counter()
     from amot_mj.report.evaluation import copy_progress
