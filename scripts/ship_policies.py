@@ -149,6 +149,11 @@ def ship_sweep(a) -> list[str]:
 
     spec = load_sweep(a.sweep)
     results = Path(a.results or f"results/{spec.name}")
+    if spec.table is not None:  # generalists: one run per method, shipped one by one
+        raise UsageError(f"{a.sweep} trains generalists (a table over layouts): ship each "
+                         f"with --generalist <runs>/{spec.name}/seed<s>/<run> --name NAME, the "
+                         f"seed its report chose ({results / 'table.json'}: shipped_seeds), "
+                         "after its executors (a hierarchy's config.json names them)")
     chosen = read_json(results / "shipped_seeds.json", "shipped seeds", (),
                        "run the sweep's report first (scripts/sweep.py SWEEP --no-train)")
     runs, dest = Path(a.runs_dir) / spec.name, Path(a.dest)

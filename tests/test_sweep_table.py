@@ -174,3 +174,12 @@ def test_the_generalists_sweep_gives_each_generalist_the_five_specialists_budget
     assert spec.table.specialists.sweep == "table1_v2" and spec.protocol == 3
     assert {j.settings.preset for j in search_jobs(spec, tmp_path)
             if j.trainer != "executor"} == {"train-layouts"}
+
+
+def test_shipping_a_generalists_sweep_says_to_ship_each_generalist(tmp_path):
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "ship_policies.py"), "--sweep",
+                          str(ROOT / "sweeps" / "generalists.yaml"), "--results",
+                          str(tmp_path), "--dest", str(tmp_path / "assets")],
+                         capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert out.returncode != 0 and "ship each with --generalist" in out.stderr, out.stderr
+    assert not (tmp_path / "assets").exists()
