@@ -43,6 +43,7 @@ from tables_other import (  # noqa: E402
     wall_table,
     world_table,
 )
+from tables_layouts import layouts_tables  # noqa: E402
 from tables_sweep import Sweep, _sweep_tables, fixed_table, search_table  # noqa: E402
 
 PAGES = ("README.md", "docs/*.md")
@@ -103,6 +104,8 @@ def parity_tables(name: str) -> dict:
 
 if (common.ROOT / "results" / "table1" / "table1.json").is_file():  # once the parity sweep's report ran
     TABLES.update(parity_tables("table1"))
+if (common.ROOT / "results" / "generalists" / "table.json").is_file():  # the table over layouts
+    TABLES.update(layouts_tables("generalists"))
 if (common.ROOT / "results" / "occluders_timed" / "timing.json").is_file():  # the timed cluster run
     TABLES["occluders_timed:wall"] = lambda: wall_table("results/occluders_timed/timing.json")
 

@@ -149,6 +149,36 @@ def test_the_reading_of_table1_counts_leads_by_the_lower_confidence_bound(tmp_pa
     assert "| n6m5 | yes | Greedy, MAPPO + imitation | none |" in out
 
 
+def test_the_reading_over_layouts_names_matches_wins_and_neither(tmp_path, monkeypatch):
+    """The generalist matches its specialist where the CI of the difference contains 0 or lies
+    above it, beats the scripted rule where the CI lies above 0, and a column with neither is
+    named."""
+    from tables_layouts import layouts_tables
+
+    cols = [{"name": "n4m5", "group": "presets"}, {"name": "n6m6", "group": "presets"},
+            {"name": "n8m10", "group": "held-out"}, {"name": "n3m4", "group": "held-out"}]
+    cell = {"seed_means": [80.0, 82.0], "mean": 81.0}
+    d = {"split": "test3", "episodes": 50, "columns": cols, "paired_vs": "hrl_generalist",
+         "results": {"hrl_generalist": {c["name"]: cell for c in cols},
+                     "hrl": {"n4m5": cell, "n6m6": cell}},
+         "paired": {"hrl": {"n4m5": [-0.5, -1.2, 0.1], "n6m6": [-1.5, -2.0, -1.0]},
+                    "scripted": {"n4m5": [1.0, 0.2, 1.8], "n6m6": [-0.2, -0.9, 0.4],
+                                 "n8m10": [2.0, 1.0, 3.0], "n3m4": [0.5, -0.1, 1.1]}},
+         "oracle_normalised": {"hrl_generalist": {"presets": 0.5, "held-out": 0.4}}}
+    (tmp_path / "results" / "g").mkdir(parents=True)
+    (tmp_path / "results" / "g" / "table.json").write_text(json.dumps(d))
+    monkeypatch.setattr(docs_tables.common, "ROOT", tmp_path)
+    tables = layouts_tables("g")
+    out = tables["g:reading"]()
+    assert "matches its specialist on 1 of 2 columns with a specialist" in out
+    assert "beats the scripted rule on 1 of 2 held-out layouts" in out
+    assert "does neither on n6m6, n3m4" in out
+    assert "| n4m5 | presets | -0.50 [-1.20, +0.10]: matches | +1.00 [+0.20, +1.80]: beats |" in out
+    assert "| n8m10 | held-out | - | +2.00 [+1.00, +3.00]: beats |" in out
+    assert "81.00 ± 1.41" in tables["g:table"]() and "| - |" in tables["g:table"]()
+    assert "| presets (2) | held-out (2) |" in tables["g:normalised"]()
+
+
 def test_the_time_table_sums_recorded_seconds_by_group(tmp_path, monkeypatch):
     res = tmp_path / "results" / "s"
     (res / "test").mkdir(parents=True)
