@@ -23,6 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # the table modules be
 
 import tables_common as common  # noqa: E402  (common.ROOT: where every table reads)
 from tables_common import METRICS, TableError  # noqa: E402
+from tables_layouts import layouts_tables  # noqa: E402
 from tables_other import (  # noqa: E402
     PAIRED_CLONE,
     PAIRED_MIDRANGE,
@@ -43,7 +44,6 @@ from tables_other import (  # noqa: E402
     wall_table,
     world_table,
 )
-from tables_layouts import layouts_tables  # noqa: E402
 from tables_sweep import Sweep, _sweep_tables, fixed_table, search_table  # noqa: E402
 
 PAGES = ("README.md", "docs/*.md")
