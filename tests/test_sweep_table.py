@@ -141,6 +141,14 @@ def test_a_generalists_sweep_reports_one_table_over_layouts_on_test3(tmp_path):
     assert sum(fails["vdm2c"]) < sum(whole["vdm2c"])  # a camera failed: fewer pairs cover
     sel = json.loads((res / "sel" / "mappo_generalist_train-layouts_seed0.json").read_text())
     assert sel["seeds"][0] == 3_000_000
+    # the generalist's executors track up to 10 targets: its bank's largest k, not the config's 7
+    from amot_mj.config import load_config
+    from amot_mj.envs import MultiCameraEnv
+    from amot_mj.policies import make_policy
+
+    gen = make_policy("hrl_generalist", MultiCameraEnv(load_config("n8m10", episode_steps=5)),
+                      path=runs / "gen" / "seed0" / "coordinator_train-layouts")
+    assert gen.executors.k_max == 10
     md = (res / "table.md").read_text()
     assert "Ours (HRL), generalist minus each method" in md and "Oracle-normalised" in md
     # a second report evaluates nothing again

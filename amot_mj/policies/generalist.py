@@ -162,7 +162,11 @@ class EntityHierarchical(PeriodicAssigner):
         ex_dir = Path(meta.get("executors", "executors"))
         if not ex_dir.is_absolute():
             ex_dir = folder / ex_dir
-        policy = cls(env, load_policy(stem), ExecutorBank.load(ex_dir, env.cfg))
+        from amot_mj.seeds import MAX_EXECUTOR_K
+
+        # K is the bank's largest k, as in training (`amot_mj.train.phases`), not the config's
+        bank = ExecutorBank.load(ex_dir, env.cfg, k_max=MAX_EXECUTOR_K)
+        policy = cls(env, load_policy(stem), bank)
         source = learned(stem.with_suffix(".pt"), None if shipped else path, ex_dir)
         source["generalist"] = True  # one coordinator for any layout, not this layout's own
         source["text"] = "the generalist (layout-free coordinator) " + source["text"].removeprefix(

@@ -146,7 +146,12 @@ def train_coordinator(cfg: Config, executors_dir: Path, run_dir: Path, total_ste
     hyper = {"policy": "pairwise", "net_arch": [128, 128], "n_steps": 128, "batch_size": 128,
              "ent_coef": 0.0, **(hyper or {})}
     features = "entity" if hyper["policy"] == "entity" else "state"
-    bank = ExecutorBank.load(Path(executors_dir), cfg)
+    # the generalist's K is its bank's largest k (up to 10 targets in the training layouts); a
+    # specialist's is the config's max_executor_targets
+    from amot_mj.seeds import MAX_EXECUTOR_K
+
+    bank = ExecutorBank.load(Path(executors_dir), cfg,
+                             k_max=MAX_EXECUTOR_K if features == "entity" else None)
     eval_env = CoordinatorEnv(cfg, bank, features)
     if hyper["policy"] in ("pairwise", "entity"):  # the env's capacity (a layout's largest)
         hyper.update(n_cameras=eval_env.sim.n, n_targets=eval_env.sim.m)
