@@ -191,3 +191,22 @@ def test_shipping_a_generalists_sweep_says_to_ship_each_generalist(tmp_path):
                          capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert out.returncode != 0 and "ship each with --generalist" in out.stderr, out.stderr
     assert not (tmp_path / "assets").exists()
+
+
+def test_an_evaluation_on_file_is_reused_only_for_its_own_column(tmp_path):
+    """A cached evaluation is reused for the same episodes, training, column overrides and
+    episode length; another column's overrides or length evaluate it again."""
+    from amot_mj.report.over_layouts import _on_file
+    from amot_mj.sweep.table_spec import Column
+
+    col = Column("n6m6-failure", "n6m6", {"camera_failures": 1})
+    f = tmp_path / "e.json"
+    f.write_text(json.dumps({"episodes": 4, "run_fingerprint": "abc", "episode_steps": 30,
+                             "column": {"preset": "n6m6", "set": {"camera_failures": 1}}}))
+    assert _on_file(f, 4, "abc", col, 30)
+    assert not _on_file(f, 5, "abc", col, 30)
+    assert not _on_file(f, 4, "other", col, 30)
+    assert not _on_file(f, 4, "abc", col, 40)
+    assert not _on_file(f, 4, "abc", Column("n6m6-failure", "n6m6", {"camera_failures": 2}), 30)
+    assert not _on_file(f, 4, "abc", Column("n6m6", "n6m6"), 30)
+    assert not _on_file(f, 4, "abc", col, None)  # the preset's own 300 steps

@@ -125,7 +125,7 @@ def evaluate_cells(spec, runs_dir, results_dir, split: str, log=print, guard=Non
     """
     from amot_mj.cluster import Runs, evaluate_all
     from amot_mj.errors import MissingFileError, ProtocolError
-    from amot_mj.report.evaluation import on_file, run_fingerprint
+    from amot_mj.report.evaluation import run_fingerprint
     from amot_mj.seeds import TEST_SPLITS
     from amot_mj.sweep.protocol import selection_split
     from amot_mj.sweep.schema import EvaluateSpec
@@ -148,7 +148,7 @@ def evaluate_cells(spec, runs_dir, results_dir, split: str, log=print, guard=Non
                     f"{c.row} on {c.column.name} needs the finished run "
                     f"{run_folder(Path(c.sweep), c.run_method, c.preset, c.seed)} under "
                     f"{runs_dir}: no summary.json there; train it (amot-mj sweep) first")
-        if not on_file(f, n, prints[key]):
+        if not _on_file(f, n, prints[key], c.column, ev.episode_steps):
             log(f"  evaluating {f.stem} on {plural(n, f'{sp} episode')}")
             todo.append((f, _item(runs, c, n, sp, ev.episode_steps), prints[key]))
     if any(i["split"] in TEST_SPLITS for _, i, _ in todo):
@@ -166,6 +166,19 @@ def evaluate_cells(spec, runs_dir, results_dir, split: str, log=print, guard=Non
         (out if sp == split else chosen)[(row, col, seed)] = rec
     out["selection"] = chosen
     return out
+
+
+def _on_file(f: Path, episodes: int, fingerprint, col: Column, episode_steps) -> bool:
+    """Whether the evaluation ``f`` can be reused: `on_file` (its episodes and training), and
+    made on this column's config and overrides at this episode length."""
+    from amot_mj.report.evaluation import on_file
+
+    if not on_file(f, episodes, fingerprint):
+        return False
+    rec = read_json(f, "evaluation", ("episodes",))
+    over = {} if episode_steps is None else {"episode_steps": episode_steps}
+    return (rec.get("column") == {"preset": col.layout, "set": col.set}
+            and rec.get("episode_steps") == col.config(**over).episode_steps)
 
 
 def group_of(col: Column) -> str:
