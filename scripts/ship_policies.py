@@ -33,6 +33,16 @@ distribution; with ``--bc-steps``, MAPPO + imitation)::
     assets/policies/mappo_bc_generalist/<name>/...                          (the same)
     assets/policies/SHIPPED.json         {"generalists": {"<folder>/<name>": {"run": RUN}}}
                                          beside "sweeps"
+
+With --sweep of a generalists' sweep (a ``table`` section, sweeps/generalists.yaml): each
+generalist's seed that its report chose (``<results>/table.json``'s ``shipped_seeds``)::
+
+    assets/policies/hrl_generalist/<sweep>/...       <- <runs>/<sweep>/seed<s>/coordinator_train-layouts
+    assets/policies/executors_<sweep>/seed<s>/k{k}.* <- <runs>/<sweep>/seed<s>/executors/k{k}/best
+    assets/policies/mappo_generalist/<sweep>/...     <- <runs>/<sweep>/seed<s>/mappo_train-layouts
+    assets/policies/mappo_bc_generalist/<sweep>/...  <- <runs>/<sweep>/seed<s>/mappo_bc_train-layouts
+    assets/policies/SHIPPED.json         "generalists" entries with their sweep, seed and file: a
+                                         loader takes a sweep's generalist before a development one
 """
 
 from __future__ import annotations
@@ -133,14 +143,15 @@ def _mappo_generalist(run: Path) -> str | None:
     return GENERALIST_FOLDERS["mappo_bc" if hp.get("bc_steps") else "mappo"]
 
 
-def _record_generalist(dest: Path, key: str, run: Path) -> None:
-    """SHIPPED.json's ``generalists`` entry ``<folder>/<name>`` for ``run``."""
+def _record_generalist(dest: Path, key: str, run: Path, **extra) -> None:
+    """SHIPPED.json's ``generalists`` entry ``<folder>/<name>`` for ``run`` (and ``extra``: a
+    sweep's name, seed and file)."""
     record = read_json(dest / "SHIPPED.json", "shipped-policies record") \
         if (dest / "SHIPPED.json").is_file() else {}
     gens = record.setdefault("generalists", {})
     for old in [k for k in gens if "/" not in k]:  # a coordinator's, recorded by name alone
         gens[f"hrl_generalist/{old}"] = gens.pop(old)
-    gens[key] = {"run": run.as_posix()}
+    gens[key] = {"run": run.as_posix(), **extra}
     atomic_write_json(dest / "SHIPPED.json", record)
 
 
@@ -149,11 +160,11 @@ def ship_sweep(a) -> list[str]:
 
     spec = load_sweep(a.sweep)
     results = Path(a.results or f"results/{spec.name}")
-    if spec.table is not None:  # generalists: one run per method, shipped one by one
-        raise UsageError(f"{a.sweep} trains generalists (a table over layouts): ship each "
-                         f"with --generalist <runs>/{spec.name}/seed<s>/<run> --name NAME, the "
-                         f"seed its report chose ({results / 'table.json'}: shipped_seeds), "
-                         "after its executors (a hierarchy's config.json names them)")
+    if spec.table is not None:  # generalists: each method's chosen seed, named by the sweep
+        if a.storage:
+            raise UsageError(f"{a.sweep} trains generalists: ship them from a local copy of its "
+                             "run folders (--runs-dir), not --storage")
+        return ship_table_sweep(a, spec, results)
     chosen = read_json(results / "shipped_seeds.json", "shipped seeds", (),
                        "run the sweep's report first (scripts/sweep.py SWEEP --no-train)")
     runs, dest = Path(a.runs_dir) / spec.name, Path(a.dest)
@@ -164,6 +175,57 @@ def ship_sweep(a) -> list[str]:
             return _ship(a, spec, chosen, fetch_chosen(a.storage, spec, chosen, Path(scratch)),
                          dest)
     return _ship(a, spec, chosen, runs, dest)
+
+
+def ship_table_sweep(a, spec: SweepSpec, results: Path) -> list[str]:
+    """A generalists' sweep (a ``table`` section): each generalist's training seed its report
+    chose (``table.json``'s ``shipped_seeds``) as ``<dest>/<folder>/<sweep name>/``, the
+    hierarchy's executors as ``<dest>/executors_<sweep name>/seed<s>/``; every file is checked
+    before anything is copied, and SHIPPED.json records each one's sweep and seed (a loader
+    prefers a sweep's generalist to a development one)."""
+    from amot_mj.policies.generalist import SHIPPED_FOLDER
+    from amot_mj.policies.marl import GENERALIST_FOLDERS
+    from amot_mj.report import run_folder
+
+    chosen = read_json(results / "table.json", "table over layouts", ("shipped_seeds",),
+                       "run the sweep's report first (amot-mj sweep SWEEP --no-train)")[
+                           "shipped_seeds"]
+    runs, dest, preset = Path(a.runs_dir) / spec.name, Path(a.dest), spec.presets[0]
+    plan, gens = [], []
+    for row, seed in sorted(chosen.items()):
+        method = row.removesuffix("_generalist")
+        run = run_folder(runs, method, preset, seed)
+        if method == "hrl":
+            ex_dir = f"executors_{spec.name}/seed{seed}"
+            plan += [("pair", runs / f"seed{seed}" / "executors" / f"k{k}" / "best" / "policy",
+                      dest / ex_dir / f"k{k}") for k in spec.executors.k]
+            plan.append(("coordinator", run, (dest / SHIPPED_FOLDER / spec.name,
+                                              f"../../{ex_dir}")))
+            gens.append((f"{SHIPPED_FOLDER}/{spec.name}", run, seed))
+        else:
+            out = dest / GENERALIST_FOLDERS[method] / spec.name
+            plan.append(("pair", run / "best" / "policy", out / "policy"))
+            gens.append((f"{GENERALIST_FOLDERS[method]}/{spec.name}", run, seed))
+    missing = _missing(plan) + [r / "config.json" for _, r, _ in gens
+                                if not (r / "config.json").is_file()]
+    if missing:
+        names = ", ".join(f.as_posix() for f in missing[:3])
+        raise UsageError(f"--runs-dir {a.runs_dir} lacks {len(missing)} file(s) the chosen "
+                         f"generalists need: {names}; finish those runs (the sweep command "
+                         "resumes them); nothing was shipped")
+    for kind, src, dst in plan:
+        if kind == "pair":
+            copy_pair(src, dst)
+            if dst.name == "policy":  # a MAPPO generalist's folder records its run's config
+                atomic_write_json(dst.parent / "config.json",
+                                  read_json(src.parent.parent / "config.json", "run config",
+                                            ("config",)))
+        else:
+            ship_coordinator(src, *dst)
+    for key, run, seed in gens:
+        _record_generalist(dest, key, Path("<runs>") / spec.name / run.relative_to(runs),
+                           sweep=spec.name, seed=seed, sweep_file=str(a.sweep))
+    return [f"{key} (seed {seed})" for key, _, seed in gens]
 
 
 def fetch_chosen(storage: str, spec: SweepSpec, chosen: dict, scratch: Path) -> Path:

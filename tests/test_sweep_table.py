@@ -151,6 +151,23 @@ def test_a_generalists_sweep_reports_one_table_over_layouts_on_test3(tmp_path):
     assert gen.executors.k_max == 10
     md = (res / "table.md").read_text()
     assert "Ours (HRL), generalist minus each method" in md and "Oracle-normalised" in md
+    # shipping: each generalist's chosen seed, the hierarchy with its executors, and a record
+    dest = tmp_path / "assets"
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "ship_policies.py"), "--sweep",
+                          str(g), "--runs-dir", str(runs), "--results", str(res), "--dest",
+                          str(dest)], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert out.returncode == 0, out.stdout + out.stderr
+    record = json.loads((dest / "SHIPPED.json").read_text())["generalists"]
+    seeds = table["shipped_seeds"]
+    assert record["hrl_generalist/gen"]["seed"] == seeds["hrl_generalist"]
+    assert record["mappo_generalist/gen"] == {
+        "run": f"<runs>/gen/seed{seeds['mappo_generalist']}/mappo_train-layouts",
+        "sweep": "gen", "seed": seeds["mappo_generalist"], "sweep_file": str(g)}
+    env = MultiCameraEnv(load_config("n8m10", episode_steps=5))
+    shipped = make_policy("hrl_generalist", env, path=dest / "hrl_generalist" / "gen")
+    assert shipped.executors.k_max == 10
+    assert (dest / f"executors_gen/seed{seeds['hrl_generalist']}/k10.pt").is_file()
+    make_policy("mappo_generalist", env, path=dest / "mappo_generalist" / "gen")
     # a second report evaluates nothing again
     out = sweep(g, "--runs", runs, "--results", res, "--no-train")
     assert out.returncode == 0 and "evaluating" not in out.stdout, out.stdout + out.stderr
@@ -184,13 +201,30 @@ def test_the_generalists_sweep_gives_each_generalist_the_five_specialists_budget
             if j.trainer != "executor"} == {"train-layouts"}
 
 
-def test_shipping_a_generalists_sweep_says_to_ship_each_generalist(tmp_path):
+def test_shipping_a_generalists_sweep_before_its_report_says_so(tmp_path):
     out = subprocess.run([sys.executable, str(ROOT / "scripts" / "ship_policies.py"), "--sweep",
                           str(ROOT / "sweeps" / "generalists.yaml"), "--results",
                           str(tmp_path), "--dest", str(tmp_path / "assets")],
                          capture_output=True, text=True, cwd=ROOT, timeout=300)
-    assert out.returncode != 0 and "ship each with --generalist" in out.stderr, out.stderr
+    assert out.returncode != 0 and "table.json" in out.stderr, out.stderr
+    assert "run the sweep's report first" in out.stderr
     assert not (tmp_path / "assets").exists()
+
+
+def test_a_sweeps_generalist_is_tried_before_a_development_one(tmp_path, monkeypatch):
+    from amot_mj.policies import shipped
+
+    for name in ("dev", "generalists", "zz"):
+        (tmp_path / "policies" / "hrl_generalist" / name).mkdir(parents=True)
+    monkeypatch.setattr(shipped, "assets_dir", lambda: tmp_path)
+    assert [p.name for p in shipped.generalist_folders("hrl_generalist")] == [
+        "dev", "generalists", "zz"]  # no record: by name
+    (tmp_path / "policies" / "SHIPPED.json").write_text(json.dumps({"generalists": {
+        "hrl_generalist/dev": {"run": "r"}, "hrl_generalist/zz": {"run": "r", "sweep": "z"},
+        "hrl_generalist/generalists": {"run": "r", "sweep": "generalists", "seed": 2}}}))
+    assert [p.name for p in shipped.generalist_folders("hrl_generalist")] == [
+        "generalists", "zz", "dev"]
+    assert shipped.generalist_folders("mappo_generalist") == []
 
 
 def test_an_evaluation_on_file_is_reused_only_for_its_own_column(tmp_path):

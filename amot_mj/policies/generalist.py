@@ -42,13 +42,13 @@ def find_generalist(cfg) -> Path | None:
         cfg: The env's config (any layout).
 
     Returns:
-        Its folder (``assets/policies/hrl_generalist/<name>/``, the first by name that fits), or
-        None where none is shipped or none fits.
+        Its folder (``assets/policies/hrl_generalist/<name>/``, the first that fits in the order
+        of `amot_mj.policies.shipped.generalist_folders`: a frozen sweep's before a development
+        run's), or None where none is shipped or none fits.
     """
-    from amot_mj.assets import assets_dir
+    from amot_mj.policies.shipped import generalist_folders
 
-    root = assets_dir() / "policies" / SHIPPED_FOLDER
-    for folder in sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []:
+    for folder in generalist_folders(SHIPPED_FOLDER):
         try:
             saved = read_json(folder / "config.json", "hierarchy description", ("config",))
             check_config(saved["config"], cfg, str(folder), SEMANTIC_FIELDS +

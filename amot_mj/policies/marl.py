@@ -35,14 +35,14 @@ def find_marl_generalist(method: str, cfg) -> Path | None:
         cfg: The env's config (any layout).
 
     Returns:
-        Its folder (``assets/policies/<GENERALIST_FOLDERS[method]>/<name>/``, the first by name
-        that fits), or None where none is shipped or none fits.
+        Its folder (``assets/policies/<GENERALIST_FOLDERS[method]>/<name>/``, the first that
+        fits in the order of `amot_mj.policies.shipped.generalist_folders`: a frozen sweep's
+        before a development run's), or None where none is shipped or none fits.
     """
-    from amot_mj.assets import assets_dir
+    from amot_mj.policies.shipped import generalist_folders
 
-    root = assets_dir() / "policies" / GENERALIST_FOLDERS[method]
     mine = cfg.to_dict()
-    for folder in sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []:
+    for folder in generalist_folders(GENERALIST_FOLDERS[method]):
         try:
             meta = read_json(folder / "policy.json", "policy description", ("config",))
         except (FileFormatError, OSError):

@@ -120,3 +120,33 @@ def find_shipped(method: str, cfg: Config) -> Path:
     what = "; ".join(f"{f} (saved {a}, yours {b})" for f, (a, b) in closest[1].items())
     raise PolicyLoadError(f"no shipped {method} policy was trained for the settings of "
                           f"{cfg.name!r}; the closest, {closest[0]}, differs in {what}; {hint}")
+
+
+def generalist_folders(folder: str) -> list[Path]:
+    """The shipped generalists under ``assets/policies/<folder>/``, in the order a loader tries
+    them: those a frozen sweep shipped first (SHIPPED.json's ``generalists`` entry names its
+    ``sweep``), then the others (development runs), each group by name.
+
+    Args:
+        folder: The method's generalist folder (``hrl_generalist``, ``mappo_generalist``,
+            ``mappo_bc_generalist``).
+
+    Returns:
+        The policy folders; [] where none is shipped.
+    """
+    root = assets_dir() / "policies" / folder
+    if not root.is_dir():
+        return []
+    try:
+        record = json.loads((assets_dir() / "policies" / "SHIPPED.json").read_text())
+        gens = record.get("generalists", {}) if isinstance(record, dict) else {}
+    except (OSError, ValueError):
+        gens = {}
+    if not isinstance(gens, dict):
+        gens = {}
+
+    def from_sweep(p: Path) -> bool:
+        rec = gens.get(f"{folder}/{p.name}")
+        return isinstance(rec, dict) and bool(rec.get("sweep"))
+    return sorted((p for p in root.iterdir() if p.is_dir()),
+                  key=lambda p: (not from_sweep(p), p.name))
