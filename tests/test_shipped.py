@@ -165,3 +165,17 @@ def measure() -> None:
 
 if __name__ == "__main__":
     measure()
+
+
+@pytest.mark.parametrize("key", ["hrl_generalist", "mappo_generalist", "mappo_bc_generalist"])
+def test_every_shipped_generalist_passes_the_parallel_api_test_on_random_layouts(key):
+    """Each generalist's shipped weights drive the env through PettingZoo's checker on a new
+    random layout at every reset (n 3-8, m 3-10, random mounts), cameras failing too."""
+    from pettingzoo.test import parallel_api_test
+    from policy_driven import PolicyDriven
+
+    env = MultiCameraEnv(load_config("n4m5", episode_steps=40, camera_failure_rate=0.02,
+                                     layout={"n": [3, 8], "m": [3, 10], "mounts": "random"}))
+    driven = PolicyDriven(env, make_policy(key, env))
+    parallel_api_test(driven, num_cycles=120)
+    assert len(driven.chosen) >= 40
