@@ -102,7 +102,7 @@ class MAPPOConfig:
                               f"{self.rollout * self.n_envs} samples of a rollout (rollout x "
                               "n_envs); give fewer minibatches or a longer rollout")
         if self.critic_blocks is not None:
-            from amot_mj.train.marl_rules import NETWORK_SIZES
+            from amot_mj.policies.limits import NETWORK_SIZES
 
             lo, hi = NETWORK_SIZES["critic_blocks"]
             if (isinstance(self.critic_blocks, bool) or not isinstance(self.critic_blocks, int)

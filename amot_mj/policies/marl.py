@@ -13,8 +13,8 @@ from amot_mj.errors import FileFormatError, MissingFileError
 from amot_mj.io import load_weights, read_json
 from amot_mj.policies.base import Policy, stack_observations
 from amot_mj.policies.io import PolicyLoadError
+from amot_mj.policies.limits import NETWORK_SIZES  # the sizes MAPPO trains with: one source
 from amot_mj.text import plural
-from amot_mj.train.marl_rules import NETWORK_SIZES  # the sizes MAPPO trains with: one source
 
 SHAPE_FIELDS = ("n_cameras", "n_targets", "fovx_deg", "fovy_deg", "max_range", "range_metric",
                 "step_deg", "arena_size", "camera_height", "pan_range_deg", "tilt_range_deg",

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 from amot_mj.errors import UsageError
+from amot_mj.policies.limits import NETWORK_SIZES  # the networks' sizes: one source with the loader
 
 __all__ = ["MADDPG_KNOBS", "MAPPO_KNOBS", "check_entity", "check_maddpg_knobs",
            "check_mappo_knobs"]
@@ -14,9 +15,8 @@ __all__ = ["MADDPG_KNOBS", "MAPPO_KNOBS", "check_entity", "check_maddpg_knobs",
 MADDPG_KNOBS = {"tau": (0.0, 1.0, "MAPPO has no target network"),
                 "temperature": (0.0, 100.0, "MAPPO samples its actions from a softmax"),
                 "train_every": (0, 100_000, "MAPPO updates once per rollout")}
-# MAPPO's PPO knobs (the largest allowed), and the networks' sizes: (lowest, highest)
+# MAPPO's PPO knobs (the largest allowed)
 MAPPO_KNOBS = {"rollout": 100_000, "epochs": 1000, "minibatches": 100_000}
-NETWORK_SIZES = {"blocks": (1, 16), "heads": (1, 64), "critic_blocks": (0, 16)}
 
 
 def check_mappo_knobs(s) -> None:
