@@ -7,6 +7,7 @@ from __future__ import annotations
 from tables_common import _ci, _get, _mean_std, _read, _table
 
 from amot_mj.policies.names import NAMES
+from amot_mj.text import plural
 
 SPECIALIST_OF = "hrl"  # the specialist the reference generalist is read against, per preset
 RULE = "scripted"  # the untrained rule it must beat zero-shot
@@ -30,7 +31,7 @@ def table(name: str) -> str:
     cols = _cols(d)
     rows = [[NAMES.get(r, r)] + [_mean_std(cells[c]) if c in cells else "-" for c in cols]
             for r, cells in d["results"].items()]
-    return (f"VDM2C (%) on the {d['split']} split, {d['episodes']} episodes per cell (the same "
+    return (f"VDM2C (%) on the {d['split']} split, {plural(d['episodes'], 'episode')} per cell (the same "
             "in every row of a column): mean ± std over training seeds of each seed's mean; a "
             "specialist fills the columns of its own layout, the untrained rows have no seed.\n\n"
             + _table(["method", *cols], rows))
