@@ -137,10 +137,13 @@ def generalist_folders(folder: str) -> list[Path]:
     root = assets_dir() / "policies" / folder
     if not root.is_dir():
         return []
+    from amot_mj.errors import FileFormatError
+    from amot_mj.io import read_json
+
     try:
-        record = json.loads((assets_dir() / "policies" / "SHIPPED.json").read_text())
-        gens = record.get("generalists", {}) if isinstance(record, dict) else {}
-    except (OSError, ValueError):
+        record = read_json(assets_dir() / "policies" / "SHIPPED.json", "shipped-policies record")
+        gens = record.get("generalists", {})
+    except (OSError, FileFormatError, MissingFileError):  # no record: every folder by name
         gens = {}
     if not isinstance(gens, dict):
         gens = {}
