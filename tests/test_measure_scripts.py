@@ -104,3 +104,16 @@ def test_generalist_dev_scores_a_mappo_generalist_beside_the_rules(tmp_path, cap
     assert "| generalist (mappo) |" in capsys.readouterr().out
     with pytest.raises(UsageError, match="no generalist coordinator"):
         dev.main(["--path", str(tmp_path / "gen"), "--episodes", "1"])
+
+
+def test_oracle_time_gives_milliseconds_per_step_and_refuses_bad_counts(capsys):
+    from amot_mj.errors import ConfigError, UsageError
+
+    script = _script("oracle_time")
+    out = script.main(["--layouts", "n3m4", "n8m10-random", "--episodes", "1", "--steps", "3"])
+    assert set(out) == {"n3m4", "n8m10-random"} and all(v > 0 for v in out.values())
+    assert "n8m10-random: " in capsys.readouterr().out
+    with pytest.raises(UsageError, match="at least 1"):
+        script.main(["--steps", "0"])
+    with pytest.raises(ConfigError):
+        script.main(["--layouts", "nowhere"])
