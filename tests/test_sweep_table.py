@@ -244,3 +244,60 @@ def test_an_evaluation_on_file_is_reused_only_for_its_own_column(tmp_path):
     assert not _on_file(f, 4, "abc", Column("n6m6-failure", "n6m6", {"camera_failures": 2}), 30)
     assert not _on_file(f, 4, "abc", Column("n6m6", "n6m6"), 30)
     assert not _on_file(f, 4, "abc", col, None)  # the preset's own 300 steps
+
+
+def _fake_runs(root, with_specialists=True):
+    for s in (0, 1):
+        for run in ("gen/seed{s}/coordinator_train-layouts", "gen/seed{s}/mappo_train-layouts",
+                    *(("spec/seed{s}/coordinator_n4m5", "spec/seed{s}/mappo_n4m5")
+                      if with_specialists else ())):
+            d = root / run.format(s=s)
+            d.mkdir(parents=True, exist_ok=True)
+            (d / "summary.json").write_text(json.dumps({"num_timesteps": 1, "seed": s}))
+
+
+def _sent(monkeypatch, tmp_path, split, guard):
+    """What `evaluate_cells` hands to Ray (nothing is run)."""
+    import amot_mj.cluster
+    from amot_mj.report.over_layouts import evaluate_cells
+
+    sent = []
+
+    def fake(items, runs, log, *a, on_result):
+        for i, item in enumerate(items):
+            sent.append(item)
+            on_result(i, {"episodes": item["episodes"], "episode_steps": 30, "seeds": [0, 1],
+                          "per_episode": {"vdm2c": [0.5, 0.6]}, "vdm2c": {"mean": 55.0}})
+
+    monkeypatch.setattr(amot_mj.cluster, "evaluate_all", fake)
+    spec = load_sweep(write(tmp_path, "g", GENERALISTS))
+    out = evaluate_cells(spec, tmp_path / "runs", tmp_path / "res", split, guard=guard)
+    return sent, out
+
+
+def test_the_cells_reach_ray_with_their_runs_overrides_and_splits(monkeypatch, tmp_path):
+    from amot_mj.errors import MissingFileError, ProtocolError
+
+    _fake_runs(tmp_path / "runs", with_specialists=False)
+    with pytest.raises(MissingFileError, match=r"hrl on n4m5 needs the finished run "
+                                                r"spec/seed0/coordinator_n4m5"):
+        _sent(monkeypatch, tmp_path, "evaluation", None)
+    _fake_runs(tmp_path / "runs")  # the specialists' runs too
+    with pytest.raises(ProtocolError, match="only after the protocol is frozen"):
+        _sent(monkeypatch, tmp_path, "test3", None)
+    sent, out = _sent(monkeypatch, tmp_path, "evaluation", None)  # the development split
+    assert {i["split"] for i in sent} == {"evaluation", "selection"}
+    sel = [i for i in sent if i["split"] == "selection"]
+    assert {(i["method"], i["preset"]) for i in sel} == {
+        ("hrl_generalist", "train-layouts"), ("mappo_generalist", "train-layouts")}
+    fail = [i for i in sent if i["set"]]
+    assert fail and all(i["set"] == {"camera_failures": 1} and i["preset"] == "n4m5"
+                        for i in fail)
+    spec_runs = {i["run"] for i in sent if i["method"] in ("hrl", "mappo")}
+    assert spec_runs == {str(tmp_path / "runs" / "spec" / f"seed{s}" / r)
+                         for s in (0, 1) for r in ("coordinator_n4m5", "mappo_n4m5")}
+    # per column 4 generalist runs and 4 untrained rows, and 4 specialist runs on the two n4m5 ones
+    assert len(out) - 1 == sum(i["split"] == "evaluation" for i in sent) == 12 + 8 + 12
+    assert len(out["selection"]) == len(sel) == 4
+    again, _ = _sent(monkeypatch, tmp_path, "test3", lambda: None)
+    assert {i["split"] for i in again} == {"test3"}  # the selection runs are on file
