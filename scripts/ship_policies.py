@@ -208,20 +208,13 @@ def ship_table_sweep(a, spec: SweepSpec, results: Path) -> list[str]:
             gens.append((f"{GENERALIST_FOLDERS[method]}/{spec.name}", run, seed))
     missing = _missing(plan) + [r / "config.json" for _, r, _ in gens
                                 if not (r / "config.json").is_file()]
-    if missing:
-        names = ", ".join(f.as_posix() for f in missing[:3])
-        raise UsageError(f"--runs-dir {a.runs_dir} lacks {len(missing)} file(s) the chosen "
-                         f"generalists need: {names}; finish those runs (the sweep command "
-                         "resumes them); nothing was shipped")
+    _refuse_missing(missing, f"--runs-dir {a.runs_dir}", runs.parent)
+    _copy(plan)
     for kind, src, dst in plan:
-        if kind == "pair":
-            copy_pair(src, dst)
-            if dst.name == "policy":  # a MAPPO generalist's folder records its run's config
-                atomic_write_json(dst.parent / "config.json",
-                                  read_json(src.parent.parent / "config.json", "run config",
-                                            ("config",)))
-        else:
-            ship_coordinator(src, *dst)
+        if kind == "pair" and dst.name == "policy":  # a MAPPO generalist records its run's config
+            atomic_write_json(dst.parent / "config.json",
+                              read_json(src.parent.parent / "config.json", "run config",
+                                        ("config",)))
     for key, run, seed in gens:
         _record_generalist(dest, key, Path("<runs>") / spec.name / run.relative_to(runs),
                            sweep=spec.name, seed=seed, sweep_file=str(a.sweep))
@@ -288,23 +281,33 @@ def _missing(plan: list[tuple]) -> list[Path]:
     return [f for f in need if not f.is_file()]
 
 
-def _ship(a, spec: SweepSpec, chosen: dict, runs: Path, dest: Path) -> list[str]:
-    """Check that every file the chosen seeds need is there, then copy them: a run that is
-    missing leaves ``dest`` as it was."""
-    plan = _plan(spec, chosen, runs, dest)
-    missing = _missing(plan)
+def _refuse_missing(missing: list[Path], where: str, root: Path) -> None:
+    """UsageError naming the first files of ``missing`` (relative to ``root``) where any is."""
     if missing:
-        where = f"--storage {a.storage}" if a.storage else f"--runs-dir {a.runs_dir}"
-        names = ", ".join(f.relative_to(runs.parent).as_posix() for f in missing[:3])
+        names = ", ".join(f.relative_to(root).as_posix() for f in missing[:3])
         more = f" and {len(missing) - 3} more" if len(missing) > 3 else ""
         raise UsageError(f"{where} lacks {len(missing)} file(s) the shipped seeds need: "
                          f"{names}{more}; finish those runs (the sweep command resumes them), "
                          "or give the folder or storage the sweep wrote; nothing was shipped")
+
+
+def _copy(plan: list[tuple]) -> None:
+    """Copy every row of ``plan`` (`_plan`'s form)."""
     for kind, src, dst in plan:
         if kind == "pair":
             copy_pair(src, dst)
         else:
             ship_coordinator(src, *dst)
+
+
+def _ship(a, spec: SweepSpec, chosen: dict, runs: Path, dest: Path) -> list[str]:
+    """Check that every file the chosen seeds need is there, then copy them: a run that is
+    missing leaves ``dest`` as it was."""
+    plan = _plan(spec, chosen, runs, dest)
+    missing = _missing(plan)
+    _refuse_missing(missing, f"--storage {a.storage}" if a.storage else f"--runs-dir {a.runs_dir}",
+                    runs.parent)
+    _copy(plan)
     keep = {f"seed{seed}" for key, seed in chosen.items() if key.split("/")[0] in ("hrl", "hrl_bc")}
     for old in sorted((dest / f"executors_{spec.name}").glob("seed*")):
         if old.name not in keep:  # executors this sweep shipped before, which no coordinator uses now

@@ -25,27 +25,30 @@ def _cols(d: dict) -> list[str]:
     return [c["name"] for c in d["columns"]]
 
 
+def _grid(d: dict, section: str, cell) -> str:
+    """A method-by-column table of ``d[section]``, each cell written by ``cell``, "-" where a
+    row does not fill a column."""
+    cols = _cols(d)
+    rows = [[NAMES.get(r, r)] + [cell(cells[c]) if c in cells else "-" for c in cols]
+            for r, cells in d[section].items()]
+    return _table(["method", *cols], rows)
+
+
 def table(name: str) -> str:
     """Every row's mean ± std over training seeds on every column it fills."""
     rel, d = _load(name)
-    cols = _cols(d)
-    rows = [[NAMES.get(r, r)] + [_mean_std(cells[c]) if c in cells else "-" for c in cols]
-            for r, cells in d["results"].items()]
-    return (f"VDM2C (%) on the {d['split']} split, {plural(d['episodes'], 'episode')} per cell (the same "
-            "in every row of a column): mean ± std over training seeds of each seed's mean; a "
-            "specialist fills the columns of its own layout, the untrained rows have no seed.\n\n"
-            + _table(["method", *cols], rows))
+    return (f"VDM2C (%) on the {d['split']} split, {plural(d['episodes'], 'episode')} per cell "
+            "(the same in every row of a column): mean ± std over training seeds of each seed's "
+            "mean; a specialist fills the columns of its own layout, the untrained rows have no "
+            "seed.\n\n" + _grid(d, "results", _mean_std))
 
 
 def paired(name: str) -> str:
     """The reference generalist minus every other row, per column: difference [95% CI]."""
     rel, d = _load(name)
-    cols = _cols(d)
-    rows = [[NAMES.get(r, r)] + [_ci(cells[c]) if c in cells else "-" for c in cols]
-            for r, cells in d["paired"].items()]
     return (f"{NAMES.get(d['paired_vs'], d['paired_vs'])} minus each method, per column: mean "
             "difference [95% CI], hierarchical bootstrap over training seeds and the shared "
-            "episodes.\n\n" + _table(["method", *cols], rows))
+            "episodes.\n\n" + _grid(d, "paired", _ci))
 
 
 def normalised(name: str) -> str:
