@@ -301,3 +301,18 @@ def test_the_cells_reach_ray_with_their_runs_overrides_and_splits(monkeypatch, t
     assert len(out["selection"]) == len(sel) == 4
     again, _ = _sent(monkeypatch, tmp_path, "test3", lambda: None)
     assert {i["split"] for i in again} == {"test3"}  # the selection runs are on file
+
+
+def test_plan_prints_what_the_generalists_sweep_trains_and_starts_nothing(tmp_path, capsys):
+    from amot_mj.commands.sweep import main
+
+    assert main([str(ROOT / "sweeps" / "generalists.yaml"), "--plan", "--runs",
+                 str(tmp_path / "runs")]) == 0
+    out = capsys.readouterr().out
+    assert "search: 10 executor trainings, 4 hrl trainings, 4 mappo trainings" in out
+    assert "main: 50 executor trainings" in out
+    for m in ("hrl", "mappo", "mappo_bc"):
+        assert f"  {m}: 5 runs of 3,282,240 control steps" in out
+    assert "main budgets together: 49,233,600 control steps" in out
+    assert "one table over 12 columns" in out and "n6m6-failure" in out
+    assert not (tmp_path / "runs").exists()

@@ -33,8 +33,8 @@ class Args:
 
     EXAMPLES: ClassVar[tuple[str, ...]] = (
         "amot-mj sweep sweeps/table1.yaml",
-        "amot-mj sweep sweeps/table1.yaml --address auto        # on a running Ray cluster",
-        "amot-mj sweep sweeps/table1.yaml --storage s3://bucket/runs",)
+        "amot-mj sweep sweeps/table1.yaml --address auto --storage s3://bucket/runs  # a cluster",
+        "amot-mj sweep sweeps/generalists.yaml --plan   # what it trains, before it starts",)
 
     sweep: str = arg(help="the sweep file (sweeps/*.yaml)", path=True)
     runs: str | None = arg(None, "where run folders live, a folder every node sees "
@@ -56,6 +56,8 @@ class Args:
     split: str = arg("test", "the report's split: test (freezes the protocol, then evaluates the "
                      "test split once; Table I) or evaluation (the development split only)",
                      choices=("test", "evaluation"))
+    plan: bool = arg(False, "print what the sweep trains (the search, the confirmation, the main "
+                            "runs and their budgets) and exit, starting nothing")
 
 
 @lock_scope
@@ -72,6 +74,11 @@ def main(argv=None) -> int:
         raise UsageError(f"--max-parallel {a.max_parallel} must be >= 1 (trainings at once); "
                          "leave it out for one per core")
     spec = load_sweep(a.sweep)  # the whole file is checked before Ray starts
+    if a.plan:
+        from amot_mj.sweep.plan_text import plan_lines
+
+        print("\n".join(plan_lines(spec)))
+        return 0
     from amot_mj.extras import require
 
     require("cluster", "amot-mj sweep")  # Ray, the storage and the report's statistics
@@ -107,8 +114,9 @@ def main(argv=None) -> int:
     wall = {"trainings": t_train}
     if a.report:
         print(report(spec, runs, results, sweep_file=a.sweep, split=a.split, timing=wall))
-        print(f"wrote {results}/table1.md, table1.json, fig5.png, profile.png, marl_eval.json, "
-              f"shipped_seeds.json (report {time.perf_counter() - t0 - t_train:.0f} s, "
+        wrote = "table.md, table.json" if spec.table is not None else \
+            "table1.md, table1.json, fig5.png, profile.png, marl_eval.json, shipped_seeds.json"
+        print(f"wrote {results}/{wrote} (report {time.perf_counter() - t0 - t_train:.0f} s, "
               f"{time.perf_counter() - t0:.0f} s in all)")
     from amot_mj.cluster.session import cluster_cpus
     from amot_mj.sweep.timing import write_timing
