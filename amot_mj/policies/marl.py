@@ -138,7 +138,7 @@ def marl_policy(env, algo: str, path=None) -> Policy:
     except FileFormatError as err:
         raise PolicyLoadError(str(err)) from None
     if "policy" not in meta:
-        return MARLPolicy(env, algo, path)
+        return MARLPolicy(env, algo, path, stem)  # the file already found, not looked up again
     return _generalist(env, algo, path, stem, meta)
 
 
@@ -253,6 +253,8 @@ class MARLPolicy(Policy):
             also the policy's ``name``.
         path: A shipped policy folder (``policy.pt``) or a run folder (``best/policy.pt``, else
             ``final/policy.pt``); None: the policy shipped for the env's settings.
+        stem: The policy file's path without its suffix, where the caller has found it
+            already (`marl_policy`); None: found from ``path``.
 
     Raises:
         MissingFileError: No policy file in the folder.
@@ -260,12 +262,12 @@ class MARLPolicy(Policy):
             trained for other settings.
     """
 
-    def __init__(self, env, algo: str, path=None):
+    def __init__(self, env, algo: str, path=None, stem: Path | None = None):
         super().__init__(env)
         from amot_mj.policies.source import learned  # torch-free
 
         self.name = algo
-        stem = _policy_stem(algo, env, path)
+        stem = _policy_stem(algo, env, path) if stem is None else stem  # resolved once
         self.source = learned(stem.with_suffix(".pt"), path)
         algo = "mappo" if algo == "mappo_bc" else algo  # MAPPO weights, cloned before PPO
         fix = FIX
