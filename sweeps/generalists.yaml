@@ -27,12 +27,14 @@
 # confirmation phase: Table I v2's 3 confirmations at the full budget would cost about 6
 # core-hours here). Width and depth are fixed at the fast settings (their cost is the cap's).
 #
-# Core-hours, from the rates of docs/training.md (each measured with three processes on the two
-# cores, so an upper bound on one core's cost): executors 5 x 10 x about 100 s = 1.4; hrl 5 x 1.6
-# = 8.0; mappo 5 x 1.2 = 6.0; mappo_bc 5 x (1.2 + 0.35 for demonstrations and cloning) = 7.8;
-# search 4 x 0.1 x (1.6 + 1.2) + its executors 0.3 = 1.4: at most about 24.6, and about 17 at one
-# free core per training (a sweep's two workers on two cores). results/generalists/timing.json
-# records each phase as it ran.
+# Core-hours, from the development runs' recorded times (docs/training.md and docs/ablations.md;
+# each ran with three processes on the two cores, so an upper bound on one core's cost):
+# executors 5 x 10 x about 96 s (Table I v2's, k 1..7) = 1.3; hrl 5 x 533 s x 9.2 (gen_e, a tenth
+# of the decisions) = 6.8; mappo 5 x 523 s x 10 (mappo_fast) = 7.3; mappo_bc 5 x (7.3 / 5 + 0.35
+# for its demonstrations and cloning, mappo_bc_fast) = 9.0; search 4 x 0.1 x (1.4 + 1.45) + its
+# executors 0.2 = 1.3: at most about 26, and about 17-18 at one free core per training (a sweep's
+# two workers on two cores), under the cap of 24. results/generalists/timing.json records each
+# phase as it ran; a total above 24 is reported as missing the cap.
 #
 # Run it through resume across sittings, from a worktree at a fixed commit:
 #   amot-mj sweep sweeps/generalists.yaml --storage results/runs --scratch /tmp/amot-scratch
