@@ -51,8 +51,10 @@ def plan_lines(spec: SweepSpec) -> list[str]:
         runs = [j for j in main if j.method == m]
         if runs:
             total += sum(j.budget for j in runs)
-            lines.append(f"  {m}: {plural(len(runs), 'run')} of {runs[0].budget:,} control steps")
-    lines.append(f"main budgets together: {total:,} control steps (each run's demonstrations and "
+            lines.append(f"  {m}: {plural(len(runs), 'run')} of "
+                         f"{plural(runs[0].budget, 'control step', fmt=',')}")
+    lines.append(f"main budgets together: {plural(total, 'control step', fmt=',')} (each run's "
+                 "demonstrations and "
                  "a hierarchy's executors counted)")
     if spec.table is not None:
         cols = spec.table.columns
